@@ -1,0 +1,16 @@
+# Benchmarks (Google Benchmark). Each benchmark runs its baseline in the same process and
+# reports the ratio, since absolute times drift on a shared machine. `make bench` runs them all.
+add_custom_target(bench_all)
+function(toile_add_bench name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(bench_${name} ${ARG_SOURCES})
+  target_link_libraries(bench_${name} PRIVATE ${ARG_LIBS})
+  toile_warnings(bench_${name})
+  add_dependencies(bench_all bench_${name})
+endfunction()
+
+add_library(toile_bench_main STATIC bench_main.cc)
+target_link_libraries(toile_bench_main PUBLIC benchmark::benchmark)
+toile_warnings(toile_bench_main)
+
+toile_add_bench(core SOURCES core/camera_model_bench.cc LIBS toile::core opencv_calib3d toile_bench_main)

@@ -1,0 +1,41 @@
+# Helpers that give every module the same shape: one library target per module, named
+# toile_<module> with the alias toile::<module>, public headers under <module>/include/toile/<module>/.
+
+set(TOILE_WARNINGS -Wall -Wextra -Wshadow -Wnon-virtual-dtor -Werror)
+
+function(toile_warnings target)
+  target_compile_options(${target} PRIVATE ${TOILE_WARNINGS})
+endfunction()
+
+# toile_add_library(<module> SOURCES ... [PUBLIC_LIBS ...] [PRIVATE_LIBS ...])
+function(toile_add_library module)
+  cmake_parse_arguments(ARG "" "" "SOURCES;PUBLIC_LIBS;PRIVATE_LIBS" ${ARGN})
+  set(target toile_${module})
+  add_library(${target} ${ARG_SOURCES})
+  add_library(toile::${module} ALIAS ${target})
+  target_include_directories(${target} PUBLIC
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
+  target_link_libraries(${target} PUBLIC ${ARG_PUBLIC_LIBS} PRIVATE ${ARG_PRIVATE_LIBS})
+  set_target_properties(${target} PROPERTIES OUTPUT_NAME toile_${module}
+                        VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+  toile_warnings(${target})
+endfunction()
+
+# toile_add_test(<module> SOURCES ... [LIBS ...] [LABELS ...] [TIMEOUT s])
+# One GoogleTest executable per module; each test case becomes a CTest test named <module>/<Suite>.<Case>.
+function(toile_add_test module)
+  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  if(NOT ARG_TIMEOUT)
+    set(ARG_TIMEOUT 300)
+  endif()
+  set(target toile_${module}_tests)
+  add_executable(${target} ${ARG_SOURCES})
+  target_link_libraries(${target} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gmock GTest::gtest_main)
+  target_compile_definitions(${target} PRIVATE
+    TOILE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" TOILE_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  toile_warnings(${target})
+  gtest_discover_tests(${target}
+    TEST_PREFIX "${module}/"
+    DISCOVERY_TIMEOUT 120
+    PROPERTIES TIMEOUT ${ARG_TIMEOUT} SKIP_RETURN_CODE 77 LABELS "${module};${ARG_LABELS}")
+endfunction()

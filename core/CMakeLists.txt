@@ -1,0 +1,14 @@
+toile_add_library(core
+  SOURCES
+    src/camera_model.cc
+    src/config.cc
+    src/error.cc
+    src/files.cc
+    src/image.cc
+    src/image_io.cc
+    src/log.cc
+    src/recording.cc
+  PUBLIC_LIBS
+    Eigen3::Eigen fmt::fmt spdlog::spdlog nlohmann_json::nlohmann_json yaml-cpp::yaml-cpp opencv_core
+  PRIVATE_LIBS
+    OpenEXR::OpenEXR opencv_imgcodecs opencv_imgproc Threads::Threads)

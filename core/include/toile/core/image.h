@@ -1,0 +1,209 @@
+// Image containers: Image<T> owns a contiguous, pixel-interleaved buffer; ImageView<T> is a
+// non-owning strided view (ImageView<const T> for read-only). T is uint8_t, uint16_t or float,
+// with 1 to 4 channels. Both convert to cv::Mat without copying.
+#pragma once
+
+#include <algorithm>
+#include <cassert>
+#include <concepts>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <new>
+#include <span>
+#include <type_traits>
+#include <variant>
+
+#include <opencv2/core/mat.hpp>
+
+#include "toile/core/error.h"
+
+namespace toile {
+
+template <typename T>
+concept PixelType = std::same_as<T, uint8_t> || std::same_as<T, uint16_t> || std::same_as<T, float>;
+
+enum class PixelDepth { kU8, kU16, kF32 };
+
+template <PixelType T>
+constexpr PixelDepth DepthOf() {
+  if constexpr (std::same_as<T, uint8_t>) return PixelDepth::kU8;
+  else if constexpr (std::same_as<T, uint16_t>) return PixelDepth::kU16;
+  else return PixelDepth::kF32;
+}
+
+template <PixelType T>
+constexpr int CvDepthOf() {
+  if constexpr (std::same_as<T, uint8_t>) return CV_8U;
+  else if constexpr (std::same_as<T, uint16_t>) return CV_16U;
+  else return CV_32F;
+}
+
+std::string_view ToString(PixelDepth depth);
+
+constexpr int kMaxChannels = 4;
+
+// A view onto width x height pixels of `channels` interleaved values, rows `row_stride`
+// elements apart (row_stride >= width * channels).
+template <typename T>
+  requires PixelType<std::remove_const_t<T>>
+class ImageView {
+ public:
+  using Value = std::remove_const_t<T>;
+
+  ImageView() = default;
+  ImageView(T* data, int width, int height, int channels, std::ptrdiff_t row_stride)
+      : data_(data), width_(width), height_(height), channels_(channels), row_stride_(row_stride) {
+    assert(width >= 0 && height >= 0 && channels >= 1 && channels <= kMaxChannels);
+    assert(row_stride >= static_cast<std::ptrdiff_t>(width) * channels);
+  }
+  ImageView(T* data, int width, int height, int channels)
+      : ImageView(data, width, height, channels, static_cast<std::ptrdiff_t>(width) * channels) {}
+
+  // A mutable view converts to a read-only one.
+  operator ImageView<const Value>() const
+    requires(!std::is_const_v<T>)
+  {
+    return ImageView<const Value>(data_, width_, height_, channels_, row_stride_);
+  }
+
+  int width() const { return width_; }
+  int height() const { return height_; }
+  int channels() const { return channels_; }
+  std::ptrdiff_t row_stride() const { return row_stride_; }
+  bool empty() const { return width_ == 0 || height_ == 0; }
+  bool contiguous() const { return row_stride_ == static_cast<std::ptrdiff_t>(width_) * channels_; }
+  size_t pixel_count() const { return static_cast<size_t>(width_) * height_; }
+
+  T* data() const { return data_; }
+  T* row(int y) const { return data_ + y * row_stride_; }
+  T* pixel(int x, int y) const { return row(y) + static_cast<std::ptrdiff_t>(x) * channels_; }
+  T& operator()(int x, int y, int c = 0) const { return pixel(x, y)[c]; }
+  std::span<T> row_span(int y) const { return {row(y), static_cast<size_t>(width_) * channels_}; }
+
+  // The sub-rectangle [x, x + w) x [y, y + h), sharing the pixels.
+  ImageView Crop(int x, int y, int w, int h) const {
+    assert(x >= 0 && y >= 0 && w >= 0 && h >= 0 && x + w <= width_ && y + h <= height_);
+    return ImageView(pixel(x, y), w, h, channels_, row_stride_);
+  }
+
+ private:
+  T* data_ = nullptr;
+  int width_ = 0;
+  int height_ = 0;
+  int channels_ = 1;
+  std::ptrdiff_t row_stride_ = 0;
+};
+
+template <PixelType T>
+using ConstImageView = ImageView<const T>;
+
+// An owning image: contiguous rows, pixel-interleaved channels, 64-byte aligned.
+// Copying is explicit (Clone) because images are large.
+template <PixelType T>
+class Image {
+ public:
+  using value_type = T;
+
+  Image() = default;
+  Image(int width, int height, int channels = 1) { Allocate(width, height, channels); }
+  Image(int width, int height, int channels, T fill) : Image(width, height, channels) {
+    std::fill(data_.get(), data_.get() + size(), fill);
+  }
+  Image(Image&&) noexcept = default;
+  Image& operator=(Image&&) noexcept = default;
+  Image(const Image&) = delete;
+  Image& operator=(const Image&) = delete;
+
+  static Image CopyOf(ConstImageView<T> view) {
+    Image image(view.width(), view.height(), view.channels());
+    for (int y = 0; y < view.height(); ++y) {
+      std::copy(view.row(y), view.row(y) + static_cast<size_t>(view.width()) * view.channels(),
+                image.view().row(y));
+    }
+    return image;
+  }
+  Image Clone() const { return CopyOf(view()); }
+
+  int width() const { return width_; }
+  int height() const { return height_; }
+  int channels() const { return channels_; }
+  bool empty() const { return width_ == 0 || height_ == 0; }
+  size_t size() const { return static_cast<size_t>(width_) * height_ * channels_; }
+  size_t pixel_count() const { return static_cast<size_t>(width_) * height_; }
+  size_t bytes() const { return size() * sizeof(T); }
+
+  T* data() { return data_.get(); }
+  const T* data() const { return data_.get(); }
+  std::span<T> values() { return {data_.get(), size()}; }
+  std::span<const T> values() const { return {data_.get(), size()}; }
+  T& operator()(int x, int y, int c = 0) { return view()(x, y, c); }
+  const T& operator()(int x, int y, int c = 0) const { return view()(x, y, c); }
+
+  ImageView<T> view() { return ImageView<T>(data_.get(), width_, height_, channels_); }
+  ConstImageView<T> view() const { return ConstImageView<T>(data_.get(), width_, height_, channels_); }
+  operator ImageView<T>() { return view(); }
+  operator ConstImageView<T>() const { return view(); }
+
+ private:
+  struct AlignedDelete {
+    void operator()(T* p) const { ::operator delete[](p, std::align_val_t(64)); }
+  };
+  void Allocate(int width, int height, int channels) {
+    assert(width >= 0 && height >= 0 && channels >= 1 && channels <= kMaxChannels);
+    width_ = width;
+    height_ = height;
+    channels_ = channels;
+    data_.reset(static_cast<T*>(::operator new[](std::max<size_t>(size(), 1) * sizeof(T),
+                                                 std::align_val_t(64))));
+  }
+
+  std::unique_ptr<T[], AlignedDelete> data_;
+  int width_ = 0;
+  int height_ = 0;
+  int channels_ = 1;
+};
+
+// An image of any supported depth, as frames and files carry them.
+using AnyImage = std::variant<Image<uint8_t>, Image<uint16_t>, Image<float>>;
+
+PixelDepth DepthOf(const AnyImage& image);
+int WidthOf(const AnyImage& image);
+int HeightOf(const AnyImage& image);
+int ChannelsOf(const AnyImage& image);
+
+// cv::Mat over the same pixels (no copy). cv::Mat has no read-only flavour: a Mat made from a
+// const view must not be written through.
+template <typename T>
+cv::Mat ToMat(ImageView<T> view) {
+  using V = std::remove_const_t<T>;
+  return cv::Mat(view.height(), view.width(), CV_MAKETYPE(CvDepthOf<V>(), view.channels()),
+                 const_cast<V*>(view.data()), static_cast<size_t>(view.row_stride()) * sizeof(V));
+}
+template <PixelType T>
+cv::Mat ToMat(Image<T>& image) { return ToMat(image.view()); }
+template <PixelType T>
+cv::Mat ToMat(const Image<T>& image) { return ToMat(image.view()); }
+
+// A view onto a cv::Mat's pixels (no copy); an error if its depth or channel count do not fit.
+template <PixelType T>
+Result<ImageView<T>> ViewOf(const cv::Mat& mat) {
+  if (mat.dims != 2 || mat.depth() != CvDepthOf<T>() || mat.channels() < 1 ||
+      mat.channels() > kMaxChannels || mat.step[0] % sizeof(T) != 0) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "cv::Mat of type {} ({} dims) cannot be viewed as {} with 1-4 channels",
+                     mat.type(), mat.dims, ToString(DepthOf<T>()));
+  }
+  return ImageView<T>(reinterpret_cast<T*>(mat.data), mat.cols, mat.rows, mat.channels(),
+                      static_cast<std::ptrdiff_t>(mat.step[0] / sizeof(T)));
+}
+
+// A copy of a cv::Mat (any layout) as an owning image.
+template <PixelType T>
+Result<Image<T>> CopyFromMat(const cv::Mat& mat) {
+  auto view = ViewOf<T>(mat);
+  if (!view) return std::unexpected(view.error());
+  return Image<T>::CopyOf(*view);
+}
+
+}  // namespace toile

@@ -1,0 +1,48 @@
+// The reflectance model of the whole system, one definition shared by the simulator, the fit
+// and the renderers: Lafortune et al. with one lobe (McAllister et al. 2002),
+//
+//   f_r(v, l) = rho_d + rho_s * max(0, Cx vx lx + Cy vy ly + Cz vz lz)^k
+//
+// with v (towards the viewer) and l (towards the light) unit vectors in the texel's tangent frame
+// (z along the normal). f_r is a BRDF in 1/sr: a Lambertian surface of albedo a has rho_d = a / pi.
+// Reflected radiance = f_r * irradiance, irradiance = I cos(theta_l) / d^2 for a point lamp.
+#pragma once
+
+#include <array>
+#include <cmath>
+
+namespace toile {
+
+struct LafortuneLobe {
+  double cx = -1, cy = -1, cz = 1;  // -1, -1, 1: a mirror-direction lobe (Phong-like)
+  double k = 20;                    // the lobe exponent: ~5 matte paint to ~200 varnish
+};
+
+struct LafortuneMaterial {
+  std::array<double, 3> rho_d{0.2, 0.2, 0.2};  // diffuse BRDF, RGB (1/sr)
+  std::array<double, 3> rho_s{0.0, 0.0, 0.0};  // specular scale, RGB
+  LafortuneLobe lobe;
+};
+
+// The lobe term max(0, C . (v * l))^k, templated for automatic differentiation.
+template <typename T>
+T LafortuneLobeTerm(const T& cx, const T& cy, const T& cz, const T& k, const T* v, const T* l) {
+  using std::pow;
+  const T dot = cx * v[0] * l[0] + cy * v[1] * l[1] + cz * v[2] * l[2];
+  if (!(dot > T(0))) return T(0);
+  return pow(dot, k);
+}
+
+// f_r for one colour channel.
+inline double LafortuneBrdf(const LafortuneMaterial& m, int channel, const double* v, const double* l) {
+  return m.rho_d[channel] +
+         m.rho_s[channel] * LafortuneLobeTerm(m.lobe.cx, m.lobe.cy, m.lobe.cz, m.lobe.k, v, l);
+}
+
+// f_r for the three channels.
+inline std::array<double, 3> LafortuneBrdfRgb(const LafortuneMaterial& m, const double* v, const double* l) {
+  const double lobe = LafortuneLobeTerm(m.lobe.cx, m.lobe.cy, m.lobe.cz, m.lobe.k, v, l);
+  return {m.rho_d[0] + m.rho_s[0] * lobe, m.rho_d[1] + m.rho_s[1] * lobe, m.rho_d[2] + m.rho_s[2] * lobe};
+}
+
+}  // namespace toile

@@ -1,0 +1,328 @@
+#include "toile/core/image_io.h"
+
+#include <OpenEXR/ImfChannelList.h>
+#include <OpenEXR/ImfFrameBuffer.h>
+#include <OpenEXR/ImfHeader.h>
+#include <OpenEXR/ImfIO.h>
+#include <OpenEXR/ImfInputFile.h>
+#include <OpenEXR/ImfOutputFile.h>
+#include <OpenEXR/ImfStringAttribute.h>
+#include <Imath/half.h>
+
+#include <algorithm>
+#include <cstring>
+#include <exception>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "toile/core/log.h"
+
+namespace toile {
+namespace {
+
+constexpr uint8_t kPngMagic[] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+constexpr uint8_t kTiffMagicLe[] = {'I', 'I', 42, 0};
+constexpr uint8_t kTiffMagicBe[] = {'M', 'M', 0, 42};
+constexpr uint8_t kExrMagic[] = {0x76, 0x2f, 0x31, 0x01};
+
+bool StartsWith(const std::vector<uint8_t>& bytes, std::span<const uint8_t> magic) {
+  return bytes.size() >= magic.size() && std::equal(magic.begin(), magic.end(), bytes.begin());
+}
+
+std::string_view FormatName(ImageFormat format) {
+  switch (format) {
+    case ImageFormat::kPng: return "PNG";
+    case ImageFormat::kTiff: return "TIFF";
+    case ImageFormat::kExr: return "OpenEXR";
+  }
+  return "?";
+}
+
+Status CheckMagic(const std::filesystem::path& path, const std::vector<uint8_t>& bytes, ImageFormat format) {
+  bool ok = false;
+  switch (format) {
+    case ImageFormat::kPng: ok = StartsWith(bytes, kPngMagic); break;
+    case ImageFormat::kTiff: ok = StartsWith(bytes, kTiffMagicLe) || StartsWith(bytes, kTiffMagicBe); break;
+    case ImageFormat::kExr: ok = StartsWith(bytes, kExrMagic); break;
+  }
+  if (!ok) {
+    return MakeError(ErrorCode::kCorrupt, "'{}' is not a {} file ({} bytes, wrong signature)",
+                     path.string(), FormatName(format), bytes.size());
+  }
+  return Ok();
+}
+
+// Toile keeps RGB(A) in memory; OpenCV's codecs use BGR(A).
+cv::Mat SwapRedBlue(const cv::Mat& mat) {
+  cv::Mat out;
+  if (mat.channels() == 3) cv::cvtColor(mat, out, cv::COLOR_RGB2BGR);
+  else if (mat.channels() == 4) cv::cvtColor(mat, out, cv::COLOR_RGBA2BGRA);
+  else out = mat;
+  return out;
+}
+
+template <PixelType T>
+Status WriteEncoded(const std::filesystem::path& path, ConstImageView<T> image, Durability durability) {
+  TOILE_ASSIGN_OR_RETURN(ImageFormat format, FormatFromPath(path));
+  if (format == ImageFormat::kExr) {
+    return MakeError(ErrorCode::kInvalidArgument, "'{}': integer pixels cannot be written as OpenEXR; use WriteExr",
+                     path.string());
+  }
+  if (image.empty() || image.channels() == 2) {
+    return MakeError(ErrorCode::kInvalidArgument, "'{}': cannot encode a {}x{} image with {} channels",
+                     path.string(), image.width(), image.height(), image.channels());
+  }
+  std::vector<uint8_t> bytes;
+  try {
+    std::vector<int> params;
+    if (format == ImageFormat::kPng) params = {cv::IMWRITE_PNG_COMPRESSION, 3};
+    if (!cv::imencode(format == ImageFormat::kPng ? ".png" : ".tiff", SwapRedBlue(ToMat(image)), bytes, params)) {
+      return MakeError(ErrorCode::kIo, "encoding '{}' as {} failed", path.string(), FormatName(format));
+    }
+  } catch (const cv::Exception& e) {
+    return MakeError(ErrorCode::kIo, "encoding '{}': {}", path.string(), e.what());
+  }
+  return WriteFileAtomic(path, bytes, durability);
+}
+
+class MemoryOStream : public Imf::OStream {
+ public:
+  MemoryOStream() : Imf::OStream("memory") {}
+  void write(const char c[], int n) override {
+    if (position_ + n > bytes_.size()) bytes_.resize(position_ + n);
+    std::memcpy(bytes_.data() + position_, c, static_cast<size_t>(n));
+    position_ += static_cast<size_t>(n);
+  }
+  uint64_t tellp() override { return position_; }
+  void seekp(uint64_t pos) override { position_ = pos; }
+  std::vector<uint8_t> Take() { return std::move(bytes_); }
+
+ private:
+  std::vector<uint8_t> bytes_;
+  size_t position_ = 0;
+};
+
+class MemoryIStream : public Imf::IStream {
+ public:
+  MemoryIStream(const std::vector<uint8_t>& bytes, const std::string& name)
+      : Imf::IStream(name.c_str()), bytes_(bytes) {}
+  bool read(char c[], int n) override {
+    if (position_ + static_cast<size_t>(n) > bytes_.size()) {
+      throw std::runtime_error("unexpected end of file (truncated?)");
+    }
+    std::memcpy(c, bytes_.data() + position_, static_cast<size_t>(n));
+    position_ += static_cast<size_t>(n);
+    return position_ < bytes_.size();
+  }
+  uint64_t tellg() override { return position_; }
+  void seekg(uint64_t pos) override { position_ = pos; }
+
+ private:
+  const std::vector<uint8_t>& bytes_;
+  size_t position_ = 0;
+};
+
+Imf::Compression ToImf(ExrCompression compression) {
+  switch (compression) {
+    case ExrCompression::kNone: return Imf::NO_COMPRESSION;
+    case ExrCompression::kZip: return Imf::ZIP_COMPRESSION;
+    case ExrCompression::kZips: return Imf::ZIPS_COMPRESSION;
+    case ExrCompression::kPiz: return Imf::PIZ_COMPRESSION;
+    case ExrCompression::kRle: return Imf::RLE_COMPRESSION;
+    case ExrCompression::kB44: return Imf::B44_COMPRESSION;
+  }
+  return Imf::ZIP_COMPRESSION;
+}
+
+std::vector<std::string> DefaultChannelNames(int channels) {
+  switch (channels) {
+    case 1: return {"Y"};
+    case 2: return {"Y", "A"};
+    case 3: return {"R", "G", "B"};
+    default: return {"R", "G", "B", "A"};
+  }
+}
+
+}  // namespace
+
+Result<ImageFormat> FormatFromPath(const std::filesystem::path& path) {
+  std::string ext = path.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  if (ext == ".png") return ImageFormat::kPng;
+  if (ext == ".tif" || ext == ".tiff") return ImageFormat::kTiff;
+  if (ext == ".exr") return ImageFormat::kExr;
+  return MakeError(ErrorCode::kInvalidArgument,
+                   "'{}': unknown image extension '{}' (expected .png, .tif, .tiff or .exr)", path.string(), ext);
+}
+
+Result<AnyImage> ReadImage(const std::filesystem::path& path) {
+  TOILE_ASSIGN_OR_RETURN(ImageFormat format, FormatFromPath(path));
+  if (format == ImageFormat::kExr) {
+    TOILE_ASSIGN_OR_RETURN(ExrImage exr, ReadExr(path));
+    return AnyImage(std::move(exr.pixels));
+  }
+  TOILE_ASSIGN_OR_RETURN(auto bytes, ReadFileBytes(path));
+  TOILE_RETURN_IF_ERROR(CheckMagic(path, bytes, format));
+  cv::Mat decoded;
+  try {
+    decoded = cv::imdecode(bytes, cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception& e) {
+    return MakeError(ErrorCode::kCorrupt, "'{}': cannot decode: {}", path.string(), e.what());
+  }
+  if (decoded.empty()) {
+    return MakeError(ErrorCode::kCorrupt, "'{}': {} data cannot be decoded (truncated or damaged)",
+                     path.string(), FormatName(format));
+  }
+  cv::Mat rgb = SwapRedBlue(decoded);
+  switch (rgb.depth()) {
+    case CV_8U: {
+      TOILE_ASSIGN_OR_RETURN(auto image, CopyFromMat<uint8_t>(rgb));
+      return AnyImage(std::move(image));
+    }
+    case CV_16U: {
+      TOILE_ASSIGN_OR_RETURN(auto image, CopyFromMat<uint16_t>(rgb));
+      return AnyImage(std::move(image));
+    }
+    case CV_32F: {
+      TOILE_ASSIGN_OR_RETURN(auto image, CopyFromMat<float>(rgb));
+      return AnyImage(std::move(image));
+    }
+    default:
+      return MakeError(ErrorCode::kUnsupported, "'{}': pixel depth {} is not supported (8/16-bit or float)",
+                       path.string(), rgb.depth());
+  }
+}
+
+Status WriteImage(const std::filesystem::path& path, ConstImageView<uint8_t> image, Durability durability) {
+  return WriteEncoded(path, image, durability);
+}
+Status WriteImage(const std::filesystem::path& path, ConstImageView<uint16_t> image, Durability durability) {
+  return WriteEncoded(path, image, durability);
+}
+Status WriteImage(const std::filesystem::path& path, const AnyImage& image, Durability durability) {
+  return std::visit(
+      [&](const auto& im) -> Status {
+        using T = typename std::decay_t<decltype(im)>::value_type;
+        if constexpr (std::same_as<T, float>) {
+          ExrWriteOptions options;
+          options.durability = durability;
+          return WriteExr(path, im.view(), {}, options);
+        } else {
+          return WriteEncoded<T>(path, im.view(), durability);
+        }
+      },
+      image);
+}
+
+Result<std::vector<uint8_t>> EncodeExr(ConstImageView<float> image, const std::vector<std::string>& channel_names,
+                                       const ExrWriteOptions& options) {
+  std::vector<std::string> names = channel_names.empty() ? DefaultChannelNames(image.channels()) : channel_names;
+  if (static_cast<int>(names.size()) != image.channels()) {
+    return MakeError(ErrorCode::kInvalidArgument, "{} channel names given for an image of {} channels",
+                     names.size(), image.channels());
+  }
+  if (image.empty()) return MakeError(ErrorCode::kInvalidArgument, "cannot write an empty image as OpenEXR");
+  try {
+    Imf::Header header(image.width(), image.height());
+    header.compression() = ToImf(options.compression);
+    for (const auto& [key, value] : options.attributes) header.insert(key, Imf::StringAttribute(value));
+    Imf::PixelType type = options.pixel == ExrPixel::kHalf ? Imf::HALF : Imf::FLOAT;
+    for (const auto& name : names) header.channels().insert(name, Imf::Channel(type));
+    Imf::FrameBuffer frame_buffer;
+    // OpenEXR writes half only from half slices: convert into a packed buffer first.
+    std::vector<Imath::half> halves;
+    if (options.pixel == ExrPixel::kHalf) {
+      halves.resize(image.pixel_count() * image.channels());
+      for (int y = 0; y < image.height(); ++y) {
+        const float* row = image.row(y);
+        Imath::half* out = halves.data() + static_cast<size_t>(y) * image.width() * image.channels();
+        for (int i = 0; i < image.width() * image.channels(); ++i) out[i] = Imath::half(row[i]);
+      }
+      const size_t xstride = sizeof(Imath::half) * image.channels();
+      const size_t ystride = xstride * image.width();
+      for (int c = 0; c < image.channels(); ++c) {
+        frame_buffer.insert(names[c], Imf::Slice(Imf::HALF, reinterpret_cast<char*>(halves.data() + c), xstride, ystride));
+      }
+    } else {
+      const size_t xstride = sizeof(float) * image.channels();
+      const size_t ystride = sizeof(float) * image.row_stride();
+      for (int c = 0; c < image.channels(); ++c) {
+        frame_buffer.insert(names[c], Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(const_cast<float*>(image.data() + c)),
+                                                 xstride, ystride));
+      }
+    }
+    MemoryOStream stream;
+    {
+      Imf::OutputFile file(stream, header);
+      file.setFrameBuffer(frame_buffer);
+      file.writePixels(image.height());
+    }
+    return stream.Take();
+  } catch (const std::exception& e) {
+    return MakeError(ErrorCode::kIo, "encoding OpenEXR: {}", e.what());
+  }
+}
+
+Status WriteExr(const std::filesystem::path& path, ConstImageView<float> image,
+                const std::vector<std::string>& channel_names, const ExrWriteOptions& options) {
+  auto bytes = EncodeExr(image, channel_names, options);
+  if (!bytes) return std::unexpected(bytes.error().WithContext(fmt::format("writing '{}'", path.string())));
+  return WriteFileAtomic(path, *bytes, options.durability);
+}
+
+Result<ExrImage> ReadExr(const std::filesystem::path& path, const std::vector<std::string>& channels) {
+  TOILE_ASSIGN_OR_RETURN(auto bytes, ReadFileBytes(path));
+  TOILE_RETURN_IF_ERROR(CheckMagic(path, bytes, ImageFormat::kExr));
+  try {
+    MemoryIStream stream(bytes, path.string());
+    Imf::InputFile file(stream);
+    const Imf::Header& header = file.header();
+    const Imath::Box2i window = header.dataWindow();
+    const int width = window.max.x - window.min.x + 1;
+    const int height = window.max.y - window.min.y + 1;
+    std::vector<std::string> names = channels;
+    if (names.empty()) {
+      for (auto it = header.channels().begin(); it != header.channels().end(); ++it) names.push_back(it.name());
+      // Present colour channels in R, G, B, A order rather than OpenEXR's alphabetical one.
+      static const std::vector<std::string> kRgba = {"R", "G", "B", "A"};
+      if (std::all_of(names.begin(), names.end(),
+                      [](const std::string& n) { return std::find(kRgba.begin(), kRgba.end(), n) != kRgba.end(); })) {
+        std::sort(names.begin(), names.end(), [](const std::string& a, const std::string& b) {
+          return std::find(kRgba.begin(), kRgba.end(), a) < std::find(kRgba.begin(), kRgba.end(), b);
+        });
+      }
+    }
+    if (names.empty() || names.size() > static_cast<size_t>(kMaxChannels)) {
+      return MakeError(ErrorCode::kUnsupported, "'{}' has {} channels; 1 to {} can be read into one image",
+                       path.string(), names.size(), kMaxChannels);
+    }
+    for (const auto& name : names) {
+      if (!header.channels().findChannel(name)) {
+        return MakeError(ErrorCode::kNotFound, "'{}' has no channel '{}'", path.string(), name);
+      }
+    }
+    ExrImage result;
+    result.pixels = Image<float>(width, height, static_cast<int>(names.size()));
+    result.channel_names = names;
+    Imf::FrameBuffer frame_buffer;
+    const size_t xstride = sizeof(float) * names.size();
+    const size_t ystride = xstride * width;
+    char* base = reinterpret_cast<char*>(result.pixels.data()) -
+                 (static_cast<ptrdiff_t>(window.min.x) * xstride + static_cast<ptrdiff_t>(window.min.y) * ystride);
+    for (size_t c = 0; c < names.size(); ++c) {
+      frame_buffer.insert(names[c], Imf::Slice(Imf::FLOAT, base + c * sizeof(float), xstride, ystride));
+    }
+    file.setFrameBuffer(frame_buffer);
+    file.readPixels(window.min.y, window.max.y);
+    for (auto it = header.begin(); it != header.end(); ++it) {
+      if (const auto* text = dynamic_cast<const Imf::StringAttribute*>(&it.attribute())) {
+        result.attributes[it.name()] = text->value();
+      }
+    }
+    return result;
+  } catch (const std::exception& e) {
+    return MakeError(ErrorCode::kCorrupt, "'{}': cannot read OpenEXR: {}", path.string(), e.what());
+  }
+}
+
+}  // namespace toile

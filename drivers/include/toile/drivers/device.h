@@ -1,0 +1,58 @@
+// What every device shares: an identity for messages, a health check, and reconnection.
+// Every operation that can fail returns Status/Result; every blocking call takes a timeout and
+// a std::stop_token through which another thread cancels it (ErrorCode::kCancelled).
+#pragma once
+
+#include <chrono>
+#include <stop_token>
+#include <string>
+
+#include "toile/core/config.h"
+#include "toile/core/error.h"
+
+namespace toile::drivers {
+
+using Milliseconds = std::chrono::milliseconds;
+
+struct DeviceIdentity {
+  std::string driver;   // registry name: "sim", "aravis", "v4l2", "lightcrafter", "modbus-tcp"...
+  std::string vendor;
+  std::string model;
+  std::string serial;
+  std::string address;  // where it is reached: "127.0.0.1:3956", "/dev/video0", "usb 1-2"
+
+  // "aravis camera Aravis Fake (serial GV01) at 127.0.0.1", for error messages and logs.
+  std::string Describe(std::string_view kind) const;
+};
+
+enum class TriggerMode { kFreeRun, kSoftware, kHardware };
+
+}  // namespace toile::drivers
+
+template <>
+struct toile::EnumNames<toile::drivers::TriggerMode> {
+  static constexpr std::pair<toile::drivers::TriggerMode, std::string_view> kValues[] = {
+      {toile::drivers::TriggerMode::kFreeRun, "free-run"},
+      {toile::drivers::TriggerMode::kSoftware, "software"},
+      {toile::drivers::TriggerMode::kHardware, "hardware"}};
+};
+
+namespace toile::drivers {
+
+class Device {
+ public:
+  virtual ~Device() = default;
+  virtual DeviceIdentity Identity() const = 0;
+  // A cheap round trip that proves the device still answers; kDisconnected when it is gone.
+  virtual Status CheckHealth() = 0;
+  // Closes and reopens the device, then applies the settings it had. kDisconnected while it is
+  // still absent, so callers retry with backoff.
+  virtual Status Reconnect(Milliseconds timeout, std::stop_token stop = {}) = 0;
+};
+
+// Helpers for drivers: the error a cancelled or timed-out blocking call returns.
+Error CancelledError(std::string_view device, std::string_view operation);
+Error TimeoutError(std::string_view device, std::string_view operation, Milliseconds timeout);
+
+}  // namespace toile::drivers
+

@@ -1,0 +1,70 @@
+// Creates devices from their driver name and their configuration section:
+//
+//   DeviceRegistry registry;
+//   RegisterSimDrivers(registry);               // each driver module offers one such function
+//   auto camera = registry.CreateCamera(config_node);   // node holds `driver: aravis` and its keys
+//
+// Registration is explicit (no static initialisers), so a program holds exactly the drivers it links.
+#pragma once
+
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "toile/core/config.h"
+#include "toile/drivers/camera.h"
+#include "toile/drivers/light_arm.h"
+#include "toile/drivers/projector.h"
+
+namespace toile::drivers {
+
+enum class DeviceKind { kCamera, kProjector, kLightArm };
+std::string_view ToString(DeviceKind kind);
+
+template <typename D>
+using DeviceFactory = std::function<Result<std::unique_ptr<D>>(const ConfigNode& section)>;
+
+class DeviceRegistry {
+ public:
+  Status RegisterCamera(std::string driver, std::string description, DeviceFactory<Camera> factory);
+  Status RegisterProjector(std::string driver, std::string description, DeviceFactory<Projector> factory);
+  Status RegisterLightArm(std::string driver, std::string description, DeviceFactory<LightArm> factory);
+
+  // `section` is a mapping with a `driver` key naming a registered driver; the driver reads the
+  // rest. Errors name the config key and line and, for an unknown driver, list the known ones.
+  Result<std::unique_ptr<Camera>> CreateCamera(const ConfigNode& section) const;
+  Result<std::unique_ptr<Projector>> CreateProjector(const ConfigNode& section) const;
+  Result<std::unique_ptr<LightArm>> CreateLightArm(const ConfigNode& section) const;
+
+  struct DriverInfo {
+    std::string name;
+    std::string description;
+  };
+  std::vector<DriverInfo> Drivers(DeviceKind kind) const;
+
+ private:
+  template <typename D>
+  struct Entry {
+    std::string description;
+    DeviceFactory<D> factory;
+  };
+  template <typename D>
+  using Table = std::map<std::string, Entry<D>, std::less<>>;
+
+  template <typename D>
+  static Status Register(Table<D>& table, DeviceKind kind, std::string driver, std::string description,
+                         DeviceFactory<D> factory);
+  template <typename D>
+  static Result<std::unique_ptr<D>> Create(const Table<D>& table, DeviceKind kind, const ConfigNode& section);
+
+  Table<Camera> cameras_;
+  Table<Projector> projectors_;
+  Table<LightArm> light_arms_;
+};
+
+// Reads the `driver` key of a device section.
+Result<std::string> DriverName(const ConfigNode& section);
+
+}  // namespace toile::drivers

@@ -1,0 +1,98 @@
+#include "toile/drivers/registry.h"
+
+#include "toile/core/log.h"
+
+namespace toile::drivers {
+
+std::string_view ToString(DeviceKind kind) {
+  switch (kind) {
+    case DeviceKind::kCamera: return "camera";
+    case DeviceKind::kProjector: return "projector";
+    case DeviceKind::kLightArm: return "light arm";
+  }
+  return "device";
+}
+
+Result<std::string> DriverName(const ConfigNode& section) {
+  if (!section.yaml().IsMap()) {
+    return std::unexpected(section.MakeError(ErrorCode::kInvalidArgument, "a device section must be a mapping"));
+  }
+  ConfigNode driver = section.Child("driver");
+  if (!driver.defined()) {
+    return std::unexpected(section.MakeError(ErrorCode::kNotFound, "missing required key 'driver'"));
+  }
+  std::string name;
+  TOILE_RETURN_IF_ERROR(ReadScalar(driver, name));
+  return name;
+}
+
+template <typename D>
+Status DeviceRegistry::Register(Table<D>& table, DeviceKind kind, std::string driver, std::string description,
+                                DeviceFactory<D> factory) {
+  if (driver.empty() || !factory) {
+    return MakeError(ErrorCode::kInvalidArgument, "a {} driver needs a name and a factory", ToString(kind));
+  }
+  if (table.contains(driver)) {
+    return MakeError(ErrorCode::kInvalidArgument, "{} driver '{}' is registered twice", ToString(kind), driver);
+  }
+  table.emplace(std::move(driver), Entry<D>{std::move(description), std::move(factory)});
+  return Ok();
+}
+
+template <typename D>
+Result<std::unique_ptr<D>> DeviceRegistry::Create(const Table<D>& table, DeviceKind kind, const ConfigNode& section) {
+  TOILE_ASSIGN_OR_RETURN(std::string driver, DriverName(section));
+  auto it = table.find(driver);
+  if (it == table.end()) {
+    std::string known;
+    for (const auto& [name, entry] : table) known += (known.empty() ? "" : ", ") + name;
+    return std::unexpected(section.Child("driver").MakeError(
+        ErrorCode::kNotFound, fmt::format("no {} driver '{}' in this build (available: {})", ToString(kind), driver,
+                                          known.empty() ? "none" : known)));
+  }
+  auto device = it->second.factory(section);
+  if (!device) {
+    return std::unexpected(device.error().WithContext(fmt::format("opening {} '{}'", ToString(kind), driver)));
+  }
+  if (!*device) {
+    return MakeError(ErrorCode::kInternal, "{} driver '{}' returned no device", ToString(kind), driver);
+  }
+  Logger("drivers")->info("opened {}", (*device)->Identity().Describe(ToString(kind)));
+  return device;
+}
+
+Status DeviceRegistry::RegisterCamera(std::string driver, std::string description, DeviceFactory<Camera> factory) {
+  return Register(cameras_, DeviceKind::kCamera, std::move(driver), std::move(description), std::move(factory));
+}
+Status DeviceRegistry::RegisterProjector(std::string driver, std::string description,
+                                         DeviceFactory<Projector> factory) {
+  return Register(projectors_, DeviceKind::kProjector, std::move(driver), std::move(description), std::move(factory));
+}
+Status DeviceRegistry::RegisterLightArm(std::string driver, std::string description, DeviceFactory<LightArm> factory) {
+  return Register(light_arms_, DeviceKind::kLightArm, std::move(driver), std::move(description), std::move(factory));
+}
+
+Result<std::unique_ptr<Camera>> DeviceRegistry::CreateCamera(const ConfigNode& section) const {
+  return Create(cameras_, DeviceKind::kCamera, section);
+}
+Result<std::unique_ptr<Projector>> DeviceRegistry::CreateProjector(const ConfigNode& section) const {
+  return Create(projectors_, DeviceKind::kProjector, section);
+}
+Result<std::unique_ptr<LightArm>> DeviceRegistry::CreateLightArm(const ConfigNode& section) const {
+  return Create(light_arms_, DeviceKind::kLightArm, section);
+}
+
+std::vector<DeviceRegistry::DriverInfo> DeviceRegistry::Drivers(DeviceKind kind) const {
+  std::vector<DriverInfo> out;
+  auto collect = [&](const auto& table) {
+    for (const auto& [name, entry] : table) out.push_back({name, entry.description});
+  };
+  switch (kind) {
+    case DeviceKind::kCamera: collect(cameras_); break;
+    case DeviceKind::kProjector: collect(projectors_); break;
+    case DeviceKind::kLightArm: collect(light_arms_); break;
+  }
+  return out;
+}
+
+}  // namespace toile::drivers

@@ -1,0 +1,3 @@
+add_subdirectory(build)
+add_subdirectory(core)
+add_subdirectory(drivers)

@@ -1,0 +1,17 @@
+# Builds TARGET in BUILD_DIR; EXPECT is pass or fail; on failure the output must match PATTERN.
+execute_process(COMMAND ${CMAKE_COMMAND} --build ${BUILD_DIR} --target ${TARGET}
+                RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+set(log "${out}${err}")
+if(EXPECT STREQUAL "pass")
+  if(NOT rc EQUAL 0)
+    message(FATAL_ERROR "${TARGET} should build but failed:\n${log}")
+  endif()
+else()
+  if(rc EQUAL 0)
+    message(FATAL_ERROR "${TARGET} built although its dependency is not declared")
+  endif()
+  string(FIND "${log}" "${PATTERN}" found)
+  if(found EQUAL -1)
+    message(FATAL_ERROR "${TARGET} failed, but not for the expected reason ('${PATTERN}'):\n${log}")
+  endif()
+endif()

@@ -1,0 +1,10 @@
+toile_add_test(core
+  SOURCES
+    camera_model_test.cc
+    config_test.cc
+    geometry_test.cc
+    image_test.cc
+    log_test.cc
+    recording_test.cc
+  LIBS
+    toile::core opencv_calib3d opencv_imgproc opencv_imgcodecs)
