@@ -4,6 +4,7 @@ toile_add_library(core
     src/config.cc
     src/error.cc
     src/files.cc
+    src/heightfield.cc
     src/image.cc
     src/image_io.cc
     src/log.cc

@@ -1,5 +1,11 @@
 # The simulated rig (issue 3): synthetic painting and ground truth, Embree capture renderer,
 # sensor model, simulated devices implementing the drivers interfaces.
-add_library(toile_sim INTERFACE)
-add_library(toile::sim ALIAS toile_sim)
-target_link_libraries(toile_sim INTERFACE toile::core toile::drivers)
+toile_add_library(sim
+  SOURCES
+    src/capture.cc
+    src/painting.cc
+    src/rig.cc
+  PUBLIC_LIBS
+    toile::core toile::drivers
+  PRIVATE_LIBS
+    embree TBB::tbb opencv_aruco opencv_imgproc)

@@ -1,0 +1,82 @@
+// The capture renderer: the simulated scene (the painting's heightfield with its frame and the
+// wall, and the calibration targets) ray-traced with Embree 3 from the camera, lit by the
+// projector (a textured point light), the lamp on the arm (a point light) and stray ambient
+// light, with shadows, Lafortune shading and stratified supersampling; then the sensor model
+// turns radiance into a frame.
+#pragma once
+
+#include <memory>
+#include <optional>
+
+#include "toile/core/camera_model.h"
+#include "toile/core/image.h"
+#include "toile/sim/painting.h"
+#include "toile/sim/rig.h"
+
+namespace toile::sim {
+
+// What lights the scene for one capture.
+struct Lighting {
+  // The projector's emitted light per pixel, linear, 1 = full white (nullptr: projector dark).
+  const Image<float>* projector = nullptr;
+  bool lamp_on = false;
+  Point3<frame::Rig> lamp_position;
+  double lamp_intensity_w_sr = 0;
+  double ambient_irradiance = 0;
+};
+
+// Which targets stand in the scene (they occlude the painting).
+struct TargetState {
+  std::optional<Rigid3<frame::Rig, frame::Board>> board;  // rig_from_board, or no board
+  bool sphere = false;
+  bool white_target = false;
+};
+
+struct RenderStats {
+  uint64_t rays = 0;  // primary and shadow rays traced
+  double seconds = 0;
+  double rays_per_second() const { return seconds > 0 ? rays / seconds : 0; }
+};
+
+class CaptureRenderer {
+ public:
+  static Result<std::unique_ptr<CaptureRenderer>> Create(const SimRigOptions& rig, std::shared_ptr<const Painting> painting);
+  ~CaptureRenderer();
+  CaptureRenderer(const CaptureRenderer&) = delete;
+  CaptureRenderer& operator=(const CaptureRenderer&) = delete;
+
+  Status SetTargets(const TargetState& targets);
+  const TargetState& targets() const;
+
+  // Mean radiance (W m^-2 sr^-1) over each pixel's stratified samples, RGB. `sample_key` seeds
+  // the jitter (same key, same image).
+  Image<float> RenderRadiance(const Lighting& lighting, uint64_t sample_key, RenderStats* stats = nullptr) const;
+
+  const SimRigOptions& rig() const;
+  const Painting& painting() const;
+  const PinholeCamera<frame::Camera>& camera() const;
+  const PinholeCamera<frame::Projector>& projector() const;
+  const Rigid3<frame::Rig, frame::Camera>& rig_from_camera() const;
+  const Rigid3<frame::Rig, frame::Projector>& rig_from_projector() const;
+  const Rigid3<frame::Rig, frame::Canvas>& rig_from_canvas() const;
+  // The board's texture (albedo, one channel) and its size in mm, for the calibration work.
+  const Image<float>& board_texture() const;
+  double board_width_mm() const;
+  double board_height_mm() const;
+
+ private:
+  struct Impl;
+  explicit CaptureRenderer(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+// The projector's emitted light for an 8-bit pattern: gamma, black level, defocus blur.
+Image<float> ProjectorEmission(ConstImageView<uint8_t> pattern, const SimProjectorOptions& projector);
+
+// The sensor: radiance -> electrons (shot noise) -> read noise -> gain -> full well and range
+// clipping -> quantisation -> optional gamma. Mono sensors average R, G and B. 8-bit output
+// gives u8 pixels, deeper output u16 holding `bit_depth` bits. `noise_key` seeds the noise.
+AnyImage Expose(const Image<float>& radiance, const SensorOptions& sensor, double exposure_us, double gain_db,
+                uint64_t noise_key);
+
+}  // namespace toile::sim

@@ -1,0 +1,283 @@
+// The simulated rig: where the painting, camera, projector, light arm and calibration targets
+// are, and how the lamp and the sensor behave. Read from etc/sim-rig.yaml (docs/simulation.md).
+// Every pose is given in the rig frame (z up from the table, mm).
+#pragma once
+
+#include <array>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "toile/core/camera_model.h"
+#include "toile/core/config.h"
+#include "toile/core/geometry.h"
+#include "toile/drivers/light_arm.h"
+#include "toile/sim/painting.h"
+
+namespace toile::sim {
+
+// A device pose by look-at: the device's z axis points from `position_mm` to `look_at_mm`, its
+// y axis points down the image, away from `up`.
+struct LookAtPose {
+  std::array<double, 3> position_mm{0, 0, 500};
+  std::array<double, 3> look_at_mm{0, 0, 0};
+  std::array<double, 3> up{0, 1, 0};
+  double roll_deg = 0;  // about the viewing axis, after look-at
+
+  template <typename V>
+  void Fields(V& v) {
+    v("position_mm", position_mm);
+    v("look_at_mm", look_at_mm);
+    v("up", up);
+    v("roll_deg", roll_deg);
+  }
+  Status Validate() const;
+  template <typename F>
+  Rigid3<frame::Rig, F> RigFrom() const;
+};
+
+struct IntrinsicsOptions {
+  int width = 1280;
+  int height = 1024;
+  double fx = 4450, fy = 4450;
+  std::optional<double> cx, cy;  // default: the image centre
+  std::array<double, 5> distortion{0, 0, 0, 0, 0};  // k1, k2, p1, p2, k3
+
+  template <typename V>
+  void Fields(V& v) {
+    v("width", width);
+    v("height", height);
+    v("fx", fx);
+    v("fy", fy);
+    v("cx", cx);
+    v("cy", cy);
+    v("distortion", distortion);
+  }
+  Status Validate() const;
+  PinholeIntrinsics ToIntrinsics() const;
+};
+
+// The sensor: photons to electrons to digital numbers.
+struct SensorOptions {
+  int bit_depth = 12;                 // 8, 10, 12, 14 or 16
+  double full_well_e = 20000;         // electrons at saturation
+  double read_noise_e = 3;            // RMS electrons
+  double dark_level_dn = 64;          // black offset in DN
+  double electrons_per_radiance_us = 0.08;  // sensitivity: e- per (W m^-2 sr^-1) per microsecond
+  double gamma = 1.0;                 // 1: raw linear; 2.2: a UVC-like camera's encoded output
+  bool noise = true;
+  bool color = false;                 // RGB frames (a colour camera) or mono
+
+  template <typename V>
+  void Fields(V& v) {
+    v("bit_depth", bit_depth);
+    v("full_well_e", full_well_e);
+    v("read_noise_e", read_noise_e);
+    v("dark_level_dn", dark_level_dn);
+    v("electrons_per_radiance_us", electrons_per_radiance_us);
+    v("gamma", gamma);
+    v("noise", noise);
+    v("color", color);
+  }
+  Status Validate() const;
+  double max_dn() const { return double((1 << bit_depth) - 1); }
+  // Electrons per DN at 0 dB gain: full well maps to the top of the range above the dark level.
+  double electrons_per_dn() const { return full_well_e / (max_dn() - dark_level_dn); }
+};
+
+struct SimCameraOptions {
+  IntrinsicsOptions intrinsics;
+  LookAtPose pose{{0, 0, 470}, {0, 0, 0}, {0, 1, 0}, 0};
+  SensorOptions sensor;
+  int samples_per_pixel = 4;  // stratified: 1, 4, 9, 16 ...
+  double frame_interval_ms = 0;  // minimum time between frames (0: as fast as rendering)
+
+  template <typename V>
+  void Fields(V& v) {
+    v("intrinsics", intrinsics);
+    v("pose", pose);
+    v("sensor", sensor);
+    v("samples_per_pixel", samples_per_pixel);
+    v("frame_interval_ms", frame_interval_ms);
+  }
+  Status Validate() const;
+};
+
+struct SimProjectorOptions {
+  IntrinsicsOptions intrinsics{1280, 800, 2600, 2600, std::nullopt, std::nullopt, {0, 0, 0, 0, 0}};
+  LookAtPose pose{{160, 0, 430}, {0, 0, 0}, {0, 1, 0}, 0};
+  double intensity_w_sr = 5;  // radiant intensity of a full-white pixel, on axis
+  double black_level = 0.002;  // light leaking through black pixels, as a fraction of white
+  double gamma = 1.0;          // pattern value -> emitted light
+  double blur_px = 0.3;        // defocus, Gaussian sigma in projector pixels (0: sharp)
+
+  template <typename V>
+  void Fields(V& v) {
+    v("intrinsics", intrinsics);
+    v("pose", pose);
+    v("intensity_w_sr", intensity_w_sr);
+    v("black_level", black_level);
+    v("gamma", gamma);
+    v("blur_px", blur_px);
+  }
+  Status Validate() const;
+};
+
+// The light arm: a lamp on a radius about a pivot; commanded azimuth/elevation move it over the
+// hemisphere. The model the calibration recovers: rig_from_arm, radius, offsets, scale, lamp offset.
+struct SimArmOptions {
+  std::array<double, 3> pivot_mm{0, 0, 0};        // rig_from_arm translation
+  std::array<double, 3> pivot_rotation{0, 0, 0};  // rig_from_arm rotation vector (rad)
+  double radius_mm = 400;
+  double azimuth_offset_deg = 0;    // true = scale * commanded + offset
+  double elevation_offset_deg = 0;
+  double azimuth_scale = 1;
+  double elevation_scale = 1;
+  double lamp_offset_mm = 0;        // lamp beyond the radius, along the arm
+  double lamp_intensity_w_sr = 10;  // at intensity 1
+  double lamp_radius_mm = 4;        // emitter size (seen in the chrome sphere)
+  double speed_deg_s = 90;
+  double acceleration_deg_s2 = 360;
+  double settle_ms = 150;
+  drivers::ArmLimits limits{-180, 180, 5, 90};
+
+  template <typename V>
+  void Fields(V& v) {
+    v("pivot_mm", pivot_mm);
+    v("pivot_rotation", pivot_rotation);
+    v("radius_mm", radius_mm);
+    v("azimuth_offset_deg", azimuth_offset_deg);
+    v("elevation_offset_deg", elevation_offset_deg);
+    v("azimuth_scale", azimuth_scale);
+    v("elevation_scale", elevation_scale);
+    v("lamp_offset_mm", lamp_offset_mm);
+    v("lamp_intensity_w_sr", lamp_intensity_w_sr);
+    v("lamp_radius_mm", lamp_radius_mm);
+    v("speed_deg_s", speed_deg_s);
+    v("acceleration_deg_s2", acceleration_deg_s2);
+    v("settle_ms", settle_ms);
+    v("limits", limits);
+  }
+  Status Validate() const;
+  Rigid3<frame::Rig, frame::Arm> RigFromArm() const;
+  // The lamp's position for a commanded arm position.
+  Point3<frame::Rig> LampPosition(const drivers::ArmPosition& commanded) const;
+};
+
+// Where the painting hangs in the rig.
+struct SimPaintingPlacement {
+  std::array<double, 2> offset_mm{0, 0};  // canvas centre in the rig's xy plane
+  double tilt_deg = 0;                    // rotation about the rig's x axis
+  double tilt_axis_deg = 0;               // direction of that axis in the xy plane
+  double rotation_deg = 0;                // about the rig's z axis
+
+  template <typename V>
+  void Fields(V& v) {
+    v("offset_mm", offset_mm);
+    v("tilt_deg", tilt_deg);
+    v("tilt_axis_deg", tilt_axis_deg);
+    v("rotation_deg", rotation_deg);
+  }
+  Status Validate() const;
+};
+
+enum class BoardType { kCheckerboard, kCharuco };
+
+struct BoardOptions {
+  BoardType type = BoardType::kCharuco;
+  int squares_x = 9;
+  int squares_y = 7;
+  double square_mm = 10;
+  double marker_mm = 7;   // ChArUco only
+  std::string dictionary = "DICT_5X5_100";
+  double black_albedo = 0.04;
+  double white_albedo = 0.85;
+
+  template <typename V>
+  void Fields(V& v) {
+    v("type", type);
+    v("squares_x", squares_x);
+    v("squares_y", squares_y);
+    v("square_mm", square_mm);
+    v("marker_mm", marker_mm);
+    v("dictionary", dictionary);
+    v("black_albedo", black_albedo);
+    v("white_albedo", white_albedo);
+  }
+  Status Validate() const;
+};
+
+// A rigid pose given as a rotation vector (rad) and a translation (mm): rig_from_target.
+struct RigidPoseOptions {
+  std::array<double, 3> rotation{0, 0, 0};
+  std::array<double, 3> translation_mm{0, 0, 0};
+
+  template <typename V>
+  void Fields(V& v) {
+    v("rotation", rotation);
+    v("translation_mm", translation_mm);
+  }
+  Status Validate() const { return Ok(); }
+  template <typename F>
+  Rigid3<frame::Rig, F> RigFrom() const {
+    return Rigid3<frame::Rig, F>::FromRodrigues({rotation[0], rotation[1], rotation[2]},
+                                                {translation_mm[0], translation_mm[1], translation_mm[2]});
+  }
+};
+
+struct TargetsOptions {
+  BoardOptions board;
+  std::vector<RigidPoseOptions> board_poses;  // the poses of the calibration plan
+  std::array<double, 3> sphere_center_mm{0, 0, 15};
+  double sphere_radius_mm = 12.5;
+  std::array<double, 3> white_target_center_mm{0, 0, 2};
+  double white_target_size_mm = 80;
+  double white_target_albedo = 0.99;
+
+  template <typename V>
+  void Fields(V& v) {
+    v("board", board);
+    v("board_poses", board_poses);
+    v("sphere_center_mm", sphere_center_mm);
+    v("sphere_radius_mm", sphere_radius_mm);
+    v("white_target_center_mm", white_target_center_mm);
+    v("white_target_size_mm", white_target_size_mm);
+    v("white_target_albedo", white_target_albedo);
+  }
+  Status Validate() const;
+};
+
+struct SimRigOptions {
+  uint64_t noise_seed = 1;
+  double ambient_irradiance = 0.05;  // stray light on every surface, W/m^2
+  PaintingOptions painting;
+  SimPaintingPlacement placement;
+  SimCameraOptions camera;
+  SimProjectorOptions projector;
+  SimArmOptions arm;
+  TargetsOptions targets;
+
+  template <typename V>
+  void Fields(V& v) {
+    v("noise_seed", noise_seed);
+    v("ambient_irradiance", ambient_irradiance);
+    v("painting", painting);
+    v("placement", placement);
+    v("camera", camera);
+    v("projector", projector);
+    v("arm", arm);
+    v("targets", targets);
+  }
+  Status Validate() const;
+  Rigid3<frame::Rig, frame::Canvas> RigFromCanvas(const Painting& painting) const;
+};
+
+Result<SimRigOptions> LoadSimRig(const std::filesystem::path& path);
+
+}  // namespace toile::sim
+
+template <>
+struct toile::EnumNames<toile::sim::BoardType> {
+  static constexpr std::pair<toile::sim::BoardType, std::string_view> kValues[] = {
+      {toile::sim::BoardType::kCheckerboard, "checkerboard"}, {toile::sim::BoardType::kCharuco, "charuco"}};
+};

@@ -1,0 +1,516 @@
+#include "toile/sim/capture.h"
+
+#include <embree3/rtcore.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <numbers>
+#include <opencv2/aruco.hpp>
+#include <opencv2/aruco/charuco.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "toile/core/lafortune.h"
+#include "toile/core/log.h"
+#include "toile/sim/random.h"
+
+namespace toile::sim {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+constexpr double kMm2ToM2 = 1e-6;  // irradiance = I / d^2 with d in metres
+constexpr float kRayEpsilonMm = 1e-3f;
+
+enum class Surface { kPainting, kWall, kBoard, kSphere, kWhiteTarget };
+
+Result<cv::Ptr<cv::aruco::Dictionary>> DictionaryByName(const std::string& name) {
+  static const std::map<std::string, cv::aruco::PREDEFINED_DICTIONARY_NAME> kNames = {
+      {"DICT_4X4_50", cv::aruco::DICT_4X4_50},   {"DICT_4X4_100", cv::aruco::DICT_4X4_100},
+      {"DICT_4X4_250", cv::aruco::DICT_4X4_250}, {"DICT_5X5_50", cv::aruco::DICT_5X5_50},
+      {"DICT_5X5_100", cv::aruco::DICT_5X5_100}, {"DICT_5X5_250", cv::aruco::DICT_5X5_250},
+      {"DICT_6X6_50", cv::aruco::DICT_6X6_50},   {"DICT_6X6_100", cv::aruco::DICT_6X6_100},
+      {"DICT_6X6_250", cv::aruco::DICT_6X6_250}, {"DICT_7X7_100", cv::aruco::DICT_7X7_100}};
+  auto it = kNames.find(name);
+  if (it == kNames.end()) {
+    std::string known;
+    for (const auto& [n, v] : kNames) known += (known.empty() ? "" : ", ") + n;
+    return MakeError(ErrorCode::kInvalidArgument, "targets.board.dictionary = '{}': not one of {}", name, known);
+  }
+  return cv::aruco::getPredefinedDictionary(it->second);
+}
+
+// The board's albedo texture at 20 texels per mm... bounded to 4096 on a side.
+Result<Image<float>> MakeBoardTexture(const BoardOptions& board) {
+  const double width_mm = board.squares_x * board.square_mm, height_mm = board.squares_y * board.square_mm;
+  const double texels_per_mm = std::min(20.0, 4096.0 / std::max(width_mm, height_mm));
+  const int w = std::max(16, int(std::lround(width_mm * texels_per_mm)));
+  const int h = std::max(16, int(std::lround(height_mm * texels_per_mm)));
+  cv::Mat drawn;
+  if (board.type == BoardType::kCharuco) {
+    TOILE_ASSIGN_OR_RETURN(auto dictionary, DictionaryByName(board.dictionary));
+    auto charuco = cv::aruco::CharucoBoard::create(board.squares_x, board.squares_y, float(board.square_mm),
+                                                   float(board.marker_mm), dictionary);
+    charuco->draw(cv::Size(w, h), drawn, 0, 1);
+  } else {
+    drawn = cv::Mat(h, w, CV_8U);
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        const int sx = int(x / double(w) * board.squares_x), sy = int(y / double(h) * board.squares_y);
+        drawn.at<uint8_t>(y, x) = ((sx + sy) % 2 == 0) ? 0 : 255;
+      }
+  }
+  Image<float> texture(drawn.cols, drawn.rows, 1);
+  for (int y = 0; y < drawn.rows; ++y)
+    for (int x = 0; x < drawn.cols; ++x)
+      texture(x, y) = static_cast<float>(drawn.at<uint8_t>(y, x) > 127 ? board.white_albedo : board.black_albedo);
+  return texture;
+}
+
+template <typename F>
+float BilinearSample(const Image<float>& image, double x, double y, int channel) {
+  x = std::clamp(x, 0.0, double(image.width() - 1));
+  y = std::clamp(y, 0.0, double(image.height() - 1));
+  const int x0 = std::min(int(x), image.width() - 2 < 0 ? 0 : image.width() - 2);
+  const int y0 = std::min(int(y), image.height() - 2 < 0 ? 0 : image.height() - 2);
+  const int x1 = std::min(x0 + 1, image.width() - 1), y1 = std::min(y0 + 1, image.height() - 1);
+  const double fx = x - x0, fy = y - y0;
+  const auto v = [&](int xx, int yy) { return double(image(xx, yy, channel)); };
+  return static_cast<float>((1 - fy) * ((1 - fx) * v(x0, y0) + fx * v(x1, y0)) + fy * ((1 - fx) * v(x0, y1) + fx * v(x1, y1)));
+}
+
+}  // namespace
+
+struct CaptureRenderer::Impl {
+  SimRigOptions rig;
+  std::shared_ptr<const Painting> painting;
+  PinholeCamera<frame::Camera> camera;
+  PinholeCamera<frame::Projector> projector;
+  Rigid3<frame::Rig, frame::Camera> rig_from_camera;
+  Rigid3<frame::Rig, frame::Projector> rig_from_projector;
+  Rigid3<frame::Projector, frame::Rig> projector_from_rig;
+  Rigid3<frame::Rig, frame::Canvas> rig_from_canvas;
+  Rigid3<frame::Canvas, frame::Rig> canvas_from_rig;
+  Image<float> board_texture;
+  double board_width_mm = 0, board_height_mm = 0;
+  TargetState targets;
+  // Undistorted normalised coordinates at pixel corners, (W + 1) x (H + 1), for sample rays.
+  Image<float> corner_rays;
+
+  RTCDevice device = nullptr;
+  RTCScene scene = nullptr;
+  unsigned painting_geom = 0, wall_geom = 0, board_geom = 0, sphere_geom = 0, white_geom = 0;
+
+  ~Impl() {
+    if (scene) rtcReleaseScene(scene);
+    if (device) rtcReleaseDevice(device);
+  }
+
+  Surface SurfaceOf(unsigned geom) const {
+    if (geom == painting_geom) return Surface::kPainting;
+    if (geom == wall_geom) return Surface::kWall;
+    if (geom == board_geom) return Surface::kBoard;
+    if (geom == sphere_geom) return Surface::kSphere;
+    return Surface::kWhiteTarget;
+  }
+
+  unsigned AttachQuad(const std::array<Eigen::Vector3d, 4>& corners) {
+    RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_QUAD);
+    auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), 4));
+    for (int k = 0; k < 4; ++k)
+      for (int c = 0; c < 3; ++c) v[3 * k + c] = static_cast<float>(corners[k][c]);
+    auto* index = static_cast<unsigned*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT4, 4 * sizeof(unsigned), 1));
+    for (unsigned k = 0; k < 4; ++k) index[k] = k;
+    rtcCommitGeometry(geom);
+    const unsigned id = rtcAttachGeometry(scene, geom);
+    rtcReleaseGeometry(geom);
+    return id;
+  }
+
+  void SetQuad(unsigned id, const std::array<Eigen::Vector3d, 4>& corners) {
+    RTCGeometry geom = rtcGetGeometry(scene, id);
+    auto* v = static_cast<float*>(rtcGetGeometryBufferData(geom, RTC_BUFFER_TYPE_VERTEX, 0));
+    for (int k = 0; k < 4; ++k)
+      for (int c = 0; c < 3; ++c) v[3 * k + c] = static_cast<float>(corners[k][c]);
+    rtcUpdateGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0);
+    rtcCommitGeometry(geom);
+  }
+
+  std::array<Eigen::Vector3d, 4> BoardCorners(const Rigid3<frame::Rig, frame::Board>& rig_from_board) const {
+    const double w = board_width_mm, h = board_height_mm;
+    return {(rig_from_board * Point3<frame::Board>(0, 0, 0)).xyz, (rig_from_board * Point3<frame::Board>(w, 0, 0)).xyz,
+            (rig_from_board * Point3<frame::Board>(w, h, 0)).xyz, (rig_from_board * Point3<frame::Board>(0, h, 0)).xyz};
+  }
+
+  Status Build() {
+    device = rtcNewDevice("verbose=0");
+    if (!device) return MakeError(ErrorCode::kInternal, "Embree: rtcNewDevice failed (error {})", int(rtcGetDeviceError(nullptr)));
+    scene = rtcNewScene(device);
+    rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
+    const Painting& p = *painting;
+    // The painting: one grid over the whole scene heightfield (canvas, frame, wall margin).
+    {
+      RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_GRID);
+      const size_t count = size_t(p.width()) * p.height();
+      auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), count));
+      tbb::parallel_for(0, p.height(), [&](int j) {
+        for (int i = 0; i < p.width(); ++i) {
+          const Point3<frame::Rig> q = rig_from_canvas * Point3<frame::Canvas>(p.X(i), p.Y(j), p.height_mm(i, j));
+          float* out = v + 3 * (size_t(j) * p.width() + i);
+          out[0] = float(q.x());
+          out[1] = float(q.y());
+          out[2] = float(q.z());
+        }
+      });
+      auto* grid = static_cast<RTCGrid*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_GRID, 0, RTC_FORMAT_GRID, sizeof(RTCGrid), 1));
+      grid->startVertexID = 0;
+      grid->stride = unsigned(p.width());
+      grid->width = static_cast<unsigned short>(p.width());
+      grid->height = static_cast<unsigned short>(p.height());
+      rtcCommitGeometry(geom);
+      painting_geom = rtcAttachGeometry(scene, geom);
+      rtcReleaseGeometry(geom);
+    }
+    // The wall, far beyond the scene grid, just behind its margin.
+    {
+      const double z = -p.options.wall_depth_mm - 0.01, big = 5000;
+      auto corner = [&](double x, double y) { return (rig_from_canvas * Point3<frame::Canvas>(x, y, z)).xyz; };
+      wall_geom = AttachQuad({corner(-big, -big), corner(big, -big), corner(big, big), corner(-big, big)});
+    }
+    // Targets, disabled until placed.
+    board_geom = AttachQuad(BoardCorners(Rigid3<frame::Rig, frame::Board>::Identity()));
+    rtcDisableGeometry(rtcGetGeometry(scene, board_geom));
+    {
+      RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_SPHERE_POINT);
+      auto* s = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4, 4 * sizeof(float), 1));
+      const auto& c = rig.targets.sphere_center_mm;
+      s[0] = float(c[0]);
+      s[1] = float(c[1]);
+      s[2] = float(c[2]);
+      s[3] = float(rig.targets.sphere_radius_mm);
+      rtcCommitGeometry(geom);
+      sphere_geom = rtcAttachGeometry(scene, geom);
+      rtcReleaseGeometry(geom);
+      rtcDisableGeometry(rtcGetGeometry(scene, sphere_geom));
+    }
+    {
+      const auto& c = rig.targets.white_target_center_mm;
+      const double h = rig.targets.white_target_size_mm / 2;
+      white_geom = AttachQuad({Eigen::Vector3d(c[0] - h, c[1] - h, c[2]), Eigen::Vector3d(c[0] + h, c[1] - h, c[2]),
+                               Eigen::Vector3d(c[0] + h, c[1] + h, c[2]), Eigen::Vector3d(c[0] - h, c[1] + h, c[2])});
+      rtcDisableGeometry(rtcGetGeometry(scene, white_geom));
+    }
+    rtcCommitScene(scene);
+    if (RTCError e = rtcGetDeviceError(device); e != RTC_ERROR_NONE) {
+      return MakeError(ErrorCode::kInternal, "Embree failed to build the scene (error {})", int(e));
+    }
+    return Ok();
+  }
+
+  void ComputeCornerRays() {
+    const auto& k = camera.intrinsics();
+    corner_rays = Image<float>(k.width + 1, k.height + 1, 2);
+    tbb::parallel_for(0, k.height + 1, [&](int y) {
+      for (int x = 0; x <= k.width; ++x) {
+        auto n = k.PixelToNormalized(Eigen::Vector2d(x - 0.5, y - 0.5));
+        if (!n) n = Eigen::Vector2d((x - 0.5 - k.cx) / k.fx, (y - 0.5 - k.cy) / k.fy);  // far outside: pinhole
+        corner_rays(x, y, 0) = float(n->x());
+        corner_rays(x, y, 1) = float(n->y());
+      }
+    });
+  }
+
+  bool Occluded(const Eigen::Vector3f& origin, const Eigen::Vector3f& target, RTCIntersectContext& context) const {
+    const Eigen::Vector3f d = target - origin;
+    const float length = d.norm();
+    RTCRay ray{};
+    ray.org_x = origin.x();
+    ray.org_y = origin.y();
+    ray.org_z = origin.z();
+    ray.dir_x = d.x() / length;
+    ray.dir_y = d.y() / length;
+    ray.dir_z = d.z() / length;
+    ray.tnear = kRayEpsilonMm;
+    ray.tfar = length * (1 - 1e-5f);
+    ray.mask = 0xFFFFFFFF;
+    ray.flags = 0;
+    rtcOccluded1(scene, &context, &ray);
+    return ray.tfar < 0;
+  }
+
+  // Radiance leaving `point` towards `to_eye` for a diffuse-plus-Lafortune surface.
+  void ShadeLafortune(const LafortuneMaterial& m, const Eigen::Vector3f& point, const Eigen::Vector3f& normal,
+                      const Eigen::Vector3f& tangent, const Eigen::Vector3f& to_eye, const Lighting& lighting,
+                      RTCIntersectContext& context, uint64_t& rays, float* rgb) const {
+    const Eigen::Vector3f bitangent = normal.cross(tangent);
+    const double v[3] = {to_eye.dot(tangent), to_eye.dot(bitangent), to_eye.dot(normal)};
+    const Eigen::Vector3f origin = point + normal * (4 * kRayEpsilonMm);
+    auto add_light = [&](const Eigen::Vector3f& light_pos, double irradiance_at_1m_cos) {
+      Eigen::Vector3f to_light = light_pos - point;
+      const float d2 = to_light.squaredNorm();
+      to_light /= std::sqrt(d2);
+      const float cos_l = to_light.dot(normal);
+      if (cos_l <= 0 || v[2] <= 0) return;
+      ++rays;
+      if (Occluded(origin, light_pos, context)) return;
+      const double l[3] = {to_light.dot(tangent), to_light.dot(bitangent), cos_l};
+      const double e = irradiance_at_1m_cos * cos_l / (d2 * kMm2ToM2);
+      const auto f = LafortuneBrdfRgb(m, v, l);
+      for (int c = 0; c < 3; ++c) rgb[c] += float(f[c] * e);
+    };
+    if (lighting.projector) {
+      const Point3<frame::Projector> q = projector_from_rig * Point3<frame::Rig>(point.cast<double>());
+      if (auto px = projector.Project(q); px && projector.intrinsics().Contains(*px)) {
+        const float emission = BilinearSample<float>(*lighting.projector, px->x(), px->y(), 0);
+        if (emission > 0) {
+          add_light(rig_from_projector.translation().cast<float>(), rig.projector.intensity_w_sr * emission);
+        }
+      }
+    }
+    if (lighting.lamp_on && lighting.lamp_intensity_w_sr > 0) {
+      add_light(lighting.lamp_position.xyz.cast<float>(), lighting.lamp_intensity_w_sr);
+    }
+    for (int c = 0; c < 3; ++c) rgb[c] += float(m.rho_d[c] * lighting.ambient_irradiance);
+  }
+
+  // One camera sample: the radiance along a ray from the camera centre.
+  void Trace(const Eigen::Vector3f& origin, const Eigen::Vector3f& direction, const Lighting& lighting,
+             RTCIntersectContext& context, uint64_t& rays, float* rgb) const {
+    RTCRayHit rh{};
+    rh.ray.org_x = origin.x();
+    rh.ray.org_y = origin.y();
+    rh.ray.org_z = origin.z();
+    rh.ray.dir_x = direction.x();
+    rh.ray.dir_y = direction.y();
+    rh.ray.dir_z = direction.z();
+    rh.ray.tnear = 0;
+    rh.ray.tfar = std::numeric_limits<float>::infinity();
+    rh.ray.mask = 0xFFFFFFFF;
+    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    ++rays;
+    rtcIntersect1(scene, &context, &rh);
+    rgb[0] = rgb[1] = rgb[2] = 0;
+    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return;
+    const Eigen::Vector3f point = origin + rh.ray.tfar * direction;
+    const Eigen::Vector3f to_eye = -direction;
+    Eigen::Vector3f ng(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z);
+    ng.normalize();
+    if (ng.dot(to_eye) < 0) ng = -ng;
+    const Painting& p = *painting;
+    const Eigen::Vector3f canvas_x = (rig_from_canvas * Vector3<frame::Canvas>(1, 0, 0)).xyz.cast<float>();
+    switch (SurfaceOf(rh.hit.geomID)) {
+      case Surface::kPainting: {
+        const Point3<frame::Canvas> c = canvas_from_rig * Point3<frame::Rig>(point.cast<double>());
+        const double fi = c.x() / p.pitch_mm + p.canvas_x0, fj = c.y() / p.pitch_mm + p.canvas_y0;
+        Eigen::Vector3f n_canvas(BilinearSample<float>(p.normal, fi, fj, 0), BilinearSample<float>(p.normal, fi, fj, 1),
+                                 BilinearSample<float>(p.normal, fi, fj, 2));
+        Eigen::Vector3f normal = (rig_from_canvas * Vector3<frame::Canvas>(n_canvas.cast<double>())).xyz.cast<float>().normalized();
+        if (normal.dot(to_eye) <= 0) normal = ng;  // seen edge-on past a smoothed normal: use the facet
+        const int ti = std::clamp(int(std::lround(fi)), 0, p.width() - 1), tj = std::clamp(int(std::lround(fj)), 0, p.height() - 1);
+        const Eigen::Vector3f tangent = (canvas_x - normal * normal.dot(canvas_x)).normalized();
+        ShadeLafortune(p.MaterialAt(ti, tj), point, normal, tangent, to_eye, lighting, context, rays, rgb);
+        return;
+      }
+      case Surface::kWall: {
+        ShadeLafortune(p.materials[0], point, ng, (canvas_x - ng * ng.dot(canvas_x)).normalized(), to_eye, lighting,
+                       context, rays, rgb);
+        return;
+      }
+      case Surface::kWhiteTarget:
+      case Surface::kBoard: {
+        double albedo = rig.targets.white_target_albedo;
+        if (SurfaceOf(rh.hit.geomID) == Surface::kBoard) {
+          const Point3<frame::Board> b = targets.board->Inverse() * Point3<frame::Rig>(point.cast<double>());
+          const double tx = b.x() / board_width_mm * board_texture.width() - 0.5;
+          const double ty = b.y() / board_height_mm * board_texture.height() - 0.5;
+          albedo = BilinearSample<float>(board_texture, tx, ty, 0);
+        }
+        LafortuneMaterial m;
+        m.rho_d = {albedo / kPi, albedo / kPi, albedo / kPi};
+        m.rho_s = {0, 0, 0};
+        ShadeLafortune(m, point, ng, (canvas_x - ng * ng.dot(canvas_x)).normalized(), to_eye, lighting, context, rays, rgb);
+        return;
+      }
+      case Surface::kSphere: {
+        // Chrome: a mirror of reflectance 0.6 showing the lamp (an emitting sphere) and the ambient.
+        const Eigen::Vector3f r = direction - 2 * direction.dot(ng) * ng;
+        float radiance = float(lighting.ambient_irradiance / kPi);
+        if (lighting.lamp_on && lighting.lamp_intensity_w_sr > 0) {
+          const Eigen::Vector3f to_lamp = lighting.lamp_position.xyz.cast<float>() - point;
+          const float t = to_lamp.dot(r);
+          const float miss2 = (to_lamp - t * r).squaredNorm();
+          const float lamp_r = float(rig.arm.lamp_radius_mm);
+          if (t > 0 && miss2 < lamp_r * lamp_r) {
+            ++rays;
+            if (!Occluded(point + ng * (4 * kRayEpsilonMm), point + t * r, context)) {
+              radiance = float(lighting.lamp_intensity_w_sr / (kPi * lamp_r * lamp_r * kMm2ToM2));
+            }
+          }
+        }
+        rgb[0] = rgb[1] = rgb[2] = 0.6f * radiance;
+        return;
+      }
+    }
+  }
+};
+
+CaptureRenderer::CaptureRenderer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+CaptureRenderer::~CaptureRenderer() = default;
+
+Result<std::unique_ptr<CaptureRenderer>> CaptureRenderer::Create(const SimRigOptions& rig,
+                                                                 std::shared_ptr<const Painting> painting) {
+  TOILE_RETURN_IF_ERROR(rig.Validate());
+  if (!painting) return MakeError(ErrorCode::kInvalidArgument, "CaptureRenderer needs a painting");
+  auto impl = std::make_unique<Impl>();
+  impl->rig = rig;
+  impl->painting = std::move(painting);
+  impl->camera = PinholeCamera<frame::Camera>(rig.camera.intrinsics.ToIntrinsics());
+  impl->projector = PinholeCamera<frame::Projector>(rig.projector.intrinsics.ToIntrinsics());
+  impl->rig_from_camera = rig.camera.pose.RigFrom<frame::Camera>();
+  impl->rig_from_projector = rig.projector.pose.RigFrom<frame::Projector>();
+  impl->projector_from_rig = impl->rig_from_projector.Inverse();
+  impl->rig_from_canvas = rig.RigFromCanvas(*impl->painting);
+  impl->canvas_from_rig = impl->rig_from_canvas.Inverse();
+  TOILE_ASSIGN_OR_RETURN(impl->board_texture, MakeBoardTexture(rig.targets.board));
+  impl->board_width_mm = rig.targets.board.squares_x * rig.targets.board.square_mm;
+  impl->board_height_mm = rig.targets.board.squares_y * rig.targets.board.square_mm;
+  TOILE_RETURN_IF_ERROR(impl->Build());
+  impl->ComputeCornerRays();
+  return std::unique_ptr<CaptureRenderer>(new CaptureRenderer(std::move(impl)));
+}
+
+Status CaptureRenderer::SetTargets(const TargetState& targets) {
+  Impl& m = *impl_;
+  auto enable = [&](unsigned id, bool on) {
+    RTCGeometry geom = rtcGetGeometry(m.scene, id);
+    if (on) rtcEnableGeometry(geom);
+    else rtcDisableGeometry(geom);
+  };
+  if (targets.board) m.SetQuad(m.board_geom, m.BoardCorners(*targets.board));
+  enable(m.board_geom, targets.board.has_value());
+  enable(m.sphere_geom, targets.sphere);
+  enable(m.white_geom, targets.white_target);
+  rtcCommitScene(m.scene);
+  m.targets = targets;
+  if (RTCError e = rtcGetDeviceError(m.device); e != RTC_ERROR_NONE) {
+    return MakeError(ErrorCode::kInternal, "Embree failed to update the targets (error {})", int(e));
+  }
+  return Ok();
+}
+
+const TargetState& CaptureRenderer::targets() const { return impl_->targets; }
+const SimRigOptions& CaptureRenderer::rig() const { return impl_->rig; }
+const Painting& CaptureRenderer::painting() const { return *impl_->painting; }
+const PinholeCamera<frame::Camera>& CaptureRenderer::camera() const { return impl_->camera; }
+const PinholeCamera<frame::Projector>& CaptureRenderer::projector() const { return impl_->projector; }
+const Rigid3<frame::Rig, frame::Camera>& CaptureRenderer::rig_from_camera() const { return impl_->rig_from_camera; }
+const Rigid3<frame::Rig, frame::Projector>& CaptureRenderer::rig_from_projector() const { return impl_->rig_from_projector; }
+const Rigid3<frame::Rig, frame::Canvas>& CaptureRenderer::rig_from_canvas() const { return impl_->rig_from_canvas; }
+const Image<float>& CaptureRenderer::board_texture() const { return impl_->board_texture; }
+double CaptureRenderer::board_width_mm() const { return impl_->board_width_mm; }
+double CaptureRenderer::board_height_mm() const { return impl_->board_height_mm; }
+
+Image<float> CaptureRenderer::RenderRadiance(const Lighting& lighting, uint64_t sample_key, RenderStats* stats) const {
+  const Impl& m = *impl_;
+  const int w = m.camera.width(), h = m.camera.height();
+  const int n = static_cast<int>(std::lround(std::sqrt(m.rig.camera.samples_per_pixel)));
+  const float inv_samples = 1.0f / float(n * n);
+  Image<float> radiance(w, h, 3, 0.f);
+  const Eigen::Matrix3f rotation = m.rig_from_camera.rotation_matrix().cast<float>();
+  const Eigen::Vector3f origin = m.rig_from_camera.translation().cast<float>();
+  std::atomic<uint64_t> total_rays{0};
+  const auto start = std::chrono::steady_clock::now();
+  tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& rows) {
+    RTCIntersectContext context;
+    rtcInitIntersectContext(&context);
+    uint64_t rays = 0;
+    for (int y = rows.begin(); y < rows.end(); ++y) {
+      for (int x = 0; x < w; ++x) {
+        CounterRng rng(sample_key, uint64_t(y) * w + x);
+        float sum[3] = {0, 0, 0};
+        for (int sy = 0; sy < n; ++sy) {
+          for (int sx = 0; sx < n; ++sx) {
+            const float fx = float((sx + rng.Uniform()) / n), fy = float((sy + rng.Uniform()) / n);
+            // Bilinear interpolation of the undistorted corner rays.
+            const float* c00 = m.corner_rays.view().pixel(x, y);
+            const float* c10 = m.corner_rays.view().pixel(x + 1, y);
+            const float* c01 = m.corner_rays.view().pixel(x, y + 1);
+            const float* c11 = m.corner_rays.view().pixel(x + 1, y + 1);
+            const float nx = (1 - fy) * ((1 - fx) * c00[0] + fx * c10[0]) + fy * ((1 - fx) * c01[0] + fx * c11[0]);
+            const float ny = (1 - fy) * ((1 - fx) * c00[1] + fx * c10[1]) + fy * ((1 - fx) * c01[1] + fx * c11[1]);
+            const Eigen::Vector3f direction = (rotation * Eigen::Vector3f(nx, ny, 1)).normalized();
+            float rgb[3];
+            m.Trace(origin, direction, lighting, context, rays, rgb);
+            for (int c = 0; c < 3; ++c) sum[c] += rgb[c];
+          }
+        }
+        float* out = radiance.view().pixel(x, y);
+        for (int c = 0; c < 3; ++c) out[c] = sum[c] * inv_samples;
+      }
+    }
+    total_rays += rays;
+  });
+  if (stats) {
+    stats->rays = total_rays.load();
+    stats->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  }
+  return radiance;
+}
+
+Image<float> ProjectorEmission(ConstImageView<uint8_t> pattern, const SimProjectorOptions& projector) {
+  Image<float> emission(pattern.width(), pattern.height(), 1);
+  float lut[256];
+  for (int v = 0; v < 256; ++v) {
+    lut[v] = float(projector.black_level + (1 - projector.black_level) * std::pow(v / 255.0, projector.gamma));
+  }
+  for (int y = 0; y < pattern.height(); ++y)
+    for (int x = 0; x < pattern.width(); ++x) emission(x, y) = lut[pattern(x, y)];
+  if (projector.blur_px > 0) {
+    cv::Mat mat = ToMat(emission);
+    cv::GaussianBlur(mat, mat, cv::Size(0, 0), projector.blur_px, projector.blur_px, cv::BORDER_REPLICATE);
+  }
+  return emission;
+}
+
+AnyImage Expose(const Image<float>& radiance, const SensorOptions& sensor, double exposure_us, double gain_db,
+                uint64_t noise_key) {
+  const int w = radiance.width(), h = radiance.height();
+  const int channels = sensor.color ? 3 : 1;
+  const double e_per_dn = sensor.electrons_per_dn() / std::pow(10.0, gain_db / 20.0);
+  const double max_dn = sensor.max_dn();
+  const double scale = sensor.electrons_per_radiance_us * exposure_us;
+  auto convert = [&](auto* out_image) {
+    using T = std::remove_pointer_t<decltype(out_image->data())>;
+    tbb::parallel_for(0, h, [&](int y) {
+      for (int x = 0; x < w; ++x) {
+        const float* in = radiance.view().pixel(x, y);
+        CounterRng rng(noise_key, uint64_t(y) * w + x);
+        for (int c = 0; c < channels; ++c) {
+          const double l = sensor.color ? in[c] : (in[0] + in[1] + in[2]) / 3.0;
+          double electrons = std::max(0.0, l * scale);
+          if (sensor.noise) electrons = rng.Poisson(electrons);
+          electrons = std::min(electrons, sensor.full_well_e);
+          if (sensor.noise) electrons += sensor.read_noise_e * rng.Gaussian();
+          double dn = sensor.dark_level_dn + electrons / e_per_dn;
+          if (sensor.gamma != 1.0) {
+            const double linear = std::clamp((dn - sensor.dark_level_dn) / (max_dn - sensor.dark_level_dn), 0.0, 1.0);
+            dn = sensor.dark_level_dn + (max_dn - sensor.dark_level_dn) * std::pow(linear, 1.0 / sensor.gamma);
+          }
+          (*out_image)(x, y, c) = static_cast<T>(std::clamp(std::round(dn), 0.0, max_dn));
+        }
+      }
+    });
+  };
+  if (sensor.bit_depth == 8) {
+    Image<uint8_t> out(w, h, channels);
+    convert(&out);
+    return out;
+  }
+  Image<uint16_t> out(w, h, channels);
+  convert(&out);
+  return out;
+}
+
+}  // namespace toile::sim

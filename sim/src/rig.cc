@@ -1,0 +1,192 @@
+#include "toile/sim/rig.h"
+
+#include <cmath>
+#include <numbers>
+
+#include "toile/core/validate.h"
+
+namespace toile::sim {
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+Eigen::Vector3d Vec(const std::array<double, 3>& a) { return {a[0], a[1], a[2]}; }
+
+void CheckFinite(Check& check, std::string_view key, const std::array<double, 3>& a) {
+  for (double v : a) check.Finite(key, v);
+}
+
+}  // namespace
+
+Status LookAtPose::Validate() const {
+  Check check;
+  CheckFinite(check, "position_mm", position_mm);
+  CheckFinite(check, "look_at_mm", look_at_mm);
+  const Eigen::Vector3d z = Vec(look_at_mm) - Vec(position_mm);
+  check.That(z.norm() > 1e-6, "look_at_mm", "must differ from position_mm");
+  check.That(z.norm() < 1e-6 || Vec(up).cross(z.normalized()).norm() > 1e-3, "up",
+             "must not be parallel to the viewing direction");
+  return check.Finite("roll_deg", roll_deg).Done();
+}
+
+template <typename F>
+Rigid3<frame::Rig, F> LookAtPose::RigFrom() const {
+  const Eigen::Vector3d z = (Vec(look_at_mm) - Vec(position_mm)).normalized();
+  const Eigen::Vector3d x = (-Vec(up)).cross(z).normalized();
+  const Eigen::Vector3d y = z.cross(x);
+  Eigen::Matrix3d r;
+  r.col(0) = x;
+  r.col(1) = y;
+  r.col(2) = z;
+  r = r * Eigen::AngleAxisd(roll_deg * kDeg, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  return Rigid3<frame::Rig, F>(r, Vec(position_mm));
+}
+template Rigid3<frame::Rig, frame::Camera> LookAtPose::RigFrom<frame::Camera>() const;
+template Rigid3<frame::Rig, frame::Projector> LookAtPose::RigFrom<frame::Projector>() const;
+
+Status IntrinsicsOptions::Validate() const {
+  Check check;
+  check.InRange("width", width, 16, 16384).InRange("height", height, 16, 16384).Positive("fx", fx).Positive("fy", fy);
+  if (cx) check.Finite("cx", *cx);
+  if (cy) check.Finite("cy", *cy);
+  for (double d : distortion) check.Finite("distortion", d);
+  return check.Done();
+}
+
+PinholeIntrinsics IntrinsicsOptions::ToIntrinsics() const {
+  PinholeIntrinsics k;
+  k.width = width;
+  k.height = height;
+  k.fx = fx;
+  k.fy = fy;
+  k.cx = cx.value_or((width - 1) / 2.0);
+  k.cy = cy.value_or((height - 1) / 2.0);
+  k.distortion = BrownConrady::FromArray(distortion);
+  return k;
+}
+
+Status SensorOptions::Validate() const {
+  return Check()
+      .That(bit_depth == 8 || bit_depth == 10 || bit_depth == 12 || bit_depth == 14 || bit_depth == 16, "bit_depth",
+            fmt::format("= {}: must be 8, 10, 12, 14 or 16", bit_depth))
+      .Positive("full_well_e", full_well_e)
+      .NonNegative("read_noise_e", read_noise_e)
+      .NonNegative("dark_level_dn", dark_level_dn)
+      .That(dark_level_dn < max_dn() / 2, "dark_level_dn", "must be below half the output range")
+      .Positive("electrons_per_radiance_us", electrons_per_radiance_us)
+      .InRange("gamma", gamma, 0.2, 5.0)
+      .Done();
+}
+
+Status SimCameraOptions::Validate() const {
+  const int root = static_cast<int>(std::lround(std::sqrt(samples_per_pixel)));
+  return Check()
+      .Nested("intrinsics", intrinsics.Validate())
+      .Nested("pose", pose.Validate())
+      .Nested("sensor", sensor.Validate())
+      .InRange("samples_per_pixel", samples_per_pixel, 1, 64)
+      .That(root * root == samples_per_pixel, "samples_per_pixel",
+            fmt::format("= {}: must be a square (1, 4, 9, 16...) for stratified sampling", samples_per_pixel))
+      .NonNegative("frame_interval_ms", frame_interval_ms)
+      .Done();
+}
+
+Status SimProjectorOptions::Validate() const {
+  return Check()
+      .Nested("intrinsics", intrinsics.Validate())
+      .Nested("pose", pose.Validate())
+      .Positive("intensity_w_sr", intensity_w_sr)
+      .InRange("black_level", black_level, 0.0, 0.5)
+      .InRange("gamma", gamma, 0.2, 5.0)
+      .InRange("blur_px", blur_px, 0.0, 10.0)
+      .Done();
+}
+
+Status SimArmOptions::Validate() const {
+  Check check;
+  CheckFinite(check, "pivot_mm", pivot_mm);
+  CheckFinite(check, "pivot_rotation", pivot_rotation);
+  return check.Positive("radius_mm", radius_mm)
+      .InRange("azimuth_scale", azimuth_scale, 0.5, 2.0)
+      .InRange("elevation_scale", elevation_scale, 0.5, 2.0)
+      .Finite("azimuth_offset_deg", azimuth_offset_deg)
+      .Finite("elevation_offset_deg", elevation_offset_deg)
+      .Finite("lamp_offset_mm", lamp_offset_mm)
+      .Positive("lamp_intensity_w_sr", lamp_intensity_w_sr)
+      .Positive("lamp_radius_mm", lamp_radius_mm)
+      .Positive("speed_deg_s", speed_deg_s)
+      .Positive("acceleration_deg_s2", acceleration_deg_s2)
+      .NonNegative("settle_ms", settle_ms)
+      .Nested("limits", limits.Validate())
+      .Done();
+}
+
+Rigid3<frame::Rig, frame::Arm> SimArmOptions::RigFromArm() const {
+  return Rigid3<frame::Rig, frame::Arm>::FromRodrigues(Vec(pivot_rotation), Vec(pivot_mm));
+}
+
+Point3<frame::Rig> SimArmOptions::LampPosition(const drivers::ArmPosition& commanded) const {
+  const double az = azimuth_scale * commanded.azimuth_deg + azimuth_offset_deg;
+  const double el = elevation_scale * commanded.elevation_deg + elevation_offset_deg;
+  const Vector3<frame::Arm> direction = DirectionFromAzimuthElevation<frame::Arm>(az, el);
+  return RigFromArm() * (Point3<frame::Arm>(0, 0, 0) + (radius_mm + lamp_offset_mm) * direction);
+}
+
+Status SimPaintingPlacement::Validate() const {
+  return Check()
+      .Finite("offset_mm", offset_mm[0])
+      .Finite("offset_mm", offset_mm[1])
+      .InRange("tilt_deg", tilt_deg, -60.0, 60.0)
+      .Finite("tilt_axis_deg", tilt_axis_deg)
+      .Finite("rotation_deg", rotation_deg)
+      .Done();
+}
+
+Status BoardOptions::Validate() const {
+  return Check()
+      .InRange("squares_x", squares_x, 3, 100)
+      .InRange("squares_y", squares_y, 3, 100)
+      .Positive("square_mm", square_mm)
+      .That(type == BoardType::kCheckerboard || (marker_mm > 0 && marker_mm < square_mm), "marker_mm",
+            "must be > 0 and smaller than square_mm")
+      .InRange("black_albedo", black_albedo, 0.0, 1.0)
+      .InRange("white_albedo", white_albedo, 0.0, 1.0)
+      .That(black_albedo < white_albedo, "white_albedo", "must be brighter than black_albedo")
+      .Done();
+}
+
+Status TargetsOptions::Validate() const {
+  return Check()
+      .Nested("board", board.Validate())
+      .Positive("sphere_radius_mm", sphere_radius_mm)
+      .Positive("white_target_size_mm", white_target_size_mm)
+      .InRange("white_target_albedo", white_target_albedo, 0.0, 1.0)
+      .Done();
+}
+
+Status SimRigOptions::Validate() const {
+  return Check()
+      .NonNegative("ambient_irradiance", ambient_irradiance)
+      .Nested("painting", painting.Validate())
+      .Nested("placement", placement.Validate())
+      .Nested("camera", camera.Validate())
+      .Nested("projector", projector.Validate())
+      .Nested("arm", arm.Validate())
+      .Nested("targets", targets.Validate())
+      .Done();
+}
+
+Rigid3<frame::Rig, frame::Canvas> SimRigOptions::RigFromCanvas(const Painting& p) const {
+  const Eigen::Vector3d centre((p.canvas_width - 1) * 0.5 * p.pitch_mm, (p.canvas_height - 1) * 0.5 * p.pitch_mm, 0);
+  const Eigen::Vector3d axis(std::cos(placement.tilt_axis_deg * kDeg), std::sin(placement.tilt_axis_deg * kDeg), 0);
+  const Eigen::Matrix3d r =
+      (Eigen::AngleAxisd(placement.rotation_deg * kDeg, Eigen::Vector3d::UnitZ()) *
+       Eigen::AngleAxisd(placement.tilt_deg * kDeg, axis))
+          .toRotationMatrix();
+  const Eigen::Vector3d offset(placement.offset_mm[0], placement.offset_mm[1], 0);
+  return Rigid3<frame::Rig, frame::Canvas>(r, offset - r * centre);
+}
+
+Result<SimRigOptions> LoadSimRig(const std::filesystem::path& path) { return LoadConfigFile<SimRigOptions>(path); }
+
+}  // namespace toile::sim
