@@ -8,6 +8,7 @@ toile_add_library(core
     src/image.cc
     src/image_io.cc
     src/log.cc
+    src/progress.cc
     src/recording.cc
   PUBLIC_LIBS
     Eigen3::Eigen fmt::fmt spdlog::spdlog nlohmann_json::nlohmann_json yaml-cpp::yaml-cpp opencv_core

@@ -3,3 +3,9 @@ add_library(toile_daemon INTERFACE)
 add_library(toile::daemon ALIAS toile_daemon)
 target_link_libraries(toile_daemon INTERFACE toile::core toile::drivers toile::sim toile::processing
                       toile::calibration toile::render)
+
+# The toile command-line tool: offline commands now, client commands with the daemon.
+add_executable(toile cli/main.cc cli/sim_commands.cc)
+target_link_libraries(toile PRIVATE toile::daemon CLI11::CLI11)
+toile_warnings(toile)
+install(TARGETS toile RUNTIME DESTINATION bin)

@@ -1,5 +1,7 @@
-# Processing (issues 4, 6, 7, 8): structured_light/, heightfield/, reflectance/, copy/.
+# Processing (issues 4, 6, 7, 8): structured light, heightfield, reflectance, digital copy.
 # Depends on core only: never on drivers or daemon.
-add_library(toile_processing INTERFACE)
-add_library(toile::processing ALIAS toile_processing)
-target_link_libraries(toile_processing INTERFACE toile::core)
+toile_add_library(processing
+  SOURCES
+    structured_light/patterns.cc
+  PUBLIC_LIBS
+    toile::core)

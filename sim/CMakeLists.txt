@@ -3,8 +3,11 @@
 toile_add_library(sim
   SOURCES
     src/capture.cc
+    src/devices.cc
     src/painting.cc
     src/rig.cc
+    src/scan.cc
+    src/world.cc
   PUBLIC_LIBS
     toile::core toile::drivers
   PRIVATE_LIBS

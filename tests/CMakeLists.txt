@@ -1,3 +1,5 @@
 add_subdirectory(build)
 add_subdirectory(core)
 add_subdirectory(drivers)
+add_subdirectory(processing)
+add_subdirectory(sim)

@@ -215,7 +215,7 @@ void EmitJson(YAML::Emitter& out, const nlohmann::json& json) {
   } else if (json.is_number_integer()) {
     out << json.get<int64_t>();
   } else if (json.is_number()) {
-    out << YAML::Precision(17) << json.get<double>();
+    out << fmt::format("{}", json.get<double>());  // shortest text that reads back exactly
   } else {
     out << YAML::Null;
   }

@@ -75,7 +75,7 @@ Status WriteEncoded(const std::filesystem::path& path, ConstImageView<T> image, 
   std::vector<uint8_t> bytes;
   try {
     std::vector<int> params;
-    if (format == ImageFormat::kPng) params = {cv::IMWRITE_PNG_COMPRESSION, 3};
+    if (format == ImageFormat::kPng) params = {cv::IMWRITE_PNG_COMPRESSION, 1};  // fast; noisy frames barely compress more
     if (!cv::imencode(format == ImageFormat::kPng ? ".png" : ".tiff", SwapRedBlue(ToMat(image)), bytes, params)) {
       return MakeError(ErrorCode::kIo, "encoding '{}' as {} failed", path.string(), FormatName(format));
     }

@@ -98,6 +98,11 @@ struct CaptureRenderer::Impl {
   TargetState targets;
   // Undistorted normalised coordinates at pixel corners, (W + 1) x (H + 1), for sample rays.
   Image<float> corner_rays;
+  // Single-precision shortcuts for the hot path: rig point -> scene texel coordinates, canvas
+  // directions -> rig directions, the canvas's x axis in the rig.
+  Eigen::Matrix3f texel_from_rig_rotation, rig_from_canvas_rotation;
+  Eigen::Vector3f texel_from_rig_translation, canvas_x;
+  float sample_angle = 0;  // angular width of one sample's stratum (radians)
 
   RTCDevice device = nullptr;
   RTCScene scene = nullptr;
@@ -150,11 +155,14 @@ struct CaptureRenderer::Impl {
     scene = rtcNewScene(device);
     rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
     const Painting& p = *painting;
-    // The painting: one grid over the whole scene heightfield (canvas, frame, wall margin).
+    // The painting: the whole scene heightfield (canvas, frame, wall margin) as a quad mesh,
+    // one quad per grid cell (traced faster than Embree's compressed grid geometry here).
     {
-      RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_GRID);
+      RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_QUAD);
       const size_t count = size_t(p.width()) * p.height();
       auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), count));
+      const size_t cells = size_t(p.width() - 1) * (p.height() - 1);
+      auto* index = static_cast<unsigned*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT4, 4 * sizeof(unsigned), cells));
       tbb::parallel_for(0, p.height(), [&](int j) {
         for (int i = 0; i < p.width(); ++i) {
           const Point3<frame::Rig> q = rig_from_canvas * Point3<frame::Canvas>(p.X(i), p.Y(j), p.height_mm(i, j));
@@ -162,13 +170,16 @@ struct CaptureRenderer::Impl {
           out[0] = float(q.x());
           out[1] = float(q.y());
           out[2] = float(q.z());
+          if (i + 1 < p.width() && j + 1 < p.height()) {
+            unsigned* quad = index + 4 * (size_t(j) * (p.width() - 1) + i);
+            const unsigned base = unsigned(j * p.width() + i);
+            quad[0] = base;
+            quad[1] = base + 1;
+            quad[2] = base + 1 + unsigned(p.width());
+            quad[3] = base + unsigned(p.width());
+          }
         }
       });
-      auto* grid = static_cast<RTCGrid*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_GRID, 0, RTC_FORMAT_GRID, sizeof(RTCGrid), 1));
-      grid->startVertexID = 0;
-      grid->stride = unsigned(p.width());
-      grid->width = static_cast<unsigned short>(p.width());
-      grid->height = static_cast<unsigned short>(p.height());
       rtcCommitGeometry(geom);
       painting_geom = rtcAttachGeometry(scene, geom);
       rtcReleaseGeometry(geom);
@@ -222,106 +233,95 @@ struct CaptureRenderer::Impl {
     });
   }
 
-  bool Occluded(const Eigen::Vector3f& origin, const Eigen::Vector3f& target, RTCIntersectContext& context) const {
-    const Eigen::Vector3f d = target - origin;
-    const float length = d.norm();
-    RTCRay ray{};
-    ray.org_x = origin.x();
-    ray.org_y = origin.y();
-    ray.org_z = origin.z();
-    ray.dir_x = d.x() / length;
-    ray.dir_y = d.y() / length;
-    ray.dir_z = d.z() / length;
-    ray.tnear = kRayEpsilonMm;
-    ray.tfar = length * (1 - 1e-5f);
-    ray.mask = 0xFFFFFFFF;
-    ray.flags = 0;
-    rtcOccluded1(scene, &context, &ray);
-    return ray.tfar < 0;
-  }
+  // A light's contribution to one sample, counted if its shadow ray reaches the light.
+  struct Candidate {
+    Eigen::Vector3f origin, target;
+    float rgb[3];
+  };
+  // The shading of one camera sample: what it receives for sure, and what it receives from each
+  // light it faces if nothing is in the way.
+  struct SampleShade {
+    float rgb[3] = {0, 0, 0};
+    int candidates = 0;
+    Candidate candidate[2];
+
+    void Add(const Eigen::Vector3f& origin, const Eigen::Vector3f& target, const float* value) {
+      Candidate& c = candidate[candidates++];
+      c.origin = origin;
+      c.target = target;
+      std::copy(value, value + 3, c.rgb);
+    }
+  };
 
   // Radiance leaving `point` towards `to_eye` for a diffuse-plus-Lafortune surface.
   void ShadeLafortune(const LafortuneMaterial& m, const Eigen::Vector3f& point, const Eigen::Vector3f& normal,
                       const Eigen::Vector3f& tangent, const Eigen::Vector3f& to_eye, const Lighting& lighting,
-                      RTCIntersectContext& context, uint64_t& rays, float* rgb) const {
+                      SampleShade& shade) const {
     const Eigen::Vector3f bitangent = normal.cross(tangent);
     const double v[3] = {to_eye.dot(tangent), to_eye.dot(bitangent), to_eye.dot(normal)};
     const Eigen::Vector3f origin = point + normal * (4 * kRayEpsilonMm);
-    auto add_light = [&](const Eigen::Vector3f& light_pos, double irradiance_at_1m_cos) {
+    auto add_light = [&](const Eigen::Vector3f& light_pos, double intensity) {
       Eigen::Vector3f to_light = light_pos - point;
       const float d2 = to_light.squaredNorm();
       to_light /= std::sqrt(d2);
       const float cos_l = to_light.dot(normal);
       if (cos_l <= 0 || v[2] <= 0) return;
-      ++rays;
-      if (Occluded(origin, light_pos, context)) return;
       const double l[3] = {to_light.dot(tangent), to_light.dot(bitangent), cos_l};
-      const double e = irradiance_at_1m_cos * cos_l / (d2 * kMm2ToM2);
+      const double e = intensity * cos_l / (d2 * kMm2ToM2);
       const auto f = LafortuneBrdfRgb(m, v, l);
-      for (int c = 0; c < 3; ++c) rgb[c] += float(f[c] * e);
+      const float rgb[3] = {float(f[0] * e), float(f[1] * e), float(f[2] * e)};
+      shade.Add(origin, light_pos, rgb);
     };
     if (lighting.projector) {
       const Point3<frame::Projector> q = projector_from_rig * Point3<frame::Rig>(point.cast<double>());
       if (auto px = projector.Project(q); px && projector.intrinsics().Contains(*px)) {
         const float emission = BilinearSample<float>(*lighting.projector, px->x(), px->y(), 0);
-        if (emission > 0) {
-          add_light(rig_from_projector.translation().cast<float>(), rig.projector.intensity_w_sr * emission);
-        }
+        if (emission > 0) add_light(rig_from_projector.translation().cast<float>(), rig.projector.intensity_w_sr * emission);
       }
     }
     if (lighting.lamp_on && lighting.lamp_intensity_w_sr > 0) {
       add_light(lighting.lamp_position.xyz.cast<float>(), lighting.lamp_intensity_w_sr);
     }
-    for (int c = 0; c < 3; ++c) rgb[c] += float(m.rho_d[c] * lighting.ambient_irradiance);
+    for (int c = 0; c < 3; ++c) shade.rgb[c] += float(m.rho_d[c] * lighting.ambient_irradiance);
   }
 
-  // One camera sample: the radiance along a ray from the camera centre.
-  void Trace(const Eigen::Vector3f& origin, const Eigen::Vector3f& direction, const Lighting& lighting,
-             RTCIntersectContext& context, uint64_t& rays, float* rgb) const {
-    RTCRayHit rh{};
-    rh.ray.org_x = origin.x();
-    rh.ray.org_y = origin.y();
-    rh.ray.org_z = origin.z();
-    rh.ray.dir_x = direction.x();
-    rh.ray.dir_y = direction.y();
-    rh.ray.dir_z = direction.z();
-    rh.ray.tnear = 0;
-    rh.ray.tfar = std::numeric_limits<float>::infinity();
-    rh.ray.mask = 0xFFFFFFFF;
-    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-    ++rays;
-    rtcIntersect1(scene, &context, &rh);
-    rgb[0] = rgb[1] = rgb[2] = 0;
-    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return;
-    const Eigen::Vector3f point = origin + rh.ray.tfar * direction;
+  // Shades one camera ray that hit geometry `geom` at distance `t`.
+  void ShadeHit(const Eigen::Vector3f& origin, const Eigen::Vector3f& direction, float t, unsigned geom,
+                Eigen::Vector3f ng, const Lighting& lighting, SampleShade& shade) const {
+    const Eigen::Vector3f point = origin + t * direction;
     const Eigen::Vector3f to_eye = -direction;
-    Eigen::Vector3f ng(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z);
     ng.normalize();
     if (ng.dot(to_eye) < 0) ng = -ng;
     const Painting& p = *painting;
-    const Eigen::Vector3f canvas_x = (rig_from_canvas * Vector3<frame::Canvas>(1, 0, 0)).xyz.cast<float>();
-    switch (SurfaceOf(rh.hit.geomID)) {
+    switch (SurfaceOf(geom)) {
       case Surface::kPainting: {
-        const Point3<frame::Canvas> c = canvas_from_rig * Point3<frame::Rig>(point.cast<double>());
-        const double fi = c.x() / p.pitch_mm + p.canvas_x0, fj = c.y() / p.pitch_mm + p.canvas_y0;
-        Eigen::Vector3f n_canvas(BilinearSample<float>(p.normal, fi, fj, 0), BilinearSample<float>(p.normal, fi, fj, 1),
-                                 BilinearSample<float>(p.normal, fi, fj, 2));
-        Eigen::Vector3f normal = (rig_from_canvas * Vector3<frame::Canvas>(n_canvas.cast<double>())).xyz.cast<float>().normalized();
+        // Texel coordinates of the hit, then the heightfield's normal there (bilinear).
+        const Eigen::Vector3f c = texel_from_rig_rotation * point + texel_from_rig_translation;
+        const float fi = std::clamp(c.x(), 0.f, float(p.width() - 1)), fj = std::clamp(c.y(), 0.f, float(p.height() - 1));
+        const int i0 = std::min(int(fi), p.width() - 2), j0 = std::min(int(fj), p.height() - 2);
+        const float ax = fi - i0, ay = fj - j0;
+        const float* n00 = p.normal.view().pixel(i0, j0);
+        const float* n10 = n00 + 3;
+        const float* n01 = p.normal.view().pixel(i0, j0 + 1);
+        const float* n11 = n01 + 3;
+        Eigen::Vector3f n_canvas;
+        for (int k = 0; k < 3; ++k) {
+          n_canvas[k] = (1 - ay) * ((1 - ax) * n00[k] + ax * n10[k]) + ay * ((1 - ax) * n01[k] + ax * n11[k]);
+        }
+        Eigen::Vector3f normal = (rig_from_canvas_rotation * n_canvas).normalized();
         if (normal.dot(to_eye) <= 0) normal = ng;  // seen edge-on past a smoothed normal: use the facet
-        const int ti = std::clamp(int(std::lround(fi)), 0, p.width() - 1), tj = std::clamp(int(std::lround(fj)), 0, p.height() - 1);
+        const int ti = std::min(int(fi + 0.5f), p.width() - 1), tj = std::min(int(fj + 0.5f), p.height() - 1);
         const Eigen::Vector3f tangent = (canvas_x - normal * normal.dot(canvas_x)).normalized();
-        ShadeLafortune(p.MaterialAt(ti, tj), point, normal, tangent, to_eye, lighting, context, rays, rgb);
+        ShadeLafortune(p.MaterialAt(ti, tj), point, normal, tangent, to_eye, lighting, shade);
         return;
       }
-      case Surface::kWall: {
-        ShadeLafortune(p.materials[0], point, ng, (canvas_x - ng * ng.dot(canvas_x)).normalized(), to_eye, lighting,
-                       context, rays, rgb);
+      case Surface::kWall:
+        ShadeLafortune(p.materials[0], point, ng, (canvas_x - ng * ng.dot(canvas_x)).normalized(), to_eye, lighting, shade);
         return;
-      }
       case Surface::kWhiteTarget:
       case Surface::kBoard: {
         double albedo = rig.targets.white_target_albedo;
-        if (SurfaceOf(rh.hit.geomID) == Surface::kBoard) {
+        if (SurfaceOf(geom) == Surface::kBoard) {
           const Point3<frame::Board> b = targets.board->Inverse() * Point3<frame::Rig>(point.cast<double>());
           const double tx = b.x() / board_width_mm * board_texture.width() - 0.5;
           const double ty = b.y() / board_height_mm * board_texture.height() - 0.5;
@@ -330,28 +330,125 @@ struct CaptureRenderer::Impl {
         LafortuneMaterial m;
         m.rho_d = {albedo / kPi, albedo / kPi, albedo / kPi};
         m.rho_s = {0, 0, 0};
-        ShadeLafortune(m, point, ng, (canvas_x - ng * ng.dot(canvas_x)).normalized(), to_eye, lighting, context, rays, rgb);
+        ShadeLafortune(m, point, ng, (canvas_x - ng * ng.dot(canvas_x)).normalized(), to_eye, lighting, shade);
         return;
       }
       case Surface::kSphere: {
-        // Chrome: a mirror of reflectance 0.6 showing the lamp (an emitting sphere) and the ambient.
-        const Eigen::Vector3f r = direction - 2 * direction.dot(ng) * ng;
-        float radiance = float(lighting.ambient_irradiance / kPi);
-        if (lighting.lamp_on && lighting.lamp_intensity_w_sr > 0) {
-          const Eigen::Vector3f to_lamp = lighting.lamp_position.xyz.cast<float>() - point;
-          const float t = to_lamp.dot(r);
-          const float miss2 = (to_lamp - t * r).squaredNorm();
-          const float lamp_r = float(rig.arm.lamp_radius_mm);
-          if (t > 0 && miss2 < lamp_r * lamp_r) {
-            ++rays;
-            if (!Occluded(point + ng * (4 * kRayEpsilonMm), point + t * r, context)) {
-              radiance = float(lighting.lamp_intensity_w_sr / (kPi * lamp_r * lamp_r * kMm2ToM2));
+        // Chrome: a mirror of reflectance 0.6 showing the lamp (an emitting sphere) and the
+        // ambient. The lamp's image is far smaller than a pixel, so the part of this sample's
+        // footprint that reflects the lamp is integrated on an 8 x 8 grid of sub-rays against
+        // the analytic sphere (point sampling would miss most highlights).
+        constexpr float kReflectance = 0.6f;
+        const float ambient = kReflectance * float(lighting.ambient_irradiance / kPi);
+        shade.rgb[0] = shade.rgb[1] = shade.rgb[2] = ambient;
+        if (!(lighting.lamp_on && lighting.lamp_intensity_w_sr > 0)) return;
+        const Eigen::Vector3f lamp = lighting.lamp_position.xyz.cast<float>();
+        const float lamp_r = float(rig.arm.lamp_radius_mm);
+        const Eigen::Vector3f centre(float(rig.targets.sphere_center_mm[0]), float(rig.targets.sphere_center_mm[1]),
+                                     float(rig.targets.sphere_center_mm[2]));
+        const float radius = float(rig.targets.sphere_radius_mm);
+        const Eigen::Vector3f u = direction.unitOrthogonal(), w = direction.cross(u);
+        constexpr int kSub = 8;
+        int hits = 0;
+        Eigen::Vector3f hit_point = point, hit_normal = ng, hit_target = lamp;
+        for (int b = 0; b < kSub; ++b) {
+          for (int a = 0; a < kSub; ++a) {
+            const Eigen::Vector3f d =
+                (direction + ((a + 0.5f) / kSub - 0.5f) * sample_angle * u + ((b + 0.5f) / kSub - 0.5f) * sample_angle * w).normalized();
+            const Eigen::Vector3f oc = origin - centre;
+            const float half_b = oc.dot(d), c = oc.squaredNorm() - radius * radius, disc = half_b * half_b - c;
+            if (disc < 0) continue;
+            const float t_hit = -half_b - std::sqrt(disc);
+            if (t_hit <= 0) continue;
+            const Eigen::Vector3f q = origin + t_hit * d, n = (q - centre) / radius;
+            const Eigen::Vector3f r = d - 2 * d.dot(n) * n;
+            const Eigen::Vector3f to_lamp = lamp - q;
+            const float along = to_lamp.dot(r);
+            if (along > 0 && (to_lamp - along * r).squaredNorm() < lamp_r * lamp_r) {
+              if (hits++ == 0) {
+                hit_point = q;
+                hit_normal = n;
+                hit_target = q + along * r;
+              }
             }
           }
         }
-        rgb[0] = rgb[1] = rgb[2] = 0.6f * radiance;
+        if (hits == 0) return;
+        // The lamp replaces the ambient over the fraction of the footprint that sees it.
+        const float lamp_radiance = kReflectance * float(lighting.lamp_intensity_w_sr / (kPi * lamp_r * lamp_r * kMm2ToM2));
+        const float value = (lamp_radiance - ambient) * float(hits) / (kSub * kSub);
+        const float rgb[3] = {value, value, value};
+        shade.Add(hit_point + hit_normal * (4 * kRayEpsilonMm), hit_target, rgb);
         return;
       }
+    }
+  }
+
+  // The radiance of n <= 4 camera samples, traced as one packet with their shadow rays as another.
+  void TracePacket(int n, const Eigen::Vector3f& origin, const Eigen::Vector3f* directions, const Lighting& lighting,
+                   RTCIntersectContext& context, uint64_t& rays, float (*rgb)[3]) const {
+    alignas(16) int valid[4];
+    RTCRayHit4 rh;
+    for (int k = 0; k < 4; ++k) {
+      valid[k] = k < n ? -1 : 0;
+      rh.ray.org_x[k] = origin.x();
+      rh.ray.org_y[k] = origin.y();
+      rh.ray.org_z[k] = origin.z();
+      rh.ray.dir_x[k] = directions[k < n ? k : 0].x();
+      rh.ray.dir_y[k] = directions[k < n ? k : 0].y();
+      rh.ray.dir_z[k] = directions[k < n ? k : 0].z();
+      rh.ray.tnear[k] = 0;
+      rh.ray.tfar[k] = std::numeric_limits<float>::infinity();
+      rh.ray.mask[k] = 0xFFFFFFFF;
+      rh.ray.flags[k] = 0;
+      rh.ray.time[k] = 0;
+      rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+    }
+    rays += n;
+    rtcIntersect4(valid, scene, &context, &rh);
+    SampleShade shades[4];
+    for (int k = 0; k < n; ++k) {
+      if (rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) continue;
+      ShadeHit(origin, directions[k], rh.ray.tfar[k], rh.hit.geomID[k],
+               Eigen::Vector3f(rh.hit.Ng_x[k], rh.hit.Ng_y[k], rh.hit.Ng_z[k]), lighting, shades[k]);
+    }
+    // Up to two shadow rays a sample, traced together.
+    alignas(32) int shadow_valid[8];
+    RTCRay8 shadow;
+    int owner[8], slot[8];
+    int count = 0;
+    for (int k = 0; k < n; ++k) {
+      for (int c = 0; c < shades[k].candidates; ++c) {
+        const Candidate& cand = shades[k].candidate[c];
+        Eigen::Vector3f d = cand.target - cand.origin;
+        const float length = d.norm();
+        d /= length;
+        shadow.org_x[count] = cand.origin.x();
+        shadow.org_y[count] = cand.origin.y();
+        shadow.org_z[count] = cand.origin.z();
+        shadow.dir_x[count] = d.x();
+        shadow.dir_y[count] = d.y();
+        shadow.dir_z[count] = d.z();
+        shadow.tnear[count] = kRayEpsilonMm;
+        shadow.tfar[count] = length * (1 - 1e-5f);
+        shadow.mask[count] = 0xFFFFFFFF;
+        shadow.flags[count] = 0;
+        shadow.time[count] = 0;
+        owner[count] = k;
+        slot[count] = c;
+        ++count;
+      }
+    }
+    for (int i = 0; i < 8; ++i) shadow_valid[i] = i < count ? -1 : 0;
+    if (count > 0) {
+      rays += count;
+      rtcOccluded8(shadow_valid, scene, &context, &shadow);
+    }
+    for (int k = 0; k < n; ++k) std::copy(shades[k].rgb, shades[k].rgb + 3, rgb[k]);
+    for (int i = 0; i < count; ++i) {
+      if (shadow.tfar[i] < 0) continue;  // occluded
+      const Candidate& cand = shades[owner[i]].candidate[slot[i]];
+      for (int c = 0; c < 3; ++c) rgb[owner[i]][c] += cand.rgb[c];
     }
   }
 };
@@ -373,6 +470,16 @@ Result<std::unique_ptr<CaptureRenderer>> CaptureRenderer::Create(const SimRigOpt
   impl->projector_from_rig = impl->rig_from_projector.Inverse();
   impl->rig_from_canvas = rig.RigFromCanvas(*impl->painting);
   impl->canvas_from_rig = impl->rig_from_canvas.Inverse();
+  impl->sample_angle = float(1.0 / (impl->camera.intrinsics().fx * std::sqrt(double(rig.camera.samples_per_pixel))));
+  {
+    const Painting& p = *impl->painting;
+    Eigen::Matrix3d scale = Eigen::Vector3d(1 / p.pitch_mm, 1 / p.pitch_mm, 1).asDiagonal();
+    impl->texel_from_rig_rotation = (scale * impl->canvas_from_rig.rotation_matrix()).cast<float>();
+    impl->texel_from_rig_translation =
+        (scale * impl->canvas_from_rig.translation() + Eigen::Vector3d(p.canvas_x0, p.canvas_y0, 0)).cast<float>();
+    impl->rig_from_canvas_rotation = impl->rig_from_canvas.rotation_matrix().cast<float>();
+    impl->canvas_x = impl->rig_from_canvas_rotation.col(0);
+  }
   TOILE_ASSIGN_OR_RETURN(impl->board_texture, MakeBoardTexture(rig.targets.board));
   impl->board_width_mm = rig.targets.board.squares_x * rig.targets.board.square_mm;
   impl->board_height_mm = rig.targets.board.squares_y * rig.targets.board.square_mm;
@@ -425,25 +532,31 @@ Image<float> CaptureRenderer::RenderRadiance(const Lighting& lighting, uint64_t 
   tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& rows) {
     RTCIntersectContext context;
     rtcInitIntersectContext(&context);
+    context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
     uint64_t rays = 0;
     for (int y = rows.begin(); y < rows.end(); ++y) {
       for (int x = 0; x < w; ++x) {
         CounterRng rng(sample_key, uint64_t(y) * w + x);
+        const float* c00 = m.corner_rays.view().pixel(x, y);
+        const float* c10 = m.corner_rays.view().pixel(x + 1, y);
+        const float* c01 = m.corner_rays.view().pixel(x, y + 1);
+        const float* c11 = m.corner_rays.view().pixel(x + 1, y + 1);
         float sum[3] = {0, 0, 0};
-        for (int sy = 0; sy < n; ++sy) {
-          for (int sx = 0; sx < n; ++sx) {
-            const float fx = float((sx + rng.Uniform()) / n), fy = float((sy + rng.Uniform()) / n);
-            // Bilinear interpolation of the undistorted corner rays.
-            const float* c00 = m.corner_rays.view().pixel(x, y);
-            const float* c10 = m.corner_rays.view().pixel(x + 1, y);
-            const float* c01 = m.corner_rays.view().pixel(x, y + 1);
-            const float* c11 = m.corner_rays.view().pixel(x + 1, y + 1);
-            const float nx = (1 - fy) * ((1 - fx) * c00[0] + fx * c10[0]) + fy * ((1 - fx) * c01[0] + fx * c11[0]);
-            const float ny = (1 - fy) * ((1 - fx) * c00[1] + fx * c10[1]) + fy * ((1 - fx) * c01[1] + fx * c11[1]);
-            const Eigen::Vector3f direction = (rotation * Eigen::Vector3f(nx, ny, 1)).normalized();
-            float rgb[3];
-            m.Trace(origin, direction, lighting, context, rays, rgb);
-            for (int c = 0; c < 3; ++c) sum[c] += rgb[c];
+        Eigen::Vector3f directions[4];
+        float rgb[4][3];
+        int pending = 0;
+        for (int s = 0; s < n * n; ++s) {
+          const int sx = s % n, sy = s / n;
+          const float fx = float((sx + rng.Uniform()) / n), fy = float((sy + rng.Uniform()) / n);
+          // Bilinear interpolation of the undistorted corner rays.
+          const float nx = (1 - fy) * ((1 - fx) * c00[0] + fx * c10[0]) + fy * ((1 - fx) * c01[0] + fx * c11[0]);
+          const float ny = (1 - fy) * ((1 - fx) * c00[1] + fx * c10[1]) + fy * ((1 - fx) * c01[1] + fx * c11[1]);
+          directions[pending++] = (rotation * Eigen::Vector3f(nx, ny, 1)).normalized();
+          if (pending == 4 || s == n * n - 1) {
+            m.TracePacket(pending, origin, directions, lighting, context, rays, rgb);
+            for (int k = 0; k < pending; ++k)
+              for (int c = 0; c < 3; ++c) sum[c] += rgb[k][c];
+            pending = 0;
           }
         }
         float* out = radiance.view().pixel(x, y);
@@ -481,6 +594,7 @@ AnyImage Expose(const Image<float>& radiance, const SensorOptions& sensor, doubl
   const double e_per_dn = sensor.electrons_per_dn() / std::pow(10.0, gain_db / 20.0);
   const double max_dn = sensor.max_dn();
   const double scale = sensor.electrons_per_radiance_us * exposure_us;
+  const double read2 = sensor.read_noise_e * sensor.read_noise_e;
   auto convert = [&](auto* out_image) {
     using T = std::remove_pointer_t<decltype(out_image->data())>;
     tbb::parallel_for(0, h, [&](int y) {
@@ -489,10 +603,18 @@ AnyImage Expose(const Image<float>& radiance, const SensorOptions& sensor, doubl
         CounterRng rng(noise_key, uint64_t(y) * w + x);
         for (int c = 0; c < channels; ++c) {
           const double l = sensor.color ? in[c] : (in[0] + in[1] + in[2]) / 3.0;
-          double electrons = std::max(0.0, l * scale);
-          if (sensor.noise) electrons = rng.Poisson(electrons);
+          const double mean = std::max(0.0, l * scale);
+          double electrons = mean;
+          if (sensor.noise) {
+            if (mean > 64) {
+              // Shot and read noise together: a normal of variance mean + read^2 (the normal
+              // approximation of the Poisson count is exact to well under the read noise here).
+              electrons = std::min(mean + std::sqrt(mean + read2) * rng.Gaussian(), sensor.full_well_e);
+            } else {
+              electrons = rng.Poisson(mean) + sensor.read_noise_e * rng.Gaussian();
+            }
+          }
           electrons = std::min(electrons, sensor.full_well_e);
-          if (sensor.noise) electrons += sensor.read_noise_e * rng.Gaussian();
           double dn = sensor.dark_level_dn + electrons / e_per_dn;
           if (sensor.gamma != 1.0) {
             const double linear = std::clamp((dn - sensor.dark_level_dn) / (max_dn - sensor.dark_level_dn), 0.0, 1.0);

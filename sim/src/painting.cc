@@ -142,7 +142,7 @@ void BrushStroke(Canvas& c, Random& rng, uint16_t material, double thickness_mm,
 
 // A palette-knife stroke: a convex quadrilateral plateau with sharp edges, a slightly tilted top
 // at `thickness` above the mean of what it covers; paint below the top is filled, not cut.
-void KnifeStroke(Canvas& c, Random& rng, uint16_t material, double thickness_mm, double size_mm) {
+void KnifeStroke(Canvas& c, Random& rng, uint16_t material, double thickness_mm, double size_mm, bool over_paint = false) {
   Painting& p = c.p;
   const double pitch = p.pitch_mm;
   const Vector2d centre(rng.Uniform(c.x0 + 0.1 * (c.x1 - c.x0), c.x1 - 0.1 * (c.x1 - c.x0)) * pitch,
@@ -177,7 +177,7 @@ void KnifeStroke(Canvas& c, Random& rng, uint16_t material, double thickness_mm,
   for (int j = by0; j < by1; ++j)
     for (int i = bx0; i < bx1; ++i)
       if (inside(Vector2d(i * pitch, j * pitch))) {
-        sum += c.ground(i, j);
+        sum += over_paint ? p.height_mm(i, j) : c.ground(i, j);
         ++count;
       }
   if (count == 0) return;
@@ -315,18 +315,6 @@ Result<Painting> GeneratePainting(const PaintingOptions& options) {
     }
   }
   const double canvas_area = options.width_mm * options.height_mm;
-  if (options.extreme_paint_fraction > 0) {
-    // Very dark and very bright paint, as large knife plateaus, so that exposure bracketing matters.
-    const uint16_t dark = uint16_t(p.materials.size());
-    p.materials.push_back(Paint({0.03, 0.03, 0.03}, 0.04, 30, -1, 1));
-    const uint16_t bright = uint16_t(p.materials.size());
-    p.materials.push_back(Paint({0.9, 0.9, 0.88}, 0.05, 15, -1, 1));
-    for (uint16_t material : {dark, bright}) {
-      // Several plateaus adding up to the fraction asked for (quads fill ~0.5 of size^2).
-      const double size = std::sqrt(options.extreme_paint_fraction * canvas_area / 0.5 / 3);
-      for (int n = 0; n < 3; ++n) KnifeStroke(canvas, rng, material, rng.Uniform(0.2, 0.5), size);
-    }
-  }
   const double scale = std::sqrt(canvas_area) / 100.0;  // stroke sizes follow the canvas size
   for (int s = 0; s < options.knife_strokes; ++s) {
     const uint16_t material = uint16_t(p.materials.size());
@@ -339,6 +327,19 @@ Result<Painting> GeneratePainting(const PaintingOptions& options) {
     p.materials.push_back(RandomPaint(rng));
     BrushStroke(canvas, rng, material, rng.LogUniform(options.impasto_min_mm, options.impasto_max_mm),
                 rng.Uniform(1.5, 6.0) * std::min(1.0, scale * 1.5), rng.Uniform(8, 35) * scale);
+  }
+  if (options.extreme_paint_fraction > 0) {
+    // Very dark and very bright paint, as large knife plateaus, so that exposure bracketing matters.
+    const uint16_t dark = uint16_t(p.materials.size());
+    p.materials.push_back(Paint({0.03, 0.03, 0.03}, 0.04, 30, -1, 1));
+    const uint16_t bright = uint16_t(p.materials.size());
+    p.materials.push_back(Paint({0.9, 0.9, 0.88}, 0.05, 15, -1, 1));
+    for (uint16_t material : {dark, bright}) {
+      // Several plateaus adding up to the fraction asked for (quads fill ~0.5 of size^2).
+      // Laid last, over the paint, so that they keep their area.
+      const double size = std::sqrt(options.extreme_paint_fraction * canvas_area / 0.45 / 3);
+      for (int n = 0; n < 3; ++n) KnifeStroke(canvas, rng, material, rng.Uniform(0.2, 0.5), size, /*over_paint=*/true);
+    }
   }
   (void)kWall;
   (void)kFrame;

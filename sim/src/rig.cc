@@ -173,6 +173,7 @@ Status SimRigOptions::Validate() const {
       .Nested("projector", projector.Validate())
       .Nested("arm", arm.Validate())
       .Nested("targets", targets.Validate())
+      .Nested("scan", scan.Validate())
       .Done();
 }
 

@@ -257,6 +257,9 @@ class JsonWriter {
  public:
   template <typename T>
   void operator()(std::string_view key, const T& value) {
+    if constexpr (config_detail::IsOptional<T>::value) {
+      if (!value) return;  // absent stays absent
+    }
     json_[std::string(key)] = ToJson(value);
   }
   template <typename T>

@@ -64,6 +64,9 @@ struct Frame {
   int64_t host_timestamp_ns = 0;    // steady clock on the host when the frame arrived
   CaptureSettings settings;         // the settings it was taken with
   int bit_depth = 16;               // significant bits in each value
+  // False when the transport reported missing data (lost packets, a torn buffer): the frame
+  // arrived, but its content is not to be trusted.
+  bool complete = true;
   AnyImage image;
 };
 

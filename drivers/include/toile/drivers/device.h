@@ -1,6 +1,8 @@
 // What every device shares: an identity for messages, a health check, and reconnection.
-// Every operation that can fail returns Status/Result; every blocking call takes a timeout and
-// a std::stop_token through which another thread cancels it (ErrorCode::kCancelled).
+// Every operation that can fail returns Status/Result; every call that waits on the device
+// (a capture, a move, an upload) takes a timeout and a std::stop_token through which another
+// thread cancels it (ErrorCode::kCancelled). The other calls are single request/replies bounded
+// by the driver's configured I/O timeout.
 #pragma once
 
 #include <chrono>

@@ -24,10 +24,18 @@ class CounterRng {
   uint64_t Next() { return Mix64(state_ += 0x9e3779b97f4a7c15ull); }
   // In [0, 1).
   double Uniform() { return double(Next() >> 11) * 0x1.0p-53; }
+  // Standard normal (Box-Muller; the second value of each pair is kept for the next call).
   double Gaussian() {
+    if (has_spare_) {
+      has_spare_ = false;
+      return spare_;
+    }
     const double u1 = 1.0 - Uniform();  // (0, 1]
     const double u2 = Uniform();
-    return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
+    const double r = std::sqrt(-2.0 * std::log(u1));
+    spare_ = r * std::sin(2.0 * std::numbers::pi * u2);
+    has_spare_ = true;
+    return r * std::cos(2.0 * std::numbers::pi * u2);
   }
   // Poisson-distributed count of mean `mean`: exact (Knuth) for small means, the normal
   // approximation above 64 where it is accurate to well under the read noise.
@@ -46,6 +54,8 @@ class CounterRng {
 
  private:
   uint64_t state_;
+  double spare_ = 0;
+  bool has_spare_ = false;
 };
 
 }  // namespace toile::sim

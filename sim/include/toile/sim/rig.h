@@ -13,6 +13,7 @@
 #include "toile/core/geometry.h"
 #include "toile/drivers/light_arm.h"
 #include "toile/sim/painting.h"
+#include "toile/sim/scan.h"
 
 namespace toile::sim {
 
@@ -66,7 +67,7 @@ struct SensorOptions {
   double electrons_per_radiance_us = 0.08;  // sensitivity: e- per (W m^-2 sr^-1) per microsecond
   double gamma = 1.0;                 // 1: raw linear; 2.2: a UVC-like camera's encoded output
   bool noise = true;
-  bool color = false;                 // RGB frames (a colour camera) or mono
+  bool color = true;                  // RGB frames (a colour camera) or mono
 
   template <typename V>
   void Fields(V& v) {
@@ -256,6 +257,7 @@ struct SimRigOptions {
   SimProjectorOptions projector;
   SimArmOptions arm;
   TargetsOptions targets;
+  ScanOptions scan;  // the standard captures of `toile sim scan`
 
   template <typename V>
   void Fields(V& v) {
@@ -267,6 +269,7 @@ struct SimRigOptions {
     v("projector", projector);
     v("arm", arm);
     v("targets", targets);
+    v("scan", scan);
   }
   Status Validate() const;
   Rigid3<frame::Rig, frame::Canvas> RigFromCanvas(const Painting& painting) const;

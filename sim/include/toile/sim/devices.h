@@ -1,0 +1,140 @@
+// Simulated devices implementing the drivers interfaces over one shared SimWorld, with fault
+// hooks. Registered under the driver name "sim":
+//
+//   camera:    {driver: sim, rig: sim-rig.yaml, serial: SIM-CAM-1, faults: {drop_every_n: 50}}
+//   projector: {driver: sim, rig: sim-rig.yaml}
+//   arm:       {driver: sim, rig: sim-rig.yaml}
+//
+// A relative `rig` path is taken from the directory of the file the section was read from.
+#pragma once
+
+#include <atomic>
+#include <memory>
+#include <mutex>
+
+#include "toile/drivers/registry.h"
+#include "toile/sim/world.h"
+
+namespace toile::sim {
+
+struct SimDeviceOptions {
+  std::string driver;
+  std::string rig;  // the simulated rig's file
+  std::string serial = "SIM-0001";
+  SimFaults faults;
+
+  template <typename V>
+  void Fields(V& v) {
+    v("driver", driver);
+    v.Required("rig", rig);
+    v("serial", serial);
+    v("faults", faults);
+  }
+  Status Validate() const;
+};
+
+// Counts a device's operations and decides which ones fault.
+class FaultInjector {
+ public:
+  FaultInjector(SimFaults faults, std::string device) : faults_(faults), device_(std::move(device)) {}
+  void set_faults(const SimFaults& faults);
+  SimFaults faults() const;
+  // Counts one operation; kDisconnected once the device has vanished.
+  Status Operation(std::string_view what);
+  // Whether the n-th (current) operation is hit by a fault that fires every `every` operations.
+  bool Every(int every) const { return every > 0 && count_ % every == 0; }
+  bool Reconnect();  // true when the device is back
+  uint64_t count() const { return count_; }
+
+ private:
+  mutable std::mutex mutex_;
+  SimFaults faults_;
+  std::string device_;
+  uint64_t count_ = 0;
+  bool gone_ = false;
+  Clock::time_point gone_since_;
+};
+
+class SimCamera : public drivers::Camera {
+ public:
+  SimCamera(std::shared_ptr<SimWorld> world, SimDeviceOptions options);
+
+  drivers::DeviceIdentity Identity() const override;
+  Status CheckHealth() override;
+  Status Reconnect(drivers::Milliseconds timeout, std::stop_token stop = {}) override;
+  drivers::CameraCapabilities Capabilities() const override;
+  Result<drivers::CaptureSettings> Configure(const drivers::CaptureSettings& wanted) override;
+  drivers::CaptureSettings Settings() const override;
+  Result<drivers::Frame> Capture(drivers::Milliseconds timeout, std::stop_token stop = {}) override;
+  Result<int> FlushStale() override;
+
+  FaultInjector& faults() { return faults_; }
+
+ private:
+  std::shared_ptr<SimWorld> world_;
+  SimDeviceOptions options_;
+  FaultInjector faults_;
+  mutable std::mutex mutex_;
+  drivers::CaptureSettings settings_;
+  uint64_t sequence_ = 0;
+  Clock::time_point last_frame_;
+};
+
+class SimProjector : public drivers::Projector {
+ public:
+  SimProjector(std::shared_ptr<SimWorld> world, SimDeviceOptions options);
+
+  drivers::DeviceIdentity Identity() const override;
+  Status CheckHealth() override;
+  Status Reconnect(drivers::Milliseconds timeout, std::stop_token stop = {}) override;
+  drivers::ProjectorCapabilities Capabilities() const override;
+  Status Prepare(const drivers::PatternSequence& sequence, drivers::Milliseconds timeout) override;
+  Status Show(int index, drivers::Milliseconds timeout, std::stop_token stop = {}) override;
+  Status ShowSolid(uint8_t level, drivers::Milliseconds timeout) override;
+  Status SetTriggerOutput(drivers::TriggerMode mode) override;
+  std::optional<int> Showing() const override;
+
+  FaultInjector& faults() { return faults_; }
+
+ private:
+  std::shared_ptr<SimWorld> world_;
+  SimDeviceOptions options_;
+  FaultInjector faults_;
+  mutable std::mutex mutex_;
+  drivers::PatternSequence sequence_;
+  std::optional<int> showing_;
+};
+
+class SimLightArm : public drivers::LightArm {
+ public:
+  SimLightArm(std::shared_ptr<SimWorld> world, SimDeviceOptions options);
+
+  drivers::DeviceIdentity Identity() const override;
+  Status CheckHealth() override;
+  Status Reconnect(drivers::Milliseconds timeout, std::stop_token stop = {}) override;
+  drivers::ArmLimits Limits() const override;
+  Status Home(drivers::Milliseconds timeout, std::stop_token stop = {}) override;
+  Status MoveTo(const drivers::ArmPosition& target, drivers::Milliseconds timeout, std::stop_token stop = {}) override;
+  Result<drivers::ArmStatus> GetStatus() override;
+  Status SetLamp(bool on, double intensity) override;
+  Status Stop() override;
+  Status EmergencyStop() override;
+  Status ClearEmergencyStop() override;
+
+  FaultInjector& faults() { return faults_; }
+
+ private:
+  Status WaitSettled(drivers::Milliseconds timeout, std::stop_token stop, std::string_view what);
+
+  std::shared_ptr<SimWorld> world_;
+  SimDeviceOptions options_;
+  FaultInjector faults_;
+  std::atomic<bool> estopped_{false};
+  std::atomic<bool> homed_{false};
+};
+
+// Registers the "sim" camera, projector and light arm; devices opened from the same rig file
+// share one world from `pool`.
+Status RegisterSimDrivers(drivers::DeviceRegistry& registry, std::shared_ptr<SimWorldPool> pool);
+
+}  // namespace toile::sim

@@ -1,0 +1,89 @@
+// The standard captures, run directly on devices (the simulated ones for `toile sim scan`) and
+// written as a recording: a geometry scan (every structured-light pattern at every exposure of
+// the bracket, lamp off) and a reflectance scan (every lamp position of the hemisphere plan at
+// every exposure, projector dark). Steps already in the recording are skipped, so an
+// interrupted scan continues where it stopped.
+#pragma once
+
+#include <functional>
+#include <stop_token>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "toile/core/recording.h"
+#include "toile/drivers/camera.h"
+#include "toile/drivers/light_arm.h"
+#include "toile/drivers/projector.h"
+
+namespace toile::sim {
+
+struct HemisphereRing {
+  double elevation_deg = 45;
+  int count = 8;
+  double azimuth_offset_deg = 0;
+
+  template <typename V>
+  void Fields(V& v) {
+    v("elevation_deg", elevation_deg);
+    v("count", count);
+    v("azimuth_offset_deg", azimuth_offset_deg);
+  }
+  Status Validate() const;
+};
+
+struct ScanOptions {
+  bool geometry = true;
+  bool reflectance = true;
+  std::vector<double> geometry_exposures_us{2500, 12000};
+  std::vector<double> reflectance_exposures_us{3000, 20000};
+  // 64 lamp positions from 10 to 80 degrees of elevation.
+  std::vector<HemisphereRing> rings{{10, 12, 0}, {22, 12, 15}, {35, 12, 0}, {48, 10, 18}, {60, 8, 0}, {72, 6, 30}, {80, 4, 45}};
+  double lamp_intensity = 1.0;
+  double gain_db = 0;
+  drivers::PixelFormat pixel_format = drivers::PixelFormat::kBayerRG12;
+  int phase_steps = 8;       // the structured-light sequence (see processing/structured_light)
+  int phase_period_px = 16;
+  double capture_timeout_ms = 20000;
+  double move_timeout_ms = 30000;
+
+  template <typename V>
+  void Fields(V& v) {
+    v("geometry", geometry);
+    v("reflectance", reflectance);
+    v("geometry_exposures_us", geometry_exposures_us);
+    v("reflectance_exposures_us", reflectance_exposures_us);
+    v("rings", rings);
+    v("lamp_intensity", lamp_intensity);
+    v("gain_db", gain_db);
+    v("pixel_format", pixel_format);
+    v("phase_steps", phase_steps);
+    v("phase_period_px", phase_period_px);
+    v("capture_timeout_ms", capture_timeout_ms);
+    v("move_timeout_ms", move_timeout_ms);
+  }
+  Status Validate() const;
+  std::vector<drivers::ArmPosition> LampPositions() const;
+  int FrameCount(int patterns) const;
+};
+
+struct ScanProgress {
+  int done = 0;
+  int total = 0;
+  std::string step_id;
+};
+
+struct ScanDevices {
+  drivers::Camera& camera;
+  drivers::Projector& projector;
+  drivers::LightArm& arm;
+};
+
+// Runs the scan into `writer`. `patterns` is the structured-light sequence and `pattern_descriptor`
+// its description (stored with the geometry stream).
+Status RunScan(const ScanOptions& options, ScanDevices devices, const drivers::PatternSequence& patterns,
+               const nlohmann::json& pattern_descriptor, RecordingWriter& writer,
+               const std::function<void(const ScanProgress&)>& progress = {}, std::stop_token stop = {});
+
+}  // namespace toile::sim

@@ -1,0 +1,104 @@
+// The one simulated world the simulated devices share: what the projector shows, where the arm
+// is (it takes time to move and settle), whether the lamp is on, which targets stand in the
+// scene. The camera renders this state at the moment it captures.
+#pragma once
+
+#include <chrono>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <mutex>
+
+#include "toile/drivers/camera.h"
+#include "toile/drivers/light_arm.h"
+#include "toile/sim/capture.h"
+
+namespace toile::sim {
+
+using Clock = std::chrono::steady_clock;
+
+class SimWorld {
+ public:
+  static Result<std::shared_ptr<SimWorld>> Create(const SimRigOptions& rig);
+  static Result<std::shared_ptr<SimWorld>> Create(const SimRigOptions& rig, std::shared_ptr<const Painting> painting);
+
+  const SimRigOptions& rig() const { return renderer_->rig(); }
+  const CaptureRenderer& renderer() const { return *renderer_; }
+  std::shared_ptr<const Painting> painting() const { return painting_; }
+
+  // Projector: emitted light (nullptr: dark).
+  void SetProjection(std::shared_ptr<const Image<float>> emission);
+
+  // Arm: starts a move to `target` (already limit-checked) from wherever the arm is now.
+  void StartMove(const drivers::ArmPosition& target);
+  void StopArm();
+  struct ArmState {
+    drivers::ArmPosition position;
+    bool moving = false;   // between start and arrival
+    bool settled = true;   // arrived and past the settle time
+  };
+  ArmState Arm() const;
+  void SetLamp(bool on, double intensity);
+  bool lamp_on() const;
+  double lamp_intensity() const;
+
+  Status SetTargets(const TargetState& targets);
+
+  // Renders what the camera sees now and exposes it. Each call advances the noise sequence,
+  // so the n-th capture of a world made from the same options is identical byte for byte.
+  AnyImage Capture(double exposure_us, double gain_db, const SensorOptions& sensor, RenderStats* stats = nullptr);
+  uint64_t captures() const;
+
+ private:
+  SimWorld(std::shared_ptr<const Painting> painting, std::unique_ptr<CaptureRenderer> renderer);
+  struct Motion {
+    drivers::ArmPosition from, to;
+    Clock::time_point start;
+    double duration_s = 0;
+  };
+  ArmState ArmLocked(Clock::time_point now) const;
+
+  std::shared_ptr<const Painting> painting_;
+  std::unique_ptr<CaptureRenderer> renderer_;
+  mutable std::mutex mutex_;
+  std::shared_ptr<const Image<float>> projection_;
+  Motion motion_;
+  bool lamp_on_ = false;
+  double lamp_intensity_ = 1.0;
+  uint64_t captures_ = 0;
+};
+
+// Faults the simulated devices inject, for the reliability work. Counts are of operations on
+// that device; 0 disables a fault.
+struct SimFaults {
+  int drop_every_n = 0;          // every n-th capture is lost (the call times out)
+  int timeout_every_n = 0;       // every n-th blocking call waits out its timeout
+  int corrupt_every_n = 0;       // every n-th frame arrives torn (Frame::complete = false)
+  int disconnect_after = 0;      // after this many operations the device vanishes...
+  double reconnect_after_ms = 2000;  // ...and can be reopened this long after
+
+  template <typename V>
+  void Fields(V& v) {
+    v("drop_every_n", drop_every_n);
+    v("timeout_every_n", timeout_every_n);
+    v("corrupt_every_n", corrupt_every_n);
+    v("disconnect_after", disconnect_after);
+    v("reconnect_after_ms", reconnect_after_ms);
+  }
+  Status Validate() const;
+};
+
+// Worlds shared by every simulated device opened from the same rig file.
+class SimWorldPool {
+ public:
+  Result<std::shared_ptr<SimWorld>> Get(const std::filesystem::path& rig_file);
+  // A world made elsewhere (tests, `toile sim scan`), served for `rig_file`.
+  void Put(const std::filesystem::path& rig_file, std::shared_ptr<SimWorld> world);
+
+ private:
+  std::mutex mutex_;
+  std::map<std::filesystem::path, std::weak_ptr<SimWorld>> worlds_;
+  std::map<std::filesystem::path, std::shared_ptr<SimWorld>> pinned_;
+};
+
+}  // namespace toile::sim

@@ -1,0 +1,10 @@
+toile_add_test(sim
+  SOURCES
+    capture_test.cc
+    devices_test.cc
+    painting_test.cc
+    rig_test.cc
+    scan_test.cc
+  LIBS
+    toile::sim toile::processing
+  TIMEOUT 600)

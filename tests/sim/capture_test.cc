@@ -1,0 +1,232 @@
+#include "toile/sim/capture.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+#include <thread>
+
+#include "sim_test_util.h"
+#include "toile/core/heightfield.h"
+#include "toile/sim/world.h"
+
+namespace toile::sim {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+std::unique_ptr<CaptureRenderer> Renderer(const SimRigOptions& rig, std::shared_ptr<const Painting> painting) {
+  auto renderer = CaptureRenderer::Create(rig, std::move(painting));
+  EXPECT_TRUE(renderer) << renderer.error().message();
+  return renderer ? std::move(*renderer) : nullptr;
+}
+
+std::shared_ptr<const Painting> Paint(const SimRigOptions& rig) {
+  auto p = GeneratePainting(rig.painting);
+  EXPECT_TRUE(p);
+  return std::make_shared<const Painting>(std::move(*p));
+}
+
+TEST(Capture, SameSeedGivesIdenticalBytes) {
+  const auto rig = testing::SmallRig();
+  auto a = SimWorld::Create(rig);
+  auto b = SimWorld::Create(rig);
+  ASSERT_TRUE(a && b);
+  for (auto* w : {&*a, &*b}) {
+    (*w)->SetLamp(true, 1);
+    (*w)->StartMove({40, 35});
+    while (!(*w)->Arm().settled) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  for (int i = 0; i < 2; ++i) {
+    auto fa = (*a)->Capture(5000, 0, rig.camera.sensor);
+    auto fb = (*b)->Capture(5000, 0, rig.camera.sensor);
+    const auto& ia = std::get<Image<uint16_t>>(fa);
+    const auto& ib = std::get<Image<uint16_t>>(fb);
+    ASSERT_EQ(ia.size(), ib.size());
+    EXPECT_TRUE(std::equal(ia.values().begin(), ia.values().end(), ib.values().begin())) << "capture " << i;
+  }
+  SimRigOptions other = rig;
+  other.noise_seed += 1;
+  auto c = SimWorld::Create(other, (*a)->painting());
+  ASSERT_TRUE(c);
+  (*c)->SetLamp(true, 1);
+  (*c)->StartMove({40, 35});
+  while (!(*c)->Arm().settled) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  auto fc = (*c)->Capture(5000, 0, rig.camera.sensor);
+  auto fa = (*a)->Capture(5000, 0, rig.camera.sensor);
+  (void)fa;
+  const auto& ic = std::get<Image<uint16_t>>(fc);
+  auto fa0 = SimWorld::Create(rig, (*a)->painting());
+  (*fa0)->SetLamp(true, 1);
+  (*fa0)->StartMove({40, 35});
+  while (!(*fa0)->Arm().settled) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  auto first = (*fa0)->Capture(5000, 0, rig.camera.sensor);
+  const auto& i0 = std::get<Image<uint16_t>>(first);
+  EXPECT_FALSE(std::equal(i0.values().begin(), i0.values().end(), ic.values().begin())) << "another seed, other noise";
+}
+
+// A Lambertian target under the lamp: the pixel value must be the analytic radiance
+// (albedo / pi) I cos(theta) / d^2, through the sensor's gain, within the noise.
+TEST(Capture, LambertianTargetMatchesAnalyticRadiance) {
+  auto rig = testing::SmallRig();
+  rig.ambient_irradiance = 0;
+  auto renderer = Renderer(rig, Paint(rig));
+  ASSERT_TRUE(renderer);
+  TargetState targets;
+  targets.white_target = true;
+  ASSERT_TRUE(renderer->SetTargets(targets));
+  Lighting lighting;
+  lighting.lamp_on = true;
+  lighting.lamp_intensity_w_sr = rig.arm.lamp_intensity_w_sr;
+  lighting.lamp_position = rig.arm.LampPosition({30, 50});
+  const Image<float> radiance = renderer->RenderRadiance(lighting, 1);
+
+  // The point the central pixel sees on the target plane z = z0.
+  const int u = 100, v = 80;
+  auto ray = renderer->camera().RayThroughPixel({double(u), double(v)});
+  ASSERT_TRUE(ray);
+  const Ray3<frame::Rig> ray_in_rig = renderer->rig_from_camera() * *ray;
+  const double z0 = rig.targets.white_target_center_mm[2];
+  const double t = (z0 - ray_in_rig.origin.z()) / ray_in_rig.direction.z();
+  const Point3<frame::Rig> point = ray_in_rig.At(t);
+  const Vector3<frame::Rig> to_lamp = lighting.lamp_position - point;
+  const double d_m = to_lamp.norm() * 1e-3;
+  const double cos_theta = to_lamp.z() / to_lamp.norm();
+  const double expected = rig.targets.white_target_albedo / kPi * lighting.lamp_intensity_w_sr * cos_theta / (d_m * d_m);
+  for (int c = 0; c < 3; ++c) EXPECT_NEAR(radiance(u, v, c), expected, expected * 2e-3) << "channel " << c;
+
+  // Through the sensor, with noise: the mean of a patch is the expected DN within 4 standard errors.
+  SensorOptions sensor = rig.camera.sensor;
+  const double exposure_us = 4000;
+  AnyImage frame = Expose(radiance, sensor, exposure_us, 0, 9);
+  const auto& image = std::get<Image<uint16_t>>(frame);
+  const double electrons = expected * sensor.electrons_per_radiance_us * exposure_us;
+  const double expected_dn = sensor.dark_level_dn + electrons / sensor.electrons_per_dn();
+  double sum = 0;
+  int n = 0;
+  for (int y = v - 5; y < v + 5; ++y)
+    for (int x = u - 5; x < u + 5; ++x) {
+      sum += image(x, y, 1);
+      ++n;
+    }
+  const double sigma_dn = std::sqrt(electrons + sensor.read_noise_e * sensor.read_noise_e) / sensor.electrons_per_dn();
+  EXPECT_NEAR(sum / n, expected_dn, 4 * sigma_dn / std::sqrt(n) + 0.5 * 1.0);
+}
+
+// A tall ridge under a grazing lamp darkens the canvas behind it, and only behind it.
+TEST(Capture, TallStrokeCastsAShadowBehindIt) {
+  auto rig = testing::SmallRig();
+  rig.ambient_irradiance = 0;
+  rig.painting.brush_strokes = 0;
+  rig.painting.knife_strokes = 0;
+  rig.painting.extreme_paint_fraction = 0;
+  rig.painting.underpainting_regions = 0;
+  rig.painting.frame_height_mm = 1;  // low, so that its own shadow stays near the edges
+  auto generated = GeneratePainting(rig.painting);
+  ASSERT_TRUE(generated);
+  Painting painting = std::move(*generated);
+  // A 2 mm ridge across the canvas at x = 10 mm (1 mm wide).
+  for (int j = painting.canvas_y0; j < painting.canvas_y0 + painting.canvas_height; ++j)
+    for (int i = painting.canvas_x0 + 95; i < painting.canvas_x0 + 105; ++i) painting.height_mm(i, j) += 2.0f;
+  painting.normal = NormalsFromHeights(painting.height_mm.view(), painting.pitch_mm);
+  auto shared = std::make_shared<const Painting>(std::move(painting));
+  auto renderer = Renderer(rig, shared);
+  ASSERT_TRUE(renderer);
+
+  auto pixel_of = [&](double x_mm, double y_mm) {
+    const Point3<frame::Rig> p = renderer->rig_from_canvas() * Point3<frame::Canvas>(x_mm, y_mm, 0.03);
+    auto px = renderer->camera().Project(renderer->rig_from_camera().Inverse() * p);
+    EXPECT_TRUE(px);
+    return Eigen::Vector2i(int(std::lround(px->x())), int(std::lround(px->y())));
+  };
+  auto brightness = [&](const Image<float>& radiance, Eigen::Vector2i px) {
+    double sum = 0;
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx) sum += radiance(px.x() + dx, px.y() + dy, 1);
+    return sum / 9;
+  };
+  // Lamp low in the +x direction (azimuth 0 in the rig = +x of the canvas here): the ridge at
+  // x = 10 mm shadows x < 10 mm for 2 / tan(12 deg) = 9.4 mm.
+  Lighting from_plus_x{nullptr, true, rig.arm.LampPosition({0, 12}), rig.arm.lamp_intensity_w_sr, 0};
+  Lighting from_minus_x{nullptr, true, rig.arm.LampPosition({180, 12}), rig.arm.lamp_intensity_w_sr, 0};
+  const Image<float> lit_plus = renderer->RenderRadiance(from_plus_x, 1);
+  const Image<float> lit_minus = renderer->RenderRadiance(from_minus_x, 1);
+  const auto behind = pixel_of(7.0, 7.5);   // 3 mm behind the ridge, seen from the +x lamp
+  const auto before = pixel_of(13.0, 7.5);  // 3 mm in front of it
+  EXPECT_LT(brightness(lit_plus, behind), 0.02 * brightness(lit_plus, before)) << "the ridge must shadow what is behind it";
+  EXPECT_GT(brightness(lit_minus, behind), 0.5 * brightness(lit_plus, before)) << "lit from the other side it is not in shadow";
+  EXPECT_LT(brightness(lit_minus, before), 0.02 * brightness(lit_minus, behind));
+}
+
+TEST(Sensor, NoiseStatisticsAsConfigured) {
+  SensorOptions sensor;
+  sensor.bit_depth = 16;
+  sensor.color = false;
+  sensor.full_well_e = 60000;
+  sensor.read_noise_e = 5;
+  sensor.dark_level_dn = 100;
+  for (double electrons : {10.0, 2000.0, 30000.0}) {
+    const double exposure_us = 1000;
+    Image<float> radiance(256, 256, 3, float(electrons / (sensor.electrons_per_radiance_us * exposure_us)));
+    const auto frame = Expose(radiance, sensor, exposure_us, 0, 42);
+    const auto& image = std::get<Image<uint16_t>>(frame);
+    double sum = 0, sum2 = 0;
+    for (uint16_t v : image.values()) {
+      sum += v;
+      sum2 += double(v) * v;
+    }
+    const double n = image.size();
+    const double mean = sum / n, variance = sum2 / n - mean * mean;
+    const double g = sensor.electrons_per_dn();
+    const double expected_mean = sensor.dark_level_dn + electrons / g;
+    const double expected_variance = (electrons + sensor.read_noise_e * sensor.read_noise_e) / (g * g) + 1.0 / 12;
+    EXPECT_NEAR(mean, expected_mean, 0.02 * std::sqrt(expected_variance) + 0.05) << electrons << " e-";
+    EXPECT_NEAR(variance, expected_variance, 0.03 * expected_variance) << electrons << " e-";
+  }
+}
+
+TEST(Sensor, SaturatesAtFullWellAndClipsToTheRange) {
+  SensorOptions sensor;  // 12 bit
+  Image<float> radiance(64, 64, 3, 1e6f);
+  for (double gain_db : {0.0, 12.0}) {
+    const auto frame = Expose(radiance, sensor, 10000, gain_db, 1);
+    const auto& image = std::get<Image<uint16_t>>(frame);
+    for (uint16_t v : image.values()) ASSERT_EQ(v, 4095);
+  }
+  Image<float> dark(64, 64, 3, 0.f);
+  sensor.noise = false;
+  const auto frame = Expose(dark, sensor, 10000, 0, 1);
+  for (uint16_t v : std::get<Image<uint16_t>>(frame).values()) ASSERT_EQ(v, 64);
+  sensor.bit_depth = 8;
+  sensor.dark_level_dn = 4;
+  const auto eight = Expose(radiance, sensor, 10000, 0, 1);
+  ASSERT_TRUE(std::holds_alternative<Image<uint8_t>>(eight));
+  EXPECT_EQ(std::get<Image<uint8_t>>(eight)(3, 3, 0), 255);
+}
+
+TEST(Capture, ChromeSphereShowsTheLampHighlight) {
+  auto rig = testing::SmallRig();
+  auto renderer = Renderer(rig, Paint(rig));
+  ASSERT_TRUE(renderer);
+  TargetState targets;
+  targets.sphere = true;
+  ASSERT_TRUE(renderer->SetTargets(targets));
+  Lighting lighting{nullptr, true, rig.arm.LampPosition({0, 60}), rig.arm.lamp_intensity_w_sr, 0.05};
+  const Image<float> radiance = renderer->RenderRadiance(lighting, 1);
+  // The brightest pixel lies on the sphere, on the side of the lamp (+x), and is far brighter
+  // than any diffuse surface.
+  float best = 0;
+  int bx = 0;
+  for (int y = 0; y < radiance.height(); ++y)
+    for (int x = 0; x < radiance.width(); ++x)
+      if (radiance(x, y, 0) > best) {
+        best = radiance(x, y, 0);
+        bx = x;
+      }
+  EXPECT_GT(best, 1000.f);
+  EXPECT_GT(bx, radiance.width() / 2);
+}
+
+}  // namespace
+}  // namespace toile::sim
