@@ -258,7 +258,8 @@ struct CaptureRenderer::Impl {
                       const Eigen::Vector3f& tangent, const Eigen::Vector3f& to_eye, const Lighting& lighting,
                       SampleShade& shade) const {
     const Eigen::Vector3f bitangent = normal.cross(tangent);
-    const double v[3] = {to_eye.dot(tangent), to_eye.dot(bitangent), to_eye.dot(normal)};
+    const float v[3] = {to_eye.dot(tangent), to_eye.dot(bitangent), to_eye.dot(normal)};
+    const bool specular = m.rho_s[0] > 0 || m.rho_s[1] > 0 || m.rho_s[2] > 0;
     const Eigen::Vector3f origin = point + normal * (4 * kRayEpsilonMm);
     auto add_light = [&](const Eigen::Vector3f& light_pos, double intensity) {
       Eigen::Vector3f to_light = light_pos - point;
@@ -266,10 +267,14 @@ struct CaptureRenderer::Impl {
       to_light /= std::sqrt(d2);
       const float cos_l = to_light.dot(normal);
       if (cos_l <= 0 || v[2] <= 0) return;
-      const double l[3] = {to_light.dot(tangent), to_light.dot(bitangent), cos_l};
-      const double e = intensity * cos_l / (d2 * kMm2ToM2);
-      const auto f = LafortuneBrdfRgb(m, v, l);
-      const float rgb[3] = {float(f[0] * e), float(f[1] * e), float(f[2] * e)};
+      const float l[3] = {to_light.dot(tangent), to_light.dot(bitangent), cos_l};
+      const float e = float(intensity * cos_l / (d2 * kMm2ToM2));
+      // The core Lafortune lobe, in single precision on this hot path.
+      const float lobe = specular ? LafortuneLobeTerm<float>(float(m.lobe.cx), float(m.lobe.cy), float(m.lobe.cz),
+                                                             float(m.lobe.k), v, l)
+                                  : 0.f;
+      float rgb[3];
+      for (int c = 0; c < 3; ++c) rgb[c] = (float(m.rho_d[c]) + float(m.rho_s[c]) * lobe) * e;
       shade.Add(origin, light_pos, rgb);
     };
     if (lighting.projector) {

@@ -57,6 +57,18 @@ Status FaultInjector::Operation(std::string_view what) {
   return Ok();
 }
 
+Status FaultInjector::WaitForReconnect(Milliseconds timeout, const std::stop_token& stop, std::string_view device) {
+  const auto deadline = Clock::now() + timeout;
+  while (!Reconnect()) {
+    if (stop.stop_requested()) return std::unexpected(drivers::CancelledError(device, "reconnect"));
+    if (Clock::now() >= deadline) {
+      return MakeError(ErrorCode::kDisconnected, "{}: still absent after {} ms", device, timeout.count());
+    }
+    std::this_thread::sleep_for(kPoll);
+  }
+  return Ok();
+}
+
 bool FaultInjector::Reconnect() {
   std::lock_guard lock(mutex_);
   if (!gone_) return true;
@@ -84,15 +96,7 @@ drivers::DeviceIdentity SimCamera::Identity() const {
 Status SimCamera::CheckHealth() { return faults_.Operation("health check"); }
 
 Status SimCamera::Reconnect(Milliseconds timeout, std::stop_token stop) {
-  const auto deadline = Clock::now() + timeout;
-  while (!faults_.Reconnect()) {
-    if (stop.stop_requested()) return std::unexpected(drivers::CancelledError(Identity().Describe("camera"), "reconnect"));
-    if (Clock::now() >= deadline) {
-      return MakeError(ErrorCode::kDisconnected, "{}: still absent after {} ms", Identity().Describe("camera"), timeout.count());
-    }
-    std::this_thread::sleep_for(kPoll);
-  }
-  return Ok();
+  return faults_.WaitForReconnect(timeout, stop, Identity().Describe("camera"));
 }
 
 drivers::CameraCapabilities SimCamera::Capabilities() const {
@@ -190,15 +194,7 @@ drivers::DeviceIdentity SimProjector::Identity() const {
 Status SimProjector::CheckHealth() { return faults_.Operation("health check"); }
 
 Status SimProjector::Reconnect(Milliseconds timeout, std::stop_token stop) {
-  const auto deadline = Clock::now() + timeout;
-  while (!faults_.Reconnect()) {
-    if (stop.stop_requested()) return std::unexpected(drivers::CancelledError(Identity().Describe("projector"), "reconnect"));
-    if (Clock::now() >= deadline) {
-      return MakeError(ErrorCode::kDisconnected, "{}: still absent", Identity().Describe("projector"));
-    }
-    std::this_thread::sleep_for(kPoll);
-  }
-  return Ok();
+  return faults_.WaitForReconnect(timeout, stop, Identity().Describe("projector"));
 }
 
 drivers::ProjectorCapabilities SimProjector::Capabilities() const {
@@ -276,15 +272,7 @@ drivers::DeviceIdentity SimLightArm::Identity() const {
 Status SimLightArm::CheckHealth() { return faults_.Operation("health check"); }
 
 Status SimLightArm::Reconnect(Milliseconds timeout, std::stop_token stop) {
-  const auto deadline = Clock::now() + timeout;
-  while (!faults_.Reconnect()) {
-    if (stop.stop_requested()) return std::unexpected(drivers::CancelledError(Identity().Describe("light arm"), "reconnect"));
-    if (Clock::now() >= deadline) {
-      return MakeError(ErrorCode::kDisconnected, "{}: still absent", Identity().Describe("light arm"));
-    }
-    std::this_thread::sleep_for(kPoll);
-  }
-  return Ok();
+  return faults_.WaitForReconnect(timeout, stop, Identity().Describe("light arm"));
 }
 
 drivers::ArmLimits SimLightArm::Limits() const { return world_->rig().arm.limits; }

@@ -132,6 +132,7 @@ double SimWorld::lamp_intensity() const {
 
 Status SimWorld::SetTargets(const TargetState& targets) {
   std::lock_guard lock(mutex_);
+  ++scene_version_;
   return renderer_->SetTargets(targets);
 }
 
@@ -146,15 +147,30 @@ AnyImage SimWorld::Capture(double exposure_us, double gain_db, const SensorOptio
   lighting.lamp_position = rig.arm.LampPosition(ArmLocked(Clock::now()).position);
   lighting.ambient_irradiance = rig.ambient_irradiance;
   const uint64_t index = captures_++;
-  // Rendering holds the lock: the scene (targets) must not change under it.
-  Image<float> radiance = renderer_->RenderRadiance(lighting, HashKey(rig.noise_seed, 2 * index), stats);
+  const RenderedState state{projection.get(), lighting.lamp_on, lighting.lamp_intensity_w_sr, lighting.lamp_position.xyz,
+                            scene_version_};
+  if (!radiance_ || rendered_state_ != state) {
+    // Rendering holds the lock: the scene (targets) must not change under it.
+    radiance_ = std::make_shared<const Image<float>>(
+        renderer_->RenderRadiance(lighting, HashKey(rig.noise_seed, 2 * renders_++), stats));
+    rendered_state_ = state;
+    rendered_projection_ = projection;
+  } else if (stats) {
+    *stats = RenderStats{};
+  }
+  std::shared_ptr<const Image<float>> radiance = radiance_;
   lock.unlock();
-  return Expose(radiance, sensor, exposure_us, gain_db, HashKey(rig.noise_seed, 2 * index + 1));
+  return Expose(*radiance, sensor, exposure_us, gain_db, HashKey(rig.noise_seed, 2 * index + 1));
 }
 
 uint64_t SimWorld::captures() const {
   std::lock_guard lock(mutex_);
   return captures_;
+}
+
+uint64_t SimWorld::renders() const {
+  std::lock_guard lock(mutex_);
+  return renders_;
 }
 
 Result<std::shared_ptr<SimWorld>> SimWorldPool::Get(const std::filesystem::path& rig_file) {

@@ -230,3 +230,32 @@ TEST(Capture, ChromeSphereShowsTheLampHighlight) {
 
 }  // namespace
 }  // namespace toile::sim
+
+namespace toile::sim {
+namespace {
+
+// An exposure bracket of an unchanged scene renders once; any change of the lighting renders again.
+TEST(Capture, BracketOfAnUnchangedSceneRendersOnce) {
+  const auto rig = testing::SmallRig();
+  auto world = SimWorld::Create(rig);
+  ASSERT_TRUE(world);
+  SimWorld& w = **world;
+  w.SetLamp(true, 1);
+  auto short_exposure = w.Capture(200, 0, rig.camera.sensor);  // short enough that nothing saturates
+  auto long_exposure = w.Capture(800, 0, rig.camera.sensor);
+  EXPECT_EQ(w.captures(), 2u);
+  EXPECT_EQ(w.renders(), 1u);
+  double sums[2] = {0, 0};
+  for (int k = 0; k < 2; ++k)
+    for (uint16_t v : std::get<Image<uint16_t>>(k ? long_exposure : short_exposure).values()) sums[k] += v - 64.0;
+  EXPECT_NEAR(sums[1] / sums[0], 4.0, 0.2);  // four times the exposure, four times the signal
+  w.SetLamp(true, 0.5);
+  (void)w.Capture(2000, 0, rig.camera.sensor);
+  EXPECT_EQ(w.renders(), 2u);
+  ASSERT_TRUE(w.SetTargets(TargetState{std::nullopt, true, false}));
+  (void)w.Capture(2000, 0, rig.camera.sensor);
+  EXPECT_EQ(w.renders(), 3u);
+}
+
+}  // namespace
+}  // namespace toile::sim

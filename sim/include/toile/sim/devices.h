@@ -44,6 +44,8 @@ class FaultInjector {
   // Whether the n-th (current) operation is hit by a fault that fires every `every` operations.
   bool Every(int every) const { return every > 0 && count_ % every == 0; }
   bool Reconnect();  // true when the device is back
+  // Polls Reconnect until the device is back, the timeout passes or `stop` is requested.
+  Status WaitForReconnect(drivers::Milliseconds timeout, const std::stop_token& stop, std::string_view device);
   uint64_t count() const { return count_; }
 
  private:

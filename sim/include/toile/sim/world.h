@@ -8,6 +8,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 
 #include "toile/drivers/camera.h"
 #include "toile/drivers/light_arm.h"
@@ -46,8 +47,11 @@ class SimWorld {
 
   // Renders what the camera sees now and exposes it. Each call advances the noise sequence,
   // so the n-th capture of a world made from the same options is identical byte for byte.
+  // The scene's radiance depends only on the lighting and the targets, so consecutive captures
+  // of an unchanged scene (an exposure bracket) render once and expose the same radiance again.
   AnyImage Capture(double exposure_us, double gain_db, const SensorOptions& sensor, RenderStats* stats = nullptr);
   uint64_t captures() const;
+  uint64_t renders() const;
 
  private:
   SimWorld(std::shared_ptr<const Painting> painting, std::unique_ptr<CaptureRenderer> renderer);
@@ -66,6 +70,20 @@ class SimWorld {
   bool lamp_on_ = false;
   double lamp_intensity_ = 1.0;
   uint64_t captures_ = 0;
+  uint64_t renders_ = 0;
+  uint64_t scene_version_ = 0;  // bumped by every change of the targets
+  // The last render and the state it was made in.
+  struct RenderedState {
+    const Image<float>* projection = nullptr;
+    bool lamp_on = false;
+    double lamp_intensity = 0;
+    Eigen::Vector3d lamp_position;
+    uint64_t scene_version = 0;
+    bool operator==(const RenderedState&) const = default;
+  };
+  std::optional<RenderedState> rendered_state_;
+  std::shared_ptr<const Image<float>> rendered_projection_;  // keeps the pointer above meaningful
+  std::shared_ptr<const Image<float>> radiance_;
 };
 
 // Faults the simulated devices inject, for the reliability work. Counts are of operations on
