@@ -2,6 +2,11 @@
 # Depends on core only: never on drivers or daemon.
 toile_add_library(processing
   SOURCES
+    structured_light/decode.cc
     structured_light/patterns.cc
+    structured_light/scan_decode.cc
+    structured_light/triangulate.cc
   PUBLIC_LIBS
-    toile::core)
+    toile::core
+  PRIVATE_LIBS
+    TBB::tbb)

@@ -50,9 +50,9 @@ void Render(benchmark::State& state, int samples, bool lamp) {
 }
 
 void BM_Frame1280x1024_Baseline(benchmark::State& state) { Render(state, 1, false); }
-BENCHMARK(BM_Frame1280x1024_Baseline)->Unit(benchmark::kMillisecond)->MinTime(3)->UseRealTime();
+BENCHMARK(BM_Frame1280x1024_Baseline)->Unit(benchmark::kMillisecond)->MinTime(4)->UseRealTime();
 
 void BM_Frame1280x1024_Toile(benchmark::State& state) { Render(state, 4, true); }
-BENCHMARK(BM_Frame1280x1024_Toile)->Unit(benchmark::kMillisecond)->MinTime(5)->UseRealTime();
+BENCHMARK(BM_Frame1280x1024_Toile)->Unit(benchmark::kMillisecond)->MinTime(4)->UseRealTime();
 
 }  // namespace

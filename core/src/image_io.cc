@@ -214,6 +214,60 @@ Status WriteImage(const std::filesystem::path& path, const AnyImage& image, Dura
       image);
 }
 
+Result<std::vector<uint8_t>> EncodeExrPlanes(const std::vector<ExrPlane>& planes, const ExrWriteOptions& options) {
+  if (planes.empty()) return MakeError(ErrorCode::kInvalidArgument, "an OpenEXR file needs at least one channel");
+  const int width = planes[0].image.width(), height = planes[0].image.height();
+  if (width == 0 || height == 0) return MakeError(ErrorCode::kInvalidArgument, "cannot write an empty image as OpenEXR");
+  for (const auto& plane : planes) {
+    if (plane.image.width() != width || plane.image.height() != height) {
+      return MakeError(ErrorCode::kInvalidArgument, "channel '{}' is {}x{}; the first channel is {}x{}", plane.name,
+                       plane.image.width(), plane.image.height(), width, height);
+    }
+    if (plane.channel < 0 || plane.channel >= plane.image.channels() || plane.name.empty()) {
+      return MakeError(ErrorCode::kInvalidArgument, "channel '{}' names channel {} of a {}-channel image", plane.name,
+                       plane.channel, plane.image.channels());
+    }
+  }
+  try {
+    Imf::Header header(width, height);
+    header.compression() = ToImf(options.compression);
+    for (const auto& [key, value] : options.attributes) header.insert(key, Imf::StringAttribute(value));
+    const bool half = options.pixel == ExrPixel::kHalf;
+    Imf::FrameBuffer frame_buffer;
+    // OpenEXR writes half only from half slices, and reads slices of its own layout best:
+    // every plane is packed into its own buffer first.
+    std::vector<std::vector<Imath::half>> halves(planes.size());
+    std::vector<std::vector<float>> floats(planes.size());
+    for (size_t p = 0; p < planes.size(); ++p) {
+      const ExrPlane& plane = planes[p];
+      header.channels().insert(plane.name, Imf::Channel(half ? Imf::HALF : Imf::FLOAT));
+      const size_t n = size_t(width) * height;
+      if (half) halves[p].resize(n);
+      else floats[p].resize(n);
+      for (int y = 0; y < height; ++y) {
+        const float* row = plane.image.row(y);
+        for (int x = 0; x < width; ++x) {
+          const float v = row[x * plane.image.channels() + plane.channel];
+          if (half) halves[p][size_t(y) * width + x] = Imath::half(v);
+          else floats[p][size_t(y) * width + x] = v;
+        }
+      }
+      char* base = half ? reinterpret_cast<char*>(halves[p].data()) : reinterpret_cast<char*>(floats[p].data());
+      const size_t element = half ? sizeof(Imath::half) : sizeof(float);
+      frame_buffer.insert(plane.name, Imf::Slice(half ? Imf::HALF : Imf::FLOAT, base, element, element * width));
+    }
+    MemoryOStream stream;
+    {
+      Imf::OutputFile file(stream, header);
+      file.setFrameBuffer(frame_buffer);
+      file.writePixels(height);
+    }
+    return stream.Take();
+  } catch (const std::exception& e) {
+    return MakeError(ErrorCode::kIo, "encoding OpenEXR: {}", e.what());
+  }
+}
+
 Result<std::vector<uint8_t>> EncodeExr(ConstImageView<float> image, const std::vector<std::string>& channel_names,
                                        const ExrWriteOptions& options) {
   std::vector<std::string> names = channel_names.empty() ? DefaultChannelNames(image.channels()) : channel_names;
@@ -221,46 +275,16 @@ Result<std::vector<uint8_t>> EncodeExr(ConstImageView<float> image, const std::v
     return MakeError(ErrorCode::kInvalidArgument, "{} channel names given for an image of {} channels",
                      names.size(), image.channels());
   }
-  if (image.empty()) return MakeError(ErrorCode::kInvalidArgument, "cannot write an empty image as OpenEXR");
-  try {
-    Imf::Header header(image.width(), image.height());
-    header.compression() = ToImf(options.compression);
-    for (const auto& [key, value] : options.attributes) header.insert(key, Imf::StringAttribute(value));
-    Imf::PixelType type = options.pixel == ExrPixel::kHalf ? Imf::HALF : Imf::FLOAT;
-    for (const auto& name : names) header.channels().insert(name, Imf::Channel(type));
-    Imf::FrameBuffer frame_buffer;
-    // OpenEXR writes half only from half slices: convert into a packed buffer first.
-    std::vector<Imath::half> halves;
-    if (options.pixel == ExrPixel::kHalf) {
-      halves.resize(image.pixel_count() * image.channels());
-      for (int y = 0; y < image.height(); ++y) {
-        const float* row = image.row(y);
-        Imath::half* out = halves.data() + static_cast<size_t>(y) * image.width() * image.channels();
-        for (int i = 0; i < image.width() * image.channels(); ++i) out[i] = Imath::half(row[i]);
-      }
-      const size_t xstride = sizeof(Imath::half) * image.channels();
-      const size_t ystride = xstride * image.width();
-      for (int c = 0; c < image.channels(); ++c) {
-        frame_buffer.insert(names[c], Imf::Slice(Imf::HALF, reinterpret_cast<char*>(halves.data() + c), xstride, ystride));
-      }
-    } else {
-      const size_t xstride = sizeof(float) * image.channels();
-      const size_t ystride = sizeof(float) * image.row_stride();
-      for (int c = 0; c < image.channels(); ++c) {
-        frame_buffer.insert(names[c], Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(const_cast<float*>(image.data() + c)),
-                                                 xstride, ystride));
-      }
-    }
-    MemoryOStream stream;
-    {
-      Imf::OutputFile file(stream, header);
-      file.setFrameBuffer(frame_buffer);
-      file.writePixels(image.height());
-    }
-    return stream.Take();
-  } catch (const std::exception& e) {
-    return MakeError(ErrorCode::kIo, "encoding OpenEXR: {}", e.what());
-  }
+  std::vector<ExrPlane> planes;
+  for (int c = 0; c < image.channels(); ++c) planes.push_back({names[c], image, c});
+  return EncodeExrPlanes(planes, options);
+}
+
+Status WriteExrPlanes(const std::filesystem::path& path, const std::vector<ExrPlane>& planes,
+                      const ExrWriteOptions& options) {
+  auto bytes = EncodeExrPlanes(planes, options);
+  if (!bytes) return std::unexpected(bytes.error().WithContext(fmt::format("writing '{}'", path.string())));
+  return WriteFileAtomic(path, *bytes, options.durability);
 }
 
 Status WriteExr(const std::filesystem::path& path, ConstImageView<float> image,

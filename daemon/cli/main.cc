@@ -20,12 +20,14 @@ int main(int argc, char** argv) {
       "Examples:\n"
       "  toile sim generate --seed 7 --out truth/          ground truth of a synthetic painting\n"
       "  toile sim scan --config etc/sim-rig.yaml --out session/   a full scan on the simulated rig\n"
+      "  toile decode session/ --calibration session/truth/calibration.yaml --out map.exr   its 3D map\n"
       "Run 'toile COMMAND --help' for the options of each command.");
   app.require_subcommand(1);
   std::string log_level;
   app.add_option("--log-level", log_level, "log levels, e.g. 'info' or 'warn,sim=debug' (also TOILE_LOG_LEVEL)");
   int exit_code = 0;
   toile::cli::AddSimCommands(app, exit_code);
+  toile::cli::AddDecodeCommand(app, exit_code);
   app.parse_complete_callback([&] {
     if (!log_level.empty()) {
       if (auto ok = toile::SetLogLevels(log_level); !ok) throw CLI::ValidationError("--log-level", ok.error().message());

@@ -101,6 +101,7 @@ int Scan(const std::string& config, const std::string& out, bool geometry_only, 
   if (!world) return Fail(world.error().message());
   setup.Finish();
   if (auto ok = sim::WriteGroundTruth(*(*world)->painting(), fs::path(out) / "truth"); !ok) return Fail(ok.error().message());
+  if (auto ok = sim::WriteCameraTruth((*world)->renderer(), fs::path(out) / "truth"); !ok) return Fail(ok.error().message());
   sim::SimDeviceOptions device_options{"sim", config, "SIM-0001", {}};
   sim::SimCamera camera(*world, device_options);
   sim::SimProjector projector(*world, device_options);

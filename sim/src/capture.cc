@@ -13,6 +13,7 @@
 #include <opencv2/aruco/charuco.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "toile/core/image_io.h"
 #include "toile/core/lafortune.h"
 #include "toile/core/log.h"
 #include "toile/sim/random.h"
@@ -575,6 +576,72 @@ Image<float> CaptureRenderer::RenderRadiance(const Lighting& lighting, uint64_t 
     stats->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   }
   return radiance;
+}
+
+Image<float> CaptureRenderer::RenderTruePoints() const {
+  const Impl& m = *impl_;
+  const auto& k = m.camera.intrinsics();
+  Image<float> out(k.width, k.height, 4);
+  const Rigid3<frame::Camera, frame::Rig> camera_from_rig = m.rig_from_camera.Inverse();
+  const Painting& p = *m.painting;
+  tbb::parallel_for(0, k.height, [&](int y) {
+    RTCIntersectContext context;
+    rtcInitIntersectContext(&context);
+    for (int x = 0; x < k.width; ++x) {
+      float* o = out.view().pixel(x, y);
+      o[0] = o[1] = o[2] = std::numeric_limits<float>::quiet_NaN();
+      o[3] = float(SurfaceCode::kNothing);
+      auto ray = m.camera.RayThroughPixel({double(x), double(y)});
+      if (!ray) continue;
+      const Ray3<frame::Rig> r = m.rig_from_camera * *ray;
+      RTCRayHit rh{};
+      rh.ray.org_x = float(r.origin.x());
+      rh.ray.org_y = float(r.origin.y());
+      rh.ray.org_z = float(r.origin.z());
+      rh.ray.dir_x = float(r.direction.x());
+      rh.ray.dir_y = float(r.direction.y());
+      rh.ray.dir_z = float(r.direction.z());
+      rh.ray.tfar = std::numeric_limits<float>::infinity();
+      rh.ray.mask = 0xFFFFFFFF;
+      rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+      rtcIntersect1(m.scene, &context, &rh);
+      if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) continue;
+      const Point3<frame::Rig> hit = r.At(rh.ray.tfar);
+      const Point3<frame::Camera> q = camera_from_rig * hit;
+      o[0] = float(q.x());
+      o[1] = float(q.y());
+      o[2] = float(q.z());
+      SurfaceCode code = SurfaceCode::kTarget;
+      if (rh.hit.geomID == m.painting_geom) {
+        const Eigen::Vector3f t = m.texel_from_rig_rotation * hit.xyz.cast<float>() + m.texel_from_rig_translation;
+        const int i = std::clamp(int(std::lround(t.x())), 0, p.width() - 1), j = std::clamp(int(std::lround(t.y())), 0, p.height() - 1);
+        const auto region = Region(p.region(i, j));
+        code = region == Region::kCanvas ? SurfaceCode::kCanvas : region == Region::kFrame ? SurfaceCode::kFrame : SurfaceCode::kWall;
+      } else if (rh.hit.geomID == m.wall_geom) {
+        code = SurfaceCode::kWall;
+      }
+      o[3] = float(code);
+    }
+  });
+  return out;
+}
+
+RigCalibration CaptureRenderer::TrueCalibration() const {
+  RigCalibration c;
+  c.source = "simulator truth";
+  c.camera = impl_->camera.intrinsics();
+  c.projector = impl_->projector.intrinsics();
+  c.projector_from_camera = impl_->projector_from_rig * impl_->rig_from_camera;
+  return c;
+}
+
+Status WriteCameraTruth(const CaptureRenderer& renderer, const std::filesystem::path& directory) {
+  std::error_code ec;
+  std::filesystem::create_directories(directory, ec);
+  if (ec) return MakeError(ErrorCode::kIo, "cannot create '{}': {}", directory.string(), ec.message());
+  TOILE_RETURN_IF_ERROR(WriteCalibration(directory / "calibration.yaml", renderer.TrueCalibration()));
+  const Image<float> points = renderer.RenderTruePoints();
+  return WriteExr(directory / "camera_truth.exr", points.view(), {"X", "Y", "Z", "surface"});
 }
 
 Image<float> ProjectorEmission(ConstImageView<uint8_t> pattern, const SimProjectorOptions& projector) {

@@ -1,5 +1,6 @@
 toile_add_test(core
   SOURCES
+    calibration_test.cc
     camera_model_test.cc
     config_test.cc
     geometry_test.cc

@@ -3,6 +3,7 @@ toile_add_test(sim
     capture_test.cc
     devices_test.cc
     painting_test.cc
+    pipeline_test.cc
     rig_test.cc
     scan_test.cc
   LIBS

@@ -64,6 +64,19 @@ struct ExrImage {
 // a channel the file lacks).
 Result<ExrImage> ReadExr(const std::filesystem::path& path, const std::vector<std::string>& channels = {});
 
+// One channel of an EXR file taken from channel `channel` of `image`; the planes of one file
+// may come from different images of the same size.
+struct ExrPlane {
+  std::string name;
+  ConstImageView<float> image;
+  int channel = 0;
+};
+
+// Writes any number of named channels (more than an Image holds, e.g. a 3D map's five).
+Status WriteExrPlanes(const std::filesystem::path& path, const std::vector<ExrPlane>& planes,
+                      const ExrWriteOptions& options = {});
+Result<std::vector<uint8_t>> EncodeExrPlanes(const std::vector<ExrPlane>& planes, const ExrWriteOptions& options = {});
+
 // Encodes to bytes without touching the disk (for size measurements and custom sinks).
 Result<std::vector<uint8_t>> EncodeExr(ConstImageView<float> image,
                                        const std::vector<std::string>& channel_names,

@@ -17,6 +17,8 @@ class ProgressBar {
   ProgressBar& operator=(const ProgressBar&) = delete;
 
   void Update(int done, std::string_view detail = {});
+  // For work whose size is known only once it has started.
+  void SetTotal(int total) { total_ = total > 0 ? total : 1; }
   void Finish(std::string_view summary = {});
 
  private:

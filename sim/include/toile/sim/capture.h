@@ -8,12 +8,21 @@
 #include <memory>
 #include <optional>
 
+#include "toile/core/calibration.h"
 #include "toile/core/camera_model.h"
 #include "toile/core/image.h"
 #include "toile/sim/painting.h"
 #include "toile/sim/rig.h"
 
 namespace toile::sim {
+
+// What a camera pixel sees, in RenderTruePoints' surface channel.
+enum class SurfaceCode : int { kNothing = 0, kCanvas = 1, kFrame = 2, kWall = 3, kTarget = 4 };
+
+// Writes calibration.yaml (the exact calibration) and camera_truth.exr (X, Y, Z, surface per
+// camera pixel) into `directory`.
+class CaptureRenderer;
+Status WriteCameraTruth(const CaptureRenderer& renderer, const std::filesystem::path& directory);
 
 // What lights the scene for one capture.
 struct Lighting {
@@ -54,6 +63,13 @@ class CaptureRenderer {
 
   const SimRigOptions& rig() const;
   const Painting& painting() const;
+  // The truth a scan is measured against, per camera pixel: the point (camera frame, mm) that the
+  // ray through the pixel's centre meets first, and what it is (SurfaceCode). 4 channels:
+  // X, Y, Z, surface; NaN X, Y, Z where the ray meets nothing.
+  Image<float> RenderTruePoints() const;
+  // The calibration of the simulated rig, exact.
+  RigCalibration TrueCalibration() const;
+
   const PinholeCamera<frame::Camera>& camera() const;
   const PinholeCamera<frame::Projector>& projector() const;
   const Rigid3<frame::Rig, frame::Camera>& rig_from_camera() const;

@@ -1,0 +1,125 @@
+#include "toile/core/calibration.h"
+
+#include <opencv2/core.hpp>
+
+#include "toile/core/files.h"
+#include "toile/core/validate.h"
+
+namespace toile {
+namespace {
+
+void WriteIntrinsics(cv::FileStorage& fs, const std::string& name, const PinholeIntrinsics& k) {
+  fs << name << "{";
+  fs << "width" << k.width << "height" << k.height;
+  cv::Mat K = (cv::Mat_<double>(3, 3) << k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
+  const auto d = k.distortion.AsArray();
+  cv::Mat D = (cv::Mat_<double>(1, 5) << d[0], d[1], d[2], d[3], d[4]);
+  fs << "camera_matrix" << K << "distortion_coefficients" << D;
+  fs << "}";
+}
+
+Result<PinholeIntrinsics> ReadIntrinsics(const cv::FileNode& node, const std::string& where, const std::string& name) {
+  if (node.empty() || !node.isMap()) return MakeError(ErrorCode::kNotFound, "{}: missing section '{}'", where, name);
+  PinholeIntrinsics k;
+  cv::Mat K, D;
+  node["width"] >> k.width;
+  node["height"] >> k.height;
+  node["camera_matrix"] >> K;
+  node["distortion_coefficients"] >> D;
+  if (K.rows != 3 || K.cols != 3) {
+    return MakeError(ErrorCode::kCorrupt, "{}: '{}.camera_matrix' must be a 3x3 matrix", where, name);
+  }
+  if (D.total() != 5) {
+    return MakeError(ErrorCode::kCorrupt, "{}: '{}.distortion_coefficients' must hold 5 values (k1 k2 p1 p2 k3)", where, name);
+  }
+  K.convertTo(K, CV_64F);
+  D.convertTo(D, CV_64F);
+  k.fx = K.at<double>(0, 0);
+  k.fy = K.at<double>(1, 1);
+  k.cx = K.at<double>(0, 2);
+  k.cy = K.at<double>(1, 2);
+  k.distortion = {D.at<double>(0), D.at<double>(1), D.at<double>(2), D.at<double>(3), D.at<double>(4)};
+  if (auto ok = k.Validate(); !ok) {
+    return MakeError(ErrorCode::kInvalidArgument, "{}: {}.{}", where, name, ok.error().message());
+  }
+  return k;
+}
+
+}  // namespace
+
+Status RigCalibration::Validate() const {
+  Check check;
+  check.Nested("camera", camera.Validate());
+  if (projector) check.Nested("projector", projector->Validate());
+  check.That(projector.has_value() == projector_from_camera.has_value(), "projector_from_camera",
+             "the projector's intrinsics and its pose go together");
+  return check.Done();
+}
+
+Status WriteCalibration(const std::filesystem::path& path, const RigCalibration& c) {
+  TOILE_RETURN_IF_ERROR(c.Validate());
+  try {
+    cv::FileStorage fs(".yaml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
+    fs << "format" << "toile-calibration" << "format_version" << c.format_version << "source" << c.source;
+    WriteIntrinsics(fs, "camera", c.camera);
+    fs << "camera_rms_px" << c.camera_rms_px;
+    if (c.has_projector()) {
+      WriteIntrinsics(fs, "projector", *c.projector);
+      const Eigen::Vector3d r = c.projector_from_camera->rodrigues(), t = c.projector_from_camera->translation();
+      fs << "projector_from_camera" << "{";
+      fs << "rotation_vector" << (cv::Mat_<double>(3, 1) << r.x(), r.y(), r.z());
+      fs << "translation_mm" << (cv::Mat_<double>(3, 1) << t.x(), t.y(), t.z());
+      fs << "}";
+      fs << "projector_rms_px" << c.projector_rms_px;
+    }
+    return WriteFileAtomic(path, fs.releaseAndGetString());
+  } catch (const cv::Exception& e) {
+    return MakeError(ErrorCode::kIo, "writing calibration '{}': {}", path.string(), e.what());
+  }
+}
+
+Result<RigCalibration> ReadCalibration(const std::filesystem::path& path) {
+  TOILE_ASSIGN_OR_RETURN(std::string text, ReadFileText(path));
+  const std::string where = path.string();
+  try {
+    cv::FileStorage fs(text, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
+    if (!fs.isOpened()) return MakeError(ErrorCode::kCorrupt, "{}: not a YAML calibration file", where);
+    std::string format;
+    fs["format"] >> format;
+    if (format != "toile-calibration") {
+      return MakeError(ErrorCode::kCorrupt, "{}: key 'format' is '{}', not 'toile-calibration'", where, format);
+    }
+    RigCalibration c;
+    fs["format_version"] >> c.format_version;
+    if (c.format_version < 1 || c.format_version > kCalibrationFormatVersion) {
+      return MakeError(ErrorCode::kUnsupported, "{}: format_version {} is not supported (1 to {})", where,
+                       c.format_version, kCalibrationFormatVersion);
+    }
+    fs["source"] >> c.source;
+    TOILE_ASSIGN_OR_RETURN(c.camera, ReadIntrinsics(fs["camera"], where, "camera"));
+    fs["camera_rms_px"] >> c.camera_rms_px;
+    if (!fs["projector"].empty()) {
+      TOILE_ASSIGN_OR_RETURN(c.projector, ReadIntrinsics(fs["projector"], where, "projector"));
+      cv::FileNode pose = fs["projector_from_camera"];
+      cv::Mat r, t;
+      if (!pose.empty()) {
+        pose["rotation_vector"] >> r;
+        pose["translation_mm"] >> t;
+      }
+      if (r.total() != 3 || t.total() != 3) {
+        return MakeError(ErrorCode::kNotFound,
+                         "{}: 'projector_from_camera' needs rotation_vector and translation_mm (3 values each)", where);
+      }
+      r.convertTo(r, CV_64F);
+      t.convertTo(t, CV_64F);
+      c.projector_from_camera = Rigid3<frame::Projector, frame::Camera>::FromRodrigues(
+          {r.at<double>(0), r.at<double>(1), r.at<double>(2)}, {t.at<double>(0), t.at<double>(1), t.at<double>(2)});
+      fs["projector_rms_px"] >> c.projector_rms_px;
+    }
+    return c;
+  } catch (const cv::Exception& e) {
+    return MakeError(ErrorCode::kCorrupt, "{}: cannot parse calibration: {}", where, e.what());
+  }
+}
+
+}  // namespace toile

@@ -1,0 +1,50 @@
+// toile decode: a recorded geometry scan -> an organised 3D map (EXR, and PLY on request).
+#include "commands.h"
+#include "toile/core/calibration.h"
+#include "toile/core/progress.h"
+#include "toile/processing/structured_light/scan_decode.h"
+#include "toile/processing/structured_light/triangulate.h"
+
+namespace toile::cli {
+namespace {
+
+int Decode(const std::string& recording_dir, const std::string& calibration_file, const std::string& out,
+           const std::string& ply) {
+  auto recording = ReadRecording(recording_dir);
+  if (!recording) return Fail(recording.error().message());
+  auto calibration = ReadCalibration(calibration_file);
+  if (!calibration) return Fail(calibration.error().message());
+  ProgressBar bar("decoding", 1);
+  auto decoded = processing::DecodeGeometryScan(*recording, processing::DecodeOptions{}, [&](int done, int total) {
+    bar.SetTotal(total);  // known once the journal is read
+    bar.Update(done);
+  });
+  if (!decoded) return Fail(decoded.error().message());
+  auto map = processing::Triangulate(decoded->merged, *calibration, processing::TriangulationOptions{});
+  if (!map) return Fail(map.error().message());
+  if (auto ok = processing::WriteMap(out, *map); !ok) return Fail(ok.error().message());
+  if (!ply.empty()) {
+    if (auto ok = processing::WritePly(ply, *map); !ok) return Fail(ok.error().message());
+  }
+  const double valid = double(map->ValidCount()) / double(map->valid.pixel_count());
+  bar.Finish(fmt::format("{} exposures, {:.1f}% of pixels valid -> {}", decoded->per_exposure.size(), 100 * valid, out));
+  return 0;
+}
+
+}  // namespace
+
+void AddDecodeCommand(CLI::App& app, int& exit_code) {
+  auto* decode = app.add_subcommand("decode", "decode a recorded geometry scan into a 3D map");
+  auto recording = std::make_shared<std::string>();
+  auto calibration = std::make_shared<std::string>();
+  auto out = std::make_shared<std::string>();
+  auto ply = std::make_shared<std::string>();
+  decode->add_option("RECORDING", *recording, "session directory holding a geometry stream")->required()->check(CLI::ExistingDirectory);
+  decode->add_option("--calibration", *calibration, "rig calibration (calibration.yaml)")->required()->check(CLI::ExistingFile);
+  decode->add_option("--out", *out, "3D map to write (OpenEXR: X, Y, Z, confidence, valid)")->required();
+  decode->add_option("--ply", *ply, "also write the valid points as a binary PLY");
+  decode->footer("Example: toile decode sessions/one --calibration sessions/one/truth/calibration.yaml --out map.exr --ply map.ply\n");
+  decode->callback([=, &exit_code] { exit_code = Decode(*recording, *calibration, *out, *ply); });
+}
+
+}  // namespace toile::cli

@@ -1,0 +1,26 @@
+// Decoding a recorded geometry scan: the geometry stream's pattern descriptor says what was
+// projected, each event says which pattern and which exposure its frame is; every exposure of
+// the bracket is decoded, then the bracket merged.
+#pragma once
+
+#include <functional>
+#include <vector>
+
+#include "toile/core/recording.h"
+#include "toile/processing/structured_light/decode.h"
+
+namespace toile::processing {
+
+struct GeometryDecode {
+  PatternDescriptor descriptor;
+  std::vector<double> exposures_us;
+  std::vector<ProjectorCoordinates> per_exposure;
+  ProjectorCoordinates merged;
+};
+
+// Errors name the recording and the frame: a missing pattern, frames of different sizes or
+// depths, a descriptor that does not match the frames. `progress(done, total)` is called per frame.
+Result<GeometryDecode> DecodeGeometryScan(const Recording& recording, const DecodeOptions& options,
+                                          const std::function<void(int, int)>& progress = {});
+
+}  // namespace toile::processing

@@ -1,0 +1,52 @@
+// Triangulation of decoded projector coordinates with the rig calibration (distortion on both
+// sides): the camera ray through each pixel meets the projector's column surface (the plane
+// through the projector centre and its rays at the decoded column, locally at the decoded row);
+// the decoded row is the consistency check: the distance between the camera ray and the projector
+// ray of (column, row) must be small, else the pixel is rejected as an outlier.
+// The result is an organised 3D map on the camera grid.
+#pragma once
+
+#include <filesystem>
+
+#include "toile/core/calibration.h"
+#include "toile/core/image.h"
+#include "toile/processing/structured_light/decode.h"
+
+namespace toile::processing {
+
+struct TriangulationOptions {
+  double max_ray_distance_mm = 0.3;  // camera ray to projector ray, for the row check
+  double min_depth_mm = 1;
+  double max_depth_mm = 1e5;
+
+  template <typename V>
+  void Fields(V& v) {
+    v("max_ray_distance_mm", max_ray_distance_mm);
+    v("min_depth_mm", min_depth_mm);
+    v("max_depth_mm", max_depth_mm);
+  }
+  Status Validate() const;
+};
+
+// The organised 3D map: per camera pixel, X, Y, Z in the camera frame (mm), NaN where invalid.
+struct Map3D {
+  Image<float> xyz;         // 3 channels
+  Image<float> confidence;  // the phase modulation (DN) of the exposure it came from; 0 invalid
+  Image<uint8_t> valid;     // 255 valid, 0 not
+
+  int width() const { return valid.width(); }
+  int height() const { return valid.height(); }
+  size_t ValidCount() const;
+};
+
+// Needs both the column and the row coded.
+Result<Map3D> Triangulate(const ProjectorCoordinates& coordinates, const RigCalibration& calibration,
+                          const TriangulationOptions& options);
+
+// float32 OpenEXR with channels X, Y, Z, confidence, valid (docs/3d-map.md).
+Status WriteMap(const std::filesystem::path& path, const Map3D& map);
+Result<Map3D> ReadMap(const std::filesystem::path& path);
+// Binary little-endian PLY of the valid points: x, y, z (float, mm) and confidence.
+Status WritePly(const std::filesystem::path& path, const Map3D& map);
+
+}  // namespace toile::processing

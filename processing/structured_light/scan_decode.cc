@@ -1,0 +1,142 @@
+#include "toile/processing/structured_light/scan_decode.h"
+
+#include <map>
+
+#include "toile/core/log.h"
+
+namespace toile::processing {
+namespace {
+
+// The frame as one channel (the mean of its channels), which is all the decoder looks at,
+// keeping the largest channel value for the saturation test.
+struct MonoFrame {
+  AnyImage luma;
+  AnyImage peak;
+};
+
+template <typename T>
+MonoFrame ToMono(const Image<T>& image) {
+  if (image.channels() == 1) return {Image<T>::CopyOf(image.view()), Image<T>()};
+  Image<T> luma(image.width(), image.height(), 1), peak(image.width(), image.height(), 1);
+  const int c = image.channels();
+  for (int y = 0; y < image.height(); ++y) {
+    const T* in = image.view().row(y);
+    for (int x = 0; x < image.width(); ++x) {
+      uint32_t sum = 0;
+      T m = 0;
+      for (int k = 0; k < c; ++k) {
+        sum += in[x * c + k];
+        m = std::max(m, in[x * c + k]);
+      }
+      luma(x, y) = static_cast<T>((sum + c / 2) / c);
+      peak(x, y) = m;
+    }
+  }
+  return {std::move(luma), std::move(peak)};
+}
+
+}  // namespace
+
+Result<GeometryDecode> DecodeGeometryScan(const Recording& rec, const DecodeOptions& options,
+                                          const std::function<void(int, int)>& progress) {
+  const std::string where = fmt::format("recording '{}'", rec.directory.string());
+  const DescriptorDoc* stream = rec.FindStream("geometry");
+  if (!stream) return MakeError(ErrorCode::kNotFound, "{}: no 'geometry' stream (is it a geometry scan?)", where);
+  if (!stream->configuration.contains("patterns")) {
+    return MakeError(ErrorCode::kCorrupt, "{}: the geometry stream does not describe its patterns", where);
+  }
+  auto descriptor = PatternDescriptor::FromJson(stream->configuration["patterns"]);
+  if (!descriptor) return std::unexpected(descriptor.error().WithContext(where + ", geometry stream"));
+  GeometryDecode out;
+  out.descriptor = *descriptor;
+  // exposure index -> pattern index -> event
+  std::map<int, std::map<int, const EventDoc*>> events;
+  std::map<int, double> exposure_us;
+  int bit_depth = 0;
+  for (const auto& e : rec.events) {
+    if (e.stream != "geometry") continue;
+    if (!e.data.contains("pattern_index") || !e.data.contains("exposure_index") || !e.data["pattern_index"].is_number_integer() ||
+        !e.data["exposure_index"].is_number_integer()) {
+      return MakeError(ErrorCode::kCorrupt, "{}: event {} (step '{}') lacks its pattern_index or exposure_index", where,
+                       e.seq_num, e.step_id);
+    }
+    const int pattern = e.data["pattern_index"], exposure = e.data["exposure_index"];
+    if (pattern < 0 || pattern >= descriptor->size()) {
+      return MakeError(ErrorCode::kCorrupt, "{}: event {} shows pattern {}, the descriptor lists {}", where, e.seq_num,
+                       pattern, descriptor->size());
+    }
+    events[exposure][pattern] = &e;  // a pattern captured twice (a retry): the last one counts
+    exposure_us[exposure] = e.data.value("exposure_us", 0.0);
+    bit_depth = std::max(bit_depth, e.data.value("bit_depth", 0));
+  }
+  if (events.empty()) return MakeError(ErrorCode::kNotFound, "{}: the geometry stream holds no frame", where);
+  if (bit_depth == 0) bit_depth = 16;
+  const int total = int(events.size()) * descriptor->size();
+  int done = 0;
+  for (const auto& [exposure, patterns] : events) {
+    if (int(patterns.size()) != descriptor->size()) {
+      for (int i = 0; i < descriptor->size(); ++i) {
+        if (!patterns.contains(i)) {
+          return MakeError(ErrorCode::kNotFound, "{}: exposure {} has no frame of pattern {} (of {})", where, exposure, i,
+                           descriptor->size());
+        }
+      }
+    }
+    std::vector<MonoFrame> frames;
+    frames.reserve(patterns.size());
+    int width = -1, height = -1;
+    PixelDepth depth = PixelDepth::kU16;
+    for (const auto& [index, event] : patterns) {
+      TOILE_ASSIGN_OR_RETURN(AnyImage image, rec.LoadFrame(*event));
+      if (width < 0) {
+        width = WidthOf(image);
+        height = HeightOf(image);
+        depth = DepthOf(image);
+      } else if (WidthOf(image) != width || HeightOf(image) != height || DepthOf(image) != depth) {
+        return MakeError(ErrorCode::kInvalidArgument, "{}: frame '{}' is {}x{} {}; the scan's frames are {}x{} {}", where,
+                         event->frame, WidthOf(image), HeightOf(image), ToString(DepthOf(image)), width, height,
+                         ToString(depth));
+      }
+      if (depth == PixelDepth::kF32) {
+        return MakeError(ErrorCode::kUnsupported, "{}: frame '{}' is float; structured light needs 8- or 16-bit frames",
+                         where, event->frame);
+      }
+      frames.push_back(std::visit(
+          [](const auto& im) -> MonoFrame {
+            using T = typename std::decay_t<decltype(im)>::value_type;
+            if constexpr (std::same_as<T, float>) return {};
+            else return ToMono(im);
+          },
+          image));
+      if (progress) progress(++done, total);
+    }
+    std::vector<const AnyImage*> luma;
+    for (const auto& f : frames) luma.push_back(&f.luma);
+    auto decoded = DecodeExposure(*descriptor, luma, bit_depth, options);
+    if (!decoded) return std::unexpected(decoded.error().WithContext(fmt::format("{}, exposure {}", where, exposure)));
+    // Saturation is judged on the brightest channel, not on the mean.
+    const float saturation = float(options.saturation_fraction * ((1 << bit_depth) - 1));
+    for (const auto& f : frames) {
+      if (WidthOf(f.peak) == 0) continue;
+      std::visit(
+          [&](const auto& peak) {
+            for (int y = 0; y < peak.height(); ++y)
+              for (int x = 0; x < peak.width(); ++x)
+                if (float(peak(x, y)) >= saturation) decoded->flags(x, y) |= kDecodeSaturated;
+          },
+          f.peak);
+    }
+    decoded->exposure_index = exposure;
+    out.exposures_us.push_back(exposure_us[exposure]);
+    out.per_exposure.push_back(std::move(*decoded));
+  }
+  TOILE_ASSIGN_OR_RETURN(out.merged, MergeExposures(out.per_exposure));
+  size_t valid = 0;
+  for (uint8_t f : out.merged.flags.values()) valid += f == kDecodeValid;
+  if (valid == 0) {
+    Logger("processing")->warn("{}: no pixel decodes (an all-black capture, or the projector off?)", where);
+  }
+  return out;
+}
+
+}  // namespace toile::processing

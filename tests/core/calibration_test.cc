@@ -1,0 +1,62 @@
+#include "toile/core/calibration.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <opencv2/core.hpp>
+
+#include "test_dir.h"
+#include "toile/core/files.h"
+
+namespace toile {
+namespace {
+
+using ::testing::HasSubstr;
+
+RigCalibration Sample() {
+  RigCalibration c;
+  c.source = "test";
+  c.camera = {1280, 1024, 4450.5, 4449.25, 639.7, 511.2, {-0.05, 0.02, 0.001, -0.002, 0.003}};
+  c.camera_rms_px = 0.07;
+  c.projector = PinholeIntrinsics{1280, 800, 2600, 2601, 640.5, 399.5, {0.01, 0, 0, 0, 0}};
+  c.projector_from_camera = Rigid3<frame::Projector, frame::Camera>::FromRodrigues({0.01, 0.33, -0.02}, {-150.5, 2.25, 30});
+  c.projector_rms_px = 0.12;
+  return c;
+}
+
+TEST(Calibration, RoundTripsAndOpenCvReadsIt) {
+  toile::testing::TempDir dir;
+  ASSERT_TRUE(WriteCalibration(dir / "calibration.yaml", Sample()));
+  auto back = ReadCalibration(dir / "calibration.yaml");
+  ASSERT_TRUE(back) << back.error().message();
+  EXPECT_EQ(back->camera.fy, 4449.25);
+  EXPECT_EQ(back->camera.distortion.k3, 0.003);
+  ASSERT_TRUE(back->has_projector());
+  EXPECT_EQ(back->projector->fy, 2601);
+  EXPECT_LT(TranslationDistance(*back->projector_from_camera, *Sample().projector_from_camera), 1e-9);
+  EXPECT_LT(RotationAngle(*back->projector_from_camera, *Sample().projector_from_camera), 1e-9);
+  // Readable by cv::FileStorage as documented.
+  cv::FileStorage fs((dir / "calibration.yaml").string(), cv::FileStorage::READ);
+  ASSERT_TRUE(fs.isOpened());
+  cv::Mat k;
+  fs["camera"]["camera_matrix"] >> k;
+  EXPECT_EQ(k.at<double>(0, 0), 4450.5);
+}
+
+TEST(Calibration, WrongFilesAreRefusedNamingTheKey) {
+  toile::testing::TempDir dir;
+  ASSERT_TRUE(WriteFileAtomic(dir / "not.yaml", std::string_view("%YAML:1.0\n---\nformat: something-else\n")));
+  auto other = ReadCalibration(dir / "not.yaml");
+  ASSERT_FALSE(other);
+  EXPECT_THAT(other.error().message(), HasSubstr("'format' is 'something-else'"));
+  ASSERT_TRUE(WriteFileAtomic(dir / "partial.yaml", std::string_view("%YAML:1.0\n---\nformat: toile-calibration\nformat_version: 1\n")));
+  auto partial = ReadCalibration(dir / "partial.yaml");
+  ASSERT_FALSE(partial);
+  EXPECT_THAT(partial.error().message(), HasSubstr("missing section 'camera'"));
+  ASSERT_TRUE(WriteFileAtomic(dir / "garbage.yaml", std::string_view("\x89PNG\r\n\x1a\n garbage")));
+  EXPECT_FALSE(ReadCalibration(dir / "garbage.yaml"));
+  EXPECT_EQ(ReadCalibration(dir / "missing.yaml").error().code(), ErrorCode::kNotFound);
+}
+
+}  // namespace
+}  // namespace toile

@@ -1,0 +1,174 @@
+#include "toile/processing/structured_light/decode.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "../core/test_dir.h"
+#include "toile/core/files.h"
+#include "toile/core/image_io.h"
+#include "toile/processing/structured_light/triangulate.h"
+
+namespace toile::processing {
+namespace {
+
+using ::testing::HasSubstr;
+
+// Camera pixel (x, y) sees projector position col = a x + b, row = c y + d. Each frame is what the
+// projector shows there: Gray bits of the projector pixel, the phase at the exact sub-pixel position.
+struct SyntheticScene {
+  int width = 160, height = 120;
+  double a = 0.73, b = 5.3, c = 0.61, d = 3.7;
+  double black = 200, white = 3000;  // DN
+  double Col(int x) const { return a * x + b; }
+  double Row(int y) const { return c * y + d; }
+
+  std::vector<AnyImage> Frames(const PatternDescriptor& desc, double gain = 1.0) const {
+    std::vector<AnyImage> frames;
+    const auto& o = desc.options;
+    for (const auto& info : desc.patterns) {
+      Image<uint16_t> frame(width, height, 1);
+      for (int y = 0; y < height; ++y) {
+        for (int x = 0; x < width; ++x) {
+          const double coordinate = info.axis == PatternAxis::kRows ? Row(y) : Col(x);
+          const int bits = info.axis == PatternAxis::kRows ? desc.row_bits : desc.column_bits;
+          double level = 0;  // 0..1
+          switch (info.kind) {
+            case PatternKind::kWhite: level = 1; break;
+            case PatternKind::kBlack: level = 0; break;
+            case PatternKind::kGray:
+            case PatternKind::kGrayInverse: {
+              const bool on = (ToGray(uint32_t(std::lround(coordinate))) >> (bits - 1 - info.bit)) & 1u;
+              level = (info.kind == PatternKind::kGray) == on ? 1 : 0;
+              break;
+            }
+            case PatternKind::kPhase:
+              level = 0.5 + 0.5 * std::cos(2 * std::numbers::pi * ((coordinate + 0.5) / o.phase_period_px - double(info.shift) / o.phase_steps));
+              break;
+          }
+          frame(x, y) = uint16_t(std::min(65535.0, std::round(gain * (black + (white - black) * level))));
+        }
+      }
+      frames.emplace_back(std::move(frame));
+    }
+    return frames;
+  }
+};
+
+PatternDescriptor Descriptor() {
+  PatternOptions o;
+  o.width = 128;
+  o.height = 80;
+  o.phase_steps = 8;
+  o.phase_period_px = 16;
+  return DescribePatterns(o).value();
+}
+
+std::vector<const AnyImage*> Pointers(const std::vector<AnyImage>& frames) {
+  std::vector<const AnyImage*> out;
+  for (const auto& f : frames) out.push_back(&f);
+  return out;
+}
+
+TEST(Decode, RecoversSubPixelProjectorCoordinates) {
+  SyntheticScene scene;
+  const auto desc = Descriptor();
+  const auto frames = scene.Frames(desc);
+  auto decoded = DecodeExposure(desc, Pointers(frames), 12, DecodeOptions{});
+  ASSERT_TRUE(decoded) << decoded.error().message();
+  int valid = 0;
+  double worst = 0;
+  for (int y = 0; y < scene.height; ++y)
+    for (int x = 0; x < scene.width; ++x) {
+      if (!decoded->valid(x, y)) continue;
+      ++valid;
+      worst = std::max({worst, std::abs(decoded->column(x, y) - scene.Col(x)), std::abs(decoded->row(x, y) - scene.Row(y))});
+      EXPECT_EQ(decoded->gray_column(x, y), std::lround(scene.Col(x))) << x << "," << y;
+    }
+  EXPECT_EQ(valid, scene.width * scene.height);
+  EXPECT_LT(worst, 0.01) << "projector pixels";
+}
+
+TEST(Decode, ABracketKeepsTheUnsaturatedExposure) {
+  SyntheticScene scene;
+  const auto desc = Descriptor();
+  const auto dim = scene.Frames(desc, 0.05);   // contrast 140 DN: valid, weak
+  const auto bright = scene.Frames(desc, 1.4);  // white at 4200 DN: saturated on 12 bits
+  auto a = DecodeExposure(desc, Pointers(dim), 12, DecodeOptions{});
+  auto b = DecodeExposure(desc, Pointers(bright), 12, DecodeOptions{});
+  ASSERT_TRUE(a && b);
+  a->exposure_index = 0;
+  b->exposure_index = 1;
+  EXPECT_EQ(b->ValidFraction(), 0.0);
+  EXPECT_TRUE(b->flags(10, 10) & kDecodeSaturated);
+  std::vector<ProjectorCoordinates> both;
+  both.push_back(std::move(*a));
+  both.push_back(std::move(*b));
+  auto merged = MergeExposures(both);
+  ASSERT_TRUE(merged);
+  EXPECT_EQ(merged->ValidFraction(), 1.0);
+  EXPECT_EQ(merged->exposure(10, 10), 0);
+}
+
+TEST(Decode, AllBlackGivesNoValidPixelAndNoCrash) {
+  const auto desc = Descriptor();
+  std::vector<AnyImage> frames;
+  for (int i = 0; i < desc.size(); ++i) frames.emplace_back(Image<uint16_t>(64, 48, 1, uint16_t(64)));
+  auto decoded = DecodeExposure(desc, Pointers(frames), 12, DecodeOptions{});
+  ASSERT_TRUE(decoded);
+  EXPECT_EQ(decoded->ValidFraction(), 0.0);
+  EXPECT_TRUE(decoded->flags(3, 3) & kDecodeLowContrast);
+}
+
+TEST(Decode, BadInputNamesTheFrame) {
+  const auto desc = Descriptor();
+  SyntheticScene scene;
+  auto frames = scene.Frames(desc);
+  frames.pop_back();
+  auto short_sequence = DecodeExposure(desc, Pointers(frames), 12, DecodeOptions{});
+  ASSERT_FALSE(short_sequence);
+  EXPECT_THAT(short_sequence.error().message(), HasSubstr(fmt::format("lists {} patterns but {} frames", desc.size(), desc.size() - 1)));
+  frames.emplace_back(Image<uint16_t>(10, 10, 1));
+  auto wrong_size = DecodeExposure(desc, Pointers(frames), 12, DecodeOptions{});
+  ASSERT_FALSE(wrong_size);
+  EXPECT_THAT(wrong_size.error().message(), HasSubstr(fmt::format("frame {} is 10x10", desc.size() - 1)));
+  frames.back() = Image<uint8_t>(scene.width, scene.height, 1);
+  auto wrong_depth = DecodeExposure(desc, Pointers(frames), 12, DecodeOptions{});
+  ASSERT_FALSE(wrong_depth);
+  EXPECT_THAT(wrong_depth.error().message(), HasSubstr("u8"));
+}
+
+TEST(Map3D, WritesAndReadsBackAndExportsPly) {
+  toile::testing::TempDir dir;
+  Map3D map;
+  map.xyz = Image<float>(8, 6, 3, std::numeric_limits<float>::quiet_NaN());
+  map.confidence = Image<float>(8, 6, 1, 0.f);
+  map.valid = Image<uint8_t>(8, 6, 1, 0);
+  for (int k = 0; k < 5; ++k) {
+    map.xyz(k, 2, 0) = float(k);
+    map.xyz(k, 2, 1) = 1.5f;
+    map.xyz(k, 2, 2) = 400.25f;
+    map.confidence(k, 2) = 100.f + k;
+    map.valid(k, 2) = 255;
+  }
+  ASSERT_TRUE(WriteMap(dir / "map.exr", map));
+  auto back = ReadMap(dir / "map.exr");
+  ASSERT_TRUE(back) << back.error().message();
+  EXPECT_EQ(back->ValidCount(), 5u);
+  EXPECT_EQ(back->xyz(3, 2, 2), 400.25f);
+  EXPECT_EQ(back->confidence(4, 2), 104.f);
+  ASSERT_TRUE(WritePly(dir / "map.ply", map));
+  auto ply = ReadFileText(dir / "map.ply");
+  ASSERT_TRUE(ply);
+  EXPECT_THAT(*ply, HasSubstr("element vertex 5\n"));
+  EXPECT_EQ(ply->size(), ply->find("end_header\n") + 11 + 5 * 16);
+  // A float EXR that is not a map is refused.
+  Image<float> other(4, 4, 1, 0.f);
+  ASSERT_TRUE(WriteExr(dir / "other.exr", other.view(), {"X"}));
+  EXPECT_FALSE(ReadMap(dir / "other.exr"));
+}
+
+}  // namespace
+}  // namespace toile::processing
