@@ -61,7 +61,7 @@ targets:                    # placed in the scene by calibration plans
   white_target_size_mm: 80
 
 scan:                       # the standard captures of `toile sim scan`
-  geometry_exposures_us: [2500, 12000]
+  geometry_exposures_us: [6000, 36000]   # short: bright paint; long: dark paint (bright saturates)
   reflectance_exposures_us: [3000, 20000]
   pixel_format: BayerRG12
   phase_steps: 8

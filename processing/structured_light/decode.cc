@@ -47,19 +47,23 @@ AxisResult DecodeAxis(const AxisPlan& plan, const float* v, float contrast, cons
                       const DecodeOptions& o) {
   AxisResult r;
   uint32_t gray = 0;
-  bool coarse_ok = true, all_ok = true;
+  int ambiguous_coarse = 0;
+  bool all_ok = true;
   const float margin = float(o.min_bit_margin) * contrast;
   for (int b = 0; b < plan.bits; ++b) {
     const float p = v[plan.gray[b]], q = v[plan.inverse[b]];
     gray = (gray << 1) | (p > q ? 1u : 0u);
     if (std::abs(p - q) < margin) {
       all_ok = false;
-      if (b < plan.coarse_bits) coarse_ok = false;
+      if (b < plan.coarse_bits) ++ambiguous_coarse;
     }
   }
   const int whole = int(FromGray(gray));
   if (all_ok && whole < plan.size) r.gray = float(whole);
-  if (!coarse_ok) r.flags |= kDecodeAmbiguousBit;
+  // A pixel on a stripe edge sees one bit half on: in a Gray code neighbours differ in that bit
+  // alone, so either reading is within a pixel of the truth and the phase settles it. Two or
+  // more doubtful bits cannot be an edge: the pixel is refused.
+  if (ambiguous_coarse > 1) r.flags |= kDecodeAmbiguousBit;
   if (plan.phase.empty()) {
     r.coordinate = all_ok ? float(whole) : kNaN;
     if (!all_ok) r.flags |= kDecodeAmbiguousBit;

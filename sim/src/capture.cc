@@ -234,6 +234,23 @@ struct CaptureRenderer::Impl {
     });
   }
 
+  bool Occluded(const Eigen::Vector3f& origin, const Eigen::Vector3f& target, RTCIntersectContext& context) const {
+    const Eigen::Vector3f d = target - origin;
+    const float length = d.norm();
+    RTCRay ray{};
+    ray.org_x = origin.x();
+    ray.org_y = origin.y();
+    ray.org_z = origin.z();
+    ray.dir_x = d.x() / length;
+    ray.dir_y = d.y() / length;
+    ray.dir_z = d.z() / length;
+    ray.tnear = kRayEpsilonMm;
+    ray.tfar = length * (1 - 1e-5f);
+    ray.mask = 0xFFFFFFFF;
+    rtcOccluded1(scene, &context, &ray);
+    return ray.tfar < 0;
+  }
+
   // A light's contribution to one sample, counted if its shadow ray reaches the light.
   struct Candidate {
     Eigen::Vector3f origin, target;
@@ -551,9 +568,25 @@ Image<float> CaptureRenderer::RenderRadiance(const Lighting& lighting, uint64_t 
         Eigen::Vector3f directions[4];
         float rgb[4][3];
         int pending = 0;
+        // Antithetic jittered strata: stratum s and its mirror through the pixel centre take
+        // mirrored jitters, so the samples' mean position is the pixel centre and a pixel
+        // measures what its centre sees, up to the curvature across it.
+        float jitter[64][2];
+        for (int s = 0; s < n * n; ++s) {
+          const int mirror = n * n - 1 - s;
+          if (s < mirror) {
+            jitter[s][0] = float(rng.Uniform());
+            jitter[s][1] = float(rng.Uniform());
+          } else if (s == mirror) {
+            jitter[s][0] = jitter[s][1] = 0.5f;
+          } else {
+            jitter[s][0] = 1 - jitter[mirror][0];
+            jitter[s][1] = 1 - jitter[mirror][1];
+          }
+        }
         for (int s = 0; s < n * n; ++s) {
           const int sx = s % n, sy = s / n;
-          const float fx = float((sx + rng.Uniform()) / n), fy = float((sy + rng.Uniform()) / n);
+          const float fx = (sx + jitter[s][0]) / n, fy = (sy + jitter[s][1]) / n;
           // Bilinear interpolation of the undistorted corner rays.
           const float nx = (1 - fy) * ((1 - fx) * c00[0] + fx * c10[0]) + fy * ((1 - fx) * c01[0] + fx * c11[0]);
           const float ny = (1 - fy) * ((1 - fx) * c00[1] + fx * c10[1]) + fy * ((1 - fx) * c01[1] + fx * c11[1]);
@@ -578,19 +611,18 @@ Image<float> CaptureRenderer::RenderRadiance(const Lighting& lighting, uint64_t 
   return radiance;
 }
 
-Image<float> CaptureRenderer::RenderTruePoints() const {
+TruePoints CaptureRenderer::RenderTruePoints() const {
   const Impl& m = *impl_;
   const auto& k = m.camera.intrinsics();
-  Image<float> out(k.width, k.height, 4);
+  TruePoints out{Image<float>(k.width, k.height, 3, std::numeric_limits<float>::quiet_NaN()),
+                 Image<uint8_t>(k.width, k.height, 1, uint8_t(SurfaceCode::kNothing)), Image<uint8_t>(k.width, k.height, 1, 0)};
   const Rigid3<frame::Camera, frame::Rig> camera_from_rig = m.rig_from_camera.Inverse();
+  const Eigen::Vector3f projector_centre = m.rig_from_projector.translation().cast<float>();
   const Painting& p = *m.painting;
   tbb::parallel_for(0, k.height, [&](int y) {
     RTCIntersectContext context;
     rtcInitIntersectContext(&context);
     for (int x = 0; x < k.width; ++x) {
-      float* o = out.view().pixel(x, y);
-      o[0] = o[1] = o[2] = std::numeric_limits<float>::quiet_NaN();
-      o[3] = float(SurfaceCode::kNothing);
       auto ray = m.camera.RayThroughPixel({double(x), double(y)});
       if (!ray) continue;
       const Ray3<frame::Rig> r = m.rig_from_camera * *ray;
@@ -608,6 +640,7 @@ Image<float> CaptureRenderer::RenderTruePoints() const {
       if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) continue;
       const Point3<frame::Rig> hit = r.At(rh.ray.tfar);
       const Point3<frame::Camera> q = camera_from_rig * hit;
+      float* o = out.xyz.view().pixel(x, y);
       o[0] = float(q.x());
       o[1] = float(q.y());
       o[2] = float(q.z());
@@ -620,7 +653,13 @@ Image<float> CaptureRenderer::RenderTruePoints() const {
       } else if (rh.hit.geomID == m.wall_geom) {
         code = SurfaceCode::kWall;
       }
-      o[3] = float(code);
+      out.surface(x, y) = uint8_t(code);
+      Eigen::Vector3f ng(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z);
+      ng.normalize();
+      const Eigen::Vector3f point = hit.xyz.cast<float>();
+      if (ng.dot(-r.direction.xyz.cast<float>()) < 0) ng = -ng;
+      const bool facing = ng.dot(projector_centre - point) > 0;
+      out.projector_lit(x, y) = facing && !m.Occluded(point + ng * (4 * kRayEpsilonMm), projector_centre, context);
     }
   });
   return out;
@@ -640,8 +679,15 @@ Status WriteCameraTruth(const CaptureRenderer& renderer, const std::filesystem::
   std::filesystem::create_directories(directory, ec);
   if (ec) return MakeError(ErrorCode::kIo, "cannot create '{}': {}", directory.string(), ec.message());
   TOILE_RETURN_IF_ERROR(WriteCalibration(directory / "calibration.yaml", renderer.TrueCalibration()));
-  const Image<float> points = renderer.RenderTruePoints();
-  return WriteExr(directory / "camera_truth.exr", points.view(), {"X", "Y", "Z", "surface"});
+  const TruePoints truth = renderer.RenderTruePoints();
+  Image<float> surface(truth.surface.width(), truth.surface.height(), 1), lit(surface.width(), surface.height(), 1);
+  for (size_t i = 0; i < surface.size(); ++i) {
+    surface.values()[i] = truth.surface.values()[i];
+    lit.values()[i] = truth.projector_lit.values()[i];
+  }
+  return WriteExrPlanes(directory / "camera_truth.exr", {{"X", truth.xyz.view(), 0}, {"Y", truth.xyz.view(), 1},
+                                                         {"Z", truth.xyz.view(), 2}, {"surface", surface.view(), 0},
+                                                         {"projector_lit", lit.view(), 0}});
 }
 
 Image<float> ProjectorEmission(ConstImageView<uint8_t> pattern, const SimProjectorOptions& projector) {

@@ -49,16 +49,16 @@ TEST(Pipeline, ScanDecodeTriangulateRecoversTheSurface) {
   EXPECT_EQ(decoded->per_exposure.size(), 2u);
   auto map = processing::Triangulate(decoded->merged, (*world)->renderer().TrueCalibration(), {});
   ASSERT_TRUE(map) << map.error().message();
-  const Image<float> truth = (*world)->renderer().RenderTruePoints();
+  const TruePoints truth = (*world)->renderer().RenderTruePoints();
   std::vector<double> errors_um;
   int canvas = 0;
-  for (int y = 0; y < truth.height(); ++y)
-    for (int x = 0; x < truth.width(); ++x) {
-      if (truth(x, y, 3) != float(SurfaceCode::kCanvas)) continue;
+  for (int y = 0; y < truth.surface.height(); ++y)
+    for (int x = 0; x < truth.surface.width(); ++x) {
+      if (truth.surface(x, y) != uint8_t(SurfaceCode::kCanvas) || !truth.projector_lit(x, y)) continue;
       ++canvas;
       if (!map->valid(x, y)) continue;
       const Eigen::Vector3d p(map->xyz(x, y, 0), map->xyz(x, y, 1), map->xyz(x, y, 2));
-      const Eigen::Vector3d t(truth(x, y, 0), truth(x, y, 1), truth(x, y, 2));
+      const Eigen::Vector3d t(truth.xyz(x, y, 0), truth.xyz(x, y, 1), truth.xyz(x, y, 2));
       errors_um.push_back(1000 * (p - t).norm());
     }
   ASSERT_GT(canvas, 1000);

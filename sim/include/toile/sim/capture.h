@@ -19,8 +19,17 @@ namespace toile::sim {
 // What a camera pixel sees, in RenderTruePoints' surface channel.
 enum class SurfaceCode : int { kNothing = 0, kCanvas = 1, kFrame = 2, kWall = 3, kTarget = 4 };
 
-// Writes calibration.yaml (the exact calibration) and camera_truth.exr (X, Y, Z, surface per
-// camera pixel) into `directory`.
+// Per camera pixel: the point (camera frame, mm) that the ray through the pixel's centre meets
+// first (NaN where it meets nothing), what it is, and whether the projector lights it (a point in
+// the projector's shadow, behind the frame or a tall stroke, cannot be measured by any decoder).
+struct TruePoints {
+  Image<float> xyz;               // 3 channels
+  Image<uint8_t> surface;         // SurfaceCode
+  Image<uint8_t> projector_lit;   // 1 where a straight line reaches the projector's centre
+};
+
+// Writes calibration.yaml (the exact calibration) and camera_truth.exr (channels X, Y, Z,
+// surface, projector_lit per camera pixel) into `directory`.
 class CaptureRenderer;
 Status WriteCameraTruth(const CaptureRenderer& renderer, const std::filesystem::path& directory);
 
@@ -63,10 +72,8 @@ class CaptureRenderer {
 
   const SimRigOptions& rig() const;
   const Painting& painting() const;
-  // The truth a scan is measured against, per camera pixel: the point (camera frame, mm) that the
-  // ray through the pixel's centre meets first, and what it is (SurfaceCode). 4 channels:
-  // X, Y, Z, surface; NaN X, Y, Z where the ray meets nothing.
-  Image<float> RenderTruePoints() const;
+  // The truth a scan is measured against, per camera pixel (see TruePoints).
+  TruePoints RenderTruePoints() const;
   // The calibration of the simulated rig, exact.
   RigCalibration TrueCalibration() const;
 

@@ -36,7 +36,7 @@ struct HemisphereRing {
 struct ScanOptions {
   bool geometry = true;
   bool reflectance = true;
-  std::vector<double> geometry_exposures_us{2500, 12000};
+  std::vector<double> geometry_exposures_us{6000, 36000};
   std::vector<double> reflectance_exposures_us{3000, 20000};
   // 64 lamp positions from 10 to 80 degrees of elevation.
   std::vector<HemisphereRing> rings{{10, 12, 0}, {22, 12, 15}, {35, 12, 0}, {48, 10, 18}, {60, 8, 0}, {72, 6, 30}, {80, 4, 45}};
