@@ -131,6 +131,17 @@ Status DecodeOptions::Validate() const {
       .Done();
 }
 
+ProjectorCoordinates ProjectorCoordinates::Empty(int width, int height) {
+  ProjectorCoordinates out;
+  out.column = Image<float>(width, height, 1, kNaN);
+  out.row = Image<float>(width, height, 1, kNaN);
+  out.gray_column = Image<float>(width, height, 1, -1.f);
+  out.gray_row = Image<float>(width, height, 1, -1.f);
+  out.modulation = Image<float>(width, height, 1, 0.f);
+  out.flags = Image<uint8_t>(width, height, 1, 0);
+  return out;
+}
+
 double ProjectorCoordinates::ValidFraction(ConstImageView<uint8_t> mask) const {
   size_t valid_count = 0, total = 0;
   for (int y = 0; y < height(); ++y) {
@@ -170,13 +181,7 @@ Result<ProjectorCoordinates> DecodeExposure(const PatternDescriptor& d, std::spa
   const float saturation = float(o.saturation_fraction * ((1 << bit_depth) - 1));
   const int n = d.size();
 
-  ProjectorCoordinates out;
-  out.column = Image<float>(w, h, 1, kNaN);
-  out.row = Image<float>(w, h, 1, kNaN);
-  out.gray_column = Image<float>(w, h, 1, -1.f);
-  out.gray_row = Image<float>(w, h, 1, -1.f);
-  out.modulation = Image<float>(w, h, 1, 0.f);
-  out.flags = Image<uint8_t>(w, h, 1, 0);
+  ProjectorCoordinates out = ProjectorCoordinates::Empty(w, h);
   tbb::parallel_for(0, h, [&](int y) {
     std::vector<float> values(size_t(n) * w), peak(w, 0.f), pixel(n);
     for (int i = 0; i < n; ++i) {
@@ -228,13 +233,7 @@ Result<ProjectorCoordinates> MergeExposures(std::span<const ProjectorCoordinates
                        exposures[e].height(), w, h);
     }
   }
-  ProjectorCoordinates out;
-  out.column = Image<float>(w, h, 1, kNaN);
-  out.row = Image<float>(w, h, 1, kNaN);
-  out.gray_column = Image<float>(w, h, 1, -1.f);
-  out.gray_row = Image<float>(w, h, 1, -1.f);
-  out.modulation = Image<float>(w, h, 1, 0.f);
-  out.flags = Image<uint8_t>(w, h, 1, 0);
+  ProjectorCoordinates out = ProjectorCoordinates::Empty(w, h);
   out.exposure = Image<uint8_t>(w, h, 1, 0);
   tbb::parallel_for(0, h, [&](int y) {
     for (int x = 0; x < w; ++x) {

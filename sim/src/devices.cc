@@ -81,22 +81,10 @@ bool FaultInjector::Reconnect() {
 // --- camera ---------------------------------------------------------------------------------
 
 SimCamera::SimCamera(std::shared_ptr<SimWorld> world, SimDeviceOptions options)
-    : world_(std::move(world)),
-      options_(std::move(options)),
-      faults_(options_.faults, "sim camera " + options_.serial) {
+    : SimDevice(std::move(world), std::move(options), "camera") {
   settings_.exposure_us = 10000;
   settings_.pixel_format = FormatFor(world_->rig().camera.sensor, world_->rig().camera.sensor.bit_depth);
   settings_.trigger = drivers::TriggerMode::kSoftware;
-}
-
-drivers::DeviceIdentity SimCamera::Identity() const {
-  return {"sim", "Toile", "simulated camera", options_.serial, options_.rig};
-}
-
-Status SimCamera::CheckHealth() { return faults_.Operation("health check"); }
-
-Status SimCamera::Reconnect(Milliseconds timeout, std::stop_token stop) {
-  return faults_.WaitForReconnect(timeout, stop, Identity().Describe("camera"));
 }
 
 drivers::CameraCapabilities SimCamera::Capabilities() const {
@@ -116,7 +104,7 @@ drivers::CameraCapabilities SimCamera::Capabilities() const {
 Result<drivers::CaptureSettings> SimCamera::Configure(const drivers::CaptureSettings& wanted) {
   TOILE_RETURN_IF_ERROR(faults_.Operation("configure"));
   if (auto ok = Capabilities().Supports(wanted); !ok) {
-    return std::unexpected(ok.error().WithContext(Identity().Describe("camera")));
+    return std::unexpected(ok.error().WithContext(Describe()));
   }
   std::lock_guard lock(mutex_);
   settings_ = wanted;
@@ -131,7 +119,7 @@ drivers::CaptureSettings SimCamera::Settings() const {
 
 Result<drivers::Frame> SimCamera::Capture(Milliseconds timeout, std::stop_token stop) {
   TOILE_RETURN_IF_ERROR(faults_.Operation("capture"));
-  const std::string device = Identity().Describe("camera");
+  const std::string device = Describe();
   const SimFaults faults = faults_.faults();
   if (faults_.Every(faults.timeout_every_n) || faults_.Every(faults.drop_every_n)) {
     Logger("sim")->debug("{}: fault injected: capture {} lost", device, faults_.count());
@@ -183,19 +171,7 @@ Result<int> SimCamera::FlushStale() {
 // --- projector ------------------------------------------------------------------------------
 
 SimProjector::SimProjector(std::shared_ptr<SimWorld> world, SimDeviceOptions options)
-    : world_(std::move(world)),
-      options_(std::move(options)),
-      faults_(options_.faults, "sim projector " + options_.serial) {}
-
-drivers::DeviceIdentity SimProjector::Identity() const {
-  return {"sim", "Toile", "simulated projector", options_.serial, options_.rig};
-}
-
-Status SimProjector::CheckHealth() { return faults_.Operation("health check"); }
-
-Status SimProjector::Reconnect(Milliseconds timeout, std::stop_token stop) {
-  return faults_.WaitForReconnect(timeout, stop, Identity().Describe("projector"));
-}
+    : SimDevice(std::move(world), std::move(options), "projector") {}
 
 drivers::ProjectorCapabilities SimProjector::Capabilities() const {
   const auto& p = world_->rig().projector.intrinsics;
@@ -205,7 +181,7 @@ drivers::ProjectorCapabilities SimProjector::Capabilities() const {
 Status SimProjector::Prepare(const drivers::PatternSequence& sequence, Milliseconds) {
   TOILE_RETURN_IF_ERROR(faults_.Operation("prepare"));
   if (auto ok = drivers::ValidateSequence(Capabilities(), sequence); !ok) {
-    return std::unexpected(ok.error().WithContext(Identity().Describe("projector")));
+    return std::unexpected(ok.error().WithContext(Describe()));
   }
   std::lock_guard lock(mutex_);
   sequence_.id = sequence.id;
@@ -217,12 +193,12 @@ Status SimProjector::Prepare(const drivers::PatternSequence& sequence, Milliseco
 Status SimProjector::Show(int index, Milliseconds timeout, std::stop_token stop) {
   TOILE_RETURN_IF_ERROR(faults_.Operation("show"));
   if (faults_.Every(faults_.faults().timeout_every_n)) {
-    return WaitOut(timeout, stop, Identity().Describe("projector"), "show");
+    return WaitOut(timeout, stop, Describe(), "show");
   }
   std::lock_guard lock(mutex_);
   if (index < 0 || index >= int(sequence_.patterns.size())) {
     return MakeError(ErrorCode::kInvalidArgument, "{}: pattern {} does not exist (sequence '{}' holds {})",
-                     Identity().Describe("projector"), index, sequence_.id, sequence_.patterns.size());
+                     Describe(), index, sequence_.id, sequence_.patterns.size());
   }
   world_->SetProjection(
       std::make_shared<const Image<float>>(ProjectorEmission(sequence_.patterns[index].view(), world_->rig().projector)));
@@ -248,7 +224,7 @@ Status SimProjector::SetTriggerOutput(drivers::TriggerMode mode) {
   TOILE_RETURN_IF_ERROR(faults_.Operation("set trigger output"));
   if (mode == drivers::TriggerMode::kHardware) {
     return MakeError(ErrorCode::kUnsupported, "{}: no hardware trigger line in the simulation; use software triggering",
-                     Identity().Describe("projector"));
+                     Describe());
   }
   return Ok();
 }
@@ -261,24 +237,12 @@ std::optional<int> SimProjector::Showing() const {
 // --- light arm ------------------------------------------------------------------------------
 
 SimLightArm::SimLightArm(std::shared_ptr<SimWorld> world, SimDeviceOptions options)
-    : world_(std::move(world)),
-      options_(std::move(options)),
-      faults_(options_.faults, "sim light arm " + options_.serial) {}
-
-drivers::DeviceIdentity SimLightArm::Identity() const {
-  return {"sim", "Toile", "simulated light arm", options_.serial, options_.rig};
-}
-
-Status SimLightArm::CheckHealth() { return faults_.Operation("health check"); }
-
-Status SimLightArm::Reconnect(Milliseconds timeout, std::stop_token stop) {
-  return faults_.WaitForReconnect(timeout, stop, Identity().Describe("light arm"));
-}
+    : SimDevice(std::move(world), std::move(options), "light arm") {}
 
 drivers::ArmLimits SimLightArm::Limits() const { return world_->rig().arm.limits; }
 
 Status SimLightArm::WaitSettled(Milliseconds timeout, std::stop_token stop, std::string_view what) {
-  const std::string device = Identity().Describe("light arm");
+  const std::string device = Describe();
   if (faults_.Every(faults_.faults().timeout_every_n)) {
     auto waited = WaitOut(timeout, stop, device, what);
     world_->StopArm();
@@ -302,7 +266,7 @@ Status SimLightArm::WaitSettled(Milliseconds timeout, std::stop_token stop, std:
 
 Status SimLightArm::Home(Milliseconds timeout, std::stop_token stop) {
   TOILE_RETURN_IF_ERROR(faults_.Operation("home"));
-  if (estopped_) return MakeError(ErrorCode::kDevice, "{}: emergency stop is engaged; clear it first", Identity().Describe("light arm"));
+  if (estopped_) return MakeError(ErrorCode::kDevice, "{}: emergency stop is engaged; clear it first", Describe());
   world_->StartMove({0, Limits().elevation_max_deg});
   TOILE_RETURN_IF_ERROR(WaitSettled(timeout, stop, "home"));
   homed_ = true;
@@ -311,7 +275,7 @@ Status SimLightArm::Home(Milliseconds timeout, std::stop_token stop) {
 
 Status SimLightArm::MoveTo(const drivers::ArmPosition& target, Milliseconds timeout, std::stop_token stop) {
   TOILE_RETURN_IF_ERROR(faults_.Operation("move"));
-  const std::string device = Identity().Describe("light arm");
+  const std::string device = Describe();
   if (auto ok = Limits().Contains(target); !ok) return std::unexpected(ok.error().WithContext(device));
   if (estopped_) return MakeError(ErrorCode::kDevice, "{}: emergency stop is engaged; clear it first", device);
   world_->StartMove(target);
@@ -334,9 +298,9 @@ Result<drivers::ArmStatus> SimLightArm::GetStatus() {
 Status SimLightArm::SetLamp(bool on, double intensity) {
   TOILE_RETURN_IF_ERROR(faults_.Operation("lamp"));
   if (!(intensity >= 0 && intensity <= 1)) {
-    return MakeError(ErrorCode::kInvalidArgument, "{}: lamp intensity {} is outside [0, 1]", Identity().Describe("light arm"), intensity);
+    return MakeError(ErrorCode::kInvalidArgument, "{}: lamp intensity {} is outside [0, 1]", Describe(), intensity);
   }
-  if (on && estopped_) return MakeError(ErrorCode::kDevice, "{}: emergency stop is engaged", Identity().Describe("light arm"));
+  if (on && estopped_) return MakeError(ErrorCode::kDevice, "{}: emergency stop is engaged", Describe());
   world_->SetLamp(on, intensity);
   return Ok();
 }

@@ -341,8 +341,6 @@ Result<Painting> GeneratePainting(const PaintingOptions& options) {
       for (int n = 0; n < 3; ++n) KnifeStroke(canvas, rng, material, rng.Uniform(0.2, 0.5), size, /*over_paint=*/true);
     }
   }
-  (void)kWall;
-  (void)kFrame;
 
   float max_height = 0;
   for (int j = canvas.y0; j < canvas.y1; ++j)

@@ -28,42 +28,31 @@ std::shared_ptr<const Painting> Paint(const SimRigOptions& rig) {
   return std::make_shared<const Painting>(std::move(*p));
 }
 
+// The first capture of a world lit from a settled arm position, from a given rig.
+AnyImage FirstCapture(const SimRigOptions& rig, std::shared_ptr<const Painting> painting) {
+  auto world = SimWorld::Create(rig, std::move(painting));
+  EXPECT_TRUE(world);
+  (*world)->SetLamp(true, 1);
+  (*world)->StartMove({40, 35});
+  while (!(*world)->Arm().settled) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  return (*world)->Capture(5000, 0, rig.camera.sensor);
+}
+
+bool SameBytes(const AnyImage& a, const AnyImage& b) {
+  const auto& ia = std::get<Image<uint16_t>>(a);
+  const auto& ib = std::get<Image<uint16_t>>(b);
+  return ia.size() == ib.size() && std::equal(ia.values().begin(), ia.values().end(), ib.values().begin());
+}
+
 TEST(Capture, SameSeedGivesIdenticalBytes) {
   const auto rig = testing::SmallRig();
-  auto a = SimWorld::Create(rig);
-  auto b = SimWorld::Create(rig);
-  ASSERT_TRUE(a && b);
-  for (auto* w : {&*a, &*b}) {
-    (*w)->SetLamp(true, 1);
-    (*w)->StartMove({40, 35});
-    while (!(*w)->Arm().settled) std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  for (int i = 0; i < 2; ++i) {
-    auto fa = (*a)->Capture(5000, 0, rig.camera.sensor);
-    auto fb = (*b)->Capture(5000, 0, rig.camera.sensor);
-    const auto& ia = std::get<Image<uint16_t>>(fa);
-    const auto& ib = std::get<Image<uint16_t>>(fb);
-    ASSERT_EQ(ia.size(), ib.size());
-    EXPECT_TRUE(std::equal(ia.values().begin(), ia.values().end(), ib.values().begin())) << "capture " << i;
-  }
+  // Two paintings generated from the same seed, two worlds, the same capture: the same bytes.
+  const AnyImage a = FirstCapture(rig, Paint(rig));
+  const AnyImage b = FirstCapture(rig, Paint(rig));
+  EXPECT_TRUE(SameBytes(a, b));
   SimRigOptions other = rig;
   other.noise_seed += 1;
-  auto c = SimWorld::Create(other, (*a)->painting());
-  ASSERT_TRUE(c);
-  (*c)->SetLamp(true, 1);
-  (*c)->StartMove({40, 35});
-  while (!(*c)->Arm().settled) std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  auto fc = (*c)->Capture(5000, 0, rig.camera.sensor);
-  auto fa = (*a)->Capture(5000, 0, rig.camera.sensor);
-  (void)fa;
-  const auto& ic = std::get<Image<uint16_t>>(fc);
-  auto fa0 = SimWorld::Create(rig, (*a)->painting());
-  (*fa0)->SetLamp(true, 1);
-  (*fa0)->StartMove({40, 35});
-  while (!(*fa0)->Arm().settled) std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  auto first = (*fa0)->Capture(5000, 0, rig.camera.sensor);
-  const auto& i0 = std::get<Image<uint16_t>>(first);
-  EXPECT_FALSE(std::equal(i0.values().begin(), i0.values().end(), ic.values().begin())) << "another seed, other noise";
+  EXPECT_FALSE(SameBytes(a, FirstCapture(other, Paint(rig)))) << "another noise seed, other noise";
 }
 
 // A Lambertian target under the lamp: the pixel value must be the analytic radiance

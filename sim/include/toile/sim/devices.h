@@ -57,38 +57,55 @@ class FaultInjector {
   Clock::time_point gone_since_;
 };
 
-class SimCamera : public drivers::Camera {
+// What every simulated device shares: its identity, its fault injector, its health check and
+// reconnection. `kind` is "camera", "projector" or "light arm".
+template <typename Interface>
+class SimDevice : public Interface {
+ public:
+  drivers::DeviceIdentity Identity() const override {
+    return {"sim", "Toile", std::string("simulated ") + kind_, options_.serial, options_.rig};
+  }
+  Status CheckHealth() override { return faults_.Operation("health check"); }
+  Status Reconnect(drivers::Milliseconds timeout, std::stop_token stop = {}) override {
+    return faults_.WaitForReconnect(timeout, stop, Describe());
+  }
+  FaultInjector& faults() { return faults_; }
+
+ protected:
+  SimDevice(std::shared_ptr<SimWorld> world, SimDeviceOptions options, const char* kind)
+      : world_(std::move(world)),
+        options_(std::move(options)),
+        kind_(kind),
+        faults_(options_.faults, fmt::format("sim {} {}", kind, options_.serial)) {}
+  std::string Describe() const { return Identity().Describe(kind_); }
+
+  std::shared_ptr<SimWorld> world_;
+  SimDeviceOptions options_;
+  const char* kind_;
+  FaultInjector faults_;
+};
+
+class SimCamera : public SimDevice<drivers::Camera> {
  public:
   SimCamera(std::shared_ptr<SimWorld> world, SimDeviceOptions options);
 
-  drivers::DeviceIdentity Identity() const override;
-  Status CheckHealth() override;
-  Status Reconnect(drivers::Milliseconds timeout, std::stop_token stop = {}) override;
   drivers::CameraCapabilities Capabilities() const override;
   Result<drivers::CaptureSettings> Configure(const drivers::CaptureSettings& wanted) override;
   drivers::CaptureSettings Settings() const override;
   Result<drivers::Frame> Capture(drivers::Milliseconds timeout, std::stop_token stop = {}) override;
   Result<int> FlushStale() override;
 
-  FaultInjector& faults() { return faults_; }
-
  private:
-  std::shared_ptr<SimWorld> world_;
-  SimDeviceOptions options_;
-  FaultInjector faults_;
   mutable std::mutex mutex_;
   drivers::CaptureSettings settings_;
   uint64_t sequence_ = 0;
   Clock::time_point last_frame_;
 };
 
-class SimProjector : public drivers::Projector {
+class SimProjector : public SimDevice<drivers::Projector> {
  public:
   SimProjector(std::shared_ptr<SimWorld> world, SimDeviceOptions options);
 
-  drivers::DeviceIdentity Identity() const override;
-  Status CheckHealth() override;
-  Status Reconnect(drivers::Milliseconds timeout, std::stop_token stop = {}) override;
   drivers::ProjectorCapabilities Capabilities() const override;
   Status Prepare(const drivers::PatternSequence& sequence, drivers::Milliseconds timeout) override;
   Status Show(int index, drivers::Milliseconds timeout, std::stop_token stop = {}) override;
@@ -96,24 +113,16 @@ class SimProjector : public drivers::Projector {
   Status SetTriggerOutput(drivers::TriggerMode mode) override;
   std::optional<int> Showing() const override;
 
-  FaultInjector& faults() { return faults_; }
-
  private:
-  std::shared_ptr<SimWorld> world_;
-  SimDeviceOptions options_;
-  FaultInjector faults_;
   mutable std::mutex mutex_;
   drivers::PatternSequence sequence_;
   std::optional<int> showing_;
 };
 
-class SimLightArm : public drivers::LightArm {
+class SimLightArm : public SimDevice<drivers::LightArm> {
  public:
   SimLightArm(std::shared_ptr<SimWorld> world, SimDeviceOptions options);
 
-  drivers::DeviceIdentity Identity() const override;
-  Status CheckHealth() override;
-  Status Reconnect(drivers::Milliseconds timeout, std::stop_token stop = {}) override;
   drivers::ArmLimits Limits() const override;
   Status Home(drivers::Milliseconds timeout, std::stop_token stop = {}) override;
   Status MoveTo(const drivers::ArmPosition& target, drivers::Milliseconds timeout, std::stop_token stop = {}) override;
@@ -123,14 +132,9 @@ class SimLightArm : public drivers::LightArm {
   Status EmergencyStop() override;
   Status ClearEmergencyStop() override;
 
-  FaultInjector& faults() { return faults_; }
-
  private:
   Status WaitSettled(drivers::Milliseconds timeout, std::stop_token stop, std::string_view what);
 
-  std::shared_ptr<SimWorld> world_;
-  SimDeviceOptions options_;
-  FaultInjector faults_;
   std::atomic<bool> estopped_{false};
   std::atomic<bool> homed_{false};
 };

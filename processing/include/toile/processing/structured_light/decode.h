@@ -53,6 +53,8 @@ struct ProjectorCoordinates {
   int exposure_index = 0;
   Image<uint8_t> exposure;   // for a merged map: which exposure each pixel came from
 
+  // Every pixel undecoded (NaN coordinates, -1 Gray values, no flags yet).
+  static ProjectorCoordinates Empty(int width, int height);
   int width() const { return flags.width(); }
   int height() const { return flags.height(); }
   bool valid(int x, int y) const { return flags(x, y) == kDecodeValid; }
