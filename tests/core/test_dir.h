@@ -10,9 +10,12 @@ namespace toile::testing {
 
 class TempDir {
  public:
-  TempDir() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    std::string name = std::string(info->test_suite_name()) + "_" + info->name();
+  // Named after the running test; outside a test (SetUpTestSuite) pass a name.
+  explicit TempDir(std::string name = {}) {
+    if (name.empty()) {
+      const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+      name = info ? std::string(info->test_suite_name()) + "_" + info->name() : "suite";
+    }
     path_ = std::filesystem::temp_directory_path() / ("toile_test_" + std::to_string(::getpid()) + "_" + name);
     std::filesystem::remove_all(path_);
     std::filesystem::create_directories(path_);

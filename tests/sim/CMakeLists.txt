@@ -1,6 +1,7 @@
 toile_add_test(sim
   SOURCES
     capture_test.cc
+    decode_input_test.cc
     devices_test.cc
     painting_test.cc
     pipeline_test.cc
