@@ -1,5 +1,6 @@
 #include "toile/processing/structured_light/decode.h"
 
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include <cmath>
@@ -35,88 +36,193 @@ AxisPlan Plan(const PatternDescriptor& d, PatternAxis axis) {
   return plan;
 }
 
-struct AxisResult {
-  float coordinate = kNaN;
-  float gray = -1;
-  float modulation = 0;
-  uint8_t flags = 0;
-};
-
-// Decodes one axis at one pixel from its pattern values `v` (indexed by pattern).
-AxisResult DecodeAxis(const AxisPlan& plan, const float* v, float contrast, const PatternOptions& po,
-                      const DecodeOptions& o) {
-  AxisResult r;
-  uint32_t gray = 0;
-  int ambiguous_coarse = 0;
-  bool all_ok = true;
-  const float margin = float(o.min_bit_margin) * contrast;
-  for (int b = 0; b < plan.bits; ++b) {
-    const float p = v[plan.gray[b]], q = v[plan.inverse[b]];
-    gray = (gray << 1) | (p > q ? 1u : 0u);
-    if (std::abs(p - q) < margin) {
-      all_ok = false;
-      if (b < plan.coarse_bits) ++ambiguous_coarse;
+// A frame as one channel, for the decoder's row loops: the frame itself when it has one channel,
+// else the mean of its channels.
+template <typename T>
+Image<T> MonoCopy(const Image<T>& image) {
+  Image<T> mono(image.width(), image.height(), 1);
+  const int c = image.channels();
+  for (int y = 0; y < image.height(); ++y) {
+    const T* in = image.view().row(y);
+    T* out = mono.view().row(y);
+    for (int x = 0; x < image.width(); ++x) {
+      uint32_t sum = 0;
+      for (int k = 0; k < c; ++k) sum += in[x * c + k];
+      out[x] = T((sum + c / 2) / c);
     }
   }
-  const int whole = int(FromGray(gray));
-  if (all_ok && whole < plan.size) r.gray = float(whole);
-  // A pixel on a stripe edge sees one bit half on: in a Gray code neighbours differ in that bit
-  // alone, so either reading is within a pixel of the truth and the phase settles it. Two or
-  // more doubtful bits cannot be an edge: the pixel is refused.
-  if (ambiguous_coarse > 1) r.flags |= kDecodeAmbiguousBit;
-  if (plan.phase.empty()) {
-    r.coordinate = all_ok ? float(whole) : kNaN;
-    if (!all_ok) r.flags |= kDecodeAmbiguousBit;
-    r.modulation = contrast / 2;
-    return r;
+  return mono;
+}
+
+// The inner loops, as functions whose restrict parameters let the compiler vectorise them.
+template <typename T>
+void MaxInto(T* __restrict peak, const T* __restrict row, int w) {
+  for (int x = 0; x < w; ++x) peak[x] = row[x] > peak[x] ? row[x] : peak[x];
+}
+
+// One Gray bit of a row: the bit itself (pattern brighter than inverse), and whether it is doubtful.
+template <typename T>
+void AccumulateBit(uint16_t* __restrict bits, uint8_t* __restrict doubtful_any, uint8_t* __restrict doubtful_coarse,
+                   const T* __restrict p, const T* __restrict q, const T* __restrict margin, uint8_t coarse, int w) {
+  for (int x = 0; x < w; ++x) {
+    const T a = p[x], c = q[x];
+    const T magnitude = a > c ? T(a - c) : T(c - a);
+    bits[x] = uint16_t((bits[x] << 1) | uint16_t(a > c));
+    const uint8_t doubtful = magnitude < margin[x] ? 1 : 0;
+    doubtful_any[x] |= doubtful;
+    doubtful_coarse[x] += doubtful & coarse;
   }
+}
+
+// Per-row scratch of one axis.
+template <typename T>
+struct AxisRow {
+  std::vector<uint32_t> gray;
+  std::vector<uint16_t> bits;
+  std::vector<T> margin;
+  std::vector<uint8_t> doubtful_coarse, doubtful_any;
+  std::vector<float> sin_sum, cos_sum;
+  void Reset(int w, bool phase) {
+    gray.resize(w);
+    bits.assign(w, 0);
+    doubtful_coarse.assign(w, 0);
+    doubtful_any.assign(w, 0);
+    if (phase) {
+      sin_sum.assign(w, 0.f);
+      cos_sum.assign(w, 0.f);
+    }
+  }
+};
+
+// Decodes one row of one axis: the Gray bits of every pixel bit-plane by bit-plane (loops over
+// contiguous rows, which the compiler vectorises), then the phase sums, then per pixel the
+// unwrapping and the checks.
+template <typename T>
+void DecodeAxisRow(const AxisPlan& plan, const std::vector<const T*>& rows, const float* contrast, const uint8_t* skip,
+                   const PatternOptions& po, const DecodeOptions& o, AxisRow<T>& scratch, float* coordinate_out,
+                   float* gray_out, float* modulation_out, uint8_t* flags_out, int w) {
+  const bool phase = !plan.phase.empty();
+  scratch.Reset(w, phase);
+  uint32_t* __restrict gray = scratch.gray.data();
+  uint8_t* __restrict doubtful_coarse = scratch.doubtful_coarse.data();
+  uint8_t* __restrict doubtful_any = scratch.doubtful_any.data();
+  // Integer arithmetic in the frames' own width (|p - q| < margin <=> |p - q| < ceil(margin)),
+  // with the bits gathered in 16 bits (projectors have at most 2^14 = 16384 pixels a side),
+  // so that the loop vectorises.
+  scratch.margin.resize(w);
+  T* __restrict margin = scratch.margin.data();
+  for (int x = 0; x < w; ++x) {
+    margin[x] = T(std::min(float(std::numeric_limits<T>::max()), std::ceil(float(o.min_bit_margin) * contrast[x])));
+  }
+  uint16_t* __restrict bits = scratch.bits.data();
+  for (int b = 0; b < plan.bits; ++b) {
+    AccumulateBit<T>(bits, doubtful_any, doubtful_coarse, rows[plan.gray[b]], rows[plan.inverse[b]], margin,
+                     b < plan.coarse_bits ? 1 : 0, w);
+  }
+  for (int x = 0; x < w; ++x) gray[x] = bits[x];
   const int n = int(plan.phase.size());
-  double s = 0, c = 0;
   for (int k = 0; k < n; ++k) {
-    const double theta = 2 * std::numbers::pi * k / n;
-    s += v[plan.phase[k]] * std::sin(theta);
-    c += v[plan.phase[k]] * std::cos(theta);
+    const T* v = rows[plan.phase[k]];
+    const float sk = float(std::sin(2 * std::numbers::pi * k / n)), ck = float(std::cos(2 * std::numbers::pi * k / n));
+    float* ss = scratch.sin_sum.data();
+    float* cs = scratch.cos_sum.data();
+    for (int x = 0; x < w; ++x) {
+      ss[x] += float(v[x]) * sk;
+      cs[x] += float(v[x]) * ck;
+    }
   }
-  r.modulation = float(2.0 / n * std::sqrt(s * s + c * c));
-  if (r.modulation < float(o.min_modulation) * contrast / 2) r.flags |= kDecodeLowModulation;
-  double phi = std::atan2(s, c);
-  if (phi < 0) phi += 2 * std::numbers::pi;
+  // Gray to binary for the whole row (straight-line shifts: vectorised).
+  for (int x = 0; x < w; ++x) {
+    uint32_t v = gray[x];
+    v ^= v >> 1;
+    v ^= v >> 2;
+    v ^= v >> 4;
+    v ^= v >> 8;
+    v ^= v >> 16;
+    gray[x] = v;
+  }
+  if (!phase) {
+    const int size = plan.size;
+    for (int x = 0; x < w; ++x) {
+      const int whole = int(gray[x]);
+      const bool in_range = whole < size;
+      const bool sure = !doubtful_any[x];
+      gray_out[x] = sure && in_range ? float(whole) : -1.f;
+      coordinate_out[x] = float(whole);
+      modulation_out[x] = std::min(modulation_out[x], contrast[x] / 2);
+      flags_out[x] |= skip[x] ? 0 : uint8_t((sure ? 0 : kDecodeAmbiguousBit) | (in_range ? 0 : kDecodeOutOfRange));
+    }
+    return;
+  }
   const double period = po.phase_period_px;
-  const double local = phi / (2 * std::numbers::pi) * period - 0.5;
-  // The period from the Gray code; a Gray value off by one at a period edge lands the phase a
-  // whole period away, which the comparison below puts right.
-  double coordinate = std::floor(double(whole) / period) * period + local;
-  if (coordinate - whole > period / 2) coordinate -= period;
-  if (coordinate - whole < -period / 2) coordinate += period;
-  if (std::abs(coordinate - whole) > o.max_phase_gray_disagreement_px) r.flags |= kDecodePhaseMismatch;
-  if (coordinate < -0.5 || coordinate > plan.size - 0.5) r.flags |= kDecodeOutOfRange;
-  r.coordinate = float(coordinate);
-  return r;
-}
-
-template <typename T>
-void LumaRow(const AnyImage& frame, int y, float* out) {
-  const auto& image = std::get<Image<T>>(frame);
-  const T* row = image.view().row(y);
-  const int c = image.channels();
-  const float scale = 1.0f / c;
-  for (int x = 0; x < image.width(); ++x) {
-    float sum = 0;
-    for (int k = 0; k < c; ++k) sum += row[x * c + k];
-    out[x] = sum * scale;
+  for (int x = 0; x < w; ++x) {
+    if (skip[x]) continue;
+    const int whole = int(gray[x]);
+    gray_out[x] = !doubtful_any[x] && whole < plan.size ? float(whole) : -1.f;
+    uint8_t flags = 0;
+    // A pixel on a stripe edge sees one bit half on: in a Gray code neighbours differ in that
+    // bit alone, so either reading is within a pixel of the truth and the phase settles it.
+    // Two or more doubtful bits cannot be an edge: the pixel is refused.
+    if (doubtful_coarse[x] > 1) flags |= kDecodeAmbiguousBit;
+    const float s = scratch.sin_sum[x], c = scratch.cos_sum[x];
+    const float modulation = 2.0f / n * std::sqrt(s * s + c * c);
+    if (modulation < float(o.min_modulation) * contrast[x] / 2) flags |= kDecodeLowModulation;
+    double phi = std::atan2(double(s), double(c));
+    if (phi < 0) phi += 2 * std::numbers::pi;
+    const double local = phi / (2 * std::numbers::pi) * period - 0.5;
+    // The period from the Gray code; a Gray value off by one at a period edge lands the phase a
+    // whole period away, which the comparison below puts right.
+    double value = std::floor(double(whole) / period) * period + local;
+    if (value - whole > period / 2) value -= period;
+    if (value - whole < -period / 2) value += period;
+    if (std::abs(value - whole) > o.max_phase_gray_disagreement_px) flags |= kDecodePhaseMismatch;
+    if (value < -0.5 || value > plan.size - 0.5) flags |= kDecodeOutOfRange;
+    coordinate_out[x] = float(value);
+    modulation_out[x] = std::min(modulation_out[x], modulation);
+    flags_out[x] |= flags;
   }
 }
 
 template <typename T>
-void MaxRow(const AnyImage& frame, int y, float* out) {
-  const auto& image = std::get<Image<T>>(frame);
-  const T* row = image.view().row(y);
-  const int c = image.channels();
-  for (int x = 0; x < image.width(); ++x) {
-    T m = 0;
-    for (int k = 0; k < c; ++k) m = std::max(m, row[x * c + k]);
-    out[x] = std::max(out[x], float(m));
-  }
+void DecodeRows(const PatternDescriptor& d, std::span<const AnyImage* const> frames, int bit_depth,
+                const DecodeOptions& o, ProjectorCoordinates& out) {
+  const int w = out.width(), h = out.height(), n = d.size();
+  const int white = d.Find(PatternKind::kWhite), black = d.Find(PatternKind::kBlack);
+  const AxisPlan columns = Plan(d, PatternAxis::kColumns), rows_plan = Plan(d, PatternAxis::kRows);
+  const float saturation = float(o.saturation_fraction * ((1 << bit_depth) - 1));
+  std::vector<const Image<T>*> images(n);
+  for (int i = 0; i < n; ++i) images[i] = &std::get<Image<T>>(*frames[i]);
+  tbb::parallel_for(tbb::blocked_range<int>(0, h, 16), [&](const tbb::blocked_range<int>& range) {
+    std::vector<const T*> rows(n);
+    std::vector<float> contrast(w);
+    std::vector<T> peak(w);
+    std::vector<uint8_t> skip(w);
+    AxisRow<T> scratch;
+    for (int y = range.begin(); y < range.end(); ++y) {
+      for (int i = 0; i < n; ++i) rows[i] = images[i]->view().row(y);
+      std::fill(peak.begin(), peak.end(), T(0));
+      for (int i = 0; i < n; ++i) MaxInto<T>(peak.data(), rows[i], w);
+      uint8_t* flags = out.flags.view().row(y);
+      float* modulation = out.modulation.view().row(y);
+      for (int x = 0; x < w; ++x) {
+        contrast[x] = float(rows[white][x]) - float(rows[black][x]);
+        uint8_t f = float(peak[x]) >= saturation ? kDecodeSaturated : 0;
+        const bool low = !(contrast[x] >= float(o.min_contrast_dn)) || contrast[x] <= 0;
+        if (low) f |= kDecodeLowContrast;
+        skip[x] = low;
+        flags[x] = f;
+        modulation[x] = low ? 0.f : std::numeric_limits<float>::infinity();
+      }
+      if (columns.coded) {
+        DecodeAxisRow<T>(columns, rows, contrast.data(), skip.data(), d.options, o, scratch, out.column.view().row(y),
+                         out.gray_column.view().row(y), modulation, flags, w);
+      }
+      if (rows_plan.coded) {
+        DecodeAxisRow<T>(rows_plan, rows, contrast.data(), skip.data(), d.options, o, scratch, out.row.view().row(y),
+                         out.gray_row.view().row(y), modulation, flags, w);
+      }
+    }
+  });
 }
 
 }  // namespace
@@ -133,13 +239,24 @@ Status DecodeOptions::Validate() const {
 
 ProjectorCoordinates ProjectorCoordinates::Empty(int width, int height) {
   ProjectorCoordinates out;
-  out.column = Image<float>(width, height, 1, kNaN);
-  out.row = Image<float>(width, height, 1, kNaN);
-  out.gray_column = Image<float>(width, height, 1, -1.f);
-  out.gray_row = Image<float>(width, height, 1, -1.f);
-  out.modulation = Image<float>(width, height, 1, 0.f);
-  out.flags = Image<uint8_t>(width, height, 1, 0);
+  out.Reset(width, height);
   return out;
+}
+
+void ProjectorCoordinates::Reset(int width, int height) {
+  auto reset = [&](auto& image, auto value) {
+    if (image.width() != width || image.height() != height || image.channels() != 1) {
+      image = std::decay_t<decltype(image)>(width, height, 1, value);
+    } else {
+      std::fill(image.values().begin(), image.values().end(), value);
+    }
+  };
+  reset(column, kNaN);
+  reset(row, kNaN);
+  reset(gray_column, -1.f);
+  reset(gray_row, -1.f);
+  reset(modulation, 0.f);
+  reset(flags, uint8_t(0));
 }
 
 double ProjectorCoordinates::ValidFraction(ConstImageView<uint8_t> mask) const {
@@ -156,6 +273,13 @@ double ProjectorCoordinates::ValidFraction(ConstImageView<uint8_t> mask) const {
 
 Result<ProjectorCoordinates> DecodeExposure(const PatternDescriptor& d, std::span<const AnyImage* const> frames,
                                             int bit_depth, const DecodeOptions& o) {
+  ProjectorCoordinates out;
+  TOILE_RETURN_IF_ERROR(DecodeExposureInto(d, frames, bit_depth, o, out));
+  return out;
+}
+
+Status DecodeExposureInto(const PatternDescriptor& d, std::span<const AnyImage* const> frames, int bit_depth,
+                          const DecodeOptions& o, ProjectorCoordinates& out) {
   TOILE_RETURN_IF_ERROR(o.Validate());
   if (static_cast<int>(frames.size()) != d.size()) {
     return MakeError(ErrorCode::kInvalidArgument, "the pattern descriptor lists {} patterns but {} frames were given",
@@ -175,53 +299,19 @@ Result<ProjectorCoordinates> DecodeExposure(const PatternDescriptor& d, std::spa
   if (DepthOf(first) == PixelDepth::kF32) {
     return MakeError(ErrorCode::kUnsupported, "structured-light frames must be 8- or 16-bit, not float");
   }
-  const bool u8 = DepthOf(first) == PixelDepth::kU8;
-  const int white = d.Find(PatternKind::kWhite), black = d.Find(PatternKind::kBlack);
-  const AxisPlan columns = Plan(d, PatternAxis::kColumns), rows = Plan(d, PatternAxis::kRows);
-  const float saturation = float(o.saturation_fraction * ((1 << bit_depth) - 1));
-  const int n = d.size();
-
-  ProjectorCoordinates out = ProjectorCoordinates::Empty(w, h);
-  tbb::parallel_for(0, h, [&](int y) {
-    std::vector<float> values(size_t(n) * w), peak(w, 0.f), pixel(n);
-    for (int i = 0; i < n; ++i) {
-      if (u8) {
-        LumaRow<uint8_t>(*frames[i], y, values.data() + size_t(i) * w);
-        MaxRow<uint8_t>(*frames[i], y, peak.data());
-      } else {
-        LumaRow<uint16_t>(*frames[i], y, values.data() + size_t(i) * w);
-        MaxRow<uint16_t>(*frames[i], y, peak.data());
-      }
+  // The row loops read one channel: frames with more are averaged first.
+  std::vector<AnyImage> mono;
+  std::vector<const AnyImage*> inputs(frames.begin(), frames.end());
+  if (ChannelsOf(first) > 1) {
+    for (const AnyImage* f : frames) {
+      mono.push_back(std::visit([](const auto& im) -> AnyImage { return MonoCopy(im); }, *f));
     }
-    for (int x = 0; x < w; ++x) {
-      for (int i = 0; i < n; ++i) pixel[i] = values[size_t(i) * w + x];
-      uint8_t flags = 0;
-      if (peak[x] >= saturation) flags |= kDecodeSaturated;
-      const float contrast = pixel[white] - pixel[black];
-      if (!(contrast >= float(o.min_contrast_dn)) || contrast <= 0) {
-        out.flags(x, y) = flags | kDecodeLowContrast;
-        continue;
-      }
-      float modulation = std::numeric_limits<float>::infinity();
-      if (columns.coded) {
-        const AxisResult r = DecodeAxis(columns, pixel.data(), contrast, d.options, o);
-        out.column(x, y) = r.coordinate;
-        out.gray_column(x, y) = r.gray;
-        modulation = std::min(modulation, r.modulation);
-        flags |= r.flags;
-      }
-      if (rows.coded) {
-        const AxisResult r = DecodeAxis(rows, pixel.data(), contrast, d.options, o);
-        out.row(x, y) = r.coordinate;
-        out.gray_row(x, y) = r.gray;
-        modulation = std::min(modulation, r.modulation);
-        flags |= r.flags;
-      }
-      out.modulation(x, y) = modulation;
-      out.flags(x, y) = flags;
-    }
-  });
-  return out;
+    for (size_t i = 0; i < mono.size(); ++i) inputs[i] = &mono[i];
+  }
+  out.Reset(w, h);
+  if (DepthOf(first) == PixelDepth::kU8) DecodeRows<uint8_t>(d, inputs, bit_depth, o, out);
+  else DecodeRows<uint16_t>(d, inputs, bit_depth, o, out);
+  return Ok();
 }
 
 Result<ProjectorCoordinates> MergeExposures(std::span<const ProjectorCoordinates> exposures) {

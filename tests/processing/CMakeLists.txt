@@ -1,6 +1,7 @@
 toile_add_test(processing
   SOURCES
     decode_test.cc
+    opencv_equivalence_test.cc
     patterns_test.cc
   LIBS
-    toile::processing)
+    toile::processing opencv_structured_light opencv_imgproc)

@@ -55,6 +55,8 @@ struct ProjectorCoordinates {
 
   // Every pixel undecoded (NaN coordinates, -1 Gray values, no flags yet).
   static ProjectorCoordinates Empty(int width, int height);
+  // Makes this Empty(width, height), keeping the images' storage when the size matches.
+  void Reset(int width, int height);
   int width() const { return flags.width(); }
   int height() const { return flags.height(); }
   bool valid(int x, int y) const { return flags(x, y) == kDecodeValid; }
@@ -65,6 +67,10 @@ struct ProjectorCoordinates {
 // depth (u8 or u16; RGB is averaged), `bit_depth` significant bits. Errors name the frame.
 Result<ProjectorCoordinates> DecodeExposure(const PatternDescriptor& descriptor, std::span<const AnyImage* const> frames,
                                             int bit_depth, const DecodeOptions& options);
+// The same into `out`, reusing its images when they have the size already (a stream of
+// exposures decodes without allocating, and without touching fresh memory).
+Status DecodeExposureInto(const PatternDescriptor& descriptor, std::span<const AnyImage* const> frames, int bit_depth,
+                          const DecodeOptions& options, ProjectorCoordinates& out);
 
 // Per pixel, the valid exposure with the best modulation; the flags of the best-modulated
 // attempt where none is valid.
