@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <opencv2/calib3d.hpp>
+#include <cstdio>
 #include <random>
 
 namespace toile {
@@ -47,6 +48,7 @@ TEST(CameraModel, ProjectMatchesOpenCvProjectPoints) {
     worst = std::max(worst, (*px - Eigen::Vector2d(expected[i].x, expected[i].y)).norm());
   }
   EXPECT_LT(worst, 1e-9) << "largest difference from cv::projectPoints, px";
+  std::printf("largest difference from cv::projectPoints: %.3g px over %zu points\n", worst, points.size());
 }
 
 TEST(CameraModel, UndistortMatchesOpenCvUndistortPoints) {
@@ -69,6 +71,7 @@ TEST(CameraModel, UndistortMatchesOpenCvUndistortPoints) {
     worst = std::max(worst, (ours - Eigen::Vector2d(expected[i].x, expected[i].y)).norm());
   }
   EXPECT_LT(worst, 1e-9) << "largest difference from cv::undistortPoints, px";
+  std::printf("largest difference from cv::undistortPoints: %.3g px over %zu points\n", worst, pixels.size());
 }
 
 TEST(CameraModel, RayThroughPixelProjectsBackToThePixel) {
