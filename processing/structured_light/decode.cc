@@ -60,6 +60,15 @@ void MaxInto(T* __restrict peak, const T* __restrict row, int w) {
   for (int x = 0; x < w; ++x) peak[x] = row[x] > peak[x] ? row[x] : peak[x];
 }
 
+template <typename T>
+void AccumulatePhase(float* __restrict sin_sum, float* __restrict cos_sum, const T* __restrict v, float sk, float ck,
+                     int w) {
+  for (int x = 0; x < w; ++x) {
+    sin_sum[x] += float(v[x]) * sk;
+    cos_sum[x] += float(v[x]) * ck;
+  }
+}
+
 // One Gray bit of a row: the bit itself (pattern brighter than inverse), and whether it is doubtful.
 template <typename T>
 void AccumulateBit(uint16_t* __restrict bits, uint8_t* __restrict doubtful_any, uint8_t* __restrict doubtful_coarse,
@@ -74,6 +83,26 @@ void AccumulateBit(uint16_t* __restrict bits, uint8_t* __restrict doubtful_any, 
   }
 }
 
+// Phase (in turns, [0, 1)) and amplitude of a row from its sine and cosine sums. atan2 by a
+// minimax polynomial (error under 1e-5 rad, 3e-5 pixel at a 16-pixel period), branch-free so
+// that the loop vectorises.
+inline void PhaseRow(float* __restrict turns, float* __restrict amplitude, const float* __restrict s,
+                     const float* __restrict c, float scale, int w) {
+  constexpr float kPi = std::numbers::pi_v<float>;
+  for (int x = 0; x < w; ++x) {
+    const float ax = std::abs(c[x]), ay = std::abs(s[x]);
+    const float lo = std::min(ax, ay), hi = std::max(ax, ay);
+    const float a = lo / (hi + 1e-30f), a2 = a * a;
+    float r = ((-0.0464964749f * a2 + 0.15931422f) * a2 - 0.327622764f) * a2 * a + a;
+    r = ay > ax ? kPi / 2 - r : r;
+    r = c[x] < 0 ? kPi - r : r;
+    r = s[x] < 0 ? -r : r;
+    const float t = r * (0.5f / kPi);
+    turns[x] = t < 0 ? t + 1 : t;
+    amplitude[x] = scale * std::sqrt(s[x] * s[x] + c[x] * c[x]);
+  }
+}
+
 // Per-row scratch of one axis.
 template <typename T>
 struct AxisRow {
@@ -81,7 +110,7 @@ struct AxisRow {
   std::vector<uint16_t> bits;
   std::vector<T> margin;
   std::vector<uint8_t> doubtful_coarse, doubtful_any;
-  std::vector<float> sin_sum, cos_sum;
+  std::vector<float> sin_sum, cos_sum, turns, amplitude;
   void Reset(int w, bool phase) {
     gray.resize(w);
     bits.assign(w, 0);
@@ -90,6 +119,8 @@ struct AxisRow {
     if (phase) {
       sin_sum.assign(w, 0.f);
       cos_sum.assign(w, 0.f);
+      turns.resize(w);
+      amplitude.resize(w);
     }
   }
 };
@@ -122,14 +153,8 @@ void DecodeAxisRow(const AxisPlan& plan, const std::vector<const T*>& rows, cons
   for (int x = 0; x < w; ++x) gray[x] = bits[x];
   const int n = int(plan.phase.size());
   for (int k = 0; k < n; ++k) {
-    const T* v = rows[plan.phase[k]];
-    const float sk = float(std::sin(2 * std::numbers::pi * k / n)), ck = float(std::cos(2 * std::numbers::pi * k / n));
-    float* ss = scratch.sin_sum.data();
-    float* cs = scratch.cos_sum.data();
-    for (int x = 0; x < w; ++x) {
-      ss[x] += float(v[x]) * sk;
-      cs[x] += float(v[x]) * ck;
-    }
+    AccumulatePhase<T>(scratch.sin_sum.data(), scratch.cos_sum.data(), rows[plan.phase[k]],
+                       float(std::sin(2 * std::numbers::pi * k / n)), float(std::cos(2 * std::numbers::pi * k / n)), w);
   }
   // Gray to binary for the whole row (straight-line shifts: vectorised).
   for (int x = 0; x < w; ++x) {
@@ -154,6 +179,7 @@ void DecodeAxisRow(const AxisPlan& plan, const std::vector<const T*>& rows, cons
     }
     return;
   }
+  PhaseRow(scratch.turns.data(), scratch.amplitude.data(), scratch.sin_sum.data(), scratch.cos_sum.data(), 2.0f / n, w);
   const double period = po.phase_period_px;
   for (int x = 0; x < w; ++x) {
     if (skip[x]) continue;
@@ -164,12 +190,9 @@ void DecodeAxisRow(const AxisPlan& plan, const std::vector<const T*>& rows, cons
     // bit alone, so either reading is within a pixel of the truth and the phase settles it.
     // Two or more doubtful bits cannot be an edge: the pixel is refused.
     if (doubtful_coarse[x] > 1) flags |= kDecodeAmbiguousBit;
-    const float s = scratch.sin_sum[x], c = scratch.cos_sum[x];
-    const float modulation = 2.0f / n * std::sqrt(s * s + c * c);
+    const float modulation = scratch.amplitude[x];
     if (modulation < float(o.min_modulation) * contrast[x] / 2) flags |= kDecodeLowModulation;
-    double phi = std::atan2(double(s), double(c));
-    if (phi < 0) phi += 2 * std::numbers::pi;
-    const double local = phi / (2 * std::numbers::pi) * period - 0.5;
+    const double local = double(scratch.turns[x]) * period - 0.5;
     // The period from the Gray code; a Gray value off by one at a period edge lands the phase a
     // whole period away, which the comparison below puts right.
     double value = std::floor(double(whole) / period) * period + local;
@@ -213,6 +236,9 @@ void DecodeRows(const PatternDescriptor& d, std::span<const AnyImage* const> fra
         flags[x] = f;
         modulation[x] = low ? 0.f : std::numeric_limits<float>::infinity();
       }
+      // Undecoded until an axis says otherwise.
+      for (auto* plane : {&out.column, &out.row}) std::fill_n(plane->view().row(y), w, kNaN);
+      for (auto* plane : {&out.gray_column, &out.gray_row}) std::fill_n(plane->view().row(y), w, -1.f);
       if (columns.coded) {
         DecodeAxisRow<T>(columns, rows, contrast.data(), skip.data(), d.options, o, scratch, out.column.view().row(y),
                          out.gray_column.view().row(y), modulation, flags, w);
@@ -243,11 +269,13 @@ ProjectorCoordinates ProjectorCoordinates::Empty(int width, int height) {
   return out;
 }
 
-void ProjectorCoordinates::Reset(int width, int height) {
+void ProjectorCoordinates::Reset(int width, int height) { Reset(width, height, /*fill=*/true); }
+
+void ProjectorCoordinates::Reset(int width, int height, bool fill) {
   auto reset = [&](auto& image, auto value) {
     if (image.width() != width || image.height() != height || image.channels() != 1) {
       image = std::decay_t<decltype(image)>(width, height, 1, value);
-    } else {
+    } else if (fill) {
       std::fill(image.values().begin(), image.values().end(), value);
     }
   };
@@ -308,13 +336,19 @@ Status DecodeExposureInto(const PatternDescriptor& d, std::span<const AnyImage* 
     }
     for (size_t i = 0; i < mono.size(); ++i) inputs[i] = &mono[i];
   }
-  out.Reset(w, h);
+  out.Reset(w, h, /*fill=*/false);  // every pixel of every plane is written below
   if (DepthOf(first) == PixelDepth::kU8) DecodeRows<uint8_t>(d, inputs, bit_depth, o, out);
   else DecodeRows<uint16_t>(d, inputs, bit_depth, o, out);
   return Ok();
 }
 
 Result<ProjectorCoordinates> MergeExposures(std::span<const ProjectorCoordinates> exposures) {
+  ProjectorCoordinates out;
+  TOILE_RETURN_IF_ERROR(MergeExposuresInto(exposures, out));
+  return out;
+}
+
+Status MergeExposuresInto(std::span<const ProjectorCoordinates> exposures, ProjectorCoordinates& out) {
   if (exposures.empty()) return MakeError(ErrorCode::kInvalidArgument, "no exposure to merge");
   const int w = exposures[0].width(), h = exposures[0].height();
   for (size_t e = 1; e < exposures.size(); ++e) {
@@ -323,8 +357,8 @@ Result<ProjectorCoordinates> MergeExposures(std::span<const ProjectorCoordinates
                        exposures[e].height(), w, h);
     }
   }
-  ProjectorCoordinates out = ProjectorCoordinates::Empty(w, h);
-  out.exposure = Image<uint8_t>(w, h, 1, 0);
+  out.Reset(w, h, /*fill=*/false);  // every pixel is written below
+  if (out.exposure.width() != w || out.exposure.height() != h) out.exposure = Image<uint8_t>(w, h, 1, 0);
   tbb::parallel_for(0, h, [&](int y) {
     for (int x = 0; x < w; ++x) {
       int best = -1, best_any = 0;
@@ -344,7 +378,7 @@ Result<ProjectorCoordinates> MergeExposures(std::span<const ProjectorCoordinates
       out.exposure(x, y) = uint8_t(ex.exposure_index);
     }
   });
-  return out;
+  return Ok();
 }
 
 }  // namespace toile::processing

@@ -57,6 +57,8 @@ struct ProjectorCoordinates {
   static ProjectorCoordinates Empty(int width, int height);
   // Makes this Empty(width, height), keeping the images' storage when the size matches.
   void Reset(int width, int height);
+  // The same without filling, for a writer that sets every pixel of every plane.
+  void Reset(int width, int height, bool fill);
   int width() const { return flags.width(); }
   int height() const { return flags.height(); }
   bool valid(int x, int y) const { return flags(x, y) == kDecodeValid; }
@@ -75,5 +77,7 @@ Status DecodeExposureInto(const PatternDescriptor& descriptor, std::span<const A
 // Per pixel, the valid exposure with the best modulation; the flags of the best-modulated
 // attempt where none is valid.
 Result<ProjectorCoordinates> MergeExposures(std::span<const ProjectorCoordinates> exposures);
+// The same into `out`, reusing its images when they have the size already.
+Status MergeExposuresInto(std::span<const ProjectorCoordinates> exposures, ProjectorCoordinates& out);
 
 }  // namespace toile::processing

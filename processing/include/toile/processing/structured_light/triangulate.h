@@ -7,6 +7,9 @@
 #pragma once
 
 #include <filesystem>
+#include <vector>
+
+#include <Eigen/Core>
 
 #include "toile/core/calibration.h"
 #include "toile/core/image.h"
@@ -39,7 +42,30 @@ struct Map3D {
   size_t ValidCount() const;
 };
 
-// Needs both the column and the row coded.
+// What triangulation needs of a calibration, computed once: the camera ray of every pixel and
+// the projector's undistorted coordinates on its pixel-corner lattice (bilinear in between), so
+// that a map costs no iterative undistortion per pixel.
+class Triangulator {
+ public:
+  static Result<Triangulator> Create(const RigCalibration& calibration, const TriangulationOptions& options);
+  // Needs both the column and the row coded.
+  Result<Map3D> Run(const ProjectorCoordinates& coordinates) const;
+  // Into `map`, reusing its images when they have the size already.
+  Status RunInto(const ProjectorCoordinates& coordinates, Map3D& map) const;
+
+ private:
+  Triangulator() = default;
+  Eigen::Vector2d ProjectorNormalized(double col, double row) const;
+
+  TriangulationOptions options_;
+  int camera_width_ = 0, camera_height_ = 0, projector_width_ = 0, projector_height_ = 0;
+  Image<float> camera_rays_;      // unit direction per camera pixel, 3 channels
+  std::vector<double> projector_lattice_;  // (W + 1) x (H + 1) x 2 undistorted normalised coordinates
+  Eigen::Matrix3d camera_from_projector_rotation_;
+  Eigen::Vector3d projector_centre_;  // in the camera frame
+};
+
+// Needs both the column and the row coded. (Builds a Triangulator; reuse one for many maps.)
 Result<Map3D> Triangulate(const ProjectorCoordinates& coordinates, const RigCalibration& calibration,
                           const TriangulationOptions& options);
 
