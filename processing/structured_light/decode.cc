@@ -103,6 +103,60 @@ inline void PhaseRow(float* __restrict turns, float* __restrict amplitude, const
   }
 }
 
+// The rows FinishPhaseRow reads and writes.
+struct PhaseRowIo {
+  const uint32_t* whole;           // binary column from the Gray code
+  const uint8_t* doubtful_any;
+  const uint8_t* doubtful_coarse;
+  const float* turns;              // phase in turns
+  const float* amplitude;
+  const float* contrast;
+  const uint8_t* skip;
+  float* coordinate_out;
+  float* gray_out;
+  float* modulation_out;
+  uint8_t* flags_out;
+};
+
+// Per pixel: the phase unwrapped by the Gray code, with the period-edge correction, and the
+// checks; float and branch-free so that the loop vectorises. The period is a power of two.
+inline void FinishPhaseRow(const PhaseRowIo& io, int period, int size, const DecodeOptions& o, int w) {
+  const uint32_t* __restrict whole = io.whole;
+  const uint8_t* __restrict doubtful_any = io.doubtful_any;
+  const uint8_t* __restrict doubtful_coarse = io.doubtful_coarse;
+  const float* __restrict turns = io.turns;
+  const float* __restrict amplitude = io.amplitude;
+  const float* __restrict contrast = io.contrast;
+  const uint8_t* __restrict skip = io.skip;
+  float* __restrict coordinate_out = io.coordinate_out;
+  float* __restrict gray_out = io.gray_out;
+  float* __restrict modulation_out = io.modulation_out;
+  uint8_t* __restrict flags_out = io.flags_out;
+  const float p = float(period), half = p / 2, min_modulation = float(o.min_modulation) / 2;
+  const float max_disagreement = float(o.max_phase_gray_disagreement_px), top = float(size) - 0.5f;
+  const uint32_t period_mask = ~uint32_t(period - 1);
+  for (int x = 0; x < w; ++x) {
+    const float g = float(whole[x]);
+    // The period from the Gray code; a Gray value off by one at a period edge lands the phase a
+    // whole period away, which the comparison puts right.
+    float value = float(whole[x] & period_mask) + turns[x] * p - 0.5f;
+    value = value - g > half ? value - p : value;
+    value = value - g < -half ? value + p : value;
+    // A pixel on a stripe edge sees one bit half on: in a Gray code neighbours differ in that
+    // bit alone, so either reading is within a pixel of the truth and the phase settles it.
+    // Two or more doubtful bits cannot be an edge: the pixel is refused.
+    uint8_t flags = doubtful_coarse[x] > 1 ? kDecodeAmbiguousBit : 0;
+    flags |= amplitude[x] < min_modulation * contrast[x] ? kDecodeLowModulation : 0;
+    flags |= std::abs(value - g) > max_disagreement ? kDecodePhaseMismatch : 0;
+    flags |= (value < -0.5f) | (value > top) ? kDecodeOutOfRange : 0;
+    const bool decoded = !skip[x];
+    gray_out[x] = decoded && !doubtful_any[x] && g < float(size) ? g : -1.f;
+    coordinate_out[x] = decoded ? value : coordinate_out[x];
+    modulation_out[x] = decoded ? std::min(modulation_out[x], amplitude[x]) : modulation_out[x];
+    flags_out[x] |= decoded ? flags : 0;
+  }
+}
+
 // Per-row scratch of one axis.
 template <typename T>
 struct AxisRow {
@@ -180,30 +234,9 @@ void DecodeAxisRow(const AxisPlan& plan, const std::vector<const T*>& rows, cons
     return;
   }
   PhaseRow(scratch.turns.data(), scratch.amplitude.data(), scratch.sin_sum.data(), scratch.cos_sum.data(), 2.0f / n, w);
-  const double period = po.phase_period_px;
-  for (int x = 0; x < w; ++x) {
-    if (skip[x]) continue;
-    const int whole = int(gray[x]);
-    gray_out[x] = !doubtful_any[x] && whole < plan.size ? float(whole) : -1.f;
-    uint8_t flags = 0;
-    // A pixel on a stripe edge sees one bit half on: in a Gray code neighbours differ in that
-    // bit alone, so either reading is within a pixel of the truth and the phase settles it.
-    // Two or more doubtful bits cannot be an edge: the pixel is refused.
-    if (doubtful_coarse[x] > 1) flags |= kDecodeAmbiguousBit;
-    const float modulation = scratch.amplitude[x];
-    if (modulation < float(o.min_modulation) * contrast[x] / 2) flags |= kDecodeLowModulation;
-    const double local = double(scratch.turns[x]) * period - 0.5;
-    // The period from the Gray code; a Gray value off by one at a period edge lands the phase a
-    // whole period away, which the comparison below puts right.
-    double value = std::floor(double(whole) / period) * period + local;
-    if (value - whole > period / 2) value -= period;
-    if (value - whole < -period / 2) value += period;
-    if (std::abs(value - whole) > o.max_phase_gray_disagreement_px) flags |= kDecodePhaseMismatch;
-    if (value < -0.5 || value > plan.size - 0.5) flags |= kDecodeOutOfRange;
-    coordinate_out[x] = float(value);
-    modulation_out[x] = std::min(modulation_out[x], modulation);
-    flags_out[x] |= flags;
-  }
+  FinishPhaseRow({gray, doubtful_any, doubtful_coarse, scratch.turns.data(), scratch.amplitude.data(), contrast, skip,
+                  coordinate_out, gray_out, modulation_out, flags_out},
+                 po.phase_period_px, plan.size, o, w);
 }
 
 template <typename T>
