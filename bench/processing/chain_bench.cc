@@ -4,6 +4,7 @@
 // against one streaming read of the same input bytes, the memory floor (goal: within 4x).
 #include <benchmark/benchmark.h>
 
+#include <chrono>
 #include <numeric>
 
 #include "../../tests/processing/plane_scene.h"
@@ -59,18 +60,29 @@ void BM_Chain2048x1536_Toile(benchmark::State& state) {
   std::vector<ProjectorCoordinates> decoded(in.exposures.size());
   ProjectorCoordinates merged;
   Map3D map;
+  double decode_s = 0, merge_s = 0, triangulate_s = 0;
+  using Clock = std::chrono::steady_clock;
   for (auto _ : state) {
+    const auto t0 = Clock::now();
     for (size_t e = 0; e < in.exposures.size(); ++e) {
       std::vector<const AnyImage*> frames;
       for (const auto& f : in.exposures[e]) frames.push_back(&f);
       if (!DecodeExposureInto(in.descriptor, frames, 8, DecodeOptions{}, decoded[e])) state.SkipWithError("decode");
       decoded[e].exposure_index = int(e);
     }
-    if (!MergeExposuresInto(decoded, merged) || !triangulator.RunInto(merged, map)) {
-      state.SkipWithError("merge or triangulate");
-    }
+    const auto t1 = Clock::now();
+    if (!MergeExposuresInto(decoded, merged)) state.SkipWithError("merge");
+    const auto t2 = Clock::now();
+    if (!triangulator.RunInto(merged, map)) state.SkipWithError("triangulate");
+    const auto t3 = Clock::now();
+    decode_s += std::chrono::duration<double>(t1 - t0).count();
+    merge_s += std::chrono::duration<double>(t2 - t1).count();
+    triangulate_s += std::chrono::duration<double>(t3 - t2).count();
     benchmark::DoNotOptimize(map.xyz.data());
   }
+  state.counters["decode_ms"] = 1000 * decode_s / double(state.iterations());
+  state.counters["merge_ms"] = 1000 * merge_s / double(state.iterations());
+  state.counters["triangulate_ms"] = 1000 * triangulate_s / double(state.iterations());
   state.counters["valid"] = double(map.ValidCount()) / double(map.valid.pixel_count());
   // Depth error against the plane, for the record.
   double se = 0;

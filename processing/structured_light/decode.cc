@@ -392,23 +392,42 @@ Status MergeExposuresInto(std::span<const ProjectorCoordinates> exposures, Proje
   }
   out.Reset(w, h, /*fill=*/false);  // every pixel is written below
   if (out.exposure.width() != w || out.exposure.height() != h) out.exposure = Image<uint8_t>(w, h, 1, 0);
-  tbb::parallel_for(0, h, [&](int y) {
-    for (int x = 0; x < w; ++x) {
-      int best = -1, best_any = 0;
-      for (int e = 0; e < int(exposures.size()); ++e) {
-        const auto& ex = exposures[e];
-        if (ex.modulation(x, y) > exposures[best_any].modulation(x, y)) best_any = e;
-        if (ex.valid(x, y) && (best < 0 || ex.modulation(x, y) > exposures[best].modulation(x, y))) best = e;
+  const int count = int(exposures.size());
+  if (count > 256) return MakeError(ErrorCode::kInvalidArgument, "{} exposures to merge; at most 256", count);
+  tbb::parallel_for(tbb::blocked_range<int>(0, h, 16), [&](const tbb::blocked_range<int>& rows) {
+    std::vector<const uint8_t*> flags(count);
+    std::vector<const float*> modulation(count);
+    std::vector<int> chosen(w);
+    for (int y = rows.begin(); y < rows.end(); ++y) {
+      for (int e = 0; e < count; ++e) {
+        flags[e] = exposures[e].flags.view().row(y);
+        modulation[e] = exposures[e].modulation.view().row(y);
       }
-      const int chosen = best >= 0 ? best : best_any;
-      const auto& ex = exposures[chosen];
-      out.column(x, y) = ex.column(x, y);
-      out.row(x, y) = ex.row(x, y);
-      out.gray_column(x, y) = ex.gray_column(x, y);
-      out.gray_row(x, y) = ex.gray_row(x, y);
-      out.modulation(x, y) = ex.modulation(x, y);
-      out.flags(x, y) = ex.flags(x, y);
-      out.exposure(x, y) = uint8_t(ex.exposure_index);
+      // Per pixel the valid exposure of best modulation, else the best-modulated attempt.
+      for (int x = 0; x < w; ++x) {
+        int best = -1, best_any = 0;
+        for (int e = 0; e < count; ++e) {
+          const float m = modulation[e][x];
+          if (m > modulation[best_any][x]) best_any = e;
+          if (flags[e][x] == kDecodeValid && (best < 0 || m > modulation[best][x])) best = e;
+        }
+        chosen[x] = best >= 0 ? best : best_any;
+      }
+      auto gather = [&](auto member, auto& plane) {
+        using Value = std::remove_reference_t<decltype(*plane.data())>;
+        const Value* source[256];
+        for (int e = 0; e < count; ++e) source[e] = (exposures[e].*member).view().row(y);
+        Value* out_row = plane.view().row(y);
+        for (int x = 0; x < w; ++x) out_row[x] = source[chosen[x]][x];
+      };
+      gather(&ProjectorCoordinates::column, out.column);
+      gather(&ProjectorCoordinates::row, out.row);
+      gather(&ProjectorCoordinates::gray_column, out.gray_column);
+      gather(&ProjectorCoordinates::gray_row, out.gray_row);
+      gather(&ProjectorCoordinates::modulation, out.modulation);
+      gather(&ProjectorCoordinates::flags, out.flags);
+      uint8_t* exposure_row = out.exposure.view().row(y);
+      for (int x = 0; x < w; ++x) exposure_row[x] = uint8_t(exposures[chosen[x]].exposure_index);
     }
   });
   return Ok();
