@@ -59,33 +59,34 @@ Result<PatternDescriptor> DescribePatterns(const PatternOptions& options) {
   return d;
 }
 
+double PatternLevelAt(const PatternDescriptor& d, int index, double column, double row) {
+  const PatternOptions& o = d.options;
+  const PatternInfo& info = d.patterns.at(static_cast<size_t>(index));
+  const double coordinate = info.axis == PatternAxis::kRows ? row : column;
+  const int bits = info.axis == PatternAxis::kRows ? d.row_bits : d.column_bits;
+  switch (info.kind) {
+    case PatternKind::kWhite: return 1;
+    case PatternKind::kBlack: return 0;
+    case PatternKind::kGray:
+    case PatternKind::kGrayInverse: {
+      const bool on = (ToGray(uint32_t(std::max(0L, std::lround(coordinate)))) >> (bits - 1 - info.bit)) & 1u;
+      return (info.kind == PatternKind::kGray) == on ? 1 : 0;
+    }
+    case PatternKind::kPhase:
+      // Phase 0 at the centre of each period's first pixel.
+      return 0.5 + 0.5 * std::cos(2 * std::numbers::pi *
+                                  ((coordinate + 0.5) / o.phase_period_px - double(info.shift) / o.phase_steps));
+  }
+  return 0;
+}
+
 Image<uint8_t> RenderPattern(const PatternDescriptor& d, int index) {
   const PatternOptions& o = d.options;
   Image<uint8_t> image(o.width, o.height, 1);
-  const PatternInfo& info = d.patterns.at(static_cast<size_t>(index));
-  const auto level = [&](bool on) { return static_cast<uint8_t>(on ? o.white_level : o.black_level); };
   for (int y = 0; y < o.height; ++y) {
     uint8_t* row = image.view().row(y);
     for (int x = 0; x < o.width; ++x) {
-      const int coordinate = info.axis == PatternAxis::kRows ? y : x;
-      const int bits = info.axis == PatternAxis::kRows ? d.row_bits : d.column_bits;
-      switch (info.kind) {
-        case PatternKind::kWhite: row[x] = level(true); break;
-        case PatternKind::kBlack: row[x] = level(false); break;
-        case PatternKind::kGray:
-        case PatternKind::kGrayInverse: {
-          const bool on = (ToGray(uint32_t(coordinate)) >> (bits - 1 - info.bit)) & 1u;
-          row[x] = level(info.kind == PatternKind::kGray ? on : !on);
-          break;
-        }
-        case PatternKind::kPhase: {
-          // I = mid + amp cos(2 pi (c + 0.5) / P - 2 pi s / N), phase 0 at the period's first pixel centre.
-          const double phase = 2 * std::numbers::pi * ((coordinate + 0.5) / o.phase_period_px - double(info.shift) / o.phase_steps);
-          const double mid = 0.5 * (o.white_level + o.black_level), amp = 0.5 * (o.white_level - o.black_level);
-          row[x] = static_cast<uint8_t>(std::lround(mid + amp * std::cos(phase)));
-          break;
-        }
-      }
+      row[x] = static_cast<uint8_t>(std::lround(o.black_level + (o.white_level - o.black_level) * PatternLevelAt(d, index, x, y)));
     }
   }
   return image;

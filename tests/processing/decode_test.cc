@@ -27,30 +27,13 @@ struct SyntheticScene {
 
   std::vector<AnyImage> Frames(const PatternDescriptor& desc, double gain = 1.0) const {
     std::vector<AnyImage> frames;
-    const auto& o = desc.options;
-    for (const auto& info : desc.patterns) {
+    for (int i = 0; i < desc.size(); ++i) {
       Image<uint16_t> frame(width, height, 1);
-      for (int y = 0; y < height; ++y) {
+      for (int y = 0; y < height; ++y)
         for (int x = 0; x < width; ++x) {
-          const double coordinate = info.axis == PatternAxis::kRows ? Row(y) : Col(x);
-          const int bits = info.axis == PatternAxis::kRows ? desc.row_bits : desc.column_bits;
-          double level = 0;  // 0..1
-          switch (info.kind) {
-            case PatternKind::kWhite: level = 1; break;
-            case PatternKind::kBlack: level = 0; break;
-            case PatternKind::kGray:
-            case PatternKind::kGrayInverse: {
-              const bool on = (ToGray(uint32_t(std::lround(coordinate))) >> (bits - 1 - info.bit)) & 1u;
-              level = (info.kind == PatternKind::kGray) == on ? 1 : 0;
-              break;
-            }
-            case PatternKind::kPhase:
-              level = 0.5 + 0.5 * std::cos(2 * std::numbers::pi * ((coordinate + 0.5) / o.phase_period_px - double(info.shift) / o.phase_steps));
-              break;
-          }
+          const double level = PatternLevelAt(desc, i, Col(x), Row(y));
           frame(x, y) = uint16_t(std::min(65535.0, std::round(gain * (black + (white - black) * level))));
         }
-      }
       frames.emplace_back(std::move(frame));
     }
     return frames;

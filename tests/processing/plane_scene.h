@@ -5,7 +5,6 @@
 #pragma once
 
 #include <cmath>
-#include <numbers>
 #include <vector>
 
 #include "toile/core/calibration.h"
@@ -46,32 +45,13 @@ struct PlaneScene {
   // The capture of every pattern of `d`, 8-bit, between `black` and `white` DN.
   std::vector<AnyImage> Frames(const PatternDescriptor& d, double black, double white) const {
     std::vector<AnyImage> frames;
-    const auto& o = d.options;
     const int w = projector_column.width(), h = projector_column.height();
-    for (const auto& info : d.patterns) {
+    for (int i = 0; i < d.size(); ++i) {
       Image<uint8_t> frame(w, h, 1);
       for (int y = 0; y < h; ++y)
         for (int x = 0; x < w; ++x) {
           const double col = projector_column(x, y), row = projector_row(x, y);
-          double level = 0;
-          if (std::isfinite(col)) {
-            const double coordinate = info.axis == PatternAxis::kRows ? row : col;
-            const int bits = info.axis == PatternAxis::kRows ? d.row_bits : d.column_bits;
-            switch (info.kind) {
-              case PatternKind::kWhite: level = 1; break;
-              case PatternKind::kBlack: level = 0; break;
-              case PatternKind::kGray:
-              case PatternKind::kGrayInverse: {
-                const bool on = (ToGray(uint32_t(std::lround(coordinate))) >> (bits - 1 - info.bit)) & 1u;
-                level = (info.kind == PatternKind::kGray) == on ? 1 : 0;
-                break;
-              }
-              case PatternKind::kPhase:
-                level = 0.5 + 0.5 * std::cos(2 * std::numbers::pi *
-                                             ((coordinate + 0.5) / o.phase_period_px - double(info.shift) / o.phase_steps));
-                break;
-            }
-          }
+          const double level = std::isfinite(col) ? PatternLevelAt(d, i, col, row) : 0.0;
           frame(x, y) = uint8_t(std::lround(black + (white - black) * level));
         }
       frames.emplace_back(std::move(frame));

@@ -27,23 +27,7 @@ class DecodeInputTest : public ::testing::Test {
     options.scan.reflectance = false;
     auto world = SimWorld::Create(options);
     ASSERT_TRUE(world);
-    SimDeviceOptions device{"sim", testing::SmallRigPath(), "D", {}};
-    SimCamera camera(*world, device);
-    SimProjector projector(*world, device);
-    SimLightArm arm(*world, device);
-    processing::PatternOptions po;
-    po.width = options.projector.intrinsics.width;
-    po.height = options.projector.intrinsics.height;
-    po.phase_steps = options.scan.phase_steps;
-    auto descriptor = processing::DescribePatterns(po);
-    ASSERT_TRUE(descriptor);
-    descriptor_ = new processing::PatternDescriptor(*descriptor);
-    drivers::PatternSequence sequence{"input", {}};
-    for (int i = 0; i < descriptor->size(); ++i) sequence.patterns.push_back(processing::RenderPattern(*descriptor, i));
-    auto writer = RecordingWriter::Create(*dir_ / "good", StartDoc{});
-    ASSERT_TRUE(writer);
-    ASSERT_TRUE(RunScan(options.scan, {camera, projector, arm}, sequence, descriptor->ToJson(), *writer));
-    ASSERT_TRUE(writer->Stop(ExitStatus::kSuccess));
+    descriptor_ = new processing::PatternDescriptor(testing::ScanInto(options, *world, *dir_ / "good"));
   }
   static void TearDownTestSuite() {
     delete dir_;

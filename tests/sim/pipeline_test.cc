@@ -24,23 +24,7 @@ TEST(Pipeline, ScanDecodeTriangulateRecoversTheSurface) {
   options.scan.geometry_exposures_us = {3000, 12000};
   auto world = SimWorld::Create(options);
   ASSERT_TRUE(world);
-  SimDeviceOptions device{"sim", testing::SmallRigPath(), "P", {}};
-  SimCamera camera(*world, device);
-  SimProjector projector(*world, device);
-  SimLightArm arm(*world, device);
-  processing::PatternOptions po;
-  po.width = options.projector.intrinsics.width;
-  po.height = options.projector.intrinsics.height;
-  po.phase_steps = options.scan.phase_steps;
-  po.phase_period_px = options.scan.phase_period_px;
-  auto descriptor = processing::DescribePatterns(po);
-  ASSERT_TRUE(descriptor);
-  drivers::PatternSequence sequence{"pipeline", {}};
-  for (int i = 0; i < descriptor->size(); ++i) sequence.patterns.push_back(processing::RenderPattern(*descriptor, i));
-  auto writer = RecordingWriter::Create(dir / "s", StartDoc{});
-  ASSERT_TRUE(writer);
-  ASSERT_TRUE(RunScan(options.scan, {camera, projector, arm}, sequence, descriptor->ToJson(), *writer));
-  ASSERT_TRUE(writer->Stop(ExitStatus::kSuccess));
+  testing::ScanInto(options, *world, dir / "s");
 
   auto recording = ReadRecording(dir / "s");
   ASSERT_TRUE(recording);

@@ -67,6 +67,11 @@ Result<PatternDescriptor> DescribePatterns(const PatternOptions& options);
 // The 8-bit image of pattern `index`.
 Image<uint8_t> RenderPattern(const PatternDescriptor& descriptor, int index);
 
+// What pattern `index` shows at projector position (column, row), sub-pixel, in [0, 1]
+// (0 black, 1 white): the Gray bit of the projector pixel there, or the phase's sinusoid at
+// that exact position. RenderPattern samples it at the pixel centres.
+double PatternLevelAt(const PatternDescriptor& descriptor, int index, double column, double row);
+
 // The binary-reflected Gray code of `value`, and its inverse.
 constexpr uint32_t ToGray(uint32_t value) { return value ^ (value >> 1); }
 constexpr uint32_t FromGray(uint32_t gray) {
