@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <fstream>
 #include <random>
 #include <string_view>
 
@@ -336,9 +337,11 @@ Result<RecordingWriter> RecordingWriter::Resume(const fs::path& directory) {
     }
   }
   TOILE_ASSIGN_OR_RETURN(AppendFile journal, AppendFile::Open(journal_path));
+  // A last document that parsed but lost its newline gets one before anything is appended.
   const bool needs_newline = rec.complete_bytes > 0 && [&] {
-    auto text = ReadFileText(journal_path);
-    return text && !text->empty() && text->back() != '\n';
+    std::ifstream in(journal_path, std::ios::binary);
+    in.seekg(static_cast<std::streamoff>(rec.complete_bytes) - 1);
+    return in.get() != '\n';
   }();
   RecordingWriter writer(std::move(rec), std::move(journal));
   if (needs_newline) TOILE_RETURN_IF_ERROR(writer.journal_.Append("\n"));

@@ -224,3 +224,30 @@ TEST(Recording, UndeclaredStreamIsAnError) {
 
 }  // namespace
 }  // namespace toile
+
+namespace toile {
+namespace {
+
+// A crash can cut exactly the newline of a complete document: the document is kept, and the
+// resumed session goes on after it on a line of its own.
+TEST(Recording, ResumeAfterACompleteLastLineWithoutItsNewline) {
+  toile::testing::TempDir dir;
+  WriteSession(dir / "s", /*stop=*/false);
+  const std::filesystem::path journal = dir / "s" / "journal.jsonl";
+  auto lines = Lines(journal);
+  std::string text;
+  for (size_t i = 0; i < lines.size(); ++i) text += lines[i] + (i + 1 < lines.size() ? "\n" : "");
+  ASSERT_TRUE(WriteFileAtomic(journal, text));
+  auto writer = RecordingWriter::Resume(dir / "s");
+  ASSERT_TRUE(writer) << writer.error().message();
+  EXPECT_EQ(writer->recording().events.size(), 4u);
+  ASSERT_TRUE(writer->WriteFrame("geometry", "pattern-3", AnyImage(Frame(3))));
+  ASSERT_TRUE(writer->Stop(ExitStatus::kSuccess));
+  auto rec = ReadRecording(dir / "s");
+  ASSERT_TRUE(rec) << rec.error().message();
+  EXPECT_EQ(rec->events.size(), 5u);
+  EXPECT_FALSE(rec->truncated_tail);
+}
+
+}  // namespace
+}  // namespace toile
