@@ -56,11 +56,6 @@ Image<T> MonoCopy(const Image<T>& image) {
 
 // The inner loops, as functions whose restrict parameters let the compiler vectorise them.
 template <typename T>
-void MaxInto(T* __restrict peak, const T* __restrict row, int w) {
-  for (int x = 0; x < w; ++x) peak[x] = row[x] > peak[x] ? row[x] : peak[x];
-}
-
-template <typename T>
 void AccumulatePhase(float* __restrict sin_sum, float* __restrict cos_sum, const T* __restrict v, float sk, float ck,
                      int w) {
   for (int x = 0; x < w; ++x) {
@@ -151,7 +146,7 @@ inline void FinishPhaseRow(const PhaseRowIo& io, int period, int size, const Dec
     flags |= (value < -0.5f) | (value > top) ? kDecodeOutOfRange : 0;
     const bool decoded = !skip[x];
     gray_out[x] = decoded && !doubtful_any[x] && g < float(size) ? g : -1.f;
-    coordinate_out[x] = decoded ? value : coordinate_out[x];
+    coordinate_out[x] = decoded ? value : std::numeric_limits<float>::quiet_NaN();
     modulation_out[x] = decoded ? std::min(modulation_out[x], amplitude[x]) : modulation_out[x];
     flags_out[x] |= decoded ? flags : 0;
   }
@@ -226,8 +221,8 @@ void DecodeAxisRow(const AxisPlan& plan, const std::vector<const T*>& rows, cons
       const int whole = int(gray[x]);
       const bool in_range = whole < size;
       const bool sure = !doubtful_any[x];
-      gray_out[x] = sure && in_range ? float(whole) : -1.f;
-      coordinate_out[x] = float(whole);
+      gray_out[x] = sure && in_range && !skip[x] ? float(whole) : -1.f;
+      coordinate_out[x] = skip[x] ? kNaN : float(whole);
       modulation_out[x] = std::min(modulation_out[x], contrast[x] / 2);
       flags_out[x] |= skip[x] ? 0 : uint8_t((sure ? 0 : kDecodeAmbiguousBit) | (in_range ? 0 : kDecodeOutOfRange));
     }
@@ -251,27 +246,31 @@ void DecodeRows(const PatternDescriptor& d, std::span<const AnyImage* const> fra
   tbb::parallel_for(tbb::blocked_range<int>(0, h, 16), [&](const tbb::blocked_range<int>& range) {
     std::vector<const T*> rows(n);
     std::vector<float> contrast(w);
-    std::vector<T> peak(w);
     std::vector<uint8_t> skip(w);
     AxisRow<T> scratch;
     for (int y = range.begin(); y < range.end(); ++y) {
       for (int i = 0; i < n; ++i) rows[i] = images[i]->view().row(y);
-      std::fill(peak.begin(), peak.end(), T(0));
-      for (int i = 0; i < n; ++i) MaxInto<T>(peak.data(), rows[i], w);
       uint8_t* flags = out.flags.view().row(y);
       float* modulation = out.modulation.view().row(y);
       for (int x = 0; x < w; ++x) {
         contrast[x] = float(rows[white][x]) - float(rows[black][x]);
-        uint8_t f = float(peak[x]) >= saturation ? kDecodeSaturated : 0;
+        // No pattern lights a point more than the white one does: saturation shows there first.
+        uint8_t f = float(rows[white][x]) >= saturation ? kDecodeSaturated : 0;
         const bool low = !(contrast[x] >= float(o.min_contrast_dn)) || contrast[x] <= 0;
         if (low) f |= kDecodeLowContrast;
         skip[x] = low;
         flags[x] = f;
         modulation[x] = low ? 0.f : std::numeric_limits<float>::infinity();
       }
-      // Undecoded until an axis says otherwise.
-      for (auto* plane : {&out.column, &out.row}) std::fill_n(plane->view().row(y), w, kNaN);
-      for (auto* plane : {&out.gray_column, &out.gray_row}) std::fill_n(plane->view().row(y), w, -1.f);
+      // An axis that is not coded stays undecoded (the coded ones write every pixel).
+      if (!columns.coded) {
+        std::fill_n(out.column.view().row(y), w, kNaN);
+        std::fill_n(out.gray_column.view().row(y), w, -1.f);
+      }
+      if (!rows_plan.coded) {
+        std::fill_n(out.row.view().row(y), w, kNaN);
+        std::fill_n(out.gray_row.view().row(y), w, -1.f);
+      }
       if (columns.coded) {
         DecodeAxisRow<T>(columns, rows, contrast.data(), skip.data(), d.options, o, scratch, out.column.view().row(y),
                          out.gray_column.view().row(y), modulation, flags, w);

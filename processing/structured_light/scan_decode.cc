@@ -1,38 +1,43 @@
 #include "toile/processing/structured_light/scan_decode.h"
 
 #include <map>
+#include <optional>
 
 #include "toile/core/log.h"
 
 namespace toile::processing {
 namespace {
 
-// The frame as one channel (the mean of its channels), which is all the decoder looks at,
-// keeping the largest channel value for the saturation test.
-struct MonoFrame {
-  AnyImage luma;
-  AnyImage peak;
-};
-
+// The frame as one channel (the mean of its channels), which is all the decoder looks at.
 template <typename T>
-MonoFrame ToMono(const Image<T>& image) {
-  if (image.channels() == 1) return {Image<T>::CopyOf(image.view()), Image<T>()};
-  Image<T> luma(image.width(), image.height(), 1), peak(image.width(), image.height(), 1);
+Image<T> ToMono(const Image<T>& image) {
+  if (image.channels() == 1) return Image<T>::CopyOf(image.view());
+  Image<T> luma(image.width(), image.height(), 1);
   const int c = image.channels();
   for (int y = 0; y < image.height(); ++y) {
     const T* in = image.view().row(y);
     for (int x = 0; x < image.width(); ++x) {
       uint32_t sum = 0;
-      T m = 0;
-      for (int k = 0; k < c; ++k) {
-        sum += in[x * c + k];
-        m = std::max(m, in[x * c + k]);
-      }
+      for (int k = 0; k < c; ++k) sum += in[x * c + k];
       luma(x, y) = static_cast<T>((sum + c / 2) / c);
-      peak(x, y) = m;
     }
   }
-  return {std::move(luma), std::move(peak)};
+  return luma;
+}
+
+// Pixels where any channel of the white frame reaches `saturation`: no pattern lights a point
+// more than the white one, so saturation shows there first, and in the brightest channel.
+template <typename T>
+void FlagSaturated(const Image<T>& white, float saturation, Image<uint8_t>& flags) {
+  const int c = white.channels();
+  for (int y = 0; y < white.height(); ++y) {
+    const T* in = white.view().row(y);
+    for (int x = 0; x < white.width(); ++x) {
+      T m = 0;
+      for (int k = 0; k < c; ++k) m = std::max(m, in[x * c + k]);
+      if (float(m) >= saturation) flags(x, y) |= kDecodeSaturated;
+    }
+  }
 }
 
 }  // namespace
@@ -82,8 +87,9 @@ Result<GeometryDecode> DecodeGeometryScan(const Recording& rec, const DecodeOpti
         }
       }
     }
-    std::vector<MonoFrame> frames;
+    std::vector<AnyImage> frames;
     frames.reserve(patterns.size());
+    std::optional<AnyImage> white;
     int width = -1, height = -1;
     PixelDepth depth = PixelDepth::kU16;
     for (const auto& [index, event] : patterns) {
@@ -102,29 +108,28 @@ Result<GeometryDecode> DecodeGeometryScan(const Recording& rec, const DecodeOpti
                          where, event->frame);
       }
       frames.push_back(std::visit(
-          [](const auto& im) -> MonoFrame {
+          [](const auto& im) -> AnyImage {
             using T = typename std::decay_t<decltype(im)>::value_type;
-            if constexpr (std::same_as<T, float>) return {};
+            if constexpr (std::same_as<T, float>) return Image<T>();
             else return ToMono(im);
           },
           image));
+      if (index == descriptor->Find(PatternKind::kWhite)) white = std::move(image);
       if (progress) progress(++done, total);
     }
     std::vector<const AnyImage*> luma;
-    for (const auto& f : frames) luma.push_back(&f.luma);
+    for (const auto& f : frames) luma.push_back(&f);
     auto decoded = DecodeExposure(*descriptor, luma, bit_depth, options);
     if (!decoded) return std::unexpected(decoded.error().WithContext(fmt::format("{}, exposure {}", where, exposure)));
     // Saturation is judged on the brightest channel, not on the mean.
-    const float saturation = float(options.saturation_fraction * ((1 << bit_depth) - 1));
-    for (const auto& f : frames) {
-      if (WidthOf(f.peak) == 0) continue;
+    if (white) {
+      const float saturation = float(options.saturation_fraction * ((1 << bit_depth) - 1));
       std::visit(
-          [&](const auto& peak) {
-            for (int y = 0; y < peak.height(); ++y)
-              for (int x = 0; x < peak.width(); ++x)
-                if (float(peak(x, y)) >= saturation) decoded->flags(x, y) |= kDecodeSaturated;
+          [&](const auto& im) {
+            using T = typename std::decay_t<decltype(im)>::value_type;
+            if constexpr (!std::same_as<T, float>) FlagSaturated(im, saturation, decoded->flags);
           },
-          f.peak);
+          *white);
     }
     decoded->exposure_index = exposure;
     out.exposures_us.push_back(exposure_us[exposure]);
