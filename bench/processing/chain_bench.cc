@@ -58,9 +58,8 @@ void BM_Chain2048x1536_Toile(benchmark::State& state) {
   const Input& in = Shared();
   auto triangulator = Triangulator::Create(in.scene.calibration, TriangulationOptions{}).value();
   std::vector<ProjectorCoordinates> decoded(in.exposures.size());
-  ProjectorCoordinates merged;
   Map3D map;
-  double decode_s = 0, merge_s = 0, triangulate_s = 0;
+  double decode_s = 0, merge_s = 0;
   using Clock = std::chrono::steady_clock;
   for (auto _ : state) {
     const auto t0 = Clock::now();
@@ -71,18 +70,16 @@ void BM_Chain2048x1536_Toile(benchmark::State& state) {
       decoded[e].exposure_index = int(e);
     }
     const auto t1 = Clock::now();
-    if (!MergeExposuresInto(decoded, merged)) state.SkipWithError("merge");
+    // Merged and triangulated in one pass (MergeExposuresInto gives the merged coordinates
+    // themselves, for figures and the CLI).
+    if (!triangulator.RunInto(decoded, map)) state.SkipWithError("merge and triangulate");
     const auto t2 = Clock::now();
-    if (!triangulator.RunInto(merged, map)) state.SkipWithError("triangulate");
-    const auto t3 = Clock::now();
     decode_s += std::chrono::duration<double>(t1 - t0).count();
     merge_s += std::chrono::duration<double>(t2 - t1).count();
-    triangulate_s += std::chrono::duration<double>(t3 - t2).count();
     benchmark::DoNotOptimize(map.xyz.data());
   }
   state.counters["decode_ms"] = 1000 * decode_s / double(state.iterations());
-  state.counters["merge_ms"] = 1000 * merge_s / double(state.iterations());
-  state.counters["triangulate_ms"] = 1000 * triangulate_s / double(state.iterations());
+  state.counters["merge_triangulate_ms"] = 1000 * merge_s / double(state.iterations());
   state.counters["valid"] = double(map.ValidCount()) / double(map.valid.pixel_count());
   // Depth error against the plane, for the record.
   double se = 0;

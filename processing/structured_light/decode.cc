@@ -374,6 +374,29 @@ Status DecodeExposureInto(const PatternDescriptor& d, std::span<const AnyImage* 
   return Ok();
 }
 
+void ChooseExposures(std::span<const ProjectorCoordinates> exposures, int y, int* chosen) {
+  const int count = int(exposures.size()), w = exposures[0].width();
+  if (count == 1) {
+    std::fill_n(chosen, w, 0);
+    return;
+  }
+  const uint8_t* flags[256];
+  const float* modulation[256];
+  for (int e = 0; e < count; ++e) {
+    flags[e] = exposures[e].flags.view().row(y);
+    modulation[e] = exposures[e].modulation.view().row(y);
+  }
+  for (int x = 0; x < w; ++x) {
+    int best = -1, best_any = 0;
+    for (int e = 0; e < count; ++e) {
+      const float m = modulation[e][x];
+      if (m > modulation[best_any][x]) best_any = e;
+      if (flags[e][x] == kDecodeValid && (best < 0 || m > modulation[best][x])) best = e;
+    }
+    chosen[x] = best >= 0 ? best : best_any;
+  }
+}
+
 Result<ProjectorCoordinates> MergeExposures(std::span<const ProjectorCoordinates> exposures) {
   ProjectorCoordinates out;
   TOILE_RETURN_IF_ERROR(MergeExposuresInto(exposures, out));
@@ -394,24 +417,9 @@ Status MergeExposuresInto(std::span<const ProjectorCoordinates> exposures, Proje
   const int count = int(exposures.size());
   if (count > 256) return MakeError(ErrorCode::kInvalidArgument, "{} exposures to merge; at most 256", count);
   tbb::parallel_for(tbb::blocked_range<int>(0, h, 16), [&](const tbb::blocked_range<int>& rows) {
-    std::vector<const uint8_t*> flags(count);
-    std::vector<const float*> modulation(count);
     std::vector<int> chosen(w);
     for (int y = rows.begin(); y < rows.end(); ++y) {
-      for (int e = 0; e < count; ++e) {
-        flags[e] = exposures[e].flags.view().row(y);
-        modulation[e] = exposures[e].modulation.view().row(y);
-      }
-      // Per pixel the valid exposure of best modulation, else the best-modulated attempt.
-      for (int x = 0; x < w; ++x) {
-        int best = -1, best_any = 0;
-        for (int e = 0; e < count; ++e) {
-          const float m = modulation[e][x];
-          if (m > modulation[best_any][x]) best_any = e;
-          if (flags[e][x] == kDecodeValid && (best < 0 || m > modulation[best][x])) best = e;
-        }
-        chosen[x] = best >= 0 ? best : best_any;
-      }
+      ChooseExposures(exposures, y, chosen.data());
       auto gather = [&](auto member, auto& plane) {
         using Value = std::remove_reference_t<decltype(*plane.data())>;
         const Value* source[256];

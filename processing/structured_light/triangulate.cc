@@ -94,7 +94,18 @@ Result<Map3D> Triangulator::Run(const ProjectorCoordinates& pc) const {
 }
 
 Status Triangulator::RunInto(const ProjectorCoordinates& pc, Map3D& map) const {
-  const int w = pc.width(), h = pc.height();
+  return RunInto(std::span<const ProjectorCoordinates>(&pc, 1), map);
+}
+
+Status Triangulator::RunInto(std::span<const ProjectorCoordinates> bracket, Map3D& map) const {
+  if (bracket.empty()) return MakeError(ErrorCode::kInvalidArgument, "no exposure to triangulate");
+  if (bracket.size() > 256) return MakeError(ErrorCode::kInvalidArgument, "{} exposures; at most 256", bracket.size());
+  const int w = bracket[0].width(), h = bracket[0].height();
+  for (const auto& pc : bracket) {
+    if (pc.width() != w || pc.height() != h) {
+      return MakeError(ErrorCode::kInvalidArgument, "the exposures of a bracket differ in size");
+    }
+  }
   if (w != camera_width_ || h != camera_height_) {
     return MakeError(ErrorCode::kInvalidArgument, "the frames are {}x{} but the calibrated camera is {}x{}", w, h,
                      camera_width_, camera_height_);
@@ -107,7 +118,9 @@ Status Triangulator::RunInto(const ProjectorCoordinates& pc, Map3D& map) const {
   const Eigen::Matrix3d& rotation = camera_from_projector_rotation_;
   const Eigen::Vector3d& centre = projector_centre_;
   tbb::parallel_for(tbb::blocked_range<int>(0, h, 16), [&](const tbb::blocked_range<int>& rows) {
+    std::vector<int> chosen(w);
     for (int y = rows.begin(); y < rows.end(); ++y) {
+      ChooseExposures(bracket, y, chosen.data());
       float* xyz = map.xyz.view().row(y);
       float* confidence = map.confidence.view().row(y);
       uint8_t* valid = map.valid.view().row(y);
@@ -115,6 +128,7 @@ Status Triangulator::RunInto(const ProjectorCoordinates& pc, Map3D& map) const {
         xyz[3 * x] = xyz[3 * x + 1] = xyz[3 * x + 2] = kNaN;
         confidence[x] = 0;
         valid[x] = 0;
+        const ProjectorCoordinates& pc = bracket[chosen[x]];
         if (!pc.valid(x, y)) continue;
         const double col = pc.column(x, y), row = pc.row(x, y);
         const float* ray = camera_rays_.view().pixel(x, y);

@@ -74,6 +74,10 @@ Result<ProjectorCoordinates> DecodeExposure(const PatternDescriptor& descriptor,
 Status DecodeExposureInto(const PatternDescriptor& descriptor, std::span<const AnyImage* const> frames, int bit_depth,
                           const DecodeOptions& options, ProjectorCoordinates& out);
 
+// For each pixel of row `y`, which exposure the merge keeps: the valid one with the best
+// modulation, else the best-modulated attempt. At most 256 exposures, all of one size.
+void ChooseExposures(std::span<const ProjectorCoordinates> exposures, int y, int* chosen);
+
 // Per pixel, the valid exposure with the best modulation; the flags of the best-modulated
 // attempt where none is valid.
 Result<ProjectorCoordinates> MergeExposures(std::span<const ProjectorCoordinates> exposures);

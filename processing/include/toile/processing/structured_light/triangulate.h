@@ -7,6 +7,7 @@
 #pragma once
 
 #include <filesystem>
+#include <span>
 #include <vector>
 
 #include <Eigen/Core>
@@ -52,6 +53,9 @@ class Triangulator {
   Result<Map3D> Run(const ProjectorCoordinates& coordinates) const;
   // Into `map`, reusing its images when they have the size already.
   Status RunInto(const ProjectorCoordinates& coordinates, Map3D& map) const;
+  // A bracket straight into a map: per pixel the exposure MergeExposures would keep, without
+  // writing the merged coordinates out first.
+  Status RunInto(std::span<const ProjectorCoordinates> bracket, Map3D& map) const;
 
  private:
   Triangulator() = default;
