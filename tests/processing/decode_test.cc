@@ -155,3 +155,56 @@ TEST(Map3D, WritesAndReadsBackAndExportsPly) {
 
 }  // namespace
 }  // namespace toile::processing
+
+#include "plane_scene.h"
+
+namespace toile::processing {
+namespace {
+
+// The whole chain on an exact plane: every pixel the projector reaches triangulates onto the
+// plane, and triangulating a bracket in one pass gives the map of merge-then-triangulate.
+TEST(Chain, PlaneIsRecoveredAndTheBracketPathsAgree) {
+  const auto scene = testing::PlaneScene::Make(256, 192, 128, 96);
+  PatternOptions o;
+  o.width = 128;
+  o.height = 96;
+  const auto descriptor = DescribePatterns(o).value();
+  std::vector<ProjectorCoordinates> bracket;
+  for (auto [black, white] : {std::pair{10.0, 120.0}, std::pair{20.0, 250.0}}) {
+    const auto frames = scene.Frames(descriptor, black, white);
+    std::vector<const AnyImage*> pointers;
+    for (const auto& f : frames) pointers.push_back(&f);
+    auto decoded = DecodeExposure(descriptor, pointers, 8, DecodeOptions{});
+    ASSERT_TRUE(decoded);
+    decoded->exposure_index = int(bracket.size());
+    bracket.push_back(std::move(*decoded));
+  }
+  auto merged = MergeExposures(bracket);
+  ASSERT_TRUE(merged);
+  auto triangulator = Triangulator::Create(scene.calibration, TriangulationOptions{});
+  ASSERT_TRUE(triangulator);
+  auto from_merged = triangulator->Run(*merged);
+  ASSERT_TRUE(from_merged);
+  Map3D in_one_pass;
+  ASSERT_TRUE(triangulator->RunInto(bracket, in_one_pass));
+  size_t lit = 0, valid = 0;
+  double se = 0;
+  for (int y = 0; y < 192; ++y)
+    for (int x = 0; x < 256; ++x) {
+      EXPECT_EQ(from_merged->valid(x, y), in_one_pass.valid(x, y));
+      if (!std::isfinite(scene.projector_column(x, y))) continue;
+      ++lit;
+      if (!in_one_pass.valid(x, y)) continue;
+      ++valid;
+      EXPECT_EQ(from_merged->xyz(x, y, 2), in_one_pass.xyz(x, y, 2));
+      se += std::pow(in_one_pass.xyz(x, y, 2) - scene.plane_z_mm, 2);
+    }
+  ASSERT_GT(lit, 10000u);
+  EXPECT_GT(double(valid) / lit, 0.99);
+  // A coarse rig (2.2 mm projector pixels on the plane): the 8-bit rounding of the sinusoids
+  // alone is about 4e-3 rad of phase, some 70 um of depth here.
+  EXPECT_LT(std::sqrt(se / valid), 0.1) << "mm";
+}
+
+}  // namespace
+}  // namespace toile::processing
