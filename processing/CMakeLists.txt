@@ -3,10 +3,11 @@
 toile_add_library(processing
   SOURCES
     structured_light/decode.cc
+    structured_light/figures.cc
     structured_light/patterns.cc
     structured_light/scan_decode.cc
     structured_light/triangulate.cc
   PUBLIC_LIBS
     toile::core
   PRIVATE_LIBS
-    TBB::tbb)
+    TBB::tbb opencv_imgproc)

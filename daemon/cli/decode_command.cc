@@ -2,6 +2,7 @@
 #include "commands.h"
 #include "toile/core/calibration.h"
 #include "toile/core/progress.h"
+#include "toile/processing/structured_light/figures.h"
 #include "toile/processing/structured_light/scan_decode.h"
 #include "toile/processing/structured_light/triangulate.h"
 
@@ -9,7 +10,7 @@ namespace toile::cli {
 namespace {
 
 int Decode(const std::string& recording_dir, const std::string& calibration_file, const std::string& out,
-           const std::string& ply) {
+           const std::string& ply, const std::string& figures) {
   auto recording = ReadRecording(recording_dir);
   if (!recording) return Fail(recording.error().message());
   auto calibration = ReadCalibration(calibration_file);
@@ -26,6 +27,9 @@ int Decode(const std::string& recording_dir, const std::string& calibration_file
   if (!ply.empty()) {
     if (auto ok = processing::WritePly(ply, *map); !ok) return Fail(ok.error().message());
   }
+  if (!figures.empty()) {
+    if (auto ok = processing::WriteDecodeFigures(figures, decoded->merged, *map); !ok) return Fail(ok.error().message());
+  }
   const double valid = double(map->ValidCount()) / double(map->valid.pixel_count());
   bar.Finish(fmt::format("{} exposures, {:.1f}% of pixels valid -> {}", decoded->per_exposure.size(), 100 * valid, out));
   return 0;
@@ -39,12 +43,14 @@ void AddDecodeCommand(CLI::App& app, int& exit_code) {
   auto calibration = std::make_shared<std::string>();
   auto out = std::make_shared<std::string>();
   auto ply = std::make_shared<std::string>();
+  auto figures = std::make_shared<std::string>();
   decode->add_option("RECORDING", *recording, "session directory holding a geometry stream")->required()->check(CLI::ExistingDirectory);
   decode->add_option("--calibration", *calibration, "rig calibration (calibration.yaml)")->required()->check(CLI::ExistingFile);
   decode->add_option("--out", *out, "3D map to write (OpenEXR: X, Y, Z, confidence, valid)")->required();
   decode->add_option("--ply", *ply, "also write the valid points as a binary PLY");
-  decode->footer("Example: toile decode sessions/one --calibration sessions/one/truth/calibration.yaml --out map.exr --ply map.ply\n");
-  decode->callback([=, &exit_code] { exit_code = Decode(*recording, *calibration, *out, *ply); });
+  decode->add_option("--figures", *figures, "write PNG pictures (depth, why pixels were refused, exposure used) here");
+  decode->footer("Example: toile decode sessions/one --calibration sessions/one/truth/calibration.yaml --out map.exr --ply map.ply --figures figures/\n");
+  decode->callback([=, &exit_code] { exit_code = Decode(*recording, *calibration, *out, *ply, *figures); });
 }
 
 }  // namespace toile::cli

@@ -208,3 +208,31 @@ TEST(Chain, PlaneIsRecoveredAndTheBracketPathsAgree) {
 
 }  // namespace
 }  // namespace toile::processing
+
+#include "toile/processing/structured_light/figures.h"
+
+namespace toile::processing {
+namespace {
+
+TEST(Figures, DecodeFiguresArePictures) {
+  toile::testing::TempDir dir;
+  SyntheticScene scene;
+  const auto desc = Descriptor();
+  const auto frames = scene.Frames(desc);
+  auto decoded = DecodeExposure(desc, Pointers(frames), 12, DecodeOptions{});
+  ASSERT_TRUE(decoded);
+  Map3D map;
+  map.xyz = Image<float>(scene.width, scene.height, 3, 400.f);
+  map.confidence = Image<float>(scene.width, scene.height, 1, 1.f);
+  map.valid = Image<uint8_t>(scene.width, scene.height, 1, 255);
+  for (int x = 0; x < scene.width; ++x) map.xyz(x, 7, 2) = 401.f + x * 0.01f;
+  ASSERT_TRUE(WriteDecodeFigures(dir / "figures", *decoded, map));
+  for (const char* name : {"depth.png", "flags.png", "exposure.png"}) {
+    auto image = ReadImage(dir / "figures" / name);
+    ASSERT_TRUE(image) << name << ": " << image.error().message();
+    EXPECT_EQ(WidthOf(*image), scene.width);
+  }
+}
+
+}  // namespace
+}  // namespace toile::processing
