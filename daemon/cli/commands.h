@@ -7,6 +7,8 @@ namespace toile::cli {
 
 void AddSimCommands(CLI::App& app, int& exit_code);
 void AddDecodeCommand(CLI::App& app, int& exit_code);
+// Adds `sim compare-map`; AddSimCommands first.
+void AddCompareCommand(CLI::App& app, int& exit_code);
 
 // Prints "toile: error: <message>" on stderr and returns 1.
 int Fail(const std::string& message);
