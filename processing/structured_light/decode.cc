@@ -36,23 +36,6 @@ AxisPlan Plan(const PatternDescriptor& d, PatternAxis axis) {
   return plan;
 }
 
-// A frame as one channel, for the decoder's row loops: the frame itself when it has one channel,
-// else the mean of its channels.
-template <typename T>
-Image<T> MonoCopy(const Image<T>& image) {
-  Image<T> mono(image.width(), image.height(), 1);
-  const int c = image.channels();
-  for (int y = 0; y < image.height(); ++y) {
-    const T* in = image.view().row(y);
-    T* out = mono.view().row(y);
-    for (int x = 0; x < image.width(); ++x) {
-      uint32_t sum = 0;
-      for (int k = 0; k < c; ++k) sum += in[x * c + k];
-      out[x] = T((sum + c / 2) / c);
-    }
-  }
-  return mono;
-}
 
 // The inner loops, as functions whose restrict parameters let the compiler vectorise them.
 template <typename T>
@@ -364,7 +347,7 @@ Status DecodeExposureInto(const PatternDescriptor& d, std::span<const AnyImage* 
   std::vector<const AnyImage*> inputs(frames.begin(), frames.end());
   if (ChannelsOf(first) > 1) {
     for (const AnyImage* f : frames) {
-      mono.push_back(std::visit([](const auto& im) -> AnyImage { return MonoCopy(im); }, *f));
+      mono.push_back(std::visit([](const auto& im) -> AnyImage { return MeanOfChannels(im.view()); }, *f));
     }
     for (size_t i = 0; i < mono.size(); ++i) inputs[i] = &mono[i];
   }

@@ -8,22 +8,6 @@
 namespace toile::processing {
 namespace {
 
-// The frame as one channel (the mean of its channels), which is all the decoder looks at.
-template <typename T>
-Image<T> ToMono(const Image<T>& image) {
-  if (image.channels() == 1) return Image<T>::CopyOf(image.view());
-  Image<T> luma(image.width(), image.height(), 1);
-  const int c = image.channels();
-  for (int y = 0; y < image.height(); ++y) {
-    const T* in = image.view().row(y);
-    for (int x = 0; x < image.width(); ++x) {
-      uint32_t sum = 0;
-      for (int k = 0; k < c; ++k) sum += in[x * c + k];
-      luma(x, y) = static_cast<T>((sum + c / 2) / c);
-    }
-  }
-  return luma;
-}
 
 // Pixels where any channel of the white frame reaches `saturation`: no pattern lights a point
 // more than the white one, so saturation shows there first, and in the brightest channel.
@@ -111,7 +95,7 @@ Result<GeometryDecode> DecodeGeometryScan(const Recording& rec, const DecodeOpti
           [](const auto& im) -> AnyImage {
             using T = typename std::decay_t<decltype(im)>::value_type;
             if constexpr (std::same_as<T, float>) return Image<T>();
-            else return ToMono(im);
+            else return MeanOfChannels(im.view());  // all the decoder looks at
           },
           image));
       if (index == descriptor->Find(PatternKind::kWhite)) white = std::move(image);

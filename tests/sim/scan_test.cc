@@ -31,23 +31,12 @@ Rig MakeRig(const SimRigOptions& options) {
   return rig;
 }
 
-std::pair<drivers::PatternSequence, nlohmann::json> Patterns(const SimRigOptions& rig) {
-  processing::PatternOptions o;
-  o.width = rig.projector.intrinsics.width;
-  o.height = rig.projector.intrinsics.height;
-  o.phase_steps = rig.scan.phase_steps;
-  auto d = processing::DescribePatterns(o);
-  EXPECT_TRUE(d);
-  drivers::PatternSequence seq{"test", {}};
-  for (int i = 0; i < d->size(); ++i) seq.patterns.push_back(processing::RenderPattern(*d, i));
-  return {std::move(seq), d->ToJson()};
-}
-
 TEST(Scan, WritesGeometryAndReflectanceRecording) {
   toile::testing::TempDir dir;
   const auto options = testing::SmallRig();
   Rig rig = MakeRig(options);
-  auto [patterns, descriptor] = Patterns(options);
+  auto [patterns, pattern_descriptor] = testing::Patterns(options);
+  const nlohmann::json descriptor = pattern_descriptor.ToJson();
   auto writer = RecordingWriter::Create(dir / "s", StartDoc{});
   ASSERT_TRUE(writer);
   int last = 0;
@@ -79,7 +68,8 @@ TEST(Scan, ResumedScanHoldsEveryStepOnce) {
   auto options = testing::SmallRig();
   options.scan.reflectance = false;
   Rig rig = MakeRig(options);
-  auto [patterns, descriptor] = Patterns(options);
+  auto [patterns, pattern_descriptor] = testing::Patterns(options);
+  const nlohmann::json descriptor = pattern_descriptor.ToJson();
   {
     auto writer = RecordingWriter::Create(dir / "s", StartDoc{});
     ASSERT_TRUE(writer);

@@ -164,6 +164,31 @@ class Image {
   int channels_ = 1;
 };
 
+// One channel, the mean of the view's channels (rounded for integer pixels); a copy when the
+// view has one channel already.
+template <PixelType T>
+Image<T> MeanOfChannels(ConstImageView<T> view) {
+  if (view.channels() == 1) return Image<T>::CopyOf(view);
+  Image<T> mean(view.width(), view.height(), 1);
+  const int c = view.channels();
+  for (int y = 0; y < view.height(); ++y) {
+    const T* in = view.row(y);
+    T* out = mean.view().row(y);
+    for (int x = 0; x < view.width(); ++x) {
+      if constexpr (std::same_as<T, float>) {
+        float sum = 0;
+        for (int k = 0; k < c; ++k) sum += in[x * c + k];
+        out[x] = sum / c;
+      } else {
+        uint32_t sum = 0;
+        for (int k = 0; k < c; ++k) sum += in[x * c + k];
+        out[x] = static_cast<T>((sum + c / 2) / c);
+      }
+    }
+  }
+  return mean;
+}
+
 // An image of any supported depth, as frames and files carry them.
 using AnyImage = std::variant<Image<uint8_t>, Image<uint16_t>, Image<float>>;
 

@@ -64,7 +64,7 @@ class Triangulator {
   TriangulationOptions options_;
   int camera_width_ = 0, camera_height_ = 0, projector_width_ = 0, projector_height_ = 0;
   Image<float> camera_rays_;      // unit direction per camera pixel, 3 channels
-  std::vector<double> projector_lattice_;  // (W + 1) x (H + 1) x 2 undistorted normalised coordinates
+  std::vector<double> projector_lattice_;  // (W + 2) x (H + 2) x 2 undistorted normalised coordinates
   Eigen::Matrix3d camera_from_projector_rotation_;
   Eigen::Vector3d projector_centre_;  // in the camera frame
 };
