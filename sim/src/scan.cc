@@ -12,8 +12,12 @@ using drivers::Milliseconds;
 
 Milliseconds Ms(double ms) { return Milliseconds(static_cast<int64_t>(ms)); }
 
-nlohmann::json FrameKeys(const drivers::CameraCapabilities& caps, int channels) {
-  return {{"frame", {{"dtype", "uint16"}, {"shape", {caps.height, caps.width, channels}}, {"source", "camera"}, {"units", "DN"}}}};
+// The frames' data key: what the camera delivers in the scan's pixel format.
+nlohmann::json FrameKeys(const drivers::CameraCapabilities& caps, drivers::PixelFormat format) {
+  using F = drivers::PixelFormat;
+  const int channels = format == F::kMono8 || format == F::kMono12 || format == F::kMono16 ? 1 : 3;
+  const char* dtype = drivers::BitDepth(format) <= 8 ? "uint8" : "uint16";
+  return {{"frame", {{"dtype", dtype}, {"shape", {caps.height, caps.width, channels}}, {"source", "camera"}, {"units", "DN"}}}};
 }
 
 }  // namespace
@@ -68,7 +72,6 @@ Status RunScan(const ScanOptions& options, ScanDevices devices, const drivers::P
   auto log = Logger("sim");
   const std::set<std::string> completed = writer.recording().CompletedSteps();
   const drivers::CameraCapabilities caps = devices.camera.Capabilities();
-  const int channels = drivers::IsBayer(options.pixel_format) ? 3 : 1;
   ScanProgress state{0, options.FrameCount(static_cast<int>(patterns.patterns.size())), ""};
   const Milliseconds capture_timeout = Ms(options.capture_timeout_ms), move_timeout = Ms(options.move_timeout_ms);
 
@@ -116,7 +119,7 @@ Status RunScan(const ScanOptions& options, ScanDevices devices, const drivers::P
 
   if (options.geometry) {
     TOILE_RETURN_IF_ERROR(writer.AddStream(
-        "geometry", FrameKeys(caps, channels),
+        "geometry", FrameKeys(caps, options.pixel_format),
         {{"patterns", pattern_descriptor},
          {"exposures_us", options.geometry_exposures_us},
          {"camera", devices.camera.Identity().Describe("camera")},
@@ -140,7 +143,7 @@ Status RunScan(const ScanOptions& options, ScanDevices devices, const drivers::P
     const auto positions = options.LampPositions();
     TOILE_RETURN_IF_ERROR(finish_pending());  // the writer serves one caller at a time
     TOILE_RETURN_IF_ERROR(writer.AddStream(
-        "reflectance", FrameKeys(caps, channels),
+        "reflectance", FrameKeys(caps, options.pixel_format),
         {{"exposures_us", options.reflectance_exposures_us},
          {"lamp_positions", positions.size()},
          {"lamp_intensity", options.lamp_intensity},
