@@ -1,6 +1,7 @@
 // toile decode: a recorded geometry scan -> an organised 3D map (EXR, and PLY on request).
 #include "commands.h"
 #include "toile/core/calibration.h"
+#include "toile/core/config.h"
 #include "toile/core/progress.h"
 #include "toile/processing/structured_light/figures.h"
 #include "toile/processing/structured_light/scan_decode.h"
@@ -9,19 +10,25 @@
 namespace toile::cli {
 namespace {
 
-int Decode(const std::string& recording_dir, const std::string& calibration_file, const std::string& out,
-           const std::string& ply, const std::string& figures) {
+int Decode(const std::string& recording_dir, const std::string& calibration_file, const std::string& options_file,
+           const std::string& out, const std::string& ply, const std::string& figures) {
+  processing::StructuredLightOptions options;
+  if (!options_file.empty()) {
+    auto loaded = LoadConfigFile<processing::StructuredLightOptions>(options_file);
+    if (!loaded) return Fail(loaded.error().message());
+    options = *loaded;
+  }
   auto recording = ReadRecording(recording_dir);
   if (!recording) return Fail(recording.error().message());
   auto calibration = ReadCalibration(calibration_file);
   if (!calibration) return Fail(calibration.error().message());
   ProgressBar bar("decoding", 1);
-  auto decoded = processing::DecodeGeometryScan(*recording, processing::DecodeOptions{}, [&](int done, int total) {
+  auto decoded = processing::DecodeGeometryScan(*recording, options.decode, [&](int done, int total) {
     bar.SetTotal(total);  // known once the journal is read
     bar.Update(done);
   });
   if (!decoded) return Fail(decoded.error().message());
-  auto map = processing::Triangulate(decoded->merged, *calibration, processing::TriangulationOptions{});
+  auto map = processing::Triangulate(decoded->merged, *calibration, options.triangulation);
   if (!map) return Fail(map.error().message());
   if (auto ok = processing::WriteMap(out, *map); !ok) return Fail(ok.error().message());
   if (!ply.empty()) {
@@ -42,15 +49,18 @@ void AddDecodeCommand(CLI::App& app, int& exit_code) {
   auto recording = std::make_shared<std::string>();
   auto calibration = std::make_shared<std::string>();
   auto out = std::make_shared<std::string>();
+  auto options = std::make_shared<std::string>();
   auto ply = std::make_shared<std::string>();
   auto figures = std::make_shared<std::string>();
   decode->add_option("RECORDING", *recording, "session directory holding a geometry stream")->required()->check(CLI::ExistingDirectory);
   decode->add_option("--calibration", *calibration, "rig calibration (calibration.yaml)")->required()->check(CLI::ExistingFile);
+  decode->add_option("--options", *options, "decoding and triangulation thresholds (YAML: decode:, triangulation:)")
+      ->check(CLI::ExistingFile);
   decode->add_option("--out", *out, "3D map to write (OpenEXR: X, Y, Z, confidence, valid)")->required();
   decode->add_option("--ply", *ply, "also write the valid points as a binary PLY");
   decode->add_option("--figures", *figures, "write PNG pictures (depth, why pixels were refused, exposure used) here");
   decode->footer("Example: toile decode sessions/one --calibration sessions/one/truth/calibration.yaml --out map.exr --ply map.ply --figures figures/\n");
-  decode->callback([=, &exit_code] { exit_code = Decode(*recording, *calibration, *out, *ply, *figures); });
+  decode->callback([=, &exit_code] { exit_code = Decode(*recording, *calibration, *options, *out, *ply, *figures); });
 }
 
 }  // namespace toile::cli

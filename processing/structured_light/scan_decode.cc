@@ -4,6 +4,7 @@
 #include <optional>
 
 #include "toile/core/log.h"
+#include "toile/core/validate.h"
 
 namespace toile::processing {
 namespace {
@@ -25,6 +26,10 @@ void FlagSaturated(const Image<T>& white, float saturation, Image<uint8_t>& flag
 }
 
 }  // namespace
+
+Status StructuredLightOptions::Validate() const {
+  return Check().Nested("decode", decode.Validate()).Nested("triangulation", triangulation.Validate()).Done();
+}
 
 Result<GeometryDecode> DecodeGeometryScan(const Recording& rec, const DecodeOptions& options,
                                           const std::function<void(int, int)>& progress) {

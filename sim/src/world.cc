@@ -150,9 +150,11 @@ AnyImage SimWorld::Capture(double exposure_us, double gain_db, const SensorOptio
   const RenderedState state{projection.get(), lighting.lamp_on, lighting.lamp_intensity_w_sr, lighting.lamp_position.xyz,
                             scene_version_};
   if (!radiance_ || rendered_state_ != state) {
-    // Rendering holds the lock: the scene (targets) must not change under it.
-    radiance_ = std::make_shared<const Image<float>>(
-        renderer_->RenderRadiance(lighting, HashKey(rig.noise_seed, 2 * renders_++), stats));
+    // Rendering holds the lock: the scene (targets) must not change under it. Every render
+    // takes the same sample positions: a sensor's pixel integrates the same area in every frame
+    // (jitter that moved between the patterns of a scan would be noise no camera has).
+    radiance_ = std::make_shared<const Image<float>>(renderer_->RenderRadiance(lighting, HashKey(rig.noise_seed, 0), stats));
+    ++renders_;
     rendered_state_ = state;
     rendered_projection_ = projection;
   } else if (stats) {

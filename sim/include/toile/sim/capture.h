@@ -67,7 +67,7 @@ class CaptureRenderer {
   const TargetState& targets() const;
 
   // Mean radiance (W m^-2 sr^-1) over each pixel's stratified samples, RGB. `sample_key` seeds
-  // the jitter (same key, same image).
+  // the jitter, i.e. where in each pixel the samples lie (same key, same positions).
   Image<float> RenderRadiance(const Lighting& lighting, uint64_t sample_key, RenderStats* stats = nullptr) const;
 
   const SimRigOptions& rig() const;

@@ -8,8 +8,22 @@
 
 #include "toile/core/recording.h"
 #include "toile/processing/structured_light/decode.h"
+#include "toile/processing/structured_light/triangulate.h"
 
 namespace toile::processing {
+
+// Every threshold of the chain, as `toile decode --options FILE` reads them.
+struct StructuredLightOptions {
+  DecodeOptions decode;
+  TriangulationOptions triangulation;
+
+  template <typename V>
+  void Fields(V& v) {
+    v("decode", decode);
+    v("triangulation", triangulation);
+  }
+  Status Validate() const;
+};
 
 struct GeometryDecode {
   PatternDescriptor descriptor;
