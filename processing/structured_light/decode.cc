@@ -17,7 +17,6 @@ struct AxisPlan {
   bool coded = false;
   int size = 0;              // projector pixels along the axis
   int bits = 0;
-  int coarse_bits = 0;       // bits above the phase period: these must decode without doubt
   std::vector<int> gray, inverse, phase;
 };
 
@@ -26,8 +25,6 @@ AxisPlan Plan(const PatternDescriptor& d, PatternAxis axis) {
   plan.bits = axis == PatternAxis::kColumns ? d.column_bits : d.row_bits;
   plan.size = axis == PatternAxis::kColumns ? d.options.width : d.options.height;
   plan.coded = plan.bits > 0;
-  const int period_bits = std::bit_width(unsigned(d.options.phase_period_px)) - 1;
-  plan.coarse_bits = d.options.phase_steps > 0 ? std::max(0, plan.bits - period_bits) : plan.bits;
   for (int b = 0; b < plan.bits; ++b) {
     plan.gray.push_back(d.Find(PatternKind::kGray, axis, b));
     plan.inverse.push_back(d.Find(PatternKind::kGrayInverse, axis, b));
@@ -47,17 +44,16 @@ void AccumulatePhase(float* __restrict sin_sum, float* __restrict cos_sum, const
   }
 }
 
-// One Gray bit of a row: the bit itself (pattern brighter than inverse), and whether it is doubtful.
+// One Gray bit of a row: the bit itself (pattern brighter than inverse), and whether it is
+// doubtful, both gathered most significant bit first.
 template <typename T>
-void AccumulateBit(uint16_t* __restrict bits, uint8_t* __restrict doubtful_any, uint8_t* __restrict doubtful_coarse,
-                   const T* __restrict p, const T* __restrict q, const T* __restrict margin, uint8_t coarse, int w) {
+void AccumulateBit(uint16_t* __restrict bits, uint16_t* __restrict doubtful, const T* __restrict p,
+                   const T* __restrict q, const T* __restrict margin, int w) {
   for (int x = 0; x < w; ++x) {
     const T a = p[x], c = q[x];
     const T magnitude = a > c ? T(a - c) : T(c - a);
     bits[x] = uint16_t((bits[x] << 1) | uint16_t(a > c));
-    const uint8_t doubtful = magnitude < margin[x] ? 1 : 0;
-    doubtful_any[x] |= doubtful;
-    doubtful_coarse[x] += doubtful & coarse;
+    doubtful[x] = uint16_t((doubtful[x] << 1) | uint16_t(magnitude < margin[x]));
   }
 }
 
@@ -84,8 +80,8 @@ inline void PhaseRow(float* __restrict turns, float* __restrict amplitude, const
 // The rows FinishPhaseRow reads and writes.
 struct PhaseRowIo {
   const uint32_t* whole;           // binary column from the Gray code
-  const uint8_t* doubtful_any;
-  const uint8_t* doubtful_coarse;
+  const uint16_t* gray_bits;       // the Gray bits as read
+  const uint16_t* doubtful;        // which of them were doubtful
   const float* turns;              // phase in turns
   const float* amplitude;
   const float* contrast;
@@ -97,11 +93,11 @@ struct PhaseRowIo {
 };
 
 // Per pixel: the phase unwrapped by the Gray code, with the period-edge correction, and the
-// checks; float and branch-free so that the loop vectorises. The period is a power of two.
-inline void FinishPhaseRow(const PhaseRowIo& io, int period, int size, const DecodeOptions& o, int w) {
+// checks; branch-free so that the loop vectorises. The period is a power of two.
+inline void FinishPhaseRow(const PhaseRowIo& io, int period, int size, int bits, const DecodeOptions& o, int w) {
   const uint32_t* __restrict whole = io.whole;
-  const uint8_t* __restrict doubtful_any = io.doubtful_any;
-  const uint8_t* __restrict doubtful_coarse = io.doubtful_coarse;
+  const uint16_t* __restrict gray_bits = io.gray_bits;
+  const uint16_t* __restrict doubtful = io.doubtful;
   const float* __restrict turns = io.turns;
   const float* __restrict amplitude = io.amplitude;
   const float* __restrict contrast = io.contrast;
@@ -120,15 +116,25 @@ inline void FinishPhaseRow(const PhaseRowIo& io, int period, int size, const Dec
     float value = float(whole[x] & period_mask) + turns[x] * p - 0.5f;
     value = value - g > half ? value - p : value;
     value = value - g < -half ? value + p : value;
-    // A pixel on a stripe edge sees one bit half on: in a Gray code neighbours differ in that
-    // bit alone, so either reading is within a pixel of the truth and the phase settles it.
-    // Two or more doubtful bits cannot be an edge: the pixel is refused.
-    uint8_t flags = doubtful_coarse[x] > 1 ? kDecodeAmbiguousBit : 0;
+    // Every bit against the column the phase gives: a pixel on a stripe edge sees that stripe's
+    // bit half on, so a bit whose stripe edge lies within a pixel of the column may be doubtful
+    // or either way; any other bit must read as the column's code says. A pixel that sees two
+    // surfaces at once (a depth edge) fails this: its bits and its phase mix different columns.
+    const int32_t c = int32_t(std::floor(value + 0.5f));
+    const int32_t k0 = int32_t(std::ceil(value - 1.5f));  // first stripe edge (k0 | k0 + 1) in reach
+    const bool second = float(k0) + 1.5f <= value + 1.0f;
+    auto gray = [](int32_t v) { return uint32_t(v) ^ (uint32_t(v) >> 1); };
+    const uint32_t edges = (gray(k0) ^ gray(k0 + 1)) | (second ? gray(k0 + 1) ^ gray(k0 + 2) : 0u);
+    const uint32_t all_bits = (1u << bits) - 1;
+    const uint32_t wrong = (gray(c) ^ gray_bits[x]) & ~edges & all_bits;
+    const uint32_t unsure = doubtful[x] & ~edges & all_bits;
+    uint8_t flags = unsure ? kDecodeAmbiguousBit : 0;
+    flags |= wrong ? kDecodeBitMismatch : 0;
     flags |= amplitude[x] < min_modulation * contrast[x] ? kDecodeLowModulation : 0;
     flags |= std::abs(value - g) > max_disagreement ? kDecodePhaseMismatch : 0;
     flags |= (value < -0.5f) | (value > top) ? kDecodeOutOfRange : 0;
     const bool decoded = !skip[x];
-    gray_out[x] = decoded && !doubtful_any[x] && g < float(size) ? g : -1.f;
+    gray_out[x] = decoded && !doubtful[x] && g < float(size) ? g : -1.f;
     coordinate_out[x] = decoded ? value : std::numeric_limits<float>::quiet_NaN();
     modulation_out[x] = decoded ? std::min(modulation_out[x], amplitude[x]) : modulation_out[x];
     flags_out[x] |= decoded ? flags : 0;
@@ -139,15 +145,13 @@ inline void FinishPhaseRow(const PhaseRowIo& io, int period, int size, const Dec
 template <typename T>
 struct AxisRow {
   std::vector<uint32_t> gray;
-  std::vector<uint16_t> bits;
+  std::vector<uint16_t> bits, doubtful;
   std::vector<T> margin;
-  std::vector<uint8_t> doubtful_coarse, doubtful_any;
   std::vector<float> sin_sum, cos_sum, turns, amplitude;
   void Reset(int w, bool phase) {
     gray.resize(w);
     bits.assign(w, 0);
-    doubtful_coarse.assign(w, 0);
-    doubtful_any.assign(w, 0);
+    doubtful.assign(w, 0);
     if (phase) {
       sin_sum.assign(w, 0.f);
       cos_sum.assign(w, 0.f);
@@ -167,8 +171,7 @@ void DecodeAxisRow(const AxisPlan& plan, const std::vector<const T*>& rows, cons
   const bool phase = !plan.phase.empty();
   scratch.Reset(w, phase);
   uint32_t* __restrict gray = scratch.gray.data();
-  uint8_t* __restrict doubtful_coarse = scratch.doubtful_coarse.data();
-  uint8_t* __restrict doubtful_any = scratch.doubtful_any.data();
+  uint16_t* __restrict doubtful = scratch.doubtful.data();
   // Integer arithmetic in the frames' own width (|p - q| < margin <=> |p - q| < ceil(margin)),
   // with the bits gathered in 16 bits (projectors have at most 2^14 = 16384 pixels a side),
   // so that the loop vectorises.
@@ -179,8 +182,7 @@ void DecodeAxisRow(const AxisPlan& plan, const std::vector<const T*>& rows, cons
   }
   uint16_t* __restrict bits = scratch.bits.data();
   for (int b = 0; b < plan.bits; ++b) {
-    AccumulateBit<T>(bits, doubtful_any, doubtful_coarse, rows[plan.gray[b]], rows[plan.inverse[b]], margin,
-                     b < plan.coarse_bits ? 1 : 0, w);
+    AccumulateBit<T>(bits, doubtful, rows[plan.gray[b]], rows[plan.inverse[b]], margin, w);
   }
   for (int x = 0; x < w; ++x) gray[x] = bits[x];
   const int n = int(plan.phase.size());
@@ -203,7 +205,7 @@ void DecodeAxisRow(const AxisPlan& plan, const std::vector<const T*>& rows, cons
     for (int x = 0; x < w; ++x) {
       const int whole = int(gray[x]);
       const bool in_range = whole < size;
-      const bool sure = !doubtful_any[x];
+      const bool sure = !doubtful[x];
       gray_out[x] = sure && in_range && !skip[x] ? float(whole) : -1.f;
       coordinate_out[x] = skip[x] ? kNaN : float(whole);
       modulation_out[x] = std::min(modulation_out[x], contrast[x] / 2);
@@ -212,9 +214,9 @@ void DecodeAxisRow(const AxisPlan& plan, const std::vector<const T*>& rows, cons
     return;
   }
   PhaseRow(scratch.turns.data(), scratch.amplitude.data(), scratch.sin_sum.data(), scratch.cos_sum.data(), 2.0f / n, w);
-  FinishPhaseRow({gray, doubtful_any, doubtful_coarse, scratch.turns.data(), scratch.amplitude.data(), contrast, skip,
+  FinishPhaseRow({gray, bits, doubtful, scratch.turns.data(), scratch.amplitude.data(), contrast, skip,
                   coordinate_out, gray_out, modulation_out, flags_out},
-                 po.phase_period_px, plan.size, o, w);
+                 po.phase_period_px, plan.size, plan.bits, o, w);
 }
 
 template <typename T>

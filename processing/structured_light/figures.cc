@@ -42,7 +42,8 @@ Status WriteDecodeFigures(const std::filesystem::path& directory, const Projecto
   };
   static constexpr Reason kReasons[] = {{kDecodeSaturated, {230, 40, 40}},     {kDecodeLowContrast, {40, 70, 220}},
                                         {kDecodeAmbiguousBit, {230, 210, 40}}, {kDecodeLowModulation, {210, 60, 210}},
-                                        {kDecodePhaseMismatch, {60, 210, 210}}, {kDecodeOutOfRange, {60, 200, 60}}};
+                                        {kDecodePhaseMismatch, {60, 210, 210}}, {kDecodeBitMismatch, {240, 140, 30}},
+                                        {kDecodeOutOfRange, {60, 200, 60}}};
   Image<uint8_t> flags(w, h, 3);
   Image<uint8_t> exposure(w, h, 1, uint8_t(0));
   int exposures = 1;

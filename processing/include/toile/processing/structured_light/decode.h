@@ -40,6 +40,7 @@ enum DecodeFlag : uint8_t {
   kDecodeLowModulation = 8,
   kDecodePhaseMismatch = 16,
   kDecodeOutOfRange = 32,
+  kDecodeBitMismatch = 64,  // a Gray bit contradicts the phase away from its stripe edge
 };
 
 // Projector coordinates per camera pixel.
