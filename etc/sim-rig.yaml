@@ -65,7 +65,7 @@ scan:                       # the standard captures of `toile sim scan`
   reflectance_exposures_us: [3000, 20000]
   pixel_format: BayerRG12
   phase_steps: 8
-  phase_period_px: 16
+  phase_period_px: 8
   rings:                    # 64 lamp positions, 10 to 80 degrees of elevation
     - {elevation_deg: 10, count: 12}
     - {elevation_deg: 22, count: 12, azimuth_offset_deg: 15}

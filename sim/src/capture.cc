@@ -646,10 +646,17 @@ TruePoints CaptureRenderer::RenderTruePoints() const {
       o[2] = float(q.z());
       SurfaceCode code = SurfaceCode::kTarget;
       if (rh.hit.geomID == m.painting_geom) {
+        // The heightfield cell the hit lies in is canvas only if its four texels are: a cell
+        // between a frame texel and a canvas texel is the frame's inner side.
         const Eigen::Vector3f t = m.texel_from_rig_rotation * hit.xyz.cast<float>() + m.texel_from_rig_translation;
-        const int i = std::clamp(int(std::lround(t.x())), 0, p.width() - 1), j = std::clamp(int(std::lround(t.y())), 0, p.height() - 1);
-        const auto region = Region(p.region(i, j));
-        code = region == Region::kCanvas ? SurfaceCode::kCanvas : region == Region::kFrame ? SurfaceCode::kFrame : SurfaceCode::kWall;
+        const int i0 = std::clamp(int(std::floor(t.x())), 0, p.width() - 1), j0 = std::clamp(int(std::floor(t.y())), 0, p.height() - 1);
+        const int i1 = std::min(i0 + 1, p.width() - 1), j1 = std::min(j0 + 1, p.height() - 1);
+        bool frame = false, wall = false;
+        for (const auto& [i, j] : {std::pair{i0, j0}, {i1, j0}, {i0, j1}, {i1, j1}}) {
+          frame |= Region(p.region(i, j)) == Region::kFrame;
+          wall |= Region(p.region(i, j)) == Region::kWall;
+        }
+        code = frame ? SurfaceCode::kFrame : wall ? SurfaceCode::kWall : SurfaceCode::kCanvas;
       } else if (rh.hit.geomID == m.wall_geom) {
         code = SurfaceCode::kWall;
       }

@@ -44,7 +44,7 @@ struct ScanOptions {
   double gain_db = 0;
   drivers::PixelFormat pixel_format = drivers::PixelFormat::kBayerRG12;
   int phase_steps = 8;       // the structured-light sequence (see processing/structured_light)
-  int phase_period_px = 16;
+  int phase_period_px = 8;
   double capture_timeout_ms = 20000;
   double move_timeout_ms = 30000;
 

@@ -23,7 +23,7 @@ struct PatternOptions {
   bool columns = true;  // code projector columns (vertical stripes)
   bool rows = true;     // code projector rows (horizontal stripes)
   int phase_steps = 8;       // N >= 4 shifts per axis; 0 for Gray code alone
-  int phase_period_px = 16;  // a power of two: the width of a Gray stripe at that level
+  int phase_period_px = 8;   // a power of two: the width of a Gray stripe at that level
   int white_level = 255;
   int black_level = 0;
 
