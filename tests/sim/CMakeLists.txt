@@ -7,6 +7,7 @@ toile_add_test(sim
     pipeline_test.cc
     rig_test.cc
     scan_test.cc
+    structured_light_goals_test.cc
   LIBS
     toile::sim toile::processing
   TIMEOUT 600)
