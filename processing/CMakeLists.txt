@@ -11,3 +11,6 @@ toile_add_library(processing
     toile::core
   PRIVATE_LIBS
     TBB::tbb opencv_imgproc)
+# The decoder's row loops vectorise only without errno from sqrt and with float comparisons
+# that may not trap (nothing here reads errno or floating-point exception flags).
+target_compile_options(toile_processing PRIVATE -fno-math-errno -fno-trapping-math)

@@ -90,6 +90,7 @@ struct PhaseRowIo {
   float* gray_out;
   float* modulation_out;
   uint8_t* flags_out;
+  uint8_t* pending_flags;          // scratch
 };
 
 // Per pixel: the phase unwrapped by the Gray code, with the period-edge correction, and the
@@ -106,6 +107,7 @@ inline void FinishPhaseRow(const PhaseRowIo& io, int period, int size, int bits,
   float* __restrict gray_out = io.gray_out;
   float* __restrict modulation_out = io.modulation_out;
   uint8_t* __restrict flags_out = io.flags_out;
+  uint8_t* __restrict pending_flags = io.pending_flags;
   const float p = float(period), half = p / 2, min_modulation = float(o.min_modulation) / 2;
   const float max_disagreement = float(o.max_phase_gray_disagreement_px), top = float(size) - 0.5f;
   const uint32_t period_mask = ~uint32_t(period - 1);
@@ -117,27 +119,35 @@ inline void FinishPhaseRow(const PhaseRowIo& io, int period, int size, int bits,
     value = value - g > half ? value - p : value;
     value = value - g < -half ? value + p : value;
     // Every bit against the column the phase gives: a pixel on a stripe edge sees that stripe's
-    // bit half on, so a bit whose stripe edge lies within a pixel of the column may be doubtful
-    // or either way; any other bit must read as the column's code says. A pixel that sees two
-    // surfaces at once (a depth edge) fails this: its bits and its phase mix different columns.
-    const int32_t c = int32_t(std::floor(value + 0.5f));
-    const int32_t k0 = int32_t(std::ceil(value - 1.5f));  // first stripe edge (k0 | k0 + 1) in reach
-    const bool second = float(k0) + 1.5f <= value + 1.0f;
+    // bit half on, so the bits that flip at the edges of the column's pixel (both within a pixel
+    // of the column) may be doubtful or either way; any other bit must read as the column's code
+    // says. A pixel that sees two surfaces at once (a depth edge) fails this: its bits and its
+    // phase mix different columns. floor by truncation of a positive number (SSE2 has no vector
+    // floor): value >= -0.5 - p.
+    constexpr float kOffset = 4096;
+    const int32_t c = int32_t(value + 0.5f + kOffset) - int32_t(kOffset);
     auto gray = [](int32_t v) { return uint32_t(v) ^ (uint32_t(v) >> 1); };
-    const uint32_t edges = (gray(k0) ^ gray(k0 + 1)) | (second ? gray(k0 + 1) ^ gray(k0 + 2) : 0u);
+    const uint32_t edges = (gray(c - 1) ^ gray(c)) | (gray(c) ^ gray(c + 1));
     const uint32_t all_bits = (1u << bits) - 1;
     const uint32_t wrong = (gray(c) ^ gray_bits[x]) & ~edges & all_bits;
     const uint32_t unsure = doubtful[x] & ~edges & all_bits;
-    uint8_t flags = unsure ? kDecodeAmbiguousBit : 0;
-    flags |= wrong ? kDecodeBitMismatch : 0;
-    flags |= amplitude[x] < min_modulation * contrast[x] ? kDecodeLowModulation : 0;
-    flags |= std::abs(value - g) > max_disagreement ? kDecodePhaseMismatch : 0;
-    flags |= (value < -0.5f) | (value > top) ? kDecodeOutOfRange : 0;
-    const bool decoded = !skip[x];
-    gray_out[x] = decoded && !doubtful[x] && g < float(size) ? g : -1.f;
-    coordinate_out[x] = decoded ? value : std::numeric_limits<float>::quiet_NaN();
-    modulation_out[x] = decoded ? std::min(modulation_out[x], amplitude[x]) : modulation_out[x];
-    flags_out[x] |= decoded ? flags : 0;
+    // Bitwise, not short-circuit, logic: no branch in the loop.
+    uint8_t flags = uint8_t(unsure != 0) * kDecodeAmbiguousBit;
+    flags |= uint8_t(wrong != 0) * kDecodeBitMismatch;
+    flags |= uint8_t(amplitude[x] < min_modulation * contrast[x]) * kDecodeLowModulation;
+    flags |= uint8_t(std::abs(value - g) > max_disagreement) * kDecodePhaseMismatch;
+    flags |= uint8_t((value < -0.5f) | (value > top)) * kDecodeOutOfRange;
+    coordinate_out[x] = value;
+    pending_flags[x] = flags;
+  }
+  // The outputs of the pixels that were decoded: a second loop, as the first vectorises only alone.
+  for (int x = 0; x < w; ++x) {
+    const bool decoded = skip[x] == 0;
+    const float g = float(whole[x]);
+    gray_out[x] = decoded & (doubtful[x] == 0) & (g < float(size)) ? g : -1.f;
+    coordinate_out[x] = decoded ? coordinate_out[x] : std::numeric_limits<float>::quiet_NaN();
+    modulation_out[x] = std::min(modulation_out[x], amplitude[x]);  // a skipped pixel's is 0 already
+    flags_out[x] |= decoded ? pending_flags[x] : 0;
   }
 }
 
@@ -147,6 +157,7 @@ struct AxisRow {
   std::vector<uint32_t> gray;
   std::vector<uint16_t> bits, doubtful;
   std::vector<T> margin;
+  std::vector<uint8_t> pending_flags;
   std::vector<float> sin_sum, cos_sum, turns, amplitude;
   void Reset(int w, bool phase) {
     gray.resize(w);
@@ -157,6 +168,7 @@ struct AxisRow {
       cos_sum.assign(w, 0.f);
       turns.resize(w);
       amplitude.resize(w);
+      pending_flags.resize(w);
     }
   }
 };
@@ -177,8 +189,12 @@ void DecodeAxisRow(const AxisPlan& plan, const std::vector<const T*>& rows, cons
   // so that the loop vectorises.
   scratch.margin.resize(w);
   T* __restrict margin = scratch.margin.data();
+  const float max_margin = float(std::numeric_limits<T>::max()), fraction = float(o.min_bit_margin);
   for (int x = 0; x < w; ++x) {
-    margin[x] = T(std::min(float(std::numeric_limits<T>::max()), std::ceil(float(o.min_bit_margin) * contrast[x])));
+    // ceil by truncation (SSE2 has no vector floor): the margin is not negative.
+    const float m = std::min(max_margin, fraction * std::max(contrast[x], 0.f));
+    const int32_t whole = int32_t(m);
+    margin[x] = T(whole + (float(whole) < m ? 1 : 0));
   }
   uint16_t* __restrict bits = scratch.bits.data();
   for (int b = 0; b < plan.bits; ++b) {
@@ -215,7 +231,7 @@ void DecodeAxisRow(const AxisPlan& plan, const std::vector<const T*>& rows, cons
   }
   PhaseRow(scratch.turns.data(), scratch.amplitude.data(), scratch.sin_sum.data(), scratch.cos_sum.data(), 2.0f / n, w);
   FinishPhaseRow({gray, bits, doubtful, scratch.turns.data(), scratch.amplitude.data(), contrast, skip,
-                  coordinate_out, gray_out, modulation_out, flags_out},
+                  coordinate_out, gray_out, modulation_out, flags_out, scratch.pending_flags.data()},
                  po.phase_period_px, plan.size, plan.bits, o, w);
 }
 
