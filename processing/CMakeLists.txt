@@ -2,6 +2,8 @@
 # Depends on core only: never on drivers or daemon.
 toile_add_library(processing
   SOURCES
+    heightfield/heightfield.cc
+    heightfield/relief.cc
     structured_light/decode.cc
     structured_light/figures.cc
     structured_light/patterns.cc

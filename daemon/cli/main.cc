@@ -28,6 +28,7 @@ int main(int argc, char** argv) {
   int exit_code = 0;
   toile::cli::AddSimCommands(app, exit_code);
   toile::cli::AddDecodeCommand(app, exit_code);
+  toile::cli::AddHeightfieldCommand(app, exit_code);
   toile::cli::AddCompareCommand(app, exit_code);
   app.parse_complete_callback([&] {
     if (!log_level.empty()) {

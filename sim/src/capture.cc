@@ -155,6 +155,9 @@ struct CaptureRenderer::Impl {
     if (!device) return MakeError(ErrorCode::kInternal, "Embree: rtcNewDevice failed (error {})", int(rtcGetDeviceError(nullptr)));
     scene = rtcNewScene(device);
     rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
+    // Watertight: a ray through the shared diagonal or edge of two triangles must hit one of
+    // them (without this flag a line of pixels saw the wall through the painting's quad diagonals).
+    rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
     const Painting& p = *painting;
     // The painting: the whole scene heightfield (canvas, frame, wall margin) as a quad mesh,
     // one quad per grid cell (traced faster than Embree's compressed grid geometry here).

@@ -2,6 +2,7 @@ toile_add_test(sim
   SOURCES
     capture_test.cc
     decode_input_test.cc
+    heightfield_test.cc
     devices_test.cc
     painting_test.cc
     pipeline_test.cc
@@ -9,5 +10,5 @@ toile_add_test(sim
     scan_test.cc
     structured_light_goals_test.cc
   LIBS
-    toile::sim toile::processing
+    toile::sim toile::processing opencv_imgproc
   TIMEOUT 600)

@@ -1,0 +1,580 @@
+#include "toile/processing/heightfield/heightfield.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <deque>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+
+#include "toile/core/heightfield.h"
+#include "toile/core/image_io.h"
+#include "toile/core/log.h"
+#include "toile/core/validate.h"
+
+namespace toile::processing {
+namespace {
+
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+// A plane through `centre` with axes X, Y in it and Z its normal, towards the camera.
+struct Frame {
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d axes = Eigen::Matrix3d::Identity();  // columns X, Y, Z
+  Eigen::Vector3d spread = Eigen::Vector3d::Zero();    // variances along X, Y, Z
+  size_t points = 0;
+
+  Eigen::Vector3d Local(const float* p) const { return axes.transpose() * (Eigen::Vector3d(p[0], p[1], p[2]) - centre); }
+  double Height(const float* p) const { return axes.col(2).dot(Eigen::Vector3d(p[0], p[1], p[2]) - centre); }
+  Rigid3<frame::Canvas, frame::Camera> CanvasFromCamera() const {
+    return Rigid3<frame::Canvas, frame::Camera>(Eigen::Matrix3d(axes.transpose()), -(axes.transpose() * centre));
+  }
+};
+
+// PCA of the valid map points that `keep(x, y)` selects. The axes are the dispersion axes, Z
+// the least (the normal) turned towards the camera, X the greatest turned along the camera's
+// x; where the two in-plane spreads are nearly equal (a square canvas) their axes are
+// arbitrary, and X is the camera's x axis projected on the plane.
+template <typename Keep>
+Frame Pca(const Map3D& map, Keep keep) {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d outer = Eigen::Matrix3d::Zero();
+  size_t n = 0;
+  // Sums relative to a reference point, for precision.
+  Eigen::Vector3d reference = Eigen::Vector3d::Zero();
+  bool have_reference = false;
+  for (int y = 0; y < map.height(); ++y)
+    for (int x = 0; x < map.width(); ++x) {
+      if (!map.valid(x, y) || !keep(x, y)) continue;
+      const float* p = map.xyz.view().pixel(x, y);
+      const Eigen::Vector3d q(p[0], p[1], p[2]);
+      if (!have_reference) {
+        reference = q;
+        have_reference = true;
+      }
+      const Eigen::Vector3d d = q - reference;
+      sum += d;
+      outer += d * d.transpose();
+      ++n;
+    }
+  Frame f;
+  f.points = n;
+  if (n < 3) return f;
+  const Eigen::Vector3d mean = sum / double(n);
+  const Eigen::Matrix3d covariance = outer / double(n) - mean * mean.transpose();
+  f.centre = reference + mean;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(covariance);
+  const Eigen::Vector3d values = solver.eigenvalues();  // ascending
+  Eigen::Vector3d z = solver.eigenvectors().col(0);
+  if (z.dot(-f.centre) < 0) z = -z;
+  Eigen::Vector3d x = solver.eigenvectors().col(2);
+  if (values(2) < 1.05 * values(1)) x = Eigen::Vector3d::UnitX() - z * z.x();
+  x = (x - z * z.dot(x)).normalized();
+  if (x.x() < 0) x = -x;
+  f.axes.col(0) = x;
+  f.axes.col(1) = z.cross(x);
+  f.axes.col(2) = z;
+  for (int k = 0; k < 3; ++k) f.spread(k) = (f.axes.col(k).transpose() * covariance * f.axes.col(k))(0);
+  return f;
+}
+
+// Sobel magnitude of `heights` (mm per pixel, normalised so that a ramp of slope s gives s); a
+// missing neighbour takes the centre's height, so that a lone hole is no barrier. NaN where the
+// centre is missing.
+Image<float> SobelMagnitude(const Image<float>& heights) {
+  const int w = heights.width(), h = heights.height();
+  Image<float> out(w, h, 1, kNaN);
+  tbb::parallel_for(0, h, [&](int y) {
+    for (int x = 0; x < w; ++x) {
+      const float c = heights(x, y);
+      if (!std::isfinite(c)) continue;
+      auto at = [&](int dx, int dy) {
+        const int xx = std::clamp(x + dx, 0, w - 1), yy = std::clamp(y + dy, 0, h - 1);
+        const float v = heights(xx, yy);
+        return std::isfinite(v) ? v : c;
+      };
+      const float gx = (at(1, -1) + 2 * at(1, 0) + at(1, 1)) - (at(-1, -1) + 2 * at(-1, 0) + at(-1, 1));
+      const float gy = (at(-1, 1) + 2 * at(0, 1) + at(1, 1)) - (at(-1, -1) + 2 * at(0, -1) + at(1, -1));
+      out(x, y) = std::sqrt(gx * gx + gy * gy) / 8;
+    }
+  });
+  return out;
+}
+
+// The nearest pixel to `from` (in rings of growing size) where `ok` holds.
+template <typename Ok>
+std::optional<Eigen::Vector2i> NearestWhere(int w, int h, Eigen::Vector2i from, Ok ok) {
+  if (ok(from.x(), from.y())) return from;
+  const int reach = std::max(w, h);
+  for (int r = 1; r < reach; ++r) {
+    std::optional<Eigen::Vector2i> best;
+    double best_d = 1e300;
+    for (int dy = -r; dy <= r; ++dy)
+      for (int dx = -r; dx <= r; ++dx) {
+        if (std::max(std::abs(dx), std::abs(dy)) != r) continue;
+        const int x = from.x() + dx, y = from.y() + dy;
+        if (x < 0 || y < 0 || x >= w || y >= h || !ok(x, y)) continue;
+        const double d = double(dx) * dx + double(dy) * dy;
+        if (d < best_d) {
+          best_d = d;
+          best = Eigen::Vector2i(x, y);
+        }
+      }
+    if (best) return best;
+  }
+  return std::nullopt;
+}
+
+// 4-connected flood fill from `seed` over the pixels where `ok` holds; marks 255 in `out`.
+template <typename Ok>
+size_t FloodFill(Image<uint8_t>& out, Eigen::Vector2i seed, Ok ok) {
+  const int w = out.width(), h = out.height();
+  std::deque<Eigen::Vector2i> queue{seed};
+  out(seed.x(), seed.y()) = 255;
+  size_t n = 0;
+  while (!queue.empty()) {
+    const Eigen::Vector2i p = queue.front();
+    queue.pop_front();
+    ++n;
+    static constexpr int kSteps[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
+    for (const auto& s : kSteps) {
+      const int x = p.x() + s[0], y = p.y() + s[1];
+      if (x < 0 || y < 0 || x >= w || y >= h || out(x, y) || !ok(x, y)) continue;
+      out(x, y) = 255;
+      queue.emplace_back(x, y);
+    }
+  }
+  return n;
+}
+
+// The region with its holes: everything that the image border cannot reach without crossing it.
+Image<uint8_t> FillHoles(const Image<uint8_t>& region) {
+  const int w = region.width(), h = region.height();
+  Image<uint8_t> outside(w, h, 1, uint8_t(0));
+  auto free = [&](int x, int y) { return region(x, y) == 0; };
+  for (int x = 0; x < w; ++x)
+    for (int y : {0, h - 1})
+      if (free(x, y) && !outside(x, y)) FloodFill(outside, {x, y}, free);
+  for (int y = 0; y < h; ++y)
+    for (int x : {0, w - 1})
+      if (free(x, y) && !outside(x, y)) FloodFill(outside, {x, y}, free);
+  Image<uint8_t> filled(w, h, 1, uint8_t(0));
+  for (size_t i = 0; i < filled.size(); ++i) filled.values()[i] = outside.values()[i] ? 0 : 255;
+  return filled;
+}
+
+// The commonest height (5 um bins) of the canvas points: the bare or thinly painted canvas.
+double CommonestHeight(const Map3D& map, const Image<uint8_t>& mask, const Frame& f) {
+  std::vector<float> heights;
+  for (int y = 0; y < map.height(); ++y)
+    for (int x = 0; x < map.width(); ++x)
+      if (mask(x, y) && map.valid(x, y)) heights.push_back(float(f.Height(map.xyz.view().pixel(x, y))));
+  if (heights.empty()) return 0;
+  std::sort(heights.begin(), heights.end());
+  const float lo = heights[heights.size() / 100], hi = heights[heights.size() * 99 / 100];
+  constexpr double kBin = 0.005;
+  const int bins = std::max(1, int(std::ceil((hi - lo) / kBin)) + 1);
+  std::vector<int> count(bins, 0);
+  for (float v : heights)
+    if (v >= lo && v <= hi) ++count[std::min(bins - 1, int((v - lo) / kBin))];
+  // Smoothed over three bins against noise.
+  int best = 0;
+  long best_count = -1;
+  for (int b = 0; b < bins; ++b) {
+    const long c = long(count[b]) + (b > 0 ? count[b - 1] : 0) + (b + 1 < bins ? count[b + 1] : 0);
+    if (c > best_count) {
+      best_count = c;
+      best = b;
+    }
+  }
+  return lo + (best + 0.5) * kBin;
+}
+
+// The median spacing of horizontally neighbouring canvas points, in the canvas plane.
+double NativePitch(const Map3D& map, const Image<uint8_t>& mask, const Frame& f) {
+  std::vector<double> spacing;
+  for (int y = 0; y < map.height(); y += 3)
+    for (int x = 0; x + 1 < map.width(); x += 3) {
+      if (!mask(x, y) || !mask(x + 1, y) || !map.valid(x, y) || !map.valid(x + 1, y)) continue;
+      const Eigen::Vector3d a = f.Local(map.xyz.view().pixel(x, y)), b = f.Local(map.xyz.view().pixel(x + 1, y));
+      spacing.push_back((a - b).head<2>().norm());
+    }
+  if (spacing.empty()) return 0;
+  std::nth_element(spacing.begin(), spacing.begin() + spacing.size() / 2, spacing.end());
+  return spacing[spacing.size() / 2];
+}
+
+// Resamples the canvas points onto the grid: each quad of the camera grid whose corners are
+// canvas points gives two triangles, rasterised at the texel centres; where several cover a
+// texel the highest (the one the camera sees) wins.
+void Rasterise(const Map3D& map, const Image<uint8_t>& mask, const Frame& f, Heightfield& hf) {
+  const int w = map.width(), h = map.height();
+  Image<float> local(w, h, 3, kNaN);  // texel coordinates and height per camera pixel
+  tbb::parallel_for(0, h, [&](int y) {
+    for (int x = 0; x < w; ++x) {
+      if (!mask(x, y) || !map.valid(x, y)) continue;
+      const Eigen::Vector3d q = f.Local(map.xyz.view().pixel(x, y));
+      float* o = local.view().pixel(x, y);
+      o[0] = float((q.x() - hf.origin_u_mm) / hf.pitch_mm);
+      o[1] = float((q.y() - hf.origin_v_mm) / hf.pitch_mm);
+      o[2] = float(q.z());
+    }
+  });
+  const int tw = hf.width(), th = hf.height_texels();
+  std::vector<float> best(size_t(tw) * th, -std::numeric_limits<float>::infinity());
+  auto raster = [&](const float* a, const float* b, const float* c) {
+    const float x0 = std::min({a[0], b[0], c[0]}), x1 = std::max({a[0], b[0], c[0]});
+    const float y0 = std::min({a[1], b[1], c[1]}), y1 = std::max({a[1], b[1], c[1]});
+    const int i0 = std::max(0, int(std::ceil(x0))), i1 = std::min(tw - 1, int(std::floor(x1)));
+    const int j0 = std::max(0, int(std::ceil(y0))), j1 = std::min(th - 1, int(std::floor(y1)));
+    if (i0 > i1 || j0 > j1) return;
+    const float d = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]);
+    if (std::abs(d) < 1e-12f) return;
+    constexpr float kEdge = -1e-5f;  // texel centres on a shared edge go to both triangles
+    for (int j = j0; j <= j1; ++j)
+      for (int i = i0; i <= i1; ++i) {
+        const float wb = ((i - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (j - a[1])) / d;
+        const float wc = ((b[0] - a[0]) * (j - a[1]) - (i - a[0]) * (b[1] - a[1])) / d;
+        const float wa = 1 - wb - wc;
+        if (wa < kEdge || wb < kEdge || wc < kEdge) continue;
+        const float z = wa * a[2] + wb * b[2] + wc * c[2];
+        std::atomic_ref<float> slot(best[size_t(j) * tw + i]);
+        float current = slot.load(std::memory_order_relaxed);
+        while (z > current && !slot.compare_exchange_weak(current, z, std::memory_order_relaxed)) {
+        }
+      }
+  };
+  tbb::parallel_for(tbb::blocked_range<int>(0, h - 1, 8), [&](const tbb::blocked_range<int>& rows) {
+    for (int y = rows.begin(); y < rows.end(); ++y)
+      for (int x = 0; x + 1 < w; ++x) {
+        const float* p00 = local.view().pixel(x, y);
+        const float* p10 = local.view().pixel(x + 1, y);
+        const float* p01 = local.view().pixel(x, y + 1);
+        const float* p11 = local.view().pixel(x + 1, y + 1);
+        const bool v00 = std::isfinite(p00[2]), v10 = std::isfinite(p10[2]), v01 = std::isfinite(p01[2]),
+                   v11 = std::isfinite(p11[2]);
+        const int count = v00 + v10 + v01 + v11;
+        if (count == 4) {
+          raster(p00, p10, p11);
+          raster(p00, p11, p01);
+        } else if (count == 3) {
+          if (!v00) raster(p10, p11, p01);
+          else if (!v10) raster(p00, p11, p01);
+          else if (!v01) raster(p00, p10, p11);
+          else raster(p00, p10, p01);
+        }
+      }
+  });
+  hf.height = Image<float>(tw, th, 1, kNaN);
+  hf.valid = Image<uint8_t>(tw, th, 1, uint8_t(0));
+  float top = -std::numeric_limits<float>::infinity();
+  for (int j = 0; j < th; ++j)
+    for (int i = 0; i < tw; ++i) {
+      const float z = best[size_t(j) * tw + i];
+      if (!std::isfinite(z)) continue;
+      hf.height(i, j) = z;
+      hf.valid(i, j) = 255;
+      top = std::max(top, z);
+    }
+  hf.max_height_mm = std::isfinite(top) ? top : 0.f;
+}
+
+std::string MatrixText(const Eigen::Matrix4d& m) {
+  std::ostringstream s;
+  s.precision(17);
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) s << (r || c ? " " : "") << m(r, c);
+  return s.str();
+}
+
+// One growing of the canvas in `f`: heights along its normal, their Sobel, the canvas's level
+// (the commonest height in the middle of the map: a painting is scanned centred), and the
+// region that grows from the pixel nearest `centre` through what is smooth and within the
+// paint's reach of that level; and the foot of the frame's wall, which that climbs (a wall seen
+// at a grazing angle is a gentle ramp on the camera grid), for the caller to cut off once the
+// region's holes are filled (cut before, the paint's own slopes near the frame would wall off
+// the canvas beyond them); and the candidates for the region's edge: the Sobel of a canvas
+// pixel beside the frame's step straddles the step, so the growing stops a pixel short, and the
+// caller grows the region back onto the candidates (within reach of the level, not the wall's
+// foot). Fills out.first_heights, gradient and seed.
+Result<Image<uint8_t>> GrowCanvas(const Map3D& map, const Frame& f, const CanvasOptions& options,
+                                  Eigen::Vector2i centre, CanvasExtraction& out, size_t& grown,
+                                  Image<uint8_t>& wall_foot, Image<uint8_t>& candidates) {
+  const int w = map.width(), h = map.height();
+  out.first_heights = Image<float>(w, h, 1, kNaN);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      if (map.valid(x, y)) out.first_heights(x, y) = float(f.Height(map.xyz.view().pixel(x, y)));
+  out.gradient = SobelMagnitude(out.first_heights);
+  Image<uint8_t> middle(w, h, 1, uint8_t(0));
+  for (int y = h / 4; y < h - h / 4; ++y)
+    for (int x = w / 4; x < w - w / 4; ++x) middle(x, y) = 255;
+  const double level = CommonestHeight(map, middle, f);
+  // What stands further from the level than paint can is frame or wall; near it, a sloped
+  // pixel is the wall's foot.
+  Image<uint8_t> near_frame(w, h, 1, uint8_t(0));
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const float v = out.first_heights(x, y);
+      near_frame(x, y) = std::isfinite(v) && std::abs(v - level) > options.max_relief_mm ? 255 : 0;
+    }
+  if (options.wall_reach_px > 0) {
+    cv::Mat m = ToMat(near_frame);
+    const int size = 2 * options.wall_reach_px + 1;
+    cv::dilate(m, m, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(size, size)));
+  }
+  // The wall's foot: pixels near what stands that high that are on a slope on both sides
+  // along an axis (a canvas pixel beside the frame's step is on one side only).
+  wall_foot = Image<uint8_t>(w, h, 1, uint8_t(0));
+  const float wall_slope = float(options.max_wall_slope);
+  const Image<float>& hh = out.first_heights;
+  tbb::parallel_for(1, h - 1, [&](int y) {
+    for (int x = 1; x < w - 1; ++x) {
+      const float c = hh(x, y);
+      if (!near_frame(x, y) || !std::isfinite(c)) continue;
+      // Per axis the gentler side (a missing neighbour says nothing: the other side decides).
+      constexpr float kNone = std::numeric_limits<float>::infinity();
+      auto side = [&](float v) { return std::isfinite(v) ? std::abs(v - c) : kNone; };
+      const float along_x = std::min(side(hh(x + 1, y)), side(hh(x - 1, y)));
+      const float along_y = std::min(side(hh(x, y + 1)), side(hh(x, y - 1)));
+      const float slope = std::max(along_x == kNone ? 0.f : along_x, along_y == kNone ? 0.f : along_y);
+      if (slope > wall_slope) wall_foot(x, y) = 255;
+    }
+  });
+  candidates = Image<uint8_t>(w, h, 1, uint8_t(0));
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const float v = hh(x, y);
+      candidates(x, y) = std::isfinite(v) && std::abs(v - level) <= options.max_relief_mm && !wall_foot(x, y) ? 255 : 0;
+    }
+  // A step of height s gives a normalised Sobel of s / 2 at the pixels beside it.
+  const float limit = float(options.max_step_mm / 2);
+  auto growable = [&](int x, int y) {
+    const float g = out.gradient(x, y);  // NaN where invalid: not growable
+    return g <= limit && std::abs(out.first_heights(x, y) - level) <= options.max_relief_mm;
+  };
+  auto seed = NearestWhere(w, h, centre, growable);
+  if (!seed) return MakeError(ErrorCode::kInvalidArgument, "the 3D map has no smooth valid region to grow a canvas from");
+  out.seed = *seed;
+  Image<uint8_t> region(w, h, 1, uint8_t(0));
+  grown = FloodFill(region, *seed, growable);
+  return region;
+}
+
+}  // namespace
+
+size_t Heightfield::ValidCount() const {
+  size_t n = 0;
+  for (uint8_t v : valid.values()) n += v != 0;
+  return n;
+}
+
+Status CanvasOptions::Validate() const {
+  return Check()
+      .Positive("max_step_mm", max_step_mm)
+      .Positive("max_relief_mm", max_relief_mm)
+      .Positive("max_wall_slope", max_wall_slope)
+      .InRange("wall_reach_px", wall_reach_px, 0, 1000)
+      .InRange("erosion_px", erosion_px, 0, 100)
+      .InOpenRange("min_canvas_fraction", min_canvas_fraction, 0.0, 1.0)
+      .NonNegative("pitch_mm", pitch_mm)
+      .Positive("base_band_mm", base_band_mm)
+      .Done();
+}
+
+Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOptions& options) {
+  TOILE_RETURN_IF_ERROR(options.Validate());
+  const int w = map.width(), h = map.height();
+  if (w < 3 || h < 3) return MakeError(ErrorCode::kInvalidArgument, "the 3D map is {}x{}: too small", w, h);
+  const size_t valid_count = map.ValidCount();
+  if (valid_count < 3) {
+    return MakeError(ErrorCode::kInvalidArgument, "the 3D map has no valid point: nothing to make a heightfield of");
+  }
+  auto log = Logger("processing");
+  CanvasExtraction out;
+  // 1.-2. The first frame from every point; heights along its normal; Sobel; growing from the
+  // centre. The first frame leans with the frame and wall it holds, so the growing is repeated
+  // with the plane of the region it found until the region settles.
+  const Eigen::Vector2i centre(w / 2, h / 2);
+  Frame frame_k = Pca(map, [](int, int) { return true; });
+  size_t grown = 0;
+  for (int pass = 0; pass < 4; ++pass) {
+    Image<uint8_t> wall_foot, candidates;
+    auto region = GrowCanvas(map, frame_k, options, centre, out, grown, wall_foot, candidates);
+    if (!region) return std::unexpected(region.error());
+    if (double(grown) < options.min_canvas_fraction * double(valid_count)) {
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "no canvas in the 3D map: the smooth region around ({}, {}) holds {} points, {:.2f} % of the "
+                       "valid ones (min_canvas_fraction {})",
+                       out.seed.x(), out.seed.y(), grown, 100.0 * grown / valid_count, options.min_canvas_fraction);
+    }
+    Image<uint8_t> mask = FillHoles(*region);
+    for (size_t i = 0; i < mask.size(); ++i) mask.values()[i] = wall_foot.values()[i] ? 0 : mask.values()[i];
+    // Back out to the edge (the Sobel of the last canvas pixels straddles the frame's step): a
+    // candidate joins where it continues a region pixel beside it without a slope.
+    const float continuity = float(options.max_wall_slope);
+    for (int step = 0; step < 2; ++step) {
+      Image<uint8_t> before = mask.Clone();
+      for (int y = 1; y < h - 1; ++y)
+        for (int x = 1; x < w - 1; ++x) {
+          if (before(x, y) || !candidates(x, y)) continue;
+          const float v = out.first_heights(x, y);
+          static constexpr int kSteps[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
+          for (const auto& d : kSteps) {
+            const int px = x + d[0], py = y + d[1];
+            if (before(px, py) && std::abs(out.first_heights(px, py) - v) <= continuity) {
+              mask(x, y) = 255;
+              break;
+            }
+          }
+        }
+    }
+    size_t changed = 0;
+    if (!out.mask.empty())
+      for (size_t i = 0; i < mask.size(); ++i) changed += (mask.values()[i] != 0) != (out.mask.values()[i] != 0);
+    const bool settled = !out.mask.empty() && double(changed) < 1e-3 * double(grown);
+    out.mask = std::move(mask);
+    if (settled) break;
+    frame_k = Pca(map, [&](int x, int y) { return out.mask(x, y) != 0; });
+  }
+  if (out.seed != centre) {
+    log->warn("the map's centre ({}, {}) is not on a smooth valid point: the canvas grows from ({}, {}) instead", centre.x(),
+              centre.y(), out.seed.x(), out.seed.y());
+  }
+  if (options.erosion_px > 0) {
+    cv::Mat m = ToMat(out.mask);
+    cv::erode(m, m, cv::getStructuringElement(cv::MORPH_CROSS, cv::Size(3, 3)), cv::Point(-1, -1), options.erosion_px);
+  }
+  // 3. The second frame, from the canvas alone, refitted on the bare canvas.
+  const Frame second = Pca(map, [&](int x, int y) { return out.mask(x, y) != 0; });
+  if (second.points < 3) return MakeError(ErrorCode::kInvalidArgument, "the canvas region holds no valid point");
+  const double base = CommonestHeight(map, out.mask, second);
+  Frame frame = Pca(map, [&](int x, int y) {
+    return out.mask(x, y) && std::abs(second.Height(map.xyz.view().pixel(x, y)) - base) < options.base_band_mm;
+  });
+  if (frame.points < 3) frame = second;
+  {
+    // Keep the second PCA's in-plane axes, turned onto the refitted plane.
+    const Eigen::Vector3d z = frame.axes.col(2);
+    const Eigen::Vector3d x = (second.axes.col(0) - z * z.dot(second.axes.col(0))).normalized();
+    frame.axes.col(0) = x;
+    frame.axes.col(1) = z.cross(x);
+  }
+  // The origin on the canvas plane, under the centre of the canvas points.
+  {
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    size_t n = 0;
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x)
+        if (out.mask(x, y) && map.valid(x, y)) {
+          const float* p = map.xyz.view().pixel(x, y);
+          sum += Eigen::Vector3d(p[0], p[1], p[2]);
+          ++n;
+        }
+    const Eigen::Vector3d mean = sum / double(n);
+    frame.centre = mean - frame.axes.col(2) * frame.axes.col(2).dot(mean - frame.centre);
+  }
+  // 4. The grid, and the points resampled onto it.
+  Heightfield& hf = out.heightfield;
+  hf.canvas_from_camera = frame.CanvasFromCamera();
+  hf.pitch_mm = options.pitch_mm > 0 ? options.pitch_mm : NativePitch(map, out.mask, frame);
+  if (!(hf.pitch_mm > 0)) return MakeError(ErrorCode::kInvalidArgument, "the canvas has no two neighbouring points");
+  double u0 = 1e300, u1 = -1e300, v0 = 1e300, v1 = -1e300;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      if (out.mask(x, y) && map.valid(x, y)) {
+        const Eigen::Vector3d q = frame.Local(map.xyz.view().pixel(x, y));
+        u0 = std::min(u0, q.x());
+        u1 = std::max(u1, q.x());
+        v0 = std::min(v0, q.y());
+        v1 = std::max(v1, q.y());
+      }
+  hf.origin_u_mm = std::floor(u0 / hf.pitch_mm) * hf.pitch_mm;
+  hf.origin_v_mm = std::floor(v0 / hf.pitch_mm) * hf.pitch_mm;
+  const int tw = int(std::ceil((u1 - hf.origin_u_mm) / hf.pitch_mm)) + 1;
+  const int th = int(std::ceil((v1 - hf.origin_v_mm) / hf.pitch_mm)) + 1;
+  if (double(tw) * th > 4e8) {
+    return MakeError(ErrorCode::kInvalidArgument, "a {}x{} heightfield at {} mm: the pitch is too fine for this canvas", tw,
+                     th, hf.pitch_mm);
+  }
+  hf.height = Image<float>(tw, th, 1, kNaN);
+  Rasterise(map, out.mask, frame, hf);
+  // At the native pitch a texel covers about a pixel: a region of scattered points covers
+  // almost none.
+  if (double(hf.ValidCount()) < 0.5 * options.min_canvas_fraction * double(valid_count)) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "no canvas in the 3D map: the smooth region around ({}, {}) is scattered points that cover {} "
+                     "texels",
+                     out.seed.x(), out.seed.y(), hf.ValidCount());
+  }
+  // 5. Normals from the triangles of each texel's 8-neighbourhood.
+  hf.normal = NormalsFromHeights(hf.height.view(), hf.pitch_mm);
+  log->info("canvas: {} points of {}; heightfield {}x{} at {:.4f} mm, maximum height {:.3f} mm", grown, valid_count, tw,
+            th, hf.pitch_mm, hf.max_height_mm);
+  return out;
+}
+
+Status WriteHeightfield(const std::filesystem::path& path, const Heightfield& hf) {
+  const int w = hf.width(), h = hf.height_texels();
+  Image<float> planes(w, h, 4);
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) {
+      planes(i, j, 0) = hf.height(i, j);
+      planes(i, j, 1) = hf.normal(i, j, 0);
+      planes(i, j, 2) = hf.normal(i, j, 1);
+      planes(i, j, 3) = hf.valid(i, j) ? 1.f : 0.f;
+    }
+  ExrWriteOptions options;
+  options.attributes["toile:kind"] = "heightfield";
+  options.attributes["toile:units"] = "mm";
+  options.attributes["toile:pitch_mm"] = fmt::format("{:.17g}", hf.pitch_mm);
+  options.attributes["toile:origin_mm"] = fmt::format("{:.17g} {:.17g}", hf.origin_u_mm, hf.origin_v_mm);
+  options.attributes["toile:canvas_from_camera"] = MatrixText(hf.canvas_from_camera.matrix());
+  return WriteExrPlanes(path, {{"h", planes.view(), 0}, {"nx", planes.view(), 1}, {"ny", planes.view(), 2},
+                               {"valid", planes.view(), 3}},
+                        options);
+}
+
+Result<Heightfield> ReadHeightfield(const std::filesystem::path& path) {
+  TOILE_ASSIGN_OR_RETURN(ExrImage image, ReadExr(path, {"h", "nx", "ny", "valid"}));
+  auto& a = image.attributes;
+  if (a["toile:kind"] != "heightfield") {
+    return MakeError(ErrorCode::kCorrupt, "'{}' is not a Toile heightfield (attribute toile:kind is '{}')", path.string(),
+                     a["toile:kind"]);
+  }
+  Heightfield hf;
+  std::istringstream pitch(a["toile:pitch_mm"]), origin(a["toile:origin_mm"]), frame(a["toile:canvas_from_camera"]);
+  Eigen::Matrix4d m;
+  bool ok = bool(pitch >> hf.pitch_mm) && bool(origin >> hf.origin_u_mm >> hf.origin_v_mm);
+  for (int k = 0; k < 16 && ok; ++k) ok = bool(frame >> m(k / 4, k % 4));
+  if (!ok || !(hf.pitch_mm > 0)) {
+    return MakeError(ErrorCode::kCorrupt, "'{}': the pitch, origin or canvas_from_camera attribute is missing or malformed",
+                     path.string());
+  }
+  hf.canvas_from_camera = Rigid3<frame::Canvas, frame::Camera>::FromMatrix(m);
+  const int w = image.pixels.width(), h = image.pixels.height();
+  hf.height = Image<float>(w, h, 1, kNaN);
+  hf.valid = Image<uint8_t>(w, h, 1, uint8_t(0));
+  hf.normal = Image<float>(w, h, 3, 0.f);
+  float top = -std::numeric_limits<float>::infinity();
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) {
+      const float* p = image.pixels.view().pixel(i, j);
+      const bool valid = p[3] > 0.5f && std::isfinite(p[0]);
+      hf.valid(i, j) = valid ? 255 : 0;
+      hf.height(i, j) = valid ? p[0] : kNaN;
+      const float nx = p[1], ny = p[2];
+      hf.normal(i, j, 0) = nx;
+      hf.normal(i, j, 1) = ny;
+      hf.normal(i, j, 2) = std::sqrt(std::max(0.f, 1 - nx * nx - ny * ny));
+      if (valid) top = std::max(top, p[0]);
+    }
+  hf.max_height_mm = std::isfinite(top) ? top : 0.f;
+  return hf;
+}
+
+}  // namespace toile::processing

@@ -1,0 +1,189 @@
+#include "toile/processing/heightfield/relief.h"
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "toile/core/files.h"
+#include "toile/core/image_io.h"
+#include "toile/core/validate.h"
+
+namespace toile::processing {
+namespace {
+
+// `significant` grown by `margin` texels (8-connected).
+Image<uint8_t> Grown(const Image<uint8_t>& significant, int margin) {
+  Image<uint8_t> grown = significant.Clone();
+  if (margin > 0) {
+    cv::Mat m = ToMat(grown);
+    cv::dilate(m, m, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)), cv::Point(-1, -1), margin);
+  }
+  return grown;
+}
+
+bool CellHolds(const Image<uint8_t>& mask, int u, int v, int n) {
+  for (int j = v; j < std::min(v + n, mask.height()); ++j)
+    for (int i = u; i < std::min(u + n, mask.width()); ++i)
+      if (mask(i, j)) return true;
+  return false;
+}
+
+// Texel rows run up the canvas (v grows with j): pictures are turned the right way up.
+Image<uint8_t> UpsideUp(const Image<uint8_t>& image) {
+  Image<uint8_t> out(image.width(), image.height(), image.channels());
+  for (int j = 0; j < image.height(); ++j) {
+    const uint8_t* in = image.view().row(image.height() - 1 - j);
+    std::copy(in, in + size_t(image.width()) * image.channels(), out.view().row(j));
+  }
+  return out;
+}
+
+Image<uint8_t> HeightColours(const Heightfield& hf) {
+  const int w = hf.width(), h = hf.height_texels();
+  Image<uint8_t> level(w, h, 1, uint8_t(0));
+  const float top = std::max(hf.max_height_mm, 1e-6f);
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i)
+      if (hf.valid(i, j)) level(i, j) = uint8_t(std::clamp(255.f * hf.height(i, j) / top, 0.f, 255.f));
+  cv::Mat coloured;
+  cv::applyColorMap(ToMat(level), coloured, cv::COLORMAP_TURBO);
+  cv::cvtColor(coloured, coloured, cv::COLOR_BGR2RGB);
+  Image<uint8_t> out(w, h, 3, uint8_t(0));
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i)
+      if (hf.valid(i, j))
+        for (int c = 0; c < 3; ++c) out(i, j, c) = coloured.at<cv::Vec3b>(j, i)[c];
+  return out;
+}
+
+}  // namespace
+
+Status ReliefOptions::Validate() const {
+  return Check()
+      .InOpenRange("delta0", delta0, 0.0, 1.0)
+      .NonNegative("min_relief_mm", min_relief_mm)
+      .InRange("cell_texels", cell_texels, 2, 1 << 16)
+      .NonNegative("min_component_texels", min_component_texels)
+      .InRange("margin_texels", margin_texels, 0, 64)
+      .Done();
+}
+
+Result<Relief> ClassifyRelief(const Heightfield& hf, const ReliefOptions& options) {
+  TOILE_RETURN_IF_ERROR(options.Validate());
+  const int w = hf.width(), h = hf.height_texels();
+  if (w == 0 || h == 0) return MakeError(ErrorCode::kInvalidArgument, "the heightfield is empty");
+  Relief r;
+  r.options = options;
+  r.bump_plane_mm = std::max(float(options.delta0 * hf.max_height_mm), float(options.min_relief_mm));
+  r.above = Image<uint8_t>(w, h, 1, uint8_t(0));
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) r.above(i, j) = hf.valid(i, j) && hf.height(i, j) > r.bump_plane_mm ? 255 : 0;
+  // Small connected components are scanner noise.
+  r.significant = r.above.Clone();
+  {
+    cv::Mat labels, stats, centroids;
+    const int count = cv::connectedComponentsWithStats(ToMat(r.above), labels, stats, centroids, 8, CV_32S);
+    for (int j = 0; j < h; ++j)
+      for (int i = 0; i < w; ++i) {
+        const int label = labels.at<int>(j, i);
+        if (label > 0 && label < count && stats.at<int>(label, cv::CC_STAT_AREA) < options.min_component_texels) {
+          r.significant(i, j) = 0;
+        }
+      }
+  }
+  const Image<uint8_t> grown = Grown(r.significant, options.margin_texels);
+  const int n = options.cell_texels;
+  for (int v = 0; v < h; v += n)
+    for (int u = 0; u < w; u += n) {
+      if (!CellHolds(grown, u, v, n)) continue;
+      ReliefBox box;
+      box.u = u;
+      box.v = v;
+      box.width = std::min(n, w - u);
+      box.height = std::min(n, h - v);
+      box.bottom_mm = r.bump_plane_mm;
+      box.top_mm = hf.max_height_mm;
+      box.hmax_mm = -std::numeric_limits<float>::infinity();
+      for (int j = v; j < v + box.height; ++j)
+        for (int i = u; i < u + box.width; ++i)
+          if (hf.valid(i, j) && hf.height(i, j) > box.hmax_mm) {
+            box.hmax_mm = hf.height(i, j);
+            box.umax = i;
+            box.vmax = j;
+          }
+      if (!std::isfinite(box.hmax_mm)) box.hmax_mm = r.bump_plane_mm;
+      r.boxes.push_back(box);
+    }
+  return r;
+}
+
+size_t CountBoxes(const Relief& relief, int cell_texels) {
+  const Image<uint8_t> grown = Grown(relief.significant, relief.options.margin_texels);
+  size_t count = 0;
+  for (int v = 0; v < grown.height(); v += cell_texels)
+    for (int u = 0; u < grown.width(); u += cell_texels) count += CellHolds(grown, u, v, cell_texels);
+  return count;
+}
+
+Status WriteRelief(const std::filesystem::path& path, const Relief& relief) {
+  nlohmann::json doc;
+  doc["kind"] = "toile-relief";
+  doc["version"] = 1;
+  doc["delta0"] = relief.options.delta0;
+  doc["min_relief_mm"] = relief.options.min_relief_mm;
+  doc["cell_texels"] = relief.options.cell_texels;
+  doc["min_component_texels"] = relief.options.min_component_texels;
+  doc["margin_texels"] = relief.options.margin_texels;
+  doc["bump_plane_mm"] = relief.bump_plane_mm;
+  nlohmann::json boxes = nlohmann::json::array();
+  for (const ReliefBox& b : relief.boxes) {
+    boxes.push_back({{"u", b.u}, {"v", b.v}, {"width", b.width}, {"height", b.height}, {"bottom_mm", b.bottom_mm},
+                     {"top_mm", b.top_mm}, {"hmax_mm", b.hmax_mm}, {"umax", b.umax}, {"vmax", b.vmax}});
+  }
+  doc["boxes"] = std::move(boxes);
+  return WriteFileAtomic(path, std::string_view(doc.dump(1) + "\n"));
+}
+
+Status WriteHeightfieldFigures(const std::filesystem::path& directory, const CanvasExtraction& extraction,
+                               const Relief& relief) {
+  std::error_code ec;
+  std::filesystem::create_directories(directory, ec);
+  if (ec) return MakeError(ErrorCode::kIo, "cannot create '{}': {}", directory.string(), ec.message());
+  const Heightfield& hf = extraction.heightfield;
+  const Image<uint8_t> heights = HeightColours(hf);
+  TOILE_RETURN_IF_ERROR(WriteImage(directory / "heights.png", UpsideUp(heights).view(), Durability::kNone));
+  TOILE_RETURN_IF_ERROR(WriteImage(directory / "threshold.png", UpsideUp(relief.above).view(), Durability::kNone));
+  TOILE_RETURN_IF_ERROR(WriteImage(directory / "significant.png", UpsideUp(relief.significant).view(), Durability::kNone));
+  Image<uint8_t> boxes = heights.Clone();
+  {
+    cv::Mat m = ToMat(boxes);
+    for (const ReliefBox& b : relief.boxes) {
+      cv::rectangle(m, cv::Rect(b.u, b.v, b.width, b.height), cv::Scalar(255, 255, 255), 1);
+    }
+  }
+  TOILE_RETURN_IF_ERROR(WriteImage(directory / "boxes.png", UpsideUp(boxes).view(), Durability::kNone));
+  // On the camera grid: the first heights in grey with the canvas in green, and the gradient.
+  const int w = extraction.mask.width(), h = extraction.mask.height();
+  Image<uint8_t> mask(w, h, 3, uint8_t(0)), gradient(w, h, 1, uint8_t(0));
+  float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+  for (float v : extraction.first_heights.values())
+    if (std::isfinite(v)) {
+      lo = std::min(lo, v);
+      hi = std::max(hi, v);
+    }
+  const float limit = 0.5f;  // mm per pixel shown as white
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const float v = extraction.first_heights(x, y);
+      const uint8_t grey = std::isfinite(v) && hi > lo ? uint8_t(40 + 180 * (v - lo) / (hi - lo)) : 0;
+      const bool canvas = extraction.mask(x, y) != 0;
+      mask(x, y, 0) = canvas ? grey / 2 : grey;
+      mask(x, y, 1) = canvas ? uint8_t(std::min(255, grey / 2 + 120)) : grey;
+      mask(x, y, 2) = canvas ? grey / 2 : grey;
+      const float g = extraction.gradient(x, y);
+      gradient(x, y) = std::isfinite(g) ? uint8_t(std::clamp(255 * g / limit, 0.f, 255.f)) : 0;
+    }
+  TOILE_RETURN_IF_ERROR(WriteImage(directory / "canvas_mask.png", mask.view(), Durability::kNone));
+  return WriteImage(directory / "gradient.png", gradient.view(), Durability::kNone);
+}
+
+}  // namespace toile::processing

@@ -1,0 +1,85 @@
+// From a 3D map to the painting's heightfield (the paper's section 4.2): PCA of the map -> a
+// first frame and heights; Sobel on the heights and region growing from the map's centre,
+// stopped by the canvas/frame step -> the canvas mask on the camera grid; erosion; a second PCA
+// on the canvas points alone, refined on the bare canvas -> canvas_from_camera; the canvas
+// points resampled onto a regular grid in the canvas plane -> h(u, v) with its validity and
+// normals.
+#pragma once
+
+#include <filesystem>
+
+#include "toile/core/geometry.h"
+#include "toile/core/image.h"
+#include "toile/processing/structured_light/triangulate.h"
+
+namespace toile::processing {
+
+struct CanvasOptions {
+  // The tallest step the paint itself makes between neighbouring pixels: a taller one (the
+  // frame's edge, the wall) bounds the canvas.
+  double max_step_mm = 4.0;
+  // The paint never stands higher above (or lower below) the canvas than this: the frame and
+  // the wall do. A wall seen at a grazing angle is a gentle ramp on the camera grid, which the
+  // step test alone would climb; its foot, sloped and near what stands this high, is cut off
+  // from the grown region.
+  double max_relief_mm = 5.0;
+  double max_wall_slope = 0.05;  // mm per pixel: steeper pixels near the frame are its wall
+  int wall_reach_px = 16;        // how near the frame that is
+  int erosion_px = 0;            // the mask's edge pixels removed after growing
+  double min_canvas_fraction = 0.02;  // of the map's valid points: a smaller region is no canvas
+  double pitch_mm = 0;           // the heightfield's grid; 0: the map's own (median neighbour spacing)
+  // The canvas plane is refitted on the points within this band of the commonest height (the
+  // bare or thinly painted canvas), so that impasto does not tilt it.
+  double base_band_mm = 0.1;
+
+  template <typename V>
+  void Fields(V& v) {
+    v("max_step_mm", max_step_mm);
+    v("max_relief_mm", max_relief_mm);
+    v("max_wall_slope", max_wall_slope);
+    v("wall_reach_px", wall_reach_px);
+    v("erosion_px", erosion_px);
+    v("min_canvas_fraction", min_canvas_fraction);
+    v("pitch_mm", pitch_mm);
+    v("base_band_mm", base_band_mm);
+  }
+  Status Validate() const;
+};
+
+// h(u, v): texel (i, j) at canvas-frame (origin_u + i * pitch, origin_v + j * pitch), height
+// along the canvas normal (mm, towards the camera), 0 at the bare canvas.
+struct Heightfield {
+  double pitch_mm = 0;
+  double origin_u_mm = 0, origin_v_mm = 0;
+  Rigid3<frame::Canvas, frame::Camera> canvas_from_camera;
+  Image<float> height;       // NaN where invalid
+  Image<uint8_t> valid;      // 255 where a canvas point covers the texel
+  Image<float> normal;       // 3 channels, unit, nz > 0
+  float max_height_mm = 0;   // of the valid texels
+
+  int width() const { return height.width(); }
+  int height_texels() const { return height.height(); }
+  size_t ValidCount() const;
+  // Canvas-frame position of texel (i, j).
+  Eigen::Vector2d TexelToCanvas(double i, double j) const {
+    return {origin_u_mm + i * pitch_mm, origin_v_mm + j * pitch_mm};
+  }
+};
+
+struct CanvasExtraction {
+  Image<uint8_t> mask;       // camera grid: 255 on the canvas
+  Image<float> first_heights;  // camera grid: heights in the first PCA frame (NaN invalid)
+  Image<float> gradient;     // camera grid: Sobel magnitude of those heights, mm per pixel
+  Eigen::Vector2i seed;      // where the growing started
+  Heightfield heightfield;
+};
+
+// Runs the whole chain. Errors name the map: no valid point, no canvas (the region that grows
+// from the centre is too small).
+Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOptions& options);
+
+// heightfield.exr (channels h, nx, ny, valid; the frame and pitch as attributes) and back.
+Status WriteHeightfield(const std::filesystem::path& path, const Heightfield& heightfield);
+Result<Heightfield> ReadHeightfield(const std::filesystem::path& path);
+
+}  // namespace toile::processing

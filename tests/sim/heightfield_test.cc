@@ -1,0 +1,346 @@
+// The heightfield stage against the simulator's truth: the canvas mask, the heightfield and its
+// normals once the frames are aligned, the boxes; on a structured-light scan of the default
+// optics, and on true maps (with the decoder's noise) of tilted, off-centre and flat canvases.
+// The tests named DISABLED_ assert the goals of the heightfield work, which are not all met yet
+// (run them with --gtest_also_run_disabled_tests; TOILE_HEIGHTFIELD_DEBUG=DIR writes the mask
+// against the truth there).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <opencv2/imgproc.hpp>
+#include <random>
+
+#include "../core/test_dir.h"
+#include "sim_test_util.h"
+#include "toile/core/image_io.h"
+#include "toile/processing/heightfield/relief.h"
+#include "toile/processing/structured_light/scan_decode.h"
+#include "toile/sim/capture.h"
+
+namespace toile::sim {
+namespace {
+
+using processing::CanvasExtraction;
+using processing::Heightfield;
+using processing::Map3D;
+
+SimRigOptions AccuracyRig() {
+  auto rig = LoadSimRig(std::string(TOILE_SOURCE_DIR) + "/tests/sim/data/accuracy-rig.yaml");
+  EXPECT_TRUE(rig) << rig.error().message();
+  return rig ? *rig : SimRigOptions{};
+}
+
+// The true points the projector reaches, each moved along its ray by Gaussian noise of
+// `sigma_mm` (what a decoder gives, without its footprint errors).
+Map3D TrueMap(const TruePoints& truth, double sigma_mm, uint64_t seed = 1) {
+  const int w = truth.surface.width(), h = truth.surface.height();
+  Map3D map;
+  map.xyz = Image<float>(w, h, 3, std::numeric_limits<float>::quiet_NaN());
+  map.confidence = Image<float>(w, h, 1, 0.f);
+  map.valid = Image<uint8_t>(w, h, 1, uint8_t(0));
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> noise(0, sigma_mm);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const Eigen::Vector3d p(truth.xyz(x, y, 0), truth.xyz(x, y, 1), truth.xyz(x, y, 2));
+      if (!truth.projector_lit(x, y) || !p.allFinite()) continue;
+      const Eigen::Vector3d q = p + noise(rng) * p.normalized();
+      for (int c = 0; c < 3; ++c) map.xyz(x, y, c) = float(q(c));
+      map.confidence(x, y) = 1000;
+      map.valid(x, y) = 255;
+    }
+  return map;
+}
+
+float Bilinear(const Image<float>& image, double x, double y, int c = 0) {
+  const int x0 = std::clamp(int(std::floor(x)), 0, image.width() - 2), y0 = std::clamp(int(std::floor(y)), 0, image.height() - 2);
+  const double fx = std::clamp(x - x0, 0.0, 1.0), fy = std::clamp(y - y0, 0.0, 1.0);
+  return float((1 - fy) * ((1 - fx) * image(x0, y0, c) + fx * image(x0 + 1, y0, c)) +
+               fy * ((1 - fx) * image(x0, y0 + 1, c) + fx * image(x0 + 1, y0 + 1, c)));
+}
+
+struct Scores {
+  double iou = 0;
+  size_t frame_or_wall_kept = 0;
+  double height_rms_um = 0, normal_rms_deg = 0;
+  size_t significant = 0, boxed = 0;
+};
+
+// Everything measured against the truth. The mask is compared where the projector reaches (no
+// map holds anything elsewhere); heights after the best plane between the two canvas frames
+// (offset and tilt: "once the frames are aligned").
+Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const SimWorld& world) {
+  const TruePoints truth = world.renderer().RenderTruePoints();
+  const Painting& painting = *world.painting();
+  Scores s;
+  size_t inter = 0, uni = 0;
+  for (int y = 0; y < truth.surface.height(); ++y)
+    for (int x = 0; x < truth.surface.width(); ++x) {
+      const bool canvas = truth.surface(x, y) == uint8_t(SurfaceCode::kCanvas), mine = e.mask(x, y) != 0;
+      if (mine && !canvas) ++s.frame_or_wall_kept;
+      if (!truth.projector_lit(x, y)) continue;
+      inter += canvas && mine;
+      uni += canvas || mine;
+    }
+  s.iou = uni ? double(inter) / double(uni) : 0;
+  if (const char* dump = std::getenv("TOILE_HEIGHTFIELD_DEBUG")) {
+    Image<uint8_t> cmp(truth.surface.width(), truth.surface.height(), 3, uint8_t(0));
+    for (int y = 0; y < cmp.height(); ++y)
+      for (int x = 0; x < cmp.width(); ++x) {
+        const bool canvas = truth.surface(x, y) == uint8_t(SurfaceCode::kCanvas), mine = e.mask(x, y) != 0;
+        cmp(x, y, 0) = mine && !canvas ? 255 : 0;                                   // red: kept, not canvas
+        cmp(x, y, 1) = mine && canvas ? 160 : 0;                                    // green: right
+        cmp(x, y, 2) = !mine && canvas ? (truth.projector_lit(x, y) ? 255 : 90) : 0;  // blue: missed
+      }
+    (void)WriteImage(std::string(dump) + "/mask_vs_truth.png", cmp.view());
+  }
+  // Our texels in the true canvas frame.
+  const Heightfield& hf = e.heightfield;
+  const auto& r = world.renderer();
+  const Rigid3<frame::Canvas, frame::Camera> true_canvas_from_camera = r.rig_from_canvas().Inverse() * r.rig_from_camera();
+  const Rigid3<frame::Canvas, frame::Canvas> true_from_ours = true_canvas_from_camera * hf.canvas_from_camera.Inverse();
+  const Eigen::Matrix3d rotation = true_from_ours.rotation_matrix();
+  auto true_texel = [&](const Eigen::Vector3d& t) {
+    return Eigen::Vector2d(t.x() / painting.pitch_mm + painting.canvas_x0, t.y() / painting.pitch_mm + painting.canvas_y0);
+  };
+  std::vector<Eigen::Vector3d> residuals;  // true x, y and the height difference
+  double normal_squares = 0;
+  size_t normals = 0;
+  for (int j = 0; j < hf.height_texels(); ++j)
+    for (int i = 0; i < hf.width(); ++i) {
+      if (!hf.valid(i, j)) continue;
+      const Eigen::Vector2d uv = hf.TexelToCanvas(i, j);
+      const Eigen::Vector3d t = (true_from_ours * Point3<frame::Canvas>(Eigen::Vector3d(uv.x(), uv.y(), hf.height(i, j)))).xyz;
+      const Eigen::Vector2d k = true_texel(t);
+      const int ki = int(std::lround(k.x())), kj = int(std::lround(k.y()));
+      if (ki < painting.canvas_x0 || kj < painting.canvas_y0 || ki >= painting.canvas_x0 + painting.canvas_width ||
+          kj >= painting.canvas_y0 + painting.canvas_height) {
+        continue;
+      }
+      residuals.emplace_back(t.x(), t.y(), t.z() - Bilinear(painting.height_mm, k.x(), k.y()));
+      const Eigen::Vector3d n = rotation * Eigen::Vector3d(hf.normal(i, j, 0), hf.normal(i, j, 1), hf.normal(i, j, 2));
+      const Eigen::Vector3d nt = Eigen::Vector3d(Bilinear(painting.normal, k.x(), k.y(), 0),
+                                                 Bilinear(painting.normal, k.x(), k.y(), 1),
+                                                 Bilinear(painting.normal, k.x(), k.y(), 2))
+                                     .normalized();
+      const double angle = std::acos(std::clamp(n.normalized().dot(nt), -1.0, 1.0));
+      normal_squares += angle * angle;
+      ++normals;
+    }
+  // The best plane through the residuals (offset and tilt), then the RMS about it.
+  Eigen::Matrix3d a = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d b = Eigen::Vector3d::Zero();
+  for (const auto& q : residuals) {
+    const Eigen::Vector3d row(1, q.x(), q.y());
+    a += row * row.transpose();
+    b += row * q.z();
+  }
+  const Eigen::Vector3d plane = a.ldlt().solve(b);
+  double squares = 0;
+  for (const auto& q : residuals) squares += std::pow(q.z() - plane.dot(Eigen::Vector3d(1, q.x(), q.y())), 2);
+  s.height_rms_um = residuals.empty() ? 1e9 : 1000 * std::sqrt(squares / double(residuals.size()));
+  s.normal_rms_deg = normals ? std::sqrt(normal_squares / double(normals)) * 180 / std::numbers::pi : 1e9;
+  // The truth's significant texels (above delta0 of its maximum, small components dropped)
+  // that our heightfield measured must all lie in a box.
+  const float bump = std::max(float(relief.options.delta0 * painting.canvas_max_height_mm), float(relief.options.min_relief_mm));
+  Image<uint8_t> above(painting.canvas_width, painting.canvas_height, 1, uint8_t(0));
+  for (int j = 0; j < painting.canvas_height; ++j)
+    for (int i = 0; i < painting.canvas_width; ++i)
+      above(i, j) = painting.height_mm(i + painting.canvas_x0, j + painting.canvas_y0) > bump ? 255 : 0;
+  cv::Mat labels, stats, centroids;
+  cv::connectedComponentsWithStats(ToMat(above), labels, stats, centroids, 8, CV_32S);
+  Image<uint8_t> boxed(hf.width(), hf.height_texels(), 1, uint8_t(0));
+  for (const auto& box : relief.boxes)
+    for (int j = box.v; j < box.v + box.height; ++j)
+      for (int i = box.u; i < box.u + box.width; ++i) boxed(i, j) = 1;
+  const Rigid3<frame::Canvas, frame::Canvas> ours_from_true = true_from_ours.Inverse();
+  for (int j = 0; j < painting.canvas_height; ++j)
+    for (int i = 0; i < painting.canvas_width; ++i) {
+      if (!above(i, j) || stats.at<int>(labels.at<int>(j, i), cv::CC_STAT_AREA) < relief.options.min_component_texels) continue;
+      const float h = painting.height_mm(i + painting.canvas_x0, j + painting.canvas_y0);
+      const Eigen::Vector3d o =
+          (ours_from_true * Point3<frame::Canvas>(Eigen::Vector3d(i * painting.pitch_mm, j * painting.pitch_mm, h))).xyz;
+      const int oi = int(std::lround((o.x() - hf.origin_u_mm) / hf.pitch_mm));
+      const int oj = int(std::lround((o.y() - hf.origin_v_mm) / hf.pitch_mm));
+      if (oi < 0 || oj < 0 || oi >= hf.width() || oj >= hf.height_texels() || !hf.valid(oi, oj)) continue;
+      ++s.significant;
+      s.boxed += boxed(oi, oj);
+    }
+  return s;
+}
+
+void Report(const char* what, const Scores& s, const processing::Relief& relief) {
+  std::printf("%s: mask IoU %.5f, frame or wall pixels kept %zu, heightfield RMS %.2f um, normals RMS %.2f deg, "
+              "significant texels boxed %zu of %zu; boxes for n = 5, 10, 20, 50, 100:",
+              what, s.iou, s.frame_or_wall_kept, s.height_rms_um, s.normal_rms_deg, s.boxed, s.significant);
+  for (int n : {5, 10, 20, 50, 100}) std::printf(" %zu", processing::CountBoxes(relief, n));
+  std::printf("\n");
+}
+
+void ExpectGoals(const Scores& s) {
+  EXPECT_GE(s.iou, 0.995);
+  EXPECT_EQ(s.frame_or_wall_kept, 0u);
+  EXPECT_GT(s.significant, 0u);
+  EXPECT_EQ(s.boxed, s.significant);
+}
+
+TEST(Heightfield, DISABLED_AScanOfTheDefaultOpticsMeetsTheGoals) {
+  const SimRigOptions rig = AccuracyRig();
+  auto world = SimWorld::Create(rig);
+  ASSERT_TRUE(world) << world.error().message();
+  toile::testing::TempDir dir;
+  testing::ScanInto(rig, *world, dir / "scan");
+  auto recording = ReadRecording(dir / "scan");
+  ASSERT_TRUE(recording);
+  auto decoded = processing::DecodeGeometryScan(*recording, processing::DecodeOptions{});
+  ASSERT_TRUE(decoded) << decoded.error().message();
+  auto map = processing::Triangulate(decoded->merged, (*world)->renderer().TrueCalibration(), {});
+  ASSERT_TRUE(map) << map.error().message();
+  auto e = processing::ExtractHeightfield(*map, {});
+  ASSERT_TRUE(e) << e.error().message();
+  auto relief = processing::ClassifyRelief(e->heightfield, {});
+  ASSERT_TRUE(relief) << relief.error().message();
+  const Scores s = Score(*e, *relief, **world);
+  Report("scan", s, *relief);
+  ExpectGoals(s);
+  EXPECT_LE(s.height_rms_um, 15.0);
+  EXPECT_LE(s.normal_rms_deg, 2.0);
+}
+
+TEST(Heightfield, WritesReadsAndDrawsItsResults) {
+  auto world = SimWorld::Create(AccuracyRig());
+  ASSERT_TRUE(world) << world.error().message();
+  auto e = processing::ExtractHeightfield(TrueMap((*world)->renderer().RenderTruePoints(), 0.005), {});
+  ASSERT_TRUE(e) << e.error().message();
+  auto relief = processing::ClassifyRelief(e->heightfield, {});
+  ASSERT_TRUE(relief) << relief.error().message();
+  EXPECT_FALSE(relief->boxes.empty());
+  for (const auto& box : relief->boxes) {
+    ASSERT_LE(box.hmax_mm, box.top_mm + 1e-6f);
+    ASSERT_TRUE(box.umax >= box.u && box.umax < box.u + box.width && box.vmax >= box.v && box.vmax < box.v + box.height);
+  }
+  toile::testing::TempDir dir;
+  ASSERT_TRUE(processing::WriteHeightfield(dir / "h.exr", e->heightfield));
+  auto back = processing::ReadHeightfield(dir / "h.exr");
+  ASSERT_TRUE(back) << back.error().message();
+  EXPECT_EQ(back->width(), e->heightfield.width());
+  EXPECT_EQ(back->ValidCount(), e->heightfield.ValidCount());
+  EXPECT_NEAR(back->pitch_mm, e->heightfield.pitch_mm, 1e-12);
+  EXPECT_FLOAT_EQ(back->max_height_mm, e->heightfield.max_height_mm);
+  EXPECT_LT(RotationAngle(back->canvas_from_camera, e->heightfield.canvas_from_camera), 1e-9);
+  // A file that is not a heightfield is refused by name.
+  processing::Map3D map = TrueMap((*world)->renderer().RenderTruePoints(), 0.005);
+  ASSERT_TRUE(processing::WriteMap(dir / "map.exr", map));
+  auto wrong = processing::ReadHeightfield(dir / "map.exr");
+  ASSERT_FALSE(wrong);
+  EXPECT_NE(wrong.error().message().find("map.exr"), std::string::npos) << wrong.error().message();
+  ASSERT_TRUE(processing::WriteRelief(dir / "relief.json", *relief));
+  ASSERT_TRUE(processing::WriteHeightfieldFigures(dir / "figures", *e, *relief));
+  for (const char* f : {"heights.png", "threshold.png", "significant.png", "boxes.png", "canvas_mask.png", "gradient.png"}) {
+    EXPECT_TRUE(std::filesystem::exists(dir / "figures" / f)) << f;
+  }
+  // Smaller cells, more boxes.
+  EXPECT_GT(processing::CountBoxes(*relief, 5), processing::CountBoxes(*relief, 20));
+  EXPECT_GT(processing::CountBoxes(*relief, 20), processing::CountBoxes(*relief, 100));
+}
+
+struct Placement {
+  const char* name;
+  double tilt_deg, offset_fraction;
+};
+
+class HeightfieldPlacement : public ::testing::TestWithParam<Placement> {};
+
+TEST_P(HeightfieldPlacement, DISABLED_TiltedAndOffCentreCanvasesAreFound) {
+  SimRigOptions rig = AccuracyRig();
+  rig.placement.tilt_deg = GetParam().tilt_deg;
+  rig.placement.offset_mm = {GetParam().offset_fraction * rig.painting.width_mm, 0};
+  auto world = SimWorld::Create(rig);
+  ASSERT_TRUE(world) << world.error().message();
+  const Map3D map = TrueMap((*world)->renderer().RenderTruePoints(), 0.005);
+  auto e = processing::ExtractHeightfield(map, {});
+  ASSERT_TRUE(e) << e.error().message();
+  auto relief = processing::ClassifyRelief(e->heightfield, {});
+  ASSERT_TRUE(relief) << relief.error().message();
+  const Scores s = Score(*e, *relief, **world);
+  Report(GetParam().name, s, *relief);
+  ExpectGoals(s);
+}
+
+INSTANTIATE_TEST_SUITE_P(Placements, HeightfieldPlacement,
+                         ::testing::Values(Placement{"Centred", 0, 0}, Placement{"Tilted15", 15, 0},
+                                           Placement{"OffCentre20", 0, 0.2}, Placement{"TiltedAndOffCentre", 15, 0.2}),
+                         [](const auto& p) { return std::string(p.param.name); });
+
+TEST(Heightfield, AFlatCanvasHasNoBoxes) {
+  SimRigOptions rig = AccuracyRig();
+  rig.painting.brush_strokes = 0;  // the bare canvas: its weave alone
+  rig.painting.knife_strokes = 0;
+  rig.painting.underpainting_regions = 0;
+  rig.painting.extreme_paint_fraction = 0;
+  auto world = SimWorld::Create(rig);
+  ASSERT_TRUE(world) << world.error().message();
+  auto e = processing::ExtractHeightfield(TrueMap((*world)->renderer().RenderTruePoints(), 0.005), {});
+  ASSERT_TRUE(e) << e.error().message();
+  auto relief = processing::ClassifyRelief(e->heightfield, {});
+  ASSERT_TRUE(relief) << relief.error().message();
+  EXPECT_TRUE(relief->boxes.empty()) << relief->boxes.size() << " boxes; maximum height " << e->heightfield.max_height_mm
+                                      << ", true " << (*world)->painting()->canvas_max_height_mm;
+  EXPECT_GT(e->heightfield.ValidCount(), 0u);
+}
+
+TEST(Heightfield, ACentreOffTheCanvasSeedsNearby) {
+  const SimRigOptions rig = AccuracyRig();
+  auto world = SimWorld::Create(rig);
+  ASSERT_TRUE(world) << world.error().message();
+  Map3D map = TrueMap((*world)->renderer().RenderTruePoints(), 0.005);
+  const int cx = map.width() / 2, cy = map.height() / 2;
+  for (int y = cy - 10; y <= cy + 10; ++y)
+    for (int x = cx - 10; x <= cx + 10; ++x) map.valid(x, y) = 0;
+  auto e = processing::ExtractHeightfield(map, {});
+  ASSERT_TRUE(e) << e.error().message();
+  EXPECT_NE(e->seed, Eigen::Vector2i(cx, cy));
+  EXPECT_LE((e->seed - Eigen::Vector2i(cx, cy)).cwiseAbs().maxCoeff(), 12);
+  EXPECT_TRUE(e->mask(cx, cy)) << "the hole at the centre is inside the canvas";
+}
+
+TEST(Heightfield, AMapWithNoCanvasIsAClearError) {
+  Map3D empty;
+  empty.xyz = Image<float>(64, 48, 3, 0.f);
+  empty.confidence = Image<float>(64, 48, 1, 0.f);
+  empty.valid = Image<uint8_t>(64, 48, 1, uint8_t(0));
+  auto none = processing::ExtractHeightfield(empty, {});
+  ASSERT_FALSE(none);
+  EXPECT_NE(none.error().message().find("no valid point"), std::string::npos) << none.error().message();
+  // Valid points, but rough everywhere: steps of 10 mm between neighbours.
+  Map3D rough = std::move(empty);
+  for (int y = 0; y < 48; ++y)
+    for (int x = 0; x < 64; ++x) {
+      rough.xyz(x, y, 0) = x * 0.1f;
+      rough.xyz(x, y, 1) = y * 0.1f;
+      rough.xyz(x, y, 2) = 400 + float(((uint32_t(x) * 73856093u) ^ (uint32_t(y) * 19349663u)) % 7u) * 10.f;
+      rough.valid(x, y) = 255;
+    }
+  auto no_canvas = processing::ExtractHeightfield(rough, {});
+  ASSERT_FALSE(no_canvas) << "a canvas of " << no_canvas->heightfield.ValidCount() << " texels";
+  EXPECT_NE(no_canvas.error().message().find("canvas"), std::string::npos) << no_canvas.error().message();
+}
+
+TEST(Heightfield, OptionsAreValidated) {
+  processing::CanvasOptions c;
+  c.max_step_mm = 0;
+  EXPECT_EQ(c.Validate().error().key(), "max_step_mm");
+  processing::ReliefOptions r;
+  r.delta0 = 1;
+  EXPECT_EQ(r.Validate().error().key(), "delta0");
+  r = {};
+  r.cell_texels = 1;
+  EXPECT_EQ(r.Validate().error().key(), "cell_texels");
+  r = {};
+  r.margin_texels = -1;
+  EXPECT_EQ(r.Validate().error().key(), "margin_texels");
+}
+
+}  // namespace
+}  // namespace toile::sim
