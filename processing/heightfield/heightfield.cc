@@ -314,37 +314,55 @@ Result<Image<uint8_t>> GrowCanvas(const Map3D& map, const Frame& f, const Canvas
   for (int y = h / 4; y < h - h / 4; ++y)
     for (int x = w / 4; x < w - w / 4; ++x) middle(x, y) = 255;
   const double level = CommonestHeight(map, middle, f);
-  // What stands further from the level than paint can is frame or wall; near it, a sloped
-  // pixel is the wall's foot.
-  Image<uint8_t> near_frame(w, h, 1, uint8_t(0));
-  for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x) {
-      const float v = out.first_heights(x, y);
-      near_frame(x, y) = std::isfinite(v) && std::abs(v - level) > options.max_relief_mm ? 255 : 0;
-    }
-  if (options.wall_reach_px > 0) {
-    cv::Mat m = ToMat(near_frame);
-    const int size = 2 * options.wall_reach_px + 1;
-    cv::dilate(m, m, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(size, size)));
-  }
-  // The wall's foot: pixels near what stands that high that are on a slope on both sides
-  // along an axis (a canvas pixel beside the frame's step is on one side only).
-  wall_foot = Image<uint8_t>(w, h, 1, uint8_t(0));
-  const float wall_slope = float(options.max_wall_slope);
+  // What stands further from the level than paint can is frame or wall.
   const Image<float>& hh = out.first_heights;
+  auto beyond = [&](int x, int y) { return std::isfinite(hh(x, y)) && std::abs(hh(x, y) - level) > options.max_relief_mm; };
+  // A pixel on a slope: on both sides along some axis (a canvas pixel beside the frame's step
+  // is on one side only; a missing neighbour says nothing, the other side decides).
+  const float wall_slope = float(options.max_wall_slope);
+  Image<uint8_t> sloped(w, h, 1, uint8_t(0));
   tbb::parallel_for(1, h - 1, [&](int y) {
     for (int x = 1; x < w - 1; ++x) {
       const float c = hh(x, y);
-      if (!near_frame(x, y) || !std::isfinite(c)) continue;
-      // Per axis the gentler side (a missing neighbour says nothing: the other side decides).
+      if (!std::isfinite(c) || beyond(x, y)) continue;
       constexpr float kNone = std::numeric_limits<float>::infinity();
       auto side = [&](float v) { return std::isfinite(v) ? std::abs(v - c) : kNone; };
       const float along_x = std::min(side(hh(x + 1, y)), side(hh(x - 1, y)));
       const float along_y = std::min(side(hh(x, y + 1)), side(hh(x, y - 1)));
       const float slope = std::max(along_x == kNone ? 0.f : along_x, along_y == kNone ? 0.f : along_y);
-      if (slope > wall_slope) wall_foot(x, y) = 255;
+      if (slope > wall_slope) sloped(x, y) = 255;
     }
   });
+  // The wall's foot: the sloped pixels joined to what stands beyond the paint's reach by a
+  // chain of sloped pixels that goes down towards the canvas's level all the way (paint near
+  // the frame is parted from it by flat canvas; paint against it goes up and down).
+  wall_foot = Image<uint8_t>(w, h, 1, uint8_t(0));
+  {
+    std::deque<Eigen::Vector2i> queue;
+    for (int y = 1; y < h - 1; ++y)
+      for (int x = 1; x < w - 1; ++x) {
+        if (!sloped(x, y)) continue;
+        bool touches = false;
+        for (int dy = -1; dy <= 1 && !touches; ++dy)
+          for (int dx = -1; dx <= 1 && !touches; ++dx) touches = beyond(x + dx, y + dy);
+        if (touches) {
+          wall_foot(x, y) = 255;
+          queue.emplace_back(x, y);
+        }
+      }
+    while (!queue.empty()) {
+      const Eigen::Vector2i p = queue.front();
+      queue.pop_front();
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int x = p.x() + dx, y = p.y() + dy;
+          if (x < 0 || y < 0 || x >= w || y >= h || wall_foot(x, y) || !sloped(x, y)) continue;
+          if (!(std::abs(hh(x, y) - level) < std::abs(hh(p.x(), p.y()) - level))) continue;  // down the ramp only
+          wall_foot(x, y) = 255;
+          queue.emplace_back(x, y);
+        }
+    }
+  }
   candidates = Image<uint8_t>(w, h, 1, uint8_t(0));
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) {
@@ -378,7 +396,6 @@ Status CanvasOptions::Validate() const {
       .Positive("max_step_mm", max_step_mm)
       .Positive("max_relief_mm", max_relief_mm)
       .Positive("max_wall_slope", max_wall_slope)
-      .InRange("wall_reach_px", wall_reach_px, 0, 1000)
       .InRange("erosion_px", erosion_px, 0, 100)
       .InOpenRange("min_canvas_fraction", min_canvas_fraction, 0.0, 1.0)
       .NonNegative("pitch_mm", pitch_mm)

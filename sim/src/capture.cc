@@ -649,17 +649,25 @@ TruePoints CaptureRenderer::RenderTruePoints() const {
       o[2] = float(q.z());
       SurfaceCode code = SurfaceCode::kTarget;
       if (rh.hit.geomID == m.painting_geom) {
-        // The heightfield cell the hit lies in is canvas only if its four texels are: a cell
-        // between a frame texel and a canvas texel is the frame's inner side.
+        // A cell between canvas texels and frame or wall texels is the frame's inner side (or
+        // the frame's outer one) where it rises above its canvas texels: a point at their
+        // level (within 0.05 mm) is the canvas meeting the frame.
         const Eigen::Vector3f t = m.texel_from_rig_rotation * hit.xyz.cast<float>() + m.texel_from_rig_translation;
         const int i0 = std::clamp(int(std::floor(t.x())), 0, p.width() - 1), j0 = std::clamp(int(std::floor(t.y())), 0, p.height() - 1);
         const int i1 = std::min(i0 + 1, p.width() - 1), j1 = std::min(j0 + 1, p.height() - 1);
-        bool frame = false, wall = false;
+        bool frame = false, wall = false, canvas = false;
+        float canvas_top = -std::numeric_limits<float>::infinity();
         for (const auto& [i, j] : {std::pair{i0, j0}, {i1, j0}, {i0, j1}, {i1, j1}}) {
-          frame |= Region(p.region(i, j)) == Region::kFrame;
-          wall |= Region(p.region(i, j)) == Region::kWall;
+          const Region region = Region(p.region(i, j));
+          frame |= region == Region::kFrame;
+          wall |= region == Region::kWall;
+          if (region == Region::kCanvas) {
+            canvas = true;
+            canvas_top = std::max(canvas_top, p.height_mm(i, j));
+          }
         }
-        code = frame ? SurfaceCode::kFrame : wall ? SurfaceCode::kWall : SurfaceCode::kCanvas;
+        const bool at_canvas_level = canvas && t.z() <= canvas_top + 0.05f;
+        code = (frame || wall) && !at_canvas_level ? (frame ? SurfaceCode::kFrame : SurfaceCode::kWall) : SurfaceCode::kCanvas;
       } else if (rh.hit.geomID == m.wall_geom) {
         code = SurfaceCode::kWall;
       }

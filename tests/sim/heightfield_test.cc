@@ -63,7 +63,7 @@ float Bilinear(const Image<float>& image, double x, double y, int c = 0) {
 struct Scores {
   double iou = 0;
   size_t frame_or_wall_kept = 0;
-  double height_rms_um = 0, normal_rms_deg = 0;
+  double height_rms_um = 0, normal_rms_deg = 0, normal_median_deg = 0, normal_p90_deg = 0, height_median_um = 0;
   size_t significant = 0, boxed = 0;
 };
 
@@ -107,6 +107,7 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
   std::vector<Eigen::Vector3d> residuals;  // true x, y and the height difference
   double normal_squares = 0;
   size_t normals = 0;
+  std::vector<double> angles, height_errors;
   for (int j = 0; j < hf.height_texels(); ++j)
     for (int i = 0; i < hf.width(); ++i) {
       if (!hf.valid(i, j)) continue;
@@ -125,6 +126,7 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
                                                  Bilinear(painting.normal, k.x(), k.y(), 2))
                                      .normalized();
       const double angle = std::acos(std::clamp(n.normalized().dot(nt), -1.0, 1.0));
+      angles.push_back(angle * 180 / std::numbers::pi);
       normal_squares += angle * angle;
       ++normals;
     }
@@ -138,7 +140,19 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
   }
   const Eigen::Vector3d plane = a.ldlt().solve(b);
   double squares = 0;
-  for (const auto& q : residuals) squares += std::pow(q.z() - plane.dot(Eigen::Vector3d(1, q.x(), q.y())), 2);
+  for (const auto& q : residuals) {
+    const double d = q.z() - plane.dot(Eigen::Vector3d(1, q.x(), q.y()));
+    squares += d * d;
+    height_errors.push_back(1000 * std::abs(d));
+  }
+  auto quantile = [](std::vector<double>& v, double q) {
+    if (v.empty()) return 0.0;
+    std::nth_element(v.begin(), v.begin() + size_t(q * (v.size() - 1)), v.end());
+    return v[size_t(q * (v.size() - 1))];
+  };
+  s.normal_median_deg = quantile(angles, 0.5);
+  s.normal_p90_deg = quantile(angles, 0.9);
+  s.height_median_um = quantile(height_errors, 0.5);
   s.height_rms_um = residuals.empty() ? 1e9 : 1000 * std::sqrt(squares / double(residuals.size()));
   s.normal_rms_deg = normals ? std::sqrt(normal_squares / double(normals)) * 180 / std::numbers::pi : 1e9;
   // The truth's significant texels (above delta0 of its maximum, small components dropped)
@@ -171,9 +185,11 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
 }
 
 void Report(const char* what, const Scores& s, const processing::Relief& relief) {
-  std::printf("%s: mask IoU %.5f, frame or wall pixels kept %zu, heightfield RMS %.2f um, normals RMS %.2f deg, "
-              "significant texels boxed %zu of %zu; boxes for n = 5, 10, 20, 50, 100:",
-              what, s.iou, s.frame_or_wall_kept, s.height_rms_um, s.normal_rms_deg, s.boxed, s.significant);
+  std::printf("%s: mask IoU %.5f, frame or wall pixels kept %zu, heightfield RMS %.2f um (median %.2f), normals RMS "
+              "%.2f deg (median %.2f, 90th percentile %.2f), significant texels boxed %zu of %zu; boxes for n = 5, 10, "
+              "20, 50, 100:",
+              what, s.iou, s.frame_or_wall_kept, s.height_rms_um, s.height_median_um, s.normal_rms_deg,
+              s.normal_median_deg, s.normal_p90_deg, s.boxed, s.significant);
   for (int n : {5, 10, 20, 50, 100}) std::printf(" %zu", processing::CountBoxes(relief, n));
   std::printf("\n");
 }

@@ -23,8 +23,7 @@ struct CanvasOptions {
   // step test alone would climb; its foot, sloped and near what stands this high, is cut off
   // from the grown region.
   double max_relief_mm = 5.0;
-  double max_wall_slope = 0.05;  // mm per pixel: steeper pixels near the frame are its wall
-  int wall_reach_px = 16;        // how near the frame that is
+  double max_wall_slope = 0.08;  // mm per pixel, on both sides: a slope
   int erosion_px = 0;            // the mask's edge pixels removed after growing
   double min_canvas_fraction = 0.02;  // of the map's valid points: a smaller region is no canvas
   double pitch_mm = 0;           // the heightfield's grid; 0: the map's own (median neighbour spacing)
@@ -37,7 +36,6 @@ struct CanvasOptions {
     v("max_step_mm", max_step_mm);
     v("max_relief_mm", max_relief_mm);
     v("max_wall_slope", max_wall_slope);
-    v("wall_reach_px", wall_reach_px);
     v("erosion_px", erosion_px);
     v("min_canvas_fraction", min_canvas_fraction);
     v("pitch_mm", pitch_mm);
