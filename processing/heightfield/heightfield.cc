@@ -169,13 +169,18 @@ Image<uint8_t> FillHoles(const Image<uint8_t>& region) {
 
 // The commonest height (5 um bins) of the canvas points: the bare or thinly painted canvas.
 double CommonestHeight(const Map3D& map, const Image<uint8_t>& mask, const Frame& f) {
+  // A regular subsample of at most about a million points is plenty for a histogram.
+  const size_t pixels = size_t(map.width()) * map.height();
+  const int stride = std::max(1, int(std::sqrt(double(pixels) / 1e6)));
   std::vector<float> heights;
-  for (int y = 0; y < map.height(); ++y)
-    for (int x = 0; x < map.width(); ++x)
+  for (int y = 0; y < map.height(); y += stride)
+    for (int x = 0; x < map.width(); x += stride)
       if (mask(x, y) && map.valid(x, y)) heights.push_back(float(f.Height(map.xyz.view().pixel(x, y))));
   if (heights.empty()) return 0;
-  std::sort(heights.begin(), heights.end());
-  const float lo = heights[heights.size() / 100], hi = heights[heights.size() * 99 / 100];
+  std::nth_element(heights.begin(), heights.begin() + heights.size() / 100, heights.end());
+  const float lo = heights[heights.size() / 100];
+  std::nth_element(heights.begin(), heights.begin() + heights.size() * 99 / 100, heights.end());
+  const float hi = heights[heights.size() * 99 / 100];
   constexpr double kBin = 0.005;
   const int bins = std::max(1, int(std::ceil((hi - lo) / kBin)) + 1);
   std::vector<int> count(bins, 0);

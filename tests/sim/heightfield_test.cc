@@ -64,6 +64,9 @@ struct Scores {
   double iou = 0;
   size_t frame_or_wall_kept = 0;
   double height_rms_um = 0, normal_rms_deg = 0, normal_median_deg = 0, normal_p90_deg = 0, height_median_um = 0;
+  // The same away from the truth's steep relief (texels whose 3 x 3 truth neighbourhood spans
+  // more than 0.3 mm), where two samplings of a step cannot agree.
+  double smooth_height_rms_um = 0, smooth_normal_rms_deg = 0, smooth_fraction = 0;
   size_t significant = 0, boxed = 0;
 };
 
@@ -108,6 +111,7 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
   double normal_squares = 0;
   size_t normals = 0;
   std::vector<double> angles, height_errors;
+  std::vector<bool> smooth;
   for (int j = 0; j < hf.height_texels(); ++j)
     for (int i = 0; i < hf.width(); ++i) {
       if (!hf.valid(i, j)) continue;
@@ -120,6 +124,14 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
         continue;
       }
       residuals.emplace_back(t.x(), t.y(), t.z() - Bilinear(painting.height_mm, k.x(), k.y()));
+      float lo = 1e30f, hi = -1e30f;
+      for (int dj = -1; dj <= 1; ++dj)
+        for (int di = -1; di <= 1; ++di) {
+          const float v = painting.height_mm(std::clamp(ki + di, 0, painting.width() - 1), std::clamp(kj + dj, 0, painting.height() - 1));
+          lo = std::min(lo, v);
+          hi = std::max(hi, v);
+        }
+      smooth.push_back(hi - lo <= 0.3f);
       const Eigen::Vector3d n = rotation * Eigen::Vector3d(hf.normal(i, j, 0), hf.normal(i, j, 1), hf.normal(i, j, 2));
       const Eigen::Vector3d nt = Eigen::Vector3d(Bilinear(painting.normal, k.x(), k.y(), 0),
                                                  Bilinear(painting.normal, k.x(), k.y(), 1),
@@ -139,12 +151,22 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
     b += row * q.z();
   }
   const Eigen::Vector3d plane = a.ldlt().solve(b);
-  double squares = 0;
-  for (const auto& q : residuals) {
+  double squares = 0, smooth_squares = 0, smooth_angles = 0;
+  size_t smooth_count = 0;
+  for (size_t k = 0; k < residuals.size(); ++k) {
+    const auto& q = residuals[k];
     const double d = q.z() - plane.dot(Eigen::Vector3d(1, q.x(), q.y()));
     squares += d * d;
     height_errors.push_back(1000 * std::abs(d));
+    if (smooth[k]) {
+      smooth_squares += d * d;
+      smooth_angles += angles[k] * angles[k];
+      ++smooth_count;
+    }
   }
+  s.smooth_fraction = residuals.empty() ? 0 : double(smooth_count) / double(residuals.size());
+  s.smooth_height_rms_um = smooth_count ? 1000 * std::sqrt(smooth_squares / double(smooth_count)) : 1e9;
+  s.smooth_normal_rms_deg = smooth_count ? std::sqrt(smooth_angles / double(smooth_count)) : 1e9;
   auto quantile = [](std::vector<double>& v, double q) {
     if (v.empty()) return 0.0;
     std::nth_element(v.begin(), v.begin() + size_t(q * (v.size() - 1)), v.end());
@@ -188,10 +210,12 @@ void Report(const char* what, const Scores& s, const processing::Relief& relief)
   std::printf("%s: mask IoU %.5f, frame or wall pixels kept %zu, heightfield RMS %.2f um (median %.2f), normals RMS "
               "%.2f deg (median %.2f, 90th percentile %.2f), significant texels boxed %zu of %zu; boxes for n = 5, 10, "
               "20, 50, 100:",
+              
               what, s.iou, s.frame_or_wall_kept, s.height_rms_um, s.height_median_um, s.normal_rms_deg,
               s.normal_median_deg, s.normal_p90_deg, s.boxed, s.significant);
   for (int n : {5, 10, 20, 50, 100}) std::printf(" %zu", processing::CountBoxes(relief, n));
-  std::printf("\n");
+  std::printf("\n  away from steep relief (%.1f %% of the texels): heightfield RMS %.2f um, normals RMS %.2f deg\n",
+              100 * s.smooth_fraction, s.smooth_height_rms_um, s.smooth_normal_rms_deg);
 }
 
 void ExpectGoals(const Scores& s) {
