@@ -401,6 +401,7 @@ Status CanvasOptions::Validate() const {
       .Positive("max_step_mm", max_step_mm)
       .Positive("max_relief_mm", max_relief_mm)
       .Positive("max_wall_slope", max_wall_slope)
+      .NonNegative("edge_rise_mm", edge_rise_mm)
       .InRange("erosion_px", erosion_px, 0, 100)
       .InOpenRange("min_canvas_fraction", min_canvas_fraction, 0.0, 1.0)
       .NonNegative("pitch_mm", pitch_mm)
@@ -450,6 +451,25 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
             const int px = x + d[0], py = y + d[1];
             if (before(px, py) && std::abs(out.first_heights(px, py) - v) <= continuity) {
               mask(x, y) = 255;
+              break;
+            }
+          }
+        }
+    }
+    // The last pixel before a wall that rises from it is the wall's first when it already
+    // stands above the canvas behind it.
+    {
+      const Image<uint8_t> before = mask.Clone();
+      const float rise = float(options.edge_rise_mm);
+      static constexpr int kSteps[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
+      for (int y = 1; y < h - 1; ++y)
+        for (int x = 1; x < w - 1; ++x) {
+          if (!before(x, y)) continue;
+          for (const auto& d : kSteps) {
+            const int wx = x + d[0], wy = y + d[1], bx = x - d[0], by = y - d[1];
+            if (wall_foot(wx, wy) && before(bx, by) &&
+                out.first_heights(x, y) - out.first_heights(bx, by) > rise) {
+              mask(x, y) = 0;
               break;
             }
           }

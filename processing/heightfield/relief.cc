@@ -64,6 +64,7 @@ Status ReliefOptions::Validate() const {
       .InRange("cell_texels", cell_texels, 2, 1 << 16)
       .NonNegative("min_component_texels", min_component_texels)
       .InRange("margin_texels", margin_texels, 0, 64)
+      .NonNegative("margin_mm", margin_mm)
       .Done();
 }
 
@@ -90,7 +91,28 @@ Result<Relief> ClassifyRelief(const Heightfield& hf, const ReliefOptions& option
         }
       }
   }
-  const Image<uint8_t> grown = Grown(r.significant, options.margin_texels);
+  // Hysteresis: the components above bump - margin that hold significant relief, then the
+  // spatial margin.
+  {
+    Image<uint8_t> low(w, h, 1, uint8_t(0));
+    for (int j = 0; j < h; ++j)
+      for (int i = 0; i < w; ++i)
+        low(i, j) = hf.valid(i, j) && hf.height(i, j) > r.bump_plane_mm - float(options.margin_mm) ? 255 : 0;
+    cv::Mat labels;
+    const int count = cv::connectedComponents(ToMat(low), labels, 8, CV_32S);
+    std::vector<uint8_t> holds(size_t(count), 0);
+    for (int j = 0; j < h; ++j)
+      for (int i = 0; i < w; ++i)
+        if (r.significant(i, j)) holds[size_t(labels.at<int>(j, i))] = 1;
+    r.boxed = Image<uint8_t>(w, h, 1, uint8_t(0));
+    for (int j = 0; j < h; ++j)
+      for (int i = 0; i < w; ++i) {
+        const int label = labels.at<int>(j, i);
+        r.boxed(i, j) = label > 0 && holds[size_t(label)] ? 255 : 0;
+      }
+    r.boxed = Grown(r.boxed, options.margin_texels);
+  }
+  const Image<uint8_t>& grown = r.boxed;
   const int n = options.cell_texels;
   for (int v = 0; v < h; v += n)
     for (int u = 0; u < w; u += n) {
@@ -117,7 +139,7 @@ Result<Relief> ClassifyRelief(const Heightfield& hf, const ReliefOptions& option
 }
 
 size_t CountBoxes(const Relief& relief, int cell_texels) {
-  const Image<uint8_t> grown = Grown(relief.significant, relief.options.margin_texels);
+  const Image<uint8_t>& grown = relief.boxed;
   size_t count = 0;
   for (int v = 0; v < grown.height(); v += cell_texels)
     for (int u = 0; u < grown.width(); u += cell_texels) count += CellHolds(grown, u, v, cell_texels);
@@ -133,6 +155,7 @@ Status WriteRelief(const std::filesystem::path& path, const Relief& relief) {
   doc["cell_texels"] = relief.options.cell_texels;
   doc["min_component_texels"] = relief.options.min_component_texels;
   doc["margin_texels"] = relief.options.margin_texels;
+  doc["margin_mm"] = relief.options.margin_mm;
   doc["bump_plane_mm"] = relief.bump_plane_mm;
   nlohmann::json boxes = nlohmann::json::array();
   for (const ReliefBox& b : relief.boxes) {

@@ -13,6 +13,7 @@
 
 #include "../core/test_dir.h"
 #include "sim_test_util.h"
+#include "toile/core/heightfield.h"
 #include "toile/core/image_io.h"
 #include "toile/processing/heightfield/relief.h"
 #include "toile/processing/structured_light/scan_decode.h"
@@ -103,7 +104,6 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
   const auto& r = world.renderer();
   const Rigid3<frame::Canvas, frame::Camera> true_canvas_from_camera = r.rig_from_canvas().Inverse() * r.rig_from_camera();
   const Rigid3<frame::Canvas, frame::Canvas> true_from_ours = true_canvas_from_camera * hf.canvas_from_camera.Inverse();
-  const Eigen::Matrix3d rotation = true_from_ours.rotation_matrix();
   auto true_texel = [&](const Eigen::Vector3d& t) {
     return Eigen::Vector2d(t.x() / painting.pitch_mm + painting.canvas_x0, t.y() / painting.pitch_mm + painting.canvas_y0);
   };
@@ -112,6 +112,8 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
   size_t normals = 0;
   std::vector<double> angles, height_errors;
   std::vector<bool> smooth;
+  Image<float> truth_on_grid(hf.width(), hf.height_texels(), 1, std::numeric_limits<float>::quiet_NaN());
+  std::vector<std::pair<int, int>> texels;
   for (int j = 0; j < hf.height_texels(); ++j)
     for (int i = 0; i < hf.width(); ++i) {
       if (!hf.valid(i, j)) continue;
@@ -132,16 +134,20 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
           hi = std::max(hi, v);
         }
       smooth.push_back(hi - lo <= 0.3f);
-      const Eigen::Vector3d n = rotation * Eigen::Vector3d(hf.normal(i, j, 0), hf.normal(i, j, 1), hf.normal(i, j, 2));
-      const Eigen::Vector3d nt = Eigen::Vector3d(Bilinear(painting.normal, k.x(), k.y(), 0),
-                                                 Bilinear(painting.normal, k.x(), k.y(), 1),
-                                                 Bilinear(painting.normal, k.x(), k.y(), 2))
-                                     .normalized();
-      const double angle = std::acos(std::clamp(n.normalized().dot(nt), -1.0, 1.0));
-      angles.push_back(angle * 180 / std::numbers::pi);
-      normal_squares += angle * angle;
-      ++normals;
+      truth_on_grid(i, j) = Bilinear(painting.height_mm, k.x(), k.y());
+      texels.emplace_back(i, j);
     }
+  // Normals against those of the true heights sampled on our grid (the truth's own grid, at
+  // another pitch and phase, samples relief as fine as the weave differently).
+  const Image<float> true_normals = NormalsFromHeights(truth_on_grid.view(), hf.pitch_mm);
+  for (const auto& [i, j] : texels) {
+    const Eigen::Vector3d n(hf.normal(i, j, 0), hf.normal(i, j, 1), hf.normal(i, j, 2));
+    const Eigen::Vector3d nt(true_normals(i, j, 0), true_normals(i, j, 1), true_normals(i, j, 2));
+    const double angle = std::acos(std::clamp(n.normalized().dot(nt.normalized()), -1.0, 1.0));
+    angles.push_back(angle * 180 / std::numbers::pi);
+    normal_squares += angle * angle;
+    ++normals;
+  }
   // The best plane through the residuals (offset and tilt), then the RMS about it.
   Eigen::Matrix3d a = Eigen::Matrix3d::Zero();
   Eigen::Vector3d b = Eigen::Vector3d::Zero();
@@ -202,6 +208,10 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
       if (oi < 0 || oj < 0 || oi >= hf.width() || oj >= hf.height_texels() || !hf.valid(oi, oj)) continue;
       ++s.significant;
       s.boxed += boxed(oi, oj);
+      if (!boxed(oi, oj) && std::getenv("TOILE_HEIGHTFIELD_DEBUG") && s.significant - s.boxed < 6) {
+        std::printf("unboxed truth texel (%d, %d) h %.3f -> ours (%d, %d) of %dx%d h %.3f, bump %.3f\n", i, j, h, oi, oj,
+                    hf.width(), hf.height_texels(), hf.height(oi, oj), relief.bump_plane_mm);
+      }
     }
   return s;
 }
@@ -298,7 +308,7 @@ TEST_P(HeightfieldPlacement, DISABLED_TiltedAndOffCentreCanvasesAreFound) {
   rig.placement.offset_mm = {GetParam().offset_fraction * rig.painting.width_mm, 0};
   auto world = SimWorld::Create(rig);
   ASSERT_TRUE(world) << world.error().message();
-  const Map3D map = TrueMap((*world)->renderer().RenderTruePoints(), 0.005);
+  const Map3D map = TrueMap((*world)->renderer().RenderTruePoints(), std::getenv("SIGMA") ? std::atof(std::getenv("SIGMA")) : 0.005);
   auto e = processing::ExtractHeightfield(map, {});
   ASSERT_TRUE(e) << e.error().message();
   auto relief = processing::ClassifyRelief(e->heightfield, {});

@@ -24,6 +24,7 @@ struct CanvasOptions {
   // from the grown region.
   double max_relief_mm = 5.0;
   double max_wall_slope = 0.08;  // mm per pixel, on both sides: a slope
+  double edge_rise_mm = 0.02;    // a pixel beside a wall's foot this far above the canvas behind it is the wall's
   int erosion_px = 0;            // the mask's edge pixels removed after growing
   double min_canvas_fraction = 0.02;  // of the map's valid points: a smaller region is no canvas
   double pitch_mm = 0;           // the heightfield's grid; 0: the map's own (median neighbour spacing)
@@ -36,6 +37,7 @@ struct CanvasOptions {
     v("max_step_mm", max_step_mm);
     v("max_relief_mm", max_relief_mm);
     v("max_wall_slope", max_wall_slope);
+    v("edge_rise_mm", edge_rise_mm);
     v("erosion_px", erosion_px);
     v("min_canvas_fraction", min_canvas_fraction);
     v("pitch_mm", pitch_mm);

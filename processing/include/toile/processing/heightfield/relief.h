@@ -17,6 +17,9 @@ struct ReliefOptions {
   int cell_texels = 20;           // n
   int min_component_texels = 8;   // smaller significant components are noise
   int margin_texels = 1;          // significant relief grown by this before the cells are chosen
+  // and down to this below the bump plane around it (hysteresis), so that noise at the plane's
+  // level does not leave relief out of the boxes
+  double margin_mm = 0.02;
 
   template <typename V>
   void Fields(V& v) {
@@ -25,6 +28,7 @@ struct ReliefOptions {
     v("cell_texels", cell_texels);
     v("min_component_texels", min_component_texels);
     v("margin_texels", margin_texels);
+    v("margin_mm", margin_mm);
   }
   Status Validate() const;
 };
@@ -44,6 +48,7 @@ struct Relief {
   float bump_plane_mm = 0;     // delta0 x the maximum height, at least min_relief_mm
   Image<uint8_t> above;        // 255 where h > bump_plane_mm
   Image<uint8_t> significant;  // `above` without its small components
+  Image<uint8_t> boxed;        // what the boxes must hold: significant, with its margins
   std::vector<ReliefBox> boxes;
 };
 
