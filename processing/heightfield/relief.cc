@@ -91,19 +91,22 @@ Result<Relief> ClassifyRelief(const Heightfield& hf, const ReliefOptions& option
         }
       }
   }
-  // Hysteresis: the components above bump - margin that hold significant relief, then the
-  // spatial margin.
+  // Hysteresis: the components above bump - margin that reach above the bump plane and are not
+  // small (relief whose peaks the scan's noise or resampling brought just under the plane is
+  // still relief), then the spatial margin.
   {
     Image<uint8_t> low(w, h, 1, uint8_t(0));
     for (int j = 0; j < h; ++j)
       for (int i = 0; i < w; ++i)
         low(i, j) = hf.valid(i, j) && hf.height(i, j) > r.bump_plane_mm - float(options.margin_mm) ? 255 : 0;
-    cv::Mat labels;
-    const int count = cv::connectedComponents(ToMat(low), labels, 8, CV_32S);
+    cv::Mat labels, stats, centroids;
+    const int count = cv::connectedComponentsWithStats(ToMat(low), labels, stats, centroids, 8, CV_32S);
     std::vector<uint8_t> holds(size_t(count), 0);
     for (int j = 0; j < h; ++j)
-      for (int i = 0; i < w; ++i)
-        if (r.significant(i, j)) holds[size_t(labels.at<int>(j, i))] = 1;
+      for (int i = 0; i < w; ++i) {
+        const int label = labels.at<int>(j, i);
+        if (r.above(i, j) && stats.at<int>(label, cv::CC_STAT_AREA) >= options.min_component_texels) holds[size_t(label)] = 1;
+      }
     r.boxed = Image<uint8_t>(w, h, 1, uint8_t(0));
     for (int j = 0; j < h; ++j)
       for (int i = 0; i < w; ++i) {

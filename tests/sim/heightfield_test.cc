@@ -208,10 +208,6 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
       if (oi < 0 || oj < 0 || oi >= hf.width() || oj >= hf.height_texels() || !hf.valid(oi, oj)) continue;
       ++s.significant;
       s.boxed += boxed(oi, oj);
-      if (!boxed(oi, oj) && std::getenv("TOILE_HEIGHTFIELD_DEBUG") && s.significant - s.boxed < 6) {
-        std::printf("unboxed truth texel (%d, %d) h %.3f -> ours (%d, %d) of %dx%d h %.3f, bump %.3f\n", i, j, h, oi, oj,
-                    hf.width(), hf.height_texels(), hf.height(oi, oj), relief.bump_plane_mm);
-      }
     }
   return s;
 }
