@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The toile tool end to end on the small simulated rig: scan, decode, compare with the truth;
-# and a bad configuration refused with its key and line. Usage: cli_test.sh TOILE SOURCE_DIR
+# The toile tool end to end on the small simulated rig: scan, decode, compare with the truth,
+# heightfield; and bad input refused by name (a configuration key and its line, a file). Usage: cli_test.sh TOILE SOURCE_DIR
 set -euo pipefail
 toile=$1
 source_dir=$2
@@ -16,6 +16,22 @@ grep -q '^valid: ' "$work/compare.log"
 for f in map.exr map.ply figures/depth.png figures/flags.png session/journal.jsonl session/truth/preview.png; do
   [[ -s "$work/$f" ]] || { echo "missing $f"; exit 1; }
 done
+
+# The heightfield of that map, with its figures; a file that is not a 3D map is refused by name.
+"$toile" heightfield "$work/map.exr" --out "$work/copy" --figures "$work/hf-figures" | tee "$work/heightfield.log"
+grep -q '^boxes: ' "$work/heightfield.log"
+for f in copy/heightfield.exr copy/relief.json copy/canvas_mask.png hf-figures/boxes.png hf-figures/heights.png; do
+  [[ -s "$work/$f" ]] || { echo "missing $f"; exit 1; }
+done
+if "$toile" heightfield "$work/copy/heightfield.exr" --out "$work/copy2" 2> "$work/hf-bad.log"; then
+  echo "a heightfield was taken for a 3D map"; exit 1
+fi
+grep -q "heightfield.exr" "$work/hf-bad.log" || { cat "$work/hf-bad.log"; exit 1; }
+printf 'relief:\n  delta0: 1.5\n' > "$work/hf-bad.yaml"
+if "$toile" heightfield "$work/map.exr" --out "$work/copy3" --options "$work/hf-bad.yaml" 2> "$work/hf-bad2.log"; then
+  echo "delta0 = 1.5 was accepted"; exit 1
+fi
+grep -q "relief.delta0" "$work/hf-bad2.log" || { cat "$work/hf-bad2.log"; exit 1; }
 
 # A misspelt key: refused, naming the key and its line.
 printf 'camera:\n  sensor:\n    bit_dept: 12\n' > "$work/bad.yaml"
