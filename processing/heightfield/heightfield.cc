@@ -20,6 +20,7 @@ namespace toile::processing {
 namespace {
 
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+constexpr int kFourNeighbours[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
 
 // A plane through `centre` with axes X, Y in it and Z its normal, towards the camera.
 struct Frame {
@@ -140,8 +141,7 @@ size_t FloodFill(Image<uint8_t>& out, Eigen::Vector2i seed, Ok ok) {
     const Eigen::Vector2i p = queue.front();
     queue.pop_front();
     ++n;
-    static constexpr int kSteps[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
-    for (const auto& s : kSteps) {
+    for (const auto& s : kFourNeighbours) {
       const int x = p.x() + s[0], y = p.y() + s[1];
       if (x < 0 || y < 0 || x >= w || y >= h || out(x, y) || !ok(x, y)) continue;
       out(x, y) = 255;
@@ -388,6 +388,46 @@ Result<Image<uint8_t>> GrowCanvas(const Map3D& map, const Frame& f, const Canvas
   return region;
 }
 
+// The canvas mask from the grown region: its holes filled, the wall's foot cut off, the pixel
+// before a wall that already rises from the canvas cut off too, and the region grown back (two
+// pixels at most) onto the candidates that continue it without a slope, since the Sobel of the
+// last canvas pixels straddles the frame's step.
+Image<uint8_t> CanvasMask(const Image<uint8_t>& region, const Image<uint8_t>& wall_foot, const Image<uint8_t>& candidates,
+                          const Image<float>& heights, const CanvasOptions& options) {
+  const int w = region.width(), h = region.height();
+  Image<uint8_t> mask = FillHoles(region);
+  for (size_t i = 0; i < mask.size(); ++i) mask.values()[i] = wall_foot.values()[i] ? 0 : mask.values()[i];
+  const float continuity = float(options.max_wall_slope);
+  for (int step = 0; step < 2; ++step) {
+    const Image<uint8_t> before = mask.Clone();
+    for (int y = 1; y < h - 1; ++y)
+      for (int x = 1; x < w - 1; ++x) {
+        if (before(x, y) || !candidates(x, y)) continue;
+        for (const auto& d : kFourNeighbours) {
+          const int px = x + d[0], py = y + d[1];
+          if (before(px, py) && std::abs(heights(px, py) - heights(x, y)) <= continuity) {
+            mask(x, y) = 255;
+            break;
+          }
+        }
+      }
+  }
+  const Image<uint8_t> before = mask.Clone();
+  const float rise = float(options.edge_rise_mm);
+  for (int y = 1; y < h - 1; ++y)
+    for (int x = 1; x < w - 1; ++x) {
+      if (!before(x, y)) continue;
+      for (const auto& d : kFourNeighbours) {
+        const int wx = x + d[0], wy = y + d[1], bx = x - d[0], by = y - d[1];
+        if (wall_foot(wx, wy) && before(bx, by) && heights(x, y) - heights(bx, by) > rise) {
+          mask(x, y) = 0;
+          break;
+        }
+      }
+    }
+  return mask;
+}
+
 }  // namespace
 
 size_t Heightfield::ValidCount() const {
@@ -435,46 +475,7 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
                        "valid ones (min_canvas_fraction {})",
                        out.seed.x(), out.seed.y(), grown, 100.0 * grown / valid_count, options.min_canvas_fraction);
     }
-    Image<uint8_t> mask = FillHoles(*region);
-    for (size_t i = 0; i < mask.size(); ++i) mask.values()[i] = wall_foot.values()[i] ? 0 : mask.values()[i];
-    // Back out to the edge (the Sobel of the last canvas pixels straddles the frame's step): a
-    // candidate joins where it continues a region pixel beside it without a slope.
-    const float continuity = float(options.max_wall_slope);
-    for (int step = 0; step < 2; ++step) {
-      Image<uint8_t> before = mask.Clone();
-      for (int y = 1; y < h - 1; ++y)
-        for (int x = 1; x < w - 1; ++x) {
-          if (before(x, y) || !candidates(x, y)) continue;
-          const float v = out.first_heights(x, y);
-          static constexpr int kSteps[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
-          for (const auto& d : kSteps) {
-            const int px = x + d[0], py = y + d[1];
-            if (before(px, py) && std::abs(out.first_heights(px, py) - v) <= continuity) {
-              mask(x, y) = 255;
-              break;
-            }
-          }
-        }
-    }
-    // The last pixel before a wall that rises from it is the wall's first when it already
-    // stands above the canvas behind it.
-    {
-      const Image<uint8_t> before = mask.Clone();
-      const float rise = float(options.edge_rise_mm);
-      static constexpr int kSteps[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
-      for (int y = 1; y < h - 1; ++y)
-        for (int x = 1; x < w - 1; ++x) {
-          if (!before(x, y)) continue;
-          for (const auto& d : kSteps) {
-            const int wx = x + d[0], wy = y + d[1], bx = x - d[0], by = y - d[1];
-            if (wall_foot(wx, wy) && before(bx, by) &&
-                out.first_heights(x, y) - out.first_heights(bx, by) > rise) {
-              mask(x, y) = 0;
-              break;
-            }
-          }
-        }
-    }
+    Image<uint8_t> mask = CanvasMask(*region, wall_foot, candidates, out.first_heights, options);
     size_t changed = 0;
     if (!out.mask.empty())
       for (size_t i = 0; i < mask.size(); ++i) changed += (mask.values()[i] != 0) != (out.mask.values()[i] != 0);

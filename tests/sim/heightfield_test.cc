@@ -304,7 +304,7 @@ TEST_P(HeightfieldPlacement, DISABLED_TiltedAndOffCentreCanvasesAreFound) {
   rig.placement.offset_mm = {GetParam().offset_fraction * rig.painting.width_mm, 0};
   auto world = SimWorld::Create(rig);
   ASSERT_TRUE(world) << world.error().message();
-  const Map3D map = TrueMap((*world)->renderer().RenderTruePoints(), std::getenv("SIGMA") ? std::atof(std::getenv("SIGMA")) : 0.005);
+  const Map3D map = TrueMap((*world)->renderer().RenderTruePoints(), 0.005);
   auto e = processing::ExtractHeightfield(map, {});
   ASSERT_TRUE(e) << e.error().message();
   auto relief = processing::ClassifyRelief(e->heightfield, {});
