@@ -89,7 +89,10 @@ void BrushStroke(Canvas& c, Random& rng, uint16_t material, double thickness_mm,
     pts[s] = (1 - t) * (1 - t) * start + 2 * (1 - t) * t * control + t * t * end;
   }
   const double half = 0.5 * width_mm;
-  const double groove_period = width_mm / rng.Uniform(4, 8);
+  // Bristle grooves, 4 to 8 across the stroke, but no finer than 8 texels a period: the truth
+  // grid must sample the relief it holds (finer grooves alias, and no scan at this pitch could
+  // measure them either).
+  const double groove_period = std::max(width_mm / rng.Uniform(4, 8), 8 * pitch);
   const double groove_phase = rng.Uniform(0, 2 * kPi);
   // Per stroke: the nearest distance and position along the stroke, texel by texel.
   const int bx0 = std::max(c.x0, int(std::floor((std::min({start.x(), end.x(), control.x()}) - half) / pitch)));
