@@ -151,8 +151,9 @@ size_t FloodFill(Image<uint8_t>& out, Eigen::Vector2i seed, Ok ok) {
   return n;
 }
 
-// The region with its holes: everything that the image border cannot reach without crossing it.
-Image<uint8_t> FillHoles(const Image<uint8_t>& region) {
+// The region with its holes: everything that the image border, or a pixel of `outside_seeds`,
+// cannot reach without crossing it.
+Image<uint8_t> FillHoles(const Image<uint8_t>& region, const Image<uint8_t>& outside_seeds) {
   const int w = region.width(), h = region.height();
   Image<uint8_t> outside(w, h, 1, uint8_t(0));
   auto free = [&](int x, int y) { return region(x, y) == 0; };
@@ -162,6 +163,9 @@ Image<uint8_t> FillHoles(const Image<uint8_t>& region) {
   for (int y = 0; y < h; ++y)
     for (int x : {0, w - 1})
       if (free(x, y) && !outside(x, y)) FloodFill(outside, {x, y}, free);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      if (outside_seeds(x, y) && free(x, y) && !outside(x, y)) FloodFill(outside, {x, y}, free);
   Image<uint8_t> filled(w, h, 1, uint8_t(0));
   for (size_t i = 0; i < filled.size(); ++i) filled.values()[i] = outside.values()[i] ? 0 : 255;
   return filled;
@@ -395,8 +399,11 @@ Result<Image<uint8_t>> GrowCanvas(const Map3D& map, const Frame& f, const Canvas
 Image<uint8_t> CanvasMask(const Image<uint8_t>& region, const Image<uint8_t>& wall_foot, const Image<uint8_t>& candidates,
                           const Image<float>& heights, const CanvasOptions& options) {
   const int w = region.width(), h = region.height();
-  Image<uint8_t> mask = FillHoles(region);
-  for (size_t i = 0; i < mask.size(); ++i) mask.values()[i] = wall_foot.values()[i] ? 0 : mask.values()[i];
+  // The wall's foot out first, so that holes opening onto it (the decoder's refused pixels at
+  // the frame's edge) are not taken for the canvas's.
+  Image<uint8_t> trimmed = region.Clone();
+  for (size_t i = 0; i < trimmed.size(); ++i) trimmed.values()[i] = wall_foot.values()[i] ? 0 : trimmed.values()[i];
+  Image<uint8_t> mask = FillHoles(trimmed, wall_foot);
   const float continuity = float(options.max_wall_slope);
   for (int step = 0; step < 2; ++step) {
     const Image<uint8_t> before = mask.Clone();
