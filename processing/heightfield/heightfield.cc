@@ -335,9 +335,15 @@ Result<Image<uint8_t>> GrowCanvas(const Map3D& map, const Frame& f, const Canvas
       const float c = hh(x, y);
       if (!std::isfinite(c) || beyond(x, y)) continue;
       constexpr float kNone = std::numeric_limits<float>::infinity();
+      // With both neighbours of an axis missing (the decoder refuses rows of a wall's ramp),
+      // the next ones on both sides say it: half their differences.
       auto side = [&](float v) { return std::isfinite(v) ? std::abs(v - c) : kNone; };
-      const float along_x = std::min(side(hh(x + 1, y)), side(hh(x - 1, y)));
-      const float along_y = std::min(side(hh(x, y + 1)), side(hh(x, y - 1)));
+      auto axis = [&](int dx, int dy) {
+        const float near = std::min(side(hh(x + dx, y + dy)), side(hh(x - dx, y - dy)));
+        if (near != kNone || x < 2 || y < 2 || x + 2 >= w || y + 2 >= h) return near;
+        return std::min(side(hh(x + 2 * dx, y + 2 * dy)), side(hh(x - 2 * dx, y - 2 * dy))) / 2;
+      };
+      const float along_x = axis(1, 0), along_y = axis(0, 1);
       const float slope = std::max(along_x == kNone ? 0.f : along_x, along_y == kNone ? 0.f : along_y);
       if (slope > wall_slope) sloped(x, y) = 255;
     }
@@ -351,9 +357,12 @@ Result<Image<uint8_t>> GrowCanvas(const Map3D& map, const Frame& f, const Canvas
     for (int y = 1; y < h - 1; ++y)
       for (int x = 1; x < w - 1; ++x) {
         if (!sloped(x, y)) continue;
-        bool touches = false;
-        for (int dy = -1; dy <= 1 && !touches; ++dy)
-          for (int dx = -1; dx <= 1 && !touches; ++dx) touches = beyond(x + dx, y + dy);
+        bool touches = false;  // within two pixels: across a refused row
+        for (int dy = -2; dy <= 2 && !touches; ++dy)
+          for (int dx = -2; dx <= 2 && !touches; ++dx) {
+            const int xx = x + dx, yy = y + dy;
+            touches = xx >= 0 && yy >= 0 && xx < w && yy < h && beyond(xx, yy);
+          }
         if (touches) {
           wall_foot(x, y) = 255;
           queue.emplace_back(x, y);
