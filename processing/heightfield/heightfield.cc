@@ -26,7 +26,6 @@ constexpr int kFourNeighbours[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
 struct Frame {
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();
   Eigen::Matrix3d axes = Eigen::Matrix3d::Identity();  // columns X, Y, Z
-  Eigen::Vector3d spread = Eigen::Vector3d::Zero();    // variances along X, Y, Z
   size_t points = 0;
 
   Eigen::Vector3d Local(const float* p) const { return axes.transpose() * (Eigen::Vector3d(p[0], p[1], p[2]) - centre); }
@@ -79,7 +78,6 @@ Frame Pca(const Map3D& map, Keep keep) {
   f.axes.col(0) = x;
   f.axes.col(1) = z.cross(x);
   f.axes.col(2) = z;
-  for (int k = 0; k < 3; ++k) f.spread(k) = (f.axes.col(k).transpose() * covariance * f.axes.col(k))(0);
   return f;
 }
 
@@ -217,10 +215,10 @@ double NativePitch(const Map3D& map, const Image<uint8_t>& mask, const Frame& f)
   return spacing[spacing.size() / 2];
 }
 
-// Resamples the canvas points onto the grid: each quad of the camera grid whose corners are
-// canvas points gives two triangles, rasterised at the texel centres; where several cover a
-// texel the highest (the one the camera sees) wins.
-void Rasterise(const Map3D& map, const Image<uint8_t>& mask, const Frame& f, Heightfield& hf) {
+// Resamples the canvas points onto hf's grid (tw x th texels at its pitch and origin): each quad
+// of the camera grid whose corners are canvas points gives two triangles, rasterised at the
+// texel centres; where several cover a texel the highest (the one the camera sees) wins.
+void Rasterise(const Map3D& map, const Image<uint8_t>& mask, const Frame& f, int tw, int th, Heightfield& hf) {
   const int w = map.width(), h = map.height();
   Image<float> local(w, h, 3, kNaN);  // texel coordinates and height per camera pixel
   tbb::parallel_for(0, h, [&](int y) {
@@ -233,7 +231,6 @@ void Rasterise(const Map3D& map, const Image<uint8_t>& mask, const Frame& f, Hei
       o[2] = float(q.z());
     }
   });
-  const int tw = hf.width(), th = hf.height_texels();
   std::vector<float> best(size_t(tw) * th, -std::numeric_limits<float>::infinity());
   auto raster = [&](const float* a, const float* b, const float* c) {
     const float x0 = std::min({a[0], b[0], c[0]}), x1 = std::max({a[0], b[0], c[0]});
@@ -560,8 +557,7 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
     return MakeError(ErrorCode::kInvalidArgument, "a {}x{} heightfield at {} mm: the pitch is too fine for this canvas", tw,
                      th, hf.pitch_mm);
   }
-  hf.height = Image<float>(tw, th, 1, kNaN);
-  Rasterise(map, out.mask, frame, hf);
+  Rasterise(map, out.mask, frame, tw, th, hf);
   // At the native pitch a texel covers about a pixel: a region of scattered points covers
   // almost none.
   if (double(hf.ValidCount()) < 0.5 * options.min_canvas_fraction * double(valid_count)) {
@@ -578,23 +574,16 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
 }
 
 Status WriteHeightfield(const std::filesystem::path& path, const Heightfield& hf) {
-  const int w = hf.width(), h = hf.height_texels();
-  Image<float> planes(w, h, 4);
-  for (int j = 0; j < h; ++j)
-    for (int i = 0; i < w; ++i) {
-      planes(i, j, 0) = hf.height(i, j);
-      planes(i, j, 1) = hf.normal(i, j, 0);
-      planes(i, j, 2) = hf.normal(i, j, 1);
-      planes(i, j, 3) = hf.valid(i, j) ? 1.f : 0.f;
-    }
+  Image<float> valid(hf.width(), hf.height_texels(), 1);
+  for (size_t i = 0; i < valid.size(); ++i) valid.values()[i] = hf.valid.values()[i] ? 1.f : 0.f;
   ExrWriteOptions options;
   options.attributes["toile:kind"] = "heightfield";
   options.attributes["toile:units"] = "mm";
   options.attributes["toile:pitch_mm"] = fmt::format("{:.17g}", hf.pitch_mm);
   options.attributes["toile:origin_mm"] = fmt::format("{:.17g} {:.17g}", hf.origin_u_mm, hf.origin_v_mm);
   options.attributes["toile:canvas_from_camera"] = MatrixText(hf.canvas_from_camera.matrix());
-  return WriteExrPlanes(path, {{"h", planes.view(), 0}, {"nx", planes.view(), 1}, {"ny", planes.view(), 2},
-                               {"valid", planes.view(), 3}},
+  return WriteExrPlanes(path, {{"h", hf.height.view(), 0}, {"nx", hf.normal.view(), 0}, {"ny", hf.normal.view(), 1},
+                               {"valid", valid.view(), 0}},
                         options);
 }
 

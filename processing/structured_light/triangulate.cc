@@ -167,21 +167,14 @@ Result<Map3D> Triangulate(const ProjectorCoordinates& pc, const RigCalibration& 
 }
 
 Status WriteMap(const std::filesystem::path& path, const Map3D& map) {
-  const int w = map.width(), h = map.height();
-  Image<float> xyzc(w, h, 4);
-  Image<float> valid(w, h, 1);
-  for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x) {
-      for (int c = 0; c < 3; ++c) xyzc(x, y, c) = map.xyz(x, y, c);
-      xyzc(x, y, 3) = map.confidence(x, y);
-      valid(x, y) = map.valid(x, y) ? 1.f : 0.f;
-    }
+  Image<float> valid(map.width(), map.height(), 1);
+  for (size_t i = 0; i < valid.size(); ++i) valid.values()[i] = map.valid.values()[i] ? 1.f : 0.f;
   ExrWriteOptions options;
   options.attributes["toile:kind"] = "3d-map";
   options.attributes["toile:frame"] = "camera";
   options.attributes["toile:units"] = "mm";
-  return WriteExrPlanes(path, {{"X", xyzc.view(), 0}, {"Y", xyzc.view(), 1}, {"Z", xyzc.view(), 2},
-                               {"confidence", xyzc.view(), 3}, {"valid", valid.view(), 0}},
+  return WriteExrPlanes(path, {{"X", map.xyz.view(), 0}, {"Y", map.xyz.view(), 1}, {"Z", map.xyz.view(), 2},
+                               {"confidence", map.confidence.view(), 0}, {"valid", valid.view(), 0}},
                         options);
 }
 
