@@ -2,6 +2,7 @@
 # Depends on core only: never on drivers or daemon.
 toile_add_library(processing
   SOURCES
+    colour_map.cc
     heightfield/heightfield.cc
     heightfield/relief.cc
     structured_light/decode.cc

@@ -3,6 +3,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "../colour_map.h"
 #include "toile/core/files.h"
 #include "toile/core/image_io.h"
 #include "toile/core/validate.h"
@@ -38,21 +39,12 @@ Image<uint8_t> UpsideUp(const Image<uint8_t>& image) {
 }
 
 Image<uint8_t> HeightColours(const Heightfield& hf) {
-  const int w = hf.width(), h = hf.height_texels();
-  Image<uint8_t> level(w, h, 1, uint8_t(0));
+  Image<float> level(hf.width(), hf.height_texels(), 1, 0.f);
   const float top = std::max(hf.max_height_mm, 1e-6f);
-  for (int j = 0; j < h; ++j)
-    for (int i = 0; i < w; ++i)
-      if (hf.valid(i, j)) level(i, j) = uint8_t(std::clamp(255.f * hf.height(i, j) / top, 0.f, 255.f));
-  cv::Mat coloured;
-  cv::applyColorMap(ToMat(level), coloured, cv::COLORMAP_TURBO);
-  cv::cvtColor(coloured, coloured, cv::COLOR_BGR2RGB);
-  Image<uint8_t> out(w, h, 3, uint8_t(0));
-  for (int j = 0; j < h; ++j)
-    for (int i = 0; i < w; ++i)
-      if (hf.valid(i, j))
-        for (int c = 0; c < 3; ++c) out(i, j, c) = coloured.at<cv::Vec3b>(j, i)[c];
-  return out;
+  for (int j = 0; j < hf.height_texels(); ++j)
+    for (int i = 0; i < hf.width(); ++i)
+      if (hf.valid(i, j)) level(i, j) = hf.height(i, j) / top;
+  return TurboColours(level, hf.valid);
 }
 
 }  // namespace

@@ -1,9 +1,9 @@
 #include "toile/processing/structured_light/figures.h"
 
 #include <algorithm>
-#include <opencv2/imgproc.hpp>
 #include <vector>
 
+#include "../colour_map.h"
 #include "toile/core/image_io.h"
 
 namespace toile::processing {
@@ -18,22 +18,15 @@ Status WriteDecodeFigures(const std::filesystem::path& directory, const Projecto
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x)
       if (map.valid(x, y)) depths.push_back(map.xyz(x, y, 2));
-  Image<uint8_t> depth(w, h, 3, uint8_t(0));
+  Image<float> level(w, h, 1, 0.f);
   if (!depths.empty()) {
     std::sort(depths.begin(), depths.end());
     const float lo = depths[depths.size() / 100], hi = std::max(depths[depths.size() * 99 / 100], lo + 1e-3f);
-    Image<uint8_t> level(w, h, 1, uint8_t(0));
     for (int y = 0; y < h; ++y)
       for (int x = 0; x < w; ++x)
-        if (map.valid(x, y)) level(x, y) = uint8_t(std::clamp((hi - map.xyz(x, y, 2)) / (hi - lo), 0.f, 1.f) * 255);
-    cv::Mat coloured;
-    cv::applyColorMap(ToMat(level), coloured, cv::COLORMAP_TURBO);
-    cv::cvtColor(coloured, coloured, cv::COLOR_BGR2RGB);
-    for (int y = 0; y < h; ++y)
-      for (int x = 0; x < w; ++x)
-        if (map.valid(x, y))
-          for (int c = 0; c < 3; ++c) depth(x, y, c) = coloured.at<cv::Vec3b>(y, x)[c];
+        if (map.valid(x, y)) level(x, y) = (hi - map.xyz(x, y, 2)) / (hi - lo);
   }
+  const Image<uint8_t> depth = TurboColours(level, map.valid);
   TOILE_RETURN_IF_ERROR(WriteImage(directory / "depth.png", depth.view(), Durability::kNone));
   // Why pixels were refused: the first reason in this order.
   struct Reason {
