@@ -33,24 +33,11 @@ TEST(Pipeline, ScanDecodeTriangulateRecoversTheSurface) {
   EXPECT_EQ(decoded->per_exposure.size(), 2u);
   auto map = processing::Triangulate(decoded->merged, (*world)->renderer().TrueCalibration(), {});
   ASSERT_TRUE(map) << map.error().message();
-  const TruePoints truth = (*world)->renderer().RenderTruePoints();
-  std::vector<double> errors_um;
-  int canvas = 0;
-  for (int y = 0; y < truth.surface.height(); ++y)
-    for (int x = 0; x < truth.surface.width(); ++x) {
-      if (truth.surface(x, y) != uint8_t(SurfaceCode::kCanvas) || !truth.projector_lit(x, y)) continue;
-      ++canvas;
-      if (!map->valid(x, y)) continue;
-      const Eigen::Vector3d p(map->xyz(x, y, 0), map->xyz(x, y, 1), map->xyz(x, y, 2));
-      const Eigen::Vector3d t(truth.xyz(x, y, 0), truth.xyz(x, y, 1), truth.xyz(x, y, 2));
-      errors_um.push_back(1000 * (p - t).norm());
-    }
-  ASSERT_GT(canvas, 1000);
-  std::sort(errors_um.begin(), errors_um.end());
-  const double valid = double(errors_um.size()) / canvas;
-  const double median = errors_um[errors_um.size() / 2];
-  std::printf("canvas pixels %d, valid %.4f, median error %.1f um, 90th percentile %.1f um\n", canvas, valid, median,
-              errors_um[errors_um.size() * 9 / 10]);
+  const testing::MapScore score = testing::ScoreMap(*map, decoded->merged, (*world)->renderer().RenderTruePoints());
+  ASSERT_GT(score.canvas, 1000u);
+  const double valid = score.valid_fraction(), median = score.median_um;
+  std::printf("canvas pixels %zu, valid %.4f, median error %.1f um, 90th percentile %.1f um\n", score.canvas, valid, median,
+              score.p90_um);
   EXPECT_GT(valid, 0.85);
   EXPECT_LT(median, 50.0);
 }

@@ -20,39 +20,10 @@ SimRigOptions LoadRig(const std::string& name) {
   return rig ? *rig : SimRigOptions{};
 }
 
-// A map against the truth, over the canvas pixels the projector reaches (no decoder can measure
-// the others).
-struct Score {
-  size_t canvas = 0, valid = 0;
-  size_t refused[8] = {};  // invalid canvas pixels by DecodeFlag bit (a pixel may count twice)
-  double rms_um = 0;
-  double valid_fraction() const { return canvas ? double(valid) / double(canvas) : 0; }
-};
-
-Score ScoreMap(const processing::Map3D& map, const processing::ProjectorCoordinates& pc, const TruePoints& truth) {
-  Score s;
-  double squares = 0;
-  for (int y = 0; y < truth.surface.height(); ++y)
-    for (int x = 0; x < truth.surface.width(); ++x) {
-      if (truth.surface(x, y) != uint8_t(SurfaceCode::kCanvas) || !truth.projector_lit(x, y)) continue;
-      ++s.canvas;
-      if (!map.valid(x, y)) {
-        for (int b = 0; b < 8; ++b) s.refused[b] += (pc.flags(x, y) >> b) & 1;
-        continue;
-      }
-      ++s.valid;
-      double e2 = 0;
-      for (int c = 0; c < 3; ++c) e2 += std::pow(1000.0 * (map.xyz(x, y, c) - truth.xyz(x, y, c)), 2);
-      squares += e2;
-    }
-  s.rms_um = s.valid ? std::sqrt(squares / double(s.valid)) : 0;
-  return s;
-}
-
 // Scans `rig` (geometry only), decodes every exposure and the bracket, and scores each.
 struct ScanScores {
-  std::vector<Score> per_exposure;
-  Score merged;
+  std::vector<testing::MapScore> per_exposure;
+  testing::MapScore merged;
 };
 
 ScanScores ScanAndScore(const SimRigOptions& rig) {
@@ -75,17 +46,17 @@ ScanScores ScanAndScore(const SimRigOptions& rig) {
   for (const auto& exposure : decoded->per_exposure) {
     auto map = triangulator->Run(exposure);
     EXPECT_TRUE(map) << map.error().message();
-    if (map) run.per_exposure.push_back(ScoreMap(*map, exposure, truth));
+    if (map) run.per_exposure.push_back(testing::ScoreMap(*map, exposure, truth));
   }
   auto merged = triangulator->Run(decoded->merged);
   EXPECT_TRUE(merged) << merged.error().message();
-  if (merged) run.merged = ScoreMap(*merged, decoded->merged, truth);
+  if (merged) run.merged = testing::ScoreMap(*merged, decoded->merged, truth);
   return run;
 }
 
 TEST(StructuredLightGoals, DefaultOpticsMeasureTheReliefToFifteenMicrons) {
   const ScanScores run = ScanAndScore(LoadRig("accuracy-rig.yaml"));
-  const Score& s = run.merged;
+  const testing::MapScore& s = run.merged;
   std::printf("canvas pixels the projector reaches: %zu, valid %.3f %%, RMS depth error %.2f um\n", s.canvas,
               100 * s.valid_fraction(), s.rms_um);
   ASSERT_GT(s.canvas, 100000u);
@@ -99,12 +70,12 @@ TEST(StructuredLightGoals, TheBracketMeasuresDarkAndBrightPaintThatNoSingleExpos
   const ScanScores run = ScanAndScore(rig);
   ASSERT_EQ(run.per_exposure.size(), rig.scan.geometry_exposures_us.size());
   for (size_t e = 0; e < run.per_exposure.size(); ++e) {
-    const Score& s = run.per_exposure[e];
+    const testing::MapScore& s = run.per_exposure[e];
     std::printf("exposure %.0f us alone: %.2f %% of the canvas invalid (saturated %zu, low contrast %zu)\n",
                 rig.scan.geometry_exposures_us[e], 100 * (1 - s.valid_fraction()), s.refused[0], s.refused[1]);
     EXPECT_GE(1 - s.valid_fraction(), 0.05) << "exposure " << e;
   }
-  const Score& m = run.merged;
+  const testing::MapScore& m = run.merged;
   std::printf("merged bracket: %.2f %% invalid; refused pixels by reason (saturated, low contrast, doubtful bit, low "
               "modulation, phase mismatch, out of range, bit mismatch): %zu %zu %zu %zu %zu %zu %zu\n",
               100 * (1 - m.valid_fraction()), m.refused[0], m.refused[1], m.refused[2], m.refused[3], m.refused[4],
