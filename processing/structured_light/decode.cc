@@ -156,7 +156,6 @@ template <typename T>
 struct AxisRow {
   std::vector<uint32_t> gray;
   std::vector<uint16_t> bits, doubtful;
-  std::vector<T> margin;
   std::vector<uint8_t> pending_flags;
   std::vector<float> sin_sum, cos_sum, turns, amplitude;
   void Reset(int w, bool phase) {
@@ -177,25 +176,16 @@ struct AxisRow {
 // contiguous rows, which the compiler vectorises), then the phase sums, then per pixel the
 // unwrapping and the checks.
 template <typename T>
-void DecodeAxisRow(const AxisPlan& plan, const std::vector<const T*>& rows, const float* contrast, const uint8_t* skip,
+void DecodeAxisRow(const AxisPlan& plan, const std::vector<const T*>& rows, const float* contrast, const T* margin,
+                   const uint8_t* skip,
                    const PatternOptions& po, const DecodeOptions& o, AxisRow<T>& scratch, float* coordinate_out,
                    float* gray_out, float* modulation_out, uint8_t* flags_out, int w) {
   const bool phase = !plan.phase.empty();
   scratch.Reset(w, phase);
   uint32_t* __restrict gray = scratch.gray.data();
   uint16_t* __restrict doubtful = scratch.doubtful.data();
-  // Integer arithmetic in the frames' own width (|p - q| < margin <=> |p - q| < ceil(margin)),
-  // with the bits gathered in 16 bits (projectors have at most 2^14 = 16384 pixels a side),
-  // so that the loop vectorises.
-  scratch.margin.resize(w);
-  T* __restrict margin = scratch.margin.data();
-  const float max_margin = float(std::numeric_limits<T>::max()), fraction = float(o.min_bit_margin);
-  for (int x = 0; x < w; ++x) {
-    // ceil by truncation (SSE2 has no vector floor): the margin is not negative.
-    const float m = std::min(max_margin, fraction * std::max(contrast[x], 0.f));
-    const int32_t whole = int32_t(m);
-    margin[x] = T(whole + (float(whole) < m ? 1 : 0));
-  }
+  // The bits gathered in 16 bits (projectors have at most 2^14 = 16384 pixels a side), so that
+  // the loop vectorises.
   uint16_t* __restrict bits = scratch.bits.data();
   for (int b = 0; b < plan.bits; ++b) {
     AccumulateBit<T>(bits, doubtful, rows[plan.gray[b]], rows[plan.inverse[b]], margin, w);
@@ -247,6 +237,7 @@ void DecodeRows(const PatternDescriptor& d, std::span<const AnyImage* const> fra
   tbb::parallel_for(tbb::blocked_range<int>(0, h, 16), [&](const tbb::blocked_range<int>& range) {
     std::vector<const T*> rows(n);
     std::vector<float> contrast(w);
+    std::vector<T> margin(w);
     std::vector<uint8_t> skip(w);
     AxisRow<T> scratch;
     for (int y = range.begin(); y < range.end(); ++y) {
@@ -263,6 +254,14 @@ void DecodeRows(const PatternDescriptor& d, std::span<const AnyImage* const> fra
         flags[x] = f;
         modulation[x] = low ? 0.f : std::numeric_limits<float>::infinity();
       }
+      // The bit margin, in the frames' own integers (|p - q| < margin <=> |p - q| < ceil(margin)),
+      // ceil by truncation (SSE2 has no vector floor; the margin is not negative).
+      const float max_margin = float(std::numeric_limits<T>::max()), fraction = float(o.min_bit_margin);
+      for (int x = 0; x < w; ++x) {
+        const float m = std::min(max_margin, fraction * std::max(contrast[x], 0.f));
+        const int32_t whole = int32_t(m);
+        margin[x] = T(whole + (float(whole) < m ? 1 : 0));
+      }
       // An axis that is not coded stays undecoded (the coded ones write every pixel).
       if (!columns.coded) {
         std::fill_n(out.column.view().row(y), w, kNaN);
@@ -273,12 +272,12 @@ void DecodeRows(const PatternDescriptor& d, std::span<const AnyImage* const> fra
         std::fill_n(out.gray_row.view().row(y), w, -1.f);
       }
       if (columns.coded) {
-        DecodeAxisRow<T>(columns, rows, contrast.data(), skip.data(), d.options, o, scratch, out.column.view().row(y),
-                         out.gray_column.view().row(y), modulation, flags, w);
+        DecodeAxisRow<T>(columns, rows, contrast.data(), margin.data(), skip.data(), d.options, o, scratch,
+                         out.column.view().row(y), out.gray_column.view().row(y), modulation, flags, w);
       }
       if (rows_plan.coded) {
-        DecodeAxisRow<T>(rows_plan, rows, contrast.data(), skip.data(), d.options, o, scratch, out.row.view().row(y),
-                         out.gray_row.view().row(y), modulation, flags, w);
+        DecodeAxisRow<T>(rows_plan, rows, contrast.data(), margin.data(), skip.data(), d.options, o, scratch,
+                         out.row.view().row(y), out.gray_row.view().row(y), modulation, flags, w);
       }
     }
   });
