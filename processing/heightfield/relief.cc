@@ -21,6 +21,24 @@ Image<uint8_t> Grown(const Image<uint8_t>& significant, int margin) {
   return grown;
 }
 
+// The 8-connected components of `mask` of at least `min_area` texels that hold a pixel of
+// `touching`.
+Image<uint8_t> KeepComponents(const Image<uint8_t>& mask, int min_area, const Image<uint8_t>& touching) {
+  const int w = mask.width(), h = mask.height();
+  cv::Mat labels, stats, centroids;
+  const int count = cv::connectedComponentsWithStats(ToMat(mask), labels, stats, centroids, 8, CV_32S);
+  std::vector<uint8_t> keep(size_t(count), 0);
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) {
+      const int label = labels.at<int>(j, i);
+      if (label > 0 && touching(i, j) && stats.at<int>(label, cv::CC_STAT_AREA) >= min_area) keep[size_t(label)] = 1;
+    }
+  Image<uint8_t> out(w, h, 1, uint8_t(0));
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) out(i, j) = keep[size_t(labels.at<int>(j, i))] ? 255 : 0;
+  return out;
+}
+
 bool CellHolds(const Image<uint8_t>& mask, int u, int v, int n) {
   for (int j = v; j < std::min(v + n, mask.height()); ++j)
     for (int i = u; i < std::min(u + n, mask.width()); ++i)
@@ -71,47 +89,19 @@ Result<Relief> ClassifyRelief(const Heightfield& hf, const ReliefOptions& option
   for (int j = 0; j < h; ++j)
     for (int i = 0; i < w; ++i) r.above(i, j) = hf.valid(i, j) && hf.height(i, j) > r.bump_plane_mm ? 255 : 0;
   // Small connected components are scanner noise.
-  r.significant = r.above.Clone();
-  {
-    cv::Mat labels, stats, centroids;
-    const int count = cv::connectedComponentsWithStats(ToMat(r.above), labels, stats, centroids, 8, CV_32S);
-    for (int j = 0; j < h; ++j)
-      for (int i = 0; i < w; ++i) {
-        const int label = labels.at<int>(j, i);
-        if (label > 0 && label < count && stats.at<int>(label, cv::CC_STAT_AREA) < options.min_component_texels) {
-          r.significant(i, j) = 0;
-        }
-      }
-  }
+  r.significant = KeepComponents(r.above, options.min_component_texels, r.above);
   // Hysteresis: the components above bump - margin that reach above the bump plane and are not
   // small (relief whose peaks the scan's noise or resampling brought just under the plane is
   // still relief), then the spatial margin.
-  {
-    Image<uint8_t> low(w, h, 1, uint8_t(0));
-    for (int j = 0; j < h; ++j)
-      for (int i = 0; i < w; ++i)
-        low(i, j) = hf.valid(i, j) && hf.height(i, j) > r.bump_plane_mm - float(options.margin_mm) ? 255 : 0;
-    cv::Mat labels, stats, centroids;
-    const int count = cv::connectedComponentsWithStats(ToMat(low), labels, stats, centroids, 8, CV_32S);
-    std::vector<uint8_t> holds(size_t(count), 0);
-    for (int j = 0; j < h; ++j)
-      for (int i = 0; i < w; ++i) {
-        const int label = labels.at<int>(j, i);
-        if (r.above(i, j) && stats.at<int>(label, cv::CC_STAT_AREA) >= options.min_component_texels) holds[size_t(label)] = 1;
-      }
-    r.boxed = Image<uint8_t>(w, h, 1, uint8_t(0));
-    for (int j = 0; j < h; ++j)
-      for (int i = 0; i < w; ++i) {
-        const int label = labels.at<int>(j, i);
-        r.boxed(i, j) = label > 0 && holds[size_t(label)] ? 255 : 0;
-      }
-    r.boxed = Grown(r.boxed, options.margin_texels);
-  }
-  const Image<uint8_t>& grown = r.boxed;
+  Image<uint8_t> low(w, h, 1, uint8_t(0));
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i)
+      low(i, j) = hf.valid(i, j) && hf.height(i, j) > r.bump_plane_mm - float(options.margin_mm) ? 255 : 0;
+  r.boxed = Grown(KeepComponents(low, options.min_component_texels, r.above), options.margin_texels);
   const int n = options.cell_texels;
   for (int v = 0; v < h; v += n)
     for (int u = 0; u < w; u += n) {
-      if (!CellHolds(grown, u, v, n)) continue;
+      if (!CellHolds(r.boxed, u, v, n)) continue;
       ReliefBox box;
       box.u = u;
       box.v = v;
@@ -134,10 +124,10 @@ Result<Relief> ClassifyRelief(const Heightfield& hf, const ReliefOptions& option
 }
 
 size_t CountBoxes(const Relief& relief, int cell_texels) {
-  const Image<uint8_t>& grown = relief.boxed;
+  const Image<uint8_t>& boxed = relief.boxed;
   size_t count = 0;
-  for (int v = 0; v < grown.height(); v += cell_texels)
-    for (int u = 0; u < grown.width(); u += cell_texels) count += CellHolds(grown, u, v, cell_texels);
+  for (int v = 0; v < boxed.height(); v += cell_texels)
+    for (int u = 0; u < boxed.width(); u += cell_texels) count += CellHolds(boxed, u, v, cell_texels);
   return count;
 }
 
