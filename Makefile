@@ -1,11 +1,11 @@
-# The README's commands. `make test` and `make bench` set everything up on a fresh Debian 12.
+# The README's commands. `make test`, `make demo` and `make bench` set everything up on a fresh Debian 12.
 BUILD_DIR ?= build
 JOBS ?= $(shell nproc)
 BUILD_TYPE ?= Release
 CMAKE_FLAGS ?=
 CTEST_FLAGS ?=
 
-.PHONY: all deps configure build test bench clean format
+.PHONY: all deps configure build test demo bench clean format
 
 all: build
 
@@ -20,6 +20,9 @@ build: configure
 
 test: build
 	cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS) $(CTEST_FLAGS)
+
+demo: build
+	scripts/demo $(BUILD_DIR)
 
 bench: build
 	cmake --build $(BUILD_DIR) --target bench_all -j $(JOBS)
