@@ -217,8 +217,12 @@ double NativePitch(const Map3D& map, const Image<uint8_t>& mask, const Frame& f)
 
 // Resamples the canvas points onto hf's grid (tw x th texels at its pitch and origin): each quad
 // of the camera grid whose corners are canvas points gives two triangles, rasterised at the
-// texel centres; where several cover a texel the highest (the one the camera sees) wins.
-void Rasterise(const Map3D& map, const Image<uint8_t>& mask, const Frame& f, int tw, int th, Heightfield& hf) {
+// texel centres; where several cover a texel the highest (the one the camera sees) wins. A
+// triangle with an edge longer than `max_edge_mm` in the plane spans relief the camera did not
+// see (behind a stroke, on a flank turned away): its texels stay invalid.
+void Rasterise(const Map3D& map, const Image<uint8_t>& mask, const Frame& f, int tw, int th, double max_edge_mm,
+               Heightfield& hf) {
+  const float max_edge2 = float(std::pow(max_edge_mm / hf.pitch_mm, 2));
   const int w = map.width(), h = map.height();
   Image<float> local(w, h, 3, kNaN);  // texel coordinates and height per camera pixel
   tbb::parallel_for(0, h, [&](int y) {
@@ -240,6 +244,8 @@ void Rasterise(const Map3D& map, const Image<uint8_t>& mask, const Frame& f, int
     if (i0 > i1 || j0 > j1) return;
     const float d = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]);
     if (std::abs(d) < 1e-12f) return;
+    auto length2 = [](const float* p, const float* q) { return (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]); };
+    if (std::max({length2(a, b), length2(b, c), length2(a, c)}) > max_edge2) return;  // across what the camera did not see
     constexpr float kEdge = -1e-5f;  // texel centres on a shared edge go to both triangles
     for (int j = j0; j <= j1; ++j)
       for (int i = i0; i <= i1; ++i) {
@@ -459,6 +465,7 @@ Status CanvasOptions::Validate() const {
       .InOpenRange("min_canvas_fraction", min_canvas_fraction, 0.0, 1.0)
       .NonNegative("pitch_mm", pitch_mm)
       .Positive("base_band_mm", base_band_mm)
+      .AtLeast("max_stretch", max_stretch, 1.5)
       .Done();
 }
 
@@ -505,6 +512,12 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
     cv::Mat m = ToMat(out.mask);
     cv::erode(m, m, cv::getStructuringElement(cv::MORPH_CROSS, cv::Size(3, 3)), cv::Point(-1, -1), options.erosion_px);
   }
+  // The canvas is one region: what the cuts and the erosion parted from the seed's goes.
+  if (out.mask(out.seed.x(), out.seed.y())) {
+    Image<uint8_t> joined(w, h, 1, uint8_t(0));
+    FloodFill(joined, out.seed, [&](int x, int y) { return out.mask(x, y) != 0; });
+    out.mask = std::move(joined);
+  }
   // 3. The second frame, from the canvas alone, refitted on the bare canvas.
   const Frame second = Pca(map, [&](int x, int y) { return out.mask(x, y) != 0; });
   if (second.points < 3) return MakeError(ErrorCode::kInvalidArgument, "the canvas region holds no valid point");
@@ -537,8 +550,9 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
   // 4. The grid, and the points resampled onto it.
   Heightfield& hf = out.heightfield;
   hf.canvas_from_camera = frame.CanvasFromCamera();
-  hf.pitch_mm = options.pitch_mm > 0 ? options.pitch_mm : NativePitch(map, out.mask, frame);
-  if (!(hf.pitch_mm > 0)) return MakeError(ErrorCode::kInvalidArgument, "the canvas has no two neighbouring points");
+  const double native_pitch = NativePitch(map, out.mask, frame);
+  if (!(native_pitch > 0)) return MakeError(ErrorCode::kInvalidArgument, "the canvas has no two neighbouring points");
+  hf.pitch_mm = options.pitch_mm > 0 ? options.pitch_mm : native_pitch;
   double u0 = 1e300, u1 = -1e300, v0 = 1e300, v1 = -1e300;
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x)
@@ -557,7 +571,7 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
     return MakeError(ErrorCode::kInvalidArgument, "a {}x{} heightfield at {} mm: the pitch is too fine for this canvas", tw,
                      th, hf.pitch_mm);
   }
-  Rasterise(map, out.mask, frame, tw, th, hf);
+  Rasterise(map, out.mask, frame, tw, th, options.max_stretch * native_pitch, hf);
   // At the native pitch a texel covers about a pixel: a region of scattered points covers
   // almost none.
   if (double(hf.ValidCount()) < 0.5 * options.min_canvas_fraction * double(valid_count)) {

@@ -1,9 +1,9 @@
 // The heightfield stage against the simulator's truth: the canvas mask, the heightfield and its
 // normals once the frames are aligned, the boxes; on a structured-light scan of the default
 // optics, and on true maps (with the decoder's noise) of tilted, off-centre and flat canvases.
-// The tests named DISABLED_ assert the goals of the heightfield work, which are not all met yet
-// (run them with --gtest_also_run_disabled_tests; TOILE_HEIGHTFIELD_DEBUG=DIR writes the mask
-// against the truth there).
+// The tests named DISABLED_ assert the goals of the heightfield work that are not met yet (run
+// them with --gtest_also_run_disabled_tests; TOILE_HEIGHTFIELD_DEBUG=DIR writes the mask against
+// the truth there, and prints the neighbourhood of every frame or wall pixel kept).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -69,6 +69,7 @@ struct Scores {
   // more than 0.3 mm), where two samplings of a step cannot agree.
   double smooth_height_rms_um = 0, smooth_normal_rms_deg = 0, smooth_fraction = 0;
   size_t significant = 0, boxed = 0;
+  double hole_fraction = 0;  // texels inside the canvas that hold no height
 };
 
 // Everything measured against the truth. The mask is compared where the projector reaches (no
@@ -98,9 +99,40 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
         cmp(x, y, 2) = !mine && canvas ? (truth.projector_lit(x, y) ? 255 : 90) : 0;  // blue: missed
       }
     (void)WriteImage(std::string(dump) + "/mask_vs_truth.png", cmp.view());
+    // Around each kept pixel that is not canvas: the truth (c canvas, f frame, w wall), upper
+    // case where kept, and the heights in the first frame (um).
+    for (int y = 0; y < cmp.height(); ++y)
+      for (int x = 0; x < cmp.width(); ++x) {
+        if (!cmp(x, y, 0)) continue;
+        {
+          const auto& r = world.renderer();
+          const Eigen::Vector3d t = ((r.rig_from_canvas().Inverse() * r.rig_from_camera()) *
+                                     Point3<frame::Camera>(Eigen::Vector3d(truth.xyz(x, y, 0), truth.xyz(x, y, 1), truth.xyz(x, y, 2)))).xyz;
+          const double ti = t.x() / painting.pitch_mm + painting.canvas_x0, tj = t.y() / painting.pitch_mm + painting.canvas_y0;
+          std::printf("true point %.4f %.4f %.4f texel %.3f %.3f:", t.x(), t.y(), t.z(), ti, tj);
+          for (int dj = 0; dj <= 1; ++dj)
+            for (int di = 0; di <= 1; ++di)
+              std::printf(" r%d h%.4f", int(painting.region(int(ti) + di, int(tj) + dj)), painting.height_mm(int(ti) + di, int(tj) + dj));
+          std::printf("\n");
+        }
+        std::printf("kept non-canvas (%d, %d):\n", x, y);
+        for (int yy = std::max(0, y - 4); yy <= std::min(cmp.height() - 1, y + 4); ++yy) {
+          for (int xx = std::max(0, x - 4); xx <= std::min(cmp.width() - 1, x + 4); ++xx) {
+            const char c = " cfwt"[std::min<int>(truth.surface(xx, yy), 4)];
+            std::printf(" %c%7.0f", e.mask(xx, yy) ? char(std::toupper(c)) : c, 1000 * e.first_heights(xx, yy));
+          }
+          std::printf("\n");
+        }
+      }
   }
   // Our texels in the true canvas frame.
   const Heightfield& hf = e.heightfield;
+  {
+    cv::Mat outside = cv::Mat(ToMat(hf.valid) == 0) / 255;
+    cv::copyMakeBorder(outside, outside, 1, 1, 1, 1, cv::BORDER_CONSTANT, 1);
+    cv::floodFill(outside, cv::Point(0, 0), 0);  // what is left: the holes
+    s.hole_fraction = double(cv::countNonZero(outside)) / double(std::max<size_t>(1, hf.ValidCount()));
+  }
   const auto& r = world.renderer();
   const Rigid3<frame::Canvas, frame::Camera> true_canvas_from_camera = r.rig_from_canvas().Inverse() * r.rig_from_camera();
   const Rigid3<frame::Canvas, frame::Canvas> true_from_ours = true_canvas_from_camera * hf.canvas_from_camera.Inverse();
@@ -220,8 +252,8 @@ void Report(const char* what, const Scores& s, const processing::Relief& relief)
               what, s.iou, s.frame_or_wall_kept, s.height_rms_um, s.height_median_um, s.normal_rms_deg,
               s.normal_median_deg, s.normal_p90_deg, s.boxed, s.significant);
   for (int n : {5, 10, 20, 50, 100}) std::printf(" %zu", processing::CountBoxes(relief, n));
-  std::printf("\n  away from steep relief (%.1f %% of the texels): heightfield RMS %.2f um, normals RMS %.2f deg\n",
-              100 * s.smooth_fraction, s.smooth_height_rms_um, s.smooth_normal_rms_deg);
+  std::printf("\n  holes %.3f %% of the valid texels; away from steep relief (%.1f %% of the texels): heightfield RMS %.2f um, normals RMS %.2f deg\n",
+              100 * s.hole_fraction, 100 * s.smooth_fraction, s.smooth_height_rms_um, s.smooth_normal_rms_deg);
 }
 
 void ExpectGoals(const Scores& s) {
@@ -298,7 +330,7 @@ struct Placement {
 
 class HeightfieldPlacement : public ::testing::TestWithParam<Placement> {};
 
-TEST_P(HeightfieldPlacement, DISABLED_TiltedAndOffCentreCanvasesAreFound) {
+TEST_P(HeightfieldPlacement, TheCanvasIsFoundAndMeasured) {
   SimRigOptions rig = AccuracyRig();
   rig.placement.tilt_deg = GetParam().tilt_deg;
   rig.placement.offset_mm = {GetParam().offset_fraction * rig.painting.width_mm, 0};
@@ -312,12 +344,28 @@ TEST_P(HeightfieldPlacement, DISABLED_TiltedAndOffCentreCanvasesAreFound) {
   const Scores s = Score(*e, *relief, **world);
   Report(GetParam().name, s, *relief);
   ExpectGoals(s);
+  EXPECT_LE(s.height_rms_um, 15.0);
 }
 
+auto PlacementName = [](const auto& p) { return std::string(p.param.name); };
 INSTANTIATE_TEST_SUITE_P(Placements, HeightfieldPlacement,
-                         ::testing::Values(Placement{"Centred", 0, 0}, Placement{"Tilted15", 15, 0},
-                                           Placement{"OffCentre20", 0, 0.2}, Placement{"TiltedAndOffCentre", 15, 0.2}),
-                         [](const auto& p) { return std::string(p.param.name); });
+                         ::testing::Values(Placement{"Centred", 0, 0}, Placement{"OffCentre20", 0, 0.2}), PlacementName);
+// Tilted, a few pixels of the frame's foot are kept (see docs/heightfield.md).
+INSTANTIATE_TEST_SUITE_P(DISABLED_Tilted, HeightfieldPlacement,
+                         ::testing::Values(Placement{"Tilted15", 15, 0}, Placement{"TiltedAndOffCentre", 15, 0.2}),
+                         PlacementName);
+
+// Normals within 2 degrees RMS, on a true map with the decoder's noise.
+TEST(Heightfield, DISABLED_NormalsOfATrueMapMeetTheGoal) {
+  auto world = SimWorld::Create(AccuracyRig());
+  ASSERT_TRUE(world) << world.error().message();
+  auto e = processing::ExtractHeightfield(TrueMap((*world)->renderer().RenderTruePoints(), 0.005), {});
+  ASSERT_TRUE(e) << e.error().message();
+  auto relief = processing::ClassifyRelief(e->heightfield, {});
+  ASSERT_TRUE(relief) << relief.error().message();
+  const Scores s = Score(*e, *relief, **world);
+  EXPECT_LE(s.normal_rms_deg, 2.0);
+}
 
 TEST(Heightfield, AFlatCanvasHasNoBoxes) {
   SimRigOptions rig = AccuracyRig();

@@ -31,6 +31,9 @@ struct CanvasOptions {
   // The canvas plane is refitted on the points within this band of the commonest height (the
   // bare or thinly painted canvas), so that impasto does not tilt it.
   double base_band_mm = 0.1;
+  // Neighbouring camera points further apart in the plane than this many times the map's
+  // pitch are not interpolated between: the camera did not see the surface between them.
+  double max_stretch = 2.5;
 
   template <typename V>
   void Fields(V& v) {
@@ -42,6 +45,7 @@ struct CanvasOptions {
     v("min_canvas_fraction", min_canvas_fraction);
     v("pitch_mm", pitch_mm);
     v("base_band_mm", base_band_mm);
+    v("max_stretch", max_stretch);
   }
   Status Validate() const;
 };
