@@ -1,5 +1,10 @@
 # Calibration (issue 5): camera, projector, light arm, radiometry, localisation.
 # Depends on core and processing: never on drivers or daemon.
-add_library(toile_calibration INTERFACE)
-add_library(toile::calibration ALIAS toile_calibration)
-target_link_libraries(toile_calibration INTERFACE toile::core toile::processing)
+toile_add_library(calibration
+  SOURCES
+    src/board.cc
+    src/calibrate.cc
+  PUBLIC_LIBS
+    toile::core toile::processing
+  PRIVATE_LIBS
+    Ceres::ceres opencv_aruco opencv_calib3d opencv_imgproc TBB::tbb)

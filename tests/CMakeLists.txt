@@ -1,4 +1,5 @@
 add_subdirectory(build)
+add_subdirectory(calibration)
 add_subdirectory(core)
 add_subdirectory(drivers)
 add_subdirectory(processing)

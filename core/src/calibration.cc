@@ -72,6 +72,15 @@ Status WriteCalibration(const std::filesystem::path& path, const RigCalibration&
       fs << "}";
       fs << "projector_rms_px" << c.projector_rms_px;
     }
+    if (!c.views.empty()) {
+      fs << "views" << "[";
+      for (const auto& v : c.views) {
+        fs << "{" << "pose" << v.pose << "corners" << v.corners << "projector_corners" << v.projector_corners
+           << "camera_rms_px" << v.camera_rms_px << "projector_rms_px" << v.projector_rms_px << "rejected" << v.rejected
+           << "}";
+      }
+      fs << "]";
+    }
     return WriteFileAtomic(path, fs.releaseAndGetString());
   } catch (const cv::Exception& e) {
     return MakeError(ErrorCode::kIo, "writing calibration '{}': {}", path.string(), e.what());
@@ -115,6 +124,20 @@ Result<RigCalibration> ReadCalibration(const std::filesystem::path& path) {
       c.projector_from_camera = Rigid3<frame::Projector, frame::Camera>::FromRodrigues(
           {r.at<double>(0), r.at<double>(1), r.at<double>(2)}, {t.at<double>(0), t.at<double>(1), t.at<double>(2)});
       fs["projector_rms_px"] >> c.projector_rms_px;
+    }
+    const cv::FileNode views = fs["views"];
+    if (!views.empty()) {
+      if (!views.isSeq()) return MakeError(ErrorCode::kCorrupt, "{}: 'views' must be a sequence", where);
+      for (const auto& node : views) {
+        CalibrationView v;
+        node["pose"] >> v.pose;
+        node["corners"] >> v.corners;
+        node["projector_corners"] >> v.projector_corners;
+        node["camera_rms_px"] >> v.camera_rms_px;
+        node["projector_rms_px"] >> v.projector_rms_px;
+        node["rejected"] >> v.rejected;
+        c.views.push_back(std::move(v));
+      }
     }
     return c;
   } catch (const cv::Exception& e) {

@@ -33,14 +33,21 @@ Status StructuredLightOptions::Validate() const {
 
 Result<GeometryDecode> DecodeGeometryScan(const Recording& rec, const DecodeOptions& options,
                                           const std::function<void(int, int)>& progress) {
+  return DecodeStructuredLightStream(rec, "geometry", {}, options, progress);
+}
+
+Result<GeometryDecode> DecodeStructuredLightStream(const Recording& rec, std::string_view stream_name,
+                                                   const std::function<bool(const EventDoc&)>& select,
+                                                   const DecodeOptions& options,
+                                                   const std::function<void(int, int)>& progress) {
   const std::string where = fmt::format("recording '{}'", rec.directory.string());
-  const DescriptorDoc* stream = rec.FindStream("geometry");
-  if (!stream) return MakeError(ErrorCode::kNotFound, "{}: no 'geometry' stream (is it a geometry scan?)", where);
+  const DescriptorDoc* stream = rec.FindStream(stream_name);
+  if (!stream) return MakeError(ErrorCode::kNotFound, "{}: no '{}' stream (is it a {} scan?)", where, stream_name, stream_name);
   if (!stream->configuration.contains("patterns")) {
-    return MakeError(ErrorCode::kCorrupt, "{}: the geometry stream does not describe its patterns", where);
+    return MakeError(ErrorCode::kCorrupt, "{}: the {} stream does not describe its patterns", where, stream_name);
   }
   auto descriptor = PatternDescriptor::FromJson(stream->configuration["patterns"]);
-  if (!descriptor) return std::unexpected(descriptor.error().WithContext(where + ", geometry stream"));
+  if (!descriptor) return std::unexpected(descriptor.error().WithContext(fmt::format("{}, {} stream", where, stream_name)));
   GeometryDecode out;
   out.descriptor = *descriptor;
   // exposure index -> pattern index -> event
@@ -48,7 +55,7 @@ Result<GeometryDecode> DecodeGeometryScan(const Recording& rec, const DecodeOpti
   std::map<int, double> exposure_us;
   int bit_depth = 0;
   for (const auto& e : rec.events) {
-    if (e.stream != "geometry") continue;
+    if (e.stream != stream_name || (select && !select(e))) continue;
     if (!e.data.contains("pattern_index") || !e.data.contains("exposure_index") || !e.data["pattern_index"].is_number_integer() ||
         !e.data["exposure_index"].is_number_integer()) {
       return MakeError(ErrorCode::kCorrupt, "{}: event {} (step '{}') lacks its pattern_index or exposure_index", where,
@@ -63,7 +70,7 @@ Result<GeometryDecode> DecodeGeometryScan(const Recording& rec, const DecodeOpti
     exposure_us[exposure] = e.data.value("exposure_us", 0.0);
     bit_depth = std::max(bit_depth, e.data.value("bit_depth", 0));
   }
-  if (events.empty()) return MakeError(ErrorCode::kNotFound, "{}: the geometry stream holds no frame", where);
+  if (events.empty()) return MakeError(ErrorCode::kNotFound, "{}: the {} stream holds no frame to decode", where, stream_name);
   if (bit_depth == 0) bit_depth = 16;
   const int total = int(events.size()) * descriptor->size();
   int done = 0;

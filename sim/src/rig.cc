@@ -174,7 +174,43 @@ Status SimRigOptions::Validate() const {
       .Nested("arm", arm.Validate())
       .Nested("targets", targets.Validate())
       .Nested("scan", scan.Validate())
+      .Nested("calibration_scan", calibration_scan.Validate())
       .Done();
+}
+
+nlohmann::json BoardOptions::Describe() const {
+  nlohmann::json board = {{"type", EnumToString(type)}, {"squares_x", squares_x}, {"squares_y", squares_y},
+                          {"square_mm", square_mm}};
+  if (type == BoardType::kCharuco) {
+    board["marker_mm"] = marker_mm;
+    board["dictionary"] = dictionary;
+  }
+  return board;
+}
+
+std::vector<Rigid3<frame::Rig, frame::Board>> SimRigOptions::BoardPoses() const {
+  std::vector<Rigid3<frame::Rig, frame::Board>> poses;
+  for (const auto& p : targets.board_poses) poses.push_back(p.RigFrom<frame::Board>());
+  if (!poses.empty()) return poses;
+  // tilt about x, tilt about y, turn in the plane (degrees); centre x, y, z (mm, from the canvas's centre)
+  constexpr double kPlan[12][6] = {{0, 0, 0, 0, 0, 55},        {40, 0, 0, 0, 0, 60},        {-40, 0, 0, 0, 0, 60},
+                                   {0, 40, 0, 0, 0, 60},       {0, -40, 0, 0, 0, 60},       {25, 25, 10, 22, 18, 60},
+                                   {-25, 25, -10, -22, 18, 60}, {25, -25, -10, 22, -18, 60}, {-25, -25, 10, -22, -18, 60},
+                                   {35, 0, 5, 25, 0, 65},      {0, 35, -5, -25, 0, 65},     {10, -10, 5, 0, -20, 45}};
+  const double w = targets.board.squares_x * targets.board.square_mm, h = targets.board.squares_y * targets.board.square_mm;
+  // The board's frame: x along its width, y along its height, z into it; its printed face
+  // looks up at the camera when z points down.
+  const Eigen::Matrix3d face_up = Eigen::AngleAxisd(std::numbers::pi, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  for (const auto& q : kPlan) {
+    const Eigen::Matrix3d r = (Eigen::AngleAxisd(q[0] * kDeg, Eigen::Vector3d::UnitX()) *
+                               Eigen::AngleAxisd(q[1] * kDeg, Eigen::Vector3d::UnitY()) *
+                               Eigen::AngleAxisd(q[2] * kDeg, Eigen::Vector3d::UnitZ()))
+                                  .toRotationMatrix() *
+                              face_up;
+    const Eigen::Vector3d centre(placement.offset_mm[0] + q[3], placement.offset_mm[1] + q[4], q[5]);
+    poses.emplace_back(r, centre - r * Eigen::Vector3d(w / 2, h / 2, 0));
+  }
+  return poses;
 }
 
 Rigid3<frame::Rig, frame::Canvas> SimRigOptions::RigFromCanvas(const Painting& p) const {

@@ -20,6 +20,97 @@ nlohmann::json FrameKeys(const drivers::CameraCapabilities& caps, drivers::Pixel
   return {{"frame", {{"dtype", dtype}, {"shape", {caps.height, caps.width, channels}}, {"source", "camera"}, {"units", "DN"}}}};
 }
 
+struct CaptureSettings {
+  double gain_db = 0;
+  drivers::PixelFormat pixel_format = drivers::PixelFormat::kMono16;
+  Milliseconds timeout{20000};
+};
+
+// Captures frames and writes them with one background task while the next is captured; at
+// most one write is in flight, so the journal keeps capture order and an error stops the scan
+// at the next frame. Steps already in the recording are skipped (an interrupted scan resumed).
+class Capturer {
+ public:
+  Capturer(drivers::Camera& camera, RecordingWriter& writer, CaptureSettings settings, int total,
+           const std::function<void(const ScanProgress&)>& progress, std::stop_token stop)
+      : camera_(camera), writer_(writer), settings_(settings), completed_(writer.recording().CompletedSteps()),
+        progress_(progress), stop_(std::move(stop)) {
+    state_.total = total;
+  }
+  // Whatever happens, the frame being written is finished before the scan returns.
+  ~Capturer() {
+    if (pending_.valid()) pending_.wait();
+  }
+
+  const std::set<std::string>& completed() const { return completed_; }
+  std::stop_token stop() const { return stop_; }
+
+  Status Capture(std::string_view stream, const std::string& step, double exposure_us, nlohmann::json data) {
+    ++state_.done;
+    state_.step_id = step;
+    if (completed_.contains(step)) return Ok();  // recorded before an interruption
+    if (stop_.stop_requested()) return MakeError(ErrorCode::kCancelled, "scan cancelled before step '{}'", step);
+    drivers::CaptureSettings settings{exposure_us, settings_.gain_db, settings_.pixel_format, drivers::TriggerMode::kSoftware};
+    TOILE_ASSIGN_OR_RETURN(drivers::CaptureSettings applied, camera_.Configure(settings));
+    TOILE_RETURN_IF_ERROR(camera_.FlushStale());
+    TOILE_ASSIGN_OR_RETURN(drivers::Frame frame, camera_.Capture(settings_.timeout, stop_));
+    if (!frame.complete) {
+      return MakeError(ErrorCode::kDevice, "step '{}': frame {} arrived incomplete", step, frame.sequence);
+    }
+    data["exposure_us"] = applied.exposure_us;
+    data["gain_db"] = applied.gain_db;
+    data["pixel_format"] = EnumToString(applied.pixel_format);
+    data["bit_depth"] = frame.bit_depth;
+    data["camera_sequence"] = frame.sequence;
+    data["device_timestamp_ns"] = frame.device_timestamp_ns;
+    TOILE_RETURN_IF_ERROR(Finish());
+    pending_ = std::async(std::launch::async, [this, state = state_, stream = std::string(stream), step,
+                                               image = std::move(frame.image), data = std::move(data)]() mutable -> Status {
+      TOILE_RETURN_IF_ERROR(writer_.WriteFrame(stream, step, image, std::move(data)));
+      if (progress_) progress_(state);
+      return Ok();
+    });
+    return Ok();
+  }
+  // Waits for the frame being written; the writer serves one caller at a time.
+  Status Finish() {
+    if (!pending_.valid()) return Ok();
+    return pending_.get();
+  }
+
+ private:
+  drivers::Camera& camera_;
+  RecordingWriter& writer_;
+  CaptureSettings settings_;
+  std::set<std::string> completed_;
+  const std::function<void(const ScanProgress&)>& progress_;
+  std::stop_token stop_;
+  ScanProgress state_;
+  std::future<Status> pending_;
+};
+
+// Every pattern of the prepared sequence at every exposure: steps "<prefix>/pNNN/eK", events
+// with pattern_index and exposure_index (and `data`). A pattern is shown once for its exposures.
+Status CapturePatterns(Capturer& capturer, drivers::Projector& projector, std::string_view stream, std::string_view prefix,
+                       const drivers::PatternSequence& patterns, const std::vector<double>& exposures_us,
+                       const nlohmann::json& data, Milliseconds timeout) {
+  for (int i = 0; i < static_cast<int>(patterns.patterns.size()); ++i) {
+    bool shown = false;
+    for (size_t e = 0; e < exposures_us.size(); ++e) {
+      const std::string step = fmt::format("{}/p{:03d}/e{}", prefix, i, e);
+      if (!capturer.completed().contains(step) && !shown) {
+        TOILE_RETURN_IF_ERROR(projector.Show(i, timeout, capturer.stop()));
+        shown = true;
+      }
+      nlohmann::json d = data.is_object() ? data : nlohmann::json::object();
+      d["pattern_index"] = i;
+      d["exposure_index"] = e;
+      TOILE_RETURN_IF_ERROR(capturer.Capture(stream, step, exposures_us[e], std::move(d)));
+    }
+  }
+  return Ok();
+}
+
 }  // namespace
 
 Status HemisphereRing::Validate() const {
@@ -70,52 +161,10 @@ Status RunScan(const ScanOptions& options, ScanDevices devices, const drivers::P
                const std::function<void(const ScanProgress&)>& progress, std::stop_token stop) {
   TOILE_RETURN_IF_ERROR(options.Validate());
   auto log = Logger("sim");
-  const std::set<std::string> completed = writer.recording().CompletedSteps();
   const drivers::CameraCapabilities caps = devices.camera.Capabilities();
-  ScanProgress state{0, options.FrameCount(static_cast<int>(patterns.patterns.size())), ""};
   const Milliseconds capture_timeout = Ms(options.capture_timeout_ms), move_timeout = Ms(options.move_timeout_ms);
-
-  // Frames are written by one background task while the next is captured; at most one write
-  // is in flight, so the journal keeps capture order and an error stops the scan at the next frame.
-  std::future<Status> pending;
-  auto finish_pending = [&]() -> Status {
-    if (!pending.valid()) return Ok();
-    return pending.get();
-  };
-  auto capture = [&](std::string_view stream, const std::string& step, double exposure_us, nlohmann::json data) -> Status {
-    ++state.done;
-    state.step_id = step;
-    if (completed.contains(step)) return Ok();  // recorded before an interruption
-    if (stop.stop_requested()) return MakeError(ErrorCode::kCancelled, "scan cancelled before step '{}'", step);
-    drivers::CaptureSettings settings{exposure_us, options.gain_db, options.pixel_format, drivers::TriggerMode::kSoftware};
-    TOILE_ASSIGN_OR_RETURN(drivers::CaptureSettings applied, devices.camera.Configure(settings));
-    TOILE_RETURN_IF_ERROR(devices.camera.FlushStale());
-    TOILE_ASSIGN_OR_RETURN(drivers::Frame frame, devices.camera.Capture(capture_timeout, stop));
-    if (!frame.complete) {
-      return MakeError(ErrorCode::kDevice, "step '{}': frame {} arrived incomplete", step, frame.sequence);
-    }
-    data["exposure_us"] = applied.exposure_us;
-    data["gain_db"] = applied.gain_db;
-    data["pixel_format"] = EnumToString(applied.pixel_format);
-    data["bit_depth"] = frame.bit_depth;
-    data["camera_sequence"] = frame.sequence;
-    data["device_timestamp_ns"] = frame.device_timestamp_ns;
-    TOILE_RETURN_IF_ERROR(finish_pending());
-    pending = std::async(std::launch::async, [&writer, &progress, state, stream = std::string(stream), step,
-                                              image = std::move(frame.image), data = std::move(data)]() mutable -> Status {
-      TOILE_RETURN_IF_ERROR(writer.WriteFrame(stream, step, image, std::move(data)));
-      if (progress) progress(state);
-      return Ok();
-    });
-    return Ok();
-  };
-  // Whatever happens, the frame being written is finished before returning.
-  struct Drain {
-    std::future<Status>& pending;
-    ~Drain() {
-      if (pending.valid()) pending.wait();
-    }
-  } drain{pending};
+  Capturer capturer(devices.camera, writer, {options.gain_db, options.pixel_format, capture_timeout},
+                    options.FrameCount(static_cast<int>(patterns.patterns.size())), progress, stop);
 
   if (options.geometry) {
     TOILE_RETURN_IF_ERROR(writer.AddStream(
@@ -126,22 +175,12 @@ Status RunScan(const ScanOptions& options, ScanDevices devices, const drivers::P
          {"projector", devices.projector.Identity().Describe("projector")}}));
     TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(false, options.lamp_intensity));
     TOILE_RETURN_IF_ERROR(devices.projector.Prepare(patterns, move_timeout));
-    for (int i = 0; i < static_cast<int>(patterns.patterns.size()); ++i) {
-      bool shown = false;
-      for (size_t e = 0; e < options.geometry_exposures_us.size(); ++e) {
-        const std::string step = fmt::format("geometry/p{:03d}/e{}", i, e);
-        if (!completed.contains(step) && !shown) {
-          TOILE_RETURN_IF_ERROR(devices.projector.Show(i, capture_timeout, stop));
-          shown = true;
-        }
-        TOILE_RETURN_IF_ERROR(capture("geometry", step, options.geometry_exposures_us[e],
-                                      {{"pattern_index", i}, {"exposure_index", e}}));
-      }
-    }
+    TOILE_RETURN_IF_ERROR(CapturePatterns(capturer, devices.projector, "geometry", "geometry", patterns,
+                                          options.geometry_exposures_us, {}, capture_timeout));
   }
   if (options.reflectance) {
     const auto positions = options.LampPositions();
-    TOILE_RETURN_IF_ERROR(finish_pending());  // the writer serves one caller at a time
+    TOILE_RETURN_IF_ERROR(capturer.Finish());  // the writer serves one caller at a time
     TOILE_RETURN_IF_ERROR(writer.AddStream(
         "reflectance", FrameKeys(caps, options.pixel_format),
         {{"exposures_us", options.reflectance_exposures_us},
@@ -159,7 +198,7 @@ Status RunScan(const ScanOptions& options, ScanDevices devices, const drivers::P
                                {"exposure_index", e},
                                {"arm", {{"azimuth_deg", positions[k].azimuth_deg}, {"elevation_deg", positions[k].elevation_deg}}},
                                {"lamp_intensity", options.lamp_intensity}};
-        if (!completed.contains(step)) {
+        if (!capturer.completed().contains(step)) {
           if (!moved) {
             TOILE_RETURN_IF_ERROR(devices.arm.MoveTo(positions[k], move_timeout, stop));
             moved = true;
@@ -168,13 +207,58 @@ Status RunScan(const ScanOptions& options, ScanDevices devices, const drivers::P
           data["arm_reported"] = {{"azimuth_deg", status.position.azimuth_deg},
                                   {"elevation_deg", status.position.elevation_deg}};
         }
-        TOILE_RETURN_IF_ERROR(capture("reflectance", step, options.reflectance_exposures_us[e], std::move(data)));
+        TOILE_RETURN_IF_ERROR(capturer.Capture("reflectance", step, options.reflectance_exposures_us[e], std::move(data)));
       }
     }
     TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(false, options.lamp_intensity));
   }
-  TOILE_RETURN_IF_ERROR(finish_pending());
+  TOILE_RETURN_IF_ERROR(capturer.Finish());
   log->info("scan into '{}' complete: {} frames", writer.directory().string(), writer.recording().events.size());
+  return Ok();
+}
+
+
+Status CalibrationScanOptions::Validate() const {
+  Check check;
+  check.That(!exposures_us.empty(), "exposures_us", "must list at least one exposure");
+  for (double e : exposures_us) check.Positive("exposures_us", e);
+  return check.Positive("capture_timeout_ms", capture_timeout_ms).Positive("move_timeout_ms", move_timeout_ms).Done();
+}
+
+Status RunCalibrationScan(const CalibrationScanOptions& options, ScanDevices devices, const drivers::PatternSequence& patterns,
+                          const nlohmann::json& pattern_descriptor, const nlohmann::json& board, int poses,
+                          const std::function<Status(int)>& place_board, RecordingWriter& writer,
+                          const std::function<void(const ScanProgress&)>& progress, std::stop_token stop) {
+  TOILE_RETURN_IF_ERROR(options.Validate());
+  if (poses < 1) return MakeError(ErrorCode::kInvalidArgument, "a calibration scan needs at least one board pose");
+  const drivers::CameraCapabilities caps = devices.camera.Capabilities();
+  const Milliseconds capture_timeout = Ms(options.capture_timeout_ms), move_timeout = Ms(options.move_timeout_ms);
+  const int per_pose = static_cast<int>(patterns.patterns.size() * options.exposures_us.size());
+  Capturer capturer(devices.camera, writer, {options.gain_db, options.pixel_format, capture_timeout}, poses * per_pose,
+                    progress, stop);
+  TOILE_RETURN_IF_ERROR(writer.AddStream("calibration", FrameKeys(caps, options.pixel_format),
+                                         {{"patterns", pattern_descriptor},
+                                          {"exposures_us", options.exposures_us},
+                                          {"board", board},
+                                          {"poses", poses},
+                                          {"camera", devices.camera.Identity().Describe("camera")},
+                                          {"projector", devices.projector.Identity().Describe("projector")}}));
+  TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(false, 0));
+  TOILE_RETURN_IF_ERROR(devices.projector.Prepare(patterns, move_timeout));
+  for (int k = 0; k < poses; ++k) {
+    const std::string prefix = fmt::format("calibration/b{:02d}", k);
+    bool done = true;  // every step of this pose recorded before an interruption
+    for (int i = 0; i < static_cast<int>(patterns.patterns.size()) && done; ++i)
+      for (size_t e = 0; e < options.exposures_us.size() && done; ++e)
+        done = capturer.completed().contains(fmt::format("{}/p{:03d}/e{}", prefix, i, e));
+    if (done) continue;
+    TOILE_RETURN_IF_ERROR(capturer.Finish());
+    TOILE_RETURN_IF_ERROR(place_board(k));
+    TOILE_RETURN_IF_ERROR(CapturePatterns(capturer, devices.projector, "calibration", prefix, patterns,
+                                          options.exposures_us, {{"pose_index", k}}, capture_timeout));
+  }
+  TOILE_RETURN_IF_ERROR(capturer.Finish());
+  Logger("sim")->info("calibration scan into '{}' complete: {} poses", writer.directory().string(), poses);
   return Ok();
 }
 

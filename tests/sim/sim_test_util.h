@@ -58,6 +58,29 @@ inline processing::PatternDescriptor ScanInto(const SimRigOptions& options, cons
   return descriptor;
 }
 
+// Runs the calibration scan of `options` (its board poses, its calibration_scan options) on
+// simulated devices over `world` into a new recording at `out`; the world's targets are left
+// as they were.
+inline void CalibrationScanInto(const SimRigOptions& options, const std::shared_ptr<SimWorld>& world,
+                                const std::filesystem::path& out) {
+  SimDeviceOptions device{"sim", SmallRigPath(), "TEST", {}};
+  SimCamera camera(world, device);
+  SimProjector projector(world, device);
+  SimLightArm arm(world, device);
+  auto [sequence, descriptor] = Patterns(options);
+  auto writer = RecordingWriter::Create(out, StartDoc{});
+  EXPECT_TRUE(writer) << writer.error().message();
+  const auto poses = options.BoardPoses();
+  const TargetState before = world->renderer().targets();
+  auto status = RunCalibrationScan(options.calibration_scan, {camera, projector, arm}, sequence, descriptor.ToJson(),
+                                   options.targets.board.Describe(), int(poses.size()),
+                                   [&](int k) { return world->SetTargets(TargetState{poses[size_t(k)], false, false}); },
+                                   *writer);
+  EXPECT_TRUE(status) << status.error().message();
+  EXPECT_TRUE(writer->Stop(ExitStatus::kSuccess));
+  EXPECT_TRUE(world->SetTargets(before));
+}
+
 // A 3D map against the truth, over the canvas pixels the projector reaches (no decoder can
 // measure the others): each valid point's distance to the true point on its pixel's centre ray.
 struct MapScore {

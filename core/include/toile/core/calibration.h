@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "toile/core/camera_model.h"
 #include "toile/core/error.h"
@@ -14,6 +15,17 @@ namespace toile {
 
 inline constexpr int kCalibrationFormatVersion = 1;
 
+// How one board pose of the calibration fitted.
+struct CalibrationView {
+  int pose = 0;
+  int corners = 0;                 // corners found in the camera image
+  int projector_corners = 0;       // of them, located in projector pixels
+  double camera_rms_px = -1;       // -1: not fitted
+  double projector_rms_px = -1;
+  std::vector<CalibrationView> views;  // the board poses it was fitted on (empty for truth)
+  std::string rejected;            // why the view was left out; empty when used
+};
+
 struct RigCalibration {
   int format_version = kCalibrationFormatVersion;
   std::string source;  // what produced it: "toile calibrate", "simulator truth", ...
@@ -22,6 +34,7 @@ struct RigCalibration {
   std::optional<PinholeIntrinsics> projector;
   std::optional<Rigid3<frame::Projector, frame::Camera>> projector_from_camera;
   double projector_rms_px = -1;
+  std::vector<CalibrationView> views;  // the board poses it was fitted on (empty for truth)
 
   // Every part present is sound, and the projector comes with its pose; errors name the key.
   Status Validate() const;

@@ -206,6 +206,8 @@ struct BoardOptions {
     v("white_albedo", white_albedo);
   }
   Status Validate() const;
+  // What is printed, as a calibration stream describes its board (docs/calibration.md).
+  nlohmann::json Describe() const;
 };
 
 // A rigid pose given as a rotation vector (rad) and a translation (mm): rig_from_target.
@@ -258,6 +260,7 @@ struct SimRigOptions {
   SimArmOptions arm;
   TargetsOptions targets;
   ScanOptions scan;  // the standard captures of `toile sim scan`
+  CalibrationScanOptions calibration_scan;  // `toile sim scan --plan calibration`
 
   template <typename V>
   void Fields(V& v) {
@@ -270,9 +273,15 @@ struct SimRigOptions {
     v("arm", arm);
     v("targets", targets);
     v("scan", scan);
+    v("calibration_scan", calibration_scan);
   }
   Status Validate() const;
   Rigid3<frame::Rig, frame::Canvas> RigFromCanvas(const Painting& painting) const;
+  // rig_from_board of each pose of the calibration plan: targets.board_poses, or where that is
+  // empty a default plan of 12 poses 45-65 mm above the canvas, over its centre and towards the
+  // corners of the camera's field (partly out of it: distortion lives there), tilted up to 40
+  // degrees about both axes and turned in the plane, the board's face towards the camera.
+  std::vector<Rigid3<frame::Rig, frame::Board>> BoardPoses() const;
 };
 
 Result<SimRigOptions> LoadSimRig(const std::filesystem::path& path);

@@ -86,4 +86,34 @@ Status RunScan(const ScanOptions& options, ScanDevices devices, const drivers::P
                const nlohmann::json& pattern_descriptor, RecordingWriter& writer,
                const std::function<void(const ScanProgress&)>& progress = {}, std::stop_token stop = {});
 
+// The calibration capture: for each board pose, the board under every structured-light
+// pattern (the white one among them) at each exposure, lamp off. Stream "calibration", steps
+// "calibration/bKK/pNNN/eE", events with pose_index, pattern_index and exposure_index; the
+// stream's configuration holds the patterns, the exposures, the board (`board`, as the
+// calibration reads it) and the number of poses. `place_board(k)` puts the board in pose k and
+// returns once it is still (the operator on a real rig, the simulated world here); a pose whose
+// steps are all recorded is skipped, so an interrupted scan resumes.
+struct CalibrationScanOptions {
+  std::vector<double> exposures_us{36000};
+  double gain_db = 0;
+  drivers::PixelFormat pixel_format = drivers::PixelFormat::kBayerRG12;
+  double capture_timeout_ms = 20000;
+  double move_timeout_ms = 30000;
+
+  template <typename V>
+  void Fields(V& v) {
+    v("exposures_us", exposures_us);
+    v("gain_db", gain_db);
+    v("pixel_format", pixel_format);
+    v("capture_timeout_ms", capture_timeout_ms);
+    v("move_timeout_ms", move_timeout_ms);
+  }
+  Status Validate() const;
+};
+
+Status RunCalibrationScan(const CalibrationScanOptions& options, ScanDevices devices, const drivers::PatternSequence& patterns,
+                          const nlohmann::json& pattern_descriptor, const nlohmann::json& board, int poses,
+                          const std::function<Status(int)>& place_board, RecordingWriter& writer,
+                          const std::function<void(const ScanProgress&)>& progress = {}, std::stop_token stop = {});
+
 }  // namespace toile::sim

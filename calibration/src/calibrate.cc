@@ -1,0 +1,589 @@
+#include "toile/calibration/calibrate.h"
+
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <map>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core/eigen.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "toile/core/log.h"
+#include "toile/core/validate.h"
+#include "toile/processing/structured_light/scan_decode.h"
+
+namespace toile::calibration {
+namespace {
+
+constexpr int kIntrinsics = 9;  // fx fy cx cy k1 k2 p1 p2 k3
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+std::array<double, kIntrinsics> Pack(const PinholeIntrinsics& k) {
+  const auto d = k.distortion.AsArray();
+  return {k.fx, k.fy, k.cx, k.cy, d[0], d[1], d[2], d[3], d[4]};
+}
+
+PinholeIntrinsics Unpack(const std::array<double, kIntrinsics>& p, int width, int height) {
+  PinholeIntrinsics k;
+  k.width = width;
+  k.height = height;
+  k.fx = p[0];
+  k.fy = p[1];
+  k.cx = p[2];
+  k.cy = p[3];
+  k.distortion = BrownConrady::FromArray({p[4], p[5], p[6], p[7], p[8]});
+  return k;
+}
+
+// The pixel of board point `x` (board frame) seen by a device at `pose` (angle-axis, translation:
+// device_from_board) with intrinsics `k`.
+template <typename T>
+void ProjectBoardPoint(const T* k, const T* pose, const Eigen::Vector3d& x, T* pixel) {
+  const T p[3] = {T(x.x()), T(x.y()), T(x.z())};
+  T q[3];
+  ceres::AngleAxisRotatePoint(pose, p, q);
+  q[0] += pose[3];
+  q[1] += pose[4];
+  q[2] += pose[5];
+  const T xn = q[0] / q[2], yn = q[1] / q[2];
+  T xd, yd;
+  DistortNormalized(k + 4, xn, yn, &xd, &yd);
+  pixel[0] = k[0] * xd + k[2];
+  pixel[1] = k[1] * yd + k[3];
+}
+
+struct CameraResidual {
+  Eigen::Vector3d point;
+  Eigen::Vector2d observed;
+  template <typename T>
+  bool operator()(const T* k, const T* camera_from_board, T* r) const {
+    T pixel[2];
+    ProjectBoardPoint(k, camera_from_board, point, pixel);
+    r[0] = pixel[0] - observed.x();
+    r[1] = pixel[1] - observed.y();
+    return true;
+  }
+};
+
+// The projector sees the board through projector_from_camera * camera_from_board.
+struct ProjectorResidual {
+  Eigen::Vector3d point;
+  Eigen::Vector2d observed;
+  template <typename T>
+  bool operator()(const T* k, const T* camera_from_board, const T* projector_from_camera, T* r) const {
+    T rotation[9], composed[6];
+    // R = R_pc * R_cb as angle-axis; t = R_pc t_cb + t_pc.
+    T r_pc[9], r_cb[9];
+    ceres::AngleAxisToRotationMatrix(projector_from_camera, ceres::ColumnMajorAdapter3x3(r_pc));
+    ceres::AngleAxisToRotationMatrix(camera_from_board, ceres::ColumnMajorAdapter3x3(r_cb));
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) {
+        T s = T(0);
+        for (int m = 0; m < 3; ++m) s += r_pc[i + 3 * m] * r_cb[m + 3 * j];
+        rotation[i + 3 * j] = s;
+      }
+    ceres::RotationMatrixToAngleAxis(ceres::ColumnMajorAdapter3x3(static_cast<const T*>(rotation)), composed);
+    T t[3];
+    ceres::AngleAxisRotatePoint(projector_from_camera, camera_from_board + 3, t);
+    for (int i = 0; i < 3; ++i) composed[3 + i] = t[i] + projector_from_camera[3 + i];
+    T pixel[2];
+    ProjectBoardPoint(k, composed, point, pixel);
+    r[0] = pixel[0] - observed.x();
+    r[1] = pixel[1] - observed.y();
+    return true;
+  }
+};
+
+// A decoded pixel on the board: a board point (free, 2 parameters) that the camera sees at the
+// pixel and the projector at the decoded coordinates.
+struct DenseResidual {
+  Eigen::Vector2d pixel, decoded;
+  template <typename T>
+  bool operator()(const T* camera_k, const T* camera_from_board, const T* projector_k, const T* projector_from_camera,
+                  const T* point, T* r) const {
+    const T board[3] = {point[0], point[1], T(0)};
+    T c[3];
+    ceres::AngleAxisRotatePoint(camera_from_board, board, c);
+    for (int i = 0; i < 3; ++i) c[i] += camera_from_board[3 + i];
+    T p[3];
+    ceres::AngleAxisRotatePoint(projector_from_camera, c, p);
+    for (int i = 0; i < 3; ++i) p[i] += projector_from_camera[3 + i];
+    for (const auto& [k, q, observed, out] :
+         {std::tuple{camera_k, c, pixel, r}, std::tuple{projector_k, p, decoded, r + 2}}) {
+      T xd, yd;
+      DistortNormalized(k + 4, q[0] / q[2], q[1] / q[2], &xd, &yd);
+      out[0] = k[0] * xd + k[2] - observed.x();
+      out[1] = k[1] * yd + k[3] - observed.y();
+    }
+    return true;
+  }
+};
+
+// The intrinsics' entries a distortion model holds at 0.
+std::vector<int> FixedTerms(const DistortionModel& model) {
+  std::vector<int> fixed;
+  if (model.radial_terms < 1) fixed.push_back(4);
+  if (model.radial_terms < 2) fixed.push_back(5);
+  if (!model.tangential) fixed.insert(fixed.end(), {6, 7});
+  if (model.radial_terms < 3) fixed.push_back(8);
+  return fixed;
+}
+
+int OpenCvFlags(const DistortionModel& model) {
+  int flags = 0;
+  if (model.radial_terms < 1) flags |= cv::CALIB_FIX_K1;
+  if (model.radial_terms < 2) flags |= cv::CALIB_FIX_K2;
+  if (model.radial_terms < 3) flags |= cv::CALIB_FIX_K3;
+  if (!model.tangential) flags |= cv::CALIB_ZERO_TANGENT_DIST;
+  return flags;
+}
+
+std::array<double, 6> PoseFromCv(const cv::Mat& rvec, const cv::Mat& tvec) {
+  return {rvec.at<double>(0), rvec.at<double>(1), rvec.at<double>(2), tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2)};
+}
+
+template <typename To, typename From>
+Rigid3<To, From> PoseToRigid(const std::array<double, 6>& p) {
+  return Rigid3<To, From>::FromRodrigues({p[0], p[1], p[2]}, {p[3], p[4], p[5]});
+}
+
+// One device's view of the board: corner points and pixels, for OpenCV.
+struct Correspondences {
+  std::vector<cv::Point3f> points;
+  std::vector<cv::Point2f> pixels;
+  std::vector<int> ids;
+};
+
+Correspondences Match(const BoardObservation& observation, const BoardSpec& board) {
+  Correspondences c;
+  for (size_t i = 0; i < observation.size(); ++i) {
+    const Eigen::Vector3d x = board.Corner(observation.ids[i]);
+    c.points.emplace_back(float(x.x()), float(x.y()), float(x.z()));
+    c.pixels.emplace_back(float(observation.pixels[i].x()), float(observation.pixels[i].y()));
+    c.ids.push_back(observation.ids[i]);
+  }
+  return c;
+}
+
+// OpenCV's fit of one device over views, with the per-view RMS; views that fit worse than
+// max_view_rms_px and 3 x the median are dropped and the fit repeated.
+struct DeviceFit {
+  PinholeIntrinsics intrinsics;
+  std::vector<std::array<double, 6>> poses;  // per used view: device_from_board
+  std::vector<double> view_rms;              // per view of `used`
+  std::vector<size_t> used;                  // indices into the input views
+  std::vector<std::pair<size_t, std::string>> rejected;
+  double rms = 0;
+};
+
+Result<DeviceFit> FitDevice(const std::vector<Correspondences>& views, int width, int height, const DistortionModel& model,
+                            const CalibrationOptions& options, std::string_view device) {
+  DeviceFit fit;
+  for (size_t i = 0; i < views.size(); ++i) fit.used.push_back(i);
+  for (int round = 0; round < 4; ++round) {
+    if (int(fit.used.size()) < options.min_views) {
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "{} calibration: {} usable board poses, at least {} needed: capture more poses of the board, "
+                       "tilted differently, filling the {}'s field",
+                       device, fit.used.size(), options.min_views, device);
+    }
+    std::vector<std::vector<cv::Point3f>> object;
+    std::vector<std::vector<cv::Point2f>> image;
+    for (size_t i : fit.used) {
+      object.push_back(views[i].points);
+      image.push_back(views[i].pixels);
+    }
+    cv::Mat k, d;
+    std::vector<cv::Mat> rvecs, tvecs;
+    try {
+      fit.rms = cv::calibrateCamera(object, image, cv::Size(width, height), k, d, rvecs, tvecs, OpenCvFlags(model),
+                                    cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, 1e-12));
+    } catch (const cv::Exception& e) {
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "{} calibration failed ({}): the board poses are degenerate — tilt the board about both axes "
+                       "and vary its position",
+                       device, e.err);
+    }
+    PinholeIntrinsics intrinsics;
+    intrinsics.width = width;
+    intrinsics.height = height;
+    intrinsics.fx = k.at<double>(0, 0);
+    intrinsics.fy = k.at<double>(1, 1);
+    intrinsics.cx = k.at<double>(0, 2);
+    intrinsics.cy = k.at<double>(1, 2);
+    intrinsics.distortion = BrownConrady::FromArray({d.at<double>(0), d.at<double>(1), d.at<double>(2), d.at<double>(3),
+                                                     d.total() > 4 ? d.at<double>(4) : 0.0});
+    fit.intrinsics = intrinsics;
+    fit.poses.clear();
+    fit.view_rms.clear();
+    for (size_t j = 0; j < fit.used.size(); ++j) {
+      std::vector<cv::Point2f> projected;
+      cv::projectPoints(object[j], rvecs[j], tvecs[j], k, d, projected);
+      double sum = 0;
+      for (size_t m = 0; m < projected.size(); ++m) {
+        const cv::Point2f e = projected[m] - image[j][m];
+        sum += e.x * e.x + e.y * e.y;
+      }
+      fit.view_rms.push_back(std::sqrt(sum / double(projected.size())));
+      fit.poses.push_back(PoseFromCv(rvecs[j], tvecs[j]));
+    }
+    const double limit = std::max(options.max_view_rms_px, 3 * Median(fit.view_rms));
+    std::vector<size_t> keep;
+    for (size_t j = 0; j < fit.used.size(); ++j) {
+      if (fit.view_rms[j] > limit) {
+        fit.rejected.emplace_back(fit.used[j], fmt::format("{} reprojection RMS {:.3f} px (limit {:.3f})", device,
+                                                           fit.view_rms[j], limit));
+      } else {
+        keep.push_back(fit.used[j]);
+      }
+    }
+    if (keep.size() == fit.used.size()) return fit;
+    fit.used = std::move(keep);
+  }
+  return fit;
+}
+
+double Rms(const std::vector<double>& squares) {
+  double s = 0;
+  for (double v : squares) s += v;
+  return squares.empty() ? -1 : std::sqrt(s / double(squares.size()));
+}
+
+}  // namespace
+
+Status CalibrationOptions::Validate() const {
+  return Check()
+      .Nested("detection", detection.Validate())
+      .Nested("camera_distortion", camera_distortion.Validate())
+      .Nested("projector_distortion", projector_distortion.Validate())
+      .AtLeast("min_views", min_views, 3)
+      .Positive("max_view_rms_px", max_view_rms_px)
+      .InRange("homography_window_px", homography_window_px, 3, 100)
+      .AtLeast("min_homography_points", min_homography_points, 8)
+      .Positive("max_homography_residual_px", max_homography_residual_px)
+      .InRange("dense_points_per_view", dense_points_per_view, 0, 1000000)
+      .Done();
+}
+
+Result<CalibrationCapture> ReadCalibrationCapture(const Recording& rec, bool decode,
+                                                  const processing::DecodeOptions& decode_options) {
+  const std::string where = fmt::format("recording '{}'", rec.directory.string());
+  const DescriptorDoc* stream = rec.FindStream("calibration");
+  if (!stream) {
+    return MakeError(ErrorCode::kNotFound, "{}: no 'calibration' stream: record a calibration scan (toile sim scan --plan "
+                                           "calibration, or the daemon's calibration plan)", where);
+  }
+  CalibrationCapture capture;
+  if (!stream->configuration.contains("board")) {
+    return MakeError(ErrorCode::kCorrupt, "{}: the calibration stream does not describe its board", where);
+  }
+  TOILE_ASSIGN_OR_RETURN(ConfigNode board_node, ConfigNode::FromJson(stream->configuration["board"], where + ", board"));
+  TOILE_ASSIGN_OR_RETURN(capture.board, ReadConfig<BoardSpec>(board_node));
+  if (!stream->configuration.contains("patterns")) {
+    return MakeError(ErrorCode::kCorrupt, "{}: the calibration stream does not describe its patterns", where);
+  }
+  TOILE_ASSIGN_OR_RETURN(processing::PatternDescriptor patterns,
+                         processing::PatternDescriptor::FromJson(stream->configuration["patterns"]));
+  capture.projector_width = patterns.options.width;
+  capture.projector_height = patterns.options.height;
+  const int white = patterns.Find(processing::PatternKind::kWhite);
+  if (white < 0) return MakeError(ErrorCode::kCorrupt, "{}: the calibration patterns have no white frame", where);
+  // pose -> exposure_us -> the white frame's event
+  std::map<int, std::map<double, const EventDoc*>> whites;
+  for (const auto& e : rec.events) {
+    if (e.stream != "calibration") continue;
+    if (!e.data.contains("pose_index") || !e.data["pose_index"].is_number_integer()) {
+      return MakeError(ErrorCode::kCorrupt, "{}: event {} (step '{}') lacks its pose_index", where, e.seq_num, e.step_id);
+    }
+    if (e.data.value("pattern_index", -1) == white) whites[e.data["pose_index"]][e.data.value("exposure_us", 0.0)] = &e;
+  }
+  if (whites.empty()) return MakeError(ErrorCode::kNotFound, "{}: the calibration stream holds no white frame", where);
+  for (const auto& [pose, by_exposure] : whites) {
+    BoardView view;
+    view.pose = pose;
+    // The longest exposure whose brightest pixels stay below 95 % of full scale.
+    for (auto it = by_exposure.rbegin(); it != by_exposure.rend(); ++it) {
+      TOILE_ASSIGN_OR_RETURN(AnyImage image, rec.LoadFrame(*it->second));
+      const int bits = it->second->data.value("bit_depth", DepthOf(image) == PixelDepth::kU8 ? 8 : 16);
+      const double full = double((1 << bits) - 1);
+      const double top = std::visit(
+          [](const auto& im) {
+            std::vector<float> v(im.values().begin(), im.values().end());
+            if (v.empty()) return 0.0;
+            std::nth_element(v.begin(), v.begin() + v.size() * 999 / 1000, v.end());
+            return double(v[v.size() * 999 / 1000]);
+          },
+          image);
+      view.white = std::move(image);
+      if (top < 0.95 * full) break;
+    }
+    if (capture.camera_width == 0) {
+      capture.camera_width = WidthOf(view.white);
+      capture.camera_height = HeightOf(view.white);
+    } else if (WidthOf(view.white) != capture.camera_width || HeightOf(view.white) != capture.camera_height) {
+      return MakeError(ErrorCode::kInvalidArgument, "{}: pose {}'s frames are {}x{}, the others {}x{}", where, pose,
+                       WidthOf(view.white), HeightOf(view.white), capture.camera_width, capture.camera_height);
+    }
+    if (decode) {
+      auto decoded = processing::DecodeStructuredLightStream(
+          rec, "calibration", [pose](const EventDoc& e) { return e.data.value("pose_index", -1) == pose; }, decode_options);
+      if (!decoded) return std::unexpected(decoded.error().WithContext(fmt::format("board pose {}", pose)));
+      view.decoded = std::move(decoded->merged);
+    }
+    capture.views.push_back(std::move(view));
+  }
+  return capture;
+}
+
+BoardObservation ProjectorCorners(const BoardObservation& camera, const processing::ProjectorCoordinates& decoded,
+                                  const CalibrationOptions& options) {
+  BoardObservation out;
+  const int r = options.homography_window_px, w = decoded.width(), h = decoded.height();
+  for (size_t i = 0; i < camera.size(); ++i) {
+    const Eigen::Vector2d c = camera.pixels[i];
+    std::vector<cv::Point2d> from, to;
+    const int x0 = std::max(0, int(std::floor(c.x())) - r), x1 = std::min(w - 1, int(std::ceil(c.x())) + r);
+    const int y0 = std::max(0, int(std::floor(c.y())) - r), y1 = std::min(h - 1, int(std::ceil(c.y())) + r);
+    for (int y = y0; y <= y1; ++y)
+      for (int x = x0; x <= x1; ++x)
+        if (decoded.valid(x, y)) {
+          from.emplace_back(x - c.x(), y - c.y());  // about the corner, for conditioning
+          to.emplace_back(decoded.column(x, y), decoded.row(x, y));
+        }
+    if (int(from.size()) < options.min_homography_points) continue;
+    cv::Mat inliers;
+    cv::Mat H = cv::findHomography(from, to, cv::RANSAC, options.max_homography_residual_px, inliers, 2000, 0.999);
+    if (H.empty() || cv::countNonZero(inliers) < options.min_homography_points) continue;
+    // The corner is the window's origin: H applied to (0, 0).
+    const double z = H.at<double>(2, 2);
+    if (std::abs(z) < 1e-12) continue;
+    out.ids.push_back(camera.ids[i]);
+    out.pixels.emplace_back(H.at<double>(0, 2) / z, H.at<double>(1, 2) / z);
+  }
+  return out;
+}
+
+Result<CalibrationResult> CalibrateCamera(const CalibrationCapture& capture, const CalibrationOptions& options) {
+  TOILE_RETURN_IF_ERROR(options.Validate());
+  auto log = Logger("calibration");
+  std::vector<Correspondences> views;
+  std::vector<size_t> view_of;  // correspondences index -> capture view
+  RigCalibration calibration;
+  calibration.source = "toile calibrate";
+  calibration.views.resize(capture.views.size());
+  for (size_t i = 0; i < capture.views.size(); ++i) {
+    CalibrationView& record = calibration.views[i];
+    record.pose = capture.views[i].pose;
+    auto found = DetectBoard(capture.views[i].white, capture.board, options.detection);
+    if (!found) {
+      record.rejected = found.error().message();
+      log->warn("board pose {}: {}", record.pose, record.rejected);
+      continue;
+    }
+    record.corners = int(found->size());
+    views.push_back(Match(*found, capture.board));
+    view_of.push_back(i);
+  }
+  TOILE_ASSIGN_OR_RETURN(DeviceFit fit, FitDevice(views, capture.camera_width, capture.camera_height,
+                                                  options.camera_distortion, options, "camera"));
+  CalibrationResult result;
+  result.camera_from_board.resize(capture.views.size());
+  for (const auto& [j, why] : fit.rejected) calibration.views[view_of[j]].rejected = why;
+  for (size_t u = 0; u < fit.used.size(); ++u) {
+    const size_t i = view_of[fit.used[u]];
+    calibration.views[i].camera_rms_px = fit.view_rms[u];
+    result.camera_from_board[i] = PoseToRigid<frame::Camera, frame::Board>(fit.poses[u]);
+  }
+  calibration.camera = fit.intrinsics;
+  calibration.camera_rms_px = fit.rms;
+  log->info("camera: fx {:.2f} fy {:.2f} cx {:.2f} cy {:.2f}, RMS {:.4f} px over {} views", fit.intrinsics.fx,
+            fit.intrinsics.fy, fit.intrinsics.cx, fit.intrinsics.cy, fit.rms, fit.used.size());
+  result.calibration = std::move(calibration);
+  return result;
+}
+
+Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& capture, const CalibrationOptions& options) {
+  TOILE_ASSIGN_OR_RETURN(CalibrationResult result, CalibrateCamera(capture, options));
+  auto log = Logger("calibration");
+  RigCalibration& calibration = result.calibration;
+  // The corners of every view the camera fit kept, in both devices.
+  struct Joint {
+    size_t view;
+    Correspondences camera, projector;
+  };
+  std::vector<Joint> joint;
+  for (size_t i = 0; i < capture.views.size(); ++i) {
+    if (!result.camera_from_board[i]) continue;
+    if (!capture.views[i].decoded) {
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "board pose {} has no structured light: the projector calibration needs the board under the "
+                       "codes in every pose",
+                       capture.views[i].pose);
+    }
+    auto found = DetectBoard(capture.views[i].white, capture.board, options.detection);
+    if (!found) continue;
+    const BoardObservation in_projector = ProjectorCorners(*found, *capture.views[i].decoded, options);
+    calibration.views[i].projector_corners = int(in_projector.size());
+    if (int(in_projector.size()) < options.detection.min_corners) {
+      calibration.views[i].rejected = fmt::format(
+          "{} of its corners located in projector pixels (at least {}): is the board lit by the projector, and the "
+          "decoding valid on it?",
+          in_projector.size(), options.detection.min_corners);
+      result.camera_from_board[i].reset();
+      continue;
+    }
+    // The camera corners of the same ids.
+    BoardObservation camera_same;
+    for (size_t m = 0, n = 0; m < found->size() && n < in_projector.size(); ++m) {
+      if (found->ids[m] != in_projector.ids[n]) continue;
+      camera_same.ids.push_back(found->ids[m]);
+      camera_same.pixels.push_back(found->pixels[m]);
+      ++n;
+    }
+    joint.push_back({i, Match(camera_same, capture.board), Match(in_projector, capture.board)});
+  }
+  std::vector<Correspondences> projector_views;
+  for (const auto& j : joint) projector_views.push_back(j.projector);
+  TOILE_ASSIGN_OR_RETURN(DeviceFit projector_fit, FitDevice(projector_views, capture.projector_width, capture.projector_height,
+                                                            options.projector_distortion, options, "projector"));
+  for (const auto& [j, why] : projector_fit.rejected) {
+    calibration.views[joint[j].view].rejected = why;
+    result.camera_from_board[joint[j].view].reset();
+  }
+  // The first projector_from_camera: the median-free mean over the views of
+  // projector_from_board * board_from_camera (their rotations are close).
+  Eigen::Vector4d q_sum = Eigen::Vector4d::Zero();
+  Eigen::Vector3d t_sum = Eigen::Vector3d::Zero();
+  std::vector<size_t> used;  // into joint
+  for (size_t u = 0; u < projector_fit.used.size(); ++u) {
+    const size_t j = projector_fit.used[u];
+    const auto pfb = PoseToRigid<frame::Projector, frame::Board>(projector_fit.poses[u]);
+    const auto pfc = pfb * result.camera_from_board[joint[j].view]->Inverse();
+    Eigen::Vector4d q = pfc.rotation().coeffs();
+    if (q_sum.dot(q) < 0) q = -q;
+    q_sum += q;
+    t_sum += pfc.translation();
+    used.push_back(j);
+  }
+  const Eigen::Quaterniond q_mean(Eigen::Vector4d(q_sum.normalized()));
+  Eigen::AngleAxisd aa(q_mean);
+  std::array<double, 6> projector_from_camera{};
+  {
+    const Eigen::Vector3d r = aa.angle() * aa.axis(), t = t_sum / double(used.size());
+    projector_from_camera = {r.x(), r.y(), r.z(), t.x(), t.y(), t.z()};
+  }
+  // The joint refinement.
+  std::array<double, kIntrinsics> camera_k = Pack(calibration.camera), projector_k = Pack(projector_fit.intrinsics);
+  std::vector<std::array<double, 6>> board_poses;
+  for (size_t j : used) {
+    const auto& p = *result.camera_from_board[joint[j].view];
+    const Eigen::AngleAxisd a(p.rotation());
+    const Eigen::Vector3d r = a.angle() * a.axis(), t = p.translation();
+    board_poses.push_back({r.x(), r.y(), r.z(), t.x(), t.y(), t.z()});
+  }
+  ceres::Problem problem;
+  for (size_t u = 0; u < used.size(); ++u) {
+    const Joint& j = joint[used[u]];
+    for (size_t m = 0; m < j.camera.points.size(); ++m) {
+      const Eigen::Vector3d x(j.camera.points[m].x, j.camera.points[m].y, j.camera.points[m].z);
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<CameraResidual, 2, kIntrinsics, 6>(
+                                   new CameraResidual{x, {j.camera.pixels[m].x, j.camera.pixels[m].y}}),
+                               nullptr, camera_k.data(), board_poses[u].data());
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<ProjectorResidual, 2, kIntrinsics, 6, 6>(
+                                   new ProjectorResidual{x, {j.projector.pixels[m].x, j.projector.pixels[m].y}}),
+                               nullptr, projector_k.data(), board_poses[u].data(), projector_from_camera.data());
+    }
+  }
+  // A subsample of every decoded board pixel inside the corners' hull: the projector is seen
+  // all over the board, not only at its corners, which pins its principal point down.
+  struct DensePoint {
+    size_t view;  // into used
+    Eigen::Vector2d pixel, decoded;
+    std::array<double, 2> board;
+  };
+  std::vector<DensePoint> dense;
+  if (options.dense_points_per_view > 0) {
+    const PinholeIntrinsics& k0 = calibration.camera;
+    for (size_t u = 0; u < used.size(); ++u) {
+      const Joint& j = joint[used[u]];
+      const auto& d = *capture.views[j.view].decoded;
+      std::vector<cv::Point2f> hull;
+      cv::convexHull(j.camera.pixels, hull);
+      const cv::Rect box = cv::boundingRect(hull);
+      const double area = cv::contourArea(hull);
+      const int step = std::max(1, int(std::sqrt(area / options.dense_points_per_view)));
+      const auto pose = PoseToRigid<frame::Camera, frame::Board>(board_poses[u]);
+      const Eigen::Vector3d n = pose.rotation() * Eigen::Vector3d::UnitZ(), t = pose.translation();
+      for (int y = std::max(0, box.y); y < std::min(d.height(), box.y + box.height); y += step)
+        for (int x = std::max(0, box.x); x < std::min(d.width(), box.x + box.width); x += step) {
+          if (!d.valid(x, y) || cv::pointPolygonTest(hull, cv::Point2f(float(x), float(y)), true) < step) continue;
+          const auto ray = k0.PixelToNormalized({double(x), double(y)});
+          if (!ray) continue;
+          const Eigen::Vector3d dir(ray->x(), ray->y(), 1);
+          const Eigen::Vector3d on_board = pose.Inverse().rotation() * (dir * (n.dot(t) / n.dot(dir)) - t);
+          dense.push_back({u, {double(x), double(y)}, {d.column(x, y), d.row(x, y)}, {on_board.x(), on_board.y()}});
+        }
+    }
+    for (auto& q : dense) {
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<DenseResidual, 4, kIntrinsics, 6, kIntrinsics, 6, 2>(
+                                   new DenseResidual{q.pixel, q.decoded}),
+                               new ceres::HuberLoss(0.2), camera_k.data(), board_poses[q.view].data(), projector_k.data(),
+                               projector_from_camera.data(), q.board.data());
+    }
+  }
+  for (auto [k, model] : {std::pair{camera_k.data(), options.camera_distortion}, {projector_k.data(), options.projector_distortion}}) {
+    const auto fixed = FixedTerms(model);
+    if (!fixed.empty()) problem.SetManifold(k, new ceres::SubsetManifold(kIntrinsics, fixed));
+  }
+  ceres::Solver::Options solver;
+  solver.linear_solver_type = ceres::SPARSE_SCHUR;
+  solver.max_num_iterations = 200;
+  solver.function_tolerance = 1e-14;
+  solver.parameter_tolerance = 1e-14;
+  solver.num_threads = 2;
+  ceres::Solver::Summary summary;
+  ceres::Solve(solver, &problem, &summary);
+  if (!summary.IsSolutionUsable()) {
+    return MakeError(ErrorCode::kInvalidArgument, "the joint camera-projector refinement failed: {}", summary.message);
+  }
+  // Residuals per view and device.
+  calibration.camera = Unpack(camera_k, capture.camera_width, capture.camera_height);
+  calibration.projector = Unpack(projector_k, capture.projector_width, capture.projector_height);
+  calibration.projector_from_camera = PoseToRigid<frame::Projector, frame::Camera>(projector_from_camera);
+  std::vector<double> all_camera, all_projector;
+  for (size_t u = 0; u < used.size(); ++u) {
+    const Joint& j = joint[used[u]];
+    std::vector<double> cam, proj;
+    for (size_t m = 0; m < j.camera.points.size(); ++m) {
+      const Eigen::Vector3d x(j.camera.points[m].x, j.camera.points[m].y, j.camera.points[m].z);
+      double r[2];
+      CameraResidual{x, {j.camera.pixels[m].x, j.camera.pixels[m].y}}(camera_k.data(), board_poses[u].data(), r);
+      cam.push_back(r[0] * r[0] + r[1] * r[1]);
+      ProjectorResidual{x, {j.projector.pixels[m].x, j.projector.pixels[m].y}}(projector_k.data(), board_poses[u].data(),
+                                                                              projector_from_camera.data(), r);
+      proj.push_back(r[0] * r[0] + r[1] * r[1]);
+    }
+    CalibrationView& record = calibration.views[j.view];
+    record.camera_rms_px = Rms(cam);
+    record.projector_rms_px = Rms(proj);
+    all_camera.insert(all_camera.end(), cam.begin(), cam.end());
+    all_projector.insert(all_projector.end(), proj.begin(), proj.end());
+    result.camera_from_board[j.view] = PoseToRigid<frame::Camera, frame::Board>(board_poses[u]);
+  }
+  calibration.camera_rms_px = Rms(all_camera);
+  calibration.projector_rms_px = Rms(all_projector);
+  log->info("camera and projector: RMS {:.4f} / {:.4f} px over {} views and {} decoded board points ({} Ceres "
+            "iterations, {:.1f} s); projector fx {:.2f} fy {:.2f}",
+            calibration.camera_rms_px, calibration.projector_rms_px, used.size(), dense.size(), summary.iterations.size(),
+            summary.total_time_in_seconds, calibration.projector->fx, calibration.projector->fy);
+  return result;
+}
+
+}  // namespace toile::calibration

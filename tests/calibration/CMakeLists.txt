@@ -1,0 +1,6 @@
+toile_add_test(calibration
+  SOURCES
+    calibration_test.cc
+  LIBS
+    toile::calibration toile::sim toile::processing
+  TIMEOUT 900)
