@@ -6,10 +6,12 @@
 
 #include <algorithm>
 #include <map>
+#include <numbers>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "toile/core/image_io.h"
 #include "toile/core/log.h"
 #include "toile/core/validate.h"
 #include "toile/processing/structured_light/scan_decode.h"
@@ -234,6 +236,22 @@ Result<DeviceFit> FitDevice(const std::vector<Correspondences>& views, int width
       fit.view_rms.push_back(std::sqrt(sum / double(projected.size())));
       fit.poses.push_back(PoseFromCv(rvecs[j], tvecs[j]));
     }
+    // Poses that all face the device alike leave the focal length and the principal point
+    // undetermined, whatever the residuals say.
+    double spread = 0;
+    for (size_t a = 0; a < fit.poses.size(); ++a)
+      for (size_t b = a + 1; b < fit.poses.size(); ++b) {
+        const auto ra = PoseToRigid<frame::Camera, frame::Board>(fit.poses[a]).rotation();
+        const auto rb = PoseToRigid<frame::Camera, frame::Board>(fit.poses[b]).rotation();
+        spread = std::max(spread, std::acos(std::clamp((ra * Eigen::Vector3d::UnitZ()).dot(rb * Eigen::Vector3d::UnitZ()),
+                                                       -1.0, 1.0)));
+      }
+    if (spread < options.min_tilt_spread_deg * std::numbers::pi / 180) {
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "{} calibration: a degenerate set of board poses (their planes are within {:.1f} degrees of each "
+                       "other, at least {} needed): capture the board again tilted by 20 to 40 degrees about both axes",
+                       device, spread * 180 / std::numbers::pi, options.min_tilt_spread_deg);
+    }
     const double limit = std::max(options.max_view_rms_px, 3 * Median(fit.view_rms));
     std::vector<size_t> keep;
     for (size_t j = 0; j < fit.used.size(); ++j) {
@@ -264,6 +282,7 @@ Status CalibrationOptions::Validate() const {
       .Nested("camera_distortion", camera_distortion.Validate())
       .Nested("projector_distortion", projector_distortion.Validate())
       .AtLeast("min_views", min_views, 3)
+      .InRange("min_tilt_spread_deg", min_tilt_spread_deg, 0.0, 90.0)
       .Positive("max_view_rms_px", max_view_rms_px)
       .InRange("homography_window_px", homography_window_px, 3, 100)
       .AtLeast("min_homography_points", min_homography_points, 8)
@@ -273,7 +292,8 @@ Status CalibrationOptions::Validate() const {
 }
 
 Result<CalibrationCapture> ReadCalibrationCapture(const Recording& rec, bool decode,
-                                                  const processing::DecodeOptions& decode_options) {
+                                                  const processing::DecodeOptions& decode_options,
+                                                  const std::function<void(int, int)>& progress) {
   const std::string where = fmt::format("recording '{}'", rec.directory.string());
   const DescriptorDoc* stream = rec.FindStream("calibration");
   if (!stream) {
@@ -338,6 +358,7 @@ Result<CalibrationCapture> ReadCalibrationCapture(const Recording& rec, bool dec
       view.decoded = std::move(decoded->merged);
     }
     capture.views.push_back(std::move(view));
+    if (progress) progress(int(capture.views.size()), int(whites.size()));
   }
   return capture;
 }
@@ -584,6 +605,53 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
             calibration.camera_rms_px, calibration.projector_rms_px, used.size(), dense.size(), summary.iterations.size(),
             summary.total_time_in_seconds, calibration.projector->fx, calibration.projector->fy);
   return result;
+}
+
+Status WriteCalibrationFigures(const std::filesystem::path& directory, const CalibrationCapture& capture,
+                               const CalibrationResult& result, const CalibrationOptions& options) {
+  std::error_code ec;
+  std::filesystem::create_directories(directory, ec);
+  if (ec) return MakeError(ErrorCode::kIo, "cannot create '{}': {}", directory.string(), ec.message());
+  const RigCalibration& c = result.calibration;
+  for (size_t i = 0; i < capture.views.size(); ++i) {
+    const BoardView& view = capture.views[i];
+    cv::Mat grey = std::visit(
+        [](const auto& im) {
+          cv::Mat m;
+          auto mean = MeanOfChannels(im.view());
+          cv::normalize(ToMat(mean), m, 0, 255, cv::NORM_MINMAX, CV_8U);
+          return m;
+        },
+        view.white);
+    cv::Mat picture;
+    cv::cvtColor(grey, picture, cv::COLOR_GRAY2BGR);
+    if (auto found = DetectBoard(view.white, capture.board, options.detection)) {
+      for (const auto& p : found->pixels) cv::circle(picture, cv::Point2d(p.x(), p.y()), 4, {0, 200, 0}, 1, cv::LINE_AA);
+    }
+    if (i < result.camera_from_board.size() && result.camera_from_board[i]) {
+      const PinholeCamera<frame::Camera> camera(c.camera);
+      for (int id = 0; id < capture.board.CornerCount(); ++id) {
+        const auto p = camera.Project(*result.camera_from_board[i] * Point3<frame::Board>(capture.board.Corner(id)));
+        if (!p) continue;
+        const cv::Point2d q(p->x(), p->y());
+        cv::line(picture, q - cv::Point2d(3, 3), q + cv::Point2d(3, 3), {0, 0, 255}, 1, cv::LINE_AA);
+        cv::line(picture, q - cv::Point2d(3, -3), q + cv::Point2d(3, -3), {0, 0, 255}, 1, cv::LINE_AA);
+      }
+    }
+    std::string label = fmt::format("pose {}", view.pose);
+    if (i < c.views.size()) {
+      const CalibrationView& v = c.views[i];
+      label += v.rejected.empty() ? fmt::format(": {} corners, RMS {:.3f} px", v.corners, v.camera_rms_px)
+                                  : ": rejected, " + v.rejected;
+    }
+    cv::putText(picture, label, {8, 20}, cv::FONT_HERSHEY_SIMPLEX, 0.5, {0, 255, 255}, 1, cv::LINE_AA);
+    Image<uint8_t> out(picture.cols, picture.rows, 3);
+    for (int y = 0; y < picture.rows; ++y)
+      for (int x = 0; x < picture.cols; ++x)
+        for (int k = 0; k < 3; ++k) out(x, y, k) = picture.at<cv::Vec3b>(y, x)[2 - k];  // BGR -> RGB
+    TOILE_RETURN_IF_ERROR(WriteImage(directory / fmt::format("corners_pose{:02d}.png", view.pose), out.view()));
+  }
+  return Ok();
 }
 
 }  // namespace toile::calibration

@@ -8,6 +8,7 @@ namespace toile::cli {
 void AddSimCommands(CLI::App& app, int& exit_code);
 void AddDecodeCommand(CLI::App& app, int& exit_code);
 void AddHeightfieldCommand(CLI::App& app, int& exit_code);
+void AddCalibrateCommand(CLI::App& app, int& exit_code);
 // Adds `sim compare-map`; AddSimCommands first.
 void AddCompareCommand(CLI::App& app, int& exit_code);
 

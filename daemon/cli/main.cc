@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
       "  toile sim generate --seed 7 --out truth/          ground truth of a synthetic painting\n"
       "  toile sim scan --config etc/sim-rig.yaml --out session/   a full scan on the simulated rig\n"
       "  toile decode session/ --calibration session/truth/calibration.yaml --out map.exr   its 3D map\n"
+      "  toile sim scan --plan calibration --out cal/ && toile calibrate projector cal/ --out calibration.yaml\n"
       "Run 'toile COMMAND --help' for the options of each command.");
   app.require_subcommand(1);
   std::string log_level;
@@ -29,6 +30,7 @@ int main(int argc, char** argv) {
   toile::cli::AddSimCommands(app, exit_code);
   toile::cli::AddDecodeCommand(app, exit_code);
   toile::cli::AddHeightfieldCommand(app, exit_code);
+  toile::cli::AddCalibrateCommand(app, exit_code);
   toile::cli::AddCompareCommand(app, exit_code);
   app.parse_complete_callback([&] {
     if (!log_level.empty()) {

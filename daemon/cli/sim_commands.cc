@@ -63,9 +63,15 @@ int Generate(const std::string& config, std::optional<uint64_t> seed, const std:
   return 0;
 }
 
-int Scan(const std::string& config, const std::string& out, bool geometry_only, bool reflectance_only, bool resume) {
+int Scan(const std::string& config, const std::string& out, const std::string& plan, bool geometry_only,
+         bool reflectance_only, bool resume) {
   auto rig = LoadRig(config);
   if (!rig) return Fail(rig.error().message());
+  const bool calibration = plan == "calibration";
+  if (!calibration && plan != "standard") return Fail(fmt::format("--plan '{}': standard or calibration", plan));
+  if (calibration && (geometry_only || reflectance_only)) {
+    return Fail("--geometry-only and --reflectance-only belong to the standard plan");
+  }
   if (geometry_only && reflectance_only) return Fail("--geometry-only and --reflectance-only exclude each other");
   if (geometry_only) rig->scan.reflectance = false;
   if (reflectance_only) rig->scan.geometry = false;
@@ -86,7 +92,8 @@ int Scan(const std::string& config, const std::string& out, bool geometry_only, 
   Result<RecordingWriter> writer = [&]() -> Result<RecordingWriter> {
     if (resuming) return RecordingWriter::Resume(out);
     StartDoc start;
-    start.plan = rig->scan.geometry && rig->scan.reflectance ? "geometry+reflectance"
+    start.plan = calibration                                  ? "calibration"
+                 : rig->scan.geometry && rig->scan.reflectance ? "geometry+reflectance"
                  : rig->scan.geometry                         ? "geometry"
                                                               : "reflectance";
     start.config = ToJson(*rig);
@@ -108,9 +115,20 @@ int Scan(const std::string& config, const std::string& out, bool geometry_only, 
   sim::SimLightArm arm(*world, device_options);
 
   InterruptWatch interrupt;
-  ProgressBar bar(resuming ? "resuming scan" : "scanning", rig->scan.FrameCount(descriptor->size()));
-  auto status = sim::RunScan(rig->scan, {camera, projector, arm}, sequence, descriptor->ToJson(), *writer,
-                             [&](const sim::ScanProgress& p) { bar.Update(p.done, p.step_id); }, interrupt.token());
+  const auto poses = rig->BoardPoses();
+  const int frames = calibration ? int(poses.size() * descriptor->size() * rig->calibration_scan.exposures_us.size())
+                                 : rig->scan.FrameCount(descriptor->size());
+  ProgressBar bar(resuming ? "resuming scan" : calibration ? "calibration scan" : "scanning", frames);
+  auto on_progress = [&](const sim::ScanProgress& p) { bar.Update(p.done, p.step_id); };
+  auto status =
+      calibration
+          ? sim::RunCalibrationScan(
+                rig->calibration_scan, {camera, projector, arm}, sequence, descriptor->ToJson(),
+                rig->targets.board.Describe(), int(poses.size()),
+                [&](int k) { return (*world)->SetTargets(sim::TargetState{poses[size_t(k)], false, false}); }, *writer,
+                on_progress, interrupt.token())
+          : sim::RunScan(rig->scan, {camera, projector, arm}, sequence, descriptor->ToJson(), *writer, on_progress,
+                         interrupt.token());
   if (!status) {
     const bool aborted = status.error().code() == ErrorCode::kCancelled;
     if (auto stopped = writer->Stop(aborted ? ExitStatus::kAbort : ExitStatus::kFail, status.error().message()); !stopped) {
@@ -150,15 +168,19 @@ void AddSimCommands(CLI::App& app, int& exit_code) {
   auto geometry_only = std::make_shared<bool>(false);
   auto reflectance_only = std::make_shared<bool>(false);
   auto resume = std::make_shared<bool>(false);
+  auto plan = std::make_shared<std::string>("standard");
   scan->add_option("--config", *config, "simulated rig file (etc/sim-rig.yaml)")->check(CLI::ExistingFile);
+  scan->add_option("--plan", *plan, "standard (geometry and reflectance) or calibration (the board in every pose of "
+                                    "targets.board_poses, under the codes)");
   scan->add_option("--out", *out, "session directory to write (a recording)")->required();
   scan->add_flag("--geometry-only", *geometry_only, "only the structured-light captures");
   scan->add_flag("--reflectance-only", *reflectance_only, "only the lamp captures");
   scan->add_flag("--resume", *resume, "continue an interrupted session in --out");
   scan->footer("Example: toile sim scan --config etc/sim-rig.yaml --out sessions/first\n"
+               "         toile sim scan --plan calibration --out sessions/calibration\n"
                "Ctrl-C stops after the current frame and the session ends with exit status 'abort'.\n"
                "--resume continues a session that a crash interrupted (no stop document).\n");
-  scan->callback([=, &exit_code] { exit_code = Scan(*config, *out, *geometry_only, *reflectance_only, *resume); });
+  scan->callback([=, &exit_code] { exit_code = Scan(*config, *out, *plan, *geometry_only, *reflectance_only, *resume); });
 }
 
 }  // namespace toile::cli

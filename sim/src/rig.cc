@@ -207,7 +207,8 @@ std::vector<Rigid3<frame::Rig, frame::Board>> SimRigOptions::BoardPoses() const 
                                Eigen::AngleAxisd(q[2] * kDeg, Eigen::Vector3d::UnitZ()))
                                   .toRotationMatrix() *
                               face_up;
-    const Eigen::Vector3d centre(placement.offset_mm[0] + q[3], placement.offset_mm[1] + q[4], q[5]);
+    // Offsets for a 90 x 70 mm board, scaled to this one.
+    const Eigen::Vector3d centre(placement.offset_mm[0] + q[3] * w / 90, placement.offset_mm[1] + q[4] * h / 70, q[5]);
     poses.emplace_back(r, centre - r * Eigen::Vector3d(w / 2, h / 2, 0));
   }
   return poses;

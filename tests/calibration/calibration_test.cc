@@ -224,5 +224,64 @@ TEST_F(Calibration, CameraAndProjectorMeetTheGoals) {
   EXPECT_DOUBLE_EQ(back->projector_rms_px, c.projector_rms_px);
 }
 
+// Bad input: each a clear error that says what to capture again, or a pose reported and left out.
+TEST_F(Calibration, BadCapturesAreRefusedSayingWhatToCaptureAgain) {
+  auto recording = ReadRecording(Scan());
+  ASSERT_TRUE(recording) << recording.error().message();
+  auto read = [&] {
+    auto capture = ReadCalibrationCapture(*recording, false);
+    EXPECT_TRUE(capture) << capture.error().message();
+    return std::move(*capture);
+  };
+  // A pose where the board is not found: reported, the others calibrate.
+  CalibrationCapture blank = read();
+  blank.views[2].white = Image<uint16_t>(blank.camera_width, blank.camera_height, 1, uint16_t(100));
+  auto without = CalibrateCamera(blank, {});
+  ASSERT_TRUE(without) << without.error().message();
+  EXPECT_NE(without->calibration.views[2].rejected.find("not in the image"), std::string::npos)
+      << without->calibration.views[2].rejected;
+  EXPECT_FALSE(without->camera_from_board[2]);
+  // Too few poses.
+  CalibrationCapture few = read();
+  few.views.resize(3);
+  auto too_few = CalibrateCamera(few, {});
+  ASSERT_FALSE(too_few);
+  EXPECT_NE(too_few.error().message().find("at least 4 needed"), std::string::npos) << too_few.error().message();
+  // The same pose over and over: degenerate.
+  CalibrationCapture same = read();
+  for (auto& v : same.views)
+    v.white = std::visit([](const auto& im) -> AnyImage { return im.Clone(); }, same.views[0].white);
+  auto degenerate = CalibrateCamera(same, {});
+  ASSERT_FALSE(degenerate);
+  EXPECT_NE(degenerate.error().message().find("degenerate"), std::string::npos) << degenerate.error().message();
+  const CalibrationCapture capture = read();
+  // A projector calibration without the codes.
+  auto no_codes = CalibrateCameraAndProjector(capture, {});
+  ASSERT_FALSE(no_codes);
+  EXPECT_NE(no_codes.error().message().find("structured light"), std::string::npos) << no_codes.error().message();
+  // A recording that is not a calibration scan.
+  toile::testing::TempDir dir;
+  auto writer = RecordingWriter::Create(dir / "empty", StartDoc{});
+  ASSERT_TRUE(writer);
+  ASSERT_TRUE(writer->Stop(ExitStatus::kSuccess));
+  auto empty = ReadRecording(dir / "empty");
+  ASSERT_TRUE(empty);
+  auto none = ReadCalibrationCapture(*empty, false);
+  ASSERT_FALSE(none);
+  EXPECT_NE(none.error().message().find("no 'calibration' stream"), std::string::npos) << none.error().message();
+}
+
+TEST(CalibrationOptions, AreValidated) {
+  CalibrationOptions o;
+  o.min_views = 1;
+  EXPECT_EQ(o.Validate().error().key(), "min_views");
+  o = {};
+  o.projector_distortion.radial_terms = 4;
+  EXPECT_EQ(o.Validate().error().key(), "projector_distortion.radial_terms");
+  o = {};
+  o.detection.min_corners = 2;
+  EXPECT_EQ(o.Validate().error().key(), "detection.min_corners");
+}
+
 }  // namespace
 }  // namespace toile::calibration

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The toile tool end to end on the small simulated rig: scan, decode, compare with the truth,
-# heightfield; and bad input refused by name (a configuration key and its line, a file). Usage: cli_test.sh TOILE SOURCE_DIR
+# heightfield, calibration; and bad input refused by name (a configuration key and its line, a file). Usage: cli_test.sh TOILE SOURCE_DIR
 set -euo pipefail
 toile=$1
 source_dir=$2
@@ -32,6 +32,21 @@ if "$toile" heightfield "$work/map.exr" --out "$work/copy3" --options "$work/hf-
   echo "delta0 = 1.5 was accepted"; exit 1
 fi
 grep -q "relief.delta0" "$work/hf-bad2.log" || { cat "$work/hf-bad2.log"; exit 1; }
+
+# A calibration scan of the same rig, and the camera and projector calibrated from it; a
+# recording without a calibration stream is refused, saying what to record.
+"$toile" sim scan --plan calibration --config "$work/rig.yaml" --out "$work/calibration" > "$work/cal-scan.log" 2>&1
+printf 'calibration:\n  detection: {min_corners: 6}\n' > "$work/cal-options.yaml"
+"$toile" calibrate projector "$work/calibration" --options "$work/cal-options.yaml" --out "$work/cal/calibration.yaml" \
+  --figures "$work/cal-figures" | tee "$work/calibrate.log"
+grep -q '^projector reprojection RMS ' "$work/calibrate.log"
+for f in cal/calibration.yaml cal-figures/corners_pose00.png; do
+  [[ -s "$work/$f" ]] || { echo "missing $f"; exit 1; }
+done
+if "$toile" calibrate camera "$work/session" --out "$work/cal2.yaml" 2> "$work/cal-bad.log"; then
+  echo "a scan without a board was calibrated"; exit 1
+fi
+grep -q "no 'calibration' stream" "$work/cal-bad.log" || { cat "$work/cal-bad.log"; exit 1; }
 
 # A misspelt key: refused, naming the key and its line.
 printf 'camera:\n  sensor:\n    bit_dept: 12\n' > "$work/bad.yaml"

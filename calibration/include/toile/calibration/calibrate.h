@@ -5,6 +5,8 @@
 // the board poses.
 #pragma once
 
+#include <filesystem>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -36,6 +38,7 @@ struct CalibrationOptions {
   DistortionModel camera_distortion;
   DistortionModel projector_distortion;
   int min_views = 4;                 // fewer usable board poses: an error
+  double min_tilt_spread_deg = 10;   // the board's planes must differ by this much between some poses
   double max_view_rms_px = 0.5;      // a view that fits worse (and worse than 3 x the median) is rejected
   int homography_window_px = 12;     // half-size of the window of decoded pixels around a corner
   int min_homography_points = 40;    // fewer valid decoded pixels there: the corner is dropped
@@ -48,6 +51,7 @@ struct CalibrationOptions {
     v("camera_distortion", camera_distortion);
     v("projector_distortion", projector_distortion);
     v("min_views", min_views);
+    v("min_tilt_spread_deg", min_tilt_spread_deg);
     v("max_view_rms_px", max_view_rms_px);
     v("homography_window_px", homography_window_px);
     v("min_homography_points", min_homography_points);
@@ -74,8 +78,10 @@ struct CalibrationCapture {
 // The calibration stream of a recording: the board it describes, per pose the white frame (of
 // the longest exposure that does not saturate) and, with `decode`, the decoded structured light.
 // Errors name the recording and what is missing.
+// `progress(done, total)` is called per board pose.
 Result<CalibrationCapture> ReadCalibrationCapture(const Recording& recording, bool decode,
-                                                  const processing::DecodeOptions& decode_options = {});
+                                                  const processing::DecodeOptions& decode_options = {},
+                                                  const std::function<void(int, int)>& progress = {});
 
 // The corners of one view in projector pixels: for each camera corner, the homography from
 // camera to projector pixels fitted (robustly) to the valid decoded pixels of a window around
@@ -92,5 +98,10 @@ struct CalibrationResult {
 Result<CalibrationResult> CalibrateCamera(const CalibrationCapture& capture, const CalibrationOptions& options);
 // The camera and the projector, jointly; needs the decoded structured light of every view.
 Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& capture, const CalibrationOptions& options);
+
+// Per board pose, `corners_poseKK.png`: the white frame with the corners found (green) and
+// where the calibration puts them (red), or why the pose was rejected.
+Status WriteCalibrationFigures(const std::filesystem::path& directory, const CalibrationCapture& capture,
+                               const CalibrationResult& result, const CalibrationOptions& options);
 
 }  // namespace toile::calibration
