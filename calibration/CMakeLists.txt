@@ -4,6 +4,7 @@ toile_add_library(calibration
   SOURCES
     src/board.cc
     src/calibrate.cc
+    src/localise.cc
   PUBLIC_LIBS
     toile::core toile::processing
   PRIVATE_LIBS
