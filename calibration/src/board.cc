@@ -22,7 +22,8 @@ Result<cv::Ptr<cv::aruco::Dictionary>> Dictionary(const std::string& name) {
   if (it == kNames.end()) {
     std::string known;
     for (const auto& [k, _] : kNames) known += (known.empty() ? "" : ", ") + k;
-    return MakeError(ErrorCode::kInvalidArgument, "board dictionary '{}' is not one of {}", name, known);
+    return MakeError(ErrorCode::kInvalidArgument, "board dictionary '{}' is not one of {}", name,
+                     known);
   }
   return cv::aruco::getPredefinedDictionary(it->second);
 }
@@ -53,9 +54,12 @@ std::pair<cv::Mat, cv::Mat> GreyImages(const AnyImage& image) {
 
 Status BoardSpec::Validate() const {
   Check check;
-  check.InRange("squares_x", squares_x, 3, 1000).InRange("squares_y", squares_y, 3, 1000).Positive("square_mm", square_mm);
+  check.InRange("squares_x", squares_x, 3, 1000)
+      .InRange("squares_y", squares_y, 3, 1000)
+      .Positive("square_mm", square_mm);
   if (type == BoardKind::kCharuco) {
-    check.Positive("marker_mm", marker_mm).That(marker_mm < square_mm, "marker_mm", "must be smaller than square_mm");
+    check.Positive("marker_mm", marker_mm)
+        .That(marker_mm < square_mm, "marker_mm", "must be smaller than square_mm");
     if (auto d = Dictionary(dictionary); !d) check.That(false, "dictionary", d.error().message());
   }
   return check.Done();
@@ -74,7 +78,8 @@ Status DetectionOptions::Validate() const {
       .Done();
 }
 
-Result<BoardObservation> DetectBoard(const AnyImage& image, const BoardSpec& board, const DetectionOptions& options) {
+Result<BoardObservation> DetectBoard(const AnyImage& image, const BoardSpec& board,
+                                     const DetectionOptions& options) {
   TOILE_RETURN_IF_ERROR(board.Validate());
   TOILE_RETURN_IF_ERROR(options.Validate());
   if (DepthOf(image) == PixelDepth::kF32 && WidthOf(image) == 0) {
@@ -85,8 +90,9 @@ Result<BoardObservation> DetectBoard(const AnyImage& image, const BoardSpec& boa
   std::vector<int> ids;
   if (board.type == BoardKind::kCharuco) {
     TOILE_ASSIGN_OR_RETURN(auto dictionary, Dictionary(board.dictionary));
-    auto charuco = cv::aruco::CharucoBoard::create(board.squares_x, board.squares_y, float(board.square_mm),
-                                                   float(board.marker_mm), dictionary);
+    auto charuco =
+        cv::aruco::CharucoBoard::create(board.squares_x, board.squares_y, float(board.square_mm),
+                                        float(board.marker_mm), dictionary);
     std::vector<std::vector<cv::Point2f>> marker_corners, rejected;
     std::vector<int> marker_ids;
     auto parameters = cv::aruco::DetectorParameters::create();
@@ -110,8 +116,10 @@ Result<BoardObservation> DetectBoard(const AnyImage& image, const BoardSpec& boa
     }
   }
   if (int(corners.size()) < options.min_corners) {
-    return MakeError(ErrorCode::kNotFound, "the {} board is not in the image: {} of its {} corners found (at least {} needed)",
-                     EnumToString(board.type), corners.size(), board.CornerCount(), options.min_corners);
+    return MakeError(
+        ErrorCode::kNotFound,
+        "the {} board is not in the image: {} of its {} corners found (at least {} needed)",
+        EnumToString(board.type), corners.size(), board.CornerCount(), options.min_corners);
   }
   // Sub-pixel refinement on the full-depth image, smoothed against noise and the sensor's
   // aliasing of the edges; window and smoothing stay within the plain checker around a corner

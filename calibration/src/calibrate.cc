@@ -79,7 +79,8 @@ struct ProjectorResidual {
   Eigen::Vector3d point;
   Eigen::Vector2d observed;
   template <typename T>
-  bool operator()(const T* k, const T* camera_from_board, const T* projector_from_camera, T* r) const {
+  bool operator()(const T* k, const T* camera_from_board, const T* projector_from_camera,
+                  T* r) const {
     T rotation[9], composed[6];
     // R = R_pc * R_cb as angle-axis; t = R_pc t_cb + t_pc.
     T r_pc[9], r_cb[9];
@@ -91,7 +92,8 @@ struct ProjectorResidual {
         for (int m = 0; m < 3; ++m) s += r_pc[i + 3 * m] * r_cb[m + 3 * j];
         rotation[i + 3 * j] = s;
       }
-    ceres::RotationMatrixToAngleAxis(ceres::ColumnMajorAdapter3x3(static_cast<const T*>(rotation)), composed);
+    ceres::RotationMatrixToAngleAxis(ceres::ColumnMajorAdapter3x3(static_cast<const T*>(rotation)),
+                                     composed);
     T t[3];
     ceres::AngleAxisRotatePoint(projector_from_camera, camera_from_board + 3, t);
     for (int i = 0; i < 3; ++i) composed[3 + i] = t[i] + projector_from_camera[3 + i];
@@ -108,8 +110,8 @@ struct ProjectorResidual {
 struct DenseResidual {
   Eigen::Vector2d pixel, decoded;
   template <typename T>
-  bool operator()(const T* camera_k, const T* camera_from_board, const T* projector_k, const T* projector_from_camera,
-                  const T* point, T* r) const {
+  bool operator()(const T* camera_k, const T* camera_from_board, const T* projector_k,
+                  const T* projector_from_camera, const T* point, T* r) const {
     const T board[3] = {point[0], point[1], T(0)};
     T c[3];
     ceres::AngleAxisRotatePoint(camera_from_board, board, c);
@@ -148,7 +150,8 @@ int OpenCvFlags(const DistortionModel& model) {
 }
 
 std::array<double, 6> PoseFromCv(const cv::Mat& rvec, const cv::Mat& tvec) {
-  return {rvec.at<double>(0), rvec.at<double>(1), rvec.at<double>(2), tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2)};
+  return {rvec.at<double>(0), rvec.at<double>(1), rvec.at<double>(2),
+          tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2)};
 }
 
 template <typename To, typename From>
@@ -185,14 +188,16 @@ struct DeviceFit {
   double rms = 0;
 };
 
-Result<DeviceFit> FitDevice(const std::vector<Correspondences>& views, int width, int height, const DistortionModel& model,
-                            const CalibrationOptions& options, std::string_view device) {
+Result<DeviceFit> FitDevice(const std::vector<Correspondences>& views, int width, int height,
+                            const DistortionModel& model, const CalibrationOptions& options,
+                            std::string_view device) {
   DeviceFit fit;
   for (size_t i = 0; i < views.size(); ++i) fit.used.push_back(i);
   for (int round = 0; round < 4; ++round) {
     if (int(fit.used.size()) < options.min_views) {
       return MakeError(ErrorCode::kInvalidArgument,
-                       "{} calibration: {} usable board poses, at least {} needed: capture more poses of the board, "
+                       "{} calibration: {} usable board poses, at least {} needed: capture more "
+                       "poses of the board, "
                        "tilted differently, filling the {}'s field",
                        device, fit.used.size(), options.min_views, device);
     }
@@ -205,11 +210,13 @@ Result<DeviceFit> FitDevice(const std::vector<Correspondences>& views, int width
     cv::Mat k, d;
     std::vector<cv::Mat> rvecs, tvecs;
     try {
-      fit.rms = cv::calibrateCamera(object, image, cv::Size(width, height), k, d, rvecs, tvecs, OpenCvFlags(model),
-                                    cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, 1e-12));
+      fit.rms = cv::calibrateCamera(
+          object, image, cv::Size(width, height), k, d, rvecs, tvecs, OpenCvFlags(model),
+          cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, 1e-12));
     } catch (const cv::Exception& e) {
       return MakeError(ErrorCode::kInvalidArgument,
-                       "{} calibration failed ({}): the board poses are degenerate — tilt the board about both axes "
+                       "{} calibration failed ({}): the board poses are degenerate — tilt the "
+                       "board about both axes "
                        "and vary its position",
                        device, e.err);
     }
@@ -220,8 +227,9 @@ Result<DeviceFit> FitDevice(const std::vector<Correspondences>& views, int width
     intrinsics.fy = k.at<double>(1, 1);
     intrinsics.cx = k.at<double>(0, 2);
     intrinsics.cy = k.at<double>(1, 2);
-    intrinsics.distortion = BrownConrady::FromArray({d.at<double>(0), d.at<double>(1), d.at<double>(2), d.at<double>(3),
-                                                     d.total() > 4 ? d.at<double>(4) : 0.0});
+    intrinsics.distortion =
+        BrownConrady::FromArray({d.at<double>(0), d.at<double>(1), d.at<double>(2), d.at<double>(3),
+                                 d.total() > 4 ? d.at<double>(4) : 0.0});
     fit.intrinsics = intrinsics;
     fit.poses.clear();
     fit.view_rms.clear();
@@ -243,21 +251,26 @@ Result<DeviceFit> FitDevice(const std::vector<Correspondences>& views, int width
       for (size_t b = a + 1; b < fit.poses.size(); ++b) {
         const auto ra = PoseToRigid<frame::Camera, frame::Board>(fit.poses[a]).rotation();
         const auto rb = PoseToRigid<frame::Camera, frame::Board>(fit.poses[b]).rotation();
-        spread = std::max(spread, std::acos(std::clamp((ra * Eigen::Vector3d::UnitZ()).dot(rb * Eigen::Vector3d::UnitZ()),
-                                                       -1.0, 1.0)));
+        spread = std::max(
+            spread,
+            std::acos(std::clamp((ra * Eigen::Vector3d::UnitZ()).dot(rb * Eigen::Vector3d::UnitZ()),
+                                 -1.0, 1.0)));
       }
     if (spread < options.min_tilt_spread_deg * std::numbers::pi / 180) {
       return MakeError(ErrorCode::kInvalidArgument,
-                       "{} calibration: a degenerate set of board poses (their planes are within {:.1f} degrees of each "
-                       "other, at least {} needed): capture the board again tilted by 20 to 40 degrees about both axes",
+                       "{} calibration: a degenerate set of board poses (their planes are within "
+                       "{:.1f} degrees of each "
+                       "other, at least {} needed): capture the board again tilted by 20 to 40 "
+                       "degrees about both axes",
                        device, spread * 180 / std::numbers::pi, options.min_tilt_spread_deg);
     }
     const double limit = std::max(options.max_view_rms_px, 3 * Median(fit.view_rms));
     std::vector<size_t> keep;
     for (size_t j = 0; j < fit.used.size(); ++j) {
       if (fit.view_rms[j] > limit) {
-        fit.rejected.emplace_back(fit.used[j], fmt::format("{} reprojection RMS {:.3f} px (limit {:.3f})", device,
-                                                           fit.view_rms[j], limit));
+        fit.rejected.emplace_back(
+            fit.used[j], fmt::format("{} reprojection RMS {:.3f} px (limit {:.3f})", device,
+                                     fit.view_rms[j], limit));
       } else {
         keep.push_back(fit.used[j]);
       }
@@ -297,41 +310,55 @@ Result<CalibrationCapture> ReadCalibrationCapture(const Recording& rec, bool dec
   const std::string where = fmt::format("recording '{}'", rec.directory.string());
   const DescriptorDoc* stream = rec.FindStream("calibration");
   if (!stream) {
-    return MakeError(ErrorCode::kNotFound, "{}: no 'calibration' stream: record a calibration scan (toile sim scan --plan "
-                                           "calibration, or the daemon's calibration plan)", where);
+    return MakeError(
+        ErrorCode::kNotFound,
+        "{}: no 'calibration' stream: record a calibration scan (toile sim scan --plan "
+        "calibration, or the daemon's calibration plan)",
+        where);
   }
   CalibrationCapture capture;
   if (!stream->configuration.contains("board")) {
-    return MakeError(ErrorCode::kCorrupt, "{}: the calibration stream does not describe its board", where);
+    return MakeError(ErrorCode::kCorrupt, "{}: the calibration stream does not describe its board",
+                     where);
   }
-  TOILE_ASSIGN_OR_RETURN(ConfigNode board_node, ConfigNode::FromJson(stream->configuration["board"], where + ", board"));
+  TOILE_ASSIGN_OR_RETURN(ConfigNode board_node,
+                         ConfigNode::FromJson(stream->configuration["board"], where + ", board"));
   TOILE_ASSIGN_OR_RETURN(capture.board, ReadConfig<BoardSpec>(board_node));
   if (!stream->configuration.contains("patterns")) {
-    return MakeError(ErrorCode::kCorrupt, "{}: the calibration stream does not describe its patterns", where);
+    return MakeError(ErrorCode::kCorrupt,
+                     "{}: the calibration stream does not describe its patterns", where);
   }
-  TOILE_ASSIGN_OR_RETURN(processing::PatternDescriptor patterns,
-                         processing::PatternDescriptor::FromJson(stream->configuration["patterns"]));
+  TOILE_ASSIGN_OR_RETURN(
+      processing::PatternDescriptor patterns,
+      processing::PatternDescriptor::FromJson(stream->configuration["patterns"]));
   capture.projector_width = patterns.options.width;
   capture.projector_height = patterns.options.height;
   const int white = patterns.Find(processing::PatternKind::kWhite);
-  if (white < 0) return MakeError(ErrorCode::kCorrupt, "{}: the calibration patterns have no white frame", where);
+  if (white < 0)
+    return MakeError(ErrorCode::kCorrupt, "{}: the calibration patterns have no white frame",
+                     where);
   // pose -> exposure_us -> the white frame's event
   std::map<int, std::map<double, const EventDoc*>> whites;
   for (const auto& e : rec.events) {
     if (e.stream != "calibration") continue;
     if (!e.data.contains("pose_index") || !e.data["pose_index"].is_number_integer()) {
-      return MakeError(ErrorCode::kCorrupt, "{}: event {} (step '{}') lacks its pose_index", where, e.seq_num, e.step_id);
+      return MakeError(ErrorCode::kCorrupt, "{}: event {} (step '{}') lacks its pose_index", where,
+                       e.seq_num, e.step_id);
     }
-    if (e.data.value("pattern_index", -1) == white) whites[e.data["pose_index"]][e.data.value("exposure_us", 0.0)] = &e;
+    if (e.data.value("pattern_index", -1) == white)
+      whites[e.data["pose_index"]][e.data.value("exposure_us", 0.0)] = &e;
   }
-  if (whites.empty()) return MakeError(ErrorCode::kNotFound, "{}: the calibration stream holds no white frame", where);
+  if (whites.empty())
+    return MakeError(ErrorCode::kNotFound, "{}: the calibration stream holds no white frame",
+                     where);
   for (const auto& [pose, by_exposure] : whites) {
     BoardView view;
     view.pose = pose;
     // The longest exposure whose brightest pixels stay below 95 % of full scale.
     for (auto it = by_exposure.rbegin(); it != by_exposure.rend(); ++it) {
       TOILE_ASSIGN_OR_RETURN(AnyImage image, rec.LoadFrame(*it->second));
-      const int bits = it->second->data.value("bit_depth", DepthOf(image) == PixelDepth::kU8 ? 8 : 16);
+      const int bits =
+          it->second->data.value("bit_depth", DepthOf(image) == PixelDepth::kU8 ? 8 : 16);
       const double full = double((1 << bits) - 1);
       const double top = std::visit(
           [](const auto& im) {
@@ -347,14 +374,20 @@ Result<CalibrationCapture> ReadCalibrationCapture(const Recording& rec, bool dec
     if (capture.camera_width == 0) {
       capture.camera_width = WidthOf(view.white);
       capture.camera_height = HeightOf(view.white);
-    } else if (WidthOf(view.white) != capture.camera_width || HeightOf(view.white) != capture.camera_height) {
-      return MakeError(ErrorCode::kInvalidArgument, "{}: pose {}'s frames are {}x{}, the others {}x{}", where, pose,
-                       WidthOf(view.white), HeightOf(view.white), capture.camera_width, capture.camera_height);
+    } else if (WidthOf(view.white) != capture.camera_width ||
+               HeightOf(view.white) != capture.camera_height) {
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "{}: pose {}'s frames are {}x{}, the others {}x{}", where, pose,
+                       WidthOf(view.white), HeightOf(view.white), capture.camera_width,
+                       capture.camera_height);
     }
     if (decode) {
       auto decoded = processing::DecodeStructuredLightStream(
-          rec, "calibration", [pose](const EventDoc& e) { return e.data.value("pose_index", -1) == pose; }, decode_options);
-      if (!decoded) return std::unexpected(decoded.error().WithContext(fmt::format("board pose {}", pose)));
+          rec, "calibration",
+          [pose](const EventDoc& e) { return e.data.value("pose_index", -1) == pose; },
+          decode_options);
+      if (!decoded)
+        return std::unexpected(decoded.error().WithContext(fmt::format("board pose {}", pose)));
       view.decoded = std::move(decoded->merged);
     }
     capture.views.push_back(std::move(view));
@@ -363,15 +396,18 @@ Result<CalibrationCapture> ReadCalibrationCapture(const Recording& rec, bool dec
   return capture;
 }
 
-BoardObservation ProjectorCorners(const BoardObservation& camera, const processing::ProjectorCoordinates& decoded,
+BoardObservation ProjectorCorners(const BoardObservation& camera,
+                                  const processing::ProjectorCoordinates& decoded,
                                   const CalibrationOptions& options) {
   BoardObservation out;
   const int r = options.homography_window_px, w = decoded.width(), h = decoded.height();
   for (size_t i = 0; i < camera.size(); ++i) {
     const Eigen::Vector2d c = camera.pixels[i];
     std::vector<cv::Point2d> from, to;
-    const int x0 = std::max(0, int(std::floor(c.x())) - r), x1 = std::min(w - 1, int(std::ceil(c.x())) + r);
-    const int y0 = std::max(0, int(std::floor(c.y())) - r), y1 = std::min(h - 1, int(std::ceil(c.y())) + r);
+    const int x0 = std::max(0, int(std::floor(c.x())) - r),
+              x1 = std::min(w - 1, int(std::ceil(c.x())) + r);
+    const int y0 = std::max(0, int(std::floor(c.y())) - r),
+              y1 = std::min(h - 1, int(std::ceil(c.y())) + r);
     for (int y = y0; y <= y1; ++y)
       for (int x = x0; x <= x1; ++x)
         if (decoded.valid(x, y)) {
@@ -380,7 +416,8 @@ BoardObservation ProjectorCorners(const BoardObservation& camera, const processi
         }
     if (int(from.size()) < options.min_homography_points) continue;
     cv::Mat inliers;
-    cv::Mat H = cv::findHomography(from, to, cv::RANSAC, options.max_homography_residual_px, inliers, 2000, 0.999);
+    cv::Mat H = cv::findHomography(from, to, cv::RANSAC, options.max_homography_residual_px,
+                                   inliers, 2000, 0.999);
     if (H.empty() || cv::countNonZero(inliers) < options.min_homography_points) continue;
     // The corner is the window's origin: H applied to (0, 0).
     const double z = H.at<double>(2, 2);
@@ -391,7 +428,8 @@ BoardObservation ProjectorCorners(const BoardObservation& camera, const processi
   return out;
 }
 
-Result<CalibrationResult> CalibrateCamera(const CalibrationCapture& capture, const CalibrationOptions& options) {
+Result<CalibrationResult> CalibrateCamera(const CalibrationCapture& capture,
+                                          const CalibrationOptions& options) {
   TOILE_RETURN_IF_ERROR(options.Validate());
   auto log = Logger("calibration");
   std::vector<Correspondences> views;
@@ -412,8 +450,9 @@ Result<CalibrationResult> CalibrateCamera(const CalibrationCapture& capture, con
     views.push_back(Match(*found, capture.board));
     view_of.push_back(i);
   }
-  TOILE_ASSIGN_OR_RETURN(DeviceFit fit, FitDevice(views, capture.camera_width, capture.camera_height,
-                                                  options.camera_distortion, options, "camera"));
+  TOILE_ASSIGN_OR_RETURN(DeviceFit fit,
+                         FitDevice(views, capture.camera_width, capture.camera_height,
+                                   options.camera_distortion, options, "camera"));
   CalibrationResult result;
   result.camera_from_board.resize(capture.views.size());
   for (const auto& [j, why] : fit.rejected) calibration.views[view_of[j]].rejected = why;
@@ -424,13 +463,15 @@ Result<CalibrationResult> CalibrateCamera(const CalibrationCapture& capture, con
   }
   calibration.camera = fit.intrinsics;
   calibration.camera_rms_px = fit.rms;
-  log->info("camera: fx {:.2f} fy {:.2f} cx {:.2f} cy {:.2f}, RMS {:.4f} px over {} views", fit.intrinsics.fx,
-            fit.intrinsics.fy, fit.intrinsics.cx, fit.intrinsics.cy, fit.rms, fit.used.size());
+  log->info("camera: fx {:.2f} fy {:.2f} cx {:.2f} cy {:.2f}, RMS {:.4f} px over {} views",
+            fit.intrinsics.fx, fit.intrinsics.fy, fit.intrinsics.cx, fit.intrinsics.cy, fit.rms,
+            fit.used.size());
   result.calibration = std::move(calibration);
   return result;
 }
 
-Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& capture, const CalibrationOptions& options) {
+Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& capture,
+                                                      const CalibrationOptions& options) {
   TOILE_ASSIGN_OR_RETURN(CalibrationResult result, CalibrateCamera(capture, options));
   auto log = Logger("calibration");
   RigCalibration& calibration = result.calibration;
@@ -444,17 +485,20 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
     if (!result.camera_from_board[i]) continue;
     if (!capture.views[i].decoded) {
       return MakeError(ErrorCode::kInvalidArgument,
-                       "board pose {} has no structured light: the projector calibration needs the board under the "
+                       "board pose {} has no structured light: the projector calibration needs the "
+                       "board under the "
                        "codes in every pose",
                        capture.views[i].pose);
     }
     auto found = DetectBoard(capture.views[i].white, capture.board, options.detection);
     if (!found) continue;
-    const BoardObservation in_projector = ProjectorCorners(*found, *capture.views[i].decoded, options);
+    const BoardObservation in_projector =
+        ProjectorCorners(*found, *capture.views[i].decoded, options);
     calibration.views[i].projector_corners = int(in_projector.size());
     if (int(in_projector.size()) < options.detection.min_corners) {
       calibration.views[i].rejected = fmt::format(
-          "{} of its corners located in projector pixels (at least {}): is the board lit by the projector, and the "
+          "{} of its corners located in projector pixels (at least {}): is the board lit by the "
+          "projector, and the "
           "decoding valid on it?",
           in_projector.size(), options.detection.min_corners);
       result.camera_from_board[i].reset();
@@ -472,8 +516,10 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
   }
   std::vector<Correspondences> projector_views;
   for (const auto& j : joint) projector_views.push_back(j.projector);
-  TOILE_ASSIGN_OR_RETURN(DeviceFit projector_fit, FitDevice(projector_views, capture.projector_width, capture.projector_height,
-                                                            options.projector_distortion, options, "projector"));
+  TOILE_ASSIGN_OR_RETURN(
+      DeviceFit projector_fit,
+      FitDevice(projector_views, capture.projector_width, capture.projector_height,
+                options.projector_distortion, options, "projector"));
   for (const auto& [j, why] : projector_fit.rejected) {
     calibration.views[joint[j].view].rejected = why;
     result.camera_from_board[joint[j].view].reset();
@@ -501,7 +547,8 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
     projector_from_camera = {r.x(), r.y(), r.z(), t.x(), t.y(), t.z()};
   }
   // The joint refinement.
-  std::array<double, kIntrinsics> camera_k = Pack(calibration.camera), projector_k = Pack(projector_fit.intrinsics);
+  std::array<double, kIntrinsics> camera_k = Pack(calibration.camera),
+                                  projector_k = Pack(projector_fit.intrinsics);
   std::vector<std::array<double, 6>> board_poses;
   for (size_t j : used) {
     const auto& p = *result.camera_from_board[joint[j].view];
@@ -514,12 +561,14 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
     const Joint& j = joint[used[u]];
     for (size_t m = 0; m < j.camera.points.size(); ++m) {
       const Eigen::Vector3d x(j.camera.points[m].x, j.camera.points[m].y, j.camera.points[m].z);
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<CameraResidual, 2, kIntrinsics, 6>(
-                                   new CameraResidual{x, {j.camera.pixels[m].x, j.camera.pixels[m].y}}),
-                               nullptr, camera_k.data(), board_poses[u].data());
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<ProjectorResidual, 2, kIntrinsics, 6, 6>(
-                                   new ProjectorResidual{x, {j.projector.pixels[m].x, j.projector.pixels[m].y}}),
-                               nullptr, projector_k.data(), board_poses[u].data(), projector_from_camera.data());
+      problem.AddResidualBlock(
+          new ceres::AutoDiffCostFunction<CameraResidual, 2, kIntrinsics, 6>(
+              new CameraResidual{x, {j.camera.pixels[m].x, j.camera.pixels[m].y}}),
+          nullptr, camera_k.data(), board_poses[u].data());
+      problem.AddResidualBlock(
+          new ceres::AutoDiffCostFunction<ProjectorResidual, 2, kIntrinsics, 6, 6>(
+              new ProjectorResidual{x, {j.projector.pixels[m].x, j.projector.pixels[m].y}}),
+          nullptr, projector_k.data(), board_poses[u].data(), projector_from_camera.data());
     }
   }
   // A subsample of every decoded board pixel inside the corners' hull: the projector is seen
@@ -544,22 +593,30 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
       const Eigen::Vector3d n = pose.rotation() * Eigen::Vector3d::UnitZ(), t = pose.translation();
       for (int y = std::max(0, box.y); y < std::min(d.height(), box.y + box.height); y += step)
         for (int x = std::max(0, box.x); x < std::min(d.width(), box.x + box.width); x += step) {
-          if (!d.valid(x, y) || cv::pointPolygonTest(hull, cv::Point2f(float(x), float(y)), true) < step) continue;
+          if (!d.valid(x, y) ||
+              cv::pointPolygonTest(hull, cv::Point2f(float(x), float(y)), true) < step)
+            continue;
           const auto ray = k0.PixelToNormalized({double(x), double(y)});
           if (!ray) continue;
           const Eigen::Vector3d dir(ray->x(), ray->y(), 1);
-          const Eigen::Vector3d on_board = pose.Inverse().rotation() * (dir * (n.dot(t) / n.dot(dir)) - t);
-          dense.push_back({u, {double(x), double(y)}, {d.column(x, y), d.row(x, y)}, {on_board.x(), on_board.y()}});
+          const Eigen::Vector3d on_board =
+              pose.Inverse().rotation() * (dir * (n.dot(t) / n.dot(dir)) - t);
+          dense.push_back({u,
+                           {double(x), double(y)},
+                           {d.column(x, y), d.row(x, y)},
+                           {on_board.x(), on_board.y()}});
         }
     }
     for (auto& q : dense) {
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<DenseResidual, 4, kIntrinsics, 6, kIntrinsics, 6, 2>(
-                                   new DenseResidual{q.pixel, q.decoded}),
-                               new ceres::HuberLoss(0.2), camera_k.data(), board_poses[q.view].data(), projector_k.data(),
-                               projector_from_camera.data(), q.board.data());
+      problem.AddResidualBlock(
+          new ceres::AutoDiffCostFunction<DenseResidual, 4, kIntrinsics, 6, kIntrinsics, 6, 2>(
+              new DenseResidual{q.pixel, q.decoded}),
+          new ceres::HuberLoss(0.2), camera_k.data(), board_poses[q.view].data(),
+          projector_k.data(), projector_from_camera.data(), q.board.data());
     }
   }
-  for (auto [k, model] : {std::pair{camera_k.data(), options.camera_distortion}, {projector_k.data(), options.projector_distortion}}) {
+  for (auto [k, model] : {std::pair{camera_k.data(), options.camera_distortion},
+                          {projector_k.data(), options.projector_distortion}}) {
     const auto fixed = FixedTerms(model);
     if (!fixed.empty()) problem.SetManifold(k, new ceres::SubsetManifold(kIntrinsics, fixed));
   }
@@ -572,12 +629,14 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
   ceres::Solver::Summary summary;
   ceres::Solve(solver, &problem, &summary);
   if (!summary.IsSolutionUsable()) {
-    return MakeError(ErrorCode::kInvalidArgument, "the joint camera-projector refinement failed: {}", summary.message);
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "the joint camera-projector refinement failed: {}", summary.message);
   }
   // Residuals per view and device.
   calibration.camera = Unpack(camera_k, capture.camera_width, capture.camera_height);
   calibration.projector = Unpack(projector_k, capture.projector_width, capture.projector_height);
-  calibration.projector_from_camera = PoseToRigid<frame::Projector, frame::Camera>(projector_from_camera);
+  calibration.projector_from_camera =
+      PoseToRigid<frame::Projector, frame::Camera>(projector_from_camera);
   std::vector<double> all_camera, all_projector;
   for (size_t u = 0; u < used.size(); ++u) {
     const Joint& j = joint[used[u]];
@@ -585,10 +644,11 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
     for (size_t m = 0; m < j.camera.points.size(); ++m) {
       const Eigen::Vector3d x(j.camera.points[m].x, j.camera.points[m].y, j.camera.points[m].z);
       double r[2];
-      CameraResidual{x, {j.camera.pixels[m].x, j.camera.pixels[m].y}}(camera_k.data(), board_poses[u].data(), r);
+      CameraResidual{x, {j.camera.pixels[m].x, j.camera.pixels[m].y}}(camera_k.data(),
+                                                                      board_poses[u].data(), r);
       cam.push_back(r[0] * r[0] + r[1] * r[1]);
-      ProjectorResidual{x, {j.projector.pixels[m].x, j.projector.pixels[m].y}}(projector_k.data(), board_poses[u].data(),
-                                                                              projector_from_camera.data(), r);
+      ProjectorResidual{x, {j.projector.pixels[m].x, j.projector.pixels[m].y}}(
+          projector_k.data(), board_poses[u].data(), projector_from_camera.data(), r);
       proj.push_back(r[0] * r[0] + r[1] * r[1]);
     }
     CalibrationView& record = calibration.views[j.view];
@@ -600,18 +660,23 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
   }
   calibration.camera_rms_px = Rms(all_camera);
   calibration.projector_rms_px = Rms(all_projector);
-  log->info("camera and projector: RMS {:.4f} / {:.4f} px over {} views and {} decoded board points ({} Ceres "
-            "iterations, {:.1f} s); projector fx {:.2f} fy {:.2f}",
-            calibration.camera_rms_px, calibration.projector_rms_px, used.size(), dense.size(), summary.iterations.size(),
-            summary.total_time_in_seconds, calibration.projector->fx, calibration.projector->fy);
+  log->info(
+      "camera and projector: RMS {:.4f} / {:.4f} px over {} views and {} decoded board points ({} "
+      "Ceres "
+      "iterations, {:.1f} s); projector fx {:.2f} fy {:.2f}",
+      calibration.camera_rms_px, calibration.projector_rms_px, used.size(), dense.size(),
+      summary.iterations.size(), summary.total_time_in_seconds, calibration.projector->fx,
+      calibration.projector->fy);
   return result;
 }
 
-Status WriteCalibrationFigures(const std::filesystem::path& directory, const CalibrationCapture& capture,
-                               const CalibrationResult& result, const CalibrationOptions& options) {
+Status WriteCalibrationFigures(const std::filesystem::path& directory,
+                               const CalibrationCapture& capture, const CalibrationResult& result,
+                               const CalibrationOptions& options) {
   std::error_code ec;
   std::filesystem::create_directories(directory, ec);
-  if (ec) return MakeError(ErrorCode::kIo, "cannot create '{}': {}", directory.string(), ec.message());
+  if (ec)
+    return MakeError(ErrorCode::kIo, "cannot create '{}': {}", directory.string(), ec.message());
   const RigCalibration& c = result.calibration;
   for (size_t i = 0; i < capture.views.size(); ++i) {
     const BoardView& view = capture.views[i];
@@ -626,30 +691,38 @@ Status WriteCalibrationFigures(const std::filesystem::path& directory, const Cal
     cv::Mat picture;
     cv::cvtColor(grey, picture, cv::COLOR_GRAY2BGR);
     if (auto found = DetectBoard(view.white, capture.board, options.detection)) {
-      for (const auto& p : found->pixels) cv::circle(picture, cv::Point2d(p.x(), p.y()), 4, {0, 200, 0}, 1, cv::LINE_AA);
+      for (const auto& p : found->pixels)
+        cv::circle(picture, cv::Point2d(p.x(), p.y()), 4, {0, 200, 0}, 1, cv::LINE_AA);
     }
     if (i < result.camera_from_board.size() && result.camera_from_board[i]) {
       const PinholeCamera<frame::Camera> camera(c.camera);
       for (int id = 0; id < capture.board.CornerCount(); ++id) {
-        const auto p = camera.Project(*result.camera_from_board[i] * Point3<frame::Board>(capture.board.Corner(id)));
+        const auto p = camera.Project(*result.camera_from_board[i] *
+                                      Point3<frame::Board>(capture.board.Corner(id)));
         if (!p) continue;
         const cv::Point2d q(p->x(), p->y());
-        cv::line(picture, q - cv::Point2d(3, 3), q + cv::Point2d(3, 3), {0, 0, 255}, 1, cv::LINE_AA);
-        cv::line(picture, q - cv::Point2d(3, -3), q + cv::Point2d(3, -3), {0, 0, 255}, 1, cv::LINE_AA);
+        cv::line(picture, q - cv::Point2d(3, 3), q + cv::Point2d(3, 3), {0, 0, 255}, 1,
+                 cv::LINE_AA);
+        cv::line(picture, q - cv::Point2d(3, -3), q + cv::Point2d(3, -3), {0, 0, 255}, 1,
+                 cv::LINE_AA);
       }
     }
     std::string label = fmt::format("pose {}", view.pose);
     if (i < c.views.size()) {
       const CalibrationView& v = c.views[i];
-      label += v.rejected.empty() ? fmt::format(": {} corners, RMS {:.3f} px", v.corners, v.camera_rms_px)
-                                  : ": rejected, " + v.rejected;
+      label += v.rejected.empty()
+                   ? fmt::format(": {} corners, RMS {:.3f} px", v.corners, v.camera_rms_px)
+                   : ": rejected, " + v.rejected;
     }
-    cv::putText(picture, label, {8, 20}, cv::FONT_HERSHEY_SIMPLEX, 0.5, {0, 255, 255}, 1, cv::LINE_AA);
+    cv::putText(picture, label, {8, 20}, cv::FONT_HERSHEY_SIMPLEX, 0.5, {0, 255, 255}, 1,
+                cv::LINE_AA);
     Image<uint8_t> out(picture.cols, picture.rows, 3);
     for (int y = 0; y < picture.rows; ++y)
       for (int x = 0; x < picture.cols; ++x)
-        for (int k = 0; k < 3; ++k) out(x, y, k) = picture.at<cv::Vec3b>(y, x)[2 - k];  // BGR -> RGB
-    TOILE_RETURN_IF_ERROR(WriteImage(directory / fmt::format("corners_pose{:02d}.png", view.pose), out.view()));
+        for (int k = 0; k < 3; ++k)
+          out(x, y, k) = picture.at<cv::Vec3b>(y, x)[2 - k];  // BGR -> RGB
+    TOILE_RETURN_IF_ERROR(
+        WriteImage(directory / fmt::format("corners_pose{:02d}.png", view.pose), out.view()));
   }
   return Ok();
 }

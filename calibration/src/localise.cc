@@ -3,8 +3,8 @@
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
 
-#include <random>
 #include <opencv2/calib3d.hpp>
+#include <random>
 
 #include "toile/core/log.h"
 
@@ -17,7 +17,8 @@ constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 // valid and close together (no occlusion edge) gives two triangles, rasterised in projector
 // pixels with the points interpolated; where several cover a projector pixel the nearest to the
 // projector wins (the one it lit).
-Image<float> MapOnProjectorGrid(const processing::Map3D& map, const RigCalibration& c, double max_step_mm) {
+Image<float> MapOnProjectorGrid(const processing::Map3D& map, const RigCalibration& c,
+                                double max_step_mm) {
   const PinholeIntrinsics& k = *c.projector;
   const auto& pfc = *c.projector_from_camera;
   const int w = map.width(), h = map.height();
@@ -46,7 +47,8 @@ Image<float> MapOnProjectorGrid(const processing::Map3D& map, const RigCalibrati
     const float x0 = std::min({a[0], b[0], cc[0]}), x1 = std::max({a[0], b[0], cc[0]});
     const float y0 = std::min({a[1], b[1], cc[1]}), y1 = std::max({a[1], b[1], cc[1]});
     const int i0 = std::max(0, int(std::ceil(x0))), i1 = std::min(k.width - 1, int(std::floor(x1)));
-    const int j0 = std::max(0, int(std::ceil(y0))), j1 = std::min(k.height - 1, int(std::floor(y1)));
+    const int j0 = std::max(0, int(std::ceil(y0))),
+              j1 = std::min(k.height - 1, int(std::floor(y1)));
     const float d = (b[0] - a[0]) * (cc[1] - a[1]) - (cc[0] - a[0]) * (b[1] - a[1]);
     if (i0 > i1 || j0 > j1 || std::abs(d) < 1e-9f) return;
     for (int j = j0; j <= j1; ++j)
@@ -69,8 +71,8 @@ Image<float> MapOnProjectorGrid(const processing::Map3D& map, const RigCalibrati
       const float* p10 = at.view().pixel(x + 1, y);
       const float* p01 = at.view().pixel(x, y + 1);
       const float* p11 = at.view().pixel(x + 1, y + 1);
-      const bool v00 = std::isfinite(p00[2]), v10 = std::isfinite(p10[2]), v01 = std::isfinite(p01[2]),
-                 v11 = std::isfinite(p11[2]);
+      const bool v00 = std::isfinite(p00[2]), v10 = std::isfinite(p10[2]),
+                 v01 = std::isfinite(p01[2]), v11 = std::isfinite(p11[2]);
       if (v00 && v10 && v11) raster(p00, p10, p11);
       if (v00 && v11 && v01) raster(p00, p11, p01);
       if (!v11 && v00 && v10 && v01) raster(p00, p10, p01);
@@ -110,15 +112,18 @@ Status LocaliseOptions::Validate() const {
       .Done();
 }
 
-Result<Localisation> Localise(const processing::Map3D& map, const processing::ProjectorCoordinates& view,
+Result<Localisation> Localise(const processing::Map3D& map,
+                              const processing::ProjectorCoordinates& view,
                               const RigCalibration& calibration, const LocaliseOptions& options) {
   TOILE_RETURN_IF_ERROR(options.Validate());
   TOILE_RETURN_IF_ERROR(calibration.Validate());
   if (!calibration.has_projector()) {
-    return MakeError(ErrorCode::kInvalidArgument, "localisation needs the projector's calibration (toile calibrate projector)");
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "localisation needs the projector's calibration (toile calibrate projector)");
   }
   if (view.width() != calibration.camera.width || view.height() != calibration.camera.height) {
-    return MakeError(ErrorCode::kInvalidArgument, "the view's frames are {}x{}, the calibrated camera {}x{}", view.width(),
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "the view's frames are {}x{}, the calibrated camera {}x{}", view.width(),
                      view.height(), calibration.camera.width, calibration.camera.height);
   }
   auto log = Logger("calibration");
@@ -146,15 +151,18 @@ Result<Localisation> Localise(const processing::Map3D& map, const processing::Pr
       for (int m = 1; m < 4 && ok; ++m) ok = (corner[m] - corner[0]).squaredNorm() <= step2;
       if (!ok) continue;
       const double fx = c - i, fy = r - j;
-      points.push_back((1 - fy) * ((1 - fx) * corner[0] + fx * corner[1]) + fy * ((1 - fx) * corner[2] + fx * corner[3]));
+      points.push_back((1 - fy) * ((1 - fx) * corner[0] + fx * corner[1]) +
+                       fy * ((1 - fx) * corner[2] + fx * corner[3]));
       pixels.emplace_back(x, y);
     }
   Localisation out;
   out.correspondences = points.size();
   if (int(points.size()) < options.min_inliers) {
     return MakeError(ErrorCode::kNotFound,
-                     "only {} decoded pixels of the view match the map (at least {} needed): is the camera looking at "
-                     "the scanned painting, lit by the codes, with the projector where the geometry scan had it?",
+                     "only {} decoded pixels of the view match the map (at least {} needed): is "
+                     "the camera looking at "
+                     "the scanned painting, lit by the codes, with the projector where the "
+                     "geometry scan had it?",
                      points.size(), options.min_inliers);
   }
   // RANSAC PnP on a random subset.
@@ -176,11 +184,14 @@ Result<Localisation> Localise(const processing::Map3D& map, const processing::Pr
   const auto d = k.distortion.AsArray();
   const cv::Mat D = (cv::Mat_<double>(1, 5) << d[0], d[1], d[2], d[3], d[4]);
   cv::Mat rvec, tvec, inliers;
-  const bool found = cv::solvePnPRansac(object, image, K, D, rvec, tvec, false, options.ransac_iterations,
-                                        float(options.ransac_threshold_px), 0.999, inliers, cv::SOLVEPNP_EPNP);
+  const bool found =
+      cv::solvePnPRansac(object, image, K, D, rvec, tvec, false, options.ransac_iterations,
+                         float(options.ransac_threshold_px), 0.999, inliers, cv::SOLVEPNP_EPNP);
   if (!found || inliers.rows < options.min_inliers) {
-    return MakeError(ErrorCode::kNotFound, "no pose fits the view's correspondences ({} inliers of {}, at least {} needed)",
-                     inliers.rows, object.size(), options.min_inliers);
+    return MakeError(
+        ErrorCode::kNotFound,
+        "no pose fits the view's correspondences ({} inliers of {}, at least {} needed)",
+        inliers.rows, object.size(), options.min_inliers);
   }
   // The refinement on every correspondence, robustly.
   std::array<double, 6> pose = {rvec.at<double>(0), rvec.at<double>(1), rvec.at<double>(2),
@@ -188,9 +199,9 @@ Result<Localisation> Localise(const processing::Map3D& map, const processing::Pr
   const std::array<double, 9> kk = {k.fx, k.fy, k.cx, k.cy, d[0], d[1], d[2], d[3], d[4]};
   ceres::Problem problem;
   for (size_t i = 0; i < points.size(); ++i) {
-    problem.AddResidualBlock(
-        new ceres::AutoDiffCostFunction<ViewResidual, 2, 6>(new ViewResidual{kk, points[i], pixels[i]}),
-        new ceres::HuberLoss(options.huber_px), pose.data());
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<ViewResidual, 2, 6>(
+                                 new ViewResidual{kk, points[i], pixels[i]}),
+                             new ceres::HuberLoss(options.huber_px), pose.data());
   }
   ceres::Solver::Options solver;
   solver.linear_solver_type = ceres::DENSE_QR;
@@ -201,9 +212,11 @@ Result<Localisation> Localise(const processing::Map3D& map, const processing::Pr
   ceres::Solver::Summary summary;
   ceres::Solve(solver, &problem, &summary);
   if (!summary.IsSolutionUsable()) {
-    return MakeError(ErrorCode::kInvalidArgument, "the pose refinement failed: {}", summary.message);
+    return MakeError(ErrorCode::kInvalidArgument, "the pose refinement failed: {}",
+                     summary.message);
   }
-  out.view_from_camera = Rigid3<frame::View, frame::Camera>::FromRodrigues({pose[0], pose[1], pose[2]}, {pose[3], pose[4], pose[5]});
+  out.view_from_camera = Rigid3<frame::View, frame::Camera>::FromRodrigues(
+      {pose[0], pose[1], pose[2]}, {pose[3], pose[4], pose[5]});
   double squares = 0;
   for (size_t i = 0; i < points.size(); ++i) {
     double r[2];
@@ -215,10 +228,12 @@ Result<Localisation> Localise(const processing::Map3D& map, const processing::Pr
   }
   out.rms_px = out.inliers ? std::sqrt(squares / double(out.inliers)) : 0;
   if (int(out.inliers) < options.min_inliers) {
-    return MakeError(ErrorCode::kNotFound, "the refined pose keeps {} inliers of {} (at least {} needed)", out.inliers,
+    return MakeError(ErrorCode::kNotFound,
+                     "the refined pose keeps {} inliers of {} (at least {} needed)", out.inliers,
                      points.size(), options.min_inliers);
   }
-  log->info("localised: {} correspondences, {} inliers, RMS {:.3f} px", out.correspondences, out.inliers, out.rms_px);
+  log->info("localised: {} correspondences, {} inliers, RMS {:.3f} px", out.correspondences,
+            out.inliers, out.rms_px);
   return out;
 }
 

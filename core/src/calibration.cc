@@ -18,8 +18,10 @@ void WriteIntrinsics(cv::FileStorage& fs, const std::string& name, const Pinhole
   fs << "}";
 }
 
-Result<PinholeIntrinsics> ReadIntrinsics(const cv::FileNode& node, const std::string& where, const std::string& name) {
-  if (node.empty() || !node.isMap()) return MakeError(ErrorCode::kNotFound, "{}: missing section '{}'", where, name);
+Result<PinholeIntrinsics> ReadIntrinsics(const cv::FileNode& node, const std::string& where,
+                                         const std::string& name) {
+  if (node.empty() || !node.isMap())
+    return MakeError(ErrorCode::kNotFound, "{}: missing section '{}'", where, name);
   PinholeIntrinsics k;
   cv::Mat K, D;
   node["width"] >> k.width;
@@ -27,10 +29,13 @@ Result<PinholeIntrinsics> ReadIntrinsics(const cv::FileNode& node, const std::st
   node["camera_matrix"] >> K;
   node["distortion_coefficients"] >> D;
   if (K.rows != 3 || K.cols != 3) {
-    return MakeError(ErrorCode::kCorrupt, "{}: '{}.camera_matrix' must be a 3x3 matrix", where, name);
+    return MakeError(ErrorCode::kCorrupt, "{}: '{}.camera_matrix' must be a 3x3 matrix", where,
+                     name);
   }
   if (D.total() != 5) {
-    return MakeError(ErrorCode::kCorrupt, "{}: '{}.distortion_coefficients' must hold 5 values (k1 k2 p1 p2 k3)", where, name);
+    return MakeError(ErrorCode::kCorrupt,
+                     "{}: '{}.distortion_coefficients' must hold 5 values (k1 k2 p1 p2 k3)", where,
+                     name);
   }
   K.convertTo(K, CV_64F);
   D.convertTo(D, CV_64F);
@@ -38,7 +43,8 @@ Result<PinholeIntrinsics> ReadIntrinsics(const cv::FileNode& node, const std::st
   k.fy = K.at<double>(1, 1);
   k.cx = K.at<double>(0, 2);
   k.cy = K.at<double>(1, 2);
-  k.distortion = {D.at<double>(0), D.at<double>(1), D.at<double>(2), D.at<double>(3), D.at<double>(4)};
+  k.distortion = {D.at<double>(0), D.at<double>(1), D.at<double>(2), D.at<double>(3),
+                  D.at<double>(4)};
   if (auto ok = k.Validate(); !ok) {
     return MakeError(ErrorCode::kInvalidArgument, "{}: {}.{}", where, name, ok.error().message());
   }
@@ -59,25 +65,32 @@ Status RigCalibration::Validate() const {
 Status WriteCalibration(const std::filesystem::path& path, const RigCalibration& c) {
   TOILE_RETURN_IF_ERROR(c.Validate());
   try {
-    cv::FileStorage fs(".yaml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
-    fs << "format" << "toile-calibration" << "format_version" << c.format_version << "source" << c.source;
+    cv::FileStorage fs(
+        ".yaml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
+    fs << "format"
+       << "toile-calibration"
+       << "format_version" << c.format_version << "source" << c.source;
     WriteIntrinsics(fs, "camera", c.camera);
     fs << "camera_rms_px" << c.camera_rms_px;
     if (c.has_projector()) {
       WriteIntrinsics(fs, "projector", *c.projector);
-      const Eigen::Vector3d r = c.projector_from_camera->rodrigues(), t = c.projector_from_camera->translation();
-      fs << "projector_from_camera" << "{";
+      const Eigen::Vector3d r = c.projector_from_camera->rodrigues(),
+                            t = c.projector_from_camera->translation();
+      fs << "projector_from_camera"
+         << "{";
       fs << "rotation_vector" << (cv::Mat_<double>(3, 1) << r.x(), r.y(), r.z());
       fs << "translation_mm" << (cv::Mat_<double>(3, 1) << t.x(), t.y(), t.z());
       fs << "}";
       fs << "projector_rms_px" << c.projector_rms_px;
     }
     if (!c.views.empty()) {
-      fs << "views" << "[";
+      fs << "views"
+         << "[";
       for (const auto& v : c.views) {
-        fs << "{" << "pose" << v.pose << "corners" << v.corners << "projector_corners" << v.projector_corners
-           << "camera_rms_px" << v.camera_rms_px << "projector_rms_px" << v.projector_rms_px << "rejected" << v.rejected
-           << "}";
+        fs << "{"
+           << "pose" << v.pose << "corners" << v.corners << "projector_corners"
+           << v.projector_corners << "camera_rms_px" << v.camera_rms_px << "projector_rms_px"
+           << v.projector_rms_px << "rejected" << v.rejected << "}";
       }
       fs << "]";
     }
@@ -91,18 +104,21 @@ Result<RigCalibration> ReadCalibration(const std::filesystem::path& path) {
   TOILE_ASSIGN_OR_RETURN(std::string text, ReadFileText(path));
   const std::string where = path.string();
   try {
-    cv::FileStorage fs(text, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
-    if (!fs.isOpened()) return MakeError(ErrorCode::kCorrupt, "{}: not a YAML calibration file", where);
+    cv::FileStorage fs(
+        text, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
+    if (!fs.isOpened())
+      return MakeError(ErrorCode::kCorrupt, "{}: not a YAML calibration file", where);
     std::string format;
     fs["format"] >> format;
     if (format != "toile-calibration") {
-      return MakeError(ErrorCode::kCorrupt, "{}: key 'format' is '{}', not 'toile-calibration'", where, format);
+      return MakeError(ErrorCode::kCorrupt, "{}: key 'format' is '{}', not 'toile-calibration'",
+                       where, format);
     }
     RigCalibration c;
     fs["format_version"] >> c.format_version;
     if (c.format_version < 1 || c.format_version > kCalibrationFormatVersion) {
-      return MakeError(ErrorCode::kUnsupported, "{}: format_version {} is not supported (1 to {})", where,
-                       c.format_version, kCalibrationFormatVersion);
+      return MakeError(ErrorCode::kUnsupported, "{}: format_version {} is not supported (1 to {})",
+                       where, c.format_version, kCalibrationFormatVersion);
     }
     fs["source"] >> c.source;
     TOILE_ASSIGN_OR_RETURN(c.camera, ReadIntrinsics(fs["camera"], where, "camera"));
@@ -116,18 +132,22 @@ Result<RigCalibration> ReadCalibration(const std::filesystem::path& path) {
         pose["translation_mm"] >> t;
       }
       if (r.total() != 3 || t.total() != 3) {
-        return MakeError(ErrorCode::kNotFound,
-                         "{}: 'projector_from_camera' needs rotation_vector and translation_mm (3 values each)", where);
+        return MakeError(
+            ErrorCode::kNotFound,
+            "{}: 'projector_from_camera' needs rotation_vector and translation_mm (3 values each)",
+            where);
       }
       r.convertTo(r, CV_64F);
       t.convertTo(t, CV_64F);
       c.projector_from_camera = Rigid3<frame::Projector, frame::Camera>::FromRodrigues(
-          {r.at<double>(0), r.at<double>(1), r.at<double>(2)}, {t.at<double>(0), t.at<double>(1), t.at<double>(2)});
+          {r.at<double>(0), r.at<double>(1), r.at<double>(2)},
+          {t.at<double>(0), t.at<double>(1), t.at<double>(2)});
       fs["projector_rms_px"] >> c.projector_rms_px;
     }
     const cv::FileNode views = fs["views"];
     if (!views.empty()) {
-      if (!views.isSeq()) return MakeError(ErrorCode::kCorrupt, "{}: 'views' must be a sequence", where);
+      if (!views.isSeq())
+        return MakeError(ErrorCode::kCorrupt, "{}: 'views' must be a sequence", where);
       for (const auto& node : views) {
         CalibrationView v;
         node["pose"] >> v.pose;

@@ -21,14 +21,19 @@ struct CalibrateFileOptions {
     v("decode", decode);
   }
   Status Validate() const {
-    return Check().Nested("calibration", calibration.Validate()).Nested("decode", decode.Validate()).Done();
+    return Check()
+        .Nested("calibration", calibration.Validate())
+        .Nested("decode", decode.Validate())
+        .Done();
   }
 };
 
 void PrintIntrinsics(const char* name, const PinholeIntrinsics& k) {
   const auto d = k.distortion.AsArray();
-  fmt::print("{}: {}x{}, fx {:.3f} fy {:.3f} cx {:.3f} cy {:.3f}, distortion {:.6f} {:.6f} {:.6f} {:.6f} {:.6f}\n", name,
-             k.width, k.height, k.fx, k.fy, k.cx, k.cy, d[0], d[1], d[2], d[3], d[4]);
+  fmt::print(
+      "{}: {}x{}, fx {:.3f} fy {:.3f} cx {:.3f} cy {:.3f}, distortion {:.6f} {:.6f} {:.6f} {:.6f} "
+      "{:.6f}\n",
+      name, k.width, k.height, k.fx, k.fy, k.cx, k.cy, d[0], d[1], d[2], d[3], d[4]);
 }
 
 int RunCalibrate(const CalibrateArgs& args) {
@@ -43,7 +48,8 @@ int RunCalibrate(const CalibrateArgs& args) {
   if (const auto parent = std::filesystem::path(args.out).parent_path(); !parent.empty()) {
     std::error_code ec;
     std::filesystem::create_directories(parent, ec);
-    if (ec) return Fail(fmt::format("cannot create '{}' for --out: {}", parent.string(), ec.message()));
+    if (ec)
+      return Fail(fmt::format("cannot create '{}' for --out: {}", parent.string(), ec.message()));
   }
   auto recording = ReadRecording(args.recording);
   if (!recording) return Fail(recording.error().message());
@@ -54,14 +60,18 @@ int RunCalibrate(const CalibrateArgs& args) {
                                                      [&](int done, int) { bar.Update(done); });
   if (!capture) return Fail(capture.error().message());
   bar.Finish(fmt::format("{} board poses", capture->views.size()));
-  auto result = args.projector ? calibration::CalibrateCameraAndProjector(*capture, options.calibration)
-                               : calibration::CalibrateCamera(*capture, options.calibration);
+  auto result = args.projector
+                    ? calibration::CalibrateCameraAndProjector(*capture, options.calibration)
+                    : calibration::CalibrateCamera(*capture, options.calibration);
   if (!result) return Fail(fmt::format("{}: {}", args.recording, result.error().message()));
   RigCalibration& c = result->calibration;
-  c.source = fmt::format("toile calibrate {} {}", args.projector ? "projector" : "camera", args.recording);
+  c.source =
+      fmt::format("toile calibrate {} {}", args.projector ? "projector" : "camera", args.recording);
   if (auto ok = WriteCalibration(args.out, c); !ok) return Fail(ok.error().message());
   if (!args.figures.empty()) {
-    if (auto ok = calibration::WriteCalibrationFigures(args.figures, *capture, *result, options.calibration); !ok) {
+    if (auto ok = calibration::WriteCalibrationFigures(args.figures, *capture, *result,
+                                                       options.calibration);
+        !ok) {
       return Fail(ok.error().message());
     }
   }
@@ -69,15 +79,19 @@ int RunCalibrate(const CalibrateArgs& args) {
   for (const auto& v : c.views) {
     fmt::print("{:4}  {:7}  {:9}  {:10}  {:13}  {}\n", v.pose, v.corners, v.projector_corners,
                v.camera_rms_px >= 0 ? fmt::format("{:.4f}", v.camera_rms_px) : "-",
-               v.projector_rms_px >= 0 ? fmt::format("{:.4f}", v.projector_rms_px) : "-", v.rejected);
+               v.projector_rms_px >= 0 ? fmt::format("{:.4f}", v.projector_rms_px) : "-",
+               v.rejected);
   }
   PrintIntrinsics("camera", c.camera);
   fmt::print("camera reprojection RMS {:.4f} px\n", c.camera_rms_px);
   if (c.has_projector()) {
     PrintIntrinsics("projector", *c.projector);
-    const Eigen::Vector3d r = c.projector_from_camera->rodrigues(), t = c.projector_from_camera->translation();
-    fmt::print("projector_from_camera: rotation {:.6f} {:.6f} {:.6f} rad, translation {:.4f} {:.4f} {:.4f} mm\n", r.x(),
-               r.y(), r.z(), t.x(), t.y(), t.z());
+    const Eigen::Vector3d r = c.projector_from_camera->rodrigues(),
+                          t = c.projector_from_camera->translation();
+    fmt::print(
+        "projector_from_camera: rotation {:.6f} {:.6f} {:.6f} rad, translation {:.4f} {:.4f} "
+        "{:.4f} mm\n",
+        r.x(), r.y(), r.z(), t.x(), t.y(), t.z());
     fmt::print("projector reprojection RMS {:.4f} px\n", c.projector_rms_px);
   }
   fmt::print("-> {}\n", args.out);
@@ -96,15 +110,21 @@ void AddCalibrateCommand(CLI::App& app, int& exit_code) {
                   : "the camera's intrinsics from the board under white light");
     auto args = std::make_shared<CalibrateArgs>();
     args->projector = projector;
-    command->add_option("RECORDING", args->recording, "a calibration scan (a recording with a 'calibration' stream)")
+    command
+        ->add_option("RECORDING", args->recording,
+                     "a calibration scan (a recording with a 'calibration' stream)")
         ->required()
         ->check(CLI::ExistingDirectory);
     command->add_option("--out", args->out, "the calibration file to write (YAML)")->required();
-    command->add_option("--options", args->options, "every option (YAML: calibration:, decode:)")->check(CLI::ExistingFile);
-    command->add_option("--figures", args->figures, "write the corners found and fitted, per board pose, as PNG here");
-    command->footer(fmt::format("Example: toile sim scan --plan calibration --out sessions/calibration\n"
-                                "         toile calibrate {} sessions/calibration --out calibration.yaml --figures figures/\n",
-                                projector ? "projector" : "camera"));
+    command->add_option("--options", args->options, "every option (YAML: calibration:, decode:)")
+        ->check(CLI::ExistingFile);
+    command->add_option("--figures", args->figures,
+                        "write the corners found and fitted, per board pose, as PNG here");
+    command->footer(
+        fmt::format("Example: toile sim scan --plan calibration --out sessions/calibration\n"
+                    "         toile calibrate {} sessions/calibration --out calibration.yaml "
+                    "--figures figures/\n",
+                    projector ? "projector" : "camera"));
     command->callback([args, &exit_code] { exit_code = RunCalibrate(*args); });
   }
 }

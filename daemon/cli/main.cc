@@ -1,5 +1,4 @@
 #include <CLI/CLI.hpp>
-
 #include <cstdio>
 
 #include "commands.h"
@@ -19,22 +18,28 @@ int main(int argc, char** argv) {
   app.footer(
       "Examples:\n"
       "  toile sim generate --seed 7 --out truth/          ground truth of a synthetic painting\n"
-      "  toile sim scan --config etc/sim-rig.yaml --out session/   a full scan on the simulated rig\n"
-      "  toile decode session/ --calibration session/truth/calibration.yaml --out map.exr   its 3D map\n"
-      "  toile sim scan --plan calibration --out cal/ && toile calibrate projector cal/ --out calibration.yaml\n"
+      "  toile sim scan --config etc/sim-rig.yaml --out session/   a full scan on the simulated "
+      "rig\n"
+      "  toile decode session/ --calibration session/truth/calibration.yaml --out map.exr   its 3D "
+      "map\n"
+      "  toile sim scan --plan calibration --out cal/ && toile calibrate projector cal/ --out "
+      "calibration.yaml\n"
       "Run 'toile COMMAND --help' for the options of each command.");
   app.require_subcommand(1);
   std::string log_level;
-  app.add_option("--log-level", log_level, "log levels, e.g. 'info' or 'warn,sim=debug' (also TOILE_LOG_LEVEL)");
+  app.add_option("--log-level", log_level,
+                 "log levels, e.g. 'info' or 'warn,sim=debug' (also TOILE_LOG_LEVEL)");
   int exit_code = 0;
   toile::cli::AddSimCommands(app, exit_code);
   toile::cli::AddDecodeCommand(app, exit_code);
   toile::cli::AddHeightfieldCommand(app, exit_code);
   toile::cli::AddCalibrateCommand(app, exit_code);
+  toile::cli::AddLocaliseCommand(app, exit_code);
   toile::cli::AddCompareCommand(app, exit_code);
   app.parse_complete_callback([&] {
     if (!log_level.empty()) {
-      if (auto ok = toile::SetLogLevels(log_level); !ok) throw CLI::ValidationError("--log-level", ok.error().message());
+      if (auto ok = toile::SetLogLevels(log_level); !ok)
+        throw CLI::ValidationError("--log-level", ok.error().message());
     }
   });
   try {

@@ -57,22 +57,24 @@ int Generate(const std::string& config, std::optional<uint64_t> seed, const std:
   if (!painting) return Fail(painting.error().message());
   bar.Update(1, "writing ground truth");
   if (auto ok = sim::WriteGroundTruth(*painting, out); !ok) return Fail(ok.error().message());
-  bar.Finish(fmt::format("{}x{} texels at {} mm, {} materials, highest paint {:.2f} mm -> {}", painting->canvas_width,
-                         painting->canvas_height, painting->pitch_mm, painting->materials.size(),
-                         painting->canvas_max_height_mm, out));
+  bar.Finish(fmt::format("{}x{} texels at {} mm, {} materials, highest paint {:.2f} mm -> {}",
+                         painting->canvas_width, painting->canvas_height, painting->pitch_mm,
+                         painting->materials.size(), painting->canvas_max_height_mm, out));
   return 0;
 }
 
-int Scan(const std::string& config, const std::string& out, const std::string& plan, bool geometry_only,
-         bool reflectance_only, bool resume) {
+int Scan(const std::string& config, const std::string& out, const std::string& plan,
+         bool geometry_only, bool reflectance_only, bool resume) {
   auto rig = LoadRig(config);
   if (!rig) return Fail(rig.error().message());
   const bool calibration = plan == "calibration";
-  if (!calibration && plan != "standard") return Fail(fmt::format("--plan '{}': standard or calibration", plan));
+  if (!calibration && plan != "standard")
+    return Fail(fmt::format("--plan '{}': standard or calibration", plan));
   if (calibration && (geometry_only || reflectance_only)) {
     return Fail("--geometry-only and --reflectance-only belong to the standard plan");
   }
-  if (geometry_only && reflectance_only) return Fail("--geometry-only and --reflectance-only exclude each other");
+  if (geometry_only && reflectance_only)
+    return Fail("--geometry-only and --reflectance-only exclude each other");
   if (geometry_only) rig->scan.reflectance = false;
   if (reflectance_only) rig->scan.geometry = false;
   if (auto ok = rig->scan.Validate(); !ok) return Fail("scan: " + ok.error().message());
@@ -85,19 +87,22 @@ int Scan(const std::string& config, const std::string& out, const std::string& p
   auto descriptor = processing::DescribePatterns(pattern_options);
   if (!descriptor) return Fail("scan patterns: " + descriptor.error().message());
   drivers::PatternSequence sequence;
-  sequence.id = fmt::format("gray+phase{}x{}", pattern_options.phase_steps, pattern_options.phase_period_px);
-  for (int i = 0; i < descriptor->size(); ++i) sequence.patterns.push_back(processing::RenderPattern(*descriptor, i));
+  sequence.id =
+      fmt::format("gray+phase{}x{}", pattern_options.phase_steps, pattern_options.phase_period_px);
+  for (int i = 0; i < descriptor->size(); ++i)
+    sequence.patterns.push_back(processing::RenderPattern(*descriptor, i));
 
   const bool resuming = resume && fs::exists(fs::path(out) / kJournalFileName);
   Result<RecordingWriter> writer = [&]() -> Result<RecordingWriter> {
     if (resuming) return RecordingWriter::Resume(out);
     StartDoc start;
-    start.plan = calibration                                  ? "calibration"
+    start.plan = calibration                                   ? "calibration"
                  : rig->scan.geometry && rig->scan.reflectance ? "geometry+reflectance"
-                 : rig->scan.geometry                         ? "geometry"
-                                                              : "reflectance";
+                 : rig->scan.geometry                          ? "geometry"
+                                                               : "reflectance";
     start.config = ToJson(*rig);
-    start.metadata = {{"source", "toile sim scan"}, {"rig_file", config.empty() ? "<defaults>" : config},
+    start.metadata = {{"source", "toile sim scan"},
+                      {"rig_file", config.empty() ? "<defaults>" : config},
                       {"painting_seed", rig->painting.seed}};
     return RecordingWriter::Create(out, std::move(start));
   }();
@@ -107,8 +112,10 @@ int Scan(const std::string& config, const std::string& out, const std::string& p
   auto world = sim::SimWorld::Create(*rig);
   if (!world) return Fail(world.error().message());
   setup.Finish();
-  if (auto ok = sim::WriteGroundTruth(*(*world)->painting(), fs::path(out) / "truth"); !ok) return Fail(ok.error().message());
-  if (auto ok = sim::WriteCameraTruth((*world)->renderer(), fs::path(out) / "truth"); !ok) return Fail(ok.error().message());
+  if (auto ok = sim::WriteGroundTruth(*(*world)->painting(), fs::path(out) / "truth"); !ok)
+    return Fail(ok.error().message());
+  if (auto ok = sim::WriteCameraTruth((*world)->renderer(), fs::path(out) / "truth"); !ok)
+    return Fail(ok.error().message());
   sim::SimDeviceOptions device_options{"sim", config, "SIM-0001", {}};
   sim::SimCamera camera(*world, device_options);
   sim::SimProjector projector(*world, device_options);
@@ -116,28 +123,38 @@ int Scan(const std::string& config, const std::string& out, const std::string& p
 
   InterruptWatch interrupt;
   const auto poses = rig->BoardPoses();
-  const int frames = calibration ? int(poses.size() * descriptor->size() * rig->calibration_scan.exposures_us.size())
-                                 : rig->scan.FrameCount(descriptor->size());
-  ProgressBar bar(resuming ? "resuming scan" : calibration ? "calibration scan" : "scanning", frames);
+  const int frames =
+      calibration
+          ? int(poses.size() * descriptor->size() * rig->calibration_scan.exposures_us.size())
+          : rig->scan.FrameCount(descriptor->size());
+  ProgressBar bar(resuming      ? "resuming scan"
+                  : calibration ? "calibration scan"
+                                : "scanning",
+                  frames);
   auto on_progress = [&](const sim::ScanProgress& p) { bar.Update(p.done, p.step_id); };
   auto status =
       calibration
           ? sim::RunCalibrationScan(
                 rig->calibration_scan, {camera, projector, arm}, sequence, descriptor->ToJson(),
                 rig->targets.board.Describe(), int(poses.size()),
-                [&](int k) { return (*world)->SetTargets(sim::TargetState{poses[size_t(k)], false, false}); }, *writer,
-                on_progress, interrupt.token())
-          : sim::RunScan(rig->scan, {camera, projector, arm}, sequence, descriptor->ToJson(), *writer, on_progress,
-                         interrupt.token());
+                [&](int k) {
+                  return (*world)->SetTargets(sim::TargetState{poses[size_t(k)], false, false});
+                },
+                *writer, on_progress, interrupt.token())
+          : sim::RunScan(rig->scan, {camera, projector, arm}, sequence, descriptor->ToJson(),
+                         *writer, on_progress, interrupt.token());
   if (!status) {
     const bool aborted = status.error().code() == ErrorCode::kCancelled;
-    if (auto stopped = writer->Stop(aborted ? ExitStatus::kAbort : ExitStatus::kFail, status.error().message()); !stopped) {
+    if (auto stopped = writer->Stop(aborted ? ExitStatus::kAbort : ExitStatus::kFail,
+                                    status.error().message());
+        !stopped) {
       Logger("cli")->error("could not write the stop document: {}", stopped.error().message());
     }
     bar.Finish(aborted ? "aborted" : "failed");
     return Fail(status.error().message());
   }
-  if (auto stopped = writer->Stop(ExitStatus::kSuccess); !stopped) return Fail(stopped.error().message());
+  if (auto stopped = writer->Stop(ExitStatus::kSuccess); !stopped)
+    return Fail(stopped.error().message());
   bar.Finish(fmt::format("{} frames in {}", writer->recording().events.size(), out));
   return 0;
 }
@@ -145,42 +162,55 @@ int Scan(const std::string& config, const std::string& out, const std::string& p
 }  // namespace
 
 void AddSimCommands(CLI::App& app, int& exit_code) {
-  CLI::App* sim = app.add_subcommand("sim", "the simulated rig: synthetic paintings with ground truth, simulated scans");
+  CLI::App* sim = app.add_subcommand(
+      "sim", "the simulated rig: synthetic paintings with ground truth, simulated scans");
   sim->require_subcommand(1);
 
-  auto* generate = sim->add_subcommand("generate", "write the ground truth of a synthetic painting");
+  auto* generate =
+      sim->add_subcommand("generate", "write the ground truth of a synthetic painting");
   auto config_g = std::make_shared<std::string>();
   auto seed = std::make_shared<uint64_t>(0);
   auto out_g = std::make_shared<std::string>();
-  generate->add_option("--config", *config_g, "simulated rig file (its painting section); defaults if absent")
+  generate
+      ->add_option("--config", *config_g,
+                   "simulated rig file (its painting section); defaults if absent")
       ->check(CLI::ExistingFile);
   auto* seed_option = generate->add_option("--seed", *seed, "painting seed (overrides the file's)");
   generate->add_option("--out", *out_g, "output directory")->required();
-  generate->footer("Example: toile sim generate --seed 7 --out truth/\n"
-                   "Writes heightfield.exr, normals.exr, canvas_mask.png, rho_d.exr, rho_s.exr, lobe.exr, preview.png, truth.json.");
+  generate->footer(
+      "Example: toile sim generate --seed 7 --out truth/\n"
+      "Writes heightfield.exr, normals.exr, canvas_mask.png, rho_d.exr, rho_s.exr, lobe.exr, "
+      "preview.png, truth.json.");
   generate->callback([=, &exit_code] {
-    exit_code = Generate(*config_g, seed_option->count() ? std::optional<uint64_t>(*seed) : std::nullopt, *out_g);
+    exit_code = Generate(
+        *config_g, seed_option->count() ? std::optional<uint64_t>(*seed) : std::nullopt, *out_g);
   });
 
-  auto* scan = sim->add_subcommand("scan", "run the standard geometry and reflectance captures on the simulated rig");
+  auto* scan = sim->add_subcommand(
+      "scan", "run the standard geometry and reflectance captures on the simulated rig");
   auto config = std::make_shared<std::string>();
   auto out = std::make_shared<std::string>();
   auto geometry_only = std::make_shared<bool>(false);
   auto reflectance_only = std::make_shared<bool>(false);
   auto resume = std::make_shared<bool>(false);
   auto plan = std::make_shared<std::string>("standard");
-  scan->add_option("--config", *config, "simulated rig file (etc/sim-rig.yaml)")->check(CLI::ExistingFile);
-  scan->add_option("--plan", *plan, "standard (geometry and reflectance) or calibration (the board in every pose of "
-                                    "targets.board_poses, under the codes)");
+  scan->add_option("--config", *config, "simulated rig file (etc/sim-rig.yaml)")
+      ->check(CLI::ExistingFile);
+  scan->add_option("--plan", *plan,
+                   "standard (geometry and reflectance) or calibration (the board in every pose of "
+                   "targets.board_poses, under the codes)");
   scan->add_option("--out", *out, "session directory to write (a recording)")->required();
   scan->add_flag("--geometry-only", *geometry_only, "only the structured-light captures");
   scan->add_flag("--reflectance-only", *reflectance_only, "only the lamp captures");
   scan->add_flag("--resume", *resume, "continue an interrupted session in --out");
-  scan->footer("Example: toile sim scan --config etc/sim-rig.yaml --out sessions/first\n"
-               "         toile sim scan --plan calibration --out sessions/calibration\n"
-               "Ctrl-C stops after the current frame and the session ends with exit status 'abort'.\n"
-               "--resume continues a session that a crash interrupted (no stop document).\n");
-  scan->callback([=, &exit_code] { exit_code = Scan(*config, *out, *plan, *geometry_only, *reflectance_only, *resume); });
+  scan->footer(
+      "Example: toile sim scan --config etc/sim-rig.yaml --out sessions/first\n"
+      "         toile sim scan --plan calibration --out sessions/calibration\n"
+      "Ctrl-C stops after the current frame and the session ends with exit status 'abort'.\n"
+      "--resume continues a session that a crash interrupted (no stop document).\n");
+  scan->callback([=, &exit_code] {
+    exit_code = Scan(*config, *out, *plan, *geometry_only, *reflectance_only, *resume);
+  });
 }
 
 }  // namespace toile::cli

@@ -28,10 +28,15 @@ struct Frame {
   Eigen::Matrix3d axes = Eigen::Matrix3d::Identity();  // columns X, Y, Z
   size_t points = 0;
 
-  Eigen::Vector3d Local(const float* p) const { return axes.transpose() * (Eigen::Vector3d(p[0], p[1], p[2]) - centre); }
-  double Height(const float* p) const { return axes.col(2).dot(Eigen::Vector3d(p[0], p[1], p[2]) - centre); }
+  Eigen::Vector3d Local(const float* p) const {
+    return axes.transpose() * (Eigen::Vector3d(p[0], p[1], p[2]) - centre);
+  }
+  double Height(const float* p) const {
+    return axes.col(2).dot(Eigen::Vector3d(p[0], p[1], p[2]) - centre);
+  }
   Rigid3<frame::Canvas, frame::Camera> CanvasFromCamera() const {
-    return Rigid3<frame::Canvas, frame::Camera>(Eigen::Matrix3d(axes.transpose()), -(axes.transpose() * centre));
+    return Rigid3<frame::Canvas, frame::Camera>(Eigen::Matrix3d(axes.transpose()),
+                                                -(axes.transpose() * centre));
   }
 };
 
@@ -96,8 +101,10 @@ Image<float> SobelMagnitude(const Image<float>& heights) {
         const float v = heights(xx, yy);
         return std::isfinite(v) ? v : c;
       };
-      const float gx = (at(1, -1) + 2 * at(1, 0) + at(1, 1)) - (at(-1, -1) + 2 * at(-1, 0) + at(-1, 1));
-      const float gy = (at(-1, 1) + 2 * at(0, 1) + at(1, 1)) - (at(-1, -1) + 2 * at(0, -1) + at(1, -1));
+      const float gx =
+          (at(1, -1) + 2 * at(1, 0) + at(1, 1)) - (at(-1, -1) + 2 * at(-1, 0) + at(-1, 1));
+      const float gy =
+          (at(-1, 1) + 2 * at(0, 1) + at(1, 1)) - (at(-1, -1) + 2 * at(0, -1) + at(1, -1));
       out(x, y) = std::sqrt(gx * gx + gy * gy) / 8;
     }
   });
@@ -177,7 +184,8 @@ double CommonestHeight(const Map3D& map, const Image<uint8_t>& mask, const Frame
   std::vector<float> heights;
   for (int y = 0; y < map.height(); y += stride)
     for (int x = 0; x < map.width(); x += stride)
-      if (mask(x, y) && map.valid(x, y)) heights.push_back(float(f.Height(map.xyz.view().pixel(x, y))));
+      if (mask(x, y) && map.valid(x, y))
+        heights.push_back(float(f.Height(map.xyz.view().pixel(x, y))));
   if (heights.empty()) return 0;
   std::nth_element(heights.begin(), heights.begin() + heights.size() / 100, heights.end());
   const float lo = heights[heights.size() / 100];
@@ -207,7 +215,8 @@ double NativePitch(const Map3D& map, const Image<uint8_t>& mask, const Frame& f)
   for (int y = 0; y < map.height(); y += 3)
     for (int x = 0; x + 1 < map.width(); x += 3) {
       if (!mask(x, y) || !mask(x + 1, y) || !map.valid(x, y) || !map.valid(x + 1, y)) continue;
-      const Eigen::Vector3d a = f.Local(map.xyz.view().pixel(x, y)), b = f.Local(map.xyz.view().pixel(x + 1, y));
+      const Eigen::Vector3d a = f.Local(map.xyz.view().pixel(x, y)),
+                            b = f.Local(map.xyz.view().pixel(x + 1, y));
       spacing.push_back((a - b).head<2>().norm());
     }
   if (spacing.empty()) return 0;
@@ -220,8 +229,8 @@ double NativePitch(const Map3D& map, const Image<uint8_t>& mask, const Frame& f)
 // texel centres; where several cover a texel the highest (the one the camera sees) wins. A
 // triangle with an edge longer than `max_edge_mm` in the plane spans relief the camera did not
 // see (behind a stroke, on a flank turned away): its texels stay invalid.
-void Rasterise(const Map3D& map, const Image<uint8_t>& mask, const Frame& f, int tw, int th, double max_edge_mm,
-               Heightfield& hf) {
+void Rasterise(const Map3D& map, const Image<uint8_t>& mask, const Frame& f, int tw, int th,
+               double max_edge_mm, Heightfield& hf) {
   const float max_edge2 = float(std::pow(max_edge_mm / hf.pitch_mm, 2));
   const int w = map.width(), h = map.height();
   Image<float> local(w, h, 3, kNaN);  // texel coordinates and height per camera pixel
@@ -244,8 +253,11 @@ void Rasterise(const Map3D& map, const Image<uint8_t>& mask, const Frame& f, int
     if (i0 > i1 || j0 > j1) return;
     const float d = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]);
     if (std::abs(d) < 1e-12f) return;
-    auto length2 = [](const float* p, const float* q) { return (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]); };
-    if (std::max({length2(a, b), length2(b, c), length2(a, c)}) > max_edge2) return;  // across what the camera did not see
+    auto length2 = [](const float* p, const float* q) {
+      return (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]);
+    };
+    if (std::max({length2(a, b), length2(b, c), length2(a, c)}) > max_edge2)
+      return;                        // across what the camera did not see
     constexpr float kEdge = -1e-5f;  // texel centres on a shared edge go to both triangles
     for (int j = j0; j <= j1; ++j)
       for (int i = i0; i <= i1; ++i) {
@@ -267,17 +279,21 @@ void Rasterise(const Map3D& map, const Image<uint8_t>& mask, const Frame& f, int
         const float* p10 = local.view().pixel(x + 1, y);
         const float* p01 = local.view().pixel(x, y + 1);
         const float* p11 = local.view().pixel(x + 1, y + 1);
-        const bool v00 = std::isfinite(p00[2]), v10 = std::isfinite(p10[2]), v01 = std::isfinite(p01[2]),
-                   v11 = std::isfinite(p11[2]);
+        const bool v00 = std::isfinite(p00[2]), v10 = std::isfinite(p10[2]),
+                   v01 = std::isfinite(p01[2]), v11 = std::isfinite(p11[2]);
         const int count = v00 + v10 + v01 + v11;
         if (count == 4) {
           raster(p00, p10, p11);
           raster(p00, p11, p01);
         } else if (count == 3) {
-          if (!v00) raster(p10, p11, p01);
-          else if (!v10) raster(p00, p11, p01);
-          else if (!v01) raster(p00, p10, p11);
-          else raster(p00, p10, p01);
+          if (!v00)
+            raster(p10, p11, p01);
+          else if (!v10)
+            raster(p00, p11, p01);
+          else if (!v01)
+            raster(p00, p10, p11);
+          else
+            raster(p00, p10, p01);
         }
       }
   });
@@ -328,7 +344,9 @@ Result<Image<uint8_t>> GrowCanvas(const Map3D& map, const Frame& f, const Canvas
   const double level = CommonestHeight(map, middle, f);
   // What stands further from the level than paint can is frame or wall.
   const Image<float>& hh = out.first_heights;
-  auto beyond = [&](int x, int y) { return std::isfinite(hh(x, y)) && std::abs(hh(x, y) - level) > options.max_relief_mm; };
+  auto beyond = [&](int x, int y) {
+    return std::isfinite(hh(x, y)) && std::abs(hh(x, y) - level) > options.max_relief_mm;
+  };
   // A pixel on a slope: on both sides along some axis (a canvas pixel beside the frame's step
   // is on one side only; a missing neighbour says nothing, the other side decides).
   const float wall_slope = float(options.max_wall_slope);
@@ -347,7 +365,8 @@ Result<Image<uint8_t>> GrowCanvas(const Map3D& map, const Frame& f, const Canvas
         return std::min(side(hh(x + 2 * dx, y + 2 * dy)), side(hh(x - 2 * dx, y - 2 * dy))) / 2;
       };
       const float along_x = axis(1, 0), along_y = axis(0, 1);
-      const float slope = std::max(along_x == kNone ? 0.f : along_x, along_y == kNone ? 0.f : along_y);
+      const float slope =
+          std::max(along_x == kNone ? 0.f : along_x, along_y == kNone ? 0.f : along_y);
       if (slope > wall_slope) sloped(x, y) = 255;
     }
   });
@@ -378,7 +397,8 @@ Result<Image<uint8_t>> GrowCanvas(const Map3D& map, const Frame& f, const Canvas
         for (int dx = -1; dx <= 1; ++dx) {
           const int x = p.x() + dx, y = p.y() + dy;
           if (x < 0 || y < 0 || x >= w || y >= h || wall_foot(x, y) || !sloped(x, y)) continue;
-          if (!(std::abs(hh(x, y) - level) < std::abs(hh(p.x(), p.y()) - level))) continue;  // down the ramp only
+          if (!(std::abs(hh(x, y) - level) < std::abs(hh(p.x(), p.y()) - level)))
+            continue;  // down the ramp only
           wall_foot(x, y) = 255;
           queue.emplace_back(x, y);
         }
@@ -388,7 +408,9 @@ Result<Image<uint8_t>> GrowCanvas(const Map3D& map, const Frame& f, const Canvas
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) {
       const float v = hh(x, y);
-      candidates(x, y) = std::isfinite(v) && std::abs(v - level) <= options.max_relief_mm && !wall_foot(x, y) ? 255 : 0;
+      candidates(x, y) =
+          std::isfinite(v) && std::abs(v - level) <= options.max_relief_mm && !wall_foot(x, y) ? 255
+                                                                                               : 0;
     }
   // A step of height s gives a normalised Sobel of s / 2 at the pixels beside it.
   const float limit = float(options.max_step_mm / 2);
@@ -397,7 +419,9 @@ Result<Image<uint8_t>> GrowCanvas(const Map3D& map, const Frame& f, const Canvas
     return g <= limit && std::abs(out.first_heights(x, y) - level) <= options.max_relief_mm;
   };
   auto seed = NearestWhere(w, h, centre, growable);
-  if (!seed) return MakeError(ErrorCode::kInvalidArgument, "the 3D map has no smooth valid region to grow a canvas from");
+  if (!seed)
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "the 3D map has no smooth valid region to grow a canvas from");
   out.seed = *seed;
   Image<uint8_t> region(w, h, 1, uint8_t(0));
   grown = FloodFill(region, *seed, growable);
@@ -408,13 +432,15 @@ Result<Image<uint8_t>> GrowCanvas(const Map3D& map, const Frame& f, const Canvas
 // before a wall that already rises from the canvas cut off too, and the region grown back (two
 // pixels at most) onto the candidates that continue it without a slope, since the Sobel of the
 // last canvas pixels straddles the frame's step.
-Image<uint8_t> CanvasMask(const Image<uint8_t>& region, const Image<uint8_t>& wall_foot, const Image<uint8_t>& candidates,
-                          const Image<float>& heights, const CanvasOptions& options) {
+Image<uint8_t> CanvasMask(const Image<uint8_t>& region, const Image<uint8_t>& wall_foot,
+                          const Image<uint8_t>& candidates, const Image<float>& heights,
+                          const CanvasOptions& options) {
   const int w = region.width(), h = region.height();
   // The wall's foot out first, so that holes opening onto it (the decoder's refused pixels at
   // the frame's edge) are not taken for the canvas's.
   Image<uint8_t> trimmed = region.Clone();
-  for (size_t i = 0; i < trimmed.size(); ++i) trimmed.values()[i] = wall_foot.values()[i] ? 0 : trimmed.values()[i];
+  for (size_t i = 0; i < trimmed.size(); ++i)
+    trimmed.values()[i] = wall_foot.values()[i] ? 0 : trimmed.values()[i];
   Image<uint8_t> mask = FillHoles(trimmed, wall_foot);
   const float continuity = float(options.max_wall_slope);
   for (int step = 0; step < 2; ++step) {
@@ -472,10 +498,12 @@ Status CanvasOptions::Validate() const {
 Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOptions& options) {
   TOILE_RETURN_IF_ERROR(options.Validate());
   const int w = map.width(), h = map.height();
-  if (w < 3 || h < 3) return MakeError(ErrorCode::kInvalidArgument, "the 3D map is {}x{}: too small", w, h);
+  if (w < 3 || h < 3)
+    return MakeError(ErrorCode::kInvalidArgument, "the 3D map is {}x{}: too small", w, h);
   const size_t valid_count = map.ValidCount();
   if (valid_count < 3) {
-    return MakeError(ErrorCode::kInvalidArgument, "the 3D map has no valid point: nothing to make a heightfield of");
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "the 3D map has no valid point: nothing to make a heightfield of");
   }
   auto log = Logger("processing");
   CanvasExtraction out;
@@ -491,26 +519,32 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
     if (!region) return std::unexpected(region.error());
     if (double(grown) < options.min_canvas_fraction * double(valid_count)) {
       return MakeError(ErrorCode::kInvalidArgument,
-                       "no canvas in the 3D map: the smooth region around ({}, {}) holds {} points, {:.2f} % of the "
+                       "no canvas in the 3D map: the smooth region around ({}, {}) holds {} "
+                       "points, {:.2f} % of the "
                        "valid ones (min_canvas_fraction {})",
-                       out.seed.x(), out.seed.y(), grown, 100.0 * grown / valid_count, options.min_canvas_fraction);
+                       out.seed.x(), out.seed.y(), grown, 100.0 * grown / valid_count,
+                       options.min_canvas_fraction);
     }
     Image<uint8_t> mask = CanvasMask(*region, wall_foot, candidates, out.first_heights, options);
     size_t changed = 0;
     if (!out.mask.empty())
-      for (size_t i = 0; i < mask.size(); ++i) changed += (mask.values()[i] != 0) != (out.mask.values()[i] != 0);
+      for (size_t i = 0; i < mask.size(); ++i)
+        changed += (mask.values()[i] != 0) != (out.mask.values()[i] != 0);
     const bool settled = !out.mask.empty() && double(changed) < 1e-3 * double(grown);
     out.mask = std::move(mask);
     if (settled) break;
     frame_k = Pca(map, [&](int x, int y) { return out.mask(x, y) != 0; });
   }
   if (out.seed != centre) {
-    log->warn("the map's centre ({}, {}) is not on a smooth valid point: the canvas grows from ({}, {}) instead", centre.x(),
-              centre.y(), out.seed.x(), out.seed.y());
+    log->warn(
+        "the map's centre ({}, {}) is not on a smooth valid point: the canvas grows from ({}, {}) "
+        "instead",
+        centre.x(), centre.y(), out.seed.x(), out.seed.y());
   }
   if (options.erosion_px > 0) {
     cv::Mat m = ToMat(out.mask);
-    cv::erode(m, m, cv::getStructuringElement(cv::MORPH_CROSS, cv::Size(3, 3)), cv::Point(-1, -1), options.erosion_px);
+    cv::erode(m, m, cv::getStructuringElement(cv::MORPH_CROSS, cv::Size(3, 3)), cv::Point(-1, -1),
+              options.erosion_px);
   }
   // The canvas is one region: what the cuts and the erosion parted from the seed's goes.
   if (out.mask(out.seed.x(), out.seed.y())) {
@@ -520,10 +554,12 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
   }
   // 3. The second frame, from the canvas alone, refitted on the bare canvas.
   const Frame second = Pca(map, [&](int x, int y) { return out.mask(x, y) != 0; });
-  if (second.points < 3) return MakeError(ErrorCode::kInvalidArgument, "the canvas region holds no valid point");
+  if (second.points < 3)
+    return MakeError(ErrorCode::kInvalidArgument, "the canvas region holds no valid point");
   const double base = CommonestHeight(map, out.mask, second);
   Frame frame = Pca(map, [&](int x, int y) {
-    return out.mask(x, y) && std::abs(second.Height(map.xyz.view().pixel(x, y)) - base) < options.base_band_mm;
+    return out.mask(x, y) &&
+           std::abs(second.Height(map.xyz.view().pixel(x, y)) - base) < options.base_band_mm;
   });
   if (frame.points < 3) frame = second;
   {
@@ -551,7 +587,8 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
   Heightfield& hf = out.heightfield;
   hf.canvas_from_camera = frame.CanvasFromCamera();
   const double native_pitch = NativePitch(map, out.mask, frame);
-  if (!(native_pitch > 0)) return MakeError(ErrorCode::kInvalidArgument, "the canvas has no two neighbouring points");
+  if (!(native_pitch > 0))
+    return MakeError(ErrorCode::kInvalidArgument, "the canvas has no two neighbouring points");
   hf.pitch_mm = options.pitch_mm > 0 ? options.pitch_mm : native_pitch;
   double u0 = 1e300, u1 = -1e300, v0 = 1e300, v1 = -1e300;
   for (int y = 0; y < h; ++y)
@@ -568,22 +605,24 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
   const int tw = int(std::ceil((u1 - hf.origin_u_mm) / hf.pitch_mm)) + 1;
   const int th = int(std::ceil((v1 - hf.origin_v_mm) / hf.pitch_mm)) + 1;
   if (double(tw) * th > 4e8) {
-    return MakeError(ErrorCode::kInvalidArgument, "a {}x{} heightfield at {} mm: the pitch is too fine for this canvas", tw,
-                     th, hf.pitch_mm);
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "a {}x{} heightfield at {} mm: the pitch is too fine for this canvas", tw, th,
+                     hf.pitch_mm);
   }
   Rasterise(map, out.mask, frame, tw, th, options.max_stretch * native_pitch, hf);
   // At the native pitch a texel covers about a pixel: a region of scattered points covers
   // almost none.
   if (double(hf.ValidCount()) < 0.5 * options.min_canvas_fraction * double(valid_count)) {
     return MakeError(ErrorCode::kInvalidArgument,
-                     "no canvas in the 3D map: the smooth region around ({}, {}) is scattered points that cover {} "
+                     "no canvas in the 3D map: the smooth region around ({}, {}) is scattered "
+                     "points that cover {} "
                      "texels",
                      out.seed.x(), out.seed.y(), hf.ValidCount());
   }
   // 5. Normals from the triangles of each texel's 8-neighbourhood.
   hf.normal = NormalsFromHeights(hf.height.view(), hf.pitch_mm);
-  log->info("canvas: {} points of {}; heightfield {}x{} at {:.4f} mm, maximum height {:.3f} mm", grown, valid_count, tw,
-            th, hf.pitch_mm, hf.max_height_mm);
+  log->info("canvas: {} points of {}; heightfield {}x{} at {:.4f} mm, maximum height {:.3f} mm",
+            grown, valid_count, tw, th, hf.pitch_mm, hf.max_height_mm);
   return out;
 }
 
@@ -594,10 +633,14 @@ Status WriteHeightfield(const std::filesystem::path& path, const Heightfield& hf
   options.attributes["toile:kind"] = "heightfield";
   options.attributes["toile:units"] = "mm";
   options.attributes["toile:pitch_mm"] = fmt::format("{:.17g}", hf.pitch_mm);
-  options.attributes["toile:origin_mm"] = fmt::format("{:.17g} {:.17g}", hf.origin_u_mm, hf.origin_v_mm);
+  options.attributes["toile:origin_mm"] =
+      fmt::format("{:.17g} {:.17g}", hf.origin_u_mm, hf.origin_v_mm);
   options.attributes["toile:canvas_from_camera"] = MatrixText(hf.canvas_from_camera.matrix());
-  return WriteExrPlanes(path, {{"h", hf.height.view(), 0}, {"nx", hf.normal.view(), 0}, {"ny", hf.normal.view(), 1},
-                               {"valid", valid.view(), 0}},
+  return WriteExrPlanes(path,
+                        {{"h", hf.height.view(), 0},
+                         {"nx", hf.normal.view(), 0},
+                         {"ny", hf.normal.view(), 1},
+                         {"valid", valid.view(), 0}},
                         options);
 }
 
@@ -605,17 +648,21 @@ Result<Heightfield> ReadHeightfield(const std::filesystem::path& path) {
   TOILE_ASSIGN_OR_RETURN(ExrImage image, ReadExr(path, {"h", "nx", "ny", "valid"}));
   auto& a = image.attributes;
   if (a["toile:kind"] != "heightfield") {
-    return MakeError(ErrorCode::kCorrupt, "'{}' is not a Toile heightfield (attribute toile:kind is '{}')", path.string(),
-                     a["toile:kind"]);
+    return MakeError(ErrorCode::kCorrupt,
+                     "'{}' is not a Toile heightfield (attribute toile:kind is '{}')",
+                     path.string(), a["toile:kind"]);
   }
   Heightfield hf;
-  std::istringstream pitch(a["toile:pitch_mm"]), origin(a["toile:origin_mm"]), frame(a["toile:canvas_from_camera"]);
+  std::istringstream pitch(a["toile:pitch_mm"]), origin(a["toile:origin_mm"]),
+      frame(a["toile:canvas_from_camera"]);
   Eigen::Matrix4d m;
   bool ok = bool(pitch >> hf.pitch_mm) && bool(origin >> hf.origin_u_mm >> hf.origin_v_mm);
   for (int k = 0; k < 16 && ok; ++k) ok = bool(frame >> m(k / 4, k % 4));
   if (!ok || !(hf.pitch_mm > 0)) {
-    return MakeError(ErrorCode::kCorrupt, "'{}': the pitch, origin or canvas_from_camera attribute is missing or malformed",
-                     path.string());
+    return MakeError(
+        ErrorCode::kCorrupt,
+        "'{}': the pitch, origin or canvas_from_camera attribute is missing or malformed",
+        path.string());
   }
   hf.canvas_from_camera = Rigid3<frame::Canvas, frame::Camera>::FromMatrix(m);
   const int w = image.pixels.width(), h = image.pixels.height();

@@ -9,7 +9,6 @@
 namespace toile::processing {
 namespace {
 
-
 // Pixels where any channel of the white frame reaches `saturation`: no pattern lights a point
 // more than the white one, so saturation shows there first, and in the brightest channel.
 template <typename T>
@@ -28,7 +27,10 @@ void FlagSaturated(const Image<T>& white, float saturation, Image<uint8_t>& flag
 }  // namespace
 
 Status StructuredLightOptions::Validate() const {
-  return Check().Nested("decode", decode.Validate()).Nested("triangulation", triangulation.Validate()).Done();
+  return Check()
+      .Nested("decode", decode.Validate())
+      .Nested("triangulation", triangulation.Validate())
+      .Done();
 }
 
 Result<GeometryDecode> DecodeGeometryScan(const Recording& rec, const DecodeOptions& options,
@@ -36,18 +38,23 @@ Result<GeometryDecode> DecodeGeometryScan(const Recording& rec, const DecodeOpti
   return DecodeStructuredLightStream(rec, "geometry", {}, options, progress);
 }
 
-Result<GeometryDecode> DecodeStructuredLightStream(const Recording& rec, std::string_view stream_name,
-                                                   const std::function<bool(const EventDoc&)>& select,
-                                                   const DecodeOptions& options,
-                                                   const std::function<void(int, int)>& progress) {
+Result<GeometryDecode> DecodeStructuredLightStream(
+    const Recording& rec, std::string_view stream_name,
+    const std::function<bool(const EventDoc&)>& select, const DecodeOptions& options,
+    const std::function<void(int, int)>& progress) {
   const std::string where = fmt::format("recording '{}'", rec.directory.string());
   const DescriptorDoc* stream = rec.FindStream(stream_name);
-  if (!stream) return MakeError(ErrorCode::kNotFound, "{}: no '{}' stream (is it a {} scan?)", where, stream_name, stream_name);
+  if (!stream)
+    return MakeError(ErrorCode::kNotFound, "{}: no '{}' stream (is it a {} scan?)", where,
+                     stream_name, stream_name);
   if (!stream->configuration.contains("patterns")) {
-    return MakeError(ErrorCode::kCorrupt, "{}: the {} stream does not describe its patterns", where, stream_name);
+    return MakeError(ErrorCode::kCorrupt, "{}: the {} stream does not describe its patterns", where,
+                     stream_name);
   }
   auto descriptor = PatternDescriptor::FromJson(stream->configuration["patterns"]);
-  if (!descriptor) return std::unexpected(descriptor.error().WithContext(fmt::format("{}, {} stream", where, stream_name)));
+  if (!descriptor)
+    return std::unexpected(
+        descriptor.error().WithContext(fmt::format("{}, {} stream", where, stream_name)));
   GeometryDecode out;
   out.descriptor = *descriptor;
   // exposure index -> pattern index -> event
@@ -56,21 +63,26 @@ Result<GeometryDecode> DecodeStructuredLightStream(const Recording& rec, std::st
   int bit_depth = 0;
   for (const auto& e : rec.events) {
     if (e.stream != stream_name || (select && !select(e))) continue;
-    if (!e.data.contains("pattern_index") || !e.data.contains("exposure_index") || !e.data["pattern_index"].is_number_integer() ||
+    if (!e.data.contains("pattern_index") || !e.data.contains("exposure_index") ||
+        !e.data["pattern_index"].is_number_integer() ||
         !e.data["exposure_index"].is_number_integer()) {
-      return MakeError(ErrorCode::kCorrupt, "{}: event {} (step '{}') lacks its pattern_index or exposure_index", where,
+      return MakeError(ErrorCode::kCorrupt,
+                       "{}: event {} (step '{}') lacks its pattern_index or exposure_index", where,
                        e.seq_num, e.step_id);
     }
     const int pattern = e.data["pattern_index"], exposure = e.data["exposure_index"];
     if (pattern < 0 || pattern >= descriptor->size()) {
-      return MakeError(ErrorCode::kCorrupt, "{}: event {} shows pattern {}, the descriptor lists {}", where, e.seq_num,
+      return MakeError(ErrorCode::kCorrupt,
+                       "{}: event {} shows pattern {}, the descriptor lists {}", where, e.seq_num,
                        pattern, descriptor->size());
     }
     events[exposure][pattern] = &e;  // a pattern captured twice (a retry): the last one counts
     exposure_us[exposure] = e.data.value("exposure_us", 0.0);
     bit_depth = std::max(bit_depth, e.data.value("bit_depth", 0));
   }
-  if (events.empty()) return MakeError(ErrorCode::kNotFound, "{}: the {} stream holds no frame to decode", where, stream_name);
+  if (events.empty())
+    return MakeError(ErrorCode::kNotFound, "{}: the {} stream holds no frame to decode", where,
+                     stream_name);
   if (bit_depth == 0) bit_depth = 16;
   const int total = int(events.size()) * descriptor->size();
   int done = 0;
@@ -78,7 +90,8 @@ Result<GeometryDecode> DecodeStructuredLightStream(const Recording& rec, std::st
     if (int(patterns.size()) != descriptor->size()) {
       for (int i = 0; i < descriptor->size(); ++i) {
         if (!patterns.contains(i)) {
-          return MakeError(ErrorCode::kNotFound, "{}: exposure {} has no frame of pattern {} (of {})", where, exposure, i,
+          return MakeError(ErrorCode::kNotFound,
+                           "{}: exposure {} has no frame of pattern {} (of {})", where, exposure, i,
                            descriptor->size());
         }
       }
@@ -95,19 +108,23 @@ Result<GeometryDecode> DecodeStructuredLightStream(const Recording& rec, std::st
         height = HeightOf(image);
         depth = DepthOf(image);
       } else if (WidthOf(image) != width || HeightOf(image) != height || DepthOf(image) != depth) {
-        return MakeError(ErrorCode::kInvalidArgument, "{}: frame '{}' is {}x{} {}; the scan's frames are {}x{} {}", where,
-                         event->frame, WidthOf(image), HeightOf(image), ToString(DepthOf(image)), width, height,
-                         ToString(depth));
+        return MakeError(ErrorCode::kInvalidArgument,
+                         "{}: frame '{}' is {}x{} {}; the scan's frames are {}x{} {}", where,
+                         event->frame, WidthOf(image), HeightOf(image), ToString(DepthOf(image)),
+                         width, height, ToString(depth));
       }
       if (depth == PixelDepth::kF32) {
-        return MakeError(ErrorCode::kUnsupported, "{}: frame '{}' is float; structured light needs 8- or 16-bit frames",
+        return MakeError(ErrorCode::kUnsupported,
+                         "{}: frame '{}' is float; structured light needs 8- or 16-bit frames",
                          where, event->frame);
       }
       frames.push_back(std::visit(
           [](const auto& im) -> AnyImage {
             using T = typename std::decay_t<decltype(im)>::value_type;
-            if constexpr (std::same_as<T, float>) return Image<T>();
-            else return MeanOfChannels(im.view());  // all the decoder looks at
+            if constexpr (std::same_as<T, float>)
+              return Image<T>();
+            else
+              return MeanOfChannels(im.view());  // all the decoder looks at
           },
           image));
       if (index == descriptor->Find(PatternKind::kWhite)) white = std::move(image);
@@ -116,7 +133,9 @@ Result<GeometryDecode> DecodeStructuredLightStream(const Recording& rec, std::st
     std::vector<const AnyImage*> luma;
     for (const auto& f : frames) luma.push_back(&f);
     auto decoded = DecodeExposure(*descriptor, luma, bit_depth, options);
-    if (!decoded) return std::unexpected(decoded.error().WithContext(fmt::format("{}, exposure {}", where, exposure)));
+    if (!decoded)
+      return std::unexpected(
+          decoded.error().WithContext(fmt::format("{}, exposure {}", where, exposure)));
     // Saturation is judged on the brightest channel, not on the mean.
     if (white) {
       const float saturation = float(options.saturation_fraction * ((1 << bit_depth) - 1));
@@ -135,7 +154,8 @@ Result<GeometryDecode> DecodeStructuredLightStream(const Recording& rec, std::st
   size_t valid = 0;
   for (uint8_t f : out.merged.flags.values()) valid += f == kDecodeValid;
   if (valid == 0) {
-    Logger("processing")->warn("{}: no pixel decodes (an all-black capture, or the projector off?)", where);
+    Logger("processing")
+        ->warn("{}: no pixel decodes (an all-black capture, or the projector off?)", where);
   }
   return out;
 }

@@ -46,7 +46,10 @@ template Rigid3<frame::Rig, frame::Projector> LookAtPose::RigFrom<frame::Project
 
 Status IntrinsicsOptions::Validate() const {
   Check check;
-  check.InRange("width", width, 16, 16384).InRange("height", height, 16, 16384).Positive("fx", fx).Positive("fy", fy);
+  check.InRange("width", width, 16, 16384)
+      .InRange("height", height, 16, 16384)
+      .Positive("fx", fx)
+      .Positive("fy", fy);
   if (cx) check.Finite("cx", *cx);
   if (cy) check.Finite("cy", *cy);
   for (double d : distortion) check.Finite("distortion", d);
@@ -67,8 +70,9 @@ PinholeIntrinsics IntrinsicsOptions::ToIntrinsics() const {
 
 Status SensorOptions::Validate() const {
   return Check()
-      .That(bit_depth == 8 || bit_depth == 10 || bit_depth == 12 || bit_depth == 14 || bit_depth == 16, "bit_depth",
-            fmt::format("= {}: must be 8, 10, 12, 14 or 16", bit_depth))
+      .That(bit_depth == 8 || bit_depth == 10 || bit_depth == 12 || bit_depth == 14 ||
+                bit_depth == 16,
+            "bit_depth", fmt::format("= {}: must be 8, 10, 12, 14 or 16", bit_depth))
       .Positive("full_well_e", full_well_e)
       .NonNegative("read_noise_e", read_noise_e)
       .NonNegative("dark_level_dn", dark_level_dn)
@@ -86,7 +90,8 @@ Status SimCameraOptions::Validate() const {
       .Nested("sensor", sensor.Validate())
       .InRange("samples_per_pixel", samples_per_pixel, 1, 64)
       .That(root * root == samples_per_pixel, "samples_per_pixel",
-            fmt::format("= {}: must be a square (1, 4, 9, 16...) for stratified sampling", samples_per_pixel))
+            fmt::format("= {}: must be a square (1, 4, 9, 16...) for stratified sampling",
+                        samples_per_pixel))
       .NonNegative("frame_interval_ms", frame_interval_ms)
       .Done();
 }
@@ -147,8 +152,8 @@ Status BoardOptions::Validate() const {
       .InRange("squares_x", squares_x, 3, 100)
       .InRange("squares_y", squares_y, 3, 100)
       .Positive("square_mm", square_mm)
-      .That(type == BoardType::kCheckerboard || (marker_mm > 0 && marker_mm < square_mm), "marker_mm",
-            "must be > 0 and smaller than square_mm")
+      .That(type == BoardType::kCheckerboard || (marker_mm > 0 && marker_mm < square_mm),
+            "marker_mm", "must be > 0 and smaller than square_mm")
       .InRange("black_albedo", black_albedo, 0.0, 1.0)
       .InRange("white_albedo", white_albedo, 0.0, 1.0)
       .That(black_albedo < white_albedo, "white_albedo", "must be brighter than black_albedo")
@@ -179,7 +184,9 @@ Status SimRigOptions::Validate() const {
 }
 
 nlohmann::json BoardOptions::Describe() const {
-  nlohmann::json board = {{"type", EnumToString(type)}, {"squares_x", squares_x}, {"squares_y", squares_y},
+  nlohmann::json board = {{"type", EnumToString(type)},
+                          {"squares_x", squares_x},
+                          {"squares_y", squares_y},
                           {"square_mm", square_mm}};
   if (type == BoardType::kCharuco) {
     board["marker_mm"] = marker_mm;
@@ -192,15 +199,19 @@ std::vector<Rigid3<frame::Rig, frame::Board>> SimRigOptions::BoardPoses() const 
   std::vector<Rigid3<frame::Rig, frame::Board>> poses;
   for (const auto& p : targets.board_poses) poses.push_back(p.RigFrom<frame::Board>());
   if (!poses.empty()) return poses;
-  // tilt about x, tilt about y, turn in the plane (degrees); centre x, y, z (mm, from the canvas's centre)
-  constexpr double kPlan[12][6] = {{0, 0, 0, 0, 0, 55},        {40, 0, 0, 0, 0, 60},        {-40, 0, 0, 0, 0, 60},
-                                   {0, 40, 0, 0, 0, 60},       {0, -40, 0, 0, 0, 60},       {25, 25, 10, 22, 18, 60},
-                                   {-25, 25, -10, -22, 18, 60}, {25, -25, -10, 22, -18, 60}, {-25, -25, 10, -22, -18, 60},
-                                   {35, 0, 5, 25, 0, 65},      {0, 35, -5, -25, 0, 65},     {10, -10, 5, 0, -20, 45}};
-  const double w = targets.board.squares_x * targets.board.square_mm, h = targets.board.squares_y * targets.board.square_mm;
+  // tilt about x, tilt about y, turn in the plane (degrees); centre x, y, z (mm, from the canvas's
+  // centre)
+  constexpr double kPlan[12][6] = {
+      {0, 0, 0, 0, 0, 55},         {40, 0, 0, 0, 0, 60},        {-40, 0, 0, 0, 0, 60},
+      {0, 40, 0, 0, 0, 60},        {0, -40, 0, 0, 0, 60},       {25, 25, 10, 22, 18, 60},
+      {-25, 25, -10, -22, 18, 60}, {25, -25, -10, 22, -18, 60}, {-25, -25, 10, -22, -18, 60},
+      {35, 0, 5, 25, 0, 65},       {0, 35, -5, -25, 0, 65},     {10, -10, 5, 0, -20, 45}};
+  const double w = targets.board.squares_x * targets.board.square_mm,
+               h = targets.board.squares_y * targets.board.square_mm;
   // The board's frame: x along its width, y along its height, z into it; its printed face
   // looks up at the camera when z points down.
-  const Eigen::Matrix3d face_up = Eigen::AngleAxisd(std::numbers::pi, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  const Eigen::Matrix3d face_up =
+      Eigen::AngleAxisd(std::numbers::pi, Eigen::Vector3d::UnitX()).toRotationMatrix();
   for (const auto& q : kPlan) {
     const Eigen::Matrix3d r = (Eigen::AngleAxisd(q[0] * kDeg, Eigen::Vector3d::UnitX()) *
                                Eigen::AngleAxisd(q[1] * kDeg, Eigen::Vector3d::UnitY()) *
@@ -208,15 +219,18 @@ std::vector<Rigid3<frame::Rig, frame::Board>> SimRigOptions::BoardPoses() const 
                                   .toRotationMatrix() *
                               face_up;
     // Offsets for a 90 x 70 mm board, scaled to this one.
-    const Eigen::Vector3d centre(placement.offset_mm[0] + q[3] * w / 90, placement.offset_mm[1] + q[4] * h / 70, q[5]);
+    const Eigen::Vector3d centre(placement.offset_mm[0] + q[3] * w / 90,
+                                 placement.offset_mm[1] + q[4] * h / 70, q[5]);
     poses.emplace_back(r, centre - r * Eigen::Vector3d(w / 2, h / 2, 0));
   }
   return poses;
 }
 
 Rigid3<frame::Rig, frame::Canvas> SimRigOptions::RigFromCanvas(const Painting& p) const {
-  const Eigen::Vector3d centre((p.canvas_width - 1) * 0.5 * p.pitch_mm, (p.canvas_height - 1) * 0.5 * p.pitch_mm, 0);
-  const Eigen::Vector3d axis(std::cos(placement.tilt_axis_deg * kDeg), std::sin(placement.tilt_axis_deg * kDeg), 0);
+  const Eigen::Vector3d centre((p.canvas_width - 1) * 0.5 * p.pitch_mm,
+                               (p.canvas_height - 1) * 0.5 * p.pitch_mm, 0);
+  const Eigen::Vector3d axis(std::cos(placement.tilt_axis_deg * kDeg),
+                             std::sin(placement.tilt_axis_deg * kDeg), 0);
   const Eigen::Matrix3d r =
       (Eigen::AngleAxisd(placement.rotation_deg * kDeg, Eigen::Vector3d::UnitZ()) *
        Eigen::AngleAxisd(placement.tilt_deg * kDeg, axis))
@@ -225,6 +239,8 @@ Rigid3<frame::Rig, frame::Canvas> SimRigOptions::RigFromCanvas(const Painting& p
   return Rigid3<frame::Rig, frame::Canvas>(r, offset - r * centre);
 }
 
-Result<SimRigOptions> LoadSimRig(const std::filesystem::path& path) { return LoadConfigFile<SimRigOptions>(path); }
+Result<SimRigOptions> LoadSimRig(const std::filesystem::path& path) {
+  return LoadConfigFile<SimRigOptions>(path);
+}
 
 }  // namespace toile::sim

@@ -17,7 +17,11 @@ nlohmann::json FrameKeys(const drivers::CameraCapabilities& caps, drivers::Pixel
   using F = drivers::PixelFormat;
   const int channels = format == F::kMono8 || format == F::kMono12 || format == F::kMono16 ? 1 : 3;
   const char* dtype = drivers::BitDepth(format) <= 8 ? "uint8" : "uint16";
-  return {{"frame", {{"dtype", dtype}, {"shape", {caps.height, caps.width, channels}}, {"source", "camera"}, {"units", "DN"}}}};
+  return {{"frame",
+           {{"dtype", dtype},
+            {"shape", {caps.height, caps.width, channels}},
+            {"source", "camera"},
+            {"units", "DN"}}}};
 }
 
 struct CaptureSettings {
@@ -33,8 +37,12 @@ class Capturer {
  public:
   Capturer(drivers::Camera& camera, RecordingWriter& writer, CaptureSettings settings, int total,
            const std::function<void(const ScanProgress&)>& progress, std::stop_token stop)
-      : camera_(camera), writer_(writer), settings_(settings), completed_(writer.recording().CompletedSteps()),
-        progress_(progress), stop_(std::move(stop)) {
+      : camera_(camera),
+        writer_(writer),
+        settings_(settings),
+        completed_(writer.recording().CompletedSteps()),
+        progress_(progress),
+        stop_(std::move(stop)) {
     state_.total = total;
   }
   // Whatever happens, the frame being written is finished before the scan returns.
@@ -45,17 +53,21 @@ class Capturer {
   const std::set<std::string>& completed() const { return completed_; }
   std::stop_token stop() const { return stop_; }
 
-  Status Capture(std::string_view stream, const std::string& step, double exposure_us, nlohmann::json data) {
+  Status Capture(std::string_view stream, const std::string& step, double exposure_us,
+                 nlohmann::json data) {
     ++state_.done;
     state_.step_id = step;
     if (completed_.contains(step)) return Ok();  // recorded before an interruption
-    if (stop_.stop_requested()) return MakeError(ErrorCode::kCancelled, "scan cancelled before step '{}'", step);
-    drivers::CaptureSettings settings{exposure_us, settings_.gain_db, settings_.pixel_format, drivers::TriggerMode::kSoftware};
+    if (stop_.stop_requested())
+      return MakeError(ErrorCode::kCancelled, "scan cancelled before step '{}'", step);
+    drivers::CaptureSettings settings{exposure_us, settings_.gain_db, settings_.pixel_format,
+                                      drivers::TriggerMode::kSoftware};
     TOILE_ASSIGN_OR_RETURN(drivers::CaptureSettings applied, camera_.Configure(settings));
     TOILE_RETURN_IF_ERROR(camera_.FlushStale());
     TOILE_ASSIGN_OR_RETURN(drivers::Frame frame, camera_.Capture(settings_.timeout, stop_));
     if (!frame.complete) {
-      return MakeError(ErrorCode::kDevice, "step '{}': frame {} arrived incomplete", step, frame.sequence);
+      return MakeError(ErrorCode::kDevice, "step '{}': frame {} arrived incomplete", step,
+                       frame.sequence);
     }
     data["exposure_us"] = applied.exposure_us;
     data["gain_db"] = applied.gain_db;
@@ -64,12 +76,14 @@ class Capturer {
     data["camera_sequence"] = frame.sequence;
     data["device_timestamp_ns"] = frame.device_timestamp_ns;
     TOILE_RETURN_IF_ERROR(Finish());
-    pending_ = std::async(std::launch::async, [this, state = state_, stream = std::string(stream), step,
-                                               image = std::move(frame.image), data = std::move(data)]() mutable -> Status {
-      TOILE_RETURN_IF_ERROR(writer_.WriteFrame(stream, step, image, std::move(data)));
-      if (progress_) progress_(state);
-      return Ok();
-    });
+    pending_ = std::async(
+        std::launch::async,
+        [this, state = state_, stream = std::string(stream), step, image = std::move(frame.image),
+         data = std::move(data)]() mutable -> Status {
+          TOILE_RETURN_IF_ERROR(writer_.WriteFrame(stream, step, image, std::move(data)));
+          if (progress_) progress_(state);
+          return Ok();
+        });
     return Ok();
   }
   // Waits for the frame being written; the writer serves one caller at a time.
@@ -91,9 +105,10 @@ class Capturer {
 
 // Every pattern of the prepared sequence at every exposure: steps "<prefix>/pNNN/eK", events
 // with pattern_index and exposure_index (and `data`). A pattern is shown once for its exposures.
-Status CapturePatterns(Capturer& capturer, drivers::Projector& projector, std::string_view stream, std::string_view prefix,
-                       const drivers::PatternSequence& patterns, const std::vector<double>& exposures_us,
-                       const nlohmann::json& data, Milliseconds timeout) {
+Status CapturePatterns(Capturer& capturer, drivers::Projector& projector, std::string_view stream,
+                       std::string_view prefix, const drivers::PatternSequence& patterns,
+                       const std::vector<double>& exposures_us, const nlohmann::json& data,
+                       Milliseconds timeout) {
   for (int i = 0; i < static_cast<int>(patterns.patterns.size()); ++i) {
     bool shown = false;
     for (size_t e = 0; e < exposures_us.size(); ++e) {
@@ -124,12 +139,16 @@ Status HemisphereRing::Validate() const {
 Status ScanOptions::Validate() const {
   Check check;
   check.That(geometry || reflectance, "geometry", "a scan needs geometry or reflectance (or both)");
-  check.That(!geometry || !geometry_exposures_us.empty(), "geometry_exposures_us", "must list at least one exposure");
-  check.That(!reflectance || !reflectance_exposures_us.empty(), "reflectance_exposures_us", "must list at least one exposure");
+  check.That(!geometry || !geometry_exposures_us.empty(), "geometry_exposures_us",
+             "must list at least one exposure");
+  check.That(!reflectance || !reflectance_exposures_us.empty(), "reflectance_exposures_us",
+             "must list at least one exposure");
   for (double e : geometry_exposures_us) check.Positive("geometry_exposures_us", e);
   for (double e : reflectance_exposures_us) check.Positive("reflectance_exposures_us", e);
-  check.That(!reflectance || !rings.empty(), "rings", "must list at least one ring of lamp positions");
-  for (size_t i = 0; i < rings.size(); ++i) check.Nested(fmt::format("rings[{}]", i), rings[i].Validate());
+  check.That(!reflectance || !rings.empty(), "rings",
+             "must list at least one ring of lamp positions");
+  for (size_t i = 0; i < rings.size(); ++i)
+    check.Nested(fmt::format("rings[{}]", i), rings[i].Validate());
   return check.InRange("lamp_intensity", lamp_intensity, 0.0, 1.0)
       .Positive("capture_timeout_ms", capture_timeout_ms)
       .Positive("move_timeout_ms", move_timeout_ms)
@@ -152,42 +171,47 @@ std::vector<drivers::ArmPosition> ScanOptions::LampPositions() const {
 int ScanOptions::FrameCount(int patterns) const {
   int frames = 0;
   if (geometry) frames += patterns * static_cast<int>(geometry_exposures_us.size());
-  if (reflectance) frames += static_cast<int>(LampPositions().size() * reflectance_exposures_us.size());
+  if (reflectance)
+    frames += static_cast<int>(LampPositions().size() * reflectance_exposures_us.size());
   return frames;
 }
 
-Status RunScan(const ScanOptions& options, ScanDevices devices, const drivers::PatternSequence& patterns,
-               const nlohmann::json& pattern_descriptor, RecordingWriter& writer,
-               const std::function<void(const ScanProgress&)>& progress, std::stop_token stop) {
+Status RunScan(const ScanOptions& options, ScanDevices devices,
+               const drivers::PatternSequence& patterns, const nlohmann::json& pattern_descriptor,
+               RecordingWriter& writer, const std::function<void(const ScanProgress&)>& progress,
+               std::stop_token stop) {
   TOILE_RETURN_IF_ERROR(options.Validate());
   auto log = Logger("sim");
   const drivers::CameraCapabilities caps = devices.camera.Capabilities();
-  const Milliseconds capture_timeout = Ms(options.capture_timeout_ms), move_timeout = Ms(options.move_timeout_ms);
-  Capturer capturer(devices.camera, writer, {options.gain_db, options.pixel_format, capture_timeout},
+  const Milliseconds capture_timeout = Ms(options.capture_timeout_ms),
+                     move_timeout = Ms(options.move_timeout_ms);
+  Capturer capturer(devices.camera, writer,
+                    {options.gain_db, options.pixel_format, capture_timeout},
                     options.FrameCount(static_cast<int>(patterns.patterns.size())), progress, stop);
 
   if (options.geometry) {
-    TOILE_RETURN_IF_ERROR(writer.AddStream(
-        "geometry", FrameKeys(caps, options.pixel_format),
-        {{"patterns", pattern_descriptor},
-         {"exposures_us", options.geometry_exposures_us},
-         {"camera", devices.camera.Identity().Describe("camera")},
-         {"projector", devices.projector.Identity().Describe("projector")}}));
+    TOILE_RETURN_IF_ERROR(
+        writer.AddStream("geometry", FrameKeys(caps, options.pixel_format),
+                         {{"patterns", pattern_descriptor},
+                          {"exposures_us", options.geometry_exposures_us},
+                          {"camera", devices.camera.Identity().Describe("camera")},
+                          {"projector", devices.projector.Identity().Describe("projector")}}));
     TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(false, options.lamp_intensity));
     TOILE_RETURN_IF_ERROR(devices.projector.Prepare(patterns, move_timeout));
-    TOILE_RETURN_IF_ERROR(CapturePatterns(capturer, devices.projector, "geometry", "geometry", patterns,
-                                          options.geometry_exposures_us, {}, capture_timeout));
+    TOILE_RETURN_IF_ERROR(CapturePatterns(capturer, devices.projector, "geometry", "geometry",
+                                          patterns, options.geometry_exposures_us, {},
+                                          capture_timeout));
   }
   if (options.reflectance) {
     const auto positions = options.LampPositions();
     TOILE_RETURN_IF_ERROR(capturer.Finish());  // the writer serves one caller at a time
-    TOILE_RETURN_IF_ERROR(writer.AddStream(
-        "reflectance", FrameKeys(caps, options.pixel_format),
-        {{"exposures_us", options.reflectance_exposures_us},
-         {"lamp_positions", positions.size()},
-         {"lamp_intensity", options.lamp_intensity},
-         {"camera", devices.camera.Identity().Describe("camera")},
-         {"arm", devices.arm.Identity().Describe("light arm")}}));
+    TOILE_RETURN_IF_ERROR(
+        writer.AddStream("reflectance", FrameKeys(caps, options.pixel_format),
+                         {{"exposures_us", options.reflectance_exposures_us},
+                          {"lamp_positions", positions.size()},
+                          {"lamp_intensity", options.lamp_intensity},
+                          {"camera", devices.camera.Identity().Describe("camera")},
+                          {"arm", devices.arm.Identity().Describe("light arm")}}));
     TOILE_RETURN_IF_ERROR(devices.projector.ShowSolid(0, capture_timeout));
     TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(true, options.lamp_intensity));
     for (size_t k = 0; k < positions.size(); ++k) {
@@ -196,7 +220,9 @@ Status RunScan(const ScanOptions& options, ScanDevices devices, const drivers::P
         const std::string step = fmt::format("reflectance/l{:03d}/e{}", k, e);
         nlohmann::json data = {{"light_index", k},
                                {"exposure_index", e},
-                               {"arm", {{"azimuth_deg", positions[k].azimuth_deg}, {"elevation_deg", positions[k].elevation_deg}}},
+                               {"arm",
+                                {{"azimuth_deg", positions[k].azimuth_deg},
+                                 {"elevation_deg", positions[k].elevation_deg}}},
                                {"lamp_intensity", options.lamp_intensity}};
         if (!capturer.completed().contains(step)) {
           if (!moved) {
@@ -207,42 +233,53 @@ Status RunScan(const ScanOptions& options, ScanDevices devices, const drivers::P
           data["arm_reported"] = {{"azimuth_deg", status.position.azimuth_deg},
                                   {"elevation_deg", status.position.elevation_deg}};
         }
-        TOILE_RETURN_IF_ERROR(capturer.Capture("reflectance", step, options.reflectance_exposures_us[e], std::move(data)));
+        TOILE_RETURN_IF_ERROR(capturer.Capture(
+            "reflectance", step, options.reflectance_exposures_us[e], std::move(data)));
       }
     }
     TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(false, options.lamp_intensity));
   }
   TOILE_RETURN_IF_ERROR(capturer.Finish());
-  log->info("scan into '{}' complete: {} frames", writer.directory().string(), writer.recording().events.size());
+  log->info("scan into '{}' complete: {} frames", writer.directory().string(),
+            writer.recording().events.size());
   return Ok();
 }
-
 
 Status CalibrationScanOptions::Validate() const {
   Check check;
   check.That(!exposures_us.empty(), "exposures_us", "must list at least one exposure");
   for (double e : exposures_us) check.Positive("exposures_us", e);
-  return check.Positive("capture_timeout_ms", capture_timeout_ms).Positive("move_timeout_ms", move_timeout_ms).Done();
+  return check.Positive("capture_timeout_ms", capture_timeout_ms)
+      .Positive("move_timeout_ms", move_timeout_ms)
+      .Done();
 }
 
-Status RunCalibrationScan(const CalibrationScanOptions& options, ScanDevices devices, const drivers::PatternSequence& patterns,
-                          const nlohmann::json& pattern_descriptor, const nlohmann::json& board, int poses,
-                          const std::function<Status(int)>& place_board, RecordingWriter& writer,
-                          const std::function<void(const ScanProgress&)>& progress, std::stop_token stop) {
+Status RunCalibrationScan(const CalibrationScanOptions& options, ScanDevices devices,
+                          const drivers::PatternSequence& patterns,
+                          const nlohmann::json& pattern_descriptor, const nlohmann::json& board,
+                          int poses, const std::function<Status(int)>& place_board,
+                          RecordingWriter& writer,
+                          const std::function<void(const ScanProgress&)>& progress,
+                          std::stop_token stop) {
   TOILE_RETURN_IF_ERROR(options.Validate());
-  if (poses < 1) return MakeError(ErrorCode::kInvalidArgument, "a calibration scan needs at least one board pose");
+  if (poses < 1)
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "a calibration scan needs at least one board pose");
   const drivers::CameraCapabilities caps = devices.camera.Capabilities();
-  const Milliseconds capture_timeout = Ms(options.capture_timeout_ms), move_timeout = Ms(options.move_timeout_ms);
+  const Milliseconds capture_timeout = Ms(options.capture_timeout_ms),
+                     move_timeout = Ms(options.move_timeout_ms);
   const int per_pose = static_cast<int>(patterns.patterns.size() * options.exposures_us.size());
-  Capturer capturer(devices.camera, writer, {options.gain_db, options.pixel_format, capture_timeout}, poses * per_pose,
+  Capturer capturer(devices.camera, writer,
+                    {options.gain_db, options.pixel_format, capture_timeout}, poses * per_pose,
                     progress, stop);
-  TOILE_RETURN_IF_ERROR(writer.AddStream("calibration", FrameKeys(caps, options.pixel_format),
-                                         {{"patterns", pattern_descriptor},
-                                          {"exposures_us", options.exposures_us},
-                                          {"board", board},
-                                          {"poses", poses},
-                                          {"camera", devices.camera.Identity().Describe("camera")},
-                                          {"projector", devices.projector.Identity().Describe("projector")}}));
+  TOILE_RETURN_IF_ERROR(
+      writer.AddStream("calibration", FrameKeys(caps, options.pixel_format),
+                       {{"patterns", pattern_descriptor},
+                        {"exposures_us", options.exposures_us},
+                        {"board", board},
+                        {"poses", poses},
+                        {"camera", devices.camera.Identity().Describe("camera")},
+                        {"projector", devices.projector.Identity().Describe("projector")}}));
   TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(false, 0));
   TOILE_RETURN_IF_ERROR(devices.projector.Prepare(patterns, move_timeout));
   for (int k = 0; k < poses; ++k) {
@@ -254,11 +291,13 @@ Status RunCalibrationScan(const CalibrationScanOptions& options, ScanDevices dev
     if (done) continue;
     TOILE_RETURN_IF_ERROR(capturer.Finish());
     TOILE_RETURN_IF_ERROR(place_board(k));
-    TOILE_RETURN_IF_ERROR(CapturePatterns(capturer, devices.projector, "calibration", prefix, patterns,
-                                          options.exposures_us, {{"pose_index", k}}, capture_timeout));
+    TOILE_RETURN_IF_ERROR(CapturePatterns(capturer, devices.projector, "calibration", prefix,
+                                          patterns, options.exposures_us, {{"pose_index", k}},
+                                          capture_timeout));
   }
   TOILE_RETURN_IF_ERROR(capturer.Finish());
-  Logger("sim")->info("calibration scan into '{}' complete: {} poses", writer.directory().string(), poses);
+  Logger("sim")->info("calibration scan into '{}' complete: {} poses", writer.directory().string(),
+                      poses);
   return Ok();
 }
 

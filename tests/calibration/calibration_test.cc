@@ -15,7 +15,8 @@ using sim::SimRigOptions;
 using sim::SimWorld;
 
 SimRigOptions CalibrationRig() {
-  auto rig = sim::LoadSimRig(std::string(TOILE_SOURCE_DIR) + "/tests/calibration/data/calibration-rig.yaml");
+  auto rig = sim::LoadSimRig(std::string(TOILE_SOURCE_DIR) +
+                             "/tests/calibration/data/calibration-rig.yaml");
   EXPECT_TRUE(rig) << rig.error().message();
   return rig ? *rig : SimRigOptions{};
 }
@@ -29,13 +30,15 @@ BoardSpec SpecOf(const SimRigOptions& rig) {
 }
 
 // The true pixel of each detected corner.
-double CornerRms(const BoardObservation& found, const BoardSpec& spec, const sim::CaptureRenderer& r,
+double CornerRms(const BoardObservation& found, const BoardSpec& spec,
+                 const sim::CaptureRenderer& r,
                  const Rigid3<frame::Rig, frame::Board>& rig_from_board) {
   const auto camera_from_board = r.rig_from_camera().Inverse() * rig_from_board;
   double sum = 0;
   Eigen::Vector2d bias = Eigen::Vector2d::Zero();
   for (size_t i = 0; i < found.size(); ++i) {
-    const auto p = r.camera().Project(camera_from_board * Point3<frame::Board>(spec.Corner(found.ids[i])));
+    const auto p =
+        r.camera().Project(camera_from_board * Point3<frame::Board>(spec.Corner(found.ids[i])));
     EXPECT_TRUE(p);
     sum += (*p - found.pixels[i]).squaredNorm();
     bias += found.pixels[i] - *p;
@@ -61,8 +64,9 @@ TEST(Board, CornersAreFoundWhereTheTruthPutsThem) {
     sim::SimProjector projector(*world, device);
     ASSERT_TRUE(projector.Prepare(sequence, drivers::Milliseconds(1000)));
     ASSERT_TRUE(projector.Show(white, drivers::Milliseconds(1000)));
-    ASSERT_TRUE(camera.Configure({rig.calibration_scan.exposures_us[0], 0, rig.calibration_scan.pixel_format,
-                                  drivers::TriggerMode::kSoftware}));
+    ASSERT_TRUE(
+        camera.Configure({rig.calibration_scan.exposures_us[0], 0,
+                          rig.calibration_scan.pixel_format, drivers::TriggerMode::kSoftware}));
     auto frame = camera.Capture(drivers::Milliseconds(20000));
     ASSERT_TRUE(frame) << frame.error().message();
     auto found = DetectBoard(frame->image, spec, {});
@@ -74,60 +78,32 @@ TEST(Board, CornersAreFoundWhereTheTruthPutsThem) {
   }
 }
 
-// One calibration scan of the default plan (12 board poses), shared by the tests below.
-class Calibration : public ::testing::Test {
- protected:
-  static void SetUpTestSuite() {
-    rig_ = new SimRigOptions(CalibrationRig());
-    auto world = SimWorld::Create(*rig_);
-    ASSERT_TRUE(world) << world.error().message();
-    world_ = new std::shared_ptr<SimWorld>(*world);
-    dir_ = new toile::testing::TempDir();
-    // TOILE_CALIBRATION_SCAN=DIR keeps the scan there and reuses it (it takes two minutes).
-    const char* keep = std::getenv("TOILE_CALIBRATION_SCAN");
-    scan_ = new std::filesystem::path(keep ? std::filesystem::path(keep) : *dir_ / "calibration");
-    if (!keep || !std::filesystem::exists(*scan_ / kJournalFileName)) sim::testing::CalibrationScanInto(*rig_, *world_, *scan_);
-  }
-  static void TearDownTestSuite() {
-    delete scan_;
-    delete dir_;
-    delete world_;
-    delete rig_;
-  }
-  static std::filesystem::path Scan() { return *scan_; }
-  static const sim::CaptureRenderer& Truth() { return (*world_)->renderer(); }
-
-  static SimRigOptions* rig_;
-  static std::shared_ptr<SimWorld>* world_;
-  static toile::testing::TempDir* dir_;
-  static std::filesystem::path* scan_;
-};
-std::filesystem::path* Calibration::scan_ = nullptr;
-SimRigOptions* Calibration::rig_ = nullptr;
-std::shared_ptr<SimWorld>* Calibration::world_ = nullptr;
-toile::testing::TempDir* Calibration::dir_ = nullptr;
-
 // The structured light decoded on the board agrees with the truth: no offset of the projector
 // coordinates (which would move the projector's principal point), little noise.
-TEST_F(Calibration, TheDecodedBoardIsUnbiased) {
-  auto recording = ReadRecording(Scan());
+void CheckTheDecodedBoardIsUnbiased(const std::filesystem::path& scan,
+                                    [[maybe_unused]] const SimRigOptions& rig,
+                                    [[maybe_unused]] const std::shared_ptr<SimWorld>& world) {
+  auto recording = ReadRecording(scan);
   ASSERT_TRUE(recording) << recording.error().message();
   auto capture = ReadCalibrationCapture(*recording, true);
   ASSERT_TRUE(capture) << capture.error().message();
-  const auto poses = rig_->BoardPoses();
-  const auto& r = Truth();
+  const auto poses = rig.BoardPoses();
+  const auto& r = world->renderer();
   const auto projector_from_camera = r.rig_from_projector().Inverse() * r.rig_from_camera();
   for (size_t v : {size_t(0), size_t(3)}) {
-    ASSERT_TRUE((*world_)->SetTargets(sim::TargetState{poses[size_t(capture->views[v].pose)], false, false}));
+    ASSERT_TRUE(
+        world->SetTargets(sim::TargetState{poses[size_t(capture->views[v].pose)], false, false}));
     const sim::TruePoints truth = r.RenderTruePoints();
     const auto& d = *capture->views[v].decoded;
     Eigen::Vector2d sum = Eigen::Vector2d::Zero();
     double squares = 0;
-    size_t n = 0, outliers = 0;  // beyond a projector pixel: a wrong period or a pixel across a step
+    size_t n = 0,
+           outliers = 0;  // beyond a projector pixel: a wrong period or a pixel across a step
     for (int y = 0; y < d.height(); ++y)
       for (int x = 0; x < d.width(); ++x) {
         if (!d.valid(x, y) || truth.surface(x, y) != uint8_t(sim::SurfaceCode::kTarget)) continue;
-        const Point3<frame::Camera> p(Eigen::Vector3d(truth.xyz(x, y, 0), truth.xyz(x, y, 1), truth.xyz(x, y, 2)));
+        const Point3<frame::Camera> p(
+            Eigen::Vector3d(truth.xyz(x, y, 0), truth.xyz(x, y, 1), truth.xyz(x, y, 2)));
         const auto q = r.projector().Project(projector_from_camera * p);
         if (!q) continue;
         const Eigen::Vector2d e(d.column(x, y) - q->x(), d.row(x, y) - q->y());
@@ -141,74 +117,91 @@ TEST_F(Calibration, TheDecodedBoardIsUnbiased) {
       }
     ASSERT_GT(n, 1000u);
     const Eigen::Vector2d mean = sum / double(n);
-    std::printf("pose %d: %zu board pixels decoded within a projector pixel of the truth (%zu beyond): mean offset %.4f "
-                "%.4f projector px, RMS %.4f\n",
-                capture->views[v].pose, n, outliers, mean.x(), mean.y(), std::sqrt(squares / double(n)));
+    std::printf(
+        "pose %d: %zu board pixels decoded within a projector pixel of the truth (%zu beyond): "
+        "mean offset %.4f "
+        "%.4f projector px, RMS %.4f\n",
+        capture->views[v].pose, n, outliers, mean.x(), mean.y(), std::sqrt(squares / double(n)));
     EXPECT_LT(mean.norm(), 0.02);
     EXPECT_LT(double(outliers), 0.01 * double(n));
     // The corners located in projector pixels against their true projection.
     auto found = DetectBoard(capture->views[v].white, capture->board, {});
     ASSERT_TRUE(found);
     const BoardObservation corners = ProjectorCorners(*found, d, {});
-    const auto projector_from_board = r.rig_from_projector().Inverse() * poses[size_t(capture->views[v].pose)];
+    const auto projector_from_board =
+        r.rig_from_projector().Inverse() * poses[size_t(capture->views[v].pose)];
     Eigen::Vector2d bias = Eigen::Vector2d::Zero();
     double corner_squares = 0;
     for (size_t i = 0; i < corners.size(); ++i) {
-      const auto q = r.projector().Project(projector_from_board * Point3<frame::Board>(capture->board.Corner(corners.ids[i])));
+      const auto q = r.projector().Project(
+          projector_from_board * Point3<frame::Board>(capture->board.Corner(corners.ids[i])));
       ASSERT_TRUE(q);
       bias += corners.pixels[i] - *q;
       corner_squares += (corners.pixels[i] - *q).squaredNorm();
     }
     bias /= double(corners.size());
-    std::printf("  %zu corners in projector pixels: mean offset %.4f %.4f, RMS %.4f px from the truth\n", corners.size(),
-                bias.x(), bias.y(), std::sqrt(corner_squares / double(corners.size())));
+    std::printf(
+        "  %zu corners in projector pixels: mean offset %.4f %.4f, RMS %.4f px from the truth\n",
+        corners.size(), bias.x(), bias.y(), std::sqrt(corner_squares / double(corners.size())));
     EXPECT_LT(std::sqrt(corner_squares / double(corners.size())), 0.1);
   }
-  ASSERT_TRUE((*world_)->SetTargets({}));
+  ASSERT_TRUE(world->SetTargets({}));
 }
 
-void ExpectIntrinsicsNear(const PinholeIntrinsics& fitted, const PinholeIntrinsics& truth, const char* what) {
-  std::printf("%s: fx %.3f (true %.3f, %.4f %%), fy %.3f (%.4f %%), cx %.3f (%.3f), cy %.3f (%.3f), k1 %.5f (%.5f), k2 %.5f "
-              "(%.5f)\n",
-              what, fitted.fx, truth.fx, 100 * (fitted.fx / truth.fx - 1), fitted.fy, 100 * (fitted.fy / truth.fy - 1),
-              fitted.cx, truth.cx, fitted.cy, truth.cy, fitted.distortion.k1, truth.distortion.k1, fitted.distortion.k2,
-              truth.distortion.k2);
+void ExpectIntrinsicsNear(const PinholeIntrinsics& fitted, const PinholeIntrinsics& truth,
+                          const char* what) {
+  std::printf(
+      "%s: fx %.3f (true %.3f, %.4f %%), fy %.3f (%.4f %%), cx %.3f (%.3f), cy %.3f (%.3f), k1 "
+      "%.5f (%.5f), k2 %.5f "
+      "(%.5f)\n",
+      what, fitted.fx, truth.fx, 100 * (fitted.fx / truth.fx - 1), fitted.fy,
+      100 * (fitted.fy / truth.fy - 1), fitted.cx, truth.cx, fitted.cy, truth.cy,
+      fitted.distortion.k1, truth.distortion.k1, fitted.distortion.k2, truth.distortion.k2);
   EXPECT_NEAR(fitted.fx / truth.fx, 1, 1e-3) << what;
   EXPECT_NEAR(fitted.fy / truth.fy, 1, 1e-3) << what;
 }
 
-TEST_F(Calibration, TheCameraAloneMeetsTheGoals) {
-  auto recording = ReadRecording(Scan());
+void CheckTheCameraAlone(const std::filesystem::path& scan,
+                         [[maybe_unused]] const SimRigOptions& rig,
+                         [[maybe_unused]] const std::shared_ptr<SimWorld>& world) {
+  auto recording = ReadRecording(scan);
   ASSERT_TRUE(recording) << recording.error().message();
   auto capture = ReadCalibrationCapture(*recording, false);
   ASSERT_TRUE(capture) << capture.error().message();
   EXPECT_EQ(capture->views.size(), 12u);
   auto result = CalibrateCamera(*capture, {});
   ASSERT_TRUE(result) << result.error().message();
-  const RigCalibration truth = Truth().TrueCalibration();
+  const RigCalibration truth = world->renderer().TrueCalibration();
   std::printf("camera alone: RMS %.4f px\n", result->calibration.camera_rms_px);
   ExpectIntrinsicsNear(result->calibration.camera, truth.camera, "camera alone");
   EXPECT_LE(result->calibration.camera_rms_px, 0.1);
 }
 
-TEST_F(Calibration, CameraAndProjectorMeetTheGoals) {
-  auto recording = ReadRecording(Scan());
+void CheckCameraAndProjector(const std::filesystem::path& scan,
+                             [[maybe_unused]] const SimRigOptions& rig,
+                             [[maybe_unused]] const std::shared_ptr<SimWorld>& world) {
+  auto recording = ReadRecording(scan);
   ASSERT_TRUE(recording) << recording.error().message();
   auto capture = ReadCalibrationCapture(*recording, true);
   ASSERT_TRUE(capture) << capture.error().message();
   auto result = CalibrateCameraAndProjector(*capture, {});
   ASSERT_TRUE(result) << result.error().message();
   const RigCalibration& c = result->calibration;
-  const RigCalibration truth = Truth().TrueCalibration();
+  const RigCalibration truth = world->renderer().TrueCalibration();
   for (const auto& v : c.views) {
-    std::printf("  pose %d: %d corners (%d in the projector), RMS %.4f / %.4f px %s\n", v.pose, v.corners,
-                v.projector_corners, v.camera_rms_px, v.projector_rms_px, v.rejected.c_str());
+    std::printf("  pose %d: %d corners (%d in the projector), RMS %.4f / %.4f px %s\n", v.pose,
+                v.corners, v.projector_corners, v.camera_rms_px, v.projector_rms_px,
+                v.rejected.c_str());
   }
   ASSERT_TRUE(c.has_projector());
-  const double angle = RotationAngle(*c.projector_from_camera, *truth.projector_from_camera) * 180 / std::numbers::pi;
-  const double distance = TranslationDistance(*c.projector_from_camera, *truth.projector_from_camera);
-  std::printf("joint: camera RMS %.4f px, projector RMS %.4f px; projector_from_camera %.4f mm and %.5f deg from the truth\n",
-              c.camera_rms_px, c.projector_rms_px, distance, angle);
+  const double angle = RotationAngle(*c.projector_from_camera, *truth.projector_from_camera) * 180 /
+                       std::numbers::pi;
+  const double distance =
+      TranslationDistance(*c.projector_from_camera, *truth.projector_from_camera);
+  std::printf(
+      "joint: camera RMS %.4f px, projector RMS %.4f px; projector_from_camera %.4f mm and %.5f "
+      "deg from the truth\n",
+      c.camera_rms_px, c.projector_rms_px, distance, angle);
   ExpectIntrinsicsNear(c.camera, truth.camera, "camera");
   ExpectIntrinsicsNear(*c.projector, *truth.projector, "projector");
   EXPECT_LE(c.camera_rms_px, 0.1);
@@ -216,7 +209,7 @@ TEST_F(Calibration, CameraAndProjectorMeetTheGoals) {
   EXPECT_LE(distance, 0.1);
   EXPECT_LE(angle, 0.02);
   // Written and read back whole.
-  toile::testing::TempDir dir;
+  const std::filesystem::path dir = scan.parent_path();  // the test's own folder (a TempDir here would remove it)
   ASSERT_TRUE(WriteCalibration(dir / "calibration.yaml", c));
   auto back = ReadCalibration(dir / "calibration.yaml");
   ASSERT_TRUE(back) << back.error().message();
@@ -225,8 +218,9 @@ TEST_F(Calibration, CameraAndProjectorMeetTheGoals) {
 }
 
 // Bad input: each a clear error that says what to capture again, or a pose reported and left out.
-TEST_F(Calibration, BadCapturesAreRefusedSayingWhatToCaptureAgain) {
-  auto recording = ReadRecording(Scan());
+void CheckBadCaptures(const std::filesystem::path& scan, [[maybe_unused]] const SimRigOptions& rig,
+                      [[maybe_unused]] const std::shared_ptr<SimWorld>& world) {
+  auto recording = ReadRecording(scan);
   ASSERT_TRUE(recording) << recording.error().message();
   auto read = [&] {
     auto capture = ReadCalibrationCapture(*recording, false);
@@ -246,21 +240,26 @@ TEST_F(Calibration, BadCapturesAreRefusedSayingWhatToCaptureAgain) {
   few.views.resize(3);
   auto too_few = CalibrateCamera(few, {});
   ASSERT_FALSE(too_few);
-  EXPECT_NE(too_few.error().message().find("at least 4 needed"), std::string::npos) << too_few.error().message();
+  EXPECT_NE(too_few.error().message().find("at least 4 needed"), std::string::npos)
+      << too_few.error().message();
   // The same pose over and over: degenerate.
   CalibrationCapture same = read();
   for (auto& v : same.views)
-    v.white = std::visit([](const auto& im) -> AnyImage { return im.Clone(); }, same.views[0].white);
+    v.white =
+        std::visit([](const auto& im) -> AnyImage { return im.Clone(); }, same.views[0].white);
   auto degenerate = CalibrateCamera(same, {});
   ASSERT_FALSE(degenerate);
-  EXPECT_NE(degenerate.error().message().find("degenerate"), std::string::npos) << degenerate.error().message();
+  EXPECT_NE(degenerate.error().message().find("degenerate"), std::string::npos)
+      << degenerate.error().message();
   const CalibrationCapture capture = read();
   // A projector calibration without the codes.
   auto no_codes = CalibrateCameraAndProjector(capture, {});
   ASSERT_FALSE(no_codes);
-  EXPECT_NE(no_codes.error().message().find("structured light"), std::string::npos) << no_codes.error().message();
+  EXPECT_NE(no_codes.error().message().find("structured light"), std::string::npos)
+      << no_codes.error().message();
   // A recording that is not a calibration scan.
-  toile::testing::TempDir dir;
+  const std::filesystem::path dir = scan.parent_path();
+  std::filesystem::remove_all(dir / "empty");
   auto writer = RecordingWriter::Create(dir / "empty", StartDoc{});
   ASSERT_TRUE(writer);
   ASSERT_TRUE(writer->Stop(ExitStatus::kSuccess));
@@ -268,7 +267,28 @@ TEST_F(Calibration, BadCapturesAreRefusedSayingWhatToCaptureAgain) {
   ASSERT_TRUE(empty);
   auto none = ReadCalibrationCapture(*empty, false);
   ASSERT_FALSE(none);
-  EXPECT_NE(none.error().message().find("no 'calibration' stream"), std::string::npos) << none.error().message();
+  EXPECT_NE(none.error().message().find("no 'calibration' stream"), std::string::npos)
+      << none.error().message();
+}
+
+// One calibration scan of the default plan (12 board poses, two minutes to render) serves every
+// check. TOILE_CALIBRATION_SCAN=DIR keeps the scan there and reuses it.
+TEST(Calibration, OneScanMeetsTheGoals) {
+  const SimRigOptions rig = CalibrationRig();
+  auto world = SimWorld::Create(rig);
+  ASSERT_TRUE(world) << world.error().message();
+  toile::testing::TempDir dir;
+  const char* keep = std::getenv("TOILE_CALIBRATION_SCAN");
+  const std::filesystem::path scan = keep ? std::filesystem::path(keep) : dir / "calibration";
+  if (!keep || !std::filesystem::exists(scan / kJournalFileName))
+    sim::testing::CalibrationScanInto(rig, *world, scan);
+  for (const auto& [name, check] : {std::pair{"decoded board", &CheckTheDecodedBoardIsUnbiased},
+                                    {"camera alone", &CheckTheCameraAlone},
+                                    {"camera and projector", &CheckCameraAndProjector},
+                                    {"bad captures", &CheckBadCaptures}}) {
+    SCOPED_TRACE(name);
+    check(scan, rig, *world);
+  }
 }
 
 TEST(CalibrationOptions, AreValidated) {

@@ -1,12 +1,13 @@
 // Camera localisation by structured light against the simulator's truth: a geometry scan from
 // the calibrated viewpoint gives the map; the camera moved elsewhere sees the codes again.
+#include "toile/calibration/localise.h"
+
 #include <gtest/gtest.h>
 
 #include <numbers>
 
 #include "../core/test_dir.h"
 #include "../sim/sim_test_util.h"
-#include "toile/calibration/localise.h"
 #include "toile/processing/structured_light/scan_decode.h"
 
 namespace toile::calibration {
@@ -16,12 +17,14 @@ using sim::SimRigOptions;
 using sim::SimWorld;
 
 SimRigOptions LocalisationRig() {
-  auto rig = sim::LoadSimRig(std::string(TOILE_SOURCE_DIR) + "/tests/calibration/data/calibration-rig.yaml");
+  auto rig = sim::LoadSimRig(std::string(TOILE_SOURCE_DIR) +
+                             "/tests/calibration/data/calibration-rig.yaml");
   EXPECT_TRUE(rig) << rig.error().message();
   return rig ? *rig : SimRigOptions{};
 }
 
-processing::ProjectorCoordinates ScanAndDecode(const SimRigOptions& rig, const std::shared_ptr<SimWorld>& world,
+processing::ProjectorCoordinates ScanAndDecode(const SimRigOptions& rig,
+                                               const std::shared_ptr<SimWorld>& world,
                                                const std::filesystem::path& dir) {
   sim::testing::ScanInto(rig, world, dir);
   auto recording = ReadRecording(dir);
@@ -42,26 +45,34 @@ TEST(Localise, AMovedCameraIsFoundWithinTheGoals) {
   ASSERT_TRUE(moved) << moved.error().message();
   toile::testing::TempDir dir;
   const RigCalibration calibration = (*world)->renderer().TrueCalibration();
-  auto map = processing::Triangulate(ScanAndDecode(rig, *world, dir / "reference"), calibration, {});
+  auto map =
+      processing::Triangulate(ScanAndDecode(rig, *world, dir / "reference"), calibration, {});
   ASSERT_TRUE(map) << map.error().message();
   const processing::ProjectorCoordinates view = ScanAndDecode(moved_rig, *moved, dir / "moved");
   auto found = Localise(*map, view, calibration, {});
   ASSERT_TRUE(found) << found.error().message();
-  const auto truth = (*moved)->renderer().rig_from_camera().Inverse() * (*world)->renderer().rig_from_camera();
-  const Rigid3<frame::View, frame::Camera> true_view_from_camera(truth.rotation(), truth.translation());
-  const double angle = RotationAngle(found->view_from_camera, true_view_from_camera) * 180 / std::numbers::pi;
+  const auto truth =
+      (*moved)->renderer().rig_from_camera().Inverse() * (*world)->renderer().rig_from_camera();
+  const Rigid3<frame::View, frame::Camera> true_view_from_camera(truth.rotation(),
+                                                                 truth.translation());
+  const double angle =
+      RotationAngle(found->view_from_camera, true_view_from_camera) * 180 / std::numbers::pi;
   const double distance = TranslationDistance(found->view_from_camera, true_view_from_camera);
-  std::printf("localised: %zu correspondences, %zu inliers, RMS %.4f px; %.4f mm and %.5f deg from the truth\n",
-              found->correspondences, found->inliers, found->rms_px, distance, angle);
+  std::printf(
+      "localised: %zu correspondences, %zu inliers, RMS %.4f px; %.4f mm and %.5f deg from the "
+      "truth\n",
+      found->correspondences, found->inliers, found->rms_px, distance, angle);
   EXPECT_LE(distance, 0.1);
   EXPECT_LE(angle, 0.02);
   EXPECT_GT(found->inliers, found->correspondences * 9 / 10);
 
   // A view of something else (its codes decoded nowhere on the map) is refused, saying why.
-  processing::ProjectorCoordinates nothing = processing::ProjectorCoordinates::Empty(view.width(), view.height());
+  processing::ProjectorCoordinates nothing =
+      processing::ProjectorCoordinates::Empty(view.width(), view.height());
   auto none = Localise(*map, nothing, calibration, {});
   ASSERT_FALSE(none);
-  EXPECT_NE(none.error().message().find("match the map"), std::string::npos) << none.error().message();
+  EXPECT_NE(none.error().message().find("match the map"), std::string::npos)
+      << none.error().message();
   RigCalibration camera_only = calibration;
   camera_only.projector.reset();
   camera_only.projector_from_camera.reset();

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The toile tool end to end on the small simulated rig: scan, decode, compare with the truth,
-# heightfield, calibration; and bad input refused by name (a configuration key and its line, a file). Usage: cli_test.sh TOILE SOURCE_DIR
+# heightfield, calibration, localisation; and bad input refused by name (a configuration key and its line, a file). Usage: cli_test.sh TOILE SOURCE_DIR
 set -euo pipefail
 toile=$1
 source_dir=$2
@@ -43,6 +43,11 @@ grep -q '^projector reprojection RMS ' "$work/calibrate.log"
 for f in cal/calibration.yaml cal-figures/corners_pose00.png; do
   [[ -s "$work/$f" ]] || { echo "missing $f"; exit 1; }
 done
+# The camera localised from the reference scan itself: the identity, near enough.
+"$toile" localise "$work/session" --map "$work/map.exr" --calibration "$work/session/truth/calibration.yaml" \
+  --out "$work/pose.yaml" | tee "$work/localise.log"
+grep -q '^correspondences ' "$work/localise.log"
+grep -q 'format: toile-pose' "$work/pose.yaml" || { cat "$work/pose.yaml"; exit 1; }
 if "$toile" calibrate camera "$work/session" --out "$work/cal2.yaml" 2> "$work/cal-bad.log"; then
   echo "a scan without a board was calibrated"; exit 1
 fi

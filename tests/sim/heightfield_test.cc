@@ -4,6 +4,8 @@
 // The tests named DISABLED_ assert the goals of the heightfield work that are not met yet (run
 // them with --gtest_also_run_disabled_tests; TOILE_HEIGHTFIELD_DEBUG=DIR writes the mask against
 // the truth there, and prints the neighbourhood of every frame or wall pixel kept).
+#include "toile/core/heightfield.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -13,7 +15,6 @@
 
 #include "../core/test_dir.h"
 #include "sim_test_util.h"
-#include "toile/core/heightfield.h"
 #include "toile/core/image_io.h"
 #include "toile/processing/heightfield/relief.h"
 #include "toile/processing/structured_light/scan_decode.h"
@@ -55,7 +56,8 @@ Map3D TrueMap(const TruePoints& truth, double sigma_mm, uint64_t seed = 1) {
 }
 
 float Bilinear(const Image<float>& image, double x, double y, int c = 0) {
-  const int x0 = std::clamp(int(std::floor(x)), 0, image.width() - 2), y0 = std::clamp(int(std::floor(y)), 0, image.height() - 2);
+  const int x0 = std::clamp(int(std::floor(x)), 0, image.width() - 2),
+            y0 = std::clamp(int(std::floor(y)), 0, image.height() - 2);
   const double fx = std::clamp(x - x0, 0.0, 1.0), fy = std::clamp(y - y0, 0.0, 1.0);
   return float((1 - fy) * ((1 - fx) * image(x0, y0, c) + fx * image(x0 + 1, y0, c)) +
                fy * ((1 - fx) * image(x0, y0 + 1, c) + fx * image(x0 + 1, y0 + 1, c)));
@@ -64,7 +66,8 @@ float Bilinear(const Image<float>& image, double x, double y, int c = 0) {
 struct Scores {
   double iou = 0;
   size_t frame_or_wall_kept = 0;
-  double height_rms_um = 0, normal_rms_deg = 0, normal_median_deg = 0, normal_p90_deg = 0, height_median_um = 0;
+  double height_rms_um = 0, normal_rms_deg = 0, normal_median_deg = 0, normal_p90_deg = 0,
+         height_median_um = 0;
   // The same away from the truth's steep relief (texels whose 3 x 3 truth neighbourhood spans
   // more than 0.3 mm), where two samplings of a step cannot agree.
   double smooth_height_rms_um = 0, smooth_normal_rms_deg = 0, smooth_fraction = 0;
@@ -82,7 +85,8 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
   size_t inter = 0, uni = 0;
   for (int y = 0; y < truth.surface.height(); ++y)
     for (int x = 0; x < truth.surface.width(); ++x) {
-      const bool canvas = truth.surface(x, y) == uint8_t(SurfaceCode::kCanvas), mine = e.mask(x, y) != 0;
+      const bool canvas = truth.surface(x, y) == uint8_t(SurfaceCode::kCanvas),
+                 mine = e.mask(x, y) != 0;
       if (mine && !canvas) ++s.frame_or_wall_kept;
       if (!truth.projector_lit(x, y)) continue;
       inter += canvas && mine;
@@ -93,10 +97,12 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
     Image<uint8_t> cmp(truth.surface.width(), truth.surface.height(), 3, uint8_t(0));
     for (int y = 0; y < cmp.height(); ++y)
       for (int x = 0; x < cmp.width(); ++x) {
-        const bool canvas = truth.surface(x, y) == uint8_t(SurfaceCode::kCanvas), mine = e.mask(x, y) != 0;
-        cmp(x, y, 0) = mine && !canvas ? 255 : 0;                                   // red: kept, not canvas
-        cmp(x, y, 1) = mine && canvas ? 160 : 0;                                    // green: right
-        cmp(x, y, 2) = !mine && canvas ? (truth.projector_lit(x, y) ? 255 : 90) : 0;  // blue: missed
+        const bool canvas = truth.surface(x, y) == uint8_t(SurfaceCode::kCanvas),
+                   mine = e.mask(x, y) != 0;
+        cmp(x, y, 0) = mine && !canvas ? 255 : 0;  // red: kept, not canvas
+        cmp(x, y, 1) = mine && canvas ? 160 : 0;   // green: right
+        cmp(x, y, 2) =
+            !mine && canvas ? (truth.projector_lit(x, y) ? 255 : 90) : 0;  // blue: missed
       }
     (void)WriteImage(std::string(dump) + "/mask_vs_truth.png", cmp.view());
     // Around each kept pixel that is not canvas: the truth (c canvas, f frame, w wall), upper
@@ -106,20 +112,26 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
         if (!cmp(x, y, 0)) continue;
         {
           const auto& r = world.renderer();
-          const Eigen::Vector3d t = ((r.rig_from_canvas().Inverse() * r.rig_from_camera()) *
-                                     Point3<frame::Camera>(Eigen::Vector3d(truth.xyz(x, y, 0), truth.xyz(x, y, 1), truth.xyz(x, y, 2)))).xyz;
-          const double ti = t.x() / painting.pitch_mm + painting.canvas_x0, tj = t.y() / painting.pitch_mm + painting.canvas_y0;
+          const Eigen::Vector3d t =
+              ((r.rig_from_canvas().Inverse() * r.rig_from_camera()) *
+               Point3<frame::Camera>(
+                   Eigen::Vector3d(truth.xyz(x, y, 0), truth.xyz(x, y, 1), truth.xyz(x, y, 2))))
+                  .xyz;
+          const double ti = t.x() / painting.pitch_mm + painting.canvas_x0,
+                       tj = t.y() / painting.pitch_mm + painting.canvas_y0;
           std::printf("true point %.4f %.4f %.4f texel %.3f %.3f:", t.x(), t.y(), t.z(), ti, tj);
           for (int dj = 0; dj <= 1; ++dj)
             for (int di = 0; di <= 1; ++di)
-              std::printf(" r%d h%.4f", int(painting.region(int(ti) + di, int(tj) + dj)), painting.height_mm(int(ti) + di, int(tj) + dj));
+              std::printf(" r%d h%.4f", int(painting.region(int(ti) + di, int(tj) + dj)),
+                          painting.height_mm(int(ti) + di, int(tj) + dj));
           std::printf("\n");
         }
         std::printf("kept non-canvas (%d, %d):\n", x, y);
         for (int yy = std::max(0, y - 4); yy <= std::min(cmp.height() - 1, y + 4); ++yy) {
           for (int xx = std::max(0, x - 4); xx <= std::min(cmp.width() - 1, x + 4); ++xx) {
             const char c = " cfwt"[std::min<int>(truth.surface(xx, yy), 4)];
-            std::printf(" %c%7.0f", e.mask(xx, yy) ? char(std::toupper(c)) : c, 1000 * e.first_heights(xx, yy));
+            std::printf(" %c%7.0f", e.mask(xx, yy) ? char(std::toupper(c)) : c,
+                        1000 * e.first_heights(xx, yy));
           }
           std::printf("\n");
         }
@@ -131,29 +143,37 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
     cv::Mat outside = cv::Mat(ToMat(hf.valid) == 0) / 255;
     cv::copyMakeBorder(outside, outside, 1, 1, 1, 1, cv::BORDER_CONSTANT, 1);
     cv::floodFill(outside, cv::Point(0, 0), 0);  // what is left: the holes
-    s.hole_fraction = double(cv::countNonZero(outside)) / double(std::max<size_t>(1, hf.ValidCount()));
+    s.hole_fraction =
+        double(cv::countNonZero(outside)) / double(std::max<size_t>(1, hf.ValidCount()));
   }
   const auto& r = world.renderer();
-  const Rigid3<frame::Canvas, frame::Camera> true_canvas_from_camera = r.rig_from_canvas().Inverse() * r.rig_from_camera();
-  const Rigid3<frame::Canvas, frame::Canvas> true_from_ours = true_canvas_from_camera * hf.canvas_from_camera.Inverse();
+  const Rigid3<frame::Canvas, frame::Camera> true_canvas_from_camera =
+      r.rig_from_canvas().Inverse() * r.rig_from_camera();
+  const Rigid3<frame::Canvas, frame::Canvas> true_from_ours =
+      true_canvas_from_camera * hf.canvas_from_camera.Inverse();
   auto true_texel = [&](const Eigen::Vector3d& t) {
-    return Eigen::Vector2d(t.x() / painting.pitch_mm + painting.canvas_x0, t.y() / painting.pitch_mm + painting.canvas_y0);
+    return Eigen::Vector2d(t.x() / painting.pitch_mm + painting.canvas_x0,
+                           t.y() / painting.pitch_mm + painting.canvas_y0);
   };
   std::vector<Eigen::Vector3d> residuals;  // true x, y and the height difference
   double normal_squares = 0;
   size_t normals = 0;
   std::vector<double> angles, height_errors;
   std::vector<bool> smooth;
-  Image<float> truth_on_grid(hf.width(), hf.height_texels(), 1, std::numeric_limits<float>::quiet_NaN());
+  Image<float> truth_on_grid(hf.width(), hf.height_texels(), 1,
+                             std::numeric_limits<float>::quiet_NaN());
   std::vector<std::pair<int, int>> texels;
   for (int j = 0; j < hf.height_texels(); ++j)
     for (int i = 0; i < hf.width(); ++i) {
       if (!hf.valid(i, j)) continue;
       const Eigen::Vector2d uv = hf.TexelToCanvas(i, j);
-      const Eigen::Vector3d t = (true_from_ours * Point3<frame::Canvas>(Eigen::Vector3d(uv.x(), uv.y(), hf.height(i, j)))).xyz;
+      const Eigen::Vector3d t =
+          (true_from_ours * Point3<frame::Canvas>(Eigen::Vector3d(uv.x(), uv.y(), hf.height(i, j))))
+              .xyz;
       const Eigen::Vector2d k = true_texel(t);
       const int ki = int(std::lround(k.x())), kj = int(std::lround(k.y()));
-      if (ki < painting.canvas_x0 || kj < painting.canvas_y0 || ki >= painting.canvas_x0 + painting.canvas_width ||
+      if (ki < painting.canvas_x0 || kj < painting.canvas_y0 ||
+          ki >= painting.canvas_x0 + painting.canvas_width ||
           kj >= painting.canvas_y0 + painting.canvas_height) {
         continue;
       }
@@ -161,7 +181,8 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
       float lo = 1e30f, hi = -1e30f;
       for (int dj = -1; dj <= 1; ++dj)
         for (int di = -1; di <= 1; ++di) {
-          const float v = painting.height_mm(std::clamp(ki + di, 0, painting.width() - 1), std::clamp(kj + dj, 0, painting.height() - 1));
+          const float v = painting.height_mm(std::clamp(ki + di, 0, painting.width() - 1),
+                                             std::clamp(kj + dj, 0, painting.height() - 1));
           lo = std::min(lo, v);
           hi = std::max(hi, v);
         }
@@ -203,7 +224,8 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
     }
   }
   s.smooth_fraction = residuals.empty() ? 0 : double(smooth_count) / double(residuals.size());
-  s.smooth_height_rms_um = smooth_count ? 1000 * std::sqrt(smooth_squares / double(smooth_count)) : 1e9;
+  s.smooth_height_rms_um =
+      smooth_count ? 1000 * std::sqrt(smooth_squares / double(smooth_count)) : 1e9;
   s.smooth_normal_rms_deg = smooth_count ? std::sqrt(smooth_angles / double(smooth_count)) : 1e9;
   auto quantile = [](std::vector<double>& v, double q) {
     if (v.empty()) return 0.0;
@@ -214,14 +236,17 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
   s.normal_p90_deg = quantile(angles, 0.9);
   s.height_median_um = quantile(height_errors, 0.5);
   s.height_rms_um = residuals.empty() ? 1e9 : 1000 * std::sqrt(squares / double(residuals.size()));
-  s.normal_rms_deg = normals ? std::sqrt(normal_squares / double(normals)) * 180 / std::numbers::pi : 1e9;
+  s.normal_rms_deg =
+      normals ? std::sqrt(normal_squares / double(normals)) * 180 / std::numbers::pi : 1e9;
   // The truth's significant texels (above delta0 of its maximum, small components dropped)
   // that our heightfield measured must all lie in a box.
-  const float bump = std::max(float(relief.options.delta0 * painting.canvas_max_height_mm), float(relief.options.min_relief_mm));
+  const float bump = std::max(float(relief.options.delta0 * painting.canvas_max_height_mm),
+                              float(relief.options.min_relief_mm));
   Image<uint8_t> above(painting.canvas_width, painting.canvas_height, 1, uint8_t(0));
   for (int j = 0; j < painting.canvas_height; ++j)
     for (int i = 0; i < painting.canvas_width; ++i)
-      above(i, j) = painting.height_mm(i + painting.canvas_x0, j + painting.canvas_y0) > bump ? 255 : 0;
+      above(i, j) =
+          painting.height_mm(i + painting.canvas_x0, j + painting.canvas_y0) > bump ? 255 : 0;
   cv::Mat labels, stats, centroids;
   cv::connectedComponentsWithStats(ToMat(above), labels, stats, centroids, 8, CV_32S);
   Image<uint8_t> boxed(hf.width(), hf.height_texels(), 1, uint8_t(0));
@@ -231,13 +256,18 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
   const Rigid3<frame::Canvas, frame::Canvas> ours_from_true = true_from_ours.Inverse();
   for (int j = 0; j < painting.canvas_height; ++j)
     for (int i = 0; i < painting.canvas_width; ++i) {
-      if (!above(i, j) || stats.at<int>(labels.at<int>(j, i), cv::CC_STAT_AREA) < relief.options.min_component_texels) continue;
+      if (!above(i, j) || stats.at<int>(labels.at<int>(j, i), cv::CC_STAT_AREA) <
+                              relief.options.min_component_texels)
+        continue;
       const float h = painting.height_mm(i + painting.canvas_x0, j + painting.canvas_y0);
       const Eigen::Vector3d o =
-          (ours_from_true * Point3<frame::Canvas>(Eigen::Vector3d(i * painting.pitch_mm, j * painting.pitch_mm, h))).xyz;
+          (ours_from_true *
+           Point3<frame::Canvas>(Eigen::Vector3d(i * painting.pitch_mm, j * painting.pitch_mm, h)))
+              .xyz;
       const int oi = int(std::lround((o.x() - hf.origin_u_mm) / hf.pitch_mm));
       const int oj = int(std::lround((o.y() - hf.origin_v_mm) / hf.pitch_mm));
-      if (oi < 0 || oj < 0 || oi >= hf.width() || oj >= hf.height_texels() || !hf.valid(oi, oj)) continue;
+      if (oi < 0 || oj < 0 || oi >= hf.width() || oj >= hf.height_texels() || !hf.valid(oi, oj))
+        continue;
       ++s.significant;
       s.boxed += boxed(oi, oj);
     }
@@ -245,15 +275,21 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
 }
 
 void Report(const char* what, const Scores& s, const processing::Relief& relief) {
-  std::printf("%s: mask IoU %.5f, frame or wall pixels kept %zu, heightfield RMS %.2f um (median %.2f), normals RMS "
-              "%.2f deg (median %.2f, 90th percentile %.2f), significant texels boxed %zu of %zu; boxes for n = 5, 10, "
-              "20, 50, 100:",
-              
-              what, s.iou, s.frame_or_wall_kept, s.height_rms_um, s.height_median_um, s.normal_rms_deg,
-              s.normal_median_deg, s.normal_p90_deg, s.boxed, s.significant);
+  std::printf(
+      "%s: mask IoU %.5f, frame or wall pixels kept %zu, heightfield RMS %.2f um (median %.2f), "
+      "normals RMS "
+      "%.2f deg (median %.2f, 90th percentile %.2f), significant texels boxed %zu of %zu; boxes "
+      "for n = 5, 10, "
+      "20, 50, 100:",
+
+      what, s.iou, s.frame_or_wall_kept, s.height_rms_um, s.height_median_um, s.normal_rms_deg,
+      s.normal_median_deg, s.normal_p90_deg, s.boxed, s.significant);
   for (int n : {5, 10, 20, 50, 100}) std::printf(" %zu", processing::CountBoxes(relief, n));
-  std::printf("\n  holes %.3f %% of the valid texels; away from steep relief (%.1f %% of the texels): heightfield RMS %.2f um, normals RMS %.2f deg\n",
-              100 * s.hole_fraction, 100 * s.smooth_fraction, s.smooth_height_rms_um, s.smooth_normal_rms_deg);
+  std::printf(
+      "\n  holes %.3f %% of the valid texels; away from steep relief (%.1f %% of the texels): "
+      "heightfield RMS %.2f um, normals RMS %.2f deg\n",
+      100 * s.hole_fraction, 100 * s.smooth_fraction, s.smooth_height_rms_um,
+      s.smooth_normal_rms_deg);
 }
 
 void ExpectGoals(const Scores& s) {
@@ -289,14 +325,16 @@ TEST(Heightfield, DISABLED_AScanOfTheDefaultOpticsMeetsTheGoals) {
 TEST(Heightfield, WritesReadsAndDrawsItsResults) {
   auto world = SimWorld::Create(AccuracyRig());
   ASSERT_TRUE(world) << world.error().message();
-  auto e = processing::ExtractHeightfield(TrueMap((*world)->renderer().RenderTruePoints(), 0.005), {});
+  auto e =
+      processing::ExtractHeightfield(TrueMap((*world)->renderer().RenderTruePoints(), 0.005), {});
   ASSERT_TRUE(e) << e.error().message();
   auto relief = processing::ClassifyRelief(e->heightfield, {});
   ASSERT_TRUE(relief) << relief.error().message();
   EXPECT_FALSE(relief->boxes.empty());
   for (const auto& box : relief->boxes) {
     ASSERT_LE(box.hmax_mm, box.top_mm + 1e-6f);
-    ASSERT_TRUE(box.umax >= box.u && box.umax < box.u + box.width && box.vmax >= box.v && box.vmax < box.v + box.height);
+    ASSERT_TRUE(box.umax >= box.u && box.umax < box.u + box.width && box.vmax >= box.v &&
+                box.vmax < box.v + box.height);
   }
   toile::testing::TempDir dir;
   ASSERT_TRUE(processing::WriteHeightfield(dir / "h.exr", e->heightfield));
@@ -315,7 +353,8 @@ TEST(Heightfield, WritesReadsAndDrawsItsResults) {
   EXPECT_NE(wrong.error().message().find("map.exr"), std::string::npos) << wrong.error().message();
   ASSERT_TRUE(processing::WriteRelief(dir / "relief.json", *relief));
   ASSERT_TRUE(processing::WriteHeightfieldFigures(dir / "figures", *e, *relief));
-  for (const char* f : {"heights.png", "threshold.png", "significant.png", "boxes.png", "canvas_mask.png", "gradient.png"}) {
+  for (const char* f : {"heights.png", "threshold.png", "significant.png", "boxes.png",
+                        "canvas_mask.png", "gradient.png"}) {
     EXPECT_TRUE(std::filesystem::exists(dir / "figures" / f)) << f;
   }
   // Smaller cells, more boxes.
@@ -349,17 +388,21 @@ TEST_P(HeightfieldPlacement, TheCanvasIsFoundAndMeasured) {
 
 auto PlacementName = [](const auto& p) { return std::string(p.param.name); };
 INSTANTIATE_TEST_SUITE_P(Placements, HeightfieldPlacement,
-                         ::testing::Values(Placement{"Centred", 0, 0}, Placement{"OffCentre20", 0, 0.2}), PlacementName);
+                         ::testing::Values(Placement{"Centred", 0, 0},
+                                           Placement{"OffCentre20", 0, 0.2}),
+                         PlacementName);
 // Tilted, a few pixels of the frame's foot are kept (see docs/heightfield.md).
 INSTANTIATE_TEST_SUITE_P(DISABLED_Tilted, HeightfieldPlacement,
-                         ::testing::Values(Placement{"Tilted15", 15, 0}, Placement{"TiltedAndOffCentre", 15, 0.2}),
+                         ::testing::Values(Placement{"Tilted15", 15, 0},
+                                           Placement{"TiltedAndOffCentre", 15, 0.2}),
                          PlacementName);
 
 // Normals within 2 degrees RMS, on a true map with the decoder's noise.
 TEST(Heightfield, DISABLED_NormalsOfATrueMapMeetTheGoal) {
   auto world = SimWorld::Create(AccuracyRig());
   ASSERT_TRUE(world) << world.error().message();
-  auto e = processing::ExtractHeightfield(TrueMap((*world)->renderer().RenderTruePoints(), 0.005), {});
+  auto e =
+      processing::ExtractHeightfield(TrueMap((*world)->renderer().RenderTruePoints(), 0.005), {});
   ASSERT_TRUE(e) << e.error().message();
   auto relief = processing::ClassifyRelief(e->heightfield, {});
   ASSERT_TRUE(relief) << relief.error().message();
@@ -375,12 +418,14 @@ TEST(Heightfield, AFlatCanvasHasNoBoxes) {
   rig.painting.extreme_paint_fraction = 0;
   auto world = SimWorld::Create(rig);
   ASSERT_TRUE(world) << world.error().message();
-  auto e = processing::ExtractHeightfield(TrueMap((*world)->renderer().RenderTruePoints(), 0.005), {});
+  auto e =
+      processing::ExtractHeightfield(TrueMap((*world)->renderer().RenderTruePoints(), 0.005), {});
   ASSERT_TRUE(e) << e.error().message();
   auto relief = processing::ClassifyRelief(e->heightfield, {});
   ASSERT_TRUE(relief) << relief.error().message();
-  EXPECT_TRUE(relief->boxes.empty()) << relief->boxes.size() << " boxes; maximum height " << e->heightfield.max_height_mm
-                                      << ", true " << (*world)->painting()->canvas_max_height_mm;
+  EXPECT_TRUE(relief->boxes.empty())
+      << relief->boxes.size() << " boxes; maximum height " << e->heightfield.max_height_mm
+      << ", true " << (*world)->painting()->canvas_max_height_mm;
   EXPECT_GT(e->heightfield.ValidCount(), 0u);
 }
 
@@ -406,19 +451,22 @@ TEST(Heightfield, AMapWithNoCanvasIsAClearError) {
   empty.valid = Image<uint8_t>(64, 48, 1, uint8_t(0));
   auto none = processing::ExtractHeightfield(empty, {});
   ASSERT_FALSE(none);
-  EXPECT_NE(none.error().message().find("no valid point"), std::string::npos) << none.error().message();
+  EXPECT_NE(none.error().message().find("no valid point"), std::string::npos)
+      << none.error().message();
   // Valid points, but rough everywhere: steps of 10 mm between neighbours.
   Map3D rough = std::move(empty);
   for (int y = 0; y < 48; ++y)
     for (int x = 0; x < 64; ++x) {
       rough.xyz(x, y, 0) = x * 0.1f;
       rough.xyz(x, y, 1) = y * 0.1f;
-      rough.xyz(x, y, 2) = 400 + float(((uint32_t(x) * 73856093u) ^ (uint32_t(y) * 19349663u)) % 7u) * 10.f;
+      rough.xyz(x, y, 2) =
+          400 + float(((uint32_t(x) * 73856093u) ^ (uint32_t(y) * 19349663u)) % 7u) * 10.f;
       rough.valid(x, y) = 255;
     }
   auto no_canvas = processing::ExtractHeightfield(rough, {});
   ASSERT_FALSE(no_canvas) << "a canvas of " << no_canvas->heightfield.ValidCount() << " texels";
-  EXPECT_NE(no_canvas.error().message().find("canvas"), std::string::npos) << no_canvas.error().message();
+  EXPECT_NE(no_canvas.error().message().find("canvas"), std::string::npos)
+      << no_canvas.error().message();
 }
 
 TEST(Heightfield, OptionsAreValidated) {

@@ -19,7 +19,9 @@
 
 namespace toile::sim::testing {
 
-inline std::string SmallRigPath() { return std::string(TOILE_SOURCE_DIR) + "/tests/sim/data/small-rig.yaml"; }
+inline std::string SmallRigPath() {
+  return std::string(TOILE_SOURCE_DIR) + "/tests/sim/data/small-rig.yaml";
+}
 
 inline SimRigOptions SmallRig() {
   auto rig = LoadSimRig(SmallRigPath());
@@ -28,7 +30,8 @@ inline SimRigOptions SmallRig() {
 }
 
 // The structured-light sequence `options.scan` describes, and its descriptor.
-inline std::pair<drivers::PatternSequence, processing::PatternDescriptor> Patterns(const SimRigOptions& options) {
+inline std::pair<drivers::PatternSequence, processing::PatternDescriptor> Patterns(
+    const SimRigOptions& options) {
   processing::PatternOptions po;
   po.width = options.projector.intrinsics.width;
   po.height = options.projector.intrinsics.height;
@@ -37,13 +40,15 @@ inline std::pair<drivers::PatternSequence, processing::PatternDescriptor> Patter
   auto descriptor = processing::DescribePatterns(po);
   EXPECT_TRUE(descriptor) << descriptor.error().message();
   drivers::PatternSequence sequence{"test", {}};
-  for (int i = 0; i < descriptor->size(); ++i) sequence.patterns.push_back(processing::RenderPattern(*descriptor, i));
+  for (int i = 0; i < descriptor->size(); ++i)
+    sequence.patterns.push_back(processing::RenderPattern(*descriptor, i));
   return {std::move(sequence), *descriptor};
 }
 
 // Runs `options.scan` on simulated devices over `world` into a new recording at `out`, with the
 // structured-light sequence the scan options describe; returns its pattern descriptor.
-inline processing::PatternDescriptor ScanInto(const SimRigOptions& options, const std::shared_ptr<SimWorld>& world,
+inline processing::PatternDescriptor ScanInto(const SimRigOptions& options,
+                                              const std::shared_ptr<SimWorld>& world,
                                               const std::filesystem::path& out) {
   SimDeviceOptions device{"sim", SmallRigPath(), "TEST", {}};
   SimCamera camera(world, device);
@@ -52,7 +57,8 @@ inline processing::PatternDescriptor ScanInto(const SimRigOptions& options, cons
   auto [sequence, descriptor] = Patterns(options);
   auto writer = RecordingWriter::Create(out, StartDoc{});
   EXPECT_TRUE(writer) << writer.error().message();
-  auto status = RunScan(options.scan, {camera, projector, arm}, sequence, descriptor.ToJson(), *writer);
+  auto status =
+      RunScan(options.scan, {camera, projector, arm}, sequence, descriptor.ToJson(), *writer);
   EXPECT_TRUE(status) << status.error().message();
   EXPECT_TRUE(writer->Stop(ExitStatus::kSuccess));
   return descriptor;
@@ -61,7 +67,8 @@ inline processing::PatternDescriptor ScanInto(const SimRigOptions& options, cons
 // Runs the calibration scan of `options` (its board poses, its calibration_scan options) on
 // simulated devices over `world` into a new recording at `out`; the world's targets are left
 // as they were.
-inline void CalibrationScanInto(const SimRigOptions& options, const std::shared_ptr<SimWorld>& world,
+inline void CalibrationScanInto(const SimRigOptions& options,
+                                const std::shared_ptr<SimWorld>& world,
                                 const std::filesystem::path& out) {
   SimDeviceOptions device{"sim", SmallRigPath(), "TEST", {}};
   SimCamera camera(world, device);
@@ -72,10 +79,13 @@ inline void CalibrationScanInto(const SimRigOptions& options, const std::shared_
   EXPECT_TRUE(writer) << writer.error().message();
   const auto poses = options.BoardPoses();
   const TargetState before = world->renderer().targets();
-  auto status = RunCalibrationScan(options.calibration_scan, {camera, projector, arm}, sequence, descriptor.ToJson(),
-                                   options.targets.board.Describe(), int(poses.size()),
-                                   [&](int k) { return world->SetTargets(TargetState{poses[size_t(k)], false, false}); },
-                                   *writer);
+  auto status = RunCalibrationScan(
+      options.calibration_scan, {camera, projector, arm}, sequence, descriptor.ToJson(),
+      options.targets.board.Describe(), int(poses.size()),
+      [&](int k) {
+        return world->SetTargets(TargetState{poses[size_t(k)], false, false});
+      },
+      *writer);
   EXPECT_TRUE(status) << status.error().message();
   EXPECT_TRUE(writer->Stop(ExitStatus::kSuccess));
   EXPECT_TRUE(world->SetTargets(before));
@@ -97,7 +107,8 @@ inline MapScore ScoreMap(const processing::Map3D& map, const processing::Project
   double squares = 0;
   for (int y = 0; y < truth.surface.height(); ++y)
     for (int x = 0; x < truth.surface.width(); ++x) {
-      if (truth.surface(x, y) != uint8_t(SurfaceCode::kCanvas) || !truth.projector_lit(x, y)) continue;
+      if (truth.surface(x, y) != uint8_t(SurfaceCode::kCanvas) || !truth.projector_lit(x, y))
+        continue;
       ++s.canvas;
       if (!map.valid(x, y)) {
         for (int b = 0; b < 8; ++b) s.refused[b] += (pc.flags(x, y) >> b) & 1;
@@ -105,7 +116,8 @@ inline MapScore ScoreMap(const processing::Map3D& map, const processing::Project
       }
       ++s.valid;
       double e2 = 0;
-      for (int c = 0; c < 3; ++c) e2 += std::pow(1000.0 * (map.xyz(x, y, c) - truth.xyz(x, y, c)), 2);
+      for (int c = 0; c < 3; ++c)
+        e2 += std::pow(1000.0 * (map.xyz(x, y, c) - truth.xyz(x, y, c)), 2);
       squares += e2;
       errors_um.push_back(std::sqrt(e2));
     }

@@ -2,10 +2,9 @@
 // an image with sub-pixel corners.
 #pragma once
 
+#include <Eigen/Core>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "toile/core/config.h"
 #include "toile/core/error.h"
@@ -62,12 +61,14 @@ struct DetectionOptions {
 
 // The board in a grey image (any depth; scaled to 8 bits for the marker detection, the corners
 // refined on the full-depth image). kNotFound when fewer than min_corners corners are found.
-Result<BoardObservation> DetectBoard(const AnyImage& image, const BoardSpec& board, const DetectionOptions& options);
+Result<BoardObservation> DetectBoard(const AnyImage& image, const BoardSpec& board,
+                                     const DetectionOptions& options);
 
 }  // namespace toile::calibration
 
 template <>
 struct toile::EnumNames<toile::calibration::BoardKind> {
   static constexpr std::pair<toile::calibration::BoardKind, std::string_view> kValues[] = {
-      {toile::calibration::BoardKind::kCheckerboard, "checkerboard"}, {toile::calibration::BoardKind::kCharuco, "charuco"}};
+      {toile::calibration::BoardKind::kCheckerboard, "checkerboard"},
+      {toile::calibration::BoardKind::kCharuco, "charuco"}};
 };

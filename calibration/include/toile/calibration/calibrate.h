@@ -37,13 +37,16 @@ struct CalibrationOptions {
   DetectionOptions detection;
   DistortionModel camera_distortion;
   DistortionModel projector_distortion;
-  int min_views = 4;                 // fewer usable board poses: an error
-  double min_tilt_spread_deg = 10;   // the board's planes must differ by this much between some poses
-  double max_view_rms_px = 0.5;      // a view that fits worse (and worse than 3 x the median) is rejected
-  int homography_window_px = 12;     // half-size of the window of decoded pixels around a corner
-  int min_homography_points = 40;    // fewer valid decoded pixels there: the corner is dropped
+  int min_views = 4;  // fewer usable board poses: an error
+  double min_tilt_spread_deg =
+      10;  // the board's planes must differ by this much between some poses
+  double max_view_rms_px =
+      0.5;  // a view that fits worse (and worse than 3 x the median) is rejected
+  int homography_window_px = 12;   // half-size of the window of decoded pixels around a corner
+  int min_homography_points = 40;  // fewer valid decoded pixels there: the corner is dropped
   double max_homography_residual_px = 0.3;  // projector pixels: decoded points beyond are outliers
-  int dense_points_per_view = 8000;  // decoded board pixels in the joint refinement (0: the corners alone)
+  int dense_points_per_view =
+      8000;  // decoded board pixels in the joint refinement (0: the corners alone)
 
   template <typename V>
   void Fields(V& v) {
@@ -64,7 +67,7 @@ struct CalibrationOptions {
 // One board pose of a calibration capture.
 struct BoardView {
   int pose = 0;
-  AnyImage white;                                      // the board under the projector's white
+  AnyImage white;                                           // the board under the projector's white
   std::optional<processing::ProjectorCoordinates> decoded;  // the structured light, when captured
 };
 
@@ -79,29 +82,34 @@ struct CalibrationCapture {
 // the longest exposure that does not saturate) and, with `decode`, the decoded structured light.
 // Errors name the recording and what is missing.
 // `progress(done, total)` is called per board pose.
-Result<CalibrationCapture> ReadCalibrationCapture(const Recording& recording, bool decode,
-                                                  const processing::DecodeOptions& decode_options = {},
-                                                  const std::function<void(int, int)>& progress = {});
+Result<CalibrationCapture> ReadCalibrationCapture(
+    const Recording& recording, bool decode, const processing::DecodeOptions& decode_options = {},
+    const std::function<void(int, int)>& progress = {});
 
 // The corners of one view in projector pixels: for each camera corner, the homography from
 // camera to projector pixels fitted (robustly) to the valid decoded pixels of a window around
 // it, evaluated at the corner. Corners without enough valid decoded pixels are dropped.
-BoardObservation ProjectorCorners(const BoardObservation& camera, const processing::ProjectorCoordinates& decoded,
+BoardObservation ProjectorCorners(const BoardObservation& camera,
+                                  const processing::ProjectorCoordinates& decoded,
                                   const CalibrationOptions& options);
 
 struct CalibrationResult {
   RigCalibration calibration;  // with its per-view residuals
-  std::vector<std::optional<Rigid3<frame::Camera, frame::Board>>> camera_from_board;  // per view; nullopt: rejected
+  std::vector<std::optional<Rigid3<frame::Camera, frame::Board>>>
+      camera_from_board;  // per view; nullopt: rejected
 };
 
 // The camera alone, from the white frames.
-Result<CalibrationResult> CalibrateCamera(const CalibrationCapture& capture, const CalibrationOptions& options);
+Result<CalibrationResult> CalibrateCamera(const CalibrationCapture& capture,
+                                          const CalibrationOptions& options);
 // The camera and the projector, jointly; needs the decoded structured light of every view.
-Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& capture, const CalibrationOptions& options);
+Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& capture,
+                                                      const CalibrationOptions& options);
 
 // Per board pose, `corners_poseKK.png`: the white frame with the corners found (green) and
 // where the calibration puts them (red), or why the pose was rejected.
-Status WriteCalibrationFigures(const std::filesystem::path& directory, const CalibrationCapture& capture,
-                               const CalibrationResult& result, const CalibrationOptions& options);
+Status WriteCalibrationFigures(const std::filesystem::path& directory,
+                               const CalibrationCapture& capture, const CalibrationResult& result,
+                               const CalibrationOptions& options);
 
 }  // namespace toile::calibration

@@ -12,12 +12,13 @@
 namespace toile::calibration {
 
 struct LocaliseOptions {
-  int ransac_points = 5000;          // correspondences drawn for RANSAC (all of them for the refinement)
+  int ransac_points = 5000;  // correspondences drawn for RANSAC (all of them for the refinement)
   int ransac_iterations = 500;
   double ransac_threshold_px = 2.0;  // reprojection error of an inlier
   double huber_px = 0.5;             // the refinement's robust loss
-  double max_step_mm = 1.0;          // map points further apart at one projector position: an occlusion edge, no match
-  int min_inliers = 200;             // fewer: the pose is not trusted (an error)
+  double max_step_mm =
+      1.0;  // map points further apart at one projector position: an occlusion edge, no match
+  int min_inliers = 200;  // fewer: the pose is not trusted (an error)
 
   template <typename V>
   void Fields(V& v) {
@@ -32,15 +33,17 @@ struct LocaliseOptions {
 };
 
 struct Localisation {
-  Rigid3<frame::View, frame::Camera> view_from_camera;  // the new viewpoint, from the geometry scan's camera
-  size_t correspondences = 0;   // decoded view pixels matched to a map point
-  size_t inliers = 0;           // of them, within ransac_threshold_px after the refinement
-  double rms_px = 0;            // reprojection RMS of the inliers
+  Rigid3<frame::View, frame::Camera>
+      view_from_camera;        // the new viewpoint, from the geometry scan's camera
+  size_t correspondences = 0;  // decoded view pixels matched to a map point
+  size_t inliers = 0;          // of them, within ransac_threshold_px after the refinement
+  double rms_px = 0;           // reprojection RMS of the inliers
 };
 
 // `map` is the geometry scan's 3D map (camera frame), `view` the codes decoded at the new
 // viewpoint, `calibration` the rig's (with its projector; the same camera at both viewpoints).
-Result<Localisation> Localise(const processing::Map3D& map, const processing::ProjectorCoordinates& view,
+Result<Localisation> Localise(const processing::Map3D& map,
+                              const processing::ProjectorCoordinates& view,
                               const RigCalibration& calibration, const LocaliseOptions& options);
 
 }  // namespace toile::calibration

@@ -18,12 +18,12 @@ inline constexpr int kCalibrationFormatVersion = 1;
 // How one board pose of the calibration fitted.
 struct CalibrationView {
   int pose = 0;
-  int corners = 0;                 // corners found in the camera image
-  int projector_corners = 0;       // of them, located in projector pixels
-  double camera_rms_px = -1;       // -1: not fitted
+  int corners = 0;            // corners found in the camera image
+  int projector_corners = 0;  // of them, located in projector pixels
+  double camera_rms_px = -1;  // -1: not fitted
   double projector_rms_px = -1;
   std::vector<CalibrationView> views;  // the board poses it was fitted on (empty for truth)
-  std::string rejected;            // why the view was left out; empty when used
+  std::string rejected;                // why the view was left out; empty when used
 };
 
 struct RigCalibration {

@@ -4,18 +4,17 @@
 // Rigid3<Camera, World>. Mixing frames is a compile error, not a silent bug.
 #pragma once
 
-#include <cmath>
-#include <string_view>
-
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <cmath>
+#include <string_view>
 
 namespace toile {
 
 // The frames of the rig. Each is an empty tag with its name for logs and files.
 namespace frame {
-#define TOILE_DEFINE_FRAME(Name, text) \
-  struct Name {                        \
+#define TOILE_DEFINE_FRAME(Name, text)              \
+  struct Name {                                     \
     static constexpr std::string_view kName = text; \
   }
 TOILE_DEFINE_FRAME(World, "world");          // the rig's fixed reference (the canvas table)
@@ -26,7 +25,7 @@ TOILE_DEFINE_FRAME(Arm, "arm");              // the light arm's pivot frame
 TOILE_DEFINE_FRAME(Canvas, "canvas");        // u, v on the canvas plane, z = height (mm)
 TOILE_DEFINE_FRAME(Board, "board");          // a calibration board
 TOILE_DEFINE_FRAME(Tangent, "tangent");      // a texel's shading frame: z along the normal
-TOILE_DEFINE_FRAME(View, "view");            // the camera moved to another viewpoint (OpenCV axes, mm)
+TOILE_DEFINE_FRAME(View, "view");  // the camera moved to another viewpoint (OpenCV axes, mm)
 #undef TOILE_DEFINE_FRAME
 }  // namespace frame
 
@@ -58,21 +57,37 @@ struct Vector3 {
 };
 
 template <typename F>
-Vector3<F> operator-(const Point3<F>& a, const Point3<F>& b) { return Vector3<F>(a.xyz - b.xyz); }
+Vector3<F> operator-(const Point3<F>& a, const Point3<F>& b) {
+  return Vector3<F>(a.xyz - b.xyz);
+}
 template <typename F>
-Point3<F> operator+(const Point3<F>& p, const Vector3<F>& v) { return Point3<F>(p.xyz + v.xyz); }
+Point3<F> operator+(const Point3<F>& p, const Vector3<F>& v) {
+  return Point3<F>(p.xyz + v.xyz);
+}
 template <typename F>
-Point3<F> operator-(const Point3<F>& p, const Vector3<F>& v) { return Point3<F>(p.xyz - v.xyz); }
+Point3<F> operator-(const Point3<F>& p, const Vector3<F>& v) {
+  return Point3<F>(p.xyz - v.xyz);
+}
 template <typename F>
-Vector3<F> operator+(const Vector3<F>& a, const Vector3<F>& b) { return Vector3<F>(a.xyz + b.xyz); }
+Vector3<F> operator+(const Vector3<F>& a, const Vector3<F>& b) {
+  return Vector3<F>(a.xyz + b.xyz);
+}
 template <typename F>
-Vector3<F> operator*(double s, const Vector3<F>& v) { return Vector3<F>(s * v.xyz); }
+Vector3<F> operator*(double s, const Vector3<F>& v) {
+  return Vector3<F>(s * v.xyz);
+}
 template <typename F>
-double Dot(const Vector3<F>& a, const Vector3<F>& b) { return a.xyz.dot(b.xyz); }
+double Dot(const Vector3<F>& a, const Vector3<F>& b) {
+  return a.xyz.dot(b.xyz);
+}
 template <typename F>
-Vector3<F> Cross(const Vector3<F>& a, const Vector3<F>& b) { return Vector3<F>(a.xyz.cross(b.xyz)); }
+Vector3<F> Cross(const Vector3<F>& a, const Vector3<F>& b) {
+  return Vector3<F>(a.xyz.cross(b.xyz));
+}
 template <typename F>
-double Distance(const Point3<F>& a, const Point3<F>& b) { return (a.xyz - b.xyz).norm(); }
+double Distance(const Point3<F>& a, const Point3<F>& b) {
+  return (a.xyz - b.xyz).norm();
+}
 
 // A ray in frame F: origin + t * direction, direction of unit length.
 template <typename F>
@@ -97,12 +112,14 @@ class Rigid3 {
   // cv::solvePnP/cv::calibrateCamera return them for To_from_From.
   static Rigid3 FromRodrigues(const Eigen::Vector3d& rvec, const Eigen::Vector3d& tvec) {
     const double angle = rvec.norm();
-    Eigen::Quaterniond q = angle < 1e-300 ? Eigen::Quaterniond::Identity()
-                                          : Eigen::Quaterniond(Eigen::AngleAxisd(angle, rvec / angle));
+    Eigen::Quaterniond q = angle < 1e-300
+                               ? Eigen::Quaterniond::Identity()
+                               : Eigen::Quaterniond(Eigen::AngleAxisd(angle, rvec / angle));
     return Rigid3(q, tvec);
   }
   static Rigid3 FromMatrix(const Eigen::Matrix4d& m) {
-    return Rigid3(Eigen::Matrix3d(m.topLeftCorner<3, 3>()), Eigen::Vector3d(m.topRightCorner<3, 1>()));
+    return Rigid3(Eigen::Matrix3d(m.topLeftCorner<3, 3>()),
+                  Eigen::Vector3d(m.topRightCorner<3, 1>()));
   }
 
   const Eigen::Quaterniond& rotation() const { return rotation_; }
@@ -119,7 +136,9 @@ class Rigid3 {
     return m;
   }
 
-  Point3<To> operator*(const Point3<From>& p) const { return Point3<To>(rotation_ * p.xyz + translation_); }
+  Point3<To> operator*(const Point3<From>& p) const {
+    return Point3<To>(rotation_ * p.xyz + translation_);
+  }
   Vector3<To> operator*(const Vector3<From>& v) const { return Vector3<To>(rotation_ * v.xyz); }
   Ray3<To> operator*(const Ray3<From>& r) const { return {*this * r.origin, *this * r.direction}; }
 

@@ -41,7 +41,7 @@ struct IntrinsicsOptions {
   int width = 1280;
   int height = 1024;
   double fx = 4450, fy = 4450;
-  std::optional<double> cx, cy;  // default: the image centre
+  std::optional<double> cx, cy;                     // default: the image centre
   std::array<double, 5> distortion{0, 0, 0, 0, 0};  // k1, k2, p1, p2, k3
 
   template <typename V>
@@ -60,14 +60,14 @@ struct IntrinsicsOptions {
 
 // The sensor: photons to electrons to digital numbers.
 struct SensorOptions {
-  int bit_depth = 12;                 // 8, 10, 12, 14 or 16
-  double full_well_e = 20000;         // electrons at saturation
-  double read_noise_e = 3;            // RMS electrons
-  double dark_level_dn = 64;          // black offset in DN
+  int bit_depth = 12;                       // 8, 10, 12, 14 or 16
+  double full_well_e = 20000;               // electrons at saturation
+  double read_noise_e = 3;                  // RMS electrons
+  double dark_level_dn = 64;                // black offset in DN
   double electrons_per_radiance_us = 0.08;  // sensitivity: e- per (W m^-2 sr^-1) per microsecond
-  double gamma = 1.0;                 // 1: raw linear; 2.2: a UVC-like camera's encoded output
+  double gamma = 1.0;  // 1: raw linear; 2.2: a UVC-like camera's encoded output
   bool noise = true;
-  bool color = true;                  // RGB frames (a colour camera) or mono
+  bool color = true;  // RGB frames (a colour camera) or mono
 
   template <typename V>
   void Fields(V& v) {
@@ -90,7 +90,7 @@ struct SimCameraOptions {
   IntrinsicsOptions intrinsics;
   LookAtPose pose{{0, 0, 470}, {0, 0, 0}, {0, 1, 0}, 0};
   SensorOptions sensor;
-  int samples_per_pixel = 4;  // stratified: 1, 4, 9, 16 ...
+  int samples_per_pixel = 4;     // stratified: 1, 4, 9, 16 ...
   double frame_interval_ms = 0;  // minimum time between frames (0: as fast as rendering)
 
   template <typename V>
@@ -107,7 +107,7 @@ struct SimCameraOptions {
 struct SimProjectorOptions {
   IntrinsicsOptions intrinsics{1280, 800, 2600, 2600, std::nullopt, std::nullopt, {0, 0, 0, 0, 0}};
   LookAtPose pose{{160, 0, 430}, {0, 0, 0}, {0, 1, 0}, 0};
-  double intensity_w_sr = 5;  // radiant intensity of a full-white pixel, on axis
+  double intensity_w_sr = 5;   // radiant intensity of a full-white pixel, on axis
   double black_level = 0.002;  // light leaking through black pixels, as a fraction of white
   double gamma = 1.0;          // pattern value -> emitted light
   double blur_px = 0.3;        // defocus, Gaussian sigma in projector pixels (0: sharp)
@@ -125,12 +125,13 @@ struct SimProjectorOptions {
 };
 
 // The light arm: a lamp on a radius about a pivot; commanded azimuth/elevation move it over the
-// hemisphere. The model the calibration recovers: rig_from_arm, radius, offsets, scale, lamp offset.
+// hemisphere. The model the calibration recovers: rig_from_arm, radius, offsets, scale, lamp
+// offset.
 struct SimArmOptions {
   std::array<double, 3> pivot_mm{0, 0, 0};        // rig_from_arm translation
   std::array<double, 3> pivot_rotation{0, 0, 0};  // rig_from_arm rotation vector (rad)
   double radius_mm = 400;
-  double azimuth_offset_deg = 0;    // true = scale * commanded + offset
+  double azimuth_offset_deg = 0;  // true = scale * commanded + offset
   double elevation_offset_deg = 0;
   double azimuth_scale = 1;
   double elevation_scale = 1;
@@ -189,7 +190,7 @@ struct BoardOptions {
   int squares_x = 9;
   int squares_y = 7;
   double square_mm = 10;
-  double marker_mm = 7;   // ChArUco only
+  double marker_mm = 7;  // ChArUco only
   std::string dictionary = "DICT_5X5_100";
   double black_albedo = 0.04;
   double white_albedo = 0.85;
@@ -223,8 +224,9 @@ struct RigidPoseOptions {
   Status Validate() const { return Ok(); }
   template <typename F>
   Rigid3<frame::Rig, F> RigFrom() const {
-    return Rigid3<frame::Rig, F>::FromRodrigues({rotation[0], rotation[1], rotation[2]},
-                                                {translation_mm[0], translation_mm[1], translation_mm[2]});
+    return Rigid3<frame::Rig, F>::FromRodrigues(
+        {rotation[0], rotation[1], rotation[2]},
+        {translation_mm[0], translation_mm[1], translation_mm[2]});
   }
 };
 
@@ -259,7 +261,7 @@ struct SimRigOptions {
   SimProjectorOptions projector;
   SimArmOptions arm;
   TargetsOptions targets;
-  ScanOptions scan;  // the standard captures of `toile sim scan`
+  ScanOptions scan;                         // the standard captures of `toile sim scan`
   CalibrationScanOptions calibration_scan;  // `toile sim scan --plan calibration`
 
   template <typename V>
@@ -291,5 +293,6 @@ Result<SimRigOptions> LoadSimRig(const std::filesystem::path& path);
 template <>
 struct toile::EnumNames<toile::sim::BoardType> {
   static constexpr std::pair<toile::sim::BoardType, std::string_view> kValues[] = {
-      {toile::sim::BoardType::kCheckerboard, "checkerboard"}, {toile::sim::BoardType::kCharuco, "charuco"}};
+      {toile::sim::BoardType::kCheckerboard, "checkerboard"},
+      {toile::sim::BoardType::kCharuco, "charuco"}};
 };

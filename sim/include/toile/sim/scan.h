@@ -6,11 +6,10 @@
 #pragma once
 
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <stop_token>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "toile/core/recording.h"
 #include "toile/drivers/camera.h"
@@ -39,11 +38,12 @@ struct ScanOptions {
   std::vector<double> geometry_exposures_us{6000, 36000};
   std::vector<double> reflectance_exposures_us{3000, 20000};
   // 64 lamp positions from 10 to 80 degrees of elevation.
-  std::vector<HemisphereRing> rings{{10, 12, 0}, {22, 12, 15}, {35, 12, 0}, {48, 10, 18}, {60, 8, 0}, {72, 6, 30}, {80, 4, 45}};
+  std::vector<HemisphereRing> rings{{10, 12, 0}, {22, 12, 15}, {35, 12, 0}, {48, 10, 18},
+                                    {60, 8, 0},  {72, 6, 30},  {80, 4, 45}};
   double lamp_intensity = 1.0;
   double gain_db = 0;
   drivers::PixelFormat pixel_format = drivers::PixelFormat::kBayerRG12;
-  int phase_steps = 8;       // the structured-light sequence (see processing/structured_light)
+  int phase_steps = 8;  // the structured-light sequence (see processing/structured_light)
   int phase_period_px = 8;
   double capture_timeout_ms = 20000;
   double move_timeout_ms = 30000;
@@ -82,9 +82,11 @@ struct ScanDevices {
 
 // Runs the scan into `writer`. `patterns` is the structured-light sequence and `pattern_descriptor`
 // its description (stored with the geometry stream).
-Status RunScan(const ScanOptions& options, ScanDevices devices, const drivers::PatternSequence& patterns,
-               const nlohmann::json& pattern_descriptor, RecordingWriter& writer,
-               const std::function<void(const ScanProgress&)>& progress = {}, std::stop_token stop = {});
+Status RunScan(const ScanOptions& options, ScanDevices devices,
+               const drivers::PatternSequence& patterns, const nlohmann::json& pattern_descriptor,
+               RecordingWriter& writer,
+               const std::function<void(const ScanProgress&)>& progress = {},
+               std::stop_token stop = {});
 
 // The calibration capture: for each board pose, the board under every structured-light
 // pattern (the white one among them) at each exposure, lamp off. Stream "calibration", steps
@@ -94,7 +96,7 @@ Status RunScan(const ScanOptions& options, ScanDevices devices, const drivers::P
 // returns once it is still (the operator on a real rig, the simulated world here); a pose whose
 // steps are all recorded is skipped, so an interrupted scan resumes.
 struct CalibrationScanOptions {
-  std::vector<double> exposures_us{36000};
+  std::vector<double> exposures_us{20000};
   double gain_db = 0;
   drivers::PixelFormat pixel_format = drivers::PixelFormat::kBayerRG12;
   double capture_timeout_ms = 20000;
@@ -111,9 +113,12 @@ struct CalibrationScanOptions {
   Status Validate() const;
 };
 
-Status RunCalibrationScan(const CalibrationScanOptions& options, ScanDevices devices, const drivers::PatternSequence& patterns,
-                          const nlohmann::json& pattern_descriptor, const nlohmann::json& board, int poses,
-                          const std::function<Status(int)>& place_board, RecordingWriter& writer,
-                          const std::function<void(const ScanProgress&)>& progress = {}, std::stop_token stop = {});
+Status RunCalibrationScan(const CalibrationScanOptions& options, ScanDevices devices,
+                          const drivers::PatternSequence& patterns,
+                          const nlohmann::json& pattern_descriptor, const nlohmann::json& board,
+                          int poses, const std::function<Status(int)>& place_board,
+                          RecordingWriter& writer,
+                          const std::function<void(const ScanProgress&)>& progress = {},
+                          std::stop_token stop = {});
 
 }  // namespace toile::sim

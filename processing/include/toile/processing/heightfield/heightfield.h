@@ -24,10 +24,11 @@ struct CanvasOptions {
   // from the grown region.
   double max_relief_mm = 5.0;
   double max_wall_slope = 0.08;  // mm per pixel, on both sides: a slope
-  double edge_rise_mm = 0.02;    // a pixel beside a wall's foot this far above the canvas behind it is the wall's
-  int erosion_px = 0;            // the mask's edge pixels removed after growing
+  double edge_rise_mm =
+      0.02;  // a pixel beside a wall's foot this far above the canvas behind it is the wall's
+  int erosion_px = 0;                 // the mask's edge pixels removed after growing
   double min_canvas_fraction = 0.02;  // of the map's valid points: a smaller region is no canvas
-  double pitch_mm = 0;           // the heightfield's grid; 0: the map's own (median neighbour spacing)
+  double pitch_mm = 0;  // the heightfield's grid; 0: the map's own (median neighbour spacing)
   // The canvas plane is refitted on the points within this band of the commonest height (the
   // bare or thinly painted canvas), so that impasto does not tilt it.
   double base_band_mm = 0.1;
@@ -56,10 +57,10 @@ struct Heightfield {
   double pitch_mm = 0;
   double origin_u_mm = 0, origin_v_mm = 0;
   Rigid3<frame::Canvas, frame::Camera> canvas_from_camera;
-  Image<float> height;       // NaN where invalid
-  Image<uint8_t> valid;      // 255 where a canvas point covers the texel
-  Image<float> normal;       // 3 channels, unit, nz > 0
-  float max_height_mm = 0;   // of the valid texels
+  Image<float> height;      // NaN where invalid
+  Image<uint8_t> valid;     // 255 where a canvas point covers the texel
+  Image<float> normal;      // 3 channels, unit, nz > 0
+  float max_height_mm = 0;  // of the valid texels
 
   int width() const { return height.width(); }
   int height_texels() const { return height.height(); }
@@ -71,10 +72,10 @@ struct Heightfield {
 };
 
 struct CanvasExtraction {
-  Image<uint8_t> mask;       // camera grid: 255 on the canvas
+  Image<uint8_t> mask;         // camera grid: 255 on the canvas
   Image<float> first_heights;  // camera grid: heights in the first PCA frame (NaN invalid)
-  Image<float> gradient;     // camera grid: Sobel magnitude of those heights, mm per pixel
-  Eigen::Vector2i seed;      // where the growing started
+  Image<float> gradient;       // camera grid: Sobel magnitude of those heights, mm per pixel
+  Eigen::Vector2i seed;        // where the growing started
   Heightfield heightfield;
 };
 

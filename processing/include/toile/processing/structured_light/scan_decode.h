@@ -38,9 +38,9 @@ Result<GeometryDecode> DecodeGeometryScan(const Recording& recording, const Deco
                                           const std::function<void(int, int)>& progress = {});
 // The same for the events of `stream` that `select` keeps (all when empty): e.g. the
 // calibration stream's frames of one board pose.
-Result<GeometryDecode> DecodeStructuredLightStream(const Recording& recording, std::string_view stream,
-                                                   const std::function<bool(const EventDoc&)>& select,
-                                                   const DecodeOptions& options,
-                                                   const std::function<void(int, int)>& progress = {});
+Result<GeometryDecode> DecodeStructuredLightStream(
+    const Recording& recording, std::string_view stream,
+    const std::function<bool(const EventDoc&)>& select, const DecodeOptions& options,
+    const std::function<void(int, int)>& progress = {});
 
 }  // namespace toile::processing
