@@ -11,23 +11,6 @@
 namespace toile::calibration {
 namespace {
 
-Result<cv::Ptr<cv::aruco::Dictionary>> Dictionary(const std::string& name) {
-  static const std::map<std::string, cv::aruco::PREDEFINED_DICTIONARY_NAME> kNames = {
-      {"DICT_4X4_50", cv::aruco::DICT_4X4_50},   {"DICT_4X4_100", cv::aruco::DICT_4X4_100},
-      {"DICT_4X4_250", cv::aruco::DICT_4X4_250}, {"DICT_5X5_50", cv::aruco::DICT_5X5_50},
-      {"DICT_5X5_100", cv::aruco::DICT_5X5_100}, {"DICT_5X5_250", cv::aruco::DICT_5X5_250},
-      {"DICT_6X6_50", cv::aruco::DICT_6X6_50},   {"DICT_6X6_100", cv::aruco::DICT_6X6_100},
-      {"DICT_6X6_250", cv::aruco::DICT_6X6_250}, {"DICT_7X7_100", cv::aruco::DICT_7X7_100}};
-  const auto it = kNames.find(name);
-  if (it == kNames.end()) {
-    std::string known;
-    for (const auto& [k, _] : kNames) known += (known.empty() ? "" : ", ") + k;
-    return MakeError(ErrorCode::kInvalidArgument, "board dictionary '{}' is not one of {}", name,
-                     known);
-  }
-  return cv::aruco::getPredefinedDictionary(it->second);
-}
-
 // The image as one float channel (the mean of its channels), and as 8 bits stretched between
 // its 1st and 99.5th percentiles for the detectors.
 std::pair<cv::Mat, cv::Mat> GreyImages(const AnyImage& image) {
@@ -52,24 +35,6 @@ std::pair<cv::Mat, cv::Mat> GreyImages(const AnyImage& image) {
 
 }  // namespace
 
-Status BoardSpec::Validate() const {
-  Check check;
-  check.InRange("squares_x", squares_x, 3, 1000)
-      .InRange("squares_y", squares_y, 3, 1000)
-      .Positive("square_mm", square_mm);
-  if (type == BoardKind::kCharuco) {
-    check.Positive("marker_mm", marker_mm)
-        .That(marker_mm < square_mm, "marker_mm", "must be smaller than square_mm");
-    if (auto d = Dictionary(dictionary); !d) check.That(false, "dictionary", d.error().message());
-  }
-  return check.Done();
-}
-
-Eigen::Vector3d BoardSpec::Corner(int id) const {
-  const int per_row = squares_x - 1;
-  return {(id % per_row + 1) * square_mm, (id / per_row + 1) * square_mm, 0};
-}
-
 Status DetectionOptions::Validate() const {
   return Check()
       .AtLeast("min_corners", min_corners, 4)
@@ -89,7 +54,8 @@ Result<BoardObservation> DetectBoard(const AnyImage& image, const BoardSpec& boa
   std::vector<cv::Point2f> corners;
   std::vector<int> ids;
   if (board.type == BoardKind::kCharuco) {
-    TOILE_ASSIGN_OR_RETURN(auto dictionary, Dictionary(board.dictionary));
+    TOILE_ASSIGN_OR_RETURN(const int dictionary_id, ArucoDictionary(board.dictionary));
+    const auto dictionary = cv::aruco::getPredefinedDictionary(dictionary_id);
     auto charuco =
         cv::aruco::CharucoBoard::create(board.squares_x, board.squares_y, float(board.square_mm),
                                         float(board.marker_mm), dictionary);

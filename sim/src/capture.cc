@@ -27,46 +27,33 @@ constexpr float kRayEpsilonMm = 1e-3f;
 
 enum class Surface { kPainting, kWall, kBoard, kSphere, kWhiteTarget };
 
-Result<cv::Ptr<cv::aruco::Dictionary>> DictionaryByName(const std::string& name) {
-  static const std::map<std::string, cv::aruco::PREDEFINED_DICTIONARY_NAME> kNames = {
-      {"DICT_4X4_50", cv::aruco::DICT_4X4_50},   {"DICT_4X4_100", cv::aruco::DICT_4X4_100},
-      {"DICT_4X4_250", cv::aruco::DICT_4X4_250}, {"DICT_5X5_50", cv::aruco::DICT_5X5_50},
-      {"DICT_5X5_100", cv::aruco::DICT_5X5_100}, {"DICT_5X5_250", cv::aruco::DICT_5X5_250},
-      {"DICT_6X6_50", cv::aruco::DICT_6X6_50},   {"DICT_6X6_100", cv::aruco::DICT_6X6_100},
-      {"DICT_6X6_250", cv::aruco::DICT_6X6_250}, {"DICT_7X7_100", cv::aruco::DICT_7X7_100}};
-  auto it = kNames.find(name);
-  if (it == kNames.end()) {
-    std::string known;
-    for (const auto& [n, v] : kNames) known += (known.empty() ? "" : ", ") + n;
-    return MakeError(ErrorCode::kInvalidArgument, "targets.board.dictionary = '{}': not one of {}", name, known);
-  }
-  return cv::aruco::getPredefinedDictionary(it->second);
-}
-
 // The board's albedo texture at 20 texels per mm... bounded to 4096 on a side.
 Result<Image<float>> MakeBoardTexture(const BoardOptions& board) {
-  const double width_mm = board.squares_x * board.square_mm, height_mm = board.squares_y * board.square_mm;
+  const double width_mm = board.width_mm(), height_mm = board.height_mm();
   const double texels_per_mm = std::min(20.0, 4096.0 / std::max(width_mm, height_mm));
   const int w = std::max(16, int(std::lround(width_mm * texels_per_mm)));
   const int h = std::max(16, int(std::lround(height_mm * texels_per_mm)));
   cv::Mat drawn;
-  if (board.type == BoardType::kCharuco) {
-    TOILE_ASSIGN_OR_RETURN(auto dictionary, DictionaryByName(board.dictionary));
-    auto charuco = cv::aruco::CharucoBoard::create(board.squares_x, board.squares_y, float(board.square_mm),
-                                                   float(board.marker_mm), dictionary);
+  if (board.type == BoardKind::kCharuco) {
+    TOILE_ASSIGN_OR_RETURN(const int dictionary, ArucoDictionary(board.dictionary));
+    auto charuco = cv::aruco::CharucoBoard::create(board.squares_x, board.squares_y,
+                                                   float(board.square_mm), float(board.marker_mm),
+                                                   cv::aruco::getPredefinedDictionary(dictionary));
     charuco->draw(cv::Size(w, h), drawn, 0, 1);
   } else {
     drawn = cv::Mat(h, w, CV_8U);
     for (int y = 0; y < h; ++y)
       for (int x = 0; x < w; ++x) {
-        const int sx = int(x / double(w) * board.squares_x), sy = int(y / double(h) * board.squares_y);
+        const int sx = int(x / double(w) * board.squares_x),
+                  sy = int(y / double(h) * board.squares_y);
         drawn.at<uint8_t>(y, x) = ((sx + sy) % 2 == 0) ? 0 : 255;
       }
   }
   Image<float> texture(drawn.cols, drawn.rows, 1);
   for (int y = 0; y < drawn.rows; ++y)
     for (int x = 0; x < drawn.cols; ++x)
-      texture(x, y) = static_cast<float>(drawn.at<uint8_t>(y, x) > 127 ? board.white_albedo : board.black_albedo);
+      texture(x, y) = static_cast<float>(drawn.at<uint8_t>(y, x) > 127 ? board.white_albedo
+                                                                       : board.black_albedo);
   return texture;
 }
 
@@ -79,7 +66,8 @@ float BilinearSample(const Image<float>& image, double x, double y, int channel)
   const int x1 = std::min(x0 + 1, image.width() - 1), y1 = std::min(y0 + 1, image.height() - 1);
   const double fx = x - x0, fy = y - y0;
   const auto v = [&](int xx, int yy) { return double(image(xx, yy, channel)); };
-  return static_cast<float>((1 - fy) * ((1 - fx) * v(x0, y0) + fx * v(x1, y0)) + fy * ((1 - fx) * v(x0, y1) + fx * v(x1, y1)));
+  return static_cast<float>((1 - fy) * ((1 - fx) * v(x0, y0) + fx * v(x1, y0)) +
+                            fy * ((1 - fx) * v(x0, y1) + fx * v(x1, y1)));
 }
 
 }  // namespace
@@ -124,10 +112,12 @@ struct CaptureRenderer::Impl {
 
   unsigned AttachQuad(const std::array<Eigen::Vector3d, 4>& corners) {
     RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_QUAD);
-    auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), 4));
+    auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0,
+                                                          RTC_FORMAT_FLOAT3, 3 * sizeof(float), 4));
     for (int k = 0; k < 4; ++k)
       for (int c = 0; c < 3; ++c) v[3 * k + c] = static_cast<float>(corners[k][c]);
-    auto* index = static_cast<unsigned*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT4, 4 * sizeof(unsigned), 1));
+    auto* index = static_cast<unsigned*>(rtcSetNewGeometryBuffer(
+        geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT4, 4 * sizeof(unsigned), 1));
     for (unsigned k = 0; k < 4; ++k) index[k] = k;
     rtcCommitGeometry(geom);
     const unsigned id = rtcAttachGeometry(scene, geom);
@@ -144,15 +134,20 @@ struct CaptureRenderer::Impl {
     rtcCommitGeometry(geom);
   }
 
-  std::array<Eigen::Vector3d, 4> BoardCorners(const Rigid3<frame::Rig, frame::Board>& rig_from_board) const {
+  std::array<Eigen::Vector3d, 4> BoardCorners(
+      const Rigid3<frame::Rig, frame::Board>& rig_from_board) const {
     const double w = board_width_mm, h = board_height_mm;
-    return {(rig_from_board * Point3<frame::Board>(0, 0, 0)).xyz, (rig_from_board * Point3<frame::Board>(w, 0, 0)).xyz,
-            (rig_from_board * Point3<frame::Board>(w, h, 0)).xyz, (rig_from_board * Point3<frame::Board>(0, h, 0)).xyz};
+    return {(rig_from_board * Point3<frame::Board>(0, 0, 0)).xyz,
+            (rig_from_board * Point3<frame::Board>(w, 0, 0)).xyz,
+            (rig_from_board * Point3<frame::Board>(w, h, 0)).xyz,
+            (rig_from_board * Point3<frame::Board>(0, h, 0)).xyz};
   }
 
   Status Build() {
     device = rtcNewDevice("verbose=0");
-    if (!device) return MakeError(ErrorCode::kInternal, "Embree: rtcNewDevice failed (error {})", int(rtcGetDeviceError(nullptr)));
+    if (!device)
+      return MakeError(ErrorCode::kInternal, "Embree: rtcNewDevice failed (error {})",
+                       int(rtcGetDeviceError(nullptr)));
     scene = rtcNewScene(device);
     rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
     // Watertight: a ray through the shared diagonal or edge of two triangles must hit one of
@@ -164,12 +159,15 @@ struct CaptureRenderer::Impl {
     {
       RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_QUAD);
       const size_t count = size_t(p.width()) * p.height();
-      auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), count));
+      auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(
+          geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), count));
       const size_t cells = size_t(p.width() - 1) * (p.height() - 1);
-      auto* index = static_cast<unsigned*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT4, 4 * sizeof(unsigned), cells));
+      auto* index = static_cast<unsigned*>(rtcSetNewGeometryBuffer(
+          geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT4, 4 * sizeof(unsigned), cells));
       tbb::parallel_for(0, p.height(), [&](int j) {
         for (int i = 0; i < p.width(); ++i) {
-          const Point3<frame::Rig> q = rig_from_canvas * Point3<frame::Canvas>(p.X(i), p.Y(j), p.height_mm(i, j));
+          const Point3<frame::Rig> q =
+              rig_from_canvas * Point3<frame::Canvas>(p.X(i), p.Y(j), p.height_mm(i, j));
           float* out = v + 3 * (size_t(j) * p.width() + i);
           out[0] = float(q.x());
           out[1] = float(q.y());
@@ -191,15 +189,19 @@ struct CaptureRenderer::Impl {
     // The wall, far beyond the scene grid, just behind its margin.
     {
       const double z = -p.options.wall_depth_mm - 0.01, big = 5000;
-      auto corner = [&](double x, double y) { return (rig_from_canvas * Point3<frame::Canvas>(x, y, z)).xyz; };
-      wall_geom = AttachQuad({corner(-big, -big), corner(big, -big), corner(big, big), corner(-big, big)});
+      auto corner = [&](double x, double y) {
+        return (rig_from_canvas * Point3<frame::Canvas>(x, y, z)).xyz;
+      };
+      wall_geom =
+          AttachQuad({corner(-big, -big), corner(big, -big), corner(big, big), corner(-big, big)});
     }
     // Targets, disabled until placed.
     board_geom = AttachQuad(BoardCorners(Rigid3<frame::Rig, frame::Board>::Identity()));
     rtcDisableGeometry(rtcGetGeometry(scene, board_geom));
     {
       RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_SPHERE_POINT);
-      auto* s = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4, 4 * sizeof(float), 1));
+      auto* s = static_cast<float*>(rtcSetNewGeometryBuffer(
+          geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4, 4 * sizeof(float), 1));
       const auto& c = rig.targets.sphere_center_mm;
       s[0] = float(c[0]);
       s[1] = float(c[1]);
@@ -213,8 +215,9 @@ struct CaptureRenderer::Impl {
     {
       const auto& c = rig.targets.white_target_center_mm;
       const double h = rig.targets.white_target_size_mm / 2;
-      white_geom = AttachQuad({Eigen::Vector3d(c[0] - h, c[1] - h, c[2]), Eigen::Vector3d(c[0] + h, c[1] - h, c[2]),
-                               Eigen::Vector3d(c[0] + h, c[1] + h, c[2]), Eigen::Vector3d(c[0] - h, c[1] + h, c[2])});
+      white_geom = AttachQuad(
+          {Eigen::Vector3d(c[0] - h, c[1] - h, c[2]), Eigen::Vector3d(c[0] + h, c[1] - h, c[2]),
+           Eigen::Vector3d(c[0] + h, c[1] + h, c[2]), Eigen::Vector3d(c[0] - h, c[1] + h, c[2])});
       rtcDisableGeometry(rtcGetGeometry(scene, white_geom));
     }
     rtcCommitScene(scene);
@@ -230,14 +233,17 @@ struct CaptureRenderer::Impl {
     tbb::parallel_for(0, k.height + 1, [&](int y) {
       for (int x = 0; x <= k.width; ++x) {
         auto n = k.PixelToNormalized(Eigen::Vector2d(x - 0.5, y - 0.5));
-        if (!n) n = Eigen::Vector2d((x - 0.5 - k.cx) / k.fx, (y - 0.5 - k.cy) / k.fy);  // far outside: pinhole
+        if (!n)
+          n = Eigen::Vector2d((x - 0.5 - k.cx) / k.fx,
+                              (y - 0.5 - k.cy) / k.fy);  // far outside: pinhole
         corner_rays(x, y, 0) = float(n->x());
         corner_rays(x, y, 1) = float(n->y());
       }
     });
   }
 
-  bool Occluded(const Eigen::Vector3f& origin, const Eigen::Vector3f& target, RTCIntersectContext& context) const {
+  bool Occluded(const Eigen::Vector3f& origin, const Eigen::Vector3f& target,
+                RTCIntersectContext& context) const {
     const Eigen::Vector3f d = target - origin;
     const float length = d.norm();
     RTCRay ray{};
@@ -275,8 +281,9 @@ struct CaptureRenderer::Impl {
   };
 
   // Radiance leaving `point` towards `to_eye` for a diffuse-plus-Lafortune surface.
-  void ShadeLafortune(const LafortuneMaterial& m, const Eigen::Vector3f& point, const Eigen::Vector3f& normal,
-                      const Eigen::Vector3f& tangent, const Eigen::Vector3f& to_eye, const Lighting& lighting,
+  void ShadeLafortune(const LafortuneMaterial& m, const Eigen::Vector3f& point,
+                      const Eigen::Vector3f& normal, const Eigen::Vector3f& tangent,
+                      const Eigen::Vector3f& to_eye, const Lighting& lighting,
                       SampleShade& shade) const {
     const Eigen::Vector3f bitangent = normal.cross(tangent);
     const float v[3] = {to_eye.dot(tangent), to_eye.dot(bitangent), to_eye.dot(normal)};
@@ -291,18 +298,22 @@ struct CaptureRenderer::Impl {
       const float l[3] = {to_light.dot(tangent), to_light.dot(bitangent), cos_l};
       const float e = float(intensity * cos_l / (d2 * kMm2ToM2));
       // The core Lafortune lobe, in single precision on this hot path.
-      const float lobe = specular ? LafortuneLobeTerm<float>(float(m.lobe.cx), float(m.lobe.cy), float(m.lobe.cz),
-                                                             float(m.lobe.k), v, l)
-                                  : 0.f;
+      const float lobe = specular
+                             ? LafortuneLobeTerm<float>(float(m.lobe.cx), float(m.lobe.cy),
+                                                        float(m.lobe.cz), float(m.lobe.k), v, l)
+                             : 0.f;
       float rgb[3];
       for (int c = 0; c < 3; ++c) rgb[c] = (float(m.rho_d[c]) + float(m.rho_s[c]) * lobe) * e;
       shade.Add(origin, light_pos, rgb);
     };
     if (lighting.projector) {
-      const Point3<frame::Projector> q = projector_from_rig * Point3<frame::Rig>(point.cast<double>());
+      const Point3<frame::Projector> q =
+          projector_from_rig * Point3<frame::Rig>(point.cast<double>());
       if (auto px = projector.Project(q); px && projector.intrinsics().Contains(*px)) {
         const float emission = BilinearSample<float>(*lighting.projector, px->x(), px->y(), 0);
-        if (emission > 0) add_light(rig_from_projector.translation().cast<float>(), rig.projector.intensity_w_sr * emission);
+        if (emission > 0)
+          add_light(rig_from_projector.translation().cast<float>(),
+                    rig.projector.intensity_w_sr * emission);
       }
     }
     if (lighting.lamp_on && lighting.lamp_intensity_w_sr > 0) {
@@ -312,8 +323,9 @@ struct CaptureRenderer::Impl {
   }
 
   // Shades one camera ray that hit geometry `geom` at distance `t`.
-  void ShadeHit(const Eigen::Vector3f& origin, const Eigen::Vector3f& direction, float t, unsigned geom,
-                Eigen::Vector3f ng, const Lighting& lighting, SampleShade& shade) const {
+  void ShadeHit(const Eigen::Vector3f& origin, const Eigen::Vector3f& direction, float t,
+                unsigned geom, Eigen::Vector3f ng, const Lighting& lighting,
+                SampleShade& shade) const {
     const Eigen::Vector3f point = origin + t * direction;
     const Eigen::Vector3f to_eye = -direction;
     ng.normalize();
@@ -323,7 +335,8 @@ struct CaptureRenderer::Impl {
       case Surface::kPainting: {
         // Texel coordinates of the hit, then the heightfield's normal there (bilinear).
         const Eigen::Vector3f c = texel_from_rig_rotation * point + texel_from_rig_translation;
-        const float fi = std::clamp(c.x(), 0.f, float(p.width() - 1)), fj = std::clamp(c.y(), 0.f, float(p.height() - 1));
+        const float fi = std::clamp(c.x(), 0.f, float(p.width() - 1)),
+                    fj = std::clamp(c.y(), 0.f, float(p.height() - 1));
         const int i0 = std::min(int(fi), p.width() - 2), j0 = std::min(int(fj), p.height() - 2);
         const float ax = fi - i0, ay = fj - j0;
         const float* n00 = p.normal.view().pixel(i0, j0);
@@ -332,23 +345,28 @@ struct CaptureRenderer::Impl {
         const float* n11 = n01 + 3;
         Eigen::Vector3f n_canvas;
         for (int k = 0; k < 3; ++k) {
-          n_canvas[k] = (1 - ay) * ((1 - ax) * n00[k] + ax * n10[k]) + ay * ((1 - ax) * n01[k] + ax * n11[k]);
+          n_canvas[k] =
+              (1 - ay) * ((1 - ax) * n00[k] + ax * n10[k]) + ay * ((1 - ax) * n01[k] + ax * n11[k]);
         }
         Eigen::Vector3f normal = (rig_from_canvas_rotation * n_canvas).normalized();
-        if (normal.dot(to_eye) <= 0) normal = ng;  // seen edge-on past a smoothed normal: use the facet
-        const int ti = std::min(int(fi + 0.5f), p.width() - 1), tj = std::min(int(fj + 0.5f), p.height() - 1);
+        if (normal.dot(to_eye) <= 0)
+          normal = ng;  // seen edge-on past a smoothed normal: use the facet
+        const int ti = std::min(int(fi + 0.5f), p.width() - 1),
+                  tj = std::min(int(fj + 0.5f), p.height() - 1);
         const Eigen::Vector3f tangent = (canvas_x - normal * normal.dot(canvas_x)).normalized();
         ShadeLafortune(p.MaterialAt(ti, tj), point, normal, tangent, to_eye, lighting, shade);
         return;
       }
       case Surface::kWall:
-        ShadeLafortune(p.materials[0], point, ng, (canvas_x - ng * ng.dot(canvas_x)).normalized(), to_eye, lighting, shade);
+        ShadeLafortune(p.materials[0], point, ng, (canvas_x - ng * ng.dot(canvas_x)).normalized(),
+                       to_eye, lighting, shade);
         return;
       case Surface::kWhiteTarget:
       case Surface::kBoard: {
         double albedo = rig.targets.white_target_albedo;
         if (SurfaceOf(geom) == Surface::kBoard) {
-          const Point3<frame::Board> b = targets.board->Inverse() * Point3<frame::Rig>(point.cast<double>());
+          const Point3<frame::Board> b =
+              targets.board->Inverse() * Point3<frame::Rig>(point.cast<double>());
           const double tx = b.x() / board_width_mm * board_texture.width() - 0.5;
           const double ty = b.y() / board_height_mm * board_texture.height() - 0.5;
           albedo = BilinearSample<float>(board_texture, tx, ty, 0);
@@ -356,7 +374,8 @@ struct CaptureRenderer::Impl {
         LafortuneMaterial m;
         m.rho_d = {albedo / kPi, albedo / kPi, albedo / kPi};
         m.rho_s = {0, 0, 0};
-        ShadeLafortune(m, point, ng, (canvas_x - ng * ng.dot(canvas_x)).normalized(), to_eye, lighting, shade);
+        ShadeLafortune(m, point, ng, (canvas_x - ng * ng.dot(canvas_x)).normalized(), to_eye,
+                       lighting, shade);
         return;
       }
       case Surface::kSphere: {
@@ -370,7 +389,8 @@ struct CaptureRenderer::Impl {
         if (!(lighting.lamp_on && lighting.lamp_intensity_w_sr > 0)) return;
         const Eigen::Vector3f lamp = lighting.lamp_position.xyz.cast<float>();
         const float lamp_r = float(rig.arm.lamp_radius_mm);
-        const Eigen::Vector3f centre(float(rig.targets.sphere_center_mm[0]), float(rig.targets.sphere_center_mm[1]),
+        const Eigen::Vector3f centre(float(rig.targets.sphere_center_mm[0]),
+                                     float(rig.targets.sphere_center_mm[1]),
                                      float(rig.targets.sphere_center_mm[2]));
         const float radius = float(rig.targets.sphere_radius_mm);
         const Eigen::Vector3f u = direction.unitOrthogonal(), w = direction.cross(u);
@@ -379,10 +399,12 @@ struct CaptureRenderer::Impl {
         Eigen::Vector3f hit_point = point, hit_normal = ng, hit_target = lamp;
         for (int b = 0; b < kSub; ++b) {
           for (int a = 0; a < kSub; ++a) {
-            const Eigen::Vector3f d =
-                (direction + ((a + 0.5f) / kSub - 0.5f) * sample_angle * u + ((b + 0.5f) / kSub - 0.5f) * sample_angle * w).normalized();
+            const Eigen::Vector3f d = (direction + ((a + 0.5f) / kSub - 0.5f) * sample_angle * u +
+                                       ((b + 0.5f) / kSub - 0.5f) * sample_angle * w)
+                                          .normalized();
             const Eigen::Vector3f oc = origin - centre;
-            const float half_b = oc.dot(d), c = oc.squaredNorm() - radius * radius, disc = half_b * half_b - c;
+            const float half_b = oc.dot(d), c = oc.squaredNorm() - radius * radius,
+                        disc = half_b * half_b - c;
             if (disc < 0) continue;
             const float t_hit = -half_b - std::sqrt(disc);
             if (t_hit <= 0) continue;
@@ -401,7 +423,8 @@ struct CaptureRenderer::Impl {
         }
         if (hits == 0) return;
         // The lamp replaces the ambient over the fraction of the footprint that sees it.
-        const float lamp_radiance = kReflectance * float(lighting.lamp_intensity_w_sr / (kPi * lamp_r * lamp_r * kMm2ToM2));
+        const float lamp_radiance =
+            kReflectance * float(lighting.lamp_intensity_w_sr / (kPi * lamp_r * lamp_r * kMm2ToM2));
         const float value = (lamp_radiance - ambient) * float(hits) / (kSub * kSub);
         const float rgb[3] = {value, value, value};
         shade.Add(hit_point + hit_normal * (4 * kRayEpsilonMm), hit_target, rgb);
@@ -411,8 +434,9 @@ struct CaptureRenderer::Impl {
   }
 
   // The radiance of n <= 4 camera samples, traced as one packet with their shadow rays as another.
-  void TracePacket(int n, const Eigen::Vector3f& origin, const Eigen::Vector3f* directions, const Lighting& lighting,
-                   RTCIntersectContext& context, uint64_t& rays, float (*rgb)[3]) const {
+  void TracePacket(int n, const Eigen::Vector3f& origin, const Eigen::Vector3f* directions,
+                   const Lighting& lighting, RTCIntersectContext& context, uint64_t& rays,
+                   float (*rgb)[3]) const {
     alignas(16) int valid[4];
     RTCRayHit4 rh;
     for (int k = 0; k < 4; ++k) {
@@ -436,7 +460,8 @@ struct CaptureRenderer::Impl {
     for (int k = 0; k < n; ++k) {
       if (rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) continue;
       ShadeHit(origin, directions[k], rh.ray.tfar[k], rh.hit.geomID[k],
-               Eigen::Vector3f(rh.hit.Ng_x[k], rh.hit.Ng_y[k], rh.hit.Ng_z[k]), lighting, shades[k]);
+               Eigen::Vector3f(rh.hit.Ng_x[k], rh.hit.Ng_y[k], rh.hit.Ng_z[k]), lighting,
+               shades[k]);
     }
     // Up to two shadow rays a sample, traced together.
     alignas(32) int shadow_valid[8];
@@ -482,8 +507,8 @@ struct CaptureRenderer::Impl {
 CaptureRenderer::CaptureRenderer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 CaptureRenderer::~CaptureRenderer() = default;
 
-Result<std::unique_ptr<CaptureRenderer>> CaptureRenderer::Create(const SimRigOptions& rig,
-                                                                 std::shared_ptr<const Painting> painting) {
+Result<std::unique_ptr<CaptureRenderer>> CaptureRenderer::Create(
+    const SimRigOptions& rig, std::shared_ptr<const Painting> painting) {
   TOILE_RETURN_IF_ERROR(rig.Validate());
   if (!painting) return MakeError(ErrorCode::kInvalidArgument, "CaptureRenderer needs a painting");
   auto impl = std::make_unique<Impl>();
@@ -496,13 +521,15 @@ Result<std::unique_ptr<CaptureRenderer>> CaptureRenderer::Create(const SimRigOpt
   impl->projector_from_rig = impl->rig_from_projector.Inverse();
   impl->rig_from_canvas = rig.RigFromCanvas(*impl->painting);
   impl->canvas_from_rig = impl->rig_from_canvas.Inverse();
-  impl->sample_angle = float(1.0 / (impl->camera.intrinsics().fx * std::sqrt(double(rig.camera.samples_per_pixel))));
+  impl->sample_angle =
+      float(1.0 / (impl->camera.intrinsics().fx * std::sqrt(double(rig.camera.samples_per_pixel))));
   {
     const Painting& p = *impl->painting;
     Eigen::Matrix3d scale = Eigen::Vector3d(1 / p.pitch_mm, 1 / p.pitch_mm, 1).asDiagonal();
     impl->texel_from_rig_rotation = (scale * impl->canvas_from_rig.rotation_matrix()).cast<float>();
     impl->texel_from_rig_translation =
-        (scale * impl->canvas_from_rig.translation() + Eigen::Vector3d(p.canvas_x0, p.canvas_y0, 0)).cast<float>();
+        (scale * impl->canvas_from_rig.translation() + Eigen::Vector3d(p.canvas_x0, p.canvas_y0, 0))
+            .cast<float>();
     impl->rig_from_canvas_rotation = impl->rig_from_canvas.rotation_matrix().cast<float>();
     impl->canvas_x = impl->rig_from_canvas_rotation.col(0);
   }
@@ -518,8 +545,10 @@ Status CaptureRenderer::SetTargets(const TargetState& targets) {
   Impl& m = *impl_;
   auto enable = [&](unsigned id, bool on) {
     RTCGeometry geom = rtcGetGeometry(m.scene, id);
-    if (on) rtcEnableGeometry(geom);
-    else rtcDisableGeometry(geom);
+    if (on)
+      rtcEnableGeometry(geom);
+    else
+      rtcDisableGeometry(geom);
   };
   if (targets.board) m.SetQuad(m.board_geom, m.BoardCorners(*targets.board));
   enable(m.board_geom, targets.board.has_value());
@@ -528,7 +557,8 @@ Status CaptureRenderer::SetTargets(const TargetState& targets) {
   rtcCommitScene(m.scene);
   m.targets = targets;
   if (RTCError e = rtcGetDeviceError(m.device); e != RTC_ERROR_NONE) {
-    return MakeError(ErrorCode::kInternal, "Embree failed to update the targets (error {})", int(e));
+    return MakeError(ErrorCode::kInternal, "Embree failed to update the targets (error {})",
+                     int(e));
   }
   return Ok();
 }
@@ -537,15 +567,24 @@ const TargetState& CaptureRenderer::targets() const { return impl_->targets; }
 const SimRigOptions& CaptureRenderer::rig() const { return impl_->rig; }
 const Painting& CaptureRenderer::painting() const { return *impl_->painting; }
 const PinholeCamera<frame::Camera>& CaptureRenderer::camera() const { return impl_->camera; }
-const PinholeCamera<frame::Projector>& CaptureRenderer::projector() const { return impl_->projector; }
-const Rigid3<frame::Rig, frame::Camera>& CaptureRenderer::rig_from_camera() const { return impl_->rig_from_camera; }
-const Rigid3<frame::Rig, frame::Projector>& CaptureRenderer::rig_from_projector() const { return impl_->rig_from_projector; }
-const Rigid3<frame::Rig, frame::Canvas>& CaptureRenderer::rig_from_canvas() const { return impl_->rig_from_canvas; }
+const PinholeCamera<frame::Projector>& CaptureRenderer::projector() const {
+  return impl_->projector;
+}
+const Rigid3<frame::Rig, frame::Camera>& CaptureRenderer::rig_from_camera() const {
+  return impl_->rig_from_camera;
+}
+const Rigid3<frame::Rig, frame::Projector>& CaptureRenderer::rig_from_projector() const {
+  return impl_->rig_from_projector;
+}
+const Rigid3<frame::Rig, frame::Canvas>& CaptureRenderer::rig_from_canvas() const {
+  return impl_->rig_from_canvas;
+}
 const Image<float>& CaptureRenderer::board_texture() const { return impl_->board_texture; }
 double CaptureRenderer::board_width_mm() const { return impl_->board_width_mm; }
 double CaptureRenderer::board_height_mm() const { return impl_->board_height_mm; }
 
-Image<float> CaptureRenderer::RenderRadiance(const Lighting& lighting, uint64_t sample_key, RenderStats* stats) const {
+Image<float> CaptureRenderer::RenderRadiance(const Lighting& lighting, uint64_t sample_key,
+                                             RenderStats* stats) const {
   const Impl& m = *impl_;
   const int w = m.camera.width(), h = m.camera.height();
   const int n = static_cast<int>(std::lround(std::sqrt(m.rig.camera.samples_per_pixel)));
@@ -591,8 +630,10 @@ Image<float> CaptureRenderer::RenderRadiance(const Lighting& lighting, uint64_t 
           const int sx = s % n, sy = s / n;
           const float fx = (sx + jitter[s][0]) / n, fy = (sy + jitter[s][1]) / n;
           // Bilinear interpolation of the undistorted corner rays.
-          const float nx = (1 - fy) * ((1 - fx) * c00[0] + fx * c10[0]) + fy * ((1 - fx) * c01[0] + fx * c11[0]);
-          const float ny = (1 - fy) * ((1 - fx) * c00[1] + fx * c10[1]) + fy * ((1 - fx) * c01[1] + fx * c11[1]);
+          const float nx =
+              (1 - fy) * ((1 - fx) * c00[0] + fx * c10[0]) + fy * ((1 - fx) * c01[0] + fx * c11[0]);
+          const float ny =
+              (1 - fy) * ((1 - fx) * c00[1] + fx * c10[1]) + fy * ((1 - fx) * c01[1] + fx * c11[1]);
           directions[pending++] = (rotation * Eigen::Vector3f(nx, ny, 1)).normalized();
           if (pending == 4 || s == n * n - 1) {
             m.TracePacket(pending, origin, directions, lighting, context, rays, rgb);
@@ -609,7 +650,8 @@ Image<float> CaptureRenderer::RenderRadiance(const Lighting& lighting, uint64_t 
   });
   if (stats) {
     stats->rays = total_rays.load();
-    stats->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    stats->seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   }
   return radiance;
 }
@@ -618,7 +660,8 @@ TruePoints CaptureRenderer::RenderTruePoints() const {
   const Impl& m = *impl_;
   const auto& k = m.camera.intrinsics();
   TruePoints out{Image<float>(k.width, k.height, 3, std::numeric_limits<float>::quiet_NaN()),
-                 Image<uint8_t>(k.width, k.height, 1, uint8_t(SurfaceCode::kNothing)), Image<uint8_t>(k.width, k.height, 1, 0)};
+                 Image<uint8_t>(k.width, k.height, 1, uint8_t(SurfaceCode::kNothing)),
+                 Image<uint8_t>(k.width, k.height, 1, 0)};
   const Rigid3<frame::Camera, frame::Rig> camera_from_rig = m.rig_from_camera.Inverse();
   const Eigen::Vector3f projector_centre = m.rig_from_projector.translation().cast<float>();
   const Painting& p = *m.painting;
@@ -652,8 +695,10 @@ TruePoints CaptureRenderer::RenderTruePoints() const {
         // A cell between canvas texels and frame or wall texels is the frame's inner side (or
         // the frame's outer one) where it rises above its canvas texels: a point at their
         // level (within 0.05 mm) is the canvas meeting the frame.
-        const Eigen::Vector3f t = m.texel_from_rig_rotation * hit.xyz.cast<float>() + m.texel_from_rig_translation;
-        const int i0 = std::clamp(int(std::floor(t.x())), 0, p.width() - 1), j0 = std::clamp(int(std::floor(t.y())), 0, p.height() - 1);
+        const Eigen::Vector3f t =
+            m.texel_from_rig_rotation * hit.xyz.cast<float>() + m.texel_from_rig_translation;
+        const int i0 = std::clamp(int(std::floor(t.x())), 0, p.width() - 1),
+                  j0 = std::clamp(int(std::floor(t.y())), 0, p.height() - 1);
         const int i1 = std::min(i0 + 1, p.width() - 1), j1 = std::min(j0 + 1, p.height() - 1);
         bool frame = false, wall = false, canvas = false;
         float canvas_top = -std::numeric_limits<float>::infinity();
@@ -667,7 +712,9 @@ TruePoints CaptureRenderer::RenderTruePoints() const {
           }
         }
         const bool at_canvas_level = canvas && t.z() <= canvas_top + 0.05f;
-        code = (frame || wall) && !at_canvas_level ? (frame ? SurfaceCode::kFrame : SurfaceCode::kWall) : SurfaceCode::kCanvas;
+        code = (frame || wall) && !at_canvas_level
+                   ? (frame ? SurfaceCode::kFrame : SurfaceCode::kWall)
+                   : SurfaceCode::kCanvas;
       } else if (rh.hit.geomID == m.wall_geom) {
         code = SurfaceCode::kWall;
       }
@@ -677,7 +724,8 @@ TruePoints CaptureRenderer::RenderTruePoints() const {
       const Eigen::Vector3f point = hit.xyz.cast<float>();
       if (ng.dot(-r.direction.xyz.cast<float>()) < 0) ng = -ng;
       const bool facing = ng.dot(projector_centre - point) > 0;
-      out.projector_lit(x, y) = facing && !m.Occluded(point + ng * (4 * kRayEpsilonMm), projector_centre, context);
+      out.projector_lit(x, y) =
+          facing && !m.Occluded(point + ng * (4 * kRayEpsilonMm), projector_centre, context);
     }
   });
   return out;
@@ -695,36 +743,44 @@ RigCalibration CaptureRenderer::TrueCalibration() const {
 Status WriteCameraTruth(const CaptureRenderer& renderer, const std::filesystem::path& directory) {
   std::error_code ec;
   std::filesystem::create_directories(directory, ec);
-  if (ec) return MakeError(ErrorCode::kIo, "cannot create '{}': {}", directory.string(), ec.message());
-  TOILE_RETURN_IF_ERROR(WriteCalibration(directory / "calibration.yaml", renderer.TrueCalibration()));
+  if (ec)
+    return MakeError(ErrorCode::kIo, "cannot create '{}': {}", directory.string(), ec.message());
+  TOILE_RETURN_IF_ERROR(
+      WriteCalibration(directory / "calibration.yaml", renderer.TrueCalibration()));
   const TruePoints truth = renderer.RenderTruePoints();
-  Image<float> surface(truth.surface.width(), truth.surface.height(), 1), lit(surface.width(), surface.height(), 1);
+  Image<float> surface(truth.surface.width(), truth.surface.height(), 1),
+      lit(surface.width(), surface.height(), 1);
   for (size_t i = 0; i < surface.size(); ++i) {
     surface.values()[i] = truth.surface.values()[i];
     lit.values()[i] = truth.projector_lit.values()[i];
   }
-  return WriteExrPlanes(directory / "camera_truth.exr", {{"X", truth.xyz.view(), 0}, {"Y", truth.xyz.view(), 1},
-                                                         {"Z", truth.xyz.view(), 2}, {"surface", surface.view(), 0},
+  return WriteExrPlanes(directory / "camera_truth.exr", {{"X", truth.xyz.view(), 0},
+                                                         {"Y", truth.xyz.view(), 1},
+                                                         {"Z", truth.xyz.view(), 2},
+                                                         {"surface", surface.view(), 0},
                                                          {"projector_lit", lit.view(), 0}});
 }
 
-Image<float> ProjectorEmission(ConstImageView<uint8_t> pattern, const SimProjectorOptions& projector) {
+Image<float> ProjectorEmission(ConstImageView<uint8_t> pattern,
+                               const SimProjectorOptions& projector) {
   Image<float> emission(pattern.width(), pattern.height(), 1);
   float lut[256];
   for (int v = 0; v < 256; ++v) {
-    lut[v] = float(projector.black_level + (1 - projector.black_level) * std::pow(v / 255.0, projector.gamma));
+    lut[v] = float(projector.black_level +
+                   (1 - projector.black_level) * std::pow(v / 255.0, projector.gamma));
   }
   for (int y = 0; y < pattern.height(); ++y)
     for (int x = 0; x < pattern.width(); ++x) emission(x, y) = lut[pattern(x, y)];
   if (projector.blur_px > 0) {
     cv::Mat mat = ToMat(emission);
-    cv::GaussianBlur(mat, mat, cv::Size(0, 0), projector.blur_px, projector.blur_px, cv::BORDER_REPLICATE);
+    cv::GaussianBlur(mat, mat, cv::Size(0, 0), projector.blur_px, projector.blur_px,
+                     cv::BORDER_REPLICATE);
   }
   return emission;
 }
 
-AnyImage Expose(const Image<float>& radiance, const SensorOptions& sensor, double exposure_us, double gain_db,
-                uint64_t noise_key) {
+AnyImage Expose(const Image<float>& radiance, const SensorOptions& sensor, double exposure_us,
+                double gain_db, uint64_t noise_key) {
   const int w = radiance.width(), h = radiance.height();
   const int channels = sensor.color ? 3 : 1;
   const double e_per_dn = sensor.electrons_per_dn() / std::pow(10.0, gain_db / 20.0);
@@ -745,7 +801,8 @@ AnyImage Expose(const Image<float>& radiance, const SensorOptions& sensor, doubl
             if (mean > 64) {
               // Shot and read noise together: a normal of variance mean + read^2 (the normal
               // approximation of the Poisson count is exact to well under the read noise here).
-              electrons = std::min(mean + std::sqrt(mean + read2) * rng.Gaussian(), sensor.full_well_e);
+              electrons =
+                  std::min(mean + std::sqrt(mean + read2) * rng.Gaussian(), sensor.full_well_e);
             } else {
               electrons = rng.Poisson(mean) + sensor.read_noise_e * rng.Gaussian();
             }
@@ -753,8 +810,10 @@ AnyImage Expose(const Image<float>& radiance, const SensorOptions& sensor, doubl
           electrons = std::min(electrons, sensor.full_well_e);
           double dn = sensor.dark_level_dn + electrons / e_per_dn;
           if (sensor.gamma != 1.0) {
-            const double linear = std::clamp((dn - sensor.dark_level_dn) / (max_dn - sensor.dark_level_dn), 0.0, 1.0);
-            dn = sensor.dark_level_dn + (max_dn - sensor.dark_level_dn) * std::pow(linear, 1.0 / sensor.gamma);
+            const double linear =
+                std::clamp((dn - sensor.dark_level_dn) / (max_dn - sensor.dark_level_dn), 0.0, 1.0);
+            dn = sensor.dark_level_dn +
+                 (max_dn - sensor.dark_level_dn) * std::pow(linear, 1.0 / sensor.gamma);
           }
           (*out_image)(x, y, c) = static_cast<T>(std::clamp(std::round(dn), 0.0, max_dn));
         }

@@ -148,12 +148,8 @@ Status SimPaintingPlacement::Validate() const {
 }
 
 Status BoardOptions::Validate() const {
+  TOILE_RETURN_IF_ERROR(BoardSpec::Validate());
   return Check()
-      .InRange("squares_x", squares_x, 3, 100)
-      .InRange("squares_y", squares_y, 3, 100)
-      .Positive("square_mm", square_mm)
-      .That(type == BoardType::kCheckerboard || (marker_mm > 0 && marker_mm < square_mm),
-            "marker_mm", "must be > 0 and smaller than square_mm")
       .InRange("black_albedo", black_albedo, 0.0, 1.0)
       .InRange("white_albedo", white_albedo, 0.0, 1.0)
       .That(black_albedo < white_albedo, "white_albedo", "must be brighter than black_albedo")
@@ -181,18 +177,6 @@ Status SimRigOptions::Validate() const {
       .Nested("scan", scan.Validate())
       .Nested("calibration_scan", calibration_scan.Validate())
       .Done();
-}
-
-nlohmann::json BoardOptions::Describe() const {
-  nlohmann::json board = {{"type", EnumToString(type)},
-                          {"squares_x", squares_x},
-                          {"squares_y", squares_y},
-                          {"square_mm", square_mm}};
-  if (type == BoardType::kCharuco) {
-    board["marker_mm"] = marker_mm;
-    board["dictionary"] = dictionary;
-  }
-  return board;
 }
 
 std::vector<Rigid3<frame::Rig, frame::Board>> SimRigOptions::BoardPoses() const {

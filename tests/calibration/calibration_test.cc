@@ -6,6 +6,7 @@
 
 #include "../core/test_dir.h"
 #include "../sim/sim_test_util.h"
+#include "calibration_rig.h"
 #include "toile/calibration/calibrate.h"
 
 namespace toile::calibration {
@@ -14,12 +15,7 @@ namespace {
 using sim::SimRigOptions;
 using sim::SimWorld;
 
-SimRigOptions CalibrationRig() {
-  auto rig = sim::LoadSimRig(std::string(TOILE_SOURCE_DIR) +
-                             "/tests/calibration/data/calibration-rig.yaml");
-  EXPECT_TRUE(rig) << rig.error().message();
-  return rig ? *rig : SimRigOptions{};
-}
+using testing::CalibrationRig;
 
 BoardSpec SpecOf(const SimRigOptions& rig) {
   auto node = ConfigNode::FromJson(rig.targets.board.Describe(), "board");
@@ -209,7 +205,8 @@ void CheckCameraAndProjector(const std::filesystem::path& scan,
   EXPECT_LE(distance, 0.1);
   EXPECT_LE(angle, 0.02);
   // Written and read back whole.
-  const std::filesystem::path dir = scan.parent_path();  // the test's own folder (a TempDir here would remove it)
+  const std::filesystem::path dir =
+      scan.parent_path();  // the test's own folder (a TempDir here would remove it)
   ASSERT_TRUE(WriteCalibration(dir / "calibration.yaml", c));
   auto back = ReadCalibration(dir / "calibration.yaml");
   ASSERT_TRUE(back) << back.error().message();

@@ -8,6 +8,7 @@
 
 #include "../core/test_dir.h"
 #include "../sim/sim_test_util.h"
+#include "calibration_rig.h"
 #include "toile/processing/structured_light/scan_decode.h"
 
 namespace toile::calibration {
@@ -16,12 +17,7 @@ namespace {
 using sim::SimRigOptions;
 using sim::SimWorld;
 
-SimRigOptions LocalisationRig() {
-  auto rig = sim::LoadSimRig(std::string(TOILE_SOURCE_DIR) +
-                             "/tests/calibration/data/calibration-rig.yaml");
-  EXPECT_TRUE(rig) << rig.error().message();
-  return rig ? *rig : SimRigOptions{};
-}
+using testing::CalibrationRig;
 
 processing::ProjectorCoordinates ScanAndDecode(const SimRigOptions& rig,
                                                const std::shared_ptr<SimWorld>& world,
@@ -35,7 +31,7 @@ processing::ProjectorCoordinates ScanAndDecode(const SimRigOptions& rig,
 }
 
 TEST(Localise, AMovedCameraIsFoundWithinTheGoals) {
-  const SimRigOptions rig = LocalisationRig();
+  const SimRigOptions rig = CalibrationRig();
   auto world = SimWorld::Create(rig);
   ASSERT_TRUE(world) << world.error().message();
   SimRigOptions moved_rig = rig;

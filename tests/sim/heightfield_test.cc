@@ -397,18 +397,6 @@ INSTANTIATE_TEST_SUITE_P(DISABLED_Tilted, HeightfieldPlacement,
                                            Placement{"TiltedAndOffCentre", 15, 0.2}),
                          PlacementName);
 
-// Normals within 2 degrees RMS, on a true map with the decoder's noise.
-TEST(Heightfield, DISABLED_NormalsOfATrueMapMeetTheGoal) {
-  auto world = SimWorld::Create(AccuracyRig());
-  ASSERT_TRUE(world) << world.error().message();
-  auto e =
-      processing::ExtractHeightfield(TrueMap((*world)->renderer().RenderTruePoints(), 0.005), {});
-  ASSERT_TRUE(e) << e.error().message();
-  auto relief = processing::ClassifyRelief(e->heightfield, {});
-  ASSERT_TRUE(relief) << relief.error().message();
-  const Scores s = Score(*e, *relief, **world);
-  EXPECT_LE(s.normal_rms_deg, 2.0);
-}
 
 TEST(Heightfield, AFlatCanvasHasNoBoxes) {
   SimRigOptions rig = AccuracyRig();

@@ -45,11 +45,13 @@ inline std::pair<drivers::PatternSequence, processing::PatternDescriptor> Patter
   return {std::move(sequence), *descriptor};
 }
 
-// Runs `options.scan` on simulated devices over `world` into a new recording at `out`, with the
-// structured-light sequence the scan options describe; returns its pattern descriptor.
-inline processing::PatternDescriptor ScanInto(const SimRigOptions& options,
+// Runs `scan(devices, sequence, descriptor, writer)` on simulated devices over `world` into a
+// new recording at `out`, with the structured-light sequence `options.scan` describes; returns
+// its pattern descriptor.
+template <typename Scan>
+processing::PatternDescriptor RunOnSimDevices(const SimRigOptions& options,
                                               const std::shared_ptr<SimWorld>& world,
-                                              const std::filesystem::path& out) {
+                                              const std::filesystem::path& out, Scan scan) {
   SimDeviceOptions device{"sim", SmallRigPath(), "TEST", {}};
   SimCamera camera(world, device);
   SimProjector projector(world, device);
@@ -57,37 +59,42 @@ inline processing::PatternDescriptor ScanInto(const SimRigOptions& options,
   auto [sequence, descriptor] = Patterns(options);
   auto writer = RecordingWriter::Create(out, StartDoc{});
   EXPECT_TRUE(writer) << writer.error().message();
-  auto status =
-      RunScan(options.scan, {camera, projector, arm}, sequence, descriptor.ToJson(), *writer);
+  const Status status =
+      scan(ScanDevices{camera, projector, arm}, sequence, descriptor.ToJson(), *writer);
   EXPECT_TRUE(status) << status.error().message();
   EXPECT_TRUE(writer->Stop(ExitStatus::kSuccess));
   return descriptor;
 }
 
-// Runs the calibration scan of `options` (its board poses, its calibration_scan options) on
-// simulated devices over `world` into a new recording at `out`; the world's targets are left
-// as they were.
+// The standard scan of `options` (see RunOnSimDevices).
+inline processing::PatternDescriptor ScanInto(const SimRigOptions& options,
+                                              const std::shared_ptr<SimWorld>& world,
+                                              const std::filesystem::path& out) {
+  return RunOnSimDevices(options, world, out,
+                         [&](ScanDevices devices, const auto& sequence, const auto& descriptor,
+                             RecordingWriter& writer) {
+                           return RunScan(options.scan, devices, sequence, descriptor, writer);
+                         });
+}
+
+// The calibration scan of `options` (its board poses, its calibration_scan options); the
+// world's targets are left as they were.
 inline void CalibrationScanInto(const SimRigOptions& options,
                                 const std::shared_ptr<SimWorld>& world,
                                 const std::filesystem::path& out) {
-  SimDeviceOptions device{"sim", SmallRigPath(), "TEST", {}};
-  SimCamera camera(world, device);
-  SimProjector projector(world, device);
-  SimLightArm arm(world, device);
-  auto [sequence, descriptor] = Patterns(options);
-  auto writer = RecordingWriter::Create(out, StartDoc{});
-  EXPECT_TRUE(writer) << writer.error().message();
   const auto poses = options.BoardPoses();
   const TargetState before = world->renderer().targets();
-  auto status = RunCalibrationScan(
-      options.calibration_scan, {camera, projector, arm}, sequence, descriptor.ToJson(),
-      options.targets.board.Describe(), int(poses.size()),
-      [&](int k) {
-        return world->SetTargets(TargetState{poses[size_t(k)], false, false});
-      },
-      *writer);
-  EXPECT_TRUE(status) << status.error().message();
-  EXPECT_TRUE(writer->Stop(ExitStatus::kSuccess));
+  RunOnSimDevices(options, world, out,
+                  [&](ScanDevices devices, const auto& sequence, const auto& descriptor,
+                      RecordingWriter& writer) {
+                    return RunCalibrationScan(
+                        options.calibration_scan, devices, sequence, descriptor,
+                        options.targets.board.Describe(), int(poses.size()),
+                        [&](int k) {
+                          return world->SetTargets(TargetState{poses[size_t(k)], false, false});
+                        },
+                        writer);
+                  });
   EXPECT_TRUE(world->SetTargets(before));
 }
 

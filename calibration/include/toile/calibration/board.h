@@ -1,43 +1,16 @@
-// Calibration boards: a ChArUco board (OpenCV's aruco module) or a plain checkerboard, found in
-// an image with sub-pixel corners.
+// Calibration boards (toile/core/board.h) found in an image, with sub-pixel corners.
 #pragma once
 
 #include <Eigen/Core>
 #include <string>
 #include <vector>
 
+#include "toile/core/board.h"
 #include "toile/core/config.h"
 #include "toile/core/error.h"
 #include "toile/core/image.h"
 
 namespace toile::calibration {
-
-enum class BoardKind { kCheckerboard, kCharuco };
-
-// What is printed, as the calibration stream of a recording describes it (docs/calibration.md).
-struct BoardSpec {
-  BoardKind type = BoardKind::kCharuco;
-  int squares_x = 9;
-  int squares_y = 7;
-  double square_mm = 10;
-  double marker_mm = 7;  // ChArUco only
-  std::string dictionary = "DICT_5X5_100";
-
-  template <typename V>
-  void Fields(V& v) {
-    v("type", type);
-    v("squares_x", squares_x);
-    v("squares_y", squares_y);
-    v("square_mm", square_mm);
-    v("marker_mm", marker_mm);
-    v("dictionary", dictionary);
-  }
-  Status Validate() const;
-  // Inner corners: (squares_x - 1) x (squares_y - 1).
-  int CornerCount() const { return (squares_x - 1) * (squares_y - 1); }
-  // Inner corner `id` in the board frame (mm, z = 0): OpenCV's numbering, row by row.
-  Eigen::Vector3d Corner(int id) const;
-};
 
 // The inner corners found in one image: ids (0 .. CornerCount() - 1) and pixel positions.
 struct BoardObservation {
@@ -65,10 +38,3 @@ Result<BoardObservation> DetectBoard(const AnyImage& image, const BoardSpec& boa
                                      const DetectionOptions& options);
 
 }  // namespace toile::calibration
-
-template <>
-struct toile::EnumNames<toile::calibration::BoardKind> {
-  static constexpr std::pair<toile::calibration::BoardKind, std::string_view> kValues[] = {
-      {toile::calibration::BoardKind::kCheckerboard, "checkerboard"},
-      {toile::calibration::BoardKind::kCharuco, "charuco"}};
-};

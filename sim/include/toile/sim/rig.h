@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "toile/core/board.h"
 #include "toile/core/camera_model.h"
 #include "toile/core/config.h"
 #include "toile/core/geometry.h"
@@ -183,32 +184,20 @@ struct SimPaintingPlacement {
   Status Validate() const;
 };
 
-enum class BoardType { kCheckerboard, kCharuco };
-
-struct BoardOptions {
-  BoardType type = BoardType::kCharuco;
-  int squares_x = 9;
-  int squares_y = 7;
-  double square_mm = 10;
-  double marker_mm = 7;  // ChArUco only
-  std::string dictionary = "DICT_5X5_100";
+// The board as printed (its keys: type, squares, sizes, dictionary) and its inks.
+struct BoardOptions : BoardSpec {
   double black_albedo = 0.04;
   double white_albedo = 0.85;
 
   template <typename V>
   void Fields(V& v) {
-    v("type", type);
-    v("squares_x", squares_x);
-    v("squares_y", squares_y);
-    v("square_mm", square_mm);
-    v("marker_mm", marker_mm);
-    v("dictionary", dictionary);
+    BoardSpec::Fields(v);
     v("black_albedo", black_albedo);
     v("white_albedo", white_albedo);
   }
   Status Validate() const;
   // What is printed, as a calibration stream describes its board (docs/calibration.md).
-  nlohmann::json Describe() const;
+  nlohmann::json Describe() const { return ToJson(static_cast<const BoardSpec&>(*this)); }
 };
 
 // A rigid pose given as a rotation vector (rad) and a translation (mm): rig_from_target.
@@ -289,10 +278,3 @@ struct SimRigOptions {
 Result<SimRigOptions> LoadSimRig(const std::filesystem::path& path);
 
 }  // namespace toile::sim
-
-template <>
-struct toile::EnumNames<toile::sim::BoardType> {
-  static constexpr std::pair<toile::sim::BoardType, std::string_view> kValues[] = {
-      {toile::sim::BoardType::kCheckerboard, "checkerboard"},
-      {toile::sim::BoardType::kCharuco, "charuco"}};
-};
