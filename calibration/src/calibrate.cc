@@ -437,6 +437,8 @@ Result<CalibrationResult> CalibrateCamera(const CalibrationCapture& capture,
   RigCalibration calibration;
   calibration.source = "toile calibrate";
   calibration.views.resize(capture.views.size());
+  CalibrationResult result;
+  result.camera_corners.resize(capture.views.size());
   for (size_t i = 0; i < capture.views.size(); ++i) {
     CalibrationView& record = calibration.views[i];
     record.pose = capture.views[i].pose;
@@ -449,11 +451,11 @@ Result<CalibrationResult> CalibrateCamera(const CalibrationCapture& capture,
     record.corners = int(found->size());
     views.push_back(Match(*found, capture.board));
     view_of.push_back(i);
+    result.camera_corners[i] = std::move(*found);
   }
   TOILE_ASSIGN_OR_RETURN(DeviceFit fit,
                          FitDevice(views, capture.camera_width, capture.camera_height,
                                    options.camera_distortion, options, "camera"));
-  CalibrationResult result;
   result.camera_from_board.resize(capture.views.size());
   for (const auto& [j, why] : fit.rejected) calibration.views[view_of[j]].rejected = why;
   for (size_t u = 0; u < fit.used.size(); ++u) {
@@ -490,7 +492,7 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
                        "codes in every pose",
                        capture.views[i].pose);
     }
-    auto found = DetectBoard(capture.views[i].white, capture.board, options.detection);
+    const auto& found = result.camera_corners[i];
     if (!found) continue;
     const BoardObservation in_projector =
         ProjectorCorners(*found, *capture.views[i].decoded, options);
@@ -524,7 +526,7 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
     calibration.views[joint[j].view].rejected = why;
     result.camera_from_board[joint[j].view].reset();
   }
-  // The first projector_from_camera: the median-free mean over the views of
+  // The first projector_from_camera: the mean over the views of
   // projector_from_board * board_from_camera (their rotations are close).
   Eigen::Vector4d q_sum = Eigen::Vector4d::Zero();
   Eigen::Vector3d t_sum = Eigen::Vector3d::Zero();
@@ -671,8 +673,7 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
 }
 
 Status WriteCalibrationFigures(const std::filesystem::path& directory,
-                               const CalibrationCapture& capture, const CalibrationResult& result,
-                               const CalibrationOptions& options) {
+                               const CalibrationCapture& capture, const CalibrationResult& result) {
   std::error_code ec;
   std::filesystem::create_directories(directory, ec);
   if (ec)
@@ -690,7 +691,7 @@ Status WriteCalibrationFigures(const std::filesystem::path& directory,
         view.white);
     cv::Mat picture;
     cv::cvtColor(grey, picture, cv::COLOR_GRAY2BGR);
-    if (auto found = DetectBoard(view.white, capture.board, options.detection)) {
+    if (const auto& found = result.camera_corners[i]) {
       for (const auto& p : found->pixels)
         cv::circle(picture, cv::Point2d(p.x(), p.y()), 4, {0, 200, 0}, 1, cv::LINE_AA);
     }

@@ -69,9 +69,7 @@ int RunCalibrate(const CalibrateArgs& args) {
       fmt::format("toile calibrate {} {}", args.projector ? "projector" : "camera", args.recording);
   if (auto ok = WriteCalibration(args.out, c); !ok) return Fail(ok.error().message());
   if (!args.figures.empty()) {
-    if (auto ok = calibration::WriteCalibrationFigures(args.figures, *capture, *result,
-                                                       options.calibration);
-        !ok) {
+    if (auto ok = calibration::WriteCalibrationFigures(args.figures, *capture, *result); !ok) {
       return Fail(ok.error().message());
     }
   }

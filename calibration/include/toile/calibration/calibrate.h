@@ -97,6 +97,8 @@ struct CalibrationResult {
   RigCalibration calibration;  // with its per-view residuals
   std::vector<std::optional<Rigid3<frame::Camera, frame::Board>>>
       camera_from_board;  // per view; nullopt: rejected
+  std::vector<std::optional<BoardObservation>>
+      camera_corners;  // per view; nullopt: board not found
 };
 
 // The camera alone, from the white frames.
@@ -109,7 +111,6 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
 // Per board pose, `corners_poseKK.png`: the white frame with the corners found (green) and
 // where the calibration puts them (red), or why the pose was rejected.
 Status WriteCalibrationFigures(const std::filesystem::path& directory,
-                               const CalibrationCapture& capture, const CalibrationResult& result,
-                               const CalibrationOptions& options);
+                               const CalibrationCapture& capture, const CalibrationResult& result);
 
 }  // namespace toile::calibration
