@@ -761,6 +761,59 @@ Status WriteCameraTruth(const CaptureRenderer& renderer, const std::filesystem::
                                                          {"projector_lit", lit.view(), 0}});
 }
 
+Result<TruePoints> ReadCameraTruth(const std::filesystem::path& directory) {
+  const std::filesystem::path file = directory / "camera_truth.exr";
+  TOILE_ASSIGN_OR_RETURN(ExrImage image,
+                         ReadExr(file, {"X", "Y", "Z", "surface"}));  // four at most a read
+  TOILE_ASSIGN_OR_RETURN(ExrImage lit, ReadExr(file, {"projector_lit"}));
+  const int w = image.pixels.width(), h = image.pixels.height();
+  TruePoints t{Image<float>(w, h, 3), Image<uint8_t>(w, h, 1), Image<uint8_t>(w, h, 1)};
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const float* p = image.pixels.view().pixel(x, y);
+      for (int c = 0; c < 3; ++c) t.xyz(x, y, c) = p[c];
+      t.surface(x, y) = uint8_t(std::clamp(std::lround(p[3]), 0L, 255L));
+      t.projector_lit(x, y) = lit.pixels(x, y) > 0.5f ? 1 : 0;
+    }
+  return t;
+}
+
+MapScore ScoreMap(const Image<float>& xyz, const Image<uint8_t>& valid, const TruePoints& truth,
+                  const Image<uint8_t>* flags) {
+  MapScore s;
+  std::vector<double> errors_um;
+  double squares = 0;
+  for (int y = 0; y < truth.surface.height(); ++y)
+    for (int x = 0; x < truth.surface.width(); ++x) {
+      if (truth.surface(x, y) != uint8_t(SurfaceCode::kCanvas)) continue;
+      if (!truth.projector_lit(x, y)) {
+        ++s.unlit;
+        continue;
+      }
+      ++s.canvas;
+      if (!valid(x, y)) {
+        if (flags)
+          for (int b = 0; b < 8; ++b) s.refused[b] += ((*flags)(x, y) >> b) & 1;
+        continue;
+      }
+      ++s.valid;
+      double e2 = 0;
+      for (int c = 0; c < 3; ++c) e2 += std::pow(1000.0 * (xyz(x, y, c) - truth.xyz(x, y, c)), 2);
+      squares += e2;
+      errors_um.push_back(std::sqrt(e2));
+    }
+  if (errors_um.empty()) return s;
+  s.rms_um = std::sqrt(squares / double(s.valid));
+  std::sort(errors_um.begin(), errors_um.end());
+  auto at = [&](double q) {
+    return errors_um[std::min(errors_um.size() - 1, size_t(q * errors_um.size()))];
+  };
+  s.median_um = at(0.5);
+  s.p90_um = at(0.9);
+  s.p99_um = at(0.99);
+  return s;
+}
+
 Image<float> ProjectorEmission(ConstImageView<uint8_t> pattern,
                                const SimProjectorOptions& projector) {
   Image<float> emission(pattern.width(), pattern.height(), 1);

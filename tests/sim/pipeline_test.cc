@@ -33,11 +33,12 @@ TEST(Pipeline, ScanDecodeTriangulateRecoversTheSurface) {
   EXPECT_EQ(decoded->per_exposure.size(), 2u);
   auto map = processing::Triangulate(decoded->merged, (*world)->renderer().TrueCalibration(), {});
   ASSERT_TRUE(map) << map.error().message();
-  const testing::MapScore score = testing::ScoreMap(*map, decoded->merged, (*world)->renderer().RenderTruePoints());
+  const MapScore score =
+      testing::ScoreMap(*map, decoded->merged, (*world)->renderer().RenderTruePoints());
   ASSERT_GT(score.canvas, 1000u);
   const double valid = score.valid_fraction(), median = score.median_um;
-  std::printf("canvas pixels %zu, valid %.4f, median error %.1f um, 90th percentile %.1f um\n", score.canvas, valid, median,
-              score.p90_um);
+  std::printf("canvas pixels %zu, valid %.4f, median error %.1f um, 90th percentile %.1f um\n",
+              score.canvas, valid, median, score.p90_um);
   EXPECT_GT(valid, 0.85);
   EXPECT_LT(median, 50.0);
 }

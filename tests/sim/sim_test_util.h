@@ -98,42 +98,10 @@ inline void CalibrationScanInto(const SimRigOptions& options,
   EXPECT_TRUE(world->SetTargets(before));
 }
 
-// A 3D map against the truth, over the canvas pixels the projector reaches (no decoder can
-// measure the others): each valid point's distance to the true point on its pixel's centre ray.
-struct MapScore {
-  size_t canvas = 0, valid = 0;
-  size_t refused[8] = {};  // invalid canvas pixels by DecodeFlag bit (a pixel may count twice)
-  double rms_um = 0, median_um = 0, p90_um = 0;
-  double valid_fraction() const { return canvas ? double(valid) / double(canvas) : 0; }
-};
-
+// A 3D map against the truth (sim::ScoreMap) with the decoder's reasons for refusals.
 inline MapScore ScoreMap(const processing::Map3D& map, const processing::ProjectorCoordinates& pc,
                          const TruePoints& truth) {
-  MapScore s;
-  std::vector<double> errors_um;
-  double squares = 0;
-  for (int y = 0; y < truth.surface.height(); ++y)
-    for (int x = 0; x < truth.surface.width(); ++x) {
-      if (truth.surface(x, y) != uint8_t(SurfaceCode::kCanvas) || !truth.projector_lit(x, y))
-        continue;
-      ++s.canvas;
-      if (!map.valid(x, y)) {
-        for (int b = 0; b < 8; ++b) s.refused[b] += (pc.flags(x, y) >> b) & 1;
-        continue;
-      }
-      ++s.valid;
-      double e2 = 0;
-      for (int c = 0; c < 3; ++c)
-        e2 += std::pow(1000.0 * (map.xyz(x, y, c) - truth.xyz(x, y, c)), 2);
-      squares += e2;
-      errors_um.push_back(std::sqrt(e2));
-    }
-  if (errors_um.empty()) return s;
-  s.rms_um = std::sqrt(squares / double(s.valid));
-  std::sort(errors_um.begin(), errors_um.end());
-  s.median_um = errors_um[errors_um.size() / 2];
-  s.p90_um = errors_um[errors_um.size() * 9 / 10];
-  return s;
+  return sim::ScoreMap(map.xyz, map.valid, truth, &pc.flags);
 }
 
 }  // namespace toile::sim::testing

@@ -22,8 +22,8 @@ SimRigOptions LoadRig(const std::string& name) {
 
 // Scans `rig` (geometry only), decodes every exposure and the bracket, and scores each.
 struct ScanScores {
-  std::vector<testing::MapScore> per_exposure;
-  testing::MapScore merged;
+  std::vector<MapScore> per_exposure;
+  MapScore merged;
 };
 
 ScanScores ScanAndScore(const SimRigOptions& rig) {
@@ -56,9 +56,9 @@ ScanScores ScanAndScore(const SimRigOptions& rig) {
 
 TEST(StructuredLightGoals, DefaultOpticsMeasureTheReliefToFifteenMicrons) {
   const ScanScores run = ScanAndScore(LoadRig("accuracy-rig.yaml"));
-  const testing::MapScore& s = run.merged;
-  std::printf("canvas pixels the projector reaches: %zu, valid %.3f %%, RMS depth error %.2f um\n", s.canvas,
-              100 * s.valid_fraction(), s.rms_um);
+  const MapScore& s = run.merged;
+  std::printf("canvas pixels the projector reaches: %zu, valid %.3f %%, RMS depth error %.2f um\n",
+              s.canvas, 100 * s.valid_fraction(), s.rms_um);
   ASSERT_GT(s.canvas, 100000u);
   EXPECT_GE(s.valid_fraction(), 0.995);
   EXPECT_LE(s.rms_um, 15.0);
@@ -70,16 +70,20 @@ TEST(StructuredLightGoals, TheBracketMeasuresDarkAndBrightPaintThatNoSingleExpos
   const ScanScores run = ScanAndScore(rig);
   ASSERT_EQ(run.per_exposure.size(), rig.scan.geometry_exposures_us.size());
   for (size_t e = 0; e < run.per_exposure.size(); ++e) {
-    const testing::MapScore& s = run.per_exposure[e];
-    std::printf("exposure %.0f us alone: %.2f %% of the canvas invalid (saturated %zu, low contrast %zu)\n",
-                rig.scan.geometry_exposures_us[e], 100 * (1 - s.valid_fraction()), s.refused[0], s.refused[1]);
+    const MapScore& s = run.per_exposure[e];
+    std::printf(
+        "exposure %.0f us alone: %.2f %% of the canvas invalid (saturated %zu, low contrast %zu)\n",
+        rig.scan.geometry_exposures_us[e], 100 * (1 - s.valid_fraction()), s.refused[0],
+        s.refused[1]);
     EXPECT_GE(1 - s.valid_fraction(), 0.05) << "exposure " << e;
   }
-  const testing::MapScore& m = run.merged;
-  std::printf("merged bracket: %.2f %% invalid; refused pixels by reason (saturated, low contrast, doubtful bit, low "
-              "modulation, phase mismatch, out of range, bit mismatch): %zu %zu %zu %zu %zu %zu %zu\n",
-              100 * (1 - m.valid_fraction()), m.refused[0], m.refused[1], m.refused[2], m.refused[3], m.refused[4],
-              m.refused[5], m.refused[6]);
+  const MapScore& m = run.merged;
+  std::printf(
+      "merged bracket: %.2f %% invalid; refused pixels by reason (saturated, low contrast, "
+      "doubtful bit, low "
+      "modulation, phase mismatch, out of range, bit mismatch): %zu %zu %zu %zu %zu %zu %zu\n",
+      100 * (1 - m.valid_fraction()), m.refused[0], m.refused[1], m.refused[2], m.refused[3],
+      m.refused[4], m.refused[5], m.refused[6]);
   EXPECT_LE(1 - run.merged.valid_fraction(), 0.005);
 }
 

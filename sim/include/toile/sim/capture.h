@@ -23,15 +23,30 @@ enum class SurfaceCode : int { kNothing = 0, kCanvas = 1, kFrame = 2, kWall = 3,
 // first (NaN where it meets nothing), what it is, and whether the projector lights it (a point in
 // the projector's shadow, behind the frame or a tall stroke, cannot be measured by any decoder).
 struct TruePoints {
-  Image<float> xyz;               // 3 channels
-  Image<uint8_t> surface;         // SurfaceCode
-  Image<uint8_t> projector_lit;   // 1 where a straight line reaches the projector's centre
+  Image<float> xyz;              // 3 channels
+  Image<uint8_t> surface;        // SurfaceCode
+  Image<uint8_t> projector_lit;  // 1 where a straight line reaches the projector's centre
 };
 
 // Writes calibration.yaml (the exact calibration) and camera_truth.exr (channels X, Y, Z,
 // surface, projector_lit per camera pixel) into `directory`.
 class CaptureRenderer;
 Status WriteCameraTruth(const CaptureRenderer& renderer, const std::filesystem::path& directory);
+// Reads camera_truth.exr back from `directory`; errors name the file.
+Result<TruePoints> ReadCameraTruth(const std::filesystem::path& directory);
+
+// A 3D map (`xyz`, 3 channels, camera frame, and `valid`) against the truth, over the canvas
+// pixels the projector reaches (no decoder can measure the others): each valid point's distance
+// to the true point on its pixel's centre ray. `flags` (optional: the decoder's DecodeFlag bits)
+// counts why the invalid ones were refused.
+struct MapScore {
+  size_t canvas = 0, valid = 0, unlit = 0;  // unlit: canvas pixels in the projector's shadow
+  size_t refused[8] = {};  // invalid canvas pixels by flag bit (a pixel may count twice)
+  double rms_um = 0, median_um = 0, p90_um = 0, p99_um = 0;
+  double valid_fraction() const { return canvas ? double(valid) / double(canvas) : 0; }
+};
+MapScore ScoreMap(const Image<float>& xyz, const Image<uint8_t>& valid, const TruePoints& truth,
+                  const Image<uint8_t>* flags = nullptr);
 
 // What lights the scene for one capture.
 struct Lighting {
@@ -58,7 +73,8 @@ struct RenderStats {
 
 class CaptureRenderer {
  public:
-  static Result<std::unique_ptr<CaptureRenderer>> Create(const SimRigOptions& rig, std::shared_ptr<const Painting> painting);
+  static Result<std::unique_ptr<CaptureRenderer>> Create(const SimRigOptions& rig,
+                                                         std::shared_ptr<const Painting> painting);
   ~CaptureRenderer();
   CaptureRenderer(const CaptureRenderer&) = delete;
   CaptureRenderer& operator=(const CaptureRenderer&) = delete;
@@ -68,7 +84,8 @@ class CaptureRenderer {
 
   // Mean radiance (W m^-2 sr^-1) over each pixel's stratified samples, RGB. `sample_key` seeds
   // the jitter, i.e. where in each pixel the samples lie (same key, same positions).
-  Image<float> RenderRadiance(const Lighting& lighting, uint64_t sample_key, RenderStats* stats = nullptr) const;
+  Image<float> RenderRadiance(const Lighting& lighting, uint64_t sample_key,
+                              RenderStats* stats = nullptr) const;
 
   const SimRigOptions& rig() const;
   const Painting& painting() const;
@@ -94,12 +111,13 @@ class CaptureRenderer {
 };
 
 // The projector's emitted light for an 8-bit pattern: gamma, black level, defocus blur.
-Image<float> ProjectorEmission(ConstImageView<uint8_t> pattern, const SimProjectorOptions& projector);
+Image<float> ProjectorEmission(ConstImageView<uint8_t> pattern,
+                               const SimProjectorOptions& projector);
 
 // The sensor: radiance -> electrons (shot noise) -> read noise -> gain -> full well and range
 // clipping -> quantisation -> optional gamma. Mono sensors average R, G and B. 8-bit output
 // gives u8 pixels, deeper output u16 holding `bit_depth` bits. `noise_key` seeds the noise.
-AnyImage Expose(const Image<float>& radiance, const SensorOptions& sensor, double exposure_us, double gain_db,
-                uint64_t noise_key);
+AnyImage Expose(const Image<float>& radiance, const SensorOptions& sensor, double exposure_us,
+                double gain_db, uint64_t noise_key);
 
 }  // namespace toile::sim
