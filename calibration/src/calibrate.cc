@@ -11,6 +11,7 @@
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "projection.h"
 #include "toile/core/image_io.h"
 #include "toile/core/log.h"
 #include "toile/core/validate.h"
@@ -44,63 +45,29 @@ PinholeIntrinsics Unpack(const std::array<double, kIntrinsics>& p, int width, in
   return k;
 }
 
-// The pixel of board point `x` (board frame) seen by a device at `pose` (angle-axis, translation:
-// device_from_board) with intrinsics `k`.
-template <typename T>
-void ProjectBoardPoint(const T* k, const T* pose, const Eigen::Vector3d& x, T* pixel) {
-  const T p[3] = {T(x.x()), T(x.y()), T(x.z())};
-  T q[3];
-  ceres::AngleAxisRotatePoint(pose, p, q);
-  q[0] += pose[3];
-  q[1] += pose[4];
-  q[2] += pose[5];
-  const T xn = q[0] / q[2], yn = q[1] / q[2];
-  T xd, yd;
-  DistortNormalized(k + 4, xn, yn, &xd, &yd);
-  pixel[0] = k[0] * xd + k[2];
-  pixel[1] = k[1] * yd + k[3];
-}
-
 struct CameraResidual {
-  Eigen::Vector3d point;
+  Eigen::Vector3d point;  // board frame
   Eigen::Vector2d observed;
   template <typename T>
   bool operator()(const T* k, const T* camera_from_board, T* r) const {
-    T pixel[2];
-    ProjectBoardPoint(k, camera_from_board, point, pixel);
-    r[0] = pixel[0] - observed.x();
-    r[1] = pixel[1] - observed.y();
+    T c[3];
+    TransformPoint(camera_from_board, point.data(), c);
+    PixelResidual(k, c, observed, r);
     return true;
   }
 };
 
 // The projector sees the board through projector_from_camera * camera_from_board.
 struct ProjectorResidual {
-  Eigen::Vector3d point;
+  Eigen::Vector3d point;  // board frame
   Eigen::Vector2d observed;
   template <typename T>
   bool operator()(const T* k, const T* camera_from_board, const T* projector_from_camera,
                   T* r) const {
-    T rotation[9], composed[6];
-    // R = R_pc * R_cb as angle-axis; t = R_pc t_cb + t_pc.
-    T r_pc[9], r_cb[9];
-    ceres::AngleAxisToRotationMatrix(projector_from_camera, ceres::ColumnMajorAdapter3x3(r_pc));
-    ceres::AngleAxisToRotationMatrix(camera_from_board, ceres::ColumnMajorAdapter3x3(r_cb));
-    for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j) {
-        T s = T(0);
-        for (int m = 0; m < 3; ++m) s += r_pc[i + 3 * m] * r_cb[m + 3 * j];
-        rotation[i + 3 * j] = s;
-      }
-    ceres::RotationMatrixToAngleAxis(ceres::ColumnMajorAdapter3x3(static_cast<const T*>(rotation)),
-                                     composed);
-    T t[3];
-    ceres::AngleAxisRotatePoint(projector_from_camera, camera_from_board + 3, t);
-    for (int i = 0; i < 3; ++i) composed[3 + i] = t[i] + projector_from_camera[3 + i];
-    T pixel[2];
-    ProjectBoardPoint(k, composed, point, pixel);
-    r[0] = pixel[0] - observed.x();
-    r[1] = pixel[1] - observed.y();
+    T c[3], p[3];
+    TransformPoint(camera_from_board, point.data(), c);
+    TransformPoint(projector_from_camera, c, p);
+    PixelResidual(k, p, observed, r);
     return true;
   }
 };
@@ -113,19 +80,11 @@ struct DenseResidual {
   bool operator()(const T* camera_k, const T* camera_from_board, const T* projector_k,
                   const T* projector_from_camera, const T* point, T* r) const {
     const T board[3] = {point[0], point[1], T(0)};
-    T c[3];
-    ceres::AngleAxisRotatePoint(camera_from_board, board, c);
-    for (int i = 0; i < 3; ++i) c[i] += camera_from_board[3 + i];
-    T p[3];
-    ceres::AngleAxisRotatePoint(projector_from_camera, c, p);
-    for (int i = 0; i < 3; ++i) p[i] += projector_from_camera[3 + i];
-    for (const auto& [k, q, observed, out] :
-         {std::tuple{camera_k, c, pixel, r}, std::tuple{projector_k, p, decoded, r + 2}}) {
-      T xd, yd;
-      DistortNormalized(k + 4, q[0] / q[2], q[1] / q[2], &xd, &yd);
-      out[0] = k[0] * xd + k[2] - observed.x();
-      out[1] = k[1] * yd + k[3] - observed.y();
-    }
+    T c[3], p[3];
+    TransformPoint(camera_from_board, board, c);
+    TransformPoint(projector_from_camera, c, p);
+    PixelResidual(camera_k, c, pixel, r);
+    PixelResidual(projector_k, p, decoded, r + 2);
     return true;
   }
 };
@@ -154,9 +113,16 @@ std::array<double, 6> PoseFromCv(const cv::Mat& rvec, const cv::Mat& tvec) {
           tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2)};
 }
 
+// A pose as the refinement holds it: angle-axis (3), translation (3).
 template <typename To, typename From>
 Rigid3<To, From> PoseToRigid(const std::array<double, 6>& p) {
   return Rigid3<To, From>::FromRodrigues({p[0], p[1], p[2]}, {p[3], p[4], p[5]});
+}
+
+template <typename To, typename From>
+std::array<double, 6> RigidToPose(const Rigid3<To, From>& pose) {
+  const Eigen::Vector3d r = pose.rodrigues(), t = pose.translation();
+  return {r.x(), r.y(), r.z(), t.x(), t.y(), t.z()};
 }
 
 // One device's view of the board: corner points and pixels, for OpenCV.
@@ -197,8 +163,7 @@ Result<DeviceFit> FitDevice(const std::vector<Correspondences>& views, int width
     if (int(fit.used.size()) < options.min_views) {
       return MakeError(ErrorCode::kInvalidArgument,
                        "{} calibration: {} usable board poses, at least {} needed: capture more "
-                       "poses of the board, "
-                       "tilted differently, filling the {}'s field",
+                       "poses of the board, tilted differently, filling the {}'s field",
                        device, fit.used.size(), options.min_views, device);
     }
     std::vector<std::vector<cv::Point3f>> object;
@@ -216,8 +181,7 @@ Result<DeviceFit> FitDevice(const std::vector<Correspondences>& views, int width
     } catch (const cv::Exception& e) {
       return MakeError(ErrorCode::kInvalidArgument,
                        "{} calibration failed ({}): the board poses are degenerate — tilt the "
-                       "board about both axes "
-                       "and vary its position",
+                       "board about both axes and vary its position",
                        device, e.err);
     }
     PinholeIntrinsics intrinsics;
@@ -246,22 +210,19 @@ Result<DeviceFit> FitDevice(const std::vector<Correspondences>& views, int width
     }
     // Poses that all face the device alike leave the focal length and the principal point
     // undetermined, whatever the residuals say.
+    std::vector<Eigen::Vector3d> normals;  // the board planes' normals, device frame
+    for (const auto& pose : fit.poses)
+      normals.push_back(PoseToRigid<frame::Camera, frame::Board>(pose).rotation() *
+                        Eigen::Vector3d::UnitZ());
     double spread = 0;
-    for (size_t a = 0; a < fit.poses.size(); ++a)
-      for (size_t b = a + 1; b < fit.poses.size(); ++b) {
-        const auto ra = PoseToRigid<frame::Camera, frame::Board>(fit.poses[a]).rotation();
-        const auto rb = PoseToRigid<frame::Camera, frame::Board>(fit.poses[b]).rotation();
-        spread = std::max(
-            spread,
-            std::acos(std::clamp((ra * Eigen::Vector3d::UnitZ()).dot(rb * Eigen::Vector3d::UnitZ()),
-                                 -1.0, 1.0)));
-      }
+    for (size_t a = 0; a < normals.size(); ++a)
+      for (size_t b = a + 1; b < normals.size(); ++b)
+        spread = std::max(spread, std::acos(std::clamp(normals[a].dot(normals[b]), -1.0, 1.0)));
     if (spread < options.min_tilt_spread_deg * std::numbers::pi / 180) {
       return MakeError(ErrorCode::kInvalidArgument,
                        "{} calibration: a degenerate set of board poses (their planes are within "
-                       "{:.1f} degrees of each "
-                       "other, at least {} needed): capture the board again tilted by 20 to 40 "
-                       "degrees about both axes",
+                       "{:.1f} degrees of each other, at least {} needed): capture the board "
+                       "again tilted by 20 to 40 degrees about both axes",
                        device, spread * 180 / std::numbers::pi, options.min_tilt_spread_deg);
     }
     const double limit = std::max(options.max_view_rms_px, 3 * Median(fit.view_rms));
@@ -487,9 +448,8 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
     if (!result.camera_from_board[i]) continue;
     if (!capture.views[i].decoded) {
       return MakeError(ErrorCode::kInvalidArgument,
-                       "board pose {} has no structured light: the projector calibration needs the "
-                       "board under the "
-                       "codes in every pose",
+                       "board pose {} has no structured light: the projector calibration needs "
+                       "the board under the codes in every pose",
                        capture.views[i].pose);
     }
     const auto& found = result.camera_corners[i];
@@ -500,8 +460,7 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
     if (int(in_projector.size()) < options.detection.min_corners) {
       calibration.views[i].rejected = fmt::format(
           "{} of its corners located in projector pixels (at least {}): is the board lit by the "
-          "projector, and the "
-          "decoding valid on it?",
+          "projector, and the decoding valid on it?",
           in_projector.size(), options.detection.min_corners);
       result.camera_from_board[i].reset();
       continue;
@@ -542,22 +501,14 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
     used.push_back(j);
   }
   const Eigen::Quaterniond q_mean(Eigen::Vector4d(q_sum.normalized()));
-  Eigen::AngleAxisd aa(q_mean);
-  std::array<double, 6> projector_from_camera{};
-  {
-    const Eigen::Vector3d r = aa.angle() * aa.axis(), t = t_sum / double(used.size());
-    projector_from_camera = {r.x(), r.y(), r.z(), t.x(), t.y(), t.z()};
-  }
+  std::array<double, 6> projector_from_camera = RigidToPose(Rigid3<frame::Projector, frame::Camera>(
+      q_mean.toRotationMatrix(), t_sum / double(used.size())));
   // The joint refinement.
   std::array<double, kIntrinsics> camera_k = Pack(calibration.camera),
                                   projector_k = Pack(projector_fit.intrinsics);
   std::vector<std::array<double, 6>> board_poses;
-  for (size_t j : used) {
-    const auto& p = *result.camera_from_board[joint[j].view];
-    const Eigen::AngleAxisd a(p.rotation());
-    const Eigen::Vector3d r = a.angle() * a.axis(), t = p.translation();
-    board_poses.push_back({r.x(), r.y(), r.z(), t.x(), t.y(), t.z()});
-  }
+  for (size_t j : used)
+    board_poses.push_back(RigidToPose(*result.camera_from_board[joint[j].view]));
   ceres::Problem problem;
   for (size_t u = 0; u < used.size(); ++u) {
     const Joint& j = joint[used[u]];
@@ -663,9 +614,8 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
   calibration.camera_rms_px = Rms(all_camera);
   calibration.projector_rms_px = Rms(all_projector);
   log->info(
-      "camera and projector: RMS {:.4f} / {:.4f} px over {} views and {} decoded board points ({} "
-      "Ceres "
-      "iterations, {:.1f} s); projector fx {:.2f} fy {:.2f}",
+      "camera and projector: RMS {:.4f} / {:.4f} px over {} views and {} decoded board points "
+      "({} Ceres iterations, {:.1f} s); projector fx {:.2f} fy {:.2f}",
       calibration.camera_rms_px, calibration.projector_rms_px, used.size(), dense.size(),
       summary.iterations.size(), summary.total_time_in_seconds, calibration.projector->fx,
       calibration.projector->fy);

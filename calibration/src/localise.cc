@@ -6,7 +6,9 @@
 #include <opencv2/calib3d.hpp>
 #include <random>
 
+#include "projection.h"
 #include "toile/core/log.h"
+#include "toile/processing/raster.h"
 
 namespace toile::calibration {
 namespace {
@@ -44,26 +46,15 @@ Image<float> MapOnProjectorGrid(const processing::Map3D& map, const RigCalibrati
   };
   auto raster = [&](const float* a, const float* b, const float* cc) {
     if (!close(a, b) || !close(b, cc) || !close(a, cc)) return;
-    const float x0 = std::min({a[0], b[0], cc[0]}), x1 = std::max({a[0], b[0], cc[0]});
-    const float y0 = std::min({a[1], b[1], cc[1]}), y1 = std::max({a[1], b[1], cc[1]});
-    const int i0 = std::max(0, int(std::ceil(x0))), i1 = std::min(k.width - 1, int(std::floor(x1)));
-    const int j0 = std::max(0, int(std::ceil(y0))),
-              j1 = std::min(k.height - 1, int(std::floor(y1)));
-    const float d = (b[0] - a[0]) * (cc[1] - a[1]) - (cc[0] - a[0]) * (b[1] - a[1]);
-    if (i0 > i1 || j0 > j1 || std::abs(d) < 1e-9f) return;
-    for (int j = j0; j <= j1; ++j)
-      for (int i = i0; i <= i1; ++i) {
-        const float wb = ((i - a[0]) * (cc[1] - a[1]) - (cc[0] - a[0]) * (j - a[1])) / d;
-        const float wc = ((b[0] - a[0]) * (j - a[1]) - (i - a[0]) * (b[1] - a[1])) / d;
-        const float wa = 1 - wb - wc;
-        if (wa < -1e-5f || wb < -1e-5f || wc < -1e-5f) continue;
-        Eigen::Vector3f p;
-        for (int m = 0; m < 3; ++m) p(m) = wa * a[2 + m] + wb * b[2 + m] + wc * cc[2 + m];
-        const float dist = (p.cast<double>() - projector_centre).cast<float>().norm();
-        if (dist >= depth(i, j)) continue;
-        depth(i, j) = dist;
-        for (int m = 0; m < 3; ++m) grid(i, j, m) = p(m);
-      }
+    processing::ForEachGridPointInTriangle(
+        a, b, cc, k.width, k.height, [&](int i, int j, float wa, float wb, float wc) {
+          Eigen::Vector3f p;
+          for (int m = 0; m < 3; ++m) p(m) = wa * a[2 + m] + wb * b[2 + m] + wc * cc[2 + m];
+          const float dist = (p.cast<double>() - projector_centre).cast<float>().norm();
+          if (dist >= depth(i, j)) return;
+          depth(i, j) = dist;
+          for (int m = 0; m < 3; ++m) grid(i, j, m) = p(m);
+        });
   };
   for (int y = 0; y + 1 < h; ++y)
     for (int x = 0; x + 1 < w; ++x) {
@@ -71,30 +62,22 @@ Image<float> MapOnProjectorGrid(const processing::Map3D& map, const RigCalibrati
       const float* p10 = at.view().pixel(x + 1, y);
       const float* p01 = at.view().pixel(x, y + 1);
       const float* p11 = at.view().pixel(x + 1, y + 1);
-      const bool v00 = std::isfinite(p00[2]), v10 = std::isfinite(p10[2]),
-                 v01 = std::isfinite(p01[2]), v11 = std::isfinite(p11[2]);
-      if (v00 && v10 && v11) raster(p00, p10, p11);
-      if (v00 && v11 && v01) raster(p00, p11, p01);
-      if (!v11 && v00 && v10 && v01) raster(p00, p10, p01);
-      if (!v00 && v10 && v11 && v01) raster(p10, p11, p01);
+      processing::ForEachQuadTriangle(p00, p10, p01, p11, std::isfinite(p00[2]),
+                                      std::isfinite(p10[2]), std::isfinite(p01[2]),
+                                      std::isfinite(p11[2]), raster);
     }
   return grid;
 }
 
 struct ViewResidual {
   std::array<double, 9> k;  // fx fy cx cy k1 k2 p1 p2 k3
-  Eigen::Vector3d point;
+  Eigen::Vector3d point;    // camera frame of the reference scan
   Eigen::Vector2d pixel;
   template <typename T>
-  bool operator()(const T* pose, T* r) const {
-    const T p[3] = {T(point.x()), T(point.y()), T(point.z())};
+  bool operator()(const T* view_from_camera, T* r) const {
     T q[3];
-    ceres::AngleAxisRotatePoint(pose, p, q);
-    for (int i = 0; i < 3; ++i) q[i] += pose[3 + i];
-    T xd, yd;
-    DistortNormalized(k.data() + 4, q[0] / q[2], q[1] / q[2], &xd, &yd);
-    r[0] = T(k[0]) * xd + T(k[2]) - pixel.x();
-    r[1] = T(k[1]) * yd + T(k[3]) - pixel.y();
+    TransformPoint(view_from_camera, point.data(), q);
+    PixelResidual(k.data(), q, pixel, r);
     return true;
   }
 };
@@ -160,9 +143,8 @@ Result<Localisation> Localise(const processing::Map3D& map,
   if (int(points.size()) < options.min_inliers) {
     return MakeError(ErrorCode::kNotFound,
                      "only {} decoded pixels of the view match the map (at least {} needed): is "
-                     "the camera looking at "
-                     "the scanned painting, lit by the codes, with the projector where the "
-                     "geometry scan had it?",
+                     "the camera looking at the scanned painting, lit by the codes, with the "
+                     "projector where the geometry scan had it?",
                      points.size(), options.min_inliers);
   }
   // RANSAC PnP on a random subset.

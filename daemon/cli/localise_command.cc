@@ -1,4 +1,5 @@
 // toile localise: the camera at a new viewpoint, found by the codes it sees and the 3D map.
+#include <numbers>
 #include <opencv2/core.hpp>
 
 #include "commands.h"
@@ -77,7 +78,7 @@ int RunLocalise(const LocaliseArgs& args) {
   fmt::print(
       "view_from_camera: rotation {:.6f} {:.6f} {:.6f} rad ({:.4f} deg), translation {:.4f} {:.4f} "
       "{:.4f} mm\n",
-      r.x(), r.y(), r.z(), r.norm() * 180 / 3.14159265358979323846, t.x(), t.y(), t.z());
+      r.x(), r.y(), r.z(), r.norm() * 180 / std::numbers::pi, t.x(), t.y(), t.z());
   fmt::print("correspondences {}, inliers {} ({:.2f} %), reprojection RMS {:.4f} px\n",
              found->correspondences, found->inliers,
              100.0 * double(found->inliers) / double(found->correspondences), found->rms_px);

@@ -15,6 +15,7 @@
 #include "toile/core/image_io.h"
 #include "toile/core/log.h"
 #include "toile/core/validate.h"
+#include "toile/processing/raster.h"
 
 namespace toile::processing {
 namespace {
@@ -245,32 +246,19 @@ void Rasterise(const Map3D& map, const Image<uint8_t>& mask, const Frame& f, int
     }
   });
   std::vector<float> best(size_t(tw) * th, -std::numeric_limits<float>::infinity());
+  auto length2 = [](const float* p, const float* q) {
+    return (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]);
+  };
   auto raster = [&](const float* a, const float* b, const float* c) {
-    const float x0 = std::min({a[0], b[0], c[0]}), x1 = std::max({a[0], b[0], c[0]});
-    const float y0 = std::min({a[1], b[1], c[1]}), y1 = std::max({a[1], b[1], c[1]});
-    const int i0 = std::max(0, int(std::ceil(x0))), i1 = std::min(tw - 1, int(std::floor(x1)));
-    const int j0 = std::max(0, int(std::ceil(y0))), j1 = std::min(th - 1, int(std::floor(y1)));
-    if (i0 > i1 || j0 > j1) return;
-    const float d = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]);
-    if (std::abs(d) < 1e-12f) return;
-    auto length2 = [](const float* p, const float* q) {
-      return (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]);
-    };
     if (std::max({length2(a, b), length2(b, c), length2(a, c)}) > max_edge2)
-      return;                        // across what the camera did not see
-    constexpr float kEdge = -1e-5f;  // texel centres on a shared edge go to both triangles
-    for (int j = j0; j <= j1; ++j)
-      for (int i = i0; i <= i1; ++i) {
-        const float wb = ((i - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (j - a[1])) / d;
-        const float wc = ((b[0] - a[0]) * (j - a[1]) - (i - a[0]) * (b[1] - a[1])) / d;
-        const float wa = 1 - wb - wc;
-        if (wa < kEdge || wb < kEdge || wc < kEdge) continue;
-        const float z = wa * a[2] + wb * b[2] + wc * c[2];
-        std::atomic_ref<float> slot(best[size_t(j) * tw + i]);
-        float current = slot.load(std::memory_order_relaxed);
-        while (z > current && !slot.compare_exchange_weak(current, z, std::memory_order_relaxed)) {
-        }
+      return;  // across what the camera did not see
+    ForEachGridPointInTriangle(a, b, c, tw, th, [&](int i, int j, float wa, float wb, float wc) {
+      const float z = wa * a[2] + wb * b[2] + wc * c[2];
+      std::atomic_ref<float> slot(best[size_t(j) * tw + i]);
+      float current = slot.load(std::memory_order_relaxed);
+      while (z > current && !slot.compare_exchange_weak(current, z, std::memory_order_relaxed)) {
       }
+    });
   };
   tbb::parallel_for(tbb::blocked_range<int>(0, h - 1, 8), [&](const tbb::blocked_range<int>& rows) {
     for (int y = rows.begin(); y < rows.end(); ++y)
@@ -279,22 +267,8 @@ void Rasterise(const Map3D& map, const Image<uint8_t>& mask, const Frame& f, int
         const float* p10 = local.view().pixel(x + 1, y);
         const float* p01 = local.view().pixel(x, y + 1);
         const float* p11 = local.view().pixel(x + 1, y + 1);
-        const bool v00 = std::isfinite(p00[2]), v10 = std::isfinite(p10[2]),
-                   v01 = std::isfinite(p01[2]), v11 = std::isfinite(p11[2]);
-        const int count = v00 + v10 + v01 + v11;
-        if (count == 4) {
-          raster(p00, p10, p11);
-          raster(p00, p11, p01);
-        } else if (count == 3) {
-          if (!v00)
-            raster(p10, p11, p01);
-          else if (!v10)
-            raster(p00, p11, p01);
-          else if (!v01)
-            raster(p00, p10, p11);
-          else
-            raster(p00, p10, p01);
-        }
+        ForEachQuadTriangle(p00, p10, p01, p11, std::isfinite(p00[2]), std::isfinite(p10[2]),
+                            std::isfinite(p01[2]), std::isfinite(p11[2]), raster);
       }
   });
   hf.height = Image<float>(tw, th, 1, kNaN);

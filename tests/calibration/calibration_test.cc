@@ -74,15 +74,20 @@ TEST(Board, CornersAreFoundWhereTheTruthPutsThem) {
   }
 }
 
+// The calibration scan the checks below share, with its codes decoded once.
+struct ScanUnderTest {
+  std::filesystem::path scan;
+  const SimRigOptions& rig;
+  std::shared_ptr<SimWorld> world;
+  CalibrationCapture decoded;
+};
+
 // The structured light decoded on the board agrees with the truth: no offset of the projector
 // coordinates (which would move the projector's principal point), little noise.
-void CheckTheDecodedBoardIsUnbiased(const std::filesystem::path& scan,
-                                    [[maybe_unused]] const SimRigOptions& rig,
-                                    [[maybe_unused]] const std::shared_ptr<SimWorld>& world) {
-  auto recording = ReadRecording(scan);
-  ASSERT_TRUE(recording) << recording.error().message();
-  auto capture = ReadCalibrationCapture(*recording, true);
-  ASSERT_TRUE(capture) << capture.error().message();
+void CheckTheDecodedBoardIsUnbiased(const ScanUnderTest& t) {
+  const CalibrationCapture* capture = &t.decoded;
+  const SimRigOptions& rig = t.rig;
+  const std::shared_ptr<SimWorld>& world = t.world;
   const auto poses = rig.BoardPoses();
   const auto& r = world->renderer();
   const auto projector_from_camera = r.rig_from_projector().Inverse() * r.rig_from_camera();
@@ -157,13 +162,9 @@ void ExpectIntrinsicsNear(const PinholeIntrinsics& fitted, const PinholeIntrinsi
   EXPECT_NEAR(fitted.fy / truth.fy, 1, 1e-3) << what;
 }
 
-void CheckTheCameraAlone(const std::filesystem::path& scan,
-                         [[maybe_unused]] const SimRigOptions& rig,
-                         [[maybe_unused]] const std::shared_ptr<SimWorld>& world) {
-  auto recording = ReadRecording(scan);
-  ASSERT_TRUE(recording) << recording.error().message();
-  auto capture = ReadCalibrationCapture(*recording, false);
-  ASSERT_TRUE(capture) << capture.error().message();
+void CheckTheCameraAlone(const ScanUnderTest& t) {
+  const CalibrationCapture* capture = &t.decoded;
+  const std::shared_ptr<SimWorld>& world = t.world;
   EXPECT_EQ(capture->views.size(), 12u);
   auto result = CalibrateCamera(*capture, {});
   ASSERT_TRUE(result) << result.error().message();
@@ -173,13 +174,10 @@ void CheckTheCameraAlone(const std::filesystem::path& scan,
   EXPECT_LE(result->calibration.camera_rms_px, 0.1);
 }
 
-void CheckCameraAndProjector(const std::filesystem::path& scan,
-                             [[maybe_unused]] const SimRigOptions& rig,
-                             [[maybe_unused]] const std::shared_ptr<SimWorld>& world) {
-  auto recording = ReadRecording(scan);
-  ASSERT_TRUE(recording) << recording.error().message();
-  auto capture = ReadCalibrationCapture(*recording, true);
-  ASSERT_TRUE(capture) << capture.error().message();
+void CheckCameraAndProjector(const ScanUnderTest& t) {
+  const CalibrationCapture* capture = &t.decoded;
+  const std::filesystem::path& scan = t.scan;
+  const std::shared_ptr<SimWorld>& world = t.world;
   auto result = CalibrateCameraAndProjector(*capture, {});
   ASSERT_TRUE(result) << result.error().message();
   const RigCalibration& c = result->calibration;
@@ -215,8 +213,8 @@ void CheckCameraAndProjector(const std::filesystem::path& scan,
 }
 
 // Bad input: each a clear error that says what to capture again, or a pose reported and left out.
-void CheckBadCaptures(const std::filesystem::path& scan, [[maybe_unused]] const SimRigOptions& rig,
-                      [[maybe_unused]] const std::shared_ptr<SimWorld>& world) {
+void CheckBadCaptures(const ScanUnderTest& t) {
+  const std::filesystem::path& scan = t.scan;
   auto recording = ReadRecording(scan);
   ASSERT_TRUE(recording) << recording.error().message();
   auto read = [&] {
@@ -279,12 +277,17 @@ TEST(Calibration, OneScanMeetsTheGoals) {
   const std::filesystem::path scan = keep ? std::filesystem::path(keep) : dir / "calibration";
   if (!keep || !std::filesystem::exists(scan / kJournalFileName))
     sim::testing::CalibrationScanInto(rig, *world, scan);
+  auto recording = ReadRecording(scan);
+  ASSERT_TRUE(recording) << recording.error().message();
+  auto decoded = ReadCalibrationCapture(*recording, true);
+  ASSERT_TRUE(decoded) << decoded.error().message();
+  const ScanUnderTest t{scan, rig, *world, std::move(*decoded)};
   for (const auto& [name, check] : {std::pair{"decoded board", &CheckTheDecodedBoardIsUnbiased},
                                     {"camera alone", &CheckTheCameraAlone},
                                     {"camera and projector", &CheckCameraAndProjector},
                                     {"bad captures", &CheckBadCaptures}}) {
     SCOPED_TRACE(name);
-    check(scan, rig, *world);
+    check(t);
   }
 }
 
