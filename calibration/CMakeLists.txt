@@ -3,6 +3,7 @@
 toile_add_library(calibration
   SOURCES
     src/board.cc
+    src/arm.cc
     src/calibrate.cc
     src/localise.cc
   PUBLIC_LIBS

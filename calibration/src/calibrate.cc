@@ -11,6 +11,7 @@
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "figure.h"
 #include "projection.h"
 #include "toile/core/image_io.h"
 #include "toile/core/log.h"
@@ -667,13 +668,8 @@ Status WriteCalibrationFigures(const std::filesystem::path& directory,
     }
     cv::putText(picture, label, {8, 20}, cv::FONT_HERSHEY_SIMPLEX, 0.5, {0, 255, 255}, 1,
                 cv::LINE_AA);
-    Image<uint8_t> out(picture.cols, picture.rows, 3);
-    for (int y = 0; y < picture.rows; ++y)
-      for (int x = 0; x < picture.cols; ++x)
-        for (int k = 0; k < 3; ++k)
-          out(x, y, k) = picture.at<cv::Vec3b>(y, x)[2 - k];  // BGR -> RGB
     TOILE_RETURN_IF_ERROR(
-        WriteImage(directory / fmt::format("corners_pose{:02d}.png", view.pose), out.view()));
+        WriteBgrPicture(directory / fmt::format("corners_pose{:02d}.png", view.pose), picture));
   }
   return Ok();
 }

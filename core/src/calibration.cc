@@ -51,6 +51,99 @@ Result<PinholeIntrinsics> ReadIntrinsics(const cv::FileNode& node, const std::st
   return k;
 }
 
+template <typename To, typename From>
+void WritePose(cv::FileStorage& fs, const std::string& name, const Rigid3<To, From>& pose) {
+  const Eigen::Vector3d r = pose.rodrigues(), t = pose.translation();
+  fs << name << "{";
+  fs << "rotation_vector" << (cv::Mat_<double>(3, 1) << r.x(), r.y(), r.z());
+  fs << "translation_mm" << (cv::Mat_<double>(3, 1) << t.x(), t.y(), t.z());
+  fs << "}";
+}
+
+template <typename To, typename From>
+Result<Rigid3<To, From>> ReadPose(const cv::FileNode& node, const std::string& where,
+                                  const std::string& name) {
+  cv::Mat r, t;
+  if (!node.empty()) {
+    node["rotation_vector"] >> r;
+    node["translation_mm"] >> t;
+  }
+  if (r.total() != 3 || t.total() != 3) {
+    return MakeError(ErrorCode::kNotFound,
+                     "{}: '{}' needs rotation_vector and translation_mm (3 values each)", where,
+                     name);
+  }
+  r.convertTo(r, CV_64F);
+  t.convertTo(t, CV_64F);
+  return Rigid3<To, From>::FromRodrigues({r.at<double>(0), r.at<double>(1), r.at<double>(2)},
+                                         {t.at<double>(0), t.at<double>(1), t.at<double>(2)});
+}
+
+void WriteArm(cv::FileStorage& fs, const ArmCalibration& arm) {
+  fs << "arm"
+     << "{";
+  WritePose(fs, "camera_from_arm", arm.camera_from_arm);
+  fs << "radius_mm" << arm.axes.radius_mm << "lamp_offset_mm" << arm.axes.lamp_offset_mm
+     << "azimuth_offset_deg" << arm.axes.azimuth_offset_deg << "elevation_offset_deg"
+     << arm.axes.elevation_offset_deg << "azimuth_scale" << arm.axes.azimuth_scale
+     << "elevation_scale" << arm.axes.elevation_scale << "sphere_radius_mm" << arm.sphere_radius_mm
+     << "rms_px" << arm.rms_px << "lamp_positions" << arm.lamp_positions << "highlights_rejected"
+     << arm.highlights_rejected;
+  fs << "spheres"
+     << "[";
+  for (const auto& s : arm.spheres) {
+    fs << "{"
+       << "center_mm"
+       << (cv::Mat_<double>(3, 1) << s.center_mm.x(), s.center_mm.y(), s.center_mm.z())
+       << "highlights" << s.highlights << "rms_px" << s.rms_px << "silhouette_rms_px"
+       << s.silhouette_rms_px << "}";
+  }
+  fs << "]"
+     << "}";
+}
+
+Result<ArmCalibration> ReadArm(const cv::FileNode& node, const std::string& where) {
+  if (!node.isMap()) return MakeError(ErrorCode::kCorrupt, "{}: 'arm' must be a map", where);
+  ArmCalibration arm;
+  TOILE_ASSIGN_OR_RETURN(
+      arm.camera_from_arm,
+      (ReadPose<frame::Camera, frame::Arm>(node["camera_from_arm"], where, "arm.camera_from_arm")));
+  auto number = [&](const char* key, double& out) -> Status {
+    const cv::FileNode n = node[key];
+    if (n.empty() || !(n.isReal() || n.isInt()))
+      return MakeError(ErrorCode::kNotFound, "{}: 'arm.{}' is missing or not a number", where, key);
+    n >> out;
+    return Ok();
+  };
+  TOILE_RETURN_IF_ERROR(number("radius_mm", arm.axes.radius_mm));
+  TOILE_RETURN_IF_ERROR(number("lamp_offset_mm", arm.axes.lamp_offset_mm));
+  TOILE_RETURN_IF_ERROR(number("azimuth_offset_deg", arm.axes.azimuth_offset_deg));
+  TOILE_RETURN_IF_ERROR(number("elevation_offset_deg", arm.axes.elevation_offset_deg));
+  TOILE_RETURN_IF_ERROR(number("azimuth_scale", arm.axes.azimuth_scale));
+  TOILE_RETURN_IF_ERROR(number("elevation_scale", arm.axes.elevation_scale));
+  node["sphere_radius_mm"] >> arm.sphere_radius_mm;
+  node["rms_px"] >> arm.rms_px;
+  node["lamp_positions"] >> arm.lamp_positions;
+  node["highlights_rejected"] >> arm.highlights_rejected;
+  const cv::FileNode spheres = node["spheres"];
+  if (!spheres.empty() && spheres.isSeq()) {
+    for (const auto& n : spheres) {
+      ArmSphereFit fit;
+      cv::Mat c;
+      n["center_mm"] >> c;
+      if (c.total() == 3) {
+        c.convertTo(c, CV_64F);
+        fit.center_mm = {c.at<double>(0), c.at<double>(1), c.at<double>(2)};
+      }
+      n["highlights"] >> fit.highlights;
+      n["rms_px"] >> fit.rms_px;
+      n["silhouette_rms_px"] >> fit.silhouette_rms_px;
+      arm.spheres.push_back(fit);
+    }
+  }
+  return arm;
+}
+
 }  // namespace
 
 Status RigCalibration::Validate() const {
@@ -59,6 +152,12 @@ Status RigCalibration::Validate() const {
   if (projector) check.Nested("projector", projector->Validate());
   check.That(projector.has_value() == projector_from_camera.has_value(), "projector_from_camera",
              "the projector's intrinsics and its pose go together");
+  if (arm) {
+    check.Positive("arm.radius_mm", arm->axes.radius_mm)
+        .Positive("arm.azimuth_scale", arm->axes.azimuth_scale)
+        .Positive("arm.elevation_scale", arm->axes.elevation_scale)
+        .Positive("arm.sphere_radius_mm", arm->sphere_radius_mm);
+  }
   return check.Done();
 }
 
@@ -74,13 +173,7 @@ Status WriteCalibration(const std::filesystem::path& path, const RigCalibration&
     fs << "camera_rms_px" << c.camera_rms_px;
     if (c.has_projector()) {
       WriteIntrinsics(fs, "projector", *c.projector);
-      const Eigen::Vector3d r = c.projector_from_camera->rodrigues(),
-                            t = c.projector_from_camera->translation();
-      fs << "projector_from_camera"
-         << "{";
-      fs << "rotation_vector" << (cv::Mat_<double>(3, 1) << r.x(), r.y(), r.z());
-      fs << "translation_mm" << (cv::Mat_<double>(3, 1) << t.x(), t.y(), t.z());
-      fs << "}";
+      WritePose(fs, "projector_from_camera", *c.projector_from_camera);
       fs << "projector_rms_px" << c.projector_rms_px;
     }
     if (!c.views.empty()) {
@@ -94,6 +187,7 @@ Status WriteCalibration(const std::filesystem::path& path, const RigCalibration&
       }
       fs << "]";
     }
+    if (c.arm) WriteArm(fs, *c.arm);
     return WriteFileAtomic(path, fs.releaseAndGetString());
   } catch (const cv::Exception& e) {
     return MakeError(ErrorCode::kIo, "writing calibration '{}': {}", path.string(), e.what());
@@ -125,23 +219,9 @@ Result<RigCalibration> ReadCalibration(const std::filesystem::path& path) {
     fs["camera_rms_px"] >> c.camera_rms_px;
     if (!fs["projector"].empty()) {
       TOILE_ASSIGN_OR_RETURN(c.projector, ReadIntrinsics(fs["projector"], where, "projector"));
-      cv::FileNode pose = fs["projector_from_camera"];
-      cv::Mat r, t;
-      if (!pose.empty()) {
-        pose["rotation_vector"] >> r;
-        pose["translation_mm"] >> t;
-      }
-      if (r.total() != 3 || t.total() != 3) {
-        return MakeError(
-            ErrorCode::kNotFound,
-            "{}: 'projector_from_camera' needs rotation_vector and translation_mm (3 values each)",
-            where);
-      }
-      r.convertTo(r, CV_64F);
-      t.convertTo(t, CV_64F);
-      c.projector_from_camera = Rigid3<frame::Projector, frame::Camera>::FromRodrigues(
-          {r.at<double>(0), r.at<double>(1), r.at<double>(2)},
-          {t.at<double>(0), t.at<double>(1), t.at<double>(2)});
+      TOILE_ASSIGN_OR_RETURN(c.projector_from_camera,
+                             (ReadPose<frame::Projector, frame::Camera>(
+                                 fs["projector_from_camera"], where, "projector_from_camera")));
       fs["projector_rms_px"] >> c.projector_rms_px;
     }
     const cv::FileNode views = fs["views"];
@@ -158,6 +238,9 @@ Result<RigCalibration> ReadCalibration(const std::filesystem::path& path) {
         node["rejected"] >> v.rejected;
         c.views.push_back(std::move(v));
       }
+    }
+    if (!fs["arm"].empty()) {
+      TOILE_ASSIGN_OR_RETURN(c.arm, ReadArm(fs["arm"], where));
     }
     return c;
   } catch (const cv::Exception& e) {

@@ -1,5 +1,6 @@
-// toile calibrate camera|projector: a calibration scan -> the calibration file.
+// toile calibrate camera|projector|arm: a calibration scan -> the calibration file.
 #include "commands.h"
+#include "toile/calibration/arm.h"
 #include "toile/calibration/calibrate.h"
 #include "toile/core/progress.h"
 
@@ -36,21 +37,35 @@ void PrintIntrinsics(const char* name, const PinholeIntrinsics& k) {
       name, k.width, k.height, k.fx, k.fy, k.cx, k.cy, d[0], d[1], d[2], d[3], d[4]);
 }
 
-int RunCalibrate(const CalibrateArgs& args) {
-  CalibrateFileOptions options;
-  if (!args.options.empty()) {
-    auto loaded = LoadConfigFile<CalibrateFileOptions>(args.options);
-    if (!loaded) return Fail(loaded.error().message());
-    options = *loaded;
+// The options from `path` (defaults when empty), validated; or why not.
+template <typename Options>
+Result<Options> LoadOptions(const std::string& path) {
+  Options options;
+  if (!path.empty()) {
+    TOILE_ASSIGN_OR_RETURN(options, LoadConfigFile<Options>(path));
   }
-  if (auto valid = options.Validate(); !valid) return Fail(valid.error().message());
-  // The output's folder first: a refusal after minutes of work would be no help.
-  if (const auto parent = std::filesystem::path(args.out).parent_path(); !parent.empty()) {
+  TOILE_RETURN_IF_ERROR(options.Validate());
+  return options;
+}
+
+// The output's folder, made before the work: a refusal after minutes of work would be no help.
+Status PrepareOutput(const std::string& out) {
+  if (const auto parent = std::filesystem::path(out).parent_path(); !parent.empty()) {
     std::error_code ec;
     std::filesystem::create_directories(parent, ec);
-    if (ec)
-      return Fail(fmt::format("cannot create '{}' for --out: {}", parent.string(), ec.message()));
+    if (ec) {
+      return MakeError(ErrorCode::kIo, "cannot create '{}' for --out: {}", parent.string(),
+                       ec.message());
+    }
   }
+  return Ok();
+}
+
+int RunCalibrate(const CalibrateArgs& args) {
+  auto loaded = LoadOptions<CalibrateFileOptions>(args.options);
+  if (!loaded) return Fail(loaded.error().message());
+  const CalibrateFileOptions& options = *loaded;
+  if (auto ok = PrepareOutput(args.out); !ok) return Fail(ok.error().message());
   auto recording = ReadRecording(args.recording);
   if (!recording) return Fail(recording.error().message());
   const DescriptorDoc* stream = recording->FindStream("calibration");
@@ -96,6 +111,73 @@ int RunCalibrate(const CalibrateArgs& args) {
   return 0;
 }
 
+struct ArmArgs {
+  std::string recording, calibration, out, options, figures;
+};
+
+int RunCalibrateArm(const ArmArgs& args) {
+  auto options = LoadOptions<calibration::ArmCalibrationOptions>(args.options);
+  if (!options) return Fail(options.error().message());
+  auto calibrated = ReadCalibration(args.calibration);
+  if (!calibrated) return Fail(calibrated.error().message());
+  if (auto ok = PrepareOutput(args.out); !ok) return Fail(ok.error().message());
+  auto recording = ReadRecording(args.recording);
+  if (!recording) return Fail(recording.error().message());
+  const auto frames =
+      std::ranges::count_if(recording->events, [](const EventDoc& e) { return e.stream == "arm"; });
+  ProgressBar bar("finding the sphere and its highlights", int(frames));
+  auto capture =
+      calibration::ReadArmCapture(*recording, *options, [&](int done, int) { bar.Update(done); });
+  if (!capture) return Fail(capture.error().message());
+  bar.Finish(fmt::format("{} sphere positions x {} lamp positions", capture->spheres.size(),
+                         capture->plan.size()));
+  if (capture->camera_width != calibrated->camera.width ||
+      capture->camera_height != calibrated->camera.height) {
+    return Fail(
+        fmt::format("{}: the frames are {}x{}, the camera of '{}' {}x{}: calibrate this "
+                    "camera first",
+                    args.recording, capture->camera_width, capture->camera_height, args.calibration,
+                    calibrated->camera.width, calibrated->camera.height));
+  }
+  auto result = calibration::CalibrateArm(*capture, calibrated->camera, *options);
+  if (!args.figures.empty()) {
+    const calibration::ArmResult none;
+    if (auto ok = calibration::WriteArmFigures(args.figures, *capture, calibrated->camera,
+                                               result ? *result : none);
+        !ok) {
+      return Fail(ok.error().message());
+    }
+  }
+  if (!result) return Fail(fmt::format("{}: {}", args.recording, result.error().message()));
+  calibrated->arm = result->arm;
+  calibrated->source += fmt::format("; toile calibrate arm {}", args.recording);
+  if (auto ok = WriteCalibration(args.out, *calibrated); !ok) return Fail(ok.error().message());
+  const ArmCalibration& arm = result->arm;
+  fmt::print(
+      "sphere  limb points  highlights  centre (camera, mm)           highlight RMS  "
+      "limb RMS\n");
+  for (size_t k = 0; k < arm.spheres.size(); ++k) {
+    const auto& s = arm.spheres[k];
+    fmt::print("{:6}  {:11}  {:10}  {:8.3f} {:8.3f} {:8.3f}  {:13.4f}  {:8.4f}\n",
+               capture->spheres[k].index, capture->spheres[k].limb.size(), s.highlights,
+               s.center_mm.x(), s.center_mm.y(), s.center_mm.z(), s.rms_px, s.silhouette_rms_px);
+    for (const auto& why : capture->spheres[k].missing) fmt::print("        missing: {}\n", why);
+  }
+  const Eigen::Vector3d r = arm.camera_from_arm.rodrigues(), t = arm.camera_from_arm.translation();
+  fmt::print(
+      "camera_from_arm: rotation {:.6f} {:.6f} {:.6f} rad, translation {:.3f} {:.3f} {:.3f} "
+      "mm\n",
+      r.x(), r.y(), r.z(), t.x(), t.y(), t.z());
+  fmt::print(
+      "radius {:.3f} mm, elevation offset {:.4f} deg, azimuth scale {:.6f}, elevation scale "
+      "{:.6f}\n",
+      arm.axes.radius_mm, arm.axes.elevation_offset_deg, arm.axes.azimuth_scale,
+      arm.axes.elevation_scale);
+  fmt::print("highlight RMS {:.4f} px, {} rejected\n-> {}\n", arm.rms_px, arm.highlights_rejected,
+             args.out);
+  return 0;
+}
+
 }  // namespace
 
 void AddCalibrateCommand(CLI::App& app, int& exit_code) {
@@ -125,6 +207,29 @@ void AddCalibrateCommand(CLI::App& app, int& exit_code) {
                     projector ? "projector" : "camera"));
     command->callback([args, &exit_code] { exit_code = RunCalibrate(*args); });
   }
+  auto* arm = calibrate->add_subcommand(
+      "arm", "the light arm's model from chrome-sphere highlights at every lamp position");
+  auto arm_args = std::make_shared<ArmArgs>();
+  arm->add_option("RECORDING", arm_args->recording,
+                  "an arm scan (a recording with an 'arm' stream)")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  arm->add_option("--calibration", arm_args->calibration,
+                  "the camera's calibration (toile calibrate camera|projector); its content is "
+                  "kept in --out")
+      ->required()
+      ->check(CLI::ExistingFile);
+  arm->add_option("--out", arm_args->out, "the calibration file to write (may be --calibration)")
+      ->required();
+  arm->add_option("--options", arm_args->options, "the arm calibration's options (YAML)")
+      ->check(CLI::ExistingFile);
+  arm->add_option("--figures", arm_args->figures,
+                  "write each sphere position's limb, fitted outline and highlights as PNG here");
+  arm->footer(
+      "Example: toile sim scan --plan arm --out sessions/arm\n"
+      "         toile calibrate arm sessions/arm --calibration calibration.yaml "
+      "--out calibration.yaml --figures figures/\n");
+  arm->callback([arm_args, &exit_code] { exit_code = RunCalibrateArm(*arm_args); });
 }
 
 }  // namespace toile::cli

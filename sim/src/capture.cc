@@ -85,6 +85,7 @@ struct CaptureRenderer::Impl {
   Image<float> board_texture;
   double board_width_mm = 0, board_height_mm = 0;
   TargetState targets;
+  Eigen::Vector3f sphere_centre = Eigen::Vector3f::Zero();  // where the sphere stands now (rig)
   // Undistorted normalised coordinates at pixel corners, (W + 1) x (H + 1), for sample rays.
   Image<float> corner_rays;
   // Single-precision shortcuts for the hot path: rig point -> scene texel coordinates, canvas
@@ -207,6 +208,7 @@ struct CaptureRenderer::Impl {
       s[1] = float(c[1]);
       s[2] = float(c[2]);
       s[3] = float(rig.targets.sphere_radius_mm);
+      sphere_centre = Eigen::Vector3f(s[0], s[1], s[2]);
       rtcCommitGeometry(geom);
       sphere_geom = rtcAttachGeometry(scene, geom);
       rtcReleaseGeometry(geom);
@@ -389,9 +391,7 @@ struct CaptureRenderer::Impl {
         if (!(lighting.lamp_on && lighting.lamp_intensity_w_sr > 0)) return;
         const Eigen::Vector3f lamp = lighting.lamp_position.xyz.cast<float>();
         const float lamp_r = float(rig.arm.lamp_radius_mm);
-        const Eigen::Vector3f centre(float(rig.targets.sphere_center_mm[0]),
-                                     float(rig.targets.sphere_center_mm[1]),
-                                     float(rig.targets.sphere_center_mm[2]));
+        const Eigen::Vector3f centre = sphere_centre;
         const float radius = float(rig.targets.sphere_radius_mm);
         const Eigen::Vector3f u = direction.unitOrthogonal(), w = direction.cross(u);
         constexpr int kSub = 8;
@@ -552,8 +552,19 @@ Status CaptureRenderer::SetTargets(const TargetState& targets) {
   };
   if (targets.board) m.SetQuad(m.board_geom, m.BoardCorners(*targets.board));
   enable(m.board_geom, targets.board.has_value());
+  if (targets.sphere) {
+    const auto& d = m.rig.targets.sphere_center_mm;
+    const Eigen::Vector3d c = targets.sphere_center_mm.value_or(Eigen::Vector3d(d[0], d[1], d[2]));
+    RTCGeometry geom = rtcGetGeometry(m.scene, m.sphere_geom);
+    auto* v = static_cast<float*>(rtcGetGeometryBufferData(geom, RTC_BUFFER_TYPE_VERTEX, 0));
+    for (int i = 0; i < 3; ++i) v[i] = float(c(i));
+    rtcUpdateGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0);
+    rtcCommitGeometry(geom);
+    m.sphere_centre = c.cast<float>();
+  }
   enable(m.sphere_geom, targets.sphere);
   enable(m.white_geom, targets.white_target);
+  enable(m.painting_geom, targets.painting);
   rtcCommitScene(m.scene);
   m.targets = targets;
   if (RTCError e = rtcGetDeviceError(m.device); e != RTC_ERROR_NONE) {

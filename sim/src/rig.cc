@@ -130,11 +130,13 @@ Rigid3<frame::Rig, frame::Arm> SimArmOptions::RigFromArm() const {
   return Rigid3<frame::Rig, frame::Arm>::FromRodrigues(Vec(pivot_rotation), Vec(pivot_mm));
 }
 
+ArmAxes SimArmOptions::Axes() const {
+  return {radius_mm,     lamp_offset_mm, azimuth_offset_deg, elevation_offset_deg,
+          azimuth_scale, elevation_scale};
+}
+
 Point3<frame::Rig> SimArmOptions::LampPosition(const drivers::ArmPosition& commanded) const {
-  const double az = azimuth_scale * commanded.azimuth_deg + azimuth_offset_deg;
-  const double el = elevation_scale * commanded.elevation_deg + elevation_offset_deg;
-  const Vector3<frame::Arm> direction = DirectionFromAzimuthElevation<frame::Arm>(az, el);
-  return RigFromArm() * (Point3<frame::Arm>(0, 0, 0) + (radius_mm + lamp_offset_mm) * direction);
+  return RigFromArm() * Axes().LampInArm(commanded.azimuth_deg, commanded.elevation_deg);
 }
 
 Status SimPaintingPlacement::Validate() const {
@@ -176,7 +178,18 @@ Status SimRigOptions::Validate() const {
       .Nested("targets", targets.Validate())
       .Nested("scan", scan.Validate())
       .Nested("calibration_scan", calibration_scan.Validate())
+      .Nested("arm_scan", arm_scan.Validate())
       .Done();
+}
+
+std::vector<Eigen::Vector3d> SimRigOptions::SpherePositions() const {
+  std::vector<Eigen::Vector3d> out;
+  for (const auto& p : targets.sphere_positions_mm) out.emplace_back(p[0], p[1], p[2]);
+  if (!out.empty()) return out;
+  const Eigen::Vector3d c(targets.sphere_center_mm[0], targets.sphere_center_mm[1],
+                          targets.sphere_center_mm[2]);
+  const double r = targets.sphere_radius_mm;
+  return {c, c + Eigen::Vector3d(2 * r, -1.2 * r, 0), c - Eigen::Vector3d(2 * r, -1.2 * r, 0)};
 }
 
 std::vector<Rigid3<frame::Rig, frame::Board>> SimRigOptions::BoardPoses() const {

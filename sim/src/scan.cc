@@ -301,4 +301,101 @@ Status RunCalibrationScan(const CalibrationScanOptions& options, ScanDevices dev
   return Ok();
 }
 
+Status ArmScanOptions::Validate() const {
+  return Check()
+      .Positive("silhouette_exposure_us", silhouette_exposure_us)
+      .Positive("silhouette_lamp_exposure_us", silhouette_lamp_exposure_us)
+      .Positive("highlight_exposure_us", highlight_exposure_us)
+      .InRange("lamp_intensity", lamp_intensity, 0.0, 1.0)
+      .That(lamp_intensity > 0, "lamp_intensity", "must be above 0: the highlights need the lamp")
+      .Positive("capture_timeout_ms", capture_timeout_ms)
+      .Positive("move_timeout_ms", move_timeout_ms)
+      .Done();
+}
+
+Status RunArmScan(const ArmScanOptions& options, ScanDevices devices,
+                  const std::vector<drivers::ArmPosition>& positions, double sphere_radius_mm,
+                  int sphere_positions, const std::function<Status(int)>& place_sphere,
+                  RecordingWriter& writer, const std::function<void(const ScanProgress&)>& progress,
+                  std::stop_token stop) {
+  TOILE_RETURN_IF_ERROR(options.Validate());
+  if (sphere_positions < 1 || positions.empty()) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "an arm scan needs at least one sphere position and one lamp position");
+  }
+  const drivers::CameraCapabilities caps = devices.camera.Capabilities();
+  const Milliseconds capture_timeout = Ms(options.capture_timeout_ms),
+                     move_timeout = Ms(options.move_timeout_ms);
+  Capturer capturer(devices.camera, writer,
+                    {options.gain_db, options.pixel_format, capture_timeout},
+                    options.FrameCount(sphere_positions, int(positions.size())), progress, stop);
+  nlohmann::json plan = nlohmann::json::array();
+  for (const auto& p : positions)
+    plan.push_back({{"azimuth_deg", p.azimuth_deg}, {"elevation_deg", p.elevation_deg}});
+  TOILE_RETURN_IF_ERROR(
+      writer.AddStream("arm", FrameKeys(caps, options.pixel_format),
+                       {{"sphere_radius_mm", sphere_radius_mm},
+                        {"sphere_positions", sphere_positions},
+                        {"lamp_positions", plan},
+                        {"lamp_intensity", options.lamp_intensity},
+                        {"camera", devices.camera.Identity().Describe("camera")},
+                        {"projector", devices.projector.Identity().Describe("projector")},
+                        {"arm", devices.arm.Identity().Describe("light arm")}}));
+  auto move = [&](const drivers::ArmPosition& to, nlohmann::json& data) -> Status {
+    data["arm"] = {{"azimuth_deg", to.azimuth_deg}, {"elevation_deg", to.elevation_deg}};
+    TOILE_RETURN_IF_ERROR(devices.arm.MoveTo(to, move_timeout, stop));
+    TOILE_ASSIGN_OR_RETURN(drivers::ArmStatus status, devices.arm.GetStatus());
+    data["arm_reported"] = {{"azimuth_deg", status.position.azimuth_deg},
+                            {"elevation_deg", status.position.elevation_deg}};
+    return Ok();
+  };
+  for (int k = 0; k < sphere_positions; ++k) {
+    const std::string prefix = fmt::format("arm/s{:02d}", k);
+    const auto& completed = capturer.completed();
+    const int silhouettes = 1 + int(options.silhouette_lamp_positions.size());
+    bool done = true;
+    for (int j = 0; j < silhouettes && done; ++j)
+      done = completed.contains(fmt::format("{}/silhouette{}", prefix, j));
+    for (size_t l = 0; l < positions.size() && done; ++l)
+      done = completed.contains(fmt::format("{}/l{:03d}", prefix, l));
+    if (done) continue;  // recorded before an interruption
+    TOILE_RETURN_IF_ERROR(capturer.Finish());
+    TOILE_RETURN_IF_ERROR(place_sphere(k));
+    TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(false, options.lamp_intensity));
+    TOILE_RETURN_IF_ERROR(devices.projector.ShowSolid(255, capture_timeout));
+    TOILE_RETURN_IF_ERROR(capturer.Capture("arm", prefix + "/silhouette0",
+                                           options.silhouette_exposure_us,
+                                           {{"sphere_index", k}, {"kind", "silhouette"}}));
+    TOILE_RETURN_IF_ERROR(capturer.Finish());
+    TOILE_RETURN_IF_ERROR(devices.projector.ShowSolid(0, capture_timeout));
+    TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(true, options.lamp_intensity));
+    for (int j = 1; j < silhouettes; ++j) {
+      const std::string step = fmt::format("{}/silhouette{}", prefix, j);
+      nlohmann::json data = {{"sphere_index", k}, {"kind", "silhouette"}};
+      if (!completed.contains(step))
+        TOILE_RETURN_IF_ERROR(move(options.silhouette_lamp_positions[size_t(j - 1)], data));
+      TOILE_RETURN_IF_ERROR(
+          capturer.Capture("arm", step, options.silhouette_lamp_exposure_us, std::move(data)));
+    }
+    for (size_t l = 0; l < positions.size(); ++l) {
+      const std::string step = fmt::format("{}/l{:03d}", prefix, l);
+      nlohmann::json data = {{"sphere_index", k}, {"kind", "highlight"}, {"light_index", l}};
+      if (!completed.contains(step)) {
+        TOILE_RETURN_IF_ERROR(move(positions[l], data));
+      } else {
+        data["arm"] = {{"azimuth_deg", positions[l].azimuth_deg},
+                       {"elevation_deg", positions[l].elevation_deg}};
+      }
+      TOILE_RETURN_IF_ERROR(
+          capturer.Capture("arm", step, options.highlight_exposure_us, std::move(data)));
+    }
+    TOILE_RETURN_IF_ERROR(capturer.Finish());
+    TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(false, options.lamp_intensity));
+  }
+  TOILE_RETURN_IF_ERROR(capturer.Finish());
+  Logger("sim")->info("arm scan into '{}' complete: {} sphere positions x {} lamp positions",
+                      writer.directory().string(), sphere_positions, positions.size());
+  return Ok();
+}
+
 }  // namespace toile::sim

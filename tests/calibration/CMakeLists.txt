@@ -1,6 +1,7 @@
 toile_add_test(calibration
   SOURCES
     calibration_test.cc
+    arm_test.cc
     localise_test.cc
   LIBS
     toile::calibration toile::sim toile::processing

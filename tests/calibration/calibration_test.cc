@@ -54,7 +54,7 @@ TEST(Board, CornersAreFoundWhereTheTruthPutsThem) {
   auto [sequence, descriptor] = sim::testing::Patterns(rig);
   const int white = descriptor.Find(processing::PatternKind::kWhite);
   for (size_t k : {size_t(0), size_t(1)}) {
-    ASSERT_TRUE((*world)->SetTargets(sim::TargetState{poses[k], false, false}));
+    ASSERT_TRUE((*world)->SetTargets(sim::TargetState::Board(poses[k])));
     sim::SimDeviceOptions device{"sim", "", "TEST", {}};
     sim::SimCamera camera(*world, device);
     sim::SimProjector projector(*world, device);
@@ -92,8 +92,7 @@ void CheckTheDecodedBoardIsUnbiased(const ScanUnderTest& t) {
   const auto& r = world->renderer();
   const auto projector_from_camera = r.rig_from_projector().Inverse() * r.rig_from_camera();
   for (size_t v : {size_t(0), size_t(3)}) {
-    ASSERT_TRUE(
-        world->SetTargets(sim::TargetState{poses[size_t(capture->views[v].pose)], false, false}));
+    ASSERT_TRUE(world->SetTargets(sim::TargetState::Board(poses[size_t(capture->views[v].pose)])));
     const sim::TruePoints truth = r.RenderTruePoints();
     const auto& d = *capture->views[v].decoded;
     Eigen::Vector2d sum = Eigen::Vector2d::Zero();

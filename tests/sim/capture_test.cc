@@ -4,7 +4,6 @@
 
 #include <cmath>
 #include <numbers>
-
 #include <thread>
 
 #include "sim_test_util.h"
@@ -16,7 +15,8 @@ namespace {
 
 constexpr double kPi = std::numbers::pi;
 
-std::unique_ptr<CaptureRenderer> Renderer(const SimRigOptions& rig, std::shared_ptr<const Painting> painting) {
+std::unique_ptr<CaptureRenderer> Renderer(const SimRigOptions& rig,
+                                          std::shared_ptr<const Painting> painting) {
   auto renderer = CaptureRenderer::Create(rig, std::move(painting));
   EXPECT_TRUE(renderer) << renderer.error().message();
   return renderer ? std::move(*renderer) : nullptr;
@@ -41,7 +41,8 @@ AnyImage FirstCapture(const SimRigOptions& rig, std::shared_ptr<const Painting> 
 bool SameBytes(const AnyImage& a, const AnyImage& b) {
   const auto& ia = std::get<Image<uint16_t>>(a);
   const auto& ib = std::get<Image<uint16_t>>(b);
-  return ia.size() == ib.size() && std::equal(ia.values().begin(), ia.values().end(), ib.values().begin());
+  return ia.size() == ib.size() &&
+         std::equal(ia.values().begin(), ia.values().end(), ib.values().begin());
 }
 
 TEST(Capture, SameSeedGivesIdenticalBytes) {
@@ -82,10 +83,13 @@ TEST(Capture, LambertianTargetMatchesAnalyticRadiance) {
   const Vector3<frame::Rig> to_lamp = lighting.lamp_position - point;
   const double d_m = to_lamp.norm() * 1e-3;
   const double cos_theta = to_lamp.z() / to_lamp.norm();
-  const double expected = rig.targets.white_target_albedo / kPi * lighting.lamp_intensity_w_sr * cos_theta / (d_m * d_m);
-  for (int c = 0; c < 3; ++c) EXPECT_NEAR(radiance(u, v, c), expected, expected * 2e-3) << "channel " << c;
+  const double expected = rig.targets.white_target_albedo / kPi * lighting.lamp_intensity_w_sr *
+                          cos_theta / (d_m * d_m);
+  for (int c = 0; c < 3; ++c)
+    EXPECT_NEAR(radiance(u, v, c), expected, expected * 2e-3) << "channel " << c;
 
-  // Through the sensor, with noise: the mean of a patch is the expected DN within 4 standard errors.
+  // Through the sensor, with noise: the mean of a patch is the expected DN within 4 standard
+  // errors.
   SensorOptions sensor = rig.camera.sensor;
   const double exposure_us = 4000;
   AnyImage frame = Expose(radiance, sensor, exposure_us, 0, 9);
@@ -99,7 +103,8 @@ TEST(Capture, LambertianTargetMatchesAnalyticRadiance) {
       sum += image(x, y, 1);
       ++n;
     }
-  const double sigma_dn = std::sqrt(electrons + sensor.read_noise_e * sensor.read_noise_e) / sensor.electrons_per_dn();
+  const double sigma_dn =
+      std::sqrt(electrons + sensor.read_noise_e * sensor.read_noise_e) / sensor.electrons_per_dn();
   EXPECT_NEAR(sum / n, expected_dn, 4 * sigma_dn / std::sqrt(n) + 0.5 * 1.0);
 }
 
@@ -117,14 +122,16 @@ TEST(Capture, TallStrokeCastsAShadowBehindIt) {
   Painting painting = std::move(*generated);
   // A 2 mm ridge across the canvas at x = 10 mm (1 mm wide).
   for (int j = painting.canvas_y0; j < painting.canvas_y0 + painting.canvas_height; ++j)
-    for (int i = painting.canvas_x0 + 95; i < painting.canvas_x0 + 105; ++i) painting.height_mm(i, j) += 2.0f;
+    for (int i = painting.canvas_x0 + 95; i < painting.canvas_x0 + 105; ++i)
+      painting.height_mm(i, j) += 2.0f;
   painting.normal = NormalsFromHeights(painting.height_mm.view(), painting.pitch_mm);
   auto shared = std::make_shared<const Painting>(std::move(painting));
   auto renderer = Renderer(rig, shared);
   ASSERT_TRUE(renderer);
 
   auto pixel_of = [&](double x_mm, double y_mm) {
-    const Point3<frame::Rig> p = renderer->rig_from_canvas() * Point3<frame::Canvas>(x_mm, y_mm, 0.03);
+    const Point3<frame::Rig> p =
+        renderer->rig_from_canvas() * Point3<frame::Canvas>(x_mm, y_mm, 0.03);
     auto px = renderer->camera().Project(renderer->rig_from_camera().Inverse() * p);
     EXPECT_TRUE(px);
     return Eigen::Vector2i(int(std::lround(px->x())), int(std::lround(px->y())));
@@ -137,14 +144,18 @@ TEST(Capture, TallStrokeCastsAShadowBehindIt) {
   };
   // Lamp low in the +x direction (azimuth 0 in the rig = +x of the canvas here): the ridge at
   // x = 10 mm shadows x < 10 mm for 2 / tan(12 deg) = 9.4 mm.
-  Lighting from_plus_x{nullptr, true, rig.arm.LampPosition({0, 12}), rig.arm.lamp_intensity_w_sr, 0};
-  Lighting from_minus_x{nullptr, true, rig.arm.LampPosition({180, 12}), rig.arm.lamp_intensity_w_sr, 0};
+  Lighting from_plus_x{nullptr, true, rig.arm.LampPosition({0, 12}), rig.arm.lamp_intensity_w_sr,
+                       0};
+  Lighting from_minus_x{nullptr, true, rig.arm.LampPosition({180, 12}), rig.arm.lamp_intensity_w_sr,
+                        0};
   const Image<float> lit_plus = renderer->RenderRadiance(from_plus_x, 1);
   const Image<float> lit_minus = renderer->RenderRadiance(from_minus_x, 1);
   const auto behind = pixel_of(7.0, 7.5);   // 3 mm behind the ridge, seen from the +x lamp
   const auto before = pixel_of(13.0, 7.5);  // 3 mm in front of it
-  EXPECT_LT(brightness(lit_plus, behind), 0.02 * brightness(lit_plus, before)) << "the ridge must shadow what is behind it";
-  EXPECT_GT(brightness(lit_minus, behind), 0.5 * brightness(lit_plus, before)) << "lit from the other side it is not in shadow";
+  EXPECT_LT(brightness(lit_plus, behind), 0.02 * brightness(lit_plus, before))
+      << "the ridge must shadow what is behind it";
+  EXPECT_GT(brightness(lit_minus, behind), 0.5 * brightness(lit_plus, before))
+      << "lit from the other side it is not in shadow";
   EXPECT_LT(brightness(lit_minus, before), 0.02 * brightness(lit_minus, behind));
 }
 
@@ -157,7 +168,8 @@ TEST(Sensor, NoiseStatisticsAsConfigured) {
   sensor.dark_level_dn = 100;
   for (double electrons : {10.0, 2000.0, 30000.0}) {
     const double exposure_us = 1000;
-    Image<float> radiance(256, 256, 3, float(electrons / (sensor.electrons_per_radiance_us * exposure_us)));
+    Image<float> radiance(256, 256, 3,
+                          float(electrons / (sensor.electrons_per_radiance_us * exposure_us)));
     const auto frame = Expose(radiance, sensor, exposure_us, 0, 42);
     const auto& image = std::get<Image<uint16_t>>(frame);
     double sum = 0, sum2 = 0;
@@ -169,8 +181,10 @@ TEST(Sensor, NoiseStatisticsAsConfigured) {
     const double mean = sum / n, variance = sum2 / n - mean * mean;
     const double g = sensor.electrons_per_dn();
     const double expected_mean = sensor.dark_level_dn + electrons / g;
-    const double expected_variance = (electrons + sensor.read_noise_e * sensor.read_noise_e) / (g * g) + 1.0 / 12;
-    EXPECT_NEAR(mean, expected_mean, 0.02 * std::sqrt(expected_variance) + 0.05) << electrons << " e-";
+    const double expected_variance =
+        (electrons + sensor.read_noise_e * sensor.read_noise_e) / (g * g) + 1.0 / 12;
+    EXPECT_NEAR(mean, expected_mean, 0.02 * std::sqrt(expected_variance) + 0.05)
+        << electrons << " e-";
     EXPECT_NEAR(variance, expected_variance, 0.03 * expected_variance) << electrons << " e-";
   }
 }
@@ -201,7 +215,8 @@ TEST(Capture, ChromeSphereShowsTheLampHighlight) {
   TargetState targets;
   targets.sphere = true;
   ASSERT_TRUE(renderer->SetTargets(targets));
-  Lighting lighting{nullptr, true, rig.arm.LampPosition({0, 60}), rig.arm.lamp_intensity_w_sr, 0.05};
+  Lighting lighting{nullptr, true, rig.arm.LampPosition({0, 60}), rig.arm.lamp_intensity_w_sr,
+                    0.05};
   const Image<float> radiance = renderer->RenderRadiance(lighting, 1);
   // The brightest pixel lies on the sphere, on the side of the lamp (+x), and is far brighter
   // than any diffuse surface.
@@ -230,18 +245,20 @@ TEST(Capture, BracketOfAnUnchangedSceneRendersOnce) {
   ASSERT_TRUE(world);
   SimWorld& w = **world;
   w.SetLamp(true, 1);
-  auto short_exposure = w.Capture(200, 0, rig.camera.sensor);  // short enough that nothing saturates
+  auto short_exposure =
+      w.Capture(200, 0, rig.camera.sensor);  // short enough that nothing saturates
   auto long_exposure = w.Capture(800, 0, rig.camera.sensor);
   EXPECT_EQ(w.captures(), 2u);
   EXPECT_EQ(w.renders(), 1u);
   double sums[2] = {0, 0};
   for (int k = 0; k < 2; ++k)
-    for (uint16_t v : std::get<Image<uint16_t>>(k ? long_exposure : short_exposure).values()) sums[k] += v - 64.0;
+    for (uint16_t v : std::get<Image<uint16_t>>(k ? long_exposure : short_exposure).values())
+      sums[k] += v - 64.0;
   EXPECT_NEAR(sums[1] / sums[0], 4.0, 0.2);  // four times the exposure, four times the signal
   w.SetLamp(true, 0.5);
   (void)w.Capture(2000, 0, rig.camera.sensor);
   EXPECT_EQ(w.renders(), 2u);
-  ASSERT_TRUE(w.SetTargets(TargetState{std::nullopt, true, false}));
+  ASSERT_TRUE(w.SetTargets(TargetState::Sphere()));
   (void)w.Capture(2000, 0, rig.camera.sensor);
   EXPECT_EQ(w.renders(), 3u);
 }

@@ -84,17 +84,33 @@ inline void CalibrationScanInto(const SimRigOptions& options,
                                 const std::filesystem::path& out) {
   const auto poses = options.BoardPoses();
   const TargetState before = world->renderer().targets();
-  RunOnSimDevices(options, world, out,
-                  [&](ScanDevices devices, const auto& sequence, const auto& descriptor,
-                      RecordingWriter& writer) {
-                    return RunCalibrationScan(
-                        options.calibration_scan, devices, sequence, descriptor,
-                        options.targets.board.Describe(), int(poses.size()),
-                        [&](int k) {
-                          return world->SetTargets(TargetState{poses[size_t(k)], false, false});
-                        },
-                        writer);
-                  });
+  RunOnSimDevices(
+      options, world, out,
+      [&](ScanDevices devices, const auto& sequence, const auto& descriptor,
+          RecordingWriter& writer) {
+        return RunCalibrationScan(
+            options.calibration_scan, devices, sequence, descriptor,
+            options.targets.board.Describe(), int(poses.size()),
+            [&](int k) { return world->SetTargets(TargetState::Board(poses[size_t(k)])); }, writer);
+      });
+  EXPECT_TRUE(world->SetTargets(before));
+}
+
+// The arm calibration scan of `options` (its sphere positions, the scan's hemisphere plan, its
+// arm_scan options); the world's targets are left as they were.
+inline void ArmScanInto(const SimRigOptions& options, const std::shared_ptr<SimWorld>& world,
+                        const std::filesystem::path& out) {
+  const auto spheres = options.SpherePositions();
+  const TargetState before = world->renderer().targets();
+  RunOnSimDevices(
+      options, world, out,
+      [&](ScanDevices devices, const auto&, const auto&, RecordingWriter& writer) {
+        return RunArmScan(
+            options.arm_scan, devices, options.scan.LampPositions(),
+            options.targets.sphere_radius_mm, int(spheres.size()),
+            [&](int k) { return world->SetTargets(TargetState::Sphere(spheres[size_t(k)])); },
+            writer);
+      });
   EXPECT_TRUE(world->SetTargets(before));
 }
 

@@ -16,3 +16,15 @@ calibration_scan:
   exposures_us: [20000]
 scan:
   reflectance: false
+arm:                        # a pivot off the rig's origin, turned and tilted; joints with offsets
+  pivot_mm: [4, -6, -25]    # and scales, the lamp beyond the radius
+  pivot_rotation: [0.012, -0.018, 0.35]
+  radius_mm: 400
+  azimuth_offset_deg: 2.5
+  elevation_offset_deg: -1.5
+  azimuth_scale: 1.008
+  elevation_scale: 0.985
+  lamp_offset_mm: 6
+  speed_deg_s: 3600         # the tests' arm moves fast
+  acceleration_deg_s2: 36000
+  settle_ms: 5

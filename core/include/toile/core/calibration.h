@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "toile/core/arm_model.h"
 #include "toile/core/camera_model.h"
 #include "toile/core/error.h"
 #include "toile/core/geometry.h"
@@ -22,8 +23,34 @@ struct CalibrationView {
   int projector_corners = 0;  // of them, located in projector pixels
   double camera_rms_px = -1;  // -1: not fitted
   double projector_rms_px = -1;
-  std::vector<CalibrationView> views;  // the board poses it was fitted on (empty for truth)
-  std::string rejected;                // why the view was left out; empty when used
+  std::string rejected;  // why the view was left out; empty when used
+};
+
+// How one chrome-sphere position of the arm calibration fitted.
+struct ArmSphereFit {
+  Eigen::Vector3d center_mm = Eigen::Vector3d::Zero();  // in the camera frame
+  int highlights = 0;                                   // lamp positions whose highlight it showed
+  double rms_px = -1;                                   // of those highlights
+  double silhouette_rms_px = -1;
+};
+
+// The light arm in the camera frame: the lamp for any commanded position is
+// camera_from_arm * axes.LampInArm(azimuth, elevation). The azimuth offset and the lamp offset
+// are not separable from camera_from_arm's turn about the arm's axis and from the radius: they
+// are 0 and those carry them.
+struct ArmCalibration {
+  Rigid3<frame::Camera, frame::Arm> camera_from_arm;
+  ArmAxes axes;
+  double sphere_radius_mm = 0;
+  double rms_px = -1;  // of every highlight used
+  int lamp_positions = 0;
+  int highlights_rejected = 0;  // as outliers of the fit
+  std::vector<ArmSphereFit> spheres;
+
+  Point3<frame::Camera> LampPosition(double commanded_azimuth_deg,
+                                     double commanded_elevation_deg) const {
+    return camera_from_arm * axes.LampInArm(commanded_azimuth_deg, commanded_elevation_deg);
+  }
 };
 
 struct RigCalibration {
@@ -35,6 +62,7 @@ struct RigCalibration {
   std::optional<Rigid3<frame::Projector, frame::Camera>> projector_from_camera;
   double projector_rms_px = -1;
   std::vector<CalibrationView> views;  // the board poses it was fitted on (empty for truth)
+  std::optional<ArmCalibration> arm;
 
   // Every part present is sound, and the projector comes with its pose; errors name the key.
   Status Validate() const;

@@ -63,6 +63,24 @@ struct TargetState {
   std::optional<Rigid3<frame::Rig, frame::Board>> board;  // rig_from_board, or no board
   bool sphere = false;
   bool white_target = false;
+  bool painting = true;  // false: the painting and its frame taken down (the wall stays)
+  std::optional<Eigen::Vector3d> sphere_center_mm;  // rig frame; default targets.sphere_center_mm
+
+  static TargetState Board(const Rigid3<frame::Rig, frame::Board>& rig_from_board) {
+    TargetState t;
+    t.board = rig_from_board;
+    return t;
+  }
+  // The chrome sphere on the white target, the painting taken down: the arm is calibrated
+  // before the painting is hung, and the white card gives the sphere's limb a clean background.
+  static TargetState Sphere(std::optional<Eigen::Vector3d> center_mm = std::nullopt) {
+    TargetState t;
+    t.sphere = true;
+    t.white_target = true;
+    t.painting = false;
+    t.sphere_center_mm = center_mm;
+    return t;
+  }
 };
 
 struct RenderStats {

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "toile/core/arm_model.h"
 #include "toile/core/board.h"
 #include "toile/core/camera_model.h"
 #include "toile/core/config.h"
@@ -163,6 +164,7 @@ struct SimArmOptions {
   }
   Status Validate() const;
   Rigid3<frame::Rig, frame::Arm> RigFromArm() const;
+  ArmAxes Axes() const;
   // The lamp's position for a commanded arm position.
   Point3<frame::Rig> LampPosition(const drivers::ArmPosition& commanded) const;
 };
@@ -223,6 +225,9 @@ struct TargetsOptions {
   BoardOptions board;
   std::vector<RigidPoseOptions> board_poses;  // the poses of the calibration plan
   std::array<double, 3> sphere_center_mm{0, 0, 15};
+  // Where the arm calibration puts the sphere; empty: sphere_center_mm and two positions beside
+  // it (2 radii along x and 1.2 along -y, and the opposite).
+  std::vector<std::array<double, 3>> sphere_positions_mm;
   double sphere_radius_mm = 12.5;
   std::array<double, 3> white_target_center_mm{0, 0, 2};
   double white_target_size_mm = 80;
@@ -233,6 +238,7 @@ struct TargetsOptions {
     v("board", board);
     v("board_poses", board_poses);
     v("sphere_center_mm", sphere_center_mm);
+    v("sphere_positions_mm", sphere_positions_mm);
     v("sphere_radius_mm", sphere_radius_mm);
     v("white_target_center_mm", white_target_center_mm);
     v("white_target_size_mm", white_target_size_mm);
@@ -251,6 +257,7 @@ struct SimRigOptions {
   SimArmOptions arm;
   TargetsOptions targets;
   ScanOptions scan;                         // the standard captures of `toile sim scan`
+  ArmScanOptions arm_scan;                  // `toile sim scan --plan arm`
   CalibrationScanOptions calibration_scan;  // `toile sim scan --plan calibration`
 
   template <typename V>
@@ -265,6 +272,7 @@ struct SimRigOptions {
     v("targets", targets);
     v("scan", scan);
     v("calibration_scan", calibration_scan);
+    v("arm_scan", arm_scan);
   }
   Status Validate() const;
   Rigid3<frame::Rig, frame::Canvas> RigFromCanvas(const Painting& painting) const;
@@ -273,6 +281,8 @@ struct SimRigOptions {
   // corners of the camera's field (partly out of it: distortion lives there), tilted up to 40
   // degrees about both axes and turned in the plane, the board's face towards the camera.
   std::vector<Rigid3<frame::Rig, frame::Board>> BoardPoses() const;
+  // The sphere's centres for the arm calibration (targets.sphere_positions_mm or the default).
+  std::vector<Eigen::Vector3d> SpherePositions() const;
 };
 
 Result<SimRigOptions> LoadSimRig(const std::filesystem::path& path);

@@ -121,4 +121,50 @@ Status RunCalibrationScan(const CalibrationScanOptions& options, ScanDevices dev
                           const std::function<void(const ScanProgress&)>& progress = {},
                           std::stop_token stop = {});
 
+// The light arm's calibration capture, for each chrome-sphere position: silhouette frames (the
+// sphere under the projector's white with the lamp off, then under the lamp at each of
+// silhouette_lamp_positions with the projector dark: lit from every side, the background next to
+// the limb is bright in one of them at least), then the lamp at every position of the plan, each
+// highlight at a short exposure and a low lamp power so that it does not saturate. Stream "arm",
+// steps "arm/sKK/silhouetteJ" and "arm/sKK/lNNN",
+// events with sphere_index, kind (silhouette or highlight), light_index and the commanded and
+// reported arm position; the stream's configuration holds the sphere's radius, the number of
+// sphere positions and the plan. `place_sphere(k)` puts the sphere in position k.
+struct ArmScanOptions {
+  double silhouette_exposure_us = 20000;       // under the projector's white
+  double silhouette_lamp_exposure_us = 24000;  // under the lamp at lamp_intensity
+  std::vector<drivers::ArmPosition> silhouette_lamp_positions{
+      {0, 35}, {90, 35}, {180, 35}, {-90, 35}};
+  double highlight_exposure_us = 10;
+  double lamp_intensity = 0.25;
+  double gain_db = 0;
+  drivers::PixelFormat pixel_format = drivers::PixelFormat::kBayerRG12;
+  double capture_timeout_ms = 20000;
+  double move_timeout_ms = 30000;
+
+  template <typename V>
+  void Fields(V& v) {
+    v("silhouette_exposure_us", silhouette_exposure_us);
+    v("silhouette_lamp_exposure_us", silhouette_lamp_exposure_us);
+    v("silhouette_lamp_positions", silhouette_lamp_positions);
+    v("highlight_exposure_us", highlight_exposure_us);
+    v("lamp_intensity", lamp_intensity);
+    v("gain_db", gain_db);
+    v("pixel_format", pixel_format);
+    v("capture_timeout_ms", capture_timeout_ms);
+    v("move_timeout_ms", move_timeout_ms);
+  }
+  Status Validate() const;
+  int FrameCount(int sphere_positions, int lamp_positions) const {
+    return sphere_positions * (lamp_positions + 1 + int(silhouette_lamp_positions.size()));
+  }
+};
+
+Status RunArmScan(const ArmScanOptions& options, ScanDevices devices,
+                  const std::vector<drivers::ArmPosition>& positions, double sphere_radius_mm,
+                  int sphere_positions, const std::function<Status(int)>& place_sphere,
+                  RecordingWriter& writer,
+                  const std::function<void(const ScanProgress&)>& progress = {},
+                  std::stop_token stop = {});
+
 }  // namespace toile::sim
