@@ -6,6 +6,7 @@ toile_add_library(calibration
     src/arm.cc
     src/calibrate.cc
     src/localise.cc
+    src/radiometry.cc
   PUBLIC_LIBS
     toile::core toile::processing
   PRIVATE_LIBS

@@ -51,6 +51,17 @@ Result<PinholeIntrinsics> ReadIntrinsics(const cv::FileNode& node, const std::st
   return k;
 }
 
+// A number the section must hold.
+Status ReadNumber(const cv::FileNode& section, const std::string& where, const char* name,
+                  const char* key, double& out) {
+  const cv::FileNode n = section[key];
+  if (n.empty() || !(n.isReal() || n.isInt()))
+    return MakeError(ErrorCode::kNotFound, "{}: '{}.{}' is missing or not a number", where, name,
+                     key);
+  n >> out;
+  return Ok();
+}
+
 template <typename To, typename From>
 void WritePose(cv::FileStorage& fs, const std::string& name, const Rigid3<To, From>& pose) {
   const Eigen::Vector3d r = pose.rodrigues(), t = pose.translation();
@@ -108,12 +119,8 @@ Result<ArmCalibration> ReadArm(const cv::FileNode& node, const std::string& wher
   TOILE_ASSIGN_OR_RETURN(
       arm.camera_from_arm,
       (ReadPose<frame::Camera, frame::Arm>(node["camera_from_arm"], where, "arm.camera_from_arm")));
-  auto number = [&](const char* key, double& out) -> Status {
-    const cv::FileNode n = node[key];
-    if (n.empty() || !(n.isReal() || n.isInt()))
-      return MakeError(ErrorCode::kNotFound, "{}: 'arm.{}' is missing or not a number", where, key);
-    n >> out;
-    return Ok();
+  auto number = [&](const char* key, double& out) {
+    return ReadNumber(node, where, "arm", key, out);
   };
   TOILE_RETURN_IF_ERROR(number("radius_mm", arm.axes.radius_mm));
   TOILE_RETURN_IF_ERROR(number("lamp_offset_mm", arm.axes.lamp_offset_mm));
@@ -144,7 +151,53 @@ Result<ArmCalibration> ReadArm(const cv::FileNode& node, const std::string& wher
   return arm;
 }
 
+void WriteRadiometry(cv::FileStorage& fs, const RadiometricCalibration& r) {
+  fs << "radiometry"
+     << "{"
+     << "dark_level_dn" << r.dark_level_dn << "full_scale_dn" << r.full_scale_dn << "gamma"
+     << r.gamma << "response_rms_percent" << r.response_rms_percent << "lamp_scale"
+     << (cv::Mat_<double>(1, 3) << r.lamp_scale[0], r.lamp_scale[1], r.lamp_scale[2])
+     << "emission_exponent" << r.emission_exponent << "emission_exponent_fitted"
+     << int(r.emission_exponent_fitted) << "lamp_intensity" << r.lamp_intensity << "target_albedo"
+     << r.target_albedo << "rms_percent" << r.rms_percent << "samples" << r.samples << "}";
+}
+
+Result<RadiometricCalibration> ReadRadiometry(const cv::FileNode& node, const std::string& where) {
+  if (!node.isMap()) return MakeError(ErrorCode::kCorrupt, "{}: 'radiometry' must be a map", where);
+  RadiometricCalibration r;
+  auto number = [&](const char* key, double& out) {
+    return ReadNumber(node, where, "radiometry", key, out);
+  };
+  TOILE_RETURN_IF_ERROR(number("dark_level_dn", r.dark_level_dn));
+  TOILE_RETURN_IF_ERROR(number("full_scale_dn", r.full_scale_dn));
+  TOILE_RETURN_IF_ERROR(number("gamma", r.gamma));
+  TOILE_RETURN_IF_ERROR(number("emission_exponent", r.emission_exponent));
+  TOILE_RETURN_IF_ERROR(number("lamp_intensity", r.lamp_intensity));
+  cv::Mat scale;
+  node["lamp_scale"] >> scale;
+  if (scale.total() != 3) {
+    return MakeError(ErrorCode::kNotFound, "{}: 'radiometry.lamp_scale' needs 3 values (R, G, B)",
+                     where);
+  }
+  scale.convertTo(scale, CV_64F);
+  for (int c = 0; c < 3; ++c) r.lamp_scale[size_t(c)] = scale.at<double>(c);
+  int fitted = 0;
+  node["emission_exponent_fitted"] >> fitted;
+  r.emission_exponent_fitted = fitted != 0;
+  node["response_rms_percent"] >> r.response_rms_percent;
+  node["target_albedo"] >> r.target_albedo;
+  node["rms_percent"] >> r.rms_percent;
+  node["samples"] >> r.samples;
+  return r;
+}
+
 }  // namespace
+
+double RadiometricCalibration::Linear(double dn) const {
+  const double range = full_scale_dn - dark_level_dn;
+  const double n = std::max(0.0, (dn - dark_level_dn) / range);
+  return gamma == 1 ? n * range : range * std::pow(n, gamma);
+}
 
 Status RigCalibration::Validate() const {
   Check check;
@@ -157,6 +210,14 @@ Status RigCalibration::Validate() const {
         .Positive("arm.azimuth_scale", arm->axes.azimuth_scale)
         .Positive("arm.elevation_scale", arm->axes.elevation_scale)
         .Positive("arm.sphere_radius_mm", arm->sphere_radius_mm);
+  }
+  if (radiometry) {
+    check
+        .That(radiometry->full_scale_dn > radiometry->dark_level_dn, "radiometry.full_scale_dn",
+              "must be above dark_level_dn")
+        .InRange("radiometry.gamma", radiometry->gamma, 0.2, 5.0)
+        .Positive("radiometry.lamp_intensity", radiometry->lamp_intensity);
+    for (double k : radiometry->lamp_scale) check.Positive("radiometry.lamp_scale", k);
   }
   return check.Done();
 }
@@ -188,6 +249,7 @@ Status WriteCalibration(const std::filesystem::path& path, const RigCalibration&
       fs << "]";
     }
     if (c.arm) WriteArm(fs, *c.arm);
+    if (c.radiometry) WriteRadiometry(fs, *c.radiometry);
     return WriteFileAtomic(path, fs.releaseAndGetString());
   } catch (const cv::Exception& e) {
     return MakeError(ErrorCode::kIo, "writing calibration '{}': {}", path.string(), e.what());
@@ -241,6 +303,9 @@ Result<RigCalibration> ReadCalibration(const std::filesystem::path& path) {
     }
     if (!fs["arm"].empty()) {
       TOILE_ASSIGN_OR_RETURN(c.arm, ReadArm(fs["arm"], where));
+    }
+    if (!fs["radiometry"].empty()) {
+      TOILE_ASSIGN_OR_RETURN(c.radiometry, ReadRadiometry(fs["radiometry"], where));
     }
     return c;
   } catch (const cv::Exception& e) {

@@ -2,6 +2,7 @@
 #include "commands.h"
 #include "toile/calibration/arm.h"
 #include "toile/calibration/calibrate.h"
+#include "toile/calibration/radiometry.h"
 #include "toile/core/progress.h"
 
 namespace toile::cli {
@@ -111,11 +112,12 @@ int RunCalibrate(const CalibrateArgs& args) {
   return 0;
 }
 
-struct ArmArgs {
+// The stages that add to an existing calibration file (arm, radiometry).
+struct UpdateArgs {
   std::string recording, calibration, out, options, figures;
 };
 
-int RunCalibrateArm(const ArmArgs& args) {
+int RunCalibrateArm(const UpdateArgs& args) {
   auto options = LoadOptions<calibration::ArmCalibrationOptions>(args.options);
   if (!options) return Fail(options.error().message());
   auto calibrated = ReadCalibration(args.calibration);
@@ -178,6 +180,46 @@ int RunCalibrateArm(const ArmArgs& args) {
   return 0;
 }
 
+int RunCalibrateRadiometry(const UpdateArgs& args) {
+  auto options = LoadOptions<calibration::RadiometryOptions>(args.options);
+  if (!options) return Fail(options.error().message());
+  auto calibrated = ReadCalibration(args.calibration);
+  if (!calibrated) return Fail(calibrated.error().message());
+  if (auto ok = PrepareOutput(args.out); !ok) return Fail(ok.error().message());
+  auto recording = ReadRecording(args.recording);
+  if (!recording) return Fail(recording.error().message());
+  const auto frames = std::ranges::count_if(recording->events, [](const EventDoc& e) {
+    return e.stream == "radiometry" && e.data.value("kind", "") != "pattern";
+  });
+  ProgressBar bar("reading the white target", int(frames) + 1);
+  auto result = calibration::CalibrateRadiometry(*recording, *calibrated, *options,
+                                                 [&](int done, int) { bar.Update(done); });
+  if (!result) return Fail(fmt::format("{}: {}", args.recording, result.error().message()));
+  bar.Finish(fmt::format("{} samples", result->radiometry.samples));
+  if (!args.figures.empty()) {
+    if (auto ok = calibration::WriteRadiometryFigures(args.figures, *result); !ok)
+      return Fail(ok.error().message());
+  }
+  calibrated->radiometry = result->radiometry;
+  calibrated->source += fmt::format("; toile calibrate radiometry {}", args.recording);
+  if (auto ok = WriteCalibration(args.out, *calibrated); !ok) return Fail(ok.error().message());
+  const RadiometricCalibration& r = result->radiometry;
+  fmt::print(
+      "dark level {:.1f} DN of {:.0f}; response gamma {:.4f} ({:.2f} % RMS over the "
+      "series)\n",
+      r.dark_level_dn, r.full_scale_dn, r.gamma, r.response_rms_percent);
+  fmt::print("lamp scale at setting {:.3f}: R {:.5g}  G {:.5g}  B {:.5g} DN/us per sr^-1 m^-2\n",
+             r.lamp_intensity, r.lamp_scale[0], r.lamp_scale[1], r.lamp_scale[2]);
+  fmt::print("emission exponent {:.3f}{}; the model fits the target to {:.2f} % RMS ({} samples)\n",
+             r.emission_exponent,
+             r.emission_exponent_fitted ? ""
+                                        : " (not fitted: the plan "
+                                          "does not see the lamp off its axis)",
+             r.rms_percent, r.samples);
+  fmt::print("-> {}\n", args.out);
+  return 0;
+}
+
 }  // namespace
 
 void AddCalibrateCommand(CLI::App& app, int& exit_code) {
@@ -207,29 +249,45 @@ void AddCalibrateCommand(CLI::App& app, int& exit_code) {
                     projector ? "projector" : "camera"));
     command->callback([args, &exit_code] { exit_code = RunCalibrate(*args); });
   }
-  auto* arm = calibrate->add_subcommand(
-      "arm", "the light arm's model from chrome-sphere highlights at every lamp position");
-  auto arm_args = std::make_shared<ArmArgs>();
-  arm->add_option("RECORDING", arm_args->recording,
-                  "an arm scan (a recording with an 'arm' stream)")
-      ->required()
-      ->check(CLI::ExistingDirectory);
-  arm->add_option("--calibration", arm_args->calibration,
-                  "the camera's calibration (toile calibrate camera|projector); its content is "
-                  "kept in --out")
-      ->required()
-      ->check(CLI::ExistingFile);
-  arm->add_option("--out", arm_args->out, "the calibration file to write (may be --calibration)")
-      ->required();
-  arm->add_option("--options", arm_args->options, "the arm calibration's options (YAML)")
-      ->check(CLI::ExistingFile);
-  arm->add_option("--figures", arm_args->figures,
-                  "write each sphere position's limb, fitted outline and highlights as PNG here");
-  arm->footer(
-      "Example: toile sim scan --plan arm --out sessions/arm\n"
-      "         toile calibrate arm sessions/arm --calibration calibration.yaml "
-      "--out calibration.yaml --figures figures/\n");
-  arm->callback([arm_args, &exit_code] { exit_code = RunCalibrateArm(*arm_args); });
+  struct Update {
+    const char* name;
+    const char* about;
+    const char* stream;
+    const char* figures;
+    int (*run)(const UpdateArgs&);
+  };
+  for (const Update& u :
+       {Update{"arm", "the light arm's model from chrome-sphere highlights at every lamp position",
+               "arm", "each sphere position's limb, fitted outline and highlights",
+               &RunCalibrateArm},
+        Update{"radiometry",
+               "the camera's response and the lamp's output and falloff from the white target",
+               "radiometry", "the target's samples and the model's fit",
+               &RunCalibrateRadiometry}}) {
+    auto* command = calibrate->add_subcommand(u.name, u.about);
+    auto args = std::make_shared<UpdateArgs>();
+    command
+        ->add_option("RECORDING", args->recording,
+                     fmt::format("a recording with a '{}' stream", u.stream))
+        ->required()
+        ->check(CLI::ExistingDirectory);
+    command
+        ->add_option("--calibration", args->calibration,
+                     "the rig's calibration so far (its content is kept in --out)")
+        ->required()
+        ->check(CLI::ExistingFile);
+    command->add_option("--out", args->out, "the calibration file to write (may be --calibration)")
+        ->required();
+    command->add_option("--options", args->options, "this stage's options (YAML)")
+        ->check(CLI::ExistingFile);
+    command->add_option("--figures", args->figures, fmt::format("write {} as PNG here", u.figures));
+    command->footer(
+        fmt::format("Example: toile sim scan --plan {0} --out sessions/{0}\n"
+                    "         toile calibrate {0} sessions/{0} --calibration calibration.yaml "
+                    "--out calibration.yaml --figures figures/\n",
+                    u.name));
+    command->callback([args, run = u.run, &exit_code] { exit_code = run(*args); });
+  }
 }
 
 }  // namespace toile::cli

@@ -67,10 +67,10 @@ int Scan(const std::string& config, const std::string& out, const std::string& p
          bool geometry_only, bool reflectance_only, bool resume) {
   auto rig = LoadRig(config);
   if (!rig) return Fail(rig.error().message());
-  const bool calibration = plan == "calibration", arm_plan = plan == "arm";
-  if (!calibration && !arm_plan && plan != "standard")
-    return Fail(fmt::format("--plan '{}': standard, calibration or arm", plan));
-  if ((calibration || arm_plan) && (geometry_only || reflectance_only)) {
+  if (plan != "standard" && plan != "calibration" && plan != "arm" && plan != "radiometry")
+    return Fail(fmt::format("--plan '{}': standard, calibration, arm or radiometry", plan));
+  const bool standard = plan == "standard";
+  if (!standard && (geometry_only || reflectance_only)) {
     return Fail("--geometry-only and --reflectance-only belong to the standard plan");
   }
   if (geometry_only && reflectance_only)
@@ -96,8 +96,7 @@ int Scan(const std::string& config, const std::string& out, const std::string& p
   Result<RecordingWriter> writer = [&]() -> Result<RecordingWriter> {
     if (resuming) return RecordingWriter::Resume(out);
     StartDoc start;
-    start.plan = calibration                                   ? "calibration"
-                 : arm_plan                                    ? "arm"
+    start.plan = !standard                                     ? plan
                  : rig->scan.geometry && rig->scan.reflectance ? "geometry+reflectance"
                  : rig->scan.geometry                          ? "geometry"
                                                                : "reflectance";
@@ -126,33 +125,40 @@ int Scan(const std::string& config, const std::string& out, const std::string& p
   const auto poses = rig->BoardPoses();
   const auto spheres = rig->SpherePositions();
   const auto lamps = rig->scan.LampPositions();
+  const int patterns = descriptor->size();
   const int frames =
-      calibration
-          ? int(poses.size() * descriptor->size() * rig->calibration_scan.exposures_us.size())
-      : arm_plan ? rig->arm_scan.FrameCount(int(spheres.size()), int(lamps.size()))
-                 : rig->scan.FrameCount(descriptor->size());
-  ProgressBar bar(resuming      ? "resuming scan"
-                  : calibration ? "calibration scan"
-                  : arm_plan    ? "arm calibration scan"
-                                : "scanning",
-                  frames);
+      plan == "calibration"
+          ? int(poses.size()) * patterns * int(rig->calibration_scan.exposures_us.size())
+      : plan == "arm"        ? rig->arm_scan.FrameCount(int(spheres.size()), int(lamps.size()))
+      : plan == "radiometry" ? rig->radiometry_scan.FrameCount(patterns, int(lamps.size()))
+                             : rig->scan.FrameCount(patterns);
+  ProgressBar bar(resuming ? "resuming scan" : fmt::format("{} scan", plan), frames);
   auto on_progress = [&](const sim::ScanProgress& p) { bar.Update(p.done, p.step_id); };
-  auto place_sphere = [&](int k) {
-    return (*world)->SetTargets(sim::TargetState::Sphere(spheres[size_t(k)]));
-  };
-  auto status = arm_plan ? sim::RunArmScan(rig->arm_scan, {camera, projector, arm}, lamps,
-                                           rig->targets.sphere_radius_mm, int(spheres.size()),
-                                           place_sphere, *writer, on_progress, interrupt.token())
-                : calibration
-                    ? sim::RunCalibrationScan(
-                          rig->calibration_scan, {camera, projector, arm}, sequence,
-                          descriptor->ToJson(), rig->targets.board.Describe(), int(poses.size()),
-                          [&](int k) {
-                            return (*world)->SetTargets(sim::TargetState::Board(poses[size_t(k)]));
-                          },
-                          *writer, on_progress, interrupt.token())
-                    : sim::RunScan(rig->scan, {camera, projector, arm}, sequence,
-                                   descriptor->ToJson(), *writer, on_progress, interrupt.token());
+  const sim::ScanDevices devices{camera, projector, arm};
+  auto status = [&]() -> Status {
+    if (plan == "arm") {
+      return sim::RunArmScan(
+          rig->arm_scan, devices, lamps, rig->targets.sphere_radius_mm, int(spheres.size()),
+          [&](int k) { return (*world)->SetTargets(sim::TargetState::Sphere(spheres[size_t(k)])); },
+          *writer, on_progress, interrupt.token());
+    }
+    if (plan == "radiometry") {
+      return sim::RunRadiometryScan(
+          rig->radiometry_scan, devices, sequence, descriptor->ToJson(), lamps,
+          rig->targets.white_target_albedo,
+          [&] { return (*world)->SetTargets(sim::TargetState::WhiteTarget()); }, *writer,
+          on_progress, interrupt.token());
+    }
+    if (plan == "calibration") {
+      return sim::RunCalibrationScan(
+          rig->calibration_scan, devices, sequence, descriptor->ToJson(),
+          rig->targets.board.Describe(), int(poses.size()),
+          [&](int k) { return (*world)->SetTargets(sim::TargetState::Board(poses[size_t(k)])); },
+          *writer, on_progress, interrupt.token());
+    }
+    return sim::RunScan(rig->scan, devices, sequence, descriptor->ToJson(), *writer, on_progress,
+                        interrupt.token());
+  }();
   if (!status) {
     const bool aborted = status.error().code() == ErrorCode::kCancelled;
     if (auto stopped = writer->Stop(aborted ? ExitStatus::kAbort : ExitStatus::kFail,
@@ -209,7 +215,9 @@ void AddSimCommands(CLI::App& app, int& exit_code) {
   scan->add_option("--plan", *plan,
                    "standard (geometry and reflectance), calibration (the board in every pose of "
                    "targets.board_poses, under the codes) or arm (the chrome sphere at every "
-                   "targets.sphere_positions_mm, the lamp over the scan's hemisphere plan)");
+                   "targets.sphere_positions_mm, the lamp over the scan's hemisphere plan) or "
+                   "radiometry (the white target: the codes, an exposure series, every lamp "
+                   "position)");
   scan->add_option("--out", *out, "session directory to write (a recording)")->required();
   scan->add_flag("--geometry-only", *geometry_only, "only the structured-light captures");
   scan->add_flag("--reflectance-only", *reflectance_only, "only the lamp captures");
@@ -218,6 +226,7 @@ void AddSimCommands(CLI::App& app, int& exit_code) {
       "Example: toile sim scan --config etc/sim-rig.yaml --out sessions/first\n"
       "         toile sim scan --plan calibration --out sessions/calibration\n"
       "         toile sim scan --plan arm --out sessions/arm\n"
+      "         toile sim scan --plan radiometry --out sessions/radiometry\n"
       "Ctrl-C stops after the current frame and the session ends with exit status 'abort'.\n"
       "--resume continues a session that a crash interrupted (no stop document).\n");
   scan->callback([=, &exit_code] {

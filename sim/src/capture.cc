@@ -748,6 +748,13 @@ RigCalibration CaptureRenderer::TrueCalibration() const {
   c.camera = impl_->camera.intrinsics();
   c.projector = impl_->projector.intrinsics();
   c.projector_from_camera = impl_->projector_from_rig * impl_->rig_from_camera;
+  const SimRigOptions& rig = impl_->rig;
+  ArmCalibration arm;
+  arm.camera_from_arm = impl_->rig_from_camera.Inverse() * rig.arm.RigFromArm();
+  arm.axes = rig.arm.Axes();
+  arm.sphere_radius_mm = rig.targets.sphere_radius_mm;
+  arm.lamp_positions = int(rig.scan.LampPositions().size());
+  c.arm = arm;
   return c;
 }
 

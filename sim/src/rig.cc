@@ -179,6 +179,7 @@ Status SimRigOptions::Validate() const {
       .Nested("scan", scan.Validate())
       .Nested("calibration_scan", calibration_scan.Validate())
       .Nested("arm_scan", arm_scan.Validate())
+      .Nested("radiometry_scan", radiometry_scan.Validate())
       .Done();
 }
 

@@ -398,4 +398,96 @@ Status RunArmScan(const ArmScanOptions& options, ScanDevices devices,
   return Ok();
 }
 
+Status RadiometryScanOptions::Validate() const {
+  Check check;
+  check.Positive("pattern_exposure_us", pattern_exposure_us);
+  check.That(series_exposures_us.size() >= 3, "series_exposures_us",
+             "must list three exposures at least (the response needs a series)");
+  for (double e : series_exposures_us) check.Positive("series_exposures_us", e);
+  return check.Positive("lamp_exposure_us", lamp_exposure_us)
+      .InRange("lamp_intensity", lamp_intensity, 0.0, 1.0)
+      .That(lamp_intensity > 0, "lamp_intensity", "must be above 0")
+      .Positive("capture_timeout_ms", capture_timeout_ms)
+      .Positive("move_timeout_ms", move_timeout_ms)
+      .Done();
+}
+
+Status RunRadiometryScan(const RadiometryScanOptions& options, ScanDevices devices,
+                         const drivers::PatternSequence& patterns,
+                         const nlohmann::json& pattern_descriptor,
+                         const std::vector<drivers::ArmPosition>& positions, double target_albedo,
+                         const std::function<Status()>& place_target, RecordingWriter& writer,
+                         const std::function<void(const ScanProgress&)>& progress,
+                         std::stop_token stop) {
+  TOILE_RETURN_IF_ERROR(options.Validate());
+  if (positions.empty())
+    return MakeError(ErrorCode::kInvalidArgument, "a radiometry scan needs lamp positions");
+  const drivers::CameraCapabilities caps = devices.camera.Capabilities();
+  const Milliseconds capture_timeout = Ms(options.capture_timeout_ms),
+                     move_timeout = Ms(options.move_timeout_ms);
+  Capturer capturer(
+      devices.camera, writer, {options.gain_db, options.pixel_format, capture_timeout},
+      options.FrameCount(int(patterns.patterns.size()), int(positions.size())), progress, stop);
+  nlohmann::json plan = nlohmann::json::array();
+  for (const auto& p : positions)
+    plan.push_back({{"azimuth_deg", p.azimuth_deg}, {"elevation_deg", p.elevation_deg}});
+  TOILE_RETURN_IF_ERROR(
+      writer.AddStream("radiometry", FrameKeys(caps, options.pixel_format),
+                       {{"patterns", pattern_descriptor},
+                        {"exposures_us", {options.pattern_exposure_us}},
+                        {"target_albedo", target_albedo},
+                        {"lamp_positions", plan},
+                        {"lamp_intensity", options.lamp_intensity},
+                        {"camera", devices.camera.Identity().Describe("camera")},
+                        {"projector", devices.projector.Identity().Describe("projector")},
+                        {"arm", devices.arm.Identity().Describe("light arm")}}));
+  const auto& completed = capturer.completed();
+  auto move = [&](const drivers::ArmPosition& to, nlohmann::json& data,
+                  const std::string& step) -> Status {
+    data["arm"] = {{"azimuth_deg", to.azimuth_deg}, {"elevation_deg", to.elevation_deg}};
+    data["lamp_intensity"] = options.lamp_intensity;
+    if (completed.contains(step)) return Ok();
+    TOILE_RETURN_IF_ERROR(devices.arm.MoveTo(to, move_timeout, stop));
+    TOILE_ASSIGN_OR_RETURN(drivers::ArmStatus status, devices.arm.GetStatus());
+    data["arm_reported"] = {{"azimuth_deg", status.position.azimuth_deg},
+                            {"elevation_deg", status.position.elevation_deg}};
+    return Ok();
+  };
+  TOILE_RETURN_IF_ERROR(place_target());
+  TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(false, options.lamp_intensity));
+  TOILE_RETURN_IF_ERROR(devices.projector.ShowSolid(0, capture_timeout));
+  const double shortest =
+      *std::min_element(options.series_exposures_us.begin(), options.series_exposures_us.end());
+  TOILE_RETURN_IF_ERROR(
+      capturer.Capture("radiometry", "radiometry/dark", shortest, {{"kind", "dark"}}));
+  TOILE_RETURN_IF_ERROR(capturer.Capture("radiometry", "radiometry/ambient",
+                                         options.lamp_exposure_us, {{"kind", "ambient"}}));
+  TOILE_RETURN_IF_ERROR(capturer.Finish());
+  TOILE_RETURN_IF_ERROR(devices.projector.Prepare(patterns, move_timeout));
+  TOILE_RETURN_IF_ERROR(CapturePatterns(capturer, devices.projector, "radiometry", "radiometry",
+                                        patterns, {options.pattern_exposure_us},
+                                        {{"kind", "pattern"}}, capture_timeout));
+  TOILE_RETURN_IF_ERROR(capturer.Finish());
+  TOILE_RETURN_IF_ERROR(devices.projector.ShowSolid(0, capture_timeout));
+  TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(true, options.lamp_intensity));
+  for (size_t j = 0; j < options.series_exposures_us.size(); ++j) {
+    const std::string step = fmt::format("radiometry/s{}", j);
+    nlohmann::json data = {{"kind", "series"}};
+    TOILE_RETURN_IF_ERROR(move({0, 90}, data, step));
+    TOILE_RETURN_IF_ERROR(
+        capturer.Capture("radiometry", step, options.series_exposures_us[j], std::move(data)));
+  }
+  for (size_t l = 0; l < positions.size(); ++l) {
+    const std::string step = fmt::format("radiometry/l{:03d}", l);
+    nlohmann::json data = {{"kind", "lamp"}, {"light_index", l}};
+    TOILE_RETURN_IF_ERROR(move(positions[l], data, step));
+    TOILE_RETURN_IF_ERROR(
+        capturer.Capture("radiometry", step, options.lamp_exposure_us, std::move(data)));
+  }
+  TOILE_RETURN_IF_ERROR(capturer.Finish());
+  TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(false, options.lamp_intensity));
+  Logger("sim")->info("radiometry scan into '{}' complete", writer.directory().string());
+  return Ok();
+}
+
 }  // namespace toile::sim

@@ -3,6 +3,7 @@ toile_add_test(calibration
     calibration_test.cc
     arm_test.cc
     localise_test.cc
+    radiometry_test.cc
   LIBS
     toile::calibration toile::sim toile::processing
   TIMEOUT 900)

@@ -114,6 +114,22 @@ inline void ArmScanInto(const SimRigOptions& options, const std::shared_ptr<SimW
   EXPECT_TRUE(world->SetTargets(before));
 }
 
+// The radiometry scan of `options` (the white target, the scan's hemisphere plan, its
+// radiometry_scan options); the world's targets are left as they were.
+inline void RadiometryScanInto(const SimRigOptions& options, const std::shared_ptr<SimWorld>& world,
+                               const std::filesystem::path& out) {
+  const TargetState before = world->renderer().targets();
+  RunOnSimDevices(options, world, out,
+                  [&](ScanDevices devices, const auto& sequence, const auto& descriptor,
+                      RecordingWriter& writer) {
+                    return RunRadiometryScan(
+                        options.radiometry_scan, devices, sequence, descriptor,
+                        options.scan.LampPositions(), options.targets.white_target_albedo,
+                        [&] { return world->SetTargets(TargetState::WhiteTarget()); }, writer);
+                  });
+  EXPECT_TRUE(world->SetTargets(before));
+}
+
 // A 3D map against the truth (sim::ScoreMap) with the decoder's reasons for refusals.
 inline MapScore ScoreMap(const processing::Map3D& map, const processing::ProjectorCoordinates& pc,
                          const TruePoints& truth) {

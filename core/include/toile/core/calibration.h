@@ -2,6 +2,8 @@
 // versioned, with every parameter and the residuals it was fitted with.
 #pragma once
 
+#include <array>
+#include <cmath>
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -53,6 +55,29 @@ struct ArmCalibration {
   }
 };
 
+// The camera's response and the lamp's output, so that reflectance comes out in absolute units.
+// A pixel's linear signal is (full - dark) * ((dn - dark) / (full - dark))^gamma DN; per
+// microsecond of exposure it is lamp_scale[colour] * f_r * cos(theta) / d^2 * cos^m(alpha) for a
+// surface of BRDF f_r (1/sr) lit at incidence theta from d metres, alpha the angle off the lamp's
+// axis (towards the arm's pivot), at the lamp setting `lamp_intensity` (the lamp's output is
+// taken as proportional to its setting).
+struct RadiometricCalibration {
+  double dark_level_dn = 0;
+  double full_scale_dn = 0;
+  double gamma = 1;
+  double response_rms_percent = -1;    // of the exposure series against the response
+  std::array<double, 3> lamp_scale{};  // R, G, B (a mono camera: three times the same)
+  double emission_exponent = 0;        // m; 0 when the plan could not tell it (fitted = false)
+  bool emission_exponent_fitted = false;
+  double lamp_intensity = 0;
+  double target_albedo = 0;
+  double rms_percent = -1;  // of the lamp model over the target and the plan
+  int samples = 0;
+
+  // Raw value -> linear DN (dark removed).
+  double Linear(double dn) const;
+};
+
 struct RigCalibration {
   int format_version = kCalibrationFormatVersion;
   std::string source;  // what produced it: "toile calibrate", "simulator truth", ...
@@ -63,6 +88,7 @@ struct RigCalibration {
   double projector_rms_px = -1;
   std::vector<CalibrationView> views;  // the board poses it was fitted on (empty for truth)
   std::optional<ArmCalibration> arm;
+  std::optional<RadiometricCalibration> radiometry;
 
   // Every part present is sound, and the projector comes with its pose; errors name the key.
   Status Validate() const;

@@ -66,6 +66,13 @@ struct TargetState {
   bool painting = true;  // false: the painting and its frame taken down (the wall stays)
   std::optional<Eigen::Vector3d> sphere_center_mm;  // rig frame; default targets.sphere_center_mm
 
+  // The white target alone, the painting taken down (the radiometric calibration).
+  static TargetState WhiteTarget() {
+    TargetState t;
+    t.white_target = true;
+    t.painting = false;
+    return t;
+  }
   static TargetState Board(const Rigid3<frame::Rig, frame::Board>& rig_from_board) {
     TargetState t;
     t.board = rig_from_board;

@@ -258,6 +258,7 @@ struct SimRigOptions {
   TargetsOptions targets;
   ScanOptions scan;                         // the standard captures of `toile sim scan`
   ArmScanOptions arm_scan;                  // `toile sim scan --plan arm`
+  RadiometryScanOptions radiometry_scan;    // `toile sim scan --plan radiometry`
   CalibrationScanOptions calibration_scan;  // `toile sim scan --plan calibration`
 
   template <typename V>
@@ -273,6 +274,7 @@ struct SimRigOptions {
     v("scan", scan);
     v("calibration_scan", calibration_scan);
     v("arm_scan", arm_scan);
+    v("radiometry_scan", radiometry_scan);
   }
   Status Validate() const;
   Rigid3<frame::Rig, frame::Canvas> RigFromCanvas(const Painting& painting) const;

@@ -167,4 +167,48 @@ Status RunArmScan(const ArmScanOptions& options, ScanDevices devices,
                   const std::function<void(const ScanProgress&)>& progress = {},
                   std::stop_token stop = {});
 
+// The radiometric calibration's capture, on the white target with the painting taken down: a
+// dark frame (lamp off, projector dark, shortest exposure), an ambient frame (the same at the lamp
+// frames' exposure: the room's stray light), the structured-light codes (the target's plane), an
+// exposure series under the lamp at the zenith (the camera's response), then the lamp at every
+// position of the plan at one exposure (its intensity and falloff). Stream "radiometry", steps
+// "radiometry/dark", "radiometry/ambient", "radiometry/pNNN/e0", "radiometry/sJ" and
+// "radiometry/lNNN"; events with kind (dark, ambient, pattern, series, lamp), the arm's position
+// and the lamp's setting; the stream's
+// configuration holds the patterns, the target's albedo and the plan.
+struct RadiometryScanOptions {
+  double pattern_exposure_us = 20000;
+  std::vector<double> series_exposures_us{1000, 2000, 4000, 8000, 16000, 32000};
+  double lamp_exposure_us = 12000;
+  double lamp_intensity = 0.25;
+  double gain_db = 0;
+  drivers::PixelFormat pixel_format = drivers::PixelFormat::kBayerRG12;
+  double capture_timeout_ms = 20000;
+  double move_timeout_ms = 30000;
+
+  template <typename V>
+  void Fields(V& v) {
+    v("pattern_exposure_us", pattern_exposure_us);
+    v("series_exposures_us", series_exposures_us);
+    v("lamp_exposure_us", lamp_exposure_us);
+    v("lamp_intensity", lamp_intensity);
+    v("gain_db", gain_db);
+    v("pixel_format", pixel_format);
+    v("capture_timeout_ms", capture_timeout_ms);
+    v("move_timeout_ms", move_timeout_ms);
+  }
+  Status Validate() const;
+  int FrameCount(int patterns, int lamp_positions) const {
+    return 2 + patterns + int(series_exposures_us.size()) + lamp_positions;
+  }
+};
+
+Status RunRadiometryScan(const RadiometryScanOptions& options, ScanDevices devices,
+                         const drivers::PatternSequence& patterns,
+                         const nlohmann::json& pattern_descriptor,
+                         const std::vector<drivers::ArmPosition>& positions, double target_albedo,
+                         const std::function<Status()>& place_target, RecordingWriter& writer,
+                         const std::function<void(const ScanProgress&)>& progress = {},
+                         std::stop_token stop = {});
+
 }  // namespace toile::sim

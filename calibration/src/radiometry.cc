@@ -1,0 +1,479 @@
+#include "toile/calibration/radiometry.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+#include <opencv2/imgproc.hpp>
+#include <random>
+
+#include "figure.h"
+#include "toile/core/log.h"
+#include "toile/processing/structured_light/scan_decode.h"
+
+namespace toile::calibration {
+namespace {
+
+// One raw channel (the mean of a frame's channels) as float.
+Image<float> RawOf(const AnyImage& frame) {
+  return std::visit(
+      [](const auto& im) {
+        Image<float> out(im.width(), im.height(), 1);
+        for (int y = 0; y < im.height(); ++y)
+          for (int x = 0; x < im.width(); ++x) {
+            float sum = 0;
+            for (int c = 0; c < im.channels(); ++c) sum += float(im(x, y, c));
+            out(x, y, 0) = sum / float(im.channels());
+          }
+        return out;
+      },
+      frame);
+}
+
+// The colour of a raw pixel of a BayerRG mosaic (R G / G B), or 0 for other frames.
+int ColourOf(bool bayer, int x, int y) {
+  if (!bayer) return 0;
+  return (x & 1) + (y & 1);  // 0 R, 1 G, 2 B
+}
+
+struct Plane {
+  Eigen::Vector3d normal;  // towards the camera
+  double offset = 0;       // normal . p + offset = 0
+  double Distance(const Eigen::Vector3d& p) const { return normal.dot(p) + offset; }
+};
+
+Plane FitPlane(const std::vector<Eigen::Vector3d>& points) {
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const auto& p : points) mean += p;
+  mean /= double(points.size());
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (const auto& p : points) cov += (p - mean) * (p - mean).transpose();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+  Plane plane;
+  plane.normal = eig.eigenvectors().col(0);
+  if (plane.normal.dot(-mean) < 0) plane.normal = -plane.normal;
+  plane.offset = -plane.normal.dot(mean);
+  return plane;
+}
+
+// The plane of most of `central` (the decoded points around the image's centre: RANSAC on three
+// points, then least squares on the inliers among `points`): the white target, not the wall
+// around it.
+std::optional<Plane> TargetPlane(const std::vector<Eigen::Vector3d>& central,
+                                 const std::vector<Eigen::Vector3d>& points, double tolerance) {
+  if (central.size() < 100) return std::nullopt;
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<size_t> pick(0, central.size() - 1);
+  size_t best = 0;
+  Plane best_plane;
+  for (int iteration = 0; iteration < 300; ++iteration) {
+    const Eigen::Vector3d a = central[pick(rng)], b = central[pick(rng)], c = central[pick(rng)];
+    const Eigen::Vector3d n = (b - a).cross(c - a);
+    if (n.norm() < 1e-6) continue;
+    Plane p{n.normalized(), 0};
+    p.offset = -p.normal.dot(a);
+    size_t inliers = 0;
+    for (size_t i = 0; i < central.size(); i += 3)
+      if (std::abs(p.Distance(central[i])) < tolerance) ++inliers;
+    if (inliers > best) {
+      best = inliers;
+      best_plane = p;
+    }
+  }
+  for (int pass = 0; pass < 2; ++pass) {
+    std::vector<Eigen::Vector3d> inliers;
+    for (const auto& q : points)
+      if (std::abs(best_plane.Distance(q)) < tolerance) inliers.push_back(q);
+    if (inliers.size() < 100) return std::nullopt;
+    best_plane = FitPlane(inliers);
+  }
+  return best_plane;
+}
+
+struct Sample {
+  int x, y, colour;
+  Eigen::Vector3d point;  // on the target, camera frame (mm)
+};
+
+}  // namespace
+
+Status RadiometryOptions::Validate() const {
+  return Check()
+      .InRange("sample_step_px", sample_step_px, 2, 64)
+      .That(sample_step_px % 2 == 0, "sample_step_px", "must be even (whole Bayer quads)")
+      .InRange("target_margin_px", target_margin_px, 0, 100)
+      .InRange("min_signal_fraction", min_signal_fraction, 0.0, 0.5)
+      .InRange("max_signal_fraction", max_signal_fraction, 0.5, 1.0)
+      .Positive("max_plane_residual_mm", max_plane_residual_mm)
+      .Positive("min_axis_spread", min_axis_spread)
+      .Positive("max_rms_percent", max_rms_percent)
+      .Nested("decode", decode.Validate())
+      .Nested("triangulation", triangulation.Validate())
+      .Done();
+}
+
+Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
+                                             const RigCalibration& calibration,
+                                             const RadiometryOptions& options,
+                                             const std::function<void(int, int)>& progress) {
+  TOILE_RETURN_IF_ERROR(options.Validate());
+  auto log = Logger("calibration");
+  const std::string where = fmt::format("recording '{}'", rec.directory.string());
+  const DescriptorDoc* stream = rec.FindStream("radiometry");
+  if (!stream) {
+    return MakeError(ErrorCode::kNotFound,
+                     "{}: no 'radiometry' stream: record the white target (toile sim scan --plan "
+                     "radiometry, or the daemon's radiometry plan)",
+                     where);
+  }
+  if (!calibration.has_projector() || !calibration.arm) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "the radiometry needs the projector (the target's plane) and the arm (the "
+                     "lamp's position) calibrated: run toile calibrate projector and toile "
+                     "calibrate arm first");
+  }
+  const ArmCalibration& arm = *calibration.arm;
+  RadiometricCalibration r;
+  r.target_albedo = stream->configuration.value("target_albedo", 0.0);
+  r.lamp_intensity = stream->configuration.value("lamp_intensity", 0.0);
+  if (!(r.target_albedo > 0 && r.target_albedo <= 1) || !(r.lamp_intensity > 0)) {
+    return MakeError(ErrorCode::kCorrupt,
+                     "{}: the radiometry stream must give the target's albedo (0, 1] and the "
+                     "lamp's setting",
+                     where);
+  }
+  const EventDoc *dark = nullptr, *ambient = nullptr;
+  std::vector<const EventDoc*> series, lamps;
+  for (const auto& e : rec.events) {
+    if (e.stream != "radiometry") continue;
+    const std::string kind = e.data.value("kind", "");
+    if (kind == "dark") dark = &e;
+    if (kind == "ambient") ambient = &e;
+    if (kind == "series") series.push_back(&e);
+    if (kind == "lamp") lamps.push_back(&e);
+  }
+  if (!dark || !ambient || series.size() < 3 || lamps.size() < 3) {
+    return MakeError(ErrorCode::kNotFound,
+                     "{}: the radiometry stream needs a dark and an ambient frame, an exposure "
+                     "series of three frames and three lamp positions at least (has {}, {}, {}, "
+                     "{}): capture it again",
+                     where, dark ? 1 : 0, ambient ? 1 : 0, series.size(), lamps.size());
+  }
+  const int total = 2 + int(series.size() + lamps.size());
+  int done = 0;
+  bool bayer = false;
+  auto load = [&](const EventDoc& e) -> Result<Image<float>> {
+    TOILE_ASSIGN_OR_RETURN(AnyImage image, rec.LoadFrame(e));
+    if (WidthOf(image) != calibration.camera.width ||
+        HeightOf(image) != calibration.camera.height) {
+      return MakeError(ErrorCode::kInvalidArgument, "{}: frame '{}' is {}x{}, the camera {}x{}",
+                       where, e.frame, WidthOf(image), HeightOf(image), calibration.camera.width,
+                       calibration.camera.height);
+    }
+    bayer = e.data.value("pixel_format", "").starts_with("Bayer");
+    r.full_scale_dn =
+        double((1 << e.data.value("bit_depth", DepthOf(image) == PixelDepth::kU8 ? 8 : 16)) - 1);
+    if (progress) progress(++done, total);
+    return RawOf(image);
+  };
+
+  // The dark level.
+  {
+    TOILE_ASSIGN_OR_RETURN(Image<float> frame, load(*dark));
+    std::vector<float> v(frame.values().begin(), frame.values().end());
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    r.dark_level_dn = v[v.size() / 2];
+  }
+  // The room's light at the lamp frames' exposure, removed from each of them.
+  TOILE_ASSIGN_OR_RETURN(Image<float> stray, load(*ambient));
+  const double lamp_exposure = lamps.front()->data.value("exposure_us", 0.0);
+  if (std::abs(ambient->data.value("exposure_us", 0.0) - lamp_exposure) > 0.5) {
+    return MakeError(ErrorCode::kCorrupt,
+                     "{}: the ambient frame's exposure is not the lamp frames': capture it again",
+                     where);
+  }
+
+  // The target: its plane from the codes, its pixels those on the plane, away from its edge.
+  auto decoded = processing::DecodeStructuredLightStream(
+      rec, "radiometry", [](const EventDoc& e) { return e.data.value("kind", "") == "pattern"; },
+      options.decode);
+  if (!decoded) return std::unexpected(decoded.error().WithContext("the white target's codes"));
+  TOILE_ASSIGN_OR_RETURN(
+      processing::Map3D map,
+      processing::Triangulate(decoded->merged, calibration, options.triangulation));
+  std::vector<Eigen::Vector3d> points, central;
+  for (int y = 0; y < map.height(); ++y)
+    for (int x = 0; x < map.width(); ++x) {
+      if (!map.valid(x, y)) continue;
+      points.emplace_back(map.xyz(x, y, 0), map.xyz(x, y, 1), map.xyz(x, y, 2));
+      if (std::abs(x - map.width() / 2) < map.width() / 6 &&
+          std::abs(y - map.height() / 2) < map.height() / 6)
+        central.push_back(points.back());
+    }
+  const auto plane = TargetPlane(central, points, options.max_plane_residual_mm);
+  if (!plane) {
+    return MakeError(ErrorCode::kNotFound,
+                     "{}: no plane among the decoded points around the image's centre: is the "
+                     "white target across the centre of the camera's field, and in the "
+                     "projector's? Capture it again",
+                     where);
+  }
+  cv::Mat on_plane(map.height(), map.width(), CV_8U, cv::Scalar(0));
+  for (int y = 0; y < map.height(); ++y)
+    for (int x = 0; x < map.width(); ++x) {
+      const Eigen::Vector3d p(map.xyz(x, y, 0), map.xyz(x, y, 1), map.xyz(x, y, 2));
+      if (map.valid(x, y) && std::abs(plane->Distance(p)) < options.max_plane_residual_mm)
+        on_plane.at<uint8_t>(y, x) = 255;
+    }
+  const int m = options.target_margin_px;
+  cv::morphologyEx(on_plane, on_plane, cv::MORPH_CLOSE,
+                   cv::getStructuringElement(cv::MORPH_RECT, {5, 5}));
+  if (m > 0)
+    cv::erode(on_plane, on_plane,
+              cv::getStructuringElement(cv::MORPH_RECT, {2 * m + 1, 2 * m + 1}));
+  RadiometryResult result;
+  result.target = Image<uint8_t>(map.width(), map.height(), 1, uint8_t(0));
+  std::vector<Sample> samples;
+  const PinholeCamera<frame::Camera> camera(calibration.camera);
+  for (int y0 = 0; y0 + 1 < map.height(); y0 += options.sample_step_px)
+    for (int x0 = 0; x0 + 1 < map.width(); x0 += options.sample_step_px)
+      for (int q = 0; q < 4; ++q) {
+        const int x = x0 + (q & 1), y = y0 + (q >> 1);
+        if (!on_plane.at<uint8_t>(y, x)) continue;
+        const auto ray = camera.RayThroughPixel({x, y});
+        if (!ray) continue;
+        const Eigen::Vector3d u = ray->direction.xyz;
+        const double t = -plane->offset / plane->normal.dot(u);
+        samples.push_back({x, y, ColourOf(bayer, x, y), t * u});
+        result.target(x, y, 0) = 255;
+      }
+  if (samples.size() < 200) {
+    return MakeError(ErrorCode::kNotFound,
+                     "{}: only {} samples on the white target (200 needed): make it fill more of "
+                     "the image and capture again",
+                     where, samples.size());
+  }
+
+  // The response: the exposure series under one lamp position. For a dark level, the gamma that
+  // makes log(n) proportional to log(t) per sample; the dark level that fits best (the dark
+  // frame bounds it: a gamma camera's encoding lifts the faintest stray light well above it).
+  {
+    std::vector<Image<float>> frames;
+    std::vector<double> exposures;
+    for (const EventDoc* e : series) {
+      TOILE_ASSIGN_OR_RETURN(Image<float> frame, load(*e));
+      frames.push_back(std::move(frame));
+      exposures.push_back(e->data.value("exposure_us", 0.0));
+    }
+    struct Fit {
+      double gamma = 1, rms = std::numeric_limits<double>::infinity();
+      size_t samples = 0;
+    };
+    auto fit = [&](double dark_dn) {
+      const double span = r.full_scale_dn - dark_dn;
+      double sxy = 0, sxx = 0, syy = 0;
+      size_t count = 0, used = 0;
+      for (const Sample& smp : samples) {
+        double xs[16], ys[16];
+        int k = 0;
+        for (size_t j = 0; j < frames.size() && k < 16; ++j) {
+          const double n = (frames[j](smp.x, smp.y, 0) - dark_dn) / span;
+          if (n < options.min_signal_fraction || n > options.max_signal_fraction) continue;
+          xs[k] = std::log(n);
+          ys[k++] = std::log(exposures[j]);
+        }
+        if (k < 3) continue;
+        double mx = 0, my = 0;
+        for (int i = 0; i < k; ++i) {
+          mx += xs[i];
+          my += ys[i];
+        }
+        mx /= k;
+        my /= k;
+        for (int i = 0; i < k; ++i) {
+          sxy += (xs[i] - mx) * (ys[i] - my);
+          sxx += (xs[i] - mx) * (xs[i] - mx);
+          syy += (ys[i] - my) * (ys[i] - my);
+        }
+        count += size_t(k);
+        ++used;
+      }
+      Fit f;
+      if (used < 100 || sxx <= 0) return f;
+      f.gamma = sxy / sxx;
+      f.rms = std::sqrt(std::max(0.0, syy - f.gamma * sxy) / double(count));
+      f.samples = used;
+      return f;
+    };
+    double best_dark = r.dark_level_dn;
+    Fit best = fit(best_dark);
+    for (double step : {r.dark_level_dn / 64, r.dark_level_dn / 2048}) {
+      const double centre = best_dark;
+      for (int i = -32; i <= 32; ++i) {
+        const double dark_dn = centre + i * step;
+        if (dark_dn < 0 || dark_dn > r.dark_level_dn) continue;
+        const Fit f = fit(dark_dn);
+        if (f.rms < best.rms) {
+          best = f;
+          best_dark = dark_dn;
+        }
+      }
+    }
+    if (best.samples < 100) {
+      return MakeError(ErrorCode::kNotFound,
+                       "{}: the exposure series leaves fewer than 100 samples with three "
+                       "unsaturated, non-dark exposures: widen the series and capture it again",
+                       where);
+    }
+    r.dark_level_dn = best_dark;
+    r.gamma = best.gamma;
+    r.response_rms_percent = 100 * best.rms;
+  }
+
+  const double range = r.full_scale_dn - r.dark_level_dn;
+  // The lamp: log(s / (rho/pi cos(theta) / d^2)) = log K[colour] + m log cos(alpha), least
+  // squares over every sample and lamp position.
+  const Eigen::Vector3d pivot = arm.camera_from_arm.translation();
+  struct Row {
+    int colour;
+    double log_cos_alpha, y;
+    size_t lamp;
+  };
+  std::vector<Row> rows;
+  size_t highest = 0;
+  double highest_elevation = -1e9;
+  Image<float> highest_frame;
+  std::vector<Eigen::Vector3d> lamp_positions;
+  for (size_t l = 0; l < lamps.size(); ++l) {
+    const EventDoc& e = *lamps[l];
+    if (!e.data.contains("arm")) {
+      return MakeError(ErrorCode::kCorrupt, "{}: event {} (step '{}') lacks its arm position",
+                       where, e.seq_num, e.step_id);
+    }
+    const double az = e.data["arm"].value("azimuth_deg", 0.0),
+                 el = e.data["arm"].value("elevation_deg", 0.0);
+    if (el > highest_elevation) {
+      highest_elevation = el;
+      highest = l;
+    }
+    const double t = e.data.value("exposure_us", 0.0);
+    if (std::abs(t - lamp_exposure) > 0.5) {
+      return MakeError(ErrorCode::kCorrupt, "{}: the lamp frames' exposures differ (step '{}')",
+                       where, e.step_id);
+    }
+    TOILE_ASSIGN_OR_RETURN(Image<float> frame, load(e));
+    const Eigen::Vector3d lamp = arm.LampPosition(az, el).xyz;
+    const Eigen::Vector3d axis = (pivot - lamp).normalized();
+    for (const Sample& s : samples) {
+      const double n = (frame(s.x, s.y, 0) - r.dark_level_dn) / range;
+      if (n < options.min_signal_fraction || n > options.max_signal_fraction) continue;
+      const Eigen::Vector3d to_lamp = lamp - s.point;
+      const double d = to_lamp.norm();
+      const double cos_theta = plane->normal.dot(to_lamp) / d;
+      if (cos_theta <= 0.05) continue;
+      const double cos_alpha = std::max(1e-6, (-to_lamp).dot(axis) / d);
+      const double signal = (r.Linear(frame(s.x, s.y, 0)) - r.Linear(stray(s.x, s.y, 0))) / t;
+      const double model = r.target_albedo / std::numbers::pi * cos_theta / (d * d * 1e-6);
+      rows.push_back({s.colour, std::log(cos_alpha), std::log(signal / model), l});
+    }
+    lamp_positions.push_back(lamp);
+    if (l == highest) highest_frame = std::move(frame);
+  }
+  if (rows.size() < 500) {
+    return MakeError(ErrorCode::kNotFound,
+                     "{}: {} usable samples under the lamp (500 needed): the frames are too dark "
+                     "or saturated; change the lamp exposure and capture again",
+                     where, rows.size());
+  }
+  const int colours = bayer ? 3 : 1;
+  double lo = 1e9, hi = -1e9;
+  for (const Row& row : rows) {
+    lo = std::min(lo, row.log_cos_alpha);
+    hi = std::max(hi, row.log_cos_alpha);
+  }
+  r.emission_exponent_fitted = hi - lo >= options.min_axis_spread;
+  const int unknowns = colours + (r.emission_exponent_fitted ? 1 : 0);
+  Eigen::MatrixXd ata = Eigen::MatrixXd::Zero(unknowns, unknowns);
+  Eigen::VectorXd atb = Eigen::VectorXd::Zero(unknowns);
+  for (const Row& row : rows) {
+    Eigen::VectorXd a = Eigen::VectorXd::Zero(unknowns);
+    a(row.colour) = 1;
+    if (r.emission_exponent_fitted) a(colours) = row.log_cos_alpha;
+    ata += a * a.transpose();
+    atb += a * row.y;
+  }
+  const Eigen::VectorXd x = ata.ldlt().solve(atb);
+  for (int c = 0; c < 3; ++c) r.lamp_scale[size_t(c)] = std::exp(x(bayer ? c : 0));
+  r.emission_exponent = r.emission_exponent_fitted ? x(colours) : 0;
+  double squares = 0;
+  std::vector<double> lamp_squares(lamps.size(), 0);
+  std::vector<int> lamp_count(lamps.size(), 0);
+  for (const Row& row : rows) {
+    const double e = row.y - x(row.colour) - r.emission_exponent * row.log_cos_alpha;
+    squares += e * e;
+    lamp_squares[row.lamp] += e * e;
+    ++lamp_count[row.lamp];
+  }
+  r.rms_percent = 100 * std::sqrt(squares / double(rows.size()));
+  r.samples = int(rows.size());
+  for (size_t l = 0; l < lamps.size(); ++l)
+    result.lamp_rms_percent.push_back(
+        lamp_count[l] ? 100 * std::sqrt(lamp_squares[l] / lamp_count[l]) : -1);
+
+  // Measured over modelled under the highest lamp.
+  result.zenith_ratio = Image<float>(map.width(), map.height(), 1, 0.f);
+  {
+    const Eigen::Vector3d lamp = lamp_positions[highest];
+    const Eigen::Vector3d axis = (pivot - lamp).normalized();
+    const double t = lamps[highest]->data.value("exposure_us", 0.0);
+    for (const Sample& s : samples) {
+      const Eigen::Vector3d to_lamp = lamp - s.point;
+      const double d = to_lamp.norm();
+      const double cos_theta = plane->normal.dot(to_lamp) / d;
+      const double cos_alpha = std::max(1e-6, (-to_lamp).dot(axis) / d);
+      const double model = r.lamp_scale[size_t(s.colour)] * r.target_albedo / std::numbers::pi *
+                           cos_theta / (d * d * 1e-6) * std::pow(cos_alpha, r.emission_exponent);
+      const double signal =
+          (r.Linear(highest_frame(s.x, s.y, 0)) - r.Linear(stray(s.x, s.y, 0))) / t;
+      result.zenith_ratio(s.x, s.y, 0) = float(signal / model);
+    }
+  }
+  result.radiometry = r;
+  log->info(
+      "radiometry: dark {:.1f} DN, gamma {:.4f} ({:.2f} % RMS), lamp scale {:.5g} {:.5g} "
+      "{:.5g}, emission exponent {:.3f}{}, {:.2f} % RMS over {} samples",
+      r.dark_level_dn, r.gamma, r.response_rms_percent, r.lamp_scale[0], r.lamp_scale[1],
+      r.lamp_scale[2], r.emission_exponent, r.emission_exponent_fitted ? "" : " (not fitted)",
+      r.rms_percent, r.samples);
+  if (r.rms_percent > options.max_rms_percent) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "the lamp model fits the white target to {:.2f} % RMS (limit {:.2f} %): "
+                     "shadows or stray light on the target, or a lamp that is not the arm's; "
+                     "capture it again",
+                     r.rms_percent, options.max_rms_percent);
+  }
+  return result;
+}
+
+Status WriteRadiometryFigures(const std::filesystem::path& directory,
+                              const RadiometryResult& result) {
+  std::error_code ec;
+  std::filesystem::create_directories(directory, ec);
+  if (ec)
+    return MakeError(ErrorCode::kIo, "cannot create '{}': {}", directory.string(), ec.message());
+  TOILE_RETURN_IF_ERROR(WriteImage(directory / "radiometry_target.png", result.target.view()));
+  const Image<float>& ratio = result.zenith_ratio;
+  cv::Mat picture(ratio.height(), ratio.width(), CV_8UC3, cv::Scalar(40, 0, 0));
+  for (int y = 0; y < ratio.height(); ++y)
+    for (int x = 0; x < ratio.width(); ++x) {
+      if (ratio(x, y, 0) <= 0) continue;
+      const double v = std::clamp(127.5 + 127.5 * (ratio(x, y, 0) - 1) / 0.05, 0.0, 255.0);
+      picture.at<cv::Vec3b>(y, x) = cv::Vec3b(uint8_t(v), uint8_t(v), uint8_t(v));
+    }
+  cv::putText(picture, "measured / modelled, highest lamp: grey 1, white +5 %, black -5 %", {8, 20},
+              cv::FONT_HERSHEY_SIMPLEX, 0.45, {0, 255, 255}, 1, cv::LINE_AA);
+  return WriteBgrPicture(directory / "radiometry_ratio.png", picture);
+}
+
+}  // namespace toile::calibration
