@@ -24,8 +24,8 @@ double Median(std::vector<double> v) {
 }
 
 // A frame as one float channel whose pixel (x, y) lies at camera pixel (x, y) + offset: raw Bayer
-// mosaics are averaged over each 2 x 2 quad (one of every filter), which puts the result half a
-// pixel down and right; other frames are the mean of their channels.
+// mosaics (one channel) are averaged over each 2 x 2 quad (one of every filter), which puts the
+// result half a pixel down and right; other frames are the mean of their channels.
 struct Luminance {
   Image<float> image;
   double offset = 0;
@@ -382,7 +382,8 @@ Result<ArmCapture> ReadArmCapture(const Recording& rec, const ArmCalibrationOpti
   for (const auto& [k, frames] : silhouettes) total += int(frames.size() + highlights[k].size());
   auto load = [&](const EventDoc& e) -> Result<Luminance> {
     TOILE_ASSIGN_OR_RETURN(AnyImage image, rec.LoadFrame(e));
-    const bool bayer = e.data.value("pixel_format", "").starts_with("Bayer");
+    const bool bayer =
+        e.data.value("pixel_format", "").starts_with("Bayer") && ChannelsOf(image) == 1;
     const int bits = e.data.value("bit_depth", DepthOf(image) == PixelDepth::kU8 ? 8 : 16);
     if (capture.camera_width == 0) {
       capture.camera_width = WidthOf(image);

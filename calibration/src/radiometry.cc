@@ -15,27 +15,22 @@
 namespace toile::calibration {
 namespace {
 
-// One raw channel (the mean of a frame's channels) as float.
-Image<float> RawOf(const AnyImage& frame) {
+// A frame as float, its channels kept.
+Image<float> FloatOf(const AnyImage& frame) {
   return std::visit(
       [](const auto& im) {
-        Image<float> out(im.width(), im.height(), 1);
+        Image<float> out(im.width(), im.height(), im.channels());
         for (int y = 0; y < im.height(); ++y)
-          for (int x = 0; x < im.width(); ++x) {
-            float sum = 0;
-            for (int c = 0; c < im.channels(); ++c) sum += float(im(x, y, c));
-            out(x, y, 0) = sum / float(im.channels());
-          }
+          for (int x = 0; x < im.width(); ++x)
+            for (int c = 0; c < im.channels(); ++c) out(x, y, c) = float(im(x, y, c));
         return out;
       },
       frame);
 }
 
-// The colour of a raw pixel of a BayerRG mosaic (R G / G B), or 0 for other frames.
-int ColourOf(bool bayer, int x, int y) {
-  if (!bayer) return 0;
-  return (x & 1) + (y & 1);  // 0 R, 1 G, 2 B
-}
+// How a frame's pixels give colours: three channels (R, G, B), a BayerRG mosaic in one channel
+// (R G / G B), or one grey channel.
+enum class Colours { kRgb, kMosaic, kGrey };
 
 struct Plane {
   Eigen::Vector3d normal;  // towards the camera
@@ -91,17 +86,33 @@ std::optional<Plane> TargetPlane(const std::vector<Eigen::Vector3d>& central,
   return best_plane;
 }
 
+// A block of the target (its pixels of one colour, averaged: the fits work on logarithms, which
+// single noisy pixels would bias).
 struct Sample {
-  int x, y, colour;
-  Eigen::Vector3d point;  // on the target, camera frame (mm)
+  int x, y;               // the block's first pixel
+  int channel, colour;    // read from `channel`; 0 R, 1 G, 2 B (or 0 for grey)
+  Eigen::Vector3d point;  // the block's centre on the target, camera frame (mm)
 };
+
+// The mean of a sample's pixels of its colour in `frame`.
+float ValueOf(const Image<float>& frame, const Sample& s, int block, Colours colours) {
+  float sum = 0;
+  int n = 0;
+  for (int y = s.y; y < s.y + block; ++y)
+    for (int x = s.x; x < s.x + block; ++x) {
+      if (colours == Colours::kMosaic && (x & 1) + (y & 1) != s.colour) continue;
+      sum += frame(x, y, s.channel);
+      ++n;
+    }
+  return sum / float(n);
+}
 
 }  // namespace
 
 Status RadiometryOptions::Validate() const {
   return Check()
-      .InRange("sample_step_px", sample_step_px, 2, 64)
-      .That(sample_step_px % 2 == 0, "sample_step_px", "must be even (whole Bayer quads)")
+      .InRange("sample_block_px", sample_block_px, 2, 64)
+      .That(sample_block_px % 2 == 0, "sample_block_px", "must be even (whole Bayer quads)")
       .InRange("target_margin_px", target_margin_px, 0, 100)
       .InRange("min_signal_fraction", min_signal_fraction, 0.0, 0.5)
       .InRange("max_signal_fraction", max_signal_fraction, 0.5, 1.0)
@@ -162,7 +173,7 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
   }
   const int total = 2 + int(series.size() + lamps.size());
   int done = 0;
-  bool bayer = false;
+  Colours colours = Colours::kGrey;
   auto load = [&](const EventDoc& e) -> Result<Image<float>> {
     TOILE_ASSIGN_OR_RETURN(AnyImage image, rec.LoadFrame(e));
     if (WidthOf(image) != calibration.camera.width ||
@@ -171,11 +182,13 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
                        where, e.frame, WidthOf(image), HeightOf(image), calibration.camera.width,
                        calibration.camera.height);
     }
-    bayer = e.data.value("pixel_format", "").starts_with("Bayer");
+    colours = ChannelsOf(image) == 3                                  ? Colours::kRgb
+              : e.data.value("pixel_format", "").starts_with("Bayer") ? Colours::kMosaic
+                                                                      : Colours::kGrey;
     r.full_scale_dn =
         double((1 << e.data.value("bit_depth", DepthOf(image) == PixelDepth::kU8 ? 8 : 16)) - 1);
     if (progress) progress(++done, total);
-    return RawOf(image);
+    return FloatOf(image);
   };
 
   // The dark level.
@@ -236,18 +249,27 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
   result.target = Image<uint8_t>(map.width(), map.height(), 1, uint8_t(0));
   std::vector<Sample> samples;
   const PinholeCamera<frame::Camera> camera(calibration.camera);
-  for (int y0 = 0; y0 + 1 < map.height(); y0 += options.sample_step_px)
-    for (int x0 = 0; x0 + 1 < map.width(); x0 += options.sample_step_px)
-      for (int q = 0; q < 4; ++q) {
-        const int x = x0 + (q & 1), y = y0 + (q >> 1);
-        if (!on_plane.at<uint8_t>(y, x)) continue;
-        const auto ray = camera.RayThroughPixel({x, y});
-        if (!ray) continue;
-        const Eigen::Vector3d u = ray->direction.xyz;
-        const double t = -plane->offset / plane->normal.dot(u);
-        samples.push_back({x, y, ColourOf(bayer, x, y), t * u});
-        result.target(x, y, 0) = 255;
+  const int block = options.sample_block_px;
+  for (int y0 = 0; y0 + block <= map.height(); y0 += block)
+    for (int x0 = 0; x0 + block <= map.width(); x0 += block) {
+      bool inside = true;
+      for (int y = y0; y < y0 + block && inside; ++y)
+        for (int x = x0; x < x0 + block && inside; ++x) inside = on_plane.at<uint8_t>(y, x) != 0;
+      if (!inside) continue;
+      const double centre = 0.5 * (block - 1);
+      const auto ray = camera.RayThroughPixel({x0 + centre, y0 + centre});
+      if (!ray) continue;
+      const Eigen::Vector3d u = ray->direction.xyz;
+      const Eigen::Vector3d point = (-plane->offset / plane->normal.dot(u)) * u;
+      if (colours == Colours::kGrey) {
+        samples.push_back({x0, y0, 0, 0, point});
+      } else {
+        for (int c = 0; c < 3; ++c)
+          samples.push_back({x0, y0, colours == Colours::kRgb ? c : 0, c, point});
       }
+      for (int y = y0; y < y0 + block; ++y)
+        for (int x = x0; x < x0 + block; ++x) result.target(x, y, 0) = 255;
+    }
   if (samples.size() < 200) {
     return MakeError(ErrorCode::kNotFound,
                      "{}: only {} samples on the white target (200 needed): make it fill more of "
@@ -278,7 +300,7 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
         double xs[16], ys[16];
         int k = 0;
         for (size_t j = 0; j < frames.size() && k < 16; ++j) {
-          const double n = (frames[j](smp.x, smp.y, 0) - dark_dn) / span;
+          const double n = (ValueOf(frames[j], smp, block, colours) - dark_dn) / span;
           if (n < options.min_signal_fraction || n > options.max_signal_fraction) continue;
           xs[k] = std::log(n);
           ys[k++] = std::log(exposures[j]);
@@ -366,14 +388,16 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
     const Eigen::Vector3d lamp = arm.LampPosition(az, el).xyz;
     const Eigen::Vector3d axis = (pivot - lamp).normalized();
     for (const Sample& s : samples) {
-      const double n = (frame(s.x, s.y, 0) - r.dark_level_dn) / range;
+      const double n = (ValueOf(frame, s, block, colours) - r.dark_level_dn) / range;
       if (n < options.min_signal_fraction || n > options.max_signal_fraction) continue;
       const Eigen::Vector3d to_lamp = lamp - s.point;
       const double d = to_lamp.norm();
       const double cos_theta = plane->normal.dot(to_lamp) / d;
       if (cos_theta <= 0.05) continue;
       const double cos_alpha = std::max(1e-6, (-to_lamp).dot(axis) / d);
-      const double signal = (r.Linear(frame(s.x, s.y, 0)) - r.Linear(stray(s.x, s.y, 0))) / t;
+      const double signal = (r.Linear(ValueOf(frame, s, block, colours)) -
+                             r.Linear(ValueOf(stray, s, block, colours))) /
+                            t;
       const double model = r.target_albedo / std::numbers::pi * cos_theta / (d * d * 1e-6);
       rows.push_back({s.colour, std::log(cos_alpha), std::log(signal / model), l});
     }
@@ -386,31 +410,31 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
                      "or saturated; change the lamp exposure and capture again",
                      where, rows.size());
   }
-  const int colours = bayer ? 3 : 1;
+  const int colour_count = colours == Colours::kGrey ? 1 : 3;
   double lo = 1e9, hi = -1e9;
   for (const Row& row : rows) {
     lo = std::min(lo, row.log_cos_alpha);
     hi = std::max(hi, row.log_cos_alpha);
   }
   r.emission_exponent_fitted = hi - lo >= options.min_axis_spread;
-  const int unknowns = colours + (r.emission_exponent_fitted ? 1 : 0);
+  const int unknowns = colour_count + (r.emission_exponent_fitted ? 1 : 0);
   Eigen::MatrixXd ata = Eigen::MatrixXd::Zero(unknowns, unknowns);
   Eigen::VectorXd atb = Eigen::VectorXd::Zero(unknowns);
   for (const Row& row : rows) {
     Eigen::VectorXd a = Eigen::VectorXd::Zero(unknowns);
     a(row.colour) = 1;
-    if (r.emission_exponent_fitted) a(colours) = row.log_cos_alpha;
+    if (r.emission_exponent_fitted) a(colour_count) = row.log_cos_alpha;
     ata += a * a.transpose();
     atb += a * row.y;
   }
-  const Eigen::VectorXd x = ata.ldlt().solve(atb);
-  for (int c = 0; c < 3; ++c) r.lamp_scale[size_t(c)] = std::exp(x(bayer ? c : 0));
-  r.emission_exponent = r.emission_exponent_fitted ? x(colours) : 0;
+  const Eigen::VectorXd solution = ata.ldlt().solve(atb);
+  for (int c = 0; c < 3; ++c) r.lamp_scale[size_t(c)] = std::exp(solution(colour_count == 3 ? c : 0));
+  r.emission_exponent = r.emission_exponent_fitted ? solution(colour_count) : 0;
   double squares = 0;
   std::vector<double> lamp_squares(lamps.size(), 0);
   std::vector<int> lamp_count(lamps.size(), 0);
   for (const Row& row : rows) {
-    const double e = row.y - x(row.colour) - r.emission_exponent * row.log_cos_alpha;
+    const double e = row.y - solution(row.colour) - r.emission_exponent * row.log_cos_alpha;
     squares += e * e;
     lamp_squares[row.lamp] += e * e;
     ++lamp_count[row.lamp];
@@ -434,9 +458,12 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
       const double cos_alpha = std::max(1e-6, (-to_lamp).dot(axis) / d);
       const double model = r.lamp_scale[size_t(s.colour)] * r.target_albedo / std::numbers::pi *
                            cos_theta / (d * d * 1e-6) * std::pow(cos_alpha, r.emission_exponent);
-      const double signal =
-          (r.Linear(highest_frame(s.x, s.y, 0)) - r.Linear(stray(s.x, s.y, 0))) / t;
-      result.zenith_ratio(s.x, s.y, 0) = float(signal / model);
+      const double signal = (r.Linear(ValueOf(highest_frame, s, block, colours)) -
+                             r.Linear(ValueOf(stray, s, block, colours))) /
+                            t;
+      for (int y = s.y; y < s.y + block; ++y)
+        for (int x = s.x; x < s.x + block; ++x)
+          result.zenith_ratio(x, y, 0) = float(signal / model);
     }
   }
   result.radiometry = r;

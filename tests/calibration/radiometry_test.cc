@@ -99,9 +99,9 @@ TEST(Radiometry, ARecordingWithoutTheStreamAndBadOptionsAreRefused) {
   ASSERT_FALSE(result);
   EXPECT_NE(result.error().message().find("no 'radiometry' stream"), std::string::npos);
   RadiometryOptions bad;
-  bad.sample_step_px = 3;
+  bad.sample_block_px = 3;
   ASSERT_FALSE(bad.Validate());
-  EXPECT_NE(bad.Validate().error().message().find("sample_step_px"), std::string::npos);
+  EXPECT_NE(bad.Validate().error().message().find("sample_block_px"), std::string::npos);
 }
 
 }  // namespace

@@ -16,8 +16,8 @@
 namespace toile::calibration {
 
 struct RadiometryOptions {
-  int sample_step_px = 4;              // the target is sampled on this grid (even: whole quads)
-  int target_margin_px = 6;            // samples keep this far from the target's edge
+  int sample_block_px = 4;   // the target is sampled in blocks this wide (even: whole quads)
+  int target_margin_px = 6;  // samples keep this far from the target's edge
   double min_signal_fraction = 0.03;   // of the range above dark: darker samples are left out
   double max_signal_fraction = 0.9;    // brighter ones too (near saturation)
   double max_plane_residual_mm = 0.3;  // decoded points off the target's plane are not the target
@@ -28,7 +28,7 @@ struct RadiometryOptions {
 
   template <typename V>
   void Fields(V& v) {
-    v("sample_step_px", sample_step_px);
+    v("sample_block_px", sample_block_px);
     v("target_margin_px", target_margin_px);
     v("min_signal_fraction", min_signal_fraction);
     v("max_signal_fraction", max_signal_fraction);
