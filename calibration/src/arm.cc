@@ -6,6 +6,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <numbers>
 #include <opencv2/imgproc.hpp>
@@ -541,14 +542,22 @@ Result<ArmResult> CalibrateArm(const ArmCapture& capture, const PinholeIntrinsic
       rays[size_t(h.lamp)].push_back({point, reflected.normalized()});
     }
   }
-  std::vector<Eigen::Vector3d> model_points, lamp_points;
+  // Starting points: the triangulated lamps, and lamps along the mean mirror directions at
+  // reaches from 15 cm to 2.5 m (small spheres close together triangulate poorly); each one
+  // refined, the best kept.
+  std::vector<Eigen::Vector3d> model_points, lamp_points, directions;
+  Eigen::Vector3d cluster = Eigen::Vector3d::Zero();
+  for (const auto& c : centers) cluster += c / double(centers.size());
   for (int l = 0; l < lamps; ++l) {
     auto p = NearestPoint(rays[size_t(l)]);
     if (!p) continue;
+    Eigen::Vector3d d = Eigen::Vector3d::Zero();
+    for (const auto& ray : rays[size_t(l)]) d += ray.second;
     model_points.push_back(LampInArm<double>(1.0, 0.0, 0.0, 1.0, 1.0,
                                              capture.plan[size_t(l)].azimuth_deg,
                                              capture.plan[size_t(l)].elevation_deg));
     lamp_points.push_back(*p);
+    directions.push_back(d.normalized());
   }
   if (int(lamp_points.size()) < options.min_lamp_positions) {
     return MakeError(ErrorCode::kNotFound,
@@ -556,27 +565,37 @@ Result<ArmResult> CalibrateArm(const ArmCapture& capture, const PinholeIntrinsic
                      "least {} needed): move the sphere so that each position sees the whole plan",
                      lamp_points.size(), options.min_lamp_positions);
   }
-  Eigen::Matrix3Xd src(3, model_points.size()), dst(3, lamp_points.size());
-  for (size_t i = 0; i < model_points.size(); ++i) {
-    src.col(Eigen::Index(i)) = model_points[i];
-    dst.col(Eigen::Index(i)) = lamp_points[i];
+  struct State {
+    std::vector<Eigen::Vector3d> centers;
+    Eigen::Vector3d aa, translation;
+    double axes[4];  // reach, elevation offset, azimuth and elevation scale
+  };
+  auto start_from = [&](const std::vector<Eigen::Vector3d>& points) {
+    Eigen::Matrix3Xd src(3, model_points.size()), dst(3, points.size());
+    for (size_t i = 0; i < model_points.size(); ++i) {
+      src.col(Eigen::Index(i)) = model_points[i];
+      dst.col(Eigen::Index(i)) = points[i];
+    }
+    const Eigen::Matrix4d similarity = Eigen::umeyama(src, dst, true);
+    State st;
+    st.centers = centers;
+    const double reach = similarity.topLeftCorner<3, 3>().col(0).norm();
+    const Eigen::AngleAxisd a(Eigen::Matrix3d(similarity.topLeftCorner<3, 3>() / reach));
+    st.aa = a.axis() * a.angle();
+    st.translation = similarity.topRightCorner<3, 1>();
+    st.axes[0] = reach;
+    st.axes[1] = 0;
+    st.axes[2] = st.axes[3] = 1;
+    return st;
+  };
+  std::vector<State> starts{start_from(lamp_points)};
+  for (double reach : {150.0, 250.0, 400.0, 650.0, 1000.0, 1600.0, 2500.0}) {
+    std::vector<Eigen::Vector3d> along;
+    for (const auto& d : directions) along.push_back(cluster + reach * d);
+    starts.push_back(start_from(along));
   }
-  const Eigen::Matrix4d similarity = Eigen::umeyama(src, dst, true);
-  const double reach = similarity.topLeftCorner<3, 3>().col(0).norm();
-  const Eigen::Matrix3d rotation = similarity.topLeftCorner<3, 3>() / reach;
-  Eigen::Vector3d aa;
-  {
-    const Eigen::AngleAxisd a(rotation);
-    aa = a.axis() * a.angle();
-  }
-  Eigen::Vector3d translation = similarity.topRightCorner<3, 1>();
-  double axes[4] = {reach, 0.0, 1.0, 1.0};  // reach, elevation offset, azimuth and elevation scale
-  log->info(
-      "arm initialised from {} triangulated lamps: reach {:.1f} mm, pivot ({:.1f}, {:.1f}, "
-      "{:.1f}) mm in the camera frame",
-      lamp_points.size(), reach, translation.x(), translation.y(), translation.z());
 
-  // One refinement of everything on every highlight and limb point; outliers out, then again.
+  // The refinement of everything on every highlight and limb point used.
   struct Used {
     size_t sphere;
     size_t highlight;
@@ -586,29 +605,28 @@ Result<ArmResult> CalibrateArm(const ArmCapture& capture, const PinholeIntrinsic
     for (size_t i = 0; i < capture.spheres[k].highlights.size(); ++i) used.push_back({k, i});
   std::vector<double> scale(capture.spheres.size());
   for (size_t k = 0; k < centers.size(); ++k) scale[k] = camera.fx * R / (2 * centers[k].norm());
-  auto residual_of = [&](const Used& u) {
+  auto residual_of = [&](const State& st, const Used& u) {
     const auto& h = capture.spheres[u.sphere].highlights[u.highlight];
     HighlightResidual f{RayOf(camera, h.pixel), R, scale[u.sphere], capture.plan[size_t(h.lamp)]};
     double r[3];
-    f(centers[u.sphere].data(), aa.data(), translation.data(), axes, r);
+    f(st.centers[u.sphere].data(), st.aa.data(), st.translation.data(), st.axes, r);
     return std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
   };
-  std::vector<std::vector<double>> residuals(capture.spheres.size());
-  int rejected = 0;
-  for (int pass = 0; pass < 2; ++pass) {
+  auto refine = [&](State& st) -> Result<double> {
     ceres::Problem problem;
     for (const auto& u : used) {
       const auto& h = capture.spheres[u.sphere].highlights[u.highlight];
       problem.AddResidualBlock(
           new ceres::AutoDiffCostFunction<HighlightResidual, 3, 3, 3, 3, 4>(new HighlightResidual{
               RayOf(camera, h.pixel), R, scale[u.sphere], capture.plan[size_t(h.lamp)]}),
-          new ceres::HuberLoss(1.0), centers[u.sphere].data(), aa.data(), translation.data(), axes);
+          new ceres::HuberLoss(1.0), st.centers[u.sphere].data(), st.aa.data(),
+          st.translation.data(), st.axes);
     }
     for (size_t k = 0; k < capture.spheres.size(); ++k)
       for (const auto& ray : limb_used[k])
         problem.AddResidualBlock(new ceres::AutoDiffCostFunction<LimbResidual, 1, 3>(
                                      new LimbResidual{ray, R, camera.fx}),
-                                 new ceres::HuberLoss(0.5), centers[k].data());
+                                 new ceres::HuberLoss(0.5), st.centers[k].data());
     ceres::Solver::Options so;
     so.linear_solver_type = ceres::DENSE_SCHUR;
     so.max_num_iterations = 200;
@@ -616,19 +634,36 @@ Result<ArmResult> CalibrateArm(const ArmCapture& capture, const PinholeIntrinsic
     so.parameter_tolerance = 1e-12;
     ceres::Solver::Summary summary;
     ceres::Solve(so, &problem, &summary);
-    log->debug("arm refinement pass {}: {}", pass, summary.BriefReport());
+    log->debug("arm refinement: {}", summary.BriefReport());
     if (!summary.IsSolutionUsable())
       return MakeError(ErrorCode::kInternal, "the arm refinement failed: {}", summary.message);
-    if (pass == 1) break;
-    std::vector<double> all;
-    for (const auto& u : used) all.push_back(residual_of(u));
-    const double limit = std::max(options.max_highlight_residual_px, 4 * Median(all));
-    std::vector<Used> kept;
-    for (size_t i = 0; i < used.size(); ++i)
-      if (all[i] <= limit) kept.push_back(used[i]);
-    rejected = int(used.size() - kept.size());
-    used = std::move(kept);
+    return summary.final_cost;
+  };
+  State best;
+  double best_cost = std::numeric_limits<double>::infinity();
+  for (State& st : starts) {
+    TOILE_ASSIGN_OR_RETURN(const double cost, refine(st));
+    if (cost < best_cost && st.axes[0] > 0) {
+      best_cost = cost;
+      best = st;
+    }
   }
+  log->info("arm: reach {:.1f} mm from {} starting points ({} lamps triangulated)", best.axes[0],
+            starts.size(), lamp_points.size());
+  // Outliers out, then once more.
+  std::vector<double> all;
+  for (const auto& u : used) all.push_back(residual_of(best, u));
+  const double limit = std::max(options.max_highlight_residual_px, 4 * Median(all));
+  std::vector<Used> kept;
+  for (size_t i = 0; i < used.size(); ++i)
+    if (all[i] <= limit) kept.push_back(used[i]);
+  const int rejected = int(used.size() - kept.size());
+  used = std::move(kept);
+  TOILE_RETURN_IF_ERROR(refine(best));
+  centers = best.centers;
+  const Eigen::Vector3d aa = best.aa, translation = best.translation;
+  const double* axes = best.axes;
+  auto final_residual = [&](const Used& u) { return residual_of(best, u); };
 
   ArmResult result;
   ArmCalibration& arm = result.arm;
@@ -649,7 +684,7 @@ Result<ArmResult> CalibrateArm(const ArmCapture& capture, const PinholeIntrinsic
   std::vector<double> sphere_sum(capture.spheres.size(), 0);
   std::vector<int> sphere_n(capture.spheres.size(), 0);
   for (const auto& u : used) {
-    const double r = residual_of(u);
+    const double r = final_residual(u);
     result.highlight_residuals_px[u.sphere][u.highlight] = r;
     sum += r * r;
     sphere_sum[u.sphere] += r * r;

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The toile tool end to end on the small simulated rig: scan, decode, compare with the truth,
-# heightfield, calibration, localisation; and bad input refused by name (a configuration key and its line, a file). Usage: cli_test.sh TOILE SOURCE_DIR
+# heightfield, calibration (camera, projector, arm, radiometry), localisation; and bad input refused by name (a configuration key and its line, a file). Usage: cli_test.sh TOILE SOURCE_DIR
 set -euo pipefail
 toile=$1
 source_dir=$2
@@ -52,6 +52,28 @@ if "$toile" calibrate camera "$work/session" --out "$work/cal2.yaml" 2> "$work/c
   echo "a scan without a board was calibrated"; exit 1
 fi
 grep -q "no 'calibration' stream" "$work/cal-bad.log" || { cat "$work/cal-bad.log"; exit 1; }
+
+# The light arm and the radiometry (the default hemisphere plan, the sphere in three places),
+# each added to the calibration file; a recording without an arm stream is refused.
+sed '/^  rings:/,/^    - {elevation_deg: 60, count: 2}/d' "$source_dir/tests/sim/data/small-rig.yaml" |
+  sed 's/^  white_target_size_mm: 30$/&\n  sphere_positions_mm: [[0, 0, 6], [6, -3, 6], [-6, 3, 6]]/' > "$work/arm-rig.yaml"
+"$toile" sim scan --plan arm --config "$work/arm-rig.yaml" --out "$work/arm" > "$work/arm-scan.log" 2>&1
+cp "$work/arm/truth/calibration.yaml" "$work/rig.cal.yaml"
+"$toile" calibrate arm "$work/arm" --calibration "$work/rig.cal.yaml" --out "$work/rig.cal.yaml" \
+  --figures "$work/arm-figures" | tee "$work/arm.log"
+grep -q '^highlight RMS ' "$work/arm.log"
+test -s "$work/arm-figures/arm_sphere00.png"
+"$toile" sim scan --plan radiometry --config "$work/arm-rig.yaml" --out "$work/radiometry" > "$work/rad-scan.log" 2>&1
+"$toile" calibrate radiometry "$work/radiometry" --calibration "$work/rig.cal.yaml" --out "$work/rig.cal.yaml" \
+  --figures "$work/rad-figures" | tee "$work/radiometry.log"
+grep -q '^lamp scale at setting ' "$work/radiometry.log"
+test -s "$work/rad-figures/radiometry_ratio.png"
+grep -q '^arm:' "$work/rig.cal.yaml" && grep -q '^radiometry:' "$work/rig.cal.yaml" || { cat "$work/rig.cal.yaml"; exit 1; }
+if "$toile" calibrate arm "$work/session" --calibration "$work/rig.cal.yaml" --out "$work/x.yaml" 2> "$work/arm-bad.log"; then
+  echo "a scan without the sphere calibrated the arm"; exit 1
+fi
+grep -q "no 'arm' stream" "$work/arm-bad.log" || { cat "$work/arm-bad.log"; exit 1; }
+"$toile" calibrate radiometry --help | grep -q 'Example: toile sim scan --plan radiometry'
 
 # A misspelt key: refused, naming the key and its line.
 printf 'camera:\n  sensor:\n    bit_dept: 12\n' > "$work/bad.yaml"
