@@ -117,43 +117,60 @@ struct UpdateArgs {
   std::string recording, calibration, out, options, figures;
 };
 
+// What those stages read first: their options, the calibration so far and the recording; the
+// output's folder made.
+template <typename Options>
+struct UpdateInputs {
+  Options options;
+  RigCalibration calibration;
+  Recording recording;
+};
+
+template <typename Options>
+Result<UpdateInputs<Options>> ReadUpdateInputs(const UpdateArgs& args) {
+  UpdateInputs<Options> in;
+  TOILE_ASSIGN_OR_RETURN(in.options, LoadOptions<Options>(args.options));
+  TOILE_ASSIGN_OR_RETURN(in.calibration, ReadCalibration(args.calibration));
+  TOILE_RETURN_IF_ERROR(PrepareOutput(args.out));
+  TOILE_ASSIGN_OR_RETURN(in.recording, ReadRecording(args.recording));
+  return in;
+}
+
 int RunCalibrateArm(const UpdateArgs& args) {
-  auto options = LoadOptions<calibration::ArmCalibrationOptions>(args.options);
-  if (!options) return Fail(options.error().message());
-  auto calibrated = ReadCalibration(args.calibration);
-  if (!calibrated) return Fail(calibrated.error().message());
-  if (auto ok = PrepareOutput(args.out); !ok) return Fail(ok.error().message());
-  auto recording = ReadRecording(args.recording);
-  if (!recording) return Fail(recording.error().message());
+  auto in = ReadUpdateInputs<calibration::ArmCalibrationOptions>(args);
+  if (!in) return Fail(in.error().message());
+  const auto& options = in->options;
+  RigCalibration& calibrated = in->calibration;
+  const Recording& recording = in->recording;
   const auto frames =
-      std::ranges::count_if(recording->events, [](const EventDoc& e) { return e.stream == "arm"; });
+      std::ranges::count_if(recording.events, [](const EventDoc& e) { return e.stream == "arm"; });
   ProgressBar bar("finding the sphere and its highlights", int(frames));
   auto capture =
-      calibration::ReadArmCapture(*recording, *options, [&](int done, int) { bar.Update(done); });
+      calibration::ReadArmCapture(recording, options, [&](int done, int) { bar.Update(done); });
   if (!capture) return Fail(capture.error().message());
   bar.Finish(fmt::format("{} sphere positions x {} lamp positions", capture->spheres.size(),
                          capture->plan.size()));
-  if (capture->camera_width != calibrated->camera.width ||
-      capture->camera_height != calibrated->camera.height) {
+  if (capture->camera_width != calibrated.camera.width ||
+      capture->camera_height != calibrated.camera.height) {
     return Fail(
         fmt::format("{}: the frames are {}x{}, the camera of '{}' {}x{}: calibrate this "
                     "camera first",
                     args.recording, capture->camera_width, capture->camera_height, args.calibration,
-                    calibrated->camera.width, calibrated->camera.height));
+                    calibrated.camera.width, calibrated.camera.height));
   }
-  auto result = calibration::CalibrateArm(*capture, calibrated->camera, *options);
+  auto result = calibration::CalibrateArm(*capture, calibrated.camera, options);
   if (!args.figures.empty()) {
     const calibration::ArmResult none;
-    if (auto ok = calibration::WriteArmFigures(args.figures, *capture, calibrated->camera,
+    if (auto ok = calibration::WriteArmFigures(args.figures, *capture, calibrated.camera,
                                                result ? *result : none);
         !ok) {
       return Fail(ok.error().message());
     }
   }
   if (!result) return Fail(fmt::format("{}: {}", args.recording, result.error().message()));
-  calibrated->arm = result->arm;
-  calibrated->source += fmt::format("; toile calibrate arm {}", args.recording);
-  if (auto ok = WriteCalibration(args.out, *calibrated); !ok) return Fail(ok.error().message());
+  calibrated.arm = result->arm;
+  calibrated.source += fmt::format("; toile calibrate arm {}", args.recording);
+  if (auto ok = WriteCalibration(args.out, calibrated); !ok) return Fail(ok.error().message());
   const ArmCalibration& arm = result->arm;
   fmt::print(
       "sphere  limb points  highlights  centre (camera, mm)           highlight RMS  "
@@ -181,18 +198,16 @@ int RunCalibrateArm(const UpdateArgs& args) {
 }
 
 int RunCalibrateRadiometry(const UpdateArgs& args) {
-  auto options = LoadOptions<calibration::RadiometryOptions>(args.options);
-  if (!options) return Fail(options.error().message());
-  auto calibrated = ReadCalibration(args.calibration);
-  if (!calibrated) return Fail(calibrated.error().message());
-  if (auto ok = PrepareOutput(args.out); !ok) return Fail(ok.error().message());
-  auto recording = ReadRecording(args.recording);
-  if (!recording) return Fail(recording.error().message());
-  const auto frames = std::ranges::count_if(recording->events, [](const EventDoc& e) {
+  auto in = ReadUpdateInputs<calibration::RadiometryOptions>(args);
+  if (!in) return Fail(in.error().message());
+  const auto& options = in->options;
+  RigCalibration& calibrated = in->calibration;
+  const Recording& recording = in->recording;
+  const auto frames = std::ranges::count_if(recording.events, [](const EventDoc& e) {
     return e.stream == "radiometry" && e.data.value("kind", "") != "pattern";
   });
   ProgressBar bar("reading the white target", int(frames) + 1);
-  auto result = calibration::CalibrateRadiometry(*recording, *calibrated, *options,
+  auto result = calibration::CalibrateRadiometry(recording, calibrated, options,
                                                  [&](int done, int) { bar.Update(done); });
   if (!result) return Fail(fmt::format("{}: {}", args.recording, result.error().message()));
   bar.Finish(fmt::format("{} samples", result->radiometry.samples));
@@ -200,9 +215,9 @@ int RunCalibrateRadiometry(const UpdateArgs& args) {
     if (auto ok = calibration::WriteRadiometryFigures(args.figures, *result); !ok)
       return Fail(ok.error().message());
   }
-  calibrated->radiometry = result->radiometry;
-  calibrated->source += fmt::format("; toile calibrate radiometry {}", args.recording);
-  if (auto ok = WriteCalibration(args.out, *calibrated); !ok) return Fail(ok.error().message());
+  calibrated.radiometry = result->radiometry;
+  calibrated.source += fmt::format("; toile calibrate radiometry {}", args.recording);
+  if (auto ok = WriteCalibration(args.out, calibrated); !ok) return Fail(ok.error().message());
   const RadiometricCalibration& r = result->radiometry;
   fmt::print(
       "dark level {:.1f} DN of {:.0f}; response gamma {:.4f} ({:.2f} % RMS over the "

@@ -128,6 +128,14 @@ Status CapturePatterns(Capturer& capturer, drivers::Projector& projector, std::s
 
 }  // namespace
 
+Status CaptureSettingsOptions::Validate() const {
+  return Check()
+      .InRange("gain_db", gain_db, 0.0, 48.0)
+      .Positive("capture_timeout_ms", capture_timeout_ms)
+      .Positive("move_timeout_ms", move_timeout_ms)
+      .Done();
+}
+
 Status HemisphereRing::Validate() const {
   return Check()
       .InRange("elevation_deg", elevation_deg, 0.0, 90.0)
@@ -137,6 +145,7 @@ Status HemisphereRing::Validate() const {
 }
 
 Status ScanOptions::Validate() const {
+  TOILE_RETURN_IF_ERROR(CaptureSettingsOptions::Validate());
   Check check;
   check.That(geometry || reflectance, "geometry", "a scan needs geometry or reflectance (or both)");
   check.That(!geometry || !geometry_exposures_us.empty(), "geometry_exposures_us",
@@ -149,10 +158,7 @@ Status ScanOptions::Validate() const {
              "must list at least one ring of lamp positions");
   for (size_t i = 0; i < rings.size(); ++i)
     check.Nested(fmt::format("rings[{}]", i), rings[i].Validate());
-  return check.InRange("lamp_intensity", lamp_intensity, 0.0, 1.0)
-      .Positive("capture_timeout_ms", capture_timeout_ms)
-      .Positive("move_timeout_ms", move_timeout_ms)
-      .Done();
+  return check.InRange("lamp_intensity", lamp_intensity, 0.0, 1.0).Done();
 }
 
 std::vector<drivers::ArmPosition> ScanOptions::LampPositions() const {
@@ -246,12 +252,11 @@ Status RunScan(const ScanOptions& options, ScanDevices devices,
 }
 
 Status CalibrationScanOptions::Validate() const {
+  TOILE_RETURN_IF_ERROR(CaptureSettingsOptions::Validate());
   Check check;
   check.That(!exposures_us.empty(), "exposures_us", "must list at least one exposure");
   for (double e : exposures_us) check.Positive("exposures_us", e);
-  return check.Positive("capture_timeout_ms", capture_timeout_ms)
-      .Positive("move_timeout_ms", move_timeout_ms)
-      .Done();
+  return check.Done();
 }
 
 Status RunCalibrationScan(const CalibrationScanOptions& options, ScanDevices devices,
@@ -302,14 +307,13 @@ Status RunCalibrationScan(const CalibrationScanOptions& options, ScanDevices dev
 }
 
 Status ArmScanOptions::Validate() const {
+  TOILE_RETURN_IF_ERROR(CaptureSettingsOptions::Validate());
   return Check()
       .Positive("silhouette_exposure_us", silhouette_exposure_us)
       .Positive("silhouette_lamp_exposure_us", silhouette_lamp_exposure_us)
       .Positive("highlight_exposure_us", highlight_exposure_us)
       .InRange("lamp_intensity", lamp_intensity, 0.0, 1.0)
       .That(lamp_intensity > 0, "lamp_intensity", "must be above 0: the highlights need the lamp")
-      .Positive("capture_timeout_ms", capture_timeout_ms)
-      .Positive("move_timeout_ms", move_timeout_ms)
       .Done();
 }
 
@@ -399,6 +403,7 @@ Status RunArmScan(const ArmScanOptions& options, ScanDevices devices,
 }
 
 Status RadiometryScanOptions::Validate() const {
+  TOILE_RETURN_IF_ERROR(CaptureSettingsOptions::Validate());
   Check check;
   check.Positive("pattern_exposure_us", pattern_exposure_us);
   check.That(series_exposures_us.size() >= 3, "series_exposures_us",
@@ -407,8 +412,6 @@ Status RadiometryScanOptions::Validate() const {
   return check.Positive("lamp_exposure_us", lamp_exposure_us)
       .InRange("lamp_intensity", lamp_intensity, 0.0, 1.0)
       .That(lamp_intensity > 0, "lamp_intensity", "must be above 0")
-      .Positive("capture_timeout_ms", capture_timeout_ms)
-      .Positive("move_timeout_ms", move_timeout_ms)
       .Done();
 }
 

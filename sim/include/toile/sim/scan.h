@@ -32,7 +32,24 @@ struct HemisphereRing {
   Status Validate() const;
 };
 
-struct ScanOptions {
+// What every scan sets on the camera, and how long it waits for the devices.
+struct CaptureSettingsOptions {
+  double gain_db = 0;
+  drivers::PixelFormat pixel_format = drivers::PixelFormat::kBayerRG12;
+  double capture_timeout_ms = 20000;
+  double move_timeout_ms = 30000;
+
+  template <typename V>
+  void Fields(V& v) {
+    v("gain_db", gain_db);
+    v("pixel_format", pixel_format);
+    v("capture_timeout_ms", capture_timeout_ms);
+    v("move_timeout_ms", move_timeout_ms);
+  }
+  Status Validate() const;
+};
+
+struct ScanOptions : CaptureSettingsOptions {
   bool geometry = true;
   bool reflectance = true;
   std::vector<double> geometry_exposures_us{6000, 36000};
@@ -41,12 +58,8 @@ struct ScanOptions {
   std::vector<HemisphereRing> rings{{10, 12, 0}, {22, 12, 15}, {35, 12, 0}, {48, 10, 18},
                                     {60, 8, 0},  {72, 6, 30},  {80, 4, 45}};
   double lamp_intensity = 1.0;
-  double gain_db = 0;
-  drivers::PixelFormat pixel_format = drivers::PixelFormat::kBayerRG12;
   int phase_steps = 8;  // the structured-light sequence (see processing/structured_light)
   int phase_period_px = 8;
-  double capture_timeout_ms = 20000;
-  double move_timeout_ms = 30000;
 
   template <typename V>
   void Fields(V& v) {
@@ -56,12 +69,9 @@ struct ScanOptions {
     v("reflectance_exposures_us", reflectance_exposures_us);
     v("rings", rings);
     v("lamp_intensity", lamp_intensity);
-    v("gain_db", gain_db);
-    v("pixel_format", pixel_format);
     v("phase_steps", phase_steps);
     v("phase_period_px", phase_period_px);
-    v("capture_timeout_ms", capture_timeout_ms);
-    v("move_timeout_ms", move_timeout_ms);
+    CaptureSettingsOptions::Fields(v);
   }
   Status Validate() const;
   std::vector<drivers::ArmPosition> LampPositions() const;
@@ -95,20 +105,13 @@ Status RunScan(const ScanOptions& options, ScanDevices devices,
 // calibration reads it) and the number of poses. `place_board(k)` puts the board in pose k and
 // returns once it is still (the operator on a real rig, the simulated world here); a pose whose
 // steps are all recorded is skipped, so an interrupted scan resumes.
-struct CalibrationScanOptions {
+struct CalibrationScanOptions : CaptureSettingsOptions {
   std::vector<double> exposures_us{20000};
-  double gain_db = 0;
-  drivers::PixelFormat pixel_format = drivers::PixelFormat::kBayerRG12;
-  double capture_timeout_ms = 20000;
-  double move_timeout_ms = 30000;
 
   template <typename V>
   void Fields(V& v) {
     v("exposures_us", exposures_us);
-    v("gain_db", gain_db);
-    v("pixel_format", pixel_format);
-    v("capture_timeout_ms", capture_timeout_ms);
-    v("move_timeout_ms", move_timeout_ms);
+    CaptureSettingsOptions::Fields(v);
   }
   Status Validate() const;
 };
@@ -130,17 +133,13 @@ Status RunCalibrationScan(const CalibrationScanOptions& options, ScanDevices dev
 // events with sphere_index, kind (silhouette or highlight), light_index and the commanded and
 // reported arm position; the stream's configuration holds the sphere's radius, the number of
 // sphere positions and the plan. `place_sphere(k)` puts the sphere in position k.
-struct ArmScanOptions {
+struct ArmScanOptions : CaptureSettingsOptions {
   double silhouette_exposure_us = 20000;       // under the projector's white
   double silhouette_lamp_exposure_us = 24000;  // under the lamp at lamp_intensity
   std::vector<drivers::ArmPosition> silhouette_lamp_positions{
       {0, 35}, {90, 35}, {180, 35}, {-90, 35}};
   double highlight_exposure_us = 10;
   double lamp_intensity = 0.25;
-  double gain_db = 0;
-  drivers::PixelFormat pixel_format = drivers::PixelFormat::kBayerRG12;
-  double capture_timeout_ms = 20000;
-  double move_timeout_ms = 30000;
 
   template <typename V>
   void Fields(V& v) {
@@ -149,10 +148,7 @@ struct ArmScanOptions {
     v("silhouette_lamp_positions", silhouette_lamp_positions);
     v("highlight_exposure_us", highlight_exposure_us);
     v("lamp_intensity", lamp_intensity);
-    v("gain_db", gain_db);
-    v("pixel_format", pixel_format);
-    v("capture_timeout_ms", capture_timeout_ms);
-    v("move_timeout_ms", move_timeout_ms);
+    CaptureSettingsOptions::Fields(v);
   }
   Status Validate() const;
   int FrameCount(int sphere_positions, int lamp_positions) const {
@@ -176,15 +172,11 @@ Status RunArmScan(const ArmScanOptions& options, ScanDevices devices,
 // "radiometry/lNNN"; events with kind (dark, ambient, pattern, series, lamp), the arm's position
 // and the lamp's setting; the stream's
 // configuration holds the patterns, the target's albedo and the plan.
-struct RadiometryScanOptions {
+struct RadiometryScanOptions : CaptureSettingsOptions {
   double pattern_exposure_us = 20000;
   std::vector<double> series_exposures_us{1000, 2000, 4000, 8000, 16000, 32000};
   double lamp_exposure_us = 12000;
   double lamp_intensity = 0.25;
-  double gain_db = 0;
-  drivers::PixelFormat pixel_format = drivers::PixelFormat::kBayerRG12;
-  double capture_timeout_ms = 20000;
-  double move_timeout_ms = 30000;
 
   template <typename V>
   void Fields(V& v) {
@@ -192,10 +184,7 @@ struct RadiometryScanOptions {
     v("series_exposures_us", series_exposures_us);
     v("lamp_exposure_us", lamp_exposure_us);
     v("lamp_intensity", lamp_intensity);
-    v("gain_db", gain_db);
-    v("pixel_format", pixel_format);
-    v("capture_timeout_ms", capture_timeout_ms);
-    v("move_timeout_ms", move_timeout_ms);
+    CaptureSettingsOptions::Fields(v);
   }
   Status Validate() const;
   int FrameCount(int patterns, int lamp_positions) const {
