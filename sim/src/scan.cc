@@ -312,8 +312,10 @@ Status ArmScanOptions::Validate() const {
       .Positive("silhouette_exposure_us", silhouette_exposure_us)
       .Positive("silhouette_lamp_exposure_us", silhouette_lamp_exposure_us)
       .Positive("highlight_exposure_us", highlight_exposure_us)
-      .InRange("lamp_intensity", lamp_intensity, 0.0, 1.0)
-      .That(lamp_intensity > 0, "lamp_intensity", "must be above 0: the highlights need the lamp")
+      .InRange("silhouette_lamp_intensity", silhouette_lamp_intensity, 0.0, 1.0)
+      .InRange("highlight_lamp_intensity", highlight_lamp_intensity, 0.0, 1.0)
+      .That(highlight_lamp_intensity > 0, "highlight_lamp_intensity",
+            "must be above 0: the highlights need the lamp")
       .Done();
 }
 
@@ -341,7 +343,7 @@ Status RunArmScan(const ArmScanOptions& options, ScanDevices devices,
                        {{"sphere_radius_mm", sphere_radius_mm},
                         {"sphere_positions", sphere_positions},
                         {"lamp_positions", plan},
-                        {"lamp_intensity", options.lamp_intensity},
+                        {"lamp_intensity", options.highlight_lamp_intensity},
                         {"camera", devices.camera.Identity().Describe("camera")},
                         {"projector", devices.projector.Identity().Describe("projector")},
                         {"arm", devices.arm.Identity().Describe("light arm")}}));
@@ -365,14 +367,14 @@ Status RunArmScan(const ArmScanOptions& options, ScanDevices devices,
     if (done) continue;  // recorded before an interruption
     TOILE_RETURN_IF_ERROR(capturer.Finish());
     TOILE_RETURN_IF_ERROR(place_sphere(k));
-    TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(false, options.lamp_intensity));
+    TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(false, options.silhouette_lamp_intensity));
     TOILE_RETURN_IF_ERROR(devices.projector.ShowSolid(255, capture_timeout));
     TOILE_RETURN_IF_ERROR(capturer.Capture("arm", prefix + "/silhouette0",
                                            options.silhouette_exposure_us,
                                            {{"sphere_index", k}, {"kind", "silhouette"}}));
     TOILE_RETURN_IF_ERROR(capturer.Finish());
     TOILE_RETURN_IF_ERROR(devices.projector.ShowSolid(0, capture_timeout));
-    TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(true, options.lamp_intensity));
+    TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(true, options.silhouette_lamp_intensity));
     for (int j = 1; j < silhouettes; ++j) {
       const std::string step = fmt::format("{}/silhouette{}", prefix, j);
       nlohmann::json data = {{"sphere_index", k}, {"kind", "silhouette"}};
@@ -381,6 +383,8 @@ Status RunArmScan(const ArmScanOptions& options, ScanDevices devices,
       TOILE_RETURN_IF_ERROR(
           capturer.Capture("arm", step, options.silhouette_lamp_exposure_us, std::move(data)));
     }
+    TOILE_RETURN_IF_ERROR(capturer.Finish());
+    TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(true, options.highlight_lamp_intensity));
     for (size_t l = 0; l < positions.size(); ++l) {
       const std::string step = fmt::format("{}/l{:03d}", prefix, l);
       nlohmann::json data = {{"sphere_index", k}, {"kind", "highlight"}, {"light_index", l}};
@@ -394,7 +398,7 @@ Status RunArmScan(const ArmScanOptions& options, ScanDevices devices,
           capturer.Capture("arm", step, options.highlight_exposure_us, std::move(data)));
     }
     TOILE_RETURN_IF_ERROR(capturer.Finish());
-    TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(false, options.lamp_intensity));
+    TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(false, options.highlight_lamp_intensity));
   }
   TOILE_RETURN_IF_ERROR(capturer.Finish());
   Logger("sim")->info("arm scan into '{}' complete: {} sphere positions x {} lamp positions",

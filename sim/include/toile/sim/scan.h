@@ -135,11 +135,12 @@ Status RunCalibrationScan(const CalibrationScanOptions& options, ScanDevices dev
 // sphere positions and the plan. `place_sphere(k)` puts the sphere in position k.
 struct ArmScanOptions : CaptureSettingsOptions {
   double silhouette_exposure_us = 20000;       // under the projector's white
-  double silhouette_lamp_exposure_us = 24000;  // under the lamp at lamp_intensity
+  double silhouette_lamp_exposure_us = 24000;  // under the lamp at silhouette_lamp_intensity
   std::vector<drivers::ArmPosition> silhouette_lamp_positions{
       {0, 35}, {90, 35}, {180, 35}, {-90, 35}};
-  double highlight_exposure_us = 10;
-  double lamp_intensity = 0.25;
+  double silhouette_lamp_intensity = 0.25;
+  double highlight_exposure_us = 10;       // the camera's shortest
+  double highlight_lamp_intensity = 0.08;  // the highlight saturates neither pixel nor camera
 
   template <typename V>
   void Fields(V& v) {
@@ -147,7 +148,8 @@ struct ArmScanOptions : CaptureSettingsOptions {
     v("silhouette_lamp_exposure_us", silhouette_lamp_exposure_us);
     v("silhouette_lamp_positions", silhouette_lamp_positions);
     v("highlight_exposure_us", highlight_exposure_us);
-    v("lamp_intensity", lamp_intensity);
+    v("silhouette_lamp_intensity", silhouette_lamp_intensity);
+    v("highlight_lamp_intensity", highlight_lamp_intensity);
     CaptureSettingsOptions::Fields(v);
   }
   Status Validate() const;
