@@ -321,6 +321,7 @@ Status ArmCalibrationOptions::Validate() const {
       .Positive("min_highlight_snr", min_highlight_snr)
       .InRange("saturation_fraction", saturation_fraction, 0.5, 1.0)
       .AtLeast("min_sphere_positions", min_sphere_positions, 2)
+      .Positive("min_sphere_spread_radii", min_sphere_spread_radii)
       .AtLeast("min_lamp_positions", min_lamp_positions, 6)
       .InRange("min_elevation_span_deg", min_elevation_span_deg, 0.0, 90.0)
       .InRange("min_azimuth_span_deg", min_azimuth_span_deg, 0.0, 360.0)
@@ -529,6 +530,19 @@ Result<ArmResult> CalibrateArm(const ArmCapture& capture, const PinholeIntrinsic
         "{:.3f}, {:.3f}) mm from {} limb points",
         s.index, s.disc_center_px.x(), s.disc_center_px.y(), s.disc_radius_px, c.x(), c.y(), c.z(),
         limb_used.back().size());
+  }
+
+  // The sphere must have moved: positions closer than its diameter see the lamps from one place.
+  double spread = 0;
+  for (size_t a = 0; a < centers.size(); ++a)
+    for (size_t b = a + 1; b < centers.size(); ++b)
+      spread = std::max(spread, (centers[a] - centers[b]).norm());
+  if (spread < options.min_sphere_spread_radii * R) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "the sphere's positions lie within {:.1f} mm of each other (at least {:.1f} "
+                     "needed): the lamps' distances cannot be told; move the sphere by its "
+                     "diameter or more between positions and capture again",
+                     spread, options.min_sphere_spread_radii * R);
   }
 
   // Lamps triangulated from the mirror rays, then the arm as a similarity onto the plan's unit

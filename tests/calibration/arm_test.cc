@@ -147,6 +147,14 @@ TEST(ArmCalibration, LampDirectionsWithinThreeTenthsOfADegreeOverThePlan) {
   ArmCapture no_limb = Copy(s.capture);
   no_limb.spheres[2].limb.resize(10);
   refused(no_limb, "sphere position 2: its limb was found on 10 of");
+  ArmCapture unmoved = Copy(s.capture);  // the sphere never moved: three captures of one place
+  for (size_t k = 1; k < unmoved.spheres.size(); ++k) {
+    unmoved.spheres[k].limb = unmoved.spheres[0].limb;
+    unmoved.spheres[k].highlights = unmoved.spheres[0].highlights;
+    unmoved.spheres[k].disc_center_px = unmoved.spheres[0].disc_center_px;
+    unmoved.spheres[k].disc_radius_px = unmoved.spheres[0].disc_radius_px;
+  }
+  refused(unmoved, "the sphere's positions lie within 0.0 mm of each other");
   ArmCapture moved = Copy(s.capture);  // the sphere knocked between its frames: highlights off
   for (auto& h : moved.spheres[0].highlights) h.pixel += Eigen::Vector2d(4, -3);
   refused(moved, "sphere position 0: 64 of its 64 highlights disagree");

@@ -29,6 +29,7 @@ struct ArmCalibrationOptions {
   double min_highlight_snr = 12;       // peak over the disc's noise: below, no highlight
   double saturation_fraction = 0.98;   // of full scale: a highlight there is refused
   int min_sphere_positions = 2;        // the lamp's distance needs two sphere positions at least
+  double min_sphere_spread_radii = 2;  // the positions must spread over this many radii
   int min_lamp_positions = 12;
   double min_elevation_span_deg = 20;      // the plan must spread this much in elevation...
   double min_azimuth_span_deg = 90;        // ...and in azimuth
@@ -45,6 +46,7 @@ struct ArmCalibrationOptions {
     v("min_highlight_snr", min_highlight_snr);
     v("saturation_fraction", saturation_fraction);
     v("min_sphere_positions", min_sphere_positions);
+    v("min_sphere_spread_radii", min_sphere_spread_radii);
     v("min_lamp_positions", min_lamp_positions);
     v("min_elevation_span_deg", min_elevation_span_deg);
     v("min_azimuth_span_deg", min_azimuth_span_deg);
