@@ -155,7 +155,7 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
                      where);
   }
   const EventDoc *dark = nullptr, *ambient = nullptr;
-  std::vector<const EventDoc*> series, lamps;
+  std::vector<const EventDoc*> series, lamps, settings;
   for (const auto& e : rec.events) {
     if (e.stream != "radiometry") continue;
     const std::string kind = e.data.value("kind", "");
@@ -163,6 +163,7 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
     if (kind == "ambient") ambient = &e;
     if (kind == "series") series.push_back(&e);
     if (kind == "lamp") lamps.push_back(&e);
+    if (kind == "setting") settings.push_back(&e);
   }
   if (!dark || !ambient || series.size() < 3 || lamps.size() < 3) {
     return MakeError(ErrorCode::kNotFound,
@@ -171,7 +172,7 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
                      "{}): capture it again",
                      where, dark ? 1 : 0, ambient ? 1 : 0, series.size(), lamps.size());
   }
-  const int total = 2 + int(series.size() + lamps.size());
+  const int total = 2 + int(series.size() + lamps.size() + settings.size());
   int done = 0;
   Colours colours = Colours::kGrey;
   auto load = [&](const EventDoc& e) -> Result<Image<float>> {
@@ -357,6 +358,28 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
   // The lamp: log(s / (rho/pi cos(theta) / d^2)) = log K[colour] + m log cos(alpha), least
   // squares over every sample and lamp position.
   const Eigen::Vector3d pivot = arm.camera_from_arm.translation();
+  // A sample's incidence and distance under a lamp, and its modelled signal per unit scale.
+  struct Lit {
+    double cos_theta, cos_alpha, model;  // model: rho/pi cos(theta) / d^2 (m^-2)
+  };
+  auto lit = [&](const Sample& smp, const Eigen::Vector3d& lamp) {
+    const Eigen::Vector3d to_lamp = lamp - smp.point;
+    const double d = to_lamp.norm();
+    const Eigen::Vector3d axis = (pivot - lamp).normalized();
+    const double cos_theta = plane->normal.dot(to_lamp) / d;
+    return Lit{cos_theta, std::max(1e-6, (-to_lamp).dot(axis) / d),
+               r.target_albedo / std::numbers::pi * cos_theta / (d * d * 1e-6)};
+  };
+  // The linear signal per microsecond, the room's light removed (it scales with the exposure).
+  auto signal_of = [&](const Image<float>& frame, const Sample& smp, double t) {
+    return (r.Linear(ValueOf(frame, smp, block, colours)) -
+            r.Linear(ValueOf(stray, smp, block, colours)) * t / lamp_exposure) /
+           t;
+  };
+  auto usable = [&](const Image<float>& frame, const Sample& smp) {
+    const double n = (ValueOf(frame, smp, block, colours) - r.dark_level_dn) / range;
+    return n >= options.min_signal_fraction && n <= options.max_signal_fraction;
+  };
   struct Row {
     int colour;
     double log_cos_alpha, y;
@@ -386,20 +409,12 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
     }
     TOILE_ASSIGN_OR_RETURN(Image<float> frame, load(e));
     const Eigen::Vector3d lamp = arm.LampPosition(az, el).xyz;
-    const Eigen::Vector3d axis = (pivot - lamp).normalized();
-    for (const Sample& s : samples) {
-      const double n = (ValueOf(frame, s, block, colours) - r.dark_level_dn) / range;
-      if (n < options.min_signal_fraction || n > options.max_signal_fraction) continue;
-      const Eigen::Vector3d to_lamp = lamp - s.point;
-      const double d = to_lamp.norm();
-      const double cos_theta = plane->normal.dot(to_lamp) / d;
-      if (cos_theta <= 0.05) continue;
-      const double cos_alpha = std::max(1e-6, (-to_lamp).dot(axis) / d);
-      const double signal = (r.Linear(ValueOf(frame, s, block, colours)) -
-                             r.Linear(ValueOf(stray, s, block, colours))) /
-                            t;
-      const double model = r.target_albedo / std::numbers::pi * cos_theta / (d * d * 1e-6);
-      rows.push_back({s.colour, std::log(cos_alpha), std::log(signal / model), l});
+    for (const Sample& smp : samples) {
+      if (!usable(frame, smp)) continue;
+      const Lit g = lit(smp, lamp);
+      if (g.cos_theta <= 0.05) continue;
+      rows.push_back(
+          {smp.colour, std::log(g.cos_alpha), std::log(signal_of(frame, smp, t) / g.model), l});
     }
     lamp_positions.push_back(lamp);
     if (l == highest) highest_frame = std::move(frame);
@@ -428,7 +443,8 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
     atb += a * row.y;
   }
   const Eigen::VectorXd solution = ata.ldlt().solve(atb);
-  for (int c = 0; c < 3; ++c) r.lamp_scale[size_t(c)] = std::exp(solution(colour_count == 3 ? c : 0));
+  for (int c = 0; c < 3; ++c)
+    r.lamp_scale[size_t(c)] = std::exp(solution(colour_count == 3 ? c : 0));
   r.emission_exponent = r.emission_exponent_fitted ? solution(colour_count) : 0;
   double squares = 0;
   std::vector<double> lamp_squares(lamps.size(), 0);
@@ -445,34 +461,56 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
     result.lamp_rms_percent.push_back(
         lamp_count[l] ? 100 * std::sqrt(lamp_squares[l] / lamp_count[l]) : -1);
 
+  auto modelled = [&](const Sample& smp, const Eigen::Vector3d& lamp) {
+    const Lit g = lit(smp, lamp);
+    return r.lamp_scale[size_t(smp.colour)] * g.model * std::pow(g.cos_alpha, r.emission_exponent);
+  };
+
   // Measured over modelled under the highest lamp.
   result.zenith_ratio = Image<float>(map.width(), map.height(), 1, 0.f);
+  for (const Sample& smp : samples) {
+    const double ratio =
+        signal_of(highest_frame, smp, lamp_exposure) / modelled(smp, lamp_positions[highest]);
+    for (int y = smp.y; y < smp.y + block; ++y)
+      for (int x = smp.x; x < smp.x + block; ++x) result.zenith_ratio(x, y, 0) = float(ratio);
+  }
+
+  // The lamp's output against its setting: signal = modelled * (setting / lamp_intensity)^p.
   {
-    const Eigen::Vector3d lamp = lamp_positions[highest];
-    const Eigen::Vector3d axis = (pivot - lamp).normalized();
-    const double t = lamps[highest]->data.value("exposure_us", 0.0);
-    for (const Sample& s : samples) {
-      const Eigen::Vector3d to_lamp = lamp - s.point;
-      const double d = to_lamp.norm();
-      const double cos_theta = plane->normal.dot(to_lamp) / d;
-      const double cos_alpha = std::max(1e-6, (-to_lamp).dot(axis) / d);
-      const double model = r.lamp_scale[size_t(s.colour)] * r.target_albedo / std::numbers::pi *
-                           cos_theta / (d * d * 1e-6) * std::pow(cos_alpha, r.emission_exponent);
-      const double signal = (r.Linear(ValueOf(highest_frame, s, block, colours)) -
-                             r.Linear(ValueOf(stray, s, block, colours))) /
-                            t;
-      for (int y = s.y; y < s.y + block; ++y)
-        for (int x = s.x; x < s.x + block; ++x)
-          result.zenith_ratio(x, y, 0) = float(signal / model);
+    double sxy = 0, sxx = 0;
+    for (const EventDoc* e : settings) {
+      const double setting = e->data.value("lamp_intensity", 0.0);
+      if (!(setting > 0) || !e->data.contains("arm")) {
+        return MakeError(ErrorCode::kCorrupt,
+                         "{}: event {} (step '{}') lacks its lamp setting or "
+                         "arm position",
+                         where, e->seq_num, e->step_id);
+      }
+      const double x = std::log(setting / r.lamp_intensity);
+      const double t = e->data.value("exposure_us", 0.0);
+      TOILE_ASSIGN_OR_RETURN(Image<float> frame, load(*e));
+      const Eigen::Vector3d lamp = arm.LampPosition(e->data["arm"].value("azimuth_deg", 0.0),
+                                                    e->data["arm"].value("elevation_deg", 0.0))
+                                       .xyz;
+      for (const Sample& smp : samples) {
+        if (!usable(frame, smp)) continue;
+        const double y = std::log(signal_of(frame, smp, t) / modelled(smp, lamp));
+        sxy += x * y;
+        sxx += x * x;
+      }
     }
+    r.setting_exponent_fitted = sxx > 0.1;
+    r.setting_exponent = r.setting_exponent_fitted ? sxy / sxx : 1;
   }
   result.radiometry = r;
   log->info(
       "radiometry: dark {:.1f} DN, gamma {:.4f} ({:.2f} % RMS), lamp scale {:.5g} {:.5g} "
-      "{:.5g}, emission exponent {:.3f}{}, {:.2f} % RMS over {} samples",
+      "{:.5g}, emission exponent {:.3f}{}, setting exponent {:.4f}{}, {:.2f} % RMS over {} "
+      "samples",
       r.dark_level_dn, r.gamma, r.response_rms_percent, r.lamp_scale[0], r.lamp_scale[1],
       r.lamp_scale[2], r.emission_exponent, r.emission_exponent_fitted ? "" : " (not fitted)",
-      r.rms_percent, r.samples);
+      r.setting_exponent, r.setting_exponent_fitted ? "" : " (not fitted)", r.rms_percent,
+      r.samples);
   if (r.rms_percent > options.max_rms_percent) {
     return MakeError(ErrorCode::kInvalidArgument,
                      "the lamp model fits the white target to {:.2f} % RMS (limit {:.2f} %): "

@@ -158,8 +158,10 @@ void WriteRadiometry(cv::FileStorage& fs, const RadiometricCalibration& r) {
      << r.gamma << "response_rms_percent" << r.response_rms_percent << "lamp_scale"
      << (cv::Mat_<double>(1, 3) << r.lamp_scale[0], r.lamp_scale[1], r.lamp_scale[2])
      << "emission_exponent" << r.emission_exponent << "emission_exponent_fitted"
-     << int(r.emission_exponent_fitted) << "lamp_intensity" << r.lamp_intensity << "target_albedo"
-     << r.target_albedo << "rms_percent" << r.rms_percent << "samples" << r.samples << "}";
+     << int(r.emission_exponent_fitted) << "lamp_intensity" << r.lamp_intensity
+     << "setting_exponent" << r.setting_exponent << "setting_exponent_fitted"
+     << int(r.setting_exponent_fitted) << "target_albedo" << r.target_albedo << "rms_percent"
+     << r.rms_percent << "samples" << r.samples << "}";
 }
 
 Result<RadiometricCalibration> ReadRadiometry(const cv::FileNode& node, const std::string& where) {
@@ -173,6 +175,7 @@ Result<RadiometricCalibration> ReadRadiometry(const cv::FileNode& node, const st
   TOILE_RETURN_IF_ERROR(number("gamma", r.gamma));
   TOILE_RETURN_IF_ERROR(number("emission_exponent", r.emission_exponent));
   TOILE_RETURN_IF_ERROR(number("lamp_intensity", r.lamp_intensity));
+  TOILE_RETURN_IF_ERROR(number("setting_exponent", r.setting_exponent));
   cv::Mat scale;
   node["lamp_scale"] >> scale;
   if (scale.total() != 3) {
@@ -184,6 +187,8 @@ Result<RadiometricCalibration> ReadRadiometry(const cv::FileNode& node, const st
   int fitted = 0;
   node["emission_exponent_fitted"] >> fitted;
   r.emission_exponent_fitted = fitted != 0;
+  node["setting_exponent_fitted"] >> fitted;
+  r.setting_exponent_fitted = fitted != 0;
   node["response_rms_percent"] >> r.response_rms_percent;
   node["target_albedo"] >> r.target_albedo;
   node["rms_percent"] >> r.rms_percent;

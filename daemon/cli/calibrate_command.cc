@@ -225,6 +225,8 @@ int RunCalibrateRadiometry(const UpdateArgs& args) {
       r.dark_level_dn, r.full_scale_dn, r.gamma, r.response_rms_percent);
   fmt::print("lamp scale at setting {:.3f}: R {:.5g}  G {:.5g}  B {:.5g} DN/us per sr^-1 m^-2\n",
              r.lamp_intensity, r.lamp_scale[0], r.lamp_scale[1], r.lamp_scale[2]);
+  fmt::print("lamp output against its setting: exponent {:.4f}{}\n", r.setting_exponent,
+             r.setting_exponent_fitted ? "" : " (not fitted: one setting only; taken as 1)");
   fmt::print("emission exponent {:.3f}{}; the model fits the target to {:.2f} % RMS ({} samples)\n",
              r.emission_exponent,
              r.emission_exponent_fitted ? ""

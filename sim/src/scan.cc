@@ -413,6 +413,7 @@ Status RadiometryScanOptions::Validate() const {
   check.That(series_exposures_us.size() >= 3, "series_exposures_us",
              "must list three exposures at least (the response needs a series)");
   for (double e : series_exposures_us) check.Positive("series_exposures_us", e);
+  for (double v : settings) check.InRange("settings", v, 1e-3, 1.0);
   return check.Positive("lamp_exposure_us", lamp_exposure_us)
       .InRange("lamp_intensity", lamp_intensity, 0.0, 1.0)
       .That(lamp_intensity > 0, "lamp_intensity", "must be above 0")
@@ -484,6 +485,20 @@ Status RunRadiometryScan(const RadiometryScanOptions& options, ScanDevices devic
     TOILE_RETURN_IF_ERROR(
         capturer.Capture("radiometry", step, options.series_exposures_us[j], std::move(data)));
   }
+  for (size_t j = 0; j < options.settings.size(); ++j) {
+    const std::string step = fmt::format("radiometry/i{}", j);
+    const double setting = options.settings[j];
+    nlohmann::json data = {{"kind", "setting"}};
+    TOILE_RETURN_IF_ERROR(move({0, 90}, data, step));
+    data["lamp_intensity"] = setting;
+    TOILE_RETURN_IF_ERROR(capturer.Finish());
+    TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(true, setting));
+    TOILE_RETURN_IF_ERROR(capturer.Capture(
+        "radiometry", step, options.lamp_exposure_us * options.lamp_intensity / setting,
+        std::move(data)));
+  }
+  TOILE_RETURN_IF_ERROR(capturer.Finish());
+  TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(true, options.lamp_intensity));
   for (size_t l = 0; l < positions.size(); ++l) {
     const std::string step = fmt::format("radiometry/l{:03d}", l);
     nlohmann::json data = {{"kind", "lamp"}, {"light_index", l}};

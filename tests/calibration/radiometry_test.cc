@@ -39,10 +39,12 @@ Result<RadiometryResult> ScanAndCalibrate(const SimRigOptions& rig,
 void Report(const char* name, const RadiometricCalibration& r, double true_scale) {
   std::printf(
       "%s: dark %.2f DN, gamma %.4f (series %.2f %% RMS), lamp scale %.6f %.6f %.6f "
-      "(truth %.6f), emission exponent %.3f%s, model %.2f %% RMS over %d samples\n",
+      "(truth %.6f), emission exponent %.3f%s, setting exponent %.4f, model %.2f %% RMS over %d "
+      "samples\n",
       name, r.dark_level_dn, r.gamma, r.response_rms_percent, r.lamp_scale[0], r.lamp_scale[1],
       r.lamp_scale[2], true_scale, r.emission_exponent,
-      r.emission_exponent_fitted ? "" : " (not fitted)", r.rms_percent, r.samples);
+      r.emission_exponent_fitted ? "" : " (not fitted)", r.setting_exponent, r.rms_percent,
+      r.samples);
 }
 
 TEST(Radiometry, ARawAndAGammaCameraGiveTheLampInAbsoluteUnits) {
@@ -56,6 +58,8 @@ TEST(Radiometry, ARawAndAGammaCameraGiveTheLampInAbsoluteUnits) {
   EXPECT_NEAR(linear->radiometry.gamma, 1.0, 0.01);
   for (double k : linear->radiometry.lamp_scale) EXPECT_NEAR(k / true_scale, 1.0, 0.01);
   EXPECT_LT(std::abs(linear->radiometry.emission_exponent), 0.5);  // the lamp is isotropic
+  EXPECT_TRUE(linear->radiometry.setting_exponent_fitted);
+  EXPECT_NEAR(linear->radiometry.setting_exponent, 1.0, 0.01);  // and linear in its setting
   EXPECT_LT(linear->radiometry.rms_percent, 2.0);
   ASSERT_TRUE(WriteRadiometryFigures(dir / "figures", *linear));
   EXPECT_TRUE(std::filesystem::exists(dir / "figures" / "radiometry_ratio.png"));
@@ -68,6 +72,7 @@ TEST(Radiometry, ARawAndAGammaCameraGiveTheLampInAbsoluteUnits) {
   ASSERT_TRUE(back->radiometry);
   EXPECT_DOUBLE_EQ(back->radiometry->lamp_scale[1], linear->radiometry.lamp_scale[1]);
   EXPECT_DOUBLE_EQ(back->radiometry->gamma, linear->radiometry.gamma);
+  EXPECT_DOUBLE_EQ(back->radiometry->setting_exponent, linear->radiometry.setting_exponent);
 
   // Refusals: no arm in the calibration; a recording without the stream.
   auto rec = ReadRecording(dir / "linear");

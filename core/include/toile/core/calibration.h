@@ -59,8 +59,8 @@ struct ArmCalibration {
 // A pixel's linear signal is (full - dark) * ((dn - dark) / (full - dark))^gamma DN; per
 // microsecond of exposure it is lamp_scale[colour] * f_r * cos(theta) / d^2 * cos^m(alpha) for a
 // surface of BRDF f_r (1/sr) lit at incidence theta from d metres, alpha the angle off the lamp's
-// axis (towards the arm's pivot), at the lamp setting `lamp_intensity` (the lamp's output is
-// taken as proportional to its setting).
+// axis (towards the arm's pivot), at the lamp setting `lamp_intensity`; at another setting,
+// times (setting / lamp_intensity)^setting_exponent.
 struct RadiometricCalibration {
   double dark_level_dn = 0;
   double full_scale_dn = 0;
@@ -70,12 +70,18 @@ struct RadiometricCalibration {
   double emission_exponent = 0;        // m; 0 when the plan could not tell it (fitted = false)
   bool emission_exponent_fitted = false;
   double lamp_intensity = 0;
+  double setting_exponent = 1;  // 1: the lamp's output proportional to its setting
+  bool setting_exponent_fitted = false;
   double target_albedo = 0;
   double rms_percent = -1;  // of the lamp model over the target and the plan
   int samples = 0;
 
   // Raw value -> linear DN (dark removed).
   double Linear(double dn) const;
+  // lamp_scale for a colour at a lamp setting.
+  double LampScale(int colour, double setting) const {
+    return lamp_scale[size_t(colour)] * std::pow(setting / lamp_intensity, setting_exponent);
+  }
 };
 
 struct RigCalibration {

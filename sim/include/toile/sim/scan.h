@@ -168,17 +168,21 @@ Status RunArmScan(const ArmScanOptions& options, ScanDevices devices,
 // The radiometric calibration's capture, on the white target with the painting taken down: a
 // dark frame (lamp off, projector dark, shortest exposure), an ambient frame (the same at the lamp
 // frames' exposure: the room's stray light), the structured-light codes (the target's plane), an
-// exposure series under the lamp at the zenith (the camera's response), then the lamp at every
-// position of the plan at one exposure (its intensity and falloff). Stream "radiometry", steps
-// "radiometry/dark", "radiometry/ambient", "radiometry/pNNN/e0", "radiometry/sJ" and
-// "radiometry/lNNN"; events with kind (dark, ambient, pattern, series, lamp), the arm's position
-// and the lamp's setting; the stream's
+// exposure series under the lamp at the zenith (the camera's response), the lamp at each of
+// `settings` there (its output against its setting), then the lamp at every position of the plan
+// at one exposure (its intensity and falloff). Stream "radiometry", steps "radiometry/dark",
+// "radiometry/ambient", "radiometry/pNNN/e0", "radiometry/sJ", "radiometry/iJ" and
+// "radiometry/lNNN"; events with kind (dark, ambient, pattern, series, setting, lamp), the arm's
+// position and the lamp's setting; the stream's
 // configuration holds the patterns, the target's albedo and the plan.
 struct RadiometryScanOptions : CaptureSettingsOptions {
   double pattern_exposure_us = 20000;
   std::vector<double> series_exposures_us{1000, 2000, 4000, 8000, 16000, 32000};
   double lamp_exposure_us = 12000;
   double lamp_intensity = 0.25;
+  // Lamp settings under the zenith lamp (each at lamp_exposure_us * lamp_intensity / setting):
+  // the lamp's output against its setting.
+  std::vector<double> settings{0.25, 0.5, 1.0};
 
   template <typename V>
   void Fields(V& v) {
@@ -186,11 +190,12 @@ struct RadiometryScanOptions : CaptureSettingsOptions {
     v("series_exposures_us", series_exposures_us);
     v("lamp_exposure_us", lamp_exposure_us);
     v("lamp_intensity", lamp_intensity);
+    v("settings", settings);
     CaptureSettingsOptions::Fields(v);
   }
   Status Validate() const;
   int FrameCount(int patterns, int lamp_positions) const {
-    return 2 + patterns + int(series_exposures_us.size()) + lamp_positions;
+    return 2 + patterns + int(series_exposures_us.size() + settings.size()) + lamp_positions;
   }
 };
 
