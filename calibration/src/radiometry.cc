@@ -199,8 +199,6 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
     std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
     r.dark_level_dn = v[v.size() / 2];
   }
-  // The room's light at the lamp frames' exposure, removed from each of them.
-  TOILE_ASSIGN_OR_RETURN(Image<float> stray, load(*ambient));
   const double lamp_exposure = lamps.front()->data.value("exposure_us", 0.0);
   if (std::abs(ambient->data.value("exposure_us", 0.0) - lamp_exposure) > 0.5) {
     return MakeError(ErrorCode::kCorrupt,
@@ -277,16 +275,26 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
                      "the image and capture again",
                      where, samples.size());
   }
+  // Every frame from here on is read as its samples' values, once.
+  auto values_of = [&](const EventDoc& e) -> Result<std::vector<float>> {
+    TOILE_ASSIGN_OR_RETURN(Image<float> frame, load(e));
+    std::vector<float> values;
+    values.reserve(samples.size());
+    for (const Sample& smp : samples) values.push_back(ValueOf(frame, smp, block, colours));
+    return values;
+  };
+  // The room's light at the lamp frames' exposure, removed from each of them.
+  TOILE_ASSIGN_OR_RETURN(const std::vector<float> stray, values_of(*ambient));
 
   // The response: the exposure series under one lamp position. For a dark level, the gamma that
   // makes log(n) proportional to log(t) per sample; the dark level that fits best (the dark
   // frame bounds it: a gamma camera's encoding lifts the faintest stray light well above it).
   {
-    std::vector<Image<float>> frames;
+    std::vector<std::vector<float>> frames;
     std::vector<double> exposures;
     for (const EventDoc* e : series) {
-      TOILE_ASSIGN_OR_RETURN(Image<float> frame, load(*e));
-      frames.push_back(std::move(frame));
+      TOILE_ASSIGN_OR_RETURN(std::vector<float> values, values_of(*e));
+      frames.push_back(std::move(values));
       exposures.push_back(e->data.value("exposure_us", 0.0));
     }
     struct Fit {
@@ -297,11 +305,11 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
       const double span = r.full_scale_dn - dark_dn;
       double sxy = 0, sxx = 0, syy = 0;
       size_t count = 0, used = 0;
-      for (const Sample& smp : samples) {
+      for (size_t sample = 0; sample < samples.size(); ++sample) {
         double xs[16], ys[16];
         int k = 0;
         for (size_t j = 0; j < frames.size() && k < 16; ++j) {
-          const double n = (ValueOf(frames[j], smp, block, colours) - dark_dn) / span;
+          const double n = (frames[j][sample] - dark_dn) / span;
           if (n < options.min_signal_fraction || n > options.max_signal_fraction) continue;
           xs[k] = std::log(n);
           ys[k++] = std::log(exposures[j]);
@@ -370,14 +378,15 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
     return Lit{cos_theta, std::max(1e-6, (-to_lamp).dot(axis) / d),
                r.target_albedo / std::numbers::pi * cos_theta / (d * d * 1e-6)};
   };
-  // The linear signal per microsecond, the room's light removed (it scales with the exposure).
-  auto signal_of = [&](const Image<float>& frame, const Sample& smp, double t) {
-    return (r.Linear(ValueOf(frame, smp, block, colours)) -
-            r.Linear(ValueOf(stray, smp, block, colours)) * t / lamp_exposure) /
-           t;
+  // The linear signal per microsecond of sample i's value v, the room's light removed (it scales
+  // with the exposure).
+  std::vector<double> stray_linear;
+  for (float v : stray) stray_linear.push_back(r.Linear(v));
+  auto signal_of = [&](float v, size_t i, double t) {
+    return (r.Linear(v) - stray_linear[i] * t / lamp_exposure) / t;
   };
-  auto usable = [&](const Image<float>& frame, const Sample& smp) {
-    const double n = (ValueOf(frame, smp, block, colours) - r.dark_level_dn) / range;
+  auto usable = [&](float v) {
+    const double n = (v - r.dark_level_dn) / range;
     return n >= options.min_signal_fraction && n <= options.max_signal_fraction;
   };
   struct Row {
@@ -388,8 +397,8 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
   std::vector<Row> rows;
   size_t highest = 0;
   double highest_elevation = -1e9;
-  Image<float> highest_frame;
-  std::vector<Eigen::Vector3d> lamp_positions;
+  std::vector<float> highest_values;
+  Eigen::Vector3d highest_lamp;
   for (size_t l = 0; l < lamps.size(); ++l) {
     const EventDoc& e = *lamps[l];
     if (!e.data.contains("arm")) {
@@ -407,17 +416,19 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
       return MakeError(ErrorCode::kCorrupt, "{}: the lamp frames' exposures differ (step '{}')",
                        where, e.step_id);
     }
-    TOILE_ASSIGN_OR_RETURN(Image<float> frame, load(e));
+    TOILE_ASSIGN_OR_RETURN(std::vector<float> values, values_of(e));
     const Eigen::Vector3d lamp = arm.LampPosition(az, el).xyz;
-    for (const Sample& smp : samples) {
-      if (!usable(frame, smp)) continue;
-      const Lit g = lit(smp, lamp);
+    for (size_t i = 0; i < samples.size(); ++i) {
+      if (!usable(values[i])) continue;
+      const Lit g = lit(samples[i], lamp);
       if (g.cos_theta <= 0.05) continue;
-      rows.push_back(
-          {smp.colour, std::log(g.cos_alpha), std::log(signal_of(frame, smp, t) / g.model), l});
+      rows.push_back({samples[i].colour, std::log(g.cos_alpha),
+                      std::log(signal_of(values[i], i, t) / g.model), l});
     }
-    lamp_positions.push_back(lamp);
-    if (l == highest) highest_frame = std::move(frame);
+    if (l == highest) {
+      highest_values = std::move(values);
+      highest_lamp = lamp;
+    }
   }
   if (rows.size() < 500) {
     return MakeError(ErrorCode::kNotFound,
@@ -468,9 +479,10 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
 
   // Measured over modelled under the highest lamp.
   result.zenith_ratio = Image<float>(map.width(), map.height(), 1, 0.f);
-  for (const Sample& smp : samples) {
+  for (size_t i = 0; i < samples.size(); ++i) {
+    const Sample& smp = samples[i];
     const double ratio =
-        signal_of(highest_frame, smp, lamp_exposure) / modelled(smp, lamp_positions[highest]);
+        signal_of(highest_values[i], i, lamp_exposure) / modelled(smp, highest_lamp);
     for (int y = smp.y; y < smp.y + block; ++y)
       for (int x = smp.x; x < smp.x + block; ++x) result.zenith_ratio(x, y, 0) = float(ratio);
   }
@@ -488,13 +500,13 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
       }
       const double x = std::log(setting / r.lamp_intensity);
       const double t = e->data.value("exposure_us", 0.0);
-      TOILE_ASSIGN_OR_RETURN(Image<float> frame, load(*e));
+      TOILE_ASSIGN_OR_RETURN(const std::vector<float> values, values_of(*e));
       const Eigen::Vector3d lamp = arm.LampPosition(e->data["arm"].value("azimuth_deg", 0.0),
                                                     e->data["arm"].value("elevation_deg", 0.0))
                                        .xyz;
-      for (const Sample& smp : samples) {
-        if (!usable(frame, smp)) continue;
-        const double y = std::log(signal_of(frame, smp, t) / modelled(smp, lamp));
+      for (size_t i = 0; i < samples.size(); ++i) {
+        if (!usable(values[i])) continue;
+        const double y = std::log(signal_of(values[i], i, t) / modelled(samples[i], lamp));
         sxy += x * y;
         sxx += x * x;
       }
