@@ -29,9 +29,11 @@ double Median(std::vector<double> v) {
 // result half a pixel down and right; other frames are the mean of their channels.
 struct Luminance {
   Image<float> image;
+  Image<float> raw;  // the mean of the channels, before the 2 x 2 average (empty: `image` is it)
   double offset = 0;
   double full_scale = 0;  // of the raw values
-  double raw_peak = 0;    // the brightest raw value
+
+  const Image<float>& Raw() const { return raw.empty() ? image : raw; }
 };
 
 Luminance ToLuminance(const AnyImage& frame, bool bayer, int bit_depth) {
@@ -45,7 +47,6 @@ Luminance ToLuminance(const AnyImage& frame, bool bayer, int bit_depth) {
             float sum = 0;
             for (int c = 0; c < im.channels(); ++c) sum += float(im(x, y, c));
             mean(x, y, 0) = sum / float(im.channels());
-            out.raw_peak = std::max(out.raw_peak, double(mean(x, y, 0)));
           }
         if (!bayer) {
           out.image = std::move(mean);
@@ -56,6 +57,7 @@ Luminance ToLuminance(const AnyImage& frame, bool bayer, int bit_depth) {
           for (int x = 0; x + 1 < im.width(); ++x)
             out.image(x, y, 0) = 0.25f * (mean(x, y, 0) + mean(x + 1, y, 0) + mean(x, y + 1, 0) +
                                           mean(x + 1, y + 1, 0));
+        out.raw = std::move(mean);
         out.offset = 0.5;
       },
       frame);
@@ -217,9 +219,16 @@ std::variant<SphereHighlight, std::string> FindHighlight(const Luminance& lum,
         "no highlight on the sphere (peak {:.1f} x its noise): the sphere is in "
         "shadow or the lamp's reflection is hidden",
         snr);
-  if (lum.raw_peak >= options.saturation_fraction * lum.full_scale)
-    return std::string("the highlight saturates: lower the lamp power or the exposure");
   const int w = options.highlight_window_px;
+  // Saturation in the raw pixels under the centroid's window (a 2 x 2 average covers one more).
+  const Image<float>& raw = lum.Raw();
+  const int extra = raw.width() > im.width() ? 1 : 0;
+  float raw_peak = 0;
+  for (int y = std::max(0, py - w); y <= std::min(raw.height() - 1, py + w + extra); ++y)
+    for (int x = std::max(0, px - w); x <= std::min(raw.width() - 1, px + w + extra); ++x)
+      raw_peak = std::max(raw_peak, raw(x, y, 0));
+  if (raw_peak >= options.saturation_fraction * lum.full_scale)
+    return std::string("the highlight saturates: lower the lamp power or the exposure");
   double sum = 0;
   Eigen::Vector2d centroid = Eigen::Vector2d::Zero();
   for (int y = std::max(0, py - w); y <= std::min(im.height() - 1, py + w); ++y)
@@ -230,7 +239,6 @@ std::variant<SphereHighlight, std::string> FindHighlight(const Luminance& lum,
     }
   SphereHighlight h;
   h.pixel = centroid / sum + Eigen::Vector2d::Constant(lum.offset);
-  h.peak_snr = snr;
   return h;
 }
 

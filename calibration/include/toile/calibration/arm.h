@@ -64,7 +64,6 @@ struct ArmCommand {
 struct SphereHighlight {
   int lamp = 0;           // index into the plan
   Eigen::Vector2d pixel;  // intensity centroid
-  double peak_snr = 0;
 };
 
 // One sphere position of the capture, as found in the image.
