@@ -64,11 +64,7 @@ Status ReadNumber(const cv::FileNode& section, const std::string& where, const c
 
 template <typename To, typename From>
 void WritePose(cv::FileStorage& fs, const std::string& name, const Rigid3<To, From>& pose) {
-  const Eigen::Vector3d r = pose.rodrigues(), t = pose.translation();
-  fs << name << "{";
-  fs << "rotation_vector" << (cv::Mat_<double>(3, 1) << r.x(), r.y(), r.z());
-  fs << "translation_mm" << (cv::Mat_<double>(3, 1) << t.x(), t.y(), t.z());
-  fs << "}";
+  WriteTransform(fs, name, pose.rodrigues(), pose.translation());
 }
 
 template <typename To, typename From>
@@ -197,6 +193,14 @@ Result<RadiometricCalibration> ReadRadiometry(const cv::FileNode& node, const st
 }
 
 }  // namespace
+
+void WriteTransform(cv::FileStorage& fs, const std::string& name, const Eigen::Vector3d& r,
+                    const Eigen::Vector3d& t) {
+  fs << name << "{";
+  fs << "rotation_vector" << (cv::Mat_<double>(3, 1) << r.x(), r.y(), r.z());
+  fs << "translation_mm" << (cv::Mat_<double>(3, 1) << t.x(), t.y(), t.z());
+  fs << "}";
+}
 
 double RadiometricCalibration::Linear(double dn) const {
   const double range = full_scale_dn - dark_level_dn;

@@ -38,17 +38,6 @@ void PrintIntrinsics(const char* name, const PinholeIntrinsics& k) {
       name, k.width, k.height, k.fx, k.fy, k.cx, k.cy, d[0], d[1], d[2], d[3], d[4]);
 }
 
-// The options from `path` (defaults when empty), validated; or why not.
-template <typename Options>
-Result<Options> LoadOptions(const std::string& path) {
-  Options options;
-  if (!path.empty()) {
-    TOILE_ASSIGN_OR_RETURN(options, LoadConfigFile<Options>(path));
-  }
-  TOILE_RETURN_IF_ERROR(options.Validate());
-  return options;
-}
-
 // The output's folder, made before the work: a refusal after minutes of work would be no help.
 Status PrepareOutput(const std::string& out) {
   if (const auto parent = std::filesystem::path(out).parent_path(); !parent.empty()) {

@@ -2,6 +2,9 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <string>
+
+#include "toile/core/config.h"
 
 namespace toile::cli {
 
@@ -15,5 +18,16 @@ void AddCompareCommand(CLI::App& app, int& exit_code);
 
 // Prints "toile: error: <message>" on stderr and returns 1.
 int Fail(const std::string& message);
+
+// A command's `--options FILE` (its defaults when `path` is empty), validated; or why not.
+template <typename Options>
+Result<Options> LoadOptions(const std::string& path) {
+  Options options;
+  if (!path.empty()) {
+    TOILE_ASSIGN_OR_RETURN(options, LoadConfigFile<Options>(path));
+  }
+  TOILE_RETURN_IF_ERROR(options.Validate());
+  return options;
+}
 
 }  // namespace toile::cli

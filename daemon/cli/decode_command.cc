@@ -10,23 +10,22 @@
 namespace toile::cli {
 namespace {
 
-int Decode(const std::string& recording_dir, const std::string& calibration_file, const std::string& options_file,
-           const std::string& out, const std::string& ply, const std::string& figures) {
-  processing::StructuredLightOptions options;
-  if (!options_file.empty()) {
-    auto loaded = LoadConfigFile<processing::StructuredLightOptions>(options_file);
-    if (!loaded) return Fail(loaded.error().message());
-    options = *loaded;
-  }
+int Decode(const std::string& recording_dir, const std::string& calibration_file,
+           const std::string& options_file, const std::string& out, const std::string& ply,
+           const std::string& figures) {
+  auto loaded = LoadOptions<processing::StructuredLightOptions>(options_file);
+  if (!loaded) return Fail(loaded.error().message());
+  const processing::StructuredLightOptions& options = *loaded;
   auto recording = ReadRecording(recording_dir);
   if (!recording) return Fail(recording.error().message());
   auto calibration = ReadCalibration(calibration_file);
   if (!calibration) return Fail(calibration.error().message());
   ProgressBar bar("decoding", 1);
-  auto decoded = processing::DecodeGeometryScan(*recording, options.decode, [&](int done, int total) {
-    bar.SetTotal(total);  // known once the journal is read
-    bar.Update(done);
-  });
+  auto decoded =
+      processing::DecodeGeometryScan(*recording, options.decode, [&](int done, int total) {
+        bar.SetTotal(total);  // known once the journal is read
+        bar.Update(done);
+      });
   if (!decoded) return Fail(decoded.error().message());
   auto map = processing::Triangulate(decoded->merged, *calibration, options.triangulation);
   if (!map) return Fail(map.error().message());
@@ -35,10 +34,12 @@ int Decode(const std::string& recording_dir, const std::string& calibration_file
     if (auto ok = processing::WritePly(ply, *map); !ok) return Fail(ok.error().message());
   }
   if (!figures.empty()) {
-    if (auto ok = processing::WriteDecodeFigures(figures, decoded->merged, *map); !ok) return Fail(ok.error().message());
+    if (auto ok = processing::WriteDecodeFigures(figures, decoded->merged, *map); !ok)
+      return Fail(ok.error().message());
   }
   const double valid = double(map->ValidCount()) / double(map->valid.pixel_count());
-  bar.Finish(fmt::format("{} exposures, {:.1f}% of pixels valid -> {}", decoded->per_exposure.size(), 100 * valid, out));
+  bar.Finish(fmt::format("{} exposures, {:.1f}% of pixels valid -> {}",
+                         decoded->per_exposure.size(), 100 * valid, out));
   return 0;
 }
 
@@ -52,15 +53,27 @@ void AddDecodeCommand(CLI::App& app, int& exit_code) {
   auto options = std::make_shared<std::string>();
   auto ply = std::make_shared<std::string>();
   auto figures = std::make_shared<std::string>();
-  decode->add_option("RECORDING", *recording, "session directory holding a geometry stream")->required()->check(CLI::ExistingDirectory);
-  decode->add_option("--calibration", *calibration, "rig calibration (calibration.yaml)")->required()->check(CLI::ExistingFile);
-  decode->add_option("--options", *options, "decoding and triangulation thresholds (YAML: decode:, triangulation:)")
+  decode->add_option("RECORDING", *recording, "session directory holding a geometry stream")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  decode->add_option("--calibration", *calibration, "rig calibration (calibration.yaml)")
+      ->required()
       ->check(CLI::ExistingFile);
-  decode->add_option("--out", *out, "3D map to write (OpenEXR: X, Y, Z, confidence, valid)")->required();
+  decode
+      ->add_option("--options", *options,
+                   "decoding and triangulation thresholds (YAML: decode:, triangulation:)")
+      ->check(CLI::ExistingFile);
+  decode->add_option("--out", *out, "3D map to write (OpenEXR: X, Y, Z, confidence, valid)")
+      ->required();
   decode->add_option("--ply", *ply, "also write the valid points as a binary PLY");
-  decode->add_option("--figures", *figures, "write PNG pictures (depth, why pixels were refused, exposure used) here");
-  decode->footer("Example: toile decode sessions/one --calibration sessions/one/truth/calibration.yaml --out map.exr --ply map.ply --figures figures/\n");
-  decode->callback([=, &exit_code] { exit_code = Decode(*recording, *calibration, *options, *out, *ply, *figures); });
+  decode->add_option("--figures", *figures,
+                     "write PNG pictures (depth, why pixels were refused, exposure used) here");
+  decode->footer(
+      "Example: toile decode sessions/one --calibration sessions/one/truth/calibration.yaml --out "
+      "map.exr --ply map.ply --figures figures/\n");
+  decode->callback([=, &exit_code] {
+    exit_code = Decode(*recording, *calibration, *options, *out, *ply, *figures);
+  });
 }
 
 }  // namespace toile::cli

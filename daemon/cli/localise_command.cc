@@ -35,28 +35,20 @@ Status WritePose(const std::filesystem::path& path, const calibration::Localisat
                  const std::string& source) {
   cv::FileStorage fs(
       ".yaml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
-  const Eigen::Vector3d r = l.view_from_camera.rodrigues(), t = l.view_from_camera.translation();
   fs << "format"
      << "toile-pose"
      << "format_version" << 1 << "source" << source;
-  fs << "view_from_camera"
-     << "{";
-  fs << "rotation_vector" << (cv::Mat_<double>(3, 1) << r.x(), r.y(), r.z());
-  fs << "translation_mm" << (cv::Mat_<double>(3, 1) << t.x(), t.y(), t.z());
-  fs << "}";
+  WriteTransform(fs, "view_from_camera", l.view_from_camera.rodrigues(),
+                 l.view_from_camera.translation());
   fs << "correspondences" << int(l.correspondences) << "inliers" << int(l.inliers) << "rms_px"
      << l.rms_px;
   return WriteFileAtomic(path, fs.releaseAndGetString());
 }
 
 int RunLocalise(const LocaliseArgs& args) {
-  LocaliseFileOptions options;
-  if (!args.options.empty()) {
-    auto loaded = LoadConfigFile<LocaliseFileOptions>(args.options);
-    if (!loaded) return Fail(loaded.error().message());
-    options = *loaded;
-  }
-  if (auto valid = options.Validate(); !valid) return Fail(valid.error().message());
+  auto loaded = LoadOptions<LocaliseFileOptions>(args.options);
+  if (!loaded) return Fail(loaded.error().message());
+  const LocaliseFileOptions& options = *loaded;
   auto calibration = ReadCalibration(args.calibration);
   if (!calibration) return Fail(calibration.error().message());
   auto map = processing::ReadMap(args.map);

@@ -14,6 +14,10 @@
 #include "toile/core/error.h"
 #include "toile/core/geometry.h"
 
+namespace cv {
+class FileStorage;
+}
+
 namespace toile {
 
 inline constexpr int kCalibrationFormatVersion = 1;
@@ -102,6 +106,10 @@ struct RigCalibration {
 };
 
 Status WriteCalibration(const std::filesystem::path& path, const RigCalibration& calibration);
+// A transform as the calibration file writes it (`name: {rotation_vector, translation_mm}`), for
+// the other files of its family (the pose file).
+void WriteTransform(cv::FileStorage& fs, const std::string& name,
+                    const Eigen::Vector3d& rotation_vector, const Eigen::Vector3d& translation_mm);
 // Errors name the file and the key that is missing or wrong.
 Result<RigCalibration> ReadCalibration(const std::filesystem::path& path);
 
