@@ -555,12 +555,14 @@ Result<ArmResult> CalibrateArm(const ArmCapture& capture, const PinholeIntrinsic
 
   // Lamps triangulated from the mirror rays, then the arm as a similarity onto the plan's unit
   // directions: the starting point of the refinement.
+  std::vector<std::vector<Eigen::Vector3d>> highlight_rays(capture.spheres.size());
   std::vector<std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>> rays(
       static_cast<size_t>(lamps));
   for (size_t k = 0; k < capture.spheres.size(); ++k) {
     for (const auto& h : capture.spheres[k].highlights) {
+      highlight_rays[k].push_back(RayOf(camera, h.pixel));
       Eigen::Vector3d point, reflected;
-      MirrorRay<double>(RayOf(camera, h.pixel), centers[k], R, point, reflected);
+      MirrorRay<double>(highlight_rays[k].back(), centers[k], R, point, reflected);
       rays[size_t(h.lamp)].push_back({point, reflected.normalized()});
     }
   }
@@ -627,22 +629,24 @@ Result<ArmResult> CalibrateArm(const ArmCapture& capture, const PinholeIntrinsic
     for (size_t i = 0; i < capture.spheres[k].highlights.size(); ++i) used.push_back({k, i});
   std::vector<double> scale(capture.spheres.size());
   for (size_t k = 0; k < centers.size(); ++k) scale[k] = camera.fx * R / (2 * centers[k].norm());
-  auto residual_of = [&](const State& st, const Used& u) {
+  auto highlight_residual = [&](const Used& u) {
     const auto& h = capture.spheres[u.sphere].highlights[u.highlight];
-    HighlightResidual f{RayOf(camera, h.pixel), R, scale[u.sphere], capture.plan[size_t(h.lamp)]};
+    return HighlightResidual{highlight_rays[u.sphere][u.highlight], R, scale[u.sphere],
+                             capture.plan[size_t(h.lamp)]};
+  };
+  auto residual_of = [&](const State& st, const Used& u) {
     double r[3];
-    f(st.centers[u.sphere].data(), st.aa.data(), st.translation.data(), st.axes, r);
+    highlight_residual(u)(st.centers[u.sphere].data(), st.aa.data(), st.translation.data(), st.axes,
+                          r);
     return std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
   };
   auto refine = [&](State& st) -> Result<double> {
     ceres::Problem problem;
     for (const auto& u : used) {
-      const auto& h = capture.spheres[u.sphere].highlights[u.highlight];
-      problem.AddResidualBlock(
-          new ceres::AutoDiffCostFunction<HighlightResidual, 3, 3, 3, 3, 4>(new HighlightResidual{
-              RayOf(camera, h.pixel), R, scale[u.sphere], capture.plan[size_t(h.lamp)]}),
-          new ceres::HuberLoss(1.0), st.centers[u.sphere].data(), st.aa.data(),
-          st.translation.data(), st.axes);
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<HighlightResidual, 3, 3, 3, 3, 4>(
+                                   new HighlightResidual(highlight_residual(u))),
+                               new ceres::HuberLoss(1.0), st.centers[u.sphere].data(), st.aa.data(),
+                               st.translation.data(), st.axes);
     }
     for (size_t k = 0; k < capture.spheres.size(); ++k)
       for (const auto& ray : limb_used[k])
