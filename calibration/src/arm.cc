@@ -413,7 +413,8 @@ Result<ArmCapture> ReadArmCapture(const Recording& rec, const ArmCalibrationOpti
     double offset = 0;
     for (const EventDoc* e : frames) {
       auto lum = load(*e);
-      if (!lum) return std::unexpected(lum.error().WithContext(sphere_where));
+      if (!lum)
+        return std::unexpected(lum.error().WithContext(fmt::format("sphere position {}", k)));
       offset = lum->offset;
       if (s.silhouette.empty()) {
         s.silhouette = std::move(lum->image);
@@ -430,7 +431,8 @@ Result<ArmCapture> ReadArmCapture(const Recording& rec, const ArmCalibrationOpti
     s.disc_center_px += Eigen::Vector2d::Constant(offset);
     for (const auto& [lamp, e] : highlights[k]) {
       auto lum = load(*e);
-      if (!lum) return std::unexpected(lum.error().WithContext(sphere_where));
+      if (!lum)
+        return std::unexpected(lum.error().WithContext(fmt::format("sphere position {}", k)));
       auto found = FindHighlight(*lum, s, options);
       if (auto* h = std::get_if<SphereHighlight>(&found)) {
         h->lamp = lamp;

@@ -222,6 +222,11 @@ int RunCalibrateRadiometry(const UpdateArgs& args) {
                                         : " (not fitted: the plan "
                                           "does not see the lamp off its axis)",
              r.rms_percent, r.samples);
+  const auto worst = std::ranges::max_element(result->lamp_rms_percent);
+  if (worst != result->lamp_rms_percent.end()) {
+    fmt::print("worst lamp position: {} at {:.2f} % RMS\n",
+               std::distance(result->lamp_rms_percent.begin(), worst), *worst);
+  }
   fmt::print("-> {}\n", args.out);
   return 0;
 }
