@@ -12,17 +12,11 @@
 #include <opencv2/imgproc.hpp>
 
 #include "figure.h"
+#include "statistics.h"
 #include "toile/core/log.h"
 
 namespace toile::calibration {
 namespace {
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  const size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + mid, v.end());
-  return v[mid];
-}
 
 // A frame as one float channel whose pixel (x, y) lies at camera pixel (x, y) + offset: raw Bayer
 // mosaics (one channel) are averaged over each 2 x 2 quad (one of every filter), which puts the
@@ -62,15 +56,6 @@ Luminance ToLuminance(const AnyImage& frame, bool bayer, int bit_depth) {
       },
       frame);
   return out;
-}
-
-float Bilinear(const Image<float>& im, double x, double y) {
-  x = std::clamp(x, 0.0, double(im.width() - 1));
-  y = std::clamp(y, 0.0, double(im.height() - 1));
-  const int x0 = std::min(int(x), im.width() - 2), y0 = std::min(int(y), im.height() - 2);
-  const float ax = float(x - x0), ay = float(y - y0);
-  return (1 - ay) * ((1 - ax) * im(x0, y0, 0) + ax * im(x0 + 1, y0, 0)) +
-         ay * ((1 - ax) * im(x0, y0 + 1, 0) + ax * im(x0 + 1, y0 + 1, 0));
 }
 
 // The darkest round blob of the silhouette: the sphere's disc, coarse.
@@ -131,7 +116,7 @@ void FindLimb(SphereObservation& s, const ArmCalibrationOptions& options, double
     const Eigen::Vector2d d(std::cos(a), std::sin(a));
     for (double rho = rho0; rho <= rho1; rho += kStep) {
       const Eigen::Vector2d p = c + rho * d;
-      const float v = Bilinear(im, p.x(), p.y());
+      const float v = BilinearSample(im, p.x(), p.y(), 0);
       profiles[size_t(i)].push_back(v);
       if (rho < 0.75 * r) inner.push_back(v);
       if (rho > 1.2 * r && rho < 1.5 * r) outer.push_back(v);

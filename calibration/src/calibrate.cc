@@ -13,6 +13,7 @@
 
 #include "figure.h"
 #include "projection.h"
+#include "statistics.h"
 #include "toile/core/image_io.h"
 #include "toile/core/log.h"
 #include "toile/core/validate.h"
@@ -22,12 +23,6 @@ namespace toile::calibration {
 namespace {
 
 constexpr int kIntrinsics = 9;  // fx fy cx cy k1 k2 p1 p2 k3
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
 
 std::array<double, kIntrinsics> Pack(const PinholeIntrinsics& k) {
   const auto d = k.distortion.AsArray();

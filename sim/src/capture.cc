@@ -57,19 +57,6 @@ Result<Image<float>> MakeBoardTexture(const BoardOptions& board) {
   return texture;
 }
 
-template <typename F>
-float BilinearSample(const Image<float>& image, double x, double y, int channel) {
-  x = std::clamp(x, 0.0, double(image.width() - 1));
-  y = std::clamp(y, 0.0, double(image.height() - 1));
-  const int x0 = std::min(int(x), image.width() - 2 < 0 ? 0 : image.width() - 2);
-  const int y0 = std::min(int(y), image.height() - 2 < 0 ? 0 : image.height() - 2);
-  const int x1 = std::min(x0 + 1, image.width() - 1), y1 = std::min(y0 + 1, image.height() - 1);
-  const double fx = x - x0, fy = y - y0;
-  const auto v = [&](int xx, int yy) { return double(image(xx, yy, channel)); };
-  return static_cast<float>((1 - fy) * ((1 - fx) * v(x0, y0) + fx * v(x1, y0)) +
-                            fy * ((1 - fx) * v(x0, y1) + fx * v(x1, y1)));
-}
-
 }  // namespace
 
 struct CaptureRenderer::Impl {
@@ -312,7 +299,7 @@ struct CaptureRenderer::Impl {
       const Point3<frame::Projector> q =
           projector_from_rig * Point3<frame::Rig>(point.cast<double>());
       if (auto px = projector.Project(q); px && projector.intrinsics().Contains(*px)) {
-        const float emission = BilinearSample<float>(*lighting.projector, px->x(), px->y(), 0);
+        const float emission = BilinearSample(*lighting.projector, px->x(), px->y(), 0);
         if (emission > 0)
           add_light(rig_from_projector.translation().cast<float>(),
                     rig.projector.intensity_w_sr * emission);
@@ -371,7 +358,7 @@ struct CaptureRenderer::Impl {
               targets.board->Inverse() * Point3<frame::Rig>(point.cast<double>());
           const double tx = b.x() / board_width_mm * board_texture.width() - 0.5;
           const double ty = b.y() / board_height_mm * board_texture.height() - 0.5;
-          albedo = BilinearSample<float>(board_texture, tx, ty, 0);
+          albedo = BilinearSample(board_texture, tx, ty, 0);
         }
         LafortuneMaterial m;
         m.rho_d = {albedo / kPi, albedo / kPi, albedo / kPi};

@@ -10,11 +10,10 @@
 #include <cstdint>
 #include <memory>
 #include <new>
+#include <opencv2/core/mat.hpp>
 #include <span>
 #include <type_traits>
 #include <variant>
-
-#include <opencv2/core/mat.hpp>
 
 #include "toile/core/error.h"
 
@@ -27,16 +26,22 @@ enum class PixelDepth { kU8, kU16, kF32 };
 
 template <PixelType T>
 constexpr PixelDepth DepthOf() {
-  if constexpr (std::same_as<T, uint8_t>) return PixelDepth::kU8;
-  else if constexpr (std::same_as<T, uint16_t>) return PixelDepth::kU16;
-  else return PixelDepth::kF32;
+  if constexpr (std::same_as<T, uint8_t>)
+    return PixelDepth::kU8;
+  else if constexpr (std::same_as<T, uint16_t>)
+    return PixelDepth::kU16;
+  else
+    return PixelDepth::kF32;
 }
 
 template <PixelType T>
 constexpr int CvDepthOf() {
-  if constexpr (std::same_as<T, uint8_t>) return CV_8U;
-  else if constexpr (std::same_as<T, uint16_t>) return CV_16U;
-  else return CV_32F;
+  if constexpr (std::same_as<T, uint8_t>)
+    return CV_8U;
+  else if constexpr (std::same_as<T, uint16_t>)
+    return CV_16U;
+  else
+    return CV_32F;
 }
 
 std::string_view ToString(PixelDepth depth);
@@ -46,7 +51,7 @@ constexpr int kMaxChannels = 4;
 // A view onto width x height pixels of `channels` interleaved values, rows `row_stride`
 // elements apart (row_stride >= width * channels).
 template <typename T>
-  requires PixelType<std::remove_const_t<T>>
+requires PixelType<std::remove_const_t<T>>
 class ImageView {
  public:
   using Value = std::remove_const_t<T>;
@@ -61,9 +66,7 @@ class ImageView {
       : ImageView(data, width, height, channels, static_cast<std::ptrdiff_t>(width) * channels) {}
 
   // A mutable view converts to a read-only one.
-  operator ImageView<const Value>() const
-    requires(!std::is_const_v<T>)
-  {
+  operator ImageView<const Value>() const requires(!std::is_const_v<T>) {
     return ImageView<const Value>(data_, width_, height_, channels_, row_stride_);
   }
 
@@ -141,7 +144,9 @@ class Image {
   const T& operator()(int x, int y, int c = 0) const { return view()(x, y, c); }
 
   ImageView<T> view() { return ImageView<T>(data_.get(), width_, height_, channels_); }
-  ConstImageView<T> view() const { return ConstImageView<T>(data_.get(), width_, height_, channels_); }
+  ConstImageView<T> view() const {
+    return ConstImageView<T>(data_.get(), width_, height_, channels_);
+  }
   operator ImageView<T>() { return view(); }
   operator ConstImageView<T>() const { return view(); }
 
@@ -154,8 +159,8 @@ class Image {
     width_ = width;
     height_ = height;
     channels_ = channels;
-    data_.reset(static_cast<T*>(::operator new[](std::max<size_t>(size(), 1) * sizeof(T),
-                                                 std::align_val_t(64))));
+    data_.reset(static_cast<T*>(
+        ::operator new[](std::max<size_t>(size(), 1) * sizeof(T), std::align_val_t(64))));
   }
 
   std::unique_ptr<T[], AlignedDelete> data_;
@@ -206,9 +211,13 @@ cv::Mat ToMat(ImageView<T> view) {
                  const_cast<V*>(view.data()), static_cast<size_t>(view.row_stride()) * sizeof(V));
 }
 template <PixelType T>
-cv::Mat ToMat(Image<T>& image) { return ToMat(image.view()); }
+cv::Mat ToMat(Image<T>& image) {
+  return ToMat(image.view());
+}
 template <PixelType T>
-cv::Mat ToMat(const Image<T>& image) { return ToMat(image.view()); }
+cv::Mat ToMat(const Image<T>& image) {
+  return ToMat(image.view());
+}
 
 // A view onto a cv::Mat's pixels (no copy); an error if its depth or channel count do not fit.
 template <PixelType T>
@@ -229,6 +238,20 @@ Result<Image<T>> CopyFromMat(const cv::Mat& mat) {
   auto view = ViewOf<T>(mat);
   if (!view) return std::unexpected(view.error());
   return Image<T>::CopyOf(*view);
+}
+
+// Bilinear interpolation of one channel at (x, y) (pixel centres at integers), clamped to the
+// image.
+inline float BilinearSample(const Image<float>& image, double x, double y, int channel) {
+  x = std::clamp(x, 0.0, double(image.width() - 1));
+  y = std::clamp(y, 0.0, double(image.height() - 1));
+  const int x0 = std::min(int(x), image.width() - 2 < 0 ? 0 : image.width() - 2);
+  const int y0 = std::min(int(y), image.height() - 2 < 0 ? 0 : image.height() - 2);
+  const int x1 = std::min(x0 + 1, image.width() - 1), y1 = std::min(y0 + 1, image.height() - 1);
+  const double fx = x - x0, fy = y - y0;
+  const auto v = [&](int xx, int yy) { return double(image(xx, yy, channel)); };
+  return static_cast<float>((1 - fy) * ((1 - fx) * v(x0, y0) + fx * v(x1, y0)) +
+                            fy * ((1 - fx) * v(x0, y1) + fx * v(x1, y1)));
 }
 
 }  // namespace toile
