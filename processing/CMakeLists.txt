@@ -5,6 +5,10 @@ toile_add_library(processing
     colour_map.cc
     heightfield/heightfield.cc
     heightfield/relief.cc
+    reflectance/lafortune_fit.cc
+    reflectance/reflectance.cc
+    reflectance/reflectance_io.cc
+    reflectance/visibility.cc
     structured_light/decode.cc
     structured_light/figures.cc
     structured_light/patterns.cc
@@ -13,7 +17,7 @@ toile_add_library(processing
   PUBLIC_LIBS
     toile::core
   PRIVATE_LIBS
-    TBB::tbb opencv_imgproc)
+    TBB::tbb opencv_imgproc Ceres::ceres embree)
 # The decoder's row loops vectorise only without errno from sqrt and with float comparisons
 # that may not trap (nothing here reads errno or floating-point exception flags).
 target_compile_options(toile_processing PRIVATE -fno-math-errno -fno-trapping-math)

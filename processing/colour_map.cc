@@ -22,4 +22,13 @@ Image<uint8_t> TurboColours(const Image<float>& level, const Image<uint8_t>& val
   return out;
 }
 
+Image<uint8_t> UpsideUp(const Image<uint8_t>& image) {
+  Image<uint8_t> out(image.width(), image.height(), image.channels());
+  for (int j = 0; j < image.height(); ++j) {
+    const uint8_t* in = image.view().row(image.height() - 1 - j);
+    std::copy(in, in + size_t(image.width()) * image.channels(), out.view().row(j));
+  }
+  return out;
+}
+
 }  // namespace toile::processing

@@ -9,4 +9,7 @@ namespace toile::processing {
 // where `valid` is 0.
 Image<uint8_t> TurboColours(const Image<float>& level, const Image<uint8_t>& valid);
 
+// Texel rows run up the canvas (v grows with j): pictures are turned the right way up.
+Image<uint8_t> UpsideUp(const Image<uint8_t>& image);
+
 }  // namespace toile::processing

@@ -378,7 +378,7 @@ Result<ArmCapture> ReadArmCapture(const Recording& rec, const ArmCalibrationOpti
   auto load = [&](const EventDoc& e) -> Result<Luminance> {
     TOILE_ASSIGN_OR_RETURN(AnyImage image, rec.LoadFrame(e));
     const bool bayer =
-        e.data.value("pixel_format", "").starts_with("Bayer") && ChannelsOf(image) == 1;
+        ColourLayoutOf(image, e.data.value("pixel_format", "")) == ColourLayout::kMosaic;
     const int bits = e.data.value("bit_depth", DepthOf(image) == PixelDepth::kU8 ? 8 : 16);
     if (capture.camera_width == 0) {
       capture.camera_width = WidthOf(image);

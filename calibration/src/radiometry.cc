@@ -15,23 +15,6 @@
 namespace toile::calibration {
 namespace {
 
-// A frame as float, its channels kept.
-Image<float> FloatOf(const AnyImage& frame) {
-  return std::visit(
-      [](const auto& im) {
-        Image<float> out(im.width(), im.height(), im.channels());
-        for (int y = 0; y < im.height(); ++y)
-          for (int x = 0; x < im.width(); ++x)
-            for (int c = 0; c < im.channels(); ++c) out(x, y, c) = float(im(x, y, c));
-        return out;
-      },
-      frame);
-}
-
-// How a frame's pixels give colours: three channels (R, G, B), a BayerRG mosaic in one channel
-// (R G / G B), or one grey channel.
-enum class Colours { kRgb, kMosaic, kGrey };
-
 struct Plane {
   Eigen::Vector3d normal;  // towards the camera
   double offset = 0;       // normal . p + offset = 0
@@ -95,12 +78,12 @@ struct Sample {
 };
 
 // The mean of a sample's pixels of its colour in `frame`.
-float ValueOf(const Image<float>& frame, const Sample& s, int block, Colours colours) {
+float ValueOf(const Image<float>& frame, const Sample& s, int block, ColourLayout colours) {
   float sum = 0;
   int n = 0;
   for (int y = s.y; y < s.y + block; ++y)
     for (int x = s.x; x < s.x + block; ++x) {
-      if (colours == Colours::kMosaic && (x & 1) + (y & 1) != s.colour) continue;
+      if (colours == ColourLayout::kMosaic && (x & 1) + (y & 1) != s.colour) continue;
       sum += frame(x, y, s.channel);
       ++n;
     }
@@ -174,7 +157,7 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
   }
   const int total = 2 + int(series.size() + lamps.size() + settings.size());
   int done = 0;
-  Colours colours = Colours::kGrey;
+  ColourLayout colours = ColourLayout::kGrey;
   auto load = [&](const EventDoc& e) -> Result<Image<float>> {
     TOILE_ASSIGN_OR_RETURN(AnyImage image, rec.LoadFrame(e));
     if (WidthOf(image) != calibration.camera.width ||
@@ -183,9 +166,7 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
                        where, e.frame, WidthOf(image), HeightOf(image), calibration.camera.width,
                        calibration.camera.height);
     }
-    colours = ChannelsOf(image) == 3                                  ? Colours::kRgb
-              : e.data.value("pixel_format", "").starts_with("Bayer") ? Colours::kMosaic
-                                                                      : Colours::kGrey;
+    colours = ColourLayoutOf(image, e.data.value("pixel_format", ""));
     r.full_scale_dn =
         double((1 << e.data.value("bit_depth", DepthOf(image) == PixelDepth::kU8 ? 8 : 16)) - 1);
     if (progress) progress(++done, total);
@@ -260,11 +241,11 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
       if (!ray) continue;
       const Eigen::Vector3d u = ray->direction.xyz;
       const Eigen::Vector3d point = (-plane->offset / plane->normal.dot(u)) * u;
-      if (colours == Colours::kGrey) {
+      if (colours == ColourLayout::kGrey) {
         samples.push_back({x0, y0, 0, 0, point});
       } else {
         for (int c = 0; c < 3; ++c)
-          samples.push_back({x0, y0, colours == Colours::kRgb ? c : 0, c, point});
+          samples.push_back({x0, y0, colours == ColourLayout::kRgb ? c : 0, c, point});
       }
       for (int y = y0; y < y0 + block; ++y)
         for (int x = x0; x < x0 + block; ++x) result.target(x, y, 0) = 255;
@@ -436,7 +417,7 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
                      "or saturated; change the lamp exposure and capture again",
                      where, rows.size());
   }
-  const int colour_count = colours == Colours::kGrey ? 1 : 3;
+  const int colour_count = colours == ColourLayout::kGrey ? 1 : 3;
   double lo = 1e9, hi = -1e9;
   for (const Row& row : rows) {
     lo = std::min(lo, row.log_cos_alpha);

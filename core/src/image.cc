@@ -4,16 +4,20 @@ namespace toile {
 
 std::string_view ToString(PixelDepth depth) {
   switch (depth) {
-    case PixelDepth::kU8: return "u8";
-    case PixelDepth::kU16: return "u16";
-    case PixelDepth::kF32: return "f32";
+    case PixelDepth::kU8:
+      return "u8";
+    case PixelDepth::kU16:
+      return "u16";
+    case PixelDepth::kF32:
+      return "f32";
   }
   return "?";
 }
 
 PixelDepth DepthOf(const AnyImage& image) {
-  return std::visit([](const auto& im) { return DepthOf<typename std::decay_t<decltype(im)>::value_type>(); },
-                    image);
+  return std::visit(
+      [](const auto& im) { return DepthOf<typename std::decay_t<decltype(im)>::value_type>(); },
+      image);
 }
 
 int WidthOf(const AnyImage& image) {
@@ -24,6 +28,23 @@ int HeightOf(const AnyImage& image) {
 }
 int ChannelsOf(const AnyImage& image) {
   return std::visit([](const auto& im) { return im.channels(); }, image);
+}
+
+Image<float> FloatOf(const AnyImage& image) {
+  return std::visit(
+      [](const auto& im) {
+        Image<float> out(im.width(), im.height(), im.channels());
+        for (int y = 0; y < im.height(); ++y)
+          for (int x = 0; x < im.width(); ++x)
+            for (int c = 0; c < im.channels(); ++c) out(x, y, c) = float(im(x, y, c));
+        return out;
+      },
+      image);
+}
+
+ColourLayout ColourLayoutOf(const AnyImage& image, std::string_view pixel_format) {
+  if (ChannelsOf(image) == 3) return ColourLayout::kRgb;
+  return pixel_format.starts_with("Bayer") ? ColourLayout::kMosaic : ColourLayout::kGrey;
 }
 
 }  // namespace toile

@@ -49,6 +49,12 @@ int RunHeightfield(const HeightfieldArgs& args) {
       !ok) {
     return Fail(ok.error().message());
   }
+  if (extraction->surroundings.width() > 0) {
+    if (auto ok = processing::WriteHeightfield(out / "surroundings.exr", extraction->surroundings);
+        !ok) {
+      return Fail(ok.error().message());
+    }
+  }
   if (auto ok = processing::WriteRelief(out / "relief.json", *relief); !ok)
     return Fail(ok.error().message());
   if (auto ok = WriteImage(out / "canvas_mask.png", extraction->mask.view()); !ok)
@@ -78,8 +84,9 @@ void AddHeightfieldCommand(CLI::App& app, int& exit_code) {
       ->required()
       ->check(CLI::ExistingFile);
   command
-      ->add_option("--out", args->out,
-                   "directory to write heightfield.exr, relief.json, canvas_mask.png")
+      ->add_option(
+          "--out", args->out,
+          "directory to write heightfield.exr, surroundings.exr, relief.json, canvas_mask.png")
       ->required();
   command->add_option("--delta0", args->delta0,
                       "bump plane as a fraction of the maximum height (0.3)");

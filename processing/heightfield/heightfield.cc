@@ -466,6 +466,8 @@ Status CanvasOptions::Validate() const {
       .NonNegative("pitch_mm", pitch_mm)
       .Positive("base_band_mm", base_band_mm)
       .AtLeast("max_stretch", max_stretch, 1.5)
+      .That(surroundings_pitch_factor == 0 || surroundings_pitch_factor >= 1,
+            "surroundings_pitch_factor", "must be 0 (no surroundings) or at least 1")
       .Done();
 }
 
@@ -595,6 +597,32 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
   }
   // 5. Normals from the triangles of each texel's 8-neighbourhood.
   hf.normal = NormalsFromHeights(hf.height.view(), hf.pitch_mm);
+  // The surroundings (the frame, the wall): every valid point, coarser, in the same frame.
+  if (options.surroundings_pitch_factor > 0) {
+    Heightfield& s = out.surroundings;
+    s.canvas_from_camera = hf.canvas_from_camera;
+    s.pitch_mm = hf.pitch_mm * options.surroundings_pitch_factor;
+    Image<uint8_t> all(w, h, 1, uint8_t(255));
+    double su0 = 1e300, su1 = -1e300, sv0 = 1e300, sv1 = -1e300;
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x)
+        if (map.valid(x, y)) {
+          const Eigen::Vector3d q = frame.Local(map.xyz.view().pixel(x, y));
+          su0 = std::min(su0, q.x());
+          su1 = std::max(su1, q.x());
+          sv0 = std::min(sv0, q.y());
+          sv1 = std::max(sv1, q.y());
+        }
+    s.origin_u_mm = std::floor(su0 / s.pitch_mm) * s.pitch_mm;
+    s.origin_v_mm = std::floor(sv0 / s.pitch_mm) * s.pitch_mm;
+    const int sw = int(std::ceil((su1 - s.origin_u_mm) / s.pitch_mm)) + 1;
+    const int sh = int(std::ceil((sv1 - s.origin_v_mm) / s.pitch_mm)) + 1;
+    if (double(sw) * sh <= 4e8) {
+      // No edge is too long here: a step the camera saw across (the frame's edge) is a wall.
+      Rasterise(map, all, frame, sw, sh, std::numeric_limits<double>::infinity(), s);
+      s.normal = NormalsFromHeights(s.height.view(), s.pitch_mm);
+    }
+  }
   log->info("canvas: {} points of {}; heightfield {}x{} at {:.4f} mm, maximum height {:.3f} mm",
             grown, valid_count, tw, th, hf.pitch_mm, hf.max_height_mm);
   return out;

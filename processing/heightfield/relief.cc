@@ -46,16 +46,6 @@ bool CellHolds(const Image<uint8_t>& mask, int u, int v, int n) {
   return false;
 }
 
-// Texel rows run up the canvas (v grows with j): pictures are turned the right way up.
-Image<uint8_t> UpsideUp(const Image<uint8_t>& image) {
-  Image<uint8_t> out(image.width(), image.height(), image.channels());
-  for (int j = 0; j < image.height(); ++j) {
-    const uint8_t* in = image.view().row(image.height() - 1 - j);
-    std::copy(in, in + size_t(image.width()) * image.channels(), out.view().row(j));
-  }
-  return out;
-}
-
 Image<uint8_t> HeightColours(const Heightfield& hf) {
   Image<float> level(hf.width(), hf.height_texels(), 1, 0.f);
   const float top = std::max(hf.max_height_mm, 1e-6f);

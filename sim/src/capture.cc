@@ -742,6 +742,18 @@ RigCalibration CaptureRenderer::TrueCalibration() const {
   arm.sphere_radius_mm = rig.targets.sphere_radius_mm;
   arm.lamp_positions = int(rig.scan.LampPositions().size());
   c.arm = arm;
+  // The sensor at 0 dB of gain and the lamp, isotropic, proportional to its setting.
+  const SensorOptions& sensor = rig.camera.sensor;
+  RadiometricCalibration radiometry;
+  radiometry.dark_level_dn = sensor.dark_level_dn;
+  radiometry.full_scale_dn = sensor.max_dn();
+  radiometry.gamma = sensor.gamma;
+  radiometry.lamp_intensity = 1;
+  const double scale =
+      sensor.electrons_per_radiance_us / sensor.electrons_per_dn() * rig.arm.lamp_intensity_w_sr;
+  radiometry.lamp_scale = {scale, scale, scale};
+  radiometry.target_albedo = rig.targets.white_target_albedo;
+  c.radiometry = radiometry;
   return c;
 }
 

@@ -1,12 +1,11 @@
 #include "toile/sim/painting.h"
 
+#include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <nlohmann/json.hpp>
 #include <numbers>
 #include <random>
-
-#include <Eigen/Core>
-#include <nlohmann/json.hpp>
 
 #include "toile/core/files.h"
 #include "toile/core/heightfield.h"
@@ -23,7 +22,9 @@ constexpr double kPi = std::numbers::pi;
 class Random {
  public:
   explicit Random(uint64_t seed) : rng_(seed) {}
-  double Uniform(double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng_); }
+  double Uniform(double lo, double hi) {
+    return std::uniform_real_distribution<double>(lo, hi)(rng_);
+  }
   double LogUniform(double lo, double hi) { return std::exp(Uniform(std::log(lo), std::log(hi))); }
   int Int(int lo, int hi) { return std::uniform_int_distribution<int>(lo, hi)(rng_); }
 
@@ -32,27 +33,38 @@ class Random {
 };
 
 // A paint: its colour as an albedo, and a specular lobe.
-LafortuneMaterial Paint(const std::array<double, 3>& albedo, double specular_albedo, double k, double cxy, double cz) {
+LafortuneMaterial Paint(const std::array<double, 3>& albedo, double specular_albedo, double k,
+                        double cx, double cy) {
   LafortuneMaterial m;
   for (int c = 0; c < 3; ++c) m.rho_d[c] = albedo[c] / kPi;
   // A lobe of exponent k integrates to about 2 pi / (k + 2): scale rho_s so that the specular
   // albedo stays plausible whatever k.
   const double rho_s = specular_albedo * (k + 2) / (2 * kPi);
   m.rho_s = {rho_s, rho_s, rho_s};
-  m.lobe = {cxy, cxy, cz, k};
+  m.lobe = {cx, cy, 1, k};  // the lobe's gauge: Cz = 1 (core/lafortune.h)
   return m;
 }
 
 LafortuneMaterial RandomPaint(Random& rng) {
   static constexpr std::array<std::array<double, 3>, 12> kPalette = {{
-      {0.62, 0.12, 0.08}, {0.75, 0.55, 0.10}, {0.10, 0.22, 0.55}, {0.12, 0.40, 0.20},
-      {0.55, 0.35, 0.22}, {0.85, 0.80, 0.70}, {0.30, 0.30, 0.32}, {0.45, 0.10, 0.35},
-      {0.20, 0.50, 0.60}, {0.70, 0.45, 0.40}, {0.40, 0.28, 0.10}, {0.65, 0.68, 0.20},
+      {0.62, 0.12, 0.08},
+      {0.75, 0.55, 0.10},
+      {0.10, 0.22, 0.55},
+      {0.12, 0.40, 0.20},
+      {0.55, 0.35, 0.22},
+      {0.85, 0.80, 0.70},
+      {0.30, 0.30, 0.32},
+      {0.45, 0.10, 0.35},
+      {0.20, 0.50, 0.60},
+      {0.70, 0.45, 0.40},
+      {0.40, 0.28, 0.10},
+      {0.65, 0.68, 0.20},
   }};
   std::array<double, 3> albedo = kPalette[rng.Int(0, kPalette.size() - 1)];
   const double tint = rng.Uniform(0.85, 1.15);
   for (auto& a : albedo) a = std::clamp(a * tint, 0.03, 0.92);
-  return Paint(albedo, rng.Uniform(0.02, 0.25), rng.LogUniform(5, 200), -rng.Uniform(0.8, 1.05), rng.Uniform(0.8, 1.05));
+  return Paint(albedo, rng.Uniform(0.02, 0.25), rng.LogUniform(5, 200), -rng.Uniform(0.9, 1.1),
+               -rng.Uniform(0.9, 1.1));
 }
 
 // Distance from p to segment ab, and the parameter of the nearest point.
@@ -74,14 +86,16 @@ struct Canvas {
 
 // A brush stroke along a quadratic Bezier: a rounded ridge of paint with bristle grooves, tapered
 // at both ends, added on top of what is there.
-void BrushStroke(Canvas& c, Random& rng, uint16_t material, double thickness_mm, double width_mm, double length_mm) {
+void BrushStroke(Canvas& c, Random& rng, uint16_t material, double thickness_mm, double width_mm,
+                 double length_mm) {
   Painting& p = c.p;
   const double pitch = p.pitch_mm;
   const Vector2d start(rng.Uniform(c.x0, c.x1) * pitch, rng.Uniform(c.y0, c.y1) * pitch);
   const double angle = rng.Uniform(0, 2 * kPi);
   const Vector2d dir(std::cos(angle), std::sin(angle));
   const Vector2d end = start + length_mm * dir;
-  const Vector2d control = 0.5 * (start + end) + Vector2d(-dir.y(), dir.x()) * rng.Uniform(-0.3, 0.3) * length_mm;
+  const Vector2d control =
+      0.5 * (start + end) + Vector2d(-dir.y(), dir.x()) * rng.Uniform(-0.3, 0.3) * length_mm;
   constexpr int kSegments = 24;
   std::vector<Vector2d> pts(kSegments + 1);
   for (int s = 0; s <= kSegments; ++s) {
@@ -95,10 +109,14 @@ void BrushStroke(Canvas& c, Random& rng, uint16_t material, double thickness_mm,
   const double groove_period = std::max(width_mm / rng.Uniform(4, 8), 8 * pitch);
   const double groove_phase = rng.Uniform(0, 2 * kPi);
   // Per stroke: the nearest distance and position along the stroke, texel by texel.
-  const int bx0 = std::max(c.x0, int(std::floor((std::min({start.x(), end.x(), control.x()}) - half) / pitch)));
-  const int bx1 = std::min(c.x1, int(std::ceil((std::max({start.x(), end.x(), control.x()}) + half) / pitch)) + 1);
-  const int by0 = std::max(c.y0, int(std::floor((std::min({start.y(), end.y(), control.y()}) - half) / pitch)));
-  const int by1 = std::min(c.y1, int(std::ceil((std::max({start.y(), end.y(), control.y()}) + half) / pitch)) + 1);
+  const int bx0 =
+      std::max(c.x0, int(std::floor((std::min({start.x(), end.x(), control.x()}) - half) / pitch)));
+  const int bx1 = std::min(
+      c.x1, int(std::ceil((std::max({start.x(), end.x(), control.x()}) + half) / pitch)) + 1);
+  const int by0 =
+      std::max(c.y0, int(std::floor((std::min({start.y(), end.y(), control.y()}) - half) / pitch)));
+  const int by1 = std::min(
+      c.y1, int(std::ceil((std::max({start.y(), end.y(), control.y()}) + half) / pitch)) + 1);
   if (bx0 >= bx1 || by0 >= by1) return;
   const int bw = bx1 - bx0, bh = by1 - by0;
   std::vector<double> best_d(size_t(bw) * bh, 1e30), best_s(size_t(bw) * bh, 0);
@@ -128,7 +146,8 @@ void BrushStroke(Canvas& c, Random& rng, uint16_t material, double thickness_mm,
       const double along = best_s[k];
       const double taper = std::sqrt(std::clamp(std::min(along, 1 - along) / 0.12, 0.0, 1.0));
       // Signed position across the stroke, for the grooves the bristles leave.
-      const double grooves = 1 + 0.12 * std::sin(2 * kPi * best_d[k] / groove_period + groove_phase);
+      const double grooves =
+          1 + 0.12 * std::sin(2 * kPi * best_d[k] / groove_period + groove_phase);
       const double t = thickness_mm * std::sqrt(1 - across * across) * taper * grooves;
       if (t <= 0) continue;
       // Wet paint rides over the paint below, partly flattening it: heights stay in the
@@ -145,11 +164,13 @@ void BrushStroke(Canvas& c, Random& rng, uint16_t material, double thickness_mm,
 
 // A palette-knife stroke: a convex quadrilateral plateau with sharp edges, a slightly tilted top
 // at `thickness` above the mean of what it covers; paint below the top is filled, not cut.
-void KnifeStroke(Canvas& c, Random& rng, uint16_t material, double thickness_mm, double size_mm, bool over_paint = false) {
+void KnifeStroke(Canvas& c, Random& rng, uint16_t material, double thickness_mm, double size_mm,
+                 bool over_paint = false) {
   Painting& p = c.p;
   const double pitch = p.pitch_mm;
-  const Vector2d centre(rng.Uniform(c.x0 + 0.1 * (c.x1 - c.x0), c.x1 - 0.1 * (c.x1 - c.x0)) * pitch,
-                        rng.Uniform(c.y0 + 0.1 * (c.y1 - c.y0), c.y1 - 0.1 * (c.y1 - c.y0)) * pitch);
+  const Vector2d centre(
+      rng.Uniform(c.x0 + 0.1 * (c.x1 - c.x0), c.x1 - 0.1 * (c.x1 - c.x0)) * pitch,
+      rng.Uniform(c.y0 + 0.1 * (c.y1 - c.y0), c.y1 - 0.1 * (c.y1 - c.y0)) * pitch);
   const double angle = rng.Uniform(0, kPi);
   const double aspect = rng.Uniform(0.4, 1.0);
   std::array<Vector2d, 4> corners;
@@ -173,8 +194,10 @@ void KnifeStroke(Canvas& c, Random& rng, uint16_t material, double thickness_mm,
     miny = std::min(miny, q.y());
     maxy = std::max(maxy, q.y());
   }
-  const int bx0 = std::max(c.x0, int(std::floor(minx / pitch))), bx1 = std::min(c.x1, int(std::ceil(maxx / pitch)) + 1);
-  const int by0 = std::max(c.y0, int(std::floor(miny / pitch))), by1 = std::min(c.y1, int(std::ceil(maxy / pitch)) + 1);
+  const int bx0 = std::max(c.x0, int(std::floor(minx / pitch))),
+            bx1 = std::min(c.x1, int(std::ceil(maxx / pitch)) + 1);
+  const int by0 = std::max(c.y0, int(std::floor(miny / pitch))),
+            by1 = std::min(c.y1, int(std::ceil(maxy / pitch)) + 1);
   double sum = 0;
   int count = 0;
   for (int j = by0; j < by1; ++j)
@@ -204,7 +227,7 @@ void KnifeStroke(Canvas& c, Random& rng, uint16_t material, double thickness_mm,
 double FrameProfile(double d, double width, double height) {
   const double s = std::clamp(d / width, 0.0, 1.0);
   double h = height * (0.62 + 0.38 * std::sin(kPi * std::min(1.0, s / 0.7) * 0.5));
-  h += 0.06 * height * std::exp(-std::pow((s - 0.28) / 0.05, 2));  // bead
+  h += 0.06 * height * std::exp(-std::pow((s - 0.28) / 0.05, 2));    // bead
   if (s > 0.85) h -= height * 0.5 * std::pow((s - 0.85) / 0.15, 2);  // rounded outer edge
   return h;
 }
@@ -254,12 +277,16 @@ Result<Painting> GeneratePainting(const PaintingOptions& options) {
   p.material_id = Image<uint16_t>(w, h, 1, 0);
 
   // Materials 0-2: wall, gilt frame, gesso ground; then the extreme paints.
-  p.materials.push_back(Paint({0.45, 0.45, 0.43}, 0.0, 5, -1, 1));
-  p.materials.push_back(Paint({0.45, 0.32, 0.10}, 0.35, 60, -1, 1));
-  p.materials.push_back(Paint({0.80, 0.78, 0.72}, 0.02, 8, -1, 1));
+  p.materials.push_back(Paint({0.45, 0.45, 0.43}, 0.0, 5, -1, -1));
+  p.materials.push_back(Paint({0.45, 0.32, 0.10}, 0.35, 60, -1, -1));
+  p.materials.push_back(Paint({0.80, 0.78, 0.72}, 0.02, 8, -1, -1));
   const uint16_t kWall = 0, kFrame = 1, kGround = 2;
 
-  Canvas canvas{p, p.canvas_x0, p.canvas_y0, p.canvas_x0 + p.canvas_width, p.canvas_y0 + p.canvas_height,
+  Canvas canvas{p,
+                p.canvas_x0,
+                p.canvas_y0,
+                p.canvas_x0 + p.canvas_width,
+                p.canvas_y0 + p.canvas_height,
                 Image<float>(w, h, 1, 0.f)};
   // Origin of the canvas frame for stroke geometry: scene grid coordinates * pitch.
   for (int j = 0; j < h; ++j) {
@@ -281,7 +308,8 @@ Result<Painting> GeneratePainting(const PaintingOptions& options) {
       const double d = std::max(dx, dy);
       if (d <= options.frame_width_mm && options.frame_width_mm > 0) {
         p.region(i, j) = uint8_t(Region::kFrame);
-        p.height_mm(i, j) = static_cast<float>(FrameProfile(d, options.frame_width_mm, options.frame_height_mm));
+        p.height_mm(i, j) =
+            static_cast<float>(FrameProfile(d, options.frame_width_mm, options.frame_height_mm));
         p.material_id(i, j) = kFrame;
       } else {
         p.region(i, j) = uint8_t(Region::kWall);
@@ -328,30 +356,35 @@ Result<Painting> GeneratePainting(const PaintingOptions& options) {
   for (int s = 0; s < options.brush_strokes; ++s) {
     const uint16_t material = uint16_t(p.materials.size());
     p.materials.push_back(RandomPaint(rng));
-    BrushStroke(canvas, rng, material, rng.LogUniform(options.impasto_min_mm, options.impasto_max_mm),
+    BrushStroke(canvas, rng, material,
+                rng.LogUniform(options.impasto_min_mm, options.impasto_max_mm),
                 rng.Uniform(1.5, 6.0) * std::min(1.0, scale * 1.5), rng.Uniform(8, 35) * scale);
   }
   if (options.extreme_paint_fraction > 0) {
-    // Very dark and very bright paint, as large knife plateaus, so that exposure bracketing matters.
+    // Very dark and very bright paint, as large knife plateaus, so that exposure bracketing
+    // matters.
     const uint16_t dark = uint16_t(p.materials.size());
-    p.materials.push_back(Paint({0.03, 0.03, 0.03}, 0.04, 30, -1, 1));
+    p.materials.push_back(Paint({0.03, 0.03, 0.03}, 0.04, 30, -1, -1));
     const uint16_t bright = uint16_t(p.materials.size());
-    p.materials.push_back(Paint({0.9, 0.9, 0.88}, 0.05, 15, -1, 1));
+    p.materials.push_back(Paint({0.9, 0.9, 0.88}, 0.05, 15, -1, -1));
     for (uint16_t material : {dark, bright}) {
       // Several plateaus adding up to the fraction asked for (quads fill ~0.5 of size^2).
       // Laid last, over the paint, so that they keep their area.
       const double size = std::sqrt(options.extreme_paint_fraction * canvas_area / 0.45 / 3);
-      for (int n = 0; n < 3; ++n) KnifeStroke(canvas, rng, material, rng.Uniform(0.2, 0.5), size, /*over_paint=*/true);
+      for (int n = 0; n < 3; ++n)
+        KnifeStroke(canvas, rng, material, rng.Uniform(0.2, 0.5), size, /*over_paint=*/true);
     }
   }
 
   float max_height = 0;
   for (int j = canvas.y0; j < canvas.y1; ++j)
-    for (int i = canvas.x0; i < canvas.x1; ++i) max_height = std::max(max_height, p.height_mm(i, j));
+    for (int i = canvas.x0; i < canvas.x1; ++i)
+      max_height = std::max(max_height, p.height_mm(i, j));
   p.canvas_max_height_mm = max_height;
   p.normal = NormalsFromHeights(p.height_mm.view(), pitch);
-  Logger("sim")->debug("painting seed {}: {}x{} scene grid, {} materials, max canvas height {:.3f} mm", options.seed, w,
-                       h, p.materials.size(), max_height);
+  Logger("sim")->debug(
+      "painting seed {}: {}x{} scene grid, {} materials, max canvas height {:.3f} mm", options.seed,
+      w, h, p.materials.size(), max_height);
   return p;
 }
 
@@ -360,7 +393,8 @@ Status WriteGroundTruth(const Painting& p, const std::filesystem::path& dir) {
   std::filesystem::create_directories(dir, ec);
   if (ec) return MakeError(ErrorCode::kIo, "cannot create '{}': {}", dir.string(), ec.message());
   const int cw = p.canvas_width, ch = p.canvas_height;
-  Image<float> height(cw, ch, 1), normals(cw, ch, 3), rho_d(cw, ch, 3), rho_s(cw, ch, 3), lobe(cw, ch, 4);
+  Image<float> height(cw, ch, 1), normals(cw, ch, 3), rho_d(cw, ch, 3), rho_s(cw, ch, 3),
+      lobe(cw, ch, 4);
   Image<uint8_t> mask(cw, ch, 1, 255);
   Image<uint8_t> preview(cw, ch, 3);
   for (int j = 0; j < ch; ++j) {
@@ -378,12 +412,13 @@ Status WriteGroundTruth(const Painting& p, const std::filesystem::path& dir) {
       lobe(i, j, 2) = static_cast<float>(m.lobe.cz);
       lobe(i, j, 3) = static_cast<float>(m.lobe.k);
       // Preview: albedo lit from the upper left, rows flipped so that +y is up on screen.
-      const double shade = std::clamp(0.35 + 0.75 * (0.5 * normals(i, j, 2) - 0.35 * normals(i, j, 0) +
-                                                     0.35 * normals(i, j, 1)),
-                                      0.0, 1.2);
+      const double shade = std::clamp(
+          0.35 +
+              0.75 * (0.5 * normals(i, j, 2) - 0.35 * normals(i, j, 0) + 0.35 * normals(i, j, 1)),
+          0.0, 1.2);
       for (int c = 0; c < 3; ++c) {
-        preview(i, ch - 1 - j, c) =
-            static_cast<uint8_t>(std::clamp(255.0 * std::pow(m.rho_d[c] * kPi * shade, 1 / 2.2), 0.0, 255.0));
+        preview(i, ch - 1 - j, c) = static_cast<uint8_t>(
+            std::clamp(255.0 * std::pow(m.rho_d[c] * kPi * shade, 1 / 2.2), 0.0, 255.0));
       }
     }
   }
@@ -401,11 +436,20 @@ Status WriteGroundTruth(const Painting& p, const std::filesystem::path& dir) {
       {"version", 1},
       {"seed", p.options.seed},
       {"pitch_mm", p.pitch_mm},
-      {"canvas", {{"width", cw}, {"height", ch}, {"width_mm", cw * p.pitch_mm}, {"height_mm", ch * p.pitch_mm},
-                  {"max_height_mm", p.canvas_max_height_mm}}},
-      {"scene", {{"width", p.width()}, {"height", p.height()}, {"canvas_x0", p.canvas_x0}, {"canvas_y0", p.canvas_y0}}},
+      {"canvas",
+       {{"width", cw},
+        {"height", ch},
+        {"width_mm", cw * p.pitch_mm},
+        {"height_mm", ch * p.pitch_mm},
+        {"max_height_mm", p.canvas_max_height_mm}}},
+      {"scene",
+       {{"width", p.width()},
+        {"height", p.height()},
+        {"canvas_x0", p.canvas_x0},
+        {"canvas_y0", p.canvas_y0}}},
       {"materials", p.materials.size()},
-      {"conventions", "texel (i, j) at canvas (i, j) * pitch_mm; rho_d is the diffuse BRDF (albedo / pi)"}};
+      {"conventions",
+       "texel (i, j) at canvas (i, j) * pitch_mm; rho_d is the diffuse BRDF (albedo / pi)"}};
   return WriteFileAtomic(dir / "truth.json", truth.dump(2) + "\n");
 }
 

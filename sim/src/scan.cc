@@ -178,7 +178,7 @@ int ScanOptions::FrameCount(int patterns) const {
   int frames = 0;
   if (geometry) frames += patterns * static_cast<int>(geometry_exposures_us.size());
   if (reflectance)
-    frames += static_cast<int>(LampPositions().size() * reflectance_exposures_us.size());
+    frames += static_cast<int>((LampPositions().size() + 1) * reflectance_exposures_us.size());
   return frames;
 }
 
@@ -219,12 +219,20 @@ Status RunScan(const ScanOptions& options, ScanDevices devices,
                           {"camera", devices.camera.Identity().Describe("camera")},
                           {"arm", devices.arm.Identity().Describe("light arm")}}));
     TOILE_RETURN_IF_ERROR(devices.projector.ShowSolid(0, capture_timeout));
+    // The room's stray light at each exposure, lamp off: the fit subtracts it.
+    TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(false, options.lamp_intensity));
+    for (size_t e = 0; e < options.reflectance_exposures_us.size(); ++e) {
+      TOILE_RETURN_IF_ERROR(capturer.Capture(
+          "reflectance", fmt::format("reflectance/ambient/e{}", e),
+          options.reflectance_exposures_us[e], {{"kind", "ambient"}, {"exposure_index", e}}));
+    }
     TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(true, options.lamp_intensity));
     for (size_t k = 0; k < positions.size(); ++k) {
       bool moved = false;
       for (size_t e = 0; e < options.reflectance_exposures_us.size(); ++e) {
         const std::string step = fmt::format("reflectance/l{:03d}/e{}", k, e);
-        nlohmann::json data = {{"light_index", k},
+        nlohmann::json data = {{"kind", "lamp"},
+                               {"light_index", k},
                                {"exposure_index", e},
                                {"arm",
                                 {{"azimuth_deg", positions[k].azimuth_deg},

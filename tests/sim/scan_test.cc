@@ -54,8 +54,13 @@ TEST(Scan, WritesGeometryAndReflectanceRecording) {
   auto parsed = processing::PatternDescriptor::FromJson(geometry->configuration["patterns"]);
   ASSERT_TRUE(parsed) << parsed.error().message();
   EXPECT_EQ(parsed->size(), int(patterns.patterns.size()));
-  const EventDoc& first_light = rec->events[patterns.patterns.size()];
+  const size_t exposures = options.scan.reflectance_exposures_us.size();
+  const EventDoc& ambient = rec->events[patterns.patterns.size()];
+  EXPECT_EQ(ambient.stream, "reflectance");
+  EXPECT_EQ(ambient.data["kind"], "ambient");
+  const EventDoc& first_light = rec->events[patterns.patterns.size() + exposures];
   EXPECT_EQ(first_light.stream, "reflectance");
+  EXPECT_EQ(first_light.data["kind"], "lamp");
   EXPECT_EQ(first_light.data["arm"]["elevation_deg"], 30);
   EXPECT_NEAR(first_light.data["arm_reported"]["elevation_deg"].get<double>(), 30, 1e-9);
   EXPECT_TRUE(rec->LoadFrame(rec->events.back()));

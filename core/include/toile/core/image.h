@@ -201,6 +201,14 @@ PixelDepth DepthOf(const AnyImage& image);
 int WidthOf(const AnyImage& image);
 int HeightOf(const AnyImage& image);
 int ChannelsOf(const AnyImage& image);
+// A frame as float, its channels kept.
+Image<float> FloatOf(const AnyImage& image);
+
+// How a camera frame's pixels give colours: three channels (R, G, B), a BayerRG mosaic in one
+// channel (R G / G B: colour (x & 1) + (y & 1)), or one grey channel. `pixel_format` is the
+// camera's (the recording's events carry it).
+enum class ColourLayout { kRgb, kMosaic, kGrey };
+ColourLayout ColourLayoutOf(const AnyImage& image, std::string_view pixel_format);
 
 // cv::Mat over the same pixels (no copy). cv::Mat has no read-only flavour: a Mat made from a
 // const view must not be written through.

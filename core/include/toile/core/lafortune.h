@@ -5,6 +5,9 @@
 //
 // with v (towards the viewer) and l (towards the light) unit vectors in the texel's tangent frame
 // (z along the normal). f_r is a BRDF in 1/sr: a Lambertian surface of albedo a has rho_d = a / pi.
+// The lobe's scale and rho_s are one degree of freedom ((s C . x)^k = s^k (C . x)^k): the
+// gauge is Cz = 1, so that rho_s is the lobe's value where v and l meet at the normal, and
+// Cx = Cy = -1 is a lobe about the mirror direction. Cx, Cy beyond -1 lift it towards grazing.
 // Reflected radiance = f_r * irradiance, irradiance = I cos(theta_l) / d^2 for a point lamp.
 #pragma once
 
@@ -14,7 +17,7 @@
 namespace toile {
 
 struct LafortuneLobe {
-  double cx = -1, cy = -1, cz = 1;  // -1, -1, 1: a mirror-direction lobe (Phong-like)
+  double cx = -1, cy = -1, cz = 1;  // -1, -1, 1: a mirror-direction lobe (Phong-like); cz = 1 the gauge
   double k = 20;                    // the lobe exponent: ~5 matte paint to ~200 varnish
 };
 

@@ -35,6 +35,9 @@ struct CanvasOptions {
   // Neighbouring camera points further apart in the plane than this many times the map's
   // pitch are not interpolated between: the camera did not see the surface between them.
   double max_stretch = 2.5;
+  // The surroundings' grid (every point of the map, the frame and the wall with the canvas:
+  // what may cast a shadow on it) is this many times coarser; 0: not made.
+  double surroundings_pitch_factor = 2;
 
   template <typename V>
   void Fields(V& v) {
@@ -47,6 +50,7 @@ struct CanvasOptions {
     v("pitch_mm", pitch_mm);
     v("base_band_mm", base_band_mm);
     v("max_stretch", max_stretch);
+    v("surroundings_pitch_factor", surroundings_pitch_factor);
   }
   Status Validate() const;
 };
@@ -77,6 +81,9 @@ struct CanvasExtraction {
   Image<float> gradient;       // camera grid: Sobel magnitude of those heights, mm per pixel
   Eigen::Vector2i seed;        // where the growing started
   Heightfield heightfield;
+  // Every point of the map (canvas, frame, wall) on a coarser grid in the canvas frame, for the
+  // reflectance's shadow rays; empty when surroundings_pitch_factor is 0.
+  Heightfield surroundings;
 };
 
 // Runs the whole chain. Errors name the map: no valid point, no canvas (the region that grows

@@ -1,0 +1,122 @@
+// The reflectance fit (the paper's sections 4.4 and 5.4): for every texel of the heightfield,
+// its point (at its measured height) projected into every lamp photo of every viewpoint,
+// sampled bilinearly per colour; exposures merged to linear radiance (the longest unsaturated
+// one; the ambient frame of the same exposure subtracted); divided by the lamp's irradiance
+// (calibrated output per colour and setting, cos theta / d^2, the falloff off its axis) ->
+// reflectance samples with v and l in the texel's tangent frame. Samples whose light is shadowed
+// by the relief or whose view is occluded (rays against it, visibility.h) are rejected, as are
+// saturated and too dark ones. Then the Lafortune fit per texel (lafortune_fit.h).
+//
+// Memory is bounded: the texels are taken in bands whose samples fit `max_sample_memory_mb`,
+// and each band reads every photo once, one light at a time.
+#pragma once
+
+#include <filesystem>
+#include <functional>
+#include <vector>
+
+#include "toile/core/calibration.h"
+#include "toile/core/recording.h"
+#include "toile/processing/heightfield/heightfield.h"
+#include "toile/processing/reflectance/lafortune_fit.h"
+
+namespace toile::processing {
+
+struct ReflectanceOptions {
+  bool shadow_rejection = true;  // false: shadowed and occluded samples are fitted too
+  int holdout = 0;  // > 0: every holdout-th lamp position is left out of the fit and scored
+  double max_signal_fraction = 0.92;  // of the full scale: brighter pixels are saturated
+  double min_signal_dn = 2;           // linear DN above the ambient: darker is too dark
+  double min_cos = 0.05;              // light or view this close to grazing the texel: dropped
+  double image_margin_px = 1;         // samples this close to the image's edge are dropped
+  int max_sample_memory_mb = 1024;    // the samples of one band of texels
+  int shadowed_texel_lights = 8;      // a texel the relief shadows this often is behind a stroke
+  LafortuneFitOptions fit;
+
+  template <typename V>
+  void Fields(V& v) {
+    v("shadow_rejection", shadow_rejection);
+    v("holdout", holdout);
+    v("max_signal_fraction", max_signal_fraction);
+    v("min_signal_dn", min_signal_dn);
+    v("min_cos", min_cos);
+    v("image_margin_px", image_margin_px);
+    v("max_sample_memory_mb", max_sample_memory_mb);
+    v("shadowed_texel_lights", shadowed_texel_lights);
+    v("fit", fit);
+  }
+  Status Validate() const;
+};
+
+// A reflectance scan and where its camera stood.
+struct ReflectanceView {
+  const Recording* recording = nullptr;
+  Rigid3<frame::View, frame::Camera> view_from_camera;  // identity: the geometry scan's camera
+};
+
+// Why a sample was not fitted.
+enum class SampleStatus : uint8_t {
+  kOk = 0,
+  kShadowed,   // the relief stands between the texel and the lamp
+  kOccluded,   // the relief stands between the texel and the camera
+  kOutside,    // projects outside the image
+  kGrazing,    // light or view below min_cos over the texel's plane
+  kSaturated,  // every exposure saturated in some colour
+  kDark,       // below min_signal_dn in every colour
+  kCount
+};
+
+struct ReflectanceReport {
+  int views = 0, lights = 0, held_out_lights = 0;
+  size_t texels = 0, fitted = 0, too_few = 0;
+  size_t samples[size_t(SampleStatus::kCount)] = {};  // over every texel and light
+  size_t ambient_frames = 0;  // 0: no ambient frame in the scans (stray light not removed)
+  // Held-out lamp positions rendered from the fit against their captures (image values: the
+  // longest exposure's scale, clipped to [0, 1]), over the samples neither shadowed nor
+  // occluded: all of them, and those of the texels that the relief shadows from
+  // shadowed_texel_lights lamp positions at least (behind the strokes).
+  double holdout_psnr_db = 0, holdout_psnr_shadowed_texels_db = 0;
+  size_t holdout_samples = 0, holdout_shadowed_texel_samples = 0;
+  double rms_median = 0;  // the texels' fit RMS (1/sr), median
+  int bands = 0;
+  double sample_seconds = 0, fit_seconds = 0;
+};
+
+// On the heightfield's grid.
+struct ReflectanceMaps {
+  Image<float> rho_d;     // R, G, B (1/sr)
+  Image<float> rho_s;     // R, G, B
+  Image<float> lobe;      // Cx, Cy, Cz (= 1, the gauge), k
+  Image<float> residual;  // the fit's RMS (1/sr); NaN where not fitted
+  Image<float> samples;   // valid (sample, colour) values fitted
+  Image<uint8_t> fitted;  // 255 fitted; 0 no texel or too few samples
+  // Per texel, the lamp positions of the fit that the canvas's own relief shadows (the frame's
+  // shadows not counted): behind the strokes, where shadow rejection matters.
+  Image<uint8_t> shadowed;
+};
+
+struct ReflectanceResult {
+  ReflectanceMaps maps;
+  ReflectanceReport report;
+};
+
+// `calibration` needs the camera, the arm and the radiometry; `surroundings` may be null (then
+// the frame casts no shadow). `progress(done, total)` per photo read.
+Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& views,
+                                         const Heightfield& heightfield,
+                                         const Heightfield* surroundings,
+                                         const RigCalibration& calibration,
+                                         const ReflectanceOptions& options,
+                                         const std::function<void(int, int)>& progress = {});
+
+// rho_d.exr, rho_s.exr (R, G, B), lobe.exr (Cx, Cy, Cz, k), fit.exr (residual, samples,
+// fitted) and reflectance.json (the report and the options) into `directory`.
+Status WriteReflectance(const std::filesystem::path& directory, const ReflectanceResult& result,
+                        const ReflectanceOptions& options);
+// rho_d.png (the albedo, sRGB), rho_s.png, k.png (log scale), residual.png, samples.png.
+Status WriteReflectanceFigures(const std::filesystem::path& directory,
+                               const ReflectanceResult& result);
+
+std::string_view ToString(SampleStatus status);
+
+}  // namespace toile::processing

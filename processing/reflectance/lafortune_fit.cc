@@ -1,0 +1,403 @@
+#include "toile/processing/reflectance/lafortune_fit.h"
+
+#include <ceres/ceres.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <vector>
+
+namespace toile::processing {
+namespace {
+
+constexpr double kLobeBound = 3;  // |Cx|, |Cy| stay below: beyond, a lobe no paint has
+
+// The linear part for one colour, from the weighted Gram sums of (1, L) against y.
+struct Gram {
+  double s0 = 0, s1 = 0, s2 = 0;  // sum w, sum w L, sum w L^2
+  double y0 = 0, y1 = 0, yy = 0;  // sum w y, sum w L y, sum w y^2
+};
+
+struct Linear {
+  double a = 0, b = 0;  // rho_d, rho_s
+  double cost = 0;      // sum w (y - a - b L)^2
+};
+
+double CostOf(const Gram& g, double a, double b) {
+  return std::max(
+      0.0, g.yy - 2 * a * g.y0 - 2 * b * g.y1 + a * a * g.s0 + 2 * a * b * g.s1 + b * b * g.s2);
+}
+
+// min sum w (y - a - b L)^2 with a, b >= 0: the unconstrained solution, else the better of the
+// two faces.
+Linear SolveLinear(const Gram& g) {
+  Linear best;
+  if (g.s0 <= 0) return best;
+  const double det = g.s0 * g.s2 - g.s1 * g.s1;
+  if (det > 1e-12 * g.s0 * std::max(g.s2, 1e-300)) {
+    const double a = (g.s2 * g.y0 - g.s1 * g.y1) / det, b = (g.s0 * g.y1 - g.s1 * g.y0) / det;
+    if (a >= 0 && b >= 0) return {a, b, CostOf(g, a, b)};
+  }
+  const double a_only = std::max(0.0, g.y0 / g.s0);
+  best = {a_only, 0, CostOf(g, a_only, 0)};
+  if (g.s2 > 0) {
+    const double b_only = std::max(0.0, g.y1 / g.s2);
+    const double c = CostOf(g, 0, b_only);
+    if (c < best.cost) best = {0, b_only, c};
+  }
+  return best;
+}
+
+// Per-texel scratch, reused by the thread.
+struct Work {
+  std::vector<double> lobe, d_cx, d_cy, d_s;
+  std::vector<float> weight[3];  // validity times the robust weight
+};
+
+struct Lobe {
+  double cx = -1, cy = -1, s = 0;  // k = exp(s)
+  double k() const { return std::exp(s); }
+};
+
+void EvaluateLobe(const TexelSamples& t, const Lobe& lobe, bool derivatives, Work& w) {
+  const double k = lobe.k();
+  for (int i = 0; i < t.count; ++i) {
+    const double dot = lobe.cx * t.px[i] + lobe.cy * t.py[i] + t.pz[i];
+    if (!(dot > 0)) {
+      w.lobe[i] = 0;
+      if (derivatives) w.d_cx[i] = w.d_cy[i] = w.d_s[i] = 0;
+      continue;
+    }
+    const double log_dot = std::log(dot), value = std::exp(k * log_dot);
+    w.lobe[i] = value;
+    if (derivatives) {
+      const double g = k * value / dot;
+      w.d_cx[i] = g * t.px[i];
+      w.d_cy[i] = g * t.py[i];
+      w.d_s[i] = k * value * log_dot;
+    }
+  }
+}
+
+Gram GramOf(const TexelSamples& t, int c, const Work& w) {
+  Gram g;
+  const float* weight = w.weight[c].data();
+  for (int i = 0; i < t.count; ++i) {
+    if (weight[i] == 0) continue;
+    const double wi = weight[i], l = w.lobe[i], y = t.value[c][i];
+    g.s0 += wi;
+    g.s1 += wi * l;
+    g.s2 += wi * l * l;
+    g.y0 += wi * y;
+    g.y1 += wi * l * y;
+    g.yy += wi * y * y;
+  }
+  return g;
+}
+
+struct Evaluation {
+  std::array<Linear, 3> linear;
+  double cost = 0;  // weighted squares plus the prior
+};
+
+Evaluation Evaluate(const TexelSamples& t, const Lobe& lobe, double prior_weight, Work& w) {
+  EvaluateLobe(t, lobe, false, w);
+  Evaluation e;
+  for (int c = 0; c < 3; ++c) {
+    e.linear[c] = SolveLinear(GramOf(t, c, w));
+    e.cost += e.linear[c].cost;
+  }
+  e.cost += prior_weight * ((lobe.cx + 1) * (lobe.cx + 1) + (lobe.cy + 1) * (lobe.cy + 1));
+  return e;
+}
+
+void Clamp(Lobe& lobe, const LafortuneFitOptions& o) {
+  lobe.cx = std::clamp(lobe.cx, -kLobeBound, kLobeBound);
+  lobe.cy = std::clamp(lobe.cy, -kLobeBound, kLobeBound);
+  lobe.s = std::clamp(lobe.s, std::log(o.min_k), std::log(o.max_k));
+}
+
+// Levenberg-Marquardt on the lobe, the linear part projected out. Returns the steps taken.
+int Minimise(const TexelSamples& t, Lobe& lobe, double prior_weight, const LafortuneFitOptions& o,
+             Work& w, Evaluation& current) {
+  double mu = 1e-3;
+  int steps = 0;
+  for (int iteration = 0; iteration < o.max_iterations; ++iteration) {
+    EvaluateLobe(t, lobe, true, w);
+    Eigen::Matrix3d jtj = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d jtr = Eigen::Vector3d::Zero();
+    for (int c = 0; c < 3; ++c) {
+      const Linear& lin = current.linear[c];
+      if (lin.b <= 0) continue;  // no lobe in this colour: its residuals do not move with it
+      const float* weight = w.weight[c].data();
+      double s0 = 0, s1 = 0, s2 = 0;
+      Eigen::Vector3d a1 = Eigen::Vector3d::Zero(), al = Eigen::Vector3d::Zero(),
+                      gr = Eigen::Vector3d::Zero();
+      Eigen::Matrix3d gg = Eigen::Matrix3d::Zero();
+      for (int i = 0; i < t.count; ++i) {
+        if (weight[i] == 0) continue;
+        const double wi = weight[i], l = w.lobe[i];
+        const Eigen::Vector3d d(w.d_cx[i], w.d_cy[i], w.d_s[i]);
+        const double r = t.value[c][i] - lin.a - lin.b * l;
+        s0 += wi;
+        s1 += wi * l;
+        s2 += wi * l * l;
+        a1 += wi * d;
+        al += wi * l * d;
+        gg.noalias() += wi * d * d.transpose();
+        gr += wi * r * d;
+      }
+      // g_j = b dL_j; J_j = -(I - P) g_j with P onto the active columns of (1, L).
+      const double b2 = lin.b * lin.b;
+      Eigen::Matrix3d projected = Eigen::Matrix3d::Zero();
+      if (lin.a > 0) {
+        const double det = s0 * s2 - s1 * s1;
+        if (det > 1e-12 * s0 * s2) {
+          Eigen::Matrix<double, 2, 3> at;
+          at.row(0) = a1.transpose();
+          at.row(1) = al.transpose();
+          Eigen::Matrix2d inv;
+          inv << s2, -s1, -s1, s0;
+          inv /= det;
+          projected = at.transpose() * inv * at;
+        }
+      } else if (s2 > 0) {
+        projected = al * al.transpose() / s2;
+      }
+      jtj += b2 * (gg - projected);
+      jtr -= lin.b * gr;
+    }
+    jtj(0, 0) += prior_weight;
+    jtj(1, 1) += prior_weight;
+    jtr(0) += prior_weight * (lobe.cx + 1);
+    jtr(1) += prior_weight * (lobe.cy + 1);
+    if (jtr.norm() < 1e-14 * (1 + current.cost)) break;
+    bool accepted = false;
+    for (int attempt = 0; attempt < 8 && !accepted; ++attempt) {
+      Eigen::Matrix3d damped = jtj;
+      for (int j = 0; j < 3; ++j) damped(j, j) += mu * std::max(jtj(j, j), 1e-12);
+      const Eigen::Vector3d delta = damped.ldlt().solve(-jtr);
+      Lobe trial{lobe.cx + delta(0), lobe.cy + delta(1), lobe.s + delta(2)};
+      Clamp(trial, o);
+      Evaluation next = Evaluate(t, trial, prior_weight, w);
+      if (next.cost < current.cost) {
+        const double gain = current.cost - next.cost;
+        lobe = trial;
+        current = next;
+        mu = std::max(mu / 3, 1e-9);
+        accepted = true;
+        ++steps;
+        if (gain < 1e-10 * current.cost) return steps;
+      } else {
+        mu *= 4;
+      }
+    }
+    if (!accepted) break;
+  }
+  return steps;
+}
+
+double Huber(double r, double scale) {
+  const double a = std::abs(r);
+  return a <= scale ? r * r : 2 * scale * a - scale * scale;
+}
+
+thread_local Work work;
+
+void Prepare(const TexelSamples& t, Work& w) {
+  w.lobe.resize(size_t(t.count));
+  w.d_cx.resize(size_t(t.count));
+  w.d_cy.resize(size_t(t.count));
+  w.d_s.resize(size_t(t.count));
+  for (int c = 0; c < 3; ++c) {
+    w.weight[c].resize(size_t(t.count));
+    for (int i = 0; i < t.count; ++i) w.weight[c][i] = std::isfinite(t.value[c][i]) ? 1.f : 0.f;
+  }
+}
+
+// The start: the best of a few mirror lobes (Cx = Cy = -1) of increasing sharpness, and the
+// prior's weight from its specular signal.
+Lobe Start(const TexelSamples& t, const LafortuneFitOptions& o, Work& w, double& prior_weight) {
+  Lobe best;
+  double best_cost = std::numeric_limits<double>::infinity();
+  for (double k : {2.0, 6.0, 16.0, 40.0, 100.0, 250.0}) {
+    Lobe lobe{-1, -1, std::log(std::clamp(k, o.min_k, o.max_k))};
+    const Evaluation e = Evaluate(t, lobe, 0, w);
+    if (e.cost < best_cost) {
+      best_cost = e.cost;
+      best = lobe;
+    }
+  }
+  const Evaluation e = Evaluate(t, best, 0, w);
+  double specular = 0;
+  for (int c = 0; c < 3; ++c)
+    for (int i = 0; i < t.count; ++i)
+      if (w.weight[c][i] > 0) specular += std::pow(e.linear[c].b * w.lobe[i], 2);
+  prior_weight = o.lobe_prior * o.lobe_prior * specular;
+  return best;
+}
+
+int ValidValues(const TexelSamples& t, const Work& w, int& fewest) {
+  int total = 0;
+  fewest = t.count;
+  for (int c = 0; c < 3; ++c) {
+    int n = 0;
+    for (int i = 0; i < t.count; ++i) n += w.weight[c][i] > 0;
+    total += n;
+    fewest = std::min(fewest, n);
+  }
+  return total;
+}
+
+LafortuneMaterial MaterialOf(const Lobe& lobe, const Evaluation& e) {
+  LafortuneMaterial m;
+  for (int c = 0; c < 3; ++c) {
+    m.rho_d[c] = e.linear[c].a;
+    m.rho_s[c] = e.linear[c].b;
+  }
+  m.lobe = {lobe.cx, lobe.cy, 1, lobe.k()};
+  return m;
+}
+
+}  // namespace
+
+Status LafortuneFitOptions::Validate() const {
+  return Check()
+      .InRange("max_iterations", max_iterations, 1, 1000)
+      .InRange("robust_rounds", robust_rounds, 1, 20)
+      .Positive("loss_scale", loss_scale)
+      .AtLeast("min_k", min_k, 1.0)
+      .That(max_k > min_k && max_k <= 10000, "max_k", "must be above min_k and at most 10000")
+      .NonNegative("lobe_prior", lobe_prior)
+      .AtLeast("min_samples", min_samples, 4)
+      .Done();
+}
+
+void ScoreLafortune(const TexelSamples& t, const LafortuneFitOptions& o, LafortuneFit& fit) {
+  const auto& m = fit.material;
+  double huber = 0, squares = 0;
+  int n = 0;
+  for (int i = 0; i < t.count; ++i) {
+    // The lobe of the products (vx lx, vy ly, vz lz): v = (1, 1, 1), l = the products.
+    const double ones[3] = {1, 1, 1}, products[3] = {t.px[i], t.py[i], t.pz[i]};
+    const double lobe =
+        LafortuneLobeTerm(m.lobe.cx, m.lobe.cy, m.lobe.cz, m.lobe.k, ones, products);
+    for (int c = 0; c < 3; ++c) {
+      if (!std::isfinite(t.value[c][i])) continue;
+      const double r = t.value[c][i] - m.rho_d[c] - m.rho_s[c] * lobe;
+      huber += Huber(r, o.loss_scale);
+      squares += r * r;
+      ++n;
+    }
+  }
+  fit.cost = huber + fit.prior_weight * (std::pow(m.lobe.cx + 1, 2) + std::pow(m.lobe.cy + 1, 2));
+  fit.rms = n ? std::sqrt(squares / n) : 0;
+  fit.samples = n;
+}
+
+LafortuneFit FitLafortune(const TexelSamples& t, const LafortuneFitOptions& o) {
+  LafortuneFit fit;
+  Work& w = work;
+  Prepare(t, w);
+  int fewest = 0;
+  ValidValues(t, w, fewest);
+  if (fewest < o.min_samples) return fit;
+  Lobe lobe = Start(t, o, w, fit.prior_weight);
+  Evaluation e = Evaluate(t, lobe, fit.prior_weight, w);
+  for (int round = 0; round < o.robust_rounds; ++round) {
+    if (round > 0) {
+      // Huber's weights from the residuals of the last round.
+      EvaluateLobe(t, lobe, false, w);
+      bool changed = false;
+      for (int c = 0; c < 3; ++c)
+        for (int i = 0; i < t.count; ++i) {
+          if (!std::isfinite(t.value[c][i])) continue;
+          const double r = std::abs(t.value[c][i] - e.linear[c].a - e.linear[c].b * w.lobe[i]);
+          const float weight = r <= o.loss_scale ? 1.f : float(o.loss_scale / r);
+          changed |= std::abs(weight - w.weight[c][i]) > 1e-3f;
+          w.weight[c][i] = weight;
+        }
+      if (!changed) break;
+      e = Evaluate(t, lobe, fit.prior_weight, w);
+    }
+    fit.iterations += Minimise(t, lobe, fit.prior_weight, o, w, e);
+  }
+  fit.material = MaterialOf(lobe, e);
+  fit.fitted = true;
+  ScoreLafortune(t, o, fit);
+  return fit;
+}
+
+namespace {
+
+struct SampleResidual {
+  double px, py, pz, y;
+  template <typename T>
+  bool operator()(const T* rho_d, const T* rho_s, const T* lobe, T* residual) const {
+    const T v[3] = {T(1), T(1), T(1)}, l[3] = {T(px), T(py), T(pz)};
+    residual[0] =
+        T(y) - rho_d[0] - rho_s[0] * LafortuneLobeTerm(lobe[0], lobe[1], T(1), lobe[2], v, l);
+    return true;
+  }
+};
+
+struct PriorResidual {
+  double weight;
+  template <typename T>
+  bool operator()(const T* lobe, T* residual) const {
+    residual[0] = T(weight) * (lobe[0] + T(1));
+    residual[1] = T(weight) * (lobe[1] + T(1));
+    return true;
+  }
+};
+
+}  // namespace
+
+LafortuneFit FitLafortuneCeres(const TexelSamples& t, const LafortuneFitOptions& o) {
+  LafortuneFit fit;
+  Work& w = work;
+  Prepare(t, w);
+  int fewest = 0;
+  ValidValues(t, w, fewest);
+  if (fewest < o.min_samples) return fit;
+  const Lobe start = Start(t, o, w, fit.prior_weight);
+  const Evaluation e = Evaluate(t, start, fit.prior_weight, w);
+  double rho_d[3], rho_s[3], lobe[3] = {start.cx, start.cy, start.k()};
+  ceres::Problem problem;
+  for (int c = 0; c < 3; ++c) {
+    rho_d[c] = e.linear[c].a;
+    rho_s[c] = e.linear[c].b;
+    for (int i = 0; i < t.count; ++i) {
+      if (!std::isfinite(t.value[c][i])) continue;
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<SampleResidual, 1, 1, 1, 3>(
+                                   new SampleResidual{t.px[i], t.py[i], t.pz[i], t.value[c][i]}),
+                               new ceres::HuberLoss(o.loss_scale), &rho_d[c], &rho_s[c], lobe);
+    }
+    problem.SetParameterLowerBound(&rho_d[c], 0, 0);
+    problem.SetParameterLowerBound(&rho_s[c], 0, 0);
+  }
+  problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PriorResidual, 2, 3>(
+                               new PriorResidual{std::sqrt(fit.prior_weight)}),
+                           nullptr, lobe);
+  for (int j = 0; j < 2; ++j) {
+    problem.SetParameterLowerBound(lobe, j, -kLobeBound);
+    problem.SetParameterUpperBound(lobe, j, kLobeBound);
+  }
+  problem.SetParameterLowerBound(lobe, 2, o.min_k);
+  problem.SetParameterUpperBound(lobe, 2, o.max_k);
+  ceres::Solver::Options options;
+  ceres::Solver::Summary summary;
+  ceres::Solve(options, &problem, &summary);
+  for (int c = 0; c < 3; ++c) {
+    fit.material.rho_d[c] = rho_d[c];
+    fit.material.rho_s[c] = rho_s[c];
+  }
+  fit.material.lobe = {lobe[0], lobe[1], 1, lobe[2]};
+  fit.iterations = int(summary.iterations.size());
+  fit.fitted = true;
+  ScoreLafortune(t, o, fit);
+  return fit;
+}
+
+}  // namespace toile::processing

@@ -1,0 +1,532 @@
+#include "toile/processing/reflectance/reflectance.h"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <nlohmann/json.hpp>
+
+#include "toile/core/image_io.h"
+#include "toile/core/log.h"
+#include "toile/core/validate.h"
+#include "toile/processing/reflectance/visibility.h"
+
+namespace toile::processing {
+namespace {
+
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+// Why a sample is not fitted, as bits (a sample may have several reasons).
+enum Bit : uint8_t {
+  kOutsideBit = 1,
+  kGrazingBit = 2,
+  kOccludedBit = 4,
+  kShadowedBit = 8,
+  kSaturatedBit = 16,     // some colour saturated in every exposure (that colour is NaN)
+  kDarkBit = 32,          // every colour too dark
+  kReliefShadowBit = 64,  // shadowed by the canvas's own relief (with kShadowedBit)
+};
+
+SampleStatus PrimaryStatus(uint8_t bits) {
+  if (bits & kOutsideBit) return SampleStatus::kOutside;
+  if (bits & kGrazingBit) return SampleStatus::kGrazing;
+  if (bits & kOccludedBit) return SampleStatus::kOccluded;
+  if (bits & kShadowedBit) return SampleStatus::kShadowed;
+  if (bits & kSaturatedBit) return SampleStatus::kSaturated;
+  if (bits & kDarkBit) return SampleStatus::kDark;
+  return SampleStatus::kOk;
+}
+
+struct Exposure {
+  const EventDoc* event = nullptr;
+  double exposure_us = 0;
+  int index = 0;  // exposure_index: the ambient frame of the same exposure
+};
+
+struct Light {
+  int view = 0;
+  int light_index = 0;              // in its scan
+  std::vector<Exposure> exposures;  // longest first
+  Eigen::Vector3f lamp;             // canvas frame (mm)
+  double setting = 1;
+  bool held_out = false;
+};
+
+struct View {
+  const Recording* recording = nullptr;
+  Rigid3<frame::View, frame::Canvas> view_from_canvas;
+  Eigen::Vector3f centre;                  // canvas frame
+  std::map<int, const EventDoc*> ambient;  // by exposure index
+  double longest_exposure_us = 0;
+};
+
+struct Texel {
+  int i = 0, j = 0;
+  Eigen::Vector3f point;    // canvas frame
+  Eigen::Matrix3f tangent;  // rows t, b, n: canvas -> tangent
+};
+
+// Raw value of colour plane (ox, oy) of a mosaic (every other pixel from (ox, oy)) at pixel
+// position (x, y), bilinear on that plane; `peak` gets the brightest of the taps.
+float LatticeSample(const Image<float>& f, int ox, int oy, double x, double y, float& peak) {
+  const int lw = (f.width() - ox + 1) / 2, lh = (f.height() - oy + 1) / 2;
+  const double u = std::clamp((x - ox) / 2, 0.0, lw - 1.0),
+               v = std::clamp((y - oy) / 2, 0.0, lh - 1.0);
+  const int u0 = std::max(0, std::min(int(u), lw - 2)), v0 = std::max(0, std::min(int(v), lh - 2));
+  const int u1 = std::min(u0 + 1, lw - 1), v1 = std::min(v0 + 1, lh - 1);
+  const float fu = float(u - u0), fv = float(v - v0);
+  const float a = f(ox + 2 * u0, oy + 2 * v0, 0), b = f(ox + 2 * u1, oy + 2 * v0, 0),
+              c = f(ox + 2 * u0, oy + 2 * v1, 0), d = f(ox + 2 * u1, oy + 2 * v1, 0);
+  peak = std::max({peak, a, b, c, d});
+  return (1 - fv) * ((1 - fu) * a + fu * b) + fv * ((1 - fu) * c + fu * d);
+}
+
+// Raw value of colour c at pixel position (x, y); `peak` the brightest raw tap.
+float ColourSample(const Image<float>& f, ColourLayout layout, int c, double x, double y,
+                   float& peak) {
+  if (layout == ColourLayout::kMosaic) {
+    if (c == 0) return LatticeSample(f, 0, 0, x, y, peak);
+    if (c == 2) return LatticeSample(f, 1, 1, x, y, peak);
+    return 0.5f * (LatticeSample(f, 1, 0, x, y, peak) + LatticeSample(f, 0, 1, x, y, peak));
+  }
+  const int channel = layout == ColourLayout::kRgb ? c : 0;
+  const int x0 = std::clamp(int(std::floor(x)), 0, f.width() - 2),
+            y0 = std::clamp(int(std::floor(y)), 0, f.height() - 2);
+  const float fx = float(std::clamp(x - x0, 0.0, 1.0)), fy = float(std::clamp(y - y0, 0.0, 1.0));
+  const float a = f(x0, y0, channel), b = f(x0 + 1, y0, channel), cc = f(x0, y0 + 1, channel),
+              d = f(x0 + 1, y0 + 1, channel);
+  peak = std::max({peak, a, b, cc, d});
+  return (1 - fy) * ((1 - fx) * a + fx * b) + fy * ((1 - fx) * cc + fx * d);
+}
+
+struct Frame {
+  Image<float> pixels;
+  ColourLayout layout = ColourLayout::kGrey;
+  double full_scale_dn = 0;
+};
+
+// Irradiance of the lamp at a point, per unit of LampScale: cos(theta) / d^2 (d in metres)
+// times the falloff off the lamp's axis (towards the arm's pivot).
+struct Irradiance {
+  Eigen::Vector3f l;  // unit, towards the lamp (canvas frame)
+  float geometric = 0;
+};
+
+Irradiance IrradianceAt(const Eigen::Vector3f& p, const Eigen::Vector3f& normal, const Light& light,
+                        const Eigen::Vector3f& pivot, double emission_exponent) {
+  Irradiance out;
+  const Eigen::Vector3f to_lamp = light.lamp - p;
+  const float d = to_lamp.norm();
+  out.l = to_lamp / d;
+  const float cos_theta = out.l.dot(normal);
+  float falloff = 1;
+  if (emission_exponent != 0) {
+    const Eigen::Vector3f axis = (pivot - light.lamp).normalized();
+    falloff = std::pow(std::max(1e-3f, -out.l.dot(axis)), float(emission_exponent));
+  }
+  const float d_m = d * 1e-3f;
+  out.geometric = cos_theta / (d_m * d_m) * falloff;
+  return out;
+}
+
+}  // namespace
+
+std::string_view ToString(SampleStatus status) {
+  switch (status) {
+    case SampleStatus::kOk:
+      return "ok";
+    case SampleStatus::kShadowed:
+      return "shadowed";
+    case SampleStatus::kOccluded:
+      return "occluded";
+    case SampleStatus::kOutside:
+      return "outside";
+    case SampleStatus::kGrazing:
+      return "grazing";
+    case SampleStatus::kSaturated:
+      return "saturated";
+    case SampleStatus::kDark:
+      return "dark";
+    case SampleStatus::kCount:
+      break;
+  }
+  return "?";
+}
+
+Status ReflectanceOptions::Validate() const {
+  return Check()
+      .InRange("holdout", holdout, 0, 1000)
+      .InOpenRange("max_signal_fraction", max_signal_fraction, 0.0, 1.0)
+      .NonNegative("min_signal_dn", min_signal_dn)
+      .InRange("min_cos", min_cos, 0.0, 0.99)
+      .NonNegative("image_margin_px", image_margin_px)
+      .InRange("max_sample_memory_mb", max_sample_memory_mb, 16, 1 << 20)
+      .InRange("shadowed_texel_lights", shadowed_texel_lights, 1, 255)
+      .Nested("fit", fit.Validate())
+      .Done();
+}
+
+Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& scans,
+                                         const Heightfield& hf, const Heightfield* surroundings,
+                                         const RigCalibration& calibration,
+                                         const ReflectanceOptions& options,
+                                         const std::function<void(int, int)>& progress) {
+  TOILE_RETURN_IF_ERROR(options.Validate());
+  auto log = Logger("reflectance");
+  if (!calibration.arm || !calibration.radiometry) {
+    return MakeError(
+        ErrorCode::kInvalidArgument, "the calibration has no {}: run `toile calibrate {}` first",
+        !calibration.arm ? "arm (the lamp's positions)" : "radiometry (the lamp's output)",
+        !calibration.arm ? "arm" : "radiometry");
+  }
+  if (scans.empty()) return MakeError(ErrorCode::kInvalidArgument, "no reflectance scan given");
+  if (hf.ValidCount() == 0)
+    return MakeError(ErrorCode::kInvalidArgument, "the heightfield has no valid texel");
+  const RadiometricCalibration& radiometry = *calibration.radiometry;
+  const ArmCalibration& arm = *calibration.arm;
+  const PinholeIntrinsics& camera = calibration.camera;
+  const auto camera_from_canvas = hf.canvas_from_camera.Inverse();
+  const Eigen::Vector3f pivot =
+      (hf.canvas_from_camera * arm.camera_from_arm.origin()).xyz.cast<float>();
+
+  // The scans' lights.
+  std::vector<View> views;
+  std::vector<Light> lights;
+  for (size_t s = 0; s < scans.size(); ++s) {
+    const Recording& rec = *scans[s].recording;
+    const std::string where = rec.directory.string();
+    View view;
+    view.recording = &rec;
+    view.view_from_canvas = scans[s].view_from_camera * camera_from_canvas;
+    view.centre =
+        (hf.canvas_from_camera * scans[s].view_from_camera.Inverse().origin()).xyz.cast<float>();
+    std::map<int, Light> by_index;
+    for (const EventDoc& e : rec.events) {
+      if (e.stream != "reflectance" || e.frame.empty()) continue;
+      const std::string kind = e.data.value("kind", "lamp");
+      const int exposure_index = e.data.value("exposure_index", 0);
+      const double exposure = e.data.value("exposure_us", 0.0);
+      if (kind == "ambient") {
+        view.ambient[exposure_index] = &e;
+        continue;
+      }
+      if (!e.data.contains("light_index") || !e.data.contains("arm") || !(exposure > 0)) {
+        return MakeError(ErrorCode::kCorrupt,
+                         "{}: reflectance event {} lacks its light_index, arm position or "
+                         "exposure: is this a reflectance scan?",
+                         where, e.seq_num);
+      }
+      Light& light = by_index[e.data["light_index"].get<int>()];
+      light.view = int(s);
+      light.light_index = e.data["light_index"].get<int>();
+      light.setting = e.data.value("lamp_intensity", radiometry.lamp_intensity);
+      const double az = e.data["arm"].value("azimuth_deg", 0.0),
+                   el = e.data["arm"].value("elevation_deg", 0.0);
+      light.lamp = (hf.canvas_from_camera * arm.LampPosition(az, el)).xyz.cast<float>();
+      light.exposures.push_back({&e, exposure, exposure_index});
+      view.longest_exposure_us = std::max(view.longest_exposure_us, exposure);
+    }
+    if (by_index.empty()) {
+      return MakeError(ErrorCode::kNotFound,
+                       "{}: no reflectance stream with lamp frames: scan the reflectance "
+                       "(`toile sim scan` or the rig's reflectance plan)",
+                       where);
+    }
+    if (view.ambient.empty()) {
+      log->warn("{}: no ambient frame: the room's stray light stays in the reflectance", where);
+    }
+    for (auto& [index, light] : by_index) {
+      std::sort(light.exposures.begin(), light.exposures.end(),
+                [](const Exposure& a, const Exposure& b) { return a.exposure_us > b.exposure_us; });
+      lights.push_back(std::move(light));
+    }
+    views.push_back(std::move(view));
+  }
+  ReflectanceResult result;
+  ReflectanceReport& report = result.report;
+  report.views = int(views.size());
+  report.lights = int(lights.size());
+  for (size_t k = 0; k < lights.size(); ++k) {
+    lights[k].held_out = options.holdout > 0 && int(k) % options.holdout == options.holdout - 1;
+    report.held_out_lights += lights[k].held_out;
+  }
+  for (const View& v : views) report.ambient_frames += v.ambient.size();
+
+  // The texels.
+  std::vector<Texel> texels;
+  for (int j = 0; j < hf.height_texels(); ++j)
+    for (int i = 0; i < hf.width(); ++i) {
+      if (!hf.valid(i, j)) continue;
+      Texel t;
+      t.i = i;
+      t.j = j;
+      const Eigen::Vector2d uv = hf.TexelToCanvas(i, j);
+      t.point = Eigen::Vector3f(float(uv.x()), float(uv.y()), hf.height(i, j));
+      const Eigen::Vector3f n =
+          Eigen::Vector3f(hf.normal(i, j, 0), hf.normal(i, j, 1), hf.normal(i, j, 2)).normalized();
+      const Eigen::Vector3f tu = (Eigen::Vector3f::UnitX() - n * n.x()).normalized();
+      t.tangent.row(0) = tu;
+      t.tangent.row(1) = n.cross(tu);
+      t.tangent.row(2) = n;
+      texels.push_back(t);
+    }
+  report.texels = texels.size();
+  TOILE_ASSIGN_OR_RETURN(Occluders occluders, Occluders::Build(hf, surroundings));
+  log->info("{} texels, {} lights from {} viewpoint(s), {} held out; relief of {} triangles{}",
+            texels.size(), lights.size(), views.size(), report.held_out_lights,
+            occluders.triangles(), occluders.has_surroundings() ? " with its surroundings" : "");
+
+  const int w = hf.width(), h = hf.height_texels();
+  ReflectanceMaps& maps = result.maps;
+  maps.rho_d = Image<float>(w, h, 3, kNaN);
+  maps.rho_s = Image<float>(w, h, 3, kNaN);
+  maps.lobe = Image<float>(w, h, 4, kNaN);
+  maps.residual = Image<float>(w, h, 1, kNaN);
+  maps.samples = Image<float>(w, h, 1, 0.f);
+  maps.fitted = Image<uint8_t>(w, h, 1, uint8_t(0));
+  maps.shadowed = Image<uint8_t>(w, h, 1, uint8_t(0));
+
+  const size_t L = lights.size(), V = views.size();
+  const size_t bytes_per_texel = L * (3 * sizeof(float) + 1) + V * (2 * sizeof(float) + 1);
+  const size_t band = std::max<size_t>(
+      1, size_t(options.max_sample_memory_mb) * (size_t(1) << 20) / bytes_per_texel);
+  const double range = radiometry.full_scale_dn - radiometry.dark_level_dn;
+  const float saturation = float(radiometry.full_scale_dn * options.max_signal_fraction);
+  const float min_cos = float(options.min_cos);
+  size_t frames_total = 0;
+  for (const Light& l : lights) frames_total += l.exposures.size();
+  for (const View& v : views) frames_total += v.ambient.size();
+  const size_t bands = (texels.size() + band - 1) / band;
+  frames_total *= bands;
+  int frames_done = 0;
+  double squared_error_all = 0, squared_error_shadowed = 0;
+  std::vector<float> residuals;
+
+  auto load = [&](const Recording& rec, const EventDoc& e) -> Result<Frame> {
+    TOILE_ASSIGN_OR_RETURN(AnyImage image, rec.LoadFrame(e));
+    if (WidthOf(image) != camera.width || HeightOf(image) != camera.height) {
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "{}: frame '{}' is {}x{}, the calibrated camera {}x{}: wrong calibration?",
+                       rec.directory.string(), e.frame, WidthOf(image), HeightOf(image),
+                       camera.width, camera.height);
+    }
+    Frame f;
+    f.layout = ColourLayoutOf(image, e.data.value("pixel_format", ""));
+    f.pixels = FloatOf(image);
+    if (progress) progress(++frames_done, int(frames_total));
+    return f;
+  };
+
+  for (size_t b0 = 0; b0 < texels.size(); b0 += band) {
+    const size_t n = std::min(band, texels.size() - b0);
+    ++report.bands;
+    const auto t0 = std::chrono::steady_clock::now();
+    // Per texel and view: where it falls in the image, and whether the camera sees it.
+    std::vector<float> pixel(n * V * 2);
+    std::vector<uint8_t> view_bits(n * V, 0);
+    for (size_t v = 0; v < V; ++v) {
+      tbb::parallel_for(size_t(0), n, [&](size_t t) {
+        const Texel& tx = texels[b0 + t];
+        uint8_t& bits = view_bits[t * V + v];
+        const Eigen::Vector3f to_view = views[v].centre - tx.point;
+        if (to_view.normalized().dot(tx.tangent.row(2)) < min_cos) bits |= kGrazingBit;
+        const auto p = camera.Project(
+            (views[v].view_from_canvas * Point3<frame::Canvas>(tx.point.cast<double>())).xyz);
+        const double m = options.image_margin_px;
+        if (!p || p->x() < m || p->y() < m || p->x() > camera.width - 1 - m ||
+            p->y() > camera.height - 1 - m) {
+          bits |= kOutsideBit;
+          return;
+        }
+        pixel[2 * (t * V + v)] = float(p->x());
+        pixel[2 * (t * V + v) + 1] = float(p->y());
+        if (!(bits & kGrazingBit) && occluders.Occluded(tx.point, views[v].centre))
+          bits |= kOccludedBit;
+      });
+    }
+    std::vector<float> values(n * L * 3, kNaN);
+    std::vector<uint8_t> bits(n * L, 0);
+    for (size_t v = 0; v < V; ++v) {
+      std::map<int, Frame> ambient;
+      for (const auto& [index, e] : views[v].ambient) {
+        TOILE_ASSIGN_OR_RETURN(Frame f, load(*views[v].recording, *e));
+        ambient.emplace(index, std::move(f));
+      }
+      for (size_t k = 0; k < L; ++k) {
+        const Light& light = lights[k];
+        if (light.view != int(v)) continue;
+        std::vector<Frame> frames;
+        for (const Exposure& x : light.exposures) {
+          TOILE_ASSIGN_OR_RETURN(Frame f, load(*views[v].recording, *x.event));
+          frames.push_back(std::move(f));
+        }
+        std::array<double, 3> scale;
+        for (int c = 0; c < 3; ++c) scale[c] = radiometry.LampScale(c, light.setting);
+        tbb::parallel_for(size_t(0), n, [&](size_t t) {
+          const Texel& tx = texels[b0 + t];
+          uint8_t out = view_bits[t * V + v];
+          if (out & kOutsideBit) {
+            bits[t * L + k] = out;
+            return;
+          }
+          const Irradiance irr =
+              IrradianceAt(tx.point, tx.tangent.row(2), light, pivot, radiometry.emission_exponent);
+          if (irr.l.dot(tx.tangent.row(2)) < min_cos) out |= kGrazingBit;
+          if (!(out & kGrazingBit) && occluders.Occluded(tx.point, light.lamp)) {
+            out |= kShadowedBit;
+            if (occluders.Occluded(tx.point, light.lamp, true)) out |= kReliefShadowBit;
+          }
+          if (out & kGrazingBit) {
+            bits[t * L + k] = out;
+            return;
+          }
+          const double x = pixel[2 * (t * V + v)], y = pixel[2 * (t * V + v) + 1];
+          int dark = 0;
+          for (int c = 0; c < 3; ++c) {
+            float value = kNaN;
+            bool saturated = true;
+            for (size_t e = 0; e < frames.size(); ++e) {
+              float peak = 0;
+              const float raw = ColourSample(frames[e].pixels, frames[e].layout, c, x, y, peak);
+              if (peak >= saturation) continue;
+              saturated = false;
+              double linear = radiometry.Linear(raw);
+              if (auto a = ambient.find(light.exposures[e].index); a != ambient.end()) {
+                float unused = 0;
+                linear -= radiometry.Linear(
+                    ColourSample(a->second.pixels, a->second.layout, c, x, y, unused));
+              }
+              if (linear < options.min_signal_dn) {
+                ++dark;
+              } else {
+                value = float(linear / light.exposures[e].exposure_us / (scale[c] * irr.geometric));
+              }
+              break;
+            }
+            if (saturated) out |= kSaturatedBit;
+            values[(t * L + k) * 3 + c] = value;
+          }
+          if (dark == 3) out |= kDarkBit;
+          bits[t * L + k] = out;
+        });
+      }
+    }
+    const auto t1 = std::chrono::steady_clock::now();
+    for (size_t t = 0; t < n * L; ++t) ++report.samples[size_t(PrimaryStatus(bits[t]))];
+
+    // The fit, and the held-out lights against it.
+    const uint8_t reject =
+        kOutsideBit | kGrazingBit | (options.shadow_rejection ? kOccludedBit | kShadowedBit : 0);
+    struct Score {
+      double all = 0, shadowed = 0;
+      size_t n_all = 0, n_shadowed = 0;
+    };
+    std::vector<float> band_residuals(n, kNaN);
+    std::vector<Score> scores(n);
+    tbb::parallel_for(
+        tbb::blocked_range<size_t>(0, n, 64), [&](const tbb::blocked_range<size_t>& r) {
+          std::vector<float> px, py, pz, value[3];
+          for (size_t t = r.begin(); t < r.end(); ++t) {
+            const Texel& tx = texels[b0 + t];
+            px.clear();
+            py.clear();
+            pz.clear();
+            for (auto& v : value) v.clear();
+            int shadowed = 0;
+            for (size_t k = 0; k < L; ++k) {
+              const uint8_t s = bits[t * L + k];
+              if (lights[k].held_out) continue;
+              shadowed += (s & kReliefShadowBit) && !(s & (kOutsideBit | kGrazingBit));
+              if (s & reject) continue;
+              const Eigen::Vector3f vd =
+                  tx.tangent * (views[size_t(lights[k].view)].centre - tx.point).normalized();
+              const Eigen::Vector3f ld = tx.tangent * (lights[k].lamp - tx.point).normalized();
+              px.push_back(vd.x() * ld.x());
+              py.push_back(vd.y() * ld.y());
+              pz.push_back(vd.z() * ld.z());
+              for (int c = 0; c < 3; ++c) value[c].push_back(values[(t * L + k) * 3 + c]);
+            }
+            TexelSamples samples{int(px.size()), px, py, pz, {value[0], value[1], value[2]}};
+            const LafortuneFit fit = FitLafortune(samples, options.fit);
+            maps.shadowed(tx.i, tx.j) = uint8_t(std::min(shadowed, 255));
+            if (!fit.fitted) continue;
+            const LafortuneMaterial& m = fit.material;
+            for (int c = 0; c < 3; ++c) {
+              maps.rho_d(tx.i, tx.j, c) = float(m.rho_d[c]);
+              maps.rho_s(tx.i, tx.j, c) = float(m.rho_s[c]);
+            }
+            maps.lobe(tx.i, tx.j, 0) = float(m.lobe.cx);
+            maps.lobe(tx.i, tx.j, 1) = float(m.lobe.cy);
+            maps.lobe(tx.i, tx.j, 2) = float(m.lobe.cz);
+            maps.lobe(tx.i, tx.j, 3) = float(m.lobe.k);
+            maps.residual(tx.i, tx.j) = float(fit.rms);
+            maps.samples(tx.i, tx.j) = float(fit.samples);
+            maps.fitted(tx.i, tx.j) = 255;
+            band_residuals[t] = float(fit.rms);
+            // Held-out lights, as images of the longest exposure.
+            for (size_t k = 0; k < L; ++k) {
+              const uint8_t s = bits[t * L + k];
+              if (!lights[k].held_out ||
+                  (s & (kOutsideBit | kGrazingBit | kOccludedBit | kShadowedBit)))
+                continue;
+              const View& view = views[size_t(lights[k].view)];
+              const Irradiance irr = IrradianceAt(tx.point, tx.tangent.row(2), lights[k], pivot,
+                                                  radiometry.emission_exponent);
+              const Eigen::Vector3f vd = tx.tangent * (view.centre - tx.point).normalized();
+              const Eigen::Vector3f ld = tx.tangent * irr.l;
+              const double vv[3] = {vd.x(), vd.y(), vd.z()}, ll[3] = {ld.x(), ld.y(), ld.z()};
+              const auto f = LafortuneBrdfRgb(m, vv, ll);
+              for (int c = 0; c < 3; ++c) {
+                const float measured = values[(t * L + k) * 3 + c];
+                if (!std::isfinite(measured)) continue;
+                const double to_image = radiometry.LampScale(c, lights[k].setting) * irr.geometric *
+                                        view.longest_exposure_us / range;
+                const double a = std::clamp(measured * to_image, 0.0, 1.0),
+                             p = std::clamp(f[c] * to_image, 0.0, 1.0);
+                scores[t].all += (a - p) * (a - p);
+                ++scores[t].n_all;
+                if (shadowed >= options.shadowed_texel_lights) {
+                  scores[t].shadowed += (a - p) * (a - p);
+                  ++scores[t].n_shadowed;
+                }
+              }
+            }
+          }
+        });
+    for (size_t t = 0; t < n; ++t) {
+      if (std::isfinite(band_residuals[t])) {
+        ++report.fitted;
+        residuals.push_back(band_residuals[t]);
+      } else {
+        ++report.too_few;
+      }
+      squared_error_all += scores[t].all;
+      squared_error_shadowed += scores[t].shadowed;
+      report.holdout_samples += scores[t].n_all;
+      report.holdout_shadowed_texel_samples += scores[t].n_shadowed;
+    }
+    const auto t2 = std::chrono::steady_clock::now();
+    report.sample_seconds += std::chrono::duration<double>(t1 - t0).count();
+    report.fit_seconds += std::chrono::duration<double>(t2 - t1).count();
+  }
+  auto psnr = [](double sse, size_t count) {
+    return count && sse > 0 ? 10 * std::log10(double(count) / sse) : 0.0;
+  };
+  report.holdout_psnr_db = psnr(squared_error_all, report.holdout_samples);
+  report.holdout_psnr_shadowed_texels_db =
+      psnr(squared_error_shadowed, report.holdout_shadowed_texel_samples);
+  if (!residuals.empty()) {
+    std::nth_element(residuals.begin(), residuals.begin() + residuals.size() / 2, residuals.end());
+    report.rms_median = residuals[residuals.size() / 2];
+  }
+  log->info(
+      "fitted {} of {} texels ({} with too few samples) in {:.2f} s + {:.2f} s; held-out "
+      "PSNR {:.2f} dB",
+      report.fitted, report.texels, report.too_few, report.sample_seconds, report.fit_seconds,
+      report.holdout_psnr_db);
+  return result;
+}
+
+}  // namespace toile::processing

@@ -1,0 +1,122 @@
+#include <algorithm>
+#include <cmath>
+#include <nlohmann/json.hpp>
+
+#include "../colour_map.h"
+#include "toile/core/config.h"
+#include "toile/core/files.h"
+#include "toile/core/image_io.h"
+#include "toile/processing/reflectance/reflectance.h"
+
+namespace toile::processing {
+namespace {
+
+Status MakeDirectory(const std::filesystem::path& directory) {
+  std::error_code ec;
+  std::filesystem::create_directories(directory, ec);
+  if (ec) {
+    return MakeError(ErrorCode::kIo, "cannot create '{}': {}", directory.string(), ec.message());
+  }
+  return Ok();
+}
+
+// sRGB picture of RGB values times `scale`.
+Image<uint8_t> SrgbPicture(const Image<float>& rgb, double scale) {
+  Image<uint8_t> out(rgb.width(), rgb.height(), 3, uint8_t(0));
+  for (int y = 0; y < rgb.height(); ++y)
+    for (int x = 0; x < rgb.width(); ++x)
+      for (int c = 0; c < 3; ++c) {
+        const float v = rgb(x, y, c);
+        if (!std::isfinite(v)) continue;
+        const double linear = std::clamp(double(v) * scale, 0.0, 1.0);
+        const double encoded =
+            linear <= 0.0031308 ? 12.92 * linear : 1.055 * std::pow(linear, 1 / 2.4) - 0.055;
+        // OpenCV writes BGR.
+        out(x, y, 2 - c) = uint8_t(std::lround(255 * encoded));
+      }
+  return UpsideUp(out);
+}
+
+// Turbo picture of one channel mapped by `level` to [0, 1].
+template <typename Level>
+Image<uint8_t> TurboPicture(const Image<float>& values, int channel, const Image<uint8_t>& valid,
+                            Level level) {
+  Image<float> l(values.width(), values.height(), 1, 0.f);
+  for (int y = 0; y < values.height(); ++y)
+    for (int x = 0; x < values.width(); ++x) {
+      const float v = values(x, y, channel);
+      l(x, y) = std::isfinite(v) ? float(level(v)) : 0.f;
+    }
+  return UpsideUp(TurboColours(l, valid));
+}
+
+}  // namespace
+
+Status WriteReflectance(const std::filesystem::path& directory, const ReflectanceResult& result,
+                        const ReflectanceOptions& options) {
+  TOILE_RETURN_IF_ERROR(MakeDirectory(directory));
+  const ReflectanceMaps& m = result.maps;
+  ExrWriteOptions exr;
+  exr.attributes["toile:kind"] = "reflectance";
+  exr.attributes["toile:units"] = "1/sr";
+  TOILE_RETURN_IF_ERROR(WriteExr(directory / "rho_d.exr", m.rho_d.view(), {"R", "G", "B"}, exr));
+  TOILE_RETURN_IF_ERROR(WriteExr(directory / "rho_s.exr", m.rho_s.view(), {"R", "G", "B"}, exr));
+  TOILE_RETURN_IF_ERROR(
+      WriteExr(directory / "lobe.exr", m.lobe.view(), {"Cx", "Cy", "Cz", "k"}, exr));
+  Image<float> fitted(m.fitted.width(), m.fitted.height(), 1);
+  for (size_t i = 0; i < fitted.size(); ++i) fitted.values()[i] = m.fitted.values()[i] ? 1.f : 0.f;
+  TOILE_RETURN_IF_ERROR(WriteExrPlanes(directory / "fit.exr",
+                                       {{"residual", m.residual.view(), 0},
+                                        {"samples", m.samples.view(), 0},
+                                        {"fitted", fitted.view(), 0}},
+                                       exr));
+  const ReflectanceReport& r = result.report;
+  nlohmann::json samples = nlohmann::json::object();
+  for (size_t s = 0; s < size_t(SampleStatus::kCount); ++s)
+    samples[std::string(ToString(SampleStatus(s)))] = r.samples[s];
+  nlohmann::json doc = {
+      {"kind", "toile-reflectance"},
+      {"version", 1},
+      {"model", "f = rho_d + rho_s (Cx vx lx + Cy vy ly + Cz vz lz)^k, tangent frame, Cz = 1"},
+      {"views", r.views},
+      {"lights", r.lights},
+      {"held_out_lights", r.held_out_lights},
+      {"texels", r.texels},
+      {"fitted", r.fitted},
+      {"too_few_samples", r.too_few},
+      {"samples", samples},
+      {"ambient_frames", r.ambient_frames},
+      {"holdout_psnr_db", r.holdout_psnr_db},
+      {"holdout_psnr_shadowed_texels_db", r.holdout_psnr_shadowed_texels_db},
+      {"rms_median", r.rms_median},
+      {"options", ToJson(options)},
+  };
+  return WriteFileAtomic(directory / "reflectance.json", doc.dump(2) + "\n");
+}
+
+Status WriteReflectanceFigures(const std::filesystem::path& directory,
+                               const ReflectanceResult& result) {
+  TOILE_RETURN_IF_ERROR(MakeDirectory(directory));
+  const ReflectanceMaps& m = result.maps;
+  constexpr double kPi = 3.14159265358979323846;
+  TOILE_RETURN_IF_ERROR(WriteImage(directory / "rho_d.png", SrgbPicture(m.rho_d, kPi).view()));
+  TOILE_RETURN_IF_ERROR(WriteImage(directory / "rho_s.png", SrgbPicture(m.rho_s, 0.5).view()));
+  TOILE_RETURN_IF_ERROR(
+      WriteImage(directory / "k.png", TurboPicture(m.lobe, 3, m.fitted, [](float k) {
+                                        return std::log(std::max(k, 1.f)) / std::log(500.f);
+                                      }).view()));
+  float worst = 1e-6f;
+  for (float v : m.residual.values())
+    if (std::isfinite(v)) worst = std::max(worst, v);
+  TOILE_RETURN_IF_ERROR(
+      WriteImage(directory / "residual.png",
+                 TurboPicture(m.residual, 0, m.fitted, [&](float v) { return v / worst; }).view()));
+  float most = 1;
+  for (float v : m.samples.values()) most = std::max(most, v);
+  TOILE_RETURN_IF_ERROR(
+      WriteImage(directory / "samples.png",
+                 TurboPicture(m.samples, 0, m.fitted, [&](float v) { return v / most; }).view()));
+  return Ok();
+}
+
+}  // namespace toile::processing
