@@ -322,4 +322,24 @@ Result<RigCalibration> ReadCalibration(const std::filesystem::path& path) {
   }
 }
 
+Result<Rigid3<frame::View, frame::Camera>> ReadViewPose(const std::filesystem::path& path) {
+  TOILE_ASSIGN_OR_RETURN(std::string text, ReadFileText(path));
+  const std::string where = path.string();
+  try {
+    cv::FileStorage fs(
+        text, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
+    std::string format;
+    if (fs.isOpened()) fs["format"] >> format;
+    if (format != "toile-pose") {
+      return MakeError(ErrorCode::kCorrupt,
+                       "{}: not a pose file (key 'format' is '{}', not 'toile-pose'): write it "
+                       "with `toile localise`",
+                       where, format);
+    }
+    return ReadPose<frame::View, frame::Camera>(fs["view_from_camera"], where, "view_from_camera");
+  } catch (const cv::Exception& e) {
+    return MakeError(ErrorCode::kCorrupt, "{}: not a YAML pose file ({})", where, e.what());
+  }
+}
+
 }  // namespace toile

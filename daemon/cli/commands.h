@@ -13,6 +13,7 @@ void AddDecodeCommand(CLI::App& app, int& exit_code);
 void AddHeightfieldCommand(CLI::App& app, int& exit_code);
 void AddCalibrateCommand(CLI::App& app, int& exit_code);
 void AddLocaliseCommand(CLI::App& app, int& exit_code);
+void AddFitCommand(CLI::App& app, int& exit_code);
 // Adds `sim compare-map`; AddSimCommands first.
 void AddCompareCommand(CLI::App& app, int& exit_code);
 

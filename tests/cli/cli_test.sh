@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The toile tool end to end on the small simulated rig: scan, decode, compare with the truth,
-# heightfield, calibration (camera, projector, arm, radiometry), localisation; and bad input refused by name (a configuration key and its line, a file). Usage: cli_test.sh TOILE SOURCE_DIR
+# heightfield, calibration (camera, projector, arm, radiometry), localisation, reflectance fit; and bad input refused by name (a configuration key and its line, a file). Usage: cli_test.sh TOILE SOURCE_DIR
 set -euo pipefail
 toile=$1
 source_dir=$2
@@ -74,6 +74,20 @@ if "$toile" calibrate arm "$work/session" --calibration "$work/rig.cal.yaml" --o
 fi
 grep -q "no 'arm' stream" "$work/arm-bad.log" || { cat "$work/arm-bad.log"; exit 1; }
 "$toile" calibrate radiometry --help | grep -q 'Example: toile sim scan --plan radiometry'
+
+# The reflectance of the painting (the default hemisphere plan) fitted on the measured heightfield
+# with the calibrated arm and radiometry; a scan without lamp frames is refused, saying so.
+"$toile" sim scan --reflectance-only --config "$work/arm-rig.yaml" --out "$work/reflectance" > "$work/refl-scan.log" 2>&1
+"$toile" fit "$work/reflectance" --heightfield "$work/copy" --calibration "$work/rig.cal.yaml" \
+  --out "$work/fit" --holdout 8 --figures "$work/fit-figures" | tee "$work/fit.log"
+grep -q 'texels fitted' "$work/fit.log"
+for f in fit/rho_d.exr fit/rho_s.exr fit/lobe.exr fit/fit.exr fit/reflectance.json fit-figures/rho_d.png fit-figures/k.png; do
+  [[ -s "$work/$f" ]] || { echo "missing $f"; exit 1; }
+done
+if "$toile" fit "$work/session" --heightfield "$work/copy" --calibration "$work/rig.cal.yaml" --out "$work/fit2" 2> "$work/fit-bad.log"; then
+  echo "a scan without lamp frames was fitted"; exit 1
+fi
+grep -q "no reflectance stream" "$work/fit-bad.log" || { cat "$work/fit-bad.log"; exit 1; }
 
 # A misspelt key: refused, naming the key and its line.
 printf 'camera:\n  sensor:\n    bit_dept: 12\n' > "$work/bad.yaml"

@@ -112,5 +112,7 @@ void WriteTransform(cv::FileStorage& fs, const std::string& name,
                     const Eigen::Vector3d& rotation_vector, const Eigen::Vector3d& translation_mm);
 // Errors name the file and the key that is missing or wrong.
 Result<RigCalibration> ReadCalibration(const std::filesystem::path& path);
+// A pose file of `toile localise` (format toile-pose): where the camera stood at a new viewpoint.
+Result<Rigid3<frame::View, frame::Camera>> ReadViewPose(const std::filesystem::path& path);
 
 }  // namespace toile
