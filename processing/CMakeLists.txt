@@ -8,6 +8,8 @@ toile_add_library(processing
     reflectance/lafortune_fit.cc
     reflectance/reflectance.cc
     reflectance/reflectance_io.cc
+    reflectance/rti.cc
+    reflectance/scan_frames.cc
     reflectance/visibility.cc
     structured_light/decode.cc
     structured_light/figures.cc

@@ -49,49 +49,69 @@ Linear SolveLinear(const Gram& g) {
   return best;
 }
 
-// Per-texel scratch, reused by the thread.
-struct Work {
-  std::vector<double> lobe, d_cx, d_cy, d_s;
-  std::vector<float> weight[3];  // validity times the robust weight
-};
-
 struct Lobe {
   double cx = -1, cy = -1, s = 0;  // k = exp(s)
   double k() const { return std::exp(s); }
 };
 
-void EvaluateLobe(const TexelSamples& t, const Lobe& lobe, bool derivatives, Work& w) {
-  const double k = lobe.k();
+// Per-texel scratch, reused by the thread.
+struct Work {
+  Lobe evaluated{NAN, NAN, NAN};  // what `lobe` and `log_dot` hold
+  std::vector<double> lobe, d_cx, d_cy, d_s, log_dot;
+  std::vector<float> weight[3];  // validity times the robust weight
+};
+
+// The lobe at every sample (its logarithm kept for the derivatives).
+void EvaluateLobe(const TexelSamples& t, const Lobe& lobe, Work& w) {
+  const double k = lobe.k(), cx = lobe.cx, cy = lobe.cy;
   for (int i = 0; i < t.count; ++i) {
-    const double dot = lobe.cx * t.px[i] + lobe.cy * t.py[i] + t.pz[i];
+    const double dot = cx * t.px[i] + cy * t.py[i] + t.pz[i];
     if (!(dot > 0)) {
       w.lobe[i] = 0;
-      if (derivatives) w.d_cx[i] = w.d_cy[i] = w.d_s[i] = 0;
       continue;
     }
-    const double log_dot = std::log(dot), value = std::exp(k * log_dot);
-    w.lobe[i] = value;
-    if (derivatives) {
-      const double g = k * value / dot;
-      w.d_cx[i] = g * t.px[i];
-      w.d_cy[i] = g * t.py[i];
-      w.d_s[i] = k * value * log_dot;
+    w.log_dot[i] = std::log(dot);
+    w.lobe[i] = std::exp(k * w.log_dot[i]);
+  }
+  w.evaluated = lobe;
+}
+
+// Its derivatives in (Cx, Cy, s = log k), from the values EvaluateLobe left for `lobe`.
+void LobeDerivatives(const TexelSamples& t, const Lobe& lobe, Work& w) {
+  if (w.evaluated.cx != lobe.cx || w.evaluated.cy != lobe.cy || w.evaluated.s != lobe.s)
+    EvaluateLobe(t, lobe, w);
+  const double k = lobe.k();
+  for (int i = 0; i < t.count; ++i) {
+    const double value = w.lobe[i];
+    if (value == 0) {
+      w.d_cx[i] = w.d_cy[i] = w.d_s[i] = 0;
+      continue;
     }
+    const double dot = lobe.cx * t.px[i] + lobe.cy * t.py[i] + t.pz[i];
+    const double g = k * value / dot;
+    w.d_cx[i] = g * t.px[i];
+    w.d_cy[i] = g * t.py[i];
+    w.d_s[i] = k * value * w.log_dot[i];
   }
 }
 
-Gram GramOf(const TexelSamples& t, int c, const Work& w) {
-  Gram g;
-  const float* weight = w.weight[c].data();
+// The Gram sums of the three colours in one pass.
+std::array<Gram, 3> GramsOf(const TexelSamples& t, const Work& w) {
+  std::array<Gram, 3> g;
+  const float *w0 = w.weight[0].data(), *w1 = w.weight[1].data(), *w2 = w.weight[2].data();
   for (int i = 0; i < t.count; ++i) {
-    if (weight[i] == 0) continue;
-    const double wi = weight[i], l = w.lobe[i], y = t.value[c][i];
-    g.s0 += wi;
-    g.s1 += wi * l;
-    g.s2 += wi * l * l;
-    g.y0 += wi * y;
-    g.y1 += wi * l * y;
-    g.yy += wi * y * y;
+    const double l = w.lobe[i];
+    const float weights[3] = {w0[i], w1[i], w2[i]};
+    for (int c = 0; c < 3; ++c) {
+      if (weights[c] == 0) continue;
+      const double wi = weights[c], y = t.value[c][i], wl = wi * l;
+      g[c].s0 += wi;
+      g[c].s1 += wl;
+      g[c].s2 += wl * l;
+      g[c].y0 += wi * y;
+      g[c].y1 += wl * y;
+      g[c].yy += wi * y * y;
+    }
   }
   return g;
 }
@@ -102,10 +122,11 @@ struct Evaluation {
 };
 
 Evaluation Evaluate(const TexelSamples& t, const Lobe& lobe, double prior_weight, Work& w) {
-  EvaluateLobe(t, lobe, false, w);
+  EvaluateLobe(t, lobe, w);
   Evaluation e;
+  const std::array<Gram, 3> grams = GramsOf(t, w);
   for (int c = 0; c < 3; ++c) {
-    e.linear[c] = SolveLinear(GramOf(t, c, w));
+    e.linear[c] = SolveLinear(grams[c]);
     e.cost += e.linear[c].cost;
   }
   e.cost += prior_weight * ((lobe.cx + 1) * (lobe.cx + 1) + (lobe.cy + 1) * (lobe.cy + 1));
@@ -124,7 +145,7 @@ int Minimise(const TexelSamples& t, Lobe& lobe, double prior_weight, const Lafor
   double mu = 1e-3;
   int steps = 0;
   for (int iteration = 0; iteration < o.max_iterations; ++iteration) {
-    EvaluateLobe(t, lobe, true, w);
+    LobeDerivatives(t, lobe, w);
     Eigen::Matrix3d jtj = Eigen::Matrix3d::Zero();
     Eigen::Vector3d jtr = Eigen::Vector3d::Zero();
     for (int c = 0; c < 3; ++c) {
@@ -188,7 +209,7 @@ int Minimise(const TexelSamples& t, Lobe& lobe, double prior_weight, const Lafor
         mu = std::max(mu / 3, 1e-9);
         accepted = true;
         ++steps;
-        if (gain < 1e-10 * current.cost) return steps;
+        if (gain < 1e-9 * current.cost) return steps;
       } else {
         mu *= 4;
       }
@@ -210,6 +231,7 @@ void Prepare(const TexelSamples& t, Work& w) {
   w.d_cx.resize(size_t(t.count));
   w.d_cy.resize(size_t(t.count));
   w.d_s.resize(size_t(t.count));
+  w.log_dot.resize(size_t(t.count));
   for (int c = 0; c < 3; ++c) {
     w.weight[c].resize(size_t(t.count));
     for (int i = 0; i < t.count; ++i) w.weight[c][i] = std::isfinite(t.value[c][i]) ? 1.f : 0.f;
@@ -221,11 +243,19 @@ void Prepare(const TexelSamples& t, Work& w) {
 Lobe Start(const TexelSamples& t, const LafortuneFitOptions& o, Work& w, double& prior_weight) {
   Lobe best;
   double best_cost = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < t.count; ++i) {
+    const double dot = double(t.pz[i]) - t.px[i] - t.py[i];
+    w.log_dot[i] = dot > 0 ? std::log(dot) : -std::numeric_limits<double>::infinity();
+  }
   for (double k : {2.0, 6.0, 16.0, 40.0, 100.0, 250.0}) {
     Lobe lobe{-1, -1, std::log(std::clamp(k, o.min_k, o.max_k))};
-    const Evaluation e = Evaluate(t, lobe, 0, w);
-    if (e.cost < best_cost) {
-      best_cost = e.cost;
+    const double kk = lobe.k();
+    for (int i = 0; i < t.count; ++i) w.lobe[i] = std::exp(kk * w.log_dot[i]);
+    w.evaluated = lobe;
+    double cost = 0;
+    for (const Gram& g : GramsOf(t, w)) cost += SolveLinear(g).cost;
+    if (cost < best_cost) {
+      best_cost = cost;
       best = lobe;
     }
   }
@@ -308,7 +338,7 @@ LafortuneFit FitLafortune(const TexelSamples& t, const LafortuneFitOptions& o) {
   for (int round = 0; round < o.robust_rounds; ++round) {
     if (round > 0) {
       // Huber's weights from the residuals of the last round.
-      EvaluateLobe(t, lobe, false, w);
+      EvaluateLobe(t, lobe, w);
       bool changed = false;
       for (int c = 0; c < 3; ++c)
         for (int i = 0; i < t.count; ++i) {

@@ -8,6 +8,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 
+#include "scan_frames.h"
 #include "toile/core/image_io.h"
 #include "toile/core/log.h"
 #include "toile/core/validate.h"
@@ -39,74 +40,24 @@ SampleStatus PrimaryStatus(uint8_t bits) {
   return SampleStatus::kOk;
 }
 
-struct Exposure {
-  const EventDoc* event = nullptr;
-  double exposure_us = 0;
-  int index = 0;  // exposure_index: the ambient frame of the same exposure
-};
-
 struct Light {
   int view = 0;
-  int light_index = 0;              // in its scan
-  std::vector<Exposure> exposures;  // longest first
-  Eigen::Vector3f lamp;             // canvas frame (mm)
-  double setting = 1;
+  const ScanLight* scan = nullptr;
+  Eigen::Vector3f lamp;  // canvas frame (mm)
   bool held_out = false;
 };
 
 struct View {
   const Recording* recording = nullptr;
   Rigid3<frame::View, frame::Canvas> view_from_canvas;
-  Eigen::Vector3f centre;                  // canvas frame
-  std::map<int, const EventDoc*> ambient;  // by exposure index
-  double longest_exposure_us = 0;
+  Eigen::Vector3f centre;  // canvas frame
+  ScanLights scan;
 };
-
 struct Texel {
   int i = 0, j = 0;
   Eigen::Vector3f point;    // canvas frame
   Eigen::Matrix3f tangent;  // rows t, b, n: canvas -> tangent
 };
-
-// Raw value of colour plane (ox, oy) of a mosaic (every other pixel from (ox, oy)) at pixel
-// position (x, y), bilinear on that plane; `peak` gets the brightest of the taps.
-float LatticeSample(const Image<float>& f, int ox, int oy, double x, double y, float& peak) {
-  const int lw = (f.width() - ox + 1) / 2, lh = (f.height() - oy + 1) / 2;
-  const double u = std::clamp((x - ox) / 2, 0.0, lw - 1.0),
-               v = std::clamp((y - oy) / 2, 0.0, lh - 1.0);
-  const int u0 = std::max(0, std::min(int(u), lw - 2)), v0 = std::max(0, std::min(int(v), lh - 2));
-  const int u1 = std::min(u0 + 1, lw - 1), v1 = std::min(v0 + 1, lh - 1);
-  const float fu = float(u - u0), fv = float(v - v0);
-  const float a = f(ox + 2 * u0, oy + 2 * v0, 0), b = f(ox + 2 * u1, oy + 2 * v0, 0),
-              c = f(ox + 2 * u0, oy + 2 * v1, 0), d = f(ox + 2 * u1, oy + 2 * v1, 0);
-  peak = std::max({peak, a, b, c, d});
-  return (1 - fv) * ((1 - fu) * a + fu * b) + fv * ((1 - fu) * c + fu * d);
-}
-
-// Raw value of colour c at pixel position (x, y); `peak` the brightest raw tap.
-float ColourSample(const Image<float>& f, ColourLayout layout, int c, double x, double y,
-                   float& peak) {
-  if (layout == ColourLayout::kMosaic) {
-    if (c == 0) return LatticeSample(f, 0, 0, x, y, peak);
-    if (c == 2) return LatticeSample(f, 1, 1, x, y, peak);
-    return 0.5f * (LatticeSample(f, 1, 0, x, y, peak) + LatticeSample(f, 0, 1, x, y, peak));
-  }
-  const int channel = layout == ColourLayout::kRgb ? c : 0;
-  const int x0 = std::clamp(int(std::floor(x)), 0, f.width() - 2),
-            y0 = std::clamp(int(std::floor(y)), 0, f.height() - 2);
-  const float fx = float(std::clamp(x - x0, 0.0, 1.0)), fy = float(std::clamp(y - y0, 0.0, 1.0));
-  const float a = f(x0, y0, channel), b = f(x0 + 1, y0, channel), cc = f(x0, y0 + 1, channel),
-              d = f(x0 + 1, y0 + 1, channel);
-  peak = std::max({peak, a, b, cc, d});
-  return (1 - fy) * ((1 - fx) * a + fx * b) + fy * ((1 - fx) * cc + fx * d);
-}
-
-struct Frame {
-  Image<float> pixels;
-  ColourLayout layout = ColourLayout::kGrey;
-  double full_scale_dn = 0;
-};
-
 // Irradiance of the lamp at a point, per unit of LampScale: cos(theta) / d^2 (d in metres)
 // times the falloff off the lamp's axis (towards the arm's pivot).
 struct Irradiance {
@@ -114,16 +65,17 @@ struct Irradiance {
   float geometric = 0;
 };
 
-Irradiance IrradianceAt(const Eigen::Vector3f& p, const Eigen::Vector3f& normal, const Light& light,
-                        const Eigen::Vector3f& pivot, double emission_exponent) {
+Irradiance IrradianceAt(const Eigen::Vector3f& p, const Eigen::Vector3f& normal,
+                        const Eigen::Vector3f& lamp, const Eigen::Vector3f& pivot,
+                        double emission_exponent) {
   Irradiance out;
-  const Eigen::Vector3f to_lamp = light.lamp - p;
+  const Eigen::Vector3f to_lamp = lamp - p;
   const float d = to_lamp.norm();
   out.l = to_lamp / d;
   const float cos_theta = out.l.dot(normal);
   float falloff = 1;
   if (emission_exponent != 0) {
-    const Eigen::Vector3f axis = (pivot - light.lamp).normalized();
+    const Eigen::Vector3f axis = (pivot - lamp).normalized();
     falloff = std::pow(std::max(1e-3f, -out.l.dot(axis)), float(emission_exponent));
   }
   const float d_m = d * 1e-3f;
@@ -192,58 +144,23 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
       (hf.canvas_from_camera * arm.camera_from_arm.origin()).xyz.cast<float>();
 
   // The scans' lights.
-  std::vector<View> views;
+  std::vector<View> views(scans.size());
   std::vector<Light> lights;
   for (size_t s = 0; s < scans.size(); ++s) {
-    const Recording& rec = *scans[s].recording;
-    const std::string where = rec.directory.string();
-    View view;
-    view.recording = &rec;
+    View& view = views[s];
+    view.recording = scans[s].recording;
     view.view_from_canvas = scans[s].view_from_camera * camera_from_canvas;
     view.centre =
         (hf.canvas_from_camera * scans[s].view_from_camera.Inverse().origin()).xyz.cast<float>();
-    std::map<int, Light> by_index;
-    for (const EventDoc& e : rec.events) {
-      if (e.stream != "reflectance" || e.frame.empty()) continue;
-      const std::string kind = e.data.value("kind", "lamp");
-      const int exposure_index = e.data.value("exposure_index", 0);
-      const double exposure = e.data.value("exposure_us", 0.0);
-      if (kind == "ambient") {
-        view.ambient[exposure_index] = &e;
-        continue;
-      }
-      if (!e.data.contains("light_index") || !e.data.contains("arm") || !(exposure > 0)) {
-        return MakeError(ErrorCode::kCorrupt,
-                         "{}: reflectance event {} lacks its light_index, arm position or "
-                         "exposure: is this a reflectance scan?",
-                         where, e.seq_num);
-      }
-      Light& light = by_index[e.data["light_index"].get<int>()];
-      light.view = int(s);
-      light.light_index = e.data["light_index"].get<int>();
-      light.setting = e.data.value("lamp_intensity", radiometry.lamp_intensity);
-      const double az = e.data["arm"].value("azimuth_deg", 0.0),
-                   el = e.data["arm"].value("elevation_deg", 0.0);
-      light.lamp = (hf.canvas_from_camera * arm.LampPosition(az, el)).xyz.cast<float>();
-      light.exposures.push_back({&e, exposure, exposure_index});
-      view.longest_exposure_us = std::max(view.longest_exposure_us, exposure);
+    TOILE_ASSIGN_OR_RETURN(view.scan, ReadScanLights(*view.recording, calibration));
+    if (view.scan.ambient.empty()) {
+      log->warn("{}: no ambient frame: the room's stray light stays in the reflectance",
+                view.recording->directory.string());
     }
-    if (by_index.empty()) {
-      return MakeError(ErrorCode::kNotFound,
-                       "{}: no reflectance stream with lamp frames: scan the reflectance "
-                       "(`toile sim scan` or the rig's reflectance plan)",
-                       where);
-    }
-    if (view.ambient.empty()) {
-      log->warn("{}: no ambient frame: the room's stray light stays in the reflectance", where);
-    }
-    for (auto& [index, light] : by_index) {
-      std::sort(light.exposures.begin(), light.exposures.end(),
-                [](const Exposure& a, const Exposure& b) { return a.exposure_us > b.exposure_us; });
-      lights.push_back(std::move(light));
-    }
-    views.push_back(std::move(view));
   }
+  for (size_t s = 0; s < views.size(); ++s)
+    for (const ScanLight& l : views[s].scan.lights)
+      lights.push_back({int(s), &l, (hf.canvas_from_camera * l.lamp).xyz.cast<float>(), false});
   ReflectanceResult result;
   ReflectanceReport& report = result.report;
   report.views = int(views.size());
@@ -252,7 +169,7 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
     lights[k].held_out = options.holdout > 0 && int(k) % options.holdout == options.holdout - 1;
     report.held_out_lights += lights[k].held_out;
   }
-  for (const View& v : views) report.ambient_frames += v.ambient.size();
+  for (const View& v : views) report.ambient_frames += v.scan.ambient.size();
 
   // The texels.
   std::vector<Texel> texels;
@@ -296,25 +213,16 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
   const float saturation = float(radiometry.full_scale_dn * options.max_signal_fraction);
   const float min_cos = float(options.min_cos);
   size_t frames_total = 0;
-  for (const Light& l : lights) frames_total += l.exposures.size();
-  for (const View& v : views) frames_total += v.ambient.size();
+  for (const Light& l : lights) frames_total += l.scan->exposures.size();
+  for (const View& v : views) frames_total += v.scan.ambient.size();
   const size_t bands = (texels.size() + band - 1) / band;
   frames_total *= bands;
   int frames_done = 0;
   double squared_error_all = 0, squared_error_shadowed = 0;
   std::vector<float> residuals;
 
-  auto load = [&](const Recording& rec, const EventDoc& e) -> Result<Frame> {
-    TOILE_ASSIGN_OR_RETURN(AnyImage image, rec.LoadFrame(e));
-    if (WidthOf(image) != camera.width || HeightOf(image) != camera.height) {
-      return MakeError(ErrorCode::kInvalidArgument,
-                       "{}: frame '{}' is {}x{}, the calibrated camera {}x{}: wrong calibration?",
-                       rec.directory.string(), e.frame, WidthOf(image), HeightOf(image),
-                       camera.width, camera.height);
-    }
-    Frame f;
-    f.layout = ColourLayoutOf(image, e.data.value("pixel_format", ""));
-    f.pixels = FloatOf(image);
+  auto load = [&](const Recording& rec, const EventDoc& e) -> Result<ScanFrame> {
+    TOILE_ASSIGN_OR_RETURN(ScanFrame f, LoadScanFrame(rec, e, camera));
     if (progress) progress(++frames_done, int(frames_total));
     return f;
   };
@@ -349,21 +257,21 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
     std::vector<float> values(n * L * 3, kNaN);
     std::vector<uint8_t> bits(n * L, 0);
     for (size_t v = 0; v < V; ++v) {
-      std::map<int, Frame> ambient;
-      for (const auto& [index, e] : views[v].ambient) {
-        TOILE_ASSIGN_OR_RETURN(Frame f, load(*views[v].recording, *e));
+      std::map<int, ScanFrame> ambient;
+      for (const auto& [index, e] : views[v].scan.ambient) {
+        TOILE_ASSIGN_OR_RETURN(ScanFrame f, load(*views[v].recording, *e));
         ambient.emplace(index, std::move(f));
       }
       for (size_t k = 0; k < L; ++k) {
         const Light& light = lights[k];
         if (light.view != int(v)) continue;
-        std::vector<Frame> frames;
-        for (const Exposure& x : light.exposures) {
-          TOILE_ASSIGN_OR_RETURN(Frame f, load(*views[v].recording, *x.event));
+        std::vector<ScanFrame> frames;
+        for (const ScanExposure& x : light.scan->exposures) {
+          TOILE_ASSIGN_OR_RETURN(ScanFrame f, load(*views[v].recording, *x.event));
           frames.push_back(std::move(f));
         }
         std::array<double, 3> scale;
-        for (int c = 0; c < 3; ++c) scale[c] = radiometry.LampScale(c, light.setting);
+        for (int c = 0; c < 3; ++c) scale[c] = radiometry.LampScale(c, light.scan->setting);
         tbb::parallel_for(size_t(0), n, [&](size_t t) {
           const Texel& tx = texels[b0 + t];
           uint8_t out = view_bits[t * V + v];
@@ -371,8 +279,8 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
             bits[t * L + k] = out;
             return;
           }
-          const Irradiance irr =
-              IrradianceAt(tx.point, tx.tangent.row(2), light, pivot, radiometry.emission_exponent);
+          const Irradiance irr = IrradianceAt(tx.point, tx.tangent.row(2), light.lamp, pivot,
+                                              radiometry.emission_exponent);
           if (irr.l.dot(tx.tangent.row(2)) < min_cos) out |= kGrazingBit;
           if (!(out & kGrazingBit) && occluders.Occluded(tx.point, light.lamp)) {
             out |= kShadowedBit;
@@ -385,28 +293,12 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
           const double x = pixel[2 * (t * V + v)], y = pixel[2 * (t * V + v) + 1];
           int dark = 0;
           for (int c = 0; c < 3; ++c) {
-            float value = kNaN;
-            bool saturated = true;
-            for (size_t e = 0; e < frames.size(); ++e) {
-              float peak = 0;
-              const float raw = ColourSample(frames[e].pixels, frames[e].layout, c, x, y, peak);
-              if (peak >= saturation) continue;
-              saturated = false;
-              double linear = radiometry.Linear(raw);
-              if (auto a = ambient.find(light.exposures[e].index); a != ambient.end()) {
-                float unused = 0;
-                linear -= radiometry.Linear(
-                    ColourSample(a->second.pixels, a->second.layout, c, x, y, unused));
-              }
-              if (linear < options.min_signal_dn) {
-                ++dark;
-              } else {
-                value = float(linear / light.exposures[e].exposure_us / (scale[c] * irr.geometric));
-              }
-              break;
-            }
-            if (saturated) out |= kSaturatedBit;
-            values[(t * L + k) * 3 + c] = value;
+            const MergedColour m = MergeColour(*light.scan, frames, ambient, radiometry, saturation,
+                                               options.min_signal_dn, c, x, y);
+            if (m.saturated) out |= kSaturatedBit;
+            dark += m.dark;
+            values[(t * L + k) * 3 + c] =
+                m.saturated || m.dark ? kNaN : float(m.radiance / (scale[c] * irr.geometric));
           }
           if (dark == 3) out |= kDarkBit;
           bits[t * L + k] = out;
@@ -472,7 +364,7 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
                   (s & (kOutsideBit | kGrazingBit | kOccludedBit | kShadowedBit)))
                 continue;
               const View& view = views[size_t(lights[k].view)];
-              const Irradiance irr = IrradianceAt(tx.point, tx.tangent.row(2), lights[k], pivot,
+              const Irradiance irr = IrradianceAt(tx.point, tx.tangent.row(2), lights[k].lamp, pivot,
                                                   radiometry.emission_exponent);
               const Eigen::Vector3f vd = tx.tangent * (view.centre - tx.point).normalized();
               const Eigen::Vector3f ld = tx.tangent * irr.l;
@@ -481,8 +373,8 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
               for (int c = 0; c < 3; ++c) {
                 const float measured = values[(t * L + k) * 3 + c];
                 if (!std::isfinite(measured)) continue;
-                const double to_image = radiometry.LampScale(c, lights[k].setting) * irr.geometric *
-                                        view.longest_exposure_us / range;
+                const double to_image = radiometry.LampScale(c, lights[k].scan->setting) *
+                                        irr.geometric * view.scan.longest_exposure_us / range;
                 const double a = std::clamp(measured * to_image, 0.0, 1.0),
                              p = std::clamp(f[c] * to_image, 0.0, 1.0);
                 scores[t].all += (a - p) * (a - p);

@@ -2,13 +2,16 @@
 // per-texel Lafortune fit, with the true geometry and calibration (the scan is the only
 // measurement), and what shadow rejection buys.
 #include "toile/processing/reflectance/reflectance.h"
+#include "toile/processing/reflectance/rti.h"
 
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <fstream>
 #include <random>
 
 #include "../core/test_dir.h"
+#include "toile/core/image_io.h"
 #include "sim_test_util.h"
 
 namespace toile::sim {
@@ -262,6 +265,77 @@ TEST(Reflectance, RefusesWhatItCannotFit) {
   auto invalid = processing::FitReflectance(views, hf, &surroundings, calibration, bad);
   ASSERT_FALSE(invalid);
   EXPECT_NE(invalid.error().message().find("min_k"), std::string::npos);
+}
+
+// An RTI capture of an object that is not flat (a painting of tall impasto under the 64-position
+// plan, exported as .lp + PNG images) imported and fitted with every 8th light held out: the
+// Lafortune fit on photometric-stereo normals renders the held-out lights better than the RTI
+// community's PTM on the same lights.
+TEST(Reflectance, RtiImportBeatsAPtmOnHeldOutLights) {
+  toile::testing::TempDir dir;
+  SimRigOptions rig = ReflectanceRig();
+  rig.painting.impasto_min_mm = 1;
+  rig.painting.impasto_max_mm = 4;
+  rig.painting.brush_strokes = 30;
+  rig.painting.frame_height_mm = 1;  // an object on a board: its relief, not a frame, in the way
+  auto world = SimWorld::Create(rig);
+  ASSERT_TRUE(world) << world.error().message();
+  testing::ScanInto(rig, *world, dir / "scan");
+  auto rec = ReadRecording(dir / "scan");
+  ASSERT_TRUE(rec) << rec.error().message();
+  const auto [hf, surroundings] = TrueGeometry((*world)->renderer());
+  auto exported =
+      processing::ExportRti(*rec, hf, (*world)->renderer().TrueCalibration(), dir / "rti");
+  ASSERT_TRUE(exported) << exported.error().message();
+  ASSERT_EQ(exported->images.size(), 64u);
+  auto lights = processing::ReadLightFile(dir / "rti" / "lights.lp");
+  ASSERT_TRUE(lights) << lights.error().message();
+  for (size_t k = 0; k < 64; ++k)
+    EXPECT_LT((lights->directions[k] - exported->directions[k]).norm(), 1e-6);
+  processing::RtiOptions options;
+  options.holdout = 8;
+  auto fit = processing::FitRti(*lights, options);
+  ASSERT_TRUE(fit) << fit.error().message();
+  std::printf("RTI capture (64 lights, %d held out): Lafortune %.2f dB, PTM %.2f dB\n",
+              fit->held_out, fit->lafortune_psnr_db, fit->ptm_psnr_db);
+  EXPECT_EQ(fit->held_out, 8);
+  EXPECT_GT(fit->lafortune_psnr_db, fit->ptm_psnr_db);
+  ASSERT_TRUE(processing::WriteRti(dir / "fit", *fit, options));
+  EXPECT_TRUE(std::filesystem::exists(dir / "fit" / "normals.png"));
+}
+
+// A .lp's faults, each named by its file and line.
+TEST(Reflectance, LightFileFaultsNameTheLine) {
+  toile::testing::TempDir dir;
+  std::filesystem::create_directories(dir.path());
+  auto write = [&](const std::string& name, const std::string& text) {
+    std::ofstream(dir / name) << text;
+    return dir / name;
+  };
+  Image<uint8_t> small(4, 4, 3, uint8_t(100)), other(5, 4, 3, uint8_t(100));
+  ASSERT_TRUE(WriteImage(dir / "a.png", small.view()));
+  ASSERT_TRUE(WriteImage(dir / "b.png", other.view()));
+  auto error_of = [&](const std::filesystem::path& lp) {
+    auto r = processing::ReadLightFile(lp);
+    return r ? std::string() : r.error().message();
+  };
+  EXPECT_NE(error_of(write("count.lp", "3\na.png 0 0 1\na.png 0 0.5 0.8\n")).find("count.lp:1: the count says 3 images, the file lists 2"), std::string::npos);
+  EXPECT_NE(error_of(write("nan.lp", "2\na.png 0 0 1\na.png nan 0 1\n")).find("nan.lp:3"), std::string::npos);
+  EXPECT_NE(error_of(write("zero.lp", "2\na.png 0 0 1\na.png 0 0 0\n")).find("zero.lp:3: the light direction is zero"), std::string::npos);
+  EXPECT_NE(error_of(write("missing.lp", "1\nC:\\captures\\gone.jpg 0 0 1\n")).find("missing.lp:2: image 'C:\\captures\\gone.jpg' not found"), std::string::npos);
+  // A Windows path whose file lies beside the .lp is found there.
+  auto beside = processing::ReadLightFile(write("beside.lp", "1\r\nH:\\RTI\\a.png 0.1 0.2 0.9\r\n"));
+  ASSERT_TRUE(beside) << beside.error().message();
+  EXPECT_EQ(beside->images[0].filename(), "a.png");
+  EXPECT_NEAR(beside->directions[0].norm(), 1, 1e-12);
+  // Images of different sizes: the fit names the odd one.
+  std::string lp = "8\n";
+  for (int k = 0; k < 8; ++k) lp += fmt::format("{} {} {} 1\n", k == 5 ? "b.png" : "a.png", 0.1 * k, 0.05 * k);
+  auto sizes = processing::ReadLightFile(write("sizes.lp", lp));
+  ASSERT_TRUE(sizes) << sizes.error().message();
+  auto fit = processing::FitRti(*sizes, {});
+  ASSERT_FALSE(fit);
+  EXPECT_NE(fit.error().message().find("b.png: 5x4, the first image is 4x4"), std::string::npos);
 }
 
 }  // namespace
