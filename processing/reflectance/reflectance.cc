@@ -364,8 +364,8 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
                   (s & (kOutsideBit | kGrazingBit | kOccludedBit | kShadowedBit)))
                 continue;
               const View& view = views[size_t(lights[k].view)];
-              const Irradiance irr = IrradianceAt(tx.point, tx.tangent.row(2), lights[k].lamp, pivot,
-                                                  radiometry.emission_exponent);
+              const Irradiance irr = IrradianceAt(tx.point, tx.tangent.row(2), lights[k].lamp,
+                                                  pivot, radiometry.emission_exponent);
               const Eigen::Vector3f vd = tx.tangent * (view.centre - tx.point).normalized();
               const Eigen::Vector3f ld = tx.tangent * irr.l;
               const double vv[3] = {vd.x(), vd.y(), vd.z()}, ll[3] = {ld.x(), ld.y(), ld.z()};

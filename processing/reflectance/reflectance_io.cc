@@ -52,10 +52,8 @@ Image<uint8_t> TurboPicture(const Image<float>& values, int channel, const Image
 
 }  // namespace
 
-Status WriteReflectance(const std::filesystem::path& directory, const ReflectanceResult& result,
-                        const ReflectanceOptions& options) {
+Status WriteReflectanceMaps(const std::filesystem::path& directory, const ReflectanceMaps& m) {
   TOILE_RETURN_IF_ERROR(MakeDirectory(directory));
-  const ReflectanceMaps& m = result.maps;
   ExrWriteOptions exr;
   exr.attributes["toile:kind"] = "reflectance";
   exr.attributes["toile:units"] = "1/sr";
@@ -70,6 +68,12 @@ Status WriteReflectance(const std::filesystem::path& directory, const Reflectanc
                                         {"samples", m.samples.view(), 0},
                                         {"fitted", fitted.view(), 0}},
                                        exr));
+  return Ok();
+}
+
+Status WriteReflectance(const std::filesystem::path& directory, const ReflectanceResult& result,
+                        const ReflectanceOptions& options) {
+  TOILE_RETURN_IF_ERROR(WriteReflectanceMaps(directory, result.maps));
   const ReflectanceReport& r = result.report;
   nlohmann::json samples = nlohmann::json::object();
   for (size_t s = 0; s < size_t(SampleStatus::kCount); ++s)
@@ -94,10 +98,8 @@ Status WriteReflectance(const std::filesystem::path& directory, const Reflectanc
   return WriteFileAtomic(directory / "reflectance.json", doc.dump(2) + "\n");
 }
 
-Status WriteReflectanceFigures(const std::filesystem::path& directory,
-                               const ReflectanceResult& result) {
+Status WriteReflectanceFigures(const std::filesystem::path& directory, const ReflectanceMaps& m) {
   TOILE_RETURN_IF_ERROR(MakeDirectory(directory));
-  const ReflectanceMaps& m = result.maps;
   constexpr double kPi = 3.14159265358979323846;
   TOILE_RETURN_IF_ERROR(WriteImage(directory / "rho_d.png", SrgbPicture(m.rho_d, kPi).view()));
   TOILE_RETURN_IF_ERROR(WriteImage(directory / "rho_s.png", SrgbPicture(m.rho_s, 0.5).view()));

@@ -326,7 +326,8 @@ Result<RtiResult> FitRti(const LightFile& lights, const RtiOptions& options,
         std::array<std::pair<double, int>, 4> nearest;
         nearest.fill({1e9, -1});
         for (int q : fit_lights) {
-          const double angle = std::acos(std::clamp(d.dot(lights.directions[size_t(q)]), -1.0, 1.0));
+          const double angle =
+              std::acos(std::clamp(d.dot(lights.directions[size_t(q)]), -1.0, 1.0));
           if (angle < nearest.back().first) {
             nearest.back() = {angle, q};
             std::sort(nearest.begin(), nearest.end());
@@ -369,15 +370,7 @@ Result<RtiResult> FitRti(const LightFile& lights, const RtiOptions& options,
 
 Status WriteRti(const std::filesystem::path& directory, const RtiResult& result,
                 const RtiOptions& options) {
-  ReflectanceResult as_reflectance;
-  as_reflectance.maps.rho_d = result.maps.rho_d.Clone();
-  as_reflectance.maps.rho_s = result.maps.rho_s.Clone();
-  as_reflectance.maps.lobe = result.maps.lobe.Clone();
-  as_reflectance.maps.residual = result.maps.residual.Clone();
-  as_reflectance.maps.samples = result.maps.samples.Clone();
-  as_reflectance.maps.fitted = result.maps.fitted.Clone();
-  ReflectanceOptions unused;
-  TOILE_RETURN_IF_ERROR(WriteReflectance(directory, as_reflectance, unused));
+  TOILE_RETURN_IF_ERROR(WriteReflectanceMaps(directory, result.maps));
   TOILE_RETURN_IF_ERROR(
       WriteExr(directory / "normals.exr", result.normal.view(), {"nx", "ny", "nz"}));
   Image<uint8_t> picture(result.normal.width(), result.normal.height(), 3);

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The toile tool end to end on the small simulated rig: scan, decode, compare with the truth,
-# heightfield, calibration (camera, projector, arm, radiometry), localisation, reflectance fit; and bad input refused by name (a configuration key and its line, a file). Usage: cli_test.sh TOILE SOURCE_DIR
+# heightfield, calibration (camera, projector, arm, radiometry), localisation, reflectance fit, RTI export and import; and bad input refused by name (a configuration key and its line, a file). Usage: cli_test.sh TOILE SOURCE_DIR
 set -euo pipefail
 toile=$1
 source_dir=$2
@@ -88,6 +88,21 @@ if "$toile" fit "$work/session" --heightfield "$work/copy" --calibration "$work/
   echo "a scan without lamp frames was fitted"; exit 1
 fi
 grep -q "no reflectance stream" "$work/fit-bad.log" || { cat "$work/fit-bad.log"; exit 1; }
+# The same scan as an RTI capture, imported back and fitted; a .lp whose count is wrong is refused
+# by its line.
+"$toile" export-rti "$work/reflectance" --heightfield "$work/copy" --calibration "$work/rig.cal.yaml" \
+  --out "$work/rti" | tee "$work/export-rti.log"
+grep -q '^64 images and ' "$work/export-rti.log"
+"$toile" import-rti "$work/rti/lights.lp" --out "$work/rti-fit" --holdout 8 --figures "$work/rti-figures" | tee "$work/import-rti.log"
+grep -q '^held-out PSNR: Lafortune ' "$work/import-rti.log"
+for f in rti/light_000.png rti-fit/normals.png rti-fit/ptm.exr rti-fit/rho_d.exr rti-fit/rti.json rti-figures/rho_d.png; do
+  [[ -s "$work/$f" ]] || { echo "missing $f"; exit 1; }
+done
+sed '1s/.*/65/' "$work/rti/lights.lp" > "$work/rti/bad.lp"
+if "$toile" import-rti "$work/rti/bad.lp" --out "$work/rti-bad" 2> "$work/rti-bad.log"; then
+  echo "a .lp with a wrong count was imported"; exit 1
+fi
+grep -q "bad.lp:1: the count says 65 images, the file lists 64" "$work/rti-bad.log" || { cat "$work/rti-bad.log"; exit 1; }
 
 # A misspelt key: refused, naming the key and its line.
 printf 'camera:\n  sensor:\n    bit_dept: 12\n' > "$work/bad.yaml"

@@ -149,7 +149,7 @@ Fits ScanAndFit(const std::filesystem::path& dir) {
     (rejection ? out.with : out.without) = std::move(*fit);
     (rejection ? out.t_with : out.t_without) = score;
   }
-  EXPECT_TRUE(processing::WriteReflectanceFigures(dir / "figures", out.with));
+  EXPECT_TRUE(processing::WriteReflectanceFigures(dir / "figures", out.with.maps));
   return out;
 }
 

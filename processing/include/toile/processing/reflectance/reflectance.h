@@ -109,13 +109,14 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& vie
                                          const ReflectanceOptions& options,
                                          const std::function<void(int, int)>& progress = {});
 
-// rho_d.exr, rho_s.exr (R, G, B), lobe.exr (Cx, Cy, Cz, k), fit.exr (residual, samples,
-// fitted) and reflectance.json (the report and the options) into `directory`.
+// rho_d.exr, rho_s.exr (R, G, B), lobe.exr (Cx, Cy, Cz, k) and fit.exr (residual, samples,
+// fitted) into `directory` (made if missing).
+Status WriteReflectanceMaps(const std::filesystem::path& directory, const ReflectanceMaps& maps);
+// The maps and reflectance.json (the report and the options).
 Status WriteReflectance(const std::filesystem::path& directory, const ReflectanceResult& result,
                         const ReflectanceOptions& options);
 // rho_d.png (the albedo, sRGB), rho_s.png, k.png (log scale), residual.png, samples.png.
-Status WriteReflectanceFigures(const std::filesystem::path& directory,
-                               const ReflectanceResult& result);
+Status WriteReflectanceFigures(const std::filesystem::path& directory, const ReflectanceMaps& maps);
 
 std::string_view ToString(SampleStatus status);
 

@@ -1,5 +1,6 @@
 // toile fit: reflectance scans + the heightfield + the calibration -> the per-texel Lafortune
-// reflectance (processing/reflectance).
+// reflectance; toile import-rti: an RTI capture (.lp + images) fitted; toile export-rti: a
+// reflectance scan written as an RTI capture (processing/reflectance).
 #include <filesystem>
 #include <memory>
 
@@ -7,6 +8,7 @@
 #include "toile/core/progress.h"
 #include "toile/core/validate.h"
 #include "toile/processing/reflectance/reflectance.h"
+#include "toile/processing/reflectance/rti.h"
 
 namespace toile::cli {
 namespace {
@@ -77,7 +79,7 @@ int RunFit(const FitArgs& args) {
   if (auto ok = processing::WriteReflectance(args.out, *result, options); !ok)
     return Fail(ok.error().message());
   if (!args.figures.empty()) {
-    if (auto ok = processing::WriteReflectanceFigures(args.figures, *result); !ok)
+    if (auto ok = processing::WriteReflectanceFigures(args.figures, result->maps); !ok)
       return Fail(ok.error().message());
   }
   const auto& r = result->report;
@@ -93,6 +95,62 @@ int RunFit(const FitArgs& args) {
   }
   fmt::print("\n{:.2f} s sampling, {:.2f} s fitting -> {}\n", r.sample_seconds, r.fit_seconds,
              args.out);
+  return 0;
+}
+
+struct ImportRtiArgs {
+  std::string lp, out, options, figures;
+  std::optional<int> holdout;
+};
+
+int RunImportRti(const ImportRtiArgs& args) {
+  auto loaded = LoadOptions<processing::RtiOptions>(args.options);
+  if (!loaded) return Fail(loaded.error().message());
+  processing::RtiOptions& options = *loaded;
+  if (args.holdout) options.holdout = *args.holdout;
+  if (auto valid = options.Validate(); !valid) return Fail(valid.error().message());
+  auto lights = processing::ReadLightFile(args.lp);
+  if (!lights) return Fail(lights.error().message());
+  ProgressBar bar("reading the RTI images", int(lights->images.size()));
+  auto fit = processing::FitRti(*lights, options, [&](int done, int) { bar.Update(done); });
+  if (!fit) return Fail(fit.error().message());
+  bar.Finish();
+  if (auto ok = processing::WriteRti(args.out, *fit, options); !ok)
+    return Fail(ok.error().message());
+  if (!args.figures.empty()) {
+    if (auto ok = processing::WriteReflectanceFigures(args.figures, fit->maps); !ok)
+      return Fail(ok.error().message());
+  }
+  fmt::print("{} lights ({} held out), {} images\n", fit->lights, fit->held_out,
+             fit->srgb ? "8-bit sRGB" : "linear");
+  if (fit->held_out > 0) {
+    fmt::print("held-out PSNR: Lafortune {:.2f} dB, PTM {:.2f} dB\n", fit->lafortune_psnr_db,
+               fit->ptm_psnr_db);
+  }
+  fmt::print("-> {}\n", args.out);
+  return 0;
+}
+
+struct ExportRtiArgs {
+  std::string recording, heightfield, calibration, out;
+};
+
+int RunExportRti(const ExportRtiArgs& args) {
+  auto rec = ReadRecording(args.recording);
+  if (!rec) return Fail(rec.error().message());
+  auto hf =
+      processing::ReadHeightfield(std::filesystem::path(args.heightfield) / "heightfield.exr");
+  if (!hf) return Fail(hf.error().message());
+  auto calibration = ReadCalibration(args.calibration);
+  if (!calibration) return Fail(calibration.error().message());
+  ProgressBar bar("writing the RTI images", 1);
+  auto lights = processing::ExportRti(*rec, *hf, *calibration, args.out, [&](int done, int total) {
+    bar.SetTotal(total);
+    bar.Update(done);
+  });
+  if (!lights) return Fail(lights.error().message());
+  bar.Finish();
+  fmt::print("{} images and {}\n", lights->images.size(), lights->path.string());
   return 0;
 }
 
@@ -135,6 +193,54 @@ void AddFitCommand(CLI::App& app, int& exit_code) {
       "Example: toile fit session/ --heightfield copy/ --calibration calibration.yaml --out "
       "reflectance/ --holdout 8 --figures figures/\n");
   command->callback([args, &exit_code] { exit_code = RunFit(*args); });
+}
+
+void AddRtiCommands(CLI::App& app, int& exit_code) {
+  {
+    auto* command = app.add_subcommand(
+        "import-rti", "an RTI capture (.lp + images) -> normals, Lafortune maps and a PTM");
+    auto args = std::make_shared<ImportRtiArgs>();
+    command->add_option("LP", args->lp, "the light file: its image count, then <image> <x> <y> <z>")
+        ->required()
+        ->check(CLI::ExistingFile);
+    command
+        ->add_option("--out", args->out,
+                     "directory to write normals, rho_d, rho_s, lobe, ptm, rti.json")
+        ->required();
+    command->add_option("--holdout", args->holdout,
+                        "leave every N-th light out of both fits and score them on it (8)");
+    command->add_option("--options", args->options, "every option (YAML, docs/reflectance.md)")
+        ->check(CLI::ExistingFile);
+    command->add_option("--figures", args->figures, "write PNG pictures of the maps here");
+    command->footer("Example: toile import-rti capture/lights.lp --out fit/ --holdout 8\n");
+    command->callback([args, &exit_code] { exit_code = RunImportRti(*args); });
+  }
+  {
+    auto* command = app.add_subcommand(
+        "export-rti",
+        "a reflectance scan -> an RTI capture (.lp + PNG) for RelightLab, RTIBuilder");
+    auto args = std::make_shared<ExportRtiArgs>();
+    command->add_option("RECORDING", args->recording, "a reflectance scan")
+        ->required()
+        ->check(CLI::ExistingDirectory);
+    command
+        ->add_option("--heightfield", args->heightfield,
+                     "the output of toile heightfield (the canvas frame)")
+        ->required()
+        ->check(CLI::ExistingDirectory);
+    command
+        ->add_option("--calibration", args->calibration,
+                     "calibration.yaml with the arm and the radiometry")
+        ->required()
+        ->check(CLI::ExistingFile);
+    command->add_option("--out", args->out, "directory to write light_NNN.png and lights.lp")
+        ->required();
+    command->footer(
+        "Example: toile export-rti session/ --heightfield copy/ --calibration calibration.yaml "
+        "--out "
+        "rti/\n");
+    command->callback([args, &exit_code] { exit_code = RunExportRti(*args); });
+  }
 }
 
 }  // namespace toile::cli
