@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <optional>
 #include <vector>
 
 namespace toile::processing {
@@ -268,16 +269,17 @@ Lobe Start(const TexelSamples& t, const LafortuneFitOptions& o, Work& w, double&
   return best;
 }
 
-int ValidValues(const TexelSamples& t, const Work& w, int& fewest) {
-  int total = 0;
-  fewest = t.count;
+// Both fits start here: the validity weights, too few samples (nullopt), the start and the
+// prior's weight.
+std::optional<Lobe> Begin(const TexelSamples& t, const LafortuneFitOptions& o, Work& w,
+                          LafortuneFit& fit) {
+  Prepare(t, w);
   for (int c = 0; c < 3; ++c) {
     int n = 0;
     for (int i = 0; i < t.count; ++i) n += w.weight[c][i] > 0;
-    total += n;
-    fewest = std::min(fewest, n);
+    if (n < o.min_samples) return std::nullopt;
   }
-  return total;
+  return Start(t, o, w, fit.prior_weight);
 }
 
 LafortuneMaterial MaterialOf(const Lobe& lobe, const Evaluation& e) {
@@ -329,11 +331,9 @@ void ScoreLafortune(const TexelSamples& t, const LafortuneFitOptions& o, Lafortu
 LafortuneFit FitLafortune(const TexelSamples& t, const LafortuneFitOptions& o) {
   LafortuneFit fit;
   Work& w = work;
-  Prepare(t, w);
-  int fewest = 0;
-  ValidValues(t, w, fewest);
-  if (fewest < o.min_samples) return fit;
-  Lobe lobe = Start(t, o, w, fit.prior_weight);
+  auto start = Begin(t, o, w, fit);
+  if (!start) return fit;
+  Lobe lobe = *start;
   Evaluation e = Evaluate(t, lobe, fit.prior_weight, w);
   for (int round = 0; round < o.robust_rounds; ++round) {
     if (round > 0) {
@@ -387,11 +387,9 @@ struct PriorResidual {
 LafortuneFit FitLafortuneCeres(const TexelSamples& t, const LafortuneFitOptions& o) {
   LafortuneFit fit;
   Work& w = work;
-  Prepare(t, w);
-  int fewest = 0;
-  ValidValues(t, w, fewest);
-  if (fewest < o.min_samples) return fit;
-  const Lobe start = Start(t, o, w, fit.prior_weight);
+  const auto begun = Begin(t, o, w, fit);
+  if (!begun) return fit;
+  const Lobe start = *begun;
   const Evaluation e = Evaluate(t, start, fit.prior_weight, w);
   double rho_d[3], rho_s[3], lobe[3] = {start.cx, start.cy, start.k()};
   ceres::Problem problem;

@@ -85,6 +85,19 @@ Irradiance IrradianceAt(const Eigen::Vector3f& p, const Eigen::Vector3f& normal,
 
 }  // namespace
 
+ReflectanceMaps ReflectanceMaps::Empty(int w, int h) {
+  ReflectanceMaps maps;
+  maps.rho_d = Image<float>(w, h, 3, kNaN);
+  maps.rho_s = Image<float>(w, h, 3, kNaN);
+  maps.lobe = Image<float>(w, h, 4, kNaN);
+  maps.residual = Image<float>(w, h, 1, kNaN);
+  maps.samples = Image<float>(w, h, 1, 0.f);
+  maps.holdout_rms = Image<float>(w, h, 1, kNaN);
+  maps.fitted = Image<uint8_t>(w, h, 1, uint8_t(0));
+  maps.shadowed = Image<uint8_t>(w, h, 1, uint8_t(0));
+  return maps;
+}
+
 std::string_view ToString(SampleStatus status) {
   switch (status) {
     case SampleStatus::kOk:
@@ -196,14 +209,8 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
             occluders.triangles(), occluders.has_surroundings() ? " with its surroundings" : "");
 
   const int w = hf.width(), h = hf.height_texels();
+  result.maps = ReflectanceMaps::Empty(w, h);
   ReflectanceMaps& maps = result.maps;
-  maps.rho_d = Image<float>(w, h, 3, kNaN);
-  maps.rho_s = Image<float>(w, h, 3, kNaN);
-  maps.lobe = Image<float>(w, h, 4, kNaN);
-  maps.residual = Image<float>(w, h, 1, kNaN);
-  maps.samples = Image<float>(w, h, 1, 0.f);
-  maps.fitted = Image<uint8_t>(w, h, 1, uint8_t(0));
-  maps.shadowed = Image<uint8_t>(w, h, 1, uint8_t(0));
 
   const size_t L = lights.size(), V = views.size();
   const size_t bytes_per_texel = L * (3 * sizeof(float) + 1) + V * (2 * sizeof(float) + 1);
@@ -393,6 +400,10 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
         residuals.push_back(band_residuals[t]);
       } else {
         ++report.too_few;
+      }
+      if (scores[t].n_all > 0) {
+        maps.holdout_rms(texels[b0 + t].i, texels[b0 + t].j) =
+            float(std::sqrt(scores[t].all / double(scores[t].n_all)));
       }
       squared_error_all += scores[t].all;
       squared_error_shadowed += scores[t].shadowed;

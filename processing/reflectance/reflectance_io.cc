@@ -63,11 +63,11 @@ Status WriteReflectanceMaps(const std::filesystem::path& directory, const Reflec
       WriteExr(directory / "lobe.exr", m.lobe.view(), {"Cx", "Cy", "Cz", "k"}, exr));
   Image<float> fitted(m.fitted.width(), m.fitted.height(), 1);
   for (size_t i = 0; i < fitted.size(); ++i) fitted.values()[i] = m.fitted.values()[i] ? 1.f : 0.f;
-  TOILE_RETURN_IF_ERROR(WriteExrPlanes(directory / "fit.exr",
-                                       {{"residual", m.residual.view(), 0},
-                                        {"samples", m.samples.view(), 0},
-                                        {"fitted", fitted.view(), 0}},
-                                       exr));
+  std::vector<ExrPlane> planes{{"residual", m.residual.view(), 0},
+                               {"samples", m.samples.view(), 0},
+                               {"fitted", fitted.view(), 0}};
+  if (m.holdout_rms.width() > 0) planes.push_back({"holdout_rms", m.holdout_rms.view(), 0});
+  TOILE_RETURN_IF_ERROR(WriteExrPlanes(directory / "fit.exr", planes, exr));
   return Ok();
 }
 
@@ -118,6 +118,13 @@ Status WriteReflectanceFigures(const std::filesystem::path& directory, const Ref
   TOILE_RETURN_IF_ERROR(
       WriteImage(directory / "samples.png",
                  TurboPicture(m.samples, 0, m.fitted, [&](float v) { return v / most; }).view()));
+  bool held_out = false;
+  for (float v : m.holdout_rms.values()) held_out |= std::isfinite(v);
+  if (held_out) {
+    TOILE_RETURN_IF_ERROR(WriteImage(
+        directory / "holdout.png",
+        TurboPicture(m.holdout_rms, 0, m.fitted, [](float v) { return v / 0.1f; }).view()));
+  }
   return Ok();
 }
 

@@ -202,14 +202,8 @@ Result<RtiResult> FitRti(const LightFile& lights, const RtiOptions& options,
 
   r.normal = Image<float>(w, h, 3, 0.f);
   r.ptm = Image<float>(w, h, 18, 0.f);
+  r.maps = ReflectanceMaps::Empty(w, h);
   ReflectanceMaps& m = r.maps;
-  m.rho_d = Image<float>(w, h, 3, kNaN);
-  m.rho_s = Image<float>(w, h, 3, kNaN);
-  m.lobe = Image<float>(w, h, 4, kNaN);
-  m.residual = Image<float>(w, h, 1, kNaN);
-  m.samples = Image<float>(w, h, 1, 0.f);
-  m.fitted = Image<uint8_t>(w, h, 1, uint8_t(0));
-  m.shadowed = Image<uint8_t>(w, h, 1, uint8_t(0));
   std::vector<double> sse_lafortune(size_t(h), 0), sse_ptm(size_t(h), 0);
   std::vector<size_t> count(size_t(h), 0);
   const auto linear = [&](double v) { return r.srgb ? SrgbToLinear(v) : v; };
@@ -319,6 +313,8 @@ Result<RtiResult> FitRti(const LightFile& lights, const RtiOptions& options,
       // visibility towards a held-out light is that of its nearest fitted lights (inverse
       // angular distance), black ones shadowed.
       std::vector<uint8_t> lit(static_cast<size_t>(n), 1);
+      double pixel_sse = 0;
+      int pixel_count = 0;
       for (size_t i = 0; i < black; ++i) lit[size_t(order[i])] = 0;
       for (int k = 0; k < n; ++k) {
         if (!held[size_t(k)]) continue;
@@ -353,9 +349,12 @@ Result<RtiResult> FitRti(const LightFile& lights, const RtiOptions& options,
               fit.fitted ? encode(l.z() > 0 ? visible * f[c] * l.z() : 0.0) : 0.0;
           sse_ptm[size_t(y)] += std::pow(std::clamp(ptm, 0.0, 1.0) - captured, 2);
           sse_lafortune[size_t(y)] += std::pow(lafortune - captured, 2);
+          pixel_sse += std::pow(lafortune - captured, 2);
+          ++pixel_count;
           ++count[size_t(y)];
         }
       }
+      if (pixel_count > 0) m.holdout_rms(x, y) = float(std::sqrt(pixel_sse / pixel_count));
     }
   });
   const double total = double(std::accumulate(count.begin(), count.end(), size_t(0)));

@@ -32,16 +32,17 @@ class Random {
   std::mt19937_64 rng_;
 };
 
-// A paint: its colour as an albedo, and a specular lobe.
+// A paint: its colour as an albedo, and a specular lobe (Cx = Cy = cxy, Cz = cz) expressed in
+// the model's gauge, Cz = 1 (the same BRDF: (C . x)^k rho_s = (C / cz . x)^k cz^k rho_s).
 LafortuneMaterial Paint(const std::array<double, 3>& albedo, double specular_albedo, double k,
-                        double cx, double cy) {
+                        double cxy, double cz) {
   LafortuneMaterial m;
   for (int c = 0; c < 3; ++c) m.rho_d[c] = albedo[c] / kPi;
   // A lobe of exponent k integrates to about 2 pi / (k + 2): scale rho_s so that the specular
   // albedo stays plausible whatever k.
-  const double rho_s = specular_albedo * (k + 2) / (2 * kPi);
+  const double rho_s = specular_albedo * (k + 2) / (2 * kPi) * std::pow(cz, k);
   m.rho_s = {rho_s, rho_s, rho_s};
-  m.lobe = {cx, cy, 1, k};  // the lobe's gauge: Cz = 1 (core/lafortune.h)
+  m.lobe = {cxy / cz, cxy / cz, 1, k};
   return m;
 }
 
@@ -63,8 +64,8 @@ LafortuneMaterial RandomPaint(Random& rng) {
   std::array<double, 3> albedo = kPalette[rng.Int(0, kPalette.size() - 1)];
   const double tint = rng.Uniform(0.85, 1.15);
   for (auto& a : albedo) a = std::clamp(a * tint, 0.03, 0.92);
-  return Paint(albedo, rng.Uniform(0.02, 0.25), rng.LogUniform(5, 200), -rng.Uniform(0.9, 1.1),
-               -rng.Uniform(0.9, 1.1));
+  return Paint(albedo, rng.Uniform(0.02, 0.25), rng.LogUniform(5, 200), -rng.Uniform(0.8, 1.05),
+               rng.Uniform(0.8, 1.05));
 }
 
 // Distance from p to segment ab, and the parameter of the nearest point.
@@ -277,9 +278,9 @@ Result<Painting> GeneratePainting(const PaintingOptions& options) {
   p.material_id = Image<uint16_t>(w, h, 1, 0);
 
   // Materials 0-2: wall, gilt frame, gesso ground; then the extreme paints.
-  p.materials.push_back(Paint({0.45, 0.45, 0.43}, 0.0, 5, -1, -1));
-  p.materials.push_back(Paint({0.45, 0.32, 0.10}, 0.35, 60, -1, -1));
-  p.materials.push_back(Paint({0.80, 0.78, 0.72}, 0.02, 8, -1, -1));
+  p.materials.push_back(Paint({0.45, 0.45, 0.43}, 0.0, 5, -1, 1));
+  p.materials.push_back(Paint({0.45, 0.32, 0.10}, 0.35, 60, -1, 1));
+  p.materials.push_back(Paint({0.80, 0.78, 0.72}, 0.02, 8, -1, 1));
   const uint16_t kWall = 0, kFrame = 1, kGround = 2;
 
   Canvas canvas{p,
@@ -364,9 +365,9 @@ Result<Painting> GeneratePainting(const PaintingOptions& options) {
     // Very dark and very bright paint, as large knife plateaus, so that exposure bracketing
     // matters.
     const uint16_t dark = uint16_t(p.materials.size());
-    p.materials.push_back(Paint({0.03, 0.03, 0.03}, 0.04, 30, -1, -1));
+    p.materials.push_back(Paint({0.03, 0.03, 0.03}, 0.04, 30, -1, 1));
     const uint16_t bright = uint16_t(p.materials.size());
-    p.materials.push_back(Paint({0.9, 0.9, 0.88}, 0.05, 15, -1, -1));
+    p.materials.push_back(Paint({0.9, 0.9, 0.88}, 0.05, 15, -1, 1));
     for (uint16_t material : {dark, bright}) {
       // Several plateaus adding up to the fraction asked for (quads fill ~0.5 of size^2).
       // Laid last, over the paint, so that they keep their area.

@@ -121,7 +121,7 @@ SimRigOptions ReflectanceRig() {
 // The reflectance scan of ReflectanceRig with the truth's geometry and calibration, fitted with
 // and without shadow rejection (every 8th lamp position held out).
 struct Fits {
-  ReflectanceResult with, without;
+  ReflectanceResult with, without, banded;  // banded: with, in bands of 16 MB of samples
   TruthScore t_with, t_without;
 };
 
@@ -149,6 +149,11 @@ Fits ScanAndFit(const std::filesystem::path& dir) {
     (rejection ? out.with : out.without) = std::move(*fit);
     (rejection ? out.t_with : out.t_without) = score;
   }
+  options.shadow_rejection = true;
+  options.max_sample_memory_mb = 16;
+  auto banded = processing::FitReflectance(views, hf, &surroundings, calibration, options);
+  EXPECT_TRUE(banded) << banded.error().message();
+  if (banded) out.banded = std::move(*banded);
   EXPECT_TRUE(processing::WriteReflectanceFigures(dir / "figures", out.with.maps));
   return out;
 }
@@ -160,6 +165,15 @@ TEST(Reflectance, FitMatchesTheTruthAndShadowRejectionPaysForItself) {
   EXPECT_GT(with.fitted, 0.95 * double(with.texels));
   EXPECT_GT(with.samples[size_t(processing::SampleStatus::kShadowed)], 0u);
   EXPECT_GT(with.ambient_frames, 0u);
+  // Bounded memory: in bands, each reading every photo again, the same maps.
+  EXPECT_EQ(with.bands, 1);
+  EXPECT_GT(f.banded.report.bands, 1);
+  EXPECT_EQ(f.banded.report.fitted, with.fitted);
+  ASSERT_EQ(f.banded.maps.rho_d.size(), f.with.maps.rho_d.size());
+  EXPECT_TRUE(std::equal(f.banded.maps.lobe.values().begin(), f.banded.maps.lobe.values().end(),
+                         f.with.maps.lobe.values().begin(), [](float a, float b) {
+                           return a == b || (std::isnan(a) && std::isnan(b));
+                         }));
   // The goals on the material.
   EXPECT_LE(f.t_with.rho_d, 0.02);
   EXPECT_GT(f.t_with.specular, 1000u);
@@ -173,9 +187,9 @@ TEST(Reflectance, FitMatchesTheTruthAndShadowRejectionPaysForItself) {
   EXPECT_GT(f.t_with.rho_d_bias_shadowed, -0.005);
 }
 
-// The held-out goal, not reached (docs/reflectance.md): 27.1 dB. The median texel is at
-// 41 dB; the weave's thread crossings and the strokes' edges, where a texel's normal changes
-// within its footprint, hold the rest down.
+// The held-out goal, not reached (docs/reflectance.md): 29.1 dB. The median texel is
+// well above it; the weave's thread crossings and the strokes' edges, where a texel's normal
+// changes within its footprint, hold the rest down.
 TEST(Reflectance, DISABLED_HeldOutPsnrReaches38Db) {
   toile::testing::TempDir dir;
   const Fits f = ScanAndFit(dir.path());

@@ -59,6 +59,10 @@ TEST(StructuredLightGoals, DefaultOpticsMeasureTheReliefToFifteenMicrons) {
   const MapScore& s = run.merged;
   std::printf("canvas pixels the projector reaches: %zu, valid %.3f %%, RMS depth error %.2f um\n",
               s.canvas, 100 * s.valid_fraction(), s.rms_um);
+  for (const auto& e : run.per_exposure)
+    std::printf("  exposure: valid %.3f %%, RMS %.2f um, median %.2f, p90 %.2f, p99 %.2f\n",
+                100 * e.valid_fraction(), e.rms_um, e.median_um, e.p90_um, e.p99_um);
+  std::printf("  merged: median %.2f, p90 %.2f, p99 %.2f um\n", s.median_um, s.p90_um, s.p99_um);
   ASSERT_GT(s.canvas, 100000u);
   EXPECT_GE(s.valid_fraction(), 0.995);
   EXPECT_LE(s.rms_um, 15.0);

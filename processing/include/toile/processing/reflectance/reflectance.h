@@ -89,10 +89,15 @@ struct ReflectanceMaps {
   Image<float> lobe;      // Cx, Cy, Cz (= 1, the gauge), k
   Image<float> residual;  // the fit's RMS (1/sr); NaN where not fitted
   Image<float> samples;   // valid (sample, colour) values fitted
+  // The held-out lights' RMS error per texel (image values, as holdout_psnr_db); NaN where none.
+  Image<float> holdout_rms;
   Image<uint8_t> fitted;  // 255 fitted; 0 no texel or too few samples
   // Per texel, the lamp positions of the fit that the canvas's own relief shadows (the frame's
   // shadows not counted): behind the strokes, where shadow rejection matters.
   Image<uint8_t> shadowed;
+
+  // w x h texels, nothing fitted.
+  static ReflectanceMaps Empty(int w, int h);
 };
 
 struct ReflectanceResult {
@@ -115,7 +120,8 @@ Status WriteReflectanceMaps(const std::filesystem::path& directory, const Reflec
 // The maps and reflectance.json (the report and the options).
 Status WriteReflectance(const std::filesystem::path& directory, const ReflectanceResult& result,
                         const ReflectanceOptions& options);
-// rho_d.png (the albedo, sRGB), rho_s.png, k.png (log scale), residual.png, samples.png.
+// rho_d.png (the albedo, sRGB), rho_s.png, k.png (log scale), residual.png, samples.png and,
+// with held-out lights, holdout.png (white at 0.1 of the full scale).
 Status WriteReflectanceFigures(const std::filesystem::path& directory, const ReflectanceMaps& maps);
 
 std::string_view ToString(SampleStatus status);
