@@ -23,16 +23,15 @@ std::vector<float> FilledHeights(const Heightfield& hf) {
   auto known = [&](int i, int j) {
     return i >= 0 && j >= 0 && i < w && j < h && std::isfinite(z[size_t(j) * w + i]);
   };
+  auto beside_known = [&](int i, int j) {
+    for (int dj = -1; dj <= 1; ++dj)
+      for (int di = -1; di <= 1; ++di)
+        if (known(i + di, j + dj)) return true;
+    return false;
+  };
   for (int j = 0; j < h; ++j)
-    for (int i = 0; i < w; ++i) {
-      if (known(i, j)) continue;
-      for (int dj = -1; dj <= 1; ++dj)
-        for (int di = -1; di <= 1; ++di)
-          if (known(i + di, j + dj)) {
-            frontier.push_back(j * w + i);
-            di = dj = 2;
-          }
-    }
+    for (int i = 0; i < w; ++i)
+      if (!known(i, j) && beside_known(i, j)) frontier.push_back(j * w + i);
   if (frontier.empty()) {
     for (float& v : z)
       if (!std::isfinite(v)) v = 0;
