@@ -154,27 +154,31 @@ int RunExportRti(const ExportRtiArgs& args) {
   return 0;
 }
 
+// RECORDING, --heightfield DIR and --calibration FILE, as fit and export-rti take them.
+template <typename Args>
+void AddScanInputs(CLI::App* command, Args& args, const std::string& recording_help) {
+  command->add_option("RECORDING", args.recording, recording_help)
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  command
+      ->add_option("--heightfield", args.heightfield,
+                   "the output directory of toile heightfield (heightfield.exr, surroundings.exr)")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  command
+      ->add_option("--calibration", args.calibration,
+                   "calibration.yaml with the arm and the radiometry")
+      ->required()
+      ->check(CLI::ExistingFile);
+}
+
 }  // namespace
 
 void AddFitCommand(CLI::App& app, int& exit_code) {
   auto* command = app.add_subcommand(
       "fit", "reflectance scans + heightfield + calibration -> per-texel Lafortune reflectance");
   auto args = std::make_shared<FitArgs>();
-  command
-      ->add_option("RECORDING", args->recording,
-                   "a reflectance scan from the geometry scan's viewpoint")
-      ->required()
-      ->check(CLI::ExistingDirectory);
-  command
-      ->add_option("--heightfield", args->heightfield,
-                   "the output directory of toile heightfield (heightfield.exr, surroundings.exr)")
-      ->required()
-      ->check(CLI::ExistingDirectory);
-  command
-      ->add_option("--calibration", args->calibration,
-                   "calibration.yaml with the arm and the radiometry")
-      ->required()
-      ->check(CLI::ExistingFile);
+  AddScanInputs(command, *args, "a reflectance scan from the geometry scan's viewpoint");
   command
       ->add_option("--out", args->out,
                    "directory to write rho_d.exr, rho_s.exr, lobe.exr, fit.exr, reflectance.json")
@@ -220,19 +224,7 @@ void AddRtiCommands(CLI::App& app, int& exit_code) {
         "export-rti",
         "a reflectance scan -> an RTI capture (.lp + PNG) for RelightLab, RTIBuilder");
     auto args = std::make_shared<ExportRtiArgs>();
-    command->add_option("RECORDING", args->recording, "a reflectance scan")
-        ->required()
-        ->check(CLI::ExistingDirectory);
-    command
-        ->add_option("--heightfield", args->heightfield,
-                     "the output of toile heightfield (the canvas frame)")
-        ->required()
-        ->check(CLI::ExistingDirectory);
-    command
-        ->add_option("--calibration", args->calibration,
-                     "calibration.yaml with the arm and the radiometry")
-        ->required()
-        ->check(CLI::ExistingFile);
+    AddScanInputs(command, *args, "a reflectance scan");
     command->add_option("--out", args->out, "directory to write light_NNN.png and lights.lp")
         ->required();
     command->footer(
