@@ -285,6 +285,26 @@ void Rasterise(const Map3D& map, const Image<uint8_t>& mask, const Frame& f, int
   hf.max_height_mm = std::isfinite(top) ? top : 0.f;
 }
 
+// The grid at hf's pitch over the points `keep(x, y)` selects: sets hf's origin, returns its
+// width and height in texels.
+template <typename Keep>
+std::pair<int, int> GridOver(const Map3D& map, const Frame& f, Keep keep, Heightfield& hf) {
+  double u0 = 1e300, u1 = -1e300, v0 = 1e300, v1 = -1e300;
+  for (int y = 0; y < map.height(); ++y)
+    for (int x = 0; x < map.width(); ++x)
+      if (keep(x, y)) {
+        const Eigen::Vector3d q = f.Local(map.xyz.view().pixel(x, y));
+        u0 = std::min(u0, q.x());
+        u1 = std::max(u1, q.x());
+        v0 = std::min(v0, q.y());
+        v1 = std::max(v1, q.y());
+      }
+  hf.origin_u_mm = std::floor(u0 / hf.pitch_mm) * hf.pitch_mm;
+  hf.origin_v_mm = std::floor(v0 / hf.pitch_mm) * hf.pitch_mm;
+  return {int(std::ceil((u1 - hf.origin_u_mm) / hf.pitch_mm)) + 1,
+          int(std::ceil((v1 - hf.origin_v_mm) / hf.pitch_mm)) + 1};
+}
+
 std::string MatrixText(const Eigen::Matrix4d& m) {
   std::ostringstream s;
   s.precision(17);
@@ -566,20 +586,8 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
   if (!(native_pitch > 0))
     return MakeError(ErrorCode::kInvalidArgument, "the canvas has no two neighbouring points");
   hf.pitch_mm = options.pitch_mm > 0 ? options.pitch_mm : native_pitch;
-  double u0 = 1e300, u1 = -1e300, v0 = 1e300, v1 = -1e300;
-  for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x)
-      if (out.mask(x, y) && map.valid(x, y)) {
-        const Eigen::Vector3d q = frame.Local(map.xyz.view().pixel(x, y));
-        u0 = std::min(u0, q.x());
-        u1 = std::max(u1, q.x());
-        v0 = std::min(v0, q.y());
-        v1 = std::max(v1, q.y());
-      }
-  hf.origin_u_mm = std::floor(u0 / hf.pitch_mm) * hf.pitch_mm;
-  hf.origin_v_mm = std::floor(v0 / hf.pitch_mm) * hf.pitch_mm;
-  const int tw = int(std::ceil((u1 - hf.origin_u_mm) / hf.pitch_mm)) + 1;
-  const int th = int(std::ceil((v1 - hf.origin_v_mm) / hf.pitch_mm)) + 1;
+  const auto [tw, th] = GridOver(
+      map, frame, [&](int x, int y) { return out.mask(x, y) && map.valid(x, y); }, hf);
   if (double(tw) * th > 4e8) {
     return MakeError(ErrorCode::kInvalidArgument,
                      "a {}x{} heightfield at {} mm: the pitch is too fine for this canvas", tw, th,
@@ -603,20 +611,8 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
     s.canvas_from_camera = hf.canvas_from_camera;
     s.pitch_mm = hf.pitch_mm * options.surroundings_pitch_factor;
     Image<uint8_t> all(w, h, 1, uint8_t(255));
-    double su0 = 1e300, su1 = -1e300, sv0 = 1e300, sv1 = -1e300;
-    for (int y = 0; y < h; ++y)
-      for (int x = 0; x < w; ++x)
-        if (map.valid(x, y)) {
-          const Eigen::Vector3d q = frame.Local(map.xyz.view().pixel(x, y));
-          su0 = std::min(su0, q.x());
-          su1 = std::max(su1, q.x());
-          sv0 = std::min(sv0, q.y());
-          sv1 = std::max(sv1, q.y());
-        }
-    s.origin_u_mm = std::floor(su0 / s.pitch_mm) * s.pitch_mm;
-    s.origin_v_mm = std::floor(sv0 / s.pitch_mm) * s.pitch_mm;
-    const int sw = int(std::ceil((su1 - s.origin_u_mm) / s.pitch_mm)) + 1;
-    const int sh = int(std::ceil((sv1 - s.origin_v_mm) / s.pitch_mm)) + 1;
+    const auto [sw, sh] = GridOver(
+        map, frame, [&](int x, int y) { return map.valid(x, y) != 0; }, s);
     if (double(sw) * sh <= 4e8) {
       // No edge is too long here: a step the camera saw across (the frame's edge) is a wall.
       Rasterise(map, all, frame, sw, sh, std::numeric_limits<double>::infinity(), s);

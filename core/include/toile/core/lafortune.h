@@ -17,7 +17,7 @@
 namespace toile {
 
 struct LafortuneLobe {
-  double cx = -1, cy = -1, cz = 1;  // -1, -1, 1: a mirror-direction lobe (Phong-like); cz = 1 the gauge
+  double cx = -1, cy = -1, cz = 1;  // -1, -1, 1: a mirror lobe (Phong-like); cz = 1: the gauge
   double k = 20;                    // the lobe exponent: ~5 matte paint to ~200 varnish
 };
 
