@@ -1,6 +1,7 @@
 #include "colour_map.h"
 
 #include <algorithm>
+#include <cmath>
 #include <opencv2/imgproc.hpp>
 
 namespace toile::processing {
@@ -29,6 +30,15 @@ Image<uint8_t> UpsideUp(const Image<uint8_t>& image) {
     std::copy(in, in + size_t(image.width()) * image.channels(), out.view().row(j));
   }
   return out;
+}
+
+double SrgbEncode(double linear) {
+  linear = std::clamp(linear, 0.0, 1.0);
+  return linear <= 0.0031308 ? 12.92 * linear : 1.055 * std::pow(linear, 1 / 2.4) - 0.055;
+}
+
+double SrgbDecode(double v) {
+  return v <= 0.04045 ? v / 12.92 : std::pow((v + 0.055) / 1.055, 2.4);
 }
 
 }  // namespace toile::processing

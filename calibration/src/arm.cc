@@ -1,3 +1,4 @@
+#include "toile/core/files.h"
 #include "toile/calibration/arm.h"
 
 #include <ceres/ceres.h>
@@ -746,10 +747,7 @@ Result<ArmResult> CalibrateArm(const ArmCapture& capture, const PinholeIntrinsic
 
 Status WriteArmFigures(const std::filesystem::path& directory, const ArmCapture& capture,
                        const PinholeIntrinsics& camera, const ArmResult& result) {
-  std::error_code ec;
-  std::filesystem::create_directories(directory, ec);
-  if (ec)
-    return MakeError(ErrorCode::kIo, "cannot create '{}': {}", directory.string(), ec.message());
+  TOILE_RETURN_IF_ERROR(CreateDirectories(directory));
   const double R = capture.sphere_radius_mm;
   for (size_t k = 0; k < capture.spheres.size(); ++k) {
     const SphereObservation& s = capture.spheres[k];

@@ -1,3 +1,4 @@
+#include "toile/core/files.h"
 #include "toile/calibration/calibrate.h"
 
 #include <ceres/ceres.h>
@@ -620,10 +621,7 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
 
 Status WriteCalibrationFigures(const std::filesystem::path& directory,
                                const CalibrationCapture& capture, const CalibrationResult& result) {
-  std::error_code ec;
-  std::filesystem::create_directories(directory, ec);
-  if (ec)
-    return MakeError(ErrorCode::kIo, "cannot create '{}': {}", directory.string(), ec.message());
+  TOILE_RETURN_IF_ERROR(CreateDirectories(directory));
   const RigCalibration& c = result.calibration;
   for (size_t i = 0; i < capture.views.size(); ++i) {
     const BoardView& view = capture.views[i];

@@ -1,3 +1,4 @@
+#include "toile/core/files.h"
 #include "toile/calibration/radiometry.h"
 
 #include <Eigen/Dense>
@@ -516,10 +517,7 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
 
 Status WriteRadiometryFigures(const std::filesystem::path& directory,
                               const RadiometryResult& result) {
-  std::error_code ec;
-  std::filesystem::create_directories(directory, ec);
-  if (ec)
-    return MakeError(ErrorCode::kIo, "cannot create '{}': {}", directory.string(), ec.message());
+  TOILE_RETURN_IF_ERROR(CreateDirectories(directory));
   TOILE_RETURN_IF_ERROR(WriteImage(directory / "radiometry_target.png", result.target.view()));
   const Image<float>& ratio = result.zenith_ratio;
   cv::Mat picture(ratio.height(), ratio.width(), CV_8UC3, cv::Scalar(40, 0, 0));

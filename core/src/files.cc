@@ -61,6 +61,15 @@ Result<std::string> ReadFileText(const std::filesystem::path& path) {
   return std::string(bytes.begin(), bytes.end());
 }
 
+Status CreateDirectories(const std::filesystem::path& directory) {
+  std::error_code ec;
+  std::filesystem::create_directories(directory, ec);
+  if (ec) {
+    return MakeError(ErrorCode::kIo, "cannot create '{}': {}", directory.string(), ec.message());
+  }
+  return Ok();
+}
+
 Status FsyncDirectory(const std::filesystem::path& directory) {
   int fd = ::open(directory.empty() ? "." : directory.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
   if (fd < 0) return std::unexpected(ErrnoError("open directory", directory.string(), errno));
@@ -158,7 +167,8 @@ Status AppendFile::Sync() {
 
 Result<uint64_t> FreeBytes(const std::filesystem::path& path) {
   struct statvfs st {};
-  if (::statvfs(path.c_str(), &st) != 0) return std::unexpected(ErrnoError("statvfs", path.string(), errno));
+  if (::statvfs(path.c_str(), &st) != 0)
+    return std::unexpected(ErrnoError("statvfs", path.string(), errno));
   return static_cast<uint64_t>(st.f_bavail) * st.f_frsize;
 }
 

@@ -143,9 +143,7 @@ Status WriteRelief(const std::filesystem::path& path, const Relief& relief) {
 
 Status WriteHeightfieldFigures(const std::filesystem::path& directory, const CanvasExtraction& extraction,
                                const Relief& relief) {
-  std::error_code ec;
-  std::filesystem::create_directories(directory, ec);
-  if (ec) return MakeError(ErrorCode::kIo, "cannot create '{}': {}", directory.string(), ec.message());
+  TOILE_RETURN_IF_ERROR(CreateDirectories(directory));
   const Heightfield& hf = extraction.heightfield;
   const Image<uint8_t> heights = HeightColours(hf);
   TOILE_RETURN_IF_ERROR(WriteImage(directory / "heights.png", UpsideUp(heights).view(), Durability::kNone));

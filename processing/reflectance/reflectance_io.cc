@@ -11,15 +11,6 @@
 namespace toile::processing {
 namespace {
 
-Status MakeDirectory(const std::filesystem::path& directory) {
-  std::error_code ec;
-  std::filesystem::create_directories(directory, ec);
-  if (ec) {
-    return MakeError(ErrorCode::kIo, "cannot create '{}': {}", directory.string(), ec.message());
-  }
-  return Ok();
-}
-
 // sRGB picture of RGB values times `scale`.
 Image<uint8_t> SrgbPicture(const Image<float>& rgb, double scale) {
   Image<uint8_t> out(rgb.width(), rgb.height(), 3, uint8_t(0));
@@ -28,11 +19,8 @@ Image<uint8_t> SrgbPicture(const Image<float>& rgb, double scale) {
       for (int c = 0; c < 3; ++c) {
         const float v = rgb(x, y, c);
         if (!std::isfinite(v)) continue;
-        const double linear = std::clamp(double(v) * scale, 0.0, 1.0);
-        const double encoded =
-            linear <= 0.0031308 ? 12.92 * linear : 1.055 * std::pow(linear, 1 / 2.4) - 0.055;
         // OpenCV writes BGR.
-        out(x, y, 2 - c) = uint8_t(std::lround(255 * encoded));
+        out(x, y, 2 - c) = uint8_t(std::lround(255 * SrgbEncode(double(v) * scale)));
       }
   return UpsideUp(out);
 }
@@ -53,7 +41,7 @@ Image<uint8_t> TurboPicture(const Image<float>& values, int channel, const Image
 }  // namespace
 
 Status WriteReflectanceMaps(const std::filesystem::path& directory, const ReflectanceMaps& m) {
-  TOILE_RETURN_IF_ERROR(MakeDirectory(directory));
+  TOILE_RETURN_IF_ERROR(CreateDirectories(directory));
   ExrWriteOptions exr;
   exr.attributes["toile:kind"] = "reflectance";
   exr.attributes["toile:units"] = "1/sr";
@@ -99,7 +87,7 @@ Status WriteReflectance(const std::filesystem::path& directory, const Reflectanc
 }
 
 Status WriteReflectanceFigures(const std::filesystem::path& directory, const ReflectanceMaps& m) {
-  TOILE_RETURN_IF_ERROR(MakeDirectory(directory));
+  TOILE_RETURN_IF_ERROR(CreateDirectories(directory));
   constexpr double kPi = 3.14159265358979323846;
   TOILE_RETURN_IF_ERROR(WriteImage(directory / "rho_d.png", SrgbPicture(m.rho_d, kPi).view()));
   TOILE_RETURN_IF_ERROR(WriteImage(directory / "rho_s.png", SrgbPicture(m.rho_s, 0.5).view()));

@@ -22,14 +22,6 @@ namespace {
 
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 
-double SrgbToLinear(double v) {
-  return v <= 0.04045 ? v / 12.92 : std::pow((v + 0.055) / 1.055, 2.4);
-}
-double LinearToSrgb(double v) {
-  v = std::clamp(v, 0.0, 1.0);
-  return v <= 0.0031308 ? 12.92 * v : 1.055 * std::pow(v, 1 / 2.4) - 0.055;
-}
-
 std::vector<std::string> Tokens(const std::string& line) {
   std::istringstream in(line);
   std::vector<std::string> out;
@@ -206,8 +198,8 @@ Result<RtiResult> FitRti(const LightFile& lights, const RtiOptions& options,
   ReflectanceMaps& m = r.maps;
   std::vector<double> sse_lafortune(size_t(h), 0), sse_ptm(size_t(h), 0);
   std::vector<size_t> count(size_t(h), 0);
-  const auto linear = [&](double v) { return r.srgb ? SrgbToLinear(v) : v; };
-  const auto encode = [&](double v) { return r.srgb ? LinearToSrgb(v) : std::clamp(v, 0.0, 1.0); };
+  const auto linear = [&](double v) { return r.srgb ? SrgbDecode(v) : v; };
+  const auto encode = [&](double v) { return r.srgb ? SrgbEncode(v) : std::clamp(v, 0.0, 1.0); };
   tbb::parallel_for(0, h, [&](int y) {
     std::vector<float> px, py, pz, value[3];
     std::vector<double> lum(static_cast<size_t>(n));
@@ -407,10 +399,7 @@ Result<LightFile> ExportRti(const Recording& rec, const Heightfield& hf,
   }
   const RadiometricCalibration& radiometry = *calibration.radiometry;
   TOILE_ASSIGN_OR_RETURN(ScanLights scan, ReadScanLights(rec, calibration));
-  std::error_code ec;
-  std::filesystem::create_directories(directory, ec);
-  if (ec)
-    return MakeError(ErrorCode::kIo, "cannot create '{}': {}", directory.string(), ec.message());
+  TOILE_RETURN_IF_ERROR(CreateDirectories(directory));
   const PinholeIntrinsics& camera = calibration.camera;
   const int w = camera.width, h = camera.height;
   std::map<int, ScanFrame> ambient;
@@ -419,33 +408,30 @@ Result<LightFile> ExportRti(const Recording& rec, const Heightfield& hf,
     ambient.emplace(index, std::move(f));
   }
   const float saturation = float(0.92 * radiometry.full_scale_dn);
-  auto radiance = [&](const ScanLight& light) -> Result<Image<float>> {
+  auto load = [&](const ScanLight& light) -> Result<std::vector<ScanFrame>> {
     std::vector<ScanFrame> frames;
     for (const ScanExposure& x : light.exposures) {
       TOILE_ASSIGN_OR_RETURN(ScanFrame f, LoadScanFrame(rec, *x.event, camera));
       frames.push_back(std::move(f));
     }
-    Image<float> out(w, h, 3, 0.f);
-    tbb::parallel_for(0, h, [&](int y) {
-      for (int x = 0; x < w; ++x)
-        for (int c = 0; c < 3; ++c) {
-          const MergedColour m =
-              MergeColour(light, frames, ambient, radiometry, saturation, 0, c, x, y);
-          // Saturated everywhere: as bright as the shortest exposure's full scale.
-          out(x, y, c) = m.saturated
-                             ? float(radiometry.full_scale_dn / light.exposures.back().exposure_us)
-                             : std::max(0.f, m.radiance);
-        }
-    });
-    return out;
+    return frames;
   };
-  // One scale for every image: the 99.5th percentile of all of them at 0.9.
+  // Saturated everywhere: as bright as the shortest exposure's full scale.
+  auto radiance = [&](const ScanLight& light, const std::vector<ScanFrame>& frames, int x, int y,
+                      int c) {
+    const MergedColour m = MergeColour(light, frames, ambient, radiometry, saturation, 0, c, x, y);
+    return m.saturated ? float(radiometry.full_scale_dn / light.exposures.back().exposure_us)
+                       : std::max(0.f, m.radiance);
+  };
+  // One scale for every image: the 99.5th percentile of all of them (every 97th value) at 0.9.
   const int total = int(scan.lights.size()) * 2;
   int done = 0;
   std::vector<float> sample;
+  const size_t values = size_t(w) * h * 3;
   for (const ScanLight& light : scan.lights) {
-    TOILE_ASSIGN_OR_RETURN(Image<float> im, radiance(light));
-    for (size_t i = 0; i < im.size(); i += 97) sample.push_back(im.values()[i]);
+    TOILE_ASSIGN_OR_RETURN(std::vector<ScanFrame> frames, load(light));
+    for (size_t i = 0; i < values; i += 97)
+      sample.push_back(radiance(light, frames, int(i / 3 % w), int(i / 3 / w), int(i % 3)));
     if (progress) progress(++done, total);
   }
   std::nth_element(sample.begin(), sample.begin() + sample.size() * 995 / 1000, sample.end());
@@ -456,12 +442,14 @@ Result<LightFile> ExportRti(const Recording& rec, const Heightfield& hf,
   LightFile out;
   out.path = directory / "lights.lp";
   for (const ScanLight& light : scan.lights) {
-    TOILE_ASSIGN_OR_RETURN(Image<float> im, radiance(light));
+    TOILE_ASSIGN_OR_RETURN(std::vector<ScanFrame> frames, load(light));
     Image<uint8_t> picture(w, h, 3);
-    for (int y = 0; y < h; ++y)
+    tbb::parallel_for(0, h, [&](int y) {
       for (int x = 0; x < w; ++x)
         for (int c = 0; c < 3; ++c)
-          picture(x, y, 2 - c) = uint8_t(std::lround(255 * LinearToSrgb(im(x, y, c) * scale)));
+          picture(x, y, 2 - c) =
+              uint8_t(std::lround(255 * SrgbEncode(radiance(light, frames, x, y, c) * scale)));
+    });
     const auto file = directory / fmt::format("light_{:03d}.png", light.light_index);
     TOILE_RETURN_IF_ERROR(WriteImage(file, picture.view()));
     const Eigen::Vector3d lamp = (hf.canvas_from_camera * light.lamp).xyz;

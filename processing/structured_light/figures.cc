@@ -1,3 +1,4 @@
+#include "toile/core/files.h"
 #include "toile/processing/structured_light/figures.h"
 
 #include <algorithm>
@@ -9,9 +10,7 @@
 namespace toile::processing {
 
 Status WriteDecodeFigures(const std::filesystem::path& directory, const ProjectorCoordinates& merged, const Map3D& map) {
-  std::error_code ec;
-  std::filesystem::create_directories(directory, ec);
-  if (ec) return MakeError(ErrorCode::kIo, "cannot create figure directory '{}': {}", directory.string(), ec.message());
+  TOILE_RETURN_IF_ERROR(CreateDirectories(directory));
   const int w = map.width(), h = map.height();
   // Depth: valid Z between robust bounds.
   std::vector<float> depths;

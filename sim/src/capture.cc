@@ -1,3 +1,4 @@
+#include "toile/core/files.h"
 #include "toile/sim/capture.h"
 
 #include <embree3/rtcore.h>
@@ -758,10 +759,7 @@ RigCalibration CaptureRenderer::TrueCalibration() const {
 }
 
 Status WriteCameraTruth(const CaptureRenderer& renderer, const std::filesystem::path& directory) {
-  std::error_code ec;
-  std::filesystem::create_directories(directory, ec);
-  if (ec)
-    return MakeError(ErrorCode::kIo, "cannot create '{}': {}", directory.string(), ec.message());
+  TOILE_RETURN_IF_ERROR(CreateDirectories(directory));
   TOILE_RETURN_IF_ERROR(
       WriteCalibration(directory / "calibration.yaml", renderer.TrueCalibration()));
   const TruePoints truth = renderer.RenderTruePoints();

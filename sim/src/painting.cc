@@ -390,9 +390,7 @@ Result<Painting> GeneratePainting(const PaintingOptions& options) {
 }
 
 Status WriteGroundTruth(const Painting& p, const std::filesystem::path& dir) {
-  std::error_code ec;
-  std::filesystem::create_directories(dir, ec);
-  if (ec) return MakeError(ErrorCode::kIo, "cannot create '{}': {}", dir.string(), ec.message());
+  TOILE_RETURN_IF_ERROR(CreateDirectories(dir));
   const int cw = p.canvas_width, ch = p.canvas_height;
   Image<float> height(cw, ch, 1), normals(cw, ch, 3), rho_d(cw, ch, 3), rho_s(cw, ch, 3),
       lobe(cw, ch, 4);

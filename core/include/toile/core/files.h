@@ -27,6 +27,8 @@ Status WriteFileAtomic(const std::filesystem::path& path, std::string_view text,
                        Durability durability = Durability::kFsync);
 
 Status FsyncDirectory(const std::filesystem::path& directory);
+// create_directories; an error names the directory.
+Status CreateDirectories(const std::filesystem::path& directory);
 
 // A file opened for appending whole records; each Append is one write(2) loop, Sync is fdatasync.
 class AppendFile {
