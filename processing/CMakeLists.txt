@@ -4,6 +4,8 @@ toile_add_library(processing
   SOURCES
     colour_map.cc
     heightfield/heightfield.cc
+    copy/digital_copy.cc
+    copy/mesh_export.cc
     heightfield/relief.cc
     reflectance/lafortune_fit.cc
     reflectance/reflectance.cc
@@ -19,7 +21,7 @@ toile_add_library(processing
   PUBLIC_LIBS
     toile::core
   PRIVATE_LIBS
-    TBB::tbb opencv_imgproc Ceres::ceres embree)
+    TBB::tbb opencv_imgproc Ceres::ceres embree ZLIB::ZLIB Imath::Imath)
 # The decoder's row loops vectorise only without errno from sqrt and with float comparisons
 # that may not trap (nothing here reads errno or floating-point exception flags).
 target_compile_options(toile_processing PRIVATE -fno-math-errno -fno-trapping-math)

@@ -1,4 +1,4 @@
-#include "colour_map.h"
+#include "toile/processing/colour_map.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,12 @@
-# The hybrid renderer (issue 8): CPU reference and OpenGL/EGL. Depends on core only.
-add_library(toile_render INTERFACE)
-add_library(toile::render ALIAS toile_render)
-target_link_libraries(toile_render INTERFACE toile::core)
+# The hybrid renderer (issue 8): the CPU reference (Embree for the mesh) and OpenGL 4.5 through
+# EGL; reads the digital copy (processing/copy).
+toile_add_library(render
+  SOURCES
+    src/cpu_renderer.cc
+    src/egl_context.cc
+    src/gl_renderer.cc
+    src/render_common.cc
+  PUBLIC_LIBS
+    toile::core toile::processing
+  PRIVATE_LIBS
+    embree TBB::tbb OpenGL::OpenGL OpenGL::EGL)

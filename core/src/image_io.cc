@@ -129,6 +129,7 @@ Imf::Compression ToImf(ExrCompression compression) {
     case ExrCompression::kZips: return Imf::ZIPS_COMPRESSION;
     case ExrCompression::kPiz: return Imf::PIZ_COMPRESSION;
     case ExrCompression::kRle: return Imf::RLE_COMPRESSION;
+    case ExrCompression::kPxr24: return Imf::PXR24_COMPRESSION;
     case ExrCompression::kB44: return Imf::B44_COMPRESSION;
   }
   return Imf::ZIP_COMPRESSION;

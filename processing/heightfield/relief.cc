@@ -3,7 +3,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "../colour_map.h"
+#include "toile/processing/colour_map.h"
 #include "toile/core/files.h"
 #include "toile/core/image_io.h"
 #include "toile/core/validate.h"

@@ -2,7 +2,7 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
-#include "../colour_map.h"
+#include "toile/processing/colour_map.h"
 #include "toile/core/config.h"
 #include "toile/core/files.h"
 #include "toile/core/image_io.h"

@@ -10,7 +10,7 @@
 #include <numeric>
 #include <sstream>
 
-#include "../colour_map.h"
+#include "toile/processing/colour_map.h"
 #include "scan_frames.h"
 #include "toile/core/config.h"
 #include "toile/core/files.h"

@@ -4,7 +4,7 @@
 #include <algorithm>
 #include <vector>
 
-#include "../colour_map.h"
+#include "toile/processing/colour_map.h"
 #include "toile/core/image_io.h"
 
 namespace toile::processing {

@@ -389,27 +389,39 @@ Result<Painting> GeneratePainting(const PaintingOptions& options) {
   return p;
 }
 
+CanvasTruth TrueCanvasMaps(const Painting& p) {
+  const int cw = p.canvas_width, ch = p.canvas_height;
+  CanvasTruth t{Image<float>(cw, ch, 1), Image<float>(cw, ch, 3), Image<float>(cw, ch, 3),
+                Image<float>(cw, ch, 3), Image<float>(cw, ch, 4)};
+  for (int j = 0; j < ch; ++j) {
+    for (int i = 0; i < cw; ++i) {
+      const int si = i + p.canvas_x0, sj = j + p.canvas_y0;
+      t.height(i, j) = p.height_mm(si, sj);
+      for (int c = 0; c < 3; ++c) t.normal(i, j, c) = p.normal(si, sj, c);
+      const LafortuneMaterial& m = p.MaterialAt(si, sj);
+      for (int c = 0; c < 3; ++c) {
+        t.rho_d(i, j, c) = static_cast<float>(m.rho_d[c]);
+        t.rho_s(i, j, c) = static_cast<float>(m.rho_s[c]);
+      }
+      t.lobe(i, j, 0) = static_cast<float>(m.lobe.cx);
+      t.lobe(i, j, 1) = static_cast<float>(m.lobe.cy);
+      t.lobe(i, j, 2) = static_cast<float>(m.lobe.cz);
+      t.lobe(i, j, 3) = static_cast<float>(m.lobe.k);
+    }
+  }
+  return t;
+}
+
 Status WriteGroundTruth(const Painting& p, const std::filesystem::path& dir) {
   TOILE_RETURN_IF_ERROR(CreateDirectories(dir));
   const int cw = p.canvas_width, ch = p.canvas_height;
-  Image<float> height(cw, ch, 1), normals(cw, ch, 3), rho_d(cw, ch, 3), rho_s(cw, ch, 3),
-      lobe(cw, ch, 4);
+  const CanvasTruth t = TrueCanvasMaps(p);
+  const Image<float>& normals = t.normal;
   Image<uint8_t> mask(cw, ch, 1, 255);
   Image<uint8_t> preview(cw, ch, 3);
   for (int j = 0; j < ch; ++j) {
     for (int i = 0; i < cw; ++i) {
-      const int si = i + p.canvas_x0, sj = j + p.canvas_y0;
-      height(i, j) = p.height_mm(si, sj);
-      for (int c = 0; c < 3; ++c) normals(i, j, c) = p.normal(si, sj, c);
-      const LafortuneMaterial& m = p.MaterialAt(si, sj);
-      for (int c = 0; c < 3; ++c) {
-        rho_d(i, j, c) = static_cast<float>(m.rho_d[c]);
-        rho_s(i, j, c) = static_cast<float>(m.rho_s[c]);
-      }
-      lobe(i, j, 0) = static_cast<float>(m.lobe.cx);
-      lobe(i, j, 1) = static_cast<float>(m.lobe.cy);
-      lobe(i, j, 2) = static_cast<float>(m.lobe.cz);
-      lobe(i, j, 3) = static_cast<float>(m.lobe.k);
+      const LafortuneMaterial& m = p.MaterialAt(i + p.canvas_x0, j + p.canvas_y0);
       // Preview: albedo lit from the upper left, rows flipped so that +y is up on screen.
       const double shade = std::clamp(
           0.35 +
@@ -422,11 +434,11 @@ Status WriteGroundTruth(const Painting& p, const std::filesystem::path& dir) {
     }
   }
   Image<float> scene_height = p.height_mm.Clone();
-  TOILE_RETURN_IF_ERROR(WriteExr(dir / "heightfield.exr", height.view(), {"h"}));
+  TOILE_RETURN_IF_ERROR(WriteExr(dir / "heightfield.exr", t.height.view(), {"h"}));
   TOILE_RETURN_IF_ERROR(WriteExr(dir / "normals.exr", normals.view(), {"nx", "ny", "nz"}));
-  TOILE_RETURN_IF_ERROR(WriteExr(dir / "rho_d.exr", rho_d.view(), {"R", "G", "B"}));
-  TOILE_RETURN_IF_ERROR(WriteExr(dir / "rho_s.exr", rho_s.view(), {"R", "G", "B"}));
-  TOILE_RETURN_IF_ERROR(WriteExr(dir / "lobe.exr", lobe.view(), {"Cx", "Cy", "Cz", "k"}));
+  TOILE_RETURN_IF_ERROR(WriteExr(dir / "rho_d.exr", t.rho_d.view(), {"R", "G", "B"}));
+  TOILE_RETURN_IF_ERROR(WriteExr(dir / "rho_s.exr", t.rho_s.view(), {"R", "G", "B"}));
+  TOILE_RETURN_IF_ERROR(WriteExr(dir / "lobe.exr", t.lobe.view(), {"Cx", "Cy", "Cz", "k"}));
   TOILE_RETURN_IF_ERROR(WriteExr(dir / "scene_height.exr", scene_height.view(), {"h"}));
   TOILE_RETURN_IF_ERROR(WriteImage(dir / "canvas_mask.png", mask.view()));
   TOILE_RETURN_IF_ERROR(WriteImage(dir / "preview.png", preview.view()));

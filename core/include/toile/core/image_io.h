@@ -41,7 +41,8 @@ Status WriteImage(const std::filesystem::path& path, const AnyImage& image,
                   Durability durability = Durability::kFsync);
 
 enum class ExrPixel { kHalf, kFloat };
-enum class ExrCompression { kNone, kZip, kZips, kPiz, kRle, kB44 /* lossy, not offered */ };
+// Pxr24 is lossless for half channels only (it rounds float to 24 bits); B44 is lossy.
+enum class ExrCompression { kNone, kZip, kZips, kPiz, kRle, kPxr24, kB44 /* lossy, not offered */ };
 
 struct ExrWriteOptions {
   ExrPixel pixel = ExrPixel::kFloat;

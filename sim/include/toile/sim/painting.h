@@ -89,6 +89,13 @@ struct Painting {
 
 Result<Painting> GeneratePainting(const PaintingOptions& options);
 
+// The canvas's ground truth on its own grid (texel (i, j) = scene texel (canvas_x0 + i,
+// canvas_y0 + j)): heights (mm), normals (nx, ny, nz), rho_d and rho_s (RGB), lobe (Cx, Cy, Cz, k).
+struct CanvasTruth {
+  Image<float> height, normal, rho_d, rho_s, lobe;
+};
+CanvasTruth TrueCanvasMaps(const Painting& painting);
+
 // Ground truth over the canvas: heightfield.exr (channel h, mm), normals.exr (nx, ny, nz),
 // canvas_mask.png (255 = canvas), rho_d.exr and rho_s.exr (R, G, B), lobe.exr (Cx, Cy, Cz, k),
 // scene_height.exr (the whole scene grid), preview.png and truth.json (sizes, pitch, seed,

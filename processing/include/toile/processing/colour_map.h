@@ -1,4 +1,4 @@
-// Shared by the processing stages' figures (internal to the module).
+// Colour maps and the sRGB transfer, shared by the processing stages' figures and the renderer.
 #pragma once
 
 #include "toile/core/image.h"

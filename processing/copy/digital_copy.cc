@@ -1,0 +1,489 @@
+#include "toile/processing/copy/digital_copy.h"
+
+#include <zlib.h>
+
+#include <Imath/half.h>
+
+#include <algorithm>
+#include <cmath>
+#include <deque>
+#include <nlohmann/json.hpp>
+
+#include "toile/core/files.h"
+#include "toile/core/heightfield.h"
+#include "toile/core/validate.h"
+
+namespace toile::processing {
+namespace {
+
+constexpr const char* kManifestFile = "manifest.json";
+
+struct TextureSpec {
+  const char* name;  // the file is name + ".exr"
+  std::vector<std::string> channels;
+  Image<float> DigitalCopy::*image;
+};
+
+const std::vector<TextureSpec>& Textures() {
+  static const std::vector<TextureSpec> specs{
+      {"geometry", {"h", "nx", "ny"}, &DigitalCopy::geometry},
+      {"rho_d", {"R", "G", "B"}, &DigitalCopy::rho_d},
+      {"rho_s", {"R", "G", "B"}, &DigitalCopy::rho_s},
+      {"lobe", {"Cx", "Cy", "Cz", "k"}, &DigitalCopy::lobe}};
+  return specs;
+}
+
+constexpr std::array<ExrCompression, 6> kLossless{ExrCompression::kNone,  ExrCompression::kRle,
+                                                  ExrCompression::kZips,  ExrCompression::kZip,
+                                                  ExrCompression::kPiz,   ExrCompression::kPxr24};
+
+ExrCompression ToExr(CopyCompression c) {
+  switch (c) {
+    case CopyCompression::kNone: return ExrCompression::kNone;
+    case CopyCompression::kRle: return ExrCompression::kRle;
+    case CopyCompression::kZips: return ExrCompression::kZips;
+    case CopyCompression::kPiz: return ExrCompression::kPiz;
+    case CopyCompression::kPxr24: return ExrCompression::kPxr24;
+    case CopyCompression::kZip:
+    case CopyCompression::kAuto: break;
+  }
+  return ExrCompression::kZip;
+}
+
+float ToHalf(float v) { return float(Imath::half(v)); }
+
+// Fills the texels where `known` is 0 with the value of the nearest known texel (breadth first,
+// 4-connected). False when nothing is known.
+bool FillFromNearest(Image<float>& image, Image<uint8_t> known) {
+  std::deque<std::pair<int, int>> queue;
+  for (int j = 0; j < image.height(); ++j)
+    for (int i = 0; i < image.width(); ++i)
+      if (known(i, j)) queue.emplace_back(i, j);
+  if (queue.empty()) return false;
+  constexpr int kDi[4] = {1, -1, 0, 0}, kDj[4] = {0, 0, 1, -1};
+  while (!queue.empty()) {
+    const auto [i, j] = queue.front();
+    queue.pop_front();
+    for (int d = 0; d < 4; ++d) {
+      const int ni = i + kDi[d], nj = j + kDj[d];
+      if (ni < 0 || nj < 0 || ni >= image.width() || nj >= image.height() || known(ni, nj)) continue;
+      known(ni, nj) = 255;
+      for (int c = 0; c < image.channels(); ++c) image(ni, nj, c) = image(i, j, c);
+      queue.emplace_back(ni, nj);
+    }
+  }
+  return true;
+}
+
+Image<uint8_t> KnownMask(ConstImageView<uint8_t> mask, int w, int h) {
+  if (mask.empty()) return Image<uint8_t>(w, h, 1, uint8_t(255));
+  Image<uint8_t> known = Image<uint8_t>::CopyOf(mask);
+  return known;
+}
+
+uint32_t Crc32(std::span<const uint8_t> bytes) {
+  uLong crc = crc32(0L, Z_NULL, 0);
+  size_t done = 0;
+  while (done < bytes.size()) {
+    const uInt chunk = uInt(std::min<size_t>(bytes.size() - done, 1u << 30));
+    crc = crc32(crc, bytes.data() + done, chunk);
+    done += chunk;
+  }
+  return uint32_t(crc);
+}
+
+std::vector<ExrPlane> Planes(const Image<float>& image, const std::vector<std::string>& channels) {
+  std::vector<ExrPlane> planes;
+  for (size_t c = 0; c < channels.size(); ++c) planes.push_back({channels[c], image.view(), int(c)});
+  return planes;
+}
+
+ExrWriteOptions TextureOptions(ExrCompression compression) {
+  ExrWriteOptions o;
+  o.pixel = ExrPixel::kHalf;
+  o.compression = compression;
+  o.attributes["toile:kind"] = "digital-copy";
+  o.durability = Durability::kFsync;
+  return o;
+}
+
+Error Corrupt(const std::filesystem::path& file, std::string_view field, std::string_view what) {
+  return Error(ErrorCode::kCorrupt, fmt::format("'{}': {}: {}", file.string(), field, what),
+               std::string(field));
+}
+
+// A manifest field of the expected JSON type, or an error naming it.
+template <typename T>
+Result<T> Field(const nlohmann::json& doc, const std::filesystem::path& file, std::string_view key) {
+  const size_t dot = key.rfind('.');
+  const auto it = doc.find(dot == std::string_view::npos ? key : key.substr(dot + 1));
+  if (it == doc.end()) return std::unexpected(Corrupt(file, key, "missing"));
+  try {
+    return it->get<T>();
+  } catch (const nlohmann::json::exception&) {
+    return std::unexpected(Corrupt(file, key, fmt::format("not of the right type ({})", it->dump())));
+  }
+}
+
+}  // namespace
+
+Status BlendDefaults::Validate() const {
+  return Check()
+      .Positive("k", k)
+      .NonNegative("eps_min", eps_min)
+      .That(eps_max > eps_min, "eps_max", fmt::format("= {}: must be > eps_min ({})", eps_max, eps_min))
+      .Done();
+}
+
+std::string_view CompressionName(ExrCompression compression) {
+  switch (compression) {
+    case ExrCompression::kNone: return "none";
+    case ExrCompression::kRle: return "rle";
+    case ExrCompression::kZips: return "zips";
+    case ExrCompression::kZip: return "zip";
+    case ExrCompression::kPiz: return "piz";
+    case ExrCompression::kPxr24: return "pxr24";
+    case ExrCompression::kB44: return "b44";
+  }
+  return "?";
+}
+
+Status ValidateCopy(const DigitalCopy& copy, std::string_view what) {
+  const CopyManifest& m = copy.manifest;
+  auto bad = [&](std::string_view field, std::string message) -> Status {
+    return std::unexpected(Error(ErrorCode::kCorrupt, fmt::format("{}: {}: {}", what, field, message),
+                                 std::string(field)));
+  };
+  if (m.format_version != kCopyFormatVersion)
+    return bad("format_version", fmt::format("{} (this build reads {})", m.format_version, kCopyFormatVersion));
+  if (m.width < 2 || m.height < 2) return bad("width", fmt::format("{} x {} texels: at least 2 x 2", m.width, m.height));
+  if (!(m.pitch_mm > 0) || !std::isfinite(m.pitch_mm)) return bad("pitch_mm", fmt::format("{}: must be > 0", m.pitch_mm));
+  if (!(m.min_height_mm <= m.bump_plane_mm && m.bump_plane_mm <= m.max_height_mm))
+    return bad("bump_plane_mm", fmt::format("{} must lie in [min_height_mm {}, max_height_mm {}]", m.bump_plane_mm,
+                                            m.min_height_mm, m.max_height_mm));
+  if (auto s = m.blend.Validate(); !s) return bad("blend", s.error().message());
+  for (const TextureSpec& spec : Textures()) {
+    const Image<float>& image = copy.*spec.image;
+    if (image.width() != m.width || image.height() != m.height)
+      return bad(spec.name, fmt::format("{} x {} texels where the manifest says {} x {}", image.width(),
+                                        image.height(), m.width, m.height));
+    if (image.channels() != int(spec.channels.size()))
+      return bad(spec.name, fmt::format("{} channels, expected {}", image.channels(), spec.channels.size()));
+    for (int j = 0; j < image.height(); ++j)
+      for (int i = 0; i < image.width(); ++i)
+        for (int c = 0; c < image.channels(); ++c)
+          if (!std::isfinite(image(i, j, c)))
+            return bad(spec.name, fmt::format("channel {} is not finite at texel ({}, {})", spec.channels[size_t(c)], i, j));
+  }
+  for (int j = 0; j < m.height; ++j)
+    for (int i = 0; i < m.width; ++i) {
+      const float h = copy.geometry(i, j, 0), nx = copy.geometry(i, j, 1), ny = copy.geometry(i, j, 2);
+      if (h < m.min_height_mm - 1e-3f || h > m.max_height_mm + 1e-3f)
+        return bad("geometry", fmt::format("h = {} mm at texel ({}, {}) outside [min_height_mm, max_height_mm]", h, i, j));
+      if (nx * nx + ny * ny > 1.0001f)
+        return bad("geometry", fmt::format("normal (nx, ny) longer than 1 at texel ({}, {})", i, j));
+      const float k = copy.lobe(i, j, 3);
+      if (k < 1 || k > 500) return bad("lobe", fmt::format("k = {} at texel ({}, {}): must be in [1, 500]", k, i, j));
+      for (int c = 0; c < 3; ++c)
+        if (copy.rho_d(i, j, c) < 0 || copy.rho_s(i, j, c) < 0)
+          return bad(copy.rho_d(i, j, c) < 0 ? "rho_d" : "rho_s", fmt::format("negative at texel ({}, {})", i, j));
+    }
+  for (size_t b = 0; b < copy.boxes.size(); ++b) {
+    const ReliefBox& box = copy.boxes[b];
+    const bool inside = box.u >= 0 && box.v >= 0 && box.width > 0 && box.height > 0 &&
+                        box.u + box.width <= m.width && box.v + box.height <= m.height &&
+                        box.umax >= box.u && box.umax < box.u + box.width && box.vmax >= box.v &&
+                        box.vmax < box.v + box.height;
+    if (!inside)
+      return bad(fmt::format("boxes[{}]", b),
+                 fmt::format("texels [{}, {}) x [{}, {}) (highest at {}, {}) not inside the {} x {} grid", box.u,
+                             box.u + box.width, box.v, box.v + box.height, box.umax, box.vmax, m.width, m.height));
+    if (!std::isfinite(box.hmax_mm) || box.hmax_mm > m.max_height_mm + 1e-3f)
+      return bad(fmt::format("boxes[{}]", b), fmt::format("hmax {} mm above max_height_mm", box.hmax_mm));
+  }
+  return Ok();
+}
+
+Heightfield CopyHeightfield(const DigitalCopy& copy) {
+  const int w = copy.manifest.width, h = copy.manifest.height;
+  Heightfield hf;
+  hf.pitch_mm = copy.manifest.pitch_mm;
+  hf.height = Image<float>(w, h, 1);
+  hf.valid = Image<uint8_t>(w, h, 1, uint8_t(255));
+  hf.normal = Image<float>(w, h, 3);
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) {
+      const float nx = copy.geometry(i, j, 1), ny = copy.geometry(i, j, 2);
+      hf.height(i, j) = copy.geometry(i, j, 0);
+      hf.normal(i, j, 0) = nx;
+      hf.normal(i, j, 1) = ny;
+      hf.normal(i, j, 2) = std::sqrt(std::max(0.f, 1 - nx * nx - ny * ny));
+    }
+  hf.max_height_mm = copy.manifest.max_height_mm;
+  return hf;
+}
+
+Result<DigitalCopy> AssembleCopy(const CopySources& s) {
+  const int w = s.height.width(), h = s.height.height();
+  TOILE_RETURN_IF_ERROR(Check()
+                            .Positive("pitch_mm", s.pitch_mm)
+                            .AtLeast("width", w, 2)
+                            .AtLeast("height", h, 2)
+                            .Nested("relief", s.relief.Validate())
+                            .Nested("blend", s.blend.Validate())
+                            .Done());
+  auto same_size = [&](std::string_view name, int width, int height, int channels, int expected) -> Status {
+    if (width != w || height != h || channels != expected)
+      return MakeError(ErrorCode::kInvalidArgument, "{}: {} x {} x {} where the heights are {} x {} x {}", name,
+                       width, height, channels, w, h, expected);
+    return Ok();
+  };
+  TOILE_RETURN_IF_ERROR(same_size("normal", s.normal.width(), s.normal.height(), s.normal.channels(), 3));
+  TOILE_RETURN_IF_ERROR(same_size("rho_d", s.rho_d.width(), s.rho_d.height(), s.rho_d.channels(), 3));
+  TOILE_RETURN_IF_ERROR(same_size("rho_s", s.rho_s.width(), s.rho_s.height(), s.rho_s.channels(), 3));
+  TOILE_RETURN_IF_ERROR(same_size("lobe", s.lobe.width(), s.lobe.height(), s.lobe.channels(), 4));
+  if (!s.valid.empty()) TOILE_RETURN_IF_ERROR(same_size("valid", s.valid.width(), s.valid.height(), 1, 1));
+  if (!s.fitted.empty()) TOILE_RETURN_IF_ERROR(same_size("fitted", s.fitted.width(), s.fitted.height(), 1, 1));
+
+  DigitalCopy copy;
+  Image<uint8_t> valid = KnownMask(s.valid, w, h);
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i)
+      if (!std::isfinite(s.height(i, j))) valid(i, j) = 0;
+  Image<float> heights(w, h, 1, 0.f), normal(w, h, 3, 0.f);
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i)
+      if (valid(i, j)) {
+        heights(i, j) = s.height(i, j);
+        for (int c = 0; c < 3; ++c) normal(i, j, c) = s.normal(i, j, c);
+      }
+  if (!FillFromNearest(heights, valid.Clone()))
+    return MakeError(ErrorCode::kInvalidArgument, "the heightfield has no valid texel: nothing to copy");
+  // The holes' normals come from their filled heights.
+  const Image<float> filled_normals = NormalsFromHeights(heights.view(), s.pitch_mm);
+  copy.geometry = Image<float>(w, h, 3);
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) {
+      const float* n = valid(i, j) ? normal.view().pixel(i, j) : filled_normals.view().pixel(i, j);
+      const float len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+      copy.geometry(i, j, 0) = ToHalf(heights(i, j));
+      copy.geometry(i, j, 1) = len > 0 ? ToHalf(n[0] / len) : 0.f;
+      copy.geometry(i, j, 2) = len > 0 ? ToHalf(n[1] / len) : 0.f;
+      // Rounding may lengthen (nx, ny) past 1 at grazing normals.
+      const float nx = copy.geometry(i, j, 1), ny = copy.geometry(i, j, 2), r2 = nx * nx + ny * ny;
+      if (r2 > 1) {
+        copy.geometry(i, j, 1) = ToHalf(nx / std::sqrt(r2) * 0.9995f);
+        copy.geometry(i, j, 2) = ToHalf(ny / std::sqrt(r2) * 0.9995f);
+      }
+    }
+
+  Image<uint8_t> fitted = KnownMask(s.fitted, w, h);
+  auto reflectance = [&](ConstImageView<float> source, int channels, Image<float> DigitalCopy::*target,
+                         bool lobe) -> Status {
+    Image<float> image(w, h, channels, 0.f);
+    Image<uint8_t> known = fitted.Clone();
+    for (int j = 0; j < h; ++j)
+      for (int i = 0; i < w; ++i) {
+        bool finite = true;
+        for (int c = 0; c < channels; ++c) finite = finite && std::isfinite(source(i, j, c));
+        if (!finite) known(i, j) = 0;
+        if (!known(i, j)) continue;
+        for (int c = 0; c < channels; ++c) {
+          float v = source(i, j, c);
+          if (lobe && c == 3) v = std::clamp(v, 1.f, 500.f);
+          if (!lobe) v = std::max(v, 0.f);
+          image(i, j, c) = v;
+        }
+      }
+    if (!FillFromNearest(image, std::move(known)))
+      return MakeError(ErrorCode::kInvalidArgument, "no texel has a fitted reflectance: nothing to copy");
+    for (float& v : image.values()) v = ToHalf(v);
+    copy.*target = std::move(image);
+    return Ok();
+  };
+  TOILE_RETURN_IF_ERROR(reflectance(s.rho_d, 3, &DigitalCopy::rho_d, false));
+  TOILE_RETURN_IF_ERROR(reflectance(s.rho_s, 3, &DigitalCopy::rho_s, false));
+  TOILE_RETURN_IF_ERROR(reflectance(s.lobe, 4, &DigitalCopy::lobe, true));
+
+  CopyManifest& m = copy.manifest;
+  m.width = w;
+  m.height = h;
+  m.pitch_mm = s.pitch_mm;
+  m.delta0 = s.relief.delta0;
+  m.cell_texels = s.relief.cell_texels;
+  m.blend = s.blend;
+  m.provenance = s.provenance;
+  const Heightfield hf = CopyHeightfield(copy);
+  float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+  for (float v : hf.height.values()) {
+    lo = std::min(lo, v);
+    hi = std::max(hi, v);
+  }
+  m.min_height_mm = lo;
+  m.max_height_mm = hi;
+  TOILE_ASSIGN_OR_RETURN(Relief relief, ClassifyRelief(hf, s.relief));
+  m.bump_plane_mm = std::clamp(relief.bump_plane_mm, lo, hi);
+  copy.boxes = std::move(relief.boxes);
+  TOILE_RETURN_IF_ERROR(ValidateCopy(copy, "assembled copy"));
+  return copy;
+}
+
+Result<std::vector<CompressionMeasurement>> MeasureCopyCompressions(const DigitalCopy& copy) {
+  std::vector<CompressionMeasurement> out;
+  for (const TextureSpec& spec : Textures()) {
+    CompressionMeasurement m{spec.name, {}};
+    for (ExrCompression c : kLossless) {
+      TOILE_ASSIGN_OR_RETURN(auto bytes, EncodeExrPlanes(Planes(copy.*spec.image, spec.channels), TextureOptions(c)));
+      m.bytes.emplace_back(c, bytes.size());
+    }
+    out.push_back(std::move(m));
+  }
+  return out;
+}
+
+Result<CopyWriteReport> WriteCopy(const std::filesystem::path& dir, const DigitalCopy& copy,
+                                  CopyCompression compression) {
+  TOILE_RETURN_IF_ERROR(ValidateCopy(copy));
+  TOILE_RETURN_IF_ERROR(CreateDirectories(dir));
+  const CopyManifest& m = copy.manifest;
+  CopyWriteReport report;
+  nlohmann::json textures = nlohmann::json::object();
+  for (const TextureSpec& spec : Textures()) {
+    const auto planes = Planes(copy.*spec.image, spec.channels);
+    std::vector<uint8_t> best;
+    ExrCompression chosen = ToExr(compression);
+    if (compression == CopyCompression::kAuto) {
+      for (ExrCompression c : kLossless) {
+        TOILE_ASSIGN_OR_RETURN(auto bytes, EncodeExrPlanes(planes, TextureOptions(c)));
+        if (best.empty() || bytes.size() < best.size()) {
+          best = std::move(bytes);
+          chosen = c;
+        }
+      }
+    } else {
+      TOILE_ASSIGN_OR_RETURN(best, EncodeExrPlanes(planes, TextureOptions(chosen)));
+    }
+    const std::string file = std::string(spec.name) + ".exr";
+    TOILE_RETURN_IF_ERROR(WriteFileAtomic(dir / file, best));
+    textures[spec.name] = {{"file", file},
+                           {"channels", spec.channels},
+                           {"compression", CompressionName(chosen)},
+                           {"bytes", best.size()},
+                           {"crc32", fmt::format("{:08x}", Crc32(best))}};
+    report.files.push_back({file, chosen, best.size()});
+  }
+  nlohmann::json boxes = nlohmann::json::array();
+  for (const ReliefBox& b : copy.boxes)
+    boxes.push_back({b.u, b.v, b.width, b.height, b.hmax_mm, b.umax, b.vmax});
+  const nlohmann::json blend = {{"k", m.blend.k}, {"eps_min", m.blend.eps_min}, {"eps_max", m.blend.eps_max}};
+  const nlohmann::json doc = {
+      {"format", "toile-digital-copy"},
+      {"format_version", m.format_version},
+      {"width", m.width},
+      {"height", m.height},
+      {"pitch_mm", m.pitch_mm},
+      {"size_mm", {m.WidthMm(), m.HeightMm()}},
+      {"delta0", m.delta0},
+      {"cell_texels", m.cell_texels},
+      {"bump_plane_mm", m.bump_plane_mm},
+      {"min_height_mm", m.min_height_mm},
+      {"max_height_mm", m.max_height_mm},
+      {"blend", blend},
+      {"provenance", m.provenance},
+      {"textures", textures},
+      {"box_fields", {"u", "v", "width", "height", "hmax_mm", "umax", "vmax"}},
+      {"boxes", boxes}};
+  const std::string text = doc.dump(1) + "\n";
+  TOILE_RETURN_IF_ERROR(WriteFileAtomic(dir / kManifestFile, text));
+  report.files.push_back({kManifestFile, ExrCompression::kNone, text.size()});
+  for (const auto& f : report.files) report.total_bytes += f.bytes;
+  report.bytes_per_texel = double(report.total_bytes) / double(copy.Texels());
+  return report;
+}
+
+Result<DigitalCopy> ReadCopy(const std::filesystem::path& dir) {
+  const std::filesystem::path manifest_path = dir / kManifestFile;
+  std::error_code ec;
+  if (!std::filesystem::is_directory(dir, ec))
+    return MakeError(ErrorCode::kNotFound, "'{}' is not a directory (a digital copy is a directory with {})",
+                     dir.string(), kManifestFile);
+  TOILE_ASSIGN_OR_RETURN(std::string text, ReadFileText(manifest_path));
+  nlohmann::json doc;
+  try {
+    doc = nlohmann::json::parse(text);
+  } catch (const nlohmann::json::exception& e) {
+    return MakeError(ErrorCode::kCorrupt, "'{}' is not valid JSON (truncated?): {}", manifest_path.string(),
+                     e.what());
+  }
+  if (!doc.is_object() || doc.value("format", "") != "toile-digital-copy")
+    return MakeError(ErrorCode::kCorrupt, "'{}' is not a Toile digital copy's manifest (format is not "
+                     "\"toile-digital-copy\")", manifest_path.string());
+  DigitalCopy copy;
+  CopyManifest& m = copy.manifest;
+  const auto& f = manifest_path;
+  TOILE_ASSIGN_OR_RETURN(m.format_version, Field<int>(doc, f, "format_version"));
+  if (m.format_version != kCopyFormatVersion)
+    return MakeError(ErrorCode::kUnsupported, "'{}': format_version {}: this build reads version {}", f.string(),
+                     m.format_version, kCopyFormatVersion);
+  TOILE_ASSIGN_OR_RETURN(m.width, Field<int>(doc, f, "width"));
+  TOILE_ASSIGN_OR_RETURN(m.height, Field<int>(doc, f, "height"));
+  TOILE_ASSIGN_OR_RETURN(m.pitch_mm, Field<double>(doc, f, "pitch_mm"));
+  TOILE_ASSIGN_OR_RETURN(m.delta0, Field<double>(doc, f, "delta0"));
+  TOILE_ASSIGN_OR_RETURN(m.cell_texels, Field<int>(doc, f, "cell_texels"));
+  TOILE_ASSIGN_OR_RETURN(m.bump_plane_mm, Field<float>(doc, f, "bump_plane_mm"));
+  TOILE_ASSIGN_OR_RETURN(m.min_height_mm, Field<float>(doc, f, "min_height_mm"));
+  TOILE_ASSIGN_OR_RETURN(m.max_height_mm, Field<float>(doc, f, "max_height_mm"));
+  TOILE_ASSIGN_OR_RETURN(auto blend, Field<nlohmann::json>(doc, f, "blend"));
+  TOILE_ASSIGN_OR_RETURN(m.blend.k, Field<double>(blend, f, "blend.k"));
+  TOILE_ASSIGN_OR_RETURN(m.blend.eps_min, Field<double>(blend, f, "blend.eps_min"));
+  TOILE_ASSIGN_OR_RETURN(m.blend.eps_max, Field<double>(blend, f, "blend.eps_max"));
+  TOILE_ASSIGN_OR_RETURN(m.provenance, (Field<std::map<std::string, std::string>>(doc, f, "provenance")));
+  if (m.width < 2 || m.height < 2 || int64_t(m.width) * m.height > (int64_t(1) << 31))
+    return std::unexpected(Corrupt(f, "width", fmt::format("{} x {} texels is not a plausible size", m.width, m.height)));
+
+  TOILE_ASSIGN_OR_RETURN(auto textures, Field<nlohmann::json>(doc, f, "textures"));
+  for (const TextureSpec& spec : Textures()) {
+    const std::string key = std::string("textures.") + spec.name;
+    if (!textures.contains(spec.name)) return std::unexpected(Corrupt(f, key, "missing"));
+    const nlohmann::json& t = textures[spec.name];
+    TOILE_ASSIGN_OR_RETURN(std::string file, Field<std::string>(t, f, key + ".file"));
+    TOILE_ASSIGN_OR_RETURN(uint64_t size, Field<uint64_t>(t, f, key + ".bytes"));
+    TOILE_ASSIGN_OR_RETURN(std::string crc, Field<std::string>(t, f, key + ".crc32"));
+    if (file.find('/') != std::string::npos || file.find("..") != std::string::npos)
+      return std::unexpected(Corrupt(f, key + ".file", fmt::format("'{}' is not a file name inside the copy", file)));
+    const std::filesystem::path path = dir / file;
+    TOILE_ASSIGN_OR_RETURN(auto bytes, ReadFileBytes(path));
+    if (bytes.size() != size)
+      return MakeError(ErrorCode::kCorrupt, "'{}' has {} bytes where the manifest says {} (truncated or replaced)",
+                       path.string(), bytes.size(), size);
+    if (fmt::format("{:08x}", Crc32(bytes)) != crc)
+      return MakeError(ErrorCode::kCorrupt, "'{}': CRC-32 {:08x} where the manifest says {} (the file is damaged)",
+                       path.string(), Crc32(bytes), crc);
+    TOILE_ASSIGN_OR_RETURN(ExrImage image, ReadExr(path, spec.channels));
+    copy.*spec.image = std::move(image.pixels);
+  }
+  TOILE_ASSIGN_OR_RETURN(auto boxes, Field<nlohmann::json>(doc, f, "boxes"));
+  if (!boxes.is_array()) return std::unexpected(Corrupt(f, "boxes", "not an array"));
+  for (size_t b = 0; b < boxes.size(); ++b) {
+    const nlohmann::json& e = boxes[b];
+    const std::string key = fmt::format("boxes[{}]", b);
+    if (!e.is_array() || e.size() != 7) return std::unexpected(Corrupt(f, key, "not [u, v, width, height, hmax_mm, umax, vmax]"));
+    for (size_t k = 0; k < 7; ++k)
+      if (!e[k].is_number()) return std::unexpected(Corrupt(f, key, "not [u, v, width, height, hmax_mm, umax, vmax]"));
+    ReliefBox box;
+    box.u = e[0].get<int>();
+    box.v = e[1].get<int>();
+    box.width = e[2].get<int>();
+    box.height = e[3].get<int>();
+    box.hmax_mm = e[4].get<float>();
+    box.umax = e[5].get<int>();
+    box.vmax = e[6].get<int>();
+    box.bottom_mm = m.bump_plane_mm;
+    box.top_mm = m.max_height_mm;
+    copy.boxes.push_back(box);
+  }
+  TOILE_RETURN_IF_ERROR(ValidateCopy(copy, fmt::format("'{}'", dir.string())));
+  return copy;
+}
+
+}  // namespace toile::processing

@@ -1,0 +1,129 @@
+// The hybrid renderer of a digital copy (the paper's section 5): one interface, two backends —
+// the CPU reference (the oracle, multithreaded, mesh mode ray-traced with Embree) and OpenGL 4.5
+// through EGL (Mesa's llvmpipe without a GPU). Both evaluate the same maths (render/src/shading.h
+// and its GLSL twin), so that their images agree.
+//
+// Everything is in the copy's frame (mm; x right, y up, z out of the canvas). The light is a
+// distant lamp of irradiance pi (a white Lambertian texel facing it renders at 1), no cast shadows.
+#pragma once
+
+#include <Eigen/Core>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "toile/core/error.h"
+#include "toile/core/image.h"
+#include "toile/processing/copy/digital_copy.h"
+
+namespace toile::render {
+
+using processing::BlendDefaults;
+using processing::DigitalCopy;
+
+enum class RenderMode {
+  kMesh,      // the full heightfield as triangles: the reference
+  kBump,      // the plane at the bump height, bump mapped
+  kRelief,    // relief mapping over the whole plane
+  kHybrid,    // the bump plane + every box by relief mapping
+  kAdaptive,  // the bump plane + each box blended in by its alpha
+};
+inline constexpr RenderMode kAllModes[] = {RenderMode::kMesh, RenderMode::kBump, RenderMode::kRelief,
+                                           RenderMode::kHybrid, RenderMode::kAdaptive};
+std::string_view ModeName(RenderMode mode);
+Result<RenderMode> ParseMode(std::string_view name);
+
+enum class ViewDistance { kClose, kFramed, kFar };
+std::string_view DistanceName(ViewDistance distance);
+Result<ViewDistance> ParseDistance(std::string_view name);
+
+// A camera aimed at the copy's centre. framed: the whole copy fills the image; close: a fifth
+// of that distance; far: three times it. angle_deg from the canvas normal (0 front, 70
+// grazing), the camera on the side given by azimuth_deg (270: below the painting, looking up).
+struct ViewSpec {
+  ViewDistance distance = ViewDistance::kFramed;
+  double angle_deg = 0;
+  double azimuth_deg = 270;
+  double fov_y_deg = 40;
+  double zoom = 1;  // the distance divided by this (the viewer's wheel)
+
+  Status Validate() const;
+};
+inline constexpr double kGrazingDeg = 70;
+Result<double> ParseAngle(std::string_view text);  // front | grazing | intermediate | DEG
+
+struct Camera {
+  Eigen::Vector3d eye{0, 0, 100}, target{0, 0, 0}, up{0, 1, 0};
+  double fov_y_deg = 40;
+  int width = 640, height = 480;
+  double near_mm = 1, far_mm = 1000;
+
+  // OpenGL's matrices (column vectors, right-handed, depth to [-1, 1]).
+  Eigen::Matrix4d ViewFromWorld() const;
+  Eigen::Matrix4d ClipFromView() const;
+  // The unit ray through pixel (x, y)'s centre, y = 0 at the top row.
+  Eigen::Vector3d RayDirection(double x, double y) const;
+};
+Camera MakeCamera(const DigitalCopy& copy, const ViewSpec& view, int width, int height);
+
+struct Light {
+  double azimuth_deg = 135, elevation_deg = 45;  // from the canvas's +x, towards +y; above it
+  Eigen::Vector3d Direction() const;             // towards the lamp
+};
+Result<Light> ParseLight(std::string_view text);  // "AZ,EL" in degrees
+
+struct RenderOptions {
+  RenderMode mode = RenderMode::kAdaptive;
+  // Relief mapping's linear search takes one step per `step_texels` of the ray's footprint in the
+  // texture, between min_linear_steps and max_linear_steps, then binary_steps halvings.
+  double step_texels = 1;
+  int min_linear_steps = 8;
+  int max_linear_steps = 256;
+  int binary_steps = 6;
+  BlendDefaults blend;      // K, eps_min, eps_max (the copy's defaults unless set)
+  bool show_boxes = false;  // tint every drawn box by its alpha (green 0 -> red 1)
+
+  Status Validate() const;
+};
+
+// Linear RGB, row 0 at the top; coverage 255 where the copy was drawn.
+struct Frame {
+  Image<float> rgb;
+  Image<uint8_t> coverage;
+  size_t boxes_drawn = 0;    // alpha > 0
+  size_t boxes_opaque = 0;   // alpha = 1
+};
+
+class Renderer {
+ public:
+  virtual ~Renderer() = default;
+  virtual std::string Name() const = 0;  // "cpu", "gl (llvmpipe ...)"
+  virtual Result<Frame> Render(const Camera& camera, const Light& light, const RenderOptions& options) = 0;
+  // Seconds per frame over `frames` frames drawn back to back (no read-back on the GL backend).
+  virtual Result<double> TimeFrames(const Camera& camera, const Light& light, const RenderOptions& options,
+                                    int frames) = 0;
+};
+
+enum class Backend { kCpu, kGl };
+Result<Backend> ParseBackend(std::string_view name);
+
+Result<std::unique_ptr<Renderer>> MakeCpuRenderer(std::shared_ptr<const DigitalCopy> copy);
+// kUnsupported, saying why, where EGL or OpenGL 4.5 cannot start.
+Result<std::unique_ptr<Renderer>> MakeGlRenderer(std::shared_ptr<const DigitalCopy> copy);
+Result<std::unique_ptr<Renderer>> MakeRenderer(Backend backend, std::shared_ptr<const DigitalCopy> copy);
+
+// Every box's alpha for this camera: 1 in hybrid mode, the adaptive blend otherwise; r = |IB| /
+// |CI| with I the box's highest point, B its projection on the bump plane along the view.
+std::vector<float> BoxAlphas(const DigitalCopy& copy, const Camera& camera, RenderMode mode,
+                             const BlendDefaults& blend);
+double IbOverCi(const DigitalCopy& copy, const processing::ReliefBox& box, const Eigen::Vector3d& eye);
+
+// PSNR (dB) of the sRGB-encoded images, over the pixels either image covers; +inf if equal.
+double Psnr(const Frame& a, const Frame& b);
+// Mean absolute sRGB difference over the pixels either covers (frame-to-frame change).
+double MeanAbsoluteDifference(const Frame& a, const Frame& b);
+// 8-bit sRGB picture (OpenCV's BGR order, for WriteImage).
+Image<uint8_t> ToPicture(const Frame& frame);
+
+}  // namespace toile::render

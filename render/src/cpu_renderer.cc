@@ -1,0 +1,221 @@
+// The CPU reference: one ray per pixel, rows in parallel. It composites the bump plane and the
+// boxes exactly as the GL backend's depth test and blending do (the plane first, then the boxes in
+// list order, each hit in front of what is there blended over it by its alpha).
+#include <embree3/rtcore.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <chrono>
+#include <mutex>
+
+#include "shading.h"
+#include "toile/core/log.h"
+
+namespace toile::render {
+namespace {
+
+using detail::Aabb;
+using Eigen::Vector3f;
+
+class CpuRenderer final : public Renderer {
+ public:
+  explicit CpuRenderer(std::shared_ptr<const DigitalCopy> copy) : copy_(std::move(copy)), textures_(*copy_) {
+    const auto& m = copy_->manifest;
+    cell_ = std::max(1, m.cell_texels);
+    cells_x_ = (m.width + cell_ - 1) / cell_;
+    cells_y_ = (m.height + cell_ - 1) / cell_;
+    cells_.resize(size_t(cells_x_) * cells_y_);
+    for (size_t b = 0; b < copy_->boxes.size(); ++b) {
+      const auto& box = copy_->boxes[b];
+      for (int cy = box.v / cell_; cy <= (box.v + box.height - 1) / cell_ && cy < cells_y_; ++cy)
+        for (int cx = box.u / cell_; cx <= (box.u + box.width - 1) / cell_ && cx < cells_x_; ++cx)
+          cells_[size_t(cy) * cells_x_ + cx].push_back(int(b));
+    }
+  }
+  ~CpuRenderer() override {
+    if (scene_) rtcReleaseScene(scene_);
+    if (device_) rtcReleaseDevice(device_);
+  }
+
+  std::string Name() const override { return "cpu"; }
+
+  Result<Frame> Render(const Camera& camera, const Light& light, const RenderOptions& options) override {
+    TOILE_RETURN_IF_ERROR(options.Validate());
+    if (options.mode == RenderMode::kMesh) TOILE_RETURN_IF_ERROR(BuildMesh());
+    Frame frame;
+    frame.rgb = Image<float>(camera.width, camera.height, 3, 0.f);
+    frame.coverage = Image<uint8_t>(camera.width, camera.height, 1, uint8_t(0));
+    const std::vector<float> alphas = BoxAlphas(*copy_, camera, options.mode, options.blend);
+    for (float a : alphas) {
+      frame.boxes_drawn += a > 0;
+      frame.boxes_opaque += a >= 1;
+    }
+    const Vector3f eye = camera.eye.cast<float>(), l = light.Direction().normalized().cast<float>();
+    tbb::parallel_for(tbb::blocked_range<int>(0, camera.height), [&](const tbb::blocked_range<int>& rows) {
+      RTCIntersectContext context;
+      rtcInitIntersectContext(&context);
+      std::vector<int> candidates;
+      for (int y = rows.begin(); y < rows.end(); ++y)
+        for (int x = 0; x < camera.width; ++x) {
+          const Vector3f d = camera.RayDirection(x, y).cast<float>();
+          Vector3f colour = Vector3f::Zero();
+          bool covered = false;
+          switch (options.mode) {
+            case RenderMode::kMesh: covered = Mesh(eye, d, l, context, colour); break;
+            case RenderMode::kBump: covered = Plane(eye, d, l, colour, nullptr); break;
+            case RenderMode::kRelief: covered = Relief(eye, d, l, options, colour); break;
+            case RenderMode::kHybrid:
+            case RenderMode::kAdaptive: covered = Hybrid(eye, d, l, options, alphas, candidates, colour); break;
+          }
+          if (!covered) continue;
+          frame.coverage(x, y) = 255;
+          for (int c = 0; c < 3; ++c) frame.rgb(x, y, c) = colour[c];
+        }
+    });
+    return frame;
+  }
+
+  Result<double> TimeFrames(const Camera& camera, const Light& light, const RenderOptions& options,
+                            int frames) override {
+    if (options.mode == RenderMode::kMesh) TOILE_RETURN_IF_ERROR(BuildMesh());
+    const auto start = std::chrono::steady_clock::now();
+    for (int f = 0; f < frames; ++f) TOILE_RETURN_IF_ERROR(Render(camera, light, options));
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / std::max(frames, 1);
+  }
+
+ private:
+  bool InExtent(const Vector3f& p) const {
+    const float x_max = float(copy_->manifest.width - 1) * textures_.pitch,
+                y_max = float(copy_->manifest.height - 1) * textures_.pitch;
+    return p.x() >= 0 && p.y() >= 0 && p.x() <= x_max && p.y() <= y_max;
+  }
+
+  // The bump plane: hit at the plane, shaded at the height the texture gives there.
+  bool Plane(const Vector3f& o, const Vector3f& d, const Vector3f& l, Vector3f& colour, float* depth) const {
+    const float plane = copy_->manifest.bump_plane_mm;
+    if (!(d.z() < 0) || !(o.z() > plane)) return false;
+    const float t = (plane - o.z()) / d.z();
+    Vector3f p = o + d * t;
+    if (!InExtent(p)) return false;
+    p.z() = textures_.Height(p.x(), p.y());
+    colour = detail::Shade(textures_, p, o, l);
+    if (depth) *depth = t;
+    return true;
+  }
+
+  bool Relief(const Vector3f& o, const Vector3f& d, const Vector3f& l, const RenderOptions& options,
+              Vector3f& colour) const {
+    float t_in, t_out, t_hit;
+    if (!detail::RayBox(o, d, detail::WholeVolume(*copy_), t_in, t_out)) return false;
+    if (!detail::ReliefSearch(textures_, o, d, t_in, t_out, options, t_hit)) return false;
+    colour = detail::Shade(textures_, o + d * t_hit, o, l);
+    return true;
+  }
+
+  bool Hybrid(const Vector3f& o, const Vector3f& d, const Vector3f& l, const RenderOptions& options,
+              const std::vector<float>& alphas, std::vector<int>& candidates, Vector3f& colour) const {
+    float depth = std::numeric_limits<float>::infinity();
+    bool covered = Plane(o, d, l, colour, &depth);
+    if (copy_->boxes.empty() || !(d.z() < 0)) return covered;
+    // The cells the ray crosses between the boxes' top and the bump plane.
+    const auto& m = copy_->manifest;
+    const float t0 = std::max(0.f, (m.max_height_mm - o.z()) / d.z()), t1 = (m.bump_plane_mm - o.z()) / d.z();
+    if (!(t1 > 0)) return covered;
+    const Vector3f a = o + d * t0, b = o + d * t1;
+    auto cell_of = [&](float v, int count) { return std::clamp(int(std::floor((v / textures_.pitch + 0.5f) / float(cell_))), 0, count - 1); };
+    const int cx0 = cell_of(std::min(a.x(), b.x()), cells_x_), cx1 = cell_of(std::max(a.x(), b.x()), cells_x_);
+    const int cy0 = cell_of(std::min(a.y(), b.y()), cells_y_), cy1 = cell_of(std::max(a.y(), b.y()), cells_y_);
+    candidates.clear();
+    for (int cy = cy0; cy <= cy1; ++cy)
+      for (int cx = cx0; cx <= cx1; ++cx)
+        for (int box : cells_[size_t(cy) * cells_x_ + cx])
+          if (alphas[size_t(box)] > 0) candidates.push_back(box);
+    std::sort(candidates.begin(), candidates.end());
+    candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
+    for (int box : candidates) {
+      float t_in, t_out, t_hit;
+      if (!detail::RayBox(o, d, detail::BoxVolume(*copy_, copy_->boxes[size_t(box)]), t_in, t_out)) continue;
+      if (!detail::ReliefSearch(textures_, o, d, t_in, t_out, options, t_hit) || !(t_hit < depth)) continue;
+      const float alpha = alphas[size_t(box)];
+      Vector3f c = detail::Shade(textures_, o + d * t_hit, o, l);
+      if (options.show_boxes) c = detail::BoxTint(c, alpha);
+      colour = alpha * c + (1 - alpha) * colour;
+      depth = t_hit;
+      covered = true;
+    }
+    return covered;
+  }
+
+  bool Mesh(const Vector3f& o, const Vector3f& d, const Vector3f& l, RTCIntersectContext& context,
+            Vector3f& colour) const {
+    RTCRayHit rh{};
+    rh.ray.org_x = o.x();
+    rh.ray.org_y = o.y();
+    rh.ray.org_z = o.z();
+    rh.ray.dir_x = d.x();
+    rh.ray.dir_y = d.y();
+    rh.ray.dir_z = d.z();
+    rh.ray.tnear = 0;
+    rh.ray.tfar = std::numeric_limits<float>::infinity();
+    rh.ray.mask = 0xFFFFFFFF;
+    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    rtcIntersect1(scene_, &context, &rh);
+    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;
+    colour = detail::Shade(textures_, o + d * rh.ray.tfar, o, l);
+    return true;
+  }
+
+  // The full heightfield, two triangles a quad split as the GL backend and the mesh export do.
+  Status BuildMesh() {
+    std::lock_guard lock(mesh_mutex_);
+    if (scene_) return Ok();
+    const auto& m = copy_->manifest;
+    device_ = rtcNewDevice(nullptr);
+    if (!device_) return MakeError(ErrorCode::kInternal, "Embree: cannot create a device");
+    scene_ = rtcNewScene(device_);
+    RTCGeometry geometry = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
+    auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                                                                 3 * sizeof(float), size_t(m.width) * m.height));
+    auto* indices = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(
+        geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), 2 * size_t(m.width - 1) * (m.height - 1)));
+    if (!vertices || !indices) return MakeError(ErrorCode::kInternal, "Embree: cannot allocate the mesh");
+    for (int j = 0; j < m.height; ++j)
+      for (int i = 0; i < m.width; ++i) {
+        float* v = vertices + 3 * (size_t(j) * m.width + i);
+        v[0] = float(i) * textures_.pitch;
+        v[1] = float(j) * textures_.pitch;
+        v[2] = copy_->geometry(i, j, 0);
+      }
+    size_t k = 0;
+    for (int j = 0; j + 1 < m.height; ++j)
+      for (int i = 0; i + 1 < m.width; ++i) {
+        const uint32_t a = uint32_t(j * m.width + i), b = a + 1, dd = a + uint32_t(m.width), e = dd + 1;
+        const uint32_t tri[6] = {a, b, e, a, e, dd};
+        std::copy(tri, tri + 6, indices + k);
+        k += 6;
+      }
+    rtcCommitGeometry(geometry);
+    rtcAttachGeometry(scene_, geometry);
+    rtcReleaseGeometry(geometry);
+    rtcCommitScene(scene_);
+    return Ok();
+  }
+
+  std::shared_ptr<const DigitalCopy> copy_;
+  detail::Textures textures_;
+  int cell_ = 1, cells_x_ = 0, cells_y_ = 0;
+  std::vector<std::vector<int>> cells_;  // the boxes over each cell
+  std::mutex mesh_mutex_;
+  RTCDevice device_ = nullptr;
+  RTCScene scene_ = nullptr;
+};
+
+}  // namespace
+
+Result<std::unique_ptr<Renderer>> MakeCpuRenderer(std::shared_ptr<const DigitalCopy> copy) {
+  if (!copy) return MakeError(ErrorCode::kInvalidArgument, "no copy to render");
+  TOILE_RETURN_IF_ERROR(processing::ValidateCopy(*copy));
+  return std::unique_ptr<Renderer>(new CpuRenderer(std::move(copy)));
+}
+
+}  // namespace toile::render

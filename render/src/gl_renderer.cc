@@ -1,0 +1,341 @@
+#include "gl_renderer.h"
+
+#define GL_GLEXT_PROTOTYPES
+#include <GL/glcorearb.h>
+
+#include <chrono>
+#include <vector>
+
+#include "gl_shaders.h"
+#include "shading.h"
+
+namespace toile::render::detail {
+namespace {
+
+std::unexpected<Error> GlError(std::string_view what) {
+  return std::unexpected(Error(ErrorCode::kUnsupported, fmt::format("OpenGL: {}", what)));
+}
+
+Result<GLuint> CompileShader(GLenum type, const char* source) {
+  const GLuint shader = glCreateShader(type);
+  glShaderSource(shader, 1, &source, nullptr);
+  glCompileShader(shader);
+  GLint ok = 0;
+  glGetShaderiv(shader, GL_COMPILE_STATUS, &ok);
+  if (!ok) {
+    char log[4096];
+    glGetShaderInfoLog(shader, sizeof log, nullptr, log);
+    glDeleteShader(shader);
+    return GlError(fmt::format("the {} shader does not compile: {}", type == GL_VERTEX_SHADER ? "vertex" : "fragment",
+                               log));
+  }
+  return shader;
+}
+
+// Per instance: lo (3), hi (3), alpha.
+struct Instance {
+  float lo[3], hi[3], alpha;
+};
+
+Instance MakeInstance(const Aabb& box, float alpha) {
+  return {{box.lo.x(), box.lo.y(), box.lo.z()}, {box.hi.x(), box.hi.y(), box.hi.z()}, alpha};
+}
+
+// The unit cube's 12 triangles, counter-clockwise seen from outside.
+std::vector<float> UnitCube() {
+  const int faces[6][4][3] = {
+      {{0, 0, 1}, {1, 0, 1}, {1, 1, 1}, {0, 1, 1}},  // +z
+      {{0, 0, 0}, {0, 1, 0}, {1, 1, 0}, {1, 0, 0}},  // -z
+      {{1, 0, 0}, {1, 1, 0}, {1, 1, 1}, {1, 0, 1}},  // +x
+      {{0, 0, 0}, {0, 0, 1}, {0, 1, 1}, {0, 1, 0}},  // -x
+      {{0, 1, 0}, {0, 1, 1}, {1, 1, 1}, {1, 1, 0}},  // +y
+      {{0, 0, 0}, {1, 0, 0}, {1, 0, 1}, {0, 0, 1}},  // -y
+  };
+  std::vector<float> v;
+  for (const auto& f : faces)
+    for (int k : {0, 1, 2, 0, 2, 3})
+      for (int a = 0; a < 3; ++a) v.push_back(float(f[k][a]));
+  return v;
+}
+
+void SetInstanceAttributes(GLuint vbo) {
+  glBindBuffer(GL_ARRAY_BUFFER, vbo);
+  glEnableVertexAttribArray(1);
+  glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, sizeof(Instance), reinterpret_cast<void*>(offsetof(Instance, lo)));
+  glVertexAttribDivisor(1, 1);
+  glEnableVertexAttribArray(2);
+  glVertexAttribPointer(2, 3, GL_FLOAT, GL_FALSE, sizeof(Instance), reinterpret_cast<void*>(offsetof(Instance, hi)));
+  glVertexAttribDivisor(2, 1);
+  glEnableVertexAttribArray(3);
+  glVertexAttribPointer(3, 1, GL_FLOAT, GL_FALSE, sizeof(Instance), reinterpret_cast<void*>(offsetof(Instance, alpha)));
+  glVertexAttribDivisor(3, 1);
+}
+
+}  // namespace
+
+Result<std::unique_ptr<GlRenderer>> GlRenderer::Create(std::shared_ptr<const DigitalCopy> copy,
+                                                       std::unique_ptr<EglContext> context) {
+  std::unique_ptr<GlRenderer> r(new GlRenderer);
+  r->copy_ = std::move(copy);
+  r->context_ = std::move(context);
+  TOILE_RETURN_IF_ERROR(r->context_->MakeCurrent());
+  TOILE_RETURN_IF_ERROR(r->Init());
+  return r;
+}
+
+GlRenderer::~GlRenderer() {
+  if (!context_ || !context_->MakeCurrent()) return;
+  glDeleteProgram(program_);
+  glDeleteTextures(4, textures_);
+  const GLuint buffers[] = {cube_vbo_, quad_vbo_, instance_vbo_, plane_vbo_, mesh_ibo_, relief_vbo_};
+  glDeleteBuffers(6, buffers);
+  const GLuint arrays[] = {cube_vao_, quad_vao_, mesh_vao_};
+  glDeleteVertexArrays(3, arrays);
+  glDeleteFramebuffers(1, &fbo_);
+  const GLuint rbs[] = {colour_rb_, depth_rb_};
+  glDeleteRenderbuffers(2, rbs);
+}
+
+std::string GlRenderer::Name() const { return "gl: " + context_->renderer(); }
+
+Status GlRenderer::Init() {
+  TOILE_ASSIGN_OR_RETURN(GLuint vs, CompileShader(GL_VERTEX_SHADER, kVertexShader));
+  TOILE_ASSIGN_OR_RETURN(GLuint fs, CompileShader(GL_FRAGMENT_SHADER, kFragmentShader));
+  program_ = glCreateProgram();
+  glAttachShader(program_, vs);
+  glAttachShader(program_, fs);
+  glLinkProgram(program_);
+  glDeleteShader(vs);
+  glDeleteShader(fs);
+  GLint ok = 0;
+  glGetProgramiv(program_, GL_LINK_STATUS, &ok);
+  if (!ok) {
+    char log[4096];
+    glGetProgramInfoLog(program_, sizeof log, nullptr, log);
+    return GlError(fmt::format("the shaders do not link: {}", log));
+  }
+  const auto& m = copy_->manifest;
+  glGenTextures(4, textures_);
+  const Image<float>* images[4] = {&copy_->geometry, &copy_->rho_d, &copy_->rho_s, &copy_->lobe};
+  for (int t = 0; t < 4; ++t) {
+    glBindTexture(GL_TEXTURE_2D, textures_[t]);
+    const bool rgba = images[t]->channels() == 4;
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
+    glTexImage2D(GL_TEXTURE_2D, 0, rgba ? GL_RGBA16F : GL_RGB16F, m.width, m.height, 0, rgba ? GL_RGBA : GL_RGB,
+                 GL_FLOAT, images[t]->data());
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+  }
+  // The unit cube (boxes, relief) and the unit quad (the plane), with instance buffers.
+  const std::vector<float> cube = UnitCube();
+  const std::vector<float> quad = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 0, 0, 1, 1, 0, 0, 1, 0};
+  glGenVertexArrays(1, &cube_vao_);
+  glGenVertexArrays(1, &quad_vao_);
+  glGenVertexArrays(1, &mesh_vao_);
+  GLuint buffers[6];
+  glGenBuffers(6, buffers);
+  cube_vbo_ = buffers[0];
+  quad_vbo_ = buffers[1];
+  instance_vbo_ = buffers[2];
+  plane_vbo_ = buffers[3];
+  mesh_ibo_ = buffers[4];
+  relief_vbo_ = buffers[5];
+  auto unit = [](GLuint vao, GLuint vbo, const std::vector<float>& corners) {
+    glBindVertexArray(vao);
+    glBindBuffer(GL_ARRAY_BUFFER, vbo);
+    glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(corners.size() * sizeof(float)), corners.data(), GL_STATIC_DRAW);
+    glEnableVertexAttribArray(0);
+    glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 3 * sizeof(float), nullptr);
+  };
+  unit(cube_vao_, cube_vbo_, cube);
+  unit(quad_vao_, quad_vbo_, quad);
+  glBindVertexArray(quad_vao_);
+  const float x_max = float(m.width - 1) * float(m.pitch_mm), y_max = float(m.height - 1) * float(m.pitch_mm);
+  const Instance plane = MakeInstance(Aabb{Eigen::Vector3f(0, 0, m.bump_plane_mm), Eigen::Vector3f(x_max, y_max, m.bump_plane_mm)}, 1.f);
+  glBindBuffer(GL_ARRAY_BUFFER, plane_vbo_);
+  glBufferData(GL_ARRAY_BUFFER, sizeof plane, &plane, GL_STATIC_DRAW);
+  SetInstanceAttributes(plane_vbo_);
+  const Instance relief = MakeInstance(WholeVolume(*copy_), 1.f);
+  glBindBuffer(GL_ARRAY_BUFFER, relief_vbo_);
+  glBufferData(GL_ARRAY_BUFFER, sizeof relief, &relief, GL_STATIC_DRAW);
+  // The mesh: vertices from gl_VertexID and the height texture; triangles as the CPU's.
+  std::vector<uint32_t> indices;
+  indices.reserve(6 * size_t(m.width - 1) * (m.height - 1));
+  for (int j = 0; j + 1 < m.height; ++j)
+    for (int i = 0; i + 1 < m.width; ++i) {
+      const uint32_t a = uint32_t(j * m.width + i), b = a + 1, d = a + uint32_t(m.width), e = d + 1;
+      for (uint32_t v : {a, b, e, a, e, d}) indices.push_back(v);
+    }
+  mesh_indices_ = indices.size();
+  glBindVertexArray(mesh_vao_);
+  glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, mesh_ibo_);
+  glBufferData(GL_ELEMENT_ARRAY_BUFFER, GLsizeiptr(indices.size() * 4), indices.data(), GL_STATIC_DRAW);
+  glBindVertexArray(0);
+  if (const GLenum e = glGetError(); e != GL_NO_ERROR)
+    return GlError(fmt::format("uploading the copy failed (error 0x{:04x})", e));
+  return Ok();
+}
+
+Status GlRenderer::EnsureFramebuffer(int width, int height) {
+  if (fbo_ && width == fb_width_ && height == fb_height_) return Ok();
+  if (!fbo_) {
+    glGenFramebuffers(1, &fbo_);
+    glGenRenderbuffers(1, &colour_rb_);
+    glGenRenderbuffers(1, &depth_rb_);
+  }
+  glBindRenderbuffer(GL_RENDERBUFFER, colour_rb_);
+  glRenderbufferStorage(GL_RENDERBUFFER, GL_RGBA32F, width, height);
+  glBindRenderbuffer(GL_RENDERBUFFER, depth_rb_);
+  glRenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT32F, width, height);
+  glBindFramebuffer(GL_FRAMEBUFFER, fbo_);
+  glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, colour_rb_);
+  glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, depth_rb_);
+  if (const GLenum s = glCheckFramebufferStatus(GL_FRAMEBUFFER); s != GL_FRAMEBUFFER_COMPLETE)
+    return GlError(fmt::format("the {} x {} float framebuffer is incomplete (0x{:04x})", width, height, s));
+  fb_width_ = width;
+  fb_height_ = height;
+  return Ok();
+}
+
+Result<std::pair<size_t, size_t>> GlRenderer::Draw(const Camera& camera, const Light& light,
+                                                   const RenderOptions& options) {
+  TOILE_RETURN_IF_ERROR(options.Validate());
+  TOILE_RETURN_IF_ERROR(context_->MakeCurrent());
+  TOILE_RETURN_IF_ERROR(EnsureFramebuffer(camera.width, camera.height));
+  const auto& m = copy_->manifest;
+  glBindFramebuffer(GL_FRAMEBUFFER, fbo_);
+  glViewport(0, 0, camera.width, camera.height);
+  glClearColor(0, 0, 0, 0);
+  glClearDepth(1);
+  glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+  glEnable(GL_DEPTH_TEST);
+  glDepthFunc(GL_LESS);
+  glEnable(GL_CULL_FACE);
+  glCullFace(GL_BACK);
+  glEnable(GL_BLEND);
+  // Colour blended by the box's alpha; alpha accumulates into coverage.
+  glBlendFuncSeparate(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA, GL_ONE, GL_ONE);
+  glUseProgram(program_);
+  const Eigen::Matrix4f clip_from_world = (camera.ClipFromView() * camera.ViewFromWorld()).cast<float>();
+  const Eigen::Vector3f eye = camera.eye.cast<float>(), l = light.Direction().normalized().cast<float>();
+  auto loc = [&](const char* name) { return glGetUniformLocation(program_, name); };
+  glUniformMatrix4fv(loc("u_clip_from_world"), 1, GL_FALSE, clip_from_world.data());
+  glUniform2i(loc("u_grid"), m.width, m.height);
+  glUniform1f(loc("u_pitch"), float(m.pitch_mm));
+  glUniform3fv(loc("u_eye"), 1, eye.data());
+  glUniform3fv(loc("u_light"), 1, l.data());
+  glUniform1f(loc("u_step_texels"), float(options.step_texels));
+  glUniform1i(loc("u_min_steps"), options.min_linear_steps);
+  glUniform1i(loc("u_max_steps"), options.max_linear_steps);
+  glUniform1i(loc("u_binary_steps"), options.binary_steps);
+  glUniform1i(loc("u_show_boxes"), options.show_boxes ? 1 : 0);
+  const char* samplers[4] = {"u_geometry", "u_rho_d", "u_rho_s", "u_lobe"};
+  for (int t = 0; t < 4; ++t) {
+    glActiveTexture(GLenum(GL_TEXTURE0 + t));
+    glBindTexture(GL_TEXTURE_2D, textures_[t]);
+    glUniform1i(loc(samplers[t]), t);
+  }
+  const GLint kind = loc("u_kind");
+  size_t drawn = 0, opaque = 0;
+  switch (options.mode) {
+    case RenderMode::kMesh:
+      glUniform1i(kind, 1);
+      glDisable(GL_CULL_FACE);  // a heightfield seen from above; a steep facet may face away
+      glBindVertexArray(mesh_vao_);
+      glDrawElements(GL_TRIANGLES, GLsizei(mesh_indices_), GL_UNSIGNED_INT, nullptr);
+      break;
+    case RenderMode::kRelief:
+      glUniform1i(kind, 2);
+      glBindVertexArray(cube_vao_);
+      SetInstanceAttributes(relief_vbo_);
+      glDrawArraysInstanced(GL_TRIANGLES, 0, 36, 1);
+      break;
+    case RenderMode::kBump:
+    case RenderMode::kHybrid:
+    case RenderMode::kAdaptive: {
+      glUniform1i(kind, 0);
+      glBindVertexArray(quad_vao_);
+      glDisable(GL_CULL_FACE);
+      glDrawArraysInstanced(GL_TRIANGLES, 0, 6, 1);
+      glEnable(GL_CULL_FACE);
+      if (options.mode == RenderMode::kBump) break;
+      const std::vector<float> alphas = BoxAlphas(*copy_, camera, options.mode, options.blend);
+      std::vector<Instance> instances;
+      for (size_t b = 0; b < alphas.size(); ++b) {
+        if (!(alphas[b] > 0)) continue;
+        instances.push_back(MakeInstance(BoxVolume(*copy_, copy_->boxes[b]), alphas[b]));
+        opaque += alphas[b] >= 1;
+      }
+      drawn = instances.size();
+      if (instances.empty()) break;
+      glUniform1i(kind, 2);
+      glBindVertexArray(cube_vao_);
+      glBindBuffer(GL_ARRAY_BUFFER, instance_vbo_);
+      glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(instances.size() * sizeof(Instance)), instances.data(), GL_STREAM_DRAW);
+      SetInstanceAttributes(instance_vbo_);
+      glDrawArraysInstanced(GL_TRIANGLES, 0, 36, GLsizei(instances.size()));
+      break;
+    }
+  }
+  glBindVertexArray(0);
+  if (const GLenum e = glGetError(); e != GL_NO_ERROR)
+    return GlError(fmt::format("drawing failed (error 0x{:04x})", e));
+  return std::pair{drawn, opaque};
+}
+
+Result<Frame> GlRenderer::Render(const Camera& camera, const Light& light, const RenderOptions& options) {
+  TOILE_ASSIGN_OR_RETURN(auto counts, Draw(camera, light, options));
+  Frame frame;
+  frame.boxes_drawn = counts.first;
+  frame.boxes_opaque = counts.second;
+  std::vector<float> rgba(size_t(camera.width) * camera.height * 4);
+  glBindFramebuffer(GL_READ_FRAMEBUFFER, fbo_);
+  glPixelStorei(GL_PACK_ALIGNMENT, 4);
+  glReadPixels(0, 0, camera.width, camera.height, GL_RGBA, GL_FLOAT, rgba.data());
+  frame.rgb = Image<float>(camera.width, camera.height, 3, 0.f);
+  frame.coverage = Image<uint8_t>(camera.width, camera.height, 1, uint8_t(0));
+  for (int y = 0; y < camera.height; ++y)
+    for (int x = 0; x < camera.width; ++x) {
+      const float* p = &rgba[4 * (size_t(camera.height - 1 - y) * camera.width + x)];  // GL rows run up
+      if (!(p[3] > 0)) continue;
+      frame.coverage(x, y) = 255;
+      for (int c = 0; c < 3; ++c) frame.rgb(x, y, c) = p[c];
+    }
+  return frame;
+}
+
+Result<double> GlRenderer::TimeFrames(const Camera& camera, const Light& light, const RenderOptions& options,
+                                      int frames) {
+  TOILE_RETURN_IF_ERROR(Draw(camera, light, options));  // warm: shaders specialised, buffers sized
+  glFinish();
+  const auto start = std::chrono::steady_clock::now();
+  for (int f = 0; f < frames; ++f) TOILE_RETURN_IF_ERROR(Draw(camera, light, options));
+  glFinish();
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / std::max(frames, 1);
+}
+
+Status GlRenderer::Present(int window_width, int window_height) {
+  glBindFramebuffer(GL_READ_FRAMEBUFFER, fbo_);
+  glBindFramebuffer(GL_DRAW_FRAMEBUFFER, 0);
+  glViewport(0, 0, window_width, window_height);
+  glClearColor(0.1f, 0.1f, 0.1f, 1);
+  glClear(GL_COLOR_BUFFER_BIT);
+  glBlitFramebuffer(0, 0, fb_width_, fb_height_, 0, 0, window_width, window_height, GL_COLOR_BUFFER_BIT, GL_LINEAR);
+  return context_->SwapBuffers();
+}
+
+}  // namespace toile::render::detail
+
+namespace toile::render {
+
+Result<std::unique_ptr<Renderer>> MakeGlRenderer(std::shared_ptr<const DigitalCopy> copy) {
+  if (!copy) return MakeError(ErrorCode::kInvalidArgument, "no copy to render");
+  TOILE_RETURN_IF_ERROR(processing::ValidateCopy(*copy));
+  TOILE_ASSIGN_OR_RETURN(auto context, detail::EglContext::Surfaceless());
+  TOILE_ASSIGN_OR_RETURN(auto renderer, detail::GlRenderer::Create(std::move(copy), std::move(context)));
+  return std::unique_ptr<Renderer>(std::move(renderer));
+}
+
+}  // namespace toile::render

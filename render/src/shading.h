@@ -1,0 +1,142 @@
+// The maths every mode and both backends share, in float: texture look-ups as OpenGL's LINEAR
+// filter with CLAMP_TO_EDGE does them, Lafortune shading in the texel's tangent frame, and the
+// relief search (linear, then binary). gl_shaders.h holds the GLSL twin of each function: a
+// change here is made there too.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+
+#include "toile/render/renderer.h"
+
+namespace toile::render::detail {
+
+constexpr float kPiF = 3.14159265358979f;
+
+struct Textures {
+  const DigitalCopy* copy = nullptr;
+  int width = 0, height = 0;
+  float pitch = 1;
+
+  explicit Textures(const DigitalCopy& c)
+      : copy(&c), width(c.manifest.width), height(c.manifest.height), pitch(float(c.manifest.pitch_mm)) {}
+
+  // Bilinear at the copy-frame point (x, y) mm: texel coordinates x / pitch, clamped to the grid.
+  void Sample(const Image<float>& image, float x, float y, float* out) const {
+    const float u = std::clamp(x / pitch, 0.f, float(width - 1)), v = std::clamp(y / pitch, 0.f, float(height - 1));
+    const int i0 = int(u), j0 = int(v);
+    const int i1 = std::min(i0 + 1, width - 1), j1 = std::min(j0 + 1, height - 1);
+    const float fu = u - float(i0), fv = v - float(j0);
+    const auto view = image.view();
+    const float *a = view.pixel(i0, j0), *b = view.pixel(i1, j0), *c = view.pixel(i0, j1), *d = view.pixel(i1, j1);
+    for (int k = 0; k < image.channels(); ++k)
+      out[k] = (a[k] * (1 - fu) + b[k] * fu) * (1 - fv) + (c[k] * (1 - fu) + d[k] * fu) * fv;
+  }
+  float Height(float x, float y) const {
+    float g[3];
+    Sample(copy->geometry, x, y, g);
+    return g[0];
+  }
+};
+
+// Radiance at the surface point `p` (its texture look-ups at p.x, p.y) seen from `eye`, lit from
+// the unit direction `light` with irradiance pi.
+inline Eigen::Vector3f Shade(const Textures& t, const Eigen::Vector3f& p, const Eigen::Vector3f& eye,
+                             const Eigen::Vector3f& light) {
+  float g[3], rd[3], rs[3], lobe[4];
+  t.Sample(t.copy->geometry, p.x(), p.y(), g);
+  t.Sample(t.copy->rho_d, p.x(), p.y(), rd);
+  t.Sample(t.copy->rho_s, p.x(), p.y(), rs);
+  t.Sample(t.copy->lobe, p.x(), p.y(), lobe);
+  const Eigen::Vector3f n =
+      Eigen::Vector3f(g[1], g[2], std::sqrt(std::max(0.f, 1 - g[1] * g[1] - g[2] * g[2]))).normalized();
+  const float n_dot_l = n.dot(light);
+  if (n_dot_l <= 0) return Eigen::Vector3f::Zero();
+  const Eigen::Vector3f v = (eye - p).normalized();
+  const Eigen::Vector3f tu = (Eigen::Vector3f::UnitX() - n * n.x()).normalized();
+  const Eigen::Vector3f tb = n.cross(tu);
+  const float dot = lobe[0] * tu.dot(v) * tu.dot(light) + lobe[1] * tb.dot(v) * tb.dot(light) +
+                    lobe[2] * n.dot(v) * n_dot_l;
+  const float term = dot > 0 ? std::pow(dot, lobe[3]) : 0.f;
+  return Eigen::Vector3f(rd[0] + rs[0] * term, rd[1] + rs[1] * term, rd[2] + rs[2] * term) * (n_dot_l * kPiF);
+}
+
+struct Aabb {
+  Eigen::Vector3f lo, hi;
+};
+
+// The ray's parameters where it enters and leaves the box; false if it misses or t_out <= 0.
+inline bool RayBox(const Eigen::Vector3f& o, const Eigen::Vector3f& d, const Aabb& box, float& t_in, float& t_out) {
+  t_in = 0;
+  t_out = std::numeric_limits<float>::infinity();
+  for (int a = 0; a < 3; ++a) {
+    if (std::abs(d[a]) < 1e-12f) {
+      if (o[a] < box.lo[a] || o[a] > box.hi[a]) return false;
+      continue;
+    }
+    float t0 = (box.lo[a] - o[a]) / d[a], t1 = (box.hi[a] - o[a]) / d[a];
+    if (t0 > t1) std::swap(t0, t1);
+    t_in = std::max(t_in, t0);
+    t_out = std::min(t_out, t1);
+  }
+  return t_in < t_out;
+}
+
+// Relief mapping from t_in to t_out: the first point below the heightfield, refined by binary
+// search. Steps per the ray's footprint in texels (RenderOptions).
+inline bool ReliefSearch(const Textures& t, const Eigen::Vector3f& o, const Eigen::Vector3f& d, float t_in,
+                         float t_out, const RenderOptions& options, float& t_hit) {
+  const float footprint = d.head<2>().norm() * (t_out - t_in) / t.pitch;
+  const int steps = std::clamp(int(std::ceil(footprint / float(options.step_texels))), options.min_linear_steps,
+                               options.max_linear_steps);
+  const float dt = (t_out - t_in) / float(steps);
+  auto below = [&](float s) {
+    const Eigen::Vector3f p = o + d * s;
+    return p.z() <= t.Height(p.x(), p.y());
+  };
+  if (below(t_in)) {
+    t_hit = t_in;
+    return true;
+  }
+  float previous = t_in;
+  for (int s = 1; s <= steps; ++s) {
+    const float current = t_in + dt * float(s);
+    if (below(current)) {
+      float lo = previous, hi = current;
+      for (int b = 0; b < options.binary_steps; ++b) {
+        const float mid = 0.5f * (lo + hi);
+        (below(mid) ? hi : lo) = mid;
+      }
+      t_hit = 0.5f * (lo + hi);
+      return true;
+    }
+    previous = current;
+  }
+  return false;
+}
+
+// The copy's extent (texel centres) and a box's volume in the copy frame.
+inline Aabb BoxVolume(const DigitalCopy& copy, const processing::ReliefBox& box) {
+  const float p = float(copy.manifest.pitch_mm);
+  const float x_max = float(copy.manifest.width - 1) * p, y_max = float(copy.manifest.height - 1) * p;
+  return {Eigen::Vector3f(std::max(0.f, (float(box.u) - 0.5f) * p), std::max(0.f, (float(box.v) - 0.5f) * p),
+                          copy.manifest.bump_plane_mm),
+          Eigen::Vector3f(std::min(x_max, (float(box.u + box.width) - 0.5f) * p),
+                          std::min(y_max, (float(box.v + box.height) - 0.5f) * p), copy.manifest.max_height_mm)};
+}
+// Relief mode's volume: the whole copy, from its lowest to its highest point (never flat).
+inline Aabb WholeVolume(const DigitalCopy& copy) {
+  const float p = float(copy.manifest.pitch_mm);
+  return {Eigen::Vector3f(0, 0, copy.manifest.min_height_mm),
+          Eigen::Vector3f(float(copy.manifest.width - 1) * p, float(copy.manifest.height - 1) * p,
+                          copy.manifest.max_height_mm + 1e-4f)};
+}
+
+// show_boxes: green (alpha 0) to red (alpha 1), mixed in at 35 %.
+inline Eigen::Vector3f BoxTint(const Eigen::Vector3f& colour, float alpha) {
+  return colour * 0.65f + Eigen::Vector3f(alpha, 1 - alpha, 0.f) * 0.35f;
+}
+
+}  // namespace toile::render::detail

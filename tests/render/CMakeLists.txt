@@ -1,0 +1,7 @@
+toile_add_test(render
+  SOURCES
+    copy_test.cc
+    render_test.cc
+  LIBS
+    toile::render toile::processing toile::sim
+  TIMEOUT 900)

@@ -1,0 +1,54 @@
+#pragma once
+
+#include <gtest/gtest.h>
+
+#include <memory>
+
+#include "toile/processing/copy/digital_copy.h"
+#include "toile/render/renderer.h"
+#include "toile/sim/painting.h"
+
+namespace toile::render::testing {
+
+// The digital copy of a simulated painting's ground truth (what the issue allows to stand in
+// for the measured heightfield and reflectance).
+inline std::shared_ptr<const DigitalCopy> TruthCopy(const sim::PaintingOptions& options,
+                                                    processing::ReliefOptions relief = {}) {
+  auto painting = sim::GeneratePainting(options);
+  EXPECT_TRUE(painting) << painting.error().message();
+  if (!painting) return nullptr;
+  const sim::CanvasTruth truth = sim::TrueCanvasMaps(*painting);
+  processing::CopySources sources;
+  sources.height = truth.height;
+  sources.normal = truth.normal;
+  sources.rho_d = truth.rho_d;
+  sources.rho_s = truth.rho_s;
+  sources.lobe = truth.lobe;
+  sources.pitch_mm = painting->pitch_mm;
+  sources.relief = relief;
+  sources.provenance = {{"source", "simulated ground truth"}, {"seed", std::to_string(options.seed)}};
+  auto copy = processing::AssembleCopy(sources);
+  EXPECT_TRUE(copy) << copy.error().message();
+  if (!copy) return nullptr;
+  return std::make_shared<const DigitalCopy>(std::move(*copy));
+}
+
+// The default painting's copy, made once per process.
+inline std::shared_ptr<const DigitalCopy> DefaultCopy() {
+  static std::shared_ptr<const DigitalCopy> copy = TruthCopy(sim::PaintingOptions{});
+  return copy;
+}
+
+// A small painting (30 x 22 mm) for the quick tests.
+inline std::shared_ptr<const DigitalCopy> SmallCopy() {
+  sim::PaintingOptions o;
+  o.width_mm = 30;
+  o.height_mm = 22;
+  o.brush_strokes = 20;
+  o.knife_strokes = 4;
+  o.underpainting_regions = 6;
+  static std::shared_ptr<const DigitalCopy> copy = TruthCopy(o);
+  return copy;
+}
+
+}  // namespace toile::render::testing
