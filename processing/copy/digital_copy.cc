@@ -219,7 +219,7 @@ Heightfield CopyHeightfield(const DigitalCopy& copy) {
       hf.normal(i, j, 1) = ny;
       hf.normal(i, j, 2) = std::sqrt(std::max(0.f, 1 - nx * nx - ny * ny));
     }
-  hf.max_height_mm = copy.manifest.max_height_mm;
+  hf.max_height_mm = *std::max_element(hf.height.values().begin(), hf.height.values().end());
   return hf;
 }
 

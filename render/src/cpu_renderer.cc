@@ -55,21 +55,31 @@ class CpuRenderer final : public Renderer {
       RTCIntersectContext context;
       rtcInitIntersectContext(&context);
       std::vector<int> candidates;
+      const int ss = options.supersampling;
+      const float weight = 1.f / float(ss * ss);
       for (int y = rows.begin(); y < rows.end(); ++y)
         for (int x = 0; x < camera.width; ++x) {
-          const Vector3f d = camera.RayDirection(x, y).cast<float>();
-          Vector3f colour = Vector3f::Zero();
-          bool covered = false;
-          switch (options.mode) {
-            case RenderMode::kMesh: covered = Mesh(eye, d, l, context, colour); break;
-            case RenderMode::kBump: covered = Plane(eye, d, l, colour, nullptr); break;
-            case RenderMode::kRelief: covered = Relief(eye, d, l, options, colour); break;
-            case RenderMode::kHybrid:
-            case RenderMode::kAdaptive: covered = Hybrid(eye, d, l, options, alphas, candidates, colour); break;
-          }
-          if (!covered) continue;
+          Vector3f sum = Vector3f::Zero();
+          bool any = false;
+          for (int sy = 0; sy < ss; ++sy)
+            for (int sx = 0; sx < ss; ++sx) {
+              const Vector3f d = camera.RayDirection(x + (sx + 0.5) / ss - 0.5, y + (sy + 0.5) / ss - 0.5).cast<float>();
+              Vector3f colour = Vector3f::Zero();
+              bool covered = false;
+              switch (options.mode) {
+                case RenderMode::kMesh: covered = Mesh(eye, d, l, context, colour); break;
+                case RenderMode::kBump: covered = Plane(eye, d, l, options, colour, nullptr); break;
+                case RenderMode::kRelief: covered = Relief(eye, d, l, options, colour); break;
+                case RenderMode::kHybrid:
+                case RenderMode::kAdaptive: covered = Hybrid(eye, d, l, options, alphas, candidates, colour); break;
+              }
+              if (!covered) continue;
+              any = true;
+              sum += colour * weight;
+            }
+          if (!any) continue;
           frame.coverage(x, y) = 255;
-          for (int c = 0; c < 3; ++c) frame.rgb(x, y, c) = colour[c];
+          for (int c = 0; c < 3; ++c) frame.rgb(x, y, c) = sum[c];
         }
     });
     return frame;
@@ -91,13 +101,13 @@ class CpuRenderer final : public Renderer {
   }
 
   // The bump plane: hit at the plane, shaded at the height the texture gives there.
-  bool Plane(const Vector3f& o, const Vector3f& d, const Vector3f& l, Vector3f& colour, float* depth) const {
+  bool Plane(const Vector3f& o, const Vector3f& d, const Vector3f& l, const RenderOptions& options, Vector3f& colour,
+             float* depth) const {
     const float plane = copy_->manifest.bump_plane_mm;
     if (!(d.z() < 0) || !(o.z() > plane)) return false;
     const float t = (plane - o.z()) / d.z();
-    Vector3f p = o + d * t;
+    const Vector3f p = detail::PlanePoint(textures_, o, d, t, options.parallax_iterations);
     if (!InExtent(p)) return false;
-    p.z() = textures_.Height(p.x(), p.y());
     colour = detail::Shade(textures_, p, o, l);
     if (depth) *depth = t;
     return true;
@@ -115,7 +125,7 @@ class CpuRenderer final : public Renderer {
   bool Hybrid(const Vector3f& o, const Vector3f& d, const Vector3f& l, const RenderOptions& options,
               const std::vector<float>& alphas, std::vector<int>& candidates, Vector3f& colour) const {
     float depth = std::numeric_limits<float>::infinity();
-    bool covered = Plane(o, d, l, colour, &depth);
+    bool covered = Plane(o, d, l, options, colour, &depth);
     if (copy_->boxes.empty() || !(d.z() < 0)) return covered;
     // The cells the ray crosses between the boxes' top and the bump plane.
     const auto& m = copy_->manifest;

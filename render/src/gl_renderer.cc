@@ -153,7 +153,10 @@ Status GlRenderer::Init() {
   unit(quad_vao_, quad_vbo_, quad);
   glBindVertexArray(quad_vao_);
   const float x_max = float(m.width - 1) * float(m.pitch_mm), y_max = float(m.height - 1) * float(m.pitch_mm);
-  const Instance plane = MakeInstance(Aabb{Eigen::Vector3f(0, 0, m.bump_plane_mm), Eigen::Vector3f(x_max, y_max, m.bump_plane_mm)}, 1.f);
+  // The plane reaches past the copy: a parallax-corrected look-up may land inside from outside.
+  const float margin = 3 * (m.bump_plane_mm - m.min_height_mm) + float(m.pitch_mm);
+  const Instance plane = MakeInstance(Aabb{Eigen::Vector3f(-margin, -margin, m.bump_plane_mm),
+                                           Eigen::Vector3f(x_max + margin, y_max + margin, m.bump_plane_mm)}, 1.f);
   glBindBuffer(GL_ARRAY_BUFFER, plane_vbo_);
   glBufferData(GL_ARRAY_BUFFER, sizeof plane, &plane, GL_STATIC_DRAW);
   SetInstanceAttributes(plane_vbo_);
@@ -203,10 +206,11 @@ Result<std::pair<size_t, size_t>> GlRenderer::Draw(const Camera& camera, const L
                                                    const RenderOptions& options) {
   TOILE_RETURN_IF_ERROR(options.Validate());
   TOILE_RETURN_IF_ERROR(context_->MakeCurrent());
-  TOILE_RETURN_IF_ERROR(EnsureFramebuffer(camera.width, camera.height));
+  const int ss = options.supersampling, width = camera.width * ss, height = camera.height * ss;
+  TOILE_RETURN_IF_ERROR(EnsureFramebuffer(width, height));
   const auto& m = copy_->manifest;
   glBindFramebuffer(GL_FRAMEBUFFER, fbo_);
-  glViewport(0, 0, camera.width, camera.height);
+  glViewport(0, 0, width, height);
   glClearColor(0, 0, 0, 0);
   glClearDepth(1);
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
@@ -231,6 +235,8 @@ Result<std::pair<size_t, size_t>> GlRenderer::Draw(const Camera& camera, const L
   glUniform1i(loc("u_max_steps"), options.max_linear_steps);
   glUniform1i(loc("u_binary_steps"), options.binary_steps);
   glUniform1i(loc("u_show_boxes"), options.show_boxes ? 1 : 0);
+  glUniform1i(loc("u_parallax_iterations"), options.parallax_iterations);
+  glUniform1f(loc("u_plane"), m.bump_plane_mm);
   const char* samplers[4] = {"u_geometry", "u_rho_d", "u_rho_s", "u_lobe"};
   for (int t = 0; t < 4; ++t) {
     glActiveTexture(GLenum(GL_TEXTURE0 + t));
@@ -290,19 +296,24 @@ Result<Frame> GlRenderer::Render(const Camera& camera, const Light& light, const
   Frame frame;
   frame.boxes_drawn = counts.first;
   frame.boxes_opaque = counts.second;
-  std::vector<float> rgba(size_t(camera.width) * camera.height * 4);
+  const int ss = options.supersampling, width = camera.width * ss, height = camera.height * ss;
+  std::vector<float> rgba(size_t(width) * height * 4);
   glBindFramebuffer(GL_READ_FRAMEBUFFER, fbo_);
   glPixelStorei(GL_PACK_ALIGNMENT, 4);
-  glReadPixels(0, 0, camera.width, camera.height, GL_RGBA, GL_FLOAT, rgba.data());
+  glReadPixels(0, 0, width, height, GL_RGBA, GL_FLOAT, rgba.data());
   frame.rgb = Image<float>(camera.width, camera.height, 3, 0.f);
   frame.coverage = Image<uint8_t>(camera.width, camera.height, 1, uint8_t(0));
+  const float weight = 1.f / float(ss * ss);
   for (int y = 0; y < camera.height; ++y)
-    for (int x = 0; x < camera.width; ++x) {
-      const float* p = &rgba[4 * (size_t(camera.height - 1 - y) * camera.width + x)];  // GL rows run up
-      if (!(p[3] > 0)) continue;
-      frame.coverage(x, y) = 255;
-      for (int c = 0; c < 3; ++c) frame.rgb(x, y, c) = p[c];
-    }
+    for (int x = 0; x < camera.width; ++x)
+      for (int sy = 0; sy < ss; ++sy)
+        for (int sx = 0; sx < ss; ++sx) {
+          // GL rows run up.
+          const float* p = &rgba[4 * (size_t(height - 1 - (y * ss + sy)) * width + size_t(x * ss + sx))];
+          if (!(p[3] > 0)) continue;
+          frame.coverage(x, y) = 255;
+          for (int c = 0; c < 3; ++c) frame.rgb(x, y, c) += p[c] * weight;
+        }
   return frame;
 }
 

@@ -50,6 +50,8 @@ uniform int u_min_steps;
 uniform int u_max_steps;
 uniform int u_binary_steps;
 uniform bool u_show_boxes;
+uniform int u_parallax_iterations;
+uniform float u_plane;
 uniform sampler2D u_geometry;
 uniform sampler2D u_rho_d;
 uniform sampler2D u_rho_s;
@@ -60,7 +62,20 @@ vec4 Sample(sampler2D s, vec2 xy) {
   vec2 uv = clamp(xy / u_pitch, vec2(0.0), vec2(u_grid - 1));
   return textureLod(s, (uv + 0.5) / vec2(u_grid), 0.0);
 }
-float Height(vec2 xy) { return Sample(u_geometry, xy).r; }
+float Height(vec2 xy) {
+  vec2 uv = clamp(xy / u_pitch, vec2(0.0), vec2(u_grid - 1));
+  ivec2 ij = min(ivec2(uv), u_grid - 2);
+  vec2 f = uv - vec2(ij);
+  float h00 = texelFetch(u_geometry, ij, 0).r, h10 = texelFetch(u_geometry, ij + ivec2(1, 0), 0).r;
+  float h01 = texelFetch(u_geometry, ij + ivec2(0, 1), 0).r, h11 = texelFetch(u_geometry, ij + ivec2(1, 1), 0).r;
+  return f.x >= f.y ? h00 + f.x * (h10 - h00) + f.y * (h11 - h10) : h00 + f.y * (h01 - h00) + f.x * (h11 - h01);
+}
+
+vec3 PlanePoint(vec3 o, vec3 d, vec3 p) {
+  for (int k = 0; k < u_parallax_iterations; ++k) p = o + d * ((min(Height(p.xy), u_plane) - o.z) / d.z);
+  p.z = Height(p.xy);
+  return p;
+}
 
 vec3 Shade(vec3 p) {
   vec3 g = Sample(u_geometry, p.xy).rgb;
@@ -105,15 +120,15 @@ bool ReliefSearch(vec3 o, vec3 d, float t_in, float t_out, out float t_hit) {
   int steps = clamp(int(ceil(footprint / u_step_texels)), u_min_steps, u_max_steps);
   float dt = (t_out - t_in) / float(steps);
   t_hit = t_in;
-  if (Below(o, d, t_in)) return true;
+  bool start = Below(o, d, t_in);
   float previous = t_in;
   for (int s = 1; s <= steps; ++s) {
     float current = t_in + dt * float(s);
-    if (Below(o, d, current)) {
+    if (Below(o, d, current) != start) {
       float lo = previous, hi = current;
       for (int b = 0; b < u_binary_steps; ++b) {
         float mid = 0.5 * (lo + hi);
-        if (Below(o, d, mid)) hi = mid; else lo = mid;
+        if (Below(o, d, mid) != start) hi = mid; else lo = mid;
       }
       t_hit = 0.5 * (lo + hi);
       return true;
@@ -131,9 +146,8 @@ float Depth(vec3 p) {
 void main() {
   vec3 extent = vec3(vec2(u_grid - 1) * u_pitch, 0.0);
   if (u_kind == 0) {
-    vec3 p = v_world;
+    vec3 p = PlanePoint(u_eye, normalize(v_world - u_eye), v_world);
     if (p.x < 0.0 || p.y < 0.0 || p.x > extent.x || p.y > extent.y) discard;
-    p.z = Height(p.xy);
     o_colour = vec4(Shade(p), 1.0);
     gl_FragDepth = gl_FragCoord.z;
   } else if (u_kind == 1) {

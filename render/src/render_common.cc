@@ -100,6 +100,8 @@ Status RenderOptions::Validate() const {
       .That(max_linear_steps >= min_linear_steps, "max_linear_steps", "must be >= min_linear_steps")
       .AtMost("max_linear_steps", max_linear_steps, 4096)
       .InRange("binary_steps", binary_steps, 0, 32)
+      .InRange("supersampling", supersampling, 1, 8)
+      .InRange("parallax_iterations", parallax_iterations, 0, 16)
       .Nested("blend", blend.Validate())
       .Done();
 }

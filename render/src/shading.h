@@ -34,10 +34,16 @@ struct Textures {
     for (int k = 0; k < image.channels(); ++k)
       out[k] = (a[k] * (1 - fu) + b[k] * fu) * (1 - fv) + (c[k] * (1 - fu) + d[k] * fu) * fv;
   }
+  // The height of the triangulated heightfield at (x, y): each quad split along the diagonal
+  // from (i, j) to (i + 1, j + 1), as the mesh mode's triangles, so that relief mapping and the
+  // mesh intersect the same surface.
   float Height(float x, float y) const {
-    float g[3];
-    Sample(copy->geometry, x, y, g);
-    return g[0];
+    const float u = std::clamp(x / pitch, 0.f, float(width - 1)), v = std::clamp(y / pitch, 0.f, float(height - 1));
+    const int i = std::min(int(u), width - 2), j = std::min(int(v), height - 2);
+    const float fu = u - float(i), fv = v - float(j);
+    const auto g = copy->geometry.view();
+    const float h00 = g(i, j, 0), h10 = g(i + 1, j, 0), h01 = g(i, j + 1, 0), h11 = g(i + 1, j + 1, 0);
+    return fu >= fv ? h00 + fu * (h10 - h00) + fv * (h11 - h10) : h00 + fv * (h01 - h00) + fu * (h11 - h01);
   }
 };
 
@@ -63,6 +69,17 @@ inline Eigen::Vector3f Shade(const Textures& t, const Eigen::Vector3f& p, const 
   return Eigen::Vector3f(rd[0] + rs[0] * term, rd[1] + rs[1] * term, rd[2] + rs[2] * term) * (n_dot_l * kPiF);
 }
 
+// The bump plane's shading point for the ray that meets the plane at parameter t: moved along the
+// ray to the height found there, `iterations` times (parallax-corrected look-ups), so that the
+// relief below the plane is not seen displaced by its depth under it.
+inline Eigen::Vector3f PlanePoint(const Textures& t, const Eigen::Vector3f& o, const Eigen::Vector3f& d, float at,
+                                  int iterations) {
+  Eigen::Vector3f p = o + d * at;
+  for (int k = 0; k < iterations; ++k) p = o + d * ((t.Height(p.x(), p.y()) - o.z()) / d.z());
+  p.z() = t.Height(p.x(), p.y());
+  return p;
+}
+
 struct Aabb {
   Eigen::Vector3f lo, hi;
 };
@@ -84,8 +101,10 @@ inline bool RayBox(const Eigen::Vector3f& o, const Eigen::Vector3f& d, const Aab
   return t_in < t_out;
 }
 
-// Relief mapping from t_in to t_out: the first point below the heightfield, refined by binary
-// search. Steps per the ray's footprint in texels (RenderOptions).
+// Relief mapping from t_in to t_out: the first point where the ray crosses the heightfield,
+// refined by binary search. Steps per the ray's footprint in texels (RenderOptions). A ray that
+// enters below the surface (through a side, under the sheet) hits where it comes out, as a ray
+// against the mesh hits the sheet's underside: the heightfield has no side walls.
 inline bool ReliefSearch(const Textures& t, const Eigen::Vector3f& o, const Eigen::Vector3f& d, float t_in,
                          float t_out, const RenderOptions& options, float& t_hit) {
   const float footprint = d.head<2>().norm() * (t_out - t_in) / t.pitch;
@@ -96,18 +115,15 @@ inline bool ReliefSearch(const Textures& t, const Eigen::Vector3f& o, const Eige
     const Eigen::Vector3f p = o + d * s;
     return p.z() <= t.Height(p.x(), p.y());
   };
-  if (below(t_in)) {
-    t_hit = t_in;
-    return true;
-  }
+  const bool start = below(t_in);
   float previous = t_in;
   for (int s = 1; s <= steps; ++s) {
     const float current = t_in + dt * float(s);
-    if (below(current)) {
+    if (below(current) != start) {
       float lo = previous, hi = current;
       for (int b = 0; b < options.binary_steps; ++b) {
         const float mid = 0.5f * (lo + hi);
-        (below(mid) ? hi : lo) = mid;
+        (below(mid) != start ? hi : lo) = mid;
       }
       t_hit = 0.5f * (lo + hi);
       return true;

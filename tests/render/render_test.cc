@@ -77,3 +77,51 @@ TEST(Render, GlAgreesWithCpuInEveryMode) {
 
 }  // namespace
 }  // namespace toile::render
+
+namespace toile::render {
+namespace {
+
+// The accuracy goals on the default painting, against the mesh reference (CPU).
+TEST(Render, AdaptiveMatchesTheMeshAndBumpLosesAtGrazing) {
+  auto copy = testing::DefaultCopy();
+  ASSERT_TRUE(copy);
+  auto cpu = MakeCpuRenderer(copy);
+  ASSERT_TRUE(cpu);
+  std::cout << fmt::format("copy {} x {} texels, {} boxes, bump plane {:.3f} mm, max {:.3f} mm\n",
+                           copy->manifest.width, copy->manifest.height, copy->boxes.size(),
+                           copy->manifest.bump_plane_mm, copy->manifest.max_height_mm);
+  struct Goal {
+    ViewDistance d;
+    double angle, adaptive_db;
+  };
+  for (const Goal& g : {Goal{ViewDistance::kFar, 0, 38}, Goal{ViewDistance::kFar, kGrazingDeg, 38},
+                        Goal{ViewDistance::kFramed, 0, 38}, Goal{ViewDistance::kFramed, kGrazingDeg, 38},
+                        Goal{ViewDistance::kClose, 0, 35}, Goal{ViewDistance::kClose, kGrazingDeg, 35}}) {
+    const Camera camera = View(*copy, g.d, g.angle);
+    auto mesh = (*cpu)->Render(camera, Light{}, Mode(RenderMode::kMesh, *copy));
+    ASSERT_TRUE(mesh);
+    Save(*mesh, fmt::format("default_mesh_{}_{:.0f}", DistanceName(g.d), g.angle));
+    std::string line = fmt::format("{:>6} {:>2.0f} deg:", DistanceName(g.d), g.angle);
+    double adaptive_db = 0, bump_db = 0;
+    for (RenderMode mode : {RenderMode::kBump, RenderMode::kRelief, RenderMode::kHybrid, RenderMode::kAdaptive}) {
+      auto frame = (*cpu)->Render(camera, Light{}, Mode(mode, *copy));
+      ASSERT_TRUE(frame);
+      const double db = Psnr(*frame, *mesh);
+      line += fmt::format(" {} {:.1f} dB", ModeName(mode), db);
+      if (mode == RenderMode::kAdaptive) {
+        adaptive_db = db;
+        line += fmt::format(" ({} boxes drawn, {} opaque)", frame->boxes_drawn, frame->boxes_opaque);
+      }
+      if (mode == RenderMode::kBump) bump_db = db;
+      Save(*frame, fmt::format("default_{}_{}_{:.0f}", ModeName(mode), DistanceName(g.d), g.angle));
+    }
+    std::cout << line << "\n";
+    EXPECT_GE(adaptive_db, g.adaptive_db) << line;
+    if (g.angle == kGrazingDeg) {
+      EXPECT_GE(adaptive_db - bump_db, 3) << line;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace toile::render

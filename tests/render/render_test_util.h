@@ -13,7 +13,7 @@ namespace toile::render::testing {
 // The digital copy of a simulated painting's ground truth (what the issue allows to stand in
 // for the measured heightfield and reflectance).
 inline std::shared_ptr<const DigitalCopy> TruthCopy(const sim::PaintingOptions& options,
-                                                    processing::ReliefOptions relief = {}) {
+                                                    processing::ReliefOptions relief = processing::CopyReliefDefaults()) {
   auto painting = sim::GeneratePainting(options);
   EXPECT_TRUE(painting) << painting.error().message();
   if (!painting) return nullptr;

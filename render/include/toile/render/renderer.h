@@ -77,12 +77,18 @@ struct RenderOptions {
   RenderMode mode = RenderMode::kAdaptive;
   // Relief mapping's linear search takes one step per `step_texels` of the ray's footprint in the
   // texture, between min_linear_steps and max_linear_steps, then binary_steps halvings.
-  double step_texels = 1;
+  double step_texels = 0.5;
   int min_linear_steps = 8;
   int max_linear_steps = 256;
   int binary_steps = 6;
+  // The bump plane's look-ups moved along the view ray to the height found there, this many
+  // times (parallax mapping); 0 is the plain bump-mapped plane.
+  int parallax_iterations = 3;
   BlendDefaults blend;      // K, eps_min, eps_max (the copy's defaults unless set)
   bool show_boxes = false;  // tint every drawn box by its alpha (green 0 -> red 1)
+  // s x s rays a pixel, box filtered: without it the canvas's weave and brush marks alias at
+  // framed and far views, and two renderings differ by where their samples fall.
+  int supersampling = 3;
 
   Status Validate() const;
 };

@@ -24,7 +24,7 @@ inline constexpr int kCopyFormatVersion = 1;
 // The adaptive blend's defaults: alpha = clamp((K r - eps_min) / (eps_max - eps_min), 0, 1) with
 // r = |IB| / |CI| (DESIGN.md, Render).
 struct BlendDefaults {
-  double k = 150;
+  double k = 80;
   double eps_min = 0.5;
   double eps_max = 1.5;
 
@@ -70,6 +70,14 @@ Status ValidateCopy(const DigitalCopy& copy, std::string_view what = "copy");
 
 // What a copy is made of, on one grid. `valid` and `fitted` may be empty (all valid / fitted);
 // the holes they leave are filled from the nearest valid texels, so that the copy has no NaN.
+// The copy's own relief classification: the bump plane just above the canvas's weave, so that
+// the impasto is in boxes (docs/digital-copy.md gives the figures at the classification's 0.3).
+inline ReliefOptions CopyReliefDefaults() {
+  ReliefOptions o;
+  o.delta0 = 0.04;
+  return o;
+}
+
 struct CopySources {
   ConstImageView<float> height;    // mm, NaN where invalid
   ConstImageView<uint8_t> valid;   // 255 valid; may be empty
@@ -77,7 +85,7 @@ struct CopySources {
   ConstImageView<float> rho_d, rho_s, lobe;
   ConstImageView<uint8_t> fitted;  // 255 fitted; may be empty
   double pitch_mm = 0;
-  ReliefOptions relief;
+  ReliefOptions relief = CopyReliefDefaults();
   BlendDefaults blend;
   std::map<std::string, std::string> provenance;
 };
