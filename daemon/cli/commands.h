@@ -15,6 +15,7 @@ void AddCalibrateCommand(CLI::App& app, int& exit_code);
 void AddLocaliseCommand(CLI::App& app, int& exit_code);
 void AddFitCommand(CLI::App& app, int& exit_code);
 void AddRtiCommands(CLI::App& app, int& exit_code);
+void AddRenderCommands(CLI::App& app, int& exit_code);
 // Adds `sim compare-map`; AddSimCommands first.
 void AddCompareCommand(CLI::App& app, int& exit_code);
 

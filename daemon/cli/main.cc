@@ -37,6 +37,7 @@ int main(int argc, char** argv) {
   toile::cli::AddLocaliseCommand(app, exit_code);
   toile::cli::AddFitCommand(app, exit_code);
   toile::cli::AddRtiCommands(app, exit_code);
+  toile::cli::AddRenderCommands(app, exit_code);
   toile::cli::AddCompareCommand(app, exit_code);
   app.parse_complete_callback([&] {
     if (!log_level.empty()) {

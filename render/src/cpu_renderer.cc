@@ -106,6 +106,10 @@ class CpuRenderer final : public Renderer {
     const float plane = copy_->manifest.bump_plane_mm;
     if (!(d.z() < 0) || !(o.z() > plane)) return false;
     const float t = (plane - o.z()) / d.z();
+    const Vector3f hit = o + d * t;
+    const float margin = detail::PlaneMargin(*copy_), x_max = float(copy_->manifest.width - 1) * textures_.pitch,
+                y_max = float(copy_->manifest.height - 1) * textures_.pitch;
+    if (hit.x() < -margin || hit.y() < -margin || hit.x() > x_max + margin || hit.y() > y_max + margin) return false;
     const Vector3f p = detail::PlanePoint(textures_, o, d, t, options.parallax_iterations);
     if (!InExtent(p)) return false;
     colour = detail::Shade(textures_, p, o, l);

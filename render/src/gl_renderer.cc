@@ -26,8 +26,8 @@ Result<GLuint> CompileShader(GLenum type, const char* source) {
     char log[4096];
     glGetShaderInfoLog(shader, sizeof log, nullptr, log);
     glDeleteShader(shader);
-    return GlError(fmt::format("the {} shader does not compile: {}", type == GL_VERTEX_SHADER ? "vertex" : "fragment",
-                               log));
+    return MakeError(ErrorCode::kInternal, "OpenGL: the {} shader does not compile: {}", type == GL_VERTEX_SHADER ? "vertex" : "fragment",
+                     log);
   }
   return shader;
 }
@@ -112,17 +112,20 @@ Status GlRenderer::Init() {
   if (!ok) {
     char log[4096];
     glGetProgramInfoLog(program_, sizeof log, nullptr, log);
-    return GlError(fmt::format("the shaders do not link: {}", log));
+    return MakeError(ErrorCode::kInternal, "OpenGL: the shaders do not link: {}", log);
   }
   const auto& m = copy_->manifest;
   glGenTextures(4, textures_);
   const Image<float>* images[4] = {&copy_->geometry, &copy_->rho_d, &copy_->rho_s, &copy_->lobe};
+  // Four channels each: llvmpipe filters RGBA far faster than RGB.
+  std::vector<float> rgba(size_t(m.width) * m.height * 4);
   for (int t = 0; t < 4; ++t) {
     glBindTexture(GL_TEXTURE_2D, textures_[t]);
-    const bool rgba = images[t]->channels() == 4;
+    const int channels = images[t]->channels();
+    for (size_t p = 0; p < size_t(m.width) * m.height; ++p)
+      for (int c = 0; c < 4; ++c) rgba[4 * p + size_t(c)] = c < channels ? images[t]->data()[p * size_t(channels) + size_t(c)] : 0.f;
     glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
-    glTexImage2D(GL_TEXTURE_2D, 0, rgba ? GL_RGBA16F : GL_RGB16F, m.width, m.height, 0, rgba ? GL_RGBA : GL_RGB,
-                 GL_FLOAT, images[t]->data());
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA16F, m.width, m.height, 0, GL_RGBA, GL_FLOAT, rgba.data());
     glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
     glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
     glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
@@ -154,7 +157,7 @@ Status GlRenderer::Init() {
   glBindVertexArray(quad_vao_);
   const float x_max = float(m.width - 1) * float(m.pitch_mm), y_max = float(m.height - 1) * float(m.pitch_mm);
   // The plane reaches past the copy: a parallax-corrected look-up may land inside from outside.
-  const float margin = 3 * (m.bump_plane_mm - m.min_height_mm) + float(m.pitch_mm);
+  const float margin = PlaneMargin(*copy_);
   const Instance plane = MakeInstance(Aabb{Eigen::Vector3f(-margin, -margin, m.bump_plane_mm),
                                            Eigen::Vector3f(x_max + margin, y_max + margin, m.bump_plane_mm)}, 1.f);
   glBindBuffer(GL_ARRAY_BUFFER, plane_vbo_);
@@ -236,7 +239,6 @@ Result<std::pair<size_t, size_t>> GlRenderer::Draw(const Camera& camera, const L
   glUniform1i(loc("u_binary_steps"), options.binary_steps);
   glUniform1i(loc("u_show_boxes"), options.show_boxes ? 1 : 0);
   glUniform1i(loc("u_parallax_iterations"), options.parallax_iterations);
-  glUniform1f(loc("u_plane"), m.bump_plane_mm);
   const char* samplers[4] = {"u_geometry", "u_rho_d", "u_rho_s", "u_lobe"};
   for (int t = 0; t < 4; ++t) {
     glActiveTexture(GLenum(GL_TEXTURE0 + t));

@@ -51,7 +51,6 @@ uniform int u_max_steps;
 uniform int u_binary_steps;
 uniform bool u_show_boxes;
 uniform int u_parallax_iterations;
-uniform float u_plane;
 uniform sampler2D u_geometry;
 uniform sampler2D u_rho_d;
 uniform sampler2D u_rho_s;
@@ -72,8 +71,8 @@ float Height(vec2 xy) {
 }
 
 vec3 PlanePoint(vec3 o, vec3 d, vec3 p) {
-  for (int k = 0; k < u_parallax_iterations; ++k) p = o + d * ((min(Height(p.xy), u_plane) - o.z) / d.z);
-  p.z = Height(p.xy);
+  for (int k = 0; k < u_parallax_iterations; ++k) p = o + d * ((Sample(u_geometry, p.xy).r - o.z) / d.z);
+  p.z = Sample(u_geometry, p.xy).r;
   return p;
 }
 

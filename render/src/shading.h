@@ -70,14 +70,25 @@ inline Eigen::Vector3f Shade(const Textures& t, const Eigen::Vector3f& p, const 
 }
 
 // The bump plane's shading point for the ray that meets the plane at parameter t: moved along the
-// ray to the height found there, `iterations` times (parallax-corrected look-ups), so that the
-// relief below the plane is not seen displaced by its depth under it.
+// ray to the height found there, `iterations` times (parallax-corrected look-ups, on the bilinear
+// heights: one texture fetch each), so that the relief is not seen displaced by its distance to
+// the plane.
 inline Eigen::Vector3f PlanePoint(const Textures& t, const Eigen::Vector3f& o, const Eigen::Vector3f& d, float at,
                                   int iterations) {
   Eigen::Vector3f p = o + d * at;
-  for (int k = 0; k < iterations; ++k) p = o + d * ((t.Height(p.x(), p.y()) - o.z()) / d.z());
-  p.z() = t.Height(p.x(), p.y());
+  float g[3];
+  for (int k = 0; k < iterations; ++k) {
+    t.Sample(t.copy->geometry, p.x(), p.y(), g);
+    p = o + d * ((g[0] - o.z()) / d.z());
+  }
+  t.Sample(t.copy->geometry, p.x(), p.y(), g);
+  p.z() = g[0];
   return p;
+}
+
+// How far the plane is drawn past the copy's edges: a corrected look-up may land inside from there.
+inline float PlaneMargin(const DigitalCopy& copy) {
+  return 3 * (copy.manifest.max_height_mm - copy.manifest.min_height_mm) + float(copy.manifest.pitch_mm);
 }
 
 struct Aabb {

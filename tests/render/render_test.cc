@@ -34,6 +34,8 @@ RenderOptions Mode(RenderMode mode, const DigitalCopy& copy) {
 std::unique_ptr<Renderer> GlOrSkip(std::shared_ptr<const DigitalCopy> copy, std::string& why) {
   auto gl = MakeGlRenderer(std::move(copy));
   if (!gl) {
+    // Only a machine without EGL / OpenGL 4.5 skips; a shader that does not compile fails.
+    EXPECT_EQ(gl.error().code(), ErrorCode::kUnsupported) << gl.error().message();
     why = gl.error().message();
     return nullptr;
   }
@@ -121,6 +123,92 @@ TEST(Render, AdaptiveMatchesTheMeshAndBumpLosesAtGrazing) {
       EXPECT_GE(adaptive_db - bump_db, 3) << line;
     }
   }
+}
+
+}  // namespace
+}  // namespace toile::render
+
+namespace toile::render {
+namespace {
+
+// The paper's point: far and face-on, the boxes fade out and the plane alone is drawn.
+TEST(Render, AdaptiveIsThreeTimesFasterThanReliefFarFrontOnGl) {
+  auto copy = testing::DefaultCopy();
+  ASSERT_TRUE(copy);
+  std::string why;
+  auto gl = GlOrSkip(copy, why);
+  if (!gl) GTEST_SKIP() << why;
+  const Camera camera = MakeCamera(*copy, ViewSpec{.distance = ViewDistance::kFar}, 1024, 768);
+  RenderOptions relief = Mode(RenderMode::kRelief, *copy), adaptive = Mode(RenderMode::kAdaptive, *copy);
+  relief.supersampling = adaptive.supersampling = 1;
+  // Interleaved, best of three, so that a busy moment of the machine does not pick the winner.
+  double relief_s = 1e9, adaptive_s = 1e9;
+  for (int round = 0; round < 3; ++round) {
+    auto r = gl->TimeFrames(camera, Light{}, relief, 10);
+    auto a = gl->TimeFrames(camera, Light{}, adaptive, 10);
+    ASSERT_TRUE(r && a);
+    relief_s = std::min(relief_s, *r);
+    adaptive_s = std::min(adaptive_s, *a);
+  }
+  std::cout << fmt::format("{}: far/front 1024 x 768: relief {:.2f} ms, adaptive {:.2f} ms: {:.1f}x\n", gl->Name(),
+                           relief_s * 1e3, adaptive_s * 1e3, relief_s / adaptive_s);
+  EXPECT_GE(relief_s / adaptive_s, 3);
+}
+
+// A camera path that crosses the boxes' alpha transitions: no frame may change more than
+// relief mapping's does over the same step, plus a small tolerance (no popping).
+TEST(Render, AdaptiveDoesNotPopAlongACameraPath) {
+  auto copy = SmallCopy();
+  ASSERT_TRUE(copy);
+  auto cpu = MakeCpuRenderer(copy);
+  ASSERT_TRUE(cpu);
+  RenderOptions relief = Mode(RenderMode::kRelief, *copy), adaptive = Mode(RenderMode::kAdaptive, *copy);
+  relief.supersampling = adaptive.supersampling = 2;
+  std::optional<Frame> last_relief, last_adaptive;
+  std::vector<size_t> drawn;
+  double worst_excess = -1;
+  constexpr double kTolerance = 0.01;  // of the sRGB range, mean over the frame
+  for (int step = 0; step <= 16; ++step) {
+    ViewSpec v;
+    v.distance = ViewDistance::kFar;
+    v.zoom = std::pow(4.0, step / 16.0);  // far -> 4x nearer
+    v.angle_deg = 10 + 2.5 * step;        // 10 -> 50 degrees
+    const Camera camera = MakeCamera(*copy, v, 200, 150);
+    auto r = (*cpu)->Render(camera, Light{}, relief);
+    auto a = (*cpu)->Render(camera, Light{}, adaptive);
+    ASSERT_TRUE(r && a);
+    drawn.push_back(a->boxes_drawn - a->boxes_opaque);
+    if (last_relief) {
+      const double dr = MeanAbsoluteDifference(*r, *last_relief), da = MeanAbsoluteDifference(*a, *last_adaptive);
+      worst_excess = std::max(worst_excess, da - dr);
+      EXPECT_LE(da, dr + kTolerance) << "step " << step << ": adaptive changed " << da << ", relief " << dr;
+    }
+    last_relief = std::move(*r);
+    last_adaptive = std::move(*a);
+  }
+  std::cout << fmt::format("boxes blended (0 < alpha < 1) along the path: {}; worst excess over relief {:.4f}\n",
+                           fmt::join(drawn, " "), worst_excess);
+  // The path does cross transitions: boxes are partly blended somewhere along it.
+  EXPECT_GT(*std::max_element(drawn.begin(), drawn.end()), 0u);
+}
+
+TEST(Render, RefusesBadOptionsAndNames) {
+  RenderOptions o;
+  o.min_linear_steps = 0;
+  auto s = o.Validate();
+  ASSERT_FALSE(s);
+  EXPECT_EQ(s.error().key(), "min_linear_steps");
+  o = {};
+  o.blend.eps_max = o.blend.eps_min;
+  EXPECT_FALSE(o.Validate());
+  EXPECT_FALSE(ParseMode("voxel"));
+  EXPECT_FALSE(ParseDistance("near"));
+  EXPECT_FALSE(ParseAngle("90"));
+  EXPECT_FALSE(ParseLight("135"));
+  EXPECT_FALSE(ParseLight("135,-5"));
+  EXPECT_DOUBLE_EQ(*ParseAngle("grazing"), kGrazingDeg);
+  EXPECT_EQ(*ParseMode("adaptive"), RenderMode::kAdaptive);
+  EXPECT_FALSE(MakeCpuRenderer(nullptr));
 }
 
 }  // namespace

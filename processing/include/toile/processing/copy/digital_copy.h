@@ -24,7 +24,7 @@ inline constexpr int kCopyFormatVersion = 1;
 // The adaptive blend's defaults: alpha = clamp((K r - eps_min) / (eps_max - eps_min), 0, 1) with
 // r = |IB| / |CI| (DESIGN.md, Render).
 struct BlendDefaults {
-  double k = 80;
+  double k = 50;
   double eps_min = 0.5;
   double eps_max = 1.5;
 

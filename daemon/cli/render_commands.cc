@@ -1,0 +1,310 @@
+// toile copy, export-mesh, render, bench-render: the digital copy and the hybrid renderer.
+#include <nlohmann/json.hpp>
+
+#include "commands.h"
+#include "toile/core/files.h"
+#include "toile/core/image_io.h"
+#include "toile/processing/copy/digital_copy.h"
+#include "toile/processing/heightfield/heightfield.h"
+#include "toile/render/renderer.h"
+
+namespace toile::cli {
+namespace {
+
+struct CopyArgs {
+  std::string truth, heightfield, reflectance, out;
+  std::optional<double> delta0;
+  std::optional<int> cell;
+};
+
+Result<Image<float>> ReadMapFile(const std::filesystem::path& path, const std::vector<std::string>& channels) {
+  TOILE_ASSIGN_OR_RETURN(ExrImage image, ReadExr(path, channels));
+  return std::move(image.pixels);
+}
+
+int RunCopy(const CopyArgs& args) {
+  processing::CopySources sources;
+  if (args.delta0) sources.relief.delta0 = *args.delta0;
+  if (args.cell) sources.relief.cell_texels = *args.cell;
+  Image<float> height, normal, rho_d, rho_s, lobe, fit;
+  Image<uint8_t> valid, fitted;
+  std::filesystem::path reflectance;
+  if (!args.truth.empty()) {
+    // The simulator's ground truth (toile sim generate).
+    const std::filesystem::path dir(args.truth);
+    auto text = ReadFileText(dir / "truth.json");
+    if (!text) return Fail(text.error().message());
+    try {
+      sources.pitch_mm = nlohmann::json::parse(*text).at("pitch_mm").get<double>();
+    } catch (const nlohmann::json::exception& e) {
+      return Fail(fmt::format("'{}': no pitch_mm: {}", (dir / "truth.json").string(), e.what()));
+    }
+    auto h = ReadMapFile(dir / "heightfield.exr", {"h"});
+    auto n = ReadMapFile(dir / "normals.exr", {"nx", "ny", "nz"});
+    if (!h || !n) return Fail((!h ? h : n).error().message());
+    height = std::move(*h);
+    normal = std::move(*n);
+    reflectance = dir;
+    sources.provenance["source"] = "simulated ground truth: " + dir.string();
+  } else {
+    if (args.heightfield.empty() || args.reflectance.empty())
+      return Fail("give --truth DIR, or both --heightfield DIR and --reflectance DIR");
+    auto hf = processing::ReadHeightfield(std::filesystem::path(args.heightfield) / "heightfield.exr");
+    if (!hf) return Fail(hf.error().message());
+    sources.pitch_mm = hf->pitch_mm;
+    height = std::move(hf->height);
+    normal = std::move(hf->normal);
+    valid = std::move(hf->valid);
+    reflectance = args.reflectance;
+    auto f = ReadMapFile(reflectance / "fit.exr", {"fitted"});
+    if (!f) return Fail(f.error().message());
+    fitted = Image<uint8_t>(f->width(), f->height(), 1, uint8_t(0));
+    for (size_t k = 0; k < fitted.size(); ++k) fitted.values()[k] = f->values()[k] > 0.5f ? 255 : 0;
+    sources.provenance["heightfield"] = args.heightfield;
+    sources.provenance["reflectance"] = args.reflectance;
+  }
+  auto d = ReadMapFile(reflectance / "rho_d.exr", {"R", "G", "B"});
+  auto s = ReadMapFile(reflectance / "rho_s.exr", {"R", "G", "B"});
+  auto l = ReadMapFile(reflectance / "lobe.exr", {"Cx", "Cy", "Cz", "k"});
+  if (!d || !s || !l) return Fail((!d ? d : !s ? s : l).error().message());
+  rho_d = std::move(*d);
+  rho_s = std::move(*s);
+  lobe = std::move(*l);
+  sources.height = height;
+  sources.normal = normal;
+  sources.valid = valid;
+  sources.rho_d = rho_d;
+  sources.rho_s = rho_s;
+  sources.lobe = lobe;
+  sources.fitted = fitted;
+  sources.provenance["tool"] = "toile copy";
+  auto copy = processing::AssembleCopy(sources);
+  if (!copy) return Fail(copy.error().message());
+  auto report = processing::WriteCopy(args.out, *copy);
+  if (!report) return Fail(report.error().message());
+  for (const auto& f : report->files)
+    fmt::print("{:>14} {:>6} {:>10} bytes\n", f.file, processing::CompressionName(f.compression), f.bytes);
+  fmt::print("{} x {} texels, {} boxes, bump plane {:.3f} mm: {} bytes, {:.2f} bytes a texel\n-> {}\n",
+             copy->manifest.width, copy->manifest.height, copy->boxes.size(), copy->manifest.bump_plane_mm,
+             report->total_bytes, report->bytes_per_texel, args.out);
+  return 0;
+}
+
+struct ViewArgs {
+  std::string copy, mode = "adaptive", backend = "cpu", view = "framed", angle = "front", light = "135,45";
+  double azimuth = 270;
+  int width = 800, height = 600, supersampling = 3;
+  std::optional<double> k;
+  bool show_boxes = false;
+};
+
+struct Prepared {
+  std::shared_ptr<const processing::DigitalCopy> copy;
+  std::unique_ptr<render::Renderer> renderer;
+  render::Camera camera;
+  render::Light light;
+  render::RenderOptions options;
+};
+
+Result<Prepared> Prepare(const ViewArgs& a) {
+  Prepared p;
+  TOILE_ASSIGN_OR_RETURN(auto copy, processing::ReadCopy(a.copy));
+  p.copy = std::make_shared<const processing::DigitalCopy>(std::move(copy));
+  TOILE_ASSIGN_OR_RETURN(auto backend, render::ParseBackend(a.backend));
+  TOILE_ASSIGN_OR_RETURN(p.options.mode, render::ParseMode(a.mode));
+  render::ViewSpec view;
+  TOILE_ASSIGN_OR_RETURN(view.distance, render::ParseDistance(a.view));
+  TOILE_ASSIGN_OR_RETURN(view.angle_deg, render::ParseAngle(a.angle));
+  view.azimuth_deg = a.azimuth;
+  TOILE_RETURN_IF_ERROR(view.Validate());
+  if (a.width < 16 || a.height < 16 || a.width > 8192 || a.height > 8192)
+    return MakeError(ErrorCode::kInvalidArgument, "--size {}x{}: each side must be in [16, 8192]", a.width, a.height);
+  p.camera = render::MakeCamera(*p.copy, view, a.width, a.height);
+  TOILE_ASSIGN_OR_RETURN(p.light, render::ParseLight(a.light));
+  p.options.blend = p.copy->manifest.blend;
+  if (a.k) p.options.blend.k = *a.k;
+  p.options.supersampling = a.supersampling;
+  p.options.show_boxes = a.show_boxes;
+  TOILE_RETURN_IF_ERROR(p.options.Validate());
+  TOILE_ASSIGN_OR_RETURN(p.renderer, render::MakeRenderer(backend, p.copy));
+  return p;
+}
+
+void AddViewOptions(CLI::App* c, ViewArgs& a) {
+  c->add_option("COPY", a.copy, "digital copy directory (toile copy)")->required();
+  c->add_option("--backend", a.backend, "cpu (the reference) or gl (OpenGL 4.5 through EGL)")->capture_default_str();
+  c->add_option("--view", a.view, "close, framed or far")->capture_default_str();
+  c->add_option("--angle", a.angle, "front, intermediate, grazing or degrees from the normal")->capture_default_str();
+  c->add_option("--azimuth", a.azimuth, "side the camera stands on, degrees (270: below)")->capture_default_str();
+  c->add_option("--light", a.light, "AZ,EL of the lamp, degrees")->capture_default_str();
+  c->add_option("--width", a.width, "image width, pixels")->capture_default_str();
+  c->add_option("--height", a.height, "image height, pixels")->capture_default_str();
+  c->add_option("--supersampling", a.supersampling, "s x s rays a pixel")->capture_default_str();
+  c->add_option("--k", a.k, "the adaptive blend's sensitivity K (the copy's default)");
+}
+
+int RunRender(const ViewArgs& a, const std::string& out) {
+  auto p = Prepare(a);
+  if (!p) return Fail(p.error().message());
+  auto frame = p->renderer->Render(p->camera, p->light, p->options);
+  if (!frame) return Fail(frame.error().message());
+  const Image<uint8_t> picture = render::ToPicture(*frame);
+  if (auto ok = WriteImage(out, picture.view()); !ok) return Fail(ok.error().message());
+  fmt::print("{} ({}), {} x {}: {} boxes drawn, {} opaque -> {}\n", a.mode, p->renderer->Name(), a.width, a.height,
+             frame->boxes_drawn, frame->boxes_opaque, out);
+  return 0;
+}
+
+// The paper's Tables 1 and 2: frames a second per mode and view, and the adaptive mode by box size,
+// each with its PSNR against `mesh` on the same backend.
+int RunBenchRender(ViewArgs a, int frames) {
+  auto p = Prepare(a);
+  if (!p) return Fail(p.error().message());
+  const auto& copy = *p->copy;
+  fmt::print("{}: {} x {} texels, {} boxes; {} x {} pixels, {} frames a cell (timed without supersampling), "
+             "PSNR with {} x {} rays a pixel\n",
+             p->renderer->Name(), copy.manifest.width, copy.manifest.height, copy.boxes.size(), a.width, a.height,
+             frames, a.supersampling, a.supersampling);
+  auto cell = [&](render::Renderer& r, const processing::DigitalCopy& c, render::ViewDistance d, double angle,
+                  render::RenderMode mode, const render::Frame* reference, render::Frame* keep) -> Result<std::string> {
+    render::ViewSpec v;
+    v.distance = d;
+    v.angle_deg = angle;
+    v.azimuth_deg = a.azimuth;
+    const render::Camera camera = render::MakeCamera(c, v, a.width, a.height);
+    render::RenderOptions o = p->options;
+    o.mode = mode;
+    o.supersampling = 1;
+    TOILE_ASSIGN_OR_RETURN(double seconds, r.TimeFrames(camera, p->light, o, frames));
+    o.supersampling = a.supersampling;
+    TOILE_ASSIGN_OR_RETURN(render::Frame frame, r.Render(camera, p->light, o));
+    std::string text = fmt::format("{:7.1f} Hz", 1 / seconds);
+    if (reference) text += fmt::format(" {:5.1f} dB", render::Psnr(frame, *reference));
+    if (keep) *keep = std::move(frame);
+    return text;
+  };
+  fmt::print("\nTable 1: frames a second (PSNR against mesh)\n{:>16}", "");
+  for (auto mode : render::kAllModes) fmt::print(" {:>18}", render::ModeName(mode));
+  fmt::print("\n");
+  for (auto d : {render::ViewDistance::kClose, render::ViewDistance::kFramed, render::ViewDistance::kFar})
+    for (double angle : {render::kGrazingDeg, 0.0}) {
+      fmt::print("{:>7} {:>8}", render::DistanceName(d), angle > 0 ? "grazing" : "front");
+      render::Frame mesh;
+      for (auto mode : render::kAllModes) {
+        const bool is_mesh = mode == render::RenderMode::kMesh;
+        auto text = cell(*p->renderer, copy, d, angle, mode, is_mesh ? nullptr : &mesh, is_mesh ? &mesh : nullptr);
+        if (!text) return Fail(text.error().message());
+        fmt::print(" {:>18}", *text);
+      }
+      fmt::print("\n");
+    }
+  fmt::print("\nTable 2: adaptive by box size, framed (frames a second, PSNR against mesh)\n{:>6} {:>6} {:>18} {:>18} {:>18}\n",
+             "cell", "boxes", "front", "intermediate", "grazing");
+  const processing::Heightfield hf = processing::CopyHeightfield(copy);
+  for (int n : {5, 10, 20, 50, 100}) {
+    processing::ReliefOptions relief = processing::CopyReliefDefaults();
+    relief.delta0 = copy.manifest.delta0;
+    relief.cell_texels = n;
+    auto classified = processing::ClassifyRelief(hf, relief);
+    if (!classified) return Fail(classified.error().message());
+    auto variant = std::make_shared<processing::DigitalCopy>();
+    variant->manifest = copy.manifest;
+    variant->manifest.cell_texels = n;
+    variant->geometry = copy.geometry.Clone();
+    variant->rho_d = copy.rho_d.Clone();
+    variant->rho_s = copy.rho_s.Clone();
+    variant->lobe = copy.lobe.Clone();
+    variant->boxes = classified->boxes;
+    auto backend = render::ParseBackend(a.backend);
+    auto r = render::MakeRenderer(*backend, variant);
+    if (!r) return Fail(r.error().message());
+    fmt::print("{:>6} {:>6}", n, variant->boxes.size());
+    for (double angle : {0.0, render::kGrazingDeg / 2, render::kGrazingDeg}) {
+      render::Frame mesh;
+      auto m = cell(**r, *variant, render::ViewDistance::kFramed, angle, render::RenderMode::kMesh, nullptr, &mesh);
+      auto text = m ? cell(**r, *variant, render::ViewDistance::kFramed, angle, render::RenderMode::kAdaptive, &mesh, nullptr) : m;
+      if (!text) return Fail(text.error().message());
+      fmt::print(" {:>18}", *text);
+    }
+    fmt::print("\n");
+  }
+  return 0;
+}
+
+}  // namespace
+
+void AddRenderCommands(CLI::App& app, int& exit_code) {
+  {
+    auto* c = app.add_subcommand("copy", "heightfield + reflectance (or the simulator's truth) -> a digital copy");
+    auto a = std::make_shared<CopyArgs>();
+    c->add_option("--truth", a->truth, "ground-truth directory of toile sim generate")->check(CLI::ExistingDirectory);
+    c->add_option("--heightfield", a->heightfield, "directory of toile heightfield")->check(CLI::ExistingDirectory);
+    c->add_option("--reflectance", a->reflectance, "directory of toile fit")->check(CLI::ExistingDirectory);
+    c->add_option("--out", a->out, "the copy's directory")->required();
+    c->add_option("--delta0", a->delta0, "bump plane as a fraction of the maximum height (0.04)");
+    c->add_option("--cell", a->cell, "box cell size in texels (20)");
+    c->footer("Example: toile copy --heightfield hf/ --reflectance fit/ --out copy/\n"
+              "         toile copy --truth truth/ --out copy/");
+    c->callback([a, &exit_code] { exit_code = RunCopy(*a); });
+  }
+  {
+    auto* c = app.add_subcommand("export-mesh", "a digital copy's heightfield as PLY and/or glTF 2.0 (.glb)");
+    auto copy = std::make_shared<std::string>(), ply = std::make_shared<std::string>(),
+         gltf = std::make_shared<std::string>();
+    auto step = std::make_shared<int>(1);
+    c->add_option("COPY", *copy, "digital copy directory")->required();
+    c->add_option("--ply", *ply, "binary PLY to write (mm)");
+    c->add_option("--gltf", *gltf, "glTF binary (.glb) to write (metres)");
+    c->add_option("--step", *step, "keep every step-th texel")->capture_default_str();
+    c->footer("Example: toile export-mesh copy/ --ply painting.ply --gltf painting.glb --step 2");
+    c->callback([=, &exit_code] {
+      auto loaded = processing::ReadCopy(*copy);
+      if (!loaded) {
+        exit_code = Fail(loaded.error().message());
+        return;
+      }
+      if (ply->empty() && gltf->empty()) {
+        exit_code = Fail("give --ply FILE and/or --gltf FILE");
+        return;
+      }
+      if (!ply->empty())
+        if (auto ok = processing::WriteCopyPly(*ply, *loaded, *step); !ok) {
+          exit_code = Fail(ok.error().message());
+          return;
+        }
+      if (!gltf->empty())
+        if (auto ok = processing::WriteCopyGltf(*gltf, *loaded, *step); !ok) {
+          exit_code = Fail(ok.error().message());
+          return;
+        }
+      exit_code = 0;
+    });
+  }
+  {
+    auto* c = app.add_subcommand("render", "one picture of a digital copy");
+    auto a = std::make_shared<ViewArgs>();
+    auto out = std::make_shared<std::string>();
+    AddViewOptions(c, *a);
+    c->add_option("--mode", a->mode, "mesh, bump, relief, hybrid or adaptive")->capture_default_str();
+    c->add_flag("--show-boxes", a->show_boxes, "tint the drawn boxes by their alpha (green 0, red 1)");
+    c->add_option("-o,--out", *out, "PNG to write")->required();
+    c->footer("Example: toile render copy/ --mode adaptive --backend gl --view framed --angle grazing "
+              "--light 135,45 -o grazing.png");
+    c->callback([a, out, &exit_code] { exit_code = RunRender(*a, *out); });
+  }
+  {
+    auto* c = app.add_subcommand("bench-render", "the paper's Tables 1 and 2 for a digital copy");
+    auto a = std::make_shared<ViewArgs>();
+    auto frames = std::make_shared<int>(10);
+    a->backend = "gl";
+    a->width = 640;
+    a->height = 480;
+    a->supersampling = 2;
+    AddViewOptions(c, *a);
+    c->add_option("--frames", *frames, "frames timed a cell")->capture_default_str();
+    c->footer("Example: toile bench-render copy/ --backend gl --width 1024 --height 768");
+    c->callback([a, frames, &exit_code] { exit_code = RunBenchRender(*a, std::max(1, *frames)); });
+  }
+}
+
+}  // namespace toile::cli
