@@ -19,7 +19,8 @@ using Eigen::Vector3f;
 
 class CpuRenderer final : public Renderer {
  public:
-  explicit CpuRenderer(std::shared_ptr<const DigitalCopy> copy) : copy_(std::move(copy)), textures_(*copy_) {
+  explicit CpuRenderer(std::shared_ptr<const DigitalCopy> copy)
+      : copy_(std::move(copy)), textures_(*copy_), floors_(detail::BoxFloors(*copy_)) {
     const auto& m = copy_->manifest;
     cell_ = std::max(1, m.cell_texels);
     cells_x_ = (m.width + cell_ - 1) / cell_;
@@ -68,7 +69,7 @@ class CpuRenderer final : public Renderer {
               bool covered = false;
               switch (options.mode) {
                 case RenderMode::kMesh: covered = Mesh(eye, d, l, context, colour); break;
-                case RenderMode::kBump: covered = Plane(eye, d, l, options, colour, nullptr); break;
+                case RenderMode::kBump: covered = Plane(eye, d, l, options, colour); break;
                 case RenderMode::kRelief: covered = Relief(eye, d, l, options, colour); break;
                 case RenderMode::kHybrid:
                 case RenderMode::kAdaptive: covered = Hybrid(eye, d, l, options, alphas, candidates, colour); break;
@@ -101,8 +102,8 @@ class CpuRenderer final : public Renderer {
   }
 
   // The bump plane: hit at the plane, shaded at the height the texture gives there.
-  bool Plane(const Vector3f& o, const Vector3f& d, const Vector3f& l, const RenderOptions& options, Vector3f& colour,
-             float* depth) const {
+  bool Plane(const Vector3f& o, const Vector3f& d, const Vector3f& l, const RenderOptions& options,
+             Vector3f& colour) const {
     const float plane = copy_->manifest.bump_plane_mm;
     if (!(d.z() < 0) || !(o.z() > plane)) return false;
     const float t = (plane - o.z()) / d.z();
@@ -113,7 +114,6 @@ class CpuRenderer final : public Renderer {
     const Vector3f p = detail::PlanePoint(textures_, o, d, t, options.parallax_iterations);
     if (!InExtent(p)) return false;
     colour = detail::Shade(textures_, p, o, l);
-    if (depth) *depth = t;
     return true;
   }
 
@@ -126,38 +126,47 @@ class CpuRenderer final : public Renderer {
     return true;
   }
 
+  // The boxes in list order, each hit in front of the last blended over it by its alpha
+  // (depth-tested, premultiplied), then the plane under what they leave uncovered.
   bool Hybrid(const Vector3f& o, const Vector3f& d, const Vector3f& l, const RenderOptions& options,
               const std::vector<float>& alphas, std::vector<int>& candidates, Vector3f& colour) const {
-    float depth = std::numeric_limits<float>::infinity();
-    bool covered = Plane(o, d, l, options, colour, &depth);
-    if (copy_->boxes.empty() || !(d.z() < 0)) return covered;
-    // The cells the ray crosses between the boxes' top and the bump plane.
-    const auto& m = copy_->manifest;
-    const float t0 = std::max(0.f, (m.max_height_mm - o.z()) / d.z()), t1 = (m.bump_plane_mm - o.z()) / d.z();
-    if (!(t1 > 0)) return covered;
-    const Vector3f a = o + d * t0, b = o + d * t1;
-    auto cell_of = [&](float v, int count) { return std::clamp(int(std::floor((v / textures_.pitch + 0.5f) / float(cell_))), 0, count - 1); };
-    const int cx0 = cell_of(std::min(a.x(), b.x()), cells_x_), cx1 = cell_of(std::max(a.x(), b.x()), cells_x_);
-    const int cy0 = cell_of(std::min(a.y(), b.y()), cells_y_), cy1 = cell_of(std::max(a.y(), b.y()), cells_y_);
-    candidates.clear();
-    for (int cy = cy0; cy <= cy1; ++cy)
-      for (int cx = cx0; cx <= cx1; ++cx)
-        for (int box : cells_[size_t(cy) * cells_x_ + cx])
-          if (alphas[size_t(box)] > 0) candidates.push_back(box);
-    std::sort(candidates.begin(), candidates.end());
-    candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
-    for (int box : candidates) {
-      float t_in, t_out, t_hit;
-      if (!detail::RayBox(o, d, detail::BoxVolume(*copy_, copy_->boxes[size_t(box)]), t_in, t_out)) continue;
-      if (!detail::ReliefSearch(textures_, o, d, t_in, t_out, options, t_hit) || !(t_hit < depth)) continue;
-      const float alpha = alphas[size_t(box)];
-      Vector3f c = detail::Shade(textures_, o + d * t_hit, o, l);
-      if (options.show_boxes) c = detail::BoxTint(c, alpha);
-      colour = alpha * c + (1 - alpha) * colour;
-      depth = t_hit;
-      covered = true;
+    Vector3f boxes = Vector3f::Zero(), plane = Vector3f::Zero();
+    float coverage = 0, depth = std::numeric_limits<float>::infinity();
+    if (!copy_->boxes.empty() && d.z() < 0) {
+      // The cells the ray crosses between the boxes' top and the lowest floor.
+      const auto& m = copy_->manifest;
+      const float t0 = std::max(0.f, (m.max_height_mm - o.z()) / d.z()), t1 = (m.min_height_mm - o.z()) / d.z();
+      if (t1 > 0) {
+        const Vector3f a = o + d * t0, b = o + d * t1;
+        auto cell_of = [&](float v, int count) {
+          return std::clamp(int(std::floor((v / textures_.pitch + 0.5f) / float(cell_))), 0, count - 1);
+        };
+        const int cx0 = cell_of(std::min(a.x(), b.x()), cells_x_), cx1 = cell_of(std::max(a.x(), b.x()), cells_x_);
+        const int cy0 = cell_of(std::min(a.y(), b.y()), cells_y_), cy1 = cell_of(std::max(a.y(), b.y()), cells_y_);
+        candidates.clear();
+        for (int cy = cy0; cy <= cy1; ++cy)
+          for (int cx = cx0; cx <= cx1; ++cx)
+            for (int box : cells_[size_t(cy) * cells_x_ + cx])
+              if (alphas[size_t(box)] > 0) candidates.push_back(box);
+        std::sort(candidates.begin(), candidates.end());
+        candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
+        for (int box : candidates) {
+          float t_in, t_out, t_hit;
+          const auto volume = detail::BoxVolume(*copy_, copy_->boxes[size_t(box)], floors_[size_t(box)]);
+          if (!detail::RayBox(o, d, volume, t_in, t_out)) continue;
+          if (!detail::ReliefSearch(textures_, o, d, t_in, t_out, options, t_hit) || !(t_hit < depth)) continue;
+          const float alpha = alphas[size_t(box)];
+          Vector3f c = detail::Shade(textures_, o + d * t_hit, o, l);
+          if (options.show_boxes) c = detail::BoxTint(c, alpha);
+          boxes = alpha * c + (1 - alpha) * boxes;
+          coverage = alpha + (1 - alpha) * coverage;
+          depth = t_hit;
+        }
+      }
     }
-    return covered;
+    const bool plane_covered = coverage < 1 && Plane(o, d, l, options, plane);
+    colour = plane_covered ? Vector3f(boxes + (1 - coverage) * plane) : boxes;
+    return coverage > 0 || plane_covered;
   }
 
   bool Mesh(const Vector3f& o, const Vector3f& d, const Vector3f& l, RTCIntersectContext& context,
@@ -218,6 +227,7 @@ class CpuRenderer final : public Renderer {
   std::shared_ptr<const DigitalCopy> copy_;
   detail::Textures textures_;
   int cell_ = 1, cells_x_ = 0, cells_y_ = 0;
+  std::vector<float> floors_;            // each box's lowest height
   std::vector<std::vector<int>> cells_;  // the boxes over each cell
   std::mutex mesh_mutex_;
   RTCDevice device_ = nullptr;

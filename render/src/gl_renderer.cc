@@ -77,6 +77,7 @@ Result<std::unique_ptr<GlRenderer>> GlRenderer::Create(std::shared_ptr<const Dig
                                                        std::unique_ptr<EglContext> context) {
   std::unique_ptr<GlRenderer> r(new GlRenderer);
   r->copy_ = std::move(copy);
+  r->floors_ = BoxFloors(*r->copy_);
   r->context_ = std::move(context);
   TOILE_RETURN_IF_ERROR(r->context_->MakeCurrent());
   TOILE_RETURN_IF_ERROR(r->Init());
@@ -222,8 +223,8 @@ Result<std::pair<size_t, size_t>> GlRenderer::Draw(const Camera& camera, const L
   glEnable(GL_CULL_FACE);
   glCullFace(GL_BACK);
   glEnable(GL_BLEND);
-  // Colour blended by the box's alpha; alpha accumulates into coverage.
-  glBlendFuncSeparate(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA, GL_ONE, GL_ONE);
+  // Colour blended by the fragment's alpha, alpha accumulated into coverage.
+  glBlendFuncSeparate(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA, GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
   glUseProgram(program_);
   const Eigen::Matrix4f clip_from_world = (camera.ClipFromView() * camera.ViewFromWorld()).cast<float>();
   const Eigen::Vector3f eye = camera.eye.cast<float>(), l = light.Direction().normalized().cast<float>();
@@ -263,27 +264,33 @@ Result<std::pair<size_t, size_t>> GlRenderer::Draw(const Camera& camera, const L
     case RenderMode::kBump:
     case RenderMode::kHybrid:
     case RenderMode::kAdaptive: {
-      glUniform1i(kind, 0);
-      glBindVertexArray(quad_vao_);
-      glDisable(GL_CULL_FACE);
-      glDrawArraysInstanced(GL_TRIANGLES, 0, 6, 1);
-      glEnable(GL_CULL_FACE);
-      if (options.mode == RenderMode::kBump) break;
-      const std::vector<float> alphas = BoxAlphas(*copy_, camera, options.mode, options.blend);
-      std::vector<Instance> instances;
-      for (size_t b = 0; b < alphas.size(); ++b) {
-        if (!(alphas[b] > 0)) continue;
-        instances.push_back(MakeInstance(BoxVolume(*copy_, copy_->boxes[b]), alphas[b]));
-        opaque += alphas[b] >= 1;
+      // The boxes first, depth-tested, each blended over the last (colour by alpha, coverage
+      // accumulated); then the plane under what they leave uncovered, without depth test.
+      if (options.mode != RenderMode::kBump) {
+        const std::vector<float> alphas = BoxAlphas(*copy_, camera, options.mode, options.blend);
+        std::vector<Instance> instances;
+        for (size_t b = 0; b < alphas.size(); ++b) {
+          if (!(alphas[b] > 0)) continue;
+          instances.push_back(MakeInstance(BoxVolume(*copy_, copy_->boxes[b], floors_[b]), alphas[b]));
+          opaque += alphas[b] >= 1;
+        }
+        drawn = instances.size();
+        if (!instances.empty()) {
+          glUniform1i(kind, 2);
+          glBindVertexArray(cube_vao_);
+          glBindBuffer(GL_ARRAY_BUFFER, instance_vbo_);
+          glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(instances.size() * sizeof(Instance)), instances.data(),
+                       GL_STREAM_DRAW);
+          SetInstanceAttributes(instance_vbo_);
+          glDrawArraysInstanced(GL_TRIANGLES, 0, 36, GLsizei(instances.size()));
+        }
       }
-      drawn = instances.size();
-      if (instances.empty()) break;
-      glUniform1i(kind, 2);
-      glBindVertexArray(cube_vao_);
-      glBindBuffer(GL_ARRAY_BUFFER, instance_vbo_);
-      glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(instances.size() * sizeof(Instance)), instances.data(), GL_STREAM_DRAW);
-      SetInstanceAttributes(instance_vbo_);
-      glDrawArraysInstanced(GL_TRIANGLES, 0, 36, GLsizei(instances.size()));
+      glUniform1i(kind, 0);
+      glDisable(GL_DEPTH_TEST);
+      glDisable(GL_CULL_FACE);
+      glBlendFuncSeparate(GL_ONE_MINUS_DST_ALPHA, GL_ONE, GL_ONE_MINUS_DST_ALPHA, GL_ONE);
+      glBindVertexArray(quad_vao_);
+      glDrawArraysInstanced(GL_TRIANGLES, 0, 6, 1);
       break;
     }
   }

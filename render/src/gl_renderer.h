@@ -2,6 +2,7 @@
 #pragma once
 
 #include <memory>
+#include <vector>
 
 #include "egl_context.h"
 #include "toile/render/renderer.h"
@@ -32,6 +33,7 @@ class GlRenderer final : public Renderer {
 
   std::shared_ptr<const DigitalCopy> copy_;
   std::unique_ptr<EglContext> context_;
+  std::vector<float> floors_;  // each box's lowest height
   unsigned program_ = 0, textures_[4] = {0, 0, 0, 0};
   unsigned cube_vao_ = 0, cube_vbo_ = 0, quad_vao_ = 0, quad_vbo_ = 0, instance_vbo_ = 0, plane_vbo_ = 0;
   unsigned mesh_vao_ = 0, mesh_ibo_ = 0, relief_vbo_ = 0;

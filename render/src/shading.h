@@ -8,6 +8,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "toile/render/renderer.h"
 
@@ -145,11 +146,25 @@ inline bool ReliefSearch(const Textures& t, const Eigen::Vector3f& o, const Eige
 }
 
 // The copy's extent (texel centres) and a box's volume in the copy frame.
-inline Aabb BoxVolume(const DigitalCopy& copy, const processing::ReliefBox& box) {
+// Box b's volume: its footprint, from its floor to the copy's highest point. The floor is the
+// lowest height under the footprint (bump plane at most): the search goes on below the plane, so
+// that the feet of the strokes inside a box are not replaced by the plane's look-ups.
+inline std::vector<float> BoxFloors(const DigitalCopy& copy) {
+  std::vector<float> floors;
+  const auto g = copy.geometry.view();
+  for (const auto& box : copy.boxes) {
+    float lo = copy.manifest.bump_plane_mm;
+    for (int j = std::max(0, box.v - 1); j <= std::min(copy.manifest.height - 1, box.v + box.height); ++j)
+      for (int i = std::max(0, box.u - 1); i <= std::min(copy.manifest.width - 1, box.u + box.width); ++i)
+        lo = std::min(lo, g(i, j, 0));
+    floors.push_back(lo);
+  }
+  return floors;
+}
+inline Aabb BoxVolume(const DigitalCopy& copy, const processing::ReliefBox& box, float floor) {
   const float p = float(copy.manifest.pitch_mm);
   const float x_max = float(copy.manifest.width - 1) * p, y_max = float(copy.manifest.height - 1) * p;
-  return {Eigen::Vector3f(std::max(0.f, (float(box.u) - 0.5f) * p), std::max(0.f, (float(box.v) - 0.5f) * p),
-                          copy.manifest.bump_plane_mm),
+  return {Eigen::Vector3f(std::max(0.f, (float(box.u) - 0.5f) * p), std::max(0.f, (float(box.v) - 0.5f) * p), floor),
           Eigen::Vector3f(std::min(x_max, (float(box.u + box.width) - 0.5f) * p),
                           std::min(y_max, (float(box.v + box.height) - 0.5f) * p), copy.manifest.max_height_mm)};
 }

@@ -23,10 +23,12 @@ inline constexpr int kCopyFormatVersion = 1;
 
 // The adaptive blend's defaults: alpha = clamp((K r - eps_min) / (eps_max - eps_min), 0, 1) with
 // r = |IB| / |CI| (DESIGN.md, Render).
+// The defaults: no box at the far face-on view of the default painting (r up to 0.0078 there),
+// every box with 1 mm of relief above the plane opaque at a framed grazing one.
 struct BlendDefaults {
-  double k = 50;
+  double k = 60;
   double eps_min = 0.5;
-  double eps_max = 1.5;
+  double eps_max = 0.6;
 
   template <typename V>
   void Fields(V& v) {
