@@ -6,7 +6,8 @@ toile_add_library(render
     src/egl_context.cc
     src/gl_renderer.cc
     src/render_common.cc
+    src/viewer.cc
   PUBLIC_LIBS
     toile::core toile::processing
   PRIVATE_LIBS
-    embree TBB::tbb OpenGL::OpenGL OpenGL::EGL)
+    embree TBB::tbb OpenGL::OpenGL OpenGL::EGL X11::X11)

@@ -7,6 +7,7 @@
 #include "toile/processing/copy/digital_copy.h"
 #include "toile/processing/heightfield/heightfield.h"
 #include "toile/render/renderer.h"
+#include "toile/render/viewer.h"
 
 namespace toile::cli {
 namespace {
@@ -231,6 +232,36 @@ int RunBenchRender(ViewArgs a, int frames) {
   return 0;
 }
 
+int RunView(const ViewArgs& a, double close_after_s, const std::string& screenshot, const std::string& display) {
+  auto copy = processing::ReadCopy(a.copy);
+  if (!copy) return Fail(copy.error().message());
+  render::ViewerOptions o;
+  o.width = a.width;
+  o.height = a.height;
+  auto mode = render::ParseMode(a.mode);
+  auto distance = render::ParseDistance(a.view);
+  auto angle = render::ParseAngle(a.angle);
+  auto light = render::ParseLight(a.light);
+  for (const Status& s : {mode ? Ok() : Status(std::unexpected(mode.error())),
+                          distance ? Ok() : Status(std::unexpected(distance.error())),
+                          angle ? Ok() : Status(std::unexpected(angle.error())),
+                          light ? Ok() : Status(std::unexpected(light.error()))})
+    if (!s) return Fail(s.error().message());
+  o.render.mode = *mode;
+  o.view.distance = *distance;
+  o.view.angle_deg = *angle;
+  o.view.azimuth_deg = a.azimuth;
+  o.light = *light;
+  o.render.blend = copy->manifest.blend;
+  if (a.k) o.render.blend.k = *a.k;
+  o.close_after_s = close_after_s;
+  o.screenshot = screenshot;
+  o.display = display;
+  if (auto ok = render::RunViewer(std::make_shared<const processing::DigitalCopy>(std::move(*copy)), o); !ok)
+    return Fail(ok.error().message());
+  return 0;
+}
+
 }  // namespace
 
 void AddRenderCommands(CLI::App& app, int& exit_code) {
@@ -291,6 +322,23 @@ void AddRenderCommands(CLI::App& app, int& exit_code) {
     c->footer("Example: toile render copy/ --mode adaptive --backend gl --view framed --angle grazing "
               "--light 135,45 -o grazing.png");
     c->callback([a, out, &exit_code] { exit_code = RunRender(*a, *out); });
+  }
+  {
+    auto* c = app.add_subcommand("view", "a window on a digital copy: orbit, zoom, move the lamp, cycle the modes");
+    auto a = std::make_shared<ViewArgs>();
+    auto close_after = std::make_shared<double>(0);
+    auto screenshot = std::make_shared<std::string>(), display = std::make_shared<std::string>();
+    a->width = 1024;
+    a->height = 768;
+    AddViewOptions(c, *a);
+    c->add_option("--mode", a->mode, "the first mode (m cycles)")->capture_default_str();
+    c->add_option("--screenshot", *screenshot, "PNG written by s and on closing");
+    c->add_option("--close-after", *close_after, "close after this many seconds (0: never)");
+    c->add_option("--display", *display, "X display (default $DISPLAY)");
+    c->footer("Left drag: orbit. Wheel: zoom. Right drag: the lamp. m: next mode. b: show the boxes and their\n"
+              "alpha. s: screenshot. q or Escape: close.\n"
+              "Example: toile view copy/ --view framed --angle 30 --screenshot view.png");
+    c->callback([=, &exit_code] { exit_code = RunView(*a, *close_after, *screenshot, *display); });
   }
   {
     auto* c = app.add_subcommand("bench-render", "the paper's Tables 1 and 2 for a digital copy");

@@ -74,7 +74,11 @@ Result<std::unique_ptr<EglContext>> EglContext::Create(EGLenum platform, void* n
   c->context_ = eglCreateContext(c->display_, config, EGL_NO_CONTEXT, context_attributes);
   if (c->context_ == EGL_NO_CONTEXT) return EglError("eglCreateContext (OpenGL 4.5 core)");
   if (window) {
-    c->surface_ = eglCreateWindowSurface(c->display_, config, EGLNativeWindowType(native_window), nullptr);
+    // An sRGB surface where EGL offers one: the frames are linear radiance.
+    const EGLint srgb[] = {EGL_GL_COLORSPACE_KHR, EGL_GL_COLORSPACE_SRGB_KHR, EGL_NONE};
+    c->surface_ = eglCreateWindowSurface(c->display_, config, EGLNativeWindowType(native_window), srgb);
+    if (c->surface_ == EGL_NO_SURFACE)
+      c->surface_ = eglCreateWindowSurface(c->display_, config, EGLNativeWindowType(native_window), nullptr);
     if (c->surface_ == EGL_NO_SURFACE) return EglError("eglCreateWindowSurface");
   }
   TOILE_RETURN_IF_ERROR(c->MakeCurrent());

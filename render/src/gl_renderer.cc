@@ -342,7 +342,9 @@ Status GlRenderer::Present(int window_width, int window_height) {
   glViewport(0, 0, window_width, window_height);
   glClearColor(0.1f, 0.1f, 0.1f, 1);
   glClear(GL_COLOR_BUFFER_BIT);
+  glEnable(GL_FRAMEBUFFER_SRGB);
   glBlitFramebuffer(0, 0, fb_width_, fb_height_, 0, 0, window_width, window_height, GL_COLOR_BUFFER_BIT, GL_LINEAR);
+  glDisable(GL_FRAMEBUFFER_SRGB);
   return context_->SwapBuffers();
 }
 
