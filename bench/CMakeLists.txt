@@ -18,3 +18,4 @@ toile_add_bench(sim SOURCES sim/capture_bench.cc LIBS toile::sim toile_bench_mai
 target_compile_definitions(bench_sim PRIVATE TOILE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 toile_add_bench(processing SOURCES processing/decode_bench.cc processing/chain_bench.cc processing/heightfield_bench.cc processing/reflectance_bench.cc
                 LIBS toile::processing opencv_structured_light opencv_imgproc TBB::tbb toile_bench_main)
+toile_add_bench(render SOURCES render/render_bench.cc LIBS toile::render toile::sim toile_bench_main)

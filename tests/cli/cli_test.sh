@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The toile tool end to end on the small simulated rig: scan, decode, compare with the truth,
-# heightfield, calibration (camera, projector, arm, radiometry), localisation, reflectance fit, RTI export and import; and bad input refused by name (a configuration key and its line, a file). Usage: cli_test.sh TOILE SOURCE_DIR
+# heightfield, calibration (camera, projector, arm, radiometry), localisation, reflectance fit, RTI export and import,
+# the digital copy, a rendering and the mesh export; and bad input refused by name (a configuration key and its line, a file). Usage: cli_test.sh TOILE SOURCE_DIR
 set -euo pipefail
 toile=$1
 source_dir=$2
@@ -103,6 +104,22 @@ if "$toile" import-rti "$work/rti/bad.lp" --out "$work/rti-bad" 2> "$work/rti-ba
   echo "a .lp with a wrong count was imported"; exit 1
 fi
 grep -q "bad.lp:1: the count says 65 images, the file lists 64" "$work/rti-bad.log" || { cat "$work/rti-bad.log"; exit 1; }
+
+# The digital copy of the measured chain (heightfield + fit), a picture of it and its mesh; a
+# damaged copy is refused by the file's name.
+"$toile" copy --heightfield "$work/copy" --reflectance "$work/fit" --out "$work/dcopy" | tee "$work/dcopy.log"
+grep -q 'bytes a texel' "$work/dcopy.log"
+"$toile" render "$work/dcopy" --mode adaptive --backend cpu --view framed --angle grazing --light 135,45 \
+  --width 160 --height 120 -o "$work/render.png" | tee "$work/render.log"
+"$toile" export-mesh "$work/dcopy" --ply "$work/painting.ply" --gltf "$work/painting.glb" --step 2
+for f in render.png painting.ply painting.glb dcopy/manifest.json dcopy/geometry.exr; do
+  [[ -s "$work/$f" ]] || { echo "missing $f"; exit 1; }
+done
+head -c 100 "$work/dcopy/lobe.exr" > "$work/lobe.part" && mv "$work/lobe.part" "$work/dcopy/lobe.exr"
+if "$toile" render "$work/dcopy" -o "$work/bad.png" 2> "$work/copy-bad.log"; then
+  echo "a truncated copy was rendered"; exit 1
+fi
+grep -q "lobe.exr" "$work/copy-bad.log" || { cat "$work/copy-bad.log"; exit 1; }
 
 # A misspelt key: refused, naming the key and its line.
 printf 'camera:\n  sensor:\n    bit_dept: 12\n' > "$work/bad.yaml"

@@ -7,7 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "../core/test_dir.h"
-#include "render_test_util.h"
+#include "truth_copy.h"
 #include "toile/core/files.h"
 
 namespace toile::processing {

@@ -5,7 +5,7 @@
 
 #include <cmath>
 
-#include "render_test_util.h"
+#include "truth_copy.h"
 #include "toile/core/image_io.h"
 
 namespace toile::render {

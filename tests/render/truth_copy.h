@@ -1,6 +1,7 @@
+// Digital copies of simulated paintings' ground truth, for the render tests and benchmarks.
 #pragma once
 
-#include <gtest/gtest.h>
+#include <fmt/format.h>
 
 #include <memory>
 
@@ -15,8 +16,10 @@ namespace toile::render::testing {
 inline std::shared_ptr<const DigitalCopy> TruthCopy(const sim::PaintingOptions& options,
                                                     processing::ReliefOptions relief = processing::CopyReliefDefaults()) {
   auto painting = sim::GeneratePainting(options);
-  EXPECT_TRUE(painting) << painting.error().message();
-  if (!painting) return nullptr;
+  if (!painting) {
+    fmt::print(stderr, "painting: {}\n", painting.error().message());
+    return nullptr;
+  }
   const sim::CanvasTruth truth = sim::TrueCanvasMaps(*painting);
   processing::CopySources sources;
   sources.height = truth.height;
@@ -28,8 +31,10 @@ inline std::shared_ptr<const DigitalCopy> TruthCopy(const sim::PaintingOptions& 
   sources.relief = relief;
   sources.provenance = {{"source", "simulated ground truth"}, {"seed", std::to_string(options.seed)}};
   auto copy = processing::AssembleCopy(sources);
-  EXPECT_TRUE(copy) << copy.error().message();
-  if (!copy) return nullptr;
+  if (!copy) {
+    fmt::print(stderr, "copy: {}\n", copy.error().message());
+    return nullptr;
+  }
   return std::make_shared<const DigitalCopy>(std::move(*copy));
 }
 
