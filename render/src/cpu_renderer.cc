@@ -52,6 +52,7 @@ class CpuRenderer final : public Renderer {
       frame.boxes_opaque += a >= 1;
     }
     const Vector3f eye = camera.eye.cast<float>(), l = light.Direction().normalized().cast<float>();
+    const Aabb area = detail::PlaneArea(*copy_, eye);
     tbb::parallel_for(tbb::blocked_range<int>(0, camera.height), [&](const tbb::blocked_range<int>& rows) {
       RTCIntersectContext context;
       rtcInitIntersectContext(&context);
@@ -69,10 +70,10 @@ class CpuRenderer final : public Renderer {
               bool covered = false;
               switch (options.mode) {
                 case RenderMode::kMesh: covered = Mesh(eye, d, l, context, colour); break;
-                case RenderMode::kBump: covered = Plane(eye, d, l, options, colour); break;
+                case RenderMode::kBump: covered = Plane(eye, d, l, options, area, colour); break;
                 case RenderMode::kRelief: covered = Relief(eye, d, l, options, colour); break;
                 case RenderMode::kHybrid:
-                case RenderMode::kAdaptive: covered = Hybrid(eye, d, l, options, alphas, candidates, colour); break;
+                case RenderMode::kAdaptive: covered = Hybrid(eye, d, l, options, area, alphas, candidates, colour); break;
               }
               if (!covered) continue;
               any = true;
@@ -103,14 +104,12 @@ class CpuRenderer final : public Renderer {
 
   // The bump plane: hit at the plane, shaded at the height the texture gives there.
   bool Plane(const Vector3f& o, const Vector3f& d, const Vector3f& l, const RenderOptions& options,
-             Vector3f& colour) const {
+             const Aabb& area, Vector3f& colour) const {
     const float plane = copy_->manifest.bump_plane_mm;
     if (!(d.z() < 0) || !(o.z() > plane)) return false;
     const float t = (plane - o.z()) / d.z();
     const Vector3f hit = o + d * t;
-    const float margin = detail::PlaneMargin(*copy_), x_max = float(copy_->manifest.width - 1) * textures_.pitch,
-                y_max = float(copy_->manifest.height - 1) * textures_.pitch;
-    if (hit.x() < -margin || hit.y() < -margin || hit.x() > x_max + margin || hit.y() > y_max + margin) return false;
+    if (hit.x() < area.lo.x() || hit.y() < area.lo.y() || hit.x() > area.hi.x() || hit.y() > area.hi.y()) return false;
     const Vector3f p = detail::PlanePoint(textures_, o, d, t, options.parallax_iterations);
     if (!InExtent(p)) return false;
     colour = detail::Shade(textures_, p, o, l);
@@ -129,7 +128,8 @@ class CpuRenderer final : public Renderer {
   // The boxes in list order, each hit in front of the last blended over it by its alpha
   // (depth-tested, premultiplied), then the plane under what they leave uncovered.
   bool Hybrid(const Vector3f& o, const Vector3f& d, const Vector3f& l, const RenderOptions& options,
-              const std::vector<float>& alphas, std::vector<int>& candidates, Vector3f& colour) const {
+              const Aabb& area, const std::vector<float>& alphas, std::vector<int>& candidates,
+              Vector3f& colour) const {
     Vector3f boxes = Vector3f::Zero(), plane = Vector3f::Zero();
     float coverage = 0, depth = std::numeric_limits<float>::infinity();
     if (!copy_->boxes.empty() && d.z() < 0) {
@@ -164,7 +164,7 @@ class CpuRenderer final : public Renderer {
         }
       }
     }
-    const bool plane_covered = coverage < 1 && Plane(o, d, l, options, plane);
+    const bool plane_covered = coverage < 1 && Plane(o, d, l, options, area, plane);
     colour = plane_covered ? Vector3f(boxes + (1 - coverage) * plane) : boxes;
     return coverage > 0 || plane_covered;
   }

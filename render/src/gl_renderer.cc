@@ -86,7 +86,7 @@ Result<std::unique_ptr<GlRenderer>> GlRenderer::Create(std::shared_ptr<const Dig
 
 GlRenderer::~GlRenderer() {
   if (!context_ || !context_->MakeCurrent()) return;
-  glDeleteProgram(program_);
+  for (GLuint program : programs_) glDeleteProgram(program);
   glDeleteTextures(4, textures_);
   const GLuint buffers[] = {cube_vbo_, quad_vbo_, instance_vbo_, plane_vbo_, mesh_ibo_, relief_vbo_};
   glDeleteBuffers(6, buffers);
@@ -100,20 +100,29 @@ GlRenderer::~GlRenderer() {
 std::string GlRenderer::Name() const { return "gl: " + context_->renderer(); }
 
 Status GlRenderer::Init() {
-  TOILE_ASSIGN_OR_RETURN(GLuint vs, CompileShader(GL_VERTEX_SHADER, kVertexShader));
-  TOILE_ASSIGN_OR_RETURN(GLuint fs, CompileShader(GL_FRAGMENT_SHADER, kFragmentShader));
-  program_ = glCreateProgram();
-  glAttachShader(program_, vs);
-  glAttachShader(program_, fs);
-  glLinkProgram(program_);
-  glDeleteShader(vs);
-  glDeleteShader(fs);
-  GLint ok = 0;
-  glGetProgramiv(program_, GL_LINK_STATUS, &ok);
-  if (!ok) {
-    char log[4096];
-    glGetProgramInfoLog(program_, sizeof log, nullptr, log);
-    return MakeError(ErrorCode::kInternal, "OpenGL: the shaders do not link: {}", log);
+  for (int kind = 0; kind < 3; ++kind) {
+    auto specialise = [&](const char* source) {
+      std::string text(source);
+      const size_t line = text.find('\n') + 1;
+      return text.insert(line, fmt::format("#define KIND {}\n", kind));
+    };
+    const std::string vertex = specialise(kVertexShader), fragment = specialise(kFragmentShader);
+    TOILE_ASSIGN_OR_RETURN(GLuint vs, CompileShader(GL_VERTEX_SHADER, vertex.c_str()));
+    TOILE_ASSIGN_OR_RETURN(GLuint fs, CompileShader(GL_FRAGMENT_SHADER, fragment.c_str()));
+    GLuint& program = programs_[kind];
+    program = glCreateProgram();
+    glAttachShader(program, vs);
+    glAttachShader(program, fs);
+    glLinkProgram(program);
+    glDeleteShader(vs);
+    glDeleteShader(fs);
+    GLint ok = 0;
+    glGetProgramiv(program, GL_LINK_STATUS, &ok);
+    if (!ok) {
+      char log[4096];
+      glGetProgramInfoLog(program, sizeof log, nullptr, log);
+      return MakeError(ErrorCode::kInternal, "OpenGL: the shaders (kind {}) do not link: {}", kind, log);
+    }
   }
   const auto& m = copy_->manifest;
   glGenTextures(4, textures_);
@@ -156,13 +165,9 @@ Status GlRenderer::Init() {
   unit(cube_vao_, cube_vbo_, cube);
   unit(quad_vao_, quad_vbo_, quad);
   glBindVertexArray(quad_vao_);
-  const float x_max = float(m.width - 1) * float(m.pitch_mm), y_max = float(m.height - 1) * float(m.pitch_mm);
-  // The plane reaches past the copy: a parallax-corrected look-up may land inside from outside.
-  const float margin = PlaneMargin(*copy_);
-  const Instance plane = MakeInstance(Aabb{Eigen::Vector3f(-margin, -margin, m.bump_plane_mm),
-                                           Eigen::Vector3f(x_max + margin, y_max + margin, m.bump_plane_mm)}, 1.f);
+  // The plane's area depends on the camera: filled in by Draw.
   glBindBuffer(GL_ARRAY_BUFFER, plane_vbo_);
-  glBufferData(GL_ARRAY_BUFFER, sizeof plane, &plane, GL_STATIC_DRAW);
+  glBufferData(GL_ARRAY_BUFFER, sizeof(Instance), nullptr, GL_DYNAMIC_DRAW);
   SetInstanceAttributes(plane_vbo_);
   const Instance relief = MakeInstance(WholeVolume(*copy_), 1.f);
   glBindBuffer(GL_ARRAY_BUFFER, relief_vbo_);
@@ -225,38 +230,41 @@ Result<std::pair<size_t, size_t>> GlRenderer::Draw(const Camera& camera, const L
   glEnable(GL_BLEND);
   // Colour blended by the fragment's alpha, alpha accumulated into coverage.
   glBlendFuncSeparate(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA, GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
-  glUseProgram(program_);
   const Eigen::Matrix4f clip_from_world = (camera.ClipFromView() * camera.ViewFromWorld()).cast<float>();
   const Eigen::Vector3f eye = camera.eye.cast<float>(), l = light.Direction().normalized().cast<float>();
-  auto loc = [&](const char* name) { return glGetUniformLocation(program_, name); };
-  glUniformMatrix4fv(loc("u_clip_from_world"), 1, GL_FALSE, clip_from_world.data());
-  glUniform2i(loc("u_grid"), m.width, m.height);
-  glUniform1f(loc("u_pitch"), float(m.pitch_mm));
-  glUniform3fv(loc("u_eye"), 1, eye.data());
-  glUniform3fv(loc("u_light"), 1, l.data());
-  glUniform1f(loc("u_step_texels"), float(options.step_texels));
-  glUniform1i(loc("u_min_steps"), options.min_linear_steps);
-  glUniform1i(loc("u_max_steps"), options.max_linear_steps);
-  glUniform1i(loc("u_binary_steps"), options.binary_steps);
-  glUniform1i(loc("u_show_boxes"), options.show_boxes ? 1 : 0);
-  glUniform1i(loc("u_parallax_iterations"), options.parallax_iterations);
-  const char* samplers[4] = {"u_geometry", "u_rho_d", "u_rho_s", "u_lobe"};
   for (int t = 0; t < 4; ++t) {
     glActiveTexture(GLenum(GL_TEXTURE0 + t));
     glBindTexture(GL_TEXTURE_2D, textures_[t]);
-    glUniform1i(loc(samplers[t]), t);
   }
-  const GLint kind = loc("u_kind");
+  // 0 the plane, 1 the mesh, 2 the boxes.
+  auto use = [&](int kind) {
+    const GLuint program = programs_[kind];
+    glUseProgram(program);
+    auto loc = [&](const char* name) { return glGetUniformLocation(program, name); };
+    glUniformMatrix4fv(loc("u_clip_from_world"), 1, GL_FALSE, clip_from_world.data());
+    glUniform2i(loc("u_grid"), m.width, m.height);
+    glUniform1f(loc("u_pitch"), float(m.pitch_mm));
+    glUniform3fv(loc("u_eye"), 1, eye.data());
+    glUniform3fv(loc("u_light"), 1, l.data());
+    glUniform1f(loc("u_step_texels"), float(options.step_texels));
+    glUniform1i(loc("u_min_steps"), options.min_linear_steps);
+    glUniform1i(loc("u_max_steps"), options.max_linear_steps);
+    glUniform1i(loc("u_binary_steps"), options.binary_steps);
+    glUniform1i(loc("u_show_boxes"), options.show_boxes ? 1 : 0);
+    glUniform1i(loc("u_parallax_iterations"), options.parallax_iterations);
+    const char* samplers[4] = {"u_geometry", "u_rho_d", "u_rho_s", "u_lobe"};
+    for (int t = 0; t < 4; ++t) glUniform1i(loc(samplers[t]), t);
+  };
   size_t drawn = 0, opaque = 0;
   switch (options.mode) {
     case RenderMode::kMesh:
-      glUniform1i(kind, 1);
+      use(1);
       glDisable(GL_CULL_FACE);  // a heightfield seen from above; a steep facet may face away
       glBindVertexArray(mesh_vao_);
       glDrawElements(GL_TRIANGLES, GLsizei(mesh_indices_), GL_UNSIGNED_INT, nullptr);
       break;
     case RenderMode::kRelief:
-      glUniform1i(kind, 2);
+      use(2);
       glBindVertexArray(cube_vao_);
       SetInstanceAttributes(relief_vbo_);
       glDrawArraysInstanced(GL_TRIANGLES, 0, 36, 1);
@@ -276,7 +284,7 @@ Result<std::pair<size_t, size_t>> GlRenderer::Draw(const Camera& camera, const L
         }
         drawn = instances.size();
         if (!instances.empty()) {
-          glUniform1i(kind, 2);
+          use(2);
           glBindVertexArray(cube_vao_);
           glBindBuffer(GL_ARRAY_BUFFER, instance_vbo_);
           glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(instances.size() * sizeof(Instance)), instances.data(),
@@ -285,7 +293,10 @@ Result<std::pair<size_t, size_t>> GlRenderer::Draw(const Camera& camera, const L
           glDrawArraysInstanced(GL_TRIANGLES, 0, 36, GLsizei(instances.size()));
         }
       }
-      glUniform1i(kind, 0);
+      use(0);
+      const Instance plane = MakeInstance(PlaneArea(*copy_, eye), 1.f);
+      glBindBuffer(GL_ARRAY_BUFFER, plane_vbo_);
+      glBufferSubData(GL_ARRAY_BUFFER, 0, sizeof plane, &plane);
       glDisable(GL_DEPTH_TEST);
       glDisable(GL_CULL_FACE);
       glBlendFuncSeparate(GL_ONE_MINUS_DST_ALPHA, GL_ONE, GL_ONE_MINUS_DST_ALPHA, GL_ONE);

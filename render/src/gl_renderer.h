@@ -34,7 +34,7 @@ class GlRenderer final : public Renderer {
   std::shared_ptr<const DigitalCopy> copy_;
   std::unique_ptr<EglContext> context_;
   std::vector<float> floors_;  // each box's lowest height
-  unsigned program_ = 0, textures_[4] = {0, 0, 0, 0};
+  unsigned programs_[3] = {0, 0, 0}, textures_[4] = {0, 0, 0, 0};  // programs: plane, mesh, box
   unsigned cube_vao_ = 0, cube_vbo_ = 0, quad_vao_ = 0, quad_vbo_ = 0, instance_vbo_ = 0, plane_vbo_ = 0;
   unsigned mesh_vao_ = 0, mesh_ibo_ = 0, relief_vbo_ = 0;
   size_t mesh_indices_ = 0;

@@ -1,5 +1,6 @@
 // The GLSL twin of shading.h: Sample = Textures::Sample (LINEAR, CLAMP_TO_EDGE), Shade = Shade,
-// RayBox = RayBox, ReliefSearch = ReliefSearch. Kinds: 0 the bump plane, 1 the mesh, 2 a box.
+// RayBox = RayBox, ReliefSearch = ReliefSearch. One program per KIND (defined after #version):
+// 0 the bump plane, 1 the mesh, 2 a box — so that no program carries another's loops.
 #pragma once
 
 namespace toile::render::detail {
@@ -9,7 +10,6 @@ layout(location = 0) in vec3 a_unit;   // a corner of the unit cube or quad
 layout(location = 1) in vec3 a_lo;     // per instance: the volume
 layout(location = 2) in vec3 a_hi;
 layout(location = 3) in float a_alpha;
-uniform int u_kind;
 uniform ivec2 u_grid;
 uniform float u_pitch;
 uniform mat4 u_clip_from_world;
@@ -19,13 +19,12 @@ flat out vec3 v_lo;
 flat out vec3 v_hi;
 flat out float v_alpha;
 void main() {
-  vec3 p;
-  if (u_kind == 1) {
-    ivec2 ij = ivec2(gl_VertexID % u_grid.x, gl_VertexID / u_grid.x);
-    p = vec3(vec2(ij) * u_pitch, texelFetch(u_geometry, ij, 0).r);
-  } else {
-    p = mix(a_lo, a_hi, a_unit);
-  }
+#if KIND == 1
+  ivec2 ij = ivec2(gl_VertexID % u_grid.x, gl_VertexID / u_grid.x);
+  vec3 p = vec3(vec2(ij) * u_pitch, texelFetch(u_geometry, ij, 0).r);
+#else
+  vec3 p = mix(a_lo, a_hi, a_unit);
+#endif
   v_world = p;
   v_lo = a_lo;
   v_hi = a_hi;
@@ -39,7 +38,6 @@ in vec3 v_world;
 flat in vec3 v_lo;
 flat in vec3 v_hi;
 flat in float v_alpha;
-uniform int u_kind;
 uniform ivec2 u_grid;
 uniform float u_pitch;
 uniform mat4 u_clip_from_world;
@@ -71,7 +69,12 @@ float Height(vec2 xy) {
 }
 
 vec3 PlanePoint(vec3 o, vec3 d, vec3 p) {
-  for (int k = 0; k < u_parallax_iterations; ++k) p = o + d * ((Sample(u_geometry, p.xy).r - o.z) / d.z);
+  for (int k = 0; k < u_parallax_iterations; ++k) {
+    vec3 next = o + d * ((Sample(u_geometry, p.xy).r - o.z) / d.z);
+    float moved = length(next.xy - p.xy);
+    p = next;
+    if (moved < 0.1 * u_pitch) break;
+  }
   p.z = Sample(u_geometry, p.xy).r;
   return p;
 }
@@ -143,16 +146,15 @@ float Depth(vec3 p) {
 }
 
 void main() {
-  vec3 extent = vec3(vec2(u_grid - 1) * u_pitch, 0.0);
-  if (u_kind == 0) {
-    vec3 p = PlanePoint(u_eye, normalize(v_world - u_eye), v_world);
-    if (p.x < 0.0 || p.y < 0.0 || p.x > extent.x || p.y > extent.y) discard;
-    o_colour = vec4(Shade(p), 1.0);
-    gl_FragDepth = gl_FragCoord.z;
-  } else if (u_kind == 1) {
-    o_colour = vec4(Shade(v_world), 1.0);
-    gl_FragDepth = gl_FragCoord.z;
-  } else {
+#if KIND == 0
+  vec2 extent = vec2(u_grid - 1) * u_pitch;
+  vec3 p = PlanePoint(u_eye, normalize(v_world - u_eye), v_world);
+  if (p.x < 0.0 || p.y < 0.0 || p.x > extent.x || p.y > extent.y) discard;
+  o_colour = vec4(Shade(p), 1.0);
+#elif KIND == 1
+  o_colour = vec4(Shade(v_world), 1.0);
+#else
+  {
     vec3 d = normalize(v_world - u_eye);
     float t_in, t_out, t_hit;
     if (!RayBox(u_eye, d, v_lo, v_hi, t_in, t_out)) discard;
@@ -163,6 +165,7 @@ void main() {
     o_colour = vec4(c, v_alpha);
     gl_FragDepth = Depth(p);
   }
+#endif
 }
 )";
 

@@ -71,25 +71,23 @@ inline Eigen::Vector3f Shade(const Textures& t, const Eigen::Vector3f& p, const 
 }
 
 // The bump plane's shading point for the ray that meets the plane at parameter t: moved along the
-// ray to the height found there, `iterations` times (parallax-corrected look-ups, on the bilinear
-// heights: one texture fetch each), so that the relief is not seen displaced by its distance to
-// the plane.
+// ray to the height found there, up to `iterations` times or until it moves less than a tenth of a
+// texel (parallax-corrected look-ups, on the bilinear heights: one texture fetch each), so that
+// the relief is not seen displaced by its distance to the plane.
 inline Eigen::Vector3f PlanePoint(const Textures& t, const Eigen::Vector3f& o, const Eigen::Vector3f& d, float at,
                                   int iterations) {
   Eigen::Vector3f p = o + d * at;
   float g[3];
   for (int k = 0; k < iterations; ++k) {
     t.Sample(t.copy->geometry, p.x(), p.y(), g);
-    p = o + d * ((g[0] - o.z()) / d.z());
+    const Eigen::Vector3f next = o + d * ((g[0] - o.z()) / d.z());
+    const float moved = (next.head<2>() - p.head<2>()).norm();
+    p = next;
+    if (moved < 0.1f * t.pitch) break;  // converged to a tenth of a texel
   }
   t.Sample(t.copy->geometry, p.x(), p.y(), g);
   p.z() = g[0];
   return p;
-}
-
-// How far the plane is drawn past the copy's edges: a corrected look-up may land inside from there.
-inline float PlaneMargin(const DigitalCopy& copy) {
-  return 3 * (copy.manifest.max_height_mm - copy.manifest.min_height_mm) + float(copy.manifest.pitch_mm);
 }
 
 struct Aabb {
@@ -168,6 +166,21 @@ inline Aabb BoxVolume(const DigitalCopy& copy, const processing::ReliefBox& box,
           Eigen::Vector3f(std::min(x_max, (float(box.u + box.width) - 0.5f) * p),
                           std::min(y_max, (float(box.v + box.height) - 0.5f) * p), copy.manifest.max_height_mm)};
 }
+// Where the plane is drawn: past the copy's edges by as far as a corrected look-up can move,
+// (max - min height) x the tangent of the steepest ray that meets the copy from `eye`.
+inline Aabb PlaneArea(const DigitalCopy& copy, const Eigen::Vector3f& eye) {
+  const auto& m = copy.manifest;
+  const float x_max = float(m.width - 1) * float(m.pitch_mm), y_max = float(m.height - 1) * float(m.pitch_mm);
+  const float relief = m.max_height_mm - m.min_height_mm, cap = 3 * relief;
+  float reach = 0;
+  for (float x : {0.f, x_max})
+    for (float y : {0.f, y_max}) reach = std::max(reach, Eigen::Vector2f(x - eye.x(), y - eye.y()).norm());
+  const float above = eye.z() - m.bump_plane_mm;
+  const float margin = std::min(cap, above > 0 ? relief * (reach + cap) / above : cap) + float(m.pitch_mm);
+  return {Eigen::Vector3f(-margin, -margin, m.bump_plane_mm),
+          Eigen::Vector3f(x_max + margin, y_max + margin, m.bump_plane_mm)};
+}
+
 // Relief mode's volume: the whole copy, from its lowest to its highest point (never flat).
 inline Aabb WholeVolume(const DigitalCopy& copy) {
   const float p = float(copy.manifest.pitch_mm);

@@ -153,8 +153,7 @@ namespace toile::render {
 namespace {
 
 // The paper's point: far and face-on, the boxes fade out and the plane alone is drawn.
-// Missed on llvmpipe (docs/rendering.md): 1.7x; a GPU was not available to measure.
-TEST(Render, DISABLED_AdaptiveIsThreeTimesFasterThanReliefFarFrontOnGl) {
+TEST(Render, AdaptiveIsThreeTimesFasterThanReliefFarFrontOnGl) {
   auto copy = testing::DefaultCopy();
   ASSERT_TRUE(copy);
   std::string why;
@@ -163,9 +162,9 @@ TEST(Render, DISABLED_AdaptiveIsThreeTimesFasterThanReliefFarFrontOnGl) {
   const Camera camera = MakeCamera(*copy, ViewSpec{.distance = ViewDistance::kFar}, 1024, 768);
   RenderOptions relief = Mode(RenderMode::kRelief, *copy), adaptive = Mode(RenderMode::kAdaptive, *copy);
   relief.supersampling = adaptive.supersampling = 1;
-  // Interleaved, best of three, so that a busy moment of the machine does not pick the winner.
+  // Interleaved, best of five, so that a busy moment of the machine does not pick the winner.
   double relief_s = 1e9, adaptive_s = 1e9;
-  for (int round = 0; round < 3; ++round) {
+  for (int round = 0; round < 5; ++round) {
     auto r = gl->TimeFrames(camera, Light{}, relief, 10);
     auto a = gl->TimeFrames(camera, Light{}, adaptive, 10);
     ASSERT_TRUE(r && a);
