@@ -110,8 +110,8 @@ class CpuRenderer final : public Renderer {
     const float t = (plane - o.z()) / d.z();
     const Vector3f hit = o + d * t;
     if (hit.x() < area.lo.x() || hit.y() < area.lo.y() || hit.x() > area.hi.x() || hit.y() > area.hi.y()) return false;
-    const Vector3f p = detail::PlanePoint(textures_, o, d, t, options.parallax_iterations);
-    if (!InExtent(p)) return false;
+    Vector3f p;
+    if (!detail::PlanePoint(textures_, o, d, t, options.parallax_iterations, p) || !InExtent(p)) return false;
     colour = detail::Shade(textures_, p, o, l);
     return true;
   }

@@ -68,15 +68,18 @@ float Height(vec2 xy) {
   return f.x >= f.y ? h00 + f.x * (h10 - h00) + f.y * (h11 - h10) : h00 + f.y * (h01 - h00) + f.x * (h11 - h01);
 }
 
-vec3 PlanePoint(vec3 o, vec3 d, vec3 p) {
-  for (int k = 0; k < u_parallax_iterations; ++k) {
+bool PlanePoint(vec3 o, vec3 d, inout vec3 p) {
+  vec2 extent = vec2(u_grid - 1) * u_pitch;
+  bool outside = p.x < 0.0 || p.y < 0.0 || p.x > extent.x || p.y > extent.y;
+  bool settled = false;
+  for (int k = 0; k < u_parallax_iterations && !settled; ++k) {
     vec3 next = o + d * ((Sample(u_geometry, p.xy).r - o.z) / d.z);
-    float moved = length(next.xy - p.xy);
+    settled = length(next.xy - p.xy) < 0.1 * u_pitch;
     p = next;
-    if (moved < 0.1 * u_pitch) break;
   }
+  if (outside && !settled) return false;
   p.z = Sample(u_geometry, p.xy).r;
-  return p;
+  return true;
 }
 
 vec3 Shade(vec3 p) {
@@ -148,7 +151,8 @@ float Depth(vec3 p) {
 void main() {
 #if KIND == 0
   vec2 extent = vec2(u_grid - 1) * u_pitch;
-  vec3 p = PlanePoint(u_eye, normalize(v_world - u_eye), v_world);
+  vec3 p = v_world;
+  if (!PlanePoint(u_eye, normalize(v_world - u_eye), p)) discard;
   if (p.x < 0.0 || p.y < 0.0 || p.x > extent.x || p.y > extent.y) discard;
   o_colour = vec4(Shade(p), 1.0);
 #elif KIND == 1

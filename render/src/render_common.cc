@@ -220,6 +220,23 @@ double MeanAbsoluteDifference(const Frame& a, const Frame& b) {
   return n ? sum / double(n) : 0;
 }
 
+double MaxBlockDifference(const Frame& a, const Frame& b, int block) {
+  double worst = 0;
+  const int w = a.rgb.width(), h = a.rgb.height();
+  if (w != b.rgb.width() || h != b.rgb.height() || block < 1) return std::numeric_limits<double>::infinity();
+  for (int y0 = 0; y0 < h; y0 += block)
+    for (int x0 = 0; x0 < w; x0 += block) {
+      double sum = 0;
+      int n = 0;
+      for (int y = y0; y < std::min(h, y0 + block); ++y)
+        for (int x = x0; x < std::min(w, x0 + block); ++x, ++n)
+          for (int c = 0; c < 3; ++c)
+            sum += std::abs(processing::SrgbEncode(a.rgb(x, y, c)) - processing::SrgbEncode(b.rgb(x, y, c))) / 3;
+      worst = std::max(worst, sum / n);
+    }
+  return worst;
+}
+
 Image<uint8_t> ToPicture(const Frame& frame) {
   Image<uint8_t> out(frame.rgb.width(), frame.rgb.height(), 3);
   for (int y = 0; y < out.height(); ++y)

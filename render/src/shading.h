@@ -73,21 +73,25 @@ inline Eigen::Vector3f Shade(const Textures& t, const Eigen::Vector3f& p, const 
 // The bump plane's shading point for the ray that meets the plane at parameter t: moved along the
 // ray to the height found there, up to `iterations` times or until it moves less than a tenth of a
 // texel (parallax-corrected look-ups, on the bilinear heights: one texture fetch each), so that
-// the relief is not seen displaced by its distance to the plane.
-inline Eigen::Vector3f PlanePoint(const Textures& t, const Eigen::Vector3f& o, const Eigen::Vector3f& d, float at,
-                                  int iterations) {
-  Eigen::Vector3f p = o + d * at;
+// the relief is not seen displaced by its distance to the plane. False for a ray that meets the
+// plane outside the copy and does not settle on it (it would smear the edge's texels outwards).
+inline bool PlanePoint(const Textures& t, const Eigen::Vector3f& o, const Eigen::Vector3f& d, float at,
+                       int iterations, Eigen::Vector3f& p) {
+  p = o + d * at;
+  const float x_max = float(t.width - 1) * t.pitch, y_max = float(t.height - 1) * t.pitch;
+  const bool outside = p.x() < 0 || p.y() < 0 || p.x() > x_max || p.y() > y_max;
+  bool settled = false;
   float g[3];
-  for (int k = 0; k < iterations; ++k) {
+  for (int k = 0; k < iterations && !settled; ++k) {
     t.Sample(t.copy->geometry, p.x(), p.y(), g);
     const Eigen::Vector3f next = o + d * ((g[0] - o.z()) / d.z());
-    const float moved = (next.head<2>() - p.head<2>()).norm();
+    settled = (next.head<2>() - p.head<2>()).norm() < 0.1f * t.pitch;
     p = next;
-    if (moved < 0.1f * t.pitch) break;  // converged to a tenth of a texel
   }
+  if (outside && !settled) return false;
   t.Sample(t.copy->geometry, p.x(), p.y(), g);
   p.z() = g[0];
-  return p;
+  return true;
 }
 
 struct Aabb {

@@ -131,12 +131,16 @@ TEST(Render, AdaptiveMatchesTheMeshFaceOn) {
   CheckAgainstMesh({{ViewDistance::kFar, 0, 38}, {ViewDistance::kFramed, 0, 38}, {ViewDistance::kClose, 0, 35}});
 }
 
-// The goals missed (see docs/rendering.md): at 70 degrees adaptive measures 22.1 dB far (goal 38),
-// 34.6 dB framed (38) and 34.8 dB close (35); bump is 6.5, 20.5 and 22.9 dB below it.
-TEST(Render, DISABLED_AdaptiveMatchesTheMeshAtGrazing) {
-  CheckAgainstMesh({{ViewDistance::kFar, kGrazingDeg, 38},
-                    {ViewDistance::kFramed, kGrazingDeg, 38},
-                    {ViewDistance::kClose, kGrazingDeg, 35}});
+// The grazing goals met: framed and close.
+TEST(Render, AdaptiveMatchesTheMeshAtGrazing) {
+  CheckAgainstMesh({{ViewDistance::kFramed, kGrazingDeg, 38}, {ViewDistance::kClose, kGrazingDeg, 35}});
+}
+
+// The goal missed (docs/rendering.md): far and grazing, adaptive measures 23.0 dB (goal 38; hybrid
+// 42.8 dB). The blend keeps far/front box-free for speed, and r = |IB| / |CI| grows only by
+// 1 / cos 70 deg = 2.9x from there to far/grazing: the boxes with less relief stay out.
+TEST(Render, DISABLED_AdaptiveMatchesTheMeshFarAndGrazing) {
+  CheckAgainstMesh({{ViewDistance::kFar, kGrazingDeg, 38}});
 }
 
 // What is met at grazing views: bump alone is at least 3 dB worse than adaptive.
@@ -176,8 +180,11 @@ TEST(Render, AdaptiveIsThreeTimesFasterThanReliefFarFrontOnGl) {
   EXPECT_GE(relief_s / adaptive_s, 3);
 }
 
-// A camera path that crosses the boxes' alpha transitions: no frame may change more than
-// relief mapping's does over the same step, plus a small tolerance (no popping).
+// A camera path that crosses the boxes' alpha transitions (far to 4x nearer at 35 degrees, in
+// fine steps so that motion alone changes little): no 8 x 8 tile may change more than relief
+// mapping's worst tile over the same step, plus a small tolerance (no popping). The control: the
+// plain bump plane (no parallax-corrected look-ups) under the same boxes does pop, and the
+// measure sees it.
 TEST(Render, AdaptiveDoesNotPopAlongACameraPath) {
   auto copy = SmallCopy();
   ASSERT_TRUE(copy);
@@ -185,32 +192,40 @@ TEST(Render, AdaptiveDoesNotPopAlongACameraPath) {
   ASSERT_TRUE(cpu);
   RenderOptions relief = Mode(RenderMode::kRelief, *copy), adaptive = Mode(RenderMode::kAdaptive, *copy);
   relief.supersampling = adaptive.supersampling = 2;
-  std::optional<Frame> last_relief, last_adaptive;
-  std::vector<size_t> drawn;
-  double worst_excess = -1;
-  constexpr double kTolerance = 0.01;  // of the sRGB range, mean over the frame
-  for (int step = 0; step <= 16; ++step) {
+  RenderOptions popping = adaptive;
+  popping.parallax_iterations = 0;
+  constexpr int kSteps = 120;
+  constexpr double kTolerance = 0.01;  // of the sRGB range, mean over a tile
+  std::optional<Frame> last[3];
+  double worst_excess = -1, control_excess = -1;
+  size_t transitions = 0;
+  for (int step = 0; step <= kSteps; ++step) {
     ViewSpec v;
     v.distance = ViewDistance::kFar;
-    v.zoom = std::pow(4.0, step / 16.0);  // far -> 4x nearer
-    v.angle_deg = 10 + 2.5 * step;        // 10 -> 50 degrees
+    v.zoom = std::pow(4.0, double(step) / kSteps);
+    v.angle_deg = 35;
     const Camera camera = MakeCamera(*copy, v, 200, 150);
-    auto r = (*cpu)->Render(camera, Light{}, relief);
-    auto a = (*cpu)->Render(camera, Light{}, adaptive);
-    ASSERT_TRUE(r && a);
-    drawn.push_back(a->boxes_drawn - a->boxes_opaque);
-    if (last_relief) {
-      const double dr = MeanAbsoluteDifference(*r, *last_relief), da = MeanAbsoluteDifference(*a, *last_adaptive);
-      worst_excess = std::max(worst_excess, da - dr);
-      EXPECT_LE(da, dr + kTolerance) << "step " << step << ": adaptive changed " << da << ", relief " << dr;
+    std::optional<Frame> now[3];
+    for (int k = 0; k < 3; ++k) {
+      auto f = (*cpu)->Render(camera, Light{}, k == 0 ? relief : k == 1 ? adaptive : popping);
+      ASSERT_TRUE(f);
+      now[k] = std::move(*f);
     }
-    last_relief = std::move(*r);
-    last_adaptive = std::move(*a);
+    transitions += now[1]->boxes_drawn - now[1]->boxes_opaque;
+    if (last[0]) {
+      const double dr = MaxBlockDifference(*now[0], *last[0]), da = MaxBlockDifference(*now[1], *last[1]),
+                   dp = MaxBlockDifference(*now[2], *last[2]);
+      worst_excess = std::max(worst_excess, da - dr);
+      control_excess = std::max(control_excess, dp - dr);
+      EXPECT_LE(da, dr + kTolerance) << "step " << step << ": a tile of adaptive changed " << da << ", relief " << dr;
+    }
+    for (int k = 0; k < 3; ++k) last[k] = std::move(now[k]);
   }
-  std::cout << fmt::format("boxes blended (0 < alpha < 1) along the path: {}; worst excess over relief {:.4f}\n",
-                           fmt::join(drawn, " "), worst_excess);
-  // The path does cross transitions: boxes are partly blended somewhere along it.
-  EXPECT_GT(*std::max_element(drawn.begin(), drawn.end()), 0u);
+  std::cout << fmt::format("{} box-frames partly blended along the path; worst tile change over relief's: "
+                           "adaptive {:.4f}, the plain bump plane's {:.4f} (tolerance {})\n",
+                           transitions, worst_excess, control_excess, kTolerance);
+  EXPECT_GT(transitions, 0u);  // the path does cross transitions
+  EXPECT_GT(control_excess, kTolerance);  // and the measure would see popping
 }
 
 TEST(Render, RefusesBadOptionsAndNames) {

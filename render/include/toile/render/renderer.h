@@ -129,6 +129,9 @@ double IbOverCi(const DigitalCopy& copy, const processing::ReliefBox& box, const
 double Psnr(const Frame& a, const Frame& b);
 // Mean absolute sRGB difference over the pixels either covers (frame-to-frame change).
 double MeanAbsoluteDifference(const Frame& a, const Frame& b);
+// The largest mean absolute sRGB difference over any `block` x `block` tile: a local change such
+// as a box popping in, which a mean over the frame would dilute.
+double MaxBlockDifference(const Frame& a, const Frame& b, int block = 8);
 // 8-bit sRGB picture (OpenCV's BGR order, for WriteImage).
 Image<uint8_t> ToPicture(const Frame& frame);
 
