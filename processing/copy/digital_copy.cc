@@ -50,7 +50,12 @@ ExrCompression ToExr(CopyCompression c) {
   return ExrCompression::kZip;
 }
 
-float ToHalf(float v) { return float(Imath::half(v)); }
+// The nearest half, saturated at the largest finite one (65504): a fit's extreme rho_s must not
+// become infinite.
+float ToHalf(float v) {
+  constexpr float kHalfMax = 65504.f;
+  return float(Imath::half(std::clamp(v, -kHalfMax, kHalfMax)));
+}
 
 // Fills the texels where `known` is 0 with the value of the nearest known texel (breadth first,
 // 4-connected). False when nothing is known.
