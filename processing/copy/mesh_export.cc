@@ -47,12 +47,7 @@ Result<Mesh> BuildMesh(const DigitalCopy& copy, int step) {
       for (int c = 0; c < 3; ++c)
         mesh.colours.push_back(uint8_t(std::lround(255 * SrgbEncode(copy.rho_d(i, j, c) * kPi))));
     }
-  for (int r = 0; r + 1 < mesh.rows; ++r)
-    for (int c = 0; c + 1 < mesh.columns; ++c) {
-      const uint32_t a = uint32_t(r * mesh.columns + c), b = a + 1, d = a + uint32_t(mesh.columns), e = d + 1;
-      const uint32_t tri[6] = {a, b, e, a, e, d};
-      mesh.indices.insert(mesh.indices.end(), tri, tri + 6);
-    }
+  mesh.indices = GridTriangles(mesh.columns, mesh.rows);
   return mesh;
 }
 
@@ -68,6 +63,17 @@ void AppendBytes(std::vector<uint8_t>& out, const void* data, size_t bytes) {
 }
 
 }  // namespace
+
+std::vector<uint32_t> GridTriangles(int columns, int rows) {
+  std::vector<uint32_t> indices;
+  indices.reserve(6 * size_t(std::max(columns - 1, 0)) * size_t(std::max(rows - 1, 0)));
+  for (int j = 0; j + 1 < rows; ++j)
+    for (int i = 0; i + 1 < columns; ++i) {
+      const uint32_t a = uint32_t(j * columns + i), b = a + 1, d = a + uint32_t(columns), e = d + 1;
+      for (uint32_t v : {a, b, e, a, e, d}) indices.push_back(v);
+    }
+  return indices;
+}
 
 Status WriteCopyPly(const std::filesystem::path& path, const DigitalCopy& copy, int step) {
   TOILE_ASSIGN_OR_RETURN(Mesh mesh, BuildMesh(copy, step));

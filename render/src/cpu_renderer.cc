@@ -209,14 +209,8 @@ class CpuRenderer final : public Renderer {
         v[1] = float(j) * textures_.pitch;
         v[2] = copy_->geometry(i, j, 0);
       }
-    size_t k = 0;
-    for (int j = 0; j + 1 < m.height; ++j)
-      for (int i = 0; i + 1 < m.width; ++i) {
-        const uint32_t a = uint32_t(j * m.width + i), b = a + 1, dd = a + uint32_t(m.width), e = dd + 1;
-        const uint32_t tri[6] = {a, b, e, a, e, dd};
-        std::copy(tri, tri + 6, indices + k);
-        k += 6;
-      }
+    const std::vector<uint32_t> triangles = processing::GridTriangles(m.width, m.height);
+    std::copy(triangles.begin(), triangles.end(), indices);
     rtcCommitGeometry(geometry);
     rtcAttachGeometry(scene_, geometry);
     rtcReleaseGeometry(geometry);

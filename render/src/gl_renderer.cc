@@ -172,14 +172,8 @@ Status GlRenderer::Init() {
   const Instance relief = MakeInstance(WholeVolume(*copy_), 1.f);
   glBindBuffer(GL_ARRAY_BUFFER, relief_vbo_);
   glBufferData(GL_ARRAY_BUFFER, sizeof relief, &relief, GL_STATIC_DRAW);
-  // The mesh: vertices from gl_VertexID and the height texture; triangles as the CPU's.
-  std::vector<uint32_t> indices;
-  indices.reserve(6 * size_t(m.width - 1) * (m.height - 1));
-  for (int j = 0; j + 1 < m.height; ++j)
-    for (int i = 0; i + 1 < m.width; ++i) {
-      const uint32_t a = uint32_t(j * m.width + i), b = a + 1, d = a + uint32_t(m.width), e = d + 1;
-      for (uint32_t v : {a, b, e, a, e, d}) indices.push_back(v);
-    }
+  // The mesh: vertices from gl_VertexID and the height texture.
+  const std::vector<uint32_t> indices = processing::GridTriangles(m.width, m.height);
   mesh_indices_ = indices.size();
   glBindVertexArray(mesh_vao_);
   glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, mesh_ibo_);

@@ -131,6 +131,11 @@ struct CompressionMeasurement {
 Result<std::vector<CompressionMeasurement>> MeasureCopyCompressions(const DigitalCopy& copy);
 std::string_view CompressionName(ExrCompression compression);
 
+// The triangles of a grid of columns x rows vertices (vertex (i, j) at j * columns + i): two a quad,
+// split along the diagonal from (i, j) to (i + 1, j + 1). The one triangulation of the project:
+// the mesh export's, the renderer's mesh mode's (both backends) and relief mapping's surface.
+std::vector<uint32_t> GridTriangles(int columns, int rows);
+
 // The heightfield as a triangle mesh with per-vertex colour (the albedo rho_d * pi, sRGB), every
 // `step`-th texel: binary PLY (mm) for MeshLab, and glTF 2.0 binary (.glb, metres, y up) for
 // Blender and the web.
