@@ -54,8 +54,12 @@ void Run(benchmark::State& state, bool gl, RenderMode mode, ViewDistance distanc
   }
 }
 
-void BM_FarFrontGl_Baseline(benchmark::State& s) { Run(s, true, RenderMode::kRelief, ViewDistance::kFar, 0); }
-void BM_FarFrontGl_Toile(benchmark::State& s) { Run(s, true, RenderMode::kAdaptive, ViewDistance::kFar, 0); }
+void BM_FarFrontGl_Baseline(benchmark::State& s) {
+  Run(s, true, RenderMode::kRelief, ViewDistance::kFar, 0);
+}
+void BM_FarFrontGl_Toile(benchmark::State& s) {
+  Run(s, true, RenderMode::kAdaptive, ViewDistance::kFar, 0);
+}
 void BM_FramedGrazingGl_Baseline(benchmark::State& s) {
   Run(s, true, RenderMode::kMesh, ViewDistance::kFramed, kGrazingDeg);
 }
@@ -71,9 +75,18 @@ void BM_FramedFrontAdaptive_Toile(benchmark::State& s) {
 
 BENCHMARK(BM_FarFrontGl_Baseline)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(10);
 BENCHMARK(BM_FarFrontGl_Toile)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(10);
-BENCHMARK(BM_FramedGrazingGl_Baseline)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_FramedGrazingGl_Baseline)
+    ->UseManualTime()
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(3);
 BENCHMARK(BM_FramedGrazingGl_Toile)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
-BENCHMARK(BM_FramedFrontAdaptive_Baseline)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
-BENCHMARK(BM_FramedFrontAdaptive_Toile)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_FramedFrontAdaptive_Baseline)
+    ->UseManualTime()
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(3);
+BENCHMARK(BM_FramedFrontAdaptive_Toile)
+    ->UseManualTime()
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(3);
 
 }  // namespace

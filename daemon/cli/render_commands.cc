@@ -18,7 +18,8 @@ struct CopyArgs {
   std::optional<int> cell;
 };
 
-Result<Image<float>> ReadMapFile(const std::filesystem::path& path, const std::vector<std::string>& channels) {
+Result<Image<float>> ReadMapFile(const std::filesystem::path& path,
+                                 const std::vector<std::string>& channels) {
   TOILE_ASSIGN_OR_RETURN(ExrImage image, ReadExr(path, channels));
   return std::move(image.pixels);
 }
@@ -27,7 +28,7 @@ int RunCopy(const CopyArgs& args) {
   processing::CopySources sources;
   if (args.delta0) sources.relief.delta0 = *args.delta0;
   if (args.cell) sources.relief.cell_texels = *args.cell;
-  Image<float> height, normal, rho_d, rho_s, lobe, fit;
+  Image<float> height, normal, rho_d, rho_s, lobe;
   Image<uint8_t> valid, fitted;
   std::filesystem::path reflectance;
   if (!args.truth.empty()) {
@@ -50,7 +51,8 @@ int RunCopy(const CopyArgs& args) {
   } else {
     if (args.heightfield.empty() || args.reflectance.empty())
       return Fail("give --truth DIR, or both --heightfield DIR and --reflectance DIR");
-    auto hf = processing::ReadHeightfield(std::filesystem::path(args.heightfield) / "heightfield.exr");
+    auto hf =
+        processing::ReadHeightfield(std::filesystem::path(args.heightfield) / "heightfield.exr");
     if (!hf) return Fail(hf.error().message());
     sources.pitch_mm = hf->pitch_mm;
     height = std::move(hf->height);
@@ -84,15 +86,18 @@ int RunCopy(const CopyArgs& args) {
   auto report = processing::WriteCopy(args.out, *copy);
   if (!report) return Fail(report.error().message());
   for (const auto& f : report->files)
-    fmt::print("{:>14} {:>6} {:>10} bytes\n", f.file, processing::CompressionName(f.compression), f.bytes);
-  fmt::print("{} x {} texels, {} boxes, bump plane {:.3f} mm: {} bytes, {:.2f} bytes a texel\n-> {}\n",
-             copy->manifest.width, copy->manifest.height, copy->boxes.size(), copy->manifest.bump_plane_mm,
-             report->total_bytes, report->bytes_per_texel, args.out);
+    fmt::print("{:>14} {:>6} {:>10} bytes\n", f.file, processing::CompressionName(f.compression),
+               f.bytes);
+  fmt::print(
+      "{} x {} texels, {} boxes, bump plane {:.3f} mm: {} bytes, {:.2f} bytes a texel\n-> {}\n",
+      copy->manifest.width, copy->manifest.height, copy->boxes.size(), copy->manifest.bump_plane_mm,
+      report->total_bytes, report->bytes_per_texel, args.out);
   return 0;
 }
 
 struct ViewArgs {
-  std::string copy, mode = "adaptive", backend = "cpu", view = "framed", angle = "front", light = "135,45";
+  std::string copy, mode = "adaptive", backend = "cpu", view = "framed", angle = "front",
+                    light = "135,45";
   double azimuth = 270;
   int width = 800, height = 600, supersampling = 3;
   std::optional<double> k;
@@ -119,7 +124,8 @@ Result<Prepared> Prepare(const ViewArgs& a) {
   view.azimuth_deg = a.azimuth;
   TOILE_RETURN_IF_ERROR(view.Validate());
   if (a.width < 16 || a.height < 16 || a.width > 8192 || a.height > 8192)
-    return MakeError(ErrorCode::kInvalidArgument, "--size {}x{}: each side must be in [16, 8192]", a.width, a.height);
+    return MakeError(ErrorCode::kInvalidArgument, "--width {} --height {}: each must be in [16, 8192] pixels",
+                     a.width, a.height);
   p.camera = render::MakeCamera(*p.copy, view, a.width, a.height);
   TOILE_ASSIGN_OR_RETURN(p.light, render::ParseLight(a.light));
   p.options.blend = p.copy->manifest.blend;
@@ -133,10 +139,13 @@ Result<Prepared> Prepare(const ViewArgs& a) {
 
 void AddViewOptions(CLI::App* c, ViewArgs& a) {
   c->add_option("COPY", a.copy, "digital copy directory (toile copy)")->required();
-  c->add_option("--backend", a.backend, "cpu (the reference) or gl (OpenGL 4.5 through EGL)")->capture_default_str();
+  c->add_option("--backend", a.backend, "cpu (the reference) or gl (OpenGL 4.5 through EGL)")
+      ->capture_default_str();
   c->add_option("--view", a.view, "close, framed or far")->capture_default_str();
-  c->add_option("--angle", a.angle, "front, intermediate, grazing or degrees from the normal")->capture_default_str();
-  c->add_option("--azimuth", a.azimuth, "side the camera stands on, degrees (270: below)")->capture_default_str();
+  c->add_option("--angle", a.angle, "front, intermediate, grazing or degrees from the normal")
+      ->capture_default_str();
+  c->add_option("--azimuth", a.azimuth, "side the camera stands on, degrees (270: below)")
+      ->capture_default_str();
   c->add_option("--light", a.light, "AZ,EL of the lamp, degrees")->capture_default_str();
   c->add_option("--width", a.width, "image width, pixels")->capture_default_str();
   c->add_option("--height", a.height, "image height, pixels")->capture_default_str();
@@ -151,8 +160,8 @@ int RunRender(const ViewArgs& a, const std::string& out) {
   if (!frame) return Fail(frame.error().message());
   const Image<uint8_t> picture = render::ToPicture(*frame);
   if (auto ok = WriteImage(out, picture.view()); !ok) return Fail(ok.error().message());
-  fmt::print("{} ({}), {} x {}: {} boxes drawn, {} opaque -> {}\n", a.mode, p->renderer->Name(), a.width, a.height,
-             frame->boxes_drawn, frame->boxes_opaque, out);
+  fmt::print("{} ({}), {} x {}: {} boxes drawn, {} opaque -> {}\n", a.mode, p->renderer->Name(),
+             a.width, a.height, frame->boxes_drawn, frame->boxes_opaque, out);
   return 0;
 }
 
@@ -162,12 +171,15 @@ int RunBenchRender(ViewArgs a, int frames) {
   auto p = Prepare(a);
   if (!p) return Fail(p.error().message());
   const auto& copy = *p->copy;
-  fmt::print("{}: {} x {} texels, {} boxes; {} x {} pixels, {} frames a cell (timed without supersampling), "
-             "PSNR with {} x {} rays a pixel\n",
-             p->renderer->Name(), copy.manifest.width, copy.manifest.height, copy.boxes.size(), a.width, a.height,
-             frames, a.supersampling, a.supersampling);
-  auto cell = [&](render::Renderer& r, const processing::DigitalCopy& c, render::ViewDistance d, double angle,
-                  render::RenderMode mode, const render::Frame* reference, render::Frame* keep) -> Result<std::string> {
+  fmt::print(
+      "{}: {} x {} texels, {} boxes; {} x {} pixels, {} frames a cell (timed without "
+      "supersampling), "
+      "PSNR with {} x {} rays a pixel\n",
+      p->renderer->Name(), copy.manifest.width, copy.manifest.height, copy.boxes.size(), a.width,
+      a.height, frames, a.supersampling, a.supersampling);
+  auto cell = [&](render::Renderer& r, const processing::DigitalCopy& c, render::ViewDistance d,
+                  double angle, render::RenderMode mode, const render::Frame* reference,
+                  render::Frame* keep) -> Result<std::string> {
     render::ViewSpec v;
     v.distance = d;
     v.angle_deg = angle;
@@ -187,20 +199,24 @@ int RunBenchRender(ViewArgs a, int frames) {
   fmt::print("\nTable 1: frames a second (PSNR against mesh)\n{:>16}", "");
   for (auto mode : render::kAllModes) fmt::print(" {:>18}", render::ModeName(mode));
   fmt::print("\n");
-  for (auto d : {render::ViewDistance::kClose, render::ViewDistance::kFramed, render::ViewDistance::kFar})
+  for (auto d :
+       {render::ViewDistance::kClose, render::ViewDistance::kFramed, render::ViewDistance::kFar})
     for (double angle : {render::kGrazingDeg, 0.0}) {
       fmt::print("{:>7} {:>8}", render::DistanceName(d), angle > 0 ? "grazing" : "front");
       render::Frame mesh;
       for (auto mode : render::kAllModes) {
         const bool is_mesh = mode == render::RenderMode::kMesh;
-        auto text = cell(*p->renderer, copy, d, angle, mode, is_mesh ? nullptr : &mesh, is_mesh ? &mesh : nullptr);
+        auto text = cell(*p->renderer, copy, d, angle, mode, is_mesh ? nullptr : &mesh,
+                         is_mesh ? &mesh : nullptr);
         if (!text) return Fail(text.error().message());
         fmt::print(" {:>18}", *text);
       }
       fmt::print("\n");
     }
-  fmt::print("\nTable 2: adaptive by box size, framed (frames a second, PSNR against mesh)\n{:>6} {:>6} {:>18} {:>18} {:>18}\n",
-             "cell", "boxes", "front", "intermediate", "grazing");
+  fmt::print(
+      "\nTable 2: adaptive by box size, framed (frames a second, PSNR against mesh)\n{:>6} {:>6} "
+      "{:>18} {:>18} {:>18}\n",
+      "cell", "boxes", "front", "intermediate", "grazing");
   const processing::Heightfield hf = processing::CopyHeightfield(copy);
   for (int n : {5, 10, 20, 50, 100}) {
     processing::ReliefOptions relief = processing::CopyReliefDefaults();
@@ -222,8 +238,11 @@ int RunBenchRender(ViewArgs a, int frames) {
     fmt::print("{:>6} {:>6}", n, variant->boxes.size());
     for (double angle : {0.0, render::kGrazingDeg / 2, render::kGrazingDeg}) {
       render::Frame mesh;
-      auto m = cell(**r, *variant, render::ViewDistance::kFramed, angle, render::RenderMode::kMesh, nullptr, &mesh);
-      auto text = m ? cell(**r, *variant, render::ViewDistance::kFramed, angle, render::RenderMode::kAdaptive, &mesh, nullptr) : m;
+      auto m = cell(**r, *variant, render::ViewDistance::kFramed, angle, render::RenderMode::kMesh,
+                    nullptr, &mesh);
+      auto text = m ? cell(**r, *variant, render::ViewDistance::kFramed, angle,
+                           render::RenderMode::kAdaptive, &mesh, nullptr)
+                    : m;
       if (!text) return Fail(text.error().message());
       fmt::print(" {:>18}", *text);
     }
@@ -232,7 +251,8 @@ int RunBenchRender(ViewArgs a, int frames) {
   return 0;
 }
 
-int RunView(const ViewArgs& a, double close_after_s, const std::string& screenshot, const std::string& display) {
+int RunView(const ViewArgs& a, double close_after_s, const std::string& screenshot,
+            const std::string& display) {
   auto copy = processing::ReadCopy(a.copy);
   if (!copy) return Fail(copy.error().message());
   render::ViewerOptions o;
@@ -257,7 +277,9 @@ int RunView(const ViewArgs& a, double close_after_s, const std::string& screensh
   o.close_after_s = close_after_s;
   o.screenshot = screenshot;
   o.display = display;
-  if (auto ok = render::RunViewer(std::make_shared<const processing::DigitalCopy>(std::move(*copy)), o); !ok)
+  if (auto ok =
+          render::RunViewer(std::make_shared<const processing::DigitalCopy>(std::move(*copy)), o);
+      !ok)
     return Fail(ok.error().message());
   return 0;
 }
@@ -266,20 +288,26 @@ int RunView(const ViewArgs& a, double close_after_s, const std::string& screensh
 
 void AddRenderCommands(CLI::App& app, int& exit_code) {
   {
-    auto* c = app.add_subcommand("copy", "heightfield + reflectance (or the simulator's truth) -> a digital copy");
+    auto* c = app.add_subcommand(
+        "copy", "heightfield + reflectance (or the simulator's truth) -> a digital copy");
     auto a = std::make_shared<CopyArgs>();
-    c->add_option("--truth", a->truth, "ground-truth directory of toile sim generate")->check(CLI::ExistingDirectory);
-    c->add_option("--heightfield", a->heightfield, "directory of toile heightfield")->check(CLI::ExistingDirectory);
-    c->add_option("--reflectance", a->reflectance, "directory of toile fit")->check(CLI::ExistingDirectory);
+    c->add_option("--truth", a->truth, "ground-truth directory of toile sim generate")
+        ->check(CLI::ExistingDirectory);
+    c->add_option("--heightfield", a->heightfield, "directory of toile heightfield")
+        ->check(CLI::ExistingDirectory);
+    c->add_option("--reflectance", a->reflectance, "directory of toile fit")
+        ->check(CLI::ExistingDirectory);
     c->add_option("--out", a->out, "the copy's directory")->required();
     c->add_option("--delta0", a->delta0, "bump plane as a fraction of the maximum height (0.04)");
     c->add_option("--cell", a->cell, "box cell size in texels (20)");
-    c->footer("Example: toile copy --heightfield hf/ --reflectance fit/ --out copy/\n"
-              "         toile copy --truth truth/ --out copy/");
+    c->footer(
+        "Example: toile copy --heightfield hf/ --reflectance fit/ --out copy/\n"
+        "         toile copy --truth truth/ --out copy/");
     c->callback([a, &exit_code] { exit_code = RunCopy(*a); });
   }
   {
-    auto* c = app.add_subcommand("export-mesh", "a digital copy's heightfield as PLY and/or glTF 2.0 (.glb)");
+    auto* c = app.add_subcommand("export-mesh",
+                                 "a digital copy's heightfield as PLY and/or glTF 2.0 (.glb)");
     auto copy = std::make_shared<std::string>(), ply = std::make_shared<std::string>(),
          gltf = std::make_shared<std::string>();
     auto step = std::make_shared<int>(1);
@@ -316,15 +344,19 @@ void AddRenderCommands(CLI::App& app, int& exit_code) {
     auto a = std::make_shared<ViewArgs>();
     auto out = std::make_shared<std::string>();
     AddViewOptions(c, *a);
-    c->add_option("--mode", a->mode, "mesh, bump, relief, hybrid or adaptive")->capture_default_str();
-    c->add_flag("--show-boxes", a->show_boxes, "tint the drawn boxes by their alpha (green 0, red 1)");
+    c->add_option("--mode", a->mode, "mesh, bump, relief, hybrid or adaptive")
+        ->capture_default_str();
+    c->add_flag("--show-boxes", a->show_boxes,
+                "tint the drawn boxes by their alpha (green 0, red 1)");
     c->add_option("-o,--out", *out, "PNG to write")->required();
-    c->footer("Example: toile render copy/ --mode adaptive --backend gl --view framed --angle grazing "
-              "--light 135,45 -o grazing.png");
+    c->footer(
+        "Example: toile render copy/ --mode adaptive --backend gl --view framed --angle grazing "
+        "--light 135,45 -o grazing.png");
     c->callback([a, out, &exit_code] { exit_code = RunRender(*a, *out); });
   }
   {
-    auto* c = app.add_subcommand("view", "a window on a digital copy: orbit, zoom, move the lamp, cycle the modes");
+    auto* c = app.add_subcommand(
+        "view", "a window on a digital copy: orbit, zoom, move the lamp, cycle the modes");
     auto a = std::make_shared<ViewArgs>();
     auto close_after = std::make_shared<double>(0);
     auto screenshot = std::make_shared<std::string>(), display = std::make_shared<std::string>();
@@ -335,9 +367,11 @@ void AddRenderCommands(CLI::App& app, int& exit_code) {
     c->add_option("--screenshot", *screenshot, "PNG written by s and on closing");
     c->add_option("--close-after", *close_after, "close after this many seconds (0: never)");
     c->add_option("--display", *display, "X display (default $DISPLAY)");
-    c->footer("Left drag: orbit. Wheel: zoom. Right drag: the lamp. m: next mode. b: show the boxes and their\n"
-              "alpha. s: screenshot. q or Escape: close.\n"
-              "Example: toile view copy/ --view framed --angle 30 --screenshot view.png");
+    c->footer(
+        "Left drag: orbit. Wheel: zoom. Right drag: the lamp. m: next mode. b: show the boxes and "
+        "their\n"
+        "alpha. s: screenshot. q or Escape: close.\n"
+        "Example: toile view copy/ --view framed --angle 30 --screenshot view.png");
     c->callback([=, &exit_code] { exit_code = RunView(*a, *close_after, *screenshot, *display); });
   }
   {

@@ -1,8 +1,7 @@
 #include "toile/processing/copy/digital_copy.h"
 
-#include <zlib.h>
-
 #include <Imath/half.h>
+#include <zlib.h>
 
 #include <algorithm>
 #include <cmath>
@@ -33,19 +32,25 @@ const std::vector<TextureSpec>& Textures() {
   return specs;
 }
 
-constexpr std::array<ExrCompression, 6> kLossless{ExrCompression::kNone,  ExrCompression::kRle,
-                                                  ExrCompression::kZips,  ExrCompression::kZip,
-                                                  ExrCompression::kPiz,   ExrCompression::kPxr24};
+constexpr std::array<ExrCompression, 6> kLossless{ExrCompression::kNone, ExrCompression::kRle,
+                                                  ExrCompression::kZips, ExrCompression::kZip,
+                                                  ExrCompression::kPiz,  ExrCompression::kPxr24};
 
 ExrCompression ToExr(CopyCompression c) {
   switch (c) {
-    case CopyCompression::kNone: return ExrCompression::kNone;
-    case CopyCompression::kRle: return ExrCompression::kRle;
-    case CopyCompression::kZips: return ExrCompression::kZips;
-    case CopyCompression::kPiz: return ExrCompression::kPiz;
-    case CopyCompression::kPxr24: return ExrCompression::kPxr24;
+    case CopyCompression::kNone:
+      return ExrCompression::kNone;
+    case CopyCompression::kRle:
+      return ExrCompression::kRle;
+    case CopyCompression::kZips:
+      return ExrCompression::kZips;
+    case CopyCompression::kPiz:
+      return ExrCompression::kPiz;
+    case CopyCompression::kPxr24:
+      return ExrCompression::kPxr24;
     case CopyCompression::kZip:
-    case CopyCompression::kAuto: break;
+    case CopyCompression::kAuto:
+      break;
   }
   return ExrCompression::kZip;
 }
@@ -71,7 +76,8 @@ bool FillFromNearest(Image<float>& image, Image<uint8_t> known) {
     queue.pop_front();
     for (int d = 0; d < 4; ++d) {
       const int ni = i + kDi[d], nj = j + kDj[d];
-      if (ni < 0 || nj < 0 || ni >= image.width() || nj >= image.height() || known(ni, nj)) continue;
+      if (ni < 0 || nj < 0 || ni >= image.width() || nj >= image.height() || known(ni, nj))
+        continue;
       known(ni, nj) = 255;
       for (int c = 0; c < image.channels(); ++c) image(ni, nj, c) = image(i, j, c);
       queue.emplace_back(ni, nj);
@@ -99,7 +105,8 @@ uint32_t Crc32(std::span<const uint8_t> bytes) {
 
 std::vector<ExrPlane> Planes(const Image<float>& image, const std::vector<std::string>& channels) {
   std::vector<ExrPlane> planes;
-  for (size_t c = 0; c < channels.size(); ++c) planes.push_back({channels[c], image.view(), int(c)});
+  for (size_t c = 0; c < channels.size(); ++c)
+    planes.push_back({channels[c], image.view(), int(c)});
   return planes;
 }
 
@@ -119,14 +126,16 @@ Error Corrupt(const std::filesystem::path& file, std::string_view field, std::st
 
 // A manifest field of the expected JSON type, or an error naming it.
 template <typename T>
-Result<T> Field(const nlohmann::json& doc, const std::filesystem::path& file, std::string_view key) {
+Result<T> Field(const nlohmann::json& doc, const std::filesystem::path& file,
+                std::string_view key) {
   const size_t dot = key.rfind('.');
   const auto it = doc.find(dot == std::string_view::npos ? key : key.substr(dot + 1));
   if (it == doc.end()) return std::unexpected(Corrupt(file, key, "missing"));
   try {
     return it->get<T>();
   } catch (const nlohmann::json::exception&) {
-    return std::unexpected(Corrupt(file, key, fmt::format("not of the right type ({})", it->dump())));
+    return std::unexpected(
+        Corrupt(file, key, fmt::format("not of the right type ({})", it->dump())));
   }
 }
 
@@ -136,19 +145,27 @@ Status BlendDefaults::Validate() const {
   return Check()
       .Positive("k", k)
       .NonNegative("eps_min", eps_min)
-      .That(eps_max > eps_min, "eps_max", fmt::format("= {}: must be > eps_min ({})", eps_max, eps_min))
+      .That(eps_max > eps_min, "eps_max",
+            fmt::format("= {}: must be > eps_min ({})", eps_max, eps_min))
       .Done();
 }
 
 std::string_view CompressionName(ExrCompression compression) {
   switch (compression) {
-    case ExrCompression::kNone: return "none";
-    case ExrCompression::kRle: return "rle";
-    case ExrCompression::kZips: return "zips";
-    case ExrCompression::kZip: return "zip";
-    case ExrCompression::kPiz: return "piz";
-    case ExrCompression::kPxr24: return "pxr24";
-    case ExrCompression::kB44: return "b44";
+    case ExrCompression::kNone:
+      return "none";
+    case ExrCompression::kRle:
+      return "rle";
+    case ExrCompression::kZips:
+      return "zips";
+    case ExrCompression::kZip:
+      return "zip";
+    case ExrCompression::kPiz:
+      return "piz";
+    case ExrCompression::kPxr24:
+      return "pxr24";
+    case ExrCompression::kB44:
+      return "b44";
   }
   return "?";
 }
@@ -156,42 +173,53 @@ std::string_view CompressionName(ExrCompression compression) {
 Status ValidateCopy(const DigitalCopy& copy, std::string_view what) {
   const CopyManifest& m = copy.manifest;
   auto bad = [&](std::string_view field, std::string message) -> Status {
-    return std::unexpected(Error(ErrorCode::kCorrupt, fmt::format("{}: {}: {}", what, field, message),
-                                 std::string(field)));
+    return std::unexpected(Error(
+        ErrorCode::kCorrupt, fmt::format("{}: {}: {}", what, field, message), std::string(field)));
   };
   if (m.format_version != kCopyFormatVersion)
-    return bad("format_version", fmt::format("{} (this build reads {})", m.format_version, kCopyFormatVersion));
-  if (m.width < 2 || m.height < 2) return bad("width", fmt::format("{} x {} texels: at least 2 x 2", m.width, m.height));
-  if (!(m.pitch_mm > 0) || !std::isfinite(m.pitch_mm)) return bad("pitch_mm", fmt::format("{}: must be > 0", m.pitch_mm));
+    return bad("format_version",
+               fmt::format("{} (this build reads {})", m.format_version, kCopyFormatVersion));
+  if (m.width < 2 || m.height < 2)
+    return bad("width", fmt::format("{} x {} texels: at least 2 x 2", m.width, m.height));
+  if (!(m.pitch_mm > 0) || !std::isfinite(m.pitch_mm))
+    return bad("pitch_mm", fmt::format("{}: must be > 0", m.pitch_mm));
   if (!(m.min_height_mm <= m.bump_plane_mm && m.bump_plane_mm <= m.max_height_mm))
-    return bad("bump_plane_mm", fmt::format("{} must lie in [min_height_mm {}, max_height_mm {}]", m.bump_plane_mm,
-                                            m.min_height_mm, m.max_height_mm));
+    return bad("bump_plane_mm", fmt::format("{} must lie in [min_height_mm {}, max_height_mm {}]",
+                                            m.bump_plane_mm, m.min_height_mm, m.max_height_mm));
   if (auto s = m.blend.Validate(); !s) return bad("blend", s.error().message());
   for (const TextureSpec& spec : Textures()) {
     const Image<float>& image = copy.*spec.image;
     if (image.width() != m.width || image.height() != m.height)
-      return bad(spec.name, fmt::format("{} x {} texels where the manifest says {} x {}", image.width(),
-                                        image.height(), m.width, m.height));
+      return bad(spec.name, fmt::format("{} x {} texels where the manifest says {} x {}",
+                                        image.width(), image.height(), m.width, m.height));
     if (image.channels() != int(spec.channels.size()))
-      return bad(spec.name, fmt::format("{} channels, expected {}", image.channels(), spec.channels.size()));
+      return bad(spec.name,
+                 fmt::format("{} channels, expected {}", image.channels(), spec.channels.size()));
     for (int j = 0; j < image.height(); ++j)
       for (int i = 0; i < image.width(); ++i)
         for (int c = 0; c < image.channels(); ++c)
           if (!std::isfinite(image(i, j, c)))
-            return bad(spec.name, fmt::format("channel {} is not finite at texel ({}, {})", spec.channels[size_t(c)], i, j));
+            return bad(spec.name, fmt::format("channel {} is not finite at texel ({}, {})",
+                                              spec.channels[size_t(c)], i, j));
   }
   for (int j = 0; j < m.height; ++j)
     for (int i = 0; i < m.width; ++i) {
-      const float h = copy.geometry(i, j, 0), nx = copy.geometry(i, j, 1), ny = copy.geometry(i, j, 2);
+      const float h = copy.geometry(i, j, 0), nx = copy.geometry(i, j, 1),
+                  ny = copy.geometry(i, j, 2);
       if (h < m.min_height_mm - 1e-3f || h > m.max_height_mm + 1e-3f)
-        return bad("geometry", fmt::format("h = {} mm at texel ({}, {}) outside [min_height_mm, max_height_mm]", h, i, j));
+        return bad("geometry",
+                   fmt::format("h = {} mm at texel ({}, {}) outside [min_height_mm, max_height_mm]",
+                               h, i, j));
       if (nx * nx + ny * ny > 1.0001f)
-        return bad("geometry", fmt::format("normal (nx, ny) longer than 1 at texel ({}, {})", i, j));
+        return bad("geometry",
+                   fmt::format("normal (nx, ny) longer than 1 at texel ({}, {})", i, j));
       const float k = copy.lobe(i, j, 3);
-      if (k < 1 || k > 500) return bad("lobe", fmt::format("k = {} at texel ({}, {}): must be in [1, 500]", k, i, j));
+      if (k < 1 || k > 500)
+        return bad("lobe", fmt::format("k = {} at texel ({}, {}): must be in [1, 500]", k, i, j));
       for (int c = 0; c < 3; ++c)
         if (copy.rho_d(i, j, c) < 0 || copy.rho_s(i, j, c) < 0)
-          return bad(copy.rho_d(i, j, c) < 0 ? "rho_d" : "rho_s", fmt::format("negative at texel ({}, {})", i, j));
+          return bad(copy.rho_d(i, j, c) < 0 ? "rho_d" : "rho_s",
+                     fmt::format("negative at texel ({}, {})", i, j));
     }
   for (size_t b = 0; b < copy.boxes.size(); ++b) {
     const ReliefBox& box = copy.boxes[b];
@@ -200,11 +228,14 @@ Status ValidateCopy(const DigitalCopy& copy, std::string_view what) {
                         box.umax >= box.u && box.umax < box.u + box.width && box.vmax >= box.v &&
                         box.vmax < box.v + box.height;
     if (!inside)
-      return bad(fmt::format("boxes[{}]", b),
-                 fmt::format("texels [{}, {}) x [{}, {}) (highest at {}, {}) not inside the {} x {} grid", box.u,
-                             box.u + box.width, box.v, box.v + box.height, box.umax, box.vmax, m.width, m.height));
+      return bad(
+          fmt::format("boxes[{}]", b),
+          fmt::format("texels [{}, {}) x [{}, {}) (highest at {}, {}) not inside the {} x {} grid",
+                      box.u, box.u + box.width, box.v, box.v + box.height, box.umax, box.vmax,
+                      m.width, m.height));
     if (!std::isfinite(box.hmax_mm) || box.hmax_mm > m.max_height_mm + 1e-3f)
-      return bad(fmt::format("boxes[{}]", b), fmt::format("hmax {} mm above max_height_mm", box.hmax_mm));
+      return bad(fmt::format("boxes[{}]", b),
+                 fmt::format("hmax {} mm above max_height_mm", box.hmax_mm));
   }
   return Ok();
 }
@@ -237,18 +268,25 @@ Result<DigitalCopy> AssembleCopy(const CopySources& s) {
                             .Nested("relief", s.relief.Validate())
                             .Nested("blend", s.blend.Validate())
                             .Done());
-  auto same_size = [&](std::string_view name, int width, int height, int channels, int expected) -> Status {
+  auto same_size = [&](std::string_view name, int width, int height, int channels,
+                       int expected) -> Status {
     if (width != w || height != h || channels != expected)
-      return MakeError(ErrorCode::kInvalidArgument, "{}: {} x {} x {} where the heights are {} x {} x {}", name,
-                       width, height, channels, w, h, expected);
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "{}: {} x {} x {} where the heights are {} x {} x {}", name, width, height,
+                       channels, w, h, expected);
     return Ok();
   };
-  TOILE_RETURN_IF_ERROR(same_size("normal", s.normal.width(), s.normal.height(), s.normal.channels(), 3));
-  TOILE_RETURN_IF_ERROR(same_size("rho_d", s.rho_d.width(), s.rho_d.height(), s.rho_d.channels(), 3));
-  TOILE_RETURN_IF_ERROR(same_size("rho_s", s.rho_s.width(), s.rho_s.height(), s.rho_s.channels(), 3));
+  TOILE_RETURN_IF_ERROR(
+      same_size("normal", s.normal.width(), s.normal.height(), s.normal.channels(), 3));
+  TOILE_RETURN_IF_ERROR(
+      same_size("rho_d", s.rho_d.width(), s.rho_d.height(), s.rho_d.channels(), 3));
+  TOILE_RETURN_IF_ERROR(
+      same_size("rho_s", s.rho_s.width(), s.rho_s.height(), s.rho_s.channels(), 3));
   TOILE_RETURN_IF_ERROR(same_size("lobe", s.lobe.width(), s.lobe.height(), s.lobe.channels(), 4));
-  if (!s.valid.empty()) TOILE_RETURN_IF_ERROR(same_size("valid", s.valid.width(), s.valid.height(), 1, 1));
-  if (!s.fitted.empty()) TOILE_RETURN_IF_ERROR(same_size("fitted", s.fitted.width(), s.fitted.height(), 1, 1));
+  if (!s.valid.empty())
+    TOILE_RETURN_IF_ERROR(same_size("valid", s.valid.width(), s.valid.height(), 1, 1));
+  if (!s.fitted.empty())
+    TOILE_RETURN_IF_ERROR(same_size("fitted", s.fitted.width(), s.fitted.height(), 1, 1));
 
   DigitalCopy copy;
   Image<uint8_t> valid = KnownMask(s.valid, w, h);
@@ -263,7 +301,8 @@ Result<DigitalCopy> AssembleCopy(const CopySources& s) {
         for (int c = 0; c < 3; ++c) normal(i, j, c) = s.normal(i, j, c);
       }
   if (!FillFromNearest(heights, valid.Clone()))
-    return MakeError(ErrorCode::kInvalidArgument, "the heightfield has no valid texel: nothing to copy");
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "the heightfield has no valid texel: nothing to copy");
   // The holes' normals come from their filled heights.
   const Image<float> filled_normals = NormalsFromHeights(heights.view(), s.pitch_mm);
   copy.geometry = Image<float>(w, h, 3);
@@ -283,8 +322,8 @@ Result<DigitalCopy> AssembleCopy(const CopySources& s) {
     }
 
   Image<uint8_t> fitted = KnownMask(s.fitted, w, h);
-  auto reflectance = [&](ConstImageView<float> source, int channels, Image<float> DigitalCopy::*target,
-                         bool lobe) -> Status {
+  auto reflectance = [&](ConstImageView<float> source, int channels,
+                         Image<float> DigitalCopy::*target, bool lobe) -> Status {
     Image<float> image(w, h, channels, 0.f);
     Image<uint8_t> known = fitted.Clone();
     for (int j = 0; j < h; ++j)
@@ -301,7 +340,8 @@ Result<DigitalCopy> AssembleCopy(const CopySources& s) {
         }
       }
     if (!FillFromNearest(image, std::move(known)))
-      return MakeError(ErrorCode::kInvalidArgument, "no texel has a fitted reflectance: nothing to copy");
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "no texel has a fitted reflectance: nothing to copy");
     for (float& v : image.values()) v = ToHalf(v);
     copy.*target = std::move(image);
     return Ok();
@@ -338,7 +378,8 @@ Result<std::vector<CompressionMeasurement>> MeasureCopyCompressions(const Digita
   for (const TextureSpec& spec : Textures()) {
     CompressionMeasurement m{spec.name, {}};
     for (ExrCompression c : kLossless) {
-      TOILE_ASSIGN_OR_RETURN(auto bytes, EncodeExrPlanes(Planes(copy.*spec.image, spec.channels), TextureOptions(c)));
+      TOILE_ASSIGN_OR_RETURN(
+          auto bytes, EncodeExrPlanes(Planes(copy.*spec.image, spec.channels), TextureOptions(c)));
       m.bytes.emplace_back(c, bytes.size());
     }
     out.push_back(std::move(m));
@@ -380,7 +421,8 @@ Result<CopyWriteReport> WriteCopy(const std::filesystem::path& dir, const Digita
   nlohmann::json boxes = nlohmann::json::array();
   for (const ReliefBox& b : copy.boxes)
     boxes.push_back({b.u, b.v, b.width, b.height, b.hmax_mm, b.umax, b.vmax});
-  const nlohmann::json blend = {{"k", m.blend.k}, {"eps_min", m.blend.eps_min}, {"eps_max", m.blend.eps_max}};
+  const nlohmann::json blend = {
+      {"k", m.blend.k}, {"eps_min", m.blend.eps_min}, {"eps_max", m.blend.eps_max}};
   const nlohmann::json doc = {
       {"format", "toile-digital-copy"},
       {"format_version", m.format_version},
@@ -410,25 +452,29 @@ Result<DigitalCopy> ReadCopy(const std::filesystem::path& dir) {
   const std::filesystem::path manifest_path = dir / kManifestFile;
   std::error_code ec;
   if (!std::filesystem::is_directory(dir, ec))
-    return MakeError(ErrorCode::kNotFound, "'{}' is not a directory (a digital copy is a directory with {})",
+    return MakeError(ErrorCode::kNotFound,
+                     "'{}' is not a directory (a digital copy is a directory with {})",
                      dir.string(), kManifestFile);
   TOILE_ASSIGN_OR_RETURN(std::string text, ReadFileText(manifest_path));
   nlohmann::json doc;
   try {
     doc = nlohmann::json::parse(text);
   } catch (const nlohmann::json::exception& e) {
-    return MakeError(ErrorCode::kCorrupt, "'{}' is not valid JSON (truncated?): {}", manifest_path.string(),
-                     e.what());
+    return MakeError(ErrorCode::kCorrupt, "'{}' is not valid JSON (truncated?): {}",
+                     manifest_path.string(), e.what());
   }
   if (!doc.is_object() || doc.value("format", "") != "toile-digital-copy")
-    return MakeError(ErrorCode::kCorrupt, "'{}' is not a Toile digital copy's manifest (format is not "
-                     "\"toile-digital-copy\")", manifest_path.string());
+    return MakeError(ErrorCode::kCorrupt,
+                     "'{}' is not a Toile digital copy's manifest (format is not "
+                     "\"toile-digital-copy\")",
+                     manifest_path.string());
   DigitalCopy copy;
   CopyManifest& m = copy.manifest;
   const auto& f = manifest_path;
   TOILE_ASSIGN_OR_RETURN(m.format_version, Field<int>(doc, f, "format_version"));
   if (m.format_version != kCopyFormatVersion)
-    return MakeError(ErrorCode::kUnsupported, "'{}': format_version {}: this build reads version {}", f.string(),
+    return MakeError(ErrorCode::kUnsupported,
+                     "'{}': format_version {}: this build reads version {}", f.string(),
                      m.format_version, kCopyFormatVersion);
   TOILE_ASSIGN_OR_RETURN(m.width, Field<int>(doc, f, "width"));
   TOILE_ASSIGN_OR_RETURN(m.height, Field<int>(doc, f, "height"));
@@ -442,9 +488,11 @@ Result<DigitalCopy> ReadCopy(const std::filesystem::path& dir) {
   TOILE_ASSIGN_OR_RETURN(m.blend.k, Field<double>(blend, f, "blend.k"));
   TOILE_ASSIGN_OR_RETURN(m.blend.eps_min, Field<double>(blend, f, "blend.eps_min"));
   TOILE_ASSIGN_OR_RETURN(m.blend.eps_max, Field<double>(blend, f, "blend.eps_max"));
-  TOILE_ASSIGN_OR_RETURN(m.provenance, (Field<std::map<std::string, std::string>>(doc, f, "provenance")));
+  TOILE_ASSIGN_OR_RETURN(m.provenance,
+                         (Field<std::map<std::string, std::string>>(doc, f, "provenance")));
   if (m.width < 2 || m.height < 2 || int64_t(m.width) * m.height > (int64_t(1) << 31))
-    return std::unexpected(Corrupt(f, "width", fmt::format("{} x {} texels is not a plausible size", m.width, m.height)));
+    return std::unexpected(Corrupt(
+        f, "width", fmt::format("{} x {} texels is not a plausible size", m.width, m.height)));
 
   TOILE_ASSIGN_OR_RETURN(auto textures, Field<nlohmann::json>(doc, f, "textures"));
   for (const TextureSpec& spec : Textures()) {
@@ -455,14 +503,17 @@ Result<DigitalCopy> ReadCopy(const std::filesystem::path& dir) {
     TOILE_ASSIGN_OR_RETURN(uint64_t size, Field<uint64_t>(t, f, key + ".bytes"));
     TOILE_ASSIGN_OR_RETURN(std::string crc, Field<std::string>(t, f, key + ".crc32"));
     if (file.find('/') != std::string::npos || file.find("..") != std::string::npos)
-      return std::unexpected(Corrupt(f, key + ".file", fmt::format("'{}' is not a file name inside the copy", file)));
+      return std::unexpected(
+          Corrupt(f, key + ".file", fmt::format("'{}' is not a file name inside the copy", file)));
     const std::filesystem::path path = dir / file;
     TOILE_ASSIGN_OR_RETURN(auto bytes, ReadFileBytes(path));
     if (bytes.size() != size)
-      return MakeError(ErrorCode::kCorrupt, "'{}' has {} bytes where the manifest says {} (truncated or replaced)",
+      return MakeError(ErrorCode::kCorrupt,
+                       "'{}' has {} bytes where the manifest says {} (truncated or replaced)",
                        path.string(), bytes.size(), size);
     if (fmt::format("{:08x}", Crc32(bytes)) != crc)
-      return MakeError(ErrorCode::kCorrupt, "'{}': CRC-32 {:08x} where the manifest says {} (the file is damaged)",
+      return MakeError(ErrorCode::kCorrupt,
+                       "'{}': CRC-32 {:08x} where the manifest says {} (the file is damaged)",
                        path.string(), Crc32(bytes), crc);
     TOILE_ASSIGN_OR_RETURN(ExrImage image, ReadExr(path, spec.channels));
     copy.*spec.image = std::move(image.pixels);
@@ -472,9 +523,11 @@ Result<DigitalCopy> ReadCopy(const std::filesystem::path& dir) {
   for (size_t b = 0; b < boxes.size(); ++b) {
     const nlohmann::json& e = boxes[b];
     const std::string key = fmt::format("boxes[{}]", b);
-    if (!e.is_array() || e.size() != 7) return std::unexpected(Corrupt(f, key, "not [u, v, width, height, hmax_mm, umax, vmax]"));
+    if (!e.is_array() || e.size() != 7)
+      return std::unexpected(Corrupt(f, key, "not [u, v, width, height, hmax_mm, umax, vmax]"));
     for (size_t k = 0; k < 7; ++k)
-      if (!e[k].is_number()) return std::unexpected(Corrupt(f, key, "not [u, v, width, height, hmax_mm, umax, vmax]"));
+      if (!e[k].is_number())
+        return std::unexpected(Corrupt(f, key, "not [u, v, width, height, hmax_mm, umax, vmax]"));
     ReliefBox box;
     box.u = e[0].get<int>();
     box.v = e[1].get<int>();

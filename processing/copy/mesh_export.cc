@@ -80,9 +80,12 @@ Status WriteCopyPly(const std::filesystem::path& path, const DigitalCopy& copy, 
   const size_t vertices = mesh.positions.size() / 3, faces = mesh.indices.size() / 3;
   std::string header = fmt::format(
       "ply\nformat binary_little_endian 1.0\ncomment Toile digital copy: heights in mm, colour = "
-      "albedo (rho_d * pi, sRGB)\ncomment pitch_mm {}\nelement vertex {}\nproperty float x\nproperty float y\n"
-      "property float z\nproperty float nx\nproperty float ny\nproperty float nz\nproperty uchar red\n"
-      "property uchar green\nproperty uchar blue\nelement face {}\nproperty list uchar uint vertex_indices\n"
+      "albedo (rho_d * pi, sRGB)\ncomment pitch_mm {}\nelement vertex {}\nproperty float "
+      "x\nproperty float y\n"
+      "property float z\nproperty float nx\nproperty float ny\nproperty float nz\nproperty uchar "
+      "red\n"
+      "property uchar green\nproperty uchar blue\nelement face {}\nproperty list uchar uint "
+      "vertex_indices\n"
       "end_header\n",
       copy.manifest.pitch_mm, vertices, faces);
   std::vector<uint8_t> out(header.begin(), header.end());
@@ -137,19 +140,39 @@ Status WriteCopyGltf(const std::filesystem::path& path, const DigitalCopy& copy,
             {"material", 0},
             {"mode", 4}}}}}}},
       {"materials",
-       {{{"name", "albedo"}, {"pbrMetallicRoughness", {{"metallicFactor", 0.0}, {"roughnessFactor", 0.8}}}}}},
+       {{{"name", "albedo"},
+         {"pbrMetallicRoughness", {{"metallicFactor", 0.0}, {"roughnessFactor", 0.8}}}}}},
       {"buffers", {{{"byteLength", bin.size()}}}},
       {"bufferViews",
-       {{{"buffer", 0}, {"byteOffset", positions_at}, {"byteLength", metres.size() * 4}, {"target", 34962}},
-        {{"buffer", 0}, {"byteOffset", normals_at}, {"byteLength", mesh.normals.size() * 4}, {"target", 34962}},
-        {{"buffer", 0}, {"byteOffset", colours_at}, {"byteLength", vertices * 12}, {"target", 34962}},
-        {{"buffer", 0}, {"byteOffset", indices_at}, {"byteLength", mesh.indices.size() * 4}, {"target", 34963}}}},
+       {{{"buffer", 0},
+         {"byteOffset", positions_at},
+         {"byteLength", metres.size() * 4},
+         {"target", 34962}},
+        {{"buffer", 0},
+         {"byteOffset", normals_at},
+         {"byteLength", mesh.normals.size() * 4},
+         {"target", 34962}},
+        {{"buffer", 0},
+         {"byteOffset", colours_at},
+         {"byteLength", vertices * 12},
+         {"target", 34962}},
+        {{"buffer", 0},
+         {"byteOffset", indices_at},
+         {"byteLength", mesh.indices.size() * 4},
+         {"target", 34963}}}},
       {"accessors",
-       {{{"bufferView", 0}, {"componentType", 5126}, {"count", vertices}, {"type", "VEC3"},
-         {"min", {lo[0], lo[1], lo[2]}}, {"max", {hi[0], hi[1], hi[2]}}},
+       {{{"bufferView", 0},
+         {"componentType", 5126},
+         {"count", vertices},
+         {"type", "VEC3"},
+         {"min", {lo[0], lo[1], lo[2]}},
+         {"max", {hi[0], hi[1], hi[2]}}},
         {{"bufferView", 1}, {"componentType", 5126}, {"count", vertices}, {"type", "VEC3"}},
         {{"bufferView", 2}, {"componentType", 5126}, {"count", vertices}, {"type", "VEC3"}},
-        {{"bufferView", 3}, {"componentType", 5125}, {"count", mesh.indices.size()}, {"type", "SCALAR"}}}}};
+        {{"bufferView", 3},
+         {"componentType", 5125},
+         {"count", mesh.indices.size()},
+         {"type", "SCALAR"}}}}};
   std::string text = doc.dump();
   while (text.size() % 4) text.push_back(' ');
   std::vector<uint8_t> out;

@@ -1,6 +1,6 @@
-// The CPU reference: one ray per pixel, rows in parallel. It composites the bump plane and the
-// boxes exactly as the GL backend's depth test and blending do (the plane first, then the boxes in
-// list order, each hit in front of what is there blended over it by its alpha).
+// The CPU reference: s x s rays a pixel, rows in parallel. It composites the boxes and the bump
+// plane exactly as the GL backend's depth test and blending do (the boxes in list order, each hit
+// in front of the last blended over it by its alpha; then the plane under what they leave).
 #include <embree3/rtcore.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -9,7 +9,6 @@
 #include <mutex>
 
 #include "shading.h"
-#include "toile/core/log.h"
 
 namespace toile::render {
 namespace {
@@ -40,7 +39,8 @@ class CpuRenderer final : public Renderer {
 
   std::string Name() const override { return "cpu"; }
 
-  Result<Frame> Render(const Camera& camera, const Light& light, const RenderOptions& options) override {
+  Result<Frame> Render(const Camera& camera, const Light& light,
+                       const RenderOptions& options) override {
     TOILE_RETURN_IF_ERROR(options.Validate());
     if (options.mode == RenderMode::kMesh) TOILE_RETURN_IF_ERROR(BuildMesh());
     Frame frame;
@@ -53,37 +53,48 @@ class CpuRenderer final : public Renderer {
     }
     const Vector3f eye = camera.eye.cast<float>(), l = light.Direction().normalized().cast<float>();
     const Aabb area = detail::PlaneArea(*copy_, eye);
-    tbb::parallel_for(tbb::blocked_range<int>(0, camera.height), [&](const tbb::blocked_range<int>& rows) {
-      RTCIntersectContext context;
-      rtcInitIntersectContext(&context);
-      std::vector<int> candidates;
-      const int ss = options.supersampling;
-      const float weight = 1.f / float(ss * ss);
-      for (int y = rows.begin(); y < rows.end(); ++y)
-        for (int x = 0; x < camera.width; ++x) {
-          Vector3f sum = Vector3f::Zero();
-          bool any = false;
-          for (int sy = 0; sy < ss; ++sy)
-            for (int sx = 0; sx < ss; ++sx) {
-              const Vector3f d = camera.RayDirection(x + (sx + 0.5) / ss - 0.5, y + (sy + 0.5) / ss - 0.5).cast<float>();
-              Vector3f colour = Vector3f::Zero();
-              bool covered = false;
-              switch (options.mode) {
-                case RenderMode::kMesh: covered = Mesh(eye, d, l, context, colour); break;
-                case RenderMode::kBump: covered = Plane(eye, d, l, options, area, colour); break;
-                case RenderMode::kRelief: covered = Relief(eye, d, l, options, colour); break;
-                case RenderMode::kHybrid:
-                case RenderMode::kAdaptive: covered = Hybrid(eye, d, l, options, area, alphas, candidates, colour); break;
-              }
-              if (!covered) continue;
-              any = true;
-              sum += colour * weight;
+    tbb::parallel_for(
+        tbb::blocked_range<int>(0, camera.height), [&](const tbb::blocked_range<int>& rows) {
+          RTCIntersectContext context;
+          rtcInitIntersectContext(&context);
+          std::vector<int> candidates;
+          const int ss = options.supersampling;
+          const float weight = 1.f / float(ss * ss);
+          for (int y = rows.begin(); y < rows.end(); ++y)
+            for (int x = 0; x < camera.width; ++x) {
+              Vector3f sum = Vector3f::Zero();
+              bool any = false;
+              for (int sy = 0; sy < ss; ++sy)
+                for (int sx = 0; sx < ss; ++sx) {
+                  const Vector3f d =
+                      camera.RayDirection(x + (sx + 0.5) / ss - 0.5, y + (sy + 0.5) / ss - 0.5)
+                          .cast<float>();
+                  Vector3f colour = Vector3f::Zero();
+                  bool covered = false;
+                  switch (options.mode) {
+                    case RenderMode::kMesh:
+                      covered = Mesh(eye, d, l, context, colour);
+                      break;
+                    case RenderMode::kBump:
+                      covered = Plane(eye, d, l, options, area, colour);
+                      break;
+                    case RenderMode::kRelief:
+                      covered = Relief(eye, d, l, options, colour);
+                      break;
+                    case RenderMode::kHybrid:
+                    case RenderMode::kAdaptive:
+                      covered = Hybrid(eye, d, l, options, area, alphas, candidates, colour);
+                      break;
+                  }
+                  if (!covered) continue;
+                  any = true;
+                  sum += colour * weight;
+                }
+              if (!any) continue;
+              frame.coverage(x, y) = 255;
+              for (int c = 0; c < 3; ++c) frame.rgb(x, y, c) = sum[c];
             }
-          if (!any) continue;
-          frame.coverage(x, y) = 255;
-          for (int c = 0; c < 3; ++c) frame.rgb(x, y, c) = sum[c];
-        }
-    });
+        });
     return frame;
   }
 
@@ -92,7 +103,8 @@ class CpuRenderer final : public Renderer {
     if (options.mode == RenderMode::kMesh) TOILE_RETURN_IF_ERROR(BuildMesh());
     const auto start = std::chrono::steady_clock::now();
     for (int f = 0; f < frames; ++f) TOILE_RETURN_IF_ERROR(Render(camera, light, options));
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / std::max(frames, 1);
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() /
+           std::max(frames, 1);
   }
 
  private:
@@ -109,9 +121,12 @@ class CpuRenderer final : public Renderer {
     if (!(d.z() < 0) || !(o.z() > plane)) return false;
     const float t = (plane - o.z()) / d.z();
     const Vector3f hit = o + d * t;
-    if (hit.x() < area.lo.x() || hit.y() < area.lo.y() || hit.x() > area.hi.x() || hit.y() > area.hi.y()) return false;
+    if (hit.x() < area.lo.x() || hit.y() < area.lo.y() || hit.x() > area.hi.x() ||
+        hit.y() > area.hi.y())
+      return false;
     Vector3f p;
-    if (!detail::PlanePoint(textures_, o, d, t, options.parallax_iterations, p) || !InExtent(p)) return false;
+    if (!detail::PlanePoint(textures_, o, d, t, options.parallax_iterations, p) || !InExtent(p))
+      return false;
     colour = detail::Shade(textures_, p, o, l);
     return true;
   }
@@ -135,14 +150,18 @@ class CpuRenderer final : public Renderer {
     if (!copy_->boxes.empty() && d.z() < 0) {
       // The cells the ray crosses between the boxes' top and the lowest floor.
       const auto& m = copy_->manifest;
-      const float t0 = std::max(0.f, (m.max_height_mm - o.z()) / d.z()), t1 = (m.min_height_mm - o.z()) / d.z();
+      const float t0 = std::max(0.f, (m.max_height_mm - o.z()) / d.z()),
+                  t1 = (m.min_height_mm - o.z()) / d.z();
       if (t1 > 0) {
         const Vector3f a = o + d * t0, b = o + d * t1;
         auto cell_of = [&](float v, int count) {
-          return std::clamp(int(std::floor((v / textures_.pitch + 0.5f) / float(cell_))), 0, count - 1);
+          return std::clamp(int(std::floor((v / textures_.pitch + 0.5f) / float(cell_))), 0,
+                            count - 1);
         };
-        const int cx0 = cell_of(std::min(a.x(), b.x()), cells_x_), cx1 = cell_of(std::max(a.x(), b.x()), cells_x_);
-        const int cy0 = cell_of(std::min(a.y(), b.y()), cells_y_), cy1 = cell_of(std::max(a.y(), b.y()), cells_y_);
+        const int cx0 = cell_of(std::min(a.x(), b.x()), cells_x_),
+                  cx1 = cell_of(std::max(a.x(), b.x()), cells_x_);
+        const int cy0 = cell_of(std::min(a.y(), b.y()), cells_y_),
+                  cy1 = cell_of(std::max(a.y(), b.y()), cells_y_);
         candidates.clear();
         for (int cy = cy0; cy <= cy1; ++cy)
           for (int cx = cx0; cx <= cx1; ++cx)
@@ -152,9 +171,12 @@ class CpuRenderer final : public Renderer {
         candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
         for (int box : candidates) {
           float t_in, t_out, t_hit;
-          const auto volume = detail::BoxVolume(*copy_, copy_->boxes[size_t(box)], floors_[size_t(box)]);
+          const auto volume =
+              detail::BoxVolume(*copy_, copy_->boxes[size_t(box)], floors_[size_t(box)]);
           if (!detail::RayBox(o, d, volume, t_in, t_out)) continue;
-          if (!detail::ReliefSearch(textures_, o, d, t_in, t_out, options, t_hit) || !(t_hit < depth)) continue;
+          if (!detail::ReliefSearch(textures_, o, d, t_in, t_out, options, t_hit) ||
+              !(t_hit < depth))
+            continue;
           const float alpha = alphas[size_t(box)];
           Vector3f c = detail::Shade(textures_, o + d * t_hit, o, l);
           if (options.show_boxes) c = detail::BoxTint(c, alpha);
@@ -197,11 +219,14 @@ class CpuRenderer final : public Renderer {
     if (!device_) return MakeError(ErrorCode::kInternal, "Embree: cannot create a device");
     scene_ = rtcNewScene(device_);
     RTCGeometry geometry = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
-    auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                                                                 3 * sizeof(float), size_t(m.width) * m.height));
-    auto* indices = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(
-        geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), 2 * size_t(m.width - 1) * (m.height - 1)));
-    if (!vertices || !indices) return MakeError(ErrorCode::kInternal, "Embree: cannot allocate the mesh");
+    auto* vertices = static_cast<float*>(
+        rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                                3 * sizeof(float), size_t(m.width) * m.height));
+    auto* indices = static_cast<uint32_t*>(
+        rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                3 * sizeof(uint32_t), 2 * size_t(m.width - 1) * (m.height - 1)));
+    if (!vertices || !indices)
+      return MakeError(ErrorCode::kInternal, "Embree: cannot allocate the mesh");
     for (int j = 0; j < m.height; ++j)
       for (int i = 0; i < m.width; ++i) {
         float* v = vertices + 3 * (size_t(j) * m.width + i);

@@ -27,8 +27,8 @@ class EglContext {
 
  private:
   EglContext() = default;
-  static Result<std::unique_ptr<EglContext>> Create(EGLenum platform, void* native_display, bool window,
-                                                    unsigned long native_window);
+  static Result<std::unique_ptr<EglContext>> Create(EGLenum platform, void* native_display,
+                                                    bool window, unsigned long native_window);
 
   EGLDisplay display_ = EGL_NO_DISPLAY;
   EGLContext context_ = EGL_NO_CONTEXT;

@@ -26,8 +26,8 @@ Result<GLuint> CompileShader(GLenum type, const char* source) {
     char log[4096];
     glGetShaderInfoLog(shader, sizeof log, nullptr, log);
     glDeleteShader(shader);
-    return MakeError(ErrorCode::kInternal, "OpenGL: the {} shader does not compile: {}", type == GL_VERTEX_SHADER ? "vertex" : "fragment",
-                     log);
+    return MakeError(ErrorCode::kInternal, "OpenGL: the {} shader does not compile: {}",
+                     type == GL_VERTEX_SHADER ? "vertex" : "fragment", log);
   }
   return shader;
 }
@@ -61,13 +61,16 @@ std::vector<float> UnitCube() {
 void SetInstanceAttributes(GLuint vbo) {
   glBindBuffer(GL_ARRAY_BUFFER, vbo);
   glEnableVertexAttribArray(1);
-  glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, sizeof(Instance), reinterpret_cast<void*>(offsetof(Instance, lo)));
+  glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, sizeof(Instance),
+                        reinterpret_cast<void*>(offsetof(Instance, lo)));
   glVertexAttribDivisor(1, 1);
   glEnableVertexAttribArray(2);
-  glVertexAttribPointer(2, 3, GL_FLOAT, GL_FALSE, sizeof(Instance), reinterpret_cast<void*>(offsetof(Instance, hi)));
+  glVertexAttribPointer(2, 3, GL_FLOAT, GL_FALSE, sizeof(Instance),
+                        reinterpret_cast<void*>(offsetof(Instance, hi)));
   glVertexAttribDivisor(2, 1);
   glEnableVertexAttribArray(3);
-  glVertexAttribPointer(3, 1, GL_FLOAT, GL_FALSE, sizeof(Instance), reinterpret_cast<void*>(offsetof(Instance, alpha)));
+  glVertexAttribPointer(3, 1, GL_FLOAT, GL_FALSE, sizeof(Instance),
+                        reinterpret_cast<void*>(offsetof(Instance, alpha)));
   glVertexAttribDivisor(3, 1);
 }
 
@@ -88,7 +91,8 @@ GlRenderer::~GlRenderer() {
   if (!context_ || !context_->MakeCurrent()) return;
   for (GLuint program : programs_) glDeleteProgram(program);
   glDeleteTextures(4, textures_);
-  const GLuint buffers[] = {cube_vbo_, quad_vbo_, instance_vbo_, plane_vbo_, mesh_ibo_, relief_vbo_};
+  const GLuint buffers[] = {cube_vbo_,  quad_vbo_, instance_vbo_,
+                            plane_vbo_, mesh_ibo_, relief_vbo_};
   glDeleteBuffers(6, buffers);
   const GLuint arrays[] = {cube_vao_, quad_vao_, mesh_vao_};
   glDeleteVertexArrays(3, arrays);
@@ -121,7 +125,8 @@ Status GlRenderer::Init() {
     if (!ok) {
       char log[4096];
       glGetProgramInfoLog(program, sizeof log, nullptr, log);
-      return MakeError(ErrorCode::kInternal, "OpenGL: the shaders (kind {}) do not link: {}", kind, log);
+      return MakeError(ErrorCode::kInternal, "OpenGL: the shaders (kind {}) do not link: {}", kind,
+                       log);
     }
   }
   const auto& m = copy_->manifest;
@@ -133,9 +138,12 @@ Status GlRenderer::Init() {
     glBindTexture(GL_TEXTURE_2D, textures_[t]);
     const int channels = images[t]->channels();
     for (size_t p = 0; p < size_t(m.width) * m.height; ++p)
-      for (int c = 0; c < 4; ++c) rgba[4 * p + size_t(c)] = c < channels ? images[t]->data()[p * size_t(channels) + size_t(c)] : 0.f;
+      for (int c = 0; c < 4; ++c)
+        rgba[4 * p + size_t(c)] =
+            c < channels ? images[t]->data()[p * size_t(channels) + size_t(c)] : 0.f;
     glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
-    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA16F, m.width, m.height, 0, GL_RGBA, GL_FLOAT, rgba.data());
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA16F, m.width, m.height, 0, GL_RGBA, GL_FLOAT,
+                 rgba.data());
     glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
     glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
     glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
@@ -158,7 +166,8 @@ Status GlRenderer::Init() {
   auto unit = [](GLuint vao, GLuint vbo, const std::vector<float>& corners) {
     glBindVertexArray(vao);
     glBindBuffer(GL_ARRAY_BUFFER, vbo);
-    glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(corners.size() * sizeof(float)), corners.data(), GL_STATIC_DRAW);
+    glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(corners.size() * sizeof(float)), corners.data(),
+                 GL_STATIC_DRAW);
     glEnableVertexAttribArray(0);
     glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 3 * sizeof(float), nullptr);
   };
@@ -177,7 +186,8 @@ Status GlRenderer::Init() {
   mesh_indices_ = indices.size();
   glBindVertexArray(mesh_vao_);
   glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, mesh_ibo_);
-  glBufferData(GL_ELEMENT_ARRAY_BUFFER, GLsizeiptr(indices.size() * 4), indices.data(), GL_STATIC_DRAW);
+  glBufferData(GL_ELEMENT_ARRAY_BUFFER, GLsizeiptr(indices.size() * 4), indices.data(),
+               GL_STATIC_DRAW);
   glBindVertexArray(0);
   if (const GLenum e = glGetError(); e != GL_NO_ERROR)
     return GlError(fmt::format("uploading the copy failed (error 0x{:04x})", e));
@@ -199,7 +209,8 @@ Status GlRenderer::EnsureFramebuffer(int width, int height) {
   glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, colour_rb_);
   glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, depth_rb_);
   if (const GLenum s = glCheckFramebufferStatus(GL_FRAMEBUFFER); s != GL_FRAMEBUFFER_COMPLETE)
-    return GlError(fmt::format("the {} x {} float framebuffer is incomplete (0x{:04x})", width, height, s));
+    return GlError(
+        fmt::format("the {} x {} float framebuffer is incomplete (0x{:04x})", width, height, s));
   fb_width_ = width;
   fb_height_ = height;
   return Ok();
@@ -224,8 +235,10 @@ Result<std::pair<size_t, size_t>> GlRenderer::Draw(const Camera& camera, const L
   glEnable(GL_BLEND);
   // Colour blended by the fragment's alpha, alpha accumulated into coverage.
   glBlendFuncSeparate(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA, GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
-  const Eigen::Matrix4f clip_from_world = (camera.ClipFromView() * camera.ViewFromWorld()).cast<float>();
-  const Eigen::Vector3f eye = camera.eye.cast<float>(), l = light.Direction().normalized().cast<float>();
+  const Eigen::Matrix4f clip_from_world =
+      (camera.ClipFromView() * camera.ViewFromWorld()).cast<float>();
+  const Eigen::Vector3f eye = camera.eye.cast<float>(),
+                        l = light.Direction().normalized().cast<float>();
   for (int t = 0; t < 4; ++t) {
     glActiveTexture(GLenum(GL_TEXTURE0 + t));
     glBindTexture(GL_TEXTURE_2D, textures_[t]);
@@ -273,7 +286,8 @@ Result<std::pair<size_t, size_t>> GlRenderer::Draw(const Camera& camera, const L
         std::vector<Instance> instances;
         for (size_t b = 0; b < alphas.size(); ++b) {
           if (!(alphas[b] > 0)) continue;
-          instances.push_back(MakeInstance(BoxVolume(*copy_, copy_->boxes[b], floors_[b]), alphas[b]));
+          instances.push_back(
+              MakeInstance(BoxVolume(*copy_, copy_->boxes[b], floors_[b]), alphas[b]));
           opaque += alphas[b] >= 1;
         }
         drawn = instances.size();
@@ -281,8 +295,8 @@ Result<std::pair<size_t, size_t>> GlRenderer::Draw(const Camera& camera, const L
           use(2);
           glBindVertexArray(cube_vao_);
           glBindBuffer(GL_ARRAY_BUFFER, instance_vbo_);
-          glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(instances.size() * sizeof(Instance)), instances.data(),
-                       GL_STREAM_DRAW);
+          glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(instances.size() * sizeof(Instance)),
+                       instances.data(), GL_STREAM_DRAW);
           SetInstanceAttributes(instance_vbo_);
           glDrawArraysInstanced(GL_TRIANGLES, 0, 36, GLsizei(instances.size()));
         }
@@ -305,7 +319,8 @@ Result<std::pair<size_t, size_t>> GlRenderer::Draw(const Camera& camera, const L
   return std::pair{drawn, opaque};
 }
 
-Result<Frame> GlRenderer::Render(const Camera& camera, const Light& light, const RenderOptions& options) {
+Result<Frame> GlRenderer::Render(const Camera& camera, const Light& light,
+                                 const RenderOptions& options) {
   TOILE_ASSIGN_OR_RETURN(auto counts, Draw(camera, light, options));
   Frame frame;
   frame.boxes_drawn = counts.first;
@@ -323,7 +338,8 @@ Result<Frame> GlRenderer::Render(const Camera& camera, const Light& light, const
       for (int sy = 0; sy < ss; ++sy)
         for (int sx = 0; sx < ss; ++sx) {
           // GL rows run up.
-          const float* p = &rgba[4 * (size_t(height - 1 - (y * ss + sy)) * width + size_t(x * ss + sx))];
+          const float* p =
+              &rgba[4 * (size_t(height - 1 - (y * ss + sy)) * width + size_t(x * ss + sx))];
           if (!(p[3] > 0)) continue;
           frame.coverage(x, y) = 255;
           for (int c = 0; c < 3; ++c) frame.rgb(x, y, c) += p[c] * weight;
@@ -331,14 +347,15 @@ Result<Frame> GlRenderer::Render(const Camera& camera, const Light& light, const
   return frame;
 }
 
-Result<double> GlRenderer::TimeFrames(const Camera& camera, const Light& light, const RenderOptions& options,
-                                      int frames) {
+Result<double> GlRenderer::TimeFrames(const Camera& camera, const Light& light,
+                                      const RenderOptions& options, int frames) {
   TOILE_RETURN_IF_ERROR(Draw(camera, light, options));  // warm: shaders specialised, buffers sized
   glFinish();
   const auto start = std::chrono::steady_clock::now();
   for (int f = 0; f < frames; ++f) TOILE_RETURN_IF_ERROR(Draw(camera, light, options));
   glFinish();
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / std::max(frames, 1);
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() /
+         std::max(frames, 1);
 }
 
 Status GlRenderer::Present(int window_width, int window_height) {
@@ -348,7 +365,8 @@ Status GlRenderer::Present(int window_width, int window_height) {
   glClearColor(0.1f, 0.1f, 0.1f, 1);
   glClear(GL_COLOR_BUFFER_BIT);
   glEnable(GL_FRAMEBUFFER_SRGB);
-  glBlitFramebuffer(0, 0, fb_width_, fb_height_, 0, 0, window_width, window_height, GL_COLOR_BUFFER_BIT, GL_LINEAR);
+  glBlitFramebuffer(0, 0, fb_width_, fb_height_, 0, 0, window_width, window_height,
+                    GL_COLOR_BUFFER_BIT, GL_LINEAR);
   glDisable(GL_FRAMEBUFFER_SRGB);
   return context_->SwapBuffers();
 }
@@ -361,7 +379,8 @@ Result<std::unique_ptr<Renderer>> MakeGlRenderer(std::shared_ptr<const DigitalCo
   if (!copy) return MakeError(ErrorCode::kInvalidArgument, "no copy to render");
   TOILE_RETURN_IF_ERROR(processing::ValidateCopy(*copy));
   TOILE_ASSIGN_OR_RETURN(auto context, detail::EglContext::Surfaceless());
-  TOILE_ASSIGN_OR_RETURN(auto renderer, detail::GlRenderer::Create(std::move(copy), std::move(context)));
+  TOILE_ASSIGN_OR_RETURN(auto renderer,
+                         detail::GlRenderer::Create(std::move(copy), std::move(context)));
   return std::unique_ptr<Renderer>(std::move(renderer));
 }
 

@@ -17,12 +17,14 @@ class GlRenderer final : public Renderer {
   ~GlRenderer() override;
 
   std::string Name() const override;
-  Result<Frame> Render(const Camera& camera, const Light& light, const RenderOptions& options) override;
+  Result<Frame> Render(const Camera& camera, const Light& light,
+                       const RenderOptions& options) override;
   Result<double> TimeFrames(const Camera& camera, const Light& light, const RenderOptions& options,
                             int frames) override;
 
   // Draws into the offscreen framebuffer; returns the boxes drawn and opaque.
-  Result<std::pair<size_t, size_t>> Draw(const Camera& camera, const Light& light, const RenderOptions& options);
+  Result<std::pair<size_t, size_t>> Draw(const Camera& camera, const Light& light,
+                                         const RenderOptions& options);
   // Copies the last frame to the window (the default framebuffer) and swaps.
   Status Present(int window_width, int window_height);
 
@@ -33,9 +35,10 @@ class GlRenderer final : public Renderer {
 
   std::shared_ptr<const DigitalCopy> copy_;
   std::unique_ptr<EglContext> context_;
-  std::vector<float> floors_;  // each box's lowest height
+  std::vector<float> floors_;                                      // each box's lowest height
   unsigned programs_[3] = {0, 0, 0}, textures_[4] = {0, 0, 0, 0};  // programs: plane, mesh, box
-  unsigned cube_vao_ = 0, cube_vbo_ = 0, quad_vao_ = 0, quad_vbo_ = 0, instance_vbo_ = 0, plane_vbo_ = 0;
+  unsigned cube_vao_ = 0, cube_vbo_ = 0, quad_vao_ = 0, quad_vbo_ = 0, instance_vbo_ = 0,
+           plane_vbo_ = 0;
   unsigned mesh_vao_ = 0, mesh_ibo_ = 0, relief_vbo_ = 0;
   size_t mesh_indices_ = 0;
   unsigned fbo_ = 0, colour_rb_ = 0, depth_rb_ = 0;

@@ -24,11 +24,16 @@ Result<double> ParseNumber(std::string_view text, std::string_view what) {
 
 std::string_view ModeName(RenderMode mode) {
   switch (mode) {
-    case RenderMode::kMesh: return "mesh";
-    case RenderMode::kBump: return "bump";
-    case RenderMode::kRelief: return "relief";
-    case RenderMode::kHybrid: return "hybrid";
-    case RenderMode::kAdaptive: return "adaptive";
+    case RenderMode::kMesh:
+      return "mesh";
+    case RenderMode::kBump:
+      return "bump";
+    case RenderMode::kRelief:
+      return "relief";
+    case RenderMode::kHybrid:
+      return "hybrid";
+    case RenderMode::kAdaptive:
+      return "adaptive";
   }
   return "?";
 }
@@ -36,14 +41,18 @@ std::string_view ModeName(RenderMode mode) {
 Result<RenderMode> ParseMode(std::string_view name) {
   for (RenderMode m : kAllModes)
     if (ModeName(m) == name) return m;
-  return MakeError(ErrorCode::kInvalidArgument, "mode '{}': expected mesh, bump, relief, hybrid or adaptive", name);
+  return MakeError(ErrorCode::kInvalidArgument,
+                   "mode '{}': expected mesh, bump, relief, hybrid or adaptive", name);
 }
 
 std::string_view DistanceName(ViewDistance distance) {
   switch (distance) {
-    case ViewDistance::kClose: return "close";
-    case ViewDistance::kFramed: return "framed";
-    case ViewDistance::kFar: return "far";
+    case ViewDistance::kClose:
+      return "close";
+    case ViewDistance::kFramed:
+      return "framed";
+    case ViewDistance::kFar:
+      return "far";
   }
   return "?";
 }
@@ -60,20 +69,23 @@ Result<double> ParseAngle(std::string_view text) {
   if (text == "grazing") return kGrazingDeg;
   TOILE_ASSIGN_OR_RETURN(double deg, ParseNumber(text, "angle"));
   if (deg < 0 || deg > 85)
-    return MakeError(ErrorCode::kInvalidArgument, "angle {}: expected front, intermediate, grazing or 0 to 85 degrees",
-                     text);
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "angle {}: expected front, intermediate, grazing or 0 to 85 degrees", text);
   return deg;
 }
 
 Result<Light> ParseLight(std::string_view text) {
   const size_t comma = text.find(',');
   if (comma == std::string_view::npos)
-    return MakeError(ErrorCode::kInvalidArgument, "light '{}': expected AZ,EL in degrees, e.g. 135,45", text);
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "light '{}': expected AZ,EL in degrees, e.g. 135,45", text);
   Light light;
   TOILE_ASSIGN_OR_RETURN(light.azimuth_deg, ParseNumber(text.substr(0, comma), "light azimuth"));
-  TOILE_ASSIGN_OR_RETURN(light.elevation_deg, ParseNumber(text.substr(comma + 1), "light elevation"));
+  TOILE_ASSIGN_OR_RETURN(light.elevation_deg,
+                         ParseNumber(text.substr(comma + 1), "light elevation"));
   if (light.elevation_deg <= 0 || light.elevation_deg > 90)
-    return MakeError(ErrorCode::kInvalidArgument, "light elevation {}: must be in (0, 90] degrees above the canvas",
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "light elevation {}: must be in (0, 90] degrees above the canvas",
                      light.elevation_deg);
   return light;
 }
@@ -119,8 +131,11 @@ Camera MakeCamera(const DigitalCopy& copy, const ViewSpec& view, int width, int 
   c.fov_y_deg = view.fov_y_deg;
   c.target = Eigen::Vector3d(m.WidthMm() / 2, m.HeightMm() / 2, m.bump_plane_mm);
   const double tan_y = std::tan(view.fov_y_deg * kDeg / 2), tan_x = tan_y * width / double(height);
-  const double framed = 1.05 * std::max(m.WidthMm() / 2 / tan_x, m.HeightMm() / 2 / tan_y) + m.max_height_mm;
-  const double factor = view.distance == ViewDistance::kClose ? 0.2 : view.distance == ViewDistance::kFar ? 3.0 : 1.0;
+  const double framed =
+      1.05 * std::max(m.WidthMm() / 2 / tan_x, m.HeightMm() / 2 / tan_y) + m.max_height_mm;
+  const double factor = view.distance == ViewDistance::kClose ? 0.2
+                        : view.distance == ViewDistance::kFar ? 3.0
+                                                              : 1.0;
   const double distance = framed * factor / view.zoom;
   const double a = view.angle_deg * kDeg, az = view.azimuth_deg * kDeg;
   const Eigen::Vector3d to_eye(std::sin(a) * std::cos(az), std::sin(a) * std::sin(az), std::cos(a));
@@ -132,7 +147,8 @@ Camera MakeCamera(const DigitalCopy& copy, const ViewSpec& view, int width, int 
 }
 
 Eigen::Matrix4d Camera::ViewFromWorld() const {
-  const Eigen::Vector3d f = (target - eye).normalized(), r = f.cross(up).normalized(), u = r.cross(f);
+  const Eigen::Vector3d f = (target - eye).normalized(), r = f.cross(up).normalized(),
+                        u = r.cross(f);
   Eigen::Matrix4d v = Eigen::Matrix4d::Identity();
   v.block<1, 3>(0, 0) = r.transpose();
   v.block<1, 3>(1, 0) = u.transpose();
@@ -155,16 +171,19 @@ Eigen::Matrix4d Camera::ClipFromView() const {
 }
 
 Eigen::Vector3d Camera::RayDirection(double x, double y) const {
-  const Eigen::Vector3d f = (target - eye).normalized(), r = f.cross(up).normalized(), u = r.cross(f);
+  const Eigen::Vector3d f = (target - eye).normalized(), r = f.cross(up).normalized(),
+                        u = r.cross(f);
   const double tan_y = std::tan(fov_y_deg * kDeg / 2), tan_x = tan_y * width / double(height);
   const double sx = (2 * (x + 0.5) / width - 1) * tan_x, sy = (1 - 2 * (y + 0.5) / height) * tan_y;
   return (f + sx * r + sy * u).normalized();
 }
 
-double IbOverCi(const DigitalCopy& copy, const processing::ReliefBox& box, const Eigen::Vector3d& eye) {
+double IbOverCi(const DigitalCopy& copy, const processing::ReliefBox& box,
+                const Eigen::Vector3d& eye) {
   const double above = box.hmax_mm - copy.manifest.bump_plane_mm;
   if (!(above > 0)) return 0;
-  const Eigen::Vector3d i(box.umax * copy.manifest.pitch_mm, box.vmax * copy.manifest.pitch_mm, box.hmax_mm);
+  const Eigen::Vector3d i(box.umax * copy.manifest.pitch_mm, box.vmax * copy.manifest.pitch_mm,
+                          box.hmax_mm);
   const Eigen::Vector3d ci = i - eye;
   const double ci_length = ci.norm(), down = -ci.z() / ci_length;
   if (down <= 1e-9) return std::numeric_limits<double>::infinity();  // seen from below the plane
@@ -223,7 +242,8 @@ double MeanAbsoluteDifference(const Frame& a, const Frame& b) {
 double MaxBlockDifference(const Frame& a, const Frame& b, int block) {
   double worst = 0;
   const int w = a.rgb.width(), h = a.rgb.height();
-  if (w != b.rgb.width() || h != b.rgb.height() || block < 1) return std::numeric_limits<double>::infinity();
+  if (w != b.rgb.width() || h != b.rgb.height() || block < 1)
+    return std::numeric_limits<double>::infinity();
   for (int y0 = 0; y0 < h; y0 += block)
     for (int x0 = 0; x0 < w; x0 += block) {
       double sum = 0;
@@ -231,7 +251,9 @@ double MaxBlockDifference(const Frame& a, const Frame& b, int block) {
       for (int y = y0; y < std::min(h, y0 + block); ++y)
         for (int x = x0; x < std::min(w, x0 + block); ++x, ++n)
           for (int c = 0; c < 3; ++c)
-            sum += std::abs(processing::SrgbEncode(a.rgb(x, y, c)) - processing::SrgbEncode(b.rgb(x, y, c))) / 3;
+            sum += std::abs(processing::SrgbEncode(a.rgb(x, y, c)) -
+                            processing::SrgbEncode(b.rgb(x, y, c))) /
+                   3;
       worst = std::max(worst, sum / n);
     }
   return worst;
@@ -246,7 +268,8 @@ Image<uint8_t> ToPicture(const Frame& frame) {
   return out;
 }
 
-Result<std::unique_ptr<Renderer>> MakeRenderer(Backend backend, std::shared_ptr<const DigitalCopy> copy) {
+Result<std::unique_ptr<Renderer>> MakeRenderer(Backend backend,
+                                               std::shared_ptr<const DigitalCopy> copy) {
   if (backend == Backend::kCpu) return MakeCpuRenderer(std::move(copy));
   return MakeGlRenderer(std::move(copy));
 }

@@ -22,16 +22,21 @@ struct Textures {
   float pitch = 1;
 
   explicit Textures(const DigitalCopy& c)
-      : copy(&c), width(c.manifest.width), height(c.manifest.height), pitch(float(c.manifest.pitch_mm)) {}
+      : copy(&c),
+        width(c.manifest.width),
+        height(c.manifest.height),
+        pitch(float(c.manifest.pitch_mm)) {}
 
   // Bilinear at the copy-frame point (x, y) mm: texel coordinates x / pitch, clamped to the grid.
   void Sample(const Image<float>& image, float x, float y, float* out) const {
-    const float u = std::clamp(x / pitch, 0.f, float(width - 1)), v = std::clamp(y / pitch, 0.f, float(height - 1));
+    const float u = std::clamp(x / pitch, 0.f, float(width - 1)),
+                v = std::clamp(y / pitch, 0.f, float(height - 1));
     const int i0 = int(u), j0 = int(v);
     const int i1 = std::min(i0 + 1, width - 1), j1 = std::min(j0 + 1, height - 1);
     const float fu = u - float(i0), fv = v - float(j0);
     const auto view = image.view();
-    const float *a = view.pixel(i0, j0), *b = view.pixel(i1, j0), *c = view.pixel(i0, j1), *d = view.pixel(i1, j1);
+    const float *a = view.pixel(i0, j0), *b = view.pixel(i1, j0), *c = view.pixel(i0, j1),
+                *d = view.pixel(i1, j1);
     for (int k = 0; k < image.channels(); ++k)
       out[k] = (a[k] * (1 - fu) + b[k] * fu) * (1 - fv) + (c[k] * (1 - fu) + d[k] * fu) * fv;
   }
@@ -39,26 +44,30 @@ struct Textures {
   // from (i, j) to (i + 1, j + 1), as the mesh mode's triangles, so that relief mapping and the
   // mesh intersect the same surface.
   float Height(float x, float y) const {
-    const float u = std::clamp(x / pitch, 0.f, float(width - 1)), v = std::clamp(y / pitch, 0.f, float(height - 1));
+    const float u = std::clamp(x / pitch, 0.f, float(width - 1)),
+                v = std::clamp(y / pitch, 0.f, float(height - 1));
     const int i = std::min(int(u), width - 2), j = std::min(int(v), height - 2);
     const float fu = u - float(i), fv = v - float(j);
     const auto g = copy->geometry.view();
-    const float h00 = g(i, j, 0), h10 = g(i + 1, j, 0), h01 = g(i, j + 1, 0), h11 = g(i + 1, j + 1, 0);
-    return fu >= fv ? h00 + fu * (h10 - h00) + fv * (h11 - h10) : h00 + fv * (h01 - h00) + fu * (h11 - h01);
+    const float h00 = g(i, j, 0), h10 = g(i + 1, j, 0), h01 = g(i, j + 1, 0),
+                h11 = g(i + 1, j + 1, 0);
+    return fu >= fv ? h00 + fu * (h10 - h00) + fv * (h11 - h10)
+                    : h00 + fv * (h01 - h00) + fu * (h11 - h01);
   }
 };
 
 // Radiance at the surface point `p` (its texture look-ups at p.x, p.y) seen from `eye`, lit from
 // the unit direction `light` with irradiance pi.
-inline Eigen::Vector3f Shade(const Textures& t, const Eigen::Vector3f& p, const Eigen::Vector3f& eye,
-                             const Eigen::Vector3f& light) {
+inline Eigen::Vector3f Shade(const Textures& t, const Eigen::Vector3f& p,
+                             const Eigen::Vector3f& eye, const Eigen::Vector3f& light) {
   float g[3], rd[3], rs[3], lobe[4];
   t.Sample(t.copy->geometry, p.x(), p.y(), g);
   t.Sample(t.copy->rho_d, p.x(), p.y(), rd);
   t.Sample(t.copy->rho_s, p.x(), p.y(), rs);
   t.Sample(t.copy->lobe, p.x(), p.y(), lobe);
   const Eigen::Vector3f n =
-      Eigen::Vector3f(g[1], g[2], std::sqrt(std::max(0.f, 1 - g[1] * g[1] - g[2] * g[2]))).normalized();
+      Eigen::Vector3f(g[1], g[2], std::sqrt(std::max(0.f, 1 - g[1] * g[1] - g[2] * g[2])))
+          .normalized();
   const float n_dot_l = n.dot(light);
   if (n_dot_l <= 0) return Eigen::Vector3f::Zero();
   const Eigen::Vector3f v = (eye - p).normalized();
@@ -67,7 +76,8 @@ inline Eigen::Vector3f Shade(const Textures& t, const Eigen::Vector3f& p, const 
   const float dot = lobe[0] * tu.dot(v) * tu.dot(light) + lobe[1] * tb.dot(v) * tb.dot(light) +
                     lobe[2] * n.dot(v) * n_dot_l;
   const float term = dot > 0 ? std::pow(dot, lobe[3]) : 0.f;
-  return Eigen::Vector3f(rd[0] + rs[0] * term, rd[1] + rs[1] * term, rd[2] + rs[2] * term) * (n_dot_l * kPiF);
+  return Eigen::Vector3f(rd[0] + rs[0] * term, rd[1] + rs[1] * term, rd[2] + rs[2] * term) *
+         (n_dot_l * kPiF);
 }
 
 // The bump plane's shading point for the ray that meets the plane at parameter t: moved along the
@@ -75,8 +85,8 @@ inline Eigen::Vector3f Shade(const Textures& t, const Eigen::Vector3f& p, const 
 // texel (parallax-corrected look-ups, on the bilinear heights: one texture fetch each), so that
 // the relief is not seen displaced by its distance to the plane. False for a ray that meets the
 // plane outside the copy and does not settle on it (it would smear the edge's texels outwards).
-inline bool PlanePoint(const Textures& t, const Eigen::Vector3f& o, const Eigen::Vector3f& d, float at,
-                       int iterations, Eigen::Vector3f& p) {
+inline bool PlanePoint(const Textures& t, const Eigen::Vector3f& o, const Eigen::Vector3f& d,
+                       float at, int iterations, Eigen::Vector3f& p) {
   p = o + d * at;
   const float x_max = float(t.width - 1) * t.pitch, y_max = float(t.height - 1) * t.pitch;
   const bool outside = p.x() < 0 || p.y() < 0 || p.x() > x_max || p.y() > y_max;
@@ -99,7 +109,8 @@ struct Aabb {
 };
 
 // The ray's parameters where it enters and leaves the box; false if it misses or t_out <= 0.
-inline bool RayBox(const Eigen::Vector3f& o, const Eigen::Vector3f& d, const Aabb& box, float& t_in, float& t_out) {
+inline bool RayBox(const Eigen::Vector3f& o, const Eigen::Vector3f& d, const Aabb& box, float& t_in,
+                   float& t_out) {
   t_in = 0;
   t_out = std::numeric_limits<float>::infinity();
   for (int a = 0; a < 3; ++a) {
@@ -119,11 +130,11 @@ inline bool RayBox(const Eigen::Vector3f& o, const Eigen::Vector3f& d, const Aab
 // refined by binary search. Steps per the ray's footprint in texels (RenderOptions). A ray that
 // enters below the surface (through a side, under the sheet) hits where it comes out, as a ray
 // against the mesh hits the sheet's underside: the heightfield has no side walls.
-inline bool ReliefSearch(const Textures& t, const Eigen::Vector3f& o, const Eigen::Vector3f& d, float t_in,
-                         float t_out, const RenderOptions& options, float& t_hit) {
+inline bool ReliefSearch(const Textures& t, const Eigen::Vector3f& o, const Eigen::Vector3f& d,
+                         float t_in, float t_out, const RenderOptions& options, float& t_hit) {
   const float footprint = d.head<2>().norm() * (t_out - t_in) / t.pitch;
-  const int steps = std::clamp(int(std::ceil(footprint / float(options.step_texels))), options.min_linear_steps,
-                               options.max_linear_steps);
+  const int steps = std::clamp(int(std::ceil(footprint / float(options.step_texels))),
+                               options.min_linear_steps, options.max_linear_steps);
   const float dt = (t_out - t_in) / float(steps);
   auto below = [&](float s) {
     const Eigen::Vector3f p = o + d * s;
@@ -156,8 +167,10 @@ inline std::vector<float> BoxFloors(const DigitalCopy& copy) {
   const auto g = copy.geometry.view();
   for (const auto& box : copy.boxes) {
     float lo = copy.manifest.bump_plane_mm;
-    for (int j = std::max(0, box.v - 1); j <= std::min(copy.manifest.height - 1, box.v + box.height); ++j)
-      for (int i = std::max(0, box.u - 1); i <= std::min(copy.manifest.width - 1, box.u + box.width); ++i)
+    for (int j = std::max(0, box.v - 1);
+         j <= std::min(copy.manifest.height - 1, box.v + box.height); ++j)
+      for (int i = std::max(0, box.u - 1);
+           i <= std::min(copy.manifest.width - 1, box.u + box.width); ++i)
         lo = std::min(lo, g(i, j, 0));
     floors.push_back(lo);
   }
@@ -165,22 +178,28 @@ inline std::vector<float> BoxFloors(const DigitalCopy& copy) {
 }
 inline Aabb BoxVolume(const DigitalCopy& copy, const processing::ReliefBox& box, float floor) {
   const float p = float(copy.manifest.pitch_mm);
-  const float x_max = float(copy.manifest.width - 1) * p, y_max = float(copy.manifest.height - 1) * p;
-  return {Eigen::Vector3f(std::max(0.f, (float(box.u) - 0.5f) * p), std::max(0.f, (float(box.v) - 0.5f) * p), floor),
+  const float x_max = float(copy.manifest.width - 1) * p,
+              y_max = float(copy.manifest.height - 1) * p;
+  return {Eigen::Vector3f(std::max(0.f, (float(box.u) - 0.5f) * p),
+                          std::max(0.f, (float(box.v) - 0.5f) * p), floor),
           Eigen::Vector3f(std::min(x_max, (float(box.u + box.width) - 0.5f) * p),
-                          std::min(y_max, (float(box.v + box.height) - 0.5f) * p), copy.manifest.max_height_mm)};
+                          std::min(y_max, (float(box.v + box.height) - 0.5f) * p),
+                          copy.manifest.max_height_mm)};
 }
 // Where the plane is drawn: past the copy's edges by as far as a corrected look-up can move,
 // (max - min height) x the tangent of the steepest ray that meets the copy from `eye`.
 inline Aabb PlaneArea(const DigitalCopy& copy, const Eigen::Vector3f& eye) {
   const auto& m = copy.manifest;
-  const float x_max = float(m.width - 1) * float(m.pitch_mm), y_max = float(m.height - 1) * float(m.pitch_mm);
+  const float x_max = float(m.width - 1) * float(m.pitch_mm),
+              y_max = float(m.height - 1) * float(m.pitch_mm);
   const float relief = m.max_height_mm - m.min_height_mm, cap = 3 * relief;
   float reach = 0;
   for (float x : {0.f, x_max})
-    for (float y : {0.f, y_max}) reach = std::max(reach, Eigen::Vector2f(x - eye.x(), y - eye.y()).norm());
+    for (float y : {0.f, y_max})
+      reach = std::max(reach, Eigen::Vector2f(x - eye.x(), y - eye.y()).norm());
   const float above = eye.z() - m.bump_plane_mm;
-  const float margin = std::min(cap, above > 0 ? relief * (reach + cap) / above : cap) + float(m.pitch_mm);
+  const float margin =
+      std::min(cap, above > 0 ? relief * (reach + cap) / above : cap) + float(m.pitch_mm);
   return {Eigen::Vector3f(-margin, -margin, m.bump_plane_mm),
           Eigen::Vector3f(x_max + margin, y_max + margin, m.bump_plane_mm)};
 }

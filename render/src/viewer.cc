@@ -29,14 +29,17 @@ class Window {
   Status Open(const std::string& name, int width, int height) {
     display_ = XOpenDisplay(name.empty() ? nullptr : name.c_str());
     if (!display_)
-      return MakeError(ErrorCode::kUnsupported, "cannot open the X display '{}': set DISPLAY or pass --display "
-                       "(toile render writes pictures without one)", name.empty() ? "$DISPLAY" : name);
+      return MakeError(ErrorCode::kUnsupported,
+                       "cannot open the X display '{}': set DISPLAY or pass --display "
+                       "(toile render writes pictures without one)",
+                       name.empty() ? "$DISPLAY" : name);
     const int screen = DefaultScreen(display_);
-    window_ = XCreateSimpleWindow(display_, RootWindow(display_, screen), 0, 0, unsigned(width), unsigned(height), 0,
-                                  BlackPixel(display_, screen), BlackPixel(display_, screen));
+    window_ = XCreateSimpleWindow(display_, RootWindow(display_, screen), 0, 0, unsigned(width),
+                                  unsigned(height), 0, BlackPixel(display_, screen),
+                                  BlackPixel(display_, screen));
     XSelectInput(display_, window_,
-                 ExposureMask | KeyPressMask | ButtonPressMask | ButtonReleaseMask | PointerMotionMask |
-                     StructureNotifyMask);
+                 ExposureMask | KeyPressMask | ButtonPressMask | ButtonReleaseMask |
+                     PointerMotionMask | StructureNotifyMask);
     delete_ = XInternAtom(display_, "WM_DELETE_WINDOW", False);
     XSetWMProtocols(display_, window_, &delete_, 1);
     XStoreName(display_, window_, "toile view");
@@ -80,10 +83,13 @@ Status RunViewer(std::shared_ptr<const DigitalCopy> copy, const ViewerOptions& o
   auto log = Logger("render");
   Window window;
   TOILE_RETURN_IF_ERROR(window.Open(options.display, options.width, options.height));
-  TOILE_ASSIGN_OR_RETURN(auto context, detail::EglContext::ForX11Window(window.display(), window.window()));
+  TOILE_ASSIGN_OR_RETURN(auto context,
+                         detail::EglContext::ForX11Window(window.display(), window.window()));
   TOILE_ASSIGN_OR_RETURN(auto renderer, detail::GlRenderer::Create(copy, std::move(context)));
-  log->info("viewer: {}; drag to orbit, wheel to zoom, right drag for the lamp, m mode, b boxes, s screenshot, q quit",
-            renderer->Name());
+  log->info(
+      "viewer: {}; drag to orbit, wheel to zoom, right drag for the lamp, m mode, b boxes, s "
+      "screenshot, q quit",
+      renderer->Name());
 
   ViewSpec view = options.view;
   Light light = options.light;
@@ -112,13 +118,16 @@ Status RunViewer(std::shared_ptr<const DigitalCopy> copy, const ViewerOptions& o
           height = std::max(64, e.xconfigure.height);
           dirty = true;
           break;
-        case Expose: dirty = true; break;
+        case Expose:
+          dirty = true;
+          break;
         case ClientMessage:
           if (Atom(e.xclient.data.l[0]) == window.delete_atom()) running = false;
           break;
         case ButtonPress:
           if (e.xbutton.button == Button4 || e.xbutton.button == Button5) {
-            view.zoom = std::clamp(view.zoom * (e.xbutton.button == Button4 ? 1.15 : 1 / 1.15), 0.2, 20.0);
+            view.zoom =
+                std::clamp(view.zoom * (e.xbutton.button == Button4 ? 1.15 : 1 / 1.15), 0.2, 20.0);
             dirty = true;
           } else {
             drag_button = int(e.xbutton.button);
@@ -126,7 +135,9 @@ Status RunViewer(std::shared_ptr<const DigitalCopy> copy, const ViewerOptions& o
             last_y = e.xbutton.y;
           }
           break;
-        case ButtonRelease: drag_button = 0; break;
+        case ButtonRelease:
+          drag_button = 0;
+          break;
         case MotionNotify:
           if (drag_button) {
             const int dx = e.xmotion.x - last_x, dy = e.xmotion.y - last_y;
@@ -157,11 +168,13 @@ Status RunViewer(std::shared_ptr<const DigitalCopy> copy, const ViewerOptions& o
           dirty = true;
           break;
         }
-        default: break;
+        default:
+          break;
       }
     }
     if (options.close_after_s > 0 &&
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() > options.close_after_s)
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() >
+            options.close_after_s)
       running = false;
     if (!running) break;
     if (!dirty) {
@@ -172,9 +185,11 @@ Status RunViewer(std::shared_ptr<const DigitalCopy> copy, const ViewerOptions& o
     const Camera camera = MakeCamera(*copy, view, width, height);
     TOILE_ASSIGN_OR_RETURN(auto counts, renderer->Draw(camera, light, render));
     TOILE_RETURN_IF_ERROR(renderer->Present(width, height));
-    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    window.SetTitle(fmt::format("toile view: {} {:.0f} deg, zoom {:.2f}: {} boxes ({} opaque), {:.1f} ms",
-                                ModeName(render.mode), view.angle_deg, view.zoom, counts.first, counts.second, ms));
+    const double ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    window.SetTitle(fmt::format(
+        "toile view: {} {:.0f} deg, zoom {:.2f}: {} boxes ({} opaque), {:.1f} ms",
+        ModeName(render.mode), view.angle_deg, view.zoom, counts.first, counts.second, ms));
     dirty = false;
   }
   return screenshot();

@@ -7,8 +7,8 @@
 #include <nlohmann/json.hpp>
 
 #include "../core/test_dir.h"
-#include "truth_copy.h"
 #include "toile/core/files.h"
+#include "truth_copy.h"
 
 namespace toile::processing {
 namespace {
@@ -18,7 +18,8 @@ using render::testing::SmallCopy;
 
 void ExpectSame(const DigitalCopy& a, const DigitalCopy& b) {
   ASSERT_EQ(a.boxes.size(), b.boxes.size());
-  for (auto image : {&DigitalCopy::geometry, &DigitalCopy::rho_d, &DigitalCopy::rho_s, &DigitalCopy::lobe}) {
+  for (auto image :
+       {&DigitalCopy::geometry, &DigitalCopy::rho_d, &DigitalCopy::rho_s, &DigitalCopy::lobe}) {
     const auto va = (a.*image).values(), vb = (b.*image).values();
     ASSERT_EQ(va.size(), vb.size());
     EXPECT_TRUE(std::equal(va.begin(), va.end(), vb.begin()));  // half in memory = half on disk
@@ -34,16 +35,19 @@ TEST(Copy, DefaultPaintingCostsAtMostTwentyBytesATexelAndRoundTrips) {
   ASSERT_TRUE(measured);
   for (const auto& m : *measured) {
     std::string line = fmt::format("{:>8}:", m.texture);
-    for (auto [c, bytes] : m.bytes) line += fmt::format(" {} {:.2f}", CompressionName(c), bytes / double(copy->Texels()));
+    for (auto [c, bytes] : m.bytes)
+      line += fmt::format(" {} {:.2f}", CompressionName(c), bytes / double(copy->Texels()));
     std::cout << line << " bytes/texel\n";
   }
   toile::testing::TempDir dir("copy");
   auto report = WriteCopy(dir.path() / "copy", *copy);
   ASSERT_TRUE(report) << report.error().message();
   for (const auto& f : report->files)
-    std::cout << fmt::format("{:>14} {:>6} {:>9} bytes\n", f.file, CompressionName(f.compression), f.bytes);
-  std::cout << fmt::format("{} x {} texels, {} boxes: {} bytes, {:.2f} bytes a texel\n", copy->manifest.width,
-                           copy->manifest.height, copy->boxes.size(), report->total_bytes, report->bytes_per_texel);
+    std::cout << fmt::format("{:>14} {:>6} {:>9} bytes\n", f.file, CompressionName(f.compression),
+                             f.bytes);
+  std::cout << fmt::format("{} x {} texels, {} boxes: {} bytes, {:.2f} bytes a texel\n",
+                           copy->manifest.width, copy->manifest.height, copy->boxes.size(),
+                           report->total_bytes, report->bytes_per_texel);
   EXPECT_LE(report->bytes_per_texel, 20);
   auto back = ReadCopy(dir.path() / "copy");
   ASSERT_TRUE(back) << back.error().message();
@@ -105,7 +109,8 @@ TEST(Copy, RefusesADamagedCopyNamingWhatIsWrong) {
   {  // not a copy
     const auto p = dir.path() / "other";
     std::filesystem::create_directories(p);
-    ASSERT_TRUE(WriteFileAtomic(p / "manifest.json", std::string("{\"format\": \"something-else\"}")));
+    ASSERT_TRUE(
+        WriteFileAtomic(p / "manifest.json", std::string("{\"format\": \"something-else\"}")));
     refused(p, "not a Toile digital copy");
     refused(dir.path() / "nowhere", "nowhere");
   }

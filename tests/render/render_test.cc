@@ -5,8 +5,8 @@
 
 #include <cmath>
 
-#include "truth_copy.h"
 #include "toile/core/image_io.h"
+#include "truth_copy.h"
 
 namespace toile::render {
 namespace {
@@ -58,7 +58,8 @@ TEST(Render, GlAgreesWithCpuInEveryMode) {
   auto cpu = MakeCpuRenderer(copy);
   ASSERT_TRUE(cpu);
   std::cout << gl->Name() << "\n";
-  for (auto [d, angle] : {std::pair{ViewDistance::kFramed, 0.0}, {ViewDistance::kClose, kGrazingDeg},
+  for (auto [d, angle] : {std::pair{ViewDistance::kFramed, 0.0},
+                          {ViewDistance::kClose, kGrazingDeg},
                           {ViewDistance::kFramed, kGrazingDeg}}) {
     const Camera camera = View(*copy, d, angle);
     for (RenderMode mode : kAllModes) {
@@ -67,8 +68,9 @@ TEST(Render, GlAgreesWithCpuInEveryMode) {
       auto b = gl->Render(camera, Light{}, options);
       ASSERT_TRUE(a && b);
       const double psnr = Psnr(*a, *b);
-      std::cout << fmt::format("{:>8} {:>6} {:>4.0f} deg: gl vs cpu {:.1f} dB, boxes {} / {}\n", ModeName(mode),
-                               DistanceName(d), angle, psnr, a->boxes_drawn, b->boxes_drawn);
+      std::cout << fmt::format("{:>8} {:>6} {:>4.0f} deg: gl vs cpu {:.1f} dB, boxes {} / {}\n",
+                               ModeName(mode), DistanceName(d), angle, psnr, a->boxes_drawn,
+                               b->boxes_drawn);
       Save(*a, fmt::format("cpu_{}_{}_{:.0f}", ModeName(mode), DistanceName(d), angle));
       Save(*b, fmt::format("gl_{}_{}_{:.0f}", ModeName(mode), DistanceName(d), angle));
       EXPECT_GE(psnr, 40) << ModeName(mode);
@@ -105,17 +107,20 @@ void CheckAgainstMesh(const std::vector<Goal>& goals) {
     Save(*mesh, fmt::format("default_mesh_{}_{:.0f}", DistanceName(g.distance), g.angle));
     std::string line = fmt::format("{:>6} {:>2.0f} deg:", DistanceName(g.distance), g.angle);
     double adaptive_db = 0, bump_db = 0;
-    for (RenderMode mode : {RenderMode::kBump, RenderMode::kRelief, RenderMode::kHybrid, RenderMode::kAdaptive}) {
+    for (RenderMode mode :
+         {RenderMode::kBump, RenderMode::kRelief, RenderMode::kHybrid, RenderMode::kAdaptive}) {
       auto frame = (*cpu)->Render(camera, Light{}, Mode(mode, *copy));
       ASSERT_TRUE(frame);
       const double db = Psnr(*frame, *mesh);
       line += fmt::format(" {} {:.1f} dB", ModeName(mode), db);
       if (mode == RenderMode::kAdaptive) {
         adaptive_db = db;
-        line += fmt::format(" ({} boxes drawn, {} opaque)", frame->boxes_drawn, frame->boxes_opaque);
+        line +=
+            fmt::format(" ({} boxes drawn, {} opaque)", frame->boxes_drawn, frame->boxes_opaque);
       }
       if (mode == RenderMode::kBump) bump_db = db;
-      Save(*frame, fmt::format("default_{}_{}_{:.0f}", ModeName(mode), DistanceName(g.distance), g.angle));
+      Save(*frame,
+           fmt::format("default_{}_{}_{:.0f}", ModeName(mode), DistanceName(g.distance), g.angle));
     }
     std::cout << line << "\n";
     EXPECT_GE(adaptive_db, g.adaptive_db) << line;
@@ -128,12 +133,14 @@ void CheckAgainstMesh(const std::vector<Goal>& goals) {
 
 // The goals met: face-on at every distance.
 TEST(Render, AdaptiveMatchesTheMeshFaceOn) {
-  CheckAgainstMesh({{ViewDistance::kFar, 0, 38}, {ViewDistance::kFramed, 0, 38}, {ViewDistance::kClose, 0, 35}});
+  CheckAgainstMesh(
+      {{ViewDistance::kFar, 0, 38}, {ViewDistance::kFramed, 0, 38}, {ViewDistance::kClose, 0, 35}});
 }
 
 // The grazing goals met: framed and close.
 TEST(Render, AdaptiveMatchesTheMeshAtGrazing) {
-  CheckAgainstMesh({{ViewDistance::kFramed, kGrazingDeg, 38}, {ViewDistance::kClose, kGrazingDeg, 35}});
+  CheckAgainstMesh(
+      {{ViewDistance::kFramed, kGrazingDeg, 38}, {ViewDistance::kClose, kGrazingDeg, 35}});
 }
 
 // The goal missed (docs/rendering.md): far and grazing, adaptive measures 23.0 dB (goal 38; hybrid
@@ -164,7 +171,8 @@ TEST(Render, AdaptiveIsThreeTimesFasterThanReliefFarFrontOnGl) {
   auto gl = GlOrSkip(copy, why);
   if (!gl) GTEST_SKIP() << why;
   const Camera camera = MakeCamera(*copy, ViewSpec{.distance = ViewDistance::kFar}, 1024, 768);
-  RenderOptions relief = Mode(RenderMode::kRelief, *copy), adaptive = Mode(RenderMode::kAdaptive, *copy);
+  RenderOptions relief = Mode(RenderMode::kRelief, *copy),
+                adaptive = Mode(RenderMode::kAdaptive, *copy);
   relief.supersampling = adaptive.supersampling = 1;
   // Interleaved, best of five, so that a busy moment of the machine does not pick the winner.
   double relief_s = 1e9, adaptive_s = 1e9;
@@ -175,8 +183,9 @@ TEST(Render, AdaptiveIsThreeTimesFasterThanReliefFarFrontOnGl) {
     relief_s = std::min(relief_s, *r);
     adaptive_s = std::min(adaptive_s, *a);
   }
-  std::cout << fmt::format("{}: far/front 1024 x 768: relief {:.2f} ms, adaptive {:.2f} ms: {:.1f}x\n", gl->Name(),
-                           relief_s * 1e3, adaptive_s * 1e3, relief_s / adaptive_s);
+  std::cout << fmt::format(
+      "{}: far/front 1024 x 768: relief {:.2f} ms, adaptive {:.2f} ms: {:.1f}x\n", gl->Name(),
+      relief_s * 1e3, adaptive_s * 1e3, relief_s / adaptive_s);
   EXPECT_GE(relief_s / adaptive_s, 3);
 }
 
@@ -190,7 +199,8 @@ TEST(Render, AdaptiveDoesNotPopAlongACameraPath) {
   ASSERT_TRUE(copy);
   auto cpu = MakeCpuRenderer(copy);
   ASSERT_TRUE(cpu);
-  RenderOptions relief = Mode(RenderMode::kRelief, *copy), adaptive = Mode(RenderMode::kAdaptive, *copy);
+  RenderOptions relief = Mode(RenderMode::kRelief, *copy),
+                adaptive = Mode(RenderMode::kAdaptive, *copy);
   relief.supersampling = adaptive.supersampling = 2;
   RenderOptions popping = adaptive;
   popping.parallax_iterations = 0;
@@ -213,18 +223,21 @@ TEST(Render, AdaptiveDoesNotPopAlongACameraPath) {
     }
     transitions += now[1]->boxes_drawn - now[1]->boxes_opaque;
     if (last[0]) {
-      const double dr = MaxBlockDifference(*now[0], *last[0]), da = MaxBlockDifference(*now[1], *last[1]),
+      const double dr = MaxBlockDifference(*now[0], *last[0]),
+                   da = MaxBlockDifference(*now[1], *last[1]),
                    dp = MaxBlockDifference(*now[2], *last[2]);
       worst_excess = std::max(worst_excess, da - dr);
       control_excess = std::max(control_excess, dp - dr);
-      EXPECT_LE(da, dr + kTolerance) << "step " << step << ": a tile of adaptive changed " << da << ", relief " << dr;
+      EXPECT_LE(da, dr + kTolerance)
+          << "step " << step << ": a tile of adaptive changed " << da << ", relief " << dr;
     }
     for (int k = 0; k < 3; ++k) last[k] = std::move(now[k]);
   }
-  std::cout << fmt::format("{} box-frames partly blended along the path; worst tile change over relief's: "
-                           "adaptive {:.4f}, the plain bump plane's {:.4f} (tolerance {})\n",
-                           transitions, worst_excess, control_excess, kTolerance);
-  EXPECT_GT(transitions, 0u);  // the path does cross transitions
+  std::cout << fmt::format(
+      "{} box-frames partly blended along the path; worst tile change over relief's: "
+      "adaptive {:.4f}, the plain bump plane's {:.4f} (tolerance {})\n",
+      transitions, worst_excess, control_excess, kTolerance);
+  EXPECT_GT(transitions, 0u);             // the path does cross transitions
   EXPECT_GT(control_excess, kTolerance);  // and the measure would see popping
 }
 

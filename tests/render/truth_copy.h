@@ -13,8 +13,9 @@ namespace toile::render::testing {
 
 // The digital copy of a simulated painting's ground truth (what the issue allows to stand in
 // for the measured heightfield and reflectance).
-inline std::shared_ptr<const DigitalCopy> TruthCopy(const sim::PaintingOptions& options,
-                                                    processing::ReliefOptions relief = processing::CopyReliefDefaults()) {
+inline std::shared_ptr<const DigitalCopy> TruthCopy(
+    const sim::PaintingOptions& options,
+    processing::ReliefOptions relief = processing::CopyReliefDefaults()) {
   auto painting = sim::GeneratePainting(options);
   if (!painting) {
     fmt::print(stderr, "painting: {}\n", painting.error().message());
@@ -29,7 +30,8 @@ inline std::shared_ptr<const DigitalCopy> TruthCopy(const sim::PaintingOptions& 
   sources.lobe = truth.lobe;
   sources.pitch_mm = painting->pitch_mm;
   sources.relief = relief;
-  sources.provenance = {{"source", "simulated ground truth"}, {"seed", std::to_string(options.seed)}};
+  sources.provenance = {{"source", "simulated ground truth"},
+                        {"seed", std::to_string(options.seed)}};
   auto copy = processing::AssembleCopy(sources);
   if (!copy) {
     fmt::print(stderr, "copy: {}\n", copy.error().message());

@@ -29,8 +29,9 @@ enum class RenderMode {
   kHybrid,    // the bump plane + every box by relief mapping
   kAdaptive,  // the bump plane + each box blended in by its alpha
 };
-inline constexpr RenderMode kAllModes[] = {RenderMode::kMesh, RenderMode::kBump, RenderMode::kRelief,
-                                           RenderMode::kHybrid, RenderMode::kAdaptive};
+inline constexpr RenderMode kAllModes[] = {RenderMode::kMesh, RenderMode::kBump,
+                                           RenderMode::kRelief, RenderMode::kHybrid,
+                                           RenderMode::kAdaptive};
 std::string_view ModeName(RenderMode mode);
 Result<RenderMode> ParseMode(std::string_view name);
 
@@ -97,18 +98,19 @@ struct RenderOptions {
 struct Frame {
   Image<float> rgb;
   Image<uint8_t> coverage;
-  size_t boxes_drawn = 0;    // alpha > 0
-  size_t boxes_opaque = 0;   // alpha = 1
+  size_t boxes_drawn = 0;   // alpha > 0
+  size_t boxes_opaque = 0;  // alpha = 1
 };
 
 class Renderer {
  public:
   virtual ~Renderer() = default;
   virtual std::string Name() const = 0;  // "cpu", "gl (llvmpipe ...)"
-  virtual Result<Frame> Render(const Camera& camera, const Light& light, const RenderOptions& options) = 0;
+  virtual Result<Frame> Render(const Camera& camera, const Light& light,
+                               const RenderOptions& options) = 0;
   // Seconds per frame over `frames` frames drawn back to back (no read-back on the GL backend).
-  virtual Result<double> TimeFrames(const Camera& camera, const Light& light, const RenderOptions& options,
-                                    int frames) = 0;
+  virtual Result<double> TimeFrames(const Camera& camera, const Light& light,
+                                    const RenderOptions& options, int frames) = 0;
 };
 
 enum class Backend { kCpu, kGl };
@@ -117,13 +119,15 @@ Result<Backend> ParseBackend(std::string_view name);
 Result<std::unique_ptr<Renderer>> MakeCpuRenderer(std::shared_ptr<const DigitalCopy> copy);
 // kUnsupported, saying why, where EGL or OpenGL 4.5 cannot start.
 Result<std::unique_ptr<Renderer>> MakeGlRenderer(std::shared_ptr<const DigitalCopy> copy);
-Result<std::unique_ptr<Renderer>> MakeRenderer(Backend backend, std::shared_ptr<const DigitalCopy> copy);
+Result<std::unique_ptr<Renderer>> MakeRenderer(Backend backend,
+                                               std::shared_ptr<const DigitalCopy> copy);
 
 // Every box's alpha for this camera: 1 in hybrid mode, the adaptive blend otherwise; r = |IB| /
 // |CI| with I the box's highest point, B its projection on the bump plane along the view.
 std::vector<float> BoxAlphas(const DigitalCopy& copy, const Camera& camera, RenderMode mode,
                              const BlendDefaults& blend);
-double IbOverCi(const DigitalCopy& copy, const processing::ReliefBox& box, const Eigen::Vector3d& eye);
+double IbOverCi(const DigitalCopy& copy, const processing::ReliefBox& box,
+                const Eigen::Vector3d& eye);
 
 // PSNR (dB) of the sRGB-encoded images, over the pixels either image covers; +inf if equal.
 double Psnr(const Frame& a, const Frame& b);

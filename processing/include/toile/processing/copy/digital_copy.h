@@ -25,7 +25,8 @@ inline constexpr int kCopyFormatVersion = 1;
 // r = |IB| / |CI| (DESIGN.md, Render).
 // The defaults: no box at the far face-on view of the default painting (r up to 0.0078 there,
 // K r < eps_min), and every box with 0.34 mm of relief above the plane opaque at the framed
-// grazing one. A narrow ramp: r = |IB| / |CI| varies little between those views (docs/rendering.md).
+// grazing one. A narrow ramp: r = |IB| / |CI| varies little between those views
+// (docs/rendering.md).
 struct BlendDefaults {
   double k = 62;
   double eps_min = 0.5;
@@ -44,9 +45,9 @@ struct CopyManifest {
   int format_version = kCopyFormatVersion;
   int width = 0, height = 0;  // texels
   double pitch_mm = 0;
-  double delta0 = 0;          // the bump plane as a fraction of the maximum height
-  int cell_texels = 0;        // n, the boxes' cell size
-  float bump_plane_mm = 0;    // every box spans [bump_plane_mm, max_height_mm]
+  double delta0 = 0;        // the bump plane as a fraction of the maximum height
+  int cell_texels = 0;      // n, the boxes' cell size
+  float bump_plane_mm = 0;  // every box spans [bump_plane_mm, max_height_mm]
   float min_height_mm = 0, max_height_mm = 0;
   BlendDefaults blend;
   std::map<std::string, std::string> provenance;  // where the maps came from, the tool, the date
@@ -82,9 +83,9 @@ inline ReliefOptions CopyReliefDefaults() {
 }
 
 struct CopySources {
-  ConstImageView<float> height;    // mm, NaN where invalid
-  ConstImageView<uint8_t> valid;   // 255 valid; may be empty
-  ConstImageView<float> normal;    // nx, ny, nz
+  ConstImageView<float> height;   // mm, NaN where invalid
+  ConstImageView<uint8_t> valid;  // 255 valid; may be empty
+  ConstImageView<float> normal;   // nx, ny, nz
   ConstImageView<float> rho_d, rho_s, lobe;
   ConstImageView<uint8_t> fitted;  // 255 fitted; may be empty
   double pitch_mm = 0;
@@ -131,9 +132,10 @@ struct CompressionMeasurement {
 Result<std::vector<CompressionMeasurement>> MeasureCopyCompressions(const DigitalCopy& copy);
 std::string_view CompressionName(ExrCompression compression);
 
-// The triangles of a grid of columns x rows vertices (vertex (i, j) at j * columns + i): two a quad,
-// split along the diagonal from (i, j) to (i + 1, j + 1). The one triangulation of the project:
-// the mesh export's, the renderer's mesh mode's (both backends) and relief mapping's surface.
+// The triangles of a grid of columns x rows vertices (vertex (i, j) at j * columns + i): two a
+// quad, split along the diagonal from (i, j) to (i + 1, j + 1). The one triangulation of the
+// project: the mesh export's, the renderer's mesh mode's (both backends) and relief mapping's
+// surface.
 std::vector<uint32_t> GridTriangles(int columns, int rows);
 
 // The heightfield as a triangle mesh with per-vertex colour (the albedo rho_d * pi, sRGB), every
