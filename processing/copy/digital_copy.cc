@@ -455,6 +455,10 @@ Result<DigitalCopy> ReadCopy(const std::filesystem::path& dir) {
     return MakeError(ErrorCode::kNotFound,
                      "'{}' is not a directory (a digital copy is a directory with {})",
                      dir.string(), kManifestFile);
+  if (!std::filesystem::exists(manifest_path, ec))
+    return MakeError(ErrorCode::kNotFound,
+                     "'{}' is not a digital copy: it has no {} (make one with toile copy)",
+                     dir.string(), kManifestFile);
   TOILE_ASSIGN_OR_RETURN(std::string text, ReadFileText(manifest_path));
   nlohmann::json doc;
   try {

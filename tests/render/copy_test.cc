@@ -113,6 +113,8 @@ TEST(Copy, RefusesADamagedCopyNamingWhatIsWrong) {
         WriteFileAtomic(p / "manifest.json", std::string("{\"format\": \"something-else\"}")));
     refused(p, "not a Toile digital copy");
     refused(dir.path() / "nowhere", "nowhere");
+    std::filesystem::create_directories(dir.path() / "empty");
+    refused(dir.path() / "empty", "is not a digital copy: it has no manifest.json");
   }
   {  // a box outside the grid, a field missing, a field of the wrong type
     const auto p = fresh("box");
