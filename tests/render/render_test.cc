@@ -77,6 +77,21 @@ TEST(Render, GlAgreesWithCpuInEveryMode) {
       EXPECT_EQ(a->boxes_drawn, b->boxes_drawn);
     }
   }
+  // Another side, another lamp, the boxes tinted by their alpha.
+  ViewSpec v;
+  v.angle_deg = 50;
+  v.azimuth_deg = 30;
+  const Camera camera = MakeCamera(*copy, v, kWidth, kHeight);
+  const Light light{.azimuth_deg = 300, .elevation_deg = 25};
+  RenderOptions options = Mode(RenderMode::kAdaptive, *copy);
+  options.show_boxes = true;
+  auto a = (*cpu)->Render(camera, light, options);
+  auto b = gl->Render(camera, light, options);
+  ASSERT_TRUE(a && b);
+  std::cout << fmt::format("adaptive, boxes shown, 50 deg from azimuth 30: gl vs cpu {:.1f} dB\n",
+                           Psnr(*a, *b));
+  EXPECT_GE(Psnr(*a, *b), 40);
+  EXPECT_GT(a->boxes_drawn, 0u);
 }
 
 }  // namespace
