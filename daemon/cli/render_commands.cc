@@ -1,4 +1,7 @@
 // toile copy, export-mesh, render, bench-render: the digital copy and the hybrid renderer.
+#include <fmt/chrono.h>
+
+#include <ctime>
 #include <nlohmann/json.hpp>
 
 #include "commands.h"
@@ -81,6 +84,8 @@ int RunCopy(const CopyArgs& args) {
   sources.lobe = lobe;
   sources.fitted = fitted;
   sources.provenance["tool"] = "toile copy";
+  sources.provenance["created"] =
+      fmt::format("{:%Y-%m-%dT%H:%M:%SZ}", fmt::gmtime(std::time(nullptr)));
   auto copy = processing::AssembleCopy(sources);
   if (!copy) return Fail(copy.error().message());
   auto report = processing::WriteCopy(args.out, *copy);
@@ -124,8 +129,9 @@ Result<Prepared> Prepare(const ViewArgs& a) {
   view.azimuth_deg = a.azimuth;
   TOILE_RETURN_IF_ERROR(view.Validate());
   if (a.width < 16 || a.height < 16 || a.width > 8192 || a.height > 8192)
-    return MakeError(ErrorCode::kInvalidArgument, "--width {} --height {}: each must be in [16, 8192] pixels",
-                     a.width, a.height);
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "--width {} --height {}: each must be in [16, 8192] pixels", a.width,
+                     a.height);
   p.camera = render::MakeCamera(*p.copy, view, a.width, a.height);
   TOILE_ASSIGN_OR_RETURN(p.light, render::ParseLight(a.light));
   p.options.blend = p.copy->manifest.blend;

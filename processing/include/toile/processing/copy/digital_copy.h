@@ -22,10 +22,9 @@ namespace toile::processing {
 inline constexpr int kCopyFormatVersion = 1;
 
 // The adaptive blend's defaults: alpha = clamp((K r - eps_min) / (eps_max - eps_min), 0, 1) with
-// r = |IB| / |CI| (DESIGN.md, Render).
-// The defaults: no box at the far face-on view of the default painting (r up to 0.0078 there,
-// K r < eps_min), and every box with 0.34 mm of relief above the plane opaque at the framed
-// grazing one. A narrow ramp: r = |IB| / |CI| varies little between those views
+// r = |IB| / |CI| (DESIGN.md, Render): no box at the far face-on view of the default painting (r up
+// to 0.0078 there, K r < eps_min), and every box with 0.34 mm of relief above the plane opaque at
+// the framed grazing one. A narrow ramp: r = |IB| / |CI| varies little between those views
 // (docs/rendering.md).
 struct BlendDefaults {
   double k = 62;
