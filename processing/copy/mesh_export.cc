@@ -1,6 +1,5 @@
 // The heightfield of a copy as a triangle mesh: binary PLY and glTF 2.0 binary (.glb).
 #include <cmath>
-#include <cstring>
 #include <nlohmann/json.hpp>
 
 #include "toile/core/files.h"
