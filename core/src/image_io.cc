@@ -297,6 +297,11 @@ Status WriteExr(const std::filesystem::path& path, ConstImageView<float> image,
 
 Result<ExrImage> ReadExr(const std::filesystem::path& path, const std::vector<std::string>& channels) {
   TOILE_ASSIGN_OR_RETURN(auto bytes, ReadFileBytes(path));
+  return DecodeExr(bytes, path, channels);
+}
+
+Result<ExrImage> DecodeExr(const std::vector<uint8_t>& bytes, const std::filesystem::path& path,
+                           const std::vector<std::string>& channels) {
   TOILE_RETURN_IF_ERROR(CheckMagic(path, bytes, ImageFormat::kExr));
   try {
     MemoryIStream stream(bytes, path.string());

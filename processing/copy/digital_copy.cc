@@ -519,7 +519,7 @@ Result<DigitalCopy> ReadCopy(const std::filesystem::path& dir) {
       return MakeError(ErrorCode::kCorrupt,
                        "'{}': CRC-32 {:08x} where the manifest says {} (the file is damaged)",
                        path.string(), Crc32(bytes), crc);
-    TOILE_ASSIGN_OR_RETURN(ExrImage image, ReadExr(path, spec.channels));
+    TOILE_ASSIGN_OR_RETURN(ExrImage image, DecodeExr(bytes, path, spec.channels));
     copy.*spec.image = std::move(image.pixels);
   }
   TOILE_ASSIGN_OR_RETURN(auto boxes, Field<nlohmann::json>(doc, f, "boxes"));

@@ -64,6 +64,9 @@ struct ExrImage {
 // Reads every channel of an EXR file, or only `channels` in the order given (an error names
 // a channel the file lacks).
 Result<ExrImage> ReadExr(const std::filesystem::path& path, const std::vector<std::string>& channels = {});
+// The same from bytes already read (`path` names them in errors), e.g. after checking a checksum.
+Result<ExrImage> DecodeExr(const std::vector<uint8_t>& bytes, const std::filesystem::path& path,
+                           const std::vector<std::string>& channels = {});
 
 // One channel of an EXR file taken from channel `channel` of `image`; the planes of one file
 // may come from different images of the same size.
