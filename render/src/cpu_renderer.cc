@@ -19,7 +19,10 @@ using Eigen::Vector3f;
 class CpuRenderer final : public Renderer {
  public:
   explicit CpuRenderer(std::shared_ptr<const DigitalCopy> copy)
-      : copy_(std::move(copy)), textures_(*copy_), floors_(detail::BoxFloors(*copy_)) {
+      : copy_(std::move(copy)),
+        textures_(*copy_),
+        extent_(detail::Extent(*copy_)),
+        floors_(detail::BoxFloors(*copy_)) {
     const auto& m = copy_->manifest;
     cell_ = std::max(1, m.cell_texels);
     cells_x_ = (m.width + cell_ - 1) / cell_;
@@ -108,12 +111,6 @@ class CpuRenderer final : public Renderer {
   }
 
  private:
-  bool InExtent(const Vector3f& p) const {
-    const float x_max = float(copy_->manifest.width - 1) * textures_.pitch,
-                y_max = float(copy_->manifest.height - 1) * textures_.pitch;
-    return p.x() >= 0 && p.y() >= 0 && p.x() <= x_max && p.y() <= y_max;
-  }
-
   // The bump plane: hit at the plane, shaded at the height the texture gives there.
   bool Plane(const Vector3f& o, const Vector3f& d, const Vector3f& l, const RenderOptions& options,
              const Aabb& area, Vector3f& colour) const {
@@ -125,7 +122,8 @@ class CpuRenderer final : public Renderer {
         hit.y() > area.hi.y())
       return false;
     Vector3f p;
-    if (!detail::PlanePoint(textures_, o, d, t, options.parallax_iterations, p) || !InExtent(p))
+    if (!detail::PlanePoint(textures_, o, d, t, options.parallax_iterations, p) ||
+        !detail::InExtent(extent_, p))
       return false;
     colour = detail::Shade(textures_, p, o, l);
     return true;
@@ -245,6 +243,7 @@ class CpuRenderer final : public Renderer {
 
   std::shared_ptr<const DigitalCopy> copy_;
   detail::Textures textures_;
+  Eigen::Vector2f extent_;
   int cell_ = 1, cells_x_ = 0, cells_y_ = 0;
   std::vector<float> floors_;            // each box's lowest height
   std::vector<std::vector<int>> cells_;  // the boxes over each cell

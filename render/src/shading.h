@@ -16,6 +16,15 @@ namespace toile::render::detail {
 
 constexpr float kPiF = 3.14159265358979f;
 
+// The copy's extent (its texel centres span [0, x] x [0, y], mm), in float as the shaders have it.
+inline Eigen::Vector2f Extent(const DigitalCopy& copy) {
+  const float p = float(copy.manifest.pitch_mm);
+  return {float(copy.manifest.width - 1) * p, float(copy.manifest.height - 1) * p};
+}
+inline bool InExtent(const Eigen::Vector2f& extent, const Eigen::Vector3f& p) {
+  return p.x() >= 0 && p.y() >= 0 && p.x() <= extent.x() && p.y() <= extent.y();
+}
+
 struct Textures {
   const DigitalCopy* copy = nullptr;
   int width = 0, height = 0;
@@ -88,8 +97,7 @@ inline Eigen::Vector3f Shade(const Textures& t, const Eigen::Vector3f& p,
 inline bool PlanePoint(const Textures& t, const Eigen::Vector3f& o, const Eigen::Vector3f& d,
                        float at, int iterations, Eigen::Vector3f& p) {
   p = o + d * at;
-  const float x_max = float(t.width - 1) * t.pitch, y_max = float(t.height - 1) * t.pitch;
-  const bool outside = p.x() < 0 || p.y() < 0 || p.x() > x_max || p.y() > y_max;
+  const bool outside = !InExtent(Extent(*t.copy), p);
   bool settled = false;
   float g[3];
   for (int k = 0; k < iterations && !settled; ++k) {
@@ -158,7 +166,6 @@ inline bool ReliefSearch(const Textures& t, const Eigen::Vector3f& o, const Eige
   return false;
 }
 
-// The copy's extent (texel centres) and a box's volume in the copy frame.
 // Box b's volume: its footprint, from its floor to the copy's highest point. The floor is the
 // lowest height under the footprint (bump plane at most): the search goes on below the plane, so
 // that the feet of the strokes inside a box are not replaced by the plane's look-ups.
@@ -178,38 +185,35 @@ inline std::vector<float> BoxFloors(const DigitalCopy& copy) {
 }
 inline Aabb BoxVolume(const DigitalCopy& copy, const processing::ReliefBox& box, float floor) {
   const float p = float(copy.manifest.pitch_mm);
-  const float x_max = float(copy.manifest.width - 1) * p,
-              y_max = float(copy.manifest.height - 1) * p;
+  const Eigen::Vector2f extent = Extent(copy);
   return {Eigen::Vector3f(std::max(0.f, (float(box.u) - 0.5f) * p),
                           std::max(0.f, (float(box.v) - 0.5f) * p), floor),
-          Eigen::Vector3f(std::min(x_max, (float(box.u + box.width) - 0.5f) * p),
-                          std::min(y_max, (float(box.v + box.height) - 0.5f) * p),
+          Eigen::Vector3f(std::min(extent.x(), (float(box.u + box.width) - 0.5f) * p),
+                          std::min(extent.y(), (float(box.v + box.height) - 0.5f) * p),
                           copy.manifest.max_height_mm)};
 }
 // Where the plane is drawn: past the copy's edges by as far as a corrected look-up can move,
 // (max - min height) x the tangent of the steepest ray that meets the copy from `eye`.
 inline Aabb PlaneArea(const DigitalCopy& copy, const Eigen::Vector3f& eye) {
   const auto& m = copy.manifest;
-  const float x_max = float(m.width - 1) * float(m.pitch_mm),
-              y_max = float(m.height - 1) * float(m.pitch_mm);
+  const Eigen::Vector2f extent = Extent(copy);
   const float relief = m.max_height_mm - m.min_height_mm, cap = 3 * relief;
   float reach = 0;
-  for (float x : {0.f, x_max})
-    for (float y : {0.f, y_max})
+  for (float x : {0.f, extent.x()})
+    for (float y : {0.f, extent.y()})
       reach = std::max(reach, Eigen::Vector2f(x - eye.x(), y - eye.y()).norm());
   const float above = eye.z() - m.bump_plane_mm;
   const float margin =
       std::min(cap, above > 0 ? relief * (reach + cap) / above : cap) + float(m.pitch_mm);
   return {Eigen::Vector3f(-margin, -margin, m.bump_plane_mm),
-          Eigen::Vector3f(x_max + margin, y_max + margin, m.bump_plane_mm)};
+          Eigen::Vector3f(extent.x() + margin, extent.y() + margin, m.bump_plane_mm)};
 }
 
 // Relief mode's volume: the whole copy, from its lowest to its highest point (never flat).
 inline Aabb WholeVolume(const DigitalCopy& copy) {
-  const float p = float(copy.manifest.pitch_mm);
+  const Eigen::Vector2f extent = Extent(copy);
   return {Eigen::Vector3f(0, 0, copy.manifest.min_height_mm),
-          Eigen::Vector3f(float(copy.manifest.width - 1) * p, float(copy.manifest.height - 1) * p,
-                          copy.manifest.max_height_mm + 1e-4f)};
+          Eigen::Vector3f(extent.x(), extent.y(), copy.manifest.max_height_mm + 1e-4f)};
 }
 
 // show_boxes: green (alpha 0) to red (alpha 1), mixed in at 35 %.
