@@ -109,36 +109,43 @@ struct ViewArgs {
   bool show_boxes = false;
 };
 
+// What the view options say, parsed and validated against the copy they name.
 struct Prepared {
   std::shared_ptr<const processing::DigitalCopy> copy;
-  std::unique_ptr<render::Renderer> renderer;
-  render::Camera camera;
+  render::ViewSpec view;
   render::Light light;
   render::RenderOptions options;
+  std::unique_ptr<render::Renderer> renderer;  // Prepare only
+  render::Camera camera;                       // Prepare only
 };
 
-Result<Prepared> Prepare(const ViewArgs& a) {
+Result<Prepared> Parse(const ViewArgs& a) {
   Prepared p;
   TOILE_ASSIGN_OR_RETURN(auto copy, processing::ReadCopy(a.copy));
   p.copy = std::make_shared<const processing::DigitalCopy>(std::move(copy));
-  TOILE_ASSIGN_OR_RETURN(auto backend, render::ParseBackend(a.backend));
   TOILE_ASSIGN_OR_RETURN(p.options.mode, render::ParseMode(a.mode));
-  render::ViewSpec view;
-  TOILE_ASSIGN_OR_RETURN(view.distance, render::ParseDistance(a.view));
-  TOILE_ASSIGN_OR_RETURN(view.angle_deg, render::ParseAngle(a.angle));
-  view.azimuth_deg = a.azimuth;
-  TOILE_RETURN_IF_ERROR(view.Validate());
+  TOILE_ASSIGN_OR_RETURN(p.view.distance, render::ParseDistance(a.view));
+  TOILE_ASSIGN_OR_RETURN(p.view.angle_deg, render::ParseAngle(a.angle));
+  p.view.azimuth_deg = a.azimuth;
+  TOILE_RETURN_IF_ERROR(p.view.Validate());
   if (a.width < 16 || a.height < 16 || a.width > 8192 || a.height > 8192)
     return MakeError(ErrorCode::kInvalidArgument,
                      "--width {} --height {}: each must be in [16, 8192] pixels", a.width,
                      a.height);
-  p.camera = render::MakeCamera(*p.copy, view, a.width, a.height);
   TOILE_ASSIGN_OR_RETURN(p.light, render::ParseLight(a.light));
   p.options.blend = p.copy->manifest.blend;
   if (a.k) p.options.blend.k = *a.k;
   p.options.supersampling = a.supersampling;
   p.options.show_boxes = a.show_boxes;
   TOILE_RETURN_IF_ERROR(p.options.Validate());
+  return p;
+}
+
+// Parse, then the camera and the renderer.
+Result<Prepared> Prepare(const ViewArgs& a) {
+  TOILE_ASSIGN_OR_RETURN(Prepared p, Parse(a));
+  TOILE_ASSIGN_OR_RETURN(auto backend, render::ParseBackend(a.backend));
+  p.camera = render::MakeCamera(*p.copy, p.view, a.width, a.height);
   TOILE_ASSIGN_OR_RETURN(p.renderer, render::MakeRenderer(backend, p.copy));
   return p;
 }
@@ -259,34 +266,18 @@ int RunBenchRender(ViewArgs a, int frames) {
 
 int RunView(const ViewArgs& a, double close_after_s, const std::string& screenshot,
             const std::string& display) {
-  auto copy = processing::ReadCopy(a.copy);
-  if (!copy) return Fail(copy.error().message());
+  auto p = Parse(a);
+  if (!p) return Fail(p.error().message());
   render::ViewerOptions o;
   o.width = a.width;
   o.height = a.height;
-  auto mode = render::ParseMode(a.mode);
-  auto distance = render::ParseDistance(a.view);
-  auto angle = render::ParseAngle(a.angle);
-  auto light = render::ParseLight(a.light);
-  for (const Status& s : {mode ? Ok() : Status(std::unexpected(mode.error())),
-                          distance ? Ok() : Status(std::unexpected(distance.error())),
-                          angle ? Ok() : Status(std::unexpected(angle.error())),
-                          light ? Ok() : Status(std::unexpected(light.error()))})
-    if (!s) return Fail(s.error().message());
-  o.render.mode = *mode;
-  o.view.distance = *distance;
-  o.view.angle_deg = *angle;
-  o.view.azimuth_deg = a.azimuth;
-  o.light = *light;
-  o.render.blend = copy->manifest.blend;
-  if (a.k) o.render.blend.k = *a.k;
+  o.view = p->view;
+  o.light = p->light;
+  o.render = p->options;
   o.close_after_s = close_after_s;
   o.screenshot = screenshot;
   o.display = display;
-  if (auto ok =
-          render::RunViewer(std::make_shared<const processing::DigitalCopy>(std::move(*copy)), o);
-      !ok)
-    return Fail(ok.error().message());
+  if (auto ok = render::RunViewer(p->copy, o); !ok) return Fail(ok.error().message());
   return 0;
 }
 
