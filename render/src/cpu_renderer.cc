@@ -56,6 +56,7 @@ class CpuRenderer final : public Renderer {
     }
     const Vector3f eye = camera.eye.cast<float>(), l = light.Direction().normalized().cast<float>();
     const Aabb area = detail::PlaneArea(*copy_, eye);
+    const PixelRays rays = camera.Rays();
     tbb::parallel_for(
         tbb::blocked_range<int>(0, camera.height), [&](const tbb::blocked_range<int>& rows) {
           RTCIntersectContext context;
@@ -70,7 +71,7 @@ class CpuRenderer final : public Renderer {
               for (int sy = 0; sy < ss; ++sy)
                 for (int sx = 0; sx < ss; ++sx) {
                   const Vector3f d =
-                      camera.RayDirection(x + (sx + 0.5) / ss - 0.5, y + (sy + 0.5) / ss - 0.5)
+                      rays.Direction(x + (sx + 0.5) / ss - 0.5, y + (sy + 0.5) / ss - 0.5)
                           .cast<float>();
                   Vector3f colour = Vector3f::Zero();
                   bool covered = false;

@@ -146,9 +146,13 @@ Camera MakeCamera(const DigitalCopy& copy, const ViewSpec& view, int width, int 
   return c;
 }
 
+CameraBasis Camera::Basis() const {
+  const Eigen::Vector3d f = (target - eye).normalized(), r = f.cross(up).normalized();
+  return {f, r, r.cross(f)};
+}
+
 Eigen::Matrix4d Camera::ViewFromWorld() const {
-  const Eigen::Vector3d f = (target - eye).normalized(), r = f.cross(up).normalized(),
-                        u = r.cross(f);
+  const auto [f, r, u] = Basis();
   Eigen::Matrix4d v = Eigen::Matrix4d::Identity();
   v.block<1, 3>(0, 0) = r.transpose();
   v.block<1, 3>(1, 0) = u.transpose();
@@ -170,12 +174,9 @@ Eigen::Matrix4d Camera::ClipFromView() const {
   return p;
 }
 
-Eigen::Vector3d Camera::RayDirection(double x, double y) const {
-  const Eigen::Vector3d f = (target - eye).normalized(), r = f.cross(up).normalized(),
-                        u = r.cross(f);
+PixelRays Camera::Rays() const {
   const double tan_y = std::tan(fov_y_deg * kDeg / 2), tan_x = tan_y * width / double(height);
-  const double sx = (2 * (x + 0.5) / width - 1) * tan_x, sy = (1 - 2 * (y + 0.5) / height) * tan_y;
-  return (f + sx * r + sy * u).normalized();
+  return PixelRays(Basis(), tan_x, tan_y, width, height);
 }
 
 double IbOverCi(const DigitalCopy& copy, const processing::ReliefBox& box,

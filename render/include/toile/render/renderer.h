@@ -54,17 +54,40 @@ struct ViewSpec {
 inline constexpr double kGrazingDeg = 70;
 Result<double> ParseAngle(std::string_view text);  // front | grazing | intermediate | DEG
 
+// The camera's axes in the copy frame: towards the target, right, and up on the image.
+struct CameraBasis {
+  Eigen::Vector3d forward, right, up;
+};
+
+// The rays through a camera's pixels, its basis and field computed once.
+class PixelRays {
+ public:
+  PixelRays(const CameraBasis& basis, double tan_x, double tan_y, int width, int height)
+      : basis_(basis), tan_x_(tan_x), tan_y_(tan_y), width_(width), height_(height) {}
+  // The unit ray through pixel (x, y)'s centre, y = 0 at the top row.
+  Eigen::Vector3d Direction(double x, double y) const {
+    const double sx = (2 * (x + 0.5) / width_ - 1) * tan_x_,
+                 sy = (1 - 2 * (y + 0.5) / height_) * tan_y_;
+    return (basis_.forward + sx * basis_.right + sy * basis_.up).normalized();
+  }
+
+ private:
+  CameraBasis basis_;
+  double tan_x_, tan_y_;
+  int width_, height_;
+};
+
 struct Camera {
   Eigen::Vector3d eye{0, 0, 100}, target{0, 0, 0}, up{0, 1, 0};
   double fov_y_deg = 40;
   int width = 640, height = 480;
   double near_mm = 1, far_mm = 1000;
 
+  CameraBasis Basis() const;
   // OpenGL's matrices (column vectors, right-handed, depth to [-1, 1]).
   Eigen::Matrix4d ViewFromWorld() const;
   Eigen::Matrix4d ClipFromView() const;
-  // The unit ray through pixel (x, y)'s centre, y = 0 at the top row.
-  Eigen::Vector3d RayDirection(double x, double y) const;
+  PixelRays Rays() const;
 };
 Camera MakeCamera(const DigitalCopy& copy, const ViewSpec& view, int width, int height);
 
