@@ -9,6 +9,7 @@
 #include "toile/core/image_io.h"
 #include "toile/processing/copy/digital_copy.h"
 #include "toile/processing/heightfield/heightfield.h"
+#include "toile/processing/reflectance/reflectance.h"
 #include "toile/render/renderer.h"
 #include "toile/render/viewer.h"
 
@@ -21,18 +22,12 @@ struct CopyArgs {
   std::optional<int> cell;
 };
 
-Result<Image<float>> ReadMapFile(const std::filesystem::path& path,
-                                 const std::vector<std::string>& channels) {
-  TOILE_ASSIGN_OR_RETURN(ExrImage image, ReadExr(path, channels));
-  return std::move(image.pixels);
-}
-
 int RunCopy(const CopyArgs& args) {
   processing::CopySources sources;
   if (args.delta0) sources.relief.delta0 = *args.delta0;
   if (args.cell) sources.relief.cell_texels = *args.cell;
-  Image<float> height, normal, rho_d, rho_s, lobe;
-  Image<uint8_t> valid, fitted;
+  Image<float> height, normal;
+  Image<uint8_t> valid;
   std::filesystem::path reflectance;
   if (!args.truth.empty()) {
     // The simulator's ground truth (toile sim generate).
@@ -44,11 +39,11 @@ int RunCopy(const CopyArgs& args) {
     } catch (const nlohmann::json::exception& e) {
       return Fail(fmt::format("'{}': no pitch_mm: {}", (dir / "truth.json").string(), e.what()));
     }
-    auto h = ReadMapFile(dir / "heightfield.exr", {"h"});
-    auto n = ReadMapFile(dir / "normals.exr", {"nx", "ny", "nz"});
+    auto h = ReadExr(dir / "heightfield.exr", {"h"});
+    auto n = ReadExr(dir / "normals.exr", {"nx", "ny", "nz"});
     if (!h || !n) return Fail((!h ? h : n).error().message());
-    height = std::move(*h);
-    normal = std::move(*n);
+    height = std::move(h->pixels);
+    normal = std::move(n->pixels);
     reflectance = dir;
     sources.provenance["source"] = "simulated ground truth: " + dir.string();
   } else {
@@ -62,27 +57,21 @@ int RunCopy(const CopyArgs& args) {
     normal = std::move(hf->normal);
     valid = std::move(hf->valid);
     reflectance = args.reflectance;
-    auto f = ReadMapFile(reflectance / "fit.exr", {"fitted"});
-    if (!f) return Fail(f.error().message());
-    fitted = Image<uint8_t>(f->width(), f->height(), 1, uint8_t(0));
-    for (size_t k = 0; k < fitted.size(); ++k) fitted.values()[k] = f->values()[k] > 0.5f ? 255 : 0;
+    if (std::error_code ec; !std::filesystem::exists(reflectance / "fit.exr", ec))
+      return Fail(fmt::format("'{}' has no fit.exr: give the directory toile fit wrote",
+                              reflectance.string()));
     sources.provenance["heightfield"] = args.heightfield;
     sources.provenance["reflectance"] = args.reflectance;
   }
-  auto d = ReadMapFile(reflectance / "rho_d.exr", {"R", "G", "B"});
-  auto s = ReadMapFile(reflectance / "rho_s.exr", {"R", "G", "B"});
-  auto l = ReadMapFile(reflectance / "lobe.exr", {"Cx", "Cy", "Cz", "k"});
-  if (!d || !s || !l) return Fail((!d ? d : !s ? s : l).error().message());
-  rho_d = std::move(*d);
-  rho_s = std::move(*s);
-  lobe = std::move(*l);
+  auto maps = processing::ReadReflectanceMaps(reflectance);
+  if (!maps) return Fail(maps.error().message());
   sources.height = height;
   sources.normal = normal;
   sources.valid = valid;
-  sources.rho_d = rho_d;
-  sources.rho_s = rho_s;
-  sources.lobe = lobe;
-  sources.fitted = fitted;
+  sources.rho_d = maps->rho_d;
+  sources.rho_s = maps->rho_s;
+  sources.lobe = maps->lobe;
+  sources.fitted = maps->fitted;
   sources.provenance["tool"] = "toile copy";
   sources.provenance["created"] =
       fmt::format("{:%Y-%m-%dT%H:%M:%SZ}", fmt::gmtime(std::time(nullptr)));

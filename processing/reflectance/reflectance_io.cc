@@ -59,6 +59,27 @@ Status WriteReflectanceMaps(const std::filesystem::path& directory, const Reflec
   return Ok();
 }
 
+Result<ReflectanceMaps> ReadReflectanceMaps(const std::filesystem::path& directory) {
+  ReflectanceMaps m;
+  TOILE_ASSIGN_OR_RETURN(ExrImage rho_d, ReadExr(directory / "rho_d.exr", {"R", "G", "B"}));
+  TOILE_ASSIGN_OR_RETURN(ExrImage rho_s, ReadExr(directory / "rho_s.exr", {"R", "G", "B"}));
+  TOILE_ASSIGN_OR_RETURN(ExrImage lobe, ReadExr(directory / "lobe.exr", {"Cx", "Cy", "Cz", "k"}));
+  m.rho_d = std::move(rho_d.pixels);
+  m.rho_s = std::move(rho_s.pixels);
+  m.lobe = std::move(lobe.pixels);
+  const std::filesystem::path fit = directory / "fit.exr";
+  std::error_code ec;
+  if (std::filesystem::exists(fit, ec)) {
+    TOILE_ASSIGN_OR_RETURN(ExrImage f, ReadExr(fit, {"fitted"}));
+    m.fitted = Image<uint8_t>(f.pixels.width(), f.pixels.height(), 1, uint8_t(0));
+    for (size_t k = 0; k < m.fitted.size(); ++k)
+      m.fitted.values()[k] = f.pixels.values()[k] > 0.5f ? 255 : 0;
+  } else {
+    m.fitted = Image<uint8_t>(m.rho_d.width(), m.rho_d.height(), 1, uint8_t(255));
+  }
+  return m;
+}
+
 Status WriteReflectance(const std::filesystem::path& directory, const ReflectanceResult& result,
                         const ReflectanceOptions& options) {
   TOILE_RETURN_IF_ERROR(WriteReflectanceMaps(directory, result.maps));

@@ -117,6 +117,9 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& vie
 // rho_d.exr, rho_s.exr (R, G, B), lobe.exr (Cx, Cy, Cz, k) and fit.exr (residual, samples,
 // fitted) into `directory` (made if missing).
 Status WriteReflectanceMaps(const std::filesystem::path& directory, const ReflectanceMaps& maps);
+// rho_d, rho_s and lobe back, with `fitted` from fit.exr — every texel fitted where there is no
+// fit.exr (the simulator's ground truth has the same three files); the other maps are empty.
+Result<ReflectanceMaps> ReadReflectanceMaps(const std::filesystem::path& directory);
 // The maps and reflectance.json (the report and the options).
 Status WriteReflectance(const std::filesystem::path& directory, const ReflectanceResult& result,
                         const ReflectanceOptions& options);
