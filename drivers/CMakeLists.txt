@@ -1,8 +1,19 @@
-# Device interfaces and the driver registry; the real drivers (aravis/, v4l2/, lightcrafter/,
-# modbus_arm/, display/) join this library as they are written.
+# Device interfaces, the driver registry and the real drivers (modbus_arm/ now; aravis/, v4l2/,
+# lightcrafter/ and display/ join this library as they are written).
 toile_add_library(drivers
   SOURCES
+    src/arm_motion.cc
     src/devices.cc
     src/registry.cc
+    src/modbus_arm/modbus_arm.cc
+    src/modbus_arm/sim_arm_server.cc
   PUBLIC_LIBS
-    toile::core)
+    toile::core
+  PRIVATE_LIBS
+    PkgConfig::MODBUS)
+
+# The arm controller's simulator, for tests and for trying a rig configuration without the arm.
+add_executable(toile-sim-arm src/modbus_arm/sim_arm_main.cc)
+target_link_libraries(toile-sim-arm PRIVATE toile::drivers CLI11::CLI11)
+toile_warnings(toile-sim-arm)
+install(TARGETS toile-sim-arm RUNTIME DESTINATION bin)

@@ -7,33 +7,6 @@
 #include "toile/sim/random.h"
 
 namespace toile::sim {
-namespace {
-
-// Distance covered after `t` seconds of a move of length `d` with a trapezoidal velocity profile.
-double Travelled(double t, double d, double v, double a) {
-  if (d <= 0) return 0;
-  const double t_acc = v / a;
-  if (d < v * t_acc) {  // triangular: never reaches full speed
-    const double half = std::sqrt(d / a);
-    if (t <= half) return 0.5 * a * t * t;
-    const double tt = std::min(t, 2 * half) - half;
-    return 0.5 * d + a * half * tt - 0.5 * a * tt * tt;
-  }
-  const double t_cruise = (d - v * t_acc) / v;
-  if (t <= t_acc) return 0.5 * a * t * t;
-  if (t <= t_acc + t_cruise) return 0.5 * v * t_acc + v * (t - t_acc);
-  const double tt = std::min(t - t_acc - t_cruise, t_acc);
-  return 0.5 * v * t_acc + v * t_cruise + v * tt - 0.5 * a * tt * tt;
-}
-
-double MoveDuration(double d, double v, double a) {
-  if (d <= 0) return 0;
-  const double t_acc = v / a;
-  if (d < v * t_acc) return 2 * std::sqrt(d / a);
-  return d / v + t_acc;
-}
-
-}  // namespace
 
 Status SimFaults::Validate() const {
   return Check()
@@ -46,10 +19,9 @@ Status SimFaults::Validate() const {
 }
 
 SimWorld::SimWorld(std::shared_ptr<const Painting> painting, std::unique_ptr<CaptureRenderer> renderer)
-    : painting_(std::move(painting)), renderer_(std::move(renderer)) {
-  motion_.from = motion_.to = {0, 90};
-  motion_.start = Clock::now() - std::chrono::hours(1);
-}
+    : painting_(std::move(painting)),
+      renderer_(std::move(renderer)),
+      motion_(renderer_->rig().arm.Motion(), drivers::ArmPosition{0, 90}) {}
 
 Result<std::shared_ptr<SimWorld>> SimWorld::Create(const SimRigOptions& rig) {
   TOILE_RETURN_IF_ERROR(rig.Validate());
@@ -67,51 +39,19 @@ void SimWorld::SetProjection(std::shared_ptr<const Image<float>> emission) {
   projection_ = std::move(emission);
 }
 
-SimWorld::ArmState SimWorld::ArmLocked(Clock::time_point now) const {
-  const auto& arm = renderer_->rig().arm;
-  const double d = std::max(std::abs(motion_.to.azimuth_deg - motion_.from.azimuth_deg),
-                            std::abs(motion_.to.elevation_deg - motion_.from.elevation_deg));
-  const double t = std::chrono::duration<double>(now - motion_.start).count();
-  ArmState state;
-  if (t >= motion_.duration_s) {
-    state.position = motion_.to;
-    state.moving = false;
-    state.settled = t >= motion_.duration_s + arm.settle_ms * 1e-3;
-    return state;
-  }
-  const double f = d > 0 ? Travelled(t, d, arm.speed_deg_s, arm.acceleration_deg_s2) / d : 1.0;
-  state.position = {motion_.from.azimuth_deg + f * (motion_.to.azimuth_deg - motion_.from.azimuth_deg),
-                    motion_.from.elevation_deg + f * (motion_.to.elevation_deg - motion_.from.elevation_deg)};
-  state.moving = true;
-  state.settled = false;
-  return state;
-}
-
 void SimWorld::StartMove(const drivers::ArmPosition& target) {
   std::lock_guard lock(mutex_);
-  const auto now = Clock::now();
-  const ArmState current = ArmLocked(now);
-  const auto& arm = renderer_->rig().arm;
-  motion_.from = current.position;
-  motion_.to = target;
-  motion_.start = now;
-  const double d = std::max(std::abs(target.azimuth_deg - current.position.azimuth_deg),
-                            std::abs(target.elevation_deg - current.position.elevation_deg));
-  motion_.duration_s = MoveDuration(d, arm.speed_deg_s, arm.acceleration_deg_s2);
+  motion_.Start(target, Clock::now());
 }
 
 void SimWorld::StopArm() {
   std::lock_guard lock(mutex_);
-  const auto now = Clock::now();
-  const ArmState current = ArmLocked(now);
-  motion_.from = motion_.to = current.position;
-  motion_.start = now;
-  motion_.duration_s = 0;
+  motion_.Stop(Clock::now());
 }
 
 SimWorld::ArmState SimWorld::Arm() const {
   std::lock_guard lock(mutex_);
-  return ArmLocked(Clock::now());
+  return motion_.At(Clock::now());
 }
 
 void SimWorld::SetLamp(bool on, double intensity) {
@@ -144,7 +84,7 @@ AnyImage SimWorld::Capture(double exposure_us, double gain_db, const SensorOptio
   lighting.projector = projection.get();
   lighting.lamp_on = lamp_on_;
   lighting.lamp_intensity_w_sr = rig.arm.lamp_intensity_w_sr * lamp_intensity_;
-  lighting.lamp_position = rig.arm.LampPosition(ArmLocked(Clock::now()).position);
+  lighting.lamp_position = rig.arm.LampPosition(motion_.At(Clock::now()).position);
   lighting.ambient_irradiance = rig.ambient_irradiance;
   const uint64_t index = captures_++;
   const RenderedState state{projection.get(), lighting.lamp_on, lighting.lamp_intensity_w_sr, lighting.lamp_position.xyz,

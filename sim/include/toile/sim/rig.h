@@ -13,6 +13,7 @@
 #include "toile/core/camera_model.h"
 #include "toile/core/config.h"
 #include "toile/core/geometry.h"
+#include "toile/drivers/arm_motion.h"
 #include "toile/drivers/light_arm.h"
 #include "toile/sim/painting.h"
 #include "toile/sim/scan.h"
@@ -162,6 +163,7 @@ struct SimArmOptions {
     v("settle_ms", settle_ms);
     v("limits", limits);
   }
+  drivers::ArmMotionProfile Motion() const { return {speed_deg_s, acceleration_deg_s2, settle_ms}; }
   Status Validate() const;
   Rigid3<frame::Rig, frame::Arm> RigFromArm() const;
   ArmAxes Axes() const;

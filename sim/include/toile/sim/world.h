@@ -10,6 +10,7 @@
 #include <mutex>
 #include <optional>
 
+#include "toile/drivers/arm_motion.h"
 #include "toile/drivers/camera.h"
 #include "toile/drivers/light_arm.h"
 #include "toile/sim/capture.h"
@@ -33,11 +34,7 @@ class SimWorld {
   // Arm: starts a move to `target` (already limit-checked) from wherever the arm is now.
   void StartMove(const drivers::ArmPosition& target);
   void StopArm();
-  struct ArmState {
-    drivers::ArmPosition position;
-    bool moving = false;   // between start and arrival
-    bool settled = true;   // arrived and past the settle time
-  };
+  using ArmState = drivers::ArmMotion::State;
   ArmState Arm() const;
   void SetLamp(bool on, double intensity);
   bool lamp_on() const;
@@ -55,18 +52,12 @@ class SimWorld {
 
  private:
   SimWorld(std::shared_ptr<const Painting> painting, std::unique_ptr<CaptureRenderer> renderer);
-  struct Motion {
-    drivers::ArmPosition from, to;
-    Clock::time_point start;
-    double duration_s = 0;
-  };
-  ArmState ArmLocked(Clock::time_point now) const;
 
   std::shared_ptr<const Painting> painting_;
   std::unique_ptr<CaptureRenderer> renderer_;
   mutable std::mutex mutex_;
   std::shared_ptr<const Image<float>> projection_;
-  Motion motion_;
+  drivers::ArmMotion motion_;
   bool lamp_on_ = false;
   double lamp_intensity_ = 1.0;
   uint64_t captures_ = 0;
