@@ -21,10 +21,11 @@ function(toile_add_library module)
   toile_warnings(${target})
 endfunction()
 
-# toile_add_test(<module> SOURCES ... [LIBS ...] [LABELS ...] [TIMEOUT s])
+# toile_add_test(<module> SOURCES ... [LIBS ...] [LABELS ...] [TIMEOUT s] [RESOURCE_LOCK name])
 # One GoogleTest executable per module; each test case becomes a CTest test named <module>/<Suite>.<Case>.
+# RESOURCE_LOCK: the module's tests hold a shared resource (a fixed port) and never run two at once.
 function(toile_add_test module)
-  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "" "TIMEOUT;RESOURCE_LOCK" "SOURCES;LIBS;LABELS" ${ARGN})
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
   endif()
@@ -37,5 +38,6 @@ function(toile_add_test module)
   gtest_discover_tests(${target}
     TEST_PREFIX "${module}/"
     DISCOVERY_TIMEOUT 120
-    PROPERTIES TIMEOUT ${ARG_TIMEOUT} SKIP_RETURN_CODE 77 LABELS "${module};${ARG_LABELS}")
+    PROPERTIES TIMEOUT ${ARG_TIMEOUT} SKIP_RETURN_CODE 77 LABELS "${module};${ARG_LABELS}"
+               RESOURCE_LOCK "${ARG_RESOURCE_LOCK}")
 endfunction()

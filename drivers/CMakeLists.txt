@@ -1,8 +1,9 @@
-# Device interfaces, the driver registry and the real drivers (modbus_arm/ now; aravis/, v4l2/,
+# Device interfaces, the driver registry and the real drivers (aravis/, modbus_arm/ now; v4l2/,
 # lightcrafter/ and display/ join this library as they are written).
 toile_add_library(drivers
   SOURCES
     src/arm_motion.cc
+    src/aravis/aravis_camera.cc
     src/devices.cc
     src/registry.cc
     src/modbus_arm/modbus_arm.cc
@@ -10,7 +11,7 @@ toile_add_library(drivers
   PUBLIC_LIBS
     toile::core
   PRIVATE_LIBS
-    PkgConfig::MODBUS)
+    PkgConfig::MODBUS PkgConfig::ARAVIS opencv_imgproc)
 
 # The arm controller's simulator, for tests and for trying a rig configuration without the arm.
 add_executable(toile-sim-arm src/modbus_arm/sim_arm_main.cc)

@@ -4,6 +4,7 @@ toile_add_library(sim
   SOURCES
     src/capture.cc
     src/devices.cc
+    src/gige_camera.cc
     src/painting.cc
     src/rig.cc
     src/scan.cc
@@ -11,4 +12,4 @@ toile_add_library(sim
   PUBLIC_LIBS
     toile::core toile::drivers
   PRIVATE_LIBS
-    embree TBB::tbb opencv_aruco opencv_imgproc)
+    embree TBB::tbb opencv_aruco opencv_imgproc PkgConfig::ARAVIS)

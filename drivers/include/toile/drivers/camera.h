@@ -59,7 +59,8 @@ struct CameraCapabilities {
 };
 
 struct Frame {
-  uint64_t sequence = 0;            // the camera's frame counter since it was opened
+  uint64_t sequence = 0;            // the driver's frame counter since the camera was opened
+  uint64_t device_frame_id = 0;     // the camera's own frame id (GigE block id); 0 when it has none
   int64_t device_timestamp_ns = 0;  // the camera's clock
   int64_t host_timestamp_ns = 0;    // steady clock on the host when the frame arrived
   CaptureSettings settings;         // the settings it was taken with

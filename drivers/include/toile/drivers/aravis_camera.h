@@ -1,0 +1,124 @@
+// GigE Vision and USB3 Vision cameras through Aravis 0.8. Registered as "aravis":
+//
+//   camera: {driver: aravis, serial: "21874512", packet_size: 0, buffers: 8}
+//   camera: {driver: aravis, id: "Basler-21874512", region: [0, 0, 2448, 2048]}
+//
+// A buffer pool whose buffers always go back to the stream. A software-trigger capture returns
+// only the frame of its own trigger: frames that arrived before it are dropped, and so is the
+// frame of an earlier capture that gave up waiting, when it comes late (within late_frame_ms);
+// a frame is never paired with the wrong pattern.
+// frames with missing data arrive marked incomplete, never silently; a camera that vanishes is
+// reported (kDisconnected) and reopened by Reconnect with backoff, its settings re-applied.
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <chrono>
+#include <memory>
+#include <mutex>
+#include <string>
+
+#include "toile/drivers/camera.h"
+#include "toile/drivers/registry.h"
+
+typedef struct _ArvCamera ArvCamera;
+typedef struct _ArvStream ArvStream;
+
+namespace toile::drivers {
+
+struct AravisCameraOptions {
+  std::string driver;
+  std::string id;      // the device id as Aravis lists it ("Basler-21874512", "Aravis-Fake-GV01")
+  std::string serial;  // or its serial number; neither: the only camera present
+  std::array<int, 4> region{0, 0, 0, 0};  // x, y, width, height; width 0: as the camera has it
+  int buffers = 8;                         // the stream's buffer pool
+  int packet_size = 0;                     // GigE: bytes; 0 negotiates the largest that passes
+  bool packet_resend = true;               // GigE: ask for lost packets again
+  std::string hardware_trigger_line = "Line1";
+  double trigger_settle_ms = 0;            // wait after changing the trigger (some cameras need it)
+  double late_frame_ms = 1000;             // a triggered frame later than this is taken as lost
+  double backoff_initial_ms = 100;         // reconnect backoff
+  double backoff_max_ms = 2000;
+  bool fake_interface = false;             // also list Aravis' in-process Fake camera ("Fake_1")
+
+  template <typename V>
+  void Fields(V& v) {
+    v("driver", driver);
+    v("id", id);
+    v("serial", serial);
+    v("region", region);
+    v("buffers", buffers);
+    v("packet_size", packet_size);
+    v("packet_resend", packet_resend);
+    v("hardware_trigger_line", hardware_trigger_line);
+    v("trigger_settle_ms", trigger_settle_ms);
+    v("late_frame_ms", late_frame_ms);
+    v("backoff_initial_ms", backoff_initial_ms);
+    v("backoff_max_ms", backoff_max_ms);
+    v("fake_interface", fake_interface);
+  }
+  Status Validate() const;
+};
+
+struct AravisCameraStats {
+  uint64_t frames = 0;        // frames returned
+  uint64_t incomplete = 0;    // returned marked incomplete (missing packets, size mismatch...)
+  uint64_t stale_dropped = 0; // frames from before a trigger, or late for an earlier one: not returned
+  uint64_t timeouts = 0;
+  uint64_t reconnects = 0;
+  uint64_t stream_failures = 0, stream_underruns = 0;  // Aravis' own stream counters
+};
+
+class AravisCamera : public Camera {
+ public:
+  static Result<std::unique_ptr<AravisCamera>> Open(AravisCameraOptions options);
+  ~AravisCamera() override;
+
+  DeviceIdentity Identity() const override;
+  Status CheckHealth() override;
+  Status Reconnect(Milliseconds timeout, std::stop_token stop = {}) override;
+
+  CameraCapabilities Capabilities() const override;
+  Result<CaptureSettings> Configure(const CaptureSettings& wanted) override;
+  CaptureSettings Settings() const override;
+  Result<Frame> Capture(Milliseconds timeout, std::stop_token stop = {}) override;
+  Result<int> FlushStale() override;
+
+  AravisCameraStats Stats() const;
+  int packet_size() const;  // GigE: what was negotiated
+
+ private:
+  explicit AravisCamera(AravisCameraOptions options);
+  Status OpenLocked();
+  void CloseLocked();
+  Status ApplyLocked(const CaptureSettings& settings);
+  Status StartStreamLocked();
+  void StopStreamLocked();
+  int FlushLocked();
+  bool HealthyLocked();
+  std::string Describe() const;
+  static void OnControlLost(void* device, void* self);
+
+  AravisCameraOptions options_;
+  mutable std::mutex mutex_;
+  ArvCamera* camera_ = nullptr;
+  ArvStream* stream_ = nullptr;
+  size_t payload_ = 0;
+  int packet_size_ = 0;
+  DeviceIdentity identity_;
+  CameraCapabilities capabilities_;
+  CaptureSettings settings_;
+  bool configured_ = false;
+  std::atomic<bool> lost_{false};
+  // Frames of software triggers whose capture gave up, still expected until owed_until_.
+  int owed_frames_ = 0;
+  std::chrono::steady_clock::time_point owed_until_{};
+  AravisCameraStats stats_;
+};
+
+Result<AravisCameraOptions> ReadAravisCameraOptions(const ConfigNode& section);
+
+// Registers the "aravis" camera.
+Status RegisterAravisDrivers(DeviceRegistry& registry);
+
+}  // namespace toile::drivers
