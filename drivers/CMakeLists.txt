@@ -1,4 +1,4 @@
-# Device interfaces, the driver registry and the real drivers (aravis/, modbus_arm/ now; v4l2/,
+# Device interfaces, the driver registry and the real drivers (aravis/, modbus_arm/, v4l2/ now;
 # lightcrafter/ and display/ join this library as they are written).
 toile_add_library(drivers
   SOURCES
@@ -6,12 +6,13 @@ toile_add_library(drivers
     src/aravis/aravis_camera.cc
     src/devices.cc
     src/registry.cc
+    src/v4l2/v4l2_camera.cc
     src/modbus_arm/modbus_arm.cc
     src/modbus_arm/sim_arm_server.cc
   PUBLIC_LIBS
     toile::core
   PRIVATE_LIBS
-    PkgConfig::MODBUS PkgConfig::ARAVIS opencv_imgproc)
+    PkgConfig::MODBUS PkgConfig::ARAVIS opencv_imgproc opencv_imgcodecs)
 
 # The arm controller's simulator, for tests and for trying a rig configuration without the arm.
 add_executable(toile-sim-arm src/modbus_arm/sim_arm_main.cc)

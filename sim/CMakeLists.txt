@@ -4,12 +4,14 @@ toile_add_library(sim
   SOURCES
     src/capture.cc
     src/devices.cc
+    src/frame_log.cc
     src/gige_camera.cc
     src/painting.cc
     src/rig.cc
     src/scan.cc
+    src/v4l2_device.cc
     src/world.cc
   PUBLIC_LIBS
     toile::core toile::drivers
   PRIVATE_LIBS
-    embree TBB::tbb opencv_aruco opencv_imgproc PkgConfig::ARAVIS)
+    embree TBB::tbb opencv_aruco opencv_imgproc opencv_imgcodecs PkgConfig::ARAVIS)

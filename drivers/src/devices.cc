@@ -1,4 +1,5 @@
 #include <algorithm>
+#include <thread>
 
 #include "toile/core/validate.h"
 #include "toile/drivers/camera.h"
@@ -22,6 +23,24 @@ Error CancelledError(std::string_view device, std::string_view operation) {
 
 Error TimeoutError(std::string_view device, std::string_view operation, Milliseconds timeout) {
   return Error(ErrorCode::kTimeout, fmt::format("{}: {} did not complete within {} ms", device, operation, timeout.count()));
+}
+
+Status RetryWithBackoff(std::string_view device, Milliseconds timeout, const std::stop_token& stop, double initial_ms,
+                        double max_ms, const std::function<Status()>& attempt) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  double backoff = initial_ms;
+  for (;;) {
+    Status status = attempt();
+    if (status) return Ok();
+    if (stop.stop_requested()) return std::unexpected(CancelledError(device, "reconnect"));
+    const auto pause = std::chrono::duration<double, std::milli>(backoff);
+    if (std::chrono::steady_clock::now() + pause >= deadline) {
+      return MakeError(ErrorCode::kDisconnected, "{}: still absent after {} ms ({})", device, timeout.count(),
+                       status.error().message());
+    }
+    std::this_thread::sleep_for(pause);
+    backoff = std::min(backoff * 2, max_ms);
+  }
 }
 
 int BitDepth(PixelFormat format) {

@@ -1,6 +1,9 @@
 #include "toile/drivers/registry.h"
 
 #include "toile/core/log.h"
+#include "toile/drivers/aravis_camera.h"
+#include "toile/drivers/modbus_arm.h"
+#include "toile/drivers/v4l2_camera.h"
 
 namespace toile::drivers {
 
@@ -93,6 +96,12 @@ std::vector<DeviceRegistry::DriverInfo> DeviceRegistry::Drivers(DeviceKind kind)
     case DeviceKind::kLightArm: collect(light_arms_); break;
   }
   return out;
+}
+
+Status RegisterHardwareDrivers(DeviceRegistry& registry) {
+  TOILE_RETURN_IF_ERROR(RegisterAravisDrivers(registry));
+  TOILE_RETURN_IF_ERROR(RegisterV4l2Drivers(registry));
+  return RegisterModbusArmDrivers(registry);
 }
 
 }  // namespace toile::drivers

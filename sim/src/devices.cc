@@ -132,11 +132,8 @@ Result<drivers::Frame> SimCamera::Capture(Milliseconds timeout, std::stop_token 
     const auto next = last_frame_ + std::chrono::duration<double, std::milli>(rig.camera.frame_interval_ms);
     std::this_thread::sleep_until(next);
   }
-  // The pixel format sets the output depth; the dark level keeps its place in the range.
-  SensorOptions sensor = rig.camera.sensor;
-  const double configured_max = sensor.max_dn();
-  sensor.bit_depth = drivers::BitDepth(settings.pixel_format);
-  sensor.dark_level_dn = std::round(sensor.dark_level_dn * sensor.max_dn() / configured_max);
+  // The pixel format sets the output depth.
+  const SensorOptions sensor = rig.camera.sensor.AtDepth(drivers::BitDepth(settings.pixel_format));
   drivers::Frame frame;
   frame.image = world_->Capture(settings.exposure_us, settings.gain_db, sensor);
   frame.settings = settings;

@@ -8,12 +8,6 @@
 #include "toile/core/log.h"
 
 namespace toile::sim {
-namespace {
-
-constexpr size_t kKept = 4096;
-
-}  // namespace
-
 SimGigeCamera::SimGigeCamera(std::shared_ptr<SimWorld> world, std::string serial, ShowingFn showing)
     : world_(std::move(world)), serial_(std::move(serial)), showing_(std::move(showing)) {}
 
@@ -51,13 +45,11 @@ void SimGigeCamera::Fill(void* opaque, uint32_t exposure_us, uint32_t gain, uint
   const int width = arv_buffer_get_image_width(buffer);
   const int height = arv_buffer_get_image_height(buffer);
   const auto& rig = world_->rig();
-  SensorOptions sensor = rig.camera.sensor;
-  const double configured_max = sensor.max_dn();
+  SensorOptions sensor = rig.camera.sensor.AtDepth(pixel_format == ARV_PIXEL_FORMAT_MONO_8 ? 8 : 16);
   sensor.color = false;  // the fake camera's client decodes Mono8 and Mono16 here
-  sensor.bit_depth = pixel_format == ARV_PIXEL_FORMAT_MONO_8 ? 8 : 16;
-  sensor.dark_level_dn = std::round(sensor.dark_level_dn * sensor.max_dn() / configured_max);
-  Rendered rendered{showing_ ? showing_() : std::nullopt,
-                    world_->Capture(std::max<uint32_t>(exposure_us, 1), static_cast<double>(gain), sensor)};
+  RenderedFrame rendered{showing_ ? showing_() : std::nullopt,
+                    world_->Capture(std::max<uint32_t>(exposure_us, 1), static_cast<double>(gain), sensor),
+                         static_cast<double>(exposure_us)};
   size_t size = 0;
   auto* data = static_cast<uint8_t*>(const_cast<void*>(arv_buffer_get_data(buffer, &size)));
   std::visit(
@@ -74,28 +66,7 @@ void SimGigeCamera::Fill(void* opaque, uint32_t exposure_us, uint32_t gain, uint
   if (const double latency = latency_ms_; latency > 0) {
     std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(latency));
   }
-  std::lock_guard lock(mutex_);
-  ++frames_;
-  const uint32_t id = static_cast<uint32_t>(arv_buffer_get_frame_id(buffer));
-  rendered_[id] = std::move(rendered);
-  order_.push_back(id);
-  if (order_.size() > kKept) {
-    rendered_.erase(order_.front());
-    order_.pop_front();
-  }
-}
-
-std::optional<SimGigeCamera::Rendered> SimGigeCamera::Find(uint32_t frame_id) const {
-  std::lock_guard lock(mutex_);
-  auto it = rendered_.find(frame_id);
-  if (it == rendered_.end()) return std::nullopt;
-  return Rendered{it->second.pattern,
-                  std::visit([](const auto& image) -> AnyImage { return image.Clone(); }, it->second.image)};
-}
-
-uint64_t SimGigeCamera::frames() const {
-  std::lock_guard lock(mutex_);
-  return frames_;
+  frames_.Add(static_cast<uint32_t>(arv_buffer_get_frame_id(buffer)), std::move(rendered));
 }
 
 }  // namespace toile::sim

@@ -68,6 +68,13 @@ PinholeIntrinsics IntrinsicsOptions::ToIntrinsics() const {
   return k;
 }
 
+SensorOptions SensorOptions::AtDepth(int bits) const {
+  SensorOptions out = *this;
+  out.bit_depth = bits;
+  out.dark_level_dn = std::round(dark_level_dn * out.max_dn() / max_dn());
+  return out;
+}
+
 Status SensorOptions::Validate() const {
   return Check()
       .That(bit_depth == 8 || bit_depth == 10 || bit_depth == 12 || bit_depth == 14 ||

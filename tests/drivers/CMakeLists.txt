@@ -4,6 +4,7 @@ toile_add_test(drivers
     interfaces_test.cc
     modbus_arm_test.cc
     registry_test.cc
+    v4l2_camera_test.cc
   LIBS
     toile::drivers toile::sim PkgConfig::MODBUS PkgConfig::ARAVIS
   # GigE Vision fake cameras bind the GVCP port 3956 on loopback: one at a time.

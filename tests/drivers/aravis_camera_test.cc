@@ -102,7 +102,7 @@ TEST(AravisCamera, FiveHundredGigeFramesEachTheSceneRenderedForItsPattern) {
   const PatternSequence patterns = StripePatterns(*rig.world, 8);
   ASSERT_TRUE(rig.projector.Prepare(patterns, 1s));
   int mismatched = 0, missing = 0, incomplete = 0;
-  std::optional<sim::SimGigeCamera::Rendered> first, second;
+  std::optional<sim::RenderedFrame> first, second;
   const auto start = std::chrono::steady_clock::now();
   for (int i = 0; i < 500; ++i) {
     const int pattern = i % 8;
@@ -110,7 +110,7 @@ TEST(AravisCamera, FiveHundredGigeFramesEachTheSceneRenderedForItsPattern) {
     auto frame = camera.Capture(2s);
     ASSERT_TRUE(frame) << "frame " << i << ": " << frame.error().message();
     incomplete += !frame->complete;
-    auto rendered = rig.gige->Find(static_cast<uint32_t>(frame->device_frame_id));
+    auto rendered = rig.gige->frames().Find(static_cast<uint32_t>(frame->device_frame_id));
     if (!rendered) {
       ++missing;
       continue;
@@ -153,7 +153,7 @@ TEST(AravisCamera, AFrameOfAnEarlierTriggerIsNeverReturnedForALaterOne) {
     ASSERT_TRUE(rig.projector.Show(1, 1s));
     auto frame = camera.Capture(2s);
     ASSERT_TRUE(frame) << frame.error().message();
-    auto rendered = rig.gige->Find(static_cast<uint32_t>(frame->device_frame_id));
+    auto rendered = rig.gige->frames().Find(static_cast<uint32_t>(frame->device_frame_id));
     ASSERT_TRUE(rendered);
     EXPECT_EQ(rendered->pattern, 1) << "the late frame of pattern 0 was returned for pattern 1";
   }
@@ -191,7 +191,7 @@ TEST(AravisCamera, CameraRemovedMidStreamIsReportedAndReopened) {
   ASSERT_TRUE(rig.projector.Show(1, 1s));
   auto frame = camera.Capture(2s);
   ASSERT_TRUE(frame) << frame.error().message();
-  auto rendered = rig.gige->Find(static_cast<uint32_t>(frame->device_frame_id));
+  auto rendered = rig.gige->frames().Find(static_cast<uint32_t>(frame->device_frame_id));
   ASSERT_TRUE(rendered);
   EXPECT_EQ(rendered->pattern, 1);
   EXPECT_TRUE(SameImage<uint8_t>(frame->image, rendered->image)) << "settings re-applied: Mono8 after the reconnect";

@@ -106,5 +106,22 @@ TEST(Registry, DuplicateRegistrationIsRefused) {
   EXPECT_FALSE(again);
 }
 
+TEST(Registry, HardwareDriversAreRegisteredAndTheirBadConfigsNamed) {
+  DeviceRegistry registry;
+  ASSERT_TRUE(RegisterHardwareDrivers(registry));
+  std::vector<std::string> cameras, arms;
+  for (const auto& d : registry.Drivers(DeviceKind::kCamera)) cameras.push_back(d.name);
+  for (const auto& d : registry.Drivers(DeviceKind::kLightArm)) arms.push_back(d.name);
+  EXPECT_THAT(cameras, ::testing::UnorderedElementsAre("aravis", "v4l2"));
+  EXPECT_THAT(arms, ::testing::UnorderedElementsAre("modbus-tcp", "modbus-rtu"));
+  auto typo = registry.CreateCamera(Section("camera:\n  driver: v4l2\n  device: /dev/video0\n  bufers: 4\n", "camera"));
+  ASSERT_FALSE(typo);
+  EXPECT_THAT(typo.error().message(), HasSubstr("rig.yaml:4"));
+  EXPECT_THAT(typo.error().message(), HasSubstr("bufers"));
+  auto port = registry.CreateLightArm(Section("arm:\n  driver: modbus-tcp\n  port: 70000\n", "arm"));
+  ASSERT_FALSE(port);
+  EXPECT_THAT(port.error().message(), HasSubstr("port"));
+}
+
 }  // namespace
 }  // namespace toile::drivers

@@ -5,9 +5,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cstring>
-#include <opencv2/imgproc.hpp>
 #include <thread>
 
+#include "../frame_decode.h"
 #include "toile/core/log.h"
 #include "toile/core/validate.h"
 
@@ -43,22 +43,6 @@ const PixelFormatInfo* FindFormat(ArvPixelFormat arv) {
   for (const auto& f : kFormats)
     if (f.arv == arv) return &f;
   return nullptr;
-}
-
-// The frame's pixels as an image: mono as one channel, Bayer (RGGB) debayered to RGB.
-// `complete` turns false when the buffer holds fewer bytes than the image needs.
-template <typename T>
-AnyImage ToImage(const uint8_t* data, size_t size, int width, int height, bool bayer, bool& complete) {
-  Image<T> raw(width, height, 1, T{0});
-  const size_t needed = static_cast<size_t>(width) * height * sizeof(T);
-  if (size < needed) complete = false;
-  std::memcpy(raw.data(), data, std::min(size, needed));
-  if (!bayer) return raw;
-  Image<T> rgb(width, height, 3);
-  cv::Mat out = ToMat(rgb);
-  // OpenCV names Bayer patterns by the second row's second and third pixels: RGGB is "BG".
-  cv::cvtColor(ToMat(raw), out, cv::COLOR_BayerBG2RGB);
-  return rgb;
 }
 
 void SleepMs(double ms) { std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(ms)); }
@@ -385,8 +369,10 @@ Result<Frame> AravisCamera::Capture(Milliseconds timeout, std::stop_token stop) 
     size_t size = 0;
     const auto* data = static_cast<const uint8_t*>(arv_buffer_get_data(buffer, &size));
     const int width = arv_buffer_get_image_width(buffer), height = arv_buffer_get_image_height(buffer);
-    frame.image = format->bytes == 1 ? ToImage<uint8_t>(data, size, width, height, format->bayer, frame.complete)
-                                     : ToImage<uint16_t>(data, size, width, height, format->bayer, frame.complete);
+    const size_t stride = static_cast<size_t>(width) * format->bytes;
+    frame.image = format->bytes == 1
+                      ? DecodeRaw<uint8_t>(data, size, width, height, stride, format->bayer, frame.complete)
+                      : DecodeRaw<uint16_t>(data, size, width, height, stride, format->bayer, frame.complete);
     frame.sequence = ++stats_.frames;
     frame.device_frame_id = arv_buffer_get_frame_id(buffer);
     if (!frame.complete) {
@@ -412,28 +398,18 @@ Status AravisCamera::CheckHealth() {
 }
 
 Status AravisCamera::Reconnect(Milliseconds timeout, std::stop_token stop) {
-  const auto deadline = SteadyClock::now() + timeout;
-  double backoff = options_.backoff_initial_ms;
-  std::string last;
-  for (;;) {
-    {
-      std::lock_guard lock(mutex_);
+  return RetryWithBackoff(Describe(), timeout, stop, options_.backoff_initial_ms, options_.backoff_max_ms, [&] {
+    std::lock_guard lock(mutex_);
+    CloseLocked();
+    Status opened = OpenLocked();
+    if (!opened) {
       CloseLocked();
-      Status opened = OpenLocked();
-      if (opened) {
-        ++stats_.reconnects;
-        Logger("drivers")->info("{}: reconnected", Describe());
-        return Ok();
-      }
-      last = opened.error().message();
-      CloseLocked();
+      return opened;
     }
-    if (stop.stop_requested()) return std::unexpected(CancelledError(Describe(), "reconnect"));
-    if (SteadyClock::now() + std::chrono::duration<double, std::milli>(backoff) >= deadline) break;
-    SleepMs(backoff);
-    backoff = std::min(backoff * 2, options_.backoff_max_ms);
-  }
-  return MakeError(ErrorCode::kDisconnected, "{}: still absent after {} ms ({})", Describe(), timeout.count(), last);
+    ++stats_.reconnects;
+    Logger("drivers")->info("{}: reconnected", Describe());
+    return Ok();
+  });
 }
 
 AravisCameraStats AravisCamera::Stats() const {

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <chrono>
+#include <functional>
 #include <stop_token>
 #include <string>
 
@@ -55,6 +56,12 @@ class Device {
 // Helpers for drivers: the error a cancelled or timed-out blocking call returns.
 Error CancelledError(std::string_view device, std::string_view operation);
 Error TimeoutError(std::string_view device, std::string_view operation, Milliseconds timeout);
+
+// Calls `attempt` until it succeeds, `timeout` passes or `stop` is requested, sleeping between
+// tries for a backoff that doubles from `initial_ms` up to `max_ms`. The error (kDisconnected)
+// names the device and the last attempt's error.
+Status RetryWithBackoff(std::string_view device, Milliseconds timeout, const std::stop_token& stop, double initial_ms,
+                        double max_ms, const std::function<Status()>& attempt);
 
 }  // namespace toile::drivers
 

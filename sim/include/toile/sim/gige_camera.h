@@ -10,14 +10,12 @@
 
 #include <atomic>
 #include <cstdint>
-#include <deque>
 #include <functional>
-#include <map>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <string>
 
+#include "toile/sim/frame_log.h"
 #include "toile/sim/world.h"
 
 typedef struct _ArvGvFakeCamera ArvGvFakeCamera;
@@ -37,13 +35,8 @@ class SimGigeCamera {
   // Each frame leaves this long after it was exposed (a slow link or readout).
   void set_latency_ms(double ms) { latency_ms_ = ms; }
 
-  struct Rendered {
-    std::optional<int> pattern;  // what the projector showed
-    AnyImage image;              // what was sent, as sent
-  };
-  // What was rendered for GVSP frame id `frame_id` (the last 4096 frames are kept).
-  std::optional<Rendered> Find(uint32_t frame_id) const;
-  uint64_t frames() const;
+  // What was rendered for each GVSP frame id.
+  const FrameLog& frames() const { return frames_; }
 
  private:
   SimGigeCamera(std::shared_ptr<SimWorld> world, std::string serial, ShowingFn showing);
@@ -53,10 +46,7 @@ class SimGigeCamera {
   std::string serial_;
   ShowingFn showing_;
   ArvGvFakeCamera* camera_ = nullptr;
-  mutable std::mutex mutex_;
-  std::map<uint32_t, Rendered> rendered_;
-  std::deque<uint32_t> order_;  // frame ids, oldest first (they wrap at 65535)
-  uint64_t frames_ = 0;
+  FrameLog frames_;
   std::atomic<double> latency_ms_{0};
 };
 

@@ -85,6 +85,8 @@ struct SensorOptions {
   }
   Status Validate() const;
   double max_dn() const { return double((1 << bit_depth) - 1); }
+  // The same sensor read out at another depth: the dark level keeps its place in the range.
+  SensorOptions AtDepth(int bits) const;
   // Electrons per DN at 0 dB gain: full well maps to the top of the range above the dark level.
   double electrons_per_dn() const { return full_well_e / (max_dn() - dark_level_dn); }
 };
