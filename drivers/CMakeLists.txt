@@ -1,10 +1,11 @@
-# Device interfaces, the driver registry and the real drivers (aravis/, modbus_arm/, v4l2/ now;
-# lightcrafter/ and display/ join this library as they are written).
+# Device interfaces, the driver registry and the real drivers (aravis/, display/, modbus_arm/,
+# v4l2/ now; lightcrafter/ joins this library when it is written).
 toile_add_library(drivers
   SOURCES
     src/arm_motion.cc
     src/aravis/aravis_camera.cc
     src/devices.cc
+    src/display/display_projector.cc
     src/registry.cc
     src/v4l2/v4l2_camera.cc
     src/modbus_arm/modbus_arm.cc
@@ -12,7 +13,7 @@ toile_add_library(drivers
   PUBLIC_LIBS
     toile::core
   PRIVATE_LIBS
-    PkgConfig::MODBUS PkgConfig::ARAVIS opencv_imgproc opencv_imgcodecs)
+    PkgConfig::MODBUS PkgConfig::ARAVIS opencv_imgproc opencv_imgcodecs glfw OpenGL::OpenGL)
 
 # The arm controller's simulator, for tests and for trying a rig configuration without the arm.
 add_executable(toile-sim-arm src/modbus_arm/sim_arm_main.cc)

@@ -2,6 +2,7 @@
 
 #include "toile/core/log.h"
 #include "toile/drivers/aravis_camera.h"
+#include "toile/drivers/display_projector.h"
 #include "toile/drivers/modbus_arm.h"
 #include "toile/drivers/v4l2_camera.h"
 
@@ -101,6 +102,7 @@ std::vector<DeviceRegistry::DriverInfo> DeviceRegistry::Drivers(DeviceKind kind)
 Status RegisterHardwareDrivers(DeviceRegistry& registry) {
   TOILE_RETURN_IF_ERROR(RegisterAravisDrivers(registry));
   TOILE_RETURN_IF_ERROR(RegisterV4l2Drivers(registry));
+  TOILE_RETURN_IF_ERROR(RegisterDisplayDrivers(registry));
   return RegisterModbusArmDrivers(registry);
 }
 
