@@ -1,5 +1,5 @@
-# Device interfaces, the driver registry and the real drivers (aravis/, display/, modbus_arm/,
-# v4l2/ now; lightcrafter/ joins this library when it is written).
+# Device interfaces, the driver registry and the real drivers (aravis/, display/,
+# lightcrafter/, modbus_arm/, v4l2/).
 toile_add_library(drivers
   SOURCES
     src/arm_motion.cc
@@ -8,12 +8,13 @@ toile_add_library(drivers
     src/display/display_projector.cc
     src/registry.cc
     src/v4l2/v4l2_camera.cc
+    src/lightcrafter/lightcrafter.cc
     src/modbus_arm/modbus_arm.cc
     src/modbus_arm/sim_arm_server.cc
   PUBLIC_LIBS
     toile::core
   PRIVATE_LIBS
-    PkgConfig::MODBUS PkgConfig::ARAVIS opencv_imgproc opencv_imgcodecs glfw OpenGL::OpenGL)
+    PkgConfig::MODBUS PkgConfig::ARAVIS opencv_imgproc opencv_imgcodecs glfw OpenGL::OpenGL PkgConfig::LIBUSB)
 
 # The arm controller's simulator, for tests and for trying a rig configuration without the arm.
 add_executable(toile-sim-arm src/modbus_arm/sim_arm_main.cc)

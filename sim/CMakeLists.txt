@@ -4,6 +4,7 @@ toile_add_library(sim
   SOURCES
     src/capture.cc
     src/devices.cc
+    src/dlpc350.cc
     src/frame_log.cc
     src/gige_camera.cc
     src/painting.cc

@@ -3,6 +3,7 @@
 #include "toile/core/log.h"
 #include "toile/drivers/aravis_camera.h"
 #include "toile/drivers/display_projector.h"
+#include "toile/drivers/lightcrafter.h"
 #include "toile/drivers/modbus_arm.h"
 #include "toile/drivers/v4l2_camera.h"
 
@@ -103,6 +104,7 @@ Status RegisterHardwareDrivers(DeviceRegistry& registry) {
   TOILE_RETURN_IF_ERROR(RegisterAravisDrivers(registry));
   TOILE_RETURN_IF_ERROR(RegisterV4l2Drivers(registry));
   TOILE_RETURN_IF_ERROR(RegisterDisplayDrivers(registry));
+  TOILE_RETURN_IF_ERROR(RegisterLightCrafterDrivers(registry));
   return RegisterModbusArmDrivers(registry);
 }
 

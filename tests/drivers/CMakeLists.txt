@@ -3,6 +3,7 @@ toile_add_test(drivers
     aravis_camera_test.cc
     display_projector_test.cc
     interfaces_test.cc
+    lightcrafter_test.cc
     modbus_arm_test.cc
     registry_test.cc
     v4l2_camera_test.cc

@@ -142,12 +142,12 @@ TEST(AravisCamera, AFrameOfAnEarlierTriggerIsNeverReturnedForALaterOne) {
   AravisCamera& camera = **opened;
   ASSERT_TRUE(camera.Configure({3000, 0, PixelFormat::kMono16, TriggerMode::kSoftware}));
   ASSERT_TRUE(rig.projector.Prepare(StripePatterns(*rig.world, 2), 1s));
-  // Frames leave the camera 150 ms after their exposure: a capture that waits 50 ms gives up,
-  // and its frame (pattern 0) arrives while the next capture (pattern 1) waits for its own.
-  rig.gige->set_latency_ms(150);
+  // Frames leave the camera 60 ms after their exposure: a capture that waits 20 ms gives up,
+  // and its frame (pattern 0) comes while the next capture (pattern 1) is under way.
+  rig.gige->set_latency_ms(60);
   for (int i = 0; i < 4; ++i) {
     ASSERT_TRUE(rig.projector.Show(0, 1s));
-    auto early = camera.Capture(50ms);
+    auto early = camera.Capture(20ms);
     ASSERT_FALSE(early);
     EXPECT_EQ(early.error().code(), ErrorCode::kTimeout);
     ASSERT_TRUE(rig.projector.Show(1, 1s));

@@ -109,10 +109,12 @@ TEST(Registry, DuplicateRegistrationIsRefused) {
 TEST(Registry, HardwareDriversAreRegisteredAndTheirBadConfigsNamed) {
   DeviceRegistry registry;
   ASSERT_TRUE(RegisterHardwareDrivers(registry));
-  std::vector<std::string> cameras, arms;
+  std::vector<std::string> cameras, projectors, arms;
   for (const auto& d : registry.Drivers(DeviceKind::kCamera)) cameras.push_back(d.name);
+  for (const auto& d : registry.Drivers(DeviceKind::kProjector)) projectors.push_back(d.name);
   for (const auto& d : registry.Drivers(DeviceKind::kLightArm)) arms.push_back(d.name);
   EXPECT_THAT(cameras, ::testing::UnorderedElementsAre("aravis", "v4l2"));
+  EXPECT_THAT(projectors, ::testing::UnorderedElementsAre("display", "lightcrafter"));
   EXPECT_THAT(arms, ::testing::UnorderedElementsAre("modbus-tcp", "modbus-rtu"));
   auto typo = registry.CreateCamera(Section("camera:\n  driver: v4l2\n  device: /dev/video0\n  bufers: 4\n", "camera"));
   ASSERT_FALSE(typo);

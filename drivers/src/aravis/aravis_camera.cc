@@ -309,10 +309,20 @@ Result<Frame> AravisCamera::Capture(Milliseconds timeout, std::stop_token stop) 
                      "frames already taken are kept; reconnect it", device);
   }
   const bool triggered = settings_.trigger == TriggerMode::kSoftware;
+  const auto deadline = SteadyClock::now() + timeout;
   guint64 trigger_time_ns = 0;
   if (triggered) {
-    const int flushed = FlushLocked();  // frames that came while nobody waited
-    owed_frames_ = SteadyClock::now() < owed_until_ ? std::max(0, owed_frames_ - flushed) : 0;
+    // After a capture gave up, its frame may still come, or the camera may still be busy with it
+    // and drop a new trigger: wait until any such frame has come or counts as lost, dropping it.
+    while (SteadyClock::now() < quiet_until_) {
+      if (stop.stop_requested()) return std::unexpected(CancelledError(device, "capture"));
+      if (SteadyClock::now() >= deadline) return std::unexpected(TimeoutError(device, "capture", timeout));
+      if (ArvBuffer* late = arv_stream_timeout_pop_buffer(stream_, kPopSliceUs)) {
+        arv_stream_push_buffer(stream_, late);
+        ++stats_.stale_dropped;
+      }
+    }
+    FlushLocked();  // frames that came while nobody waited
     trigger_time_ns = static_cast<guint64>(g_get_real_time()) * 1000;
     GError* error = nullptr;
     arv_camera_software_trigger(camera_, &error);
@@ -324,12 +334,11 @@ Result<Frame> AravisCamera::Capture(Milliseconds timeout, std::stop_token stop) 
   }
   // A triggered frame given up on may still come: the next capture must not take it for its own.
   auto owe = [&] {
-    if (!triggered) return;
-    ++owed_frames_;
-    owed_until_ = SteadyClock::now() + std::chrono::duration_cast<SteadyClock::duration>(
-                                           std::chrono::duration<double, std::milli>(options_.late_frame_ms));
+    if (triggered) {
+      quiet_until_ = SteadyClock::now() + std::chrono::duration_cast<SteadyClock::duration>(
+                                              std::chrono::duration<double, std::milli>(options_.late_frame_ms));
+    }
   };
-  const auto deadline = SteadyClock::now() + timeout;
   for (;;) {
     if (stop.stop_requested()) {
       owe();
@@ -348,9 +357,7 @@ Result<Frame> AravisCamera::Capture(Milliseconds timeout, std::stop_token stop) 
       ArvBuffer* buffer;
       ~Return() { arv_stream_push_buffer(stream, buffer); }
     } give_back{stream_, buffer};
-    if (triggered && (arv_buffer_get_system_timestamp(buffer) < trigger_time_ns || owed_frames_ > 0)) {
-      // Before this trigger, or the late frame of an earlier one (frames come in trigger order).
-      owed_frames_ = std::max(0, owed_frames_ - 1);
+    if (triggered && arv_buffer_get_system_timestamp(buffer) < trigger_time_ns) {
       ++stats_.stale_dropped;
       continue;
     }

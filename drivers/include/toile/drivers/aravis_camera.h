@@ -4,9 +4,10 @@
 //   camera: {driver: aravis, id: "Basler-21874512", region: [0, 0, 2448, 2048]}
 //
 // A buffer pool whose buffers always go back to the stream. A software-trigger capture returns
-// only the frame of its own trigger: frames that arrived before it are dropped, and so is the
-// frame of an earlier capture that gave up waiting, when it comes late (within late_frame_ms);
-// a frame is never paired with the wrong pattern.
+// only the frame of its own trigger: frames that arrived before it are dropped, and after a
+// capture gave up waiting, the next one first waits out late_frame_ms (dropping that late frame)
+// so that it can neither take it nor have its trigger merged into it by a busy camera; a frame
+// is never paired with the wrong pattern.
 // frames with missing data arrive marked incomplete, never silently; a camera that vanishes is
 // reported (kDisconnected) and reopened by Reconnect with backoff, its settings re-applied.
 #pragma once
@@ -36,7 +37,7 @@ struct AravisCameraOptions {
   bool packet_resend = true;               // GigE: ask for lost packets again
   std::string hardware_trigger_line = "Line1";
   double trigger_settle_ms = 0;            // wait after changing the trigger (some cameras need it)
-  double late_frame_ms = 1000;             // a triggered frame later than this is taken as lost
+  double late_frame_ms = 500;              // a triggered frame later than this is taken as lost
   double backoff_initial_ms = 100;         // reconnect backoff
   double backoff_max_ms = 2000;
   bool fake_interface = false;             // also list Aravis' in-process Fake camera ("Fake_1")
@@ -110,9 +111,8 @@ class AravisCamera : public Camera {
   CaptureSettings settings_;
   bool configured_ = false;
   std::atomic<bool> lost_{false};
-  // Frames of software triggers whose capture gave up, still expected until owed_until_.
-  int owed_frames_ = 0;
-  std::chrono::steady_clock::time_point owed_until_{};
+  // After a software-triggered capture gave up: until then, frames still coming are its own.
+  std::chrono::steady_clock::time_point quiet_until_{};
   AravisCameraStats stats_;
 };
 

@@ -67,8 +67,8 @@ class DeviceRegistry {
 // Reads the `driver` key of a device section.
 Result<std::string> DriverName(const ConfigNode& section);
 
-// Registers every hardware driver of this build: aravis and v4l2 cameras, the display
-// projector, modbus-tcp and modbus-rtu light arms.
+// Registers every hardware driver of this build: aravis and v4l2 cameras, display and
+// lightcrafter projectors, modbus-tcp and modbus-rtu light arms.
 Status RegisterHardwareDrivers(DeviceRegistry& registry);
 
 }  // namespace toile::drivers
