@@ -1,6 +1,7 @@
 add_subdirectory(build)
 add_subdirectory(calibration)
 add_subdirectory(core)
+add_subdirectory(daemon)
 add_subdirectory(drivers)
 add_subdirectory(processing)
 add_subdirectory(render)

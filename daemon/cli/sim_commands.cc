@@ -8,7 +8,7 @@
 #include "toile/core/log.h"
 #include "toile/core/progress.h"
 #include "toile/core/recording.h"
-#include "toile/processing/structured_light/patterns.h"
+#include "toile/daemon/session.h"
 #include "toile/sim/devices.h"
 #include "toile/sim/scan.h"
 
@@ -79,18 +79,11 @@ int Scan(const std::string& config, const std::string& out, const std::string& p
   if (reflectance_only) rig->scan.geometry = false;
   if (auto ok = rig->scan.Validate(); !ok) return Fail("scan: " + ok.error().message());
 
-  processing::PatternOptions pattern_options;
-  pattern_options.width = rig->projector.intrinsics.width;
-  pattern_options.height = rig->projector.intrinsics.height;
-  pattern_options.phase_steps = rig->scan.phase_steps;
-  pattern_options.phase_period_px = rig->scan.phase_period_px;
-  auto descriptor = processing::DescribePatterns(pattern_options);
-  if (!descriptor) return Fail("scan patterns: " + descriptor.error().message());
-  drivers::PatternSequence sequence;
-  sequence.id =
-      fmt::format("gray+phase{}x{}", pattern_options.phase_steps, pattern_options.phase_period_px);
-  for (int i = 0; i < descriptor->size(); ++i)
-    sequence.patterns.push_back(processing::RenderPattern(*descriptor, i));
+  auto geometry = daemon::MakeGeometryPatterns(rig->scan, rig->projector.intrinsics.width,
+                                               rig->projector.intrinsics.height);
+  if (!geometry) return Fail("scan patterns: " + geometry.error().message());
+  const drivers::PatternSequence& sequence = geometry->sequence;
+  const nlohmann::json& descriptor = geometry->descriptor;
 
   const bool resuming = resume && fs::exists(fs::path(out) / kJournalFileName);
   Result<RecordingWriter> writer = [&]() -> Result<RecordingWriter> {
@@ -125,7 +118,7 @@ int Scan(const std::string& config, const std::string& out, const std::string& p
   const auto poses = rig->BoardPoses();
   const auto spheres = rig->SpherePositions();
   const auto lamps = rig->scan.LampPositions();
-  const int patterns = descriptor->size();
+  const int patterns = static_cast<int>(sequence.patterns.size());
   const int frames =
       plan == "calibration"
           ? int(poses.size()) * patterns * int(rig->calibration_scan.exposures_us.size())
@@ -144,19 +137,19 @@ int Scan(const std::string& config, const std::string& out, const std::string& p
     }
     if (plan == "radiometry") {
       return sim::RunRadiometryScan(
-          rig->radiometry_scan, devices, sequence, descriptor->ToJson(), lamps,
+          rig->radiometry_scan, devices, sequence, descriptor, lamps,
           rig->targets.white_target_albedo,
           [&] { return (*world)->SetTargets(sim::TargetState::WhiteTarget()); }, *writer,
           on_progress, interrupt.token());
     }
     if (plan == "calibration") {
       return sim::RunCalibrationScan(
-          rig->calibration_scan, devices, sequence, descriptor->ToJson(),
+          rig->calibration_scan, devices, sequence, descriptor,
           rig->targets.board.Describe(), int(poses.size()),
           [&](int k) { return (*world)->SetTargets(sim::TargetState::Board(poses[size_t(k)])); },
           *writer, on_progress, interrupt.token());
     }
-    return sim::RunScan(rig->scan, devices, sequence, descriptor->ToJson(), *writer, on_progress,
+    return sim::RunScan(rig->scan, devices, sequence, descriptor, *writer, on_progress,
                         interrupt.token());
   }();
   if (!status) {

@@ -1,0 +1,75 @@
+// toiled's configuration: the rig's devices (each a driver section for the registry), the
+// scan plan, storage and recovery. etc/toile-sim.yaml is the embedded default: the simulated rig.
+//
+//   devices:
+//     camera: {driver: aravis, serial: "21874512"}
+//     projector: {driver: lightcrafter, display: {monitor: HDMI-2}}
+//     arm: {driver: modbus-tcp, host: 192.168.10.20, register_map: arm-registers.yaml}
+//   scan: {geometry_exposures_us: [6000, 36000], rings: [{elevation_deg: 30, count: 8}]}
+//   storage: {margin_mb: 512}
+//   recovery: {reconnect_timeout_ms: 10000}
+#pragma once
+
+#include <filesystem>
+
+#include "toile/core/config.h"
+#include "toile/sim/scan.h"
+
+namespace toile::daemon {
+
+struct DeviceSections {
+  ConfigNode camera, projector, arm;
+
+  template <typename V>
+  void Fields(V& v) {
+    v.Required("camera", camera);
+    v.Required("projector", projector);
+    v.Required("arm", arm);
+  }
+  Status Validate() const { return Ok(); }
+};
+
+struct StorageOptions {
+  double margin_mb = 256;  // free space kept beyond the scan's estimate
+
+  template <typename V>
+  void Fields(V& v) {
+    v("margin_mb", margin_mb);
+  }
+  Status Validate() const;
+};
+
+struct RecoveryOptions {
+  double reconnect_timeout_ms = 10000;  // how long a scan waits for a device that went away
+  int reconnects_per_call = 3;          // a call that keeps losing its device fails after these
+
+  template <typename V>
+  void Fields(V& v) {
+    v("reconnect_timeout_ms", reconnect_timeout_ms);
+    v("reconnects_per_call", reconnects_per_call);
+  }
+  Status Validate() const;
+};
+
+struct DaemonConfig {
+  DeviceSections devices;
+  sim::ScanOptions scan;  // the geometry and reflectance plan
+  StorageOptions storage;
+  RecoveryOptions recovery;
+
+  template <typename V>
+  void Fields(V& v) {
+    v.Required("devices", devices);
+    v("scan", scan);
+    v("storage", storage);
+    v("recovery", recovery);
+  }
+  Status Validate() const;
+};
+
+Result<DaemonConfig> LoadDaemonConfig(const std::filesystem::path& path);
+
+// The embedded default's file (etc/toile-sim.yaml where the sources or the install put it).
+std::filesystem::path DefaultConfigPath();
+
+}  // namespace toile::daemon
