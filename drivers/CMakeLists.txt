@@ -1,5 +1,5 @@
 # Device interfaces, the driver registry and the real drivers (aravis/, display/,
-# lightcrafter/, modbus_arm/, v4l2/).
+# lightcrafter/, modbus_arm/, v4l2/) and replay/, which serves a recorded session.
 toile_add_library(drivers
   SOURCES
     src/arm_motion.cc
@@ -7,6 +7,7 @@ toile_add_library(drivers
     src/devices.cc
     src/display/display_projector.cc
     src/registry.cc
+    src/replay/replay.cc
     src/v4l2/v4l2_camera.cc
     src/lightcrafter/lightcrafter.cc
     src/modbus_arm/modbus_arm.cc

@@ -3,6 +3,7 @@
 #include "toile/core/log.h"
 #include "toile/daemon/reconnecting.h"
 #include "toile/drivers/registry.h"
+#include "toile/drivers/replay.h"
 #include "toile/processing/structured_light/patterns.h"
 #include "toile/sim/devices.h"
 
@@ -41,6 +42,7 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
   drivers::DeviceRegistry registry;
   TOILE_RETURN_IF_ERROR(sim::RegisterSimDrivers(registry, std::make_shared<sim::SimWorldPool>()));
   TOILE_RETURN_IF_ERROR(drivers::RegisterHardwareDrivers(registry));
+  TOILE_RETURN_IF_ERROR(drivers::RegisterReplayDrivers(registry, std::make_shared<drivers::ReplaySessionPool>()));
   auto recovery = std::make_shared<Recovery>(config.recovery);
   TOILE_ASSIGN_OR_RETURN(auto camera_device, registry.CreateCamera(config.devices.camera));
   TOILE_ASSIGN_OR_RETURN(auto projector_device, registry.CreateProjector(config.devices.projector));

@@ -168,6 +168,53 @@ TEST(Toiled, ACameraGoneForTwoSecondsIsWaitedForAndNoFrameIsLostOrDoubled) {
   EXPECT_EQ(Steps(*recording), Steps(*expected));
 }
 
+TEST(Toiled, AReplayedSessionGivesBackTheSameFramesForTheSamePlan) {
+  testing::TempDir dir;
+  const fs::path config = WriteConfig(dir.path());
+  auto options = LoadDaemonConfig(config);
+  ASSERT_TRUE(options);
+  ASSERT_TRUE(RunSession(*options, {dir / "original", false, config}));
+
+  std::ofstream(dir / "replay.yaml") << "devices:\n"
+                                     << "  camera: {driver: replay, session: original}\n"
+                                     << "  projector: {driver: replay, session: original}\n"
+                                     << "  arm: {driver: replay, session: original}\n"
+                                     << "scan:\n"
+                                     << "  geometry_exposures_us: [4000]\n"
+                                     << "  reflectance_exposures_us: [5000]\n"
+                                     << "  phase_steps: 4\n"
+                                     << "  rings: [{elevation_deg: 30, count: 3}, {elevation_deg: 60, count: 2}]\n"
+                                     << "storage: {margin_mb: 1}\n";
+  auto replay_options = LoadDaemonConfig(dir / "replay.yaml");
+  ASSERT_TRUE(replay_options) << replay_options.error().message();
+  auto replayed = RunSession(*replay_options, {dir / "replayed", false, dir / "replay.yaml"});
+  ASSERT_TRUE(replayed) << replayed.error().message();
+  EXPECT_EQ(replayed->exit, ExitStatus::kSuccess) << replayed->reason;
+
+  auto a = ReadRecording(dir / "original");
+  auto b = ReadRecording(dir / "replayed");
+  ASSERT_TRUE(a && b);
+  ASSERT_EQ(Steps(*a), Steps(*b));
+  std::map<std::string, const EventDoc*> original;
+  for (const auto& e : a->events) original[e.step_id] = &e;
+  int different = 0;
+  for (const auto& e : b->events) {
+    const EventDoc& o = *original.at(e.step_id);
+    if (e.frame.empty()) continue;
+    std::ifstream fa(a->FramePath(o), std::ios::binary), fb(b->FramePath(e), std::ios::binary);
+    const std::string bytes_a((std::istreambuf_iterator<char>(fa)), {}), bytes_b((std::istreambuf_iterator<char>(fb)), {});
+    different += bytes_a != bytes_b;
+  }
+  EXPECT_EQ(different, 0) << "every frame file byte for byte";
+
+  // A plan that asks for what the recording does not hold is named.
+  replay_options->scan.geometry_exposures_us = {4500};
+  auto missing = RunSession(*replay_options, {dir / "other", false, dir / "replay.yaml"});
+  ASSERT_TRUE(missing);
+  EXPECT_EQ(missing->exit, ExitStatus::kFail);
+  EXPECT_THAT(missing->reason, HasSubstr("no frame for pattern 0, lamp off, at 4500 us"));
+}
+
 TEST(Toiled, AScanTheDiskCannotHoldIsRefusedBeforeItStarts) {
   testing::TempDir dir;
   const fs::path config = WriteConfig(dir.path());
