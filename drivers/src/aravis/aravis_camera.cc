@@ -8,6 +8,7 @@
 #include <thread>
 
 #include "../frame_decode.h"
+#include "../reopen.h"
 #include "toile/core/log.h"
 #include "toile/core/validate.h"
 
@@ -405,18 +406,9 @@ Status AravisCamera::CheckHealth() {
 }
 
 Status AravisCamera::Reconnect(Milliseconds timeout, std::stop_token stop) {
-  return RetryWithBackoff(Describe(), timeout, stop, options_.backoff_initial_ms, options_.backoff_max_ms, [&] {
-    std::lock_guard lock(mutex_);
-    CloseLocked();
-    Status opened = OpenLocked();
-    if (!opened) {
-      CloseLocked();
-      return opened;
-    }
-    ++stats_.reconnects;
-    Logger("drivers")->info("{}: reconnected", Describe());
-    return Ok();
-  });
+  return ReopenWithBackoff(
+      Describe(), timeout, stop, options_.backoff_initial_ms, options_.backoff_max_ms, mutex_,
+      [this] { CloseLocked(); }, [this] { return OpenLocked(); }, stats_.reconnects);
 }
 
 AravisCameraStats AravisCamera::Stats() const {
