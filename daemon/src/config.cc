@@ -4,7 +4,9 @@
 
 namespace toile::daemon {
 
-Status StorageOptions::Validate() const { return Check().NonNegative("margin_mb", margin_mb).Done(); }
+Status StorageOptions::Validate() const {
+  return Check().NonNegative("margin_mb", margin_mb).Done();
+}
 
 Status RecoveryOptions::Validate() const {
   return Check()
@@ -21,10 +23,13 @@ Status DaemonConfig::Validate() const {
       .Done();
 }
 
-Result<DaemonConfig> LoadDaemonConfig(const std::filesystem::path& path) { return LoadConfigFile<DaemonConfig>(path); }
+Result<DaemonConfig> LoadDaemonConfig(const std::filesystem::path& path) {
+  return LoadConfigFile<DaemonConfig>(path);
+}
 
 std::filesystem::path DefaultConfigPath() {
-  const std::filesystem::path installed = std::filesystem::path(TOILE_INSTALL_DATADIR) / "toile-sim.yaml";
+  const std::filesystem::path installed =
+      std::filesystem::path(TOILE_INSTALL_DATADIR) / "toile-sim.yaml";
   if (std::filesystem::exists(installed)) return installed;
   return std::filesystem::path(TOILE_SOURCE_DIR) / "etc" / "toile-sim.yaml";
 }

@@ -4,7 +4,8 @@
 
 namespace toile::daemon {
 
-Status Recovery::Reconnect(drivers::Device& device, std::string_view what, const std::stop_token& stop) {
+Status Recovery::Reconnect(drivers::Device& device, std::string_view what,
+                           const std::stop_token& stop) {
   const std::string name = device.Identity().Describe("device");
   Logger("toiled")->warn("{}: gone during {}; waiting up to {} ms for it to come back", name, what,
                          options_.reconnect_timeout_ms);
@@ -18,11 +19,13 @@ Status Recovery::Reconnect(drivers::Device& device, std::string_view what, const
   return Ok();
 }
 
-Result<drivers::CaptureSettings> ReconnectingCamera::Configure(const drivers::CaptureSettings& wanted) {
+Result<drivers::CaptureSettings> ReconnectingCamera::Configure(
+    const drivers::CaptureSettings& wanted) {
   return recovery_->Run(*camera_, "configure", {}, [&] { return camera_->Configure(wanted); });
 }
 
-Result<drivers::Frame> ReconnectingCamera::Capture(drivers::Milliseconds timeout, std::stop_token stop) {
+Result<drivers::Frame> ReconnectingCamera::Capture(drivers::Milliseconds timeout,
+                                                   std::stop_token stop) {
   return recovery_->Run(*camera_, "capture", stop, [&] { return camera_->Capture(timeout, stop); });
 }
 
@@ -30,28 +33,33 @@ Result<int> ReconnectingCamera::FlushStale() {
   return recovery_->Run(*camera_, "flush", {}, [&] { return camera_->FlushStale(); });
 }
 
-Status ReconnectingProjector::Prepare(const drivers::PatternSequence& sequence, drivers::Milliseconds timeout) {
-  return recovery_->Run(*projector_, "prepare", {}, [&] { return projector_->Prepare(sequence, timeout); });
+Status ReconnectingProjector::Prepare(const drivers::PatternSequence& sequence,
+                                      drivers::Milliseconds timeout) {
+  return recovery_->Run(*projector_, "prepare", {},
+                        [&] { return projector_->Prepare(sequence, timeout); });
 }
 
 Status ReconnectingProjector::Show(int index, drivers::Milliseconds timeout, std::stop_token stop) {
-  return recovery_->Run(*projector_, "show", stop, [&] { return projector_->Show(index, timeout, stop); });
+  return recovery_->Run(*projector_, "show", stop,
+                        [&] { return projector_->Show(index, timeout, stop); });
 }
 
 Status ReconnectingProjector::ShowSolid(uint8_t level, drivers::Milliseconds timeout) {
-  return recovery_->Run(*projector_, "show solid", {}, [&] { return projector_->ShowSolid(level, timeout); });
+  return recovery_->Run(*projector_, "show solid", {},
+                        [&] { return projector_->ShowSolid(level, timeout); });
 }
 
 Status ReconnectingProjector::SetTriggerOutput(drivers::TriggerMode mode) {
-  return recovery_->Run(*projector_, "trigger output", {}, [&] { return projector_->SetTriggerOutput(mode); });
+  return recovery_->Run(*projector_, "trigger output", {},
+                        [&] { return projector_->SetTriggerOutput(mode); });
 }
 
 Status ReconnectingLightArm::Home(drivers::Milliseconds timeout, std::stop_token stop) {
   return recovery_->Run(*arm_, "homing", stop, [&] { return arm_->Home(timeout, stop); });
 }
 
-Status ReconnectingLightArm::MoveTo(const drivers::ArmPosition& target, drivers::Milliseconds timeout,
-                                    std::stop_token stop) {
+Status ReconnectingLightArm::MoveTo(const drivers::ArmPosition& target,
+                                    drivers::Milliseconds timeout, std::stop_token stop) {
   return recovery_->Run(*arm_, "move", stop, [&] { return arm_->MoveTo(target, timeout, stop); });
 }
 

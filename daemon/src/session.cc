@@ -17,16 +17,18 @@ Result<GeometryPatterns> MakeGeometryPatterns(const sim::ScanOptions& scan, int 
   options.height = height;
   options.phase_steps = scan.phase_steps;
   options.phase_period_px = scan.phase_period_px;
-  TOILE_ASSIGN_OR_RETURN(processing::PatternDescriptor descriptor, processing::DescribePatterns(options));
+  TOILE_ASSIGN_OR_RETURN(processing::PatternDescriptor descriptor,
+                         processing::DescribePatterns(options));
   GeometryPatterns out;
   out.sequence.id = fmt::format("gray+phase{}x{}", options.phase_steps, options.phase_period_px);
-  for (int i = 0; i < descriptor.size(); ++i) out.sequence.patterns.push_back(processing::RenderPattern(descriptor, i));
+  for (int i = 0; i < descriptor.size(); ++i)
+    out.sequence.patterns.push_back(processing::RenderPattern(descriptor, i));
   out.descriptor = descriptor.ToJson();
   return out;
 }
 
-uint64_t EstimateScanBytes(const sim::ScanOptions& scan, int patterns, const drivers::CameraCapabilities& camera,
-                           drivers::PixelFormat format) {
+uint64_t EstimateScanBytes(const sim::ScanOptions& scan, int patterns,
+                           const drivers::CameraCapabilities& camera, drivers::PixelFormat format) {
   const int channels = drivers::IsBayer(format) || format == drivers::PixelFormat::kYuyv ||
                                format == drivers::PixelFormat::kMjpeg
                            ? 3
@@ -36,13 +38,15 @@ uint64_t EstimateScanBytes(const sim::ScanOptions& scan, int patterns, const dri
   return per_frame * static_cast<uint64_t>(scan.FrameCount(patterns));
 }
 
-Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOptions& options, std::stop_token stop,
+Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOptions& options,
+                                 std::stop_token stop,
                                  const std::function<void(const sim::ScanProgress&)>& progress) {
   TOILE_RETURN_IF_ERROR(config.Validate());
   drivers::DeviceRegistry registry;
   TOILE_RETURN_IF_ERROR(sim::RegisterSimDrivers(registry, std::make_shared<sim::SimWorldPool>()));
   TOILE_RETURN_IF_ERROR(drivers::RegisterHardwareDrivers(registry));
-  TOILE_RETURN_IF_ERROR(drivers::RegisterReplayDrivers(registry, std::make_shared<drivers::ReplaySessionPool>()));
+  TOILE_RETURN_IF_ERROR(
+      drivers::RegisterReplayDrivers(registry, std::make_shared<drivers::ReplaySessionPool>()));
   auto recovery = std::make_shared<Recovery>(config.recovery);
   TOILE_ASSIGN_OR_RETURN(auto camera_device, registry.CreateCamera(config.devices.camera));
   TOILE_ASSIGN_OR_RETURN(auto projector_device, registry.CreateProjector(config.devices.projector));
@@ -52,14 +56,16 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
   ReconnectingLightArm arm(std::move(arm_device), recovery);
 
   const auto caps = projector.Capabilities();
-  TOILE_ASSIGN_OR_RETURN(GeometryPatterns patterns, MakeGeometryPatterns(config.scan, caps.width, caps.height));
+  TOILE_ASSIGN_OR_RETURN(GeometryPatterns patterns,
+                         MakeGeometryPatterns(config.scan, caps.width, caps.height));
 
   const bool resuming = options.resume && fs::exists(options.directory / kJournalFileName);
   if (!resuming) {
     // Refuse to start a scan the disk cannot hold (a resumed one is checked by the writer's
     // full-disk handling: it pauses).
-    const uint64_t needed = EstimateScanBytes(config.scan, static_cast<int>(patterns.sequence.patterns.size()),
-                                              camera.Capabilities(), config.scan.pixel_format);
+    const uint64_t needed =
+        EstimateScanBytes(config.scan, static_cast<int>(patterns.sequence.patterns.size()),
+                          camera.Capabilities(), config.scan.pixel_format);
     const uint64_t margin = static_cast<uint64_t>(config.storage.margin_mb * 1e6);
     fs::path probe = options.directory;
     while (!probe.empty() && !fs::exists(probe)) probe = probe.parent_path();
@@ -67,17 +73,19 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
     const auto space = fs::space(probe.empty() ? fs::current_path() : probe, ec);
     if (!ec && space.available < needed + margin) {
       return MakeError(ErrorCode::kDiskFull,
-                       "{}: the scan needs about {:.0f} MB plus a {:.0f} MB margin, and {:.0f} MB are free; free "
+                       "{}: the scan needs about {:.0f} MB plus a {:.0f} MB margin, and {:.0f} MB "
+                       "are free; free "
                        "space or lower storage.margin_mb",
-                       options.directory.string(), needed / 1e6, margin / 1e6, space.available / 1e6);
+                       options.directory.string(), needed / 1e6, margin / 1e6,
+                       space.available / 1e6);
     }
   }
   Result<RecordingWriter> writer = [&]() -> Result<RecordingWriter> {
     if (resuming) return RecordingWriter::Resume(options.directory);
     StartDoc start;
     start.plan = config.scan.geometry && config.scan.reflectance ? "geometry+reflectance"
-                 : config.scan.geometry                           ? "geometry"
-                                                                  : "reflectance";
+                 : config.scan.geometry                          ? "geometry"
+                                                                 : "reflectance";
     JsonWriter snapshot;
     const_cast<DaemonConfig&>(config).Fields(snapshot);
     start.config = snapshot.Take();
@@ -89,11 +97,12 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
     return RecordingWriter::Create(options.directory, std::move(start));
   }();
   if (!writer) return std::unexpected(writer.error());
-  Logger("toiled")->info("{} session {}", resuming ? "resuming" : "starting", options.directory.string());
+  Logger("toiled")->info("{} session {}", resuming ? "resuming" : "starting",
+                         options.directory.string());
 
   const sim::ScanDevices devices{camera, projector, arm};
-  const Status status = sim::RunScan(config.scan, devices, patterns.sequence, patterns.descriptor, *writer,
-                                     progress, stop);
+  const Status status = sim::RunScan(config.scan, devices, patterns.sequence, patterns.descriptor,
+                                     *writer, progress, stop);
   SessionReport report;
   report.reconnects = recovery->reconnects();
   if (!status && status.error().code() == ErrorCode::kDiskFull) {
@@ -104,7 +113,7 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
     Logger("toiled")->error("{}; the session is paused: free space, then resume it", report.reason);
     return report;
   }
-  report.exit = status ? ExitStatus::kSuccess
+  report.exit = status                                           ? ExitStatus::kSuccess
                 : status.error().code() == ErrorCode::kCancelled ? ExitStatus::kAbort
                                                                  : ExitStatus::kFail;
   report.reason = status ? "" : status.error().message();

@@ -22,14 +22,19 @@ int main(int argc, char** argv) {
   CLI::App app{"toiled: the Toile rig daemon. Runs a scan session into a recording."};
   app.footer(
       "Examples:\n"
-      "  toiled --session sessions/one                          the simulated rig (etc/toile-sim.yaml)\n"
+      "  toiled --session sessions/one                          the simulated rig "
+      "(etc/toile-sim.yaml)\n"
       "  toiled --config rig.yaml --session sessions/two        a real rig (docs/devices.md)\n"
       "  toiled --config rig.yaml --session sessions/two --resume   continue after a crash\n"
-      "SIGTERM or Ctrl-C stops after the frame under way; the session ends with exit status 'abort'.\n"
-      "Exit status: 0 done or stopped, 1 failed, 2 paused on a full disk (resume it once space is made).");
+      "SIGTERM or Ctrl-C stops after the frame under way; the session ends with exit status "
+      "'abort'.\n"
+      "Exit status: 0 done or stopped, 1 failed, 2 paused on a full disk (resume it once space is "
+      "made).");
   std::string config_file = toile::daemon::DefaultConfigPath().string(), session, log_level;
   bool resume = false;
-  app.add_option("--config", config_file, "rig configuration (YAML)")->capture_default_str()->check(CLI::ExistingFile);
+  app.add_option("--config", config_file, "rig configuration (YAML)")
+      ->capture_default_str()
+      ->check(CLI::ExistingFile);
   app.add_option("--session", session, "session directory (a recording)")->required();
   app.add_flag("--resume", resume, "continue the interrupted session in --session");
   app.add_option("--log-level", log_level, "log levels, e.g. 'info' or 'warn,toiled=debug'");
@@ -62,15 +67,18 @@ int main(int argc, char** argv) {
   auto log = toile::Logger("toiled");
   int last_percent = -1;
   auto report = toile::daemon::RunSession(
-      *config, {session, resume, config_file}, stop.get_token(), [&](const toile::sim::ScanProgress& p) {
+      *config, {session, resume, config_file}, stop.get_token(),
+      [&](const toile::sim::ScanProgress& p) {
         const int percent = p.total ? 100 * p.done / p.total : 100;
-        if (percent / 10 != last_percent / 10) log->info("{}/{} frames ({}%) {}", p.done, p.total, percent, p.step_id);
+        if (percent / 10 != last_percent / 10)
+          log->info("{}/{} frames ({}%) {}", p.done, p.total, percent, p.step_id);
         last_percent = percent;
       });
   watcher.request_stop();
   if (!report) return Fail(report.error().message());
-  log->info("session {}: {} events, {} reconnects, exit status {}{}", session, report->events, report->reconnects,
-            toile::EnumToString(report->exit), report->reason.empty() ? "" : ": " + report->reason);
+  log->info("session {}: {} events, {} reconnects, exit status {}{}", session, report->events,
+            report->reconnects, toile::EnumToString(report->exit),
+            report->reason.empty() ? "" : ": " + report->reason);
   if (!report->stopped) return 2;
   return report->exit == toile::ExitStatus::kFail ? 1 : 0;
 }

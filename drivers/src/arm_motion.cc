@@ -33,7 +33,8 @@ double MoveDuration(double d, double v, double a) {
 }
 
 double Distance(const ArmPosition& a, const ArmPosition& b) {
-  return std::max(std::abs(b.azimuth_deg - a.azimuth_deg), std::abs(b.elevation_deg - a.elevation_deg));
+  return std::max(std::abs(b.azimuth_deg - a.azimuth_deg),
+                  std::abs(b.elevation_deg - a.elevation_deg));
 }
 
 }  // namespace
@@ -59,7 +60,8 @@ ArmMotion::State ArmMotion::At(Clock::time_point now) const {
     return state;
   }
   const double d = Distance(from_, to_);
-  const double f = d > 0 ? Travelled(t, d, profile_.speed_deg_s, profile_.acceleration_deg_s2) / d : 1.0;
+  const double f =
+      d > 0 ? Travelled(t, d, profile_.speed_deg_s, profile_.acceleration_deg_s2) / d : 1.0;
   state.position = {from_.azimuth_deg + f * (to_.azimuth_deg - from_.azimuth_deg),
                     from_.elevation_deg + f * (to_.elevation_deg - from_.elevation_deg)};
   state.moving = true;
@@ -71,7 +73,8 @@ void ArmMotion::Start(const ArmPosition& target, Clock::time_point now) {
   from_ = At(now).position;
   to_ = target;
   start_ = now;
-  duration_s_ = MoveDuration(Distance(from_, to_), profile_.speed_deg_s, profile_.acceleration_deg_s2);
+  duration_s_ =
+      MoveDuration(Distance(from_, to_), profile_.speed_deg_s, profile_.acceleration_deg_s2);
 }
 
 void ArmMotion::Stop(Clock::time_point now) {

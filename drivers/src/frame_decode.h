@@ -12,8 +12,8 @@
 namespace toile::drivers {
 
 template <typename T>
-AnyImage DecodeRaw(const uint8_t* data, size_t size, int width, int height, size_t stride_bytes, bool bayer,
-                   bool& complete) {
+AnyImage DecodeRaw(const uint8_t* data, size_t size, int width, int height, size_t stride_bytes,
+                   bool bayer, bool& complete) {
   Image<T> raw(width, height, 1, T{0});
   const size_t row_bytes = static_cast<size_t>(width) * sizeof(T);
   if (stride_bytes < row_bytes) stride_bytes = row_bytes;

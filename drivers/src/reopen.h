@@ -10,8 +10,9 @@
 
 namespace toile::drivers {
 
-inline Status ReopenWithBackoff(const std::string& device, Milliseconds timeout, const std::stop_token& stop,
-                                double initial_ms, double max_ms, std::mutex& mutex, const std::function<void()>& close,
+inline Status ReopenWithBackoff(const std::string& device, Milliseconds timeout,
+                                const std::stop_token& stop, double initial_ms, double max_ms,
+                                std::mutex& mutex, const std::function<void()>& close,
                                 const std::function<Status()>& open, uint64_t& reconnects) {
   return RetryWithBackoff(device, timeout, stop, initial_ms, max_ms, [&]() -> Status {
     std::lock_guard lock(mutex);

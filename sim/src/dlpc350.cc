@@ -23,7 +23,8 @@ Status EmulatedDlpc350::Write(const HidReport& report, drivers::Milliseconds) {
   std::lock_guard lock(mutex_);
   if (!present_) return MakeError(ErrorCode::kDisconnected, "{}: the device is gone", Describe());
   pending_.push_back(report);
-  if (static_cast<int>(pending_.size()) < drivers::Dlpc350ReportCount(pending_.front())) return Ok();
+  if (static_cast<int>(pending_.size()) < drivers::Dlpc350ReportCount(pending_.front()))
+    return Ok();
   auto request = drivers::DecodeDlpc350(pending_, false);
   pending_.clear();
   if (!request) {
@@ -41,7 +42,8 @@ Status EmulatedDlpc350::Write(const HidReport& report, drivers::Milliseconds) {
 Result<HidReport> EmulatedDlpc350::Read(drivers::Milliseconds timeout) {
   std::lock_guard lock(mutex_);
   if (!present_) return MakeError(ErrorCode::kDisconnected, "{}: the device is gone", Describe());
-  if (replies_.empty()) return std::unexpected(drivers::TimeoutError(Describe(), "USB read", timeout));
+  if (replies_.empty())
+    return std::unexpected(drivers::TimeoutError(Describe(), "USB read", timeout));
   HidReport r = replies_.front();
   replies_.pop_front();
   return r;
@@ -49,24 +51,30 @@ Result<HidReport> EmulatedDlpc350::Read(drivers::Milliseconds timeout) {
 
 bool EmulatedDlpc350::Refuse(const Dlpc350Packet& request, std::string why) {
   violations_.push_back(fmt::format("{}: {}", drivers::Dlpc350CommandName(request.command), why));
-  Logger("sim")->warn("{}: NACK to {}: {}", Describe(), drivers::Dlpc350CommandName(request.command), why);
+  Logger("sim")->warn("{}: NACK to {}: {}", Describe(),
+                      drivers::Dlpc350CommandName(request.command), why);
   return true;
 }
 
 uint8_t EmulatedDlpc350::Validate() const {
   const State& s = state_;
   uint8_t status = 0;
-  if (s.exposure_us == 0 || s.period_us == 0 || s.exposure_us > s.period_us) status |= Dlpc350Validation::kExposureOrPeriod;
-  if (s.exposure_us != s.period_us && s.period_us - s.exposure_us < 230) status |= Dlpc350Validation::kExposureDifference;
+  if (s.exposure_us == 0 || s.period_us == 0 || s.exposure_us > s.period_us)
+    status |= Dlpc350Validation::kExposureOrPeriod;
+  if (s.exposure_us != s.period_us && s.period_us - s.exposure_us < 230)
+    status |= Dlpc350Validation::kExposureDifference;
   if (s.lut_entries < 1 || s.lut_entries > static_cast<int>(s.pattern_lut.size())) {
     status |= Dlpc350Validation::kPatternNumber;
   }
   for (int i = 0; i < std::min<int>(s.lut_entries, s.pattern_lut.size()); ++i) {
     const auto e = drivers::Dlpc350LutEntry::Decode(s.pattern_lut[i]);
-    if (e.bit_depth < 1 || e.bit_depth > 8 || e.pattern >= 24 / e.bit_depth) status |= Dlpc350Validation::kPatternNumber;
-    else if (s.exposure_us < kMinExposureUs[e.bit_depth]) status |= Dlpc350Validation::kExposureOrPeriod;
+    if (e.bit_depth < 1 || e.bit_depth > 8 || e.pattern >= 24 / e.bit_depth)
+      status |= Dlpc350Validation::kPatternNumber;
+    else if (s.exposure_us < kMinExposureUs[e.bit_depth])
+      status |= Dlpc350Validation::kExposureOrPeriod;
   }
-  if (s.source == 3 && static_cast<int>(s.image_lut.size()) < s.images) status |= Dlpc350Validation::kPatternNumber;
+  if (s.source == 3 && static_cast<int>(s.image_lut.size()) < s.images)
+    status |= Dlpc350Validation::kPatternNumber;
   return status;
 }
 
@@ -80,11 +88,12 @@ Dlpc350Packet EmulatedDlpc350::Handle(const Dlpc350Packet& request) {
   };
   auto size = [&](size_t n) { return p.size() == n; };
   const auto command = static_cast<Dlpc350Command>(request.command);
-  const bool configures = command == Dlpc350Command::kDisplayMode || command == Dlpc350Command::kPatternSource ||
-                          command == Dlpc350Command::kPatternTriggerMode || command == Dlpc350Command::kExposurePeriod ||
-                          command == Dlpc350Command::kPatternConfig || command == Dlpc350Command::kMailboxControl ||
-                          command == Dlpc350Command::kMailboxAddress || command == Dlpc350Command::kMailboxData ||
-                          command == Dlpc350Command::kTrigOut1;
+  const bool configures =
+      command == Dlpc350Command::kDisplayMode || command == Dlpc350Command::kPatternSource ||
+      command == Dlpc350Command::kPatternTriggerMode ||
+      command == Dlpc350Command::kExposurePeriod || command == Dlpc350Command::kPatternConfig ||
+      command == Dlpc350Command::kMailboxControl || command == Dlpc350Command::kMailboxAddress ||
+      command == Dlpc350Command::kMailboxData || command == Dlpc350Command::kTrigOut1;
   if (!request.read && configures) {
     if (state_.running) return nack("changed while the pattern sequence runs: stop it first");
     state_.validated = false;
@@ -104,10 +113,17 @@ Dlpc350Packet EmulatedDlpc350::Handle(const Dlpc350Packet& request) {
           reply.payload = {state_.validation};
         }
         return reply;
-      case Dlpc350Command::kPower: reply.payload = {static_cast<uint8_t>(state_.standby)}; return reply;
-      case Dlpc350Command::kDisplayMode: reply.payload = {static_cast<uint8_t>(state_.pattern_mode)}; return reply;
-      case Dlpc350Command::kPatternStartStop: reply.payload = {static_cast<uint8_t>(state_.running ? 2 : 0)}; return reply;
-      default: return nack("not readable here");
+      case Dlpc350Command::kPower:
+        reply.payload = {static_cast<uint8_t>(state_.standby)};
+        return reply;
+      case Dlpc350Command::kDisplayMode:
+        reply.payload = {static_cast<uint8_t>(state_.pattern_mode)};
+        return reply;
+      case Dlpc350Command::kPatternStartStop:
+        reply.payload = {static_cast<uint8_t>(state_.running ? 2 : 0)};
+        return reply;
+      default:
+        return nack("not readable here");
     }
   }
   switch (command) {
@@ -121,7 +137,8 @@ Dlpc350Packet EmulatedDlpc350::Handle(const Dlpc350Packet& request) {
       state_.pattern_mode = p[0] == 1;
       return reply;
     case Dlpc350Command::kPatternSource:
-      if (!size(1) || (p[0] != 0 && p[0] != 3)) return nack("payload must be 1 byte: 0 video port, 3 flash");
+      if (!size(1) || (p[0] != 0 && p[0] != 3))
+        return nack("payload must be 1 byte: 0 video port, 3 flash");
       state_.source = p[0];
       return reply;
     case Dlpc350Command::kPatternTriggerMode:
@@ -141,11 +158,13 @@ Dlpc350Packet EmulatedDlpc350::Handle(const Dlpc350Packet& request) {
       state_.images = p[3] + 1;
       return reply;
     case Dlpc350Command::kTrigOut1:
-      if (!size(3) || p[0] > 1) return nack("payload must be 3 bytes: invert, rising delay, falling delay");
+      if (!size(3) || p[0] > 1)
+        return nack("payload must be 3 bytes: invert, rising delay, falling delay");
       state_.trig_out1 = p;
       return reply;
     case Dlpc350Command::kMailboxControl:
-      if (!size(1) || p[0] > 3) return nack("payload must be 1 byte: 0 close, 1 image LUT, 2 pattern LUT");
+      if (!size(1) || p[0] > 3)
+        return nack("payload must be 1 byte: 0 close, 1 image LUT, 2 pattern LUT");
       mailbox_ = p[0];
       mailbox_address_ = 0;
       if (p[0] == 1) state_.image_lut.clear();
@@ -187,7 +206,8 @@ Dlpc350Packet EmulatedDlpc350::Handle(const Dlpc350Packet& request) {
       }
       state_.running = p[0] == 2;
       return reply;
-    default: return nack("unknown command");
+    default:
+      return nack("unknown command");
   }
 }
 

@@ -17,9 +17,10 @@ std::optional<RenderedFrame> FrameLog::Find(uint32_t id) const {
   std::lock_guard lock(mutex_);
   auto it = frames_.find(id);
   if (it == frames_.end()) return std::nullopt;
-  return RenderedFrame{it->second.pattern,
-                       std::visit([](const auto& image) -> AnyImage { return image.Clone(); }, it->second.image),
-                       it->second.exposure_us};
+  return RenderedFrame{
+      it->second.pattern,
+      std::visit([](const auto& image) -> AnyImage { return image.Clone(); }, it->second.image),
+      it->second.exposure_us};
 }
 
 uint64_t FrameLog::count() const {

@@ -11,13 +11,17 @@ namespace toile::sim {
 SimGigeCamera::SimGigeCamera(std::shared_ptr<SimWorld> world, std::string serial, ShowingFn showing)
     : world_(std::move(world)), serial_(std::move(serial)), showing_(std::move(showing)) {}
 
-Result<std::unique_ptr<SimGigeCamera>> SimGigeCamera::Start(std::shared_ptr<SimWorld> world, std::string serial,
-                                                            ShowingFn showing, double frame_rate_hz) {
-  if (serial.empty()) return MakeError(ErrorCode::kInvalidArgument, "a simulated GigE camera needs a serial number");
-  std::unique_ptr<SimGigeCamera> camera(new SimGigeCamera(std::move(world), std::move(serial), std::move(showing)));
+Result<std::unique_ptr<SimGigeCamera>> SimGigeCamera::Start(std::shared_ptr<SimWorld> world,
+                                                            std::string serial, ShowingFn showing,
+                                                            double frame_rate_hz) {
+  if (serial.empty())
+    return MakeError(ErrorCode::kInvalidArgument, "a simulated GigE camera needs a serial number");
+  std::unique_ptr<SimGigeCamera> camera(
+      new SimGigeCamera(std::move(world), std::move(serial), std::move(showing)));
   camera->camera_ = arv_gv_fake_camera_new("lo", camera->serial_.c_str());
   if (!camera->camera_ || !arv_gv_fake_camera_is_running(camera->camera_)) {
-    return MakeError(ErrorCode::kIo, "cannot start the simulated GigE camera {} on the loopback interface 'lo'",
+    return MakeError(ErrorCode::kIo,
+                     "cannot start the simulated GigE camera {} on the loopback interface 'lo'",
                      camera->serial_);
   }
   ArvFakeCamera* fake = arv_gv_fake_camera_get_fake_camera(camera->camera_);
@@ -31,8 +35,8 @@ Result<std::unique_ptr<SimGigeCamera>> SimGigeCamera::Start(std::shared_ptr<SimW
         static_cast<SimGigeCamera*>(self)->Fill(buffer, exposure_us, gain, format);
       },
       camera.get());
-  Logger("sim")->info("simulated GigE camera {} on 127.0.0.1 ({}x{})", camera->device_id(), intrinsics.width,
-                      intrinsics.height);
+  Logger("sim")->info("simulated GigE camera {} on 127.0.0.1 ({}x{})", camera->device_id(),
+                      intrinsics.width, intrinsics.height);
   return camera;
 }
 
@@ -45,19 +49,22 @@ void SimGigeCamera::Fill(void* opaque, uint32_t exposure_us, uint32_t gain, uint
   const int width = arv_buffer_get_image_width(buffer);
   const int height = arv_buffer_get_image_height(buffer);
   const auto& rig = world_->rig();
-  SensorOptions sensor = rig.camera.sensor.AtDepth(pixel_format == ARV_PIXEL_FORMAT_MONO_8 ? 8 : 16);
+  SensorOptions sensor =
+      rig.camera.sensor.AtDepth(pixel_format == ARV_PIXEL_FORMAT_MONO_8 ? 8 : 16);
   sensor.color = false;  // the fake camera's client decodes Mono8 and Mono16 here
-  RenderedFrame rendered{showing_ ? showing_() : std::nullopt,
-                    world_->Capture(std::max<uint32_t>(exposure_us, 1), static_cast<double>(gain), sensor),
-                         static_cast<double>(exposure_us)};
+  RenderedFrame rendered{
+      showing_ ? showing_() : std::nullopt,
+      world_->Capture(std::max<uint32_t>(exposure_us, 1), static_cast<double>(gain), sensor),
+      static_cast<double>(exposure_us)};
   size_t size = 0;
   auto* data = static_cast<uint8_t*>(const_cast<void*>(arv_buffer_get_data(buffer, &size)));
   std::visit(
       [&](const auto& image) {
         using T = typename std::decay_t<decltype(image)>::value_type;
         if (image.width() != width || image.height() != height) {
-          Logger("sim")->error("{}: the client set a {}x{} region; the simulated camera renders {}x{}", device_id(),
-                               width, height, image.width(), image.height());
+          Logger("sim")->error(
+              "{}: the client set a {}x{} region; the simulated camera renders {}x{}", device_id(),
+              width, height, image.width(), image.height());
           return;
         }
         std::memcpy(data, image.data(), static_cast<size_t>(width) * height * sizeof(T));

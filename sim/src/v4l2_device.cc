@@ -17,14 +17,15 @@ namespace toile::sim {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-constexpr uint32_t kPage = 4096;  // mmap offsets are page-aligned cookies: index * kPage
+constexpr uint32_t kPage = 4096;           // mmap offsets are page-aligned cookies: index * kPage
 constexpr double kAutoExposureUs = 10000;  // what the camera picks when exposure is automatic
 
 uint8_t Clamp8(double v) { return static_cast<uint8_t>(std::clamp(std::lround(v), 0L, 255L)); }
 
 }  // namespace
 
-EmulatedV4l2Device::EmulatedV4l2Device(std::shared_ptr<SimWorld> world, EmulatedV4l2Options options, ShowingFn showing)
+EmulatedV4l2Device::EmulatedV4l2Device(std::shared_ptr<SimWorld> world, EmulatedV4l2Options options,
+                                       ShowingFn showing)
     : world_(std::move(world)), options_(std::move(options)), showing_(std::move(showing)) {
   Reset();
   producer_ = std::jthread([this](std::stop_token stop) { Produce(stop); });
@@ -45,7 +46,8 @@ void EmulatedV4l2Device::Reset() {
   ++epoch_;
   sequence_ = 0;
   fourcc_ = V4L2_PIX_FMT_GREY;
-  controls_ = {{V4L2_CID_EXPOSURE_AUTO, V4L2_EXPOSURE_APERTURE_PRIORITY, 0, 3, V4L2_EXPOSURE_APERTURE_PRIORITY},
+  controls_ = {{V4L2_CID_EXPOSURE_AUTO, V4L2_EXPOSURE_APERTURE_PRIORITY, 0, 3,
+                V4L2_EXPOSURE_APERTURE_PRIORITY},
                {V4L2_CID_EXPOSURE_ABSOLUTE, 100, 1, 10000, 100},
                {V4L2_CID_GAIN, 0, 0, 24, 0}};
   pending_.clear();
@@ -122,7 +124,8 @@ void EmulatedV4l2Device::FillBuffer(int index, v4l2_buffer& b) const {
   b.sequence = buffer.sequence;
   b.field = V4L2_FIELD_NONE;
   b.flags = buffer.flags | (buffer.state == State::kQueued ? V4L2_BUF_FLAG_QUEUED : 0) |
-            (buffer.state == State::kDone ? V4L2_BUF_FLAG_DONE : 0) | (buffer.mapped ? V4L2_BUF_FLAG_MAPPED : 0);
+            (buffer.state == State::kDone ? V4L2_BUF_FLAG_DONE : 0) |
+            (buffer.mapped ? V4L2_BUF_FLAG_MAPPED : 0);
   b.timestamp.tv_sec = buffer.timestamp_ns / 1000000000;
   b.timestamp.tv_usec = (buffer.timestamp_ns % 1000000000) / 1000;
 }
@@ -137,8 +140,10 @@ int EmulatedV4l2Device::Ioctl(int fd, unsigned long request, void* arg) {
       auto* cap = static_cast<v4l2_capability*>(arg);
       std::memset(cap, 0, sizeof *cap);
       std::snprintf(reinterpret_cast<char*>(cap->driver), sizeof cap->driver, "toile-sim");
-      std::snprintf(reinterpret_cast<char*>(cap->card), sizeof cap->card, "%s", options_.card.c_str());
-      std::snprintf(reinterpret_cast<char*>(cap->bus_info), sizeof cap->bus_info, "sim:%s", options_.path.c_str());
+      std::snprintf(reinterpret_cast<char*>(cap->card), sizeof cap->card, "%s",
+                    options_.card.c_str());
+      std::snprintf(reinterpret_cast<char*>(cap->bus_info), sizeof cap->bus_info, "sim:%s",
+                    options_.path.c_str());
       cap->device_caps = V4L2_CAP_VIDEO_CAPTURE | V4L2_CAP_STREAMING;
       cap->capabilities = cap->device_caps | V4L2_CAP_DEVICE_CAPS;
       return 0;
@@ -147,7 +152,8 @@ int EmulatedV4l2Device::Ioctl(int fd, unsigned long request, void* arg) {
       auto* desc = static_cast<v4l2_fmtdesc*>(arg);
       std::vector<uint32_t> offered = {V4L2_PIX_FMT_GREY, V4L2_PIX_FMT_Y16};
       if (options_.mjpeg) offered.insert(offered.end(), {V4L2_PIX_FMT_YUYV, V4L2_PIX_FMT_MJPEG});
-      if (desc->type != V4L2_BUF_TYPE_VIDEO_CAPTURE || desc->index >= offered.size()) return Fail(EINVAL);
+      if (desc->type != V4L2_BUF_TYPE_VIDEO_CAPTURE || desc->index >= offered.size())
+        return Fail(EINVAL);
       desc->pixelformat = offered[desc->index];
       desc->flags = desc->pixelformat == V4L2_PIX_FMT_MJPEG ? V4L2_FMT_FLAG_COMPRESSED : 0;
       return 0;
@@ -166,8 +172,9 @@ int EmulatedV4l2Device::Ioctl(int fd, unsigned long request, void* arg) {
         return Fail(EBUSY);
       }
       const uint32_t wanted = f->fmt.pix.pixelformat;
-      const bool offered = wanted == V4L2_PIX_FMT_GREY || wanted == V4L2_PIX_FMT_Y16 ||
-                           (options_.mjpeg && (wanted == V4L2_PIX_FMT_YUYV || wanted == V4L2_PIX_FMT_MJPEG));
+      const bool offered =
+          wanted == V4L2_PIX_FMT_GREY || wanted == V4L2_PIX_FMT_Y16 ||
+          (options_.mjpeg && (wanted == V4L2_PIX_FMT_YUYV || wanted == V4L2_PIX_FMT_MJPEG));
       const uint32_t current = fourcc_;
       fourcc_ = offered ? wanted : V4L2_PIX_FMT_GREY;  // the spec: adjust, do not refuse
       FillFormat(*f);
@@ -176,7 +183,8 @@ int EmulatedV4l2Device::Ioctl(int fd, unsigned long request, void* arg) {
     }
     case VIDIOC_REQBUFS: {
       auto* r = static_cast<v4l2_requestbuffers*>(arg);
-      if (r->type != V4L2_BUF_TYPE_VIDEO_CAPTURE || r->memory != V4L2_MEMORY_MMAP) return Fail(EINVAL);
+      if (r->type != V4L2_BUF_TYPE_VIDEO_CAPTURE || r->memory != V4L2_MEMORY_MMAP)
+        return Fail(EINVAL);
       if (owner_ != -1 && owner_ != fd) return Fail(EBUSY);
       if (streaming_) {
         Violation("VIDIOC_REQBUFS while streaming");
@@ -199,21 +207,24 @@ int EmulatedV4l2Device::Ioctl(int fd, unsigned long request, void* arg) {
       v4l2_format f{};
       FillFormat(f);
       for (uint32_t i = 0; i < r->count; ++i) {
-        buffers_.push_back({std::make_shared<std::vector<uint8_t>>(f.fmt.pix.sizeimage), State::kDequeued});
+        buffers_.push_back(
+            {std::make_shared<std::vector<uint8_t>>(f.fmt.pix.sizeimage), State::kDequeued});
       }
       owner_ = fd;
       return 0;
     }
     case VIDIOC_QUERYBUF: {
       auto* b = static_cast<v4l2_buffer*>(arg);
-      if (b->type != V4L2_BUF_TYPE_VIDEO_CAPTURE || b->index >= buffers_.size()) return Fail(EINVAL);
+      if (b->type != V4L2_BUF_TYPE_VIDEO_CAPTURE || b->index >= buffers_.size())
+        return Fail(EINVAL);
       FillBuffer(static_cast<int>(b->index), *b);
       return 0;
     }
     case VIDIOC_QBUF: {
       auto* b = static_cast<v4l2_buffer*>(arg);
       if (owner_ != fd) return Fail(EBUSY);
-      if (b->type != V4L2_BUF_TYPE_VIDEO_CAPTURE || b->memory != V4L2_MEMORY_MMAP || b->index >= buffers_.size()) {
+      if (b->type != V4L2_BUF_TYPE_VIDEO_CAPTURE || b->memory != V4L2_MEMORY_MMAP ||
+          b->index >= buffers_.size()) {
         Violation(fmt::format("VIDIOC_QBUF of buffer {} (of {})", b->index, buffers_.size()));
         return Fail(EINVAL);
       }
@@ -293,7 +304,8 @@ int EmulatedV4l2Device::Ioctl(int fd, unsigned long request, void* arg) {
         c->value = control->value;
         return 0;
       }
-      if (c->id == V4L2_CID_EXPOSURE_ABSOLUTE && FindControl(V4L2_CID_EXPOSURE_AUTO)->value != V4L2_EXPOSURE_MANUAL) {
+      if (c->id == V4L2_CID_EXPOSURE_ABSOLUTE &&
+          FindControl(V4L2_CID_EXPOSURE_AUTO)->value != V4L2_EXPOSURE_MANUAL) {
         Violation("V4L2_CID_EXPOSURE_ABSOLUTE written while exposure is automatic");
         return Fail(EACCES);
       }
@@ -303,10 +315,12 @@ int EmulatedV4l2Device::Ioctl(int fd, unsigned long request, void* arg) {
       }
       control->value = std::clamp(c->value, control->minimum, control->maximum);
       c->value = control->value;
-      pending_.push_back({c->id, control->value, sequence_ + static_cast<uint32_t>(options_.control_latency_frames)});
+      pending_.push_back({c->id, control->value,
+                          sequence_ + static_cast<uint32_t>(options_.control_latency_frames)});
       return 0;
     }
-    default: return Fail(ENOTTY);
+    default:
+      return Fail(ENOTTY);
   }
 }
 
@@ -315,7 +329,8 @@ void* EmulatedV4l2Device::Mmap(size_t length, int, int flags, int fd, off_t offs
   if (!Valid(fd)) return Fail(EBADF), MAP_FAILED;
   if (fds_[fd].first != generation_ || !present_) return Fail(ENODEV), MAP_FAILED;
   const size_t index = static_cast<size_t>(offset) / kPage;
-  if (!(flags & MAP_SHARED) || offset % kPage || index >= buffers_.size() || length > buffers_[index].memory->size()) {
+  if (!(flags & MAP_SHARED) || offset % kPage || index >= buffers_.size() ||
+      length > buffers_[index].memory->size()) {
     Violation(fmt::format("mmap of {} bytes at offset {}", length, offset));
     return Fail(EINVAL), MAP_FAILED;
   }
@@ -332,7 +347,8 @@ int EmulatedV4l2Device::Munmap(void* address, size_t) {
     }
   }
   for (const auto& memory : retired_)
-    if (memory->data() == address) return 0;  // its device is gone; the mapping was all that was left
+    if (memory->data() == address)
+      return 0;  // its device is gone; the mapping was all that was left
   Violation("munmap of an address that was never mapped");
   return Fail(EINVAL);
 }
@@ -359,7 +375,8 @@ int EmulatedV4l2Device::Poll(pollfd* fds, nfds_t n, int timeout_ms) {
   };
   if (int count = ready()) return count;
   const auto deadline = Clock::now() + std::chrono::milliseconds(timeout_ms);
-  while (timeout_ms < 0 ? (changed_.wait(lock), true) : changed_.wait_until(lock, deadline) != std::cv_status::timeout) {
+  while (timeout_ms < 0 ? (changed_.wait(lock), true)
+                        : changed_.wait_until(lock, deadline) != std::cv_status::timeout) {
     if (int count = ready()) return count;
   }
   return ready();
@@ -395,7 +412,8 @@ int EmulatedV4l2Device::queued_buffers() const {
 
 int EmulatedV4l2Device::mapped_buffers() const {
   std::lock_guard lock(mutex_);
-  return static_cast<int>(std::count_if(buffers_.begin(), buffers_.end(), [](const Buffer& b) { return b.mapped; }));
+  return static_cast<int>(
+      std::count_if(buffers_.begin(), buffers_.end(), [](const Buffer& b) { return b.mapped; }));
 }
 
 double EmulatedV4l2Device::exposure_us() const {
@@ -410,7 +428,8 @@ void EmulatedV4l2Device::Encode(const AnyImage& image, Buffer& buffer) const {
   if (fourcc_ == V4L2_PIX_FMT_GREY || fourcc_ == V4L2_PIX_FMT_Y16) {
     std::visit(
         [&](const auto& im) {
-          const size_t bytes = std::min(capacity, static_cast<size_t>(im.width()) * im.height() * sizeof(im.data()[0]));
+          const size_t bytes = std::min(
+              capacity, static_cast<size_t>(im.width()) * im.height() * sizeof(im.data()[0]));
           std::memcpy(out, im.data(), bytes);
           buffer.bytesused = static_cast<uint32_t>(bytes);
         },
@@ -454,7 +473,8 @@ void EmulatedV4l2Device::Produce(std::stop_token stop) {
   while (!stop.stop_requested()) {
     std::unique_lock lock(mutex_);
     if (!streaming_ || !present_) {
-      changed_.wait_for(lock, interval, [&] { return stop.stop_requested() || (streaming_ && present_); });
+      changed_.wait_for(lock, interval,
+                        [&] { return stop.stop_requested() || (streaming_ && present_); });
       continue;
     }
     const auto start = Clock::now();
@@ -469,10 +489,12 @@ void EmulatedV4l2Device::Produce(std::stop_token stop) {
       if (it->id == V4L2_CID_GAIN) effective_gain_ = it->value;
       it = pending_.erase(it);
     }
-    const double exposure = effective_auto_ == V4L2_EXPOSURE_MANUAL ? effective_exposure_ * 100.0 : kAutoExposureUs;
-    const auto frame_end = start + std::max(std::chrono::duration_cast<Clock::duration>(interval),
-                                            std::chrono::duration_cast<Clock::duration>(
-                                                std::chrono::duration<double, std::micro>(exposure)));
+    const double exposure =
+        effective_auto_ == V4L2_EXPOSURE_MANUAL ? effective_exposure_ * 100.0 : kAutoExposureUs;
+    const auto frame_end =
+        start + std::max(std::chrono::duration_cast<Clock::duration>(interval),
+                         std::chrono::duration_cast<Clock::duration>(
+                             std::chrono::duration<double, std::micro>(exposure)));
     if (queued_.empty()) {  // no buffer to fill: the frame is lost, its sequence number skipped
       changed_.wait_until(lock, frame_end, [&] { return stop.stop_requested(); });
       continue;
@@ -491,15 +513,16 @@ void EmulatedV4l2Device::Produce(std::stop_token stop) {
     std::this_thread::sleep_until(frame_end);
 
     lock.lock();
-    if (epoch != epoch_ || index >= static_cast<int>(buffers_.size())) continue;  // taken back meanwhile
+    if (epoch != epoch_ || index >= static_cast<int>(buffers_.size()))
+      continue;  // taken back meanwhile
     Buffer& buffer = buffers_[index];
     Encode(rendered.image, buffer);
     buffer.sequence = sequence;
-    buffer.timestamp_ns =
-        std::chrono::duration_cast<std::chrono::nanoseconds>(
-            (start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double, std::micro>(exposure)))
-                .time_since_epoch())
-            .count();
+    buffer.timestamp_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                              (start + std::chrono::duration_cast<Clock::duration>(
+                                           std::chrono::duration<double, std::micro>(exposure)))
+                                  .time_since_epoch())
+                              .count();
     buffer.state = State::kDone;
     done_.push_back(index);
     frames_.Add(sequence, std::move(rendered));

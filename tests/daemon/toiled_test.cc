@@ -28,7 +28,8 @@ namespace fs = std::filesystem;
 
 // The small simulated rig, its camera slowed to one frame per 20 ms so that a scan lasts long
 // enough to be interrupted; and toiled's configuration for it, with `extra` appended.
-fs::path WriteConfig(const fs::path& dir, const std::string& camera_extra = "", const std::string& extra = "") {
+fs::path WriteConfig(const fs::path& dir, const std::string& camera_extra = "",
+                     const std::string& extra = "") {
   std::ifstream in(std::string(TOILE_SOURCE_DIR) + "/tests/sim/data/small-rig.yaml");
   std::stringstream rig;
   rig << in.rdbuf();
@@ -36,17 +37,18 @@ fs::path WriteConfig(const fs::path& dir, const std::string& camera_extra = "", 
   const std::string spp = "  samples_per_pixel: 4\n";
   text.replace(text.find(spp), spp.size(), "  samples_per_pixel: 1\n  frame_interval_ms: 20\n");
   std::ofstream(dir / "rig.yaml") << text;
-  std::ofstream(dir / "toiled.yaml") << "devices:\n"
-                                     << "  camera: {driver: sim, rig: rig.yaml, serial: CAM" << camera_extra << "}\n"
-                                     << "  projector: {driver: sim, rig: rig.yaml}\n"
-                                     << "  arm: {driver: sim, rig: rig.yaml}\n"
-                                     << "scan:\n"
-                                     << "  geometry_exposures_us: [4000]\n"
-                                     << "  reflectance_exposures_us: [5000]\n"
-                                     << "  phase_steps: 4\n"
-                                     << "  rings: [{elevation_deg: 30, count: 3}, {elevation_deg: 60, count: 2}]\n"
-                                     << "storage: {margin_mb: 1}\n"
-                                     << extra;
+  std::ofstream(dir / "toiled.yaml")
+      << "devices:\n"
+      << "  camera: {driver: sim, rig: rig.yaml, serial: CAM" << camera_extra << "}\n"
+      << "  projector: {driver: sim, rig: rig.yaml}\n"
+      << "  arm: {driver: sim, rig: rig.yaml}\n"
+      << "scan:\n"
+      << "  geometry_exposures_us: [4000]\n"
+      << "  reflectance_exposures_us: [5000]\n"
+      << "  phase_steps: 4\n"
+      << "  rings: [{elevation_deg: 30, count: 3}, {elevation_deg: 60, count: 2}]\n"
+      << "storage: {margin_mb: 1}\n"
+      << extra;
   return dir / "toiled.yaml";
 }
 
@@ -56,7 +58,9 @@ pid_t StartToiled(const std::vector<std::string>& args) {
   for (const auto& a : args) argv.push_back(a.c_str());
   argv.push_back(nullptr);
   pid_t pid = 0;
-  if (posix_spawn(&pid, program.c_str(), nullptr, nullptr, const_cast<char**>(argv.data()), environ) != 0) return 0;
+  if (posix_spawn(&pid, program.c_str(), nullptr, nullptr, const_cast<char**>(argv.data()),
+                  environ) != 0)
+    return 0;
   return pid;
 }
 
@@ -69,7 +73,8 @@ int Wait(pid_t pid) {
 size_t JournalLines(const fs::path& session) {
   std::ifstream journal(session / std::string(kJournalFileName));
   size_t n = 0;
-  for (std::string line; std::getline(journal, line);) n += line.find("\"event\"") != std::string::npos;
+  for (std::string line; std::getline(journal, line);)
+    n += line.find("\"event\"") != std::string::npos;
   return n;
 }
 
@@ -109,7 +114,9 @@ TEST(Toiled, KilledMidScanAndResumedHoldsTheStepsOfAnUninterruptedScan) {
   EXPECT_TRUE(interrupted->interrupted());
   EXPECT_LT(interrupted->events.size(), expected.size());
 
-  ASSERT_EQ(Wait(StartToiled({"--config", config.string(), "--session", killed.string(), "--resume"})), 0);
+  ASSERT_EQ(
+      Wait(StartToiled({"--config", config.string(), "--session", killed.string(), "--resume"})),
+      0);
   auto resumed = ReadRecording(killed);
   ASSERT_TRUE(resumed) << resumed.error().message();
   ASSERT_TRUE(resumed->stop);
@@ -152,12 +159,14 @@ TEST(Toiled, ACameraGoneForTwoSecondsIsWaitedForAndNoFrameIsLostOrDoubled) {
   auto reference = RunSession(*reference_options, {dir / "reference", false, reference_config});
   ASSERT_TRUE(reference) << reference.error().message();
 
-  const fs::path config = WriteConfig(dir.path(), ", faults: {disconnect_after: 15, reconnect_after_ms: 2000}");
+  const fs::path config =
+      WriteConfig(dir.path(), ", faults: {disconnect_after: 15, reconnect_after_ms: 2000}");
   auto options = LoadDaemonConfig(config);
   ASSERT_TRUE(options) << options.error().message();
   const auto start = std::chrono::steady_clock::now();
   auto report = RunSession(*options, {dir / "session", false, config});
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   ASSERT_TRUE(report) << report.error().message();
   EXPECT_EQ(report->exit, ExitStatus::kSuccess) << report->reason;
   EXPECT_EQ(report->reconnects, 1u);
@@ -175,16 +184,17 @@ TEST(Toiled, AReplayedSessionGivesBackTheSameFramesForTheSamePlan) {
   ASSERT_TRUE(options);
   ASSERT_TRUE(RunSession(*options, {dir / "original", false, config}));
 
-  std::ofstream(dir / "replay.yaml") << "devices:\n"
-                                     << "  camera: {driver: replay, session: original}\n"
-                                     << "  projector: {driver: replay, session: original}\n"
-                                     << "  arm: {driver: replay, session: original}\n"
-                                     << "scan:\n"
-                                     << "  geometry_exposures_us: [4000]\n"
-                                     << "  reflectance_exposures_us: [5000]\n"
-                                     << "  phase_steps: 4\n"
-                                     << "  rings: [{elevation_deg: 30, count: 3}, {elevation_deg: 60, count: 2}]\n"
-                                     << "storage: {margin_mb: 1}\n";
+  std::ofstream(dir / "replay.yaml")
+      << "devices:\n"
+      << "  camera: {driver: replay, session: original}\n"
+      << "  projector: {driver: replay, session: original}\n"
+      << "  arm: {driver: replay, session: original}\n"
+      << "scan:\n"
+      << "  geometry_exposures_us: [4000]\n"
+      << "  reflectance_exposures_us: [5000]\n"
+      << "  phase_steps: 4\n"
+      << "  rings: [{elevation_deg: 30, count: 3}, {elevation_deg: 60, count: 2}]\n"
+      << "storage: {margin_mb: 1}\n";
   auto replay_options = LoadDaemonConfig(dir / "replay.yaml");
   ASSERT_TRUE(replay_options) << replay_options.error().message();
   auto replayed = RunSession(*replay_options, {dir / "replayed", false, dir / "replay.yaml"});
@@ -202,7 +212,8 @@ TEST(Toiled, AReplayedSessionGivesBackTheSameFramesForTheSamePlan) {
     const EventDoc& o = *original.at(e.step_id);
     if (e.frame.empty()) continue;
     std::ifstream fa(a->FramePath(o), std::ios::binary), fb(b->FramePath(e), std::ios::binary);
-    const std::string bytes_a((std::istreambuf_iterator<char>(fa)), {}), bytes_b((std::istreambuf_iterator<char>(fb)), {});
+    const std::string bytes_a((std::istreambuf_iterator<char>(fa)), {}),
+        bytes_b((std::istreambuf_iterator<char>(fb)), {});
     different += bytes_a != bytes_b;
   }
   EXPECT_EQ(different, 0) << "every frame file byte for byte";

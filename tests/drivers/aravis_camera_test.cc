@@ -1,6 +1,8 @@
 // The Aravis camera driver against Aravis' own fake cameras: the GigE Vision fake camera on the
 // loopback interface (real GVCP/GVSP), rendering the simulated rig; and the in-process Fake
 // interface.
+#include "toile/drivers/aravis_camera.h"
+
 #include <arv.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -9,7 +11,6 @@
 #include <cstdio>
 #include <cstring>
 
-#include "toile/drivers/aravis_camera.h"
 #include "toile/sim/devices.h"
 #include "toile/sim/gige_camera.h"
 #include "toile/sim/rig.h"
@@ -50,10 +51,12 @@ template <typename T>
 bool SameImage(const AnyImage& a, const AnyImage& b) {
   const auto* x = std::get_if<Image<T>>(&a);
   const auto* y = std::get_if<Image<T>>(&b);
-  if (!x || !y || x->width() != y->width() || x->height() != y->height() || x->channels() != y->channels()) {
+  if (!x || !y || x->width() != y->width() || x->height() != y->height() ||
+      x->channels() != y->channels()) {
     return false;
   }
-  return std::memcmp(x->data(), y->data(), sizeof(T) * x->width() * x->height() * x->channels()) == 0;
+  return std::memcmp(x->data(), y->data(), sizeof(T) * x->width() * x->height() * x->channels()) ==
+         0;
 }
 
 struct GigeRig {
@@ -89,8 +92,10 @@ TEST(AravisCamera, FiveHundredGigeFramesEachTheSceneRenderedForItsPattern) {
   const CameraCapabilities caps = camera.Capabilities();
   EXPECT_EQ(caps.width, 200);
   EXPECT_EQ(caps.height, 160);
-  EXPECT_THAT(caps.pixel_formats, ::testing::IsSupersetOf({PixelFormat::kMono8, PixelFormat::kMono16}));
-  EXPECT_THAT(caps.trigger_modes, ::testing::IsSupersetOf({TriggerMode::kSoftware, TriggerMode::kHardware}));
+  EXPECT_THAT(caps.pixel_formats,
+              ::testing::IsSupersetOf({PixelFormat::kMono8, PixelFormat::kMono16}));
+  EXPECT_THAT(caps.trigger_modes,
+              ::testing::IsSupersetOf({TriggerMode::kSoftware, TriggerMode::kHardware}));
   auto refused = camera.Configure({1e9, 0, PixelFormat::kMono16, TriggerMode::kSoftware});
   ASSERT_FALSE(refused);
   EXPECT_THAT(refused.error().message(), HasSubstr("exposure_us"));
@@ -115,16 +120,20 @@ TEST(AravisCamera, FiveHundredGigeFramesEachTheSceneRenderedForItsPattern) {
       ++missing;
       continue;
     }
-    if (rendered->pattern != pattern || !SameImage<uint16_t>(frame->image, rendered->image)) ++mismatched;
+    if (rendered->pattern != pattern || !SameImage<uint16_t>(frame->image, rendered->image))
+      ++mismatched;
     if (i == 0) first = std::move(rendered);
     if (i == 1) second = std::move(rendered);
   }
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   const auto stats = camera.Stats();
-  std::printf("500 GigE frames in %.2f s: %d mismatched, %d unknown, %d incomplete; %llu stale dropped, %llu "
-              "timeouts; packet size %d\n",
-              seconds, mismatched, missing, incomplete, (unsigned long long)stats.stale_dropped,
-              (unsigned long long)stats.timeouts, camera.packet_size());
+  std::printf(
+      "500 GigE frames in %.2f s: %d mismatched, %d unknown, %d incomplete; %llu stale dropped, "
+      "%llu "
+      "timeouts; packet size %d\n",
+      seconds, mismatched, missing, incomplete, (unsigned long long)stats.stale_dropped,
+      (unsigned long long)stats.timeouts, camera.packet_size());
   EXPECT_EQ(mismatched, 0);
   EXPECT_EQ(missing, 0);
   EXPECT_EQ(incomplete, 0);
@@ -175,7 +184,8 @@ TEST(AravisCamera, CameraRemovedMidStreamIsReportedAndReopened) {
 
   rig.gige.reset();  // unplugged
   Result<Frame> lost = camera.Capture(500ms);
-  for (int i = 0; i < 3 && !lost && lost.error().code() == ErrorCode::kTimeout; ++i) lost = camera.Capture(500ms);
+  for (int i = 0; i < 3 && !lost && lost.error().code() == ErrorCode::kTimeout; ++i)
+    lost = camera.Capture(500ms);
   ASSERT_FALSE(lost);
   EXPECT_EQ(lost.error().code(), ErrorCode::kDisconnected) << lost.error().message();
   EXPECT_THAT(lost.error().message(), HasSubstr("TOILE-GVGONE"));
@@ -194,7 +204,8 @@ TEST(AravisCamera, CameraRemovedMidStreamIsReportedAndReopened) {
   auto rendered = rig.gige->frames().Find(static_cast<uint32_t>(frame->device_frame_id));
   ASSERT_TRUE(rendered);
   EXPECT_EQ(rendered->pattern, 1);
-  EXPECT_TRUE(SameImage<uint8_t>(frame->image, rendered->image)) << "settings re-applied: Mono8 after the reconnect";
+  EXPECT_TRUE(SameImage<uint8_t>(frame->image, rendered->image))
+      << "settings re-applied: Mono8 after the reconnect";
   EXPECT_EQ(camera.Stats().reconnects, 1u);
 }
 
@@ -217,7 +228,8 @@ void FillMosaic(ArvBuffer* buffer, void*, guint32, guint32, ArvPixelFormat) {
   auto* data = static_cast<uint8_t*>(const_cast<void*>(arv_buffer_get_data(buffer, &size)));
   const int w = arv_buffer_get_image_width(buffer), h = arv_buffer_get_image_height(buffer);
   for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x) data[y * w + x] = (y % 2 == 0) ? (x % 2 == 0 ? 200 : 100) : (x % 2 == 0 ? 100 : 50);
+    for (int x = 0; x < w; ++x)
+      data[y * w + x] = (y % 2 == 0) ? (x % 2 == 0 ? 200 : 100) : (x % 2 == 0 ? 100 : 50);
 }
 
 TEST(AravisCamera, BayerFramesAreDebayeredToRgb) {

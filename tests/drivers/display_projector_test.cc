@@ -1,11 +1,12 @@
 // The display projector under Xvfb: each pattern shown full screen is checked pixel for pixel
 // on a screenshot of the X screen.
+#include "toile/drivers/display_projector.h"
+
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <cstdlib>
 
-#include "toile/drivers/display_projector.h"
 #include "xvfb.h"
 
 namespace toile::drivers {
@@ -37,19 +38,23 @@ TEST(DisplayProjector, PatternsAreOnScreenPixelForPixel) {
   for (int k = 0; k < 5; ++k) {
     Image<uint8_t> p(kWidth, kHeight, 1);
     for (int y = 0; y < kHeight; ++y)
-      for (int x = 0; x < kWidth; ++x) p(x, y) = static_cast<uint8_t>(k < 4 ? ((x >> k) ^ (y >> (3 - k))) * 37 : x);
+      for (int x = 0; x < kWidth; ++x)
+        p(x, y) = static_cast<uint8_t>(k < 4 ? ((x >> k) ^ (y >> (3 - k))) * 37 : x);
     sequence.patterns.push_back(std::move(p));
   }
   ASSERT_TRUE(projector.Prepare(sequence, 5s));
   for (int k : {0, 3, 1, 4, 2}) {
     ASSERT_TRUE(projector.Show(k, 5s));
     EXPECT_EQ(projector.Showing(), k);
-    EXPECT_EQ(Mismatches(Screenshot(xvfb.display(), kWidth, kHeight), sequence.patterns[k]), 0) << "pattern " << k;
+    EXPECT_EQ(Mismatches(Screenshot(xvfb.display(), kWidth, kHeight), sequence.patterns[k]), 0)
+        << "pattern " << k;
   }
   for (uint8_t level : {0, 255, 128}) {
     ASSERT_TRUE(projector.ShowSolid(level, 5s));
     EXPECT_FALSE(projector.Showing());
-    EXPECT_EQ(Mismatches(Screenshot(xvfb.display(), kWidth, kHeight), Image<uint8_t>(kWidth, kHeight, 1, level)), 0);
+    EXPECT_EQ(Mismatches(Screenshot(xvfb.display(), kWidth, kHeight),
+                         Image<uint8_t>(kWidth, kHeight, 1, level)),
+              0);
   }
   EXPECT_FALSE(projector.Show(5, 1s));
   auto trigger = projector.SetTriggerOutput(TriggerMode::kHardware);

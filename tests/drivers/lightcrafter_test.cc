@@ -1,22 +1,23 @@
 // The LightCrafter 4500 driver: the DLPC350 command layer against an emulated DLPC350 that
 // checks every command, the HDMI side under Xvfb, and the real libusb path as far as a machine
 // without the projector allows.
+#include "toile/drivers/lightcrafter.h"
+
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
 
-#include "toile/drivers/lightcrafter.h"
 #include "toile/sim/dlpc350.h"
 #include "xvfb.h"
 
 namespace toile::drivers {
 namespace {
 
+using ::testing::HasSubstr;
 using testing::Mismatches;
 using testing::Screenshot;
 using testing::Xvfb;
-using ::testing::HasSubstr;
 using namespace std::chrono_literals;
 
 constexpr int kWidth = 256, kHeight = 160;
@@ -75,7 +76,8 @@ TEST(LightCrafter, SetsUpTheVideoPortSequenceByTheRecipeAndShowsPatterns) {
   for (int k = 0; k < 3; ++k) {
     Image<uint8_t> p(kWidth, kHeight, 1);
     for (int y = 0; y < kHeight; ++y)
-      for (int x = 0; x < kWidth; ++x) p(x, y) = static_cast<uint8_t>(((x >> (k + 3)) & 1) * 200 + y / 4);
+      for (int x = 0; x < kWidth; ++x)
+        p(x, y) = static_cast<uint8_t>(((x >> (k + 3)) & 1) * 200 + y / 4);
     sequence.patterns.push_back(std::move(p));
   }
   ASSERT_TRUE(projector.Prepare(sequence, 5s));

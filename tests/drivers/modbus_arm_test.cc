@@ -1,5 +1,7 @@
 // The Modbus light-arm driver against toile-sim-arm, with libmodbus on both sides: loopback TCP,
 // and RTU over a socat pty pair.
+#include "toile/drivers/modbus_arm.h"
+
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <modbus/modbus.h>
@@ -17,7 +19,6 @@
 
 #include "../core/test_dir.h"
 #include "toile/core/config.h"
-#include "toile/drivers/modbus_arm.h"
 #include "toile/drivers/sim_arm_server.h"
 
 extern char** environ;
@@ -74,7 +75,8 @@ ArmPosition Target(int i) { return {-60 + 0.11 * (i % 1000), 20 + 0.05 * ((i * 3
 TEST(ArmRegisterMap, DefaultsAndEtcFileAgreeAndBadMapsAreRefused) {
   ArmRegisterMap defaults;
   ASSERT_TRUE(defaults.Validate());
-  auto file = LoadConfigFile<ArmRegisterMap>(std::string(TOILE_SOURCE_DIR) + "/etc/arm-registers.yaml");
+  auto file =
+      LoadConfigFile<ArmRegisterMap>(std::string(TOILE_SOURCE_DIR) + "/etc/arm-registers.yaml");
   ASSERT_TRUE(file) << file.error().message();
   EXPECT_EQ(file->holding.command, defaults.holding.command);
   EXPECT_EQ(file->input.accepted_sequence, defaults.input.accepted_sequence);
@@ -176,7 +178,8 @@ TEST(ModbusArm, HomesMovesLampAndEmergencyStop) {
   modbus_t* raw = modbus_new_tcp("127.0.0.1", rig.server->port());
   ASSERT_EQ(modbus_connect(raw), 0);
   const ArmRegisterMap map;
-  const uint16_t move[] = {*map.AngleCounts(12), *map.AngleCounts(34), 9001, static_cast<uint16_t>(map.commands.move)};
+  const uint16_t move[] = {*map.AngleCounts(12), *map.AngleCounts(34), 9001,
+                           static_cast<uint16_t>(map.commands.move)};
   const size_t logged = rig.server->Log().size();
   ASSERT_EQ(modbus_write_registers(raw, map.holding.target_azimuth, 4, move), 4);
   ASSERT_EQ(modbus_write_registers(raw, map.holding.target_azimuth, 4, move), 4);
@@ -211,7 +214,8 @@ TEST(ModbusArm, StuckBusyTimesOutAndStopsTheArmAndCancelStops) {
   rig.server->SetFaults(options.faults);
   const auto start = std::chrono::steady_clock::now();
   auto stuck = rig.arm->MoveTo({30, 40}, 300ms);
-  const double waited = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double waited =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   ASSERT_FALSE(stuck);
   EXPECT_EQ(stuck.error().code(), ErrorCode::kTimeout);
   EXPECT_GE(waited, 0.3);
@@ -240,10 +244,12 @@ void CheckRun(const SimArmServer& server, const std::vector<bool>& completed, in
   for (const auto& e : server.Log()) {
     ++sequences[e.sequence];
     if (e.command == move && e.accepted) {
-      ++executed[{std::lround(e.target.azimuth_deg * 100), std::lround(e.target.elevation_deg * 100)}];
+      ++executed[{std::lround(e.target.azimuth_deg * 100),
+                  std::lround(e.target.elevation_deg * 100)}];
     }
   }
-  for (const auto& [sequence, n] : sequences) EXPECT_EQ(n, 1) << "sequence " << sequence << " executed " << n << " times";
+  for (const auto& [sequence, n] : sequences)
+    EXPECT_EQ(n, 1) << "sequence " << sequence << " executed " << n << " times";
   int lost = 0, duplicated = 0;
   for (size_t i = 0; i < completed.size(); ++i) {
     const ArmPosition t = Target(first_index + static_cast<int>(i));
@@ -282,16 +288,19 @@ TEST(ModbusArm, ThousandMovesWithFivePercentOfRequestsFaulted) {
   }
   const auto server = rig.server->GetStats();
   const auto client = rig.arm->Stats();
-  std::printf("1000 moves: %d failed; server %llu requests, faults %llu exceptions / %llu delays / %llu drops, "
-              "%llu connections, %llu duplicate commands ignored; driver %llu requests, %llu retries, %llu "
-              "timeouts, %llu exceptions, %llu connection errors, %llu reconnects, %llu duplicates avoided\n",
-              failed, (unsigned long long)server.requests, (unsigned long long)server.exceptions,
-              (unsigned long long)server.delays, (unsigned long long)server.drops,
-              (unsigned long long)server.connections, (unsigned long long)server.duplicates,
-              (unsigned long long)client.requests, (unsigned long long)client.retries,
-              (unsigned long long)client.timeouts, (unsigned long long)client.exceptions,
-              (unsigned long long)client.connection_errors, (unsigned long long)client.reconnects,
-              (unsigned long long)client.duplicates_avoided);
+  std::printf(
+      "1000 moves: %d failed; server %llu requests, faults %llu exceptions / %llu delays / %llu "
+      "drops, "
+      "%llu connections, %llu duplicate commands ignored; driver %llu requests, %llu retries, %llu "
+      "timeouts, %llu exceptions, %llu connection errors, %llu reconnects, %llu duplicates "
+      "avoided\n",
+      failed, (unsigned long long)server.requests, (unsigned long long)server.exceptions,
+      (unsigned long long)server.delays, (unsigned long long)server.drops,
+      (unsigned long long)server.connections, (unsigned long long)server.duplicates,
+      (unsigned long long)client.requests, (unsigned long long)client.retries,
+      (unsigned long long)client.timeouts, (unsigned long long)client.exceptions,
+      (unsigned long long)client.connection_errors, (unsigned long long)client.reconnects,
+      (unsigned long long)client.duplicates_avoided);
   CheckRun(*rig.server, completed, 0);
   // Enough faults were injected to matter, every dropped connection was rebuilt and counted.
   EXPECT_GT(server.exceptions + server.delays + server.drops, 0.03 * server.requests);
@@ -309,8 +318,10 @@ class PtyPair {
     const std::string left = fmt::format("pty,raw,echo=0,link={}", a_.string());
     const std::string right = fmt::format("pty,raw,echo=0,link={}", b_.string());
     const char* argv[] = {"socat", left.c_str(), right.c_str(), nullptr};
-    if (posix_spawnp(&pid_, "socat", nullptr, nullptr, const_cast<char**>(argv), environ) != 0) pid_ = 0;
-    for (int i = 0; i < 200 && pid_ && !(std::filesystem::exists(a_) && std::filesystem::exists(b_)); ++i) {
+    if (posix_spawnp(&pid_, "socat", nullptr, nullptr, const_cast<char**>(argv), environ) != 0)
+      pid_ = 0;
+    for (int i = 0;
+         i < 200 && pid_ && !(std::filesystem::exists(a_) && std::filesystem::exists(b_)); ++i) {
       std::this_thread::sleep_for(10ms);
     }
   }
@@ -354,7 +365,8 @@ TEST(ModbusArm, RtuOverAPtyPairWithFaults) {
   options.faults = {.rate = 0.05, .seed = 3, .delay_ms = 80};
   (*server)->SetFaults(options.faults);
   std::vector<bool> completed;
-  for (int i = 0; i < 200; ++i) completed.push_back(static_cast<bool>((*arm)->MoveTo(Target(i), 2s)));
+  for (int i = 0; i < 200; ++i)
+    completed.push_back(static_cast<bool>((*arm)->MoveTo(Target(i), 2s)));
   CheckRun(**server, completed, 0);
   EXPECT_GE(std::count(completed.begin(), completed.end(), true), 197);
   const auto stats = (*arm)->Stats();
@@ -381,9 +393,11 @@ TEST(ModbusArm, SimArmProgramServesTheDriverOpenedFromConfig) {
   posix_spawn_file_actions_adddup2(&actions, out[1], STDOUT_FILENO);
   posix_spawn_file_actions_addclose(&actions, out[0]);
   const std::string map = std::string(TOILE_SOURCE_DIR) + "/etc/arm-registers.yaml";
-  const char* argv[] = {program.c_str(), "--tcp", "127.0.0.1:0", "--register-map", map.c_str(), nullptr};
+  const char* argv[] = {program.c_str(),  "--tcp",     "127.0.0.1:0",
+                        "--register-map", map.c_str(), nullptr};
   pid_t pid = 0;
-  ASSERT_EQ(posix_spawn(&pid, program.c_str(), &actions, nullptr, const_cast<char**>(argv), environ), 0);
+  ASSERT_EQ(
+      posix_spawn(&pid, program.c_str(), &actions, nullptr, const_cast<char**>(argv), environ), 0);
   close(out[1]);
   FILE* output = fdopen(out[0], "r");
   char line[256] = {};
@@ -393,7 +407,8 @@ TEST(ModbusArm, SimArmProgramServesTheDriverOpenedFromConfig) {
 
   {
     std::ofstream(dir / "rig.yaml") << fmt::format(
-        "arm:\n  driver: modbus-tcp\n  host: 127.0.0.1\n  port: {}\n  register_map: arm-registers.yaml\n"
+        "arm:\n  driver: modbus-tcp\n  host: 127.0.0.1\n  port: {}\n  register_map: "
+        "arm-registers.yaml\n"
         "  limits: {{elevation_min_deg: 5}}\n",
         port);
     std::filesystem::copy_file(map, dir / "arm-registers.yaml");

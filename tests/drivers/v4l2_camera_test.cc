@@ -1,12 +1,13 @@
 // The V4L2 camera driver against an emulated V4L2 device behind its system-call seam (the
 // kernel's modules are not available to tests), and against the kernel itself where a real
 // node can be had without them (/dev/null: a file that is not a camera).
+#include "toile/drivers/v4l2_camera.h"
+
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <cstring>
 
-#include "toile/drivers/v4l2_camera.h"
 #include "toile/sim/devices.h"
 #include "toile/sim/rig.h"
 #include "toile/sim/v4l2_device.h"
@@ -29,7 +30,8 @@ struct UvcRig {
     EXPECT_TRUE(rig) << rig.error().message();
     rig->camera.samples_per_pixel = 1;
     world = *sim::SimWorld::Create(*rig);
-    projector = std::make_unique<sim::SimProjector>(world, sim::SimDeviceOptions{"sim", kRigPath, "PROJ", {}});
+    projector = std::make_unique<sim::SimProjector>(
+        world, sim::SimDeviceOptions{"sim", kRigPath, "PROJ", {}});
     device = std::make_shared<sim::EmulatedV4l2Device>(world, sim::EmulatedV4l2Options{},
                                                        [this] { return projector->Showing(); });
     PatternSequence patterns{"bars", {}};
@@ -57,8 +59,10 @@ template <typename T>
 bool Same(const AnyImage& a, const AnyImage& b) {
   const auto* x = std::get_if<Image<T>>(&a);
   const auto* y = std::get_if<Image<T>>(&b);
-  return x && y && x->width() == y->width() && x->height() == y->height() && x->channels() == y->channels() &&
-         std::memcmp(x->data(), y->data(), sizeof(T) * x->width() * x->height() * x->channels()) == 0;
+  return x && y && x->width() == y->width() && x->height() == y->height() &&
+         x->channels() == y->channels() &&
+         std::memcmp(x->data(), y->data(), sizeof(T) * x->width() * x->height() * x->channels()) ==
+             0;
 }
 
 double MeanAbsDifference(const Image<uint8_t>& a, const Image<uint8_t>& b) {
@@ -77,8 +81,8 @@ TEST(V4l2Camera, EachFrameIsTheSceneOfItsPatternAndEveryBufferGoesBack) {
   const CameraCapabilities caps = camera.Capabilities();
   EXPECT_EQ(caps.width, 200);
   EXPECT_EQ(caps.height, 160);
-  EXPECT_THAT(caps.pixel_formats, ::testing::ElementsAre(PixelFormat::kMono8, PixelFormat::kMono16, PixelFormat::kYuyv,
-                                                         PixelFormat::kMjpeg));
+  EXPECT_THAT(caps.pixel_formats, ::testing::ElementsAre(PixelFormat::kMono8, PixelFormat::kMono16,
+                                                         PixelFormat::kYuyv, PixelFormat::kMjpeg));
   EXPECT_EQ(caps.exposure_min_us, 100);
   EXPECT_EQ(caps.exposure_max_us, 1e6);
   EXPECT_EQ(camera.Identity().model, "Toile simulated UVC camera");
@@ -96,7 +100,8 @@ TEST(V4l2Camera, EachFrameIsTheSceneOfItsPatternAndEveryBufferGoesBack) {
     EXPECT_TRUE(frame->complete);
     auto rendered = rig.device->frames().Find(static_cast<uint32_t>(frame->device_frame_id));
     ASSERT_TRUE(rendered) << "frame " << i;
-    if (rendered->pattern != pattern || !Same<uint16_t>(frame->image, rendered->image)) ++mismatched;
+    if (rendered->pattern != pattern || !Same<uint16_t>(frame->image, rendered->image))
+      ++mismatched;
     if (rendered->exposure_us != 3000) ++wrong_exposure;
   }
   EXPECT_EQ(mismatched, 0);
@@ -123,7 +128,8 @@ TEST(V4l2Camera, YuyvAndMjpegAreDecodedToRgb) {
     const auto& want = std::get<Image<uint8_t>>(rendered->image);
     ASSERT_EQ(got.channels(), 3);
     const double error = MeanAbsDifference(got, want);
-    std::printf("%s: mean |decoded - rendered| = %.2f DN\n", std::string(EnumToString(format)).c_str(), error);
+    std::printf("%s: mean |decoded - rendered| = %.2f DN\n",
+                std::string(EnumToString(format)).c_str(), error);
     EXPECT_LT(error, format == PixelFormat::kYuyv ? 2.0 : 3.0);
   }
   EXPECT_THAT(rig.device->Violations(), ::testing::IsEmpty());

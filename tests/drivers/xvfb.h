@@ -1,6 +1,7 @@
 // Test helpers: an X server of the test's own (Xvfb), and screenshots of it.
 #pragma once
 
+#include <fmt/format.h>
 #include <poll.h>
 #include <signal.h>
 #include <spawn.h>
@@ -11,13 +12,13 @@
 #include <string>
 #include <vector>
 
-#include <fmt/format.h>
-
 #include "toile/core/image.h"
 
+// clang-format off: Xlib defines Status; it comes after every other header.
 #include <X11/Xlib.h>
 #include <X11/Xutil.h>
 #undef Status
+// clang-format on
 
 extern char** environ;
 
@@ -31,8 +32,10 @@ class Xvfb {
     if (pipe(fds) != 0) return;
     const std::string fd = std::to_string(fds[1]);
     const std::string screen = fmt::format("{}x{}x24", width, height);
-    const char* argv[] = {"Xvfb", "-displayfd", fd.c_str(), "-screen", "0", screen.c_str(), "-nolisten", "tcp", nullptr};
-    if (posix_spawnp(&pid_, "Xvfb", nullptr, nullptr, const_cast<char**>(argv), environ) != 0) pid_ = 0;
+    const char* argv[] = {"Xvfb",         "-displayfd", fd.c_str(), "-screen", "0",
+                          screen.c_str(), "-nolisten",  "tcp",      nullptr};
+    if (posix_spawnp(&pid_, "Xvfb", nullptr, nullptr, const_cast<char**>(argv), environ) != 0)
+      pid_ = 0;
     close(fds[1]);
     pollfd p{fds[0], POLLIN, 0};
     char number[16] = {};

@@ -46,7 +46,9 @@ const PixelFormatInfo* FindFormat(ArvPixelFormat arv) {
   return nullptr;
 }
 
-void SleepMs(double ms) { std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(ms)); }
+void SleepMs(double ms) {
+  std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(ms));
+}
 
 }  // namespace
 
@@ -57,7 +59,8 @@ Status AravisCameraOptions::Validate() const {
       .AtLeast("region[1]", region[1], 0)
       .AtLeast("region[2]", region[2], 0)
       .AtLeast("region[3]", region[3], 0)
-      .That((region[2] == 0) == (region[3] == 0), "region", "needs both a width and a height, or neither")
+      .That((region[2] == 0) == (region[3] == 0), "region",
+            "needs both a width and a height, or neither")
       .InRange("buffers", buffers, 2, 256)
       .InRange("packet_size", packet_size, 0, 16384)
       .NotEmpty("hardware_trigger_line", hardware_trigger_line)
@@ -123,12 +126,15 @@ Status AravisCamera::OpenLocked() {
     }
   }
   if (id.empty()) {
-    const std::string wanted = !options_.id.empty()       ? fmt::format("id '{}'", options_.id)
-                               : !options_.serial.empty() ? fmt::format("serial '{}'", options_.serial)
-                                                          : std::string("the only camera (say which: id or serial)");
+    const std::string wanted = !options_.id.empty() ? fmt::format("id '{}'", options_.id)
+                               : !options_.serial.empty()
+                                   ? fmt::format("serial '{}'", options_.serial)
+                                   : std::string("the only camera (say which: id or serial)");
     return MakeError(ErrorCode::kNotFound,
-                     "aravis camera with {} not found; Aravis sees {} device(s){}{}. Check that the camera is powered "
-                     "and cabled, that a GigE camera is on this host's subnet (arv-tool-0.8 lists what Aravis sees), "
+                     "aravis camera with {} not found; Aravis sees {} device(s){}{}. Check that "
+                     "the camera is powered "
+                     "and cabled, that a GigE camera is on this host's subnet (arv-tool-0.8 lists "
+                     "what Aravis sees), "
                      "and that a USB3 Vision camera's udev rule gives this user access",
                      wanted, n, n ? ": " : "", found);
   }
@@ -136,16 +142,19 @@ Status AravisCamera::OpenLocked() {
   camera_ = arv_camera_new(id.c_str(), &error);
   if (!camera_) {
     const bool denied = error && std::string(error->message).find("ermission") != std::string::npos;
-    return std::unexpected(TakeError(error, denied ? ErrorCode::kPermission : ErrorCode::kDevice, Describe(),
-                                     "cannot open it (is another program holding its control channel?)"));
+    return std::unexpected(
+        TakeError(error, denied ? ErrorCode::kPermission : ErrorCode::kDevice, Describe(),
+                  "cannot open it (is another program holding its control channel?)"));
   }
   lost_ = false;
-  g_signal_connect(arv_camera_get_device(camera_), "control-lost", G_CALLBACK(&AravisCamera::OnControlLost), this);
+  g_signal_connect(arv_camera_get_device(camera_), "control-lost",
+                   G_CALLBACK(&AravisCamera::OnControlLost), this);
 
   const auto& r = options_.region;
   if (r[2] > 0) {
     arv_camera_set_region(camera_, r[0], r[1], r[2], r[3], &error);
-    if (error) return std::unexpected(TakeError(error, ErrorCode::kInvalidArgument, Describe(), "region"));
+    if (error)
+      return std::unexpected(TakeError(error, ErrorCode::kInvalidArgument, Describe(), "region"));
   }
   if (arv_camera_is_gv_device(camera_)) {
     if (options_.packet_size > 0) {
@@ -153,7 +162,9 @@ Status AravisCamera::OpenLocked() {
     } else {
       arv_camera_gv_auto_packet_size(camera_, &error);
     }
-    if (error) return std::unexpected(TakeError(error, ErrorCode::kDevice, Describe(), "negotiating the packet size"));
+    if (error)
+      return std::unexpected(
+          TakeError(error, ErrorCode::kDevice, Describe(), "negotiating the packet size"));
     packet_size_ = static_cast<int>(arv_camera_gv_get_packet_size(camera_, nullptr));
   }
 
@@ -162,7 +173,8 @@ Status AravisCamera::OpenLocked() {
   arv_camera_get_region(camera_, &x, &y, &caps.width, &caps.height, &error);
   g_clear_error(&error);
   guint count = 0;
-  if (const char** names = arv_camera_dup_available_pixel_formats_as_strings(camera_, &count, &error)) {
+  if (const char** names =
+          arv_camera_dup_available_pixel_formats_as_strings(camera_, &count, &error)) {
     for (guint i = 0; i < count; ++i) {
       for (const auto& f : kFormats)
         if (EnumToString(f.format) == names[i]) caps.pixel_formats.push_back(f.format);
@@ -170,15 +182,18 @@ Status AravisCamera::OpenLocked() {
     g_free(names);
   }
   g_clear_error(&error);
-  arv_camera_get_exposure_time_bounds(camera_, &caps.exposure_min_us, &caps.exposure_max_us, &error);
+  arv_camera_get_exposure_time_bounds(camera_, &caps.exposure_min_us, &caps.exposure_max_us,
+                                      &error);
   g_clear_error(&error);
   arv_camera_get_gain_bounds(camera_, &caps.gain_min_db, &caps.gain_max_db, &error);
   g_clear_error(&error);
   caps.trigger_modes = {TriggerMode::kFreeRun};
-  if (arv_camera_is_software_trigger_supported(camera_, nullptr)) caps.trigger_modes.push_back(TriggerMode::kSoftware);
+  if (arv_camera_is_software_trigger_supported(camera_, nullptr))
+    caps.trigger_modes.push_back(TriggerMode::kSoftware);
   if (const char** sources = arv_camera_dup_available_trigger_sources(camera_, &count, &error)) {
     for (guint i = 0; i < count; ++i)
-      if (options_.hardware_trigger_line == sources[i]) caps.trigger_modes.push_back(TriggerMode::kHardware);
+      if (options_.hardware_trigger_line == sources[i])
+        caps.trigger_modes.push_back(TriggerMode::kHardware);
     g_free(sources);
   }
   g_clear_error(&error);
@@ -199,24 +214,32 @@ void AravisCamera::CloseLocked() {
 void AravisCamera::OnControlLost(void*, void* self) {
   auto* camera = static_cast<AravisCamera*>(self);
   camera->lost_ = true;
-  Logger("drivers")->warn("{}: control lost (the camera vanished or stopped answering)", camera->Describe());
+  Logger("drivers")->warn("{}: control lost (the camera vanished or stopped answering)",
+                          camera->Describe());
 }
 
 Status AravisCamera::StartStreamLocked() {
   GError* error = nullptr;
   payload_ = arv_camera_get_payload(camera_, &error);
-  if (error) return std::unexpected(TakeError(error, ErrorCode::kDevice, Describe(), "reading the payload size"));
+  if (error)
+    return std::unexpected(
+        TakeError(error, ErrorCode::kDevice, Describe(), "reading the payload size"));
   stream_ = arv_camera_create_stream(camera_, nullptr, nullptr, &error);
-  if (!stream_) return std::unexpected(TakeError(error, ErrorCode::kDevice, Describe(), "creating the stream"));
+  if (!stream_)
+    return std::unexpected(TakeError(error, ErrorCode::kDevice, Describe(), "creating the stream"));
   if (ARV_IS_GV_STREAM(stream_)) {
     g_object_set(stream_, "packet-resend",
-                 options_.packet_resend ? ARV_GV_STREAM_PACKET_RESEND_ALWAYS : ARV_GV_STREAM_PACKET_RESEND_NEVER,
+                 options_.packet_resend ? ARV_GV_STREAM_PACKET_RESEND_ALWAYS
+                                        : ARV_GV_STREAM_PACKET_RESEND_NEVER,
                  nullptr);
   }
-  for (int i = 0; i < options_.buffers; ++i) arv_stream_push_buffer(stream_, arv_buffer_new(payload_, nullptr));
+  for (int i = 0; i < options_.buffers; ++i)
+    arv_stream_push_buffer(stream_, arv_buffer_new(payload_, nullptr));
   arv_camera_set_acquisition_mode(camera_, ARV_ACQUISITION_MODE_CONTINUOUS, &error);
   if (!error) arv_camera_start_acquisition(camera_, &error);
-  if (error) return std::unexpected(TakeError(error, ErrorCode::kDevice, Describe(), "starting acquisition"));
+  if (error)
+    return std::unexpected(
+        TakeError(error, ErrorCode::kDevice, Describe(), "starting acquisition"));
   return Ok();
 }
 
@@ -234,18 +257,29 @@ void AravisCamera::StopStreamLocked() {
 Status AravisCamera::ApplyLocked(const CaptureSettings& s) {
   GError* error = nullptr;
   const std::string device = Describe();
-  arv_camera_set_pixel_format_from_string(camera_, std::string(EnumToString(s.pixel_format)).c_str(), &error);
-  if (error) return std::unexpected(TakeError(error, ErrorCode::kDevice, device, "setting pixel_format"));
+  arv_camera_set_pixel_format_from_string(
+      camera_, std::string(EnumToString(s.pixel_format)).c_str(), &error);
+  if (error)
+    return std::unexpected(TakeError(error, ErrorCode::kDevice, device, "setting pixel_format"));
   arv_camera_set_exposure_time(camera_, s.exposure_us, &error);
-  if (error) return std::unexpected(TakeError(error, ErrorCode::kDevice, device, "setting exposure_us"));
+  if (error)
+    return std::unexpected(TakeError(error, ErrorCode::kDevice, device, "setting exposure_us"));
   arv_camera_set_gain(camera_, s.gain_db, &error);
-  if (error) return std::unexpected(TakeError(error, ErrorCode::kDevice, device, "setting gain_db"));
+  if (error)
+    return std::unexpected(TakeError(error, ErrorCode::kDevice, device, "setting gain_db"));
   switch (s.trigger) {
-    case TriggerMode::kFreeRun: arv_camera_clear_triggers(camera_, &error); break;
-    case TriggerMode::kSoftware: arv_camera_set_trigger(camera_, "Software", &error); break;
-    case TriggerMode::kHardware: arv_camera_set_trigger(camera_, options_.hardware_trigger_line.c_str(), &error); break;
+    case TriggerMode::kFreeRun:
+      arv_camera_clear_triggers(camera_, &error);
+      break;
+    case TriggerMode::kSoftware:
+      arv_camera_set_trigger(camera_, "Software", &error);
+      break;
+    case TriggerMode::kHardware:
+      arv_camera_set_trigger(camera_, options_.hardware_trigger_line.c_str(), &error);
+      break;
   }
-  if (error) return std::unexpected(TakeError(error, ErrorCode::kDevice, device, "setting the trigger"));
+  if (error)
+    return std::unexpected(TakeError(error, ErrorCode::kDevice, device, "setting the trigger"));
   if (options_.trigger_settle_ms > 0) SleepMs(options_.trigger_settle_ms);
   return Ok();
 }
@@ -262,8 +296,10 @@ CaptureSettings AravisCamera::Settings() const {
 
 Result<CaptureSettings> AravisCamera::Configure(const CaptureSettings& wanted) {
   std::lock_guard lock(mutex_);
-  if (auto ok = capabilities_.Supports(wanted); !ok) return std::unexpected(ok.error().WithContext(Describe()));
-  if (lost_ || !camera_) return MakeError(ErrorCode::kDisconnected, "{}: the camera is gone; reconnect it", Describe());
+  if (auto ok = capabilities_.Supports(wanted); !ok)
+    return std::unexpected(ok.error().WithContext(Describe()));
+  if (lost_ || !camera_)
+    return MakeError(ErrorCode::kDisconnected, "{}: the camera is gone; reconnect it", Describe());
   // The payload changes with the pixel format: the stream is rebuilt around the new settings.
   StopStreamLocked();
   TOILE_RETURN_IF_ERROR(ApplyLocked(wanted));
@@ -288,7 +324,8 @@ int AravisCamera::FlushLocked() {
 
 Result<int> AravisCamera::FlushStale() {
   std::lock_guard lock(mutex_);
-  if (!stream_) return MakeError(ErrorCode::kDisconnected, "{}: not streaming; reconnect it", Describe());
+  if (!stream_)
+    return MakeError(ErrorCode::kDisconnected, "{}: not streaming; reconnect it", Describe());
   return FlushLocked();
 }
 
@@ -306,8 +343,10 @@ Result<Frame> AravisCamera::Capture(Milliseconds timeout, std::stop_token stop) 
   std::lock_guard lock(mutex_);
   const std::string device = Describe();
   if (lost_ || !stream_) {
-    return MakeError(ErrorCode::kDisconnected, "{}: the camera is gone (unplugged, powered off or unreachable); "
-                     "frames already taken are kept; reconnect it", device);
+    return MakeError(ErrorCode::kDisconnected,
+                     "{}: the camera is gone (unplugged, powered off or unreachable); "
+                     "frames already taken are kept; reconnect it",
+                     device);
   }
   const bool triggered = settings_.trigger == TriggerMode::kSoftware;
   const auto deadline = SteadyClock::now() + timeout;
@@ -317,7 +356,8 @@ Result<Frame> AravisCamera::Capture(Milliseconds timeout, std::stop_token stop) 
     // and drop a new trigger: wait until any such frame has come or counts as lost, dropping it.
     while (SteadyClock::now() < quiet_until_) {
       if (stop.stop_requested()) return std::unexpected(CancelledError(device, "capture"));
-      if (SteadyClock::now() >= deadline) return std::unexpected(TimeoutError(device, "capture", timeout));
+      if (SteadyClock::now() >= deadline)
+        return std::unexpected(TimeoutError(device, "capture", timeout));
       if (ArvBuffer* late = arv_stream_timeout_pop_buffer(stream_, kPopSliceUs)) {
         arv_stream_push_buffer(stream_, late);
         ++stats_.stale_dropped;
@@ -329,15 +369,16 @@ Result<Frame> AravisCamera::Capture(Milliseconds timeout, std::stop_token stop) 
     arv_camera_software_trigger(camera_, &error);
     if (error) {
       lost_ = !HealthyLocked();
-      return std::unexpected(TakeError(error, lost_ ? ErrorCode::kDisconnected : ErrorCode::kDevice, device,
-                                       "software trigger"));
+      return std::unexpected(TakeError(error, lost_ ? ErrorCode::kDisconnected : ErrorCode::kDevice,
+                                       device, "software trigger"));
     }
   }
   // A triggered frame given up on may still come: the next capture must not take it for its own.
   auto owe = [&] {
     if (triggered) {
-      quiet_until_ = SteadyClock::now() + std::chrono::duration_cast<SteadyClock::duration>(
-                                              std::chrono::duration<double, std::milli>(options_.late_frame_ms));
+      quiet_until_ = SteadyClock::now() +
+                     std::chrono::duration_cast<SteadyClock::duration>(
+                         std::chrono::duration<double, std::milli>(options_.late_frame_ms));
     }
   };
   for (;;) {
@@ -345,7 +386,9 @@ Result<Frame> AravisCamera::Capture(Milliseconds timeout, std::stop_token stop) 
       owe();
       return std::unexpected(CancelledError(device, "capture"));
     }
-    const auto left = std::chrono::duration_cast<std::chrono::microseconds>(deadline - SteadyClock::now()).count();
+    const auto left =
+        std::chrono::duration_cast<std::chrono::microseconds>(deadline - SteadyClock::now())
+            .count();
     if (left <= 0) break;
     ArvBuffer* buffer = arv_stream_timeout_pop_buffer(stream_, std::min<gint64>(left, kPopSliceUs));
     if (!buffer) {
@@ -367,20 +410,24 @@ Result<Frame> AravisCamera::Capture(Milliseconds timeout, std::stop_token stop) 
     frame.bit_depth = BitDepth(settings_.pixel_format);
     frame.device_timestamp_ns = static_cast<int64_t>(arv_buffer_get_timestamp(buffer));
     frame.host_timestamp_ns =
-        std::chrono::duration_cast<std::chrono::nanoseconds>(SteadyClock::now().time_since_epoch()).count();
+        std::chrono::duration_cast<std::chrono::nanoseconds>(SteadyClock::now().time_since_epoch())
+            .count();
     frame.complete = arv_buffer_get_status(buffer) == ARV_BUFFER_STATUS_SUCCESS;
     const PixelFormatInfo* format = FindFormat(arv_buffer_get_image_pixel_format(buffer));
     if (!format) {
-      return MakeError(ErrorCode::kUnsupported, "{}: frame in pixel format {:#x}, which Toile does not decode", device,
+      return MakeError(ErrorCode::kUnsupported,
+                       "{}: frame in pixel format {:#x}, which Toile does not decode", device,
                        static_cast<uint32_t>(arv_buffer_get_image_pixel_format(buffer)));
     }
     size_t size = 0;
     const auto* data = static_cast<const uint8_t*>(arv_buffer_get_data(buffer, &size));
-    const int width = arv_buffer_get_image_width(buffer), height = arv_buffer_get_image_height(buffer);
+    const int width = arv_buffer_get_image_width(buffer),
+              height = arv_buffer_get_image_height(buffer);
     const size_t stride = static_cast<size_t>(width) * format->bytes;
-    frame.image = format->bytes == 1
-                      ? DecodeRaw<uint8_t>(data, size, width, height, stride, format->bayer, frame.complete)
-                      : DecodeRaw<uint16_t>(data, size, width, height, stride, format->bayer, frame.complete);
+    frame.image =
+        format->bytes == 1
+            ? DecodeRaw<uint8_t>(data, size, width, height, stride, format->bayer, frame.complete)
+            : DecodeRaw<uint16_t>(data, size, width, height, stride, format->bayer, frame.complete);
     frame.sequence = ++stats_.frames;
     frame.device_frame_id = arv_buffer_get_frame_id(buffer);
     if (!frame.complete) {
@@ -393,8 +440,10 @@ Result<Frame> AravisCamera::Capture(Milliseconds timeout, std::stop_token stop) 
   ++stats_.timeouts;
   owe();
   if (!HealthyLocked()) {
-    return MakeError(ErrorCode::kDisconnected, "{}: the camera stopped answering during a capture (removed, powered "
-                     "off or unreachable); frames already taken are kept; reconnect it", device);
+    return MakeError(ErrorCode::kDisconnected,
+                     "{}: the camera stopped answering during a capture (removed, powered "
+                     "off or unreachable); frames already taken are kept; reconnect it",
+                     device);
   }
   return std::unexpected(TimeoutError(device, "capture", timeout));
 }

@@ -62,7 +62,8 @@ GLuint Texture(const Image<uint8_t>& image) {
   glBindTexture(GL_TEXTURE_2D, texture);
   glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
   glPixelStorei(GL_UNPACK_ROW_LENGTH, image.view().row_stride());
-  glTexImage2D(GL_TEXTURE_2D, 0, GL_R8, image.width(), image.height(), 0, GL_RED, GL_UNSIGNED_BYTE, image.data());
+  glTexImage2D(GL_TEXTURE_2D, 0, GL_R8, image.width(), image.height(), 0, GL_RED, GL_UNSIGNED_BYTE,
+               image.data());
   glPixelStorei(GL_UNPACK_ROW_LENGTH, 0);
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
@@ -125,7 +126,8 @@ Result<std::unique_ptr<DisplayProjector>> DisplayProjector::Open(DisplayProjecto
   std::unique_ptr<DisplayProjector> projector(new DisplayProjector(std::move(options)));
   projector->thread_ = std::jthread([p = projector.get()](std::stop_token stop) { p->Loop(stop); });
   TOILE_RETURN_IF_ERROR(projector->Run([p = projector.get()] { return p->OpenWindow(); },
-                                       std::chrono::duration_cast<Milliseconds>(kOpenTimeout), "opening the window"));
+                                       std::chrono::duration_cast<Milliseconds>(kOpenTimeout),
+                                       "opening the window"));
   return projector;
 }
 
@@ -143,7 +145,8 @@ void DisplayProjector::Loop(std::stop_token stop) {
     std::packaged_task<Status()> task;
     {
       std::unique_lock lock(mutex_);
-      wake_.wait_for(lock, std::chrono::milliseconds(50), [&] { return stop.stop_requested() || !tasks_.empty(); });
+      wake_.wait_for(lock, std::chrono::milliseconds(50),
+                     [&] { return stop.stop_requested() || !tasks_.empty(); });
       if (!tasks_.empty()) {
         task = std::move(tasks_.front());
         tasks_.pop_front();
@@ -160,7 +163,8 @@ void DisplayProjector::Loop(std::stop_token stop) {
   glfwTerminate();
 }
 
-Status DisplayProjector::Run(std::function<Status()> task, Milliseconds timeout, std::string_view what) {
+Status DisplayProjector::Run(std::function<Status()> task, Milliseconds timeout,
+                             std::string_view what) {
   std::packaged_task<Status()> packaged(std::move(task));
   std::future<Status> done = packaged.get_future();
   {
@@ -175,10 +179,14 @@ Status DisplayProjector::Run(std::function<Status()> task, Milliseconds timeout,
 }
 
 Status DisplayProjector::OpenWindow() {
-  glfwSetErrorCallback([](int code, const char* text) { Logger("drivers")->debug("GLFW error {:#x}: {}", code, text); });
+  glfwSetErrorCallback([](int code, const char* text) {
+    Logger("drivers")->debug("GLFW error {:#x}: {}", code, text);
+  });
   if (!glfwInit()) {
-    return MakeError(ErrorCode::kNotFound, "{}: no display to show patterns on ({}); check DISPLAY and that the "
-                     "projector is connected and on", Describe(), GlfwError());
+    return MakeError(ErrorCode::kNotFound,
+                     "{}: no display to show patterns on ({}); check DISPLAY and that the "
+                     "projector is connected and on",
+                     Describe(), GlfwError());
   }
   int count = 0;
   GLFWmonitor** monitors = glfwGetMonitors(&count);
@@ -191,15 +199,17 @@ Status DisplayProjector::OpenWindow() {
   }
   if (options_.monitor.empty() && count == 1) monitor = monitors[0];
   if (!monitor) {
-    return MakeError(ErrorCode::kNotFound, "{}: no monitor '{}' (connected: {}); name one with `monitor:` (xrandr "
-                     "lists them) and check that the projector is on", Describe(), options_.monitor,
-                     names.empty() ? "none" : names);
+    return MakeError(ErrorCode::kNotFound,
+                     "{}: no monitor '{}' (connected: {}); name one with `monitor:` (xrandr "
+                     "lists them) and check that the projector is on",
+                     Describe(), options_.monitor, names.empty() ? "none" : names);
   }
   const GLFWvidmode* mode = glfwGetVideoMode(monitor);
   if (options_.width > 0 && (mode->width != options_.width || mode->height != options_.height)) {
-    return MakeError(ErrorCode::kInvalidArgument, "{}: the monitor runs at {}x{}, the config expects {}x{}; set the "
-                     "projector's native mode (xrandr --output ... --mode ...)", Describe(), mode->width, mode->height,
-                     options_.width, options_.height);
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "{}: the monitor runs at {}x{}, the config expects {}x{}; set the "
+                     "projector's native mode (xrandr --output ... --mode ...)",
+                     Describe(), mode->width, mode->height, options_.width, options_.height);
   }
   identity_.model = glfwGetMonitorName(monitor) ? glfwGetMonitorName(monitor) : identity_.model;
   glfwDefaultWindowHints();
@@ -210,9 +220,11 @@ Status DisplayProjector::OpenWindow() {
   glfwWindowHint(GLFW_DECORATED, GLFW_FALSE);
   glfwWindowHint(GLFW_SRGB_CAPABLE, GLFW_FALSE);
   glfwWindowHint(GLFW_REFRESH_RATE, mode->refreshRate);
-  window_->window = glfwCreateWindow(mode->width, mode->height, "toile projector", monitor, nullptr);
+  window_->window =
+      glfwCreateWindow(mode->width, mode->height, "toile projector", monitor, nullptr);
   if (!window_->window) {
-    return MakeError(ErrorCode::kDevice, "{}: cannot open a full-screen OpenGL 3.3 window: {}", Describe(), GlfwError());
+    return MakeError(ErrorCode::kDevice, "{}: cannot open a full-screen OpenGL 3.3 window: {}",
+                     Describe(), GlfwError());
   }
   glfwMakeContextCurrent(window_->window);
   glfwSwapInterval(1);
@@ -222,7 +234,8 @@ Status DisplayProjector::OpenWindow() {
     if (event == GLFW_DISCONNECTED && g_lost) *g_lost = true;
   });
   std::string log;
-  GLuint vs = Compile(GL_VERTEX_SHADER, kVertex, log), fs = Compile(GL_FRAGMENT_SHADER, kFragment, log);
+  GLuint vs = Compile(GL_VERTEX_SHADER, kVertex, log),
+         fs = Compile(GL_FRAGMENT_SHADER, kFragment, log);
   if (!log.empty()) return MakeError(ErrorCode::kInternal, "{}: shader: {}", Describe(), log);
   window_->program = glCreateProgram();
   glAttachShader(window_->program, vs);
@@ -297,12 +310,14 @@ Status DisplayProjector::Show(int index, Milliseconds timeout, std::stop_token s
   {
     std::lock_guard lock(mutex_);
     if (index < 0 || index >= static_cast<int>(sequence_.patterns.size())) {
-      return MakeError(ErrorCode::kInvalidArgument, "{}: pattern {} is not in the prepared sequence '{}' of {}",
-                       Describe(), index, sequence_.id, sequence_.patterns.size());
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "{}: pattern {} is not in the prepared sequence '{}' of {}", Describe(),
+                       index, sequence_.id, sequence_.patterns.size());
     }
   }
-  TOILE_RETURN_IF_ERROR(Run([this, index] { return Draw(static_cast<int>(window_->textures[index])); }, timeout,
-                            fmt::format("showing pattern {}", index)));
+  TOILE_RETURN_IF_ERROR(
+      Run([this, index] { return Draw(static_cast<int>(window_->textures[index])); }, timeout,
+          fmt::format("showing pattern {}", index)));
   std::lock_guard lock(mutex_);
   showing_ = index;
   return Ok();
@@ -324,8 +339,9 @@ Status DisplayProjector::ShowSolid(uint8_t level, Milliseconds timeout) {
 Status DisplayProjector::ShowImage(const Image<uint8_t>& image, Milliseconds timeout) {
   const ProjectorCapabilities caps = Capabilities();
   if (image.width() != caps.width || image.height() != caps.height || image.channels() != 1) {
-    return MakeError(ErrorCode::kInvalidArgument, "{}: an image of {}x{}x{} on a {}x{} projector", Describe(),
-                     image.width(), image.height(), image.channels(), caps.width, caps.height);
+    return MakeError(ErrorCode::kInvalidArgument, "{}: an image of {}x{}x{} on a {}x{} projector",
+                     Describe(), image.width(), image.height(), image.channels(), caps.width,
+                     caps.height);
   }
   auto copy = std::make_shared<Image<uint8_t>>(image.Clone());
   TOILE_RETURN_IF_ERROR(Run(
@@ -342,8 +358,10 @@ Status DisplayProjector::ShowImage(const Image<uint8_t>& image, Milliseconds tim
 
 Status DisplayProjector::SetTriggerOutput(TriggerMode mode) {
   if (mode == TriggerMode::kHardware) {
-    return MakeError(ErrorCode::kUnsupported, "{}: a plain display has no trigger output; trigger the camera in "
-                     "software", Describe());
+    return MakeError(ErrorCode::kUnsupported,
+                     "{}: a plain display has no trigger output; trigger the camera in "
+                     "software",
+                     Describe());
   }
   return Ok();
 }
@@ -359,7 +377,8 @@ uint64_t DisplayProjector::frames_shown() const {
 }
 
 Status DisplayProjector::CheckHealth() {
-  if (window_->lost) return MakeError(ErrorCode::kDisconnected, "{}: the monitor or its window is gone", Describe());
+  if (window_->lost)
+    return MakeError(ErrorCode::kDisconnected, "{}: the monitor or its window is gone", Describe());
   return Ok();
 }
 
@@ -378,13 +397,14 @@ Status DisplayProjector::Reconnect(Milliseconds timeout, std::stop_token stop) {
 }
 
 Status RegisterDisplayDrivers(DeviceRegistry& registry) {
-  return registry.RegisterProjector("display", "plain HDMI projector: full-screen patterns on a monitor (GLFW)",
-                                    [](const ConfigNode& section) -> Result<std::unique_ptr<Projector>> {
-                                      TOILE_ASSIGN_OR_RETURN(DisplayProjectorOptions options,
-                                                             ReadDisplayProjectorOptions(section));
-                                      TOILE_ASSIGN_OR_RETURN(auto projector, DisplayProjector::Open(std::move(options)));
-                                      return std::unique_ptr<Projector>(std::move(projector));
-                                    });
+  return registry.RegisterProjector(
+      "display", "plain HDMI projector: full-screen patterns on a monitor (GLFW)",
+      [](const ConfigNode& section) -> Result<std::unique_ptr<Projector>> {
+        TOILE_ASSIGN_OR_RETURN(DisplayProjectorOptions options,
+                               ReadDisplayProjectorOptions(section));
+        TOILE_ASSIGN_OR_RETURN(auto projector, DisplayProjector::Open(std::move(options)));
+        return std::unique_ptr<Projector>(std::move(projector));
+      });
 }
 
 }  // namespace toile::drivers

@@ -26,8 +26,9 @@ uint8_t TriggerDelayCode(double delay_us) {
   return static_cast<uint8_t>(std::clamp(std::lround((delay_us + 20.05) / 0.1072), 0L, 255L));
 }
 
-const char* kUdevHint = "install etc/udev/70-toile.rules (then unplug and plug the projector) or add the user to "
-                        "the 'plugdev' group";
+const char* kUdevHint =
+    "install etc/udev/70-toile.rules (then unplug and plug the projector) or add the user to "
+    "the 'plugdev' group";
 
 class UsbHid final : public HidTransport {
  public:
@@ -49,15 +50,19 @@ class UsbHid final : public HidTransport {
   std::string Describe() const override { return where_; }
 
  private:
-  Status Transfer(unsigned char endpoint, uint8_t* data, Milliseconds timeout, std::string_view what) {
+  Status Transfer(unsigned char endpoint, uint8_t* data, Milliseconds timeout,
+                  std::string_view what) {
     int done = 0;
-    const int rc = libusb_interrupt_transfer(handle_, endpoint, data, 64, &done, static_cast<unsigned>(timeout.count()));
+    const int rc = libusb_interrupt_transfer(handle_, endpoint, data, 64, &done,
+                                             static_cast<unsigned>(timeout.count()));
     if (rc == 0 && done == 64) return Ok();
     if (rc == LIBUSB_ERROR_NO_DEVICE || rc == LIBUSB_ERROR_IO) {
-      return MakeError(ErrorCode::kDisconnected, "{}: the device is gone (USB {} failed: {}); check the cable",
-                       where_, what, libusb_strerror(static_cast<libusb_error>(rc)));
+      return MakeError(ErrorCode::kDisconnected,
+                       "{}: the device is gone (USB {} failed: {}); check the cable", where_, what,
+                       libusb_strerror(static_cast<libusb_error>(rc)));
     }
-    if (rc == LIBUSB_ERROR_TIMEOUT) return std::unexpected(TimeoutError(where_, fmt::format("USB {}", what), timeout));
+    if (rc == LIBUSB_ERROR_TIMEOUT)
+      return std::unexpected(TimeoutError(where_, fmt::format("USB {}", what), timeout));
     return MakeError(ErrorCode::kDevice, "{}: USB {} failed: {} ({} of 64 bytes)", where_, what,
                      rc ? libusb_strerror(static_cast<libusb_error>(rc)) : "short transfer", done);
   }
@@ -68,12 +73,13 @@ class UsbHid final : public HidTransport {
 
 }  // namespace
 
-Result<std::unique_ptr<HidTransport>> OpenUsbHid(uint16_t vendor, uint16_t product, const std::string& serial) {
+Result<std::unique_ptr<HidTransport>> OpenUsbHid(uint16_t vendor, uint16_t product,
+                                                 const std::string& serial) {
   const std::string id = fmt::format("USB {:04x}:{:04x}", vendor, product);
   libusb_context* context = nullptr;
   if (int rc = libusb_init(&context); rc != 0) {
-    return MakeError(ErrorCode::kDevice, "{}: libusb cannot start ({}); is /dev/bus/usb available?", id,
-                     libusb_strerror(static_cast<libusb_error>(rc)));
+    return MakeError(ErrorCode::kDevice, "{}: libusb cannot start ({}); is /dev/bus/usb available?",
+                     id, libusb_strerror(static_cast<libusb_error>(rc)));
   }
   libusb_device** list = nullptr;
   const ssize_t n = libusb_get_device_list(context, &list);
@@ -81,11 +87,15 @@ Result<std::unique_ptr<HidTransport>> OpenUsbHid(uint16_t vendor, uint16_t produ
   std::string where, refused;
   for (ssize_t i = 0; i < n && !handle; ++i) {
     libusb_device_descriptor d{};
-    if (libusb_get_device_descriptor(list[i], &d) != 0 || d.idVendor != vendor || d.idProduct != product) continue;
-    where = fmt::format("{} bus {} device {}", id, libusb_get_bus_number(list[i]), libusb_get_device_address(list[i]));
+    if (libusb_get_device_descriptor(list[i], &d) != 0 || d.idVendor != vendor ||
+        d.idProduct != product)
+      continue;
+    where = fmt::format("{} bus {} device {}", id, libusb_get_bus_number(list[i]),
+                        libusb_get_device_address(list[i]));
     libusb_device_handle* h = nullptr;
     if (int rc = libusb_open(list[i], &h); rc != 0) {
-      refused = rc == LIBUSB_ERROR_ACCESS ? "permission denied" : libusb_strerror(static_cast<libusb_error>(rc));
+      refused = rc == LIBUSB_ERROR_ACCESS ? "permission denied"
+                                          : libusb_strerror(static_cast<libusb_error>(rc));
       continue;
     }
     if (!serial.empty()) {
@@ -105,17 +115,19 @@ Result<std::unique_ptr<HidTransport>> OpenUsbHid(uint16_t vendor, uint16_t produ
       return MakeError(refused == "permission denied" ? ErrorCode::kPermission : ErrorCode::kDevice,
                        "{}: cannot open it ({}); {}", where, refused, kUdevHint);
     }
-    return MakeError(ErrorCode::kNotFound, "{} (TI DLP LightCrafter 4500{}) not found: check that the projector is "
-                     "powered and its USB cable plugged in (lsusb lists {:04x}:{:04x}); if it is listed, {}",
-                     id, serial.empty() ? "" : ", serial " + serial, vendor, product, kUdevHint);
+    return MakeError(
+        ErrorCode::kNotFound,
+        "{} (TI DLP LightCrafter 4500{}) not found: check that the projector is "
+        "powered and its USB cable plugged in (lsusb lists {:04x}:{:04x}); if it is listed, {}",
+        id, serial.empty() ? "" : ", serial " + serial, vendor, product, kUdevHint);
   }
   libusb_set_auto_detach_kernel_driver(handle, 1);
   if (int rc = libusb_claim_interface(handle, 0); rc != 0) {
     libusb_close(handle);
     libusb_exit(context);
     return MakeError(rc == LIBUSB_ERROR_BUSY ? ErrorCode::kBusy : ErrorCode::kDevice,
-                     "{}: cannot claim its HID interface ({}); is TI's LightCrafter GUI running?", where,
-                     libusb_strerror(static_cast<libusb_error>(rc)));
+                     "{}: cannot claim its HID interface ({}); is TI's LightCrafter GUI running?",
+                     where, libusb_strerror(static_cast<libusb_error>(rc)));
   }
   return std::unique_ptr<HidTransport>(new UsbHid(context, handle, where));
 }
@@ -124,22 +136,38 @@ Result<std::unique_ptr<HidTransport>> OpenUsbHid(uint16_t vendor, uint16_t produ
 
 std::string_view Dlpc350CommandName(uint16_t command) {
   switch (static_cast<Dlpc350Command>(command)) {
-    case Dlpc350Command::kPower: return "POWER_CONTROL";
-    case Dlpc350Command::kLutValidate: return "LUT_VALID";
-    case Dlpc350Command::kDisplayMode: return "DISP_MODE";
-    case Dlpc350Command::kHardwareStatus: return "STATUS_HW";
-    case Dlpc350Command::kSystemStatus: return "STATUS_SYS";
-    case Dlpc350Command::kMainStatus: return "STATUS_MAIN";
-    case Dlpc350Command::kTrigOut1: return "TRIG_OUT1_CTL";
-    case Dlpc350Command::kTrigOut2: return "TRIG_OUT2_CTL";
-    case Dlpc350Command::kPatternSource: return "PAT_DISP_MODE";
-    case Dlpc350Command::kPatternTriggerMode: return "PAT_TRIG_MODE";
-    case Dlpc350Command::kPatternStartStop: return "PAT_START_STOP";
-    case Dlpc350Command::kExposurePeriod: return "PAT_EXPO_PRD";
-    case Dlpc350Command::kPatternConfig: return "PAT_CONFIG";
-    case Dlpc350Command::kMailboxAddress: return "MBOX_ADDRESS";
-    case Dlpc350Command::kMailboxControl: return "MBOX_CONTROL";
-    case Dlpc350Command::kMailboxData: return "MBOX_DATA";
+    case Dlpc350Command::kPower:
+      return "POWER_CONTROL";
+    case Dlpc350Command::kLutValidate:
+      return "LUT_VALID";
+    case Dlpc350Command::kDisplayMode:
+      return "DISP_MODE";
+    case Dlpc350Command::kHardwareStatus:
+      return "STATUS_HW";
+    case Dlpc350Command::kSystemStatus:
+      return "STATUS_SYS";
+    case Dlpc350Command::kMainStatus:
+      return "STATUS_MAIN";
+    case Dlpc350Command::kTrigOut1:
+      return "TRIG_OUT1_CTL";
+    case Dlpc350Command::kTrigOut2:
+      return "TRIG_OUT2_CTL";
+    case Dlpc350Command::kPatternSource:
+      return "PAT_DISP_MODE";
+    case Dlpc350Command::kPatternTriggerMode:
+      return "PAT_TRIG_MODE";
+    case Dlpc350Command::kPatternStartStop:
+      return "PAT_START_STOP";
+    case Dlpc350Command::kExposurePeriod:
+      return "PAT_EXPO_PRD";
+    case Dlpc350Command::kPatternConfig:
+      return "PAT_CONFIG";
+    case Dlpc350Command::kMailboxAddress:
+      return "MBOX_ADDRESS";
+    case Dlpc350Command::kMailboxControl:
+      return "MBOX_CONTROL";
+    case Dlpc350Command::kMailboxData:
+      return "MBOX_DATA";
   }
   return "unknown command";
 }
@@ -178,8 +206,8 @@ Result<Dlpc350Packet> DecodeDlpc350(std::span<const HidReport> reports, bool is_
   const size_t length = bytes[2] | (bytes[3] << 8);
   // A request's length counts CMD3 and CMD2; a reply's counts its data only.
   if (length > kMaxPacket || 4 + length > bytes.size() || (!is_reply && length < 2)) {
-    return MakeError(ErrorCode::kCorrupt, "DLPC350 packet: length {} does not fit its {} reports", length,
-                     reports.size());
+    return MakeError(ErrorCode::kCorrupt, "DLPC350 packet: length {} does not fit its {} reports",
+                     length, reports.size());
   }
   if (is_reply) {
     p.payload.assign(bytes.begin() + 4, bytes.begin() + 4 + length);
@@ -197,9 +225,14 @@ uint32_t Dlpc350LutEntry::Encode() const {
 }
 
 Dlpc350LutEntry Dlpc350LutEntry::Decode(uint32_t w) {
-  return {static_cast<int>(w & 3),          static_cast<int>((w >> 2) & 0x3f), static_cast<int>((w >> 8) & 0xf),
-          static_cast<int>((w >> 12) & 7),  bool(w & (1u << 16)),              bool(w & (1u << 17)),
-          bool(w & (1u << 18)),             bool(w & (1u << 19))};
+  return {static_cast<int>(w & 3),
+          static_cast<int>((w >> 2) & 0x3f),
+          static_cast<int>((w >> 8) & 0xf),
+          static_cast<int>((w >> 12) & 7),
+          bool(w & (1u << 16)),
+          bool(w & (1u << 17)),
+          bool(w & (1u << 18)),
+          bool(w & (1u << 19))};
 }
 
 std::string Dlpc350Validation::Describe(uint8_t s) {
@@ -215,18 +248,21 @@ std::string Dlpc350Validation::Describe(uint8_t s) {
   return out.empty() ? "valid" : out;
 }
 
-// --- the command layer ----------------------------------------------------------------------------
+// --- the command layer
+// ----------------------------------------------------------------------------
 
 Dlpc350::Dlpc350(std::unique_ptr<HidTransport> transport, Milliseconds timeout)
     : transport_(std::move(transport)), timeout_(timeout) {}
 
 Result<Dlpc350Packet> Dlpc350::Exchange(Dlpc350Packet packet) {
   if (packet.payload.size() + 6 > kMaxPacket) {
-    return MakeError(ErrorCode::kInvalidArgument, "{}: {} payload of {} bytes exceeds the DLPC350's 512-byte packets",
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "{}: {} payload of {} bytes exceeds the DLPC350's 512-byte packets",
                      Describe(), Dlpc350CommandName(packet.command), packet.payload.size());
   }
   packet.sequence = ++sequence_;
-  for (const auto& report : EncodeDlpc350(packet)) TOILE_RETURN_IF_ERROR(transport_->Write(report, timeout_));
+  for (const auto& report : EncodeDlpc350(packet))
+    TOILE_RETURN_IF_ERROR(transport_->Write(report, timeout_));
   // Replies carry the request's sequence number: a late reply to an earlier request is skipped.
   for (int skipped = 0; skipped < 4; ++skipped) {
     TOILE_ASSIGN_OR_RETURN(HidReport first, transport_->Read(timeout_));
@@ -238,8 +274,8 @@ Result<Dlpc350Packet> Dlpc350::Exchange(Dlpc350Packet packet) {
     TOILE_ASSIGN_OR_RETURN(Dlpc350Packet reply, DecodeDlpc350(reports, true));
     if (reply.sequence != packet.sequence) continue;
     if (reply.nack) {
-      return MakeError(ErrorCode::kDevice, "{}: the DLPC350 refused {} ({:04X}) with a NACK", Describe(),
-                       Dlpc350CommandName(packet.command), packet.command);
+      return MakeError(ErrorCode::kDevice, "{}: the DLPC350 refused {} ({:04X}) with a NACK",
+                       Describe(), Dlpc350CommandName(packet.command), packet.command);
     }
     return reply;
   }
@@ -248,16 +284,19 @@ Result<Dlpc350Packet> Dlpc350::Exchange(Dlpc350Packet packet) {
 }
 
 Status Dlpc350::Write(Dlpc350Command command, std::vector<uint8_t> payload) {
-  TOILE_ASSIGN_OR_RETURN(Dlpc350Packet reply,
-                         Exchange({false, true, false, 0, static_cast<uint16_t>(command), std::move(payload)}));
+  TOILE_ASSIGN_OR_RETURN(
+      Dlpc350Packet reply,
+      Exchange({false, true, false, 0, static_cast<uint16_t>(command), std::move(payload)}));
   return Ok();
 }
 
 Result<std::vector<uint8_t>> Dlpc350::Read(Dlpc350Command command, std::vector<uint8_t> payload) {
-  TOILE_ASSIGN_OR_RETURN(Dlpc350Packet reply,
-                         Exchange({true, true, false, 0, static_cast<uint16_t>(command), std::move(payload)}));
+  TOILE_ASSIGN_OR_RETURN(
+      Dlpc350Packet reply,
+      Exchange({true, true, false, 0, static_cast<uint16_t>(command), std::move(payload)}));
   if (reply.payload.empty()) {
-    return MakeError(ErrorCode::kDevice, "{}: empty reply to {}", Describe(), Dlpc350CommandName(static_cast<uint16_t>(command)));
+    return MakeError(ErrorCode::kDevice, "{}: empty reply to {}", Describe(),
+                     Dlpc350CommandName(static_cast<uint16_t>(command)));
   }
   return reply.payload;
 }
@@ -283,18 +322,21 @@ Result<LightCrafterOptions> ReadLightCrafterOptions(const ConfigNode& section) {
   return ReadConfig<LightCrafterOptions>(section);
 }
 
-LightCrafterProjector::LightCrafterProjector(LightCrafterOptions options, std::unique_ptr<Dlpc350> device,
+LightCrafterProjector::LightCrafterProjector(LightCrafterOptions options,
+                                             std::unique_ptr<Dlpc350> device,
                                              std::unique_ptr<DisplayProjector> display)
     : options_(std::move(options)), device_(std::move(device)), display_(std::move(display)) {}
 
-Result<std::unique_ptr<LightCrafterProjector>> LightCrafterProjector::Open(LightCrafterOptions options,
-                                                                           std::unique_ptr<HidTransport> transport) {
+Result<std::unique_ptr<LightCrafterProjector>> LightCrafterProjector::Open(
+    LightCrafterOptions options, std::unique_ptr<HidTransport> transport) {
   TOILE_RETURN_IF_ERROR(options.Validate());
   if (!transport) {
-    TOILE_ASSIGN_OR_RETURN(transport, OpenUsbHid(kLightCrafterVendor, kLightCrafterProduct, options.serial));
+    TOILE_ASSIGN_OR_RETURN(transport,
+                           OpenUsbHid(kLightCrafterVendor, kLightCrafterProduct, options.serial));
   }
   auto device = std::make_unique<Dlpc350>(
-      std::move(transport), std::chrono::duration_cast<Milliseconds>(std::chrono::duration<double, std::milli>(options.usb_timeout_ms)));
+      std::move(transport), std::chrono::duration_cast<Milliseconds>(
+                                std::chrono::duration<double, std::milli>(options.usb_timeout_ms)));
   TOILE_ASSIGN_OR_RETURN(auto display, DisplayProjector::Open(options.display));
   std::unique_ptr<LightCrafterProjector> projector(
       new LightCrafterProjector(std::move(options), std::move(device), std::move(display)));
@@ -307,7 +349,8 @@ std::string LightCrafterProjector::Describe() const {
 }
 
 DeviceIdentity LightCrafterProjector::Identity() const {
-  return {"lightcrafter", "Texas Instruments", "DLP LightCrafter 4500", options_.serial, device_->Describe()};
+  return {"lightcrafter", "Texas Instruments", "DLP LightCrafter 4500", options_.serial,
+          device_->Describe()};
 }
 
 Status LightCrafterProjector::StartVideoSequence() {
@@ -316,20 +359,22 @@ Status LightCrafterProjector::StartVideoSequence() {
   using C = Dlpc350Command;
   auto step = [&](C command, std::vector<uint8_t> payload) -> Status {
     if (Status s = device_->Write(command, std::move(payload)); !s) {
-      return std::unexpected(s.error().WithContext(fmt::format("{}: setting up the pattern sequence", Describe())));
+      return std::unexpected(
+          s.error().WithContext(fmt::format("{}: setting up the pattern sequence", Describe())));
     }
     return Ok();
   };
-  TOILE_RETURN_IF_ERROR(step(C::kPower, {0}));             // out of standby
-  TOILE_RETURN_IF_ERROR(step(C::kPatternStartStop, {0}));  // stopped before any change
-  TOILE_RETURN_IF_ERROR(step(C::kDisplayMode, {1}));       // pattern-sequence mode
-  TOILE_RETURN_IF_ERROR(step(C::kPatternSource, {0}));     // patterns from the video port
+  TOILE_RETURN_IF_ERROR(step(C::kPower, {0}));               // out of standby
+  TOILE_RETURN_IF_ERROR(step(C::kPatternStartStop, {0}));    // stopped before any change
+  TOILE_RETURN_IF_ERROR(step(C::kDisplayMode, {1}));         // pattern-sequence mode
+  TOILE_RETURN_IF_ERROR(step(C::kPatternSource, {0}));       // patterns from the video port
   TOILE_RETURN_IF_ERROR(step(C::kPatternTriggerMode, {0}));  // each pattern on VSYNC
   std::vector<uint8_t> timing;
   PutU32(timing, static_cast<uint32_t>(std::lround(options_.exposure_us)));
   PutU32(timing, static_cast<uint32_t>(std::lround(options_.frame_period_us)));
   TOILE_RETURN_IF_ERROR(step(C::kExposurePeriod, timing));
-  TOILE_RETURN_IF_ERROR(step(C::kPatternConfig, {0, 1, 0, 0}));  // 1 entry, repeat, 1 per TRIG_OUT2, 1 image
+  TOILE_RETURN_IF_ERROR(
+      step(C::kPatternConfig, {0, 1, 0, 0}));  // 1 entry, repeat, 1 per TRIG_OUT2, 1 image
   TOILE_RETURN_IF_ERROR(step(C::kTrigOut1, {static_cast<uint8_t>(options_.trigger_invert ? 1 : 0),
                                             TriggerDelayCode(options_.trigger_rising_delay_us),
                                             TriggerDelayCode(options_.trigger_falling_delay_us)}));
@@ -337,34 +382,37 @@ Status LightCrafterProjector::StartVideoSequence() {
   const uint32_t entry = Dlpc350LutEntry{0, 0, 8, 7, false, false, true, false}.Encode();
   TOILE_RETURN_IF_ERROR(step(C::kMailboxControl, {2}));
   TOILE_RETURN_IF_ERROR(step(C::kMailboxAddress, {0}));
-  TOILE_RETURN_IF_ERROR(step(C::kMailboxData, {static_cast<uint8_t>(entry), static_cast<uint8_t>(entry >> 8),
-                                               static_cast<uint8_t>(entry >> 16)}));
+  TOILE_RETURN_IF_ERROR(
+      step(C::kMailboxData, {static_cast<uint8_t>(entry), static_cast<uint8_t>(entry >> 8),
+                             static_cast<uint8_t>(entry >> 16)}));
   TOILE_RETURN_IF_ERROR(step(C::kMailboxControl, {0}));
   TOILE_RETURN_IF_ERROR(step(C::kMailboxControl, {1}));  // the image LUT: image 0
   TOILE_RETURN_IF_ERROR(step(C::kMailboxAddress, {0}));
   TOILE_RETURN_IF_ERROR(step(C::kMailboxData, {0}));
   TOILE_RETURN_IF_ERROR(step(C::kMailboxControl, {0}));
   TOILE_RETURN_IF_ERROR(step(C::kLutValidate, {}));
-  const auto deadline = SteadyClock::now() + std::chrono::duration<double, std::milli>(options_.validate_timeout_ms);
+  const auto deadline =
+      SteadyClock::now() + std::chrono::duration<double, std::milli>(options_.validate_timeout_ms);
   for (;;) {
     TOILE_ASSIGN_OR_RETURN(std::vector<uint8_t> status, device_->Read(C::kLutValidate));
     if (!(status[0] & Dlpc350Validation::kBusy)) {
       if (status[0] != 0) {
-        return MakeError(ErrorCode::kDevice, "{}: the DLPC350 rejected the pattern sequence: {}", Describe(),
-                         Dlpc350Validation::Describe(status[0]));
+        return MakeError(ErrorCode::kDevice, "{}: the DLPC350 rejected the pattern sequence: {}",
+                         Describe(), Dlpc350Validation::Describe(status[0]));
       }
       break;
     }
     if (SteadyClock::now() >= deadline) {
-      return MakeError(ErrorCode::kTimeout, "{}: the DLPC350 was still validating after {} ms", Describe(),
-                       options_.validate_timeout_ms);
+      return MakeError(ErrorCode::kTimeout, "{}: the DLPC350 was still validating after {} ms",
+                       Describe(), options_.validate_timeout_ms);
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(kValidatePollMs));
   }
   TOILE_RETURN_IF_ERROR(step(C::kPatternStartStop, {2}));
   running_ = true;
-  Logger("drivers")->info("{}: pattern sequence running from the video port ({} us exposure, {} us period)",
-                          Describe(), options_.exposure_us, options_.frame_period_us);
+  Logger("drivers")->info(
+      "{}: pattern sequence running from the video port ({} us exposure, {} us period)", Describe(),
+      options_.exposure_us, options_.frame_period_us);
   return Ok();
 }
 
@@ -406,7 +454,8 @@ Status LightCrafterProjector::CheckHealth() {
   std::lock_guard lock(mutex_);
   auto status = device_->Read(Dlpc350Command::kMainStatus);
   if (!status) return std::unexpected(status.error());
-  if (!running_) return MakeError(ErrorCode::kDevice, "{}: the pattern sequence is not running", Describe());
+  if (!running_)
+    return MakeError(ErrorCode::kDevice, "{}: the pattern sequence is not running", Describe());
   return display_->CheckHealth();
 }
 

@@ -9,9 +9,9 @@
 #include <set>
 #include <thread>
 
+#include "modbus_util.h"
 #include "toile/core/log.h"
 #include "toile/core/validate.h"
-#include "modbus_util.h"
 
 namespace toile::drivers {
 namespace {
@@ -23,8 +23,9 @@ void SleepMs(double ms) {
 }
 
 bool IsConnectionError(int e) {
-  return e == ECONNRESET || e == EPIPE || e == ENOTCONN || e == EBADF || e == ECONNREFUSED || e == ECONNABORTED ||
-         e == EIO || e == ENODEV || e == ENXIO || e == EHOSTUNREACH || e == ENETUNREACH;
+  return e == ECONNRESET || e == EPIPE || e == ENOTCONN || e == EBADF || e == ECONNREFUSED ||
+         e == ECONNABORTED || e == EIO || e == ENODEV || e == ENXIO || e == EHOSTUNREACH ||
+         e == ENETUNREACH;
 }
 
 // Exceptions after which the same request may succeed.
@@ -33,13 +34,15 @@ bool IsTransientException(int e) { return e == EMBXSBUSY || e == EMBXACK || e ==
 // Exceptions that mean the arm does not serve what the register map names.
 bool IsMapException(int e) { return e == EMBXILADD || e == EMBXILFUN || e == EMBXILVAL; }
 
-Status CheckAddresses(std::string_view table, std::initializer_list<std::pair<std::string_view, int>> fields) {
+Status CheckAddresses(std::string_view table,
+                      std::initializer_list<std::pair<std::string_view, int>> fields) {
   std::set<int> seen;
   Check check;
   for (const auto& [name, address] : fields) {
     const std::string key = fmt::format("{}.{}", table, name);
     check.InRange(key, address, 0, 65535);
-    check.That(seen.insert(address).second, key, fmt::format("register {} is used twice in '{}'", address, table));
+    check.That(seen.insert(address).second, key,
+               fmt::format("register {} is used twice in '{}'", address, table));
   }
   return check.Done();
 }
@@ -66,33 +69,42 @@ Status ArmRegisterMap::Validate() const {
                                                  {"fault_code", i.fault_code}}));
   std::set<int> bits;
   Check check;
-  for (const auto& [name, bit] : {std::pair<std::string_view, int>{"busy", b.busy}, {"homed", b.homed},
-                                  {"fault", b.fault}, {"emergency_stop", b.emergency_stop}, {"lamp", b.lamp}}) {
+  for (const auto& [name, bit] : {std::pair<std::string_view, int>{"busy", b.busy},
+                                  {"homed", b.homed},
+                                  {"fault", b.fault},
+                                  {"emergency_stop", b.emergency_stop},
+                                  {"lamp", b.lamp}}) {
     const std::string key = fmt::format("status_bits.{}", name);
-    check.InRange(key, bit, 0, 15).That(bits.insert(bit).second, key, fmt::format("bit {} is used twice", bit));
+    check.InRange(key, bit, 0, 15)
+        .That(bits.insert(bit).second, key, fmt::format("bit {} is used twice", bit));
   }
   std::set<int> codes;
-  for (const auto& [name, code] :
-       {std::pair<std::string_view, int>{"move", c.move}, {"stop", c.stop}, {"home", c.home},
-        {"emergency_stop", c.emergency_stop}, {"clear_emergency_stop", c.clear_emergency_stop},
-        {"clear_fault", c.clear_fault}}) {
+  for (const auto& [name, code] : {std::pair<std::string_view, int>{"move", c.move},
+                                   {"stop", c.stop},
+                                   {"home", c.home},
+                                   {"emergency_stop", c.emergency_stop},
+                                   {"clear_emergency_stop", c.clear_emergency_stop},
+                                   {"clear_fault", c.clear_fault}}) {
     const std::string key = fmt::format("commands.{}", name);
-    check.InRange(key, code, 1, 65535).That(codes.insert(code).second, key, fmt::format("code {} is used twice", code));
+    check.InRange(key, code, 1, 65535)
+        .That(codes.insert(code).second, key, fmt::format("code {} is used twice", code));
   }
   return check.InRange("unit_id", unit_id, 0, 247)
       .Positive("angle_deg_per_count", angle_deg_per_count)
       .Positive("intensity_per_count", intensity_per_count)
       .That(180.0 / angle_deg_per_count <= 32767, "angle_deg_per_count",
             "must let +-180 degrees fit a signed 16-bit register (at least 0.0055)")
-      .That(1.0 / intensity_per_count <= 32767, "intensity_per_count", "must let intensity 1 fit 16 bits")
+      .That(1.0 / intensity_per_count <= 32767, "intensity_per_count",
+            "must let intensity 1 fit 16 bits")
       .Done();
 }
 
 Result<uint16_t> ArmRegisterMap::AngleCounts(double degrees) const {
   const double counts = std::round(degrees / angle_deg_per_count);
   if (!std::isfinite(counts) || counts < -32768 || counts > 32767) {
-    return MakeError(ErrorCode::kInvalidArgument, "{} degrees does not fit a 16-bit register at {} degrees per count",
-                     degrees, angle_deg_per_count);
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "{} degrees does not fit a 16-bit register at {} degrees per count", degrees,
+                     angle_deg_per_count);
   }
   return static_cast<uint16_t>(static_cast<int16_t>(counts));
 }
@@ -112,11 +124,16 @@ double ArmRegisterMap::Intensity(uint16_t counts) const { return counts * intens
 
 std::string_view ArmFaultText(uint16_t code) {
   switch (static_cast<ArmFault>(code)) {
-    case ArmFault::kNone: return "no fault";
-    case ArmFault::kTargetOutsideLimits: return "target outside the arm's limits";
-    case ArmFault::kNotHomed: return "move before homing";
-    case ArmFault::kEmergencyStopped: return "command while emergency-stopped";
-    case ArmFault::kUnknownCommand: return "unknown command";
+    case ArmFault::kNone:
+      return "no fault";
+    case ArmFault::kTargetOutsideLimits:
+      return "target outside the arm's limits";
+    case ArmFault::kNotHomed:
+      return "move before homing";
+    case ArmFault::kEmergencyStopped:
+      return "command while emergency-stopped";
+    case ArmFault::kUnknownCommand:
+      return "unknown command";
   }
   return "unknown fault code";
 }
@@ -125,7 +142,8 @@ std::string_view ArmFaultText(uint16_t code) {
 
 Status ModbusArmOptions::Validate() const {
   Check check;
-  check.That(driver == "modbus-tcp" || driver == "modbus-rtu", "driver", "must be modbus-tcp or modbus-rtu");
+  check.That(driver == "modbus-tcp" || driver == "modbus-rtu", "driver",
+             "must be modbus-tcp or modbus-rtu");
   if (transport() == ModbusTransport::kTcp) {
     check.NotEmpty("host", host).InRange("port", port, 1, 65535);
   } else {
@@ -183,7 +201,8 @@ DeviceIdentity ModbusLightArm::Identity() const {
           tcp ? fmt::format("{}:{}", options_.host, options_.port) : options_.device};
 }
 
-Result<std::unique_ptr<ModbusLightArm>> ModbusLightArm::Open(ModbusArmOptions options, ArmRegisterMap map) {
+Result<std::unique_ptr<ModbusLightArm>> ModbusLightArm::Open(ModbusArmOptions options,
+                                                             ArmRegisterMap map) {
   TOILE_RETURN_IF_ERROR(options.Validate());
   TOILE_RETURN_IF_ERROR(map.Validate());
   std::unique_ptr<ModbusLightArm> arm(new ModbusLightArm(std::move(options), std::move(map)));
@@ -193,8 +212,9 @@ Result<std::unique_ptr<ModbusLightArm>> ModbusLightArm::Open(ModbusArmOptions op
   if (!raw) return std::unexpected(raw.error());
   arm->sequence_ = raw->accepted;
   arm->lamp_on_ = raw->Bit(arm->map_.status_bits.lamp);
-  Logger("drivers")->info("{}: connected; status {:#06x}, at ({:.2f}, {:.2f}) deg", arm->Describe(), raw->status,
-                          arm->map_.AngleDegrees(raw->azimuth), arm->map_.AngleDegrees(raw->elevation));
+  Logger("drivers")->info("{}: connected; status {:#06x}, at ({:.2f}, {:.2f}) deg", arm->Describe(),
+                          raw->status, arm->map_.AngleDegrees(raw->azimuth),
+                          arm->map_.AngleDegrees(raw->elevation));
   return arm;
 }
 
@@ -203,10 +223,11 @@ Status ModbusLightArm::ConnectLocked(bool counted) {
   const bool tcp = options_.transport() == ModbusTransport::kTcp;
   if (!ctx_) {
     ctx_ = tcp ? modbus_new_tcp(options_.host.c_str(), options_.port)
-               : modbus_new_rtu(options_.device.c_str(), options_.baud, options_.parity[0], options_.data_bits,
-                                options_.stop_bits);
+               : modbus_new_rtu(options_.device.c_str(), options_.baud, options_.parity[0],
+                                options_.data_bits, options_.stop_bits);
     if (!ctx_) {
-      return MakeError(ErrorCode::kInvalidArgument, "{}: libmodbus refused the connection settings: {}", Describe(),
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "{}: libmodbus refused the connection settings: {}", Describe(),
                        modbus_strerror(errno));
     }
     modbus_set_slave(ctx_, map_.unit_id);
@@ -219,10 +240,12 @@ Status ModbusLightArm::ConnectLocked(bool counted) {
     backoff_ms_ = std::clamp(backoff_ms_ * 2, options_.backoff_initial_ms, options_.backoff_max_ms);
     const ErrorCode code = e == EACCES ? ErrorCode::kPermission : ErrorCode::kDisconnected;
     const std::string hint =
-        tcp ? "check that the arm controller is powered and on the network, and the host and port in the config"
-            : (e == EACCES ? "add the user to the 'dialout' group (or install etc/udev/70-toile.rules)"
-                           : "check that the serial adapter is plugged in and the device path (prefer "
-                             "/dev/serial/by-id/...)");
+        tcp ? "check that the arm controller is powered and on the network, and the host and port "
+              "in the config"
+            : (e == EACCES
+                   ? "add the user to the 'dialout' group (or install etc/udev/70-toile.rules)"
+                   : "check that the serial adapter is plugged in and the device path (prefer "
+                     "/dev/serial/by-id/...)");
     return MakeError(code, "{}: cannot connect: {}; {}", Describe(), modbus_strerror(e), hint);
   }
   if (counted) ++stats_.reconnects;
@@ -232,7 +255,8 @@ Status ModbusLightArm::ConnectLocked(bool counted) {
 
 void ModbusLightArm::DisconnectLocked() {
   if (ctx_ && connected_) modbus_close(ctx_);
-  if (connected_) backoff_ms_ = std::clamp(backoff_ms_ * 2, options_.backoff_initial_ms, options_.backoff_max_ms);
+  if (connected_)
+    backoff_ms_ = std::clamp(backoff_ms_ * 2, options_.backoff_initial_ms, options_.backoff_max_ms);
   connected_ = false;
 }
 
@@ -258,9 +282,10 @@ Status ModbusLightArm::Request(std::string_view what, F&& exchange, int attempts
     const int e = errno;
     last = modbus_strerror(e);
     if (IsMapException(e)) {
-      return MakeError(ErrorCode::kInvalidArgument, "{}: {} refused by the arm ({}): check the register map{}",
-                       Describe(), what, last,
-                       options_.register_map.empty() ? "" : fmt::format(" {}", options_.register_map));
+      return MakeError(
+          ErrorCode::kInvalidArgument, "{}: {} refused by the arm ({}): check the register map{}",
+          Describe(), what, last,
+          options_.register_map.empty() ? "" : fmt::format(" {}", options_.register_map));
     }
     ++consecutive_errors_;
     if (IsTransientException(e)) {
@@ -277,24 +302,29 @@ Status ModbusLightArm::Request(std::string_view what, F&& exchange, int attempts
     }
     if (connected_ && consecutive_errors_ >= options_.reconnect_after_errors) DisconnectLocked();
   }
-  return MakeError(ErrorCode::kDisconnected, "{}: {} failed after {} attempts (last: {}); check the arm's power, cabling "
-                   "and unit id", Describe(), what, attempts, last);
+  return MakeError(ErrorCode::kDisconnected,
+                   "{}: {} failed after {} attempts (last: {}); check the arm's power, cabling "
+                   "and unit id",
+                   Describe(), what, attempts, last);
 }
 
-Status ModbusLightArm::WriteHolding(std::string_view what, const std::vector<std::pair<int, uint16_t>>& values,
+Status ModbusLightArm::WriteHolding(std::string_view what,
+                                    const std::vector<std::pair<int, uint16_t>>& values,
                                     int attempts) {
   // The command register goes last, so the arm sees its arguments before it acts.
   auto runs = ContiguousRuns(values);
   std::stable_partition(runs.begin(), runs.end(), [&](const RegisterRun& run) {
-    return !(map_.holding.command >= run.start && map_.holding.command < run.start + static_cast<int>(run.values.size()));
+    return !(map_.holding.command >= run.start &&
+             map_.holding.command < run.start + static_cast<int>(run.values.size()));
   });
   for (const auto& run : runs) {
     TOILE_RETURN_IF_ERROR(Request(
         what,
         [&](modbus_t* ctx) {
-          return run.values.size() == 1 ? modbus_write_register(ctx, run.start, run.values[0])
-                                        : modbus_write_registers(ctx, run.start, static_cast<int>(run.values.size()),
-                                                                 run.values.data());
+          return run.values.size() == 1
+                     ? modbus_write_register(ctx, run.start, run.values[0])
+                     : modbus_write_registers(ctx, run.start, static_cast<int>(run.values.size()),
+                                              run.values.data());
         },
         attempts));
   }
@@ -303,14 +333,18 @@ Status ModbusLightArm::WriteHolding(std::string_view what, const std::vector<std
 
 Result<ModbusLightArm::Raw> ModbusLightArm::ReadInputs(int attempts) {
   const auto& in = map_.input;
-  std::vector<std::pair<int, uint16_t>> slots = {
-      {in.status, 0}, {in.azimuth, 0}, {in.elevation, 0}, {in.accepted_sequence, 0}, {in.fault_code, 0}};
+  std::vector<std::pair<int, uint16_t>> slots = {{in.status, 0},
+                                                 {in.azimuth, 0},
+                                                 {in.elevation, 0},
+                                                 {in.accepted_sequence, 0},
+                                                 {in.fault_code, 0}};
   auto runs = ContiguousRuns(slots);
   for (auto& run : runs) {
     TOILE_RETURN_IF_ERROR(Request(
         "reading the status",
         [&](modbus_t* ctx) {
-          return modbus_read_input_registers(ctx, run.start, static_cast<int>(run.values.size()), run.values.data());
+          return modbus_read_input_registers(ctx, run.start, static_cast<int>(run.values.size()),
+                                             run.values.data());
         },
         attempts));
   }
@@ -332,8 +366,8 @@ ArmStatus ModbusLightArm::ToStatus(const Raw& raw) const {
   return status;
 }
 
-Status ModbusLightArm::Command(std::string_view what, int code, const std::vector<std::pair<int, uint16_t>>& extra,
-                               int attempts) {
+Status ModbusLightArm::Command(std::string_view what, int code,
+                               const std::vector<std::pair<int, uint16_t>>& extra, int attempts) {
   uint16_t sequence = static_cast<uint16_t>(sequence_ + 1);
   if (sequence == 0) sequence = 1;  // 0 is what a freshly powered arm reports as taken
   sequence_ = sequence;
@@ -355,30 +389,35 @@ Status ModbusLightArm::Command(std::string_view what, int code, const std::vecto
   return last;
 }
 
-Status ModbusLightArm::WaitUntil(std::string_view what, const ArmPosition* target, Milliseconds timeout,
-                                 const std::stop_token& stop) {
+Status ModbusLightArm::WaitUntil(std::string_view what, const ArmPosition* target,
+                                 Milliseconds timeout, const std::stop_token& stop) {
   const auto deadline = SteadyClock::now() + timeout;
   for (;;) {
     Result<Raw> raw = [&] {
       std::lock_guard lock(mutex_);
       return ReadInputs(options_.attempts);
     }();
-    if (!raw) return std::unexpected(raw.error().WithContext(fmt::format("{}: waiting for {}", Describe(), what)));
+    if (!raw)
+      return std::unexpected(
+          raw.error().WithContext(fmt::format("{}: waiting for {}", Describe(), what)));
     const ArmStatus status = ToStatus(*raw);
     if (status.emergency_stopped) {
       return MakeError(ErrorCode::kDevice, "{}: emergency stop during {}", Describe(), what);
     }
     if (raw->accepted != sequence_) {
-      return MakeError(ErrorCode::kDevice, "{}: during {} the arm took command #{} from elsewhere", Describe(), what,
-                       raw->accepted);
+      return MakeError(ErrorCode::kDevice, "{}: during {} the arm took command #{} from elsewhere",
+                       Describe(), what, raw->accepted);
     }
     if (status.fault) {
-      return MakeError(ErrorCode::kDevice, "{}: {} refused: {} (fault {}); clear it with ClearFault", Describe(),
-                       what, ArmFaultText(raw->fault), raw->fault);
+      return MakeError(ErrorCode::kDevice,
+                       "{}: {} refused: {} (fault {}); clear it with ClearFault", Describe(), what,
+                       ArmFaultText(raw->fault), raw->fault);
     }
     const bool arrived =
-        target ? std::abs(status.position.azimuth_deg - target->azimuth_deg) <= options_.position_tolerance_deg &&
-                     std::abs(status.position.elevation_deg - target->elevation_deg) <= options_.position_tolerance_deg
+        target ? std::abs(status.position.azimuth_deg - target->azimuth_deg) <=
+                         options_.position_tolerance_deg &&
+                     std::abs(status.position.elevation_deg - target->elevation_deg) <=
+                         options_.position_tolerance_deg
                : status.homed;
     if (!status.busy && arrived) return Ok();
     if (stop.stop_requested()) {
@@ -401,11 +440,13 @@ Status ModbusLightArm::Home(Milliseconds timeout, std::stop_token stop) {
   return WaitUntil("homing", nullptr, timeout, stop);
 }
 
-Status ModbusLightArm::MoveTo(const ArmPosition& target, Milliseconds timeout, std::stop_token stop) {
+Status ModbusLightArm::MoveTo(const ArmPosition& target, Milliseconds timeout,
+                              std::stop_token stop) {
   if (Status inside = options_.limits.Contains(target); !inside) {
     return std::unexpected(inside.error().WithContext(Describe()));
   }
-  const std::string what = fmt::format("the move to ({:.2f}, {:.2f}) deg", target.azimuth_deg, target.elevation_deg);
+  const std::string what =
+      fmt::format("the move to ({:.2f}, {:.2f}) deg", target.azimuth_deg, target.elevation_deg);
   {
     std::lock_guard lock(mutex_);
     TOILE_ASSIGN_OR_RETURN(uint16_t azimuth, map_.AngleCounts(target.azimuth_deg));
@@ -413,19 +454,24 @@ Status ModbusLightArm::MoveTo(const ArmPosition& target, Milliseconds timeout, s
     TOILE_ASSIGN_OR_RETURN(Raw raw, ReadInputs(options_.attempts));
     const ArmStatus status = ToStatus(raw);
     if (status.emergency_stopped) {
-      return MakeError(ErrorCode::kBusy, "{}: {} refused: the arm is emergency-stopped; release the stop and call "
-                       "ClearEmergencyStop", Describe(), what);
+      return MakeError(ErrorCode::kBusy,
+                       "{}: {} refused: the arm is emergency-stopped; release the stop and call "
+                       "ClearEmergencyStop",
+                       Describe(), what);
     }
     if (status.fault) {
-      return MakeError(ErrorCode::kDevice, "{}: {} refused: the arm reports fault {} ({}); clear it first", Describe(),
+      return MakeError(ErrorCode::kDevice,
+                       "{}: {} refused: the arm reports fault {} ({}); clear it first", Describe(),
                        what, raw.fault, ArmFaultText(raw.fault));
     }
     if (!status.homed) {
-      return MakeError(ErrorCode::kDevice, "{}: {} refused: the arm is not homed; home it first", Describe(), what);
+      return MakeError(ErrorCode::kDevice, "{}: {} refused: the arm is not homed; home it first",
+                       Describe(), what);
     }
-    TOILE_RETURN_IF_ERROR(Command(what, map_.commands.move,
-                                  {{map_.holding.target_azimuth, azimuth}, {map_.holding.target_elevation, elevation}},
-                                  options_.attempts));
+    TOILE_RETURN_IF_ERROR(Command(
+        what, map_.commands.move,
+        {{map_.holding.target_azimuth, azimuth}, {map_.holding.target_elevation, elevation}},
+        options_.attempts));
   }
   return WaitUntil(what, &target, timeout, stop);
 }
@@ -436,7 +482,9 @@ Result<ArmStatus> ModbusLightArm::GetStatus() {
   uint16_t intensity = 0;
   TOILE_RETURN_IF_ERROR(Request(
       "reading the lamp intensity",
-      [&](modbus_t* ctx) { return modbus_read_registers(ctx, map_.holding.lamp_intensity, 1, &intensity); },
+      [&](modbus_t* ctx) {
+        return modbus_read_registers(ctx, map_.holding.lamp_intensity, 1, &intensity);
+      },
       options_.attempts));
   lamp_intensity_ = map_.Intensity(intensity);
   return ToStatus(raw);
@@ -445,9 +493,10 @@ Result<ArmStatus> ModbusLightArm::GetStatus() {
 Status ModbusLightArm::SetLamp(bool on, double intensity) {
   TOILE_ASSIGN_OR_RETURN(uint16_t counts, map_.IntensityCounts(intensity));
   std::lock_guard lock(mutex_);
-  TOILE_RETURN_IF_ERROR(WriteHolding("setting the lamp",
-                                     {{map_.holding.lamp_intensity, counts}, {map_.holding.lamp_on, on ? 1 : 0}},
-                                     options_.attempts));
+  TOILE_RETURN_IF_ERROR(
+      WriteHolding("setting the lamp",
+                   {{map_.holding.lamp_intensity, counts}, {map_.holding.lamp_on, on ? 1 : 0}},
+                   options_.attempts));
   lamp_on_ = on;
   lamp_intensity_ = map_.Intensity(counts);
   return Ok();
@@ -466,7 +515,8 @@ Status ModbusLightArm::EmergencyStop() {
 
 Status ModbusLightArm::ClearEmergencyStop() {
   std::lock_guard lock(mutex_);
-  return Command("clearing the emergency stop", map_.commands.clear_emergency_stop, {}, options_.attempts);
+  return Command("clearing the emergency stop", map_.commands.clear_emergency_stop, {},
+                 options_.attempts);
 }
 
 Status ModbusLightArm::ClearFault() {
@@ -500,7 +550,8 @@ Status ModbusLightArm::Reconnect(Milliseconds timeout, std::stop_token stop) {
       last = connected.error().message();
     }
   }
-  return MakeError(ErrorCode::kDisconnected, "{}: still absent after {} ms ({})", Describe(), timeout.count(), last);
+  return MakeError(ErrorCode::kDisconnected, "{}: still absent after {} ms ({})", Describe(),
+                   timeout.count(), last);
 }
 
 ModbusArmStats ModbusLightArm::Stats() const {
@@ -518,8 +569,10 @@ Status RegisterModbusArmDrivers(DeviceRegistry& registry) {
     TOILE_ASSIGN_OR_RETURN(auto arm, ModbusLightArm::Open(std::move(options), std::move(map)));
     return std::unique_ptr<LightArm>(std::move(arm));
   };
-  TOILE_RETURN_IF_ERROR(registry.RegisterLightArm("modbus-tcp", "light arm over Modbus TCP (libmodbus)", factory));
-  return registry.RegisterLightArm("modbus-rtu", "light arm over Modbus RTU on a serial line (libmodbus)", factory);
+  TOILE_RETURN_IF_ERROR(
+      registry.RegisterLightArm("modbus-tcp", "light arm over Modbus TCP (libmodbus)", factory));
+  return registry.RegisterLightArm(
+      "modbus-rtu", "light arm over Modbus RTU on a serial line (libmodbus)", factory);
 }
 
 }  // namespace toile::drivers

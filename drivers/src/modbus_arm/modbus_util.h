@@ -18,9 +18,15 @@ inline void SetTimeout(modbus_t* ctx, TimeoutKind kind, double ms) {
   const auto sec = static_cast<uint32_t>(us / 1000000);
   const auto usec = static_cast<uint32_t>(us % 1000000);
   switch (kind) {
-    case TimeoutKind::kResponse: modbus_set_response_timeout(ctx, sec, usec); break;
-    case TimeoutKind::kByte: modbus_set_byte_timeout(ctx, sec, usec); break;
-    case TimeoutKind::kIndication: modbus_set_indication_timeout(ctx, sec, usec); break;
+    case TimeoutKind::kResponse:
+      modbus_set_response_timeout(ctx, sec, usec);
+      break;
+    case TimeoutKind::kByte:
+      modbus_set_byte_timeout(ctx, sec, usec);
+      break;
+    case TimeoutKind::kIndication:
+      modbus_set_indication_timeout(ctx, sec, usec);
+      break;
   }
 }
 
@@ -35,7 +41,8 @@ inline std::vector<RegisterRun> ContiguousRuns(std::vector<std::pair<int, uint16
   std::sort(values.begin(), values.end());
   std::vector<RegisterRun> runs;
   for (const auto& [address, value] : values) {
-    if (runs.empty() || address != runs.back().start + static_cast<int>(runs.back().values.size()) ||
+    if (runs.empty() ||
+        address != runs.back().start + static_cast<int>(runs.back().values.size()) ||
         runs.back().values.size() >= 120) {
       runs.push_back({address, {}});
     }

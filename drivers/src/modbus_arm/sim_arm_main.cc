@@ -17,7 +17,8 @@ int Fail(const std::string& message) {
 
 int main(int argc, char** argv) {
   using namespace toile::drivers;
-  CLI::App app{"toile-sim-arm: a simulated light-arm controller serving the arm's Modbus register map."};
+  CLI::App app{
+      "toile-sim-arm: a simulated light-arm controller serving the arm's Modbus register map."};
   app.footer(
       "Examples:\n"
       "  toile-sim-arm --tcp 127.0.0.1:1502                       serve Modbus TCP\n"
@@ -36,12 +37,17 @@ int main(int argc, char** argv) {
   where->add_option("--rtu", rtu, "serial device to serve RTU on");
   where->require_option(1);
   app.add_option("--baud", baud, "RTU baud rate")->capture_default_str();
-  app.add_option("--parity", parity, "RTU parity: N, E or O")->check(CLI::IsMember({"N", "E", "O"}))->capture_default_str();
-  app.add_option("--config", config, "YAML with the server's options (map, motion, limits, home, start, faults)")
+  app.add_option("--parity", parity, "RTU parity: N, E or O")
+      ->check(CLI::IsMember({"N", "E", "O"}))
+      ->capture_default_str();
+  app.add_option("--config", config,
+                 "YAML with the server's options (map, motion, limits, home, start, faults)")
       ->check(CLI::ExistingFile);
-  app.add_option("--register-map", register_map, "register map YAML (etc/arm-registers.yaml)")->check(CLI::ExistingFile);
+  app.add_option("--register-map", register_map, "register map YAML (etc/arm-registers.yaml)")
+      ->check(CLI::ExistingFile);
   app.add_option("--fault-rate", rate, "fraction of requests faulted, 0..1");
-  app.add_option("--fault-kinds", kinds, "comma-separated: exception, delay, drop")->capture_default_str();
+  app.add_option("--fault-kinds", kinds, "comma-separated: exception, delay, drop")
+      ->capture_default_str();
   app.add_option("--delay-ms", delay_ms, "how late a delayed reply comes");
   app.add_flag("--stuck-busy", stuck_busy, "the busy bit never clears after a move");
   app.add_option("--seed", seed, "fault sequence seed");
@@ -75,7 +81,8 @@ int main(int argc, char** argv) {
   sigaddset(&signals, SIGTERM);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
-  toile::Result<std::unique_ptr<SimArmServer>> server = std::unexpected(toile::Error(toile::ErrorCode::kInternal, ""));
+  toile::Result<std::unique_ptr<SimArmServer>> server =
+      std::unexpected(toile::Error(toile::ErrorCode::kInternal, ""));
   if (!tcp.empty()) {
     const auto colon = tcp.rfind(':');
     if (colon == std::string::npos) return Fail(fmt::format("--tcp '{}' is not HOST:PORT", tcp));
@@ -86,10 +93,13 @@ int main(int argc, char** argv) {
       return Fail(fmt::format("--tcp '{}': the port is not a number", tcp));
     }
     server = SimArmServer::ListenTcp(options, tcp.substr(0, colon), port);
-    if (server) std::printf("toile-sim-arm: listening on %s:%d\n", tcp.substr(0, colon).c_str(), (*server)->port());
+    if (server)
+      std::printf("toile-sim-arm: listening on %s:%d\n", tcp.substr(0, colon).c_str(),
+                  (*server)->port());
   } else {
     server = SimArmServer::OpenRtu(options, rtu, baud, parity[0]);
-    if (server) std::printf("toile-sim-arm: serving RTU unit %d on %s\n", options.map.unit_id, rtu.c_str());
+    if (server)
+      std::printf("toile-sim-arm: serving RTU unit %d on %s\n", options.map.unit_id, rtu.c_str());
   }
   if (!server) return Fail(server.error().message());
   std::fflush(stdout);
@@ -98,10 +108,13 @@ int main(int argc, char** argv) {
   sigwait(&signals, &signal);
   (*server)->Shutdown();
   const auto stats = (*server)->GetStats();
-  std::printf("toile-sim-arm: %llu requests, %zu commands, %llu connections; faults: %llu exceptions, %llu delays, "
-              "%llu drops\n",
-              static_cast<unsigned long long>(stats.requests), (*server)->Log().size(),
-              static_cast<unsigned long long>(stats.connections), static_cast<unsigned long long>(stats.exceptions),
-              static_cast<unsigned long long>(stats.delays), static_cast<unsigned long long>(stats.drops));
+  std::printf(
+      "toile-sim-arm: %llu requests, %zu commands, %llu connections; faults: %llu exceptions, %llu "
+      "delays, "
+      "%llu drops\n",
+      static_cast<unsigned long long>(stats.requests), (*server)->Log().size(),
+      static_cast<unsigned long long>(stats.connections),
+      static_cast<unsigned long long>(stats.exceptions),
+      static_cast<unsigned long long>(stats.delays), static_cast<unsigned long long>(stats.drops));
   return 0;
 }

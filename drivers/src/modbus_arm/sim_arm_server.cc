@@ -29,7 +29,8 @@ uint16_t ReadU16(const uint8_t* p) { return static_cast<uint16_t>((p[0] << 8) | 
 Status SimArmFaults::Validate() const {
   return Check()
       .InRange("rate", rate, 0.0, 1.0)
-      .That(rate == 0 || exception || delay || drop, "rate", "needs at least one fault kind enabled")
+      .That(rate == 0 || exception || delay || drop, "rate",
+            "needs at least one fault kind enabled")
       .NonNegative("delay_ms", delay_ms)
       .Done();
 }
@@ -53,7 +54,10 @@ SimArmServer::SimArmServer(SimArmServerOptions options, modbus_t* ctx, bool tcp)
   const auto& h = options_.map.holding;
   const auto& i = options_.map.input;
   mapping_ = modbus_mapping_new(
-      0, 0, MaxAddress({h.target_azimuth, h.target_elevation, h.command_sequence, h.command, h.lamp_on, h.lamp_intensity}) + 1,
+      0, 0,
+      MaxAddress({h.target_azimuth, h.target_elevation, h.command_sequence, h.command, h.lamp_on,
+                  h.lamp_intensity}) +
+          1,
       MaxAddress({i.status, i.azimuth, i.elevation, i.accepted_sequence, i.fault_code}) + 1);
   UpdateInputs(ArmMotion::Clock::now());
 }
@@ -66,15 +70,17 @@ SimArmServer::~SimArmServer() {
   modbus_free(ctx_);
 }
 
-Result<std::unique_ptr<SimArmServer>> SimArmServer::ListenTcp(SimArmServerOptions options, const std::string& host,
-                                                              int port) {
+Result<std::unique_ptr<SimArmServer>> SimArmServer::ListenTcp(SimArmServerOptions options,
+                                                              const std::string& host, int port) {
   TOILE_RETURN_IF_ERROR(options.Validate());
   modbus_t* ctx = modbus_new_tcp(host.c_str(), port);
-  if (!ctx) return MakeError(ErrorCode::kInvalidArgument, "toile-sim-arm: bad address {}:{}", host, port);
+  if (!ctx)
+    return MakeError(ErrorCode::kInvalidArgument, "toile-sim-arm: bad address {}:{}", host, port);
   std::unique_ptr<SimArmServer> server(new SimArmServer(std::move(options), ctx, true));
   server->listen_fd_ = modbus_tcp_listen(ctx, 8);
   if (server->listen_fd_ < 0) {
-    return MakeError(ErrorCode::kIo, "toile-sim-arm: cannot listen on {}:{}: {}", host, port, strerror(errno));
+    return MakeError(ErrorCode::kIo, "toile-sim-arm: cannot listen on {}:{}: {}", host, port,
+                     strerror(errno));
   }
   sockaddr_in address{};
   socklen_t length = sizeof address;
@@ -83,16 +89,19 @@ Result<std::unique_ptr<SimArmServer>> SimArmServer::ListenTcp(SimArmServerOption
   return server;
 }
 
-Result<std::unique_ptr<SimArmServer>> SimArmServer::OpenRtu(SimArmServerOptions options, const std::string& device,
-                                                            int baud, char parity) {
+Result<std::unique_ptr<SimArmServer>> SimArmServer::OpenRtu(SimArmServerOptions options,
+                                                            const std::string& device, int baud,
+                                                            char parity) {
   TOILE_RETURN_IF_ERROR(options.Validate());
   modbus_t* ctx = modbus_new_rtu(device.c_str(), baud, parity, 8, 1);
-  if (!ctx) return MakeError(ErrorCode::kInvalidArgument, "toile-sim-arm: bad serial settings for {}", device);
+  if (!ctx)
+    return MakeError(ErrorCode::kInvalidArgument, "toile-sim-arm: bad serial settings for {}",
+                     device);
   modbus_set_slave(ctx, options.map.unit_id);
   std::unique_ptr<SimArmServer> server(new SimArmServer(std::move(options), ctx, false));
   if (modbus_connect(ctx) == -1) {
-    return MakeError(ErrorCode::kNotFound, "toile-sim-arm: cannot open serial device {}: {}", device,
-                     modbus_strerror(errno));
+    return MakeError(ErrorCode::kNotFound, "toile-sim-arm: cannot open serial device {}: {}",
+                     device, modbus_strerror(errno));
   }
   return server;
 }
@@ -173,7 +182,8 @@ void SimArmServer::RunRtu(const std::stop_token& stop) {
 
 SimArmServer::Fault SimArmServer::DrawFault() {
   const SimArmFaults& f = options_.faults;
-  if (f.rate <= 0 || std::uniform_real_distribution<double>(0, 1)(random_) >= f.rate) return Fault::kNone;
+  if (f.rate <= 0 || std::uniform_real_distribution<double>(0, 1)(random_) >= f.rate)
+    return Fault::kNone;
   std::vector<Fault> kinds;
   if (f.exception) kinds.push_back(Fault::kException);
   if (f.delay) kinds.push_back(Fault::kDelay);
@@ -226,7 +236,8 @@ void SimArmServer::ApplyWrite(const uint8_t* query, int length) {
   } else if (function == MODBUS_FC_WRITE_MULTIPLE_REGISTERS) {
     const int count = ReadU16(query + hl + 3);
     if (address + count > mapping_->nb_registers || length < hl + 6 + 2 * count) return;
-    for (int k = 0; k < count; ++k) mapping_->tab_registers[address + k] = ReadU16(query + hl + 6 + 2 * k);
+    for (int k = 0; k < count; ++k)
+      mapping_->tab_registers[address + k] = ReadU16(query + hl + 6 + 2 * k);
   }
 }
 
@@ -239,8 +250,10 @@ void SimArmServer::AfterWrite(const uint8_t* query, int length) {
                     : function == MODBUS_FC_WRITE_MULTIPLE_REGISTERS ? ReadU16(query + hl + 3)
                                                                      : 0;
   const int command = options_.map.holding.command;
-  if (count > 0 && command >= address && command < address + count && command < mapping_->nb_registers) {
-    Execute(mapping_->tab_registers[options_.map.holding.command_sequence], mapping_->tab_registers[command]);
+  if (count > 0 && command >= address && command < address + count &&
+      command < mapping_->nb_registers) {
+    Execute(mapping_->tab_registers[options_.map.holding.command_sequence],
+            mapping_->tab_registers[command]);
   }
   UpdateInputs(ArmMotion::Clock::now());
 }
@@ -254,7 +267,8 @@ void SimArmServer::Execute(uint16_t sequence, uint16_t command) {
   const auto& map = options_.map;
   const auto& c = map.commands;
   const auto now = ArmMotion::Clock::now();
-  Executed done{sequence, command,
+  Executed done{sequence,
+                command,
                 {map.AngleDegrees(mapping_->tab_registers[map.holding.target_azimuth]),
                  map.AngleDegrees(mapping_->tab_registers[map.holding.target_elevation])},
                 true};

@@ -27,7 +27,8 @@ RecordedState StateOf(const EventDoc& event) {
   if (d.contains("pattern_index")) s.pattern = d["pattern_index"].get<int>();
   const std::string kind = d.value("kind", "");
   s.lamp = kind == "lamp" || kind == "highlight";
-  if (d.contains("arm")) s.arm = ArmPosition{d["arm"].value("azimuth_deg", 0.0), d["arm"].value("elevation_deg", 0.0)};
+  if (d.contains("arm"))
+    s.arm = ArmPosition{d["arm"].value("azimuth_deg", 0.0), d["arm"].value("elevation_deg", 0.0)};
   s.exposure_us = d.value("exposure_us", 0.0);
   return s;
 }
@@ -63,7 +64,13 @@ class ReplayCamera final : public Camera, ReplayDevice {
   Status CheckHealth() override { return Ok(); }
   Status Reconnect(Milliseconds, std::stop_token) override { return Ok(); }
   CameraCapabilities Capabilities() const override {
-    return {session_->camera_width(), session_->camera_height(), {session_->pixel_format()}, 1, 1e9, -100, 100,
+    return {session_->camera_width(),
+            session_->camera_height(),
+            {session_->pixel_format()},
+            1,
+            1e9,
+            -100,
+            100,
             {TriggerMode::kSoftware, TriggerMode::kFreeRun}};
   }
   Result<CaptureSettings> Configure(const CaptureSettings& wanted) override {
@@ -76,7 +83,8 @@ class ReplayCamera final : public Camera, ReplayDevice {
     return settings_;
   }
   Result<Frame> Capture(Milliseconds, std::stop_token stop) override {
-    if (stop.stop_requested()) return std::unexpected(CancelledError(Identity().Describe("camera"), "capture"));
+    if (stop.stop_requested())
+      return std::unexpected(CancelledError(Identity().Describe("camera"), "capture"));
     TOILE_ASSIGN_OR_RETURN(Frame frame, session_->Capture(Settings().exposure_us));
     frame.settings = Settings();
     return frame;
@@ -95,7 +103,9 @@ class ReplayProjector final : public Projector, ReplayDevice {
   Status CheckHealth() override { return Ok(); }
   Status Reconnect(Milliseconds, std::stop_token) override { return Ok(); }
   ProjectorCapabilities Capabilities() const override {
-    return {session_->projector_width(), session_->projector_height(), 0,
+    return {session_->projector_width(),
+            session_->projector_height(),
+            0,
             {TriggerMode::kSoftware, TriggerMode::kFreeRun}};
   }
   Status Prepare(const PatternSequence& sequence, Milliseconds) override {
@@ -108,7 +118,8 @@ class ReplayProjector final : public Projector, ReplayDevice {
     {
       std::lock_guard lock(mutex_);
       if (index < 0 || index >= size_) {
-        return MakeError(ErrorCode::kInvalidArgument, "replay projector: pattern {} is not prepared", index);
+        return MakeError(ErrorCode::kInvalidArgument,
+                         "replay projector: pattern {} is not prepared", index);
       }
       showing_ = index;
     }
@@ -184,13 +195,14 @@ class ReplayLightArm final : public LightArm, ReplayDevice {
 Result<std::shared_ptr<ReplaySession>> ReplaySession::Open(const std::filesystem::path& directory) {
   TOILE_ASSIGN_OR_RETURN(Recording recording, ReadRecording(directory));
   if (recording.events.empty()) {
-    return MakeError(ErrorCode::kNotFound, "replay session {}: no recorded frames", directory.string());
+    return MakeError(ErrorCode::kNotFound, "replay session {}: no recorded frames",
+                     directory.string());
   }
   std::shared_ptr<ReplaySession> session(new ReplaySession(std::move(recording)));
   const Recording& r = session->recording_;
   if (const DescriptorDoc* geometry = r.FindStream("geometry")) {
-    const auto& options = geometry->configuration.value("patterns", nlohmann::json::object()).value(
-        "options", nlohmann::json::object());
+    const auto& options = geometry->configuration.value("patterns", nlohmann::json::object())
+                              .value("options", nlohmann::json::object());
     session->projector_width_ = options.value("width", 0);
     session->projector_height_ = options.value("height", 0);
   }
@@ -199,7 +211,8 @@ Result<std::shared_ptr<ReplaySession>> ReplaySession::Open(const std::filesystem
     TOILE_ASSIGN_OR_RETURN(AnyImage image, r.LoadFrame(event));
     session->camera_width_ = WidthOf(image);
     session->camera_height_ = std::visit([](const auto& i) { return i.height(); }, image);
-    if (auto format = EnumFromString<PixelFormat>(event.data.value("pixel_format", ""))) session->pixel_format_ = *format;
+    if (auto format = EnumFromString<PixelFormat>(event.data.value("pixel_format", "")))
+      session->pixel_format_ = *format;
     break;
   }
   return session;
@@ -238,7 +251,8 @@ Result<Frame> ReplaySession::Capture(double exposure_us) {
   for (const auto& event : recording_.events) {
     if (event.frame.empty()) continue;
     const RecordedState s = StateOf(event);
-    if (s.pattern != pattern || s.lamp != lamp || std::abs(s.exposure_us - exposure_us) > kExposureToleranceUs) {
+    if (s.pattern != pattern || s.lamp != lamp ||
+        std::abs(s.exposure_us - exposure_us) > kExposureToleranceUs) {
       continue;
     }
     if (lamp && (!s.arm || std::abs(s.arm->azimuth_deg - arm.azimuth_deg) > kArmToleranceDeg ||
@@ -253,15 +267,17 @@ Result<Frame> ReplaySession::Capture(double exposure_us) {
     frame.sequence = ++frames_;
     return frame;
   }
-  return MakeError(ErrorCode::kNotFound,
-                   "replay session {} has no frame for {}, lamp {}{}, at {} us: the replayed plan asks for a "
-                   "capture the recording does not hold",
-                   recording_.directory.string(), pattern ? fmt::format("pattern {}", *pattern) : "no pattern",
-                   lamp ? "on" : "off",
-                   lamp ? fmt::format(" at ({}, {}) deg", arm.azimuth_deg, arm.elevation_deg) : "", exposure_us);
+  return MakeError(
+      ErrorCode::kNotFound,
+      "replay session {} has no frame for {}, lamp {}{}, at {} us: the replayed plan asks for a "
+      "capture the recording does not hold",
+      recording_.directory.string(), pattern ? fmt::format("pattern {}", *pattern) : "no pattern",
+      lamp ? "on" : "off",
+      lamp ? fmt::format(" at ({}, {}) deg", arm.azimuth_deg, arm.elevation_deg) : "", exposure_us);
 }
 
-Result<std::shared_ptr<ReplaySession>> ReplaySessionPool::Get(const std::filesystem::path& directory) {
+Result<std::shared_ptr<ReplaySession>> ReplaySessionPool::Get(
+    const std::filesystem::path& directory) {
   std::lock_guard lock(mutex_);
   const auto key = std::filesystem::weakly_canonical(directory);
   if (auto it = sessions_.find(key); it != sessions_.end()) return it->second;
@@ -282,7 +298,8 @@ DeviceFactory<Base> Factory(std::shared_ptr<ReplaySessionPool> pool) {
     }
     auto session = pool->Get(directory);
     if (!session) {
-      return std::unexpected(session.error().WithContext(fmt::format("{}: {}.session", section.Where(), section.path())));
+      return std::unexpected(session.error().WithContext(
+          fmt::format("{}: {}.session", section.Where(), section.path())));
     }
     return std::make_unique<Device>(*session);
   };
@@ -291,11 +308,13 @@ DeviceFactory<Base> Factory(std::shared_ptr<ReplaySessionPool> pool) {
 }  // namespace
 
 Status RegisterReplayDrivers(DeviceRegistry& registry, std::shared_ptr<ReplaySessionPool> pool) {
-  TOILE_RETURN_IF_ERROR(
-      registry.RegisterCamera("replay", "a recorded session's frames, by device state", Factory<ReplayCamera, Camera>(pool)));
+  TOILE_RETURN_IF_ERROR(registry.RegisterCamera("replay",
+                                                "a recorded session's frames, by device state",
+                                                Factory<ReplayCamera, Camera>(pool)));
   TOILE_RETURN_IF_ERROR(registry.RegisterProjector("replay", "a recorded session's projector",
                                                    Factory<ReplayProjector, Projector>(pool)));
-  return registry.RegisterLightArm("replay", "a recorded session's light arm", Factory<ReplayLightArm, LightArm>(pool));
+  return registry.RegisterLightArm("replay", "a recorded session's light arm",
+                                   Factory<ReplayLightArm, LightArm>(pool));
 }
 
 }  // namespace toile::drivers

@@ -42,10 +42,14 @@ struct FormatInfo {
   bool bayer;
 };
 constexpr FormatInfo kFormats[] = {
-    {PixelFormat::kMono8, V4L2_PIX_FMT_GREY, 1, false},      {PixelFormat::kMono12, V4L2_PIX_FMT_Y12, 2, false},
-    {PixelFormat::kMono16, V4L2_PIX_FMT_Y16, 2, false},      {PixelFormat::kBayerRG8, V4L2_PIX_FMT_SRGGB8, 1, true},
-    {PixelFormat::kBayerRG12, V4L2_PIX_FMT_SRGGB12, 2, true}, {PixelFormat::kBayerRG16, V4L2_PIX_FMT_SRGGB16, 2, true},
-    {PixelFormat::kYuyv, V4L2_PIX_FMT_YUYV, 0, false},       {PixelFormat::kMjpeg, V4L2_PIX_FMT_MJPEG, 0, false},
+    {PixelFormat::kMono8, V4L2_PIX_FMT_GREY, 1, false},
+    {PixelFormat::kMono12, V4L2_PIX_FMT_Y12, 2, false},
+    {PixelFormat::kMono16, V4L2_PIX_FMT_Y16, 2, false},
+    {PixelFormat::kBayerRG8, V4L2_PIX_FMT_SRGGB8, 1, true},
+    {PixelFormat::kBayerRG12, V4L2_PIX_FMT_SRGGB12, 2, true},
+    {PixelFormat::kBayerRG16, V4L2_PIX_FMT_SRGGB16, 2, true},
+    {PixelFormat::kYuyv, V4L2_PIX_FMT_YUYV, 0, false},
+    {PixelFormat::kMjpeg, V4L2_PIX_FMT_MJPEG, 0, false},
 };
 
 const FormatInfo* ByFourcc(uint32_t fourcc) {
@@ -60,8 +64,8 @@ const FormatInfo* ByFormat(PixelFormat format) {
 }
 
 std::string Fourcc(uint32_t f) {
-  return {static_cast<char>(f & 0xff), static_cast<char>((f >> 8) & 0xff), static_cast<char>((f >> 16) & 0xff),
-          static_cast<char>((f >> 24) & 0xff)};
+  return {static_cast<char>(f & 0xff), static_cast<char>((f >> 8) & 0xff),
+          static_cast<char>((f >> 16) & 0xff), static_cast<char>((f >> 24) & 0xff)};
 }
 
 bool IsGone(int e) { return e == ENODEV || e == ENXIO || e == EBADF; }
@@ -106,7 +110,8 @@ DeviceIdentity V4l2Camera::Identity() const {
   return identity_;
 }
 
-Result<std::unique_ptr<V4l2Camera>> V4l2Camera::Open(V4l2CameraOptions options, std::shared_ptr<V4l2Io> io) {
+Result<std::unique_ptr<V4l2Camera>> V4l2Camera::Open(V4l2CameraOptions options,
+                                                     std::shared_ptr<V4l2Io> io) {
   TOILE_RETURN_IF_ERROR(options.Validate());
   std::unique_ptr<V4l2Camera> camera(new V4l2Camera(std::move(options), std::move(io)));
   std::lock_guard lock(camera->mutex_);
@@ -122,15 +127,19 @@ Status V4l2Camera::Xioctl(unsigned long request, void* arg, std::string_view wha
   if (rc != -1) return Ok();
   const int e = errno;
   if (IsGone(e)) return std::unexpected(Lost(what));
-  const ErrorCode code = e == EBUSY ? ErrorCode::kBusy : e == EINVAL ? ErrorCode::kUnsupported : ErrorCode::kDevice;
+  const ErrorCode code = e == EBUSY    ? ErrorCode::kBusy
+                         : e == EINVAL ? ErrorCode::kUnsupported
+                                       : ErrorCode::kDevice;
   return MakeError(code, "{}: {} failed: {}", Describe(), what, std::strerror(e));
 }
 
 Error V4l2Camera::Lost(std::string_view what) {
   lost_ = true;
-  return Error(ErrorCode::kDisconnected,
-               fmt::format("{}: the camera is gone ({}: unplugged?); frames already taken are kept; reconnect it",
-                           Describe(), what));
+  return Error(
+      ErrorCode::kDisconnected,
+      fmt::format(
+          "{}: the camera is gone ({}: unplugged?); frames already taken are kept; reconnect it",
+          Describe(), what));
 }
 
 Status V4l2Camera::OpenLocked() {
@@ -138,24 +147,27 @@ Status V4l2Camera::OpenLocked() {
   if (fd_ < 0) {
     const int e = errno;
     if (e == EACCES || e == EPERM) {
-      return MakeError(ErrorCode::kPermission, "{}: permission denied; add the user to the 'video' group",
-                       Describe());
+      return MakeError(ErrorCode::kPermission,
+                       "{}: permission denied; add the user to the 'video' group", Describe());
     }
     if (e == EBUSY) return MakeError(ErrorCode::kBusy, "{}: in use by another program", Describe());
-    return MakeError(ErrorCode::kNotFound,
-                     "{}: cannot open ({}); check that the camera is plugged in (v4l2-ctl --list-devices lists "
-                     "them) and the path (prefer /dev/v4l/by-id/...)",
-                     Describe(), std::strerror(e));
+    return MakeError(
+        ErrorCode::kNotFound,
+        "{}: cannot open ({}); check that the camera is plugged in (v4l2-ctl --list-devices lists "
+        "them) and the path (prefer /dev/v4l/by-id/...)",
+        Describe(), std::strerror(e));
   }
   lost_ = false;
   v4l2_capability cap{};
   TOILE_RETURN_IF_ERROR(Xioctl(VIDIOC_QUERYCAP, &cap, "VIDIOC_QUERYCAP"));
-  const uint32_t caps = (cap.capabilities & V4L2_CAP_DEVICE_CAPS) ? cap.device_caps : cap.capabilities;
+  const uint32_t caps =
+      (cap.capabilities & V4L2_CAP_DEVICE_CAPS) ? cap.device_caps : cap.capabilities;
   identity_.model = reinterpret_cast<const char*>(cap.card);
   identity_.serial = reinterpret_cast<const char*>(cap.bus_info);
   if (!(caps & V4L2_CAP_VIDEO_CAPTURE) || !(caps & V4L2_CAP_STREAMING)) {
-    return MakeError(ErrorCode::kUnsupported, "{}: not a streaming video capture device (capabilities {:#x})",
-                     Describe(), caps);
+    return MakeError(ErrorCode::kUnsupported,
+                     "{}: not a streaming video capture device (capabilities {:#x})", Describe(),
+                     caps);
   }
   CameraCapabilities c;
   for (uint32_t i = 0;; ++i) {
@@ -166,22 +178,28 @@ Status V4l2Camera::OpenLocked() {
     if (const auto* f = ByFourcc(desc.pixelformat)) c.pixel_formats.push_back(f->format);
   }
   if (c.pixel_formats.empty()) {
-    return MakeError(ErrorCode::kUnsupported, "{}: offers none of the formats Toile reads (GREY, Y12, Y16, RGGB, "
-                     "YUYV, MJPG)", Describe());
+    return MakeError(ErrorCode::kUnsupported,
+                     "{}: offers none of the formats Toile reads (GREY, Y12, Y16, RGGB, "
+                     "YUYV, MJPG)",
+                     Describe());
   }
   v4l2_queryctrl exposure{};
   exposure.id = V4L2_CID_EXPOSURE_ABSOLUTE;
-  has_exposure_ = io_->Ioctl(fd_, VIDIOC_QUERYCTRL, &exposure) == 0 && !(exposure.flags & V4L2_CTRL_FLAG_DISABLED);
+  has_exposure_ = io_->Ioctl(fd_, VIDIOC_QUERYCTRL, &exposure) == 0 &&
+                  !(exposure.flags & V4L2_CTRL_FLAG_DISABLED);
   c.exposure_min_us = has_exposure_ ? exposure.minimum * 100.0 : 1;
   c.exposure_max_us = has_exposure_ ? exposure.maximum * 100.0 : 1e9;
   v4l2_queryctrl gain{};
   gain.id = V4L2_CID_GAIN;
-  has_gain_ = io_->Ioctl(fd_, VIDIOC_QUERYCTRL, &gain) == 0 && !(gain.flags & V4L2_CTRL_FLAG_DISABLED);
+  has_gain_ =
+      io_->Ioctl(fd_, VIDIOC_QUERYCTRL, &gain) == 0 && !(gain.flags & V4L2_CTRL_FLAG_DISABLED);
   c.gain_min_db = has_gain_ ? gain.minimum / options_.gain_per_db : 0;
   c.gain_max_db = has_gain_ ? gain.maximum / options_.gain_per_db : 0;
   c.trigger_modes = {TriggerMode::kFreeRun, TriggerMode::kSoftware};
   capabilities_ = c;
-  if (!has_exposure_) Logger("drivers")->warn("{}: no manual exposure control; exposure_us cannot be set", Describe());
+  if (!has_exposure_)
+    Logger("drivers")->warn("{}: no manual exposure control; exposure_us cannot be set",
+                            Describe());
 
   const PixelFormat format = configured_ ? settings_.pixel_format : c.pixel_formats.front();
   TOILE_RETURN_IF_ERROR(SetFormatLocked(format));
@@ -198,7 +216,9 @@ Status V4l2Camera::OpenLocked() {
 
 Status V4l2Camera::SetFormatLocked(PixelFormat format) {
   const FormatInfo* info = ByFormat(format);
-  if (!info) return MakeError(ErrorCode::kUnsupported, "{}: pixel format {} is not a V4L2 format", Describe(), EnumToString(format));
+  if (!info)
+    return MakeError(ErrorCode::kUnsupported, "{}: pixel format {} is not a V4L2 format",
+                     Describe(), EnumToString(format));
   v4l2_format f{};
   f.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
   TOILE_RETURN_IF_ERROR(Xioctl(VIDIOC_G_FMT, &f, "VIDIOC_G_FMT"));
@@ -211,13 +231,13 @@ Status V4l2Camera::SetFormatLocked(PixelFormat format) {
   TOILE_RETURN_IF_ERROR(Xioctl(VIDIOC_S_FMT, &f, "VIDIOC_S_FMT"));
   // The device may change what was asked: what it returns is what it will send.
   if (f.fmt.pix.pixelformat != info->fourcc) {
-    return MakeError(ErrorCode::kUnsupported, "{}: asked for {}, the device chose {}", Describe(), Fourcc(info->fourcc),
-                     Fourcc(f.fmt.pix.pixelformat));
+    return MakeError(ErrorCode::kUnsupported, "{}: asked for {}, the device chose {}", Describe(),
+                     Fourcc(info->fourcc), Fourcc(f.fmt.pix.pixelformat));
   }
   if (options_.width > 0 && (static_cast<int>(f.fmt.pix.width) != options_.width ||
                              static_cast<int>(f.fmt.pix.height) != options_.height)) {
-    Logger("drivers")->warn("{}: asked for {}x{}, the device gives {}x{}", Describe(), options_.width, options_.height,
-                            f.fmt.pix.width, f.fmt.pix.height);
+    Logger("drivers")->warn("{}: asked for {}x{}, the device gives {}x{}", Describe(),
+                            options_.width, options_.height, f.fmt.pix.width, f.fmt.pix.height);
   }
   fourcc_ = f.fmt.pix.pixelformat;
   width_ = static_cast<int>(f.fmt.pix.width);
@@ -236,8 +256,8 @@ Status V4l2Camera::StartLocked() {
   request.memory = V4L2_MEMORY_MMAP;
   TOILE_RETURN_IF_ERROR(Xioctl(VIDIOC_REQBUFS, &request, "VIDIOC_REQBUFS"));
   if (request.count < 2) {
-    return MakeError(ErrorCode::kDevice, "{}: the device granted {} buffers; streaming needs 2", Describe(),
-                     request.count);
+    return MakeError(ErrorCode::kDevice, "{}: the device granted {} buffers; streaming needs 2",
+                     Describe(), request.count);
   }
   for (uint32_t i = 0; i < request.count; ++i) {
     v4l2_buffer b{};
@@ -247,7 +267,8 @@ Status V4l2Camera::StartLocked() {
     TOILE_RETURN_IF_ERROR(Xioctl(VIDIOC_QUERYBUF, &b, "VIDIOC_QUERYBUF"));
     void* data = io_->Mmap(b.length, PROT_READ | PROT_WRITE, MAP_SHARED, fd_, b.m.offset);
     if (data == MAP_FAILED) {
-      return MakeError(ErrorCode::kDevice, "{}: mmap of buffer {} failed: {}", Describe(), i, std::strerror(errno));
+      return MakeError(ErrorCode::kDevice, "{}: mmap of buffer {} failed: {}", Describe(), i,
+                       std::strerror(errno));
     }
     buffers_.push_back({data, b.length});
   }
@@ -292,14 +313,18 @@ Status V4l2Camera::SetControlsLocked(const CaptureSettings& s, CaptureSettings& 
   if (has_exposure_) {
     // Manual mode first: an automatic exposure would refuse (or override) the absolute value.
     v4l2_control mode{V4L2_CID_EXPOSURE_AUTO, V4L2_EXPOSURE_MANUAL};
-    if (io_->Ioctl(fd_, VIDIOC_S_CTRL, &mode) == -1 && IsGone(errno)) return std::unexpected(Lost("VIDIOC_S_CTRL"));
-    v4l2_control exposure{V4L2_CID_EXPOSURE_ABSOLUTE, static_cast<int32_t>(std::lround(s.exposure_us / 100))};
-    TOILE_RETURN_IF_ERROR(Xioctl(VIDIOC_S_CTRL, &exposure, "setting exposure_us (V4L2_CID_EXPOSURE_ABSOLUTE)"));
+    if (io_->Ioctl(fd_, VIDIOC_S_CTRL, &mode) == -1 && IsGone(errno))
+      return std::unexpected(Lost("VIDIOC_S_CTRL"));
+    v4l2_control exposure{V4L2_CID_EXPOSURE_ABSOLUTE,
+                          static_cast<int32_t>(std::lround(s.exposure_us / 100))};
+    TOILE_RETURN_IF_ERROR(
+        Xioctl(VIDIOC_S_CTRL, &exposure, "setting exposure_us (V4L2_CID_EXPOSURE_ABSOLUTE)"));
     TOILE_RETURN_IF_ERROR(Xioctl(VIDIOC_G_CTRL, &exposure, "reading V4L2_CID_EXPOSURE_ABSOLUTE"));
     applied.exposure_us = exposure.value * 100.0;
   }
   if (has_gain_) {
-    v4l2_control gain{V4L2_CID_GAIN, static_cast<int32_t>(std::lround(s.gain_db * options_.gain_per_db))};
+    v4l2_control gain{V4L2_CID_GAIN,
+                      static_cast<int32_t>(std::lround(s.gain_db * options_.gain_per_db))};
     TOILE_RETURN_IF_ERROR(Xioctl(VIDIOC_S_CTRL, &gain, "setting gain_db (V4L2_CID_GAIN)"));
     TOILE_RETURN_IF_ERROR(Xioctl(VIDIOC_G_CTRL, &gain, "reading V4L2_CID_GAIN"));
     applied.gain_db = gain.value / options_.gain_per_db;
@@ -322,8 +347,10 @@ CaptureSettings V4l2Camera::Settings() const {
 
 Result<CaptureSettings> V4l2Camera::Configure(const CaptureSettings& wanted) {
   std::lock_guard lock(mutex_);
-  if (auto ok = capabilities_.Supports(wanted); !ok) return std::unexpected(ok.error().WithContext(Describe()));
-  if (lost_ || fd_ < 0) return MakeError(ErrorCode::kDisconnected, "{}: the camera is gone; reconnect it", Describe());
+  if (auto ok = capabilities_.Supports(wanted); !ok)
+    return std::unexpected(ok.error().WithContext(Describe()));
+  if (lost_ || fd_ < 0)
+    return MakeError(ErrorCode::kDisconnected, "{}: the camera is gone; reconnect it", Describe());
   if (ByFormat(wanted.pixel_format)->fourcc != fourcc_) {
     StopLocked();  // the format cannot change while buffers are allocated
     TOILE_RETURN_IF_ERROR(SetFormatLocked(wanted.pixel_format));
@@ -356,7 +383,8 @@ int V4l2Camera::FlushLocked() {
 
 Result<int> V4l2Camera::FlushStale() {
   std::lock_guard lock(mutex_);
-  if (lost_ || !streaming_) return MakeError(ErrorCode::kDisconnected, "{}: not streaming; reconnect it", Describe());
+  if (lost_ || !streaming_)
+    return MakeError(ErrorCode::kDisconnected, "{}: not streaming; reconnect it", Describe());
   const int dropped = FlushLocked();
   if (lost_) return std::unexpected(Lost("VIDIOC_DQBUF"));
   return dropped;
@@ -365,18 +393,22 @@ Result<int> V4l2Camera::FlushStale() {
 Result<Frame> V4l2Camera::Capture(Milliseconds timeout, std::stop_token stop) {
   std::lock_guard lock(mutex_);
   if (lost_ || !streaming_) return std::unexpected(Lost("not streaming"));
-  if (settings_.trigger == TriggerMode::kSoftware) FlushLocked();  // the frame must begin after this call
+  if (settings_.trigger == TriggerMode::kSoftware)
+    FlushLocked();  // the frame must begin after this call
   const auto deadline = SteadyClock::now() + timeout;
   const FormatInfo* format = ByFourcc(fourcc_);
   for (;;) {
     if (stop.stop_requested()) return std::unexpected(CancelledError(Describe(), "capture"));
-    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - SteadyClock::now()).count();
+    const auto left =
+        std::chrono::duration_cast<std::chrono::milliseconds>(deadline - SteadyClock::now())
+            .count();
     if (left <= 0) return std::unexpected(TimeoutError(Describe(), "capture", timeout));
     pollfd p{fd_, POLLIN, 0};
     const int rc = io_->Poll(&p, 1, static_cast<int>(std::min<int64_t>(left, kPollSliceMs)));
     if (rc == -1 && errno != EINTR) return std::unexpected(Lost("poll"));
     if (rc <= 0) continue;
-    if (p.revents & (POLLERR | POLLHUP | POLLNVAL)) return std::unexpected(Lost("poll reported an error"));
+    if (p.revents & (POLLERR | POLLHUP | POLLNVAL))
+      return std::unexpected(Lost("poll reported an error"));
     v4l2_buffer b{};
     b.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
     b.memory = V4L2_MEMORY_MMAP;
@@ -384,29 +416,35 @@ Result<Frame> V4l2Camera::Capture(Milliseconds timeout, std::stop_token stop) {
       const int e = errno;
       if (IsGone(e)) return std::unexpected(Lost("VIDIOC_DQBUF"));
       if (e == EAGAIN || e == EINTR || e == EIO) continue;
-      return MakeError(ErrorCode::kDevice, "{}: VIDIOC_DQBUF failed: {}", Describe(), std::strerror(e));
+      return MakeError(ErrorCode::kDevice, "{}: VIDIOC_DQBUF failed: {}", Describe(),
+                       std::strerror(e));
     }
     // Every buffer dequeued goes back to the device, whatever becomes of its frame.
     struct Requeue {
       V4l2Camera* self;
       v4l2_buffer buffer;
       ~Requeue() {
-        if (self->io_->Ioctl(self->fd_, VIDIOC_QBUF, &buffer) == -1 && IsGone(errno)) self->lost_ = true;
+        if (self->io_->Ioctl(self->fd_, VIDIOC_QBUF, &buffer) == -1 && IsGone(errno))
+          self->lost_ = true;
       }
     } requeue{this, b};
-    if (last_sequence_ >= 0 && b.sequence > last_sequence_ + 1) stats_.dropped_by_device += b.sequence - last_sequence_ - 1;
+    if (last_sequence_ >= 0 && b.sequence > last_sequence_ + 1)
+      stats_.dropped_by_device += b.sequence - last_sequence_ - 1;
     last_sequence_ = b.sequence;
-    const int64_t stamp_ns = static_cast<int64_t>(b.timestamp.tv_sec) * 1000000000 + b.timestamp.tv_usec * 1000;
-    const bool end_of_frame = (b.flags & V4L2_BUF_FLAG_TSTAMP_SRC_MASK) == V4L2_BUF_FLAG_TSTAMP_SRC_EOF;
-    const int64_t start_ns = stamp_ns - (end_of_frame ? static_cast<int64_t>(settings_.exposure_us * 1000) : 0);
+    const int64_t stamp_ns =
+        static_cast<int64_t>(b.timestamp.tv_sec) * 1000000000 + b.timestamp.tv_usec * 1000;
+    const bool end_of_frame =
+        (b.flags & V4L2_BUF_FLAG_TSTAMP_SRC_MASK) == V4L2_BUF_FLAG_TSTAMP_SRC_EOF;
+    const int64_t start_ns =
+        stamp_ns - (end_of_frame ? static_cast<int64_t>(settings_.exposure_us * 1000) : 0);
     if (settle_left_ > 0 || start_ns < not_before_.time_since_epoch().count()) {
       settle_left_ = std::max(0, settle_left_ - 1);
       ++stats_.stale_dropped;
       continue;
     }
     if (b.index >= buffers_.size()) {
-      return MakeError(ErrorCode::kDevice, "{}: the device returned buffer {} of {}", Describe(), b.index,
-                       buffers_.size());
+      return MakeError(ErrorCode::kDevice, "{}: the device returned buffer {} of {}", Describe(),
+                       b.index, buffers_.size());
     }
     const auto* data = static_cast<const uint8_t*>(buffers_[b.index].data);
     const size_t used = std::min<size_t>(b.bytesused, buffers_[b.index].length);
@@ -418,8 +456,8 @@ Result<Frame> V4l2Camera::Capture(Milliseconds timeout, std::stop_token stop) {
     frame.device_frame_id = b.sequence;
     frame.complete = !(b.flags & V4L2_BUF_FLAG_ERROR);
     if (format->fourcc == V4L2_PIX_FMT_MJPEG) {
-      cv::Mat decoded = cv::imdecode(cv::Mat(1, static_cast<int>(used), CV_8U, const_cast<uint8_t*>(data)),
-                                     cv::IMREAD_COLOR);
+      cv::Mat decoded = cv::imdecode(
+          cv::Mat(1, static_cast<int>(used), CV_8U, const_cast<uint8_t*>(data)), cv::IMREAD_COLOR);
       Image<uint8_t> rgb(width_, height_, 3, 0);
       if (decoded.cols == width_ && decoded.rows == height_) {
         cv::Mat out = ToMat(rgb);
@@ -432,22 +470,24 @@ Result<Frame> V4l2Camera::Capture(Milliseconds timeout, std::stop_token stop) {
       Image<uint8_t> rgb(width_, height_, 3, 0);
       if (used >= static_cast<size_t>(bytes_per_line_) * height_) {
         cv::Mat out = ToMat(rgb);
-        cv::cvtColor(cv::Mat(height_, width_, CV_8UC2, const_cast<uint8_t*>(data), bytes_per_line_), out,
-                     cv::COLOR_YUV2RGB_YUYV);
+        cv::cvtColor(cv::Mat(height_, width_, CV_8UC2, const_cast<uint8_t*>(data), bytes_per_line_),
+                     out, cv::COLOR_YUV2RGB_YUYV);
       } else {
         frame.complete = false;
       }
       frame.image = std::move(rgb);
     } else {
       frame.image = format->bytes == 1
-                        ? DecodeRaw<uint8_t>(data, used, width_, height_, bytes_per_line_, format->bayer, frame.complete)
-                        : DecodeRaw<uint16_t>(data, used, width_, height_, bytes_per_line_, format->bayer, frame.complete);
+                        ? DecodeRaw<uint8_t>(data, used, width_, height_, bytes_per_line_,
+                                             format->bayer, frame.complete)
+                        : DecodeRaw<uint16_t>(data, used, width_, height_, bytes_per_line_,
+                                              format->bayer, frame.complete);
     }
     frame.sequence = ++stats_.frames;
     if (!frame.complete) {
       ++stats_.incomplete;
-      Logger("drivers")->warn("{}: frame {} (device sequence {}) arrived incomplete", Describe(), frame.sequence,
-                              b.sequence);
+      Logger("drivers")->warn("{}: frame {} (device sequence {}) arrived incomplete", Describe(),
+                              frame.sequence, b.sequence);
     }
     return frame;
   }
@@ -472,12 +512,13 @@ V4l2CameraStats V4l2Camera::Stats() const {
 }
 
 Status RegisterV4l2Drivers(DeviceRegistry& registry) {
-  return registry.RegisterCamera("v4l2", "UVC or other V4L2 camera",
-                                 [](const ConfigNode& section) -> Result<std::unique_ptr<Camera>> {
-                                   TOILE_ASSIGN_OR_RETURN(V4l2CameraOptions options, ReadV4l2CameraOptions(section));
-                                   TOILE_ASSIGN_OR_RETURN(auto camera, V4l2Camera::Open(std::move(options)));
-                                   return std::unique_ptr<Camera>(std::move(camera));
-                                 });
+  return registry.RegisterCamera(
+      "v4l2", "UVC or other V4L2 camera",
+      [](const ConfigNode& section) -> Result<std::unique_ptr<Camera>> {
+        TOILE_ASSIGN_OR_RETURN(V4l2CameraOptions options, ReadV4l2CameraOptions(section));
+        TOILE_ASSIGN_OR_RETURN(auto camera, V4l2Camera::Open(std::move(options)));
+        return std::unique_ptr<Camera>(std::move(camera));
+      });
 }
 
 }  // namespace toile::drivers

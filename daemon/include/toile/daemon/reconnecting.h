@@ -20,7 +20,8 @@ class Recovery {
   explicit Recovery(RecoveryOptions options) : options_(options) {}
   // Makes `call` until it does not fail with kDisconnected, reconnecting `device` in between.
   template <typename F>
-  auto Run(drivers::Device& device, std::string_view what, const std::stop_token& stop, F&& call) -> decltype(call());
+  auto Run(drivers::Device& device, std::string_view what, const std::stop_token& stop, F&& call)
+      -> decltype(call());
   uint64_t reconnects() const { return reconnects_; }
 
  private:
@@ -30,11 +31,12 @@ class Recovery {
 };
 
 template <typename F>
-auto Recovery::Run(drivers::Device& device, std::string_view what, const std::stop_token& stop, F&& call)
-    -> decltype(call()) {
+auto Recovery::Run(drivers::Device& device, std::string_view what, const std::stop_token& stop,
+                   F&& call) -> decltype(call()) {
   for (int attempt = 0;; ++attempt) {
     auto result = call();
-    if (result || result.error().code() != ErrorCode::kDisconnected || attempt >= options_.reconnects_per_call) {
+    if (result || result.error().code() != ErrorCode::kDisconnected ||
+        attempt >= options_.reconnects_per_call) {
       return result;
     }
     if (Status back = Reconnect(device, what, stop); !back) return std::unexpected(back.error());
@@ -63,14 +65,17 @@ class ReconnectingCamera : public drivers::Camera {
 
 class ReconnectingProjector : public drivers::Projector {
  public:
-  ReconnectingProjector(std::unique_ptr<drivers::Projector> projector, std::shared_ptr<Recovery> recovery)
+  ReconnectingProjector(std::unique_ptr<drivers::Projector> projector,
+                        std::shared_ptr<Recovery> recovery)
       : projector_(std::move(projector)), recovery_(std::move(recovery)) {}
   drivers::DeviceIdentity Identity() const override { return projector_->Identity(); }
   Status CheckHealth() override { return projector_->CheckHealth(); }
   Status Reconnect(drivers::Milliseconds timeout, std::stop_token stop) override {
     return projector_->Reconnect(timeout, stop);
   }
-  drivers::ProjectorCapabilities Capabilities() const override { return projector_->Capabilities(); }
+  drivers::ProjectorCapabilities Capabilities() const override {
+    return projector_->Capabilities();
+  }
   Status Prepare(const drivers::PatternSequence& sequence, drivers::Milliseconds timeout) override;
   Status Show(int index, drivers::Milliseconds timeout, std::stop_token stop) override;
   Status ShowSolid(uint8_t level, drivers::Milliseconds timeout) override;
@@ -93,7 +98,8 @@ class ReconnectingLightArm : public drivers::LightArm {
   }
   drivers::ArmLimits Limits() const override { return arm_->Limits(); }
   Status Home(drivers::Milliseconds timeout, std::stop_token stop) override;
-  Status MoveTo(const drivers::ArmPosition& target, drivers::Milliseconds timeout, std::stop_token stop) override;
+  Status MoveTo(const drivers::ArmPosition& target, drivers::Milliseconds timeout,
+                std::stop_token stop) override;
   Result<drivers::ArmStatus> GetStatus() override;
   Status SetLamp(bool on, double intensity) override;
   Status Stop() override { return arm_->Stop(); }

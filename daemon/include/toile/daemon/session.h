@@ -28,23 +28,24 @@ Result<GeometryPatterns> MakeGeometryPatterns(const sim::ScanOptions& scan, int 
 
 struct SessionOptions {
   std::filesystem::path directory;
-  bool resume = false;  // continue the interrupted session in `directory`
+  bool resume = false;                // continue the interrupted session in `directory`
   std::filesystem::path config_file;  // recorded in the start document
 };
 
 struct SessionReport {
   ExitStatus exit = ExitStatus::kSuccess;
-  bool stopped = true;       // false: left without a stop document (full disk), resumable
-  size_t events = 0;         // in the recording, all sessions of it together
-  uint64_t reconnects = 0;   // devices reopened during this run
+  bool stopped = true;      // false: left without a stop document (full disk), resumable
+  size_t events = 0;        // in the recording, all sessions of it together
+  uint64_t reconnects = 0;  // devices reopened during this run
   std::string reason;
 };
 
 // Estimated bytes of a scan's frames (uncompressed: an upper bound of what is written).
-uint64_t EstimateScanBytes(const sim::ScanOptions& scan, int patterns, const drivers::CameraCapabilities& camera,
-                           drivers::PixelFormat format);
+uint64_t EstimateScanBytes(const sim::ScanOptions& scan, int patterns,
+                           const drivers::CameraCapabilities& camera, drivers::PixelFormat format);
 
-Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOptions& options, std::stop_token stop = {},
-                                 const std::function<void(const sim::ScanProgress&)>& progress = {});
+Result<SessionReport> RunSession(
+    const DaemonConfig& config, const SessionOptions& options, std::stop_token stop = {},
+    const std::function<void(const sim::ScanProgress&)>& progress = {});
 
 }  // namespace toile::daemon

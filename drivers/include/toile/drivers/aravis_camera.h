@@ -32,15 +32,15 @@ struct AravisCameraOptions {
   std::string id;      // the device id as Aravis lists it ("Basler-21874512", "Aravis-Fake-GV01")
   std::string serial;  // or its serial number; neither: the only camera present
   std::array<int, 4> region{0, 0, 0, 0};  // x, y, width, height; width 0: as the camera has it
-  int buffers = 8;                         // the stream's buffer pool
-  int packet_size = 0;                     // GigE: bytes; 0 negotiates the largest that passes
-  bool packet_resend = true;               // GigE: ask for lost packets again
+  int buffers = 8;                        // the stream's buffer pool
+  int packet_size = 0;                    // GigE: bytes; 0 negotiates the largest that passes
+  bool packet_resend = true;              // GigE: ask for lost packets again
   std::string hardware_trigger_line = "Line1";
-  double trigger_settle_ms = 0;            // wait after changing the trigger (some cameras need it)
-  double late_frame_ms = 500;              // a triggered frame later than this is taken as lost
-  double backoff_initial_ms = 100;         // reconnect backoff
+  double trigger_settle_ms = 0;     // wait after changing the trigger (some cameras need it)
+  double late_frame_ms = 500;       // a triggered frame later than this is taken as lost
+  double backoff_initial_ms = 100;  // reconnect backoff
   double backoff_max_ms = 2000;
-  bool fake_interface = false;             // also list Aravis' in-process Fake camera ("Fake_1")
+  bool fake_interface = false;  // also list Aravis' in-process Fake camera ("Fake_1")
 
   template <typename V>
   void Fields(V& v) {
@@ -62,9 +62,10 @@ struct AravisCameraOptions {
 };
 
 struct AravisCameraStats {
-  uint64_t frames = 0;        // frames returned
-  uint64_t incomplete = 0;    // returned marked incomplete (missing packets, size mismatch...)
-  uint64_t stale_dropped = 0; // frames from before a trigger, or late for an earlier one: not returned
+  uint64_t frames = 0;      // frames returned
+  uint64_t incomplete = 0;  // returned marked incomplete (missing packets, size mismatch...)
+  uint64_t stale_dropped =
+      0;  // frames from before a trigger, or late for an earlier one: not returned
   uint64_t timeouts = 0;
   uint64_t reconnects = 0;
   uint64_t stream_failures = 0, stream_underruns = 0;  // Aravis' own stream counters

@@ -28,8 +28,8 @@ class ArmMotion {
   using Clock = std::chrono::steady_clock;
   struct State {
     ArmPosition position;
-    bool moving = false;   // between start and arrival
-    bool settled = true;   // arrived and past the settle time
+    bool moving = false;  // between start and arrival
+    bool settled = true;  // arrived and past the settle time
   };
 
   explicit ArmMotion(ArmMotionProfile profile = {}, ArmPosition start = {});

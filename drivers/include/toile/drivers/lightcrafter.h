@@ -43,7 +43,8 @@ constexpr uint16_t kLightCrafterProduct = 0x6401;
 
 // libusb: the device with `vendor`:`product` (and `serial`, if given), HID interface 0,
 // interrupt endpoints 0x01 (out) and 0x81 (in). Errors name VID:PID and point to the udev rule.
-Result<std::unique_ptr<HidTransport>> OpenUsbHid(uint16_t vendor, uint16_t product, const std::string& serial = {});
+Result<std::unique_ptr<HidTransport>> OpenUsbHid(uint16_t vendor, uint16_t product,
+                                                 const std::string& serial = {});
 
 // DLPC350 commands: CMD2 (high byte) and CMD3 (low byte).
 enum class Dlpc350Command : uint16_t {
@@ -85,10 +86,10 @@ int Dlpc350ReportCount(const HidReport& first);
 
 // One entry of the pattern look-up table (24 bits).
 struct Dlpc350LutEntry {
-  int trigger = 0;     // 0 internal/VSYNC, 1 external positive, 2 external negative, 3 no trigger
-  int pattern = 0;     // 0..23: bit plane, or for 8-bit 0 = G, 1 = R, 2 = B
-  int bit_depth = 8;   // 1..8
-  int leds = 7;        // bit 0 red, 1 green, 2 blue
+  int trigger = 0;    // 0 internal/VSYNC, 1 external positive, 2 external negative, 3 no trigger
+  int pattern = 0;    // 0..23: bit plane, or for 8-bit 0 = G, 1 = R, 2 = B
+  int bit_depth = 8;  // 1..8
+  int leds = 7;       // bit 0 red, 1 green, 2 blue
   bool invert = false;
   bool insert_black = false;
   bool buffer_swap = true;
@@ -125,7 +126,7 @@ class Dlpc350 {
 
 struct LightCrafterOptions {
   std::string driver;
-  std::string serial;           // USB serial number; empty: the only LightCrafter
+  std::string serial;               // USB serial number; empty: the only LightCrafter
   DisplayProjectorOptions display;  // the HDMI output feeding its video port
   double frame_period_us = 16667;   // the video frame period (60 Hz)
   double exposure_us = 16667;       // equal to the period, or at least 230 us shorter
@@ -154,8 +155,8 @@ struct LightCrafterOptions {
 class LightCrafterProjector : public Projector {
  public:
   // `transport` may be given (tests); otherwise libusb opens the LightCrafter.
-  static Result<std::unique_ptr<LightCrafterProjector>> Open(LightCrafterOptions options,
-                                                             std::unique_ptr<HidTransport> transport = nullptr);
+  static Result<std::unique_ptr<LightCrafterProjector>> Open(
+      LightCrafterOptions options, std::unique_ptr<HidTransport> transport = nullptr);
 
   DeviceIdentity Identity() const override;
   Status CheckHealth() override;

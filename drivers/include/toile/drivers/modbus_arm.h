@@ -130,21 +130,21 @@ std::string_view ArmFaultText(uint16_t code);
 enum class ModbusTransport { kTcp, kRtu };
 
 struct ModbusArmOptions {
-  std::string driver;            // modbus-tcp or modbus-rtu
+  std::string driver;              // modbus-tcp or modbus-rtu
   std::string host = "127.0.0.1";  // TCP
   int port = 502;
-  std::string device;            // RTU: the serial port
+  std::string device;  // RTU: the serial port
   int baud = 19200;
-  std::string parity = "N";      // N, E or O
+  std::string parity = "N";  // N, E or O
   int data_bits = 8;
   int stop_bits = 1;
-  std::string register_map;      // a YAML file (relative: to the config file); empty: the defaults
+  std::string register_map;  // a YAML file (relative: to the config file); empty: the defaults
   ArmLimits limits;
   double response_timeout_ms = 200;
   double byte_timeout_ms = 50;
   double poll_interval_ms = 20;  // status polling while a move runs
   double position_tolerance_deg = 0.05;
-  int attempts = 4;              // tries of one request before it is reported failed
+  int attempts = 4;                // tries of one request before it is reported failed
   int reconnect_after_errors = 3;  // consecutive errors before the connection is rebuilt
   double backoff_initial_ms = 20;
   double backoff_max_ms = 2000;
@@ -171,17 +171,19 @@ struct ModbusArmOptions {
     v("backoff_max_ms", backoff_max_ms);
   }
   Status Validate() const;
-  ModbusTransport transport() const { return driver == "modbus-rtu" ? ModbusTransport::kRtu : ModbusTransport::kTcp; }
+  ModbusTransport transport() const {
+    return driver == "modbus-rtu" ? ModbusTransport::kRtu : ModbusTransport::kTcp;
+  }
 };
 
 struct ModbusArmStats {
-  uint64_t requests = 0;           // request/reply exchanges attempted
-  uint64_t retries = 0;            // requests repeated after an error
-  uint64_t timeouts = 0;           // no reply, or a reply that did not check out
-  uint64_t exceptions = 0;         // Modbus exception replies (busy, acknowledge)
-  uint64_t connection_errors = 0;  // the connection dropped or refused
-  uint64_t reconnects = 0;         // connections rebuilt after the first
-  uint64_t duplicates_avoided = 0; // commands found already taken when re-sent
+  uint64_t requests = 0;            // request/reply exchanges attempted
+  uint64_t retries = 0;             // requests repeated after an error
+  uint64_t timeouts = 0;            // no reply, or a reply that did not check out
+  uint64_t exceptions = 0;          // Modbus exception replies (busy, acknowledge)
+  uint64_t connection_errors = 0;   // the connection dropped or refused
+  uint64_t reconnects = 0;          // connections rebuilt after the first
+  uint64_t duplicates_avoided = 0;  // commands found already taken when re-sent
 };
 
 class ModbusLightArm : public LightArm {
@@ -196,7 +198,8 @@ class ModbusLightArm : public LightArm {
 
   ArmLimits Limits() const override { return options_.limits; }
   Status Home(Milliseconds timeout, std::stop_token stop = {}) override;
-  Status MoveTo(const ArmPosition& target, Milliseconds timeout, std::stop_token stop = {}) override;
+  Status MoveTo(const ArmPosition& target, Milliseconds timeout,
+                std::stop_token stop = {}) override;
   Result<ArmStatus> GetStatus() override;
   Status SetLamp(bool on, double intensity) override;
   Status Stop() override;
@@ -216,11 +219,14 @@ class ModbusLightArm : public LightArm {
   // One exchange, repeated on errors that may pass; `what` names it in errors.
   template <typename F>
   Status Request(std::string_view what, F&& exchange, int attempts);
-  Status WriteHolding(std::string_view what, const std::vector<std::pair<int, uint16_t>>& values, int attempts);
+  Status WriteHolding(std::string_view what, const std::vector<std::pair<int, uint16_t>>& values,
+                      int attempts);
   Result<Raw> ReadInputs(int attempts);
   // Sends a command with a fresh sequence number; Ok once the arm has taken it.
-  Status Command(std::string_view what, int code, const std::vector<std::pair<int, uint16_t>>& extra, int attempts);
-  Status WaitUntil(std::string_view what, const ArmPosition* target, Milliseconds timeout, const std::stop_token& stop);
+  Status Command(std::string_view what, int code,
+                 const std::vector<std::pair<int, uint16_t>>& extra, int attempts);
+  Status WaitUntil(std::string_view what, const ArmPosition* target, Milliseconds timeout,
+                   const std::stop_token& stop);
   ArmStatus ToStatus(const Raw& raw) const;
   std::string Describe() const;
 

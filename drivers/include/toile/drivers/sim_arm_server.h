@@ -26,9 +26,9 @@ namespace toile::drivers {
 struct SimArmFaults {
   double rate = 0;
   uint64_t seed = 1;
-  bool exception = true;    // reply "server busy" and do nothing
-  bool delay = true;        // act, but reply after `delay_ms` (past the client's timeout)
-  bool drop = true;         // close the connection (RTU: stay silent), having acted half the time
+  bool exception = true;  // reply "server busy" and do nothing
+  bool delay = true;      // act, but reply after `delay_ms` (past the client's timeout)
+  bool drop = true;       // close the connection (RTU: stay silent), having acted half the time
   double delay_ms = 300;
   bool stuck_busy = false;  // the busy bit never clears after a move
 
@@ -67,9 +67,11 @@ struct SimArmServerOptions {
 
 class SimArmServer {
  public:
-  static Result<std::unique_ptr<SimArmServer>> ListenTcp(SimArmServerOptions options, const std::string& host, int port);
-  static Result<std::unique_ptr<SimArmServer>> OpenRtu(SimArmServerOptions options, const std::string& device,
-                                                       int baud = 19200, char parity = 'N');
+  static Result<std::unique_ptr<SimArmServer>> ListenTcp(SimArmServerOptions options,
+                                                         const std::string& host, int port);
+  static Result<std::unique_ptr<SimArmServer>> OpenRtu(SimArmServerOptions options,
+                                                       const std::string& device, int baud = 19200,
+                                                       char parity = 'N');
   ~SimArmServer();
 
   // Serves on a thread until Shutdown (or destruction).
@@ -92,7 +94,7 @@ class SimArmServer {
     uint64_t requests = 0;
     uint64_t exceptions = 0, delays = 0, drops = 0;  // faults injected
     uint64_t connections = 0;                        // TCP connections accepted
-    uint64_t duplicates = 0;                         // commands repeated with a sequence already taken
+    uint64_t duplicates = 0;  // commands repeated with a sequence already taken
   };
   std::vector<Executed> Log() const;
   Stats GetStats() const;

@@ -42,12 +42,12 @@ std::shared_ptr<V4l2Io> SystemV4l2Io();
 
 struct V4l2CameraOptions {
   std::string driver;
-  std::string device;     // /dev/videoN, or better a /dev/v4l/by-id/ link
-  int width = 0;          // 0: what the device offers first
+  std::string device;  // /dev/videoN, or better a /dev/v4l/by-id/ link
+  int width = 0;       // 0: what the device offers first
   int height = 0;
-  int buffers = 4;        // mmap streaming buffers asked for (the driver may grant others)
-  int settle_frames = 2;  // frames dropped after a settings change
-  double gain_per_db = 1; // V4L2 gain units per dB (device-specific)
+  int buffers = 4;         // mmap streaming buffers asked for (the driver may grant others)
+  int settle_frames = 2;   // frames dropped after a settings change
+  double gain_per_db = 1;  // V4L2 gain units per dB (device-specific)
   double backoff_initial_ms = 100;
   double backoff_max_ms = 2000;
 
@@ -67,10 +67,10 @@ struct V4l2CameraOptions {
 };
 
 struct V4l2CameraStats {
-  uint64_t frames = 0;         // returned
-  uint64_t incomplete = 0;     // V4L2_BUF_FLAG_ERROR, short payload, undecodable MJPEG
+  uint64_t frames = 0;             // returned
+  uint64_t incomplete = 0;         // V4L2_BUF_FLAG_ERROR, short payload, undecodable MJPEG
   uint64_t dropped_by_device = 0;  // gaps in the device's sequence numbers
-  uint64_t stale_dropped = 0;  // frames from before a trigger or a settings change
+  uint64_t stale_dropped = 0;      // frames from before a trigger or a settings change
   uint64_t reconnects = 0;
 };
 

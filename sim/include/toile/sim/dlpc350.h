@@ -30,10 +30,10 @@ class EmulatedDlpc350 : public drivers::HidTransport {
   struct State {
     bool standby = true;
     bool pattern_mode = false;
-    int source = 3;          // 0 video port, 3 flash
-    int trigger_mode = 0;    // 0 VSYNC
+    int source = 3;        // 0 video port, 3 flash
+    int trigger_mode = 0;  // 0 VSYNC
     uint32_t exposure_us = 0, period_us = 0;
-    int lut_entries = 0;     // PAT_CONFIG: entries used
+    int lut_entries = 0;  // PAT_CONFIG: entries used
     bool repeat = false;
     int images = 0;
     std::vector<uint8_t> trig_out1;

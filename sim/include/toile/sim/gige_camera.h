@@ -26,8 +26,9 @@ class SimGigeCamera {
  public:
   using ShowingFn = std::function<std::optional<int>()>;
   // `showing` tells which pattern the projector shows (recorded with each frame; may be empty).
-  static Result<std::unique_ptr<SimGigeCamera>> Start(std::shared_ptr<SimWorld> world, std::string serial,
-                                                      ShowingFn showing = {}, double frame_rate_hz = 200);
+  static Result<std::unique_ptr<SimGigeCamera>> Start(std::shared_ptr<SimWorld> world,
+                                                      std::string serial, ShowingFn showing = {},
+                                                      double frame_rate_hz = 200);
   // Stops it: the camera vanishes from the network.
   ~SimGigeCamera();
 

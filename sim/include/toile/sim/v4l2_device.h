@@ -13,8 +13,8 @@
 
 #include <condition_variable>
 #include <deque>
-#include <map>
 #include <functional>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <set>
@@ -43,7 +43,8 @@ struct EmulatedV4l2Options {
 class EmulatedV4l2Device : public drivers::V4l2Io {
  public:
   using ShowingFn = std::function<std::optional<int>()>;
-  EmulatedV4l2Device(std::shared_ptr<SimWorld> world, EmulatedV4l2Options options, ShowingFn showing = {});
+  EmulatedV4l2Device(std::shared_ptr<SimWorld> world, EmulatedV4l2Options options,
+                     ShowingFn showing = {});
   ~EmulatedV4l2Device() override;
 
   int Open(const char* path, int flags) override;
