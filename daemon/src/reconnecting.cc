@@ -19,6 +19,16 @@ Status Recovery::Reconnect(drivers::Device& device, std::string_view what,
   return Ok();
 }
 
+Status Recovery::EnsureHealthy(drivers::Device& device, std::string_view kind,
+                               const std::stop_token& stop) {
+  Status health = device.CheckHealth();
+  if (health) return Ok();
+  if (health.error().code() != ErrorCode::kDisconnected) {
+    return std::unexpected(health.error().WithContext(fmt::format("health check of the {}", kind)));
+  }
+  return Reconnect(device, fmt::format("the health check of the {}", kind), stop);
+}
+
 Result<drivers::CaptureSettings> ReconnectingCamera::Configure(
     const drivers::CaptureSettings& wanted) {
   return recovery_->Run(*camera_, "configure", {}, [&] { return camera_->Configure(wanted); });

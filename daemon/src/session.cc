@@ -1,5 +1,7 @@
 #include "toile/daemon/session.h"
 
+#include <future>
+
 #include "toile/core/log.h"
 #include "toile/daemon/reconnecting.h"
 #include "toile/drivers/registry.h"
@@ -38,6 +40,21 @@ uint64_t EstimateScanBytes(const sim::ScanOptions& scan, int patterns,
   return per_frame * static_cast<uint64_t>(scan.FrameCount(patterns));
 }
 
+Status EmergencyStopAll(const sim::ScanDevices& devices) {
+  auto arm = std::async(std::launch::async, [&] { return devices.arm.EmergencyStop(); });
+  auto projector = std::async(std::launch::async, [&] {
+    return devices.projector.ShowSolid(0, std::chrono::milliseconds(1000));
+  });
+  std::string failed;
+  for (auto* done : {&arm, &projector}) {
+    if (Status s = done->get(); !s) failed += (failed.empty() ? "" : "; ") + s.error().message();
+  }
+  if (!failed.empty())
+    return MakeError(ErrorCode::kDevice, "emergency stop incomplete: {}", failed);
+  Logger("toiled")->warn("emergency stop: arm halted, lamp off, projector black");
+  return Ok();
+}
+
 Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOptions& options,
                                  std::stop_token stop,
                                  const std::function<void(const sim::ScanProgress&)>& progress) {
@@ -55,6 +72,9 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
   ReconnectingProjector projector(std::move(projector_device), recovery);
   ReconnectingLightArm arm(std::move(arm_device), recovery);
 
+  TOILE_RETURN_IF_ERROR(recovery->EnsureHealthy(camera, "camera", stop));
+  TOILE_RETURN_IF_ERROR(recovery->EnsureHealthy(projector, "projector", stop));
+  TOILE_RETURN_IF_ERROR(recovery->EnsureHealthy(arm, "light arm", stop));
   const auto caps = projector.Capabilities();
   TOILE_ASSIGN_OR_RETURN(GeometryPatterns patterns,
                          MakeGeometryPatterns(config.scan, caps.width, caps.height));

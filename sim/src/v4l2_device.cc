@@ -49,7 +49,9 @@ void EmulatedV4l2Device::Reset() {
   controls_ = {{V4L2_CID_EXPOSURE_AUTO, V4L2_EXPOSURE_APERTURE_PRIORITY, 0, 3,
                 V4L2_EXPOSURE_APERTURE_PRIORITY},
                {V4L2_CID_EXPOSURE_ABSOLUTE, 100, 1, 10000, 100},
-               {V4L2_CID_GAIN, 0, 0, 24, 0}};
+               {V4L2_CID_GAIN, 0, 0, 24, 0},
+               {V4L2_CID_FOCUS_AUTO, 1, 0, 1, 1},
+               {V4L2_CID_AUTO_WHITE_BALANCE, 1, 0, 1, 1}};
   pending_.clear();
   effective_auto_ = V4L2_EXPOSURE_APERTURE_PRIORITY;
   effective_exposure_ = 100;
@@ -283,16 +285,21 @@ int EmulatedV4l2Device::Ioctl(int fd, unsigned long request, void* arg) {
       auto* q = static_cast<v4l2_queryctrl*>(arg);
       const Control* c = FindControl(q->id);
       if (!c) return Fail(EINVAL);
-      q->type = q->id == V4L2_CID_EXPOSURE_AUTO ? V4L2_CTRL_TYPE_MENU : V4L2_CTRL_TYPE_INTEGER;
+      q->type = q->id == V4L2_CID_EXPOSURE_AUTO ? V4L2_CTRL_TYPE_MENU
+                : q->id == V4L2_CID_FOCUS_AUTO || q->id == V4L2_CID_AUTO_WHITE_BALANCE
+                    ? V4L2_CTRL_TYPE_BOOLEAN
+                    : V4L2_CTRL_TYPE_INTEGER;
       q->minimum = c->minimum;
       q->maximum = c->maximum;
       q->step = 1;
       q->default_value = c->default_value;
       q->flags = 0;
       std::snprintf(reinterpret_cast<char*>(q->name), sizeof q->name, "%s",
-                    q->id == V4L2_CID_EXPOSURE_AUTO       ? "Auto Exposure"
-                    : q->id == V4L2_CID_EXPOSURE_ABSOLUTE ? "Exposure Time, Absolute"
-                                                          : "Gain");
+                    q->id == V4L2_CID_EXPOSURE_AUTO        ? "Auto Exposure"
+                    : q->id == V4L2_CID_EXPOSURE_ABSOLUTE  ? "Exposure Time, Absolute"
+                    : q->id == V4L2_CID_FOCUS_AUTO         ? "Focus, Automatic Continuous"
+                    : q->id == V4L2_CID_AUTO_WHITE_BALANCE ? "White Balance, Automatic"
+                                                           : "Gain");
       return 0;
     }
     case VIDIOC_G_CTRL:
@@ -414,6 +421,13 @@ int EmulatedV4l2Device::mapped_buffers() const {
   std::lock_guard lock(mutex_);
   return static_cast<int>(
       std::count_if(buffers_.begin(), buffers_.end(), [](const Buffer& b) { return b.mapped; }));
+}
+
+int32_t EmulatedV4l2Device::control(uint32_t id) const {
+  std::lock_guard lock(mutex_);
+  for (const auto& c : controls_)
+    if (c.id == id) return c.value;
+  return -1;
 }
 
 double EmulatedV4l2Device::exposure_us() const {

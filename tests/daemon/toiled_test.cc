@@ -16,6 +16,8 @@
 #include "../core/test_dir.h"
 #include "toile/core/recording.h"
 #include "toile/daemon/session.h"
+#include "toile/sim/devices.h"
+#include "toile/sim/rig.h"
 
 extern char** environ;
 
@@ -224,6 +226,27 @@ TEST(Toiled, AReplayedSessionGivesBackTheSameFramesForTheSamePlan) {
   ASSERT_TRUE(missing);
   EXPECT_EQ(missing->exit, ExitStatus::kFail);
   EXPECT_THAT(missing->reason, HasSubstr("no frame for pattern 0, lamp off, at 4500 us"));
+}
+
+TEST(Toiled, EmergencyStopHaltsTheArmDarkensTheProjectorAndTurnsTheLampOff) {
+  testing::TempDir dir;
+  WriteConfig(dir.path());
+  auto rig = sim::LoadSimRig(dir / "rig.yaml");
+  ASSERT_TRUE(rig) << rig.error().message();
+  auto world = sim::SimWorld::Create(*rig);
+  ASSERT_TRUE(world);
+  const sim::SimDeviceOptions device{"sim", (dir / "rig.yaml").string(), "E", {}};
+  sim::SimCamera camera(*world, device);
+  sim::SimProjector projector(*world, device);
+  sim::SimLightArm arm(*world, device);
+  ASSERT_TRUE(arm.SetLamp(true, 1));
+  ASSERT_TRUE(projector.ShowSolid(255, 1s));
+  ASSERT_TRUE(EmergencyStopAll({camera, projector, arm}));
+  auto status = arm.GetStatus();
+  ASSERT_TRUE(status);
+  EXPECT_TRUE(status->emergency_stopped);
+  EXPECT_FALSE((*world)->lamp_on());
+  EXPECT_FALSE(arm.MoveTo({10, 40}, 1s)) << "moves refused until the stop is cleared";
 }
 
 TEST(Toiled, AScanTheDiskCannotHoldIsRefusedBeforeItStarts) {

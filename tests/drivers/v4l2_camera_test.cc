@@ -5,6 +5,7 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <linux/videodev2.h>
 
 #include <cstring>
 
@@ -90,6 +91,8 @@ TEST(V4l2Camera, EachFrameIsTheSceneOfItsPatternAndEveryBufferGoesBack) {
   auto applied = camera.Configure({3040, 0, PixelFormat::kMono16, TriggerMode::kSoftware});
   ASSERT_TRUE(applied) << applied.error().message();
   EXPECT_EQ(applied->exposure_us, 3000);  // 100 us units
+  EXPECT_EQ(rig.device->control(V4L2_CID_FOCUS_AUTO), 0) << "autofocus off for structured light";
+  EXPECT_EQ(rig.device->control(V4L2_CID_AUTO_WHITE_BALANCE), 0);
 
   int mismatched = 0, wrong_exposure = 0;
   for (int i = 0; i < 60; ++i) {

@@ -310,6 +310,20 @@ void V4l2Camera::CloseLocked() {
 }
 
 Status V4l2Camera::SetControlsLocked(const CaptureSettings& s, CaptureSettings& applied) {
+  // Structured light needs the picture fixed between frames: automatic focus and white balance
+  // off where the device has them.
+  for (uint32_t id : {static_cast<uint32_t>(V4L2_CID_FOCUS_AUTO),
+                      static_cast<uint32_t>(V4L2_CID_AUTO_WHITE_BALANCE)}) {
+    v4l2_queryctrl query{};
+    query.id = id;
+    if (io_->Ioctl(fd_, VIDIOC_QUERYCTRL, &query) != 0 || (query.flags & V4L2_CTRL_FLAG_DISABLED))
+      continue;
+    v4l2_control off{id, 0};
+    TOILE_RETURN_IF_ERROR(Xioctl(VIDIOC_S_CTRL, &off,
+                                 id == V4L2_CID_FOCUS_AUTO
+                                     ? "turning off V4L2_CID_FOCUS_AUTO"
+                                     : "turning off V4L2_CID_AUTO_WHITE_BALANCE"));
+  }
   if (has_exposure_) {
     // Manual mode first: an automatic exposure would refuse (or override) the absolute value.
     v4l2_control mode{V4L2_CID_EXPOSURE_AUTO, V4L2_EXPOSURE_MANUAL};

@@ -22,6 +22,8 @@ class Recovery {
   template <typename F>
   auto Run(drivers::Device& device, std::string_view what, const std::stop_token& stop, F&& call)
       -> decltype(call());
+  // A round trip to `device`; one that is gone is waited for and reopened.
+  Status EnsureHealthy(drivers::Device& device, std::string_view kind, const std::stop_token& stop);
   uint64_t reconnects() const { return reconnects_; }
 
  private:

@@ -44,6 +44,11 @@ struct SessionReport {
 uint64_t EstimateScanBytes(const sim::ScanOptions& scan, int patterns,
                            const drivers::CameraCapabilities& camera, drivers::PixelFormat format);
 
+// Stops everything at once: the arm (halted, lamp off, further moves refused until cleared) and
+// the projector (black), in parallel; each device is tried even when another fails, and the error
+// names every one that failed.
+Status EmergencyStopAll(const sim::ScanDevices& devices);
+
 Result<SessionReport> RunSession(
     const DaemonConfig& config, const SessionOptions& options, std::stop_token stop = {},
     const std::function<void(const sim::ScanProgress&)>& progress = {});
