@@ -442,11 +442,8 @@ Status LightCrafterProjector::ShowSolid(uint8_t level, Milliseconds timeout) {
   return display_->ShowSolid(level, timeout);
 }
 
-Status LightCrafterProjector::SetTriggerOutput(TriggerMode mode) {
-  std::lock_guard lock(mutex_);
-  trigger_ = mode;  // TRIG_OUT1 pulses once per pattern whatever the camera does with it
-  return Ok();
-}
+// TRIG_OUT1 pulses once per pattern whatever the camera does with it: every mode is served.
+Status LightCrafterProjector::SetTriggerOutput(TriggerMode) { return Ok(); }
 
 std::optional<int> LightCrafterProjector::Showing() const { return display_->Showing(); }
 

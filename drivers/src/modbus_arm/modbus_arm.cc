@@ -211,7 +211,6 @@ Result<std::unique_ptr<ModbusLightArm>> ModbusLightArm::Open(ModbusArmOptions op
   auto raw = arm->ReadInputs(arm->options_.attempts);
   if (!raw) return std::unexpected(raw.error());
   arm->sequence_ = raw->accepted;
-  arm->lamp_on_ = raw->Bit(arm->map_.status_bits.lamp);
   Logger("drivers")->info("{}: connected; status {:#06x}, at ({:.2f}, {:.2f}) deg", arm->Describe(),
                           raw->status, arm->map_.AngleDegrees(raw->azimuth),
                           arm->map_.AngleDegrees(raw->elevation));
@@ -497,7 +496,6 @@ Status ModbusLightArm::SetLamp(bool on, double intensity) {
       WriteHolding("setting the lamp",
                    {{map_.holding.lamp_intensity, counts}, {map_.holding.lamp_on, on ? 1 : 0}},
                    options_.attempts));
-  lamp_on_ = on;
   lamp_intensity_ = map_.Intensity(counts);
   return Ok();
 }

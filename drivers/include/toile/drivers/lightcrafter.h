@@ -182,7 +182,6 @@ class LightCrafterProjector : public Projector {
   std::unique_ptr<DisplayProjector> display_;
   mutable std::mutex mutex_;
   bool running_ = false;
-  TriggerMode trigger_ = TriggerMode::kHardware;
 };
 
 Result<LightCrafterOptions> ReadLightCrafterOptions(const ConfigNode& section);

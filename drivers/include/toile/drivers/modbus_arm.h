@@ -238,7 +238,6 @@ class ModbusLightArm : public LightArm {
   int consecutive_errors_ = 0;
   double backoff_ms_ = 0;
   uint16_t sequence_ = 0;  // the last sequence number sent
-  bool lamp_on_ = false;
   double lamp_intensity_ = 0;
   ModbusArmStats stats_;
 };
