@@ -21,11 +21,17 @@ function(toile_add_library module)
   toile_warnings(${target})
 endfunction()
 
-# toile_add_test(<module> SOURCES ... [LIBS ...] [LABELS ...] [TIMEOUT s] [RESOURCE_LOCK name])
+# toile_add_test(<module> SOURCES ... [LIBS ...] [LABELS ...] [TIMEOUT s] [RESOURCE_LOCK name]
+#                [EXCLUDE gtest-pattern])
 # One GoogleTest executable per module; each test case becomes a CTest test named <module>/<Suite>.<Case>.
 # RESOURCE_LOCK: the module's tests hold a shared resource (a fixed port) and never run two at once.
+# EXCLUDE: test cases left out of discovery (those the module's CMakeLists runs its own way).
 function(toile_add_test module)
-  cmake_parse_arguments(ARG "" "TIMEOUT;RESOURCE_LOCK" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "" "TIMEOUT;RESOURCE_LOCK;EXCLUDE" "SOURCES;LIBS;LABELS" ${ARGN})
+  set(filter "")
+  if(ARG_EXCLUDE)
+    set(filter TEST_FILTER "-${ARG_EXCLUDE}")
+  endif()
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
   endif()
@@ -37,6 +43,7 @@ function(toile_add_test module)
   toile_warnings(${target})
   gtest_discover_tests(${target}
     TEST_PREFIX "${module}/"
+    ${filter}
     DISCOVERY_TIMEOUT 120
     PROPERTIES TIMEOUT ${ARG_TIMEOUT} SKIP_RETURN_CODE 77 LABELS "${module};${ARG_LABELS}"
                RESOURCE_LOCK "${ARG_RESOURCE_LOCK}")

@@ -10,5 +10,15 @@ toile_add_test(drivers
   LIBS
     toile::drivers toile::sim PkgConfig::MODBUS PkgConfig::ARAVIS X11::X11
   # GigE Vision fake cameras bind the GVCP port 3956 on loopback: one at a time.
-  RESOURCE_LOCK gige-loopback)
+  RESOURCE_LOCK gige-loopback
+  EXCLUDE LightCrafter.UnderUmockdev*)
 add_dependencies(toile_drivers_tests toile-sim-arm)
+
+# The real libusb path against a LightCrafter that umockdev puts in sysfs and /dev
+# (data/lightcrafter.umockdev: its udev properties, sysfs attributes and USB descriptors).
+find_program(UMOCKDEV_RUN umockdev-run REQUIRED)
+add_test(NAME drivers/LightCrafter.UnderUmockdev
+         COMMAND ${UMOCKDEV_RUN} --device ${CMAKE_CURRENT_SOURCE_DIR}/data/lightcrafter.umockdev --
+                 $<TARGET_FILE:toile_drivers_tests> --gtest_filter=LightCrafter.UnderUmockdevRealLibusbFindsOpensAndClaimsIt)
+set_tests_properties(drivers/LightCrafter.UnderUmockdev PROPERTIES LABELS drivers TIMEOUT 120
+                     FAIL_REGULAR_EXPRESSION "SKIPPED")

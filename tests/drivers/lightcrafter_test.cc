@@ -158,5 +158,25 @@ TEST(LightCrafter, AbsentProjectorOverRealLibusbNamesVidPidAndTheUdevRule) {
   }
 }
 
+// Run by CTest under umockdev-run with data/lightcrafter.umockdev: the device exists in sysfs
+// and /dev as the kernel would show it, and the real libusb enumerates, opens and claims it.
+// The mocked node answers no transfers: a transfer's failure must come back named.
+TEST(LightCrafter, UnderUmockdevRealLibusbFindsOpensAndClaimsIt) {
+  if (!std::getenv("UMOCKDEV_DIR")) GTEST_SKIP() << "runs under umockdev-run (its own CTest test)";
+  auto opened = OpenUsbHid(kLightCrafterVendor, kLightCrafterProduct);
+  ASSERT_TRUE(opened) << opened.error().message();
+  EXPECT_EQ((*opened)->Describe(), "USB 0451:6401 bus 1 device 2");
+  auto write = (*opened)->Write(HidReport{}, 200ms);
+  ASSERT_FALSE(write);
+  EXPECT_THAT(write.error().message(), HasSubstr("USB 0451:6401 bus 1 device 2"));
+  auto other = OpenUsbHid(kLightCrafterVendor, 0x6402);
+  ASSERT_FALSE(other);
+  EXPECT_EQ(other.error().code(), ErrorCode::kNotFound);
+  Dlpc350 device(std::move(*opened), 200ms);
+  auto status = device.Read(Dlpc350Command::kMainStatus);
+  ASSERT_FALSE(status);
+  EXPECT_THAT(status.error().message(), HasSubstr("0451:6401"));
+}
+
 }  // namespace
 }  // namespace toile::drivers

@@ -122,7 +122,14 @@ Result<std::unique_ptr<HidTransport>> OpenUsbHid(uint16_t vendor, uint16_t produ
         id, serial.empty() ? "" : ", serial " + serial, vendor, product, kUdevHint);
   }
   libusb_set_auto_detach_kernel_driver(handle, 1);
-  if (int rc = libusb_claim_interface(handle, 0); rc != 0) {
+  int rc = libusb_claim_interface(handle, 0);
+  if (rc == LIBUSB_ERROR_OTHER || rc == LIBUSB_ERROR_NOT_SUPPORTED) {
+    // No atomic detach-and-claim here: detach usbhid first, then claim.
+    libusb_set_auto_detach_kernel_driver(handle, 0);
+    if (libusb_kernel_driver_active(handle, 0) == 1) libusb_detach_kernel_driver(handle, 0);
+    rc = libusb_claim_interface(handle, 0);
+  }
+  if (rc != 0) {
     libusb_close(handle);
     libusb_exit(context);
     return MakeError(rc == LIBUSB_ERROR_BUSY ? ErrorCode::kBusy : ErrorCode::kDevice,

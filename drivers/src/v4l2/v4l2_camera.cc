@@ -345,7 +345,7 @@ Status V4l2Camera::SetControlsLocked(const CaptureSettings& s, CaptureSettings& 
   }
   // The device applies controls a frame or two late: the next frames are not to be trusted.
   settle_left_ = options_.settle_frames;
-  not_before_ = SteadyClock::now();
+  changed_at_ = not_before_ = SteadyClock::now();
   return Ok();
 }
 
@@ -377,6 +377,14 @@ Result<CaptureSettings> V4l2Camera::Configure(const CaptureSettings& wanted) {
   return applied;
 }
 
+int64_t V4l2Camera::StartNs(const v4l2_buffer& b) const {
+  const int64_t stamp_ns =
+      static_cast<int64_t>(b.timestamp.tv_sec) * 1000000000 + b.timestamp.tv_usec * 1000;
+  const bool end_of_frame =
+      (b.flags & V4L2_BUF_FLAG_TSTAMP_SRC_MASK) == V4L2_BUF_FLAG_TSTAMP_SRC_EOF;
+  return stamp_ns - (end_of_frame ? static_cast<int64_t>(settings_.exposure_us * 1000) : 0);
+}
+
 int V4l2Camera::FlushLocked() {
   int dropped = 0;
   for (;;) {
@@ -387,6 +395,7 @@ int V4l2Camera::FlushLocked() {
       if (IsGone(errno)) lost_ = true;
       break;
     }
+    if (settle_left_ > 0 && StartNs(b) >= changed_at_.time_since_epoch().count()) --settle_left_;
     io_->Ioctl(fd_, VIDIOC_QBUF, &b);
     ++dropped;
   }
@@ -447,12 +456,15 @@ Result<Frame> V4l2Camera::Capture(Milliseconds timeout, std::stop_token stop) {
     last_sequence_ = b.sequence;
     const int64_t stamp_ns =
         static_cast<int64_t>(b.timestamp.tv_sec) * 1000000000 + b.timestamp.tv_usec * 1000;
-    const bool end_of_frame =
-        (b.flags & V4L2_BUF_FLAG_TSTAMP_SRC_MASK) == V4L2_BUF_FLAG_TSTAMP_SRC_EOF;
-    const int64_t start_ns =
-        stamp_ns - (end_of_frame ? static_cast<int64_t>(settings_.exposure_us * 1000) : 0);
-    if (settle_left_ > 0 || start_ns < not_before_.time_since_epoch().count()) {
-      settle_left_ = std::max(0, settle_left_ - 1);
+    const int64_t start_ns = StartNs(b);
+    // The first frames begun after a settings change may still have the old ones; frames begun
+    // before the change or before this capture's trigger are stale.
+    if (settle_left_ > 0 && start_ns >= changed_at_.time_since_epoch().count()) {
+      --settle_left_;
+      ++stats_.stale_dropped;
+      continue;
+    }
+    if (start_ns < not_before_.time_since_epoch().count()) {
       ++stats_.stale_dropped;
       continue;
     }

@@ -23,6 +23,8 @@
 #include "toile/drivers/camera.h"
 #include "toile/drivers/registry.h"
 
+struct v4l2_buffer;
+
 namespace toile::drivers {
 
 // The system calls the driver makes, with their kernel semantics: -1 and errno on failure.
@@ -105,6 +107,8 @@ class V4l2Camera : public Camera {
   void StopLocked();
   Status SetControlsLocked(const CaptureSettings& settings, CaptureSettings& applied);
   int FlushLocked();
+  // When the frame's exposure began (V4L2 end-of-frame stamps minus the exposure).
+  int64_t StartNs(const v4l2_buffer& buffer) const;
   // An ioctl retried on EINTR; errors name the request and the device.
   Status Xioctl(unsigned long request, void* arg, std::string_view what);
   Error Lost(std::string_view what);
@@ -124,7 +128,8 @@ class V4l2Camera : public Camera {
   bool has_exposure_ = false, has_gain_ = false;
   CaptureSettings settings_;
   bool configured_ = false;
-  int settle_left_ = 0;
+  int settle_left_ = 0;  // frames begun after changed_at_ still to drop
+  std::chrono::steady_clock::time_point changed_at_{};  // the last settings change
   std::chrono::steady_clock::time_point not_before_{};  // frames exposed earlier are stale
   int64_t last_sequence_ = -1;
   std::atomic<bool> lost_{false};
