@@ -62,6 +62,10 @@ std::string ConfigNode::ChildPath(std::string_view key) const {
   return path_.empty() ? std::string(key) : fmt::format("{}.{}", path_, key);
 }
 
+std::filesystem::path ConfigNode::PathFrom(const std::filesystem::path& path) const {
+  return path.is_relative() ? std::filesystem::path(source_name()).parent_path() / path : path;
+}
+
 ConfigNode ConfigNode::Child(std::string_view key) const {
   if (!node_.IsMap()) return ConfigNode(YAML::Node(), ChildPath(key), source_);
   // Looked up through a const node, so a missing key is not inserted (yaml-cpp returns an

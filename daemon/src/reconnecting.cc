@@ -9,8 +9,7 @@ Status Recovery::Reconnect(drivers::Device& device, std::string_view what,
   const std::string name = device.Identity().Describe("device");
   Logger("toiled")->warn("{}: gone during {}; waiting up to {} ms for it to come back", name, what,
                          options_.reconnect_timeout_ms);
-  const auto timeout = std::chrono::duration_cast<drivers::Milliseconds>(
-      std::chrono::duration<double, std::milli>(options_.reconnect_timeout_ms));
+  const auto timeout = drivers::ToMilliseconds(options_.reconnect_timeout_ms);
   if (Status back = device.Reconnect(timeout, stop); !back) {
     return std::unexpected(back.error().WithContext(fmt::format("{} gone during {}", name, what)));
   }

@@ -25,6 +25,10 @@ Error TimeoutError(std::string_view device, std::string_view operation, Millisec
   return Error(ErrorCode::kTimeout, fmt::format("{}: {} did not complete within {} ms", device, operation, timeout.count()));
 }
 
+void SleepMilliseconds(double ms) {
+  if (ms > 0) std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(ms));
+}
+
 Status RetryWithBackoff(std::string_view device, Milliseconds timeout, const std::stop_token& stop, double initial_ms,
                         double max_ms, const std::function<Status()>& attempt) {
   const auto deadline = std::chrono::steady_clock::now() + timeout;
@@ -38,7 +42,7 @@ Status RetryWithBackoff(std::string_view device, Milliseconds timeout, const std
       return MakeError(ErrorCode::kDisconnected, "{}: still absent after {} ms ({})", device, timeout.count(),
                        status.error().message());
     }
-    std::this_thread::sleep_for(pause);
+    SleepMilliseconds(backoff);
     backoff = std::min(backoff * 2, max_ms);
   }
 }

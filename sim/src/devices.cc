@@ -330,8 +330,7 @@ template <typename Device, typename Base>
 drivers::DeviceFactory<Base> Factory(std::shared_ptr<SimWorldPool> pool) {
   return [pool](const ConfigNode& section) -> Result<std::unique_ptr<Base>> {
     TOILE_ASSIGN_OR_RETURN(SimDeviceOptions options, ReadConfig<SimDeviceOptions>(section));
-    std::filesystem::path rig = options.rig;
-    if (rig.is_relative()) rig = std::filesystem::path(section.source_name()).parent_path() / rig;
+    const std::filesystem::path rig = section.PathFrom(options.rig);
     auto world = pool->Get(rig);
     if (!world) {
       return std::unexpected(world.error().WithContext(fmt::format("{}: {}.rig", section.Where(), section.path())));

@@ -70,9 +70,7 @@ void SimGigeCamera::Fill(void* opaque, uint32_t exposure_us, uint32_t gain, uint
         std::memcpy(data, image.data(), static_cast<size_t>(width) * height * sizeof(T));
       },
       rendered.image);
-  if (const double latency = latency_ms_; latency > 0) {
-    std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(latency));
-  }
+  drivers::SleepMilliseconds(latency_ms_);
   frames_.Add(static_cast<uint32_t>(arv_buffer_get_frame_id(buffer)), std::move(rendered));
 }
 

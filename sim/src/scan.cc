@@ -10,8 +10,6 @@ namespace {
 
 using drivers::Milliseconds;
 
-Milliseconds Ms(double ms) { return Milliseconds(static_cast<int64_t>(ms)); }
-
 // The frames' data key: what the camera delivers in the scan's pixel format.
 nlohmann::json FrameKeys(const drivers::CameraCapabilities& caps, drivers::PixelFormat format) {
   using F = drivers::PixelFormat;
@@ -189,8 +187,8 @@ Status RunScan(const ScanOptions& options, ScanDevices devices,
   TOILE_RETURN_IF_ERROR(options.Validate());
   auto log = Logger("sim");
   const drivers::CameraCapabilities caps = devices.camera.Capabilities();
-  const Milliseconds capture_timeout = Ms(options.capture_timeout_ms),
-                     move_timeout = Ms(options.move_timeout_ms);
+  const Milliseconds capture_timeout = drivers::ToMilliseconds(options.capture_timeout_ms),
+                     move_timeout = drivers::ToMilliseconds(options.move_timeout_ms);
   Capturer capturer(devices.camera, writer,
                     {options.gain_db, options.pixel_format, capture_timeout},
                     options.FrameCount(static_cast<int>(patterns.patterns.size())), progress, stop);
@@ -279,8 +277,8 @@ Status RunCalibrationScan(const CalibrationScanOptions& options, ScanDevices dev
     return MakeError(ErrorCode::kInvalidArgument,
                      "a calibration scan needs at least one board pose");
   const drivers::CameraCapabilities caps = devices.camera.Capabilities();
-  const Milliseconds capture_timeout = Ms(options.capture_timeout_ms),
-                     move_timeout = Ms(options.move_timeout_ms);
+  const Milliseconds capture_timeout = drivers::ToMilliseconds(options.capture_timeout_ms),
+                     move_timeout = drivers::ToMilliseconds(options.move_timeout_ms);
   const int per_pose = static_cast<int>(patterns.patterns.size() * options.exposures_us.size());
   Capturer capturer(devices.camera, writer,
                     {options.gain_db, options.pixel_format, capture_timeout}, poses * per_pose,
@@ -338,8 +336,8 @@ Status RunArmScan(const ArmScanOptions& options, ScanDevices devices,
                      "an arm scan needs at least one sphere position and one lamp position");
   }
   const drivers::CameraCapabilities caps = devices.camera.Capabilities();
-  const Milliseconds capture_timeout = Ms(options.capture_timeout_ms),
-                     move_timeout = Ms(options.move_timeout_ms);
+  const Milliseconds capture_timeout = drivers::ToMilliseconds(options.capture_timeout_ms),
+                     move_timeout = drivers::ToMilliseconds(options.move_timeout_ms);
   Capturer capturer(devices.camera, writer,
                     {options.gain_db, options.pixel_format, capture_timeout},
                     options.FrameCount(sphere_positions, int(positions.size())), progress, stop);
@@ -439,8 +437,8 @@ Status RunRadiometryScan(const RadiometryScanOptions& options, ScanDevices devic
   if (positions.empty())
     return MakeError(ErrorCode::kInvalidArgument, "a radiometry scan needs lamp positions");
   const drivers::CameraCapabilities caps = devices.camera.Capabilities();
-  const Milliseconds capture_timeout = Ms(options.capture_timeout_ms),
-                     move_timeout = Ms(options.move_timeout_ms);
+  const Milliseconds capture_timeout = drivers::ToMilliseconds(options.capture_timeout_ms),
+                     move_timeout = drivers::ToMilliseconds(options.move_timeout_ms);
   Capturer capturer(
       devices.camera, writer, {options.gain_db, options.pixel_format, capture_timeout},
       options.FrameCount(int(patterns.patterns.size()), int(positions.size())), progress, stop);

@@ -46,10 +46,6 @@ const PixelFormatInfo* FindFormat(ArvPixelFormat arv) {
   return nullptr;
 }
 
-void SleepMs(double ms) {
-  std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(ms));
-}
-
 }  // namespace
 
 Status AravisCameraOptions::Validate() const {
@@ -280,7 +276,7 @@ Status AravisCamera::ApplyLocked(const CaptureSettings& s) {
   }
   if (error)
     return std::unexpected(TakeError(error, ErrorCode::kDevice, device, "setting the trigger"));
-  if (options_.trigger_settle_ms > 0) SleepMs(options_.trigger_settle_ms);
+  if (options_.trigger_settle_ms > 0) SleepMilliseconds(options_.trigger_settle_ms);
   return Ok();
 }
 

@@ -341,9 +341,8 @@ Result<std::unique_ptr<LightCrafterProjector>> LightCrafterProjector::Open(
     TOILE_ASSIGN_OR_RETURN(transport,
                            OpenUsbHid(kLightCrafterVendor, kLightCrafterProduct, options.serial));
   }
-  auto device = std::make_unique<Dlpc350>(
-      std::move(transport), std::chrono::duration_cast<Milliseconds>(
-                                std::chrono::duration<double, std::milli>(options.usb_timeout_ms)));
+  auto device =
+      std::make_unique<Dlpc350>(std::move(transport), ToMilliseconds(options.usb_timeout_ms));
   TOILE_ASSIGN_OR_RETURN(auto display, DisplayProjector::Open(options.display));
   std::unique_ptr<LightCrafterProjector> projector(
       new LightCrafterProjector(std::move(options), std::move(device), std::move(display)));

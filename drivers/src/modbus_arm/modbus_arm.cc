@@ -18,10 +18,6 @@ namespace {
 
 using SteadyClock = std::chrono::steady_clock;
 
-void SleepMs(double ms) {
-  if (ms > 0) std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(ms));
-}
-
 bool IsConnectionError(int e) {
   return e == ECONNRESET || e == EPIPE || e == ENOTCONN || e == EBADF || e == ECONNREFUSED ||
          e == ECONNABORTED || e == EIO || e == ENODEV || e == ENXIO || e == EHOSTUNREACH ||
@@ -167,13 +163,8 @@ Status ModbusArmOptions::Validate() const {
 
 Result<ModbusArmOptions> ReadModbusArmOptions(const ConfigNode& section) {
   TOILE_ASSIGN_OR_RETURN(ModbusArmOptions options, ReadConfig<ModbusArmOptions>(section));
-  if (!options.register_map.empty()) {
-    std::filesystem::path map = options.register_map;
-    if (map.is_relative() && !section.source_name().empty()) {
-      map = std::filesystem::path(section.source_name()).parent_path() / map;
-    }
-    options.register_map = map.string();
-  }
+  if (!options.register_map.empty())
+    options.register_map = section.PathFrom(options.register_map).string();
   return options;
 }
 
@@ -218,7 +209,7 @@ Result<std::unique_ptr<ModbusLightArm>> ModbusLightArm::Open(ModbusArmOptions op
 }
 
 Status ModbusLightArm::ConnectLocked(bool counted) {
-  SleepMs(backoff_ms_);
+  SleepMilliseconds(backoff_ms_);
   const bool tcp = options_.transport() == ModbusTransport::kTcp;
   if (!ctx_) {
     ctx_ = tcp ? modbus_new_tcp(options_.host.c_str(), options_.port)
@@ -289,14 +280,14 @@ Status ModbusLightArm::Request(std::string_view what, F&& exchange, int attempts
     ++consecutive_errors_;
     if (IsTransientException(e)) {
       ++stats_.exceptions;
-      SleepMs(options_.poll_interval_ms);
+      SleepMilliseconds(options_.poll_interval_ms);
     } else if (IsConnectionError(e)) {
       ++stats_.connection_errors;
       DisconnectLocked();
     } else {
       // No reply in time, or one that did not check out: let any late reply arrive, then drop it.
       ++stats_.timeouts;
-      SleepMs(options_.response_timeout_ms);
+      SleepMilliseconds(options_.response_timeout_ms);
       modbus_flush(ctx_);
     }
     if (connected_ && consecutive_errors_ >= options_.reconnect_after_errors) DisconnectLocked();
@@ -427,7 +418,7 @@ Status ModbusLightArm::WaitUntil(std::string_view what, const ArmPosition* targe
       (void)Stop();
       return std::unexpected(TimeoutError(Describe(), what, timeout));
     }
-    SleepMs(options_.poll_interval_ms);
+    SleepMilliseconds(options_.poll_interval_ms);
   }
 }
 

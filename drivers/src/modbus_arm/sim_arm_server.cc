@@ -210,7 +210,7 @@ bool SimArmServer::Handle(const uint8_t* query, int length) {
     return true;
   }
   if (fault == Fault::kDelay) {
-    std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(delay_ms));
+    SleepMilliseconds(delay_ms);
   }
   std::lock_guard lock(mutex_);
   UpdateInputs(ArmMotion::Clock::now());

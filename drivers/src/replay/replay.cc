@@ -292,10 +292,7 @@ template <typename Device, typename Base>
 DeviceFactory<Base> Factory(std::shared_ptr<ReplaySessionPool> pool) {
   return [pool](const ConfigNode& section) -> Result<std::unique_ptr<Base>> {
     TOILE_ASSIGN_OR_RETURN(ReplayOptions options, ReadConfig<ReplayOptions>(section));
-    std::filesystem::path directory = options.session;
-    if (directory.is_relative() && !section.source_name().empty()) {
-      directory = std::filesystem::path(section.source_name()).parent_path() / directory;
-    }
+    const std::filesystem::path directory = section.PathFrom(options.session);
     auto session = pool->Get(directory);
     if (!session) {
       return std::unexpected(session.error().WithContext(

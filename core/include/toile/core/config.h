@@ -124,6 +124,9 @@ class ConfigNode {
   ConfigNode Child(std::string_view key) const;
   ConfigNode Element(size_t index) const;
   std::string ChildPath(std::string_view key) const;
+  // A path given in this node's document: a relative one is taken from the directory of the file
+  // the document was read from.
+  std::filesystem::path PathFrom(const std::filesystem::path& path) const;
 
  private:
   YAML::Node node_;

@@ -53,6 +53,10 @@ class Device {
   virtual Status Reconnect(Milliseconds timeout, std::stop_token stop = {}) = 0;
 };
 
+// A configured time in milliseconds as a duration (whole milliseconds), and a sleep of one.
+inline Milliseconds ToMilliseconds(double ms) { return Milliseconds(static_cast<int64_t>(ms)); }
+void SleepMilliseconds(double ms);
+
 // Helpers for drivers: the error a cancelled or timed-out blocking call returns.
 Error CancelledError(std::string_view device, std::string_view operation);
 Error TimeoutError(std::string_view device, std::string_view operation, Milliseconds timeout);
