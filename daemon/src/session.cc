@@ -59,6 +59,12 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
                                  std::stop_token stop,
                                  const std::function<void(const sim::ScanProgress&)>& progress) {
   TOILE_RETURN_IF_ERROR(config.Validate());
+  const bool resuming = options.resume;
+  if (resuming && !fs::exists(options.directory / kJournalFileName)) {
+    return MakeError(ErrorCode::kNotFound,
+                     "{}: no session to resume (no {}); leave out --resume to start one there",
+                     options.directory.string(), kJournalFileName);
+  }
   drivers::DeviceRegistry registry;
   TOILE_RETURN_IF_ERROR(sim::RegisterSimDrivers(registry, std::make_shared<sim::SimWorldPool>()));
   TOILE_RETURN_IF_ERROR(drivers::RegisterHardwareDrivers(registry));
@@ -79,7 +85,6 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
   TOILE_ASSIGN_OR_RETURN(GeometryPatterns patterns,
                          MakeGeometryPatterns(config.scan, caps.width, caps.height));
 
-  const bool resuming = options.resume && fs::exists(options.directory / kJournalFileName);
   if (!resuming) {
     // Refuse to start a scan the disk cannot hold (a resumed one is checked by the writer's
     // full-disk handling: it pauses).

@@ -287,6 +287,13 @@ TEST(Toiled, ConfigurationErrorsNameTheKeyAndLine) {
   EXPECT_THAT(unopened.error().message(), HasSubstr("modbus-tcp"));
   EXPECT_THAT(unopened.error().message(), HasSubstr("127.0.0.1:1"));
 
+  // Resuming where there is no session is refused, not taken for a new scan.
+  auto nothing = RunSession(*options, {dir / "typo", true, bad});
+  ASSERT_FALSE(nothing);
+  EXPECT_EQ(nothing.error().code(), ErrorCode::kNotFound);
+  EXPECT_THAT(nothing.error().message(), HasSubstr("no session to resume"));
+  EXPECT_FALSE(fs::exists(dir / "typo"));
+
   auto embedded = LoadDaemonConfig(DefaultConfigPath());
   EXPECT_TRUE(embedded) << embedded.error().message();
 }
