@@ -22,15 +22,22 @@ function(toile_add_library module)
 endfunction()
 
 # toile_add_test(<module> SOURCES ... [LIBS ...] [LABELS ...] [TIMEOUT s] [RESOURCE_LOCK name]
-#                [EXCLUDE gtest-pattern])
+#                [EXCLUDE gtest-pattern] [SERIAL gtest-pattern])
 # One GoogleTest executable per module; each test case becomes a CTest test named <module>/<Suite>.<Case>.
 # RESOURCE_LOCK: the module's tests hold a shared resource (a fixed port) and never run two at once.
 # EXCLUDE: test cases left out of discovery (those the module's CMakeLists runs its own way).
+# SERIAL: test cases that run with no other test beside them (timings: a ratio measured while
+# another test loads both cores is the other test's figure).
 function(toile_add_test module)
-  cmake_parse_arguments(ARG "" "TIMEOUT;RESOURCE_LOCK;EXCLUDE" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "" "TIMEOUT;RESOURCE_LOCK;EXCLUDE;SERIAL" "SOURCES;LIBS;LABELS" ${ARGN})
+  set(left_out "${ARG_EXCLUDE}")
+  if(ARG_SERIAL)
+    list(APPEND left_out "${ARG_SERIAL}")
+  endif()
   set(filter "")
-  if(ARG_EXCLUDE)
-    set(filter TEST_FILTER "-${ARG_EXCLUDE}")
+  if(left_out)
+    list(JOIN left_out ":" left_out)
+    set(filter TEST_FILTER "-${left_out}")
   endif()
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
@@ -47,4 +54,12 @@ function(toile_add_test module)
     DISCOVERY_TIMEOUT 120
     PROPERTIES TIMEOUT ${ARG_TIMEOUT} SKIP_RETURN_CODE 77 LABELS "${module};${ARG_LABELS}"
                RESOURCE_LOCK "${ARG_RESOURCE_LOCK}")
+  if(ARG_SERIAL)
+    gtest_discover_tests(${target}
+      TEST_PREFIX "${module}/"
+      TEST_FILTER "${ARG_SERIAL}"
+      DISCOVERY_TIMEOUT 120
+      PROPERTIES TIMEOUT ${ARG_TIMEOUT} SKIP_RETURN_CODE 77 LABELS "${module};${ARG_LABELS}"
+                 RUN_SERIAL TRUE)
+  endif()
 endfunction()

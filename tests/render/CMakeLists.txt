@@ -4,4 +4,5 @@ toile_add_test(render
     render_test.cc
   LIBS
     toile::render toile::processing toile::sim
+  SERIAL *Faster*
   TIMEOUT 900)
