@@ -2,8 +2,11 @@
 toile_add_library(daemon
   SOURCES
     src/config.cc
+    src/jobs.cc
+    src/processing.cc
     src/reconnecting.cc
     src/session.cc
+    src/stages.cc
   PUBLIC_LIBS
     toile::core toile::drivers toile::sim toile::processing toile::calibration toile::render)
 target_compile_definitions(toile_daemon PRIVATE TOILE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -5,6 +5,9 @@ devices:
   projector: {driver: sim, rig: sim-rig.yaml}
   arm: {driver: sim, rig: sim-rig.yaml}
 
+# calibration: rig-calibration.yaml   # a real rig's (toile calibrate writes it); the simulated
+#                                     # camera writes its exact one into each session's truth/
+
 scan:                       # the plan: structured light at each exposure, then the hemisphere
   geometry_exposures_us: [6000, 36000]
   reflectance_exposures_us: [3000, 20000]
@@ -26,3 +29,8 @@ storage:
 recovery:
   reconnect_timeout_ms: 10000   # a device that went away is waited for this long
   reconnects_per_call: 3
+
+processing:                 # once a scan is complete: decode, heightfield and boxes, reflectance
+  after_scan: true          # fit and digital copy, into SESSION/products/ (docs/daemon.md)
+  figures: false            # PNG pictures of every stage into SESSION/products/figures/
+  jobs: {workers: 1, max_pending: 16}

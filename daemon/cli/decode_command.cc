@@ -1,11 +1,7 @@
 // toile decode: a recorded geometry scan -> an organised 3D map (EXR, and PLY on request).
 #include "commands.h"
-#include "toile/core/calibration.h"
-#include "toile/core/config.h"
 #include "toile/core/progress.h"
-#include "toile/processing/structured_light/figures.h"
-#include "toile/processing/structured_light/scan_decode.h"
-#include "toile/processing/structured_light/triangulate.h"
+#include "toile/daemon/stages.h"
 
 namespace toile::cli {
 namespace {
@@ -13,33 +9,20 @@ namespace {
 int Decode(const std::string& recording_dir, const std::string& calibration_file,
            const std::string& options_file, const std::string& out, const std::string& ply,
            const std::string& figures) {
-  auto loaded = LoadOptions<processing::StructuredLightOptions>(options_file);
-  if (!loaded) return Fail(loaded.error().message());
-  const processing::StructuredLightOptions& options = *loaded;
-  auto recording = ReadRecording(recording_dir);
-  if (!recording) return Fail(recording.error().message());
+  auto options = LoadOptions<processing::StructuredLightOptions>(options_file);
+  if (!options) return Fail(options.error().message());
   auto calibration = ReadCalibration(calibration_file);
   if (!calibration) return Fail(calibration.error().message());
   ProgressBar bar("decoding", 1);
-  auto decoded =
-      processing::DecodeGeometryScan(*recording, options.decode, [&](int done, int total) {
-        bar.SetTotal(total);  // known once the journal is read
-        bar.Update(done);
-      });
+  auto decoded = daemon::RunDecodeStage(recording_dir, *calibration, *options, {out, ply, figures},
+                                        {[&](int done, int total) {
+                                           bar.SetTotal(total);  // known once the journal is read
+                                           bar.Update(done);
+                                         },
+                                         {}});
   if (!decoded) return Fail(decoded.error().message());
-  auto map = processing::Triangulate(decoded->merged, *calibration, options.triangulation);
-  if (!map) return Fail(map.error().message());
-  if (auto ok = processing::WriteMap(out, *map); !ok) return Fail(ok.error().message());
-  if (!ply.empty()) {
-    if (auto ok = processing::WritePly(ply, *map); !ok) return Fail(ok.error().message());
-  }
-  if (!figures.empty()) {
-    if (auto ok = processing::WriteDecodeFigures(figures, decoded->merged, *map); !ok)
-      return Fail(ok.error().message());
-  }
-  const double valid = double(map->ValidCount()) / double(map->valid.pixel_count());
-  bar.Finish(fmt::format("{} exposures, {:.1f}% of pixels valid -> {}",
-                         decoded->per_exposure.size(), 100 * valid, out));
+  bar.Finish(fmt::format("{} exposures, {:.1f}% of pixels valid -> {}", decoded->exposures,
+                         100 * decoded->valid_fraction, out));
   return 0;
 }
 

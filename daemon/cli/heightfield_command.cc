@@ -1,9 +1,6 @@
 // toile heightfield: a 3D map -> the canvas's heightfield, its normals and its relief boxes.
 #include "commands.h"
-#include "toile/core/config.h"
-#include "toile/core/image_io.h"
-#include "toile/core/validate.h"
-#include "toile/processing/heightfield/relief.h"
+#include "toile/daemon/stages.h"
 
 namespace toile::cli {
 namespace {
@@ -14,63 +11,22 @@ struct HeightfieldArgs {
   std::optional<int> cell;
 };
 
-// Every option of the stage, as `--options FILE` reads them.
-struct HeightfieldOptions {
-  processing::CanvasOptions canvas;
-  processing::ReliefOptions relief;
-  template <typename V>
-  void Fields(V& v) {
-    v("canvas", canvas);
-    v("relief", relief);
-  }
-  Status Validate() const {
-    return Check().Nested("canvas", canvas.Validate()).Nested("relief", relief.Validate()).Done();
-  }
-};
-
 int RunHeightfield(const HeightfieldArgs& args) {
-  auto loaded = LoadOptions<HeightfieldOptions>(args.options);
+  auto loaded = LoadOptions<daemon::HeightfieldOptions>(args.options);
   if (!loaded) return Fail(loaded.error().message());
-  HeightfieldOptions& options = *loaded;
+  daemon::HeightfieldOptions& options = *loaded;
   if (args.delta0) options.relief.delta0 = *args.delta0;
   if (args.cell) options.relief.cell_texels = *args.cell;
   if (auto valid = options.Validate(); !valid) return Fail(valid.error().message());
-  auto map = processing::ReadMap(args.map);
-  if (!map) return Fail(map.error().message());
-  auto extraction = processing::ExtractHeightfield(*map, options.canvas);
-  if (!extraction) return Fail(fmt::format("{}: {}", args.map, extraction.error().message()));
-  auto relief = processing::ClassifyRelief(extraction->heightfield, options.relief);
-  if (!relief) return Fail(relief.error().message());
-  const std::filesystem::path out(args.out);
-  std::error_code ec;
-  std::filesystem::create_directories(out, ec);
-  if (ec) return Fail(fmt::format("cannot create '{}': {}", out.string(), ec.message()));
-  if (auto ok = processing::WriteHeightfield(out / "heightfield.exr", extraction->heightfield);
-      !ok) {
-    return Fail(ok.error().message());
-  }
-  if (extraction->surroundings.width() > 0) {
-    if (auto ok = processing::WriteHeightfield(out / "surroundings.exr", extraction->surroundings);
-        !ok) {
-      return Fail(ok.error().message());
-    }
-  }
-  if (auto ok = processing::WriteRelief(out / "relief.json", *relief); !ok)
-    return Fail(ok.error().message());
-  if (auto ok = WriteImage(out / "canvas_mask.png", extraction->mask.view()); !ok)
-    return Fail(ok.error().message());
-  if (!args.figures.empty()) {
-    if (auto ok = processing::WriteHeightfieldFigures(args.figures, *extraction, *relief); !ok) {
-      return Fail(ok.error().message());
-    }
-  }
-  const auto& hf = extraction->heightfield;
+  auto summary = daemon::RunHeightfieldStage(args.map, options, args.out, args.figures);
+  if (!summary) return Fail(summary.error().message());
   fmt::print(
       "heightfield {} x {} texels at {:.4f} mm, maximum height {:.3f} mm, bump plane {:.3f} mm\n",
-      hf.width(), hf.height_texels(), hf.pitch_mm, hf.max_height_mm, relief->bump_plane_mm);
-  fmt::print("boxes: {} at {} texels a cell;", relief->boxes.size(), options.relief.cell_texels);
-  for (int n : {5, 10, 20, 50, 100}) fmt::print(" n={}: {}", n, processing::CountBoxes(*relief, n));
-  fmt::print("\n-> {}\n", out.string());
+      summary->width, summary->height, summary->pitch_mm, summary->max_height_mm,
+      summary->bump_plane_mm);
+  fmt::print("boxes: {} at {} texels a cell;", summary->boxes, options.relief.cell_texels);
+  for (const auto& [n, boxes] : summary->boxes_by_cell) fmt::print(" n={}: {}", n, boxes);
+  fmt::print("\n-> {}\n", args.out);
   return 0;
 }
 

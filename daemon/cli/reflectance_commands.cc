@@ -7,7 +7,7 @@
 #include "commands.h"
 #include "toile/core/progress.h"
 #include "toile/core/validate.h"
-#include "toile/processing/reflectance/reflectance.h"
+#include "toile/daemon/stages.h"
 #include "toile/processing/reflectance/rti.h"
 
 namespace toile::cli {
@@ -28,61 +28,27 @@ int RunFit(const FitArgs& args) {
   if (args.no_shadow_rejection) options.shadow_rejection = false;
   if (auto valid = options.Validate(); !valid) return Fail(valid.error().message());
 
-  const std::filesystem::path dir(args.heightfield);
-  auto hf = processing::ReadHeightfield(dir / "heightfield.exr");
-  if (!hf) return Fail(hf.error().message());
-  std::optional<processing::Heightfield> surroundings;
-  if (std::filesystem::exists(dir / "surroundings.exr")) {
-    auto s = processing::ReadHeightfield(dir / "surroundings.exr");
-    if (!s) return Fail(s.error().message());
-    surroundings = std::move(*s);
-  } else {
-    fmt::print(stderr,
-               "toile: warning: no surroundings.exr in '{}': the frame casts no shadow (run "
-               "toile heightfield again to write it)\n",
-               dir.string());
-  }
   auto calibration = ReadCalibration(args.calibration);
   if (!calibration) return Fail(calibration.error().message());
-
-  // The geometry scan's own viewpoint, then the others with their poses.
-  std::vector<std::unique_ptr<Recording>> recordings;
-  std::vector<processing::ReflectanceView> views;
-  auto add = [&](const std::string& path, const Rigid3<frame::View, frame::Camera>& pose) -> bool {
-    auto rec = ReadRecording(path);
-    if (!rec) {
-      Fail(rec.error().message());
-      return false;
-    }
-    recordings.push_back(std::make_unique<Recording>(std::move(*rec)));
-    views.push_back({recordings.back().get(), pose});
-    return true;
-  };
-  if (!add(args.recording, {})) return 1;
+  daemon::FitInputs inputs{args.recording, {}, args.heightfield};
   for (const std::string& view : args.views) {
     const auto eq = view.find('=');
     if (eq == std::string::npos)
       return Fail(fmt::format("--view '{}': write it RECORDING=POSE.yaml", view));
     auto pose = ReadViewPose(view.substr(eq + 1));
     if (!pose) return Fail(pose.error().message());
-    if (!add(view.substr(0, eq), *pose)) return 1;
+    inputs.views.emplace_back(view.substr(0, eq), *pose);
   }
-
   ProgressBar bar("fitting the reflectance", 1);
-  auto result = processing::FitReflectance(views, *hf, surroundings ? &*surroundings : nullptr,
-                                           *calibration, options, [&](int done, int total) {
-                                             bar.SetTotal(total);
-                                             bar.Update(done);
-                                           });
-  if (!result) return Fail(result.error().message());
+  auto report = daemon::RunFitStage(inputs, *calibration, options, args.out, args.figures,
+                                    {[&](int done, int total) {
+                                      bar.SetTotal(total);
+                                      bar.Update(done);
+                                    },
+                                     {}});
+  if (!report) return Fail(report.error().message());
   bar.Finish();
-  if (auto ok = processing::WriteReflectance(args.out, *result, options); !ok)
-    return Fail(ok.error().message());
-  if (!args.figures.empty()) {
-    if (auto ok = processing::WriteReflectanceFigures(args.figures, result->maps); !ok)
-      return Fail(ok.error().message());
-  }
-  const auto& r = result->report;
+  const auto& r = *report;
   fmt::print("{} of {} texels fitted ({} with too few samples) from {} lights of {} viewpoint(s)\n",
              r.fitted, r.texels, r.too_few, r.lights, r.views);
   fmt::print("samples:");

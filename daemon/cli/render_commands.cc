@@ -1,12 +1,10 @@
 // toile copy, export-mesh, render, bench-render: the digital copy and the hybrid renderer.
-#include <fmt/chrono.h>
-
-#include <ctime>
 #include <nlohmann/json.hpp>
 
 #include "commands.h"
 #include "toile/core/files.h"
 #include "toile/core/image_io.h"
+#include "toile/daemon/stages.h"
 #include "toile/processing/copy/digital_copy.h"
 #include "toile/processing/heightfield/heightfield.h"
 #include "toile/processing/reflectance/reflectance.h"
@@ -24,10 +22,8 @@ struct CopyArgs {
 
 int RunCopy(const CopyArgs& args) {
   processing::CopySources sources;
-  if (args.delta0) sources.relief.delta0 = *args.delta0;
-  if (args.cell) sources.relief.cell_texels = *args.cell;
+  processing::Heightfield measured;
   Image<float> height, normal;
-  Image<uint8_t> valid;
   std::filesystem::path reflectance;
   if (!args.truth.empty()) {
     // The simulator's ground truth (toile sim generate).
@@ -44,48 +40,33 @@ int RunCopy(const CopyArgs& args) {
     if (!h || !n) return Fail((!h ? h : n).error().message());
     height = std::move(h->pixels);
     normal = std::move(n->pixels);
+    sources.height = height;
+    sources.normal = normal;
     reflectance = dir;
     sources.provenance["source"] = "simulated ground truth: " + dir.string();
   } else {
     if (args.heightfield.empty() || args.reflectance.empty())
       return Fail("give --truth DIR, or both --heightfield DIR and --reflectance DIR");
-    auto hf =
-        processing::ReadHeightfield(std::filesystem::path(args.heightfield) / "heightfield.exr");
-    if (!hf) return Fail(hf.error().message());
-    sources.pitch_mm = hf->pitch_mm;
-    height = std::move(hf->height);
-    normal = std::move(hf->normal);
-    valid = std::move(hf->valid);
+    auto from = daemon::CopySourcesFromHeightfield(args.heightfield, measured);
+    if (!from) return Fail(from.error().message());
+    sources = std::move(*from);
     reflectance = args.reflectance;
     if (std::error_code ec; !std::filesystem::exists(reflectance / "fit.exr", ec))
       return Fail(fmt::format("'{}' has no fit.exr: give the directory toile fit wrote",
                               reflectance.string()));
-    sources.provenance["heightfield"] = args.heightfield;
-    sources.provenance["reflectance"] = args.reflectance;
   }
-  auto maps = processing::ReadReflectanceMaps(reflectance);
-  if (!maps) return Fail(maps.error().message());
-  sources.height = height;
-  sources.normal = normal;
-  sources.valid = valid;
-  sources.rho_d = maps->rho_d;
-  sources.rho_s = maps->rho_s;
-  sources.lobe = maps->lobe;
-  sources.fitted = maps->fitted;
+  if (args.delta0) sources.relief.delta0 = *args.delta0;
+  if (args.cell) sources.relief.cell_texels = *args.cell;
   sources.provenance["tool"] = "toile copy";
-  sources.provenance["created"] =
-      fmt::format("{:%Y-%m-%dT%H:%M:%SZ}", fmt::gmtime(std::time(nullptr)));
-  auto copy = processing::AssembleCopy(sources);
-  if (!copy) return Fail(copy.error().message());
-  auto report = processing::WriteCopy(args.out, *copy);
-  if (!report) return Fail(report.error().message());
+  auto summary = daemon::RunCopyStage(std::move(sources), reflectance, args.out);
+  if (!summary) return Fail(summary.error().message());
+  const processing::CopyWriteReport* report = &summary->written;
   for (const auto& f : report->files)
     fmt::print("{:>14} {:>6} {:>10} bytes\n", f.file, processing::CompressionName(f.compression),
                f.bytes);
   fmt::print(
       "{} x {} texels, {} boxes, bump plane {:.3f} mm: {} bytes, {:.2f} bytes a texel\n-> {}\n",
-      copy->manifest.width, copy->manifest.height, copy->boxes.size(), copy->manifest.bump_plane_mm,
-      report->total_bytes, report->bytes_per_texel, args.out);
+      summary->width, summary->height, summary->boxes, summary->bump_plane_mm, report->total_bytes, report->bytes_per_texel, args.out);
   return 0;
 }
 

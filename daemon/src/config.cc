@@ -20,11 +20,26 @@ Status DaemonConfig::Validate() const {
       .Nested("scan", scan.Validate())
       .Nested("storage", storage.Validate())
       .Nested("recovery", recovery.Validate())
+      .Nested("processing", processing.Validate())
       .Done();
 }
 
 Result<DaemonConfig> LoadDaemonConfig(const std::filesystem::path& path) {
-  return LoadConfigFile<DaemonConfig>(path);
+  TOILE_ASSIGN_OR_RETURN(DaemonConfig config, LoadConfigFile<DaemonConfig>(path));
+  if (!config.calibration.empty() && std::filesystem::path(config.calibration).is_relative())
+    config.calibration = (path.parent_path() / config.calibration).string();
+  return config;
+}
+
+Result<RigCalibration> SessionCalibration(const DaemonConfig& config,
+                                          const std::filesystem::path& session) {
+  if (!config.calibration.empty()) return ReadCalibration(config.calibration);
+  const std::filesystem::path simulated = session / "truth" / "calibration.yaml";
+  if (std::filesystem::exists(simulated)) return ReadCalibration(simulated);
+  return MakeError(ErrorCode::kNotFound,
+                   "{}: no calibration to process it with: set `calibration:` in the rig's "
+                   "configuration (toile calibrate writes one)",
+                   session.string());
 }
 
 std::filesystem::path DefaultConfigPath() {

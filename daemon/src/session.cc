@@ -7,7 +7,9 @@
 #include "toile/drivers/registry.h"
 #include "toile/drivers/replay.h"
 #include "toile/processing/structured_light/patterns.h"
+#include "toile/sim/capture.h"
 #include "toile/sim/devices.h"
+#include "toile/sim/painting.h"
 
 namespace toile::daemon {
 
@@ -55,6 +57,23 @@ Status EmergencyStopAll(const sim::ScanDevices& devices) {
   return Ok();
 }
 
+namespace {
+
+// A simulated camera's session holds the simulator's truth (truth/: its exact calibration, the
+// painting's heightfield and materials, what each pixel sees): processing is calibrated with it
+// and the accuracy figures are measured against it.
+Status WriteSimulatedTruth(const ConfigNode& camera, sim::SimWorldPool& pool,
+                           const fs::path& session) {
+  const ConfigNode driver = camera.Child("driver");
+  if (!driver.defined() || driver.yaml().as<std::string>("") != "sim") return Ok();
+  TOILE_ASSIGN_OR_RETURN(sim::SimDeviceOptions options, ReadConfig<sim::SimDeviceOptions>(camera));
+  TOILE_ASSIGN_OR_RETURN(auto world, pool.Get(camera.PathFrom(options.rig)));
+  TOILE_RETURN_IF_ERROR(sim::WriteGroundTruth(*world->painting(), session / "truth"));
+  return sim::WriteCameraTruth(world->renderer(), session / "truth");
+}
+
+}  // namespace
+
 Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOptions& options,
                                  std::stop_token stop,
                                  const std::function<void(const sim::ScanProgress&)>& progress) {
@@ -66,7 +85,8 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
                      options.directory.string(), kJournalFileName);
   }
   drivers::DeviceRegistry registry;
-  TOILE_RETURN_IF_ERROR(sim::RegisterSimDrivers(registry, std::make_shared<sim::SimWorldPool>()));
+  auto worlds = std::make_shared<sim::SimWorldPool>();
+  TOILE_RETURN_IF_ERROR(sim::RegisterSimDrivers(registry, worlds));
   TOILE_RETURN_IF_ERROR(drivers::RegisterHardwareDrivers(registry));
   TOILE_RETURN_IF_ERROR(
       drivers::RegisterReplayDrivers(registry, std::make_shared<drivers::ReplaySessionPool>()));
@@ -122,6 +142,8 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
     return RecordingWriter::Create(options.directory, std::move(start));
   }();
   if (!writer) return std::unexpected(writer.error());
+  if (!resuming || !fs::exists(options.directory / "truth"))
+    TOILE_RETURN_IF_ERROR(WriteSimulatedTruth(config.devices.camera, *worlds, options.directory));
   Logger("toiled")->info("{} session {}", resuming ? "resuming" : "starting",
                          options.directory.string());
 

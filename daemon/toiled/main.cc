@@ -1,12 +1,14 @@
 // toiled: runs a scan session on the rig its configuration describes (the simulated rig by
-// default), recording every frame; resumes an interrupted session; SIGTERM or SIGINT finishes
-// the frame under way, writes the stop document (abort) and exits 0.
+// default), recording every frame, then processes it into a digital copy on a worker pool;
+// resumes an interrupted session; SIGTERM or SIGINT finishes the frame under way, writes the stop
+// document (abort) and exits 0 (during processing: cancels it, the session is kept).
 #include <CLI/CLI.hpp>
 #include <csignal>
 #include <cstdio>
 #include <thread>
 
 #include "toile/core/log.h"
+#include "toile/daemon/processing.h"
 #include "toile/daemon/session.h"
 
 namespace {
@@ -14,6 +16,46 @@ namespace {
 int Fail(const std::string& message) {
   std::fprintf(stderr, "toiled: error: %s\n", message.c_str());
   return 1;
+}
+
+// The session's processing as a job on the pool, its stages logged; a stop cancels it.
+int Process(const toile::daemon::DaemonConfig& config, const std::string& session,
+            std::stop_token stop) {
+  namespace daemon = toile::daemon;
+  auto log = toile::Logger("toiled");
+  auto calibration = daemon::SessionCalibration(config, session);
+  if (!calibration) return Fail(calibration.error().message());
+  std::string last_stage;
+  daemon::JobPool pool(config.processing.jobs, [&](const daemon::JobInfo& info) {
+    if (info.stage != last_stage && info.state == daemon::JobState::kRunning) {
+      log->info("processing {}: stage {}/{} {}", session, info.stage_index, info.stages,
+                info.stage);
+      last_stage = info.stage;
+    }
+  });
+  std::optional<daemon::ProcessingReport> report;
+  auto job = pool.Submit("process " + session, [&](daemon::JobContext& context) -> toile::Status {
+    TOILE_ASSIGN_OR_RETURN(report, daemon::ProcessSession(session, *calibration,
+                                                          config.processing, context));
+    return toile::Ok();
+  });
+  if (!job) return Fail(job.error().message());
+  std::stop_callback cancel(stop, [&] { (void)pool.Cancel(*job); });
+  auto ended = pool.Wait(*job);
+  if (!ended) return Fail(ended.error().message());
+  if (ended->state == daemon::JobState::kCancelled) {
+    log->warn("processing {} cancelled; the recording is whole: run toiled --process-only to "
+              "process it", session);
+    return 0;
+  }
+  if (ended->state != daemon::JobState::kSucceeded) return Fail(ended->error);
+  log->info("processed {} in {:.1f} s: {} -> {}", session, ended->seconds,
+            report->copy ? fmt::format("a digital copy of {} x {} texels, {} boxes, {} bytes",
+                                       report->copy->width, report->copy->height,
+                                       report->copy->boxes, report->copy->written.total_bytes)
+                         : std::string("no reflectance stream, no digital copy"),
+            daemon::SessionProducts::Of(session).root.string());
+  return 0;
 }
 
 }  // namespace
@@ -26,17 +68,26 @@ int main(int argc, char** argv) {
       "(etc/toile-sim.yaml)\n"
       "  toiled --config rig.yaml --session sessions/two        a real rig (docs/devices.md)\n"
       "  toiled --config rig.yaml --session sessions/two --resume   continue after a crash\n"
+      "  toiled --config rig.yaml --session sessions/two --process-only   process it again\n"
+      "The session is processed once its scan is complete (decode, heightfield, reflectance fit,\n"
+      "digital copy) into SESSION/products/, unless --no-process or processing.after_scan: "
+      "false.\n"
       "SIGTERM or Ctrl-C stops after the frame under way; the session ends with exit status "
       "'abort'.\n"
-      "Exit status: 0 done or stopped, 1 failed, 2 paused on a full disk (resume it once space is "
+      "Exit status: 0 done or stopped, 1 failed (the scan or its processing), 2 paused on a full disk (resume it once space is "
       "made).");
   std::string config_file = toile::daemon::DefaultConfigPath().string(), session, log_level;
-  bool resume = false;
+  bool resume = false, no_process = false, process_only = false;
   app.add_option("--config", config_file, "rig configuration (YAML)")
       ->capture_default_str()
       ->check(CLI::ExistingFile);
   app.add_option("--session", session, "session directory (a recording)")->required();
   app.add_flag("--resume", resume, "continue the interrupted session in --session");
+  app.add_flag("--no-process", no_process, "record the session only");
+  app.add_flag("--process-only", process_only,
+               "process the recorded session in --session (no device is opened)")
+      ->excludes("--resume")
+      ->excludes("--no-process");
   app.add_option("--log-level", log_level, "log levels, e.g. 'info' or 'warn,toiled=debug'");
   CLI11_PARSE(app, argc, argv);
   if (!log_level.empty()) {
@@ -65,6 +116,7 @@ int main(int argc, char** argv) {
   });
 
   auto log = toile::Logger("toiled");
+  if (process_only) return Process(*config, session, stop.get_token());
   int last_percent = -1;
   auto report = toile::daemon::RunSession(
       *config, {session, resume, config_file}, stop.get_token(),
@@ -74,11 +126,13 @@ int main(int argc, char** argv) {
           log->info("{}/{} frames ({}%) {}", p.done, p.total, percent, p.step_id);
         last_percent = percent;
       });
-  watcher.request_stop();
   if (!report) return Fail(report.error().message());
   log->info("session {}: {} events, {} reconnects, exit status {}{}", session, report->events,
             report->reconnects, toile::EnumToString(report->exit),
             report->reason.empty() ? "" : ": " + report->reason);
   if (!report->stopped) return 2;
-  return report->exit == toile::ExitStatus::kFail ? 1 : 0;
+  if (report->exit == toile::ExitStatus::kFail) return 1;
+  if (report->exit == toile::ExitStatus::kAbort || no_process || !config->processing.after_scan)
+    return 0;
+  return Process(*config, session, stop.get_token());
 }

@@ -137,7 +137,8 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
                                          const Heightfield& hf, const Heightfield* surroundings,
                                          const RigCalibration& calibration,
                                          const ReflectanceOptions& options,
-                                         const std::function<void(int, int)>& progress) {
+                                         const std::function<void(int, int)>& progress,
+                                         std::stop_token stop) {
   TOILE_RETURN_IF_ERROR(options.Validate());
   auto log = Logger("reflectance");
   if (!calibration.arm || !calibration.radiometry) {
@@ -229,6 +230,8 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
   std::vector<float> residuals;
 
   auto load = [&](const Recording& rec, const EventDoc& e) -> Result<ScanFrame> {
+    if (stop.stop_requested())
+      return MakeError(ErrorCode::kCancelled, "the reflectance fit was cancelled");
     TOILE_ASSIGN_OR_RETURN(ScanFrame f, LoadScanFrame(rec, e, camera));
     if (progress) progress(++frames_done, int(frames_total));
     return f;

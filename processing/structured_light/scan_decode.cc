@@ -34,14 +34,15 @@ Status StructuredLightOptions::Validate() const {
 }
 
 Result<GeometryDecode> DecodeGeometryScan(const Recording& rec, const DecodeOptions& options,
-                                          const std::function<void(int, int)>& progress) {
-  return DecodeStructuredLightStream(rec, "geometry", {}, options, progress);
+                                          const std::function<void(int, int)>& progress,
+                                          std::stop_token stop) {
+  return DecodeStructuredLightStream(rec, "geometry", {}, options, progress, stop);
 }
 
 Result<GeometryDecode> DecodeStructuredLightStream(
     const Recording& rec, std::string_view stream_name,
     const std::function<bool(const EventDoc&)>& select, const DecodeOptions& options,
-    const std::function<void(int, int)>& progress) {
+    const std::function<void(int, int)>& progress, std::stop_token stop) {
   const std::string where = fmt::format("recording '{}'", rec.directory.string());
   const DescriptorDoc* stream = rec.FindStream(stream_name);
   if (!stream)
@@ -102,6 +103,8 @@ Result<GeometryDecode> DecodeStructuredLightStream(
     int width = -1, height = -1;
     PixelDepth depth = PixelDepth::kU16;
     for (const auto& [index, event] : patterns) {
+      if (stop.stop_requested())
+        return MakeError(ErrorCode::kCancelled, "{}: decoding cancelled", where);
       TOILE_ASSIGN_OR_RETURN(AnyImage image, rec.LoadFrame(*event));
       if (width < 0) {
         width = WidthOf(image);

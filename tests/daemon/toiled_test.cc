@@ -1,6 +1,8 @@
-// toiled end to end on the simulated rig: a scan killed with SIGKILL and resumed holds the same
-// steps as an uninterrupted one; SIGTERM finishes the frame and aborts; a camera gone for 2 s is
-// waited for; a scan the disk cannot hold is refused; configuration errors name key and line.
+// toiled end to end on the simulated rig: a scan processed into a digital copy; a scan killed
+// with SIGKILL and resumed holds the same steps as an uninterrupted one and is processed; SIGTERM
+// finishes the frame and aborts; a camera gone for 2 s is waited for; a replayed recording gives
+// the same frames and the same products; a scan the disk cannot hold is refused; configuration
+// errors name key and line; the processing jobs' pool: bounded, cancellable.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -15,7 +17,10 @@
 
 #include "../core/test_dir.h"
 #include "toile/core/recording.h"
+#include "toile/daemon/jobs.h"
+#include "toile/daemon/processing.h"
 #include "toile/daemon/session.h"
+#include "toile/processing/copy/digital_copy.h"
 #include "toile/sim/devices.h"
 #include "toile/sim/rig.h"
 
@@ -27,6 +32,16 @@ namespace {
 using ::testing::HasSubstr;
 using namespace std::chrono_literals;
 namespace fs = std::filesystem;
+
+// The plan: one exposure each, and 18 lamp positions (enough for the reflectance fit).
+constexpr const char* kPlan =
+    "scan:\n"
+    "  geometry_exposures_us: [4000]\n"
+    "  reflectance_exposures_us: [5000]\n"
+    "  phase_steps: 4\n"
+    "  rings: [{elevation_deg: 25, count: 8}, {elevation_deg: 50, count: 6, azimuth_offset_deg: "
+    "30}, {elevation_deg: 75, count: 4}]\n"
+    "storage: {margin_mb: 1}\n";
 
 // The small simulated rig, its camera slowed to one frame per 20 ms so that a scan lasts long
 // enough to be interrupted; and toiled's configuration for it, with `extra` appended.
@@ -44,13 +59,7 @@ fs::path WriteConfig(const fs::path& dir, const std::string& camera_extra = "",
       << "  camera: {driver: sim, rig: rig.yaml, serial: CAM" << camera_extra << "}\n"
       << "  projector: {driver: sim, rig: rig.yaml}\n"
       << "  arm: {driver: sim, rig: rig.yaml}\n"
-      << "scan:\n"
-      << "  geometry_exposures_us: [4000]\n"
-      << "  reflectance_exposures_us: [5000]\n"
-      << "  phase_steps: 4\n"
-      << "  rings: [{elevation_deg: 30, count: 3}, {elevation_deg: 60, count: 2}]\n"
-      << "storage: {margin_mb: 1}\n"
-      << extra;
+      << kPlan << extra;
   return dir / "toiled.yaml";
 }
 
@@ -95,6 +104,61 @@ std::multiset<std::string> Steps(const Recording& recording) {
   return steps;
 }
 
+std::string FileBytes(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), {}};
+}
+
+// The session's products, processed on a pool of one worker.
+Result<ProcessingReport> Process(const DaemonConfig& config, const fs::path& session) {
+  TOILE_ASSIGN_OR_RETURN(RigCalibration calibration, SessionCalibration(config, session));
+  JobPool pool(config.processing.jobs);
+  std::optional<Result<ProcessingReport>> report;
+  TOILE_ASSIGN_OR_RETURN(uint64_t id, pool.Submit("process", [&](JobContext& context) -> Status {
+    report = ProcessSession(session, calibration, config.processing, context);
+    return Ok();
+  }));
+  TOILE_RETURN_IF_ERROR(pool.Wait(id));
+  return std::move(*report);
+}
+
+// A finished session's digital copy reads back whole, its reflectance fitted nearly everywhere.
+void ExpectAValidCopy(const fs::path& session) {
+  const SessionProducts products = SessionProducts::Of(session);
+  auto copy = processing::ReadCopy(products.copy);
+  ASSERT_TRUE(copy) << copy.error().message();
+  EXPECT_GT(copy->manifest.width, 100);
+  EXPECT_GT(copy->boxes.size(), 0u) << "the small painting has impasto";
+  auto report = ReadFileText(products.report);
+  ASSERT_TRUE(report) << report.error().message();
+  const auto doc = nlohmann::json::parse(*report);
+  EXPECT_GT(doc.at("decode").at("valid_fraction").get<double>(), 0.5);
+  EXPECT_GT(doc.at("reflectance").at("fitted").get<double>(),
+            0.9 * doc.at("reflectance").at("texels").get<double>());
+  for (const char* stage : {"decode", "heightfield", "fit", "copy"})
+    EXPECT_TRUE(doc.at("seconds").contains(stage)) << stage;
+  EXPECT_FALSE(fs::exists(products.root / ".partial")) << "nothing half-made left";
+}
+
+TEST(Toiled, ScansAndProcessesIntoADigitalCopy) {
+  testing::TempDir dir;
+  const fs::path config = WriteConfig(dir.path());
+  const fs::path session = dir / "session";
+  ASSERT_EQ(Wait(StartToiled({"--config", config.string(), "--session", session.string()})), 0);
+  ExpectAValidCopy(session);
+  EXPECT_TRUE(fs::exists(session / "truth" / "calibration.yaml"))
+      << "a simulated camera's session holds the simulator's calibration";
+
+  // Processed again on its own (a newer version): the products are replaced, bit for bit the same
+  // where the stages are deterministic.
+  const std::string map = FileBytes(SessionProducts::Of(session).map);
+  ASSERT_EQ(Wait(StartToiled(
+                {"--config", config.string(), "--session", session.string(), "--process-only"})),
+            0);
+  EXPECT_EQ(FileBytes(SessionProducts::Of(session).map), map);
+  ExpectAValidCopy(session);
+}
+
 TEST(Toiled, KilledMidScanAndResumedHoldsTheStepsOfAnUninterruptedScan) {
   testing::TempDir dir;
   const fs::path config = WriteConfig(dir.path());
@@ -130,6 +194,7 @@ TEST(Toiled, KilledMidScanAndResumedHoldsTheStepsOfAnUninterruptedScan) {
     auto frame = resumed->LoadFrame(e);
     ASSERT_TRUE(frame) << e.step_id << ": " << frame.error().message();
   }
+  ExpectAValidCopy(killed);  // complete: processed once its scan was
 }
 
 TEST(Toiled, SigtermFinishesTheFrameUnderWayAndEndsWithAbort) {
@@ -191,12 +256,8 @@ TEST(Toiled, AReplayedSessionGivesBackTheSameFramesForTheSamePlan) {
       << "  camera: {driver: replay, session: original}\n"
       << "  projector: {driver: replay, session: original}\n"
       << "  arm: {driver: replay, session: original}\n"
-      << "scan:\n"
-      << "  geometry_exposures_us: [4000]\n"
-      << "  reflectance_exposures_us: [5000]\n"
-      << "  phase_steps: 4\n"
-      << "  rings: [{elevation_deg: 30, count: 3}, {elevation_deg: 60, count: 2}]\n"
-      << "storage: {margin_mb: 1}\n";
+      << "calibration: original/truth/calibration.yaml\n"
+      << kPlan;
   auto replay_options = LoadDaemonConfig(dir / "replay.yaml");
   ASSERT_TRUE(replay_options) << replay_options.error().message();
   auto replayed = RunSession(*replay_options, {dir / "replayed", false, dir / "replay.yaml"});
@@ -219,6 +280,28 @@ TEST(Toiled, AReplayedSessionGivesBackTheSameFramesForTheSamePlan) {
     different += bytes_a != bytes_b;
   }
   EXPECT_EQ(different, 0) << "every frame file byte for byte";
+
+  // The products of every deterministic stage, byte for byte (the copy's manifest holds its
+  // creation time and the fit's report its timings: their textures are compared).
+  auto original_report = Process(*options, dir / "original");
+  ASSERT_TRUE(original_report) << original_report.error().message();
+  auto replayed_report = Process(*replay_options, dir / "replayed");
+  ASSERT_TRUE(replayed_report) << replayed_report.error().message();
+  const SessionProducts pa = SessionProducts::Of(dir / "original"),
+                        pb = SessionProducts::Of(dir / "replayed");
+  std::vector<fs::path> compared{"map.exr"};
+  for (const char* f : {"heightfield.exr", "surroundings.exr", "relief.json", "canvas_mask.png"})
+    compared.push_back(fs::path("heightfield") / f);
+  for (const char* f : {"rho_d.exr", "rho_s.exr", "lobe.exr", "fit.exr"})
+    compared.push_back(fs::path("reflectance") / f);
+  for (const char* f : {"geometry.exr", "rho_d.exr", "rho_s.exr", "lobe.exr"})
+    compared.push_back(fs::path("copy") / f);
+  for (const fs::path& f : compared) {
+    const std::string bytes = FileBytes(pa.root / f);
+    EXPECT_FALSE(bytes.empty()) << f;
+    EXPECT_TRUE(bytes == FileBytes(pb.root / f)) << f << " differs";
+  }
+  EXPECT_EQ(original_report->copy->boxes, replayed_report->copy->boxes);
 
   // A plan that asks for what the recording does not hold is named.
   replay_options->scan.geometry_exposures_us = {4500};
@@ -296,6 +379,111 @@ TEST(Toiled, ConfigurationErrorsNameTheKeyAndLine) {
 
   auto embedded = LoadDaemonConfig(DefaultConfigPath());
   EXPECT_TRUE(embedded) << embedded.error().message();
+
+  // A session with no calibration to process it with says what to set.
+  auto uncalibrated = SessionCalibration(*options, dir / "typo");
+  ASSERT_FALSE(uncalibrated);
+  EXPECT_THAT(uncalibrated.error().message(), HasSubstr("set `calibration:`"));
+  const fs::path processing = WriteConfig(dir.path(), "", "processing: {jobs: {workers: 0}}\n");
+  auto no_workers = LoadDaemonConfig(processing);
+  ASSERT_FALSE(no_workers);
+  EXPECT_THAT(no_workers.error().message(), HasSubstr("processing.jobs.workers"));
+}
+
+TEST(Jobs, TheQueueIsBoundedAndJobsAreCancelledQueuedOrRunning) {
+  std::vector<JobInfo> seen;
+  std::mutex seen_mutex;
+  JobPool pool({.workers = 1, .max_pending = 1}, [&](const JobInfo& info) {
+    std::lock_guard lock(seen_mutex);
+    seen.push_back(info);
+  });
+  std::atomic<bool> started = false;
+  // Runs until cancelled, reporting its stage and progress.
+  auto running = pool.Submit("runs", [&](JobContext& context) -> Status {
+    context.BeginStage("waiting", 1, 1);
+    started = true;
+    for (int i = 0; !context.stop().stop_requested(); ++i) {
+      context.Progress(i % 100, 100);
+      std::this_thread::sleep_for(1ms);
+    }
+    return MakeError(ErrorCode::kCancelled, "cancelled");
+  });
+  ASSERT_TRUE(running);
+  while (!started) std::this_thread::sleep_for(1ms);
+  auto queued = pool.Submit("waits", [](JobContext&) { return Ok(); });
+  ASSERT_TRUE(queued);
+  auto refused = pool.Submit("refused", [](JobContext&) { return Ok(); });
+  ASSERT_FALSE(refused);
+  EXPECT_EQ(refused.error().code(), ErrorCode::kBusy);
+  EXPECT_THAT(refused.error().message(), HasSubstr("max_pending"));
+
+  auto info = pool.Info(*running);
+  ASSERT_TRUE(info);
+  EXPECT_EQ(info->state, JobState::kRunning);
+  EXPECT_EQ(info->stage, "waiting");
+  ASSERT_TRUE(pool.Cancel(*queued));
+  EXPECT_EQ(pool.Info(*queued)->state, JobState::kCancelled);
+  ASSERT_TRUE(pool.Cancel(*running));
+  auto ended = pool.Wait(*running);
+  ASSERT_TRUE(ended);
+  EXPECT_EQ(ended->state, JobState::kCancelled);
+  EXPECT_GT(ended->seconds, 0);
+
+  // A job that fails or throws is failed with its reason; the worker goes on.
+  auto fails = pool.Submit("fails", [](JobContext&) -> Status {
+    return MakeError(ErrorCode::kIo, "disk gone");
+  });
+  ASSERT_TRUE(fails);
+  EXPECT_EQ(pool.Wait(*fails)->error, "disk gone");
+  auto throws = pool.Submit("throws", [](JobContext&) -> Status {
+    throw std::runtime_error("a bug");
+  });
+  ASSERT_TRUE(throws);
+  EXPECT_THAT(pool.Wait(*throws)->error, HasSubstr("a bug"));
+  EXPECT_EQ(pool.Wait(*throws)->state, JobState::kFailed);
+  EXPECT_EQ(pool.Info(12345).error().code(), ErrorCode::kNotFound);
+  EXPECT_EQ(pool.Cancel(12345).error().code(), ErrorCode::kNotFound);
+  std::lock_guard lock(seen_mutex);
+  EXPECT_TRUE(std::any_of(seen.begin(), seen.end(),
+                          [](const JobInfo& i) { return i.total == 100; }))
+      << "progress reached the listener";
+}
+
+TEST(Jobs, ProcessingCancelledMidFitLeavesNoHalfProductAndRunsAgain) {
+  testing::TempDir dir;
+  const fs::path config = WriteConfig(dir.path());
+  auto options = LoadDaemonConfig(config);
+  ASSERT_TRUE(options);
+  ASSERT_TRUE(RunSession(*options, {dir / "session", false, config}));
+  auto calibration = SessionCalibration(*options, dir / "session");
+  ASSERT_TRUE(calibration) << calibration.error().message();
+  std::atomic<uint64_t> cancel_id = 0;
+  JobPool* pool_ptr = nullptr;
+  JobPool pool(options->processing.jobs, [&](const JobInfo& info) {
+    if (info.stage == "fit" && info.done > 2 && cancel_id == 0) {
+      cancel_id = info.id;
+      (void)pool_ptr->Cancel(info.id);
+    }
+  });
+  pool_ptr = &pool;
+  auto job = pool.Submit("process", [&](JobContext& context) -> Status {
+    TOILE_ASSIGN_OR_RETURN(auto report, ProcessSession(dir / "session", *calibration,
+                                                       options->processing, context));
+    return Ok();
+  });
+  ASSERT_TRUE(job);
+  auto ended = pool.Wait(*job);
+  ASSERT_TRUE(ended);
+  EXPECT_EQ(ended->state, JobState::kCancelled) << ended->error;
+  EXPECT_EQ(ended->stage, "fit");
+  const SessionProducts products = SessionProducts::Of(dir / "session");
+  EXPECT_TRUE(fs::exists(products.heightfield / "heightfield.exr"));
+  EXPECT_FALSE(fs::exists(products.reflectance)) << "no half-written reflectance";
+  EXPECT_FALSE(fs::exists(products.copy));
+
+  auto again = Process(*options, dir / "session");
+  ASSERT_TRUE(again) << again.error().message();
+  ExpectAValidCopy(dir / "session");
 }
 
 }  // namespace

@@ -13,6 +13,7 @@
 #include <filesystem>
 
 #include "toile/core/config.h"
+#include "toile/daemon/processing.h"
 #include "toile/sim/scan.h"
 
 namespace toile::daemon {
@@ -53,21 +54,33 @@ struct RecoveryOptions {
 
 struct DaemonConfig {
   DeviceSections devices;
+  // The rig's calibration (toile calibrate writes it); a relative path is taken from the
+  // configuration file's directory. Left out: the session's truth/calibration.yaml, which a
+  // simulated camera writes (the simulator's exact calibration).
+  std::string calibration;
   sim::ScanOptions scan;  // the geometry and reflectance plan
   StorageOptions storage;
   RecoveryOptions recovery;
+  ProcessingOptions processing;
 
   template <typename V>
   void Fields(V& v) {
     v.Required("devices", devices);
+    v("calibration", calibration);
     v("scan", scan);
     v("storage", storage);
     v("recovery", recovery);
+    v("processing", processing);
   }
   Status Validate() const;
 };
 
 Result<DaemonConfig> LoadDaemonConfig(const std::filesystem::path& path);
+
+// The calibration a session is processed with: the configuration's, else the one the simulator
+// wrote into the session; an error that says what to set when there is neither.
+Result<RigCalibration> SessionCalibration(const DaemonConfig& config,
+                                          const std::filesystem::path& session);
 
 // The embedded default's file (etc/toile-sim.yaml where the sources or the install put it).
 std::filesystem::path DefaultConfigPath();

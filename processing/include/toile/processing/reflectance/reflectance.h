@@ -13,6 +13,7 @@
 
 #include <filesystem>
 #include <functional>
+#include <stop_token>
 #include <vector>
 
 #include "toile/core/calibration.h"
@@ -106,13 +107,15 @@ struct ReflectanceResult {
 };
 
 // `calibration` needs the camera, the arm and the radiometry; `surroundings` may be null (then
-// the frame casts no shadow). `progress(done, total)` per photo read.
+// the frame casts no shadow). `progress(done, total)` per photo read; a stop requested through
+// `stop` ends the fit with kCancelled.
 Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& views,
                                          const Heightfield& heightfield,
                                          const Heightfield* surroundings,
                                          const RigCalibration& calibration,
                                          const ReflectanceOptions& options,
-                                         const std::function<void(int, int)>& progress = {});
+                                         const std::function<void(int, int)>& progress = {},
+                                         std::stop_token stop = {});
 
 // rho_d.exr, rho_s.exr (R, G, B), lobe.exr (Cx, Cy, Cz, k) and fit.exr (residual, samples,
 // fitted) into `directory` (made if missing).

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <functional>
+#include <stop_token>
 #include <vector>
 
 #include "toile/core/recording.h"
@@ -33,14 +34,16 @@ struct GeometryDecode {
 };
 
 // Errors name the recording and the frame: a missing pattern, frames of different sizes or
-// depths, a descriptor that does not match the frames. `progress(done, total)` is called per frame.
+// depths, a descriptor that does not match the frames. `progress(done, total)` is called per frame;
+// a stop requested through `stop` ends the decoding with kCancelled.
 Result<GeometryDecode> DecodeGeometryScan(const Recording& recording, const DecodeOptions& options,
-                                          const std::function<void(int, int)>& progress = {});
+                                          const std::function<void(int, int)>& progress = {},
+                                          std::stop_token stop = {});
 // The same for the events of `stream` that `select` keeps (all when empty): e.g. the
 // calibration stream's frames of one board pose.
 Result<GeometryDecode> DecodeStructuredLightStream(
     const Recording& recording, std::string_view stream,
     const std::function<bool(const EventDoc&)>& select, const DecodeOptions& options,
-    const std::function<void(int, int)>& progress = {});
+    const std::function<void(int, int)>& progress = {}, std::stop_token stop = {});
 
 }  // namespace toile::processing

@@ -1,0 +1,66 @@
+// A session's processing: decode -> heightfield and boxes -> reflectance fit -> digital copy,
+// each stage from the session's products on disk to the next (stages.h), its products stored
+// with the session:
+//
+//   SESSION/products/map.exr  heightfield/  reflectance/  copy/  figures/  products.json
+//
+// A stage writes into products/.partial/ and its product is renamed into place once whole, so a
+// crash or a cancellation never leaves a half-written product under its final name. A session
+// without a reflectance stream stops after the heightfield.
+#pragma once
+
+#include <filesystem>
+
+#include "toile/daemon/jobs.h"
+#include "toile/daemon/stages.h"
+
+namespace toile::daemon {
+
+struct ProcessingOptions {
+  bool after_scan = true;  // toiled processes each session once its scan is complete
+  bool figures = false;    // PNG pictures of every stage into products/figures/
+  processing::StructuredLightOptions structured_light;
+  HeightfieldOptions heightfield;
+  processing::ReflectanceOptions reflectance;
+  // The copy's own classification (its bump plane just above the weave: docs/digital-copy.md).
+  processing::ReliefOptions copy_relief = processing::CopyReliefDefaults();
+  JobPoolOptions jobs;
+
+  template <typename V>
+  void Fields(V& v) {
+    v("after_scan", after_scan);
+    v("figures", figures);
+    v("structured_light", structured_light);
+    v("heightfield", heightfield);
+    v("reflectance", reflectance);
+    v("copy_relief", copy_relief);
+    v("jobs", jobs);
+  }
+  Status Validate() const;
+};
+
+// Where a session's products are.
+struct SessionProducts {
+  std::filesystem::path root, map, heightfield, reflectance, copy, figures, report;
+  static SessionProducts Of(const std::filesystem::path& session);
+};
+
+struct ProcessingReport {
+  DecodeSummary decode;
+  HeightfieldSummary heightfield;
+  std::optional<processing::ReflectanceReport> reflectance;  // absent: no reflectance stream
+  std::optional<CopySummary> copy;
+  std::vector<std::pair<std::string, double>> stage_seconds;
+};
+
+// The stages a session goes through (2 without a reflectance stream, else 4).
+int ProcessingStages(const Recording& recording);
+
+// Runs every stage on `session` with `calibration` (it needs the camera and projector for the
+// decoding, the arm and the radiometry for the fit), reporting each stage through `context`; the
+// report is also written to products/products.json.
+Result<ProcessingReport> ProcessSession(const std::filesystem::path& session,
+                                        const RigCalibration& calibration,
+                                        const ProcessingOptions& options, JobContext& context);
+
+}  // namespace toile::daemon

@@ -1,0 +1,96 @@
+// The processing chain's stages, each from its inputs on disk to its products on disk: the toile
+// commands (decode, heightfield, fit, copy) and toiled's processing jobs run the same code.
+//
+//   recording --decode--> map.exr --heightfield--> heightfield/ --fit (+ recording)--> reflectance/
+//   heightfield/ + reflectance/ --copy--> copy/ (the digital copy, docs/digital-copy.md)
+#pragma once
+
+#include <filesystem>
+#include <functional>
+#include <optional>
+#include <stop_token>
+#include <vector>
+
+#include "toile/core/calibration.h"
+#include "toile/core/geometry.h"
+#include "toile/processing/copy/digital_copy.h"
+#include "toile/processing/heightfield/relief.h"
+#include "toile/processing/reflectance/reflectance.h"
+#include "toile/processing/structured_light/scan_decode.h"
+
+namespace toile::daemon {
+
+// How a stage reports its progress, and how it is asked to stop (it returns kCancelled).
+struct StageControl {
+  std::function<void(int, int)> progress;  // (done, total) in the stage's own units
+  std::stop_token stop;
+};
+
+// --- decode: a recorded geometry scan -> a 3D map
+struct DecodeOutputs {
+  std::filesystem::path map;      // OpenEXR (X, Y, Z, confidence, valid)
+  std::filesystem::path ply;      // the valid points as binary PLY; empty: none
+  std::filesystem::path figures;  // PNG pictures; empty: none
+};
+struct DecodeSummary {
+  int exposures = 0;
+  double valid_fraction = 0;  // of the camera's pixels
+};
+Result<DecodeSummary> RunDecodeStage(const std::filesystem::path& recording,
+                                     const RigCalibration& calibration,
+                                     const processing::StructuredLightOptions& options,
+                                     const DecodeOutputs& outputs,
+                                     const StageControl& control = {});
+
+// --- heightfield: a 3D map -> heightfield.exr, surroundings.exr, relief.json, canvas_mask.png
+struct HeightfieldOptions {
+  processing::CanvasOptions canvas;
+  processing::ReliefOptions relief;
+  template <typename V>
+  void Fields(V& v) {
+    v("canvas", canvas);
+    v("relief", relief);
+  }
+  Status Validate() const;
+};
+struct HeightfieldSummary {
+  int width = 0, height = 0;
+  double pitch_mm = 0, max_height_mm = 0, bump_plane_mm = 0;
+  size_t boxes = 0;
+  std::vector<std::pair<int, size_t>> boxes_by_cell;  // n = 5, 10, 20, 50, 100 -> boxes
+};
+Result<HeightfieldSummary> RunHeightfieldStage(const std::filesystem::path& map,
+                                               const HeightfieldOptions& options,
+                                               const std::filesystem::path& out,
+                                               const std::filesystem::path& figures = {});
+
+// --- fit: reflectance scans + the heightfield directory -> rho_d, rho_s, lobe, fit (EXR)
+struct FitInputs {
+  std::filesystem::path recording;  // from the geometry scan's viewpoint
+  std::vector<std::pair<std::filesystem::path, Rigid3<frame::View, frame::Camera>>> views;
+  std::filesystem::path heightfield;  // the heightfield stage's directory
+};
+Result<processing::ReflectanceReport> RunFitStage(const FitInputs& inputs,
+                                                  const RigCalibration& calibration,
+                                                  const processing::ReflectanceOptions& options,
+                                                  const std::filesystem::path& out,
+                                                  const std::filesystem::path& figures = {},
+                                                  const StageControl& control = {});
+
+// --- copy: heights, normals and the fitted reflectance -> the digital copy
+struct CopySummary {
+  int width = 0, height = 0;
+  size_t boxes = 0;
+  double bump_plane_mm = 0;
+  processing::CopyWriteReport written;
+};
+// `sources` holds the heights and normals (and their pitch); the reflectance is read from
+// `reflectance` (the fit stage's directory, or a simulated truth).
+Result<CopySummary> RunCopyStage(processing::CopySources sources,
+                                 const std::filesystem::path& reflectance,
+                                 const std::filesystem::path& out);
+// The heightfield stage's directory as copy sources (the images live in `storage`).
+Result<processing::CopySources> CopySourcesFromHeightfield(const std::filesystem::path& directory,
+                                                           processing::Heightfield& storage);
+
+}  // namespace toile::daemon
