@@ -3,6 +3,7 @@ toile_add_library(daemon
   SOURCES
     src/config.cc
     src/jobs.cc
+    src/operator.cc
     src/processing.cc
     src/reconnecting.cc
     src/session.cc

@@ -31,15 +31,41 @@ Result<GeometryPatterns> MakeGeometryPatterns(const sim::ScanOptions& scan, int 
   return out;
 }
 
-uint64_t EstimateScanBytes(const sim::ScanOptions& scan, int patterns,
-                           const drivers::CameraCapabilities& camera, drivers::PixelFormat format) {
+uint64_t EstimateScanBytes(int frames, const drivers::CameraCapabilities& camera,
+                           drivers::PixelFormat format) {
   const int channels = drivers::IsBayer(format) || format == drivers::PixelFormat::kYuyv ||
                                format == drivers::PixelFormat::kMjpeg
                            ? 3
                            : 1;
   const uint64_t per_frame = static_cast<uint64_t>(camera.width) * camera.height * channels *
                              (drivers::BitDepth(format) > 8 ? 2 : 1);
-  return per_frame * static_cast<uint64_t>(scan.FrameCount(patterns));
+  return per_frame * static_cast<uint64_t>(frames);
+}
+
+void PauseGate::Pause() {
+  std::lock_guard lock(mutex_);
+  paused_ = true;
+}
+
+void PauseGate::Resume() {
+  {
+    std::lock_guard lock(mutex_);
+    paused_ = false;
+  }
+  changed_.notify_all();
+}
+
+bool PauseGate::paused() const {
+  std::lock_guard lock(mutex_);
+  return paused_;
+}
+
+void PauseGate::WaitWhilePaused(std::stop_token stop) {
+  std::unique_lock lock(mutex_);
+  if (!paused_) return;
+  Logger("toiled")->info("session paused after the frame under way");
+  changed_.wait(lock, stop, [&] { return !paused_; });
+  if (!paused_) Logger("toiled")->info("session resumed");
 }
 
 Status EmergencyStopAll(const sim::ScanDevices& devices) {
@@ -59,17 +85,121 @@ Status EmergencyStopAll(const sim::ScanDevices& devices) {
 
 namespace {
 
-// A simulated camera's session holds the simulator's truth (truth/: its exact calibration, the
-// painting's heightfield and materials, what each pixel sees): processing is calibrated with it
-// and the accuracy figures are measured against it.
-Status WriteSimulatedTruth(const ConfigNode& camera, sim::SimWorldPool& pool,
-                           const fs::path& session) {
+// The simulated rig's world where the camera is simulated (its session holds the simulator's
+// truth, and the simulator places the calibration targets); null for other drivers.
+Result<std::shared_ptr<sim::SimWorld>> SimulatedWorld(const ConfigNode& camera,
+                                                      sim::SimWorldPool& pool) {
   const ConfigNode driver = camera.Child("driver");
-  if (!driver.defined() || driver.yaml().as<std::string>("") != "sim") return Ok();
+  if (!driver.defined() || driver.yaml().as<std::string>("") != "sim")
+    return std::shared_ptr<sim::SimWorld>();
   TOILE_ASSIGN_OR_RETURN(sim::SimDeviceOptions options, ReadConfig<sim::SimDeviceOptions>(camera));
-  TOILE_ASSIGN_OR_RETURN(auto world, pool.Get(camera.PathFrom(options.rig)));
-  TOILE_RETURN_IF_ERROR(sim::WriteGroundTruth(*world->painting(), session / "truth"));
-  return sim::WriteCameraTruth(world->renderer(), session / "truth");
+  return pool.Get(camera.PathFrom(options.rig));
+}
+
+// truth/: the simulator's exact calibration, the painting's heightfield and materials, what each
+// pixel sees. Processing is calibrated with it and the accuracy figures are measured against it.
+Status WriteSimulatedTruth(const sim::SimWorld& world, const fs::path& session) {
+  TOILE_RETURN_IF_ERROR(sim::WriteGroundTruth(*world.painting(), session / "truth"));
+  return sim::WriteCameraTruth(world.renderer(), session / "truth");
+}
+
+// The plan's targets must be the simulated rig's: the simulator cannot print another board.
+Status CheckSimulatedTargets(const sim::SimRigOptions& rig, const PlanOptions& plans, Plan plan) {
+  if (plan == Plan::kCalibration && ToJson(plans.calibration.board) != rig.targets.board.Describe())
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "plans.calibration.board {} is not the simulated rig's board {} "
+                     "(targets.board of its rig file)",
+                     ToJson(plans.calibration.board).dump(), rig.targets.board.Describe().dump());
+  if (plan == Plan::kArm && plans.arm.sphere_radius_mm != rig.targets.sphere_radius_mm)
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "plans.arm.sphere_radius_mm {} is not the simulated rig's sphere ({} mm)",
+                     plans.arm.sphere_radius_mm, rig.targets.sphere_radius_mm);
+  if (plan == Plan::kRadiometry &&
+      plans.radiometry.white_target_albedo != rig.targets.white_target_albedo)
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "plans.radiometry.white_target_albedo {} is not the simulated rig's ({})",
+                     plans.radiometry.white_target_albedo, rig.targets.white_target_albedo);
+  return Ok();
+}
+
+const sim::CaptureSettingsOptions& Settings(const DaemonConfig& config, Plan plan) {
+  switch (plan) {
+    case Plan::kCalibration: return config.plans.calibration;
+    case Plan::kArm: return config.plans.arm;
+    case Plan::kRadiometry: return config.plans.radiometry;
+    default: return config.scan;
+  }
+}
+
+// The standard plan's scan options, as geometry or reflectance alone.
+sim::ScanOptions StandardScan(const DaemonConfig& config, Plan plan) {
+  sim::ScanOptions scan = config.scan;
+  if (plan == Plan::kGeometry) scan.reflectance = false;
+  if (plan == Plan::kReflectance) scan.geometry = false;
+  return scan;
+}
+
+int PlanFrames(const DaemonConfig& config, Plan plan, int patterns) {
+  const int lamps = static_cast<int>(config.scan.LampPositions().size());
+  switch (plan) {
+    case Plan::kCalibration:
+      return config.plans.calibration.poses * patterns *
+             static_cast<int>(config.plans.calibration.exposures_us.size());
+    case Plan::kArm: return config.plans.arm.FrameCount(config.plans.arm.sphere_positions, lamps);
+    case Plan::kRadiometry: return config.plans.radiometry.FrameCount(patterns, lamps);
+    default: return StandardScan(config, plan).FrameCount(patterns);
+  }
+}
+
+// Runs the plan's steps into `writer`.
+Status RunPlan(const DaemonConfig& config, Plan plan, const sim::ScanDevices& devices,
+               const GeometryPatterns& patterns, Operator* person, RecordingWriter& writer,
+               const std::function<void(const sim::ScanProgress&)>& progress,
+               std::stop_token stop) {
+  const auto lamps = config.scan.LampPositions();
+  switch (plan) {
+    case Plan::kCalibration: {
+      const auto& c = config.plans.calibration;
+      return sim::RunCalibrationScan(
+          c, devices, patterns.sequence, patterns.descriptor, ToJson(c.board), c.poses,
+          [&](int k) {
+            return person->Place(
+                {Placement::Kind::kBoard, k, c.poses,
+                 fmt::format("put the calibration board in pose {} of {} (tilted, in another part "
+                             "of the field), and leave it still",
+                             k + 1, c.poses)},
+                stop);
+          },
+          writer, progress, stop);
+    }
+    case Plan::kArm: {
+      const auto& a = config.plans.arm;
+      return sim::RunArmScan(
+          a, devices, lamps, a.sphere_radius_mm, a.sphere_positions,
+          [&](int k) {
+            return person->Place(
+                {Placement::Kind::kSphere, k, a.sphere_positions,
+                 fmt::format("take the painting down; put the chrome sphere on the white target, "
+                             "at position {} of {}",
+                             k + 1, a.sphere_positions)},
+                stop);
+          },
+          writer, progress, stop);
+    }
+    case Plan::kRadiometry:
+      return sim::RunRadiometryScan(
+          config.plans.radiometry, devices, patterns.sequence, patterns.descriptor, lamps,
+          config.plans.radiometry.white_target_albedo,
+          [&] {
+            return person->Place({Placement::Kind::kWhiteTarget, 0, 1,
+                                  "take the painting down and put up the white target"},
+                                 stop);
+          },
+          writer, progress, stop);
+    default:
+      return sim::RunScan(StandardScan(config, plan), devices, patterns.sequence,
+                          patterns.descriptor, writer, progress, stop);
+  }
 }
 
 }  // namespace
@@ -79,10 +209,20 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
                                  const std::function<void(const sim::ScanProgress&)>& progress) {
   TOILE_RETURN_IF_ERROR(config.Validate());
   const bool resuming = options.resume;
-  if (resuming && !fs::exists(options.directory / kJournalFileName)) {
-    return MakeError(ErrorCode::kNotFound,
-                     "{}: no session to resume (no {}); leave out --resume to start one there",
-                     options.directory.string(), kJournalFileName);
+  Plan plan = options.plan;
+  if (resuming) {
+    if (!fs::exists(options.directory / kJournalFileName)) {
+      return MakeError(ErrorCode::kNotFound,
+                       "{}: no session to resume (no {}); leave out --resume to start one there",
+                       options.directory.string(), kJournalFileName);
+    }
+    TOILE_ASSIGN_OR_RETURN(Recording recorded, ReadRecording(options.directory));
+    auto named = EnumFromString<Plan>(recorded.start.plan);
+    if (!named) {
+      return MakeError(ErrorCode::kUnsupported, "{}: the session's plan '{}' is not one of {}",
+                       options.directory.string(), recorded.start.plan, EnumChoices<Plan>());
+    }
+    plan = *named;
   }
   drivers::DeviceRegistry registry;
   auto worlds = std::make_shared<sim::SimWorldPool>();
@@ -98,6 +238,24 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
   ReconnectingProjector projector(std::move(projector_device), recovery);
   ReconnectingLightArm arm(std::move(arm_device), recovery);
 
+  // Who moves the calibration targets: the simulator on its own rig, else the operator.
+  TOILE_ASSIGN_OR_RETURN(std::shared_ptr<sim::SimWorld> world,
+                         SimulatedWorld(config.devices.camera, *worlds));
+  std::optional<SimulatedOperator> simulated;
+  Operator* person = options.person;
+  const bool needs_person =
+      plan == Plan::kCalibration || plan == Plan::kArm || plan == Plan::kRadiometry;
+  if (needs_person && world) {
+    TOILE_RETURN_IF_ERROR(CheckSimulatedTargets(world->rig(), config.plans, plan));
+    person = &simulated.emplace(world);
+  }
+  if (needs_person && !person) {
+    return MakeError(ErrorCode::kUnsupported,
+                     "the {} plan needs someone at the rig to move its targets: run toiled on a "
+                     "terminal",
+                     EnumToString(plan));
+  }
+
   TOILE_RETURN_IF_ERROR(recovery->EnsureHealthy(camera, "camera", stop));
   TOILE_RETURN_IF_ERROR(recovery->EnsureHealthy(projector, "projector", stop));
   TOILE_RETURN_IF_ERROR(recovery->EnsureHealthy(arm, "light arm", stop));
@@ -108,9 +266,9 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
   if (!resuming) {
     // Refuse to start a scan the disk cannot hold (a resumed one is checked by the writer's
     // full-disk handling: it pauses).
-    const uint64_t needed =
-        EstimateScanBytes(config.scan, static_cast<int>(patterns.sequence.patterns.size()),
-                          camera.Capabilities(), config.scan.pixel_format);
+    const uint64_t needed = EstimateScanBytes(
+        PlanFrames(config, plan, static_cast<int>(patterns.sequence.patterns.size())),
+        camera.Capabilities(), Settings(config, plan).pixel_format);
     const uint64_t margin = static_cast<uint64_t>(config.storage.margin_mb * 1e6);
     fs::path probe = options.directory;
     while (!probe.empty() && !fs::exists(probe)) probe = probe.parent_path();
@@ -128,9 +286,7 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
   Result<RecordingWriter> writer = [&]() -> Result<RecordingWriter> {
     if (resuming) return RecordingWriter::Resume(options.directory);
     StartDoc start;
-    start.plan = config.scan.geometry && config.scan.reflectance ? "geometry+reflectance"
-                 : config.scan.geometry                          ? "geometry"
-                                                                 : "reflectance";
+    start.plan = std::string(EnumToString(plan));
     JsonWriter snapshot;
     const_cast<DaemonConfig&>(config).Fields(snapshot);
     start.config = snapshot.Take();
@@ -142,15 +298,19 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
     return RecordingWriter::Create(options.directory, std::move(start));
   }();
   if (!writer) return std::unexpected(writer.error());
-  if (!resuming || !fs::exists(options.directory / "truth"))
-    TOILE_RETURN_IF_ERROR(WriteSimulatedTruth(config.devices.camera, *worlds, options.directory));
-  Logger("toiled")->info("{} session {}", resuming ? "resuming" : "starting",
-                         options.directory.string());
+  if (world && (!resuming || !fs::exists(options.directory / "truth")))
+    TOILE_RETURN_IF_ERROR(WriteSimulatedTruth(*world, options.directory));
+  Logger("toiled")->info("{} {} session {}", resuming ? "resuming" : "starting",
+                         EnumToString(plan), options.directory.string());
 
   const sim::ScanDevices devices{camera, projector, arm};
-  const Status status = sim::RunScan(config.scan, devices, patterns.sequence, patterns.descriptor,
-                                     *writer, progress, stop);
+  auto on_frame = [&](const sim::ScanProgress& p) {
+    if (progress) progress(p);
+    if (options.pause) options.pause->WaitWhilePaused(stop);
+  };
+  const Status status = RunPlan(config, plan, devices, patterns, person, *writer, on_frame, stop);
   SessionReport report;
+  report.plan = plan;
   report.reconnects = recovery->reconnects();
   if (!status && status.error().code() == ErrorCode::kDiskFull) {
     report.exit = ExitStatus::kFail;

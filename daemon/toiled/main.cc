@@ -6,6 +6,7 @@
 #include <csignal>
 #include <cstdio>
 #include <thread>
+#include <unistd.h>
 
 #include "toile/core/log.h"
 #include "toile/daemon/processing.h"
@@ -69,20 +70,29 @@ int main(int argc, char** argv) {
       "  toiled --config rig.yaml --session sessions/two        a real rig (docs/devices.md)\n"
       "  toiled --config rig.yaml --session sessions/two --resume   continue after a crash\n"
       "  toiled --config rig.yaml --session sessions/two --process-only   process it again\n"
+      "  toiled --config rig.yaml --session sessions/cal --plan calibration   the board, pose by "
+      "pose\n"
+      "Plans: standard (geometry, then reflectance), geometry, reflectance, calibration, arm,\n"
+      "radiometry; a calibration plan prompts on this terminal for each placement of its target.\n"
       "The session is processed once its scan is complete (decode, heightfield, reflectance fit,\n"
       "digital copy) into SESSION/products/, unless --no-process or processing.after_scan: "
       "false.\n"
       "SIGTERM or Ctrl-C stops after the frame under way; the session ends with exit status "
       "'abort'.\n"
-      "Exit status: 0 done or stopped, 1 failed (the scan or its processing), 2 paused on a full disk (resume it once space is "
-      "made).");
-  std::string config_file = toile::daemon::DefaultConfigPath().string(), session, log_level;
+      "SIGUSR1 pauses the scan after the frame under way, SIGUSR2 resumes it.\n"
+      "Exit status: 0 done or stopped, 1 failed (the scan or its processing), 2 paused on a full "
+      "disk (resume it once space is made).");
+  std::string config_file = toile::daemon::DefaultConfigPath().string(), session, log_level,
+              plan_name = "standard";
   bool resume = false, no_process = false, process_only = false;
   app.add_option("--config", config_file, "rig configuration (YAML)")
       ->capture_default_str()
       ->check(CLI::ExistingFile);
   app.add_option("--session", session, "session directory (a recording)")->required();
   app.add_flag("--resume", resume, "continue the interrupted session in --session");
+  app.add_option("--plan", plan_name,
+                 "standard, geometry, reflectance, calibration, arm or radiometry")
+      ->capture_default_str();
   app.add_flag("--no-process", no_process, "record the session only");
   app.add_flag("--process-only", process_only,
                "process the recorded session in --session (no device is opened)")
@@ -96,19 +106,31 @@ int main(int argc, char** argv) {
 
   auto config = toile::daemon::LoadDaemonConfig(config_file);
   if (!config) return Fail(config.error().message());
+  auto plan = toile::EnumFromString<toile::daemon::Plan>(
+      plan_name == "standard" ? "geometry+reflectance" : plan_name);
+  if (!plan) {
+    return Fail(fmt::format(
+        "--plan '{}': standard, geometry, reflectance, calibration, arm or radiometry", plan_name));
+  }
 
-  // Signals are taken by a thread of their own; they ask the session to stop.
+  // Signals are taken by a thread of their own: SIGINT and SIGTERM ask the session to stop,
+  // SIGUSR1 and SIGUSR2 pause and resume it.
   sigset_t signals;
   sigemptyset(&signals);
-  sigaddset(&signals, SIGINT);
-  sigaddset(&signals, SIGTERM);
+  for (int s : {SIGINT, SIGTERM, SIGUSR1, SIGUSR2}) sigaddset(&signals, s);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
   std::stop_source stop;
+  toile::daemon::PauseGate pause;
   std::jthread watcher([&](std::stop_token done) {
     while (!done.stop_requested()) {
       timespec wait{0, 100'000'000};
       const int signal = sigtimedwait(&signals, nullptr, &wait);
-      if (signal > 0) {
+      if (signal == SIGUSR1) {
+        toile::Logger("toiled")->warn("SIGUSR1: pausing after the frame under way");
+        pause.Pause();
+      } else if (signal == SIGUSR2) {
+        pause.Resume();
+      } else if (signal > 0) {
         toile::Logger("toiled")->warn("signal {}: stopping after the frame under way", signal);
         stop.request_stop();
       }
@@ -118,8 +140,9 @@ int main(int argc, char** argv) {
   auto log = toile::Logger("toiled");
   if (process_only) return Process(*config, session, stop.get_token());
   int last_percent = -1;
+  toile::daemon::TerminalOperator person(STDIN_FILENO, stderr);
   auto report = toile::daemon::RunSession(
-      *config, {session, resume, config_file}, stop.get_token(),
+      *config, {session, resume, config_file, *plan, &person, &pause}, stop.get_token(),
       [&](const toile::sim::ScanProgress& p) {
         const int percent = p.total ? 100 * p.done / p.total : 100;
         if (percent / 10 != last_percent / 10)
@@ -134,5 +157,16 @@ int main(int argc, char** argv) {
   if (report->exit == toile::ExitStatus::kFail) return 1;
   if (report->exit == toile::ExitStatus::kAbort || no_process || !config->processing.after_scan)
     return 0;
+  if (report->plan != toile::daemon::Plan::kStandard &&
+      report->plan != toile::daemon::Plan::kGeometry) {
+    if (report->plan != toile::daemon::Plan::kReflectance)
+      log->info("a {} session: compute the calibration with `toile calibrate {} {}`",
+                toile::EnumToString(report->plan),
+                report->plan == toile::daemon::Plan::kCalibration
+                    ? "projector"
+                    : toile::EnumToString(report->plan),
+                session);
+    return 0;
+  }
   return Process(*config, session, stop.get_token());
 }

@@ -8,6 +8,7 @@
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <fstream>
@@ -388,6 +389,127 @@ TEST(Toiled, ConfigurationErrorsNameTheKeyAndLine) {
   auto no_workers = LoadDaemonConfig(processing);
   ASSERT_FALSE(no_workers);
   EXPECT_THAT(no_workers.error().message(), HasSubstr("processing.jobs.workers"));
+}
+
+TEST(Toiled, APausedScanTakesNoFrameUntilResumedAndThenCompletes) {
+  testing::TempDir dir;
+  const fs::path config = WriteConfig(dir.path());
+  auto options = LoadDaemonConfig(config);
+  ASSERT_TRUE(options);
+  options->processing.after_scan = false;
+  PauseGate pause;
+  std::atomic<int> done = 0;
+  std::jthread session([&] {
+    SessionOptions o{dir / "session", false, config};
+    o.pause = &pause;
+    auto report = RunSession(*options, o, {}, [&](const sim::ScanProgress& p) {
+      done = p.done;
+      if (p.done == 10) pause.Pause();
+    });
+    EXPECT_TRUE(report && report->exit == ExitStatus::kSuccess);
+  });
+  while (done < 10) std::this_thread::sleep_for(5ms);
+  const size_t held = JournalLines(dir / "session");
+  std::this_thread::sleep_for(600ms);
+  EXPECT_TRUE(pause.paused());
+  EXPECT_EQ(JournalLines(dir / "session"), held) << "no frame taken while paused";
+  EXPECT_EQ(done, 10);
+  pause.Resume();
+  session.join();
+  auto recording = ReadRecording(dir / "session");
+  ASSERT_TRUE(recording) << recording.error().message();
+  ASSERT_TRUE(recording->stop);
+  EXPECT_EQ(recording->stop->exit_status, ExitStatus::kSuccess);
+  EXPECT_GT(recording->events.size(), held);
+}
+
+TEST(Toiled, CalibrationPlansHaveTheirTargetsPlacedAndNeedSomeoneAtARealRig) {
+  testing::TempDir dir;
+  const fs::path config =
+      WriteConfig(dir.path(), "",
+                  "plans:\n"
+                  "  calibration: {poses: 3, board: {type: charuco, squares_x: 5, squares_y: 4, "
+                  "square_mm: 4, marker_mm: 3}}\n"
+                  "  radiometry: {series_exposures_us: [2000, 4000, 8000], settings: [0.5, 1]}\n");
+  auto options = LoadDaemonConfig(config);
+  ASSERT_TRUE(options) << options.error().message();
+  for (Plan plan : {Plan::kCalibration, Plan::kRadiometry}) {
+    const fs::path session = dir / std::string(EnumToString(plan));
+    SessionOptions o{session, false, config};
+    o.plan = plan;
+    auto report = RunSession(*options, o);
+    ASSERT_TRUE(report) << report.error().message();
+    EXPECT_EQ(report->exit, ExitStatus::kSuccess) << report->reason;
+    auto recording = ReadRecording(session);
+    ASSERT_TRUE(recording) << recording.error().message();
+    EXPECT_EQ(recording->start.plan, EnumToString(plan));
+    EXPECT_TRUE(recording->FindStream(EnumToString(plan))) << EnumToString(plan);
+  }
+  auto calibration = ReadRecording(dir / "calibration");
+  ASSERT_TRUE(calibration);
+  std::set<int> poses;
+  for (const auto& e : calibration->events) poses.insert(e.data.value("pose_index", -1));
+  EXPECT_EQ(poses, (std::set<int>{0, 1, 2})) << "the board in each of its poses";
+
+  // The board of the plan must be the one the simulated rig holds.
+  auto other_board = *options;
+  other_board.plans.calibration.board.squares_x = 9;
+  SessionOptions o{dir / "wrong-board", false, config};
+  o.plan = Plan::kCalibration;
+  auto refused = RunSession(other_board, o);
+  ASSERT_FALSE(refused);
+  EXPECT_THAT(refused.error().message(), HasSubstr("not the simulated rig's board"));
+
+  // On devices that are not simulated, a calibration plan needs someone to move the board.
+  std::ofstream(dir / "replay.yaml") << "devices:\n"
+                                     << "  camera: {driver: replay, session: calibration}\n"
+                                     << "  projector: {driver: replay, session: calibration}\n"
+                                     << "  arm: {driver: replay, session: calibration}\n"
+                                     << kPlan;
+  auto replay = LoadDaemonConfig(dir / "replay.yaml");
+  ASSERT_TRUE(replay) << replay.error().message();
+  SessionOptions alone{dir / "alone", false, dir / "replay.yaml"};
+  alone.plan = Plan::kCalibration;
+  auto nobody = RunSession(*replay, alone);
+  ASSERT_FALSE(nobody);
+  EXPECT_THAT(nobody.error().message(), HasSubstr("needs someone at the rig"));
+  EXPECT_FALSE(fs::exists(dir / "alone"));
+}
+
+TEST(Toiled, TheTerminalOperatorWaitsForEnterAndNamesAClosedInput) {
+  int fds[2];
+  ASSERT_EQ(pipe(fds), 0);
+  std::FILE* out = std::tmpfile();
+  TerminalOperator person(fds[0], out);
+  const Placement board{Placement::Kind::kBoard, 1, 12, "put the board in pose 2 of 12"};
+  std::jthread enter([&] {
+    std::this_thread::sleep_for(200ms);
+    ASSERT_EQ(write(fds[1], "\n", 1), 1);
+  });
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_TRUE(person.Place(board, {}));
+  EXPECT_GE(std::chrono::steady_clock::now() - t0, 150ms) << "it waited for Enter";
+  enter.join();
+  std::rewind(out);
+  char prompt[256] = {};
+  ASSERT_GT(std::fread(prompt, 1, sizeof prompt - 1, out), 0u);
+  EXPECT_THAT(prompt, HasSubstr("pose 2 of 12"));
+
+  std::stop_source stop;
+  std::jthread cancel([&] {
+    std::this_thread::sleep_for(100ms);
+    stop.request_stop();
+  });
+  auto stopped = person.Place(board, stop.get_token());
+  ASSERT_FALSE(stopped);
+  EXPECT_EQ(stopped.error().code(), ErrorCode::kCancelled);
+
+  close(fds[1]);
+  auto closed = person.Place(board, {});
+  ASSERT_FALSE(closed);
+  EXPECT_THAT(closed.error().message(), HasSubstr("standard input is closed"));
+  close(fds[0]);
+  std::fclose(out);
 }
 
 TEST(Jobs, TheQueueIsBoundedAndJobsAreCancelledQueuedOrRunning) {

@@ -12,6 +12,7 @@
 
 #include <filesystem>
 
+#include "toile/core/board.h"
 #include "toile/core/config.h"
 #include "toile/daemon/processing.h"
 #include "toile/sim/scan.h"
@@ -52,6 +53,59 @@ struct RecoveryOptions {
   Status Validate() const;
 };
 
+// The calibration plans (toiled --plan calibration|arm|radiometry; docs/daemon.md); the lamp
+// positions of the arm and radiometry plans are the scan's hemisphere plan (scan.rings).
+struct CalibrationPlanOptions : sim::CalibrationScanOptions {
+  int poses = 12;   // board poses the operator is asked for
+  BoardSpec board;  // the printed board
+
+  template <typename V>
+  void Fields(V& v) {
+    v("poses", poses);
+    v("board", board);
+    sim::CalibrationScanOptions::Fields(v);
+  }
+  Status Validate() const;
+};
+
+struct ArmPlanOptions : sim::ArmScanOptions {
+  int sphere_positions = 3;  // where the operator puts the chrome sphere, one after the other
+  double sphere_radius_mm = 12.5;
+
+  template <typename V>
+  void Fields(V& v) {
+    v("sphere_positions", sphere_positions);
+    v("sphere_radius_mm", sphere_radius_mm);
+    sim::ArmScanOptions::Fields(v);
+  }
+  Status Validate() const;
+};
+
+struct RadiometryPlanOptions : sim::RadiometryScanOptions {
+  double white_target_albedo = 0.99;  // the white target's certified reflectance
+
+  template <typename V>
+  void Fields(V& v) {
+    v("white_target_albedo", white_target_albedo);
+    sim::RadiometryScanOptions::Fields(v);
+  }
+  Status Validate() const;
+};
+
+struct PlanOptions {
+  CalibrationPlanOptions calibration;
+  ArmPlanOptions arm;
+  RadiometryPlanOptions radiometry;
+
+  template <typename V>
+  void Fields(V& v) {
+    v("calibration", calibration);
+    v("arm", arm);
+    v("radiometry", radiometry);
+  }
+  Status Validate() const;
+};
+
 struct DaemonConfig {
   DeviceSections devices;
   // The rig's calibration (toile calibrate writes it); a relative path is taken from the
@@ -59,6 +113,7 @@ struct DaemonConfig {
   // simulated camera writes (the simulator's exact calibration).
   std::string calibration;
   sim::ScanOptions scan;  // the geometry and reflectance plan
+  PlanOptions plans;      // the calibration plans
   StorageOptions storage;
   RecoveryOptions recovery;
   ProcessingOptions processing;
@@ -68,6 +123,7 @@ struct DaemonConfig {
     v.Required("devices", devices);
     v("calibration", calibration);
     v("scan", scan);
+    v("plans", plans);
     v("storage", storage);
     v("recovery", recovery);
     v("processing", processing);

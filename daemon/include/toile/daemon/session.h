@@ -7,16 +7,56 @@
 // complete event, and the resumed session holds the same steps as an uninterrupted one.
 #pragma once
 
+#include <condition_variable>
 #include <filesystem>
 #include <functional>
+#include <mutex>
 #include <stop_token>
 
 #include "toile/core/recording.h"
 #include "toile/daemon/config.h"
+#include "toile/daemon/operator.h"
 #include "toile/drivers/projector.h"
 #include "toile/sim/scan.h"
 
 namespace toile::daemon {
+
+// What a session captures. standard: the geometry scan, then the reflectance scan (scan:);
+// geometry or reflectance alone; the calibration plans (plans:): calibration (the board in each
+// pose under the structured light), arm (the chrome sphere under every lamp position),
+// radiometry (the white target). A calibration plan asks its operator to move the targets.
+enum class Plan { kStandard, kGeometry, kReflectance, kCalibration, kArm, kRadiometry };
+
+}  // namespace toile::daemon
+
+template <>
+struct toile::EnumNames<toile::daemon::Plan> {
+  static constexpr std::pair<toile::daemon::Plan, std::string_view> kValues[] = {
+      {toile::daemon::Plan::kStandard, "geometry+reflectance"},
+      {toile::daemon::Plan::kGeometry, "geometry"},
+      {toile::daemon::Plan::kReflectance, "reflectance"},
+      {toile::daemon::Plan::kCalibration, "calibration"},
+      {toile::daemon::Plan::kArm, "arm"},
+      {toile::daemon::Plan::kRadiometry, "radiometry"}};
+};
+
+namespace toile::daemon {
+
+// Holds a running session between two frames (the frame under way is finished first, the
+// journal stays whole) until it is resumed or stopped.
+class PauseGate {
+ public:
+  void Pause();
+  void Resume();
+  bool paused() const;
+  // Returns at once when not paused; else when resumed or when `stop` is requested.
+  void WaitWhilePaused(std::stop_token stop);
+
+ private:
+  mutable std::mutex mutex_;
+  std::condition_variable_any changed_;
+  bool paused_ = false;
+};
 
 // The geometry scan's structured-light sequence for a projector of `width` x `height`, and its
 // descriptor (stored with the geometry stream).
@@ -30,9 +70,15 @@ struct SessionOptions {
   std::filesystem::path directory;
   bool resume = false;                // continue the interrupted session in `directory`
   std::filesystem::path config_file;  // recorded in the start document
+  Plan plan = Plan::kStandard;        // a resumed session keeps the plan it was started with
+  // Asked to move the targets of a calibration plan; a simulated rig places its own. Null: a
+  // calibration plan on real devices is refused.
+  Operator* person = nullptr;
+  PauseGate* pause = nullptr;  // may be null
 };
 
 struct SessionReport {
+  Plan plan = Plan::kStandard;  // the one run (a resumed session's own)
   ExitStatus exit = ExitStatus::kSuccess;
   bool stopped = true;      // false: left without a stop document (full disk), resumable
   size_t events = 0;        // in the recording, all sessions of it together
@@ -40,9 +86,9 @@ struct SessionReport {
   std::string reason;
 };
 
-// Estimated bytes of a scan's frames (uncompressed: an upper bound of what is written).
-uint64_t EstimateScanBytes(const sim::ScanOptions& scan, int patterns,
-                           const drivers::CameraCapabilities& camera, drivers::PixelFormat format);
+// Estimated bytes of `frames` frames (uncompressed: an upper bound of what is written).
+uint64_t EstimateScanBytes(int frames, const drivers::CameraCapabilities& camera,
+                           drivers::PixelFormat format);
 
 // Stops everything at once: the arm (halted, lamp off, further moves refused until cleared) and
 // the projector (black), in parallel; each device is tried even when another fails, and the error

@@ -1,0 +1,68 @@
+#include "toile/daemon/operator.h"
+
+#include <poll.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+
+#include "toile/core/log.h"
+
+namespace toile::daemon {
+
+Status TerminalOperator::Place(const Placement& placement, std::stop_token stop) {
+  std::fprintf(out_, "\n>>> %s\n>>> press Enter when done (Ctrl-C stops the scan) ", placement.prompt.c_str());
+  std::fflush(out_);
+  Logger("toiled")->info("waiting for the operator: {}", placement.prompt);
+  while (!stop.stop_requested()) {
+    pollfd fd{in_, POLLIN, 0};
+    const int ready = poll(&fd, 1, 100);
+    if (ready < 0 && errno != EINTR)
+      return MakeError(ErrorCode::kIo, "cannot read the operator's answer: {}", std::strerror(errno));
+    if (ready <= 0) continue;
+    char c = 0;
+    const ssize_t n = read(in_, &c, 1);
+    if (n == 0 || (n < 0 && errno != EINTR && errno != EAGAIN)) {
+      return MakeError(ErrorCode::kUnsupported,
+                       "the plan needs someone at the rig ({}), and standard input is closed: run "
+                       "toiled on a terminal",
+                       placement.prompt);
+    }
+    if (n == 1 && c == '\n') return Ok();
+  }
+  return MakeError(ErrorCode::kCancelled, "stopped while waiting for the operator");
+}
+
+Status SimulatedOperator::Place(const Placement& placement, std::stop_token stop) {
+  if (stop.stop_requested()) return MakeError(ErrorCode::kCancelled, "stopped");
+  const sim::SimRigOptions& rig = world_->rig();
+  switch (placement.kind) {
+    case Placement::Kind::kBoard: {
+      const auto poses = rig.BoardPoses();
+      if (placement.index >= static_cast<int>(poses.size()) ||
+          placement.count > static_cast<int>(poses.size())) {
+        return MakeError(ErrorCode::kInvalidArgument,
+                         "the plan asks for {} board poses; the simulated rig has {} "
+                         "(targets.board_poses of its rig file)",
+                         placement.count, poses.size());
+      }
+      return world_->SetTargets(sim::TargetState::Board(poses[size_t(placement.index)]));
+    }
+    case Placement::Kind::kSphere: {
+      const auto positions = rig.SpherePositions();
+      if (placement.index >= static_cast<int>(positions.size()) ||
+          placement.count > static_cast<int>(positions.size())) {
+        return MakeError(ErrorCode::kInvalidArgument,
+                         "the plan asks for {} sphere positions; the simulated rig has {} "
+                         "(targets.sphere_positions_mm of its rig file)",
+                         placement.count, positions.size());
+      }
+      return world_->SetTargets(sim::TargetState::Sphere(positions[size_t(placement.index)]));
+    }
+    case Placement::Kind::kWhiteTarget:
+      return world_->SetTargets(sim::TargetState::WhiteTarget());
+  }
+  return MakeError(ErrorCode::kInternal, "unknown placement");
+}
+
+}  // namespace toile::daemon
