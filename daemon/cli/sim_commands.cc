@@ -63,36 +63,51 @@ int Generate(const std::string& config, std::optional<uint64_t> seed, const std:
   return 0;
 }
 
-int Scan(const std::string& config, const std::string& out, const std::string& plan,
+// The simulated rig's plans as toiled's: its own scan, its calibration plans, its targets.
+daemon::DaemonConfig PlansOf(const sim::SimRigOptions& rig) {
+  daemon::DaemonConfig config;
+  config.scan = rig.scan;
+  static_cast<sim::CalibrationScanOptions&>(config.plans.calibration) = rig.calibration_scan;
+  config.plans.calibration.poses = static_cast<int>(rig.BoardPoses().size());
+  config.plans.calibration.board = rig.targets.board;
+  static_cast<sim::ArmScanOptions&>(config.plans.arm) = rig.arm_scan;
+  config.plans.arm.sphere_positions = static_cast<int>(rig.SpherePositions().size());
+  config.plans.arm.sphere_radius_mm = rig.targets.sphere_radius_mm;
+  static_cast<sim::RadiometryScanOptions&>(config.plans.radiometry) = rig.radiometry_scan;
+  config.plans.radiometry.white_target_albedo = rig.targets.white_target_albedo;
+  return config;
+}
+
+int Scan(const std::string& config, const std::string& out, const std::string& plan_name,
          bool geometry_only, bool reflectance_only, bool resume) {
   auto rig = LoadRig(config);
   if (!rig) return Fail(rig.error().message());
-  if (plan != "standard" && plan != "calibration" && plan != "arm" && plan != "radiometry")
-    return Fail(fmt::format("--plan '{}': standard, calibration, arm or radiometry", plan));
-  const bool standard = plan == "standard";
-  if (!standard && (geometry_only || reflectance_only)) {
+  const std::map<std::string, daemon::Plan> plans{{"standard", daemon::Plan::kStandard},
+                                                   {"calibration", daemon::Plan::kCalibration},
+                                                   {"arm", daemon::Plan::kArm},
+                                                   {"radiometry", daemon::Plan::kRadiometry}};
+  if (!plans.contains(plan_name))
+    return Fail(fmt::format("--plan '{}': standard, calibration, arm or radiometry", plan_name));
+  daemon::Plan plan = plans.at(plan_name);
+  if (plan != daemon::Plan::kStandard && (geometry_only || reflectance_only)) {
     return Fail("--geometry-only and --reflectance-only belong to the standard plan");
   }
   if (geometry_only && reflectance_only)
     return Fail("--geometry-only and --reflectance-only exclude each other");
-  if (geometry_only) rig->scan.reflectance = false;
-  if (reflectance_only) rig->scan.geometry = false;
-  if (auto ok = rig->scan.Validate(); !ok) return Fail("scan: " + ok.error().message());
+  if (geometry_only) plan = daemon::Plan::kGeometry;
+  if (reflectance_only) plan = daemon::Plan::kReflectance;
+  const daemon::DaemonConfig plans_config = PlansOf(*rig);
+  if (auto ok = plans_config.scan.Validate(); !ok) return Fail("scan: " + ok.error().message());
 
   auto geometry = daemon::MakeGeometryPatterns(rig->scan, rig->projector.intrinsics.width,
                                                rig->projector.intrinsics.height);
   if (!geometry) return Fail("scan patterns: " + geometry.error().message());
-  const drivers::PatternSequence& sequence = geometry->sequence;
-  const nlohmann::json& descriptor = geometry->descriptor;
 
   const bool resuming = resume && fs::exists(fs::path(out) / kJournalFileName);
   Result<RecordingWriter> writer = [&]() -> Result<RecordingWriter> {
     if (resuming) return RecordingWriter::Resume(out);
     StartDoc start;
-    start.plan = !standard                                     ? plan
-                 : rig->scan.geometry && rig->scan.reflectance ? "geometry+reflectance"
-                 : rig->scan.geometry                          ? "geometry"
-                                                               : "reflectance";
+    start.plan = std::string(EnumToString(plan));
     start.config = ToJson(*rig);
     start.metadata = {{"source", "toile sim scan"},
                       {"rig_file", config.empty() ? "<defaults>" : config},
@@ -113,45 +128,15 @@ int Scan(const std::string& config, const std::string& out, const std::string& p
   sim::SimCamera camera(*world, device_options);
   sim::SimProjector projector(*world, device_options);
   sim::SimLightArm arm(*world, device_options);
+  daemon::SimulatedOperator person(*world);
 
   InterruptWatch interrupt;
-  const auto poses = rig->BoardPoses();
-  const auto spheres = rig->SpherePositions();
-  const auto lamps = rig->scan.LampPositions();
-  const int patterns = static_cast<int>(sequence.patterns.size());
-  const int frames =
-      plan == "calibration"
-          ? int(poses.size()) * patterns * int(rig->calibration_scan.exposures_us.size())
-      : plan == "arm"        ? rig->arm_scan.FrameCount(int(spheres.size()), int(lamps.size()))
-      : plan == "radiometry" ? rig->radiometry_scan.FrameCount(patterns, int(lamps.size()))
-                             : rig->scan.FrameCount(patterns);
-  ProgressBar bar(resuming ? "resuming scan" : fmt::format("{} scan", plan), frames);
-  auto on_progress = [&](const sim::ScanProgress& p) { bar.Update(p.done, p.step_id); };
-  const sim::ScanDevices devices{camera, projector, arm};
-  auto status = [&]() -> Status {
-    if (plan == "arm") {
-      return sim::RunArmScan(
-          rig->arm_scan, devices, lamps, rig->targets.sphere_radius_mm, int(spheres.size()),
-          [&](int k) { return (*world)->SetTargets(sim::TargetState::Sphere(spheres[size_t(k)])); },
-          *writer, on_progress, interrupt.token());
-    }
-    if (plan == "radiometry") {
-      return sim::RunRadiometryScan(
-          rig->radiometry_scan, devices, sequence, descriptor, lamps,
-          rig->targets.white_target_albedo,
-          [&] { return (*world)->SetTargets(sim::TargetState::WhiteTarget()); }, *writer,
-          on_progress, interrupt.token());
-    }
-    if (plan == "calibration") {
-      return sim::RunCalibrationScan(
-          rig->calibration_scan, devices, sequence, descriptor,
-          rig->targets.board.Describe(), int(poses.size()),
-          [&](int k) { return (*world)->SetTargets(sim::TargetState::Board(poses[size_t(k)])); },
-          *writer, on_progress, interrupt.token());
-    }
-    return sim::RunScan(rig->scan, devices, sequence, descriptor, *writer, on_progress,
-                        interrupt.token());
-  }();
+  const int frames = daemon::PlanFrames(plans_config, plan,
+                                        static_cast<int>(geometry->sequence.patterns.size()));
+  ProgressBar bar(resuming ? "resuming scan" : fmt::format("{} scan", plan_name), frames);
+  const auto status = daemon::RunPlan(
+      plans_config, plan, {camera, projector, arm}, *geometry, &person, *writer,
+      [&](const sim::ScanProgress& p) { bar.Update(p.done, p.step_id); }, interrupt.token());
   if (!status) {
     const bool aborted = status.error().code() == ErrorCode::kCancelled;
     if (auto stopped = writer->Stop(aborted ? ExitStatus::kAbort : ExitStatus::kFail,

@@ -36,27 +36,24 @@ Status TerminalOperator::Place(const Placement& placement, std::stop_token stop)
 Status SimulatedOperator::Place(const Placement& placement, std::stop_token stop) {
   if (stop.stop_requested()) return MakeError(ErrorCode::kCancelled, "stopped");
   const sim::SimRigOptions& rig = world_->rig();
+  // The k-th of the rig file's places for the target.
+  auto within = [&](size_t places, std::string_view what, std::string_view key) -> Status {
+    if (placement.index < static_cast<int>(places) && placement.count <= static_cast<int>(places))
+      return Ok();
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "the plan asks for {} {}; the simulated rig has {} ({} of its rig file)",
+                     placement.count, what, places, key);
+  };
   switch (placement.kind) {
     case Placement::Kind::kBoard: {
       const auto poses = rig.BoardPoses();
-      if (placement.index >= static_cast<int>(poses.size()) ||
-          placement.count > static_cast<int>(poses.size())) {
-        return MakeError(ErrorCode::kInvalidArgument,
-                         "the plan asks for {} board poses; the simulated rig has {} "
-                         "(targets.board_poses of its rig file)",
-                         placement.count, poses.size());
-      }
+      TOILE_RETURN_IF_ERROR(within(poses.size(), "board poses", "targets.board_poses"));
       return world_->SetTargets(sim::TargetState::Board(poses[size_t(placement.index)]));
     }
     case Placement::Kind::kSphere: {
       const auto positions = rig.SpherePositions();
-      if (placement.index >= static_cast<int>(positions.size()) ||
-          placement.count > static_cast<int>(positions.size())) {
-        return MakeError(ErrorCode::kInvalidArgument,
-                         "the plan asks for {} sphere positions; the simulated rig has {} "
-                         "(targets.sphere_positions_mm of its rig file)",
-                         placement.count, positions.size());
-      }
+      TOILE_RETURN_IF_ERROR(
+          within(positions.size(), "sphere positions", "targets.sphere_positions_mm"));
       return world_->SetTargets(sim::TargetState::Sphere(positions[size_t(placement.index)]));
     }
     case Placement::Kind::kWhiteTarget:

@@ -139,6 +139,8 @@ sim::ScanOptions StandardScan(const DaemonConfig& config, Plan plan) {
   return scan;
 }
 
+}  // namespace
+
 int PlanFrames(const DaemonConfig& config, Plan plan, int patterns) {
   const int lamps = static_cast<int>(config.scan.LampPositions().size());
   switch (plan) {
@@ -151,7 +153,6 @@ int PlanFrames(const DaemonConfig& config, Plan plan, int patterns) {
   }
 }
 
-// Runs the plan's steps into `writer`.
 Status RunPlan(const DaemonConfig& config, Plan plan, const sim::ScanDevices& devices,
                const GeometryPatterns& patterns, Operator* person, RecordingWriter& writer,
                const std::function<void(const sim::ScanProgress&)>& progress,
@@ -201,8 +202,6 @@ Status RunPlan(const DaemonConfig& config, Plan plan, const sim::ScanDevices& de
                           patterns.descriptor, writer, progress, stop);
   }
 }
-
-}  // namespace
 
 Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOptions& options,
                                  std::stop_token stop,

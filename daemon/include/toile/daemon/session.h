@@ -90,6 +90,16 @@ struct SessionReport {
 uint64_t EstimateScanBytes(int frames, const drivers::CameraCapabilities& camera,
                            drivers::PixelFormat format);
 
+// The frames the plan takes (the disk estimate, the progress).
+int PlanFrames(const DaemonConfig& config, Plan plan, int patterns);
+
+// Runs the plan's steps (the scan: and plans: sections of `config`) into `writer`; a calibration
+// plan asks `person` to place its targets. Steps already recorded are skipped (a resumed session).
+Status RunPlan(const DaemonConfig& config, Plan plan, const sim::ScanDevices& devices,
+               const GeometryPatterns& patterns, Operator* person, RecordingWriter& writer,
+               const std::function<void(const sim::ScanProgress&)>& progress = {},
+               std::stop_token stop = {});
+
 // Stops everything at once: the arm (halted, lamp off, further moves refused until cleared) and
 // the projector (black), in parallel; each device is tried even when another fails, and the error
 // names every one that failed.
