@@ -23,6 +23,11 @@ scan:                       # the plan: structured light at each exposure, then 
     - {elevation_deg: 72, count: 6, azimuth_offset_deg: 30}
     - {elevation_deg: 80, count: 4, azimuth_offset_deg: 45}
 
+plans:                      # toiled --plan calibration|arm|radiometry (the simulator places the targets)
+  calibration: {poses: 12, exposures_us: [20000]}   # board: sim-rig.yaml's 9 x 7 ChArUco, the default
+  arm: {sphere_positions: 3, sphere_radius_mm: 12.5}
+  radiometry: {white_target_albedo: 0.99}
+
 storage:
   margin_mb: 256            # free space kept beyond the scan's estimate
 

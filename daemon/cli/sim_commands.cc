@@ -83,9 +83,9 @@ int Scan(const std::string& config, const std::string& out, const std::string& p
   auto rig = LoadRig(config);
   if (!rig) return Fail(rig.error().message());
   const std::map<std::string, daemon::Plan> plans{{"standard", daemon::Plan::kStandard},
-                                                   {"calibration", daemon::Plan::kCalibration},
-                                                   {"arm", daemon::Plan::kArm},
-                                                   {"radiometry", daemon::Plan::kRadiometry}};
+                                                  {"calibration", daemon::Plan::kCalibration},
+                                                  {"arm", daemon::Plan::kArm},
+                                                  {"radiometry", daemon::Plan::kRadiometry}};
   if (!plans.contains(plan_name))
     return Fail(fmt::format("--plan '{}': standard, calibration, arm or radiometry", plan_name));
   daemon::Plan plan = plans.at(plan_name);
@@ -131,8 +131,8 @@ int Scan(const std::string& config, const std::string& out, const std::string& p
   daemon::SimulatedOperator person(*world);
 
   InterruptWatch interrupt;
-  const int frames = daemon::PlanFrames(plans_config, plan,
-                                        static_cast<int>(geometry->sequence.patterns.size()));
+  const int frames =
+      daemon::PlanFrames(plans_config, plan, static_cast<int>(geometry->sequence.patterns.size()));
   ProgressBar bar(resuming ? "resuming scan" : fmt::format("{} scan", plan_name), frames);
   const auto status = daemon::RunPlan(
       plans_config, plan, {camera, projector, arm}, *geometry, &person, *writer,

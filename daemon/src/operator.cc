@@ -11,14 +11,16 @@
 namespace toile::daemon {
 
 Status TerminalOperator::Place(const Placement& placement, std::stop_token stop) {
-  std::fprintf(out_, "\n>>> %s\n>>> press Enter when done (Ctrl-C stops the scan) ", placement.prompt.c_str());
+  std::fprintf(out_, "\n>>> %s\n>>> press Enter when done (Ctrl-C stops the scan) ",
+               placement.prompt.c_str());
   std::fflush(out_);
   Logger("toiled")->info("waiting for the operator: {}", placement.prompt);
   while (!stop.stop_requested()) {
     pollfd fd{in_, POLLIN, 0};
     const int ready = poll(&fd, 1, 100);
     if (ready < 0 && errno != EINTR)
-      return MakeError(ErrorCode::kIo, "cannot read the operator's answer: {}", std::strerror(errno));
+      return MakeError(ErrorCode::kIo, "cannot read the operator's answer: {}",
+                       std::strerror(errno));
     if (ready <= 0) continue;
     char c = 0;
     const ssize_t n = read(in_, &c, 1);

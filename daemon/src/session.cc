@@ -124,10 +124,14 @@ Status CheckSimulatedTargets(const sim::SimRigOptions& rig, const PlanOptions& p
 
 const sim::CaptureSettingsOptions& Settings(const DaemonConfig& config, Plan plan) {
   switch (plan) {
-    case Plan::kCalibration: return config.plans.calibration;
-    case Plan::kArm: return config.plans.arm;
-    case Plan::kRadiometry: return config.plans.radiometry;
-    default: return config.scan;
+    case Plan::kCalibration:
+      return config.plans.calibration;
+    case Plan::kArm:
+      return config.plans.arm;
+    case Plan::kRadiometry:
+      return config.plans.radiometry;
+    default:
+      return config.scan;
   }
 }
 
@@ -147,9 +151,12 @@ int PlanFrames(const DaemonConfig& config, Plan plan, int patterns) {
     case Plan::kCalibration:
       return config.plans.calibration.poses * patterns *
              static_cast<int>(config.plans.calibration.exposures_us.size());
-    case Plan::kArm: return config.plans.arm.FrameCount(config.plans.arm.sphere_positions, lamps);
-    case Plan::kRadiometry: return config.plans.radiometry.FrameCount(patterns, lamps);
-    default: return StandardScan(config, plan).FrameCount(patterns);
+    case Plan::kArm:
+      return config.plans.arm.FrameCount(config.plans.arm.sphere_positions, lamps);
+    case Plan::kRadiometry:
+      return config.plans.radiometry.FrameCount(patterns, lamps);
+    default:
+      return StandardScan(config, plan).FrameCount(patterns);
   }
 }
 
@@ -158,6 +165,9 @@ Status RunPlan(const DaemonConfig& config, Plan plan, const sim::ScanDevices& de
                const std::function<void(const sim::ScanProgress&)>& progress,
                std::stop_token stop) {
   const auto lamps = config.scan.LampPositions();
+  if (!person && (plan == Plan::kCalibration || plan == Plan::kArm || plan == Plan::kRadiometry))
+    return MakeError(ErrorCode::kInvalidArgument, "the {} plan needs an operator",
+                     EnumToString(plan));
   switch (plan) {
     case Plan::kCalibration: {
       const auto& c = config.plans.calibration;
@@ -299,8 +309,8 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
   if (!writer) return std::unexpected(writer.error());
   if (world && (!resuming || !fs::exists(options.directory / "truth")))
     TOILE_RETURN_IF_ERROR(WriteSimulatedTruth(*world, options.directory));
-  Logger("toiled")->info("{} {} session {}", resuming ? "resuming" : "starting",
-                         EnumToString(plan), options.directory.string());
+  Logger("toiled")->info("{} {} session {}", resuming ? "resuming" : "starting", EnumToString(plan),
+                         options.directory.string());
 
   const sim::ScanDevices devices{camera, projector, arm};
   auto on_frame = [&](const sim::ScanProgress& p) {

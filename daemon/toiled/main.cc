@@ -2,11 +2,12 @@
 // default), recording every frame, then processes it into a digital copy on a worker pool;
 // resumes an interrupted session; SIGTERM or SIGINT finishes the frame under way, writes the stop
 // document (abort) and exits 0 (during processing: cancels it, the session is kept).
+#include <unistd.h>
+
 #include <CLI/CLI.hpp>
 #include <csignal>
 #include <cstdio>
 #include <thread>
-#include <unistd.h>
 
 #include "toile/core/log.h"
 #include "toile/daemon/processing.h"
@@ -36,8 +37,8 @@ int Process(const toile::daemon::DaemonConfig& config, const std::string& sessio
   });
   std::optional<daemon::ProcessingReport> report;
   auto job = pool.Submit("process " + session, [&](daemon::JobContext& context) -> toile::Status {
-    TOILE_ASSIGN_OR_RETURN(report, daemon::ProcessSession(session, *calibration,
-                                                          config.processing, context));
+    TOILE_ASSIGN_OR_RETURN(
+        report, daemon::ProcessSession(session, *calibration, config.processing, context));
     return toile::Ok();
   });
   if (!job) return Fail(job.error().message());
@@ -45,8 +46,10 @@ int Process(const toile::daemon::DaemonConfig& config, const std::string& sessio
   auto ended = pool.Wait(*job);
   if (!ended) return Fail(ended.error().message());
   if (ended->state == daemon::JobState::kCancelled) {
-    log->warn("processing {} cancelled; the recording is whole: run toiled --process-only to "
-              "process it", session);
+    log->warn(
+        "processing {} cancelled; the recording is whole: run toiled --process-only to "
+        "process it",
+        session);
     return 0;
   }
   if (ended->state != daemon::JobState::kSucceeded) return Fail(ended->error);
@@ -150,10 +153,15 @@ int main(int argc, char** argv) {
         last_percent = percent;
       });
   if (!report) return Fail(report.error().message());
+  if (!report->stopped) {
+    log->error("session {} paused after {} events: {}; free space, then run it again with "
+               "--resume",
+               session, report->events, report->reason);
+    return 2;
+  }
   log->info("session {}: {} events, {} reconnects, exit status {}{}", session, report->events,
             report->reconnects, toile::EnumToString(report->exit),
             report->reason.empty() ? "" : ": " + report->reason);
-  if (!report->stopped) return 2;
   if (report->exit == toile::ExitStatus::kFail) return 1;
   if (report->exit == toile::ExitStatus::kAbort || no_process || !config->processing.after_scan)
     return 0;

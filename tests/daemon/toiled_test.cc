@@ -252,13 +252,12 @@ TEST(Toiled, AReplayedSessionGivesBackTheSameFramesForTheSamePlan) {
   ASSERT_TRUE(options);
   ASSERT_TRUE(RunSession(*options, {dir / "original", false, config}));
 
-  std::ofstream(dir / "replay.yaml")
-      << "devices:\n"
-      << "  camera: {driver: replay, session: original}\n"
-      << "  projector: {driver: replay, session: original}\n"
-      << "  arm: {driver: replay, session: original}\n"
-      << "calibration: original/truth/calibration.yaml\n"
-      << kPlan;
+  std::ofstream(dir / "replay.yaml") << "devices:\n"
+                                     << "  camera: {driver: replay, session: original}\n"
+                                     << "  projector: {driver: replay, session: original}\n"
+                                     << "  arm: {driver: replay, session: original}\n"
+                                     << "calibration: original/truth/calibration.yaml\n"
+                                     << kPlan;
   auto replay_options = LoadDaemonConfig(dir / "replay.yaml");
   ASSERT_TRUE(replay_options) << replay_options.error().message();
   auto replayed = RunSession(*replay_options, {dir / "replayed", false, dir / "replay.yaml"});
@@ -389,6 +388,62 @@ TEST(Toiled, ConfigurationErrorsNameTheKeyAndLine) {
   auto no_workers = LoadDaemonConfig(processing);
   ASSERT_FALSE(no_workers);
   EXPECT_THAT(no_workers.error().message(), HasSubstr("processing.jobs.workers"));
+}
+
+// The disk filled by another program mid-scan (a tmpfs of its own, in a mount namespace): the
+// session pauses with its journal whole (exit status 2), and once space is made it resumes and
+// holds every step once.
+TEST(Toiled, ADiskThatFillsMidScanPausesTheSessionWhichResumesOnceSpaceIsMade) {
+  testing::TempDir dir;
+  const fs::path config = WriteConfig(dir.path());
+  const fs::path mnt = dir / "disk", out = dir / "out";
+  fs::create_directories(mnt);
+  fs::create_directories(out);
+  const std::string toiled = std::string(TOILE_BINARY_DIR) + "/daemon/toiled";
+  const std::string script = fmt::format(
+      "mount -t tmpfs -o size=64m none {mnt} || exit 77\n"
+      "{toiled} --config {config} --session {mnt}/s --no-process & pid=$!\n"
+      "for i in $(seq 600); do n=$(grep -c '\"event\"' {mnt}/s/journal.jsonl 2>/dev/null); "
+      "[ \"${{n:-0}}\" -ge 10 ] && break; sleep 0.05; done\n"
+      "dd if=/dev/zero of={mnt}/ballast bs=64k 2>/dev/null\n"
+      "wait $pid; echo $? > {out}/paused_rc\n"
+      "cp -a {mnt}/s {out}/paused\n"
+      "rm {mnt}/ballast\n"
+      "{toiled} --config {config} --session {mnt}/s --resume --no-process; echo $? > "
+      "{out}/resumed_rc\n"
+      "cp -a {mnt}/s {out}/resumed\n",
+      fmt::arg("mnt", mnt.string()), fmt::arg("toiled", toiled),
+      fmt::arg("config", config.string()), fmt::arg("out", out.string()));
+  std::ofstream(dir / "full-disk.sh") << script;
+  const int status =
+      std::system(fmt::format("unshare -rm sh {} > {} 2>&1", (dir / "full-disk.sh").string(),
+                              (dir / "log").string())
+                      .c_str());
+  if (WEXITSTATUS(status) == 77 || !fs::exists(out / "paused_rc"))
+    GTEST_SKIP() << "no mount namespace with a tmpfs here: " << FileBytes(dir / "log");
+  EXPECT_EQ(FileBytes(out / "paused_rc"), "2\n") << FileBytes(dir / "log");
+  auto paused = ReadRecording(out / "paused");
+  ASSERT_TRUE(paused) << paused.error().message();
+  EXPECT_FALSE(paused->stop) << "paused, not stopped";
+  EXPECT_GE(paused->events.size(), 10u);
+  for (const auto& e : paused->events)
+    if (!e.frame.empty()) {
+      EXPECT_TRUE(paused->LoadFrame(e)) << e.step_id << " lost";
+    }
+
+  EXPECT_EQ(FileBytes(out / "resumed_rc"), "0\n") << FileBytes(dir / "log");
+  auto resumed = ReadRecording(out / "resumed");
+  ASSERT_TRUE(resumed) << resumed.error().message();
+  ASSERT_TRUE(resumed->stop);
+  EXPECT_EQ(resumed->stop->exit_status, ExitStatus::kSuccess);
+  std::set<std::string> once;
+  for (const auto& e : resumed->events) EXPECT_TRUE(once.insert(e.step_id).second) << e.step_id;
+  auto options = LoadDaemonConfig(config);
+  ASSERT_TRUE(options);
+  ASSERT_TRUE(RunSession(*options, {dir / "reference", false, config}));
+  auto reference = ReadRecording(dir / "reference");
+  ASSERT_TRUE(reference);
+  EXPECT_EQ(Steps(*resumed), Steps(*reference));
 }
 
 TEST(Toiled, APausedScanTakesNoFrameUntilResumedAndThenCompletes) {
@@ -552,23 +607,21 @@ TEST(Jobs, TheQueueIsBoundedAndJobsAreCancelledQueuedOrRunning) {
   EXPECT_GT(ended->seconds, 0);
 
   // A job that fails or throws is failed with its reason; the worker goes on.
-  auto fails = pool.Submit("fails", [](JobContext&) -> Status {
-    return MakeError(ErrorCode::kIo, "disk gone");
-  });
+  auto fails = pool.Submit(
+      "fails", [](JobContext&) -> Status { return MakeError(ErrorCode::kIo, "disk gone"); });
   ASSERT_TRUE(fails);
   EXPECT_EQ(pool.Wait(*fails)->error, "disk gone");
-  auto throws = pool.Submit("throws", [](JobContext&) -> Status {
-    throw std::runtime_error("a bug");
-  });
+  auto throws =
+      pool.Submit("throws", [](JobContext&) -> Status { throw std::runtime_error("a bug"); });
   ASSERT_TRUE(throws);
   EXPECT_THAT(pool.Wait(*throws)->error, HasSubstr("a bug"));
   EXPECT_EQ(pool.Wait(*throws)->state, JobState::kFailed);
   EXPECT_EQ(pool.Info(12345).error().code(), ErrorCode::kNotFound);
   EXPECT_EQ(pool.Cancel(12345).error().code(), ErrorCode::kNotFound);
   std::lock_guard lock(seen_mutex);
-  EXPECT_TRUE(std::any_of(seen.begin(), seen.end(),
-                          [](const JobInfo& i) { return i.total == 100; }))
-      << "progress reached the listener";
+  EXPECT_TRUE(std::any_of(seen.begin(), seen.end(), [](const JobInfo& i) {
+    return i.total == 100;
+  })) << "progress reached the listener";
 }
 
 TEST(Jobs, ProcessingCancelledMidFitLeavesNoHalfProductAndRunsAgain) {
@@ -589,8 +642,8 @@ TEST(Jobs, ProcessingCancelledMidFitLeavesNoHalfProductAndRunsAgain) {
   });
   pool_ptr = &pool;
   auto job = pool.Submit("process", [&](JobContext& context) -> Status {
-    TOILE_ASSIGN_OR_RETURN(auto report, ProcessSession(dir / "session", *calibration,
-                                                       options->processing, context));
+    TOILE_ASSIGN_OR_RETURN(
+        auto report, ProcessSession(dir / "session", *calibration, options->processing, context));
     return Ok();
   });
   ASSERT_TRUE(job);
