@@ -41,7 +41,14 @@ JobPool::JobPool(JobPoolOptions options, Listener listener)
 JobPool::~JobPool() {
   {
     std::lock_guard lock(mutex_);
-    for (auto& [id, job] : jobs_) job->stop.request_stop();
+    for (auto& [id, job] : jobs_) {
+      job->stop.request_stop();
+      if (job->info.state == JobState::kQueued) {
+        job->info.state = JobState::kCancelled;
+        job->info.error = "the pool was shut down before it started";
+      }
+    }
+    queue_.clear();
   }
   for (auto& worker : workers_) worker.request_stop();
   changed_.notify_all();

@@ -103,6 +103,17 @@ Result<ProcessingReport> ProcessSession(const fs::path& session, const RigCalibr
                                         const ProcessingOptions& options, JobContext& context) {
   TOILE_RETURN_IF_ERROR(options.Validate());
   TOILE_ASSIGN_OR_RETURN(Recording recording, ReadRecording(session));
+  if (!recording.stop) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "{}: the scan is not complete (interrupted or paused): resume it first",
+                     session.string());
+  }
+  if (recording.stop->exit_status != ExitStatus::kSuccess) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "{}: the scan ended with '{}' ({}): there is no whole scan to process",
+                     session.string(), EnumToString(recording.stop->exit_status),
+                     recording.stop->reason);
+  }
   const SessionProducts products = SessionProducts::Of(session);
   TOILE_ASSIGN_OR_RETURN(Partial partial, Partial::In(products));
   const int stages = ProcessingStages(recording);

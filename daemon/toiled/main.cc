@@ -29,7 +29,7 @@ int Process(const toile::daemon::DaemonConfig& config, const std::string& sessio
   if (!calibration) return Fail(calibration.error().message());
   std::string last_stage;
   daemon::JobPool pool(config.processing.jobs, [&](const daemon::JobInfo& info) {
-    if (info.stage != last_stage && info.state == daemon::JobState::kRunning) {
+    if (info.state == daemon::JobState::kRunning && info.stage != last_stage) {  // worker only
       log->info("processing {}: stage {}/{} {}", session, info.stage_index, info.stages,
                 info.stage);
       last_stage = info.stage;

@@ -88,6 +88,8 @@ struct JobPoolOptions {
 class JobPool {
  public:
   using Work = std::function<Status(JobContext&)>;
+  // Called on every change of a job (queued, started, stage, progress, ended), from the worker
+  // threads and from the callers of Submit and Cancel, outside the pool's lock.
   using Listener = std::function<void(const JobInfo&)>;
 
   explicit JobPool(JobPoolOptions options, Listener listener = {});
