@@ -217,6 +217,12 @@ TEST(Toiled, SigtermFinishesTheFrameUnderWayAndEndsWithAbort) {
       EXPECT_TRUE(recording->LoadFrame(e)) << e.step_id;
     }
   }
+  EXPECT_FALSE(fs::exists(SessionProducts::Of(session).root)) << "an aborted scan is not processed";
+  auto options = LoadDaemonConfig(config);
+  ASSERT_TRUE(options);
+  auto refused = Process(*options, session);
+  ASSERT_FALSE(refused);
+  EXPECT_THAT(refused.error().message(), HasSubstr("ended with 'abort'"));
 }
 
 TEST(Toiled, ACameraGoneForTwoSecondsIsWaitedForAndNoFrameIsLostOrDoubled) {
