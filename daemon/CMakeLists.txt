@@ -1,15 +1,20 @@
 # toiled and the toile CLI (issues 10, 11): the only module that sees every other.
 toile_add_library(daemon
   SOURCES
+    src/api.cc
     src/config.cc
+    src/events.cc
     src/jobs.cc
     src/operator.cc
     src/processing.cc
     src/reconnecting.cc
+    src/service.cc
     src/session.cc
     src/stages.cc
   PUBLIC_LIBS
     toile::core toile::drivers toile::sim toile::processing toile::calibration toile::render)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
+target_link_libraries(toile_daemon PRIVATE PkgConfig::HTTPLIB)
 target_compile_definitions(toile_daemon PRIVATE TOILE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                            TOILE_INSTALL_DATADIR="${CMAKE_INSTALL_PREFIX}/share/toile")
 

@@ -15,6 +15,14 @@ Status RecoveryOptions::Validate() const {
       .Done();
 }
 
+Status ApiOptions::Validate() const {
+  return Check()
+      .NotEmpty("host", host)
+      .InRange("port", port, 0, 65535)
+      .InRange("max_body_kb", max_body_kb, 1, 1 << 20)
+      .Done();
+}
+
 Status CalibrationPlanOptions::Validate() const {
   TOILE_RETURN_IF_ERROR(sim::CalibrationScanOptions::Validate());
   return Check()
@@ -53,13 +61,16 @@ Status DaemonConfig::Validate() const {
       .Nested("storage", storage.Validate())
       .Nested("recovery", recovery.Validate())
       .Nested("processing", processing.Validate())
+      .Nested("api", api.Validate())
       .Done();
 }
 
 Result<DaemonConfig> LoadDaemonConfig(const std::filesystem::path& path) {
   TOILE_ASSIGN_OR_RETURN(DaemonConfig config, LoadConfigFile<DaemonConfig>(path));
-  if (!config.calibration.empty() && std::filesystem::path(config.calibration).is_relative())
-    config.calibration = (path.parent_path() / config.calibration).string();
+  for (std::string* file : {&config.calibration, &config.storage.root, &config.api.token_file}) {
+    if (!file->empty() && std::filesystem::path(*file).is_relative())
+      *file = (path.parent_path() / *file).string();
+  }
   return config;
 }
 

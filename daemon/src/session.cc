@@ -213,6 +213,25 @@ Status RunPlan(const DaemonConfig& config, Plan plan, const sim::ScanDevices& de
   }
 }
 
+Result<std::unique_ptr<RigDevices>> RigDevices::Open(const DaemonConfig& config) {
+  auto rig = std::make_unique<RigDevices>();
+  drivers::DeviceRegistry registry;
+  rig->worlds = std::make_shared<sim::SimWorldPool>();
+  TOILE_RETURN_IF_ERROR(sim::RegisterSimDrivers(registry, rig->worlds));
+  TOILE_RETURN_IF_ERROR(drivers::RegisterHardwareDrivers(registry));
+  TOILE_RETURN_IF_ERROR(
+      drivers::RegisterReplayDrivers(registry, std::make_shared<drivers::ReplaySessionPool>()));
+  rig->recovery = std::make_shared<Recovery>(config.recovery);
+  TOILE_ASSIGN_OR_RETURN(auto camera, registry.CreateCamera(config.devices.camera));
+  TOILE_ASSIGN_OR_RETURN(auto projector, registry.CreateProjector(config.devices.projector));
+  TOILE_ASSIGN_OR_RETURN(auto arm, registry.CreateLightArm(config.devices.arm));
+  rig->camera = std::make_unique<ReconnectingCamera>(std::move(camera), rig->recovery);
+  rig->projector = std::make_unique<ReconnectingProjector>(std::move(projector), rig->recovery);
+  rig->arm = std::make_unique<ReconnectingLightArm>(std::move(arm), rig->recovery);
+  TOILE_ASSIGN_OR_RETURN(rig->world, SimulatedWorld(config.devices.camera, *rig->worlds));
+  return rig;
+}
+
 Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOptions& options,
                                  std::stop_token stop,
                                  const std::function<void(const sim::ScanProgress&)>& progress) {
@@ -233,23 +252,25 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
     }
     plan = *named;
   }
-  drivers::DeviceRegistry registry;
-  auto worlds = std::make_shared<sim::SimWorldPool>();
-  TOILE_RETURN_IF_ERROR(sim::RegisterSimDrivers(registry, worlds));
-  TOILE_RETURN_IF_ERROR(drivers::RegisterHardwareDrivers(registry));
-  TOILE_RETURN_IF_ERROR(
-      drivers::RegisterReplayDrivers(registry, std::make_shared<drivers::ReplaySessionPool>()));
-  auto recovery = std::make_shared<Recovery>(config.recovery);
-  TOILE_ASSIGN_OR_RETURN(auto camera_device, registry.CreateCamera(config.devices.camera));
-  TOILE_ASSIGN_OR_RETURN(auto projector_device, registry.CreateProjector(config.devices.projector));
-  TOILE_ASSIGN_OR_RETURN(auto arm_device, registry.CreateLightArm(config.devices.arm));
-  ReconnectingCamera camera(std::move(camera_device), recovery);
-  ReconnectingProjector projector(std::move(projector_device), recovery);
-  ReconnectingLightArm arm(std::move(arm_device), recovery);
+  TOILE_ASSIGN_OR_RETURN(std::unique_ptr<RigDevices> rig, RigDevices::Open(config));
+  ReconnectingCamera& camera = *rig->camera;
+  ReconnectingProjector& projector = *rig->projector;
+  ReconnectingLightArm& arm = *rig->arm;
+  Recovery* recovery = rig->recovery.get();
+  const std::shared_ptr<sim::SimWorld>& world = rig->world;
+  const sim::ScanDevices devices = rig->devices();
+  // The caller sees the devices while they are open.
+  struct Announce {
+    const SessionOptions& options;
+    explicit Announce(const SessionOptions& o, const sim::ScanDevices* d) : options(o) {
+      if (options.on_devices) options.on_devices(d);
+    }
+    ~Announce() {
+      if (options.on_devices) options.on_devices(nullptr);
+    }
+  } announce(options, &devices);
 
   // Who moves the calibration targets: the simulator on its own rig, else the operator.
-  TOILE_ASSIGN_OR_RETURN(std::shared_ptr<sim::SimWorld> world,
-                         SimulatedWorld(config.devices.camera, *worlds));
   std::optional<SimulatedOperator> simulated;
   Operator* person = options.person;
   const bool needs_person =
@@ -312,7 +333,6 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
   Logger("toiled")->info("{} {} session {}", resuming ? "resuming" : "starting", EnumToString(plan),
                          options.directory.string());
 
-  const sim::ScanDevices devices{camera, projector, arm};
   auto on_frame = [&](const sim::ScanProgress& p) {
     if (progress) progress(p);
     if (options.pause) options.pause->WaitWhilePaused(stop);

@@ -7,9 +7,14 @@
 #include <CLI/CLI.hpp>
 #include <csignal>
 #include <cstdio>
+#include <condition_variable>
+#include <filesystem>
+#include <mutex>
+#include <optional>
 #include <thread>
 
 #include "toile/core/log.h"
+#include "toile/daemon/api.h"
 #include "toile/daemon/processing.h"
 #include "toile/daemon/session.h"
 
@@ -62,6 +67,26 @@ int Process(const toile::daemon::DaemonConfig& config, const std::string& sessio
   return 0;
 }
 
+// The service: the control API on the sessions under `storage` until SIGTERM or SIGINT.
+int Serve(const toile::daemon::DaemonConfig& config, const std::string& config_file,
+          const std::filesystem::path& storage, std::stop_token stop) {
+  namespace daemon = toile::daemon;
+  daemon::Service service(config, config_file, storage);
+  const std::filesystem::path token_file =
+      config.api.token_file.empty() ? storage / "api-token" : std::filesystem::path(config.api.token_file);
+  auto token = daemon::LoadOrCreateToken(token_file);
+  if (!token) return Fail(token.error().message());
+  auto api = daemon::ApiServer::Start(service, config.api, *token);
+  if (!api) return Fail(api.error().message());
+  std::mutex mutex;
+  std::condition_variable_any stopped;
+  std::unique_lock lock(mutex);
+  stopped.wait(lock, stop, [] { return false; });
+  toile::Logger("toiled")->info("stopping: the scan under way finishes its frame and aborts");
+  (*api)->Stop();
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -70,6 +95,8 @@ int main(int argc, char** argv) {
       "Examples:\n"
       "  toiled --session sessions/one                          the simulated rig "
       "(etc/toile-sim.yaml)\n"
+      "  toiled --storage /var/lib/toile                        serve the control API "
+      "(docs/api.md)\n"
       "  toiled --config rig.yaml --session sessions/two        a real rig (docs/devices.md)\n"
       "  toiled --config rig.yaml --session sessions/two --resume   continue after a crash\n"
       "  toiled --config rig.yaml --session sessions/two --process-only   process it again\n"
@@ -88,10 +115,15 @@ int main(int argc, char** argv) {
   std::string config_file = toile::daemon::DefaultConfigPath().string(), session, log_level,
               plan_name = "standard";
   bool resume = false, no_process = false, process_only = false;
+  std::optional<int> port;
   app.add_option("--config", config_file, "rig configuration (YAML)")
       ->capture_default_str()
       ->check(CLI::ExistingFile);
-  app.add_option("--session", session, "session directory (a recording)")->required();
+  std::string storage;
+  app.add_option("--session", session, "run one session into this directory (a recording)");
+  app.add_option("--storage", storage,
+                 "serve the control API on the sessions under this directory (storage.root)");
+  app.add_option("--port", port, "the API's port (api.port; 0: any free port)");
   app.add_flag("--resume", resume, "continue the interrupted session in --session");
   app.add_option("--plan", plan_name,
                  "standard, geometry, reflectance, calibration, arm or radiometry")
@@ -141,6 +173,17 @@ int main(int argc, char** argv) {
   });
 
   auto log = toile::Logger("toiled");
+  if (session.empty()) {
+    if (storage.empty()) storage = config->storage.root;
+    if (storage.empty())
+      return Fail("give --session DIR to run one session, or --storage DIR (storage.root) to serve "
+                  "the control API");
+    if (resume || process_only)
+      return Fail("--resume and --process-only go with --session; through the API: POST "
+                  "/api/v1/sessions/ID/resume-interrupted or /process");
+    if (port) config->api.port = *port;
+    return Serve(*config, config_file, storage, stop.get_token());
+  }
   if (process_only) return Process(*config, session, stop.get_token());
   int last_percent = -1;
   toile::daemon::TerminalOperator person(STDIN_FILENO, stderr);

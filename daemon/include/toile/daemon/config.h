@@ -33,10 +33,29 @@ struct DeviceSections {
 
 struct StorageOptions {
   double margin_mb = 256;  // free space kept beyond the scan's estimate
+  std::string root;        // the service's sessions (toiled --storage); relative: from this file
 
   template <typename V>
   void Fields(V& v) {
     v("margin_mb", margin_mb);
+    v("root", root);
+  }
+  Status Validate() const;
+};
+
+// The control API (docs/api.md).
+struct ApiOptions {
+  std::string host = "127.0.0.1";  // loopback: reachable from this machine only
+  int port = 8750;                 // 0: any free port
+  int max_body_kb = 64;            // larger request bodies are refused (413)
+  std::string token_file;          // empty: STORAGE/api-token
+
+  template <typename V>
+  void Fields(V& v) {
+    v("host", host);
+    v("port", port);
+    v("max_body_kb", max_body_kb);
+    v("token_file", token_file);
   }
   Status Validate() const;
 };
@@ -117,6 +136,7 @@ struct DaemonConfig {
   StorageOptions storage;
   RecoveryOptions recovery;
   ProcessingOptions processing;
+  ApiOptions api;
 
   template <typename V>
   void Fields(V& v) {
@@ -127,6 +147,7 @@ struct DaemonConfig {
     v("storage", storage);
     v("recovery", recovery);
     v("processing", processing);
+    v("api", api);
   }
   Status Validate() const;
 };

@@ -16,6 +16,8 @@
 #include "toile/core/recording.h"
 #include "toile/daemon/config.h"
 #include "toile/daemon/operator.h"
+#include "toile/daemon/reconnecting.h"
+#include "toile/drivers/registry.h"
 #include "toile/drivers/projector.h"
 #include "toile/sim/scan.h"
 
@@ -66,6 +68,21 @@ struct GeometryPatterns {
 };
 Result<GeometryPatterns> MakeGeometryPatterns(const sim::ScanOptions& scan, int width, int height);
 
+// The rig's devices opened from the configuration through the registry (every driver: sim,
+// hardware, replay), each wrapped so that it is waited for and reopened when it goes away.
+struct RigDevices {
+  std::shared_ptr<sim::SimWorldPool> worlds;
+  std::shared_ptr<Recovery> recovery;
+  std::unique_ptr<ReconnectingCamera> camera;
+  std::unique_ptr<ReconnectingProjector> projector;
+  std::unique_ptr<ReconnectingLightArm> arm;
+  // The simulated rig's world where the camera is simulated; null for other drivers.
+  std::shared_ptr<sim::SimWorld> world;
+
+  static Result<std::unique_ptr<RigDevices>> Open(const DaemonConfig& config);
+  sim::ScanDevices devices() const { return {*camera, *projector, *arm}; }
+};
+
 struct SessionOptions {
   std::filesystem::path directory;
   bool resume = false;                // continue the interrupted session in `directory`
@@ -75,6 +92,9 @@ struct SessionOptions {
   // calibration plan on real devices is refused.
   Operator* person = nullptr;
   PauseGate* pause = nullptr;  // may be null
+  // Called with the session's devices once they are open, and with null before they close (the
+  // emergency stop reaches them through it); may be empty.
+  std::function<void(const sim::ScanDevices*)> on_devices = {};
 };
 
 struct SessionReport {

@@ -1,0 +1,95 @@
+// toiled as a service: sessions under a storage root, one scan at a time on a thread of its own
+// (pause, resume, abort, resume an interrupted one), each complete scan processed as a job, the
+// emergency stop, the frames, an event for every step and change of state, and the counters the
+// metrics are made of. The control API (api.h) is a thin layer over it.
+#pragma once
+
+#include <atomic>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <thread>
+
+#include "toile/daemon/config.h"
+#include "toile/daemon/events.h"
+#include "toile/daemon/jobs.h"
+#include "toile/daemon/session.h"
+
+namespace toile::daemon {
+
+// A session or job id as it may appear in a request: 1 to 64 of [A-Za-z0-9._-], starting with a
+// letter or digit (so never "..", "/etc" or a hidden name): nothing outside the storage root can
+// be named.
+Status ValidateId(std::string_view id, std::string_view what);
+
+struct ServiceCounters {
+  std::atomic<uint64_t> frames{0};         // frames captured and recorded
+  std::atomic<uint64_t> bytes{0};          // frame bytes written
+  std::atomic<uint64_t> reconnects{0};     // devices reopened
+  std::atomic<uint64_t> device_errors{0};  // sessions that failed on a device
+  std::atomic<uint64_t> sessions{0};       // sessions run (each resume counted)
+  std::atomic<uint64_t> steps{0};          // steps timed
+  std::atomic<uint64_t> step_microseconds{0};
+  std::atomic<uint64_t> estops{0};
+};
+
+class Service {
+ public:
+  // `storage`: the sessions' root (made if missing).
+  Service(DaemonConfig config, std::filesystem::path config_file, std::filesystem::path storage);
+  ~Service();  // aborts a running scan (its frame under way finished), cancels jobs, joins
+  Service(const Service&) = delete;
+  Service& operator=(const Service&) = delete;
+
+  EventBus& events() { return events_; }
+  const ServiceCounters& counters() const { return counters_; }
+  const std::filesystem::path& storage() const { return storage_; }
+
+  // idle, scanning or paused; the session under way and its progress; the jobs' count.
+  nlohmann::json Status() const;
+  nlohmann::json Devices() const;
+
+  // Starts `plan` into a new session `id` (a fresh one when empty); kBusy while a scan runs,
+  // kInvalidArgument when the id exists.
+  Result<std::string> StartScan(Plan plan, std::string id = {});
+  // Continues an interrupted session (its own plan).
+  Result<std::string> ResumeInterrupted(const std::string& id);
+  toile::Status Pause(const std::string& id);
+  toile::Status Resume(const std::string& id);
+  toile::Status Abort(const std::string& id);
+  toile::Status EmergencyStop();
+  // Waits for the scan under way to end (tests, shutdown).
+  void WaitForScan();
+
+  Result<nlohmann::json> Sessions() const;
+  Result<nlohmann::json> Session(const std::string& id) const;
+  Result<std::filesystem::path> FramePath(const std::string& id, uint64_t seq) const;
+
+  Result<uint64_t> Process(const std::string& id);
+  nlohmann::json Jobs() const;
+  JobPool& jobs() { return *jobs_; }
+
+ private:
+  Result<std::string> Launch(Plan plan, std::string id, bool resume);
+  void Run(Plan plan, std::string id, bool resume, std::stop_token stop);
+  toile::Status CheckCurrent(const std::string& id) const;
+
+  DaemonConfig config_;
+  std::filesystem::path config_file_, storage_;
+  EventBus events_;
+  ServiceCounters counters_;
+  std::unique_ptr<JobPool> jobs_;
+  PauseGate pause_;
+
+  mutable std::mutex mutex_;
+  std::string current_;  // the session scanning, empty when idle
+  nlohmann::json progress_ = nlohmann::json::object();
+  const sim::ScanDevices* devices_ = nullptr;  // the scan's devices while it runs
+  std::jthread scan_;
+};
+
+}  // namespace toile::daemon

@@ -1,0 +1,45 @@
+#include "toile/daemon/events.h"
+
+namespace toile::daemon {
+
+uint64_t EventBus::Publish(std::string type, nlohmann::json data) {
+  uint64_t id = 0;
+  {
+    std::lock_guard lock(mutex_);
+    id = ++last_;
+    events_.push_back({id, std::move(type), std::move(data)});
+    while (events_.size() > keep_) events_.pop_front();
+  }
+  changed_.notify_all();
+  return id;
+}
+
+std::vector<Event> EventBus::Since(uint64_t after, std::chrono::milliseconds timeout,
+                                   std::stop_token stop) const {
+  std::unique_lock lock(mutex_);
+  changed_.wait_for(lock, stop, timeout, [&] { return closed_ || last_ > after; });
+  std::vector<Event> out;
+  for (const Event& e : events_)
+    if (e.id > after) out.push_back(e);
+  return out;
+}
+
+uint64_t EventBus::last() const {
+  std::lock_guard lock(mutex_);
+  return last_;
+}
+
+void EventBus::Close() {
+  {
+    std::lock_guard lock(mutex_);
+    closed_ = true;
+  }
+  changed_.notify_all();
+}
+
+bool EventBus::closed() const {
+  std::lock_guard lock(mutex_);
+  return closed_;
+}
+
+}  // namespace toile::daemon

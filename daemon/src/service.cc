@@ -1,0 +1,338 @@
+#include "toile/daemon/service.h"
+
+#include <fmt/chrono.h>
+
+#include <ctime>
+
+#include "toile/core/log.h"
+#include "toile/core/recording.h"
+
+namespace toile::daemon {
+
+namespace fs = std::filesystem;
+
+Status ValidateId(std::string_view id, std::string_view what) {
+  const auto allowed = [](char c) {
+    return std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' || c == '-';
+  };
+  if (id.empty() || id.size() > 64 || !std::isalnum(static_cast<unsigned char>(id[0])) ||
+      !std::all_of(id.begin(), id.end(), allowed)) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "{} '{}': an id is 1 to 64 of A-Z a-z 0-9 . _ - and starts with a letter or "
+                     "a digit",
+                     what, id);
+  }
+  return Ok();
+}
+
+namespace {
+
+nlohmann::json JobJson(const JobInfo& j) {
+  nlohmann::json out{{"id", j.id},
+                     {"name", j.name},
+                     {"state", EnumToString(j.state)},
+                     {"stage", j.stage},
+                     {"stage_index", j.stage_index},
+                     {"stages", j.stages},
+                     {"done", j.done},
+                     {"total", j.total},
+                     {"seconds", j.seconds}};
+  if (!j.error.empty()) out["error"] = j.error;
+  return out;
+}
+
+std::string NewSessionId(Plan plan, const fs::path& storage) {
+  const std::string base =
+      fmt::format("{:%Y%m%d-%H%M%S}-{}", fmt::gmtime(std::time(nullptr)),
+                  plan == Plan::kStandard ? "scan" : std::string(EnumToString(plan)));
+  std::string id = base;
+  for (int n = 2; fs::exists(storage / id); ++n) id = fmt::format("{}-{}", base, n);
+  return id;
+}
+
+uint64_t FrameBytes(const Recording& recording, size_t from_event) {
+  uint64_t bytes = 0;
+  for (size_t i = from_event; i < recording.events.size(); ++i) {
+    const EventDoc& e = recording.events[i];
+    std::error_code ec;
+    if (!e.frame.empty()) bytes += fs::file_size(recording.FramePath(e), ec);
+  }
+  return bytes;
+}
+
+}  // namespace
+
+Service::Service(DaemonConfig config, fs::path config_file, fs::path storage)
+    : config_(std::move(config)),
+      config_file_(std::move(config_file)),
+      storage_(std::move(storage)) {
+  std::error_code ec;
+  fs::create_directories(storage_, ec);
+  jobs_ = std::make_unique<JobPool>(config_.processing.jobs, [this](const JobInfo& info) {
+    events_.Publish("job", JobJson(info));
+  });
+}
+
+Service::~Service() {
+  scan_.request_stop();
+  pause_.Resume();
+  if (scan_.joinable()) scan_.join();
+  jobs_.reset();
+  events_.Close();
+}
+
+nlohmann::json Service::Status() const {
+  std::lock_guard lock(mutex_);
+  nlohmann::json out{{"state", current_.empty()  ? "idle"
+                               : pause_.paused() ? "paused"
+                                                 : "scanning"},
+                     {"storage", storage_.string()},
+                     {"config", config_file_.string()},
+                     {"jobs", jobs_->List().size()},
+                     {"last_event", events_.last()}};
+  if (!current_.empty()) {
+    out["session"] = current_;
+    out["progress"] = progress_;
+  }
+  return out;
+}
+
+nlohmann::json Service::Devices() const {
+  nlohmann::json out;
+  for (const auto& [name, section] : {std::pair{"camera", &config_.devices.camera},
+                                      std::pair{"projector", &config_.devices.projector},
+                                      std::pair{"arm", &config_.devices.arm}}) {
+    out[name] = {{"driver", section->Child("driver").yaml().as<std::string>("")},
+                 {"section", YAML::Dump(section->yaml())}};
+  }
+  return out;
+}
+
+Result<std::string> Service::StartScan(Plan plan, std::string id) {
+  if (id.empty()) {
+    id = NewSessionId(plan, storage_);
+  } else {
+    TOILE_RETURN_IF_ERROR(ValidateId(id, "session"));
+    if (fs::exists(storage_ / id))
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "session '{}' exists: pick another id, or resume it if it was interrupted",
+                       id);
+  }
+  return Launch(plan, std::move(id), false);
+}
+
+Result<std::string> Service::ResumeInterrupted(const std::string& id) {
+  TOILE_ASSIGN_OR_RETURN(nlohmann::json session, Session(id));
+  if (session["state"] != "interrupted")
+    return MakeError(ErrorCode::kInvalidArgument, "session '{}' is {}, not interrupted", id,
+                     session["state"].get<std::string>());
+  return Launch(Plan::kStandard, id, true);  // the session keeps its recorded plan
+}
+
+Result<std::string> Service::Launch(Plan plan, std::string id, bool resume) {
+  std::lock_guard lock(mutex_);
+  if (!current_.empty())
+    return MakeError(ErrorCode::kBusy, "session '{}' is scanning: wait for it, or abort it",
+                     current_);
+  if (scan_.joinable()) scan_.join();  // the last one has ended
+  current_ = id;
+  progress_ = nlohmann::json::object();
+  pause_.Resume();
+  scan_ =
+      std::jthread([this, plan, id, resume](std::stop_token stop) { Run(plan, id, resume, stop); });
+  return id;
+}
+
+void Service::Run(Plan plan, std::string id, bool resume, std::stop_token stop) {
+  auto log = Logger("toiled");
+  events_.Publish("session",
+                  {{"session", id}, {"state", "scanning"}, {"plan", EnumToString(plan)}});
+  SessionOptions options{storage_ / id, resume, config_file_, plan, nullptr, &pause_};
+  options.on_devices = [this](const sim::ScanDevices* devices) {
+    std::lock_guard lock(mutex_);
+    devices_ = devices;
+  };
+  size_t events_before = 0;
+  if (resume) {
+    if (auto before = ReadRecording(storage_ / id)) events_before = before->events.size();
+  }
+  auto last = std::chrono::steady_clock::now();
+  ++counters_.sessions;
+  auto report = RunSession(config_, options, stop, [&](const sim::ScanProgress& p) {
+    const auto now = std::chrono::steady_clock::now();
+    ++counters_.frames;
+    ++counters_.steps;
+    counters_.step_microseconds +=
+        std::chrono::duration_cast<std::chrono::microseconds>(now - last).count();
+    last = now;
+    const nlohmann::json step{
+        {"session", id}, {"done", p.done}, {"total", p.total}, {"step", p.step_id}};
+    {
+      std::lock_guard lock(mutex_);
+      progress_ = step;
+    }
+    events_.Publish("step", step);
+  });
+  nlohmann::json ended{{"session", id}};
+  if (!report) {
+    ended["state"] = "failed";
+    ended["reason"] = report.error().message();
+    if (report.error().code() == ErrorCode::kDevice ||
+        report.error().code() == ErrorCode::kDisconnected)
+      ++counters_.device_errors;
+    log->error("session {}: {}", id, report.error().message());
+  } else {
+    counters_.reconnects += report->reconnects;
+    ended["state"] =
+        !report->stopped ? "paused-disk-full" : std::string(EnumToString(report->exit));
+    ended["events"] = report->events;
+    if (!report->reason.empty()) ended["reason"] = report->reason;
+    if (report->exit == ExitStatus::kFail && report->stopped) ++counters_.device_errors;
+  }
+  if (auto recording = ReadRecording(storage_ / id))
+    counters_.bytes += FrameBytes(*recording, events_before);
+  {
+    std::lock_guard lock(mutex_);
+    current_.clear();
+  }
+  events_.Publish("session", ended);
+  if (report && report->stopped && report->exit == ExitStatus::kSuccess &&
+      config_.processing.after_scan &&
+      (report->plan == Plan::kStandard || report->plan == Plan::kGeometry)) {
+    if (auto job = Process(id); !job) log->error("session {}: {}", id, job.error().message());
+  }
+}
+
+toile::Status Service::CheckCurrent(const std::string& id) const {
+  TOILE_RETURN_IF_ERROR(ValidateId(id, "session"));
+  std::lock_guard lock(mutex_);
+  if (current_ != id) {
+    if (!fs::exists(storage_ / id)) return MakeError(ErrorCode::kNotFound, "no session '{}'", id);
+    return MakeError(ErrorCode::kInvalidArgument, "session '{}' is not scanning", id);
+  }
+  return Ok();
+}
+
+toile::Status Service::Pause(const std::string& id) {
+  TOILE_RETURN_IF_ERROR(CheckCurrent(id));
+  pause_.Pause();
+  events_.Publish("session", {{"session", id}, {"state", "paused"}});
+  return Ok();
+}
+
+toile::Status Service::Resume(const std::string& id) {
+  TOILE_RETURN_IF_ERROR(CheckCurrent(id));
+  pause_.Resume();
+  events_.Publish("session", {{"session", id}, {"state", "scanning"}});
+  return Ok();
+}
+
+toile::Status Service::Abort(const std::string& id) {
+  TOILE_RETURN_IF_ERROR(CheckCurrent(id));
+  scan_.request_stop();
+  return Ok();
+}
+
+toile::Status Service::EmergencyStop() {
+  ++counters_.estops;
+  toile::Status stopped = [&]() -> toile::Status {
+    std::lock_guard lock(mutex_);
+    if (devices_) {
+      scan_.request_stop();
+      return EmergencyStopAll(*devices_);
+    }
+    // No scan: the devices are opened to be stopped (a lamp left on, an arm moved by hand).
+    TOILE_ASSIGN_OR_RETURN(auto rig, RigDevices::Open(config_));
+    return EmergencyStopAll(rig->devices());
+  }();
+  events_.Publish("estop",
+                  {{"ok", bool(stopped)}, {"reason", stopped ? "" : stopped.error().message()}});
+  return stopped;
+}
+
+void Service::WaitForScan() {
+  std::jthread scan;
+  {
+    std::lock_guard lock(mutex_);
+    scan = std::move(scan_);
+  }
+  if (scan.joinable()) scan.join();
+}
+
+Result<nlohmann::json> Service::Session(const std::string& id) const {
+  TOILE_RETURN_IF_ERROR(ValidateId(id, "session"));
+  const fs::path dir = storage_ / id;
+  if (!fs::exists(dir / kJournalFileName))
+    return MakeError(ErrorCode::kNotFound, "no session '{}' in {}", id, storage_.string());
+  TOILE_ASSIGN_OR_RETURN(Recording recording, ReadRecording(dir));
+  std::string state;
+  {
+    std::lock_guard lock(mutex_);
+    if (current_ == id) state = pause_.paused() ? "paused" : "scanning";
+  }
+  if (state.empty())
+    state = recording.stop ? std::string(EnumToString(recording.stop->exit_status)) : "interrupted";
+  nlohmann::json out{{"id", id},
+                     {"state", state},
+                     {"plan", recording.start.plan},
+                     {"events", recording.events.size()},
+                     {"started", recording.start.time},
+                     {"resumes", recording.resumes.size()}};
+  if (recording.stop && !recording.stop->reason.empty()) out["reason"] = recording.stop->reason;
+  const SessionProducts products = SessionProducts::Of(dir);
+  if (fs::exists(products.report)) {
+    if (auto text = ReadFileText(products.report))
+      out["products"] = nlohmann::json::parse(*text, nullptr, false);
+  }
+  return out;
+}
+
+Result<nlohmann::json> Service::Sessions() const {
+  nlohmann::json out = nlohmann::json::array();
+  std::error_code ec;
+  std::vector<std::string> ids;
+  for (const auto& entry : fs::directory_iterator(storage_, ec))
+    if (entry.is_directory() && fs::exists(entry.path() / kJournalFileName))
+      ids.push_back(entry.path().filename().string());
+  if (ec) return MakeError(ErrorCode::kIo, "cannot list {}: {}", storage_.string(), ec.message());
+  std::sort(ids.begin(), ids.end());
+  for (const std::string& id : ids) {
+    if (!ValidateId(id, "session")) continue;  // not made by the service
+    auto session = Session(id);
+    out.push_back(session ? *session
+                          : nlohmann::json{{"id", id},
+                                           {"state", "unreadable"},
+                                           {"reason", session.error().message()}});
+  }
+  return out;
+}
+
+Result<fs::path> Service::FramePath(const std::string& id, uint64_t seq) const {
+  TOILE_RETURN_IF_ERROR(ValidateId(id, "session"));
+  TOILE_ASSIGN_OR_RETURN(Recording recording, ReadRecording(storage_ / id));
+  for (const EventDoc& e : recording.events)
+    if (e.seq_num == seq && !e.frame.empty()) return recording.FramePath(e);
+  return MakeError(ErrorCode::kNotFound, "session '{}' has no frame of event {}", id, seq);
+}
+
+Result<uint64_t> Service::Process(const std::string& id) {
+  TOILE_RETURN_IF_ERROR(ValidateId(id, "session"));
+  const fs::path dir = storage_ / id;
+  if (!fs::exists(dir / kJournalFileName))
+    return MakeError(ErrorCode::kNotFound, "no session '{}'", id);
+  TOILE_ASSIGN_OR_RETURN(RigCalibration calibration, SessionCalibration(config_, dir));
+  return jobs_->Submit(
+      "process " + id, [this, dir, calibration](JobContext& context) -> toile::Status {
+        TOILE_ASSIGN_OR_RETURN(ProcessingReport report,
+                               ProcessSession(dir, calibration, config_.processing, context));
+        return Ok();
+      });
+}
+
+nlohmann::json Service::Jobs() const {
+  nlohmann::json out = nlohmann::json::array();
+  for (const JobInfo& j : jobs_->List()) out.push_back(JobJson(j));
+  return out;
+}
+
+}  // namespace toile::daemon

@@ -1,0 +1,283 @@
+// The control API over loopback, on the small simulated rig: the token, the refusals (400 naming
+// the field, 404, ids that would leave the storage root, 413), a scan started, watched through
+// the event stream (every step, in order) and processed; /metrics in Prometheus' text format.
+#include "toile/daemon/api.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <sys/stat.h>
+
+#include <fstream>
+#include <regex>
+#include <sstream>
+
+#include "../core/test_dir.h"
+#include "toile/core/recording.h"
+
+// Last: <resolv.h>, which httplib includes, defines a macro `_res` that Eigen's headers use.
+#include <httplib.h>
+
+namespace toile::daemon {
+namespace {
+
+using ::testing::HasSubstr;
+namespace fs = std::filesystem;
+
+// The small simulated rig at full speed, 18 lamp positions, processed after each scan.
+fs::path WriteConfig(const fs::path& dir) {
+  fs::copy_file(std::string(TOILE_SOURCE_DIR) + "/tests/sim/data/small-rig.yaml", dir / "rig.yaml");
+  std::ofstream(dir / "toiled.yaml")
+      << "devices:\n"
+      << "  camera: {driver: sim, rig: rig.yaml, serial: CAM}\n"
+      << "  projector: {driver: sim, rig: rig.yaml}\n"
+      << "  arm: {driver: sim, rig: rig.yaml}\n"
+      << "scan:\n"
+      << "  geometry_exposures_us: [4000]\n"
+      << "  reflectance_exposures_us: [5000]\n"
+      << "  phase_steps: 4\n"
+      << "  rings: [{elevation_deg: 25, count: 8}, {elevation_deg: 50, count: 6, "
+         "azimuth_offset_deg: 30}, {elevation_deg: 75, count: 4}]\n"
+      << "storage: {margin_mb: 1}\n"
+      << "api: {port: 0, max_body_kb: 4}\n";
+  return dir / "toiled.yaml";
+}
+
+class Api : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const fs::path config = WriteConfig(dir_.path());
+    auto options = LoadDaemonConfig(config);
+    ASSERT_TRUE(options) << options.error().message();
+    service_ = std::make_unique<Service>(*options, config, dir_ / "sessions");
+    auto token = LoadOrCreateToken(dir_ / "sessions" / "api-token");
+    ASSERT_TRUE(token) << token.error().message();
+    token_ = *token;
+    auto api = ApiServer::Start(*service_, options->api, token_);
+    ASSERT_TRUE(api) << api.error().message();
+    api_ = std::move(*api);
+    client_ = std::make_unique<httplib::Client>("127.0.0.1", api_->port());
+    client_->set_read_timeout(60, 0);
+  }
+  void TearDown() override {
+    if (service_) service_->WaitForScan();
+    api_.reset();
+    service_.reset();
+  }
+
+  httplib::Headers Auth() const { return {{"Authorization", "Bearer " + token_}}; }
+  // A POST with the token; its status and JSON body.
+  std::pair<int, nlohmann::json> Post(const std::string& path, const std::string& body = "{}") {
+    auto res = client_->Post(path.c_str(), Auth(), body, "application/json");
+    if (!res) return {0, {}};
+    return {res->status, nlohmann::json::parse(res->body, nullptr, false)};
+  }
+  std::pair<int, nlohmann::json> Get(const std::string& path) {
+    auto res = client_->Get(path.c_str());
+    if (!res) return {0, {}};
+    return {res->status, nlohmann::json::parse(res->body, nullptr, false)};
+  }
+  static std::string Message(const nlohmann::json& body) {
+    return body.is_object() && body.contains("error") ? body["error"].value("message", "") : "";
+  }
+
+  testing::TempDir dir_;
+  std::unique_ptr<Service> service_;
+  std::unique_ptr<ApiServer> api_;
+  std::unique_ptr<httplib::Client> client_;
+  std::string token_;
+};
+
+TEST_F(Api, TheTokenFileIsPrivateAndChangesNeedTheToken) {
+  struct stat st {};
+  ASSERT_EQ(stat((dir_ / "sessions" / "api-token").c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 0777, 0600u);
+  EXPECT_EQ(*LoadOrCreateToken(dir_ / "sessions" / "api-token"), token_) << "kept across starts";
+  chmod((dir_ / "sessions" / "api-token").c_str(), 0644);
+  auto readable = LoadOrCreateToken(dir_ / "sessions" / "api-token");
+  ASSERT_FALSE(readable);
+  EXPECT_THAT(readable.error().message(), HasSubstr("chmod 600"));
+
+  auto none = client_->Post("/api/v1/scans", "{}", "application/json");
+  ASSERT_TRUE(none);
+  EXPECT_EQ(none->status, 401);
+  EXPECT_THAT(none->body, HasSubstr("Bearer"));
+  auto wrong =
+      client_->Post("/api/v1/estop", {{"Authorization", "Bearer 1234"}}, "", "application/json");
+  ASSERT_TRUE(wrong);
+  EXPECT_EQ(wrong->status, 401);
+  EXPECT_EQ(Get("/api/v1/status").first, 200) << "reading needs no token";
+}
+
+TEST_F(Api, BadRequestsAreRefusedNamingWhatIsWrong) {
+  auto [malformed, m] = Post("/api/v1/scans", "{\"plan\": ");
+  EXPECT_EQ(malformed, 400);
+  EXPECT_THAT(Message(m), HasSubstr("not JSON"));
+  auto [field, f] = Post("/api/v1/scans", R"({"plan": "standard", "sesion": "a"})");
+  EXPECT_EQ(field, 400);
+  EXPECT_THAT(Message(f), HasSubstr("'sesion'"));
+  auto [plan, p] = Post("/api/v1/scans", R"({"plan": "everything"})");
+  EXPECT_EQ(plan, 400);
+  EXPECT_THAT(Message(p), HasSubstr("field 'plan'"));
+  auto [type, t] = Post("/api/v1/scans", R"({"plan": 3})");
+  EXPECT_EQ(type, 400);
+  EXPECT_THAT(Message(t), HasSubstr("'plan' must be a string"));
+
+  auto [unknown, u] = Get("/api/v1/sessions/nothing-here");
+  EXPECT_EQ(unknown, 404);
+  EXPECT_THAT(Message(u), HasSubstr("no session 'nothing-here'"));
+  EXPECT_EQ(Get("/api/v1/jobs/7").first, 404) << "no GET there";
+  EXPECT_EQ(client_->Delete("/api/v1/jobs/7", Auth())->status, 404);
+
+  // Ids that would reach outside the storage root.
+  for (const std::string bad : {"../outside", "/etc/passwd", "..", ".hidden", "a/b"}) {
+    auto [status, body] = Post("/api/v1/scans", nlohmann::json{{"session", bad}}.dump());
+    EXPECT_EQ(status, 400) << bad;
+    EXPECT_THAT(Message(body), HasSubstr("an id is")) << bad;
+  }
+  for (const std::string path :
+       {"/api/v1/sessions/..%2F..%2Fetc", "/api/v1/sessions/%2Fetc%2Fpasswd", "/api/v1/sessions/..",
+        "/api/v1/sessions/x/frames/..%2Fjournal"}) {
+    EXPECT_EQ(Get(path).first, 400) << path;
+  }
+  EXPECT_EQ(Post("/api/v1/sessions/..%2Fx/pause").first, 400);
+  EXPECT_FALSE(fs::exists(dir_ / "outside"));
+
+  const std::string big(5 * 1024, ' ');
+  auto [large, l] = Post("/api/v1/scans", "{\"plan\": \"standard\"" + big + "}");
+  EXPECT_EQ(large, 413);
+  EXPECT_THAT(Message(l), HasSubstr("over 4096 bytes"));
+  EXPECT_EQ(Post("/api/v1/sessions/nothing-here/pause").first, 404);
+}
+
+// Every step of a scan, in order, through the event stream; then the session processed.
+TEST_F(Api, AScanIsWatchedStepByStepAndProcessed) {
+  std::vector<std::string> steps;
+  std::string ended_state;
+  std::thread watcher([&] {
+    httplib::Client watch("127.0.0.1", api_->port());
+    watch.set_read_timeout(120, 0);
+    std::string buffer;
+    bool scanned = false;
+    watch.Get("/api/v1/events?after=0", [&](const char* data, size_t size) {
+      buffer.append(data, size);
+      for (size_t end; (end = buffer.find("\n\n")) != std::string::npos; buffer.erase(0, end + 2)) {
+        const std::string block = buffer.substr(0, end);
+        std::smatch m;
+        std::string type, json;
+        if (std::regex_search(block, m, std::regex("event: (\\w+)"))) type = m[1];
+        if (std::regex_search(block, m, std::regex("data: (.*)"))) json = m[1];
+        if (type.empty()) continue;
+        const auto event = nlohmann::json::parse(json);
+        if (type == "step") steps.push_back(event["step"]);
+        if (type == "session" && event["state"] != "scanning") {
+          ended_state = event["state"];
+          scanned = true;
+        }
+        if (scanned && type == "job" &&
+            (event["state"] == "succeeded" || event["state"] == "failed"))
+          return false;  // the processing ended too
+      }
+      return true;
+    });
+  });
+  auto [started, body] = Post("/api/v1/scans", R"({"plan": "standard", "session": "one"})");
+  ASSERT_EQ(started, 202) << body.dump();
+  EXPECT_EQ(body["session"], "one");
+  auto [busy, b] = Post("/api/v1/scans", R"({"plan": "geometry"})");
+  EXPECT_EQ(busy, 409) << "one scan at a time";
+  EXPECT_THAT(Message(b), HasSubstr("'one' is scanning"));
+  watcher.join();
+  service_->WaitForScan();
+
+  EXPECT_EQ(ended_state, "success");
+  auto recording = ReadRecording(dir_ / "sessions" / "one");
+  ASSERT_TRUE(recording) << recording.error().message();
+  std::vector<std::string> recorded;
+  for (const auto& e : recording->events) recorded.push_back(e.step_id);
+  EXPECT_EQ(steps, recorded) << "every step, in order";
+
+  auto [shown, session] = Get("/api/v1/sessions/one");
+  ASSERT_EQ(shown, 200);
+  EXPECT_EQ(session["state"], "success");
+  EXPECT_EQ(session["events"], recorded.size());
+  EXPECT_GT(session["products"]["copy"]["boxes"].get<int>(), 0) << session.dump();
+  auto [listed, sessions] = Get("/api/v1/sessions");
+  ASSERT_EQ(listed, 200);
+  ASSERT_EQ(sessions.size(), 1u);
+  auto [jobs_status, jobs] = Get("/api/v1/jobs");
+  ASSERT_EQ(jobs_status, 200);
+  ASSERT_EQ(jobs.size(), 1u);
+  EXPECT_EQ(jobs[0]["state"], "succeeded");
+
+  auto frame = client_->Get("/api/v1/sessions/one/frames/1");
+  ASSERT_TRUE(frame);
+  EXPECT_EQ(frame->status, 200);
+  EXPECT_EQ(frame->get_header_value("Content-Type"), "image/png");
+  EXPECT_EQ(frame->body.substr(1, 3), "PNG");
+  EXPECT_EQ(Get("/api/v1/sessions/one/frames/100000").first, 404);
+  EXPECT_EQ(Post("/api/v1/sessions/one/pause").first, 400) << "not scanning";
+  EXPECT_EQ(Post("/api/v1/estop", "").first, 200);
+
+  // /metrics in the text format: HELP and TYPE before each family's samples.
+  auto metrics = client_->Get("/metrics");
+  ASSERT_TRUE(metrics);
+  ASSERT_EQ(metrics->status, 200);
+  const std::regex help("# HELP ([a-zA-Z_:][a-zA-Z0-9_:]*) .+"),
+      type("# TYPE ([a-zA-Z_:][a-zA-Z0-9_:]*) (counter|gauge|summary|histogram|untyped)"),
+      sample(
+          "([a-zA-Z_:][a-zA-Z0-9_:]*)(\\{[a-zA-Z_][a-zA-Z0-9_]*=\"[^\"]*\"(,[a-zA-Z_][a-zA-Z0-9_]*="
+          "\"[^\"]*\")*\\})? "
+          "(-?[0-9.eE+-]+|NaN|\\+Inf|-Inf)");
+  std::istringstream lines(metrics->body);
+  std::set<std::string> typed;
+  std::map<std::string, double> values;
+  for (std::string line; std::getline(lines, line);) {
+    std::smatch m;
+    if (std::regex_match(line, m, help)) continue;
+    if (std::regex_match(line, m, type)) {
+      typed.insert(m[1]);
+      continue;
+    }
+    ASSERT_TRUE(std::regex_match(line, m, sample)) << "not a sample: " << line;
+    const std::string name = m[1];
+    const bool family_typed = typed.contains(name) || typed.contains(std::regex_replace(
+                                                          name, std::regex("_(sum|count)$"), ""));
+    EXPECT_TRUE(family_typed) << name << " has no TYPE before it";
+    values[name] = std::stod(m[4]);
+  }
+  EXPECT_EQ(values["toile_frames_captured_total"], double(recorded.size()));
+  EXPECT_GT(values["toile_frame_bytes_written_total"], 0);
+  EXPECT_EQ(values["toile_step_duration_seconds_count"], double(recorded.size()));
+  EXPECT_EQ(values["toile_emergency_stops_total"], 1);
+}
+
+TEST_F(Api, APausedScanWaitsAndAnAbortedOneEndsWithAbort) {
+  ASSERT_EQ(Post("/api/v1/scans", R"({"session": "two"})").first, 202);
+  for (int i = 0; i < 2000 && Get("/api/v1/status").second["progress"].value("done", 0) < 5; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  ASSERT_EQ(Post("/api/v1/sessions/two/pause").first, 200);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  const int held = Get("/api/v1/status").second["progress"].value("done", 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  auto [status, state] = Get("/api/v1/status");
+  EXPECT_EQ(state["state"], "paused");
+  EXPECT_EQ(state["progress"].value("done", 0), held) << "nothing taken while paused";
+  ASSERT_EQ(Post("/api/v1/sessions/two/abort").first, 200);
+  service_->WaitForScan();
+  auto [shown, session] = Get("/api/v1/sessions/two");
+  EXPECT_EQ(session["state"], "abort");
+  EXPECT_FALSE(session.contains("products")) << "an aborted scan is not processed";
+
+  // The OpenAPI document lists every route.
+  auto [doc_status, doc] = Get("/api/v1/openapi.json");
+  ASSERT_EQ(doc_status, 200);
+  EXPECT_EQ(doc["openapi"], "3.0.3");
+  for (const char* path : {"/api/v1/scans", "/api/v1/sessions/{id}/pause", "/api/v1/events",
+                           "/metrics", "/api/v1/estop"})
+    EXPECT_TRUE(doc["paths"].contains(path)) << path;
+  EXPECT_TRUE(doc["paths"]["/api/v1/scans"]["post"].contains("security"));
+  EXPECT_EQ(doc, OpenApiDocument());
+}
+
+}  // namespace
+}  // namespace toile::daemon
