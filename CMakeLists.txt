@@ -19,6 +19,9 @@ option(TOILE_BUILD_TESTS "Build the test suite" ON)
 option(TOILE_BUILD_BENCH "Build the benchmarks" ON)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(GNUInstallDirs)
+# Installed programs find the installed libraries beside them (make install).
+set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 include(ToileHelpers)
 include(ToileDependencies)
 

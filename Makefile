@@ -5,7 +5,7 @@ BUILD_TYPE ?= Release
 CMAKE_FLAGS ?=
 CTEST_FLAGS ?=
 
-.PHONY: all deps configure build test demo bench clean format
+.PHONY: all deps configure build test demo bench install clean format
 
 all: build
 
@@ -27,6 +27,10 @@ demo: build
 bench: build
 	cmake --build $(BUILD_DIR) --target bench_all -j $(JOBS)
 	scripts/run-benchmarks $(BUILD_DIR)
+
+# The programs, libraries, the systemd unit, the udev rules and the docs under PREFIX.
+install: build
+	cmake --install $(BUILD_DIR) $(if $(PREFIX),--prefix $(PREFIX))
 
 format:
 	git ls-files '*.h' '*.cc' | xargs clang-format -i

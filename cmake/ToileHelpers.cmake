@@ -19,6 +19,7 @@ function(toile_add_library module)
   set_target_properties(${target} PROPERTIES OUTPUT_NAME toile_${module}
                         VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
   toile_warnings(${target})
+  install(TARGETS ${target} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 endfunction()
 
 # toile_add_test(<module> SOURCES ... [LIBS ...] [LABELS ...] [TIMEOUT s] [RESOURCE_LOCK name]

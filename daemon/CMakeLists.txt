@@ -5,6 +5,7 @@ toile_add_library(daemon
     src/config.cc
     src/events.cc
     src/jobs.cc
+    src/notify.cc
     src/operator.cc
     src/processing.cc
     src/reconnecting.cc
@@ -27,6 +28,13 @@ add_executable(toiled toiled/main.cc)
 target_link_libraries(toiled PRIVATE toile::daemon CLI11::CLI11)
 toile_warnings(toiled)
 
-install(TARGETS toile toiled RUNTIME DESTINATION bin)
+install(TARGETS toile toiled RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# The service (docs/daemon.md): a Type=notify unit whose ExecStart names the installed toiled.
+configure_file(${PROJECT_SOURCE_DIR}/etc/systemd/toiled.service.in
+               ${CMAKE_CURRENT_BINARY_DIR}/toiled.service @ONLY)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/toiled.service DESTINATION lib/systemd/system)
+install(FILES ${PROJECT_SOURCE_DIR}/etc/udev/70-toile.rules DESTINATION lib/udev/rules.d)
+install(FILES ${PROJECT_SOURCE_DIR}/etc/arm-registers.yaml DESTINATION share/toile)
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR})
 install(FILES ${PROJECT_SOURCE_DIR}/etc/toile-sim.yaml ${PROJECT_SOURCE_DIR}/etc/sim-rig.yaml
         DESTINATION share/toile)

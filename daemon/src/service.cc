@@ -137,6 +137,7 @@ Result<std::string> Service::Launch(Plan plan, std::string id, bool resume) {
   if (scan_.joinable()) scan_.join();  // the last one has ended
   current_ = id;
   progress_ = nlohmann::json::object();
+  last_progress_ = std::chrono::steady_clock::now();
   pause_.Resume();
   scan_ =
       std::jthread([this, plan, id, resume](std::stop_token stop) { Run(plan, id, resume, stop); });
@@ -170,6 +171,7 @@ void Service::Run(Plan plan, std::string id, bool resume, std::stop_token stop) 
     {
       std::lock_guard lock(mutex_);
       progress_ = step;
+      last_progress_ = now;
     }
     events_.Publish("step", step);
   });
@@ -257,6 +259,33 @@ void Service::WaitForScan() {
     scan = std::move(scan_);
   }
   if (scan.joinable()) scan.join();
+}
+
+bool Service::Healthy(std::chrono::milliseconds stall) const {
+  std::lock_guard lock(mutex_);
+  return current_.empty() || pause_.paused() ||
+         std::chrono::steady_clock::now() - last_progress_ < stall;
+}
+
+std::chrono::milliseconds Service::StallLimit() const {
+  double step_ms = 0;
+  for (const sim::CaptureSettingsOptions* plan :
+       {static_cast<const sim::CaptureSettingsOptions*>(&config_.scan),
+        static_cast<const sim::CaptureSettingsOptions*>(&config_.plans.calibration),
+        static_cast<const sim::CaptureSettingsOptions*>(&config_.plans.arm),
+        static_cast<const sim::CaptureSettingsOptions*>(&config_.plans.radiometry)})
+    step_ms = std::max(step_ms, plan->capture_timeout_ms + plan->move_timeout_ms);
+  const double recovery_ms =
+      config_.recovery.reconnect_timeout_ms * (config_.recovery.reconnects_per_call + 1);
+  return std::chrono::milliseconds(static_cast<int64_t>(step_ms + recovery_ms + 10000));
+}
+
+std::string Service::Describe() const {
+  std::lock_guard lock(mutex_);
+  if (current_.empty()) return "idle";
+  if (pause_.paused()) return "paused " + current_;
+  return fmt::format("scanning {}: {}/{} {}", current_, progress_.value("done", 0),
+                     progress_.value("total", 0), progress_.value("step", ""));
 }
 
 Result<nlohmann::json> Service::Session(const std::string& id) const {

@@ -15,6 +15,7 @@
 
 #include "toile/core/log.h"
 #include "toile/daemon/api.h"
+#include "toile/daemon/notify.h"
 #include "toile/daemon/processing.h"
 #include "toile/daemon/session.h"
 
@@ -78,11 +79,33 @@ int Serve(const toile::daemon::DaemonConfig& config, const std::string& config_f
   if (!token) return Fail(token.error().message());
   auto api = daemon::ApiServer::Start(service, config.api, *token);
   if (!api) return Fail(api.error().message());
+  auto log = toile::Logger("toiled");
+  // systemd: ready once the API listens; the watchdog fed only while the daemon makes progress
+  // (idle, paused, or a frame within the stall limit), so a scan stuck in a driver is restarted.
+  const auto notifier = daemon::SystemdNotifier::FromEnvironment();
+  const std::string listening = fmt::format("API on {}:{}", config.api.host, (*api)->port());
+  if (auto ok = notifier.Send("READY=1\nSTATUS=" + listening); !ok)
+    log->warn("{}", ok.error().message());
+  const auto beat = notifier.watchdog() ? std::chrono::duration_cast<std::chrono::milliseconds>(
+                                              *notifier.watchdog() / 2)
+                                        : std::chrono::milliseconds(1000);
+  const auto stall = service.StallLimit();
   std::mutex mutex;
   std::condition_variable_any stopped;
   std::unique_lock lock(mutex);
-  stopped.wait(lock, stop, [] { return false; });
-  toile::Logger("toiled")->info("stopping: the scan under way finishes its frame and aborts");
+  bool fed = true;
+  while (!stopped.wait_for(lock, stop, beat, [] { return false; }) && !stop.stop_requested()) {
+    const bool healthy = service.Healthy(stall);
+    if (!healthy && fed)
+      log->error("no frame for {} s while scanning: systemd's watchdog is no longer fed",
+                 stall.count() / 1000);
+    fed = healthy;
+    std::string state = "STATUS=" + listening + "; " + service.Describe();
+    if (healthy && notifier.watchdog()) state = "WATCHDOG=1\n" + state;
+    (void)notifier.Send(state);
+  }
+  (void)notifier.Send("STOPPING=1\nSTATUS=stopping");
+  log->info("stopping: the scan under way finishes its frame and aborts");
   (*api)->Stop();
   return 0;
 }

@@ -23,3 +23,9 @@ toile_layering_test(core_cannot_include_drivers probe_core_includes_drivers fail
 toile_layering_test(drivers_can_include_drivers probe_drivers_includes_drivers pass "")
 toile_layering_test(undeclared_dependency_fails_to_link probe_core_calls_drivers fail "undefined reference")
 toile_layering_test(declared_dependency_links probe_drivers_calls_drivers pass "")
+
+# The systemd unit as make install writes it, checked by systemd itself (its ExecStart pointed at
+# the built toiled, which is where the check looks for it).
+add_test(NAME build/systemd_unit_verifies
+         COMMAND sh -c "command -v systemd-analyze >/dev/null || exit 77; d=$(mktemp -d) && sed \"s|^ExecStart=[^ ]*|ExecStart=$<TARGET_FILE:toiled>|\" ${PROJECT_BINARY_DIR}/daemon/toiled.service > $d/toiled.service && systemd-analyze verify $d/toiled.service; r=$?; rm -rf $d; exit $r")
+set_tests_properties(build/systemd_unit_verifies PROPERTIES LABELS build SKIP_RETURN_CODE 77 TIMEOUT 60)

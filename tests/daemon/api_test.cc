@@ -5,7 +5,13 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/socket.h>
 #include <sys/stat.h>
+#include <sys/un.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <fstream>
 #include <regex>
@@ -16,6 +22,8 @@
 
 // Last: <resolv.h>, which httplib includes, defines a macro `_res` that Eigen's headers use.
 #include <httplib.h>
+
+extern char** environ;
 
 namespace toile::daemon {
 namespace {
@@ -277,6 +285,83 @@ TEST_F(Api, APausedScanWaitsAndAnAbortedOneEndsWithAbort) {
     EXPECT_TRUE(doc["paths"].contains(path)) << path;
   EXPECT_TRUE(doc["paths"]["/api/v1/scans"]["post"].contains("security"));
   EXPECT_EQ(doc, OpenApiDocument());
+}
+
+// toiled under a harness that plays systemd's side of the notify protocol: READY=1 once the API
+// listens, watchdog pings while a scan makes progress, STOPPING=1 on SIGTERM.
+TEST(Systemd, ToiledIsReadyAndFeedsTheWatchdogDuringAScan) {
+  testing::TempDir dir;
+  const fs::path config = WriteConfig(dir.path());
+  const fs::path socket_path = dir / "notify";
+  const int fd = socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  ASSERT_GE(fd, 0);
+  sockaddr_un address{};
+  address.sun_family = AF_UNIX;
+  ASSERT_LT(socket_path.string().size(), sizeof address.sun_path);
+  std::strcpy(address.sun_path, socket_path.c_str());
+  ASSERT_EQ(bind(fd, reinterpret_cast<sockaddr*>(&address), sizeof address), 0);
+  timeval wait{30, 0};
+  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &wait, sizeof wait);
+
+  std::vector<std::string> env;
+  for (char** e = environ; *e; ++e) env.emplace_back(*e);
+  env.push_back("NOTIFY_SOCKET=" + socket_path.string());
+  env.push_back("WATCHDOG_USEC=200000");
+  std::vector<char*> envp;
+  for (auto& e : env) envp.push_back(e.data());
+  envp.push_back(nullptr);
+  const std::string program = std::string(TOILE_BINARY_DIR) + "/daemon/toiled";
+  const std::string config_arg = config.string(), storage = (dir / "store").string();
+  std::vector<const char*> argv{program.c_str(), "--config", config_arg.c_str(), "--storage",
+                                storage.c_str(), nullptr};
+  pid_t pid = 0;
+  ASSERT_EQ(posix_spawn(&pid, program.c_str(), nullptr, nullptr,
+                        const_cast<char**>(argv.data()), envp.data()),
+            0);
+  auto receive = [&]() -> std::string {
+    char buffer[4096];
+    const ssize_t n = recv(fd, buffer, sizeof buffer, 0);
+    return n > 0 ? std::string(buffer, size_t(n)) : std::string();
+  };
+
+  const std::string ready = receive();
+  EXPECT_THAT(ready, HasSubstr("READY=1"));
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(ready, m, std::regex("API on 127\\.0\\.0\\.1:(\\d+)"))) << ready;
+  const int port = std::stoi(m[1]);
+  auto token = LoadOrCreateToken(dir / "store" / "api-token");
+  ASSERT_TRUE(token) << token.error().message();
+  httplib::Client client("127.0.0.1", port);
+  auto started = client.Post("/api/v1/scans", {{"Authorization", "Bearer " + *token}},
+                             R"({"session": "one"})", "application/json");
+  ASSERT_TRUE(started);
+  EXPECT_EQ(started->status, 202) << started->body;
+
+  int pings_while_scanning = 0;
+  bool scanned = false;
+  for (int i = 0; i < 2000; ++i) {
+    const std::string message = receive();
+    ASSERT_FALSE(message.empty()) << "toiled went quiet";
+    const bool scanning = message.find("scanning one") != std::string::npos;
+    scanned |= scanning;
+    pings_while_scanning += scanning && message.find("WATCHDOG=1") != std::string::npos;
+    if (scanned && message.find("; idle") != std::string::npos) break;
+  }
+  EXPECT_TRUE(scanned);
+  EXPECT_GE(pings_while_scanning, 3) << "the watchdog fed by the scan's progress";
+
+  kill(pid, SIGTERM);
+  bool stopping = false;
+  for (int i = 0; i < 200 && !stopping; ++i) {
+    const std::string message = receive();
+    if (message.empty()) break;
+    stopping = message.find("STOPPING=1") != std::string::npos;
+  }
+  EXPECT_TRUE(stopping);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  close(fd);
 }
 
 }  // namespace

@@ -64,6 +64,13 @@ class Service {
   toile::Status EmergencyStop();
   // Waits for the scan under way to end (tests, shutdown).
   void WaitForScan();
+  // Idle, paused, or a frame recorded within `stall` (what feeds systemd's watchdog).
+  bool Healthy(std::chrono::milliseconds stall) const;
+  // The longest a healthy scan goes without a frame: a capture and a move timing out, and the
+  // device waited for and reopened as often as recovery allows, with 10 s to spare.
+  std::chrono::milliseconds StallLimit() const;
+  // One line for systemd's STATUS=: "idle", "scanning ID: 12/61 geometry/p003/e0", "paused ID".
+  std::string Describe() const;
 
   Result<nlohmann::json> Sessions() const;
   Result<nlohmann::json> Session(const std::string& id) const;
@@ -88,6 +95,7 @@ class Service {
   mutable std::mutex mutex_;
   std::string current_;  // the session scanning, empty when idle
   nlohmann::json progress_ = nlohmann::json::object();
+  std::chrono::steady_clock::time_point last_progress_;
   const sim::ScanDevices* devices_ = nullptr;  // the scan's devices while it runs
   std::jthread scan_;
 };
