@@ -16,6 +16,8 @@ void AddLocaliseCommand(CLI::App& app, int& exit_code);
 void AddFitCommand(CLI::App& app, int& exit_code);
 void AddRtiCommands(CLI::App& app, int& exit_code);
 void AddRenderCommands(CLI::App& app, int& exit_code);
+// status, sessions, scan, watch, pause, resume, abort, estop: toiled's control API.
+void AddClientCommands(CLI::App& app, int& exit_code);
 // Adds `sim compare-map`; AddSimCommands first.
 void AddCompareCommand(CLI::App& app, int& exit_code);
 

@@ -24,6 +24,8 @@ int main(int argc, char** argv) {
       "map\n"
       "  toile sim scan --plan calibration --out cal/ && toile calibrate projector cal/ --out "
       "calibration.yaml\n"
+      "  toile scan standard --watch                      a scan on toiled's rig (the control "
+      "API)\n"
       "Run 'toile COMMAND --help' for the options of each command.");
   app.require_subcommand(1);
   std::string log_level;
@@ -39,6 +41,7 @@ int main(int argc, char** argv) {
   toile::cli::AddRtiCommands(app, exit_code);
   toile::cli::AddRenderCommands(app, exit_code);
   toile::cli::AddCompareCommand(app, exit_code);
+  toile::cli::AddClientCommands(app, exit_code);
   app.parse_complete_callback([&] {
     if (!log_level.empty()) {
       if (auto ok = toile::SetLogLevels(log_level); !ok)

@@ -35,8 +35,7 @@ Status SystemdNotifier::Send(std::string_view assignments) const {
                      socket_);
   std::memcpy(address.sun_path, socket_.data(), socket_.size());
   if (address.sun_path[0] == '@') address.sun_path[0] = '\0';  // the abstract namespace
-  const socklen_t length =
-      static_cast<socklen_t>(offsetof(sockaddr_un, sun_path) + socket_.size());
+  const socklen_t length = static_cast<socklen_t>(offsetof(sockaddr_un, sun_path) + socket_.size());
   const int fd = socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
   if (fd < 0) return MakeError(ErrorCode::kIo, "notify socket: {}", std::strerror(errno));
   const ssize_t sent = sendto(fd, assignments.data(), assignments.size(), MSG_NOSIGNAL,

@@ -287,6 +287,42 @@ TEST_F(Api, APausedScanWaitsAndAnAbortedOneEndsWithAbort) {
   EXPECT_EQ(doc, OpenApiDocument());
 }
 
+// The toile client commands against the API: a scan started and watched to its end, the
+// sessions listed for scripts, a refusal shown with the API's message.
+TEST_F(Api, TheToileClientScansWatchesAndLists) {
+  const std::string toile = std::string(TOILE_BINARY_DIR) + "/daemon/toile";
+  const std::string env = fmt::format("TOILE_URL=http://127.0.0.1:{} TOILE_TOKEN_FILE={} ",
+                                      api_->port(), (dir_ / "sessions" / "api-token").string());
+  auto run = [&](const std::string& args) -> std::pair<int, std::string> {
+    std::string out;
+    FILE* pipe = popen((env + toile + " " + args + " 2>&1").c_str(), "r");
+    if (!pipe) return {-1, ""};
+    char buffer[4096];
+    for (size_t n; (n = std::fread(buffer, 1, sizeof buffer, pipe)) > 0;) out.append(buffer, n);
+    const int status = pclose(pipe);
+    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+  };
+  auto [scanned, scan_out] = run("scan standard --session c1 --watch");
+  EXPECT_EQ(scanned, 0) << scan_out;
+  EXPECT_THAT(scan_out, HasSubstr("started c1"));
+  EXPECT_THAT(scan_out, HasSubstr("success"));
+  auto [listed, list_out] = run("sessions --json");
+  ASSERT_EQ(listed, 0) << list_out;
+  const auto sessions = nlohmann::json::parse(list_out);
+  ASSERT_EQ(sessions.size(), 1u);
+  EXPECT_EQ(sessions[0]["id"], "c1");
+  EXPECT_EQ(sessions[0]["state"], "success");
+  auto [refused, refused_out] = run("pause c1");
+  EXPECT_EQ(refused, 1);
+  EXPECT_THAT(refused_out, HasSubstr("not scanning"));
+  auto [no_token, no_token_out] = run("estop --token-file /nonexistent/api-token");
+  EXPECT_EQ(no_token, 1);
+  EXPECT_THAT(no_token_out, HasSubstr("--token-file"));
+  auto [status, status_out] = run("status");
+  EXPECT_EQ(status, 0);
+  EXPECT_THAT(status_out, HasSubstr("idle"));
+}
+
 // toiled under a harness that plays systemd's side of the notify protocol: READY=1 once the API
 // listens, watchdog pings while a scan makes progress, STOPPING=1 on SIGTERM.
 TEST(Systemd, ToiledIsReadyAndFeedsTheWatchdogDuringAScan) {
@@ -312,11 +348,11 @@ TEST(Systemd, ToiledIsReadyAndFeedsTheWatchdogDuringAScan) {
   envp.push_back(nullptr);
   const std::string program = std::string(TOILE_BINARY_DIR) + "/daemon/toiled";
   const std::string config_arg = config.string(), storage = (dir / "store").string();
-  std::vector<const char*> argv{program.c_str(), "--config", config_arg.c_str(), "--storage",
-                                storage.c_str(), nullptr};
+  std::vector<const char*> argv{program.c_str(), "--config",      config_arg.c_str(),
+                                "--storage",     storage.c_str(), nullptr};
   pid_t pid = 0;
-  ASSERT_EQ(posix_spawn(&pid, program.c_str(), nullptr, nullptr,
-                        const_cast<char**>(argv.data()), envp.data()),
+  ASSERT_EQ(posix_spawn(&pid, program.c_str(), nullptr, nullptr, const_cast<char**>(argv.data()),
+                        envp.data()),
             0);
   auto receive = [&]() -> std::string {
     char buffer[4096];
