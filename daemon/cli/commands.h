@@ -18,6 +18,8 @@ void AddRtiCommands(CLI::App& app, int& exit_code);
 void AddRenderCommands(CLI::App& app, int& exit_code);
 // status, sessions, scan, watch, pause, resume, abort, estop: toiled's control API.
 void AddClientCommands(CLI::App& app, int& exit_code);
+// demo: the main job on the simulated rig through its protocol peers.
+void AddDemoCommand(CLI::App& app, int& exit_code);
 // Adds `sim compare-map`; AddSimCommands first.
 void AddCompareCommand(CLI::App& app, int& exit_code);
 

@@ -42,6 +42,7 @@ int main(int argc, char** argv) {
   toile::cli::AddRenderCommands(app, exit_code);
   toile::cli::AddCompareCommand(app, exit_code);
   toile::cli::AddClientCommands(app, exit_code);
+  toile::cli::AddDemoCommand(app, exit_code);
   app.parse_complete_callback([&] {
     if (!log_level.empty()) {
       if (auto ok = toile::SetLogLevels(log_level); !ok)

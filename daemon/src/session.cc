@@ -213,10 +213,11 @@ Status RunPlan(const DaemonConfig& config, Plan plan, const sim::ScanDevices& de
   }
 }
 
-Result<std::unique_ptr<RigDevices>> RigDevices::Open(const DaemonConfig& config) {
+Result<std::unique_ptr<RigDevices>> RigDevices::Open(const DaemonConfig& config,
+                                                    std::shared_ptr<sim::SimWorldPool> worlds) {
   auto rig = std::make_unique<RigDevices>();
   drivers::DeviceRegistry registry;
-  rig->worlds = std::make_shared<sim::SimWorldPool>();
+  rig->worlds = worlds ? std::move(worlds) : std::make_shared<sim::SimWorldPool>();
   TOILE_RETURN_IF_ERROR(sim::RegisterSimDrivers(registry, rig->worlds));
   TOILE_RETURN_IF_ERROR(drivers::RegisterHardwareDrivers(registry));
   TOILE_RETURN_IF_ERROR(
@@ -252,7 +253,7 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
     }
     plan = *named;
   }
-  TOILE_ASSIGN_OR_RETURN(std::unique_ptr<RigDevices> rig, RigDevices::Open(config));
+  TOILE_ASSIGN_OR_RETURN(std::unique_ptr<RigDevices> rig, RigDevices::Open(config, options.worlds));
   ReconnectingCamera& camera = *rig->camera;
   ReconnectingProjector& projector = *rig->projector;
   ReconnectingLightArm& arm = *rig->arm;
@@ -289,6 +290,15 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
   TOILE_RETURN_IF_ERROR(recovery->EnsureHealthy(camera, "camera", stop));
   TOILE_RETURN_IF_ERROR(recovery->EnsureHealthy(projector, "projector", stop));
   TOILE_RETURN_IF_ERROR(recovery->EnsureHealthy(arm, "light arm", stop));
+  // An arm that has not found its reference since power-on is homed before the plan moves it.
+  {
+    TOILE_ASSIGN_OR_RETURN(drivers::ArmStatus status, arm.GetStatus());
+    if (!status.homed) {
+      Logger("toiled")->info("homing the light arm (not homed since power-on)");
+      TOILE_RETURN_IF_ERROR(arm.Home(drivers::Milliseconds(
+          static_cast<int64_t>(Settings(config, plan).move_timeout_ms)), stop));
+    }
+  }
   const auto caps = projector.Capabilities();
   TOILE_ASSIGN_OR_RETURN(GeometryPatterns patterns,
                          MakeGeometryPatterns(config.scan, caps.width, caps.height));

@@ -265,7 +265,7 @@ Image<uint8_t> ToPicture(const Frame& frame) {
   for (int y = 0; y < out.height(); ++y)
     for (int x = 0; x < out.width(); ++x)
       for (int c = 0; c < 3; ++c)
-        out(x, y, 2 - c) = uint8_t(std::lround(255 * processing::SrgbEncode(frame.rgb(x, y, c))));
+        out(x, y, c) = uint8_t(std::lround(255 * processing::SrgbEncode(frame.rgb(x, y, c))));
   return out;
 }
 

@@ -286,6 +286,7 @@ void SimArmServer::Execute(uint16_t sequence, uint16_t command) {
     } else {
       motion_.Start(done.target, now);
       moved_ = true;
+      if (listener_.move) listener_.move(done.target);
     }
   } else if (command == c.home) {
     if (estopped_) {
@@ -295,13 +296,16 @@ void SimArmServer::Execute(uint16_t sequence, uint16_t command) {
       homing_ = true;
       homed_ = false;
       moved_ = true;
+      if (listener_.move) listener_.move(options_.home);
     }
   } else if (command == c.stop) {
     motion_.Stop(now);
     homing_ = false;
+    if (listener_.stop) listener_.stop();
   } else if (command == c.emergency_stop) {
     motion_.Stop(now);
     homing_ = false;
+    if (listener_.stop) listener_.stop();
     estopped_ = true;
     mapping_->tab_registers[map.holding.lamp_on] = 0;
   } else if (command == c.clear_emergency_stop) {
@@ -323,6 +327,11 @@ void SimArmServer::UpdateInputs(ArmMotion::Clock::time_point now) {
   }
   const bool busy = !state.settled || (options_.faults.stuck_busy && moved_);
   const bool lamp = mapping_->tab_registers[map.holding.lamp_on] != 0 && !estopped_;
+  const double intensity = map.Intensity(mapping_->tab_registers[map.holding.lamp_intensity]);
+  if (listener_.lamp && lamp_told_ != std::pair{lamp, intensity}) {
+    listener_.lamp(lamp, intensity);
+    lamp_told_ = std::pair{lamp, intensity};
+  }
   const auto& b = map.status_bits;
   uint16_t status = 0;
   status |= busy << b.busy;
@@ -337,6 +346,12 @@ void SimArmServer::UpdateInputs(ArmMotion::Clock::time_point now) {
   in[map.input.elevation] = counts(state.position.elevation_deg);
   in[map.input.accepted_sequence] = accepted_;
   in[map.input.fault_code] = fault_code_;
+}
+
+void SimArmServer::SetListener(SimArmListener listener) {
+  std::lock_guard lock(mutex_);
+  listener_ = std::move(listener);
+  lamp_told_.reset();
 }
 
 void SimArmServer::SetFaults(const SimArmFaults& faults) {

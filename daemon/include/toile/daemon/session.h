@@ -79,7 +79,10 @@ struct RigDevices {
   // The simulated rig's world where the camera is simulated; null for other drivers.
   std::shared_ptr<sim::SimWorld> world;
 
-  static Result<std::unique_ptr<RigDevices>> Open(const DaemonConfig& config);
+  // `worlds`: simulated worlds made elsewhere (toile demo's, shared with its protocol peers);
+  // null: a pool of its own.
+  static Result<std::unique_ptr<RigDevices>> Open(
+      const DaemonConfig& config, std::shared_ptr<sim::SimWorldPool> worlds = nullptr);
   sim::ScanDevices devices() const { return {*camera, *projector, *arm}; }
 };
 
@@ -95,6 +98,7 @@ struct SessionOptions {
   // Called with the session's devices once they are open, and with null before they close (the
   // emergency stop reaches them through it); may be empty.
   std::function<void(const sim::ScanDevices*)> on_devices = {};
+  std::shared_ptr<sim::SimWorldPool> worlds = nullptr;  // see RigDevices::Open
 };
 
 struct SessionReport {

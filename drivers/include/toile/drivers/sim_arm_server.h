@@ -8,7 +8,9 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
+#include <optional>
 #include <mutex>
 #include <random>
 #include <string>
@@ -65,6 +67,14 @@ struct SimArmServerOptions {
   Status Validate() const;
 };
 
+// What the simulated controller does, for whoever models the arm's effect (the simulated rig's
+// lamp follows it in `toile demo`). Called under the server's lock: keep them short.
+struct SimArmListener {
+  std::function<void(const ArmPosition& target)> move;  // a move or homing started
+  std::function<void()> stop;                           // stopped or emergency-stopped
+  std::function<void(bool on, double intensity)> lamp;  // the lamp changed
+};
+
 class SimArmServer {
  public:
   static Result<std::unique_ptr<SimArmServer>> ListenTcp(SimArmServerOptions options,
@@ -82,6 +92,7 @@ class SimArmServer {
 
   int port() const { return port_; }  // TCP: the port it listens on
   void SetFaults(const SimArmFaults& faults);
+  void SetListener(SimArmListener listener);
 
   // A command the server acted on (each sequence number at most once).
   struct Executed {
@@ -124,6 +135,8 @@ class SimArmServer {
   ArmMotion motion_;
   std::mt19937_64 random_;
   bool homed_ = false, homing_ = false, estopped_ = false, moved_ = false;
+  SimArmListener listener_;
+  std::optional<std::pair<bool, double>> lamp_told_;  // the lamp as the listener last heard it
   uint16_t accepted_ = 0, fault_code_ = 0;
   std::vector<Executed> log_;
   Stats stats_;

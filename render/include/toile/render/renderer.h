@@ -159,7 +159,7 @@ double MeanAbsoluteDifference(const Frame& a, const Frame& b);
 // The largest mean absolute sRGB difference over any `block` x `block` tile: a local change such
 // as a box popping in, which a mean over the frame would dilute.
 double MaxBlockDifference(const Frame& a, const Frame& b, int block = 8);
-// 8-bit sRGB picture (OpenCV's BGR order, for WriteImage).
+// 8-bit sRGB picture, R G B (as WriteImage takes it).
 Image<uint8_t> ToPicture(const Frame& frame);
 
 }  // namespace toile::render

@@ -1,0 +1,317 @@
+// toile demo: the main job on the simulated rig, through real protocol peers where they exist:
+// the camera is Aravis' fake GigE Vision camera on loopback (rendering the simulated world), the
+// light arm a Modbus TCP controller on loopback (the simulated world's lamp follows it), the
+// projector the simulated one. toiled's session code scans (geometry, then reflectance), its
+// processing makes the digital copy, and the summary is measured against the simulator's truth.
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgproc.hpp>
+
+#include "commands.h"
+#include "toile/core/files.h"
+#include "toile/core/image_io.h"
+#include "toile/core/log.h"
+#include "toile/core/progress.h"
+#include "toile/daemon/processing.h"
+#include "toile/daemon/session.h"
+#include "toile/drivers/sim_arm_server.h"
+#include "toile/render/renderer.h"
+#include "toile/sim/capture.h"
+#include "toile/sim/gige_camera.h"
+#include "toile/sim/painting.h"
+#include "toile/sim/rig.h"
+
+namespace toile::cli {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+struct DemoArgs {
+  std::string rig, out = "demo", summary;
+  int holdout = 8;
+  bool figures = false;
+};
+
+double Seconds(Clock::time_point since) {
+  return std::chrono::duration<double>(Clock::now() - since).count();
+}
+
+// toiled's configuration of the demo rig: the fake GigE camera, the simulated projector, the
+// Modbus arm on `arm_port`; the rig file's scan; every `holdout`-th lamp position held out.
+Result<daemon::DaemonConfig> DemoConfig(const fs::path& rig_file, const sim::SimRigOptions& rig,
+                                        const std::string& camera_id, int arm_port,
+                                        const DemoArgs& args) {
+  daemon::DaemonConfig config;
+  const std::string text = fmt::format(
+      "camera: {{driver: aravis, id: \"{}\"}}\n"
+      "projector: {{driver: sim, rig: \"{}\"}}\n"
+      "arm: {{driver: modbus-tcp, host: 127.0.0.1, port: {}}}\n",
+      camera_id, rig_file.string(), arm_port);
+  TOILE_ASSIGN_OR_RETURN(ConfigNode devices, ConfigNode::LoadString(text, "<toile demo>"));
+  config.devices.camera = devices.Child("camera");
+  config.devices.projector = devices.Child("projector");
+  config.devices.arm = devices.Child("arm");
+  config.scan = rig.scan;
+  // The fake camera's colour format is 8-bit: the contrast threshold scaled from the 12-bit
+  // default's share of full scale (25 of 4095 DN).
+  config.scan.pixel_format = drivers::PixelFormat::kBayerRG8;
+  config.processing.structured_light.decode.min_contrast_dn = 2;
+  config.storage.margin_mb = 64;
+  config.processing.reflectance.holdout = args.holdout;
+  config.processing.figures = args.figures;
+  TOILE_RETURN_IF_ERROR(config.Validate());
+  return config;
+}
+
+// A recorded photograph of the reflectance scan (the lamp nearest 45 degrees of elevation, the
+// longest exposure) as an 8-bit picture, and the lamp's direction.
+Result<std::pair<Image<uint8_t>, render::Light>> Photograph(const Recording& recording) {
+  const EventDoc* best = nullptr;
+  double best_score = 1e9;
+  for (const EventDoc& e : recording.events) {
+    if (e.stream != "reflectance" || e.frame.empty() || !e.data.contains("arm")) continue;
+    const double elevation = e.data["arm"].value("elevation_deg", 0.0);
+    const double score = std::abs(elevation - 45) - 1e-6 * e.data.value("exposure_us", 0.0);
+    if (score < best_score) {
+      best_score = score;
+      best = &e;
+    }
+  }
+  if (!best) return MakeError(ErrorCode::kNotFound, "the session holds no reflectance photograph");
+  TOILE_ASSIGN_OR_RETURN(AnyImage frame, recording.LoadFrame(*best));
+  cv::Mat m = std::visit([](auto& im) { return ToMat(im).clone(); }, frame);
+  m.convertTo(m, CV_32F);
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(m.reshape(1), &lo, &hi);
+  cv::Mat picture;
+  cv::pow(m / std::max(hi, 1.0), 1 / 2.2, picture);
+  picture.convertTo(picture, CV_8U, 255);
+  if (picture.channels() == 1) cv::cvtColor(picture, picture, cv::COLOR_GRAY2RGB);
+  Image<uint8_t> out(picture.cols, picture.rows, 3);
+  picture.copyTo(ToMat(out));
+  render::Light light;
+  light.azimuth_deg = best->data["arm"].value("azimuth_deg", 135.0);
+  light.elevation_deg = best->data["arm"].value("elevation_deg", 45.0);
+  return std::pair{std::move(out), light};
+}
+
+// The paper's Figure 1: a photograph, the flat textured plane, the hybrid render, side by side.
+Status WriteFigureOne(const fs::path& file, const Recording& recording, const fs::path& copy_dir) {
+  TOILE_ASSIGN_OR_RETURN(auto photo, Photograph(recording));
+  TOILE_ASSIGN_OR_RETURN(processing::DigitalCopy flat, processing::ReadCopy(copy_dir));
+  TOILE_ASSIGN_OR_RETURN(processing::DigitalCopy copy, processing::ReadCopy(copy_dir));
+  for (int j = 0; j < flat.geometry.height(); ++j)
+    for (int i = 0; i < flat.geometry.width(); ++i)
+      flat.geometry(i, j, 1) = flat.geometry(i, j, 2) = 0;  // no relief at all
+  auto flat_copy = std::make_shared<const processing::DigitalCopy>(std::move(flat));
+  auto shared = std::make_shared<const processing::DigitalCopy>(std::move(copy));
+  const int height = photo.first.height(), width = height * 4 / 3;
+  std::vector<cv::Mat> panels{ToMat(photo.first).clone()};
+  for (const auto& [source, mode] : {std::pair{flat_copy, render::RenderMode::kBump},
+                                     std::pair{shared, render::RenderMode::kHybrid}}) {
+    TOILE_ASSIGN_OR_RETURN(auto renderer, render::MakeRenderer(render::Backend::kCpu, source));
+    render::RenderOptions options;
+    options.mode = mode;
+    options.blend = source->manifest.blend;
+    options.supersampling = 2;
+    const render::Camera camera =
+        render::MakeCamera(*source, {.distance = render::ViewDistance::kFramed}, width, height);
+    TOILE_ASSIGN_OR_RETURN(render::Frame frame, renderer->Render(camera, photo.second, options));
+    panels.push_back(ToMat(render::ToPicture(frame)).clone());
+  }
+  for (cv::Mat& p : panels) {
+    if (p.channels() == 4) cv::cvtColor(p, p, cv::COLOR_RGBA2RGB);
+    cv::resize(p, p, cv::Size(int(std::lround(p.cols * double(height) / p.rows)), height));
+  }
+  cv::Mat row;
+  cv::hconcat(panels, row);
+  Image<uint8_t> out(row.cols, row.rows, 3);
+  row.copyTo(ToMat(out));
+  return WriteImage(file, out.view());
+}
+
+int RunDemo(const DemoArgs& a) {
+  auto log = Logger("demo");
+  const auto t0 = Clock::now();
+  const fs::path rig_file = fs::absolute(
+      a.rig.empty() ? daemon::DefaultConfigPath().parent_path() / "sim-rig.yaml" : fs::path(a.rig));
+  auto rig = sim::LoadSimRig(rig_file);
+  if (!rig) return Fail(rig.error().message());
+  const fs::path out = a.out, session = out / "session";
+  std::error_code ec;
+  fs::remove_all(session, ec);
+  fs::create_directories(out, ec);
+
+  ProgressBar setup("the simulated rig and its protocol peers", 3);
+  // Aravis' fake camera offers colour in 8 bits (BayerRG8): the simulated sensor is made an
+  // 8-bit one, so that its exact calibration (dark level, full scale) is that of the frames.
+  rig->camera.sensor = rig->camera.sensor.AtDepth(8);
+  auto world = sim::SimWorld::Create(*rig);
+  if (!world) return Fail(world.error().message());
+  auto worlds = std::make_shared<sim::SimWorldPool>();
+  worlds->Put(rig_file, *world);
+  setup.Update(1, "Aravis' fake GigE camera on loopback");
+  auto camera = sim::SimGigeCamera::Start(*world, "TOILE-DEMO");
+  if (!camera) return Fail(camera.error().message());
+  setup.Update(2, "the Modbus TCP light arm on loopback");
+  drivers::SimArmServerOptions arm_options;
+  arm_options.motion = rig->arm.Motion();
+  arm_options.limits = rig->arm.limits;
+  auto arm = drivers::SimArmServer::ListenTcp(arm_options, "127.0.0.1", 0);
+  if (!arm) return Fail(arm.error().message());
+  sim::SimWorld& scene = **world;
+  (*arm)->SetListener({[&scene](const drivers::ArmPosition& p) { scene.StartMove(p); },
+                       [&scene] { scene.StopArm(); },
+                       [&scene](bool on, double intensity) { scene.SetLamp(on, intensity); }});
+  (*arm)->Start();
+  setup.Finish(fmt::format("camera {}, arm 127.0.0.1:{}", (*camera)->device_id(), (*arm)->port()));
+
+  auto config = DemoConfig(rig_file, *rig, (*camera)->device_id(), (*arm)->port(), a);
+  if (!config) return Fail(config.error().message());
+  daemon::SessionOptions options{session, false, "<toile demo>"};
+  options.worlds = worlds;
+  const auto scan_start = Clock::now();
+  ProgressBar bar("geometry and reflectance scan", 1);
+  auto report = daemon::RunSession(*config, options, {}, [&](const sim::ScanProgress& p) {
+    bar.SetTotal(p.total);
+    bar.Update(p.done, p.step_id);
+  });
+  if (!report) return Fail(report.error().message());
+  if (report->exit != ExitStatus::kSuccess) return Fail("the scan failed: " + report->reason);
+  const double scan_seconds = Seconds(scan_start);
+  bar.Finish(fmt::format("{} frames in {:.0f} s", report->events, scan_seconds));
+
+  // The simulator's exact calibration and truth, which processing and the summary use.
+  if (auto ok = sim::WriteGroundTruth(*scene.painting(), session / "truth"); !ok)
+    return Fail(ok.error().message());
+  if (auto ok = sim::WriteCameraTruth(scene.renderer(), session / "truth"); !ok)
+    return Fail(ok.error().message());
+  (*arm)->Shutdown();
+  camera->reset();
+
+  auto calibration = daemon::SessionCalibration(*config, session);
+  if (!calibration) return Fail(calibration.error().message());
+  std::optional<daemon::ProcessingReport> processed;
+  std::string stage;
+  std::unique_ptr<ProgressBar> stage_bar;
+  {
+    daemon::JobPool pool(config->processing.jobs, [&](const daemon::JobInfo& info) {
+      if (info.state != daemon::JobState::kRunning || info.stage.empty()) return;
+      if (info.stage != stage) {
+        if (stage_bar) stage_bar->Finish();
+        stage = info.stage;
+        stage_bar = std::make_unique<ProgressBar>(
+            fmt::format("{} ({}/{})", stage, info.stage_index, info.stages), 1);
+      }
+      if (info.total > 0) {
+        stage_bar->SetTotal(info.total);
+        stage_bar->Update(info.done);
+      }
+    });
+    auto job = pool.Submit("process", [&](daemon::JobContext& context) -> Status {
+      TOILE_ASSIGN_OR_RETURN(
+          processed, daemon::ProcessSession(session, *calibration, config->processing, context));
+      return Ok();
+    });
+    if (!job) return Fail(job.error().message());
+    auto ended = pool.Wait(*job);
+    if (stage_bar) stage_bar->Finish();
+    if (!ended || ended->state != daemon::JobState::kSucceeded)
+      return Fail(ended ? ended->error : ended.error().message());
+  }
+  const daemon::SessionProducts products = daemon::SessionProducts::Of(session);
+
+  // Against the truth: the 3D map along each pixel's ray.
+  auto truth = sim::ReadCameraTruth(session / "truth");
+  auto map = processing::ReadMap(products.map);
+  if (!truth || !map) return Fail((!truth ? truth.error() : map.error()).message());
+  const sim::MapScore score = sim::ScoreMap(map->xyz, map->valid, *truth);
+
+  auto copy = processing::ReadCopy(products.copy);
+  if (!copy) return Fail(copy.error().message());
+  auto recording = ReadRecording(session);
+  if (!recording) return Fail(recording.error().message());
+  const fs::path figure = out / "figure1.png";
+  if (auto ok = WriteFigureOne(figure, *recording, products.copy); !ok)
+    return Fail(ok.error().message());
+
+  const auto& fit = *processed->reflectance;
+  nlohmann::json summary{
+      {"rig", rig_file.string()},
+      {"camera", "aravis: Aravis' fake GigE Vision camera on loopback"},
+      {"arm", "modbus-tcp: the simulated controller on loopback"},
+      {"frames", report->events},
+      {"relief_rms_um", score.rms_um},
+      {"relief_median_um", score.median_um},
+      {"valid_fraction", score.valid_fraction()},
+      {"heightfield",
+       {{"width", processed->heightfield.width},
+        {"height", processed->heightfield.height},
+        {"pitch_mm", processed->heightfield.pitch_mm},
+        {"max_height_mm", processed->heightfield.max_height_mm}}},
+      {"boxes", copy->boxes.size()},
+      {"fitted_fraction", double(fit.fitted) / double(std::max<size_t>(1, fit.texels))},
+      {"held_out_lights", fit.held_out_lights},
+      {"held_out_psnr_db", fit.holdout_psnr_db},
+      {"copy_bytes", processed->copy->written.total_bytes},
+      {"copy_bytes_per_texel", processed->copy->written.bytes_per_texel},
+      {"seconds", {{"scan", scan_seconds}}}};
+  for (const auto& [name, seconds] : processed->stage_seconds) summary["seconds"][name] = seconds;
+  summary["seconds"]["total"] = Seconds(t0);
+  const std::string summary_file = a.summary.empty() ? (out / "summary.json").string() : a.summary;
+  if (auto ok = WriteFileAtomic(summary_file, summary.dump(2) + "\n"); !ok)
+    return Fail(ok.error().message());
+
+  fmt::print(
+      "\ntoile demo — the simulated rig through Aravis' fake GigE camera and a Modbus TCP arm\n");
+  fmt::print("  scan            {} frames in {:.0f} s\n", report->events, scan_seconds);
+  fmt::print(
+      "  relief          {:.1f} um RMS against the truth (median {:.1f} um), {:.2f} % of the "
+      "canvas measured\n",
+      score.rms_um, score.median_um, 100 * score.valid_fraction());
+  fmt::print("  heightfield     {} x {} texels at {:.3f} mm, highest paint {:.2f} mm, {} boxes\n",
+             processed->heightfield.width, processed->heightfield.height,
+             processed->heightfield.pitch_mm, processed->heightfield.max_height_mm,
+             copy->boxes.size());
+  fmt::print(
+      "  reflectance     {:.1f} % of texels fitted; {} lamp positions held out: PSNR {:.2f} dB\n",
+      100.0 * fit.fitted / std::max<size_t>(1, fit.texels), fit.held_out_lights,
+      fit.holdout_psnr_db);
+  fmt::print("  digital copy    {} bytes, {:.2f} bytes a texel -> {}\n",
+             processed->copy->written.total_bytes, processed->copy->written.bytes_per_texel,
+             products.copy.string());
+  fmt::print("  time            scan {:.0f} s", scan_seconds);
+  for (const auto& [name, seconds] : processed->stage_seconds)
+    fmt::print(", {} {:.1f} s", name, seconds);
+  fmt::print("; {:.0f} s in all\n", Seconds(t0));
+  fmt::print("  figure          {} (a photograph, the flat textured plane, the hybrid render)\n",
+             figure.string());
+  fmt::print("  summary         {}\n", summary_file);
+  log->info("demo done in {:.0f} s", Seconds(t0));
+  return 0;
+}
+
+}  // namespace
+
+void AddDemoCommand(CLI::App& app, int& exit_code) {
+  auto args = std::make_shared<DemoArgs>();
+  auto* demo = app.add_subcommand(
+      "demo", "the main job on the simulated rig, through Aravis' fake camera and a Modbus arm");
+  demo->add_option("--rig", args->rig,
+                   "the simulated rig (default: sim-rig.yaml of the embedded "
+                   "default)")
+      ->check(CLI::ExistingFile);
+  demo->add_option("--out", args->out, "where the session, the copy and the figure go")
+      ->capture_default_str();
+  demo->add_option("--summary", args->summary, "the summary as JSON (default OUT/summary.json)");
+  demo->add_option("--holdout", args->holdout, "hold out every N-th lamp position and score it")
+      ->capture_default_str();
+  demo->add_flag("--figures", args->figures,
+                 "PNG pictures of every processing stage (OUT/session/products/figures/)");
+  demo->footer("Example: toile demo --out build/demo   (make demo)\n");
+  demo->callback([args, &exit_code] { exit_code = RunDemo(*args); });
+}
+
+}  // namespace toile::cli

@@ -1,0 +1,52 @@
+// toile demo end to end on a small simulated painting: the fake GigE Vision camera and the Modbus
+// TCP arm on loopback, toiled's scan and processing, the summary checked against thresholds.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <nlohmann/json.hpp>
+
+#include "../core/test_dir.h"
+#include "toile/core/files.h"
+#include "toile/core/image_io.h"
+
+namespace toile {
+namespace {
+
+TEST(Demo, TheMainJobRunsThroughItsProtocolPeersAndMeetsItsThresholds) {
+  testing::TempDir dir;
+  const std::string command = fmt::format(
+      "{}/daemon/toile demo --rig {}/tests/daemon/data/demo-rig.yaml --out {} > {} 2>&1",
+      TOILE_BINARY_DIR, TOILE_SOURCE_DIR, dir.path().string(), (dir / "log").string());
+  const int status = std::system(command.c_str());
+  const auto log = ReadFileText(dir / "log");
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << (log ? *log : "");
+  EXPECT_NE(log->find("relief"), std::string::npos) << "the summary is printed";
+
+  auto text = ReadFileText(dir / "summary.json");
+  ASSERT_TRUE(text) << text.error().message();
+  const auto s = nlohmann::json::parse(*text);
+  std::cout << s.dump(2) << "\n";
+  // The plan of demo-rig.yaml: 2 exposures x 42 patterns, then 24 lamp positions x 1 exposure
+  // and the ambient frame.
+  EXPECT_EQ(s["frames"], 109);
+  EXPECT_GE(s["valid_fraction"].get<double>(), 0.99) << "canvas pixels measured";
+  EXPECT_LE(s["relief_median_um"].get<double>(), 40);
+  EXPECT_LE(s["relief_rms_um"].get<double>(), 100);
+  EXPECT_GE(s["fitted_fraction"].get<double>(), 0.85);
+  EXPECT_EQ(s["held_out_lights"], 3);
+  EXPECT_GE(s["held_out_psnr_db"].get<double>(), 15);
+  EXPECT_GT(s["boxes"].get<int>(), 0);
+  EXPECT_LE(s["copy_bytes_per_texel"].get<double>(), 20);
+  for (const char* stage : {"scan", "decode", "heightfield", "fit", "copy", "total"})
+    EXPECT_TRUE(s["seconds"].contains(stage)) << stage;
+
+  // Figure 1: three panels side by side.
+  auto figure = ReadImage(dir / "figure1.png");
+  ASSERT_TRUE(figure) << figure.error().message();
+  const int width = std::visit([](const auto&im) { return im.width(); }, *figure),
+            height = std::visit([](const auto&im) { return im.height(); }, *figure);
+  EXPECT_GE(width, 3 * height);
+}
+
+}  // namespace
+}  // namespace toile
