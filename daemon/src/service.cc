@@ -231,6 +231,7 @@ toile::Status Service::Resume(const std::string& id) {
 
 toile::Status Service::Abort(const std::string& id) {
   TOILE_RETURN_IF_ERROR(CheckCurrent(id));
+  std::lock_guard lock(mutex_);
   scan_.request_stop();
   return Ok();
 }

@@ -113,7 +113,9 @@ int Serve(const toile::daemon::DaemonConfig& config, const std::string& config_f
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"toiled: the Toile rig daemon. Runs a scan session into a recording."};
+  CLI::App app{
+      "toiled: the Toile rig daemon. Runs a scan session into a recording and processes it, or "
+      "serves the control API (--storage)."};
   app.footer(
       "Examples:\n"
       "  toiled --session sessions/one                          the simulated rig "
@@ -143,9 +145,11 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::ExistingFile);
   std::string storage;
-  app.add_option("--session", session, "run one session into this directory (a recording)");
+  auto* session_option =
+      app.add_option("--session", session, "run one session into this directory (a recording)");
   app.add_option("--storage", storage,
-                 "serve the control API on the sessions under this directory (storage.root)");
+                 "serve the control API on the sessions under this directory (storage.root)")
+      ->excludes(session_option);
   app.add_option("--port", port, "the API's port (api.port; 0: any free port)");
   app.add_flag("--resume", resume, "continue the interrupted session in --session");
   app.add_option("--plan", plan_name,
