@@ -103,7 +103,12 @@ int Scan(const std::string& config, const std::string& out, const std::string& p
                                                rig->projector.intrinsics.height);
   if (!geometry) return Fail("scan patterns: " + geometry.error().message());
 
-  const bool resuming = resume && fs::exists(fs::path(out) / kJournalFileName);
+  if (resume && !fs::exists(fs::path(out) / kJournalFileName)) {
+    return Fail(fmt::format(
+        "{}: no session to resume (no {}); leave out --resume to start one there", out,
+        kJournalFileName));
+  }
+  const bool resuming = resume;
   Result<RecordingWriter> writer = [&]() -> Result<RecordingWriter> {
     if (resuming) return RecordingWriter::Resume(out);
     StartDoc start;

@@ -537,6 +537,20 @@ TEST(Toiled, CalibrationPlansHaveTheirTargetsPlacedAndNeedSomeoneAtARealRig) {
   EXPECT_FALSE(fs::exists(dir / "alone"));
 }
 
+// `toile sim scan --resume` agrees with toiled: where there is no session it refuses, and
+// starts nothing.
+TEST(Toiled, SimScanResumeWhereThereIsNoSessionIsRefused) {
+  testing::TempDir dir;
+  const std::string command = fmt::format(
+      "{}/daemon/toile sim scan --config {}/tests/sim/data/small-rig.yaml --out {} --resume > {} "
+      "2>&1",
+      TOILE_BINARY_DIR, TOILE_SOURCE_DIR, (dir / "typo").string(), (dir / "log").string());
+  const int status = std::system(command.c_str());
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 1);
+  EXPECT_THAT(FileBytes(dir / "log"), HasSubstr("no session to resume"));
+  EXPECT_FALSE(fs::exists(dir / "typo"));
+}
+
 TEST(Toiled, TheTerminalOperatorWaitsForEnterAndNamesAClosedInput) {
   int fds[2];
   ASSERT_EQ(pipe(fds), 0);
