@@ -421,8 +421,10 @@ Result<CopyWriteReport> WriteCopy(const std::filesystem::path& dir, const Digita
   nlohmann::json boxes = nlohmann::json::array();
   for (const ReliefBox& b : copy.boxes)
     boxes.push_back({b.u, b.v, b.width, b.height, b.hmax_mm, b.umax, b.vmax});
-  const nlohmann::json blend = {
-      {"k", m.blend.k}, {"eps_min", m.blend.eps_min}, {"eps_max", m.blend.eps_max}};
+  const nlohmann::json blend = {{"r", EnumToString(m.blend.r)},
+                                {"k", m.blend.k},
+                                {"eps_min", m.blend.eps_min},
+                                {"eps_max", m.blend.eps_max}};
   const nlohmann::json doc = {
       {"format", "toile-digital-copy"},
       {"format_version", m.format_version},
@@ -476,9 +478,9 @@ Result<DigitalCopy> ReadCopy(const std::filesystem::path& dir) {
   CopyManifest& m = copy.manifest;
   const auto& f = manifest_path;
   TOILE_ASSIGN_OR_RETURN(m.format_version, Field<int>(doc, f, "format_version"));
-  if (m.format_version != kCopyFormatVersion)
+  if (m.format_version != 1 && m.format_version != kCopyFormatVersion)
     return MakeError(ErrorCode::kUnsupported,
-                     "'{}': format_version {}: this build reads version {}", f.string(),
+                     "'{}': format_version {}: this build reads versions 1 to {}", f.string(),
                      m.format_version, kCopyFormatVersion);
   TOILE_ASSIGN_OR_RETURN(m.width, Field<int>(doc, f, "width"));
   TOILE_ASSIGN_OR_RETURN(m.height, Field<int>(doc, f, "height"));
@@ -489,6 +491,18 @@ Result<DigitalCopy> ReadCopy(const std::filesystem::path& dir) {
   TOILE_ASSIGN_OR_RETURN(m.min_height_mm, Field<float>(doc, f, "min_height_mm"));
   TOILE_ASSIGN_OR_RETURN(m.max_height_mm, Field<float>(doc, f, "max_height_mm"));
   TOILE_ASSIGN_OR_RETURN(auto blend, Field<nlohmann::json>(doc, f, "blend"));
+  if (m.format_version == 1) {
+    m.blend.r = BlendRatio::kIbOverCi;
+    m.format_version = kCopyFormatVersion;
+  } else {
+    TOILE_ASSIGN_OR_RETURN(const std::string r, Field<std::string>(blend, f, "blend.r"));
+    const auto parsed = EnumFromString<BlendRatio>(r);
+    if (!parsed)
+      return std::unexpected(Corrupt(f, "blend.r",
+                                     fmt::format("\"{}\" is none of {}", r,
+                                                 EnumChoices<BlendRatio>())));
+    m.blend.r = *parsed;
+  }
   TOILE_ASSIGN_OR_RETURN(m.blend.k, Field<double>(blend, f, "blend.k"));
   TOILE_ASSIGN_OR_RETURN(m.blend.eps_min, Field<double>(blend, f, "blend.eps_min"));
   TOILE_ASSIGN_OR_RETURN(m.blend.eps_max, Field<double>(blend, f, "blend.eps_max"));

@@ -179,16 +179,18 @@ PixelRays Camera::Rays() const {
   return PixelRays(Basis(), tan_x, tan_y, width, height);
 }
 
-double IbOverCi(const DigitalCopy& copy, const processing::ReliefBox& box,
-                const Eigen::Vector3d& eye) {
+double BlendRatioOf(const DigitalCopy& copy, const processing::ReliefBox& box,
+                    const Eigen::Vector3d& eye, BlendRatio measure) {
   const double above = box.hmax_mm - copy.manifest.bump_plane_mm;
   if (!(above > 0)) return 0;
   const Eigen::Vector3d i(box.umax * copy.manifest.pitch_mm, box.vmax * copy.manifest.pitch_mm,
                           box.hmax_mm);
   const Eigen::Vector3d ci = i - eye;
-  const double ci_length = ci.norm(), down = -ci.z() / ci_length;
-  if (down <= 1e-9) return std::numeric_limits<double>::infinity();  // seen from below the plane
-  return above / down / ci_length;
+  const double ci_length = ci.norm(), cos_theta = -ci.z() / ci_length;
+  if (cos_theta <= 1e-9) return std::numeric_limits<double>::infinity();  // seen from below
+  const double ib = above / cos_theta;
+  if (measure == BlendRatio::kIbOverCi) return ib / ci_length;
+  return ib * std::sqrt(std::max(0.0, 1 - cos_theta * cos_theta)) / ci_length;
 }
 
 std::vector<float> BoxAlphas(const DigitalCopy& copy, const Camera& camera, RenderMode mode,
@@ -200,7 +202,7 @@ std::vector<float> BoxAlphas(const DigitalCopy& copy, const Camera& camera, Rend
       alphas[b] = 1;
       continue;
     }
-    const double kr = blend.k * IbOverCi(copy, copy.boxes[b], camera.eye);
+    const double kr = blend.k * BlendRatioOf(copy, copy.boxes[b], camera.eye, blend.r);
     alphas[b] = float(std::clamp((kr - blend.eps_min) / (blend.eps_max - blend.eps_min), 0.0, 1.0));
   }
   return alphas;

@@ -61,6 +61,26 @@ TEST(Copy, DefaultPaintingCostsAtMostTwentyBytesATexelAndRoundTrips) {
   ExpectSame(*copy, *back_piz);
 }
 
+// A version 1 copy (before blend.r) is read with the measure its K was set for.
+TEST(Copy, AVersionOneCopyKeepsThePapersBlendMeasure) {
+  auto copy = SmallCopy();
+  ASSERT_TRUE(copy);
+  EXPECT_EQ(copy->manifest.blend.r, BlendRatio::kParallax);
+  toile::testing::TempDir dir("v1");
+  const auto path = dir.path() / "copy";
+  ASSERT_TRUE(WriteCopy(path, *copy));
+  auto doc = nlohmann::json::parse(*ReadFileText(path / "manifest.json"));
+  EXPECT_EQ(doc["blend"]["r"], "parallax");
+  doc["format_version"] = 1;
+  doc["blend"].erase("r");
+  ASSERT_TRUE(WriteFileAtomic(path / "manifest.json", doc.dump()));
+  auto back = ReadCopy(path);
+  ASSERT_TRUE(back) << back.error().message();
+  EXPECT_EQ(back->manifest.blend.r, BlendRatio::kIbOverCi);
+  EXPECT_EQ(back->manifest.format_version, kCopyFormatVersion);
+  EXPECT_EQ(back->manifest.blend.k, copy->manifest.blend.k);
+}
+
 // Each damage is refused with a message naming the file (and field).
 TEST(Copy, RefusesADamagedCopyNamingWhatIsWrong) {
   auto copy = SmallCopy();
@@ -126,6 +146,14 @@ TEST(Copy, RefusesADamagedCopyNamingWhatIsWrong) {
     const auto r = fresh("type");
     edit_manifest(r, [](nlohmann::json& doc) { doc["width"] = "wide"; });
     refused(r, "width");
+  }
+  {  // a blend measure it does not know, a version it does not read
+    const auto p = fresh("measure");
+    edit_manifest(p, [](nlohmann::json& doc) { doc["blend"]["r"] = "guess"; });
+    refused(p, "blend.r");
+    const auto q = fresh("future");
+    edit_manifest(q, [](nlohmann::json& doc) { doc["format_version"] = kCopyFormatVersion + 1; });
+    refused(q, "format_version");
   }
   {  // NaN or an impossible value in memory is refused before anything is written
     DigitalCopy bad;

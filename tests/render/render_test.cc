@@ -152,24 +152,44 @@ TEST(Render, AdaptiveMatchesTheMeshFaceOn) {
       {{ViewDistance::kFar, 0, 38}, {ViewDistance::kFramed, 0, 38}, {ViewDistance::kClose, 0, 35}});
 }
 
-// The grazing goals met: framed and close.
+// The grazing goals: far, framed and close (and bump alone at least 3 dB worse at each).
 TEST(Render, AdaptiveMatchesTheMeshAtGrazing) {
-  CheckAgainstMesh(
-      {{ViewDistance::kFramed, kGrazingDeg, 38}, {ViewDistance::kClose, kGrazingDeg, 35}});
+  CheckAgainstMesh({{ViewDistance::kFar, kGrazingDeg, 38},
+                    {ViewDistance::kFramed, kGrazingDeg, 38},
+                    {ViewDistance::kClose, kGrazingDeg, 35}});
 }
 
-// The goal missed (docs/rendering.md): far and grazing, adaptive measures 23.0 dB (goal 38; hybrid
-// 42.8 dB). The blend keeps far/front box-free for speed, and r = |IB| / |CI| grows only by
-// 1 / cos 70 deg = 2.9x from there to far/grazing: the boxes with less relief stay out.
-TEST(Render, DISABLED_AdaptiveMatchesTheMeshFarAndGrazing) {
-  CheckAgainstMesh({{ViewDistance::kFar, kGrazingDeg, 38}});
-}
-
-// What is met at grazing views: bump alone is at least 3 dB worse than adaptive.
-TEST(Render, BumpAloneIsWorseAtGrazing) {
-  CheckAgainstMesh({{ViewDistance::kFar, kGrazingDeg, 0},
-                    {ViewDistance::kFramed, kGrazingDeg, 0},
-                    {ViewDistance::kClose, kGrazingDeg, 0}});
+// The paper's |IB| / |CI| cannot meet both the speed goal (no box far/front) and the far/grazing
+// one: it grows only by 1 / cos 70 deg from one to the other, while the boxes' relief above the
+// plane ranges over 26x. Set, as its copies were, to draw no box far/front, it leaves far/grazing
+// far below the goal; the parallax is what the defaults use.
+TEST(Render, ThePapersMeasureMissesFarGrazingWhereTheParallaxDoesNot) {
+  auto copy = testing::DefaultCopy();
+  ASSERT_TRUE(copy);
+  auto cpu = MakeCpuRenderer(copy);
+  ASSERT_TRUE(cpu);
+  RenderOptions parallax = Mode(RenderMode::kAdaptive, *copy), paper = parallax;
+  paper.blend.r = BlendRatio::kIbOverCi;
+  paper.blend.k = 62;  // the version 1 default: the tallest box just out far/front
+  double db[2][2];
+  for (int a = 0; a < 2; ++a) {
+    const Camera camera = View(*copy, ViewDistance::kFar, a ? kGrazingDeg : 0);
+    auto mesh = (*cpu)->Render(camera, Light{}, Mode(RenderMode::kMesh, *copy));
+    ASSERT_TRUE(mesh);
+    for (int m = 0; m < 2; ++m) {
+      auto f = (*cpu)->Render(camera, Light{}, m ? paper : parallax);
+      ASSERT_TRUE(f);
+      db[m][a] = Psnr(*f, *mesh);
+      std::cout << fmt::format("far {:>2.0f} deg, {}: {:.1f} dB, {} boxes drawn\n",
+                               a ? kGrazingDeg : 0.0, m ? "|IB| / |CI|" : "parallax", db[m][a],
+                               f->boxes_drawn);
+      if (!a) {
+        EXPECT_EQ(f->boxes_drawn, 0u);
+      }
+    }
+  }
+  EXPECT_GE(db[0][1], 38);
+  EXPECT_LT(db[1][1], 38);
 }
 
 }  // namespace

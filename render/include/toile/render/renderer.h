@@ -20,6 +20,7 @@
 namespace toile::render {
 
 using processing::BlendDefaults;
+using processing::BlendRatio;
 using processing::DigitalCopy;
 
 enum class RenderMode {
@@ -145,12 +146,12 @@ Result<std::unique_ptr<Renderer>> MakeGlRenderer(std::shared_ptr<const DigitalCo
 Result<std::unique_ptr<Renderer>> MakeRenderer(Backend backend,
                                                std::shared_ptr<const DigitalCopy> copy);
 
-// Every box's alpha for this camera: 1 in hybrid mode, the adaptive blend otherwise; r = |IB| /
-// |CI| with I the box's highest point, B its projection on the bump plane along the view.
+// Every box's alpha for this camera: 1 in hybrid mode, the adaptive blend otherwise.
 std::vector<float> BoxAlphas(const DigitalCopy& copy, const Camera& camera, RenderMode mode,
                              const BlendDefaults& blend);
-double IbOverCi(const DigitalCopy& copy, const processing::ReliefBox& box,
-                const Eigen::Vector3d& eye);
+// r for a box seen from `eye` (processing::BlendRatio says what it measures).
+double BlendRatioOf(const DigitalCopy& copy, const processing::ReliefBox& box,
+                    const Eigen::Vector3d& eye, BlendRatio measure);
 
 // PSNR (dB) of the sRGB-encoded images, over the pixels either image covers; +inf if equal.
 double Psnr(const Frame& a, const Frame& b);

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "toile/core/config.h"
 #include "toile/core/error.h"
 #include "toile/core/image.h"
 #include "toile/core/image_io.h"
@@ -19,20 +20,38 @@
 
 namespace toile::processing {
 
-inline constexpr int kCopyFormatVersion = 1;
+// Version 2 added blend.r; a version 1 manifest is read as r = ib_over_ci, what its K was set for.
+inline constexpr int kCopyFormatVersion = 2;
 
-// The adaptive blend's defaults: alpha = clamp((K r - eps_min) / (eps_max - eps_min), 0, 1) with
-// r = |IB| / |CI| (DESIGN.md, Render): no box at the far face-on view of the default painting (r up
-// to 0.0078 there, K r < eps_min), and every box with 0.34 mm of relief above the plane opaque at
-// the framed grazing one. A narrow ramp: r = |IB| / |CI| varies little between those views
-// (docs/rendering.md).
+// What r measures for box I (its highest point), B (I's projection on the bump plane along the
+// view) and the camera C. The paper's |IB| / |CI| is (h - plane) / cos(theta) / |CI|: it does not
+// tend to 0 face-on, as the paper says r does. The parallax |I'B| / |CI|, I' the foot of I on
+// the plane, is (h - plane) tan(theta) / |CI|: what the plane would shift the box's top by, 0
+// face-on; it is the default (docs/rendering.md has both measured).
+enum class BlendRatio { kParallax, kIbOverCi };
+}  // namespace toile::processing
+
+template <>
+struct toile::EnumNames<toile::processing::BlendRatio> {
+  static constexpr std::pair<toile::processing::BlendRatio, std::string_view> kValues[] = {
+      {toile::processing::BlendRatio::kParallax, "parallax"},
+      {toile::processing::BlendRatio::kIbOverCi, "ib_over_ci"}};
+};
+
+namespace toile::processing {
+
+// The adaptive blend's defaults: alpha = clamp((K r - eps_min) / (eps_max - eps_min), 0, 1)
+// (DESIGN.md, Render). With the parallax: no box at the far face-on view of the default painting
+// (the speed goal), the boxes with the least relief in at the far grazing one (docs/rendering.md).
 struct BlendDefaults {
-  double k = 62;
+  BlendRatio r = BlendRatio::kParallax;
+  double k = 300;
   double eps_min = 0.5;
   double eps_max = 0.55;
 
   template <typename V>
   void Fields(V& v) {
+    v("r", r);
     v("k", k);
     v("eps_min", eps_min);
     v("eps_max", eps_max);
