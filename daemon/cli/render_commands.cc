@@ -76,6 +76,7 @@ struct ViewArgs {
   double azimuth = 270;
   int width = 800, height = 600, supersampling = 3;
   std::optional<double> k;
+  std::optional<std::string> ratio;
   bool show_boxes = false;
 };
 
@@ -105,6 +106,13 @@ Result<Prepared> Parse(const ViewArgs& a) {
   TOILE_ASSIGN_OR_RETURN(p.light, render::ParseLight(a.light));
   p.options.blend = p.copy->manifest.blend;
   if (a.k) p.options.blend.k = *a.k;
+  if (a.ratio) {
+    const auto r = EnumFromString<processing::BlendRatio>(*a.ratio);
+    if (!r)
+      return MakeError(ErrorCode::kInvalidArgument, "--ratio {}: must be one of {}", *a.ratio,
+                       EnumChoices<processing::BlendRatio>());
+    p.options.blend.r = *r;
+  }
   p.options.supersampling = a.supersampling;
   p.options.show_boxes = a.show_boxes;
   TOILE_RETURN_IF_ERROR(p.options.Validate());
@@ -134,6 +142,8 @@ void AddViewOptions(CLI::App* c, ViewArgs& a) {
   c->add_option("--height", a.height, "image height, pixels")->capture_default_str();
   c->add_option("--supersampling", a.supersampling, "s x s rays a pixel")->capture_default_str();
   c->add_option("--k", a.k, "the adaptive blend's sensitivity K (the copy's default)");
+  c->add_option("--ratio", a.ratio,
+                "what the blend's r measures: parallax or ib_over_ci (the copy's default)");
 }
 
 int RunRender(const ViewArgs& a, const std::string& out) {

@@ -115,6 +115,10 @@ grep -q 'bytes a texel' "$work/dcopy.log"
 for f in render.png painting.ply painting.glb dcopy/manifest.json dcopy/geometry.exr; do
   [[ -s "$work/$f" ]] || { echo "missing $f"; exit 1; }
 done
+if "$toile" render "$work/dcopy" --ratio guess -o "$work/bad.png" 2> "$work/ratio-bad.log"; then
+  echo "an unknown blend ratio was taken"; exit 1
+fi
+grep -q -- "--ratio guess: must be one of parallax, ib_over_ci" "$work/ratio-bad.log" || { cat "$work/ratio-bad.log"; exit 1; }
 head -c 100 "$work/dcopy/lobe.exr" > "$work/lobe.part" && mv "$work/lobe.part" "$work/dcopy/lobe.exr"
 if "$toile" render "$work/dcopy" -o "$work/bad.png" 2> "$work/copy-bad.log"; then
   echo "a truncated copy was rendered"; exit 1
