@@ -498,9 +498,8 @@ Result<DigitalCopy> ReadCopy(const std::filesystem::path& dir) {
     TOILE_ASSIGN_OR_RETURN(const std::string r, Field<std::string>(blend, f, "blend.r"));
     const auto parsed = EnumFromString<BlendRatio>(r);
     if (!parsed)
-      return std::unexpected(Corrupt(f, "blend.r",
-                                     fmt::format("\"{}\" is none of {}", r,
-                                                 EnumChoices<BlendRatio>())));
+      return std::unexpected(
+          Corrupt(f, "blend.r", fmt::format("\"{}\" is none of {}", r, EnumChoices<BlendRatio>())));
     m.blend.r = *parsed;
   }
   TOILE_ASSIGN_OR_RETURN(m.blend.k, Field<double>(blend, f, "blend.k"));

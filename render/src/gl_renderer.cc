@@ -211,8 +211,8 @@ Status GlRenderer::EnsureFramebuffer(int width, int height) {
   glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, colour_rb_);
   glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, depth_rb_);
   if (const GLenum s = glCheckFramebufferStatus(GL_FRAMEBUFFER); s != GL_FRAMEBUFFER_COMPLETE)
-    return GlError(
-        fmt::format("the {} x {} half-float framebuffer is incomplete (0x{:04x})", width, height, s));
+    return GlError(fmt::format("the {} x {} half-float framebuffer is incomplete (0x{:04x})", width,
+                               height, s));
   fb_width_ = width;
   fb_height_ = height;
   return Ok();
