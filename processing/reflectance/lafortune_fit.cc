@@ -30,23 +30,23 @@ double CostOf(const Gram& g, double a, double b) {
       0.0, g.yy - 2 * a * g.y0 - 2 * b * g.y1 + a * a * g.s0 + 2 * a * b * g.s1 + b * b * g.s2);
 }
 
-// min sum w (y - a - b L)^2 with a, b >= 0: the unconstrained solution, else the better of the
-// two faces.
-Linear SolveLinear(const Gram& g) {
+// min sum w (y - a - b L)^2 with a >= 0, 0 <= b <= b_max: the unconstrained solution, else the
+// best on the box's faces.
+Linear SolveLinear(const Gram& g, double b_max) {
   Linear best;
   if (g.s0 <= 0) return best;
   const double det = g.s0 * g.s2 - g.s1 * g.s1;
   if (det > 1e-12 * g.s0 * std::max(g.s2, 1e-300)) {
     const double a = (g.s2 * g.y0 - g.s1 * g.y1) / det, b = (g.s0 * g.y1 - g.s1 * g.y0) / det;
-    if (a >= 0 && b >= 0) return {a, b, CostOf(g, a, b)};
+    if (a >= 0 && b >= 0 && b <= b_max) return {a, b, CostOf(g, a, b)};
   }
-  const double a_only = std::max(0.0, g.y0 / g.s0);
-  best = {a_only, 0, CostOf(g, a_only, 0)};
-  if (g.s2 > 0) {
-    const double b_only = std::max(0.0, g.y1 / g.s2);
-    const double c = CostOf(g, 0, b_only);
-    if (c < best.cost) best = {0, b_only, c};
-  }
+  auto consider = [&](double a, double b) {
+    const double c = CostOf(g, a, b);
+    if (c < best.cost) best = {a, b, c};
+  };
+  best = {std::max(0.0, g.y0 / g.s0), 0, CostOf(g, std::max(0.0, g.y0 / g.s0), 0)};
+  if (g.s2 > 0) consider(0, std::clamp(g.y1 / g.s2, 0.0, b_max));
+  if (std::isfinite(b_max) && b_max > 0) consider(std::max(0.0, (g.y0 - b_max * g.s1) / g.s0), b_max);
   return best;
 }
 
@@ -60,7 +60,23 @@ struct Work {
   Lobe evaluated{NAN, NAN, NAN};  // what `lobe` and `log_dot` hold
   std::vector<double> lobe, d_cx, d_cy, d_s, log_dot;
   std::vector<float> weight[3];  // validity times the robust weight
+  double peak_bound[3] = {INFINITY, INFINITY, INFINITY};  // max_peak_ratio x brightest sample
 };
+
+// The largest rho_s the lobe may take in each colour: its peak over the hemisphere (for the
+// samples' views) within the bound.
+std::array<double, 3> RhoSBounds(const TexelSamples& t, const Lobe& lobe, const Work& w) {
+  std::array<double, 3> bound = {INFINITY, INFINITY, INFINITY};
+  if (t.vx.empty() || !std::isfinite(w.peak_bound[0] + w.peak_bound[1] + w.peak_bound[2]))
+    return bound;
+  double m2 = 0;
+  for (int i = 0; i < t.count; ++i)
+    m2 = std::max(m2, std::pow(lobe.cx * t.vx[i], 2) + std::pow(lobe.cy * t.vy[i], 2) +
+                          double(t.vz[i]) * t.vz[i]);
+  const double log_peak = 0.5 * lobe.k() * std::log(std::max(m2, 1e-300));
+  for (int c = 0; c < 3; ++c) bound[c] = std::exp(std::log(w.peak_bound[c]) - log_peak);
+  return bound;
+}
 
 // The lobe at every sample (its logarithm kept for the derivatives).
 void EvaluateLobe(const TexelSamples& t, const Lobe& lobe, Work& w) {
@@ -126,8 +142,9 @@ Evaluation Evaluate(const TexelSamples& t, const Lobe& lobe, double prior_weight
   EvaluateLobe(t, lobe, w);
   Evaluation e;
   const std::array<Gram, 3> grams = GramsOf(t, w);
+  const std::array<double, 3> bounds = RhoSBounds(t, lobe, w);
   for (int c = 0; c < 3; ++c) {
-    e.linear[c] = SolveLinear(grams[c]);
+    e.linear[c] = SolveLinear(grams[c], bounds[c]);
     e.cost += e.linear[c].cost;
   }
   e.cost += prior_weight * ((lobe.cx + 1) * (lobe.cx + 1) + (lobe.cy + 1) * (lobe.cy + 1));
@@ -227,7 +244,7 @@ double Huber(double r, double scale) {
 
 thread_local Work work;
 
-void Prepare(const TexelSamples& t, Work& w) {
+void Prepare(const TexelSamples& t, const LafortuneFitOptions& o, Work& w) {
   w.lobe.resize(size_t(t.count));
   w.d_cx.resize(size_t(t.count));
   w.d_cy.resize(size_t(t.count));
@@ -235,7 +252,14 @@ void Prepare(const TexelSamples& t, Work& w) {
   w.log_dot.resize(size_t(t.count));
   for (int c = 0; c < 3; ++c) {
     w.weight[c].resize(size_t(t.count));
-    for (int i = 0; i < t.count; ++i) w.weight[c][i] = std::isfinite(t.value[c][i]) ? 1.f : 0.f;
+    double brightest = 0;
+    for (int i = 0; i < t.count; ++i) {
+      w.weight[c][i] = std::isfinite(t.value[c][i]) ? 1.f : 0.f;
+      if (w.weight[c][i] > 0) brightest = std::max(brightest, double(t.value[c][i]));
+    }
+    w.peak_bound[c] = o.max_peak_ratio > 0 && int(t.vx.size()) == t.count
+                          ? o.max_peak_ratio * std::max(brightest, 1e-6)
+                          : INFINITY;
   }
 }
 
@@ -254,7 +278,9 @@ Lobe Start(const TexelSamples& t, const LafortuneFitOptions& o, Work& w, double&
     for (int i = 0; i < t.count; ++i) w.lobe[i] = std::exp(kk * w.log_dot[i]);
     w.evaluated = lobe;
     double cost = 0;
-    for (const Gram& g : GramsOf(t, w)) cost += SolveLinear(g).cost;
+    const std::array<Gram, 3> grams = GramsOf(t, w);
+    const std::array<double, 3> bounds = RhoSBounds(t, lobe, w);
+    for (int c = 0; c < 3; ++c) cost += SolveLinear(grams[c], bounds[c]).cost;
     if (cost < best_cost) {
       best_cost = cost;
       best = lobe;
@@ -273,7 +299,7 @@ Lobe Start(const TexelSamples& t, const LafortuneFitOptions& o, Work& w, double&
 // prior's weight.
 std::optional<Lobe> Begin(const TexelSamples& t, const LafortuneFitOptions& o, Work& w,
                           LafortuneFit& fit) {
-  Prepare(t, w);
+  Prepare(t, o, w);
   for (int c = 0; c < 3; ++c) {
     int n = 0;
     for (int i = 0; i < t.count; ++i) n += w.weight[c][i] > 0;
@@ -292,6 +318,53 @@ LafortuneMaterial MaterialOf(const Lobe& lobe, const Evaluation& e) {
   return m;
 }
 
+// Whether the lobe explains more than noise would: the data's cost without it (rho_d alone,
+// the last robust weights) against with it, by the Bayesian information criterion. A lobe fitted
+// to a sample's noise in a gap between lamp positions (a sharp k, a huge rho_s) renders a
+// highlight no lamp ever showed; so does one whose values overflowed.
+bool KeepsItsLobe(const TexelSamples& t, const LafortuneFitOptions& o, const Work& w,
+                  const Evaluation& e) {
+  double with = 0, without = 0;
+  int n = 0;
+  for (int c = 0; c < 3; ++c) {
+    const Linear& lin = e.linear[c];
+    if (!std::isfinite(lin.a) || !std::isfinite(lin.b) || !std::isfinite(lin.cost)) return false;
+    with += lin.cost;
+    Gram g;
+    for (int i = 0; i < t.count; ++i) {
+      const double wi = w.weight[c][i];
+      if (wi == 0) continue;
+      const double y = t.value[c][i];
+      g.s0 += wi;
+      g.y0 += wi * y;
+      g.yy += wi * y * y;
+      ++n;
+    }
+    without += CostOf(g, std::max(0.0, g.y0 / std::max(g.s0, 1e-300)), 0);
+  }
+  if (o.lobe_evidence <= 0) return true;
+  constexpr int kParameters = 9, kLobeParameters = 6;  // rho_d, rho_s (RGB), Cx, Cy, k
+  if (n <= kParameters) return without > with;
+  const double variance = with / double(n - kParameters);
+  return without - with > o.lobe_evidence * kLobeParameters * std::log(double(n)) * variance;
+}
+
+// The texel as diffuse: rho_d from the last robust weights, no lobe.
+LafortuneMaterial DiffuseOnly(const TexelSamples& t, const LafortuneFitOptions& o, const Work& w) {
+  LafortuneMaterial m;
+  for (int c = 0; c < 3; ++c) {
+    double s0 = 0, y0 = 0;
+    for (int i = 0; i < t.count; ++i) {
+      s0 += w.weight[c][i];
+      if (w.weight[c][i] > 0) y0 += w.weight[c][i] * t.value[c][i];
+    }
+    m.rho_d[c] = s0 > 0 ? std::max(0.0, y0 / s0) : 0;
+    m.rho_s[c] = 0;
+  }
+  m.lobe = {-1, -1, 1, o.min_k};
+  return m;
+}
+
 }  // namespace
 
 Status LafortuneFitOptions::Validate() const {
@@ -303,6 +376,8 @@ Status LafortuneFitOptions::Validate() const {
       .That(max_k > min_k && max_k <= 10000, "max_k", "must be above min_k and at most 10000")
       .NonNegative("lobe_prior", lobe_prior)
       .AtLeast("min_samples", min_samples, 4)
+      .NonNegative("lobe_evidence", lobe_evidence)
+      .NonNegative("max_peak_ratio", max_peak_ratio)
       .Done();
 }
 
@@ -355,6 +430,7 @@ LafortuneFit FitLafortune(const TexelSamples& t, const LafortuneFitOptions& o) {
   }
   fit.material = MaterialOf(lobe, e);
   fit.fitted = true;
+  if (!KeepsItsLobe(t, o, w, e)) fit.material = DiffuseOnly(t, o, w);
   ScoreLafortune(t, o, fit);
   return fit;
 }

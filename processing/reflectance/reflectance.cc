@@ -18,6 +18,9 @@ namespace toile::processing {
 namespace {
 
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+// A footprint with more of its weight than this on texels the heightfield does not hold: the
+// sample mixes in another surface.
+constexpr double kMixedWeight = 0.02;
 
 // Why a sample is not fitted, as bits (a sample may have several reasons).
 enum Bit : uint8_t {
@@ -28,10 +31,12 @@ enum Bit : uint8_t {
   kSaturatedBit = 16,     // some colour saturated in every exposure (that colour is NaN)
   kDarkBit = 32,          // every colour too dark
   kReliefShadowBit = 64,  // shadowed by the canvas's own relief (with kShadowedBit)
+  kMixedBit = 128,        // the footprint reaches texels the heightfield does not hold
 };
 
 SampleStatus PrimaryStatus(uint8_t bits) {
   if (bits & kOutsideBit) return SampleStatus::kOutside;
+  if (bits & kMixedBit) return SampleStatus::kMixed;
   if (bits & kGrazingBit) return SampleStatus::kGrazing;
   if (bits & kOccludedBit) return SampleStatus::kOccluded;
   if (bits & kShadowedBit) return SampleStatus::kShadowed;
@@ -55,9 +60,61 @@ struct View {
 };
 struct Texel {
   int i = 0, j = 0;
-  Eigen::Vector3f point;    // canvas frame
-  Eigen::Matrix3f tangent;  // rows t, b, n: canvas -> tangent
+  Eigen::Vector3f point;  // canvas frame
 };
+
+// Rows t, b, n: canvas -> the tangent frame of normal n (t along the canvas's x).
+Eigen::Matrix3f TangentFrame(const Eigen::Vector3f& n) {
+  Eigen::Matrix3f frame;
+  const Eigen::Vector3f tu = (Eigen::Vector3f::UnitX() - n * n.x()).normalized();
+  frame.row(0) = tu;
+  frame.row(1) = n.cross(tu);
+  frame.row(2) = n;
+  return frame;
+}
+
+// The weight of the texel at offset `d` in a Gaussian footprint of `sigma` texels over the
+// normals interpolated linearly between texels: E[hat(X - d)], X ~ N(0, sigma^2), in closed form
+// from the integrals of (x - c) over the hat's two ramps.
+double FootprintWeight(int d, double sigma) {
+  if (sigma <= 1e-6) return d == 0 ? 1 : 0;
+  auto pdf = [&](double x) { return std::exp(-0.5 * x * x / (sigma * sigma)) / (sigma * 2.5066282746310002); };
+  auto cdf = [&](double x) { return 0.5 * (1 + std::erf(x / (sigma * std::sqrt(2.0)))); };
+  auto ramp = [&](double a, double b, double c) {  // integral over [a, b] of (x - c) pdf(x)
+    return sigma * sigma * (pdf(a) - pdf(b)) - c * (cdf(b) - cdf(a));
+  };
+  return ramp(d - 1, d, d - 1) - ramp(d, d + 1, d + 1);
+}
+
+// The normal the sample of texel (i, j) sees: the heightfield's normals averaged over the
+// sample's footprint (sigma_u x sigma_v texels), over the valid texels it reaches; `beyond`: the
+// footprint's weight on texels the heightfield does not hold (the pixel sees something else
+// there: the frame past the canvas's edge, what a hole hid).
+Eigen::Vector3f FootprintNormal(const Heightfield& hf, int i, int j, double sigma_u,
+                                double sigma_v, double& beyond) {
+  constexpr int kReach = 2;
+  double wu[2 * kReach + 1], wv[2 * kReach + 1];
+  for (int d = -kReach; d <= kReach; ++d) {
+    wu[d + kReach] = FootprintWeight(d, sigma_u);
+    wv[d + kReach] = FootprintWeight(d, sigma_v);
+  }
+  Eigen::Vector3f sum = Eigen::Vector3f::Zero();
+  beyond = 0;
+  for (int dj = -kReach; dj <= kReach; ++dj)
+    for (int di = -kReach; di <= kReach; ++di) {
+      const int x = i + di, y = j + dj;
+      const double weight = wu[di + kReach] * wv[dj + kReach];
+      if (weight < 1e-4) continue;
+      if (x < 0 || y < 0 || x >= hf.width() || y >= hf.height_texels() || !hf.valid(x, y)) {
+        beyond += weight;
+        continue;
+      }
+      sum += float(weight) * Eigen::Vector3f(hf.normal(x, y, 0), hf.normal(x, y, 1), hf.normal(x, y, 2));
+    }
+  return sum.norm() > 0 ? sum.normalized()
+                        : Eigen::Vector3f(hf.normal(i, j, 0), hf.normal(i, j, 1), hf.normal(i, j, 2))
+                              .normalized();
+}
 // Irradiance of the lamp at a point, per unit of LampScale: cos(theta) / d^2 (d in metres)
 // times the falloff off the lamp's axis (towards the arm's pivot).
 struct Irradiance {
@@ -81,6 +138,23 @@ Irradiance IrradianceAt(const Eigen::Vector3f& p, const Eigen::Vector3f& normal,
   const float d_m = d * 1e-3f;
   out.geometric = cos_theta / (d_m * d_m) * falloff;
   return out;
+}
+
+// Whether the lamp is hidden from the texel or from any of its four neighbours: a sample's
+// footprint reaches into them, and a shadow's edge across it darkens the sample partly.
+bool FootprintShadowed(const Heightfield& hf, const Occluders& occluders, const Texel& tx,
+                       const Eigen::Vector3f& lamp, bool canvas_only) {
+  if (occluders.Occluded(tx.point, lamp, canvas_only)) return true;
+  static constexpr int kOffsets[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
+  for (const auto& d : kOffsets) {
+    const int i = tx.i + d[0], j = tx.j + d[1];
+    if (i < 0 || j < 0 || i >= hf.width() || j >= hf.height_texels() || !hf.valid(i, j)) continue;
+    const Eigen::Vector2d uv = hf.TexelToCanvas(i, j);
+    if (occluders.Occluded(Eigen::Vector3f(float(uv.x()), float(uv.y()), hf.height(i, j)), lamp,
+                           canvas_only))
+      return true;
+  }
+  return false;
 }
 
 }  // namespace
@@ -114,6 +188,8 @@ std::string_view ToString(SampleStatus status) {
       return "saturated";
     case SampleStatus::kDark:
       return "dark";
+    case SampleStatus::kMixed:
+      return "mixed";
     case SampleStatus::kCount:
       break;
   }
@@ -127,6 +203,7 @@ Status ReflectanceOptions::Validate() const {
       .NonNegative("min_signal_dn", min_signal_dn)
       .InRange("min_cos", min_cos, 0.0, 0.99)
       .NonNegative("image_margin_px", image_margin_px)
+      .InRange("footprint_px", footprint_px, 0.0, 10.0)
       .InRange("max_sample_memory_mb", max_sample_memory_mb, 16, 1 << 20)
       .InRange("shadowed_texel_lights", shadowed_texel_lights, 1, 255)
       .Nested("fit", fit.Validate())
@@ -195,12 +272,6 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
       t.j = j;
       const Eigen::Vector2d uv = hf.TexelToCanvas(i, j);
       t.point = Eigen::Vector3f(float(uv.x()), float(uv.y()), hf.height(i, j));
-      const Eigen::Vector3f n =
-          Eigen::Vector3f(hf.normal(i, j, 0), hf.normal(i, j, 1), hf.normal(i, j, 2)).normalized();
-      const Eigen::Vector3f tu = (Eigen::Vector3f::UnitX() - n * n.x()).normalized();
-      t.tangent.row(0) = tu;
-      t.tangent.row(1) = n.cross(tu);
-      t.tangent.row(2) = n;
       texels.push_back(t);
     }
   report.texels = texels.size();
@@ -244,14 +315,37 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
     // Per texel and view: where it falls in the image, and whether the camera sees it.
     std::vector<float> pixel(n * V * 2);
     std::vector<uint8_t> view_bits(n * V, 0);
+    std::vector<Eigen::Matrix3f> tangents(n * V);  // per texel and view: its samples' tangent frame
     for (size_t v = 0; v < V; ++v) {
       tbb::parallel_for(size_t(0), n, [&](size_t t) {
         const Texel& tx = texels[b0 + t];
         uint8_t& bits = view_bits[t * V + v];
+        auto project = [&](const Eigen::Vector3f& q) {
+          return camera.Project(
+              (views[v].view_from_canvas * Point3<frame::Canvas>(q.cast<double>())).xyz);
+        };
+        const auto p = project(tx.point);
+        // The footprint on the canvas: footprint_px through the image's scale there.
+        double sigma_u = 0, sigma_v = 0;
+        const auto pu = project(tx.point + Eigen::Vector3f(float(hf.pitch_mm), 0, 0));
+        const auto pv = project(tx.point + Eigen::Vector3f(0, float(hf.pitch_mm), 0));
+        if (p && pu && pv && options.footprint_px > 0) {
+          Eigen::Matrix2d texel_to_pixel;
+          texel_to_pixel << *pu - *p, *pv - *p;
+          if (std::abs(texel_to_pixel.determinant()) > 1e-9) {
+            const Eigen::Matrix2d inverse = texel_to_pixel.inverse();
+            const Eigen::Matrix2d cov =
+                options.footprint_px * options.footprint_px * inverse * inverse.transpose();
+            sigma_u = std::sqrt(cov(0, 0));
+            sigma_v = std::sqrt(cov(1, 1));
+          }
+        }
+        double beyond = 0;
+        tangents[t * V + v] =
+            TangentFrame(FootprintNormal(hf, tx.i, tx.j, sigma_u, sigma_v, beyond));
+        if (beyond > kMixedWeight) bits |= kMixedBit;
         const Eigen::Vector3f to_view = views[v].centre - tx.point;
-        if (to_view.normalized().dot(tx.tangent.row(2)) < min_cos) bits |= kGrazingBit;
-        const auto p = camera.Project(
-            (views[v].view_from_canvas * Point3<frame::Canvas>(tx.point.cast<double>())).xyz);
+        if (to_view.normalized().dot(tangents[t * V + v].row(2)) < min_cos) bits |= kGrazingBit;
         const double m = options.image_margin_px;
         if (!p || p->x() < m || p->y() < m || p->x() > camera.width - 1 - m ||
             p->y() > camera.height - 1 - m) {
@@ -285,16 +379,17 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
         tbb::parallel_for(size_t(0), n, [&](size_t t) {
           const Texel& tx = texels[b0 + t];
           uint8_t out = view_bits[t * V + v];
-          if (out & kOutsideBit) {
+          if (out & (kOutsideBit | kMixedBit)) {
             bits[t * L + k] = out;
             return;
           }
-          const Irradiance irr = IrradianceAt(tx.point, tx.tangent.row(2), light.lamp, pivot,
-                                              radiometry.emission_exponent);
-          if (irr.l.dot(tx.tangent.row(2)) < min_cos) out |= kGrazingBit;
-          if (!(out & kGrazingBit) && occluders.Occluded(tx.point, light.lamp)) {
+          const Eigen::Vector3f normal = tangents[t * V + v].row(2);
+          const Irradiance irr =
+              IrradianceAt(tx.point, normal, light.lamp, pivot, radiometry.emission_exponent);
+          if (irr.l.dot(normal) < min_cos) out |= kGrazingBit;
+          if (!(out & kGrazingBit) && FootprintShadowed(hf, occluders, tx, light.lamp, false)) {
             out |= kShadowedBit;
-            if (occluders.Occluded(tx.point, light.lamp, true)) out |= kReliefShadowBit;
+            if (FootprintShadowed(hf, occluders, tx, light.lamp, true)) out |= kReliefShadowBit;
           }
           if (out & kGrazingBit) {
             bits[t * L + k] = out;
@@ -320,7 +415,8 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
 
     // The fit, and the held-out lights against it.
     const uint8_t reject =
-        kOutsideBit | kGrazingBit | (options.shadow_rejection ? kOccludedBit | kShadowedBit : 0);
+        kOutsideBit | kMixedBit | kGrazingBit |
+        (options.shadow_rejection ? kOccludedBit | kShadowedBit : 0);
     struct Score {
       double all = 0, shadowed = 0;
       size_t n_all = 0, n_shadowed = 0;
@@ -329,12 +425,15 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
     std::vector<Score> scores(n);
     tbb::parallel_for(
         tbb::blocked_range<size_t>(0, n, 64), [&](const tbb::blocked_range<size_t>& r) {
-          std::vector<float> px, py, pz, value[3];
+          std::vector<float> px, py, pz, value[3], vx, vy, vz;
           for (size_t t = r.begin(); t < r.end(); ++t) {
             const Texel& tx = texels[b0 + t];
             px.clear();
             py.clear();
             pz.clear();
+            vx.clear();
+            vy.clear();
+            vz.clear();
             for (auto& v : value) v.clear();
             int shadowed = 0;
             for (size_t k = 0; k < L; ++k) {
@@ -342,15 +441,20 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
               if (lights[k].held_out) continue;
               shadowed += (s & kReliefShadowBit) && !(s & (kOutsideBit | kGrazingBit));
               if (s & reject) continue;
+              const Eigen::Matrix3f& frame = tangents[t * V + size_t(lights[k].view)];
               const Eigen::Vector3f vd =
-                  tx.tangent * (views[size_t(lights[k].view)].centre - tx.point).normalized();
-              const Eigen::Vector3f ld = tx.tangent * (lights[k].lamp - tx.point).normalized();
+                  frame * (views[size_t(lights[k].view)].centre - tx.point).normalized();
+              const Eigen::Vector3f ld = frame * (lights[k].lamp - tx.point).normalized();
               px.push_back(vd.x() * ld.x());
               py.push_back(vd.y() * ld.y());
               pz.push_back(vd.z() * ld.z());
+              vx.push_back(vd.x());
+              vy.push_back(vd.y());
+              vz.push_back(vd.z());
               for (int c = 0; c < 3; ++c) value[c].push_back(values[(t * L + k) * 3 + c]);
             }
-            TexelSamples samples{int(px.size()), px, py, pz, {value[0], value[1], value[2]}};
+            TexelSamples samples{
+                int(px.size()), px, py, pz, {value[0], value[1], value[2]}, vx, vy, vz};
             const LafortuneFit fit = FitLafortune(samples, options.fit);
             maps.shadowed(tx.i, tx.j) = uint8_t(std::min(shadowed, 255));
             if (!fit.fitted) continue;
@@ -371,13 +475,14 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
             for (size_t k = 0; k < L; ++k) {
               const uint8_t s = bits[t * L + k];
               if (!lights[k].held_out ||
-                  (s & (kOutsideBit | kGrazingBit | kOccludedBit | kShadowedBit)))
+                  (s & (kOutsideBit | kMixedBit | kGrazingBit | kOccludedBit | kShadowedBit)))
                 continue;
               const View& view = views[size_t(lights[k].view)];
-              const Irradiance irr = IrradianceAt(tx.point, tx.tangent.row(2), lights[k].lamp,
-                                                  pivot, radiometry.emission_exponent);
-              const Eigen::Vector3f vd = tx.tangent * (view.centre - tx.point).normalized();
-              const Eigen::Vector3f ld = tx.tangent * irr.l;
+              const Eigen::Matrix3f& frame = tangents[t * V + size_t(lights[k].view)];
+              const Irradiance irr = IrradianceAt(tx.point, frame.row(2), lights[k].lamp, pivot,
+                                                  radiometry.emission_exponent);
+              const Eigen::Vector3f vd = frame * (view.centre - tx.point).normalized();
+              const Eigen::Vector3f ld = frame * irr.l;
               const double vv[3] = {vd.x(), vd.y(), vd.z()}, ll[3] = {ld.x(), ld.y(), ld.z()};
               const auto f = LafortuneBrdfRgb(m, vv, ll);
               for (int c = 0; c < 3; ++c) {

@@ -338,7 +338,11 @@ struct CaptureRenderer::Impl {
           n_canvas[k] =
               (1 - ay) * ((1 - ax) * n00[k] + ax * n10[k]) + ay * ((1 - ax) * n01[k] + ax * n11[k]);
         }
-        Eigen::Vector3f normal = (rig_from_canvas_rotation * n_canvas).normalized();
+        // A cell across two surfaces (the rabbet's wall between canvas and frame) is a facet.
+        const uint8_t r00 = p.region(i0, j0);
+        const bool crease = p.region(i0 + 1, j0) != r00 || p.region(i0, j0 + 1) != r00 ||
+                            p.region(i0 + 1, j0 + 1) != r00;
+        Eigen::Vector3f normal = crease ? ng : (rig_from_canvas_rotation * n_canvas).normalized();
         if (normal.dot(to_eye) <= 0)
           normal = ng;  // seen edge-on past a smoothed normal: use the facet
         const int ti = std::min(int(fi + 0.5f), p.width() - 1),

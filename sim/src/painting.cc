@@ -382,7 +382,20 @@ Result<Painting> GeneratePainting(const PaintingOptions& options) {
     for (int i = canvas.x0; i < canvas.x1; ++i)
       max_height = std::max(max_height, p.height_mm(i, j));
   p.canvas_max_height_mm = max_height;
-  p.normal = NormalsFromHeights(p.height_mm.view(), pitch);
+  // Each surface's normals from its own vertices: the rabbet where canvas meets frame, and the
+  // frame's outer edge over the wall, are creases, not curves to smooth across.
+  p.normal = Image<float>(w, h, 3, 0.f);
+  for (const Region r : {Region::kWall, Region::kFrame, Region::kCanvas}) {
+    Image<float> own = p.height_mm.Clone();
+    for (int j = 0; j < h; ++j)
+      for (int i = 0; i < w; ++i)
+        if (p.region(i, j) != uint8_t(r)) own(i, j) = std::numeric_limits<float>::quiet_NaN();
+    const Image<float> normals = NormalsFromHeights(own.view(), pitch);
+    for (int j = 0; j < h; ++j)
+      for (int i = 0; i < w; ++i)
+        if (p.region(i, j) == uint8_t(r))
+          for (int c = 0; c < 3; ++c) p.normal(i, j, c) = normals(i, j, c);
+  }
   Logger("sim")->debug(
       "painting seed {}: {}x{} scene grid, {} materials, max canvas height {:.3f} mm", options.seed,
       w, h, p.materials.size(), max_height);

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <fstream>
 #include <random>
+#include <tuple>
 
 #include "../core/test_dir.h"
 #include "toile/core/image_io.h"
@@ -94,13 +95,13 @@ void Print(const char* name, const ReflectanceResult& r, const TruthScore& t) {
   const auto& rep = r.report;
   std::printf(
       "%s: %zu texels fitted (%zu too few), %d lights (%d held out); samples ok %zu shadowed %zu "
-      "occluded %zu grazing %zu saturated %zu dark %zu outside %zu; median errors rho_d %.2f %% "
+      "occluded %zu grazing %zu saturated %zu dark %zu outside %zu mixed %zu; median errors rho_d %.2f %% "
       "rho_s %.2f %% k %.2f %% (%zu specular texels); rho_d bias where shadowed %+.2f %% (%zu "
       "texels); held-out PSNR %.2f dB (shadowed texels %.2f dB); fit RMS median %.4f; %.2f s "
       "sampling, %.2f s fitting\n",
       name, rep.fitted, rep.too_few, rep.lights, rep.held_out_lights, rep.samples[0],
       rep.samples[1], rep.samples[2], rep.samples[4], rep.samples[5], rep.samples[6],
-      rep.samples[3], 100 * t.rho_d, 100 * t.rho_s, 100 * t.k, t.specular,
+      rep.samples[3], rep.samples[7], 100 * t.rho_d, 100 * t.rho_s, 100 * t.k, t.specular,
       100 * t.rho_d_bias_shadowed, t.shadowed, rep.holdout_psnr_db,
       rep.holdout_psnr_shadowed_texels_db, rep.rms_median, rep.sample_seconds, rep.fit_seconds);
 }
@@ -123,9 +124,12 @@ SimRigOptions ReflectanceRig() {
 struct Fits {
   ReflectanceResult with, without, banded;  // banded: with, in bands of 16 MB of samples
   TruthScore t_with, t_without;
+  // With `ablations`: with, but each sample in its texel's own normal (footprint_px 0), and
+  // with every lobe kept however it extrapolates (lobe_evidence 0, max_peak_ratio 0).
+  ReflectanceResult own_normal, every_lobe;
 };
 
-Fits ScanAndFit(const std::filesystem::path& dir) {
+Fits ScanAndFit(const std::filesystem::path& dir, bool ablations = false) {
   const SimRigOptions rig = ReflectanceRig();
   auto world = SimWorld::Create(rig);
   EXPECT_TRUE(world) << world.error().message();
@@ -155,6 +159,21 @@ Fits ScanAndFit(const std::filesystem::path& dir) {
   EXPECT_TRUE(banded) << banded.error().message();
   if (banded) out.banded = std::move(*banded);
   EXPECT_TRUE(processing::WriteReflectanceFigures(dir / "figures", out.with.maps));
+  if (ablations) {
+    options.max_sample_memory_mb = ReflectanceOptions{}.max_sample_memory_mb;
+    ReflectanceOptions own = options, every = options;
+    own.footprint_px = 0;
+    every.fit.lobe_evidence = 0;
+    every.fit.max_peak_ratio = 0;
+    for (auto [o, target, name] : {std::tuple{&own, &out.own_normal, "the texel's own normal"},
+                                   std::tuple{&every, &out.every_lobe, "every lobe kept"}}) {
+      auto fit = processing::FitReflectance(views, hf, &surroundings, calibration, *o);
+      EXPECT_TRUE(fit) << fit.error().message();
+      if (!fit) return out;
+      Print(name, *fit, Score(renderer.painting(), *fit));
+      *target = std::move(*fit);
+    }
+  }
   return out;
 }
 
@@ -187,13 +206,16 @@ TEST(Reflectance, FitMatchesTheTruthAndShadowRejectionPaysForItself) {
   EXPECT_GT(f.t_with.rho_d_bias_shadowed, -0.005);
 }
 
-// The held-out goal, not reached (docs/reflectance.md): 29.1 dB. The median texel is
-// well above it; the weave's thread crossings and the strokes' edges, where a texel's normal
-// changes within its footprint, hold the rest down.
-TEST(Reflectance, DISABLED_HeldOutPsnrReaches38Db) {
+// The held-out goal: the fit rendered for the lamp positions it never saw, against their
+// captures. Each part of what reaches it is measured against its absence in the same test:
+// the footprint's normal (footprint_px 0: the texel's own), the lobe's evidence and peak bounds.
+TEST(Reflectance, HeldOutPsnrReaches38Db) {
   toile::testing::TempDir dir;
-  const Fits f = ScanAndFit(dir.path());
+  const Fits f = ScanAndFit(dir.path(), /*ablations=*/true);
   EXPECT_GE(f.with.report.holdout_psnr_db, 38.0);
+  EXPECT_GT(f.with.report.samples[size_t(processing::SampleStatus::kMixed)], 0u);
+  EXPECT_GT(f.with.report.holdout_psnr_db, f.own_normal.report.holdout_psnr_db + 1);
+  EXPECT_GT(f.with.report.holdout_psnr_db, f.every_lobe.report.holdout_psnr_db + 0.5);
 }
 
 // The fit alone on synthetic samples: exact data give the material back; the Ceres baseline

@@ -26,6 +26,14 @@ struct LafortuneFitOptions {
   // stay near the mirror lobe's -1: a pull of this weight relative to the specular signal.
   double lobe_prior = 0.3;
   int min_samples = 8;  // fewer valid samples in every colour: the texel is not fitted
+  // The lobe is kept only if it lowers the cost by more than this many times the noise's
+  // variance per parameter it adds, times ln(values) (the Bayesian information criterion at 1);
+  // otherwise the texel is diffuse (rho_s 0). 0: every lobe kept.
+  double lobe_evidence = 1;
+  // The lobe's peak over the hemisphere, rho_s |C . v|^k for the samples' views, at most this
+  // many times the brightest sample of its colour: a highlight the lamp positions all missed
+  // cannot be told from the data, only extrapolated. 0: unbounded. Needs the views (vx, vy, vz).
+  double max_peak_ratio = 100;
 
   template <typename V>
   void Fields(V& v) {
@@ -36,6 +44,8 @@ struct LafortuneFitOptions {
     v("max_k", max_k);
     v("lobe_prior", lobe_prior);
     v("min_samples", min_samples);
+    v("lobe_evidence", lobe_evidence);
+    v("max_peak_ratio", max_peak_ratio);
   }
   Status Validate() const;
 };
@@ -47,6 +57,7 @@ struct TexelSamples {
   int count = 0;
   std::span<const float> px, py, pz;
   std::span<const float> value[3];
+  std::span<const float> vx = {}, vy = {}, vz = {};  // the view per sample; empty: no peak bound
 };
 
 struct LafortuneFit {

@@ -30,6 +30,10 @@ struct ReflectanceOptions {
   double min_signal_dn = 2;           // linear DN above the ambient: darker is too dark
   double min_cos = 0.05;              // light or view this close to grazing the texel: dropped
   double image_margin_px = 1;         // samples this close to the image's edge are dropped
+  // A sample's footprint in the photo, a Gaussian of this sigma (px): bilinear interpolation
+  // between pixels that integrate their area (add the lens's blur). Its normal is the texels'
+  // normals averaged over it. 0: the texel's own normal.
+  double footprint_px = 0.5;
   int max_sample_memory_mb = 1024;    // the samples of one band of texels
   int shadowed_texel_lights = 8;      // a texel the relief shadows this often is behind a stroke
   LafortuneFitOptions fit;
@@ -42,6 +46,7 @@ struct ReflectanceOptions {
     v("min_signal_dn", min_signal_dn);
     v("min_cos", min_cos);
     v("image_margin_px", image_margin_px);
+    v("footprint_px", footprint_px);
     v("max_sample_memory_mb", max_sample_memory_mb);
     v("shadowed_texel_lights", shadowed_texel_lights);
     v("fit", fit);
@@ -64,6 +69,7 @@ enum class SampleStatus : uint8_t {
   kGrazing,    // light or view below min_cos over the texel's plane
   kSaturated,  // every exposure saturated in some colour
   kDark,       // below min_signal_dn in every colour
+  kMixed,      // its footprint reaches past the heightfield (the canvas's edge, a hole)
   kCount
 };
 
