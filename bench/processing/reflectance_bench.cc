@@ -7,6 +7,7 @@
 #include <tbb/parallel_for.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <random>
 #include <vector>
 
@@ -20,9 +21,9 @@ using namespace toile::processing;
 constexpr int kTexels = 2000, kSamples = 64;
 
 struct Texel {
-  std::vector<float> px, py, pz, value[3];
+  std::vector<float> px, py, pz, value[3], vx, vy, vz;
   TexelSamples Samples() const {
-    return {int(px.size()), px, py, pz, {value[0], value[1], value[2]}};
+    return {int(px.size()), px, py, pz, {value[0], value[1], value[2]}, vx, vy, vz};
   }
 };
 
@@ -69,6 +70,9 @@ const std::vector<Texel>& BenchTexels() {
         texel.px.push_back(float(v.x() * l.x()));
         texel.py.push_back(float(v.y() * l.y()));
         texel.pz.push_back(float(v.z() * l.z()));
+        texel.vx.push_back(float(v.x()));
+        texel.vy.push_back(float(v.y()));
+        texel.vz.push_back(float(v.z()));
         const auto f = LafortuneBrdfRgb(m, v.data(), l.data());
         for (int c = 0; c < 3; ++c)
           texel.value[c].push_back(float(f[c] * (1 + 0.01 * gauss(rng)) + 0.0005 * gauss(rng)));
@@ -99,15 +103,27 @@ BENCHMARK(BM_LafortuneFit64_Baseline)->Unit(benchmark::kMillisecond)->MinTime(3)
 void BM_LafortuneFit64_Toile(benchmark::State& state) {
   FitAll(state, FitLafortune);
   // The same texels by both: ours reaches the same or a lower RMSE (0.1 % and 1e-6 1/sr of slack
-  // for the solvers' stopping points) on this fraction of them.
+  // for the solvers' stopping points) on this fraction of them. The same objective: every lobe
+  // kept and its peak unbounded (the evidence test after the fit drops a lobe the noise alone
+  // would give, and the bound clips one that extrapolates; no solver of the objective does).
+  // How many lobes the defaults drop or bound is counted beside.
   const auto& texels = BenchTexels();
   std::vector<int> same_or_lower(texels.size());
   std::vector<double> ratio(texels.size());
+  // Every texel has a lobe: those the defaults drop, and those where their guards cost fit.
+  std::vector<int> dropped(texels.size()), guarded(texels.size());
+  LafortuneFitOptions objective;
+  objective.lobe_evidence = 0;
+  objective.max_peak_ratio = 0;
   tbb::parallel_for(size_t(0), texels.size(), [&](size_t i) {
     const auto s = texels[i].Samples();
-    const auto ours = FitLafortune(s, {}), ceres = FitLafortuneCeres(s, {});
+    const auto ours = FitLafortune(s, objective), ceres = FitLafortuneCeres(s, objective);
     same_or_lower[i] = ours.rms <= ceres.rms * 1.001 + 1e-6;
     ratio[i] = ours.rms / std::max(ceres.rms, 1e-12);
+    const auto defaults = FitLafortune(s, {});
+    const auto& m = defaults.material;
+    dropped[i] = m.rho_s[0] == 0 && m.rho_s[1] == 0 && m.rho_s[2] == 0;
+    guarded[i] = defaults.rms > ours.rms * 1.001 + 1e-6;
   });
   double fraction = 0, worst = 0, iterations = 0;
   for (size_t i = 0; i < texels.size(); ++i) iterations += FitLafortune(texels[i].Samples(), {}).iterations;
@@ -119,6 +135,8 @@ void BM_LafortuneFit64_Toile(benchmark::State& state) {
   state.counters["same_or_lower_rmse"] = fraction / double(texels.size());
   state.counters["worse_texels"] = double(texels.size()) - fraction;
   state.counters["worst_rmse_ratio"] = worst;
+  state.counters["lobes_dropped"] = double(std::count(dropped.begin(), dropped.end(), 1));
+  state.counters["guards_cost_fit"] = double(std::count(guarded.begin(), guarded.end(), 1));
 }
 BENCHMARK(BM_LafortuneFit64_Toile)->Unit(benchmark::kMillisecond)->MinTime(3)->UseRealTime();
 

@@ -49,8 +49,10 @@ int RunFit(const FitArgs& args) {
   if (!report) return Fail(report.error().message());
   bar.Finish();
   const auto& r = *report;
-  fmt::print("{} of {} texels fitted ({} with too few samples) from {} lights of {} viewpoint(s)\n",
-             r.fitted, r.texels, r.too_few, r.lights, r.views);
+  fmt::print(
+      "{} of {} texels fitted ({} with too few samples; {} only with mixed or partly shadowed "
+      "ones) from {} lights of {} viewpoint(s)\n",
+      r.fitted, r.texels, r.too_few, r.fitted_second_class, r.lights, r.views);
   fmt::print("samples:");
   for (size_t s = 0; s < size_t(processing::SampleStatus::kCount); ++s)
     fmt::print(" {} {}", processing::ToString(processing::SampleStatus(s)), r.samples[s]);

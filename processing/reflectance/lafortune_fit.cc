@@ -46,7 +46,8 @@ Linear SolveLinear(const Gram& g, double b_max) {
   };
   best = {std::max(0.0, g.y0 / g.s0), 0, CostOf(g, std::max(0.0, g.y0 / g.s0), 0)};
   if (g.s2 > 0) consider(0, std::clamp(g.y1 / g.s2, 0.0, b_max));
-  if (std::isfinite(b_max) && b_max > 0) consider(std::max(0.0, (g.y0 - b_max * g.s1) / g.s0), b_max);
+  if (std::isfinite(b_max) && b_max > 0)
+    consider(std::max(0.0, (g.y0 - b_max * g.s1) / g.s0), b_max);
   return best;
 }
 
@@ -61,6 +62,8 @@ struct Work {
   std::vector<double> lobe, d_cx, d_cy, d_s, log_dot;
   std::vector<float> weight[3];  // validity times the robust weight
   double peak_bound[3] = {INFINITY, INFINITY, INFINITY};  // max_peak_ratio x brightest sample
+  // The samples' distinct views, squared per axis (a texel is seen from a few viewpoints).
+  std::vector<std::array<double, 3>> views2;
 };
 
 // The largest rho_s the lobe may take in each colour: its peak over the hemisphere (for the
@@ -70,9 +73,8 @@ std::array<double, 3> RhoSBounds(const TexelSamples& t, const Lobe& lobe, const 
   if (t.vx.empty() || !std::isfinite(w.peak_bound[0] + w.peak_bound[1] + w.peak_bound[2]))
     return bound;
   double m2 = 0;
-  for (int i = 0; i < t.count; ++i)
-    m2 = std::max(m2, std::pow(lobe.cx * t.vx[i], 2) + std::pow(lobe.cy * t.vy[i], 2) +
-                          double(t.vz[i]) * t.vz[i]);
+  for (const auto& v2 : w.views2)
+    m2 = std::max(m2, lobe.cx * lobe.cx * v2[0] + lobe.cy * lobe.cy * v2[1] + v2[2]);
   const double log_peak = 0.5 * lobe.k() * std::log(std::max(m2, 1e-300));
   for (int c = 0; c < 3; ++c) bound[c] = std::exp(std::log(w.peak_bound[c]) - log_peak);
   return bound;
@@ -250,6 +252,13 @@ void Prepare(const TexelSamples& t, const LafortuneFitOptions& o, Work& w) {
   w.d_cy.resize(size_t(t.count));
   w.d_s.resize(size_t(t.count));
   w.log_dot.resize(size_t(t.count));
+  w.views2.clear();
+  if (int(t.vx.size()) == t.count)
+    for (int i = 0; i < t.count; ++i) {
+      const std::array<double, 3> v2 = {double(t.vx[i]) * t.vx[i], double(t.vy[i]) * t.vy[i],
+                                        double(t.vz[i]) * t.vz[i]};
+      if (std::find(w.views2.begin(), w.views2.end(), v2) == w.views2.end()) w.views2.push_back(v2);
+    }
   for (int c = 0; c < 3; ++c) {
     w.weight[c].resize(size_t(t.count));
     double brightest = 0;
@@ -318,6 +327,21 @@ LafortuneMaterial MaterialOf(const Lobe& lobe, const Evaluation& e) {
   return m;
 }
 
+// Colour c's weighted sums without a lobe, and the rho_d they give.
+Gram DiffuseGram(const TexelSamples& t, const Work& w, int c) {
+  Gram g;
+  for (int i = 0; i < t.count; ++i) {
+    const double wi = w.weight[c][i];
+    if (wi == 0) continue;
+    const double y = t.value[c][i];
+    g.s0 += wi;
+    g.y0 += wi * y;
+    g.yy += wi * y * y;
+  }
+  return g;
+}
+double DiffuseRhoD(const Gram& g) { return g.s0 > 0 ? std::max(0.0, g.y0 / g.s0) : 0; }
+
 // Whether the lobe explains more than noise would: the data's cost without it (rho_d alone,
 // the last robust weights) against with it, by the Bayesian information criterion. A lobe fitted
 // to a sample's noise in a gap between lamp positions (a sharp k, a huge rho_s) renders a
@@ -330,17 +354,9 @@ bool KeepsItsLobe(const TexelSamples& t, const LafortuneFitOptions& o, const Wor
     const Linear& lin = e.linear[c];
     if (!std::isfinite(lin.a) || !std::isfinite(lin.b) || !std::isfinite(lin.cost)) return false;
     with += lin.cost;
-    Gram g;
-    for (int i = 0; i < t.count; ++i) {
-      const double wi = w.weight[c][i];
-      if (wi == 0) continue;
-      const double y = t.value[c][i];
-      g.s0 += wi;
-      g.y0 += wi * y;
-      g.yy += wi * y * y;
-      ++n;
-    }
-    without += CostOf(g, std::max(0.0, g.y0 / std::max(g.s0, 1e-300)), 0);
+    const Gram g = DiffuseGram(t, w, c);
+    without += CostOf(g, DiffuseRhoD(g), 0);
+    for (int i = 0; i < t.count; ++i) n += w.weight[c][i] > 0;
   }
   if (o.lobe_evidence <= 0) return true;
   constexpr int kParameters = 9, kLobeParameters = 6;  // rho_d, rho_s (RGB), Cx, Cy, k
@@ -353,12 +369,7 @@ bool KeepsItsLobe(const TexelSamples& t, const LafortuneFitOptions& o, const Wor
 LafortuneMaterial DiffuseOnly(const TexelSamples& t, const LafortuneFitOptions& o, const Work& w) {
   LafortuneMaterial m;
   for (int c = 0; c < 3; ++c) {
-    double s0 = 0, y0 = 0;
-    for (int i = 0; i < t.count; ++i) {
-      s0 += w.weight[c][i];
-      if (w.weight[c][i] > 0) y0 += w.weight[c][i] * t.value[c][i];
-    }
-    m.rho_d[c] = s0 > 0 ? std::max(0.0, y0 / s0) : 0;
+    m.rho_d[c] = DiffuseRhoD(DiffuseGram(t, w, c));
     m.rho_s[c] = 0;
   }
   m.lobe = {-1, -1, 1, o.min_k};

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "scan_frames.h"
 #include "toile/core/image_io.h"
@@ -23,23 +24,27 @@ constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 constexpr double kMixedWeight = 0.02;
 
 // Why a sample is not fitted, as bits (a sample may have several reasons).
-enum Bit : uint8_t {
+enum Bit : uint16_t {
   kOutsideBit = 1,
   kGrazingBit = 2,
   kOccludedBit = 4,
   kShadowedBit = 8,
-  kSaturatedBit = 16,     // some colour saturated in every exposure (that colour is NaN)
-  kDarkBit = 32,          // every colour too dark
-  kReliefShadowBit = 64,  // shadowed by the canvas's own relief (with kShadowedBit)
-  kMixedBit = 128,        // the footprint reaches texels the heightfield does not hold
+  kSaturatedBit = 16,        // some colour saturated in every exposure (that colour is NaN)
+  kDarkBit = 32,             // every colour too dark
+  kReliefShadowBit = 64,     // shadowed by the canvas's own relief (with kShadowedBit)
+  kMixedBit = 128,           // the footprint reaches past the canvas's edge
+  kPartlyShadowedBit = 256,  // lit at the texel, shadowed over part of its footprint
 };
+// A sample used only where a texel has too few without them.
+constexpr uint16_t kSecondClass = kMixedBit | kPartlyShadowedBit;
 
-SampleStatus PrimaryStatus(uint8_t bits) {
+SampleStatus PrimaryStatus(uint16_t bits) {
   if (bits & kOutsideBit) return SampleStatus::kOutside;
-  if (bits & kMixedBit) return SampleStatus::kMixed;
   if (bits & kGrazingBit) return SampleStatus::kGrazing;
   if (bits & kOccludedBit) return SampleStatus::kOccluded;
   if (bits & kShadowedBit) return SampleStatus::kShadowed;
+  if (bits & kMixedBit) return SampleStatus::kMixed;
+  if (bits & kPartlyShadowedBit) return SampleStatus::kPartlyShadowed;
   if (bits & kSaturatedBit) return SampleStatus::kSaturated;
   if (bits & kDarkBit) return SampleStatus::kDark;
   return SampleStatus::kOk;
@@ -78,7 +83,9 @@ Eigen::Matrix3f TangentFrame(const Eigen::Vector3f& n) {
 // from the integrals of (x - c) over the hat's two ramps.
 double FootprintWeight(int d, double sigma) {
   if (sigma <= 1e-6) return d == 0 ? 1 : 0;
-  auto pdf = [&](double x) { return std::exp(-0.5 * x * x / (sigma * sigma)) / (sigma * 2.5066282746310002); };
+  auto pdf = [&](double x) {
+    return std::exp(-0.5 * x * x / (sigma * sigma)) / (sigma * 2.5066282746310002);
+  };
   auto cdf = [&](double x) { return 0.5 * (1 + std::erf(x / (sigma * std::sqrt(2.0)))); };
   auto ramp = [&](double a, double b, double c) {  // integral over [a, b] of (x - c) pdf(x)
     return sigma * sigma * (pdf(a) - pdf(b)) - c * (cdf(b) - cdf(a));
@@ -86,12 +93,25 @@ double FootprintWeight(int d, double sigma) {
   return ramp(d - 1, d, d - 1) - ramp(d, d + 1, d + 1);
 }
 
+// The texels past the canvas's edge: the invalid ones the grid's border reaches (a hole inside
+// the canvas is paint the camera did not see, not another surface).
+Image<uint8_t> BeyondTheCanvas(const Heightfield& hf) {
+  cv::Mat open(hf.height_texels() + 2, hf.width() + 2, CV_8U, cv::Scalar(1));
+  for (int j = 0; j < hf.height_texels(); ++j)
+    for (int i = 0; i < hf.width(); ++i) open.at<uint8_t>(j + 1, i + 1) = hf.valid(i, j) ? 0 : 1;
+  cv::floodFill(open, cv::Point(0, 0), cv::Scalar(2), nullptr, cv::Scalar(0), cv::Scalar(0), 4);
+  Image<uint8_t> beyond(hf.width(), hf.height_texels(), 1, uint8_t(0));
+  for (int j = 0; j < hf.height_texels(); ++j)
+    for (int i = 0; i < hf.width(); ++i) beyond(i, j) = open.at<uint8_t>(j + 1, i + 1) == 2;
+  return beyond;
+}
+
 // The normal the sample of texel (i, j) sees: the heightfield's normals averaged over the
 // sample's footprint (sigma_u x sigma_v texels), over the valid texels it reaches; `beyond`: the
-// footprint's weight on texels the heightfield does not hold (the pixel sees something else
-// there: the frame past the canvas's edge, what a hole hid).
-Eigen::Vector3f FootprintNormal(const Heightfield& hf, int i, int j, double sigma_u,
-                                double sigma_v, double& beyond) {
+// footprint's weight past the canvas's edge (off the grid or on `outside`), where the pixel sees
+// another surface (the frame's rabbet).
+Eigen::Vector3f FootprintNormal(const Heightfield& hf, const Image<uint8_t>& outside, int i, int j,
+                                double sigma_u, double sigma_v, double& beyond) {
   constexpr int kReach = 2;
   double wu[2 * kReach + 1], wv[2 * kReach + 1];
   for (int d = -kReach; d <= kReach; ++d) {
@@ -105,15 +125,18 @@ Eigen::Vector3f FootprintNormal(const Heightfield& hf, int i, int j, double sigm
       const int x = i + di, y = j + dj;
       const double weight = wu[di + kReach] * wv[dj + kReach];
       if (weight < 1e-4) continue;
-      if (x < 0 || y < 0 || x >= hf.width() || y >= hf.height_texels() || !hf.valid(x, y)) {
+      if (x < 0 || y < 0 || x >= hf.width() || y >= hf.height_texels() || outside(x, y)) {
         beyond += weight;
         continue;
       }
-      sum += float(weight) * Eigen::Vector3f(hf.normal(x, y, 0), hf.normal(x, y, 1), hf.normal(x, y, 2));
+      if (!hf.valid(x, y)) continue;
+      sum += float(weight) *
+             Eigen::Vector3f(hf.normal(x, y, 0), hf.normal(x, y, 1), hf.normal(x, y, 2));
     }
-  return sum.norm() > 0 ? sum.normalized()
-                        : Eigen::Vector3f(hf.normal(i, j, 0), hf.normal(i, j, 1), hf.normal(i, j, 2))
-                              .normalized();
+  return sum.norm() > 0
+             ? sum.normalized()
+             : Eigen::Vector3f(hf.normal(i, j, 0), hf.normal(i, j, 1), hf.normal(i, j, 2))
+                   .normalized();
 }
 // Irradiance of the lamp at a point, per unit of LampScale: cos(theta) / d^2 (d in metres)
 // times the falloff off the lamp's axis (towards the arm's pivot).
@@ -140,11 +163,12 @@ Irradiance IrradianceAt(const Eigen::Vector3f& p, const Eigen::Vector3f& normal,
   return out;
 }
 
-// Whether the lamp is hidden from the texel or from any of its four neighbours: a sample's
-// footprint reaches into them, and a shadow's edge across it darkens the sample partly.
-bool FootprintShadowed(const Heightfield& hf, const Occluders& occluders, const Texel& tx,
-                       const Eigen::Vector3f& lamp, bool canvas_only) {
-  if (occluders.Occluded(tx.point, lamp, canvas_only)) return true;
+// Whether the lamp is hidden from the texel (kShadowedBit) or else from any of its four
+// neighbours (kPartlyShadowedBit): a sample's footprint reaches into them, and a shadow's edge
+// across it darkens the sample in part.
+uint16_t FootprintShadow(const Heightfield& hf, const Occluders& occluders, const Texel& tx,
+                         const Eigen::Vector3f& lamp, bool canvas_only) {
+  if (occluders.Occluded(tx.point, lamp, canvas_only)) return kShadowedBit;
   static constexpr int kOffsets[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
   for (const auto& d : kOffsets) {
     const int i = tx.i + d[0], j = tx.j + d[1];
@@ -152,9 +176,9 @@ bool FootprintShadowed(const Heightfield& hf, const Occluders& occluders, const 
     const Eigen::Vector2d uv = hf.TexelToCanvas(i, j);
     if (occluders.Occluded(Eigen::Vector3f(float(uv.x()), float(uv.y()), hf.height(i, j)), lamp,
                            canvas_only))
-      return true;
+      return kPartlyShadowedBit;
   }
-  return false;
+  return 0;
 }
 
 }  // namespace
@@ -190,6 +214,8 @@ std::string_view ToString(SampleStatus status) {
       return "dark";
     case SampleStatus::kMixed:
       return "mixed";
+    case SampleStatus::kPartlyShadowed:
+      return "partly_shadowed";
     case SampleStatus::kCount:
       break;
   }
@@ -203,7 +229,7 @@ Status ReflectanceOptions::Validate() const {
       .NonNegative("min_signal_dn", min_signal_dn)
       .InRange("min_cos", min_cos, 0.0, 0.99)
       .NonNegative("image_margin_px", image_margin_px)
-      .InRange("footprint_px", footprint_px, 0.0, 10.0)
+      .InRange("footprint_px", footprint_px, 0.0, 2.0)
       .InRange("max_sample_memory_mb", max_sample_memory_mb, 16, 1 << 20)
       .InRange("shadowed_texel_lights", shadowed_texel_lights, 1, 255)
       .Nested("fit", fit.Validate())
@@ -276,6 +302,7 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
     }
   report.texels = texels.size();
   TOILE_ASSIGN_OR_RETURN(Occluders occluders, Occluders::Build(hf, surroundings));
+  const Image<uint8_t> outside = BeyondTheCanvas(hf);
   log->info("{} texels, {} lights from {} viewpoint(s), {} held out; relief of {} triangles{}",
             texels.size(), lights.size(), views.size(), report.held_out_lights,
             occluders.triangles(), occluders.has_surroundings() ? " with its surroundings" : "");
@@ -285,7 +312,8 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
   ReflectanceMaps& maps = result.maps;
 
   const size_t L = lights.size(), V = views.size();
-  const size_t bytes_per_texel = L * (3 * sizeof(float) + 1) + V * (2 * sizeof(float) + 1);
+  const size_t bytes_per_texel =
+      L * (3 * sizeof(float) + sizeof(uint16_t)) + V * (2 * sizeof(float) + sizeof(uint16_t));
   const size_t band = std::max<size_t>(
       1, size_t(options.max_sample_memory_mb) * (size_t(1) << 20) / bytes_per_texel);
   const double range = radiometry.full_scale_dn - radiometry.dark_level_dn;
@@ -314,12 +342,12 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
     const auto t0 = std::chrono::steady_clock::now();
     // Per texel and view: where it falls in the image, and whether the camera sees it.
     std::vector<float> pixel(n * V * 2);
-    std::vector<uint8_t> view_bits(n * V, 0);
+    std::vector<uint16_t> view_bits(n * V, 0);
     std::vector<Eigen::Matrix3f> tangents(n * V);  // per texel and view: its samples' tangent frame
     for (size_t v = 0; v < V; ++v) {
       tbb::parallel_for(size_t(0), n, [&](size_t t) {
         const Texel& tx = texels[b0 + t];
-        uint8_t& bits = view_bits[t * V + v];
+        uint16_t& bits = view_bits[t * V + v];
         auto project = [&](const Eigen::Vector3f& q) {
           return camera.Project(
               (views[v].view_from_canvas * Point3<frame::Canvas>(q.cast<double>())).xyz);
@@ -342,7 +370,7 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
         }
         double beyond = 0;
         tangents[t * V + v] =
-            TangentFrame(FootprintNormal(hf, tx.i, tx.j, sigma_u, sigma_v, beyond));
+            TangentFrame(FootprintNormal(hf, outside, tx.i, tx.j, sigma_u, sigma_v, beyond));
         if (beyond > kMixedWeight) bits |= kMixedBit;
         const Eigen::Vector3f to_view = views[v].centre - tx.point;
         if (to_view.normalized().dot(tangents[t * V + v].row(2)) < min_cos) bits |= kGrazingBit;
@@ -359,7 +387,7 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
       });
     }
     std::vector<float> values(n * L * 3, kNaN);
-    std::vector<uint8_t> bits(n * L, 0);
+    std::vector<uint16_t> bits(n * L, 0);
     for (size_t v = 0; v < V; ++v) {
       std::map<int, ScanFrame> ambient;
       for (const auto& [index, e] : views[v].scan.ambient) {
@@ -378,8 +406,8 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
         for (int c = 0; c < 3; ++c) scale[c] = radiometry.LampScale(c, light.scan->setting);
         tbb::parallel_for(size_t(0), n, [&](size_t t) {
           const Texel& tx = texels[b0 + t];
-          uint8_t out = view_bits[t * V + v];
-          if (out & (kOutsideBit | kMixedBit)) {
+          uint16_t out = view_bits[t * V + v];
+          if (out & kOutsideBit) {
             bits[t * L + k] = out;
             return;
           }
@@ -387,9 +415,11 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
           const Irradiance irr =
               IrradianceAt(tx.point, normal, light.lamp, pivot, radiometry.emission_exponent);
           if (irr.l.dot(normal) < min_cos) out |= kGrazingBit;
-          if (!(out & kGrazingBit) && FootprintShadowed(hf, occluders, tx, light.lamp, false)) {
-            out |= kShadowedBit;
-            if (FootprintShadowed(hf, occluders, tx, light.lamp, true)) out |= kReliefShadowBit;
+          if (!(out & kGrazingBit)) {
+            out |= FootprintShadow(hf, occluders, tx, light.lamp, false);
+            if ((out & (kShadowedBit | kPartlyShadowedBit)) &&
+                FootprintShadow(hf, occluders, tx, light.lamp, true))
+              out |= kReliefShadowBit;
           }
           if (out & kGrazingBit) {
             bits[t * L + k] = out;
@@ -414,45 +444,61 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
     for (size_t t = 0; t < n * L; ++t) ++report.samples[size_t(PrimaryStatus(bits[t]))];
 
     // The fit, and the held-out lights against it.
-    const uint8_t reject =
-        kOutsideBit | kMixedBit | kGrazingBit |
-        (options.shadow_rejection ? kOccludedBit | kShadowedBit : 0);
+    // First-class samples, and with them the second class where a texel has too few.
+    const uint16_t reject_second =
+        kOutsideBit | kGrazingBit | (options.shadow_rejection ? kOccludedBit | kShadowedBit : 0);
+    const uint16_t reject = reject_second | kMixedBit |
+                            (options.shadow_rejection ? uint16_t(kPartlyShadowedBit) : uint16_t(0));
     struct Score {
       double all = 0, shadowed = 0;
       size_t n_all = 0, n_shadowed = 0;
     };
     std::vector<float> band_residuals(n, kNaN);
     std::vector<Score> scores(n);
+    std::vector<uint8_t> second_class(n, 0);  // fitted with its mixed or partly shadowed samples
     tbb::parallel_for(
         tbb::blocked_range<size_t>(0, n, 64), [&](const tbb::blocked_range<size_t>& r) {
           std::vector<float> px, py, pz, value[3], vx, vy, vz;
           for (size_t t = r.begin(); t < r.end(); ++t) {
             const Texel& tx = texels[b0 + t];
-            px.clear();
-            py.clear();
-            pz.clear();
-            vx.clear();
-            vy.clear();
-            vz.clear();
-            for (auto& v : value) v.clear();
+            auto gather = [&](uint16_t rejected) {
+              px.clear();
+              py.clear();
+              pz.clear();
+              vx.clear();
+              vy.clear();
+              vz.clear();
+              for (auto& v : value) v.clear();
+              for (size_t k = 0; k < L; ++k) {
+                const uint16_t s = bits[t * L + k];
+                if (lights[k].held_out || (s & rejected)) continue;
+                const Eigen::Matrix3f& frame = tangents[t * V + size_t(lights[k].view)];
+                const Eigen::Vector3f vd =
+                    frame * (views[size_t(lights[k].view)].centre - tx.point).normalized();
+                const Eigen::Vector3f ld = frame * (lights[k].lamp - tx.point).normalized();
+                px.push_back(vd.x() * ld.x());
+                py.push_back(vd.y() * ld.y());
+                pz.push_back(vd.z() * ld.z());
+                vx.push_back(vd.x());
+                vy.push_back(vd.y());
+                vz.push_back(vd.z());
+                for (int c = 0; c < 3; ++c) value[c].push_back(values[(t * L + k) * 3 + c]);
+              }
+              int fewest = int(px.size());
+              for (const auto& v : value)
+                fewest = std::min(fewest, int(std::count_if(v.begin(), v.end(), [](float x) {
+                                    return std::isfinite(x);
+                                  })));
+              return fewest;
+            };
             int shadowed = 0;
             for (size_t k = 0; k < L; ++k) {
-              const uint8_t s = bits[t * L + k];
-              if (lights[k].held_out) continue;
-              shadowed += (s & kReliefShadowBit) && !(s & (kOutsideBit | kGrazingBit));
-              if (s & reject) continue;
-              const Eigen::Matrix3f& frame = tangents[t * V + size_t(lights[k].view)];
-              const Eigen::Vector3f vd =
-                  frame * (views[size_t(lights[k].view)].centre - tx.point).normalized();
-              const Eigen::Vector3f ld = frame * (lights[k].lamp - tx.point).normalized();
-              px.push_back(vd.x() * ld.x());
-              py.push_back(vd.y() * ld.y());
-              pz.push_back(vd.z() * ld.z());
-              vx.push_back(vd.x());
-              vy.push_back(vd.y());
-              vz.push_back(vd.z());
-              for (int c = 0; c < 3; ++c) value[c].push_back(values[(t * L + k) * 3 + c]);
+              const uint16_t s = bits[t * L + k];
+              if (!lights[k].held_out)
+                shadowed += (s & kReliefShadowBit) && !(s & (kOutsideBit | kGrazingBit));
             }
+            second_class[t] = gather(reject) < options.fit.min_samples &&
+                              gather(reject_second) >= options.fit.min_samples;
             TexelSamples samples{
                 int(px.size()), px, py, pz, {value[0], value[1], value[2]}, vx, vy, vz};
             const LafortuneFit fit = FitLafortune(samples, options.fit);
@@ -473,9 +519,9 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
             band_residuals[t] = float(fit.rms);
             // Held-out lights, as images of the longest exposure.
             for (size_t k = 0; k < L; ++k) {
-              const uint8_t s = bits[t * L + k];
+              const uint16_t s = bits[t * L + k];
               if (!lights[k].held_out ||
-                  (s & (kOutsideBit | kMixedBit | kGrazingBit | kOccludedBit | kShadowedBit)))
+                  (s & (kOutsideBit | kGrazingBit | kOccludedBit | kShadowedBit | kSecondClass)))
                 continue;
               const View& view = views[size_t(lights[k].view)];
               const Eigen::Matrix3f& frame = tangents[t * V + size_t(lights[k].view)];
@@ -505,6 +551,7 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
     for (size_t t = 0; t < n; ++t) {
       if (std::isfinite(band_residuals[t])) {
         ++report.fitted;
+        report.fitted_second_class += second_class[t];
         residuals.push_back(band_residuals[t]);
       } else {
         ++report.too_few;

@@ -97,6 +97,7 @@ Status WriteReflectance(const std::filesystem::path& directory, const Reflectanc
       {"texels", r.texels},
       {"fitted", r.fitted},
       {"too_few_samples", r.too_few},
+      {"fitted_with_second_class_samples", r.fitted_second_class},
       {"samples", samples},
       {"ambient_frames", r.ambient_frames},
       {"holdout_psnr_db", r.holdout_psnr_db},

@@ -2,7 +2,6 @@
 // per-texel Lafortune fit, with the true geometry and calibration (the scan is the only
 // measurement), and what shadow rejection buys.
 #include "toile/processing/reflectance/reflectance.h"
-#include "toile/processing/reflectance/rti.h"
 
 #include <gtest/gtest.h>
 
@@ -12,8 +11,9 @@
 #include <tuple>
 
 #include "../core/test_dir.h"
-#include "toile/core/image_io.h"
 #include "sim_test_util.h"
+#include "toile/core/image_io.h"
+#include "toile/processing/reflectance/rti.h"
 
 namespace toile::sim {
 namespace {
@@ -95,15 +95,17 @@ void Print(const char* name, const ReflectanceResult& r, const TruthScore& t) {
   const auto& rep = r.report;
   std::printf(
       "%s: %zu texels fitted (%zu too few), %d lights (%d held out); samples ok %zu shadowed %zu "
-      "occluded %zu grazing %zu saturated %zu dark %zu outside %zu mixed %zu; median errors rho_d %.2f %% "
+      "occluded %zu grazing %zu saturated %zu dark %zu outside %zu mixed %zu partly shadowed %zu "
+      "(%zu texels fitted with them); median errors rho_d %.2f %% "
       "rho_s %.2f %% k %.2f %% (%zu specular texels); rho_d bias where shadowed %+.2f %% (%zu "
       "texels); held-out PSNR %.2f dB (shadowed texels %.2f dB); fit RMS median %.4f; %.2f s "
       "sampling, %.2f s fitting\n",
       name, rep.fitted, rep.too_few, rep.lights, rep.held_out_lights, rep.samples[0],
       rep.samples[1], rep.samples[2], rep.samples[4], rep.samples[5], rep.samples[6],
-      rep.samples[3], rep.samples[7], 100 * t.rho_d, 100 * t.rho_s, 100 * t.k, t.specular,
-      100 * t.rho_d_bias_shadowed, t.shadowed, rep.holdout_psnr_db,
-      rep.holdout_psnr_shadowed_texels_db, rep.rms_median, rep.sample_seconds, rep.fit_seconds);
+      rep.samples[3], rep.samples[7], rep.samples[8], rep.fitted_second_class, 100 * t.rho_d,
+      100 * t.rho_s, 100 * t.k, t.specular, 100 * t.rho_d_bias_shadowed, t.shadowed,
+      rep.holdout_psnr_db, rep.holdout_psnr_shadowed_texels_db, rep.rms_median, rep.sample_seconds,
+      rep.fit_seconds);
 }
 
 SimRigOptions ReflectanceRig() {

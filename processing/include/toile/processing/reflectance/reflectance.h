@@ -63,19 +63,21 @@ struct ReflectanceView {
 // Why a sample was not fitted.
 enum class SampleStatus : uint8_t {
   kOk = 0,
-  kShadowed,   // the relief stands between the texel and the lamp
-  kOccluded,   // the relief stands between the texel and the camera
-  kOutside,    // projects outside the image
-  kGrazing,    // light or view below min_cos over the texel's plane
-  kSaturated,  // every exposure saturated in some colour
-  kDark,       // below min_signal_dn in every colour
-  kMixed,      // its footprint reaches past the heightfield (the canvas's edge, a hole)
+  kShadowed,        // the relief stands between the texel and the lamp
+  kOccluded,        // the relief stands between the texel and the camera
+  kOutside,         // projects outside the image
+  kGrazing,         // light or view below min_cos over the texel's plane
+  kSaturated,       // every exposure saturated in some colour
+  kDark,            // below min_signal_dn in every colour
+  kMixed,           // its footprint reaches past the canvas's edge: the pixel sees the frame too
+  kPartlyShadowed,  // lit at the texel, the lamp hidden from part of its footprint
   kCount
 };
 
 struct ReflectanceReport {
   int views = 0, lights = 0, held_out_lights = 0;
   size_t texels = 0, fitted = 0, too_few = 0;
+  size_t fitted_second_class = 0;  // of the fitted: too few samples but for mixed, partly shadowed
   size_t samples[size_t(SampleStatus::kCount)] = {};  // over every texel and light
   size_t ambient_frames = 0;  // 0: no ambient frame in the scans (stray light not removed)
   // Held-out lamp positions rendered from the fit against their captures (image values: the
