@@ -313,7 +313,8 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
 
   const size_t L = lights.size(), V = views.size();
   const size_t bytes_per_texel =
-      L * (3 * sizeof(float) + sizeof(uint16_t)) + V * (2 * sizeof(float) + sizeof(uint16_t));
+      L * (3 * sizeof(float) + sizeof(uint16_t)) +
+      V * (2 * sizeof(float) + sizeof(uint16_t) + sizeof(Eigen::Matrix3f));
   const size_t band = std::max<size_t>(
       1, size_t(options.max_sample_memory_mb) * (size_t(1) << 20) / bytes_per_texel);
   const double range = radiometry.full_scale_dn - radiometry.dark_level_dn;

@@ -201,7 +201,7 @@ Result<RtiResult> FitRti(const LightFile& lights, const RtiOptions& options,
   const auto linear = [&](double v) { return r.srgb ? SrgbDecode(v) : v; };
   const auto encode = [&](double v) { return r.srgb ? SrgbEncode(v) : std::clamp(v, 0.0, 1.0); };
   tbb::parallel_for(0, h, [&](int y) {
-    std::vector<float> px, py, pz, value[3];
+    std::vector<float> px, py, pz, value[3], vx, vy, vz;
     std::vector<double> lum(static_cast<size_t>(n));
     std::vector<int> order;
     for (int x = 0; x < w; ++x) {
@@ -286,8 +286,12 @@ Result<RtiResult> FitRti(const LightFile& lights, const RtiOptions& options,
         for (int c = 0; c < 3; ++c)
           value[c].push_back(float(linear(images[size_t(k)](x, y, c)) / l.z()));
       }
-      const LafortuneFit fit =
-          FitLafortune({int(px.size()), px, py, pz, {value[0], value[1], value[2]}}, options.fit);
+      // One view for every sample: the peak bound needs it.
+      vx.assign(px.size(), float(v.x()));
+      vy.assign(px.size(), float(v.y()));
+      vz.assign(px.size(), float(v.z()));
+      const LafortuneFit fit = FitLafortune(
+          {int(px.size()), px, py, pz, {value[0], value[1], value[2]}, vx, vy, vz}, options.fit);
       if (fit.fitted) {
         for (int c = 0; c < 3; ++c) {
           m.rho_d(x, y, c) = float(fit.material.rho_d[c]);
