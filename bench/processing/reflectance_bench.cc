@@ -8,6 +8,7 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <numeric>
 #include <random>
 #include <vector>
 
@@ -111,7 +112,7 @@ void BM_LafortuneFit64_Toile(benchmark::State& state) {
   std::vector<int> same_or_lower(texels.size());
   std::vector<double> ratio(texels.size());
   // Every texel has a lobe: those the defaults drop, and those where their guards cost fit.
-  std::vector<int> dropped(texels.size()), guarded(texels.size());
+  std::vector<int> dropped(texels.size()), guarded(texels.size()), iterations(texels.size());
   LafortuneFitOptions objective;
   objective.lobe_evidence = 0;
   objective.max_peak_ratio = 0;
@@ -124,10 +125,11 @@ void BM_LafortuneFit64_Toile(benchmark::State& state) {
     const auto& m = defaults.material;
     dropped[i] = m.rho_s[0] == 0 && m.rho_s[1] == 0 && m.rho_s[2] == 0;
     guarded[i] = defaults.rms > ours.rms * 1.001 + 1e-6;
+    iterations[i] = defaults.iterations;
   });
-  double fraction = 0, worst = 0, iterations = 0;
-  for (size_t i = 0; i < texels.size(); ++i) iterations += FitLafortune(texels[i].Samples(), {}).iterations;
-  state.counters["iterations"] = iterations / double(texels.size());
+  double fraction = 0, worst = 0;
+  state.counters["iterations"] =
+      std::accumulate(iterations.begin(), iterations.end(), 0.0) / double(texels.size());
   for (size_t i = 0; i < texels.size(); ++i) {
     fraction += same_or_lower[i];
     worst = std::max(worst, ratio[i]);

@@ -44,7 +44,8 @@ Linear SolveLinear(const Gram& g, double b_max) {
     const double c = CostOf(g, a, b);
     if (c < best.cost) best = {a, b, c};
   };
-  best = {std::max(0.0, g.y0 / g.s0), 0, CostOf(g, std::max(0.0, g.y0 / g.s0), 0)};
+  const double a_only = std::max(0.0, g.y0 / g.s0);
+  best = {a_only, 0, CostOf(g, a_only, 0)};
   if (g.s2 > 0) consider(0, std::clamp(g.y1 / g.s2, 0.0, b_max));
   if (std::isfinite(b_max) && b_max > 0)
     consider(std::max(0.0, (g.y0 - b_max * g.s1) / g.s0), b_max);
@@ -68,10 +69,9 @@ struct Work {
 
 // The largest rho_s the lobe may take in each colour: its peak over the hemisphere (for the
 // samples' views) within the bound.
-std::array<double, 3> RhoSBounds(const TexelSamples& t, const Lobe& lobe, const Work& w) {
+std::array<double, 3> RhoSBounds(const Lobe& lobe, const Work& w) {
   std::array<double, 3> bound = {INFINITY, INFINITY, INFINITY};
-  if (t.vx.empty() || !std::isfinite(w.peak_bound[0] + w.peak_bound[1] + w.peak_bound[2]))
-    return bound;
+  if (!std::isfinite(w.peak_bound[0])) return bound;  // no bound, or no views to bound it over
   double m2 = 0;
   for (const auto& v2 : w.views2)
     m2 = std::max(m2, lobe.cx * lobe.cx * v2[0] + lobe.cy * lobe.cy * v2[1] + v2[2]);
@@ -144,7 +144,7 @@ Evaluation Evaluate(const TexelSamples& t, const Lobe& lobe, double prior_weight
   EvaluateLobe(t, lobe, w);
   Evaluation e;
   const std::array<Gram, 3> grams = GramsOf(t, w);
-  const std::array<double, 3> bounds = RhoSBounds(t, lobe, w);
+  const std::array<double, 3> bounds = RhoSBounds(lobe, w);
   for (int c = 0; c < 3; ++c) {
     e.linear[c] = SolveLinear(grams[c], bounds[c]);
     e.cost += e.linear[c].cost;
@@ -288,7 +288,7 @@ Lobe Start(const TexelSamples& t, const LafortuneFitOptions& o, Work& w, double&
     w.evaluated = lobe;
     double cost = 0;
     const std::array<Gram, 3> grams = GramsOf(t, w);
-    const std::array<double, 3> bounds = RhoSBounds(t, lobe, w);
+    const std::array<double, 3> bounds = RhoSBounds(lobe, w);
     for (int c = 0; c < 3; ++c) cost += SolveLinear(grams[c], bounds[c]).cost;
     if (cost < best_cost) {
       best_cost = cost;
@@ -342,23 +342,23 @@ Gram DiffuseGram(const TexelSamples& t, const Work& w, int c) {
 }
 double DiffuseRhoD(const Gram& g) { return g.s0 > 0 ? std::max(0.0, g.y0 / g.s0) : 0; }
 
-// Whether the lobe explains more than noise would: the data's cost without it (rho_d alone,
-// the last robust weights) against with it, by the Bayesian information criterion. A lobe fitted
-// to a sample's noise in a gap between lamp positions (a sharp k, a huge rho_s) renders a
+// Whether the lobe explains more than noise would: the data's cost without it (rho_d alone, the
+// last robust weights) against with it, by the Bayesian information criterion. A lobe
+// fitted to a sample's noise in a gap between lamp positions (a sharp k, a huge rho_s) renders a
 // highlight no lamp ever showed; so does one whose values overflowed.
 bool KeepsItsLobe(const TexelSamples& t, const LafortuneFitOptions& o, const Work& w,
                   const Evaluation& e) {
+  for (const Linear& lin : e.linear)
+    if (!std::isfinite(lin.a) || !std::isfinite(lin.b) || !std::isfinite(lin.cost)) return false;
+  if (o.lobe_evidence <= 0) return true;
   double with = 0, without = 0;
   int n = 0;
   for (int c = 0; c < 3; ++c) {
-    const Linear& lin = e.linear[c];
-    if (!std::isfinite(lin.a) || !std::isfinite(lin.b) || !std::isfinite(lin.cost)) return false;
-    with += lin.cost;
+    with += e.linear[c].cost;
     const Gram g = DiffuseGram(t, w, c);
     without += CostOf(g, DiffuseRhoD(g), 0);
     for (int i = 0; i < t.count; ++i) n += w.weight[c][i] > 0;
   }
-  if (o.lobe_evidence <= 0) return true;
   constexpr int kParameters = 9, kLobeParameters = 6;  // rho_d, rho_s (RGB), Cx, Cy, k
   if (n <= kParameters) return without > with;
   const double variance = with / double(n - kParameters);

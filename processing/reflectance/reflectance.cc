@@ -11,6 +11,7 @@
 
 #include "scan_frames.h"
 #include "toile/core/image_io.h"
+#include "toile/core/lafortune.h"
 #include "toile/core/log.h"
 #include "toile/core/validate.h"
 #include "toile/processing/reflectance/visibility.h"
@@ -67,16 +68,6 @@ struct Texel {
   int i = 0, j = 0;
   Eigen::Vector3f point;  // canvas frame
 };
-
-// Rows t, b, n: canvas -> the tangent frame of normal n (t along the canvas's x).
-Eigen::Matrix3f TangentFrame(const Eigen::Vector3f& n) {
-  Eigen::Matrix3f frame;
-  const Eigen::Vector3f tu = (Eigen::Vector3f::UnitX() - n * n.x()).normalized();
-  frame.row(0) = tu;
-  frame.row(1) = n.cross(tu);
-  frame.row(2) = n;
-  return frame;
-}
 
 // The weight of the texel at offset `d` in a Gaussian footprint of `sigma` texels over the
 // normals interpolated linearly between texels: E[hat(X - d)], X ~ N(0, sigma^2), in closed form

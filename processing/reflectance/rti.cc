@@ -10,12 +10,13 @@
 #include <numeric>
 #include <sstream>
 
-#include "toile/processing/colour_map.h"
 #include "scan_frames.h"
 #include "toile/core/config.h"
 #include "toile/core/files.h"
 #include "toile/core/image_io.h"
+#include "toile/core/lafortune.h"
 #include "toile/core/validate.h"
+#include "toile/processing/colour_map.h"
 
 namespace toile::processing {
 namespace {
@@ -262,11 +263,7 @@ Result<RtiResult> FitRti(const LightFile& lights, const RtiOptions& options,
           g.z() > 0 && g.norm() > 0 ? g.normalized() : Eigen::Vector3d::UnitZ();
       for (int c = 0; c < 3; ++c) r.normal(x, y, c) = float(normal[c]);
       // Lafortune in the local frame: view along the image's z, lights directional.
-      const Eigen::Vector3d tu = (Eigen::Vector3d::UnitX() - normal * normal.x()).normalized();
-      Eigen::Matrix3d tangent;
-      tangent.row(0) = tu;
-      tangent.row(1) = normal.cross(tu);
-      tangent.row(2) = normal;
+      const Eigen::Matrix3d tangent = TangentFrame(normal);
       const Eigen::Vector3d v = tangent * Eigen::Vector3d::UnitZ();
       px.clear();
       py.clear();

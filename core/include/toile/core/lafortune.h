@@ -11,6 +11,8 @@
 // Reflected radiance = f_r * irradiance, irradiance = I cos(theta_l) / d^2 for a point lamp.
 #pragma once
 
+#include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <array>
 #include <cmath>
 
@@ -26,6 +28,18 @@ struct LafortuneMaterial {
   std::array<double, 3> rho_s{0.0, 0.0, 0.0};  // specular scale, RGB
   LafortuneLobe lobe;
 };
+
+// The texel's tangent frame for its unit normal n, canvas -> tangent: rows t (the canvas's x made
+// orthogonal to n), b = n x t, and n.
+template <typename T>
+Eigen::Matrix<T, 3, 3> TangentFrame(const Eigen::Matrix<T, 3, 1>& n) {
+  const Eigen::Matrix<T, 3, 1> t = (Eigen::Matrix<T, 3, 1>::UnitX() - n * n.x()).normalized();
+  Eigen::Matrix<T, 3, 3> frame;
+  frame.row(0) = t;
+  frame.row(1) = n.cross(t);
+  frame.row(2) = n;
+  return frame;
+}
 
 // The lobe term max(0, C . (v * l))^k, templated for automatic differentiation.
 template <typename T>
