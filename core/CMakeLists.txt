@@ -15,4 +15,4 @@ toile_add_library(core
   PUBLIC_LIBS
     Eigen3::Eigen fmt::fmt spdlog::spdlog nlohmann_json::nlohmann_json yaml-cpp::yaml-cpp opencv_core
   PRIVATE_LIBS
-    OpenEXR::OpenEXR opencv_imgcodecs opencv_imgproc Threads::Threads)
+    OpenEXR::OpenEXR opencv_imgcodecs opencv_imgproc TBB::tbb Threads::Threads)

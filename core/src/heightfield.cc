@@ -1,8 +1,9 @@
 #include "toile/core/heightfield.h"
 
-#include <cmath>
+#include <tbb/parallel_for.h>
 
 #include <Eigen/Geometry>
+#include <cmath>
 
 namespace toile {
 
@@ -12,7 +13,7 @@ Image<float> NormalsFromHeights(ConstImageView<float> heights, double pitch_mm) 
   // The 8 neighbours in counter-clockwise order (x right, y up the rows).
   static constexpr int kDx[8] = {1, 1, 0, -1, -1, -1, 0, 1};
   static constexpr int kDy[8] = {0, 1, 1, 1, 0, -1, -1, -1};
-  for (int y = 0; y < h; ++y) {
+  tbb::parallel_for(0, h, [&](int y) {
     for (int x = 0; x < w; ++x) {
       float* out = normals.view().pixel(x, y);
       const float hc = heights(x, y);
@@ -23,7 +24,8 @@ Image<float> NormalsFromHeights(ConstImageView<float> heights, double pitch_mm) 
         for (int k = 0; k < 8; ++k) {
           const int nx = x + kDx[k], ny = y + kDy[k];
           present[k] = nx >= 0 && ny >= 0 && nx < w && ny < h && std::isfinite(heights(nx, ny));
-          if (present[k]) edge[k] = {kDx[k] * pitch_mm, kDy[k] * pitch_mm, double(heights(nx, ny)) - hc};
+          if (present[k])
+            edge[k] = {kDx[k] * pitch_mm, kDy[k] * pitch_mm, double(heights(nx, ny)) - hc};
         }
         for (int k = 0; k < 8; ++k) {
           const int k1 = (k + 1) % 8;
@@ -41,7 +43,7 @@ Image<float> NormalsFromHeights(ConstImageView<float> heights, double pitch_mm) 
         out[2] = 1;
       }
     }
-  }
+  });
   return normals;
 }
 

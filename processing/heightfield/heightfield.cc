@@ -2,6 +2,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
@@ -47,26 +48,44 @@ struct Frame {
 // arbitrary, and X is the camera's x axis projected on the plane.
 template <typename Keep>
 Frame Pca(const Map3D& map, Keep keep) {
-  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-  Eigen::Matrix3d outer = Eigen::Matrix3d::Zero();
-  size_t n = 0;
-  // Sums relative to a reference point, for precision.
+  // Sums relative to a reference point (the first kept one), for precision; rows summed in a
+  // fixed order of blocks, so that a rerun gives the same frame to the bit.
   Eigen::Vector3d reference = Eigen::Vector3d::Zero();
-  bool have_reference = false;
-  for (int y = 0; y < map.height(); ++y)
-    for (int x = 0; x < map.width(); ++x) {
-      if (!map.valid(x, y) || !keep(x, y)) continue;
-      const float* p = map.xyz.view().pixel(x, y);
-      const Eigen::Vector3d q(p[0], p[1], p[2]);
-      if (!have_reference) {
-        reference = q;
-        have_reference = true;
+  for (int y = 0, found = 0; y < map.height() && !found; ++y)
+    for (int x = 0; x < map.width() && !found; ++x)
+      if (map.valid(x, y) && keep(x, y)) {
+        const float* p = map.xyz.view().pixel(x, y);
+        reference = Eigen::Vector3d(p[0], p[1], p[2]);
+        found = 1;
       }
-      const Eigen::Vector3d d = q - reference;
-      sum += d;
-      outer += d * d.transpose();
-      ++n;
-    }
+  struct Sums {
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d outer = Eigen::Matrix3d::Zero();
+    size_t n = 0;
+  };
+  const Sums total = tbb::parallel_deterministic_reduce(
+      tbb::blocked_range<int>(0, map.height(), 16), Sums{},
+      [&](const tbb::blocked_range<int>& rows, Sums s) {
+        for (int y = rows.begin(); y < rows.end(); ++y)
+          for (int x = 0; x < map.width(); ++x) {
+            if (!map.valid(x, y) || !keep(x, y)) continue;
+            const float* p = map.xyz.view().pixel(x, y);
+            const Eigen::Vector3d d = Eigen::Vector3d(p[0], p[1], p[2]) - reference;
+            s.sum += d;
+            s.outer += d * d.transpose();
+            ++s.n;
+          }
+        return s;
+      },
+      [](Sums a, const Sums& b) {
+        a.sum += b.sum;
+        a.outer += b.outer;
+        a.n += b.n;
+        return a;
+      });
+  const Eigen::Vector3d& sum = total.sum;
+  const Eigen::Matrix3d& outer = total.outer;
+  const size_t n = total.n;
   Frame f;
   f.points = n;
   if (n < 3) return f;
@@ -328,9 +347,10 @@ Result<Image<uint8_t>> GrowCanvas(const Map3D& map, const Frame& f, const Canvas
                                   Image<uint8_t>& wall_foot, Image<uint8_t>& candidates) {
   const int w = map.width(), h = map.height();
   out.first_heights = Image<float>(w, h, 1, kNaN);
-  for (int y = 0; y < h; ++y)
+  tbb::parallel_for(0, h, [&](int y) {
     for (int x = 0; x < w; ++x)
       if (map.valid(x, y)) out.first_heights(x, y) = float(f.Height(map.xyz.view().pixel(x, y)));
+  });
   out.gradient = SobelMagnitude(out.first_heights);
   Image<uint8_t> middle(w, h, 1, uint8_t(0));
   for (int y = h / 4; y < h - h / 4; ++y)
@@ -369,8 +389,7 @@ Result<Image<uint8_t>> GrowCanvas(const Map3D& map, const Frame& f, const Canvas
   // the frame is parted from it by flat canvas; paint against it goes up and down).
   wall_foot = Image<uint8_t>(w, h, 1, uint8_t(0));
   {
-    std::deque<Eigen::Vector2i> queue;
-    for (int y = 1; y < h - 1; ++y)
+    tbb::parallel_for(1, h - 1, [&](int y) {
       for (int x = 1; x < w - 1; ++x) {
         if (!sloped(x, y)) continue;
         bool touches = false;  // within two pixels: across a refused row
@@ -379,11 +398,13 @@ Result<Image<uint8_t>> GrowCanvas(const Map3D& map, const Frame& f, const Canvas
             const int xx = x + dx, yy = y + dy;
             touches = xx >= 0 && yy >= 0 && xx < w && yy < h && beyond(xx, yy);
           }
-        if (touches) {
-          wall_foot(x, y) = 255;
-          queue.emplace_back(x, y);
-        }
+        if (touches) wall_foot(x, y) = 255;
       }
+    });
+    std::deque<Eigen::Vector2i> queue;
+    for (int y = 1; y < h - 1; ++y)
+      for (int x = 1; x < w - 1; ++x)
+        if (wall_foot(x, y)) queue.emplace_back(x, y);
     while (!queue.empty()) {
       const Eigen::Vector2i p = queue.front();
       queue.pop_front();
@@ -399,13 +420,14 @@ Result<Image<uint8_t>> GrowCanvas(const Map3D& map, const Frame& f, const Canvas
     }
   }
   candidates = Image<uint8_t>(w, h, 1, uint8_t(0));
-  for (int y = 0; y < h; ++y)
+  tbb::parallel_for(0, h, [&](int y) {
     for (int x = 0; x < w; ++x) {
       const float v = hh(x, y);
       candidates(x, y) =
           std::isfinite(v) && std::abs(v - level) <= options.max_relief_mm && !wall_foot(x, y) ? 255
                                                                                                : 0;
     }
+  });
   // A step of height s gives a normalised Sobel of s / 2 at the pixels beside it.
   const float limit = float(options.max_step_mm / 2);
   auto growable = [&](int x, int y) {

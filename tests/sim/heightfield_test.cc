@@ -55,12 +55,17 @@ Map3D TrueMap(const TruePoints& truth, double sigma_mm, uint64_t seed = 1) {
   return map;
 }
 
-float Bilinear(const Image<float>& image, double x, double y, int c = 0) {
-  const int x0 = std::clamp(int(std::floor(x)), 0, image.width() - 2),
-            y0 = std::clamp(int(std::floor(y)), 0, image.height() - 2);
+// The simulator's surface between its texels: Embree splits each quad (i, j), (i + 1, j),
+// (i + 1, j + 1), (i, j + 1) along its (i + 1, j)-(i, j + 1) diagonal (the triangles v0 v1 v3 and
+// v2 v3 v1), so a point is on one of two planes, not on a bilinear patch.
+float TrueHeight(const Image<float>& heights, double x, double y) {
+  const int x0 = std::clamp(int(std::floor(x)), 0, heights.width() - 2),
+            y0 = std::clamp(int(std::floor(y)), 0, heights.height() - 2);
   const double fx = std::clamp(x - x0, 0.0, 1.0), fy = std::clamp(y - y0, 0.0, 1.0);
-  return float((1 - fy) * ((1 - fx) * image(x0, y0, c) + fx * image(x0 + 1, y0, c)) +
-               fy * ((1 - fx) * image(x0, y0 + 1, c) + fx * image(x0 + 1, y0 + 1, c)));
+  const double h00 = heights(x0, y0), h10 = heights(x0 + 1, y0), h01 = heights(x0, y0 + 1),
+               h11 = heights(x0 + 1, y0 + 1);
+  if (fx + fy <= 1) return float(h00 + fx * (h10 - h00) + fy * (h01 - h00));
+  return float(h11 + (1 - fx) * (h01 - h11) + (1 - fy) * (h10 - h11));
 }
 
 struct Scores {
@@ -177,7 +182,7 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
           kj >= painting.canvas_y0 + painting.canvas_height) {
         continue;
       }
-      residuals.emplace_back(t.x(), t.y(), t.z() - Bilinear(painting.height_mm, k.x(), k.y()));
+      residuals.emplace_back(t.x(), t.y(), t.z() - TrueHeight(painting.height_mm, k.x(), k.y()));
       float lo = 1e30f, hi = -1e30f;
       for (int dj = -1; dj <= 1; ++dj)
         for (int di = -1; di <= 1; ++di) {
@@ -187,7 +192,7 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
           hi = std::max(hi, v);
         }
       smooth.push_back(hi - lo <= 0.3f);
-      truth_on_grid(i, j) = Bilinear(painting.height_mm, k.x(), k.y());
+      truth_on_grid(i, j) = TrueHeight(painting.height_mm, k.x(), k.y());
       texels.emplace_back(i, j);
     }
   // Normals against those of the true heights sampled on our grid (the truth's own grid, at
