@@ -26,6 +26,7 @@ struct CaptureSettings {
   double gain_db = 0;
   drivers::PixelFormat pixel_format = drivers::PixelFormat::kMono16;
   Milliseconds timeout{20000};
+  int retries = 2;
 };
 
 // Captures frames and writes them with one background task while the next is captured; at
@@ -61,12 +62,9 @@ class Capturer {
     drivers::CaptureSettings settings{exposure_us, settings_.gain_db, settings_.pixel_format,
                                       drivers::TriggerMode::kSoftware};
     TOILE_ASSIGN_OR_RETURN(drivers::CaptureSettings applied, camera_.Configure(settings));
-    TOILE_RETURN_IF_ERROR(camera_.FlushStale());
-    TOILE_ASSIGN_OR_RETURN(drivers::Frame frame, camera_.Capture(settings_.timeout, stop_));
-    if (!frame.complete) {
-      return MakeError(ErrorCode::kDevice, "step '{}': frame {} arrived incomplete", step,
-                       frame.sequence);
-    }
+    int attempts = 1;
+    TOILE_ASSIGN_OR_RETURN(drivers::Frame frame, CaptureWhole(step, attempts));
+    if (attempts > 1) data["capture_attempts"] = attempts;
     data["exposure_us"] = applied.exposure_us;
     data["gain_db"] = applied.gain_db;
     data["pixel_format"] = EnumToString(applied.pixel_format);
@@ -84,6 +82,8 @@ class Capturer {
         });
     return Ok();
   }
+  // Frames captured again after a loss or a tear, over the scan.
+  int retried() const { return retried_; }
   // Waits for the frame being written; the writer serves one caller at a time.
   Status Finish() {
     if (!pending_.valid()) return Ok();
@@ -99,6 +99,28 @@ class Capturer {
   std::stop_token stop_;
   ScanProgress state_;
   std::future<Status> pending_;
+  int retried_ = 0;
+
+  // One whole frame of what is shown now: a lost or torn one is captured again, up to
+  // settings_.retries times (a frame of an earlier trigger is flushed, never taken for this one).
+  Result<drivers::Frame> CaptureWhole(const std::string& step, int& attempt) {
+    for (attempt = 1;; ++attempt) {
+      TOILE_RETURN_IF_ERROR(camera_.FlushStale());
+      Result<drivers::Frame> frame = camera_.Capture(settings_.timeout, stop_);
+      const bool lost = !frame && frame.error().code() == ErrorCode::kTimeout;
+      if (!lost && (!frame || frame->complete)) return frame;
+      const std::string what = lost ? frame.error().message()
+                                    : fmt::format("frame {} arrived incomplete", frame->sequence);
+      if (attempt > settings_.retries) {
+        return MakeError(lost ? ErrorCode::kTimeout : ErrorCode::kDevice,
+                         "step '{}': {} ({} attempts; capture_retries {})", step, what, attempt,
+                         settings_.retries);
+      }
+      Logger("sim")->warn("step '{}': {}; capturing it again ({} of {})", step, what, attempt + 1,
+                          settings_.retries + 1);
+      ++retried_;
+    }
+  }
 };
 
 // Every pattern of the prepared sequence at every exposure: steps "<prefix>/pNNN/eK", events
@@ -130,6 +152,7 @@ Status CaptureSettingsOptions::Validate() const {
   return Check()
       .InRange("gain_db", gain_db, 0.0, 48.0)
       .Positive("capture_timeout_ms", capture_timeout_ms)
+      .InRange("capture_retries", capture_retries, 0, 10)
       .Positive("move_timeout_ms", move_timeout_ms)
       .Done();
 }
@@ -189,9 +212,10 @@ Status RunScan(const ScanOptions& options, ScanDevices devices,
   const drivers::CameraCapabilities caps = devices.camera.Capabilities();
   const Milliseconds capture_timeout = drivers::ToMilliseconds(options.capture_timeout_ms),
                      move_timeout = drivers::ToMilliseconds(options.move_timeout_ms);
-  Capturer capturer(devices.camera, writer,
-                    {options.gain_db, options.pixel_format, capture_timeout},
-                    options.FrameCount(static_cast<int>(patterns.patterns.size())), progress, stop);
+  Capturer capturer(
+      devices.camera, writer,
+      {options.gain_db, options.pixel_format, capture_timeout, options.capture_retries},
+      options.FrameCount(static_cast<int>(patterns.patterns.size())), progress, stop);
 
   if (options.geometry) {
     TOILE_RETURN_IF_ERROR(
@@ -252,8 +276,8 @@ Status RunScan(const ScanOptions& options, ScanDevices devices,
     TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(false, options.lamp_intensity));
   }
   TOILE_RETURN_IF_ERROR(capturer.Finish());
-  log->info("scan into '{}' complete: {} frames", writer.directory().string(),
-            writer.recording().events.size());
+  log->info("scan into '{}' complete: {} frames ({} captured again after a loss or a tear)",
+            writer.directory().string(), writer.recording().events.size(), capturer.retried());
   return Ok();
 }
 
@@ -280,9 +304,10 @@ Status RunCalibrationScan(const CalibrationScanOptions& options, ScanDevices dev
   const Milliseconds capture_timeout = drivers::ToMilliseconds(options.capture_timeout_ms),
                      move_timeout = drivers::ToMilliseconds(options.move_timeout_ms);
   const int per_pose = static_cast<int>(patterns.patterns.size() * options.exposures_us.size());
-  Capturer capturer(devices.camera, writer,
-                    {options.gain_db, options.pixel_format, capture_timeout}, poses * per_pose,
-                    progress, stop);
+  Capturer capturer(
+      devices.camera, writer,
+      {options.gain_db, options.pixel_format, capture_timeout, options.capture_retries},
+      poses * per_pose, progress, stop);
   TOILE_RETURN_IF_ERROR(
       writer.AddStream("calibration", FrameKeys(caps, options.pixel_format),
                        {{"patterns", pattern_descriptor},
@@ -338,9 +363,10 @@ Status RunArmScan(const ArmScanOptions& options, ScanDevices devices,
   const drivers::CameraCapabilities caps = devices.camera.Capabilities();
   const Milliseconds capture_timeout = drivers::ToMilliseconds(options.capture_timeout_ms),
                      move_timeout = drivers::ToMilliseconds(options.move_timeout_ms);
-  Capturer capturer(devices.camera, writer,
-                    {options.gain_db, options.pixel_format, capture_timeout},
-                    options.FrameCount(sphere_positions, int(positions.size())), progress, stop);
+  Capturer capturer(
+      devices.camera, writer,
+      {options.gain_db, options.pixel_format, capture_timeout, options.capture_retries},
+      options.FrameCount(sphere_positions, int(positions.size())), progress, stop);
   nlohmann::json plan = nlohmann::json::array();
   for (const auto& p : positions)
     plan.push_back({{"azimuth_deg", p.azimuth_deg}, {"elevation_deg", p.elevation_deg}});
@@ -440,7 +466,8 @@ Status RunRadiometryScan(const RadiometryScanOptions& options, ScanDevices devic
   const Milliseconds capture_timeout = drivers::ToMilliseconds(options.capture_timeout_ms),
                      move_timeout = drivers::ToMilliseconds(options.move_timeout_ms);
   Capturer capturer(
-      devices.camera, writer, {options.gain_db, options.pixel_format, capture_timeout},
+      devices.camera, writer,
+      {options.gain_db, options.pixel_format, capture_timeout, options.capture_retries},
       options.FrameCount(int(patterns.patterns.size()), int(positions.size())), progress, stop);
   nlohmann::json plan = nlohmann::json::array();
   for (const auto& p : positions)

@@ -1,8 +1,10 @@
 #include "toile/sim/scan.h"
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <opencv2/core.hpp>
 
 #include "../core/test_dir.h"
 #include "sim_test_util.h"
@@ -19,13 +21,15 @@ struct Rig {
   std::unique_ptr<SimLightArm> arm;
 };
 
-Rig MakeRig(const SimRigOptions& options) {
+Rig MakeRig(const SimRigOptions& options, const SimFaults& camera_faults = {}) {
   Rig rig;
   auto world = SimWorld::Create(options);
   EXPECT_TRUE(world);
   rig.world = *world;
   SimDeviceOptions device{"sim", testing::SmallRigPath(), "S", {}};
-  rig.camera = std::make_unique<SimCamera>(rig.world, device);
+  SimDeviceOptions camera = device;
+  camera.faults = camera_faults;
+  rig.camera = std::make_unique<SimCamera>(rig.world, camera);
   rig.projector = std::make_unique<SimProjector>(rig.world, device);
   rig.arm = std::make_unique<SimLightArm>(rig.world, device);
   return rig;
@@ -106,6 +110,73 @@ TEST(Scan, ResumedScanHoldsEveryStepOnce) {
     EXPECT_EQ(rec->events[i].step_id, fmt::format("geometry/p{:03d}/e0", i));
     EXPECT_EQ(rec->events[i].data["pattern_index"], i);
   }
+}
+
+// A camera that loses a frame now and then, or delivers one torn (GigE packets lost): each such
+// step is captured again, with what the projector shows unchanged; past capture_retries the scan
+// stops and names the step (the frames before it stay in the recording).
+TEST(Scan, LostAndTornFramesAreCapturedAgain) {
+  toile::testing::TempDir dir;
+  auto options = testing::SmallRig();
+  options.scan.reflectance = false;
+  options.scan.capture_timeout_ms = 300;
+  SimFaults faults;
+  faults.drop_every_n = 7;
+  faults.corrupt_every_n = 11;
+  auto [patterns, pattern_descriptor] = testing::Patterns(options);
+  const nlohmann::json descriptor = pattern_descriptor.ToJson();
+  for (const auto& [name, with] : {std::pair{"s", faults}, std::pair{"faultless", SimFaults{}}}) {
+    Rig rig = MakeRig(options, with);
+    auto writer = RecordingWriter::Create(dir / name, StartDoc{});
+    ASSERT_TRUE(writer);
+    auto status = RunScan(options.scan, {*rig.camera, *rig.projector, *rig.arm}, patterns,
+                          descriptor, *writer);
+    ASSERT_TRUE(status) << status.error().message();
+    ASSERT_TRUE(writer->Stop(ExitStatus::kSuccess));
+  }
+  auto rec = ReadRecording(dir / "s");
+  ASSERT_TRUE(rec) << rec.error().message();
+  auto faultless = ReadRecording(dir / "faultless");
+  ASSERT_TRUE(faultless) << faultless.error().message();
+  ASSERT_EQ(faultless->events.size(), patterns.patterns.size());
+  auto difference = [](const AnyImage& a, const AnyImage& b) {
+    cv::Mat fa, fb;
+    std::visit([&](const auto& im) { ToMat(im).convertTo(fa, CV_64F); }, a);
+    std::visit([&](const auto& im) { ToMat(im).convertTo(fb, CV_64F); }, b);
+    return cv::norm(fa, fb, cv::NORM_L1) / double(fa.total());
+  };
+  ASSERT_EQ(rec->events.size(), patterns.patterns.size());
+  int retried = 0;
+  int64_t sequence = -1;
+  for (size_t i = 0; i < rec->events.size(); ++i) {
+    const EventDoc& event = rec->events[i];
+    EXPECT_EQ(event.step_id, fmt::format("geometry/p{:03d}/e0", i));
+    EXPECT_EQ(event.data["pattern_index"], i);
+    const int64_t s = event.data["camera_sequence"].get<int64_t>();
+    EXPECT_GT(s, sequence) << "a frame taken twice at step " << event.step_id;
+    sequence = s;
+    retried += event.data.value("capture_attempts", 1) - 1;
+    // The frame is of the pattern shown at its step: as a faultless camera's frame of that
+    // step, up to the noise, and unlike the next step's.
+    auto frame = rec->LoadFrame(event);
+    auto same = faultless->LoadFrame(faultless->events[i]);
+    auto next = faultless->LoadFrame(faultless->events[(i + 1) % rec->events.size()]);
+    ASSERT_TRUE(frame && same && next);
+    EXPECT_LT(difference(*frame, *same), 0.5 * difference(*frame, *next)) << event.step_id;
+  }
+  EXPECT_GE(retried, int(patterns.patterns.size()) / 11) << "no fault was injected";
+
+  // With no retry, the first lost frame stops the scan at its step.
+  options.scan.capture_retries = 0;
+  Rig strict = MakeRig(options, faults);
+  auto writer = RecordingWriter::Create(dir / "t", StartDoc{});
+  ASSERT_TRUE(writer);
+  auto status = RunScan(options.scan, {*strict.camera, *strict.projector, *strict.arm}, patterns,
+                        descriptor, *writer);
+  ASSERT_FALSE(status);
+  EXPECT_THAT(status.error().message(), ::testing::HasSubstr("step 'geometry/p"));
+  EXPECT_THAT(status.error().message(), ::testing::HasSubstr("capture_retries 0"));
+  EXPECT_GT(writer->recording().events.size(), 0u) << "the frames before it are kept";
 }
 
 }  // namespace

@@ -37,6 +37,9 @@ struct CaptureSettingsOptions {
   double gain_db = 0;
   drivers::PixelFormat pixel_format = drivers::PixelFormat::kBayerRG12;
   double capture_timeout_ms = 20000;
+  // A frame that does not come within capture_timeout_ms, or comes torn (packets lost), is
+  // captured again this many times (the pattern or lamp unchanged, stale frames flushed).
+  int capture_retries = 2;
   double move_timeout_ms = 30000;
 
   template <typename V>
@@ -44,6 +47,7 @@ struct CaptureSettingsOptions {
     v("gain_db", gain_db);
     v("pixel_format", pixel_format);
     v("capture_timeout_ms", capture_timeout_ms);
+    v("capture_retries", capture_retries);
     v("move_timeout_ms", move_timeout_ms);
   }
   Status Validate() const;
