@@ -1,23 +1,6 @@
 #include "toile/core/image.h"
 
-#include <sys/mman.h>
-
 namespace toile {
-namespace {
-constexpr size_t kHugePage = size_t(2) << 20;
-constexpr size_t kHugeFrom = 2 * kHugePage;  // smaller buffers stay in ordinary pages
-}  // namespace
-
-void* AllocatePixels(size_t bytes) {
-  if (bytes < kHugeFrom) return ::operator new[](bytes, std::align_val_t(64));
-  void* p = ::operator new[](bytes, std::align_val_t(kHugePage));
-  (void)madvise(p, bytes, MADV_HUGEPAGE);  // advice: without it, ordinary pages
-  return p;
-}
-
-void FreePixels(void* p, size_t bytes) {
-  ::operator delete[](p, std::align_val_t(bytes < kHugeFrom ? 64 : kHugePage));
-}
 
 std::string_view ToString(PixelDepth depth) {
   switch (depth) {

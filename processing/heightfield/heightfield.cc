@@ -253,17 +253,21 @@ void Rasterise(const Map3D& map, const Image<uint8_t>& mask, const Frame& f, int
                double max_edge_mm, Heightfield& hf) {
   const float max_edge2 = float(std::pow(max_edge_mm / hf.pitch_mm, 2));
   const int w = map.width(), h = map.height();
-  Image<float> local(w, h, 3, kNaN);  // texel coordinates and height per camera pixel
-  tbb::parallel_for(0, h, [&](int y) {
-    for (int x = 0; x < w; ++x) {
-      if (!mask(x, y) || !map.valid(x, y)) continue;
-      const Eigen::Vector3d q = f.Local(map.xyz.view().pixel(x, y));
-      float* o = local.view().pixel(x, y);
-      o[0] = float((q.x() - hf.origin_u_mm) / hf.pitch_mm);
-      o[1] = float((q.y() - hf.origin_v_mm) / hf.pitch_mm);
-      o[2] = float(q.z());
-    }
-  });
+  // Texel coordinates and height of the camera pixels of rows [y0, y1], NaN off the canvas;
+  // made block by block (a whole map's worth, 12 bytes a pixel, costs more to first touch than
+  // to compute).
+  auto local_rows = [&](int y0, int y1, std::vector<float>& local) {
+    local.assign(size_t(y1 - y0 + 1) * w * 3, kNaN);
+    for (int y = y0; y <= y1; ++y)
+      for (int x = 0; x < w; ++x) {
+        if (!mask(x, y) || !map.valid(x, y)) continue;
+        const Eigen::Vector3d q = f.Local(map.xyz.view().pixel(x, y));
+        float* o = local.data() + (size_t(y - y0) * w + x) * 3;
+        o[0] = float((q.x() - hf.origin_u_mm) / hf.pitch_mm);
+        o[1] = float((q.y() - hf.origin_v_mm) / hf.pitch_mm);
+        o[2] = float(q.z());
+      }
+  };
   std::vector<float> best(size_t(tw) * th, -std::numeric_limits<float>::infinity());
   auto length2 = [](const float* p, const float* q) {
     return (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]);
@@ -279,17 +283,23 @@ void Rasterise(const Map3D& map, const Image<uint8_t>& mask, const Frame& f, int
       }
     });
   };
-  tbb::parallel_for(tbb::blocked_range<int>(0, h - 1, 8), [&](const tbb::blocked_range<int>& rows) {
-    for (int y = rows.begin(); y < rows.end(); ++y)
-      for (int x = 0; x + 1 < w; ++x) {
-        const float* p00 = local.view().pixel(x, y);
-        const float* p10 = local.view().pixel(x + 1, y);
-        const float* p01 = local.view().pixel(x, y + 1);
-        const float* p11 = local.view().pixel(x + 1, y + 1);
-        ForEachQuadTriangle(p00, p10, p01, p11, std::isfinite(p00[2]), std::isfinite(p10[2]),
-                            std::isfinite(p01[2]), std::isfinite(p11[2]), raster);
-      }
-  });
+  tbb::parallel_for(
+      tbb::blocked_range<int>(0, h - 1, 16), [&](const tbb::blocked_range<int>& rows) {
+        std::vector<float> local;
+        local_rows(rows.begin(), rows.end(), local);  // the quads' second row included
+        auto at = [&](int x, int y) {
+          return local.data() + (size_t(y - rows.begin()) * w + x) * 3;
+        };
+        for (int y = rows.begin(); y < rows.end(); ++y)
+          for (int x = 0; x + 1 < w; ++x) {
+            const float* p00 = at(x, y);
+            const float* p10 = at(x + 1, y);
+            const float* p01 = at(x, y + 1);
+            const float* p11 = at(x + 1, y + 1);
+            ForEachQuadTriangle(p00, p10, p01, p11, std::isfinite(p00[2]), std::isfinite(p10[2]),
+                                std::isfinite(p01[2]), std::isfinite(p11[2]), raster);
+          }
+      });
   hf.height = Image<float>(tw, th, 1, kNaN);
   hf.valid = Image<uint8_t>(tw, th, 1, uint8_t(0));
   float top = -std::numeric_limits<float>::infinity();

@@ -63,7 +63,8 @@ class Capturer {
                                       drivers::TriggerMode::kSoftware};
     TOILE_ASSIGN_OR_RETURN(drivers::CaptureSettings applied, camera_.Configure(settings));
     int attempts = 1;
-    TOILE_ASSIGN_OR_RETURN(drivers::Frame frame, CaptureWhole(step, attempts));
+    drivers::Frame frame;
+    TOILE_RETURN_IF_ERROR(CaptureWhole(step, frame, attempts));
     if (attempts > 1) data["capture_attempts"] = attempts;
     data["exposure_us"] = applied.exposure_us;
     data["gain_db"] = applied.gain_db;
@@ -102,13 +103,18 @@ class Capturer {
   int retried_ = 0;
 
   // One whole frame of what is shown now: a lost or torn one is captured again, up to
-  // settings_.retries times (a frame of an earlier trigger is flushed, never taken for this one).
-  Result<drivers::Frame> CaptureWhole(const std::string& step, int& attempt) {
+  // settings_.retries times, the camera reopened after a loss (a frame of an earlier trigger is
+  // flushed, never taken for this one).
+  Status CaptureWhole(const std::string& step, drivers::Frame& out, int& attempt) {
     for (attempt = 1;; ++attempt) {
       TOILE_RETURN_IF_ERROR(camera_.FlushStale());
       Result<drivers::Frame> frame = camera_.Capture(settings_.timeout, stop_);
       const bool lost = !frame && frame.error().code() == ErrorCode::kTimeout;
-      if (!lost && (!frame || frame->complete)) return frame;
+      if (!lost && !frame) return std::unexpected(frame.error());
+      if (!lost && frame->complete) {
+        out = std::move(*frame);
+        return Ok();
+      }
       const std::string what = lost ? frame.error().message()
                                     : fmt::format("frame {} arrived incomplete", frame->sequence);
       if (attempt > settings_.retries) {
@@ -116,8 +122,17 @@ class Capturer {
                          "step '{}': {} ({} attempts; capture_retries {})", step, what, attempt,
                          settings_.retries);
       }
-      Logger("sim")->warn("step '{}': {}; capturing it again ({} of {})", step, what, attempt + 1,
+      Logger("sim")->warn("step '{}': {}; {}capturing it again ({} of {})", step, what,
+                          lost ? "reopening the camera and " : "", attempt + 1,
                           settings_.retries + 1);
+      // A camera that lost a frame may have stopped streaming altogether (a lapsed control
+      // channel): reopened, it streams again with its settings.
+      if (lost) {
+        if (Status back = camera_.Reconnect(settings_.timeout, stop_); !back) {
+          return std::unexpected(back.error().WithContext(
+              fmt::format("step '{}': reopening the camera after a lost frame", step)));
+        }
+      }
       ++retried_;
     }
   }

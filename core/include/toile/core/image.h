@@ -101,11 +101,6 @@ class ImageView {
 template <PixelType T>
 using ConstImageView = ImageView<const T>;
 
-// Pixel storage, 64-byte aligned; large buffers in transparent huge pages where the kernel
-// offers them (a first touch of fresh 4 KiB pages costs more than the work done on them).
-void* AllocatePixels(size_t bytes);
-void FreePixels(void* p, size_t bytes);
-
 // An owning image: contiguous rows, pixel-interleaved channels, 64-byte aligned.
 // Copying is explicit (Clone) because images are large.
 template <PixelType T>
@@ -156,21 +151,19 @@ class Image {
   operator ConstImageView<T>() const { return view(); }
 
  private:
-  struct PixelDelete {
-    size_t bytes = 0;
-    void operator()(T* p) const { FreePixels(p, bytes); }
+  struct AlignedDelete {
+    void operator()(T* p) const { ::operator delete[](p, std::align_val_t(64)); }
   };
   void Allocate(int width, int height, int channels) {
     assert(width >= 0 && height >= 0 && channels >= 1 && channels <= kMaxChannels);
     width_ = width;
     height_ = height;
     channels_ = channels;
-    const size_t bytes = std::max<size_t>(size(), 1) * sizeof(T);
-    data_ = std::unique_ptr<T[], PixelDelete>(static_cast<T*>(AllocatePixels(bytes)),
-                                              PixelDelete{bytes});
+    data_.reset(static_cast<T*>(
+        ::operator new[](std::max<size_t>(size(), 1) * sizeof(T), std::align_val_t(64))));
   }
 
-  std::unique_ptr<T[], PixelDelete> data_;
+  std::unique_ptr<T[], AlignedDelete> data_;
   int width_ = 0;
   int height_ = 0;
   int channels_ = 1;
