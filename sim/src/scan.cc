@@ -125,8 +125,8 @@ class Capturer {
       Logger("sim")->warn("step '{}': {}; {}capturing it again ({} of {})", step, what,
                           lost ? "reopening the camera and " : "", attempt + 1,
                           settings_.retries + 1);
-      // A camera that lost a frame may have stopped streaming altogether (a lapsed control
-      // channel): reopened, it streams again with its settings.
+      // A camera that lost a frame may have stopped streaming altogether: reopened, it
+      // streams again with its settings.
       if (lost) {
         if (Status back = camera_.Reconnect(settings_.timeout, stop_); !back) {
           return std::unexpected(back.error().WithContext(
