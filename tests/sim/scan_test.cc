@@ -177,6 +177,11 @@ TEST(Scan, LostAndTornFramesAreCapturedAgain) {
   EXPECT_THAT(status.error().message(), ::testing::HasSubstr("step 'geometry/p"));
   EXPECT_THAT(status.error().message(), ::testing::HasSubstr("capture_retries 0"));
   EXPECT_GT(writer->recording().events.size(), 0u) << "the frames before it are kept";
+
+  options.scan.capture_retries = 11;
+  auto refused = options.scan.Validate();
+  ASSERT_FALSE(refused);
+  EXPECT_EQ(refused.error().key(), "capture_retries");
 }
 
 }  // namespace
