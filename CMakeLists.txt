@@ -17,6 +17,34 @@ set(CMAKE_SHARED_LINKER_FLAGS "${CMAKE_SHARED_LINKER_FLAGS} -Wl,--no-undefined")
 
 option(TOILE_BUILD_TESTS "Build the test suite" ON)
 option(TOILE_BUILD_BENCH "Build the benchmarks" ON)
+# make fuzz: the fuzz targets linked with libFuzzer, everything built with clang's ASan + UBSan.
+# Without it the targets are built with a driver that replays their corpora (CTest's fuzz/).
+option(TOILE_FUZZ "Build the fuzz targets with libFuzzer (clang)" OFF)
+# make sanitize (address: ASan + UBSan) and make tsan (thread): everything built with it,
+# stopping at the first report.
+set(TOILE_SANITIZE "" CACHE STRING "Sanitizers to build with: address, thread or empty")
+set(sanitize_flags "")
+if(TOILE_FUZZ OR TOILE_SANITIZE STREQUAL "address")
+  set(sanitize_flags -fsanitize=address,undefined -fno-sanitize-recover=all)
+elseif(TOILE_SANITIZE STREQUAL "thread")
+  set(sanitize_flags -fsanitize=thread)
+elseif(TOILE_SANITIZE)
+  message(FATAL_ERROR "TOILE_SANITIZE='${TOILE_SANITIZE}': address, thread or empty")
+endif()
+if(sanitize_flags)
+  add_compile_options(${sanitize_flags} -fno-omit-frame-pointer)
+  add_link_options(${sanitize_flags})
+  # --no-undefined cannot see the sanitizers' runtime from a shared library.
+  string(REPLACE "-Wl,--no-undefined" "" CMAKE_SHARED_LINKER_FLAGS "${CMAKE_SHARED_LINKER_FLAGS}")
+endif()
+if(TOILE_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
+if(CMAKE_CXX_COMPILER_ID STREQUAL "Clang" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 17)
+  # libstdc++ 12 declares std::expected only where __cpp_concepts says P2493 (conditionally
+  # trivial special members), which clang 16 implements but does not announce.
+  add_compile_options(-Wno-builtin-macro-redefined -U__cpp_concepts -D__cpp_concepts=202002L)
+endif()
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(GNUInstallDirs)

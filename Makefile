@@ -4,8 +4,13 @@ JOBS ?= $(shell nproc)
 BUILD_TYPE ?= Release
 CMAKE_FLAGS ?=
 CTEST_FLAGS ?=
+# make fuzz: each target this long (the goal is 10 million executions or 30 minutes each).
+FUZZ_SECONDS ?= 60
+FUZZ_DIR ?= build-fuzz
+SANITIZE_DIR ?= build-sanitize
+TSAN_DIR ?= build-tsan
 
-.PHONY: all deps configure build test demo bench install clean format
+.PHONY: all deps configure build test demo bench fuzz sanitize tsan install clean format
 
 all: build
 
@@ -27,6 +32,31 @@ demo: build
 bench: build
 	cmake --build $(BUILD_DIR) --target bench_all -j $(JOBS)
 	scripts/run-benchmarks $(BUILD_DIR)
+
+# libFuzzer targets built with clang's ASan + UBSan, each run FUZZ_SECONDS (scripts/run-fuzz).
+fuzz:
+	scripts/install-deps --fuzz
+	CXX=clang++-16 cmake -S . -B $(FUZZ_DIR) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	  -DTOILE_FUZZ=ON -DTOILE_BUILD_BENCH=OFF
+	cmake --build $(FUZZ_DIR) --target fuzz_all -j $(JOBS)
+	scripts/run-fuzz $(FUZZ_DIR) $(FUZZ_SECONDS)
+
+# The whole suite under ASan + UBSan (stopping at the first report).
+sanitize: deps
+	cmake -S . -B $(SANITIZE_DIR) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	  -DTOILE_SANITIZE=address -DTOILE_BUILD_BENCH=OFF
+	cmake --build $(SANITIZE_DIR) -j $(JOBS)
+	cd $(SANITIZE_DIR) && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 \
+	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 ctest --output-on-failure -j $(JOBS) \
+	  --timeout 1800 $(CTEST_FLAGS)
+
+# The daemon's and the drivers' tests under ThreadSanitizer.
+tsan: deps
+	cmake -S . -B $(TSAN_DIR) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	  -DTOILE_SANITIZE=thread -DTOILE_BUILD_BENCH=OFF
+	cmake --build $(TSAN_DIR) -j $(JOBS)
+	cd $(TSAN_DIR) && TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
+	  ctest --output-on-failure -j $(JOBS) --timeout 1800 -R '^(daemon|drivers)/' $(CTEST_FLAGS)
 
 # The programs, libraries, the systemd unit, the udev rules and the docs under PREFIX.
 install: build

@@ -4,6 +4,7 @@ toile_add_library(daemon
     src/api.cc
     src/config.cc
     src/events.cc
+    src/http_server.cc
     src/jobs.cc
     src/notify.cc
     src/operator.cc
@@ -14,8 +15,9 @@ toile_add_library(daemon
     src/stages.cc
   PUBLIC_LIBS
     toile::core toile::drivers toile::sim toile::processing toile::calibration toile::render)
+# cpp-httplib is the client's (toile's commands, the tests); the daemon serves with its own
+# server (src/http_server.cc), whose limits hold before authentication.
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
-target_link_libraries(toile_daemon PRIVATE PkgConfig::HTTPLIB)
 target_compile_definitions(toile_daemon PRIVATE TOILE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                            TOILE_INSTALL_DATADIR="${CMAKE_INSTALL_PREFIX}/share/toile")
 

@@ -160,6 +160,20 @@ Status AppendFile::Append(std::string_view data) {
   return Ok();
 }
 
+Status AppendFile::AppendDurably(std::string_view data) {
+  const uint64_t before = size_;
+  TOILE_RETURN_IF_ERROR(Append(data));
+  if (Status synced = Sync(); !synced) {
+    if (::ftruncate(fd_, static_cast<off_t>(before)) != 0)
+      return std::unexpected(synced.error().WithContext(
+          fmt::format("and cutting '{}' back to {} bytes failed too", path_.string(), before)));
+    size_ = before;
+    (void)::fdatasync(fd_);  // best effort: the cut itself made durable
+    return synced;
+  }
+  return Ok();
+}
+
 Status AppendFile::Sync() {
   if (::fdatasync(fd_) != 0) return std::unexpected(ErrnoError("fdatasync", path_.string(), errno));
   return Ok();

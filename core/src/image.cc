@@ -2,6 +2,22 @@
 
 namespace toile {
 
+Status CheckImageSize(int64_t width, int64_t height, int64_t channels, size_t element) {
+  if (width < 0 || height < 0)
+    return MakeError(ErrorCode::kInvalidArgument, "an image of {} x {} pixels: sizes are >= 0",
+                     width, height);
+  if (channels < 1 || channels > kMaxChannels)
+    return MakeError(ErrorCode::kInvalidArgument, "an image of {} channels: 1 to {}", channels,
+                     kMaxChannels);
+  // Each factor is below 2^31 and the limit below 2^33: the checks cannot overflow.
+  const uint64_t limit = kMaxImageBytes / element / uint64_t(channels);
+  if (width != 0 && uint64_t(height) > limit / uint64_t(width))
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "an image of {} x {} x {} samples is over the {} GiB that Toile allocates",
+                     width, height, channels, kMaxImageBytes >> 30);
+  return Ok();
+}
+
 std::string_view ToString(PixelDepth depth) {
   switch (depth) {
     case PixelDepth::kU8:

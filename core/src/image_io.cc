@@ -52,6 +52,67 @@ Status CheckMagic(const std::filesystem::path& path, const std::vector<uint8_t>&
   return Ok();
 }
 
+uint32_t BigEndian32(const std::vector<uint8_t>& bytes, size_t at) {
+  return uint32_t(bytes[at]) << 24 | uint32_t(bytes[at + 1]) << 16 | uint32_t(bytes[at + 2]) << 8 |
+         bytes[at + 3];
+}
+
+uint32_t Tiff32(const std::vector<uint8_t>& bytes, size_t at, bool little) {
+  return little ? uint32_t(bytes[at]) | uint32_t(bytes[at + 1]) << 8 |
+                      uint32_t(bytes[at + 2]) << 16 | uint32_t(bytes[at + 3]) << 24
+                : BigEndian32(bytes, at);
+}
+uint16_t Tiff16(const std::vector<uint8_t>& bytes, size_t at, bool little) {
+  return little ? uint16_t(bytes[at] | bytes[at + 1] << 8)
+                : uint16_t(bytes[at] << 8 | bytes[at + 1]);
+}
+
+// The size a PNG's or TIFF's header declares, checked before the decoder allocates for it.
+// A PNG's IHDR comes first; a TIFF's first directory holds ImageWidth (256) and ImageLength
+// (257), each SHORT or LONG, and SamplesPerPixel (277).
+Status CheckDeclaredSize(const std::filesystem::path& path, const std::vector<uint8_t>& bytes,
+                         ImageFormat format) {
+  int64_t width = -1, height = -1, samples = 1;
+  if (format == ImageFormat::kPng) {
+    if (bytes.size() < 33 || std::memcmp(bytes.data() + 12, "IHDR", 4) != 0)
+      return MakeError(ErrorCode::kCorrupt, "'{}': a PNG without its IHDR header", path.string());
+    width = BigEndian32(bytes, 16);
+    height = BigEndian32(bytes, 20);
+    const uint8_t colour = bytes[25];
+    samples = colour == 2 ? 3 : colour == 4 ? 2 : colour == 6 ? 4 : 1;
+  } else if (format == ImageFormat::kTiff) {
+    const bool little = bytes[0] == 'I';
+    if (bytes.size() < 8)
+      return MakeError(ErrorCode::kCorrupt, "'{}': a TIFF shorter than its header", path.string());
+    const uint64_t ifd = Tiff32(bytes, 4, little);
+    if (ifd + 2 > bytes.size())
+      return MakeError(ErrorCode::kCorrupt, "'{}': the TIFF's first directory is past its end",
+                       path.string());
+    const uint16_t entries = Tiff16(bytes, size_t(ifd), little);
+    for (uint16_t i = 0; i < entries; ++i) {
+      const uint64_t at = ifd + 2 + 12 * uint64_t(i);
+      if (at + 12 > bytes.size()) break;
+      const uint16_t tag = Tiff16(bytes, size_t(at), little),
+                     type = Tiff16(bytes, size_t(at + 2), little);
+      const int64_t value = type == 3 ? Tiff16(bytes, size_t(at + 8), little)
+                                      : int64_t(Tiff32(bytes, size_t(at + 8), little));
+      if (tag == 256) width = value;
+      if (tag == 257) height = value;
+      if (tag == 277) samples = value;
+    }
+    if (width < 0 || height < 0)
+      return MakeError(ErrorCode::kCorrupt, "'{}': the TIFF declares no width or height",
+                       path.string());
+  }
+  if (width > INT32_MAX || height > INT32_MAX)
+    return MakeError(ErrorCode::kCorrupt, "'{}' declares {} x {} pixels", path.string(), width,
+                     height);
+  if (Status fits = CheckImageSize(width, height, std::clamp<int64_t>(samples, 1, kMaxChannels), 2);
+      !fits)
+    return std::unexpected(fits.error().WithContext(fmt::format("'{}'", path.string())));
+  return Ok();
+}
+
 // Toile keeps RGB(A) in memory; OpenCV's codecs use BGR(A).
 cv::Mat SwapRedBlue(const cv::Mat& mat) {
   cv::Mat out;
@@ -135,6 +196,17 @@ Imf::Compression ToImf(ExrCompression compression) {
   return Imf::ZIP_COMPRESSION;
 }
 
+// OpenEXR's own check of a header's sizes, before it allocates its line buffers: no side of
+// an image or a tile over 2^20 pixels (OpenEXR refuses the file with a message).
+void LimitExrSizes() {
+  static const bool once = [] {
+    Imf::Header::setMaxImageSize(1 << 20, 1 << 20);
+    Imf::Header::setMaxTileSize(1 << 16, 1 << 16);
+    return true;
+  }();
+  (void)once;
+}
+
 std::vector<std::string> DefaultChannelNames(int channels) {
   switch (channels) {
     case 1: return {"Y"};
@@ -164,6 +236,7 @@ Result<AnyImage> ReadImage(const std::filesystem::path& path) {
   }
   TOILE_ASSIGN_OR_RETURN(auto bytes, ReadFileBytes(path));
   TOILE_RETURN_IF_ERROR(CheckMagic(path, bytes, format));
+  TOILE_RETURN_IF_ERROR(CheckDeclaredSize(path, bytes, format));
   cv::Mat decoded;
   try {
     decoded = cv::imdecode(bytes, cv::IMREAD_UNCHANGED);
@@ -305,11 +378,17 @@ Result<ExrImage> DecodeExr(const std::vector<uint8_t>& bytes, const std::filesys
   TOILE_RETURN_IF_ERROR(CheckMagic(path, bytes, ImageFormat::kExr));
   try {
     MemoryIStream stream(bytes, path.string());
+    LimitExrSizes();
     Imf::InputFile file(stream);
     const Imf::Header& header = file.header();
     const Imath::Box2i window = header.dataWindow();
-    const int width = window.max.x - window.min.x + 1;
-    const int height = window.max.y - window.min.y + 1;
+    // The data window as 64-bit numbers: a lying header cannot overflow them, and the size is
+    // checked before anything is allocated for it.
+    const int64_t width = int64_t(window.max.x) - window.min.x + 1;
+    const int64_t height = int64_t(window.max.y) - window.min.y + 1;
+    if (width <= 0 || height <= 0 || width > INT32_MAX || height > INT32_MAX)
+      return MakeError(ErrorCode::kCorrupt, "'{}': a data window of {} x {} pixels", path.string(),
+                       width, height);
     std::vector<std::string> names = channels;
     if (names.empty()) {
       for (auto it = header.channels().begin(); it != header.channels().end(); ++it) names.push_back(it.name());
@@ -332,7 +411,10 @@ Result<ExrImage> DecodeExr(const std::vector<uint8_t>& bytes, const std::filesys
       }
     }
     ExrImage result;
-    result.pixels = Image<float>(width, height, static_cast<int>(names.size()));
+    auto pixels = Image<float>::Allocate(int(width), int(height), static_cast<int>(names.size()));
+    if (!pixels)
+      return std::unexpected(pixels.error().WithContext(fmt::format("'{}'", path.string())));
+    result.pixels = std::move(*pixels);
     result.channel_names = names;
     Imf::FrameBuffer frame_buffer;
     const size_t xstride = sizeof(float) * names.size();

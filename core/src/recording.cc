@@ -312,6 +312,8 @@ Result<RecordingWriter> RecordingWriter::Create(const fs::path& directory, Start
   RecordingWriter writer(std::move(rec), std::move(journal));
   TOILE_RETURN_IF_ERROR(writer.AppendLine("start", ToJson(start)));
   TOILE_RETURN_IF_ERROR(FsyncDirectory(directory));
+  // The session's own entry in the storage root, so that a crash cannot lose the directory.
+  TOILE_RETURN_IF_ERROR(FsyncDirectory(fs::absolute(directory).parent_path()));
   return writer;
 }
 
@@ -357,8 +359,7 @@ Status RecordingWriter::AppendLine(std::string_view name, const nlohmann::json& 
   nlohmann::json line = {{"name", name}, {"doc", doc}};
   std::string text = line.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
   text.push_back('\n');
-  TOILE_RETURN_IF_ERROR(journal_.Append(text));
-  return journal_.Sync();
+  return journal_.AppendDurably(text);
 }
 
 Result<DescriptorDoc> RecordingWriter::AddStream(std::string_view name, nlohmann::json data_keys,

@@ -26,7 +26,8 @@ struct Client {
   httplib::Headers auth;
 };
 
-Result<Client> Connect(const ClientArgs& args, bool with_token) {
+// Every request sends the token: the API serves nothing else without it (but its health).
+Result<Client> Connect(const ClientArgs& args) {
   Client c;
   c.http = std::make_unique<httplib::Client>(args.url);
   if (!c.http->is_valid())
@@ -34,7 +35,7 @@ Result<Client> Connect(const ClientArgs& args, bool with_token) {
                      args.url);
   c.http->set_connection_timeout(5, 0);
   c.http->set_read_timeout(600, 0);
-  if (with_token) {
+  {
     auto read = ReadFileText(args.token_file);
     if (!read)
       return MakeError(ErrorCode::kNotFound,
@@ -76,36 +77,38 @@ int Print(const Result<nlohmann::json>& answer, const ClientArgs& args,
 }
 
 int Status(const ClientArgs& args) {
-  auto c = Connect(args, false);
+  auto c = Connect(args);
   if (!c) return Fail(c.error().message());
-  return Print(Answer(c->http->Get("/api/v1/status"), args), args, [](const nlohmann::json& s) {
-    fmt::print("{}", s.value("state", "?"));
-    if (s.contains("session")) {
-      const auto& p = s["progress"];
-      fmt::print(" {}: {}/{} {}", s["session"].get<std::string>(), p.value("done", 0),
-                 p.value("total", 0), p.value("step", ""));
-    }
-    fmt::print("; {} job(s); sessions in {}\n", s.value("jobs", 0), s.value("storage", ""));
-  });
+  return Print(
+      Answer(c->http->Get("/api/v1/status", c->auth), args), args, [](const nlohmann::json& s) {
+        fmt::print("{}", s.value("state", "?"));
+        if (s.contains("session")) {
+          const auto& p = s["progress"];
+          fmt::print(" {}: {}/{} {}", s["session"].get<std::string>(), p.value("done", 0),
+                     p.value("total", 0), p.value("step", ""));
+        }
+        fmt::print("; {} job(s); sessions in {}\n", s.value("jobs", 0), s.value("storage", ""));
+      });
 }
 
 int Sessions(const ClientArgs& args) {
-  auto c = Connect(args, false);
+  auto c = Connect(args);
   if (!c) return Fail(c.error().message());
-  return Print(Answer(c->http->Get("/api/v1/sessions"), args), args, [](const nlohmann::json& l) {
-    for (const auto& s : l)
-      fmt::print("{:<40} {:<12} {:<22} {:>6} events{}\n", s.value("id", ""), s.value("state", ""),
-                 s.value("plan", ""), s.value("events", 0),
-                 s.contains("products") ? "  processed" : "");
-  });
+  return Print(Answer(c->http->Get("/api/v1/sessions", c->auth), args), args,
+               [](const nlohmann::json& l) {
+                 for (const auto& s : l)
+                   fmt::print("{:<40} {:<12} {:<22} {:>6} events{}\n", s.value("id", ""),
+                              s.value("state", ""), s.value("plan", ""), s.value("events", 0),
+                              s.contains("products") ? "  processed" : "");
+               });
 }
 
 // Follows the session's events with a progress bar until it ends; 0 when it succeeded.
 int Watch(const ClientArgs& args, std::string session) {
-  auto c = Connect(args, false);
+  auto c = Connect(args);
   if (!c) return Fail(c.error().message());
   if (session.empty()) {
-    auto status = Answer(c->http->Get("/api/v1/status"), args);
+    auto status = Answer(c->http->Get("/api/v1/status", c->auth), args);
     if (!status) return Fail(status.error().message());
     if (!status->contains("session")) return Fail("no session is scanning: give its id");
     session = (*status)["session"];
@@ -115,7 +118,7 @@ int Watch(const ClientArgs& args, std::string session) {
   std::string buffer, ended;
   int exit = 1;
   const std::regex type("event: (\\w+)"), data("data: (.*)");
-  auto res = c->http->Get("/api/v1/events?after=0", [&](const char* bytes, size_t size) {
+  auto res = c->http->Get("/api/v1/events?after=0", c->auth, [&](const char* bytes, size_t size) {
     buffer.append(bytes, size);
     for (size_t end; (end = buffer.find("\n\n")) != std::string::npos; buffer.erase(0, end + 2)) {
       const std::string block = buffer.substr(0, end);
@@ -149,7 +152,7 @@ int Watch(const ClientArgs& args, std::string session) {
 
 int Post(const ClientArgs& args, const std::string& path, const nlohmann::json& body,
          const std::function<void(const nlohmann::json&)>& human) {
-  auto c = Connect(args, true);
+  auto c = Connect(args);
   if (!c) return Fail(c.error().message());
   return Print(Answer(c->http->Post(path.c_str(), c->auth, body.dump(), "application/json"), args),
                args, human);
@@ -233,8 +236,13 @@ void AddClientCommands(CLI::App& app, int& exit_code) {
   AddClientOptions(estop, *args);
   estop->footer("Example: toile estop\n");
   estop->callback([args, &exit_code] {
-    exit_code = Post(*args, "/api/v1/estop", {},
-                     [](const nlohmann::json&) { fmt::print("emergency stop: done\n"); });
+    exit_code = Post(*args, "/api/v1/estop", {}, [](const nlohmann::json& report) {
+      fmt::print("emergency stop: done{}\n",
+                 report.value("scan_aborted", false) ? ", the scan aborted" : "");
+      if (report.contains("devices"))
+        for (const auto& [device, stop] : report["devices"].items())
+          fmt::print("  {}: {}\n", device, stop.value("did", ""));
+    });
   });
 }
 

@@ -20,6 +20,11 @@ Status ApiOptions::Validate() const {
       .NotEmpty("host", host)
       .InRange("port", port, 0, 65535)
       .InRange("max_body_kb", max_body_kb, 1, 1 << 20)
+      .InRange("max_header_kb", max_header_kb, 1, 1024)
+      .InRange("request_timeout_ms", request_timeout_ms, 100, 600000)
+      .InRange("max_connections", max_connections, 1, 4096)
+      .InRange("reserved_connections", reserved_connections, 1, 64)
+      .InRange("max_event_streams", max_event_streams, 0, 4096)
       .Done();
 }
 

@@ -15,12 +15,14 @@ uint64_t EventBus::Publish(std::string type, nlohmann::json data) {
 }
 
 std::vector<Event> EventBus::Since(uint64_t after, std::chrono::milliseconds timeout,
-                                   std::stop_token stop) const {
+                                   std::stop_token stop, size_t max) const {
   std::unique_lock lock(mutex_);
   changed_.wait_for(lock, stop, timeout, [&] { return closed_ || last_ > after; });
   std::vector<Event> out;
-  for (const Event& e : events_)
-    if (e.id > after) out.push_back(e);
+  // Ids are consecutive: the first one after `after` is found by position.
+  const uint64_t first = events_.empty() ? 0 : events_.front().id;
+  const size_t from = after < first ? 0 : size_t(after - first + 1);
+  for (size_t i = from; i < events_.size() && out.size() < max; ++i) out.push_back(events_[i]);
   return out;
 }
 

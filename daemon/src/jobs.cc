@@ -148,6 +148,9 @@ void JobPool::Worker(std::stop_token shutdown) {
         return job->work(context);
       } catch (const std::exception& e) {
         return MakeError(ErrorCode::kInternal, "job '{}' threw: {}", job->info.name, e.what());
+      } catch (...) {
+        return MakeError(ErrorCode::kInternal, "job '{}' threw an unknown exception",
+                         job->info.name);
       }
     }();
     JobInfo info;

@@ -1,5 +1,9 @@
 #include "toile/daemon/processing.h"
 
+#include <fcntl.h>
+#include <stdio.h>
+
+#include <cerrno>
 #include <chrono>
 
 #include "toile/core/files.h"
@@ -47,16 +51,23 @@ class Partial {
     return p;
   }
   fs::path For(const fs::path& product) const { return directory_ / product.filename(); }
-  // Moves the finished product into place (replacing an earlier one: re-processing).
+  // Moves the finished product into place, made durable first. An earlier one (re-processing)
+  // is exchanged with it in one rename, so that a crash leaves the old product or the new one,
+  // never neither; the old one is removed after.
   Status Commit(const fs::path& product) const {
+    const fs::path made = For(product);
     std::error_code ec;
-    fs::remove_all(product, ec);
-    fs::rename(For(product), product, ec);
-    if (ec) {
-      return MakeError(ErrorCode::kIo, "cannot move '{}' into place: {}", product.string(),
-                       ec.message());
+    if (fs::is_directory(made, ec)) TOILE_RETURN_IF_ERROR(FsyncDirectory(made));
+    const bool replacing = fs::exists(product, ec);
+    if (replacing &&
+        renameat2(AT_FDCWD, made.c_str(), AT_FDCWD, product.c_str(), RENAME_EXCHANGE) == 0) {
+      fs::remove_all(made, ec);  // the old product, now where the new one was made
+    } else {
+      if (replacing) fs::remove_all(product, ec);  // a file system without RENAME_EXCHANGE
+      if (std::rename(made.c_str(), product.c_str()) != 0)
+        return std::unexpected(ErrnoError("move into place", product.string(), errno));
     }
-    return Ok();
+    return FsyncDirectory(product.parent_path());
   }
   void Clean() const {
     std::error_code ec;

@@ -10,7 +10,11 @@ Status Recovery::Reconnect(drivers::Device& device, std::string_view what,
   Logger("toiled")->warn("{}: gone during {}; waiting up to {} ms for it to come back", name, what,
                          options_.reconnect_timeout_ms);
   const auto timeout = drivers::ToMilliseconds(options_.reconnect_timeout_ms);
-  if (Status back = device.Reconnect(timeout, stop); !back) {
+  // Stopped by the caller's token or by the emergency stop, whichever comes first.
+  std::stop_source either;
+  std::stop_callback by_caller(stop, [&] { either.request_stop(); });
+  std::stop_callback by_estop(preempt_.get_token(), [&] { either.request_stop(); });
+  if (Status back = device.Reconnect(timeout, either.get_token()); !back) {
     return std::unexpected(back.error().WithContext(fmt::format("{} gone during {}", name, what)));
   }
   ++reconnects_;

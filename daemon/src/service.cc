@@ -60,6 +60,28 @@ uint64_t FrameBytes(const Recording& recording, size_t from_event) {
   return bytes;
 }
 
+// RunSession with a last resort: whatever it throws ends the session as fail (its recording
+// stopped when it has one) with the rig stopped, and the daemon goes on.
+Result<SessionReport> GuardedSession(
+    const DaemonConfig& config, const SessionOptions& options, std::stop_token stop,
+    const std::function<void(const sim::ScanProgress&)>& progress) {
+  std::string what;
+  try {
+    return RunSession(config, options, stop, progress);
+  } catch (const std::exception& e) {
+    what = e.what();
+  } catch (...) {
+    what = "an unknown exception";
+  }
+  Logger("toiled")->critical("session {}: the scan failed with {}; stopping the rig",
+                             options.directory.filename().string(), what);
+  const EmergencyStopReport stopped = EmergencyStopConfigured(config);
+  if (auto writer = RecordingWriter::Resume(options.directory))
+    (void)writer->Stop(ExitStatus::kFail, "an internal error: " + what);
+  return MakeError(ErrorCode::kInternal, "the scan failed with an internal error ({}); {}", what,
+                   stopped.ok() ? "the rig is stopped" : stopped.Describe());
+}
+
 }  // namespace
 
 Service::Service(DaemonConfig config, fs::path config_file, fs::path storage)
@@ -149,8 +171,8 @@ void Service::Run(Plan plan, std::string id, bool resume, std::stop_token stop) 
   events_.Publish("session",
                   {{"session", id}, {"state", "scanning"}, {"plan", EnumToString(plan)}});
   SessionOptions options{storage_ / id, resume, config_file_, plan, nullptr, &pause_};
-  options.on_devices = [this](const sim::ScanDevices* devices) {
-    std::lock_guard lock(mutex_);
+  options.on_devices = [this](RigDevices* devices) {
+    std::lock_guard lock(devices_mutex_);
     devices_ = devices;
   };
   size_t events_before = 0;
@@ -159,7 +181,7 @@ void Service::Run(Plan plan, std::string id, bool resume, std::stop_token stop) 
   }
   auto last = std::chrono::steady_clock::now();
   ++counters_.sessions;
-  auto report = RunSession(config_, options, stop, [&](const sim::ScanProgress& p) {
+  auto report = GuardedSession(config_, options, stop, [&](const sim::ScanProgress& p) {
     const auto now = std::chrono::steady_clock::now();
     ++counters_.frames;
     ++counters_.steps;
@@ -236,21 +258,48 @@ toile::Status Service::Abort(const std::string& id) {
   return Ok();
 }
 
-toile::Status Service::EmergencyStop() {
+EmergencyStopReport Service::EmergencyStop() {
   ++counters_.estops;
-  toile::Status stopped = [&]() -> toile::Status {
-    std::lock_guard lock(mutex_);
+  EmergencyStopReport report;
+  {
+    std::unique_lock devices(devices_mutex_);
     if (devices_) {
-      scan_.request_stop();
-      return EmergencyStopAll(*devices_);
+      devices_->recovery->Preempt();
+      {
+        std::lock_guard lock(mutex_);  // never held over device I/O
+        scan_.request_stop();
+      }
+      report = EmergencyStopAll(devices_->devices());
+      report.scan_aborted = true;
+    } else {
+      devices.unlock();
+      // No scan: the devices are opened to be stopped (a lamp left on, an arm moved by hand).
+      report = EmergencyStopConfigured(config_);
     }
-    // No scan: the devices are opened to be stopped (a lamp left on, an arm moved by hand).
-    TOILE_ASSIGN_OR_RETURN(auto rig, RigDevices::Open(config_));
-    return EmergencyStopAll(rig->devices());
-  }();
-  events_.Publish("estop",
-                  {{"ok", bool(stopped)}, {"reason", stopped ? "" : stopped.error().message()}});
-  return stopped;
+  }
+  nlohmann::json event = report.ToJson();
+  event["ok"] = report.ok();
+  if (!report.ok()) event["reason"] = report.Describe();
+  events_.Publish("estop", event);
+  return report;
+}
+
+bool Service::PauseCurrent() {
+  std::string id;
+  {
+    std::lock_guard lock(mutex_);
+    id = current_;
+  }
+  return !id.empty() && Pause(id);
+}
+
+bool Service::ResumeCurrent() {
+  std::string id;
+  {
+    std::lock_guard lock(mutex_);
+    id = current_;
+  }
+  return !id.empty() && Resume(id);
 }
 
 void Service::WaitForScan() {
@@ -311,8 +360,13 @@ Result<nlohmann::json> Service::Session(const std::string& id) const {
   if (recording.stop && !recording.stop->reason.empty()) out["reason"] = recording.stop->reason;
   const SessionProducts products = SessionProducts::Of(dir);
   if (fs::exists(products.report)) {
-    if (auto text = ReadFileText(products.report))
-      out["products"] = nlohmann::json::parse(*text, nullptr, false);
+    auto text = ReadFileText(products.report);
+    const nlohmann::json report = text ? nlohmann::json::parse(*text, nullptr, false)
+                                       : nlohmann::json(nlohmann::json::value_t::discarded);
+    if (!report.is_discarded())
+      out["products"] = report;
+    else
+      out["products_error"] = "products.json is unreadable or not JSON: process the session again";
   }
   return out;
 }
@@ -351,8 +405,18 @@ Result<uint64_t> Service::Process(const std::string& id) {
   if (!fs::exists(dir / kJournalFileName))
     return MakeError(ErrorCode::kNotFound, "no session '{}'", id);
   TOILE_ASSIGN_OR_RETURN(RigCalibration calibration, SessionCalibration(config_, dir));
+  std::shared_ptr<std::mutex> session_lock;
+  {
+    std::lock_guard lock(mutex_);
+    auto& held = processing_locks_[id];
+    if (!held) held = std::make_shared<std::mutex>();
+    session_lock = held;
+  }
+  // Two jobs on one session take turns: each writes the same products.
   return jobs_->Submit(
-      "process " + id, [this, dir, calibration](JobContext& context) -> toile::Status {
+      "process " + id,
+      [this, dir, calibration, session_lock](JobContext& context) -> toile::Status {
+        std::lock_guard turn(*session_lock);
         TOILE_ASSIGN_OR_RETURN(ProcessingReport report,
                                ProcessSession(dir, calibration, config_.processing, context));
         return Ok();

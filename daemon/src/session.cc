@@ -68,22 +68,81 @@ void PauseGate::WaitWhilePaused(std::stop_token stop) {
   if (!paused_) Logger("toiled")->info("session resumed");
 }
 
-Status EmergencyStopAll(const sim::ScanDevices& devices) {
-  auto arm = std::async(std::launch::async, [&] { return devices.arm.EmergencyStop(); });
-  auto projector = std::async(std::launch::async, [&] {
-    return devices.projector.ShowSolid(0, std::chrono::milliseconds(1000));
-  });
-  std::string failed;
-  for (auto* done : {&arm, &projector}) {
-    if (Status s = done->get(); !s) failed += (failed.empty() ? "" : "; ") + s.error().message();
-  }
-  if (!failed.empty())
-    return MakeError(ErrorCode::kDevice, "emergency stop incomplete: {}", failed);
-  Logger("toiled")->warn("emergency stop: arm halted, lamp off, projector black");
-  return Ok();
+bool EmergencyStopReport::ok() const {
+  return std::all_of(devices.begin(), devices.end(), [](const DeviceStop& d) { return d.ok; });
+}
+
+nlohmann::json EmergencyStopReport::ToJson() const {
+  nlohmann::json out{{"stopped", ok()}, {"scan_aborted", scan_aborted}};
+  for (const DeviceStop& d : devices) out["devices"][d.device] = {{"ok", d.ok}, {"did", d.did}};
+  return out;
+}
+
+std::string EmergencyStopReport::Describe() const {
+  std::string out;
+  for (const DeviceStop& d : devices)
+    out += fmt::format("{}{}: {}", out.empty() ? "" : "; ", d.device, d.did);
+  return out;
 }
 
 namespace {
+
+DeviceStop StopArm(drivers::LightArm& arm) {
+  DeviceStop out{"arm", false, ""};
+  const Status halted = arm.EmergencyStop();
+  const Status dark = arm.SetLamp(false, 0);
+  auto status = arm.GetStatus();
+  const std::string where =
+      status ? fmt::format(" at ({:.1f}, {:.1f}) deg", status->position.azimuth_deg,
+                           status->position.elevation_deg)
+             : "";
+  const bool lamp_off = dark && (!status || !status->lamp_on);
+  out.ok = halted && lamp_off;
+  out.did = fmt::format("{}{}, {}",
+                        halted ? "halted" : "not halted (" + halted.error().message() + ")", where,
+                        lamp_off ? "lamp off"
+                        : dark   ? "lamp still on"
+                                 : "lamp not turned off (" + dark.error().message() + ")");
+  return out;
+}
+
+DeviceStop StopProjector(drivers::Projector& projector) {
+  const Status black = projector.ShowSolid(0, std::chrono::milliseconds(1000));
+  return {"projector", bool(black),
+          black ? "black" : "not darkened (" + black.error().message() + ")"};
+}
+
+DeviceStop Unreachable(std::string device, const Error& error) {
+  return {std::move(device), false, "could not be opened to be stopped (" + error.message() + ")"};
+}
+
+void LogStop(const EmergencyStopReport& report) {
+  if (report.ok())
+    Logger("toiled")->warn("emergency stop: {}", report.Describe());
+  else
+    Logger("toiled")->error("emergency stop incomplete: {}", report.Describe());
+}
+
+}  // namespace
+
+EmergencyStopReport EmergencyStopAll(const sim::ScanDevices& devices) {
+  auto arm = std::async(std::launch::async, [&] { return StopArm(devices.arm); });
+  auto projector = std::async(std::launch::async, [&] { return StopProjector(devices.projector); });
+  EmergencyStopReport report;
+  report.devices = {arm.get(), projector.get()};
+  LogStop(report);
+  return report;
+}
+
+namespace {
+
+// Every driver: simulated (on the worlds of `worlds`), hardware, replay.
+Status RegisterEveryDriver(drivers::DeviceRegistry& registry,
+                           std::shared_ptr<sim::SimWorldPool> worlds) {
+  TOILE_RETURN_IF_ERROR(sim::RegisterSimDrivers(registry, std::move(worlds)));
+  TOILE_RETURN_IF_ERROR(drivers::RegisterHardwareDrivers(registry));
+  return drivers::RegisterReplayDrivers(registry, std::make_shared<drivers::ReplaySessionPool>());
+}
 
 // The simulated rig's world where the camera is simulated (its session holds the simulator's
 // truth, and the simulator places the calibration targets); null for other drivers.
@@ -218,10 +277,7 @@ Result<std::unique_ptr<RigDevices>> RigDevices::Open(const DaemonConfig& config,
   auto rig = std::make_unique<RigDevices>();
   drivers::DeviceRegistry registry;
   rig->worlds = worlds ? std::move(worlds) : std::make_shared<sim::SimWorldPool>();
-  TOILE_RETURN_IF_ERROR(sim::RegisterSimDrivers(registry, rig->worlds));
-  TOILE_RETURN_IF_ERROR(drivers::RegisterHardwareDrivers(registry));
-  TOILE_RETURN_IF_ERROR(
-      drivers::RegisterReplayDrivers(registry, std::make_shared<drivers::ReplaySessionPool>()));
+  TOILE_RETURN_IF_ERROR(RegisterEveryDriver(registry, rig->worlds));
   rig->recovery = std::make_shared<Recovery>(config.recovery);
   TOILE_ASSIGN_OR_RETURN(auto camera, registry.CreateCamera(config.devices.camera));
   TOILE_ASSIGN_OR_RETURN(auto projector, registry.CreateProjector(config.devices.projector));
@@ -231,6 +287,29 @@ Result<std::unique_ptr<RigDevices>> RigDevices::Open(const DaemonConfig& config,
   rig->arm = std::make_unique<ReconnectingLightArm>(std::move(arm), rig->recovery);
   TOILE_ASSIGN_OR_RETURN(rig->world, SimulatedWorld(config.devices.camera, *rig->worlds));
   return rig;
+}
+
+EmergencyStopReport EmergencyStopConfigured(const DaemonConfig& config) {
+  drivers::DeviceRegistry registry;
+  EmergencyStopReport report;
+  if (Status registered = RegisterEveryDriver(registry, std::make_shared<sim::SimWorldPool>());
+      !registered) {
+    report.devices = {Unreachable("arm", registered.error()),
+                      Unreachable("projector", registered.error())};
+    LogStop(report);
+    return report;
+  }
+  auto arm = std::async(std::launch::async, [&] {
+    auto device = registry.CreateLightArm(config.devices.arm);
+    return device ? StopArm(**device) : Unreachable("arm", device.error());
+  });
+  auto projector = std::async(std::launch::async, [&] {
+    auto device = registry.CreateProjector(config.devices.projector);
+    return device ? StopProjector(**device) : Unreachable("projector", device.error());
+  });
+  report.devices = {arm.get(), projector.get()};
+  LogStop(report);
+  return report;
 }
 
 Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOptions& options,
@@ -263,13 +342,13 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
   // The caller sees the devices while they are open.
   struct Announce {
     const SessionOptions& options;
-    explicit Announce(const SessionOptions& o, const sim::ScanDevices* d) : options(o) {
+    explicit Announce(const SessionOptions& o, RigDevices* d) : options(o) {
       if (options.on_devices) options.on_devices(d);
     }
     ~Announce() {
       if (options.on_devices) options.on_devices(nullptr);
     }
-  } announce(options, &devices);
+  } announce(options, rig.get());
 
   // Who moves the calibration targets: the simulator on its own rig, else the operator.
   std::optional<SimulatedOperator> simulated;
@@ -351,12 +430,18 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
   SessionReport report;
   report.plan = plan;
   report.reconnects = recovery->reconnects();
-  if (!status && status.error().code() == ErrorCode::kDiskFull) {
+  // The disk refused a write (full, EIO, out of descriptors): nothing recorded is lost, and the
+  // session is left without a stop document, to be resumed once the storage is fixed.
+  if (!status &&
+      (status.error().code() == ErrorCode::kDiskFull || status.error().code() == ErrorCode::kIo)) {
     report.exit = ExitStatus::kFail;
     report.stopped = false;
     report.reason = status.error().message();
     report.events = writer->recording().events.size();
-    Logger("toiled")->error("{}; the session is paused: free space, then resume it", report.reason);
+    Logger("toiled")->error(
+        "{}; the session is paused: free space (or fix the storage), then "
+        "resume it",
+        report.reason);
     return report;
   }
   report.exit = status                                           ? ExitStatus::kSuccess

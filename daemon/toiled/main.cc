@@ -5,9 +5,10 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <atomic>
+#include <condition_variable>
 #include <csignal>
 #include <cstdio>
-#include <condition_variable>
 #include <filesystem>
 #include <mutex>
 #include <optional>
@@ -69,10 +70,17 @@ int Process(const toile::daemon::DaemonConfig& config, const std::string& sessio
 }
 
 // The service: the control API on the sessions under `storage` until SIGTERM or SIGINT.
+// `signalled`: where the signal thread finds the service for SIGUSR1 and SIGUSR2.
 int Serve(const toile::daemon::DaemonConfig& config, const std::string& config_file,
-          const std::filesystem::path& storage, std::stop_token stop) {
+          const std::filesystem::path& storage, std::stop_token stop,
+          std::atomic<toile::daemon::Service*>& signalled) {
   namespace daemon = toile::daemon;
   daemon::Service service(config, config_file, storage);
+  signalled = &service;
+  struct Unset {
+    std::atomic<daemon::Service*>& service;
+    ~Unset() { service = nullptr; }
+  } unset{signalled};
   const std::filesystem::path token_file =
       config.api.token_file.empty() ? storage / "api-token" : std::filesystem::path(config.api.token_file);
   auto token = daemon::LoadOrCreateToken(token_file);
@@ -183,15 +191,23 @@ int main(int argc, char** argv) {
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
   std::stop_source stop;
   toile::daemon::PauseGate pause;
+  std::atomic<toile::daemon::Service*> service{nullptr};  // --storage: the service's scan
   std::jthread watcher([&](std::stop_token done) {
     while (!done.stop_requested()) {
       timespec wait{0, 100'000'000};
       const int signal = sigtimedwait(&signals, nullptr, &wait);
+      toile::daemon::Service* serving = service;
       if (signal == SIGUSR1) {
         toile::Logger("toiled")->warn("SIGUSR1: pausing after the frame under way");
-        pause.Pause();
+        if (!serving)
+          pause.Pause();
+        else if (!serving->PauseCurrent())
+          toile::Logger("toiled")->warn("SIGUSR1: no scan to pause");
       } else if (signal == SIGUSR2) {
-        pause.Resume();
+        if (!serving)
+          pause.Resume();
+        else if (!serving->ResumeCurrent())
+          toile::Logger("toiled")->warn("SIGUSR2: no scan to resume");
       } else if (signal > 0) {
         toile::Logger("toiled")->warn("signal {}: stopping after the frame under way", signal);
         stop.request_stop();
@@ -209,7 +225,7 @@ int main(int argc, char** argv) {
       return Fail("--resume and --process-only go with --session; through the API: POST "
                   "/api/v1/sessions/ID/resume-interrupted or /process");
     if (port) config->api.port = *port;
-    return Serve(*config, config_file, storage, stop.get_token());
+    return Serve(*config, config_file, storage, stop.get_token(), service);
   }
   if (process_only) return Process(*config, session, stop.get_token());
   int last_percent = -1;

@@ -80,7 +80,7 @@ class Api : public ::testing::Test {
     return {res->status, nlohmann::json::parse(res->body, nullptr, false)};
   }
   std::pair<int, nlohmann::json> Get(const std::string& path) {
-    auto res = client_->Get(path.c_str());
+    auto res = client_->Get(path.c_str(), Auth());
     if (!res) return {0, {}};
     return {res->status, nlohmann::json::parse(res->body, nullptr, false)};
   }
@@ -113,7 +113,27 @@ TEST_F(Api, TheTokenFileIsPrivateAndChangesNeedTheToken) {
       client_->Post("/api/v1/estop", {{"Authorization", "Bearer 1234"}}, "", "application/json");
   ASSERT_TRUE(wrong);
   EXPECT_EQ(wrong->status, 401);
-  EXPECT_EQ(Get("/api/v1/status").first, 200) << "reading needs no token";
+  auto reading = client_->Get("/api/v1/status");
+  ASSERT_TRUE(reading);
+  EXPECT_EQ(reading->status, 401) << "reading needs the token too";
+  EXPECT_EQ(Get("/api/v1/status").first, 200);
+  auto health = client_->Get("/api/v1/health");
+  ASSERT_TRUE(health);
+  EXPECT_EQ(health->status, 200) << "health alone is open";
+
+  // A token file that is a link, or that another user owns, is refused.
+  fs::create_symlink(dir_ / "sessions" / "api-token", dir_ / "link-token");
+  auto linked = LoadOrCreateToken(dir_ / "link-token");
+  ASSERT_FALSE(linked);
+  EXPECT_THAT(linked.error().message(), HasSubstr("symbolic link"));
+  if (geteuid() == 0) {
+    std::ofstream(dir_ / "foreign-token") << std::string(64, 'a') << "\n";
+    chmod((dir_ / "foreign-token").c_str(), 0600);
+    ASSERT_EQ(chown((dir_ / "foreign-token").c_str(), 65534, 65534), 0);
+    auto foreign = LoadOrCreateToken(dir_ / "foreign-token");
+    ASSERT_FALSE(foreign);
+    EXPECT_THAT(foreign.error().message(), HasSubstr("belongs to user 65534"));
+  }
 }
 
 TEST_F(Api, BadRequestsAreRefusedNamingWhatIsWrong) {
@@ -133,7 +153,7 @@ TEST_F(Api, BadRequestsAreRefusedNamingWhatIsWrong) {
   auto [unknown, u] = Get("/api/v1/sessions/nothing-here");
   EXPECT_EQ(unknown, 404);
   EXPECT_THAT(Message(u), HasSubstr("no session 'nothing-here'"));
-  EXPECT_EQ(Get("/api/v1/jobs/7").first, 404) << "no GET there";
+  EXPECT_EQ(Get("/api/v1/jobs/7").first, 405) << "no GET there";
   EXPECT_EQ(client_->Delete("/api/v1/jobs/7", Auth())->status, 404);
 
   // Ids that would reach outside the storage root.
@@ -166,7 +186,7 @@ TEST_F(Api, AScanIsWatchedStepByStepAndProcessed) {
     watch.set_read_timeout(120, 0);
     std::string buffer;
     bool scanned = false;
-    watch.Get("/api/v1/events?after=0", [&](const char* data, size_t size) {
+    watch.Get("/api/v1/events?after=0", Auth(), [&](const char* data, size_t size) {
       buffer.append(data, size);
       for (size_t end; (end = buffer.find("\n\n")) != std::string::npos; buffer.erase(0, end + 2)) {
         const std::string block = buffer.substr(0, end);
@@ -217,7 +237,7 @@ TEST_F(Api, AScanIsWatchedStepByStepAndProcessed) {
   ASSERT_EQ(jobs.size(), 1u);
   EXPECT_EQ(jobs[0]["state"], "succeeded");
 
-  auto frame = client_->Get("/api/v1/sessions/one/frames/1");
+  auto frame = client_->Get("/api/v1/sessions/one/frames/1", Auth());
   ASSERT_TRUE(frame);
   EXPECT_EQ(frame->status, 200);
   EXPECT_EQ(frame->get_header_value("Content-Type"), "image/png");
@@ -227,7 +247,7 @@ TEST_F(Api, AScanIsWatchedStepByStepAndProcessed) {
   EXPECT_EQ(Post("/api/v1/estop", "").first, 200);
 
   // /metrics in the text format: HELP and TYPE before each family's samples.
-  auto metrics = client_->Get("/metrics");
+  auto metrics = client_->Get("/metrics", Auth());
   ASSERT_TRUE(metrics);
   ASSERT_EQ(metrics->status, 200);
   const std::regex help("# HELP ([a-zA-Z_:][a-zA-Z0-9_:]*) .+"),

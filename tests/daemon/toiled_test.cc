@@ -330,7 +330,10 @@ TEST(Toiled, EmergencyStopHaltsTheArmDarkensTheProjectorAndTurnsTheLampOff) {
   sim::SimLightArm arm(*world, device);
   ASSERT_TRUE(arm.SetLamp(true, 1));
   ASSERT_TRUE(projector.ShowSolid(255, 1s));
-  ASSERT_TRUE(EmergencyStopAll({camera, projector, arm}));
+  const EmergencyStopReport report = EmergencyStopAll({camera, projector, arm});
+  ASSERT_TRUE(report.ok()) << report.Describe();
+  EXPECT_THAT(report.Describe(), HasSubstr("arm: halted at"));
+  EXPECT_THAT(report.Describe(), HasSubstr("lamp off; projector: black"));
   auto status = arm.GetStatus();
   ASSERT_TRUE(status);
   EXPECT_TRUE(status->emergency_stopped);

@@ -82,9 +82,9 @@ AravisCamera::~AravisCamera() {
   CloseLocked();
 }
 
-std::string AravisCamera::Describe() const { return identity_.Describe("camera"); }
+std::string AravisCamera::Describe() const { return Identity().Describe("camera"); }
 DeviceIdentity AravisCamera::Identity() const {
-  std::lock_guard lock(mutex_);
+  std::lock_guard lock(identity_mutex_);
   return identity_;
 }
 
@@ -115,6 +115,7 @@ Status AravisCamera::OpenLocked() {
         (options_.id.empty() && !options_.serial.empty() && serial == options_.serial) ||
         (options_.id.empty() && options_.serial.empty() && n == 1)) {
       id = device;
+      std::lock_guard identity(identity_mutex_);  // the control-lost callback's thread reads it
       identity_.vendor = arv_get_device_vendor(i) ? arv_get_device_vendor(i) : "";
       identity_.model = arv_get_device_model(i) ? arv_get_device_model(i) : "";
       identity_.serial = serial;
@@ -419,6 +420,12 @@ Result<Frame> AravisCamera::Capture(Milliseconds timeout, std::stop_token stop) 
     const auto* data = static_cast<const uint8_t*>(arv_buffer_get_data(buffer, &size));
     const int width = arv_buffer_get_image_width(buffer),
               height = arv_buffer_get_image_height(buffer);
+    // The leader's size against what the camera can send, before anything is allocated for it.
+    if (width <= 0 || height <= 0 || width > capabilities_.width || height > capabilities_.height) {
+      return MakeError(ErrorCode::kDevice,
+                       "{}: a frame whose leader says {}x{} pixels, from a camera of {}x{}", device,
+                       width, height, capabilities_.width, capabilities_.height);
+    }
     const size_t stride = static_cast<size_t>(width) * format->bytes;
     frame.image =
         format->bytes == 1

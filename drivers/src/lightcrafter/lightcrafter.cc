@@ -331,21 +331,29 @@ Result<LightCrafterOptions> ReadLightCrafterOptions(const ConfigNode& section) {
 
 LightCrafterProjector::LightCrafterProjector(LightCrafterOptions options,
                                              std::unique_ptr<Dlpc350> device,
-                                             std::unique_ptr<DisplayProjector> display)
-    : options_(std::move(options)), device_(std::move(device)), display_(std::move(display)) {}
+                                             std::unique_ptr<DisplayProjector> display,
+                                             TransportFactory reopen)
+    : options_(std::move(options)),
+      reopen_(std::move(reopen)),
+      device_(std::move(device)),
+      display_(std::move(display)) {}
 
 Result<std::unique_ptr<LightCrafterProjector>> LightCrafterProjector::Open(
-    LightCrafterOptions options, std::unique_ptr<HidTransport> transport) {
+    LightCrafterOptions options, std::unique_ptr<HidTransport> transport, TransportFactory reopen) {
   TOILE_RETURN_IF_ERROR(options.Validate());
+  if (!reopen && !transport) {
+    reopen = [serial = options.serial] {
+      return OpenUsbHid(kLightCrafterVendor, kLightCrafterProduct, serial);
+    };
+  }
   if (!transport) {
-    TOILE_ASSIGN_OR_RETURN(transport,
-                           OpenUsbHid(kLightCrafterVendor, kLightCrafterProduct, options.serial));
+    TOILE_ASSIGN_OR_RETURN(transport, reopen());
   }
   auto device =
       std::make_unique<Dlpc350>(std::move(transport), ToMilliseconds(options.usb_timeout_ms));
   TOILE_ASSIGN_OR_RETURN(auto display, DisplayProjector::Open(options.display));
-  std::unique_ptr<LightCrafterProjector> projector(
-      new LightCrafterProjector(std::move(options), std::move(device), std::move(display)));
+  std::unique_ptr<LightCrafterProjector> projector(new LightCrafterProjector(
+      std::move(options), std::move(device), std::move(display), std::move(reopen)));
   TOILE_RETURN_IF_ERROR(projector->StartVideoSequence());
   return projector;
 }
@@ -443,9 +451,11 @@ Status LightCrafterProjector::Show(int index, Milliseconds timeout, std::stop_to
   return display_->Show(index, timeout, stop);
 }
 
+// The HDMI side first: a black frame must not wait for a USB link that may be hanging (the
+// emergency stop darkens the projector through here).
 Status LightCrafterProjector::ShowSolid(uint8_t level, Milliseconds timeout) {
-  TOILE_RETURN_IF_ERROR(CheckHealth());
-  return display_->ShowSolid(level, timeout);
+  TOILE_RETURN_IF_ERROR(display_->ShowSolid(level, timeout));
+  return CheckHealth();
 }
 
 // TRIG_OUT1 pulses once per pattern whatever the camera does with it: every mode is served.
@@ -462,9 +472,24 @@ Status LightCrafterProjector::CheckHealth() {
   return display_->CheckHealth();
 }
 
+Status LightCrafterProjector::ReopenUsb() {
+  std::lock_guard lock(mutex_);
+  if (device_->Read(Dlpc350Command::kMainStatus)) return Ok();
+  if (!reopen_)
+    return MakeError(ErrorCode::kDisconnected, "{}: the USB side does not answer", Describe());
+  TOILE_ASSIGN_OR_RETURN(auto transport, reopen_());
+  device_ =
+      std::make_unique<Dlpc350>(std::move(transport), ToMilliseconds(options_.usb_timeout_ms));
+  Logger("drivers")->info("{}: the USB side reopened", Describe());
+  return Ok();
+}
+
+// Both sides: the HDMI output and the USB link (reopened when it no longer answers), then the
+// pattern sequence set up again.
 Status LightCrafterProjector::Reconnect(Milliseconds timeout, std::stop_token stop) {
   return RetryWithBackoff(Describe(), timeout, stop, 200, 2000, [&]() -> Status {
     if (!display_->CheckHealth()) TOILE_RETURN_IF_ERROR(display_->Reconnect(timeout, stop));
+    TOILE_RETURN_IF_ERROR(ReopenUsb());
     return StartVideoSequence();
   });
 }

@@ -239,10 +239,25 @@ Status V4l2Camera::SetFormatLocked(PixelFormat format) {
     Logger("drivers")->warn("{}: asked for {}x{}, the device gives {}x{}", Describe(),
                             options_.width, options_.height, f.fmt.pix.width, f.fmt.pix.height);
   }
+  // What the driver says is checked before any buffer is read through it: a size Toile can
+  // allocate, and rows no shorter than their pixels (YUYV takes 2 bytes a pixel).
+  const size_t pixel_bytes =
+      info->fourcc == V4L2_PIX_FMT_YUYV ? 2 : size_t(std::max(info->bytes, 1));
+  if (f.fmt.pix.width == 0 || f.fmt.pix.height == 0 || f.fmt.pix.width > 1u << 16 ||
+      f.fmt.pix.height > 1u << 16)
+    return MakeError(ErrorCode::kDevice, "{}: the device reports frames of {}x{} pixels",
+                     Describe(), f.fmt.pix.width, f.fmt.pix.height);
+  if (info->fourcc != V4L2_PIX_FMT_MJPEG &&
+      (f.fmt.pix.bytesperline > (1u << 20) ||
+       (f.fmt.pix.bytesperline != 0 && f.fmt.pix.bytesperline < f.fmt.pix.width * pixel_bytes)))
+    return MakeError(ErrorCode::kDevice,
+                     "{}: the device reports {} bytes a line for {} pixels of {} bytes", Describe(),
+                     f.fmt.pix.bytesperline, f.fmt.pix.width, pixel_bytes);
   fourcc_ = f.fmt.pix.pixelformat;
   width_ = static_cast<int>(f.fmt.pix.width);
   height_ = static_cast<int>(f.fmt.pix.height);
-  bytes_per_line_ = static_cast<int>(f.fmt.pix.bytesperline);
+  bytes_per_line_ = f.fmt.pix.bytesperline != 0 ? static_cast<int>(f.fmt.pix.bytesperline)
+                                                : static_cast<int>(f.fmt.pix.width * pixel_bytes);
   image_size_ = f.fmt.pix.sizeimage;
   capabilities_.width = width_;
   capabilities_.height = height_;

@@ -44,6 +44,10 @@ class AppendFile {
   // back to its previous length, so no partial record is left behind.
   Status Append(std::string_view data);
   Status Sync();
+  // Append, then fdatasync: when either fails the file is cut back to its previous length, so
+  // it never keeps a record that was not made durable (a journal line whose event the writer
+  // reported as failed).
+  Status AppendDurably(std::string_view data);
   uint64_t size() const { return size_; }
   const std::filesystem::path& path() const { return path_; }
 

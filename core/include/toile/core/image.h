@@ -47,6 +47,13 @@ constexpr int CvDepthOf() {
 std::string_view ToString(PixelDepth depth);
 
 constexpr int kMaxChannels = 4;
+// The largest image Toile allocates: 4 GiB (a 16-bit RGBA frame of 536 megapixels). Sizes read
+// from files and devices are checked against it before anything is allocated.
+constexpr uint64_t kMaxImageBytes = uint64_t(4) << 30;
+
+// Ok when a width x height x channels image of `element` bytes a sample can be allocated:
+// non-negative sizes, 1 to kMaxChannels channels, at most kMaxImageBytes (no overflow).
+Status CheckImageSize(int64_t width, int64_t height, int64_t channels, size_t element);
 
 // A view onto width x height pixels of `channels` interleaved values, rows `row_stride`
 // elements apart (row_stride >= width * channels).
@@ -109,7 +116,22 @@ class Image {
   using value_type = T;
 
   Image() = default;
-  Image(int width, int height, int channels = 1) { Allocate(width, height, channels); }
+  // Sizes the code chose itself; ones that come from outside (a file's header, a camera's
+  // frame) go through Allocate, which says what is wrong instead. A size that breaks
+  // CheckImageSize throws std::length_error (never a silent overflow in a Release build).
+  Image(int width, int height, int channels = 1) {
+    if (Status valid = CheckImageSize(width, height, channels, sizeof(T)); !valid)
+      throw std::length_error(valid.error().message());
+    Reserve(width, height, channels);
+  }
+  // An image of a size from outside: kInvalidArgument when it is negative, has no channels or
+  // more than kMaxChannels, or is over kMaxImageBytes.
+  static Result<Image> Allocate(int width, int height, int channels) {
+    TOILE_RETURN_IF_ERROR(CheckImageSize(width, height, channels, sizeof(T)));
+    Image image;
+    image.Reserve(width, height, channels);
+    return image;
+  }
   Image(int width, int height, int channels, T fill) : Image(width, height, channels) {
     std::fill(data_.get(), data_.get() + size(), fill);
   }
@@ -154,8 +176,7 @@ class Image {
   struct AlignedDelete {
     void operator()(T* p) const { ::operator delete[](p, std::align_val_t(64)); }
   };
-  void Allocate(int width, int height, int channels) {
-    assert(width >= 0 && height >= 0 && channels >= 1 && channels <= kMaxChannels);
+  void Reserve(int width, int height, int channels) {
     width_ = width;
     height_ = height;
     channels_ = channels;

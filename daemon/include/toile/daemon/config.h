@@ -49,6 +49,14 @@ struct ApiOptions {
   int port = 8750;                 // 0: any free port
   int max_body_kb = 64;            // larger request bodies are refused (413)
   std::string token_file;          // empty: STORAGE/api-token
+  // The names a request's Host header may give (with any port): DNS rebinding is refused (403).
+  // Empty: localhost, 127.0.0.1, ::1 and `host`.
+  std::vector<std::string> allowed_hosts;
+  int max_header_kb = 32;          // the request's head (431 beyond)
+  int request_timeout_ms = 10000;  // the whole request must arrive within (408)
+  int max_connections = 128;       // served at once (503 beyond) ...
+  int reserved_connections = 4;    // ... and these more, for the emergency stop only
+  int max_event_streams = 32;      // GET /api/v1/events at once (503 beyond)
 
   template <typename V>
   void Fields(V& v) {
@@ -56,6 +64,12 @@ struct ApiOptions {
     v("port", port);
     v("max_body_kb", max_body_kb);
     v("token_file", token_file);
+    v("allowed_hosts", allowed_hosts);
+    v("max_header_kb", max_header_kb);
+    v("request_timeout_ms", request_timeout_ms);
+    v("max_connections", max_connections);
+    v("reserved_connections", reserved_connections);
+    v("max_event_streams", max_event_streams);
   }
   Status Validate() const;
 };

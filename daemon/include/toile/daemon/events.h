@@ -25,10 +25,10 @@ class EventBus {
  public:
   explicit EventBus(size_t keep = 100000) : keep_(keep) {}
   uint64_t Publish(std::string type, nlohmann::json data);
-  // The events after `after`, waiting up to `timeout` for the first one; empty on timeout, on
-  // `stop`, or once the bus is closed.
+  // The events after `after` (the oldest `max` of them), waiting up to `timeout` for the first
+  // one; empty on timeout, on `stop`, or once the bus is closed.
   std::vector<Event> Since(uint64_t after, std::chrono::milliseconds timeout,
-                           std::stop_token stop = {}) const;
+                           std::stop_token stop = {}, size_t max = 1000) const;
   uint64_t last() const;
   // Wakes every waiter for good (the daemon is stopping).
   void Close();

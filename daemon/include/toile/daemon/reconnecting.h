@@ -6,6 +6,7 @@
 
 #include <atomic>
 #include <memory>
+#include <stop_token>
 
 #include "toile/daemon/config.h"
 #include "toile/drivers/camera.h"
@@ -25,11 +26,16 @@ class Recovery {
   // A round trip to `device`; one that is gone is waited for and reopened.
   Status EnsureHealthy(drivers::Device& device, std::string_view kind, const std::stop_token& stop);
   uint64_t reconnects() const { return reconnects_; }
+  // The emergency stop: from now on no call waits for a device to come back, and a reconnect
+  // under way gives up at once.
+  void Preempt() { preempt_.request_stop(); }
+  bool preempted() const { return preempt_.stop_requested(); }
 
  private:
   Status Reconnect(drivers::Device& device, std::string_view what, const std::stop_token& stop);
   RecoveryOptions options_;
   std::atomic<uint64_t> reconnects_{0};
+  std::stop_source preempt_;
 };
 
 template <typename F>
@@ -38,7 +44,7 @@ auto Recovery::Run(drivers::Device& device, std::string_view what, const std::st
   for (int attempt = 0;; ++attempt) {
     auto result = call();
     if (result || result.error().code() != ErrorCode::kDisconnected ||
-        attempt >= options_.reconnects_per_call) {
+        attempt >= options_.reconnects_per_call || preempted()) {
       return result;
     }
     if (Status back = Reconnect(device, what, stop); !back) return std::unexpected(back.error());

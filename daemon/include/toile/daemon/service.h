@@ -61,7 +61,13 @@ class Service {
   toile::Status Pause(const std::string& id);
   toile::Status Resume(const std::string& id);
   toile::Status Abort(const std::string& id);
-  toile::Status EmergencyStop();
+  // Stops the rig whatever else goes on: the scan told to stop, device retries given up, each
+  // device stopped on its own (the session's, or when idle the configuration's, opened for it).
+  // Holds no lock that the status, the watchdog or a starting scan waits on.
+  EmergencyStopReport EmergencyStop();
+  // Pauses or resumes whatever session scans (SIGUSR1, SIGUSR2); false when none does.
+  bool PauseCurrent();
+  bool ResumeCurrent();
   // Waits for the scan under way to end (tests, shutdown).
   void WaitForScan();
   // Idle, paused, or a frame recorded within `stall` (what feeds systemd's watchdog).
@@ -96,8 +102,12 @@ class Service {
   std::string current_;  // the session scanning, empty when idle
   nlohmann::json progress_ = nlohmann::json::object();
   std::chrono::steady_clock::time_point last_progress_;
-  const sim::ScanDevices* devices_ = nullptr;  // the scan's devices while it runs
   std::jthread scan_;
+  std::map<std::string, std::shared_ptr<std::mutex>> processing_locks_;  // one per session
+  // The scan's devices while they are open. Its own lock: the emergency stop holds it over
+  // device I/O (so the devices outlive the stop), and nothing else waits on it.
+  std::mutex devices_mutex_;
+  RigDevices* devices_ = nullptr;
 };
 
 }  // namespace toile::daemon

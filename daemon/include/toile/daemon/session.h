@@ -97,7 +97,7 @@ struct SessionOptions {
   PauseGate* pause = nullptr;  // may be null
   // Called with the session's devices once they are open, and with null before they close (the
   // emergency stop reaches them through it); may be empty.
-  std::function<void(const sim::ScanDevices*)> on_devices = {};
+  std::function<void(RigDevices*)> on_devices = {};
   std::shared_ptr<sim::SimWorldPool> worlds = nullptr;  // see RigDevices::Open
 };
 
@@ -124,10 +124,29 @@ Status RunPlan(const DaemonConfig& config, Plan plan, const sim::ScanDevices& de
                const std::function<void(const sim::ScanProgress&)>& progress = {},
                std::stop_token stop = {});
 
-// Stops everything at once: the arm (halted, lamp off, further moves refused until cleared) and
-// the projector (black), in parallel; each device is tried even when another fails, and the error
-// names every one that failed.
-Status EmergencyStopAll(const sim::ScanDevices& devices);
+// What the emergency stop did to each device it reached.
+struct DeviceStop {
+  std::string device;  // "arm", "projector"
+  bool ok = false;
+  std::string did;  // "halted at (30.0, 45.0) deg, lamp off", or why it could not be stopped
+};
+struct EmergencyStopReport {
+  std::vector<DeviceStop> devices;
+  bool scan_aborted = false;  // a scan was running and is told to stop
+  bool ok() const;
+  nlohmann::json ToJson() const;
+  // "arm: halted ..., lamp off; projector: black" for the log.
+  std::string Describe() const;
+};
+
+// Stops everything at once, each device on its own thread so that none waits for another: the
+// arm (halted, further moves refused until cleared, then its lamp turned off by its own command,
+// not left to the firmware) and the projector (black). Each device is tried even when another
+// fails; the report says what each one did.
+EmergencyStopReport EmergencyStopAll(const sim::ScanDevices& devices);
+// The same with no session open: the projector and the arm of `config` each opened on its own
+// (one that cannot be opened is reported, and does not keep the other from being stopped).
+EmergencyStopReport EmergencyStopConfigured(const DaemonConfig& config);
 
 Result<SessionReport> RunSession(
     const DaemonConfig& config, const SessionOptions& options, std::stop_token stop = {},

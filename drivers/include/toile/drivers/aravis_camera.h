@@ -107,6 +107,7 @@ class AravisCamera : public Camera {
   ArvStream* stream_ = nullptr;
   size_t payload_ = 0;
   int packet_size_ = 0;
+  mutable std::mutex identity_mutex_;  // identity_ only: Describe() is called under mutex_
   DeviceIdentity identity_;
   CameraCapabilities capabilities_;
   CaptureSettings settings_;

@@ -15,6 +15,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <span>
@@ -154,9 +155,13 @@ struct LightCrafterOptions {
 
 class LightCrafterProjector : public Projector {
  public:
-  // `transport` may be given (tests); otherwise libusb opens the LightCrafter.
+  // Opens (and, on a reconnect, reopens) the USB side; the default opens the LightCrafter
+  // through libusb.
+  using TransportFactory = std::function<Result<std::unique_ptr<HidTransport>>()>;
+  // `transport` may be given (tests): it is used first, and `reopen` (when given) after it.
   static Result<std::unique_ptr<LightCrafterProjector>> Open(
-      LightCrafterOptions options, std::unique_ptr<HidTransport> transport = nullptr);
+      LightCrafterOptions options, std::unique_ptr<HidTransport> transport = nullptr,
+      TransportFactory reopen = nullptr);
 
   DeviceIdentity Identity() const override;
   Status CheckHealth() override;
@@ -174,10 +179,13 @@ class LightCrafterProjector : public Projector {
 
  private:
   LightCrafterProjector(LightCrafterOptions options, std::unique_ptr<Dlpc350> device,
-                        std::unique_ptr<DisplayProjector> display);
+                        std::unique_ptr<DisplayProjector> display, TransportFactory reopen);
   std::string Describe() const;
+  // A new USB connection when the old one no longer answers.
+  Status ReopenUsb();
 
   LightCrafterOptions options_;
+  TransportFactory reopen_;
   std::unique_ptr<Dlpc350> device_;
   std::unique_ptr<DisplayProjector> display_;
   mutable std::mutex mutex_;

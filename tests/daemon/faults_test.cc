@@ -1,0 +1,176 @@
+// A failing disk, injected: the k-th open, write, fsync, fdatasync or rename under the session
+// fails once with ENOSPC, EIO or EMFILE (tests/fault/fail_io.cc, preloaded into toiled), swept
+// over k on a small simulated scan. For every k the recording reads back, every event's frame
+// exists and decodes, no .tmp is left, and the session resumes to the steps of an uninterrupted
+// scan, each once, with frames of the same scene.
+#include <fcntl.h>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <spawn.h>
+#include <sys/wait.h>
+
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include "../core/test_dir.h"
+#include "toile/core/recording.h"
+
+extern char** environ;
+
+namespace toile::daemon {
+namespace {
+
+namespace fs = std::filesystem;
+
+fs::path WriteConfig(const fs::path& dir) {
+  std::ifstream in(std::string(TOILE_SOURCE_DIR) + "/tests/sim/data/small-rig.yaml");
+  std::stringstream rig;
+  rig << in.rdbuf();
+  std::string text = rig.str();
+  const std::string spp = "  samples_per_pixel: 4\n";
+  text.replace(text.find(spp), spp.size(), "  samples_per_pixel: 1\n");
+  std::ofstream(dir / "rig.yaml") << text;
+  std::ofstream(dir / "toiled.yaml") << "devices:\n"
+                                     << "  camera: {driver: sim, rig: rig.yaml, serial: CAM}\n"
+                                     << "  projector: {driver: sim, rig: rig.yaml}\n"
+                                     << "  arm: {driver: sim, rig: rig.yaml}\n"
+                                     << "scan:\n"
+                                     << "  geometry_exposures_us: [4000]\n"
+                                     << "  reflectance_exposures_us: [5000]\n"
+                                     << "  phase_steps: 4\n"
+                                     << "  rings: [{elevation_deg: 40, count: 6}]\n"
+                                     << "storage: {margin_mb: 1}\n"
+                                     << "processing: {after_scan: false}\n";
+  return dir / "toiled.yaml";
+}
+
+// toiled on `session`, with `fault` ("write:7:ENOSPC") injected under it when not empty; its
+// exit status, and whether the fault was hit.
+std::pair<int, bool> Toiled(const fs::path& config, const fs::path& session, bool resume,
+                            const std::string& fault = "") {
+  const std::string program = std::string(TOILE_BINARY_DIR) + "/daemon/toiled";
+  const fs::path log = session.string() + ".log";
+  std::vector<std::string> args{program,     "--config",       config.string(),
+                                "--session", session.string(), "--no-process"};
+  if (resume) args.push_back("--resume");
+  std::vector<std::string> env;
+  for (char** e = environ; *e; ++e) env.emplace_back(*e);
+  if (!fault.empty()) {
+    env.push_back(std::string("LD_PRELOAD=") + TOILE_FAIL_IO_LIB);
+    env.push_back("TOILE_FAIL_IO=" + fault);
+    env.push_back("TOILE_FAIL_IO_UNDER=" + session.string());
+  }
+  std::vector<char*> argv, envp;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  for (auto& e : env) envp.push_back(e.data());
+  envp.push_back(nullptr);
+  posix_spawn_file_actions_t files;
+  posix_spawn_file_actions_init(&files);
+  posix_spawn_file_actions_addopen(&files, 2, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+  posix_spawn_file_actions_addopen(&files, 1, "/dev/null", O_WRONLY, 0);
+  pid_t pid = 0;
+  if (posix_spawn(&pid, program.c_str(), &files, nullptr, argv.data(), envp.data()) != 0)
+    return {-1, false};
+  posix_spawn_file_actions_destroy(&files);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  std::ifstream in(log);
+  std::stringstream text;
+  text << in.rdbuf();
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status),
+          text.str().find("fail_io: ") != std::string::npos};
+}
+
+std::vector<std::string> Steps(const Recording& recording) {
+  std::vector<std::string> steps;
+  for (const auto& e : recording.events) steps.push_back(e.step_id);
+  return steps;
+}
+
+// Every event's frame exists and decodes; no temporary file is left.
+void ExpectWhole(const Recording& recording, const std::string& what) {
+  for (const auto& e : recording.events) {
+    if (e.frame.empty()) continue;
+    auto frame = recording.LoadFrame(e);
+    EXPECT_TRUE(frame) << what << ": " << e.step_id << ": " << frame.error().message();
+  }
+  for (const auto& entry : fs::recursive_directory_iterator(recording.directory))
+    EXPECT_NE(entry.path().extension(), ".tmp") << what << ": " << entry.path();
+}
+
+double MeanDifference(const AnyImage& a, const AnyImage& b) {
+  const auto* x = std::get_if<Image<uint16_t>>(&a);
+  const auto* y = std::get_if<Image<uint16_t>>(&b);
+  if (!x || !y || x->width() != y->width() || x->height() != y->height() ||
+      x->channels() != y->channels())
+    return 1e9;
+  double sum = 0;
+  const size_t n = size_t(x->width()) * x->height() * x->channels();
+  for (size_t i = 0; i < n; ++i) sum += std::abs(double(x->data()[i]) - y->data()[i]);
+  return sum / double(n) / 65535;
+}
+
+TEST(Faults, AFailingDiskNeverLosesAFrameAndTheSessionResumes) {
+  testing::TempDir dir;
+  const fs::path config = WriteConfig(dir.path());
+  ASSERT_EQ(Toiled(config, dir / "reference", false).first, 0);
+  auto reference = ReadRecording(dir / "reference");
+  ASSERT_TRUE(reference) << reference.error().message();
+  const std::vector<std::string> expected = Steps(*reference);
+  ASSERT_GT(expected.size(), 20u);
+
+  // A sample of k over the session's calls: its first ones (the session made), the middle of
+  // the geometry scan, the reflectance scan and the stop document.
+  const std::vector<std::string> faults = {
+      "open:1:EMFILE",   "open:3:ENOSPC",       "open:60:EIO",      "write:1:ENOSPC",
+      "write:30:EIO",    "write:120:ENOSPC",    "fsync:2:EIO",      "fsync:50:EIO",
+      "fdatasync:1:EIO", "fdatasync:25:ENOSPC", "fdatasync:60:EIO", "rename:1:ENOSPC",
+      "rename:40:EIO"};
+  int hit = 0;
+  for (const std::string& fault : faults) {
+    SCOPED_TRACE(fault);
+    const fs::path session =
+        dir / ("s-" + fault.substr(0, fault.find(':')) + "-" +
+               fault.substr(fault.find(':') + 1, fault.rfind(':') - fault.find(':') - 1));
+    const auto [status, injected] = Toiled(config, session, false, fault);
+    hit += injected;
+    EXPECT_NE(status, 128 + SIGSEGV);
+    EXPECT_NE(status, 128 + SIGABRT);
+    auto partial = ReadRecording(session);
+    if (partial) {
+      ExpectWhole(*partial, "after the fault");
+      if (injected) {
+        EXPECT_TRUE(partial->interrupted() || partial->stop->exit_status == ExitStatus::kSuccess)
+            << "a storage error pauses the session, it never fails it for good: "
+            << (partial->stop ? partial->stop->reason : "");
+      }
+    }
+    // Resumed, or started again where the fault came before the journal's first line.
+    const bool resumable = partial && partial->interrupted();
+    if (!partial || resumable) {
+      if (!resumable) fs::remove_all(session);
+      ASSERT_EQ(Toiled(config, session, resumable).first, 0);
+    }
+    auto resumed = ReadRecording(session);
+    ASSERT_TRUE(resumed) << resumed.error().message();
+    ASSERT_TRUE(resumed->stop);
+    EXPECT_EQ(resumed->stop->exit_status, ExitStatus::kSuccess) << resumed->stop->reason;
+    EXPECT_EQ(Steps(*resumed), expected) << "every step once, in order";
+    ExpectWhole(*resumed, "resumed");
+    for (size_t i = 0; i < resumed->events.size() && i < reference->events.size(); ++i) {
+      if (resumed->events[i].frame.empty()) continue;
+      auto a = resumed->LoadFrame(resumed->events[i]);
+      auto b = reference->LoadFrame(reference->events[i]);
+      ASSERT_TRUE(a && b);
+      // The simulator's noise is drawn by capture count, so a restarted scan's frames differ by
+      // the sensor's noise, and by nothing else.
+      EXPECT_LT(MeanDifference(*a, *b), 0.01) << resumed->events[i].step_id;
+    }
+  }
+  EXPECT_GE(hit, int(faults.size()) - 2) << "most faults were injected";
+}
+
+}  // namespace
+}  // namespace toile::daemon
