@@ -1,0 +1,1 @@
+devices: &a [*a]
