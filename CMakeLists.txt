@@ -32,6 +32,7 @@ elseif(TOILE_SANITIZE)
   message(FATAL_ERROR "TOILE_SANITIZE='${TOILE_SANITIZE}': address, thread or empty")
 endif()
 if(sanitize_flags)
+  add_compile_definitions(TOILE_SANITIZED=1)  # the tests that preload a shim skip themselves
   add_compile_options(${sanitize_flags} -fno-omit-frame-pointer)
   add_link_options(${sanitize_flags})
   # --no-undefined cannot see the sanitizers' runtime from a shared library.

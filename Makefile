@@ -10,7 +10,7 @@ FUZZ_DIR ?= build-fuzz
 SANITIZE_DIR ?= build-sanitize
 TSAN_DIR ?= build-tsan
 
-.PHONY: all deps configure build test demo bench fuzz sanitize tsan install clean format
+.PHONY: all deps configure build test demo bench fuzz sanitize tsan crash install clean format
 
 all: build
 
@@ -57,6 +57,10 @@ tsan: deps
 	cmake --build $(TSAN_DIR) -j $(JOBS)
 	cd $(TSAN_DIR) && TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
 	  ctest --output-on-failure -j $(JOBS) --timeout 1800 -R '^(daemon|drivers)/' $(CTEST_FLAGS)
+
+# A small simulated scan killed with SIGKILL at 100 random moments and resumed (the suite: 12).
+crash: build
+	cd $(BUILD_DIR) && TOILE_CRASH_KILLS=100 ctest --output-on-failure -R 'daemon/Crash\.'
 
 # The programs, libraries, the systemd unit, the udev rules and the docs under PREFIX.
 install: build

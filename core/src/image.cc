@@ -6,9 +6,9 @@ Status CheckImageSize(int64_t width, int64_t height, int64_t channels, size_t el
   if (width < 0 || height < 0)
     return MakeError(ErrorCode::kInvalidArgument, "an image of {} x {} pixels: sizes are >= 0",
                      width, height);
-  if (channels < 1 || channels > kMaxChannels)
+  if (channels < 1 || channels > kMaxImageChannels)
     return MakeError(ErrorCode::kInvalidArgument, "an image of {} channels: 1 to {}", channels,
-                     kMaxChannels);
+                     kMaxImageChannels);
   // Each factor is below 2^31 and the limit below 2^33: the checks cannot overflow.
   const uint64_t limit = kMaxImageBytes / element / uint64_t(channels);
   if (width != 0 && uint64_t(height) > limit / uint64_t(width))

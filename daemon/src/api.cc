@@ -132,15 +132,16 @@ std::string WithoutPaths(std::string_view message) {
   return out;
 }
 
+// A refusal the API words itself (it may quote what the client sent).
 void SendError(HttpResponse& res, int status, std::string_view code, std::string_view message) {
-  SendJson(res, status,
-           {{"error", {{"status", status}, {"code", code}, {"message", WithoutPaths(message)}}}});
+  SendJson(res, status, {{"error", {{"status", status}, {"code", code}, {"message", message}}}});
 }
 
+// An error from the daemon's own work: its message loses the machine's paths.
 void SendError(HttpResponse& res, const Error& error) {
   std::string code(ToString(error.code()));
   std::replace(code.begin(), code.end(), ' ', '_');
-  SendError(res, HttpStatus(error.code()), code, error.message());
+  SendError(res, HttpStatus(error.code()), code, WithoutPaths(error.message()));
 }
 
 // A request as a route sees it: the HTTP request and the route's decoded path parameters.

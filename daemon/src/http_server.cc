@@ -619,6 +619,7 @@ void HttpServer::Impl::Connection(int fd, Slot slot) {
         },
         silent);
     if (!silent) Answer(stream, res);
+    res = HttpResponse{};  // a stream's share (the event streams' count) is given back now
   }
   Linger(fd);
   std::lock_guard lock(mutex);

@@ -1,11 +1,15 @@
 #include "toile/processing/copy/digital_copy.h"
 
+#include <cmath>
+#include <limits>
+
 #include <Imath/half.h>
 #include <zlib.h>
 
 #include <algorithm>
 #include <cmath>
 #include <deque>
+#include <limits>
 #include <nlohmann/json.hpp>
 
 #include "toile/core/files.h"
@@ -131,6 +135,26 @@ Result<T> Field(const nlohmann::json& doc, const std::filesystem::path& file,
   const size_t dot = key.rfind('.');
   const auto it = doc.find(dot == std::string_view::npos ? key : key.substr(dot + 1));
   if (it == doc.end()) return std::unexpected(Corrupt(file, key, "missing"));
+  if constexpr (std::is_arithmetic_v<T> && !std::is_same_v<T, bool>) {
+    // A number that T holds: nlohmann's conversion of one it does not is undefined behaviour.
+    if (!it->is_number()) return std::unexpected(Corrupt(file, key, "not a number"));
+    const double value = it->get<double>();
+    // Integers: |value| < 2^digits, which T holds exactly (the bound itself does not fit).
+    const double limit = std::ldexp(1.0, std::numeric_limits<T>::digits);
+    const bool fits =
+        std::is_integral_v<T>
+            ? value == std::trunc(value) && value < limit &&
+                  value >= (std::is_signed_v<T> ? -limit : 0.0)
+            : std::isfinite(value) && std::abs(value) <= double(std::numeric_limits<T>::max());
+    if (!fits)
+      return std::unexpected(
+          Corrupt(file, key, fmt::format("{} is out of range for this field", it->dump())));
+    if constexpr (std::is_integral_v<T>) {
+      if (it->is_number_unsigned()) return static_cast<T>(it->get<uint64_t>());
+      if (it->is_number_integer()) return static_cast<T>(it->get<int64_t>());
+    }
+    return static_cast<T>(value);
+  }
   try {
     return it->get<T>();
   } catch (const nlohmann::json::exception&) {

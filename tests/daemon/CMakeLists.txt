@@ -1,9 +1,11 @@
 toile_add_test(daemon
   SOURCES
     api_test.cc
+    crash_test.cc
     demo_test.cc
     faults_test.cc
     hostile_client_test.cc
+    stress_test.cc
     toiled_test.cc
   LIBS
     toile::daemon PkgConfig::HTTPLIB

@@ -14,6 +14,7 @@
 #include <sstream>
 
 #include "../core/test_dir.h"
+#include "small_rig.h"
 #include "toile/core/recording.h"
 
 extern char** environ;
@@ -24,25 +25,9 @@ namespace {
 namespace fs = std::filesystem;
 
 fs::path WriteConfig(const fs::path& dir) {
-  std::ifstream in(std::string(TOILE_SOURCE_DIR) + "/tests/sim/data/small-rig.yaml");
-  std::stringstream rig;
-  rig << in.rdbuf();
-  std::string text = rig.str();
-  const std::string spp = "  samples_per_pixel: 4\n";
-  text.replace(text.find(spp), spp.size(), "  samples_per_pixel: 1\n");
-  std::ofstream(dir / "rig.yaml") << text;
-  std::ofstream(dir / "toiled.yaml") << "devices:\n"
-                                     << "  camera: {driver: sim, rig: rig.yaml, serial: CAM}\n"
-                                     << "  projector: {driver: sim, rig: rig.yaml}\n"
-                                     << "  arm: {driver: sim, rig: rig.yaml}\n"
-                                     << "scan:\n"
-                                     << "  geometry_exposures_us: [4000]\n"
-                                     << "  reflectance_exposures_us: [5000]\n"
-                                     << "  phase_steps: 4\n"
-                                     << "  rings: [{elevation_deg: 40, count: 6}]\n"
-                                     << "storage: {margin_mb: 1}\n"
-                                     << "processing: {after_scan: false}\n";
-  return dir / "toiled.yaml";
+  testing::SmallRig rig;
+  rig.extra = "processing: {after_scan: false}\n";
+  return testing::WriteSmallRig(dir, rig);
 }
 
 // toiled on `session`, with `fault` ("write:7:ENOSPC") injected under it when not empty; its
@@ -113,6 +98,9 @@ double MeanDifference(const AnyImage& a, const AnyImage& b) {
 }
 
 TEST(Faults, AFailingDiskNeverLosesAFrameAndTheSessionResumes) {
+#ifdef TOILE_SANITIZED
+  GTEST_SKIP() << "the sanitizers' runtime must come first: no shim can be preloaded";
+#endif
   testing::TempDir dir;
   const fs::path config = WriteConfig(dir.path());
   ASSERT_EQ(Toiled(config, dir / "reference", false).first, 0);

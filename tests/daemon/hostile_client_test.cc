@@ -22,6 +22,7 @@
 #include <thread>
 
 #include "../core/test_dir.h"
+#include "small_rig.h"
 #include "toile/daemon/api.h"
 #include "toile/daemon/http_server.h"
 
@@ -35,28 +36,14 @@ namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
 // The small simulated rig, slowed to 150 ms a frame so that a scan lasts while it is attacked.
-fs::path WriteConfig(const fs::path& dir, const std::string& api) {
-  std::ifstream in(std::string(TOILE_SOURCE_DIR) + "/tests/sim/data/small-rig.yaml");
-  std::stringstream rig;
-  rig << in.rdbuf();
-  std::string text = rig.str();
-  const std::string spp = "  samples_per_pixel: 4\n";
-  text.replace(text.find(spp), spp.size(), "  samples_per_pixel: 1\n  frame_interval_ms: 150\n");
-  std::ofstream(dir / "rig.yaml") << text;
-  std::ofstream(dir / "toiled.yaml")
-      << "devices:\n"
-      << "  camera: {driver: sim, rig: rig.yaml, serial: CAM}\n"
-      << "  projector: {driver: sim, rig: rig.yaml}\n"
-      << "  arm: {driver: sim, rig: rig.yaml}\n"
-      << "scan:\n"
-      << "  geometry_exposures_us: [4000]\n"
-      << "  reflectance_exposures_us: [5000]\n"
-      << "  phase_steps: 4\n"
-      << "  rings: [{elevation_deg: 30, count: 12}, {elevation_deg: 60, count: 8}]\n"
-      << "storage: {margin_mb: 1}\n"
-      << "processing: {after_scan: false}\n"
-      << "api: " << api << "\n";
-  return dir / "toiled.yaml";
+fs::path WriteConfig(const fs::path& dir, const std::string& api,
+                     const std::string& camera_extra = "", const std::string& extra = "") {
+  testing::SmallRig rig;
+  rig.frame_interval_ms = 150;
+  rig.rings = "[{elevation_deg: 30, count: 12}, {elevation_deg: 60, count: 8}]";
+  rig.camera_extra = camera_extra;
+  rig.extra = "processing: {after_scan: false}\napi: " + api + "\n" + extra;
+  return testing::WriteSmallRig(dir, rig);
 }
 
 int Connect(int port) {
@@ -256,7 +243,9 @@ TEST_F(Hostile, MalformedAndOversizedRequestsGetJsonErrorsAndTheDaemonLives) {
   ExpectDocumentedError(
       Parse(Exchange(port_, "\x16\x03\x01\x02\x00\x01\x00\x01\xfc\x03\x03\r\n\r\n")), 400,
       "a TLS hello");
-  EXPECT_LT(RssKb(pid_) - rss_before, 16 * 1024) << "memory grew with what was sent";
+  const long grew = RssKb(pid_) - rss_before;
+  EXPECT_LT(grew, 16 * 1024) << "memory grew with what was sent";
+  std::printf("a 64 MiB header line and the oversized bodies: RSS grew %ld KiB\n", grew);
 
   // A client that sends a byte at a time is cut at the request deadline (2 s here).
   {
@@ -348,7 +337,10 @@ TEST_F(Hostile, TheEmergencyStopIsAnsweredWithinASecondUnderLoad) {
   EXPECT_THAT(stop.body["devices"]["arm"]["did"].get<std::string>(), HasSubstr("lamp off"));
   EXPECT_EQ(stop.body["devices"]["projector"]["did"], "black");
 
-  EXPECT_LT(RssKb(pid_) - rss_before, 16 * 1024) << "memory grew under the load";
+  const long grew = RssKb(pid_) - rss_before;
+  EXPECT_LT(grew, 16 * 1024) << "memory grew under the load";
+  std::printf("emergency stop under 30 streams and 40 slow clients: %lld ms; RSS grew %ld KiB\n",
+              static_cast<long long>(took.count()), grew);
   for (int fd : held) close(fd);
   EXPECT_TRUE(Alive(pid_));
   for (int i = 0; i < 100; ++i) {
@@ -358,6 +350,61 @@ TEST_F(Hostile, TheEmergencyStopIsAnsweredWithinASecondUnderLoad) {
   }
   const Reply session = Parse(Exchange(port_, Get("/api/v1/sessions/one", token_)));
   EXPECT_EQ(session.body["state"], "abort") << "the scan ends as aborted, its journal whole";
+}
+
+// SIGUSR1 and SIGUSR2 pause and resume the service's scan, as they do a --session one.
+TEST_F(Hostile, Sigusr1PausesAndSigusr2ResumesTheServicesScan) {
+  ASSERT_EQ(Parse(Exchange(port_, Post("/api/v1/scans", token_, R"({"session": "sig"})"))).status,
+            202);
+  auto state = [&] {
+    const Reply s = Parse(Exchange(port_, Get("/api/v1/status", token_)));
+    return s.body.is_object() ? s.body.value("state", "") : "";
+  };
+  auto wait_for = [&](const std::string& wanted) {
+    for (int i = 0; i < 100 && state() != wanted; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    return state();
+  };
+  ASSERT_EQ(wait_for("scanning"), "scanning");
+  kill(pid_, SIGUSR1);
+  EXPECT_EQ(wait_for("paused"), "paused");
+  kill(pid_, SIGUSR2);
+  EXPECT_EQ(wait_for("scanning"), "scanning");
+  EXPECT_EQ(Parse(Exchange(port_, Post("/api/v1/sessions/sig/abort", token_, ""))).status, 200);
+  EXPECT_EQ(wait_for("idle"), "idle");
+}
+
+// A camera gone for a minute is being waited for (reconnects with back-off) when the emergency
+// stop comes: it is answered at once, the wait is given up, and the scan ends.
+TEST(EmergencyStop, PreemptsADeviceThatIsWaitedFor) {
+  testing::TempDir dir;
+  WriteConfig(dir.path(), "{port: 0}",
+              ", faults: {disconnect_after: 15, reconnect_after_ms: 60000}",
+              "recovery: {reconnect_timeout_ms: 60000}\n");
+  auto config = LoadDaemonConfig(dir / "toiled.yaml");
+  ASSERT_TRUE(config) << config.error().message();
+  Service service(*config, dir / "toiled.yaml", dir / "store");
+  ASSERT_TRUE(service.StartScan(Plan::kStandard, "gone"));
+  // Wait until the scan is waiting for its camera: no frame for a while.
+  uint64_t frames = 0;
+  for (int i = 0; i < 100; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    const uint64_t now = service.counters().frames;
+    if (now > 0 && now == frames) break;
+    frames = now;
+  }
+  ASSERT_GT(frames, 0u);
+  const auto start = Clock::now();
+  const EmergencyStopReport report = service.EmergencyStop();
+  EXPECT_LT(Clock::now() - start, std::chrono::seconds(1)) << report.Describe();
+  EXPECT_TRUE(report.ok()) << report.Describe();
+  EXPECT_TRUE(report.scan_aborted);
+  service.WaitForScan();
+  EXPECT_LT(Clock::now() - start, std::chrono::seconds(3))
+      << "the scan gave up waiting for its camera";
+  auto session = service.Session("gone");
+  ASSERT_TRUE(session) << session.error().message();
+  EXPECT_NE((*session)["state"], "scanning");
 }
 
 // The same server over memory: every reply to a request that is not well formed is JSON with a

@@ -6,6 +6,7 @@ toile_add_test(drivers
     lightcrafter_test.cc
     modbus_arm_test.cc
     registry_test.cc
+    resources_test.cc
     v4l2_camera_test.cc
   LIBS
     toile::drivers toile::sim PkgConfig::MODBUS PkgConfig::ARAVIS X11::X11

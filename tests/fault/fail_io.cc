@@ -106,30 +106,22 @@ int rename(const char* from, const char* to) {
   return next(from, to);
 }
 
-int open(const char* path, int flags, ...) {
-  static auto next = Next<int (*)(const char*, int, ...)>("open");
-  mode_t mode = 0;
-  if (flags & (O_CREAT | O_TMPFILE)) {
-    va_list args;
-    va_start(args, flags);
-    mode = va_arg(args, mode_t);
-    va_end(args);
+// open and open64 are two symbols of one call; the mode is there only when a file is made.
+#define TOILE_FAIL_IO_OPEN(name)                                    \
+  int name(const char* path, int flags, ...) {                      \
+    static auto next = Next<int (*)(const char*, int, ...)>(#name); \
+    mode_t mode = 0;                                                \
+    if (flags & (O_CREAT | O_TMPFILE)) {                            \
+      va_list args;                                                 \
+      va_start(args, flags);                                        \
+      mode = va_arg(args, mode_t);                                  \
+      va_end(args);                                                 \
+    }                                                               \
+    if (Fails("open", Under(path))) return -1;                      \
+    return next(path, flags, mode);                                 \
   }
-  if (Fails("open", Under(path))) return -1;
-  return next(path, flags, mode);
-}
 
-int open64(const char* path, int flags, ...) {
-  static auto next = Next<int (*)(const char*, int, ...)>("open64");
-  mode_t mode = 0;
-  if (flags & (O_CREAT | O_TMPFILE)) {
-    va_list args;
-    va_start(args, flags);
-    mode = va_arg(args, mode_t);
-    va_end(args);
-  }
-  if (Fails("open", Under(path))) return -1;
-  return next(path, flags, mode);
-}
+TOILE_FAIL_IO_OPEN(open)
+TOILE_FAIL_IO_OPEN(open64)
 
 }  // extern "C"

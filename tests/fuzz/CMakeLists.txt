@@ -2,7 +2,7 @@
 # property that matters, not only that nothing crashes. With TOILE_FUZZ they link libFuzzer
 # (make fuzz); otherwise a replay driver runs every input of corpus/<target>/ once, in CTest, so
 # each crash found and fixed stays a regression test.
-set(TOILE_FUZZ_TARGETS http journal images manifest lp config dlpc350 frames)
+set(TOILE_FUZZ_TARGETS http journal images manifest lp config dlpc350 frames modbus)
 
 add_custom_target(fuzz_all)
 if(NOT TOILE_FUZZ)

@@ -46,13 +46,16 @@ constexpr int CvDepthOf() {
 
 std::string_view ToString(PixelDepth depth);
 
-constexpr int kMaxChannels = 4;
+constexpr int kMaxChannels = 4;  // of an image file or a cv::Mat
+// What an Image in memory may have: stages keep more than a file's channels in one image (the
+// localisation's five, an RTI capture's one per light), but never this many.
+constexpr int kMaxImageChannels = 1024;
 // The largest image Toile allocates: 4 GiB (a 16-bit RGBA frame of 536 megapixels). Sizes read
 // from files and devices are checked against it before anything is allocated.
 constexpr uint64_t kMaxImageBytes = uint64_t(4) << 30;
 
 // Ok when a width x height x channels image of `element` bytes a sample can be allocated:
-// non-negative sizes, 1 to kMaxChannels channels, at most kMaxImageBytes (no overflow).
+// non-negative sizes, 1 to kMaxImageChannels channels, at most kMaxImageBytes (no overflow).
 Status CheckImageSize(int64_t width, int64_t height, int64_t channels, size_t element);
 
 // A view onto width x height pixels of `channels` interleaved values, rows `row_stride`
@@ -125,7 +128,7 @@ class Image {
     Reserve(width, height, channels);
   }
   // An image of a size from outside: kInvalidArgument when it is negative, has no channels or
-  // more than kMaxChannels, or is over kMaxImageBytes.
+  // more than kMaxImageChannels, or is over kMaxImageBytes.
   static Result<Image> Allocate(int width, int height, int channels) {
     TOILE_RETURN_IF_ERROR(CheckImageSize(width, height, channels, sizeof(T)));
     Image image;
