@@ -1,6 +1,8 @@
-// Drivers reopened a thousand times against their protocol peers leak nothing: the process's
+// Drivers reopened again and again against their protocol peers leak nothing: the process's
 // open file descriptors are the same number before and after (a Modbus TCP arm against
-// toile-sim-arm's server, a GigE Vision camera against Aravis' fake camera).
+// toile-sim-arm's server, 1,000 times; a GigE Vision camera against Aravis' fake camera, 25
+// times here, since each reopen waits about a second for Aravis' discovery: TOILE_GIGE_CYCLES=1000
+// runs the thousand).
 #include <arv.h>
 #include <gtest/gtest.h>
 
@@ -43,7 +45,7 @@ TEST(Resources, AThousandModbusReconnectsLeakNoDescriptor) {
   EXPECT_EQ(OpenDescriptors(), before);
 }
 
-TEST(Resources, AThousandGigeReopensLeakNoDescriptor) {
+TEST(Resources, GigeReopensLeakNoDescriptor) {
   auto rig = sim::LoadSimRig(std::string(TOILE_SOURCE_DIR) + "/tests/sim/data/small-rig.yaml");
   ASSERT_TRUE(rig) << rig.error().message();
   rig->camera.samples_per_pixel = 1;
@@ -57,7 +59,8 @@ TEST(Resources, AThousandGigeReopensLeakNoDescriptor) {
   ASSERT_TRUE(camera) << camera.error().message();
   ASSERT_TRUE((*camera)->Reconnect(5000ms));
   const size_t before = OpenDescriptors();
-  const int cycles = 1000;
+  const int cycles =
+      std::getenv("TOILE_GIGE_CYCLES") ? std::atoi(std::getenv("TOILE_GIGE_CYCLES")) : 25;
   for (int i = 0; i < cycles; ++i) ASSERT_TRUE((*camera)->Reconnect(5000ms)) << "cycle " << i;
   EXPECT_EQ(OpenDescriptors(), before);
 }
