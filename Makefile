@@ -37,7 +37,7 @@ bench: build
 fuzz:
 	scripts/install-deps --fuzz
 	CXX=clang++-16 cmake -S . -B $(FUZZ_DIR) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-	  -DTOILE_FUZZ=ON -DTOILE_BUILD_BENCH=OFF
+	  -DTOILE_FUZZ=ON -DTOILE_BUILD_BENCH=OFF -DTOILE_WERROR=OFF
 	cmake --build $(FUZZ_DIR) --target fuzz_all -j $(JOBS)
 	scripts/run-fuzz $(FUZZ_DIR) $(FUZZ_SECONDS)
 

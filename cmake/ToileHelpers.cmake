@@ -1,7 +1,13 @@
 # Helpers that give every module the same shape: one library target per module, named
 # toile_<module> with the alias toile::<module>, public headers under <module>/include/toile/<module>/.
 
-set(TOILE_WARNINGS -Wall -Wextra -Wshadow -Wnon-virtual-dtor -Werror)
+# Warnings are errors in the builds that CI and developers make (gcc); the clang builds of make
+# fuzz show them without stopping (clang warns of things gcc does not).
+option(TOILE_WERROR "Treat warnings as errors" ON)
+set(TOILE_WARNINGS -Wall -Wextra -Wshadow -Wnon-virtual-dtor)
+if(TOILE_WERROR)
+  list(APPEND TOILE_WARNINGS -Werror)
+endif()
 
 function(toile_warnings target)
   target_compile_options(${target} PRIVATE ${TOILE_WARNINGS})

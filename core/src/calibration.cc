@@ -18,6 +18,21 @@ void WriteIntrinsics(cv::FileStorage& fs, const std::string& name, const Pinhole
   fs << "}";
 }
 
+// A small matrix of the file: its rows x cols checked against what the data holds before
+// OpenCV allocates for them (a lying header asked for 16 GiB; found by fuzzing). Leaves `out`
+// empty when the node is not such a matrix.
+void ReadSmallMatrix(const cv::FileNode& node, cv::Mat& out, int max_elements = 64) {
+  out.release();
+  if (node.empty() || !node.isMap()) return;
+  const cv::FileNode rows = node["rows"], cols = node["cols"], data = node["data"];
+  if (!rows.isInt() || !cols.isInt() || !data.isSeq()) return;
+  const int r = int(rows), c = int(cols);
+  if (r < 1 || c < 1 || r > max_elements || c > max_elements || r * c > max_elements ||
+      data.size() != size_t(r) * size_t(c))
+    return;
+  node >> out;
+}
+
 Result<PinholeIntrinsics> ReadIntrinsics(const cv::FileNode& node, const std::string& where,
                                          const std::string& name) {
   if (node.empty() || !node.isMap())
@@ -26,8 +41,8 @@ Result<PinholeIntrinsics> ReadIntrinsics(const cv::FileNode& node, const std::st
   cv::Mat K, D;
   node["width"] >> k.width;
   node["height"] >> k.height;
-  node["camera_matrix"] >> K;
-  node["distortion_coefficients"] >> D;
+  ReadSmallMatrix(node["camera_matrix"], K);
+  ReadSmallMatrix(node["distortion_coefficients"], D);
   if (K.rows != 3 || K.cols != 3) {
     return MakeError(ErrorCode::kCorrupt, "{}: '{}.camera_matrix' must be a 3x3 matrix", where,
                      name);
@@ -72,8 +87,8 @@ Result<Rigid3<To, From>> ReadPose(const cv::FileNode& node, const std::string& w
                                   const std::string& name) {
   cv::Mat r, t;
   if (!node.empty()) {
-    node["rotation_vector"] >> r;
-    node["translation_mm"] >> t;
+    ReadSmallMatrix(node["rotation_vector"], r);
+    ReadSmallMatrix(node["translation_mm"], t);
   }
   if (r.total() != 3 || t.total() != 3) {
     return MakeError(ErrorCode::kNotFound,
@@ -133,7 +148,7 @@ Result<ArmCalibration> ReadArm(const cv::FileNode& node, const std::string& wher
     for (const auto& n : spheres) {
       ArmSphereFit fit;
       cv::Mat c;
-      n["center_mm"] >> c;
+      ReadSmallMatrix(n["center_mm"], c);
       if (c.total() == 3) {
         c.convertTo(c, CV_64F);
         fit.center_mm = {c.at<double>(0), c.at<double>(1), c.at<double>(2)};

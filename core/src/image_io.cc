@@ -419,10 +419,12 @@ Result<ExrImage> DecodeExr(const std::vector<uint8_t>& bytes, const std::filesys
     Imf::FrameBuffer frame_buffer;
     const size_t xstride = sizeof(float) * names.size();
     const size_t ystride = xstride * width;
-    char* base = reinterpret_cast<char*>(result.pixels.data()) -
-                 (static_cast<ptrdiff_t>(window.min.x) * xstride + static_cast<ptrdiff_t>(window.min.y) * ystride);
+    // Slice::Make offsets the buffer by the data window's origin in integer arithmetic: the
+    // pointer a window far from (0, 0) implies lies outside the buffer, and computing it as a
+    // pointer is undefined behaviour (found by fuzzing).
     for (size_t c = 0; c < names.size(); ++c) {
-      frame_buffer.insert(names[c], Imf::Slice(Imf::FLOAT, base + c * sizeof(float), xstride, ystride));
+      frame_buffer.insert(names[c], Imf::Slice::Make(Imf::FLOAT, result.pixels.data() + c, window,
+                                                     xstride, ystride));
     }
     file.setFrameBuffer(frame_buffer);
     file.readPixels(window.min.y, window.max.y);

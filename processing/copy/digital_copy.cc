@@ -128,6 +128,30 @@ Error Corrupt(const std::filesystem::path& file, std::string_view field, std::st
                std::string(field));
 }
 
+// A number of the manifest that T holds, or an error naming it: nlohmann's conversion of one T
+// does not hold is undefined behaviour.
+template <typename T>
+Result<T> NumberOf(const nlohmann::json& value, const std::filesystem::path& file,
+                   std::string_view key) {
+  if (!value.is_number()) return std::unexpected(Corrupt(file, key, "not a number"));
+  const double number = value.get<double>();
+  // Integers: |value| < 2^digits, which T holds exactly (the bound itself does not fit).
+  const double limit = std::ldexp(1.0, std::numeric_limits<T>::digits);
+  const bool fits =
+      std::is_integral_v<T>
+          ? number == std::trunc(number) && number < limit &&
+                number >= (std::is_signed_v<T> ? -limit : 0.0)
+          : std::isfinite(number) && std::abs(number) <= double(std::numeric_limits<T>::max());
+  if (!fits)
+    return std::unexpected(
+        Corrupt(file, key, fmt::format("{} is out of range for this field", value.dump())));
+  if constexpr (std::is_integral_v<T>) {
+    if (value.is_number_unsigned()) return static_cast<T>(value.get<uint64_t>());
+    if (value.is_number_integer()) return static_cast<T>(value.get<int64_t>());
+  }
+  return static_cast<T>(number);
+}
+
 // A manifest field of the expected JSON type, or an error naming it.
 template <typename T>
 Result<T> Field(const nlohmann::json& doc, const std::filesystem::path& file,
@@ -136,30 +160,14 @@ Result<T> Field(const nlohmann::json& doc, const std::filesystem::path& file,
   const auto it = doc.find(dot == std::string_view::npos ? key : key.substr(dot + 1));
   if (it == doc.end()) return std::unexpected(Corrupt(file, key, "missing"));
   if constexpr (std::is_arithmetic_v<T> && !std::is_same_v<T, bool>) {
-    // A number that T holds: nlohmann's conversion of one it does not is undefined behaviour.
-    if (!it->is_number()) return std::unexpected(Corrupt(file, key, "not a number"));
-    const double value = it->get<double>();
-    // Integers: |value| < 2^digits, which T holds exactly (the bound itself does not fit).
-    const double limit = std::ldexp(1.0, std::numeric_limits<T>::digits);
-    const bool fits =
-        std::is_integral_v<T>
-            ? value == std::trunc(value) && value < limit &&
-                  value >= (std::is_signed_v<T> ? -limit : 0.0)
-            : std::isfinite(value) && std::abs(value) <= double(std::numeric_limits<T>::max());
-    if (!fits)
+    return NumberOf<T>(*it, file, key);
+  } else {
+    try {
+      return it->get<T>();
+    } catch (const nlohmann::json::exception&) {
       return std::unexpected(
-          Corrupt(file, key, fmt::format("{} is out of range for this field", it->dump())));
-    if constexpr (std::is_integral_v<T>) {
-      if (it->is_number_unsigned()) return static_cast<T>(it->get<uint64_t>());
-      if (it->is_number_integer()) return static_cast<T>(it->get<int64_t>());
+          Corrupt(file, key, fmt::format("not of the right type ({})", it->dump())));
     }
-    return static_cast<T>(value);
-  }
-  try {
-    return it->get<T>();
-  } catch (const nlohmann::json::exception&) {
-    return std::unexpected(
-        Corrupt(file, key, fmt::format("not of the right type ({})", it->dump())));
   }
 }
 
@@ -493,7 +501,7 @@ Result<DigitalCopy> ReadCopy(const std::filesystem::path& dir) {
     return MakeError(ErrorCode::kCorrupt, "'{}' is not valid JSON (truncated?): {}",
                      manifest_path.string(), e.what());
   }
-  if (!doc.is_object() || doc.value("format", "") != "toile-digital-copy")
+  if (!doc.is_object() || !doc.contains("format") || doc["format"] != "toile-digital-copy")
     return MakeError(ErrorCode::kCorrupt,
                      "'{}' is not a Toile digital copy's manifest (format is not "
                      "\"toile-digital-copy\")",
@@ -566,17 +574,12 @@ Result<DigitalCopy> ReadCopy(const std::filesystem::path& dir) {
     const std::string key = fmt::format("boxes[{}]", b);
     if (!e.is_array() || e.size() != 7)
       return std::unexpected(Corrupt(f, key, "not [u, v, width, height, hmax_mm, umax, vmax]"));
-    for (size_t k = 0; k < 7; ++k)
-      if (!e[k].is_number())
-        return std::unexpected(Corrupt(f, key, "not [u, v, width, height, hmax_mm, umax, vmax]"));
     ReliefBox box;
-    box.u = e[0].get<int>();
-    box.v = e[1].get<int>();
-    box.width = e[2].get<int>();
-    box.height = e[3].get<int>();
-    box.hmax_mm = e[4].get<float>();
-    box.umax = e[5].get<int>();
-    box.vmax = e[6].get<int>();
+    for (auto [k, field] : {std::pair{0, &box.u}, {1, &box.v}, {2, &box.width},
+                            {3, &box.height}, {5, &box.umax}, {6, &box.vmax}}) {
+      TOILE_ASSIGN_OR_RETURN(*field, NumberOf<int>(e[k], f, key));
+    }
+    TOILE_ASSIGN_OR_RETURN(box.hmax_mm, NumberOf<float>(e[4], f, key));
     box.bottom_mm = m.bump_plane_mm;
     box.top_mm = m.max_height_mm;
     copy.boxes.push_back(box);

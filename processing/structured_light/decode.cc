@@ -144,7 +144,7 @@ inline void FinishPhaseRow(const PhaseRowIo& io, int period, int size, int bits,
   for (int x = 0; x < w; ++x) {
     const bool decoded = skip[x] == 0;
     const float g = float(whole[x]);
-    gray_out[x] = decoded & (doubtful[x] == 0) & (g < float(size)) ? g : -1.f;
+    gray_out[x] = (decoded & (doubtful[x] == 0) & (g < float(size))) ? g : -1.f;
     coordinate_out[x] = decoded ? coordinate_out[x] : std::numeric_limits<float>::quiet_NaN();
     modulation_out[x] = std::min(modulation_out[x], amplitude[x]);  // a skipped pixel's is 0 already
     flags_out[x] |= decoded ? pending_flags[x] : 0;
