@@ -332,7 +332,9 @@ Result<RigCalibration> ReadCalibration(const std::filesystem::path& path) {
       TOILE_ASSIGN_OR_RETURN(c.radiometry, ReadRadiometry(fs["radiometry"], where));
     }
     return c;
-  } catch (const cv::Exception& e) {
+  } catch (const std::exception& e) {
+    // cv::Exception, and what OpenCV's YAML parser lets escape on malformed text (a
+    // std::length_error; found by fuzzing).
     return MakeError(ErrorCode::kCorrupt, "{}: cannot parse calibration: {}", where, e.what());
   }
 }
@@ -352,7 +354,7 @@ Result<Rigid3<frame::View, frame::Camera>> ReadViewPose(const std::filesystem::p
                        where, format);
     }
     return ReadPose<frame::View, frame::Camera>(fs["view_from_camera"], where, "view_from_camera");
-  } catch (const cv::Exception& e) {
+  } catch (const std::exception& e) {  // cv::Exception, and what OpenCV's parser lets escape
     return MakeError(ErrorCode::kCorrupt, "{}: not a YAML pose file ({})", where, e.what());
   }
 }

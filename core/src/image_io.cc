@@ -168,7 +168,8 @@ class MemoryIStream : public Imf::IStream {
   MemoryIStream(const std::vector<uint8_t>& bytes, const std::string& name)
       : Imf::IStream(name.c_str()), bytes_(bytes) {}
   bool read(char c[], int n) override {
-    if (position_ + static_cast<size_t>(n) > bytes_.size()) {
+    // OpenEXR passes counts a lying header implies: negative, or past the end.
+    if (n < 0 || position_ > bytes_.size() || static_cast<size_t>(n) > bytes_.size() - position_) {
       throw std::runtime_error("unexpected end of file (truncated?)");
     }
     std::memcpy(c, bytes_.data() + position_, static_cast<size_t>(n));

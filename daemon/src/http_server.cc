@@ -159,17 +159,17 @@ class RequestReader {
   }
 
   std::expected<void, HttpRefusal> ReadHead(std::string& head) {
-    size_t line_start = 0, scanned = 0, lines = 0;
+    size_t head_start = 0, line_start = 0, scanned = 0, lines = 0;
     for (;;) {
       for (; scanned < buffered_.size(); ++scanned) {
         if (buffered_[scanned] != '\n') continue;
         const size_t length = scanned - line_start;
         if (length == 0 || (length == 1 && buffered_[line_start] == '\r')) {
           if (lines == 0) {  // blank lines before a request are allowed (RFC 9112 2.2)
-            line_start = scanned + 1;
+            head_start = line_start = scanned + 1;
             continue;
           }
-          head = buffered_.substr(0, line_start);
+          head = buffered_.substr(head_start, line_start - head_start);
           buffered_.erase(0, scanned + 1);
           return {};
         }

@@ -437,6 +437,9 @@ TEST(HttpServer, ParsesWithinItsLimits) {
   const std::string reply = server.Exchange("GET / HTTP/1.1\r\nHost: h\r\n\r\n");
   EXPECT_THAT(reply, HasSubstr("HTTP/1.1 500 "));
   EXPECT_EQ(server.Exchange(""), "") << "a client that sent nothing is owed nothing";
+  EXPECT_THAT(server.Exchange("\r\n\r\nGET / HTTP/1.1\r\nHost: h\r\n\r\n"),
+              HasSubstr("HTTP/1.1 500 "))
+      << "blank lines before a request are skipped: it reaches the handler";
 }
 
 }  // namespace
