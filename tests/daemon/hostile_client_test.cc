@@ -141,6 +141,7 @@ class Hostile : public ::testing::Test {
     notify_ = socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
     sockaddr_un address{};
     address.sun_family = AF_UNIX;
+    ASSERT_LT(notify.string().size(), sizeof address.sun_path);
     std::strcpy(address.sun_path, notify.c_str());
     ASSERT_EQ(bind(notify_, reinterpret_cast<sockaddr*>(&address), sizeof address), 0);
     timeval wait{30, 0};
