@@ -17,8 +17,6 @@
 #include "small_rig.h"
 #include "toile/core/recording.h"
 
-extern char** environ;
-
 namespace toile::daemon {
 namespace {
 
@@ -33,28 +31,10 @@ fs::path WriteConfig(const fs::path& dir) {
 }
 
 pid_t Start(const fs::path& config, const fs::path& session, bool resume) {
-  const std::string program = std::string(TOILE_BINARY_DIR) + "/daemon/toiled";
-  std::vector<std::string> args{program,     "--config",       config.string(),
-                                "--session", session.string(), "--no-process"};
-  if (resume) args.push_back("--resume");
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  posix_spawn_file_actions_t files;
-  posix_spawn_file_actions_init(&files);
-  posix_spawn_file_actions_addopen(&files, 2, "/dev/null", O_WRONLY, 0);
-  posix_spawn_file_actions_addopen(&files, 1, "/dev/null", O_WRONLY, 0);
-  pid_t pid = 0;
-  const int spawned = posix_spawn(&pid, program.c_str(), &files, nullptr, argv.data(), environ);
-  posix_spawn_file_actions_destroy(&files);
-  return spawned == 0 ? pid : 0;
+  return testing::SpawnSessionToiled(config, session, resume);
 }
 
-int Wait(pid_t pid) {
-  int status = 0;
-  waitpid(pid, &status, 0);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-}
+int Wait(pid_t pid) { return testing::WaitExit(pid); }
 
 TEST(Crash, KilledAtRandomMomentsAndResumedLosesAndDuplicatesNothing) {
   const char* wanted = std::getenv("TOILE_CRASH_KILLS");

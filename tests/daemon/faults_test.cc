@@ -17,8 +17,6 @@
 #include "small_rig.h"
 #include "toile/core/recording.h"
 
-extern char** environ;
-
 namespace toile::daemon {
 namespace {
 
@@ -34,38 +32,18 @@ fs::path WriteConfig(const fs::path& dir) {
 // exit status, and whether the fault was hit.
 std::pair<int, bool> Toiled(const fs::path& config, const fs::path& session, bool resume,
                             const std::string& fault = "") {
-  const std::string program = std::string(TOILE_BINARY_DIR) + "/daemon/toiled";
   const fs::path log = session.string() + ".log";
-  std::vector<std::string> args{program,     "--config",       config.string(),
-                                "--session", session.string(), "--no-process"};
-  if (resume) args.push_back("--resume");
   std::vector<std::string> env;
-  for (char** e = environ; *e; ++e) env.emplace_back(*e);
-  if (!fault.empty()) {
-    env.push_back(std::string("LD_PRELOAD=") + TOILE_FAIL_IO_LIB);
-    env.push_back("TOILE_FAIL_IO=" + fault);
-    env.push_back("TOILE_FAIL_IO_UNDER=" + session.string());
-  }
-  std::vector<char*> argv, envp;
-  for (auto& a : args) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  for (auto& e : env) envp.push_back(e.data());
-  envp.push_back(nullptr);
-  posix_spawn_file_actions_t files;
-  posix_spawn_file_actions_init(&files);
-  posix_spawn_file_actions_addopen(&files, 2, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-  posix_spawn_file_actions_addopen(&files, 1, "/dev/null", O_WRONLY, 0);
-  pid_t pid = 0;
-  if (posix_spawn(&pid, program.c_str(), &files, nullptr, argv.data(), envp.data()) != 0)
-    return {-1, false};
-  posix_spawn_file_actions_destroy(&files);
-  int status = 0;
-  waitpid(pid, &status, 0);
+  if (!fault.empty())
+    env = {std::string("LD_PRELOAD=") + TOILE_FAIL_IO_LIB, "TOILE_FAIL_IO=" + fault,
+           "TOILE_FAIL_IO_UNDER=" + session.string()};
+  const pid_t pid = testing::SpawnSessionToiled(config, session, resume, log, env);
+  if (pid == 0) return {-1, false};
+  const int status = testing::WaitExit(pid);
   std::ifstream in(log);
   std::stringstream text;
   text << in.rdbuf();
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status),
-          text.str().find("fail_io: ") != std::string::npos};
+  return {status, text.str().find("fail_io: ") != std::string::npos};
 }
 
 std::vector<std::string> Steps(const Recording& recording) {

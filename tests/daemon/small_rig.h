@@ -1,11 +1,18 @@
 // toiled's tests on the small simulated rig: its rig file (tests/sim/data/small-rig.yaml) at one
-// sample a pixel, and toiled's configuration for it.
+// sample a pixel, toiled's configuration for it, and toiled run on a session of it.
 #pragma once
+
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
 
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
+
+extern char** environ;
 
 namespace toile::testing {
 
@@ -42,6 +49,40 @@ inline std::filesystem::path WriteSmallRig(const std::filesystem::path& dir,
       << "storage: {margin_mb: 1}\n"
       << rig.extra;
   return dir / "toiled.yaml";
+}
+
+// toiled --config CONFIG --session SESSION --no-process [--resume], its stderr appended to `log`
+// (stdout dropped), `env` added to this process's environment; 0 when it cannot be started.
+inline pid_t SpawnSessionToiled(const std::filesystem::path& config,
+                                const std::filesystem::path& session, bool resume,
+                                const std::filesystem::path& log = "/dev/null",
+                                const std::vector<std::string>& env = {}) {
+  const std::string program = std::string(TOILE_BINARY_DIR) + "/daemon/toiled";
+  std::vector<std::string> args{program,     "--config",       config.string(),
+                                "--session", session.string(), "--no-process"};
+  if (resume) args.push_back("--resume");
+  std::vector<std::string> environment(env);
+  for (char** e = environ; *e; ++e) environment.emplace_back(*e);
+  std::vector<char*> argv, envp;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  for (auto& e : environment) envp.push_back(e.data());
+  envp.push_back(nullptr);
+  posix_spawn_file_actions_t files;
+  posix_spawn_file_actions_init(&files);
+  posix_spawn_file_actions_addopen(&files, 2, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+  posix_spawn_file_actions_addopen(&files, 1, "/dev/null", O_WRONLY, 0);
+  pid_t pid = 0;
+  const int spawned = posix_spawn(&pid, program.c_str(), &files, nullptr, argv.data(), envp.data());
+  posix_spawn_file_actions_destroy(&files);
+  return spawned == 0 ? pid : 0;
+}
+
+// The exit status of `pid`, 128 + the signal when a signal ended it.
+inline int WaitExit(pid_t pid) {
+  int status = 0;
+  waitpid(pid, &status, 0);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
 }
 
 }  // namespace toile::testing
