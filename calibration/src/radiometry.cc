@@ -11,6 +11,7 @@
 
 #include "figure.h"
 #include "toile/core/log.h"
+#include "toile/processing/colour_map.h"
 #include "toile/processing/structured_light/scan_decode.h"
 
 namespace toile::calibration {
@@ -518,7 +519,15 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
 Status WriteRadiometryFigures(const std::filesystem::path& directory,
                               const RadiometryResult& result) {
   TOILE_RETURN_IF_ERROR(CreateDirectories(directory));
-  TOILE_RETURN_IF_ERROR(WriteImage(directory / "radiometry_target.png", result.target.view()));
+  size_t sampled = 0;
+  for (uint8_t v : result.target.values()) sampled += v != 0;
+  const Image<uint8_t> target = processing::WithLegend(
+      result.target,
+      fmt::format("the white target's pixels sampled: {:.0f} % of the image",
+                  100.0 * double(sampled) / double(std::max<size_t>(1, result.target.size()))),
+      {{"sampled (on the target's plane, away from its edge)", {255, 255, 255}},
+       {"not sampled", {0, 0, 0}}});
+  TOILE_RETURN_IF_ERROR(WriteImage(directory / "radiometry_target.png", target.view()));
   const Image<float>& ratio = result.zenith_ratio;
   cv::Mat picture(ratio.height(), ratio.width(), CV_8UC3, cv::Scalar(40, 0, 0));
   for (int y = 0; y < ratio.height(); ++y)

@@ -429,4 +429,19 @@ Status RecordingWriter::Stop(ExitStatus exit_status, std::string_view reason) {
   return Ok();
 }
 
+Status CheckFramesMatchCamera(const Recording& recording, int width, int height,
+                              std::string_view calibration_name) {
+  for (const EventDoc& event : recording.events) {
+    if (event.frame.empty()) continue;
+    TOILE_ASSIGN_OR_RETURN(AnyImage image, recording.LoadFrame(event));
+    if (WidthOf(image) == width && HeightOf(image) == height) return Ok();
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "{}: its frames are {}x{} ('{}'), the camera of {} is {}x{}: a calibration "
+                     "of another rig or resolution? (calibrate from a scan of this rig)",
+                     recording.directory.string(), WidthOf(image), HeightOf(image), event.frame,
+                     calibration_name, width, height);
+  }
+  return Ok();
+}
+
 }  // namespace toile

@@ -39,23 +39,11 @@ void PrintIntrinsics(const char* name, const PinholeIntrinsics& k) {
 }
 
 // The output's folder, made before the work: a refusal after minutes of work would be no help.
-Status PrepareOutput(const std::string& out) {
-  if (const auto parent = std::filesystem::path(out).parent_path(); !parent.empty()) {
-    std::error_code ec;
-    std::filesystem::create_directories(parent, ec);
-    if (ec) {
-      return MakeError(ErrorCode::kIo, "cannot create '{}' for --out: {}", parent.string(),
-                       ec.message());
-    }
-  }
-  return Ok();
-}
-
 int RunCalibrate(const CalibrateArgs& args) {
   auto loaded = LoadOptions<CalibrateFileOptions>(args.options);
   if (!loaded) return Fail(loaded.error().message());
   const CalibrateFileOptions& options = *loaded;
-  if (auto ok = PrepareOutput(args.out); !ok) return Fail(ok.error().message());
+  if (auto ok = PrepareOutputFile(args.out, "--out"); !ok) return Fail(ok.error().message());
   auto recording = ReadRecording(args.recording);
   if (!recording) return Fail(recording.error().message());
   const DescriptorDoc* stream = recording->FindStream("calibration");
@@ -63,12 +51,19 @@ int RunCalibrate(const CalibrateArgs& args) {
                   stream ? stream->configuration.value("poses", 0) : 0);
   auto capture = calibration::ReadCalibrationCapture(*recording, args.projector, options.decode,
                                                      [&](int done, int) { bar.Update(done); });
-  if (!capture) return Fail(capture.error().message());
+  if (!capture) return Fail(bar, capture.error().message());
   bar.Finish(fmt::format("{} board poses", capture->views.size()));
+  ProgressBar solve(args.projector ? "calibrating the camera and the projector"
+                                   : "calibrating the camera",
+                    1);
+  solve.SetDetail(args.projector ? "each device, then one joint refinement of both (Ceres)"
+                                 : "the camera's intrinsics and the board poses");
   auto result = args.projector
                     ? calibration::CalibrateCameraAndProjector(*capture, options.calibration)
                     : calibration::CalibrateCamera(*capture, options.calibration);
-  if (!result) return Fail(fmt::format("{}: {}", args.recording, result.error().message()));
+  if (!result)
+    return Fail(solve, fmt::format("{}: {}", args.recording, result.error().message()));
+  solve.Finish();
   RigCalibration& c = result->calibration;
   c.source =
       fmt::format("toile calibrate {} {}", args.projector ? "projector" : "camera", args.recording);
@@ -120,8 +115,11 @@ Result<UpdateInputs<Options>> ReadUpdateInputs(const UpdateArgs& args) {
   UpdateInputs<Options> in;
   TOILE_ASSIGN_OR_RETURN(in.options, LoadOptions<Options>(args.options));
   TOILE_ASSIGN_OR_RETURN(in.calibration, ReadCalibration(args.calibration));
-  TOILE_RETURN_IF_ERROR(PrepareOutput(args.out));
+  TOILE_RETURN_IF_ERROR(PrepareOutputFile(args.out, "--out"));
   TOILE_ASSIGN_OR_RETURN(in.recording, ReadRecording(args.recording));
+  TOILE_RETURN_IF_ERROR(CheckFramesMatchCamera(in.recording, in.calibration.camera.width,
+                                               in.calibration.camera.height,
+                                               fmt::format("'{}'", args.calibration)));
   return in;
 }
 
@@ -136,17 +134,9 @@ int RunCalibrateArm(const UpdateArgs& args) {
   ProgressBar bar("finding the sphere and its highlights", int(frames));
   auto capture =
       calibration::ReadArmCapture(recording, options, [&](int done, int) { bar.Update(done); });
-  if (!capture) return Fail(capture.error().message());
+  if (!capture) return Fail(bar, capture.error().message());
   bar.Finish(fmt::format("{} sphere positions x {} lamp positions", capture->spheres.size(),
                          capture->plan.size()));
-  if (capture->camera_width != calibrated.camera.width ||
-      capture->camera_height != calibrated.camera.height) {
-    return Fail(
-        fmt::format("{}: the frames are {}x{}, the camera of '{}' {}x{}: calibrate this "
-                    "camera first",
-                    args.recording, capture->camera_width, capture->camera_height, args.calibration,
-                    calibrated.camera.width, calibrated.camera.height));
-  }
   auto result = calibration::CalibrateArm(*capture, calibrated.camera, options);
   if (!args.figures.empty()) {
     const calibration::ArmResult none;
@@ -198,7 +188,7 @@ int RunCalibrateRadiometry(const UpdateArgs& args) {
   ProgressBar bar("reading the white target", int(frames) + 1);
   auto result = calibration::CalibrateRadiometry(recording, calibrated, options,
                                                  [&](int done, int) { bar.Update(done); });
-  if (!result) return Fail(fmt::format("{}: {}", args.recording, result.error().message()));
+  if (!result) return Fail(bar, fmt::format("{}: {}", args.recording, result.error().message()));
   bar.Finish(fmt::format("{} samples", result->radiometry.samples));
   if (!args.figures.empty()) {
     if (auto ok = calibration::WriteRadiometryFigures(args.figures, *result); !ok)

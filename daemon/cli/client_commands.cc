@@ -87,7 +87,11 @@ int Status(const ClientArgs& args) {
           fmt::print(" {}: {}/{} {}", s["session"].get<std::string>(), p.value("done", 0),
                      p.value("total", 0), p.value("step", ""));
         }
-        fmt::print("; {} job(s); sessions in {}\n", s.value("jobs", 0), s.value("storage", ""));
+        const int active = s.value("jobs", 0), finished = s.value("jobs_finished", 0);
+        fmt::print("; {}; {} finished; sessions in {}\n",
+                   active == 0 ? std::string("no processing job under way")
+                               : fmt::format("{} processing job(s) queued or running", active),
+                   finished, s.value("storage", ""));
       });
 }
 

@@ -2,9 +2,11 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <filesystem>
 #include <string>
 
 #include "toile/core/config.h"
+#include "toile/core/progress.h"
 
 namespace toile::cli {
 
@@ -25,6 +27,15 @@ void AddCompareCommand(CLI::App& app, int& exit_code);
 
 // Prints "toile: error: <message>" on stderr and returns 1.
 int Fail(const std::string& message);
+// The same after the bar's "stopped" line (never "done" before an error).
+int Fail(ProgressBar& bar, const std::string& message);
+
+// Before any work: the directory `--out DIR` names (or an output file's), made if missing,
+// writable and with `min_free_mb` free; errors name the flag.
+Status PrepareOutputDir(const std::filesystem::path& dir, std::string_view flag,
+                        uint64_t min_free_mb = 64);
+Status PrepareOutputFile(const std::filesystem::path& file, std::string_view flag,
+                         uint64_t min_free_mb = 64);
 
 // A command's `--options FILE` (its defaults when `path` is empty), validated; or why not.
 template <typename Options>

@@ -13,6 +13,7 @@ int Decode(const std::string& recording_dir, const std::string& calibration_file
   if (!options) return Fail(options.error().message());
   auto calibration = ReadCalibration(calibration_file);
   if (!calibration) return Fail(calibration.error().message());
+  if (auto ok = PrepareOutputFile(out, "--out"); !ok) return Fail(ok.error().message());
   ProgressBar bar("decoding", 1);
   auto decoded = daemon::RunDecodeStage(recording_dir, *calibration, *options, {out, ply, figures},
                                         {[&](int done, int total) {
@@ -20,7 +21,7 @@ int Decode(const std::string& recording_dir, const std::string& calibration_file
                                            bar.Update(done);
                                          },
                                          {}});
-  if (!decoded) return Fail(decoded.error().message());
+  if (!decoded) return Fail(bar, decoded.error().message());
   bar.Finish(fmt::format("{} exposures, {:.1f}% of pixels valid -> {}", decoded->exposures,
                          100 * decoded->valid_fraction, out));
   return 0;

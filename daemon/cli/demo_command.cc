@@ -217,9 +217,10 @@ int RunDemo(const DemoArgs& a) {
     });
     if (!job) return Fail(job.error().message());
     auto ended = pool.Wait(*job);
-    if (stage_bar) stage_bar->Finish();
-    if (!ended || ended->state != daemon::JobState::kSucceeded)
-      return Fail(ended ? ended->error : ended.error().message());
+    const bool succeeded = ended && ended->state == daemon::JobState::kSucceeded;
+    if (stage_bar && succeeded) stage_bar->Finish();
+    if (stage_bar && !succeeded) stage_bar->Stop("failed");
+    if (!succeeded) return Fail(ended ? ended->error : ended.error().message());
   }
   const daemon::SessionProducts products = daemon::SessionProducts::Of(session);
 

@@ -55,16 +55,24 @@ int RunLocalise(const LocaliseArgs& args) {
   if (!map) return Fail(map.error().message());
   auto recording = ReadRecording(args.recording);
   if (!recording) return Fail(recording.error().message());
+  if (auto fits = CheckFramesMatchCamera(*recording, calibration->camera.width,
+                                         calibration->camera.height, args.calibration);
+      !fits)
+    return Fail(fits.error().message());
+  if (!args.out.empty()) {
+    if (auto ok = PrepareOutputFile(args.out, "--out"); !ok) return Fail(ok.error().message());
+  }
   ProgressBar bar("decoding the view", 1);
   auto decoded =
       processing::DecodeGeometryScan(*recording, options.decode, [&](int done, int total) {
         bar.SetTotal(total);
         bar.Update(done);
       });
-  if (!decoded) return Fail(decoded.error().message());
-  bar.Finish();
+  if (!decoded) return Fail(bar, decoded.error().message());
+  bar.SetDetail("finding the pose");
   auto found = calibration::Localise(*map, decoded->merged, *calibration, options.localise);
-  if (!found) return Fail(fmt::format("{}: {}", args.recording, found.error().message()));
+  if (!found) return Fail(bar, fmt::format("{}: {}", args.recording, found.error().message()));
+  bar.Finish();
   const Eigen::Vector3d r = found->view_from_camera.rodrigues(),
                         t = found->view_from_camera.translation();
   fmt::print(

@@ -39,6 +39,7 @@ int RunFit(const FitArgs& args) {
     if (!pose) return Fail(pose.error().message());
     inputs.views.emplace_back(view.substr(0, eq), *pose);
   }
+  if (auto ok = PrepareOutputDir(args.out, "--out"); !ok) return Fail(ok.error().message());
   ProgressBar bar("fitting the reflectance", 1);
   auto report = daemon::RunFitStage(inputs, *calibration, options, args.out, args.figures,
                                     {[&](int done, int total) {
@@ -46,7 +47,7 @@ int RunFit(const FitArgs& args) {
                                       bar.Update(done);
                                     },
                                      {}});
-  if (!report) return Fail(report.error().message());
+  if (!report) return Fail(bar, report.error().message());
   bar.Finish();
   const auto& r = *report;
   fmt::print(
@@ -79,16 +80,24 @@ int RunImportRti(const ImportRtiArgs& args) {
   if (auto valid = options.Validate(); !valid) return Fail(valid.error().message());
   auto lights = processing::ReadLightFile(args.lp);
   if (!lights) return Fail(lights.error().message());
-  ProgressBar bar("reading the RTI images", int(lights->images.size()));
-  auto fit = processing::FitRti(*lights, options, [&](int done, int) { bar.Update(done); });
-  if (!fit) return Fail(fit.error().message());
-  bar.Finish();
+  if (auto ok = PrepareOutputDir(args.out, "--out"); !ok) return Fail(ok.error().message());
+  ProgressBar bar("fitting the RTI capture", int(lights->images.size()));
+  const int images = int(lights->images.size());
+  auto fit = processing::FitRti(*lights, options, [&](int done, int total) {
+    bar.SetTotal(total);
+    bar.Update(done, done < images ? "reading the images" : "fitting each pixel");
+  });
+  if (!fit) return Fail(bar, fit.error().message());
+  bar.SetDetail("writing");
   if (auto ok = processing::WriteRti(args.out, *fit, options); !ok)
-    return Fail(ok.error().message());
+    return Fail(bar, ok.error().message());
   if (!args.figures.empty()) {
-    if (auto ok = processing::WriteReflectanceFigures(args.figures, fit->maps); !ok)
-      return Fail(ok.error().message());
+    if (auto ok = processing::WriteReflectanceFigures(args.figures, fit->maps,
+                                                           processing::MapRows::kDown);
+        !ok)
+      return Fail(bar, ok.error().message());
   }
+  bar.Finish();
   fmt::print("{} lights ({} held out), {} images\n", fit->lights, fit->held_out,
              fit->srgb ? "8-bit sRGB" : "linear");
   if (fit->held_out > 0) {
@@ -111,12 +120,17 @@ int RunExportRti(const ExportRtiArgs& args) {
   if (!hf) return Fail(hf.error().message());
   auto calibration = ReadCalibration(args.calibration);
   if (!calibration) return Fail(calibration.error().message());
+  if (auto fits = CheckFramesMatchCamera(*rec, calibration->camera.width,
+                                         calibration->camera.height, args.calibration);
+      !fits)
+    return Fail(fits.error().message());
+  if (auto ok = PrepareOutputDir(args.out, "--out"); !ok) return Fail(ok.error().message());
   ProgressBar bar("writing the RTI images", 1);
   auto lights = processing::ExportRti(*rec, *hf, *calibration, args.out, [&](int done, int total) {
     bar.SetTotal(total);
     bar.Update(done);
   });
-  if (!lights) return Fail(lights.error().message());
+  if (!lights) return Fail(bar, lights.error().message());
   bar.Finish();
   fmt::print("{} images and {}\n", lights->images.size(), lights->path.string());
   return 0;

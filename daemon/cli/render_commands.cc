@@ -1,4 +1,5 @@
 // toile copy, export-mesh, render, bench-render: the digital copy and the hybrid renderer.
+#include <iterator>
 #include <nlohmann/json.hpp>
 
 #include "commands.h"
@@ -21,6 +22,7 @@ struct CopyArgs {
 };
 
 int RunCopy(const CopyArgs& args) {
+  if (auto ok = PrepareOutputDir(args.out, "--out"); !ok) return Fail(ok.error().message());
   processing::CopySources sources;
   processing::Heightfield measured;
   Image<float> height, normal;
@@ -128,10 +130,13 @@ Result<Prepared> Prepare(const ViewArgs& a) {
   return p;
 }
 
-void AddViewOptions(CLI::App* c, ViewArgs& a) {
+// The window draws with OpenGL always: it takes no --backend.
+void AddViewOptions(CLI::App* c, ViewArgs& a, bool backend = true) {
   c->add_option("COPY", a.copy, "digital copy directory (toile copy)")->required();
-  c->add_option("--backend", a.backend, "cpu (the reference) or gl (OpenGL 4.5 through EGL)")
-      ->capture_default_str();
+  if (backend) {
+    c->add_option("--backend", a.backend, "cpu (the reference) or gl (OpenGL 4.5 through EGL)")
+        ->capture_default_str();
+  }
   c->add_option("--view", a.view, "close, framed or far")->capture_default_str();
   c->add_option("--angle", a.angle, "front, intermediate, grazing or degrees from the normal")
       ->capture_default_str();
@@ -147,6 +152,7 @@ void AddViewOptions(CLI::App* c, ViewArgs& a) {
 }
 
 int RunRender(const ViewArgs& a, const std::string& out) {
+  if (auto ok = PrepareOutputFile(out, "--out"); !ok) return Fail(ok.error().message());
   auto p = Prepare(a);
   if (!p) return Fail(p.error().message());
   auto frame = p->renderer->Render(p->camera, p->light, p->options);
@@ -164,7 +170,11 @@ int RunBenchRender(ViewArgs a, int frames) {
   auto p = Prepare(a);
   if (!p) return Fail(p.error().message());
   const auto& copy = *p->copy;
-  fmt::print(
+  // The tables are printed whole at the end; a bar shows the cells measured meanwhile.
+  std::string text;
+  ProgressBar bar("measuring Tables 1 and 2", 6 * int(std::size(render::kAllModes)) + 5 * 3 * 2);
+  int cells = 0;
+  fmt::format_to(std::back_inserter(text), 
       "{}: {} x {} texels, {} boxes; {} x {} pixels, {} frames a cell (timed without "
       "supersampling), "
       "PSNR with {} x {} rays a pixel\n",
@@ -184,29 +194,30 @@ int RunBenchRender(ViewArgs a, int frames) {
     TOILE_ASSIGN_OR_RETURN(double seconds, r.TimeFrames(camera, p->light, o, frames));
     o.supersampling = a.supersampling;
     TOILE_ASSIGN_OR_RETURN(render::Frame frame, r.Render(camera, p->light, o));
-    std::string text = fmt::format("{:7.1f} Hz", 1 / seconds);
-    if (reference) text += fmt::format(" {:5.1f} dB", render::Psnr(frame, *reference));
+    std::string value = fmt::format("{:7.1f} Hz", 1 / seconds);
+    if (reference) value += fmt::format(" {:5.1f} dB", render::Psnr(frame, *reference));
     if (keep) *keep = std::move(frame);
-    return text;
+    bar.Update(++cells, fmt::format("{} {}", render::DistanceName(d), render::ModeName(mode)));
+    return value;
   };
-  fmt::print("\nTable 1: frames a second (PSNR against mesh)\n{:>16}", "");
-  for (auto mode : render::kAllModes) fmt::print(" {:>18}", render::ModeName(mode));
-  fmt::print("\n");
+  fmt::format_to(std::back_inserter(text), "\nTable 1: frames a second (PSNR against mesh)\n{:>16}", "");
+  for (auto mode : render::kAllModes) fmt::format_to(std::back_inserter(text), " {:>18}", render::ModeName(mode));
+  fmt::format_to(std::back_inserter(text), "\n");
   for (auto d :
        {render::ViewDistance::kClose, render::ViewDistance::kFramed, render::ViewDistance::kFar})
     for (double angle : {render::kGrazingDeg, 0.0}) {
-      fmt::print("{:>7} {:>8}", render::DistanceName(d), angle > 0 ? "grazing" : "front");
+      fmt::format_to(std::back_inserter(text), "{:>7} {:>8}", render::DistanceName(d), angle > 0 ? "grazing" : "front");
       render::Frame mesh;
       for (auto mode : render::kAllModes) {
         const bool is_mesh = mode == render::RenderMode::kMesh;
-        auto text = cell(*p->renderer, copy, d, angle, mode, is_mesh ? nullptr : &mesh,
-                         is_mesh ? &mesh : nullptr);
-        if (!text) return Fail(text.error().message());
-        fmt::print(" {:>18}", *text);
+        auto measured = cell(*p->renderer, copy, d, angle, mode, is_mesh ? nullptr : &mesh,
+                             is_mesh ? &mesh : nullptr);
+        if (!measured) return Fail(bar, measured.error().message());
+        fmt::format_to(std::back_inserter(text), " {:>18}", *measured);
       }
-      fmt::print("\n");
+      fmt::format_to(std::back_inserter(text), "\n");
     }
-  fmt::print(
+  fmt::format_to(std::back_inserter(text), 
       "\nTable 2: adaptive by box size, framed (frames a second, PSNR against mesh)\n{:>6} {:>6} "
       "{:>18} {:>18} {:>18}\n",
       "cell", "boxes", "front", "intermediate", "grazing");
@@ -216,7 +227,7 @@ int RunBenchRender(ViewArgs a, int frames) {
     relief.delta0 = copy.manifest.delta0;
     relief.cell_texels = n;
     auto classified = processing::ClassifyRelief(hf, relief);
-    if (!classified) return Fail(classified.error().message());
+    if (!classified) return Fail(bar, classified.error().message());
     auto variant = std::make_shared<processing::DigitalCopy>();
     variant->manifest = copy.manifest;
     variant->manifest.cell_texels = n;
@@ -227,20 +238,22 @@ int RunBenchRender(ViewArgs a, int frames) {
     variant->boxes = classified->boxes;
     auto backend = render::ParseBackend(a.backend);
     auto r = render::MakeRenderer(*backend, variant);
-    if (!r) return Fail(r.error().message());
-    fmt::print("{:>6} {:>6}", n, variant->boxes.size());
+    if (!r) return Fail(bar, r.error().message());
+    fmt::format_to(std::back_inserter(text), "{:>6} {:>6}", n, variant->boxes.size());
     for (double angle : {0.0, render::kGrazingDeg / 2, render::kGrazingDeg}) {
       render::Frame mesh;
       auto m = cell(**r, *variant, render::ViewDistance::kFramed, angle, render::RenderMode::kMesh,
                     nullptr, &mesh);
-      auto text = m ? cell(**r, *variant, render::ViewDistance::kFramed, angle,
-                           render::RenderMode::kAdaptive, &mesh, nullptr)
-                    : m;
-      if (!text) return Fail(text.error().message());
-      fmt::print(" {:>18}", *text);
+      auto measured = m ? cell(**r, *variant, render::ViewDistance::kFramed, angle,
+                               render::RenderMode::kAdaptive, &mesh, nullptr)
+                        : m;
+      if (!measured) return Fail(bar, measured.error().message());
+      fmt::format_to(std::back_inserter(text), " {:>18}", *measured);
     }
-    fmt::print("\n");
+    fmt::format_to(std::back_inserter(text), "\n");
   }
+  bar.Finish();
+  fmt::print("{}", text);
   return 0;
 }
 
@@ -291,7 +304,9 @@ void AddRenderCommands(CLI::App& app, int& exit_code) {
     c->add_option("COPY", *copy, "digital copy directory")->required();
     c->add_option("--ply", *ply, "binary PLY to write (mm)");
     c->add_option("--gltf", *gltf, "glTF binary (.glb) to write (metres)");
-    c->add_option("--step", *step, "keep every step-th texel")->capture_default_str();
+    c->add_option("--step", *step, "keep every step-th texel")
+        ->capture_default_str()
+        ->check(CLI::Range(1, 1000));
     c->footer("Example: toile export-mesh copy/ --ply painting.ply --gltf painting.glb --step 2");
     c->callback([=, &exit_code] {
       auto loaded = processing::ReadCopy(*copy);
@@ -303,16 +318,28 @@ void AddRenderCommands(CLI::App& app, int& exit_code) {
         exit_code = Fail("give --ply FILE and/or --gltf FILE");
         return;
       }
-      if (!ply->empty())
+      const int columns = (loaded->manifest.width + *step - 1) / *step,
+                rows = (loaded->manifest.height + *step - 1) / *step;
+      auto written = [&](const std::string& file, const char* what) {
+        std::error_code ec;
+        const auto bytes = std::filesystem::file_size(file, ec);
+        fmt::print("{}: a grid of {} x {} vertices (every {} texel(s)), {:.1f} MB -> {}\n", what,
+                   columns, rows, *step, ec ? 0.0 : double(bytes) / 1e6, file);
+      };
+      if (!ply->empty()) {
         if (auto ok = processing::WriteCopyPly(*ply, *loaded, *step); !ok) {
           exit_code = Fail(ok.error().message());
           return;
         }
-      if (!gltf->empty())
+        written(*ply, "PLY (mm)");
+      }
+      if (!gltf->empty()) {
         if (auto ok = processing::WriteCopyGltf(*gltf, *loaded, *step); !ok) {
           exit_code = Fail(ok.error().message());
           return;
         }
+        written(*gltf, "glTF (m)");
+      }
       exit_code = 0;
     });
   }
@@ -339,7 +366,7 @@ void AddRenderCommands(CLI::App& app, int& exit_code) {
     auto screenshot = std::make_shared<std::string>(), display = std::make_shared<std::string>();
     a->width = 1024;
     a->height = 768;
-    AddViewOptions(c, *a);
+    AddViewOptions(c, *a, /*backend=*/false);
     c->add_option("--mode", a->mode, "the first mode (m cycles)")->capture_default_str();
     c->add_option("--screenshot", *screenshot, "PNG written by s and on closing");
     c->add_option("--close-after", *close_after, "close after this many seconds (0: never)");

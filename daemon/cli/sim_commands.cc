@@ -78,10 +78,25 @@ daemon::DaemonConfig PlansOf(const sim::SimRigOptions& rig) {
   return config;
 }
 
+// What `toile sim scan` changes in the rig file's rig.
+struct ScanOverrides {
+  std::optional<uint64_t> seed;
+  std::vector<double> camera_at;  // x, y, z (mm), or empty
+};
+
 int Scan(const std::string& config, const std::string& out, const std::string& plan_name,
-         bool geometry_only, bool reflectance_only, bool resume) {
+         bool geometry_only, bool reflectance_only, bool resume, const ScanOverrides& overrides) {
   auto rig = LoadRig(config);
   if (!rig) return Fail(rig.error().message());
+  const std::optional<uint64_t>& seed = overrides.seed;
+  if (seed) rig->painting.seed = *seed;
+  if (overrides.camera_at.size() == 3) {
+    std::copy(overrides.camera_at.begin(), overrides.camera_at.end(),
+              rig->camera.pose.position_mm.begin());
+    if (auto valid = rig->Validate(); !valid)
+      return Fail(fmt::format("--camera-at: {}", valid.error().message()));
+  }
+  if (auto ok = PrepareOutputDir(out, "--out"); !ok) return Fail(ok.error().message());
   const std::map<std::string, daemon::Plan> plans{{"standard", daemon::Plan::kStandard},
                                                   {"calibration", daemon::Plan::kCalibration},
                                                   {"arm", daemon::Plan::kArm},
@@ -123,8 +138,11 @@ int Scan(const std::string& config, const std::string& out, const std::string& p
 
   ProgressBar setup("building the simulated world", 1);
   auto world = sim::SimWorld::Create(*rig);
-  if (!world) return Fail(world.error().message());
-  setup.Finish();
+  if (!world) return Fail(setup, world.error().message());
+  setup.Finish(fmt::format("the painting of seed {} ({})", rig->painting.seed,
+                           seed             ? "--seed"
+                           : config.empty() ? "the default rig's"
+                                            : "painting.seed of " + config));
   if (auto ok = sim::WriteGroundTruth(*(*world)->painting(), fs::path(out) / "truth"); !ok)
     return Fail(ok.error().message());
   if (auto ok = sim::WriteCameraTruth((*world)->renderer(), fs::path(out) / "truth"); !ok)
@@ -149,7 +167,7 @@ int Scan(const std::string& config, const std::string& out, const std::string& p
         !stopped) {
       Logger("cli")->error("could not write the stop document: {}", stopped.error().message());
     }
-    bar.Finish(aborted ? "aborted" : "failed");
+    bar.Stop(aborted ? "aborted" : "failed");
     return Fail(status.error().message());
   }
   if (auto stopped = writer->Stop(ExitStatus::kSuccess); !stopped)
@@ -204,16 +222,33 @@ void AddSimCommands(CLI::App& app, int& exit_code) {
   scan->add_option("--out", *out, "session directory to write (a recording)")->required();
   scan->add_flag("--geometry-only", *geometry_only, "only the structured-light captures");
   scan->add_flag("--reflectance-only", *reflectance_only, "only the lamp captures");
-  scan->add_flag("--resume", *resume, "continue an interrupted session in --out");
+  auto* resume_flag = scan->add_flag("--resume", *resume, "continue an interrupted session in --out");
+  auto scan_seed = std::make_shared<uint64_t>(0);
+  auto* scan_seed_option =
+      scan->add_option("--seed", *scan_seed,
+                       "the painting's seed (overrides the rig file's painting.seed; toile sim "
+                       "generate --seed N shows the same painting)")
+          ->excludes(resume_flag);
+  auto camera_at = std::make_shared<std::vector<double>>();
+  scan->add_option("--camera-at", *camera_at,
+                   "the camera moved to X Y Z (mm, rig frame), still looking where the rig file "
+                   "says: a second viewpoint (toile localise finds it)")
+      ->expected(3)
+      ->delimiter(',')
+      ->excludes(resume_flag);
   scan->footer(
       "Example: toile sim scan --config etc/sim-rig.yaml --out sessions/first\n"
       "         toile sim scan --plan calibration --out sessions/calibration\n"
       "         toile sim scan --plan arm --out sessions/arm\n"
       "         toile sim scan --plan radiometry --out sessions/radiometry\n"
+      "         toile sim scan --geometry-only --camera-at 70,-50,455 --out sessions/two\n"
       "Ctrl-C stops after the current frame and the session ends with exit status 'abort'.\n"
       "--resume continues a session that a crash interrupted (no stop document).\n");
   scan->callback([=, &exit_code] {
-    exit_code = Scan(*config, *out, *plan, *geometry_only, *reflectance_only, *resume);
+    ScanOverrides overrides{
+        scan_seed_option->count() ? std::optional<uint64_t>(*scan_seed) : std::nullopt,
+        *camera_at};
+    exit_code = Scan(*config, *out, *plan, *geometry_only, *reflectance_only, *resume, overrides);
   });
 }
 

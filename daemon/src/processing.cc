@@ -87,14 +87,18 @@ nlohmann::json ReportJson(const ProcessingReport& r) {
         {"pitch_mm", r.heightfield.pitch_mm},
         {"max_height_mm", r.heightfield.max_height_mm},
         {"bump_plane_mm", r.heightfield.bump_plane_mm},
-        {"boxes", r.heightfield.boxes}}}};
+        {"boxes", r.heightfield.boxes},
+        {"size_mm", r.heightfield.size_mm},
+        {"warnings", r.heightfield.warnings}}}};
   if (r.reflectance) {
     const auto& f = *r.reflectance;
     doc["reflectance"] = {{"texels", f.texels},
                           {"fitted", f.fitted},
                           {"lights", f.lights},
                           {"held_out_lights", f.held_out_lights},
-                          {"holdout_psnr_db", f.holdout_psnr_db},
+                          {"holdout_psnr_db", f.held_out_lights > 0
+                                                  ? nlohmann::json(f.holdout_psnr_db)
+                                                  : nlohmann::json(nullptr)},
                           {"rms_median", f.rms_median}};
   }
   if (r.copy) {

@@ -105,12 +105,16 @@ Service::~Service() {
 
 nlohmann::json Service::Status() const {
   std::lock_guard lock(mutex_);
+  size_t active = 0, finished = 0;
+  for (const JobInfo& job : jobs_->List())
+    (job.state == JobState::kQueued || job.state == JobState::kRunning ? active : finished) += 1;
   nlohmann::json out{{"state", current_.empty()  ? "idle"
                                : pause_.paused() ? "paused"
                                                  : "scanning"},
                      {"storage", storage_.string()},
                      {"config", config_file_.string()},
-                     {"jobs", jobs_->List().size()},
+                     {"jobs", active},
+                     {"jobs_finished", finished},
                      {"last_event", events_.last()}};
   if (!current_.empty()) {
     out["session"] = current_;

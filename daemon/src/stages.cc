@@ -32,6 +32,8 @@ Result<DecodeSummary> RunDecodeStage(const fs::path& recording_dir,
                                      const DecodeOutputs& outputs, const StageControl& control) {
   TOILE_RETURN_IF_ERROR(options.Validate());
   TOILE_ASSIGN_OR_RETURN(Recording recording, ReadRecording(recording_dir));
+  TOILE_RETURN_IF_ERROR(CheckFramesMatchCamera(recording, calibration.camera.width,
+                                               calibration.camera.height, "the calibration"));
   TOILE_ASSIGN_OR_RETURN(
       processing::GeometryDecode decoded,
       processing::DecodeGeometryScan(recording, options.decode, control.progress, control.stop));
@@ -72,7 +74,8 @@ Result<HeightfieldSummary> RunHeightfieldStage(const fs::path& map_file,
   const processing::Heightfield& hf = extraction->heightfield;
   HeightfieldSummary summary{
       hf.width(),           hf.height_texels(),  hf.pitch_mm, hf.max_height_mm,
-      relief.bump_plane_mm, relief.boxes.size(), {}};
+      relief.bump_plane_mm, relief.boxes.size(), {},           extraction->size_mm,
+      extraction->warnings};
   for (int n : {5, 10, 20, 50, 100})
     summary.boxes_by_cell.emplace_back(n, processing::CountBoxes(relief, n));
   return summary;
@@ -105,6 +108,8 @@ Result<processing::ReflectanceReport> RunFitStage(const FitInputs& inputs,
   std::vector<processing::ReflectanceView> views;
   for (const auto& [path, pose] : sources) {
     TOILE_ASSIGN_OR_RETURN(Recording recording, ReadRecording(path));
+    TOILE_RETURN_IF_ERROR(CheckFramesMatchCamera(recording, calibration.camera.width,
+                                                 calibration.camera.height, "the calibration"));
     recordings.push_back(std::make_unique<Recording>(std::move(recording)));
     views.push_back({recordings.back().get(), pose});
   }

@@ -120,6 +120,16 @@ int Serve(const toile::daemon::DaemonConfig& config, const std::string& config_f
 
 }  // namespace
 
+// --check-config: everything validated, the devices by their drivers, none opened.
+int CheckConfig(const toile::daemon::DaemonConfig& config, const std::string& file) {
+  if (auto valid = config.Validate(); !valid) return Fail(valid.error().message());
+  auto drivers = toile::daemon::CheckDevices(config);
+  if (!drivers) return Fail(drivers.error().message());
+  fmt::print("{}: valid (camera '{}', projector '{}', light arm '{}'; no device was opened)\n",
+             file, drivers->camera, drivers->projector, drivers->arm);
+  return 0;
+}
+
 int main(int argc, char** argv) {
   CLI::App app{
       "toiled: the Toile rig daemon. Runs a scan session into a recording and processes it, or "
@@ -130,6 +140,8 @@ int main(int argc, char** argv) {
       "(etc/toile-sim.yaml)\n"
       "  toiled --storage /var/lib/toile                        serve the control API "
       "(docs/api.md)\n"
+      "  toiled --config etc/rig.example.yaml --check-config    validate a real rig's file, opening "
+      "nothing\n"
       "  toiled --config rig.yaml --session sessions/two        a real rig (docs/devices.md)\n"
       "  toiled --config rig.yaml --session sessions/two --resume   continue after a crash\n"
       "  toiled --config rig.yaml --session sessions/two --process-only   process it again\n"
@@ -169,6 +181,10 @@ int main(int argc, char** argv) {
       ->excludes("--resume")
       ->excludes("--no-process");
   app.add_option("--log-level", log_level, "log levels, e.g. 'info' or 'warn,toiled=debug'");
+  bool check_config = false;
+  app.add_flag("--check-config", check_config,
+               "read and validate --config (every section, each device's by its driver) and "
+               "exit, opening no device");
   CLI11_PARSE(app, argc, argv);
   if (!log_level.empty()) {
     if (auto ok = toile::SetLogLevels(log_level); !ok) return Fail(ok.error().message());
@@ -176,6 +192,7 @@ int main(int argc, char** argv) {
 
   auto config = toile::daemon::LoadDaemonConfig(config_file);
   if (!config) return Fail(config.error().message());
+  if (check_config) return CheckConfig(*config, config_file);
   auto plan = toile::EnumFromString<toile::daemon::Plan>(
       plan_name == "standard" ? "geometry+reflectance" : plan_name);
   if (!plan) {
@@ -253,13 +270,16 @@ int main(int argc, char** argv) {
     return 0;
   if (report->plan != toile::daemon::Plan::kStandard &&
       report->plan != toile::daemon::Plan::kGeometry) {
-    if (report->plan != toile::daemon::Plan::kReflectance)
-      log->info("a {} session: compute the calibration with `toile calibrate {} {}`",
-                toile::EnumToString(report->plan),
-                report->plan == toile::daemon::Plan::kCalibration
-                    ? "projector"
-                    : toile::EnumToString(report->plan),
-                session);
+    if (report->plan == toile::daemon::Plan::kCalibration)
+      log->info(
+          "a calibration session: compute the calibration with `toile calibrate projector {} "
+          "--out calibration.yaml`",
+          session);
+    else if (report->plan != toile::daemon::Plan::kReflectance)
+      log->info(
+          "a {} session: add it to the calibration with `toile calibrate {} {} --calibration "
+          "calibration.yaml --out calibration.yaml`",
+          toile::EnumToString(report->plan), toile::EnumToString(report->plan), session);
     return 0;
   }
   return Process(*config, session, stop.get_token());

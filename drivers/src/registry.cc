@@ -33,19 +33,20 @@ Result<std::string> DriverName(const ConfigNode& section) {
 
 template <typename D>
 Status DeviceRegistry::Register(Table<D>& table, DeviceKind kind, std::string driver, std::string description,
-                                DeviceFactory<D> factory) {
+                                DeviceFactory<D> factory, DeviceCheck check) {
   if (driver.empty() || !factory) {
     return MakeError(ErrorCode::kInvalidArgument, "a {} driver needs a name and a factory", ToString(kind));
   }
   if (table.contains(driver)) {
     return MakeError(ErrorCode::kInvalidArgument, "{} driver '{}' is registered twice", ToString(kind), driver);
   }
-  table.emplace(std::move(driver), Entry<D>{std::move(description), std::move(factory)});
+  table.emplace(std::move(driver), Entry<D>{std::move(description), std::move(factory), std::move(check)});
   return Ok();
 }
 
 template <typename D>
-Result<std::unique_ptr<D>> DeviceRegistry::Create(const Table<D>& table, DeviceKind kind, const ConfigNode& section) {
+Result<const DeviceRegistry::Entry<D>*> DeviceRegistry::Find(const Table<D>& table, DeviceKind kind,
+                                                             const ConfigNode& section) {
   TOILE_ASSIGN_OR_RETURN(std::string driver, DriverName(section));
   auto it = table.find(driver);
   if (it == table.end()) {
@@ -55,7 +56,14 @@ Result<std::unique_ptr<D>> DeviceRegistry::Create(const Table<D>& table, DeviceK
         ErrorCode::kNotFound, fmt::format("no {} driver '{}' in this build (available: {})", ToString(kind), driver,
                                           known.empty() ? "none" : known)));
   }
-  auto device = it->second.factory(section);
+  return &it->second;
+}
+
+template <typename D>
+Result<std::unique_ptr<D>> DeviceRegistry::Create(const Table<D>& table, DeviceKind kind, const ConfigNode& section) {
+  TOILE_ASSIGN_OR_RETURN(const Entry<D>* entry, Find(table, kind, section));
+  TOILE_ASSIGN_OR_RETURN(std::string driver, DriverName(section));
+  auto device = entry->factory(section);
   if (!device) {
     return std::unexpected(device.error().WithContext(fmt::format("opening {} '{}'", ToString(kind), driver)));
   }
@@ -66,15 +74,37 @@ Result<std::unique_ptr<D>> DeviceRegistry::Create(const Table<D>& table, DeviceK
   return device;
 }
 
-Status DeviceRegistry::RegisterCamera(std::string driver, std::string description, DeviceFactory<Camera> factory) {
-  return Register(cameras_, DeviceKind::kCamera, std::move(driver), std::move(description), std::move(factory));
+Status DeviceRegistry::RegisterCamera(std::string driver, std::string description, DeviceFactory<Camera> factory,
+                                      DeviceCheck check) {
+  return Register(cameras_, DeviceKind::kCamera, std::move(driver), std::move(description), std::move(factory),
+                  std::move(check));
 }
 Status DeviceRegistry::RegisterProjector(std::string driver, std::string description,
-                                         DeviceFactory<Projector> factory) {
-  return Register(projectors_, DeviceKind::kProjector, std::move(driver), std::move(description), std::move(factory));
+                                         DeviceFactory<Projector> factory, DeviceCheck check) {
+  return Register(projectors_, DeviceKind::kProjector, std::move(driver), std::move(description), std::move(factory),
+                  std::move(check));
 }
-Status DeviceRegistry::RegisterLightArm(std::string driver, std::string description, DeviceFactory<LightArm> factory) {
-  return Register(light_arms_, DeviceKind::kLightArm, std::move(driver), std::move(description), std::move(factory));
+Status DeviceRegistry::RegisterLightArm(std::string driver, std::string description, DeviceFactory<LightArm> factory,
+                                        DeviceCheck check) {
+  return Register(light_arms_, DeviceKind::kLightArm, std::move(driver), std::move(description), std::move(factory),
+                  std::move(check));
+}
+
+Status DeviceRegistry::Check(DeviceKind kind, const ConfigNode& section) const {
+  auto check = [&](const auto& table) -> Status {
+    TOILE_ASSIGN_OR_RETURN(const auto* entry, Find(table, kind, section));
+    if (!entry->check) {
+      return std::unexpected(section.Child("driver").MakeError(
+          ErrorCode::kUnsupported, "this driver's section cannot be checked without opening the device"));
+    }
+    return entry->check(section);
+  };
+  switch (kind) {
+    case DeviceKind::kCamera: return check(cameras_);
+    case DeviceKind::kProjector: return check(projectors_);
+    case DeviceKind::kLightArm: return check(light_arms_);
+  }
+  return Ok();
 }
 
 Result<std::unique_ptr<Camera>> DeviceRegistry::CreateCamera(const ConfigNode& section) const {

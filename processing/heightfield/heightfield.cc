@@ -499,6 +499,40 @@ Image<uint8_t> CanvasMask(const Image<uint8_t>& region, const Image<uint8_t>& wa
   return mask;
 }
 
+// The extent of the valid texels along the grid's axes, in mm.
+std::array<double, 2> ValidExtentMm(const Heightfield& hf) {
+  int x0 = hf.width(), x1 = -1, y0 = hf.height_texels(), y1 = -1;
+  for (int y = 0; y < hf.height_texels(); ++y)
+    for (int x = 0; x < hf.width(); ++x)
+      if (hf.valid(x, y)) {
+        x0 = std::min(x0, x), x1 = std::max(x1, x);
+        y0 = std::min(y0, y), y1 = std::max(y1, y);
+      }
+  if (x1 < 0) return {0, 0};
+  return {(x1 - x0 + 1) * hf.pitch_mm, (y1 - y0 + 1) * hf.pitch_mm};
+}
+
+// The extracted canvas against the size it is known to have, either way round (the grid's axes
+// follow the canvas's longer side only as the PCA finds it).
+void CheckCanvasSize(CanvasExtraction& out, const CanvasOptions& options) {
+  const auto& expected = options.expected_size_mm;
+  if (!(expected[0] > 0 && expected[1] > 0)) return;
+  auto off = [&](double a, double b) {
+    return std::max(std::abs(a / expected[0] - 1), std::abs(b / expected[1] - 1));
+  };
+  const auto& size = out.size_mm;
+  const double error = std::min(off(size[0], size[1]), off(size[1], size[0]));
+  if (error <= options.size_tolerance) return;
+  const bool larger = size[0] * size[1] > expected[0] * expected[1];
+  out.warnings.push_back(fmt::format(
+      "the canvas found is {:.1f} x {:.1f} mm, the expected {:.1f} x {:.1f} mm ({:.0f} % off, "
+      "more than canvas.size_tolerance {:.0f} %): {}",
+      size[0], size[1], expected[0], expected[1], 100 * error, 100 * options.size_tolerance,
+      larger ? "part of the frame or the wall is probably kept (see canvas_mask.png; lower "
+               "canvas.max_step_mm below the frame's lip)"
+             : "part of the canvas is probably lost (unlit, or cut by canvas.max_step_mm)"));
+}
+
 }  // namespace
 
 size_t Heightfield::ValidCount() const {
@@ -518,6 +552,9 @@ Status CanvasOptions::Validate() const {
       .NonNegative("pitch_mm", pitch_mm)
       .Positive("base_band_mm", base_band_mm)
       .AtLeast("max_stretch", max_stretch, 1.5)
+      .NonNegative("expected_size_mm[0]", expected_size_mm[0])
+      .NonNegative("expected_size_mm[1]", expected_size_mm[1])
+      .InOpenRange("size_tolerance", size_tolerance, 0.0, 1.0)
       .That(surroundings_pitch_factor == 0 || surroundings_pitch_factor >= 1,
             "surroundings_pitch_factor", "must be 0 (no surroundings) or at least 1")
       .Done();
@@ -635,6 +672,8 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
                      "texels",
                      out.seed.x(), out.seed.y(), hf.ValidCount());
   }
+  out.size_mm = ValidExtentMm(hf);
+  CheckCanvasSize(out, options);
   // 5. Normals from the triangles of each texel's 8-neighbourhood.
   hf.normal = NormalsFromHeights(hf.height.view(), hf.pitch_mm);
   // The surroundings (the frame, the wall): every valid point, coarser, in the same frame.
@@ -651,8 +690,11 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
       s.normal = NormalsFromHeights(s.height.view(), s.pitch_mm);
     }
   }
-  log->info("canvas: {} points of {}; heightfield {}x{} at {:.4f} mm, maximum height {:.3f} mm",
-            grown, valid_count, tw, th, hf.pitch_mm, hf.max_height_mm);
+  log->info(
+      "canvas: {} points of {}; {:.1f} x {:.1f} mm, heightfield {}x{} at {:.4f} mm, maximum "
+      "height {:.3f} mm",
+      grown, valid_count, out.size_mm[0], out.size_mm[1], tw, th, hf.pitch_mm, hf.max_height_mm);
+  for (const std::string& warning : out.warnings) log->warn("{}", warning);
   return out;
 }
 

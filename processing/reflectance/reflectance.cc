@@ -571,11 +571,12 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
     std::nth_element(residuals.begin(), residuals.begin() + residuals.size() / 2, residuals.end());
     report.rms_median = residuals[residuals.size() / 2];
   }
-  log->info(
-      "fitted {} of {} texels ({} with too few samples) in {:.2f} s + {:.2f} s; held-out "
-      "PSNR {:.2f} dB",
-      report.fitted, report.texels, report.too_few, report.sample_seconds, report.fit_seconds,
-      report.holdout_psnr_db);
+  log->info("fitted {} of {} texels ({} with too few samples) in {:.2f} s + {:.2f} s; {}",
+            report.fitted, report.texels, report.too_few, report.sample_seconds, report.fit_seconds,
+            report.held_out_lights > 0
+                ? fmt::format("held-out PSNR {:.2f} dB over {} lights", report.holdout_psnr_db,
+                              report.held_out_lights)
+                : std::string("no light held out (no held-out PSNR)"));
   return result;
 }
 

@@ -11,31 +11,34 @@
 namespace toile::processing {
 namespace {
 
+Image<uint8_t> Upright(Image<uint8_t> picture, MapRows rows) {
+  return rows == MapRows::kUp ? UpsideUp(picture) : std::move(picture);
+}
+
 // sRGB picture of RGB values times `scale`.
-Image<uint8_t> SrgbPicture(const Image<float>& rgb, double scale) {
+Image<uint8_t> SrgbPicture(const Image<float>& rgb, double scale, MapRows rows) {
   Image<uint8_t> out(rgb.width(), rgb.height(), 3, uint8_t(0));
   for (int y = 0; y < rgb.height(); ++y)
     for (int x = 0; x < rgb.width(); ++x)
       for (int c = 0; c < 3; ++c) {
         const float v = rgb(x, y, c);
         if (!std::isfinite(v)) continue;
-        // OpenCV writes BGR.
-        out(x, y, 2 - c) = uint8_t(std::lround(255 * SrgbEncode(double(v) * scale)));
+        out(x, y, c) = uint8_t(std::lround(255 * SrgbEncode(double(v) * scale)));
       }
-  return UpsideUp(out);
+  return Upright(std::move(out), rows);
 }
 
 // Turbo picture of one channel mapped by `level` to [0, 1].
 template <typename Level>
 Image<uint8_t> TurboPicture(const Image<float>& values, int channel, const Image<uint8_t>& valid,
-                            Level level) {
+                            MapRows rows, Level level) {
   Image<float> l(values.width(), values.height(), 1, 0.f);
   for (int y = 0; y < values.height(); ++y)
     for (int x = 0; x < values.width(); ++x) {
       const float v = values(x, y, channel);
       l(x, y) = std::isfinite(v) ? float(level(v)) : 0.f;
     }
-  return UpsideUp(TurboColours(l, valid));
+  return Upright(TurboColours(l, valid), rows);
 }
 
 }  // namespace
@@ -108,13 +111,16 @@ Status WriteReflectance(const std::filesystem::path& directory, const Reflectanc
   return WriteFileAtomic(directory / "reflectance.json", doc.dump(2) + "\n");
 }
 
-Status WriteReflectanceFigures(const std::filesystem::path& directory, const ReflectanceMaps& m) {
+Status WriteReflectanceFigures(const std::filesystem::path& directory, const ReflectanceMaps& m,
+                               MapRows rows) {
   TOILE_RETURN_IF_ERROR(CreateDirectories(directory));
   constexpr double kPi = 3.14159265358979323846;
-  TOILE_RETURN_IF_ERROR(WriteImage(directory / "rho_d.png", SrgbPicture(m.rho_d, kPi).view()));
-  TOILE_RETURN_IF_ERROR(WriteImage(directory / "rho_s.png", SrgbPicture(m.rho_s, 0.5).view()));
   TOILE_RETURN_IF_ERROR(
-      WriteImage(directory / "k.png", TurboPicture(m.lobe, 3, m.fitted, [](float k) {
+      WriteImage(directory / "rho_d.png", SrgbPicture(m.rho_d, kPi, rows).view()));
+  TOILE_RETURN_IF_ERROR(
+      WriteImage(directory / "rho_s.png", SrgbPicture(m.rho_s, 0.5, rows).view()));
+  TOILE_RETURN_IF_ERROR(
+      WriteImage(directory / "k.png", TurboPicture(m.lobe, 3, m.fitted, rows, [](float k) {
                                         return std::log(std::max(k, 1.f)) / std::log(500.f);
                                       }).view()));
   float worst = 1e-6f;
@@ -122,18 +128,22 @@ Status WriteReflectanceFigures(const std::filesystem::path& directory, const Ref
     if (std::isfinite(v)) worst = std::max(worst, v);
   TOILE_RETURN_IF_ERROR(
       WriteImage(directory / "residual.png",
-                 TurboPicture(m.residual, 0, m.fitted, [&](float v) { return v / worst; }).view()));
+                 TurboPicture(m.residual, 0, m.fitted, rows, [&](float v) {
+                   return v / worst;
+                 }).view()));
   float most = 1;
   for (float v : m.samples.values()) most = std::max(most, v);
   TOILE_RETURN_IF_ERROR(
       WriteImage(directory / "samples.png",
-                 TurboPicture(m.samples, 0, m.fitted, [&](float v) { return v / most; }).view()));
+                 TurboPicture(m.samples, 0, m.fitted, rows, [&](float v) {
+                   return v / most;
+                 }).view()));
   bool held_out = false;
   for (float v : m.holdout_rms.values()) held_out |= std::isfinite(v);
   if (held_out) {
     TOILE_RETURN_IF_ERROR(WriteImage(
         directory / "holdout.png",
-        TurboPicture(m.holdout_rms, 0, m.fitted, [](float v) { return v / 0.1f; }).view()));
+        TurboPicture(m.holdout_rms, 0, m.fitted, rows, [](float v) { return v / 0.1f; }).view()));
   }
   return Ok();
 }

@@ -4,6 +4,7 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <atomic>
 #include <charconv>
 #include <cmath>
 #include <nlohmann/json.hpp>
@@ -175,10 +176,10 @@ Result<RtiResult> FitRti(const LightFile& lights, const RtiOptions& options,
     Image<float> rgb(w, h, 3);
     for (int y = 0; y < h; ++y)
       for (int x = 0; x < w; ++x)
-        for (int c = 0; c < 3; ++c)  // files hold B, G, R
-          rgb(x, y, c) = float(f(x, y, f.channels() == 3 ? 2 - c : 0) / full);
+        for (int c = 0; c < 3; ++c)  // grey images give all three
+          rgb(x, y, c) = float(f(x, y, f.channels() >= 3 ? c : 0) / full);
     images.push_back(std::move(rgb));
-    if (progress) progress(k + 1, n);
+    if (progress) progress(k + 1, n + h);
   }
   std::vector<int> fit_lights;
   for (int k = 0; k < n; ++k)
@@ -199,7 +200,9 @@ Result<RtiResult> FitRti(const LightFile& lights, const RtiOptions& options,
   std::vector<size_t> count(size_t(h), 0);
   const auto linear = [&](double v) { return r.srgb ? SrgbDecode(v) : v; };
   const auto encode = [&](double v) { return r.srgb ? SrgbEncode(v) : std::clamp(v, 0.0, 1.0); };
+  std::atomic<int> rows_done = 0;
   tbb::parallel_for(0, h, [&](int y) {
+    if (const int rows = rows_done++; progress && rows % 8 == 0) progress(n + rows, n + h);
     std::vector<float> px, py, pz, value[3], vx, vy, vz;
     std::vector<double> lum(static_cast<size_t>(n));
     std::vector<int> order;
@@ -366,8 +369,8 @@ Status WriteRti(const std::filesystem::path& directory, const RtiResult& result,
   Image<uint8_t> picture(result.normal.width(), result.normal.height(), 3);
   for (int y = 0; y < picture.height(); ++y)
     for (int x = 0; x < picture.width(); ++x)
-      for (int c = 0; c < 3; ++c)  // the OpenGL convention, written B, G, R
-        picture(x, y, 2 - c) = uint8_t(std::lround(127.5 * (1 + result.normal(x, y, c))));
+      for (int c = 0; c < 3; ++c)  // the OpenGL convention: x red, y green, z blue
+        picture(x, y, c) = uint8_t(std::lround(127.5 * (1 + result.normal(x, y, c))));
   TOILE_RETURN_IF_ERROR(WriteImage(directory / "normals.png", picture.view()));
   std::vector<std::string> names;
   for (const char* colour : {"R", "G", "B"})
@@ -446,7 +449,7 @@ Result<LightFile> ExportRti(const Recording& rec, const Heightfield& hf,
     tbb::parallel_for(0, h, [&](int y) {
       for (int x = 0; x < w; ++x)
         for (int c = 0; c < 3; ++c)
-          picture(x, y, 2 - c) =
+          picture(x, y, c) =
               uint8_t(std::lround(255 * SrgbEncode(radiance(light, frames, x, y, c) * scale)));
     });
     const auto file = directory / fmt::format("light_{:03d}.png", light.light_index);

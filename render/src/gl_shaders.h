@@ -95,7 +95,7 @@ vec3 Shade(vec3 p) {
   vec3 tb = cross(n, tu);
   float d = lobe.x * dot(tu, v) * dot(tu, u_light) + lobe.y * dot(tb, v) * dot(tb, u_light) +
             lobe.z * dot(n, v) * n_dot_l;
-  float term = d > 0.0 ? pow(d, lobe.w) : 0.0;
+  float term = d > 0.0 ? min(pow(d, lobe.w), 1e4) : 0.0;  // kMaxLobeTerm (shading.h)
   return (rd + rs * term) * (n_dot_l * 3.14159265358979);
 }
 

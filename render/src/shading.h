@@ -15,6 +15,10 @@
 namespace toile::render::detail {
 
 constexpr float kPiF = 3.14159265358979f;
+// The lobe's largest value: a fitted lobe (C beyond 1, k in the hundreds) overflows a float away
+// from the directions it was fitted on, and 0 x inf is NaN where rho_s is 0. The GL shader holds
+// the same bound.
+constexpr float kMaxLobeTerm = 1e4f;
 
 // The copy's extent (its texel centres span [0, x] x [0, y], mm), in float as the shaders have it.
 inline Eigen::Vector2f Extent(const DigitalCopy& copy) {
@@ -84,7 +88,7 @@ inline Eigen::Vector3f Shade(const Textures& t, const Eigen::Vector3f& p,
   const Eigen::Vector3f tb = n.cross(tu);
   const float dot = lobe[0] * tu.dot(v) * tu.dot(light) + lobe[1] * tb.dot(v) * tb.dot(light) +
                     lobe[2] * n.dot(v) * n_dot_l;
-  const float term = dot > 0 ? std::pow(dot, lobe[3]) : 0.f;
+  const float term = dot > 0 ? std::min(std::pow(dot, lobe[3]), kMaxLobeTerm) : 0.f;
   return Eigen::Vector3f(rd[0] + rs[0] * term, rd[1] + rs[1] * term, rd[2] + rs[2] * term) *
          (n_dot_l * kPiF);
 }

@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <thread>
 
 #include "gl_renderer.h"
@@ -30,9 +31,11 @@ class Window {
     display_ = XOpenDisplay(name.empty() ? nullptr : name.c_str());
     if (!display_)
       return MakeError(ErrorCode::kUnsupported,
-                       "cannot open the X display '{}': set DISPLAY or pass --display "
+                       "cannot open the X display {}: set DISPLAY or pass --display "
                        "(toile render writes pictures without one)",
-                       name.empty() ? "$DISPLAY" : name);
+                       !name.empty()            ? fmt::format("'{}'", name)
+                       : std::getenv("DISPLAY") ? fmt::format("'{}' (DISPLAY)", std::getenv("DISPLAY"))
+                                                : std::string("(DISPLAY is not set)"));
     const int screen = DefaultScreen(display_);
     window_ = XCreateSimpleWindow(display_, RootWindow(display_, screen), 0, 0, unsigned(width),
                                   unsigned(height), 0, BlackPixel(display_, screen),

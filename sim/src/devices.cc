@@ -340,15 +340,23 @@ drivers::DeviceFactory<Base> Factory(std::shared_ptr<SimWorldPool> pool) {
   };
 }
 
+// The section and the rig file it names, read and validated; nothing built.
+Status CheckSimDevice(const ConfigNode& section) {
+  TOILE_ASSIGN_OR_RETURN(SimDeviceOptions options, ReadConfig<SimDeviceOptions>(section));
+  if (auto rig = LoadSimRig(section.PathFrom(options.rig)); !rig)
+    return std::unexpected(rig.error().WithContext(fmt::format("{}: {}.rig", section.Where(), section.path())));
+  return Ok();
+}
+
 }  // namespace
 
 Status RegisterSimDrivers(drivers::DeviceRegistry& registry, std::shared_ptr<SimWorldPool> pool) {
   TOILE_RETURN_IF_ERROR(registry.RegisterCamera("sim", "simulated camera rendering the simulated rig",
-                                                Factory<SimCamera, drivers::Camera>(pool)));
+                                                Factory<SimCamera, drivers::Camera>(pool), CheckSimDevice));
   TOILE_RETURN_IF_ERROR(registry.RegisterProjector("sim", "simulated projector lighting the simulated rig",
-                                                   Factory<SimProjector, drivers::Projector>(pool)));
+                                                   Factory<SimProjector, drivers::Projector>(pool), CheckSimDevice));
   return registry.RegisterLightArm("sim", "simulated light arm over the simulated rig",
-                                   Factory<SimLightArm, drivers::LightArm>(pool));
+                                   Factory<SimLightArm, drivers::LightArm>(pool), CheckSimDevice);
 }
 
 }  // namespace toile::sim

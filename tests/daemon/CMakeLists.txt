@@ -1,8 +1,10 @@
 toile_add_test(daemon
   SOURCES
     api_test.cc
+    canvas_test.cc
     crash_test.cc
     demo_test.cc
+    example_config_test.cc
     faults_test.cc
     hostile_client_test.cc
     stress_test.cc

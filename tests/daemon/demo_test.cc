@@ -15,7 +15,7 @@ namespace {
 TEST(Demo, TheMainJobRunsThroughItsProtocolPeersAndMeetsItsThresholds) {
   testing::TempDir dir;
   const std::string command = fmt::format(
-      "{}/daemon/toile demo --rig {}/tests/daemon/data/demo-rig.yaml --out {} > {} 2>&1",
+      "{}/daemon/toile demo --rig {}/etc/sim-rig-small.yaml --out {} > {} 2>&1",
       TOILE_BINARY_DIR, TOILE_SOURCE_DIR, dir.path().string(), (dir / "log").string());
   const int status = std::system(command.c_str());
   const auto log = ReadFileText(dir / "log");
@@ -26,7 +26,7 @@ TEST(Demo, TheMainJobRunsThroughItsProtocolPeersAndMeetsItsThresholds) {
   ASSERT_TRUE(text) << text.error().message();
   const auto s = nlohmann::json::parse(*text);
   std::cout << s.dump(2) << "\n";
-  // The plan of demo-rig.yaml: 2 exposures x 42 patterns, then 24 lamp positions x 1 exposure
+  // The plan of sim-rig-small.yaml: 2 exposures x 42 patterns, then 24 lamp positions x 1 exposure
   // and the ambient frame.
   EXPECT_EQ(s["frames"], 109);
   EXPECT_GE(s["valid_fraction"].get<double>(), 0.99) << "canvas pixels measured";

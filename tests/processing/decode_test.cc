@@ -230,7 +230,8 @@ TEST(Figures, DecodeFiguresArePictures) {
   for (const char* name : {"depth.png", "flags.png", "exposure.png"}) {
     auto image = ReadImage(dir / "figures" / name);
     ASSERT_TRUE(image) << name << ": " << image.error().message();
-    EXPECT_EQ(WidthOf(*image), scene.width);
+    EXPECT_GE(WidthOf(*image), scene.width);
+    EXPECT_GT(HeightOf(*image), scene.height) << name << ": the picture and its key under it";
   }
 }
 

@@ -480,7 +480,8 @@ Status RegisterAravisDrivers(DeviceRegistry& registry) {
         TOILE_ASSIGN_OR_RETURN(AravisCameraOptions options, ReadAravisCameraOptions(section));
         TOILE_ASSIGN_OR_RETURN(auto camera, AravisCamera::Open(std::move(options)));
         return std::unique_ptr<Camera>(std::move(camera));
-      });
+      },
+      CheckByReading(ReadAravisCameraOptions));
 }
 
 }  // namespace toile::drivers

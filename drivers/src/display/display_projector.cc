@@ -404,7 +404,8 @@ Status RegisterDisplayDrivers(DeviceRegistry& registry) {
                                ReadDisplayProjectorOptions(section));
         TOILE_ASSIGN_OR_RETURN(auto projector, DisplayProjector::Open(std::move(options)));
         return std::unique_ptr<Projector>(std::move(projector));
-      });
+      },
+      CheckByReading(ReadDisplayProjectorOptions));
 }
 
 }  // namespace toile::drivers

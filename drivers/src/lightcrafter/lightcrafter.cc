@@ -501,7 +501,8 @@ Status RegisterLightCrafterDrivers(DeviceRegistry& registry) {
         TOILE_ASSIGN_OR_RETURN(LightCrafterOptions options, ReadLightCrafterOptions(section));
         TOILE_ASSIGN_OR_RETURN(auto projector, LightCrafterProjector::Open(std::move(options)));
         return std::unique_ptr<Projector>(std::move(projector));
-      });
+      },
+      CheckByReading(ReadLightCrafterOptions));
 }
 
 }  // namespace toile::drivers

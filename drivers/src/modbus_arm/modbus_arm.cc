@@ -549,19 +549,29 @@ ModbusArmStats ModbusLightArm::Stats() const {
 }
 
 Status RegisterModbusArmDrivers(DeviceRegistry& registry) {
-  auto factory = [](const ConfigNode& section) -> Result<std::unique_ptr<LightArm>> {
-    TOILE_ASSIGN_OR_RETURN(ModbusArmOptions options, ReadModbusArmOptions(section));
+  // The options and the register map they name.
+  struct Read {
+    ModbusArmOptions options;
     ArmRegisterMap map;
-    if (!options.register_map.empty()) {
-      TOILE_ASSIGN_OR_RETURN(map, LoadConfigFile<ArmRegisterMap>(options.register_map));
+  };
+  auto read = [](const ConfigNode& section) -> Result<Read> {
+    Read r;
+    TOILE_ASSIGN_OR_RETURN(r.options, ReadModbusArmOptions(section));
+    if (!r.options.register_map.empty()) {
+      TOILE_ASSIGN_OR_RETURN(r.map, LoadConfigFile<ArmRegisterMap>(r.options.register_map));
     }
-    TOILE_ASSIGN_OR_RETURN(auto arm, ModbusLightArm::Open(std::move(options), std::move(map)));
+    return r;
+  };
+  auto factory = [read](const ConfigNode& section) -> Result<std::unique_ptr<LightArm>> {
+    TOILE_ASSIGN_OR_RETURN(Read r, read(section));
+    TOILE_ASSIGN_OR_RETURN(auto arm, ModbusLightArm::Open(std::move(r.options), std::move(r.map)));
     return std::unique_ptr<LightArm>(std::move(arm));
   };
-  TOILE_RETURN_IF_ERROR(
-      registry.RegisterLightArm("modbus-tcp", "light arm over Modbus TCP (libmodbus)", factory));
-  return registry.RegisterLightArm(
-      "modbus-rtu", "light arm over Modbus RTU on a serial line (libmodbus)", factory);
+  TOILE_RETURN_IF_ERROR(registry.RegisterLightArm(
+      "modbus-tcp", "light arm over Modbus TCP (libmodbus)", factory, CheckByReading(read)));
+  return registry.RegisterLightArm("modbus-rtu",
+                                   "light arm over Modbus RTU on a serial line (libmodbus)",
+                                   factory, CheckByReading(read));
 }
 
 }  // namespace toile::drivers

@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "toile/core/recording.h"
 #include "toile/core/validate.h"
 #include "toile/drivers/camera.h"
 #include "toile/drivers/light_arm.h"
@@ -302,16 +303,26 @@ DeviceFactory<Base> Factory(std::shared_ptr<ReplaySessionPool> pool) {
   };
 }
 
+// The section, and a recording where it points (its journal there).
+Status CheckReplay(const ConfigNode& section) {
+  TOILE_ASSIGN_OR_RETURN(ReplayOptions options, ReadConfig<ReplayOptions>(section));
+  const std::filesystem::path journal = section.PathFrom(options.session) / kJournalFileName;
+  if (!std::filesystem::exists(journal))
+    return std::unexpected(section.Child("session").MakeError(
+        ErrorCode::kNotFound, fmt::format("no recording there ('{}' is missing)", journal.string())));
+  return Ok();
+}
+
 }  // namespace
 
 Status RegisterReplayDrivers(DeviceRegistry& registry, std::shared_ptr<ReplaySessionPool> pool) {
   TOILE_RETURN_IF_ERROR(registry.RegisterCamera("replay",
                                                 "a recorded session's frames, by device state",
-                                                Factory<ReplayCamera, Camera>(pool)));
+                                                Factory<ReplayCamera, Camera>(pool), CheckReplay));
   TOILE_RETURN_IF_ERROR(registry.RegisterProjector("replay", "a recorded session's projector",
-                                                   Factory<ReplayProjector, Projector>(pool)));
+                                                   Factory<ReplayProjector, Projector>(pool), CheckReplay));
   return registry.RegisterLightArm("replay", "a recorded session's light arm",
-                                   Factory<ReplayLightArm, LightArm>(pool));
+                                   Factory<ReplayLightArm, LightArm>(pool), CheckReplay);
 }
 
 }  // namespace toile::drivers

@@ -559,7 +559,8 @@ Status RegisterV4l2Drivers(DeviceRegistry& registry) {
         TOILE_ASSIGN_OR_RETURN(V4l2CameraOptions options, ReadV4l2CameraOptions(section));
         TOILE_ASSIGN_OR_RETURN(auto camera, V4l2Camera::Open(std::move(options)));
         return std::unique_ptr<Camera>(std::move(camera));
-      });
+      },
+      CheckByReading(ReadV4l2CameraOptions));
 }
 
 }  // namespace toile::drivers

@@ -100,6 +100,11 @@ struct Recording {
   std::set<std::string> CompletedSteps() const;
 };
 
+// That the recording's frames are the size of `camera`, from its first frame: a calibration of
+// another rig (or of the same camera at another resolution) refused before any work, naming both.
+Status CheckFramesMatchCamera(const Recording& recording, int width, int height,
+                              std::string_view calibration_name);
+
 // Reads a session directory. A truncated last line is dropped and reported in
 // `truncated_tail` (everything before it is kept); any other malformed line is an error
 // naming the journal and the line number.

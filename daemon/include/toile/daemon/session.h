@@ -148,6 +148,13 @@ EmergencyStopReport EmergencyStopAll(const sim::ScanDevices& devices);
 // (one that cannot be opened is reported, and does not keep the other from being stopped).
 EmergencyStopReport EmergencyStopConfigured(const DaemonConfig& config);
 
+// Every device section read and validated by its driver, opening nothing (toiled --check-config);
+// the first error names the file, line and key. On success, the driver of each device.
+struct DeviceDrivers {
+  std::string camera, projector, arm;
+};
+Result<DeviceDrivers> CheckDevices(const DaemonConfig& config);
+
 Result<SessionReport> RunSession(
     const DaemonConfig& config, const SessionOptions& options, std::stop_token stop = {},
     const std::function<void(const sim::ScanProgress&)>& progress = {});

@@ -5,10 +5,12 @@
 //   heightfield/ + reflectance/ --copy--> copy/ (the digital copy, docs/digital-copy.md)
 #pragma once
 
+#include <array>
 #include <filesystem>
 #include <functional>
 #include <optional>
 #include <stop_token>
+#include <string>
 #include <vector>
 
 #include "toile/core/calibration.h"
@@ -58,6 +60,8 @@ struct HeightfieldSummary {
   double pitch_mm = 0, max_height_mm = 0, bump_plane_mm = 0;
   size_t boxes = 0;
   std::vector<std::pair<int, size_t>> boxes_by_cell;  // n = 5, 10, 20, 50, 100 -> boxes
+  std::array<double, 2> size_mm{0, 0};                // the canvas's extent
+  std::vector<std::string> warnings;                  // e.g. a canvas larger than expected
 };
 Result<HeightfieldSummary> RunHeightfieldStage(const std::filesystem::path& map,
                                                const HeightfieldOptions& options,

@@ -25,18 +25,34 @@ std::string_view ToString(DeviceKind kind);
 
 template <typename D>
 using DeviceFactory = std::function<Result<std::unique_ptr<D>>(const ConfigNode& section)>;
+// Reads and validates a section as the factory would, opening nothing (toiled --check-config).
+using DeviceCheck = std::function<Status(const ConfigNode& section)>;
+// The check of a driver whose options `read(section)` reads and validates.
+template <typename Read>
+DeviceCheck CheckByReading(Read read) {
+  return [read](const ConfigNode& section) -> Status {
+    if (auto options = read(section); !options) return std::unexpected(options.error());
+    return Ok();
+  };
+}
 
 class DeviceRegistry {
  public:
-  Status RegisterCamera(std::string driver, std::string description, DeviceFactory<Camera> factory);
-  Status RegisterProjector(std::string driver, std::string description, DeviceFactory<Projector> factory);
-  Status RegisterLightArm(std::string driver, std::string description, DeviceFactory<LightArm> factory);
+  Status RegisterCamera(std::string driver, std::string description, DeviceFactory<Camera> factory,
+                        DeviceCheck check = {});
+  Status RegisterProjector(std::string driver, std::string description,
+                           DeviceFactory<Projector> factory, DeviceCheck check = {});
+  Status RegisterLightArm(std::string driver, std::string description,
+                          DeviceFactory<LightArm> factory, DeviceCheck check = {});
 
   // `section` is a mapping with a `driver` key naming a registered driver; the driver reads the
   // rest. Errors name the config key and line and, for an unknown driver, list the known ones.
   Result<std::unique_ptr<Camera>> CreateCamera(const ConfigNode& section) const;
   Result<std::unique_ptr<Projector>> CreateProjector(const ConfigNode& section) const;
   Result<std::unique_ptr<LightArm>> CreateLightArm(const ConfigNode& section) const;
+  // The section read and validated by its driver without opening the device: the same errors as
+  // Create gives for a bad section. A driver registered without a check is said so.
+  Status Check(DeviceKind kind, const ConfigNode& section) const;
 
   struct DriverInfo {
     std::string name;
@@ -49,13 +65,16 @@ class DeviceRegistry {
   struct Entry {
     std::string description;
     DeviceFactory<D> factory;
+    DeviceCheck check;
   };
   template <typename D>
   using Table = std::map<std::string, Entry<D>, std::less<>>;
 
   template <typename D>
   static Status Register(Table<D>& table, DeviceKind kind, std::string driver, std::string description,
-                         DeviceFactory<D> factory);
+                         DeviceFactory<D> factory, DeviceCheck check);
+  template <typename D>
+  static Result<const Entry<D>*> Find(const Table<D>& table, DeviceKind kind, const ConfigNode& section);
   template <typename D>
   static Result<std::unique_ptr<D>> Create(const Table<D>& table, DeviceKind kind, const ConfigNode& section);
 

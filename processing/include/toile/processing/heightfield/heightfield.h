@@ -6,7 +6,10 @@
 // normals.
 #pragma once
 
+#include <array>
 #include <filesystem>
+#include <string>
+#include <vector>
 
 #include "toile/core/geometry.h"
 #include "toile/core/image.h"
@@ -16,12 +19,14 @@ namespace toile::processing {
 
 struct CanvasOptions {
   // The tallest step the paint itself makes between neighbouring pixels: a taller one (the
-  // frame's edge, the wall) bounds the canvas.
-  double max_step_mm = 4.0;
+  // frame's rabbet lip, the wall) bounds the canvas. Paint is rarely a cliff of 2.5 mm within a
+  // pixel, and a cliff-rimmed blob the growing cannot enter is a hole, filled afterwards.
+  double max_step_mm = 2.5;
   // The paint never stands higher above (or lower below) the canvas than this: the frame and
   // the wall do. A wall seen at a grazing angle is a gentle ramp on the camera grid, which the
   // step test alone would climb; its foot, sloped and near what stands this high, is cut off
   // from the grown region.
+  // A small frame (the small simulated rig's lip stands 3.7 mm) needs it lower, above the paint.
   double max_relief_mm = 5.0;
   double max_wall_slope = 0.08;  // mm per pixel, on both sides: a slope
   double edge_rise_mm =
@@ -38,6 +43,10 @@ struct CanvasOptions {
   // The surroundings' grid (every point of the map, the frame and the wall with the canvas:
   // what may cast a shadow on it) is this many times coarser; 0: not made.
   double surroundings_pitch_factor = 2;
+  // The canvas's size inside the frame (width, height in mm) when known: an extracted canvas
+  // that differs from it by more than `size_tolerance` (a fraction) is reported. 0: unknown.
+  std::array<double, 2> expected_size_mm{0, 0};
+  double size_tolerance = 0.08;
 
   template <typename V>
   void Fields(V& v) {
@@ -51,6 +60,8 @@ struct CanvasOptions {
     v("base_band_mm", base_band_mm);
     v("max_stretch", max_stretch);
     v("surroundings_pitch_factor", surroundings_pitch_factor);
+    v("expected_size_mm", expected_size_mm);
+    v("size_tolerance", size_tolerance);
   }
   Status Validate() const;
 };
@@ -84,6 +95,10 @@ struct CanvasExtraction {
   // Every point of the map (canvas, frame, wall) on a coarser grid in the canvas frame, for the
   // reflectance's shadow rays; empty when surroundings_pitch_factor is 0.
   Heightfield surroundings;
+  // The canvas's extent along the heightfield's axes (mm), and what disagrees with the options'
+  // expectations (a frame kept, a canvas cut short), for the caller to show.
+  std::array<double, 2> size_mm{0, 0};
+  std::vector<std::string> warnings;
 };
 
 // Runs the whole chain. Errors name the map: no valid point, no canvas (the region that grows

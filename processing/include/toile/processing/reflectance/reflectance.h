@@ -136,7 +136,11 @@ Status WriteReflectance(const std::filesystem::path& directory, const Reflectanc
                         const ReflectanceOptions& options);
 // rho_d.png (the albedo, sRGB), rho_s.png, k.png (log scale), residual.png, samples.png and,
 // with held-out lights, holdout.png (white at 0.1 of the full scale).
-Status WriteReflectanceFigures(const std::filesystem::path& directory, const ReflectanceMaps& maps);
+// Which way the maps' rows run: canvas texels (row 0 at the bottom, v up) or image pixels (row 0
+// at the top, an RTI capture's maps). The pictures are drawn upright either way.
+enum class MapRows { kUp, kDown };
+Status WriteReflectanceFigures(const std::filesystem::path& directory, const ReflectanceMaps& maps,
+                               MapRows rows = MapRows::kUp);
 
 std::string_view ToString(SampleStatus status);
 

@@ -60,7 +60,8 @@ struct RtiResult {
   double lafortune_psnr_db = 0, ptm_psnr_db = 0;
 };
 
-// `progress(done, total)` per image read.
+// `progress(done, total)` per image read, then per pixel row fitted (total: images + rows; called
+// from worker threads during the fit).
 Result<RtiResult> FitRti(const LightFile& lights, const RtiOptions& options,
                          const std::function<void(int, int)>& progress = {});
 

@@ -1,5 +1,7 @@
-# toile demo in CI: tests/sim/data/small-rig.yaml with a hemisphere of 24 lamp positions.
-# A small simulated rig for tests: a 20 x 15 mm painting seen by a 200 x 160 camera.
+# The small simulated rig: a 20 x 15 mm painting seen by a 200 x 160 camera (tests/sim/data/
+# small-rig.yaml with a hemisphere of 24 lamp positions and the sphere in three places). The
+# README's walkthrough runs on it in minutes, and toile demo in CI; etc/toile-sim-small.yaml is
+# toiled's configuration for it.
 noise_seed: 3
 ambient_irradiance: 0.05
 painting:
@@ -27,10 +29,11 @@ arm:
   acceleration_deg_s2: 36000
   settle_ms: 10
 targets:
-  board: {type: charuco, squares_x: 5, squares_y: 4, square_mm: 4, marker_mm: 3}
+  board: {type: charuco, squares_x: 6, squares_y: 5, square_mm: 3.3, marker_mm: 2.5}
   sphere_center_mm: [0, 0, 6]
   sphere_radius_mm: 5
   white_target_size_mm: 30
+  sphere_positions_mm: [[0, 0, 6], [6, -3, 6], [-6, 3, 6]]
 scan:
   geometry_exposures_us: [4000, 12000]   # a bracket: the demo camera has 8 bits
   reflectance_exposures_us: [5000]
