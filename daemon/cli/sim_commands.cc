@@ -96,7 +96,6 @@ int Scan(const std::string& config, const std::string& out, const std::string& p
     if (auto valid = rig->Validate(); !valid)
       return Fail(fmt::format("--camera-at: {}", valid.error().message()));
   }
-  if (auto ok = PrepareOutputDir(out, "--out"); !ok) return Fail(ok.error().message());
   const std::map<std::string, daemon::Plan> plans{{"standard", daemon::Plan::kStandard},
                                                   {"calibration", daemon::Plan::kCalibration},
                                                   {"arm", daemon::Plan::kArm},
@@ -122,6 +121,9 @@ int Scan(const std::string& config, const std::string& out, const std::string& p
     return Fail(fmt::format(
         "{}: no session to resume (no {}); leave out --resume to start one there", out,
         kJournalFileName));
+  }
+  if (!resume) {
+    if (auto ok = PrepareOutputDir(out, "--out"); !ok) return Fail(ok.error().message());
   }
   const bool resuming = resume;
   Result<RecordingWriter> writer = [&]() -> Result<RecordingWriter> {

@@ -3,20 +3,16 @@
 // and a canvas larger or smaller than the configured size reported in products.json. Run on
 // etc/sim-rig-small.yaml (whose 6 mm frame has a 3.7 mm rabbet lip), as placed there
 // and with another painting, tilted and moved.
-#include <fcntl.h>
 #include <gtest/gtest.h>
-#include <spawn.h>
-#include <sys/wait.h>
 
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "../core/test_dir.h"
+#include "small_rig.h"
 #include "toile/core/files.h"
 #include "toile/core/image_io.h"
-
-extern char** environ;
 
 namespace toile {
 namespace {
@@ -46,10 +42,7 @@ fs::path WriteDemoRig(const fs::path& dir, const Placement& p, const std::string
   rig.replace(rig.find(seed), seed.size(), "  seed: " + std::to_string(p.seed) + "\n");
   std::ofstream(dir / "rig.yaml") << rig << p.placement;
   std::ofstream(dir / "toiled.yaml")
-      << "devices:\n"
-      << "  camera: {driver: sim, rig: rig.yaml, serial: CAM}\n"
-      << "  projector: {driver: sim, rig: rig.yaml}\n"
-      << "  arm: {driver: sim, rig: rig.yaml}\n"
+      << testing::SimDevices()
       << "scan:\n"
       << "  geometry_exposures_us: [4000, 12000]\n"
       << "  reflectance_exposures_us: [5000]\n"
@@ -63,24 +56,10 @@ fs::path WriteDemoRig(const fs::path& dir, const Placement& p, const std::string
   return dir / "toiled.yaml";
 }
 
+// toiled with `args` to its end: its exit status.
 int RunToiled(const std::vector<std::string>& args, const fs::path& log) {
-  const std::string program = std::string(TOILE_BINARY_DIR) + "/daemon/toiled";
-  std::vector<std::string> all{program};
-  all.insert(all.end(), args.begin(), args.end());
-  std::vector<char*> argv;
-  for (auto& a : all) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  posix_spawn_file_actions_t files;
-  posix_spawn_file_actions_init(&files);
-  posix_spawn_file_actions_addopen(&files, 2, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-  posix_spawn_file_actions_addopen(&files, 1, "/dev/null", O_WRONLY, 0);
-  pid_t pid = 0;
-  const int spawned = posix_spawn(&pid, program.c_str(), &files, nullptr, argv.data(), environ);
-  posix_spawn_file_actions_destroy(&files);
-  if (spawned != 0) return -1;
-  int status = 0;
-  waitpid(pid, &status, 0);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  const pid_t pid = testing::SpawnToiled(args, log);
+  return pid > 0 ? testing::WaitExit(pid) : -1;
 }
 
 TEST_P(SmallRigCanvas, ToiledsHeightfieldIsTheCanvas) {

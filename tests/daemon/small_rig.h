@@ -23,6 +23,17 @@ struct SmallRig {
   std::string extra;         // appended to the configuration (whole sections)
 };
 
+// toiled's devices section for the simulated rig of DIR/rig.yaml; `camera_extra` goes inside the
+// camera's mapping (", faults: {...}").
+inline std::string SimDevices(const std::string& camera_extra = "") {
+  return "devices:\n"
+         "  camera: {driver: sim, rig: rig.yaml, serial: CAM" +
+         camera_extra +
+         "}\n"
+         "  projector: {driver: sim, rig: rig.yaml}\n"
+         "  arm: {driver: sim, rig: rig.yaml}\n";
+}
+
 // Writes DIR/rig.yaml and DIR/toiled.yaml; returns the latter.
 inline std::filesystem::path WriteSmallRig(const std::filesystem::path& dir,
                                            const SmallRig& rig = {}) {
@@ -37,10 +48,7 @@ inline std::filesystem::path WriteSmallRig(const std::filesystem::path& dir,
   rig_file.replace(rig_file.find(spp), spp.size(), replacement);
   std::ofstream(dir / "rig.yaml") << rig_file;
   std::ofstream(dir / "toiled.yaml")
-      << "devices:\n"
-      << "  camera: {driver: sim, rig: rig.yaml, serial: CAM" << rig.camera_extra << "}\n"
-      << "  projector: {driver: sim, rig: rig.yaml}\n"
-      << "  arm: {driver: sim, rig: rig.yaml}\n"
+      << SimDevices(rig.camera_extra)
       << "scan:\n"
       << "  geometry_exposures_us: [4000]\n"
       << "  reflectance_exposures_us: [5000]\n"
@@ -51,16 +59,14 @@ inline std::filesystem::path WriteSmallRig(const std::filesystem::path& dir,
   return dir / "toiled.yaml";
 }
 
-// toiled --config CONFIG --session SESSION --no-process [--resume], its stderr appended to `log`
-// (stdout dropped), `env` added to this process's environment; 0 when it cannot be started.
-inline pid_t SpawnSessionToiled(const std::filesystem::path& config,
-                                const std::filesystem::path& session, bool resume,
-                                const std::filesystem::path& log = "/dev/null",
-                                const std::vector<std::string>& env = {}) {
+// toiled with `arguments`, its stderr appended to `log` (stdout dropped), `env` added to this
+// process's environment; 0 when it cannot be started.
+inline pid_t SpawnToiled(const std::vector<std::string>& arguments,
+                         const std::filesystem::path& log = "/dev/null",
+                         const std::vector<std::string>& env = {}) {
   const std::string program = std::string(TOILE_BINARY_DIR) + "/daemon/toiled";
-  std::vector<std::string> args{program,     "--config",       config.string(),
-                                "--session", session.string(), "--no-process"};
-  if (resume) args.push_back("--resume");
+  std::vector<std::string> args{program};
+  args.insert(args.end(), arguments.begin(), arguments.end());
   std::vector<std::string> environment(env);
   for (char** e = environ; *e; ++e) environment.emplace_back(*e);
   std::vector<char*> argv, envp;
@@ -76,6 +82,17 @@ inline pid_t SpawnSessionToiled(const std::filesystem::path& config,
   const int spawned = posix_spawn(&pid, program.c_str(), &files, nullptr, argv.data(), envp.data());
   posix_spawn_file_actions_destroy(&files);
   return spawned == 0 ? pid : 0;
+}
+
+// toiled --config CONFIG --session SESSION --no-process [--resume] (as SpawnToiled).
+inline pid_t SpawnSessionToiled(const std::filesystem::path& config,
+                                const std::filesystem::path& session, bool resume,
+                                const std::filesystem::path& log = "/dev/null",
+                                const std::vector<std::string>& env = {}) {
+  std::vector<std::string> args{"--config", config.string(), "--session", session.string(),
+                                "--no-process"};
+  if (resume) args.push_back("--resume");
+  return SpawnToiled(args, log, env);
 }
 
 // The exit status of `pid`, 128 + the signal when a signal ended it.
