@@ -10,15 +10,16 @@ namespace toile {
 namespace {
 using Clock = std::chrono::steady_clock;
 constexpr auto kTtyTick = std::chrono::milliseconds(250);
-constexpr auto kLogLine = std::chrono::seconds(5);         // a line at most this often
-constexpr auto kStillWorking = std::chrono::seconds(10);  // and at least this often
+constexpr auto kLogLine = std::chrono::seconds(5);  // a line at most this often
 }  // namespace
 
-ProgressBar::ProgressBar(std::string label, int total, std::FILE* out)
+ProgressBar::ProgressBar(std::string label, int total, std::FILE* out,
+                         std::chrono::milliseconds still_working)
     : label_(std::move(label)),
       total_(std::max(total, 1)),
       out_(out),
       tty_(::isatty(::fileno(out)) == 1),
+      still_working_(still_working),
       start_(Clock::now()),
       last_(start_),
       ticker_([this](std::stop_token stop) { Tick(stop); }) {}
@@ -29,10 +30,10 @@ void ProgressBar::Tick(std::stop_token stop) {
   std::unique_lock lock(mutex_);
   while (!stop.stop_requested()) {
     wake_.wait_for(lock, stop, tty_ ? std::chrono::duration_cast<Clock::duration>(kTtyTick)
-                                    : std::chrono::duration_cast<Clock::duration>(kStillWorking),
+                                    : std::chrono::duration_cast<Clock::duration>(still_working_),
                    [] { return false; });
     if (stop.stop_requested() || finished_) break;
-    if (tty_ || Clock::now() - last_ >= kStillWorking) DrawLocked(true);
+    if (tty_ || Clock::now() - last_ >= still_working_) DrawLocked(true);
   }
 }
 

@@ -1,5 +1,7 @@
 #include "toile/processing/heightfield/relief.h"
 
+#include <fmt/format.h>
+
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -146,9 +148,21 @@ Status WriteHeightfieldFigures(const std::filesystem::path& directory, const Can
   TOILE_RETURN_IF_ERROR(CreateDirectories(directory));
   const Heightfield& hf = extraction.heightfield;
   const Image<uint8_t> heights = HeightColours(hf);
-  TOILE_RETURN_IF_ERROR(WriteImage(directory / "heights.png", UpsideUp(heights).view(), Durability::kNone));
-  TOILE_RETURN_IF_ERROR(WriteImage(directory / "threshold.png", UpsideUp(relief.above).view(), Durability::kNone));
-  TOILE_RETURN_IF_ERROR(WriteImage(directory / "significant.png", UpsideUp(relief.significant).view(), Durability::kNone));
+  auto height_key = [&](const Image<uint8_t>& picture, std::string_view what) {
+    return WithColourBar(UpsideUp(picture), fmt::format("height above the canvas (mm){}", what), "0",
+                         fmt::format("{:.3f}", hf.max_height_mm));
+  };
+  TOILE_RETURN_IF_ERROR(WriteImage(directory / "heights.png", height_key(heights, "").view(), Durability::kNone));
+  auto binary_key = [&](const Image<uint8_t>& picture, std::string white) {
+    return WithLegend(UpsideUp(picture), "", {{std::move(white), {255, 255, 255}}, {"below, or no height", {0, 0, 0}}});
+  };
+  TOILE_RETURN_IF_ERROR(WriteImage(
+      directory / "threshold.png",
+      binary_key(relief.above, fmt::format("above the bump plane ({:.3f} mm)", relief.bump_plane_mm)).view(),
+      Durability::kNone));
+  TOILE_RETURN_IF_ERROR(WriteImage(directory / "significant.png",
+                                   binary_key(relief.significant, "significant relief (boxed)").view(),
+                                   Durability::kNone));
   Image<uint8_t> boxes = heights.Clone();
   {
     cv::Mat m = ToMat(boxes);
@@ -156,7 +170,9 @@ Status WriteHeightfieldFigures(const std::filesystem::path& directory, const Can
       cv::rectangle(m, cv::Rect(b.u, b.v, b.width, b.height), cv::Scalar(255, 255, 255), 1);
     }
   }
-  TOILE_RETURN_IF_ERROR(WriteImage(directory / "boxes.png", UpsideUp(boxes).view(), Durability::kNone));
+  TOILE_RETURN_IF_ERROR(WriteImage(directory / "boxes.png",
+                                   height_key(boxes, fmt::format("; {} boxes in white", relief.boxes.size())).view(),
+                                   Durability::kNone));
   // On the camera grid: the first heights in grey with the canvas in green, and the gradient.
   const int w = extraction.mask.width(), h = extraction.mask.height();
   Image<uint8_t> mask(w, h, 3, uint8_t(0)), gradient(w, h, 1, uint8_t(0));
@@ -178,8 +194,17 @@ Status WriteHeightfieldFigures(const std::filesystem::path& directory, const Can
       const float g = extraction.gradient(x, y);
       gradient(x, y) = std::isfinite(g) ? uint8_t(std::clamp(255 * g / limit, 0.f, 255.f)) : 0;
     }
-  TOILE_RETURN_IF_ERROR(WriteImage(directory / "canvas_mask.png", mask.view(), Durability::kNone));
-  return WriteImage(directory / "gradient.png", gradient.view(), Durability::kNone);
+  TOILE_RETURN_IF_ERROR(WriteImage(
+      directory / "canvas_mask.png",
+      WithLegend(mask, "the camera's view: heights in grey (first frame)",
+                 {{"the canvas found", {60, 180, 60}}, {"frame, wall (not canvas)", {150, 150, 150}}})
+          .view(),
+      Durability::kNone));
+  return WriteImage(directory / "gradient.png",
+                    WithLegend(gradient, fmt::format("height gradient: white {} mm a pixel or more", limit),
+                               {{"flat", {0, 0, 0}}, {"steep", {255, 255, 255}}})
+                        .view(),
+                    Durability::kNone);
 }
 
 }  // namespace toile::processing

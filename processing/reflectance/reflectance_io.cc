@@ -119,31 +119,35 @@ Status WriteReflectanceFigures(const std::filesystem::path& directory, const Ref
       WriteImage(directory / "rho_d.png", SrgbPicture(m.rho_d, kPi, rows).view()));
   TOILE_RETURN_IF_ERROR(
       WriteImage(directory / "rho_s.png", SrgbPicture(m.rho_s, 0.5, rows).view()));
-  TOILE_RETURN_IF_ERROR(
-      WriteImage(directory / "k.png", TurboPicture(m.lobe, 3, m.fitted, rows, [](float k) {
-                                        return std::log(std::max(k, 1.f)) / std::log(500.f);
-                                      }).view()));
+  TOILE_RETURN_IF_ERROR(WriteImage(
+      directory / "k.png",
+      WithColourBar(TurboPicture(m.lobe, 3, m.fitted, rows,
+                                 [](float k) { return std::log(std::max(k, 1.f)) / std::log(500.f); }),
+                    "the lobe's exponent k (log scale); black: not fitted", "1", "500")
+          .view()));
   float worst = 1e-6f;
   for (float v : m.residual.values())
     if (std::isfinite(v)) worst = std::max(worst, v);
-  TOILE_RETURN_IF_ERROR(
-      WriteImage(directory / "residual.png",
-                 TurboPicture(m.residual, 0, m.fitted, rows, [&](float v) {
-                   return v / worst;
-                 }).view()));
+  TOILE_RETURN_IF_ERROR(WriteImage(
+      directory / "residual.png",
+      WithColourBar(TurboPicture(m.residual, 0, m.fitted, rows, [&](float v) { return v / worst; }),
+                    "the fit's RMS residual (1/sr)", "0", fmt::format("{:.4f}", worst))
+          .view()));
   float most = 1;
   for (float v : m.samples.values()) most = std::max(most, v);
-  TOILE_RETURN_IF_ERROR(
-      WriteImage(directory / "samples.png",
-                 TurboPicture(m.samples, 0, m.fitted, rows, [&](float v) {
-                   return v / most;
-                 }).view()));
+  TOILE_RETURN_IF_ERROR(WriteImage(
+      directory / "samples.png",
+      WithColourBar(TurboPicture(m.samples, 0, m.fitted, rows, [&](float v) { return v / most; }),
+                    "samples fitted per texel", "0", fmt::format("{:.0f}", most))
+          .view()));
   bool held_out = false;
   for (float v : m.holdout_rms.values()) held_out |= std::isfinite(v);
   if (held_out) {
     TOILE_RETURN_IF_ERROR(WriteImage(
         directory / "holdout.png",
-        TurboPicture(m.holdout_rms, 0, m.fitted, rows, [](float v) { return v / 0.1f; }).view()));
+        WithColourBar(TurboPicture(m.holdout_rms, 0, m.fitted, rows, [](float v) { return v / 0.1f; }),
+                      "RMS error on the held-out lights (image values)", "0", "0.1 or more")
+            .view()));
   }
   return Ok();
 }

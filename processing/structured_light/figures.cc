@@ -31,7 +31,7 @@ Status WriteDecodeFigures(const std::filesystem::path& directory, const Projecto
         if (map.valid(x, y)) level(x, y) = (hi - map.xyz(x, y, 2)) / (hi - lo);
   }
   const Image<uint8_t> depth = WithColourBar(
-      TurboColours(level, map.valid), "distance from the camera (z, mm); black: not measured",
+      TurboColours(level, map.valid), "distance from the camera (z, mm); black: none",
       fmt::format("{:.2f} far", hi), fmt::format("near {:.2f}", lo));
   TOILE_RETURN_IF_ERROR(WriteImage(directory / "depth.png", depth.view(), Durability::kNone));
   // Why pixels were refused: the first reason in this order.
@@ -66,7 +66,7 @@ Status WriteDecodeFigures(const std::filesystem::path& directory, const Projecto
       }
     }
   std::vector<LegendEntry> legend{{"measured", {128, 128, 128}},
-                                  {"decoded, refused by triangulation", {255, 255, 255}}};
+                                  {"refused by triangulation", {255, 255, 255}}};
   for (size_t r = 0; r < std::size(kReasons); ++r)
     legend.push_back({kReasonNames[r], {kReasons[r].rgb[0], kReasons[r].rgb[1], kReasons[r].rgb[2]}});
   legend.push_back({"no code", {0, 0, 0}});

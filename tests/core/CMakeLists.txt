@@ -6,6 +6,7 @@ toile_add_test(core
     geometry_test.cc
     image_test.cc
     log_test.cc
+    progress_test.cc
     recording_test.cc
   LIBS
     toile::core opencv_calib3d opencv_imgproc opencv_imgcodecs)

@@ -17,7 +17,9 @@ namespace toile {
 
 class ProgressBar {
  public:
-  ProgressBar(std::string label, int total, std::FILE* out = stderr);
+  // `still_working`: off a terminal, the longest silence between two lines.
+  ProgressBar(std::string label, int total, std::FILE* out = stderr,
+              std::chrono::milliseconds still_working = std::chrono::seconds(10));
   ~ProgressBar();
   ProgressBar(const ProgressBar&) = delete;
   ProgressBar& operator=(const ProgressBar&) = delete;
@@ -43,6 +45,7 @@ class ProgressBar {
   std::string detail_;
   std::FILE* out_;
   bool tty_;
+  std::chrono::milliseconds still_working_;
   bool finished_ = false;
   int spin_ = 0;
   std::chrono::steady_clock::time_point start_, last_;
