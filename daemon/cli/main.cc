@@ -33,8 +33,8 @@ size_t EditDistance(std::string_view a, std::string_view b) {
   return row[b.size()];
 }
 
-// "'scna' is not a toile command; the nearest: scan" for the first word that should name a
-// subcommand and does not, walking the words as CLI11 would (an option's value is skipped).
+// "'scna' is not a 'toile' command (the nearest: scan); ..." for the first word that should name
+// a subcommand and does not, walking the words as CLI11 would (an option's value is skipped).
 std::optional<std::string> UnknownCommand(CLI::App& app, int argc, char** argv) {
   CLI::App* level = &app;
   std::string path = "toile";

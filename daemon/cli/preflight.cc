@@ -1,4 +1,5 @@
-// Checks a command makes before its work: where it writes is there, writable and not full.
+// Checks a command makes before its work (where it writes is there, writable and not full), and
+// its failure once a progress bar is under way.
 #include <fcntl.h>
 #include <unistd.h>
 
@@ -20,7 +21,7 @@ Status PrepareOutputDir(const std::filesystem::path& dir, std::string_view flag,
   const std::filesystem::path where = dir.empty() ? std::filesystem::path(".") : dir;
   if (auto made = CreateDirectories(where); !made)
     return std::unexpected(made.error().WithContext(fmt::format("{} '{}'", flag, dir.string())));
-  const std::string probe = (where / ".toile-write-test").string();
+  const std::string probe = (where / fmt::format(".toile-write-test-{}", ::getpid())).string();
   const int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
   if (fd < 0) {
     return MakeError(ErrorCode::kIo, "{} '{}': cannot write there: {}", flag, where.string(),
