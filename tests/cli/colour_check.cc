@@ -5,6 +5,7 @@
 //                                       REFERENCE's (correlation >= 0.5; R and B swapped give < 0);
 //                                       --bayer-rg: a one-channel REFERENCE is an RGGB raw frame
 //   colour_check mean IMAGE R,G,B TOL   the mean colour of IMAGE's non-black pixels is R,G,B +- TOL
+//   colour_check has IMAGE R,G,B TOL    some pixel of IMAGE is R,G,B +- TOL (a drawing's colour)
 // Exit status 0 when it holds, 1 when not (with the figures), 2 for bad arguments.
 #include <cmath>
 #include <cstdio>
@@ -84,9 +85,28 @@ int Like(const char* image, const char* reference, bool bayer_rg) {
   return r >= 0.5 ? 0 : 1;
 }
 
+bool ParseRgb(const char* text, double (&rgb)[3]) {
+  return std::sscanf(text, "%lf,%lf,%lf", &rgb[0], &rgb[1], &rgb[2]) == 3;
+}
+
+int Has(const char* image, const char* expected, double tolerance) {
+  double want[3];
+  if (!ParseRgb(expected, want)) return 2;
+  const Image<float> f = Rgb(image);
+  size_t n = 0;
+  for (int y = 0; y < f.height(); ++y)
+    for (int x = 0; x < f.width(); ++x) {
+      bool near = true;
+      for (int c = 0; c < 3; ++c) near = near && std::abs(f(x, y, c) - want[c]) <= tolerance;
+      n += near;
+    }
+  std::printf("%s: %zu pixels within %g of %s\n", image, n, tolerance, expected);
+  return n > 0 ? 0 : 1;
+}
+
 int Mean(const char* image, const char* expected, double tolerance) {
   double want[3];
-  if (std::sscanf(expected, "%lf,%lf,%lf", &want[0], &want[1], &want[2]) != 3) return 2;
+  if (!ParseRgb(expected, want)) return 2;
   const Image<float> f = Rgb(image);
   double sum[3] = {0, 0, 0}, n = 0;
   for (int y = 0; y < f.height(); ++y)
@@ -112,8 +132,10 @@ int main(int argc, char** argv) {
   if (mode == "like" && (argc == 4 || (argc == 5 && std::string(argv[4]) == "--bayer-rg")))
     return Like(argv[2], argv[3], argc == 5);
   if (mode == "mean" && argc == 5) return Mean(argv[2], argv[3], std::atof(argv[4]));
+  if (mode == "has" && argc == 5) return Has(argv[2], argv[3], std::atof(argv[4]));
   std::fprintf(stderr,
-               "usage: colour_check like IMAGE REFERENCE [--bayer-rg] | colour_check mean IMAGE R,G,B TOL\n"
+               "usage: colour_check like IMAGE REFERENCE [--bayer-rg] | colour_check mean|has IMAGE "
+               "R,G,B TOL\n"
                "Example: colour_check mean rti-fit/normals.png 128,128,255 40\n");
   return 2;
 }

@@ -40,6 +40,21 @@ TEST(Demo, TheMainJobRunsThroughItsProtocolPeersAndMeetsItsThresholds) {
   for (const char* stage : {"scan", "decode", "heightfield", "fit", "copy", "total"})
     EXPECT_TRUE(s["seconds"].contains(stage)) << stage;
 
+  // The paper's Tables 1 and 2 on the demo's copy: a PSNR in every cell, none NaN.
+  const std::string bench = fmt::format(
+      "{}/daemon/toile bench-render {} --backend gl --width 160 --height 120 --frames 1 > {} 2>&1",
+      TOILE_BINARY_DIR, (dir / "session" / "products" / "copy").string(),
+      (dir / "bench.log").string());
+  const int benched = std::system(bench.c_str());
+  const auto tables = ReadFileText(dir / "bench.log");
+  ASSERT_TRUE(WIFEXITED(benched) && WEXITSTATUS(benched) == 0) << (tables ? *tables : "");
+  EXPECT_EQ(tables->find("nan"), std::string::npos) << *tables;
+  size_t psnrs = 0;
+  for (size_t at = tables->find(" dB"); at != std::string::npos; at = tables->find(" dB", at + 1))
+    ++psnrs;
+  EXPECT_EQ(psnrs, 24u + 15u) << "Table 1: 6 views x 4 modes against the mesh; Table 2: 5 x 3\n"
+                               << *tables;
+
   // Figure 1: three panels side by side.
   auto figure = ReadImage(dir / "figure1.png");
   ASSERT_TRUE(figure) << figure.error().message();
