@@ -528,8 +528,8 @@ void CheckCanvasSize(CanvasExtraction& out, const CanvasOptions& options) {
       "the canvas found is {:.1f} x {:.1f} mm, the expected {:.1f} x {:.1f} mm ({:.0f} % off, "
       "more than canvas.size_tolerance {:.0f} %): {}",
       size[0], size[1], expected[0], expected[1], 100 * error, 100 * options.size_tolerance,
-      larger ? "part of the frame or the wall is probably kept (see canvas_mask.png; lower "
-               "canvas.max_step_mm below the frame's lip)"
+      larger ? "part of the frame or the wall is probably kept (see canvas_mask.png; set "
+               "canvas.max_relief_mm and max_step_mm below the frame's lip)"
              : "part of the canvas is probably lost (unlit, or cut by canvas.max_step_mm)"));
 }
 
