@@ -2,8 +2,11 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <fstream>
+#include <iterator>
 #include <random>
 #include <string_view>
 
@@ -294,11 +297,46 @@ Result<Recording> ReadRecording(const fs::path& directory) {
   return rec;
 }
 
+namespace {
+
+// What a start cut off before its first line (a crash, a kill) leaves: an empty frames/, a
+// journal without one whole line (`journal` says whether there is one) and the cut-off journals
+// of earlier such starts. Nothing was recorded there.
+bool NothingRecorded(const fs::path& directory, bool& journal) {
+  std::error_code ec;
+  journal = false;
+  for (const auto& entry : fs::directory_iterator(directory, ec)) {
+    const std::string name = entry.path().filename().string();
+    if (name == kFramesDirName && entry.is_directory(ec) && fs::is_empty(entry.path(), ec)) continue;
+    if (name.starts_with(std::string(kJournalFileName) + ".tail-")) continue;
+    if (name != kJournalFileName) return false;
+    std::ifstream in(entry.path(), std::ios::binary);
+    if (std::find(std::istreambuf_iterator<char>(in), {}, '\n') != std::istreambuf_iterator<char>())
+      return false;
+    journal = true;
+  }
+  return !ec;
+}
+
+}  // namespace
+
 Result<RecordingWriter> RecordingWriter::Create(const fs::path& directory, StartDoc start) {
   std::error_code ec;
+  bool cut_journal = false;
   if (fs::exists(directory, ec) && !fs::is_empty(directory, ec)) {
-    return MakeError(ErrorCode::kInvalidArgument, "cannot start a recording in '{}': the directory is not empty",
-                     directory.string());
+    if (!NothingRecorded(directory, cut_journal)) {
+      return MakeError(ErrorCode::kInvalidArgument, "cannot start a recording in '{}': the directory is not empty",
+                       directory.string());
+    }
+  }
+  if (cut_journal) {  // started again, the cut-off bytes kept aside as Resume keeps a cut-off tail
+    const fs::path journal = directory / kJournalFileName;
+    fs::path aside = journal;
+    aside += fmt::format(".tail-start-{}", NewUid().substr(0, 8));
+    if (std::rename(journal.c_str(), aside.c_str()) != 0)
+      return std::unexpected(ErrnoError("move aside", journal.string(), errno));
+    Logger("core")->warn("'{}': an earlier start recorded nothing (its journal kept as '{}'): started again",
+                         directory.string(), aside.filename().string());
   }
   fs::create_directories(directory / kFramesDirName, ec);
   if (ec) return MakeError(ErrorCode::kIo, "cannot create recording directory '{}': {}", directory.string(), ec.message());
@@ -318,6 +356,12 @@ Result<RecordingWriter> RecordingWriter::Create(const fs::path& directory, Start
 }
 
 Result<RecordingWriter> RecordingWriter::Resume(const fs::path& directory) {
+  if (bool journal = false; fs::exists(directory / kJournalFileName) && NothingRecorded(directory, journal)) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "recording '{}' was interrupted before its first line: nothing was recorded to resume; start "
+                     "it again (without --resume) in the same directory",
+                     directory.string());
+  }
   TOILE_ASSIGN_OR_RETURN(Recording rec, ReadRecording(directory));
   if (rec.stop) {
     return MakeError(ErrorCode::kInvalidArgument, "recording '{}' ended with '{}'; only an interrupted session can be resumed",

@@ -103,6 +103,33 @@ TEST(Recording, TruncatedLastLineIsRecoveredWithEverythingBeforeIt) {
   for (const auto& e : rec->events) EXPECT_TRUE(rec->LoadFrame(e)) << e.frame;
 }
 
+TEST(Recording, AStartCutOffBeforeItsFirstLineIsStartedAgainNotResumed) {
+  TempDir dir;
+  const fs::path session = dir / "s";
+  fs::create_directories(session / "frames");
+  std::ofstream(session / "journal.jsonl") << R"({"name":"start","doc":{"uid":"ab)";  // no newline
+  auto resumed = RecordingWriter::Resume(session);
+  ASSERT_FALSE(resumed);
+  EXPECT_THAT(resumed.error().message(), HasSubstr("interrupted before its first line"));
+  EXPECT_THAT(resumed.error().message(), HasSubstr("start it again (without --resume)"));
+  StartDoc start;
+  start.plan = "geometry";
+  auto again = RecordingWriter::Create(session, start);
+  ASSERT_TRUE(again) << again.error().message();
+  ASSERT_TRUE(again->Stop(ExitStatus::kSuccess));
+  auto rec = ReadRecording(session);
+  ASSERT_TRUE(rec) << rec.error().message();
+  EXPECT_EQ(rec->start.plan, "geometry");
+  size_t kept = 0;
+  for (const auto& entry : fs::directory_iterator(session))
+    kept += entry.path().filename().string().starts_with("journal.jsonl.tail-start-");
+  EXPECT_EQ(kept, 1u) << "the cut-off bytes kept aside";
+  // A directory that holds a whole line is not reused.
+  auto refused = RecordingWriter::Create(session, start);
+  ASSERT_FALSE(refused);
+  EXPECT_THAT(refused.error().message(), HasSubstr("not empty"));
+}
+
 TEST(Recording, CorruptedMiddleLineIsRefusedWithItsLineNumber) {
   TempDir dir;
   WriteSession(dir / "s");

@@ -336,7 +336,8 @@ LightCrafterProjector::LightCrafterProjector(LightCrafterOptions options,
     : options_(std::move(options)),
       reopen_(std::move(reopen)),
       device_(std::move(device)),
-      display_(std::move(display)) {}
+      display_(std::move(display)),
+      usb_where_(device_->Describe()) {}
 
 Result<std::unique_ptr<LightCrafterProjector>> LightCrafterProjector::Open(
     LightCrafterOptions options, std::unique_ptr<HidTransport> transport, TransportFactory reopen) {
@@ -359,12 +360,14 @@ Result<std::unique_ptr<LightCrafterProjector>> LightCrafterProjector::Open(
 }
 
 std::string LightCrafterProjector::Describe() const {
-  return fmt::format("lightcrafter projector at {}", device_->Describe());
+  std::lock_guard lock(where_mutex_);
+  return fmt::format("lightcrafter projector at {}", usb_where_);
 }
 
 DeviceIdentity LightCrafterProjector::Identity() const {
+  std::lock_guard lock(where_mutex_);
   return {"lightcrafter", "Texas Instruments", "DLP LightCrafter 4500", options_.serial,
-          device_->Describe()};
+          usb_where_};
 }
 
 Status LightCrafterProjector::StartVideoSequence() {
@@ -480,6 +483,10 @@ Status LightCrafterProjector::ReopenUsb() {
   TOILE_ASSIGN_OR_RETURN(auto transport, reopen_());
   device_ =
       std::make_unique<Dlpc350>(std::move(transport), ToMilliseconds(options_.usb_timeout_ms));
+  {
+    std::lock_guard where(where_mutex_);
+    usb_where_ = device_->Describe();
+  }
   Logger("drivers")->info("{}: the USB side reopened", Describe());
   return Ok();
 }

@@ -186,10 +186,14 @@ class LightCrafterProjector : public Projector {
 
   LightCrafterOptions options_;
   TransportFactory reopen_;
-  std::unique_ptr<Dlpc350> device_;
+  std::unique_ptr<Dlpc350> device_;  // replaced by ReopenUsb under mutex_
   std::unique_ptr<DisplayProjector> display_;
   mutable std::mutex mutex_;
   bool running_ = false;
+  // Where the USB side is, for messages from any thread: its own lock, never held with mutex_'s
+  // work (Describe is called with mutex_ held).
+  mutable std::mutex where_mutex_;
+  std::string usb_where_;
 };
 
 Result<LightCrafterOptions> ReadLightCrafterOptions(const ConfigNode& section);
