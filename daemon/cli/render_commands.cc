@@ -172,9 +172,10 @@ int RunBenchRender(ViewArgs a, int frames) {
   const auto& copy = *p->copy;
   // The tables are printed whole at the end; a bar shows the cells measured meanwhile.
   std::string text;
+  auto out = std::back_inserter(text);
   ProgressBar bar("measuring Tables 1 and 2", 6 * int(std::size(render::kAllModes)) + 5 * 3 * 2);
   int cells = 0;
-  fmt::format_to(std::back_inserter(text), 
+  fmt::format_to(out, 
       "{}: {} x {} texels, {} boxes; {} x {} pixels, {} frames a cell (timed without "
       "supersampling), "
       "PSNR with {} x {} rays a pixel\n",
@@ -200,24 +201,24 @@ int RunBenchRender(ViewArgs a, int frames) {
     bar.Update(++cells, fmt::format("{} {}", render::DistanceName(d), render::ModeName(mode)));
     return value;
   };
-  fmt::format_to(std::back_inserter(text), "\nTable 1: frames a second (PSNR against mesh)\n{:>16}", "");
-  for (auto mode : render::kAllModes) fmt::format_to(std::back_inserter(text), " {:>18}", render::ModeName(mode));
-  fmt::format_to(std::back_inserter(text), "\n");
+  fmt::format_to(out, "\nTable 1: frames a second (PSNR against mesh)\n{:>16}", "");
+  for (auto mode : render::kAllModes) fmt::format_to(out, " {:>18}", render::ModeName(mode));
+  fmt::format_to(out, "\n");
   for (auto d :
        {render::ViewDistance::kClose, render::ViewDistance::kFramed, render::ViewDistance::kFar})
     for (double angle : {render::kGrazingDeg, 0.0}) {
-      fmt::format_to(std::back_inserter(text), "{:>7} {:>8}", render::DistanceName(d), angle > 0 ? "grazing" : "front");
+      fmt::format_to(out, "{:>7} {:>8}", render::DistanceName(d), angle > 0 ? "grazing" : "front");
       render::Frame mesh;
       for (auto mode : render::kAllModes) {
         const bool is_mesh = mode == render::RenderMode::kMesh;
         auto measured = cell(*p->renderer, copy, d, angle, mode, is_mesh ? nullptr : &mesh,
                              is_mesh ? &mesh : nullptr);
         if (!measured) return Fail(bar, measured.error().message());
-        fmt::format_to(std::back_inserter(text), " {:>18}", *measured);
+        fmt::format_to(out, " {:>18}", *measured);
       }
-      fmt::format_to(std::back_inserter(text), "\n");
+      fmt::format_to(out, "\n");
     }
-  fmt::format_to(std::back_inserter(text), 
+  fmt::format_to(out, 
       "\nTable 2: adaptive by box size, framed (frames a second, PSNR against mesh)\n{:>6} {:>6} "
       "{:>18} {:>18} {:>18}\n",
       "cell", "boxes", "front", "intermediate", "grazing");
@@ -239,7 +240,7 @@ int RunBenchRender(ViewArgs a, int frames) {
     auto backend = render::ParseBackend(a.backend);
     auto r = render::MakeRenderer(*backend, variant);
     if (!r) return Fail(bar, r.error().message());
-    fmt::format_to(std::back_inserter(text), "{:>6} {:>6}", n, variant->boxes.size());
+    fmt::format_to(out, "{:>6} {:>6}", n, variant->boxes.size());
     for (double angle : {0.0, render::kGrazingDeg / 2, render::kGrazingDeg}) {
       render::Frame mesh;
       auto m = cell(**r, *variant, render::ViewDistance::kFramed, angle, render::RenderMode::kMesh,
@@ -248,9 +249,9 @@ int RunBenchRender(ViewArgs a, int frames) {
                                render::RenderMode::kAdaptive, &mesh, nullptr)
                         : m;
       if (!measured) return Fail(bar, measured.error().message());
-      fmt::format_to(std::back_inserter(text), " {:>18}", *measured);
+      fmt::format_to(out, " {:>18}", *measured);
     }
-    fmt::format_to(std::back_inserter(text), "\n");
+    fmt::format_to(out, "\n");
   }
   bar.Finish();
   fmt::print("{}", text);
