@@ -316,13 +316,11 @@ Result<DeviceDrivers> CheckDevices(const DaemonConfig& config) {
   drivers::DeviceRegistry registry;
   TOILE_RETURN_IF_ERROR(RegisterEveryDriver(registry, std::make_shared<sim::SimWorldPool>()));
   const DeviceSections& d = config.devices;
-  TOILE_RETURN_IF_ERROR(registry.Check(drivers::DeviceKind::kCamera, d.camera));
-  TOILE_RETURN_IF_ERROR(registry.Check(drivers::DeviceKind::kProjector, d.projector));
-  TOILE_RETURN_IF_ERROR(registry.Check(drivers::DeviceKind::kLightArm, d.arm));
   DeviceDrivers out;
-  TOILE_ASSIGN_OR_RETURN(out.camera, drivers::DriverName(d.camera));
-  TOILE_ASSIGN_OR_RETURN(out.projector, drivers::DriverName(d.projector));
-  TOILE_ASSIGN_OR_RETURN(out.arm, drivers::DriverName(d.arm));
+  TOILE_ASSIGN_OR_RETURN(out.camera, registry.Check(drivers::DeviceKind::kCamera, d.camera));
+  TOILE_ASSIGN_OR_RETURN(out.projector,
+                         registry.Check(drivers::DeviceKind::kProjector, d.projector));
+  TOILE_ASSIGN_OR_RETURN(out.arm, registry.Check(drivers::DeviceKind::kLightArm, d.arm));
   return out;
 }
 

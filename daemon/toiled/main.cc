@@ -120,9 +120,9 @@ int Serve(const toile::daemon::DaemonConfig& config, const std::string& config_f
 
 }  // namespace
 
-// --check-config: everything validated, the devices by their drivers, none opened.
+// --check-config: the configuration as loaded (read and validated), its devices checked by their
+// drivers, none opened.
 int CheckConfig(const toile::daemon::DaemonConfig& config, const std::string& file) {
-  if (auto valid = config.Validate(); !valid) return Fail(valid.error().message());
   auto drivers = toile::daemon::CheckDevices(config);
   if (!drivers) return Fail(drivers.error().message());
   fmt::print("{}: valid (camera '{}', projector '{}', light arm '{}'; no device was opened)\n",

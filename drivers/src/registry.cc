@@ -90,7 +90,7 @@ Status DeviceRegistry::RegisterLightArm(std::string driver, std::string descript
                   std::move(check));
 }
 
-Status DeviceRegistry::Check(DeviceKind kind, const ConfigNode& section) const {
+Result<std::string> DeviceRegistry::Check(DeviceKind kind, const ConfigNode& section) const {
   auto check = [&](const auto& table) -> Status {
     TOILE_ASSIGN_OR_RETURN(const auto* entry, Find(table, kind, section));
     if (!entry->check) {
@@ -99,12 +99,14 @@ Status DeviceRegistry::Check(DeviceKind kind, const ConfigNode& section) const {
     }
     return entry->check(section);
   };
+  Status checked = Ok();
   switch (kind) {
-    case DeviceKind::kCamera: return check(cameras_);
-    case DeviceKind::kProjector: return check(projectors_);
-    case DeviceKind::kLightArm: return check(light_arms_);
+    case DeviceKind::kCamera: checked = check(cameras_); break;
+    case DeviceKind::kProjector: checked = check(projectors_); break;
+    case DeviceKind::kLightArm: checked = check(light_arms_); break;
   }
-  return Ok();
+  TOILE_RETURN_IF_ERROR(checked);
+  return DriverName(section);
 }
 
 Result<std::unique_ptr<Camera>> DeviceRegistry::CreateCamera(const ConfigNode& section) const {

@@ -44,8 +44,7 @@ std::string WithAlternative(std::vector<std::string> lines, const std::string& k
 }
 
 Result<DeviceDrivers> Check(const fs::path& file) {
-  TOILE_ASSIGN_OR_RETURN(DaemonConfig config, LoadDaemonConfig(file));
-  TOILE_RETURN_IF_ERROR(config.Validate());
+  TOILE_ASSIGN_OR_RETURN(DaemonConfig config, LoadDaemonConfig(file));  // read and validated
   return CheckDevices(config);
 }
 

@@ -51,8 +51,9 @@ class DeviceRegistry {
   Result<std::unique_ptr<Projector>> CreateProjector(const ConfigNode& section) const;
   Result<std::unique_ptr<LightArm>> CreateLightArm(const ConfigNode& section) const;
   // The section read and validated by its driver without opening the device: the same errors as
-  // Create gives for a bad section. A driver registered without a check is said so.
-  Status Check(DeviceKind kind, const ConfigNode& section) const;
+  // Create gives for a bad section. A driver registered without a check is said so. The driver's
+  // name when it holds.
+  Result<std::string> Check(DeviceKind kind, const ConfigNode& section) const;
 
   struct DriverInfo {
     std::string name;
