@@ -58,7 +58,7 @@ void AddHeightfieldCommand(CLI::App& app, int& exit_code) {
                    "or smaller is reported (canvas.expected_size_mm)")
       ->expected(2)
       ->delimiter(',')
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::Range(0.1, 100000.0));  // mm: a canvas of 0.1 mm to 100 m
   command->add_option("--options", args->options, "every option (YAML: canvas:, relief:)")
       ->check(CLI::ExistingFile);
   command->add_option("--figures", args->figures, "write PNG pictures of every stage here");
