@@ -1,5 +1,7 @@
 #include "toile/core/image.h"
 
+#include <opencv2/imgproc.hpp>
+
 namespace toile {
 
 Status CheckImageSize(int64_t width, int64_t height, int64_t channels, size_t element) {
@@ -60,7 +62,25 @@ Image<float> FloatOf(const AnyImage& image) {
 
 ColourLayout ColourLayoutOf(const AnyImage& image, std::string_view pixel_format) {
   if (ChannelsOf(image) == 3) return ColourLayout::kRgb;
-  return pixel_format.starts_with("Bayer") ? ColourLayout::kMosaic : ColourLayout::kGrey;
+  return IsBayerFormat(pixel_format) ? ColourLayout::kMosaic : ColourLayout::kGrey;
 }
+
+bool IsBayerFormat(std::string_view pixel_format) { return pixel_format.starts_with("Bayer"); }
+
+namespace {
+
+template <PixelType T>
+Image<T> DebayerRggb(ConstImageView<T> mosaic) {
+  Image<T> rgb(mosaic.width(), mosaic.height(), 3);
+  cv::Mat out = ToMat(rgb);
+  // OpenCV names Bayer patterns by the second row's second and third pixels: RGGB is "BG".
+  cv::cvtColor(ToMat(mosaic), out, cv::COLOR_BayerBG2RGB);
+  return rgb;
+}
+
+}  // namespace
+
+Image<uint8_t> Debayer(ConstImageView<uint8_t> mosaic) { return DebayerRggb(mosaic); }
+Image<uint16_t> Debayer(ConstImageView<uint16_t> mosaic) { return DebayerRggb(mosaic); }
 
 }  // namespace toile

@@ -5,7 +5,6 @@
 #include <algorithm>
 #include <cstdint>
 #include <cstring>
-#include <opencv2/imgproc.hpp>
 
 #include "toile/core/image.h"
 
@@ -24,11 +23,7 @@ AnyImage DecodeRaw(const uint8_t* data, size_t size, int width, int height, size
     std::memcpy(raw.view().row(y), data + offset, std::min(row_bytes, size - offset));
   }
   if (!bayer) return raw;
-  Image<T> rgb(width, height, 3);
-  cv::Mat out = ToMat(rgb);
-  // OpenCV names Bayer patterns by the second row's second and third pixels: RGGB is "BG".
-  cv::cvtColor(ToMat(raw), out, cv::COLOR_BayerBG2RGB);
-  return rgb;
+  return Debayer(raw.view());
 }
 
 }  // namespace toile::drivers

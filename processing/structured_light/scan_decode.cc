@@ -24,6 +24,24 @@ void FlagSaturated(const Image<T>& white, float saturation, Image<uint8_t>& flag
   }
 }
 
+// The one channel the decoder reads. A Bayer camera's frame (a mosaic, or debayered by its
+// driver) gives each pixel its own sample, the colour its filter passes: demosaicked colour
+// would mix neighbours across the stripe edges, and the decoder's tests are relative to each
+// pixel's white and black, whatever its colour. Other colour frames give their channels' mean.
+AnyImage DecoderInput(const AnyImage& frame, bool bayer) {
+  return std::visit(
+      [bayer](const auto& im) -> AnyImage {
+        using T = typename std::decay_t<decltype(im)>::value_type;
+        if constexpr (std::same_as<T, float>) {
+          return Image<T>();
+        } else {
+          if (bayer && im.channels() == 3) return SampledMosaic<T>(im.view());
+          return MeanOfChannels(im.view());
+        }
+      },
+      frame);
+}
+
 }  // namespace
 
 Status StructuredLightOptions::Validate() const {
@@ -121,16 +139,11 @@ Result<GeometryDecode> DecodeStructuredLightStream(
                          "{}: frame '{}' is float; structured light needs 8- or 16-bit frames",
                          where, event->frame);
       }
-      frames.push_back(std::visit(
-          [](const auto& im) -> AnyImage {
-            using T = typename std::decay_t<decltype(im)>::value_type;
-            if constexpr (std::same_as<T, float>)
-              return Image<T>();
-            else
-              return MeanOfChannels(im.view());  // all the decoder looks at
-          },
-          image));
-      if (index == descriptor->Find(PatternKind::kWhite)) white = std::move(image);
+      const bool bayer = options.bayer_samples &&
+                         (event->data.value("debayered", false) ||
+                          (ChannelsOf(image) == 1 && IsBayerFormat(event->data.value("pixel_format", ""))));
+      frames.push_back(DecoderInput(image, bayer));
+      if (index == descriptor->Find(PatternKind::kWhite) && !bayer) white = std::move(image);
       if (progress) progress(++done, total);
     }
     std::vector<const AnyImage*> luma;
@@ -139,7 +152,8 @@ Result<GeometryDecode> DecodeStructuredLightStream(
     if (!decoded)
       return std::unexpected(
           decoded.error().WithContext(fmt::format("{}, exposure {}", where, exposure)));
-    // Saturation is judged on the brightest channel, not on the mean.
+    // Saturation is judged on the brightest channel, not on the mean (a Bayer frame's decode
+    // judged each pixel's own sample already).
     if (white) {
       const float saturation = float(options.saturation_fraction * ((1 << bit_depth) - 1));
       std::visit(

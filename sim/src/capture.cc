@@ -854,7 +854,8 @@ Image<float> ProjectorEmission(ConstImageView<uint8_t> pattern,
 AnyImage Expose(const Image<float>& radiance, const SensorOptions& sensor, double exposure_us,
                 double gain_db, uint64_t noise_key) {
   const int w = radiance.width(), h = radiance.height();
-  const int channels = sensor.color ? 3 : 1;
+  const bool mosaic = sensor.color && sensor.mosaic;
+  const int channels = sensor.color && !mosaic ? 3 : 1;
   const double e_per_dn = sensor.electrons_per_dn() / std::pow(10.0, gain_db / 20.0);
   const double max_dn = sensor.max_dn();
   const double scale = sensor.electrons_per_radiance_us * exposure_us;
@@ -866,7 +867,9 @@ AnyImage Expose(const Image<float>& radiance, const SensorOptions& sensor, doubl
         const float* in = radiance.view().pixel(x, y);
         CounterRng rng(noise_key, uint64_t(y) * w + x);
         for (int c = 0; c < channels; ++c) {
-          const double l = sensor.color ? in[c] : (in[0] + in[1] + in[2]) / 3.0;
+          const double l = mosaic         ? in[(x & 1) + (y & 1)]
+                           : sensor.color ? in[c]
+                                          : (in[0] + in[1] + in[2]) / 3.0;
           const double mean = std::max(0.0, l * scale);
           double electrons = mean;
           if (sensor.noise) {

@@ -136,6 +136,12 @@ Result<drivers::Frame> SimCamera::Capture(Milliseconds timeout, std::stop_token 
   const SensorOptions sensor = rig.camera.sensor.AtDepth(drivers::BitDepth(settings.pixel_format));
   drivers::Frame frame;
   frame.image = world_->Capture(settings.exposure_us, settings.gain_db, sensor);
+  // A mosaic is debayered, as the drivers deliver a Bayer camera's frames.
+  frame.debayered = sensor.color && sensor.mosaic;
+  if (const auto* raw = std::get_if<Image<uint8_t>>(&frame.image); raw && frame.debayered)
+    frame.image = Debayer(raw->view());
+  if (const auto* raw = std::get_if<Image<uint16_t>>(&frame.image); raw && frame.debayered)
+    frame.image = Debayer(raw->view());
   frame.settings = settings;
   frame.bit_depth = sensor.bit_depth;
   {

@@ -49,11 +49,11 @@ void SimGigeCamera::Fill(void* opaque, uint32_t exposure_us, uint32_t gain, uint
   const int width = arv_buffer_get_image_width(buffer);
   const int height = arv_buffer_get_image_height(buffer);
   const auto& rig = world_->rig();
-  // Mono8 and Mono16 as rendered; BayerRG8 as a colour camera's RGGB mosaic of its RGB render.
+  // Mono8 and Mono16 as rendered; BayerRG8 as a colour camera's RGGB mosaic.
   const bool bayer = pixel_format == ARV_PIXEL_FORMAT_BAYER_RG_8;
   SensorOptions sensor =
       rig.camera.sensor.AtDepth(pixel_format == ARV_PIXEL_FORMAT_MONO_8 || bayer ? 8 : 16);
-  sensor.color = bayer;
+  sensor.color = sensor.mosaic = bayer;
   RenderedFrame rendered{
       showing_ ? showing_() : std::nullopt,
       world_->Capture(std::max<uint32_t>(exposure_us, 1), static_cast<double>(gain), sensor),
@@ -67,13 +67,6 @@ void SimGigeCamera::Fill(void* opaque, uint32_t exposure_us, uint32_t gain, uint
           Logger("sim")->error(
               "{}: the client set a {}x{} region; the simulated camera renders {}x{}", device_id(),
               width, height, image.width(), image.height());
-          return;
-        }
-        if (image.channels() == 3) {  // R G / G B
-          for (int y = 0; y < height; ++y)
-            for (int x = 0; x < width; ++x)
-              data[size_t(y) * width + x] =
-                  static_cast<uint8_t>(image(x, y, (y % 2) + (x % 2)));
           return;
         }
         std::memcpy(data, image.data(), static_cast<size_t>(width) * height * sizeof(T));

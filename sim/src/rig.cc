@@ -86,6 +86,7 @@ Status SensorOptions::Validate() const {
       .That(dark_level_dn < max_dn() / 2, "dark_level_dn", "must be below half the output range")
       .Positive("electrons_per_radiance_us", electrons_per_radiance_us)
       .InRange("gamma", gamma, 0.2, 5.0)
+      .That(color || !mosaic, "mosaic", "needs color: a mono sensor has no colour filter")
       .Done();
 }
 

@@ -70,6 +70,7 @@ class Capturer {
     data["gain_db"] = applied.gain_db;
     data["pixel_format"] = EnumToString(applied.pixel_format);
     data["bit_depth"] = frame.bit_depth;
+    if (frame.debayered) data["debayered"] = true;
     data["camera_sequence"] = frame.sequence;
     data["device_timestamp_ns"] = frame.device_timestamp_ns;
     TOILE_RETURN_IF_ERROR(Finish());

@@ -26,6 +26,25 @@ Image<T> Ramp(int w, int h, int c) {
   return image;
 }
 
+TEST(Image, ABayerMosaicDebayeredKeepsEachPixelsOwnSample) {
+  auto check = [](auto sample) {
+    using T = decltype(sample);
+    const Image<T> mosaic = Ramp<T>(37, 24, 1);  // odd width: the last column is red or green
+    const Image<T> rgb = Debayer(mosaic.view());
+    ASSERT_EQ(rgb.channels(), 3);
+    const Image<T> back = SampledMosaic<T>(rgb.view());
+    // Inside the one-pixel border, which OpenCV copies from the next row or column in.
+    for (int y = 1; y + 1 < mosaic.height(); ++y)
+      for (int x = 1; x + 1 < mosaic.width(); ++x) ASSERT_EQ(back(x, y), mosaic(x, y)) << x << "," << y;
+    // The other colours are interpolated: a red pixel's blue is its diagonal neighbours' mean.
+    EXPECT_EQ(int(rgb(2, 2, 2)), (int(mosaic(1, 1)) + mosaic(3, 1) + mosaic(1, 3) + mosaic(3, 3) + 2) / 4);
+  };
+  check(uint8_t{});
+  check(uint16_t{});
+  EXPECT_TRUE(IsBayerFormat("BayerRG12"));
+  EXPECT_FALSE(IsBayerFormat("Mono16"));
+}
+
 TEST(Image, ViewsCropAndShareStorage) {
   Image<uint16_t> image = Ramp<uint16_t>(40, 30, 3);
   ImageView<uint16_t> crop = image.view().Crop(5, 6, 10, 8);

@@ -5,6 +5,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
+#include <optional>
 
 #include "../core/test_dir.h"
 #include "sim_test_util.h"
@@ -20,38 +22,106 @@ SimRigOptions LoadRig(const std::string& name) {
   return rig ? *rig : SimRigOptions{};
 }
 
-// Scans `rig` (geometry only), decodes every exposure and the bracket, and scores each.
+// A geometry scan of a rig, with what scores it: the exact calibration and the true points.
+struct ScannedRig {
+  explicit ScannedRig(const std::string& name) : dir(name) {}
+  toile::testing::TempDir dir;
+  std::optional<Recording> recording;
+  std::optional<processing::Triangulator> triangulator;
+  TruePoints truth;
+};
+
+// `name`: the scan's folder, unique among the test's scans.
+std::unique_ptr<ScannedRig> Scan(const SimRigOptions& rig, const std::string& name = "scan") {
+  const auto* test = ::testing::UnitTest::GetInstance()->current_test_info();
+  auto out = std::make_unique<ScannedRig>(fmt::format("{}_{}_{}", test->test_suite_name(), test->name(), name));
+  auto world = SimWorld::Create(rig);
+  EXPECT_TRUE(world) << world.error().message();
+  if (!world) return nullptr;
+  testing::ScanInto(rig, *world, out->dir / "scan");
+  auto recording = ReadRecording(out->dir / "scan");
+  EXPECT_TRUE(recording) << recording.error().message();
+  if (!recording) return nullptr;
+  out->recording = std::move(*recording);
+  auto triangulator = processing::Triangulator::Create((*world)->renderer().TrueCalibration(), {});
+  EXPECT_TRUE(triangulator) << triangulator.error().message();
+  if (!triangulator) return nullptr;
+  out->triangulator = std::move(*triangulator);
+  out->truth = (*world)->renderer().RenderTruePoints();
+  return out;
+}
+
+// Every exposure and the bracket of a scan, decoded and scored.
 struct ScanScores {
   std::vector<MapScore> per_exposure;
   MapScore merged;
+  std::optional<processing::Map3D> merged_map;
 };
 
-ScanScores ScanAndScore(const SimRigOptions& rig) {
-  toile::testing::TempDir dir;
-  auto world = SimWorld::Create(rig);
-  EXPECT_TRUE(world) << world.error().message();
-  if (!world) return {};
-  testing::ScanInto(rig, *world, dir / "scan");
-  auto recording = ReadRecording(dir / "scan");
-  EXPECT_TRUE(recording) << recording.error().message();
-  if (!recording) return {};
-  auto decoded = processing::DecodeGeometryScan(*recording, processing::DecodeOptions{});
+ScanScores DecodeAndScore(const ScannedRig& scan, const processing::DecodeOptions& options = {}) {
+  auto decoded = processing::DecodeGeometryScan(*scan.recording, options);
   EXPECT_TRUE(decoded) << decoded.error().message();
   if (!decoded) return {};
-  auto triangulator = processing::Triangulator::Create((*world)->renderer().TrueCalibration(), {});
-  EXPECT_TRUE(triangulator) << triangulator.error().message();
-  if (!triangulator) return {};
-  const TruePoints truth = (*world)->renderer().RenderTruePoints();
   ScanScores run;
   for (const auto& exposure : decoded->per_exposure) {
-    auto map = triangulator->Run(exposure);
+    auto map = scan.triangulator->Run(exposure);
     EXPECT_TRUE(map) << map.error().message();
-    if (map) run.per_exposure.push_back(testing::ScoreMap(*map, exposure, truth));
+    if (map) run.per_exposure.push_back(testing::ScoreMap(*map, exposure, scan.truth));
   }
-  auto merged = triangulator->Run(decoded->merged);
+  auto merged = scan.triangulator->Run(decoded->merged);
   EXPECT_TRUE(merged) << merged.error().message();
-  if (merged) run.merged = testing::ScoreMap(*merged, decoded->merged, truth);
+  if (!merged) return run;
+  run.merged = testing::ScoreMap(*merged, decoded->merged, scan.truth);
+  run.merged_map = std::move(*merged);
   return run;
+}
+
+ScanScores ScanAndScore(const SimRigOptions& rig) {
+  const auto scan = Scan(rig);
+  return scan ? DecodeAndScore(*scan) : ScanScores{};
+}
+
+// Where the errors are: the RMS error by the truth's largest depth step from a pixel to its 8
+// neighbours (a steep or broken surface, where a pixel sees several depths).
+void PrintErrorsByDepthStep(const processing::Map3D& map, const TruePoints& truth) {
+  constexpr double kBounds[] = {10, 30, 100};
+  double squares[4] = {};
+  size_t counts[4] = {};
+  for (int y = 1; y + 1 < truth.xyz.height(); ++y)
+    for (int x = 1; x + 1 < truth.xyz.width(); ++x) {
+      if (truth.surface(x, y) != uint8_t(SurfaceCode::kCanvas) || !truth.projector_lit(x, y) ||
+          !map.valid(x, y))
+        continue;
+      double step_um = 0, e2 = 0;
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx)
+          step_um = std::max(step_um, 1000.0 * std::abs(truth.xyz(x + dx, y + dy, 2) - truth.xyz(x, y, 2)));
+      for (int c = 0; c < 3; ++c) e2 += std::pow(1000.0 * (map.xyz(x, y, c) - truth.xyz(x, y, c)), 2);
+      const auto bin = std::upper_bound(std::begin(kBounds), std::end(kBounds), step_um) - std::begin(kBounds);
+      squares[bin] += e2;
+      ++counts[bin];
+    }
+  const char* names[] = {"under 10", "10 to 30", "30 to 100", "over 100"};
+  for (int b = 0; b < 4; ++b)
+    std::printf("    depth step to a neighbour %s um: %zu pixels, RMS %.2f um\n", names[b], counts[b],
+                std::sqrt(squares[b] / double(std::max<size_t>(counts[b], 1))));
+}
+
+void PrintScore(const char* what, const ScanScores& run, const ScannedRig& scan) {
+  const MapScore& s = run.merged;
+  std::printf("%s: valid %.3f %%, RMS %.2f um, median %.2f, p90 %.2f, p99 %.2f\n", what, 100 * s.valid_fraction(),
+              s.rms_um, s.median_um, s.p90_um, s.p99_um);
+  if (run.merged_map) PrintErrorsByDepthStep(*run.merged_map, scan.truth);
+}
+
+// The accuracy rig with a 12-bit camera: a monochrome one, or a colour one of one chip behind an
+// RGGB filter, whose frames the driver debayers.
+SimRigOptions AccuracyRigWith(bool bayer) {
+  SimRigOptions rig = LoadRig("accuracy-rig.yaml");
+  rig.camera.sensor.bit_depth = 12;
+  rig.camera.sensor.color = rig.camera.sensor.mosaic = bayer;
+  rig.scan.pixel_format = bayer ? drivers::PixelFormat::kBayerRG12 : drivers::PixelFormat::kMono12;
+  return rig;
 }
 
 TEST(StructuredLightGoals, DefaultOpticsMeasureTheReliefToFifteenMicrons) {
@@ -89,6 +159,36 @@ TEST(StructuredLightGoals, TheBracketMeasuresDarkAndBrightPaintThatNoSingleExpos
       100 * (1 - m.valid_fraction()), m.refused[0], m.refused[1], m.refused[2], m.refused[3],
       m.refused[4], m.refused[5], m.refused[6]);
   EXPECT_LE(1 - run.merged.valid_fraction(), 0.005);
+}
+
+// The decoder reads a Bayer camera's frames by each pixel's own sample. Read as demosaicked colour
+// (the mean of the three channels, two of them interpolated across the stripes), the same frames
+// measure twice as badly; read by their samples, as well as a monochrome camera's.
+TEST(StructuredLightGoals, ABayerCameraIsReadByItsOwnSamples) {
+  const auto mono = Scan(AccuracyRigWith(false), "mono");
+  const auto bayer = Scan(AccuracyRigWith(true), "bayer");
+  ASSERT_TRUE(mono && bayer);
+  const ScanScores mono_run = DecodeAndScore(*mono), bayer_run = DecodeAndScore(*bayer);
+  processing::DecodeOptions mean;
+  mean.bayer_samples = false;
+  const ScanScores mean_run = DecodeAndScore(*bayer, mean);
+  PrintScore("monochrome 12-bit", mono_run, *mono);
+  PrintScore("Bayer 12-bit, each pixel's own sample", bayer_run, *bayer);
+  PrintScore("Bayer 12-bit, the mean of the demosaicked colours", mean_run, *bayer);
+  EXPECT_GE(bayer_run.merged.valid_fraction(), 0.995);
+  EXPECT_LE(bayer_run.merged.rms_um, 0.6 * mean_run.merged.rms_um);
+  EXPECT_LE(bayer_run.merged.rms_um, 1.2 * mono_run.merged.rms_um);
+}
+
+// Issue 24's goal for the camera as a user has it: a Bayer camera, read by its samples, measures
+// the relief to 15 um RMS (16.2 um today: the tails at steep and broken paint, see above).
+TEST(StructuredLightGoals, DISABLED_ABayerCameraMeasuresTheReliefToFifteenMicrons) {
+  const auto bayer = Scan(AccuracyRigWith(true));
+  ASSERT_TRUE(bayer);
+  const ScanScores run = DecodeAndScore(*bayer);
+  PrintScore("Bayer 12-bit", run, *bayer);
+  EXPECT_GE(run.merged.valid_fraction(), 0.995);
+  EXPECT_LE(run.merged.rms_um, 15.0);
 }
 
 }  // namespace

@@ -431,6 +431,7 @@ Result<Frame> AravisCamera::Capture(Milliseconds timeout, std::stop_token stop) 
         format->bytes == 1
             ? DecodeRaw<uint8_t>(data, size, width, height, stride, format->bayer, frame.complete)
             : DecodeRaw<uint16_t>(data, size, width, height, stride, format->bayer, frame.complete);
+    frame.debayered = format->bayer;
     frame.sequence = ++stats_.frames;
     frame.device_frame_id = arv_buffer_get_frame_id(buffer);
     if (!frame.complete) {

@@ -263,6 +263,7 @@ Result<Frame> ReplaySession::Capture(double exposure_us) {
     Frame frame;
     TOILE_ASSIGN_OR_RETURN(frame.image, recording_.LoadFrame(event));
     frame.bit_depth = event.data.value("bit_depth", 16);
+    frame.debayered = event.data.value("debayered", false);
     frame.device_frame_id = event.seq_num;
     std::lock_guard lock(mutex_);
     frame.sequence = ++frames_;

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstring>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <thread>
 
 #include "../frame_decode.h"
@@ -523,6 +524,7 @@ Result<Frame> V4l2Camera::Capture(Milliseconds timeout, std::stop_token stop) {
                                              format->bayer, frame.complete)
                         : DecodeRaw<uint16_t>(data, used, width_, height_, bytes_per_line_,
                                               format->bayer, frame.complete);
+      frame.debayered = format->bayer;
     }
     frame.sequence = ++stats_.frames;
     if (!frame.complete) {

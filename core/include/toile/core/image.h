@@ -233,6 +233,27 @@ Image<float> FloatOf(const AnyImage& image);
 // camera's (the recording's events carry it).
 enum class ColourLayout { kRgb, kMosaic, kGrey };
 ColourLayout ColourLayoutOf(const AnyImage& image, std::string_view pixel_format);
+// Whether a camera's frames come through an RGGB colour filter (one colour sampled per pixel),
+// whatever the driver made of them: a one-channel mosaic, or RGB interpolated from it.
+bool IsBayerFormat(std::string_view pixel_format);
+
+// An RGGB mosaic as RGB, by bilinear interpolation of each colour from its neighbours
+// (OpenCV's), as camera drivers deliver Bayer frames. Each pixel keeps its own sample, but for
+// the image's one-pixel border, which is copied from the next row or column in.
+Image<uint8_t> Debayer(ConstImageView<uint8_t> mosaic);
+Image<uint16_t> Debayer(ConstImageView<uint16_t> mosaic);
+// The RGGB mosaic an RGB frame of a Bayer camera holds: at each pixel the colour its filter
+// passes, which is the sensor's sample there (what Debayer interpolated is dropped).
+template <PixelType T>
+Image<T> SampledMosaic(ConstImageView<T> rgb) {
+  Image<T> out(rgb.width(), rgb.height(), 1);
+  for (int y = 0; y < rgb.height(); ++y) {
+    const T* in = rgb.row(y);
+    T* row = out.view().row(y);
+    for (int x = 0; x < rgb.width(); ++x) row[x] = in[x * rgb.channels() + (x & 1) + (y & 1)];
+  }
+  return out;
+}
 
 // cv::Mat over the same pixels (no copy). cv::Mat has no read-only flavour: a Mat made from a
 // const view must not be written through.

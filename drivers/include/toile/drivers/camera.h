@@ -68,6 +68,9 @@ struct Frame {
   // False when the transport reported missing data (lost packets, a torn buffer): the frame
   // arrived, but its content is not to be trusted.
   bool complete = true;
+  // True when the driver interpolated the colours from an RGGB mosaic: each pixel's own sample
+  // is then its channel (x & 1) + (y & 1), and the other two are its neighbours'.
+  bool debayered = false;
   AnyImage image;
 };
 

@@ -71,6 +71,9 @@ struct SensorOptions {
   double gamma = 1.0;  // 1: raw linear; 2.2: a UVC-like camera's encoded output
   bool noise = true;
   bool color = true;  // RGB frames (a colour camera) or mono
+  // A colour camera's one chip behind an RGGB filter: one colour sampled per pixel, as a
+  // one-channel mosaic (which the camera's driver debayers), rather than three per pixel.
+  bool mosaic = false;
 
   template <typename V>
   void Fields(V& v) {
@@ -82,6 +85,7 @@ struct SensorOptions {
     v("gamma", gamma);
     v("noise", noise);
     v("color", color);
+    v("mosaic", mosaic);
   }
   Status Validate() const;
   double max_dn() const { return double((1 << bit_depth) - 1); }

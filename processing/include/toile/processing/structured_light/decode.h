@@ -19,6 +19,9 @@ struct DecodeOptions {
   double min_modulation = 0.15;      // phase amplitude as a fraction of (white - black) / 2
   double max_phase_gray_disagreement_px = 1.5;  // |phase - Gray| after the period correction
   double saturation_fraction = 0.98;  // a value at or above this fraction of full scale is saturated
+  // A Bayer camera's frames read by each pixel's own sample (the colour its filter passes);
+  // false: by the mean of the demosaicked colours, two of them interpolated across the stripes.
+  bool bayer_samples = true;
 
   template <typename V>
   void Fields(V& v) {
@@ -27,6 +30,7 @@ struct DecodeOptions {
     v("min_modulation", min_modulation);
     v("max_phase_gray_disagreement_px", max_phase_gray_disagreement_px);
     v("saturation_fraction", saturation_fraction);
+    v("bayer_samples", bayer_samples);
   }
   Status Validate() const;
 };
