@@ -24,6 +24,7 @@ constexpr uint8_t kPngMagic[] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
 constexpr uint8_t kTiffMagicLe[] = {'I', 'I', 42, 0};
 constexpr uint8_t kTiffMagicBe[] = {'M', 'M', 0, 42};
 constexpr uint8_t kExrMagic[] = {0x76, 0x2f, 0x31, 0x01};
+constexpr uint8_t kJpegMagic[] = {0xff, 0xd8, 0xff};
 
 bool StartsWith(const std::vector<uint8_t>& bytes, std::span<const uint8_t> magic) {
   return bytes.size() >= magic.size() && std::equal(magic.begin(), magic.end(), bytes.begin());
@@ -34,6 +35,7 @@ std::string_view FormatName(ImageFormat format) {
     case ImageFormat::kPng: return "PNG";
     case ImageFormat::kTiff: return "TIFF";
     case ImageFormat::kExr: return "OpenEXR";
+    case ImageFormat::kJpeg: return "JPEG";
   }
   return "?";
 }
@@ -44,6 +46,7 @@ Status CheckMagic(const std::filesystem::path& path, const std::vector<uint8_t>&
     case ImageFormat::kPng: ok = StartsWith(bytes, kPngMagic); break;
     case ImageFormat::kTiff: ok = StartsWith(bytes, kTiffMagicLe) || StartsWith(bytes, kTiffMagicBe); break;
     case ImageFormat::kExr: ok = StartsWith(bytes, kExrMagic); break;
+    case ImageFormat::kJpeg: ok = StartsWith(bytes, kJpegMagic); break;
   }
   if (!ok) {
     return MakeError(ErrorCode::kCorrupt, "'{}' is not a {} file ({} bytes, wrong signature)",
@@ -67,12 +70,40 @@ uint16_t Tiff16(const std::vector<uint8_t>& bytes, size_t at, bool little) {
                 : uint16_t(bytes[at] << 8 | bytes[at + 1]);
 }
 
-// The size a PNG's or TIFF's header declares, checked before the decoder allocates for it.
-// A PNG's IHDR comes first; a TIFF's first directory holds ImageWidth (256) and ImageLength
-// (257), each SHORT or LONG, and SamplesPerPixel (277).
+// A JPEG's frame header (SOF0-SOF15 but DHT, JPG and DAC): height, width and components, found
+// by walking the marker segments. False when the stream ends first.
+bool JpegFrameSize(const std::vector<uint8_t>& bytes, int64_t& width, int64_t& height, int64_t& samples) {
+  size_t at = 2;
+  while (at + 4 <= bytes.size()) {
+    if (bytes[at] != 0xff) return false;
+    const uint8_t marker = bytes[at + 1];
+    if (marker == 0xff) {  // fill byte
+      ++at;
+      continue;
+    }
+    const size_t length = size_t(bytes[at + 2]) << 8 | bytes[at + 3];
+    const bool frame = marker >= 0xc0 && marker <= 0xcf && marker != 0xc4 && marker != 0xc8 && marker != 0xcc;
+    if (frame) {
+      if (at + 10 > bytes.size() || length < 8) return false;
+      height = int64_t(bytes[at + 5]) << 8 | bytes[at + 6];
+      width = int64_t(bytes[at + 7]) << 8 | bytes[at + 8];
+      samples = bytes[at + 9];
+      return true;
+    }
+    if (marker == 0xda || length < 2) return false;  // the scan came before any frame header
+    at += 2 + length;
+  }
+  return false;
+}
+
+// The size a PNG's, TIFF's or JPEG's header declares, checked before the decoder allocates for
+// it. A PNG's IHDR comes first; a TIFF's first directory holds ImageWidth (256) and ImageLength
+// (257), each SHORT or LONG, and SamplesPerPixel (277); a JPEG's frame header follows its tables.
 Status CheckDeclaredSize(const std::filesystem::path& path, const std::vector<uint8_t>& bytes,
                          ImageFormat format) {
   int64_t width = -1, height = -1, samples = 1;
+  if (format == ImageFormat::kJpeg && !JpegFrameSize(bytes, width, height, samples))
+    return MakeError(ErrorCode::kCorrupt, "'{}': a JPEG without its frame header (truncated?)", path.string());
   if (format == ImageFormat::kPng) {
     if (bytes.size() < 33 || std::memcmp(bytes.data() + 12, "IHDR", 4) != 0)
       return MakeError(ErrorCode::kCorrupt, "'{}': a PNG without its IHDR header", path.string());
@@ -127,6 +158,10 @@ Status WriteEncoded(const std::filesystem::path& path, ConstImageView<T> image, 
   TOILE_ASSIGN_OR_RETURN(ImageFormat format, FormatFromPath(path));
   if (format == ImageFormat::kExr) {
     return MakeError(ErrorCode::kInvalidArgument, "'{}': integer pixels cannot be written as OpenEXR; use WriteExr",
+                     path.string());
+  }
+  if (format == ImageFormat::kJpeg) {
+    return MakeError(ErrorCode::kInvalidArgument, "'{}': Toile reads JPEG but writes only lossless PNG or TIFF",
                      path.string());
   }
   if (image.empty() || image.channels() == 2) {
@@ -225,8 +260,10 @@ Result<ImageFormat> FormatFromPath(const std::filesystem::path& path) {
   if (ext == ".png") return ImageFormat::kPng;
   if (ext == ".tif" || ext == ".tiff") return ImageFormat::kTiff;
   if (ext == ".exr") return ImageFormat::kExr;
+  if (ext == ".jpg" || ext == ".jpeg") return ImageFormat::kJpeg;
   return MakeError(ErrorCode::kInvalidArgument,
-                   "'{}': unknown image extension '{}' (expected .png, .tif, .tiff or .exr)", path.string(), ext);
+                   "'{}': unknown image extension '{}' (expected .png, .tif, .tiff, .exr, .jpg or .jpeg)",
+                   path.string(), ext);
 }
 
 Result<AnyImage> ReadImage(const std::filesystem::path& path) {

@@ -45,6 +45,43 @@ TEST(Image, ABayerMosaicDebayeredKeepsEachPixelsOwnSample) {
   EXPECT_FALSE(IsBayerFormat("Mono16"));
 }
 
+TEST(ImageIo, JpegIsReadInRgbOrderAndNeverWritten) {
+  TempDir dir;
+  cv::Mat bgr(24, 32, CV_8UC3, cv::Scalar(200, 40, 10));  // blue 200, green 40, red 10
+  ASSERT_TRUE(cv::imwrite((dir / "a.jpg").string(), bgr, {cv::IMWRITE_JPEG_QUALITY, 98}));
+  auto image = ReadImageAs<uint8_t>(dir / "a.jpg");
+  ASSERT_TRUE(image) << image.error().message();
+  ASSERT_EQ(image->width(), 32);
+  ASSERT_EQ(image->height(), 24);
+  ASSERT_EQ(image->channels(), 3);
+  EXPECT_NEAR((*image)(5, 5, 0), 10, 4);
+  EXPECT_NEAR((*image)(5, 5, 2), 200, 4);
+  auto written = WriteImage(dir / "b.jpeg", image->view());
+  ASSERT_FALSE(written);
+  EXPECT_THAT(written.error().message(), HasSubstr("lossless"));
+
+  // Truncated before its frame header, and a frame header that claims 65535 x 65535 x 255.
+  std::vector<uint8_t> bytes;
+  cv::imencode(".jpg", bgr, bytes);
+  auto write = [&](const std::string& name, std::vector<uint8_t> content) {
+    std::ofstream(dir / name, std::ios::binary).write(reinterpret_cast<const char*>(content.data()), content.size());
+    return ReadImage(dir / name);
+  };
+  auto truncated = write("short.jpg", std::vector<uint8_t>(bytes.begin(), bytes.begin() + 6));
+  ASSERT_FALSE(truncated);
+  EXPECT_THAT(truncated.error().message(), HasSubstr("frame header"));
+  for (size_t at = 2; at + 9 < bytes.size(); ++at) {
+    if (bytes[at] == 0xff && bytes[at + 1] == 0xc0) {
+      bytes[at + 5] = bytes[at + 6] = bytes[at + 7] = bytes[at + 8] = 0xff;
+      bytes[at + 9] = 0xff;
+      break;
+    }
+  }
+  auto huge = write("huge.jpg", bytes);
+  ASSERT_FALSE(huge);
+  EXPECT_THAT(huge.error().message(), HasSubstr("huge.jpg"));
+}
+
 TEST(Image, ViewsCropAndShareStorage) {
   Image<uint16_t> image = Ramp<uint16_t>(40, 30, 3);
   ImageView<uint16_t> crop = image.view().Crop(5, 6, 10, 8);

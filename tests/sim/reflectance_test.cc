@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <fstream>
+#include <opencv2/imgcodecs.hpp>
 #include <random>
 #include <tuple>
 
@@ -340,6 +341,26 @@ TEST(Reflectance, RtiImportBeatsAPtmOnHeldOutLights) {
   EXPECT_GT(fit->lafortune_psnr_db, fit->ptm_psnr_db);
   ASSERT_TRUE(processing::WriteRti(dir / "fit", *fit, options));
   EXPECT_TRUE(std::filesystem::exists(dir / "fit" / "normals.png"));
+
+  // The same capture as a camera gives it: JPEG images (quality 95), read as they are.
+  std::ofstream lp(dir / "rti" / "jpeg.lp");
+  lp << exported->images.size() << "\n";
+  for (size_t k = 0; k < exported->images.size(); ++k) {
+    const cv::Mat png = cv::imread((dir / "rti" / exported->images[k]).string(), cv::IMREAD_UNCHANGED);
+    const std::string jpeg = fmt::format("light_{:03}.jpg", k);
+    ASSERT_TRUE(cv::imwrite((dir / "rti" / jpeg).string(), png, {cv::IMWRITE_JPEG_QUALITY, 95}));
+    const Eigen::Vector3d& d = exported->directions[k];
+    lp << fmt::format("{} {:.9f} {:.9f} {:.9f}\n", jpeg, d.x(), d.y(), d.z());
+  }
+  lp.close();
+  auto jpeg_lights = processing::ReadLightFile(dir / "rti" / "jpeg.lp");
+  ASSERT_TRUE(jpeg_lights) << jpeg_lights.error().message();
+  auto jpeg_fit = processing::FitRti(*jpeg_lights, options);
+  ASSERT_TRUE(jpeg_fit) << jpeg_fit.error().message();
+  std::printf("the same as JPEG: Lafortune %.2f dB, PTM %.2f dB\n", jpeg_fit->lafortune_psnr_db,
+              jpeg_fit->ptm_psnr_db);
+  EXPECT_GT(jpeg_fit->lafortune_psnr_db, jpeg_fit->ptm_psnr_db);
+  EXPECT_GT(jpeg_fit->lafortune_psnr_db, fit->lafortune_psnr_db - 3);
 }
 
 // A .lp's faults, each named by its file and line.

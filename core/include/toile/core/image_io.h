@@ -1,4 +1,4 @@
-// Image files: PNG and TIFF (8 and 16 bit, 1/3/4 channels, RGB order in memory) and OpenEXR
+// Image files: PNG and TIFF (8 and 16 bit, 1/3/4 channels, RGB order in memory), JPEG (read) and OpenEXR
 // (named float channels, stored as half or float). Files are checked to be what their name
 // says before decoding; writes go through WriteFileAtomic so a crash never leaves half a file.
 #pragma once
@@ -14,12 +14,13 @@
 
 namespace toile {
 
-enum class ImageFormat { kPng, kTiff, kExr };
+enum class ImageFormat { kPng, kTiff, kExr, kJpeg };
 
-// The format named by the extension (.png, .tif/.tiff, .exr), or an error naming the path.
+// The format named by the extension (.png, .tif/.tiff, .exr, .jpg/.jpeg), or an error naming
+// the path.
 Result<ImageFormat> FormatFromPath(const std::filesystem::path& path);
 
-// Reads a PNG, TIFF or EXR file. An EXR gives float pixels (channels R, G, B, A in that order
+// Reads a PNG, TIFF, JPEG (read only: RTI captures come as JPEG) or EXR file. An EXR gives float pixels (channels R, G, B, A in that order
 // when those are its channels; otherwise the file's order).
 Result<AnyImage> ReadImage(const std::filesystem::path& path);
 
