@@ -52,6 +52,42 @@ Linear SolveLinear(const Gram& g, double b_max) {
   return best;
 }
 
+// The linear part of the three colours for one lobe: each colour's own rho_s, or one grey rho_s
+// shared by the three (a dielectric's highlight has the lamp's colour). Within [0, bounds[c]].
+std::array<Linear, 3> SolveColours(const std::array<Gram, 3>& g, const std::array<double, 3>& bounds, bool grey) {
+  std::array<Linear, 3> out;
+  if (!grey) {
+    for (int c = 0; c < 3; ++c) out[c] = SolveLinear(g[c], bounds[c]);
+    return out;
+  }
+  // rho_d of each colour projected out: cost(b) = const - 2 b num + b^2 den, over the colours
+  // whose rho_d is free; a colour whose rho_d would go negative has it at 0 (an active set).
+  double b_max = INFINITY;
+  for (int c = 0; c < 3; ++c)
+    if (g[c].s0 > 0) b_max = std::min(b_max, bounds[c]);
+  std::array<bool, 3> at_zero = {false, false, false};
+  double b = 0;
+  for (int pass = 0; pass < 3; ++pass) {
+    double num = 0, den = 0;
+    for (int c = 0; c < 3; ++c) {
+      if (g[c].s0 <= 0) continue;
+      num += at_zero[c] ? g[c].y1 : g[c].y1 - g[c].s1 * g[c].y0 / g[c].s0;
+      den += at_zero[c] ? g[c].s2 : g[c].s2 - g[c].s1 * g[c].s1 / g[c].s0;
+    }
+    b = den > 0 ? std::clamp(num / den, 0.0, b_max) : 0.0;
+    bool changed = false;
+    for (int c = 0; c < 3; ++c)
+      if (g[c].s0 > 0 && !at_zero[c] && g[c].y0 - b * g[c].s1 < 0) changed = at_zero[c] = true;
+    if (!changed) break;
+  }
+  for (int c = 0; c < 3; ++c) {
+    if (g[c].s0 <= 0) continue;
+    const double a = at_zero[c] ? 0.0 : std::max(0.0, (g[c].y0 - b * g[c].s1) / g[c].s0);
+    out[c] = {a, b, CostOf(g[c], a, b)};
+  }
+  return out;
+}
+
 struct Lobe {
   double cx = -1, cy = -1, s = 0;  // k = exp(s)
   double k() const { return std::exp(s); }
@@ -140,15 +176,11 @@ struct Evaluation {
   double cost = 0;  // weighted squares plus the prior
 };
 
-Evaluation Evaluate(const TexelSamples& t, const Lobe& lobe, double prior_weight, Work& w) {
+Evaluation Evaluate(const TexelSamples& t, const Lobe& lobe, double prior_weight, bool grey, Work& w) {
   EvaluateLobe(t, lobe, w);
   Evaluation e;
-  const std::array<Gram, 3> grams = GramsOf(t, w);
-  const std::array<double, 3> bounds = RhoSBounds(lobe, w);
-  for (int c = 0; c < 3; ++c) {
-    e.linear[c] = SolveLinear(grams[c], bounds[c]);
-    e.cost += e.linear[c].cost;
-  }
+  e.linear = SolveColours(GramsOf(t, w), RhoSBounds(lobe, w), grey);
+  for (const Linear& lin : e.linear) e.cost += lin.cost;
   e.cost += prior_weight * ((lobe.cx + 1) * (lobe.cx + 1) + (lobe.cy + 1) * (lobe.cy + 1));
   return e;
 }
@@ -221,7 +253,7 @@ int Minimise(const TexelSamples& t, Lobe& lobe, double prior_weight, const Lafor
       const Eigen::Vector3d delta = damped.ldlt().solve(-jtr);
       Lobe trial{lobe.cx + delta(0), lobe.cy + delta(1), lobe.s + delta(2)};
       Clamp(trial, o);
-      Evaluation next = Evaluate(t, trial, prior_weight, w);
+      Evaluation next = Evaluate(t, trial, prior_weight, o.grey_specular, w);
       if (next.cost < current.cost) {
         const double gain = current.cost - next.cost;
         lobe = trial;
@@ -287,15 +319,13 @@ Lobe Start(const TexelSamples& t, const LafortuneFitOptions& o, Work& w, double&
     for (int i = 0; i < t.count; ++i) w.lobe[i] = std::exp(kk * w.log_dot[i]);
     w.evaluated = lobe;
     double cost = 0;
-    const std::array<Gram, 3> grams = GramsOf(t, w);
-    const std::array<double, 3> bounds = RhoSBounds(lobe, w);
-    for (int c = 0; c < 3; ++c) cost += SolveLinear(grams[c], bounds[c]).cost;
+    for (const Linear& lin : SolveColours(GramsOf(t, w), RhoSBounds(lobe, w), o.grey_specular)) cost += lin.cost;
     if (cost < best_cost) {
       best_cost = cost;
       best = lobe;
     }
   }
-  const Evaluation e = Evaluate(t, best, 0, w);
+  const Evaluation e = Evaluate(t, best, 0, o.grey_specular, w);
   double specular = 0;
   for (int c = 0; c < 3; ++c)
     for (int i = 0; i < t.count; ++i)
@@ -359,10 +389,11 @@ bool KeepsItsLobe(const TexelSamples& t, const LafortuneFitOptions& o, const Wor
     without += CostOf(g, DiffuseRhoD(g), 0);
     for (int i = 0; i < t.count; ++i) n += w.weight[c][i] > 0;
   }
-  constexpr int kParameters = 9, kLobeParameters = 6;  // rho_d, rho_s (RGB), Cx, Cy, k
-  if (n <= kParameters) return without > with;
-  const double variance = with / double(n - kParameters);
-  return without - with > o.lobe_evidence * kLobeParameters * std::log(double(n)) * variance;
+  // rho_d (RGB), rho_s (RGB or grey), Cx, Cy, k
+  const int lobe_parameters = o.grey_specular ? 4 : 6, parameters = 3 + lobe_parameters;
+  if (n <= parameters) return without > with;
+  const double variance = with / double(n - parameters);
+  return without - with > o.lobe_evidence * lobe_parameters * std::log(double(n)) * variance;
 }
 
 // The texel as diffuse: rho_d from the last robust weights, no lobe.
@@ -389,7 +420,7 @@ Status LafortuneFitOptions::Validate() const {
       .AtLeast("min_samples", min_samples, 4)
       .NonNegative("lobe_evidence", lobe_evidence)
       .NonNegative("max_peak_ratio", max_peak_ratio)
-      .Done();
+      .Done();  // grey_specular: either way
 }
 
 void ScoreLafortune(const TexelSamples& t, const LafortuneFitOptions& o, LafortuneFit& fit) {
@@ -420,7 +451,7 @@ LafortuneFit FitLafortune(const TexelSamples& t, const LafortuneFitOptions& o) {
   auto start = Begin(t, o, w, fit);
   if (!start) return fit;
   Lobe lobe = *start;
-  Evaluation e = Evaluate(t, lobe, fit.prior_weight, w);
+  Evaluation e = Evaluate(t, lobe, fit.prior_weight, o.grey_specular, w);
   for (int round = 0; round < o.robust_rounds; ++round) {
     if (round > 0) {
       // Huber's weights from the residuals of the last round.
@@ -435,7 +466,7 @@ LafortuneFit FitLafortune(const TexelSamples& t, const LafortuneFitOptions& o) {
           w.weight[c][i] = weight;
         }
       if (!changed) break;
-      e = Evaluate(t, lobe, fit.prior_weight, w);
+      e = Evaluate(t, lobe, fit.prior_weight, o.grey_specular, w);
     }
     fit.iterations += Minimise(t, lobe, fit.prior_weight, o, w, e);
   }
@@ -477,7 +508,7 @@ LafortuneFit FitLafortuneCeres(const TexelSamples& t, const LafortuneFitOptions&
   const auto begun = Begin(t, o, w, fit);
   if (!begun) return fit;
   const Lobe start = *begun;
-  const Evaluation e = Evaluate(t, start, fit.prior_weight, w);
+  const Evaluation e = Evaluate(t, start, fit.prior_weight, o.grey_specular, w);
   double rho_d[3], rho_s[3], lobe[3] = {start.cx, start.cy, start.k()};
   ceres::Problem problem;
   for (int c = 0; c < 3; ++c) {
@@ -487,10 +518,11 @@ LafortuneFit FitLafortuneCeres(const TexelSamples& t, const LafortuneFitOptions&
       if (!std::isfinite(t.value[c][i])) continue;
       problem.AddResidualBlock(new ceres::AutoDiffCostFunction<SampleResidual, 1, 1, 1, 3>(
                                    new SampleResidual{t.px[i], t.py[i], t.pz[i], t.value[c][i]}),
-                               new ceres::HuberLoss(o.loss_scale), &rho_d[c], &rho_s[c], lobe);
+                               new ceres::HuberLoss(o.loss_scale), &rho_d[c],
+                               &rho_s[o.grey_specular ? 0 : c], lobe);
     }
-    problem.SetParameterLowerBound(&rho_d[c], 0, 0);
-    problem.SetParameterLowerBound(&rho_s[c], 0, 0);
+    if (problem.HasParameterBlock(&rho_d[c])) problem.SetParameterLowerBound(&rho_d[c], 0, 0);
+    if (problem.HasParameterBlock(&rho_s[c])) problem.SetParameterLowerBound(&rho_s[c], 0, 0);
   }
   problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PriorResidual, 2, 3>(
                                new PriorResidual{std::sqrt(fit.prior_weight)}),
@@ -506,7 +538,7 @@ LafortuneFit FitLafortuneCeres(const TexelSamples& t, const LafortuneFitOptions&
   ceres::Solve(options, &problem, &summary);
   for (int c = 0; c < 3; ++c) {
     fit.material.rho_d[c] = rho_d[c];
-    fit.material.rho_s[c] = rho_s[c];
+    fit.material.rho_s[c] = rho_s[o.grey_specular ? 0 : c];
   }
   fit.material.lobe = {lobe[0], lobe[1], 1, lobe[2]};
   fit.iterations = int(summary.iterations.size());

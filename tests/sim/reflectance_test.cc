@@ -257,6 +257,7 @@ TEST(Reflectance, LafortuneFitRecoversAMaterialAndAgreesWithCeres) {
   processing::TexelSamples samples{n, px, py, pz, {value[0], value[1], value[2]}};
   processing::LafortuneFitOptions options;
   options.lobe_prior = 0;  // exact data: nothing to hold the lobe to
+  options.grey_specular = false;  // the truth's highlight is coloured
   const auto ours = processing::FitLafortune(samples, options);
   ASSERT_TRUE(ours.fitted);
   for (int c = 0; c < 3; ++c) {
@@ -268,6 +269,21 @@ TEST(Reflectance, LafortuneFitRecoversAMaterialAndAgreesWithCeres) {
   const auto ceres = processing::FitLafortuneCeres(samples, options);
   ASSERT_TRUE(ceres.fitted);
   EXPECT_LE(ours.cost, ceres.cost * 1.01 + 1e-10);
+
+  // One grey rho_s for the three colours: it cannot fit a coloured highlight as well, and the
+  // Ceres baseline solves the same constrained objective.
+  options.grey_specular = true;
+  const auto grey = processing::FitLafortune(samples, options);
+  ASSERT_TRUE(grey.fitted);
+  EXPECT_EQ(grey.material.rho_s[0], grey.material.rho_s[1]);
+  EXPECT_EQ(grey.material.rho_s[0], grey.material.rho_s[2]);
+  EXPECT_NEAR(grey.material.rho_s[0], 1.1, 0.05);
+  EXPECT_GT(grey.cost, ours.cost);
+  const auto grey_ceres = processing::FitLafortuneCeres(samples, options);
+  ASSERT_TRUE(grey_ceres.fitted);
+  EXPECT_EQ(grey_ceres.material.rho_s[0], grey_ceres.material.rho_s[2]);
+  EXPECT_LE(grey.cost, grey_ceres.cost * 1.01 + 1e-10);
+  options.grey_specular = false;
 
   processing::TexelSamples few{
       5,

@@ -1,5 +1,5 @@
 // The per-texel Lafortune fit (core/lafortune.h, gauge Cz = 1): f(v, l) = rho_d + rho_s (Cx vx lx
-// + Cy vy ly + vz lz)^k, rho_d and rho_s RGB, on one texel's reflectance samples.
+// + Cy vy ly + vz lz)^k, rho_d RGB and rho_s grey (or RGB), on one texel's reflectance samples.
 //
 // Variable projection: once the lobe (Cx, Cy, k) is fixed, rho_d and rho_s of each colour are a
 // 2 x 2 linear least-squares problem (solved exactly, with rho >= 0), so the non-linear problem
@@ -34,6 +34,10 @@ struct LafortuneFitOptions {
   // many times the brightest sample of its colour: a highlight the lamp positions all missed
   // cannot be told from the data, only extrapolated. 0: unbounded. Needs the views (vx, vy, vz).
   double max_peak_ratio = 100;
+  // One rho_s for the three colours: the highlight of a dielectric (paint, varnish) has the
+  // lamp's colour. Three rho_s per colour leave a lobe that one colour's noise shapes, which
+  // renders as coloured sparkles; false for metals (gilding), whose highlight is coloured.
+  bool grey_specular = true;
 
   template <typename V>
   void Fields(V& v) {
@@ -46,6 +50,7 @@ struct LafortuneFitOptions {
     v("min_samples", min_samples);
     v("lobe_evidence", lobe_evidence);
     v("max_peak_ratio", max_peak_ratio);
+    v("grey_specular", grey_specular);
   }
   Status Validate() const;
 };
