@@ -11,6 +11,7 @@ toile_add_library(processing
     reflectance/reflectance.cc
     reflectance/reflectance_io.cc
     reflectance/rti.cc
+    reflectance/rti_bases.cc
     reflectance/scan_frames.cc
     reflectance/visibility.cc
     structured_light/decode.cc

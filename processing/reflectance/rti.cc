@@ -18,6 +18,7 @@
 #include "toile/core/lafortune.h"
 #include "toile/core/validate.h"
 #include "toile/processing/colour_map.h"
+#include "toile/processing/reflectance/rti_bases.h"
 
 namespace toile::processing {
 namespace {
@@ -50,11 +51,6 @@ std::optional<std::filesystem::path> FindImage(const std::filesystem::path& lp,
       dir / name.substr(slash == std::string::npos ? 0 : slash + 1);
   if (std::filesystem::is_regular_file(beside, ec)) return beside;
   return std::nullopt;
-}
-
-// The six PTM terms of a light direction.
-std::array<double, 6> PtmTerms(const Eigen::Vector3d& l) {
-  return {l.x() * l.x(), l.y() * l.y(), l.x() * l.y(), l.x(), l.y(), 1.0};
 }
 
 }  // namespace
@@ -187,16 +183,25 @@ Result<RtiResult> FitRti(const LightFile& lights, const RtiOptions& options,
   // PTM: one least-squares matrix for every pixel (the lights are the same).
   Eigen::MatrixXd a(fit_lights.size(), 6);
   for (size_t i = 0; i < fit_lights.size(); ++i) {
-    const auto t = PtmTerms(lights.directions[size_t(fit_lights[i])]);
-    for (int j = 0; j < 6; ++j) a(Eigen::Index(i), j) = t[size_t(j)];
+    a.row(Eigen::Index(i)) = PtmTerms(lights.directions[size_t(fit_lights[i])]).transpose();
   }
   const Eigen::MatrixXd ptm_solve = (a.transpose() * a).ldlt().solve(a.transpose());
+  // The RTI community's bases, each an operator from the fitted lights' values to the held-out's.
+  std::vector<Eigen::Vector3d> fitted_directions, held_directions;
+  std::vector<int> held_lights;
+  for (int k = 0; k < n; ++k) {
+    (held[size_t(k)] ? held_directions : fitted_directions).push_back(lights.directions[size_t(k)]);
+    if (held[size_t(k)]) held_lights.push_back(k);
+  }
+  const std::vector<RtiBasis> bases =
+      held_lights.empty() ? std::vector<RtiBasis>{} : RtiBases(fitted_directions, held_directions);
+  std::vector<std::vector<double>> sse_bases(bases.size(), std::vector<double>(size_t(h), 0));
 
   r.normal = Image<float>(w, h, 3, 0.f);
   r.ptm = Image<float>(w, h, 18, 0.f);
   r.maps = ReflectanceMaps::Empty(w, h);
   ReflectanceMaps& m = r.maps;
-  std::vector<double> sse_lafortune(size_t(h), 0), sse_ptm(size_t(h), 0);
+  std::vector<double> sse_lafortune(size_t(h), 0);
   std::vector<size_t> count(size_t(h), 0);
   const auto linear = [&](double v) { return r.srgb ? SrgbDecode(v) : v; };
   const auto encode = [&](double v) { return r.srgb ? SrgbEncode(v) : std::clamp(v, 0.0, 1.0); };
@@ -207,13 +212,19 @@ Result<RtiResult> FitRti(const LightFile& lights, const RtiOptions& options,
     std::vector<double> lum(static_cast<size_t>(n));
     std::vector<int> order;
     for (int x = 0; x < w; ++x) {
-      // PTM per colour, on the values as stored.
+      // PTM per colour, on the values as stored; every basis on the held-out lights.
       for (int c = 0; c < 3; ++c) {
         Eigen::VectorXd b(fit_lights.size());
         for (size_t i = 0; i < fit_lights.size(); ++i)
           b(Eigen::Index(i)) = images[size_t(fit_lights[i])](x, y, c);
         const Eigen::VectorXd coefficients = ptm_solve * b;
         for (int j = 0; j < 6; ++j) r.ptm(x, y, 6 * c + j) = float(coefficients(j));
+        for (size_t q = 0; q < bases.size(); ++q) {
+          const Eigen::VectorXd predicted = bases[q].predict * b;
+          for (size_t i = 0; i < held_lights.size(); ++i)
+            sse_bases[q][size_t(y)] += std::pow(
+                std::clamp(predicted(Eigen::Index(i)), 0.0, 1.0) - images[size_t(held_lights[i])](x, y, c), 2);
+        }
       }
       // Photometric stereo on the linear luminance, shadows and highlights left out.
       order.clear();
@@ -331,17 +342,13 @@ Result<RtiResult> FitRti(const LightFile& lights, const RtiOptions& options,
           weights += weight;
         }
         visible = weights > 0 ? visible / weights : 1;
-        const auto terms = PtmTerms(d);
         const Eigen::Vector3d l = tangent * d;
         const double vv[3] = {v.x(), v.y(), v.z()}, ll[3] = {l.x(), l.y(), l.z()};
         const auto f = LafortuneBrdfRgb(fit.material, vv, ll);
         for (int c = 0; c < 3; ++c) {
           const double captured = images[size_t(k)](x, y, c);
-          double ptm = 0;
-          for (int j = 0; j < 6; ++j) ptm += r.ptm(x, y, 6 * c + j) * terms[size_t(j)];
           const double lafortune =
               fit.fitted ? encode(l.z() > 0 ? visible * f[c] * l.z() : 0.0) : 0.0;
-          sse_ptm[size_t(y)] += std::pow(std::clamp(ptm, 0.0, 1.0) - captured, 2);
           sse_lafortune[size_t(y)] += std::pow(lafortune - captured, 2);
           pixel_sse += std::pow(lafortune - captured, 2);
           ++pixel_count;
@@ -357,9 +364,28 @@ Result<RtiResult> FitRti(const LightFile& lights, const RtiOptions& options,
     return total > 0 && s > 0 ? 10 * std::log10(total / s) : 0.0;
   };
   r.lafortune_psnr_db = psnr(sse_lafortune);
-  r.ptm_psnr_db = psnr(sse_ptm);
+  for (size_t q = 0; q < bases.size(); ++q) {
+    const RtiBaseline scored{bases[q].name, bases[q].variant, bases[q].coefficients, psnr(sse_bases[q])};
+    auto same = std::find_if(r.baselines.begin(), r.baselines.end(),
+                             [&](const RtiBaseline& b) { return b.name == scored.name; });
+    if (same == r.baselines.end()) r.baselines.push_back(scored);
+    else if (scored.psnr_db > same->psnr_db) *same = scored;  // RBF: its best width
+  }
+  for (const RtiBaseline& b : r.baselines)
+    if (b.name == "PTM") r.ptm_psnr_db = b.psnr_db;
   return r;
 }
+
+namespace {
+
+nlohmann::json BaselinesJson(const std::vector<RtiBaseline>& baselines) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const RtiBaseline& b : baselines)
+    out.push_back({{"name", b.name}, {"variant", b.variant}, {"coefficients", b.coefficients}, {"psnr_db", b.psnr_db}});
+  return out;
+}
+
+}  // namespace
 
 Status WriteRti(const std::filesystem::path& directory, const RtiResult& result,
                 const RtiOptions& options) {
@@ -386,6 +412,7 @@ Status WriteRti(const std::filesystem::path& directory, const RtiResult& result,
                         {"lafortune_psnr_db", result.lafortune_psnr_db},
                         {"ptm_psnr_db", result.ptm_psnr_db},
                         {"ptm", "per colour a0 lu^2 + a1 lv^2 + a2 lu lv + a3 lu + a4 lv + a5"},
+                        {"baselines", BaselinesJson(result.baselines)},
                         {"options", ToJson(options)}};
   return WriteFileAtomic(directory / "rti.json", doc.dump(2) + "\n");
 }

@@ -322,50 +322,68 @@ TEST(Reflectance, RefusesWhatItCannotFit) {
   EXPECT_NE(invalid.error().message().find("min_k"), std::string::npos);
 }
 
-// An RTI capture of an object that is not flat (a painting of tall impasto under the 64-position
-// plan, exported as .lp + PNG images) imported and fitted with every 8th light held out: the
-// Lafortune fit on photometric-stereo normals renders the held-out lights better than the RTI
-// community's PTM on the same lights.
-TEST(Reflectance, RtiImportBeatsAPtmOnHeldOutLights) {
-  toile::testing::TempDir dir;
+// An RTI capture of an object that is not flat: a painting of tall impasto under the 64-position
+// plan, exported as .lp + PNG images into `dir`.
+processing::LightFile ExportedRtiCapture(const toile::testing::TempDir& dir) {
   SimRigOptions rig = ReflectanceRig();
   rig.painting.impasto_min_mm = 1;
   rig.painting.impasto_max_mm = 4;
   rig.painting.brush_strokes = 30;
   rig.painting.frame_height_mm = 1;  // an object on a board: its relief, not a frame, in the way
   auto world = SimWorld::Create(rig);
-  ASSERT_TRUE(world) << world.error().message();
+  EXPECT_TRUE(world) << world.error().message();
+  if (!world) return {};
   testing::ScanInto(rig, *world, dir / "scan");
   auto rec = ReadRecording(dir / "scan");
-  ASSERT_TRUE(rec) << rec.error().message();
+  EXPECT_TRUE(rec) << rec.error().message();
+  if (!rec) return {};
   const auto [hf, surroundings] = TrueGeometry((*world)->renderer());
-  auto exported =
-      processing::ExportRti(*rec, hf, (*world)->renderer().TrueCalibration(), dir / "rti");
-  ASSERT_TRUE(exported) << exported.error().message();
-  ASSERT_EQ(exported->images.size(), 64u);
+  auto exported = processing::ExportRti(*rec, hf, (*world)->renderer().TrueCalibration(), dir / "rti");
+  EXPECT_TRUE(exported) << exported.error().message();
+  return exported ? *exported : processing::LightFile{};
+}
+
+void PrintBaselines(const processing::RtiResult& fit) {
+  for (const auto& b : fit.baselines)
+    std::printf("  %s %s: %.2f dB, %d coefficients a pixel and colour\n", b.name.c_str(), b.variant.c_str(),
+                b.psnr_db, b.coefficients);
+}
+
+// The capture imported and fitted with every 8th light held out: the Lafortune fit on
+// photometric-stereo normals renders the held-out lights better than each of the RTI
+// community's bases on the same lights (PTM, HSH 2-4, RBF at its best width), read from PNG or
+// JPEG.
+TEST(Reflectance, RtiImportBeatsEveryRtiBasisOnHeldOutLights) {
+  toile::testing::TempDir dir;
+  const processing::LightFile exported = ExportedRtiCapture(dir);
+  ASSERT_EQ(exported.images.size(), 64u);
   auto lights = processing::ReadLightFile(dir / "rti" / "lights.lp");
   ASSERT_TRUE(lights) << lights.error().message();
   for (size_t k = 0; k < 64; ++k)
-    EXPECT_LT((lights->directions[k] - exported->directions[k]).norm(), 1e-6);
+    EXPECT_LT((lights->directions[k] - exported.directions[k]).norm(), 1e-6);
   processing::RtiOptions options;
   options.holdout = 8;
   auto fit = processing::FitRti(*lights, options);
   ASSERT_TRUE(fit) << fit.error().message();
   std::printf("RTI capture (64 lights, %d held out): Lafortune %.2f dB, PTM %.2f dB\n",
               fit->held_out, fit->lafortune_psnr_db, fit->ptm_psnr_db);
+  PrintBaselines(*fit);
+  ASSERT_EQ(fit->baselines.size(), 5u);  // PTM, HSH2, HSH3, HSH4, RBF
+  EXPECT_EQ(fit->baselines[0].name, "PTM");
+  EXPECT_EQ(fit->baselines[0].psnr_db, fit->ptm_psnr_db);
   EXPECT_EQ(fit->held_out, 8);
-  EXPECT_GT(fit->lafortune_psnr_db, fit->ptm_psnr_db);
+  for (const auto& b : fit->baselines) EXPECT_GT(fit->lafortune_psnr_db, b.psnr_db) << b.name;
   ASSERT_TRUE(processing::WriteRti(dir / "fit", *fit, options));
   EXPECT_TRUE(std::filesystem::exists(dir / "fit" / "normals.png"));
 
   // The same capture as a camera gives it: JPEG images (quality 95), read as they are.
   std::ofstream lp(dir / "rti" / "jpeg.lp");
-  lp << exported->images.size() << "\n";
-  for (size_t k = 0; k < exported->images.size(); ++k) {
-    const cv::Mat png = cv::imread((dir / "rti" / exported->images[k]).string(), cv::IMREAD_UNCHANGED);
+  lp << exported.images.size() << "\n";
+  for (size_t k = 0; k < exported.images.size(); ++k) {
+    const cv::Mat png = cv::imread((dir / "rti" / exported.images[k]).string(), cv::IMREAD_UNCHANGED);
     const std::string jpeg = fmt::format("light_{:03}.jpg", k);
     ASSERT_TRUE(cv::imwrite((dir / "rti" / jpeg).string(), png, {cv::IMWRITE_JPEG_QUALITY, 95}));
-    const Eigen::Vector3d& d = exported->directions[k];
+    const Eigen::Vector3d& d = exported.directions[k];
     lp << fmt::format("{} {:.9f} {:.9f} {:.9f}\n", jpeg, d.x(), d.y(), d.z());
   }
   lp.close();
@@ -373,9 +391,9 @@ TEST(Reflectance, RtiImportBeatsAPtmOnHeldOutLights) {
   ASSERT_TRUE(jpeg_lights) << jpeg_lights.error().message();
   auto jpeg_fit = processing::FitRti(*jpeg_lights, options);
   ASSERT_TRUE(jpeg_fit) << jpeg_fit.error().message();
-  std::printf("the same as JPEG: Lafortune %.2f dB, PTM %.2f dB\n", jpeg_fit->lafortune_psnr_db,
-              jpeg_fit->ptm_psnr_db);
-  EXPECT_GT(jpeg_fit->lafortune_psnr_db, jpeg_fit->ptm_psnr_db);
+  std::printf("the same as JPEG: Lafortune %.2f dB\n", jpeg_fit->lafortune_psnr_db);
+  PrintBaselines(*jpeg_fit);
+  for (const auto& b : jpeg_fit->baselines) EXPECT_GT(jpeg_fit->lafortune_psnr_db, b.psnr_db) << b.name;
   EXPECT_GT(jpeg_fit->lafortune_psnr_db, fit->lafortune_psnr_db - 3);
 }
 

@@ -180,16 +180,43 @@ TEST(StructuredLightGoals, ABayerCameraIsReadByItsOwnSamples) {
   EXPECT_LE(bayer_run.merged.rms_um, 1.2 * mono_run.merged.rms_um);
 }
 
-// Issue 24's goal for the camera as a user has it: a Bayer camera, read by its samples, measures
-// the relief to 15 um RMS (16.2 um today: the tails at steep and broken paint, see above).
-TEST(StructuredLightGoals, DISABLED_ABayerCameraMeasuresTheReliefToFifteenMicrons) {
-  const auto bayer = Scan(AccuracyRigWith(true));
-  ASSERT_TRUE(bayer);
-  const ScanScores run = DecodeAndScore(*bayer);
-  PrintScore("Bayer 12-bit", run, *bayer);
+// Issue 24's placements, with a Bayer camera: flat and centred, tilted 15 degrees (about either
+// axis), off-centre, and with impasto up to 2.5 mm.
+struct Placement {
+  const char* name;
+  double tilt_deg, tilt_axis_deg, offset_fraction, impasto_max_mm;
+};
+
+SimRigOptions Placed(const Placement& p) {
+  SimRigOptions rig = AccuracyRigWith(true);
+  rig.placement.tilt_deg = p.tilt_deg;
+  rig.placement.tilt_axis_deg = p.tilt_axis_deg;
+  rig.placement.offset_mm = {p.offset_fraction * rig.painting.width_mm, 0};
+  if (p.impasto_max_mm > 0) rig.painting.impasto_max_mm = p.impasto_max_mm;
+  return rig;
+}
+
+// The goal in each placement, met by none yet (docs/calibration.md: 16.2 um flat, 20.3 tilted
+// about x, 28.0 and 98.3 % valid tilted about y, towards the projector, 20.4 tilted and
+// off-centre, 16.6 with 2.5 mm impasto).
+class StructuredLightPlacementGoal : public ::testing::TestWithParam<Placement> {};
+
+TEST_P(StructuredLightPlacementGoal, MeasuresTheReliefToFifteenMicrons) {
+  const auto placed = Scan(Placed(GetParam()));
+  ASSERT_TRUE(placed);
+  const ScanScores run = DecodeAndScore(*placed);
+  PrintScore(GetParam().name, run, *placed);
   EXPECT_GE(run.merged.valid_fraction(), 0.995);
   EXPECT_LE(run.merged.rms_um, 15.0);
 }
+
+auto PlacementName = [](const auto& p) { return std::string(p.param.name); };
+INSTANTIATE_TEST_SUITE_P(DISABLED_Placements, StructuredLightPlacementGoal,
+                         ::testing::Values(Placement{"Flat", 0, 0, 0, 0}, Placement{"Tilted15", 15, 0, 0, 0},
+                                           Placement{"TiltedAboutY15", 15, 90, 0, 0},
+                                           Placement{"TiltedAndOffCentre", 15, 0, 0.2, 0},
+                                           Placement{"Impasto25", 0, 0, 0, 2.5}),
+                         PlacementName);
 
 }  // namespace
 }  // namespace toile::sim

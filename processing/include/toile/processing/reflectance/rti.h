@@ -3,11 +3,12 @@
 // centre towards the light, x right, y up the image, z out of the surface), read and written;
 // an RTI capture fitted without a heightfield (per-pixel normals by robust photometric stereo,
 // shadows and highlights left out, then the Lafortune model in that local frame) beside the
-// community's baseline, a per-pixel RGB PTM (6 coefficients, biquadratic in the light's
-// direction); and a recorded reflectance scan exported as an RTI capture.
+// community's baselines on the same held-out lights (rti_bases.h: PTM, kept as ptm.exr, HSH 2-4
+// and RBF); and a recorded reflectance scan exported as an RTI capture.
 #pragma once
 
 #include <filesystem>
+#include <string>
 #include <vector>
 
 #include "toile/core/calibration.h"
@@ -50,6 +51,13 @@ struct RtiOptions {
   Status Validate() const;
 };
 
+// A baseline's score on the held-out lights.
+struct RtiBaseline {
+  std::string name, variant;  // as RtiBasis
+  int coefficients = 0;       // per pixel and colour
+  double psnr_db = 0;
+};
+
 struct RtiResult {
   Image<float> normal;   // 3 channels, unit, z > 0 (x right, y up the image)
   ReflectanceMaps maps;  // per pixel (rows down the image); `shadowed` unused
@@ -58,6 +66,7 @@ struct RtiResult {
   bool srgb = false;  // 8-bit images: decoded from sRGB for the Lafortune fit
   // Held-out lights, both models rendered against the images (values in [0, 1] as stored).
   double lafortune_psnr_db = 0, ptm_psnr_db = 0;
+  std::vector<RtiBaseline> baselines;  // PTM, HSH2-4, RBF (its best width), on the same lights
 };
 
 // `progress(done, total)` per image read, then per pixel row fitted (total: images + rows; called
