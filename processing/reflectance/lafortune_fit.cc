@@ -81,9 +81,8 @@ std::array<Linear, 3> SolveColours(const std::array<Gram, 3>& g, const std::arra
     if (!changed) break;
   }
   for (int c = 0; c < 3; ++c) {
-    if (g[c].s0 <= 0) continue;
-    const double a = at_zero[c] ? 0.0 : std::max(0.0, (g[c].y0 - b * g[c].s1) / g[c].s0);
-    out[c] = {a, b, CostOf(g[c], a, b)};
+    const double a = g[c].s0 <= 0 || at_zero[c] ? 0.0 : std::max(0.0, (g[c].y0 - b * g[c].s1) / g[c].s0);
+    out[c] = {a, b, g[c].s0 > 0 ? CostOf(g[c], a, b) : 0.0};  // grey in every colour, measured or not
   }
   return out;
 }
