@@ -195,6 +195,10 @@ Result<RtiResult> FitRti(const LightFile& lights, const RtiOptions& options,
   }
   const std::vector<RtiBasis> bases =
       held_lights.empty() ? std::vector<RtiBasis>{} : RtiBases(fitted_directions, held_directions);
+  // The operators stacked (basis after basis), so that a pixel's colour takes one product.
+  const Eigen::Index held_count = Eigen::Index(held_lights.size());
+  Eigen::MatrixXd predict_held(held_count * Eigen::Index(bases.size()), Eigen::Index(fit_lights.size()));
+  for (size_t q = 0; q < bases.size(); ++q) predict_held.middleRows(Eigen::Index(q) * held_count, held_count) = bases[q].predict;
   std::vector<std::vector<double>> sse_bases(bases.size(), std::vector<double>(size_t(h), 0));
 
   r.normal = Image<float>(w, h, 3, 0.f);
@@ -219,12 +223,12 @@ Result<RtiResult> FitRti(const LightFile& lights, const RtiOptions& options,
           b(Eigen::Index(i)) = images[size_t(fit_lights[i])](x, y, c);
         const Eigen::VectorXd coefficients = ptm_solve * b;
         for (int j = 0; j < 6; ++j) r.ptm(x, y, 6 * c + j) = float(coefficients(j));
-        for (size_t q = 0; q < bases.size(); ++q) {
-          const Eigen::VectorXd predicted = bases[q].predict * b;
-          for (size_t i = 0; i < held_lights.size(); ++i)
-            sse_bases[q][size_t(y)] += std::pow(
-                std::clamp(predicted(Eigen::Index(i)), 0.0, 1.0) - images[size_t(held_lights[i])](x, y, c), 2);
-        }
+        const Eigen::VectorXd predicted = predict_held * b;
+        for (size_t q = 0; q < bases.size(); ++q)
+          for (Eigen::Index i = 0; i < held_count; ++i)
+            sse_bases[q][size_t(y)] += std::pow(std::clamp(predicted(Eigen::Index(q) * held_count + i), 0.0, 1.0) -
+                                                    images[size_t(held_lights[size_t(i)])](x, y, c),
+                                                2);
       }
       // Photometric stereo on the linear luminance, shadows and highlights left out.
       order.clear();

@@ -1,4 +1,4 @@
-// The PNG, TIFF and OpenEXR readers: an image either fails with an error or has consistent
+// The PNG, TIFF, JPEG and OpenEXR readers: an image either fails with an error or has consistent
 // dimensions, whatever its header claims.
 #include <cstring>
 
@@ -35,6 +35,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size >= 4 && (std::memcmp(data, "II*\0", 4) == 0 || std::memcmp(data, "MM\0*", 4) == 0))
     extension = ".tiff";
   if (size >= 4 && std::memcmp(data, "\x76\x2f\x31\x01", 4) == 0) extension = ".exr";
+  if (size >= 3 && std::memcmp(data, "\xff\xd8\xff", 3) == 0) extension = ".jpg";
   const fs::path path = toile::fuzz::Scratch() / (std::string("image") + extension);
   toile::fuzz::WriteFile(path, data, size);
   if (auto image = toile::ReadImage(path)) CheckImage(*image);
