@@ -3,11 +3,13 @@
 toile_add_library(processing
   SOURCES
     colour_map.cc
+    heightfield/fusion.cc
     heightfield/heightfield.cc
     copy/digital_copy.cc
     copy/mesh_export.cc
     heightfield/relief.cc
     reflectance/lafortune_fit.cc
+    reflectance/photometric.cc
     reflectance/reflectance.cc
     reflectance/reflectance_io.cc
     reflectance/rti.cc

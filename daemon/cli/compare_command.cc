@@ -1,30 +1,65 @@
-// toile sim compare-map: a 3D map of a simulated scan against the simulator's truth.
+// toile sim compare-map: a 3D map of a simulated scan (or a heightfield along the map's rays)
+// against the simulator's truth.
 #include "commands.h"
+#include "toile/core/image_io.h"
+#include "toile/processing/colour_map.h"
+#include "toile/processing/heightfield/fusion.h"
 #include "toile/processing/structured_light/triangulate.h"
 #include "toile/sim/capture.h"
 
 namespace toile::cli {
 namespace {
 
-int CompareMap(const std::string& session, const std::string& map_file) {
-  auto truth = sim::ReadCameraTruth(std::filesystem::path(session) / "truth");
+struct CompareArgs {
+  std::string session, map, heightfield, errors;
+};
+
+// Each canvas pixel's error along its ray, turbo from 0 to 100 um; black where not measured.
+Image<uint8_t> ErrorPicture(const processing::Map3D& map, const sim::TruePoints& truth) {
+  Image<float> level(map.width(), map.height(), 1, 0.f);
+  Image<uint8_t> shown(map.width(), map.height(), 1, uint8_t(0));
+  for (int y = 0; y < map.height(); ++y)
+    for (int x = 0; x < map.width(); ++x) {
+      if (!map.valid(x, y) || truth.surface(x, y) != uint8_t(sim::SurfaceCode::kCanvas)) continue;
+      double e2 = 0;
+      for (int c = 0; c < 3; ++c) e2 += std::pow(1000.0 * (map.xyz(x, y, c) - truth.xyz(x, y, c)), 2);
+      level(x, y) = float(std::min(1.0, std::sqrt(e2) / 100));
+      shown(x, y) = 255;
+    }
+  return processing::WithColourBar(processing::TurboColours(level, shown),
+                                   "error along each pixel's ray (um)", "0", "100 or more");
+}
+
+int CompareMap(const CompareArgs& a) {
+  auto truth = sim::ReadCameraTruth(std::filesystem::path(a.session) / "truth");
   if (!truth) return Fail(truth.error().message() + " (is it a simulated scan?)");
-  auto map = processing::ReadMap(map_file);
+  auto map = processing::ReadMap(a.map);
   if (!map) return Fail(map.error().message());
   if (truth->xyz.width() != map->width() || truth->xyz.height() != map->height()) {
     return Fail(fmt::format("the map is {}x{} but the session's camera is {}x{}", map->width(),
                             map->height(), truth->xyz.width(), truth->xyz.height()));
   }
+  if (!a.heightfield.empty()) {
+    auto hf = processing::ReadHeightfield(std::filesystem::path(a.heightfield) / "heightfield.exr");
+    if (!hf) return Fail(hf.error().message());
+    *map = processing::MapOnHeightfield(*map, *hf);
+  }
   const sim::MapScore s = sim::ScoreMap(map->xyz, map->valid, *truth);
   if (s.valid == 0) return Fail("no canvas pixel the projector reaches is valid in the map");
+  const sim::NormalScore n = sim::ScoreMapNormals(map->xyz, map->valid, *truth);
   fmt::print("canvas pixels the projector reaches: {} ({} more in its shadow)\n", s.canvas,
              s.unlit);
   fmt::print("valid: {:.2f} %\n", 100.0 * s.valid_fraction());
   fmt::print(
       "error along the pixel centre ray: RMS {:.1f} um, median {:.1f} um, 90th percentile {:.1f} "
-      "um, "
-      "99th {:.1f} um\n",
+      "um, 99th {:.1f} um\n",
       s.rms_um, s.median_um, s.p90_um, s.p99_um);
+  fmt::print("normals at the camera's pixels: RMS {:.2f} deg, median {:.2f}, 90th percentile {:.2f}\n",
+             n.rms_deg, n.median_deg, n.p90_deg);
+  if (!a.errors.empty()) {
+    if (auto ok = WriteImage(a.errors, ErrorPicture(*map, *truth).view()); !ok)
+      return Fail(ok.error().message());
+  }
   return 0;
 }
 
@@ -34,20 +69,26 @@ void AddCompareCommand(CLI::App& app, int& exit_code) {
   CLI::App* sim = app.get_subcommand("sim");
   auto* compare = sim->add_subcommand(
       "compare-map", "measure a simulated scan's 3D map against the simulator's truth");
-  auto session = std::make_shared<std::string>();
-  auto map = std::make_shared<std::string>();
-  compare->add_option("SESSION", *session, "the simulated scan's session directory (with truth/)")
+  auto args = std::make_shared<CompareArgs>();
+  compare->add_option("SESSION", args->session, "the simulated scan's session directory (with truth/)")
       ->required()
       ->check(CLI::ExistingDirectory);
-  compare->add_option("--map", *map, "the 3D map from toile decode")
+  compare->add_option("--map", args->map, "the 3D map from toile decode")
       ->required()
       ->check(CLI::ExistingFile);
+  compare
+      ->add_option("--heightfield", args->heightfield,
+                   "score this heightfield directory instead (toile heightfield or toile fuse), "
+                   "along the map's rays")
+      ->check(CLI::ExistingDirectory);
+  compare->add_option("--errors", args->errors, "write each pixel's error as a PNG picture");
   compare->footer(
-      "Example: toile sim compare-map sessions/one --map map.exr\n"
+      "Example: toile sim compare-map sessions/one --map map.exr --heightfield fused/ --errors "
+      "errors.png\n"
       "Counts canvas pixels the projector reaches (the others cannot be measured) and the error "
       "of\n"
       "each valid point against the true point on its pixel's centre ray.\n");
-  compare->callback([=, &exit_code] { exit_code = CompareMap(*session, *map); });
+  compare->callback([args, &exit_code] { exit_code = CompareMap(*args); });
 }
 
 }  // namespace toile::cli

@@ -16,6 +16,7 @@
 #include "toile/daemon/processing.h"
 #include "toile/daemon/session.h"
 #include "toile/drivers/sim_arm_server.h"
+#include "toile/processing/heightfield/fusion.h"
 #include "toile/render/renderer.h"
 #include "toile/sim/capture.h"
 #include "toile/sim/gige_camera.h"
@@ -228,7 +229,26 @@ int RunDemo(const DemoArgs& a) {
   auto truth = sim::ReadCameraTruth(session / "truth");
   auto map = processing::ReadMap(products.map);
   if (!truth || !map) return Fail((!truth ? truth.error() : map.error()).message());
-  const sim::MapScore score = sim::ScoreMap(map->xyz, map->valid, *truth);
+  const sim::MapScore sl_score = sim::ScoreMap(map->xyz, map->valid, *truth);
+  // The heightfields along the same rays: the structured light's, and the copy's (fused).
+  struct HeightfieldScore {
+    sim::MapScore relief;
+    sim::NormalScore normals;
+  };
+  auto score_heightfield = [&](const fs::path& directory) -> Result<HeightfieldScore> {
+    TOILE_ASSIGN_OR_RETURN(processing::Heightfield hf,
+                           processing::ReadHeightfield(directory / "heightfield.exr"));
+    const processing::Map3D on = processing::MapOnHeightfield(*map, hf);
+    return HeightfieldScore{sim::ScoreMap(on.xyz, on.valid, *truth),
+                            sim::ScoreMapNormals(on.xyz, on.valid, *truth)};
+  };
+  const auto sl_heightfield = score_heightfield(products.heightfield);
+  const auto copy_heightfield =
+      score_heightfield(products.CopyHeightfield(processed->fusion.has_value()));
+  if (!sl_heightfield || !copy_heightfield)
+    return Fail((!sl_heightfield ? sl_heightfield : copy_heightfield).error().message());
+  const sim::MapScore& score = copy_heightfield->relief;
+  const sim::NormalScore& normals = copy_heightfield->normals;
 
   auto copy = processing::ReadCopy(products.copy);
   if (!copy) return Fail(copy.error().message());
@@ -247,6 +267,17 @@ int RunDemo(const DemoArgs& a) {
       {"relief_rms_um", score.rms_um},
       {"relief_median_um", score.median_um},
       {"valid_fraction", score.valid_fraction()},
+      {"normal_rms_deg", normals.rms_deg},
+      {"structured_light",
+       {{"relief_rms_um", sl_score.rms_um},
+        {"relief_median_um", sl_score.median_um},
+        {"heightfield_relief_rms_um", sl_heightfield->relief.rms_um},
+        {"heightfield_relief_median_um", sl_heightfield->relief.median_um},
+        {"heightfield_normal_rms_deg", sl_heightfield->normals.rms_deg},
+        {"held_out_psnr_db", processed->fusion
+                                 ? processed->fusion->first_fit_holdout_psnr_db
+                                 : fit.holdout_psnr_db}}},
+      {"fused", bool(processed->fusion)},
       {"heightfield",
        {{"width", processed->heightfield.width},
         {"height", processed->heightfield.height},
@@ -270,8 +301,17 @@ int RunDemo(const DemoArgs& a) {
   fmt::print("  scan            {} frames in {:.0f} s\n", report->events, scan_seconds);
   fmt::print(
       "  relief          {:.1f} um RMS against the truth (median {:.1f} um), {:.2f} % of the "
-      "canvas measured\n",
-      score.rms_um, score.median_um, 100 * score.valid_fraction());
+      "canvas measured: the copy's {} heightfield along the camera's rays\n",
+      score.rms_um, score.median_um, 100 * score.valid_fraction(),
+      processed->fusion ? "fused" : "structured-light");
+  fmt::print("  normals         {:.2f} deg RMS against the truth, at the camera's pixels\n",
+             normals.rms_deg);
+  fmt::print(
+      "  structured light its map {:.1f} um RMS (median {:.1f} um); its heightfield {:.1f} um "
+      "(median {:.1f} um), normals {:.2f} deg, held-out PSNR {:.2f} dB\n",
+      sl_score.rms_um, sl_score.median_um, sl_heightfield->relief.rms_um,
+      sl_heightfield->relief.median_um, sl_heightfield->normals.rms_deg,
+      processed->fusion ? processed->fusion->first_fit_holdout_psnr_db : fit.holdout_psnr_db);
   fmt::print("  heightfield     {} x {} texels at {:.3f} mm, highest paint {:.2f} mm, {} boxes\n",
              processed->heightfield.width, processed->heightfield.height,
              processed->heightfield.pitch_mm, processed->heightfield.max_height_mm,

@@ -110,6 +110,7 @@ int main(int argc, char** argv) {
   toile::cli::AddCalibrateCommand(app, exit_code);
   toile::cli::AddLocaliseCommand(app, exit_code);
   toile::cli::AddFitCommand(app, exit_code);
+  toile::cli::AddFuseCommand(app, exit_code);
   toile::cli::AddRtiCommands(app, exit_code);
   toile::cli::AddRenderCommands(app, exit_code);
   toile::cli::AddCompareCommand(app, exit_code);

@@ -1,5 +1,6 @@
 // toile fit: reflectance scans + the heightfield + the calibration -> the per-texel Lafortune
-// reflectance; toile import-rti: an RTI capture (.lp + images) fitted; toile export-rti: a
+// reflectance; toile fuse: the same inputs -> the heightfield fused with the photometric
+// normals; toile import-rti: an RTI capture (.lp + images) fitted; toile export-rti: a
 // reflectance scan written as an RTI capture (processing/reflectance).
 #include <filesystem>
 #include <memory>
@@ -20,6 +21,28 @@ struct FitArgs {
   bool no_shadow_rejection = false;
 };
 
+// The recording, the heightfield directory and each --view RECORDING=POSE.yaml.
+Result<daemon::FitInputs> ParseFitInputs(const FitArgs& args) {
+  daemon::FitInputs inputs{args.recording, {}, args.heightfield};
+  for (const std::string& view : args.views) {
+    const auto eq = view.find('=');
+    if (eq == std::string::npos)
+      return MakeError(ErrorCode::kInvalidArgument, "--view '{}': write it RECORDING=POSE.yaml",
+                       view);
+    TOILE_ASSIGN_OR_RETURN(auto pose, ReadViewPose(view.substr(eq + 1)));
+    inputs.views.emplace_back(view.substr(0, eq), pose);
+  }
+  return inputs;
+}
+
+daemon::StageControl ProgressOf(ProgressBar& bar) {
+  return {[&bar](int done, int total) {
+            bar.SetTotal(total);
+            bar.Update(done);
+          },
+          {}};
+}
+
 int RunFit(const FitArgs& args) {
   auto loaded = LoadOptions<processing::ReflectanceOptions>(args.options);
   if (!loaded) return Fail(loaded.error().message());
@@ -30,23 +53,12 @@ int RunFit(const FitArgs& args) {
 
   auto calibration = ReadCalibration(args.calibration);
   if (!calibration) return Fail(calibration.error().message());
-  daemon::FitInputs inputs{args.recording, {}, args.heightfield};
-  for (const std::string& view : args.views) {
-    const auto eq = view.find('=');
-    if (eq == std::string::npos)
-      return Fail(fmt::format("--view '{}': write it RECORDING=POSE.yaml", view));
-    auto pose = ReadViewPose(view.substr(eq + 1));
-    if (!pose) return Fail(pose.error().message());
-    inputs.views.emplace_back(view.substr(0, eq), *pose);
-  }
+  auto inputs = ParseFitInputs(args);
+  if (!inputs) return Fail(inputs.error().message());
   if (auto ok = PrepareOutputDir(args.out, "--out"); !ok) return Fail(ok.error().message());
   ProgressBar bar("fitting the reflectance", 1);
-  auto report = daemon::RunFitStage(inputs, *calibration, options, args.out, args.figures,
-                                    {[&](int done, int total) {
-                                      bar.SetTotal(total);
-                                      bar.Update(done);
-                                    },
-                                     {}});
+  auto report = daemon::RunFitStage(*inputs, *calibration, options, args.out, args.figures,
+                                    ProgressOf(bar));
   if (!report) return Fail(bar, report.error().message());
   bar.Finish();
   const auto& r = *report;
@@ -64,6 +76,36 @@ int RunFit(const FitArgs& args) {
   }
   fmt::print("\n{:.2f} s sampling, {:.2f} s fitting -> {}\n", r.sample_seconds, r.fit_seconds,
              args.out);
+  return 0;
+}
+
+struct FuseArgs : FitArgs {
+  std::string fusion;
+};
+
+int RunFuse(const FuseArgs& args) {
+  auto loaded = LoadOptions<processing::ReflectanceOptions>(args.options);
+  if (!loaded) return Fail(loaded.error().message());
+  if (args.holdout) loaded->holdout = *args.holdout;
+  auto fusion = LoadOptions<processing::FusionOptions>(args.fusion);
+  if (!fusion) return Fail(fusion.error().message());
+  auto calibration = ReadCalibration(args.calibration);
+  if (!calibration) return Fail(calibration.error().message());
+  auto inputs = ParseFitInputs(args);
+  if (!inputs) return Fail(inputs.error().message());
+  if (auto ok = PrepareOutputDir(args.out, "--out"); !ok) return Fail(ok.error().message());
+  ProgressBar bar("photometric normals (a first fit), then the fusion", 1);
+  auto summary = daemon::RunFuseStage(*inputs, *calibration, *loaded, *fusion, args.out,
+                                      args.figures, ProgressOf(bar));
+  if (!summary) return Fail(bar, summary.error().message());
+  bar.Finish();
+  const auto& r = summary->fusion;
+  fmt::print(
+      "{} of {} texels with a photometric normal used ({} beside a cliff and {} disagreeing "
+      "with the heights left out), corrected by {:.2f} deg RMS\n",
+      r.normals, r.texels, r.near_steps, r.disagreeing, r.correction_rms_deg);
+  fmt::print("heights moved {:.1f} um RMS, normals {:.2f} deg; {} iterations -> {}\n",
+             r.height_change_rms_um, r.normal_change_rms_deg, r.iterations, args.out);
   return 0;
 }
 
@@ -179,6 +221,34 @@ void AddFitCommand(CLI::App& app, int& exit_code) {
       "Example: toile fit session/ --heightfield copy/ --calibration calibration.yaml --out "
       "reflectance/ --holdout 8 --figures figures/\n");
   command->callback([args, &exit_code] { exit_code = RunFit(*args); });
+}
+
+void AddFuseCommand(CLI::App& app, int& exit_code) {
+  auto* command = app.add_subcommand(
+      "fuse",
+      "reflectance scans + heightfield + calibration -> the heightfield fused with the "
+      "photometric normals");
+  auto args = std::make_shared<FuseArgs>();
+  AddScanInputs(command, *args, "a reflectance scan from the geometry scan's viewpoint");
+  command
+      ->add_option("--out", args->out,
+                   "directory to write heightfield.exr, surroundings.exr, "
+                   "photometric_normals.exr, fusion.json")
+      ->required();
+  command->add_option(
+      "--view", args->views,
+      "another viewpoint: RECORDING=POSE.yaml (the pose from toile localise); repeatable");
+  command->add_option("--holdout", args->holdout,
+                      "leave every N-th lamp position out of the normals, as toile fit will");
+  command->add_option("--options", args->options, "the reflectance's options (YAML, as toile fit)")
+      ->check(CLI::ExistingFile);
+  command->add_option("--fusion", args->fusion, "the fusion's options (YAML, docs/heightfield.md)")
+      ->check(CLI::ExistingFile);
+  command->add_option("--figures", args->figures, "write PNG pictures of the three normal fields");
+  command->footer(
+      "Example: toile fuse session/ --heightfield heightfield/ --calibration calibration.yaml "
+      "--out fused/ --holdout 8 && toile fit session/ --heightfield fused/ ...\n");
+  command->callback([args, &exit_code] { exit_code = RunFuse(*args); });
 }
 
 void AddRtiCommands(CLI::App& app, int& exit_code) {

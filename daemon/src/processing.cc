@@ -19,6 +19,7 @@ Status ProcessingOptions::Validate() const {
       .Nested("structured_light", structured_light.Validate())
       .Nested("heightfield", heightfield.Validate())
       .Nested("reflectance", reflectance.Validate())
+      .Nested("fusion", fusion.Validate())
       .Nested("copy_relief", copy_relief.Validate())
       .Nested("jobs", jobs.Validate())
       .Done();
@@ -26,12 +27,13 @@ Status ProcessingOptions::Validate() const {
 
 SessionProducts SessionProducts::Of(const fs::path& session) {
   const fs::path root = session / "products";
-  return {root,          root / "map.exr", root / "heightfield",  root / "reflectance",
-          root / "copy", root / "figures", root / "products.json"};
+  return {root,          root / "map.exr", root / "heightfield",  root / "fused",
+          root / "reflectance", root / "copy", root / "figures", root / "products.json"};
 }
 
-int ProcessingStages(const Recording& recording) {
-  return recording.FindStream("reflectance") ? 4 : 2;
+int ProcessingStages(const Recording& recording, const ProcessingOptions& options) {
+  if (!recording.FindStream("reflectance")) return 2;
+  return options.fusion.enabled ? 5 : 4;
 }
 
 namespace {
@@ -90,6 +92,18 @@ nlohmann::json ReportJson(const ProcessingReport& r) {
         {"boxes", r.heightfield.boxes},
         {"size_mm", r.heightfield.size_mm},
         {"warnings", r.heightfield.warnings}}}};
+  if (r.fusion) {
+    const auto& f = r.fusion->fusion;
+    doc["fusion"] = {{"texels", f.texels},
+                     {"photometric_normals", r.fusion->photometric_normals},
+                     {"first_fit_holdout_psnr_db", r.fusion->first_fit_holdout_psnr_db},
+                     {"normals_used", f.normals},
+                     {"disagreeing", f.disagreeing},
+                     {"near_steps", f.near_steps},
+                     {"correction_rms_deg", f.correction_rms_deg},
+                     {"height_change_rms_um", f.height_change_rms_um},
+                     {"normal_change_rms_deg", f.normal_change_rms_deg}};
+  }
   if (r.reflectance) {
     const auto& f = *r.reflectance;
     doc["reflectance"] = {{"texels", f.texels},
@@ -131,7 +145,7 @@ Result<ProcessingReport> ProcessSession(const fs::path& session, const RigCalibr
   }
   const SessionProducts products = SessionProducts::Of(session);
   TOILE_ASSIGN_OR_RETURN(Partial partial, Partial::In(products));
-  const int stages = ProcessingStages(recording);
+  const int stages = ProcessingStages(recording, options);
   auto log = Logger("processing");
   ProcessingReport report;
   auto figures = [&](const char* stage) {
@@ -168,18 +182,28 @@ Result<ProcessingReport> ProcessSession(const fs::path& session, const RigCalibr
             RunHeightfieldStage(products.map, options.heightfield, out, figures("heightfield")));
         return Ok();
       }));
-  if (stages == 4) {
+  if (stages > 2) {
+    const fs::path& heightfield = products.CopyHeightfield(options.fusion.enabled);
+    if (options.fusion.enabled) {
+      TOILE_RETURN_IF_ERROR(stage("fuse", products.fused, [&](const fs::path& out) -> Status {
+        TOILE_ASSIGN_OR_RETURN(
+            report.fusion, RunFuseStage({session, {}, products.heightfield}, calibration,
+                                        options.reflectance, options.fusion, out,
+                                        figures("fusion"), context.Control()));
+        return Ok();
+      }));
+    }
     TOILE_RETURN_IF_ERROR(stage("fit", products.reflectance, [&](const fs::path& out) -> Status {
-      TOILE_ASSIGN_OR_RETURN(
-          report.reflectance,
-          RunFitStage({session, {}, products.heightfield}, calibration, options.reflectance, out,
-                      figures("reflectance"), context.Control()));
+      TOILE_ASSIGN_OR_RETURN(report.reflectance,
+                             RunFitStage({session, {}, heightfield}, calibration,
+                                         options.reflectance, out, figures("reflectance"),
+                                         context.Control()));
       return Ok();
     }));
     TOILE_RETURN_IF_ERROR(stage("copy", products.copy, [&](const fs::path& out) -> Status {
       processing::Heightfield heights;
       TOILE_ASSIGN_OR_RETURN(processing::CopySources sources,
-                             CopySourcesFromHeightfield(products.heightfield, heights));
+                             CopySourcesFromHeightfield(heightfield, heights));
       sources.relief = options.copy_relief;
       sources.provenance["tool"] = "toiled";
       sources.provenance["session"] = recording.start.uid;

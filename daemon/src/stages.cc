@@ -3,7 +3,10 @@
 #include <fmt/chrono.h>
 
 #include <ctime>
+#include <nlohmann/json.hpp>
 
+#include "toile/core/config.h"
+#include "toile/core/files.h"
 #include "toile/core/image_io.h"
 #include "toile/core/log.h"
 #include "toile/core/validate.h"
@@ -81,17 +84,23 @@ Result<HeightfieldSummary> RunHeightfieldStage(const fs::path& map_file,
   return summary;
 }
 
-Result<processing::ReflectanceReport> RunFitStage(const FitInputs& inputs,
-                                                  const RigCalibration& calibration,
-                                                  const processing::ReflectanceOptions& options,
-                                                  const fs::path& out, const fs::path& figures,
-                                                  const StageControl& control) {
-  TOILE_RETURN_IF_ERROR(options.Validate());
-  TOILE_ASSIGN_OR_RETURN(processing::Heightfield hf,
-                         processing::ReadHeightfield(inputs.heightfield / "heightfield.exr"));
+namespace {
+
+// What a fit reads: the heightfield directory's heights and surroundings, and the recordings of
+// every viewpoint (the geometry scan's own first, then the others with their poses).
+struct LoadedFitInputs {
+  processing::Heightfield heightfield;
   std::optional<processing::Heightfield> surroundings;
+  std::vector<std::unique_ptr<Recording>> recordings;
+  std::vector<processing::ReflectanceView> views;
+};
+
+Result<LoadedFitInputs> LoadFitInputs(const FitInputs& inputs, const RigCalibration& calibration) {
+  LoadedFitInputs loaded;
+  TOILE_ASSIGN_OR_RETURN(loaded.heightfield,
+                         processing::ReadHeightfield(inputs.heightfield / "heightfield.exr"));
   if (fs::exists(inputs.heightfield / "surroundings.exr")) {
-    TOILE_ASSIGN_OR_RETURN(surroundings,
+    TOILE_ASSIGN_OR_RETURN(loaded.surroundings,
                            processing::ReadHeightfield(inputs.heightfield / "surroundings.exr"));
   } else {
     Logger("processing")
@@ -100,27 +109,105 @@ Result<processing::ReflectanceReport> RunFitStage(const FitInputs& inputs,
             "stage again to write it)",
             inputs.heightfield.string());
   }
-  // The geometry scan's own viewpoint, then the others with their poses.
   std::vector<std::pair<fs::path, Rigid3<frame::View, frame::Camera>>> sources{
       {inputs.recording, {}}};
   sources.insert(sources.end(), inputs.views.begin(), inputs.views.end());
-  std::vector<std::unique_ptr<Recording>> recordings;
-  std::vector<processing::ReflectanceView> views;
   for (const auto& [path, pose] : sources) {
     TOILE_ASSIGN_OR_RETURN(Recording recording, ReadRecording(path));
     TOILE_RETURN_IF_ERROR(CheckFramesMatchCamera(recording, calibration.camera.width,
                                                  calibration.camera.height, "the calibration"));
-    recordings.push_back(std::make_unique<Recording>(std::move(recording)));
-    views.push_back({recordings.back().get(), pose});
+    loaded.recordings.push_back(std::make_unique<Recording>(std::move(recording)));
+    loaded.views.push_back({loaded.recordings.back().get(), pose});
   }
-  TOILE_ASSIGN_OR_RETURN(
-      processing::ReflectanceResult result,
-      processing::FitReflectance(views, hf, surroundings ? &*surroundings : nullptr, calibration,
-                                 options, control.progress, control.stop));
+  return loaded;
+}
+
+Result<processing::ReflectanceResult> Fit(const LoadedFitInputs& in,
+                                          const RigCalibration& calibration,
+                                          const processing::ReflectanceOptions& options,
+                                          const StageControl& control) {
+  return processing::FitReflectance(in.views, in.heightfield,
+                                    in.surroundings ? &*in.surroundings : nullptr, calibration,
+                                    options, control.progress, control.stop);
+}
+
+// Normals as a picture: (1 + n) / 2 as RGB, upright (row 0 of the grid at the bottom).
+Image<uint8_t> NormalPicture(const Image<float>& normals) {
+  const int w = normals.width(), h = normals.height();
+  Image<uint8_t> out(w, h, 3, uint8_t(0));
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i)
+      for (int c = 0; c < 3; ++c) {
+        const float n = normals(i, j, c);
+        if (std::isfinite(n)) out(i, h - 1 - j, c) = uint8_t(std::lround(127.5f * (1 + n)));
+      }
+  return out;
+}
+
+}  // namespace
+
+Result<processing::ReflectanceReport> RunFitStage(const FitInputs& inputs,
+                                                  const RigCalibration& calibration,
+                                                  const processing::ReflectanceOptions& options,
+                                                  const fs::path& out, const fs::path& figures,
+                                                  const StageControl& control) {
+  TOILE_RETURN_IF_ERROR(options.Validate());
+  TOILE_ASSIGN_OR_RETURN(LoadedFitInputs loaded, LoadFitInputs(inputs, calibration));
+  TOILE_ASSIGN_OR_RETURN(processing::ReflectanceResult result,
+                         Fit(loaded, calibration, options, control));
   TOILE_RETURN_IF_ERROR(processing::WriteReflectance(out, result, options));
   if (!figures.empty())
     TOILE_RETURN_IF_ERROR(processing::WriteReflectanceFigures(figures, result.maps));
   return result.report;
+}
+
+Result<FuseSummary> RunFuseStage(const FitInputs& inputs, const RigCalibration& calibration,
+                                 const processing::ReflectanceOptions& reflectance,
+                                 const processing::FusionOptions& fusion, const fs::path& out,
+                                 const fs::path& figures, const StageControl& control) {
+  TOILE_RETURN_IF_ERROR(reflectance.Validate());
+  TOILE_RETURN_IF_ERROR(fusion.Validate());
+  TOILE_ASSIGN_OR_RETURN(LoadedFitInputs loaded, LoadFitInputs(inputs, calibration));
+  TOILE_ASSIGN_OR_RETURN(processing::ReflectanceResult first,
+                         Fit(loaded, calibration, reflectance, control));
+  TOILE_ASSIGN_OR_RETURN(
+      processing::Fusion fused,
+      processing::FusePositionsAndNormals(loaded.heightfield, first.maps.normal, fusion));
+  TOILE_RETURN_IF_ERROR(MakeDirectory(out));
+  TOILE_RETURN_IF_ERROR(processing::WriteHeightfield(out / "heightfield.exr", fused.heightfield));
+  if (loaded.surroundings)
+    TOILE_RETURN_IF_ERROR(
+        processing::WriteHeightfield(out / "surroundings.exr", *loaded.surroundings));
+  ExrWriteOptions exr;
+  exr.attributes["toile:kind"] = "photometric-normals";
+  exr.attributes["toile:frame"] = "canvas";
+  TOILE_RETURN_IF_ERROR(WriteExr(out / "photometric_normals.exr", first.maps.normal.view(),
+                                 {"nx", "ny", "nz"}, exr));
+  const processing::FusionReport& r = fused.report;
+  const nlohmann::json doc{{"kind", "toile-fusion"},
+                           {"version", 1},
+                           {"texels", r.texels},
+                           {"normals", r.normals},
+                           {"disagreeing", r.disagreeing},
+                           {"near_steps", r.near_steps},
+                           {"step_scale_um", r.step_scale_um},
+                           {"correction_rms_deg", r.correction_rms_deg},
+                           {"height_change_rms_um", r.height_change_rms_um},
+                           {"normal_change_rms_deg", r.normal_change_rms_deg},
+                           {"iterations", r.iterations},
+                           {"seconds", r.seconds},
+                           {"options", ToJson(fusion)}};
+  TOILE_RETURN_IF_ERROR(WriteFileAtomic(out / "fusion.json", doc.dump(2) + "\n"));
+  if (!figures.empty()) {
+    TOILE_RETURN_IF_ERROR(MakeDirectory(figures));
+    TOILE_RETURN_IF_ERROR(WriteImage(figures / "photometric_normals.png",
+                                     NormalPicture(first.maps.normal).view()));
+    TOILE_RETURN_IF_ERROR(WriteImage(figures / "structured_light_normals.png",
+                                     NormalPicture(loaded.heightfield.normal).view()));
+    TOILE_RETURN_IF_ERROR(WriteImage(figures / "fused_normals.png",
+                                     NormalPicture(fused.heightfield.normal).view()));
+  }
+  return FuseSummary{r, first.report.photometric_normals, first.report.holdout_psnr_db};
 }
 
 Result<processing::CopySources> CopySourcesFromHeightfield(const fs::path& directory,

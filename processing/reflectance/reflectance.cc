@@ -172,6 +172,38 @@ uint16_t FootprintShadow(const Heightfield& hf, const Occluders& occluders, cons
   return 0;
 }
 
+// The texel's photometric normal (canvas frame) from the samples its fit used: each value less
+// what the fitted lobe explains, times the cosine that the irradiance divided it by, is
+// Lambert's shading a (n . l), summed over the colours.
+std::optional<PhotometricNormal> TexelPhotometricNormal(
+    const Texel& tx, const std::vector<Light>& lights, const std::vector<View>& views,
+    const uint16_t* bits, const float* values, const Eigen::Matrix3f* tangents, uint16_t reject,
+    const LafortuneMaterial& m, const PhotometricNormalOptions& options) {
+  std::vector<Eigen::Vector3f> to_lamp;
+  std::vector<float> shading, specular;
+  for (size_t k = 0; k < lights.size(); ++k) {
+    const float* v = values + 3 * k;
+    if (lights[k].held_out || (bits[k] & reject) || !std::isfinite(v[0]) ||
+        !std::isfinite(v[1]) || !std::isfinite(v[2]))
+      continue;
+    const size_t view = size_t(lights[k].view);
+    const Eigen::Vector3f l = (lights[k].lamp - tx.point).normalized();
+    const Eigen::Vector3f vd = tangents[view] * (views[view].centre - tx.point).normalized();
+    const Eigen::Vector3f ld = tangents[view] * l;
+    const double vv[3] = {vd.x(), vd.y(), vd.z()}, ll[3] = {ld.x(), ld.y(), ld.z()};
+    const auto f = LafortuneBrdfRgb(m, vv, ll);
+    double value = 0, lobe = 0;
+    for (int c = 0; c < 3; ++c) {
+      value += v[c];
+      lobe += f[c] - m.rho_d[c];
+    }
+    to_lamp.push_back(l);
+    shading.push_back(float((value - lobe) * ld.z()));
+    specular.push_back(value > 0 ? float(lobe / value) : 1.f);
+  }
+  return EstimatePhotometricNormal({to_lamp, shading, specular}, options);
+}
+
 }  // namespace
 
 ReflectanceMaps ReflectanceMaps::Empty(int w, int h) {
@@ -184,6 +216,7 @@ ReflectanceMaps ReflectanceMaps::Empty(int w, int h) {
   maps.holdout_rms = Image<float>(w, h, 1, kNaN);
   maps.fitted = Image<uint8_t>(w, h, 1, uint8_t(0));
   maps.shadowed = Image<uint8_t>(w, h, 1, uint8_t(0));
+  maps.normal = Image<float>(w, h, 3, kNaN);
   return maps;
 }
 
@@ -224,6 +257,7 @@ Status ReflectanceOptions::Validate() const {
       .InRange("max_sample_memory_mb", max_sample_memory_mb, 16, 1 << 20)
       .InRange("shadowed_texel_lights", shadowed_texel_lights, 1, 255)
       .Nested("fit", fit.Validate())
+      .Nested("normals", normals.Validate())
       .Done();
 }
 
@@ -448,6 +482,7 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
     std::vector<float> band_residuals(n, kNaN);
     std::vector<Score> scores(n);
     std::vector<uint8_t> second_class(n, 0);  // fitted with its mixed or partly shadowed samples
+    std::vector<uint8_t> has_normal(n, 0);
     tbb::parallel_for(
         tbb::blocked_range<size_t>(0, n, 64), [&](const tbb::blocked_range<size_t>& r) {
           std::vector<float> px, py, pz, value[3], vx, vy, vz;
@@ -509,6 +544,12 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
             maps.samples(tx.i, tx.j) = float(fit.samples);
             maps.fitted(tx.i, tx.j) = 255;
             band_residuals[t] = float(fit.rms);
+            if (const auto normal = TexelPhotometricNormal(
+                    tx, lights, views, &bits[t * L], &values[t * L * 3], &tangents[t * V],
+                    second_class[t] ? reject_second : reject, m, options.normals)) {
+              for (int c = 0; c < 3; ++c) maps.normal(tx.i, tx.j, c) = normal->normal[c];
+              has_normal[t] = 1;
+            }
             // Held-out lights, as images of the longest exposure.
             for (size_t k = 0; k < L; ++k) {
               const uint16_t s = bits[t * L + k];
@@ -544,6 +585,7 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
       if (std::isfinite(band_residuals[t])) {
         ++report.fitted;
         report.fitted_second_class += second_class[t];
+        report.photometric_normals += has_normal[t];
         residuals.push_back(band_residuals[t]);
       } else {
         ++report.too_few;

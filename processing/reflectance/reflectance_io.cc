@@ -59,6 +59,13 @@ Status WriteReflectanceMaps(const std::filesystem::path& directory, const Reflec
                                {"fitted", fitted.view(), 0}};
   if (m.holdout_rms.width() > 0) planes.push_back({"holdout_rms", m.holdout_rms.view(), 0});
   TOILE_RETURN_IF_ERROR(WriteExrPlanes(directory / "fit.exr", planes, exr));
+  if (m.normal.width() > 0) {
+    ExrWriteOptions normals;
+    normals.attributes["toile:kind"] = "photometric-normals";
+    normals.attributes["toile:frame"] = "canvas";
+    TOILE_RETURN_IF_ERROR(
+        WriteExr(directory / "normals.exr", m.normal.view(), {"nx", "ny", "nz"}, normals));
+  }
   return Ok();
 }
 
@@ -79,6 +86,10 @@ Result<ReflectanceMaps> ReadReflectanceMaps(const std::filesystem::path& directo
       m.fitted.values()[k] = f.pixels.values()[k] > 0.5f ? 255 : 0;
   } else {
     m.fitted = Image<uint8_t>(m.rho_d.width(), m.rho_d.height(), 1, uint8_t(255));
+  }
+  if (const auto normals = directory / "normals.exr"; std::filesystem::exists(normals, ec)) {
+    TOILE_ASSIGN_OR_RETURN(ExrImage n, ReadExr(normals, {"nx", "ny", "nz"}));
+    m.normal = std::move(n.pixels);
   }
   return m;
 }
@@ -101,6 +112,7 @@ Status WriteReflectance(const std::filesystem::path& directory, const Reflectanc
       {"fitted", r.fitted},
       {"too_few_samples", r.too_few},
       {"fitted_with_second_class_samples", r.fitted_second_class},
+      {"photometric_normals", r.photometric_normals},
       {"samples", samples},
       {"ambient_frames", r.ambient_frames},
       {"holdout_psnr_db", r.holdout_psnr_db},

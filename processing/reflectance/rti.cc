@@ -201,7 +201,7 @@ Result<RtiResult> FitRti(const LightFile& lights, const RtiOptions& options,
   for (size_t q = 0; q < bases.size(); ++q) predict_held.middleRows(Eigen::Index(q) * held_count, held_count) = bases[q].predict;
   std::vector<std::vector<double>> sse_bases(bases.size(), std::vector<double>(size_t(h), 0));
 
-  r.normal = Image<float>(w, h, 3, 0.f);
+  r.maps.normal = Image<float>(w, h, 3, 0.f);
   r.ptm = Image<float>(w, h, 18, 0.f);
   r.maps = ReflectanceMaps::Empty(w, h);
   ReflectanceMaps& m = r.maps;
@@ -277,7 +277,7 @@ Result<RtiResult> FitRti(const LightFile& lights, const RtiOptions& options,
       }
       Eigen::Vector3d normal =
           g.z() > 0 && g.norm() > 0 ? g.normalized() : Eigen::Vector3d::UnitZ();
-      for (int c = 0; c < 3; ++c) r.normal(x, y, c) = float(normal[c]);
+      for (int c = 0; c < 3; ++c) r.maps.normal(x, y, c) = float(normal[c]);
       // Lafortune in the local frame: view along the image's z, lights directional.
       const Eigen::Matrix3d tangent = TangentFrame(normal);
       const Eigen::Vector3d v = tangent * Eigen::Vector3d::UnitZ();
@@ -393,14 +393,12 @@ nlohmann::json BaselinesJson(const std::vector<RtiBaseline>& baselines) {
 
 Status WriteRti(const std::filesystem::path& directory, const RtiResult& result,
                 const RtiOptions& options) {
-  TOILE_RETURN_IF_ERROR(WriteReflectanceMaps(directory, result.maps));
-  TOILE_RETURN_IF_ERROR(
-      WriteExr(directory / "normals.exr", result.normal.view(), {"nx", "ny", "nz"}));
-  Image<uint8_t> picture(result.normal.width(), result.normal.height(), 3);
+  TOILE_RETURN_IF_ERROR(WriteReflectanceMaps(directory, result.maps));  // normals.exr too
+  Image<uint8_t> picture(result.maps.normal.width(), result.maps.normal.height(), 3);
   for (int y = 0; y < picture.height(); ++y)
     for (int x = 0; x < picture.width(); ++x)
       for (int c = 0; c < 3; ++c)  // the OpenGL convention: x red, y green, z blue
-        picture(x, y, c) = uint8_t(std::lround(127.5 * (1 + result.normal(x, y, c))));
+        picture(x, y, c) = uint8_t(std::lround(127.5 * (1 + result.maps.normal(x, y, c))));
   TOILE_RETURN_IF_ERROR(WriteImage(directory / "normals.png", picture.view()));
   std::vector<std::string> names;
   for (const char* colour : {"R", "G", "B"})

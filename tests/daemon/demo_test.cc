@@ -36,8 +36,16 @@ TEST(Demo, TheMainJobRunsThroughItsProtocolPeersAndMeetsItsThresholds) {
   EXPECT_EQ(s["held_out_lights"], 3);
   EXPECT_GE(s["held_out_psnr_db"].get<double>(), 15);
   EXPECT_GT(s["boxes"].get<int>(), 0);
+  // Fusion against the structured light alone, on the same scan and the same held-out lights
+  // (measured: median 20.5 -> 17.8 um, normals 15.2 -> 14.9 deg, 19.7 -> 20.6 dB; the small
+  // painting's 0.14 mm texels hold its strokes' flanks in one or two, hence the degrees).
+  const auto& alone = s["structured_light"];
+  EXPECT_TRUE(s["fused"].get<bool>());
+  EXPECT_LT(s["relief_median_um"].get<double>(), alone["heightfield_relief_median_um"].get<double>());
+  EXPECT_LT(s["normal_rms_deg"].get<double>(), alone["heightfield_normal_rms_deg"].get<double>());
+  EXPECT_GT(s["held_out_psnr_db"].get<double>(), alone["held_out_psnr_db"].get<double>() + 0.3);
   EXPECT_LE(s["copy_bytes_per_texel"].get<double>(), 20);
-  for (const char* stage : {"scan", "decode", "heightfield", "fit", "copy", "total"})
+  for (const char* stage : {"scan", "decode", "heightfield", "fuse", "fit", "copy", "total"})
     EXPECT_TRUE(s["seconds"].contains(stage)) << stage;
 
   // The paper's Tables 1 and 2 on the demo's copy: a PSNR in every cell, none NaN.

@@ -136,7 +136,7 @@ void ExpectAValidCopy(const fs::path& session) {
   EXPECT_GT(doc.at("decode").at("valid_fraction").get<double>(), 0.5);
   EXPECT_GT(doc.at("reflectance").at("fitted").get<double>(),
             0.9 * doc.at("reflectance").at("texels").get<double>());
-  for (const char* stage : {"decode", "heightfield", "fit", "copy"})
+  for (const char* stage : {"decode", "heightfield", "fuse", "fit", "copy"})
     EXPECT_TRUE(doc.at("seconds").contains(stage)) << stage;
   EXPECT_FALSE(fs::exists(products.root / ".partial")) << "nothing half-made left";
 }

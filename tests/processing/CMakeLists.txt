@@ -2,6 +2,7 @@ toile_add_test(processing
   SOURCES
     decode_test.cc
     figures_test.cc
+    fusion_test.cc
     opencv_equivalence_test.cc
     patterns_test.cc
   LIBS

@@ -59,9 +59,9 @@ TEST(Figures, AFlatSurfacesNormalPictureIsPaleBlue) {
   testing::TempDir dir;
   RtiResult rti;
   rti.maps = RedRowZero(5, 3);
-  rti.normal = Image<float>(5, 3, 3, 0.f);
+  rti.maps.normal = Image<float>(5, 3, 3, 0.f);
   for (int y = 0; y < 3; ++y)
-    for (int x = 0; x < 5; ++x) rti.normal(x, y, 2) = 1;
+    for (int x = 0; x < 5; ++x) rti.maps.normal(x, y, 2) = 1;
   rti.ptm = Image<float>(5, 3, 18, 0.f);
   ASSERT_TRUE(WriteRti(dir.path(), rti, {}));
   const Image<uint8_t> normals = Read(dir / "normals.png");

@@ -1,8 +1,10 @@
-// A session's processing: decode -> heightfield and boxes -> reflectance fit -> digital copy,
-// each stage from the session's products on disk to the next (stages.h), its products stored
-// with the session:
+// A session's processing: decode -> heightfield and boxes -> fusion with the photometric normals
+// -> reflectance fit -> digital copy, each stage from the session's products on disk to the next
+// (stages.h), its products stored with the session:
 //
-//   SESSION/products/map.exr  heightfield/  reflectance/  copy/  figures/  products.json
+//   SESSION/products/map.exr  heightfield/  fused/  reflectance/  copy/  figures/  products.json
+//
+// The fused heightfield is the copy's; the structured light's stays in heightfield/ to compare.
 //
 // A stage writes into products/.partial/ and its product is renamed into place once whole, so a
 // crash or a cancellation never leaves a half-written product under its final name. A session
@@ -22,6 +24,7 @@ struct ProcessingOptions {
   processing::StructuredLightOptions structured_light;
   HeightfieldOptions heightfield;
   processing::ReflectanceOptions reflectance;
+  processing::FusionOptions fusion;
   // The copy's own classification (its bump plane just above the weave: docs/digital-copy.md).
   processing::ReliefOptions copy_relief = processing::CopyReliefDefaults();
   JobPoolOptions jobs;
@@ -33,6 +36,7 @@ struct ProcessingOptions {
     v("structured_light", structured_light);
     v("heightfield", heightfield);
     v("reflectance", reflectance);
+    v("fusion", fusion);
     v("copy_relief", copy_relief);
     v("jobs", jobs);
   }
@@ -41,20 +45,27 @@ struct ProcessingOptions {
 
 // Where a session's products are.
 struct SessionProducts {
-  std::filesystem::path root, map, heightfield, reflectance, copy, figures, report;
+  std::filesystem::path root, map, heightfield, fused, reflectance, copy, figures, report;
+  // The heightfield the fit and the copy use: the fused one, or the structured light's where
+  // fusion is off.
+  const std::filesystem::path& CopyHeightfield(bool fusion) const {
+    return fusion ? fused : heightfield;
+  }
   static SessionProducts Of(const std::filesystem::path& session);
 };
 
 struct ProcessingReport {
   DecodeSummary decode;
   HeightfieldSummary heightfield;
+  std::optional<FuseSummary> fusion;  // absent: no reflectance stream, or fusion off
   std::optional<processing::ReflectanceReport> reflectance;  // absent: no reflectance stream
   std::optional<CopySummary> copy;
   std::vector<std::pair<std::string, double>> stage_seconds;
 };
 
-// The stages a session goes through (2 without a reflectance stream, else 4).
-int ProcessingStages(const Recording& recording);
+// The stages a session goes through (2 without a reflectance stream, else 5, or 4 without
+// fusion).
+int ProcessingStages(const Recording& recording, const ProcessingOptions& options);
 
 // Runs every stage on `session` with `calibration` (it needs the camera and projector for the
 // decoding, the arm and the radiometry for the fit), reporting each stage through `context`; the

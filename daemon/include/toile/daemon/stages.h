@@ -1,8 +1,10 @@
 // The processing chain's stages, each from its inputs on disk to its products on disk: the toile
 // commands (decode, heightfield, fit, copy) and toiled's processing jobs run the same code.
 //
-//   recording --decode--> map.exr --heightfield--> heightfield/ --fit (+ recording)--> reflectance/
-//   heightfield/ + reflectance/ --copy--> copy/ (the digital copy, docs/digital-copy.md)
+//   recording --decode--> map.exr --heightfield--> heightfield/
+//   heightfield/ --fuse (+ recording: photometric normals)--> fused/ (a heightfield directory)
+//   fused/ --fit (+ recording)--> reflectance/
+//   fused/ + reflectance/ --copy--> copy/ (the digital copy, docs/digital-copy.md)
 #pragma once
 
 #include <array>
@@ -16,6 +18,7 @@
 #include "toile/core/calibration.h"
 #include "toile/core/geometry.h"
 #include "toile/processing/copy/digital_copy.h"
+#include "toile/processing/heightfield/fusion.h"
 #include "toile/processing/heightfield/relief.h"
 #include "toile/processing/reflectance/reflectance.h"
 #include "toile/processing/structured_light/scan_decode.h"
@@ -80,6 +83,23 @@ Result<processing::ReflectanceReport> RunFitStage(const FitInputs& inputs,
                                                   const std::filesystem::path& out,
                                                   const std::filesystem::path& figures = {},
                                                   const StageControl& control = {});
+
+// --- fuse: a first fit's photometric normals and the heightfield's positions -> the fused
+// heightfield, a heightfield directory (heightfield.exr, surroundings.exr) with the photometric
+// normals (photometric_normals.exr) and fusion.json. The first fit holds out what `options`
+// holds out, so that the held-out lights score a copy that never saw them.
+struct FuseSummary {
+  processing::FusionReport fusion;
+  size_t photometric_normals = 0;  // texels with one, of the first fit's fitted texels
+  // The first fit's held-out PSNR: the reflectance on the structured light's heights alone.
+  double first_fit_holdout_psnr_db = 0;
+};
+Result<FuseSummary> RunFuseStage(const FitInputs& inputs, const RigCalibration& calibration,
+                                 const processing::ReflectanceOptions& reflectance,
+                                 const processing::FusionOptions& fusion,
+                                 const std::filesystem::path& out,
+                                 const std::filesystem::path& figures = {},
+                                 const StageControl& control = {});
 
 // --- copy: heights, normals and the fitted reflectance -> the digital copy
 struct CopySummary {

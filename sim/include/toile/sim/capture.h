@@ -48,6 +48,16 @@ struct MapScore {
 MapScore ScoreMap(const Image<float>& xyz, const Image<uint8_t>& valid, const TruePoints& truth,
                   const Image<uint8_t>* flags = nullptr);
 
+// A 3D map's normals against the truth's, both from their points' neighbours on the camera grid
+// ((x+1) - (x-1) crossed with (y+1) - (y-1)), over the canvas pixels where both hold all four
+// neighbours: normals at the camera's own sampling, whatever grid the product has.
+struct NormalScore {
+  size_t pixels = 0;
+  double rms_deg = 0, median_deg = 0, p90_deg = 0;
+};
+NormalScore ScoreMapNormals(const Image<float>& xyz, const Image<uint8_t>& valid,
+                            const TruePoints& truth);
+
 // What lights the scene for one capture.
 struct Lighting {
   // The projector's emitted light per pixel, linear, 1 = full white (nullptr: projector dark).

@@ -20,6 +20,7 @@
 #include "toile/core/recording.h"
 #include "toile/processing/heightfield/heightfield.h"
 #include "toile/processing/reflectance/lafortune_fit.h"
+#include "toile/processing/reflectance/photometric.h"
 
 namespace toile::processing {
 
@@ -37,6 +38,7 @@ struct ReflectanceOptions {
   int max_sample_memory_mb = 1024;    // the samples of one band of texels
   int shadowed_texel_lights = 8;      // a texel the relief shadows this often is behind a stroke
   LafortuneFitOptions fit;
+  PhotometricNormalOptions normals;  // each fitted texel's photometric normal (photometric.h)
 
   template <typename V>
   void Fields(V& v) {
@@ -50,6 +52,7 @@ struct ReflectanceOptions {
     v("max_sample_memory_mb", max_sample_memory_mb);
     v("shadowed_texel_lights", shadowed_texel_lights);
     v("fit", fit);
+    v("normals", normals);
   }
   Status Validate() const;
 };
@@ -77,6 +80,7 @@ enum class SampleStatus : uint8_t {
 struct ReflectanceReport {
   int views = 0, lights = 0, held_out_lights = 0;
   size_t texels = 0, fitted = 0, too_few = 0;
+  size_t photometric_normals = 0;  // of the fitted: with a photometric normal
   size_t fitted_second_class = 0;  // of the fitted: too few samples but for mixed, partly shadowed
   size_t samples[size_t(SampleStatus::kCount)] = {};  // over every texel and light
   size_t ambient_frames = 0;  // 0: no ambient frame in the scans (stray light not removed)
@@ -104,6 +108,9 @@ struct ReflectanceMaps {
   // Per texel, the lamp positions of the fit that the canvas's own relief shadows (the frame's
   // shadows not counted): behind the strokes, where shadow rejection matters.
   Image<uint8_t> shadowed;
+  // Per texel, its photometric normal from the samples of the fit (canvas frame, 3 channels);
+  // NaN where it has none.
+  Image<float> normal;
 
   // w x h texels, nothing fitted.
   static ReflectanceMaps Empty(int w, int h);
@@ -125,11 +132,13 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& vie
                                          const std::function<void(int, int)>& progress = {},
                                          std::stop_token stop = {});
 
-// rho_d.exr, rho_s.exr (R, G, B), lobe.exr (Cx, Cy, Cz, k) and fit.exr (residual, samples,
-// fitted) into `directory` (made if missing).
+// rho_d.exr, rho_s.exr (R, G, B), lobe.exr (Cx, Cy, Cz, k), fit.exr (residual, samples,
+// fitted) and normals.exr (nx, ny, nz: the photometric normals) into `directory` (made if
+// missing).
 Status WriteReflectanceMaps(const std::filesystem::path& directory, const ReflectanceMaps& maps);
 // rho_d, rho_s and lobe back, with `fitted` from fit.exr — every texel fitted where there is no
-// fit.exr (the simulator's ground truth has the same three files); the other maps are empty.
+// fit.exr (the simulator's ground truth has the same three files), the photometric normals
+// from normals.exr where there is one; the other maps are empty.
 Result<ReflectanceMaps> ReadReflectanceMaps(const std::filesystem::path& directory);
 // The maps and reflectance.json (the report and the options).
 Status WriteReflectance(const std::filesystem::path& directory, const ReflectanceResult& result,

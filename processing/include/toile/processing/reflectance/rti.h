@@ -59,8 +59,9 @@ struct RtiBaseline {
 };
 
 struct RtiResult {
-  Image<float> normal;   // 3 channels, unit, z > 0 (x right, y up the image)
-  ReflectanceMaps maps;  // per pixel (rows down the image); `shadowed` unused
+  // Per pixel (rows down the image); `shadowed` unused; `normal` the photometric normals (unit,
+  // z > 0, x right, y up the image).
+  ReflectanceMaps maps;
   Image<float> ptm;      // 18 channels: per colour the 6 PTM coefficients
   int lights = 0, held_out = 0;
   bool srgb = false;  // 8-bit images: decoded from sRGB for the Lafortune fit
