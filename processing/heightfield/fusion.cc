@@ -286,16 +286,13 @@ Map3D MapOnHeightfield(const Map3D& map, const Heightfield& hf) {
   Map3D out{map.xyz.Clone(), map.confidence.Clone(), map.valid.Clone()};
   const auto& canvas_from_camera = hf.canvas_from_camera;
   const Eigen::Vector3d centre = canvas_from_camera.translation();  // the camera's centre
-  // Bilinear height at canvas (u, v); NaN where a corner is not valid.
+  // Bilinear height at canvas (u, v); NaN off the grid or where a corner is not valid (its
+  // height is NaN).
   auto height_at = [&](double u, double v) {
     const double x = (u - hf.origin_u_mm) / hf.pitch_mm, y = (v - hf.origin_v_mm) / hf.pitch_mm;
-    const int i = int(std::floor(x)), j = int(std::floor(y));
-    if (i < 0 || j < 0 || i + 1 >= hf.width() || j + 1 >= hf.height_texels()) return kNaN;
-    if (!hf.valid(i, j) || !hf.valid(i + 1, j) || !hf.valid(i, j + 1) || !hf.valid(i + 1, j + 1))
+    if (x < 0 || y < 0 || std::floor(x) + 1 >= hf.width() || std::floor(y) + 1 >= hf.height_texels())
       return kNaN;
-    const float fx = float(x - i), fy = float(y - j);
-    return (1 - fy) * ((1 - fx) * hf.height(i, j) + fx * hf.height(i + 1, j)) +
-           fy * ((1 - fx) * hf.height(i, j + 1) + fx * hf.height(i + 1, j + 1));
+    return BilinearSample(hf.height, x, y, 0);
   };
   for (int y = 0; y < map.height(); ++y)
     for (int x = 0; x < map.width(); ++x) {
