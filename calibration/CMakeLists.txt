@@ -5,6 +5,7 @@ toile_add_library(calibration
     src/board.cc
     src/arm.cc
     src/calibrate.cc
+    src/compare.cc
     src/localise.cc
     src/radiometry.cc
   PUBLIC_LIBS

@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "commands.h"
+#include "demo.h"
 #include "toile/core/files.h"
 #include "toile/core/image_io.h"
 #include "toile/core/log.h"
@@ -33,6 +34,23 @@ struct DemoArgs {
   std::string rig, out = "demo", summary;
   int holdout = 8;
   bool figures = false;
+  bool truth_calibration = false;
+};
+
+// A 3D map against the truth: its form (the relief, aligned by the best similarity) and its
+// absolute position, and that similarity.
+struct MapScores {
+  sim::MapScore relief, absolute;
+  sim::NormalScore normals;
+  double scale_ppm = 0, translation_um = 0, rotation_deg = 0;
+
+  nlohmann::json Absolute() const {
+    return {{"rms_um", absolute.rms_um},
+            {"median_um", absolute.median_um},
+            {"similarity", {{"scale_ppm", scale_ppm},
+                            {"translation_um", translation_um},
+                            {"rotation_deg", rotation_deg}}}};
+  }
 };
 
 double Seconds(Clock::time_point since) {
@@ -59,6 +77,19 @@ Result<daemon::DaemonConfig> DemoConfig(const fs::path& rig_file, const sim::Sim
   // default's share of full scale (25 of 4095 DN).
   config.scan.pixel_format = drivers::PixelFormat::kBayerRG8;
   config.processing.structured_light.decode.min_contrast_dn = 2;
+  // The rig file's calibration plans, in the same camera format, on five board poses and about
+  // 16 of the scan's lamp positions (the arm's model and the lamp's carry the others).
+  config.plans = PlansOf(rig).plans;
+  config.plans.calibration.pixel_format = config.plans.arm.pixel_format =
+      config.plans.radiometry.pixel_format = drivers::PixelFormat::kBayerRG8;
+  config.plans.calibration.poses = std::min(config.plans.calibration.poses, 5);
+  config.plans.arm.lamp_stride = config.plans.radiometry.lamp_stride =
+      std::max(1, int(rig.scan.LampPositions().size()) / 16);
+  // At 8 bits the quantisation is sixteen times coarser: the sphere's highlights four times
+  // longer, so that the faint ones stand clear of it (saturated ones are left out), and the white
+  // target under the lamps three times, which reaches a quarter of full scale at most otherwise.
+  config.plans.arm.highlight_exposure_us *= 4;
+  config.plans.radiometry.lamp_exposure_us *= 3;
   config.storage.margin_mb = 64;
   config.processing.reflectance.holdout = args.holdout;
   config.processing.figures = args.figures;
@@ -133,6 +164,37 @@ Status WriteFigureOne(const fs::path& file, const Recording& recording, const fs
   return WriteImage(file, out.view());
 }
 
+// The calibration's figures against the simulator's.
+void PrintCalibration(const nlohmann::json& c) {
+  const auto& camera = c["camera"];
+  fmt::print(
+      "  calibration     {} frames ({:.0f} s), solved in {:.0f} s; against the truth:\n"
+      "    camera        reprojection {:.3f} px; fx {:+.3f} %, rays within {:.2f} px\n",
+      c["frames"].get<int>(), c["seconds"]["scan"].get<double>(),
+      c["seconds"]["solve"].get<double>(), camera["reprojection_rms_px"].get<double>(),
+      camera["fx_error_percent"].get<double>(), camera["max_ray_error_px"].get<double>());
+  if (c.contains("projector"))
+    fmt::print(
+        "    projector     reprojection {:.3f} px; fx {:+.3f} %, rays within {:.2f} px; its pose "
+        "{:.3f} mm and {:.4f} deg off\n",
+        c["projector"]["reprojection_rms_px"].get<double>(),
+        c["projector"]["fx_error_percent"].get<double>(),
+        c["projector"]["max_ray_error_px"].get<double>(),
+        c["projector_from_camera"]["translation_error_mm"].get<double>(),
+        c["projector_from_camera"]["rotation_error_deg"].get<double>());
+  if (c.contains("arm"))
+    fmt::print("    lamp          directions {:.3f} deg RMS ({:.3f} max), positions {:.2f} mm RMS\n",
+               c["arm"]["lamp_direction_rms_deg"].get<double>(),
+               c["arm"]["lamp_direction_max_deg"].get<double>(),
+               c["arm"]["lamp_position_rms_mm"].get<double>());
+  if (c.contains("radiometry")) {
+    const auto& r = c["radiometry"];
+    const auto scale = r["lamp_scale_error_percent"].get<std::vector<double>>();
+    fmt::print("    radiometry    lamp scale {:+.2f} / {:+.2f} / {:+.2f} % (R/G/B), gamma {:+.4f}\n",
+               scale[0], scale[1], scale[2], r["gamma_error"].get<double>());
+  }
+}
+
 int RunDemo(const DemoArgs& a) {
   auto log = Logger("demo");
   const auto t0 = Clock::now();
@@ -173,6 +235,16 @@ int RunDemo(const DemoArgs& a) {
   if (!config) return Fail(config.error().message());
   daemon::SessionOptions options{session, false, "<toile demo>"};
   options.worlds = worlds;
+  std::optional<DemoCalibration> calibrated;
+  if (!a.truth_calibration) {
+    // The calibration's codes at four phase steps: each board corner averages a window of them.
+    daemon::DaemonConfig plans = *config;
+    plans.scan.phase_steps = 4;
+    auto rig_calibration = CalibrateDemoRig(plans, options, out / "calibration", *world);
+    if (!rig_calibration) return Fail(rig_calibration.error().message());
+    calibrated = std::move(*rig_calibration);
+    config->calibration = calibrated->file.string();
+  }
   const auto scan_start = Clock::now();
   ProgressBar bar("geometry and reflectance scan", 1);
   auto report = daemon::RunSession(*config, options, {}, [&](const sim::ScanProgress& p) {
@@ -184,7 +256,8 @@ int RunDemo(const DemoArgs& a) {
   const double scan_seconds = Seconds(scan_start);
   bar.Finish(fmt::format("{} frames in {:.0f} s", report->events, scan_seconds));
 
-  // The simulator's exact calibration and truth, which processing and the summary use.
+  // The simulator's truth, which the summary scores against (and its exact calibration, which
+  // processing uses with --truth-calibration).
   if (auto ok = sim::WriteGroundTruth(*scene.painting(), session / "truth"); !ok)
     return Fail(ok.error().message());
   if (auto ok = sim::WriteCameraTruth(scene.renderer(), session / "truth"); !ok)
@@ -225,22 +298,24 @@ int RunDemo(const DemoArgs& a) {
   }
   const daemon::SessionProducts products = daemon::SessionProducts::Of(session);
 
-  // Against the truth: the 3D map along each pixel's ray.
+  // Against the truth, along each pixel's ray: the relief (the form, once the similarity that
+  // a calibration's small errors make of the whole scan is taken out) and the absolute position.
   auto truth = sim::ReadCameraTruth(session / "truth");
   auto map = processing::ReadMap(products.map);
   if (!truth || !map) return Fail((!truth ? truth.error() : map.error()).message());
-  const sim::MapScore sl_score = sim::ScoreMap(map->xyz, map->valid, *truth);
-  // The heightfields along the same rays: the structured light's, and the copy's (fused).
-  struct HeightfieldScore {
-    sim::MapScore relief;
-    sim::NormalScore normals;
+  const auto score_map = [&](const Image<float>& xyz, const Image<uint8_t>& valid) {
+    const sim::MapAlignment aligned = sim::AlignMapToTruth(xyz, valid, *truth);
+    return MapScores{sim::ScoreMap(aligned.xyz, valid, *truth), sim::ScoreMap(xyz, valid, *truth),
+                     sim::ScoreMapNormals(aligned.xyz, valid, *truth), aligned.scale_ppm,
+                     aligned.translation_um, aligned.rotation_deg};
   };
-  auto score_heightfield = [&](const fs::path& directory) -> Result<HeightfieldScore> {
+  const MapScores sl_map = score_map(map->xyz, map->valid);
+  // The heightfields along the same rays: the structured light's, and the copy's (fused).
+  auto score_heightfield = [&](const fs::path& directory) -> Result<MapScores> {
     TOILE_ASSIGN_OR_RETURN(processing::Heightfield hf,
                            processing::ReadHeightfield(directory / "heightfield.exr"));
     const processing::Map3D on = processing::MapOnHeightfield(*map, hf);
-    return HeightfieldScore{sim::ScoreMap(on.xyz, on.valid, *truth),
-                            sim::ScoreMapNormals(on.xyz, on.valid, *truth)};
+    return score_map(on.xyz, on.valid);
   };
   const auto sl_heightfield = score_heightfield(products.heightfield);
   const auto copy_heightfield =
@@ -268,9 +343,11 @@ int RunDemo(const DemoArgs& a) {
       {"relief_median_um", score.median_um},
       {"valid_fraction", score.valid_fraction()},
       {"normal_rms_deg", normals.rms_deg},
+      {"absolute", copy_heightfield->Absolute()},
       {"structured_light",
-       {{"relief_rms_um", sl_score.rms_um},
-        {"relief_median_um", sl_score.median_um},
+       {{"relief_rms_um", sl_map.relief.rms_um},
+        {"relief_median_um", sl_map.relief.median_um},
+        {"absolute", sl_map.Absolute()},
         {"heightfield_relief_rms_um", sl_heightfield->relief.rms_um},
         {"heightfield_relief_median_um", sl_heightfield->relief.median_um},
         {"heightfield_normal_rms_deg", sl_heightfield->normals.rms_deg},
@@ -278,6 +355,8 @@ int RunDemo(const DemoArgs& a) {
                                  ? processed->fusion->first_fit_holdout_psnr_db
                                  : fit.holdout_psnr_db}}},
       {"fused", bool(processed->fusion)},
+      {"calibration", calibrated ? calibrated->summary
+                                 : nlohmann::json{{"file", "the simulator's exact calibration"}}},
       {"heightfield",
        {{"width", processed->heightfield.width},
         {"height", processed->heightfield.height},
@@ -298,18 +377,25 @@ int RunDemo(const DemoArgs& a) {
 
   fmt::print(
       "\ntoile demo — the simulated rig through Aravis' fake GigE camera and a Modbus TCP arm\n");
+  if (calibrated) PrintCalibration(calibrated->summary);
   fmt::print("  scan            {} frames in {:.0f} s\n", report->events, scan_seconds);
   fmt::print(
       "  relief          {:.1f} um RMS against the truth (median {:.1f} um), {:.2f} % of the "
-      "canvas measured: the copy's {} heightfield along the camera's rays\n",
+      "canvas measured: the copy's {} heightfield along the camera's rays, its form\n",
       score.rms_um, score.median_um, 100 * score.valid_fraction(),
       processed->fusion ? "fused" : "structured-light");
+  fmt::print(
+      "  absolute        {:.1f} um RMS (median {:.1f} um) before the best similarity onto the "
+      "truth: scale {:+.0f} ppm, {:.0f} um, {:.4f} deg (the calibration's, issue 29)\n",
+      copy_heightfield->absolute.rms_um, copy_heightfield->absolute.median_um,
+      copy_heightfield->scale_ppm, copy_heightfield->translation_um,
+      copy_heightfield->rotation_deg);
   fmt::print("  normals         {:.2f} deg RMS against the truth, at the camera's pixels\n",
              normals.rms_deg);
   fmt::print(
       "  structured light its map {:.1f} um RMS (median {:.1f} um); its heightfield {:.1f} um "
       "(median {:.1f} um), normals {:.2f} deg, held-out PSNR {:.2f} dB\n",
-      sl_score.rms_um, sl_score.median_um, sl_heightfield->relief.rms_um,
+      sl_map.relief.rms_um, sl_map.relief.median_um, sl_heightfield->relief.rms_um,
       sl_heightfield->relief.median_um, sl_heightfield->normals.rms_deg,
       processed->fusion ? processed->fusion->first_fit_holdout_psnr_db : fit.holdout_psnr_db);
   fmt::print("  heightfield     {} x {} texels at {:.3f} mm, highest paint {:.2f} mm, {} boxes\n",
@@ -349,6 +435,9 @@ void AddDemoCommand(CLI::App& app, int& exit_code) {
   demo->add_option("--summary", args->summary, "the summary as JSON (default OUT/summary.json)");
   demo->add_option("--holdout", args->holdout, "hold out every N-th lamp position and score it")
       ->capture_default_str();
+  demo->add_flag("--truth-calibration", args->truth_calibration,
+                 "process with the simulator's exact calibration instead of calibrating the rig "
+                 "from its own calibration plans first (quicker: the stages' figures)");
   demo->add_flag("--figures", args->figures,
                  "PNG pictures of every processing stage (OUT/session/products/figures/)");
   demo->footer("Example: toile demo --out build/demo   (make demo)\n");

@@ -101,9 +101,9 @@ int RunFuse(const FuseArgs& args) {
   bar.Finish();
   const auto& r = summary->fusion;
   fmt::print(
-      "{} of {} texels with a photometric normal used ({} beside a cliff and {} disagreeing "
-      "with the heights left out), corrected by {:.2f} deg RMS\n",
-      r.normals, r.texels, r.near_steps, r.disagreeing, r.correction_rms_deg);
+      "{} of {} texels with a photometric normal used ({} beside a cliff of {:.0f} um or more "
+      "and {} disagreeing with the heights left out), corrected by {:.2f} deg RMS\n",
+      r.normals, r.texels, r.near_steps, r.step_um, r.disagreeing, r.correction_rms_deg);
   fmt::print("heights moved {:.1f} um RMS, normals {:.2f} deg; {} iterations -> {}\n",
              r.height_change_rms_um, r.normal_change_rms_deg, r.iterations, args.out);
   return 0;

@@ -5,6 +5,7 @@
 #include <thread>
 
 #include "commands.h"
+#include "demo.h"
 #include "toile/core/log.h"
 #include "toile/core/progress.h"
 #include "toile/core/recording.h"
@@ -61,21 +62,6 @@ int Generate(const std::string& config, std::optional<uint64_t> seed, const std:
                          painting->canvas_width, painting->canvas_height, painting->pitch_mm,
                          painting->materials.size(), painting->canvas_max_height_mm, out));
   return 0;
-}
-
-// The simulated rig's plans as toiled's: its own scan, its calibration plans, its targets.
-daemon::DaemonConfig PlansOf(const sim::SimRigOptions& rig) {
-  daemon::DaemonConfig config;
-  config.scan = rig.scan;
-  static_cast<sim::CalibrationScanOptions&>(config.plans.calibration) = rig.calibration_scan;
-  config.plans.calibration.poses = static_cast<int>(rig.BoardPoses().size());
-  config.plans.calibration.board = rig.targets.board;
-  static_cast<sim::ArmScanOptions&>(config.plans.arm) = rig.arm_scan;
-  config.plans.arm.sphere_positions = static_cast<int>(rig.SpherePositions().size());
-  config.plans.arm.sphere_radius_mm = rig.targets.sphere_radius_mm;
-  static_cast<sim::RadiometryScanOptions&>(config.plans.radiometry) = rig.radiometry_scan;
-  config.plans.radiometry.white_target_albedo = rig.targets.white_target_albedo;
-  return config;
 }
 
 // What `toile sim scan` changes in the rig file's rig.

@@ -41,6 +41,7 @@ Status ArmPlanOptions::Validate() const {
   return Check()
       .InRange("sphere_positions", sphere_positions, 1, 100)
       .Positive("sphere_radius_mm", sphere_radius_mm)
+      .InRange("lamp_stride", lamp_stride, 1, 1000)
       .Done();
 }
 
@@ -48,6 +49,7 @@ Status RadiometryPlanOptions::Validate() const {
   TOILE_RETURN_IF_ERROR(sim::RadiometryScanOptions::Validate());
   return Check()
       .InOpenRange("white_target_albedo", white_target_albedo, 0.0, 1.0 + 1e-9)
+      .InRange("lamp_stride", lamp_stride, 1, 1000)
       .Done();
 }
 

@@ -100,6 +100,7 @@ nlohmann::json ReportJson(const ProcessingReport& r) {
                      {"normals_used", f.normals},
                      {"disagreeing", f.disagreeing},
                      {"near_steps", f.near_steps},
+                     {"step_um", f.step_um},
                      {"correction_rms_deg", f.correction_rms_deg},
                      {"height_change_rms_um", f.height_change_rms_um},
                      {"normal_change_rms_deg", f.normal_change_rms_deg}};

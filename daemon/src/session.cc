@@ -202,10 +202,22 @@ sim::ScanOptions StandardScan(const DaemonConfig& config, Plan plan) {
   return scan;
 }
 
+// The lamp positions a plan visits: the scan's, or every lamp_stride-th of them for the arm and
+// the radiometry.
+std::vector<drivers::ArmPosition> PlanLamps(const DaemonConfig& config, Plan plan) {
+  const auto all = config.scan.LampPositions();
+  const int stride = plan == Plan::kArm          ? config.plans.arm.lamp_stride
+                     : plan == Plan::kRadiometry ? config.plans.radiometry.lamp_stride
+                                                 : 1;
+  std::vector<drivers::ArmPosition> out;
+  for (size_t k = 0; k < all.size(); k += size_t(stride)) out.push_back(all[k]);
+  return out;
+}
+
 }  // namespace
 
 int PlanFrames(const DaemonConfig& config, Plan plan, int patterns) {
-  const int lamps = static_cast<int>(config.scan.LampPositions().size());
+  const int lamps = static_cast<int>(PlanLamps(config, plan).size());
   switch (plan) {
     case Plan::kCalibration:
       return config.plans.calibration.poses * patterns *
@@ -223,7 +235,7 @@ Status RunPlan(const DaemonConfig& config, Plan plan, const sim::ScanDevices& de
                const GeometryPatterns& patterns, Operator* person, RecordingWriter& writer,
                const std::function<void(const sim::ScanProgress&)>& progress,
                std::stop_token stop) {
-  const auto lamps = config.scan.LampPositions();
+  const auto lamps = PlanLamps(config, plan);
   if (!person && (plan == Plan::kCalibration || plan == Plan::kArm || plan == Plan::kRadiometry))
     return MakeError(ErrorCode::kInvalidArgument, "the {} plan needs an operator",
                      EnumToString(plan));

@@ -190,6 +190,7 @@ Result<FuseSummary> RunFuseStage(const FitInputs& inputs, const RigCalibration& 
                            {"normals", r.normals},
                            {"disagreeing", r.disagreeing},
                            {"near_steps", r.near_steps},
+                           {"step_um", r.step_um},
                            {"step_scale_um", r.step_scale_um},
                            {"correction_rms_deg", r.correction_rms_deg},
                            {"height_change_rms_um", r.height_change_rms_um},

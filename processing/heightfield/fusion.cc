@@ -49,6 +49,24 @@ Image<float> SmoothNormals(const Image<float>& normals, double sigma) {
   return out;
 }
 
+// The robust spread of the differences between neighbouring heights (1.4826 x the median of
+// their size), in mm.
+double NeighbourSpreadMm(const Heightfield& hf) {
+  const int w = hf.width(), h = hf.height_texels();
+  std::vector<float> steps;
+  steps.reserve(size_t(w) * size_t(h));
+  for (int j = 0; j + 1 < h; ++j)
+    for (int i = 0; i + 1 < w; ++i) {
+      if (!hf.valid(i, j)) continue;
+      if (hf.valid(i + 1, j)) steps.push_back(std::abs(hf.height(i + 1, j) - hf.height(i, j)));
+      if (hf.valid(i, j + 1)) steps.push_back(std::abs(hf.height(i, j + 1) - hf.height(i, j)));
+    }
+  if (steps.empty()) return 0;
+  auto middle = steps.begin() + std::ptrdiff_t(steps.size() / 2);
+  std::nth_element(steps.begin(), middle, steps.end());
+  return 1.4826 * double(*middle);
+}
+
 // The texels within `margin` of a step taller than `step_mm` between neighbours in the
 // structured light's heights: a cliff's foot and brink, where a photometric normal is the mean
 // over a footprint that holds the cliff's wall.
@@ -82,9 +100,14 @@ Image<float> CorrectNormals(const Heightfield& hf, const Image<float>& measured,
   const int w = hf.width(), h = hf.height_texels();
   const float min_cos = float(std::cos(options.max_disagreement_deg * std::numbers::pi / 180));
   Image<float> positions(w, h, 3, kNaN), kept(w, h, 3, kNaN);
-  const Image<uint8_t> near_steps =
-      options.step_mm > 0 ? NearSteps(hf, options.step_mm, options.step_margin_texels)
-                          : Image<uint8_t>(w, h, 1, uint8_t(0));
+  const double step_mm =
+      options.step_mm > 0
+          ? std::max(options.step_mm, options.step_noise_factor * NeighbourSpreadMm(hf))
+          : 0.0;
+  report.step_um = 1000 * step_mm;
+  const Image<uint8_t> near_steps = step_mm > 0
+                                        ? NearSteps(hf, step_mm, options.step_margin_texels)
+                                        : Image<uint8_t>(w, h, 1, uint8_t(0));
   for (int j = 0; j < h; ++j)
     for (int i = 0; i < w; ++i) {
       if (!hf.valid(i, j)) continue;
@@ -142,6 +165,7 @@ Status FusionOptions::Validate() const {
       .InRange("max_disagreement_deg", max_disagreement_deg, 0.0, 90.0)
       .AtLeast("disagreement_scale", disagreement_scale, 0.0)
       .AtLeast("step_mm", step_mm, 0.0)
+      .AtLeast("step_noise_factor", step_noise_factor, 0.0)
       .InRange("step_margin_texels", step_margin_texels, 0, 20)
       .InOpenRange("tolerance", tolerance, 0.0, 1.0)
       .InRange("max_iterations", max_iterations, 1, 1000000)

@@ -5,10 +5,13 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <Eigen/Geometry>
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
 #include <map>
+#include <numeric>
 #include <numbers>
 #include <opencv2/aruco.hpp>
 #include <opencv2/aruco/charuco.hpp>
@@ -831,6 +834,61 @@ MapScore ScoreMap(const Image<float>& xyz, const Image<uint8_t>& valid, const Tr
   s.p90_um = at(0.9);
   s.p99_um = at(0.99);
   return s;
+}
+
+MapAlignment AlignMapToTruth(const Image<float>& xyz, const Image<uint8_t>& valid,
+                             const TruePoints& truth) {
+  std::vector<Eigen::Vector3d> from, to;
+  for (int y = 0; y < truth.surface.height(); ++y)
+    for (int x = 0; x < truth.surface.width(); ++x) {
+      if (truth.surface(x, y) != uint8_t(SurfaceCode::kCanvas) || !truth.projector_lit(x, y) ||
+          !valid(x, y))
+        continue;
+      const Eigen::Vector3d p(xyz(x, y, 0), xyz(x, y, 1), xyz(x, y, 2)),
+          q(truth.xyz(x, y, 0), truth.xyz(x, y, 1), truth.xyz(x, y, 2));
+      if (p.allFinite() && q.allFinite()) {
+        from.push_back(p);
+        to.push_back(q);
+      }
+    }
+  MapAlignment out{xyz.Clone()};
+  if (from.size() < 3) return out;
+  auto fit = [&](const std::vector<size_t>& use) {
+    Eigen::Matrix3Xd a(3, use.size()), b(3, use.size());
+    for (size_t k = 0; k < use.size(); ++k) {
+      a.col(Eigen::Index(k)) = from[use[k]];
+      b.col(Eigen::Index(k)) = to[use[k]];
+    }
+    return Eigen::Matrix4d(Eigen::umeyama(a, b, true));
+  };
+  std::vector<size_t> all(from.size());
+  std::iota(all.begin(), all.end(), size_t(0));
+  Eigen::Matrix4d t = fit(all);
+  auto apply = [&](const Eigen::Matrix4d& m, const Eigen::Vector3d& p) -> Eigen::Vector3d {
+    return m.topLeftCorner<3, 3>() * p + m.topRightCorner<3, 1>();
+  };
+  std::vector<double> distances(from.size());
+  for (size_t k = 0; k < from.size(); ++k) distances[k] = (apply(t, from[k]) - to[k]).norm();
+  std::vector<double> sorted = distances;
+  std::nth_element(sorted.begin(), sorted.begin() + std::ptrdiff_t(sorted.size() / 2),
+                   sorted.end());
+  const double limit = 5 * sorted[sorted.size() / 2];
+  std::vector<size_t> inliers;
+  for (size_t k = 0; k < from.size(); ++k)
+    if (distances[k] <= limit) inliers.push_back(k);
+  if (inliers.size() >= 3) t = fit(inliers);
+  const Eigen::Matrix3d sr = t.topLeftCorner<3, 3>();
+  const double scale = std::cbrt(sr.determinant());
+  out.scale_ppm = 1e6 * (scale - 1);
+  out.rotation_deg = Eigen::AngleAxisd(Eigen::Matrix3d(sr / scale)).angle() * 180 / std::numbers::pi;
+  out.translation_um = 1000 * t.topRightCorner<3, 1>().norm();
+  out.points = inliers.size();
+  for (int y = 0; y < xyz.height(); ++y)
+    for (int x = 0; x < xyz.width(); ++x) {
+      const Eigen::Vector3d p = apply(t, Eigen::Vector3d(xyz(x, y, 0), xyz(x, y, 1), xyz(x, y, 2)));
+      for (int c = 0; c < 3; ++c) out.xyz(x, y, c) = float(p[c]);
+    }
+  return out;
 }
 
 NormalScore ScoreMapNormals(const Image<float>& xyz, const Image<uint8_t>& valid,

@@ -12,10 +12,14 @@
 namespace toile {
 namespace {
 
+// The small rig's 200 x 160 camera cannot calibrate itself reliably (two of its board poses
+// leave the field, and its 5 mm sphere's highlights are a few DN at 8 bits), so this run borrows
+// the simulator's calibration; `make demo` calibrates the default rig from its own captures.
 TEST(Demo, TheMainJobRunsThroughItsProtocolPeersAndMeetsItsThresholds) {
   testing::TempDir dir;
   const std::string command = fmt::format(
-      "{}/daemon/toile demo --rig {}/etc/sim-rig-small.yaml --out {} > {} 2>&1",
+      "{}/daemon/toile demo --rig {}/etc/sim-rig-small.yaml --truth-calibration --out {} > {} "
+      "2>&1",
       TOILE_BINARY_DIR, TOILE_SOURCE_DIR, dir.path().string(), (dir / "log").string());
   const int status = std::system(command.c_str());
   const auto log = ReadFileText(dir / "log");
@@ -37,7 +41,7 @@ TEST(Demo, TheMainJobRunsThroughItsProtocolPeersAndMeetsItsThresholds) {
   EXPECT_GE(s["held_out_psnr_db"].get<double>(), 15);
   EXPECT_GT(s["boxes"].get<int>(), 0);
   // Fusion against the structured light alone, on the same scan and the same held-out lights
-  // (measured: median 20.5 -> 17.8 um, normals 15.2 -> 14.9 deg, 19.7 -> 20.6 dB; the small
+  // (measured: median 20.6 -> 12.4 um, normals 15.2 -> 12.9 deg, 19.7 -> 22.8 dB; the small
   // painting's 0.14 mm texels hold its strokes' flanks in one or two, hence the degrees).
   const auto& alone = s["structured_light"];
   EXPECT_TRUE(s["fused"].get<bool>());
@@ -45,6 +49,13 @@ TEST(Demo, TheMainJobRunsThroughItsProtocolPeersAndMeetsItsThresholds) {
   EXPECT_LT(s["normal_rms_deg"].get<double>(), alone["heightfield_normal_rms_deg"].get<double>());
   EXPECT_GT(s["held_out_psnr_db"].get<double>(), alone["held_out_psnr_db"].get<double>() + 0.3);
   EXPECT_LE(s["copy_bytes_per_texel"].get<double>(), 20);
+  // With the exact calibration the best similarity onto the truth is nearly none, and the
+  // relief (the form) and the absolute error nearly agree.
+  EXPECT_EQ(s["calibration"]["file"], "the simulator's exact calibration");
+  const auto& absolute = s["absolute"];
+  EXPECT_LT(std::abs(absolute["similarity"]["scale_ppm"].get<double>()), 200);
+  EXPECT_LE(s["relief_rms_um"].get<double>(), absolute["rms_um"].get<double>() * 1.05);
+  EXPECT_GE(s["relief_rms_um"].get<double>(), absolute["rms_um"].get<double>() * 0.7);
   for (const char* stage : {"scan", "decode", "heightfield", "fuse", "fit", "copy", "total"})
     EXPECT_TRUE(s["seconds"].contains(stage)) << stage;
 

@@ -231,6 +231,27 @@ TEST(Fusion, ACliffKeepsItsHeightWhereTheNormalsCannotSeeIt) {
   EXPECT_GT(kept->report.near_steps, 0u);
 }
 
+// A noisy scan (40 um per texel: neighbours differ by 57 um RMS) has no cliffs: a fixed 0.1 mm
+// step would leave out most of its normals, where they help most.
+TEST(Fusion, ANoisyScansNoiseIsNoCliff) {
+  const Surface s = MakeSurface(0.04, 0, 0.5);
+  FusionOptions fixed;
+  fixed.step_noise_factor = 0;
+  auto masked = FusePositionsAndNormals(s.positions, s.measured, fixed);
+  auto aware = FusePositionsAndNormals(s.positions, s.measured, {});
+  ASSERT_TRUE(masked && aware);
+  const Errors positions = Against(s.truth, s.positions),
+               with_fixed = Against(s.truth, masked->heightfield),
+               with_aware = Against(s.truth, aware->heightfield);
+  std::printf("positions %.1f um; step 100 um: %zu normals used, %.1f um; step %.0f um: %zu, %.1f um\n",
+              positions.height_um, masked->report.normals, with_fixed.height_um,
+              aware->report.step_um, aware->report.normals, with_aware.height_um);
+  EXPECT_LT(masked->report.normals, 0.5 * double(s.positions.ValidCount()));
+  EXPECT_GT(aware->report.step_um, 250);
+  EXPECT_GE(aware->report.normals, 0.95 * double(s.positions.ValidCount()));
+  EXPECT_LT(with_aware.height_um, 0.7 * with_fixed.height_um);
+}
+
 TEST(Fusion, TheMapsPointsMoveAlongTheirRaysOntoTheHeightfield) {
   // A camera 500 mm above the canvas, looking down its normal: canvas z = 500 - camera z.
   Heightfield hf;

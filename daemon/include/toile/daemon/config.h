@@ -104,11 +104,15 @@ struct CalibrationPlanOptions : sim::CalibrationScanOptions {
 struct ArmPlanOptions : sim::ArmScanOptions {
   int sphere_positions = 3;  // where the operator puts the chrome sphere, one after the other
   double sphere_radius_mm = 12.5;
+  // Every lamp_stride-th position of the scan's plan is calibrated: the arm's model carries the
+  // others.
+  int lamp_stride = 1;
 
   template <typename V>
   void Fields(V& v) {
     v("sphere_positions", sphere_positions);
     v("sphere_radius_mm", sphere_radius_mm);
+    v("lamp_stride", lamp_stride);
     sim::ArmScanOptions::Fields(v);
   }
   Status Validate() const;
@@ -116,10 +120,12 @@ struct ArmPlanOptions : sim::ArmScanOptions {
 
 struct RadiometryPlanOptions : sim::RadiometryScanOptions {
   double white_target_albedo = 0.99;  // the white target's certified reflectance
+  int lamp_stride = 1;                // every lamp_stride-th position of the scan's plan
 
   template <typename V>
   void Fields(V& v) {
     v("white_target_albedo", white_target_albedo);
+    v("lamp_stride", lamp_stride);
     sim::RadiometryScanOptions::Fields(v);
   }
   Status Validate() const;

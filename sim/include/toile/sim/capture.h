@@ -48,6 +48,19 @@ struct MapScore {
 MapScore ScoreMap(const Image<float>& xyz, const Image<uint8_t>& valid, const TruePoints& truth,
                   const Image<uint8_t>* flags = nullptr);
 
+// The similarity (rotation, translation, scale) that best takes a map's points onto the true
+// points of their pixels, over the pixels ScoreMap scores (Umeyama's least squares, refitted
+// without the points beyond 5 x the median distance): a calibration's small errors move and
+// scale a whole scan, which is the map's absolute accuracy (its size and place), not its form.
+// ScoreMap of the aligned map is the form's error: the relief's.
+struct MapAlignment {
+  Image<float> xyz;  // the map's points, aligned
+  double scale_ppm = 0, translation_um = 0, rotation_deg = 0;
+  size_t points = 0;  // fitted over
+};
+MapAlignment AlignMapToTruth(const Image<float>& xyz, const Image<uint8_t>& valid,
+                             const TruePoints& truth);
+
 // A 3D map's normals against the truth's, both from their points' neighbours on the camera grid
 // ((x+1) - (x-1) crossed with (y+1) - (y-1)), over the canvas pixels where both hold all four
 // neighbours: normals at the camera's own sampling, whatever grid the product has.

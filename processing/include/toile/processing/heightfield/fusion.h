@@ -34,10 +34,12 @@ struct FusionOptions {
   // (1.4826 x their median): the normals give way where they cannot be right (a groove finer
   // than the camera resolves, a cliff). 0: every pair at full weight (Nehab's plain energy).
   double disagreement_scale = 3;
-  // No measured normal is used within step_margin_texels of a step taller than step_mm between
-  // neighbouring texels of the structured light's heights: the cliff's wall is in their
-  // footprint. 0: none left out.
+  // No measured normal is used within step_margin_texels of a step between neighbouring texels
+  // of the structured light's heights taller than step_mm and than step_noise_factor times
+  // those differences' robust spread (1.4826 x their median): the cliff's wall is in their
+  // footprint, and a noisy scan's noise is no cliff. step_mm 0: none left out.
   double step_mm = 0.1;
+  double step_noise_factor = 5;
   int step_margin_texels = 2;
   // The fused heightfield's normals: the corrected measured ones where they were used (true:
   // finer than the fused heights' own differences resolve), else those of the fused heights.
@@ -53,6 +55,7 @@ struct FusionOptions {
     v("max_disagreement_deg", max_disagreement_deg);
     v("disagreement_scale", disagreement_scale);
     v("step_mm", step_mm);
+    v("step_noise_factor", step_noise_factor);
     v("step_margin_texels", step_margin_texels);
     v("measured_normals", measured_normals);
     v("tolerance", tolerance);
@@ -66,6 +69,7 @@ struct FusionReport {
   size_t normals = 0;          // of them, with a measured normal used
   size_t disagreeing = 0;      // measured normals left out (max_disagreement_deg)
   size_t near_steps = 0;       // measured normals left out beside a cliff (step_mm)
+  double step_um = 0;          // the cliff's least step (step_mm, step_noise_factor)
   double correction_rms_deg = 0;    // step 1's rotations
   double step_scale_um = 0;         // the disagreement's scale (disagreement_scale)
   double height_change_rms_um = 0;  // fused against the structured light's heights

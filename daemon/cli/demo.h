@@ -1,0 +1,35 @@
+// toile demo's parts: the simulated rig's plans, the rig's calibration from its own captures.
+#pragma once
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
+#include "toile/core/calibration.h"
+#include "toile/daemon/config.h"
+#include "toile/daemon/session.h"
+#include "toile/sim/world.h"
+
+namespace toile::cli {
+
+// The simulated rig's plans as toiled's: its own scan, its calibration plans (the rig file's
+// calibration_scan, arm_scan and radiometry_scan, every board pose and sphere position), its
+// targets.
+daemon::DaemonConfig PlansOf(const sim::SimRigOptions& rig);
+
+struct DemoCalibration {
+  std::filesystem::path file;  // the calibration written
+  RigCalibration calibration;
+  nlohmann::json summary;  // each figure against the simulator's truth, the frames, the time
+};
+
+// The calibration plans on the demo's rig through its peers (the board in each pose under the
+// codes, the chrome sphere under every lamp position, the white target), each a session in
+// `directory`; then the calibration from those recordings, as `toile calibrate` makes it,
+// written to directory/calibration.yaml and compared with the simulator's. The painting is put
+// back in `world` afterwards; the simulator moves the targets.
+Result<DemoCalibration> CalibrateDemoRig(const daemon::DaemonConfig& config,
+                                         const daemon::SessionOptions& like,
+                                         const std::filesystem::path& directory,
+                                         const std::shared_ptr<sim::SimWorld>& world);
+
+}  // namespace toile::cli
