@@ -1,8 +1,11 @@
 // toile demo: the main job on the simulated rig, through real protocol peers where they exist:
 // the camera is Aravis' fake GigE Vision camera on loopback (rendering the simulated world), the
 // light arm a Modbus TCP controller on loopback (the simulated world's lamp follows it), the
-// projector the simulated one. toiled's session code scans (geometry, then reflectance), its
+// projector the simulated one. toiled's session code runs the rig's calibration plans and the
+// calibration is made from them; then it scans (geometry, then reflectance), its
 // processing makes the digital copy, and the summary is measured against the simulator's truth.
+#include <unistd.h>
+
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -216,7 +219,8 @@ int RunDemo(const DemoArgs& a) {
   auto worlds = std::make_shared<sim::SimWorldPool>();
   worlds->Put(rig_file, *world);
   setup.Update(1, "Aravis' fake GigE camera on loopback");
-  auto camera = sim::SimGigeCamera::Start(*world, "TOILE-DEMO");
+  // Its serial names this process: a second demo on the machine must not open this camera.
+  auto camera = sim::SimGigeCamera::Start(*world, fmt::format("DEMO-{}", ::getpid()));
   if (!camera) return Fail(camera.error().message());
   setup.Update(2, "the Modbus TCP light arm on loopback");
   drivers::SimArmServerOptions arm_options;
