@@ -653,15 +653,26 @@ Result<ArmResult> CalibrateArm(const ArmCapture& capture, const PinholeIntrinsic
       return MakeError(ErrorCode::kInternal, "the arm refinement failed: {}", summary.message);
     return summary.final_cost;
   };
+  // A physical arm reaches outwards and turns its joints the way it is commanded: a minimum
+  // with a negative reach or scale fits the highlights by mirroring the arm, and is no arm.
+  auto physical = [](const State& st) {
+    return st.axes[0] > 0 && st.axes[2] > 0 && st.axes[3] > 0;
+  };
   State best;
   double best_cost = std::numeric_limits<double>::infinity();
   for (State& st : starts) {
     TOILE_ASSIGN_OR_RETURN(const double cost, refine(st));
-    if (cost < best_cost && st.axes[0] > 0) {
+    if (cost < best_cost && physical(st)) {
       best_cost = cost;
       best = st;
     }
   }
+  if (!std::isfinite(best_cost))
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "the arm model fits the highlights only with a negative reach or joint "
+                     "scale from each of its {} starting points: the plan's lamp positions are "
+                     "not the arm's, or too few of them were seen; capture it again",
+                     starts.size());
   log->info("arm: reach {:.1f} mm from {} starting points ({} lamps triangulated)", best.axes[0],
             starts.size(), lamp_points.size());
   // Outliers out, then once more.
@@ -674,6 +685,12 @@ Result<ArmResult> CalibrateArm(const ArmCapture& capture, const PinholeIntrinsic
   const int rejected = int(used.size() - kept.size());
   used = std::move(kept);
   TOILE_RETURN_IF_ERROR(refine(best));
+  if (!physical(best))
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "the arm model, refitted without its {} outlying highlights, has a negative "
+                     "reach or joint scale (reach {:.1f} mm, scales {:.4f} / {:.4f}): capture it "
+                     "again",
+                     rejected, best.axes[0], best.axes[2], best.axes[3]);
   centers = best.centers;
   const Eigen::Vector3d aa = best.aa, translation = best.translation;
   const double* axes = best.axes;

@@ -60,9 +60,8 @@ RadiometryDifference CompareRadiometry(const RadiometricCalibration& measured,
   RadiometryDifference d;
   for (int c = 0; c < 3; ++c)
     d.lamp_scale_percent[size_t(c)] =
-        100 * (measured.LampScale(c, reference.lamp_intensity) /
-                   reference.lamp_scale[size_t(c)] -
-               1);
+        100 *
+        (measured.LampScale(c, reference.lamp_intensity) / reference.lamp_scale[size_t(c)] - 1);
   d.gamma = measured.gamma - reference.gamma;
   d.dark_level_dn = measured.dark_level_dn - reference.dark_level_dn;
   return d;
@@ -76,9 +75,8 @@ Result<CalibrationDifference> CompareCalibrations(
   CalibrationDifference d;
   TOILE_ASSIGN_OR_RETURN(d.camera, CompareIntrinsics(measured.camera, reference.camera, "camera"));
   if (measured.has_projector() && reference.has_projector()) {
-    TOILE_ASSIGN_OR_RETURN(d.projector,
-                           CompareIntrinsics(*measured.projector, *reference.projector,
-                                             "projector"));
+    TOILE_ASSIGN_OR_RETURN(
+        d.projector, CompareIntrinsics(*measured.projector, *reference.projector, "projector"));
     d.projector_translation_mm =
         TranslationDistance(*measured.projector_from_camera, *reference.projector_from_camera);
     d.projector_rotation_deg =

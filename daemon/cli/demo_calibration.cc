@@ -30,12 +30,11 @@ Result<size_t> RunCalibrationPlan(const daemon::DaemonConfig& config,
   std::error_code ec;
   fs::remove_all(directory, ec);
   ProgressBar bar(what, 1);
-  TOILE_ASSIGN_OR_RETURN(
-      daemon::SessionReport report,
-      daemon::RunSession(config, options, {}, [&](const sim::ScanProgress& p) {
-        bar.SetTotal(p.total);
-        bar.Update(p.done, p.step_id);
-      }));
+  TOILE_ASSIGN_OR_RETURN(daemon::SessionReport report,
+                         daemon::RunSession(config, options, {}, [&](const sim::ScanProgress& p) {
+                           bar.SetTotal(p.total);
+                           bar.Update(p.done, p.step_id);
+                         }));
   if (report.exit != ExitStatus::kSuccess)
     return MakeError(ErrorCode::kInternal, "{}: the {} plan failed: {}", directory.string(),
                      EnumToString(plan), report.reason);
@@ -49,8 +48,7 @@ Result<RigCalibration> Calibrate(const daemon::DaemonConfig& config, const fs::p
   RigCalibration c;
   {
     TOILE_ASSIGN_OR_RETURN(Recording recording, ReadRecording(directory / "calibration"));
-    ProgressBar bar("decoding the board poses",
-                    config.plans.calibration.poses);
+    ProgressBar bar("decoding the board poses", config.plans.calibration.poses);
     TOILE_ASSIGN_OR_RETURN(calibration::CalibrationCapture capture,
                            calibration::ReadCalibrationCapture(
                                recording, true, decode, [&](int done, int) { bar.Update(done); }));
@@ -80,12 +78,12 @@ Result<RigCalibration> Calibrate(const daemon::DaemonConfig& config, const fs::p
     ProgressBar bar("reading the white target", 1);
     calibration::RadiometryOptions options;
     options.decode = decode;
-    TOILE_ASSIGN_OR_RETURN(calibration::RadiometryResult result,
-                           calibration::CalibrateRadiometry(recording, c, options,
-                                                            [&](int done, int all) {
-                                                              bar.SetTotal(all);
-                                                              bar.Update(done);
-                                                            }));
+    TOILE_ASSIGN_OR_RETURN(
+        calibration::RadiometryResult result,
+        calibration::CalibrateRadiometry(recording, c, options, [&](int done, int all) {
+          bar.SetTotal(all);
+          bar.Update(done);
+        }));
     c.radiometry = result.radiometry;
     bar.Finish(fmt::format("the lamp model fits to {:.2f} %", c.radiometry->rms_percent));
   }
@@ -95,9 +93,9 @@ Result<RigCalibration> Calibrate(const daemon::DaemonConfig& config, const fs::p
 }
 
 nlohmann::json IntrinsicsJson(const calibration::IntrinsicsDifference& d, double rms_px) {
-  return {{"reprojection_rms_px", rms_px}, {"fx_error_percent", d.fx_percent},
+  return {{"reprojection_rms_px", rms_px},    {"fx_error_percent", d.fx_percent},
           {"fy_error_percent", d.fy_percent}, {"cx_error_px", d.cx_px},
-          {"cy_error_px", d.cy_px},         {"max_ray_error_px", d.max_ray_px}};
+          {"cy_error_px", d.cy_px},           {"max_ray_error_px", d.max_ray_px}};
 }
 
 Result<nlohmann::json> AgainstTruth(const RigCalibration& c, const RigCalibration& truth,
@@ -158,9 +156,9 @@ Result<DemoCalibration> CalibrateDemoRig(const daemon::DaemonConfig& config,
        {std::pair{Plan::kCalibration, "calibration: the board in each pose, under the codes"},
         std::pair{Plan::kArm, "calibration: the chrome sphere under every lamp position"},
         std::pair{Plan::kRadiometry, "calibration: the white target"}}) {
-    TOILE_ASSIGN_OR_RETURN(size_t recorded,
-                           RunCalibrationPlan(config, with, plan,
-                                              directory / std::string(EnumToString(plan)), what));
+    TOILE_ASSIGN_OR_RETURN(
+        size_t recorded,
+        RunCalibrationPlan(config, with, plan, directory / std::string(EnumToString(plan)), what));
     frames += recorded;
   }
   TOILE_RETURN_IF_ERROR(world->SetTargets(sim::TargetState{}));  // the painting hung again
@@ -170,9 +168,9 @@ Result<DemoCalibration> CalibrateDemoRig(const daemon::DaemonConfig& config,
   TOILE_ASSIGN_OR_RETURN(out.calibration, Calibrate(config, directory));
   out.file = directory / "calibration.yaml";
   TOILE_RETURN_IF_ERROR(WriteCalibration(out.file, out.calibration));
-  TOILE_ASSIGN_OR_RETURN(
-      out.summary,
-      AgainstTruth(out.calibration, world->renderer().TrueCalibration(), config.scan.LampPositions()));
+  TOILE_ASSIGN_OR_RETURN(out.summary,
+                         AgainstTruth(out.calibration, world->renderer().TrueCalibration(),
+                                      config.scan.LampPositions()));
   out.summary["frames"] = frames;
   out.summary["seconds"] = {{"scan", scan_seconds}, {"solve", Since(t1)}};
   out.summary["file"] = out.file.string();

@@ -50,9 +50,10 @@ struct MapScores {
   nlohmann::json Absolute() const {
     return {{"rms_um", absolute.rms_um},
             {"median_um", absolute.median_um},
-            {"similarity", {{"scale_ppm", scale_ppm},
-                            {"translation_um", translation_um},
-                            {"rotation_deg", rotation_deg}}}};
+            {"similarity",
+             {{"scale_ppm", scale_ppm},
+              {"translation_um", translation_um},
+              {"rotation_deg", rotation_deg}}}};
   }
 };
 
@@ -186,15 +187,17 @@ void PrintCalibration(const nlohmann::json& c) {
         c["projector_from_camera"]["translation_error_mm"].get<double>(),
         c["projector_from_camera"]["rotation_error_deg"].get<double>());
   if (c.contains("arm"))
-    fmt::print("    lamp          directions {:.3f} deg RMS ({:.3f} max), positions {:.2f} mm RMS\n",
-               c["arm"]["lamp_direction_rms_deg"].get<double>(),
-               c["arm"]["lamp_direction_max_deg"].get<double>(),
-               c["arm"]["lamp_position_rms_mm"].get<double>());
+    fmt::print(
+        "    lamp          directions {:.3f} deg RMS ({:.3f} max), positions {:.2f} mm RMS\n",
+        c["arm"]["lamp_direction_rms_deg"].get<double>(),
+        c["arm"]["lamp_direction_max_deg"].get<double>(),
+        c["arm"]["lamp_position_rms_mm"].get<double>());
   if (c.contains("radiometry")) {
     const auto& r = c["radiometry"];
     const auto scale = r["lamp_scale_error_percent"].get<std::vector<double>>();
-    fmt::print("    radiometry    lamp scale {:+.2f} / {:+.2f} / {:+.2f} % (R/G/B), gamma {:+.4f}\n",
-               scale[0], scale[1], scale[2], r["gamma_error"].get<double>());
+    fmt::print(
+        "    radiometry    lamp scale {:+.2f} / {:+.2f} / {:+.2f} % (R/G/B), gamma {:+.4f}\n",
+        scale[0], scale[1], scale[2], r["gamma_error"].get<double>());
   }
 }
 
@@ -309,9 +312,12 @@ int RunDemo(const DemoArgs& a) {
   if (!truth || !map) return Fail((!truth ? truth.error() : map.error()).message());
   const auto score_map = [&](const Image<float>& xyz, const Image<uint8_t>& valid) {
     const sim::MapAlignment aligned = sim::AlignMapToTruth(xyz, valid, *truth);
-    return MapScores{sim::ScoreMap(aligned.xyz, valid, *truth), sim::ScoreMap(xyz, valid, *truth),
-                     sim::ScoreMapNormals(aligned.xyz, valid, *truth), aligned.scale_ppm,
-                     aligned.translation_um, aligned.rotation_deg};
+    return MapScores{sim::ScoreMap(aligned.xyz, valid, *truth),
+                     sim::ScoreMap(xyz, valid, *truth),
+                     sim::ScoreMapNormals(aligned.xyz, valid, *truth),
+                     aligned.scale_ppm,
+                     aligned.translation_um,
+                     aligned.rotation_deg};
   };
   const MapScores sl_map = score_map(map->xyz, map->valid);
   // The heightfields along the same rays: the structured light's, and the copy's (fused).
@@ -355,9 +361,8 @@ int RunDemo(const DemoArgs& a) {
         {"heightfield_relief_rms_um", sl_heightfield->relief.rms_um},
         {"heightfield_relief_median_um", sl_heightfield->relief.median_um},
         {"heightfield_normal_rms_deg", sl_heightfield->normals.rms_deg},
-        {"held_out_psnr_db", processed->fusion
-                                 ? processed->fusion->first_fit_holdout_psnr_db
-                                 : fit.holdout_psnr_db}}},
+        {"held_out_psnr_db",
+         processed->fusion ? processed->fusion->first_fit_holdout_psnr_db : fit.holdout_psnr_db}}},
       {"fused", bool(processed->fusion)},
       {"calibration", calibrated ? calibrated->summary
                                  : nlohmann::json{{"file", "the simulator's exact calibration"}}},

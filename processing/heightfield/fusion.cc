@@ -105,9 +105,8 @@ Image<float> CorrectNormals(const Heightfield& hf, const Image<float>& measured,
           ? std::max(options.step_mm, options.step_noise_factor * NeighbourSpreadMm(hf))
           : 0.0;
   report.step_um = 1000 * step_mm;
-  const Image<uint8_t> near_steps = step_mm > 0
-                                        ? NearSteps(hf, step_mm, options.step_margin_texels)
-                                        : Image<uint8_t>(w, h, 1, uint8_t(0));
+  const Image<uint8_t> near_steps = step_mm > 0 ? NearSteps(hf, step_mm, options.step_margin_texels)
+                                                : Image<uint8_t>(w, h, 1, uint8_t(0));
   for (int j = 0; j < h; ++j)
     for (int i = 0; i < w; ++i) {
       if (!hf.valid(i, j)) continue;

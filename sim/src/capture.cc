@@ -1,4 +1,3 @@
-#include "toile/core/files.h"
 #include "toile/sim/capture.h"
 
 #include <embree3/rtcore.h>
@@ -11,12 +10,13 @@
 #include <chrono>
 #include <cmath>
 #include <map>
-#include <numeric>
 #include <numbers>
+#include <numeric>
 #include <opencv2/aruco.hpp>
 #include <opencv2/aruco/charuco.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "toile/core/files.h"
 #include "toile/core/image_io.h"
 #include "toile/core/lafortune.h"
 #include "toile/core/log.h"
@@ -880,7 +880,8 @@ MapAlignment AlignMapToTruth(const Image<float>& xyz, const Image<uint8_t>& vali
   const Eigen::Matrix3d sr = t.topLeftCorner<3, 3>();
   const double scale = std::cbrt(sr.determinant());
   out.scale_ppm = 1e6 * (scale - 1);
-  out.rotation_deg = Eigen::AngleAxisd(Eigen::Matrix3d(sr / scale)).angle() * 180 / std::numbers::pi;
+  out.rotation_deg =
+      Eigen::AngleAxisd(Eigen::Matrix3d(sr / scale)).angle() * 180 / std::numbers::pi;
   out.translation_um = 1000 * t.topRightCorner<3, 1>().norm();
   out.points = inliers.size();
   for (int y = 0; y < xyz.height(); ++y)

@@ -1,9 +1,9 @@
 // CompareCalibrations: each difference it reports, on calibrations made different by known amounts.
+#include "toile/calibration/compare.h"
+
 #include <gtest/gtest.h>
 
 #include <numbers>
-
-#include "toile/calibration/compare.h"
 
 namespace toile::calibration {
 namespace {
@@ -64,7 +64,8 @@ TEST(CompareCalibrations, EachPartsErrorIsReportedInItsOwnUnits) {
   EXPECT_NEAR(*d->projector_rotation_deg, 0.01, 1e-6);
   EXPECT_NEAR(d->arm->direction_max_deg, 0.5, 1e-6);
   const double at60 = std::acos(std::pow(std::cos(60 * kDeg), 2) * std::cos(0.5 * kDeg) +
-                                std::pow(std::sin(60 * kDeg), 2)) / kDeg;
+                                std::pow(std::sin(60 * kDeg), 2)) /
+                      kDeg;
   EXPECT_NEAR(d->arm->direction_rms_deg, std::sqrt((2 * 0.25 + at60 * at60) / 3), 1e-6);
   EXPECT_NEAR(d->radiometry->lamp_scale_percent[0], 2, 1e-9);
   EXPECT_NEAR(d->radiometry->lamp_scale_percent[1], -1, 1e-9);

@@ -243,9 +243,10 @@ TEST(Fusion, ANoisyScansNoiseIsNoCliff) {
   const Errors positions = Against(s.truth, s.positions),
                with_fixed = Against(s.truth, masked->heightfield),
                with_aware = Against(s.truth, aware->heightfield);
-  std::printf("positions %.1f um; step 100 um: %zu normals used, %.1f um; step %.0f um: %zu, %.1f um\n",
-              positions.height_um, masked->report.normals, with_fixed.height_um,
-              aware->report.step_um, aware->report.normals, with_aware.height_um);
+  std::printf(
+      "positions %.1f um; step 100 um: %zu normals used, %.1f um; step %.0f um: %zu, %.1f um\n",
+      positions.height_um, masked->report.normals, with_fixed.height_um, aware->report.step_um,
+      aware->report.normals, with_aware.height_um);
   EXPECT_LT(masked->report.normals, 0.5 * double(s.positions.ValidCount()));
   EXPECT_GT(aware->report.step_um, 250);
   EXPECT_GE(aware->report.normals, 0.95 * double(s.positions.ValidCount()));

@@ -73,9 +73,10 @@ TEST(Pipeline, TheAlignmentTakesOutASimilarityAndLeavesTheFormsError) {
   const MapScore before = ScoreMap(xyz, valid, truth);
   const MapAlignment aligned = AlignMapToTruth(xyz, valid, truth);
   const MapScore after = ScoreMap(aligned.xyz, valid, truth);
-  std::printf("before %.1f um RMS, aligned %.2f um RMS (median %.2f): %.1f ppm, %.1f um, %.4f deg\n",
-              before.rms_um, after.rms_um, after.median_um, aligned.scale_ppm,
-              aligned.translation_um, aligned.rotation_deg);
+  std::printf(
+      "before %.1f um RMS, aligned %.2f um RMS (median %.2f): %.1f ppm, %.1f um, %.4f deg\n",
+      before.rms_um, after.rms_um, after.median_um, aligned.scale_ppm, aligned.translation_um,
+      aligned.rotation_deg);
   EXPECT_GT(before.median_um, 100);
   EXPECT_NEAR(aligned.scale_ppm, 1e6 * (1 / 1.0005 - 1), 5);
   EXPECT_NEAR(aligned.rotation_deg, 0.02, 0.002);
