@@ -49,11 +49,19 @@ Image<float> SmoothNormals(const Image<float>& normals, double sigma) {
   return out;
 }
 
-// The robust spread of the differences between neighbouring heights (1.4826 x the median of
-// their size), in mm.
+// The robust spread of zero-centred values from their sizes: 1.4826 x their median (a normal
+// distribution's sigma); 0 for none.
+double RobustSpread(std::vector<double> sizes) {
+  if (sizes.empty()) return 0;
+  const auto middle = sizes.begin() + std::ptrdiff_t(sizes.size() / 2);
+  std::nth_element(sizes.begin(), middle, sizes.end());
+  return 1.4826 * *middle;
+}
+
+// The robust spread of the differences between neighbouring heights, in mm.
 double NeighbourSpreadMm(const Heightfield& hf) {
   const int w = hf.width(), h = hf.height_texels();
-  std::vector<float> steps;
+  std::vector<double> steps;
   steps.reserve(size_t(w) * size_t(h));
   for (int j = 0; j + 1 < h; ++j)
     for (int i = 0; i + 1 < w; ++i) {
@@ -61,10 +69,7 @@ double NeighbourSpreadMm(const Heightfield& hf) {
       if (hf.valid(i + 1, j)) steps.push_back(std::abs(hf.height(i + 1, j) - hf.height(i, j)));
       if (hf.valid(i, j + 1)) steps.push_back(std::abs(hf.height(i, j + 1) - hf.height(i, j)));
     }
-  if (steps.empty()) return 0;
-  auto middle = steps.begin() + std::ptrdiff_t(steps.size() / 2);
-  std::nth_element(steps.begin(), middle, steps.end());
-  return 1.4826 * double(*middle);
+  return RobustSpread(std::move(steps));
 }
 
 // The texels within `margin` of a step taller than `step_mm` between neighbours in the
@@ -230,13 +235,9 @@ Result<Fusion> FusePositionsAndNormals(const Heightfield& hf, const Image<float>
   // Where the two disagree far beyond the structured light's noise, the normals are the ones
   // wrong (a groove finer than the camera's blur, a cliff's foot): Cauchy's weight on the pair,
   // its scale the disagreements' own robust spread.
-  std::vector<double> spread(pairs.size());
-  for (size_t k = 0; k < pairs.size(); ++k) spread[k] = std::abs(pairs[k].disagreement);
-  double scale = 0;
-  if (!spread.empty()) {
-    std::nth_element(spread.begin(), spread.begin() + spread.size() / 2, spread.end());
-    scale = options.disagreement_scale * 1.4826 * spread[spread.size() / 2];
-  }
+  std::vector<double> sizes(pairs.size());
+  for (size_t k = 0; k < pairs.size(); ++k) sizes[k] = std::abs(pairs[k].disagreement);
+  const double scale = options.disagreement_scale * RobustSpread(std::move(sizes));
   report.step_scale_um = 1000 * scale;
   for (const Pair& p : pairs) {
     const double weight =
