@@ -3,6 +3,9 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
+#include <set>
+#include <utility>
+#include <vector>
 
 #include "toile/core/files.h"
 
@@ -19,11 +22,54 @@ std::string Describe(const YAML::Node& node) {
   }
 }
 
+// YAML forbids a key twice in one mapping, and yaml-cpp keeps the first silently: a second
+// `plans:` would be ignored. The walk is bounded in depth and size, since an alias can make a
+// small text a huge tree, or one that contains itself.
+Status RefuseDuplicateKeys(const YAML::Node& root, const std::string& source) {
+  constexpr size_t kMaxNodes = 1'000'000;
+  constexpr int kMaxDepth = 64;
+  struct Pending {
+    YAML::Node node;
+    std::string path;
+    int depth;
+  };
+  std::vector<Pending> pending{{root, "", 0}};
+  for (size_t visited = 0; !pending.empty(); ++visited) {
+    Pending next = std::move(pending.back());
+    pending.pop_back();
+    if (visited == kMaxNodes || next.depth > kMaxDepth) {
+      return MakeError(ErrorCode::kParse, "{}: more than {} values or {} levels of nesting (an alias to itself?)",
+                       source, kMaxNodes, kMaxDepth);
+    }
+    auto child_path = [&next](std::string_view key) {
+      return next.path.empty() ? std::string(key) : fmt::format("{}.{}", next.path, key);
+    };
+    if (next.node.IsSequence()) {
+      for (size_t i = 0; i < next.node.size(); ++i)
+        pending.push_back({next.node[i], fmt::format("{}[{}]", next.path, i), next.depth + 1});
+    } else if (next.node.IsMap()) {
+      std::set<std::string> keys;
+      for (const auto& entry : next.node) {
+        const std::string key = entry.first.IsScalar() ? entry.first.Scalar() : "?";
+        if (entry.first.IsScalar() && !keys.insert(key).second) {
+          const YAML::Mark mark = entry.first.Mark();
+          return MakeError(ErrorCode::kParse, "{}:{}:{}: key '{}' appears twice", source, mark.line + 1,
+                           mark.column + 1, child_path(key));
+        }
+        pending.push_back({entry.second, child_path(key), next.depth + 1});
+      }
+    }
+  }
+  return {};
+}
+
 Result<ConfigNode> Parse(std::string_view text, std::string name) {
   auto source = std::make_shared<ConfigSource>(ConfigSource{std::move(name)});
   try {
     YAML::Node root = YAML::Load(std::string(text));
     if (!root.IsDefined() || root.IsNull()) root = YAML::Node(YAML::NodeType::Map);
+    if (Status unique = RefuseDuplicateKeys(root, source->name); !unique)
+      return std::unexpected(unique.error());
     return ConfigNode(root, "", source);
   } catch (const YAML::Exception& e) {
     return MakeError(ErrorCode::kParse, "{}:{}:{}: YAML syntax error: {}", source->name, e.mark.line + 1,

@@ -131,6 +131,33 @@ TEST(Config, UnknownKeyIsAnErrorWithItsLine) {
   EXPECT_THAT(plan.error().message(), HasSubstr("intensity_w"));  // lists the keys it knows
 }
 
+TEST(Config, AKeyTwiceInOneMappingIsRefusedWithItsLine) {
+  auto top = LoadConfigString<PlanOptions>("name: x\ncount: 3\ncount: 4\n", "plan.yaml");
+  ASSERT_FALSE(top);
+  EXPECT_EQ(top.error().code(), ErrorCode::kParse);
+  EXPECT_THAT(top.error().message(), HasSubstr("plan.yaml:3:1: key 'count' appears twice"));
+  auto nested =
+      LoadConfigString<PlanOptions>("name: x\nlamp:\n  on: true\n  on: false\n", "plan.yaml");
+  ASSERT_FALSE(nested);
+  EXPECT_THAT(nested.error().message(), HasSubstr("plan.yaml:4:3: key 'lamp.on' appears twice"));
+  // The same key in two mappings is not a repetition.
+  EXPECT_TRUE(LoadConfigString<PlanOptions>("name: x\nlamp: {on: true}\n", "plan.yaml"));
+}
+
+TEST(Config, AliasesThatExpandBeyondAnyConfigurationOrContainThemselvesAreRefused) {
+  std::string text = "a0: &a0 [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]\n";
+  for (int i = 1; i < 9; ++i)
+    text += fmt::format(
+        "a{0}: &a{0} [*a{1}, *a{1}, *a{1}, *a{1}, *a{1}, *a{1}, *a{1}, *a{1}, *a{1}, *a{1}]\n", i,
+        i - 1);
+  auto expanded = ConfigNode::LoadString(text, "laughs.yaml");
+  ASSERT_FALSE(expanded);
+  EXPECT_THAT(expanded.error().message(), HasSubstr("laughs.yaml: more than"));
+  auto itself = ConfigNode::LoadString("devices: &a [*a]\n", "itself.yaml");
+  ASSERT_FALSE(itself);
+  EXPECT_THAT(itself.error().message(), HasSubstr("an alias to itself?"));
+}
+
 TEST(Config, MissingRequiredKey) {
   auto plan = LoadConfigString<PlanOptions>("count: 3\n", "plan.yaml");
   ASSERT_FALSE(plan);
