@@ -38,7 +38,8 @@ Status RefuseDuplicateKeys(const YAML::Node& root, const std::string& source) {
     Pending next = std::move(pending.back());
     pending.pop_back();
     if (visited == kMaxNodes || next.depth > kMaxDepth) {
-      return MakeError(ErrorCode::kParse, "{}: more than {} values or {} levels of nesting (an alias to itself?)",
+      return MakeError(ErrorCode::kParse,
+                       "{}: more than {} values or {} levels of nesting (an alias to itself?)",
                        source, kMaxNodes, kMaxDepth);
     }
     auto child_path = [&next](std::string_view key) {
@@ -53,8 +54,8 @@ Status RefuseDuplicateKeys(const YAML::Node& root, const std::string& source) {
         const std::string key = entry.first.IsScalar() ? entry.first.Scalar() : "?";
         if (entry.first.IsScalar() && !keys.insert(key).second) {
           const YAML::Mark mark = entry.first.Mark();
-          return MakeError(ErrorCode::kParse, "{}:{}:{}: key '{}' appears twice", source, mark.line + 1,
-                           mark.column + 1, child_path(key));
+          return MakeError(ErrorCode::kParse, "{}:{}:{}: key '{}' appears twice", source,
+                           mark.line + 1, mark.column + 1, child_path(key));
         }
         pending.push_back({entry.second, child_path(key), next.depth + 1});
       }

@@ -47,6 +47,57 @@ Status ArmMotionProfile::Validate() const {
       .Done();
 }
 
+double ArmMotionProfile::MoveSeconds(const ArmPosition& from, const ArmPosition& to) const {
+  const double d = Distance(from, to);
+  return d > 0 ? MoveDuration(d, speed_deg_s, acceleration_deg_s2) + settle_ms * 1e-3 : 0.0;
+}
+
+std::vector<size_t> TravelOrder(const std::vector<ArmPosition>& positions,
+                                const ArmMotionProfile& profile) {
+  const size_t n = positions.size();
+  std::vector<size_t> order;
+  if (n == 0) return order;
+  auto cost = [&](size_t a, size_t b) { return profile.MoveSeconds(positions[a], positions[b]); };
+  // Nearest neighbour from the first position; ties go to the earlier one listed.
+  std::vector<bool> visited(n, false);
+  order.push_back(0);
+  visited[0] = true;
+  while (order.size() < n) {
+    size_t best = n;
+    for (size_t k = 0; k < n; ++k) {
+      if (!visited[k] && (best == n || cost(order.back(), k) < cost(order.back(), best))) best = k;
+    }
+    visited[best] = true;
+    order.push_back(best);
+  }
+  // 2-opt on the open path, its start fixed: reverse order[i..j] while that shortens it.
+  constexpr double kGain = 1e-9;
+  for (bool improved = true; improved;) {
+    improved = false;
+    for (size_t i = 1; i + 1 < n; ++i) {
+      for (size_t j = i + 1; j < n; ++j) {
+        const double before =
+            cost(order[i - 1], order[i]) + (j + 1 < n ? cost(order[j], order[j + 1]) : 0.0);
+        const double after =
+            cost(order[i - 1], order[j]) + (j + 1 < n ? cost(order[i], order[j + 1]) : 0.0);
+        if (after < before - kGain) {
+          std::reverse(order.begin() + std::ptrdiff_t(i), order.begin() + std::ptrdiff_t(j) + 1);
+          improved = true;
+        }
+      }
+    }
+  }
+  return order;
+}
+
+double TravelSeconds(const std::vector<ArmPosition>& positions, const std::vector<size_t>& order,
+                     const ArmMotionProfile& profile) {
+  double seconds = 0;
+  for (size_t k = 1; k < order.size(); ++k)
+    seconds += profile.MoveSeconds(positions[order[k - 1]], positions[order[k]]);
+  return seconds;
+}
+
 // Starts long settled: an arm that has not moved is still.
 ArmMotion::ArmMotion(ArmMotionProfile profile, ArmPosition start)
     : profile_(profile), from_(start), to_(start), start_(Clock::now() - std::chrono::hours(1)) {}

@@ -1,8 +1,10 @@
 #include "toile/sim/scan.h"
 
+#include <algorithm>
 #include <future>
 
 #include "toile/core/log.h"
+#include "toile/drivers/arm_motion.h"
 #include "toile/core/validate.h"
 
 namespace toile::sim {
@@ -265,7 +267,7 @@ Status RunScan(const ScanOptions& options, ScanDevices devices,
           options.reflectance_exposures_us[e], {{"kind", "ambient"}, {"exposure_index", e}}));
     }
     TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(true, options.lamp_intensity));
-    for (size_t k = 0; k < positions.size(); ++k) {
+    for (size_t k : drivers::TravelOrder(positions)) {
       bool moved = false;
       for (size_t e = 0; e < options.reflectance_exposures_us.size(); ++e) {
         const std::string step = fmt::format("reflectance/l{:03d}/e{}", k, e);
@@ -403,7 +405,11 @@ Status RunArmScan(const ArmScanOptions& options, ScanDevices devices,
                             {"elevation_deg", status.position.elevation_deg}};
     return Ok();
   };
+  // The same tour for every sphere position, backwards every other one: no way back round.
+  std::vector<size_t> highlight_order = drivers::TravelOrder(positions);
+  std::reverse(highlight_order.begin(), highlight_order.end());
   for (int k = 0; k < sphere_positions; ++k) {
+    std::reverse(highlight_order.begin(), highlight_order.end());
     const std::string prefix = fmt::format("arm/s{:02d}", k);
     const auto& completed = capturer.completed();
     const int silhouettes = 1 + int(options.silhouette_lamp_positions.size());
@@ -423,17 +429,17 @@ Status RunArmScan(const ArmScanOptions& options, ScanDevices devices,
     TOILE_RETURN_IF_ERROR(capturer.Finish());
     TOILE_RETURN_IF_ERROR(devices.projector.ShowSolid(0, capture_timeout));
     TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(true, options.silhouette_lamp_intensity));
-    for (int j = 1; j < silhouettes; ++j) {
-      const std::string step = fmt::format("{}/silhouette{}", prefix, j);
+    for (size_t lamp : drivers::TravelOrder(options.silhouette_lamp_positions)) {
+      const std::string step = fmt::format("{}/silhouette{}", prefix, lamp + 1);
       nlohmann::json data = {{"sphere_index", k}, {"kind", "silhouette"}};
       if (!completed.contains(step))
-        TOILE_RETURN_IF_ERROR(move(options.silhouette_lamp_positions[size_t(j - 1)], data));
+        TOILE_RETURN_IF_ERROR(move(options.silhouette_lamp_positions[lamp], data));
       TOILE_RETURN_IF_ERROR(
           capturer.Capture("arm", step, options.silhouette_lamp_exposure_us, std::move(data)));
     }
     TOILE_RETURN_IF_ERROR(capturer.Finish());
     TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(true, options.highlight_lamp_intensity));
-    for (size_t l = 0; l < positions.size(); ++l) {
+    for (size_t l : highlight_order) {
       const std::string step = fmt::format("{}/l{:03d}", prefix, l);
       nlohmann::json data = {{"sphere_index", k}, {"kind", "highlight"}, {"light_index", l}};
       if (!completed.contains(step)) {
@@ -548,7 +554,7 @@ Status RunRadiometryScan(const RadiometryScanOptions& options, ScanDevices devic
   }
   TOILE_RETURN_IF_ERROR(capturer.Finish());
   TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(true, options.lamp_intensity));
-  for (size_t l = 0; l < positions.size(); ++l) {
+  for (size_t l : drivers::TravelOrder(positions)) {
     const std::string step = fmt::format("radiometry/l{:03d}", l);
     nlohmann::json data = {{"kind", "lamp"}, {"light_index", l}};
     TOILE_RETURN_IF_ERROR(move(positions[l], data, step));

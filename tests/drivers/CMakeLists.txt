@@ -1,5 +1,6 @@
 toile_add_test(drivers
   SOURCES
+    arm_motion_test.cc
     aravis_camera_test.cc
     display_projector_test.cc
     interfaces_test.cc

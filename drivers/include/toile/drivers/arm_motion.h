@@ -4,6 +4,8 @@
 #pragma once
 
 #include <chrono>
+#include <cstddef>
+#include <vector>
 
 #include "toile/drivers/light_arm.h"
 
@@ -21,7 +23,19 @@ struct ArmMotionProfile {
     v("settle_ms", settle_ms);
   }
   Status Validate() const;
+  // Seconds from the start of a move from `from` to `to` until the arm is still there.
+  double MoveSeconds(const ArmPosition& from, const ArmPosition& to) const;
 };
+
+// The order in which to visit `positions`, starting at the first, whose moves take the least
+// time that nearest neighbour and then 2-opt find. A plan listed ring by ring sends the arm back
+// round each ring, or across the hemisphere when it takes every k-th position. The order depends
+// on the positions only, so that a resumed scan visits what is left in the order it began.
+std::vector<size_t> TravelOrder(const std::vector<ArmPosition>& positions,
+                                const ArmMotionProfile& profile = {});
+// The seconds that visiting `positions` in `order` spends moving and settling, from the first.
+double TravelSeconds(const std::vector<ArmPosition>& positions, const std::vector<size_t>& order,
+                     const ArmMotionProfile& profile = {});
 
 class ArmMotion {
  public:
