@@ -32,4 +32,15 @@ Result<DemoCalibration> CalibrateDemoRig(const daemon::DaemonConfig& config,
                                          const std::filesystem::path& directory,
                                          const std::shared_ptr<sim::SimWorld>& world);
 
+// The copy in `copy` and the copy of the simulator's truth in `truth` (assembled into
+// `truth_copy`), rendered by the CPU reference at the views of the paper's Tables 1-2 (far,
+// framed and close; front and grazing) under the default lamp. For each view: how far its most
+// isolated pixel stands above its neighbours, in the copy and in the truth's copy, and how many
+// of the copy's pixels stand out more than the truth's most isolated one (sparkles). Pictures of
+// both go to `figures` unless it is empty.
+Result<nlohmann::json> RendersAgainstTruth(const std::filesystem::path& copy,
+                                           const std::filesystem::path& truth,
+                                           const std::filesystem::path& truth_copy,
+                                           const std::filesystem::path& figures);
+
 }  // namespace toile::cli

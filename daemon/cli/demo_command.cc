@@ -343,6 +343,15 @@ int RunDemo(const DemoArgs& a) {
   if (auto ok = WriteFigureOne(figure, *recording, products.copy); !ok)
     return Fail(ok.error().message());
 
+  fs::path render_figures;
+  if (a.figures) {
+    render_figures = out / "figures" / "render";
+    fs::create_directories(render_figures, ec);
+  }
+  auto renders =
+      RendersAgainstTruth(products.copy, session / "truth", out / "truth-copy", render_figures);
+  if (!renders) return Fail(renders.error().message());
+
   const auto& fit = *processed->reflectance;
   nlohmann::json summary{
       {"rig", rig_file.string()},
@@ -375,6 +384,7 @@ int RunDemo(const DemoArgs& a) {
       {"fitted_fraction", double(fit.fitted) / double(std::max<size_t>(1, fit.texels))},
       {"held_out_lights", fit.held_out_lights},
       {"held_out_psnr_db", fit.holdout_psnr_db},
+      {"renders", *renders},
       {"copy_bytes", processed->copy->written.total_bytes},
       {"copy_bytes_per_texel", processed->copy->written.bytes_per_texel},
       {"seconds", {{"scan", scan_seconds}}}};
@@ -415,6 +425,11 @@ int RunDemo(const DemoArgs& a) {
       "  reflectance     {:.1f} % of texels fitted; {} lamp positions held out: PSNR {:.2f} dB\n",
       100.0 * fit.fitted / std::max<size_t>(1, fit.texels), fit.held_out_lights,
       fit.holdout_psnr_db);
+  fmt::print("  renders         pixels standing out more than the truth copy's most isolated one:");
+  for (const auto& r : *renders)
+    fmt::print(" {} {} {}", r["view"].get<std::string>(), r["angle"].get<std::string>(),
+               r["isolated_above_truth"].get<size_t>());
+  fmt::print("\n");
   fmt::print("  digital copy    {} bytes, {:.2f} bytes a texel -> {}\n",
              processed->copy->written.total_bytes, processed->copy->written.bytes_per_texel,
              products.copy.string());

@@ -24,32 +24,17 @@ struct CopyArgs {
 int RunCopy(const CopyArgs& args) {
   if (auto ok = PrepareOutputDir(args.out, "--out"); !ok) return Fail(ok.error().message());
   processing::CopySources sources;
-  processing::Heightfield measured;
-  Image<float> height, normal;
+  processing::Heightfield heights;
   std::filesystem::path reflectance;
   if (!args.truth.empty()) {
-    // The simulator's ground truth (toile sim generate).
-    const std::filesystem::path dir(args.truth);
-    auto text = ReadFileText(dir / "truth.json");
-    if (!text) return Fail(text.error().message());
-    try {
-      sources.pitch_mm = nlohmann::json::parse(*text).at("pitch_mm").get<double>();
-    } catch (const nlohmann::json::exception& e) {
-      return Fail(fmt::format("'{}': no pitch_mm: {}", (dir / "truth.json").string(), e.what()));
-    }
-    auto h = ReadExr(dir / "heightfield.exr", {"h"});
-    auto n = ReadExr(dir / "normals.exr", {"nx", "ny", "nz"});
-    if (!h || !n) return Fail((!h ? h : n).error().message());
-    height = std::move(h->pixels);
-    normal = std::move(n->pixels);
-    sources.height = height;
-    sources.normal = normal;
-    reflectance = dir;
-    sources.provenance["source"] = "simulated ground truth: " + dir.string();
+    auto from = daemon::CopySourcesFromTruth(args.truth, heights);
+    if (!from) return Fail(from.error().message());
+    sources = std::move(*from);
+    reflectance = args.truth;
   } else {
     if (args.heightfield.empty() || args.reflectance.empty())
       return Fail("give --truth DIR, or both --heightfield DIR and --reflectance DIR");
-    auto from = daemon::CopySourcesFromHeightfield(args.heightfield, measured);
+    auto from = daemon::CopySourcesFromHeightfield(args.heightfield, heights);
     if (!from) return Fail(from.error().message());
     sources = std::move(*from);
     reflectance = args.reflectance;

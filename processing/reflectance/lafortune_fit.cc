@@ -98,19 +98,18 @@ struct Work {
   std::vector<double> lobe, d_cx, d_cy, d_s, log_dot;
   std::vector<float> weight[3];  // validity times the robust weight
   double peak_bound[3] = {INFINITY, INFINITY, INFINITY};  // max_peak_ratio x brightest sample
-  // The samples' distinct views, squared per axis (a texel is seen from a few viewpoints).
-  std::vector<std::array<double, 3>> views2;
 };
 
-// The largest rho_s the lobe may take in each colour: its peak over the hemisphere (for the
-// samples' views) within the bound.
+// The largest rho_s the lobe may take in each colour: its peak within the bound. The peak is over
+// every lamp and view direction, max(|Cx|, |Cy|, 1)^k (the largest value of C . (u * v) for unit
+// u and v), not only the capture's views: a renderer shows views the capture never had, and a
+// lobe with |Cx| > 1 held at the capture's view peaks orders of magnitude higher towards grazing
+// (a sparkle).
 std::array<double, 3> RhoSBounds(const Lobe& lobe, const Work& w) {
   std::array<double, 3> bound = {INFINITY, INFINITY, INFINITY};
   if (!std::isfinite(w.peak_bound[0])) return bound;  // no bound, or no views to bound it over
-  double m2 = 0;
-  for (const auto& v2 : w.views2)
-    m2 = std::max(m2, lobe.cx * lobe.cx * v2[0] + lobe.cy * lobe.cy * v2[1] + v2[2]);
-  const double log_peak = 0.5 * lobe.k() * std::log(std::max(m2, 1e-300));
+  const double log_peak =
+      lobe.k() * std::log(std::max({std::abs(lobe.cx), std::abs(lobe.cy), 1.0}));
   for (int c = 0; c < 3; ++c) bound[c] = std::exp(std::log(w.peak_bound[c]) - log_peak);
   return bound;
 }
@@ -283,13 +282,6 @@ void Prepare(const TexelSamples& t, const LafortuneFitOptions& o, Work& w) {
   w.d_cy.resize(size_t(t.count));
   w.d_s.resize(size_t(t.count));
   w.log_dot.resize(size_t(t.count));
-  w.views2.clear();
-  if (int(t.vx.size()) == t.count)
-    for (int i = 0; i < t.count; ++i) {
-      const std::array<double, 3> v2 = {double(t.vx[i]) * t.vx[i], double(t.vy[i]) * t.vy[i],
-                                        double(t.vz[i]) * t.vz[i]};
-      if (std::find(w.views2.begin(), w.views2.end(), v2) == w.views2.end()) w.views2.push_back(v2);
-    }
   for (int c = 0; c < 3; ++c) {
     w.weight[c].resize(size_t(t.count));
     double brightest = 0;

@@ -262,6 +262,37 @@ double MaxBlockDifference(const Frame& a, const Frame& b, int block) {
   return worst;
 }
 
+IsolatedPixels FindIsolatedPixels(const Frame& frame, double threshold) {
+  IsolatedPixels out;
+  const int w = frame.rgb.width(), h = frame.rgb.height();
+  auto covered = [&](int x, int y) {
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx)
+        if (!frame.coverage(x + dx, y + dy)) return false;
+    return true;
+  };
+  for (int y = 1; y + 1 < h; ++y)
+    for (int x = 1; x + 1 < w; ++x) {
+      if (!covered(x, y)) continue;
+      double excess = -1;
+      for (int c = 0; c < 3; ++c) {
+        double neighbours = -1;
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx)
+            if (dx || dy) neighbours = std::max(neighbours, double(frame.rgb(x + dx, y + dy, c)));
+        excess = std::max(excess, processing::SrgbEncode(frame.rgb(x, y, c)) -
+                                      processing::SrgbEncode(float(neighbours)));
+      }
+      if (excess > out.max_excess) {
+        out.max_excess = excess;
+        out.max_x = x;
+        out.max_y = y;
+      }
+      if (excess > threshold) ++out.count;
+    }
+  return out;
+}
+
 Image<uint8_t> ToPicture(const Frame& frame) {
   Image<uint8_t> out(frame.rgb.width(), frame.rgb.height(), 3);
   for (int y = 0; y < out.height(); ++y)

@@ -4,8 +4,8 @@
 #include <future>
 
 #include "toile/core/log.h"
-#include "toile/drivers/arm_motion.h"
 #include "toile/core/validate.h"
+#include "toile/drivers/arm_motion.h"
 
 namespace toile::sim {
 namespace {

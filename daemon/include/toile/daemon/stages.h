@@ -116,5 +116,9 @@ Result<CopySummary> RunCopyStage(processing::CopySources sources,
 // The heightfield stage's directory as copy sources (the images live in `storage`).
 Result<processing::CopySources> CopySourcesFromHeightfield(const std::filesystem::path& directory,
                                                            processing::Heightfield& storage);
+// The simulator's ground truth (toile sim generate, or a session's truth/) as copy sources: its
+// heights and normals (they live in `storage`); RunCopyStage reads its reflectance from there too.
+Result<processing::CopySources> CopySourcesFromTruth(const std::filesystem::path& directory,
+                                                     processing::Heightfield& storage);
 
 }  // namespace toile::daemon

@@ -160,6 +160,15 @@ double MeanAbsoluteDifference(const Frame& a, const Frame& b);
 // The largest mean absolute sRGB difference over any `block` x `block` tile: a local change such
 // as a box popping in, which a mean over the frame would dilute.
 double MaxBlockDifference(const Frame& a, const Frame& b, int block = 8);
+// Pixels brighter than every one of their 8 neighbours, in any colour channel (sRGB, 0 to 1):
+// a sparkle, one texel whose lobe or normal no sample held, stands alone where a highlight
+// spreads over its neighbours. Only pixels whose neighbours are all covered count.
+struct IsolatedPixels {
+  double max_excess = 0;       // the most that a pixel stands above the brightest of its neighbours
+  int max_x = -1, max_y = -1;  // where that pixel is
+  size_t count = 0;            // pixels that stand above them by more than the threshold
+};
+IsolatedPixels FindIsolatedPixels(const Frame& frame, double threshold);
 // 8-bit sRGB picture, R G B (as WriteImage takes it).
 Image<uint8_t> ToPicture(const Frame& frame);
 

@@ -30,10 +30,11 @@ struct LafortuneFitOptions {
   // variance per parameter it adds, times ln(values) (the Bayesian information criterion at 1);
   // otherwise the texel is diffuse (rho_s 0). 0: every lobe kept.
   double lobe_evidence = 1;
-  // The lobe's peak over the hemisphere, rho_s |C . v|^k for the samples' views, at most this
-  // many times the brightest sample of its colour: a highlight the lamp positions all missed
-  // cannot be told from the data, only extrapolated. 0: unbounded. Needs the views (vx, vy, vz).
-  double max_peak_ratio = 100;
+  // The lobe's peak over every lamp and view direction, rho_s max(|Cx|, |Cy|, 1)^k, at most this
+  // many times the brightest sample of its colour: a highlight the lamp positions all missed,
+  // or one at a view the capture never had, cannot be told from the data, only extrapolated.
+  // 0: unbounded. Applied where the samples carry their views (vx, vy, vz).
+  double max_peak_ratio = 10;
   // One rho_s for the three colours: the highlight of a dielectric (paint, varnish) has the
   // lamp's colour. Three rho_s per colour leave a lobe that one colour's noise shapes, which
   // renders as coloured sparkles; false for metals (gilding), whose highlight is coloured.
