@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "toile/core/image_io.h"
+#include "toile/processing/colour_map.h"
 #include "truth_copy.h"
 
 namespace toile::render {
@@ -274,6 +275,28 @@ TEST(Render, AdaptiveDoesNotPopAlongACameraPath) {
       transitions, worst_excess, control_excess, kTolerance);
   EXPECT_GT(transitions, 0u);             // the path does cross transitions
   EXPECT_GT(control_excess, kTolerance);  // and the measure would see popping
+}
+
+TEST(Render, AnIsolatedPixelIsFoundWhereAHighlightThatSpreadsIsNot) {
+  Frame frame;
+  frame.rgb = Image<float>(12, 10, 3, 0.2f);
+  frame.coverage = Image<uint8_t>(12, 10, 1, 255);
+  EXPECT_EQ(FindIsolatedPixels(frame, 0.0).count, 0u) << "a flat frame has none";
+  // A spread highlight: a 3 x 3 patch stands above its surroundings, no pixel above all its own.
+  for (int y = 2; y <= 4; ++y)
+    for (int x = 2; x <= 4; ++x)
+      for (int c = 0; c < 3; ++c) frame.rgb(x, y, c) = 0.9f;
+  EXPECT_EQ(FindIsolatedPixels(frame, 0.0).count, 0u);
+  // One texel's green lobe, alone.
+  frame.rgb(8, 6, 1) = 1.0f;
+  const IsolatedPixels found = FindIsolatedPixels(frame, 0.1);
+  EXPECT_EQ(found.count, 1u);
+  EXPECT_EQ(found.max_x, 8);
+  EXPECT_EQ(found.max_y, 6);
+  EXPECT_NEAR(found.max_excess, 1.0 - processing::SrgbEncode(0.2), 1e-6);
+  // Beside what the copy did not draw, a pixel is not judged.
+  frame.coverage(9, 7) = 0;
+  EXPECT_EQ(FindIsolatedPixels(frame, 0.1).count, 0u);
 }
 
 TEST(Render, RefusesBadOptionsAndNames) {
