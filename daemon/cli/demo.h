@@ -7,6 +7,7 @@
 #include "toile/core/calibration.h"
 #include "toile/daemon/config.h"
 #include "toile/daemon/session.h"
+#include "toile/processing/copy/digital_copy.h"
 #include "toile/sim/world.h"
 
 namespace toile::cli {
@@ -32,13 +33,13 @@ Result<DemoCalibration> CalibrateDemoRig(const daemon::DaemonConfig& config,
                                          const std::filesystem::path& directory,
                                          const std::shared_ptr<sim::SimWorld>& world);
 
-// The copy in `copy` and the copy of the simulator's truth in `truth` (assembled into
+// The copy `copy` and the copy of the simulator's truth in `truth` (assembled into
 // `truth_copy`), rendered by the CPU reference at the views of the paper's Tables 1-2 (far,
 // framed and close; front and grazing) under the default lamp. For each view: how far its most
 // isolated pixel stands above its neighbours, in the copy and in the truth's copy, and how many
 // of the copy's pixels stand out more than the truth's most isolated one (sparkles). Pictures of
 // both go to `figures` unless it is empty.
-Result<nlohmann::json> RendersAgainstTruth(const std::filesystem::path& copy,
+Result<nlohmann::json> RendersAgainstTruth(std::shared_ptr<const processing::DigitalCopy> copy,
                                            const std::filesystem::path& truth,
                                            const std::filesystem::path& truth_copy,
                                            const std::filesystem::path& figures);

@@ -335,8 +335,9 @@ int RunDemo(const DemoArgs& a) {
   const sim::MapScore& score = copy_heightfield->relief;
   const sim::NormalScore& normals = copy_heightfield->normals;
 
-  auto copy = processing::ReadCopy(products.copy);
-  if (!copy) return Fail(copy.error().message());
+  auto read = processing::ReadCopy(products.copy);
+  if (!read) return Fail(read.error().message());
+  const auto copy = std::make_shared<const processing::DigitalCopy>(std::move(*read));
   auto recording = ReadRecording(session);
   if (!recording) return Fail(recording.error().message());
   const fs::path figure = out / "figure1.png";
@@ -349,7 +350,7 @@ int RunDemo(const DemoArgs& a) {
     fs::create_directories(render_figures, ec);
   }
   auto renders =
-      RendersAgainstTruth(products.copy, session / "truth", out / "truth-copy", render_figures);
+      RendersAgainstTruth(copy, session / "truth", out / "truth-copy", render_figures);
   if (!renders) return Fail(renders.error().message());
 
   const auto& fit = *processed->reflectance;

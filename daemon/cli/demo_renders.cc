@@ -16,20 +16,17 @@ struct Copies {
   std::shared_ptr<const processing::DigitalCopy> measured_copy, truth_copy;
 };
 
-Result<std::shared_ptr<const processing::DigitalCopy>> LoadCopy(const fs::path& directory) {
-  TOILE_ASSIGN_OR_RETURN(processing::DigitalCopy copy, processing::ReadCopy(directory));
-  return std::make_shared<const processing::DigitalCopy>(std::move(copy));
-}
-
-Result<Copies> OpenCopies(const fs::path& copy, const fs::path& truth, const fs::path& truth_copy) {
+Result<Copies> OpenCopies(std::shared_ptr<const processing::DigitalCopy> copy,
+                          const fs::path& truth, const fs::path& truth_copy) {
   processing::Heightfield storage;
   TOILE_ASSIGN_OR_RETURN(processing::CopySources sources,
                          daemon::CopySourcesFromTruth(truth, storage));
   sources.provenance["tool"] = "toile demo";
   TOILE_RETURN_IF_ERROR(daemon::RunCopyStage(std::move(sources), truth, truth_copy));
+  TOILE_ASSIGN_OR_RETURN(processing::DigitalCopy read, processing::ReadCopy(truth_copy));
   Copies c;
-  TOILE_ASSIGN_OR_RETURN(c.measured_copy, LoadCopy(copy));
-  TOILE_ASSIGN_OR_RETURN(c.truth_copy, LoadCopy(truth_copy));
+  c.measured_copy = std::move(copy);
+  c.truth_copy = std::make_shared<const processing::DigitalCopy>(std::move(read));
   TOILE_ASSIGN_OR_RETURN(c.measured, render::MakeCpuRenderer(c.measured_copy));
   TOILE_ASSIGN_OR_RETURN(c.truth, render::MakeCpuRenderer(c.truth_copy));
   return c;
@@ -37,9 +34,10 @@ Result<Copies> OpenCopies(const fs::path& copy, const fs::path& truth, const fs:
 
 }  // namespace
 
-Result<nlohmann::json> RendersAgainstTruth(const fs::path& copy, const fs::path& truth,
-                                           const fs::path& truth_copy, const fs::path& figures) {
-  TOILE_ASSIGN_OR_RETURN(Copies c, OpenCopies(copy, truth, truth_copy));
+Result<nlohmann::json> RendersAgainstTruth(std::shared_ptr<const processing::DigitalCopy> copy,
+                                           const fs::path& truth, const fs::path& truth_copy,
+                                           const fs::path& figures) {
+  TOILE_ASSIGN_OR_RETURN(Copies c, OpenCopies(std::move(copy), truth, truth_copy));
   constexpr int kWidth = 800, kHeight = 600;
   const render::Light light;  // the renderer's default lamp
   const render::RenderOptions options;

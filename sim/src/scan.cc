@@ -406,10 +406,10 @@ Status RunArmScan(const ArmScanOptions& options, ScanDevices devices,
     return Ok();
   };
   // The same tour for every sphere position, backwards every other one: no way back round.
-  std::vector<size_t> highlight_order = drivers::TravelOrder(positions);
-  std::reverse(highlight_order.begin(), highlight_order.end());
+  const std::vector<size_t> forwards = drivers::TravelOrder(positions);
+  const std::vector<size_t> backwards(forwards.rbegin(), forwards.rend());
   for (int k = 0; k < sphere_positions; ++k) {
-    std::reverse(highlight_order.begin(), highlight_order.end());
+    const std::vector<size_t>& highlight_order = k % 2 == 0 ? forwards : backwards;
     const std::string prefix = fmt::format("arm/s{:02d}", k);
     const auto& completed = capturer.completed();
     const int silhouettes = 1 + int(options.silhouette_lamp_positions.size());
