@@ -349,8 +349,7 @@ int RunDemo(const DemoArgs& a) {
     render_figures = out / "figures" / "render";
     fs::create_directories(render_figures, ec);
   }
-  auto renders =
-      RendersAgainstTruth(copy, session / "truth", out / "truth-copy", render_figures);
+  auto renders = RendersAgainstTruth(copy, session / "truth", out / "truth-copy", render_figures);
   if (!renders) return Fail(renders.error().message());
 
   const auto& fit = *processed->reflectance;
