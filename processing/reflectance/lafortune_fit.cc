@@ -12,8 +12,6 @@
 namespace toile::processing {
 namespace {
 
-constexpr double kLobeBound = 3;  // |Cx|, |Cy| stay below: beyond, a lobe no paint has
-
 // The linear part for one colour, from the weighted Gram sums of (1, L) against y.
 struct Gram {
   double s0 = 0, s1 = 0, s2 = 0;  // sum w, sum w L, sum w L^2
@@ -184,8 +182,8 @@ Evaluation Evaluate(const TexelSamples& t, const Lobe& lobe, double prior_weight
 }
 
 void Clamp(Lobe& lobe, const LafortuneFitOptions& o) {
-  lobe.cx = std::clamp(lobe.cx, -kLobeBound, kLobeBound);
-  lobe.cy = std::clamp(lobe.cy, -kLobeBound, kLobeBound);
+  lobe.cx = std::clamp(lobe.cx, -o.max_lobe_xy, o.max_lobe_xy);
+  lobe.cy = std::clamp(lobe.cy, -o.max_lobe_xy, o.max_lobe_xy);
   lobe.s = std::clamp(lobe.s, std::log(o.min_k), std::log(o.max_k));
 }
 
@@ -407,6 +405,7 @@ Status LafortuneFitOptions::Validate() const {
       .Positive("loss_scale", loss_scale)
       .AtLeast("min_k", min_k, 1.0)
       .That(max_k > min_k && max_k <= 10000, "max_k", "must be above min_k and at most 10000")
+      .InRange("max_lobe_xy", max_lobe_xy, 1.0, 3.0)
       .NonNegative("lobe_prior", lobe_prior)
       .AtLeast("min_samples", min_samples, 4)
       .NonNegative("lobe_evidence", lobe_evidence)
@@ -519,8 +518,8 @@ LafortuneFit FitLafortuneCeres(const TexelSamples& t, const LafortuneFitOptions&
                                new PriorResidual{std::sqrt(fit.prior_weight)}),
                            nullptr, lobe);
   for (int j = 0; j < 2; ++j) {
-    problem.SetParameterLowerBound(lobe, j, -kLobeBound);
-    problem.SetParameterUpperBound(lobe, j, kLobeBound);
+    problem.SetParameterLowerBound(lobe, j, -o.max_lobe_xy);
+    problem.SetParameterUpperBound(lobe, j, o.max_lobe_xy);
   }
   problem.SetParameterLowerBound(lobe, 2, o.min_k);
   problem.SetParameterUpperBound(lobe, 2, o.max_k);

@@ -61,8 +61,8 @@ TEST(Demo, TheMainJobRunsThroughItsProtocolPeersAndMeetsItsThresholds) {
   // The copy's renders against the truth copy's at Tables 1-2's six views: the pixels that stand
   // out from all their neighbours more than the truth's most isolated one (sparkles). The goal
   // is none (issue 24). Measured here: 36 and 37 in all before the lobe's peak was bounded over
-  // every view, 11 and 9 after, 6 and 4 with the bound at 10 x the brightest sample (not 100).
-  // This guards against their return; it is not the goal.
+  // every view, 11 and 9 after, 6 and 4 with the bound at 10 x the brightest sample (not 100),
+  // 1 and 3 with |Cx|, |Cy| at most 1.5 (not 3). This guards against their return.
   ASSERT_EQ(s["renders"].size(), 6u);
   size_t sparkles = 0;
   for (const auto& r : s["renders"]) {
@@ -70,7 +70,7 @@ TEST(Demo, TheMainJobRunsThroughItsProtocolPeersAndMeetsItsThresholds) {
     EXPECT_LE(r["isolated_max_excess"].get<double>(), 1) << r.dump();
     sparkles += r["isolated_above_truth"].get<size_t>();
   }
-  EXPECT_LE(sparkles, 12u) << s["renders"].dump();
+  EXPECT_LE(sparkles, 6u) << s["renders"].dump();
 
   // The paper's Tables 1 and 2 on the demo's copy: a PSNR in every cell, none NaN.
   const std::string bench = fmt::format(

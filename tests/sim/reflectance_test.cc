@@ -297,6 +297,50 @@ TEST(Reflectance, LafortuneFitRecoversAMaterialAndAgreesWithCeres) {
   EXPECT_FALSE(bad.Validate());
 }
 
+// A lobe beyond max_lobe_xy rises towards grazing as |C|^k: the fit holds it at the bound, both
+// solvers alike, and the bound's range is validated.
+TEST(Reflectance, LafortuneFitHoldsTheLobeWithinItsBound) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> uniform(0, 1);
+  LafortuneMaterial truth;
+  truth.rho_d = {0.2, 0.1, 0.05};
+  truth.rho_s = {0.5, 0.5, 0.5};
+  truth.lobe = {-2.2, -2.2, 1, 12};
+  const int n = 64;
+  std::vector<float> px(n), py(n), pz(n), value[3];
+  for (auto& v : value) v.resize(n);
+  const double v[3] = {0.45, -0.35, std::sqrt(1 - 0.325)};
+  for (int i = 0; i < n; ++i) {
+    const double az = 2 * M_PI * uniform(rng), el = std::asin(0.15 + 0.85 * uniform(rng));
+    const double l[3] = {std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el)};
+    px[i] = float(v[0] * l[0]);
+    py[i] = float(v[1] * l[1]);
+    pz[i] = float(v[2] * l[2]);
+    const auto f = LafortuneBrdfRgb(truth, v, l);
+    for (int c = 0; c < 3; ++c) value[c][i] = float(f[c]);
+  }
+  const processing::TexelSamples samples{n, px, py, pz, {value[0], value[1], value[2]}};
+  processing::LafortuneFitOptions options;
+  options.lobe_prior = 0;
+  options.max_lobe_xy = 3;  // wide enough: the truth comes back
+  const auto free = processing::FitLafortune(samples, options);
+  ASSERT_TRUE(free.fitted);
+  EXPECT_NEAR(free.material.lobe.cx, -2.2, 0.05);
+  options.max_lobe_xy = 1.5;
+  for (const auto& fit : {processing::FitLafortune(samples, options),
+                          processing::FitLafortuneCeres(samples, options)}) {
+    ASSERT_TRUE(fit.fitted);
+    EXPECT_GE(fit.material.lobe.cx, -1.5);
+    EXPECT_GE(fit.material.lobe.cy, -1.5);
+    EXPECT_LT(fit.material.lobe.cx, -1.4);  // held at the bound, not pulled back to the mirror
+    EXPECT_GT(fit.rms, free.rms);
+  }
+  for (double bad : {0.5, 3.5, std::nan("")}) {
+    options.max_lobe_xy = bad;
+    EXPECT_FALSE(options.Validate()) << bad;
+  }
+}
+
 // Bad input: each refusal names what is missing.
 TEST(Reflectance, RefusesWhatItCannotFit) {
   const SimRigOptions rig = testing::SmallRig();

@@ -22,6 +22,11 @@ struct LafortuneFitOptions {
   int robust_rounds = 3;     // reweighting rounds for Huber's loss (1: plain least squares)
   double loss_scale = 0.05;  // Huber's scale, in 1/sr: larger residuals count linearly
   double min_k = 1, max_k = 500;
+  // |Cx|, |Cy| at most this. Beyond 1 the lobe rises towards grazing, |C|^k times its value at
+  // the normal, which samples seen from near the normal barely tell; a texel whose noise took
+  // it far beyond its neighbours' renders as a sparkle at the views the capture never had.
+  // The simulated paints reach 1.31.
+  double max_lobe_xy = 1.5;
   // Where the samples cannot tell Cx and Cy (a view along the normal sees only vx, vy ~ 0), they
   // stay near the mirror lobe's -1: a pull of this weight relative to the specular signal.
   double lobe_prior = 0.3;
@@ -47,6 +52,7 @@ struct LafortuneFitOptions {
     v("loss_scale", loss_scale);
     v("min_k", min_k);
     v("max_k", max_k);
+    v("max_lobe_xy", max_lobe_xy);
     v("lobe_prior", lobe_prior);
     v("min_samples", min_samples);
     v("lobe_evidence", lobe_evidence);
