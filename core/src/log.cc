@@ -14,9 +14,15 @@ struct LevelSpec {
   spdlog::level::level_enum default_level = spdlog::level::info;
   std::map<std::string, spdlog::level::level_enum, std::less<>> per_logger;
 
+  // The level of the longest name given that is `name` or a dotted prefix of it: "drivers"
+  // sets "drivers.aravis" too, unless "drivers.aravis" is given.
   spdlog::level::level_enum For(std::string_view name) const {
-    auto it = per_logger.find(name);
-    return it == per_logger.end() ? default_level : it->second;
+    for (std::string_view prefix = name;;) {
+      if (auto it = per_logger.find(prefix); it != per_logger.end()) return it->second;
+      const size_t dot = prefix.rfind('.');
+      if (dot == std::string_view::npos) return default_level;
+      prefix = prefix.substr(0, dot);
+    }
   }
 };
 

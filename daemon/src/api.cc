@@ -65,7 +65,7 @@ Result<std::string> LoadOrCreateToken(const fs::path& file) {
   close(fd);
   if (!written)
     return MakeError(ErrorCode::kIo, "cannot write the API token file '{}'", file.string());
-  Logger("api")->info("made the API token in {}", file.string());
+  Logger("daemon.api")->info("made the API token in {}", file.string());
   return token;
 }
 
@@ -320,7 +320,7 @@ std::vector<Route> Routes(Service* service, std::shared_ptr<StreamCount> streams
   routes.push_back({"GET", "/api/v1/status",
                     "The daemon's state: idle, scanning or paused, the session and its progress.",
                     false,
-                    [service](const auto&, auto& res) { SendJson(res, 200, service->Status()); }});
+                    [service](const auto&, auto& res) { SendJson(res, 200, service->State()); }});
   routes.push_back({"GET", "/api/v1/devices", "The rig's devices and their configuration sections.",
                     false,
                     [service](const auto&, auto& res) { SendJson(res, 200, service->Devices()); }});
@@ -609,8 +609,9 @@ Result<std::unique_ptr<ApiServer>> ApiServer::Start(Service& service, const ApiO
     return std::unexpected(listening.error());
   }
   api->port_ = api->impl_->server->port();
-  Logger("api")->info("control API on http://{}:{}/api/v1/ (openapi.json describes it)",
-                      options.host, api->port_);
+  Logger("daemon.api")
+      ->info("control API on http://{}:{}/api/v1/ (openapi.json describes it)", options.host,
+             api->port_);
   return api;
 }
 

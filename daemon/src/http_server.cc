@@ -557,7 +557,7 @@ HttpServer::Impl::Slot HttpServer::Impl::Admit(int fd) {
 }
 
 void HttpServer::Impl::Accept() {
-  auto log = Logger("api");
+  auto log = Logger("daemon.api");
   for (;;) {
     pollfd p[2] = {{listener, POLLIN, 0}, {wake[0], POLLIN, 0}};
     if (poll(p, 2, -1) < 0 && errno != EINTR) {
@@ -646,7 +646,7 @@ void HttpServer::Impl::Answer(Stream& stream, HttpResponse& res) const {
     while (!stopping && res.stream(send)) {
     }
   } catch (const std::exception& e) {
-    Logger("api")->error("a streamed reply failed: {}", e.what());
+    Logger("daemon.api")->error("a streamed reply failed: {}", e.what());
     return;  // cut without its last chunk: the client sees that it was not whole
   }
   (void)stream.Write("0\r\n\r\n");
@@ -673,11 +673,11 @@ HttpResponse HttpServer::Impl::Respond(Stream& stream, bool reserved_slot,
       handler(*request, res);
     }
   } catch (const std::exception& e) {
-    Logger("api")->error("a request failed: {}", e.what());
+    Logger("daemon.api")->error("a request failed: {}", e.what());
     res = HttpResponse{};
     refuse({500, "internal", "an internal error (the daemon's log has it)"}, res);
   } catch (...) {
-    Logger("api")->error("a request failed with an unknown exception");
+    Logger("daemon.api")->error("a request failed with an unknown exception");
     res = HttpResponse{};
     refuse({500, "internal", "an internal error (the daemon's log has it)"}, res);
   }

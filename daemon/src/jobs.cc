@@ -129,7 +129,7 @@ Result<JobInfo> JobPool::Wait(uint64_t id) {
 }
 
 void JobPool::Worker(std::stop_token shutdown) {
-  auto log = Logger("jobs");
+  auto log = Logger("daemon.jobs");
   while (true) {
     std::shared_ptr<Job> job;
     {

@@ -14,7 +14,7 @@ Status TerminalOperator::Place(const Placement& placement, std::stop_token stop)
   std::fprintf(out_, "\n>>> %s\n>>> press Enter when done (Ctrl-C stops the scan) ",
                placement.prompt.c_str());
   std::fflush(out_);
-  Logger("toiled")->info("waiting for the operator: {}", placement.prompt);
+  Logger("daemon.operator")->info("waiting for the operator: {}", placement.prompt);
   while (!stop.stop_requested()) {
     pollfd fd{in_, POLLIN, 0};
     const int ready = poll(&fd, 1, 100);

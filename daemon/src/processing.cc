@@ -147,7 +147,7 @@ Result<ProcessingReport> ProcessSession(const fs::path& session, const RigCalibr
   const SessionProducts products = SessionProducts::Of(session);
   TOILE_ASSIGN_OR_RETURN(Partial partial, Partial::In(products));
   const int stages = ProcessingStages(recording, options);
-  auto log = Logger("processing");
+  auto log = Logger("daemon.processing");
   ProcessingReport report;
   auto figures = [&](const char* stage) {
     return options.figures ? products.figures / stage : fs::path();

@@ -7,8 +7,9 @@ namespace toile::daemon {
 Status Recovery::Reconnect(drivers::Device& device, std::string_view what,
                            const std::stop_token& stop) {
   const std::string name = device.Identity().Describe("device");
-  Logger("toiled")->warn("{}: gone during {}; waiting up to {} ms for it to come back", name, what,
-                         options_.reconnect_timeout_ms);
+  Logger("daemon.devices")
+      ->warn("{}: gone during {}; waiting up to {} ms for it to come back", name, what,
+             options_.reconnect_timeout_ms);
   const auto timeout = drivers::ToMilliseconds(options_.reconnect_timeout_ms);
   // Stopped by the caller's token or by the emergency stop, whichever comes first.
   std::stop_source either;
@@ -18,7 +19,7 @@ Status Recovery::Reconnect(drivers::Device& device, std::string_view what,
     return std::unexpected(back.error().WithContext(fmt::format("{} gone during {}", name, what)));
   }
   ++reconnects_;
-  Logger("toiled")->info("{}: back; {} again", name, what);
+  Logger("daemon.devices")->info("{}: back; {} again", name, what);
   return Ok();
 }
 

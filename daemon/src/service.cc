@@ -73,8 +73,9 @@ Result<SessionReport> GuardedSession(
   } catch (...) {
     what = "an unknown exception";
   }
-  Logger("toiled")->critical("session {}: the scan failed with {}; stopping the rig",
-                             options.directory.filename().string(), what);
+  Logger("daemon.service")
+      ->critical("session {}: the scan failed with {}; stopping the rig",
+                 options.directory.filename().string(), what);
   const EmergencyStopReport stopped = EmergencyStopConfigured(config);
   if (auto writer = RecordingWriter::Resume(options.directory))
     (void)writer->Stop(ExitStatus::kFail, "an internal error: " + what);
@@ -103,7 +104,7 @@ Service::~Service() {
   events_.Close();
 }
 
-nlohmann::json Service::Status() const {
+nlohmann::json Service::State() const {
   std::lock_guard lock(mutex_);
   size_t active = 0, finished = 0;
   for (const JobInfo& job : jobs_->List())
@@ -171,7 +172,7 @@ Result<std::string> Service::Launch(Plan plan, std::string id, bool resume) {
 }
 
 void Service::Run(Plan plan, std::string id, bool resume, std::stop_token stop) {
-  auto log = Logger("toiled");
+  auto log = Logger("daemon.service");
   events_.Publish("session",
                   {{"session", id}, {"state", "scanning"}, {"plan", EnumToString(plan)}});
   SessionOptions options{storage_ / id, resume, config_file_, plan, nullptr, &pause_};
@@ -231,7 +232,7 @@ void Service::Run(Plan plan, std::string id, bool resume, std::stop_token stop) 
   }
 }
 
-toile::Status Service::CheckCurrent(const std::string& id) const {
+Status Service::CheckCurrent(const std::string& id) const {
   TOILE_RETURN_IF_ERROR(ValidateId(id, "session"));
   std::lock_guard lock(mutex_);
   if (current_ != id) {
@@ -241,21 +242,21 @@ toile::Status Service::CheckCurrent(const std::string& id) const {
   return Ok();
 }
 
-toile::Status Service::Pause(const std::string& id) {
+Status Service::Pause(const std::string& id) {
   TOILE_RETURN_IF_ERROR(CheckCurrent(id));
   pause_.Pause();
   events_.Publish("session", {{"session", id}, {"state", "paused"}});
   return Ok();
 }
 
-toile::Status Service::Resume(const std::string& id) {
+Status Service::Resume(const std::string& id) {
   TOILE_RETURN_IF_ERROR(CheckCurrent(id));
   pause_.Resume();
   events_.Publish("session", {{"session", id}, {"state", "scanning"}});
   return Ok();
 }
 
-toile::Status Service::Abort(const std::string& id) {
+Status Service::Abort(const std::string& id) {
   TOILE_RETURN_IF_ERROR(CheckCurrent(id));
   std::lock_guard lock(mutex_);
   scan_.request_stop();
@@ -418,8 +419,7 @@ Result<uint64_t> Service::Process(const std::string& id) {
   }
   // Two jobs on one session take turns: each writes the same products.
   return jobs_->Submit(
-      "process " + id,
-      [this, dir, calibration, session_lock](JobContext& context) -> toile::Status {
+      "process " + id, [this, dir, calibration, session_lock](JobContext& context) -> Status {
         std::lock_guard turn(*session_lock);
         TOILE_ASSIGN_OR_RETURN(ProcessingReport report,
                                ProcessSession(dir, calibration, config_.processing, context));

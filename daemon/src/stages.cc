@@ -103,7 +103,7 @@ Result<LoadedFitInputs> LoadFitInputs(const FitInputs& inputs, const RigCalibrat
     TOILE_ASSIGN_OR_RETURN(loaded.surroundings,
                            processing::ReadHeightfield(inputs.heightfield / "surroundings.exr"));
   } else {
-    Logger("processing")
+    Logger("daemon.stages")
         ->warn(
             "no surroundings.exr in '{}': the frame casts no shadow (run the heightfield "
             "stage again to write it)",

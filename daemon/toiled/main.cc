@@ -180,7 +180,8 @@ int main(int argc, char** argv) {
                "process the recorded session in --session (no device is opened)")
       ->excludes("--resume")
       ->excludes("--no-process");
-  app.add_option("--log-level", log_level, "log levels, e.g. 'info' or 'warn,toiled=debug'");
+  app.add_option("--log-level", log_level,
+                 "log levels, e.g. 'info' or 'warn,daemon=debug,drivers.aravis=trace'");
   bool check_config = false;
   app.add_flag("--check-config", check_config,
                "read and validate --config (every section, each device's by its driver) and "

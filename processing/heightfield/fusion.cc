@@ -262,8 +262,9 @@ Result<Fusion> FusePositionsAndNormals(const Heightfield& hf, const Image<float>
     return MakeError(ErrorCode::kInternal, "the fusion's solve diverged ({} iterations)",
                      report.iterations);
   if (cg.info() != Eigen::Success) {
-    Logger("fusion")->warn("conjugate gradients stopped at {} iterations with residual {:.2g}",
-                           report.iterations, cg.error());
+    Logger("processing.fusion")
+        ->warn("conjugate gradients stopped at {} iterations with residual {:.2g}",
+               report.iterations, cg.error());
   }
 
   Heightfield& f = out.heightfield;
@@ -297,12 +298,14 @@ Result<Fusion> FusePositionsAndNormals(const Heightfield& hf, const Image<float>
   report.normal_change_rms_deg = std::sqrt(dn / double(report.texels));
   report.seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  Logger("fusion")->info(
-      "{} texels, {} with a photometric normal ({} disagreeing, left out; corrected by {:.2f} deg "
-      "RMS); heights moved {:.1f} um RMS, normals {:.2f} deg; {} iterations, {:.2f} s",
-      report.texels, report.normals, report.disagreeing, report.correction_rms_deg,
-      report.height_change_rms_um, report.normal_change_rms_deg, report.iterations,
-      report.seconds);
+  Logger("processing.fusion")
+      ->info(
+          "{} texels, {} with a photometric normal ({} disagreeing, left out; corrected by {:.2f} "
+          "deg "
+          "RMS); heights moved {:.1f} um RMS, normals {:.2f} deg; {} iterations, {:.2f} s",
+          report.texels, report.normals, report.disagreeing, report.correction_rms_deg,
+          report.height_change_rms_um, report.normal_change_rms_deg, report.iterations,
+          report.seconds);
   return out;
 }
 

@@ -570,7 +570,7 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
     return MakeError(ErrorCode::kInvalidArgument,
                      "the 3D map has no valid point: nothing to make a heightfield of");
   }
-  auto log = Logger("processing");
+  auto log = Logger("processing.heightfield");
   CanvasExtraction out;
   // 1.-2. The first frame from every point; heights along its normal; Sobel; growing from the
   // centre. The first frame leans with the frame and wall it holds, so the growing is repeated

@@ -268,7 +268,7 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
                                          const std::function<void(int, int)>& progress,
                                          std::stop_token stop) {
   TOILE_RETURN_IF_ERROR(options.Validate());
-  auto log = Logger("reflectance");
+  auto log = Logger("processing.reflectance");
   if (!calibration.arm || !calibration.radiometry) {
     return MakeError(
         ErrorCode::kInvalidArgument, "the calibration has no {}: run `toile calibrate {}` first",

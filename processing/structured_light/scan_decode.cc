@@ -171,7 +171,7 @@ Result<GeometryDecode> DecodeStructuredLightStream(
   size_t valid = 0;
   for (uint8_t f : out.merged.flags.values()) valid += f == kDecodeValid;
   if (valid == 0) {
-    Logger("processing")
+    Logger("processing.decode")
         ->warn("{}: no pixel decodes (an all-black capture, or the projector off?)", where);
   }
   return out;

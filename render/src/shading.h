@@ -10,6 +10,7 @@
 #include <cmath>
 #include <vector>
 
+#include "toile/core/lafortune.h"
 #include "toile/render/renderer.h"
 
 namespace toile::render::detail {
@@ -83,12 +84,10 @@ inline Eigen::Vector3f Shade(const Textures& t, const Eigen::Vector3f& p,
           .normalized();
   const float n_dot_l = n.dot(light);
   if (n_dot_l <= 0) return Eigen::Vector3f::Zero();
-  const Eigen::Vector3f v = (eye - p).normalized();
-  const Eigen::Vector3f tu = (Eigen::Vector3f::UnitX() - n * n.x()).normalized();
-  const Eigen::Vector3f tb = n.cross(tu);
-  const float dot = lobe[0] * tu.dot(v) * tu.dot(light) + lobe[1] * tb.dot(v) * tb.dot(light) +
-                    lobe[2] * n.dot(v) * n_dot_l;
-  const float term = dot > 0 ? std::min(std::pow(dot, lobe[3]), kMaxLobeTerm) : 0.f;
+  const Eigen::Matrix3f frame = TangentFrame(n);
+  const Eigen::Vector3f v = frame * (eye - p).normalized(), l = frame * light;
+  const float term = std::min(
+      LafortuneLobeTerm(lobe[0], lobe[1], lobe[2], lobe[3], v.data(), l.data()), kMaxLobeTerm);
   return Eigen::Vector3f(rd[0] + rs[0] * term, rd[1] + rs[1] * term, rd[2] + rs[2] * term) *
          (n_dot_l * kPiF);
 }

@@ -24,7 +24,8 @@ nlohmann::json FrameKeys(const drivers::CameraCapabilities& caps, drivers::Pixel
             {"units", "DN"}}}};
 }
 
-struct CaptureSettings {
+// What every capture of a scan is taken with.
+struct CapturerSettings {
   double gain_db = 0;
   drivers::PixelFormat pixel_format = drivers::PixelFormat::kMono16;
   Milliseconds timeout{20000};
@@ -36,7 +37,7 @@ struct CaptureSettings {
 // at the next frame. Steps already in the recording are skipped (an interrupted scan resumed).
 class Capturer {
  public:
-  Capturer(drivers::Camera& camera, RecordingWriter& writer, CaptureSettings settings, int total,
+  Capturer(drivers::Camera& camera, RecordingWriter& writer, CapturerSettings settings, int total,
            const std::function<void(const ScanProgress&)>& progress, std::stop_token stop)
       : camera_(camera),
         writer_(writer),
@@ -97,7 +98,7 @@ class Capturer {
  private:
   drivers::Camera& camera_;
   RecordingWriter& writer_;
-  CaptureSettings settings_;
+  CapturerSettings settings_;
   std::set<std::string> completed_;
   const std::function<void(const ScanProgress&)>& progress_;
   std::stop_token stop_;
@@ -125,9 +126,9 @@ class Capturer {
                          "step '{}': {} ({} attempts; capture_retries {})", step, what, attempt,
                          settings_.retries);
       }
-      Logger("sim")->warn("step '{}': {}; {}capturing it again ({} of {})", step, what,
-                          lost ? "reopening the camera and " : "", attempt + 1,
-                          settings_.retries + 1);
+      Logger("scan")->warn("step '{}': {}; {}capturing it again ({} of {})", step, what,
+                           lost ? "reopening the camera and " : "", attempt + 1,
+                           settings_.retries + 1);
       // A camera that lost a frame may have stopped streaming altogether: reopened, it
       // streams again with its settings.
       if (lost) {
@@ -226,7 +227,7 @@ Status RunScan(const ScanOptions& options, ScanDevices devices,
                RecordingWriter& writer, const std::function<void(const ScanProgress&)>& progress,
                std::stop_token stop) {
   TOILE_RETURN_IF_ERROR(options.Validate());
-  auto log = Logger("sim");
+  auto log = Logger("scan");
   const drivers::CameraCapabilities caps = devices.camera.Capabilities();
   const Milliseconds capture_timeout = drivers::ToMilliseconds(options.capture_timeout_ms),
                      move_timeout = drivers::ToMilliseconds(options.move_timeout_ms);
@@ -350,8 +351,8 @@ Status RunCalibrationScan(const CalibrationScanOptions& options, ScanDevices dev
                                           capture_timeout));
   }
   TOILE_RETURN_IF_ERROR(capturer.Finish());
-  Logger("sim")->info("calibration scan into '{}' complete: {} poses", writer.directory().string(),
-                      poses);
+  Logger("scan")->info("calibration scan into '{}' complete: {} poses", writer.directory().string(),
+                       poses);
   return Ok();
 }
 
@@ -455,8 +456,8 @@ Status RunArmScan(const ArmScanOptions& options, ScanDevices devices,
     TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(false, options.highlight_lamp_intensity));
   }
   TOILE_RETURN_IF_ERROR(capturer.Finish());
-  Logger("sim")->info("arm scan into '{}' complete: {} sphere positions x {} lamp positions",
-                      writer.directory().string(), sphere_positions, positions.size());
+  Logger("scan")->info("arm scan into '{}' complete: {} sphere positions x {} lamp positions",
+                       writer.directory().string(), sphere_positions, positions.size());
   return Ok();
 }
 
@@ -563,7 +564,7 @@ Status RunRadiometryScan(const RadiometryScanOptions& options, ScanDevices devic
   }
   TOILE_RETURN_IF_ERROR(capturer.Finish());
   TOILE_RETURN_IF_ERROR(devices.arm.SetLamp(false, options.lamp_intensity));
-  Logger("sim")->info("radiometry scan into '{}' complete", writer.directory().string());
+  Logger("scan")->info("radiometry scan into '{}' complete", writer.directory().string());
   return Ok();
 }
 

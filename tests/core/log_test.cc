@@ -14,6 +14,16 @@ TEST(Log, LevelsApplyPerLogger) {
   EXPECT_EQ(Logger("test.a").get(), Logger("test.a").get());
 }
 
+TEST(Log, ALevelSetsTheLoggersBelowItUnlessTheyAreNamed) {
+  ASSERT_TRUE(SetLogLevels("warn,test=debug,test.c.d=error"));
+  EXPECT_EQ(Logger("test.c")->level(), spdlog::level::debug);
+  EXPECT_EQ(Logger("test.c.e")->level(), spdlog::level::debug);
+  EXPECT_EQ(Logger("test.c.d")->level(), spdlog::level::err);
+  EXPECT_EQ(Logger("test.c.d.f")->level(), spdlog::level::err);
+  EXPECT_EQ(Logger("tests")->level(), spdlog::level::warn);  // a prefix of the name, not of a part
+  ASSERT_TRUE(SetLogLevels("info"));
+}
+
 TEST(Log, BadSpecNamesThePart) {
   auto status = SetLogLevels("info,sim=loud");
   ASSERT_FALSE(status);

@@ -211,8 +211,8 @@ void AravisCamera::CloseLocked() {
 void AravisCamera::OnControlLost(void*, void* self) {
   auto* camera = static_cast<AravisCamera*>(self);
   camera->lost_ = true;
-  Logger("drivers")->warn("{}: control lost (the camera vanished or stopped answering)",
-                          camera->Describe());
+  Logger("drivers.aravis")
+      ->warn("{}: control lost (the camera vanished or stopped answering)", camera->Describe());
 }
 
 Status AravisCamera::StartStreamLocked() {
@@ -436,8 +436,9 @@ Result<Frame> AravisCamera::Capture(Milliseconds timeout, std::stop_token stop) 
     frame.device_frame_id = arv_buffer_get_frame_id(buffer);
     if (!frame.complete) {
       ++stats_.incomplete;
-      Logger("drivers")->warn("{}: frame {} arrived incomplete (status {})", device, frame.sequence,
-                              static_cast<int>(arv_buffer_get_status(buffer)));
+      Logger("drivers.aravis")
+          ->warn("{}: frame {} arrived incomplete (status {})", device, frame.sequence,
+                 static_cast<int>(arv_buffer_get_status(buffer)));
     }
     return frame;
   }

@@ -180,7 +180,7 @@ Status DisplayProjector::Run(std::function<Status()> task, Milliseconds timeout,
 
 Status DisplayProjector::OpenWindow() {
   glfwSetErrorCallback([](int code, const char* text) {
-    Logger("drivers")->debug("GLFW error {:#x}: {}", code, text);
+    Logger("drivers.display")->debug("GLFW error {:#x}: {}", code, text);
   });
   if (!glfwInit()) {
     return MakeError(ErrorCode::kNotFound,
@@ -248,7 +248,8 @@ Status DisplayProjector::OpenWindow() {
   glfwGetFramebufferSize(window_->window, &width, &height);
   capabilities_ = {width, height, 0, {TriggerMode::kFreeRun, TriggerMode::kSoftware}};
   window_->lost = false;
-  Logger("drivers")->info("{}: {}x{} at {} Hz", Describe(), width, height, mode->refreshRate);
+  Logger("drivers.display")
+      ->info("{}: {}x{} at {} Hz", Describe(), width, height, mode->refreshRate);
   return Ok();
 }
 

@@ -427,9 +427,9 @@ Status LightCrafterProjector::StartVideoSequence() {
   }
   TOILE_RETURN_IF_ERROR(step(C::kPatternStartStop, {2}));
   running_ = true;
-  Logger("drivers")->info(
-      "{}: pattern sequence running from the video port ({} us exposure, {} us period)", Describe(),
-      options_.exposure_us, options_.frame_period_us);
+  Logger("drivers.lightcrafter")
+      ->info("{}: pattern sequence running from the video port ({} us exposure, {} us period)",
+             Describe(), options_.exposure_us, options_.frame_period_us);
   return Ok();
 }
 
@@ -487,7 +487,7 @@ Status LightCrafterProjector::ReopenUsb() {
     std::lock_guard where(where_mutex_);
     usb_where_ = device_->Describe();
   }
-  Logger("drivers")->info("{}: the USB side reopened", Describe());
+  Logger("drivers.lightcrafter")->info("{}: the USB side reopened", Describe());
   return Ok();
 }
 

@@ -202,9 +202,9 @@ Result<std::unique_ptr<ModbusLightArm>> ModbusLightArm::Open(ModbusArmOptions op
   auto raw = arm->ReadInputs(arm->options_.attempts);
   if (!raw) return std::unexpected(raw.error());
   arm->sequence_ = raw->accepted;
-  Logger("drivers")->info("{}: connected; status {:#06x}, at ({:.2f}, {:.2f}) deg", arm->Describe(),
-                          raw->status, arm->map_.AngleDegrees(raw->azimuth),
-                          arm->map_.AngleDegrees(raw->elevation));
+  Logger("drivers.modbus")
+      ->info("{}: connected; status {:#06x}, at ({:.2f}, {:.2f}) deg", arm->Describe(), raw->status,
+             arm->map_.AngleDegrees(raw->azimuth), arm->map_.AngleDegrees(raw->elevation));
   return arm;
 }
 

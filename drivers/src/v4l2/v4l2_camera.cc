@@ -199,8 +199,8 @@ Status V4l2Camera::OpenLocked() {
   c.trigger_modes = {TriggerMode::kFreeRun, TriggerMode::kSoftware};
   capabilities_ = c;
   if (!has_exposure_)
-    Logger("drivers")->warn("{}: no manual exposure control; exposure_us cannot be set",
-                            Describe());
+    Logger("drivers.v4l2")
+        ->warn("{}: no manual exposure control; exposure_us cannot be set", Describe());
 
   const PixelFormat format = configured_ ? settings_.pixel_format : c.pixel_formats.front();
   TOILE_RETURN_IF_ERROR(SetFormatLocked(format));
@@ -237,8 +237,9 @@ Status V4l2Camera::SetFormatLocked(PixelFormat format) {
   }
   if (options_.width > 0 && (static_cast<int>(f.fmt.pix.width) != options_.width ||
                              static_cast<int>(f.fmt.pix.height) != options_.height)) {
-    Logger("drivers")->warn("{}: asked for {}x{}, the device gives {}x{}", Describe(),
-                            options_.width, options_.height, f.fmt.pix.width, f.fmt.pix.height);
+    Logger("drivers.v4l2")
+        ->warn("{}: asked for {}x{}, the device gives {}x{}", Describe(), options_.width,
+               options_.height, f.fmt.pix.width, f.fmt.pix.height);
   }
   // What the driver says is checked before any buffer is read through it: a size Toile can
   // allocate, and rows no shorter than their pixels (YUYV takes 2 bytes a pixel).
@@ -529,8 +530,9 @@ Result<Frame> V4l2Camera::Capture(Milliseconds timeout, std::stop_token stop) {
     frame.sequence = ++stats_.frames;
     if (!frame.complete) {
       ++stats_.incomplete;
-      Logger("drivers")->warn("{}: frame {} (device sequence {}) arrived incomplete", Describe(),
-                              frame.sequence, b.sequence);
+      Logger("drivers.v4l2")
+          ->warn("{}: frame {} (device sequence {}) arrived incomplete", Describe(), frame.sequence,
+                 b.sequence);
     }
     return frame;
   }

@@ -50,12 +50,6 @@ T LafortuneLobeTerm(const T& cx, const T& cy, const T& cz, const T& k, const T* 
   return pow(dot, k);
 }
 
-// f_r for one colour channel.
-inline double LafortuneBrdf(const LafortuneMaterial& m, int channel, const double* v, const double* l) {
-  return m.rho_d[channel] +
-         m.rho_s[channel] * LafortuneLobeTerm(m.lobe.cx, m.lobe.cy, m.lobe.cz, m.lobe.k, v, l);
-}
-
 // f_r for the three channels.
 inline std::array<double, 3> LafortuneBrdfRgb(const LafortuneMaterial& m, const double* v, const double* l) {
   const double lobe = LafortuneLobeTerm(m.lobe.cx, m.lobe.cy, m.lobe.cz, m.lobe.k, v, l);

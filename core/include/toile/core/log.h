@@ -4,6 +4,7 @@
 // Levels come from, in increasing priority: the default (info), the environment variable
 // TOILE_LOG_LEVEL, then SetLogLevels() (e.g. from a config file). Both take a spec such as
 // "warn" (every logger) or "info,sim=debug,drivers.aravis=trace" (a default, then per logger).
+// A name sets the loggers below it too ("drivers" sets "drivers.v4l2"); the longest given wins.
 #pragma once
 
 #include <memory>

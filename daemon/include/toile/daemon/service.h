@@ -50,7 +50,7 @@ class Service {
   const std::filesystem::path& storage() const { return storage_; }
 
   // idle, scanning or paused; the session under way and its progress; the jobs' count.
-  nlohmann::json Status() const;
+  nlohmann::json State() const;
   nlohmann::json Devices() const;
 
   // Starts `plan` into a new session `id` (a fresh one when empty); kBusy while a scan runs,
@@ -58,9 +58,9 @@ class Service {
   Result<std::string> StartScan(Plan plan, std::string id = {});
   // Continues an interrupted session (its own plan).
   Result<std::string> ResumeInterrupted(const std::string& id);
-  toile::Status Pause(const std::string& id);
-  toile::Status Resume(const std::string& id);
-  toile::Status Abort(const std::string& id);
+  Status Pause(const std::string& id);
+  Status Resume(const std::string& id);
+  Status Abort(const std::string& id);
   // Stops the rig whatever else goes on: the scan told to stop, device retries given up, each
   // device stopped on its own (the session's, or when idle the configuration's, opened for it).
   // Holds no lock that the status, the watchdog or a starting scan waits on.
@@ -89,7 +89,7 @@ class Service {
  private:
   Result<std::string> Launch(Plan plan, std::string id, bool resume);
   void Run(Plan plan, std::string id, bool resume, std::stop_token stop);
-  toile::Status CheckCurrent(const std::string& id) const;
+  Status CheckCurrent(const std::string& id) const;
 
   DaemonConfig config_;
   std::filesystem::path config_file_, storage_;

@@ -110,7 +110,8 @@ struct ArmRegisterMap {
   }
   Status Validate() const;
 
-  // Counts <-> engineering units; kOutOfRange when a value does not fit 16 bits.
+  // Counts <-> engineering units; kInvalidArgument, naming the value, when an angle does not
+  // fit a 16-bit register or an intensity is outside [0, 1].
   Result<uint16_t> AngleCounts(double degrees) const;
   double AngleDegrees(uint16_t counts) const;
   Result<uint16_t> IntensityCounts(double intensity) const;

@@ -151,9 +151,9 @@ Result<std::vector<CompressionMeasurement>> MeasureCopyCompressions(const Digita
 std::string_view CompressionName(ExrCompression compression);
 
 // The triangles of a grid of columns x rows vertices (vertex (i, j) at j * columns + i): two a
-// quad, split along the diagonal from (i, j) to (i + 1, j + 1). The one triangulation of the
-// project: the mesh export's, the renderer's mesh mode's (both backends) and relief mapping's
-// surface.
+// quad, split along the diagonal from (i, j) to (i + 1, j + 1): the mesh export's and the mesh
+// mode's of both renderers. (The Embree scenes of the simulator and the visibility rays are
+// quads of their own.)
 std::vector<uint32_t> GridTriangles(int columns, int rows);
 
 // The heightfield as a triangle mesh with per-vertex colour (the albedo rho_d * pi, sRGB), every
