@@ -10,7 +10,7 @@ FUZZ_DIR ?= build-fuzz
 SANITIZE_DIR ?= build-sanitize
 TSAN_DIR ?= build-tsan
 
-.PHONY: all deps configure build test demo bench fuzz sanitize tsan crash install clean format
+.PHONY: all deps configure build test demo bench fuzz sanitize tsan crash install clean format format-check
 
 all: build
 
@@ -68,6 +68,10 @@ install: build
 
 format:
 	git ls-files '*.h' '*.cc' | xargs clang-format -i
+
+# Every tracked source as clang-format (.clang-format) writes it: CI runs this before the tests.
+format-check: deps
+	git ls-files '*.h' '*.cc' | xargs clang-format --dry-run --Werror
 
 clean:
 	rm -rf $(BUILD_DIR)

@@ -28,11 +28,12 @@ class RatioReporter : public benchmark::ConsoleReporter {
       auto it = times_.find(baseline);
       if (it == times_.end()) continue;
       if (!header) {
-        std::printf("\n%-60s %14s %14s %15s\n", "case (same run)", "baseline", "toile", "baseline/toile");
+        std::printf("\n%-60s %14s %14s %15s\n", "case (same run)", "baseline", "toile",
+                    "baseline/toile");
         header = true;
       }
-      std::printf("%-60s %14.4g %14.4g %14.2fx\n", name.substr(0, pos).c_str(), it->second, toile_time,
-                  it->second / toile_time);
+      std::printf("%-60s %14.4g %14.4g %14.2fx\n", name.substr(0, pos).c_str(), it->second,
+                  toile_time, it->second / toile_time);
     }
   }
 

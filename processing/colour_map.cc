@@ -95,7 +95,8 @@ Image<uint8_t> WithLegend(const Image<uint8_t>& picture, std::string_view title,
   for (size_t i = 0; i < entries.size(); ++i) {
     const int x = 6 + int(i % kColumns) * column, y = top + 20 + int(i / kColumns) * kRow;
     const auto& rgb = entries[i].rgb;
-    cv::rectangle(out, {x, y + 2}, {x + 10, y + 12}, cv::Scalar(rgb[0], rgb[1], rgb[2]), cv::FILLED);
+    cv::rectangle(out, {x, y + 2}, {x + 10, y + 12}, cv::Scalar(rgb[0], rgb[1], rgb[2]),
+                  cv::FILLED);
     cv::rectangle(out, {x, y + 2}, {x + 10, y + 12}, kText, 1);
     Text(out, entries[i].name, {x + 16, y + 12});
   }

@@ -42,7 +42,9 @@ std::vector<cv::Point2d> Pixels() {
   return pixels;
 }
 
-cv::Mat K(const toile::PinholeIntrinsics& k) { return (cv::Mat_<double>(3, 3) << k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1); }
+cv::Mat K(const toile::PinholeIntrinsics& k) {
+  return (cv::Mat_<double>(3, 3) << k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
+}
 cv::Mat D(const toile::PinholeIntrinsics& k) {
   auto d = k.distortion.AsArray();
   return (cv::Mat_<double>(1, 5) << d[0], d[1], d[2], d[3], d[4]);
@@ -65,7 +67,8 @@ void BM_Project_Toile(benchmark::State& state) {
   const auto points = Points();
   std::vector<Eigen::Vector2d> out(points.size());
   for (auto _ : state) {
-    for (size_t i = 0; i < points.size(); ++i) out[i] = *k.Project({points[i].x, points[i].y, points[i].z});
+    for (size_t i = 0; i < points.size(); ++i)
+      out[i] = *k.Project({points[i].x, points[i].y, points[i].z});
     benchmark::DoNotOptimize(out.data());
   }
   state.SetItemsProcessed(state.iterations() * kPoints);
@@ -77,8 +80,9 @@ void BM_UndistortToConvergence_Baseline(benchmark::State& state) {
   const auto pixels = Pixels();
   std::vector<cv::Point2d> out;
   for (auto _ : state) {
-    cv::undistortPoints(pixels, out, K(k), D(k), cv::noArray(), cv::noArray(),
-                        cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 2000, 1e-13));
+    cv::undistortPoints(
+        pixels, out, K(k), D(k), cv::noArray(), cv::noArray(),
+        cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 2000, 1e-13));
     benchmark::DoNotOptimize(out.data());
   }
   state.SetItemsProcessed(state.iterations() * kPoints);
@@ -90,7 +94,8 @@ void BM_UndistortToConvergence_Toile(benchmark::State& state) {
   const auto pixels = Pixels();
   std::vector<Eigen::Vector2d> out(pixels.size());
   for (auto _ : state) {
-    for (size_t i = 0; i < pixels.size(); ++i) out[i] = *k.PixelToNormalized({pixels[i].x, pixels[i].y});
+    for (size_t i = 0; i < pixels.size(); ++i)
+      out[i] = *k.PixelToNormalized({pixels[i].x, pixels[i].y});
     benchmark::DoNotOptimize(out.data());
   }
   state.SetItemsProcessed(state.iterations() * kPoints);

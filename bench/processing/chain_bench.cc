@@ -25,8 +25,8 @@ struct Input {
     o.width = 1024;
     o.height = 768;
     descriptor = DescribePatterns(o).value();
-    exposures.push_back(scene.Frames(descriptor, 10, 120));   // dim
-    exposures.push_back(scene.Frames(descriptor, 20, 250));   // bright
+    exposures.push_back(scene.Frames(descriptor, 10, 120));  // dim
+    exposures.push_back(scene.Frames(descriptor, 20, 250));  // bright
   }
 };
 
@@ -66,7 +66,8 @@ void BM_Chain2048x1536_Toile(benchmark::State& state) {
     for (size_t e = 0; e < in.exposures.size(); ++e) {
       std::vector<const AnyImage*> frames;
       for (const auto& f : in.exposures[e]) frames.push_back(&f);
-      if (!DecodeExposureInto(in.descriptor, frames, 8, DecodeOptions{}, decoded[e])) state.SkipWithError("decode");
+      if (!DecodeExposureInto(in.descriptor, frames, 8, DecodeOptions{}, decoded[e]))
+        state.SkipWithError("decode");
       decoded[e].exposure_index = int(e);
     }
     const auto t1 = Clock::now();

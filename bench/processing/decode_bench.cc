@@ -15,7 +15,8 @@ using namespace toile::processing;
 constexpr int kWidth = 2048, kHeight = 1536;
 
 const testing::GrayCodeCaptures& Captures() {
-  static const testing::GrayCodeCaptures captures = testing::MakeGrayCodeCaptures(kWidth, kHeight, 1024, 768, 7);
+  static const testing::GrayCodeCaptures captures =
+      testing::MakeGrayCodeCaptures(kWidth, kHeight, 1024, 768, 7);
   return captures;
 }
 
@@ -41,12 +42,16 @@ void BM_GrayDecode2048x1536_Baseline(benchmark::State& state) {
       const size_t i = size_t(y) * kWidth + x;
       if (!valid[i] || !ours.valid(x, y)) continue;
       ++both;
-      differ += decoded[i].x != int(ours.gray_column(x, y)) || decoded[i].y != int(ours.gray_row(x, y));
+      differ +=
+          decoded[i].x != int(ours.gray_column(x, y)) || decoded[i].y != int(ours.gray_row(x, y));
     }
   state.counters["both_valid"] = both;
   state.counters["differ"] = differ;
 }
-BENCHMARK(BM_GrayDecode2048x1536_Baseline)->Unit(benchmark::kMillisecond)->MinTime(2)->UseRealTime();
+BENCHMARK(BM_GrayDecode2048x1536_Baseline)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2)
+    ->UseRealTime();
 
 void BM_GrayDecode2048x1536_Toile(benchmark::State& state) {
   const auto& c = Captures();
@@ -54,7 +59,8 @@ void BM_GrayDecode2048x1536_Toile(benchmark::State& state) {
   for (const auto& f : c.frames) frames.push_back(&f);
   ProjectorCoordinates decoded;  // one exposure after another into the same buffers
   for (auto _ : state) {
-    if (!DecodeExposureInto(c.descriptor, frames, 8, DecodeOptions{}, decoded)) state.SkipWithError("decode failed");
+    if (!DecodeExposureInto(c.descriptor, frames, 8, DecodeOptions{}, decoded))
+      state.SkipWithError("decode failed");
     benchmark::DoNotOptimize(decoded.flags.data());
   }
 }

@@ -25,7 +25,8 @@ double SceneHeight(double x, double y) {
     const double cx = -90 + 4.5 * k, cy = 60 * std::sin(k * 1.7), angle = k * 0.9;
     const double across = std::abs(-(x - cx) * std::sin(angle) + (y - cy) * std::cos(angle));
     const double along = std::abs((x - cx) * std::cos(angle) + (y - cy) * std::sin(angle));
-    if (across < 1.2 && along < 12) h = std::max(h, 2.0 * std::sqrt(1 - (across / 1.2) * (across / 1.2)));
+    if (across < 1.2 && along < 12)
+      h = std::max(h, 2.0 * std::sqrt(1 - (across / 1.2) * (across / 1.2)));
   }
   return h;
 }

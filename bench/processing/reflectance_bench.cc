@@ -57,8 +57,7 @@ const std::vector<Texel>& BenchTexels() {
       const double tilt = uniform(0, 15) * M_PI / 180, turn = uniform(0, 2 * M_PI);
       const Eigen::Vector3d n(std::sin(tilt) * std::cos(turn), std::sin(tilt) * std::sin(turn),
                               std::cos(tilt));
-      const Eigen::Vector3d t = (Eigen::Vector3d::UnitX() - n * n.x()).normalized(),
-                            b = n.cross(t);
+      const Eigen::Vector3d t = (Eigen::Vector3d::UnitX() - n * n.x()).normalized(), b = n.cross(t);
       auto local = [&](const Eigen::Vector3d& d) {
         const Eigen::Vector3d u = d.normalized();
         return Eigen::Vector3d(u.dot(t), u.dot(b), u.dot(n));
@@ -90,8 +89,9 @@ void FitAll(benchmark::State& state, Fit fit) {
   const auto& texels = BenchTexels();
   std::vector<LafortuneFit> results(texels.size());
   for (auto _ : state) {
-    tbb::parallel_for(size_t(0), texels.size(),
-                      [&](size_t i) { results[i] = fit(texels[i].Samples(), LafortuneFitOptions{}); });
+    tbb::parallel_for(size_t(0), texels.size(), [&](size_t i) {
+      results[i] = fit(texels[i].Samples(), LafortuneFitOptions{});
+    });
     benchmark::DoNotOptimize(results.data());
   }
   state.counters["texels_per_s"] =

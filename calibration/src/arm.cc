@@ -1,4 +1,3 @@
-#include "toile/core/files.h"
 #include "toile/calibration/arm.h"
 
 #include <ceres/ceres.h>
@@ -14,6 +13,7 @@
 
 #include "figure.h"
 #include "statistics.h"
+#include "toile/core/files.h"
 #include "toile/core/log.h"
 
 namespace toile::calibration {

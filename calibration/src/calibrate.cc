@@ -1,4 +1,3 @@
-#include "toile/core/files.h"
 #include "toile/calibration/calibrate.h"
 
 #include <ceres/ceres.h>
@@ -15,6 +14,7 @@
 #include "figure.h"
 #include "projection.h"
 #include "statistics.h"
+#include "toile/core/files.h"
 #include "toile/core/image_io.h"
 #include "toile/core/log.h"
 #include "toile/core/validate.h"

@@ -1,4 +1,3 @@
-#include "toile/core/files.h"
 #include "toile/calibration/radiometry.h"
 
 #include <Eigen/Dense>
@@ -10,6 +9,7 @@
 #include <random>
 
 #include "figure.h"
+#include "toile/core/files.h"
 #include "toile/core/log.h"
 #include "toile/processing/colour_map.h"
 #include "toile/processing/structured_light/scan_decode.h"

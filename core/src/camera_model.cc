@@ -35,7 +35,8 @@ Eigen::Vector2d PinholeIntrinsics::Distort(const Eigen::Vector2d& normalized) co
   return out;
 }
 
-std::optional<Eigen::Vector2d> PinholeIntrinsics::Undistort(const Eigen::Vector2d& distorted) const {
+std::optional<Eigen::Vector2d> PinholeIntrinsics::Undistort(
+    const Eigen::Vector2d& distorted) const {
   if (distortion.IsZero()) return distorted;
   const double k1 = distortion.k1, k2 = distortion.k2, k3 = distortion.k3;
   const double p1 = distortion.p1, p2 = distortion.p2;
@@ -73,7 +74,8 @@ Eigen::Vector2d PinholeIntrinsics::NormalizedToPixel(const Eigen::Vector2d& dist
   return {fx * distorted.x() + cx, fy * distorted.y() + cy};
 }
 
-std::optional<Eigen::Vector2d> PinholeIntrinsics::PixelToNormalized(const Eigen::Vector2d& pixel) const {
+std::optional<Eigen::Vector2d> PinholeIntrinsics::PixelToNormalized(
+    const Eigen::Vector2d& pixel) const {
   return Undistort(Eigen::Vector2d((pixel.x() - cx) / fx, (pixel.y() - cy) / fy));
 }
 

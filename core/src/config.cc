@@ -14,11 +14,16 @@ namespace {
 
 std::string Describe(const YAML::Node& node) {
   switch (node.Type()) {
-    case YAML::NodeType::Scalar: return fmt::format("'{}'", node.Scalar());
-    case YAML::NodeType::Sequence: return "a list";
-    case YAML::NodeType::Map: return "a mapping";
-    case YAML::NodeType::Null: return "nothing";
-    default: return "an undefined value";
+    case YAML::NodeType::Scalar:
+      return fmt::format("'{}'", node.Scalar());
+    case YAML::NodeType::Sequence:
+      return "a list";
+    case YAML::NodeType::Map:
+      return "a mapping";
+    case YAML::NodeType::Null:
+      return "nothing";
+    default:
+      return "an undefined value";
   }
 }
 
@@ -73,8 +78,8 @@ Result<ConfigNode> Parse(std::string_view text, std::string name) {
       return std::unexpected(unique.error());
     return ConfigNode(root, "", source);
   } catch (const YAML::Exception& e) {
-    return MakeError(ErrorCode::kParse, "{}:{}:{}: YAML syntax error: {}", source->name, e.mark.line + 1,
-                     e.mark.column + 1, e.msg);
+    return MakeError(ErrorCode::kParse, "{}:{}:{}: YAML syntax error: {}", source->name,
+                     e.mark.line + 1, e.mark.column + 1, e.msg);
   }
 }
 
@@ -127,10 +132,11 @@ ConfigNode ConfigNode::Element(size_t index) const {
 }
 
 ConfigReader::ConfigReader(ConfigNode node)
-    : ConfigReader(std::move(node), std::make_shared<std::map<std::string, std::string, std::less<>>>()) {}
+    : ConfigReader(std::move(node),
+                   std::make_shared<std::map<std::string, std::string, std::less<>>>()) {}
 
-ConfigReader::ConfigReader(ConfigNode node,
-                           std::shared_ptr<std::map<std::string, std::string, std::less<>>> positions)
+ConfigReader::ConfigReader(
+    ConfigNode node, std::shared_ptr<std::map<std::string, std::string, std::less<>>> positions)
     : node_(std::move(node)), positions_(std::move(positions)) {}
 
 Status ConfigReader::Finish() {
@@ -142,8 +148,9 @@ Status ConfigReader::Finish() {
     std::string known;
     for (const auto& k : consumed_) known += (known.empty() ? "" : ", ") + k;
     const YAML::Mark mark = it->first.Mark();
-    return MakeError(ErrorCode::kInvalidArgument, "{}:{}:{}: unknown key '{}' (known keys here: {})",
-                     node_.source_name(), mark.line + 1, mark.column + 1, node_.ChildPath(key), known);
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "{}:{}:{}: unknown key '{}' (known keys here: {})", node_.source_name(),
+                     mark.line + 1, mark.column + 1, node_.ChildPath(key), known);
   }
   return Ok();
 }
@@ -152,17 +159,24 @@ Status ReadScalar(const ConfigNode& node, bool& value) {
   const YAML::Node& y = node.yaml();
   if (y.IsScalar()) {
     const std::string& s = y.Scalar();
-    if (s == "true" || s == "True" || s == "yes" || s == "on") { value = true; return Ok(); }
-    if (s == "false" || s == "False" || s == "no" || s == "off") { value = false; return Ok(); }
+    if (s == "true" || s == "True" || s == "yes" || s == "on") {
+      value = true;
+      return Ok();
+    }
+    if (s == "false" || s == "False" || s == "no" || s == "off") {
+      value = false;
+      return Ok();
+    }
   }
-  return std::unexpected(node.MakeError(ErrorCode::kInvalidArgument,
-                                        fmt::format("expected true or false, found {}", Describe(y))));
+  return std::unexpected(node.MakeError(
+      ErrorCode::kInvalidArgument, fmt::format("expected true or false, found {}", Describe(y))));
 }
 
 Status ReadScalar(const ConfigNode& node, std::string& value) {
   if (!node.yaml().IsScalar()) {
-    return std::unexpected(node.MakeError(ErrorCode::kInvalidArgument,
-                                          fmt::format("expected text, found {}", Describe(node.yaml()))));
+    return std::unexpected(
+        node.MakeError(ErrorCode::kInvalidArgument,
+                       fmt::format("expected text, found {}", Describe(node.yaml()))));
   }
   value = node.yaml().Scalar();
   return Ok();
@@ -177,13 +191,15 @@ Status ReadScalar(const ConfigNode& node, double& value) {
     double v = std::strtod(s.c_str(), &end);
     if (!s.empty() && end == s.c_str() + s.size() && errno == 0) {
       if (!std::isfinite(v)) {
-        return std::unexpected(node.MakeError(ErrorCode::kInvalidArgument, fmt::format("'{}' is not a finite number", s)));
+        return std::unexpected(node.MakeError(ErrorCode::kInvalidArgument,
+                                              fmt::format("'{}' is not a finite number", s)));
       }
       value = v;
       return Ok();
     }
     if (s == ".inf" || s == "-.inf" || s == ".nan") {
-      return std::unexpected(node.MakeError(ErrorCode::kInvalidArgument, fmt::format("'{}' is not a finite number", s)));
+      return std::unexpected(node.MakeError(ErrorCode::kInvalidArgument,
+                                            fmt::format("'{}' is not a finite number", s)));
     }
   }
   return std::unexpected(node.MakeError(ErrorCode::kInvalidArgument,
@@ -206,8 +222,8 @@ Status ReadInteger(const ConfigNode& node, int64_t& value, int64_t lo, int64_t h
     long long v = std::strtoll(s.c_str(), &end, 10);
     if (!s.empty() && end == s.c_str() + s.size()) {
       if (errno == ERANGE || v < lo || v > hi) {
-        return std::unexpected(node.MakeError(ErrorCode::kInvalidArgument,
-                                              fmt::format("{} does not fit in [{}, {}]", s, lo, hi)));
+        return std::unexpected(node.MakeError(
+            ErrorCode::kInvalidArgument, fmt::format("{} does not fit in [{}, {}]", s, lo, hi)));
       }
       value = v;
       return Ok();
@@ -221,7 +237,8 @@ nlohmann::json JsonWriter::YamlToJson(const YAML::Node& node) {
   switch (node.Type()) {
     case YAML::NodeType::Map: {
       nlohmann::json out = nlohmann::json::object();
-      for (auto it = node.begin(); it != node.end(); ++it) out[it->first.Scalar()] = YamlToJson(it->second);
+      for (auto it = node.begin(); it != node.end(); ++it)
+        out[it->first.Scalar()] = YamlToJson(it->second);
       return out;
     }
     case YAML::NodeType::Sequence: {
@@ -241,7 +258,8 @@ nlohmann::json JsonWriter::YamlToJson(const YAML::Node& node) {
       if (!s.empty() && end == s.c_str() + s.size()) return d;
       return s;
     }
-    default: return nullptr;
+    default:
+      return nullptr;
   }
 }
 
@@ -255,7 +273,8 @@ void EmitJson(YAML::Emitter& out, const nlohmann::json& json) {
     }
     out << YAML::EndMap;
   } else if (json.is_array()) {
-    const bool flat = std::all_of(json.begin(), json.end(), [](const auto& v) { return v.is_primitive(); });
+    const bool flat =
+        std::all_of(json.begin(), json.end(), [](const auto& v) { return v.is_primitive(); });
     out << (flat ? YAML::Flow : YAML::Block) << YAML::BeginSeq;
     for (const auto& v : json) EmitJson(out, v);
     out << YAML::EndSeq;

@@ -7,20 +7,34 @@ namespace toile {
 
 std::string_view ToString(ErrorCode code) {
   switch (code) {
-    case ErrorCode::kInvalidArgument: return "invalid argument";
-    case ErrorCode::kParse: return "parse error";
-    case ErrorCode::kNotFound: return "not found";
-    case ErrorCode::kIo: return "I/O error";
-    case ErrorCode::kDiskFull: return "disk full";
-    case ErrorCode::kCorrupt: return "corrupt data";
-    case ErrorCode::kDevice: return "device error";
-    case ErrorCode::kDisconnected: return "device disconnected";
-    case ErrorCode::kTimeout: return "timeout";
-    case ErrorCode::kCancelled: return "cancelled";
-    case ErrorCode::kBusy: return "busy";
-    case ErrorCode::kUnsupported: return "unsupported";
-    case ErrorCode::kPermission: return "permission denied";
-    case ErrorCode::kInternal: return "internal error";
+    case ErrorCode::kInvalidArgument:
+      return "invalid argument";
+    case ErrorCode::kParse:
+      return "parse error";
+    case ErrorCode::kNotFound:
+      return "not found";
+    case ErrorCode::kIo:
+      return "I/O error";
+    case ErrorCode::kDiskFull:
+      return "disk full";
+    case ErrorCode::kCorrupt:
+      return "corrupt data";
+    case ErrorCode::kDevice:
+      return "device error";
+    case ErrorCode::kDisconnected:
+      return "device disconnected";
+    case ErrorCode::kTimeout:
+      return "timeout";
+    case ErrorCode::kCancelled:
+      return "cancelled";
+    case ErrorCode::kBusy:
+      return "busy";
+    case ErrorCode::kUnsupported:
+      return "unsupported";
+    case ErrorCode::kPermission:
+      return "permission denied";
+    case ErrorCode::kInternal:
+      return "internal error";
   }
   return "unknown error";
 }
@@ -34,21 +48,36 @@ Error Error::WithContext(std::string_view context) && {
   return std::move(*this);
 }
 
-std::string Error::ToString() const { return fmt::format("{}: {}", toile::ToString(code_), message_); }
+std::string Error::ToString() const {
+  return fmt::format("{}: {}", toile::ToString(code_), message_);
+}
 
 Error ErrnoError(std::string_view operation, std::string_view what, int errnum) {
   ErrorCode code = ErrorCode::kIo;
   switch (errnum) {
     case ENOSPC:
-    case EDQUOT: code = ErrorCode::kDiskFull; break;
-    case ENOENT: code = ErrorCode::kNotFound; break;
+    case EDQUOT:
+      code = ErrorCode::kDiskFull;
+      break;
+    case ENOENT:
+      code = ErrorCode::kNotFound;
+      break;
     case EACCES:
-    case EPERM: code = ErrorCode::kPermission; break;
+    case EPERM:
+      code = ErrorCode::kPermission;
+      break;
     case ENODEV:
-    case ENXIO: code = ErrorCode::kDisconnected; break;
-    case ETIMEDOUT: code = ErrorCode::kTimeout; break;
-    case EBUSY: code = ErrorCode::kBusy; break;
-    default: break;
+    case ENXIO:
+      code = ErrorCode::kDisconnected;
+      break;
+    case ETIMEDOUT:
+      code = ErrorCode::kTimeout;
+      break;
+    case EBUSY:
+      code = ErrorCode::kBusy;
+      break;
+    default:
+      break;
   }
   return Error(code, fmt::format("{} '{}': {}", operation, what, std::strerror(errnum)));
 }

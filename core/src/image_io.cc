@@ -1,5 +1,6 @@
 #include "toile/core/image_io.h"
 
+#include <Imath/half.h>
 #include <OpenEXR/ImfChannelList.h>
 #include <OpenEXR/ImfFrameBuffer.h>
 #include <OpenEXR/ImfHeader.h>
@@ -7,7 +8,6 @@
 #include <OpenEXR/ImfInputFile.h>
 #include <OpenEXR/ImfOutputFile.h>
 #include <OpenEXR/ImfStringAttribute.h>
-#include <Imath/half.h>
 
 #include <algorithm>
 #include <cstring>
@@ -32,21 +32,34 @@ bool StartsWith(const std::vector<uint8_t>& bytes, std::span<const uint8_t> magi
 
 std::string_view FormatName(ImageFormat format) {
   switch (format) {
-    case ImageFormat::kPng: return "PNG";
-    case ImageFormat::kTiff: return "TIFF";
-    case ImageFormat::kExr: return "OpenEXR";
-    case ImageFormat::kJpeg: return "JPEG";
+    case ImageFormat::kPng:
+      return "PNG";
+    case ImageFormat::kTiff:
+      return "TIFF";
+    case ImageFormat::kExr:
+      return "OpenEXR";
+    case ImageFormat::kJpeg:
+      return "JPEG";
   }
   return "?";
 }
 
-Status CheckMagic(const std::filesystem::path& path, const std::vector<uint8_t>& bytes, ImageFormat format) {
+Status CheckMagic(const std::filesystem::path& path, const std::vector<uint8_t>& bytes,
+                  ImageFormat format) {
   bool ok = false;
   switch (format) {
-    case ImageFormat::kPng: ok = StartsWith(bytes, kPngMagic); break;
-    case ImageFormat::kTiff: ok = StartsWith(bytes, kTiffMagicLe) || StartsWith(bytes, kTiffMagicBe); break;
-    case ImageFormat::kExr: ok = StartsWith(bytes, kExrMagic); break;
-    case ImageFormat::kJpeg: ok = StartsWith(bytes, kJpegMagic); break;
+    case ImageFormat::kPng:
+      ok = StartsWith(bytes, kPngMagic);
+      break;
+    case ImageFormat::kTiff:
+      ok = StartsWith(bytes, kTiffMagicLe) || StartsWith(bytes, kTiffMagicBe);
+      break;
+    case ImageFormat::kExr:
+      ok = StartsWith(bytes, kExrMagic);
+      break;
+    case ImageFormat::kJpeg:
+      ok = StartsWith(bytes, kJpegMagic);
+      break;
   }
   if (!ok) {
     return MakeError(ErrorCode::kCorrupt, "'{}' is not a {} file ({} bytes, wrong signature)",
@@ -72,7 +85,8 @@ uint16_t Tiff16(const std::vector<uint8_t>& bytes, size_t at, bool little) {
 
 // A JPEG's frame header (SOF0-SOF15 but DHT, JPG and DAC): height, width and components, found
 // by walking the marker segments. False when the stream ends first.
-bool JpegFrameSize(const std::vector<uint8_t>& bytes, int64_t& width, int64_t& height, int64_t& samples) {
+bool JpegFrameSize(const std::vector<uint8_t>& bytes, int64_t& width, int64_t& height,
+                   int64_t& samples) {
   size_t at = 2;
   while (at + 4 <= bytes.size()) {
     if (bytes[at] != 0xff) return false;
@@ -82,7 +96,8 @@ bool JpegFrameSize(const std::vector<uint8_t>& bytes, int64_t& width, int64_t& h
       continue;
     }
     const size_t length = size_t(bytes[at + 2]) << 8 | bytes[at + 3];
-    const bool frame = marker >= 0xc0 && marker <= 0xcf && marker != 0xc4 && marker != 0xc8 && marker != 0xcc;
+    const bool frame =
+        marker >= 0xc0 && marker <= 0xcf && marker != 0xc4 && marker != 0xc8 && marker != 0xcc;
     if (frame) {
       if (at + 10 > bytes.size() || length < 8) return false;
       height = int64_t(bytes[at + 5]) << 8 | bytes[at + 6];
@@ -103,7 +118,8 @@ Status CheckDeclaredSize(const std::filesystem::path& path, const std::vector<ui
                          ImageFormat format) {
   int64_t width = -1, height = -1, samples = 1;
   if (format == ImageFormat::kJpeg && !JpegFrameSize(bytes, width, height, samples))
-    return MakeError(ErrorCode::kCorrupt, "'{}': a JPEG without its frame header (truncated?)", path.string());
+    return MakeError(ErrorCode::kCorrupt, "'{}': a JPEG without its frame header (truncated?)",
+                     path.string());
   if (format == ImageFormat::kPng) {
     if (bytes.size() < 33 || std::memcmp(bytes.data() + 12, "IHDR", 4) != 0)
       return MakeError(ErrorCode::kCorrupt, "'{}': a PNG without its IHDR header", path.string());
@@ -147,33 +163,42 @@ Status CheckDeclaredSize(const std::filesystem::path& path, const std::vector<ui
 // Toile keeps RGB(A) in memory; OpenCV's codecs use BGR(A).
 cv::Mat SwapRedBlue(const cv::Mat& mat) {
   cv::Mat out;
-  if (mat.channels() == 3) cv::cvtColor(mat, out, cv::COLOR_RGB2BGR);
-  else if (mat.channels() == 4) cv::cvtColor(mat, out, cv::COLOR_RGBA2BGRA);
-  else out = mat;
+  if (mat.channels() == 3)
+    cv::cvtColor(mat, out, cv::COLOR_RGB2BGR);
+  else if (mat.channels() == 4)
+    cv::cvtColor(mat, out, cv::COLOR_RGBA2BGRA);
+  else
+    out = mat;
   return out;
 }
 
 template <PixelType T>
-Status WriteEncoded(const std::filesystem::path& path, ConstImageView<T> image, Durability durability) {
+Status WriteEncoded(const std::filesystem::path& path, ConstImageView<T> image,
+                    Durability durability) {
   TOILE_ASSIGN_OR_RETURN(ImageFormat format, FormatFromPath(path));
   if (format == ImageFormat::kExr) {
-    return MakeError(ErrorCode::kInvalidArgument, "'{}': integer pixels cannot be written as OpenEXR; use WriteExr",
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "'{}': integer pixels cannot be written as OpenEXR; use WriteExr",
                      path.string());
   }
   if (format == ImageFormat::kJpeg) {
-    return MakeError(ErrorCode::kInvalidArgument, "'{}': Toile reads JPEG but writes only lossless PNG or TIFF",
-                     path.string());
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "'{}': Toile reads JPEG but writes only lossless PNG or TIFF", path.string());
   }
   if (image.empty() || image.channels() == 2) {
-    return MakeError(ErrorCode::kInvalidArgument, "'{}': cannot encode a {}x{} image with {} channels",
-                     path.string(), image.width(), image.height(), image.channels());
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "'{}': cannot encode a {}x{} image with {} channels", path.string(),
+                     image.width(), image.height(), image.channels());
   }
   std::vector<uint8_t> bytes;
   try {
     std::vector<int> params;
-    if (format == ImageFormat::kPng) params = {cv::IMWRITE_PNG_COMPRESSION, 1};  // fast; noisy frames barely compress more
-    if (!cv::imencode(format == ImageFormat::kPng ? ".png" : ".tiff", SwapRedBlue(ToMat(image)), bytes, params)) {
-      return MakeError(ErrorCode::kIo, "encoding '{}' as {} failed", path.string(), FormatName(format));
+    if (format == ImageFormat::kPng)
+      params = {cv::IMWRITE_PNG_COMPRESSION, 1};  // fast; noisy frames barely compress more
+    if (!cv::imencode(format == ImageFormat::kPng ? ".png" : ".tiff", SwapRedBlue(ToMat(image)),
+                      bytes, params)) {
+      return MakeError(ErrorCode::kIo, "encoding '{}' as {} failed", path.string(),
+                       FormatName(format));
     }
   } catch (const cv::Exception& e) {
     return MakeError(ErrorCode::kIo, "encoding '{}': {}", path.string(), e.what());
@@ -221,13 +246,20 @@ class MemoryIStream : public Imf::IStream {
 
 Imf::Compression ToImf(ExrCompression compression) {
   switch (compression) {
-    case ExrCompression::kNone: return Imf::NO_COMPRESSION;
-    case ExrCompression::kZip: return Imf::ZIP_COMPRESSION;
-    case ExrCompression::kZips: return Imf::ZIPS_COMPRESSION;
-    case ExrCompression::kPiz: return Imf::PIZ_COMPRESSION;
-    case ExrCompression::kRle: return Imf::RLE_COMPRESSION;
-    case ExrCompression::kPxr24: return Imf::PXR24_COMPRESSION;
-    case ExrCompression::kB44: return Imf::B44_COMPRESSION;
+    case ExrCompression::kNone:
+      return Imf::NO_COMPRESSION;
+    case ExrCompression::kZip:
+      return Imf::ZIP_COMPRESSION;
+    case ExrCompression::kZips:
+      return Imf::ZIPS_COMPRESSION;
+    case ExrCompression::kPiz:
+      return Imf::PIZ_COMPRESSION;
+    case ExrCompression::kRle:
+      return Imf::RLE_COMPRESSION;
+    case ExrCompression::kPxr24:
+      return Imf::PXR24_COMPRESSION;
+    case ExrCompression::kB44:
+      return Imf::B44_COMPRESSION;
   }
   return Imf::ZIP_COMPRESSION;
 }
@@ -245,10 +277,14 @@ void LimitExrSizes() {
 
 std::vector<std::string> DefaultChannelNames(int channels) {
   switch (channels) {
-    case 1: return {"Y"};
-    case 2: return {"Y", "A"};
-    case 3: return {"R", "G", "B"};
-    default: return {"R", "G", "B", "A"};
+    case 1:
+      return {"Y"};
+    case 2:
+      return {"Y", "A"};
+    case 3:
+      return {"R", "G", "B"};
+    default:
+      return {"R", "G", "B", "A"};
   }
 }
 
@@ -256,14 +292,16 @@ std::vector<std::string> DefaultChannelNames(int channels) {
 
 Result<ImageFormat> FormatFromPath(const std::filesystem::path& path) {
   std::string ext = path.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return std::tolower(c); });
   if (ext == ".png") return ImageFormat::kPng;
   if (ext == ".tif" || ext == ".tiff") return ImageFormat::kTiff;
   if (ext == ".exr") return ImageFormat::kExr;
   if (ext == ".jpg" || ext == ".jpeg") return ImageFormat::kJpeg;
-  return MakeError(ErrorCode::kInvalidArgument,
-                   "'{}': unknown image extension '{}' (expected .png, .tif, .tiff, .exr, .jpg or .jpeg)",
-                   path.string(), ext);
+  return MakeError(
+      ErrorCode::kInvalidArgument,
+      "'{}': unknown image extension '{}' (expected .png, .tif, .tiff, .exr, .jpg or .jpeg)",
+      path.string(), ext);
 }
 
 Result<AnyImage> ReadImage(const std::filesystem::path& path) {
@@ -300,15 +338,18 @@ Result<AnyImage> ReadImage(const std::filesystem::path& path) {
       return AnyImage(std::move(image));
     }
     default:
-      return MakeError(ErrorCode::kUnsupported, "'{}': pixel depth {} is not supported (8/16-bit or float)",
-                       path.string(), rgb.depth());
+      return MakeError(ErrorCode::kUnsupported,
+                       "'{}': pixel depth {} is not supported (8/16-bit or float)", path.string(),
+                       rgb.depth());
   }
 }
 
-Status WriteImage(const std::filesystem::path& path, ConstImageView<uint8_t> image, Durability durability) {
+Status WriteImage(const std::filesystem::path& path, ConstImageView<uint8_t> image,
+                  Durability durability) {
   return WriteEncoded(path, image, durability);
 }
-Status WriteImage(const std::filesystem::path& path, ConstImageView<uint16_t> image, Durability durability) {
+Status WriteImage(const std::filesystem::path& path, ConstImageView<uint16_t> image,
+                  Durability durability) {
   return WriteEncoded(path, image, durability);
 }
 Status WriteImage(const std::filesystem::path& path, const AnyImage& image, Durability durability) {
@@ -326,24 +367,30 @@ Status WriteImage(const std::filesystem::path& path, const AnyImage& image, Dura
       image);
 }
 
-Result<std::vector<uint8_t>> EncodeExrPlanes(const std::vector<ExrPlane>& planes, const ExrWriteOptions& options) {
-  if (planes.empty()) return MakeError(ErrorCode::kInvalidArgument, "an OpenEXR file needs at least one channel");
+Result<std::vector<uint8_t>> EncodeExrPlanes(const std::vector<ExrPlane>& planes,
+                                             const ExrWriteOptions& options) {
+  if (planes.empty())
+    return MakeError(ErrorCode::kInvalidArgument, "an OpenEXR file needs at least one channel");
   const int width = planes[0].image.width(), height = planes[0].image.height();
-  if (width == 0 || height == 0) return MakeError(ErrorCode::kInvalidArgument, "cannot write an empty image as OpenEXR");
+  if (width == 0 || height == 0)
+    return MakeError(ErrorCode::kInvalidArgument, "cannot write an empty image as OpenEXR");
   for (const auto& plane : planes) {
     if (plane.image.width() != width || plane.image.height() != height) {
-      return MakeError(ErrorCode::kInvalidArgument, "channel '{}' is {}x{}; the first channel is {}x{}", plane.name,
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "channel '{}' is {}x{}; the first channel is {}x{}", plane.name,
                        plane.image.width(), plane.image.height(), width, height);
     }
     if (plane.channel < 0 || plane.channel >= plane.image.channels() || plane.name.empty()) {
-      return MakeError(ErrorCode::kInvalidArgument, "channel '{}' names channel {} of a {}-channel image", plane.name,
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "channel '{}' names channel {} of a {}-channel image", plane.name,
                        plane.channel, plane.image.channels());
     }
   }
   try {
     Imf::Header header(width, height);
     header.compression() = ToImf(options.compression);
-    for (const auto& [key, value] : options.attributes) header.insert(key, Imf::StringAttribute(value));
+    for (const auto& [key, value] : options.attributes)
+      header.insert(key, Imf::StringAttribute(value));
     const bool half = options.pixel == ExrPixel::kHalf;
     Imf::FrameBuffer frame_buffer;
     // OpenEXR writes half only from half slices, and reads slices of its own layout best:
@@ -354,19 +401,25 @@ Result<std::vector<uint8_t>> EncodeExrPlanes(const std::vector<ExrPlane>& planes
       const ExrPlane& plane = planes[p];
       header.channels().insert(plane.name, Imf::Channel(half ? Imf::HALF : Imf::FLOAT));
       const size_t n = size_t(width) * height;
-      if (half) halves[p].resize(n);
-      else floats[p].resize(n);
+      if (half)
+        halves[p].resize(n);
+      else
+        floats[p].resize(n);
       for (int y = 0; y < height; ++y) {
         const float* row = plane.image.row(y);
         for (int x = 0; x < width; ++x) {
           const float v = row[x * plane.image.channels() + plane.channel];
-          if (half) halves[p][size_t(y) * width + x] = Imath::half(v);
-          else floats[p][size_t(y) * width + x] = v;
+          if (half)
+            halves[p][size_t(y) * width + x] = Imath::half(v);
+          else
+            floats[p][size_t(y) * width + x] = v;
         }
       }
-      char* base = half ? reinterpret_cast<char*>(halves[p].data()) : reinterpret_cast<char*>(floats[p].data());
+      char* base = half ? reinterpret_cast<char*>(halves[p].data())
+                        : reinterpret_cast<char*>(floats[p].data());
       const size_t element = half ? sizeof(Imath::half) : sizeof(float);
-      frame_buffer.insert(plane.name, Imf::Slice(half ? Imf::HALF : Imf::FLOAT, base, element, element * width));
+      frame_buffer.insert(
+          plane.name, Imf::Slice(half ? Imf::HALF : Imf::FLOAT, base, element, element * width));
     }
     MemoryOStream stream;
     {
@@ -380,12 +433,15 @@ Result<std::vector<uint8_t>> EncodeExrPlanes(const std::vector<ExrPlane>& planes
   }
 }
 
-Result<std::vector<uint8_t>> EncodeExr(ConstImageView<float> image, const std::vector<std::string>& channel_names,
+Result<std::vector<uint8_t>> EncodeExr(ConstImageView<float> image,
+                                       const std::vector<std::string>& channel_names,
                                        const ExrWriteOptions& options) {
-  std::vector<std::string> names = channel_names.empty() ? DefaultChannelNames(image.channels()) : channel_names;
+  std::vector<std::string> names =
+      channel_names.empty() ? DefaultChannelNames(image.channels()) : channel_names;
   if (static_cast<int>(names.size()) != image.channels()) {
-    return MakeError(ErrorCode::kInvalidArgument, "{} channel names given for an image of {} channels",
-                     names.size(), image.channels());
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "{} channel names given for an image of {} channels", names.size(),
+                     image.channels());
   }
   std::vector<ExrPlane> planes;
   for (int c = 0; c < image.channels(); ++c) planes.push_back({names[c], image, c});
@@ -395,18 +451,21 @@ Result<std::vector<uint8_t>> EncodeExr(ConstImageView<float> image, const std::v
 Status WriteExrPlanes(const std::filesystem::path& path, const std::vector<ExrPlane>& planes,
                       const ExrWriteOptions& options) {
   auto bytes = EncodeExrPlanes(planes, options);
-  if (!bytes) return std::unexpected(bytes.error().WithContext(fmt::format("writing '{}'", path.string())));
+  if (!bytes)
+    return std::unexpected(bytes.error().WithContext(fmt::format("writing '{}'", path.string())));
   return WriteFileAtomic(path, *bytes, options.durability);
 }
 
 Status WriteExr(const std::filesystem::path& path, ConstImageView<float> image,
                 const std::vector<std::string>& channel_names, const ExrWriteOptions& options) {
   auto bytes = EncodeExr(image, channel_names, options);
-  if (!bytes) return std::unexpected(bytes.error().WithContext(fmt::format("writing '{}'", path.string())));
+  if (!bytes)
+    return std::unexpected(bytes.error().WithContext(fmt::format("writing '{}'", path.string())));
   return WriteFileAtomic(path, *bytes, options.durability);
 }
 
-Result<ExrImage> ReadExr(const std::filesystem::path& path, const std::vector<std::string>& channels) {
+Result<ExrImage> ReadExr(const std::filesystem::path& path,
+                         const std::vector<std::string>& channels) {
   TOILE_ASSIGN_OR_RETURN(auto bytes, ReadFileBytes(path));
   return DecodeExr(bytes, path, channels);
 }
@@ -429,19 +488,23 @@ Result<ExrImage> DecodeExr(const std::vector<uint8_t>& bytes, const std::filesys
                        width, height);
     std::vector<std::string> names = channels;
     if (names.empty()) {
-      for (auto it = header.channels().begin(); it != header.channels().end(); ++it) names.push_back(it.name());
+      for (auto it = header.channels().begin(); it != header.channels().end(); ++it)
+        names.push_back(it.name());
       // Present colour channels in R, G, B, A order rather than OpenEXR's alphabetical one.
       static const std::vector<std::string> kRgba = {"R", "G", "B", "A"};
-      if (std::all_of(names.begin(), names.end(),
-                      [](const std::string& n) { return std::find(kRgba.begin(), kRgba.end(), n) != kRgba.end(); })) {
+      if (std::all_of(names.begin(), names.end(), [](const std::string& n) {
+            return std::find(kRgba.begin(), kRgba.end(), n) != kRgba.end();
+          })) {
         std::sort(names.begin(), names.end(), [](const std::string& a, const std::string& b) {
-          return std::find(kRgba.begin(), kRgba.end(), a) < std::find(kRgba.begin(), kRgba.end(), b);
+          return std::find(kRgba.begin(), kRgba.end(), a) <
+                 std::find(kRgba.begin(), kRgba.end(), b);
         });
       }
     }
     if (names.empty() || names.size() > static_cast<size_t>(kMaxChannels)) {
-      return MakeError(ErrorCode::kUnsupported, "'{}' has {} channels; 1 to {} can be read into one image",
-                       path.string(), names.size(), kMaxChannels);
+      return MakeError(ErrorCode::kUnsupported,
+                       "'{}' has {} channels; 1 to {} can be read into one image", path.string(),
+                       names.size(), kMaxChannels);
     }
     for (const auto& name : names) {
       if (!header.channels().findChannel(name)) {

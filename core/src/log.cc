@@ -1,11 +1,11 @@
 #include "toile/core/log.h"
 
+#include <spdlog/sinks/stdout_color_sinks.h>
+
 #include <cstdlib>
 #include <map>
 #include <mutex>
 #include <string>
-
-#include <spdlog/sinks/stdout_color_sinks.h>
 
 namespace toile {
 namespace {
@@ -52,7 +52,8 @@ Result<LevelSpec> ParseSpec(std::string_view spec) {
       TOILE_ASSIGN_OR_RETURN(result.default_level, ParseLevel(part));
     } else {
       if (eq == 0) {
-        return MakeError(ErrorCode::kInvalidArgument, "log spec part '{}' has no logger name", part);
+        return MakeError(ErrorCode::kInvalidArgument, "log spec part '{}' has no logger name",
+                         part);
       }
       TOILE_ASSIGN_OR_RETURN(auto level, ParseLevel(part.substr(eq + 1)));
       result.per_logger[std::string(part.substr(0, eq))] = level;
@@ -64,7 +65,8 @@ Result<LevelSpec> ParseSpec(std::string_view spec) {
 struct Registry {
   std::mutex mutex;
   LevelSpec spec;
-  std::shared_ptr<spdlog::sinks::sink> sink = std::make_shared<spdlog::sinks::stderr_color_sink_mt>();
+  std::shared_ptr<spdlog::sinks::sink> sink =
+      std::make_shared<spdlog::sinks::stderr_color_sink_mt>();
   std::map<std::string, std::shared_ptr<spdlog::logger>, std::less<>> loggers;
 
   std::string env_error;  // reported once, by the first logger created

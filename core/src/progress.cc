@@ -29,8 +29,9 @@ ProgressBar::~ProgressBar() { Stop(); }
 void ProgressBar::Tick(std::stop_token stop) {
   std::unique_lock lock(mutex_);
   while (!stop.stop_requested()) {
-    wake_.wait_for(lock, stop, tty_ ? std::chrono::duration_cast<Clock::duration>(kTtyTick)
-                                    : std::chrono::duration_cast<Clock::duration>(still_working_),
+    wake_.wait_for(lock, stop,
+                   tty_ ? std::chrono::duration_cast<Clock::duration>(kTtyTick)
+                        : std::chrono::duration_cast<Clock::duration>(still_working_),
                    [] { return false; });
     if (stop.stop_requested() || finished_) break;
     if (tty_ || Clock::now() - last_ >= still_working_) DrawLocked(true);
@@ -49,7 +50,7 @@ void ProgressBar::DrawLocked(bool tick) {
     static constexpr char kSpinner[] = {'|', '/', '-', '\\'};
     if (tick) ++spin_;
     const std::string left = done_ > 0 && done_ < total_ ? fmt::format("{:.0f}s left", eta)
-                                                        : fmt::format("{:.0f}s", elapsed);
+                                                         : fmt::format("{:.0f}s", elapsed);
     fmt::print(out_, "\r{} {} [{}] {}/{} {}  {:<40.40}", label_, kSpinner[spin_ % 4], bar, done_,
                total_, left, detail_);
   } else if (tick) {

@@ -31,13 +31,19 @@ class DocReader {
       return MakeError(ErrorCode::kCorrupt, "{}: missing field '{}'", where_, key);
     }
     bool type_ok;
-    if constexpr (std::same_as<T, std::string>) type_ok = it->is_string();
-    else if constexpr (std::same_as<T, uint64_t>) type_ok = it->is_number_unsigned();
-    else if constexpr (std::same_as<T, int>) type_ok = it->is_number_integer();
-    else if constexpr (std::same_as<T, double>) type_ok = it->is_number();
-    else type_ok = true;  // nlohmann::json
+    if constexpr (std::same_as<T, std::string>)
+      type_ok = it->is_string();
+    else if constexpr (std::same_as<T, uint64_t>)
+      type_ok = it->is_number_unsigned();
+    else if constexpr (std::same_as<T, int>)
+      type_ok = it->is_number_integer();
+    else if constexpr (std::same_as<T, double>)
+      type_ok = it->is_number();
+    else
+      type_ok = true;  // nlohmann::json
     if (!type_ok) {
-      return MakeError(ErrorCode::kCorrupt, "{}: field '{}' has the wrong type ({})", where_, key, it->type_name());
+      return MakeError(ErrorCode::kCorrupt, "{}: field '{}' has the wrong type ({})", where_, key,
+                       it->type_name());
     }
     out = it->get<T>();
     return Ok();
@@ -45,7 +51,8 @@ class DocReader {
   Status GetObject(std::string_view key, nlohmann::json& out) {
     TOILE_RETURN_IF_ERROR(Get(key, out, /*required=*/false));
     if (out.is_null()) out = nlohmann::json::object();
-    if (!out.is_object()) return MakeError(ErrorCode::kCorrupt, "{}: field '{}' must be an object", where_, key);
+    if (!out.is_object())
+      return MakeError(ErrorCode::kCorrupt, "{}: field '{}' must be an object", where_, key);
     return Ok();
   }
 
@@ -65,7 +72,8 @@ Result<StartDoc> ParseStart(const nlohmann::json& doc, const std::string& where)
   TOILE_RETURN_IF_ERROR(r.GetObject("calibration", s.calibration));
   TOILE_RETURN_IF_ERROR(r.GetObject("metadata", s.metadata));
   if (s.format_version < 1 || s.format_version > kRecordingFormatVersion) {
-    return MakeError(ErrorCode::kUnsupported, "{}: recording format version {} is not supported (this build reads 1 to {})",
+    return MakeError(ErrorCode::kUnsupported,
+                     "{}: recording format version {} is not supported (this build reads 1 to {})",
                      where, s.format_version, kRecordingFormatVersion);
   }
   return s;
@@ -114,7 +122,9 @@ Result<StopDoc> ParseStop(const nlohmann::json& doc, const std::string& where) {
   TOILE_RETURN_IF_ERROR(r.Get("reason", s.reason, false));
   TOILE_RETURN_IF_ERROR(r.Get("num_events", s.num_events));
   auto parsed = EnumFromString<ExitStatus>(status);
-  if (!parsed) return MakeError(ErrorCode::kCorrupt, "{}: exit_status '{}' is not success, abort or fail", where, status);
+  if (!parsed)
+    return MakeError(ErrorCode::kCorrupt, "{}: exit_status '{}' is not success, abort or fail",
+                     where, status);
   s.exit_status = *parsed;
   return s;
 }
@@ -128,35 +138,42 @@ bool IsSafeRelativePath(std::string_view path) {
   return true;
 }
 
-Status AddDocument(Recording& rec, std::string_view name, const nlohmann::json& doc, const std::string& where) {
+Status AddDocument(Recording& rec, std::string_view name, const nlohmann::json& doc,
+                   const std::string& where) {
   const bool first = rec.start.uid.empty();
   if (first != (name == "start")) {
     return MakeError(ErrorCode::kCorrupt, "{}: {}", where,
                      first ? fmt::format("the first document must be 'start', found '{}'", name)
                            : std::string("a second 'start' document"));
   }
-  if (rec.stop) return MakeError(ErrorCode::kCorrupt, "{}: '{}' document after 'stop'", where, name);
+  if (rec.stop)
+    return MakeError(ErrorCode::kCorrupt, "{}: '{}' document after 'stop'", where, name);
   if (name == "start") {
     TOILE_ASSIGN_OR_RETURN(rec.start, ParseStart(doc, where));
   } else if (name == "descriptor") {
     TOILE_ASSIGN_OR_RETURN(DescriptorDoc d, ParseDescriptor(doc, where));
     if (d.run_start != rec.start.uid) {
-      return MakeError(ErrorCode::kCorrupt, "{}: descriptor belongs to run '{}', not '{}'", where, d.run_start, rec.start.uid);
+      return MakeError(ErrorCode::kCorrupt, "{}: descriptor belongs to run '{}', not '{}'", where,
+                       d.run_start, rec.start.uid);
     }
-    if (rec.FindStream(d.name)) return MakeError(ErrorCode::kCorrupt, "{}: stream '{}' declared twice", where, d.name);
+    if (rec.FindStream(d.name))
+      return MakeError(ErrorCode::kCorrupt, "{}: stream '{}' declared twice", where, d.name);
     rec.descriptors.push_back(std::move(d));
   } else if (name == "event") {
     TOILE_ASSIGN_OR_RETURN(EventDoc e, ParseEvent(doc, where));
     const DescriptorDoc* d = rec.FindStream(e.stream);
     if (!d || d->uid != e.descriptor) {
-      return MakeError(ErrorCode::kCorrupt, "{}: event refers to an undeclared stream '{}'", where, e.stream);
+      return MakeError(ErrorCode::kCorrupt, "{}: event refers to an undeclared stream '{}'", where,
+                       e.stream);
     }
     const uint64_t expected = rec.events.empty() ? 1 : rec.events.back().seq_num + 1;
     if (e.seq_num != expected) {
-      return MakeError(ErrorCode::kCorrupt, "{}: seq_num {} where {} was expected", where, e.seq_num, expected);
+      return MakeError(ErrorCode::kCorrupt, "{}: seq_num {} where {} was expected", where,
+                       e.seq_num, expected);
     }
     if (!e.frame.empty() && !IsSafeRelativePath(e.frame)) {
-      return MakeError(ErrorCode::kCorrupt, "{}: frame path '{}' leaves the session directory", where, e.frame);
+      return MakeError(ErrorCode::kCorrupt, "{}: frame path '{}' leaves the session directory",
+                       where, e.frame);
     }
     rec.events.push_back(std::move(e));
   } else if (name == "resume") {
@@ -165,8 +182,8 @@ Status AddDocument(Recording& rec, std::string_view name, const nlohmann::json& 
   } else if (name == "stop") {
     TOILE_ASSIGN_OR_RETURN(StopDoc s, ParseStop(doc, where));
     if (s.num_events != rec.events.size()) {
-      return MakeError(ErrorCode::kCorrupt, "{}: stop counts {} events, the journal holds {}", where, s.num_events,
-                       rec.events.size());
+      return MakeError(ErrorCode::kCorrupt, "{}: stop counts {} events, the journal holds {}",
+                       where, s.num_events, rec.events.size());
     }
     rec.stop = std::move(s);
   } else {
@@ -183,8 +200,9 @@ std::string FrameExtension(const AnyImage& frame, FrameFileFormat format) {
 }  // namespace
 
 std::string NewUid() {
-  static thread_local std::mt19937_64 rng(std::random_device{}() ^
-                                          static_cast<uint64_t>(std::chrono::steady_clock::now().time_since_epoch().count()));
+  static thread_local std::mt19937_64 rng(
+      std::random_device{}() ^
+      static_cast<uint64_t>(std::chrono::steady_clock::now().time_since_epoch().count()));
   return fmt::format("{:016x}{:016x}", rng(), rng());
 }
 
@@ -194,23 +212,30 @@ double UnixTimeNow() {
 }
 
 nlohmann::json ToJson(const StartDoc& d) {
-  return {{"uid", d.uid}, {"time", d.time}, {"format_version", d.format_version}, {"plan", d.plan},
-          {"config", d.config}, {"calibration", d.calibration}, {"metadata", d.metadata}};
+  return {{"uid", d.uid},          {"time", d.time},     {"format_version", d.format_version},
+          {"plan", d.plan},        {"config", d.config}, {"calibration", d.calibration},
+          {"metadata", d.metadata}};
 }
 nlohmann::json ToJson(const DescriptorDoc& d) {
-  return {{"uid", d.uid}, {"run_start", d.run_start}, {"name", d.name}, {"time", d.time},
-          {"data_keys", d.data_keys}, {"configuration", d.configuration}};
+  return {{"uid", d.uid},   {"run_start", d.run_start}, {"name", d.name},
+          {"time", d.time}, {"data_keys", d.data_keys}, {"configuration", d.configuration}};
 }
 nlohmann::json ToJson(const EventDoc& e) {
-  nlohmann::json j = {{"seq_num", e.seq_num}, {"descriptor", e.descriptor}, {"stream", e.stream},
-                      {"step_id", e.step_id}, {"time", e.time}, {"data", e.data}};
+  nlohmann::json j = {{"seq_num", e.seq_num}, {"descriptor", e.descriptor},
+                      {"stream", e.stream},   {"step_id", e.step_id},
+                      {"time", e.time},       {"data", e.data}};
   if (!e.frame.empty()) j["frame"] = e.frame;
   return j;
 }
-nlohmann::json ToJson(const ResumeDoc& d) { return {{"time", d.time}, {"after_seq_num", d.after_seq_num}}; }
+nlohmann::json ToJson(const ResumeDoc& d) {
+  return {{"time", d.time}, {"after_seq_num", d.after_seq_num}};
+}
 nlohmann::json ToJson(const StopDoc& d) {
-  return {{"run_start", d.run_start}, {"time", d.time}, {"exit_status", EnumToString(d.exit_status)},
-          {"reason", d.reason}, {"num_events", d.num_events}};
+  return {{"run_start", d.run_start},
+          {"time", d.time},
+          {"exit_status", EnumToString(d.exit_status)},
+          {"reason", d.reason},
+          {"num_events", d.num_events}};
 }
 
 const DescriptorDoc* Recording::FindStream(std::string_view name) const {
@@ -222,13 +247,13 @@ const DescriptorDoc* Recording::FindStream(std::string_view name) const {
 
 Result<AnyImage> Recording::LoadFrame(const EventDoc& event) const {
   if (event.frame.empty()) {
-    return MakeError(ErrorCode::kNotFound, "recording '{}': event {} (step '{}') has no frame", directory.string(),
-                     event.seq_num, event.step_id);
+    return MakeError(ErrorCode::kNotFound, "recording '{}': event {} (step '{}') has no frame",
+                     directory.string(), event.seq_num, event.step_id);
   }
   auto image = ReadImage(FramePath(event));
   if (!image) {
-    return std::unexpected(image.error().WithContext(
-        fmt::format("recording '{}', event {} (step '{}')", directory.string(), event.seq_num, event.step_id)));
+    return std::unexpected(image.error().WithContext(fmt::format(
+        "recording '{}', event {} (step '{}')", directory.string(), event.seq_num, event.step_id)));
   }
   return image;
 }
@@ -246,7 +271,9 @@ Result<Recording> ReadRecording(const fs::path& directory) {
     return MakeError(ErrorCode::kNotFound, "recording '{}' is not a directory", directory.string());
   }
   auto text = ReadFileText(journal);
-  if (!text) return std::unexpected(text.error().WithContext(fmt::format("recording '{}'", directory.string())));
+  if (!text)
+    return std::unexpected(
+        text.error().WithContext(fmt::format("recording '{}'", directory.string())));
 
   Recording rec;
   rec.directory = directory;
@@ -265,8 +292,9 @@ Result<Recording> ReadRecording(const fs::path& directory) {
     auto fail_or_truncate = [&](const std::string& problem) -> Status {
       // A cut-off final line is what a crash mid-write leaves: drop it and say so.
       if (last && (!complete || all_nul)) {
-        rec.truncated_tail = fmt::format("{}: last line is incomplete ({} bytes) and was dropped: {}", where,
-                                         line.size(), problem);
+        rec.truncated_tail =
+            fmt::format("{}: last line is incomplete ({} bytes) and was dropped: {}", where,
+                        line.size(), problem);
         Logger("core")->warn("{}", *rec.truncated_tail);
         return Ok();
       }
@@ -280,19 +308,21 @@ Result<Recording> ReadRecording(const fs::path& directory) {
       continue;
     }
     nlohmann::json parsed = nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false);
-    if (parsed.is_discarded() || !parsed.is_object() || !parsed.contains("name") || !parsed["name"].is_string() ||
-        !parsed.contains("doc") || !parsed["doc"].is_object()) {
-      TOILE_RETURN_IF_ERROR(fail_or_truncate(parsed.is_discarded() ? "malformed JSON"
-                                                                   : "not a {\"name\", \"doc\"} document"));
+    if (parsed.is_discarded() || !parsed.is_object() || !parsed.contains("name") ||
+        !parsed["name"].is_string() || !parsed.contains("doc") || !parsed["doc"].is_object()) {
+      TOILE_RETURN_IF_ERROR(fail_or_truncate(
+          parsed.is_discarded() ? "malformed JSON" : "not a {\"name\", \"doc\"} document"));
       if (rec.truncated_tail) break;
     } else {
-      TOILE_RETURN_IF_ERROR(AddDocument(rec, parsed["name"].get<std::string>(), parsed["doc"], where));
+      TOILE_RETURN_IF_ERROR(
+          AddDocument(rec, parsed["name"].get<std::string>(), parsed["doc"], where));
       rec.complete_bytes = complete ? end + 1 : end;
     }
     offset = complete ? end + 1 : end;
   }
   if (rec.start.uid.empty()) {
-    return MakeError(ErrorCode::kCorrupt, "recording '{}': the journal holds no start document", directory.string());
+    return MakeError(ErrorCode::kCorrupt, "recording '{}': the journal holds no start document",
+                     directory.string());
   }
   return rec;
 }
@@ -307,7 +337,8 @@ bool NothingRecorded(const fs::path& directory, bool& journal) {
   journal = false;
   for (const auto& entry : fs::directory_iterator(directory, ec)) {
     const std::string name = entry.path().filename().string();
-    if (name == kFramesDirName && entry.is_directory(ec) && fs::is_empty(entry.path(), ec)) continue;
+    if (name == kFramesDirName && entry.is_directory(ec) && fs::is_empty(entry.path(), ec))
+      continue;
     if (name.starts_with(std::string(kJournalFileName) + ".tail-")) continue;
     if (name != kJournalFileName) return false;
     std::ifstream in(entry.path(), std::ios::binary);
@@ -325,7 +356,8 @@ Result<RecordingWriter> RecordingWriter::Create(const fs::path& directory, Start
   bool cut_journal = false;
   if (fs::exists(directory, ec) && !fs::is_empty(directory, ec)) {
     if (!NothingRecorded(directory, cut_journal)) {
-      return MakeError(ErrorCode::kInvalidArgument, "cannot start a recording in '{}': the directory is not empty",
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "cannot start a recording in '{}': the directory is not empty",
                        directory.string());
     }
   }
@@ -335,11 +367,14 @@ Result<RecordingWriter> RecordingWriter::Create(const fs::path& directory, Start
     aside += fmt::format(".tail-start-{}", NewUid().substr(0, 8));
     if (std::rename(journal.c_str(), aside.c_str()) != 0)
       return std::unexpected(ErrnoError("move aside", journal.string(), errno));
-    Logger("core")->warn("'{}': an earlier start recorded nothing (its journal kept as '{}'): started again",
-                         directory.string(), aside.filename().string());
+    Logger("core")->warn(
+        "'{}': an earlier start recorded nothing (its journal kept as '{}'): started again",
+        directory.string(), aside.filename().string());
   }
   fs::create_directories(directory / kFramesDirName, ec);
-  if (ec) return MakeError(ErrorCode::kIo, "cannot create recording directory '{}': {}", directory.string(), ec.message());
+  if (ec)
+    return MakeError(ErrorCode::kIo, "cannot create recording directory '{}': {}",
+                     directory.string(), ec.message());
   if (start.uid.empty()) start.uid = NewUid();
   if (start.time == 0) start.time = UnixTimeNow();
   start.format_version = kRecordingFormatVersion;
@@ -356,15 +391,18 @@ Result<RecordingWriter> RecordingWriter::Create(const fs::path& directory, Start
 }
 
 Result<RecordingWriter> RecordingWriter::Resume(const fs::path& directory) {
-  if (bool journal = false; fs::exists(directory / kJournalFileName) && NothingRecorded(directory, journal)) {
+  if (bool journal = false;
+      fs::exists(directory / kJournalFileName) && NothingRecorded(directory, journal)) {
     return MakeError(ErrorCode::kInvalidArgument,
-                     "recording '{}' was interrupted before its first line: nothing was recorded to resume; start "
+                     "recording '{}' was interrupted before its first line: nothing was recorded "
+                     "to resume; start "
                      "it again (without --resume) in the same directory",
                      directory.string());
   }
   TOILE_ASSIGN_OR_RETURN(Recording rec, ReadRecording(directory));
   if (rec.stop) {
-    return MakeError(ErrorCode::kInvalidArgument, "recording '{}' ended with '{}'; only an interrupted session can be resumed",
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "recording '{}' ended with '{}'; only an interrupted session can be resumed",
                      directory.string(), EnumToString(rec.stop->exit_status));
   }
   const fs::path journal_path = directory / kJournalFileName;
@@ -376,8 +414,9 @@ Result<RecordingWriter> RecordingWriter::Resume(const fs::path& directory) {
     TOILE_ASSIGN_OR_RETURN(auto bytes, ReadFileBytes(journal_path));
     fs::path aside = journal_path;
     aside += fmt::format(".tail-{}", rec.complete_bytes);
-    TOILE_RETURN_IF_ERROR(WriteFileAtomic(
-        aside, std::span<const uint8_t>(bytes.data() + rec.complete_bytes, bytes.size() - rec.complete_bytes)));
+    TOILE_RETURN_IF_ERROR(
+        WriteFileAtomic(aside, std::span<const uint8_t>(bytes.data() + rec.complete_bytes,
+                                                        bytes.size() - rec.complete_bytes)));
     if (::truncate(journal_path.c_str(), static_cast<off_t>(rec.complete_bytes)) != 0) {
       return std::unexpected(ErrnoError("truncate", journal_path.string(), errno));
     }
@@ -392,10 +431,12 @@ Result<RecordingWriter> RecordingWriter::Resume(const fs::path& directory) {
   RecordingWriter writer(std::move(rec), std::move(journal));
   if (needs_newline) TOILE_RETURN_IF_ERROR(writer.journal_.Append("\n"));
   writer.recording_.truncated_tail.reset();
-  ResumeDoc resume{UnixTimeNow(), writer.recording_.events.empty() ? 0 : writer.recording_.events.back().seq_num};
+  ResumeDoc resume{UnixTimeNow(),
+                   writer.recording_.events.empty() ? 0 : writer.recording_.events.back().seq_num};
   TOILE_RETURN_IF_ERROR(writer.AppendLine("resume", ToJson(resume)));
   writer.recording_.resumes.push_back(resume);
-  Logger("core")->info("resuming recording '{}' after event {}", directory.string(), resume.after_seq_num);
+  Logger("core")->info("resuming recording '{}' after event {}", directory.string(),
+                       resume.after_seq_num);
   return writer;
 }
 
@@ -410,8 +451,8 @@ Result<DescriptorDoc> RecordingWriter::AddStream(std::string_view name, nlohmann
                                                  nlohmann::json configuration) {
   if (const DescriptorDoc* existing = recording_.FindStream(name)) return *existing;
   if (name.empty()) return MakeError(ErrorCode::kInvalidArgument, "a stream needs a name");
-  DescriptorDoc d{NewUid(), recording_.start.uid, std::string(name), UnixTimeNow(), std::move(data_keys),
-                  std::move(configuration)};
+  DescriptorDoc d{NewUid(),      recording_.start.uid, std::string(name),
+                  UnixTimeNow(), std::move(data_keys), std::move(configuration)};
   TOILE_RETURN_IF_ERROR(AppendLine("descriptor", ToJson(d)));
   recording_.descriptors.push_back(d);
   return d;
@@ -419,11 +460,13 @@ Result<DescriptorDoc> RecordingWriter::AddStream(std::string_view name, nlohmann
 
 Result<const DescriptorDoc*> RecordingWriter::StreamOrError(std::string_view stream) const {
   if (recording_.stop) {
-    return MakeError(ErrorCode::kInvalidArgument, "recording '{}' is stopped", recording_.directory.string());
+    return MakeError(ErrorCode::kInvalidArgument, "recording '{}' is stopped",
+                     recording_.directory.string());
   }
   const DescriptorDoc* d = recording_.FindStream(stream);
   if (!d) {
-    return MakeError(ErrorCode::kInvalidArgument, "recording '{}': stream '{}' was not declared with AddStream",
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "recording '{}': stream '{}' was not declared with AddStream",
                      recording_.directory.string(), stream);
   }
   return d;
@@ -432,30 +475,34 @@ Result<const DescriptorDoc*> RecordingWriter::StreamOrError(std::string_view str
 Result<EventDoc> RecordingWriter::AppendEvent(EventDoc event) {
   if (auto status = AppendLine("event", ToJson(event)); !status) {
     return std::unexpected(status.error().WithContext(
-        fmt::format("recording '{}': event {} (step '{}')", recording_.directory.string(), event.seq_num, event.step_id)));
+        fmt::format("recording '{}': event {} (step '{}')", recording_.directory.string(),
+                    event.seq_num, event.step_id)));
   }
   recording_.events.push_back(event);
   return event;
 }
 
-Result<EventDoc> RecordingWriter::WriteEvent(std::string_view stream, std::string_view step_id, nlohmann::json data) {
-  TOILE_ASSIGN_OR_RETURN(const DescriptorDoc* d, StreamOrError(stream));
-  const uint64_t seq = recording_.events.empty() ? 1 : recording_.events.back().seq_num + 1;
-  return AppendEvent(EventDoc{seq, d->uid, d->name, std::string(step_id), UnixTimeNow(), std::move(data), {}});
-}
-
-Result<EventDoc> RecordingWriter::WriteFrame(std::string_view stream, std::string_view step_id, const AnyImage& frame,
+Result<EventDoc> RecordingWriter::WriteEvent(std::string_view stream, std::string_view step_id,
                                              nlohmann::json data) {
   TOILE_ASSIGN_OR_RETURN(const DescriptorDoc* d, StreamOrError(stream));
   const uint64_t seq = recording_.events.empty() ? 1 : recording_.events.back().seq_num + 1;
-  const std::string relative =
-      fmt::format("{}/{:08d}_{}{}", kFramesDirName, seq, d->name, FrameExtension(frame, frame_format_));
+  return AppendEvent(
+      EventDoc{seq, d->uid, d->name, std::string(step_id), UnixTimeNow(), std::move(data), {}});
+}
+
+Result<EventDoc> RecordingWriter::WriteFrame(std::string_view stream, std::string_view step_id,
+                                             const AnyImage& frame, nlohmann::json data) {
+  TOILE_ASSIGN_OR_RETURN(const DescriptorDoc* d, StreamOrError(stream));
+  const uint64_t seq = recording_.events.empty() ? 1 : recording_.events.back().seq_num + 1;
+  const std::string relative = fmt::format("{}/{:08d}_{}{}", kFramesDirName, seq, d->name,
+                                           FrameExtension(frame, frame_format_));
   const fs::path path = recording_.directory / relative;
   if (auto written = WriteImage(path, frame, Durability::kFsync); !written) {
     return std::unexpected(written.error().WithContext(
         fmt::format("recording '{}': frame of step '{}'", recording_.directory.string(), step_id)));
   }
-  auto event = AppendEvent(EventDoc{seq, d->uid, d->name, std::string(step_id), UnixTimeNow(), std::move(data), relative});
+  auto event = AppendEvent(EventDoc{seq, d->uid, d->name, std::string(step_id), UnixTimeNow(),
+                                    std::move(data), relative});
   if (!event) {
     std::error_code ec;
     fs::remove(path, ec);  // its event could not be written: leave no orphan frame
@@ -465,9 +512,11 @@ Result<EventDoc> RecordingWriter::WriteFrame(std::string_view stream, std::strin
 
 Status RecordingWriter::Stop(ExitStatus exit_status, std::string_view reason) {
   if (recording_.stop) {
-    return MakeError(ErrorCode::kInvalidArgument, "recording '{}' is already stopped", recording_.directory.string());
+    return MakeError(ErrorCode::kInvalidArgument, "recording '{}' is already stopped",
+                     recording_.directory.string());
   }
-  StopDoc s{recording_.start.uid, UnixTimeNow(), exit_status, std::string(reason), recording_.events.size()};
+  StopDoc s{recording_.start.uid, UnixTimeNow(), exit_status, std::string(reason),
+            recording_.events.size()};
   TOILE_RETURN_IF_ERROR(AppendLine("stop", ToJson(s)));
   recording_.stop = s;
   return Ok();

@@ -53,16 +53,14 @@ int RunCalibrate(const CalibrateArgs& args) {
                                                      [&](int done, int) { bar.Update(done); });
   if (!capture) return Fail(bar, capture.error().message());
   bar.Finish(fmt::format("{} board poses", capture->views.size()));
-  ProgressBar solve(args.projector ? "calibrating the camera and the projector"
-                                   : "calibrating the camera",
-                    1);
+  ProgressBar solve(
+      args.projector ? "calibrating the camera and the projector" : "calibrating the camera", 1);
   solve.SetDetail(args.projector ? "each device, then one joint refinement of both (Ceres)"
                                  : "the camera's intrinsics and the board poses");
   auto result = args.projector
                     ? calibration::CalibrateCameraAndProjector(*capture, options.calibration)
                     : calibration::CalibrateCamera(*capture, options.calibration);
-  if (!result)
-    return Fail(solve, fmt::format("{}: {}", args.recording, result.error().message()));
+  if (!result) return Fail(solve, fmt::format("{}: {}", args.recording, result.error().message()));
   solve.Finish();
   RigCalibration& c = result->calibration;
   c.source =

@@ -22,7 +22,8 @@ Image<uint8_t> ErrorPicture(const processing::Map3D& map, const sim::TruePoints&
     for (int x = 0; x < map.width(); ++x) {
       if (!map.valid(x, y) || truth.surface(x, y) != uint8_t(sim::SurfaceCode::kCanvas)) continue;
       double e2 = 0;
-      for (int c = 0; c < 3; ++c) e2 += std::pow(1000.0 * (map.xyz(x, y, c) - truth.xyz(x, y, c)), 2);
+      for (int c = 0; c < 3; ++c)
+        e2 += std::pow(1000.0 * (map.xyz(x, y, c) - truth.xyz(x, y, c)), 2);
       level(x, y) = float(std::min(1.0, std::sqrt(e2) / 100));
       shown(x, y) = 255;
     }
@@ -54,8 +55,9 @@ int CompareMap(const CompareArgs& a) {
       "error along the pixel centre ray: RMS {:.1f} um, median {:.1f} um, 90th percentile {:.1f} "
       "um, 99th {:.1f} um\n",
       s.rms_um, s.median_um, s.p90_um, s.p99_um);
-  fmt::print("normals at the camera's pixels: RMS {:.2f} deg, median {:.2f}, 90th percentile {:.2f}\n",
-             n.rms_deg, n.median_deg, n.p90_deg);
+  fmt::print(
+      "normals at the camera's pixels: RMS {:.2f} deg, median {:.2f}, 90th percentile {:.2f}\n",
+      n.rms_deg, n.median_deg, n.p90_deg);
   if (!a.errors.empty()) {
     if (auto ok = WriteImage(a.errors, ErrorPicture(*map, *truth).view()); !ok)
       return Fail(ok.error().message());
@@ -70,7 +72,8 @@ void AddCompareCommand(CLI::App& app, int& exit_code) {
   auto* compare = sim->add_subcommand(
       "compare-map", "measure a simulated scan's 3D map against the simulator's truth");
   auto args = std::make_shared<CompareArgs>();
-  compare->add_option("SESSION", args->session, "the simulated scan's session directory (with truth/)")
+  compare
+      ->add_option("SESSION", args->session, "the simulated scan's session directory (with truth/)")
       ->required()
       ->check(CLI::ExistingDirectory);
   compare->add_option("--map", args->map, "the 3D map from toile decode")

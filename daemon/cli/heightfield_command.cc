@@ -27,8 +27,8 @@ int RunHeightfield(const HeightfieldArgs& args) {
   fmt::print(
       "heightfield {} x {} texels at {:.4f} mm ({:.1f} x {:.1f} mm of canvas), maximum height "
       "{:.3f} mm, bump plane {:.3f} mm\n",
-      summary->width, summary->height, summary->pitch_mm, summary->size_mm[0],
-      summary->size_mm[1], summary->max_height_mm, summary->bump_plane_mm);
+      summary->width, summary->height, summary->pitch_mm, summary->size_mm[0], summary->size_mm[1],
+      summary->max_height_mm, summary->bump_plane_mm);
   fmt::print("boxes: {} at {} texels a cell;", summary->boxes, options.relief.cell_texels);
   for (const auto& [n, boxes] : summary->boxes_by_cell) fmt::print(" n={}: {}", n, boxes);
   fmt::print("\n-> {}\n", args.out);

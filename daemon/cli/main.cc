@@ -64,8 +64,7 @@ std::optional<std::string> UnknownCommand(CLI::App& app, int argc, char** argv) 
     }
     std::sort(near.begin(), near.end());
     std::string names;
-    for (size_t k = 0; k < near.size() && k < 3; ++k)
-      names += (k ? ", " : "") + near[k].second;
+    for (size_t k = 0; k < near.size() && k < 3; ++k) names += (k ? ", " : "") + near[k].second;
     return fmt::format("'{}' is not a '{}' command{}; '{} --help' lists them", word, path,
                        names.empty() ? std::string() : fmt::format(" (the nearest: {})", names),
                        path);

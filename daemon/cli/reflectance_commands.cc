@@ -57,8 +57,8 @@ int RunFit(const FitArgs& args) {
   if (!inputs) return Fail(inputs.error().message());
   if (auto ok = PrepareOutputDir(args.out, "--out"); !ok) return Fail(ok.error().message());
   ProgressBar bar("fitting the reflectance", 1);
-  auto report = daemon::RunFitStage(*inputs, *calibration, options, args.out, args.figures,
-                                    ProgressOf(bar));
+  auto report =
+      daemon::RunFitStage(*inputs, *calibration, options, args.out, args.figures, ProgressOf(bar));
   if (!report) return Fail(bar, report.error().message());
   bar.Finish();
   const auto& r = *report;
@@ -135,7 +135,7 @@ int RunImportRti(const ImportRtiArgs& args) {
     return Fail(bar, ok.error().message());
   if (!args.figures.empty()) {
     if (auto ok = processing::WriteReflectanceFigures(args.figures, fit->maps,
-                                                           processing::MapRows::kDown);
+                                                      processing::MapRows::kDown);
         !ok)
       return Fail(bar, ok.error().message());
   }

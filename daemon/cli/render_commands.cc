@@ -53,7 +53,8 @@ int RunCopy(const CopyArgs& args) {
                f.bytes);
   fmt::print(
       "{} x {} texels, {} boxes, bump plane {:.3f} mm: {} bytes, {:.2f} bytes a texel\n-> {}\n",
-      summary->width, summary->height, summary->boxes, summary->bump_plane_mm, report->total_bytes, report->bytes_per_texel, args.out);
+      summary->width, summary->height, summary->boxes, summary->bump_plane_mm, report->total_bytes,
+      report->bytes_per_texel, args.out);
   return 0;
 }
 
@@ -160,12 +161,12 @@ int RunBenchRender(ViewArgs a, int frames) {
   auto out = std::back_inserter(text);
   ProgressBar bar("measuring Tables 1 and 2", 6 * int(std::size(render::kAllModes)) + 5 * 3 * 2);
   int cells = 0;
-  fmt::format_to(out, 
-      "{}: {} x {} texels, {} boxes; {} x {} pixels, {} frames a cell (timed without "
-      "supersampling), "
-      "PSNR with {} x {} rays a pixel\n",
-      p->renderer->Name(), copy.manifest.width, copy.manifest.height, copy.boxes.size(), a.width,
-      a.height, frames, a.supersampling, a.supersampling);
+  fmt::format_to(out,
+                 "{}: {} x {} texels, {} boxes; {} x {} pixels, {} frames a cell (timed without "
+                 "supersampling), "
+                 "PSNR with {} x {} rays a pixel\n",
+                 p->renderer->Name(), copy.manifest.width, copy.manifest.height, copy.boxes.size(),
+                 a.width, a.height, frames, a.supersampling, a.supersampling);
   auto cell = [&](render::Renderer& r, const processing::DigitalCopy& c, render::ViewDistance d,
                   double angle, render::RenderMode mode, const render::Frame* reference,
                   render::Frame* keep) -> Result<std::string> {
@@ -203,7 +204,8 @@ int RunBenchRender(ViewArgs a, int frames) {
       }
       fmt::format_to(out, "\n");
     }
-  fmt::format_to(out, 
+  fmt::format_to(
+      out,
       "\nTable 2: adaptive by box size, framed (frames a second, PSNR against mesh)\n{:>6} {:>6} "
       "{:>18} {:>18} {:>18}\n",
       "cell", "boxes", "front", "intermediate", "grazing");

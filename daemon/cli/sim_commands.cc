@@ -104,9 +104,9 @@ int Scan(const std::string& config, const std::string& out, const std::string& p
   if (!geometry) return Fail("scan patterns: " + geometry.error().message());
 
   if (resume && !fs::exists(fs::path(out) / kJournalFileName)) {
-    return Fail(fmt::format(
-        "{}: no session to resume (no {}); leave out --resume to start one there", out,
-        kJournalFileName));
+    return Fail(
+        fmt::format("{}: no session to resume (no {}); leave out --resume to start one there", out,
+                    kJournalFileName));
   }
   if (!resume) {
     if (auto ok = PrepareOutputDir(out, "--out"); !ok) return Fail(ok.error().message());
@@ -210,7 +210,8 @@ void AddSimCommands(CLI::App& app, int& exit_code) {
   scan->add_option("--out", *out, "session directory to write (a recording)")->required();
   scan->add_flag("--geometry-only", *geometry_only, "only the structured-light captures");
   scan->add_flag("--reflectance-only", *reflectance_only, "only the lamp captures");
-  auto* resume_flag = scan->add_flag("--resume", *resume, "continue an interrupted session in --out");
+  auto* resume_flag =
+      scan->add_flag("--resume", *resume, "continue an interrupted session in --out");
   auto scan_seed = std::make_shared<uint64_t>(0);
   auto* scan_seed_option =
       scan->add_option("--seed", *scan_seed,
@@ -234,8 +235,7 @@ void AddSimCommands(CLI::App& app, int& exit_code) {
       "--resume continues a session that a crash interrupted (no stop document).\n");
   scan->callback([=, &exit_code] {
     ScanOverrides overrides{
-        scan_seed_option->count() ? std::optional<uint64_t>(*scan_seed) : std::nullopt,
-        *camera_at};
+        scan_seed_option->count() ? std::optional<uint64_t>(*scan_seed) : std::nullopt, *camera_at};
     exit_code = Scan(*config, *out, *plan, *geometry_only, *reflectance_only, *resume, overrides);
   });
 }

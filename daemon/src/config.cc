@@ -30,10 +30,7 @@ Status ApiOptions::Validate() const {
 
 Status CalibrationPlanOptions::Validate() const {
   TOILE_RETURN_IF_ERROR(sim::CalibrationScanOptions::Validate());
-  return Check()
-      .InRange("poses", poses, 3, 1000)
-      .Nested("board", board.Validate())
-      .Done();
+  return Check().InRange("poses", poses, 3, 1000).Nested("board", board.Validate()).Done();
 }
 
 Status ArmPlanOptions::Validate() const {

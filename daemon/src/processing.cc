@@ -27,8 +27,9 @@ Status ProcessingOptions::Validate() const {
 
 SessionProducts SessionProducts::Of(const fs::path& session) {
   const fs::path root = session / "products";
-  return {root,          root / "map.exr", root / "heightfield",  root / "fused",
-          root / "reflectance", root / "copy", root / "figures", root / "products.json"};
+  return {
+      root,          root / "map.exr", root / "heightfield",  root / "fused", root / "reflectance",
+      root / "copy", root / "figures", root / "products.json"};
 }
 
 int ProcessingStages(const Recording& recording, const ProcessingOptions& options) {
@@ -107,14 +108,14 @@ nlohmann::json ReportJson(const ProcessingReport& r) {
   }
   if (r.reflectance) {
     const auto& f = *r.reflectance;
-    doc["reflectance"] = {{"texels", f.texels},
-                          {"fitted", f.fitted},
-                          {"lights", f.lights},
-                          {"held_out_lights", f.held_out_lights},
-                          {"holdout_psnr_db", f.held_out_lights > 0
-                                                  ? nlohmann::json(f.holdout_psnr_db)
-                                                  : nlohmann::json(nullptr)},
-                          {"rms_median", f.rms_median}};
+    doc["reflectance"] = {
+        {"texels", f.texels},
+        {"fitted", f.fitted},
+        {"lights", f.lights},
+        {"held_out_lights", f.held_out_lights},
+        {"holdout_psnr_db",
+         f.held_out_lights > 0 ? nlohmann::json(f.holdout_psnr_db) : nlohmann::json(nullptr)},
+        {"rms_median", f.rms_median}};
   }
   if (r.copy) {
     doc["copy"] = {{"width", r.copy->width},
@@ -188,17 +189,17 @@ Result<ProcessingReport> ProcessSession(const fs::path& session, const RigCalibr
     if (options.fusion.enabled) {
       TOILE_RETURN_IF_ERROR(stage("fuse", products.fused, [&](const fs::path& out) -> Status {
         TOILE_ASSIGN_OR_RETURN(
-            report.fusion, RunFuseStage({session, {}, products.heightfield}, calibration,
-                                        options.reflectance, options.fusion, out,
-                                        figures("fusion"), context.Control()));
+            report.fusion,
+            RunFuseStage({session, {}, products.heightfield}, calibration, options.reflectance,
+                         options.fusion, out, figures("fusion"), context.Control()));
         return Ok();
       }));
     }
     TOILE_RETURN_IF_ERROR(stage("fit", products.reflectance, [&](const fs::path& out) -> Status {
-      TOILE_ASSIGN_OR_RETURN(report.reflectance,
-                             RunFitStage({session, {}, heightfield}, calibration,
-                                         options.reflectance, out, figures("reflectance"),
-                                         context.Control()));
+      TOILE_ASSIGN_OR_RETURN(
+          report.reflectance,
+          RunFitStage({session, {}, heightfield}, calibration, options.reflectance, out,
+                      figures("reflectance"), context.Control()));
       return Ok();
     }));
     TOILE_RETURN_IF_ERROR(stage("copy", products.copy, [&](const fs::path& out) -> Status {

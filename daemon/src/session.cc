@@ -285,7 +285,7 @@ Status RunPlan(const DaemonConfig& config, Plan plan, const sim::ScanDevices& de
 }
 
 Result<std::unique_ptr<RigDevices>> RigDevices::Open(const DaemonConfig& config,
-                                                    std::shared_ptr<sim::SimWorldPool> worlds) {
+                                                     std::shared_ptr<sim::SimWorldPool> worlds) {
   auto rig = std::make_unique<RigDevices>();
   drivers::DeviceRegistry registry;
   rig->worlds = worlds ? std::move(worlds) : std::make_shared<sim::SimWorldPool>();
@@ -398,8 +398,9 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
     TOILE_ASSIGN_OR_RETURN(drivers::ArmStatus status, arm.GetStatus());
     if (!status.homed) {
       Logger("toiled")->info("homing the light arm (not homed since power-on)");
-      TOILE_RETURN_IF_ERROR(arm.Home(drivers::Milliseconds(
-          static_cast<int64_t>(Settings(config, plan).move_timeout_ms)), stop));
+      TOILE_RETURN_IF_ERROR(arm.Home(
+          drivers::Milliseconds(static_cast<int64_t>(Settings(config, plan).move_timeout_ms)),
+          stop));
     }
   }
   const auto caps = projector.Capabilities();

@@ -77,7 +77,7 @@ Result<HeightfieldSummary> RunHeightfieldStage(const fs::path& map_file,
   const processing::Heightfield& hf = extraction->heightfield;
   HeightfieldSummary summary{
       hf.width(),           hf.height_texels(),  hf.pitch_mm, hf.max_height_mm,
-      relief.bump_plane_mm, relief.boxes.size(), {},           extraction->size_mm,
+      relief.bump_plane_mm, relief.boxes.size(), {},          extraction->size_mm,
       extraction->warnings};
   for (int n : {5, 10, 20, 50, 100})
     summary.boxes_by_cell.emplace_back(n, processing::CountBoxes(relief, n));
@@ -181,8 +181,8 @@ Result<FuseSummary> RunFuseStage(const FitInputs& inputs, const RigCalibration& 
   ExrWriteOptions exr;
   exr.attributes["toile:kind"] = "photometric-normals";
   exr.attributes["toile:frame"] = "canvas";
-  TOILE_RETURN_IF_ERROR(WriteExr(out / "photometric_normals.exr", first.maps.normal.view(),
-                                 {"nx", "ny", "nz"}, exr));
+  TOILE_RETURN_IF_ERROR(
+      WriteExr(out / "photometric_normals.exr", first.maps.normal.view(), {"nx", "ny", "nz"}, exr));
   const processing::FusionReport& r = fused.report;
   const nlohmann::json doc{{"kind", "toile-fusion"},
                            {"version", 1},
@@ -201,12 +201,12 @@ Result<FuseSummary> RunFuseStage(const FitInputs& inputs, const RigCalibration& 
   TOILE_RETURN_IF_ERROR(WriteFileAtomic(out / "fusion.json", doc.dump(2) + "\n"));
   if (!figures.empty()) {
     TOILE_RETURN_IF_ERROR(MakeDirectory(figures));
-    TOILE_RETURN_IF_ERROR(WriteImage(figures / "photometric_normals.png",
-                                     NormalPicture(first.maps.normal).view()));
+    TOILE_RETURN_IF_ERROR(
+        WriteImage(figures / "photometric_normals.png", NormalPicture(first.maps.normal).view()));
     TOILE_RETURN_IF_ERROR(WriteImage(figures / "structured_light_normals.png",
                                      NormalPicture(loaded.heightfield.normal).view()));
-    TOILE_RETURN_IF_ERROR(WriteImage(figures / "fused_normals.png",
-                                     NormalPicture(fused.heightfield.normal).view()));
+    TOILE_RETURN_IF_ERROR(
+        WriteImage(figures / "fused_normals.png", NormalPicture(fused.heightfield.normal).view()));
   }
   return FuseSummary{r, first.report.photometric_normals, first.report.holdout_psnr_db};
 }

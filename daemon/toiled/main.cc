@@ -81,8 +81,9 @@ int Serve(const toile::daemon::DaemonConfig& config, const std::string& config_f
     std::atomic<daemon::Service*>& service;
     ~Unset() { service = nullptr; }
   } unset{signalled};
-  const std::filesystem::path token_file =
-      config.api.token_file.empty() ? storage / "api-token" : std::filesystem::path(config.api.token_file);
+  const std::filesystem::path token_file = config.api.token_file.empty()
+                                               ? storage / "api-token"
+                                               : std::filesystem::path(config.api.token_file);
   auto token = daemon::LoadOrCreateToken(token_file);
   if (!token) return Fail(token.error().message());
   auto api = daemon::ApiServer::Start(service, config.api, *token);
@@ -94,9 +95,10 @@ int Serve(const toile::daemon::DaemonConfig& config, const std::string& config_f
   const std::string listening = fmt::format("API on {}:{}", config.api.host, (*api)->port());
   if (auto ok = notifier.Send("READY=1\nSTATUS=" + listening); !ok)
     log->warn("{}", ok.error().message());
-  const auto beat = notifier.watchdog() ? std::chrono::duration_cast<std::chrono::milliseconds>(
-                                              *notifier.watchdog() / 2)
-                                        : std::chrono::milliseconds(1000);
+  const auto beat =
+      notifier.watchdog()
+          ? std::chrono::duration_cast<std::chrono::milliseconds>(*notifier.watchdog() / 2)
+          : std::chrono::milliseconds(1000);
   const auto stall = service.StallLimit();
   std::mutex mutex;
   std::condition_variable_any stopped;
@@ -140,7 +142,8 @@ int main(int argc, char** argv) {
       "(etc/toile-sim.yaml)\n"
       "  toiled --storage /var/lib/toile                        serve the control API "
       "(docs/api.md)\n"
-      "  toiled --config etc/rig.example.yaml --check-config    validate a real rig's file, opening "
+      "  toiled --config etc/rig.example.yaml --check-config    validate a real rig's file, "
+      "opening "
       "nothing\n"
       "  toiled --config rig.yaml --session sessions/two        a real rig (docs/devices.md)\n"
       "  toiled --config rig.yaml --session sessions/two --resume   continue after a crash\n"
@@ -237,11 +240,13 @@ int main(int argc, char** argv) {
   if (session.empty()) {
     if (storage.empty()) storage = config->storage.root;
     if (storage.empty())
-      return Fail("give --session DIR to run one session, or --storage DIR (storage.root) to serve "
-                  "the control API");
+      return Fail(
+          "give --session DIR to run one session, or --storage DIR (storage.root) to serve "
+          "the control API");
     if (resume || process_only)
-      return Fail("--resume and --process-only go with --session; through the API: POST "
-                  "/api/v1/sessions/ID/resume-interrupted or /process");
+      return Fail(
+          "--resume and --process-only go with --session; through the API: POST "
+          "/api/v1/sessions/ID/resume-interrupted or /process");
     if (port) config->api.port = *port;
     return Serve(*config, config_file, storage, stop.get_token(), service);
   }
@@ -258,9 +263,10 @@ int main(int argc, char** argv) {
       });
   if (!report) return Fail(report.error().message());
   if (!report->stopped) {
-    log->error("session {} paused after {} events: {}; free space, then run it again with "
-               "--resume",
-               session, report->events, report->reason);
+    log->error(
+        "session {} paused after {} events: {}; free space, then run it again with "
+        "--resume",
+        session, report->events, report->reason);
     return 2;
   }
   log->info("session {}: {} events, {} reconnects, exit status {}{}", session, report->events,

@@ -22,15 +22,16 @@ Error CancelledError(std::string_view device, std::string_view operation) {
 }
 
 Error TimeoutError(std::string_view device, std::string_view operation, Milliseconds timeout) {
-  return Error(ErrorCode::kTimeout, fmt::format("{}: {} did not complete within {} ms", device, operation, timeout.count()));
+  return Error(ErrorCode::kTimeout, fmt::format("{}: {} did not complete within {} ms", device,
+                                                operation, timeout.count()));
 }
 
 void SleepMilliseconds(double ms) {
   if (ms > 0) std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(ms));
 }
 
-Status RetryWithBackoff(std::string_view device, Milliseconds timeout, const std::stop_token& stop, double initial_ms,
-                        double max_ms, const std::function<Status()>& attempt) {
+Status RetryWithBackoff(std::string_view device, Milliseconds timeout, const std::stop_token& stop,
+                        double initial_ms, double max_ms, const std::function<Status()>& attempt) {
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   double backoff = initial_ms;
   for (;;) {
@@ -39,8 +40,8 @@ Status RetryWithBackoff(std::string_view device, Milliseconds timeout, const std
     if (stop.stop_requested()) return std::unexpected(CancelledError(device, "reconnect"));
     const auto pause = std::chrono::duration<double, std::milli>(backoff);
     if (std::chrono::steady_clock::now() + pause >= deadline) {
-      return MakeError(ErrorCode::kDisconnected, "{}: still absent after {} ms ({})", device, timeout.count(),
-                       status.error().message());
+      return MakeError(ErrorCode::kDisconnected, "{}: still absent after {} ms ({})", device,
+                       timeout.count(), status.error().message());
     }
     SleepMilliseconds(backoff);
     backoff = std::min(backoff * 2, max_ms);
@@ -52,17 +53,21 @@ int BitDepth(PixelFormat format) {
     case PixelFormat::kMono8:
     case PixelFormat::kBayerRG8:
     case PixelFormat::kYuyv:
-    case PixelFormat::kMjpeg: return 8;
+    case PixelFormat::kMjpeg:
+      return 8;
     case PixelFormat::kMono12:
-    case PixelFormat::kBayerRG12: return 12;
+    case PixelFormat::kBayerRG12:
+      return 12;
     case PixelFormat::kMono16:
-    case PixelFormat::kBayerRG16: return 16;
+    case PixelFormat::kBayerRG16:
+      return 16;
   }
   return 8;
 }
 
 bool IsBayer(PixelFormat format) {
-  return format == PixelFormat::kBayerRG8 || format == PixelFormat::kBayerRG12 || format == PixelFormat::kBayerRG16;
+  return format == PixelFormat::kBayerRG8 || format == PixelFormat::kBayerRG12 ||
+         format == PixelFormat::kBayerRG16;
 }
 
 Status CaptureSettings::Validate() const {
@@ -74,10 +79,12 @@ Status CameraCapabilities::Supports(const CaptureSettings& s) const {
   Check check;
   check.InRange("exposure_us", s.exposure_us, exposure_min_us, exposure_max_us)
       .InRange("gain_db", s.gain_db, gain_min_db, gain_max_db)
-      .That(std::find(pixel_formats.begin(), pixel_formats.end(), s.pixel_format) != pixel_formats.end(),
-            "pixel_format", fmt::format("{} is not offered by this camera", EnumToString(s.pixel_format)))
-      .That(std::find(trigger_modes.begin(), trigger_modes.end(), s.trigger) != trigger_modes.end(), "trigger",
-            fmt::format("{} is not offered by this camera", EnumToString(s.trigger)));
+      .That(std::find(pixel_formats.begin(), pixel_formats.end(), s.pixel_format) !=
+                pixel_formats.end(),
+            "pixel_format",
+            fmt::format("{} is not offered by this camera", EnumToString(s.pixel_format)))
+      .That(std::find(trigger_modes.begin(), trigger_modes.end(), s.trigger) != trigger_modes.end(),
+            "trigger", fmt::format("{} is not offered by this camera", EnumToString(s.trigger)));
   return check.Done();
 }
 
@@ -86,15 +93,17 @@ Status ValidateSequence(const ProjectorCapabilities& caps, const PatternSequence
     return MakeError(ErrorCode::kInvalidArgument, "pattern sequence '{}' is empty", sequence.id);
   }
   if (caps.max_patterns > 0 && static_cast<int>(sequence.patterns.size()) > caps.max_patterns) {
-    return MakeError(ErrorCode::kInvalidArgument, "pattern sequence '{}' has {} patterns; the projector holds at most {}",
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "pattern sequence '{}' has {} patterns; the projector holds at most {}",
                      sequence.id, sequence.patterns.size(), caps.max_patterns);
   }
   for (size_t i = 0; i < sequence.patterns.size(); ++i) {
     const auto& p = sequence.patterns[i];
     if (p.width() != caps.width || p.height() != caps.height || p.channels() != 1) {
-      return MakeError(ErrorCode::kInvalidArgument,
-                       "pattern {} of sequence '{}' is {}x{} with {} channels; the projector needs {}x{} with 1", i,
-                       sequence.id, p.width(), p.height(), p.channels(), caps.width, caps.height);
+      return MakeError(
+          ErrorCode::kInvalidArgument,
+          "pattern {} of sequence '{}' is {}x{} with {} channels; the projector needs {}x{} with 1",
+          i, sequence.id, p.width(), p.height(), p.channels(), caps.width, caps.height);
     }
   }
   return Ok();
@@ -106,22 +115,26 @@ Status ArmLimits::Validate() const {
       .InRange("azimuth_max_deg", azimuth_max_deg, -360.0, 360.0)
       .InRange("elevation_min_deg", elevation_min_deg, -90.0, 90.0)
       .InRange("elevation_max_deg", elevation_max_deg, -90.0, 90.0)
-      .That(azimuth_min_deg < azimuth_max_deg, "azimuth_max_deg", "must be greater than azimuth_min_deg")
-      .That(elevation_min_deg < elevation_max_deg, "elevation_max_deg", "must be greater than elevation_min_deg")
+      .That(azimuth_min_deg < azimuth_max_deg, "azimuth_max_deg",
+            "must be greater than azimuth_min_deg")
+      .That(elevation_min_deg < elevation_max_deg, "elevation_max_deg",
+            "must be greater than elevation_min_deg")
       .Done();
 }
 
 Status ArmLimits::Contains(const ArmPosition& t) const {
   if (!std::isfinite(t.azimuth_deg) || !std::isfinite(t.elevation_deg)) {
-    return MakeError(ErrorCode::kInvalidArgument, "arm target ({}, {}) is not a finite position", t.azimuth_deg,
-                     t.elevation_deg);
+    return MakeError(ErrorCode::kInvalidArgument, "arm target ({}, {}) is not a finite position",
+                     t.azimuth_deg, t.elevation_deg);
   }
   if (t.azimuth_deg < azimuth_min_deg || t.azimuth_deg > azimuth_max_deg) {
-    return MakeError(ErrorCode::kInvalidArgument, "arm target azimuth {} deg is outside the limits [{}, {}] deg",
-                     t.azimuth_deg, azimuth_min_deg, azimuth_max_deg);
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "arm target azimuth {} deg is outside the limits [{}, {}] deg", t.azimuth_deg,
+                     azimuth_min_deg, azimuth_max_deg);
   }
   if (t.elevation_deg < elevation_min_deg || t.elevation_deg > elevation_max_deg) {
-    return MakeError(ErrorCode::kInvalidArgument, "arm target elevation {} deg is outside the limits [{}, {}] deg",
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "arm target elevation {} deg is outside the limits [{}, {}] deg",
                      t.elevation_deg, elevation_min_deg, elevation_max_deg);
   }
   return Ok();

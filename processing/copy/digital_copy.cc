@@ -1,8 +1,5 @@
 #include "toile/processing/copy/digital_copy.h"
 
-#include <cmath>
-#include <limits>
-
 #include <Imath/half.h>
 #include <zlib.h>
 
@@ -575,8 +572,12 @@ Result<DigitalCopy> ReadCopy(const std::filesystem::path& dir) {
     if (!e.is_array() || e.size() != 7)
       return std::unexpected(Corrupt(f, key, "not [u, v, width, height, hmax_mm, umax, vmax]"));
     ReliefBox box;
-    for (auto [k, field] : {std::pair{0, &box.u}, {1, &box.v}, {2, &box.width},
-                            {3, &box.height}, {5, &box.umax}, {6, &box.vmax}}) {
+    for (auto [k, field] : {std::pair{0, &box.u},
+                            {1, &box.v},
+                            {2, &box.width},
+                            {3, &box.height},
+                            {5, &box.umax},
+                            {6, &box.vmax}}) {
       TOILE_ASSIGN_OR_RETURN(*field, NumberOf<int>(e[k], f, key));
     }
     TOILE_ASSIGN_OR_RETURN(box.hmax_mm, NumberOf<float>(e[4], f, key));

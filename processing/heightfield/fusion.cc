@@ -240,8 +240,8 @@ Result<Fusion> FusePositionsAndNormals(const Heightfield& hf, const Image<float>
   const double scale = options.disagreement_scale * RobustSpread(std::move(sizes));
   report.step_scale_um = 1000 * scale;
   for (const Pair& p : pairs) {
-    const double weight =
-        scale > 0 ? 1 / (1 + std::pow(p.disagreement / scale, 2)) : 1.0;  // nz (h_b - h_a) = nz step
+    const double weight = scale > 0 ? 1 / (1 + std::pow(p.disagreement / scale, 2))
+                                    : 1.0;  // nz (h_b - h_a) = nz step
     const double c = weight * p.nz * p.nz;
     entries.emplace_back(p.a, p.a, c);
     entries.emplace_back(p.b, p.b, c);
@@ -296,8 +296,7 @@ Result<Fusion> FusePositionsAndNormals(const Heightfield& hf, const Image<float>
     }
   report.height_change_rms_um = std::sqrt(dh / double(report.texels));
   report.normal_change_rms_deg = std::sqrt(dn / double(report.texels));
-  report.seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   Logger("processing.fusion")
       ->info(
           "{} texels, {} with a photometric normal ({} disagreeing, left out; corrected by {:.2f} "
@@ -317,7 +316,8 @@ Map3D MapOnHeightfield(const Map3D& map, const Heightfield& hf) {
   // height is NaN).
   auto height_at = [&](double u, double v) {
     const double x = (u - hf.origin_u_mm) / hf.pitch_mm, y = (v - hf.origin_v_mm) / hf.pitch_mm;
-    if (x < 0 || y < 0 || std::floor(x) + 1 >= hf.width() || std::floor(y) + 1 >= hf.height_texels())
+    if (x < 0 || y < 0 || std::floor(x) + 1 >= hf.width() ||
+        std::floor(y) + 1 >= hf.height_texels())
       return kNaN;
     return BilinearSample(hf.height, x, y, 0);
   };

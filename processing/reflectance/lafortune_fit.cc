@@ -52,7 +52,8 @@ Linear SolveLinear(const Gram& g, double b_max) {
 
 // The linear part of the three colours for one lobe: each colour's own rho_s, or one grey rho_s
 // shared by the three (a dielectric's highlight has the lamp's colour). Within [0, bounds[c]].
-std::array<Linear, 3> SolveColours(const std::array<Gram, 3>& g, const std::array<double, 3>& bounds, bool grey) {
+std::array<Linear, 3> SolveColours(const std::array<Gram, 3>& g,
+                                   const std::array<double, 3>& bounds, bool grey) {
   std::array<Linear, 3> out;
   if (!grey) {
     for (int c = 0; c < 3; ++c) out[c] = SolveLinear(g[c], bounds[c]);
@@ -79,8 +80,10 @@ std::array<Linear, 3> SolveColours(const std::array<Gram, 3>& g, const std::arra
     if (!changed) break;
   }
   for (int c = 0; c < 3; ++c) {
-    const double a = g[c].s0 <= 0 || at_zero[c] ? 0.0 : std::max(0.0, (g[c].y0 - b * g[c].s1) / g[c].s0);
-    out[c] = {a, b, g[c].s0 > 0 ? CostOf(g[c], a, b) : 0.0};  // grey in every colour, measured or not
+    const double a =
+        g[c].s0 <= 0 || at_zero[c] ? 0.0 : std::max(0.0, (g[c].y0 - b * g[c].s1) / g[c].s0);
+    out[c] = {a, b,
+              g[c].s0 > 0 ? CostOf(g[c], a, b) : 0.0};  // grey in every colour, measured or not
   }
   return out;
 }
@@ -94,7 +97,7 @@ struct Lobe {
 struct Work {
   Lobe evaluated{NAN, NAN, NAN};  // what `lobe` and `log_dot` hold
   std::vector<double> lobe, d_cx, d_cy, d_s, log_dot;
-  std::vector<float> weight[3];  // validity times the robust weight
+  std::vector<float> weight[3];                           // validity times the robust weight
   double peak_bound[3] = {INFINITY, INFINITY, INFINITY};  // max_peak_ratio x brightest sample
 };
 
@@ -172,7 +175,8 @@ struct Evaluation {
   double cost = 0;  // weighted squares plus the prior
 };
 
-Evaluation Evaluate(const TexelSamples& t, const Lobe& lobe, double prior_weight, bool grey, Work& w) {
+Evaluation Evaluate(const TexelSamples& t, const Lobe& lobe, double prior_weight, bool grey,
+                    Work& w) {
   EvaluateLobe(t, lobe, w);
   Evaluation e;
   e.linear = SolveColours(GramsOf(t, w), RhoSBounds(lobe, w), grey);
@@ -308,7 +312,8 @@ Lobe Start(const TexelSamples& t, const LafortuneFitOptions& o, Work& w, double&
     for (int i = 0; i < t.count; ++i) w.lobe[i] = std::exp(kk * w.log_dot[i]);
     w.evaluated = lobe;
     double cost = 0;
-    for (const Linear& lin : SolveColours(GramsOf(t, w), RhoSBounds(lobe, w), o.grey_specular)) cost += lin.cost;
+    for (const Linear& lin : SolveColours(GramsOf(t, w), RhoSBounds(lobe, w), o.grey_specular))
+      cost += lin.cost;
     if (cost < best_cost) {
       best_cost = cost;
       best = lobe;

@@ -16,8 +16,8 @@ Status PhotometricNormalOptions::Validate() const {
       .Done();
 }
 
-std::optional<PhotometricNormal> EstimatePhotometricNormal(const ShadingSamples& samples,
-                                                           const PhotometricNormalOptions& options) {
+std::optional<PhotometricNormal> EstimatePhotometricNormal(
+    const ShadingSamples& samples, const PhotometricNormalOptions& options) {
   std::vector<int> used;
   used.reserve(samples.shading.size());
   for (size_t i = 0; i < samples.shading.size(); ++i) {

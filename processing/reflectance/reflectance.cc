@@ -183,8 +183,8 @@ std::optional<PhotometricNormal> TexelPhotometricNormal(
   std::vector<float> shading, specular;
   for (size_t k = 0; k < lights.size(); ++k) {
     const float* v = values + 3 * k;
-    if (lights[k].held_out || (bits[k] & reject) || !std::isfinite(v[0]) ||
-        !std::isfinite(v[1]) || !std::isfinite(v[2]))
+    if (lights[k].held_out || (bits[k] & reject) || !std::isfinite(v[0]) || !std::isfinite(v[1]) ||
+        !std::isfinite(v[2]))
       continue;
     const size_t view = size_t(lights[k].view);
     const Eigen::Vector3f l = (lights[k].lamp - tx.point).normalized();
@@ -615,10 +615,9 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
   }
   log->info("fitted {} of {} texels ({} with too few samples) in {:.2f} s + {:.2f} s; {}",
             report.fitted, report.texels, report.too_few, report.sample_seconds, report.fit_seconds,
-            report.held_out_lights > 0
-                ? fmt::format("held-out PSNR {:.2f} dB over {} lights", report.holdout_psnr_db,
-                              report.held_out_lights)
-                : std::string("no light held out (no held-out PSNR)"));
+            report.held_out_lights > 0 ? fmt::format("held-out PSNR {:.2f} dB over {} lights",
+                                                     report.holdout_psnr_db, report.held_out_lights)
+                                       : std::string("no light held out (no held-out PSNR)"));
   return result;
 }
 

@@ -2,10 +2,10 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
-#include "toile/processing/colour_map.h"
 #include "toile/core/config.h"
 #include "toile/core/files.h"
 #include "toile/core/image_io.h"
+#include "toile/processing/colour_map.h"
 #include "toile/processing/reflectance/reflectance.h"
 
 namespace toile::processing {
@@ -133,9 +133,10 @@ Status WriteReflectanceFigures(const std::filesystem::path& directory, const Ref
       WriteImage(directory / "rho_s.png", SrgbPicture(m.rho_s, 0.5, rows).view()));
   TOILE_RETURN_IF_ERROR(WriteImage(
       directory / "k.png",
-      WithColourBar(TurboPicture(m.lobe, 3, m.fitted, rows,
-                                 [](float k) { return std::log(std::max(k, 1.f)) / std::log(500.f); }),
-                    "the lobe's exponent k (log scale); black: not fitted", "1", "500")
+      WithColourBar(
+          TurboPicture(m.lobe, 3, m.fitted, rows,
+                       [](float k) { return std::log(std::max(k, 1.f)) / std::log(500.f); }),
+          "the lobe's exponent k (log scale); black: not fitted", "1", "500")
           .view()));
   float worst = 1e-6f;
   for (float v : m.residual.values())
@@ -157,8 +158,9 @@ Status WriteReflectanceFigures(const std::filesystem::path& directory, const Ref
   if (held_out) {
     TOILE_RETURN_IF_ERROR(WriteImage(
         directory / "holdout.png",
-        WithColourBar(TurboPicture(m.holdout_rms, 0, m.fitted, rows, [](float v) { return v / 0.1f; }),
-                      "RMS error on the held-out lights (image values)", "0", "0.1 or more")
+        WithColourBar(
+            TurboPicture(m.holdout_rms, 0, m.fitted, rows, [](float v) { return v / 0.1f; }),
+            "RMS error on the held-out lights (image values)", "0", "0.1 or more")
             .view()));
   }
   return Ok();

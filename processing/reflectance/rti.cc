@@ -197,8 +197,10 @@ Result<RtiResult> FitRti(const LightFile& lights, const RtiOptions& options,
       held_lights.empty() ? std::vector<RtiBasis>{} : RtiBases(fitted_directions, held_directions);
   // The operators stacked (basis after basis), so that a pixel's colour takes one product.
   const Eigen::Index held_count = Eigen::Index(held_lights.size());
-  Eigen::MatrixXd predict_held(held_count * Eigen::Index(bases.size()), Eigen::Index(fit_lights.size()));
-  for (size_t q = 0; q < bases.size(); ++q) predict_held.middleRows(Eigen::Index(q) * held_count, held_count) = bases[q].predict;
+  Eigen::MatrixXd predict_held(held_count * Eigen::Index(bases.size()),
+                               Eigen::Index(fit_lights.size()));
+  for (size_t q = 0; q < bases.size(); ++q)
+    predict_held.middleRows(Eigen::Index(q) * held_count, held_count) = bases[q].predict;
   std::vector<std::vector<double>> sse_bases(bases.size(), std::vector<double>(size_t(h), 0));
 
   r.maps.normal = Image<float>(w, h, 3, 0.f);
@@ -226,9 +228,10 @@ Result<RtiResult> FitRti(const LightFile& lights, const RtiOptions& options,
         const Eigen::VectorXd predicted = predict_held * b;
         for (size_t q = 0; q < bases.size(); ++q)
           for (Eigen::Index i = 0; i < held_count; ++i)
-            sse_bases[q][size_t(y)] += std::pow(std::clamp(predicted(Eigen::Index(q) * held_count + i), 0.0, 1.0) -
-                                                    images[size_t(held_lights[size_t(i)])](x, y, c),
-                                                2);
+            sse_bases[q][size_t(y)] +=
+                std::pow(std::clamp(predicted(Eigen::Index(q) * held_count + i), 0.0, 1.0) -
+                             images[size_t(held_lights[size_t(i)])](x, y, c),
+                         2);
       }
       // Photometric stereo on the linear luminance, shadows and highlights left out.
       order.clear();
@@ -369,11 +372,14 @@ Result<RtiResult> FitRti(const LightFile& lights, const RtiOptions& options,
   };
   r.lafortune_psnr_db = psnr(sse_lafortune);
   for (size_t q = 0; q < bases.size(); ++q) {
-    const RtiBaseline scored{bases[q].name, bases[q].variant, bases[q].coefficients, psnr(sse_bases[q])};
+    const RtiBaseline scored{bases[q].name, bases[q].variant, bases[q].coefficients,
+                             psnr(sse_bases[q])};
     auto same = std::find_if(r.baselines.begin(), r.baselines.end(),
                              [&](const RtiBaseline& b) { return b.name == scored.name; });
-    if (same == r.baselines.end()) r.baselines.push_back(scored);
-    else if (scored.psnr_db > same->psnr_db) *same = scored;  // RBF: its best width
+    if (same == r.baselines.end())
+      r.baselines.push_back(scored);
+    else if (scored.psnr_db > same->psnr_db)
+      *same = scored;  // RBF: its best width
   }
   for (const RtiBaseline& b : r.baselines)
     if (b.name == "PTM") r.ptm_psnr_db = b.psnr_db;
@@ -385,7 +391,10 @@ namespace {
 nlohmann::json BaselinesJson(const std::vector<RtiBaseline>& baselines) {
   nlohmann::json out = nlohmann::json::array();
   for (const RtiBaseline& b : baselines)
-    out.push_back({{"name", b.name}, {"variant", b.variant}, {"coefficients", b.coefficients}, {"psnr_db", b.psnr_db}});
+    out.push_back({{"name", b.name},
+                   {"variant", b.variant},
+                   {"coefficients", b.coefficients},
+                   {"psnr_db", b.psnr_db}});
   return out;
 }
 

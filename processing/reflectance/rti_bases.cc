@@ -1,9 +1,10 @@
 #include "toile/processing/reflectance/rti_bases.h"
 
+#include <fmt/format.h>
+
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
-#include <fmt/format.h>
 #include <functional>
 
 namespace toile::processing {
@@ -30,12 +31,14 @@ Terms HshTerms(int order) {
 }
 
 // A least-squares basis: held-out values = T_held (A^T A)^-1 A^T x fitted values.
-RtiBasis LeastSquares(std::string name, const Terms& terms, const std::vector<Eigen::Vector3d>& fitted,
+RtiBasis LeastSquares(std::string name, const Terms& terms,
+                      const std::vector<Eigen::Vector3d>& fitted,
                       const std::vector<Eigen::Vector3d>& held_out) {
   const Eigen::Index size = terms(Eigen::Vector3d::UnitZ()).size();
   Eigen::MatrixXd a(Eigen::Index(fitted.size()), size), t(Eigen::Index(held_out.size()), size);
   for (size_t i = 0; i < fitted.size(); ++i) a.row(Eigen::Index(i)) = terms(fitted[i]).transpose();
-  for (size_t i = 0; i < held_out.size(); ++i) t.row(Eigen::Index(i)) = terms(held_out[i]).transpose();
+  for (size_t i = 0; i < held_out.size(); ++i)
+    t.row(Eigen::Index(i)) = terms(held_out[i]).transpose();
   // Through the pseudo-inverse: HSH4 has 16 terms, as many as a sparse capture's lights.
   return {std::move(name), "", int(size), t * a.completeOrthogonalDecomposition().pseudoInverse()};
 }
@@ -45,7 +48,8 @@ double MeanNearestAngle(const std::vector<Eigen::Vector3d>& lights) {
   for (size_t i = 0; i < lights.size(); ++i) {
     double nearest = M_PI;
     for (size_t j = 0; j < lights.size(); ++j)
-      if (j != i) nearest = std::min(nearest, std::acos(std::clamp(lights[i].dot(lights[j]), -1.0, 1.0)));
+      if (j != i)
+        nearest = std::min(nearest, std::acos(std::clamp(lights[i].dot(lights[j]), -1.0, 1.0)));
     sum += nearest;
   }
   return lights.size() > 1 ? sum / double(lights.size()) : 1.0;
@@ -53,7 +57,7 @@ double MeanNearestAngle(const std::vector<Eigen::Vector3d>& lights) {
 
 // Gaussian RBF interpolation of the fitted lights at each width.
 std::vector<RtiBasis> Rbfs(const std::vector<Eigen::Vector3d>& fitted,
-                                    const std::vector<Eigen::Vector3d>& held_out) {
+                           const std::vector<Eigen::Vector3d>& held_out) {
   const double spacing = MeanNearestAngle(fitted);
   const Eigen::Index n = Eigen::Index(fitted.size());
   std::vector<RtiBasis> out;
@@ -66,7 +70,8 @@ std::vector<RtiBasis> Rbfs(const std::vector<Eigen::Vector3d>& fitted,
     for (Eigen::Index i = 0; i < n; ++i)
       for (Eigen::Index j = 0; j < n; ++j) k(i, j) = kernel(fitted[size_t(i)], fitted[size_t(j)]);
     for (size_t i = 0; i < held_out.size(); ++i)
-      for (Eigen::Index j = 0; j < n; ++j) phi(Eigen::Index(i), j) = kernel(held_out[i], fitted[size_t(j)]);
+      for (Eigen::Index j = 0; j < n; ++j)
+        phi(Eigen::Index(i), j) = kernel(held_out[i], fitted[size_t(j)]);
     k.diagonal().array() += 1e-6;  // the wide kernels' matrix is near singular
     out.push_back({"RBF", fmt::format("sigma {:.3f} rad", sigma), int(n),
                    phi * k.ldlt().solve(Eigen::MatrixXd::Identity(n, n))});

@@ -15,7 +15,7 @@ constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 
 struct AxisPlan {
   bool coded = false;
-  int size = 0;              // projector pixels along the axis
+  int size = 0;  // projector pixels along the axis
   int bits = 0;
   std::vector<int> gray, inverse, phase;
 };
@@ -29,15 +29,15 @@ AxisPlan Plan(const PatternDescriptor& d, PatternAxis axis) {
     plan.gray.push_back(d.Find(PatternKind::kGray, axis, b));
     plan.inverse.push_back(d.Find(PatternKind::kGrayInverse, axis, b));
   }
-  for (int s = 0; s < d.options.phase_steps; ++s) plan.phase.push_back(d.Find(PatternKind::kPhase, axis, -1, s));
+  for (int s = 0; s < d.options.phase_steps; ++s)
+    plan.phase.push_back(d.Find(PatternKind::kPhase, axis, -1, s));
   return plan;
 }
 
-
 // The inner loops, as functions whose restrict parameters let the compiler vectorise them.
 template <typename T>
-void AccumulatePhase(float* __restrict sin_sum, float* __restrict cos_sum, const T* __restrict v, float sk, float ck,
-                     int w) {
+void AccumulatePhase(float* __restrict sin_sum, float* __restrict cos_sum, const T* __restrict v,
+                     float sk, float ck, int w) {
   for (int x = 0; x < w; ++x) {
     sin_sum[x] += float(v[x]) * sk;
     cos_sum[x] += float(v[x]) * ck;
@@ -60,8 +60,8 @@ void AccumulateBit(uint16_t* __restrict bits, uint16_t* __restrict doubtful, con
 // Phase (in turns, [0, 1)) and amplitude of a row from its sine and cosine sums. atan2 by a
 // minimax polynomial (error under 1e-5 rad, 3e-5 pixel at a 16-pixel period), branch-free so
 // that the loop vectorises.
-inline void PhaseRow(float* __restrict turns, float* __restrict amplitude, const float* __restrict s,
-                     const float* __restrict c, float scale, int w) {
+inline void PhaseRow(float* __restrict turns, float* __restrict amplitude,
+                     const float* __restrict s, const float* __restrict c, float scale, int w) {
   constexpr float kPi = std::numbers::pi_v<float>;
   for (int x = 0; x < w; ++x) {
     const float ax = std::abs(c[x]), ay = std::abs(s[x]);
@@ -79,10 +79,10 @@ inline void PhaseRow(float* __restrict turns, float* __restrict amplitude, const
 
 // The rows FinishPhaseRow reads and writes.
 struct PhaseRowIo {
-  const uint32_t* whole;           // binary column from the Gray code
-  const uint16_t* gray_bits;       // the Gray bits as read
-  const uint16_t* doubtful;        // which of them were doubtful
-  const float* turns;              // phase in turns
+  const uint32_t* whole;      // binary column from the Gray code
+  const uint16_t* gray_bits;  // the Gray bits as read
+  const uint16_t* doubtful;   // which of them were doubtful
+  const float* turns;         // phase in turns
   const float* amplitude;
   const float* contrast;
   const uint8_t* skip;
@@ -90,12 +90,13 @@ struct PhaseRowIo {
   float* gray_out;
   float* modulation_out;
   uint8_t* flags_out;
-  uint8_t* pending_flags;          // scratch
+  uint8_t* pending_flags;  // scratch
 };
 
 // Per pixel: the phase unwrapped by the Gray code, with the period-edge correction, and the
 // checks; branch-free so that the loop vectorises. The period is a power of two.
-inline void FinishPhaseRow(const PhaseRowIo& io, int period, int size, int bits, const DecodeOptions& o, int w) {
+inline void FinishPhaseRow(const PhaseRowIo& io, int period, int size, int bits,
+                           const DecodeOptions& o, int w) {
   const uint32_t* __restrict whole = io.whole;
   const uint16_t* __restrict gray_bits = io.gray_bits;
   const uint16_t* __restrict doubtful = io.doubtful;
@@ -146,7 +147,8 @@ inline void FinishPhaseRow(const PhaseRowIo& io, int period, int size, int bits,
     const float g = float(whole[x]);
     gray_out[x] = (decoded & (doubtful[x] == 0) & (g < float(size))) ? g : -1.f;
     coordinate_out[x] = decoded ? coordinate_out[x] : std::numeric_limits<float>::quiet_NaN();
-    modulation_out[x] = std::min(modulation_out[x], amplitude[x]);  // a skipped pixel's is 0 already
+    modulation_out[x] =
+        std::min(modulation_out[x], amplitude[x]);  // a skipped pixel's is 0 already
     flags_out[x] |= decoded ? pending_flags[x] : 0;
   }
 }
@@ -176,9 +178,9 @@ struct AxisRow {
 // contiguous rows, which the compiler vectorises), then the phase sums, then per pixel the
 // unwrapping and the checks.
 template <typename T>
-void DecodeAxisRow(const AxisPlan& plan, const std::vector<const T*>& rows, const float* contrast, const T* margin,
-                   const uint8_t* skip,
-                   const PatternOptions& po, const DecodeOptions& o, AxisRow<T>& scratch, float* coordinate_out,
+void DecodeAxisRow(const AxisPlan& plan, const std::vector<const T*>& rows, const float* contrast,
+                   const T* margin, const uint8_t* skip, const PatternOptions& po,
+                   const DecodeOptions& o, AxisRow<T>& scratch, float* coordinate_out,
                    float* gray_out, float* modulation_out, uint8_t* flags_out, int w) {
   const bool phase = !plan.phase.empty();
   scratch.Reset(w, phase);
@@ -194,7 +196,8 @@ void DecodeAxisRow(const AxisPlan& plan, const std::vector<const T*>& rows, cons
   const int n = int(plan.phase.size());
   for (int k = 0; k < n; ++k) {
     AccumulatePhase<T>(scratch.sin_sum.data(), scratch.cos_sum.data(), rows[plan.phase[k]],
-                       float(std::sin(2 * std::numbers::pi * k / n)), float(std::cos(2 * std::numbers::pi * k / n)), w);
+                       float(std::sin(2 * std::numbers::pi * k / n)),
+                       float(std::cos(2 * std::numbers::pi * k / n)), w);
   }
   // Gray to binary for the whole row (straight-line shifts: vectorised).
   for (int x = 0; x < w; ++x) {
@@ -215,14 +218,18 @@ void DecodeAxisRow(const AxisPlan& plan, const std::vector<const T*>& rows, cons
       gray_out[x] = sure && in_range && !skip[x] ? float(whole) : -1.f;
       coordinate_out[x] = skip[x] ? kNaN : float(whole);
       modulation_out[x] = std::min(modulation_out[x], contrast[x] / 2);
-      flags_out[x] |= skip[x] ? 0 : uint8_t((sure ? 0 : kDecodeAmbiguousBit) | (in_range ? 0 : kDecodeOutOfRange));
+      flags_out[x] |=
+          skip[x] ? 0
+                  : uint8_t((sure ? 0 : kDecodeAmbiguousBit) | (in_range ? 0 : kDecodeOutOfRange));
     }
     return;
   }
-  PhaseRow(scratch.turns.data(), scratch.amplitude.data(), scratch.sin_sum.data(), scratch.cos_sum.data(), 2.0f / n, w);
-  FinishPhaseRow({gray, bits, doubtful, scratch.turns.data(), scratch.amplitude.data(), contrast, skip,
-                  coordinate_out, gray_out, modulation_out, flags_out, scratch.pending_flags.data()},
-                 po.phase_period_px, plan.size, plan.bits, o, w);
+  PhaseRow(scratch.turns.data(), scratch.amplitude.data(), scratch.sin_sum.data(),
+           scratch.cos_sum.data(), 2.0f / n, w);
+  FinishPhaseRow(
+      {gray, bits, doubtful, scratch.turns.data(), scratch.amplitude.data(), contrast, skip,
+       coordinate_out, gray_out, modulation_out, flags_out, scratch.pending_flags.data()},
+      po.phase_period_px, plan.size, plan.bits, o, w);
 }
 
 template <typename T>
@@ -256,7 +263,8 @@ void DecodeRows(const PatternDescriptor& d, std::span<const AnyImage* const> fra
       }
       // The bit margin, in the frames' own integers (|p - q| < margin <=> |p - q| < ceil(margin)),
       // ceil by truncation (SSE2 has no vector floor; the margin is not negative).
-      const float max_margin = float(std::numeric_limits<T>::max()), fraction = float(o.min_bit_margin);
+      const float max_margin = float(std::numeric_limits<T>::max()),
+                  fraction = float(o.min_bit_margin);
       for (int x = 0; x < w; ++x) {
         const float m = std::min(max_margin, fraction * std::max(contrast[x], 0.f));
         const int32_t whole = int32_t(m);
@@ -272,12 +280,14 @@ void DecodeRows(const PatternDescriptor& d, std::span<const AnyImage* const> fra
         std::fill_n(out.gray_row.view().row(y), w, -1.f);
       }
       if (columns.coded) {
-        DecodeAxisRow<T>(columns, rows, contrast.data(), margin.data(), skip.data(), d.options, o, scratch,
-                         out.column.view().row(y), out.gray_column.view().row(y), modulation, flags, w);
+        DecodeAxisRow<T>(columns, rows, contrast.data(), margin.data(), skip.data(), d.options, o,
+                         scratch, out.column.view().row(y), out.gray_column.view().row(y),
+                         modulation, flags, w);
       }
       if (rows_plan.coded) {
-        DecodeAxisRow<T>(rows_plan, rows, contrast.data(), margin.data(), skip.data(), d.options, o, scratch,
-                         out.row.view().row(y), out.gray_row.view().row(y), modulation, flags, w);
+        DecodeAxisRow<T>(rows_plan, rows, contrast.data(), margin.data(), skip.data(), d.options, o,
+                         scratch, out.row.view().row(y), out.gray_row.view().row(y), modulation,
+                         flags, w);
       }
     }
   });
@@ -331,46 +341,55 @@ double ProjectorCoordinates::ValidFraction(ConstImageView<uint8_t> mask) const {
   return total ? double(valid_count) / total : 0.0;
 }
 
-Result<ProjectorCoordinates> DecodeExposure(const PatternDescriptor& d, std::span<const AnyImage* const> frames,
-                                            int bit_depth, const DecodeOptions& o) {
+Result<ProjectorCoordinates> DecodeExposure(const PatternDescriptor& d,
+                                            std::span<const AnyImage* const> frames, int bit_depth,
+                                            const DecodeOptions& o) {
   ProjectorCoordinates out;
   TOILE_RETURN_IF_ERROR(DecodeExposureInto(d, frames, bit_depth, o, out));
   return out;
 }
 
-Status DecodeExposureInto(const PatternDescriptor& d, std::span<const AnyImage* const> frames, int bit_depth,
-                          const DecodeOptions& o, ProjectorCoordinates& out) {
+Status DecodeExposureInto(const PatternDescriptor& d, std::span<const AnyImage* const> frames,
+                          int bit_depth, const DecodeOptions& o, ProjectorCoordinates& out) {
   TOILE_RETURN_IF_ERROR(o.Validate());
   if (static_cast<int>(frames.size()) != d.size()) {
-    return MakeError(ErrorCode::kInvalidArgument, "the pattern descriptor lists {} patterns but {} frames were given",
-                     d.size(), frames.size());
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "the pattern descriptor lists {} patterns but {} frames were given", d.size(),
+                     frames.size());
   }
-  if (bit_depth < 1 || bit_depth > 16) return MakeError(ErrorCode::kInvalidArgument, "bit depth {} is not 1 to 16", bit_depth);
+  if (bit_depth < 1 || bit_depth > 16)
+    return MakeError(ErrorCode::kInvalidArgument, "bit depth {} is not 1 to 16", bit_depth);
   const AnyImage& first = *frames[0];
   const int w = WidthOf(first), h = HeightOf(first);
   for (size_t i = 0; i < frames.size(); ++i) {
     const AnyImage& f = *frames[i];
-    if (WidthOf(f) != w || HeightOf(f) != h || DepthOf(f) != DepthOf(first) || ChannelsOf(f) != ChannelsOf(first)) {
-      return MakeError(ErrorCode::kInvalidArgument, "frame {} is {}x{} {} with {} channels; frame 0 is {}x{} {} with {}", i,
-                       WidthOf(f), HeightOf(f), ToString(DepthOf(f)), ChannelsOf(f), w, h, ToString(DepthOf(first)),
-                       ChannelsOf(first));
+    if (WidthOf(f) != w || HeightOf(f) != h || DepthOf(f) != DepthOf(first) ||
+        ChannelsOf(f) != ChannelsOf(first)) {
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "frame {} is {}x{} {} with {} channels; frame 0 is {}x{} {} with {}", i,
+                       WidthOf(f), HeightOf(f), ToString(DepthOf(f)), ChannelsOf(f), w, h,
+                       ToString(DepthOf(first)), ChannelsOf(first));
     }
   }
   if (DepthOf(first) == PixelDepth::kF32) {
-    return MakeError(ErrorCode::kUnsupported, "structured-light frames must be 8- or 16-bit, not float");
+    return MakeError(ErrorCode::kUnsupported,
+                     "structured-light frames must be 8- or 16-bit, not float");
   }
   // The row loops read one channel: frames with more are averaged first.
   std::vector<AnyImage> mono;
   std::vector<const AnyImage*> inputs(frames.begin(), frames.end());
   if (ChannelsOf(first) > 1) {
     for (const AnyImage* f : frames) {
-      mono.push_back(std::visit([](const auto& im) -> AnyImage { return MeanOfChannels(im.view()); }, *f));
+      mono.push_back(
+          std::visit([](const auto& im) -> AnyImage { return MeanOfChannels(im.view()); }, *f));
     }
     for (size_t i = 0; i < mono.size(); ++i) inputs[i] = &mono[i];
   }
   out.Reset(w, h, /*fill=*/false);  // every pixel of every plane is written below
-  if (DepthOf(first) == PixelDepth::kU8) DecodeRows<uint8_t>(d, inputs, bit_depth, o, out);
-  else DecodeRows<uint16_t>(d, inputs, bit_depth, o, out);
+  if (DepthOf(first) == PixelDepth::kU8)
+    DecodeRows<uint8_t>(d, inputs, bit_depth, o, out);
+  else
+    DecodeRows<uint16_t>(d, inputs, bit_depth, o, out);
   return Ok();
 }
 
@@ -403,19 +422,22 @@ Result<ProjectorCoordinates> MergeExposures(std::span<const ProjectorCoordinates
   return out;
 }
 
-Status MergeExposuresInto(std::span<const ProjectorCoordinates> exposures, ProjectorCoordinates& out) {
+Status MergeExposuresInto(std::span<const ProjectorCoordinates> exposures,
+                          ProjectorCoordinates& out) {
   if (exposures.empty()) return MakeError(ErrorCode::kInvalidArgument, "no exposure to merge");
   const int w = exposures[0].width(), h = exposures[0].height();
   for (size_t e = 1; e < exposures.size(); ++e) {
     if (exposures[e].width() != w || exposures[e].height() != h) {
-      return MakeError(ErrorCode::kInvalidArgument, "exposure {} is {}x{}, exposure 0 {}x{}", e, exposures[e].width(),
-                       exposures[e].height(), w, h);
+      return MakeError(ErrorCode::kInvalidArgument, "exposure {} is {}x{}, exposure 0 {}x{}", e,
+                       exposures[e].width(), exposures[e].height(), w, h);
     }
   }
   out.Reset(w, h, /*fill=*/false);  // every pixel is written below
-  if (out.exposure.width() != w || out.exposure.height() != h) out.exposure = Image<uint8_t>(w, h, 1, 0);
+  if (out.exposure.width() != w || out.exposure.height() != h)
+    out.exposure = Image<uint8_t>(w, h, 1, 0);
   const int count = int(exposures.size());
-  if (count > 256) return MakeError(ErrorCode::kInvalidArgument, "{} exposures to merge; at most 256", count);
+  if (count > 256)
+    return MakeError(ErrorCode::kInvalidArgument, "{} exposures to merge; at most 256", count);
   tbb::parallel_for(tbb::blocked_range<int>(0, h, 16), [&](const tbb::blocked_range<int>& rows) {
     std::vector<int> chosen(w);
     for (int y = rows.begin(); y < rows.end(); ++y) {

@@ -1,4 +1,3 @@
-#include "toile/core/files.h"
 #include "toile/processing/structured_light/figures.h"
 
 #include <fmt/format.h>
@@ -7,12 +6,14 @@
 #include <iterator>
 #include <vector>
 
-#include "toile/processing/colour_map.h"
+#include "toile/core/files.h"
 #include "toile/core/image_io.h"
+#include "toile/processing/colour_map.h"
 
 namespace toile::processing {
 
-Status WriteDecodeFigures(const std::filesystem::path& directory, const ProjectorCoordinates& merged, const Map3D& map) {
+Status WriteDecodeFigures(const std::filesystem::path& directory,
+                          const ProjectorCoordinates& merged, const Map3D& map) {
   TOILE_RETURN_IF_ERROR(CreateDirectories(directory));
   const int w = map.width(), h = map.height();
   // Depth: valid Z between robust bounds.
@@ -30,22 +31,23 @@ Status WriteDecodeFigures(const std::filesystem::path& directory, const Projecto
       for (int x = 0; x < w; ++x)
         if (map.valid(x, y)) level(x, y) = (hi - map.xyz(x, y, 2)) / (hi - lo);
   }
-  const Image<uint8_t> depth = WithColourBar(
-      TurboColours(level, map.valid), "distance from the camera (z, mm); black: none",
-      fmt::format("{:.2f} far", hi), fmt::format("near {:.2f}", lo));
+  const Image<uint8_t> depth =
+      WithColourBar(TurboColours(level, map.valid), "distance from the camera (z, mm); black: none",
+                    fmt::format("{:.2f} far", hi), fmt::format("near {:.2f}", lo));
   TOILE_RETURN_IF_ERROR(WriteImage(directory / "depth.png", depth.view(), Durability::kNone));
   // Why pixels were refused: the first reason in this order.
   struct Reason {
     uint8_t flag;
     uint8_t rgb[3];
   };
-  static constexpr Reason kReasons[] = {{kDecodeSaturated, {230, 40, 40}},     {kDecodeLowContrast, {40, 70, 220}},
-                                        {kDecodeAmbiguousBit, {230, 210, 40}}, {kDecodeLowModulation, {210, 60, 210}},
-                                        {kDecodePhaseMismatch, {60, 210, 210}}, {kDecodeBitMismatch, {240, 140, 30}},
-                                        {kDecodeOutOfRange, {60, 200, 60}}};
-  static constexpr const char* kReasonNames[] = {"saturated",      "low contrast",   "ambiguous bit",
-                                                 "low modulation", "phase mismatch", "bit mismatch",
-                                                 "out of range"};
+  static constexpr Reason kReasons[] = {
+      {kDecodeSaturated, {230, 40, 40}},      {kDecodeLowContrast, {40, 70, 220}},
+      {kDecodeAmbiguousBit, {230, 210, 40}},  {kDecodeLowModulation, {210, 60, 210}},
+      {kDecodePhaseMismatch, {60, 210, 210}}, {kDecodeBitMismatch, {240, 140, 30}},
+      {kDecodeOutOfRange, {60, 200, 60}}};
+  static constexpr const char* kReasonNames[] = {
+      "saturated",      "low contrast", "ambiguous bit", "low modulation",
+      "phase mismatch", "bit mismatch", "out of range"};
   Image<uint8_t> flags(w, h, 3);
   Image<uint8_t> exposure(w, h, 1, uint8_t(0));
   int exposures = 1;
@@ -68,20 +70,23 @@ Status WriteDecodeFigures(const std::filesystem::path& directory, const Projecto
   std::vector<LegendEntry> legend{{"measured", {128, 128, 128}},
                                   {"refused by triangulation", {255, 255, 255}}};
   for (size_t r = 0; r < std::size(kReasons); ++r)
-    legend.push_back({kReasonNames[r], {kReasons[r].rgb[0], kReasons[r].rgb[1], kReasons[r].rgb[2]}});
+    legend.push_back(
+        {kReasonNames[r], {kReasons[r].rgb[0], kReasons[r].rgb[1], kReasons[r].rgb[2]}});
   legend.push_back({"no code", {0, 0, 0}});
-  TOILE_RETURN_IF_ERROR(WriteImage(directory / "flags.png",
-                                   WithLegend(flags, "why pixels were refused (the first reason)", legend).view(),
-                                   Durability::kNone));
+  TOILE_RETURN_IF_ERROR(
+      WriteImage(directory / "flags.png",
+                 WithLegend(flags, "why pixels were refused (the first reason)", legend).view(),
+                 Durability::kNone));
   std::vector<LegendEntry> which;
   for (int e = 0; e < exposures; ++e) {
     const uint8_t grey = uint8_t(255 * (e + 1) / exposures);
     which.push_back({fmt::format("exposure {} of the bracket", e + 1), {grey, grey, grey}});
   }
   which.push_back({"not measured", {0, 0, 0}});
-  return WriteImage(directory / "exposure.png",
-                    WithLegend(exposure, "the exposure each measured pixel was decoded from", which).view(),
-                    Durability::kNone);
+  return WriteImage(
+      directory / "exposure.png",
+      WithLegend(exposure, "the exposure each measured pixel was decoded from", which).view(),
+      Durability::kNone);
 }
 
 }  // namespace toile::processing

@@ -139,9 +139,10 @@ Result<GeometryDecode> DecodeStructuredLightStream(
                          "{}: frame '{}' is float; structured light needs 8- or 16-bit frames",
                          where, event->frame);
       }
-      const bool bayer = options.bayer_samples &&
-                         (event->data.value("debayered", false) ||
-                          (ChannelsOf(image) == 1 && IsBayerFormat(event->data.value("pixel_format", ""))));
+      const bool bayer =
+          options.bayer_samples &&
+          (event->data.value("debayered", false) ||
+           (ChannelsOf(image) == 1 && IsBayerFormat(event->data.value("pixel_format", ""))));
       frames.push_back(DecoderInput(image, bayer));
       if (index == descriptor->Find(PatternKind::kWhite) && !bayer) white = std::move(image);
       if (progress) progress(++done, total);

@@ -30,11 +30,13 @@ size_t Map3D::ValidCount() const {
   return n;
 }
 
-Result<Triangulator> Triangulator::Create(const RigCalibration& calibration, const TriangulationOptions& options) {
+Result<Triangulator> Triangulator::Create(const RigCalibration& calibration,
+                                          const TriangulationOptions& options) {
   TOILE_RETURN_IF_ERROR(options.Validate());
   TOILE_RETURN_IF_ERROR(calibration.Validate());
   if (!calibration.has_projector()) {
-    return MakeError(ErrorCode::kInvalidArgument, "the calibration has no projector: calibrate the projector first");
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "the calibration has no projector: calibrate the projector first");
   }
   Triangulator t;
   t.options_ = options;
@@ -56,7 +58,8 @@ Result<Triangulator> Triangulator::Create(const RigCalibration& calibration, con
       }
     }
   });
-  // Projector corners at (-0.5 + i, -0.5 + j), one beyond each edge so that a row + 1 lookup stays inside.
+  // Projector corners at (-0.5 + i, -0.5 + j), one beyond each edge so that a row + 1 lookup stays
+  // inside.
   const int lw = proj.width + 2, lh = proj.height + 2;
   t.projector_lattice_.assign(size_t(lw) * lh * 2, std::numeric_limits<double>::quiet_NaN());
   tbb::parallel_for(0, lh, [&](int j) {
@@ -67,7 +70,8 @@ Result<Triangulator> Triangulator::Create(const RigCalibration& calibration, con
       t.projector_lattice_[2 * (size_t(j) * lw + i) + 1] = n->y();
     }
   });
-  const Rigid3<frame::Camera, frame::Projector> camera_from_projector = calibration.projector_from_camera->Inverse();
+  const Rigid3<frame::Camera, frame::Projector> camera_from_projector =
+      calibration.projector_from_camera->Inverse();
   t.camera_from_projector_rotation_ = camera_from_projector.rotation_matrix();
   t.projector_centre_ = camera_from_projector.translation();
   return t;
@@ -99,7 +103,8 @@ Status Triangulator::RunInto(const ProjectorCoordinates& pc, Map3D& map) const {
 
 Status Triangulator::RunInto(std::span<const ProjectorCoordinates> bracket, Map3D& map) const {
   if (bracket.empty()) return MakeError(ErrorCode::kInvalidArgument, "no exposure to triangulate");
-  if (bracket.size() > 256) return MakeError(ErrorCode::kInvalidArgument, "{} exposures; at most 256", bracket.size());
+  if (bracket.size() > 256)
+    return MakeError(ErrorCode::kInvalidArgument, "{} exposures; at most 256", bracket.size());
   const int w = bracket[0].width(), h = bracket[0].height();
   for (const auto& pc : bracket) {
     if (pc.width() != w || pc.height() != h) {
@@ -107,8 +112,9 @@ Status Triangulator::RunInto(std::span<const ProjectorCoordinates> bracket, Map3
     }
   }
   if (w != camera_width_ || h != camera_height_) {
-    return MakeError(ErrorCode::kInvalidArgument, "the frames are {}x{} but the calibrated camera is {}x{}", w, h,
-                     camera_width_, camera_height_);
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "the frames are {}x{} but the calibrated camera is {}x{}", w, h, camera_width_,
+                     camera_height_);
   }
   if (map.width() != w || map.height() != h) {
     map.xyz = Image<float>(w, h, 3);
@@ -134,7 +140,8 @@ Status Triangulator::RunInto(std::span<const ProjectorCoordinates> bracket, Map3
         const float* ray = camera_rays_.view().pixel(x, y);
         if (!std::isfinite(col) || !std::isfinite(row) || !std::isfinite(ray[0])) continue;
         const Eigen::Vector3d dc(ray[0], ray[1], ray[2]);
-        const Eigen::Vector2d np = ProjectorNormalized(col, row), np2 = ProjectorNormalized(col, row + 1);
+        const Eigen::Vector2d np = ProjectorNormalized(col, row),
+                              np2 = ProjectorNormalized(col, row + 1);
         const Eigen::Vector3d dp = rotation * Eigen::Vector3d(np.x(), np.y(), 1);
         const Eigen::Vector3d dp2 = rotation * Eigen::Vector3d(np2.x(), np2.y(), 1);
         // The column surface, locally the plane through the projector centre and the rays of
@@ -173,8 +180,12 @@ Status WriteMap(const std::filesystem::path& path, const Map3D& map) {
   options.attributes["toile:kind"] = "3d-map";
   options.attributes["toile:frame"] = "camera";
   options.attributes["toile:units"] = "mm";
-  return WriteExrPlanes(path, {{"X", map.xyz.view(), 0}, {"Y", map.xyz.view(), 1}, {"Z", map.xyz.view(), 2},
-                               {"confidence", map.confidence.view(), 0}, {"valid", valid.view(), 0}},
+  return WriteExrPlanes(path,
+                        {{"X", map.xyz.view(), 0},
+                         {"Y", map.xyz.view(), 1},
+                         {"Z", map.xyz.view(), 2},
+                         {"confidence", map.confidence.view(), 0},
+                         {"valid", valid.view(), 0}},
                         options);
 }
 
@@ -182,7 +193,8 @@ Result<Map3D> ReadMap(const std::filesystem::path& path) {
   TOILE_ASSIGN_OR_RETURN(ExrImage main, ReadExr(path, {"X", "Y", "Z", "confidence"}));
   TOILE_ASSIGN_OR_RETURN(ExrImage valid, ReadExr(path, {"valid"}));
   if (main.attributes["toile:kind"] != "3d-map") {
-    return MakeError(ErrorCode::kCorrupt, "'{}' is not a Toile 3D map (attribute toile:kind is '{}')", path.string(),
+    return MakeError(ErrorCode::kCorrupt,
+                     "'{}' is not a Toile 3D map (attribute toile:kind is '{}')", path.string(),
                      main.attributes["toile:kind"]);
   }
   const int w = main.pixels.width(), h = main.pixels.height();
@@ -202,8 +214,10 @@ Result<Map3D> ReadMap(const std::filesystem::path& path) {
 Status WritePly(const std::filesystem::path& path, const Map3D& map) {
   const size_t n = map.ValidCount();
   std::string out = fmt::format(
-      "ply\nformat binary_little_endian 1.0\ncomment Toile 3D map, camera frame, mm\nelement vertex {}\n"
-      "property float x\nproperty float y\nproperty float z\nproperty float confidence\nend_header\n",
+      "ply\nformat binary_little_endian 1.0\ncomment Toile 3D map, camera frame, mm\nelement "
+      "vertex {}\n"
+      "property float x\nproperty float y\nproperty float z\nproperty float "
+      "confidence\nend_header\n",
       n);
   const size_t header = out.size();
   out.resize(header + n * 16);
@@ -211,7 +225,8 @@ Status WritePly(const std::filesystem::path& path, const Map3D& map) {
   for (int y = 0; y < map.height(); ++y)
     for (int x = 0; x < map.width(); ++x) {
       if (!map.valid(x, y)) continue;
-      const float v[4] = {map.xyz(x, y, 0), map.xyz(x, y, 1), map.xyz(x, y, 2), map.confidence(x, y)};
+      const float v[4] = {map.xyz(x, y, 0), map.xyz(x, y, 1), map.xyz(x, y, 2),
+                          map.confidence(x, y)};
       std::memcpy(p, v, sizeof v);  // x86-64 and aarch64 are little-endian
       p += sizeof v;
     }

@@ -33,9 +33,10 @@ class Window {
       return MakeError(ErrorCode::kUnsupported,
                        "cannot open the X display {}: set DISPLAY or pass --display "
                        "(toile render writes pictures without one)",
-                       !name.empty()            ? fmt::format("'{}'", name)
-                       : std::getenv("DISPLAY") ? fmt::format("'{}' (DISPLAY)", std::getenv("DISPLAY"))
-                                                : std::string("(DISPLAY is not set)"));
+                       !name.empty() ? fmt::format("'{}'", name)
+                       : std::getenv("DISPLAY")
+                           ? fmt::format("'{}' (DISPLAY)", std::getenv("DISPLAY"))
+                           : std::string("(DISPLAY is not set)"));
     const int screen = DefaultScreen(display_);
     window_ = XCreateSimpleWindow(display_, RootWindow(display_, screen), 0, 0, unsigned(width),
                                   unsigned(height), 0, BlackPixel(display_, screen),

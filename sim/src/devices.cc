@@ -11,7 +11,8 @@ namespace {
 using drivers::Milliseconds;
 constexpr auto kPoll = std::chrono::milliseconds(5);
 
-Status WaitOut(Milliseconds timeout, const std::stop_token& stop, std::string_view device, std::string_view what) {
+Status WaitOut(Milliseconds timeout, const std::stop_token& stop, std::string_view device,
+               std::string_view what) {
   const auto deadline = Clock::now() + timeout;
   while (Clock::now() < deadline) {
     if (stop.stop_requested()) return std::unexpected(drivers::CancelledError(device, what));
@@ -29,7 +30,11 @@ drivers::PixelFormat FormatFor(const SensorOptions& sensor, int bits) {
 }  // namespace
 
 Status SimDeviceOptions::Validate() const {
-  return Check().NotEmpty("rig", rig).NotEmpty("serial", serial).Nested("faults", faults.Validate()).Done();
+  return Check()
+      .NotEmpty("rig", rig)
+      .NotEmpty("serial", serial)
+      .Nested("faults", faults.Validate())
+      .Done();
 }
 
 void FaultInjector::set_faults(const SimFaults& faults) {
@@ -45,24 +50,28 @@ SimFaults FaultInjector::faults() const {
 Status FaultInjector::Operation(std::string_view what) {
   std::lock_guard lock(mutex_);
   if (gone_) {
-    return MakeError(ErrorCode::kDisconnected, "{}: {} failed: the device is gone (unplugged?)", device_, what);
+    return MakeError(ErrorCode::kDisconnected, "{}: {} failed: the device is gone (unplugged?)",
+                     device_, what);
   }
   ++count_;
   if (faults_.disconnect_after > 0 && count_ == uint64_t(faults_.disconnect_after)) {
     gone_ = true;
     gone_since_ = Clock::now();
     Logger("sim")->warn("{}: fault injected: disconnected after {} operations", device_, count_);
-    return MakeError(ErrorCode::kDisconnected, "{}: {} failed: the device is gone (unplugged?)", device_, what);
+    return MakeError(ErrorCode::kDisconnected, "{}: {} failed: the device is gone (unplugged?)",
+                     device_, what);
   }
   return Ok();
 }
 
-Status FaultInjector::WaitForReconnect(Milliseconds timeout, const std::stop_token& stop, std::string_view device) {
+Status FaultInjector::WaitForReconnect(Milliseconds timeout, const std::stop_token& stop,
+                                       std::string_view device) {
   const auto deadline = Clock::now() + timeout;
   while (!Reconnect()) {
     if (stop.stop_requested()) return std::unexpected(drivers::CancelledError(device, "reconnect"));
     if (Clock::now() >= deadline) {
-      return MakeError(ErrorCode::kDisconnected, "{}: still absent after {} ms", device, timeout.count());
+      return MakeError(ErrorCode::kDisconnected, "{}: still absent after {} ms", device,
+                       timeout.count());
     }
     std::this_thread::sleep_for(kPoll);
   }
@@ -72,7 +81,9 @@ Status FaultInjector::WaitForReconnect(Milliseconds timeout, const std::stop_tok
 bool FaultInjector::Reconnect() {
   std::lock_guard lock(mutex_);
   if (!gone_) return true;
-  if (Clock::now() - gone_since_ < std::chrono::duration<double, std::milli>(faults_.reconnect_after_ms)) return false;
+  if (Clock::now() - gone_since_ <
+      std::chrono::duration<double, std::milli>(faults_.reconnect_after_ms))
+    return false;
   gone_ = false;
   faults_.disconnect_after = 0;  // it came back: it stays
   return true;
@@ -83,7 +94,8 @@ bool FaultInjector::Reconnect() {
 SimCamera::SimCamera(std::shared_ptr<SimWorld> world, SimDeviceOptions options)
     : SimDevice(std::move(world), std::move(options), "camera") {
   settings_.exposure_us = 10000;
-  settings_.pixel_format = FormatFor(world_->rig().camera.sensor, world_->rig().camera.sensor.bit_depth);
+  settings_.pixel_format =
+      FormatFor(world_->rig().camera.sensor, world_->rig().camera.sensor.bit_depth);
   settings_.trigger = drivers::TriggerMode::kSoftware;
 }
 
@@ -92,7 +104,8 @@ drivers::CameraCapabilities SimCamera::Capabilities() const {
   drivers::CameraCapabilities caps;
   caps.width = cam.intrinsics.width;
   caps.height = cam.intrinsics.height;
-  caps.pixel_formats = {FormatFor(cam.sensor, 8), FormatFor(cam.sensor, 12), FormatFor(cam.sensor, 16)};
+  caps.pixel_formats = {FormatFor(cam.sensor, 8), FormatFor(cam.sensor, 12),
+                        FormatFor(cam.sensor, 16)};
   caps.exposure_min_us = 10;
   caps.exposure_max_us = 10e6;
   caps.gain_min_db = 0;
@@ -129,7 +142,8 @@ Result<drivers::Frame> SimCamera::Capture(Milliseconds timeout, std::stop_token 
   drivers::CaptureSettings settings = Settings();
   const auto& rig = world_->rig();
   if (rig.camera.frame_interval_ms > 0) {
-    const auto next = last_frame_ + std::chrono::duration<double, std::milli>(rig.camera.frame_interval_ms);
+    const auto next =
+        last_frame_ + std::chrono::duration<double, std::milli>(rig.camera.frame_interval_ms);
     std::this_thread::sleep_until(next);
   }
   // The pixel format sets the output depth.
@@ -149,7 +163,8 @@ Result<drivers::Frame> SimCamera::Capture(Milliseconds timeout, std::stop_token 
     frame.sequence = ++sequence_;
     last_frame_ = Clock::now();
   }
-  frame.host_timestamp_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(last_frame_.time_since_epoch()).count();
+  frame.host_timestamp_ns =
+      std::chrono::duration_cast<std::chrono::nanoseconds>(last_frame_.time_since_epoch()).count();
   frame.device_timestamp_ns = frame.host_timestamp_ns;
   if (faults_.Every(faults.corrupt_every_n)) {
     // A torn buffer: the lower half is what the previous frame left (here: zeros).
@@ -200,11 +215,12 @@ Status SimProjector::Show(int index, Milliseconds timeout, std::stop_token stop)
   }
   std::lock_guard lock(mutex_);
   if (index < 0 || index >= int(sequence_.patterns.size())) {
-    return MakeError(ErrorCode::kInvalidArgument, "{}: pattern {} does not exist (sequence '{}' holds {})",
-                     Describe(), index, sequence_.id, sequence_.patterns.size());
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "{}: pattern {} does not exist (sequence '{}' holds {})", Describe(), index,
+                     sequence_.id, sequence_.patterns.size());
   }
-  world_->SetProjection(
-      std::make_shared<const Image<float>>(ProjectorEmission(sequence_.patterns[index].view(), world_->rig().projector)));
+  world_->SetProjection(std::make_shared<const Image<float>>(
+      ProjectorEmission(sequence_.patterns[index].view(), world_->rig().projector)));
   showing_ = index;
   return Ok();
 }
@@ -216,7 +232,8 @@ Status SimProjector::ShowSolid(uint8_t level, Milliseconds) {
     world_->SetProjection(nullptr);  // black: only the leak through black pixels, below ambient
   } else {
     Image<uint8_t> solid(p.width, p.height, 1, level);
-    world_->SetProjection(std::make_shared<const Image<float>>(ProjectorEmission(solid.view(), world_->rig().projector)));
+    world_->SetProjection(std::make_shared<const Image<float>>(
+        ProjectorEmission(solid.view(), world_->rig().projector)));
   }
   std::lock_guard lock(mutex_);
   showing_.reset();
@@ -226,7 +243,8 @@ Status SimProjector::ShowSolid(uint8_t level, Milliseconds) {
 Status SimProjector::SetTriggerOutput(drivers::TriggerMode mode) {
   TOILE_RETURN_IF_ERROR(faults_.Operation("set trigger output"));
   if (mode == drivers::TriggerMode::kHardware) {
-    return MakeError(ErrorCode::kUnsupported, "{}: no hardware trigger line in the simulation; use software triggering",
+    return MakeError(ErrorCode::kUnsupported,
+                     "{}: no hardware trigger line in the simulation; use software triggering",
                      Describe());
   }
   return Ok();
@@ -253,7 +271,9 @@ Status SimLightArm::WaitSettled(Milliseconds timeout, std::stop_token stop, std:
   }
   const auto deadline = Clock::now() + timeout;
   while (!world_->Arm().settled) {
-    if (estopped_) return MakeError(ErrorCode::kDevice, "{}: {} interrupted by the emergency stop", device, what);
+    if (estopped_)
+      return MakeError(ErrorCode::kDevice, "{}: {} interrupted by the emergency stop", device,
+                       what);
     if (stop.stop_requested()) {
       world_->StopArm();
       return std::unexpected(drivers::CancelledError(device, what));
@@ -269,20 +289,26 @@ Status SimLightArm::WaitSettled(Milliseconds timeout, std::stop_token stop, std:
 
 Status SimLightArm::Home(Milliseconds timeout, std::stop_token stop) {
   TOILE_RETURN_IF_ERROR(faults_.Operation("home"));
-  if (estopped_) return MakeError(ErrorCode::kDevice, "{}: emergency stop is engaged; clear it first", Describe());
+  if (estopped_)
+    return MakeError(ErrorCode::kDevice, "{}: emergency stop is engaged; clear it first",
+                     Describe());
   world_->StartMove({0, Limits().elevation_max_deg});
   TOILE_RETURN_IF_ERROR(WaitSettled(timeout, stop, "home"));
   homed_ = true;
   return Ok();
 }
 
-Status SimLightArm::MoveTo(const drivers::ArmPosition& target, Milliseconds timeout, std::stop_token stop) {
+Status SimLightArm::MoveTo(const drivers::ArmPosition& target, Milliseconds timeout,
+                           std::stop_token stop) {
   TOILE_RETURN_IF_ERROR(faults_.Operation("move"));
   const std::string device = Describe();
-  if (auto ok = Limits().Contains(target); !ok) return std::unexpected(ok.error().WithContext(device));
-  if (estopped_) return MakeError(ErrorCode::kDevice, "{}: emergency stop is engaged; clear it first", device);
+  if (auto ok = Limits().Contains(target); !ok)
+    return std::unexpected(ok.error().WithContext(device));
+  if (estopped_)
+    return MakeError(ErrorCode::kDevice, "{}: emergency stop is engaged; clear it first", device);
   world_->StartMove(target);
-  return WaitSettled(timeout, stop, fmt::format("move to ({}, {}) deg", target.azimuth_deg, target.elevation_deg));
+  return WaitSettled(timeout, stop,
+                     fmt::format("move to ({}, {}) deg", target.azimuth_deg, target.elevation_deg));
 }
 
 Result<drivers::ArmStatus> SimLightArm::GetStatus() {
@@ -301,9 +327,11 @@ Result<drivers::ArmStatus> SimLightArm::GetStatus() {
 Status SimLightArm::SetLamp(bool on, double intensity) {
   TOILE_RETURN_IF_ERROR(faults_.Operation("lamp"));
   if (!(intensity >= 0 && intensity <= 1)) {
-    return MakeError(ErrorCode::kInvalidArgument, "{}: lamp intensity {} is outside [0, 1]", Describe(), intensity);
+    return MakeError(ErrorCode::kInvalidArgument, "{}: lamp intensity {} is outside [0, 1]",
+                     Describe(), intensity);
   }
-  if (on && estopped_) return MakeError(ErrorCode::kDevice, "{}: emergency stop is engaged", Describe());
+  if (on && estopped_)
+    return MakeError(ErrorCode::kDevice, "{}: emergency stop is engaged", Describe());
   world_->SetLamp(on, intensity);
   return Ok();
 }
@@ -339,7 +367,8 @@ drivers::DeviceFactory<Base> Factory(std::shared_ptr<SimWorldPool> pool) {
     const std::filesystem::path rig = section.PathFrom(options.rig);
     auto world = pool->Get(rig);
     if (!world) {
-      return std::unexpected(world.error().WithContext(fmt::format("{}: {}.rig", section.Where(), section.path())));
+      return std::unexpected(
+          world.error().WithContext(fmt::format("{}: {}.rig", section.Where(), section.path())));
     }
     options.rig = rig.string();
     return std::make_unique<Device>(*world, options);
@@ -350,17 +379,20 @@ drivers::DeviceFactory<Base> Factory(std::shared_ptr<SimWorldPool> pool) {
 Status CheckSimDevice(const ConfigNode& section) {
   TOILE_ASSIGN_OR_RETURN(SimDeviceOptions options, ReadConfig<SimDeviceOptions>(section));
   if (auto rig = LoadSimRig(section.PathFrom(options.rig)); !rig)
-    return std::unexpected(rig.error().WithContext(fmt::format("{}: {}.rig", section.Where(), section.path())));
+    return std::unexpected(
+        rig.error().WithContext(fmt::format("{}: {}.rig", section.Where(), section.path())));
   return Ok();
 }
 
 }  // namespace
 
 Status RegisterSimDrivers(drivers::DeviceRegistry& registry, std::shared_ptr<SimWorldPool> pool) {
-  TOILE_RETURN_IF_ERROR(registry.RegisterCamera("sim", "simulated camera rendering the simulated rig",
-                                                Factory<SimCamera, drivers::Camera>(pool), CheckSimDevice));
-  TOILE_RETURN_IF_ERROR(registry.RegisterProjector("sim", "simulated projector lighting the simulated rig",
-                                                   Factory<SimProjector, drivers::Projector>(pool), CheckSimDevice));
+  TOILE_RETURN_IF_ERROR(
+      registry.RegisterCamera("sim", "simulated camera rendering the simulated rig",
+                              Factory<SimCamera, drivers::Camera>(pool), CheckSimDevice));
+  TOILE_RETURN_IF_ERROR(
+      registry.RegisterProjector("sim", "simulated projector lighting the simulated rig",
+                                 Factory<SimProjector, drivers::Projector>(pool), CheckSimDevice));
   return registry.RegisterLightArm("sim", "simulated light arm over the simulated rig",
                                    Factory<SimLightArm, drivers::LightArm>(pool), CheckSimDevice);
 }

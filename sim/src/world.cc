@@ -18,7 +18,8 @@ Status SimFaults::Validate() const {
       .Done();
 }
 
-SimWorld::SimWorld(std::shared_ptr<const Painting> painting, std::unique_ptr<CaptureRenderer> renderer)
+SimWorld::SimWorld(std::shared_ptr<const Painting> painting,
+                   std::unique_ptr<CaptureRenderer> renderer)
     : painting_(std::move(painting)),
       renderer_(std::move(renderer)),
       motion_(renderer_->rig().arm.Motion(), drivers::ArmPosition{0, 90}) {}
@@ -29,7 +30,8 @@ Result<std::shared_ptr<SimWorld>> SimWorld::Create(const SimRigOptions& rig) {
   return Create(rig, std::make_shared<const Painting>(std::move(painting)));
 }
 
-Result<std::shared_ptr<SimWorld>> SimWorld::Create(const SimRigOptions& rig, std::shared_ptr<const Painting> painting) {
+Result<std::shared_ptr<SimWorld>> SimWorld::Create(const SimRigOptions& rig,
+                                                   std::shared_ptr<const Painting> painting) {
   TOILE_ASSIGN_OR_RETURN(auto renderer, CaptureRenderer::Create(rig, painting));
   return std::shared_ptr<SimWorld>(new SimWorld(std::move(painting), std::move(renderer)));
 }
@@ -76,7 +78,8 @@ Status SimWorld::SetTargets(const TargetState& targets) {
   return renderer_->SetTargets(targets);
 }
 
-AnyImage SimWorld::Capture(double exposure_us, double gain_db, const SensorOptions& sensor, RenderStats* stats) {
+AnyImage SimWorld::Capture(double exposure_us, double gain_db, const SensorOptions& sensor,
+                           RenderStats* stats) {
   std::unique_lock lock(mutex_);
   const SimRigOptions& rig = renderer_->rig();
   Lighting lighting;
@@ -87,13 +90,14 @@ AnyImage SimWorld::Capture(double exposure_us, double gain_db, const SensorOptio
   lighting.lamp_position = rig.arm.LampPosition(motion_.At(Clock::now()).position);
   lighting.ambient_irradiance = rig.ambient_irradiance;
   const uint64_t index = captures_++;
-  const RenderedState state{projection.get(), lighting.lamp_on, lighting.lamp_intensity_w_sr, lighting.lamp_position.xyz,
-                            scene_version_};
+  const RenderedState state{projection.get(), lighting.lamp_on, lighting.lamp_intensity_w_sr,
+                            lighting.lamp_position.xyz, scene_version_};
   if (!radiance_ || rendered_state_ != state) {
     // Rendering holds the lock: the scene (targets) must not change under it. Every render
     // takes the same sample positions: a sensor's pixel integrates the same area in every frame
     // (jitter that moved between the patterns of a scan would be noise no camera has).
-    radiance_ = std::make_shared<const Image<float>>(renderer_->RenderRadiance(lighting, HashKey(rig.noise_seed, 0), stats));
+    radiance_ = std::make_shared<const Image<float>>(
+        renderer_->RenderRadiance(lighting, HashKey(rig.noise_seed, 0), stats));
     ++renders_;
     rendered_state_ = state;
     rendered_projection_ = projection;

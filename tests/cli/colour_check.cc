@@ -67,8 +67,8 @@ int Like(const char* image, const char* reference, bool bayer_rg) {
   for (size_t k = 0; k < a.size(); ++k)
     if (std::isfinite(a[k]) && std::isfinite(b[k])) ma += a[k], mb += b[k], n += 1;
   if (n < 8) {
-    std::fprintf(stderr, "colour_check: %s and %s share %g blocks with colour\n", image,
-                 reference, n);
+    std::fprintf(stderr, "colour_check: %s and %s share %g blocks with colour\n", image, reference,
+                 n);
     return 1;
   }
   ma /= n, mb /= n;
@@ -133,9 +133,10 @@ int main(int argc, char** argv) {
     return Like(argv[2], argv[3], argc == 5);
   if (mode == "mean" && argc == 5) return Mean(argv[2], argv[3], std::atof(argv[4]));
   if (mode == "has" && argc == 5) return Has(argv[2], argv[3], std::atof(argv[4]));
-  std::fprintf(stderr,
-               "usage: colour_check like IMAGE REFERENCE [--bayer-rg] | colour_check mean|has IMAGE "
-               "R,G,B TOL\n"
-               "Example: colour_check mean rti-fit/normals.png 128,128,255 40\n");
+  std::fprintf(
+      stderr,
+      "usage: colour_check like IMAGE REFERENCE [--bayer-rg] | colour_check mean|has IMAGE "
+      "R,G,B TOL\n"
+      "Example: colour_check mean rti-fit/normals.png 128,128,255 40\n");
   return 2;
 }

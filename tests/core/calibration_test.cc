@@ -19,7 +19,8 @@ RigCalibration Sample() {
   c.camera = {1280, 1024, 4450.5, 4449.25, 639.7, 511.2, {-0.05, 0.02, 0.001, -0.002, 0.003}};
   c.camera_rms_px = 0.07;
   c.projector = PinholeIntrinsics{1280, 800, 2600, 2601, 640.5, 399.5, {0.01, 0, 0, 0, 0}};
-  c.projector_from_camera = Rigid3<frame::Projector, frame::Camera>::FromRodrigues({0.01, 0.33, -0.02}, {-150.5, 2.25, 30});
+  c.projector_from_camera = Rigid3<frame::Projector, frame::Camera>::FromRodrigues(
+      {0.01, 0.33, -0.02}, {-150.5, 2.25, 30});
   c.projector_rms_px = 0.12;
   return c;
 }
@@ -33,7 +34,8 @@ TEST(Calibration, RoundTripsAndOpenCvReadsIt) {
   EXPECT_EQ(back->camera.distortion.k3, 0.003);
   ASSERT_TRUE(back->has_projector());
   EXPECT_EQ(back->projector->fy, 2601);
-  EXPECT_LT(TranslationDistance(*back->projector_from_camera, *Sample().projector_from_camera), 1e-9);
+  EXPECT_LT(TranslationDistance(*back->projector_from_camera, *Sample().projector_from_camera),
+            1e-9);
   EXPECT_LT(RotationAngle(*back->projector_from_camera, *Sample().projector_from_camera), 1e-9);
   // Readable by cv::FileStorage as documented.
   cv::FileStorage fs((dir / "calibration.yaml").string(), cv::FileStorage::READ);
@@ -45,11 +47,14 @@ TEST(Calibration, RoundTripsAndOpenCvReadsIt) {
 
 TEST(Calibration, WrongFilesAreRefusedNamingTheKey) {
   toile::testing::TempDir dir;
-  ASSERT_TRUE(WriteFileAtomic(dir / "not.yaml", std::string_view("%YAML:1.0\n---\nformat: something-else\n")));
+  ASSERT_TRUE(WriteFileAtomic(dir / "not.yaml",
+                              std::string_view("%YAML:1.0\n---\nformat: something-else\n")));
   auto other = ReadCalibration(dir / "not.yaml");
   ASSERT_FALSE(other);
   EXPECT_THAT(other.error().message(), HasSubstr("'format' is 'something-else'"));
-  ASSERT_TRUE(WriteFileAtomic(dir / "partial.yaml", std::string_view("%YAML:1.0\n---\nformat: toile-calibration\nformat_version: 1\n")));
+  ASSERT_TRUE(WriteFileAtomic(
+      dir / "partial.yaml",
+      std::string_view("%YAML:1.0\n---\nformat: toile-calibration\nformat_version: 1\n")));
   auto partial = ReadCalibration(dir / "partial.yaml");
   ASSERT_FALSE(partial);
   EXPECT_THAT(partial.error().message(), HasSubstr("missing section 'camera'"));

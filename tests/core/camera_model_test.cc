@@ -2,8 +2,8 @@
 
 #include <gtest/gtest.h>
 
-#include <opencv2/calib3d.hpp>
 #include <cstdio>
+#include <opencv2/calib3d.hpp>
 #include <random>
 
 namespace toile {
@@ -48,7 +48,8 @@ TEST(CameraModel, ProjectMatchesOpenCvProjectPoints) {
     worst = std::max(worst, (*px - Eigen::Vector2d(expected[i].x, expected[i].y)).norm());
   }
   EXPECT_LT(worst, 1e-9) << "largest difference from cv::projectPoints, px";
-  std::printf("largest difference from cv::projectPoints: %.3g px over %zu points\n", worst, points.size());
+  std::printf("largest difference from cv::projectPoints: %.3g px over %zu points\n", worst,
+              points.size());
 }
 
 TEST(CameraModel, UndistortMatchesOpenCvUndistortPoints) {
@@ -60,8 +61,9 @@ TEST(CameraModel, UndistortMatchesOpenCvUndistortPoints) {
   // OpenCV's iteration, run until converged rather than its default 5 steps, so that both
   // sides compute the exact inverse of the same model.
   std::vector<cv::Point2d> expected;
-  cv::undistortPoints(pixels, expected, CvK(k), CvD(k), cv::noArray(), CvK(k),
-                      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 2000, 1e-13));
+  cv::undistortPoints(
+      pixels, expected, CvK(k), CvD(k), cv::noArray(), CvK(k),
+      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 2000, 1e-13));
   double worst = 0;
   for (size_t i = 0; i < pixels.size(); ++i) {
     auto n = k.PixelToNormalized({pixels[i].x, pixels[i].y});
@@ -71,7 +73,8 @@ TEST(CameraModel, UndistortMatchesOpenCvUndistortPoints) {
     worst = std::max(worst, (ours - Eigen::Vector2d(expected[i].x, expected[i].y)).norm());
   }
   EXPECT_LT(worst, 1e-9) << "largest difference from cv::undistortPoints, px";
-  std::printf("largest difference from cv::undistortPoints: %.3g px over %zu points\n", worst, pixels.size());
+  std::printf("largest difference from cv::undistortPoints: %.3g px over %zu points\n", worst,
+              pixels.size());
 }
 
 TEST(CameraModel, RayThroughPixelProjectsBackToThePixel) {

@@ -16,7 +16,8 @@ enum class Shape { kRing, kSpiral };
 
 template <>
 struct EnumNames<Shape> {
-  static constexpr std::pair<Shape, std::string_view> kValues[] = {{Shape::kRing, "ring"}, {Shape::kSpiral, "spiral"}};
+  static constexpr std::pair<Shape, std::string_view> kValues[] = {{Shape::kRing, "ring"},
+                                                                   {Shape::kSpiral, "spiral"}};
 };
 
 namespace {
@@ -116,7 +117,8 @@ TEST(Config, OutOfRangeValueNamesKeyLineAndConstraint) {
 }
 
 TEST(Config, OutOfRangeNestedValueNamesDottedKeyAndItsLine) {
-  auto plan = LoadConfigString<PlanOptions>("name: x\nlamp:\n  on: true\n  intensity_w: -2\n", "plan.yaml");
+  auto plan =
+      LoadConfigString<PlanOptions>("name: x\nlamp:\n  on: true\n  intensity_w: -2\n", "plan.yaml");
   ASSERT_FALSE(plan);
   EXPECT_THAT(plan.error().message(), HasSubstr("plan.yaml:4:"));
   EXPECT_THAT(plan.error().message(), HasSubstr("lamp.intensity_w = -2: must be > 0"));
@@ -124,7 +126,8 @@ TEST(Config, OutOfRangeNestedValueNamesDottedKeyAndItsLine) {
 }
 
 TEST(Config, UnknownKeyIsAnErrorWithItsLine) {
-  auto plan = LoadConfigString<PlanOptions>("name: x\ncount: 3\nlamp:\n  intensity: 4\n", "plan.yaml");
+  auto plan =
+      LoadConfigString<PlanOptions>("name: x\ncount: 3\nlamp:\n  intensity: 4\n", "plan.yaml");
   ASSERT_FALSE(plan);
   EXPECT_THAT(plan.error().message(), HasSubstr("plan.yaml:4:"));
   EXPECT_THAT(plan.error().message(), HasSubstr("unknown key 'lamp.intensity'"));

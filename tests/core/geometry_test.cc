@@ -12,7 +12,9 @@ using frame::Projector;
 using frame::World;
 
 template <typename A, typename B>
-concept Composable = requires(A a, B b) { a * b; };
+concept Composable = requires(A a, B b) {
+  a* b;
+};
 
 // Frames must check out at compile time: world_from_camera * camera_from_projector is a
 // world_from_projector; world_from_camera * projector_from_world does not compile.
@@ -20,7 +22,8 @@ static_assert(Composable<Rigid3<World, Camera>, Rigid3<Camera, Projector>>);
 static_assert(!Composable<Rigid3<World, Camera>, Rigid3<Projector, World>>);
 static_assert(Composable<Rigid3<World, Camera>, Point3<Camera>>);
 static_assert(!Composable<Rigid3<World, Camera>, Point3<World>>);
-static_assert(std::same_as<decltype(Rigid3<World, Camera>() * Rigid3<Camera, Projector>()), Rigid3<World, Projector>>);
+static_assert(std::same_as<decltype(Rigid3<World, Camera>() * Rigid3<Camera, Projector>()),
+                           Rigid3<World, Projector>>);
 static_assert(std::same_as<decltype(Rigid3<World, Camera>().Inverse()), Rigid3<Camera, World>>);
 
 template <typename To, typename From>
@@ -37,7 +40,8 @@ TEST(Geometry, ComposeAndInvertMatchMatrices) {
     auto world_from_camera = RandomRigid<World, Camera>(rng);
     auto camera_from_projector = RandomRigid<Camera, Projector>(rng);
     Rigid3<World, Projector> world_from_projector = world_from_camera * camera_from_projector;
-    EXPECT_TRUE(world_from_projector.matrix().isApprox(world_from_camera.matrix() * camera_from_projector.matrix(), 1e-12));
+    EXPECT_TRUE(world_from_projector.matrix().isApprox(
+        world_from_camera.matrix() * camera_from_projector.matrix(), 1e-12));
 
     Point3<Projector> p(12.5, -3.25, 800);
     Point3<World> via_composition = world_from_projector * p;
@@ -54,8 +58,9 @@ TEST(Geometry, ComposeAndInvertMatchMatrices) {
 }
 
 TEST(Geometry, VectorsRotateButDoNotTranslate) {
-  Rigid3<World, Camera> world_from_camera(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitZ())),
-                                          Eigen::Vector3d(10, 20, 30));
+  Rigid3<World, Camera> world_from_camera(
+      Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitZ())),
+      Eigen::Vector3d(10, 20, 30));
   Vector3<World> d = world_from_camera * Vector3<Camera>(1, 0, 0);
   EXPECT_NEAR(d.x(), 0, 1e-15);
   EXPECT_NEAR(d.y(), 1, 1e-15);

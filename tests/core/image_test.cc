@@ -35,9 +35,11 @@ TEST(Image, ABayerMosaicDebayeredKeepsEachPixelsOwnSample) {
     const Image<T> back = SampledMosaic<T>(rgb.view());
     // Inside the one-pixel border, which OpenCV copies from the next row or column in.
     for (int y = 1; y + 1 < mosaic.height(); ++y)
-      for (int x = 1; x + 1 < mosaic.width(); ++x) ASSERT_EQ(back(x, y), mosaic(x, y)) << x << "," << y;
+      for (int x = 1; x + 1 < mosaic.width(); ++x)
+        ASSERT_EQ(back(x, y), mosaic(x, y)) << x << "," << y;
     // The other colours are interpolated: a red pixel's blue is its diagonal neighbours' mean.
-    EXPECT_EQ(int(rgb(2, 2, 2)), (int(mosaic(1, 1)) + mosaic(3, 1) + mosaic(1, 3) + mosaic(3, 3) + 2) / 4);
+    EXPECT_EQ(int(rgb(2, 2, 2)),
+              (int(mosaic(1, 1)) + mosaic(3, 1) + mosaic(1, 3) + mosaic(3, 3) + 2) / 4);
   };
   check(uint8_t{});
   check(uint16_t{});
@@ -64,7 +66,8 @@ TEST(ImageIo, JpegIsReadInRgbOrderAndNeverWritten) {
   std::vector<uint8_t> bytes;
   cv::imencode(".jpg", bgr, bytes);
   auto write = [&](const std::string& name, std::vector<uint8_t> content) {
-    std::ofstream(dir / name, std::ios::binary).write(reinterpret_cast<const char*>(content.data()), content.size());
+    std::ofstream(dir / name, std::ios::binary)
+        .write(reinterpret_cast<const char*>(content.data()), content.size());
     return ReadImage(dir / name);
   };
   auto truncated = write("short.jpg", std::vector<uint8_t>(bytes.begin(), bytes.begin() + 6));
@@ -179,7 +182,8 @@ TEST(ImageIo, ExrRoundTripsFloatAndHalfWithNamedChannels) {
   auto half = ReadExr(dir / "half.exr", {"h", "nx", "ny"});
   ASSERT_TRUE(half);
   for (size_t i = 0; i < image.size(); ++i) {
-    EXPECT_NEAR(half->pixels.values()[i], image.values()[i], 1e-3 * (1 + std::abs(image.values()[i])));
+    EXPECT_NEAR(half->pixels.values()[i], image.values()[i],
+                1e-3 * (1 + std::abs(image.values()[i])));
   }
   auto missing = ReadExr(dir / "g.exr", {"h", "nz"});
   ASSERT_FALSE(missing);
@@ -204,7 +208,8 @@ TEST(ImageIo, RgbExrComesBackInRgbOrder) {
 
 TEST(ImageIo, FileThatIsNotWhatItClaimsIsRefused) {
   TempDir dir;
-  ASSERT_TRUE(WriteFileAtomic(dir / "fake.png", std::string_view("this is a text file, not an image")));
+  ASSERT_TRUE(
+      WriteFileAtomic(dir / "fake.png", std::string_view("this is a text file, not an image")));
   auto png = ReadImage(dir / "fake.png");
   ASSERT_FALSE(png);
   EXPECT_EQ(png.error().code(), ErrorCode::kCorrupt);

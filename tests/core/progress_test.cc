@@ -1,12 +1,12 @@
 // Progress off a terminal: a silent phase still says it is working, "done" comes from Finish
 // only, and work abandoned (an error return, an exception) ends "stopped".
+#include "toile/core/progress.h"
+
 #include <gtest/gtest.h>
 
 #include <cstdio>
 #include <string>
 #include <thread>
-
-#include "toile/core/progress.h"
 
 namespace toile {
 namespace {

@@ -29,7 +29,8 @@ void WriteSession(const fs::path& dir, bool stop = true) {
   start.config = {{"camera", {{"driver", "sim"}}}};
   auto writer = RecordingWriter::Create(dir, start);
   ASSERT_TRUE(writer) << writer.error().message();
-  ASSERT_TRUE(writer->AddStream("geometry", {{"frame", {{"dtype", "u16"}, {"shape", {16, 24, 1}}}}}));
+  ASSERT_TRUE(
+      writer->AddStream("geometry", {{"frame", {{"dtype", "u16"}, {"shape", {16, 24, 1}}}}}));
   for (int i = 0; i < 3; ++i) {
     auto event = writer->WriteFrame("geometry", fmt::format("pattern-{}", i), AnyImage(Frame(i)),
                                     {{"pattern_index", i}, {"exposure_us", 8000}});
@@ -50,7 +51,8 @@ std::vector<std::string> Lines(const fs::path& journal) {
   return lines;
 }
 
-void WriteLines(const fs::path& journal, const std::vector<std::string>& lines, std::string_view tail = {}) {
+void WriteLines(const fs::path& journal, const std::vector<std::string>& lines,
+                std::string_view tail = {}) {
   std::string text;
   for (const auto& l : lines) text += l + "\n";
   text += tail;
@@ -79,7 +81,8 @@ TEST(Recording, RoundTrips) {
     ASSERT_TRUE(frame) << frame.error().message();
     const auto& image = std::get<Image<uint16_t>>(*frame);
     auto expected = Frame(i);
-    EXPECT_TRUE(std::equal(image.values().begin(), image.values().end(), expected.values().begin()));
+    EXPECT_TRUE(
+        std::equal(image.values().begin(), image.values().end(), expected.values().begin()));
   }
   auto map = rec->LoadFrame(rec->events[3]);
   ASSERT_TRUE(map);
@@ -154,7 +157,8 @@ TEST(Recording, StructuralErrorsNameTheLine) {
     WriteLines(journal, bad);
     auto rec = ReadRecording(dir / "s");
     ASSERT_FALSE(rec);
-    EXPECT_THAT(rec.error().message(), HasSubstr("journal.jsonl:4: seq_num 3 where 2 was expected"));
+    EXPECT_THAT(rec.error().message(),
+                HasSubstr("journal.jsonl:4: seq_num 3 where 2 was expected"));
   }
   {
     auto bad = lines;
@@ -162,7 +166,8 @@ TEST(Recording, StructuralErrorsNameTheLine) {
     WriteLines(journal, bad);
     auto rec = ReadRecording(dir / "s");
     ASSERT_FALSE(rec);
-    EXPECT_THAT(rec.error().message(), HasSubstr("journal.jsonl:1: the first document must be 'start'"));
+    EXPECT_THAT(rec.error().message(),
+                HasSubstr("journal.jsonl:1: the first document must be 'start'"));
   }
   {
     auto bad = lines;
@@ -182,7 +187,8 @@ TEST(Recording, StructuralErrorsNameTheLine) {
     WriteLines(journal, bad);
     auto rec = ReadRecording(dir / "s");
     ASSERT_FALSE(rec);
-    EXPECT_THAT(rec.error().message(), HasSubstr("journal.jsonl:3: field 'seq_num' has the wrong type"));
+    EXPECT_THAT(rec.error().message(),
+                HasSubstr("journal.jsonl:3: field 'seq_num' has the wrong type"));
   }
 }
 

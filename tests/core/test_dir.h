@@ -16,7 +16,8 @@ class TempDir {
       const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
       name = info ? std::string(info->test_suite_name()) + "_" + info->name() : "suite";
     }
-    path_ = std::filesystem::temp_directory_path() / ("toile_test_" + std::to_string(::getpid()) + "_" + name);
+    path_ = std::filesystem::temp_directory_path() /
+            ("toile_test_" + std::to_string(::getpid()) + "_" + name);
     std::filesystem::remove_all(path_);
     std::filesystem::create_directories(path_);
   }

@@ -42,8 +42,7 @@ fs::path WriteDemoRig(const fs::path& dir, const Placement& p, const std::string
   rig.replace(rig.find(seed), seed.size(), "  seed: " + std::to_string(p.seed) + "\n");
   std::ofstream(dir / "rig.yaml") << rig << p.placement;
   std::ofstream(dir / "toiled.yaml")
-      << testing::SimDevices()
-      << "scan:\n"
+      << testing::SimDevices() << "scan:\n"
       << "  geometry_exposures_us: [4000, 12000]\n"
       << "  reflectance_exposures_us: [5000]\n"
       << "  phase_steps: 4\n"
@@ -66,8 +65,7 @@ TEST_P(SmallRigCanvas, ToiledsHeightfieldIsTheCanvas) {
   testing::TempDir dir;
   const fs::path config = WriteDemoRig(dir.path(), GetParam(), "[20, 15]");
   const fs::path session = dir / "session";
-  ASSERT_EQ(RunToiled({"--config", config.string(), "--session", session.string()}, dir / "log"),
-            0)
+  ASSERT_EQ(RunToiled({"--config", config.string(), "--session", session.string()}, dir / "log"), 0)
       << ReadText(dir / "log");
 
   auto mask = ReadImageAs<uint8_t>(session / "products/heightfield/canvas_mask.png");
@@ -93,11 +91,12 @@ TEST_P(SmallRigCanvas, ToiledsHeightfieldIsTheCanvas) {
   const auto facts = nlohmann::json::parse(ReadText(session / "truth/truth.json"));
   const double max_height = products["heightfield"]["max_height_mm"].get<double>(),
                true_max = facts["canvas"]["max_height_mm"].get<double>();
-  std::printf("%s: %zu mask pixels (of %zu lit canvas pixels), %zu not canvas; %.1f x %.1f mm, "
-              "maximum height %.3f mm (truth %.3f mm)\n",
-              GetParam().name, canvas, true_canvas, kept,
-              products["heightfield"]["size_mm"][0].get<double>(),
-              products["heightfield"]["size_mm"][1].get<double>(), max_height, true_max);
+  std::printf(
+      "%s: %zu mask pixels (of %zu lit canvas pixels), %zu not canvas; %.1f x %.1f mm, "
+      "maximum height %.3f mm (truth %.3f mm)\n",
+      GetParam().name, canvas, true_canvas, kept,
+      products["heightfield"]["size_mm"][0].get<double>(),
+      products["heightfield"]["size_mm"][1].get<double>(), max_height, true_max);
   EXPECT_NEAR(max_height, true_max, 0.1 * true_max);
   EXPECT_TRUE(products["heightfield"]["warnings"].empty()) << products["heightfield"].dump(2);
   EXPECT_TRUE(products["reflectance"]["holdout_psnr_db"].is_null())

@@ -45,7 +45,8 @@ TEST(Demo, TheMainJobRunsThroughItsProtocolPeersAndMeetsItsThresholds) {
   // painting's 0.14 mm texels hold its strokes' flanks in one or two, hence the degrees).
   const auto& alone = s["structured_light"];
   EXPECT_TRUE(s["fused"].get<bool>());
-  EXPECT_LT(s["relief_median_um"].get<double>(), alone["heightfield_relief_median_um"].get<double>());
+  EXPECT_LT(s["relief_median_um"].get<double>(),
+            alone["heightfield_relief_median_um"].get<double>());
   EXPECT_LT(s["normal_rms_deg"].get<double>(), alone["heightfield_normal_rms_deg"].get<double>());
   EXPECT_GT(s["held_out_psnr_db"].get<double>(), alone["held_out_psnr_db"].get<double>() + 0.3);
   EXPECT_LE(s["copy_bytes_per_texel"].get<double>(), 20);
@@ -85,7 +86,7 @@ TEST(Demo, TheMainJobRunsThroughItsProtocolPeersAndMeetsItsThresholds) {
   for (size_t at = tables->find(" dB"); at != std::string::npos; at = tables->find(" dB", at + 1))
     ++psnrs;
   EXPECT_EQ(psnrs, 24u + 15u) << "Table 1: 6 views x 4 modes against the mesh; Table 2: 5 x 3\n"
-                               << *tables;
+                              << *tables;
 
   // Figure 1: three panels side by side.
   auto figure = ReadImage(dir / "figure1.png");

@@ -91,8 +91,7 @@ TEST(ExampleConfig, ABadDeviceValueIsRefusedByItsKeyAndLine) {
   ASSERT_FALSE(checked);
   EXPECT_NE(checked.error().message().find("exposure_us"), std::string::npos)
       << checked.error().message();
-  EXPECT_NE(checked.error().message().find(":" + std::to_string(bad_line) + ":"),
-            std::string::npos)
+  EXPECT_NE(checked.error().message().find(":" + std::to_string(bad_line) + ":"), std::string::npos)
       << checked.error().message();
 }
 

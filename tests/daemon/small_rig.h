@@ -47,15 +47,13 @@ inline std::filesystem::path WriteSmallRig(const std::filesystem::path& dir,
     replacement += "  frame_interval_ms: " + std::to_string(rig.frame_interval_ms) + "\n";
   rig_file.replace(rig_file.find(spp), spp.size(), replacement);
   std::ofstream(dir / "rig.yaml") << rig_file;
-  std::ofstream(dir / "toiled.yaml")
-      << SimDevices(rig.camera_extra)
-      << "scan:\n"
-      << "  geometry_exposures_us: [4000]\n"
-      << "  reflectance_exposures_us: [5000]\n"
-      << "  phase_steps: 4\n"
-      << "  rings: " << rig.rings << "\n"
-      << "storage: {margin_mb: 1}\n"
-      << rig.extra;
+  std::ofstream(dir / "toiled.yaml") << SimDevices(rig.camera_extra) << "scan:\n"
+                                     << "  geometry_exposures_us: [4000]\n"
+                                     << "  reflectance_exposures_us: [5000]\n"
+                                     << "  phase_steps: 4\n"
+                                     << "  rings: " << rig.rings << "\n"
+                                     << "storage: {margin_mb: 1}\n"
+                                     << rig.extra;
   return dir / "toiled.yaml";
 }
 

@@ -78,7 +78,8 @@ TEST(PatternSequence, ValidationNamesThePattern) {
 }
 
 TEST(CaptureSettings, ReadFromConfigWithEnumNames) {
-  auto s = LoadConfigString<CaptureSettings>("exposure_us: 1500\npixel_format: Mono12\ntrigger: hardware\n", "cam");
+  auto s = LoadConfigString<CaptureSettings>(
+      "exposure_us: 1500\npixel_format: Mono12\ntrigger: hardware\n", "cam");
   ASSERT_TRUE(s) << s.error().message();
   EXPECT_EQ(s->pixel_format, PixelFormat::kMono12);
   EXPECT_EQ(s->trigger, TriggerMode::kHardware);

@@ -17,7 +17,8 @@ namespace {
 using ::testing::HasSubstr;
 
 // Camera pixel (x, y) sees projector position col = a x + b, row = c y + d. Each frame is what the
-// projector shows there: Gray bits of the projector pixel, the phase at the exact sub-pixel position.
+// projector shows there: Gray bits of the projector pixel, the phase at the exact sub-pixel
+// position.
 struct SyntheticScene {
   int width = 160, height = 120;
   double a = 0.73, b = 5.3, c = 0.61, d = 3.7;
@@ -32,7 +33,8 @@ struct SyntheticScene {
       for (int y = 0; y < height; ++y)
         for (int x = 0; x < width; ++x) {
           const double level = PatternLevelAt(desc, i, Col(x), Row(y));
-          frame(x, y) = uint16_t(std::min(65535.0, std::round(gain * (black + (white - black) * level))));
+          frame(x, y) =
+              uint16_t(std::min(65535.0, std::round(gain * (black + (white - black) * level))));
         }
       frames.emplace_back(std::move(frame));
     }
@@ -67,7 +69,8 @@ TEST(Decode, RecoversSubPixelProjectorCoordinates) {
     for (int x = 0; x < scene.width; ++x) {
       if (!decoded->valid(x, y)) continue;
       ++valid;
-      worst = std::max({worst, std::abs(decoded->column(x, y) - scene.Col(x)), std::abs(decoded->row(x, y) - scene.Row(y))});
+      worst = std::max({worst, std::abs(decoded->column(x, y) - scene.Col(x)),
+                        std::abs(decoded->row(x, y) - scene.Row(y))});
       EXPECT_EQ(decoded->gray_column(x, y), std::lround(scene.Col(x))) << x << "," << y;
     }
   EXPECT_EQ(valid, scene.width * scene.height);
@@ -77,7 +80,7 @@ TEST(Decode, RecoversSubPixelProjectorCoordinates) {
 TEST(Decode, ABracketKeepsTheUnsaturatedExposure) {
   SyntheticScene scene;
   const auto desc = Descriptor();
-  const auto dim = scene.Frames(desc, 0.05);   // contrast 140 DN: valid, weak
+  const auto dim = scene.Frames(desc, 0.05);    // contrast 140 DN: valid, weak
   const auto bright = scene.Frames(desc, 1.4);  // white at 4200 DN: saturated on 12 bits
   auto a = DecodeExposure(desc, Pointers(dim), 12, DecodeOptions{});
   auto b = DecodeExposure(desc, Pointers(bright), 12, DecodeOptions{});
@@ -98,7 +101,8 @@ TEST(Decode, ABracketKeepsTheUnsaturatedExposure) {
 TEST(Decode, AllBlackGivesNoValidPixelAndNoCrash) {
   const auto desc = Descriptor();
   std::vector<AnyImage> frames;
-  for (int i = 0; i < desc.size(); ++i) frames.emplace_back(Image<uint16_t>(64, 48, 1, uint16_t(64)));
+  for (int i = 0; i < desc.size(); ++i)
+    frames.emplace_back(Image<uint16_t>(64, 48, 1, uint16_t(64)));
   auto decoded = DecodeExposure(desc, Pointers(frames), 12, DecodeOptions{});
   ASSERT_TRUE(decoded);
   EXPECT_EQ(decoded->ValidFraction(), 0.0);
@@ -112,11 +116,14 @@ TEST(Decode, BadInputNamesTheFrame) {
   frames.pop_back();
   auto short_sequence = DecodeExposure(desc, Pointers(frames), 12, DecodeOptions{});
   ASSERT_FALSE(short_sequence);
-  EXPECT_THAT(short_sequence.error().message(), HasSubstr(fmt::format("lists {} patterns but {} frames", desc.size(), desc.size() - 1)));
+  EXPECT_THAT(
+      short_sequence.error().message(),
+      HasSubstr(fmt::format("lists {} patterns but {} frames", desc.size(), desc.size() - 1)));
   frames.emplace_back(Image<uint16_t>(10, 10, 1));
   auto wrong_size = DecodeExposure(desc, Pointers(frames), 12, DecodeOptions{});
   ASSERT_FALSE(wrong_size);
-  EXPECT_THAT(wrong_size.error().message(), HasSubstr(fmt::format("frame {} is 10x10", desc.size() - 1)));
+  EXPECT_THAT(wrong_size.error().message(),
+              HasSubstr(fmt::format("frame {} is 10x10", desc.size() - 1)));
   frames.back() = Image<uint8_t>(scene.width, scene.height, 1);
   auto wrong_depth = DecodeExposure(desc, Pointers(frames), 12, DecodeOptions{});
   ASSERT_FALSE(wrong_depth);

@@ -48,7 +48,7 @@ TEST(PhotometricNormal, LambertsLawRecoversTheNormalPastHighlightsAndMissedShado
       d += 2;
       fraction = 0.8f;
     }
-    if (k % 17 == 5 && cos_theta > 0.3f) d = 0.01f;  // a shadow the rays missed
+    if (k % 17 == 5 && cos_theta > 0.3f) d = 0.01f;                   // a shadow the rays missed
     if (cos_theta <= 0) d = std::numeric_limits<float>::quiet_NaN();  // dark: rejected before
     shading.push_back(d);
     specular.push_back(fraction);
@@ -143,9 +143,10 @@ Errors Against(const Heightfield& truth, const Heightfield& hf) {
   for (int j = 2; j < truth.height_texels() - 2; ++j)
     for (int i = 2; i < truth.width() - 2; ++i) {
       dh += std::pow(1000.0 * (hf.height(i, j) - truth.height(i, j)), 2);
-      dn += std::pow(AngleDeg({hf.normal(i, j, 0), hf.normal(i, j, 1), hf.normal(i, j, 2)},
-                              {truth.normal(i, j, 0), truth.normal(i, j, 1), truth.normal(i, j, 2)}),
-                     2);
+      dn +=
+          std::pow(AngleDeg({hf.normal(i, j, 0), hf.normal(i, j, 1), hf.normal(i, j, 2)},
+                            {truth.normal(i, j, 0), truth.normal(i, j, 1), truth.normal(i, j, 2)}),
+                   2);
       ++n;
     }
   return {std::sqrt(dh / double(n)), std::sqrt(dn / double(n))};
@@ -224,8 +225,9 @@ TEST(Fusion, ACliffKeepsItsHeightWhereTheNormalsCannotSeeIt) {
   const double positions = error_beside_cliff(s.positions),
                without = error_beside_cliff(smeared->heightfield),
                with = error_beside_cliff(kept->heightfield);
-  std::printf("2-5 texels beside the cliff: positions %.1f um, plain fusion %.1f um, fusion %.1f um\n",
-              positions, without, with);
+  std::printf(
+      "2-5 texels beside the cliff: positions %.1f um, plain fusion %.1f um, fusion %.1f um\n",
+      positions, without, with);
   EXPECT_GT(without, 1.3 * positions) << "the plain energy spreads the cliff's ramp";
   EXPECT_LT(with, 0.8 * positions) << "the normals left out beside the cliff cannot";
   EXPECT_GT(kept->report.near_steps, 0u);
@@ -287,7 +289,8 @@ TEST(Fusion, TheMapsPointsMoveAlongTheirRaysOntoTheHeightfield) {
         EXPECT_EQ(p, q) << "off the heightfield";
         continue;
       }
-      const Eigen::Vector3d c = (hf.canvas_from_camera * Point3<frame::Camera>(p.cast<double>())).xyz;
+      const Eigen::Vector3d c =
+          (hf.canvas_from_camera * Point3<frame::Camera>(p.cast<double>())).xyz;
       EXPECT_NEAR(c.z(), 0.05, 1e-4) << x << ", " << y;
       EXPECT_LT(p.normalized().cross(q.normalized()).norm(), 1e-6) << "on the same ray";
     }

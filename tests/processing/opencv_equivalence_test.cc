@@ -9,7 +9,8 @@ namespace {
 
 TEST(OpenCvGrayCode, SameWholePixelsWhereBothAreValid) {
   auto captures = testing::MakeGrayCodeCaptures(320, 240, 200, 150, 1);
-  for (const auto& m : captures.opencv) ASSERT_FALSE(m.empty()) << "an OpenCV pattern has no twin in ours";
+  for (const auto& m : captures.opencv)
+    ASSERT_FALSE(m.empty()) << "an OpenCV pattern has no twin in ours";
   std::vector<const AnyImage*> frames;
   for (const auto& f : captures.frames) frames.push_back(&f);
   auto decoded = DecodeExposure(captures.descriptor, frames, 8, DecodeOptions{});

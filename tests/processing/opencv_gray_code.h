@@ -12,21 +12,23 @@
 namespace toile::processing::testing {
 
 struct GrayCodeCaptures {
-  PatternDescriptor descriptor;      // ours, Gray code only
-  std::vector<AnyImage> frames;      // in our descriptor's order
-  std::vector<cv::Mat> opencv;       // the same frames in OpenCV's order (patterns, then black, white)
+  PatternDescriptor descriptor;  // ours, Gray code only
+  std::vector<AnyImage> frames;  // in our descriptor's order
+  std::vector<cv::Mat> opencv;   // the same frames in OpenCV's order (patterns, then black, white)
   cv::Ptr<cv::structured_light::GrayCodePattern> opencv_decoder;
 };
 
-inline GrayCodeCaptures MakeGrayCodeCaptures(int camera_width, int camera_height, int projector_width,
-                                             int projector_height, uint64_t seed) {
+inline GrayCodeCaptures MakeGrayCodeCaptures(int camera_width, int camera_height,
+                                             int projector_width, int projector_height,
+                                             uint64_t seed) {
   GrayCodeCaptures out;
   PatternOptions options;
   options.width = projector_width;
   options.height = projector_height;
   options.phase_steps = 0;
   out.descriptor = DescribePatterns(options).value();
-  out.opencv_decoder = cv::structured_light::GrayCodePattern::create(projector_width, projector_height);
+  out.opencv_decoder =
+      cv::structured_light::GrayCodePattern::create(projector_width, projector_height);
   std::vector<cv::Mat> opencv_patterns;
   out.opencv_decoder->generate(opencv_patterns);
   // Which of our patterns each of OpenCV's is: the one with the same pixels.

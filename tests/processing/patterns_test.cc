@@ -42,7 +42,9 @@ TEST(Patterns, SequenceForAnyResolution) {
   for (int x : {0, 1, 2, 511, 512, 911}) {
     uint32_t gray = 0;
     for (int bit = 0; bit < d->column_bits; ++bit) {
-      gray = (gray << 1) | (RenderPattern(*d, d->Find(PatternKind::kGray, PatternAxis::kColumns, bit))(x, 5) > 127);
+      gray =
+          (gray << 1) |
+          (RenderPattern(*d, d->Find(PatternKind::kGray, PatternAxis::kColumns, bit))(x, 5) > 127);
     }
     EXPECT_EQ(FromGray(gray), uint32_t(x));
   }

@@ -17,16 +17,29 @@ struct PlaneScene {
   double plane_z_mm = 450;
   Image<float> projector_column, projector_row;  // per camera pixel; NaN where the projector misses
 
-  static PlaneScene Make(int camera_width, int camera_height, int projector_width, int projector_height) {
+  static PlaneScene Make(int camera_width, int camera_height, int projector_width,
+                         int projector_height) {
     PlaneScene s;
-    s.calibration.camera = {camera_width, camera_height, 1.9 * camera_width, 1.9 * camera_width, (camera_width - 1) / 2.0,
-                            (camera_height - 1) / 2.0, {-0.04, 0.01, 0, 0, 0}};
-    s.calibration.projector = PinholeIntrinsics{projector_width, projector_height, 1.6 * projector_width,
-                                                1.6 * projector_width, (projector_width - 1) / 2.0,
-                                                (projector_height - 1) / 2.0, {0.01, 0, 0, 0, 0}};
+    s.calibration.camera = {camera_width,
+                            camera_height,
+                            1.9 * camera_width,
+                            1.9 * camera_width,
+                            (camera_width - 1) / 2.0,
+                            (camera_height - 1) / 2.0,
+                            {-0.04, 0.01, 0, 0, 0}};
+    s.calibration.projector = PinholeIntrinsics{projector_width,
+                                                projector_height,
+                                                1.6 * projector_width,
+                                                1.6 * projector_width,
+                                                (projector_width - 1) / 2.0,
+                                                (projector_height - 1) / 2.0,
+                                                {0.01, 0, 0, 0, 0}};
     // The projector 150 mm to the camera's right, turned 18 degrees towards it.
-    const Eigen::Matrix3d r = Eigen::AngleAxisd(-18 * std::numbers::pi / 180, Eigen::Vector3d::UnitY()).toRotationMatrix();
-    const Rigid3<frame::Camera, frame::Projector> camera_from_projector(r, Eigen::Vector3d(150, 0, 0));
+    const Eigen::Matrix3d r =
+        Eigen::AngleAxisd(-18 * std::numbers::pi / 180, Eigen::Vector3d::UnitY())
+            .toRotationMatrix();
+    const Rigid3<frame::Camera, frame::Projector> camera_from_projector(r,
+                                                                        Eigen::Vector3d(150, 0, 0));
     s.calibration.projector_from_camera = camera_from_projector.Inverse();
     s.projector_column = Image<float>(camera_width, camera_height, 1);
     s.projector_row = Image<float>(camera_width, camera_height, 1);
@@ -36,7 +49,8 @@ struct PlaneScene {
         const Point3<frame::Camera> p(n->x() * s.plane_z_mm, n->y() * s.plane_z_mm, s.plane_z_mm);
         auto px = s.calibration.projector->Project((*s.calibration.projector_from_camera * p).xyz);
         const bool inside = px && s.calibration.projector->Contains(*px);
-        s.projector_column(x, y) = inside ? float(px->x()) : std::numeric_limits<float>::quiet_NaN();
+        s.projector_column(x, y) =
+            inside ? float(px->x()) : std::numeric_limits<float>::quiet_NaN();
         s.projector_row(x, y) = inside ? float(px->y()) : std::numeric_limits<float>::quiet_NaN();
       }
     return s;

@@ -27,7 +27,8 @@ class DecodeInputTest : public ::testing::Test {
     options.scan.reflectance = false;
     auto world = SimWorld::Create(options);
     ASSERT_TRUE(world);
-    descriptor_ = new processing::PatternDescriptor(testing::ScanInto(options, *world, *dir_ / "good"));
+    descriptor_ =
+        new processing::PatternDescriptor(testing::ScanInto(options, *world, *dir_ / "good"));
   }
   static void TearDownTestSuite() {
     delete dir_;
@@ -36,7 +37,8 @@ class DecodeInputTest : public ::testing::Test {
 
   // A copy of the good recording; `change` may replace a frame (or drop it: nullopt), and the
   // geometry stream may declare another descriptor.
-  fs::path Copy(const std::string& name, const std::function<std::optional<AnyImage>(int, AnyImage)>& change,
+  fs::path Copy(const std::string& name,
+                const std::function<std::optional<AnyImage>(int, AnyImage)>& change,
                 const nlohmann::json& descriptor = {}) {
     auto good = ReadRecording(*dir_ / "good");
     EXPECT_TRUE(good);
@@ -119,15 +121,17 @@ TEST_F(DecodeInputTest, FramesOfAnotherSizeOrDepthAreNamed) {
 TEST_F(DecodeInputTest, DescriptorThatDoesNotMatchTheFramesIsRefused) {
   processing::PatternOptions more = descriptor_->options;
   more.phase_steps = 8;  // the frames were taken with 4 steps
-  auto path = Copy("descriptor", [](int, AnyImage f) -> std::optional<AnyImage> { return f; },
-                   processing::DescribePatterns(more)->ToJson());
+  auto path = Copy(
+      "descriptor", [](int, AnyImage f) -> std::optional<AnyImage> { return f; },
+      processing::DescribePatterns(more)->ToJson());
   auto decoded = Decode(path);
   ASSERT_FALSE(decoded);
   EXPECT_THAT(decoded.error().message(), HasSubstr(path.string()));
   EXPECT_THAT(decoded.error().message(), HasSubstr("has no frame of pattern"));
   auto tampered = descriptor_->ToJson();
   tampered["patterns"][3]["kind"] = "phase";
-  auto bad = Copy("tampered", [](int, AnyImage f) -> std::optional<AnyImage> { return f; }, tampered);
+  auto bad = Copy(
+      "tampered", [](int, AnyImage f) -> std::optional<AnyImage> { return f; }, tampered);
   decoded = Decode(bad);
   ASSERT_FALSE(decoded);
   EXPECT_THAT(decoded.error().message(), HasSubstr("geometry stream"));
@@ -140,7 +144,9 @@ TEST_F(DecodeInputTest, AllBlackCaptureGivesAnEmptyMap) {
   auto decoded = Decode(path);
   ASSERT_TRUE(decoded) << decoded.error().message();
   EXPECT_EQ(decoded->merged.ValidFraction(), 0.0);
-  auto map = processing::Triangulate(decoded->merged, SimWorld::Create(testing::SmallRig()).value()->renderer().TrueCalibration(), {});
+  auto map = processing::Triangulate(
+      decoded->merged, SimWorld::Create(testing::SmallRig()).value()->renderer().TrueCalibration(),
+      {});
   ASSERT_TRUE(map);
   EXPECT_EQ(map->ValidCount(), 0u);
 }

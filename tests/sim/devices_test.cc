@@ -20,7 +20,9 @@ class SimDevicesTest : public ::testing::Test {
     ASSERT_TRUE(world) << world.error().message();
     world_ = *world;
   }
-  SimDeviceOptions Options(SimFaults faults = {}) { return {"sim", testing::SmallRigPath(), "T-1", faults}; }
+  SimDeviceOptions Options(SimFaults faults = {}) {
+    return {"sim", testing::SmallRigPath(), "T-1", faults};
+  }
   std::shared_ptr<SimWorld> world_;
 };
 
@@ -32,7 +34,8 @@ TEST_F(SimDevicesTest, CameraSeesWhatTheProjectorShows) {
   seq.patterns.emplace_back(caps.width, caps.height, 1, uint8_t(0));
   seq.patterns.emplace_back(caps.width, caps.height, 1, uint8_t(255));
   ASSERT_TRUE(projector.Prepare(seq, 1s));
-  ASSERT_TRUE(camera.Configure({4000, 0, drivers::PixelFormat::kBayerRG12, drivers::TriggerMode::kSoftware}));
+  ASSERT_TRUE(camera.Configure(
+      {4000, 0, drivers::PixelFormat::kBayerRG12, drivers::TriggerMode::kSoftware}));
   double mean[2];
   for (int i = 0; i < 2; ++i) {
     ASSERT_TRUE(projector.Show(i, 1s));
@@ -50,8 +53,10 @@ TEST_F(SimDevicesTest, CameraSeesWhatTheProjectorShows) {
   }
   EXPECT_GT(mean[1], 3 * mean[0]);
   EXPECT_FALSE(projector.Show(2, 1s));
-  EXPECT_FALSE(camera.Configure({1, 0, drivers::PixelFormat::kBayerRG12, drivers::TriggerMode::kSoftware}));
-  EXPECT_FALSE(camera.Configure({4000, 0, drivers::PixelFormat::kMono12, drivers::TriggerMode::kSoftware}));
+  EXPECT_FALSE(
+      camera.Configure({1, 0, drivers::PixelFormat::kBayerRG12, drivers::TriggerMode::kSoftware}));
+  EXPECT_FALSE(
+      camera.Configure({4000, 0, drivers::PixelFormat::kMono12, drivers::TriggerMode::kSoftware}));
 }
 
 TEST_F(SimDevicesTest, ArmTakesTimeAndReportsBusyUntilSettled) {
@@ -102,15 +107,16 @@ TEST_F(SimDevicesTest, CameraFaultsDropTimeOutTearAndDisconnect) {
   faults.drop_every_n = 3;
   faults.corrupt_every_n = 5;
   SimCamera camera(world_, Options(faults));
-  ASSERT_TRUE(camera.Configure({2000, 0, drivers::PixelFormat::kBayerRG8, drivers::TriggerMode::kSoftware}));  // op 1
-  auto f2 = camera.Capture(1s);  // op 2
+  ASSERT_TRUE(camera.Configure(
+      {2000, 0, drivers::PixelFormat::kBayerRG8, drivers::TriggerMode::kSoftware}));  // op 1
+  auto f2 = camera.Capture(1s);                                                       // op 2
   ASSERT_TRUE(f2);
   EXPECT_TRUE(std::holds_alternative<Image<uint8_t>>(f2->image));
   auto f3 = camera.Capture(30ms);  // op 3: dropped
   ASSERT_FALSE(f3);
   EXPECT_EQ(f3.error().code(), ErrorCode::kTimeout);
   ASSERT_TRUE(camera.Capture(1s));  // op 4
-  auto f5 = camera.Capture(1s);  // op 5: torn
+  auto f5 = camera.Capture(1s);     // op 5: torn
   ASSERT_TRUE(f5);
   EXPECT_FALSE(f5->complete);
 
@@ -151,9 +157,11 @@ TEST(SimRegistry, DevicesFromConfigShareOneWorld) {
   auto pool = std::make_shared<SimWorldPool>();
   ASSERT_TRUE(RegisterSimDrivers(registry, pool));
   const std::string yaml = fmt::format(
-      "camera: {{driver: sim, rig: {0}, serial: C1}}\narm: {{driver: sim, rig: {0}}}\nbad: {{driver: sim, rig: nowhere.yaml}}\n",
+      "camera: {{driver: sim, rig: {0}, serial: C1}}\narm: {{driver: sim, rig: {0}}}\nbad: "
+      "{{driver: sim, rig: nowhere.yaml}}\n",
       testing::SmallRigPath());
-  auto root = ConfigNode::LoadString(yaml, std::string(TOILE_SOURCE_DIR) + "/tests/sim/data/rig-devices.yaml");
+  auto root = ConfigNode::LoadString(
+      yaml, std::string(TOILE_SOURCE_DIR) + "/tests/sim/data/rig-devices.yaml");
   ASSERT_TRUE(root);
   auto camera = registry.CreateCamera(root->Child("camera"));
   ASSERT_TRUE(camera) << camera.error().message();

@@ -402,7 +402,6 @@ INSTANTIATE_TEST_SUITE_P(DISABLED_Tilted, HeightfieldPlacement,
                                            Placement{"TiltedAndOffCentre", 15, 0.2}),
                          PlacementName);
 
-
 TEST(Heightfield, AFlatCanvasHasNoBoxes) {
   SimRigOptions rig = AccuracyRig();
   rig.painting.brush_strokes = 0;  // the bare canvas: its weave alone

@@ -14,13 +14,16 @@ TEST(Painting, SameSeedSameBytesOtherSeedOtherPainting) {
   auto a = GeneratePainting(rig.painting);
   auto b = GeneratePainting(rig.painting);
   ASSERT_TRUE(a && b);
-  EXPECT_TRUE(std::equal(a->height_mm.values().begin(), a->height_mm.values().end(), b->height_mm.values().begin()));
-  EXPECT_TRUE(std::equal(a->material_id.values().begin(), a->material_id.values().end(), b->material_id.values().begin()));
+  EXPECT_TRUE(std::equal(a->height_mm.values().begin(), a->height_mm.values().end(),
+                         b->height_mm.values().begin()));
+  EXPECT_TRUE(std::equal(a->material_id.values().begin(), a->material_id.values().end(),
+                         b->material_id.values().begin()));
   PaintingOptions other = rig.painting;
   other.seed += 1;
   auto c = GeneratePainting(other);
   ASSERT_TRUE(c);
-  EXPECT_FALSE(std::equal(a->height_mm.values().begin(), a->height_mm.values().end(), c->height_mm.values().begin()));
+  EXPECT_FALSE(std::equal(a->height_mm.values().begin(), a->height_mm.values().end(),
+                          c->height_mm.values().begin()));
 }
 
 TEST(Painting, HasTheReliefAndMaterialsAsked) {
@@ -55,7 +58,8 @@ TEST(Painting, HasTheReliefAndMaterialsAsked) {
   EXPECT_GE(frame_top, 10.0f);
   EXPECT_NEAR(wall, -options.wall_depth_mm, 1e-6);
   EXPECT_GT(double(dark) / canvas, 0.04) << "very dark paint must cover a real part of the canvas";
-  EXPECT_GT(double(bright) / canvas, 0.04) << "very bright paint must cover a real part of the canvas";
+  EXPECT_GT(double(bright) / canvas, 0.04)
+      << "very bright paint must cover a real part of the canvas";
   EXPECT_LT(k_min, 20);
   EXPECT_GT(k_max, 100);
 }
@@ -72,7 +76,8 @@ TEST(Painting, GroundTruthFilesReadBack) {
   auto lobe = ReadExr(dir / "lobe.exr", {"Cx", "Cy", "Cz", "k"});
   ASSERT_TRUE(lobe);
   EXPECT_EQ(lobe->pixels(3, 4, 3), float(p->MaterialAt(3 + p->canvas_x0, 4 + p->canvas_y0).lobe.k));
-  for (const char* f : {"normals.exr", "rho_d.exr", "rho_s.exr", "canvas_mask.png", "preview.png", "truth.json"}) {
+  for (const char* f :
+       {"normals.exr", "rho_d.exr", "rho_s.exr", "canvas_mask.png", "preview.png", "truth.json"}) {
     EXPECT_TRUE(std::filesystem::exists(dir / f)) << f;
   }
 }

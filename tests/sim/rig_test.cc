@@ -18,13 +18,16 @@ TEST(SimRig, EmbeddedDefaultLoads) {
 }
 
 TEST(SimRig, BadKeyNamesKeyAndLine) {
-  auto rig = LoadConfigString<SimRigOptions>("camera:\n  sensor:\n    full_wel_e: 100\n", "rig.yaml");
+  auto rig =
+      LoadConfigString<SimRigOptions>("camera:\n  sensor:\n    full_wel_e: 100\n", "rig.yaml");
   ASSERT_FALSE(rig);
-  EXPECT_THAT(rig.error().message(), HasSubstr("rig.yaml:3:5: unknown key 'camera.sensor.full_wel_e'"));
+  EXPECT_THAT(rig.error().message(),
+              HasSubstr("rig.yaml:3:5: unknown key 'camera.sensor.full_wel_e'"));
 }
 
 TEST(SimRig, BadValueNamesKeyAndLine) {
-  auto rig = LoadConfigString<SimRigOptions>("noise_seed: 2\ncamera:\n  sensor:\n    bit_depth: 11\n", "rig.yaml");
+  auto rig = LoadConfigString<SimRigOptions>(
+      "noise_seed: 2\ncamera:\n  sensor:\n    bit_depth: 11\n", "rig.yaml");
   ASSERT_FALSE(rig);
   EXPECT_THAT(rig.error().message(), HasSubstr("rig.yaml:4:"));
   EXPECT_THAT(rig.error().message(), HasSubstr("camera.sensor.bit_depth"));

@@ -44,8 +44,8 @@ TEST(Scan, WritesGeometryAndReflectanceRecording) {
   auto writer = RecordingWriter::Create(dir / "s", StartDoc{});
   ASSERT_TRUE(writer);
   int last = 0;
-  auto status = RunScan(options.scan, {*rig.camera, *rig.projector, *rig.arm}, patterns, descriptor, *writer,
-                        [&](const ScanProgress& p) { last = p.done; });
+  auto status = RunScan(options.scan, {*rig.camera, *rig.projector, *rig.arm}, patterns, descriptor,
+                        *writer, [&](const ScanProgress& p) { last = p.done; });
   ASSERT_TRUE(status) << status.error().message();
   ASSERT_TRUE(writer->Stop(ExitStatus::kSuccess));
   const int expected = options.scan.FrameCount(int(patterns.patterns.size()));
@@ -84,11 +84,12 @@ TEST(Scan, ResumedScanHoldsEveryStepOnce) {
     ASSERT_TRUE(writer);
     std::stop_source stop;
     int frames = 0;
-    auto status = RunScan(options.scan, {*rig.camera, *rig.projector, *rig.arm}, patterns, descriptor, *writer,
-                          [&](const ScanProgress&) {
-                            if (++frames == 5) stop.request_stop();
-                          },
-                          stop.get_token());
+    auto status = RunScan(
+        options.scan, {*rig.camera, *rig.projector, *rig.arm}, patterns, descriptor, *writer,
+        [&](const ScanProgress&) {
+          if (++frames == 5) stop.request_stop();
+        },
+        stop.get_token());
     ASSERT_FALSE(status);
     EXPECT_EQ(status.error().code(), ErrorCode::kCancelled);
   }
@@ -100,7 +101,8 @@ TEST(Scan, ResumedScanHoldsEveryStepOnce) {
   ASSERT_TRUE(writer) << writer.error().message();
   const size_t before = writer->recording().events.size();
   EXPECT_GE(before, 5u);
-  ASSERT_TRUE(RunScan(options.scan, {*rig.camera, *rig.projector, *rig.arm}, patterns, descriptor, *writer));
+  ASSERT_TRUE(RunScan(options.scan, {*rig.camera, *rig.projector, *rig.arm}, patterns, descriptor,
+                      *writer));
   ASSERT_TRUE(writer->Stop(ExitStatus::kSuccess));
   auto rec = ReadRecording(dir / "s");
   ASSERT_TRUE(rec);

@@ -34,7 +34,8 @@ struct ScannedRig {
 // `name`: the scan's folder, unique among the test's scans.
 std::unique_ptr<ScannedRig> Scan(const SimRigOptions& rig, const std::string& name = "scan") {
   const auto* test = ::testing::UnitTest::GetInstance()->current_test_info();
-  auto out = std::make_unique<ScannedRig>(fmt::format("{}_{}_{}", test->test_suite_name(), test->name(), name));
+  auto out = std::make_unique<ScannedRig>(
+      fmt::format("{}_{}_{}", test->test_suite_name(), test->name(), name));
   auto world = SimWorld::Create(rig);
   EXPECT_TRUE(world) << world.error().message();
   if (!world) return nullptr;
@@ -95,22 +96,25 @@ void PrintErrorsByDepthStep(const processing::Map3D& map, const TruePoints& trut
       double step_um = 0, e2 = 0;
       for (int dy = -1; dy <= 1; ++dy)
         for (int dx = -1; dx <= 1; ++dx)
-          step_um = std::max(step_um, 1000.0 * std::abs(truth.xyz(x + dx, y + dy, 2) - truth.xyz(x, y, 2)));
-      for (int c = 0; c < 3; ++c) e2 += std::pow(1000.0 * (map.xyz(x, y, c) - truth.xyz(x, y, c)), 2);
-      const auto bin = std::upper_bound(std::begin(kBounds), std::end(kBounds), step_um) - std::begin(kBounds);
+          step_um = std::max(step_um,
+                             1000.0 * std::abs(truth.xyz(x + dx, y + dy, 2) - truth.xyz(x, y, 2)));
+      for (int c = 0; c < 3; ++c)
+        e2 += std::pow(1000.0 * (map.xyz(x, y, c) - truth.xyz(x, y, c)), 2);
+      const auto bin =
+          std::upper_bound(std::begin(kBounds), std::end(kBounds), step_um) - std::begin(kBounds);
       squares[bin] += e2;
       ++counts[bin];
     }
   const char* names[] = {"under 10", "10 to 30", "30 to 100", "over 100"};
   for (int b = 0; b < 4; ++b)
-    std::printf("    depth step to a neighbour %s um: %zu pixels, RMS %.2f um\n", names[b], counts[b],
-                std::sqrt(squares[b] / double(std::max<size_t>(counts[b], 1))));
+    std::printf("    depth step to a neighbour %s um: %zu pixels, RMS %.2f um\n", names[b],
+                counts[b], std::sqrt(squares[b] / double(std::max<size_t>(counts[b], 1))));
 }
 
 void PrintScore(const char* what, const ScanScores& run, const ScannedRig& scan) {
   const MapScore& s = run.merged;
-  std::printf("%s: valid %.3f %%, RMS %.2f um, median %.2f, p90 %.2f, p99 %.2f\n", what, 100 * s.valid_fraction(),
-              s.rms_um, s.median_um, s.p90_um, s.p99_um);
+  std::printf("%s: valid %.3f %%, RMS %.2f um, median %.2f, p90 %.2f, p99 %.2f\n", what,
+              100 * s.valid_fraction(), s.rms_um, s.median_um, s.p90_um, s.p99_um);
   if (run.merged_map) PrintErrorsByDepthStep(*run.merged_map, scan.truth);
 }
 
@@ -212,7 +216,8 @@ TEST_P(StructuredLightPlacementGoal, MeasuresTheReliefToFifteenMicrons) {
 
 auto PlacementName = [](const auto& p) { return std::string(p.param.name); };
 INSTANTIATE_TEST_SUITE_P(DISABLED_Placements, StructuredLightPlacementGoal,
-                         ::testing::Values(Placement{"Flat", 0, 0, 0, 0}, Placement{"Tilted15", 15, 0, 0, 0},
+                         ::testing::Values(Placement{"Flat", 0, 0, 0, 0},
+                                           Placement{"Tilted15", 15, 0, 0, 0},
                                            Placement{"TiltedAboutY15", 15, 90, 0, 0},
                                            Placement{"TiltedAndOffCentre", 15, 0, 0.2, 0},
                                            Placement{"Impasto25", 0, 0, 0, 2.5}),

@@ -310,7 +310,8 @@ Status CheckReplay(const ConfigNode& section) {
   const std::filesystem::path journal = section.PathFrom(options.session) / kJournalFileName;
   if (!std::filesystem::exists(journal))
     return std::unexpected(section.Child("session").MakeError(
-        ErrorCode::kNotFound, fmt::format("no recording there ('{}' is missing)", journal.string())));
+        ErrorCode::kNotFound,
+        fmt::format("no recording there ('{}' is missing)", journal.string())));
   return Ok();
 }
 
@@ -321,7 +322,8 @@ Status RegisterReplayDrivers(DeviceRegistry& registry, std::shared_ptr<ReplaySes
                                                 "a recorded session's frames, by device state",
                                                 Factory<ReplayCamera, Camera>(pool), CheckReplay));
   TOILE_RETURN_IF_ERROR(registry.RegisterProjector("replay", "a recorded session's projector",
-                                                   Factory<ReplayProjector, Projector>(pool), CheckReplay));
+                                                   Factory<ReplayProjector, Projector>(pool),
+                                                   CheckReplay));
   return registry.RegisterLightArm("replay", "a recorded session's light arm",
                                    Factory<ReplayLightArm, LightArm>(pool), CheckReplay);
 }

@@ -5,4 +5,6 @@ enum class PixelFormat;
 int BitDepth(PixelFormat format);
 }  // namespace toile::drivers
 
-int ProbeCallsDrivers() { return toile::drivers::BitDepth(static_cast<toile::drivers::PixelFormat>(1)); }
+int ProbeCallsDrivers() {
+  return toile::drivers::BitDepth(static_cast<toile::drivers::PixelFormat>(1));
+}

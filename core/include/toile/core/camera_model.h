@@ -3,10 +3,9 @@
 // The projector is the same model used as an inverse camera.
 #pragma once
 
+#include <Eigen/Core>
 #include <array>
 #include <optional>
-
-#include <Eigen/Core>
 
 #include "toile/core/error.h"
 #include "toile/core/geometry.h"
@@ -18,7 +17,9 @@ struct BrownConrady {
   double k1 = 0, k2 = 0, p1 = 0, p2 = 0, k3 = 0;
 
   std::array<double, 5> AsArray() const { return {k1, k2, p1, p2, k3}; }
-  static BrownConrady FromArray(const std::array<double, 5>& c) { return {c[0], c[1], c[2], c[3], c[4]}; }
+  static BrownConrady FromArray(const std::array<double, 5>& c) {
+    return {c[0], c[1], c[2], c[3], c[4]};
+  }
   bool IsZero() const { return k1 == 0 && k2 == 0 && p1 == 0 && p2 == 0 && k3 == 0; }
 };
 
@@ -59,7 +60,8 @@ struct PinholeIntrinsics {
 
   // Whether a pixel position lies in [-0.5, size - 0.5) on both axes.
   bool Contains(const Eigen::Vector2d& pixel) const {
-    return pixel.x() >= -0.5 && pixel.y() >= -0.5 && pixel.x() < width - 0.5 && pixel.y() < height - 0.5;
+    return pixel.x() >= -0.5 && pixel.y() >= -0.5 && pixel.x() < width - 0.5 &&
+           pixel.y() < height - 0.5;
   }
 };
 
@@ -76,13 +78,16 @@ class PinholeCamera {
   int width() const { return intrinsics_.width; }
   int height() const { return intrinsics_.height; }
 
-  std::optional<Eigen::Vector2d> Project(const Point3<F>& point) const { return intrinsics_.Project(point.xyz); }
+  std::optional<Eigen::Vector2d> Project(const Point3<F>& point) const {
+    return intrinsics_.Project(point.xyz);
+  }
 
   // The ray from the optical centre through a pixel; nullopt where distortion has no inverse.
   std::optional<Ray3<F>> RayThroughPixel(const Eigen::Vector2d& pixel) const {
     auto n = intrinsics_.PixelToNormalized(pixel);
     if (!n) return std::nullopt;
-    return Ray3<F>{Point3<F>(0, 0, 0), Vector3<F>(Eigen::Vector3d(n->x(), n->y(), 1.0).normalized())};
+    return Ray3<F>{Point3<F>(0, 0, 0),
+                   Vector3<F>(Eigen::Vector3d(n->x(), n->y(), 1.0).normalized())};
   }
 
  private:

@@ -16,6 +16,8 @@
 // wrong: "lamp.yaml:3:14: intensity_w = -1: must be > 0".
 #pragma once
 
+#include <yaml-cpp/yaml.h>
+
 #include <array>
 #include <concepts>
 #include <cstdint>
@@ -23,6 +25,7 @@
 #include <limits>
 #include <map>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <set>
 #include <string>
@@ -30,9 +33,6 @@
 #include <type_traits>
 #include <utility>
 #include <vector>
-
-#include <nlohmann/json.hpp>
-#include <yaml-cpp/yaml.h>
 
 #include "toile/core/error.h"
 
@@ -46,7 +46,9 @@ template <typename E>
 struct EnumNames;
 
 template <typename E>
-concept NamedEnum = std::is_enum_v<E> && requires { EnumNames<E>::kValues; };
+concept NamedEnum = std::is_enum_v<E> && requires {
+  EnumNames<E>::kValues;
+};
 
 template <NamedEnum E>
 std::string_view EnumToString(E value) {
@@ -157,7 +159,8 @@ class ConfigReader {
   const std::map<std::string, std::string, std::less<>>& positions() const { return *positions_; }
 
  private:
-  ConfigReader(ConfigNode node, std::shared_ptr<std::map<std::string, std::string, std::less<>>> positions);
+  ConfigReader(ConfigNode node,
+               std::shared_ptr<std::map<std::string, std::string, std::less<>>> positions);
 
   template <typename T>
   void Field(std::string_view key, T& value, bool required) {
@@ -165,7 +168,9 @@ class ConfigReader {
     if (error_) return;
     ConfigNode child = node_.Child(key);
     if (!child.defined()) {
-      if (required) SetError(node_.MakeError(ErrorCode::kNotFound, fmt::format("missing required key '{}'", key)));
+      if (required)
+        SetError(
+            node_.MakeError(ErrorCode::kNotFound, fmt::format("missing required key '{}'", key)));
       return;
     }
     (*positions_)[child.path()] = child.Where();
@@ -198,9 +203,10 @@ Status ConfigReader::ReadValue(const ConfigNode& node, T& value) {
     return ReadScalar(node, value);
   } else if constexpr (std::integral<T>) {
     int64_t v = 0;
-    TOILE_RETURN_IF_ERROR(ReadInteger(node, v, static_cast<int64_t>(std::numeric_limits<T>::min()),
-                                      static_cast<int64_t>(std::min<uint64_t>(std::numeric_limits<T>::max(),
-                                                                              std::numeric_limits<int64_t>::max()))));
+    TOILE_RETURN_IF_ERROR(
+        ReadInteger(node, v, static_cast<int64_t>(std::numeric_limits<T>::min()),
+                    static_cast<int64_t>(std::min<uint64_t>(std::numeric_limits<T>::max(),
+                                                            std::numeric_limits<int64_t>::max()))));
     value = static_cast<T>(v);
     return Ok();
   } else if constexpr (NamedEnum<T>) {
@@ -208,8 +214,9 @@ Status ConfigReader::ReadValue(const ConfigNode& node, T& value) {
     TOILE_RETURN_IF_ERROR(ReadScalar(node, text));
     auto parsed = EnumFromString<T>(text);
     if (!parsed) {
-      return std::unexpected(node.MakeError(ErrorCode::kInvalidArgument,
-                                            fmt::format("'{}' is not one of: {}", text, EnumChoices<T>())));
+      return std::unexpected(
+          node.MakeError(ErrorCode::kInvalidArgument,
+                         fmt::format("'{}' is not one of: {}", text, EnumChoices<T>())));
     }
     value = *parsed;
     return Ok();
@@ -226,8 +233,9 @@ Status ConfigReader::ReadValue(const ConfigNode& node, T& value) {
     const size_t n = node.yaml().size();
     if constexpr (IsArray<T>::value) {
       if (n != value.size()) {
-        return std::unexpected(node.MakeError(ErrorCode::kInvalidArgument,
-                                              fmt::format("expected a list of {} values, found {}", value.size(), n)));
+        return std::unexpected(
+            node.MakeError(ErrorCode::kInvalidArgument,
+                           fmt::format("expected a list of {} values, found {}", value.size(), n)));
       }
     } else {
       value.assign(n, typename T::value_type{});
@@ -235,7 +243,8 @@ Status ConfigReader::ReadValue(const ConfigNode& node, T& value) {
     for (size_t i = 0; i < n; ++i) TOILE_RETURN_IF_ERROR(ReadValue(node.Element(i), value[i]));
     return Ok();
   } else if constexpr (IsStringMap<T>::value) {
-    if (!node.yaml().IsMap()) return std::unexpected(node.MakeError(ErrorCode::kInvalidArgument, "expected a mapping"));
+    if (!node.yaml().IsMap())
+      return std::unexpected(node.MakeError(ErrorCode::kInvalidArgument, "expected a mapping"));
     value.clear();
     for (auto it = node.yaml().begin(); it != node.yaml().end(); ++it) {
       std::string key = it->first.as<std::string>();
@@ -248,7 +257,8 @@ Status ConfigReader::ReadValue(const ConfigNode& node, T& value) {
     value = node;  // kept raw, read later by whoever knows its schema (e.g. a device driver)
     return Ok();
   } else {
-    if (!node.yaml().IsMap()) return std::unexpected(node.MakeError(ErrorCode::kInvalidArgument, "expected a mapping"));
+    if (!node.yaml().IsMap())
+      return std::unexpected(node.MakeError(ErrorCode::kInvalidArgument, "expected a mapping"));
     ConfigReader nested(node, positions_);
     value.Fields(nested);
     return nested.Finish();
@@ -274,7 +284,8 @@ class JsonWriter {
   template <typename T>
   static nlohmann::json ToJson(const T& value) {
     using namespace config_detail;
-    if constexpr (std::same_as<T, bool> || std::same_as<T, std::string> || std::is_arithmetic_v<T>) {
+    if constexpr (std::same_as<T, bool> || std::same_as<T, std::string> ||
+                  std::is_arithmetic_v<T>) {
       return value;
     } else if constexpr (NamedEnum<T>) {
       return std::string(EnumToString(value));
@@ -306,13 +317,15 @@ class JsonWriter {
 // of the key they name.
 template <typename T>
 Result<T> ReadConfig(const ConfigNode& node, T value = T{}) {
-  if (!node.yaml().IsMap()) return std::unexpected(node.MakeError(ErrorCode::kInvalidArgument, "expected a mapping"));
+  if (!node.yaml().IsMap())
+    return std::unexpected(node.MakeError(ErrorCode::kInvalidArgument, "expected a mapping"));
   ConfigReader reader(node);
   value.Fields(reader);
   TOILE_RETURN_IF_ERROR(reader.Finish());
   if (auto valid = value.Validate(); !valid) {
     const Error& e = valid.error();
-    std::string full_key = node.path().empty() || e.key().empty() ? e.key() : node.ChildPath(e.key());
+    std::string full_key =
+        node.path().empty() || e.key().empty() ? e.key() : node.ChildPath(e.key());
     // The line of the named key, else of its closest enclosing key that was read.
     std::string where = node.Where();
     for (std::string k = full_key; !k.empty();) {
@@ -324,7 +337,8 @@ Result<T> ReadConfig(const ConfigNode& node, T value = T{}) {
       k = dot == std::string::npos ? std::string() : k.substr(0, dot);
     }
     std::string prefix = node.path().empty() ? "" : node.path() + ".";
-    return std::unexpected(Error(e.code(), fmt::format("{}: {}{}", where, prefix, e.message()), full_key));
+    return std::unexpected(
+        Error(e.code(), fmt::format("{}: {}{}", where, prefix, e.message()), full_key));
   }
   return value;
 }

@@ -1,12 +1,12 @@
 // Errors for recoverable failures: every fallible operation returns Result<T> (std::expected).
 #pragma once
 
+#include <fmt/format.h>
+
 #include <expected>
 #include <string>
 #include <string_view>
 #include <utility>
-
-#include <fmt/format.h>
 
 namespace toile {
 
@@ -62,7 +62,8 @@ using Status = std::expected<void, Error>;
 inline Status Ok() { return {}; }
 
 template <typename... Args>
-std::unexpected<Error> MakeError(ErrorCode code, fmt::format_string<Args...> format, Args&&... args) {
+std::unexpected<Error> MakeError(ErrorCode code, fmt::format_string<Args...> format,
+                                 Args&&... args) {
   return std::unexpected(Error(code, fmt::format(format, std::forward<Args>(args)...)));
 }
 
@@ -74,11 +75,11 @@ Error ErrnoError(std::string_view operation, std::string_view what, int errnum);
 }  // namespace toile
 
 // Propagates the error of an expression returning Status or Result<T>.
-#define TOILE_RETURN_IF_ERROR(expr)                                          \
-  do {                                                                       \
-    if (auto toile_status_ = (expr); !toile_status_) {                       \
-      return std::unexpected(std::move(toile_status_).error());              \
-    }                                                                        \
+#define TOILE_RETURN_IF_ERROR(expr)                             \
+  do {                                                          \
+    if (auto toile_status_ = (expr); !toile_status_) {          \
+      return std::unexpected(std::move(toile_status_).error()); \
+    }                                                           \
   } while (false)
 
 #define TOILE_CONCAT_INNER_(a, b) a##b
@@ -86,7 +87,7 @@ Error ErrnoError(std::string_view operation, std::string_view what, int errnum);
 // TOILE_ASSIGN_OR_RETURN(auto value, Fallible()); declares `value` or returns the error.
 #define TOILE_ASSIGN_OR_RETURN(lhs, expr) \
   TOILE_ASSIGN_OR_RETURN_IMPL_(TOILE_CONCAT_(toile_result_, __LINE__), lhs, expr)
-#define TOILE_ASSIGN_OR_RETURN_IMPL_(tmp, lhs, expr)         \
-  auto tmp = (expr);                                         \
+#define TOILE_ASSIGN_OR_RETURN_IMPL_(tmp, lhs, expr)        \
+  auto tmp = (expr);                                        \
   if (!tmp) return std::unexpected(std::move(tmp).error()); \
   lhs = std::move(*tmp)

@@ -1,5 +1,5 @@
-// Image files: PNG and TIFF (8 and 16 bit, 1/3/4 channels, RGB order in memory), JPEG (read) and OpenEXR
-// (named float channels, stored as half or float). Files are checked to be what their name
+// Image files: PNG and TIFF (8 and 16 bit, 1/3/4 channels, RGB order in memory), JPEG (read) and
+// OpenEXR (named float channels, stored as half or float). Files are checked to be what their name
 // says before decoding; writes go through WriteFileAtomic so a crash never leaves half a file.
 #pragma once
 
@@ -20,8 +20,9 @@ enum class ImageFormat { kPng, kTiff, kExr, kJpeg };
 // the path.
 Result<ImageFormat> FormatFromPath(const std::filesystem::path& path);
 
-// Reads a PNG, TIFF, JPEG (read only: RTI captures come as JPEG) or EXR file. An EXR gives float pixels (channels R, G, B, A in that order
-// when those are its channels; otherwise the file's order).
+// Reads a PNG, TIFF, JPEG (read only: RTI captures come as JPEG) or EXR file. An EXR gives float
+// pixels (channels R, G, B, A in that order when those are its channels; otherwise the file's
+// order).
 Result<AnyImage> ReadImage(const std::filesystem::path& path);
 
 // Reads and requires the pixel type T; 8-bit data is not silently widened.
@@ -54,7 +55,8 @@ struct ExrWriteOptions {
 
 // Writes the channels of `image` under `channel_names` (one per channel; default R, G, B, A or Y).
 Status WriteExr(const std::filesystem::path& path, ConstImageView<float> image,
-                const std::vector<std::string>& channel_names = {}, const ExrWriteOptions& options = {});
+                const std::vector<std::string>& channel_names = {},
+                const ExrWriteOptions& options = {});
 
 struct ExrImage {
   Image<float> pixels;
@@ -64,7 +66,8 @@ struct ExrImage {
 
 // Reads every channel of an EXR file, or only `channels` in the order given (an error names
 // a channel the file lacks).
-Result<ExrImage> ReadExr(const std::filesystem::path& path, const std::vector<std::string>& channels = {});
+Result<ExrImage> ReadExr(const std::filesystem::path& path,
+                         const std::vector<std::string>& channels = {});
 // The same from bytes already read (`path` names them in errors), e.g. after checking a checksum.
 Result<ExrImage> DecodeExr(const std::vector<uint8_t>& bytes, const std::filesystem::path& path,
                            const std::vector<std::string>& channels = {});
@@ -80,7 +83,8 @@ struct ExrPlane {
 // Writes any number of named channels (more than an Image holds, e.g. a 3D map's five).
 Status WriteExrPlanes(const std::filesystem::path& path, const std::vector<ExrPlane>& planes,
                       const ExrWriteOptions& options = {});
-Result<std::vector<uint8_t>> EncodeExrPlanes(const std::vector<ExrPlane>& planes, const ExrWriteOptions& options = {});
+Result<std::vector<uint8_t>> EncodeExrPlanes(const std::vector<ExrPlane>& planes,
+                                             const ExrWriteOptions& options = {});
 
 // Encodes to bytes without touching the disk (for size measurements and custom sinks).
 Result<std::vector<uint8_t>> EncodeExr(ConstImageView<float> image,

@@ -51,9 +51,11 @@ T LafortuneLobeTerm(const T& cx, const T& cy, const T& cz, const T& k, const T* 
 }
 
 // f_r for the three channels.
-inline std::array<double, 3> LafortuneBrdfRgb(const LafortuneMaterial& m, const double* v, const double* l) {
+inline std::array<double, 3> LafortuneBrdfRgb(const LafortuneMaterial& m, const double* v,
+                                              const double* l) {
   const double lobe = LafortuneLobeTerm(m.lobe.cx, m.lobe.cy, m.lobe.cz, m.lobe.k, v, l);
-  return {m.rho_d[0] + m.rho_s[0] * lobe, m.rho_d[1] + m.rho_s[1] * lobe, m.rho_d[2] + m.rho_s[2] * lobe};
+  return {m.rho_d[0] + m.rho_s[0] * lobe, m.rho_d[1] + m.rho_s[1] * lobe,
+          m.rho_d[2] + m.rho_s[2] * lobe};
 }
 
 }  // namespace toile

@@ -7,10 +7,10 @@
 // A name sets the loggers below it too ("drivers" sets "drivers.v4l2"); the longest given wins.
 #pragma once
 
+#include <spdlog/spdlog.h>
+
 #include <memory>
 #include <string_view>
-
-#include <spdlog/spdlog.h>
 
 #include "toile/core/error.h"
 

@@ -12,12 +12,11 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <set>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "toile/core/config.h"
 #include "toile/core/error.h"
@@ -34,14 +33,16 @@ enum class ExitStatus { kSuccess, kAbort, kFail };
 template <>
 struct EnumNames<ExitStatus> {
   static constexpr std::pair<ExitStatus, std::string_view> kValues[] = {
-      {ExitStatus::kSuccess, "success"}, {ExitStatus::kAbort, "abort"}, {ExitStatus::kFail, "fail"}};
+      {ExitStatus::kSuccess, "success"},
+      {ExitStatus::kAbort, "abort"},
+      {ExitStatus::kFail, "fail"}};
 };
 
 struct StartDoc {
   std::string uid;  // filled by the writer when empty
   double time = 0;  // Unix seconds; filled by the writer when 0
   int format_version = kRecordingFormatVersion;
-  std::string plan;                  // the plan's name, e.g. "geometry"
+  std::string plan;                                       // the plan's name, e.g. "geometry"
   nlohmann::json config = nlohmann::json::object();       // the rig configuration snapshot
   nlohmann::json calibration = nlohmann::json::object();  // the calibration snapshot
   nlohmann::json metadata = nlohmann::json::object();     // operator, painting, software version...
@@ -57,7 +58,7 @@ struct DescriptorDoc {
 };
 
 struct EventDoc {
-  uint64_t seq_num = 0;  // 1, 2, 3... over the whole session
+  uint64_t seq_num = 0;    // 1, 2, 3... over the whole session
   std::string descriptor;  // the descriptor's uid
   std::string stream;      // the descriptor's name, for readers
   std::string step_id;     // the plan step this event completes
@@ -124,12 +125,14 @@ class RecordingWriter {
   RecordingWriter& operator=(RecordingWriter&&) noexcept = default;
 
   // Declares a stream; returns the existing descriptor when a resumed session already has it.
-  Result<DescriptorDoc> AddStream(std::string_view name, nlohmann::json data_keys = nlohmann::json::object(),
+  Result<DescriptorDoc> AddStream(std::string_view name,
+                                  nlohmann::json data_keys = nlohmann::json::object(),
                                   nlohmann::json configuration = nlohmann::json::object());
 
   // Writes the frame file (fsynced), then its event line (fsynced). On a full disk nothing of
   // this event is left behind and the error says kDiskFull; earlier frames are untouched.
-  Result<EventDoc> WriteFrame(std::string_view stream, std::string_view step_id, const AnyImage& frame,
+  Result<EventDoc> WriteFrame(std::string_view stream, std::string_view step_id,
+                              const AnyImage& frame,
                               nlohmann::json data = nlohmann::json::object());
   // An event without a frame (a reading such as an arm position check).
   Result<EventDoc> WriteEvent(std::string_view stream, std::string_view step_id,

@@ -8,13 +8,13 @@
 //   -> "fx = -3: must be > 0" with key "fx"; a config loader then adds "file.yaml:12: camera.".
 #pragma once
 
+#include <fmt/format.h>
+
 #include <cmath>
 #include <concepts>
 #include <optional>
 #include <string>
 #include <string_view>
-
-#include <fmt/format.h>
 
 #include "toile/core/error.h"
 
@@ -47,17 +47,20 @@ class Check {
   // lo <= value <= hi
   template <typename T>
   Check& InRange(std::string_view key, T value, T lo, T hi) {
-    if (!(value >= lo && value <= hi)) Fail(key, fmt::format("{} = {}: must be in [{}, {}]", key, value, lo, hi));
+    if (!(value >= lo && value <= hi))
+      Fail(key, fmt::format("{} = {}: must be in [{}, {}]", key, value, lo, hi));
     return *this;
   }
   // lo < value < hi
   template <typename T>
   Check& InOpenRange(std::string_view key, T value, T lo, T hi) {
-    if (!(value > lo && value < hi)) Fail(key, fmt::format("{} = {}: must be in ({}, {})", key, value, lo, hi));
+    if (!(value > lo && value < hi))
+      Fail(key, fmt::format("{} = {}: must be in ({}, {})", key, value, lo, hi));
     return *this;
   }
   Check& Finite(std::string_view key, double value) {
-    if (!std::isfinite(value)) Fail(key, fmt::format("{} = {}: must be a finite number", key, value));
+    if (!std::isfinite(value))
+      Fail(key, fmt::format("{} = {}: must be a finite number", key, value));
     return *this;
   }
   Check& NotEmpty(std::string_view key, std::string_view value) {
@@ -73,7 +76,8 @@ class Check {
   Check& Nested(std::string_view key, const Status& nested) {
     if (!nested && !error_) {
       const Error& e = nested.error();
-      std::string full_key = e.key().empty() ? std::string(key) : fmt::format("{}.{}", key, e.key());
+      std::string full_key =
+          e.key().empty() ? std::string(key) : fmt::format("{}.{}", key, e.key());
       error_ = Error(e.code(), fmt::format("{}.{}", key, e.message()), full_key);
     }
     return *this;

@@ -17,8 +17,8 @@ namespace toile::daemon {
 struct Placement {
   enum class Kind { kBoard, kSphere, kWhiteTarget };
   Kind kind = Kind::kBoard;
-  int index = 0;  // board pose or sphere position, 0-based
-  int count = 1;  // of how many
+  int index = 0;       // board pose or sphere position, 0-based
+  int count = 1;       // of how many
   std::string prompt;  // what to do, for a person
 };
 

@@ -17,8 +17,8 @@
 #include "toile/daemon/config.h"
 #include "toile/daemon/operator.h"
 #include "toile/daemon/reconnecting.h"
-#include "toile/drivers/registry.h"
 #include "toile/drivers/projector.h"
+#include "toile/drivers/registry.h"
 #include "toile/sim/scan.h"
 
 namespace toile::daemon {

@@ -12,7 +12,16 @@ namespace toile::drivers {
 
 // Sensor formats. Mono frames arrive as one channel (u8 for 8-bit, u16 holding the low
 // `bit_depth` bits otherwise); Bayer formats are debayered to RGB; YUYV and MJPEG arrive as RGB u8.
-enum class PixelFormat { kMono8, kMono12, kMono16, kBayerRG8, kBayerRG12, kBayerRG16, kYuyv, kMjpeg };
+enum class PixelFormat {
+  kMono8,
+  kMono12,
+  kMono16,
+  kBayerRG8,
+  kBayerRG12,
+  kBayerRG16,
+  kYuyv,
+  kMjpeg
+};
 
 }  // namespace toile::drivers
 
@@ -20,9 +29,9 @@ template <>
 struct toile::EnumNames<toile::drivers::PixelFormat> {
   using F = toile::drivers::PixelFormat;
   static constexpr std::pair<F, std::string_view> kValues[] = {
-      {F::kMono8, "Mono8"},         {F::kMono12, "Mono12"},       {F::kMono16, "Mono16"},
-      {F::kBayerRG8, "BayerRG8"},   {F::kBayerRG12, "BayerRG12"}, {F::kBayerRG16, "BayerRG16"},
-      {F::kYuyv, "YUYV"},           {F::kMjpeg, "MJPEG"}};
+      {F::kMono8, "Mono8"},       {F::kMono12, "Mono12"},       {F::kMono16, "Mono16"},
+      {F::kBayerRG8, "BayerRG8"}, {F::kBayerRG12, "BayerRG12"}, {F::kBayerRG16, "BayerRG16"},
+      {F::kYuyv, "YUYV"},         {F::kMjpeg, "MJPEG"}};
 };
 
 namespace toile::drivers {

@@ -18,7 +18,7 @@ namespace toile::drivers {
 using Milliseconds = std::chrono::milliseconds;
 
 struct DeviceIdentity {
-  std::string driver;   // registry name: "sim", "aravis", "v4l2", "lightcrafter", "modbus-tcp"...
+  std::string driver;  // registry name: "sim", "aravis", "v4l2", "lightcrafter", "modbus-tcp"...
   std::string vendor;
   std::string model;
   std::string serial;
@@ -64,8 +64,7 @@ Error TimeoutError(std::string_view device, std::string_view operation, Millisec
 // Calls `attempt` until it succeeds, `timeout` passes or `stop` is requested, sleeping between
 // tries for a backoff that doubles from `initial_ms` up to `max_ms`. The error (kDisconnected)
 // names the device and the last attempt's error.
-Status RetryWithBackoff(std::string_view device, Milliseconds timeout, const std::stop_token& stop, double initial_ms,
-                        double max_ms, const std::function<Status()>& attempt);
+Status RetryWithBackoff(std::string_view device, Milliseconds timeout, const std::stop_token& stop,
+                        double initial_ms, double max_ms, const std::function<Status()>& attempt);
 
 }  // namespace toile::drivers
-

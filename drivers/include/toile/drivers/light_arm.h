@@ -49,7 +49,8 @@ class LightArm : public Device {
   virtual Status Home(Milliseconds timeout, std::stop_token stop = {}) = 0;
   // Checks the limits, sends the move, and returns once the arm reports it has settled;
   // kTimeout when it has not by `timeout` (the arm is then stopped).
-  virtual Status MoveTo(const ArmPosition& target, Milliseconds timeout, std::stop_token stop = {}) = 0;
+  virtual Status MoveTo(const ArmPosition& target, Milliseconds timeout,
+                        std::stop_token stop = {}) = 0;
   virtual Result<ArmStatus> GetStatus() = 0;
   virtual Status SetLamp(bool on, double intensity) = 0;
   // Stops motion where it is.

@@ -4,7 +4,8 @@
 //   RegisterSimDrivers(registry);               // each driver module offers one such function
 //   auto camera = registry.CreateCamera(config_node);   // node holds `driver: aravis` and its keys
 //
-// Registration is explicit (no static initialisers), so a program holds exactly the drivers it links.
+// Registration is explicit (no static initialisers), so a program holds exactly the drivers it
+// links.
 #pragma once
 
 #include <functional>
@@ -72,12 +73,14 @@ class DeviceRegistry {
   using Table = std::map<std::string, Entry<D>, std::less<>>;
 
   template <typename D>
-  static Status Register(Table<D>& table, DeviceKind kind, std::string driver, std::string description,
-                         DeviceFactory<D> factory, DeviceCheck check);
+  static Status Register(Table<D>& table, DeviceKind kind, std::string driver,
+                         std::string description, DeviceFactory<D> factory, DeviceCheck check);
   template <typename D>
-  static Result<const Entry<D>*> Find(const Table<D>& table, DeviceKind kind, const ConfigNode& section);
+  static Result<const Entry<D>*> Find(const Table<D>& table, DeviceKind kind,
+                                      const ConfigNode& section);
   template <typename D>
-  static Result<std::unique_ptr<D>> Create(const Table<D>& table, DeviceKind kind, const ConfigNode& section);
+  static Result<std::unique_ptr<D>> Create(const Table<D>& table, DeviceKind kind,
+                                           const ConfigNode& section);
 
   Table<Camera> cameras_;
   Table<Projector> projectors_;

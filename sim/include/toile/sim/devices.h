@@ -36,7 +36,8 @@ struct SimDeviceOptions {
 // Counts a device's operations and decides which ones fault.
 class FaultInjector {
  public:
-  FaultInjector(SimFaults faults, std::string device) : faults_(faults), device_(std::move(device)) {}
+  FaultInjector(SimFaults faults, std::string device)
+      : faults_(faults), device_(std::move(device)) {}
   void set_faults(const SimFaults& faults);
   SimFaults faults() const;
   // Counts one operation; kDisconnected once the device has vanished.
@@ -45,7 +46,8 @@ class FaultInjector {
   bool Every(int every) const { return every > 0 && count_ % every == 0; }
   bool Reconnect();  // true when the device is back
   // Polls Reconnect until the device is back, the timeout passes or `stop` is requested.
-  Status WaitForReconnect(drivers::Milliseconds timeout, const std::stop_token& stop, std::string_view device);
+  Status WaitForReconnect(drivers::Milliseconds timeout, const std::stop_token& stop,
+                          std::string_view device);
   uint64_t count() const { return count_; }
 
  private:
@@ -125,7 +127,8 @@ class SimLightArm : public SimDevice<drivers::LightArm> {
 
   drivers::ArmLimits Limits() const override;
   Status Home(drivers::Milliseconds timeout, std::stop_token stop = {}) override;
-  Status MoveTo(const drivers::ArmPosition& target, drivers::Milliseconds timeout, std::stop_token stop = {}) override;
+  Status MoveTo(const drivers::ArmPosition& target, drivers::Milliseconds timeout,
+                std::stop_token stop = {}) override;
   Result<drivers::ArmStatus> GetStatus() override;
   Status SetLamp(bool on, double intensity) override;
   Status Stop() override;

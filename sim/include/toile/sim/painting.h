@@ -20,7 +20,7 @@ namespace toile::sim {
 
 struct PaintingOptions {
   uint64_t seed = 1;
-  double width_mm = 100;   // canvas, inside the frame
+  double width_mm = 100;  // canvas, inside the frame
   double height_mm = 75;
   double pitch_mm = 0.1;
   double weave_amplitude_mm = 0.03;
@@ -70,10 +70,10 @@ struct Painting {
   PaintingOptions options;
   double pitch_mm = 0.1;
   // The scene grid.
-  Image<float> height_mm;         // canvas-frame z of every scene vertex
-  Image<uint8_t> region;          // Region per vertex
-  Image<uint16_t> material_id;    // index into `materials`
-  Image<float> normal;            // 3 channels, from NormalsFromHeights
+  Image<float> height_mm;       // canvas-frame z of every scene vertex
+  Image<uint8_t> region;        // Region per vertex
+  Image<uint16_t> material_id;  // index into `materials`
+  Image<float> normal;          // 3 channels, from NormalsFromHeights
   std::vector<LafortuneMaterial> materials;
   // The canvas inside the scene grid.
   int canvas_x0 = 0, canvas_y0 = 0, canvas_width = 0, canvas_height = 0;

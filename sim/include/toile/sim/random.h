@@ -15,7 +15,9 @@ constexpr uint64_t Mix64(uint64_t z) {
   return z ^ (z >> 31);
 }
 
-constexpr uint64_t HashKey(uint64_t a, uint64_t b) { return Mix64(a ^ Mix64(b + 0x632be59bd9b4e019ull)); }
+constexpr uint64_t HashKey(uint64_t a, uint64_t b) {
+  return Mix64(a ^ Mix64(b + 0x632be59bd9b4e019ull));
+}
 
 // A small stream of numbers for one (key, index).
 class CounterRng {

@@ -22,7 +22,8 @@ using Clock = std::chrono::steady_clock;
 class SimWorld {
  public:
   static Result<std::shared_ptr<SimWorld>> Create(const SimRigOptions& rig);
-  static Result<std::shared_ptr<SimWorld>> Create(const SimRigOptions& rig, std::shared_ptr<const Painting> painting);
+  static Result<std::shared_ptr<SimWorld>> Create(const SimRigOptions& rig,
+                                                  std::shared_ptr<const Painting> painting);
 
   const SimRigOptions& rig() const { return renderer_->rig(); }
   const CaptureRenderer& renderer() const { return *renderer_; }
@@ -46,7 +47,8 @@ class SimWorld {
   // so the n-th capture of a world made from the same options is identical byte for byte.
   // The scene's radiance depends only on the lighting and the targets, so consecutive captures
   // of an unchanged scene (an exposure bracket) render once and expose the same radiance again.
-  AnyImage Capture(double exposure_us, double gain_db, const SensorOptions& sensor, RenderStats* stats = nullptr);
+  AnyImage Capture(double exposure_us, double gain_db, const SensorOptions& sensor,
+                   RenderStats* stats = nullptr);
   uint64_t captures() const;
   uint64_t renders() const;
 
@@ -80,10 +82,10 @@ class SimWorld {
 // Faults the simulated devices inject, for the reliability work. Counts are of operations on
 // that device; 0 disables a fault.
 struct SimFaults {
-  int drop_every_n = 0;          // every n-th capture is lost (the call times out)
-  int timeout_every_n = 0;       // every n-th blocking call waits out its timeout
-  int corrupt_every_n = 0;       // every n-th frame arrives torn (Frame::complete = false)
-  int disconnect_after = 0;      // after this many operations the device vanishes...
+  int drop_every_n = 0;              // every n-th capture is lost (the call times out)
+  int timeout_every_n = 0;           // every n-th blocking call waits out its timeout
+  int corrupt_every_n = 0;           // every n-th frame arrives torn (Frame::complete = false)
+  int disconnect_after = 0;          // after this many operations the device vanishes...
   double reconnect_after_ms = 2000;  // ...and can be reopened this long after
 
   template <typename V>

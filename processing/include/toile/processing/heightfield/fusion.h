@@ -65,15 +65,15 @@ struct FusionOptions {
 };
 
 struct FusionReport {
-  size_t texels = 0;           // valid texels of the heightfield
-  size_t normals = 0;          // of them, with a measured normal used
-  size_t disagreeing = 0;      // measured normals left out (max_disagreement_deg)
-  size_t near_steps = 0;       // measured normals left out beside a cliff (step_mm)
-  double step_um = 0;          // the cliff's least step (step_mm, step_noise_factor)
-  double correction_rms_deg = 0;    // step 1's rotations
-  double step_scale_um = 0;         // the disagreement's scale (disagreement_scale)
-  double height_change_rms_um = 0;  // fused against the structured light's heights
-  double normal_change_rms_deg = 0; // the fused normals against the structured light's
+  size_t texels = 0;                 // valid texels of the heightfield
+  size_t normals = 0;                // of them, with a measured normal used
+  size_t disagreeing = 0;            // measured normals left out (max_disagreement_deg)
+  size_t near_steps = 0;             // measured normals left out beside a cliff (step_mm)
+  double step_um = 0;                // the cliff's least step (step_mm, step_noise_factor)
+  double correction_rms_deg = 0;     // step 1's rotations
+  double step_scale_um = 0;          // the disagreement's scale (disagreement_scale)
+  double height_change_rms_um = 0;   // fused against the structured light's heights
+  double normal_change_rms_deg = 0;  // the fused normals against the structured light's
   int iterations = 0;
   double seconds = 0;
 };

@@ -12,11 +12,11 @@
 namespace toile::processing {
 
 struct ReliefOptions {
-  double delta0 = 0.3;            // the bump plane, as a fraction of the canvas's maximum height
-  double min_relief_mm = 0.1;     // the bump plane never lies lower: a flat canvas has no boxes
-  int cell_texels = 20;           // n
-  int min_component_texels = 8;   // smaller significant components are noise
-  int margin_texels = 1;          // significant relief grown by this before the cells are chosen
+  double delta0 = 0.3;           // the bump plane, as a fraction of the canvas's maximum height
+  double min_relief_mm = 0.1;    // the bump plane never lies lower: a flat canvas has no boxes
+  int cell_texels = 20;          // n
+  int min_component_texels = 8;  // smaller significant components are noise
+  int margin_texels = 1;         // significant relief grown by this before the cells are chosen
   // and down to this below the bump plane around it (hysteresis), so that noise at the plane's
   // level does not leave relief out of the boxes
   double margin_mm = 0.02;
@@ -62,7 +62,7 @@ Status WriteRelief(const std::filesystem::path& path, const Relief& relief);
 
 // PNG figures like the paper's Figure 2: heights as a colour map, the threshold, the cleaned
 // mask, the boxes over the heights; and the canvas mask and the Sobel gradient on the camera grid.
-Status WriteHeightfieldFigures(const std::filesystem::path& directory, const CanvasExtraction& extraction,
-                               const Relief& relief);
+Status WriteHeightfieldFigures(const std::filesystem::path& directory,
+                               const CanvasExtraction& extraction, const Relief& relief);
 
 }  // namespace toile::processing

@@ -16,10 +16,10 @@
 namespace toile::processing {
 
 struct PhotometricNormalOptions {
-  int min_samples = 6;                // fewer usable lamp positions: no photometric normal
-  int robust_rounds = 4;              // reweighting rounds (1: plain least squares)
-  double loss_scale = 0.05;           // Huber's scale, relative to the texel's albedo a
-  double max_specular_fraction = 0.3; // a sample whose lobe is more of its value: left out
+  int min_samples = 6;                 // fewer usable lamp positions: no photometric normal
+  int robust_rounds = 4;               // reweighting rounds (1: plain least squares)
+  double loss_scale = 0.05;            // Huber's scale, relative to the texel's albedo a
+  double max_specular_fraction = 0.3;  // a sample whose lobe is more of its value: left out
   // The lamp directions must span the hemisphere: the smallest singular value of the design
   // (sum of l l^T over the samples, normalised by their count) at least this.
   double min_conditioning = 0.02;

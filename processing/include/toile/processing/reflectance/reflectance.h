@@ -35,8 +35,8 @@ struct ReflectanceOptions {
   // between pixels that integrate their area (add the lens's blur). Its normal is the texels'
   // normals averaged over it. 0: the texel's own normal.
   double footprint_px = 0.5;
-  int max_sample_memory_mb = 1024;    // the samples of one band of texels
-  int shadowed_texel_lights = 8;      // a texel the relief shadows this often is behind a stroke
+  int max_sample_memory_mb = 1024;  // the samples of one band of texels
+  int shadowed_texel_lights = 8;    // a texel the relief shadows this often is behind a stroke
   LafortuneFitOptions fit;
   PhotometricNormalOptions normals;  // each fitted texel's photometric normal (photometric.h)
 

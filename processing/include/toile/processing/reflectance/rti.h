@@ -62,7 +62,7 @@ struct RtiResult {
   // Per pixel (rows down the image); `shadowed` unused; `normal` the photometric normals (unit,
   // z > 0, x right, y up the image).
   ReflectanceMaps maps;
-  Image<float> ptm;      // 18 channels: per colour the 6 PTM coefficients
+  Image<float> ptm;  // 18 channels: per colour the 6 PTM coefficients
   int lights = 0, held_out = 0;
   bool srgb = false;  // 8-bit images: decoded from sRGB for the Lafortune fit
   // Held-out lights, both models rendered against the images (values in [0, 1] as stored).

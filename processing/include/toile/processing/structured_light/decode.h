@@ -14,11 +14,12 @@
 namespace toile::processing {
 
 struct DecodeOptions {
-  double min_contrast_dn = 25;       // white - black, in the frames' DN
-  double min_bit_margin = 0.1;       // |pattern - inverse| as a fraction of white - black
-  double min_modulation = 0.15;      // phase amplitude as a fraction of (white - black) / 2
+  double min_contrast_dn = 25;   // white - black, in the frames' DN
+  double min_bit_margin = 0.1;   // |pattern - inverse| as a fraction of white - black
+  double min_modulation = 0.15;  // phase amplitude as a fraction of (white - black) / 2
   double max_phase_gray_disagreement_px = 1.5;  // |phase - Gray| after the period correction
-  double saturation_fraction = 0.98;  // a value at or above this fraction of full scale is saturated
+  double saturation_fraction =
+      0.98;  // a value at or above this fraction of full scale is saturated
   // A Bayer camera's frames read by each pixel's own sample (the colour its filter passes);
   // false: by the mean of the demosaicked colours, two of them interpolated across the stripes.
   bool bayer_samples = true;
@@ -53,10 +54,10 @@ struct ProjectorCoordinates {
   Image<float> row;          // sub-pixel projector row
   Image<float> gray_column;  // the whole-pixel column from the Gray code alone; -1 where invalid
   Image<float> gray_row;
-  Image<float> modulation;   // the weaker axis' phase amplitude in DN (the merge's criterion)
-  Image<uint8_t> flags;      // DecodeFlag bits
+  Image<float> modulation;  // the weaker axis' phase amplitude in DN (the merge's criterion)
+  Image<uint8_t> flags;     // DecodeFlag bits
   int exposure_index = 0;
-  Image<uint8_t> exposure;   // for a merged map: which exposure each pixel came from
+  Image<uint8_t> exposure;  // for a merged map: which exposure each pixel came from
 
   // Every pixel undecoded (NaN coordinates, -1 Gray values, no flags yet).
   static ProjectorCoordinates Empty(int width, int height);
@@ -72,11 +73,13 @@ struct ProjectorCoordinates {
 
 // One exposure: `frames[i]` is the capture of pattern i of `descriptor`, all of one size and
 // depth (u8 or u16; RGB is averaged), `bit_depth` significant bits. Errors name the frame.
-Result<ProjectorCoordinates> DecodeExposure(const PatternDescriptor& descriptor, std::span<const AnyImage* const> frames,
-                                            int bit_depth, const DecodeOptions& options);
+Result<ProjectorCoordinates> DecodeExposure(const PatternDescriptor& descriptor,
+                                            std::span<const AnyImage* const> frames, int bit_depth,
+                                            const DecodeOptions& options);
 // The same into `out`, reusing its images when they have the size already (a stream of
 // exposures decodes without allocating, and without touching fresh memory).
-Status DecodeExposureInto(const PatternDescriptor& descriptor, std::span<const AnyImage* const> frames, int bit_depth,
+Status DecodeExposureInto(const PatternDescriptor& descriptor,
+                          std::span<const AnyImage* const> frames, int bit_depth,
                           const DecodeOptions& options, ProjectorCoordinates& out);
 
 // For each pixel of row `y`, which exposure the merge keeps: the valid one with the best
@@ -87,6 +90,7 @@ void ChooseExposures(std::span<const ProjectorCoordinates> exposures, int y, int
 // attempt where none is valid.
 Result<ProjectorCoordinates> MergeExposures(std::span<const ProjectorCoordinates> exposures);
 // The same into `out`, reusing its images when they have the size already.
-Status MergeExposuresInto(std::span<const ProjectorCoordinates> exposures, ProjectorCoordinates& out);
+Status MergeExposuresInto(std::span<const ProjectorCoordinates> exposures,
+                          ProjectorCoordinates& out);
 
 }  // namespace toile::processing

@@ -14,6 +14,7 @@ namespace toile::processing {
 // blue, doubtful Gray bit yellow, low modulation magenta, phase/Gray mismatch cyan, outside the
 // projector green; triangulation refusals white), exposure.png (which exposure of the bracket
 // each pixel came from, darker = shorter).
-Status WriteDecodeFigures(const std::filesystem::path& directory, const ProjectorCoordinates& merged, const Map3D& map);
+Status WriteDecodeFigures(const std::filesystem::path& directory,
+                          const ProjectorCoordinates& merged, const Map3D& map);
 
 }  // namespace toile::processing

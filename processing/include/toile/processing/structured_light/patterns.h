@@ -4,10 +4,9 @@
 // decoding never guesses what was projected.
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "toile/core/config.h"
 #include "toile/core/image.h"
@@ -18,12 +17,12 @@ enum class PatternKind { kWhite, kBlack, kGray, kGrayInverse, kPhase };
 enum class PatternAxis { kNone, kColumns, kRows };
 
 struct PatternOptions {
-  int width = 1280;   // projector resolution
+  int width = 1280;  // projector resolution
   int height = 800;
-  bool columns = true;  // code projector columns (vertical stripes)
-  bool rows = true;     // code projector rows (horizontal stripes)
-  int phase_steps = 8;       // N >= 4 shifts per axis; 0 for Gray code alone
-  int phase_period_px = 8;   // a power of two: the width of a Gray stripe at that level
+  bool columns = true;      // code projector columns (vertical stripes)
+  bool rows = true;         // code projector rows (horizontal stripes)
+  int phase_steps = 8;      // N >= 4 shifts per axis; 0 for Gray code alone
+  int phase_period_px = 8;  // a power of two: the width of a Gray stripe at that level
   int white_level = 255;
   int black_level = 0;
 
@@ -57,7 +56,8 @@ struct PatternDescriptor {
 
   int size() const { return static_cast<int>(patterns.size()); }
   // The index of a pattern, or -1.
-  int Find(PatternKind kind, PatternAxis axis = PatternAxis::kNone, int bit = -1, int shift = -1) const;
+  int Find(PatternKind kind, PatternAxis axis = PatternAxis::kNone, int bit = -1,
+           int shift = -1) const;
   nlohmann::json ToJson() const;
   static Result<PatternDescriptor> FromJson(const nlohmann::json& json);
 };
@@ -85,11 +85,15 @@ constexpr uint32_t FromGray(uint32_t gray) {
 template <>
 struct toile::EnumNames<toile::processing::PatternKind> {
   using K = toile::processing::PatternKind;
-  static constexpr std::pair<K, std::string_view> kValues[] = {
-      {K::kWhite, "white"}, {K::kBlack, "black"}, {K::kGray, "gray"}, {K::kGrayInverse, "gray-inverse"}, {K::kPhase, "phase"}};
+  static constexpr std::pair<K, std::string_view> kValues[] = {{K::kWhite, "white"},
+                                                               {K::kBlack, "black"},
+                                                               {K::kGray, "gray"},
+                                                               {K::kGrayInverse, "gray-inverse"},
+                                                               {K::kPhase, "phase"}};
 };
 template <>
 struct toile::EnumNames<toile::processing::PatternAxis> {
   using A = toile::processing::PatternAxis;
-  static constexpr std::pair<A, std::string_view> kValues[] = {{A::kNone, "none"}, {A::kColumns, "columns"}, {A::kRows, "rows"}};
+  static constexpr std::pair<A, std::string_view> kValues[] = {
+      {A::kNone, "none"}, {A::kColumns, "columns"}, {A::kRows, "rows"}};
 };

@@ -6,11 +6,10 @@
 // The result is an organised 3D map on the camera grid.
 #pragma once
 
+#include <Eigen/Core>
 #include <filesystem>
 #include <span>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "toile/core/calibration.h"
 #include "toile/core/image.h"
@@ -48,7 +47,8 @@ struct Map3D {
 // that a map costs no iterative undistortion per pixel.
 class Triangulator {
  public:
-  static Result<Triangulator> Create(const RigCalibration& calibration, const TriangulationOptions& options);
+  static Result<Triangulator> Create(const RigCalibration& calibration,
+                                     const TriangulationOptions& options);
   // Needs both the column and the row coded.
   Result<Map3D> Run(const ProjectorCoordinates& coordinates) const;
   // Into `map`, reusing its images when they have the size already.
@@ -63,15 +63,16 @@ class Triangulator {
 
   TriangulationOptions options_;
   int camera_width_ = 0, camera_height_ = 0, projector_width_ = 0, projector_height_ = 0;
-  Image<float> camera_rays_;      // unit direction per camera pixel, 3 channels
-  std::vector<double> projector_lattice_;  // (W + 2) x (H + 2) x 2 undistorted normalised coordinates
+  Image<float> camera_rays_;  // unit direction per camera pixel, 3 channels
+  std::vector<double>
+      projector_lattice_;  // (W + 2) x (H + 2) x 2 undistorted normalised coordinates
   Eigen::Matrix3d camera_from_projector_rotation_;
   Eigen::Vector3d projector_centre_;  // in the camera frame
 };
 
 // Needs both the column and the row coded. (Builds a Triangulator; reuse one for many maps.)
-Result<Map3D> Triangulate(const ProjectorCoordinates& coordinates, const RigCalibration& calibration,
-                          const TriangulationOptions& options);
+Result<Map3D> Triangulate(const ProjectorCoordinates& coordinates,
+                          const RigCalibration& calibration, const TriangulationOptions& options);
 
 // float32 OpenEXR with channels X, Y, Z, confidence, valid (docs/3d-map.md).
 Status WriteMap(const std::filesystem::path& path, const Map3D& map);
