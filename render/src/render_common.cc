@@ -22,45 +22,16 @@ Result<double> ParseNumber(std::string_view text, std::string_view what) {
 
 }  // namespace
 
-std::string_view ModeName(RenderMode mode) {
-  switch (mode) {
-    case RenderMode::kMesh:
-      return "mesh";
-    case RenderMode::kBump:
-      return "bump";
-    case RenderMode::kRelief:
-      return "relief";
-    case RenderMode::kHybrid:
-      return "hybrid";
-    case RenderMode::kAdaptive:
-      return "adaptive";
-  }
-  return "?";
-}
-
 Result<RenderMode> ParseMode(std::string_view name) {
-  for (RenderMode m : kAllModes)
-    if (ModeName(m) == name) return m;
-  return MakeError(ErrorCode::kInvalidArgument,
-                   "mode '{}': expected mesh, bump, relief, hybrid or adaptive", name);
-}
-
-std::string_view DistanceName(ViewDistance distance) {
-  switch (distance) {
-    case ViewDistance::kClose:
-      return "close";
-    case ViewDistance::kFramed:
-      return "framed";
-    case ViewDistance::kFar:
-      return "far";
-  }
-  return "?";
+  if (auto mode = EnumFromString<RenderMode>(name)) return *mode;
+  return MakeError(ErrorCode::kInvalidArgument, "mode '{}': expected one of {}", name,
+                   EnumChoices<RenderMode>());
 }
 
 Result<ViewDistance> ParseDistance(std::string_view name) {
-  for (ViewDistance d : {ViewDistance::kClose, ViewDistance::kFramed, ViewDistance::kFar})
-    if (DistanceName(d) == name) return d;
-  return MakeError(ErrorCode::kInvalidArgument, "view '{}': expected close, framed or far", name);
+  if (auto distance = EnumFromString<ViewDistance>(name)) return *distance;
+  return MakeError(ErrorCode::kInvalidArgument, "view '{}': expected one of {}", name,
+                   EnumChoices<ViewDistance>());
 }
 
 Result<double> ParseAngle(std::string_view text) {

@@ -221,42 +221,60 @@ TEST(Reflectance, HeldOutPsnrReaches38Db) {
   EXPECT_GT(f.with.report.holdout_psnr_db, f.every_lobe.report.holdout_psnr_db + 0.5);
 }
 
+// One texel's exact samples of `truth` seen from `v`, under lamps at random over the hemisphere
+// above 8.6 degrees of elevation.
+struct SyntheticTexel {
+  std::vector<float> px, py, pz, value[3];
+
+  SyntheticTexel(const LafortuneMaterial& truth, const double* v, int n, std::mt19937& rng)
+      : truth_(truth), v_(v) {
+    std::uniform_real_distribution<double> uniform(0, 1);
+    for (int i = 0; i < n; ++i) {
+      const double az = 2 * M_PI * uniform(rng), el = std::asin(0.15 + 0.85 * uniform(rng));
+      const double l[3] = {std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el)};
+      Add(l);
+    }
+  }
+  // Sample i lit from l instead.
+  void Set(size_t i, const double* l) {
+    px[i] = float(v_[0] * l[0]);
+    py[i] = float(v_[1] * l[1]);
+    pz[i] = float(v_[2] * l[2]);
+    const auto f = LafortuneBrdfRgb(truth_, v_, l);
+    for (int c = 0; c < 3; ++c) value[c][i] = float(f[c]);
+  }
+  processing::TexelSamples Samples() const {
+    return {int(px.size()), px, py, pz, {value[0], value[1], value[2]}};
+  }
+
+ private:
+  void Add(const double* l) {
+    for (auto* x : {&px, &py, &pz, &value[0], &value[1], &value[2]}) x->push_back(0);
+    Set(px.size() - 1, l);
+  }
+  LafortuneMaterial truth_;
+  const double* v_;
+};
+
 // The fit alone on synthetic samples: exact data give the material back; the Ceres baseline
 // solves the same objective to the same cost; too few samples leave the texel unfitted.
 TEST(Reflectance, LafortuneFitRecoversAMaterialAndAgreesWithCeres) {
   std::mt19937 rng(4);
-  std::uniform_real_distribution<double> uniform(0, 1);
   LafortuneMaterial truth;
   truth.rho_d = {0.15, 0.08, 0.03};
   truth.rho_s = {1.2, 1.1, 1.0};
   truth.lobe = {-1.05, -0.95, 1, 35};
-  const int n = 64;
-  std::vector<float> px(n), py(n), pz(n), value[3];
-  for (auto& v : value) v.resize(n);
   const double v[3] = {0.15, -0.1, std::sqrt(1 - 0.0325)};
-  for (int i = 0; i < n; ++i) {
-    const double az = 2 * M_PI * uniform(rng), el = std::asin(0.15 + 0.85 * uniform(rng));
-    const double l[3] = {std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el)};
-    px[i] = float(v[0] * l[0]);
-    py[i] = float(v[1] * l[1]);
-    pz[i] = float(v[2] * l[2]);
-    const auto f = LafortuneBrdfRgb(truth, v, l);
-    for (int c = 0; c < 3; ++c) value[c][i] = float(f[c]);
-  }
+  SyntheticTexel texel(truth, v, 64, rng);
   // A few lights near the mirror direction, where the lobe is measured.
   for (int i = 0; i < 6; ++i) {
-    const double l[3] = {-v[0] + 0.04 * (i - 3), -v[1] + 0.03 * (i % 2), 0};
-    double lz = std::sqrt(1 - l[0] * l[0] - l[1] * l[1]);
-    const double ll[3] = {l[0], l[1], lz};
-    px[i] = float(v[0] * ll[0]);
-    py[i] = float(v[1] * ll[1]);
-    pz[i] = float(v[2] * ll[2]);
-    const auto f = LafortuneBrdfRgb(truth, v, ll);
-    for (int c = 0; c < 3; ++c) value[c][i] = float(f[c]);
+    const double lx = -v[0] + 0.04 * (i - 3), ly = -v[1] + 0.03 * (i % 2);
+    const double l[3] = {lx, ly, std::sqrt(1 - lx * lx - ly * ly)};
+    texel.Set(size_t(i), l);
   }
-  processing::TexelSamples samples{n, px, py, pz, {value[0], value[1], value[2]}};
+  const processing::TexelSamples samples = texel.Samples();
   processing::LafortuneFitOptions options;
-  options.lobe_prior = 0;  // exact data: nothing to hold the lobe to
+  options.lobe_prior = 0;         // exact data: nothing to hold the lobe to
   options.grey_specular = false;  // the truth's highlight is coloured
   const auto ours = processing::FitLafortune(samples, options);
   ASSERT_TRUE(ours.fitted);
@@ -287,10 +305,11 @@ TEST(Reflectance, LafortuneFitRecoversAMaterialAndAgreesWithCeres) {
 
   processing::TexelSamples few{
       5,
-      std::span(px).first(5),
-      std::span(py).first(5),
-      std::span(pz).first(5),
-      {std::span(value[0]).first(5), std::span(value[1]).first(5), std::span(value[2]).first(5)}};
+      std::span(texel.px).first(5),
+      std::span(texel.py).first(5),
+      std::span(texel.pz).first(5),
+      {std::span(texel.value[0]).first(5), std::span(texel.value[1]).first(5),
+       std::span(texel.value[2]).first(5)}};
   EXPECT_FALSE(processing::FitLafortune(few, options).fitted);
   processing::LafortuneFitOptions bad;
   bad.max_k = 0.5;
@@ -301,25 +320,13 @@ TEST(Reflectance, LafortuneFitRecoversAMaterialAndAgreesWithCeres) {
 // solvers alike, and the bound's range is validated.
 TEST(Reflectance, LafortuneFitHoldsTheLobeWithinItsBound) {
   std::mt19937 rng(11);
-  std::uniform_real_distribution<double> uniform(0, 1);
   LafortuneMaterial truth;
   truth.rho_d = {0.2, 0.1, 0.05};
   truth.rho_s = {0.5, 0.5, 0.5};
   truth.lobe = {-2.2, -2.2, 1, 12};
-  const int n = 64;
-  std::vector<float> px(n), py(n), pz(n), value[3];
-  for (auto& v : value) v.resize(n);
   const double v[3] = {0.45, -0.35, std::sqrt(1 - 0.325)};
-  for (int i = 0; i < n; ++i) {
-    const double az = 2 * M_PI * uniform(rng), el = std::asin(0.15 + 0.85 * uniform(rng));
-    const double l[3] = {std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el)};
-    px[i] = float(v[0] * l[0]);
-    py[i] = float(v[1] * l[1]);
-    pz[i] = float(v[2] * l[2]);
-    const auto f = LafortuneBrdfRgb(truth, v, l);
-    for (int c = 0; c < 3; ++c) value[c][i] = float(f[c]);
-  }
-  const processing::TexelSamples samples{n, px, py, pz, {value[0], value[1], value[2]}};
+  const SyntheticTexel texel(truth, v, 64, rng);
+  const processing::TexelSamples samples = texel.Samples();
   processing::LafortuneFitOptions options;
   options.lobe_prior = 0;
   options.max_lobe_xy = 3;  // wide enough: the truth comes back
@@ -382,15 +389,16 @@ processing::LightFile ExportedRtiCapture(const toile::testing::TempDir& dir) {
   EXPECT_TRUE(rec) << rec.error().message();
   if (!rec) return {};
   const auto [hf, surroundings] = TrueGeometry((*world)->renderer());
-  auto exported = processing::ExportRti(*rec, hf, (*world)->renderer().TrueCalibration(), dir / "rti");
+  auto exported =
+      processing::ExportRti(*rec, hf, (*world)->renderer().TrueCalibration(), dir / "rti");
   EXPECT_TRUE(exported) << exported.error().message();
   return exported ? *exported : processing::LightFile{};
 }
 
 void PrintBaselines(const processing::RtiResult& fit) {
   for (const auto& b : fit.baselines)
-    std::printf("  %s %s: %.2f dB, %d coefficients a pixel and colour\n", b.name.c_str(), b.variant.c_str(),
-                b.psnr_db, b.coefficients);
+    std::printf("  %s %s: %.2f dB, %d coefficients a pixel and colour\n", b.name.c_str(),
+                b.variant.c_str(), b.psnr_db, b.coefficients);
 }
 
 // The capture imported and fitted with every 8th light held out: the Lafortune fit on
@@ -424,7 +432,8 @@ TEST(Reflectance, RtiImportBeatsEveryRtiBasisOnHeldOutLights) {
   std::ofstream lp(dir / "rti" / "jpeg.lp");
   lp << exported.images.size() << "\n";
   for (size_t k = 0; k < exported.images.size(); ++k) {
-    const cv::Mat png = cv::imread((dir / "rti" / exported.images[k]).string(), cv::IMREAD_UNCHANGED);
+    const cv::Mat png =
+        cv::imread((dir / "rti" / exported.images[k]).string(), cv::IMREAD_UNCHANGED);
     const std::string jpeg = fmt::format("light_{:03}.jpg", k);
     ASSERT_TRUE(cv::imwrite((dir / "rti" / jpeg).string(), png, {cv::IMWRITE_JPEG_QUALITY, 95}));
     const Eigen::Vector3d& d = exported.directions[k];
@@ -437,7 +446,8 @@ TEST(Reflectance, RtiImportBeatsEveryRtiBasisOnHeldOutLights) {
   ASSERT_TRUE(jpeg_fit) << jpeg_fit.error().message();
   std::printf("the same as JPEG: Lafortune %.2f dB\n", jpeg_fit->lafortune_psnr_db);
   PrintBaselines(*jpeg_fit);
-  for (const auto& b : jpeg_fit->baselines) EXPECT_GT(jpeg_fit->lafortune_psnr_db, b.psnr_db) << b.name;
+  for (const auto& b : jpeg_fit->baselines)
+    EXPECT_GT(jpeg_fit->lafortune_psnr_db, b.psnr_db) << b.name;
   EXPECT_GT(jpeg_fit->lafortune_psnr_db, fit->lafortune_psnr_db - 3);
 }
 
@@ -456,18 +466,27 @@ TEST(Reflectance, LightFileFaultsNameTheLine) {
     auto r = processing::ReadLightFile(lp);
     return r ? std::string() : r.error().message();
   };
-  EXPECT_NE(error_of(write("count.lp", "3\na.png 0 0 1\na.png 0 0.5 0.8\n")).find("count.lp:1: the count says 3 images, the file lists 2"), std::string::npos);
-  EXPECT_NE(error_of(write("nan.lp", "2\na.png 0 0 1\na.png nan 0 1\n")).find("nan.lp:3"), std::string::npos);
-  EXPECT_NE(error_of(write("zero.lp", "2\na.png 0 0 1\na.png 0 0 0\n")).find("zero.lp:3: the light direction is zero"), std::string::npos);
-  EXPECT_NE(error_of(write("missing.lp", "1\nC:\\captures\\gone.jpg 0 0 1\n")).find("missing.lp:2: image 'C:\\captures\\gone.jpg' not found"), std::string::npos);
+  EXPECT_NE(error_of(write("count.lp", "3\na.png 0 0 1\na.png 0 0.5 0.8\n"))
+                .find("count.lp:1: the count says 3 images, the file lists 2"),
+            std::string::npos);
+  EXPECT_NE(error_of(write("nan.lp", "2\na.png 0 0 1\na.png nan 0 1\n")).find("nan.lp:3"),
+            std::string::npos);
+  EXPECT_NE(error_of(write("zero.lp", "2\na.png 0 0 1\na.png 0 0 0\n"))
+                .find("zero.lp:3: the light direction is zero"),
+            std::string::npos);
+  EXPECT_NE(error_of(write("missing.lp", "1\nC:\\captures\\gone.jpg 0 0 1\n"))
+                .find("missing.lp:2: image 'C:\\captures\\gone.jpg' not found"),
+            std::string::npos);
   // A Windows path whose file lies beside the .lp is found there.
-  auto beside = processing::ReadLightFile(write("beside.lp", "1\r\nH:\\RTI\\a.png 0.1 0.2 0.9\r\n"));
+  auto beside =
+      processing::ReadLightFile(write("beside.lp", "1\r\nH:\\RTI\\a.png 0.1 0.2 0.9\r\n"));
   ASSERT_TRUE(beside) << beside.error().message();
   EXPECT_EQ(beside->images[0].filename(), "a.png");
   EXPECT_NEAR(beside->directions[0].norm(), 1, 1e-12);
   // Images of different sizes: the fit names the odd one.
   std::string lp = "8\n";
-  for (int k = 0; k < 8; ++k) lp += fmt::format("{} {} {} 1\n", k == 5 ? "b.png" : "a.png", 0.1 * k, 0.05 * k);
+  for (int k = 0; k < 8; ++k)
+    lp += fmt::format("{} {} {} 1\n", k == 5 ? "b.png" : "a.png", 0.1 * k, 0.05 * k);
   auto sizes = processing::ReadLightFile(write("sizes.lp", lp));
   ASSERT_TRUE(sizes) << sizes.error().message();
   auto fit = processing::FitRti(*sizes, {});

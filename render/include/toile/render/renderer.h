@@ -13,6 +13,7 @@
 #include <string_view>
 #include <vector>
 
+#include "toile/core/config.h"
 #include "toile/core/error.h"
 #include "toile/core/image.h"
 #include "toile/processing/copy/digital_copy.h"
@@ -33,11 +34,32 @@ enum class RenderMode {
 inline constexpr RenderMode kAllModes[] = {RenderMode::kMesh, RenderMode::kBump,
                                            RenderMode::kRelief, RenderMode::kHybrid,
                                            RenderMode::kAdaptive};
-std::string_view ModeName(RenderMode mode);
-Result<RenderMode> ParseMode(std::string_view name);
-
 enum class ViewDistance { kClose, kFramed, kFar };
-std::string_view DistanceName(ViewDistance distance);
+
+}  // namespace toile::render
+
+template <>
+struct toile::EnumNames<toile::render::RenderMode> {
+  static constexpr std::pair<toile::render::RenderMode, std::string_view> kValues[] = {
+      {toile::render::RenderMode::kMesh, "mesh"},
+      {toile::render::RenderMode::kBump, "bump"},
+      {toile::render::RenderMode::kRelief, "relief"},
+      {toile::render::RenderMode::kHybrid, "hybrid"},
+      {toile::render::RenderMode::kAdaptive, "adaptive"}};
+};
+template <>
+struct toile::EnumNames<toile::render::ViewDistance> {
+  static constexpr std::pair<toile::render::ViewDistance, std::string_view> kValues[] = {
+      {toile::render::ViewDistance::kClose, "close"},
+      {toile::render::ViewDistance::kFramed, "framed"},
+      {toile::render::ViewDistance::kFar, "far"}};
+};
+
+namespace toile::render {
+
+inline std::string_view ModeName(RenderMode mode) { return EnumToString(mode); }
+Result<RenderMode> ParseMode(std::string_view name);
+inline std::string_view DistanceName(ViewDistance distance) { return EnumToString(distance); }
 Result<ViewDistance> ParseDistance(std::string_view name);
 
 // A camera aimed at the copy's centre. framed: the whole copy fills the image; close: a fifth
