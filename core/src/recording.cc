@@ -395,8 +395,7 @@ Result<RecordingWriter> RecordingWriter::Resume(const fs::path& directory) {
       fs::exists(directory / kJournalFileName) && NothingRecorded(directory, journal)) {
     return MakeError(ErrorCode::kInvalidArgument,
                      "recording '{}' was interrupted before its first line: nothing was recorded "
-                     "to resume; start "
-                     "it again (without --resume) in the same directory",
+                     "to resume; start it again (without --resume) in the same directory",
                      directory.string());
   }
   TOILE_ASSIGN_OR_RETURN(Recording rec, ReadRecording(directory));

@@ -163,8 +163,7 @@ int RunBenchRender(ViewArgs a, int frames) {
   int cells = 0;
   fmt::format_to(out,
                  "{}: {} x {} texels, {} boxes; {} x {} pixels, {} frames a cell (timed without "
-                 "supersampling), "
-                 "PSNR with {} x {} rays a pixel\n",
+                 "supersampling), PSNR with {} x {} rays a pixel\n",
                  p->renderer->Name(), copy.manifest.width, copy.manifest.height, copy.boxes.size(),
                  a.width, a.height, frames, a.supersampling, a.supersampling);
   auto cell = [&](render::Renderer& r, const processing::DigitalCopy& c, render::ViewDistance d,

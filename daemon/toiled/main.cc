@@ -143,8 +143,7 @@ int main(int argc, char** argv) {
       "  toiled --storage /var/lib/toile                        serve the control API "
       "(docs/api.md)\n"
       "  toiled --config etc/rig.example.yaml --check-config    validate a real rig's file, "
-      "opening "
-      "nothing\n"
+      "opening nothing\n"
       "  toiled --config rig.yaml --session sessions/two        a real rig (docs/devices.md)\n"
       "  toiled --config rig.yaml --session sessions/two --resume   continue after a crash\n"
       "  toiled --config rig.yaml --session sessions/two --process-only   process it again\n"
@@ -263,10 +262,8 @@ int main(int argc, char** argv) {
       });
   if (!report) return Fail(report.error().message());
   if (!report->stopped) {
-    log->error(
-        "session {} paused after {} events: {}; free space, then run it again with "
-        "--resume",
-        session, report->events, report->reason);
+    log->error("session {} paused after {} events: {}; free space, then run it again with --resume",
+               session, report->events, report->reason);
     return 2;
   }
   log->info("session {}: {} events, {} reconnects, exit status {}{}", session, report->events,

@@ -299,9 +299,9 @@ Result<Fusion> FusePositionsAndNormals(const Heightfield& hf, const Image<float>
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   Logger("processing.fusion")
       ->info(
-          "{} texels, {} with a photometric normal ({} disagreeing, left out; corrected by {:.2f} "
-          "deg "
-          "RMS); heights moved {:.1f} um RMS, normals {:.2f} deg; {} iterations, {:.2f} s",
+          "{} texels, {} with a photometric normal ({} disagreeing, left out; "
+          "corrected by {:.2f} deg RMS); heights moved {:.1f} um RMS, normals {:.2f} deg; "
+          "{} iterations, {:.2f} s",
           report.texels, report.normals, report.disagreeing, report.correction_rms_deg,
           report.height_change_rms_um, report.normal_change_rms_deg, report.iterations,
           report.seconds);
