@@ -190,7 +190,9 @@ struct Route {
   const char* method;
   std::string path;  // the OpenAPI path: "/api/v1/sessions/{id}", each {name} one segment
   std::string summary;
-  bool changes = false;  // changes the rig or a session (the document says so)
+  // Acts on the rig, a session or a job (the POST and DELETE routes). The OpenAPI document
+  // lists the 413 (a body over the limit) for these routes only; the limit holds for every one.
+  bool changes = false;
   Handler handler;
   bool open = false;      // served without the token (health only)
   bool reserved = false;  // served on the connections kept for the emergency stop
