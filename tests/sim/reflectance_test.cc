@@ -227,7 +227,7 @@ struct SyntheticTexel {
   std::vector<float> px, py, pz, value[3];
 
   SyntheticTexel(const LafortuneMaterial& truth, const double* v, int n, std::mt19937& rng)
-      : truth_(truth), v_(v) {
+      : truth_(truth), v_{v[0], v[1], v[2]} {
     std::uniform_real_distribution<double> uniform(0, 1);
     for (int i = 0; i < n; ++i) {
       const double az = 2 * M_PI * uniform(rng), el = std::asin(0.15 + 0.85 * uniform(rng));
@@ -240,7 +240,7 @@ struct SyntheticTexel {
     px[i] = float(v_[0] * l[0]);
     py[i] = float(v_[1] * l[1]);
     pz[i] = float(v_[2] * l[2]);
-    const auto f = LafortuneBrdfRgb(truth_, v_, l);
+    const auto f = LafortuneBrdfRgb(truth_, v_.data(), l);
     for (int c = 0; c < 3; ++c) value[c][i] = float(f[c]);
   }
   processing::TexelSamples Samples() const {
@@ -253,7 +253,7 @@ struct SyntheticTexel {
     Set(px.size() - 1, l);
   }
   LafortuneMaterial truth_;
-  const double* v_;
+  std::array<double, 3> v_;  // its own copy: the caller's array may not outlive it
 };
 
 // The fit alone on synthetic samples: exact data give the material back; the Ceres baseline
