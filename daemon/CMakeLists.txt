@@ -14,7 +14,7 @@ toile_add_library(daemon
     src/session.cc
     src/stages.cc
   PUBLIC_LIBS
-    toile::core toile::drivers toile::sim toile::processing toile::calibration toile::render)
+    toile::core toile::drivers toile::acquisition toile::sim toile::processing toile::calibration toile::render)
 # cpp-httplib is the client's (toile's commands, the tests); the daemon serves with its own
 # server (src/http_server.cc), whose limits hold before authentication.
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)

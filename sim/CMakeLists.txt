@@ -9,10 +9,9 @@ toile_add_library(sim
     src/gige_camera.cc
     src/painting.cc
     src/rig.cc
-    src/scan.cc
     src/v4l2_device.cc
     src/world.cc
   PUBLIC_LIBS
-    toile::core toile::drivers
+    toile::core toile::drivers toile::acquisition
   PRIVATE_LIBS
     embree TBB::tbb opencv_aruco opencv_imgproc opencv_imgcodecs PkgConfig::ARAVIS)

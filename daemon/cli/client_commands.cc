@@ -7,6 +7,7 @@
 #include <regex>
 
 #include "commands.h"
+#include "toile/acquisition/plan.h"
 #include "toile/core/files.h"
 #include "toile/core/progress.h"
 
@@ -195,8 +196,7 @@ void AddClientCommands(CLI::App& app, int& exit_code) {
   auto plan = std::make_shared<std::string>("standard");
   auto session = std::make_shared<std::string>();
   auto watch_it = std::make_shared<bool>(false);
-  scan->add_option("PLAN", *plan, "standard, geometry, reflectance, calibration, arm, radiometry")
-      ->capture_default_str();
+  scan->add_option("PLAN", *plan, acquisition::PlanChoices())->capture_default_str();
   scan->add_option("--session", *session, "the session's id (a new one when left out)");
   scan->add_flag("--watch", *watch_it, "follow it with a progress bar until it ends");
   scan->footer("Example: toile scan geometry --session wall-1 --watch\n");

@@ -21,7 +21,7 @@ double Since(Clock::time_point t) {
 
 // One calibration plan as a session of its own; the frames it recorded.
 Result<size_t> RunCalibrationPlan(const daemon::DaemonConfig& config,
-                                  const daemon::SessionOptions& like, daemon::Plan plan,
+                                  const daemon::SessionOptions& like, const std::string& plan,
                                   const fs::path& directory, const std::string& what) {
   daemon::SessionOptions options = like;
   options.directory = directory;
@@ -30,14 +30,15 @@ Result<size_t> RunCalibrationPlan(const daemon::DaemonConfig& config,
   std::error_code ec;
   fs::remove_all(directory, ec);
   ProgressBar bar(what, 1);
-  TOILE_ASSIGN_OR_RETURN(daemon::SessionReport report,
-                         daemon::RunSession(config, options, {}, [&](const sim::ScanProgress& p) {
-                           bar.SetTotal(p.total);
-                           bar.Update(p.done, p.step_id);
-                         }));
+  TOILE_ASSIGN_OR_RETURN(
+      daemon::SessionReport report,
+      daemon::RunSession(config, options, {}, [&](const acquisition::ScanProgress& p) {
+        bar.SetTotal(p.total);
+        bar.Update(p.done, p.step_id);
+      }));
   if (report.exit != ExitStatus::kSuccess)
-    return MakeError(ErrorCode::kInternal, "{}: the {} plan failed: {}", directory.string(),
-                     EnumToString(plan), report.reason);
+    return MakeError(ErrorCode::kInternal, "{}: the {} plan failed: {}", directory.string(), plan,
+                     report.reason);
   bar.Finish(fmt::format("{} frames", report.events));
   return report.events;
 }
@@ -129,13 +130,14 @@ Result<nlohmann::json> AgainstTruth(const RigCalibration& c, const RigCalibratio
 daemon::DaemonConfig PlansOf(const sim::SimRigOptions& rig) {
   daemon::DaemonConfig config;
   config.scan = rig.scan;
-  static_cast<sim::CalibrationScanOptions&>(config.plans.calibration) = rig.calibration_scan;
+  static_cast<acquisition::CalibrationScanOptions&>(config.plans.calibration) =
+      rig.calibration_scan;
   config.plans.calibration.poses = static_cast<int>(rig.BoardPoses().size());
   config.plans.calibration.board = rig.targets.board;
-  static_cast<sim::ArmScanOptions&>(config.plans.arm) = rig.arm_scan;
+  static_cast<acquisition::ArmScanOptions&>(config.plans.arm) = rig.arm_scan;
   config.plans.arm.sphere_positions = static_cast<int>(rig.SpherePositions().size());
   config.plans.arm.sphere_radius_mm = rig.targets.sphere_radius_mm;
-  static_cast<sim::RadiometryScanOptions&>(config.plans.radiometry) = rig.radiometry_scan;
+  static_cast<acquisition::RadiometryScanOptions&>(config.plans.radiometry) = rig.radiometry_scan;
   config.plans.radiometry.white_target_albedo = rig.targets.white_target_albedo;
   return config;
 }
@@ -151,14 +153,12 @@ Result<DemoCalibration> CalibrateDemoRig(const daemon::DaemonConfig& config,
   daemon::SessionOptions with = like;
   with.person = &person;
   size_t frames = 0;
-  using daemon::Plan;
   for (const auto& [plan, what] :
-       {std::pair{Plan::kCalibration, "calibration: the board in each pose, under the codes"},
-        std::pair{Plan::kArm, "calibration: the chrome sphere under every lamp position"},
-        std::pair{Plan::kRadiometry, "calibration: the white target"}}) {
-    TOILE_ASSIGN_OR_RETURN(
-        size_t recorded,
-        RunCalibrationPlan(config, with, plan, directory / std::string(EnumToString(plan)), what));
+       {std::pair{"calibration", "calibration: the board in each pose, under the codes"},
+        std::pair{"arm", "calibration: the chrome sphere under every lamp position"},
+        std::pair{"radiometry", "calibration: the white target"}}) {
+    TOILE_ASSIGN_OR_RETURN(size_t recorded,
+                           RunCalibrationPlan(config, with, plan, directory / plan, what));
     frames += recorded;
   }
   TOILE_RETURN_IF_ERROR(world->SetTargets(sim::TargetState{}));  // the painting hung again

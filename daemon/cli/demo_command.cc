@@ -254,7 +254,7 @@ int RunDemo(const DemoArgs& a) {
   }
   const auto scan_start = Clock::now();
   ProgressBar bar("geometry and reflectance scan", 1);
-  auto report = daemon::RunSession(*config, options, {}, [&](const sim::ScanProgress& p) {
+  auto report = daemon::RunSession(*config, options, {}, [&](const acquisition::ScanProgress& p) {
     bar.SetTotal(p.total);
     bar.Update(p.done, p.step_id);
   });
@@ -265,44 +265,33 @@ int RunDemo(const DemoArgs& a) {
 
   // The simulator's truth, which the summary scores against (and its exact calibration, which
   // processing uses with --truth-calibration).
-  if (auto ok = sim::WriteGroundTruth(*scene.painting(), session / "truth"); !ok)
-    return Fail(ok.error().message());
-  if (auto ok = sim::WriteCameraTruth(scene.renderer(), session / "truth"); !ok)
-    return Fail(ok.error().message());
+  if (auto ok = sim::WriteSessionTruth(scene, session); !ok) return Fail(ok.error().message());
   (*arm)->Shutdown();
   camera->reset();
 
   auto calibration = daemon::SessionCalibration(*config, session);
   if (!calibration) return Fail(calibration.error().message());
-  std::optional<daemon::ProcessingReport> processed;
   std::string stage;
   std::unique_ptr<ProgressBar> stage_bar;
-  {
-    daemon::JobPool pool(config->processing.jobs, [&](const daemon::JobInfo& info) {
-      if (info.state != daemon::JobState::kRunning || info.stage.empty()) return;
-      if (info.stage != stage) {
-        if (stage_bar) stage_bar->Finish();
-        stage = info.stage;
-        stage_bar = std::make_unique<ProgressBar>(
-            fmt::format("{} ({}/{})", stage, info.stage_index, info.stages), 1);
-      }
-      if (info.total > 0) {
-        stage_bar->SetTotal(info.total);
-        stage_bar->Update(info.done);
-      }
-    });
-    auto job = pool.Submit("process", [&](daemon::JobContext& context) -> Status {
-      TOILE_ASSIGN_OR_RETURN(
-          processed, daemon::ProcessSession(session, *calibration, config->processing, context));
-      return Ok();
-    });
-    if (!job) return Fail(job.error().message());
-    auto ended = pool.Wait(*job);
-    const bool succeeded = ended && ended->state == daemon::JobState::kSucceeded;
-    if (stage_bar && succeeded) stage_bar->Finish();
-    if (stage_bar && !succeeded) stage_bar->Stop("failed");
-    if (!succeeded) return Fail(ended ? ended->error : ended.error().message());
-  }
+  auto ended = daemon::ProcessSessionAndWait(
+      session, *calibration, config->processing, {}, [&](const daemon::JobInfo& info) {
+        if (info.state != daemon::JobState::kRunning || info.stage.empty()) return;
+        if (info.stage != stage) {
+          if (stage_bar) stage_bar->Finish();
+          stage = info.stage;
+          stage_bar = std::make_unique<ProgressBar>(
+              fmt::format("{} ({}/{})", stage, info.stage_index, info.stages), 1);
+        }
+        if (info.total > 0) {
+          stage_bar->SetTotal(info.total);
+          stage_bar->Update(info.done);
+        }
+      });
+  const bool succeeded = ended && ended->report;
+  if (stage_bar && succeeded) stage_bar->Finish();
+  if (stage_bar && !succeeded) stage_bar->Stop("failed");
+  if (!succeeded) return Fail(ended ? ended->job.error : ended.error().message());
+  const daemon::ProcessingReport* processed = &*ended->report;
   const daemon::SessionProducts products = daemon::SessionProducts::Of(session);
 
   // Against the truth, along each pixel's ray: the relief (the form, once the similarity that

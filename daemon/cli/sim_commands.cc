@@ -1,48 +1,19 @@
 // toile sim generate | scan: the simulated rig without the daemon.
-#include <atomic>
-#include <csignal>
 #include <filesystem>
-#include <thread>
 
 #include "commands.h"
 #include "demo.h"
 #include "toile/core/log.h"
 #include "toile/core/progress.h"
 #include "toile/core/recording.h"
+#include "toile/core/signals.h"
 #include "toile/daemon/session.h"
 #include "toile/sim/devices.h"
-#include "toile/sim/scan.h"
 
 namespace toile::cli {
 namespace {
 
 namespace fs = std::filesystem;
-
-std::atomic<bool> g_interrupted{false};
-void OnSignal(int) { g_interrupted = true; }
-
-// Turns SIGINT/SIGTERM into a stop request that the scan sees between frames.
-class InterruptWatch {
- public:
-  InterruptWatch() {
-    std::signal(SIGINT, OnSignal);
-    std::signal(SIGTERM, OnSignal);
-    thread_ = std::jthread([this](std::stop_token own) {
-      while (!own.stop_requested()) {
-        if (g_interrupted) {
-          source_.request_stop();
-          return;
-        }
-        std::this_thread::sleep_for(std::chrono::milliseconds(50));
-      }
-    });
-  }
-  std::stop_token token() const { return source_.get_token(); }
-
- private:
-  std::stop_source source_;
-  std::jthread thread_;
-};
 
 Result<sim::SimRigOptions> LoadRig(const std::string& path) {
   if (path.empty()) return sim::SimRigOptions{};
@@ -70,8 +41,42 @@ struct ScanOverrides {
   std::vector<double> camera_at;  // x, y, z (mm), or empty
 };
 
+// toiled's configuration of the simulated rig `rig`, served from `worlds` under `rig_key`: its
+// devices simulated, its scan and calibration plans, its targets.
+Result<daemon::DaemonConfig> SimulatedConfig(const sim::SimRigOptions& rig,
+                                             const fs::path& rig_key) {
+  daemon::DaemonConfig config = PlansOf(rig);
+  const std::string at = nlohmann::json(rig_key.string()).dump();
+  TOILE_ASSIGN_OR_RETURN(ConfigNode devices,
+                         ConfigNode::LoadString(fmt::format("camera: {{driver: sim, rig: {0}}}\n"
+                                                            "projector: {{driver: sim, rig: {0}}}\n"
+                                                            "arm: {{driver: sim, rig: {0}}}\n",
+                                                            at),
+                                                "<toile sim scan>"));
+  config.devices = {devices.Child("camera"), devices.Child("projector"), devices.Child("arm")};
+  TOILE_RETURN_IF_ERROR(config.Validate());
+  return config;
+}
+
+// The plan `toile sim scan` runs: --plan, or one half of the standard plan.
+Result<std::string> ScanPlanName(const std::string& plan, bool geometry_only,
+                                 bool reflectance_only) {
+  if (auto found = acquisition::FindPlan(plan); !found)
+    return std::unexpected(found.error().WithContext("--plan"));
+  if (geometry_only && reflectance_only)
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "--geometry-only and --reflectance-only exclude each other");
+  if (!geometry_only && !reflectance_only) return plan;
+  if (plan != "standard")
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "--geometry-only and --reflectance-only belong to the standard plan");
+  return geometry_only ? "geometry" : "reflectance";
+}
+
+// toiled's session runner on the simulated rig of the rig file `config` (with the overrides).
 int Scan(const std::string& config, const std::string& out, const std::string& plan_name,
          bool geometry_only, bool reflectance_only, bool resume, const ScanOverrides& overrides) {
+  SignalWatch interrupt;  // before the world's threads start, so that none of them is interrupted
   auto rig = LoadRig(config);
   if (!rig) return Fail(rig.error().message());
   const std::optional<uint64_t>& seed = overrides.seed;
@@ -82,27 +87,13 @@ int Scan(const std::string& config, const std::string& out, const std::string& p
     if (auto valid = rig->Validate(); !valid)
       return Fail(fmt::format("--camera-at: {}", valid.error().message()));
   }
-  const std::map<std::string, daemon::Plan> plans{{"standard", daemon::Plan::kStandard},
-                                                  {"calibration", daemon::Plan::kCalibration},
-                                                  {"arm", daemon::Plan::kArm},
-                                                  {"radiometry", daemon::Plan::kRadiometry}};
-  if (!plans.contains(plan_name))
-    return Fail(fmt::format("--plan '{}': standard, calibration, arm or radiometry", plan_name));
-  daemon::Plan plan = plans.at(plan_name);
-  if (plan != daemon::Plan::kStandard && (geometry_only || reflectance_only)) {
-    return Fail("--geometry-only and --reflectance-only belong to the standard plan");
-  }
-  if (geometry_only && reflectance_only)
-    return Fail("--geometry-only and --reflectance-only exclude each other");
-  if (geometry_only) plan = daemon::Plan::kGeometry;
-  if (reflectance_only) plan = daemon::Plan::kReflectance;
-  const daemon::DaemonConfig plans_config = PlansOf(*rig);
-  if (auto ok = plans_config.scan.Validate(); !ok) return Fail("scan: " + ok.error().message());
-
-  auto geometry = daemon::MakeGeometryPatterns(rig->scan, rig->projector.intrinsics.width,
-                                               rig->projector.intrinsics.height);
-  if (!geometry) return Fail("scan patterns: " + geometry.error().message());
-
+  auto plan = ScanPlanName(plan_name, geometry_only, reflectance_only);
+  if (!plan) return Fail(plan.error().message());
+  // The world is served to the simulated devices under the rig file's name (the defaults' under
+  // a name of their own), as --seed and --camera-at changed it.
+  const fs::path rig_key = fs::absolute(config.empty() ? "toile-default-sim-rig" : config);
+  auto session_config = SimulatedConfig(*rig, rig_key);
+  if (!session_config) return Fail(session_config.error().message());
   if (resume && !fs::exists(fs::path(out) / kJournalFileName)) {
     return Fail(
         fmt::format("{}: no session to resume (no {}); leave out --resume to start one there", out,
@@ -111,18 +102,6 @@ int Scan(const std::string& config, const std::string& out, const std::string& p
   if (!resume) {
     if (auto ok = PrepareOutputDir(out, "--out"); !ok) return Fail(ok.error().message());
   }
-  const bool resuming = resume;
-  Result<RecordingWriter> writer = [&]() -> Result<RecordingWriter> {
-    if (resuming) return RecordingWriter::Resume(out);
-    StartDoc start;
-    start.plan = std::string(EnumToString(plan));
-    start.config = ToJson(*rig);
-    start.metadata = {{"source", "toile sim scan"},
-                      {"rig_file", config.empty() ? "<defaults>" : config},
-                      {"painting_seed", rig->painting.seed}};
-    return RecordingWriter::Create(out, std::move(start));
-  }();
-  if (!writer) return Fail(writer.error().message());
 
   ProgressBar setup("building the simulated world", 1);
   auto world = sim::SimWorld::Create(*rig);
@@ -131,36 +110,23 @@ int Scan(const std::string& config, const std::string& out, const std::string& p
                            seed             ? "--seed"
                            : config.empty() ? "the default rig's"
                                             : "painting.seed of " + config));
-  if (auto ok = sim::WriteGroundTruth(*(*world)->painting(), fs::path(out) / "truth"); !ok)
-    return Fail(ok.error().message());
-  if (auto ok = sim::WriteCameraTruth((*world)->renderer(), fs::path(out) / "truth"); !ok)
-    return Fail(ok.error().message());
-  sim::SimDeviceOptions device_options{"sim", config, "SIM-0001", {}};
-  sim::SimCamera camera(*world, device_options);
-  sim::SimProjector projector(*world, device_options);
-  sim::SimLightArm arm(*world, device_options);
-  daemon::SimulatedOperator person(*world);
+  auto worlds = std::make_shared<sim::SimWorldPool>();
+  worlds->Put(rig_key, *world);
 
-  InterruptWatch interrupt;
-  const int frames =
-      daemon::PlanFrames(plans_config, plan, static_cast<int>(geometry->sequence.patterns.size()));
-  ProgressBar bar(resuming ? "resuming scan" : fmt::format("{} scan", plan_name), frames);
-  const auto status = daemon::RunPlan(
-      plans_config, plan, {camera, projector, arm}, *geometry, &person, *writer,
-      [&](const sim::ScanProgress& p) { bar.Update(p.done, p.step_id); }, interrupt.token());
-  if (!status) {
-    const bool aborted = status.error().code() == ErrorCode::kCancelled;
-    if (auto stopped = writer->Stop(aborted ? ExitStatus::kAbort : ExitStatus::kFail,
-                                    status.error().message());
-        !stopped) {
-      Logger("cli")->error("could not write the stop document: {}", stopped.error().message());
-    }
-    bar.Stop(aborted ? "aborted" : "failed");
-    return Fail(status.error().message());
+  ProgressBar bar(resume ? "resuming scan" : fmt::format("{} scan", *plan), 1);
+  daemon::SessionOptions options{out, resume, config, *plan};
+  options.worlds = worlds;
+  auto report = daemon::RunSession(*session_config, options, interrupt.stop_token(),
+                                   [&](const acquisition::ScanProgress& p) {
+                                     bar.SetTotal(p.total);
+                                     bar.Update(p.done, p.step_id);
+                                   });
+  if (!report) return Fail(bar, report.error().message());
+  if (report->exit != ExitStatus::kSuccess || !report->stopped) {
+    bar.Stop(report->exit == ExitStatus::kAbort ? "aborted" : "failed");
+    return Fail(report->reason);
   }
-  if (auto stopped = writer->Stop(ExitStatus::kSuccess); !stopped)
-    return Fail(stopped.error().message());
-  bar.Finish(fmt::format("{} frames in {}", writer->recording().events.size(), out));
+  bar.Finish(fmt::format("{} frames in {}", report->events, out));
   return 0;
 }
 
@@ -202,11 +168,10 @@ void AddSimCommands(CLI::App& app, int& exit_code) {
   scan->add_option("--config", *config, "simulated rig file (etc/sim-rig.yaml)")
       ->check(CLI::ExistingFile);
   scan->add_option("--plan", *plan,
-                   "standard (geometry and reflectance), calibration (the board in every pose of "
-                   "targets.board_poses, under the codes) or arm (the chrome sphere at every "
-                   "targets.sphere_positions_mm, the lamp over the scan's hemisphere plan) or "
-                   "radiometry (the white target: the codes, an exposure series, every lamp "
-                   "position)");
+                   acquisition::PlanChoices() +
+                       " (the simulator places the calibration targets: its rig file's "
+                       "targets.board_poses and targets.sphere_positions_mm)")
+      ->capture_default_str();
   scan->add_option("--out", *out, "session directory to write (a recording)")->required();
   scan->add_flag("--geometry-only", *geometry_only, "only the structured-light captures");
   scan->add_flag("--reflectance-only", *reflectance_only, "only the lamp captures");
@@ -231,6 +196,8 @@ void AddSimCommands(CLI::App& app, int& exit_code) {
       "         toile sim scan --plan arm --out sessions/arm\n"
       "         toile sim scan --plan radiometry --out sessions/radiometry\n"
       "         toile sim scan --geometry-only --camera-at 70,-50,455 --out sessions/two\n"
+      "Plans:\n" +
+      acquisition::PlansHelp() +
       "Ctrl-C stops after the current frame and the session ends with exit status 'abort'.\n"
       "--resume continues a session that a crash interrupted (no stop document).\n");
   scan->callback([=, &exit_code] {

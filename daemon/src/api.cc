@@ -335,13 +335,9 @@ std::vector<Route> Routes(Service* service, std::shared_ptr<StreamCount> streams
            TOILE_ASSIGN_OR_RETURN(nlohmann::json body, Body(req, {"plan", "session"}));
            TOILE_ASSIGN_OR_RETURN(std::string name, StringField(body, "plan", "standard"));
            TOILE_ASSIGN_OR_RETURN(std::string session, StringField(body, "session", ""));
-           auto plan = EnumFromString<Plan>(name == "standard" ? "geometry+reflectance" : name);
-           if (!plan)
-             return MakeError(ErrorCode::kInvalidArgument,
-                              "field 'plan': '{}' is not standard, geometry, reflectance, "
-                              "calibration, arm or radiometry",
-                              name);
-           TOILE_ASSIGN_OR_RETURN(std::string started, service->StartScan(*plan, session));
+           if (auto plan = acquisition::FindPlan(name); !plan)
+             return std::unexpected(plan.error().WithContext("field 'plan'"));
+           TOILE_ASSIGN_OR_RETURN(std::string started, service->StartScan(name, session));
            return nlohmann::json{{"session", started}};
          }();
          reply(res, result, 202);

@@ -28,36 +28,6 @@ Status ApiOptions::Validate() const {
       .Done();
 }
 
-Status CalibrationPlanOptions::Validate() const {
-  TOILE_RETURN_IF_ERROR(sim::CalibrationScanOptions::Validate());
-  return Check().InRange("poses", poses, 3, 1000).Nested("board", board.Validate()).Done();
-}
-
-Status ArmPlanOptions::Validate() const {
-  TOILE_RETURN_IF_ERROR(sim::ArmScanOptions::Validate());
-  return Check()
-      .InRange("sphere_positions", sphere_positions, 1, 100)
-      .Positive("sphere_radius_mm", sphere_radius_mm)
-      .InRange("lamp_stride", lamp_stride, 1, 1000)
-      .Done();
-}
-
-Status RadiometryPlanOptions::Validate() const {
-  TOILE_RETURN_IF_ERROR(sim::RadiometryScanOptions::Validate());
-  return Check()
-      .InOpenRange("white_target_albedo", white_target_albedo, 0.0, 1.0 + 1e-9)
-      .InRange("lamp_stride", lamp_stride, 1, 1000)
-      .Done();
-}
-
-Status PlanOptions::Validate() const {
-  return Check()
-      .Nested("calibration", calibration.Validate())
-      .Nested("arm", arm.Validate())
-      .Nested("radiometry", radiometry.Validate())
-      .Done();
-}
-
 Status DaemonConfig::Validate() const {
   return Check()
       .Nested("scan", scan.Validate())

@@ -222,4 +222,20 @@ Result<ProcessingReport> ProcessSession(const fs::path& session, const RigCalibr
   return report;
 }
 
+Result<ProcessedSession> ProcessSessionAndWait(
+    const fs::path& session, const RigCalibration& calibration, const ProcessingOptions& options,
+    std::stop_token stop, const std::function<void(const JobInfo&)>& on_progress) {
+  ProcessedSession out;
+  JobPool pool(options.jobs, on_progress);
+  TOILE_ASSIGN_OR_RETURN(
+      uint64_t id, pool.Submit("process " + session.string(), [&](JobContext& context) -> Status {
+        TOILE_ASSIGN_OR_RETURN(out.report, ProcessSession(session, calibration, options, context));
+        return Ok();
+      }));
+  std::stop_callback cancel(stop, [&] { (void)pool.Cancel(id); });
+  TOILE_ASSIGN_OR_RETURN(out.job, pool.Wait(id));
+  if (out.job.state != JobState::kSucceeded) out.report.reset();
+  return out;
+}
+
 }  // namespace toile::daemon

@@ -41,13 +41,18 @@ nlohmann::json JobJson(const JobInfo& j) {
   return out;
 }
 
-std::string NewSessionId(Plan plan, const fs::path& storage) {
+std::string NewSessionId(std::string_view plan, const fs::path& storage) {
   const std::string base =
-      fmt::format("{:%Y%m%d-%H%M%S}-{}", fmt::gmtime(std::time(nullptr)),
-                  plan == Plan::kStandard ? "scan" : std::string(EnumToString(plan)));
+      fmt::format("{:%Y%m%d-%H%M%S}-{}", fmt::gmtime(std::time(nullptr)), plan);
   std::string id = base;
   for (int n = 2; fs::exists(storage / id); ++n) id = fmt::format("{}-{}", base, n);
   return id;
+}
+
+// A complete session of `plan` is processed into a digital copy.
+bool MakesACopy(const std::string& plan) {
+  auto found = acquisition::FindPlan(plan);
+  return found && (*found)->makes_a_copy();
 }
 
 uint64_t FrameBytes(const Recording& recording, size_t from_event) {
@@ -64,7 +69,7 @@ uint64_t FrameBytes(const Recording& recording, size_t from_event) {
 // stopped when it has one) with the rig stopped, and the daemon goes on.
 Result<SessionReport> GuardedSession(
     const DaemonConfig& config, const SessionOptions& options, std::stop_token stop,
-    const std::function<void(const sim::ScanProgress&)>& progress) {
+    const std::function<void(const acquisition::ScanProgress&)>& progress) {
   std::string what;
   try {
     return RunSession(config, options, stop, progress);
@@ -135,7 +140,8 @@ nlohmann::json Service::Devices() const {
   return out;
 }
 
-Result<std::string> Service::StartScan(Plan plan, std::string id) {
+Result<std::string> Service::StartScan(const std::string& plan, std::string id) {
+  TOILE_RETURN_IF_ERROR(acquisition::FindPlan(plan));
   if (id.empty()) {
     id = NewSessionId(plan, storage_);
   } else {
@@ -153,10 +159,10 @@ Result<std::string> Service::ResumeInterrupted(const std::string& id) {
   if (session["state"] != "interrupted")
     return MakeError(ErrorCode::kInvalidArgument, "session '{}' is {}, not interrupted", id,
                      session["state"].get<std::string>());
-  return Launch(Plan::kStandard, id, true);  // the session keeps its recorded plan
+  return Launch(session.value("plan", ""), id, true);  // the session keeps its recorded plan
 }
 
-Result<std::string> Service::Launch(Plan plan, std::string id, bool resume) {
+Result<std::string> Service::Launch(std::string plan, std::string id, bool resume) {
   std::lock_guard lock(mutex_);
   if (!current_.empty())
     return MakeError(ErrorCode::kBusy, "session '{}' is scanning: wait for it, or abort it",
@@ -166,15 +172,15 @@ Result<std::string> Service::Launch(Plan plan, std::string id, bool resume) {
   progress_ = nlohmann::json::object();
   last_progress_ = std::chrono::steady_clock::now();
   pause_.Resume();
-  scan_ =
-      std::jthread([this, plan, id, resume](std::stop_token stop) { Run(plan, id, resume, stop); });
+  scan_ = std::jthread([this, plan = std::move(plan), id, resume](std::stop_token stop) {
+    Run(plan, id, resume, stop);
+  });
   return id;
 }
 
-void Service::Run(Plan plan, std::string id, bool resume, std::stop_token stop) {
+void Service::Run(const std::string& plan, std::string id, bool resume, std::stop_token stop) {
   auto log = Logger("daemon.service");
-  events_.Publish("session",
-                  {{"session", id}, {"state", "scanning"}, {"plan", EnumToString(plan)}});
+  events_.Publish("session", {{"session", id}, {"state", "scanning"}, {"plan", plan}});
   SessionOptions options{storage_ / id, resume, config_file_, plan, nullptr, &pause_};
   options.on_devices = [this](RigDevices* devices) {
     std::lock_guard lock(devices_mutex_);
@@ -186,7 +192,7 @@ void Service::Run(Plan plan, std::string id, bool resume, std::stop_token stop) 
   }
   auto last = std::chrono::steady_clock::now();
   ++counters_.sessions;
-  auto report = GuardedSession(config_, options, stop, [&](const sim::ScanProgress& p) {
+  auto report = GuardedSession(config_, options, stop, [&](const acquisition::ScanProgress& p) {
     const auto now = std::chrono::steady_clock::now();
     ++counters_.frames;
     ++counters_.steps;
@@ -226,8 +232,7 @@ void Service::Run(Plan plan, std::string id, bool resume, std::stop_token stop) 
   }
   events_.Publish("session", ended);
   if (report && report->stopped && report->exit == ExitStatus::kSuccess &&
-      config_.processing.after_scan &&
-      (report->plan == Plan::kStandard || report->plan == Plan::kGeometry)) {
+      config_.processing.after_scan && MakesACopy(report->plan)) {
     if (auto job = Process(id); !job) log->error("session {}: {}", id, job.error().message());
   }
 }
@@ -324,12 +329,10 @@ bool Service::Healthy(std::chrono::milliseconds stall) const {
 
 std::chrono::milliseconds Service::StallLimit() const {
   double step_ms = 0;
-  for (const sim::CaptureSettingsOptions* plan :
-       {static_cast<const sim::CaptureSettingsOptions*>(&config_.scan),
-        static_cast<const sim::CaptureSettingsOptions*>(&config_.plans.calibration),
-        static_cast<const sim::CaptureSettingsOptions*>(&config_.plans.arm),
-        static_cast<const sim::CaptureSettingsOptions*>(&config_.plans.radiometry)})
-    step_ms = std::max(step_ms, plan->capture_timeout_ms + plan->move_timeout_ms);
+  for (const acquisition::ScanPlan* plan : acquisition::Plans()) {
+    const auto& settings = plan->Settings(config_.plan_inputs());
+    step_ms = std::max(step_ms, settings.capture_timeout_ms + settings.move_timeout_ms);
+  }
   const double recovery_ms =
       config_.recovery.reconnect_timeout_ms * (config_.recovery.reconnects_per_call + 1);
   return std::chrono::milliseconds(static_cast<int64_t>(step_ms + recovery_ms + 10000));

@@ -6,7 +6,6 @@
 #include "toile/daemon/reconnecting.h"
 #include "toile/drivers/registry.h"
 #include "toile/drivers/replay.h"
-#include "toile/processing/structured_light/patterns.h"
 #include "toile/sim/capture.h"
 #include "toile/sim/devices.h"
 #include "toile/sim/painting.h"
@@ -14,22 +13,6 @@
 namespace toile::daemon {
 
 namespace fs = std::filesystem;
-
-Result<GeometryPatterns> MakeGeometryPatterns(const sim::ScanOptions& scan, int width, int height) {
-  processing::PatternOptions options;
-  options.width = width;
-  options.height = height;
-  options.phase_steps = scan.phase_steps;
-  options.phase_period_px = scan.phase_period_px;
-  TOILE_ASSIGN_OR_RETURN(processing::PatternDescriptor descriptor,
-                         processing::DescribePatterns(options));
-  GeometryPatterns out;
-  out.sequence.id = fmt::format("gray+phase{}x{}", options.phase_steps, options.phase_period_px);
-  for (int i = 0; i < descriptor.size(); ++i)
-    out.sequence.patterns.push_back(processing::RenderPattern(descriptor, i));
-  out.descriptor = descriptor.ToJson();
-  return out;
-}
 
 uint64_t EstimateScanBytes(int frames, const drivers::CameraCapabilities& camera,
                            drivers::PixelFormat format) {
@@ -63,9 +46,9 @@ bool PauseGate::paused() const {
 void PauseGate::WaitWhilePaused(std::stop_token stop) {
   std::unique_lock lock(mutex_);
   if (!paused_) return;
-  Logger("toiled")->info("session paused after the frame under way");
+  Logger("daemon.session")->info("session paused after the frame under way");
   changed_.wait(lock, stop, [&] { return !paused_; });
-  if (!paused_) Logger("toiled")->info("session resumed");
+  if (!paused_) Logger("daemon.session")->info("session resumed");
 }
 
 bool EmergencyStopReport::ok() const {
@@ -118,14 +101,14 @@ DeviceStop Unreachable(std::string device, const Error& error) {
 
 void LogStop(const EmergencyStopReport& report) {
   if (report.ok())
-    Logger("toiled")->warn("emergency stop: {}", report.Describe());
+    Logger("daemon.session")->warn("emergency stop: {}", report.Describe());
   else
-    Logger("toiled")->error("emergency stop incomplete: {}", report.Describe());
+    Logger("daemon.session")->error("emergency stop incomplete: {}", report.Describe());
 }
 
 }  // namespace
 
-EmergencyStopReport EmergencyStopAll(const sim::ScanDevices& devices) {
+EmergencyStopReport EmergencyStopAll(const acquisition::ScanDevices& devices) {
   auto arm = std::async(std::launch::async, [&] { return StopArm(devices.arm); });
   auto projector = std::async(std::launch::async, [&] { return StopProjector(devices.projector); });
   EmergencyStopReport report;
@@ -155,134 +138,25 @@ Result<std::shared_ptr<sim::SimWorld>> SimulatedWorld(const ConfigNode& camera,
   return pool.Get(camera.PathFrom(options.rig));
 }
 
-// truth/: the simulator's exact calibration, the painting's heightfield and materials, what each
-// pixel sees. Processing is calibrated with it and the accuracy figures are measured against it.
-Status WriteSimulatedTruth(const sim::SimWorld& world, const fs::path& session) {
-  TOILE_RETURN_IF_ERROR(sim::WriteGroundTruth(*world.painting(), session / "truth"));
-  return sim::WriteCameraTruth(world.renderer(), session / "truth");
-}
-
 // The plan's targets must be the simulated rig's: the simulator cannot print another board.
-Status CheckSimulatedTargets(const sim::SimRigOptions& rig, const PlanOptions& plans, Plan plan) {
-  if (plan == Plan::kCalibration && ToJson(plans.calibration.board) != rig.targets.board.Describe())
-    return MakeError(ErrorCode::kInvalidArgument,
-                     "plans.calibration.board {} is not the simulated rig's board {} "
-                     "(targets.board of its rig file)",
-                     ToJson(plans.calibration.board).dump(), rig.targets.board.Describe().dump());
-  if (plan == Plan::kArm && plans.arm.sphere_radius_mm != rig.targets.sphere_radius_mm)
-    return MakeError(ErrorCode::kInvalidArgument,
-                     "plans.arm.sphere_radius_mm {} is not the simulated rig's sphere ({} mm)",
-                     plans.arm.sphere_radius_mm, rig.targets.sphere_radius_mm);
-  if (plan == Plan::kRadiometry &&
-      plans.radiometry.white_target_albedo != rig.targets.white_target_albedo)
-    return MakeError(ErrorCode::kInvalidArgument,
-                     "plans.radiometry.white_target_albedo {} is not the simulated rig's ({})",
-                     plans.radiometry.white_target_albedo, rig.targets.white_target_albedo);
+Status CheckSimulatedTargets(const sim::SimRigOptions& rig, const acquisition::ScanPlan& plan,
+                             const acquisition::PlanInputs& inputs) {
+  const nlohmann::json simulated = {{"board", rig.targets.board.Describe()},
+                                    {"sphere_radius_mm", rig.targets.sphere_radius_mm},
+                                    {"white_target_albedo", rig.targets.white_target_albedo}};
+  const nlohmann::json targets = plan.Targets(inputs);
+  for (const auto& [key, wanted] : targets.items()) {
+    if (!simulated.contains(key) || simulated[key] != wanted)
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "plans.{}.{} {} is not the simulated rig's {} {} (targets.{} of its rig "
+                       "file)",
+                       plan.name(), key, wanted.dump(), key,
+                       simulated.value(key, nlohmann::json()).dump(), key);
+  }
   return Ok();
 }
 
-const sim::CaptureSettingsOptions& Settings(const DaemonConfig& config, Plan plan) {
-  switch (plan) {
-    case Plan::kCalibration:
-      return config.plans.calibration;
-    case Plan::kArm:
-      return config.plans.arm;
-    case Plan::kRadiometry:
-      return config.plans.radiometry;
-    default:
-      return config.scan;
-  }
-}
-
-// The standard plan's scan options, as geometry or reflectance alone.
-sim::ScanOptions StandardScan(const DaemonConfig& config, Plan plan) {
-  sim::ScanOptions scan = config.scan;
-  if (plan == Plan::kGeometry) scan.reflectance = false;
-  if (plan == Plan::kReflectance) scan.geometry = false;
-  return scan;
-}
-
-// The lamp positions a plan visits: the scan's, or every lamp_stride-th of them for the arm and
-// the radiometry.
-std::vector<drivers::ArmPosition> PlanLamps(const DaemonConfig& config, Plan plan) {
-  const auto all = config.scan.LampPositions();
-  const int stride = plan == Plan::kArm          ? config.plans.arm.lamp_stride
-                     : plan == Plan::kRadiometry ? config.plans.radiometry.lamp_stride
-                                                 : 1;
-  std::vector<drivers::ArmPosition> out;
-  for (size_t k = 0; k < all.size(); k += size_t(stride)) out.push_back(all[k]);
-  return out;
-}
-
 }  // namespace
-
-int PlanFrames(const DaemonConfig& config, Plan plan, int patterns) {
-  const int lamps = static_cast<int>(PlanLamps(config, plan).size());
-  switch (plan) {
-    case Plan::kCalibration:
-      return config.plans.calibration.poses * patterns *
-             static_cast<int>(config.plans.calibration.exposures_us.size());
-    case Plan::kArm:
-      return config.plans.arm.FrameCount(config.plans.arm.sphere_positions, lamps);
-    case Plan::kRadiometry:
-      return config.plans.radiometry.FrameCount(patterns, lamps);
-    default:
-      return StandardScan(config, plan).FrameCount(patterns);
-  }
-}
-
-Status RunPlan(const DaemonConfig& config, Plan plan, const sim::ScanDevices& devices,
-               const GeometryPatterns& patterns, Operator* person, RecordingWriter& writer,
-               const std::function<void(const sim::ScanProgress&)>& progress,
-               std::stop_token stop) {
-  const auto lamps = PlanLamps(config, plan);
-  if (!person && (plan == Plan::kCalibration || plan == Plan::kArm || plan == Plan::kRadiometry))
-    return MakeError(ErrorCode::kInvalidArgument, "the {} plan needs an operator",
-                     EnumToString(plan));
-  switch (plan) {
-    case Plan::kCalibration: {
-      const auto& c = config.plans.calibration;
-      return sim::RunCalibrationScan(
-          c, devices, patterns.sequence, patterns.descriptor, ToJson(c.board), c.poses,
-          [&](int k) {
-            return person->Place(
-                {Placement::Kind::kBoard, k, c.poses,
-                 fmt::format("put the calibration board in pose {} of {} (tilted, in another part "
-                             "of the field), and leave it still",
-                             k + 1, c.poses)},
-                stop);
-          },
-          writer, progress, stop);
-    }
-    case Plan::kArm: {
-      const auto& a = config.plans.arm;
-      return sim::RunArmScan(
-          a, devices, lamps, a.sphere_radius_mm, a.sphere_positions,
-          [&](int k) {
-            return person->Place(
-                {Placement::Kind::kSphere, k, a.sphere_positions,
-                 fmt::format("take the painting down; put the chrome sphere on the white target, "
-                             "at position {} of {}",
-                             k + 1, a.sphere_positions)},
-                stop);
-          },
-          writer, progress, stop);
-    }
-    case Plan::kRadiometry:
-      return sim::RunRadiometryScan(
-          config.plans.radiometry, devices, patterns.sequence, patterns.descriptor, lamps,
-          config.plans.radiometry.white_target_albedo,
-          [&] {
-            return person->Place({Placement::Kind::kWhiteTarget, 0, 1,
-                                  "take the painting down and put up the white target"},
-                                 stop);
-          },
-          writer, progress, stop);
-    default:
-      return sim::RunScan(StandardScan(config, plan), devices, patterns.sequence,
-                          patterns.descriptor, writer, progress, stop);
-  }
-}
 
 Result<std::unique_ptr<RigDevices>> RigDevices::Open(const DaemonConfig& config,
                                                      std::shared_ptr<sim::SimWorldPool> worlds) {
@@ -336,12 +210,12 @@ Result<DeviceDrivers> CheckDevices(const DaemonConfig& config) {
   return out;
 }
 
-Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOptions& options,
-                                 std::stop_token stop,
-                                 const std::function<void(const sim::ScanProgress&)>& progress) {
+Result<SessionReport> RunSession(
+    const DaemonConfig& config, const SessionOptions& options, std::stop_token stop,
+    const std::function<void(const acquisition::ScanProgress&)>& progress) {
   TOILE_RETURN_IF_ERROR(config.Validate());
   const bool resuming = options.resume;
-  Plan plan = options.plan;
+  std::string plan_name = options.plan;
   if (resuming) {
     if (!fs::exists(options.directory / kJournalFileName)) {
       return MakeError(ErrorCode::kNotFound,
@@ -349,20 +223,18 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
                        options.directory.string(), kJournalFileName);
     }
     TOILE_ASSIGN_OR_RETURN(Recording recorded, ReadRecording(options.directory));
-    auto named = EnumFromString<Plan>(recorded.start.plan);
-    if (!named) {
-      return MakeError(ErrorCode::kUnsupported, "{}: the session's plan '{}' is not one of {}",
-                       options.directory.string(), recorded.start.plan, EnumChoices<Plan>());
-    }
-    plan = *named;
+    plan_name = recorded.start.plan;
   }
+  auto found = acquisition::FindPlan(plan_name);
+  if (!found) return std::unexpected(found.error().WithContext(options.directory.string()));
+  const acquisition::ScanPlan& plan = **found;
+  const acquisition::PlanInputs inputs = config.plan_inputs();
   TOILE_ASSIGN_OR_RETURN(std::unique_ptr<RigDevices> rig, RigDevices::Open(config, options.worlds));
   ReconnectingCamera& camera = *rig->camera;
   ReconnectingProjector& projector = *rig->projector;
   ReconnectingLightArm& arm = *rig->arm;
   Recovery* recovery = rig->recovery.get();
   const std::shared_ptr<sim::SimWorld>& world = rig->world;
-  const sim::ScanDevices devices = rig->devices();
   // The caller sees the devices while they are open.
   struct Announce {
     const SessionOptions& options;
@@ -377,17 +249,15 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
   // Who moves the calibration targets: the simulator on its own rig, else the operator.
   std::optional<SimulatedOperator> simulated;
   Operator* person = options.person;
-  const bool needs_person =
-      plan == Plan::kCalibration || plan == Plan::kArm || plan == Plan::kRadiometry;
-  if (needs_person && world) {
-    TOILE_RETURN_IF_ERROR(CheckSimulatedTargets(world->rig(), config.plans, plan));
+  if (plan.needs_operator() && world) {
+    TOILE_RETURN_IF_ERROR(CheckSimulatedTargets(world->rig(), plan, inputs));
     person = &simulated.emplace(world);
   }
-  if (needs_person && !person) {
+  if (plan.needs_operator() && !person) {
     return MakeError(ErrorCode::kUnsupported,
                      "the {} plan needs someone at the rig to move its targets: run toiled on a "
                      "terminal",
-                     EnumToString(plan));
+                     plan.name());
   }
 
   TOILE_RETURN_IF_ERROR(recovery->EnsureHealthy(camera, "camera", stop));
@@ -397,22 +267,21 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
   {
     TOILE_ASSIGN_OR_RETURN(drivers::ArmStatus status, arm.GetStatus());
     if (!status.homed) {
-      Logger("toiled")->info("homing the light arm (not homed since power-on)");
-      TOILE_RETURN_IF_ERROR(arm.Home(
-          drivers::Milliseconds(static_cast<int64_t>(Settings(config, plan).move_timeout_ms)),
-          stop));
+      Logger("daemon.session")->info("homing the light arm (not homed since power-on)");
+      TOILE_RETURN_IF_ERROR(
+          arm.Home(drivers::ToMilliseconds(plan.Settings(inputs).move_timeout_ms), stop));
     }
   }
   const auto caps = projector.Capabilities();
-  TOILE_ASSIGN_OR_RETURN(GeometryPatterns patterns,
-                         MakeGeometryPatterns(config.scan, caps.width, caps.height));
+  TOILE_ASSIGN_OR_RETURN(acquisition::GeometryPatterns patterns,
+                         acquisition::MakeGeometryPatterns(config.scan, caps.width, caps.height));
 
   if (!resuming) {
     // Refuse to start a scan the disk cannot hold (a resumed one is checked by the writer's
     // full-disk handling: it pauses).
-    const uint64_t needed = EstimateScanBytes(
-        PlanFrames(config, plan, static_cast<int>(patterns.sequence.patterns.size())),
-        camera.Capabilities(), Settings(config, plan).pixel_format);
+    const uint64_t needed =
+        EstimateScanBytes(plan.FrameCount(inputs, patterns.size()), camera.Capabilities(),
+                          plan.Settings(inputs).pixel_format);
     const uint64_t margin = static_cast<uint64_t>(config.storage.margin_mb * 1e6);
     fs::path probe = options.directory;
     while (!probe.empty() && !fs::exists(probe)) probe = probe.parent_path();
@@ -430,7 +299,7 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
   Result<RecordingWriter> writer = [&]() -> Result<RecordingWriter> {
     if (resuming) return RecordingWriter::Resume(options.directory);
     StartDoc start;
-    start.plan = std::string(EnumToString(plan));
+    start.plan = std::string(plan.name());
     JsonWriter snapshot;
     const_cast<DaemonConfig&>(config).Fields(snapshot);
     start.config = snapshot.Take();
@@ -443,17 +312,19 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
   }();
   if (!writer) return std::unexpected(writer.error());
   if (world && (!resuming || !fs::exists(options.directory / "truth")))
-    TOILE_RETURN_IF_ERROR(WriteSimulatedTruth(*world, options.directory));
-  Logger("toiled")->info("{} {} session {}", resuming ? "resuming" : "starting", EnumToString(plan),
-                         options.directory.string());
+    TOILE_RETURN_IF_ERROR(sim::WriteSessionTruth(*world, options.directory));
+  Logger("daemon.session")
+      ->info("{} {} session {}", resuming ? "resuming" : "starting", plan.name(),
+             options.directory.string());
 
-  auto on_frame = [&](const sim::ScanProgress& p) {
+  auto on_frame = [&](const acquisition::ScanProgress& p) {
     if (progress) progress(p);
     if (options.pause) options.pause->WaitWhilePaused(stop);
   };
-  const Status status = RunPlan(config, plan, devices, patterns, person, *writer, on_frame, stop);
+  const Status status =
+      plan.Run(inputs, {rig->devices(), patterns, *writer, person, on_frame, stop});
   SessionReport report;
-  report.plan = plan;
+  report.plan = plan.name();
   report.reconnects = recovery->reconnects();
   // The disk refused a write (full, EIO, out of descriptors): nothing recorded is lost, and the
   // session is left without a stop document, to be resumed once the storage is fixed.
@@ -463,10 +334,11 @@ Result<SessionReport> RunSession(const DaemonConfig& config, const SessionOption
     report.stopped = false;
     report.reason = status.error().message();
     report.events = writer->recording().events.size();
-    Logger("toiled")->error(
-        "{}; the session is paused: free space (or fix the storage), then "
-        "resume it",
-        report.reason);
+    Logger("daemon.session")
+        ->error(
+            "{}; the session is paused: free space (or fix the storage), then "
+            "resume it",
+            report.reason);
     return report;
   }
   report.exit = status                                           ? ExitStatus::kSuccess

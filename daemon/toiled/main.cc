@@ -14,7 +14,9 @@
 #include <optional>
 #include <thread>
 
+#include "toile/acquisition/plan.h"
 #include "toile/core/log.h"
+#include "toile/core/signals.h"
 #include "toile/daemon/api.h"
 #include "toile/daemon/notify.h"
 #include "toile/daemon/processing.h"
@@ -35,32 +37,25 @@ int Process(const toile::daemon::DaemonConfig& config, const std::string& sessio
   auto calibration = daemon::SessionCalibration(config, session);
   if (!calibration) return Fail(calibration.error().message());
   std::string last_stage;
-  daemon::JobPool pool(config.processing.jobs, [&](const daemon::JobInfo& info) {
-    if (info.state == daemon::JobState::kRunning && info.stage != last_stage) {  // worker only
-      log->info("processing {}: stage {}/{} {}", session, info.stage_index, info.stages,
-                info.stage);
-      last_stage = info.stage;
-    }
-  });
-  std::optional<daemon::ProcessingReport> report;
-  auto job = pool.Submit("process " + session, [&](daemon::JobContext& context) -> toile::Status {
-    TOILE_ASSIGN_OR_RETURN(
-        report, daemon::ProcessSession(session, *calibration, config.processing, context));
-    return toile::Ok();
-  });
-  if (!job) return Fail(job.error().message());
-  std::stop_callback cancel(stop, [&] { (void)pool.Cancel(*job); });
-  auto ended = pool.Wait(*job);
+  auto ended = daemon::ProcessSessionAndWait(
+      session, *calibration, config.processing, stop, [&](const daemon::JobInfo& info) {
+        if (info.state == daemon::JobState::kRunning && info.stage != last_stage) {
+          log->info("processing {}: stage {}/{} {}", session, info.stage_index, info.stages,
+                    info.stage);
+          last_stage = info.stage;
+        }
+      });
   if (!ended) return Fail(ended.error().message());
-  if (ended->state == daemon::JobState::kCancelled) {
+  if (ended->job.state == daemon::JobState::kCancelled) {
     log->warn(
         "processing {} cancelled; the recording is whole: run toiled --process-only to "
         "process it",
         session);
     return 0;
   }
-  if (ended->state != daemon::JobState::kSucceeded) return Fail(ended->error);
-  log->info("processed {} in {:.1f} s: {} -> {}", session, ended->seconds,
+  if (!ended->report) return Fail(ended->job.error);
+  const daemon::ProcessingReport* report = &*ended->report;
+  log->info("processed {} in {:.1f} s: {} -> {}", session, ended->job.seconds,
             report->copy ? fmt::format("a digital copy of {} x {} texels, {} boxes, {} bytes",
                                        report->copy->width, report->copy->height,
                                        report->copy->boxes, report->copy->written.total_bytes)
@@ -149,8 +144,9 @@ int main(int argc, char** argv) {
       "  toiled --config rig.yaml --session sessions/two --process-only   process it again\n"
       "  toiled --config rig.yaml --session sessions/cal --plan calibration   the board, pose by "
       "pose\n"
-      "Plans: standard (geometry, then reflectance), geometry, reflectance, calibration, arm,\n"
-      "radiometry; a calibration plan prompts on this terminal for each placement of its target.\n"
+      "Plans (--plan):\n" +
+      toile::acquisition::PlansHelp() +
+      "An [operator] plan prompts on this terminal for each placement of its targets.\n"
       "The session is processed once its scan is complete (decode, heightfield, reflectance fit,\n"
       "digital copy) into SESSION/products/, unless --no-process or processing.after_scan: "
       "false.\n"
@@ -174,9 +170,7 @@ int main(int argc, char** argv) {
       ->excludes(session_option);
   app.add_option("--port", port, "the API's port (api.port; 0: any free port)");
   app.add_flag("--resume", resume, "continue the interrupted session in --session");
-  app.add_option("--plan", plan_name,
-                 "standard, geometry, reflectance, calibration, arm or radiometry")
-      ->capture_default_str();
+  app.add_option("--plan", plan_name, toile::acquisition::PlanChoices())->capture_default_str();
   app.add_flag("--no-process", no_process, "record the session only");
   app.add_flag("--process-only", process_only,
                "process the recorded session in --session (no device is opened)")
@@ -196,42 +190,27 @@ int main(int argc, char** argv) {
   auto config = toile::daemon::LoadDaemonConfig(config_file);
   if (!config) return Fail(config.error().message());
   if (check_config) return CheckConfig(*config, config_file);
-  auto plan = toile::EnumFromString<toile::daemon::Plan>(
-      plan_name == "standard" ? "geometry+reflectance" : plan_name);
-  if (!plan) {
-    return Fail(fmt::format(
-        "--plan '{}': standard, geometry, reflectance, calibration, arm or radiometry", plan_name));
-  }
+  if (auto plan = toile::acquisition::FindPlan(plan_name); !plan)
+    return Fail(plan.error().WithContext("--plan").message());
 
-  // Signals are taken by a thread of their own: SIGINT and SIGTERM ask the session to stop,
-  // SIGUSR1 and SIGUSR2 pause and resume it.
-  sigset_t signals;
-  sigemptyset(&signals);
-  for (int s : {SIGINT, SIGTERM, SIGUSR1, SIGUSR2}) sigaddset(&signals, s);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
-  std::stop_source stop;
+  // SIGINT and SIGTERM ask the session to stop, SIGUSR1 and SIGUSR2 pause and resume it.
   toile::daemon::PauseGate pause;
   std::atomic<toile::daemon::Service*> service{nullptr};  // --storage: the service's scan
-  std::jthread watcher([&](std::stop_token done) {
-    while (!done.stop_requested()) {
-      timespec wait{0, 100'000'000};
-      const int signal = sigtimedwait(&signals, nullptr, &wait);
-      toile::daemon::Service* serving = service;
-      if (signal == SIGUSR1) {
-        toile::Logger("toiled")->warn("SIGUSR1: pausing after the frame under way");
-        if (!serving)
-          pause.Pause();
-        else if (!serving->PauseCurrent())
-          toile::Logger("toiled")->warn("SIGUSR1: no scan to pause");
-      } else if (signal == SIGUSR2) {
-        if (!serving)
-          pause.Resume();
-        else if (!serving->ResumeCurrent())
-          toile::Logger("toiled")->warn("SIGUSR2: no scan to resume");
-      } else if (signal > 0) {
-        toile::Logger("toiled")->warn("signal {}: stopping after the frame under way", signal);
-        stop.request_stop();
-      }
+  toile::SignalWatch stop({SIGUSR1, SIGUSR2}, [&](int signal) {
+    toile::daemon::Service* serving = service;
+    if (signal == SIGUSR1) {
+      toile::Logger("toiled")->warn("SIGUSR1: pausing after the frame under way");
+      if (!serving)
+        pause.Pause();
+      else if (!serving->PauseCurrent())
+        toile::Logger("toiled")->warn("SIGUSR1: no scan to pause");
+    } else if (signal == SIGUSR2) {
+      if (!serving)
+        pause.Resume();
+      else if (!serving->ResumeCurrent())
+        toile::Logger("toiled")->warn("SIGUSR2: no scan to resume");
+    } else {
+      toile::Logger("toiled")->warn("signal {}: stopping after the frame under way", signal);
     }
   });
 
@@ -247,14 +226,14 @@ int main(int argc, char** argv) {
           "--resume and --process-only go with --session; through the API: POST "
           "/api/v1/sessions/ID/resume-interrupted or /process");
     if (port) config->api.port = *port;
-    return Serve(*config, config_file, storage, stop.get_token(), service);
+    return Serve(*config, config_file, storage, stop.stop_token(), service);
   }
-  if (process_only) return Process(*config, session, stop.get_token());
+  if (process_only) return Process(*config, session, stop.stop_token());
   int last_percent = -1;
   toile::daemon::TerminalOperator person(STDIN_FILENO, stderr);
   auto report = toile::daemon::RunSession(
-      *config, {session, resume, config_file, *plan, &person, &pause}, stop.get_token(),
-      [&](const toile::sim::ScanProgress& p) {
+      *config, {session, resume, config_file, plan_name, &person, &pause}, stop.stop_token(),
+      [&](const toile::acquisition::ScanProgress& p) {
         const int percent = p.total ? 100 * p.done / p.total : 100;
         if (percent / 10 != last_percent / 10)
           log->info("{}/{} frames ({}%) {}", p.done, p.total, percent, p.step_id);
@@ -272,19 +251,11 @@ int main(int argc, char** argv) {
   if (report->exit == toile::ExitStatus::kFail) return 1;
   if (report->exit == toile::ExitStatus::kAbort || no_process || !config->processing.after_scan)
     return 0;
-  if (report->plan != toile::daemon::Plan::kStandard &&
-      report->plan != toile::daemon::Plan::kGeometry) {
-    if (report->plan == toile::daemon::Plan::kCalibration)
-      log->info(
-          "a calibration session: compute the calibration with `toile calibrate projector {} "
-          "--out calibration.yaml`",
-          session);
-    else if (report->plan != toile::daemon::Plan::kReflectance)
-      log->info(
-          "a {} session: add it to the calibration with `toile calibrate {} {} --calibration "
-          "calibration.yaml --out calibration.yaml`",
-          toile::EnumToString(report->plan), toile::EnumToString(report->plan), session);
+  const toile::acquisition::ScanPlan* ran = *toile::acquisition::FindPlan(report->plan);
+  if (!ran->makes_a_copy()) {
+    if (const std::string next = ran->NextStep(session); !next.empty())
+      log->info("a {} session: {}", ran->name(), next);
     return 0;
   }
-  return Process(*config, session, stop.get_token());
+  return Process(*config, session, stop.stop_token());
 }

@@ -143,4 +143,9 @@ void SimWorldPool::Put(const std::filesystem::path& rig_file, std::shared_ptr<Si
   pinned_[key] = std::move(world);
 }
 
+Status WriteSessionTruth(const SimWorld& world, const std::filesystem::path& session) {
+  TOILE_RETURN_IF_ERROR(WriteGroundTruth(*world.painting(), session / "truth"));
+  return WriteCameraTruth(world.renderer(), session / "truth");
+}
+
 }  // namespace toile::sim

@@ -385,7 +385,7 @@ TEST(EmergencyStop, PreemptsADeviceThatIsWaitedFor) {
   auto config = LoadDaemonConfig(dir / "toiled.yaml");
   ASSERT_TRUE(config) << config.error().message();
   Service service(*config, dir / "toiled.yaml", dir / "store");
-  ASSERT_TRUE(service.StartScan(Plan::kStandard, "gone"));
+  ASSERT_TRUE(service.StartScan("standard", "gone"));
   // Wait until the scan is waiting for its camera: no frame for a while.
   uint64_t frames = 0;
   for (int i = 0; i < 100; ++i) {

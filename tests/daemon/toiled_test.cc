@@ -44,6 +44,15 @@ constexpr const char* kPlan =
     "30}, {elevation_deg: 75, count: 4}]\n"
     "storage: {margin_mb: 1}\n";
 
+// The calibration plans on the small rig's targets, short: three board poses, one sphere
+// position, every third lamp position.
+constexpr const char* kCalibrationPlans =
+    "plans:\n"
+    "  calibration: {poses: 3, board: {type: charuco, squares_x: 5, squares_y: 4, square_mm: 4, "
+    "marker_mm: 3}}\n"
+    "  arm: {sphere_positions: 1, sphere_radius_mm: 5, lamp_stride: 3}\n"
+    "  radiometry: {series_exposures_us: [2000, 4000, 8000], settings: [0.5, 1], lamp_stride: 3}\n";
+
 // The small simulated rig, its camera slowed to one frame per 20 ms so that a scan lasts long
 // enough to be interrupted; and toiled's configuration for it, with `extra` appended.
 fs::path WriteConfig(const fs::path& dir, const std::string& camera_extra = "",
@@ -113,14 +122,10 @@ std::string FileBytes(const fs::path& path) {
 // The session's products, processed on a pool of one worker.
 Result<ProcessingReport> Process(const DaemonConfig& config, const fs::path& session) {
   TOILE_ASSIGN_OR_RETURN(RigCalibration calibration, SessionCalibration(config, session));
-  JobPool pool(config.processing.jobs);
-  std::optional<Result<ProcessingReport>> report;
-  TOILE_ASSIGN_OR_RETURN(uint64_t id, pool.Submit("process", [&](JobContext& context) -> Status {
-    report = ProcessSession(session, calibration, config.processing, context);
-    return Ok();
-  }));
-  TOILE_RETURN_IF_ERROR(pool.Wait(id));
-  return std::move(*report);
+  TOILE_ASSIGN_OR_RETURN(ProcessedSession processed,
+                         ProcessSessionAndWait(session, calibration, config.processing));
+  if (!processed.report) return MakeError(ErrorCode::kInternal, "{}", processed.job.error);
+  return std::move(*processed.report);
 }
 
 // A finished session's digital copy reads back whole, its reflectance fitted nearly everywhere.
@@ -466,7 +471,7 @@ TEST(Toiled, APausedScanTakesNoFrameUntilResumedAndThenCompletes) {
   std::jthread session([&] {
     SessionOptions o{dir / "session", false, config};
     o.pause = &pause;
-    auto report = RunSession(*options, o, {}, [&](const sim::ScanProgress& p) {
+    auto report = RunSession(*options, o, {}, [&](const acquisition::ScanProgress& p) {
       done = p.done;
       if (p.done == 10) pause.Pause();
     });
@@ -489,16 +494,11 @@ TEST(Toiled, APausedScanTakesNoFrameUntilResumedAndThenCompletes) {
 
 TEST(Toiled, CalibrationPlansHaveTheirTargetsPlacedAndNeedSomeoneAtARealRig) {
   testing::TempDir dir;
-  const fs::path config =
-      WriteConfig(dir.path(), "",
-                  "plans:\n"
-                  "  calibration: {poses: 3, board: {type: charuco, squares_x: 5, squares_y: 4, "
-                  "square_mm: 4, marker_mm: 3}}\n"
-                  "  radiometry: {series_exposures_us: [2000, 4000, 8000], settings: [0.5, 1]}\n");
+  const fs::path config = WriteConfig(dir.path(), "", kCalibrationPlans);
   auto options = LoadDaemonConfig(config);
   ASSERT_TRUE(options) << options.error().message();
-  for (Plan plan : {Plan::kCalibration, Plan::kRadiometry}) {
-    const fs::path session = dir / std::string(EnumToString(plan));
+  for (const std::string plan : {"calibration", "radiometry"}) {
+    const fs::path session = dir / plan;
     SessionOptions o{session, false, config};
     o.plan = plan;
     auto report = RunSession(*options, o);
@@ -506,8 +506,8 @@ TEST(Toiled, CalibrationPlansHaveTheirTargetsPlacedAndNeedSomeoneAtARealRig) {
     EXPECT_EQ(report->exit, ExitStatus::kSuccess) << report->reason;
     auto recording = ReadRecording(session);
     ASSERT_TRUE(recording) << recording.error().message();
-    EXPECT_EQ(recording->start.plan, EnumToString(plan));
-    EXPECT_TRUE(recording->FindStream(EnumToString(plan))) << EnumToString(plan);
+    EXPECT_EQ(recording->start.plan, plan);
+    EXPECT_TRUE(recording->FindStream(plan)) << plan;
   }
   auto calibration = ReadRecording(dir / "calibration");
   ASSERT_TRUE(calibration);
@@ -519,7 +519,7 @@ TEST(Toiled, CalibrationPlansHaveTheirTargetsPlacedAndNeedSomeoneAtARealRig) {
   auto other_board = *options;
   other_board.plans.calibration.board.squares_x = 9;
   SessionOptions o{dir / "wrong-board", false, config};
-  o.plan = Plan::kCalibration;
+  o.plan = "calibration";
   auto refused = RunSession(other_board, o);
   ASSERT_FALSE(refused);
   EXPECT_THAT(refused.error().message(), HasSubstr("not the simulated rig's board"));
@@ -533,15 +533,63 @@ TEST(Toiled, CalibrationPlansHaveTheirTargetsPlacedAndNeedSomeoneAtARealRig) {
   auto replay = LoadDaemonConfig(dir / "replay.yaml");
   ASSERT_TRUE(replay) << replay.error().message();
   SessionOptions alone{dir / "alone", false, dir / "replay.yaml"};
-  alone.plan = Plan::kCalibration;
+  alone.plan = "calibration";
   auto nobody = RunSession(*replay, alone);
   ASSERT_FALSE(nobody);
   EXPECT_THAT(nobody.error().message(), HasSubstr("needs someone at the rig"));
   EXPECT_FALSE(fs::exists(dir / "alone"));
 }
 
-// `toile sim scan --resume` agrees with toiled: where there is no session it refuses, and
-// starts nothing.
+// Every registered plan, run as a session under its one name, records the frames it counts
+// (the disk estimate and the progress are right) and says whether it is processed into a copy.
+TEST(Plans, EveryRegisteredPlanRecordsTheFramesItCountsUnderItsOwnName) {
+  testing::TempDir dir;
+  const fs::path config = WriteConfig(dir.path(), "", kCalibrationPlans);
+  auto options = LoadDaemonConfig(config);
+  ASSERT_TRUE(options) << options.error().message();
+  auto rig = sim::LoadSimRig(dir / "rig.yaml");
+  ASSERT_TRUE(rig) << rig.error().message();
+  auto patterns = acquisition::MakeGeometryPatterns(options->scan, rig->projector.intrinsics.width,
+                                                    rig->projector.intrinsics.height);
+  ASSERT_TRUE(patterns) << patterns.error().message();
+  std::set<std::string> names;
+  for (const acquisition::ScanPlan* plan : acquisition::Plans()) {
+    const std::string name(plan->name());
+    EXPECT_TRUE(names.insert(name).second) << "two plans named " << name;
+    auto found = acquisition::FindPlan(name);
+    ASSERT_TRUE(found && *found == plan) << name;
+    SessionOptions o{dir / name, false, config, name};
+    int total = -1;
+    auto report =
+        RunSession(*options, o, {}, [&](const acquisition::ScanProgress& p) { total = p.total; });
+    ASSERT_TRUE(report) << name << ": " << report.error().message();
+    EXPECT_EQ(report->exit, ExitStatus::kSuccess) << name << ": " << report->reason;
+    EXPECT_EQ(report->plan, name);
+    auto recording = ReadRecording(dir / name);
+    ASSERT_TRUE(recording) << recording.error().message();
+    EXPECT_EQ(recording->start.plan, name);
+    const int counted = plan->FrameCount(options->plan_inputs(), patterns->size());
+    EXPECT_EQ(int(recording->events.size()), counted) << name << ": the frames it counted";
+    EXPECT_EQ(total, counted) << name << ": the progress's total";
+  }
+  EXPECT_TRUE((*acquisition::FindPlan("standard"))->makes_a_copy());
+  EXPECT_TRUE((*acquisition::FindPlan("geometry"))->makes_a_copy());
+  EXPECT_FALSE((*acquisition::FindPlan("calibration"))->makes_a_copy());
+  EXPECT_TRUE((*acquisition::FindPlan("arm"))->needs_operator());
+  auto unknown = acquisition::FindPlan("everything");
+  ASSERT_FALSE(unknown);
+  EXPECT_THAT(unknown.error().message(), HasSubstr("standard, geometry, reflectance"));
+}
+
+// A session recorded when the standard plan was called "geometry+reflectance" resumes as the
+// standard plan.
+TEST(Plans, TheStandardPlansEarlierNameStillResumes) {
+  auto found = acquisition::FindPlan("geometry+reflectance");
+  ASSERT_TRUE(found);
+  EXPECT_EQ((*found)->name(), "standard");
+}
+
+// `toile sim scan --resume` where there is no session refuses, and starts nothing.
 TEST(Toiled, SimScanResumeWhereThereIsNoSessionIsRefused) {
   testing::TempDir dir;
   const std::string command = fmt::format(

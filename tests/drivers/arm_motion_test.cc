@@ -6,7 +6,7 @@
 #include <algorithm>
 #include <numeric>
 
-#include "toile/sim/scan.h"
+#include "toile/acquisition/plans.h"
 
 namespace toile::drivers {
 namespace {
@@ -35,7 +35,7 @@ TEST(ArmMotion, AMoveTakesItsTrapezoidAndTheSettle) {
 }
 
 TEST(ArmMotion, TheTravelOrderVisitsEachPositionOnceFromTheFirstAndShortensTheHemisphere) {
-  const std::vector<ArmPosition> all = sim::ScanOptions{}.LampPositions();
+  const std::vector<ArmPosition> all = acquisition::ScanOptions{}.LampPositions();
   ASSERT_EQ(all.size(), 64u);
   // The plans' strides, with the share of the listed order's move time that the tour must beat.
   for (const auto& [stride, most] :

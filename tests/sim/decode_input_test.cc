@@ -7,14 +7,16 @@
 
 #include "../core/test_dir.h"
 #include "sim_test_util.h"
+#include "toile/acquisition/plans.h"
 #include "toile/processing/structured_light/patterns.h"
 #include "toile/processing/structured_light/scan_decode.h"
 #include "toile/processing/structured_light/triangulate.h"
 #include "toile/sim/devices.h"
-#include "toile/sim/scan.h"
 
 namespace toile::sim {
 namespace {
+
+using namespace toile::acquisition;
 
 using ::testing::HasSubstr;
 namespace fs = std::filesystem;

@@ -112,7 +112,7 @@ void Print(const char* name, const ReflectanceResult& r, const TruthScore& t) {
 SimRigOptions ReflectanceRig() {
   SimRigOptions rig = testing::SmallRig();
   rig.scan.geometry = false;
-  rig.scan.rings = ScanOptions{}.rings;  // the standard 64 positions
+  rig.scan.rings = acquisition::ScanOptions{}.rings;  // the standard 64 positions
   rig.scan.reflectance_exposures_us = {400, 3000, 20000};
   // A pixel of 0.05 mm, finer than the truth's 0.1 mm texels: each texel's samples are close to
   // point samples of its own surface, as a heightfield measured at the camera's pitch is.

@@ -1,5 +1,3 @@
-#include "toile/sim/scan.h"
-
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -8,11 +6,14 @@
 
 #include "../core/test_dir.h"
 #include "sim_test_util.h"
+#include "toile/acquisition/plans.h"
 #include "toile/processing/structured_light/patterns.h"
 #include "toile/sim/devices.h"
 
 namespace toile::sim {
 namespace {
+
+using namespace toile::acquisition;
 
 struct Rig {
   std::shared_ptr<SimWorld> world;

@@ -9,15 +9,21 @@
 #include <utility>
 #include <vector>
 
+#include "toile/acquisition/plans.h"
 #include "toile/processing/structured_light/decode.h"
 #include "toile/processing/structured_light/patterns.h"
 #include "toile/processing/structured_light/triangulate.h"
 #include "toile/sim/capture.h"
 #include "toile/sim/devices.h"
 #include "toile/sim/rig.h"
-#include "toile/sim/scan.h"
 
 namespace toile::sim::testing {
+
+using acquisition::RunArmScan;
+using acquisition::RunCalibrationScan;
+using acquisition::RunRadiometryScan;
+using acquisition::RunScan;
+using acquisition::ScanDevices;
 
 inline std::string SmallRigPath() {
   return std::string(TOILE_SOURCE_DIR) + "/tests/sim/data/small-rig.yaml";

@@ -1,9 +1,9 @@
 // toile-sim-arm: the light arm's Modbus controller, simulated (see sim_arm_server.h).
 #include <CLI/CLI.hpp>
-#include <csignal>
 #include <cstdio>
 
 #include "toile/core/config.h"
+#include "toile/core/signals.h"
 #include "toile/drivers/sim_arm_server.h"
 
 namespace {
@@ -74,12 +74,8 @@ int main(int argc, char** argv) {
     options.faults.drop = kinds.find("drop") != std::string::npos;
   }
 
-  // Signals are taken by sigwait below, so the server thread never sees them.
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGINT);
-  sigaddset(&signals, SIGTERM);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  // Before the server's threads start, so that none of them is interrupted.
+  toile::SignalWatch signals;
 
   toile::Result<std::unique_ptr<SimArmServer>> server =
       std::unexpected(toile::Error(toile::ErrorCode::kInternal, ""));
@@ -104,8 +100,7 @@ int main(int argc, char** argv) {
   if (!server) return Fail(server.error().message());
   std::fflush(stdout);
   (*server)->Start();
-  int signal = 0;
-  sigwait(&signals, &signal);
+  signals.Wait();
   (*server)->Shutdown();
   const auto stats = (*server)->GetStats();
   std::printf(

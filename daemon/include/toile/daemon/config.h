@@ -12,10 +12,10 @@
 
 #include <filesystem>
 
+#include "toile/acquisition/plan.h"
 #include "toile/core/board.h"
 #include "toile/core/config.h"
 #include "toile/daemon/processing.h"
-#include "toile/sim/scan.h"
 
 namespace toile::daemon {
 
@@ -86,73 +86,14 @@ struct RecoveryOptions {
   Status Validate() const;
 };
 
-// The calibration plans (toiled --plan calibration|arm|radiometry; docs/daemon.md); the lamp
-// positions of the arm and radiometry plans are the scan's hemisphere plan (scan.rings).
-struct CalibrationPlanOptions : sim::CalibrationScanOptions {
-  int poses = 12;   // board poses the operator is asked for
-  BoardSpec board;  // the printed board
-
-  template <typename V>
-  void Fields(V& v) {
-    v("poses", poses);
-    v("board", board);
-    sim::CalibrationScanOptions::Fields(v);
-  }
-  Status Validate() const;
-};
-
-struct ArmPlanOptions : sim::ArmScanOptions {
-  int sphere_positions = 3;  // where the operator puts the chrome sphere, one after the other
-  double sphere_radius_mm = 12.5;
-  // Every lamp_stride-th position of the scan's plan is calibrated: the arm's model carries the
-  // others.
-  int lamp_stride = 1;
-
-  template <typename V>
-  void Fields(V& v) {
-    v("sphere_positions", sphere_positions);
-    v("sphere_radius_mm", sphere_radius_mm);
-    v("lamp_stride", lamp_stride);
-    sim::ArmScanOptions::Fields(v);
-  }
-  Status Validate() const;
-};
-
-struct RadiometryPlanOptions : sim::RadiometryScanOptions {
-  double white_target_albedo = 0.99;  // the white target's certified reflectance
-  int lamp_stride = 1;                // every lamp_stride-th position of the scan's plan
-
-  template <typename V>
-  void Fields(V& v) {
-    v("white_target_albedo", white_target_albedo);
-    v("lamp_stride", lamp_stride);
-    sim::RadiometryScanOptions::Fields(v);
-  }
-  Status Validate() const;
-};
-
-struct PlanOptions {
-  CalibrationPlanOptions calibration;
-  ArmPlanOptions arm;
-  RadiometryPlanOptions radiometry;
-
-  template <typename V>
-  void Fields(V& v) {
-    v("calibration", calibration);
-    v("arm", arm);
-    v("radiometry", radiometry);
-  }
-  Status Validate() const;
-};
-
 struct DaemonConfig {
   DeviceSections devices;
   // The rig's calibration (toile calibrate writes it); a relative path is taken from the
   // configuration file's directory. Left out: the session's truth/calibration.yaml, which a
   // simulated camera writes (the simulator's exact calibration).
   std::string calibration;
-  sim::ScanOptions scan;  // the geometry and reflectance plan
-  PlanOptions plans;      // the calibration plans
+  acquisition::ScanOptions scan;   // the standard plan and the hemisphere of lamp positions
+  acquisition::PlanOptions plans;  // the calibration plans
   StorageOptions storage;
   RecoveryOptions recovery;
   ProcessingOptions processing;
@@ -170,6 +111,8 @@ struct DaemonConfig {
     v("api", api);
   }
   Status Validate() const;
+  // What the scan plans read.
+  acquisition::PlanInputs plan_inputs() const { return {scan, plans}; }
 };
 
 Result<DaemonConfig> LoadDaemonConfig(const std::filesystem::path& path);

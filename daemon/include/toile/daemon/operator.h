@@ -9,25 +9,14 @@
 #include <stop_token>
 #include <string>
 
+#include "toile/acquisition/plan.h"
 #include "toile/core/error.h"
 #include "toile/sim/world.h"
 
 namespace toile::daemon {
 
-struct Placement {
-  enum class Kind { kBoard, kSphere, kWhiteTarget };
-  Kind kind = Kind::kBoard;
-  int index = 0;       // board pose or sphere position, 0-based
-  int count = 1;       // of how many
-  std::string prompt;  // what to do, for a person
-};
-
-class Operator {
- public:
-  virtual ~Operator() = default;
-  // Returns once the target is placed and still; kCancelled when `stop` is requested first.
-  virtual Status Place(const Placement& placement, std::stop_token stop) = 0;
-};
+using acquisition::Operator;
+using acquisition::Placement;
 
 // Prints the prompt on `out` and waits for a line on the file descriptor `in` (Enter); end of
 // input is an error that says the plan needs someone at the rig.

@@ -74,4 +74,16 @@ Result<ProcessingReport> ProcessSession(const std::filesystem::path& session,
                                         const RigCalibration& calibration,
                                         const ProcessingOptions& options, JobContext& context);
 
+// ProcessSession as one job on a pool of its own (options.jobs), waited for: `on_progress` sees
+// the job's stage and progress from its worker; `stop` cancels it at its next check. `job` is how
+// it ended (succeeded, failed or cancelled), `report` is set when it succeeded.
+struct ProcessedSession {
+  JobInfo job;
+  std::optional<ProcessingReport> report;
+};
+Result<ProcessedSession> ProcessSessionAndWait(
+    const std::filesystem::path& session, const RigCalibration& calibration,
+    const ProcessingOptions& options, std::stop_token stop = {},
+    const std::function<void(const JobInfo&)>& on_progress = {});
+
 }  // namespace toile::daemon

@@ -55,7 +55,7 @@ class Service {
 
   // Starts `plan` into a new session `id` (a fresh one when empty); kBusy while a scan runs,
   // kInvalidArgument when the id exists.
-  Result<std::string> StartScan(Plan plan, std::string id = {});
+  Result<std::string> StartScan(const std::string& plan, std::string id = {});
   // Continues an interrupted session (its own plan).
   Result<std::string> ResumeInterrupted(const std::string& id);
   Status Pause(const std::string& id);
@@ -87,8 +87,8 @@ class Service {
   JobPool& jobs() { return *jobs_; }
 
  private:
-  Result<std::string> Launch(Plan plan, std::string id, bool resume);
-  void Run(Plan plan, std::string id, bool resume, std::stop_token stop);
+  Result<std::string> Launch(std::string plan, std::string id, bool resume);
+  void Run(const std::string& plan, std::string id, bool resume, std::stop_token stop);
   Status CheckCurrent(const std::string& id) const;
 
   DaemonConfig config_;

@@ -13,34 +13,14 @@
 #include <mutex>
 #include <stop_token>
 
+#include "toile/acquisition/plan.h"
 #include "toile/core/recording.h"
 #include "toile/daemon/config.h"
 #include "toile/daemon/operator.h"
 #include "toile/daemon/reconnecting.h"
 #include "toile/drivers/projector.h"
 #include "toile/drivers/registry.h"
-#include "toile/sim/scan.h"
-
-namespace toile::daemon {
-
-// What a session captures. standard: the geometry scan, then the reflectance scan (scan:);
-// geometry or reflectance alone; the calibration plans (plans:): calibration (the board in each
-// pose under the structured light), arm (the chrome sphere under every lamp position),
-// radiometry (the white target). A calibration plan asks its operator to move the targets.
-enum class Plan { kStandard, kGeometry, kReflectance, kCalibration, kArm, kRadiometry };
-
-}  // namespace toile::daemon
-
-template <>
-struct toile::EnumNames<toile::daemon::Plan> {
-  static constexpr std::pair<toile::daemon::Plan, std::string_view> kValues[] = {
-      {toile::daemon::Plan::kStandard, "geometry+reflectance"},
-      {toile::daemon::Plan::kGeometry, "geometry"},
-      {toile::daemon::Plan::kReflectance, "reflectance"},
-      {toile::daemon::Plan::kCalibration, "calibration"},
-      {toile::daemon::Plan::kArm, "arm"},
-      {toile::daemon::Plan::kRadiometry, "radiometry"}};
-};
+#include "toile/sim/world.h"
 
 namespace toile::daemon {
 
@@ -60,14 +40,6 @@ class PauseGate {
   bool paused_ = false;
 };
 
-// The geometry scan's structured-light sequence for a projector of `width` x `height`, and its
-// descriptor (stored with the geometry stream).
-struct GeometryPatterns {
-  drivers::PatternSequence sequence;
-  nlohmann::json descriptor;
-};
-Result<GeometryPatterns> MakeGeometryPatterns(const sim::ScanOptions& scan, int width, int height);
-
 // The rig's devices opened from the configuration through the registry (every driver: sim,
 // hardware, replay), each wrapped so that it is waited for and reopened when it goes away.
 struct RigDevices {
@@ -83,17 +55,17 @@ struct RigDevices {
   // null: a pool of its own.
   static Result<std::unique_ptr<RigDevices>> Open(
       const DaemonConfig& config, std::shared_ptr<sim::SimWorldPool> worlds = nullptr);
-  sim::ScanDevices devices() const { return {*camera, *projector, *arm}; }
+  acquisition::ScanDevices devices() const { return {*camera, *projector, *arm}; }
 };
 
 struct SessionOptions {
   std::filesystem::path directory;
   bool resume = false;                // continue the interrupted session in `directory`
   std::filesystem::path config_file;  // recorded in the start document
-  Plan plan = Plan::kStandard;        // a resumed session keeps the plan it was started with
+  std::string plan = "standard";      // a registered plan; a resumed session keeps its own
   // Asked to move the targets of a calibration plan; a simulated rig places its own. Null: a
   // calibration plan on real devices is refused.
-  Operator* person = nullptr;
+  acquisition::Operator* person = nullptr;
   PauseGate* pause = nullptr;  // may be null
   // Called with the session's devices once they are open, and with null before they close (the
   // emergency stop reaches them through it); may be empty.
@@ -102,7 +74,7 @@ struct SessionOptions {
 };
 
 struct SessionReport {
-  Plan plan = Plan::kStandard;  // the one run (a resumed session's own)
+  std::string plan;  // the one run (a resumed session's own)
   ExitStatus exit = ExitStatus::kSuccess;
   bool stopped = true;      // false: left without a stop document (full disk), resumable
   size_t events = 0;        // in the recording, all sessions of it together
@@ -113,16 +85,6 @@ struct SessionReport {
 // Estimated bytes of `frames` frames (uncompressed: an upper bound of what is written).
 uint64_t EstimateScanBytes(int frames, const drivers::CameraCapabilities& camera,
                            drivers::PixelFormat format);
-
-// The frames the plan takes (the disk estimate, the progress).
-int PlanFrames(const DaemonConfig& config, Plan plan, int patterns);
-
-// Runs the plan's steps (the scan: and plans: sections of `config`) into `writer`; a calibration
-// plan asks `person` to place its targets. Steps already recorded are skipped (a resumed session).
-Status RunPlan(const DaemonConfig& config, Plan plan, const sim::ScanDevices& devices,
-               const GeometryPatterns& patterns, Operator* person, RecordingWriter& writer,
-               const std::function<void(const sim::ScanProgress&)>& progress = {},
-               std::stop_token stop = {});
 
 // What the emergency stop did to each device it reached.
 struct DeviceStop {
@@ -143,7 +105,7 @@ struct EmergencyStopReport {
 // arm (halted, further moves refused until cleared, then its lamp turned off by its own command,
 // not left to the firmware) and the projector (black). Each device is tried even when another
 // fails; the report says what each one did.
-EmergencyStopReport EmergencyStopAll(const sim::ScanDevices& devices);
+EmergencyStopReport EmergencyStopAll(const acquisition::ScanDevices& devices);
 // The same with no session open: the projector and the arm of `config` each opened on its own
 // (one that cannot be opened is reported, and does not keep the other from being stopped).
 EmergencyStopReport EmergencyStopConfigured(const DaemonConfig& config);
@@ -157,6 +119,6 @@ Result<DeviceDrivers> CheckDevices(const DaemonConfig& config);
 
 Result<SessionReport> RunSession(
     const DaemonConfig& config, const SessionOptions& options, std::stop_token stop = {},
-    const std::function<void(const sim::ScanProgress&)>& progress = {});
+    const std::function<void(const acquisition::ScanProgress&)>& progress = {});
 
 }  // namespace toile::daemon

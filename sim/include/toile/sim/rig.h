@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "toile/acquisition/plans.h"
 #include "toile/core/arm_model.h"
 #include "toile/core/board.h"
 #include "toile/core/camera_model.h"
@@ -16,7 +17,6 @@
 #include "toile/drivers/arm_motion.h"
 #include "toile/drivers/light_arm.h"
 #include "toile/sim/painting.h"
-#include "toile/sim/scan.h"
 
 namespace toile::sim {
 
@@ -264,10 +264,10 @@ struct SimRigOptions {
   SimProjectorOptions projector;
   SimArmOptions arm;
   TargetsOptions targets;
-  ScanOptions scan;                         // the standard captures of `toile sim scan`
-  ArmScanOptions arm_scan;                  // `toile sim scan --plan arm`
-  RadiometryScanOptions radiometry_scan;    // `toile sim scan --plan radiometry`
-  CalibrationScanOptions calibration_scan;  // `toile sim scan --plan calibration`
+  acquisition::ScanOptions scan;                       // the standard captures of `toile sim scan`
+  acquisition::ArmScanOptions arm_scan;                // `toile sim scan --plan arm`
+  acquisition::RadiometryScanOptions radiometry_scan;  // `toile sim scan --plan radiometry`
+  acquisition::CalibrationScanOptions calibration_scan;  // `toile sim scan --plan calibration`
 
   template <typename V>
   void Fields(V& v) {

@@ -99,6 +99,11 @@ struct SimFaults {
   Status Validate() const;
 };
 
+// A session's truth/ (docs/simulation.md): the simulator's exact calibration, the painting's
+// heightfield and materials, what each pixel sees. The accuracy figures are measured against it,
+// and processing can be calibrated with it.
+Status WriteSessionTruth(const SimWorld& world, const std::filesystem::path& session);
+
 // Worlds shared by every simulated device opened from the same rig file.
 class SimWorldPool {
  public:

@@ -1,8 +1,10 @@
-// The standard captures, run directly on devices (the simulated ones for `toile sim scan`) and
-// written as a recording: a geometry scan (every structured-light pattern at every exposure of
-// the bracket, lamp off) and a reflectance scan (every lamp position of the hemisphere plan at
-// every exposure, projector dark). Steps already in the recording are skipped, so an
-// interrupted scan continues where it stopped.
+// The plans' options (toiled's scan: and plans: sections, a simulated rig's scan sections) and
+// their captures, each run directly on devices and written as a recording. Steps already in the
+// recording are skipped, so an interrupted scan continues where it stopped.
+//
+// The standard plan: a geometry scan (every structured-light pattern at every exposure of the
+// bracket, lamp off) and a reflectance scan (every lamp position of the hemisphere plan at every
+// exposure, projector dark).
 #pragma once
 
 #include <functional>
@@ -11,12 +13,11 @@
 #include <string>
 #include <vector>
 
+#include "toile/acquisition/steps.h"
+#include "toile/core/board.h"
 #include "toile/core/recording.h"
-#include "toile/drivers/camera.h"
-#include "toile/drivers/light_arm.h"
-#include "toile/drivers/projector.h"
 
-namespace toile::sim {
+namespace toile::acquisition {
 
 struct HemisphereRing {
   double elevation_deg = 45;
@@ -28,27 +29,6 @@ struct HemisphereRing {
     v("elevation_deg", elevation_deg);
     v("count", count);
     v("azimuth_offset_deg", azimuth_offset_deg);
-  }
-  Status Validate() const;
-};
-
-// What every scan sets on the camera, and how long it waits for the devices.
-struct CaptureSettingsOptions {
-  double gain_db = 0;
-  drivers::PixelFormat pixel_format = drivers::PixelFormat::kBayerRG12;
-  double capture_timeout_ms = 20000;
-  // A frame that does not come within capture_timeout_ms, or comes torn (packets lost), is
-  // captured again this many times (the pattern or lamp unchanged, stale frames flushed).
-  int capture_retries = 2;
-  double move_timeout_ms = 30000;
-
-  template <typename V>
-  void Fields(V& v) {
-    v("gain_db", gain_db);
-    v("pixel_format", pixel_format);
-    v("capture_timeout_ms", capture_timeout_ms);
-    v("capture_retries", capture_retries);
-    v("move_timeout_ms", move_timeout_ms);
   }
   Status Validate() const;
 };
@@ -80,18 +60,6 @@ struct ScanOptions : CaptureSettingsOptions {
   Status Validate() const;
   std::vector<drivers::ArmPosition> LampPositions() const;
   int FrameCount(int patterns) const;
-};
-
-struct ScanProgress {
-  int done = 0;
-  int total = 0;
-  std::string step_id;
-};
-
-struct ScanDevices {
-  drivers::Camera& camera;
-  drivers::Projector& projector;
-  drivers::LightArm& arm;
 };
 
 // Runs the scan into `writer`. `patterns` is the structured-light sequence and `pattern_descriptor`
@@ -211,4 +179,68 @@ Status RunRadiometryScan(const RadiometryScanOptions& options, ScanDevices devic
                          const std::function<void(const ScanProgress&)>& progress = {},
                          std::stop_token stop = {});
 
-}  // namespace toile::sim
+// The calibration plans as toiled runs them (plans: of its configuration; docs/daemon.md): the
+// capture options above, with the targets and how many times the operator places them. The lamp
+// positions of the arm and radiometry plans are the scan's hemisphere plan (scan.rings).
+struct CalibrationPlanOptions : CalibrationScanOptions {
+  int poses = 12;   // board poses the operator is asked for
+  BoardSpec board;  // the printed board
+
+  template <typename V>
+  void Fields(V& v) {
+    v("poses", poses);
+    v("board", board);
+    CalibrationScanOptions::Fields(v);
+  }
+  Status Validate() const;
+};
+
+struct ArmPlanOptions : ArmScanOptions {
+  int sphere_positions = 3;  // where the operator puts the chrome sphere, one after the other
+  double sphere_radius_mm = 12.5;
+  // Every lamp_stride-th position of the scan's plan is calibrated: the arm's model carries the
+  // others.
+  int lamp_stride = 1;
+
+  template <typename V>
+  void Fields(V& v) {
+    v("sphere_positions", sphere_positions);
+    v("sphere_radius_mm", sphere_radius_mm);
+    v("lamp_stride", lamp_stride);
+    ArmScanOptions::Fields(v);
+  }
+  Status Validate() const;
+};
+
+struct RadiometryPlanOptions : RadiometryScanOptions {
+  double white_target_albedo = 0.99;  // the white target's certified reflectance
+  int lamp_stride = 1;                // every lamp_stride-th position of the scan's plan
+
+  template <typename V>
+  void Fields(V& v) {
+    v("white_target_albedo", white_target_albedo);
+    v("lamp_stride", lamp_stride);
+    RadiometryScanOptions::Fields(v);
+  }
+  Status Validate() const;
+};
+
+struct PlanOptions {
+  CalibrationPlanOptions calibration;
+  ArmPlanOptions arm;
+  RadiometryPlanOptions radiometry;
+
+  template <typename V>
+  void Fields(V& v) {
+    v("calibration", calibration);
+    v("arm", arm);
+    v("radiometry", radiometry);
+  }
+  Status Validate() const;
+};
+
+// Every `stride`-th of `positions`.
+std::vector<drivers::ArmPosition> EveryNth(const std::vector<drivers::ArmPosition>& positions,
+                                           int stride);
+
+}  // namespace toile::acquisition
