@@ -2,6 +2,9 @@
 toile_add_library(daemon
   SOURCES
     src/api.cc
+    src/api_metrics.cc
+    src/api_routes.cc
+    src/api_token.cc
     src/config.cc
     src/events.cc
     src/http_server.cc
