@@ -2,6 +2,7 @@ toile_add_test(drivers
   SOURCES
     arm_motion_test.cc
     aravis_camera_test.cc
+    camera_conformance_test.cc
     display_projector_test.cc
     interfaces_test.cc
     lightcrafter_test.cc

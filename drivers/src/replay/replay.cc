@@ -75,6 +75,8 @@ class ReplayCamera final : public Camera, ReplayDevice {
             {TriggerMode::kSoftware, TriggerMode::kFreeRun}};
   }
   Result<CaptureSettings> Configure(const CaptureSettings& wanted) override {
+    if (Status ok = Capabilities().Supports(wanted); !ok)
+      return std::unexpected(ok.error().WithContext(Identity().Describe("camera")));
     std::lock_guard lock(mutex_);
     settings_ = wanted;
     return settings_;
