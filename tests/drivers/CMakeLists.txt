@@ -1,5 +1,6 @@
 toile_add_test(drivers
   SOURCES
+    arm_conformance_test.cc
     arm_motion_test.cc
     aravis_camera_test.cc
     camera_conformance_test.cc

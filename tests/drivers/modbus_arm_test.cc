@@ -18,6 +18,7 @@
 #include <thread>
 
 #include "../core/test_dir.h"
+#include "pty_pair.h"
 #include "toile/core/config.h"
 #include "toile/drivers/sim_arm_server.h"
 
@@ -311,38 +312,9 @@ TEST(ModbusArm, ThousandMovesWithFivePercentOfRequestsFaulted) {
   EXPECT_LE(failed, 10);
 }
 
-// A socat pty pair: two linked serial devices.
-class PtyPair {
- public:
-  explicit PtyPair(const std::filesystem::path& dir) : a_(dir / "arm"), b_(dir / "ctl") {
-    const std::string left = fmt::format("pty,raw,echo=0,link={}", a_.string());
-    const std::string right = fmt::format("pty,raw,echo=0,link={}", b_.string());
-    const char* argv[] = {"socat", left.c_str(), right.c_str(), nullptr};
-    if (posix_spawnp(&pid_, "socat", nullptr, nullptr, const_cast<char**>(argv), environ) != 0)
-      pid_ = 0;
-    for (int i = 0;
-         i < 200 && pid_ && !(std::filesystem::exists(a_) && std::filesystem::exists(b_)); ++i) {
-      std::this_thread::sleep_for(10ms);
-    }
-  }
-  ~PtyPair() {
-    if (pid_) {
-      kill(pid_, SIGTERM);
-      waitpid(pid_, nullptr, 0);
-    }
-  }
-  bool ok() const { return pid_ && std::filesystem::exists(a_) && std::filesystem::exists(b_); }
-  const std::filesystem::path& arm_end() const { return a_; }
-  const std::filesystem::path& controller_end() const { return b_; }
-
- private:
-  std::filesystem::path a_, b_;
-  pid_t pid_ = 0;
-};
-
 TEST(ModbusArm, RtuOverAPtyPairWithFaults) {
   testing::TempDir dir;
-  PtyPair pty(dir.path());
+  testing::PtyPair pty(dir.path());
   ASSERT_TRUE(pty.ok()) << "socat could not make a pty pair (run scripts/install-deps)";
   SimArmServerOptions options = FastArm();
   options.map.unit_id = 17;
