@@ -209,6 +209,7 @@ Status SimProjector::Prepare(const drivers::PatternSequence& sequence, Milliseco
 }
 
 Status SimProjector::Show(int index, Milliseconds timeout, std::stop_token stop) {
+  if (stop.stop_requested()) return std::unexpected(drivers::CancelledError(Describe(), "show"));
   TOILE_RETURN_IF_ERROR(faults_.Operation("show"));
   if (faults_.Every(faults_.faults().timeout_every_n)) {
     return WaitOut(timeout, stop, Describe(), "show");

@@ -8,6 +8,7 @@ toile_add_test(drivers
     interfaces_test.cc
     lightcrafter_test.cc
     modbus_arm_test.cc
+    projector_conformance_test.cc
     registry_test.cc
     resources_test.cc
     v4l2_camera_test.cc
