@@ -5,40 +5,6 @@
 
 namespace toile {
 
-std::string_view ToString(ErrorCode code) {
-  switch (code) {
-    case ErrorCode::kInvalidArgument:
-      return "invalid argument";
-    case ErrorCode::kParse:
-      return "parse error";
-    case ErrorCode::kNotFound:
-      return "not found";
-    case ErrorCode::kIo:
-      return "I/O error";
-    case ErrorCode::kDiskFull:
-      return "disk full";
-    case ErrorCode::kCorrupt:
-      return "corrupt data";
-    case ErrorCode::kDevice:
-      return "device error";
-    case ErrorCode::kDisconnected:
-      return "device disconnected";
-    case ErrorCode::kTimeout:
-      return "timeout";
-    case ErrorCode::kCancelled:
-      return "cancelled";
-    case ErrorCode::kBusy:
-      return "busy";
-    case ErrorCode::kUnsupported:
-      return "unsupported";
-    case ErrorCode::kPermission:
-      return "permission denied";
-    case ErrorCode::kInternal:
-      return "internal error";
-  }
-  return "unknown error";
-}
-
 Error Error::WithContext(std::string_view context) const& {
   return Error(code_, fmt::format("{}: {}", context, message_), key_);
 }

@@ -20,18 +20,6 @@ Status CheckImageSize(int64_t width, int64_t height, int64_t channels, size_t el
   return Ok();
 }
 
-std::string_view ToString(PixelDepth depth) {
-  switch (depth) {
-    case PixelDepth::kU8:
-      return "u8";
-    case PixelDepth::kU16:
-      return "u16";
-    case PixelDepth::kF32:
-      return "f32";
-  }
-  return "?";
-}
-
 PixelDepth DepthOf(const AnyImage& image) {
   return std::visit(
       [](const auto& im) { return DepthOf<typename std::decay_t<decltype(im)>::value_type>(); },

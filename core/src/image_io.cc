@@ -30,20 +30,6 @@ bool StartsWith(const std::vector<uint8_t>& bytes, std::span<const uint8_t> magi
   return bytes.size() >= magic.size() && std::equal(magic.begin(), magic.end(), bytes.begin());
 }
 
-std::string_view FormatName(ImageFormat format) {
-  switch (format) {
-    case ImageFormat::kPng:
-      return "PNG";
-    case ImageFormat::kTiff:
-      return "TIFF";
-    case ImageFormat::kExr:
-      return "OpenEXR";
-    case ImageFormat::kJpeg:
-      return "JPEG";
-  }
-  return "?";
-}
-
 Status CheckMagic(const std::filesystem::path& path, const std::vector<uint8_t>& bytes,
                   ImageFormat format) {
   bool ok = false;
@@ -63,7 +49,7 @@ Status CheckMagic(const std::filesystem::path& path, const std::vector<uint8_t>&
   }
   if (!ok) {
     return MakeError(ErrorCode::kCorrupt, "'{}' is not a {} file ({} bytes, wrong signature)",
-                     path.string(), FormatName(format), bytes.size());
+                     path.string(), EnumToString(format), bytes.size());
   }
   return Ok();
 }
@@ -198,7 +184,7 @@ Status WriteEncoded(const std::filesystem::path& path, ConstImageView<T> image,
     if (!cv::imencode(format == ImageFormat::kPng ? ".png" : ".tiff", SwapRedBlue(ToMat(image)),
                       bytes, params)) {
       return MakeError(ErrorCode::kIo, "encoding '{}' as {} failed", path.string(),
-                       FormatName(format));
+                       EnumToString(format));
     }
   } catch (const cv::Exception& e) {
     return MakeError(ErrorCode::kIo, "encoding '{}': {}", path.string(), e.what());
@@ -321,7 +307,7 @@ Result<AnyImage> ReadImage(const std::filesystem::path& path) {
   }
   if (decoded.empty()) {
     return MakeError(ErrorCode::kCorrupt, "'{}': {} data cannot be decoded (truncated or damaged)",
-                     path.string(), FormatName(format));
+                     path.string(), EnumToString(format));
   }
   cv::Mat rgb = SwapRedBlue(decoded);
   switch (rgb.depth()) {

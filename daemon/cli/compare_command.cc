@@ -41,7 +41,7 @@ int CompareMap(const CompareArgs& a) {
                             map->height(), truth->xyz.width(), truth->xyz.height()));
   }
   if (!a.heightfield.empty()) {
-    auto hf = processing::ReadHeightfield(std::filesystem::path(a.heightfield) / "heightfield.exr");
+    auto hf = processing::ReadHeightfieldIn(a.heightfield);
     if (!hf) return Fail(hf.error().message());
     *map = processing::MapOnHeightfield(*map, *hf);
   }

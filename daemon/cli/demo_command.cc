@@ -201,6 +201,216 @@ void PrintCalibration(const nlohmann::json& c) {
   }
 }
 
+// The rig's protocol peers on loopback, rendering and moving one simulated world: Aravis' fake
+// GigE camera and the Modbus TCP light arm.
+struct DemoPeers {
+  std::shared_ptr<sim::SimWorld> world;
+  std::shared_ptr<sim::SimWorldPool> worlds;  // the world, served for the rig file
+  std::unique_ptr<sim::SimGigeCamera> camera;
+  std::unique_ptr<drivers::SimArmServer> arm;
+};
+
+Result<DemoPeers> StartPeers(const fs::path& rig_file, sim::SimRigOptions& rig) {
+  ProgressBar setup("the simulated rig and its protocol peers", 3);
+  // Aravis' fake camera offers colour in 8 bits (BayerRG8): the simulated sensor is made an
+  // 8-bit one, so that its exact calibration (dark level, full scale) is that of the frames.
+  rig.camera.sensor = rig.camera.sensor.AtDepth(8);
+  DemoPeers peers;
+  TOILE_ASSIGN_OR_RETURN(peers.world, sim::SimWorld::Create(rig));
+  peers.worlds = std::make_shared<sim::SimWorldPool>();
+  peers.worlds->Put(rig_file, peers.world);
+  setup.Update(1, "Aravis' fake GigE camera on loopback");
+  // Its serial names this process: a second demo on the machine must not open this camera.
+  TOILE_ASSIGN_OR_RETURN(
+      peers.camera, sim::SimGigeCamera::Start(peers.world, fmt::format("DEMO-{}", ::getpid())));
+  setup.Update(2, "the Modbus TCP light arm on loopback");
+  drivers::SimArmServerOptions arm_options;
+  arm_options.motion = rig.arm.Motion();
+  arm_options.limits = rig.arm.limits;
+  TOILE_ASSIGN_OR_RETURN(peers.arm, drivers::SimArmServer::ListenTcp(arm_options, "127.0.0.1", 0));
+  sim::SimWorld& scene = *peers.world;
+  peers.arm->SetListener({[&scene](const drivers::ArmPosition& p) { scene.StartMove(p); },
+                          [&scene] { scene.StopArm(); },
+                          [&scene](bool on, double intensity) { scene.SetLamp(on, intensity); }});
+  peers.arm->Start();
+  setup.Finish(
+      fmt::format("camera {}, arm 127.0.0.1:{}", peers.camera->device_id(), peers.arm->port()));
+  return peers;
+}
+
+// The session's processing, a progress bar a stage.
+Result<daemon::ProcessingReport> ProcessShowingStages(const fs::path& session,
+                                                      const RigCalibration& calibration,
+                                                      const daemon::ProcessingOptions& options) {
+  std::string stage;
+  std::unique_ptr<ProgressBar> stage_bar;
+  auto ended = daemon::ProcessSessionAndWait(
+      session, calibration, options, {}, [&](const daemon::JobInfo& info) {
+        if (info.state != daemon::JobState::kRunning || info.stage.empty()) return;
+        if (info.stage != stage) {
+          if (stage_bar) stage_bar->Finish();
+          stage = info.stage;
+          stage_bar = std::make_unique<ProgressBar>(
+              fmt::format("{} ({}/{})", stage, info.stage_index, info.stages), 1);
+        }
+        if (info.total > 0) {
+          stage_bar->SetTotal(info.total);
+          stage_bar->Update(info.done);
+        }
+      });
+  const bool succeeded = ended && ended->report;
+  if (stage_bar && succeeded) stage_bar->Finish();
+  if (stage_bar && !succeeded) stage_bar->Stop("failed");
+  if (!ended) return std::unexpected(ended.error());
+  if (!succeeded) return MakeError(ErrorCode::kInternal, "{}", ended->job.error);
+  return std::move(*ended->report);
+}
+
+// The products against the truth, along each pixel's ray: the structured light's map and
+// heightfield, and the copy's heightfield (fused).
+struct DemoScores {
+  MapScores sl_map, sl_heightfield, copy_heightfield;
+};
+
+Result<DemoScores> ScoreAgainstTruth(const fs::path& session,
+                                     const daemon::SessionProducts& products, bool fused) {
+  TOILE_ASSIGN_OR_RETURN(sim::TruePoints truth, sim::ReadCameraTruth(session / "truth"));
+  TOILE_ASSIGN_OR_RETURN(processing::Map3D map, processing::ReadMap(products.map));
+  // The relief (the form, once the similarity that a calibration's small errors make of the
+  // whole scan is taken out) and the absolute position.
+  const auto score_map = [&](const Image<float>& xyz, const Image<uint8_t>& valid) {
+    const sim::MapAlignment aligned = sim::AlignMapToTruth(xyz, valid, truth);
+    return MapScores{sim::ScoreMap(aligned.xyz, valid, truth),
+                     sim::ScoreMap(xyz, valid, truth),
+                     sim::ScoreMapNormals(aligned.xyz, valid, truth),
+                     aligned.scale_ppm,
+                     aligned.translation_um,
+                     aligned.rotation_deg};
+  };
+  auto score_heightfield = [&](const fs::path& directory) -> Result<MapScores> {
+    TOILE_ASSIGN_OR_RETURN(processing::Heightfield hf, processing::ReadHeightfieldIn(directory));
+    const processing::Map3D on = processing::MapOnHeightfield(map, hf);
+    return score_map(on.xyz, on.valid);
+  };
+  DemoScores out;
+  out.sl_map = score_map(map.xyz, map.valid);
+  TOILE_ASSIGN_OR_RETURN(out.sl_heightfield, score_heightfield(products.heightfield));
+  TOILE_ASSIGN_OR_RETURN(out.copy_heightfield, score_heightfield(products.CopyHeightfield(fused)));
+  return out;
+}
+
+// summary.json: every figure of the run.
+nlohmann::json DemoSummary(const fs::path& rig_file, size_t frames, const DemoScores& scores,
+                           const daemon::ProcessingReport& processed, size_t boxes,
+                           const std::optional<DemoCalibration>& calibrated,
+                           const nlohmann::json& renders, double scan_seconds) {
+  const auto& fit = *processed.reflectance;
+  const sim::MapScore& score = scores.copy_heightfield.relief;
+  nlohmann::json summary{
+      {"rig", rig_file.string()},
+      {"camera", "aravis: Aravis' fake GigE Vision camera on loopback"},
+      {"arm", "modbus-tcp: the simulated controller on loopback"},
+      {"frames", frames},
+      {"relief_rms_um", score.rms_um},
+      {"relief_median_um", score.median_um},
+      {"valid_fraction", score.valid_fraction()},
+      {"normal_rms_deg", scores.copy_heightfield.normals.rms_deg},
+      {"absolute", scores.copy_heightfield.Absolute()},
+      {"structured_light",
+       {{"relief_rms_um", scores.sl_map.relief.rms_um},
+        {"relief_median_um", scores.sl_map.relief.median_um},
+        {"absolute", scores.sl_map.Absolute()},
+        {"heightfield_relief_rms_um", scores.sl_heightfield.relief.rms_um},
+        {"heightfield_relief_median_um", scores.sl_heightfield.relief.median_um},
+        {"heightfield_normal_rms_deg", scores.sl_heightfield.normals.rms_deg},
+        {"held_out_psnr_db",
+         processed.fusion ? processed.fusion->first_fit_holdout_psnr_db : fit.holdout_psnr_db}}},
+      {"fused", bool(processed.fusion)},
+      {"calibration", calibrated ? calibrated->summary
+                                 : nlohmann::json{{"file", "the simulator's exact calibration"}}},
+      {"heightfield",
+       {{"width", processed.heightfield.width},
+        {"height", processed.heightfield.height},
+        {"pitch_mm", processed.heightfield.pitch_mm},
+        {"max_height_mm", processed.heightfield.max_height_mm}}},
+      {"boxes", boxes},
+      {"fitted_fraction", double(fit.fitted) / double(std::max<size_t>(1, fit.texels))},
+      {"held_out_lights", fit.held_out_lights},
+      {"held_out_psnr_db", fit.holdout_psnr_db},
+      {"renders", renders},
+      {"copy_bytes", processed.copy->written.total_bytes},
+      {"copy_bytes_per_texel", processed.copy->written.bytes_per_texel},
+      {"seconds", {{"scan", scan_seconds}}}};
+  for (const auto& [name, seconds] : processed.stage_seconds) summary["seconds"][name] = seconds;
+  return summary;
+}
+
+// The summary on the terminal, read from summary.json's figures.
+void PrintSummary(const nlohmann::json& s, const daemon::ProcessingReport& processed,
+                  const fs::path& copy, const fs::path& figure, const std::string& summary_file) {
+  fmt::print(
+      "\ntoile demo — the simulated rig through Aravis' fake GigE camera and a Modbus TCP arm\n");
+  if (s["calibration"].contains("camera")) PrintCalibration(s["calibration"]);
+  const double scan_seconds = s["seconds"]["scan"].get<double>();
+  fmt::print("  scan            {} frames in {:.0f} s\n", s["frames"].get<size_t>(), scan_seconds);
+  fmt::print(
+      "  relief          {:.1f} um RMS against the truth (median {:.1f} um), {:.2f} % of the "
+      "canvas measured: the copy's {} heightfield along the camera's rays, its form\n",
+      s["relief_rms_um"].get<double>(), s["relief_median_um"].get<double>(),
+      100 * s["valid_fraction"].get<double>(),
+      s["fused"].get<bool>() ? "fused" : "structured-light");
+  const auto& absolute = s["absolute"];
+  fmt::print(
+      "  absolute        {:.1f} um RMS (median {:.1f} um) before the best similarity onto the "
+      "truth: scale {:+.0f} ppm, {:.0f} um, {:.4f} deg (the calibration's, issue 29)\n",
+      absolute["rms_um"].get<double>(), absolute["median_um"].get<double>(),
+      absolute["similarity"]["scale_ppm"].get<double>(),
+      absolute["similarity"]["translation_um"].get<double>(),
+      absolute["similarity"]["rotation_deg"].get<double>());
+  fmt::print("  normals         {:.2f} deg RMS against the truth, at the camera's pixels\n",
+             s["normal_rms_deg"].get<double>());
+  const auto& sl = s["structured_light"];
+  fmt::print(
+      "  structured light its map {:.1f} um RMS (median {:.1f} um); its heightfield {:.1f} um "
+      "(median {:.1f} um), normals {:.2f} deg, held-out PSNR {:.2f} dB\n",
+      sl["relief_rms_um"].get<double>(), sl["relief_median_um"].get<double>(),
+      sl["heightfield_relief_rms_um"].get<double>(),
+      sl["heightfield_relief_median_um"].get<double>(),
+      sl["heightfield_normal_rms_deg"].get<double>(), sl["held_out_psnr_db"].get<double>());
+  const auto& hf = s["heightfield"];
+  fmt::print("  heightfield     {} x {} texels at {:.3f} mm, highest paint {:.2f} mm, {} boxes\n",
+             hf["width"].get<int>(), hf["height"].get<int>(), hf["pitch_mm"].get<double>(),
+             hf["max_height_mm"].get<double>(), s["boxes"].get<size_t>());
+  fmt::print(
+      "  reflectance     {:.1f} % of texels fitted; {} lamp positions held out: PSNR {:.2f} dB\n",
+      100.0 * s["fitted_fraction"].get<double>(), s["held_out_lights"].get<int>(),
+      s["held_out_psnr_db"].get<double>());
+  fmt::print("  renders         pixels standing out more than the truth copy's most isolated one:");
+  for (const auto& r : s["renders"])
+    fmt::print(" {} {} {}", r["view"].get<std::string>(), r["angle"].get<std::string>(),
+               r["isolated_above_truth"].get<size_t>());
+  fmt::print("\n");
+  fmt::print("  digital copy    {} bytes, {:.2f} bytes a texel -> {}\n",
+             s["copy_bytes"].get<size_t>(), s["copy_bytes_per_texel"].get<double>(), copy.string());
+  fmt::print("  time            scan {:.0f} s", scan_seconds);
+  for (const auto& [name, seconds] : processed.stage_seconds)
+    fmt::print(", {} {:.1f} s", name, seconds);
+  fmt::print("; {:.0f} s in all\n", s["seconds"]["total"].get<double>());
+  fmt::print("  figure          {} (a photograph, the flat textured plane, the hybrid render)\n",
+             figure.string());
+  fmt::print("  summary         {}\n", summary_file);
+}
+
+// The rig's calibration plans as sessions, and the calibration made from them (the codes at
+// four phase steps: each board corner averages a window of them).
+Result<DemoCalibration> CalibrateFromItsPlans(const daemon::DaemonConfig& config,
+                                              const daemon::SessionOptions& options,
+                                              const fs::path& out, const DemoPeers& peers) {
+  daemon::DaemonConfig plans = config;
+  plans.scan.phase_steps = 4;
+  return CalibrateDemoRig(plans, options, out / "calibration", peers.world);
+}
+
 int RunDemo(const DemoArgs& a) {
   auto log = Logger("demo");
   const auto t0 = Clock::now();
@@ -213,41 +423,15 @@ int RunDemo(const DemoArgs& a) {
   fs::remove_all(session, ec);
   fs::create_directories(out, ec);
 
-  ProgressBar setup("the simulated rig and its protocol peers", 3);
-  // Aravis' fake camera offers colour in 8 bits (BayerRG8): the simulated sensor is made an
-  // 8-bit one, so that its exact calibration (dark level, full scale) is that of the frames.
-  rig->camera.sensor = rig->camera.sensor.AtDepth(8);
-  auto world = sim::SimWorld::Create(*rig);
-  if (!world) return Fail(world.error().message());
-  auto worlds = std::make_shared<sim::SimWorldPool>();
-  worlds->Put(rig_file, *world);
-  setup.Update(1, "Aravis' fake GigE camera on loopback");
-  // Its serial names this process: a second demo on the machine must not open this camera.
-  auto camera = sim::SimGigeCamera::Start(*world, fmt::format("DEMO-{}", ::getpid()));
-  if (!camera) return Fail(camera.error().message());
-  setup.Update(2, "the Modbus TCP light arm on loopback");
-  drivers::SimArmServerOptions arm_options;
-  arm_options.motion = rig->arm.Motion();
-  arm_options.limits = rig->arm.limits;
-  auto arm = drivers::SimArmServer::ListenTcp(arm_options, "127.0.0.1", 0);
-  if (!arm) return Fail(arm.error().message());
-  sim::SimWorld& scene = **world;
-  (*arm)->SetListener({[&scene](const drivers::ArmPosition& p) { scene.StartMove(p); },
-                       [&scene] { scene.StopArm(); },
-                       [&scene](bool on, double intensity) { scene.SetLamp(on, intensity); }});
-  (*arm)->Start();
-  setup.Finish(fmt::format("camera {}, arm 127.0.0.1:{}", (*camera)->device_id(), (*arm)->port()));
-
-  auto config = DemoConfig(rig_file, *rig, (*camera)->device_id(), (*arm)->port(), a);
+  auto peers = StartPeers(rig_file, *rig);
+  if (!peers) return Fail(peers.error().message());
+  auto config = DemoConfig(rig_file, *rig, peers->camera->device_id(), peers->arm->port(), a);
   if (!config) return Fail(config.error().message());
   daemon::SessionOptions options{session, false, "<toile demo>"};
-  options.worlds = worlds;
+  options.worlds = peers->worlds;
   std::optional<DemoCalibration> calibrated;
   if (!a.truth_calibration) {
-    // The calibration's codes at four phase steps: each board corner averages a window of them.
-    daemon::DaemonConfig plans = *config;
-    plans.scan.phase_steps = 4;
-    auto rig_calibration = CalibrateDemoRig(plans, options, out / "calibration", *world);
+    auto rig_calibration = CalibrateFromItsPlans(*config, options, out, *peers);
     if (!rig_calibration) return Fail(rig_calibration.error().message());
     calibrated = std::move(*rig_calibration);
     config->calibration = calibrated->file.string();
@@ -265,64 +449,18 @@ int RunDemo(const DemoArgs& a) {
 
   // The simulator's truth, which the summary scores against (and its exact calibration, which
   // processing uses with --truth-calibration).
-  if (auto ok = sim::WriteSessionTruth(scene, session); !ok) return Fail(ok.error().message());
-  (*arm)->Shutdown();
-  camera->reset();
+  if (auto ok = sim::WriteSessionTruth(*peers->world, session); !ok)
+    return Fail(ok.error().message());
+  peers->arm->Shutdown();
+  peers->camera.reset();
 
   auto calibration = daemon::SessionCalibration(*config, session);
   if (!calibration) return Fail(calibration.error().message());
-  std::string stage;
-  std::unique_ptr<ProgressBar> stage_bar;
-  auto ended = daemon::ProcessSessionAndWait(
-      session, *calibration, config->processing, {}, [&](const daemon::JobInfo& info) {
-        if (info.state != daemon::JobState::kRunning || info.stage.empty()) return;
-        if (info.stage != stage) {
-          if (stage_bar) stage_bar->Finish();
-          stage = info.stage;
-          stage_bar = std::make_unique<ProgressBar>(
-              fmt::format("{} ({}/{})", stage, info.stage_index, info.stages), 1);
-        }
-        if (info.total > 0) {
-          stage_bar->SetTotal(info.total);
-          stage_bar->Update(info.done);
-        }
-      });
-  const bool succeeded = ended && ended->report;
-  if (stage_bar && succeeded) stage_bar->Finish();
-  if (stage_bar && !succeeded) stage_bar->Stop("failed");
-  if (!succeeded) return Fail(ended ? ended->job.error : ended.error().message());
-  const daemon::ProcessingReport* processed = &*ended->report;
+  auto processed = ProcessShowingStages(session, *calibration, config->processing);
+  if (!processed) return Fail(processed.error().message());
   const daemon::SessionProducts products = daemon::SessionProducts::Of(session);
-
-  // Against the truth, along each pixel's ray: the relief (the form, once the similarity that
-  // a calibration's small errors make of the whole scan is taken out) and the absolute position.
-  auto truth = sim::ReadCameraTruth(session / "truth");
-  auto map = processing::ReadMap(products.map);
-  if (!truth || !map) return Fail((!truth ? truth.error() : map.error()).message());
-  const auto score_map = [&](const Image<float>& xyz, const Image<uint8_t>& valid) {
-    const sim::MapAlignment aligned = sim::AlignMapToTruth(xyz, valid, *truth);
-    return MapScores{sim::ScoreMap(aligned.xyz, valid, *truth),
-                     sim::ScoreMap(xyz, valid, *truth),
-                     sim::ScoreMapNormals(aligned.xyz, valid, *truth),
-                     aligned.scale_ppm,
-                     aligned.translation_um,
-                     aligned.rotation_deg};
-  };
-  const MapScores sl_map = score_map(map->xyz, map->valid);
-  // The heightfields along the same rays: the structured light's, and the copy's (fused).
-  auto score_heightfield = [&](const fs::path& directory) -> Result<MapScores> {
-    TOILE_ASSIGN_OR_RETURN(processing::Heightfield hf,
-                           processing::ReadHeightfield(directory / "heightfield.exr"));
-    const processing::Map3D on = processing::MapOnHeightfield(*map, hf);
-    return score_map(on.xyz, on.valid);
-  };
-  const auto sl_heightfield = score_heightfield(products.heightfield);
-  const auto copy_heightfield =
-      score_heightfield(products.CopyHeightfield(processed->fusion.has_value()));
-  if (!sl_heightfield || !copy_heightfield)
-    return Fail((!sl_heightfield ? sl_heightfield : copy_heightfield).error().message());
-  const sim::MapScore& score = copy_heightfield->relief;
-  const sim::NormalScore& normals = copy_heightfield->normals;
+  auto scores = ScoreAgainstTruth(session, products, processed->fusion.has_value());
+  if (!scores) return Fail(scores.error().message());
 
   auto read = processing::ReadCopy(products.copy);
   if (!read) return Fail(read.error().message());
@@ -332,7 +470,6 @@ int RunDemo(const DemoArgs& a) {
   const fs::path figure = out / "figure1.png";
   if (auto ok = WriteFigureOne(figure, *recording, products.copy); !ok)
     return Fail(ok.error().message());
-
   fs::path render_figures;
   if (a.figures) {
     render_figures = out / "figures" / "render";
@@ -341,94 +478,13 @@ int RunDemo(const DemoArgs& a) {
   auto renders = RendersAgainstTruth(copy, session / "truth", out / "truth-copy", render_figures);
   if (!renders) return Fail(renders.error().message());
 
-  const auto& fit = *processed->reflectance;
-  nlohmann::json summary{
-      {"rig", rig_file.string()},
-      {"camera", "aravis: Aravis' fake GigE Vision camera on loopback"},
-      {"arm", "modbus-tcp: the simulated controller on loopback"},
-      {"frames", report->events},
-      {"relief_rms_um", score.rms_um},
-      {"relief_median_um", score.median_um},
-      {"valid_fraction", score.valid_fraction()},
-      {"normal_rms_deg", normals.rms_deg},
-      {"absolute", copy_heightfield->Absolute()},
-      {"structured_light",
-       {{"relief_rms_um", sl_map.relief.rms_um},
-        {"relief_median_um", sl_map.relief.median_um},
-        {"absolute", sl_map.Absolute()},
-        {"heightfield_relief_rms_um", sl_heightfield->relief.rms_um},
-        {"heightfield_relief_median_um", sl_heightfield->relief.median_um},
-        {"heightfield_normal_rms_deg", sl_heightfield->normals.rms_deg},
-        {"held_out_psnr_db",
-         processed->fusion ? processed->fusion->first_fit_holdout_psnr_db : fit.holdout_psnr_db}}},
-      {"fused", bool(processed->fusion)},
-      {"calibration", calibrated ? calibrated->summary
-                                 : nlohmann::json{{"file", "the simulator's exact calibration"}}},
-      {"heightfield",
-       {{"width", processed->heightfield.width},
-        {"height", processed->heightfield.height},
-        {"pitch_mm", processed->heightfield.pitch_mm},
-        {"max_height_mm", processed->heightfield.max_height_mm}}},
-      {"boxes", copy->boxes.size()},
-      {"fitted_fraction", double(fit.fitted) / double(std::max<size_t>(1, fit.texels))},
-      {"held_out_lights", fit.held_out_lights},
-      {"held_out_psnr_db", fit.holdout_psnr_db},
-      {"renders", *renders},
-      {"copy_bytes", processed->copy->written.total_bytes},
-      {"copy_bytes_per_texel", processed->copy->written.bytes_per_texel},
-      {"seconds", {{"scan", scan_seconds}}}};
-  for (const auto& [name, seconds] : processed->stage_seconds) summary["seconds"][name] = seconds;
+  nlohmann::json summary = DemoSummary(rig_file, report->events, *scores, *processed,
+                                       copy->boxes.size(), calibrated, *renders, scan_seconds);
   summary["seconds"]["total"] = Seconds(t0);
   const std::string summary_file = a.summary.empty() ? (out / "summary.json").string() : a.summary;
   if (auto ok = WriteFileAtomic(summary_file, summary.dump(2) + "\n"); !ok)
     return Fail(ok.error().message());
-
-  fmt::print(
-      "\ntoile demo — the simulated rig through Aravis' fake GigE camera and a Modbus TCP arm\n");
-  if (calibrated) PrintCalibration(calibrated->summary);
-  fmt::print("  scan            {} frames in {:.0f} s\n", report->events, scan_seconds);
-  fmt::print(
-      "  relief          {:.1f} um RMS against the truth (median {:.1f} um), {:.2f} % of the "
-      "canvas measured: the copy's {} heightfield along the camera's rays, its form\n",
-      score.rms_um, score.median_um, 100 * score.valid_fraction(),
-      processed->fusion ? "fused" : "structured-light");
-  fmt::print(
-      "  absolute        {:.1f} um RMS (median {:.1f} um) before the best similarity onto the "
-      "truth: scale {:+.0f} ppm, {:.0f} um, {:.4f} deg (the calibration's, issue 29)\n",
-      copy_heightfield->absolute.rms_um, copy_heightfield->absolute.median_um,
-      copy_heightfield->scale_ppm, copy_heightfield->translation_um,
-      copy_heightfield->rotation_deg);
-  fmt::print("  normals         {:.2f} deg RMS against the truth, at the camera's pixels\n",
-             normals.rms_deg);
-  fmt::print(
-      "  structured light its map {:.1f} um RMS (median {:.1f} um); its heightfield {:.1f} um "
-      "(median {:.1f} um), normals {:.2f} deg, held-out PSNR {:.2f} dB\n",
-      sl_map.relief.rms_um, sl_map.relief.median_um, sl_heightfield->relief.rms_um,
-      sl_heightfield->relief.median_um, sl_heightfield->normals.rms_deg,
-      processed->fusion ? processed->fusion->first_fit_holdout_psnr_db : fit.holdout_psnr_db);
-  fmt::print("  heightfield     {} x {} texels at {:.3f} mm, highest paint {:.2f} mm, {} boxes\n",
-             processed->heightfield.width, processed->heightfield.height,
-             processed->heightfield.pitch_mm, processed->heightfield.max_height_mm,
-             copy->boxes.size());
-  fmt::print(
-      "  reflectance     {:.1f} % of texels fitted; {} lamp positions held out: PSNR {:.2f} dB\n",
-      100.0 * fit.fitted / std::max<size_t>(1, fit.texels), fit.held_out_lights,
-      fit.holdout_psnr_db);
-  fmt::print("  renders         pixels standing out more than the truth copy's most isolated one:");
-  for (const auto& r : *renders)
-    fmt::print(" {} {} {}", r["view"].get<std::string>(), r["angle"].get<std::string>(),
-               r["isolated_above_truth"].get<size_t>());
-  fmt::print("\n");
-  fmt::print("  digital copy    {} bytes, {:.2f} bytes a texel -> {}\n",
-             processed->copy->written.total_bytes, processed->copy->written.bytes_per_texel,
-             products.copy.string());
-  fmt::print("  time            scan {:.0f} s", scan_seconds);
-  for (const auto& [name, seconds] : processed->stage_seconds)
-    fmt::print(", {} {:.1f} s", name, seconds);
-  fmt::print("; {:.0f} s in all\n", Seconds(t0));
-  fmt::print("  figure          {} (a photograph, the flat textured plane, the hybrid render)\n",
-             figure.string());
-  fmt::print("  summary         {}\n", summary_file);
+  PrintSummary(summary, *processed, products.copy, figure, summary_file);
   log->info("demo done in {:.0f} s", Seconds(t0));
   return 0;
 }

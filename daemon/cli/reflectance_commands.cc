@@ -68,7 +68,7 @@ int RunFit(const FitArgs& args) {
       r.fitted, r.texels, r.too_few, r.fitted_second_class, r.lights, r.views);
   fmt::print("samples:");
   for (size_t s = 0; s < size_t(processing::SampleStatus::kCount); ++s)
-    fmt::print(" {} {}", processing::ToString(processing::SampleStatus(s)), r.samples[s]);
+    fmt::print(" {} {}", EnumToString(processing::SampleStatus(s)), r.samples[s]);
   fmt::print("\nfit RMS (median over texels) {:.5f} 1/sr", r.rms_median);
   if (r.held_out_lights > 0) {
     fmt::print("; {} lights held out: PSNR {:.2f} dB ({:.2f} dB behind the strokes)",
@@ -157,8 +157,7 @@ struct ExportRtiArgs {
 int RunExportRti(const ExportRtiArgs& args) {
   auto rec = ReadRecording(args.recording);
   if (!rec) return Fail(rec.error().message());
-  auto hf =
-      processing::ReadHeightfield(std::filesystem::path(args.heightfield) / "heightfield.exr");
+  auto hf = processing::ReadHeightfieldIn(args.heightfield);
   if (!hf) return Fail(hf.error().message());
   auto calibration = ReadCalibration(args.calibration);
   if (!calibration) return Fail(calibration.error().message());

@@ -49,8 +49,7 @@ int RunCopy(const CopyArgs& args) {
   if (!summary) return Fail(summary.error().message());
   const processing::CopyWriteReport* report = &summary->written;
   for (const auto& f : report->files)
-    fmt::print("{:>14} {:>6} {:>10} bytes\n", f.file, processing::CompressionName(f.compression),
-               f.bytes);
+    fmt::print("{:>14} {:>6} {:>10} bytes\n", f.file, EnumToString(f.compression), f.bytes);
   fmt::print(
       "{} x {} texels, {} boxes, bump plane {:.3f} mm: {} bytes, {:.2f} bytes a texel\n-> {}\n",
       summary->width, summary->height, summary->boxes, summary->bump_plane_mm, report->total_bytes,

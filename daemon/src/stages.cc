@@ -65,7 +65,7 @@ Result<HeightfieldSummary> RunHeightfieldStage(const fs::path& map_file,
                          processing::ClassifyRelief(extraction->heightfield, options.relief));
   TOILE_RETURN_IF_ERROR(MakeDirectory(out));
   TOILE_RETURN_IF_ERROR(
-      processing::WriteHeightfield(out / "heightfield.exr", extraction->heightfield));
+      processing::WriteHeightfield(out / processing::kHeightfieldFile, extraction->heightfield));
   if (extraction->surroundings.width() > 0) {
     TOILE_RETURN_IF_ERROR(
         processing::WriteHeightfield(out / "surroundings.exr", extraction->surroundings));
@@ -97,8 +97,7 @@ struct LoadedFitInputs {
 
 Result<LoadedFitInputs> LoadFitInputs(const FitInputs& inputs, const RigCalibration& calibration) {
   LoadedFitInputs loaded;
-  TOILE_ASSIGN_OR_RETURN(loaded.heightfield,
-                         processing::ReadHeightfield(inputs.heightfield / "heightfield.exr"));
+  TOILE_ASSIGN_OR_RETURN(loaded.heightfield, processing::ReadHeightfieldIn(inputs.heightfield));
   if (fs::exists(inputs.heightfield / "surroundings.exr")) {
     TOILE_ASSIGN_OR_RETURN(loaded.surroundings,
                            processing::ReadHeightfield(inputs.heightfield / "surroundings.exr"));
@@ -174,7 +173,8 @@ Result<FuseSummary> RunFuseStage(const FitInputs& inputs, const RigCalibration& 
       processing::Fusion fused,
       processing::FusePositionsAndNormals(loaded.heightfield, first.maps.normal, fusion));
   TOILE_RETURN_IF_ERROR(MakeDirectory(out));
-  TOILE_RETURN_IF_ERROR(processing::WriteHeightfield(out / "heightfield.exr", fused.heightfield));
+  TOILE_RETURN_IF_ERROR(
+      processing::WriteHeightfield(out / processing::kHeightfieldFile, fused.heightfield));
   if (loaded.surroundings)
     TOILE_RETURN_IF_ERROR(
         processing::WriteHeightfield(out / "surroundings.exr", *loaded.surroundings));
@@ -213,7 +213,7 @@ Result<FuseSummary> RunFuseStage(const FitInputs& inputs, const RigCalibration& 
 
 Result<processing::CopySources> CopySourcesFromHeightfield(const fs::path& directory,
                                                            processing::Heightfield& storage) {
-  TOILE_ASSIGN_OR_RETURN(storage, processing::ReadHeightfield(directory / "heightfield.exr"));
+  TOILE_ASSIGN_OR_RETURN(storage, processing::ReadHeightfieldIn(directory));
   processing::CopySources sources;
   sources.pitch_mm = storage.pitch_mm;
   sources.height = storage.height;

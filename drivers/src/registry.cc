@@ -9,18 +9,6 @@
 
 namespace toile::drivers {
 
-std::string_view ToString(DeviceKind kind) {
-  switch (kind) {
-    case DeviceKind::kCamera:
-      return "camera";
-    case DeviceKind::kProjector:
-      return "projector";
-    case DeviceKind::kLightArm:
-      return "light arm";
-  }
-  return "device";
-}
-
 Result<std::string> DriverName(const ConfigNode& section) {
   if (!section.yaml().IsMap()) {
     return std::unexpected(
@@ -42,11 +30,11 @@ Status DeviceRegistry::Register(Table<D>& table, DeviceKind kind, std::string dr
                                 DeviceCheck check) {
   if (driver.empty() || !factory) {
     return MakeError(ErrorCode::kInvalidArgument, "a {} driver needs a name and a factory",
-                     ToString(kind));
+                     EnumToString(kind));
   }
   if (table.contains(driver)) {
     return MakeError(ErrorCode::kInvalidArgument, "{} driver '{}' is registered twice",
-                     ToString(kind), driver);
+                     EnumToString(kind), driver);
   }
   table.emplace(std::move(driver),
                 Entry<D>{std::move(description), std::move(factory), std::move(check)});
@@ -62,8 +50,9 @@ Result<const DeviceRegistry::Entry<D>*> DeviceRegistry::Find(const Table<D>& tab
     std::string known;
     for (const auto& [name, entry] : table) known += (known.empty() ? "" : ", ") + name;
     return std::unexpected(section.Child("driver").MakeError(
-        ErrorCode::kNotFound, fmt::format("no {} driver '{}' in this build (available: {})",
-                                          ToString(kind), driver, known.empty() ? "none" : known)));
+        ErrorCode::kNotFound,
+        fmt::format("no {} driver '{}' in this build (available: {})", EnumToString(kind), driver,
+                    known.empty() ? "none" : known)));
   }
   return &it->second;
 }
@@ -76,13 +65,13 @@ Result<std::unique_ptr<D>> DeviceRegistry::Create(const Table<D>& table, DeviceK
   auto device = entry->factory(section);
   if (!device) {
     return std::unexpected(
-        device.error().WithContext(fmt::format("opening {} '{}'", ToString(kind), driver)));
+        device.error().WithContext(fmt::format("opening {} '{}'", EnumToString(kind), driver)));
   }
   if (!*device) {
-    return MakeError(ErrorCode::kInternal, "{} driver '{}' returned no device", ToString(kind),
+    return MakeError(ErrorCode::kInternal, "{} driver '{}' returned no device", EnumToString(kind),
                      driver);
   }
-  Logger("drivers")->info("opened {}", (*device)->Identity().Describe(ToString(kind)));
+  Logger("drivers")->info("opened {}", (*device)->Identity().Describe(EnumToString(kind)));
   return device;
 }
 

@@ -179,26 +179,6 @@ Status BlendDefaults::Validate() const {
       .Done();
 }
 
-std::string_view CompressionName(ExrCompression compression) {
-  switch (compression) {
-    case ExrCompression::kNone:
-      return "none";
-    case ExrCompression::kRle:
-      return "rle";
-    case ExrCompression::kZips:
-      return "zips";
-    case ExrCompression::kZip:
-      return "zip";
-    case ExrCompression::kPiz:
-      return "piz";
-    case ExrCompression::kPxr24:
-      return "pxr24";
-    case ExrCompression::kB44:
-      return "b44";
-  }
-  return "?";
-}
-
 Status ValidateCopy(const DigitalCopy& copy, std::string_view what) {
   const CopyManifest& m = copy.manifest;
   auto bad = [&](std::string_view field, std::string message) -> Status {
@@ -442,7 +422,7 @@ Result<CopyWriteReport> WriteCopy(const std::filesystem::path& dir, const Digita
     TOILE_RETURN_IF_ERROR(WriteFileAtomic(dir / file, best));
     textures[spec.name] = {{"file", file},
                            {"channels", spec.channels},
-                           {"compression", CompressionName(chosen)},
+                           {"compression", EnumToString(chosen)},
                            {"bytes", best.size()},
                            {"crc32", fmt::format("{:08x}", Crc32(best))}};
     report.files.push_back({file, chosen, best.size()});

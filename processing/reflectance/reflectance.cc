@@ -220,32 +220,6 @@ ReflectanceMaps ReflectanceMaps::Empty(int w, int h) {
   return maps;
 }
 
-std::string_view ToString(SampleStatus status) {
-  switch (status) {
-    case SampleStatus::kOk:
-      return "ok";
-    case SampleStatus::kShadowed:
-      return "shadowed";
-    case SampleStatus::kOccluded:
-      return "occluded";
-    case SampleStatus::kOutside:
-      return "outside";
-    case SampleStatus::kGrazing:
-      return "grazing";
-    case SampleStatus::kSaturated:
-      return "saturated";
-    case SampleStatus::kDark:
-      return "dark";
-    case SampleStatus::kMixed:
-      return "mixed";
-    case SampleStatus::kPartlyShadowed:
-      return "partly_shadowed";
-    case SampleStatus::kCount:
-      break;
-  }
-  return "?";
-}
-
 Status ReflectanceOptions::Validate() const {
   return Check()
       .InRange("holdout", holdout, 0, 1000)

@@ -100,7 +100,7 @@ Status WriteReflectance(const std::filesystem::path& directory, const Reflectanc
   const ReflectanceReport& r = result.report;
   nlohmann::json samples = nlohmann::json::object();
   for (size_t s = 0; s < size_t(SampleStatus::kCount); ++s)
-    samples[std::string(ToString(SampleStatus(s)))] = r.samples[s];
+    samples[std::string(EnumToString(SampleStatus(s)))] = r.samples[s];
   nlohmann::json doc = {
       {"kind", "toile-reflectance"},
       {"version", 1},

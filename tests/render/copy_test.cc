@@ -36,14 +36,14 @@ TEST(Copy, DefaultPaintingCostsAtMostTwentyBytesATexelAndRoundTrips) {
   for (const auto& m : *measured) {
     std::string line = fmt::format("{:>8}:", m.texture);
     for (auto [c, bytes] : m.bytes)
-      line += fmt::format(" {} {:.2f}", CompressionName(c), bytes / double(copy->Texels()));
+      line += fmt::format(" {} {:.2f}", EnumToString(c), bytes / double(copy->Texels()));
     std::cout << line << " bytes/texel\n";
   }
   toile::testing::TempDir dir("copy");
   auto report = WriteCopy(dir.path() / "copy", *copy);
   ASSERT_TRUE(report) << report.error().message();
   for (const auto& f : report->files)
-    std::cout << fmt::format("{:>14} {:>6} {:>9} bytes\n", f.file, CompressionName(f.compression),
+    std::cout << fmt::format("{:>14} {:>6} {:>9} bytes\n", f.file, EnumToString(f.compression),
                              f.bytes);
   std::cout << fmt::format("{} x {} texels, {} boxes: {} bytes, {:.2f} bytes a texel\n",
                            copy->manifest.width, copy->manifest.height, copy->boxes.size(),

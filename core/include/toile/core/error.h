@@ -8,6 +8,8 @@
 #include <string_view>
 #include <utility>
 
+#include "toile/core/enum_names.h"
+
 namespace toile {
 
 enum class ErrorCode {
@@ -27,7 +29,31 @@ enum class ErrorCode {
   kInternal,         // a bug: an invariant that should hold did not
 };
 
-std::string_view ToString(ErrorCode code);
+}  // namespace toile
+
+template <>
+struct toile::EnumNames<toile::ErrorCode> {
+  using C = toile::ErrorCode;
+  static constexpr std::pair<C, std::string_view> kValues[] = {
+      {C::kInvalidArgument, "invalid argument"},
+      {C::kParse, "parse error"},
+      {C::kNotFound, "not found"},
+      {C::kIo, "I/O error"},
+      {C::kDiskFull, "disk full"},
+      {C::kCorrupt, "corrupt data"},
+      {C::kDevice, "device error"},
+      {C::kDisconnected, "device disconnected"},
+      {C::kTimeout, "timeout"},
+      {C::kCancelled, "cancelled"},
+      {C::kBusy, "busy"},
+      {C::kUnsupported, "unsupported"},
+      {C::kPermission, "permission denied"},
+      {C::kInternal, "internal error"}};
+};
+
+namespace toile {
+
+inline std::string_view ToString(ErrorCode code) { return EnumToString(code); }
 
 // An error carries a code, a message that names the offending thing (the config key and line,
 // the file and field, the device and operation), and optionally the dotted key of the option

@@ -24,6 +24,18 @@ concept PixelType = std::same_as<T, uint8_t> || std::same_as<T, uint16_t> || std
 
 enum class PixelDepth { kU8, kU16, kF32 };
 
+}  // namespace toile
+
+template <>
+struct toile::EnumNames<toile::PixelDepth> {
+  static constexpr std::pair<toile::PixelDepth, std::string_view> kValues[] = {
+      {toile::PixelDepth::kU8, "u8"},
+      {toile::PixelDepth::kU16, "u16"},
+      {toile::PixelDepth::kF32, "f32"}};
+};
+
+namespace toile {
+
 template <PixelType T>
 constexpr PixelDepth DepthOf() {
   if constexpr (std::same_as<T, uint8_t>)
@@ -44,7 +56,7 @@ constexpr int CvDepthOf() {
     return CV_32F;
 }
 
-std::string_view ToString(PixelDepth depth);
+inline std::string_view ToString(PixelDepth depth) { return EnumToString(depth); }
 
 constexpr int kMaxChannels = 4;  // of an image file or a cv::Mat
 // What an Image in memory may have: stages keep more than a file's channels in one image (the

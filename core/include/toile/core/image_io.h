@@ -16,6 +16,17 @@ namespace toile {
 
 enum class ImageFormat { kPng, kTiff, kExr, kJpeg };
 
+}  // namespace toile
+
+template <>
+struct toile::EnumNames<toile::ImageFormat> {
+  using F = toile::ImageFormat;
+  static constexpr std::pair<F, std::string_view> kValues[] = {
+      {F::kPng, "PNG"}, {F::kTiff, "TIFF"}, {F::kExr, "OpenEXR"}, {F::kJpeg, "JPEG"}};
+};
+
+namespace toile {
+
 // The format named by the extension (.png, .tif/.tiff, .exr, .jpg/.jpeg), or an error naming
 // the path.
 Result<ImageFormat> FormatFromPath(const std::filesystem::path& path);
@@ -45,6 +56,18 @@ Status WriteImage(const std::filesystem::path& path, const AnyImage& image,
 enum class ExrPixel { kHalf, kFloat };
 // Pxr24 is lossless for half channels only (it rounds float to 24 bits); B44 is lossy.
 enum class ExrCompression { kNone, kZip, kZips, kPiz, kRle, kPxr24, kB44 /* lossy, not offered */ };
+
+}  // namespace toile
+
+template <>
+struct toile::EnumNames<toile::ExrCompression> {
+  using C = toile::ExrCompression;
+  static constexpr std::pair<C, std::string_view> kValues[] = {
+      {C::kNone, "none"}, {C::kZip, "zip"},     {C::kZips, "zips"}, {C::kPiz, "piz"},
+      {C::kRle, "rle"},   {C::kPxr24, "pxr24"}, {C::kB44, "b44"}};
+};
+
+namespace toile {
 
 struct ExrWriteOptions {
   ExrPixel pixel = ExrPixel::kFloat;

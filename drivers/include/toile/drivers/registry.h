@@ -22,7 +22,17 @@
 namespace toile::drivers {
 
 enum class DeviceKind { kCamera, kProjector, kLightArm };
-std::string_view ToString(DeviceKind kind);
+
+}  // namespace toile::drivers
+
+template <>
+struct toile::EnumNames<toile::drivers::DeviceKind> {
+  using K = toile::drivers::DeviceKind;
+  static constexpr std::pair<K, std::string_view> kValues[] = {
+      {K::kCamera, "camera"}, {K::kProjector, "projector"}, {K::kLightArm, "light arm"}};
+};
+
+namespace toile::drivers {
 
 template <typename D>
 using DeviceFactory = std::function<Result<std::unique_ptr<D>>(const ConfigNode& section)>;

@@ -148,7 +148,6 @@ struct CompressionMeasurement {
   std::vector<std::pair<ExrCompression, uint64_t>> bytes;
 };
 Result<std::vector<CompressionMeasurement>> MeasureCopyCompressions(const DigitalCopy& copy);
-std::string_view CompressionName(ExrCompression compression);
 
 // The triangles of a grid of columns x rows vertices (vertex (i, j) at j * columns + i): two a
 // quad, split along the diagonal from (i, j) to (i + 1, j + 1): the mesh export's and the mesh

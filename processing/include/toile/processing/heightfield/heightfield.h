@@ -109,4 +109,11 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
 Status WriteHeightfield(const std::filesystem::path& path, const Heightfield& heightfield);
 Result<Heightfield> ReadHeightfield(const std::filesystem::path& path);
 
+// A heightfield directory (the heightfield stage's, the fusion's, `toile heightfield --out`):
+// kHeightfieldFile, and beside it relief.json and canvas_mask.png where the stage wrote them.
+inline constexpr const char* kHeightfieldFile = "heightfield.exr";
+inline Result<Heightfield> ReadHeightfieldIn(const std::filesystem::path& directory) {
+  return ReadHeightfield(directory / kHeightfieldFile);
+}
+
 }  // namespace toile::processing

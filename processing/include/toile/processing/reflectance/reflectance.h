@@ -77,6 +77,25 @@ enum class SampleStatus : uint8_t {
   kCount
 };
 
+}  // namespace toile::processing
+
+template <>
+struct toile::EnumNames<toile::processing::SampleStatus> {
+  using S = toile::processing::SampleStatus;
+  static constexpr std::pair<S, std::string_view> kValues[] = {
+      {S::kOk, "ok"},
+      {S::kShadowed, "shadowed"},
+      {S::kOccluded, "occluded"},
+      {S::kOutside, "outside"},
+      {S::kGrazing, "grazing"},
+      {S::kSaturated, "saturated"},
+      {S::kDark, "dark"},
+      {S::kMixed, "mixed"},
+      {S::kPartlyShadowed, "partly_shadowed"}};
+};
+
+namespace toile::processing {
+
 struct ReflectanceReport {
   int views = 0, lights = 0, held_out_lights = 0;
   size_t texels = 0, fitted = 0, too_few = 0;
@@ -150,7 +169,5 @@ Status WriteReflectance(const std::filesystem::path& directory, const Reflectanc
 enum class MapRows { kUp, kDown };
 Status WriteReflectanceFigures(const std::filesystem::path& directory, const ReflectanceMaps& maps,
                                MapRows rows = MapRows::kUp);
-
-std::string_view ToString(SampleStatus status);
 
 }  // namespace toile::processing
