@@ -100,7 +100,8 @@ Result<LightFile> ReadLightFile(const std::filesystem::path& path) {
       }
       d[c] = *v;
     }
-    if (d.norm() < 1e-4) {
+    // stableNorm: a component of 1e200 is a direction too, and its square overflows.
+    if (d.stableNorm() < 1e-4) {
       return MakeError(ErrorCode::kCorrupt, "{}:{}: the light direction is zero", where, number);
     }
     std::string name = t[0];
@@ -111,7 +112,7 @@ Result<LightFile> ReadLightFile(const std::filesystem::path& path) {
                        where, number, name);
     }
     out.images.push_back(*image);
-    out.directions.push_back(d.normalized());
+    out.directions.push_back(d.stableNormalized());
   }
   return out;
 }
