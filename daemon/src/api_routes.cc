@@ -183,6 +183,15 @@ void Reply(HttpResponse& res, const Result<nlohmann::json>& result, int status =
     SendError(res, result.error());
 }
 
+// 202 with {key: what was started}, or the error.
+template <typename T>
+void Started(HttpResponse& res, std::string_view key, const Result<T>& started) {
+  if (started)
+    SendJson(res, 202, {{key, *started}});
+  else
+    SendError(res, started.error());
+}
+
 void Done(HttpResponse& res, const Status& status, nlohmann::json ok) {
   if (status)
     SendJson(res, 200, ok);
@@ -261,20 +270,12 @@ void AddSessionRoutes(std::vector<Route>& routes, Service* service) {
   routes.push_back({"POST", "/api/v1/sessions/{id}/resume-interrupted",
                     "Continues an interrupted session after its last complete event.", true,
                     [service](const auto& req, auto& res) {
-                      auto resumed = service->ResumeInterrupted(req.params[0]);
-                      Reply(res,
-                            resumed ? Result<nlohmann::json>(nlohmann::json{{"session", *resumed}})
-                                    : std::unexpected(resumed.error()),
-                            202);
+                      Started(res, "session", service->ResumeInterrupted(req.params[0]));
                     }});
   routes.push_back({"POST", "/api/v1/sessions/{id}/process",
                     "Processes a complete session into its products (a job).", true,
                     [service](const auto& req, auto& res) {
-                      auto job = service->Process(req.params[0]);
-                      Reply(res,
-                            job ? Result<nlohmann::json>(nlohmann::json{{"job", *job}})
-                                : std::unexpected(job.error()),
-                            202);
+                      Started(res, "job", service->Process(req.params[0]));
                     }});
 }
 

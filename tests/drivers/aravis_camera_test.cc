@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <cstring>
 
+#include "small_world.h"
 #include "toile/sim/devices.h"
 #include "toile/sim/gige_camera.h"
 #include "toile/sim/rig.h"
@@ -20,17 +21,6 @@ namespace {
 
 using ::testing::HasSubstr;
 using namespace std::chrono_literals;
-
-const std::string kRigPath = std::string(TOILE_SOURCE_DIR) + "/tests/sim/data/small-rig.yaml";
-
-std::shared_ptr<sim::SimWorld> SmallWorld() {
-  auto rig = sim::LoadSimRig(kRigPath);
-  EXPECT_TRUE(rig) << rig.error().message();
-  rig->camera.samples_per_pixel = 1;
-  auto world = sim::SimWorld::Create(*rig);
-  EXPECT_TRUE(world) << world.error().message();
-  return *world;
-}
 
 // Vertical stripes of a different period for each pattern, so every pattern lights the painting
 // differently.
@@ -60,8 +50,9 @@ bool SameImage(const AnyImage& a, const AnyImage& b) {
 }
 
 struct GigeRig {
-  std::shared_ptr<sim::SimWorld> world = SmallWorld();
-  sim::SimProjector projector{world, sim::SimDeviceOptions{"sim", kRigPath, "PROJ", {}}};
+  std::shared_ptr<sim::SimWorld> world = testing::SmallWorld();
+  sim::SimProjector projector{world,
+                              sim::SimDeviceOptions{"sim", testing::kSmallRigPath, "PROJ", {}}};
   std::unique_ptr<sim::SimGigeCamera> gige;
 
   void Start(const std::string& serial) {

@@ -11,6 +11,7 @@
 
 #include "../core/test_dir.h"
 #include "pty_pair.h"
+#include "small_world.h"
 #include "toile/drivers/modbus_arm.h"
 #include "toile/drivers/sim_arm_server.h"
 #include "toile/sim/devices.h"
@@ -22,7 +23,6 @@ namespace {
 using ::testing::HasSubstr;
 using namespace std::chrono_literals;
 
-const std::string kRigPath = std::string(TOILE_SOURCE_DIR) + "/tests/sim/data/small-rig.yaml";
 const ArmLimits kLimits{-180, 180, 0, 90};
 
 // An arm under test, with whatever it talks to kept alive (declared first: it outlives the arm).
@@ -50,13 +50,13 @@ ModbusArmOptions Client() {
 }
 
 Result<ArmRig> SimRig() {
-  auto rig = sim::LoadSimRig(kRigPath);
+  auto rig = sim::LoadSimRig(testing::kSmallRigPath);
   if (!rig) return std::unexpected(rig.error());
   rig->arm.limits = kLimits;
   TOILE_ASSIGN_OR_RETURN(std::shared_ptr<sim::SimWorld> world, sim::SimWorld::Create(*rig));
   ArmRig out;
-  out.arm =
-      std::make_unique<sim::SimLightArm>(world, sim::SimDeviceOptions{"sim", kRigPath, "ARM", {}});
+  out.arm = std::make_unique<sim::SimLightArm>(
+      world, sim::SimDeviceOptions{"sim", testing::kSmallRigPath, "ARM", {}});
   out.peer = world;
   return out;
 }

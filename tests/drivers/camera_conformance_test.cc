@@ -10,6 +10,7 @@
 #include <chrono>
 
 #include "../core/test_dir.h"
+#include "small_world.h"
 #include "toile/acquisition/plan.h"
 #include "toile/drivers/aravis_camera.h"
 #include "toile/drivers/registry.h"
@@ -26,7 +27,6 @@ namespace {
 using ::testing::HasSubstr;
 using namespace std::chrono_literals;
 
-const std::string kRigPath = std::string(TOILE_SOURCE_DIR) + "/tests/sim/data/small-rig.yaml";
 constexpr double kExposureUs = 4000;
 
 // A camera under test, with the projector that changes what it sees (white is pattern 0, black
@@ -40,15 +40,6 @@ struct CameraRig {
   PixelFormat format = PixelFormat::kMono8;
 };
 
-std::shared_ptr<sim::SimWorld> SmallWorld() {
-  auto rig = sim::LoadSimRig(kRigPath);
-  EXPECT_TRUE(rig) << rig.error().message();
-  rig->camera.samples_per_pixel = 1;
-  auto world = sim::SimWorld::Create(*rig);
-  EXPECT_TRUE(world) << world.error().message();
-  return *world;
-}
-
 // The structured-light sequence of the rig's projector: white, black, then the codes.
 acquisition::GeometryPatterns Patterns(const sim::SimWorld& world) {
   acquisition::ScanOptions scan;
@@ -57,21 +48,19 @@ acquisition::GeometryPatterns Patterns(const sim::SimWorld& world) {
   return *acquisition::MakeGeometryPatterns(scan, p.width, p.height);
 }
 
-sim::SimDeviceOptions Sim(std::string serial) { return {"sim", kRigPath, std::move(serial), {}}; }
-
 Result<CameraRig> SimRig() {
   CameraRig rig;
-  rig.world = SmallWorld();
-  rig.projector = std::make_unique<sim::SimProjector>(rig.world, Sim("PROJ"));
-  rig.camera = std::make_unique<sim::SimCamera>(rig.world, Sim("CAM"));
+  rig.world = testing::SmallWorld();
+  rig.projector = std::make_unique<sim::SimProjector>(rig.world, testing::SmallRigDevice("PROJ"));
+  rig.camera = std::make_unique<sim::SimCamera>(rig.world, testing::SmallRigDevice("CAM"));
   rig.format = rig.camera->Capabilities().pixel_formats.front();
   return rig;
 }
 
 Result<CameraRig> AravisRig() {
   CameraRig rig;
-  rig.world = SmallWorld();
-  auto projector = std::make_unique<sim::SimProjector>(rig.world, Sim("PROJ"));
+  rig.world = testing::SmallWorld();
+  auto projector = std::make_unique<sim::SimProjector>(rig.world, testing::SmallRigDevice("PROJ"));
   TOILE_ASSIGN_OR_RETURN(std::unique_ptr<sim::SimGigeCamera> gige,
                          sim::SimGigeCamera::Start(rig.world, "TOILE-GVCONF",
                                                    [p = projector.get()] { return p->Showing(); }));
@@ -86,8 +75,8 @@ Result<CameraRig> AravisRig() {
 
 Result<CameraRig> V4l2Rig() {
   CameraRig rig;
-  rig.world = SmallWorld();
-  auto projector = std::make_unique<sim::SimProjector>(rig.world, Sim("PROJ"));
+  rig.world = testing::SmallWorld();
+  auto projector = std::make_unique<sim::SimProjector>(rig.world, testing::SmallRigDevice("PROJ"));
   auto device = std::make_shared<sim::EmulatedV4l2Device>(
       rig.world, sim::EmulatedV4l2Options{}, [p = projector.get()] { return p->Showing(); });
   V4l2CameraOptions options;
@@ -103,10 +92,10 @@ Result<CameraRig> V4l2Rig() {
 Result<CameraRig> ReplayRig() {
   auto dir = std::make_shared<testing::TempDir>();
   {
-    const std::shared_ptr<sim::SimWorld> world = SmallWorld();
-    sim::SimCamera camera(world, Sim("CAM"));
-    sim::SimProjector projector(world, Sim("PROJ"));
-    sim::SimLightArm arm(world, Sim("ARM"));
+    const std::shared_ptr<sim::SimWorld> world = testing::SmallWorld();
+    sim::SimCamera camera(world, testing::SmallRigDevice("CAM"));
+    sim::SimProjector projector(world, testing::SmallRigDevice("PROJ"));
+    sim::SimLightArm arm(world, testing::SmallRigDevice("ARM"));
     acquisition::ScanOptions scan;
     scan.reflectance = false;
     scan.geometry_exposures_us = {kExposureUs};
@@ -125,7 +114,7 @@ Result<CameraRig> ReplayRig() {
                                                             nlohmann::json(dir->path()).dump()),
                                                 "<replay>"));
   CameraRig rig;
-  rig.world = SmallWorld();
+  rig.world = testing::SmallWorld();
   TOILE_ASSIGN_OR_RETURN(rig.camera, registry.CreateCamera(section));
   TOILE_ASSIGN_OR_RETURN(rig.projector, registry.CreateProjector(section));
   rig.format = rig.camera->Capabilities().pixel_formats.front();

@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cstdlib>
 
+#include "small_world.h"
 #include "toile/drivers/display_projector.h"
 #include "toile/drivers/lightcrafter.h"
 #include "toile/sim/devices.h"
@@ -23,7 +24,6 @@ namespace {
 using ::testing::HasSubstr;
 using namespace std::chrono_literals;
 
-const std::string kRigPath = std::string(TOILE_SOURCE_DIR) + "/tests/sim/data/small-rig.yaml";
 constexpr int kWidth = 256, kHeight = 160;
 
 // A projector under test, with whatever it draws on kept alive (declared first: it outlives the
@@ -34,11 +34,11 @@ struct ProjectorRig {
 };
 
 Result<ProjectorRig> SimRig() {
-  TOILE_ASSIGN_OR_RETURN(sim::SimRigOptions rig, sim::LoadSimRig(kRigPath));
+  TOILE_ASSIGN_OR_RETURN(sim::SimRigOptions rig, sim::LoadSimRig(testing::kSmallRigPath));
   TOILE_ASSIGN_OR_RETURN(std::shared_ptr<sim::SimWorld> world, sim::SimWorld::Create(rig));
   ProjectorRig out;
   out.projector = std::make_unique<sim::SimProjector>(
-      world, sim::SimDeviceOptions{"sim", kRigPath, "PROJ", {}});
+      world, sim::SimDeviceOptions{"sim", testing::kSmallRigPath, "PROJ", {}});
   out.peer = world;
   return out;
 }
