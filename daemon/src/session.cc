@@ -6,9 +6,7 @@
 #include "toile/daemon/reconnecting.h"
 #include "toile/drivers/registry.h"
 #include "toile/drivers/replay.h"
-#include "toile/sim/capture.h"
 #include "toile/sim/devices.h"
-#include "toile/sim/painting.h"
 
 namespace toile::daemon {
 
