@@ -360,8 +360,10 @@ Status V4l2Camera::SetControlsLocked(const CaptureSettings& s, CaptureSettings& 
     TOILE_RETURN_IF_ERROR(Xioctl(VIDIOC_G_CTRL, &gain, "reading V4L2_CID_GAIN"));
     applied.gain_db = gain.value / options_.gain_per_db;
   }
-  // The device applies controls a frame or two late: the next frames are not to be trusted.
+  // The device applies controls a frame or two late: the next frames are not to be trusted, and
+  // each may have been exposed with the old settings or the new ones.
   settle_left_ = options_.settle_frames;
+  settle_exposure_us_ = std::max(settings_.exposure_us, applied.exposure_us);
   changed_at_ = not_before_ = SteadyClock::now();
   return Ok();
 }
@@ -399,7 +401,11 @@ int64_t V4l2Camera::StartNs(const v4l2_buffer& b) const {
       static_cast<int64_t>(b.timestamp.tv_sec) * 1000000000 + b.timestamp.tv_usec * 1000;
   const bool end_of_frame =
       (b.flags & V4L2_BUF_FLAG_TSTAMP_SRC_MASK) == V4L2_BUF_FLAG_TSTAMP_SRC_EOF;
-  return stamp_ns - (end_of_frame ? static_cast<int64_t>(settings_.exposure_us * 1000) : 0);
+  // While settling, a frame's exposure is the old one or the new one: the longer, so that a frame
+  // begun before the change never looks begun after it.
+  const double exposure_us = settle_left_ > 0 ? std::max(settings_.exposure_us, settle_exposure_us_)
+                                              : settings_.exposure_us;
+  return stamp_ns - (end_of_frame ? static_cast<int64_t>(exposure_us * 1000) : 0);
 }
 
 int V4l2Camera::FlushLocked() {

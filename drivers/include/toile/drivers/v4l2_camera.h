@@ -128,7 +128,8 @@ class V4l2Camera : public Camera {
   bool has_exposure_ = false, has_gain_ = false;
   CaptureSettings settings_;
   bool configured_ = false;
-  int settle_left_ = 0;  // frames begun after changed_at_ still to drop
+  int settle_left_ = 0;            // frames begun after changed_at_ still to drop
+  double settle_exposure_us_ = 0;  // the longer of the exposures before and after the change
   std::chrono::steady_clock::time_point changed_at_{};  // the last settings change
   std::chrono::steady_clock::time_point not_before_{};  // frames exposed earlier are stale
   int64_t last_sequence_ = -1;
