@@ -28,9 +28,10 @@ struct Registry {
   }
 };
 
+// Never destroyed: a scan thread that ends while the process exits still finds its plan.
 const Registry& TheRegistry() {
-  static const Registry registry;
-  return registry;
+  static const Registry* registry = new Registry();
+  return *registry;
 }
 
 }  // namespace
