@@ -3,6 +3,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <Eigen/Cholesky>
 #include <cmath>
 #include <numbers>
 
@@ -153,6 +154,38 @@ inline void FinishPhaseRow(const PhaseRowIo& io, int period, int size, int bits,
   }
 }
 
+// A pixel whose white frame saturates: its phase from the phase frames that do not, by least
+// squares of v_k = a + c cos(2 pi k / n) + s sin(2 pi k / n), written as the sums that a full set
+// of n unclipped frames gives (n/2 c, n/2 s). False where too few frames are left, or where they
+// do not determine the sinusoid.
+template <typename T>
+bool FitClippedPhase(const std::vector<const T*>& rows, const std::vector<int>& phase, int x,
+                     float saturation, int min_unclipped, float& sin_sum, float& cos_sum) {
+  const int n = int(phase.size());
+  Eigen::Matrix3d normal = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
+  int used = 0;
+  for (int k = 0; k < n; ++k) {
+    const double v = double(rows[phase[k]][x]);
+    if (v >= double(saturation)) continue;
+    const double angle = 2 * std::numbers::pi * k / n;
+    const Eigen::Vector3d basis(1, std::cos(angle), std::sin(angle));
+    normal += basis * basis.transpose();
+    rhs += v * basis;
+    ++used;
+  }
+  if (used < min_unclipped) return false;
+  const Eigen::LDLT<Eigen::Matrix3d> solve(normal);
+  if (solve.info() != Eigen::Success || !solve.isPositive() ||
+      solve.vectorD().minCoeff() < 1e-6 * solve.vectorD().maxCoeff())
+    return false;
+  const Eigen::Vector3d fit = solve.solve(rhs);
+  if (!fit.allFinite()) return false;
+  cos_sum = float(fit[1] * n / 2);
+  sin_sum = float(fit[2] * n / 2);
+  return true;
+}
+
 // Per-row scratch of one axis.
 template <typename T>
 struct AxisRow {
@@ -179,9 +212,10 @@ struct AxisRow {
 // unwrapping and the checks.
 template <typename T>
 void DecodeAxisRow(const AxisPlan& plan, const std::vector<const T*>& rows, const float* contrast,
-                   const T* margin, const uint8_t* skip, const PatternOptions& po,
-                   const DecodeOptions& o, AxisRow<T>& scratch, float* coordinate_out,
-                   float* gray_out, float* modulation_out, uint8_t* flags_out, int w) {
+                   const T* margin, const uint8_t* skip, const uint8_t* clipped, float saturation,
+                   const PatternOptions& po, const DecodeOptions& o, AxisRow<T>& scratch,
+                   float* coordinate_out, float* gray_out, float* modulation_out,
+                   uint8_t* flags_out, int w) {
   const bool phase = !plan.phase.empty();
   scratch.Reset(w, phase);
   uint32_t* __restrict gray = scratch.gray.data();
@@ -198,6 +232,17 @@ void DecodeAxisRow(const AxisPlan& plan, const std::vector<const T*>& rows, cons
     AccumulatePhase<T>(scratch.sin_sum.data(), scratch.cos_sum.data(), rows[plan.phase[k]],
                        float(std::sin(2 * std::numbers::pi * k / n)),
                        float(std::cos(2 * std::numbers::pi * k / n)), w);
+  }
+  // A pixel that saturates keeps its phase where enough of its phase frames do not; a Gray code
+  // alone reads it (its bits compare a lit frame with a dark one) only with no phase to check it.
+  const int min_unclipped =
+      std::max(3, int(std::ceil(o.min_unclipped_phase_fraction * double(n) - 1e-9)));
+  for (int x = 0; x < w; ++x) {
+    if (!clipped[x] || skip[x]) continue;
+    if (!phase || o.min_unclipped_phase_fraction >= 1 ||
+        !FitClippedPhase<T>(rows, plan.phase, x, saturation, min_unclipped, scratch.sin_sum[x],
+                            scratch.cos_sum[x]))
+      flags_out[x] |= kDecodeSaturated;
   }
   // Gray to binary for the whole row (straight-line shifts: vectorised).
   for (int x = 0; x < w; ++x) {
@@ -245,7 +290,7 @@ void DecodeRows(const PatternDescriptor& d, std::span<const AnyImage* const> fra
     std::vector<const T*> rows(n);
     std::vector<float> contrast(w);
     std::vector<T> margin(w);
-    std::vector<uint8_t> skip(w);
+    std::vector<uint8_t> skip(w), clipped(w);
     AxisRow<T> scratch;
     for (int y = range.begin(); y < range.end(); ++y) {
       for (int i = 0; i < n; ++i) rows[i] = images[i]->view().row(y);
@@ -254,7 +299,8 @@ void DecodeRows(const PatternDescriptor& d, std::span<const AnyImage* const> fra
       for (int x = 0; x < w; ++x) {
         contrast[x] = float(rows[white][x]) - float(rows[black][x]);
         // No pattern lights a point more than the white one does: saturation shows there first.
-        uint8_t f = float(rows[white][x]) >= saturation ? kDecodeSaturated : 0;
+        clipped[x] = float(rows[white][x]) >= saturation;
+        uint8_t f = 0;
         const bool low = !(contrast[x] >= float(o.min_contrast_dn)) || contrast[x] <= 0;
         if (low) f |= kDecodeLowContrast;
         skip[x] = low;
@@ -280,14 +326,14 @@ void DecodeRows(const PatternDescriptor& d, std::span<const AnyImage* const> fra
         std::fill_n(out.gray_row.view().row(y), w, -1.f);
       }
       if (columns.coded) {
-        DecodeAxisRow<T>(columns, rows, contrast.data(), margin.data(), skip.data(), d.options, o,
-                         scratch, out.column.view().row(y), out.gray_column.view().row(y),
-                         modulation, flags, w);
+        DecodeAxisRow<T>(columns, rows, contrast.data(), margin.data(), skip.data(), clipped.data(),
+                         saturation, d.options, o, scratch, out.column.view().row(y),
+                         out.gray_column.view().row(y), modulation, flags, w);
       }
       if (rows_plan.coded) {
-        DecodeAxisRow<T>(rows_plan, rows, contrast.data(), margin.data(), skip.data(), d.options, o,
-                         scratch, out.row.view().row(y), out.gray_row.view().row(y), modulation,
-                         flags, w);
+        DecodeAxisRow<T>(rows_plan, rows, contrast.data(), margin.data(), skip.data(),
+                         clipped.data(), saturation, d.options, o, scratch, out.row.view().row(y),
+                         out.gray_row.view().row(y), modulation, flags, w);
       }
     }
   });
@@ -302,6 +348,7 @@ Status DecodeOptions::Validate() const {
       .InRange("min_modulation", min_modulation, 0.0, 1.0)
       .Positive("max_phase_gray_disagreement_px", max_phase_gray_disagreement_px)
       .InOpenRange("saturation_fraction", saturation_fraction, 0.0, 1.0 + 1e-9)
+      .InRange("min_unclipped_phase_fraction", min_unclipped_phase_fraction, 0.25, 1.0)
       .Done();
 }
 

@@ -26,7 +26,9 @@ struct SyntheticScene {
   double Col(int x) const { return a * x + b; }
   double Row(int y) const { return c * y + d; }
 
-  std::vector<AnyImage> Frames(const PatternDescriptor& desc, double gain = 1.0) const {
+  // `full_scale`: where the sensor clips.
+  std::vector<AnyImage> Frames(const PatternDescriptor& desc, double gain = 1.0,
+                               double full_scale = 65535) const {
     std::vector<AnyImage> frames;
     for (int i = 0; i < desc.size(); ++i) {
       Image<uint16_t> frame(width, height, 1);
@@ -34,7 +36,7 @@ struct SyntheticScene {
         for (int x = 0; x < width; ++x) {
           const double level = PatternLevelAt(desc, i, Col(x), Row(y));
           frame(x, y) =
-              uint16_t(std::min(65535.0, std::round(gain * (black + (white - black) * level))));
+              uint16_t(std::min(full_scale, std::round(gain * (black + (white - black) * level))));
         }
       frames.emplace_back(std::move(frame));
     }
@@ -80,8 +82,9 @@ TEST(Decode, RecoversSubPixelProjectorCoordinates) {
 TEST(Decode, ABracketKeepsTheUnsaturatedExposure) {
   SyntheticScene scene;
   const auto desc = Descriptor();
-  const auto dim = scene.Frames(desc, 0.05);    // contrast 140 DN: valid, weak
-  const auto bright = scene.Frames(desc, 1.4);  // white at 4200 DN: saturated on 12 bits
+  const auto dim = scene.Frames(desc, 0.05);  // contrast 140 DN: valid, weak
+  // White at 12000 DN on 12 bits: five or six of the eight phase frames clip, too many to fit.
+  const auto bright = scene.Frames(desc, 4.0, 4095);
   auto a = DecodeExposure(desc, Pointers(dim), 12, DecodeOptions{});
   auto b = DecodeExposure(desc, Pointers(bright), 12, DecodeOptions{});
   ASSERT_TRUE(a && b);
@@ -96,6 +99,34 @@ TEST(Decode, ABracketKeepsTheUnsaturatedExposure) {
   ASSERT_TRUE(merged);
   EXPECT_EQ(merged->ValidFraction(), 1.0);
   EXPECT_EQ(merged->exposure(10, 10), 0);
+}
+
+// A varnish's highlight of the projector saturates the white frame: the phase is fitted to the
+// phase frames that stay below full scale, and the Gray code (a lit frame against a dark one)
+// still reads. With the option at 1 the same pixels are refused as saturated.
+TEST(Decode, ASaturatedPixelIsReadFromItsUnclippedPhaseFrames) {
+  SyntheticScene scene;
+  const auto desc = Descriptor();
+  const auto clipped = scene.Frames(desc, 2.0, 4095);  // white at 6000 DN: three frames clip
+  auto decoded = DecodeExposure(desc, Pointers(clipped), 12, DecodeOptions{});
+  ASSERT_TRUE(decoded) << decoded.error().message();
+  double worst = 0;
+  for (int y = 0; y < scene.height; ++y)
+    for (int x = 0; x < scene.width; ++x) {
+      ASSERT_TRUE(decoded->valid(x, y)) << x << "," << y << ": flags " << int(decoded->flags(x, y));
+      worst = std::max({worst, std::abs(decoded->column(x, y) - scene.Col(x)),
+                        std::abs(decoded->row(x, y) - scene.Row(y))});
+    }
+  EXPECT_LT(worst, 0.01) << "projector pixels";
+  DecodeOptions refuse;
+  refuse.min_unclipped_phase_fraction = 1;
+  auto refused = DecodeExposure(desc, Pointers(clipped), 12, refuse);
+  ASSERT_TRUE(refused);
+  EXPECT_EQ(refused->ValidFraction(), 0.0);
+  EXPECT_TRUE(refused->flags(10, 10) & kDecodeSaturated);
+  DecodeOptions nonsense;
+  nonsense.min_unclipped_phase_fraction = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(DecodeExposure(desc, Pointers(clipped), 12, nonsense));
 }
 
 TEST(Decode, AllBlackGivesNoValidPixelAndNoCrash) {

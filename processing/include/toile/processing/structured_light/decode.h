@@ -23,6 +23,11 @@ struct DecodeOptions {
   // A Bayer camera's frames read by each pixel's own sample (the colour its filter passes);
   // false: by the mean of the demosaicked colours, two of them interpolated across the stripes.
   bool bayer_samples = true;
+  // A pixel whose white frame saturates (a varnish's highlight of the projector) is decoded from
+  // its phase frames that do not saturate, where at least this fraction of them, and 3, are left
+  // (3 of 8 by default: the sinusoid's offset, amplitude and phase); 1: every saturated pixel is
+  // refused.
+  double min_unclipped_phase_fraction = 0.375;
 
   template <typename V>
   void Fields(V& v) {
@@ -32,6 +37,7 @@ struct DecodeOptions {
     v("max_phase_gray_disagreement_px", max_phase_gray_disagreement_px);
     v("saturation_fraction", saturation_fraction);
     v("bayer_samples", bayer_samples);
+    v("min_unclipped_phase_fraction", min_unclipped_phase_fraction);
   }
   Status Validate() const;
 };
