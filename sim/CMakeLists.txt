@@ -9,6 +9,7 @@ toile_add_library(sim
     src/gige_camera.cc
     src/painting.cc
     src/rig.cc
+    src/scores.cc
     src/v4l2_device.cc
     src/world.cc
   PUBLIC_LIBS

@@ -6,6 +6,7 @@
 #include "toile/processing/heightfield/fusion.h"
 #include "toile/processing/structured_light/triangulate.h"
 #include "toile/sim/capture.h"
+#include "toile/sim/scores.h"
 
 namespace toile::cli {
 namespace {

@@ -26,6 +26,7 @@
 #include "toile/sim/gige_camera.h"
 #include "toile/sim/painting.h"
 #include "toile/sim/rig.h"
+#include "toile/sim/scores.h"
 
 namespace toile::cli {
 namespace {
@@ -313,15 +314,19 @@ nlohmann::json DemoSummary(const fs::path& rig_file, size_t frames, const DemoSc
       {"frames", frames},
       {"relief_rms_um", score.rms_um},
       {"relief_median_um", score.median_um},
+      {"relief_to_surface_rms_um", score.surface_rms_um},
+      {"relief_to_surface_median_um", score.surface_median_um},
       {"valid_fraction", score.valid_fraction()},
       {"normal_rms_deg", scores.copy_heightfield.normals.rms_deg},
       {"absolute", scores.copy_heightfield.Absolute()},
       {"structured_light",
        {{"relief_rms_um", scores.sl_map.relief.rms_um},
         {"relief_median_um", scores.sl_map.relief.median_um},
+        {"relief_to_surface_rms_um", scores.sl_map.relief.surface_rms_um},
         {"absolute", scores.sl_map.Absolute()},
         {"heightfield_relief_rms_um", scores.sl_heightfield.relief.rms_um},
         {"heightfield_relief_median_um", scores.sl_heightfield.relief.median_um},
+        {"heightfield_relief_to_surface_rms_um", scores.sl_heightfield.relief.surface_rms_um},
         {"heightfield_normal_rms_deg", scores.sl_heightfield.normals.rms_deg},
         {"held_out_psnr_db",
          processed.fusion ? processed.fusion->first_fit_holdout_psnr_db : fit.holdout_psnr_db}}},
@@ -359,6 +364,10 @@ void PrintSummary(const nlohmann::json& s, const daemon::ProcessingReport& proce
       s["relief_rms_um"].get<double>(), s["relief_median_um"].get<double>(),
       100 * s["valid_fraction"].get<double>(),
       s["fused"].get<bool>() ? "fused" : "structured-light");
+  fmt::print(
+      "                  {:.1f} um RMS (median {:.1f} um) to the true surface, normal to it "
+      "(VDI/VDE 2634's form error; a pixel astride a cliff is not charged the cliff)\n",
+      s["relief_to_surface_rms_um"].get<double>(), s["relief_to_surface_median_um"].get<double>());
   const auto& absolute = s["absolute"];
   fmt::print(
       "  absolute        {:.1f} um RMS (median {:.1f} um) before the best similarity onto the "
@@ -371,11 +380,13 @@ void PrintSummary(const nlohmann::json& s, const daemon::ProcessingReport& proce
              s["normal_rms_deg"].get<double>());
   const auto& sl = s["structured_light"];
   fmt::print(
-      "  structured light its map {:.1f} um RMS (median {:.1f} um); its heightfield {:.1f} um "
-      "(median {:.1f} um), normals {:.2f} deg, held-out PSNR {:.2f} dB\n",
+      "  structured light its map {:.1f} um RMS (median {:.1f} um; {:.1f} to the surface); its "
+      "heightfield {:.1f} um (median {:.1f} um; {:.1f} to the surface), normals {:.2f} deg, "
+      "held-out PSNR {:.2f} dB\n",
       sl["relief_rms_um"].get<double>(), sl["relief_median_um"].get<double>(),
-      sl["heightfield_relief_rms_um"].get<double>(),
+      sl["relief_to_surface_rms_um"].get<double>(), sl["heightfield_relief_rms_um"].get<double>(),
       sl["heightfield_relief_median_um"].get<double>(),
+      sl["heightfield_relief_to_surface_rms_um"].get<double>(),
       sl["heightfield_normal_rms_deg"].get<double>(), sl["held_out_psnr_db"].get<double>());
   const auto& hf = s["heightfield"];
   fmt::print("  heightfield     {} x {} texels at {:.3f} mm, highest paint {:.2f} mm, {} boxes\n",

@@ -36,6 +36,9 @@ TEST(Demo, TheMainJobRunsThroughItsProtocolPeersAndMeetsItsThresholds) {
   EXPECT_GE(s["valid_fraction"].get<double>(), 0.99) << "canvas pixels measured";
   EXPECT_LE(s["relief_median_um"].get<double>(), 40);
   EXPECT_LE(s["relief_rms_um"].get<double>(), 100);
+  // Normal to the true surface a point is never further than along its ray.
+  EXPECT_GT(s["relief_to_surface_rms_um"].get<double>(), 0);
+  EXPECT_LE(s["relief_to_surface_rms_um"].get<double>(), s["relief_rms_um"].get<double>());
   EXPECT_GE(s["fitted_fraction"].get<double>(), 0.85);
   EXPECT_EQ(s["held_out_lights"], 3);
   EXPECT_GE(s["held_out_psnr_db"].get<double>(), 15);

@@ -16,6 +16,7 @@
 #include "toile/sim/capture.h"
 #include "toile/sim/devices.h"
 #include "toile/sim/rig.h"
+#include "toile/sim/scores.h"
 
 namespace toile::sim::testing {
 

@@ -113,8 +113,16 @@ void PrintErrorsByDepthStep(const processing::Map3D& map, const TruePoints& trut
 
 void PrintScore(const char* what, const ScanScores& run, const ScannedRig& scan) {
   const MapScore& s = run.merged;
-  std::printf("%s: valid %.3f %%, RMS %.2f um, median %.2f, p90 %.2f, p99 %.2f\n", what,
-              100 * s.valid_fraction(), s.rms_um, s.median_um, s.p90_um, s.p99_um);
+  std::printf(
+      "%s: valid %.3f %%; along the rays RMS %.2f um, median %.2f, p90 %.2f, p99 %.2f; to the "
+      "surface RMS %.2f um, median %.2f, p99 %.2f\n",
+      what, 100 * s.valid_fraction(), s.rms_um, s.median_um, s.p90_um, s.p99_um, s.surface_rms_um,
+      s.surface_median_um, s.surface_p99_um);
+  std::printf(
+      "    refused (saturated, low contrast, doubtful bit, low modulation, phase mismatch, out of "
+      "range, bit mismatch): %zu %zu %zu %zu %zu %zu %zu of %zu\n",
+      s.refused[0], s.refused[1], s.refused[2], s.refused[3], s.refused[4], s.refused[5],
+      s.refused[6], s.canvas);
   if (run.merged_map) PrintErrorsByDepthStep(*run.merged_map, scan.truth);
 }
 
@@ -200,9 +208,31 @@ SimRigOptions Placed(const Placement& p) {
   return rig;
 }
 
-// The goal in each placement, met by none yet (docs/calibration.md: 16.2 um flat, 20.3 tilted
-// about x, 28.0 and 98.3 % valid tilted about y, towards the projector, 20.4 tilted and
-// off-centre, 16.6 with 2.5 mm impasto).
+const auto kPlacements = ::testing::Values(
+    Placement{"Flat", 0, 0, 0, 0}, Placement{"Tilted15", 15, 0, 0, 0},
+    Placement{"TiltedAboutY15", 15, 90, 0, 0}, Placement{"TiltedAndOffCentre", 15, 0, 0.2, 0},
+    Placement{"Impasto25", 0, 0, 0, 2.5});
+auto PlacementName = [](const auto& p) { return std::string(p.param.name); };
+
+// The form in each placement, scored normal to the surface (MapScore's surface_*: VDI/VDE 2634's
+// form error), and the coverage: the saturated highlight of the canvas tilted towards the
+// projector is read from its unclipped phase frames.
+class StructuredLightPlacementForm : public ::testing::TestWithParam<Placement> {};
+
+TEST_P(StructuredLightPlacementForm, MeasuresTheFormToFifteenMicronsOverTheCanvas) {
+  const auto placed = Scan(Placed(GetParam()));
+  ASSERT_TRUE(placed);
+  const ScanScores run = DecodeAndScore(*placed);
+  PrintScore(GetParam().name, run, *placed);
+  EXPECT_GE(run.merged.valid_fraction(), 0.995);
+  EXPECT_LE(run.merged.surface_rms_um, 15.0);
+}
+INSTANTIATE_TEST_SUITE_P(Placements, StructuredLightPlacementForm, kPlacements, PlacementName);
+
+// The same scored along each pixel's ray against the true point on its centre ray, issue 24's
+// figure; not met (docs/calibration.md). A pixel astride a cliff that sees mostly its other side
+// counts the cliff's height here: the errors up to 1.1 mm all lie at cliffs, within 170 um of the
+// true surface.
 class StructuredLightPlacementGoal : public ::testing::TestWithParam<Placement> {};
 
 TEST_P(StructuredLightPlacementGoal, MeasuresTheReliefToFifteenMicrons) {
@@ -213,14 +243,7 @@ TEST_P(StructuredLightPlacementGoal, MeasuresTheReliefToFifteenMicrons) {
   EXPECT_GE(run.merged.valid_fraction(), 0.995);
   EXPECT_LE(run.merged.rms_um, 15.0);
 }
-
-auto PlacementName = [](const auto& p) { return std::string(p.param.name); };
-INSTANTIATE_TEST_SUITE_P(DISABLED_Placements, StructuredLightPlacementGoal,
-                         ::testing::Values(Placement{"Flat", 0, 0, 0, 0},
-                                           Placement{"Tilted15", 15, 0, 0, 0},
-                                           Placement{"TiltedAboutY15", 15, 90, 0, 0},
-                                           Placement{"TiltedAndOffCentre", 15, 0, 0.2, 0},
-                                           Placement{"Impasto25", 0, 0, 0, 2.5}),
+INSTANTIATE_TEST_SUITE_P(DISABLED_Placements, StructuredLightPlacementGoal, kPlacements,
                          PlacementName);
 
 }  // namespace

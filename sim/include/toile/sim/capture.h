@@ -35,42 +35,6 @@ Status WriteCameraTruth(const CaptureRenderer& renderer, const std::filesystem::
 // Reads camera_truth.exr back from `directory`; errors name the file.
 Result<TruePoints> ReadCameraTruth(const std::filesystem::path& directory);
 
-// A 3D map (`xyz`, 3 channels, camera frame, and `valid`) against the truth, over the canvas
-// pixels the projector reaches (no decoder can measure the others): each valid point's distance
-// to the true point on its pixel's centre ray. `flags` (optional: the decoder's DecodeFlag bits)
-// counts why the invalid ones were refused.
-struct MapScore {
-  size_t canvas = 0, valid = 0, unlit = 0;  // unlit: canvas pixels in the projector's shadow
-  size_t refused[8] = {};  // invalid canvas pixels by flag bit (a pixel may count twice)
-  double rms_um = 0, median_um = 0, p90_um = 0, p99_um = 0;
-  double valid_fraction() const { return canvas ? double(valid) / double(canvas) : 0; }
-};
-MapScore ScoreMap(const Image<float>& xyz, const Image<uint8_t>& valid, const TruePoints& truth,
-                  const Image<uint8_t>* flags = nullptr);
-
-// The similarity (rotation, translation, scale) that best takes a map's points onto the true
-// points of their pixels, over the pixels ScoreMap scores (Umeyama's least squares, refitted
-// without the points beyond 5 x the median distance): a calibration's small errors move and
-// scale a whole scan, which is the map's absolute accuracy (its size and place), not its form.
-// ScoreMap of the aligned map is the form's error: the relief's.
-struct MapAlignment {
-  Image<float> xyz;  // the map's points, aligned
-  double scale_ppm = 0, translation_um = 0, rotation_deg = 0;
-  size_t points = 0;  // fitted over
-};
-MapAlignment AlignMapToTruth(const Image<float>& xyz, const Image<uint8_t>& valid,
-                             const TruePoints& truth);
-
-// A 3D map's normals against the truth's, both from their points' neighbours on the camera grid
-// ((x+1) - (x-1) crossed with (y+1) - (y-1)), over the canvas pixels where both hold all four
-// neighbours: normals at the camera's own sampling, whatever grid the product has.
-struct NormalScore {
-  size_t pixels = 0;
-  double rms_deg = 0, median_deg = 0, p90_deg = 0;
-};
-NormalScore ScoreMapNormals(const Image<float>& xyz, const Image<uint8_t>& valid,
-                            const TruePoints& truth);
-
 // What lights the scene for one capture.
 struct Lighting {
   // The projector's emitted light per pixel, linear, 1 = full white (nullptr: projector dark).
