@@ -71,6 +71,9 @@ float TrueHeight(const Image<float>& heights, double x, double y) {
 struct Scores {
   double iou = 0;
   size_t frame_or_wall_kept = 0;
+  // Issue 24's restatement of the mask's goal: the kept pixels of the frame or wall more than
+  // one camera pixel beyond the true canvas edge (none of their 8 neighbours is canvas).
+  size_t kept_beyond_edge = 0;
   double height_rms_um = 0, normal_rms_deg = 0, normal_median_deg = 0, normal_p90_deg = 0,
          height_median_um = 0;
   // The same away from the truth's steep relief (texels whose 3 x 3 truth neighbourhood spans
@@ -92,7 +95,18 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
     for (int x = 0; x < truth.surface.width(); ++x) {
       const bool canvas = truth.surface(x, y) == uint8_t(SurfaceCode::kCanvas),
                  mine = e.mask(x, y) != 0;
-      if (mine && !canvas) ++s.frame_or_wall_kept;
+      if (mine && !canvas) {
+        ++s.frame_or_wall_kept;
+        bool beside_canvas = false;
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            const int i = x + dx, j = y + dy;
+            beside_canvas |= i >= 0 && j >= 0 && i < truth.surface.width() &&
+                             j < truth.surface.height() &&
+                             truth.surface(i, j) == uint8_t(SurfaceCode::kCanvas);
+          }
+        s.kept_beyond_edge += !beside_canvas;
+      }
       if (!truth.projector_lit(x, y)) continue;
       inter += canvas && mine;
       uni += canvas || mine;
@@ -281,14 +295,15 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
 
 void Report(const char* what, const Scores& s, const processing::Relief& relief) {
   std::printf(
-      "%s: mask IoU %.5f, frame or wall pixels kept %zu, heightfield RMS %.2f um (median %.2f), "
+      "%s: mask IoU %.5f, frame or wall pixels kept %zu (%zu beyond the canvas edge), heightfield "
+      "RMS %.2f um (median %.2f), "
       "normals RMS "
       "%.2f deg (median %.2f, 90th percentile %.2f), significant texels boxed %zu of %zu; boxes "
       "for n = 5, 10, "
       "20, 50, 100:",
 
-      what, s.iou, s.frame_or_wall_kept, s.height_rms_um, s.height_median_um, s.normal_rms_deg,
-      s.normal_median_deg, s.normal_p90_deg, s.boxed, s.significant);
+      what, s.iou, s.frame_or_wall_kept, s.kept_beyond_edge, s.height_rms_um, s.height_median_um,
+      s.normal_rms_deg, s.normal_median_deg, s.normal_p90_deg, s.boxed, s.significant);
   for (int n : {5, 10, 20, 50, 100}) std::printf(" %zu", processing::CountBoxes(relief, n));
   std::printf(
       "\n  holes %.3f %% of the valid texels; away from steep relief (%.1f %% of the texels): "
@@ -299,32 +314,49 @@ void Report(const char* what, const Scores& s, const processing::Relief& relief)
 
 void ExpectGoals(const Scores& s) {
   EXPECT_GE(s.iou, 0.995);
-  EXPECT_EQ(s.frame_or_wall_kept, 0u);
+  EXPECT_EQ(s.kept_beyond_edge, 0u) << s.frame_or_wall_kept << " kept in all";
   EXPECT_GT(s.significant, 0u);
   EXPECT_EQ(s.boxed, s.significant);
 }
 
-TEST(Heightfield, DISABLED_AScanOfTheDefaultOpticsMeetsTheGoals) {
-  const SimRigOptions rig = AccuracyRig();
+// The heightfield of a structured-light scan of the default optics, scored against the truth.
+Scores ScanAndScore(const SimRigOptions& rig) {
   auto world = SimWorld::Create(rig);
-  ASSERT_TRUE(world) << world.error().message();
+  EXPECT_TRUE(world) << world.error().message();
+  if (!world) return {};
   toile::testing::TempDir dir;
   testing::ScanInto(rig, *world, dir / "scan");
   auto recording = ReadRecording(dir / "scan");
-  ASSERT_TRUE(recording);
+  EXPECT_TRUE(recording);
+  if (!recording) return {};
   auto decoded = processing::DecodeGeometryScan(*recording, processing::DecodeOptions{});
-  ASSERT_TRUE(decoded) << decoded.error().message();
+  EXPECT_TRUE(decoded) << decoded.error().message();
+  if (!decoded) return {};
   auto map = processing::Triangulate(decoded->merged, (*world)->renderer().TrueCalibration(), {});
-  ASSERT_TRUE(map) << map.error().message();
+  EXPECT_TRUE(map) << map.error().message();
+  if (!map) return {};
   auto e = processing::ExtractHeightfield(*map, {});
-  ASSERT_TRUE(e) << e.error().message();
+  EXPECT_TRUE(e) << e.error().message();
+  if (!e) return {};
   auto relief = processing::ClassifyRelief(e->heightfield, {});
-  ASSERT_TRUE(relief) << relief.error().message();
+  EXPECT_TRUE(relief) << relief.error().message();
+  if (!relief) return {};
   const Scores s = Score(*e, *relief, **world);
   Report("scan", s, *relief);
+  return s;
+}
+
+// The mask (issue 24's restatement) and the heights on the scan.
+TEST(Heightfield, AScanOfTheDefaultOpticsFindsTheCanvasAndItsHeights) {
+  const Scores s = ScanAndScore(AccuracyRig());
   ExpectGoals(s);
   EXPECT_LE(s.height_rms_um, 15.0);
-  EXPECT_LE(s.normal_rms_deg, 2.0);
+}
+
+// The normals of the structured light's heightfield alone (3.7 deg): issue 24 gives this goal to
+// the heightfield fused with photometric normals, which needs the lamp captures this rig skips.
+TEST(Heightfield, DISABLED_AScanOfTheDefaultOpticsHasItsNormalsToTwoDegrees) {
+  EXPECT_LE(ScanAndScore(AccuracyRig()).normal_rms_deg, 2.0);
 }
 
 TEST(Heightfield, WritesReadsAndDrawsItsResults) {
@@ -396,8 +428,9 @@ INSTANTIATE_TEST_SUITE_P(Placements, HeightfieldPlacement,
                          ::testing::Values(Placement{"Centred", 0, 0},
                                            Placement{"OffCentre20", 0, 0.2}),
                          PlacementName);
-// Tilted, a few pixels of the frame's foot are kept (see docs/heightfield.md).
-INSTANTIATE_TEST_SUITE_P(DISABLED_Tilted, HeightfieldPlacement,
+// Tilted, two or three pixels of the frame's foot are kept, each beside the canvas edge (see
+// docs/heightfield.md).
+INSTANTIATE_TEST_SUITE_P(Tilted, HeightfieldPlacement,
                          ::testing::Values(Placement{"Tilted15", 15, 0},
                                            Placement{"TiltedAndOffCentre", 15, 0.2}),
                          PlacementName);
