@@ -83,8 +83,8 @@ TEST(Decode, ABracketKeepsTheUnsaturatedExposure) {
   SyntheticScene scene;
   const auto desc = Descriptor();
   const auto dim = scene.Frames(desc, 0.05);  // contrast 140 DN: valid, weak
-  // White at 12000 DN on 12 bits: five or six of the eight phase frames clip, too many to fit.
-  const auto bright = scene.Frames(desc, 4.0, 4095);
+  // White at 30000 DN on 12 bits: six or seven of the eight phase frames clip, too many to fit.
+  const auto bright = scene.Frames(desc, 10.0, 4095);
   auto a = DecodeExposure(desc, Pointers(dim), 12, DecodeOptions{});
   auto b = DecodeExposure(desc, Pointers(bright), 12, DecodeOptions{});
   ASSERT_TRUE(a && b);

@@ -214,16 +214,22 @@ const auto kPlacements = ::testing::Values(
     Placement{"Impasto25", 0, 0, 0, 2.5});
 auto PlacementName = [](const auto& p) { return std::string(p.param.name); };
 
+// A scan of the accuracy painting so placed, decoded, scored and printed.
+ScanScores ScanPlacement(const Placement& placement) {
+  const auto placed = Scan(Placed(placement));
+  if (!placed) return {};
+  ScanScores run = DecodeAndScore(*placed);
+  PrintScore(placement.name, run, *placed);
+  return run;
+}
+
 // The form in each placement, scored normal to the surface (MapScore's surface_*: VDI/VDE 2634's
 // form error), and the coverage: the saturated highlight of the canvas tilted towards the
 // projector is read from its unclipped phase frames.
 class StructuredLightPlacementForm : public ::testing::TestWithParam<Placement> {};
 
 TEST_P(StructuredLightPlacementForm, MeasuresTheFormToFifteenMicronsOverTheCanvas) {
-  const auto placed = Scan(Placed(GetParam()));
-  ASSERT_TRUE(placed);
-  const ScanScores run = DecodeAndScore(*placed);
-  PrintScore(GetParam().name, run, *placed);
+  const ScanScores run = ScanPlacement(GetParam());
   EXPECT_GE(run.merged.valid_fraction(), 0.995);
   EXPECT_LE(run.merged.surface_rms_um, 15.0);
 }
@@ -236,10 +242,7 @@ INSTANTIATE_TEST_SUITE_P(Placements, StructuredLightPlacementForm, kPlacements, 
 class StructuredLightPlacementGoal : public ::testing::TestWithParam<Placement> {};
 
 TEST_P(StructuredLightPlacementGoal, MeasuresTheReliefToFifteenMicrons) {
-  const auto placed = Scan(Placed(GetParam()));
-  ASSERT_TRUE(placed);
-  const ScanScores run = DecodeAndScore(*placed);
-  PrintScore(GetParam().name, run, *placed);
+  const ScanScores run = ScanPlacement(GetParam());
   EXPECT_GE(run.merged.valid_fraction(), 0.995);
   EXPECT_LE(run.merged.rms_um, 15.0);
 }
