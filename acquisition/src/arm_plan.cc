@@ -157,7 +157,9 @@ class ArmPlan : public ScanPlan {
   nlohmann::json Targets(const PlanInputs& in) const override {
     return {{"sphere_radius_mm", in.plans.arm.sphere_radius_mm}};
   }
-  Status Run(const PlanInputs& in, const ScanContext& c) const override {
+
+ private:
+  Status RunSteps(const PlanInputs& in, const ScanContext& c) const override {
     const ArmPlanOptions& a = in.plans.arm;
     auto place = [&](int k) {
       return c.person->Place(
@@ -171,7 +173,6 @@ class ArmPlan : public ScanPlan {
                       c.writer, c.progress, c.stop);
   }
 
- private:
   static std::vector<drivers::ArmPosition> Lamps(const PlanInputs& in) {
     return EveryNth(in.scan.LampPositions(), in.plans.arm.lamp_stride);
   }

@@ -82,7 +82,9 @@ class CalibrationPlan : public ScanPlan {
   nlohmann::json Targets(const PlanInputs& in) const override {
     return {{"board", ToJson(in.plans.calibration.board)}};
   }
-  Status Run(const PlanInputs& in, const ScanContext& c) const override {
+
+ private:
+  Status RunSteps(const PlanInputs& in, const ScanContext& c) const override {
     const CalibrationPlanOptions& options = in.plans.calibration;
     auto place = [&](int k) {
       return c.person->Place(

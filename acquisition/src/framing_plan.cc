@@ -16,7 +16,9 @@ class FramingPlan : public ScanPlan {
   }
   const CaptureSettingsOptions& Settings(const PlanInputs& in) const override { return in.scan; }
   int FrameCount(const PlanInputs&, int) const override { return 1; }
-  Status Run(const PlanInputs& in, const ScanContext& c) const override {
+
+ private:
+  Status RunSteps(const PlanInputs& in, const ScanContext& c) const override {
     TOILE_RETURN_IF_ERROR(in.scan.Validate());
     ScanSteps steps(c.devices, c.writer, in.scan, 1, c.progress, c.stop);
     TOILE_RETURN_IF_ERROR(steps.AddStream("framing", nlohmann::json::object(),

@@ -156,7 +156,9 @@ class RadiometryPlan : public ScanPlan {
   nlohmann::json Targets(const PlanInputs& in) const override {
     return {{"white_target_albedo", in.plans.radiometry.white_target_albedo}};
   }
-  Status Run(const PlanInputs& in, const ScanContext& c) const override {
+
+ private:
+  Status RunSteps(const PlanInputs& in, const ScanContext& c) const override {
     const RadiometryPlanOptions& r = in.plans.radiometry;
     auto place = [&] {
       return c.person->Place({Placement::Kind::kWhiteTarget, 0, 1,
@@ -167,7 +169,6 @@ class RadiometryPlan : public ScanPlan {
                              r.white_target_albedo, place, c.writer, c.progress, c.stop);
   }
 
- private:
   static std::vector<drivers::ArmPosition> Lamps(const PlanInputs& in) {
     return EveryNth(in.scan.LampPositions(), in.plans.radiometry.lamp_stride);
   }

@@ -44,6 +44,19 @@ Status PlanOptions::Validate() const {
       .Done();
 }
 
+Status ScanPlan::CheckOperator(const Operator* person) const {
+  if (!needs_operator() || person) return Ok();
+  return MakeError(ErrorCode::kUnsupported,
+                   "the {} plan needs someone at the rig to move its targets: run toiled on a "
+                   "terminal",
+                   name());
+}
+
+Status ScanPlan::Run(const PlanInputs& in, const ScanContext& context) const {
+  TOILE_RETURN_IF_ERROR(CheckOperator(context.person));
+  return RunSteps(in, context);
+}
+
 std::span<const ScanPlan* const> Plans() { return TheRegistry().plans; }
 
 Result<const ScanPlan*> FindPlan(std::string_view name) {

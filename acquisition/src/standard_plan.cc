@@ -143,12 +143,13 @@ class StandardPlan : public ScanPlan {
   int FrameCount(const PlanInputs& in, int patterns) const override {
     return Options(in).FrameCount(patterns);
   }
-  Status Run(const PlanInputs& in, const ScanContext& c) const override {
+
+ private:
+  Status RunSteps(const PlanInputs& in, const ScanContext& c) const override {
     return RunScan(Options(in), c.devices, c.patterns.sequence, c.patterns.descriptor, c.writer,
                    c.progress, c.stop);
   }
 
- private:
   ScanOptions Options(const PlanInputs& in) const {
     ScanOptions scan = in.scan;
     scan.geometry = scan.geometry && geometry_;

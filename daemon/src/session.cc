@@ -251,12 +251,8 @@ Result<SessionReport> RunSession(
     TOILE_RETURN_IF_ERROR(CheckSimulatedTargets(world->rig(), plan, inputs));
     person = &simulated.emplace(world);
   }
-  if (plan.needs_operator() && !person) {
-    return MakeError(ErrorCode::kUnsupported,
-                     "the {} plan needs someone at the rig to move its targets: run toiled on a "
-                     "terminal",
-                     plan.name());
-  }
+  // Before the arm is homed or anything is recorded.
+  TOILE_RETURN_IF_ERROR(plan.CheckOperator(person));
 
   TOILE_RETURN_IF_ERROR(recovery->EnsureHealthy(camera, "camera", stop));
   TOILE_RETURN_IF_ERROR(recovery->EnsureHealthy(projector, "projector", stop));

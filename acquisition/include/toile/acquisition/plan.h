@@ -82,8 +82,15 @@ class ScanPlan {
   virtual nlohmann::json Targets(const PlanInputs& /*in*/) const {
     return nlohmann::json::object();
   }
-  // Runs the steps not yet in context.writer's recording.
-  virtual Status Run(const PlanInputs& in, const ScanContext& context) const = 0;
+  // Runs the steps not yet in context.writer's recording; refused (CheckOperator) where the plan
+  // needs an operator and context.person is none.
+  Status Run(const PlanInputs& in, const ScanContext& context) const;
+  // Ok, or why the plan cannot run with `person`: it needs someone to move its targets.
+  Status CheckOperator(const Operator* person) const;
+
+ private:
+  // The plan's steps; context.person is set where needs_operator().
+  virtual Status RunSteps(const PlanInputs& in, const ScanContext& context) const = 0;
 };
 
 // Every plan, in the order --help lists them.
