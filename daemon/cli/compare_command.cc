@@ -57,6 +57,9 @@ int CompareMap(const CompareArgs& a) {
       "um, 99th {:.1f} um\n",
       s.rms_um, s.median_um, s.p90_um, s.p99_um);
   fmt::print(
+      "error to the true surface, normal to it: RMS {:.1f} um, median {:.1f} um, 99th {:.1f} um\n",
+      s.surface_rms_um, s.surface_median_um, s.surface_p99_um);
+  fmt::print(
       "normals at the camera's pixels: RMS {:.2f} deg, median {:.2f}, 90th percentile {:.2f}\n",
       n.rms_deg, n.median_deg, n.p90_deg);
   if (!a.errors.empty()) {
@@ -91,7 +94,9 @@ void AddCompareCommand(CLI::App& app, int& exit_code) {
       "errors.png\n"
       "Counts canvas pixels the projector reaches (the others cannot be measured) and the error "
       "of\n"
-      "each valid point against the true point on its pixel's centre ray.\n");
+      "each valid point against the true point on its pixel's centre ray, and to the nearest "
+      "point\n"
+      "of the true surface (the form error of VDI/VDE 2634).\n");
   compare->callback([args, &exit_code] { exit_code = CompareMap(*args); });
 }
 

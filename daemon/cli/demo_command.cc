@@ -78,10 +78,9 @@ Result<daemon::DaemonConfig> DemoConfig(const fs::path& rig_file, const sim::Sim
   config.devices.projector = devices.Child("projector");
   config.devices.arm = devices.Child("arm");
   config.scan = rig.scan;
-  // The fake camera's colour format is 8-bit: the contrast threshold scaled from the 12-bit
-  // default's share of full scale (25 of 4095 DN).
+  // The fake camera's colour format is 8-bit (the decoder's contrast threshold is a share of
+  // full scale).
   config.scan.pixel_format = drivers::PixelFormat::kBayerRG8;
-  config.processing.structured_light.decode.min_contrast_dn = 2;
   // The rig file's calibration plans, in the same camera format, on five board poses and about
   // 16 of the scan's lamp positions (the arm's model and the lamp's carry the others).
   config.plans = PlansOf(rig).plans;

@@ -284,6 +284,7 @@ void DecodeRows(const PatternDescriptor& d, std::span<const AnyImage* const> fra
   const int white = d.Find(PatternKind::kWhite), black = d.Find(PatternKind::kBlack);
   const AxisPlan columns = Plan(d, PatternAxis::kColumns), rows_plan = Plan(d, PatternAxis::kRows);
   const float saturation = float(o.saturation_fraction * ((1 << bit_depth) - 1));
+  const float min_contrast = float(o.min_contrast_fraction * ((1 << bit_depth) - 1));
   std::vector<const Image<T>*> images(n);
   for (int i = 0; i < n; ++i) images[i] = &std::get<Image<T>>(*frames[i]);
   tbb::parallel_for(tbb::blocked_range<int>(0, h, 16), [&](const tbb::blocked_range<int>& range) {
@@ -301,7 +302,7 @@ void DecodeRows(const PatternDescriptor& d, std::span<const AnyImage* const> fra
         // No pattern lights a point more than the white one does: saturation shows there first.
         clipped[x] = float(rows[white][x]) >= saturation;
         uint8_t f = 0;
-        const bool low = !(contrast[x] >= float(o.min_contrast_dn)) || contrast[x] <= 0;
+        const bool low = !(contrast[x] >= min_contrast) || contrast[x] <= 0;
         if (low) f |= kDecodeLowContrast;
         skip[x] = low;
         flags[x] = f;
@@ -343,7 +344,7 @@ void DecodeRows(const PatternDescriptor& d, std::span<const AnyImage* const> fra
 
 Status DecodeOptions::Validate() const {
   return Check()
-      .NonNegative("min_contrast_dn", min_contrast_dn)
+      .InRange("min_contrast_fraction", min_contrast_fraction, 0.0, 1.0)
       .InRange("min_bit_margin", min_bit_margin, 0.0, 1.0)
       .InRange("min_modulation", min_modulation, 0.0, 1.0)
       .Positive("max_phase_gray_disagreement_px", max_phase_gray_disagreement_px)

@@ -158,10 +158,14 @@ TEST(StructuredLightGoals, TheBracketMeasuresDarkAndBrightPaintThatNoSingleExpos
   for (size_t e = 0; e < run.per_exposure.size(); ++e) {
     const MapScore& s = run.per_exposure[e];
     std::printf(
-        "exposure %.0f us alone: %.2f %% of the canvas invalid (saturated %zu, low contrast %zu)\n",
+        "exposure %.0f us alone: %.2f %% of the canvas invalid (saturated %zu, low contrast %zu), "
+        "RMS %.2f um along the rays\n",
         rig.scan.geometry_exposures_us[e], 100 * (1 - s.valid_fraction()), s.refused[0],
-        s.refused[1]);
-    EXPECT_GE(1 - s.valid_fraction(), 0.05) << "exposure " << e;
+        s.refused[1], s.rms_um);
+    // Alone, each misses the goal of 99.5 % (the decoder reads a saturated pixel from its
+    // unclipped phase frames, and an 8-bit pixel from 2 DN of contrast, so the shortest and the
+    // next are within a few per cent of it: 0.9 and 3.0 %).
+    EXPECT_GT(1 - s.valid_fraction(), 0.005) << "exposure " << e;
   }
   const MapScore& m = run.merged;
   std::printf(

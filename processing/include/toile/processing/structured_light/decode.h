@@ -14,7 +14,9 @@
 namespace toile::processing {
 
 struct DecodeOptions {
-  double min_contrast_dn = 25;   // white - black, in the frames' DN
+  // white - black, as a fraction of the frames' full scale: 25 DN at 12 bits, 2 at 8 (a threshold
+  // in DN would refuse an 8-bit camera's dark paint that a 12-bit one measures).
+  double min_contrast_fraction = 0.0061;
   double min_bit_margin = 0.1;   // |pattern - inverse| as a fraction of white - black
   double min_modulation = 0.15;  // phase amplitude as a fraction of (white - black) / 2
   double max_phase_gray_disagreement_px = 1.5;  // |phase - Gray| after the period correction
@@ -31,7 +33,7 @@ struct DecodeOptions {
 
   template <typename V>
   void Fields(V& v) {
-    v("min_contrast_dn", min_contrast_dn);
+    v("min_contrast_fraction", min_contrast_fraction);
     v("min_bit_margin", min_bit_margin);
     v("min_modulation", min_modulation);
     v("max_phase_gray_disagreement_px", max_phase_gray_disagreement_px);
