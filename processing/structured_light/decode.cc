@@ -235,11 +235,12 @@ void DecodeAxisRow(const AxisPlan& plan, const std::vector<const T*>& rows, cons
   }
   // A pixel that saturates keeps its phase where enough of its phase frames do not; a Gray code
   // alone reads it (its bits compare a lit frame with a dark one) only with no phase to check it.
+  // One refused for its contrast as well (its black saturates too) is named saturated first.
   const int min_unclipped =
       std::max(3, int(std::ceil(o.min_unclipped_phase_fraction * double(n) - 1e-9)));
   for (int x = 0; x < w; ++x) {
-    if (!clipped[x] || skip[x]) continue;
-    if (!phase || o.min_unclipped_phase_fraction >= 1 ||
+    if (!clipped[x]) continue;
+    if (skip[x] || !phase || o.min_unclipped_phase_fraction >= 1 ||
         !FitClippedPhase<T>(rows, plan.phase, x, saturation, min_unclipped, scratch.sin_sum[x],
                             scratch.cos_sum[x]))
       flags_out[x] |= kDecodeSaturated;
