@@ -158,9 +158,11 @@ inline void FinishPhaseRow(const PhaseRowIo& io, int period, int size, int bits,
 // squares of v_k = a + c cos(2 pi k / n) + s sin(2 pi k / n), written as the sums that a full set
 // of n unclipped frames gives (n/2 c, n/2 s). False where too few frames are left, or where they
 // do not determine the sinusoid.
+// `basis[k]`: (1, cos, sin) of step k's angle.
 template <typename T>
-bool FitClippedPhase(const std::vector<const T*>& rows, const std::vector<int>& phase, int x,
-                     float saturation, int min_unclipped, float& sin_sum, float& cos_sum) {
+bool FitClippedPhase(const std::vector<const T*>& rows, const std::vector<int>& phase,
+                     const std::vector<Eigen::Vector3d>& basis_of_step, int x, float saturation,
+                     int min_unclipped, float& sin_sum, float& cos_sum) {
   const int n = int(phase.size());
   Eigen::Matrix3d normal = Eigen::Matrix3d::Zero();
   Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
@@ -168,8 +170,7 @@ bool FitClippedPhase(const std::vector<const T*>& rows, const std::vector<int>& 
   for (int k = 0; k < n; ++k) {
     const double v = double(rows[phase[k]][x]);
     if (v >= double(saturation)) continue;
-    const double angle = 2 * std::numbers::pi * k / n;
-    const Eigen::Vector3d basis(1, std::cos(angle), std::sin(angle));
+    const Eigen::Vector3d& basis = basis_of_step[size_t(k)];
     normal += basis * basis.transpose();
     rhs += v * basis;
     ++used;
@@ -238,11 +239,16 @@ void DecodeAxisRow(const AxisPlan& plan, const std::vector<const T*>& rows, cons
   // One refused for its contrast as well (its black saturates too) is named saturated first.
   const int min_unclipped =
       std::max(3, int(std::ceil(o.min_unclipped_phase_fraction * double(n) - 1e-9)));
+  std::vector<Eigen::Vector3d> basis(static_cast<size_t>(n));
+  for (int k = 0; k < n; ++k) {
+    const double angle = 2 * std::numbers::pi * k / n;
+    basis[size_t(k)] = {1, std::cos(angle), std::sin(angle)};
+  }
   for (int x = 0; x < w; ++x) {
     if (!clipped[x]) continue;
     if (skip[x] || !phase || o.min_unclipped_phase_fraction >= 1 ||
-        !FitClippedPhase<T>(rows, plan.phase, x, saturation, min_unclipped, scratch.sin_sum[x],
-                            scratch.cos_sum[x]))
+        !FitClippedPhase<T>(rows, plan.phase, basis, x, saturation, min_unclipped,
+                            scratch.sin_sum[x], scratch.cos_sum[x]))
       flags_out[x] |= kDecodeSaturated;
   }
   // Gray to binary for the whole row (straight-line shifts: vectorised).
