@@ -12,7 +12,7 @@ namespace toile::cli {
 namespace {
 
 struct CompareArgs {
-  std::string session, map, heightfield, errors;
+  std::string session, map, heightfield, errors, normal_errors;
 };
 
 // Each canvas pixel's error along its ray, turbo from 0 to 100 um; black where not measured.
@@ -30,6 +30,20 @@ Image<uint8_t> ErrorPicture(const processing::Map3D& map, const sim::TruePoints&
     }
   return processing::WithColourBar(processing::TurboColours(level, shown),
                                    "error along each pixel's ray (um)", "0", "100 or more");
+}
+
+// Each scored pixel's normal error, turbo from 0 to 10 degrees; black where not scored.
+Image<uint8_t> NormalErrorPicture(const Image<float>& angles_deg) {
+  Image<float> level(angles_deg.width(), angles_deg.height(), 1, 0.f);
+  Image<uint8_t> shown(angles_deg.width(), angles_deg.height(), 1, uint8_t(0));
+  for (int y = 0; y < angles_deg.height(); ++y)
+    for (int x = 0; x < angles_deg.width(); ++x) {
+      if (!std::isfinite(angles_deg(x, y))) continue;
+      level(x, y) = std::min(1.f, angles_deg(x, y) / 10);
+      shown(x, y) = 255;
+    }
+  return processing::WithColourBar(processing::TurboColours(level, shown),
+                                   "normal error at each pixel (deg)", "0", "10 or more");
 }
 
 int CompareMap(const CompareArgs& a) {
@@ -60,10 +74,16 @@ int CompareMap(const CompareArgs& a) {
       "error to the true surface, normal to it: RMS {:.1f} um, median {:.1f} um, 99th {:.1f} um\n",
       s.surface_rms_um, s.surface_median_um, s.surface_p99_um);
   fmt::print(
-      "normals at the camera's pixels: RMS {:.2f} deg, median {:.2f}, 90th percentile {:.2f}\n",
-      n.rms_deg, n.median_deg, n.p90_deg);
+      "normals at the camera's pixels: RMS {:.2f} deg, median {:.2f}, 90th percentile {:.2f}, "
+      "99th {:.2f}\n",
+      n.rms_deg, n.median_deg, n.p90_deg, n.p99_deg);
   if (!a.errors.empty()) {
     if (auto ok = WriteImage(a.errors, ErrorPicture(*map, *truth).view()); !ok)
+      return Fail(ok.error().message());
+  }
+  if (!a.normal_errors.empty()) {
+    const Image<float> angles = sim::MapNormalErrors(map->xyz, map->valid, *truth);
+    if (auto ok = WriteImage(a.normal_errors, NormalErrorPicture(angles).view()); !ok)
       return Fail(ok.error().message());
   }
   return 0;
@@ -89,6 +109,8 @@ void AddCompareCommand(CLI::App& app, int& exit_code) {
                    "along the map's rays")
       ->check(CLI::ExistingDirectory);
   compare->add_option("--errors", args->errors, "write each pixel's error as a PNG picture");
+  compare->add_option("--normal-errors", args->normal_errors,
+                      "write each pixel's normal error as a PNG picture");
   compare->footer(
       "Example: toile sim compare-map sessions/one --map map.exr --heightfield fused/ --errors "
       "errors.png\n"

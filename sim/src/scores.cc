@@ -6,6 +6,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <numeric>
 #include <vector>
@@ -178,8 +179,8 @@ MapAlignment AlignMapToTruth(const Image<float>& xyz, const Image<uint8_t>& vali
   return out;
 }
 
-NormalScore ScoreMapNormals(const Image<float>& xyz, const Image<uint8_t>& valid,
-                            const TruePoints& truth) {
+Image<float> MapNormalErrors(const Image<float>& xyz, const Image<uint8_t>& valid,
+                             const TruePoints& truth) {
   auto point = [](const Image<float>& p, int x, int y) {
     return Eigen::Vector3d(p(x, y, 0), p(x, y, 1), p(x, y, 2));
   };
@@ -191,27 +192,38 @@ NormalScore ScoreMapNormals(const Image<float>& xyz, const Image<uint8_t>& valid
   auto usable = [&](int x, int y) {
     return truth.surface(x, y) == uint8_t(SurfaceCode::kCanvas) && valid(x, y);
   };
-  NormalScore s;
-  std::vector<double> angles;
-  double squares = 0;
+  Image<float> angles(truth.surface.width(), truth.surface.height(), 1,
+                      std::numeric_limits<float>::quiet_NaN());
   for (int y = 1; y + 1 < truth.surface.height(); ++y)
     for (int x = 1; x + 1 < truth.surface.width(); ++x) {
       if (!usable(x, y) || !usable(x - 1, y) || !usable(x + 1, y) || !usable(x, y - 1) ||
           !usable(x, y + 1))
         continue;
-      const double angle =
-          std::acos(std::clamp(normal(xyz, x, y).dot(normal(truth.xyz, x, y)), -1.0, 1.0)) * 180 /
-          std::numbers::pi;
-      if (!std::isfinite(angle)) continue;
-      squares += angle * angle;
-      angles.push_back(angle);
+      angles(x, y) =
+          float(std::acos(std::clamp(normal(xyz, x, y).dot(normal(truth.xyz, x, y)), -1.0, 1.0)) *
+                180 / std::numbers::pi);
     }
+  return angles;
+}
+
+NormalScore ScoreMapNormals(const Image<float>& xyz, const Image<uint8_t>& valid,
+                            const TruePoints& truth) {
+  const Image<float> errors = MapNormalErrors(xyz, valid, truth);
+  NormalScore s;
+  std::vector<double> angles;
+  double squares = 0;
+  for (const float angle : errors.values()) {
+    if (!std::isfinite(angle)) continue;
+    squares += double(angle) * angle;
+    angles.push_back(angle);
+  }
   s.pixels = angles.size();
   if (angles.empty()) return s;
   s.rms_deg = std::sqrt(squares / double(angles.size()));
   std::sort(angles.begin(), angles.end());
   s.median_deg = angles[angles.size() / 2];
   s.p90_deg = angles[size_t(0.9 * double(angles.size() - 1))];
+  s.p99_deg = angles[size_t(0.99 * double(angles.size() - 1))];
   return s;
 }
 

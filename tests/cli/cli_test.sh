@@ -12,9 +12,11 @@ sed 's/^scan:$/scan:\n  reflectance: false/' "$source_dir/tests/sim/data/small-r
 "$toile" sim scan --config "$work/rig.yaml" --out "$work/session" > "$work/scan.log" 2>&1
 "$toile" decode "$work/session" --calibration "$work/session/truth/calibration.yaml" --out "$work/map.exr" \
   --ply "$work/map.ply" --figures "$work/figures" > "$work/decode.log" 2>&1
-"$toile" sim compare-map "$work/session" --map "$work/map.exr" | tee "$work/compare.log"
+"$toile" sim compare-map "$work/session" --map "$work/map.exr" --errors "$work/errors.png" \
+  --normal-errors "$work/normal-errors.png" | tee "$work/compare.log"
 grep -q '^valid: ' "$work/compare.log"
-for f in map.exr map.ply figures/depth.png figures/flags.png session/journal.jsonl session/truth/preview.png; do
+grep -q '^normals at the camera.s pixels: RMS .*99th' "$work/compare.log"
+for f in errors.png normal-errors.png map.exr map.ply figures/depth.png figures/flags.png session/journal.jsonl session/truth/preview.png; do
   [[ -s "$work/$f" ]] || { echo "missing $f"; exit 1; }
 done
 

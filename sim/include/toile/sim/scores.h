@@ -47,9 +47,12 @@ MapAlignment AlignMapToTruth(const Image<float>& xyz, const Image<uint8_t>& vali
 // neighbours: normals at the camera's own sampling, whatever grid the product has.
 struct NormalScore {
   size_t pixels = 0;
-  double rms_deg = 0, median_deg = 0, p90_deg = 0;
+  double rms_deg = 0, median_deg = 0, p90_deg = 0, p99_deg = 0;
 };
 NormalScore ScoreMapNormals(const Image<float>& xyz, const Image<uint8_t>& valid,
                             const TruePoints& truth);
+// Each pixel's angle (degrees) that ScoreMapNormals summarises; NaN where it is not scored.
+Image<float> MapNormalErrors(const Image<float>& xyz, const Image<uint8_t>& valid,
+                             const TruePoints& truth);
 
 }  // namespace toile::sim
