@@ -3,6 +3,7 @@ toile_add_library(core
     src/board.cc
     src/calibration.cc
     src/camera_model.cc
+    src/colorimetry.cc
     src/config.cc
     src/error.cc
     src/files.cc

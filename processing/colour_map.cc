@@ -103,13 +103,4 @@ Image<uint8_t> WithLegend(const Image<uint8_t>& picture, std::string_view title,
   return FromMat(out);
 }
 
-double SrgbEncode(double linear) {
-  linear = std::clamp(linear, 0.0, 1.0);
-  return linear <= 0.0031308 ? 12.92 * linear : 1.055 * std::pow(linear, 1 / 2.4) - 0.055;
-}
-
-double SrgbDecode(double v) {
-  return v <= 0.04045 ? v / 12.92 : std::pow((v + 0.055) / 1.055, 2.4);
-}
-
 }  // namespace toile::processing

@@ -2,6 +2,7 @@ toile_add_test(core
   SOURCES
     calibration_test.cc
     camera_model_test.cc
+    colorimetry_test.cc
     config_test.cc
     geometry_test.cc
     image_test.cc

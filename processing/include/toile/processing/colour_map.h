@@ -1,4 +1,5 @@
-// Colour maps and the sRGB transfer, shared by the processing stages' figures and the renderer.
+// Colour maps, shared by the processing stages' figures and the renderer, and the sRGB transfer
+// they encode with (core/colorimetry.h's).
 #pragma once
 
 #include <array>
@@ -6,6 +7,7 @@
 #include <string_view>
 #include <vector>
 
+#include "toile/core/colorimetry.h"
 #include "toile/core/image.h"
 
 namespace toile::processing {
@@ -14,9 +16,8 @@ namespace toile::processing {
 // where `valid` is 0.
 Image<uint8_t> TurboColours(const Image<float>& level, const Image<uint8_t>& valid);
 
-// The sRGB transfer function: linear [0, 1] -> encoded [0, 1] (clamped), and back.
-double SrgbEncode(double linear);
-double SrgbDecode(double encoded);
+using toile::SrgbDecode;
+using toile::SrgbEncode;
 
 // Texel rows run up the canvas (v grows with j): pictures are turned the right way up.
 Image<uint8_t> UpsideUp(const Image<uint8_t>& image);
