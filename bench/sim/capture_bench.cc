@@ -2,6 +2,8 @@
 // stratified samples a pixel, the lamp on and its shadow rays, Lafortune shading (goal: under
 // 1 s on 2 cores), against the renderer's floor in the same run: 1 sample a pixel, ambient light
 // only (primary rays alone, no shadow rays). Embree's rays/s are reported for both.
+// A projector pattern with the lamp off (structured light, calibration boards), rendered by
+// tracing the scene (the baseline) and through the scene's projector transport, traced once.
 #include <benchmark/benchmark.h>
 
 #include "toile/sim/capture.h"
@@ -54,5 +56,51 @@ BENCHMARK(BM_Frame1280x1024_Baseline)->Unit(benchmark::kMillisecond)->MinTime(4)
 
 void BM_Frame1280x1024_Toile(benchmark::State& state) { Render(state, 4, true); }
 BENCHMARK(BM_Frame1280x1024_Toile)->Unit(benchmark::kMillisecond)->MinTime(4)->UseRealTime();
+
+// A projector frame of the default rig: stripes, the lamp off.
+struct ProjectorScene {
+  std::unique_ptr<CaptureRenderer> renderer;
+  Image<float> emission;
+  Lighting lighting;
+  ProjectorScene() {
+    Fixture& f = Shared();
+    renderer = CaptureRenderer::Create(f.rig, f.painting).value();
+    Image<uint8_t> stripes(renderer->projector().width(), renderer->projector().height(), 1);
+    for (int y = 0; y < stripes.height(); ++y)
+      for (int x = 0; x < stripes.width(); ++x) stripes(x, y) = (x / 4) % 2 ? 255 : 0;
+    emission = ProjectorEmission(stripes.view(), f.rig.projector);
+    lighting.projector = &emission;
+    lighting.ambient_irradiance = f.rig.ambient_irradiance;
+  }
+};
+
+void BM_ProjectorFrame1280x1024_Baseline(benchmark::State& state) {
+  ProjectorScene scene;
+  for (auto _ : state) {
+    auto radiance = scene.renderer->RenderRadiance(scene.lighting, 1);
+    benchmark::DoNotOptimize(radiance.data());
+  }
+}
+BENCHMARK(BM_ProjectorFrame1280x1024_Baseline)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(4)
+    ->UseRealTime();
+
+void BM_ProjectorFrame1280x1024_Toile(benchmark::State& state) {
+  ProjectorScene scene;
+  RenderStats traced;
+  const ProjectorTransport transport =
+      scene.renderer->TraceProjectorTransport(scene.lighting.ambient_irradiance, 1, &traced);
+  for (auto _ : state) {
+    auto radiance = RenderThrough(transport, &scene.emission);
+    benchmark::DoNotOptimize(radiance.data());
+  }
+  state.counters["trace_ms"] = 1000 * traced.seconds;
+  state.counters["transport_MB"] = double(transport.bytes()) / 1e6;
+}
+BENCHMARK(BM_ProjectorFrame1280x1024_Toile)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(4)
+    ->UseRealTime();
 
 }  // namespace

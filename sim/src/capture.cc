@@ -257,6 +257,7 @@ struct CaptureRenderer::Impl {
   struct Candidate {
     Eigen::Vector3f origin, target;
     float rgb[3];
+    float u = -1, v = -1;  // the projector pixel, where the light is the projector
   };
   // The shading of one camera sample: what it receives for sure, and what it receives from each
   // light it faces if nothing is in the way.
@@ -265,11 +266,14 @@ struct CaptureRenderer::Impl {
     int candidates = 0;
     Candidate candidate[2];
 
-    void Add(const Eigen::Vector3f& origin, const Eigen::Vector3f& target, const float* value) {
+    void Add(const Eigen::Vector3f& origin, const Eigen::Vector3f& target, const float* value,
+             float u = -1, float v = -1) {
       Candidate& c = candidate[candidates++];
       c.origin = origin;
       c.target = target;
       std::copy(value, value + 3, c.rgb);
+      c.u = u;
+      c.v = v;
     }
   };
 
@@ -282,7 +286,8 @@ struct CaptureRenderer::Impl {
     const float v[3] = {to_eye.dot(tangent), to_eye.dot(bitangent), to_eye.dot(normal)};
     const bool specular = m.rho_s[0] > 0 || m.rho_s[1] > 0 || m.rho_s[2] > 0;
     const Eigen::Vector3f origin = point + normal * (4 * kRayEpsilonMm);
-    auto add_light = [&](const Eigen::Vector3f& light_pos, double intensity) {
+    auto add_light = [&](const Eigen::Vector3f& light_pos, double intensity, float u = -1,
+                         float v_px = -1) {
       Eigen::Vector3f to_light = light_pos - point;
       const float d2 = to_light.squaredNorm();
       to_light /= std::sqrt(d2);
@@ -297,7 +302,7 @@ struct CaptureRenderer::Impl {
                              : 0.f;
       float rgb[3];
       for (int c = 0; c < 3; ++c) rgb[c] = (float(m.rho_d[c]) + float(m.rho_s[c]) * lobe) * e;
-      shade.Add(origin, light_pos, rgb);
+      shade.Add(origin, light_pos, rgb, u, v_px);
     };
     if (lighting.projector) {
       const Point3<frame::Projector> q =
@@ -306,7 +311,7 @@ struct CaptureRenderer::Impl {
         const float emission = BilinearSample(*lighting.projector, px->x(), px->y(), 0);
         if (emission > 0)
           add_light(rig_from_projector.translation().cast<float>(),
-                    rig.projector.intensity_w_sr * emission);
+                    rig.projector.intensity_w_sr * emission, float(px->x()), float(px->y()));
       }
     }
     if (lighting.lamp_on && lighting.lamp_intensity_w_sr > 0) {
@@ -429,9 +434,10 @@ struct CaptureRenderer::Impl {
   }
 
   // The radiance of n <= 4 camera samples, traced as one packet with their shadow rays as another.
+  // With `taps`, the projector's unoccluded light is appended there instead of added to rgb.
   void TracePacket(int n, const Eigen::Vector3f& origin, const Eigen::Vector3f* directions,
                    const Lighting& lighting, RTCIntersectContext& context, uint64_t& rays,
-                   float (*rgb)[3]) const {
+                   float (*rgb)[3], std::vector<ProjectorTransport::Tap>* taps = nullptr) const {
     alignas(16) int valid[4];
     RTCRayHit4 rh;
     for (int k = 0; k < 4; ++k) {
@@ -494,8 +500,71 @@ struct CaptureRenderer::Impl {
     for (int i = 0; i < count; ++i) {
       if (shadow.tfar[i] < 0) continue;  // occluded
       const Candidate& cand = shades[owner[i]].candidate[slot[i]];
+      if (taps && cand.u >= 0) {
+        taps->push_back({cand.u, cand.v, {cand.rgb[0], cand.rgb[1], cand.rgb[2]}});
+        continue;
+      }
       for (int c = 0; c < 3; ++c) rgb[owner[i]][c] += cand.rgb[c];
     }
+  }
+
+  // The n x n sample directions (rig frame) of pixel (x, y): antithetic jittered strata. Stratum
+  // s and its mirror through the pixel centre take mirrored jitters, so the samples' mean
+  // position is the pixel centre and a pixel measures what its centre sees, up to the curvature
+  // across it.
+  void SampleDirections(int x, int y, int n, uint64_t sample_key, const Eigen::Matrix3f& rotation,
+                        Eigen::Vector3f* directions) const {
+    CounterRng rng(sample_key, uint64_t(y) * camera.width() + x);
+    const float* c00 = corner_rays.view().pixel(x, y);
+    const float* c10 = corner_rays.view().pixel(x + 1, y);
+    const float* c01 = corner_rays.view().pixel(x, y + 1);
+    const float* c11 = corner_rays.view().pixel(x + 1, y + 1);
+    float jitter[64][2];
+    for (int s = 0; s < n * n; ++s) {
+      const int mirror = n * n - 1 - s;
+      if (s < mirror) {
+        jitter[s][0] = float(rng.Uniform());
+        jitter[s][1] = float(rng.Uniform());
+      } else if (s == mirror) {
+        jitter[s][0] = jitter[s][1] = 0.5f;
+      } else {
+        jitter[s][0] = 1 - jitter[mirror][0];
+        jitter[s][1] = 1 - jitter[mirror][1];
+      }
+    }
+    for (int s = 0; s < n * n; ++s) {
+      const int sx = s % n, sy = s / n;
+      const float fx = (sx + jitter[s][0]) / n, fy = (sy + jitter[s][1]) / n;
+      // Bilinear interpolation of the undistorted corner rays.
+      const float nx =
+          (1 - fy) * ((1 - fx) * c00[0] + fx * c10[0]) + fy * ((1 - fx) * c01[0] + fx * c11[0]);
+      const float ny =
+          (1 - fy) * ((1 - fx) * c00[1] + fx * c10[1]) + fy * ((1 - fx) * c01[1] + fx * c11[1]);
+      directions[s] = (rotation * Eigen::Vector3f(nx, ny, 1)).normalized();
+    }
+  }
+
+  // The mean radiance of pixel (x, y)'s samples, traced four at a time (`taps`: as TracePacket).
+  void TracePixel(int x, int y, int n, uint64_t sample_key, const Eigen::Matrix3f& rotation,
+                  const Eigen::Vector3f& origin, const Lighting& lighting,
+                  RTCIntersectContext& context, uint64_t& rays, float* out,
+                  std::vector<ProjectorTransport::Tap>* taps = nullptr) const {
+    Eigen::Vector3f directions[64];
+    SampleDirections(x, y, n, sample_key, rotation, directions);
+    const size_t first_tap = taps ? taps->size() : 0;
+    float sum[3] = {0, 0, 0};
+    for (int s = 0; s < n * n; s += 4) {
+      const int count = std::min(4, n * n - s);
+      float rgb[4][3];
+      TracePacket(count, origin, directions + s, lighting, context, rays, rgb, taps);
+      for (int k = 0; k < count; ++k)
+        for (int c = 0; c < 3; ++c) sum[c] += rgb[k][c];
+    }
+    const float inv_samples = 1.0f / float(n * n);
+    for (int c = 0; c < 3; ++c) out[c] = sum[c] * inv_samples;
+    if (taps)
+      for (size_t t = first_tap; t < taps->size(); ++t)
+        for (float& c : (*taps)[t].rgb) c *= inv_samples;
   }
 };
 
@@ -594,7 +663,6 @@ Image<float> CaptureRenderer::RenderRadiance(const Lighting& lighting, uint64_t 
   const Impl& m = *impl_;
   const int w = m.camera.width(), h = m.camera.height();
   const int n = static_cast<int>(std::lround(std::sqrt(m.rig.camera.samples_per_pixel)));
-  const float inv_samples = 1.0f / float(n * n);
   Image<float> radiance(w, h, 3, 0.f);
   const Eigen::Matrix3f rotation = m.rig_from_camera.rotation_matrix().cast<float>();
   const Eigen::Vector3f origin = m.rig_from_camera.translation().cast<float>();
@@ -605,53 +673,10 @@ Image<float> CaptureRenderer::RenderRadiance(const Lighting& lighting, uint64_t 
     rtcInitIntersectContext(&context);
     context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
     uint64_t rays = 0;
-    for (int y = rows.begin(); y < rows.end(); ++y) {
-      for (int x = 0; x < w; ++x) {
-        CounterRng rng(sample_key, uint64_t(y) * w + x);
-        const float* c00 = m.corner_rays.view().pixel(x, y);
-        const float* c10 = m.corner_rays.view().pixel(x + 1, y);
-        const float* c01 = m.corner_rays.view().pixel(x, y + 1);
-        const float* c11 = m.corner_rays.view().pixel(x + 1, y + 1);
-        float sum[3] = {0, 0, 0};
-        Eigen::Vector3f directions[4];
-        float rgb[4][3];
-        int pending = 0;
-        // Antithetic jittered strata: stratum s and its mirror through the pixel centre take
-        // mirrored jitters, so the samples' mean position is the pixel centre and a pixel
-        // measures what its centre sees, up to the curvature across it.
-        float jitter[64][2];
-        for (int s = 0; s < n * n; ++s) {
-          const int mirror = n * n - 1 - s;
-          if (s < mirror) {
-            jitter[s][0] = float(rng.Uniform());
-            jitter[s][1] = float(rng.Uniform());
-          } else if (s == mirror) {
-            jitter[s][0] = jitter[s][1] = 0.5f;
-          } else {
-            jitter[s][0] = 1 - jitter[mirror][0];
-            jitter[s][1] = 1 - jitter[mirror][1];
-          }
-        }
-        for (int s = 0; s < n * n; ++s) {
-          const int sx = s % n, sy = s / n;
-          const float fx = (sx + jitter[s][0]) / n, fy = (sy + jitter[s][1]) / n;
-          // Bilinear interpolation of the undistorted corner rays.
-          const float nx =
-              (1 - fy) * ((1 - fx) * c00[0] + fx * c10[0]) + fy * ((1 - fx) * c01[0] + fx * c11[0]);
-          const float ny =
-              (1 - fy) * ((1 - fx) * c00[1] + fx * c10[1]) + fy * ((1 - fx) * c01[1] + fx * c11[1]);
-          directions[pending++] = (rotation * Eigen::Vector3f(nx, ny, 1)).normalized();
-          if (pending == 4 || s == n * n - 1) {
-            m.TracePacket(pending, origin, directions, lighting, context, rays, rgb);
-            for (int k = 0; k < pending; ++k)
-              for (int c = 0; c < 3; ++c) sum[c] += rgb[k][c];
-            pending = 0;
-          }
-        }
-        float* out = radiance.view().pixel(x, y);
-        for (int c = 0; c < 3; ++c) out[c] = sum[c] * inv_samples;
-      }
-    }
+    for (int y = rows.begin(); y < rows.end(); ++y)
+      for (int x = 0; x < w; ++x)
+        m.TracePixel(x, y, n, sample_key, rotation, origin, lighting, context, rays,
+                     radiance.view().pixel(x, y));
     total_rays += rays;
   });
   if (stats) {
@@ -659,6 +684,76 @@ Image<float> CaptureRenderer::RenderRadiance(const Lighting& lighting, uint64_t 
     stats->seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   }
+  return radiance;
+}
+
+ProjectorTransport CaptureRenderer::TraceProjectorTransport(double ambient_irradiance,
+                                                            uint64_t sample_key,
+                                                            RenderStats* stats) const {
+  const Impl& m = *impl_;
+  const int w = m.camera.width(), h = m.camera.height();
+  const int n = static_cast<int>(std::lround(std::sqrt(m.rig.camera.samples_per_pixel)));
+  // Full white: every sample the projector reaches gets its tap, at unit emission.
+  const Image<float> white(m.projector.width(), m.projector.height(), 1, 1.f);
+  Lighting lighting;
+  lighting.projector = &white;
+  lighting.ambient_irradiance = ambient_irradiance;
+  const Eigen::Matrix3f rotation = m.rig_from_camera.rotation_matrix().cast<float>();
+  const Eigen::Vector3f origin = m.rig_from_camera.translation().cast<float>();
+  ProjectorTransport out;
+  out.ambient = Image<float>(w, h, 3, 0.f);
+  std::vector<std::vector<ProjectorTransport::Tap>> row_taps(h);
+  std::vector<std::vector<uint32_t>> row_counts(h, std::vector<uint32_t>(w));
+  std::atomic<uint64_t> total_rays{0};
+  const auto start = std::chrono::steady_clock::now();
+  tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& rows) {
+    RTCIntersectContext context;
+    rtcInitIntersectContext(&context);
+    context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    uint64_t rays = 0;
+    for (int y = rows.begin(); y < rows.end(); ++y) {
+      std::vector<ProjectorTransport::Tap>& taps = row_taps[size_t(y)];
+      for (int x = 0; x < w; ++x) {
+        const size_t before = taps.size();
+        m.TracePixel(x, y, n, sample_key, rotation, origin, lighting, context, rays,
+                     out.ambient.view().pixel(x, y), &taps);
+        row_counts[size_t(y)][size_t(x)] = uint32_t(taps.size() - before);
+      }
+    }
+    total_rays += rays;
+  });
+  out.first.reserve(size_t(w) * size_t(h) + 1);
+  out.first.push_back(0);
+  for (int y = 0; y < h; ++y) {
+    for (const uint32_t count : row_counts[size_t(y)])
+      out.first.push_back(out.first.back() + count);
+    out.taps.insert(out.taps.end(), row_taps[size_t(y)].begin(), row_taps[size_t(y)].end());
+    std::vector<ProjectorTransport::Tap>().swap(row_taps[size_t(y)]);
+  }
+  if (stats) {
+    stats->rays = total_rays.load();
+    stats->seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  }
+  return out;
+}
+
+Image<float> RenderThrough(const ProjectorTransport& transport, const Image<float>* emission) {
+  const int w = transport.ambient.width(), h = transport.ambient.height();
+  Image<float> radiance = transport.ambient.Clone();
+  if (!emission) return radiance;
+  tbb::parallel_for(tbb::blocked_range<int>(0, h, 16), [&](const tbb::blocked_range<int>& rows) {
+    for (int y = rows.begin(); y < rows.end(); ++y)
+      for (int x = 0; x < w; ++x) {
+        const size_t p = size_t(y) * size_t(w) + size_t(x);
+        float* out = radiance.view().pixel(x, y);
+        for (uint32_t t = transport.first[p]; t < transport.first[p + 1]; ++t) {
+          const ProjectorTransport::Tap& tap = transport.taps[t];
+          const float e = BilinearSample(*emission, tap.u, tap.v, 0);
+          for (int c = 0; c < 3; ++c) out[c] += tap.rgb[c] * e;
+        }
+      }
+  });
   return radiance;
 }
 

@@ -96,8 +96,24 @@ AnyImage SimWorld::Capture(double exposure_us, double gain_db, const SensorOptio
     // Rendering holds the lock: the scene (targets) must not change under it. Every render
     // takes the same sample positions: a sensor's pixel integrates the same area in every frame
     // (jitter that moved between the patterns of a scan would be noise no camera has).
-    radiance_ = std::make_shared<const Image<float>>(
-        renderer_->RenderRadiance(lighting, HashKey(rig.noise_seed, 0), stats));
+    const uint64_t sample_key = HashKey(rig.noise_seed, 0);
+    const bool lamp_lights = lighting.lamp_on && lighting.lamp_intensity_w_sr > 0;
+    if (lamp_lights) {
+      radiance_ = std::make_shared<const Image<float>>(
+          renderer_->RenderRadiance(lighting, sample_key, stats));
+    } else {
+      // The projector alone: its patterns go through the scene's transport, traced once.
+      if (!transport_ || transport_version_ != scene_version_) {
+        transport_.reset();
+        transport_ = std::make_unique<ProjectorTransport>(
+            renderer_->TraceProjectorTransport(lighting.ambient_irradiance, sample_key, stats));
+        transport_version_ = scene_version_;
+      } else if (stats) {
+        *stats = RenderStats{};
+      }
+      radiance_ =
+          std::make_shared<const Image<float>>(RenderThrough(*transport_, lighting.projector));
+    }
     ++renders_;
     rendered_state_ = state;
     rendered_projection_ = projection;

@@ -265,3 +265,83 @@ TEST(Capture, BracketOfAnUnchangedSceneRendersOnce) {
 
 }  // namespace
 }  // namespace toile::sim
+
+namespace toile::sim {
+namespace {
+
+// The largest difference between two radiance images, relative to the brightest pixel.
+double RelativeDifference(const Image<float>& a, const Image<float>& b) {
+  double peak = 0, worst = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    peak = std::max(peak, double(a.values()[i]));
+    worst = std::max(worst, std::abs(double(a.values()[i]) - double(b.values()[i])));
+  }
+  return peak > 0 ? worst / peak : 1;
+}
+
+// A projector-lit scene rendered through its transport is the direct render, up to float
+// rounding: with the painting (its shadows, the frame, the wall) and with a board before it,
+// for a striped pattern, a dark projector and a second pattern on the same transport.
+TEST(Capture, TheProjectorsTransportRendersAsTheScene) {
+  const auto rig = testing::SmallRig();
+  auto renderer = Renderer(rig, Paint(rig));
+  ASSERT_TRUE(renderer);
+  const int pw = renderer->projector().width(), ph = renderer->projector().height();
+  Image<uint8_t> stripes(pw, ph, 1), ramp(pw, ph, 1);
+  for (int y = 0; y < ph; ++y)
+    for (int x = 0; x < pw; ++x) {
+      stripes(x, y) = (x / 5) % 2 ? 255 : 0;
+      ramp(x, y) = uint8_t((x + 3 * y) % 256);
+    }
+  const Image<float> stripe_light = ProjectorEmission(stripes.view(), rig.projector);
+  const Image<float> ramp_light = ProjectorEmission(ramp.view(), rig.projector);
+  const auto poses = rig.BoardPoses();
+  ASSERT_FALSE(poses.empty());
+  for (const TargetState& targets : {TargetState{}, TargetState::Board(poses.front())}) {
+    ASSERT_TRUE(renderer->SetTargets(targets));
+    RenderStats traced;
+    const ProjectorTransport transport =
+        renderer->TraceProjectorTransport(rig.ambient_irradiance, 5, &traced);
+    EXPECT_GT(traced.rays, 0u);
+    EXPECT_FALSE(transport.taps.empty());
+    for (const Image<float>* light :
+         {&stripe_light, &ramp_light, static_cast<const Image<float>*>(nullptr)}) {
+      Lighting lighting;
+      lighting.projector = light;
+      lighting.ambient_irradiance = rig.ambient_irradiance;
+      const Image<float> direct = renderer->RenderRadiance(lighting, 5);
+      EXPECT_LT(RelativeDifference(direct, RenderThrough(transport, light)), 1e-5)
+          << (targets.board ? "board" : "painting") << (light ? "" : ", projector dark");
+    }
+  }
+}
+
+// The world traces the transport once per placement of the targets while the lamp is off; the
+// lamp's frames are rendered directly.
+TEST(Capture, ProjectorFramesOfOnePlacementTraceOnce) {
+  const auto rig = testing::SmallRig();
+  auto world = SimWorld::Create(rig);
+  ASSERT_TRUE(world);
+  SimWorld& w = **world;
+  const int pw = w.renderer().projector().width(), ph = w.renderer().projector().height();
+  RenderStats stats;
+  uint64_t traced = 0;
+  for (int k = 0; k < 3; ++k) {
+    Image<uint8_t> pattern(pw, ph, 1, uint8_t(80 * k));
+    w.SetProjection(
+        std::make_shared<const Image<float>>(ProjectorEmission(pattern.view(), rig.projector)));
+    (void)w.Capture(2000, 0, rig.camera.sensor, &stats);
+    traced += stats.rays > 0;
+  }
+  EXPECT_EQ(w.renders(), 3u);
+  EXPECT_EQ(traced, 1u) << "one trace for three patterns";
+  ASSERT_TRUE(w.SetTargets(TargetState::Board(rig.BoardPoses().front())));
+  (void)w.Capture(2000, 0, rig.camera.sensor, &stats);
+  EXPECT_GT(stats.rays, 0u) << "a new placement, a new trace";
+  w.SetLamp(true, 1);
+  (void)w.Capture(2000, 0, rig.camera.sensor, &stats);
+  EXPECT_GT(stats.rays, 0u) << "the lamp's frame is traced";
+}
+
+}  // namespace
+}  // namespace toile::sim

@@ -5,8 +5,10 @@
 // turns radiance into a frame.
 #pragma once
 
+#include <cstdint>
 #include <memory>
 #include <optional>
+#include <vector>
 
 #include "toile/core/calibration.h"
 #include "toile/core/camera_model.h"
@@ -83,6 +85,24 @@ struct RenderStats {
   double rays_per_second() const { return seconds > 0 ? rays / seconds : 0; }
 };
 
+// What a scene lit by the projector alone (the lamp contributing nothing) sends the camera, per
+// camera sample: the projector pixel it sees and its radiance per unit of that pixel's emission,
+// where nothing stands between them; and the ambient's share. The scene is linear in the
+// projector's emission, so a pattern's radiance is these taps' sum (RenderThrough), the same as
+// RenderRadiance's up to float rounding, without tracing a ray.
+struct ProjectorTransport {
+  struct Tap {
+    float u, v;    // projector pixel
+    float rgb[3];  // radiance per unit emission, divided by the samples a pixel
+  };
+  Image<float> ambient;         // a pixel's mean radiance with the projector dark, RGB
+  std::vector<uint32_t> first;  // pixel p's taps are taps[first[p]] to taps[first[p + 1]]
+  std::vector<Tap> taps;
+  size_t bytes() const {
+    return ambient.bytes() + first.size() * sizeof(uint32_t) + taps.size() * sizeof(Tap);
+  }
+};
+
 class CaptureRenderer {
  public:
   static Result<std::unique_ptr<CaptureRenderer>> Create(const SimRigOptions& rig,
@@ -98,6 +118,10 @@ class CaptureRenderer {
   // the jitter, i.e. where in each pixel the samples lie (same key, same positions).
   Image<float> RenderRadiance(const Lighting& lighting, uint64_t sample_key,
                               RenderStats* stats = nullptr) const;
+  // The scene's transport from the projector, at the same sample positions as RenderRadiance
+  // with `sample_key` (one render's rays), under `ambient_irradiance` and no lamp.
+  ProjectorTransport TraceProjectorTransport(double ambient_irradiance, uint64_t sample_key,
+                                             RenderStats* stats = nullptr) const;
 
   const SimRigOptions& rig() const;
   const Painting& painting() const;
@@ -121,6 +145,9 @@ class CaptureRenderer {
   explicit CaptureRenderer(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };
+
+// The radiance of `transport`'s scene with the projector showing `emission` (nullptr: dark).
+Image<float> RenderThrough(const ProjectorTransport& transport, const Image<float>* emission);
 
 // The projector's emitted light for an 8-bit pattern: gamma, black level, defocus blur.
 Image<float> ProjectorEmission(ConstImageView<uint8_t> pattern,

@@ -46,7 +46,9 @@ class SimWorld {
   // Renders what the camera sees now and exposes it. Each call advances the noise sequence,
   // so the n-th capture of a world made from the same options is identical byte for byte.
   // The scene's radiance depends only on the lighting and the targets, so consecutive captures
-  // of an unchanged scene (an exposure bracket) render once and expose the same radiance again.
+  // of an unchanged scene (an exposure bracket) render once and expose the same radiance again;
+  // and while the lamp is off the scene's light transport from the projector is traced once per
+  // placement of the targets, each pattern then a sum over it (ProjectorTransport).
   AnyImage Capture(double exposure_us, double gain_db, const SensorOptions& sensor,
                    RenderStats* stats = nullptr);
   uint64_t captures() const;
@@ -77,6 +79,9 @@ class SimWorld {
   std::optional<RenderedState> rendered_state_;
   std::shared_ptr<const Image<float>> rendered_projection_;  // keeps the pointer above meaningful
   std::shared_ptr<const Image<float>> radiance_;
+  // The projector's transport through the scene of `transport_version_` (lamp-less captures).
+  std::unique_ptr<const ProjectorTransport> transport_;
+  uint64_t transport_version_ = 0;
 };
 
 // Faults the simulated devices inject, for the reliability work. Counts are of operations on
