@@ -81,12 +81,11 @@ Result<daemon::DaemonConfig> DemoConfig(const fs::path& rig_file, const sim::Sim
   // The fake camera's colour format is 8-bit (the decoder's contrast threshold is a share of
   // full scale).
   config.scan.pixel_format = drivers::PixelFormat::kBayerRG8;
-  // The rig file's calibration plans, in the same camera format, on five board poses and about
-  // 16 of the scan's lamp positions (the arm's model and the lamp's carry the others).
+  // The rig file's calibration plans, in the same camera format, on every board pose of the plan
+  // and about 16 of the scan's lamp positions (the arm's model and the lamp's carry the others).
   config.plans = PlansOf(rig).plans;
   config.plans.calibration.pixel_format = config.plans.arm.pixel_format =
       config.plans.radiometry.pixel_format = drivers::PixelFormat::kBayerRG8;
-  config.plans.calibration.poses = std::min(config.plans.calibration.poses, 5);
   config.plans.arm.lamp_stride = config.plans.radiometry.lamp_stride =
       std::max(1, int(rig.scan.LampPositions().size()) / 16);
   // At 8 bits the quantisation is sixteen times coarser: the sphere's highlights four times
@@ -411,14 +410,11 @@ void PrintSummary(const nlohmann::json& s, const daemon::ProcessingReport& proce
   fmt::print("  summary         {}\n", summary_file);
 }
 
-// The rig's calibration plans as sessions, and the calibration made from them (the codes at
-// four phase steps: each board corner averages a window of them).
+// The rig's calibration plans as sessions, and the calibration made from them.
 Result<DemoCalibration> CalibrateFromItsPlans(const daemon::DaemonConfig& config,
                                               const daemon::SessionOptions& options,
                                               const fs::path& out, const DemoPeers& peers) {
-  daemon::DaemonConfig plans = config;
-  plans.scan.phase_steps = 4;
-  return CalibrateDemoRig(plans, options, out / "calibration", peers.world);
+  return CalibrateDemoRig(config, options, out / "calibration", peers.world);
 }
 
 int RunDemo(const DemoArgs& a) {
