@@ -34,6 +34,11 @@ endif()
 if(sanitize_flags)
   add_compile_definitions(TOILE_SANITIZED=1)  # the tests that preload a shim skip themselves
   add_compile_options(${sanitize_flags} -fno-omit-frame-pointer)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    # GCC 12's flow analysis of the instrumented code reports libstdc++'s own std::function
+    # members (inside std::regex) as maybe uninitialised: a false positive, only sanitised.
+    add_compile_options(-Wno-maybe-uninitialized)
+  endif()
   add_link_options(${sanitize_flags})
   # --no-undefined cannot see the sanitizers' runtime from a shared library.
   string(REPLACE "-Wl,--no-undefined" "" CMAKE_SHARED_LINKER_FLAGS "${CMAKE_SHARED_LINKER_FLAGS}")
