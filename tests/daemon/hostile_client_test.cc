@@ -339,7 +339,9 @@ TEST_F(Hostile, TheEmergencyStopIsAnsweredWithinASecondUnderLoad) {
   EXPECT_EQ(stop.body["devices"]["projector"]["did"], "black");
 
   const long grew = RssKb(pid_) - rss_before;
+#ifndef TOILE_SANITIZED  // ASan holds freed memory in its quarantine (256 MB): RSS measures that
   EXPECT_LT(grew, 16 * 1024) << "memory grew under the load";
+#endif
   std::printf("emergency stop under 30 streams and 40 slow clients: %lld ms; RSS grew %ld KiB\n",
               static_cast<long long>(took.count()), grew);
   for (int fd : held) close(fd);

@@ -27,3 +27,8 @@ add_test(NAME drivers/LightCrafter.UnderUmockdev
                  $<TARGET_FILE:toile_drivers_tests> --gtest_filter=LightCrafter.UnderUmockdevRealLibusbFindsOpensAndClaimsIt)
 set_tests_properties(drivers/LightCrafter.UnderUmockdev PROPERTIES LABELS drivers TIMEOUT 120
                      FAIL_REGULAR_EXPRESSION "SKIPPED")
+if(TOILE_SANITIZE STREQUAL "address")
+  # umockdev preloads its library ahead of ASan's runtime, which ASan refuses unless told.
+  set_tests_properties(drivers/LightCrafter.UnderUmockdev PROPERTIES ENVIRONMENT
+                       "ASAN_OPTIONS=verify_asan_link_order=0:detect_leaks=1:abort_on_error=1")
+endif()

@@ -368,8 +368,10 @@ TEST(ModbusArm, SimArmProgramServesTheDriverOpenedFromConfig) {
   const char* argv[] = {program.c_str(),  "--tcp",     "127.0.0.1:0",
                         "--register-map", map.c_str(), nullptr};
   pid_t pid = 0;
-  ASSERT_EQ(
-      posix_spawn(&pid, program.c_str(), &actions, nullptr, const_cast<char**>(argv), environ), 0);
+  const int spawned =
+      posix_spawn(&pid, program.c_str(), &actions, nullptr, const_cast<char**>(argv), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  ASSERT_EQ(spawned, 0);
   close(out[1]);
   FILE* output = fdopen(out[0], "r");
   char line[256] = {};
