@@ -1,5 +1,7 @@
 // toile sim compare-map: a 3D map of a simulated scan (or a heightfield along the map's rays)
 // against the simulator's truth.
+#include <limits>
+
 #include "commands.h"
 #include "toile/core/image_io.h"
 #include "toile/processing/colour_map.h"
@@ -15,35 +17,32 @@ struct CompareArgs {
   std::string session, map, heightfield, errors, normal_errors;
 };
 
+// `values` through the turbo colour map from 0 to `full_scale`, black where NaN (not scored).
+Image<uint8_t> ScorePicture(const Image<float>& values, float full_scale, const std::string& title,
+                            const std::string& top) {
+  Image<float> level(values.width(), values.height(), 1, 0.f);
+  Image<uint8_t> shown(values.width(), values.height(), 1, uint8_t(0));
+  for (int y = 0; y < values.height(); ++y)
+    for (int x = 0; x < values.width(); ++x) {
+      if (!std::isfinite(values(x, y))) continue;
+      level(x, y) = std::min(1.f, values(x, y) / full_scale);
+      shown(x, y) = 255;
+    }
+  return processing::WithColourBar(processing::TurboColours(level, shown), title, "0", top);
+}
+
 // Each canvas pixel's error along its ray, turbo from 0 to 100 um; black where not measured.
 Image<uint8_t> ErrorPicture(const processing::Map3D& map, const sim::TruePoints& truth) {
-  Image<float> level(map.width(), map.height(), 1, 0.f);
-  Image<uint8_t> shown(map.width(), map.height(), 1, uint8_t(0));
+  Image<float> error_um(map.width(), map.height(), 1, std::numeric_limits<float>::quiet_NaN());
   for (int y = 0; y < map.height(); ++y)
     for (int x = 0; x < map.width(); ++x) {
       if (!map.valid(x, y) || truth.surface(x, y) != uint8_t(sim::SurfaceCode::kCanvas)) continue;
       double e2 = 0;
       for (int c = 0; c < 3; ++c)
         e2 += std::pow(1000.0 * (map.xyz(x, y, c) - truth.xyz(x, y, c)), 2);
-      level(x, y) = float(std::min(1.0, std::sqrt(e2) / 100));
-      shown(x, y) = 255;
+      error_um(x, y) = float(std::sqrt(e2));
     }
-  return processing::WithColourBar(processing::TurboColours(level, shown),
-                                   "error along each pixel's ray (um)", "0", "100 or more");
-}
-
-// Each scored pixel's normal error, turbo from 0 to 10 degrees; black where not scored.
-Image<uint8_t> NormalErrorPicture(const Image<float>& angles_deg) {
-  Image<float> level(angles_deg.width(), angles_deg.height(), 1, 0.f);
-  Image<uint8_t> shown(angles_deg.width(), angles_deg.height(), 1, uint8_t(0));
-  for (int y = 0; y < angles_deg.height(); ++y)
-    for (int x = 0; x < angles_deg.width(); ++x) {
-      if (!std::isfinite(angles_deg(x, y))) continue;
-      level(x, y) = std::min(1.f, angles_deg(x, y) / 10);
-      shown(x, y) = 255;
-    }
-  return processing::WithColourBar(processing::TurboColours(level, shown),
-                                   "normal error at each pixel (deg)", "0", "10 or more");
+  return ScorePicture(error_um, 100, "error along each pixel's ray (um)", "100 or more");
 }
 
 int CompareMap(const CompareArgs& a) {
@@ -83,7 +82,9 @@ int CompareMap(const CompareArgs& a) {
   }
   if (!a.normal_errors.empty()) {
     const Image<float> angles = sim::MapNormalErrors(map->xyz, map->valid, *truth);
-    if (auto ok = WriteImage(a.normal_errors, NormalErrorPicture(angles).view()); !ok)
+    const Image<uint8_t> picture =
+        ScorePicture(angles, 10, "normal error at each pixel (deg)", "10 or more");
+    if (auto ok = WriteImage(a.normal_errors, picture.view()); !ok)
       return Fail(ok.error().message());
   }
   return 0;

@@ -158,7 +158,7 @@ inline void FinishPhaseRow(const PhaseRowIo& io, int period, int size, int bits,
 // squares of v_k = a + c cos(2 pi k / n) + s sin(2 pi k / n), written as the sums that a full set
 // of n unclipped frames gives (n/2 c, n/2 s). False where too few frames are left, or where they
 // do not determine the sinusoid.
-// `basis[k]`: (1, cos, sin) of step k's angle.
+// `basis_of_step[k]`: (1, cos, sin) of step k's angle.
 template <typename T>
 bool FitClippedPhase(const std::vector<const T*>& rows, const std::vector<int>& phase,
                      const std::vector<Eigen::Vector3d>& basis_of_step, int x, float saturation,
