@@ -15,6 +15,7 @@ toile_add_library(daemon
     src/reconnecting.cc
     src/service.cc
     src/session.cc
+    src/sim_truth.cc
     src/stages.cc
   PUBLIC_LIBS
     toile::core toile::drivers toile::acquisition toile::sim toile::processing toile::calibration toile::render)

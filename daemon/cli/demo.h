@@ -37,11 +37,14 @@ Result<DemoCalibration> CalibrateDemoRig(const daemon::DaemonConfig& config,
 // `truth_copy`), rendered by the CPU reference at the views of the paper's Tables 1-2 (far,
 // framed and close; front and grazing) under the default lamp. For each view: how far its most
 // isolated pixel stands above its neighbours, in the copy and in the truth's copy, and how many
-// of the copy's pixels stand out more than the truth's most isolated one (sparkles). Pictures of
-// both go to `figures` unless it is empty.
+// of the copy's pixels stand out more than the truth's most isolated one (sparkles), and the
+// PSNR of the copy's render against the truth's. The truth copy's camera frames both: the copy's
+// render sees it through `truth_copy_from_copy`, which registers the copy onto the truth's.
+// Pictures of both go to `figures` unless it is empty.
 Result<nlohmann::json> RendersAgainstTruth(std::shared_ptr<const processing::DigitalCopy> copy,
                                            const std::filesystem::path& truth,
                                            const std::filesystem::path& truth_copy,
-                                           const std::filesystem::path& figures);
+                                           const std::filesystem::path& figures,
+                                           const Eigen::Matrix4d& truth_copy_from_copy);
 
 }  // namespace toile::cli

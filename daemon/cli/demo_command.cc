@@ -19,6 +19,7 @@
 #include "toile/core/progress.h"
 #include "toile/daemon/processing.h"
 #include "toile/daemon/session.h"
+#include "toile/daemon/sim_truth.h"
 #include "toile/drivers/sim_arm_server.h"
 #include "toile/processing/heightfield/fusion.h"
 #include "toile/render/renderer.h"
@@ -47,6 +48,7 @@ struct MapScores {
   sim::MapScore relief, absolute;
   sim::NormalScore normals;
   double scale_ppm = 0, translation_um = 0, rotation_deg = 0;
+  Eigen::Matrix4d truth_from_map = Eigen::Matrix4d::Identity();  // the similarity
 
   nlohmann::json Absolute() const {
     return {{"rms_um", absolute.rms_um},
@@ -269,6 +271,8 @@ Result<daemon::ProcessingReport> ProcessShowingStages(const fs::path& session,
 // heightfield, and the copy's heightfield (fused).
 struct DemoScores {
   MapScores sl_map, sl_heightfield, copy_heightfield;
+  // The copy's frame (its texel 0 at the origin) in the calibrated camera's.
+  Eigen::Matrix4d camera_from_copy = Eigen::Matrix4d::Identity();
 };
 
 Result<DemoScores> ScoreAgainstTruth(const fs::path& session,
@@ -284,17 +288,54 @@ Result<DemoScores> ScoreAgainstTruth(const fs::path& session,
                      sim::ScoreMapNormals(aligned.xyz, valid, truth),
                      aligned.scale_ppm,
                      aligned.translation_um,
-                     aligned.rotation_deg};
+                     aligned.rotation_deg,
+                     aligned.truth_from_map};
   };
-  auto score_heightfield = [&](const fs::path& directory) -> Result<MapScores> {
+  // A heightfield's scores, and where its texel 0 (the copy's origin) lies in the camera's frame.
+  auto score_heightfield = [&](const fs::path& directory,
+                               Eigen::Matrix4d& camera_from_copy) -> Result<MapScores> {
     TOILE_ASSIGN_OR_RETURN(processing::Heightfield hf, processing::ReadHeightfieldIn(directory));
+    Eigen::Matrix4d canvas_from_copy = Eigen::Matrix4d::Identity();
+    canvas_from_copy.topRightCorner<2, 1>() = Eigen::Vector2d(hf.origin_u_mm, hf.origin_v_mm);
+    camera_from_copy = hf.canvas_from_camera.Inverse().matrix() * canvas_from_copy;
     const processing::Map3D on = processing::MapOnHeightfield(map, hf);
     return score_map(on.xyz, on.valid);
   };
   DemoScores out;
+  Eigen::Matrix4d unused;
   out.sl_map = score_map(map.xyz, map.valid);
-  TOILE_ASSIGN_OR_RETURN(out.sl_heightfield, score_heightfield(products.heightfield));
-  TOILE_ASSIGN_OR_RETURN(out.copy_heightfield, score_heightfield(products.CopyHeightfield(fused)));
+  TOILE_ASSIGN_OR_RETURN(out.sl_heightfield, score_heightfield(products.heightfield, unused));
+  TOILE_ASSIGN_OR_RETURN(out.copy_heightfield,
+                         score_heightfield(products.CopyHeightfield(fused), out.camera_from_copy));
+  return out;
+}
+
+// The session's fit again, on the truth's geometry and calibration: the held-out PSNR that the
+// camera, its stream and the model allow, which no better heightfield or calibration can pass.
+Result<processing::ReflectanceReport> FitOnTheTruth(const Recording& recording,
+                                                    const sim::SimWorld& world,
+                                                    const daemon::TrueGeometry& truth,
+                                                    const processing::ReflectanceOptions& options) {
+  ProgressBar bar("the fit on the truth's geometry (the bound)", 1);
+  auto fit = processing::FitReflectance({{&recording, {}}}, truth.heightfield, &truth.surroundings,
+                                        world.renderer().TrueCalibration(), options,
+                                        [&](int done, int total) {
+                                          bar.SetTotal(total);
+                                          bar.Update(done);
+                                        });
+  if (!fit) {
+    bar.Stop("failed");
+    return std::unexpected(fit.error().WithContext("the fit on the truth's geometry"));
+  }
+  bar.Finish(fmt::format("held-out PSNR {:.2f} dB", fit->report.holdout_psnr_db));
+  return std::move(fit->report);
+}
+
+// The held-out lamp positions' PSNRs, each with its elevation.
+nlohmann::json HeldOutByLight(const processing::ReflectanceReport& fit) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const processing::HeldOutLight& l : fit.holdout_lights)
+    out.push_back({{"elevation_deg", l.elevation_deg}, {"psnr_db", l.psnr_db}});
   return out;
 }
 
@@ -302,7 +343,8 @@ Result<DemoScores> ScoreAgainstTruth(const fs::path& session,
 nlohmann::json DemoSummary(const fs::path& rig_file, size_t frames, const DemoScores& scores,
                            const daemon::ProcessingReport& processed, size_t boxes,
                            const std::optional<DemoCalibration>& calibrated,
-                           const nlohmann::json& renders, double scan_seconds) {
+                           const nlohmann::json& renders, double scan_seconds,
+                           const processing::ReflectanceReport& on_truth) {
   const auto& fit = *processed.reflectance;
   const sim::MapScore& score = scores.copy_heightfield.relief;
   nlohmann::json summary{
@@ -340,6 +382,12 @@ nlohmann::json DemoSummary(const fs::path& rig_file, size_t frames, const DemoSc
       {"fitted_fraction", double(fit.fitted) / double(std::max<size_t>(1, fit.texels))},
       {"held_out_lights", fit.held_out_lights},
       {"held_out_psnr_db", fit.holdout_psnr_db},
+      {"held_out_psnr_behind_strokes_db", fit.holdout_psnr_shadowed_texels_db},
+      {"held_out_by_light", HeldOutByLight(fit)},
+      {"truth_geometry",
+       {{"held_out_psnr_db", on_truth.holdout_psnr_db},
+        {"held_out_psnr_behind_strokes_db", on_truth.holdout_psnr_shadowed_texels_db},
+        {"held_out_by_light", HeldOutByLight(on_truth)}}},
       {"renders", renders},
       {"copy_bytes", processed.copy->written.total_bytes},
       {"copy_bytes_per_texel", processed.copy->written.bytes_per_texel},
@@ -394,7 +442,16 @@ void PrintSummary(const nlohmann::json& s, const daemon::ProcessingReport& proce
       "  reflectance     {:.1f} % of texels fitted; {} lamp positions held out: PSNR {:.2f} dB\n",
       100.0 * s["fitted_fraction"].get<double>(), s["held_out_lights"].get<int>(),
       s["held_out_psnr_db"].get<double>());
-  fmt::print("  renders         pixels standing out more than the truth copy's most isolated one:");
+  fmt::print(
+      "                  the same fit on the truth's geometry and calibration: {:.2f} dB (what "
+      "the camera and the model allow)\n",
+      s["truth_geometry"]["held_out_psnr_db"].get<double>());
+  fmt::print("  renders         PSNR against the truth copy's, registered:");
+  for (const auto& r : s["renders"])
+    fmt::print(" {} {} {:.1f} dB", r["view"].get<std::string>(), r["angle"].get<std::string>(),
+               r["psnr_db"].get<double>());
+  fmt::print(
+      "\n                  pixels standing out more than the truth copy's most isolated one:");
   for (const auto& r : s["renders"])
     fmt::print(" {} {} {}", r["view"].get<std::string>(), r["angle"].get<std::string>(),
                r["isolated_above_truth"].get<size_t>());
@@ -481,11 +538,22 @@ int RunDemo(const DemoArgs& a) {
     render_figures = out / "figures" / "render";
     fs::create_directories(render_figures, ec);
   }
-  auto renders = RendersAgainstTruth(copy, session / "truth", out / "truth-copy", render_figures);
+  // The copy registered onto the truth's copy: the truth's canvas frame from its camera's, the
+  // similarity that takes the scan onto the truth, the copy in the calibrated camera's frame.
+  const daemon::TrueGeometry truth_geometry = daemon::TrueGeometryOf(peers->world->renderer());
+  const Eigen::Matrix4d truth_copy_from_copy =
+      truth_geometry.heightfield.canvas_from_camera.matrix() *
+      scores->copy_heightfield.truth_from_map * scores->camera_from_copy;
+  auto renders = RendersAgainstTruth(copy, session / "truth", out / "truth-copy", render_figures,
+                                     truth_copy_from_copy);
   if (!renders) return Fail(renders.error().message());
+  auto on_truth =
+      FitOnTheTruth(*recording, *peers->world, truth_geometry, config->processing.reflectance);
+  if (!on_truth) return Fail(on_truth.error().message());
 
-  nlohmann::json summary = DemoSummary(rig_file, report->events, *scores, *processed,
-                                       copy->boxes.size(), calibrated, *renders, scan_seconds);
+  nlohmann::json summary =
+      DemoSummary(rig_file, report->events, *scores, *processed, copy->boxes.size(), calibrated,
+                  *renders, scan_seconds, *on_truth);
   summary["seconds"]["total"] = Seconds(t0);
   const std::string summary_file = a.summary.empty() ? (out / "summary.json").string() : a.summary;
   if (auto ok = WriteFileAtomic(summary_file, summary.dump(2) + "\n"); !ok)

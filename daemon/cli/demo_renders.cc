@@ -1,4 +1,6 @@
 // toile demo's renders of the copy against renders of the truth's copy, at the paper's views.
+#include <numbers>
+
 #include "demo.h"
 #include "toile/core/image_io.h"
 #include "toile/core/progress.h"
@@ -32,11 +34,31 @@ Result<Copies> OpenCopies(std::shared_ptr<const processing::DigitalCopy> copy,
   return c;
 }
 
+// The truth copy's camera and lamp in the copy's frame, through `copy_from_truth_copy` (a
+// similarity): the same view of the same painting, so that the two renders compare pixel for
+// pixel.
+std::pair<render::Camera, render::Light> Registered(const render::Camera& camera,
+                                                    const render::Light& light,
+                                                    const Eigen::Matrix4d& copy_from_truth_copy) {
+  const Eigen::Matrix3d linear = copy_from_truth_copy.topLeftCorner<3, 3>();
+  const Eigen::Vector3d shift = copy_from_truth_copy.topRightCorner<3, 1>();
+  render::Camera c = camera;
+  c.eye = linear * camera.eye + shift;
+  c.target = linear * camera.target + shift;
+  c.up = (linear * camera.up).normalized();
+  const Eigen::Vector3d d = (linear * light.Direction()).normalized();
+  render::Light l;
+  l.azimuth_deg = std::atan2(d.y(), d.x()) * 180 / std::numbers::pi;
+  l.elevation_deg = std::asin(std::clamp(d.z(), -1.0, 1.0)) * 180 / std::numbers::pi;
+  return {c, l};
+}
+
 }  // namespace
 
 Result<nlohmann::json> RendersAgainstTruth(std::shared_ptr<const processing::DigitalCopy> copy,
                                            const fs::path& truth, const fs::path& truth_copy,
-                                           const fs::path& figures) {
+                                           const fs::path& figures,
+                                           const Eigen::Matrix4d& truth_copy_from_copy) {
   TOILE_ASSIGN_OR_RETURN(Copies c, OpenCopies(std::move(copy), truth, truth_copy));
   constexpr int kWidth = 800, kHeight = 600;
   const render::Light light;  // the renderer's default lamp
@@ -49,14 +71,12 @@ Result<nlohmann::json> RendersAgainstTruth(std::shared_ptr<const processing::Dig
          {std::pair{"front", 0.0}, {"grazing", render::kGrazingDeg}}) {
       const render::ViewSpec view{.distance = distance, .angle_deg = angle_deg};
       const std::string name = fmt::format("{}_{}", render::DistanceName(distance), angle);
-      TOILE_ASSIGN_OR_RETURN(
-          render::Frame truth_frame,
-          c.truth->Render(render::MakeCamera(*c.truth_copy, view, kWidth, kHeight), light,
-                          options));
-      TOILE_ASSIGN_OR_RETURN(
-          render::Frame measured_frame,
-          c.measured->Render(render::MakeCamera(*c.measured_copy, view, kWidth, kHeight), light,
-                             options));
+      const render::Camera camera = render::MakeCamera(*c.truth_copy, view, kWidth, kHeight);
+      TOILE_ASSIGN_OR_RETURN(render::Frame truth_frame, c.truth->Render(camera, light, options));
+      const auto [copy_camera, copy_light] =
+          Registered(camera, light, truth_copy_from_copy.inverse());
+      TOILE_ASSIGN_OR_RETURN(render::Frame measured_frame,
+                             c.measured->Render(copy_camera, copy_light, options));
       const render::IsolatedPixels truth_pixels = render::FindIsolatedPixels(truth_frame, 1.0);
       const render::IsolatedPixels measured_pixels =
           render::FindIsolatedPixels(measured_frame, truth_pixels.max_excess);
@@ -65,7 +85,8 @@ Result<nlohmann::json> RendersAgainstTruth(std::shared_ptr<const processing::Dig
                      {"isolated_max_excess", measured_pixels.max_excess},
                      {"isolated_max_at", {measured_pixels.max_x, measured_pixels.max_y}},
                      {"truth_isolated_max_excess", truth_pixels.max_excess},
-                     {"isolated_above_truth", measured_pixels.count}});
+                     {"isolated_above_truth", measured_pixels.count},
+                     {"psnr_db", render::Psnr(measured_frame, truth_frame)}});
       if (!figures.empty()) {
         TOILE_RETURN_IF_ERROR(WriteImage(figures / ("copy_" + name + ".png"),
                                          render::ToPicture(measured_frame).view()));

@@ -73,6 +73,9 @@ int RunFit(const FitArgs& args) {
   if (r.held_out_lights > 0) {
     fmt::print("; {} lights held out: PSNR {:.2f} dB ({:.2f} dB behind the strokes)",
                r.held_out_lights, r.holdout_psnr_db, r.holdout_psnr_shadowed_texels_db);
+    fmt::print("\nheld out, by lamp elevation:");
+    for (const processing::HeldOutLight& l : r.holdout_lights)
+      fmt::print(" {:.0f}° {:.1f} dB", l.elevation_deg, l.psnr_db);
   }
   fmt::print("\n{:.2f} s sampling, {:.2f} s fitting -> {}\n", r.sample_seconds, r.fit_seconds,
              args.out);

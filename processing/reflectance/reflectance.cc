@@ -6,7 +6,9 @@
 #include <chrono>
 #include <cmath>
 #include <map>
+#include <mutex>
 #include <nlohmann/json.hpp>
+#include <numbers>
 #include <opencv2/imgproc.hpp>
 
 #include "scan_frames.h"
@@ -326,6 +328,9 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
   frames_total *= bands;
   int frames_done = 0;
   double squared_error_all = 0, squared_error_shadowed = 0;
+  std::mutex light_mutex;  // the held-out lights' errors, merged from the fit's threads
+  std::vector<double> holdout_sse(lights.size(), 0.0);
+  std::vector<size_t> holdout_count(lights.size(), 0);
   std::vector<float> residuals;
 
   auto load = [&](const Recording& rec, const EventDoc& e) -> Result<ScanFrame> {
@@ -460,8 +465,13 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
     tbb::parallel_for(
         tbb::blocked_range<size_t>(0, n, 64), [&](const tbb::blocked_range<size_t>& r) {
           std::vector<float> px, py, pz, value[3], vx, vy, vz;
+          std::vector<double> light_sse(L, 0.0);
+          std::vector<size_t> light_count(L, 0);
           for (size_t t = r.begin(); t < r.end(); ++t) {
             const Texel& tx = texels[b0 + t];
+            const Eigen::Matrix3f* frames = &tangents[t * V];
+            const float* texel_values = &values[t * L * 3];
+            const uint16_t* texel_bits = &bits[t * L];
             auto gather = [&](uint16_t rejected) {
               px.clear();
               py.clear();
@@ -471,9 +481,9 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
               vz.clear();
               for (auto& v : value) v.clear();
               for (size_t k = 0; k < L; ++k) {
-                const uint16_t s = bits[t * L + k];
+                const uint16_t s = texel_bits[k];
                 if (lights[k].held_out || (s & rejected)) continue;
-                const Eigen::Matrix3f& frame = tangents[t * V + size_t(lights[k].view)];
+                const Eigen::Matrix3f& frame = frames[size_t(lights[k].view)];
                 const Eigen::Vector3f vd =
                     frame * (views[size_t(lights[k].view)].centre - tx.point).normalized();
                 const Eigen::Vector3f ld = frame * (lights[k].lamp - tx.point).normalized();
@@ -483,7 +493,7 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
                 vx.push_back(vd.x());
                 vy.push_back(vd.y());
                 vz.push_back(vd.z());
-                for (int c = 0; c < 3; ++c) value[c].push_back(values[(t * L + k) * 3 + c]);
+                for (int c = 0; c < 3; ++c) value[c].push_back(texel_values[k * 3 + c]);
               }
               int fewest = int(px.size());
               for (const auto& v : value)
@@ -505,6 +515,9 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
             const LafortuneFit fit = FitLafortune(samples, options.fit);
             maps.shadowed(tx.i, tx.j) = uint8_t(std::min(shadowed, 255));
             if (!fit.fitted) continue;
+            const std::optional<PhotometricNormal> normal = TexelPhotometricNormal(
+                tx, lights, views, texel_bits, texel_values, frames,
+                second_class[t] ? reject_second : reject, fit.material, options.normals);
             const LafortuneMaterial& m = fit.material;
             for (int c = 0; c < 3; ++c) {
               maps.rho_d(tx.i, tx.j, c) = float(m.rho_d[c]);
@@ -518,20 +531,18 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
             maps.samples(tx.i, tx.j) = float(fit.samples);
             maps.fitted(tx.i, tx.j) = 255;
             band_residuals[t] = float(fit.rms);
-            if (const auto normal = TexelPhotometricNormal(
-                    tx, lights, views, &bits[t * L], &values[t * L * 3], &tangents[t * V],
-                    second_class[t] ? reject_second : reject, m, options.normals)) {
+            if (normal) {
               for (int c = 0; c < 3; ++c) maps.normal(tx.i, tx.j, c) = normal->normal[c];
               has_normal[t] = 1;
             }
             // Held-out lights, as images of the longest exposure.
             for (size_t k = 0; k < L; ++k) {
-              const uint16_t s = bits[t * L + k];
+              const uint16_t s = texel_bits[k];
               if (!lights[k].held_out ||
                   (s & (kOutsideBit | kGrazingBit | kOccludedBit | kShadowedBit | kSecondClass)))
                 continue;
               const View& view = views[size_t(lights[k].view)];
-              const Eigen::Matrix3f& frame = tangents[t * V + size_t(lights[k].view)];
+              const Eigen::Matrix3f& frame = frames[size_t(lights[k].view)];
               const Irradiance irr = IrradianceAt(tx.point, frame.row(2), lights[k].lamp, pivot,
                                                   radiometry.emission_exponent);
               const Eigen::Vector3f vd = frame * (view.centre - tx.point).normalized();
@@ -539,7 +550,7 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
               const double vv[3] = {vd.x(), vd.y(), vd.z()}, ll[3] = {ld.x(), ld.y(), ld.z()};
               const auto f = LafortuneBrdfRgb(m, vv, ll);
               for (int c = 0; c < 3; ++c) {
-                const float measured = values[(t * L + k) * 3 + c];
+                const float measured = texel_values[k * 3 + c];
                 if (!std::isfinite(measured)) continue;
                 const double to_image = radiometry.LampScale(c, lights[k].scan->setting) *
                                         irr.geometric * view.scan.longest_exposure_us / range;
@@ -547,12 +558,19 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
                              p = std::clamp(f[c] * to_image, 0.0, 1.0);
                 scores[t].all += (a - p) * (a - p);
                 ++scores[t].n_all;
+                light_sse[k] += (a - p) * (a - p);
+                ++light_count[k];
                 if (shadowed >= options.shadowed_texel_lights) {
                   scores[t].shadowed += (a - p) * (a - p);
                   ++scores[t].n_shadowed;
                 }
               }
             }
+          }
+          std::lock_guard lock(light_mutex);
+          for (size_t k = 0; k < L; ++k) {
+            holdout_sse[k] += light_sse[k];
+            holdout_count[k] += light_count[k];
           }
         });
     for (size_t t = 0; t < n; ++t) {
@@ -583,6 +601,16 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
   report.holdout_psnr_db = psnr(squared_error_all, report.holdout_samples);
   report.holdout_psnr_shadowed_texels_db =
       psnr(squared_error_shadowed, report.holdout_shadowed_texel_samples);
+  const Eigen::Vector2d centre =
+      hf.TexelToCanvas(0.5 * (hf.width() - 1), 0.5 * (hf.height_texels() - 1));
+  for (size_t k = 0; k < lights.size(); ++k) {
+    if (!lights[k].held_out) continue;
+    const Eigen::Vector3d l =
+        lights[k].lamp.cast<double>() - Eigen::Vector3d(centre.x(), centre.y(), 0);
+    report.holdout_lights.push_back({int(k), std::asin(l.z() / l.norm()) * 180 / std::numbers::pi,
+                                     std::atan2(l.y(), l.x()) * 180 / std::numbers::pi,
+                                     psnr(holdout_sse[k], holdout_count[k]), holdout_count[k]});
+  }
   if (!residuals.empty()) {
     std::nth_element(residuals.begin(), residuals.begin() + residuals.size() / 2, residuals.end());
     report.rms_median = residuals[residuals.size() / 2];

@@ -101,6 +101,13 @@ Status WriteReflectance(const std::filesystem::path& directory, const Reflectanc
   nlohmann::json samples = nlohmann::json::object();
   for (size_t s = 0; s < size_t(SampleStatus::kCount); ++s)
     samples[std::string(EnumToString(SampleStatus(s)))] = r.samples[s];
+  nlohmann::json by_light = nlohmann::json::array();
+  for (const HeldOutLight& l : r.holdout_lights)
+    by_light.push_back({{"light", l.light},
+                        {"elevation_deg", l.elevation_deg},
+                        {"azimuth_deg", l.azimuth_deg},
+                        {"psnr_db", l.psnr_db},
+                        {"samples", l.samples}});
   nlohmann::json doc = {
       {"kind", "toile-reflectance"},
       {"version", 1},
@@ -117,6 +124,7 @@ Status WriteReflectance(const std::filesystem::path& directory, const Reflectanc
       {"ambient_frames", r.ambient_frames},
       {"holdout_psnr_db", r.holdout_psnr_db},
       {"holdout_psnr_shadowed_texels_db", r.holdout_psnr_shadowed_texels_db},
+      {"holdout_lights", by_light},
       {"rms_median", r.rms_median},
       {"options", ToJson(options)},
   };

@@ -164,6 +164,7 @@ MapAlignment AlignMapToTruth(const Image<float>& xyz, const Image<uint8_t>& vali
   for (size_t k = 0; k < from.size(); ++k)
     if (distances[k] <= limit) inliers.push_back(k);
   if (inliers.size() >= 3) t = fit(inliers);
+  out.truth_from_map = t;
   const Eigen::Matrix3d sr = t.topLeftCorner<3, 3>();
   const double scale = std::cbrt(sr.determinant());
   out.scale_ppm = 1e6 * (scale - 1);

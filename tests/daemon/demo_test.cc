@@ -42,6 +42,12 @@ TEST(Demo, TheMainJobRunsThroughItsProtocolPeersAndMeetsItsThresholds) {
   EXPECT_GE(s["fitted_fraction"].get<double>(), 0.85);
   EXPECT_EQ(s["held_out_lights"], 3);
   EXPECT_GE(s["held_out_psnr_db"].get<double>(), 15);
+  EXPECT_EQ(s["held_out_by_light"].size(), 3u);
+  // The same fit on the truth's geometry and calibration bounds what the measured geometry can
+  // give (measured: 25.3 against 31.6 dB; the default painting's, 27.9 against 28.6).
+  const auto& bound = s["truth_geometry"];
+  EXPECT_EQ(bound["held_out_by_light"].size(), 3u);
+  EXPECT_GT(bound["held_out_psnr_db"].get<double>(), s["held_out_psnr_db"].get<double>());
   EXPECT_GT(s["boxes"].get<int>(), 0);
   // Fusion against the structured light alone, on the same scan and the same held-out lights
   // (measured: median 20.6 -> 12.4 um, normals 15.2 -> 12.9 deg, 19.7 -> 22.8 dB; the small
@@ -73,6 +79,9 @@ TEST(Demo, TheMainJobRunsThroughItsProtocolPeersAndMeetsItsThresholds) {
     EXPECT_GE(r["truth_isolated_max_excess"].get<double>(), 0) << r.dump();
     EXPECT_LE(r["isolated_max_excess"].get<double>(), 1) << r.dump();
     sparkles += r["isolated_above_truth"].get<size_t>();
+    // The copy's render against the truth copy's, registered (issue 24 asks 35 dB of the default
+    // painting; this one's 0.14 mm pixels blur its strokes: measured 16.5-26.2 dB).
+    EXPECT_GE(r["psnr_db"].get<double>(), 15) << r.dump();
   }
   EXPECT_LE(sparkles, 6u) << s["renders"].dump();
 

@@ -11,5 +11,5 @@ toile_add_test(sim
     scan_test.cc
     structured_light_goals_test.cc
   LIBS
-    toile::sim toile::processing opencv_imgproc opencv_imgcodecs
+    toile::sim toile::processing toile::daemon opencv_imgproc opencv_imgcodecs
   TIMEOUT 600)

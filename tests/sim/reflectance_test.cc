@@ -14,6 +14,7 @@
 #include "../core/test_dir.h"
 #include "sim_test_util.h"
 #include "toile/core/image_io.h"
+#include "toile/daemon/sim_truth.h"
 #include "toile/processing/reflectance/rti.h"
 
 namespace toile::sim {
@@ -23,32 +24,10 @@ using processing::Heightfield;
 using processing::ReflectanceOptions;
 using processing::ReflectanceResult;
 
-// The canvas's true heightfield (texel (i, j) = the painting's canvas texel) in the frame the
-// processing chain uses, and the whole scene grid as its surroundings.
+// The canvas's true heightfield and its surroundings (daemon/sim_truth.h).
 std::pair<Heightfield, Heightfield> TrueGeometry(const CaptureRenderer& renderer) {
-  const Painting& p = renderer.painting();
-  Heightfield hf;
-  hf.pitch_mm = p.pitch_mm;
-  hf.canvas_from_camera = renderer.rig_from_canvas().Inverse() * renderer.rig_from_camera();
-  hf.height = Image<float>(p.canvas_width, p.canvas_height, 1);
-  hf.valid = Image<uint8_t>(p.canvas_width, p.canvas_height, 1, uint8_t(255));
-  hf.normal = Image<float>(p.canvas_width, p.canvas_height, 3);
-  for (int j = 0; j < p.canvas_height; ++j)
-    for (int i = 0; i < p.canvas_width; ++i) {
-      hf.height(i, j) = p.height_mm(p.canvas_x0 + i, p.canvas_y0 + j);
-      for (int c = 0; c < 3; ++c)
-        hf.normal(i, j, c) = p.normal(p.canvas_x0 + i, p.canvas_y0 + j, c);
-    }
-  hf.max_height_mm = p.canvas_max_height_mm;
-  Heightfield s;
-  s.pitch_mm = p.pitch_mm;
-  s.origin_u_mm = p.X(0);
-  s.origin_v_mm = p.Y(0);
-  s.canvas_from_camera = hf.canvas_from_camera;
-  s.height = p.height_mm.Clone();
-  s.valid = Image<uint8_t>(p.width(), p.height(), 1, uint8_t(255));
-  s.normal = p.normal.Clone();
-  return {std::move(hf), std::move(s)};
+  daemon::TrueGeometry truth = daemon::TrueGeometryOf(renderer);
+  return {std::move(truth.heightfield), std::move(truth.surroundings)};
 }
 
 // Median relative errors against the truth over the fitted texels; rho_s and k where the true
@@ -219,6 +198,24 @@ TEST(Reflectance, HeldOutPsnrReaches38Db) {
   EXPECT_GT(f.with.report.samples[size_t(processing::SampleStatus::kMixed)], 0u);
   EXPECT_GT(f.with.report.holdout_psnr_db, f.own_normal.report.holdout_psnr_db + 1);
   EXPECT_GT(f.with.report.holdout_psnr_db, f.every_lobe.report.holdout_psnr_db + 0.5);
+  // Each held-out lamp position's score, and the whole one made of theirs.
+  const auto& r = f.with.report;
+  ASSERT_EQ(r.holdout_lights.size(), size_t(r.held_out_lights));
+  size_t samples = 0;
+  double squared_error = 0;
+  for (const processing::HeldOutLight& l : r.holdout_lights) {
+    EXPECT_EQ(l.light % 8, 7) << "every 8th lamp position";
+    EXPECT_GT(l.elevation_deg, 5);
+    EXPECT_LT(l.elevation_deg, 90);
+    std::printf("  held out: lamp position %d at %.1f deg: %.2f dB over %zu samples\n", l.light,
+                l.elevation_deg, l.psnr_db, l.samples);
+    // The frame stands 15 mm over this small canvas: at 10 degrees its shadow covers it all.
+    EXPECT_TRUE(l.samples > 0 || l.elevation_deg < 11) << l.light;
+    samples += l.samples;
+    squared_error += double(l.samples) * std::pow(10.0, -l.psnr_db / 10);
+  }
+  EXPECT_EQ(samples, r.holdout_samples);
+  EXPECT_NEAR(10 * std::log10(double(samples) / squared_error), r.holdout_psnr_db, 1e-6);
 }
 
 // One texel's exact samples of `truth` seen from `v`, under lamps at random over the hemisphere

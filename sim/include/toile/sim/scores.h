@@ -2,6 +2,7 @@
 // that a calibration's small errors make of the whole scan, and its normals.
 #pragma once
 
+#include <Eigen/Core>
 #include <cstddef>
 
 #include "toile/core/image.h"
@@ -36,6 +37,8 @@ MapScore ScoreMap(const Image<float>& xyz, const Image<uint8_t>& valid, const Tr
 // ScoreMap of the aligned map is the form's error: the relief's.
 struct MapAlignment {
   Image<float> xyz;  // the map's points, aligned
+  // The similarity itself, from the map's camera frame to the truth's (homogeneous).
+  Eigen::Matrix4d truth_from_map = Eigen::Matrix4d::Identity();
   double scale_ppm = 0, translation_um = 0, rotation_deg = 0;
   size_t points = 0;  // fitted over
 };

@@ -96,6 +96,16 @@ struct toile::EnumNames<toile::processing::SampleStatus> {
 
 namespace toile::processing {
 
+// One held-out lamp position's score: where it stood, seen from the canvas's centre (degrees; the
+// elevation above the canvas's plane, the azimuth from its u axis), and its PSNR as
+// ReflectanceReport::holdout_psnr_db's (0 where no sample was scored: a lamp that the frame
+// hides from the whole canvas).
+struct HeldOutLight {
+  int light = 0;
+  double elevation_deg = 0, azimuth_deg = 0, psnr_db = 0;
+  size_t samples = 0;
+};
+
 struct ReflectanceReport {
   int views = 0, lights = 0, held_out_lights = 0;
   size_t texels = 0, fitted = 0, too_few = 0;
@@ -109,6 +119,7 @@ struct ReflectanceReport {
   // shadowed_texel_lights lamp positions at least (behind the strokes).
   double holdout_psnr_db = 0, holdout_psnr_shadowed_texels_db = 0;
   size_t holdout_samples = 0, holdout_shadowed_texel_samples = 0;
+  std::vector<HeldOutLight> holdout_lights;
   double rms_median = 0;  // the texels' fit RMS (1/sr), median
   int bands = 0;
   double sample_seconds = 0, fit_seconds = 0;
