@@ -214,8 +214,10 @@ struct DemoPeers {
 Result<DemoPeers> StartPeers(const fs::path& rig_file, sim::SimRigOptions& rig) {
   ProgressBar setup("the simulated rig and its protocol peers", 3);
   // Aravis' fake camera offers colour in 8 bits (BayerRG8): the simulated sensor is made an
-  // 8-bit one, so that its exact calibration (dark level, full scale) is that of the frames.
+  // 8-bit one and the scan's format that one, so that its exact calibration (dark level, full
+  // scale) is that of the frames.
   rig.camera.sensor = rig.camera.sensor.AtDepth(8);
+  rig.scan.pixel_format = drivers::PixelFormat::kBayerRG8;
   DemoPeers peers;
   TOILE_ASSIGN_OR_RETURN(peers.world, sim::SimWorld::Create(rig));
   peers.worlds = std::make_shared<sim::SimWorldPool>();

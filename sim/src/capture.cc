@@ -20,6 +20,7 @@
 #include "toile/core/image_io.h"
 #include "toile/core/lafortune.h"
 #include "toile/core/log.h"
+#include "toile/drivers/camera.h"
 #include "toile/sim/random.h"
 
 namespace toile::sim {
@@ -845,8 +846,9 @@ RigCalibration CaptureRenderer::TrueCalibration() const {
   arm.sphere_radius_mm = rig.targets.sphere_radius_mm;
   arm.lamp_positions = int(rig.scan.LampPositions().size());
   c.arm = arm;
-  // The sensor at 0 dB of gain and the lamp, isotropic, proportional to its setting.
-  const SensorOptions& sensor = rig.camera.sensor;
+  // The sensor at 0 dB of gain, read out at the scan's depth as its frames are (devices.cc), and
+  // the lamp, isotropic, proportional to its setting.
+  const SensorOptions sensor = rig.camera.sensor.AtDepth(drivers::BitDepth(rig.scan.pixel_format));
   RadiometricCalibration radiometry;
   radiometry.dark_level_dn = sensor.dark_level_dn;
   radiometry.full_scale_dn = sensor.max_dn();

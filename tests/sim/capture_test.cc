@@ -56,6 +56,25 @@ TEST(Capture, SameSeedGivesIdenticalBytes) {
   EXPECT_FALSE(SameBytes(a, FirstCapture(other, Paint(rig)))) << "another noise seed, other noise";
 }
 
+// The truth's radiometry is that of the scan's frames: a 12-bit sensor scanned in 8 bits reads
+// out at 8 (the simulated camera's frames, devices.cc), and so does its truth calibration.
+TEST(Capture, TheTruthsRadiometryIsAtTheScansDepth) {
+  SimRigOptions rig = testing::SmallRig();
+  ASSERT_EQ(rig.camera.sensor.bit_depth, 12);
+  for (const auto& [format, full_scale] : {std::pair{drivers::PixelFormat::kBayerRG12, 4095.0},
+                                           {drivers::PixelFormat::kBayerRG8, 255.0},
+                                           {drivers::PixelFormat::kMono16, 65535.0}}) {
+    rig.scan.pixel_format = format;
+    auto world = SimWorld::Create(rig);
+    ASSERT_TRUE(world) << world.error().message();
+    const auto radiometry = (*world)->renderer().TrueCalibration().radiometry;
+    ASSERT_TRUE(radiometry);
+    EXPECT_EQ(radiometry->full_scale_dn, full_scale);
+    const SensorOptions read_out = rig.camera.sensor.AtDepth(drivers::BitDepth(format));
+    EXPECT_EQ(radiometry->dark_level_dn, read_out.dark_level_dn);
+  }
+}
+
 // A Lambertian target under the lamp: the pixel value must be the analytic radiance
 // (albedo / pi) I cos(theta) / d^2, through the sensor's gain, within the noise.
 TEST(Capture, LambertianTargetMatchesAnalyticRadiance) {
