@@ -3,6 +3,7 @@
 
 #include <CLI/CLI.hpp>
 #include <filesystem>
+#include <functional>
 #include <string>
 
 #include "toile/core/config.h"
@@ -30,6 +31,8 @@ void AddCompareCommand(CLI::App& app, int& exit_code);
 int Fail(const std::string& message);
 // The same after the bar's "stopped" line (never "done" before an error).
 int Fail(ProgressBar& bar, const std::string& message);
+// A (done, total) progress callback that drives `bar` (the total known once the work starts).
+std::function<void(int, int)> ProgressTo(ProgressBar& bar);
 
 // Before any work: the directory `--out DIR` names (or an output file's), made if missing,
 // writable and with `min_free_mb` free; errors name the flag.

@@ -16,11 +16,7 @@ int Decode(const std::string& recording_dir, const std::string& calibration_file
   if (auto ok = PrepareOutputFile(out, "--out"); !ok) return Fail(ok.error().message());
   ProgressBar bar("decoding", 1);
   auto decoded = daemon::RunDecodeStage(recording_dir, *calibration, *options, {out, ply, figures},
-                                        {[&](int done, int total) {
-                                           bar.SetTotal(total);  // known once the journal is read
-                                           bar.Update(done);
-                                         },
-                                         {}});
+                                        {ProgressTo(bar), {}});
   if (!decoded) return Fail(bar, decoded.error().message());
   bar.Finish(fmt::format("{} exposures, {:.1f}% of pixels valid -> {}", decoded->exposures,
                          100 * decoded->valid_fraction, out));

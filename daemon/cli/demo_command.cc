@@ -213,10 +213,9 @@ struct DemoPeers {
 
 Result<DemoPeers> StartPeers(const fs::path& rig_file, sim::SimRigOptions& rig) {
   ProgressBar setup("the simulated rig and its protocol peers", 3);
-  // Aravis' fake camera offers colour in 8 bits (BayerRG8): the simulated sensor is made an
-  // 8-bit one and the scan's format that one, so that its exact calibration (dark level, full
-  // scale) is that of the frames.
-  rig.camera.sensor = rig.camera.sensor.AtDepth(8);
+  // Aravis' fake camera offers colour in 8 bits (BayerRG8): the scan's format, at whose depth
+  // the simulated sensor reads out, so that its exact calibration (dark level, full scale) is
+  // that of the frames.
   rig.scan.pixel_format = drivers::PixelFormat::kBayerRG8;
   DemoPeers peers;
   TOILE_ASSIGN_OR_RETURN(peers.world, sim::SimWorld::Create(rig));
@@ -319,12 +318,9 @@ Result<processing::ReflectanceReport> FitOnTheTruth(const Recording& recording,
                                                     const daemon::TrueGeometry& truth,
                                                     const processing::ReflectanceOptions& options) {
   ProgressBar bar("the fit on the truth's geometry (the bound)", 1);
-  auto fit = processing::FitReflectance({{&recording, {}}}, truth.heightfield, &truth.surroundings,
-                                        world.renderer().TrueCalibration(), options,
-                                        [&](int done, int total) {
-                                          bar.SetTotal(total);
-                                          bar.Update(done);
-                                        });
+  auto fit =
+      processing::FitReflectance({{&recording, {}}}, truth.heightfield, &truth.surroundings,
+                                 world.renderer().TrueCalibration(), options, ProgressTo(bar));
   if (!fit) {
     bar.Stop("failed");
     return std::unexpected(fit.error().WithContext("the fit on the truth's geometry"));
@@ -336,8 +332,7 @@ Result<processing::ReflectanceReport> FitOnTheTruth(const Recording& recording,
 // The held-out lamp positions' PSNRs, each with its elevation.
 nlohmann::json HeldOutByLight(const processing::ReflectanceReport& fit) {
   nlohmann::json out = nlohmann::json::array();
-  for (const processing::HeldOutLight& l : fit.holdout_lights)
-    out.push_back({{"elevation_deg", l.elevation_deg}, {"psnr_db", l.psnr_db}});
+  for (const processing::HeldOutLight& l : fit.holdout_lights) out.push_back(l.ToJson());
   return out;
 }
 

@@ -63,11 +63,7 @@ int RunLocalise(const LocaliseArgs& args) {
     if (auto ok = PrepareOutputFile(args.out, "--out"); !ok) return Fail(ok.error().message());
   }
   ProgressBar bar("decoding the view", 1);
-  auto decoded =
-      processing::DecodeGeometryScan(*recording, options.decode, [&](int done, int total) {
-        bar.SetTotal(total);
-        bar.Update(done);
-      });
+  auto decoded = processing::DecodeGeometryScan(*recording, options.decode, ProgressTo(bar));
   if (!decoded) return Fail(bar, decoded.error().message());
   bar.SetDetail("finding the pose");
   auto found = calibration::Localise(*map, decoded->merged, *calibration, options.localise);

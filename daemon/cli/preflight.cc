@@ -16,6 +16,13 @@ int Fail(ProgressBar& bar, const std::string& message) {
   return Fail(message);
 }
 
+std::function<void(int, int)> ProgressTo(ProgressBar& bar) {
+  return [&bar](int done, int total) {
+    bar.SetTotal(total);
+    bar.Update(done);
+  };
+}
+
 Status PrepareOutputDir(const std::filesystem::path& dir, std::string_view flag,
                         uint64_t min_free_mb) {
   const std::filesystem::path where = dir.empty() ? std::filesystem::path(".") : dir;

@@ -35,13 +35,7 @@ Result<daemon::FitInputs> ParseFitInputs(const FitArgs& args) {
   return inputs;
 }
 
-daemon::StageControl ProgressOf(ProgressBar& bar) {
-  return {[&bar](int done, int total) {
-            bar.SetTotal(total);
-            bar.Update(done);
-          },
-          {}};
-}
+daemon::StageControl ProgressOf(ProgressBar& bar) { return {ProgressTo(bar), {}}; }
 
 int RunFit(const FitArgs& args) {
   auto loaded = LoadOptions<processing::ReflectanceOptions>(args.options);
@@ -170,10 +164,7 @@ int RunExportRti(const ExportRtiArgs& args) {
     return Fail(fits.error().message());
   if (auto ok = PrepareOutputDir(args.out, "--out"); !ok) return Fail(ok.error().message());
   ProgressBar bar("writing the RTI images", 1);
-  auto lights = processing::ExportRti(*rec, *hf, *calibration, args.out, [&](int done, int total) {
-    bar.SetTotal(total);
-    bar.Update(done);
-  });
+  auto lights = processing::ExportRti(*rec, *hf, *calibration, args.out, ProgressTo(bar));
   if (!lights) return Fail(bar, lights.error().message());
   bar.Finish();
   fmt::print("{} images and {}\n", lights->images.size(), lights->path.string());

@@ -94,6 +94,14 @@ Result<ReflectanceMaps> ReadReflectanceMaps(const std::filesystem::path& directo
   return m;
 }
 
+nlohmann::json HeldOutLight::ToJson() const {
+  return {{"light", light},
+          {"elevation_deg", elevation_deg},
+          {"azimuth_deg", azimuth_deg},
+          {"psnr_db", psnr_db},
+          {"samples", samples}};
+}
+
 Status WriteReflectance(const std::filesystem::path& directory, const ReflectanceResult& result,
                         const ReflectanceOptions& options) {
   TOILE_RETURN_IF_ERROR(WriteReflectanceMaps(directory, result.maps));
@@ -102,12 +110,7 @@ Status WriteReflectance(const std::filesystem::path& directory, const Reflectanc
   for (size_t s = 0; s < size_t(SampleStatus::kCount); ++s)
     samples[std::string(EnumToString(SampleStatus(s)))] = r.samples[s];
   nlohmann::json by_light = nlohmann::json::array();
-  for (const HeldOutLight& l : r.holdout_lights)
-    by_light.push_back({{"light", l.light},
-                        {"elevation_deg", l.elevation_deg},
-                        {"azimuth_deg", l.azimuth_deg},
-                        {"psnr_db", l.psnr_db},
-                        {"samples", l.samples}});
+  for (const HeldOutLight& l : r.holdout_lights) by_light.push_back(l.ToJson());
   nlohmann::json doc = {
       {"kind", "toile-reflectance"},
       {"version", 1},

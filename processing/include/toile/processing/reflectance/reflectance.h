@@ -13,6 +13,7 @@
 
 #include <filesystem>
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <stop_token>
 #include <vector>
 
@@ -104,6 +105,8 @@ struct HeldOutLight {
   int light = 0;
   double elevation_deg = 0, azimuth_deg = 0, psnr_db = 0;
   size_t samples = 0;
+
+  nlohmann::json ToJson() const;  // reflectance.json's `holdout_lights` entry
 };
 
 struct ReflectanceReport {
