@@ -6,6 +6,7 @@ toile_add_library(acquisition
     src/arm_plan.cc
     src/calibration_plan.cc
     src/framing_plan.cc
+    src/verify_plan.cc
     src/radiometry_plan.cc
     src/registry.cc
     src/standard_plan.cc

@@ -8,6 +8,7 @@ toile_add_library(calibration
     src/compare.cc
     src/localise.cc
     src/radiometry.cc
+    src/verify.cc
   PUBLIC_LIBS
     toile::core toile::processing
   PRIVATE_LIBS

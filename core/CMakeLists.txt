@@ -1,5 +1,6 @@
 toile_add_library(core
   SOURCES
+    src/artefacts.cc
     src/board.cc
     src/calibration.cc
     src/camera_model.cc

@@ -26,7 +26,7 @@ target_compile_definitions(toile_daemon PRIVATE TOILE_SOURCE_DIR="${PROJECT_SOUR
                            TOILE_INSTALL_DATADIR="${CMAKE_INSTALL_PREFIX}/share/toile")
 
 # The toile command-line tool: offline commands now, client commands with the daemon.
-add_executable(toile cli/main.cc cli/client_commands.cc cli/demo_command.cc cli/demo_calibration.cc cli/demo_renders.cc cli/calibrate_command.cc cli/compare_command.cc cli/decode_command.cc cli/reflectance_commands.cc cli/render_commands.cc cli/heightfield_command.cc cli/localise_command.cc cli/sim_commands.cc cli/preflight.cc)
+add_executable(toile cli/main.cc cli/client_commands.cc cli/demo_command.cc cli/demo_calibration.cc cli/demo_renders.cc cli/calibrate_command.cc cli/compare_command.cc cli/decode_command.cc cli/reflectance_commands.cc cli/render_commands.cc cli/heightfield_command.cc cli/localise_command.cc cli/verify_command.cc cli/sim_commands.cc cli/preflight.cc)
 target_link_libraries(toile PRIVATE toile::daemon CLI11::CLI11 PkgConfig::HTTPLIB opencv_imgproc)
 toile_warnings(toile)
 

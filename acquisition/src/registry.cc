@@ -12,6 +12,7 @@ std::unique_ptr<ScanPlan> MakeCalibrationPlan();
 std::unique_ptr<ScanPlan> MakeArmPlan();
 std::unique_ptr<ScanPlan> MakeRadiometryPlan();
 std::unique_ptr<ScanPlan> MakeFramingPlan();
+std::unique_ptr<ScanPlan> MakeVerifyPlan();
 
 namespace {
 
@@ -21,7 +22,7 @@ struct Registry {
 
   Registry() {
     for (auto make : {MakeStandardPlan, MakeGeometryPlan, MakeReflectancePlan, MakeCalibrationPlan,
-                      MakeArmPlan, MakeRadiometryPlan, MakeFramingPlan}) {
+                      MakeArmPlan, MakeRadiometryPlan, MakeVerifyPlan, MakeFramingPlan}) {
       owned.push_back(make());
       plans.push_back(owned.back().get());
     }
@@ -41,6 +42,7 @@ Status PlanOptions::Validate() const {
       .Nested("calibration", calibration.Validate())
       .Nested("arm", arm.Validate())
       .Nested("radiometry", radiometry.Validate())
+      .Nested("verify", verify.Validate())
       .Done();
 }
 

@@ -16,6 +16,7 @@ void AddDecodeCommand(CLI::App& app, int& exit_code);
 void AddHeightfieldCommand(CLI::App& app, int& exit_code);
 void AddCalibrateCommand(CLI::App& app, int& exit_code);
 void AddLocaliseCommand(CLI::App& app, int& exit_code);
+void AddVerifyCommand(CLI::App& app, int& exit_code);
 void AddFitCommand(CLI::App& app, int& exit_code);
 void AddFuseCommand(CLI::App& app, int& exit_code);
 void AddRtiCommands(CLI::App& app, int& exit_code);

@@ -108,6 +108,7 @@ int main(int argc, char** argv) {
   toile::cli::AddHeightfieldCommand(app, exit_code);
   toile::cli::AddCalibrateCommand(app, exit_code);
   toile::cli::AddLocaliseCommand(app, exit_code);
+  toile::cli::AddVerifyCommand(app, exit_code);
   toile::cli::AddFitCommand(app, exit_code);
   toile::cli::AddFuseCommand(app, exit_code);
   toile::cli::AddRtiCommands(app, exit_code);

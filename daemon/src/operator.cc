@@ -60,6 +60,26 @@ Status SimulatedOperator::Place(const Placement& placement, std::stop_token stop
     }
     case Placement::Kind::kWhiteTarget:
       return world_->SetTargets(sim::TargetState::WhiteTarget());
+    case Placement::Kind::kProbeSphere: {
+      const auto positions = rig.ProbeSpheres();
+      TOILE_RETURN_IF_ERROR(within(positions.size(), "probing sphere positions",
+                                   "targets.probe_sphere_positions_mm"));
+      return world_->SetTargets(sim::TargetState::Spheres(
+          {positions[size_t(placement.index)]}, rig.targets.artefacts.sphere_diameter_mm / 2));
+    }
+    case Placement::Kind::kBallBar: {
+      const auto bars = rig.BallBars();
+      TOILE_RETURN_IF_ERROR(within(bars.size(), "ball bar positions", "targets.ball_bar_poses"));
+      const auto& bar = bars[size_t(placement.index)];
+      return world_->SetTargets(sim::TargetState::Spheres(
+          {bar[0], bar[1]}, rig.targets.artefacts.ball_bar_sphere_diameter_mm / 2));
+    }
+    case Placement::Kind::kFlat: {
+      const auto flats = rig.Flats();
+      TOILE_RETURN_IF_ERROR(within(flats.size(), "flat positions", "targets.flat_poses"));
+      return world_->SetTargets(
+          sim::TargetState::Flat(flats[size_t(placement.index)], rig.targets.artefacts.flat_size_mm));
+    }
   }
   return MakeError(ErrorCode::kInternal, "unknown placement");
 }

@@ -30,7 +30,7 @@ constexpr double kPi = std::numbers::pi;
 constexpr double kMm2ToM2 = 1e-6;  // irradiance = I / d^2 with d in metres
 constexpr float kRayEpsilonMm = 1e-3f;
 
-enum class Surface { kPainting, kWall, kBoard, kSphere, kWhiteTarget };
+enum class Surface { kPainting, kWall, kBoard, kSphere, kWhiteTarget, kArtefact };
 
 // The board's albedo texture at 20 texels per mm... bounded to 4096 on a side.
 Result<Image<float>> MakeBoardTexture(const BoardOptions& board) {
@@ -89,6 +89,8 @@ struct CaptureRenderer::Impl {
   RTCDevice device = nullptr;
   RTCScene scene = nullptr;
   unsigned painting_geom = 0, wall_geom = 0, board_geom = 0, sphere_geom = 0, white_geom = 0;
+  std::array<unsigned, 2> artefact_sphere_geom{};  // the verification's spheres
+  unsigned flat_geom = 0;
 
   ~Impl() {
     if (scene) rtcReleaseScene(scene);
@@ -100,6 +102,8 @@ struct CaptureRenderer::Impl {
     if (geom == wall_geom) return Surface::kWall;
     if (geom == board_geom) return Surface::kBoard;
     if (geom == sphere_geom) return Surface::kSphere;
+    if (geom == flat_geom || geom == artefact_sphere_geom[0] || geom == artefact_sphere_geom[1])
+      return Surface::kArtefact;
     return Surface::kWhiteTarget;
   }
 
@@ -125,6 +129,41 @@ struct CaptureRenderer::Impl {
       for (int c = 0; c < 3; ++c) v[3 * k + c] = static_cast<float>(corners[k][c]);
     rtcUpdateGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0);
     rtcCommitGeometry(geom);
+  }
+
+  // A sphere, disabled until placed.
+  unsigned AttachSphere(const Eigen::Vector3f& centre, float radius) {
+    RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_SPHERE_POINT);
+    auto* s = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0,
+                                                          RTC_FORMAT_FLOAT4, 4 * sizeof(float), 1));
+    SetSphereVertex(s, centre, radius);
+    rtcCommitGeometry(geom);
+    const unsigned id = rtcAttachGeometry(scene, geom);
+    rtcReleaseGeometry(geom);
+    rtcDisableGeometry(rtcGetGeometry(scene, id));
+    return id;
+  }
+
+  static void SetSphereVertex(float* s, const Eigen::Vector3f& centre, float radius) {
+    for (int i = 0; i < 3; ++i) s[i] = centre[i];
+    s[3] = radius;
+  }
+
+  void MoveSphere(unsigned id, const Eigen::Vector3f& centre, float radius) {
+    RTCGeometry geom = rtcGetGeometry(scene, id);
+    SetSphereVertex(static_cast<float*>(rtcGetGeometryBufferData(geom, RTC_BUFFER_TYPE_VERTEX, 0)),
+                    centre, radius);
+    rtcUpdateGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0);
+    rtcCommitGeometry(geom);
+  }
+
+  static std::array<Eigen::Vector3d, 4> FlatCorners(
+      const Rigid3<frame::Rig, frame::Flat>& rig_from_flat, std::array<double, 2> size_mm) {
+    const double w = size_mm[0] / 2, h = size_mm[1] / 2;
+    return {(rig_from_flat * Point3<frame::Flat>(-w, -h, 0)).xyz,
+            (rig_from_flat * Point3<frame::Flat>(w, -h, 0)).xyz,
+            (rig_from_flat * Point3<frame::Flat>(w, h, 0)).xyz,
+            (rig_from_flat * Point3<frame::Flat>(-w, h, 0)).xyz};
   }
 
   std::array<Eigen::Vector3d, 4> BoardCorners(
@@ -192,20 +231,13 @@ struct CaptureRenderer::Impl {
     board_geom = AttachQuad(BoardCorners(Rigid3<frame::Rig, frame::Board>::Identity()));
     rtcDisableGeometry(rtcGetGeometry(scene, board_geom));
     {
-      RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_SPHERE_POINT);
-      auto* s = static_cast<float*>(rtcSetNewGeometryBuffer(
-          geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4, 4 * sizeof(float), 1));
       const auto& c = rig.targets.sphere_center_mm;
-      s[0] = float(c[0]);
-      s[1] = float(c[1]);
-      s[2] = float(c[2]);
-      s[3] = float(rig.targets.sphere_radius_mm);
-      sphere_centre = Eigen::Vector3f(s[0], s[1], s[2]);
-      rtcCommitGeometry(geom);
-      sphere_geom = rtcAttachGeometry(scene, geom);
-      rtcReleaseGeometry(geom);
-      rtcDisableGeometry(rtcGetGeometry(scene, sphere_geom));
+      sphere_centre = Eigen::Vector3f(float(c[0]), float(c[1]), float(c[2]));
+      sphere_geom = AttachSphere(sphere_centre, float(rig.targets.sphere_radius_mm));
     }
+    for (unsigned& id : artefact_sphere_geom) id = AttachSphere(Eigen::Vector3f::Zero(), 1);
+    flat_geom = AttachQuad(FlatCorners(Rigid3<frame::Rig, frame::Flat>::Identity(), {1, 1}));
+    rtcDisableGeometry(rtcGetGeometry(scene, flat_geom));
     {
       const auto& c = rig.targets.white_target_center_mm;
       const double h = rig.targets.white_target_size_mm / 2;
@@ -365,8 +397,10 @@ struct CaptureRenderer::Impl {
                        to_eye, lighting, shade);
         return;
       case Surface::kWhiteTarget:
+      case Surface::kArtefact:
       case Surface::kBoard: {
-        double albedo = rig.targets.white_target_albedo;
+        double albedo = SurfaceOf(geom) == Surface::kArtefact ? rig.targets.artefact_albedo
+                                                              : rig.targets.white_target_albedo;
         if (SurfaceOf(geom) == Surface::kBoard) {
           const Point3<frame::Board> b =
               targets.board->Inverse() * Point3<frame::Rig>(point.cast<double>());
@@ -620,14 +654,22 @@ Status CaptureRenderer::SetTargets(const TargetState& targets) {
   if (targets.sphere) {
     const auto& d = m.rig.targets.sphere_center_mm;
     const Eigen::Vector3d c = targets.sphere_center_mm.value_or(Eigen::Vector3d(d[0], d[1], d[2]));
-    RTCGeometry geom = rtcGetGeometry(m.scene, m.sphere_geom);
-    auto* v = static_cast<float*>(rtcGetGeometryBufferData(geom, RTC_BUFFER_TYPE_VERTEX, 0));
-    for (int i = 0; i < 3; ++i) v[i] = float(c(i));
-    rtcUpdateGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0);
-    rtcCommitGeometry(geom);
     m.sphere_centre = c.cast<float>();
+    m.MoveSphere(m.sphere_geom, m.sphere_centre, float(m.rig.targets.sphere_radius_mm));
   }
   enable(m.sphere_geom, targets.sphere);
+  if (targets.artefact_spheres.size() > m.artefact_sphere_geom.size())
+    return MakeError(ErrorCode::kInvalidArgument, "the simulator places at most {} spheres, not {}",
+                     m.artefact_sphere_geom.size(), targets.artefact_spheres.size());
+  for (size_t k = 0; k < m.artefact_sphere_geom.size(); ++k) {
+    const bool placed = k < targets.artefact_spheres.size();
+    if (placed)
+      m.MoveSphere(m.artefact_sphere_geom[k], targets.artefact_spheres[k].cast<float>(),
+                   float(targets.artefact_sphere_radius_mm));
+    enable(m.artefact_sphere_geom[k], placed);
+  }
+  if (targets.flat) m.SetQuad(m.flat_geom, m.FlatCorners(*targets.flat, targets.flat_size_mm));
+  enable(m.flat_geom, targets.flat.has_value());
   enable(m.white_geom, targets.white_target);
   enable(m.painting_geom, targets.painting);
   rtcCommitScene(m.scene);

@@ -166,9 +166,19 @@ Status BoardOptions::Validate() const {
       .Done();
 }
 
-Status TargetsOptions::Validate() const {
+Status BallBarPoseOptions::Validate() const {
   return Check()
-      .Nested("board", board.Validate())
+      .That(Eigen::Vector3d(direction[0], direction[1], direction[2]).norm() > 1e-9, "direction",
+            "must not be zero")
+      .Done();
+}
+
+Status TargetsOptions::Validate() const {
+  Check check;
+  for (const auto& pose : ball_bar_poses) check.Nested("ball_bar_poses", pose.Validate());
+  return check.Nested("board", board.Validate())
+      .Nested("artefacts", artefacts.Validate())
+      .InOpenRange("artefact_albedo", artefact_albedo, 0.0, 1.0 + 1e-9)
       .Positive("sphere_radius_mm", sphere_radius_mm)
       .Positive("white_target_size_mm", white_target_size_mm)
       .InRange("white_target_albedo", white_target_albedo, 0.0, 1.0)
@@ -199,6 +209,53 @@ std::vector<Eigen::Vector3d> SimRigOptions::SpherePositions() const {
                           targets.sphere_center_mm[2]);
   const double r = targets.sphere_radius_mm;
   return {c, c + Eigen::Vector3d(2 * r, -1.2 * r, 0), c - Eigen::Vector3d(2 * r, -1.2 * r, 0)};
+}
+
+std::vector<Eigen::Vector3d> SimRigOptions::ProbeSpheres() const {
+  std::vector<Eigen::Vector3d> out;
+  for (const auto& p : targets.probe_sphere_positions_mm) out.emplace_back(p[0], p[1], p[2]);
+  if (!out.empty()) return out;
+  const Eigen::Vector3d centre(placement.offset_mm[0], placement.offset_mm[1], 0);
+  for (const auto& [x, y, z] : {std::array{0.0, 0.0, 25.0}, {-35.0, -25.0, 15.0},
+                                {35.0, -25.0, 35.0}, {35.0, 25.0, 15.0}, {-35.0, 25.0, 35.0}})
+    out.push_back(centre + Eigen::Vector3d(x, y, z));
+  return out;
+}
+
+std::vector<std::array<Eigen::Vector3d, 2>> SimRigOptions::BallBars() const {
+  std::vector<BallBarPoseOptions> poses = targets.ball_bar_poses;
+  if (poses.empty()) {
+    const std::array<double, 3> centre{placement.offset_mm[0], placement.offset_mm[1], 25};
+    for (const auto& direction : {std::array{1.0, 0.8, 0.4}, {-1.0, 0.8, 0.4}, {1.0, -0.8, 0.4},
+                                  {-1.0, -0.8, 0.4}, {1.0, 0.0, 0.0}, {0.0, 1.0, 0.0},
+                                  {1.0, 0.8, 0.0}})
+      poses.push_back({centre, direction});
+  }
+  std::vector<std::array<Eigen::Vector3d, 2>> out;
+  const double half = targets.artefacts.ball_bar_length_mm / 2;
+  for (const auto& p : poses) {
+    const Eigen::Vector3d c(p.centre_mm[0], p.centre_mm[1], p.centre_mm[2]);
+    const Eigen::Vector3d d =
+        Eigen::Vector3d(p.direction[0], p.direction[1], p.direction[2]).normalized();
+    out.push_back({c - half * d, c + half * d});
+  }
+  return out;
+}
+
+std::vector<Rigid3<frame::Rig, frame::Flat>> SimRigOptions::Flats() const {
+  std::vector<Rigid3<frame::Rig, frame::Flat>> out;
+  for (const auto& p : targets.flat_poses) out.push_back(p.RigFrom<frame::Flat>());
+  if (!out.empty()) return out;
+  // tilt about x, tilt about y (degrees); height of the centre (mm)
+  constexpr double kPlan[6][3] = {{0, 0, 10}, {0, 0, 40}, {20, 0, 25},
+                                  {-20, 0, 25}, {0, 20, 25}, {0, -20, 25}};
+  for (const auto& q : kPlan) {
+    const Eigen::Matrix3d r = (Eigen::AngleAxisd(q[0] * kDeg, Eigen::Vector3d::UnitX()) *
+                               Eigen::AngleAxisd(q[1] * kDeg, Eigen::Vector3d::UnitY()))
+                                  .toRotationMatrix();
+    out.emplace_back(r, Eigen::Vector3d(placement.offset_mm[0], placement.offset_mm[1], q[2]));
+  }
+  return out;
 }
 
 std::vector<Rigid3<frame::Rig, frame::Board>> SimRigOptions::BoardPoses() const {

@@ -5,6 +5,7 @@ toile_add_test(calibration
     arm_test.cc
     localise_test.cc
     radiometry_test.cc
+    verify_test.cc
   LIBS
-    toile::calibration toile::sim toile::processing
+    toile::calibration toile::sim toile::processing toile::daemon
   TIMEOUT 900)

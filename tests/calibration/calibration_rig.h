@@ -2,7 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
+#include <memory>
+
+#include "toile/core/calibration.h"
 #include "toile/sim/rig.h"
+#include "toile/sim/world.h"
 
 namespace toile::calibration::testing {
 
@@ -13,5 +18,13 @@ inline sim::SimRigOptions CalibrationRig() {
   EXPECT_TRUE(rig) << rig.error().message();
   return rig ? *rig : sim::SimRigOptions{};
 }
+
+// The verify plan on the simulated rig into `out` (verify_test.cc).
+void VerifyScanInto(const sim::SimRigOptions& rig, const std::shared_ptr<sim::SimWorld>& world,
+                    const std::filesystem::path& out);
+// The verification with the calibration measured from `rig`'s own captures (verify_test.cc).
+void CheckTheVerification(const sim::SimRigOptions& rig,
+                          const std::shared_ptr<sim::SimWorld>& world,
+                          const RigCalibration& measured, const std::filesystem::path& dir);
 
 }  // namespace toile::calibration::testing

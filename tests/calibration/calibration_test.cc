@@ -209,6 +209,8 @@ void CheckCameraAndProjector(const ScanUnderTest& t) {
   ASSERT_TRUE(back) << back.error().message();
   EXPECT_EQ(back->views.size(), c.views.size());
   EXPECT_DOUBLE_EQ(back->projector_rms_px, c.projector_rms_px);
+  SCOPED_TRACE("verification");
+  testing::CheckTheVerification(t.rig, world, c, dir);
 }
 
 // Bad input: each a clear error that says what to capture again, or a pose reported and left out.

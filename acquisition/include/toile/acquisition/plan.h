@@ -21,9 +21,10 @@ namespace toile::acquisition {
 
 // What a plan asks the person at the rig to do before its next steps.
 struct Placement {
-  enum class Kind { kBoard, kSphere, kWhiteTarget };
+  // The calibration's targets, then the verification's artefacts (VerifyArtefacts).
+  enum class Kind { kBoard, kSphere, kWhiteTarget, kProbeSphere, kBallBar, kFlat };
   Kind kind = Kind::kBoard;
-  int index = 0;       // board pose or sphere position, 0-based
+  int index = 0;       // board pose or sphere or artefact position, 0-based
   int count = 1;       // of how many
   std::string prompt;  // what to do, for a person
 };

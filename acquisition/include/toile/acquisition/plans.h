@@ -7,6 +7,7 @@
 // exposure, projector dark).
 #pragma once
 
+#include <array>
 #include <functional>
 #include <nlohmann/json.hpp>
 #include <stop_token>
@@ -14,6 +15,7 @@
 #include <vector>
 
 #include "toile/acquisition/steps.h"
+#include "toile/core/artefacts.h"
 #include "toile/core/board.h"
 #include "toile/core/recording.h"
 
@@ -225,16 +227,50 @@ struct RadiometryPlanOptions : RadiometryScanOptions {
   Status Validate() const;
 };
 
+// The verification: each artefact in each of its positions under every structured-light pattern
+// at each exposure, lamp off. Stream "verify", steps "verify/<artefact>KK/pNNN/eE" (artefact
+// sphere, ballbar or flat), events with artefact, position_index, pattern_index and
+// exposure_index; the stream's configuration holds the patterns, the exposures, the artefacts,
+// the tolerances and the positions of each. `quick`: the ball bar in its first position only,
+// the check before a session.
+struct VerifyPlanOptions : CaptureSettingsOptions {
+  std::vector<double> exposures_us{20000};
+  int sphere_positions = 5;    // VDI/VDE 2634-2: the probing sphere in several positions
+  int ball_bar_positions = 7;  // at least 7: the space diagonals and the faces'
+  int flat_positions = 6;      // at least 6
+  bool quick = false;
+  VerifyArtefacts artefacts;
+  VerifyTolerances tolerances;
+
+  template <typename V>
+  void Fields(V& v) {
+    v("exposures_us", exposures_us);
+    v("sphere_positions", sphere_positions);
+    v("ball_bar_positions", ball_bar_positions);
+    v("flat_positions", flat_positions);
+    v("quick", quick);
+    v("artefacts", artefacts);
+    v("tolerances", tolerances);
+    CaptureSettingsOptions::Fields(v);
+  }
+  Status Validate() const;
+  // How many positions of each artefact the plan visits (quick: one of the ball bar).
+  int Positions(std::string_view artefact) const;
+  int FrameCount(int patterns) const;
+};
+
 struct PlanOptions {
   CalibrationPlanOptions calibration;
   ArmPlanOptions arm;
   RadiometryPlanOptions radiometry;
+  VerifyPlanOptions verify;
 
   template <typename V>
   void Fields(V& v) {
     v("calibration", calibration);
     v("arm", arm);
     v("radiometry", radiometry);
+    v("verify", verify);
   }
   Status Validate() const;
 };

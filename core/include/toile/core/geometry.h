@@ -24,6 +24,7 @@ TOILE_DEFINE_FRAME(Projector, "projector");  // the projector as an inverse came
 TOILE_DEFINE_FRAME(Arm, "arm");              // the light arm's pivot frame
 TOILE_DEFINE_FRAME(Canvas, "canvas");        // u, v on the canvas plane, z = height (mm)
 TOILE_DEFINE_FRAME(Board, "board");          // a calibration board
+TOILE_DEFINE_FRAME(Flat, "flat");            // an optical flat: its face is z = 0
 TOILE_DEFINE_FRAME(Tangent, "tangent");      // a texel's shading frame: z along the normal
 TOILE_DEFINE_FRAME(View, "view");  // the camera moved to another viewpoint (OpenCV axes, mm)
 #undef TOILE_DEFINE_FRAME

@@ -5,6 +5,7 @@
 // turns radiance into a frame.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -54,6 +55,12 @@ struct TargetState {
   bool white_target = false;
   bool painting = true;  // false: the painting and its frame taken down (the wall stays)
   std::optional<Eigen::Vector3d> sphere_center_mm;  // rig frame; default targets.sphere_center_mm
+  // The verification's matte artefacts (targets.artefact_albedo): at most two spheres (the
+  // probing sphere, or the ball bar's two; centres in the rig frame) and the optical flat.
+  std::vector<Eigen::Vector3d> artefact_spheres;
+  double artefact_sphere_radius_mm = 0;
+  std::optional<Rigid3<frame::Rig, frame::Flat>> flat;  // rig_from_flat
+  std::array<double, 2> flat_size_mm{0, 0};
 
   // The white target alone, the painting taken down (the radiometric calibration).
   static TargetState WhiteTarget() {
@@ -75,6 +82,22 @@ struct TargetState {
     t.white_target = true;
     t.painting = false;
     t.sphere_center_mm = center_mm;
+    return t;
+  }
+  // An artefact of the verification, the painting taken down (the wall stays behind it).
+  static TargetState Spheres(std::vector<Eigen::Vector3d> centres, double radius_mm) {
+    TargetState t;
+    t.painting = false;
+    t.artefact_spheres = std::move(centres);
+    t.artefact_sphere_radius_mm = radius_mm;
+    return t;
+  }
+  static TargetState Flat(const Rigid3<frame::Rig, frame::Flat>& rig_from_flat,
+                          std::array<double, 2> size_mm) {
+    TargetState t;
+    t.painting = false;
+    t.flat = rig_from_flat;
+    t.flat_size_mm = size_mm;
     return t;
   }
 };

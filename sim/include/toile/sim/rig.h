@@ -229,6 +229,19 @@ struct RigidPoseOptions {
   }
 };
 
+// Where the ball bar lies: its middle and the direction from its first sphere to its second.
+struct BallBarPoseOptions {
+  std::array<double, 3> centre_mm{0, 0, 25};
+  std::array<double, 3> direction{1, 0, 0};
+
+  template <typename V>
+  void Fields(V& v) {
+    v("centre_mm", centre_mm);
+    v("direction", direction);
+  }
+  Status Validate() const;
+};
+
 struct TargetsOptions {
   BoardOptions board;
   std::vector<RigidPoseOptions> board_poses;  // the poses of the calibration plan
@@ -240,6 +253,13 @@ struct TargetsOptions {
   std::array<double, 3> white_target_center_mm{0, 0, 2};
   double white_target_size_mm = 80;
   double white_target_albedo = 0.99;
+  // The verification's artefacts (matte, of `artefact_albedo`) as made, and where the verify
+  // plan puts them; empty lists: the default positions (SimRigOptions::ProbeSpheres ...).
+  VerifyArtefacts artefacts;
+  double artefact_albedo = 0.7;
+  std::vector<std::array<double, 3>> probe_sphere_positions_mm;
+  std::vector<BallBarPoseOptions> ball_bar_poses;
+  std::vector<RigidPoseOptions> flat_poses;  // rig_from_flat: the flat's face is its z = 0
 
   template <typename V>
   void Fields(V& v) {
@@ -251,6 +271,11 @@ struct TargetsOptions {
     v("white_target_center_mm", white_target_center_mm);
     v("white_target_size_mm", white_target_size_mm);
     v("white_target_albedo", white_target_albedo);
+    v("artefacts", artefacts);
+    v("artefact_albedo", artefact_albedo);
+    v("probe_sphere_positions_mm", probe_sphere_positions_mm);
+    v("ball_bar_poses", ball_bar_poses);
+    v("flat_poses", flat_poses);
   }
   Status Validate() const;
 };
@@ -293,6 +318,15 @@ struct SimRigOptions {
   std::vector<Rigid3<frame::Rig, frame::Board>> BoardPoses() const;
   // The sphere's centres for the arm calibration (targets.sphere_positions_mm or the default).
   std::vector<Eigen::Vector3d> SpherePositions() const;
+  // The verify plan's positions (targets.probe_sphere_positions_mm, ball_bar_poses and
+  // flat_poses, or the defaults): VDI/VDE 2634-2 spreads them over the measuring volume, a box
+  // of 100 x 80 x 40 mm above the canvas's centre. The probing sphere at its centre and towards
+  // four corners at other heights; the ball bar along the box's four space diagonals, along x
+  // and y and along the diagonal of its middle plane; the flat level low and high and tilted
+  // 20 degrees four ways.
+  std::vector<Eigen::Vector3d> ProbeSpheres() const;
+  std::vector<std::array<Eigen::Vector3d, 2>> BallBars() const;  // the two sphere centres
+  std::vector<Rigid3<frame::Rig, frame::Flat>> Flats() const;
 };
 
 Result<SimRigOptions> LoadSimRig(const std::filesystem::path& path);
