@@ -10,7 +10,7 @@ FUZZ_DIR ?= build-fuzz
 SANITIZE_DIR ?= build-sanitize
 TSAN_DIR ?= build-tsan
 
-.PHONY: all deps configure build test demo bench fuzz sanitize tsan crash install clean format format-check
+.PHONY: all deps configure build test demo verify bench fuzz sanitize tsan crash install clean format format-check
 
 all: build
 
@@ -28,6 +28,10 @@ test: build
 
 demo: build
 	scripts/demo $(BUILD_DIR)
+
+# The acceptance test after VDI/VDE 2634-2 on the full simulated rig (scripts/verify-sim).
+verify: build
+	scripts/verify-sim $(BUILD_DIR)
 
 bench: build
 	cmake --build $(BUILD_DIR) --target bench_all -j $(JOBS)

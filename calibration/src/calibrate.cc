@@ -86,6 +86,54 @@ struct DenseResidual {
   }
 };
 
+// A decoded board pixel's column and how far it lies from where the calibration puts it.
+struct ColumnSample {
+  double decoded, error;
+};
+
+// Where the projector sees the board point on the camera ray through `pixel`.
+std::optional<double> PredictedColumn(const RigCalibration& c,
+                                      const Rigid3<frame::Camera, frame::Board>& camera_from_board,
+                                      const Eigen::Vector2d& pixel) {
+  const auto ray = c.camera.PixelToNormalized(pixel);
+  if (!ray) return std::nullopt;
+  const Eigen::Vector3d d(ray->x(), ray->y(), 1);
+  const Eigen::Vector3d n = camera_from_board.rotation() * Eigen::Vector3d::UnitZ(),
+                        t = camera_from_board.translation();
+  const Point3<frame::Camera> on_board(d * (n.dot(t) / n.dot(d)));
+  const auto q = c.projector->Project((*c.projector_from_camera * on_board).xyz);
+  if (!q) return std::nullopt;
+  return q->x();
+}
+
+// The ripple's harmonics (RigCalibration::projector_column_ripple_px) by least squares over
+// the samples within 0.25 px (the rest: decoding outliers).
+std::vector<double> FitColumnRipple(const std::vector<ColumnSample>& samples, int harmonics) {
+  if (harmonics <= 0) return {};
+  const int n = 2 * harmonics;
+  Eigen::MatrixXd a = Eigen::MatrixXd::Zero(n, n);
+  Eigen::VectorXd b = Eigen::VectorXd::Zero(n);
+  size_t used = 0;
+  for (const ColumnSample& s : samples) {
+    if (std::abs(s.error) > 0.25) continue;
+    const double f = s.decoded - std::floor(s.decoded);
+    Eigen::VectorXd row(n);
+    for (int h = 0; h < harmonics; ++h) {
+      row[2 * h] = std::sin(2 * std::numbers::pi * (h + 1) * f);
+      row[2 * h + 1] = std::cos(2 * std::numbers::pi * (h + 1) * f);
+    }
+    a += row * row.transpose();
+    b += row * s.error;
+    ++used;
+  }
+  if (used < size_t(50 * n)) return {};
+  const Eigen::VectorXd x = a.ldlt().solve(b);
+  Logger("calibration")
+      ->info("projector column ripple over {} decoded board pixels: first harmonic {:.4f} px",
+             used, std::hypot(x[0], x[1]));
+  return std::vector<double>(x.data(), x.data() + n);
+}
+
 // The intrinsics' entries a distortion model holds at 0.
 std::vector<int> FixedTerms(const DistortionModel& model) {
   std::vector<int> fixed;
@@ -259,6 +307,7 @@ Status CalibrationOptions::Validate() const {
       .AtLeast("min_homography_points", min_homography_points, 8)
       .Positive("max_homography_residual_px", max_homography_residual_px)
       .InRange("dense_points_per_view", dense_points_per_view, 0, 1000000)
+      .InRange("column_ripple_harmonics", column_ripple_harmonics, 0, 8)
       .Done();
 }
 
@@ -610,6 +659,14 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
   }
   calibration.camera_rms_px = Rms(all_camera);
   calibration.projector_rms_px = Rms(all_projector);
+  std::vector<ColumnSample> columns;
+  for (const DensePoint& q : dense) {
+    const auto pose = PoseToRigid<frame::Camera, frame::Board>(board_poses[q.view]);
+    if (auto predicted = PredictedColumn(calibration, pose, q.pixel))
+      columns.push_back({q.decoded.x(), q.decoded.x() - *predicted});
+  }
+  calibration.projector_column_ripple_px =
+      FitColumnRipple(columns, options.column_ripple_harmonics);
   log->info(
       "camera and projector: RMS {:.4f} / {:.4f} px over {} views and {} decoded board points "
       "({} Ceres iterations, {:.1f} s); projector fx {:.2f} fy {:.2f}",

@@ -196,18 +196,26 @@ Shape RobustFit(const std::vector<Eigen::Vector3d>& points, FitFn fit,
   return fit(kept);
 }
 
+// The range and the RMS of the residuals of the points kept.
+struct Spread {
+  double range = 0, rms = 0;
+};
+
 template <typename Shape>
-std::pair<double, double> ResidualRange(const Shape& shape,
-                                        const std::vector<Eigen::Vector3d>& points,
-                                        const std::vector<bool>& keep) {
-  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+Spread SpreadOf(const Shape& shape, const std::vector<Eigen::Vector3d>& points,
+                const std::vector<bool>& keep) {
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo, squares = 0;
+  size_t n = 0;
   for (size_t i = 0; i < points.size(); ++i) {
     if (!keep[i]) continue;
     const double r = shape.Residual(points[i]);
     lo = std::min(lo, r);
     hi = std::max(hi, r);
+    squares += r * r;
+    ++n;
   }
-  return {lo, hi};
+  if (n == 0) return {};
+  return {hi - lo, std::sqrt(squares / double(n))};
 }
 
 template <typename Shape>
@@ -264,10 +272,11 @@ std::optional<SphereFit> SphereOn(const Surface& surface, double diameter_mm,
   std::vector<bool> keep;
   const auto fit = [&](const std::vector<Eigen::Vector3d>& p) { return FitSphere(p, first); };
   const Sphere s = RobustFit<Sphere>(seen.points, fit, options, keep, out.dropped);
-  const auto [lo, hi] = ResidualRange(s, seen.points, keep);
+  const Spread spread = SpreadOf(s, seen.points, keep);
   out.centre = s.centre;
   out.diameter_mm = 2 * s.radius;
-  out.form_mm = hi - lo;
+  out.form_mm = spread.range;
+  out.rms_mm = spread.rms;
   out.points = int(std::count(keep.begin(), keep.end(), true));
   PaintResiduals(s, seen, keep, residual);
   return out;
@@ -331,10 +340,11 @@ void MeasureFlat(const std::vector<Surface>& surfaces, size_t valid,
   PlaneFit fit;
   std::vector<bool> keep;
   const Plane p = RobustFit<Plane>(nearest->points, FitPlane, options, keep, fit.dropped);
-  const auto [lo, hi] = ResidualRange(p, nearest->points, keep);
+  const Spread spread = SpreadOf(p, nearest->points, keep);
   fit.centroid = p.centroid;
   fit.normal = p.normal;
-  fit.flatness_mm = hi - lo;
+  fit.flatness_mm = spread.range;
+  fit.rms_mm = spread.rms;
   fit.points = int(std::count(keep.begin(), keep.end(), true));
   fit.angle_deg = std::acos(std::clamp(p.normal.dot(-p.centroid.normalized()), -1.0, 1.0)) / kDeg;
   PaintResiduals(p, *nearest, keep, out.residual_mm);
@@ -569,6 +579,7 @@ nlohmann::json VerifyReport::ToJson() const {
       j["spheres"].push_back({{"centre_mm", {s.centre.x(), s.centre.y(), s.centre.z()}},
                               {"diameter_mm", s.diameter_mm},
                               {"form_um", 1000 * s.form_mm},
+                              {"rms_um", 1000 * s.rms_mm},
                               {"points", s.points},
                               {"dropped", s.dropped}});
     if (p.plane)
@@ -576,6 +587,7 @@ nlohmann::json VerifyReport::ToJson() const {
                                      p.plane->centroid.z()}},
                     {"normal", {p.plane->normal.x(), p.plane->normal.y(), p.plane->normal.z()}},
                     {"flatness_um", 1000 * p.plane->flatness_mm},
+                    {"rms_um", 1000 * p.plane->rms_mm},
                     {"angle_deg", p.plane->angle_deg},
                     {"points", p.plane->points},
                     {"dropped", p.plane->dropped}};
@@ -590,8 +602,8 @@ nlohmann::json VerifyReport::ToJson() const {
 }
 
 std::string VerifyReport::Table() const {
-  std::string out = fmt::format("{:<26} {:>10} {:>10} {:>10} {:>10}\n", "position", "PF µm",
-                                "PS µm", "SD µm", "F µm");
+  std::string out = fmt::format("{:<26} {:>8} {:>8} {:>8} {:>8} {:>8}\n", "position", "PF µm",
+                                "PS µm", "SD µm", "F µm", "rms µm");
   for (const VerifyPosition& p : positions) {
     if (!p.error.empty()) {
       out += fmt::format("{:<26} not measured: {}\n", p.Name(), p.error);
@@ -600,9 +612,12 @@ std::string VerifyReport::Table() const {
     auto cell = [&](ArtefactKind k, double v) {
       return p.artefact == k ? fmt::format("{:+.1f}", v) : std::string("");
     };
-    out += fmt::format("{:<26} {:>10} {:>10} {:>10} {:>10}\n", p.Name(),
+    double rms = p.plane ? p.plane->rms_mm : 0;
+    for (const SphereFit& s : p.spheres) rms = std::max(rms, s.rms_mm);
+    out += fmt::format("{:<26} {:>8} {:>8} {:>8} {:>8} {:>8.1f}\n", p.Name(),
                        cell(ArtefactKind::kSphere, p.pf_um), cell(ArtefactKind::kSphere, p.ps_um),
-                       cell(ArtefactKind::kBallBar, p.sd_um), cell(ArtefactKind::kFlat, p.f_um));
+                       cell(ArtefactKind::kBallBar, p.sd_um), cell(ArtefactKind::kFlat, p.f_um),
+                       1000 * rms);
   }
   out += "\n";
   for (const VerifyFigure& f : figures) {

@@ -1,5 +1,8 @@
 #include "toile/core/calibration.h"
 
+#include <cmath>
+#include <numbers>
+
 #include <opencv2/core.hpp>
 
 #include "toile/core/files.h"
@@ -260,6 +263,8 @@ Status WriteCalibration(const std::filesystem::path& path, const RigCalibration&
       WriteIntrinsics(fs, "projector", *c.projector);
       WritePose(fs, "projector_from_camera", *c.projector_from_camera);
       fs << "projector_rms_px" << c.projector_rms_px;
+      if (!c.projector_column_ripple_px.empty())
+        fs << "projector_column_ripple_px" << c.projector_column_ripple_px;
     }
     if (!c.views.empty()) {
       fs << "views"
@@ -278,6 +283,16 @@ Status WriteCalibration(const std::filesystem::path& path, const RigCalibration&
   } catch (const cv::Exception& e) {
     return MakeError(ErrorCode::kIo, "writing calibration '{}': {}", path.string(), e.what());
   }
+}
+
+double ColumnRipple(const std::vector<double>& ripple_px, double column) {
+  const double f = column - std::floor(column);
+  double error = 0;
+  for (size_t h = 0; h + 1 < ripple_px.size(); h += 2) {
+    const double angle = 2 * std::numbers::pi * double(h / 2 + 1) * f;
+    error += ripple_px[h] * std::sin(angle) + ripple_px[h + 1] * std::cos(angle);
+  }
+  return error;
 }
 
 Result<RigCalibration> ReadCalibration(const std::filesystem::path& path) {
@@ -309,6 +324,14 @@ Result<RigCalibration> ReadCalibration(const std::filesystem::path& path) {
                              (ReadPose<frame::Projector, frame::Camera>(
                                  fs["projector_from_camera"], where, "projector_from_camera")));
       fs["projector_rms_px"] >> c.projector_rms_px;
+      if (const cv::FileNode ripple = fs["projector_column_ripple_px"]; !ripple.empty()) {
+        if (!ripple.isSeq() || ripple.size() % 2 != 0)
+          return MakeError(ErrorCode::kCorrupt,
+                           "{}: 'projector_column_ripple_px' must be a sequence of sine and "
+                           "cosine pairs",
+                           where);
+        ripple >> c.projector_column_ripple_px;
+      }
     }
     const cv::FileNode views = fs["views"];
     if (!views.empty()) {

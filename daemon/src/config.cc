@@ -1,5 +1,9 @@
 #include "toile/daemon/config.h"
 
+#include <chrono>
+#include <nlohmann/json.hpp>
+
+#include "toile/core/files.h"
 #include "toile/core/validate.h"
 
 namespace toile::daemon {
@@ -36,12 +40,54 @@ Status DaemonConfig::Validate() const {
       .Nested("recovery", recovery.Validate())
       .Nested("processing", processing.Validate())
       .Nested("api", api.Validate())
+      .Nested("verification", verification.Validate())
       .Done();
+}
+
+Status VerificationGate::Validate() const {
+  return toile::Check()
+      .That(!required || !report.empty(), "report",
+            "must name toile verify's report.json when required is true")
+      .Positive("max_age_hours", max_age_hours)
+      .Done();
+}
+
+Status VerificationGate::Check() const {
+  if (!required) return Ok();
+  const auto fail = [&](std::string_view why) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "verification.required: {}: {}; run the verify plan (plans.verify.quick: "
+                     "true takes the ball bar once) and `toile verify SESSION --quick --out DIR`",
+                     report, why);
+  };
+  std::error_code error;
+  const auto written = std::filesystem::last_write_time(report, error);
+  if (error) return fail("no report");
+  const double age_h =
+      std::chrono::duration<double, std::ratio<3600>>(std::filesystem::file_time_type::clock::now() -
+                                                      written)
+          .count();
+  if (age_h > max_age_hours)
+    return fail(fmt::format("{:.1f} hours old, beyond max_age_hours {:g}", age_h, max_age_hours));
+  auto text = ReadFileText(report);
+  if (!text) return fail(text.error().message());
+  const nlohmann::json doc = nlohmann::json::parse(*text, nullptr, false);
+  if (doc.is_discarded() || !doc.is_object() || doc.value("format", "") != "toile-verify")
+    return fail("not a report of toile verify");
+  if (!doc.value("pass", false)) {
+    std::string why = "the rig failed";
+    if (doc.contains("failures") && doc["failures"].is_array() && !doc["failures"].empty() &&
+        doc["failures"][0].is_string())
+      why += ": " + doc["failures"][0].get<std::string>();
+    return fail(why);
+  }
+  return Ok();
 }
 
 Result<DaemonConfig> LoadDaemonConfig(const std::filesystem::path& path) {
   TOILE_ASSIGN_OR_RETURN(DaemonConfig config, LoadConfigFile<DaemonConfig>(path));
-  for (std::string* file : {&config.calibration, &config.storage.root, &config.api.token_file}) {
+  for (std::string* file : {&config.calibration, &config.storage.root, &config.api.token_file,
+                            &config.verification.report}) {
     if (!file->empty() && std::filesystem::path(*file).is_relative())
       *file = (path.parent_path() / *file).string();
   }

@@ -141,7 +141,8 @@ Status CheckSimulatedTargets(const sim::SimRigOptions& rig, const acquisition::S
                              const acquisition::PlanInputs& inputs) {
   const nlohmann::json simulated = {{"board", rig.targets.board.Describe()},
                                     {"sphere_radius_mm", rig.targets.sphere_radius_mm},
-                                    {"white_target_albedo", rig.targets.white_target_albedo}};
+                                    {"white_target_albedo", rig.targets.white_target_albedo},
+                                    {"artefacts", ToJson(rig.targets.artefacts)}};
   const nlohmann::json targets = plan.Targets(inputs);
   for (const auto& [key, wanted] : targets.items()) {
     if (!simulated.contains(key) || simulated[key] != wanted)
@@ -227,6 +228,10 @@ Result<SessionReport> RunSession(
   if (!found) return std::unexpected(found.error().WithContext(options.directory.string()));
   const acquisition::ScanPlan& plan = **found;
   const acquisition::PlanInputs inputs = config.plan_inputs();
+  // A painting is scanned only on a rig verified recently, where that is required; a resumed
+  // session goes on (its frames were taken on the rig as it was verified then).
+  if (plan.makes_a_copy() && !options.resume)
+    TOILE_RETURN_IF_ERROR(config.verification.Check());
   TOILE_ASSIGN_OR_RETURN(std::unique_ptr<RigDevices> rig, RigDevices::Open(config, options.worlds));
   ReconnectingCamera& camera = *rig->camera;
   ReconnectingProjector& projector = *rig->projector;

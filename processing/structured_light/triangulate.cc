@@ -40,6 +40,7 @@ Result<Triangulator> Triangulator::Create(const RigCalibration& calibration,
   }
   Triangulator t;
   t.options_ = options;
+  t.column_ripple_px_ = calibration.projector_column_ripple_px;
   const PinholeIntrinsics& cam = calibration.camera;
   const PinholeIntrinsics& proj = *calibration.projector;
   t.camera_width_ = cam.width;
@@ -136,7 +137,9 @@ Status Triangulator::RunInto(std::span<const ProjectorCoordinates> bracket, Map3
         valid[x] = 0;
         const ProjectorCoordinates& pc = bracket[chosen[x]];
         if (!pc.valid(x, y)) continue;
-        const double col = pc.column(x, y), row = pc.row(x, y);
+        double col = pc.column(x, y);
+        const double row = pc.row(x, y);
+        col -= ColumnRipple(column_ripple_px_, col);
         const float* ray = camera_rays_.view().pixel(x, y);
         if (!std::isfinite(col) || !std::isfinite(row) || !std::isfinite(ray[0])) continue;
         const Eigen::Vector3d dc(ray[0], ray[1], ray[2]);

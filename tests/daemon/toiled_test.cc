@@ -359,6 +359,40 @@ TEST(Toiled, AScanTheDiskCannotHoldIsRefusedBeforeItStarts) {
   EXPECT_FALSE(fs::exists(dir / "session" / std::string(kJournalFileName)));
 }
 
+// verification.required: a painting is scanned only after a passing, fresh `toile verify`.
+TEST(Toiled, AScanWaitsForAPassingRecentVerification) {
+  testing::TempDir dir;
+  const fs::path config = WriteConfig(dir.path());
+  auto options = LoadDaemonConfig(config);
+  ASSERT_TRUE(options);
+  options->verification.required = true;
+  options->verification.report = (dir / "verify" / "report.json").string();
+  auto refused = [&](std::string_view why) {
+    auto result = RunSession(*options, {dir / "session", false, config});
+    ASSERT_FALSE(result);
+    EXPECT_THAT(result.error().message(), HasSubstr(why));
+    EXPECT_THAT(result.error().message(), HasSubstr("report.json"));
+    EXPECT_FALSE(fs::exists(dir / "session" / std::string(kJournalFileName)));
+  };
+  refused("no report");
+  fs::create_directories(dir / "verify");
+  std::ofstream(dir / "verify" / "report.json")
+      << R"({"format": "toile-verify", "pass": false, "failures": ["SD +145.2 µm is beyond"]})";
+  refused("the rig failed: SD +145.2");
+  std::ofstream(dir / "verify" / "report.json") << R"({"format": "toile-verify", "pass": true})";
+  fs::last_write_time(dir / "verify" / "report.json",
+                      fs::file_time_type::clock::now() - std::chrono::hours(30));
+  refused("hours old");
+  fs::last_write_time(dir / "verify" / "report.json", fs::file_time_type::clock::now());
+  // A fresh pass: the gate opens (the calibration plan is not gated either way).
+  EXPECT_TRUE(options->verification.Check());
+  options->verification.required = false;
+  options->verification.report.clear();
+  EXPECT_TRUE(options->Validate());
+  options->verification.required = true;
+  EXPECT_FALSE(options->Validate());
+}
+
 TEST(Toiled, ConfigurationErrorsNameTheKeyAndLine) {
   testing::TempDir dir;
   const fs::path config = WriteConfig(dir.path(), "", "recovery: {reconect_timeout_ms: 5}\n");

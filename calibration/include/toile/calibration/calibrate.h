@@ -47,6 +47,8 @@ struct CalibrationOptions {
   double max_homography_residual_px = 0.3;  // projector pixels: decoded points beyond are outliers
   int dense_points_per_view =
       8000;  // decoded board pixels in the joint refinement (0: the corners alone)
+  // Harmonics of the projector's column ripple fitted on those pixels (0: none; docs).
+  int column_ripple_harmonics = 3;
 
   template <typename V>
   void Fields(V& v) {
@@ -60,6 +62,7 @@ struct CalibrationOptions {
     v("min_homography_points", min_homography_points);
     v("max_homography_residual_px", max_homography_residual_px);
     v("dense_points_per_view", dense_points_per_view);
+    v("column_ripple_harmonics", column_ripple_harmonics);
   }
   Status Validate() const;
 };

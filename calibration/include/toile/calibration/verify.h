@@ -54,6 +54,7 @@ struct SphereFit {
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();
   double diameter_mm = 0;
   double form_mm = 0;  // the range of the radial distances (PF of this sphere)
+  double rms_mm = 0;   // their RMS: the noise the range is made of
   int points = 0, dropped = 0;
 };
 
@@ -61,6 +62,7 @@ struct SphereFit {
 struct PlaneFit {
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero(), normal = Eigen::Vector3d::UnitZ();
   double flatness_mm = 0;  // the range of the distances
+  double rms_mm = 0;       // their RMS
   double angle_deg = 0;    // its normal against the camera's ray to the centroid
   int points = 0, dropped = 0;
 };

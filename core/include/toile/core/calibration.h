@@ -96,6 +96,11 @@ struct RigCalibration {
   std::optional<PinholeIntrinsics> projector;
   std::optional<Rigid3<frame::Projector, frame::Camera>> projector_from_camera;
   double projector_rms_px = -1;
+  // The projector's pixel ripple: a pixelated phase pattern, shifted a whole pixel a step, is
+  // decoded with a periodic error in the column's fraction f: error(f) = sum over h of
+  // a_h sin(2 pi h f) + b_h cos(2 pi h f), stored [a1, b1, a2, b2, ...] in projector pixels
+  // (empty: none). Triangulation takes it off the decoded columns.
+  std::vector<double> projector_column_ripple_px;
   std::vector<CalibrationView> views;  // the board poses it was fitted on (empty for truth)
   std::optional<ArmCalibration> arm;
   std::optional<RadiometricCalibration> radiometry;
@@ -104,6 +109,9 @@ struct RigCalibration {
   Status Validate() const;
   bool has_projector() const { return projector.has_value() && projector_from_camera.has_value(); }
 };
+
+// A column ripple's error (RigCalibration::projector_column_ripple_px) at a decoded column.
+double ColumnRipple(const std::vector<double>& ripple_px, double column);
 
 Status WriteCalibration(const std::filesystem::path& path, const RigCalibration& calibration);
 // A transform as the calibration file writes it (`name: {rotation_vector, translation_mm}`), for

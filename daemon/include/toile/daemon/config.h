@@ -86,6 +86,24 @@ struct RecoveryOptions {
   Status Validate() const;
 };
 
+// A scan of a painting refused unless the rig's last verification passed (`toile verify`'s
+// report.json, docs/calibration.md), recently enough: a rig that drifted is not trusted.
+struct VerificationGate {
+  bool required = false;
+  std::string report;         // report.json; a relative path is taken from the file's directory
+  double max_age_hours = 24;  // a report older than this is stale
+
+  template <typename V>
+  void Fields(V& v) {
+    v("required", required);
+    v("report", report);
+    v("max_age_hours", max_age_hours);
+  }
+  Status Validate() const;
+  // Ok when not required, else when the report says the rig passed and is fresh; or why not.
+  Status Check() const;
+};
+
 struct DaemonConfig {
   DeviceSections devices;
   // The rig's calibration (toile calibrate writes it); a relative path is taken from the
@@ -98,6 +116,7 @@ struct DaemonConfig {
   RecoveryOptions recovery;
   ProcessingOptions processing;
   ApiOptions api;
+  VerificationGate verification;
 
   template <typename V>
   void Fields(V& v) {
@@ -109,6 +128,7 @@ struct DaemonConfig {
     v("recovery", recovery);
     v("processing", processing);
     v("api", api);
+    v("verification", verification);
   }
   Status Validate() const;
   // What the scan plans read.

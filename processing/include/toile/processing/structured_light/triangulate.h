@@ -66,6 +66,7 @@ class Triangulator {
   Image<float> camera_rays_;  // unit direction per camera pixel, 3 channels
   std::vector<double>
       projector_lattice_;  // (W + 2) x (H + 2) x 2 undistorted normalised coordinates
+  std::vector<double> column_ripple_px_;  // RigCalibration::projector_column_ripple_px
   Eigen::Matrix3d camera_from_projector_rotation_;
   Eigen::Vector3d projector_centre_;  // in the camera frame
 };
