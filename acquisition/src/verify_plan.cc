@@ -67,8 +67,8 @@ class VerifyPlan : public ScanPlan {
   bool needs_operator() const override { return true; }
   std::string NextStep(const std::string& session) const override {
     return fmt::format(
-        "check the rig's accuracy with `toile verify {} --calibration calibration.yaml --out "
-        "verify`",
+        "check the rig's accuracy with `toile verify {} --calibration calibration.yaml` (the "
+        "report goes into its products/verify/)",
         session);
   }
   const CaptureSettingsOptions& Settings(const PlanInputs& in) const override {
@@ -109,8 +109,7 @@ class VerifyPlan : public ScanPlan {
         if (done) continue;
         TOILE_RETURN_IF_ERROR(steps.Finish());
         TOILE_RETURN_IF_ERROR(c.person->Place(
-            {a.kind, k, n,
-             fmt::format(fmt::runtime(a.prompt), fmt::format("{} of {}", k + 1, n))},
+            {a.kind, k, n, fmt::format(fmt::runtime(a.prompt), fmt::format("{} of {}", k + 1, n))},
             c.stop));
         TOILE_RETURN_IF_ERROR(steps.CapturePatterns("verify", prefix, count, options.exposures_us,
                                                     {{"artefact", a.name}, {"position_index", k}}));

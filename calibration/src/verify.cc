@@ -4,6 +4,7 @@
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <numbers>
 #include <numeric>
 
@@ -159,10 +160,11 @@ double Median(std::vector<double> v) {
 // The robust fit of a shape to `points` (the segmentation: points beyond outlier_sigmas robust
 // sigmas of the fit are left out, three rounds), then the guideline's fit: the worst
 // drop_fraction of the points kept dropped and the shape fitted again on the rest. `fit` fits
-// the shape to points; `keep` says which of `points` the result was fitted on.
+// the shape to points; `keep` says which of `points` the result was fitted on; `outliers` and
+// `dropped` count what the segmentation and the drop left out.
 template <typename Shape, typename FitFn>
-Shape RobustFit(const std::vector<Eigen::Vector3d>& points, FitFn fit,
-                const VerifyOptions& options, std::vector<bool>& keep, int& dropped) {
+Shape RobustFit(const std::vector<Eigen::Vector3d>& points, FitFn fit, const VerifyOptions& options,
+                std::vector<bool>& keep, int& outliers, int& dropped) {
   keep.assign(points.size(), true);
   std::vector<Eigen::Vector3d> kept = points;
   Shape shape = fit(kept);
@@ -185,6 +187,7 @@ Shape RobustFit(const std::vector<Eigen::Vector3d>& points, FitFn fit,
   std::vector<size_t> order;
   for (size_t i = 0; i < points.size(); ++i)
     if (keep[i]) order.push_back(i);
+  outliers = int(points.size() - order.size());
   dropped = int(std::floor(options.drop_fraction * double(order.size())));
   std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
     return std::abs(shape.Residual(points[a])) > std::abs(shape.Residual(points[b]));
@@ -218,14 +221,19 @@ Spread SpreadOf(const Shape& shape, const std::vector<Eigen::Vector3d>& points,
   return {hi - lo, std::sqrt(squares / double(n))};
 }
 
+// The residual of each point kept, by pixel (y * width + x).
+using Residuals = std::vector<std::pair<int, float>>;
+
 template <typename Shape>
-void PaintResiduals(const Shape& shape, const Surface& surface, const std::vector<bool>& keep,
-                    Image<float>& residual) {
+Residuals ResidualsOf(const Shape& shape, const Surface& surface, const std::vector<bool>& keep) {
+  Residuals out;
   for (size_t i = 0; i < surface.points.size(); ++i)
-    if (keep[i])
-      residual.view().pixel(surface.pixels[i] % residual.width(),
-                            surface.pixels[i] / residual.width())[0] =
-          float(shape.Residual(surface.points[i]));
+    if (keep[i]) out.emplace_back(surface.pixels[i], float(shape.Residual(surface.points[i])));
+  return out;
+}
+
+void Paint(const Residuals& residuals, Image<float>& image) {
+  for (const auto& [pixel, r] : residuals) image(pixel % image.width(), pixel / image.width()) = r;
 }
 
 // Where the measuring volume ends: the depth range and both devices' images.
@@ -236,8 +244,7 @@ std::string OutsideTheVolume(const Eigen::Vector3d& point, const VerifyTolerance
     return fmt::format("at {:.1f} mm from the camera, outside the measuring volume ({:g}-{:g} mm)",
                        point.z(), range[0], range[1]);
   const auto in_camera = calibration.camera.Project(point);
-  if (!in_camera || !calibration.camera.Contains(*in_camera))
-    return "outside the camera's image";
+  if (!in_camera || !calibration.camera.Contains(*in_camera)) return "outside the camera's image";
   if (calibration.has_projector()) {
     const Eigen::Vector3d q =
         (*calibration.projector_from_camera * Point3<frame::Camera>(point)).xyz;
@@ -251,9 +258,14 @@ std::string OutsideTheVolume(const Eigen::Vector3d& point, const VerifyTolerance
 // A sphere on one surface: fitted (free radius) on the points seen and lit at most
 // max_incidence_deg off their normal, or nullopt when the surface is no sphere of about
 // `diameter_mm` (within 10 %).
-std::optional<SphereFit> SphereOn(const Surface& surface, double diameter_mm,
-                                  const Eigen::Vector3d& projector_centre,
-                                  const VerifyOptions& options, Image<float>& residual) {
+struct FoundSphere {
+  SphereFit fit;
+  Residuals residuals;
+};
+
+std::optional<FoundSphere> SphereOn(const Surface& surface, double diameter_mm,
+                                    const Eigen::Vector3d& projector_centre,
+                                    const VerifyOptions& options) {
   if (surface.points.size() < 20) return std::nullopt;
   const Sphere first = FitSphere(surface.points, AlgebraicSphere(surface.points));
   if (std::abs(2 * first.radius - diameter_mm) > 0.1 * diameter_mm) return std::nullopt;
@@ -268,17 +280,18 @@ std::optional<SphereFit> SphereOn(const Surface& surface, double diameter_mm,
     seen.pixels.push_back(surface.pixels[i]);
   }
   if (seen.points.size() < 20) return std::nullopt;
-  SphereFit out;
+  FoundSphere out;
   std::vector<bool> keep;
   const auto fit = [&](const std::vector<Eigen::Vector3d>& p) { return FitSphere(p, first); };
-  const Sphere s = RobustFit<Sphere>(seen.points, fit, options, keep, out.dropped);
+  const Sphere s =
+      RobustFit<Sphere>(seen.points, fit, options, keep, out.fit.outliers, out.fit.dropped);
   const Spread spread = SpreadOf(s, seen.points, keep);
-  out.centre = s.centre;
-  out.diameter_mm = 2 * s.radius;
-  out.form_mm = spread.range;
-  out.rms_mm = spread.rms;
-  out.points = int(std::count(keep.begin(), keep.end(), true));
-  PaintResiduals(s, seen, keep, residual);
+  out.fit.centre = s.centre;
+  out.fit.diameter_mm = 2 * s.radius;
+  out.fit.form_mm = spread.range;
+  out.fit.rms_mm = spread.rms;
+  out.fit.points = int(std::count(keep.begin(), keep.end(), true));
+  out.residuals = ResidualsOf(s, seen, keep);
   return out;
 }
 
@@ -288,20 +301,24 @@ void MeasureSpheres(const std::vector<Surface>& surfaces, int expected, double d
   Eigen::Vector3d projector_centre = Eigen::Vector3d::Zero();
   if (calibration.has_projector())
     projector_centre = calibration.projector_from_camera->Inverse().translation();
-  for (const Surface& s : surfaces) {
-    if (auto fit = SphereOn(s, diameter_mm, projector_centre, options, out.residual_mm))
-      out.spheres.push_back(*fit);
-  }
-  std::sort(out.spheres.begin(), out.spheres.end(),
-            [](const SphereFit& a, const SphereFit& b) { return a.points > b.points; });
-  if (int(out.spheres.size()) < expected) {
+  std::vector<FoundSphere> found;
+  for (const Surface& s : surfaces)
+    if (auto sphere = SphereOn(s, diameter_mm, projector_centre, options))
+      found.push_back(std::move(*sphere));
+  std::sort(found.begin(), found.end(),
+            [](const FoundSphere& a, const FoundSphere& b) { return a.fit.points > b.fit.points; });
+  if (int(found.size()) < expected) {
     out.error = fmt::format(
         "{}: {} of the {} spheres of {:g} mm found among the points ({} surfaces): is the "
         "artefact in the field of view of both camera and projector?",
-        out.Name(), out.spheres.size(), expected, diameter_mm, surfaces.size());
+        out.Name(), found.size(), expected, diameter_mm, surfaces.size());
     return;
   }
-  out.spheres.resize(size_t(expected));
+  found.resize(size_t(expected));
+  for (const FoundSphere& f : found) {
+    out.spheres.push_back(f.fit);
+    Paint(f.residuals, out.residual_mm);
+  }
   for (const SphereFit& s : out.spheres) {
     const double image_px = s.diameter_mm * calibration.camera.fx / s.centre.z();
     if (image_px < options.min_sphere_px) {
@@ -339,7 +356,8 @@ void MeasureFlat(const std::vector<Surface>& surfaces, size_t valid,
   }
   PlaneFit fit;
   std::vector<bool> keep;
-  const Plane p = RobustFit<Plane>(nearest->points, FitPlane, options, keep, fit.dropped);
+  const Plane p =
+      RobustFit<Plane>(nearest->points, FitPlane, options, keep, fit.outliers, fit.dropped);
   const Spread spread = SpreadOf(p, nearest->points, keep);
   fit.centroid = p.centroid;
   fit.normal = p.normal;
@@ -347,7 +365,7 @@ void MeasureFlat(const std::vector<Surface>& surfaces, size_t valid,
   fit.rms_mm = spread.rms;
   fit.points = int(std::count(keep.begin(), keep.end(), true));
   fit.angle_deg = std::acos(std::clamp(p.normal.dot(-p.centroid.normalized()), -1.0, 1.0)) / kDeg;
-  PaintResiduals(p, *nearest, keep, out.residual_mm);
+  Paint(ResidualsOf(p, *nearest, keep), out.residual_mm);
   out.plane = fit;
   if (fit.angle_deg > options.max_flat_angle_deg) {
     out.error = fmt::format(
@@ -444,8 +462,7 @@ std::string VerifyPosition::Name() const {
 }
 
 VerifyPosition MeasurePosition(const processing::Map3D& map, ArtefactKind artefact, int index,
-                               const VerifyArtefacts& artefacts,
-                               const VerifyTolerances& tolerances,
+                               const VerifyArtefacts& artefacts, const VerifyTolerances& tolerances,
                                const RigCalibration& calibration, const VerifyOptions& options) {
   VerifyPosition out;
   out.artefact = artefact;
@@ -494,50 +511,74 @@ Result<VerifyReport> Verify(const Recording& recording, const RigCalibration& ca
                      "verify, or toiled's verify plan)",
                      where);
   if (!calibration.has_projector())
-    return MakeError(ErrorCode::kInvalidArgument,
-                     "the calibration has no projector: verify needs `toile calibrate projector`'s");
+    return MakeError(
+        ErrorCode::kInvalidArgument,
+        "the calibration has no projector: verify needs `toile calibrate projector`'s");
   VerifyReport report;
   TOILE_ASSIGN_OR_RETURN(report.artefacts, ReadPart<VerifyArtefacts>(*stream, "artefacts", where));
   TOILE_ASSIGN_OR_RETURN(report.tolerances,
                          ReadPart<VerifyTolerances>(*stream, "tolerances", where));
-  // Which positions the recording holds, by artefact.
-  std::map<std::pair<int, int>, bool> held;
+  // The positions the plan captured (its configuration), and those of them the recording holds.
+  std::map<std::pair<ArtefactKind, int>, bool> held;
+  const nlohmann::json planned = stream->configuration.value("positions", nlohmann::json());
+  for (ArtefactKind k : kKinds) {
+    int n = 0;
+    if (planned.is_object() && planned.contains(ArtefactName(k)) &&
+        planned[std::string(ArtefactName(k))].is_number_integer())
+      n = planned[std::string(ArtefactName(k))].get<int>();
+    for (int i = 0; i < std::clamp(n, 0, 1000); ++i) held[{k, i}] = false;
+  }
   for (const EventDoc& e : recording.events) {
     if (e.stream != "verify") continue;
     const auto kind = KindNamed(e.data.value("artefact", ""));
-    if (!kind)
-      return MakeError(ErrorCode::kCorrupt, "{}: frame '{}' names no artefact of the verification",
-                       where, e.frame);
     const int index = e.data.value("position_index", -1);
-    if (!options.quick || (*kind == ArtefactKind::kBallBar && index == 0))
-      held[{int(*kind), index}] = true;
+    if (!kind || index < 0)
+      return MakeError(ErrorCode::kCorrupt,
+                       "{}: frame '{}' names no artefact and position of the verification", where,
+                       e.frame);
+    held[{*kind, index}] = true;
   }
-  if (held.empty()) return MakeError(ErrorCode::kNotFound, "{}: the verify stream is empty", where);
-  TOILE_ASSIGN_OR_RETURN(const processing::Triangulator triangulator,
-                         processing::Triangulator::Create(calibration,
-                                                          options.structured_light.triangulation));
+  if (options.quick)
+    std::erase_if(held, [](const auto& h) {
+      return h.first != std::pair{ArtefactKind::kBallBar, 0};
+    });
+  if (held.empty())
+    return MakeError(ErrorCode::kNotFound, "{}: the verify stream holds no position", where);
+  TOILE_ASSIGN_OR_RETURN(
+      const processing::Triangulator triangulator,
+      processing::Triangulator::Create(calibration, options.structured_light.triangulation));
   auto log = Logger("calibration.verify");
   int done = 0;
-  for (const auto& [key, unused] : held) {
+  for (const auto& [key, recorded] : held) {
     if (stop.stop_requested()) return MakeError(ErrorCode::kCancelled, "verification stopped");
-    const auto kind = ArtefactKind(key.first);
+    const auto [kind, index] = key;
+    VerifyPosition p;
+    p.artefact = kind;
+    p.index = index;
     const std::string name(ArtefactName(kind));
     auto select = [&](const EventDoc& e) {
-      return e.data.value("artefact", "") == name && e.data.value("position_index", -1) == key.second;
+      return e.data.value("artefact", "") == name && e.data.value("position_index", -1) == index;
     };
-    TOILE_ASSIGN_OR_RETURN(const processing::GeometryDecode decoded,
-                           processing::DecodeStructuredLightStream(
-                               recording, "verify", select, options.structured_light.decode));
     processing::Map3D map;
-    TOILE_RETURN_IF_ERROR(triangulator.RunInto(decoded.per_exposure, map));
-    report.positions.push_back(MeasurePosition(map, kind, key.second, report.artefacts,
-                                               report.tolerances, calibration, options));
-    const VerifyPosition& p = report.positions.back();
+    if (!recorded) {
+      p.error = fmt::format("{}: not in the recording (the scan stopped before it?)", p.Name());
+    } else if (auto decoded = processing::DecodeStructuredLightStream(
+                   recording, "verify", select, options.structured_light.decode);
+               !decoded) {
+      p.error = fmt::format("{}: {}", p.Name(), decoded.error().message());
+    } else if (auto triangulated = triangulator.RunInto(decoded->per_exposure, map);
+               !triangulated) {
+      p.error = fmt::format("{}: {}", p.Name(), triangulated.error().message());
+    } else {
+      p = MeasurePosition(map, kind, index, report.artefacts, report.tolerances, calibration,
+                          options);
+    }
     if (p.error.empty())
       log->info("{}: PF {:.1f} PS {:+.1f} SD {:+.1f} F {:.1f} µm", p.Name(), p.pf_um, p.ps_um,
                 p.sd_um, p.f_um);
     else
       log->warn("{}", p.error);
+    report.positions.push_back(std::move(p));
     if (progress) progress(++done, int(held.size()));
   }
   AddFigures(report);
@@ -552,8 +593,9 @@ std::vector<std::string> VerifyReport::Failures() const {
     if (!p.error.empty()) out.push_back(p.error);
   for (const VerifyFigure& f : figures)
     if (f.positions > 0 && !f.pass())
-      out.push_back(fmt::format("{} {:+.1f} µm is beyond its maximum permissible error {:g} µm ({})",
-                                f.name, f.value_um, f.mpe_um, f.worst_position));
+      out.push_back(
+          fmt::format("{} {:+.1f} µm is beyond its maximum permissible error {:g} µm ({})", f.name,
+                      f.value_um, f.mpe_um, f.worst_position));
   return out;
 }
 
@@ -581,16 +623,18 @@ nlohmann::json VerifyReport::ToJson() const {
                               {"form_um", 1000 * s.form_mm},
                               {"rms_um", 1000 * s.rms_mm},
                               {"points", s.points},
+                              {"outliers", s.outliers},
                               {"dropped", s.dropped}});
     if (p.plane)
-      j["plane"] = {{"centroid_mm", {p.plane->centroid.x(), p.plane->centroid.y(),
-                                     p.plane->centroid.z()}},
-                    {"normal", {p.plane->normal.x(), p.plane->normal.y(), p.plane->normal.z()}},
-                    {"flatness_um", 1000 * p.plane->flatness_mm},
-                    {"rms_um", 1000 * p.plane->rms_mm},
-                    {"angle_deg", p.plane->angle_deg},
-                    {"points", p.plane->points},
-                    {"dropped", p.plane->dropped}};
+      j["plane"] = {
+          {"centroid_mm", {p.plane->centroid.x(), p.plane->centroid.y(), p.plane->centroid.z()}},
+          {"normal", {p.plane->normal.x(), p.plane->normal.y(), p.plane->normal.z()}},
+          {"flatness_um", 1000 * p.plane->flatness_mm},
+          {"rms_um", 1000 * p.plane->rms_mm},
+          {"angle_deg", p.plane->angle_deg},
+          {"points", p.plane->points},
+          {"outliers", p.plane->outliers},
+          {"dropped", p.plane->dropped}};
     if (p.error.empty()) {
       if (p.artefact == ArtefactKind::kSphere) j["pf_um"] = p.pf_um, j["ps_um"] = p.ps_um;
       if (p.artefact == ArtefactKind::kBallBar) j["sd_um"] = p.sd_um;

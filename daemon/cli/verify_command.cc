@@ -24,15 +24,19 @@ int RunVerify(const VerifyArgs& args) {
                                          args.calibration);
       !fits)
     return Fail(fits.error().message());
-  if (auto ok = PrepareOutputDir(args.out, "--out"); !ok) return Fail(ok.error().message());
+  // The report is one of the session's products unless --out says otherwise.
+  const std::filesystem::path out =
+      args.out.empty() ? std::filesystem::path(args.recording) / "products" / "verify"
+                       : std::filesystem::path(args.out);
+  if (auto ok = PrepareOutputDir(out, "--out"); !ok) return Fail(ok.error().message());
   ProgressBar bar("measuring the artefacts", 1);
   auto report = calibration::Verify(*recording, *rig, options, ProgressTo(bar));
   if (!report) return Fail(bar, fmt::format("{}: {}", args.recording, report.error().message()));
   bar.Finish();
   fmt::print("{}", report->Table());
-  if (auto ok = calibration::WriteVerifyReport(*report, args.out); !ok)
+  if (auto ok = calibration::WriteVerifyReport(*report, out); !ok)
     return Fail(ok.error().message());
-  fmt::print("-> {}/report.json, report.txt and a residual figure per position\n", args.out);
+  fmt::print("-> {}/report.json, report.txt and a residual figure per position\n", out.string());
   return report->pass() ? 0 : 2;
 }
 
@@ -46,13 +50,16 @@ void AddVerifyCommand(CLI::App& app, int& exit_code) {
   command->add_option("RECORDING", args->recording, "a verification scan (the verify plan)")
       ->required()
       ->check(CLI::ExistingDirectory);
-  command->add_option("--calibration", args->calibration, "the rig's calibration, with its projector")
+  command
+      ->add_option("--calibration", args->calibration, "the rig's calibration, with its projector")
       ->required()
       ->check(CLI::ExistingFile);
-  command->add_option("--out", args->out, "write report.json, report.txt and the figures here")
-      ->required();
-  command->add_option("--options", args->options,
-                      "every option (YAML: the keys of docs/calibration.md's verification table)")
+  command->add_option("--out", args->out,
+                      "write report.json, report.txt and the figures here (default: "
+                      "RECORDING/products/verify)");
+  command
+      ->add_option("--options", args->options,
+                   "every option (YAML: the keys of docs/calibration.md's verification table)")
       ->check(CLI::ExistingFile);
   command->add_flag("--quick", args->quick,
                     "the ball bar's first position only (SD): the check before a session");
@@ -60,7 +67,7 @@ void AddVerifyCommand(CLI::App& app, int& exit_code) {
       "Exit status: 0 when the rig passes, 2 when a figure is beyond its maximum permissible "
       "error or a position could not be measured, 1 on an error.\n"
       "Example: toile sim scan --plan verify --out sessions/verify && toile verify "
-      "sessions/verify --calibration calibration.yaml --out verify\n");
+      "sessions/verify --calibration calibration.yaml   # sessions/verify/products/verify/\n");
   command->callback([args, &exit_code] { exit_code = RunVerify(*args); });
 }
 

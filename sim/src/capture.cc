@@ -642,6 +642,9 @@ Result<std::unique_ptr<CaptureRenderer>> CaptureRenderer::Create(
 
 Status CaptureRenderer::SetTargets(const TargetState& targets) {
   Impl& m = *impl_;
+  if (targets.artefact_spheres.size() > m.artefact_sphere_geom.size())
+    return MakeError(ErrorCode::kInvalidArgument, "the simulator places at most {} spheres, not {}",
+                     m.artefact_sphere_geom.size(), targets.artefact_spheres.size());
   auto enable = [&](unsigned id, bool on) {
     RTCGeometry geom = rtcGetGeometry(m.scene, id);
     if (on)
@@ -658,9 +661,6 @@ Status CaptureRenderer::SetTargets(const TargetState& targets) {
     m.MoveSphere(m.sphere_geom, m.sphere_centre, float(m.rig.targets.sphere_radius_mm));
   }
   enable(m.sphere_geom, targets.sphere);
-  if (targets.artefact_spheres.size() > m.artefact_sphere_geom.size())
-    return MakeError(ErrorCode::kInvalidArgument, "the simulator places at most {} spheres, not {}",
-                     m.artefact_sphere_geom.size(), targets.artefact_spheres.size());
   for (size_t k = 0; k < m.artefact_sphere_geom.size(); ++k) {
     const bool placed = k < targets.artefact_spheres.size();
     if (placed)

@@ -77,6 +77,12 @@ if "$toile" calibrate arm "$work/session" --calibration "$work/rig.cal.yaml" --o
 fi
 grep -q "no 'arm' stream" "$work/arm-bad.log" || { cat "$work/arm-bad.log"; exit 1; }
 "$toile" calibrate radiometry --help | grep -q 'Example: toile sim scan --plan radiometry'
+# toile verify on a scan without the artefacts: refused, saying what to record.
+if "$toile" verify "$work/session" --calibration "$work/rig.cal.yaml" --out "$work/verify" 2> "$work/verify-bad.log"; then
+  echo "a scan without the artefacts was verified"; exit 1
+fi
+grep -q "no 'verify' stream" "$work/verify-bad.log" || { cat "$work/verify-bad.log"; exit 1; }
+"$toile" verify --help | grep -q 'Example: toile sim scan --plan verify'
 
 # The reflectance of the painting (the default hemisphere plan) fitted on the measured heightfield
 # with the calibrated arm and radiometry; a scan without lamp frames is refused, saying so.

@@ -22,6 +22,7 @@ RigCalibration Sample() {
   c.projector_from_camera = Rigid3<frame::Projector, frame::Camera>::FromRodrigues(
       {0.01, 0.33, -0.02}, {-150.5, 2.25, 30});
   c.projector_rms_px = 0.12;
+  c.projector_column_ripple_px = {-0.0094, 0.0005, -0.0001, 0.0003};
   return c;
 }
 
@@ -37,12 +38,23 @@ TEST(Calibration, RoundTripsAndOpenCvReadsIt) {
   EXPECT_LT(TranslationDistance(*back->projector_from_camera, *Sample().projector_from_camera),
             1e-9);
   EXPECT_LT(RotationAngle(*back->projector_from_camera, *Sample().projector_from_camera), 1e-9);
+  EXPECT_EQ(back->projector_column_ripple_px, Sample().projector_column_ripple_px);
   // Readable by cv::FileStorage as documented.
   cv::FileStorage fs((dir / "calibration.yaml").string(), cv::FileStorage::READ);
   ASSERT_TRUE(fs.isOpened());
   cv::Mat k;
   fs["camera"]["camera_matrix"] >> k;
   EXPECT_EQ(k.at<double>(0, 0), 4450.5);
+}
+
+// error(f) = sum of a_h sin(2 pi h f) + b_h cos(2 pi h f), f the column's fraction.
+TEST(Calibration, TheColumnRippleIsPeriodicInTheColumnsFraction) {
+  const std::vector<double> ripple{0.01, 0.002, 0.001, -0.003};
+  EXPECT_DOUBLE_EQ(ColumnRipple({}, 12.3), 0);
+  EXPECT_NEAR(ColumnRipple(ripple, 7.0), 0.002 - 0.003, 1e-15);
+  EXPECT_NEAR(ColumnRipple(ripple, 7.25), 0.01 - 0.001 * 0 + 0.003, 1e-15);
+  EXPECT_NEAR(ColumnRipple(ripple, 7.25), ColumnRipple(ripple, 512.25), 1e-12);
+  EXPECT_NEAR(ColumnRipple(ripple, -0.75), ColumnRipple(ripple, 0.25), 1e-12);
 }
 
 TEST(Calibration, WrongFilesAreRefusedNamingTheKey) {

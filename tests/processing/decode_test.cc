@@ -242,6 +242,28 @@ TEST(Chain, PlaneIsRecoveredAndTheBracketPathsAgree) {
   // A coarse rig (2.2 mm projector pixels on the plane): the 8-bit rounding of the sinusoids
   // alone is about 4e-3 rad of phase, some 70 um of depth here.
   EXPECT_LT(std::sqrt(se / valid), 0.1) << "mm";
+  // A calibration with a column ripple triangulates each pixel as the ripple-free calibration
+  // does the column less the ripple's error there.
+  RigCalibration rippled = scene.calibration;
+  rippled.projector_column_ripple_px = {0.05, -0.02};
+  auto with_ripple = Triangulator::Create(rippled, TriangulationOptions{});
+  ASSERT_TRUE(with_ripple);
+  auto a = with_ripple->Run(*merged);
+  for (int y = 0; y < 192; ++y)
+    for (int x = 0; x < 256; ++x)
+      if (std::isfinite(merged->column(x, y)))
+        merged->column(x, y) -=
+            float(ColumnRipple(rippled.projector_column_ripple_px, merged->column(x, y)));
+  auto b = triangulator->Run(*merged);
+  ASSERT_TRUE(a && b);
+  size_t compared = 0;
+  for (int y = 0; y < 192; ++y)
+    for (int x = 0; x < 256; ++x)
+      if (a->valid(x, y) && b->valid(x, y)) {
+        EXPECT_NEAR(a->xyz(x, y, 2), b->xyz(x, y, 2), 2e-3);
+        ++compared;
+      }
+  EXPECT_GT(compared, 10000u);
 }
 
 }  // namespace

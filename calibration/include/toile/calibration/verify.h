@@ -23,13 +23,13 @@ namespace toile::calibration {
 
 struct VerifyOptions {
   processing::StructuredLightOptions structured_light;
-  double max_step_mm = 1.0;       // neighbouring pixels further apart lie on different surfaces
-  int edge_px = 2;                // pixels this near a surface's edge are left out (mixed pixels)
-  double max_incidence_deg = 70;  // sphere points seen or lit more obliquely are left out
-  double outlier_sigmas = 4;      // the segmentation: robust sigmas from the robust fit
-  double drop_fraction = 0.003;   // the worst points dropped from each fit (the guideline's 0.3 %)
-  int min_points = 2000;          // an artefact measured on fewer points is refused
-  double min_sphere_px = 40;      // a sphere's diameter in the image
+  double max_step_mm = 1.0;        // neighbouring pixels further apart lie on different surfaces
+  int edge_px = 2;                 // pixels this near a surface's edge are left out (mixed pixels)
+  double max_incidence_deg = 70;   // sphere points seen or lit more obliquely are left out
+  double outlier_sigmas = 4;       // the segmentation: robust sigmas from the robust fit
+  double drop_fraction = 0.003;    // the worst points dropped from each fit (the guideline's 0.3 %)
+  int min_points = 2000;           // an artefact measured on fewer points is refused
+  double min_sphere_px = 40;       // a sphere's diameter in the image
   double max_flat_angle_deg = 60;  // the flat's normal against the camera's ray to it
   bool quick = false;              // the ball bar's first position only (the check before a scan)
 
@@ -55,16 +55,17 @@ struct SphereFit {
   double diameter_mm = 0;
   double form_mm = 0;  // the range of the radial distances (PF of this sphere)
   double rms_mm = 0;   // their RMS: the noise the range is made of
-  int points = 0, dropped = 0;
+  // Points kept, left out by the segmentation (outlier_sigmas), dropped by the guideline's 0.3 %.
+  int points = 0, outliers = 0, dropped = 0;
 };
 
 // A least-squares plane.
 struct PlaneFit {
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero(), normal = Eigen::Vector3d::UnitZ();
-  double flatness_mm = 0;  // the range of the distances
-  double rms_mm = 0;       // their RMS
-  double angle_deg = 0;    // its normal against the camera's ray to the centroid
-  int points = 0, dropped = 0;
+  double flatness_mm = 0;                     // the range of the distances
+  double rms_mm = 0;                          // their RMS
+  double angle_deg = 0;                       // its normal against the camera's ray to the centroid
+  int points = 0, outliers = 0, dropped = 0;  // as SphereFit's
 };
 
 enum class ArtefactKind { kSphere, kBallBar, kFlat };
@@ -112,8 +113,7 @@ struct VerifyReport {
 // angle, an artefact outside the measuring volume (tolerances.depth_range_mm, the camera's and
 // the projector's images) and too few points are reported in `error`, naming the position.
 VerifyPosition MeasurePosition(const processing::Map3D& map, ArtefactKind artefact, int index,
-                               const VerifyArtefacts& artefacts,
-                               const VerifyTolerances& tolerances,
+                               const VerifyArtefacts& artefacts, const VerifyTolerances& tolerances,
                                const RigCalibration& calibration, const VerifyOptions& options);
 
 // The whole test over a recording's "verify" stream (the verify plan). Errors: no verify stream,
