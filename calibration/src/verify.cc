@@ -426,6 +426,12 @@ void AddFigures(VerifyReport& report) {
     }
   }
   report.figures = {pf, ps, sd, f};
+  if (sd.positions > 0) {
+    double sum = 0;
+    for (const VerifyPosition& p : report.positions)
+      if (p.error.empty() && p.artefact == ArtefactKind::kBallBar) sum += p.sd_um;
+    report.scale_ppm = 1e3 * sum / sd.positions / report.artefacts.ball_bar_length_mm;
+  }
 }
 
 }  // namespace
@@ -606,6 +612,7 @@ nlohmann::json VerifyReport::ToJson() const {
   doc["tolerances"] = toile::ToJson(tolerances);
   doc["pass"] = pass();
   doc["failures"] = Failures();
+  if (scale_ppm) doc["scale_ppm"] = *scale_ppm;
   for (const VerifyFigure& f : figures)
     doc["figures"][f.name] = {{"value_um", f.value_um},
                               {"mpe_um", f.mpe_um},
@@ -673,6 +680,9 @@ std::string VerifyReport::Table() const {
                        f.value_um, f.mpe_um, f.pass() ? "pass" : "FAIL", f.worst_position,
                        f.positions);
   }
+  if (scale_ppm)
+    out += fmt::format("scale {:+.1f} ppm (the ball bar's mean length against its certificate)\n",
+                       *scale_ppm);
   out += pass() ? "\nthe rig passes\n" : "\nthe rig FAILS\n";
   return out;
 }

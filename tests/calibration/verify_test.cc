@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <fstream>
 #include <random>
 
 #include "../core/test_dir.h"
@@ -218,10 +219,34 @@ void CheckTheVerification(const sim::SimRigOptions& rig,
     EXPECT_EQ(figure(*report, name).positions, positions) << name;
   EXPECT_TRUE(figure(*report, "SD").pass()) << figure(*report, "SD").value_um;
   EXPECT_TRUE(figure(*report, "PS").pass()) << figure(*report, "PS").value_um;
+  ASSERT_TRUE(report->scale_ppm);
+  EXPECT_LT(std::abs(*report->scale_ppm), 100);
   auto truth = Verify(*recording, world->renderer().TrueCalibration(), {});
   ASSERT_TRUE(truth) << truth.error().message();
   std::printf("the truth's calibration (no column ripple):\n%s", truth->Table().c_str());
   EXPECT_LT(figure(*report, "F").value_um, 0.85 * figure(*truth, "F").value_um);
+  // A scan that stopped before its last position: that position is reported missing, by name.
+  const std::filesystem::path cut = dir / "verify-cut";
+  std::filesystem::remove_all(cut);
+  std::filesystem::create_directories(cut);
+  std::filesystem::create_directory_symlink(std::filesystem::absolute(scan / "frames"),
+                                            cut / "frames");
+  {
+    std::ifstream in(scan / kJournalFileName);
+    std::ofstream out(cut / kJournalFileName);
+    for (std::string line; std::getline(in, line);)
+      if (line.find("verify/flat05/") == std::string::npos &&
+          line.find("\"name\":\"stop\"") == std::string::npos)
+        out << line << "\n";
+  }
+  auto stopped = ReadRecording(cut);
+  ASSERT_TRUE(stopped) << stopped.error().message();
+  auto partial = Verify(*stopped, measured, {});
+  ASSERT_TRUE(partial) << partial.error().message();
+  ASSERT_EQ(partial->positions.size(), report->positions.size());
+  EXPECT_FALSE(partial->pass());
+  EXPECT_EQ(partial->positions.back().error,
+            "flat position 6: not in the recording (the scan stopped before it?)");
   // The baseline 0.3 mm longer, along itself.
   RigCalibration disturbed = measured;
   const Eigen::Vector3d t = disturbed.projector_from_camera->translation();
@@ -234,6 +259,8 @@ void CheckTheVerification(const sim::SimRigOptions& rig,
   std::printf("the baseline 0.3 mm off, --quick:\n%s", off->Table().c_str());
   ASSERT_FALSE(off->pass());
   ASSERT_EQ(off->positions.size(), 1u);
+  ASSERT_TRUE(off->scale_ppm);
+  EXPECT_GT(*off->scale_ppm, 1000);  // 0.3 mm in a baseline of 165 mm: 0.18 %
   EXPECT_NE(off->Failures().front().find("SD"), std::string::npos) << off->Failures().front();
 }
 

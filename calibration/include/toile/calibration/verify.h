@@ -100,6 +100,9 @@ struct VerifyReport {
   VerifyTolerances tolerances;
   std::vector<VerifyPosition> positions;
   std::vector<VerifyFigure> figures;  // PF, PS, SD, F
+  // The rig's scale error the ball bar shows: its measured lengths' mean against the certified
+  // one, ppm (nullopt without a ball-bar position measured).
+  std::optional<double> scale_ppm;
   // Every measured figure within its MPE and every position measured.
   bool pass() const;
   // What failed, one line each (a figure beyond its MPE, a position not measured).
