@@ -1,6 +1,7 @@
 // The verification plan (VDI/VDE 2634 Part 2): the probing sphere, the ball bar and the optical
 // flat, each in its positions under every structured-light pattern.
 #include <array>
+#include <span>
 
 #include "toile/acquisition/plan.h"
 #include "toile/core/log.h"
@@ -12,20 +13,50 @@ namespace {
 struct Artefact {
   std::string_view name;  // in the steps and the events
   Placement::Kind kind;
-  std::string_view prompt;  // what the operator does, with {} for "k of n"
+  std::string_view spoken;
+  // Where each position puts it in the measuring volume (x right and y up in the camera's
+  // image, z towards the camera), as the simulator's default positions do; the ones beyond
+  // anywhere else in the volume.
+  std::span<const std::string_view> where;
+};
+
+constexpr std::string_view kSphereWhere[] = {
+    "at the centre of the measuring volume", "low, towards its -x -y corner",
+    "high, towards its +x -y corner",        "low, towards its +x +y corner",
+    "high, towards its -x +y corner",
+};
+constexpr std::string_view kBallBarWhere[] = {
+    "along the space diagonal rising towards +x +y",
+    "along the space diagonal rising towards -x +y",
+    "along the space diagonal rising towards +x -y",
+    "along the space diagonal rising towards -x -y",
+    "level along x, across the middle",
+    "level along y, across the middle",
+    "level along the diagonal of the middle plane",
+};
+constexpr std::string_view kFlatWhere[] = {
+    "level, low in the measuring volume",
+    "level, high in the measuring volume",
+    "in the middle, tilted 20 degrees about x",
+    "in the middle, tilted 20 degrees about x the other way",
+    "in the middle, tilted 20 degrees about y",
+    "in the middle, tilted 20 degrees about y the other way",
 };
 
 constexpr std::array<Artefact, 3> kArtefacts{{
-    {"sphere", Placement::Kind::kProbeSphere,
-     "put the probing sphere in position {} (another part of the measuring volume, another "
-     "height), and leave it still"},
-    {"ballbar", Placement::Kind::kBallBar,
-     "put the ball bar in position {} (along the next diagonal of the measuring volume), and "
-     "leave it still"},
-    {"flat", Placement::Kind::kFlat,
-     "put the optical flat in position {} (level or tilted, as the next position says), and "
-     "leave it still"},
+    {"sphere", Placement::Kind::kProbeSphere, "the probing sphere", kSphereWhere},
+    {"ballbar", Placement::Kind::kBallBar, "the ball bar", kBallBarWhere},
+    {"flat", Placement::Kind::kFlat, "the optical flat", kFlatWhere},
 }};
+
+// What the operator is asked for position k of n.
+std::string Prompt(const Artefact& a, int k, int n) {
+  const std::string_view where = size_t(k) < a.where.size()
+                                     ? a.where[size_t(k)]
+                                     : std::string_view("anywhere else in the measuring volume");
+  return fmt::format("put {} in position {} of {}: {}, and leave it still", a.spoken, k + 1, n,
+                     where);
+}
 
 }  // namespace
 
@@ -108,9 +139,7 @@ class VerifyPlan : public ScanPlan {
             done = steps.done(fmt::format("{}/p{:03d}/e{}", prefix, i, e));
         if (done) continue;
         TOILE_RETURN_IF_ERROR(steps.Finish());
-        TOILE_RETURN_IF_ERROR(c.person->Place(
-            {a.kind, k, n, fmt::format(fmt::runtime(a.prompt), fmt::format("{} of {}", k + 1, n))},
-            c.stop));
+        TOILE_RETURN_IF_ERROR(c.person->Place({a.kind, k, n, Prompt(a, k, n)}, c.stop));
         TOILE_RETURN_IF_ERROR(steps.CapturePatterns("verify", prefix, count, options.exposures_us,
                                                     {{"artefact", a.name}, {"position_index", k}}));
       }
