@@ -129,8 +129,8 @@ std::vector<double> FitColumnRipple(const std::vector<ColumnSample>& samples, in
   if (used < size_t(50 * n)) return {};
   const Eigen::VectorXd x = a.ldlt().solve(b);
   Logger("calibration")
-      ->info("projector column ripple over {} decoded board pixels: first harmonic {:.4f} px",
-             used, std::hypot(x[0], x[1]));
+      ->info("projector column ripple over {} decoded board pixels: first harmonic {:.4f} px", used,
+             std::hypot(x[0], x[1]));
   return std::vector<double>(x.data(), x.data() + n);
 }
 

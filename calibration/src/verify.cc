@@ -255,14 +255,15 @@ std::string OutsideTheVolume(const Eigen::Vector3d& point, const VerifyTolerance
   return "";
 }
 
-// A sphere on one surface: fitted (free radius) on the points seen and lit at most
-// max_incidence_deg off their normal, or nullopt when the surface is no sphere of about
-// `diameter_mm` (within 10 %).
+// A sphere found on a surface, and its points' residuals.
 struct FoundSphere {
   SphereFit fit;
   Residuals residuals;
 };
 
+// The sphere on one surface: fitted (free radius) on the points seen and lit at most
+// max_incidence_deg off their normal, or nullopt when the surface is no sphere of about
+// `diameter_mm` (within 10 %).
 std::optional<FoundSphere> SphereOn(const Surface& surface, double diameter_mm,
                                     const Eigen::Vector3d& projector_centre,
                                     const VerifyOptions& options) {

@@ -2,7 +2,6 @@
 
 #include <cmath>
 #include <numbers>
-
 #include <opencv2/core.hpp>
 
 #include "toile/core/files.h"

@@ -57,16 +57,16 @@ Status VerificationGate::Check() const {
   const auto fail = [&](std::string_view why) {
     return MakeError(ErrorCode::kInvalidArgument,
                      "verification.required: {}: {}; run the verify plan (plans.verify.quick: "
-                     "true takes the ball bar once) and `toile verify SESSION --quick --out DIR`",
-                     report, why);
+                     "true takes the ball bar once) and `toile verify SESSION --calibration FILE "
+                     "--quick --out {}`",
+                     report, why, std::filesystem::path(report).parent_path().string());
   };
   std::error_code error;
   const auto written = std::filesystem::last_write_time(report, error);
   if (error) return fail("no report");
-  const double age_h =
-      std::chrono::duration<double, std::ratio<3600>>(std::filesystem::file_time_type::clock::now() -
-                                                      written)
-          .count();
+  const double age_h = std::chrono::duration<double, std::ratio<3600>>(
+                           std::filesystem::file_time_type::clock::now() - written)
+                           .count();
   if (age_h > max_age_hours)
     return fail(fmt::format("{:.1f} hours old, beyond max_age_hours {:g}", age_h, max_age_hours));
   auto text = ReadFileText(report);

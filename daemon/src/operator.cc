@@ -77,8 +77,8 @@ Status SimulatedOperator::Place(const Placement& placement, std::stop_token stop
     case Placement::Kind::kFlat: {
       const auto flats = rig.Flats();
       TOILE_RETURN_IF_ERROR(within(flats.size(), "flat positions", "targets.flat_poses"));
-      return world_->SetTargets(
-          sim::TargetState::Flat(flats[size_t(placement.index)], rig.targets.artefacts.flat_size_mm));
+      return world_->SetTargets(sim::TargetState::Flat(flats[size_t(placement.index)],
+                                                       rig.targets.artefacts.flat_size_mm));
     }
   }
   return MakeError(ErrorCode::kInternal, "unknown placement");

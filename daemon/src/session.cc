@@ -230,8 +230,7 @@ Result<SessionReport> RunSession(
   const acquisition::PlanInputs inputs = config.plan_inputs();
   // A painting is scanned only on a rig verified recently, where that is required; a resumed
   // session goes on (its frames were taken on the rig as it was verified then).
-  if (plan.makes_a_copy() && !options.resume)
-    TOILE_RETURN_IF_ERROR(config.verification.Check());
+  if (plan.makes_a_copy() && !options.resume) TOILE_RETURN_IF_ERROR(config.verification.Check());
   TOILE_ASSIGN_OR_RETURN(std::unique_ptr<RigDevices> rig, RigDevices::Open(config, options.worlds));
   ReconnectingCamera& camera = *rig->camera;
   ReconnectingProjector& projector = *rig->projector;

@@ -216,8 +216,11 @@ std::vector<Eigen::Vector3d> SimRigOptions::ProbeSpheres() const {
   for (const auto& p : targets.probe_sphere_positions_mm) out.emplace_back(p[0], p[1], p[2]);
   if (!out.empty()) return out;
   const Eigen::Vector3d centre(placement.offset_mm[0], placement.offset_mm[1], 0);
-  for (const auto& [x, y, z] : {std::array{0.0, 0.0, 25.0}, {-35.0, -25.0, 15.0},
-                                {35.0, -25.0, 35.0}, {35.0, 25.0, 15.0}, {-35.0, 25.0, 35.0}})
+  for (const auto& [x, y, z] : {std::array{0.0, 0.0, 25.0},
+                                {-35.0, -25.0, 15.0},
+                                {35.0, -25.0, 35.0},
+                                {35.0, 25.0, 15.0},
+                                {-35.0, 25.0, 35.0}})
     out.push_back(centre + Eigen::Vector3d(x, y, z));
   return out;
 }
@@ -226,8 +229,12 @@ std::vector<std::array<Eigen::Vector3d, 2>> SimRigOptions::BallBars() const {
   std::vector<BallBarPoseOptions> poses = targets.ball_bar_poses;
   if (poses.empty()) {
     const std::array<double, 3> centre{placement.offset_mm[0], placement.offset_mm[1], 25};
-    for (const auto& direction : {std::array{1.0, 0.8, 0.4}, {-1.0, 0.8, 0.4}, {1.0, -0.8, 0.4},
-                                  {-1.0, -0.8, 0.4}, {1.0, 0.0, 0.0}, {0.0, 1.0, 0.0},
+    for (const auto& direction : {std::array{1.0, 0.8, 0.4},
+                                  {-1.0, 0.8, 0.4},
+                                  {1.0, -0.8, 0.4},
+                                  {-1.0, -0.8, 0.4},
+                                  {1.0, 0.0, 0.0},
+                                  {0.0, 1.0, 0.0},
                                   {1.0, 0.8, 0.0}})
       poses.push_back({centre, direction});
   }
@@ -247,7 +254,7 @@ std::vector<Rigid3<frame::Rig, frame::Flat>> SimRigOptions::Flats() const {
   for (const auto& p : targets.flat_poses) out.push_back(p.RigFrom<frame::Flat>());
   if (!out.empty()) return out;
   // tilt about x, tilt about y (degrees); height of the centre (mm)
-  constexpr double kPlan[6][3] = {{0, 0, 10}, {0, 0, 40}, {20, 0, 25},
+  constexpr double kPlan[6][3] = {{0, 0, 10},   {0, 0, 40},  {20, 0, 25},
                                   {-20, 0, 25}, {0, 20, 25}, {0, -20, 25}};
   for (const auto& q : kPlan) {
     const Eigen::Matrix3d r = (Eigen::AngleAxisd(q[0] * kDeg, Eigen::Vector3d::UnitX()) *
