@@ -59,7 +59,9 @@ void AddVerifyCommand(CLI::App& app, int& exit_code) {
                       "RECORDING/products/verify)");
   command
       ->add_option("--options", args->options,
-                   "every option (YAML: the keys of docs/calibration.md's verification table)")
+                   "every option (YAML: max_step_mm, edge_px, max_incidence_deg, outlier_sigmas, "
+                   "drop_fraction, min_points, min_sphere_px, max_flat_angle_deg, quick, "
+                   "structured_light; docs/calibration.md)")
       ->check(CLI::ExistingFile);
   command->add_flag("--quick", args->quick,
                     "the ball bar's first position only (SD): the check before a session");
