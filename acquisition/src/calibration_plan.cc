@@ -42,11 +42,7 @@ Status RunCalibrationScan(const CalibrationScanOptions& options, ScanDevices dev
   TOILE_RETURN_IF_ERROR(devices.projector.Prepare(patterns, steps.move_timeout()));
   for (int k = 0; k < poses; ++k) {
     const std::string prefix = fmt::format("calibration/b{:02d}", k);
-    bool done = true;  // every step of this pose recorded before an interruption
-    for (int i = 0; i < count && done; ++i)
-      for (size_t e = 0; e < options.exposures_us.size() && done; ++e)
-        done = steps.done(fmt::format("{}/p{:03d}/e{}", prefix, i, e));
-    if (done) continue;
+    if (steps.PatternsDone(prefix, count, options.exposures_us)) continue;
     TOILE_RETURN_IF_ERROR(steps.Finish());
     TOILE_RETURN_IF_ERROR(place_board(k));
     TOILE_RETURN_IF_ERROR(steps.CapturePatterns("calibration", prefix, count, options.exposures_us,

@@ -146,13 +146,30 @@ Status ScanSteps::CaptureWhole(const std::string& step, drivers::Frame& out, int
   }
 }
 
+namespace {
+
+// CapturePatterns' step of pattern i at exposure e.
+std::string PatternStep(std::string_view prefix, int i, size_t e) {
+  return fmt::format("{}/p{:03d}/e{}", prefix, i, e);
+}
+
+}  // namespace
+
+bool ScanSteps::PatternsDone(std::string_view prefix, int patterns,
+                             const std::vector<double>& exposures_us) const {
+  for (int i = 0; i < patterns; ++i)
+    for (size_t e = 0; e < exposures_us.size(); ++e)
+      if (!done(PatternStep(prefix, i, e))) return false;
+  return true;
+}
+
 Status ScanSteps::CapturePatterns(std::string_view stream, std::string_view prefix, int patterns,
                                   const std::vector<double>& exposures_us,
                                   const nlohmann::json& data) {
   for (int i = 0; i < patterns; ++i) {
     bool shown = false;
     for (size_t e = 0; e < exposures_us.size(); ++e) {
-      const std::string step = fmt::format("{}/p{:03d}/e{}", prefix, i, e);
+      const std::string step = PatternStep(prefix, i, e);
       if (!done(step) && !shown) {
         TOILE_RETURN_IF_ERROR(devices_.projector.Show(i, capture_timeout_, stop_));
         shown = true;

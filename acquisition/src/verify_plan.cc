@@ -133,11 +133,7 @@ class VerifyPlan : public ScanPlan {
       const int n = options.Positions(a.name);
       for (int k = 0; k < n; ++k) {
         const std::string prefix = fmt::format("verify/{}{:02d}", a.name, k);
-        bool done = true;  // every step of this position recorded before an interruption
-        for (int i = 0; i < count && done; ++i)
-          for (size_t e = 0; e < options.exposures_us.size() && done; ++e)
-            done = steps.done(fmt::format("{}/p{:03d}/e{}", prefix, i, e));
-        if (done) continue;
+        if (steps.PatternsDone(prefix, count, options.exposures_us)) continue;
         TOILE_RETURN_IF_ERROR(steps.Finish());
         TOILE_RETURN_IF_ERROR(c.person->Place({a.kind, k, n, Prompt(a, k, n)}, c.stop));
         TOILE_RETURN_IF_ERROR(steps.CapturePatterns("verify", prefix, count, options.exposures_us,

@@ -8,6 +8,7 @@
 #include <numbers>
 #include <numeric>
 
+#include "statistics.h"
 #include "toile/core/files.h"
 #include "toile/core/image_io.h"
 #include "toile/core/log.h"
@@ -82,8 +83,7 @@ std::vector<Surface> SmoothSurfaces(const processing::Map3D& map, const VerifyOp
     std::vector<double> z;
     z.reserve(s.points.size());
     for (const auto& p : s.points) z.push_back(p.z());
-    std::nth_element(z.begin(), z.begin() + long(z.size() / 2), z.end());
-    s.median_depth = z[z.size() / 2];
+    s.median_depth = Median(std::move(z));
     out.push_back(std::move(s));
   }
   std::sort(out.begin(), out.end(),
@@ -149,12 +149,6 @@ Plane FitPlane(const std::vector<Eigen::Vector3d>& points) {
   out.normal = solver.eigenvectors().col(0);
   if (out.normal.dot(out.centroid) > 0) out.normal = -out.normal;  // towards the camera
   return out;
-}
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::nth_element(v.begin(), v.begin() + long(v.size() / 2), v.end());
-  return v[v.size() / 2];
 }
 
 // The robust fit of a shape to `points` (the segmentation: points beyond outlier_sigmas robust

@@ -139,13 +139,7 @@ daemon::DaemonConfig PlansOf(const sim::SimRigOptions& rig) {
   config.plans.arm.sphere_radius_mm = rig.targets.sphere_radius_mm;
   static_cast<acquisition::RadiometryScanOptions&>(config.plans.radiometry) = rig.radiometry_scan;
   config.plans.radiometry.white_target_albedo = rig.targets.white_target_albedo;
-  // The verification's matte artefacts are captured as the board is.
-  static_cast<acquisition::CaptureSettingsOptions&>(config.plans.verify) = rig.calibration_scan;
-  config.plans.verify.exposures_us = rig.calibration_scan.exposures_us;
-  config.plans.verify.artefacts = rig.targets.artefacts;
-  config.plans.verify.sphere_positions = static_cast<int>(rig.ProbeSpheres().size());
-  config.plans.verify.ball_bar_positions = static_cast<int>(rig.BallBars().size());
-  config.plans.verify.flat_positions = static_cast<int>(rig.Flats().size());
+  config.plans.verify = rig.VerifyPlan();
   return config;
 }
 

@@ -265,6 +265,17 @@ std::vector<Rigid3<frame::Rig, frame::Flat>> SimRigOptions::Flats() const {
   return out;
 }
 
+acquisition::VerifyPlanOptions SimRigOptions::VerifyPlan() const {
+  acquisition::VerifyPlanOptions plan;
+  static_cast<acquisition::CaptureSettingsOptions&>(plan) = calibration_scan;
+  plan.exposures_us = calibration_scan.exposures_us;
+  plan.artefacts = targets.artefacts;
+  plan.sphere_positions = static_cast<int>(ProbeSpheres().size());
+  plan.ball_bar_positions = static_cast<int>(BallBars().size());
+  plan.flat_positions = static_cast<int>(Flats().size());
+  return plan;
+}
+
 std::vector<Rigid3<frame::Rig, frame::Board>> SimRigOptions::BoardPoses() const {
   std::vector<Rigid3<frame::Rig, frame::Board>> poses;
   for (const auto& p : targets.board_poses) poses.push_back(p.RigFrom<frame::Board>());

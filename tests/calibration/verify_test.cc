@@ -173,9 +173,7 @@ namespace testing {
 void VerifyScanInto(const sim::SimRigOptions& rig, const std::shared_ptr<sim::SimWorld>& world,
                     const std::filesystem::path& out) {
   acquisition::PlanOptions plans;
-  static_cast<acquisition::CaptureSettingsOptions&>(plans.verify) = rig.calibration_scan;
-  plans.verify.exposures_us = rig.calibration_scan.exposures_us;
-  plans.verify.artefacts = rig.targets.artefacts;
+  plans.verify = rig.VerifyPlan();
   auto plan = acquisition::FindPlan("verify");
   ASSERT_TRUE(plan) << plan.error().message();
   daemon::SimulatedOperator person(world);

@@ -88,6 +88,9 @@ class ScanSteps {
   // with pattern_index and exposure_index (and `data`). A pattern is shown once for its exposures.
   Status CapturePatterns(std::string_view stream, std::string_view prefix, int patterns,
                          const std::vector<double>& exposures_us, const nlohmann::json& data);
+  // Every step CapturePatterns would take with these arguments recorded before an interruption.
+  bool PatternsDone(std::string_view prefix, int patterns,
+                    const std::vector<double>& exposures_us) const;
   // Moves the arm to `to` and records the position commanded (data["arm"]) and the one the arm
   // reports once there (data["arm_reported"]).
   Status MoveArm(const drivers::ArmPosition& to, nlohmann::json& data);

@@ -327,6 +327,9 @@ struct SimRigOptions {
   std::vector<Eigen::Vector3d> ProbeSpheres() const;
   std::vector<std::array<Eigen::Vector3d, 2>> BallBars() const;  // the two sphere centres
   std::vector<Rigid3<frame::Rig, frame::Flat>> Flats() const;
+  // The verify plan that visits those positions with this rig's artefacts, captured as the
+  // calibration scan is (its settings and exposures).
+  acquisition::VerifyPlanOptions VerifyPlan() const;
 };
 
 Result<SimRigOptions> LoadSimRig(const std::filesystem::path& path);
