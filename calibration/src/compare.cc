@@ -1,8 +1,12 @@
 #include "toile/calibration/compare.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+
+#include "statistics.h"
+#include "toile/processing/structured_light/triangulate.h"
 
 namespace toile::calibration {
 namespace {
@@ -68,6 +72,81 @@ RadiometryDifference CompareRadiometry(const RadiometricCalibration& measured,
 }
 
 }  // namespace
+
+Result<DepthDifference> CompareDepths(const RigCalibration& measured,
+                                      const RigCalibration& reference,
+                                      const Image<float>& reference_xyz) {
+  if (!measured.has_projector() || !reference.has_projector())
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "comparing depths needs both calibrations' projectors");
+  const int w = measured.camera.width, h = measured.camera.height;
+  if (reference_xyz.width() != w || reference_xyz.height() != h || reference_xyz.channels() != 3)
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "the points to compare depths on are {}x{}x{}, the camera {}x{}x3",
+                     reference_xyz.width(), reference_xyz.height(), reference_xyz.channels(), w, h);
+  auto point = [&](int x, int y) {
+    return Eigen::Vector3d(reference_xyz(x, y, 0), reference_xyz(x, y, 1), reference_xyz(x, y, 2));
+  };
+  // The reference's projector coordinates of every point, as a perfect decoding would give them
+  // (NaN elsewhere: not triangulated).
+  auto coordinates = processing::ProjectorCoordinates::Empty(w, h);
+  const auto projector_from_camera = *reference.projector_from_camera;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const Eigen::Vector3d p = point(x, y);
+      if (!p.allFinite()) continue;
+      const auto q =
+          reference.projector->Project((projector_from_camera * Point3<frame::Camera>(p)).xyz);
+      if (!q || q->x() < 0 || q->y() < 0 || q->x() > reference.projector->width - 1 ||
+          q->y() > reference.projector->height - 1)
+        continue;
+      coordinates.column(x, y) = float(q->x());
+      coordinates.row(x, y) = float(q->y());
+    }
+  RigCalibration geometry;  // the camera, the projector and their pose: not the arm's
+  geometry.camera = measured.camera;
+  geometry.projector = measured.projector;
+  geometry.projector_from_camera = measured.projector_from_camera;
+  processing::TriangulationOptions options;
+  options.max_ray_distance_mm = 1e3;  // the rows' check would reject what is measured here
+  TOILE_ASSIGN_OR_RETURN(const auto triangulator,
+                         processing::Triangulator::Create(geometry, options));
+  TOILE_ASSIGN_OR_RETURN(const processing::Map3D map, triangulator.Run(coordinates));
+  std::vector<double> distances, along;
+  std::vector<Eigen::Vector3d> truths, founds;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      if (!map.valid(x, y)) continue;
+      const Eigen::Vector3d truth = point(x, y);
+      const Eigen::Vector3d found(map.xyz(x, y, 0), map.xyz(x, y, 1), map.xyz(x, y, 2));
+      distances.push_back(1000 * (found - truth).norm());
+      along.push_back(1000 * (found - truth).dot(truth.normalized()));
+      truths.push_back(truth);
+      founds.push_back(found);
+    }
+  if (distances.size() < 3)
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "{} points to compare depths on are seen by the reference's projector (at "
+                     "least 3 needed)",
+                     distances.size());
+  DepthDifference d;
+  const Eigen::Map<const Eigen::Matrix3Xd> from(founds[0].data(), 3, Eigen::Index(founds.size())),
+      to(truths[0].data(), 3, Eigen::Index(truths.size()));
+  const Eigen::Matrix4d rigid = Eigen::umeyama(from, to, false);
+  const Eigen::Matrix3Xd moved = (rigid.topLeftCorner<3, 3>() * from).colwise() +
+                                 Eigen::Vector3d(rigid.topRightCorner<3, 1>());
+  d.rigid_rms_um = 1000 * std::sqrt((moved - to).colwise().squaredNorm().mean());
+  const Eigen::Matrix4d similarity = Eigen::umeyama(from, to, true);
+  // umeyama takes the measured points onto the reference's: its scale is the inverse of theirs.
+  d.scale_ppm = 1e6 * (1 / std::cbrt(similarity.topLeftCorner<3, 3>().determinant()) - 1);
+  d.points = distances.size();
+  d.signed_median_um = Median(along);
+  std::sort(distances.begin(), distances.end());
+  d.median_um = distances[distances.size() / 2];
+  d.p90_um = distances[distances.size() * 9 / 10];
+  d.max_um = distances.back();
+  return d;
+}
 
 Result<CalibrationDifference> CompareCalibrations(
     const RigCalibration& measured, const RigCalibration& reference,

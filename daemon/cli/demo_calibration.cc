@@ -99,8 +99,10 @@ nlohmann::json IntrinsicsJson(const calibration::IntrinsicsDifference& d, double
           {"cy_error_px", d.cy_px},           {"max_ray_error_px", d.max_ray_px}};
 }
 
+// `canvas`: the true points of the canvas the projector lights (camera frame).
 Result<nlohmann::json> AgainstTruth(const RigCalibration& c, const RigCalibration& truth,
-                                    const std::vector<drivers::ArmPosition>& lamps) {
+                                    const std::vector<drivers::ArmPosition>& lamps,
+                                    const Image<float>& canvas) {
   std::vector<std::pair<double, double>> positions;
   for (const auto& p : lamps) positions.emplace_back(p.azimuth_deg, p.elevation_deg);
   TOILE_ASSIGN_OR_RETURN(calibration::CalibrationDifference d,
@@ -110,6 +112,12 @@ Result<nlohmann::json> AgainstTruth(const RigCalibration& c, const RigCalibratio
     out["projector"] = IntrinsicsJson(*d.projector, c.projector_rms_px);
     out["projector_from_camera"] = {{"translation_error_mm", *d.projector_translation_mm},
                                     {"rotation_error_deg", *d.projector_rotation_deg}};
+    TOILE_ASSIGN_OR_RETURN(calibration::DepthDifference depth,
+                           calibration::CompareDepths(c, truth, canvas));
+    out["canvas_depth"] = {{"median_error_um", depth.median_um},
+                           {"signed_median_error_um", depth.signed_median_um},
+                           {"rigid_rms_um", depth.rigid_rms_um},
+                           {"scale_error_ppm", depth.scale_ppm}};
   }
   if (d.arm)
     out["arm"] = {{"highlight_rms_px", c.arm->rms_px},
@@ -169,9 +177,10 @@ Result<DemoCalibration> CalibrateDemoRig(const daemon::DaemonConfig& config,
   TOILE_ASSIGN_OR_RETURN(out.calibration, Calibrate(config, directory));
   out.file = directory / "calibration.yaml";
   TOILE_RETURN_IF_ERROR(WriteCalibration(out.file, out.calibration));
-  TOILE_ASSIGN_OR_RETURN(out.summary,
-                         AgainstTruth(out.calibration, world->renderer().TrueCalibration(),
-                                      config.scan.LampPositions()));
+  TOILE_ASSIGN_OR_RETURN(
+      out.summary,
+      AgainstTruth(out.calibration, world->renderer().TrueCalibration(),
+                   config.scan.LampPositions(), world->renderer().RenderTruePoints().LitCanvas()));
   out.summary["frames"] = frames;
   out.summary["seconds"] = {{"scan", scan_seconds}, {"solve", Since(t1)}};
   out.summary["file"] = out.file.string();

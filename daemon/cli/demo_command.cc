@@ -187,6 +187,14 @@ void PrintCalibration(const nlohmann::json& c) {
         c["projector"]["max_ray_error_px"].get<double>(),
         c["projector_from_camera"]["translation_error_mm"].get<double>(),
         c["projector_from_camera"]["rotation_error_deg"].get<double>());
+  if (c.contains("canvas_depth"))
+    fmt::print(
+        "    the canvas    along the rays {:.1f} um (median; {:+.1f} signed), its shape "
+        "{:.2f} um RMS once moved rigidly, scale {:+.0f} ppm\n",
+        c["canvas_depth"]["median_error_um"].get<double>(),
+        c["canvas_depth"]["signed_median_error_um"].get<double>(),
+        c["canvas_depth"]["rigid_rms_um"].get<double>(),
+        c["canvas_depth"]["scale_error_ppm"].get<double>());
   if (c.contains("arm"))
     fmt::print(
         "    lamp          directions {:.3f} deg RMS ({:.3f} max), positions {:.2f} mm RMS\n",

@@ -9,6 +9,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <numbers>
 #include <numeric>
@@ -920,6 +921,15 @@ Status WriteCameraTruth(const CaptureRenderer& renderer, const std::filesystem::
                                                          {"Z", truth.xyz.view(), 2},
                                                          {"surface", surface.view(), 0},
                                                          {"projector_lit", lit.view(), 0}});
+}
+
+Image<float> TruePoints::LitCanvas() const {
+  Image<float> out = xyz.Clone();
+  for (int y = 0; y < out.height(); ++y)
+    for (int x = 0; x < out.width(); ++x)
+      if (surface(x, y) != uint8_t(SurfaceCode::kCanvas) || !projector_lit(x, y))
+        for (int c = 0; c < 3; ++c) out(x, y, c) = std::numeric_limits<float>::quiet_NaN();
+  return out;
 }
 
 Result<TruePoints> ReadCameraTruth(const std::filesystem::path& directory) {

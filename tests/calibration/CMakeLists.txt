@@ -2,6 +2,7 @@ toile_add_test(calibration
   SOURCES
     calibration_test.cc
     compare_test.cc
+    lens_test.cc
     arm_test.cc
     localise_test.cc
     radiometry_test.cc

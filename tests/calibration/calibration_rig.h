@@ -27,4 +27,9 @@ void CheckTheVerification(const sim::SimRigOptions& rig,
                           const std::shared_ptr<sim::SimWorld>& world,
                           const RigCalibration& measured, const std::filesystem::path& dir);
 
+// The measured calibration against the world's truth: the intrinsics, projector_from_camera and
+// the canvas as a geometry scan measures it (lens_test.cc).
+void CheckTheCanvasMeasuredWith(const RigCalibration& measured, sim::SimWorld& world,
+                                const char* lens);
+
 }  // namespace toile::calibration::testing

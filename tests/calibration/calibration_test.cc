@@ -209,6 +209,7 @@ void CheckCameraAndProjector(const ScanUnderTest& t) {
   ASSERT_TRUE(back) << back.error().message();
   EXPECT_EQ(back->views.size(), c.views.size());
   EXPECT_DOUBLE_EQ(back->projector_rms_px, c.projector_rms_px);
+  testing::CheckTheCanvasMeasuredWith(c, *world, "default");
   SCOPED_TRACE("verification");
   testing::CheckTheVerification(t.rig, world, c, dir);
 }

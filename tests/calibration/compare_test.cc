@@ -1,8 +1,10 @@
-// CompareCalibrations: each difference it reports, on calibrations made different by known amounts.
+// CompareCalibrations and CompareDepths: each difference they report, on calibrations made
+// different by known amounts.
 #include "toile/calibration/compare.h"
 
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <numbers>
 
 namespace toile::calibration {
@@ -85,6 +87,65 @@ TEST(CompareCalibrations, DevicesOfOtherSizesAreRefusedAndMissingPartsLeftOut) {
   auto d = CompareCalibrations(camera_only, reference, {{0, 45}});
   ASSERT_TRUE(d) << d.error().message();
   EXPECT_FALSE(d->projector || d->arm || d->radiometry);
+}
+
+// A plane 470 mm in front of the reference's camera, tilted 10 degrees, on every pixel's ray.
+Image<float> PlaneOnTheRays(const PinholeIntrinsics& camera) {
+  Image<float> xyz(camera.width, camera.height, 3);
+  const Eigen::Vector3d normal(0, std::sin(10 * kDeg), std::cos(10 * kDeg));
+  for (int y = 0; y < camera.height; ++y)
+    for (int x = 0; x < camera.width; ++x) {
+      const auto n = camera.PixelToNormalized({double(x), double(y)});
+      const Eigen::Vector3d ray(n->x(), n->y(), 1);
+      const Eigen::Vector3d p = ray * (470 * normal.z() / normal.dot(ray));
+      for (int c = 0; c < 3; ++c) xyz(x, y, c) = float(p[c]);
+    }
+  return xyz;
+}
+
+TEST(CompareDepths, ABaselineTooLongScalesTheSceneAboutTheCamera) {
+  const RigCalibration reference = Reference();
+  const Image<float> plane = PlaneOnTheRays(reference.camera);
+  auto same = CompareDepths(reference, reference, plane);
+  ASSERT_TRUE(same) << same.error().message();
+  EXPECT_GT(same->points, 1000000u);  // the projector sees most of the plane
+  EXPECT_LT(same->max_um, 0.1);       // float points, exactly triangulated again
+  EXPECT_LT(same->rigid_rms_um, 0.1);
+  EXPECT_NEAR(same->scale_ppm, 0, 0.5);
+  // The same rays, the projector 0.1 % farther: every point 0.1 % farther from the camera.
+  RigCalibration longer = Reference();
+  longer.projector_from_camera =
+      Rigid3<frame::Projector, frame::Camera>(longer.projector_from_camera->rotation(),
+                                              1.001 * longer.projector_from_camera->translation());
+  longer.projector_column_ripple_px = {0.05, 0};  // the decoding's: not the geometry's
+  auto d = CompareDepths(longer, reference, plane);
+  ASSERT_TRUE(d) << d.error().message();
+  EXPECT_NEAR(d->scale_ppm, 1000, 1);
+  EXPECT_GT(d->signed_median_um, 470);  // 0.1 % of each point's distance, 470 mm and more
+  EXPECT_LT(d->signed_median_um, 480);
+  EXPECT_NEAR(d->median_um, d->signed_median_um, 0.1);
+  // A rigid move takes the shift along the axis away, not the field's 0.1 % growth.
+  EXPECT_GT(d->rigid_rms_um, 10);
+  EXPECT_LT(d->rigid_rms_um, 100);
+}
+
+TEST(CompareDepths, WithoutAProjectorOrTheCamerasPointsItIsRefused) {
+  const RigCalibration reference = Reference();
+  RigCalibration camera_only;
+  camera_only.camera = reference.camera;
+  const Image<float> plane = PlaneOnTheRays(reference.camera);
+  auto no_projector = CompareDepths(camera_only, reference, plane);
+  ASSERT_FALSE(no_projector);
+  EXPECT_NE(no_projector.error().message().find("projector"), std::string::npos);
+  auto other_size = CompareDepths(reference, reference, Image<float>(640, 512, 3, 0.f));
+  ASSERT_FALSE(other_size);
+  EXPECT_NE(other_size.error().message().find("640x512x3"), std::string::npos)
+      << other_size.error().message();
+  auto nothing = CompareDepths(
+      reference, reference, Image<float>(1280, 1024, 3, std::numeric_limits<float>::quiet_NaN()));
+  ASSERT_FALSE(nothing);
+  EXPECT_NE(nothing.error().message().find("0 points"), std::string::npos)
+      << nothing.error().message();
 }
 
 }  // namespace

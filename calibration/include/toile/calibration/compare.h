@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "toile/core/calibration.h"
+#include "toile/core/image.h"
 
 namespace toile::calibration {
 
@@ -39,6 +40,26 @@ struct CalibrationDifference {
   std::optional<ArmDifference> arm;
   std::optional<RadiometryDifference> radiometry;
 };
+
+// What a calibration's errors do to a geometry scan: the depth error along each camera pixel's ray
+// where `reference` is right (the decoding perfect, so the calibration alone is measured).
+struct DepthDifference {
+  size_t points = 0;
+  double median_um = 0, p90_um = 0, max_um = 0;  // of the distance to the reference's point
+  double signed_median_um = 0;                   // along the ray: + farther than the reference
+  // The shape's error: the RMS distance once the measured points are moved rigidly onto the
+  // reference's (a rotated or shifted camera frame moves every point, and measures nothing
+  // wrong), and the scale of the best similarity, (s - 1) in ppm.
+  double rigid_rms_um = 0, scale_ppm = 0;
+};
+
+// `reference_xyz` (3 channels, NaN where no surface) holds per camera pixel the point its centre
+// ray meets, in the reference's camera frame (the simulator's camera truth). Each point's
+// projector coordinates by the reference are triangulated with the measured calibration (its
+// column ripple left out: that belongs to the decoding). Needs both projectors.
+Result<DepthDifference> CompareDepths(const RigCalibration& measured,
+                                      const RigCalibration& reference,
+                                      const Image<float>& reference_xyz);
 
 // `lamp_positions` (commanded azimuth, elevation in degrees) are where the arms are compared.
 // Intrinsics of other image sizes are refused.

@@ -29,6 +29,9 @@ struct TruePoints {
   Image<float> xyz;              // 3 channels
   Image<uint8_t> surface;        // SurfaceCode
   Image<uint8_t> projector_lit;  // 1 where a straight line reaches the projector's centre
+
+  // The canvas's points the projector lights (where a geometry scan measures), NaN elsewhere.
+  Image<float> LitCanvas() const;
 };
 
 // Writes calibration.yaml (the exact calibration) and camera_truth.exr (channels X, Y, Z,
