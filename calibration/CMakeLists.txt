@@ -6,6 +6,8 @@ toile_add_library(calibration
     src/arm.cc
     src/calibrate.cc
     src/compare.cc
+    src/device_fit.cc
+    src/lens_models.cc
     src/localise.cc
     src/radiometry.cc
     src/verify.cc

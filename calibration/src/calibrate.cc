@@ -11,7 +11,9 @@
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "device_fit.h"
 #include "figure.h"
+#include "lens_models.h"
 #include "projection.h"
 #include "statistics.h"
 #include "toile/core/files.h"
@@ -134,159 +136,6 @@ std::vector<double> FitColumnRipple(const std::vector<ColumnSample>& samples, in
   return std::vector<double>(x.data(), x.data() + n);
 }
 
-// The intrinsics' entries a distortion model holds at 0.
-std::vector<int> FixedTerms(const DistortionModel& model) {
-  std::vector<int> fixed;
-  if (model.radial_terms < 1) fixed.push_back(4);
-  if (model.radial_terms < 2) fixed.push_back(5);
-  if (!model.tangential) fixed.insert(fixed.end(), {6, 7});
-  if (model.radial_terms < 3) fixed.push_back(8);
-  return fixed;
-}
-
-int OpenCvFlags(const DistortionModel& model) {
-  int flags = 0;
-  if (model.radial_terms < 1) flags |= cv::CALIB_FIX_K1;
-  if (model.radial_terms < 2) flags |= cv::CALIB_FIX_K2;
-  if (model.radial_terms < 3) flags |= cv::CALIB_FIX_K3;
-  if (!model.tangential) flags |= cv::CALIB_ZERO_TANGENT_DIST;
-  return flags;
-}
-
-std::array<double, 6> PoseFromCv(const cv::Mat& rvec, const cv::Mat& tvec) {
-  return {rvec.at<double>(0), rvec.at<double>(1), rvec.at<double>(2),
-          tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2)};
-}
-
-// A pose as the refinement holds it: angle-axis (3), translation (3).
-template <typename To, typename From>
-Rigid3<To, From> PoseToRigid(const std::array<double, 6>& p) {
-  return Rigid3<To, From>::FromRodrigues({p[0], p[1], p[2]}, {p[3], p[4], p[5]});
-}
-
-template <typename To, typename From>
-std::array<double, 6> RigidToPose(const Rigid3<To, From>& pose) {
-  const Eigen::Vector3d r = pose.rodrigues(), t = pose.translation();
-  return {r.x(), r.y(), r.z(), t.x(), t.y(), t.z()};
-}
-
-// One device's view of the board: corner points and pixels, for OpenCV.
-struct Correspondences {
-  std::vector<cv::Point3f> points;
-  std::vector<cv::Point2f> pixels;
-  std::vector<int> ids;
-};
-
-Correspondences Match(const BoardObservation& observation, const BoardSpec& board) {
-  Correspondences c;
-  for (size_t i = 0; i < observation.size(); ++i) {
-    const Eigen::Vector3d x = board.Corner(observation.ids[i]);
-    c.points.emplace_back(float(x.x()), float(x.y()), float(x.z()));
-    c.pixels.emplace_back(float(observation.pixels[i].x()), float(observation.pixels[i].y()));
-    c.ids.push_back(observation.ids[i]);
-  }
-  return c;
-}
-
-// OpenCV's fit of one device over views, with the per-view RMS; views that fit worse than
-// max_view_rms_px and 3 x the median are dropped and the fit repeated.
-struct DeviceFit {
-  PinholeIntrinsics intrinsics;
-  std::vector<std::array<double, 6>> poses;  // per used view: device_from_board
-  std::vector<double> view_rms;              // per view of `used`
-  std::vector<size_t> used;                  // indices into the input views
-  std::vector<std::pair<size_t, std::string>> rejected;
-  double rms = 0;
-};
-
-Result<DeviceFit> FitDevice(const std::vector<Correspondences>& views, int width, int height,
-                            const DistortionModel& model, const CalibrationOptions& options,
-                            std::string_view device) {
-  DeviceFit fit;
-  for (size_t i = 0; i < views.size(); ++i) fit.used.push_back(i);
-  for (int round = 0; round < 4; ++round) {
-    if (int(fit.used.size()) < options.min_views) {
-      return MakeError(ErrorCode::kInvalidArgument,
-                       "{} calibration: {} usable board poses, at least {} needed: capture more "
-                       "poses of the board, tilted differently, filling the {}'s field",
-                       device, fit.used.size(), options.min_views, device);
-    }
-    std::vector<std::vector<cv::Point3f>> object;
-    std::vector<std::vector<cv::Point2f>> image;
-    for (size_t i : fit.used) {
-      object.push_back(views[i].points);
-      image.push_back(views[i].pixels);
-    }
-    cv::Mat k, d;
-    std::vector<cv::Mat> rvecs, tvecs;
-    try {
-      fit.rms = cv::calibrateCamera(
-          object, image, cv::Size(width, height), k, d, rvecs, tvecs, OpenCvFlags(model),
-          cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, 1e-12));
-    } catch (const cv::Exception& e) {
-      return MakeError(ErrorCode::kInvalidArgument,
-                       "{} calibration failed ({}): the board poses are degenerate — tilt the "
-                       "board about both axes and vary its position",
-                       device, e.err);
-    }
-    PinholeIntrinsics intrinsics;
-    intrinsics.width = width;
-    intrinsics.height = height;
-    intrinsics.fx = k.at<double>(0, 0);
-    intrinsics.fy = k.at<double>(1, 1);
-    intrinsics.cx = k.at<double>(0, 2);
-    intrinsics.cy = k.at<double>(1, 2);
-    intrinsics.distortion =
-        BrownConrady::FromArray({d.at<double>(0), d.at<double>(1), d.at<double>(2), d.at<double>(3),
-                                 d.total() > 4 ? d.at<double>(4) : 0.0});
-    fit.intrinsics = intrinsics;
-    fit.poses.clear();
-    fit.view_rms.clear();
-    for (size_t j = 0; j < fit.used.size(); ++j) {
-      std::vector<cv::Point2f> projected;
-      cv::projectPoints(object[j], rvecs[j], tvecs[j], k, d, projected);
-      double sum = 0;
-      for (size_t m = 0; m < projected.size(); ++m) {
-        const cv::Point2f e = projected[m] - image[j][m];
-        sum += e.x * e.x + e.y * e.y;
-      }
-      fit.view_rms.push_back(std::sqrt(sum / double(projected.size())));
-      fit.poses.push_back(PoseFromCv(rvecs[j], tvecs[j]));
-    }
-    // Poses that all face the device alike leave the focal length and the principal point
-    // undetermined, whatever the residuals say.
-    std::vector<Eigen::Vector3d> normals;  // the board planes' normals, device frame
-    for (const auto& pose : fit.poses)
-      normals.push_back(PoseToRigid<frame::Camera, frame::Board>(pose).rotation() *
-                        Eigen::Vector3d::UnitZ());
-    double spread = 0;
-    for (size_t a = 0; a < normals.size(); ++a)
-      for (size_t b = a + 1; b < normals.size(); ++b)
-        spread = std::max(spread, std::acos(std::clamp(normals[a].dot(normals[b]), -1.0, 1.0)));
-    if (spread < options.min_tilt_spread_deg * std::numbers::pi / 180) {
-      return MakeError(ErrorCode::kInvalidArgument,
-                       "{} calibration: a degenerate set of board poses (their planes are within "
-                       "{:.1f} degrees of each other, at least {} needed): capture the board "
-                       "again tilted by 20 to 40 degrees about both axes",
-                       device, spread * 180 / std::numbers::pi, options.min_tilt_spread_deg);
-    }
-    const double limit = std::max(options.max_view_rms_px, 3 * Median(fit.view_rms));
-    std::vector<size_t> keep;
-    for (size_t j = 0; j < fit.used.size(); ++j) {
-      if (fit.view_rms[j] > limit) {
-        fit.rejected.emplace_back(
-            fit.used[j], fmt::format("{} reprojection RMS {:.3f} px (limit {:.3f})", device,
-                                     fit.view_rms[j], limit));
-      } else {
-        keep.push_back(fit.used[j]);
-      }
-    }
-    if (keep.size() == fit.used.size()) return fit;
-    fit.used = std::move(keep);
-  }
-  return fit;
-}
-
 double Rms(const std::vector<double>& squares) {
   double s = 0;
   for (double v : squares) s += v;
@@ -300,6 +149,7 @@ Status CalibrationOptions::Validate() const {
       .Nested("detection", detection.Validate())
       .Nested("camera_distortion", camera_distortion.Validate())
       .Nested("projector_distortion", projector_distortion.Validate())
+      .Nested("lens_models", lens_models.Validate())
       .AtLeast("min_views", min_views, 3)
       .InRange("min_tilt_spread_deg", min_tilt_spread_deg, 0.0, 90.0)
       .Positive("max_view_rms_px", max_view_rms_px)
@@ -522,33 +372,35 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
     joint.push_back({i, Match(camera_same, capture.board), Match(in_projector, capture.board)});
   }
   std::vector<Correspondences> projector_views;
-  for (const auto& j : joint) projector_views.push_back(j.projector);
+  std::vector<JointView> joint_views;
+  for (const auto& j : joint) {
+    projector_views.push_back(j.projector);
+    joint_views.push_back({j.camera, j.projector});
+  }
+  TOILE_ASSIGN_OR_RETURN(
+      const LensModels models,
+      ChooseLensModels(joint_views, capture.camera_width, capture.camera_height,
+                       capture.projector_width, capture.projector_height, options));
+  calibration.held_out = models.held_out;
   TOILE_ASSIGN_OR_RETURN(
       DeviceFit projector_fit,
       FitDevice(projector_views, capture.projector_width, capture.projector_height,
-                options.projector_distortion, options, "projector"));
+                models.projector, options, "projector"));
   for (const auto& [j, why] : projector_fit.rejected) {
     calibration.views[joint[j].view].rejected = why;
     result.camera_from_board[joint[j].view].reset();
   }
-  // The first projector_from_camera: the mean over the views of
-  // projector_from_board * board_from_camera (their rotations are close).
-  Eigen::Vector4d q_sum = Eigen::Vector4d::Zero();
-  Eigen::Vector3d t_sum = Eigen::Vector3d::Zero();
   std::vector<size_t> used;  // into joint
+  std::vector<Rigid3<frame::Camera, frame::Board>> camera_poses;
+  std::vector<Rigid3<frame::Projector, frame::Board>> projector_poses;
   for (size_t u = 0; u < projector_fit.used.size(); ++u) {
     const size_t j = projector_fit.used[u];
-    const auto pfb = PoseToRigid<frame::Projector, frame::Board>(projector_fit.poses[u]);
-    const auto pfc = pfb * result.camera_from_board[joint[j].view]->Inverse();
-    Eigen::Vector4d q = pfc.rotation().coeffs();
-    if (q_sum.dot(q) < 0) q = -q;
-    q_sum += q;
-    t_sum += pfc.translation();
+    projector_poses.push_back(PoseToRigid<frame::Projector, frame::Board>(projector_fit.poses[u]));
+    camera_poses.push_back(*result.camera_from_board[joint[j].view]);
     used.push_back(j);
   }
-  const Eigen::Quaterniond q_mean(Eigen::Vector4d(q_sum.normalized()));
-  std::array<double, 6> projector_from_camera = RigidToPose(Rigid3<frame::Projector, frame::Camera>(
-      q_mean.toRotationMatrix(), t_sum / double(used.size())));
+  std::array<double, 6> projector_from_camera =
+      RigidToPose(MeanProjectorFromCamera(camera_poses, projector_poses));
   // The joint refinement.
   std::array<double, kIntrinsics> camera_k = Pack(calibration.camera),
                                   projector_k = Pack(projector_fit.intrinsics);
@@ -614,9 +466,10 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
           projector_k.data(), projector_from_camera.data(), q.board.data());
     }
   }
-  for (auto [k, model] : {std::pair{camera_k.data(), options.camera_distortion},
-                          {projector_k.data(), options.projector_distortion}}) {
+  for (auto [k, model] :
+       {std::pair{camera_k.data(), models.camera}, {projector_k.data(), models.projector}}) {
     const auto fixed = FixedTerms(model);
+    for (int i : fixed) k[i] = 0;  // the camera's start may hold a term its model leaves out
     if (!fixed.empty()) problem.SetManifold(k, new ceres::SubsetManifold(kIntrinsics, fixed));
   }
   ceres::Solver::Options solver;

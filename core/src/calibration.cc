@@ -276,6 +276,20 @@ Status WriteCalibration(const std::filesystem::path& path, const RigCalibration&
       }
       fs << "]";
     }
+    if (c.held_out) {
+      const HeldOutCheck& h = *c.held_out;
+      fs << "held_out"
+         << "{"
+         << "camera_model" << h.camera_model << "projector_model" << h.projector_model << "folds"
+         << h.folds << "poses" << h.poses << "points" << h.points << "board_rms_um"
+         << h.board_rms_um << "scale_ppm" << h.scale_ppm << "camera_focal_sigma_percent"
+         << h.camera_focal_sigma_percent << "camera_principal_point_sigma_px"
+         << h.camera_principal_point_sigma_px << "projector_focal_sigma_percent"
+         << h.projector_focal_sigma_percent << "projector_principal_point_sigma_px"
+         << h.projector_principal_point_sigma_px << "projector_from_camera_sigma_mm"
+         << h.projector_from_camera_sigma_mm << "projector_from_camera_sigma_deg"
+         << h.projector_from_camera_sigma_deg << "}";
+    }
     if (c.arm) WriteArm(fs, *c.arm);
     if (c.radiometry) WriteRadiometry(fs, *c.radiometry);
     return WriteFileAtomic(path, fs.releaseAndGetString());
@@ -346,6 +360,25 @@ Result<RigCalibration> ReadCalibration(const std::filesystem::path& path) {
         node["rejected"] >> v.rejected;
         c.views.push_back(std::move(v));
       }
+    }
+    if (const cv::FileNode h = fs["held_out"]; !h.empty()) {
+      if (!h.isMap())
+        return MakeError(ErrorCode::kCorrupt, "{}: 'held_out' must be a mapping", where);
+      HeldOutCheck held_out;
+      h["camera_model"] >> held_out.camera_model;
+      h["projector_model"] >> held_out.projector_model;
+      h["folds"] >> held_out.folds;
+      h["poses"] >> held_out.poses;
+      h["points"] >> held_out.points;
+      h["board_rms_um"] >> held_out.board_rms_um;
+      h["scale_ppm"] >> held_out.scale_ppm;
+      h["camera_focal_sigma_percent"] >> held_out.camera_focal_sigma_percent;
+      h["camera_principal_point_sigma_px"] >> held_out.camera_principal_point_sigma_px;
+      h["projector_focal_sigma_percent"] >> held_out.projector_focal_sigma_percent;
+      h["projector_principal_point_sigma_px"] >> held_out.projector_principal_point_sigma_px;
+      h["projector_from_camera_sigma_mm"] >> held_out.projector_from_camera_sigma_mm;
+      h["projector_from_camera_sigma_deg"] >> held_out.projector_from_camera_sigma_deg;
+      c.held_out = std::move(held_out);
     }
     if (!fs["arm"].empty()) {
       TOILE_ASSIGN_OR_RETURN(c.arm, ReadArm(fs["arm"], where));

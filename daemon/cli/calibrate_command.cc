@@ -90,6 +90,19 @@ int RunCalibrate(const CalibrateArgs& args) {
         r.x(), r.y(), r.z(), t.x(), t.y(), t.z());
     fmt::print("projector reprojection RMS {:.4f} px\n", c.projector_rms_px);
   }
+  if (c.held_out) {
+    const HeldOutCheck& h = *c.held_out;
+    fmt::print(
+        "lens models: camera {}, projector {}\n"
+        "board poses held out ({} folds): {:.1f} um RMS from the board, scale {:+.0f} ppm\n"
+        "how well the poses determine the rig (jackknife, corners alone): camera focal length "
+        "{:.3f} %, principal point {:.2f} px; projector {:.3f} %, {:.2f} px; "
+        "projector_from_camera {:.3f} mm, {:.4f} deg\n",
+        h.camera_model, h.projector_model, h.folds, h.board_rms_um, h.scale_ppm,
+        h.camera_focal_sigma_percent, h.camera_principal_point_sigma_px,
+        h.projector_focal_sigma_percent, h.projector_principal_point_sigma_px,
+        h.projector_from_camera_sigma_mm, h.projector_from_camera_sigma_deg);
+  }
   fmt::print("-> {}\n", args.out);
   return 0;
 }

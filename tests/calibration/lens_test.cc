@@ -60,11 +60,12 @@ SimRigOptions RigWith(const Lens& lens) {
   return rig;
 }
 
-// The default lens is Calibration.OneScanMeetsTheGoals'.
-void CheckLens(const Lens& lens) {
+// The default lens is Calibration.OneScanMeetsTheGoals'. Returns the calibration.
+RigCalibration CheckLens(const Lens& lens) {
   const SimRigOptions rig = RigWith(lens);
   auto world = SimWorld::Create(rig);
-  ASSERT_TRUE(world) << world.error().message();
+  EXPECT_TRUE(world) << world.error().message();
+  if (!world) return {};
   toile::testing::TempDir dir;
   // TOILE_LENS_SCANS=DIR keeps each lens's scan in DIR/NAME and reuses it.
   const char* keep = std::getenv("TOILE_LENS_SCANS");
@@ -73,16 +74,31 @@ void CheckLens(const Lens& lens) {
   if (!keep || !std::filesystem::exists(scan / kJournalFileName))
     sim::testing::CalibrationScanInto(rig, *world, scan);
   auto recording = ReadRecording(scan);
-  ASSERT_TRUE(recording) << recording.error().message();
+  EXPECT_TRUE(recording) << recording.error().message();
+  if (!recording) return {};
   auto capture = ReadCalibrationCapture(*recording, true);
-  ASSERT_TRUE(capture) << capture.error().message();
+  EXPECT_TRUE(capture) << capture.error().message();
+  if (!capture) return {};
   auto result = CalibrateCameraAndProjector(*capture, {});
-  ASSERT_TRUE(result) << result.error().message();
+  EXPECT_TRUE(result) << result.error().message();
+  if (!result) return {};
   testing::CheckTheCanvasMeasuredWith(result->calibration, **world, lens.name);
+  EXPECT_TRUE(result->calibration.held_out) << lens.name;
+  return result->calibration;
 }
 
+std::string CameraModel(const RigCalibration& c) {
+  return c.held_out ? c.held_out->camera_model : "";
+}
+
+// The held-out reprojection chooses each model: the terms these poses cannot see are fixed
+// (docs/calibration.md), a decentring they see is fitted.
 TEST(Lenses, StrongRadial) { CheckLens({"strong radial", {-0.3, 0.2, 0, 0, 0}, 470}); }
 TEST(Lenses, Decentring) { CheckLens({"decentring", {-0.05, 0.02, 0.0008, -0.0005, 0}, 470}); }
+TEST(Lenses, StrongDecentring) {
+  const RigCalibration c = CheckLens({"strong decentring", {-0.05, 0.02, 0.005, -0.004, 0}, 470});
+  EXPECT_NE(CameraModel(c).find("p1 p2"), std::string::npos) << CameraModel(c);
+}
 TEST(Lenses, WideAngle) { CheckLens({"wide angle", {-0.2, 0.08, 0, 0, 0}, 200}); }
 
 }  // namespace

@@ -23,6 +23,8 @@ RigCalibration Sample() {
       {0.01, 0.33, -0.02}, {-150.5, 2.25, 30});
   c.projector_rms_px = 0.12;
   c.projector_column_ripple_px = {-0.0094, 0.0005, -0.0001, 0.0003};
+  c.held_out = HeldOutCheck{"k1 k2 p1 p2", "k1", 4,     12,   512,   15.8,  54,
+                            0.138,         1.65, 0.214, 1.61, 0.526, 0.0705};
   return c;
 }
 
@@ -39,12 +41,23 @@ TEST(Calibration, RoundTripsAndOpenCvReadsIt) {
             1e-9);
   EXPECT_LT(RotationAngle(*back->projector_from_camera, *Sample().projector_from_camera), 1e-9);
   EXPECT_EQ(back->projector_column_ripple_px, Sample().projector_column_ripple_px);
+  ASSERT_TRUE(back->held_out);
+  EXPECT_EQ(back->held_out->camera_model, "k1 k2 p1 p2");
+  EXPECT_EQ(back->held_out->points, 512);
+  EXPECT_EQ(back->held_out->projector_from_camera_sigma_deg, 0.0705);
   // Readable by cv::FileStorage as documented.
   cv::FileStorage fs((dir / "calibration.yaml").string(), cv::FileStorage::READ);
   ASSERT_TRUE(fs.isOpened());
   cv::Mat k;
   fs["camera"]["camera_matrix"] >> k;
   EXPECT_EQ(k.at<double>(0, 0), 4450.5);
+  // A file without the held-out figures (the truth's, an older one) reads without them.
+  RigCalibration without = Sample();
+  without.held_out.reset();
+  ASSERT_TRUE(WriteCalibration(dir / "without.yaml", without));
+  auto plain = ReadCalibration(dir / "without.yaml");
+  ASSERT_TRUE(plain) << plain.error().message();
+  EXPECT_FALSE(plain->held_out);
 }
 
 // error(f) = sum of a_h sin(2 pi h f) + b_h cos(2 pi h f), f the column's fraction.

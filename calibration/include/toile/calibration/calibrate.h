@@ -33,10 +33,47 @@ struct DistortionModel {
   Status Validate() const { return Check().InRange("radial_terms", radial_terms, 0, 3).Done(); }
 };
 
+// The lens models chosen by the data (docs/calibration.md): the board poses are split into
+// `folds`; each fold is left out in turn, the camera and the projector fitted on the others, and
+// the fold's corners triangulated by both and moved rigidly onto the board's. Each model of
+// Brown-Conrady (k1; k1 k2; k1 k2 k3; each with or without p1 p2) is scored by that held-out
+// error, the camera's first, then the projector's; a term is kept only where it lowers the error
+// by `min_gain` (a fraction), else it is fixed at 0 and the log says so.
+// The same folds give the calibration's held-out figures (RigCalibration::held_out), and a
+// warning where the poses leave a quantity more uncertain than the warn_ limits.
+struct LensModelSelection {
+  bool select = true;  // false: camera_distortion and projector_distortion as given
+  int folds = 4;
+  double min_gain = 0.03;
+  double warn_principal_point_px = 0.3;
+  double warn_focal_percent = 0.01;
+  double warn_projector_from_camera_mm = 0.05;
+  template <typename V>
+  void Fields(V& v) {
+    v("select", select);
+    v("folds", folds);
+    v("min_gain", min_gain);
+    v("warn_principal_point_px", warn_principal_point_px);
+    v("warn_focal_percent", warn_focal_percent);
+    v("warn_projector_from_camera_mm", warn_projector_from_camera_mm);
+  }
+  Status Validate() const {
+    return Check()
+        .InRange("folds", folds, 2, 24)
+        .InRange("min_gain", min_gain, 0.0, 1.0)
+        .Positive("warn_principal_point_px", warn_principal_point_px)
+        .Positive("warn_focal_percent", warn_focal_percent)
+        .Positive("warn_projector_from_camera_mm", warn_projector_from_camera_mm)
+        .Done();
+  }
+};
+
 struct CalibrationOptions {
   DetectionOptions detection;
+  // The models when lens_models.select is false (with it, where the selection starts).
   DistortionModel camera_distortion;
   DistortionModel projector_distortion;
+  LensModelSelection lens_models;
   int min_views = 4;  // fewer usable board poses: an error
   double min_tilt_spread_deg =
       10;  // the board's planes must differ by this much between some poses
@@ -55,6 +92,7 @@ struct CalibrationOptions {
     v("detection", detection);
     v("camera_distortion", camera_distortion);
     v("projector_distortion", projector_distortion);
+    v("lens_models", lens_models);
     v("min_views", min_views);
     v("min_tilt_spread_deg", min_tilt_spread_deg);
     v("max_view_rms_px", max_view_rms_px);

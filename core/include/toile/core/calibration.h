@@ -32,6 +32,22 @@ struct CalibrationView {
   std::string rejected;  // why the view was left out; empty when used
 };
 
+// What the calibration's own board poses show when each fold of them is left out of the fit in
+// turn (`toile calibrate`'s cross-validation): the lens models it chose; how the poses it did not
+// see are measured by the camera and the projector together (their corners triangulated and
+// moved rigidly onto the board's: RMS; the board's size against its print: ppm); and how well
+// the poses determine the rig (the jackknife's standard deviations over the folds, of fits on
+// the corners alone: the final fit, with the decoded board points, does better).
+struct HeldOutCheck {
+  std::string camera_model, projector_model;  // e.g. "k1 k2 p1 p2"
+  int folds = 0, poses = 0, points = 0;
+  double board_rms_um = 0;
+  double scale_ppm = 0;  // the median over the poses
+  double camera_focal_sigma_percent = 0, camera_principal_point_sigma_px = 0;
+  double projector_focal_sigma_percent = 0, projector_principal_point_sigma_px = 0;
+  double projector_from_camera_sigma_mm = 0, projector_from_camera_sigma_deg = 0;
+};
+
 // How one chrome-sphere position of the arm calibration fitted.
 struct ArmSphereFit {
   Eigen::Vector3d center_mm = Eigen::Vector3d::Zero();  // in the camera frame
@@ -102,6 +118,7 @@ struct RigCalibration {
   // (empty: none). Triangulation takes it off the decoded columns.
   std::vector<double> projector_column_ripple_px;
   std::vector<CalibrationView> views;  // the board poses it was fitted on (empty for truth)
+  std::optional<HeldOutCheck> held_out;
   std::optional<ArmCalibration> arm;
   std::optional<RadiometricCalibration> radiometry;
 
