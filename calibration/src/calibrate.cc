@@ -377,10 +377,9 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
     projector_views.push_back(j.projector);
     joint_views.push_back({j.camera, j.projector});
   }
-  TOILE_ASSIGN_OR_RETURN(
-      const LensModels models,
+  const LensModels models =
       ChooseLensModels(joint_views, capture.camera_width, capture.camera_height,
-                       capture.projector_width, capture.projector_height, options));
+                       capture.projector_width, capture.projector_height, options);
   calibration.held_out = models.held_out;
   TOILE_ASSIGN_OR_RETURN(
       DeviceFit projector_fit,

@@ -281,9 +281,9 @@ std::string DescribeModel(const DistortionModel& model) {
   return out.empty() ? "none" : out;
 }
 
-Result<LensModels> ChooseLensModels(const std::vector<JointView>& views, int camera_width,
-                                    int camera_height, int projector_width, int projector_height,
-                                    const CalibrationOptions& options) {
+LensModels ChooseLensModels(const std::vector<JointView>& views, int camera_width,
+                            int camera_height, int projector_width, int projector_height,
+                            const CalibrationOptions& options) {
   auto log = Logger("calibration");
   LensModels chosen{options.camera_distortion, options.projector_distortion, std::nullopt};
   CrossValidation cv(views, camera_width, camera_height, projector_width, projector_height,
@@ -339,11 +339,14 @@ Result<LensModels> ChooseLensModels(const std::vector<JointView>& views, int cam
     choose(Device::kProjector);
   }
   const auto check = cv.Evaluate(chosen.camera, chosen.projector);
-  if (!check)
-    return MakeError(ErrorCode::kInvalidArgument,
-                     "the calibration's board poses, left out in {} folds, could not be measured "
-                     "by the rest: capture more poses, tilted differently, filling the field",
-                     options.lens_models.folds);
+  if (!check) {
+    log->warn(
+        "the board poses, left out in {} folds, could not be measured by the rest (a fold's fit "
+        "failed): the calibration has no held-out figures; capture more poses, tilted "
+        "differently, filling the field",
+        options.lens_models.folds);
+    return chosen;
+  }
   chosen.held_out = check;
   const HeldOutCheck& h = *check;
   log->info(

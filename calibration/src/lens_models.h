@@ -19,11 +19,12 @@ struct LensModels {
   std::optional<HeldOutCheck> held_out;  // nullopt: too few poses to leave any out
 };
 
-// The options' models when lens_models.select is false, else the held-out board error's choice;
-// either way the chosen pair's held-out figures.
-Result<LensModels> ChooseLensModels(const std::vector<JointView>& views, int camera_width,
-                                    int camera_height, int projector_width, int projector_height,
-                                    const CalibrationOptions& options);
+// The options' models when lens_models.select is false, else the held-out reprojection's choice;
+// either way the chosen pair's held-out figures (none, with a warning, where the poses are too
+// few or a fold cannot be fitted).
+LensModels ChooseLensModels(const std::vector<JointView>& views, int camera_width,
+                            int camera_height, int projector_width, int projector_height,
+                            const CalibrationOptions& options);
 
 // "k1 k2 p1 p2" for a model with two radial terms and the tangential ones; "none" for none.
 std::string DescribeModel(const DistortionModel& model);

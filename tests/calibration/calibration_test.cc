@@ -214,6 +214,38 @@ void CheckCameraAndProjector(const ScanUnderTest& t) {
   testing::CheckTheVerification(t.rig, world, c, dir);
 }
 
+// The lens models: chosen by the held-out poses (k1 here: the field is too narrow for more), or
+// the options' when told; no held-out figures, and no error, when the poses are too few to leave
+// folds out.
+void CheckTheLensModels(const ScanUnderTest& t) {
+  CalibrationOptions fast;
+  fast.dense_points_per_view = 0;  // the corners alone: a second, not a minute
+  auto chosen = CalibrateCameraAndProjector(t.decoded, fast);
+  ASSERT_TRUE(chosen) << chosen.error().message();
+  ASSERT_TRUE(chosen->calibration.held_out);
+  const HeldOutCheck& h = *chosen->calibration.held_out;
+  EXPECT_EQ(h.camera_model, "k1");
+  EXPECT_EQ(chosen->calibration.camera.distortion.k2, 0);
+  EXPECT_EQ(h.folds, 4);
+  EXPECT_EQ(h.poses, 12);
+  EXPECT_LT(h.board_rms_um, 30);  // the corners' noise, 0.07 px, at 415 mm
+  EXPECT_LT(std::abs(h.scale_ppm), 300);
+  EXPECT_GT(h.camera_principal_point_sigma_px, 0);
+  CalibrationOptions given = fast;
+  given.lens_models.select = false;
+  auto kept = CalibrateCameraAndProjector(t.decoded, given);
+  ASSERT_TRUE(kept) << kept.error().message();
+  ASSERT_TRUE(kept->calibration.held_out);
+  EXPECT_EQ(kept->calibration.held_out->camera_model, "k1 k2");
+  EXPECT_NE(kept->calibration.camera.distortion.k2, 0);
+  CalibrationOptions few = fast;
+  few.min_views = 9;  // two folds of 6 leave 6 poses to fit on
+  few.lens_models.folds = 2;
+  auto without = CalibrateCameraAndProjector(t.decoded, few);
+  ASSERT_TRUE(without) << without.error().message();
+  EXPECT_FALSE(without->calibration.held_out);
+}
+
 // Bad input: each a clear error that says what to capture again, or a pose reported and left out.
 void CheckBadCaptures(const ScanUnderTest& t) {
   const std::filesystem::path& scan = t.scan;
@@ -287,6 +319,7 @@ TEST(Calibration, OneScanMeetsTheGoals) {
   for (const auto& [name, check] : {std::pair{"decoded board", &CheckTheDecodedBoardIsUnbiased},
                                     {"camera alone", &CheckTheCameraAlone},
                                     {"camera and projector", &CheckCameraAndProjector},
+                                    {"lens models", &CheckTheLensModels},
                                     {"bad captures", &CheckBadCaptures}}) {
     SCOPED_TRACE(name);
     check(t);
@@ -303,6 +336,12 @@ TEST(CalibrationOptions, AreValidated) {
   o = {};
   o.detection.min_corners = 2;
   EXPECT_EQ(o.Validate().error().key(), "detection.min_corners");
+  o = {};
+  o.lens_models.folds = 1;
+  EXPECT_EQ(o.Validate().error().key(), "lens_models.folds");
+  o = {};
+  o.lens_models.warn_focal_percent = 0;
+  EXPECT_EQ(o.Validate().error().key(), "lens_models.warn_focal_percent");
 }
 
 }  // namespace
