@@ -142,6 +142,143 @@ double Rms(const std::vector<double>& squares) {
   return squares.empty() ? -1 : std::sqrt(s / double(squares.size()));
 }
 
+// The joint refinement's unknowns: both intrinsics, projector_from_camera, each board pose.
+struct JointState {
+  std::array<double, kIntrinsics> camera_k, projector_k;
+  std::array<double, 6> projector_from_camera;
+  std::vector<std::array<double, 6>> board_poses;  // camera_from_board per refined view
+};
+
+// One board pose in the refinement: its corners in both devices, its decoded structured light.
+struct RefinedView {
+  const Correspondences* camera;
+  const Correspondences* projector;
+  const processing::ProjectorCoordinates* decoded;
+};
+
+// A decoded board pixel of the refinement: a free point on the board.
+struct DensePoint {
+  size_t view;  // into the refined views
+  Eigen::Vector2d pixel, decoded;
+  std::array<double, 2> board;
+};
+
+struct JointFit {
+  JointState state;
+  std::vector<DensePoint> dense;
+  ceres::Solver::Summary summary;
+};
+
+// A subsample of every decoded board pixel inside the corners' hull, `per_view` a pose, each
+// started where the camera ray meets the board: the projector is seen all over the board, not
+// only at its corners, which pins its principal point down.
+std::vector<DensePoint> SampleDensePoints(const std::vector<RefinedView>& views,
+                                          const JointState& start, int per_view) {
+  std::vector<DensePoint> dense;
+  if (per_view <= 0) return dense;
+  const PinholeIntrinsics k0 = Unpack(start.camera_k, 0, 0);
+  for (size_t u = 0; u < views.size(); ++u) {
+    const auto& d = *views[u].decoded;
+    std::vector<cv::Point2f> hull;
+    cv::convexHull(views[u].camera->pixels, hull);
+    const cv::Rect box = cv::boundingRect(hull);
+    const double area = cv::contourArea(hull);
+    const int step = std::max(1, int(std::sqrt(area / per_view)));
+    const auto pose = PoseToRigid<frame::Camera, frame::Board>(start.board_poses[u]);
+    const Eigen::Vector3d n = pose.rotation() * Eigen::Vector3d::UnitZ(), t = pose.translation();
+    for (int y = std::max(0, box.y); y < std::min(d.height(), box.y + box.height); y += step)
+      for (int x = std::max(0, box.x); x < std::min(d.width(), box.x + box.width); x += step) {
+        if (!d.valid(x, y) ||
+            cv::pointPolygonTest(hull, cv::Point2f(float(x), float(y)), true) < step)
+          continue;
+        const auto ray = k0.PixelToNormalized({double(x), double(y)});
+        if (!ray) continue;
+        const Eigen::Vector3d dir(ray->x(), ray->y(), 1);
+        const Eigen::Vector3d on_board =
+            pose.Inverse().rotation() * (dir * (n.dot(t) / n.dot(dir)) - t);
+        dense.push_back({u,
+                         {double(x), double(y)},
+                         {d.column(x, y), d.row(x, y)},
+                         {on_board.x(), on_board.y()}});
+      }
+  }
+  return dense;
+}
+
+// The joint refinement (Ceres, sparse Schur) from `start`, the terms the models leave out held
+// at 0: the corners in both devices and `dense_per_view` decoded board pixels a pose.
+Result<JointFit> RefineJointly(const std::vector<RefinedView>& views, JointState start,
+                               const LensModels& models, int dense_per_view) {
+  JointFit fit{std::move(start), {}, {}};
+  JointState& x = fit.state;
+  const auto fixed_camera = FixedTerms(models.camera),
+             fixed_projector = FixedTerms(models.projector);
+  for (int i : fixed_camera) x.camera_k[size_t(i)] = 0;  // a start may hold a term left out
+  for (int i : fixed_projector) x.projector_k[size_t(i)] = 0;
+  fit.dense = SampleDensePoints(views, x, dense_per_view);
+  ceres::Problem problem;
+  for (size_t u = 0; u < views.size(); ++u) {
+    const Correspondences& camera = *views[u].camera;
+    const Correspondences& projector = *views[u].projector;
+    for (size_t m = 0; m < camera.points.size(); ++m) {
+      const Eigen::Vector3d p(camera.points[m].x, camera.points[m].y, camera.points[m].z);
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<CameraResidual, 2, kIntrinsics, 6>(
+                                   new CameraResidual{p, {camera.pixels[m].x, camera.pixels[m].y}}),
+                               nullptr, x.camera_k.data(), x.board_poses[u].data());
+      problem.AddResidualBlock(
+          new ceres::AutoDiffCostFunction<ProjectorResidual, 2, kIntrinsics, 6, 6>(
+              new ProjectorResidual{p, {projector.pixels[m].x, projector.pixels[m].y}}),
+          nullptr, x.projector_k.data(), x.board_poses[u].data(), x.projector_from_camera.data());
+    }
+  }
+  for (auto& q : fit.dense) {
+    problem.AddResidualBlock(
+        new ceres::AutoDiffCostFunction<DenseResidual, 4, kIntrinsics, 6, kIntrinsics, 6, 2>(
+            new DenseResidual{q.pixel, q.decoded}),
+        new ceres::HuberLoss(0.2), x.camera_k.data(), x.board_poses[q.view].data(),
+        x.projector_k.data(), x.projector_from_camera.data(), q.board.data());
+  }
+  for (const auto& [k, fixed] :
+       {std::pair{x.camera_k.data(), fixed_camera}, {x.projector_k.data(), fixed_projector}})
+    if (!fixed.empty()) problem.SetManifold(k, new ceres::SubsetManifold(kIntrinsics, fixed));
+  ceres::Solver::Options solver;
+  solver.linear_solver_type = ceres::SPARSE_SCHUR;
+  solver.max_num_iterations = 200;
+  solver.function_tolerance = 1e-14;
+  solver.parameter_tolerance = 1e-14;
+  solver.num_threads = 2;
+  ceres::Solve(solver, &problem, &fit.summary);
+  if (!fit.summary.IsSolutionUsable())
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "the joint camera-projector refinement failed: {}", fit.summary.message);
+  return fit;
+}
+
+// The refinement again with each fold of poses left out (those of LensModelSelection), at
+// most 1500 decoded pixels a pose: the spread the jackknife reads.
+Result<std::vector<FoldRig>> RefineEachFold(const std::vector<RefinedView>& views,
+                                            const JointState& start, const LensModels& models,
+                                            const CalibrationOptions& options) {
+  const size_t folds = size_t(std::min<int>(options.lens_models.folds, int(views.size())));
+  std::vector<FoldRig> out;
+  for (size_t f = 0; f < folds; ++f) {
+    std::vector<RefinedView> kept;
+    JointState from = start;
+    from.board_poses.clear();
+    for (size_t u = 0; u < views.size(); ++u) {
+      if (u % folds == f) continue;
+      kept.push_back(views[u]);
+      from.board_poses.push_back(start.board_poses[u]);
+    }
+    TOILE_ASSIGN_OR_RETURN(JointFit fit,
+                           RefineJointly(kept, std::move(from), models,
+                                         std::min(options.dense_points_per_view, 1500)));
+    out.push_back({Unpack(fit.state.camera_k, 0, 0), Unpack(fit.state.projector_k, 0, 0),
+                   PoseToRigid<frame::Projector, frame::Camera>(fit.state.projector_from_camera)});
+  }
+  return out;
+}
+
 }  // namespace
 
 Status CalibrationOptions::Validate() const {
@@ -398,90 +535,26 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
     camera_poses.push_back(*result.camera_from_board[joint[j].view]);
     used.push_back(j);
   }
-  std::array<double, 6> projector_from_camera =
-      RigidToPose(MeanProjectorFromCamera(camera_poses, projector_poses));
-  // The joint refinement.
-  std::array<double, kIntrinsics> camera_k = Pack(calibration.camera),
-                                  projector_k = Pack(projector_fit.intrinsics);
-  std::vector<std::array<double, 6>> board_poses;
-  for (size_t j : used)
-    board_poses.push_back(RigidToPose(*result.camera_from_board[joint[j].view]));
-  ceres::Problem problem;
-  for (size_t u = 0; u < used.size(); ++u) {
-    const Joint& j = joint[used[u]];
-    for (size_t m = 0; m < j.camera.points.size(); ++m) {
-      const Eigen::Vector3d x(j.camera.points[m].x, j.camera.points[m].y, j.camera.points[m].z);
-      problem.AddResidualBlock(
-          new ceres::AutoDiffCostFunction<CameraResidual, 2, kIntrinsics, 6>(
-              new CameraResidual{x, {j.camera.pixels[m].x, j.camera.pixels[m].y}}),
-          nullptr, camera_k.data(), board_poses[u].data());
-      problem.AddResidualBlock(
-          new ceres::AutoDiffCostFunction<ProjectorResidual, 2, kIntrinsics, 6, 6>(
-              new ProjectorResidual{x, {j.projector.pixels[m].x, j.projector.pixels[m].y}}),
-          nullptr, projector_k.data(), board_poses[u].data(), projector_from_camera.data());
-    }
+  // The joint refinement, from each device's fit.
+  JointState start{Pack(calibration.camera),
+                   Pack(projector_fit.intrinsics),
+                   RigidToPose(MeanProjectorFromCamera(camera_poses, projector_poses)),
+                   {}};
+  std::vector<RefinedView> refined;
+  for (size_t j : used) {
+    start.board_poses.push_back(RigidToPose(*result.camera_from_board[joint[j].view]));
+    refined.push_back(
+        {&joint[j].camera, &joint[j].projector, &*capture.views[joint[j].view].decoded});
   }
-  // A subsample of every decoded board pixel inside the corners' hull: the projector is seen
-  // all over the board, not only at its corners, which pins its principal point down.
-  struct DensePoint {
-    size_t view;  // into used
-    Eigen::Vector2d pixel, decoded;
-    std::array<double, 2> board;
-  };
-  std::vector<DensePoint> dense;
-  if (options.dense_points_per_view > 0) {
-    const PinholeIntrinsics& k0 = calibration.camera;
-    for (size_t u = 0; u < used.size(); ++u) {
-      const Joint& j = joint[used[u]];
-      const auto& d = *capture.views[j.view].decoded;
-      std::vector<cv::Point2f> hull;
-      cv::convexHull(j.camera.pixels, hull);
-      const cv::Rect box = cv::boundingRect(hull);
-      const double area = cv::contourArea(hull);
-      const int step = std::max(1, int(std::sqrt(area / options.dense_points_per_view)));
-      const auto pose = PoseToRigid<frame::Camera, frame::Board>(board_poses[u]);
-      const Eigen::Vector3d n = pose.rotation() * Eigen::Vector3d::UnitZ(), t = pose.translation();
-      for (int y = std::max(0, box.y); y < std::min(d.height(), box.y + box.height); y += step)
-        for (int x = std::max(0, box.x); x < std::min(d.width(), box.x + box.width); x += step) {
-          if (!d.valid(x, y) ||
-              cv::pointPolygonTest(hull, cv::Point2f(float(x), float(y)), true) < step)
-            continue;
-          const auto ray = k0.PixelToNormalized({double(x), double(y)});
-          if (!ray) continue;
-          const Eigen::Vector3d dir(ray->x(), ray->y(), 1);
-          const Eigen::Vector3d on_board =
-              pose.Inverse().rotation() * (dir * (n.dot(t) / n.dot(dir)) - t);
-          dense.push_back({u,
-                           {double(x), double(y)},
-                           {d.column(x, y), d.row(x, y)},
-                           {on_board.x(), on_board.y()}});
-        }
-    }
-    for (auto& q : dense) {
-      problem.AddResidualBlock(
-          new ceres::AutoDiffCostFunction<DenseResidual, 4, kIntrinsics, 6, kIntrinsics, 6, 2>(
-              new DenseResidual{q.pixel, q.decoded}),
-          new ceres::HuberLoss(0.2), camera_k.data(), board_poses[q.view].data(),
-          projector_k.data(), projector_from_camera.data(), q.board.data());
-    }
-  }
-  for (auto [k, model] :
-       {std::pair{camera_k.data(), models.camera}, {projector_k.data(), models.projector}}) {
-    const auto fixed = FixedTerms(model);
-    for (int i : fixed) k[i] = 0;  // the camera's start may hold a term its model leaves out
-    if (!fixed.empty()) problem.SetManifold(k, new ceres::SubsetManifold(kIntrinsics, fixed));
-  }
-  ceres::Solver::Options solver;
-  solver.linear_solver_type = ceres::SPARSE_SCHUR;
-  solver.max_num_iterations = 200;
-  solver.function_tolerance = 1e-14;
-  solver.parameter_tolerance = 1e-14;
-  solver.num_threads = 2;
-  ceres::Solver::Summary summary;
-  ceres::Solve(solver, &problem, &summary);
-  if (!summary.IsSolutionUsable()) {
-    return MakeError(ErrorCode::kInvalidArgument,
-                     "the joint camera-projector refinement failed: {}", summary.message);
+  TOILE_ASSIGN_OR_RETURN(JointFit fit,
+                         RefineJointly(refined, start, models, options.dense_points_per_view));
+  const auto& [camera_k, projector_k, projector_from_camera, board_poses] = fit.state;
+  const std::vector<DensePoint>& dense = fit.dense;
+  if (calibration.held_out) {
+    TOILE_ASSIGN_OR_RETURN(std::vector<FoldRig> folds,
+                           RefineEachFold(refined, start, models, options));
+    SetJackknife(*calibration.held_out, folds);
+    WarnWhereUndetermined(*calibration.held_out, options.lens_models);
   }
   // Residuals per view and device.
   calibration.camera = Unpack(camera_k, capture.camera_width, capture.camera_height);
@@ -523,7 +596,7 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
       "camera and projector: RMS {:.4f} / {:.4f} px over {} views and {} decoded board points "
       "({} Ceres iterations, {:.1f} s); projector fx {:.2f} fy {:.2f}",
       calibration.camera_rms_px, calibration.projector_rms_px, used.size(), dense.size(),
-      summary.iterations.size(), summary.total_time_in_seconds, calibration.projector->fx,
+      fit.summary.iterations.size(), fit.summary.total_time_in_seconds, calibration.projector->fx,
       calibration.projector->fy);
   return result;
 }

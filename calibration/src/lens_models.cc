@@ -102,6 +102,16 @@ std::optional<Eigen::Vector3d> Triangulate(const PinholeIntrinsics& camera,
   return 0.5 * (s * dc + origin + u * dp);
 }
 
+// HeldOutCheck::camera_field_reach of one device's corners.
+double FieldReach(const std::vector<JointView>& views, Device device, int width, int height) {
+  const Eigen::Vector2d centre((width - 1) / 2.0, (height - 1) / 2.0);
+  double reach = 0;
+  for (const JointView& v : views)
+    for (const cv::Point2f& p : device == Device::kCamera ? v.camera.pixels : v.projector.pixels)
+      reach = std::max(reach, (Eigen::Vector2d(p.x, p.y) - centre).norm());
+  return reach / centre.norm();
+}
+
 class CrossValidation {
  public:
   CrossValidation(const std::vector<JointView>& views, int cw, int ch, int pw, int ph,
@@ -157,7 +167,6 @@ class CrossValidation {
     double squares = 0;
     HeldOutCheck check;
     std::vector<double> scales;
-    std::vector<Rigid3<frame::Projector, frame::Camera>> per_fold;
     for (int f = 0; f < folds_; ++f) {
       const auto& cam = fits_.at(Key(Device::kCamera, camera_model, f));
       const auto& proj = fits_.at(Key(Device::kProjector, projector_model, f));
@@ -172,7 +181,6 @@ class CrossValidation {
       }
       if (cfb.empty()) return std::nullopt;
       const auto pfc = MeanProjectorFromCamera(cfb, pfb);
-      per_fold.push_back(pfc);
       for (size_t v = size_t(f); v < views_.size(); v += size_t(folds_)) {
         const JointView& view = views_[v];
         std::vector<Eigen::Vector3d> measured, board;
@@ -204,33 +212,6 @@ class CrossValidation {
     check.camera_model = DescribeModel(camera_model);
     check.projector_model = DescribeModel(projector_model);
     check.folds = folds_;
-    const auto mean = MeanPose(per_fold);
-    std::vector<double> mm, deg;
-    for (const auto& p : per_fold) {
-      mm.push_back(TranslationDistance(p, mean));
-      deg.push_back(RotationAngle(p, mean) * 180 / std::numbers::pi);
-    }
-    check.projector_from_camera_sigma_mm = Jackknife(mm);
-    check.projector_from_camera_sigma_deg = Jackknife(deg);
-    for (const auto& [device, model] :
-         {std::pair{Device::kCamera, camera_model}, {Device::kProjector, projector_model}}) {
-      std::vector<double> focal, cx, cy;
-      for (int f = 0; f < folds_; ++f) {
-        const PinholeIntrinsics& k = fits_.at(Key(device, model, f))->intrinsics;
-        focal.push_back(std::sqrt(k.fx * k.fy));
-        cx.push_back(k.cx);
-        cy.push_back(k.cy);
-      }
-      const double focal_percent = 100 * Jackknife(Deviations(focal)) / Mean(focal);
-      const double principal_px = std::hypot(Jackknife(Deviations(cx)), Jackknife(Deviations(cy)));
-      if (device == Device::kCamera) {
-        check.camera_focal_sigma_percent = focal_percent;
-        check.camera_principal_point_sigma_px = principal_px;
-      } else {
-        check.projector_focal_sigma_percent = focal_percent;
-        check.projector_principal_point_sigma_px = principal_px;
-      }
-    }
     return check;
   }
 
@@ -290,9 +271,10 @@ LensModels ChooseLensModels(const std::vector<JointView>& views, int camera_widt
                      options);
   if (!cv.Possible()) {
     log->warn(
-        "{} board poses: too few to leave {} folds out in turn; the lens models are the options' "
-        "({} / {}) and the calibration has no held-out figures",
-        views.size(), options.lens_models.folds, DescribeModel(chosen.camera),
+        "{} board poses: leaving {} folds out in turn would leave fewer than min_views ({}) to "
+        "fit on; the lens models are the options' ({} / {}) and the calibration has no held-out "
+        "figures",
+        views.size(), options.lens_models.folds, options.min_views, DescribeModel(chosen.camera),
         DescribeModel(chosen.projector));
     return chosen;
   }
@@ -348,17 +330,61 @@ LensModels ChooseLensModels(const std::vector<JointView>& views, int camera_widt
     return chosen;
   }
   chosen.held_out = check;
-  const HeldOutCheck& h = *check;
+  chosen.held_out->camera_field_reach =
+      FieldReach(views, Device::kCamera, camera_width, camera_height);
+  chosen.held_out->projector_field_reach =
+      FieldReach(views, Device::kProjector, projector_width, projector_height);
+  return chosen;
+}
+
+void SetJackknife(HeldOutCheck& check, const std::vector<FoldRig>& folds) {
+  std::vector<Rigid3<frame::Projector, frame::Camera>> poses;
+  for (const FoldRig& f : folds) poses.push_back(f.projector_from_camera);
+  const auto mean = MeanPose(poses);
+  std::vector<double> mm, deg;
+  for (const auto& p : poses) {
+    mm.push_back(TranslationDistance(p, mean));
+    deg.push_back(RotationAngle(p, mean) * 180 / std::numbers::pi);
+  }
+  check.projector_from_camera_sigma_mm = Jackknife(mm);
+  check.projector_from_camera_sigma_deg = Jackknife(deg);
+  for (Device device : {Device::kCamera, Device::kProjector}) {
+    std::vector<double> focal, cx, cy;
+    for (const FoldRig& f : folds) {
+      const PinholeIntrinsics& k = device == Device::kCamera ? f.camera : f.projector;
+      focal.push_back(std::sqrt(k.fx * k.fy));
+      cx.push_back(k.cx);
+      cy.push_back(k.cy);
+    }
+    const double focal_percent = 100 * Jackknife(Deviations(focal)) / Mean(focal);
+    const double principal_px = std::hypot(Jackknife(Deviations(cx)), Jackknife(Deviations(cy)));
+    (device == Device::kCamera ? check.camera_focal_sigma_percent
+                               : check.projector_focal_sigma_percent) = focal_percent;
+    (device == Device::kCamera ? check.camera_principal_point_sigma_px
+                               : check.projector_principal_point_sigma_px) = principal_px;
+  }
+}
+
+void WarnWhereUndetermined(const HeldOutCheck& h, const LensModelSelection& limits) {
+  auto log = Logger("calibration");
   log->info(
       "held out in turn ({} folds), {} board poses ({} corners) measure {:.1f} um RMS from the "
       "board, scale {:+.0f} ppm; the poses determine the camera's focal length to {:.3f} % and "
       "its principal point to {:.2f} px, the projector's to {:.3f} % and {:.2f} px, "
-      "projector_from_camera to {:.3f} mm and {:.4f} deg (jackknife, corners alone)",
+      "projector_from_camera to {:.3f} mm and {:.4f} deg (jackknife); the corners reach {:.0f} % "
+      "and {:.0f} % of the way to the images' corners",
       h.folds, h.poses, h.points, h.board_rms_um, h.scale_ppm, h.camera_focal_sigma_percent,
       h.camera_principal_point_sigma_px, h.projector_focal_sigma_percent,
       h.projector_principal_point_sigma_px, h.projector_from_camera_sigma_mm,
-      h.projector_from_camera_sigma_deg);
-  const LensModelSelection& limits = options.lens_models;
+      h.projector_from_camera_sigma_deg, 100 * h.camera_field_reach, 100 * h.projector_field_reach);
+  // The camera's reach only: the projector's field is wider, and what the camera does not see of
+  // it is never measured.
+  if (h.camera_field_reach < limits.warn_field_reach)
+    log->warn(
+        "the board's corners reach {:.0f} % of the way to the camera's image corners (less than "
+        "{:.0f} %): its lens's edge is extrapolated; add poses with the board in the corners of "
+        "its field",
+        100 * h.camera_field_reach, 100 * limits.warn_field_reach);
   for (const auto& [device, focal, principal] :
        {std::tuple{"camera", h.camera_focal_sigma_percent, h.camera_principal_point_sigma_px},
         {"projector", h.projector_focal_sigma_percent, h.projector_principal_point_sigma_px}}) {
@@ -379,7 +405,6 @@ LensModels ChooseLensModels(const std::vector<JointView>& views, int camera_widt
         "the board poses leave projector_from_camera uncertain by {:.3f} mm (more than {:.3f}): "
         "add poses over the whole measuring volume",
         h.projector_from_camera_sigma_mm, limits.warn_projector_from_camera_mm);
-  return chosen;
 }
 
 }  // namespace toile::calibration

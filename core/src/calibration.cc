@@ -288,7 +288,8 @@ Status WriteCalibration(const std::filesystem::path& path, const RigCalibration&
          << h.projector_focal_sigma_percent << "projector_principal_point_sigma_px"
          << h.projector_principal_point_sigma_px << "projector_from_camera_sigma_mm"
          << h.projector_from_camera_sigma_mm << "projector_from_camera_sigma_deg"
-         << h.projector_from_camera_sigma_deg << "}";
+         << h.projector_from_camera_sigma_deg << "camera_field_reach" << h.camera_field_reach
+         << "projector_field_reach" << h.projector_field_reach << "}";
     }
     if (c.arm) WriteArm(fs, *c.arm);
     if (c.radiometry) WriteRadiometry(fs, *c.radiometry);
@@ -378,6 +379,8 @@ Result<RigCalibration> ReadCalibration(const std::filesystem::path& path) {
       h["projector_principal_point_sigma_px"] >> held_out.projector_principal_point_sigma_px;
       h["projector_from_camera_sigma_mm"] >> held_out.projector_from_camera_sigma_mm;
       h["projector_from_camera_sigma_deg"] >> held_out.projector_from_camera_sigma_deg;
+      h["camera_field_reach"] >> held_out.camera_field_reach;
+      h["projector_field_reach"] >> held_out.projector_field_reach;
       c.held_out = std::move(held_out);
     }
     if (!fs["arm"].empty()) {

@@ -97,11 +97,14 @@ int RunCalibrate(const CalibrateArgs& args) {
         "board poses held out ({} folds): {:.1f} um RMS from the board, scale {:+.0f} ppm\n"
         "how well the poses determine the rig (jackknife, corners alone): camera focal length "
         "{:.3f} %, principal point {:.2f} px; projector {:.3f} %, {:.2f} px; "
-        "projector_from_camera {:.3f} mm, {:.4f} deg\n",
+        "projector_from_camera {:.3f} mm, {:.4f} deg\n"
+        "the corners reach {:.0f} % (camera) and {:.0f} % (projector) of the way to the images' "
+        "corners\n",
         h.camera_model, h.projector_model, h.folds, h.board_rms_um, h.scale_ppm,
         h.camera_focal_sigma_percent, h.camera_principal_point_sigma_px,
         h.projector_focal_sigma_percent, h.projector_principal_point_sigma_px,
-        h.projector_from_camera_sigma_mm, h.projector_from_camera_sigma_deg);
+        h.projector_from_camera_sigma_mm, h.projector_from_camera_sigma_deg,
+        100 * h.camera_field_reach, 100 * h.projector_field_reach);
   }
   fmt::print("-> {}\n", args.out);
   return 0;

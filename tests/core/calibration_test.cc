@@ -23,8 +23,8 @@ RigCalibration Sample() {
       {0.01, 0.33, -0.02}, {-150.5, 2.25, 30});
   c.projector_rms_px = 0.12;
   c.projector_column_ripple_px = {-0.0094, 0.0005, -0.0001, 0.0003};
-  c.held_out = HeldOutCheck{"k1 k2 p1 p2", "k1", 4,     12,   512,   15.8,  54,
-                            0.138,         1.65, 0.214, 1.61, 0.526, 0.0705};
+  c.held_out = HeldOutCheck{"k1 k2 p1 p2", "k1",  4,    12,    512,    15.8, 54,  0.138,
+                            1.65,          0.214, 1.61, 0.526, 0.0705, 0.93, 0.71};
   return c;
 }
 
@@ -45,6 +45,7 @@ TEST(Calibration, RoundTripsAndOpenCvReadsIt) {
   EXPECT_EQ(back->held_out->camera_model, "k1 k2 p1 p2");
   EXPECT_EQ(back->held_out->points, 512);
   EXPECT_EQ(back->held_out->projector_from_camera_sigma_deg, 0.0705);
+  EXPECT_EQ(back->held_out->projector_field_reach, 0.71);
   // Readable by cv::FileStorage as documented.
   cv::FileStorage fs((dir / "calibration.yaml").string(), cv::FileStorage::READ);
   ASSERT_TRUE(fs.isOpened());

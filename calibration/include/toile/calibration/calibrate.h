@@ -48,6 +48,7 @@ struct LensModelSelection {
   double warn_principal_point_px = 0.3;
   double warn_focal_percent = 0.01;
   double warn_projector_from_camera_mm = 0.05;
+  double warn_field_reach = 0.8;  // HeldOutCheck::camera_field_reach
   template <typename V>
   void Fields(V& v) {
     v("select", select);
@@ -56,6 +57,7 @@ struct LensModelSelection {
     v("warn_principal_point_px", warn_principal_point_px);
     v("warn_focal_percent", warn_focal_percent);
     v("warn_projector_from_camera_mm", warn_projector_from_camera_mm);
+    v("warn_field_reach", warn_field_reach);
   }
   Status Validate() const {
     return Check()
@@ -64,6 +66,7 @@ struct LensModelSelection {
         .Positive("warn_principal_point_px", warn_principal_point_px)
         .Positive("warn_focal_percent", warn_focal_percent)
         .Positive("warn_projector_from_camera_mm", warn_projector_from_camera_mm)
+        .InRange("warn_field_reach", warn_field_reach, 0.0, 1.0)
         .Done();
   }
 };

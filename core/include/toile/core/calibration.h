@@ -35,9 +35,9 @@ struct CalibrationView {
 // What the calibration's own board poses show when each fold of them is left out of the fit in
 // turn (`toile calibrate`'s cross-validation): the lens models it chose; how the poses it did not
 // see are measured by the camera and the projector together (their corners triangulated and
-// moved rigidly onto the board's: RMS; the board's size against its print: ppm); and how well
-// the poses determine the rig (the jackknife's standard deviations over the folds, of fits on
-// the corners alone: the final fit, with the decoded board points, does better).
+// moved rigidly onto the board's: RMS; the board's size against its print: ppm); how well the
+// poses determine the rig (the jackknife's standard deviations over the folds of the joint
+// refinement, each fold left out in turn); and how far the corners reach across the images.
 struct HeldOutCheck {
   std::string camera_model, projector_model;  // e.g. "k1 k2 p1 p2"
   int folds = 0, poses = 0, points = 0;
@@ -46,6 +46,9 @@ struct HeldOutCheck {
   double camera_focal_sigma_percent = 0, camera_principal_point_sigma_px = 0;
   double projector_focal_sigma_percent = 0, projector_principal_point_sigma_px = 0;
   double projector_from_camera_sigma_mm = 0, projector_from_camera_sigma_deg = 0;
+  // How far the corners reach towards the image's corners: the largest distance of one from
+  // the image's centre over the centre's distance to the image's corner (1: a corner).
+  double camera_field_reach = 0, projector_field_reach = 0;
 };
 
 // How one chrome-sphere position of the arm calibration fitted.
