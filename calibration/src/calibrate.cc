@@ -551,10 +551,14 @@ Result<CalibrationResult> CalibrateCameraAndProjector(const CalibrationCapture& 
   const auto& [camera_k, projector_k, projector_from_camera, board_poses] = fit.state;
   const std::vector<DensePoint>& dense = fit.dense;
   if (calibration.held_out) {
-    TOILE_ASSIGN_OR_RETURN(std::vector<FoldRig> folds,
-                           RefineEachFold(refined, start, models, options));
-    SetJackknife(*calibration.held_out, folds);
-    WarnWhereUndetermined(*calibration.held_out, options.lens_models);
+    if (auto folds = RefineEachFold(refined, start, models, options)) {
+      SetJackknife(*calibration.held_out, *folds);
+      WarnWhereUndetermined(*calibration.held_out, options.lens_models);
+    } else {
+      log->warn("the calibration has no held-out figures: with a fold left out, {}",
+                folds.error().message());
+      calibration.held_out.reset();
+    }
   }
   // Residuals per view and device.
   calibration.camera = Unpack(camera_k, capture.camera_width, capture.camera_height);
