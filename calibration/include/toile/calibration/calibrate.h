@@ -34,13 +34,12 @@ struct DistortionModel {
 };
 
 // The lens models chosen by the data (docs/calibration.md): the board poses are split into
-// `folds`; each fold is left out in turn, the camera and the projector fitted on the others, and
-// the fold's corners triangulated by both and moved rigidly onto the board's. Each model of
-// Brown-Conrady (k1; k1 k2; k1 k2 k3; each with or without p1 p2) is scored by that held-out
-// error, the camera's first, then the projector's; a term is kept only where it lowers the error
-// by `min_gain` (a fraction), else it is fixed at 0 and the log says so.
-// The same folds give the calibration's held-out figures (RigCalibration::held_out), and a
-// warning where the poses leave a quantity more uncertain than the warn_ limits.
+// `folds`; each fold is left out in turn, each device fitted alone on the others and the fold's
+// poses reprojected. Each Brown-Conrady model (k1; k1 k2; k1 k2 k3; each with or without p1 p2)
+// is scored by that held-out reprojection, each device on its own; the simplest within
+// `min_gain` (a fraction) of the best is kept, and the terms it leaves out are fixed at 0 (the
+// log says so). The same folds give the calibration's held-out figures (RigCalibration::
+// held_out), and a warning where the poses leave a quantity more uncertain than a warn_ limit.
 struct LensModelSelection {
   bool select = true;  // false: camera_distortion and projector_distortion as given
   int folds = 4;
