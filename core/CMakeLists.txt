@@ -14,6 +14,7 @@ toile_add_library(core
     src/log.cc
     src/progress.cc
     src/recording.cc
+    src/serial_worker.cc
     src/signals.cc
   PUBLIC_LIBS
     Eigen3::Eigen fmt::fmt spdlog::spdlog nlohmann_json::nlohmann_json yaml-cpp::yaml-cpp opencv_core

@@ -125,7 +125,7 @@ Status RunScan(const ScanOptions& options, ScanDevices devices,
   TOILE_RETURN_IF_ERROR(steps.Finish());
   Logger("acquisition")
       ->info("scan into '{}' complete: {} frames ({} captured again after a loss or a tear)",
-             writer.directory().string(), writer.recording().events.size(), steps.retried());
+             writer.directory().string(), writer.event_count(), steps.retried());
   return Ok();
 }
 

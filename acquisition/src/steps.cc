@@ -47,14 +47,10 @@ ScanSteps::ScanSteps(ScanDevices devices, RecordingWriter& writer,
       settings_(settings),
       capture_timeout_(drivers::ToMilliseconds(settings.capture_timeout_ms)),
       move_timeout_(drivers::ToMilliseconds(settings.move_timeout_ms)),
-      completed_(writer.recording().CompletedSteps()),
+      completed_(writer.completed_steps()),
       progress_(progress),
       stop_(std::move(stop)) {
   state_.total = total;
-}
-
-ScanSteps::~ScanSteps() {
-  if (pending_.valid()) pending_.wait();
 }
 
 Status ScanSteps::AddStream(std::string_view stream, nlohmann::json configuration, int identify) {
@@ -93,21 +89,16 @@ Status ScanSteps::Capture(std::string_view stream, const std::string& step, doub
   data["camera_sequence"] = frame.sequence;
   data["device_timestamp_ns"] = frame.device_timestamp_ns;
   TOILE_RETURN_IF_ERROR(Finish());
-  pending_ =
-      std::async(std::launch::async,
-                 [this, state = state_, stream = std::string(stream), step,
-                  image = std::move(frame.image), data = std::move(data)]() mutable -> Status {
-                   TOILE_RETURN_IF_ERROR(writer_.WriteFrame(stream, step, image, std::move(data)));
-                   if (progress_) progress_(state);
-                   return Ok();
-                 });
+  frame_writer_.Start([this, state = state_, stream = std::string(stream), step,
+                       image = std::move(frame.image), data = std::move(data)]() mutable -> Status {
+    TOILE_RETURN_IF_ERROR(writer_.WriteFrame(stream, step, image, std::move(data)));
+    if (progress_) progress_(state);
+    return Ok();
+  });
   return Ok();
 }
 
-Status ScanSteps::Finish() {
-  if (!pending_.valid()) return Ok();
-  return pending_.get();
-}
+Status ScanSteps::Finish() { return frame_writer_.Wait(); }
 
 // One whole frame of what is shown now: a lost or torn one is captured again, up to
 // settings_.capture_retries times, the camera reopened after a loss (a frame of an earlier

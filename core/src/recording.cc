@@ -351,6 +351,15 @@ bool NothingRecorded(const fs::path& directory, bool& journal) {
 
 }  // namespace
 
+RecordingWriter::RecordingWriter(Recording recording, AppendFile journal)
+    : recording_(std::move(recording)),
+      event_count_(recording_.events.size()),
+      last_seq_(recording_.events.empty() ? 0 : recording_.events.back().seq_num),
+      completed_steps_(recording_.CompletedSteps()),
+      journal_(std::move(journal)) {
+  recording_.events = {};
+}
+
 Result<RecordingWriter> RecordingWriter::Create(const fs::path& directory, StartDoc start) {
   std::error_code ec;
   bool cut_journal = false;
@@ -430,8 +439,7 @@ Result<RecordingWriter> RecordingWriter::Resume(const fs::path& directory) {
   RecordingWriter writer(std::move(rec), std::move(journal));
   if (needs_newline) TOILE_RETURN_IF_ERROR(writer.journal_.Append("\n"));
   writer.recording_.truncated_tail.reset();
-  ResumeDoc resume{UnixTimeNow(),
-                   writer.recording_.events.empty() ? 0 : writer.recording_.events.back().seq_num};
+  ResumeDoc resume{UnixTimeNow(), writer.last_seq_};
   TOILE_RETURN_IF_ERROR(writer.AppendLine("resume", ToJson(resume)));
   writer.recording_.resumes.push_back(resume);
   Logger("core")->info("resuming recording '{}' after event {}", directory.string(),
@@ -477,14 +485,16 @@ Result<EventDoc> RecordingWriter::AppendEvent(EventDoc event) {
         fmt::format("recording '{}': event {} (step '{}')", recording_.directory.string(),
                     event.seq_num, event.step_id)));
   }
-  recording_.events.push_back(event);
+  ++event_count_;
+  last_seq_ = event.seq_num;
+  completed_steps_.insert(event.step_id);
   return event;
 }
 
 Result<EventDoc> RecordingWriter::WriteEvent(std::string_view stream, std::string_view step_id,
                                              nlohmann::json data) {
   TOILE_ASSIGN_OR_RETURN(const DescriptorDoc* d, StreamOrError(stream));
-  const uint64_t seq = recording_.events.empty() ? 1 : recording_.events.back().seq_num + 1;
+  const uint64_t seq = last_seq_ + 1;
   return AppendEvent(
       EventDoc{seq, d->uid, d->name, std::string(step_id), UnixTimeNow(), std::move(data), {}});
 }
@@ -492,7 +502,7 @@ Result<EventDoc> RecordingWriter::WriteEvent(std::string_view stream, std::strin
 Result<EventDoc> RecordingWriter::WriteFrame(std::string_view stream, std::string_view step_id,
                                              const AnyImage& frame, nlohmann::json data) {
   TOILE_ASSIGN_OR_RETURN(const DescriptorDoc* d, StreamOrError(stream));
-  const uint64_t seq = recording_.events.empty() ? 1 : recording_.events.back().seq_num + 1;
+  const uint64_t seq = last_seq_ + 1;
   const std::string relative = fmt::format("{}/{:08d}_{}{}", kFramesDirName, seq, d->name,
                                            FrameExtension(frame, frame_format_));
   const fs::path path = recording_.directory / relative;
@@ -514,8 +524,7 @@ Status RecordingWriter::Stop(ExitStatus exit_status, std::string_view reason) {
     return MakeError(ErrorCode::kInvalidArgument, "recording '{}' is already stopped",
                      recording_.directory.string());
   }
-  StopDoc s{recording_.start.uid, UnixTimeNow(), exit_status, std::string(reason),
-            recording_.events.size()};
+  StopDoc s{recording_.start.uid, UnixTimeNow(), exit_status, std::string(reason), event_count_};
   TOILE_RETURN_IF_ERROR(AppendLine("stop", ToJson(s)));
   recording_.stop = s;
   return Ok();

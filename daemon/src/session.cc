@@ -331,7 +331,7 @@ Result<SessionReport> RunSession(
     report.exit = ExitStatus::kFail;
     report.stopped = false;
     report.reason = status.error().message();
-    report.events = writer->recording().events.size();
+    report.events = writer->event_count();
     Logger("daemon.session")
         ->error(
             "{}; the session is paused: free space (or fix the storage), then "
@@ -344,7 +344,7 @@ Result<SessionReport> RunSession(
                                                                  : ExitStatus::kFail;
   report.reason = status ? "" : status.error().message();
   TOILE_RETURN_IF_ERROR(writer->Stop(report.exit, report.reason));
-  report.events = writer->recording().events.size();
+  report.events = writer->event_count();
   return report;
 }
 

@@ -423,6 +423,11 @@ int EmulatedV4l2Device::mapped_buffers() const {
       std::count_if(buffers_.begin(), buffers_.end(), [](const Buffer& b) { return b.mapped; }));
 }
 
+int EmulatedV4l2Device::open_descriptors() const {
+  std::lock_guard lock(mutex_);
+  return static_cast<int>(fds_.size());
+}
+
 int32_t EmulatedV4l2Device::control(uint32_t id) const {
   std::lock_guard lock(mutex_);
   for (const auto& c : controls_)

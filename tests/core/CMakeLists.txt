@@ -9,5 +9,6 @@ toile_add_test(core
     log_test.cc
     progress_test.cc
     recording_test.cc
+    serial_worker_test.cc
   LIBS
     toile::core opencv_calib3d opencv_imgproc opencv_imgcodecs)

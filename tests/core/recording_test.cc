@@ -212,7 +212,7 @@ TEST(Recording, ResumeContinuesAfterTheLastCompleteEvent) {
   WriteLines(journal, lines, R"({"name":"event","doc":{"seq_)");
   auto writer = RecordingWriter::Resume(dir / "s");
   ASSERT_TRUE(writer) << writer.error().message();
-  EXPECT_EQ(writer->recording().events.size(), 4u);
+  EXPECT_EQ(writer->event_count(), 4u);
   ASSERT_TRUE(writer->AddStream("geometry"));  // already declared: the same descriptor
   auto event = writer->WriteFrame("geometry", "pattern-3", AnyImage(Frame(3)));
   ASSERT_TRUE(event);
@@ -273,7 +273,7 @@ TEST(Recording, ResumeAfterACompleteLastLineWithoutItsNewline) {
   ASSERT_TRUE(WriteFileAtomic(journal, text));
   auto writer = RecordingWriter::Resume(dir / "s");
   ASSERT_TRUE(writer) << writer.error().message();
-  EXPECT_EQ(writer->recording().events.size(), 4u);
+  EXPECT_EQ(writer->event_count(), 4u);
   ASSERT_TRUE(writer->WriteFrame("geometry", "pattern-3", AnyImage(Frame(3))));
   ASSERT_TRUE(writer->Stop(ExitStatus::kSuccess));
   auto rec = ReadRecording(dir / "s");

@@ -7,6 +7,7 @@ toile_add_test(daemon
     example_config_test.cc
     faults_test.cc
     hostile_client_test.cc
+    soak_test.cc
     stress_test.cc
     toiled_test.cc
   LIBS

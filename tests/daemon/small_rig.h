@@ -19,6 +19,7 @@ namespace toile::testing {
 struct SmallRig {
   int frame_interval_ms = 0;  // the camera's frame period; 0: as fast as it renders
   std::string rings = "[{elevation_deg: 40, count: 6}]";  // the reflectance scan's lamps
+  std::string reflectance_exposures_us = "[5000]";        // the frames of each lamp
   std::string camera_extra;  // appended inside the camera's section (", faults: {...}")
   std::string extra;         // appended to the configuration (whole sections)
 };
@@ -47,13 +48,14 @@ inline std::filesystem::path WriteSmallRig(const std::filesystem::path& dir,
     replacement += "  frame_interval_ms: " + std::to_string(rig.frame_interval_ms) + "\n";
   rig_file.replace(rig_file.find(spp), spp.size(), replacement);
   std::ofstream(dir / "rig.yaml") << rig_file;
-  std::ofstream(dir / "toiled.yaml") << SimDevices(rig.camera_extra) << "scan:\n"
-                                     << "  geometry_exposures_us: [4000]\n"
-                                     << "  reflectance_exposures_us: [5000]\n"
-                                     << "  phase_steps: 4\n"
-                                     << "  rings: " << rig.rings << "\n"
-                                     << "storage: {margin_mb: 1}\n"
-                                     << rig.extra;
+  std::ofstream(dir / "toiled.yaml")
+      << SimDevices(rig.camera_extra) << "scan:\n"
+      << "  geometry_exposures_us: [4000]\n"
+      << "  reflectance_exposures_us: " << rig.reflectance_exposures_us << "\n"
+      << "  phase_steps: 4\n"
+      << "  rings: " << rig.rings << "\n"
+      << "storage: {margin_mb: 1}\n"
+      << rig.extra;
   return dir / "toiled.yaml";
 }
 

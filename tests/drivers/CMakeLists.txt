@@ -24,7 +24,7 @@ add_dependencies(toile_drivers_tests toile-sim-arm)
 find_program(UMOCKDEV_RUN umockdev-run REQUIRED)
 add_test(NAME drivers/LightCrafter.UnderUmockdev
          COMMAND ${UMOCKDEV_RUN} --device ${CMAKE_CURRENT_SOURCE_DIR}/data/lightcrafter.umockdev --
-                 $<TARGET_FILE:toile_drivers_tests> --gtest_filter=LightCrafter.UnderUmockdevRealLibusbFindsOpensAndClaimsIt)
+                 $<TARGET_FILE:toile_drivers_tests> --gtest_filter=LightCrafter.UnderUmockdev*)
 set_tests_properties(drivers/LightCrafter.UnderUmockdev PROPERTIES LABELS drivers TIMEOUT 120
                      FAIL_REGULAR_EXPRESSION "SKIPPED")
 if(TOILE_SANITIZE STREQUAL "address")

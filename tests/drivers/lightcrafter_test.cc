@@ -8,6 +8,7 @@
 
 #include <algorithm>
 
+#include "open_descriptors.h"
 #include "toile/sim/dlpc350.h"
 #include "xvfb.h"
 
@@ -176,6 +177,20 @@ TEST(LightCrafter, UnderUmockdevRealLibusbFindsOpensAndClaimsIt) {
   auto status = device.Read(Dlpc350Command::kMainStatus);
   ASSERT_FALSE(status);
   EXPECT_THAT(status.error().message(), HasSubstr("0451:6401"));
+}
+
+// libusb's context, device handle and claimed interface are given back on every close.
+TEST(LightCrafter, UnderUmockdevAThousandOpensLeakNoDescriptor) {
+  if (!std::getenv("UMOCKDEV_DIR")) GTEST_SKIP() << "runs under umockdev-run (its own CTest test)";
+  auto first = OpenUsbHid(kLightCrafterVendor, kLightCrafterProduct);
+  ASSERT_TRUE(first) << first.error().message();
+  first->reset();
+  const size_t before = testing::OpenDescriptors();
+  for (int i = 0; i < 1000; ++i) {
+    auto opened = OpenUsbHid(kLightCrafterVendor, kLightCrafterProduct);
+    ASSERT_TRUE(opened) << "cycle " << i << ": " << opened.error().message();
+  }
+  EXPECT_EQ(testing::OpenDescriptors(), before);
 }
 
 }  // namespace

@@ -100,7 +100,7 @@ TEST(Scan, ResumedScanHoldsEveryStepOnce) {
   }
   auto writer = RecordingWriter::Resume(dir / "s");
   ASSERT_TRUE(writer) << writer.error().message();
-  const size_t before = writer->recording().events.size();
+  const size_t before = writer->event_count();
   EXPECT_GE(before, 5u);
   ASSERT_TRUE(RunScan(options.scan, {*rig.camera, *rig.projector, *rig.arm}, patterns, descriptor,
                       *writer));
@@ -179,7 +179,7 @@ TEST(Scan, LostAndTornFramesAreCapturedAgain) {
   ASSERT_FALSE(status);
   EXPECT_THAT(status.error().message(), ::testing::HasSubstr("step 'geometry/p"));
   EXPECT_THAT(status.error().message(), ::testing::HasSubstr("capture_retries 0"));
-  EXPECT_GT(writer->recording().events.size(), 0u) << "the frames before it are kept";
+  EXPECT_GT(writer->event_count(), 0u) << "the frames before it are kept";
 
   options.scan.capture_retries = 11;
   auto refused = options.scan.Validate();

@@ -5,7 +5,6 @@
 #pragma once
 
 #include <functional>
-#include <future>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <stop_token>
@@ -13,6 +12,7 @@
 #include <vector>
 
 #include "toile/core/recording.h"
+#include "toile/core/serial_worker.h"
 #include "toile/drivers/camera.h"
 #include "toile/drivers/light_arm.h"
 #include "toile/drivers/projector.h"
@@ -57,17 +57,17 @@ enum class Identify { kCamera = 1, kProjector = 2, kArm = 4 };
 constexpr int operator|(Identify a, Identify b) { return int(a) | int(b); }
 constexpr int operator|(int a, Identify b) { return a | int(b); }
 
-// The steps of one plan's run. Frames are captured and written with one background task while
-// the next is captured; at most one write is in flight, so the journal keeps capture order and
-// an error stops the scan at the next frame.
+// The steps of one plan's run. Each frame is written on the scan's writer thread while the next
+// is captured; at most one write is in flight, so the journal keeps capture order and an error
+// stops the scan at the next frame.
 class ScanSteps {
  public:
   // `total`: the frames of the whole plan (the progress).
   ScanSteps(ScanDevices devices, RecordingWriter& writer, const CaptureSettingsOptions& settings,
             int total, const std::function<void(const ScanProgress&)>& progress,
             std::stop_token stop);
-  // Whatever happens, the frame being written is finished before the scan returns.
-  ~ScanSteps();
+  // Whatever happens, the frame being written is finished before the scan returns (the
+  // writer thread's destructor waits for it).
 
   ScanDevices devices() const { return devices_; }
   std::stop_token stop() const { return stop_; }
@@ -112,8 +112,8 @@ class ScanSteps {
   const std::function<void(const ScanProgress&)>& progress_;
   std::stop_token stop_;
   ScanProgress state_;
-  std::future<Status> pending_;
   int retried_ = 0;
+  SerialWorker frame_writer_;  // last: its task, which uses the members above, ends first
 };
 
 // {"azimuth_deg": …, "elevation_deg": …}, and a list of them.

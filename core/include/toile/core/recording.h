@@ -140,18 +140,25 @@ class RecordingWriter {
 
   Status Stop(ExitStatus exit_status, std::string_view reason = {});
 
+  // The session's start, streams, resumes and stop. Its events are not kept, so that a writer's
+  // memory does not grow with the scan: only their count, the last sequence number and the steps
+  // they completed (ReadRecording has the events).
   const Recording& recording() const { return recording_; }
+  size_t event_count() const { return event_count_; }
+  const std::set<std::string>& completed_steps() const { return completed_steps_; }
   const std::filesystem::path& directory() const { return recording_.directory; }
   void set_frame_format(FrameFileFormat format) { frame_format_ = format; }
 
  private:
-  RecordingWriter(Recording recording, AppendFile journal)
-      : recording_(std::move(recording)), journal_(std::move(journal)) {}
+  RecordingWriter(Recording recording, AppendFile journal);
   Status AppendLine(std::string_view name, const nlohmann::json& doc);
   Result<EventDoc> AppendEvent(EventDoc event);
   Result<const DescriptorDoc*> StreamOrError(std::string_view stream) const;
 
-  Recording recording_;
+  Recording recording_;  // without events
+  size_t event_count_ = 0;
+  uint64_t last_seq_ = 0;
+  std::set<std::string> completed_steps_;
   AppendFile journal_;
   FrameFileFormat frame_format_ = FrameFileFormat::kPng;
 };

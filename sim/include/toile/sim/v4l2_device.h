@@ -63,6 +63,7 @@ class EmulatedV4l2Device : public drivers::V4l2Io {
   std::vector<std::string> Violations() const;
   int queued_buffers() const;  // buffers the application has handed to the device
   int mapped_buffers() const;
+  int open_descriptors() const;        // descriptors the application has open on the device
   double exposure_us() const;          // the exposure frames are taken with now
   int32_t control(uint32_t id) const;  // a control's value as set (-1: no such control)
 
