@@ -59,7 +59,7 @@ tsan: deps
 	cmake -S . -B $(TSAN_DIR) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
 	  -DTOILE_SANITIZE=thread -DTOILE_BUILD_BENCH=OFF
 	cmake --build $(TSAN_DIR) -j $(JOBS)
-	cd $(TSAN_DIR) && TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
+	cd $(TSAN_DIR) && TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1:suppressions=$(CURDIR)/tests/tsan.supp \
 	  ctest --output-on-failure -j $(JOBS) --timeout 1800 -R '^(daemon|drivers)/' $(CTEST_FLAGS)
 
 # A small simulated scan killed with SIGKILL at 100 random moments and resumed (the suite: 12).

@@ -16,6 +16,7 @@ toile_add_library(core
     src/recording.cc
     src/serial_worker.cc
     src/signals.cc
+    src/thread_sanitizer.cc
   PUBLIC_LIBS
     Eigen3::Eigen fmt::fmt spdlog::spdlog nlohmann_json::nlohmann_json yaml-cpp::yaml-cpp opencv_core
   PRIVATE_LIBS

@@ -190,7 +190,7 @@ Result<RadiometricCalibration> ReadRadiometry(const cv::FileNode& node, const st
   TOILE_RETURN_IF_ERROR(number("lamp_intensity", r.lamp_intensity));
   TOILE_RETURN_IF_ERROR(number("setting_exponent", r.setting_exponent));
   cv::Mat scale;
-  node["lamp_scale"] >> scale;
+  ReadSmallMatrix(node["lamp_scale"], scale);
   if (scale.total() != 3) {
     return MakeError(ErrorCode::kNotFound, "{}: 'radiometry.lamp_scale' needs 3 values (R, G, B)",
                      where);

@@ -89,5 +89,31 @@ TEST(Calibration, WrongFilesAreRefusedNamingTheKey) {
   EXPECT_EQ(ReadCalibration(dir / "missing.yaml").error().code(), ErrorCode::kNotFound);
 }
 
+// A matrix header that lies about its size is refused before OpenCV allocates for it: the
+// radiometry's lamp_scale with rows 'r' asked for 48 GiB (found by fuzzing).
+TEST(Calibration, ALyingLampScaleHeaderIsRefusedWithoutAllocating) {
+  toile::testing::TempDir dir;
+  RigCalibration c = Sample();
+  c.radiometry = RadiometricCalibration{};
+  c.radiometry->dark_level_dn = 64;
+  c.radiometry->full_scale_dn = 4095;
+  c.radiometry->lamp_scale = {0.16, 0.16, 0.16};
+  c.radiometry->lamp_intensity = 1;
+  ASSERT_TRUE(WriteCalibration(dir / "good.yaml", c));
+  ASSERT_TRUE(ReadCalibration(dir / "good.yaml"));
+  auto text = ReadFileText(dir / "good.yaml");
+  ASSERT_TRUE(text);
+  const size_t rows = text->find("rows: 1", text->find("lamp_scale"));
+  ASSERT_NE(rows, std::string::npos);
+  for (const char* lie : {"rows: r", "rows: 1000000000"}) {
+    std::string bad = *text;
+    bad.replace(rows, 7, lie);
+    ASSERT_TRUE(WriteFileAtomic(dir / "bad.yaml", std::string_view(bad)));
+    auto read = ReadCalibration(dir / "bad.yaml");
+    ASSERT_FALSE(read) << lie;
+    EXPECT_THAT(read.error().message(), HasSubstr("radiometry.lamp_scale")) << lie;
+  }
+}
+
 }  // namespace
 }  // namespace toile
