@@ -54,13 +54,14 @@ sanitize: deps
 	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 ctest --output-on-failure -j $(JOBS) \
 	  --timeout 1800 $(CTEST_FLAGS)
 
-# The daemon's and the drivers' tests under ThreadSanitizer.
+# The daemon's and the drivers' tests under ThreadSanitizer (not the whole demo: hours there).
 tsan: deps
 	cmake -S . -B $(TSAN_DIR) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
 	  -DTOILE_SANITIZE=thread -DTOILE_BUILD_BENCH=OFF
 	cmake --build $(TSAN_DIR) -j $(JOBS)
 	cd $(TSAN_DIR) && TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1:suppressions=$(CURDIR)/tests/tsan.supp \
-	  ctest --output-on-failure -j $(JOBS) --timeout 1800 -R '^(daemon|drivers)/' $(CTEST_FLAGS)
+	  ctest --output-on-failure -j $(JOBS) --timeout 1800 -R '^(daemon|drivers)/' -E 'Demo\.' \
+	  $(CTEST_FLAGS)
 
 # A small simulated scan killed with SIGKILL at 100 random moments and resumed (the suite: 12).
 crash: build

@@ -67,10 +67,12 @@ TEST(Soak, TenThousandFramesKeepToiledsMemoryBounded) {
   ASSERT_GT(settled_kib, 0) << "toiled ended before its 2,000th frame";
   const double growth_mib = (largest_kib - settled_kib) / 1024.0;
   std::printf(
-      "toiled's resident set: %.1f MiB after %zu frames, at most %.1f MiB (at %zu of %zu)\n",
-      settled_kib / 1024.0, kSettled, largest_kib / 1024.0, frames_at_largest,
+      "toiled's resident set: %.1f MiB after %zu frames, at most %.1f MiB (+%.1f, at %zu of %zu)\n",
+      settled_kib / 1024.0, kSettled, largest_kib / 1024.0, growth_mib, frames_at_largest,
       recording->events.size());
+#ifndef TOILE_SANITIZED  // the sanitizers' own allocators and shadow memory grow beside it
   EXPECT_LT(growth_mib, 4.0) << "toiled's memory grows with the scan's frames";
+#endif
 }
 
 }  // namespace

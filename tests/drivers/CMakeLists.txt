@@ -31,4 +31,8 @@ if(TOILE_SANITIZE STREQUAL "address")
   # umockdev preloads its library ahead of ASan's runtime, which ASan refuses unless told.
   set_tests_properties(drivers/LightCrafter.UnderUmockdev PROPERTIES ENVIRONMENT
                        "ASAN_OPTIONS=verify_asan_link_order=0:detect_leaks=1:abort_on_error=1")
+elseif(TOILE_SANITIZE STREQUAL "thread")
+  # Under TSan the program runs without umockdev's environment (its tests skip themselves):
+  # the libusb path is not checked for races there.
+  set_tests_properties(drivers/LightCrafter.UnderUmockdev PROPERTIES DISABLED TRUE)
 endif()
