@@ -30,12 +30,14 @@ using namespace std::chrono_literals;
 constexpr double kExposureUs = 4000;
 
 // A camera under test, with the projector that changes what it sees (white is pattern 0, black
-// pattern 1 of the prepared sequence) and whatever else it needs kept alive.
+// pattern 1 of the prepared sequence) and whatever else it needs kept alive. Destroyed in
+// reverse: the camera, then its peer, whose threads ask the projector what it shows, then the
+// projector (ThreadSanitizer saw the projector go first, under the fake GigE camera's thread).
 struct CameraRig {
   std::shared_ptr<sim::SimWorld> world;
+  std::unique_ptr<Projector> projector;
   // The fake GigE camera, the emulated device, the recording: it outlives the camera.
   std::shared_ptr<void> peer;
-  std::unique_ptr<Projector> projector;
   std::unique_ptr<Camera> camera;
   PixelFormat format = PixelFormat::kMono8;
 };
