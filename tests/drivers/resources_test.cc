@@ -13,13 +13,13 @@
 #include "../core/test_dir.h"
 #include "open_descriptors.h"
 #include "pty_pair.h"
+#include "small_world.h"
 #include "toile/drivers/aravis_camera.h"
 #include "toile/drivers/display_projector.h"
 #include "toile/drivers/modbus_arm.h"
 #include "toile/drivers/sim_arm_server.h"
 #include "toile/drivers/v4l2_camera.h"
 #include "toile/sim/gige_camera.h"
-#include "toile/sim/rig.h"
 #include "toile/sim/v4l2_device.h"
 #include "xvfb.h"
 
@@ -28,19 +28,9 @@ namespace {
 
 using namespace std::chrono_literals;
 using testing::OpenDescriptors;
+using testing::SmallWorld;
 
 constexpr int kCycles = 1000;
-const std::string kSmallRig = std::string(TOILE_SOURCE_DIR) + "/tests/sim/data/small-rig.yaml";
-
-std::shared_ptr<sim::SimWorld> SmallWorld() {
-  auto rig = sim::LoadSimRig(kSmallRig);
-  EXPECT_TRUE(rig) << rig.error().message();
-  if (!rig) return nullptr;
-  rig->camera.samples_per_pixel = 1;
-  auto world = sim::SimWorld::Create(*rig);
-  EXPECT_TRUE(world) << world.error().message();
-  return world ? std::move(*world) : nullptr;
-}
 
 TEST(Resources, AThousandModbusReconnectsLeakNoDescriptor) {
   SimArmServerOptions server_options;
