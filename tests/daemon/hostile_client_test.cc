@@ -109,13 +109,6 @@ void ExpectDocumentedError(const Reply& r, int status, const std::string& what) 
   EXPECT_EQ(r.body.dump().find("/tmp"), std::string::npos) << what << ": a path in " << r.body;
 }
 
-long RssKb(pid_t pid) {
-  std::ifstream status(fmt::format("/proc/{}/status", pid));
-  for (std::string line; std::getline(status, line);)
-    if (line.starts_with("VmRSS:")) return std::stol(line.substr(6));
-  return -1;
-}
-
 bool Alive(pid_t pid) { return kill(pid, 0) == 0 && waitpid(pid, nullptr, WNOHANG) == 0; }
 
 std::string Get(const std::string& path, const std::string& token,
@@ -211,7 +204,7 @@ TEST_F(Hostile, MalformedAndOversizedRequestsGetJsonErrorsAndTheDaemonLives) {
 
   // Limits, before anything is authenticated.
   const std::string huge(64 << 20, 'a');
-  const long rss_before = RssKb(pid_);
+  const long rss_before = testing::ResidentKib(pid_);
   ExpectDocumentedError(
       Parse(Exchange(port_, "GET /api/v1/status HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Big: " + huge)),
       431, "a 64 MiB header line");
@@ -244,7 +237,7 @@ TEST_F(Hostile, MalformedAndOversizedRequestsGetJsonErrorsAndTheDaemonLives) {
   ExpectDocumentedError(
       Parse(Exchange(port_, "\x16\x03\x01\x02\x00\x01\x00\x01\xfc\x03\x03\r\n\r\n")), 400,
       "a TLS hello");
-  const long grew = RssKb(pid_) - rss_before;
+  const long grew = testing::ResidentKib(pid_) - rss_before;
   EXPECT_LT(grew, 16 * 1024) << "memory grew with what was sent";
   std::printf("a 64 MiB header line and the oversized bodies: RSS grew %ld KiB\n", grew);
 
@@ -306,7 +299,7 @@ TEST_F(Hostile, TheEmergencyStopIsAnsweredWithinASecondUnderLoad) {
       break;
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
-  const long rss_before = RssKb(pid_);
+  const long rss_before = testing::ResidentKib(pid_);
 
   std::vector<int> held;
   for (int i = 0; i < 30; ++i) {
@@ -338,7 +331,7 @@ TEST_F(Hostile, TheEmergencyStopIsAnsweredWithinASecondUnderLoad) {
   EXPECT_THAT(stop.body["devices"]["arm"]["did"].get<std::string>(), HasSubstr("lamp off"));
   EXPECT_EQ(stop.body["devices"]["projector"]["did"], "black");
 
-  const long grew = RssKb(pid_) - rss_before;
+  const long grew = testing::ResidentKib(pid_) - rss_before;
 #ifndef TOILE_SANITIZED  // ASan holds freed memory in its quarantine (256 MB): RSS measures that
   EXPECT_LT(grew, 16 * 1024) << "memory grew under the load";
 #endif

@@ -95,6 +95,14 @@ inline pid_t SpawnSessionToiled(const std::filesystem::path& config,
   return SpawnToiled(args, log, env);
 }
 
+// The resident set of `pid` in KiB; 0 once it has gone (a zombie has no VmRSS either).
+inline long ResidentKib(pid_t pid) {
+  std::ifstream status("/proc/" + std::to_string(pid) + "/status");
+  for (std::string line; std::getline(status, line);)
+    if (line.starts_with("VmRSS:")) return std::stol(line.substr(6));
+  return 0;
+}
+
 // The exit status of `pid`, 128 + the signal when a signal ended it.
 inline int WaitExit(pid_t pid) {
   int status = 0;

@@ -4,7 +4,6 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
-#include <fstream>
 #include <thread>
 
 #include "../core/test_dir.h"
@@ -15,15 +14,6 @@ namespace toile::daemon {
 namespace {
 
 namespace fs = std::filesystem;
-
-// The resident set of `pid` in KiB; 0 once it has gone.
-long ResidentKib(pid_t pid) {
-  std::ifstream status("/proc/" + std::to_string(pid) + "/status");
-  std::string line;
-  while (std::getline(status, line))
-    if (line.rfind("VmRSS:", 0) == 0) return std::stol(line.substr(6));
-  return 0;
-}
 
 size_t FilesIn(const fs::path& dir) {
   std::error_code ec;
@@ -53,7 +43,7 @@ TEST(Soak, TenThousandFramesKeepToiledsMemoryBounded) {
   constexpr size_t kSettled = 2000;
   long settled_kib = 0, largest_kib = 0;
   size_t frames_at_largest = 0;
-  for (long kib; (kib = ResidentKib(pid)) > 0;) {  // a zombie has no VmRSS
+  for (long kib; (kib = testing::ResidentKib(pid)) > 0;) {
     const size_t frames = FilesIn(session / "frames");
     if (!settled_kib && frames >= kSettled) settled_kib = kib;
     if (settled_kib && kib > largest_kib) largest_kib = kib, frames_at_largest = frames;

@@ -66,8 +66,6 @@ class ScanSteps {
   ScanSteps(ScanDevices devices, RecordingWriter& writer, const CaptureSettingsOptions& settings,
             int total, const std::function<void(const ScanProgress&)>& progress,
             std::stop_token stop);
-  // Whatever happens, the frame being written is finished before the scan returns (the
-  // writer thread's destructor waits for it).
 
   ScanDevices devices() const { return devices_; }
   std::stop_token stop() const { return stop_; }
@@ -113,7 +111,9 @@ class ScanSteps {
   std::stop_token stop_;
   ScanProgress state_;
   int retried_ = 0;
-  SerialWorker frame_writer_;  // last: its task, which uses the members above, ends first
+  // Last: whatever happens, the frame being written is finished (its destructor waits) before
+  // the members its task uses go.
+  SerialWorker frame_writer_;
 };
 
 // {"azimuth_deg": …, "elevation_deg": …}, and a list of them.
