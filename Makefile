@@ -10,7 +10,7 @@ FUZZ_DIR ?= build-fuzz
 SANITIZE_DIR ?= build-sanitize
 TSAN_DIR ?= build-tsan
 
-.PHONY: all deps configure build test demo verify bench fuzz sanitize tsan crash install clean format format-check
+.PHONY: all deps configure build test demo verify bench fuzz sanitize tsan crash faults install clean format format-check
 
 all: build
 
@@ -66,6 +66,11 @@ tsan: deps
 # A small simulated scan killed with SIGKILL at 100 random moments and resumed (the suite: 12).
 crash: build
 	cd $(BUILD_DIR) && TOILE_CRASH_KILLS=100 ctest --output-on-failure -R 'daemon/Crash\.'
+
+# Every k of every file-system call of a small simulated scan failed in turn, and resumed (the
+# suite: each call's first, middle and last). Not through CTest, whose 600 s limit it exceeds.
+faults: build
+	cd $(BUILD_DIR)/tests/daemon && TOILE_FAULT_SWEEP=all ./toile_daemon_tests --gtest_filter='Faults.*'
 
 # The programs, libraries, the systemd unit, the udev rules and the docs under PREFIX.
 install: build

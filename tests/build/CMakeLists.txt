@@ -22,6 +22,11 @@ endfunction()
 toile_layering_test(core_cannot_include_drivers probe_core_includes_drivers fail "toile/drivers/camera.h")
 toile_layering_test(drivers_can_include_drivers probe_drivers_includes_drivers pass "")
 toile_layering_test(undeclared_dependency_fails_to_link probe_core_calls_drivers fail "undefined reference")
+if(sanitize_flags)
+  # A sanitised build links shared libraries without --no-undefined (the runtime is the
+  # program's), so an undeclared dependency links there: the unsanitised build checks it.
+  set_tests_properties(build/undeclared_dependency_fails_to_link PROPERTIES DISABLED TRUE)
+endif()
 toile_layering_test(declared_dependency_links probe_drivers_calls_drivers pass "")
 
 # The systemd unit as make install writes it, checked by systemd itself (its ExecStart pointed at

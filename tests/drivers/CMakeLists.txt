@@ -10,6 +10,7 @@ toile_add_test(drivers
     modbus_arm_test.cc
     projector_conformance_test.cc
     registry_test.cc
+    resident_display_libraries.cc
     resources_test.cc
     v4l2_camera_test.cc
   LIBS

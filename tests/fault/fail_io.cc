@@ -3,6 +3,9 @@
 // goes through. Configured by the environment:
 //   TOILE_FAIL_IO="write:7:ENOSPC"   the call (open, write, fsync, fdatasync, rename), k, errno
 //   TOILE_FAIL_IO_UNDER=/tmp/x/s     only paths under this folder are counted
+//   TOILE_FAIL_IO=count              nothing fails; at exit, the calls of each kind are written
+//                                    to stderr ("fail_io: counted open 12 write 340 ..."), so
+//                                    that a sweep knows how far k goes
 // When the call fails it writes a line to stderr, so that a test sees it happened.
 #include <dlfcn.h>
 #include <fcntl.h>
@@ -22,8 +25,13 @@ struct Plan {
   std::string call, under;
   long k = 0;
   int error = 0;
-  bool armed = false;
+  bool armed = false;     // one call fails
+  bool counting = false;  // every call is counted, none fails
 };
+
+// The calls the shim knows, in the order of the count's line.
+constexpr const char* kCalls[] = {"open", "write", "fsync", "fdatasync", "rename"};
+constexpr int kCallCount = 5;
 
 const Plan& ThePlan() {
   static const Plan plan = [] {
@@ -32,13 +40,17 @@ const Plan& ThePlan() {
     const char* under = std::getenv("TOILE_FAIL_IO_UNDER");
     if (!spec || !under) return p;
     const std::string s = spec;
+    p.under = under;
+    if (s == "count") {
+      p.counting = true;
+      return p;
+    }
     const size_t a = s.find(':'), b = s.find(':', a + 1);
     if (a == std::string::npos || b == std::string::npos) return p;
     p.call = s.substr(0, a);
     p.k = std::atol(s.substr(a + 1, b - a - 1).c_str());
     const std::string name = s.substr(b + 1);
     p.error = name == "ENOSPC" ? ENOSPC : name == "EIO" ? EIO : name == "EMFILE" ? EMFILE : EIO;
-    p.under = under;
     p.armed = p.k > 0;
     return p;
   }();
@@ -46,6 +58,21 @@ const Plan& ThePlan() {
 }
 
 std::atomic<long> counted{0};
+std::atomic<long> counts[kCallCount];
+
+int CallIndex(const char* call) {
+  for (int i = 0; i < kCallCount; ++i)
+    if (std::strcmp(kCalls[i], call) == 0) return i;
+  return 0;
+}
+
+// The count's line, written when the process exits normally.
+__attribute__((destructor)) void WriteCounts() {
+  if (!ThePlan().counting) return;
+  std::fprintf(stderr, "fail_io: counted");
+  for (int i = 0; i < kCallCount; ++i) std::fprintf(stderr, " %s %ld", kCalls[i], counts[i].load());
+  std::fprintf(stderr, "\n");
+}
 
 bool Under(const char* path) {
   const Plan& p = ThePlan();
@@ -64,11 +91,18 @@ bool FdUnder(int fd) {
 // True when this call is the one to fail (errno is then set).
 bool Fails(const char* call, bool under) {
   const Plan& p = ThePlan();
+  if (p.counting && under) ++counts[CallIndex(call)];
   if (!p.armed || !under || p.call != call) return false;
   if (++counted != p.k) return false;
   std::fprintf(stderr, "fail_io: %s call %ld fails with %s\n", call, p.k, std::strerror(p.error));
   errno = p.error;
   return true;
+}
+
+// Whether a call on a descriptor is worth resolving its path (a readlink) for.
+bool Watched(const char* call) {
+  const Plan& p = ThePlan();
+  return p.counting || (p.armed && p.call == call);
 }
 
 template <typename F>
@@ -82,21 +116,19 @@ extern "C" {
 
 ssize_t write(int fd, const void* data, size_t size) {
   static auto next = Next<ssize_t (*)(int, const void*, size_t)>("write");
-  if (fd > 2 && ThePlan().armed && ThePlan().call == "write" && Fails("write", FdUnder(fd)))
-    return -1;
+  if (fd > 2 && Watched("write") && Fails("write", FdUnder(fd))) return -1;
   return next(fd, data, size);
 }
 
 int fsync(int fd) {
   static auto next = Next<int (*)(int)>("fsync");
-  if (ThePlan().armed && ThePlan().call == "fsync" && Fails("fsync", FdUnder(fd))) return -1;
+  if (Watched("fsync") && Fails("fsync", FdUnder(fd))) return -1;
   return next(fd);
 }
 
 int fdatasync(int fd) {
   static auto next = Next<int (*)(int)>("fdatasync");
-  if (ThePlan().armed && ThePlan().call == "fdatasync" && Fails("fdatasync", FdUnder(fd)))
-    return -1;
+  if (Watched("fdatasync") && Fails("fdatasync", FdUnder(fd))) return -1;
   return next(fd);
 }
 
