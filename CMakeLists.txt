@@ -31,7 +31,11 @@ elseif(TOILE_SANITIZE STREQUAL "thread")
 elseif(TOILE_SANITIZE)
   message(FATAL_ERROR "TOILE_SANITIZE='${TOILE_SANITIZE}': address, thread or empty")
 endif()
+# Instrumented numerical code runs four to five times slower (a lens test: 90 s, 420 s under
+# ASan): a sanitised build's tests get eight times as long.
+set(TOILE_TEST_TIMEOUT_SCALE 1)
 if(sanitize_flags)
+  set(TOILE_TEST_TIMEOUT_SCALE 8)
   add_compile_definitions(TOILE_SANITIZED=1)  # the tests that preload a shim skip themselves
   add_compile_options(${sanitize_flags} -fno-omit-frame-pointer)
   if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")

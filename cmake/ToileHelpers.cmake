@@ -33,6 +33,7 @@ endfunction()
 # One GoogleTest executable per module; each test case becomes a CTest test named <module>/<Suite>.<Case>.
 # RESOURCE_LOCK: the module's tests hold a shared resource (a fixed port) and never run two at once.
 # EXCLUDE: test cases left out of discovery (those the module's CMakeLists runs its own way).
+# TIMEOUT: seconds (300 unless given), times TOILE_TEST_TIMEOUT_SCALE in a sanitised build.
 # SERIAL: test cases that run with no other test beside them (timings: a ratio measured while
 # another test loads both cores is the other test's figure).
 function(toile_add_test module)
@@ -49,6 +50,7 @@ function(toile_add_test module)
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
   endif()
+  math(EXPR ARG_TIMEOUT "${ARG_TIMEOUT} * ${TOILE_TEST_TIMEOUT_SCALE}")
   set(target toile_${module}_tests)
   add_executable(${target} ${ARG_SOURCES})
   target_link_libraries(${target} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gmock GTest::gtest_main)

@@ -1,5 +1,8 @@
+# The long ones get the sanitised build's scale (CMakeLists.txt: TOILE_TEST_TIMEOUT_SCALE).
+math(EXPR scan_timeout "300 * ${TOILE_TEST_TIMEOUT_SCALE}")
+math(EXPR walkthrough_timeout "900 * ${TOILE_TEST_TIMEOUT_SCALE}")
 add_test(NAME cli/scan_decode_compare COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:toile> ${PROJECT_SOURCE_DIR})
-set_tests_properties(cli/scan_decode_compare PROPERTIES LABELS cli TIMEOUT 300)
+set_tests_properties(cli/scan_decode_compare PROPERTIES LABELS cli TIMEOUT ${scan_timeout})
 add_test(NAME cli/view COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/view_test.sh $<TARGET_FILE:toile> ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli/view PROPERTIES LABELS cli TIMEOUT 120 SKIP_RETURN_CODE 77)
 
@@ -10,7 +13,7 @@ target_link_libraries(colour_check PRIVATE toile::core)
 # The README's walkthrough (scripts/walkthrough): every command it lists, in its order, with its
 # flags, each one's outputs checked; and the README holding the script's list unchanged.
 add_test(NAME cli/walkthrough COMMAND ${PROJECT_SOURCE_DIR}/scripts/walkthrough)
-set_tests_properties(cli/walkthrough PROPERTIES LABELS cli TIMEOUT 900
+set_tests_properties(cli/walkthrough PROPERTIES LABELS cli TIMEOUT ${walkthrough_timeout}
                      ENVIRONMENT BUILD_DIR=${PROJECT_BINARY_DIR}
                      RESOURCE_LOCK api_port_8750)
 add_test(NAME cli/readme_holds_the_walkthrough
