@@ -120,7 +120,7 @@ TEST(ArmCalibration, LampDirectionsWithinThreeTenthsOfADegreeOverThePlan) {
   auto back = ReadCalibration(dir.path() / "calibration.yaml");
   ASSERT_TRUE(back) << back.error().message();
   ASSERT_TRUE(back->arm);
-  const auto& p = s.rig.scan.LampPositions()[17];
+  const drivers::ArmPosition p = s.rig.scan.LampPositions()[17];  // a copy: the list is a temporary
   EXPECT_LT((back->arm->LampPosition(p.azimuth_deg, p.elevation_deg).xyz -
              arm.LampPosition(p.azimuth_deg, p.elevation_deg).xyz)
                 .norm(),
