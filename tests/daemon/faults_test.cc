@@ -63,9 +63,11 @@ ToiledRun Toiled(const fs::path& config, const fs::path& session, bool resume,
 // The shim's count of each call from its line "fail_io: counted open 12 write 340 ...".
 std::map<std::string, long> Counts(const std::string& log) {
   std::map<std::string, long> counts;
-  const size_t at = log.find("fail_io: counted");
+  constexpr std::string_view kHead = "fail_io: counted";
+  const size_t at = log.find(kHead);
   if (at == std::string::npos) return counts;
-  std::istringstream line(log.substr(at + 16, log.find('\n', at) - at - 16));
+  const size_t from = at + kHead.size();
+  std::istringstream line(log.substr(from, log.find('\n', from) - from));
   std::string call;
   long n = 0;
   while (line >> call >> n) counts[call] = n;
