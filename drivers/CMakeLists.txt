@@ -16,6 +16,9 @@ toile_add_library(drivers
     toile::core
   PRIVATE_LIBS
     PkgConfig::MODBUS PkgConfig::ARAVIS opencv_imgproc opencv_imgcodecs glfw OpenGL::OpenGL PkgConfig::LIBUSB)
+# The drivers' classes (src/<driver>/<driver>.h) are private: only the drivers and their tests
+# include them.
+target_include_directories(toile_drivers PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 
 # The arm controller's simulator, for tests and for trying a rig configuration without the arm.
 add_executable(toile-sim-arm src/modbus_arm/sim_arm_main.cc)

@@ -1,4 +1,4 @@
-#include "toile/sim/dlpc350.h"
+#include "dlpc350.h"
 
 #include "toile/core/log.h"
 

@@ -1,4 +1,4 @@
-#include "toile/sim/v4l2_device.h"
+#include "v4l2_device.h"
 
 #include <fcntl.h>
 #include <linux/videodev2.h>

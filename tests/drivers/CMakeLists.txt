@@ -19,6 +19,9 @@ toile_add_test(drivers
   RESOURCE_LOCK gige-loopback
   EXCLUDE LightCrafter.UnderUmockdev*)
 add_dependencies(toile_drivers_tests toile-sim-arm)
+# The drivers' classes and the device emulators are private to their libraries; their tests see them.
+target_include_directories(toile_drivers_tests PRIVATE ${PROJECT_SOURCE_DIR}/drivers/src
+                                                       ${PROJECT_SOURCE_DIR}/sim/src)
 
 # The real libusb path against a LightCrafter that umockdev puts in sysfs and /dev
 # (data/lightcrafter.umockdev: its udev properties, sysfs attributes and USB descriptors).

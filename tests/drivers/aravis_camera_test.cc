@@ -1,7 +1,7 @@
 // The Aravis camera driver against Aravis' own fake cameras: the GigE Vision fake camera on the
 // loopback interface (real GVCP/GVSP), rendering the simulated rig; and the in-process Fake
 // interface.
-#include "toile/drivers/aravis_camera.h"
+#include "aravis/aravis_camera.h"
 
 #include <arv.h>
 #include <gmock/gmock.h>

@@ -10,9 +10,9 @@
 #include <chrono>
 
 #include "../core/test_dir.h"
+#include "modbus_arm/modbus_arm.h"
 #include "pty_pair.h"
 #include "small_world.h"
-#include "toile/drivers/modbus_arm.h"
 #include "toile/drivers/sim_arm_server.h"
 #include "toile/sim/devices.h"
 #include "toile/sim/rig.h"

@@ -10,16 +10,16 @@
 #include <chrono>
 
 #include "../core/test_dir.h"
+#include "aravis/aravis_camera.h"
 #include "small_world.h"
 #include "toile/acquisition/plan.h"
-#include "toile/drivers/aravis_camera.h"
 #include "toile/drivers/registry.h"
 #include "toile/drivers/replay.h"
-#include "toile/drivers/v4l2_camera.h"
 #include "toile/sim/devices.h"
 #include "toile/sim/gige_camera.h"
 #include "toile/sim/rig.h"
-#include "toile/sim/v4l2_device.h"
+#include "v4l2/v4l2_camera.h"
+#include "v4l2_device.h"
 
 namespace toile::drivers {
 namespace {

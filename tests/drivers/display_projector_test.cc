@@ -1,6 +1,6 @@
 // The display projector under Xvfb: each pattern shown full screen is checked pixel for pixel
 // on a screenshot of the X screen.
-#include "toile/drivers/display_projector.h"
+#include "display/display_projector.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>

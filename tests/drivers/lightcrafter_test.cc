@@ -1,15 +1,15 @@
 // The LightCrafter 4500 driver: the DLPC350 command layer against an emulated DLPC350 that
 // checks every command, the HDMI side under Xvfb, and the real libusb path as far as a machine
 // without the projector allows.
-#include "toile/drivers/lightcrafter.h"
+#include "lightcrafter/lightcrafter.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
 
+#include "dlpc350.h"
 #include "open_descriptors.h"
-#include "toile/sim/dlpc350.h"
 #include "xvfb.h"
 
 namespace toile::drivers {

@@ -1,6 +1,6 @@
 // The Modbus light-arm driver against toile-sim-arm, with libmodbus on both sides: loopback TCP,
 // and RTU over a socat pty pair.
-#include "toile/drivers/modbus_arm.h"
+#include "modbus_arm/modbus_arm.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>

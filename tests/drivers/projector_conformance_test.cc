@@ -10,11 +10,11 @@
 #include <chrono>
 #include <cstdlib>
 
+#include "display/display_projector.h"
+#include "dlpc350.h"
+#include "lightcrafter/lightcrafter.h"
 #include "small_world.h"
-#include "toile/drivers/display_projector.h"
-#include "toile/drivers/lightcrafter.h"
 #include "toile/sim/devices.h"
-#include "toile/sim/dlpc350.h"
 #include "toile/sim/rig.h"
 #include "xvfb.h"
 

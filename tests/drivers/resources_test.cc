@@ -11,16 +11,16 @@
 #include <cstdlib>
 
 #include "../core/test_dir.h"
+#include "aravis/aravis_camera.h"
+#include "display/display_projector.h"
+#include "modbus_arm/modbus_arm.h"
 #include "open_descriptors.h"
 #include "pty_pair.h"
 #include "small_world.h"
-#include "toile/drivers/aravis_camera.h"
-#include "toile/drivers/display_projector.h"
-#include "toile/drivers/modbus_arm.h"
 #include "toile/drivers/sim_arm_server.h"
-#include "toile/drivers/v4l2_camera.h"
 #include "toile/sim/gige_camera.h"
-#include "toile/sim/v4l2_device.h"
+#include "v4l2/v4l2_camera.h"
+#include "v4l2_device.h"
 #include "xvfb.h"
 
 namespace toile::drivers {

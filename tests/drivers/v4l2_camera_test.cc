@@ -1,7 +1,7 @@
 // The V4L2 camera driver against an emulated V4L2 device behind its system-call seam (the
 // kernel's modules are not available to tests), and against the kernel itself where a real
 // node can be had without them (/dev/null: a file that is not a camera).
-#include "toile/drivers/v4l2_camera.h"
+#include "v4l2/v4l2_camera.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -11,7 +11,7 @@
 
 #include "toile/sim/devices.h"
 #include "toile/sim/rig.h"
-#include "toile/sim/v4l2_device.h"
+#include "v4l2_device.h"
 
 namespace toile::drivers {
 namespace {

@@ -16,7 +16,7 @@
 #include <thread>
 
 #include "fuzz.h"
-#include "toile/drivers/modbus_arm.h"
+#include "modbus_arm/modbus_arm.h"
 
 using toile::fuzz::Require;
 using namespace toile::drivers;

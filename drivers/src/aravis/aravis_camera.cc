@@ -1,4 +1,4 @@
-#include "toile/drivers/aravis_camera.h"
+#include "aravis/aravis_camera.h"
 
 #include <arv.h>
 

@@ -1,4 +1,4 @@
-#include "toile/drivers/display_projector.h"
+#include "display/display_projector.h"
 
 #define GL_GLEXT_PROTOTYPES
 #include <GL/glcorearb.h>

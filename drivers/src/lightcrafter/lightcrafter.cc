@@ -1,4 +1,4 @@
-#include "toile/drivers/lightcrafter.h"
+#include "lightcrafter/lightcrafter.h"
 
 #include <libusb.h>
 

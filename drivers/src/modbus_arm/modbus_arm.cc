@@ -1,4 +1,4 @@
-#include "toile/drivers/modbus_arm.h"
+#include "modbus_arm/modbus_arm.h"
 
 #include <modbus/modbus.h>
 

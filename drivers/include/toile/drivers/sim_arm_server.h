@@ -20,6 +20,8 @@
 #include "toile/drivers/arm_motion.h"
 #include "toile/drivers/modbus_arm.h"
 
+typedef struct _modbus modbus_t;
+
 struct _modbus_mapping_t;
 
 namespace toile::drivers {
