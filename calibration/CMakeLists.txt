@@ -3,7 +3,8 @@
 toile_add_library(calibration
   SOURCES
     src/board.cc
-    src/arm.cc
+    src/arm_detection.cc
+    src/arm_fit.cc
     src/calibrate.cc
     src/compare.cc
     src/device_fit.cc

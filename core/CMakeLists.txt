@@ -13,6 +13,7 @@ toile_add_library(core
     src/image_io.cc
     src/log.cc
     src/progress.cc
+    src/ray_scene.cc
     src/recording.cc
     src/serial_worker.cc
     src/signals.cc
@@ -20,4 +21,4 @@ toile_add_library(core
   PUBLIC_LIBS
     Eigen3::Eigen fmt::fmt spdlog::spdlog nlohmann_json::nlohmann_json yaml-cpp::yaml-cpp opencv_core
   PRIVATE_LIBS
-    OpenEXR::OpenEXR opencv_imgcodecs opencv_imgproc TBB::tbb Threads::Threads)
+    embree OpenEXR::OpenEXR opencv_imgcodecs opencv_imgproc TBB::tbb Threads::Threads)

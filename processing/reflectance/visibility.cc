@@ -1,10 +1,9 @@
 #include "toile/processing/reflectance/visibility.h"
 
-#include <embree3/rtcore.h>
-#include <tbb/parallel_for.h>
-
 #include <cmath>
 #include <vector>
+
+#include "toile/core/ray_scene.h"
 
 namespace toile::processing {
 namespace {
@@ -71,47 +70,22 @@ std::vector<float> FilledHeights(const Heightfield& hf) {
 }  // namespace
 
 struct Occluders::Impl {
-  RTCDevice device = nullptr;
-  RTCScene scene = nullptr;
+  RayScene tracer;
   size_t triangles = 0;
   bool surroundings = false;
-  ~Impl() {
-    if (scene) rtcReleaseScene(scene);
-    if (device) rtcReleaseDevice(device);
-  }
 
   // One quad per grid cell, vertex (i, j) at (origin + (i, j) * pitch, z).
   void Attach(const Heightfield& hf, const std::vector<float>& z, unsigned mask) {
     const int w = hf.width(), h = hf.height_texels();
     if (w < 2 || h < 2) return;
-    RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_QUAD);
-    auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(
-        geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), size_t(w) * h));
-    const size_t cells = size_t(w - 1) * (h - 1);
-    auto* index = static_cast<unsigned*>(rtcSetNewGeometryBuffer(
-        geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT4, 4 * sizeof(unsigned), cells));
-    tbb::parallel_for(0, h, [&](int j) {
-      for (int i = 0; i < w; ++i) {
-        const Eigen::Vector2d uv = hf.TexelToCanvas(i, j);
-        float* out = v + 3 * (size_t(j) * w + i);
-        out[0] = float(uv.x());
-        out[1] = float(uv.y());
-        out[2] = z[size_t(j) * w + i];
-        if (i + 1 < w && j + 1 < h) {
-          unsigned* quad = index + 4 * (size_t(j) * (w - 1) + i);
-          const unsigned base = unsigned(j * w + i);
-          quad[0] = base;
-          quad[1] = base + 1;
-          quad[2] = base + 1 + unsigned(w);
-          quad[3] = base + unsigned(w);
-        }
-      }
-    });
-    rtcSetGeometryMask(geom, mask);
-    rtcCommitGeometry(geom);
-    rtcAttachGeometry(scene, geom);
-    rtcReleaseGeometry(geom);
-    triangles += 2 * cells;
+    tracer.AttachGrid(
+        w, h,
+        [&](int i, int j) {
+          const Eigen::Vector2d uv = hf.TexelToCanvas(i, j);
+          return Eigen::Vector3f(float(uv.x()), float(uv.y()), z[size_t(j) * w + i]);
+        },
+        mask);
+    triangles += 2 * size_t(w - 1) * (h - 1);
   }
 };
 
@@ -121,14 +95,8 @@ Occluders& Occluders::operator=(Occluders&&) noexcept = default;
 Occluders::~Occluders() = default;
 
 Result<Occluders> Occluders::Build(const Heightfield& canvas, const Heightfield* surroundings) {
-  auto impl = std::make_unique<Impl>();
-  impl->device = rtcNewDevice("verbose=0");
-  if (!impl->device) {
-    return MakeError(ErrorCode::kInternal, "Embree: rtcNewDevice failed (error {})",
-                     int(rtcGetDeviceError(nullptr)));
-  }
-  impl->scene = rtcNewScene(impl->device);
-  rtcSetSceneFlags(impl->scene, RTC_SCENE_FLAG_ROBUST);  // no ray through a shared edge
+  TOILE_ASSIGN_OR_RETURN(RayScene tracer, RayScene::Create({}));
+  auto impl = std::make_unique<Impl>(std::move(tracer));
   const std::vector<float> canvas_z = FilledHeights(canvas);
   impl->Attach(canvas, canvas_z, kCanvasMask);
   if (surroundings && surroundings->width() >= 2) {
@@ -150,31 +118,15 @@ Result<Occluders> Occluders::Build(const Heightfield& canvas, const Heightfield*
     impl->Attach(*surroundings, z, kSurroundingsMask);
     impl->surroundings = true;
   }
-  rtcCommitScene(impl->scene);
-  if (RTCError e = rtcGetDeviceError(impl->device); e != RTC_ERROR_NONE)
-    return MakeError(ErrorCode::kInternal, "Embree failed to build the relief (error {})", int(e));
+  TOILE_RETURN_IF_ERROR(impl->tracer.Commit("the relief"));
   return Occluders(std::move(impl));
 }
 
 bool Occluders::Occluded(const Eigen::Vector3f& from, const Eigen::Vector3f& to,
                          bool canvas_only) const {
-  const Eigen::Vector3f d = to - from;
-  const float length = d.norm();
-  if (!(length > kClearanceMm)) return false;
-  RTCIntersectContext context;
-  rtcInitIntersectContext(&context);
-  RTCRay ray{};
-  ray.org_x = from.x();
-  ray.org_y = from.y();
-  ray.org_z = from.z();
-  ray.dir_x = d.x() / length;
-  ray.dir_y = d.y() / length;
-  ray.dir_z = d.z() / length;
-  ray.tnear = kClearanceMm;
-  ray.tfar = length * (1 - 1e-5f);
-  ray.mask = canvas_only ? kCanvasMask : kCanvasMask | kSurroundingsMask;
-  rtcOccluded1(impl_->scene, &context, &ray);
-  return ray.tfar < 0;
+  if (!((to - from).norm() > kClearanceMm)) return false;
+  return impl_->tracer.Occluded(from, to, kClearanceMm,
+                                canvas_only ? kCanvasMask : kCanvasMask | kSurroundingsMask);
 }
 
 size_t Occluders::triangles() const { return impl_->triangles; }

@@ -7,8 +7,10 @@
 
 #include <chrono>
 #include <mutex>
+#include <optional>
 
 #include "shading.h"
+#include "toile/core/ray_scene.h"
 
 namespace toile::render {
 namespace {
@@ -35,11 +37,6 @@ class CpuRenderer final : public Renderer {
           cells_[size_t(cy) * cells_x_ + cx].push_back(int(b));
     }
   }
-  ~CpuRenderer() override {
-    if (scene_) rtcReleaseScene(scene_);
-    if (device_) rtcReleaseDevice(device_);
-  }
-
   std::string Name() const override { return "cpu"; }
 
   Result<Frame> Render(const Camera& camera, const Light& light,
@@ -203,7 +200,7 @@ class CpuRenderer final : public Renderer {
     rh.ray.tfar = std::numeric_limits<float>::infinity();
     rh.ray.mask = 0xFFFFFFFF;
     rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-    rtcIntersect1(scene_, &context, &rh);
+    rtcIntersect1(tracer_->scene(), &context, &rh);
     if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;
     colour = detail::Shade(textures_, o + d * rh.ray.tfar, o, l);
     return true;
@@ -212,33 +209,17 @@ class CpuRenderer final : public Renderer {
   // The full heightfield, two triangles a quad split as the GL backend and the mesh export do.
   Status BuildMesh() {
     std::lock_guard lock(mesh_mutex_);
-    if (scene_) return Ok();
+    if (tracer_) return Ok();
     const auto& m = copy_->manifest;
-    device_ = rtcNewDevice(nullptr);
-    if (!device_) return MakeError(ErrorCode::kInternal, "Embree: cannot create a device");
-    scene_ = rtcNewScene(device_);
-    RTCGeometry geometry = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
-    auto* vertices = static_cast<float*>(
-        rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                                3 * sizeof(float), size_t(m.width) * m.height));
-    auto* indices = static_cast<uint32_t*>(
-        rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
-                                3 * sizeof(uint32_t), 2 * size_t(m.width - 1) * (m.height - 1)));
-    if (!vertices || !indices)
-      return MakeError(ErrorCode::kInternal, "Embree: cannot allocate the mesh");
-    for (int j = 0; j < m.height; ++j)
-      for (int i = 0; i < m.width; ++i) {
-        float* v = vertices + 3 * (size_t(j) * m.width + i);
-        v[0] = float(i) * textures_.pitch;
-        v[1] = float(j) * textures_.pitch;
-        v[2] = copy_->geometry(i, j, 0);
-      }
+    TOILE_ASSIGN_OR_RETURN(RayScene tracer, RayScene::Create({.robust = false}));
     const std::vector<uint32_t> triangles = processing::GridTriangles(m.width, m.height);
-    std::copy(triangles.begin(), triangles.end(), indices);
-    rtcCommitGeometry(geometry);
-    rtcAttachGeometry(scene_, geometry);
-    rtcReleaseGeometry(geometry);
-    rtcCommitScene(scene_);
+    auto vertex = [&](int i, int j) {
+      return Vector3f(float(i) * textures_.pitch, float(j) * textures_.pitch,
+                      copy_->geometry(i, j, 0));
+    };
+    TOILE_RETURN_IF_ERROR(tracer.AttachGridTriangles(m.width, m.height, vertex, triangles));
+    TOILE_RETURN_IF_ERROR(tracer.Commit("the copy's mesh"));
+    tracer_ = std::move(tracer);
     return Ok();
   }
 
@@ -249,8 +230,7 @@ class CpuRenderer final : public Renderer {
   std::vector<float> floors_;            // each box's lowest height
   std::vector<std::vector<int>> cells_;  // the boxes over each cell
   std::mutex mesh_mutex_;
-  RTCDevice device_ = nullptr;
-  RTCScene scene_ = nullptr;
+  std::optional<RayScene> tracer_;  // the mesh mode's, built on its first render
 };
 
 }  // namespace

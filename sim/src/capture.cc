@@ -16,11 +16,13 @@
 #include <opencv2/aruco.hpp>
 #include <opencv2/aruco/charuco.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 
 #include "toile/core/files.h"
 #include "toile/core/image_io.h"
 #include "toile/core/lafortune.h"
 #include "toile/core/log.h"
+#include "toile/core/ray_scene.h"
 #include "toile/drivers/camera.h"
 #include "toile/sim/random.h"
 
@@ -87,16 +89,10 @@ struct CaptureRenderer::Impl {
   Eigen::Vector3f texel_from_rig_translation, canvas_x;
   float sample_angle = 0;  // angular width of one sample's stratum (radians)
 
-  RTCDevice device = nullptr;
-  RTCScene scene = nullptr;
+  std::optional<RayScene> tracer;  // built by Build
   unsigned painting_geom = 0, wall_geom = 0, board_geom = 0, sphere_geom = 0, white_geom = 0;
   std::array<unsigned, 2> artefact_sphere_geom{};  // the verification's spheres
   unsigned flat_geom = 0;
-
-  ~Impl() {
-    if (scene) rtcReleaseScene(scene);
-    if (device) rtcReleaseDevice(device);
-  }
 
   Surface SurfaceOf(unsigned geom) const {
     if (geom == painting_geom) return Surface::kPainting;
@@ -108,54 +104,11 @@ struct CaptureRenderer::Impl {
     return Surface::kWhiteTarget;
   }
 
-  unsigned AttachQuad(const std::array<Eigen::Vector3d, 4>& corners) {
-    RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_QUAD);
-    auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0,
-                                                          RTC_FORMAT_FLOAT3, 3 * sizeof(float), 4));
-    for (int k = 0; k < 4; ++k)
-      for (int c = 0; c < 3; ++c) v[3 * k + c] = static_cast<float>(corners[k][c]);
-    auto* index = static_cast<unsigned*>(rtcSetNewGeometryBuffer(
-        geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT4, 4 * sizeof(unsigned), 1));
-    for (unsigned k = 0; k < 4; ++k) index[k] = k;
-    rtcCommitGeometry(geom);
-    const unsigned id = rtcAttachGeometry(scene, geom);
-    rtcReleaseGeometry(geom);
-    return id;
-  }
-
-  void SetQuad(unsigned id, const std::array<Eigen::Vector3d, 4>& corners) {
-    RTCGeometry geom = rtcGetGeometry(scene, id);
-    auto* v = static_cast<float*>(rtcGetGeometryBufferData(geom, RTC_BUFFER_TYPE_VERTEX, 0));
-    for (int k = 0; k < 4; ++k)
-      for (int c = 0; c < 3; ++c) v[3 * k + c] = static_cast<float>(corners[k][c]);
-    rtcUpdateGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0);
-    rtcCommitGeometry(geom);
-  }
-
   // A sphere, disabled until placed.
   unsigned AttachSphere(const Eigen::Vector3f& centre, float radius) {
-    RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_SPHERE_POINT);
-    auto* s = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0,
-                                                          RTC_FORMAT_FLOAT4, 4 * sizeof(float), 1));
-    SetSphereVertex(s, centre, radius);
-    rtcCommitGeometry(geom);
-    const unsigned id = rtcAttachGeometry(scene, geom);
-    rtcReleaseGeometry(geom);
-    rtcDisableGeometry(rtcGetGeometry(scene, id));
+    const unsigned id = tracer->AttachSphere(centre, radius);
+    tracer->Enable(id, false);
     return id;
-  }
-
-  static void SetSphereVertex(float* s, const Eigen::Vector3f& centre, float radius) {
-    for (int i = 0; i < 3; ++i) s[i] = centre[i];
-    s[3] = radius;
-  }
-
-  void MoveSphere(unsigned id, const Eigen::Vector3f& centre, float radius) {
-    RTCGeometry geom = rtcGetGeometry(scene, id);
-    SetSphereVertex(static_cast<float*>(rtcGetGeometryBufferData(geom, RTC_BUFFER_TYPE_VERTEX, 0)),
-                    centre, radius);
-    rtcUpdateGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0);
-    rtcCommitGeometry(geom);
   }
 
   static std::array<Eigen::Vector3d, 4> FlatCorners(
@@ -177,81 +130,47 @@ struct CaptureRenderer::Impl {
   }
 
   Status Build() {
-    device = rtcNewDevice("verbose=0");
-    if (!device)
-      return MakeError(ErrorCode::kInternal, "Embree: rtcNewDevice failed (error {})",
-                       int(rtcGetDeviceError(nullptr)));
-    scene = rtcNewScene(device);
-    rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
-    // Watertight: a ray through the shared diagonal or edge of two triangles must hit one of
-    // them (without this flag a line of pixels saw the wall through the painting's quad diagonals).
-    rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
+    // Watertight (without it a line of pixels saw the wall through the painting's quad
+    // diagonals), and built for the long tracing of a scan.
+    TOILE_ASSIGN_OR_RETURN(tracer, RayScene::Create({.high_quality = true, .robust = true}));
     const Painting& p = *painting;
     // The painting: the whole scene heightfield (canvas, frame, wall margin) as a quad mesh,
     // one quad per grid cell (traced faster than Embree's compressed grid geometry here).
-    {
-      RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_QUAD);
-      const size_t count = size_t(p.width()) * p.height();
-      auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(
-          geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), count));
-      const size_t cells = size_t(p.width() - 1) * (p.height() - 1);
-      auto* index = static_cast<unsigned*>(rtcSetNewGeometryBuffer(
-          geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT4, 4 * sizeof(unsigned), cells));
-      tbb::parallel_for(0, p.height(), [&](int j) {
-        for (int i = 0; i < p.width(); ++i) {
-          const Point3<frame::Rig> q =
-              rig_from_canvas * Point3<frame::Canvas>(p.X(i), p.Y(j), p.height_mm(i, j));
-          float* out = v + 3 * (size_t(j) * p.width() + i);
-          out[0] = float(q.x());
-          out[1] = float(q.y());
-          out[2] = float(q.z());
-          if (i + 1 < p.width() && j + 1 < p.height()) {
-            unsigned* quad = index + 4 * (size_t(j) * (p.width() - 1) + i);
-            const unsigned base = unsigned(j * p.width() + i);
-            quad[0] = base;
-            quad[1] = base + 1;
-            quad[2] = base + 1 + unsigned(p.width());
-            quad[3] = base + unsigned(p.width());
-          }
-        }
-      });
-      rtcCommitGeometry(geom);
-      painting_geom = rtcAttachGeometry(scene, geom);
-      rtcReleaseGeometry(geom);
-    }
+    painting_geom = tracer->AttachGrid(p.width(), p.height(), [&](int i, int j) {
+      const Point3<frame::Rig> q =
+          rig_from_canvas * Point3<frame::Canvas>(p.X(i), p.Y(j), p.height_mm(i, j));
+      return Eigen::Vector3f(float(q.x()), float(q.y()), float(q.z()));
+    });
     // The wall, far beyond the scene grid, just behind its margin.
     {
       const double z = -p.options.wall_depth_mm - 0.01, big = 5000;
       auto corner = [&](double x, double y) {
         return (rig_from_canvas * Point3<frame::Canvas>(x, y, z)).xyz;
       };
-      wall_geom =
-          AttachQuad({corner(-big, -big), corner(big, -big), corner(big, big), corner(-big, big)});
+      wall_geom = tracer->AttachQuad(
+          {corner(-big, -big), corner(big, -big), corner(big, big), corner(-big, big)});
     }
     // Targets, disabled until placed.
-    board_geom = AttachQuad(BoardCorners(Rigid3<frame::Rig, frame::Board>::Identity()));
-    rtcDisableGeometry(rtcGetGeometry(scene, board_geom));
+    board_geom = tracer->AttachQuad(BoardCorners(Rigid3<frame::Rig, frame::Board>::Identity()));
+    tracer->Enable(board_geom, false);
     {
       const auto& c = rig.targets.sphere_center_mm;
       sphere_centre = Eigen::Vector3f(float(c[0]), float(c[1]), float(c[2]));
       sphere_geom = AttachSphere(sphere_centre, float(rig.targets.sphere_radius_mm));
     }
     for (unsigned& id : artefact_sphere_geom) id = AttachSphere(Eigen::Vector3f::Zero(), 1);
-    flat_geom = AttachQuad(FlatCorners(Rigid3<frame::Rig, frame::Flat>::Identity(), {1, 1}));
-    rtcDisableGeometry(rtcGetGeometry(scene, flat_geom));
+    flat_geom =
+        tracer->AttachQuad(FlatCorners(Rigid3<frame::Rig, frame::Flat>::Identity(), {1, 1}));
+    tracer->Enable(flat_geom, false);
     {
       const auto& c = rig.targets.white_target_center_mm;
       const double h = rig.targets.white_target_size_mm / 2;
-      white_geom = AttachQuad(
+      white_geom = tracer->AttachQuad(
           {Eigen::Vector3d(c[0] - h, c[1] - h, c[2]), Eigen::Vector3d(c[0] + h, c[1] - h, c[2]),
            Eigen::Vector3d(c[0] + h, c[1] + h, c[2]), Eigen::Vector3d(c[0] - h, c[1] + h, c[2])});
-      rtcDisableGeometry(rtcGetGeometry(scene, white_geom));
+      tracer->Enable(white_geom, false);
     }
-    rtcCommitScene(scene);
-    if (RTCError e = rtcGetDeviceError(device); e != RTC_ERROR_NONE) {
-      return MakeError(ErrorCode::kInternal, "Embree failed to build the scene (error {})", int(e));
-    }
-    return Ok();
+    return tracer->Commit("the scene");
   }
 
   void ComputeCornerRays() {
@@ -267,24 +186,6 @@ struct CaptureRenderer::Impl {
         corner_rays(x, y, 1) = float(n->y());
       }
     });
-  }
-
-  bool Occluded(const Eigen::Vector3f& origin, const Eigen::Vector3f& target,
-                RTCIntersectContext& context) const {
-    const Eigen::Vector3f d = target - origin;
-    const float length = d.norm();
-    RTCRay ray{};
-    ray.org_x = origin.x();
-    ray.org_y = origin.y();
-    ray.org_z = origin.z();
-    ray.dir_x = d.x() / length;
-    ray.dir_y = d.y() / length;
-    ray.dir_z = d.z() / length;
-    ray.tnear = kRayEpsilonMm;
-    ray.tfar = length * (1 - 1e-5f);
-    ray.mask = 0xFFFFFFFF;
-    rtcOccluded1(scene, &context, &ray);
-    return ray.tfar < 0;
   }
 
   // A light's contribution to one sample, counted if its shadow ray reaches the light.
@@ -492,7 +393,7 @@ struct CaptureRenderer::Impl {
       rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
     }
     rays += n;
-    rtcIntersect4(valid, scene, &context, &rh);
+    rtcIntersect4(valid, tracer->scene(), &context, &rh);
     SampleShade shades[4];
     for (int k = 0; k < n; ++k) {
       if (rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) continue;
@@ -530,7 +431,7 @@ struct CaptureRenderer::Impl {
     for (int i = 0; i < 8; ++i) shadow_valid[i] = i < count ? -1 : 0;
     if (count > 0) {
       rays += count;
-      rtcOccluded8(shadow_valid, scene, &context, &shadow);
+      rtcOccluded8(shadow_valid, tracer->scene(), &context, &shadow);
     }
     for (int k = 0; k < n; ++k) std::copy(shades[k].rgb, shades[k].rgb + 3, rgb[k]);
     for (int i = 0; i < count; ++i) {
@@ -646,40 +547,30 @@ Status CaptureRenderer::SetTargets(const TargetState& targets) {
   if (targets.artefact_spheres.size() > m.artefact_sphere_geom.size())
     return MakeError(ErrorCode::kInvalidArgument, "the simulator places at most {} spheres, not {}",
                      m.artefact_sphere_geom.size(), targets.artefact_spheres.size());
-  auto enable = [&](unsigned id, bool on) {
-    RTCGeometry geom = rtcGetGeometry(m.scene, id);
-    if (on)
-      rtcEnableGeometry(geom);
-    else
-      rtcDisableGeometry(geom);
-  };
-  if (targets.board) m.SetQuad(m.board_geom, m.BoardCorners(*targets.board));
-  enable(m.board_geom, targets.board.has_value());
+  RayScene& tracer = *m.tracer;
+  if (targets.board) tracer.SetQuad(m.board_geom, m.BoardCorners(*targets.board));
+  tracer.Enable(m.board_geom, targets.board.has_value());
   if (targets.sphere) {
     const auto& d = m.rig.targets.sphere_center_mm;
     const Eigen::Vector3d c = targets.sphere_center_mm.value_or(Eigen::Vector3d(d[0], d[1], d[2]));
     m.sphere_centre = c.cast<float>();
-    m.MoveSphere(m.sphere_geom, m.sphere_centre, float(m.rig.targets.sphere_radius_mm));
+    tracer.MoveSphere(m.sphere_geom, m.sphere_centre, float(m.rig.targets.sphere_radius_mm));
   }
-  enable(m.sphere_geom, targets.sphere);
+  tracer.Enable(m.sphere_geom, targets.sphere);
   for (size_t k = 0; k < m.artefact_sphere_geom.size(); ++k) {
     const bool placed = k < targets.artefact_spheres.size();
     if (placed)
-      m.MoveSphere(m.artefact_sphere_geom[k], targets.artefact_spheres[k].cast<float>(),
-                   float(targets.artefact_sphere_radius_mm));
-    enable(m.artefact_sphere_geom[k], placed);
+      tracer.MoveSphere(m.artefact_sphere_geom[k], targets.artefact_spheres[k].cast<float>(),
+                        float(targets.artefact_sphere_radius_mm));
+    tracer.Enable(m.artefact_sphere_geom[k], placed);
   }
-  if (targets.flat) m.SetQuad(m.flat_geom, m.FlatCorners(*targets.flat, targets.flat_size_mm));
-  enable(m.flat_geom, targets.flat.has_value());
-  enable(m.white_geom, targets.white_target);
-  enable(m.painting_geom, targets.painting);
-  rtcCommitScene(m.scene);
+  if (targets.flat) tracer.SetQuad(m.flat_geom, m.FlatCorners(*targets.flat, targets.flat_size_mm));
+  tracer.Enable(m.flat_geom, targets.flat.has_value());
+  tracer.Enable(m.white_geom, targets.white_target);
+  tracer.Enable(m.painting_geom, targets.painting);
+  const Status built = tracer.Commit("the targets");
   m.targets = targets;
-  if (RTCError e = rtcGetDeviceError(m.device); e != RTC_ERROR_NONE) {
-    return MakeError(ErrorCode::kInternal, "Embree failed to update the targets (error {})",
-                     int(e));
-  }
-  return Ok();
+  return built;
 }
 
 const TargetState& CaptureRenderer::targets() const { return impl_->targets; }
@@ -827,7 +718,7 @@ TruePoints CaptureRenderer::RenderTruePoints() const {
       rh.ray.tfar = std::numeric_limits<float>::infinity();
       rh.ray.mask = 0xFFFFFFFF;
       rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-      rtcIntersect1(m.scene, &context, &rh);
+      rtcIntersect1(m.tracer->scene(), &context, &rh);
       if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) continue;
       const Point3<frame::Rig> hit = r.At(rh.ray.tfar);
       const Point3<frame::Camera> q = camera_from_rig * hit;
@@ -869,8 +760,8 @@ TruePoints CaptureRenderer::RenderTruePoints() const {
       const Eigen::Vector3f point = hit.xyz.cast<float>();
       if (ng.dot(-r.direction.xyz.cast<float>()) < 0) ng = -ng;
       const bool facing = ng.dot(projector_centre - point) > 0;
-      out.projector_lit(x, y) =
-          facing && !m.Occluded(point + ng * (4 * kRayEpsilonMm), projector_centre, context);
+      out.projector_lit(x, y) = facing && !m.tracer->Occluded(point + ng * (4 * kRayEpsilonMm),
+                                                              projector_centre, kRayEpsilonMm);
     }
   });
   return out;

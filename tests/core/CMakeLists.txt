@@ -8,6 +8,7 @@ toile_add_test(core
     image_test.cc
     log_test.cc
     progress_test.cc
+    ray_scene_test.cc
     recording_test.cc
     serial_worker_test.cc
   LIBS
