@@ -5,7 +5,9 @@ toile_add_library(processing
     colour_map.cc
     heightfield/fusion.cc
     heightfield/heightfield.cc
-    copy/digital_copy.cc
+    copy/compression_survey.cc
+    copy/copy_assembly.cc
+    copy/copy_format.cc
     copy/mesh_export.cc
     heightfield/relief.cc
     reflectance/lafortune_fit.cc
