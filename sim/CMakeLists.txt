@@ -2,7 +2,10 @@
 # sensor model, simulated devices implementing the drivers interfaces.
 toile_add_library(sim
   SOURCES
-    src/capture.cc
+    src/capture_scene.cc
+    src/capture_sensor.cc
+    src/capture_shading.cc
+    src/capture_truth.cc
     src/devices.cc
     src/dlpc350.cc
     src/frame_log.cc
