@@ -83,7 +83,10 @@ Heightfield CopyHeightfield(const DigitalCopy& copy) {
   return hf;
 }
 
-Result<DigitalCopy> AssembleCopy(const CopySources& s) {
+namespace {
+
+// The sources agree with the heights in size, and their options are valid.
+Status CheckSources(const CopySources& s) {
   const int w = s.height.width(), h = s.height.height();
   TOILE_RETURN_IF_ERROR(Check()
                             .Positive("pitch_mm", s.pitch_mm)
@@ -111,8 +114,13 @@ Result<DigitalCopy> AssembleCopy(const CopySources& s) {
     TOILE_RETURN_IF_ERROR(same_size("valid", s.valid.width(), s.valid.height(), 1, 1));
   if (!s.fitted.empty())
     TOILE_RETURN_IF_ERROR(same_size("fitted", s.fitted.width(), s.fitted.height(), 1, 1));
+  return Ok();
+}
 
-  DigitalCopy copy;
+// The geometry texture (h, nx, ny) in half floats: the holes' heights from their nearest texel,
+// their normals from those heights.
+Result<Image<float>> GeometryTexture(const CopySources& s) {
+  const int w = s.height.width(), h = s.height.height();
   Image<uint8_t> valid = KnownMask(s.valid, w, h);
   for (int j = 0; j < h; ++j)
     for (int i = 0; i < w; ++i)
@@ -129,54 +137,56 @@ Result<DigitalCopy> AssembleCopy(const CopySources& s) {
                      "the heightfield has no valid texel: nothing to copy");
   // The holes' normals come from their filled heights.
   const Image<float> filled_normals = NormalsFromHeights(heights.view(), s.pitch_mm);
-  copy.geometry = Image<float>(w, h, 3);
+  Image<float> geometry(w, h, 3);
   for (int j = 0; j < h; ++j)
     for (int i = 0; i < w; ++i) {
       const float* n = valid(i, j) ? normal.view().pixel(i, j) : filled_normals.view().pixel(i, j);
       const float len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-      copy.geometry(i, j, 0) = ToHalf(heights(i, j));
-      copy.geometry(i, j, 1) = len > 0 ? ToHalf(n[0] / len) : 0.f;
-      copy.geometry(i, j, 2) = len > 0 ? ToHalf(n[1] / len) : 0.f;
+      geometry(i, j, 0) = ToHalf(heights(i, j));
+      geometry(i, j, 1) = len > 0 ? ToHalf(n[0] / len) : 0.f;
+      geometry(i, j, 2) = len > 0 ? ToHalf(n[1] / len) : 0.f;
       // Rounding may lengthen (nx, ny) past 1 at grazing normals.
-      const float nx = copy.geometry(i, j, 1), ny = copy.geometry(i, j, 2), r2 = nx * nx + ny * ny;
+      const float nx = geometry(i, j, 1), ny = geometry(i, j, 2), r2 = nx * nx + ny * ny;
       if (r2 > 1) {
-        copy.geometry(i, j, 1) = ToHalf(nx / std::sqrt(r2) * 0.9995f);
-        copy.geometry(i, j, 2) = ToHalf(ny / std::sqrt(r2) * 0.9995f);
+        geometry(i, j, 1) = ToHalf(nx / std::sqrt(r2) * 0.9995f);
+        geometry(i, j, 2) = ToHalf(ny / std::sqrt(r2) * 0.9995f);
       }
     }
+  return geometry;
+}
 
-  Image<uint8_t> fitted = KnownMask(s.fitted, w, h);
-  auto reflectance = [&](ConstImageView<float> source, int channels,
-                         Image<float> DigitalCopy::*target, bool lobe) -> Status {
-    Image<float> image(w, h, channels, 0.f);
-    Image<uint8_t> known = fitted.Clone();
-    for (int j = 0; j < h; ++j)
-      for (int i = 0; i < w; ++i) {
-        bool finite = true;
-        for (int c = 0; c < channels; ++c) finite = finite && std::isfinite(source(i, j, c));
-        if (!finite) known(i, j) = 0;
-        if (!known(i, j)) continue;
-        for (int c = 0; c < channels; ++c) {
-          float v = source(i, j, c);
-          if (lobe && c == 3) v = std::clamp(v, 1.f, 500.f);
-          if (!lobe) v = std::max(v, 0.f);
-          image(i, j, c) = v;
-        }
+// A reflectance texture in half floats, the unfitted texels from their nearest fitted one; a
+// lobe's exponent k clamped to [1, 500], other values to at least 0.
+Result<Image<float>> ReflectanceTexture(ConstImageView<float> source, int channels, bool lobe,
+                                        const Image<uint8_t>& fitted) {
+  const int w = fitted.width(), h = fitted.height();
+  Image<float> image(w, h, channels, 0.f);
+  Image<uint8_t> known = fitted.Clone();
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) {
+      bool finite = true;
+      for (int c = 0; c < channels; ++c) finite = finite && std::isfinite(source(i, j, c));
+      if (!finite) known(i, j) = 0;
+      if (!known(i, j)) continue;
+      for (int c = 0; c < channels; ++c) {
+        float v = source(i, j, c);
+        if (lobe && c == 3) v = std::clamp(v, 1.f, 500.f);
+        if (!lobe) v = std::max(v, 0.f);
+        image(i, j, c) = v;
       }
-    if (!FillFromNearest(image, std::move(known)))
-      return MakeError(ErrorCode::kInvalidArgument,
-                       "no texel has a fitted reflectance: nothing to copy");
-    for (float& v : image.values()) v = ToHalf(v);
-    copy.*target = std::move(image);
-    return Ok();
-  };
-  TOILE_RETURN_IF_ERROR(reflectance(s.rho_d, 3, &DigitalCopy::rho_d, false));
-  TOILE_RETURN_IF_ERROR(reflectance(s.rho_s, 3, &DigitalCopy::rho_s, false));
-  TOILE_RETURN_IF_ERROR(reflectance(s.lobe, 4, &DigitalCopy::lobe, true));
+    }
+  if (!FillFromNearest(image, std::move(known)))
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "no texel has a fitted reflectance: nothing to copy");
+  for (float& v : image.values()) v = ToHalf(v);
+  return image;
+}
 
+// The manifest, with the relief's boxes and the bump plane between the lowest and highest heights.
+Status AddManifestAndBoxes(const CopySources& s, DigitalCopy& copy) {
   CopyManifest& m = copy.manifest;
-  m.width = w;
-  m.height = h;
+  m.width = copy.geometry.width();
+  m.height = copy.geometry.height();
   m.pitch_mm = s.pitch_mm;
   m.delta0 = s.relief.delta0;
   m.cell_texels = s.relief.cell_texels;
@@ -193,6 +203,20 @@ Result<DigitalCopy> AssembleCopy(const CopySources& s) {
   TOILE_ASSIGN_OR_RETURN(Relief relief, ClassifyRelief(hf, s.relief));
   m.bump_plane_mm = std::clamp(relief.bump_plane_mm, lo, hi);
   copy.boxes = std::move(relief.boxes);
+  return Ok();
+}
+
+}  // namespace
+
+Result<DigitalCopy> AssembleCopy(const CopySources& s) {
+  TOILE_RETURN_IF_ERROR(CheckSources(s));
+  DigitalCopy copy;
+  TOILE_ASSIGN_OR_RETURN(copy.geometry, GeometryTexture(s));
+  const Image<uint8_t> fitted = KnownMask(s.fitted, s.height.width(), s.height.height());
+  TOILE_ASSIGN_OR_RETURN(copy.rho_d, ReflectanceTexture(s.rho_d, 3, false, fitted));
+  TOILE_ASSIGN_OR_RETURN(copy.rho_s, ReflectanceTexture(s.rho_s, 3, false, fitted));
+  TOILE_ASSIGN_OR_RETURN(copy.lobe, ReflectanceTexture(s.lobe, 4, true, fitted));
+  TOILE_RETURN_IF_ERROR(AddManifestAndBoxes(s, copy));
   TOILE_RETURN_IF_ERROR(ValidateCopy(copy, "assembled copy"));
   return copy;
 }

@@ -262,7 +262,10 @@ Result<CopyWriteReport> WriteCopy(const std::filesystem::path& dir, const Digita
   return report;
 }
 
-Result<DigitalCopy> ReadCopy(const std::filesystem::path& dir) {
+namespace {
+
+// The manifest's JSON, refused unless it is a Toile digital copy's.
+Result<nlohmann::json> ReadManifestJson(const std::filesystem::path& dir) {
   const std::filesystem::path manifest_path = dir / kManifestFile;
   std::error_code ec;
   if (!std::filesystem::is_directory(dir, ec))
@@ -286,9 +289,13 @@ Result<DigitalCopy> ReadCopy(const std::filesystem::path& dir) {
                      "'{}' is not a Toile digital copy's manifest (format is not "
                      "\"toile-digital-copy\")",
                      manifest_path.string());
-  DigitalCopy copy;
-  CopyManifest& m = copy.manifest;
-  const auto& f = manifest_path;
+  return doc;
+}
+
+// The manifest's fields but its textures and boxes; a version 1 manifest (the paper's blend
+// ratio) read as the current version.
+Result<CopyManifest> ManifestFields(const nlohmann::json& doc, const std::filesystem::path& f) {
+  CopyManifest m;
   TOILE_ASSIGN_OR_RETURN(m.format_version, Field<int>(doc, f, "format_version"));
   if (m.format_version != 1 && m.format_version != kCopyFormatVersion)
     return MakeError(ErrorCode::kUnsupported,
@@ -322,7 +329,12 @@ Result<DigitalCopy> ReadCopy(const std::filesystem::path& dir) {
   if (m.width < 2 || m.height < 2 || int64_t(m.width) * m.height > (int64_t(1) << 31))
     return std::unexpected(Corrupt(
         f, "width", fmt::format("{} x {} texels is not a plausible size", m.width, m.height)));
+  return m;
+}
 
+// Each texture the manifest lists, checked against its size and CRC-32 before it is decoded.
+Status ReadTextures(const nlohmann::json& doc, const std::filesystem::path& dir,
+                    const std::filesystem::path& f, DigitalCopy& copy) {
   TOILE_ASSIGN_OR_RETURN(auto textures, Field<nlohmann::json>(doc, f, "textures"));
   for (const TextureSpec& spec : Textures()) {
     const std::string key = std::string("textures.") + spec.name;
@@ -347,6 +359,12 @@ Result<DigitalCopy> ReadCopy(const std::filesystem::path& dir) {
     TOILE_ASSIGN_OR_RETURN(ExrImage image, DecodeExr(bytes, path, spec.channels));
     copy.*spec.image = std::move(image.pixels);
   }
+  return Ok();
+}
+
+// The relief boxes, each between the bump plane and the highest height.
+Status ReadBoxes(const nlohmann::json& doc, const std::filesystem::path& f, DigitalCopy& copy) {
+  const CopyManifest& m = copy.manifest;
   TOILE_ASSIGN_OR_RETURN(auto boxes, Field<nlohmann::json>(doc, f, "boxes"));
   if (!boxes.is_array()) return std::unexpected(Corrupt(f, "boxes", "not an array"));
   for (size_t b = 0; b < boxes.size(); ++b) {
@@ -368,6 +386,18 @@ Result<DigitalCopy> ReadCopy(const std::filesystem::path& dir) {
     box.top_mm = m.max_height_mm;
     copy.boxes.push_back(box);
   }
+  return Ok();
+}
+
+}  // namespace
+
+Result<DigitalCopy> ReadCopy(const std::filesystem::path& dir) {
+  const std::filesystem::path manifest_path = dir / kManifestFile;
+  TOILE_ASSIGN_OR_RETURN(const nlohmann::json doc, ReadManifestJson(dir));
+  DigitalCopy copy;
+  TOILE_ASSIGN_OR_RETURN(copy.manifest, ManifestFields(doc, manifest_path));
+  TOILE_RETURN_IF_ERROR(ReadTextures(doc, dir, manifest_path, copy));
+  TOILE_RETURN_IF_ERROR(ReadBoxes(doc, manifest_path, copy));
   TOILE_RETURN_IF_ERROR(ValidateCopy(copy, fmt::format("'{}'", dir.string())));
   return copy;
 }

@@ -560,21 +560,15 @@ Status CanvasOptions::Validate() const {
       .Done();
 }
 
-Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOptions& options) {
-  TOILE_RETURN_IF_ERROR(options.Validate());
+namespace {
+
+// 1.-2. The canvas's pixels: the first frame from every point, heights along its normal, Sobel,
+// growing from the centre. The first frame leans with the frame and wall it holds, so the
+// growing is repeated with the plane of the region it found until the region settles. Returns
+// how many points the region grew to.
+Result<size_t> FindCanvas(const Map3D& map, const CanvasOptions& options, size_t valid_count,
+                          CanvasExtraction& out) {
   const int w = map.width(), h = map.height();
-  if (w < 3 || h < 3)
-    return MakeError(ErrorCode::kInvalidArgument, "the 3D map is {}x{}: too small", w, h);
-  const size_t valid_count = map.ValidCount();
-  if (valid_count < 3) {
-    return MakeError(ErrorCode::kInvalidArgument,
-                     "the 3D map has no valid point: nothing to make a heightfield of");
-  }
-  auto log = Logger("processing.heightfield");
-  CanvasExtraction out;
-  // 1.-2. The first frame from every point; heights along its normal; Sobel; growing from the
-  // centre. The first frame leans with the frame and wall it holds, so the growing is repeated
-  // with the plane of the region it found until the region settles.
   const Eigen::Vector2i centre(w / 2, h / 2);
   Frame frame_k = Pca(map, [](int, int) { return true; });
   size_t grown = 0;
@@ -601,10 +595,12 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
     frame_k = Pca(map, [&](int x, int y) { return out.mask(x, y) != 0; });
   }
   if (out.seed != centre) {
-    log->warn(
-        "the map's centre ({}, {}) is not on a smooth valid point: the canvas grows from ({}, {}) "
-        "instead",
-        centre.x(), centre.y(), out.seed.x(), out.seed.y());
+    Logger("processing.heightfield")
+        ->warn(
+            "the map's centre ({}, {}) is not on a smooth valid point: the canvas grows from ({}, "
+            "{}) "
+            "instead",
+            centre.x(), centre.y(), out.seed.x(), out.seed.y());
   }
   if (options.erosion_px > 0) {
     cv::Mat m = ToMat(out.mask);
@@ -617,13 +613,20 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
     FloodFill(joined, out.seed, [&](int x, int y) { return out.mask(x, y) != 0; });
     out.mask = std::move(joined);
   }
-  // 3. The second frame, from the canvas alone, refitted on the bare canvas.
-  const Frame second = Pca(map, [&](int x, int y) { return out.mask(x, y) != 0; });
+  return grown;
+}
+
+// 3. The canvas's frame: the second PCA, from the canvas alone, refitted on the bare canvas, its
+// origin on the canvas plane under the centre of the canvas points.
+Result<Frame> CanvasFrame(const Map3D& map, const Image<uint8_t>& mask,
+                          const CanvasOptions& options) {
+  const int w = map.width(), h = map.height();
+  const Frame second = Pca(map, [&](int x, int y) { return mask(x, y) != 0; });
   if (second.points < 3)
     return MakeError(ErrorCode::kInvalidArgument, "the canvas region holds no valid point");
-  const double base = CommonestHeight(map, out.mask, second);
+  const double base = CommonestHeight(map, mask, second);
   Frame frame = Pca(map, [&](int x, int y) {
-    return out.mask(x, y) &&
+    return mask(x, y) &&
            std::abs(second.Height(map.xyz.view().pixel(x, y)) - base) < options.base_band_mm;
   });
   if (frame.points < 3) frame = second;
@@ -640,7 +643,7 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
     size_t n = 0;
     for (int y = 0; y < h; ++y)
       for (int x = 0; x < w; ++x)
-        if (out.mask(x, y) && map.valid(x, y)) {
+        if (mask(x, y) && map.valid(x, y)) {
           const float* p = map.xyz.view().pixel(x, y);
           sum += Eigen::Vector3d(p[0], p[1], p[2]);
           ++n;
@@ -648,7 +651,12 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
     const Eigen::Vector3d mean = sum / double(n);
     frame.centre = mean - frame.axes.col(2) * frame.axes.col(2).dot(mean - frame.centre);
   }
-  // 4. The grid, and the points resampled onto it.
+  return frame;
+}
+
+// 4. The grid over the canvas, the points resampled onto it, and 5. its normals.
+Status ResampleCanvas(const Map3D& map, const Frame& frame, const CanvasOptions& options,
+                      size_t valid_count, CanvasExtraction& out) {
   Heightfield& hf = out.heightfield;
   hf.canvas_from_camera = frame.CanvasFromCamera();
   const double native_pitch = NativePitch(map, out.mask, frame);
@@ -676,7 +684,15 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
   CheckCanvasSize(out, options);
   // 5. Normals from the triangles of each texel's 8-neighbourhood.
   hf.normal = NormalsFromHeights(hf.height.view(), hf.pitch_mm);
-  // The surroundings (the frame, the wall): every valid point, coarser, in the same frame.
+  return Ok();
+}
+
+// The surroundings (the frame, the wall), unless the options ask for none: every valid point,
+// coarser, in the canvas's frame.
+void ResampleSurroundings(const Map3D& map, const Frame& frame, const CanvasOptions& options,
+                          CanvasExtraction& out) {
+  const int w = map.width(), h = map.height();
+  const Heightfield& hf = out.heightfield;
   if (options.surroundings_pitch_factor > 0) {
     Heightfield& s = out.surroundings;
     s.canvas_from_camera = hf.canvas_from_camera;
@@ -690,10 +706,32 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
       s.normal = NormalsFromHeights(s.height.view(), s.pitch_mm);
     }
   }
+}
+
+}  // namespace
+
+Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOptions& options) {
+  TOILE_RETURN_IF_ERROR(options.Validate());
+  const int w = map.width(), h = map.height();
+  if (w < 3 || h < 3)
+    return MakeError(ErrorCode::kInvalidArgument, "the 3D map is {}x{}: too small", w, h);
+  const size_t valid_count = map.ValidCount();
+  if (valid_count < 3) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "the 3D map has no valid point: nothing to make a heightfield of");
+  }
+  CanvasExtraction out;
+  TOILE_ASSIGN_OR_RETURN(const size_t grown, FindCanvas(map, options, valid_count, out));
+  TOILE_ASSIGN_OR_RETURN(const Frame frame, CanvasFrame(map, out.mask, options));
+  TOILE_RETURN_IF_ERROR(ResampleCanvas(map, frame, options, valid_count, out));
+  ResampleSurroundings(map, frame, options, out);
+  const Heightfield& hf = out.heightfield;
+  auto log = Logger("processing.heightfield");
   log->info(
       "canvas: {} points of {}; {:.1f} x {:.1f} mm, heightfield {}x{} at {:.4f} mm, maximum "
       "height {:.3f} mm",
-      grown, valid_count, out.size_mm[0], out.size_mm[1], tw, th, hf.pitch_mm, hf.max_height_mm);
+      grown, valid_count, out.size_mm[0], out.size_mm[1], hf.width(), hf.height_texels(),
+      hf.pitch_mm, hf.max_height_mm);
   for (const std::string& warning : out.warnings) log->warn("{}", warning);
   return out;
 }
