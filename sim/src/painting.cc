@@ -259,36 +259,15 @@ Status PaintingOptions::Validate() const {
       .Done();
 }
 
-Result<Painting> GeneratePainting(const PaintingOptions& options) {
-  TOILE_RETURN_IF_ERROR(options.Validate());
-  Random rng(options.seed);
-  Painting p;
-  p.options = options;
-  p.pitch_mm = options.pitch_mm;
+namespace {
+
+// The weave of the bare canvas, the gilt frame's profile around it and the wall beyond; the
+// materials 0-2 are the wall, the frame and the gesso ground.
+void LayGround(Canvas& canvas, const PaintingOptions& options) {
+  Painting& p = canvas.p;
   const double pitch = options.pitch_mm;
-  p.canvas_width = std::max(2, int(std::lround(options.width_mm / pitch)));
-  p.canvas_height = std::max(2, int(std::lround(options.height_mm / pitch)));
-  const int frame_px = int(std::lround(options.frame_width_mm / pitch));
-  const int wall_px = int(std::lround(options.wall_margin_mm / pitch));
-  p.canvas_x0 = p.canvas_y0 = frame_px + wall_px;
-  const int w = p.canvas_width + 2 * p.canvas_x0;
-  const int h = p.canvas_height + 2 * p.canvas_y0;
-  p.height_mm = Image<float>(w, h, 1, 0.f);
-  p.region = Image<uint8_t>(w, h, 1, uint8_t(Region::kCanvas));
-  p.material_id = Image<uint16_t>(w, h, 1, 0);
-
-  // Materials 0-2: wall, gilt frame, gesso ground; then the extreme paints.
-  p.materials.push_back(Paint({0.45, 0.45, 0.43}, 0.0, 5, -1, 1));
-  p.materials.push_back(Paint({0.45, 0.32, 0.10}, 0.35, 60, -1, 1));
-  p.materials.push_back(Paint({0.80, 0.78, 0.72}, 0.02, 8, -1, 1));
+  const int w = p.width(), h = p.height();
   const uint16_t kWall = 0, kFrame = 1, kGround = 2;
-
-  Canvas canvas{p,
-                p.canvas_x0,
-                p.canvas_y0,
-                p.canvas_x0 + p.canvas_width,
-                p.canvas_y0 + p.canvas_height,
-                Image<float>(w, h, 1, 0.f)};
   // Origin of the canvas frame for stroke geometry: scene grid coordinates * pitch.
   for (int j = 0; j < h; ++j) {
     for (int i = 0; i < w; ++i) {
@@ -319,33 +298,41 @@ Result<Painting> GeneratePainting(const PaintingOptions& options) {
       }
     }
   }
+}
 
-  // Underpainting: thin flat colour over Voronoi regions; the weave shows through it.
-  if (options.underpainting_regions > 0) {
-    std::vector<Vector2d> seeds;
-    std::vector<uint16_t> ids;
-    for (int r = 0; r < options.underpainting_regions; ++r) {
-      seeds.emplace_back(rng.Uniform(canvas.x0, canvas.x1), rng.Uniform(canvas.y0, canvas.y1));
-      ids.push_back(uint16_t(p.materials.size()));
-      p.materials.push_back(RandomPaint(rng));
-    }
-    for (int j = canvas.y0; j < canvas.y1; ++j) {
-      for (int i = canvas.x0; i < canvas.x1; ++i) {
-        size_t best = 0;
-        double best_d = 1e300;
-        for (size_t r = 0; r < seeds.size(); ++r) {
-          const double d = (seeds[r] - Vector2d(i, j)).squaredNorm();
-          if (d < best_d) {
-            best_d = d;
-            best = r;
-          }
+// Underpainting: thin flat colour over Voronoi regions; the weave shows through it.
+void Underpaint(Canvas& canvas, Random& rng, const PaintingOptions& options) {
+  Painting& p = canvas.p;
+  if (options.underpainting_regions <= 0) return;
+  std::vector<Vector2d> seeds;
+  std::vector<uint16_t> ids;
+  for (int r = 0; r < options.underpainting_regions; ++r) {
+    seeds.emplace_back(rng.Uniform(canvas.x0, canvas.x1), rng.Uniform(canvas.y0, canvas.y1));
+    ids.push_back(uint16_t(p.materials.size()));
+    p.materials.push_back(RandomPaint(rng));
+  }
+  for (int j = canvas.y0; j < canvas.y1; ++j) {
+    for (int i = canvas.x0; i < canvas.x1; ++i) {
+      size_t best = 0;
+      double best_d = 1e300;
+      for (size_t r = 0; r < seeds.size(); ++r) {
+        const double d = (seeds[r] - Vector2d(i, j)).squaredNorm();
+        if (d < best_d) {
+          best_d = d;
+          best = r;
         }
-        p.material_id(i, j) = ids[best];
-        p.height_mm(i, j) += 0.02f;
-        canvas.ground(i, j) = p.height_mm(i, j);
       }
+      p.material_id(i, j) = ids[best];
+      p.height_mm(i, j) += 0.02f;
+      canvas.ground(i, j) = p.height_mm(i, j);
     }
   }
+}
+
+// The knife and brush strokes, each of its own paint, sized after the canvas, then the
+// extreme paints' plateaus over them.
+void PaintStrokes(Canvas& canvas, Random& rng, const PaintingOptions& options) {
+  Painting& p = canvas.p;
   const double canvas_area = options.width_mm * options.height_mm;
   const double scale = std::sqrt(canvas_area) / 100.0;  // stroke sizes follow the canvas size
   for (int s = 0; s < options.knife_strokes; ++s) {
@@ -376,26 +363,64 @@ Result<Painting> GeneratePainting(const PaintingOptions& options) {
         KnifeStroke(canvas, rng, material, rng.Uniform(0.2, 0.5), size, /*over_paint=*/true);
     }
   }
+}
 
-  float max_height = 0;
-  for (int j = canvas.y0; j < canvas.y1; ++j)
-    for (int i = canvas.x0; i < canvas.x1; ++i)
-      max_height = std::max(max_height, p.height_mm(i, j));
-  p.canvas_max_height_mm = max_height;
-  // Each surface's normals from its own vertices: the rabbet where canvas meets frame, and the
-  // frame's outer edge over the wall, are creases, not curves to smooth across.
+// Each surface's normals from its own vertices: the rabbet where canvas meets frame, and the
+// frame's outer edge over the wall, are creases, not curves to smooth across.
+void SurfaceNormals(Painting& p) {
+  const int w = p.width(), h = p.height();
   p.normal = Image<float>(w, h, 3, 0.f);
   for (const Region r : {Region::kWall, Region::kFrame, Region::kCanvas}) {
     Image<float> own = p.height_mm.Clone();
     for (int j = 0; j < h; ++j)
       for (int i = 0; i < w; ++i)
         if (p.region(i, j) != uint8_t(r)) own(i, j) = std::numeric_limits<float>::quiet_NaN();
-    const Image<float> normals = NormalsFromHeights(own.view(), pitch);
+    const Image<float> normals = NormalsFromHeights(own.view(), p.pitch_mm);
     for (int j = 0; j < h; ++j)
       for (int i = 0; i < w; ++i)
         if (p.region(i, j) == uint8_t(r))
           for (int c = 0; c < 3; ++c) p.normal(i, j, c) = normals(i, j, c);
   }
+}
+
+}  // namespace
+
+Result<Painting> GeneratePainting(const PaintingOptions& options) {
+  TOILE_RETURN_IF_ERROR(options.Validate());
+  Random rng(options.seed);
+  Painting p;
+  p.options = options;
+  p.pitch_mm = options.pitch_mm;
+  const double pitch = options.pitch_mm;
+  p.canvas_width = std::max(2, int(std::lround(options.width_mm / pitch)));
+  p.canvas_height = std::max(2, int(std::lround(options.height_mm / pitch)));
+  const int frame_px = int(std::lround(options.frame_width_mm / pitch));
+  const int wall_px = int(std::lround(options.wall_margin_mm / pitch));
+  p.canvas_x0 = p.canvas_y0 = frame_px + wall_px;
+  const int w = p.canvas_width + 2 * p.canvas_x0;
+  const int h = p.canvas_height + 2 * p.canvas_y0;
+  p.height_mm = Image<float>(w, h, 1, 0.f);
+  p.region = Image<uint8_t>(w, h, 1, uint8_t(Region::kCanvas));
+  p.material_id = Image<uint16_t>(w, h, 1, 0);
+  p.materials.push_back(Paint({0.45, 0.45, 0.43}, 0.0, 5, -1, 1));    // the wall
+  p.materials.push_back(Paint({0.45, 0.32, 0.10}, 0.35, 60, -1, 1));  // the gilt frame
+  p.materials.push_back(Paint({0.80, 0.78, 0.72}, 0.02, 8, -1, 1));   // the gesso ground
+
+  Canvas canvas{p,
+                p.canvas_x0,
+                p.canvas_y0,
+                p.canvas_x0 + p.canvas_width,
+                p.canvas_y0 + p.canvas_height,
+                Image<float>(w, h, 1, 0.f)};
+  LayGround(canvas, options);
+  Underpaint(canvas, rng, options);
+  PaintStrokes(canvas, rng, options);
+  float max_height = 0;
+  for (int j = canvas.y0; j < canvas.y1; ++j)
+    for (int i = canvas.x0; i < canvas.x1; ++i)
+      max_height = std::max(max_height, p.height_mm(i, j));
+  p.canvas_max_height_mm = max_height;
+  SurfaceNormals(p);
   Logger("sim")->debug(
       "painting seed {}: {}x{} scene grid, {} materials, max canvas height {:.3f} mm", options.seed,
       w, h, p.materials.size(), max_height);
