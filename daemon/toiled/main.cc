@@ -10,6 +10,7 @@
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <mutex>
 #include <optional>
 #include <thread>
@@ -127,112 +128,116 @@ int CheckConfig(const toile::daemon::DaemonConfig& config, const std::string& fi
   return 0;
 }
 
-int main(int argc, char** argv) {
-  CLI::App app{
-      "toiled: the Toile rig daemon. Runs a scan session into a recording and processes it, or "
-      "serves the control API (--storage)."};
-  app.footer(
-      "Examples:\n"
-      "  toiled --session sessions/one                          the simulated rig "
-      "(etc/toile-sim.yaml)\n"
-      "  toiled --storage /var/lib/toile                        serve the control API "
-      "(docs/api.md)\n"
-      "  toiled --config etc/rig.example.yaml --check-config    validate a real rig's file, "
-      "opening nothing\n"
-      "  toiled --config rig.yaml --session sessions/two        a real rig (docs/devices.md)\n"
-      "  toiled --config rig.yaml --session sessions/two --resume   continue after a crash\n"
-      "  toiled --config rig.yaml --session sessions/two --process-only   process it again\n"
-      "  toiled --config rig.yaml --session sessions/cal --plan calibration   the board, pose by "
-      "pose\n"
-      "Plans (--plan):\n" +
-      toile::acquisition::PlansHelp() +
-      "An [operator] plan prompts on this terminal for each placement of its targets.\n"
-      "The session is processed once its scan is complete (decode, heightfield, reflectance fit,\n"
-      "digital copy) into SESSION/products/, unless --no-process or processing.after_scan: "
-      "false.\n"
-      "SIGTERM or Ctrl-C stops after the frame under way; the session ends with exit status "
-      "'abort'.\n"
-      "SIGUSR1 pauses the scan after the frame under way, SIGUSR2 resumes it.\n"
-      "Exit status: 0 done or stopped, 1 failed (the scan or its processing), 2 paused on a full "
-      "disk (resume it once space is made).");
+namespace {
+
+struct Args {
   std::string config_file = toile::daemon::DefaultConfigPath().string(), session, log_level,
-              plan_name = "standard";
-  bool resume = false, no_process = false, process_only = false;
+              plan_name = "standard", storage;
+  bool resume = false, no_process = false, process_only = false, check_config = false;
   std::optional<int> port;
-  app.add_option("--config", config_file, "rig configuration (YAML)")
+};
+
+std::string Footer() {
+  return "Examples:\n"
+         "  toiled --session sessions/one                          the simulated rig "
+         "(etc/toile-sim.yaml)\n"
+         "  toiled --storage /var/lib/toile                        serve the control API "
+         "(docs/api.md)\n"
+         "  toiled --config etc/rig.example.yaml --check-config    validate a real rig's file, "
+         "opening nothing\n"
+         "  toiled --config rig.yaml --session sessions/two        a real rig (docs/devices.md)\n"
+         "  toiled --config rig.yaml --session sessions/two --resume   continue after a crash\n"
+         "  toiled --config rig.yaml --session sessions/two --process-only   process it again\n"
+         "  toiled --config rig.yaml --session sessions/cal --plan calibration   the board, pose "
+         "by "
+         "pose\n"
+         "Plans (--plan):\n" +
+         toile::acquisition::PlansHelp() +
+         "An [operator] plan prompts on this terminal for each placement of its targets.\n"
+         "The session is processed once its scan is complete (decode, heightfield, reflectance "
+         "fit,\n"
+         "digital copy) into SESSION/products/, unless --no-process or processing.after_scan: "
+         "false.\n"
+         "SIGTERM or Ctrl-C stops after the frame under way; the session ends with exit status "
+         "'abort'.\n"
+         "SIGUSR1 pauses the scan after the frame under way, SIGUSR2 resumes it.\n"
+         "Exit status: 0 done or stopped, 1 failed (the scan or its processing), 2 paused on a "
+         "full "
+         "disk (resume it once space is made).";
+}
+
+void AddOptions(CLI::App& app, Args& a) {
+  app.add_option("--config", a.config_file, "rig configuration (YAML)")
       ->capture_default_str()
       ->check(CLI::ExistingFile);
-  std::string storage;
   auto* session_option =
-      app.add_option("--session", session, "run one session into this directory (a recording)");
-  app.add_option("--storage", storage,
+      app.add_option("--session", a.session, "run one session into this directory (a recording)");
+  app.add_option("--storage", a.storage,
                  "serve the control API on the sessions under this directory (storage.root)")
       ->excludes(session_option);
-  app.add_option("--port", port, "the API's port (api.port; 0: any free port)");
-  app.add_flag("--resume", resume, "continue the interrupted session in --session");
-  app.add_option("--plan", plan_name, toile::acquisition::PlanChoices())->capture_default_str();
-  app.add_flag("--no-process", no_process, "record the session only");
-  app.add_flag("--process-only", process_only,
+  app.add_option("--port", a.port, "the API's port (api.port; 0: any free port)");
+  app.add_flag("--resume", a.resume, "continue the interrupted session in --session");
+  app.add_option("--plan", a.plan_name, toile::acquisition::PlanChoices())->capture_default_str();
+  app.add_flag("--no-process", a.no_process, "record the session only");
+  app.add_flag("--process-only", a.process_only,
                "process the recorded session in --session (no device is opened)")
       ->excludes("--resume")
       ->excludes("--no-process");
-  app.add_option("--log-level", log_level,
+  app.add_option("--log-level", a.log_level,
                  "log levels, e.g. 'info' or 'warn,daemon=debug,drivers.aravis=trace'");
-  bool check_config = false;
-  app.add_flag("--check-config", check_config,
+  app.add_flag("--check-config", a.check_config,
                "read and validate --config (every section, each device's by its driver) and "
                "exit, opening no device");
-  CLI11_PARSE(app, argc, argv);
-  if (!log_level.empty()) {
-    if (auto ok = toile::SetLogLevels(log_level); !ok) return Fail(ok.error().message());
-  }
+}
 
-  auto config = toile::daemon::LoadDaemonConfig(config_file);
-  if (!config) return Fail(config.error().message());
-  if (check_config) return CheckConfig(*config, config_file);
-  if (auto plan = toile::acquisition::FindPlan(plan_name); !plan)
-    return Fail(plan.error().WithContext("--plan").message());
-
-  // SIGINT and SIGTERM ask the session to stop, SIGUSR1 and SIGUSR2 pause and resume it.
-  toile::daemon::PauseGate pause;
-  std::atomic<toile::daemon::Service*> service{nullptr};  // --storage: the service's scan
-  toile::SignalWatch stop({SIGUSR1, SIGUSR2}, [&](int signal) {
+// SIGUSR1 and SIGUSR2 pause and resume the scan (the service's, under --storage); SIGINT and
+// SIGTERM are logged here and ask the session to stop through the watch's stop token.
+std::function<void(int)> OnSignal(toile::daemon::PauseGate& pause,
+                                  std::atomic<toile::daemon::Service*>& service) {
+  return [&pause, &service](int signal) {
     toile::daemon::Service* serving = service;
+    auto log = toile::Logger("toiled");
     if (signal == SIGUSR1) {
-      toile::Logger("toiled")->warn("SIGUSR1: pausing after the frame under way");
+      log->warn("SIGUSR1: pausing after the frame under way");
       if (!serving)
         pause.Pause();
       else if (!serving->PauseCurrent())
-        toile::Logger("toiled")->warn("SIGUSR1: no scan to pause");
+        log->warn("SIGUSR1: no scan to pause");
     } else if (signal == SIGUSR2) {
       if (!serving)
         pause.Resume();
       else if (!serving->ResumeCurrent())
-        toile::Logger("toiled")->warn("SIGUSR2: no scan to resume");
+        log->warn("SIGUSR2: no scan to resume");
     } else {
-      toile::Logger("toiled")->warn("signal {}: stopping after the frame under way", signal);
+      log->warn("signal {}: stopping after the frame under way", signal);
     }
-  });
+  };
+}
 
+// No --session: the control API on --storage (or storage.root) until a signal.
+int ServeStorage(toile::daemon::DaemonConfig& config, const Args& a, std::stop_token stop,
+                 std::atomic<toile::daemon::Service*>& service) {
+  const std::string storage = a.storage.empty() ? config.storage.root : a.storage;
+  if (storage.empty())
+    return Fail(
+        "give --session DIR to run one session, or --storage DIR (storage.root) to serve "
+        "the control API");
+  if (a.resume || a.process_only)
+    return Fail(
+        "--resume and --process-only go with --session; through the API: POST "
+        "/api/v1/sessions/ID/resume-interrupted or /process");
+  if (a.port) config.api.port = *a.port;
+  return Serve(config, a.config_file, storage, stop, service);
+}
+
+// --session: its scan, then its processing unless it is not wanted or the plan makes no copy.
+int RunOneSession(const toile::daemon::DaemonConfig& config, const Args& a, std::stop_token stop,
+                  toile::daemon::PauseGate& pause) {
   auto log = toile::Logger("toiled");
-  if (session.empty()) {
-    if (storage.empty()) storage = config->storage.root;
-    if (storage.empty())
-      return Fail(
-          "give --session DIR to run one session, or --storage DIR (storage.root) to serve "
-          "the control API");
-    if (resume || process_only)
-      return Fail(
-          "--resume and --process-only go with --session; through the API: POST "
-          "/api/v1/sessions/ID/resume-interrupted or /process");
-    if (port) config->api.port = *port;
-    return Serve(*config, config_file, storage, stop.stop_token(), service);
-  }
-  if (process_only) return Process(*config, session, stop.stop_token());
   int last_percent = -1;
   toile::daemon::TerminalOperator person(STDIN_FILENO, stderr);
   auto report = toile::daemon::RunSession(
-      *config, {session, resume, config_file, plan_name, &person, &pause}, stop.stop_token(),
+      config, {a.session, a.resume, a.config_file, a.plan_name, &person, &pause}, stop,
       [&](const toile::acquisition::ScanProgress& p) {
         const int percent = p.total ? 100 * p.done / p.total : 100;
         if (percent / 10 != last_percent / 10)
@@ -242,20 +247,47 @@ int main(int argc, char** argv) {
   if (!report) return Fail(report.error().message());
   if (!report->stopped) {
     log->error("session {} paused after {} events: {}; free space, then run it again with --resume",
-               session, report->events, report->reason);
+               a.session, report->events, report->reason);
     return 2;
   }
-  log->info("session {}: {} events, {} reconnects, exit status {}{}", session, report->events,
+  log->info("session {}: {} events, {} reconnects, exit status {}{}", a.session, report->events,
             report->reconnects, toile::EnumToString(report->exit),
             report->reason.empty() ? "" : ": " + report->reason);
   if (report->exit == toile::ExitStatus::kFail) return 1;
-  if (report->exit == toile::ExitStatus::kAbort || no_process || !config->processing.after_scan)
+  if (report->exit == toile::ExitStatus::kAbort || a.no_process || !config.processing.after_scan)
     return 0;
   const toile::acquisition::ScanPlan* ran = *toile::acquisition::FindPlan(report->plan);
   if (!ran->makes_a_copy()) {
-    if (const std::string next = ran->NextStep(session); !next.empty())
+    if (const std::string next = ran->NextStep(a.session); !next.empty())
       log->info("a {} session: {}", ran->name(), next);
     return 0;
   }
-  return Process(*config, session, stop.stop_token());
+  return Process(config, a.session, stop);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "toiled: the Toile rig daemon. Runs a scan session into a recording and processes it, or "
+      "serves the control API (--storage)."};
+  app.footer(Footer());
+  Args a;
+  AddOptions(app, a);
+  CLI11_PARSE(app, argc, argv);
+  if (!a.log_level.empty()) {
+    if (auto ok = toile::SetLogLevels(a.log_level); !ok) return Fail(ok.error().message());
+  }
+  auto config = toile::daemon::LoadDaemonConfig(a.config_file);
+  if (!config) return Fail(config.error().message());
+  if (a.check_config) return CheckConfig(*config, a.config_file);
+  if (auto plan = toile::acquisition::FindPlan(a.plan_name); !plan)
+    return Fail(plan.error().WithContext("--plan").message());
+
+  toile::daemon::PauseGate pause;
+  std::atomic<toile::daemon::Service*> service{nullptr};  // --storage: the service's scan
+  toile::SignalWatch stop({SIGUSR1, SIGUSR2}, OnSignal(pause, service));
+  if (a.session.empty()) return ServeStorage(*config, a, stop.stop_token(), service);
+  if (a.process_only) return Process(*config, a.session, stop.stop_token());
+  return RunOneSession(*config, a, stop.stop_token(), pause);
 }

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <functional>
 #include <thread>
 
 #include "gl_renderer.h"
@@ -80,6 +81,88 @@ Status ViewerOptions::Validate() const {
       .Done();
 }
 
+namespace {
+
+// What the viewer shows, and where a drag began.
+struct ViewerState {
+  ViewSpec view;
+  Light light;
+  RenderOptions render;
+  int width = 0, height = 0;
+  int drag_button = 0, last_x = 0, last_y = 0;
+  bool running = true, dirty = true;
+};
+
+// One X event applied: a resize, the window closed, the wheel's zoom, a drag orbiting the view
+// (left button) or the lamp (others), a key (q quit, m mode, b boxes, s screenshot).
+Status HandleEvent(const XEvent& e, Atom delete_atom, ViewerState& s,
+                   const std::function<Status()>& screenshot) {
+  auto log = Logger("render");
+  switch (e.type) {
+    case ConfigureNotify:
+      s.width = std::max(64, e.xconfigure.width);
+      s.height = std::max(64, e.xconfigure.height);
+      s.dirty = true;
+      break;
+    case Expose:
+      s.dirty = true;
+      break;
+    case ClientMessage:
+      if (Atom(e.xclient.data.l[0]) == delete_atom) s.running = false;
+      break;
+    case ButtonPress:
+      if (e.xbutton.button == Button4 || e.xbutton.button == Button5) {
+        s.view.zoom =
+            std::clamp(s.view.zoom * (e.xbutton.button == Button4 ? 1.15 : 1 / 1.15), 0.2, 20.0);
+        s.dirty = true;
+      } else {
+        s.drag_button = int(e.xbutton.button);
+        s.last_x = e.xbutton.x;
+        s.last_y = e.xbutton.y;
+      }
+      break;
+    case ButtonRelease:
+      s.drag_button = 0;
+      break;
+    case MotionNotify:
+      if (s.drag_button) {
+        const int dx = e.xmotion.x - s.last_x, dy = e.xmotion.y - s.last_y;
+        s.last_x = e.xmotion.x;
+        s.last_y = e.xmotion.y;
+        if (s.drag_button == Button1) {
+          s.view.azimuth_deg -= 0.4 * dx;
+          s.view.angle_deg = std::clamp(s.view.angle_deg + 0.3 * dy, 0.0, 85.0);
+        } else {
+          s.light.azimuth_deg -= 0.5 * dx;
+          s.light.elevation_deg = std::clamp(s.light.elevation_deg - 0.3 * dy, 1.0, 90.0);
+        }
+        s.dirty = true;
+      }
+      break;
+    case KeyPress: {
+      XKeyEvent key_event = e.xkey;
+      const KeySym key = XLookupKeysym(&key_event, 0);
+      if (key == XK_q || key == XK_Escape) s.running = false;
+      if (key == XK_m) {
+        s.render.mode = NextMode(s.render.mode);
+        log->info("viewer: mode {}", ModeName(s.render.mode));
+      }
+      if (key == XK_b) {
+        s.render.show_boxes = !s.render.show_boxes;
+        log->info("viewer: boxes {}", s.render.show_boxes ? "shown" : "hidden");
+      }
+      if (key == XK_s) TOILE_RETURN_IF_ERROR(screenshot());
+      s.dirty = true;
+      break;
+    }
+    default:
+      break;
+  }
+  return Ok();
+}
+
+}  // namespace
+
 Status RunViewer(std::shared_ptr<const DigitalCopy> copy, const ViewerOptions& options) {
   TOILE_RETURN_IF_ERROR(options.Validate());
   if (!copy) return MakeError(ErrorCode::kInvalidArgument, "no copy to view");
@@ -95,106 +178,43 @@ Status RunViewer(std::shared_ptr<const DigitalCopy> copy, const ViewerOptions& o
       "screenshot, q quit",
       renderer->Name());
 
-  ViewSpec view = options.view;
-  Light light = options.light;
-  RenderOptions render = options.render;
-  render.supersampling = 1;  // interactive
-  int width = options.width, height = options.height;
-  int drag_button = 0, last_x = 0, last_y = 0;
-  bool running = true, dirty = true;
+  ViewerState s{options.view, options.light, options.render, options.width, options.height};
+  s.render.supersampling = 1;  // interactive
   const auto start = std::chrono::steady_clock::now();
   auto screenshot = [&]() -> Status {
     if (options.screenshot.empty()) return Ok();
-    const Camera camera = MakeCamera(*copy, view, width, height);
-    TOILE_ASSIGN_OR_RETURN(Frame frame, renderer->Render(camera, light, render));
+    const Camera camera = MakeCamera(*copy, s.view, s.width, s.height);
+    TOILE_ASSIGN_OR_RETURN(Frame frame, renderer->Render(camera, s.light, s.render));
     const Image<uint8_t> picture = ToPicture(frame);
     TOILE_RETURN_IF_ERROR(WriteImage(options.screenshot, picture.view()));
     log->info("viewer: screenshot -> {}", options.screenshot);
     return Ok();
   };
-  while (running) {
+  while (s.running) {
     while (XPending(window.display())) {
       XEvent e;
       XNextEvent(window.display(), &e);
-      switch (e.type) {
-        case ConfigureNotify:
-          width = std::max(64, e.xconfigure.width);
-          height = std::max(64, e.xconfigure.height);
-          dirty = true;
-          break;
-        case Expose:
-          dirty = true;
-          break;
-        case ClientMessage:
-          if (Atom(e.xclient.data.l[0]) == window.delete_atom()) running = false;
-          break;
-        case ButtonPress:
-          if (e.xbutton.button == Button4 || e.xbutton.button == Button5) {
-            view.zoom =
-                std::clamp(view.zoom * (e.xbutton.button == Button4 ? 1.15 : 1 / 1.15), 0.2, 20.0);
-            dirty = true;
-          } else {
-            drag_button = int(e.xbutton.button);
-            last_x = e.xbutton.x;
-            last_y = e.xbutton.y;
-          }
-          break;
-        case ButtonRelease:
-          drag_button = 0;
-          break;
-        case MotionNotify:
-          if (drag_button) {
-            const int dx = e.xmotion.x - last_x, dy = e.xmotion.y - last_y;
-            last_x = e.xmotion.x;
-            last_y = e.xmotion.y;
-            if (drag_button == Button1) {
-              view.azimuth_deg -= 0.4 * dx;
-              view.angle_deg = std::clamp(view.angle_deg + 0.3 * dy, 0.0, 85.0);
-            } else {
-              light.azimuth_deg -= 0.5 * dx;
-              light.elevation_deg = std::clamp(light.elevation_deg - 0.3 * dy, 1.0, 90.0);
-            }
-            dirty = true;
-          }
-          break;
-        case KeyPress: {
-          const KeySym key = XLookupKeysym(&e.xkey, 0);
-          if (key == XK_q || key == XK_Escape) running = false;
-          if (key == XK_m) {
-            render.mode = NextMode(render.mode);
-            log->info("viewer: mode {}", ModeName(render.mode));
-          }
-          if (key == XK_b) {
-            render.show_boxes = !render.show_boxes;
-            log->info("viewer: boxes {}", render.show_boxes ? "shown" : "hidden");
-          }
-          if (key == XK_s) TOILE_RETURN_IF_ERROR(screenshot());
-          dirty = true;
-          break;
-        }
-        default:
-          break;
-      }
+      TOILE_RETURN_IF_ERROR(HandleEvent(e, window.delete_atom(), s, screenshot));
     }
     if (options.close_after_s > 0 &&
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() >
             options.close_after_s)
-      running = false;
-    if (!running) break;
-    if (!dirty) {
+      s.running = false;
+    if (!s.running) break;
+    if (!s.dirty) {
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
       continue;
     }
     const auto t0 = std::chrono::steady_clock::now();
-    const Camera camera = MakeCamera(*copy, view, width, height);
-    TOILE_ASSIGN_OR_RETURN(auto counts, renderer->Draw(camera, light, render));
-    TOILE_RETURN_IF_ERROR(renderer->Present(width, height));
+    const Camera camera = MakeCamera(*copy, s.view, s.width, s.height);
+    TOILE_ASSIGN_OR_RETURN(auto counts, renderer->Draw(camera, s.light, s.render));
+    TOILE_RETURN_IF_ERROR(renderer->Present(s.width, s.height));
     const double ms =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     window.SetTitle(fmt::format(
         "toile view: {} {:.0f} deg, zoom {:.2f}: {} boxes ({} opaque), {:.1f} ms",
-        ModeName(render.mode), view.angle_deg, view.zoom, counts.first, counts.second, ms));
-    dirty = false;
+        ModeName(s.render.mode), s.view.angle_deg, s.view.zoom, counts.first, counts.second, ms));
+    s.dirty = false;
   }
   return screenshot();
 }
