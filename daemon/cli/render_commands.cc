@@ -262,121 +262,138 @@ int RunView(const ViewArgs& a, double close_after_s, const std::string& screensh
 
 }  // namespace
 
+namespace {
+
+// toile copy: a digital copy from a heightfield and a reflectance fit, or from the truth.
+void AddCopyCommand(CLI::App& app, int& exit_code) {
+  auto* c = app.add_subcommand(
+      "copy", "heightfield + reflectance (or the simulator's truth) -> a digital copy");
+  auto a = std::make_shared<CopyArgs>();
+  c->add_option("--truth", a->truth, "ground-truth directory of toile sim generate")
+      ->check(CLI::ExistingDirectory);
+  c->add_option("--heightfield", a->heightfield, "directory of toile heightfield")
+      ->check(CLI::ExistingDirectory);
+  c->add_option("--reflectance", a->reflectance, "directory of toile fit")
+      ->check(CLI::ExistingDirectory);
+  c->add_option("--out", a->out, "the copy's directory")->required();
+  c->add_option("--delta0", a->delta0, "bump plane as a fraction of the maximum height (0.04)");
+  c->add_option("--cell", a->cell, "box cell size in texels (20)");
+  c->footer(
+      "Example: toile copy --heightfield hf/ --reflectance fit/ --out copy/\n"
+      "         toile copy --truth truth/ --out copy/");
+  c->callback([a, &exit_code] { exit_code = RunCopy(*a); });
+}
+
+// toile export-mesh: the copy's heightfield as PLY (mm) and glTF (m).
+void AddExportMeshCommand(CLI::App& app, int& exit_code) {
+  auto* c = app.add_subcommand("export-mesh",
+                               "a digital copy's heightfield as PLY and/or glTF 2.0 (.glb)");
+  auto copy = std::make_shared<std::string>(), ply = std::make_shared<std::string>(),
+       gltf = std::make_shared<std::string>();
+  auto step = std::make_shared<int>(1);
+  c->add_option("COPY", *copy, "digital copy directory")->required();
+  c->add_option("--ply", *ply, "binary PLY to write (mm)");
+  c->add_option("--gltf", *gltf, "glTF binary (.glb) to write (metres)");
+  c->add_option("--step", *step, "keep every step-th texel")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1000));
+  c->footer("Example: toile export-mesh copy/ --ply painting.ply --gltf painting.glb --step 2");
+  c->callback([=, &exit_code] {
+    auto loaded = processing::ReadCopy(*copy);
+    if (!loaded) {
+      exit_code = Fail(loaded.error().message());
+      return;
+    }
+    if (ply->empty() && gltf->empty()) {
+      exit_code = Fail("give --ply FILE and/or --gltf FILE");
+      return;
+    }
+    const int columns = (loaded->manifest.width + *step - 1) / *step,
+              rows = (loaded->manifest.height + *step - 1) / *step;
+    auto written = [&](const std::string& file, const char* what) {
+      std::error_code ec;
+      const auto bytes = std::filesystem::file_size(file, ec);
+      fmt::print("{}: a grid of {} x {} vertices (every {} texel(s)), {:.1f} MB -> {}\n", what,
+                 columns, rows, *step, ec ? 0.0 : double(bytes) / 1e6, file);
+    };
+    if (!ply->empty()) {
+      if (auto ok = processing::WriteCopyPly(*ply, *loaded, *step); !ok) {
+        exit_code = Fail(ok.error().message());
+        return;
+      }
+      written(*ply, "PLY (mm)");
+    }
+    if (!gltf->empty()) {
+      if (auto ok = processing::WriteCopyGltf(*gltf, *loaded, *step); !ok) {
+        exit_code = Fail(ok.error().message());
+        return;
+      }
+      written(*gltf, "glTF (m)");
+    }
+    exit_code = 0;
+  });
+}
+
+// toile render: one picture of a copy.
+void AddRenderCommand(CLI::App& app, int& exit_code) {
+  auto* c = app.add_subcommand("render", "one picture of a digital copy");
+  auto a = std::make_shared<ViewArgs>();
+  auto out = std::make_shared<std::string>();
+  AddViewOptions(c, *a);
+  c->add_option("--mode", a->mode, "mesh, bump, relief, hybrid or adaptive")->capture_default_str();
+  c->add_flag("--show-boxes", a->show_boxes,
+              "tint the drawn boxes by their alpha (green 0, red 1)");
+  c->add_option("-o,--out", *out, "PNG to write")->required();
+  c->footer(
+      "Example: toile render copy/ --mode adaptive --backend gl --view framed --angle grazing "
+      "--light 135,45 -o grazing.png");
+  c->callback([a, out, &exit_code] { exit_code = RunRender(*a, *out); });
+}
+
+// toile view: a window on a copy.
+void AddViewCommand(CLI::App& app, int& exit_code) {
+  auto* c = app.add_subcommand(
+      "view", "a window on a digital copy: orbit, zoom, move the lamp, cycle the modes");
+  auto a = std::make_shared<ViewArgs>();
+  auto close_after = std::make_shared<double>(0);
+  auto screenshot = std::make_shared<std::string>(), display = std::make_shared<std::string>();
+  a->width = 1024;
+  a->height = 768;
+  AddViewOptions(c, *a, /*backend=*/false);
+  c->add_option("--mode", a->mode, "the first mode (m cycles)")->capture_default_str();
+  c->add_option("--screenshot", *screenshot, "PNG written by s and on closing");
+  c->add_option("--close-after", *close_after, "close after this many seconds (0: never)");
+  c->add_option("--display", *display, "X display (default $DISPLAY)");
+  c->footer(
+      "Left drag: orbit. Wheel: zoom. Right drag: the lamp. m: next mode. b: show the boxes and "
+      "their\n"
+      "alpha. s: screenshot. q or Escape: close.\n"
+      "Example: toile view copy/ --view framed --angle 30 --screenshot view.png");
+  c->callback([=, &exit_code] { exit_code = RunView(*a, *close_after, *screenshot, *display); });
+}
+
+// toile bench-render: the paper's Tables 1 and 2 for a copy.
+void AddBenchRenderCommand(CLI::App& app, int& exit_code) {
+  auto* c = app.add_subcommand("bench-render", "the paper's Tables 1 and 2 for a digital copy");
+  auto a = std::make_shared<ViewArgs>();
+  auto frames = std::make_shared<int>(10);
+  a->backend = "gl";
+  a->width = 640;
+  a->height = 480;
+  a->supersampling = 2;
+  AddViewOptions(c, *a);
+  c->add_option("--frames", *frames, "frames timed a cell")->capture_default_str();
+  c->footer("Example: toile bench-render copy/ --backend gl --width 1024 --height 768");
+  c->callback([a, frames, &exit_code] { exit_code = RunBenchRender(*a, std::max(1, *frames)); });
+}
+}  // namespace
+
 void AddRenderCommands(CLI::App& app, int& exit_code) {
-  {
-    auto* c = app.add_subcommand(
-        "copy", "heightfield + reflectance (or the simulator's truth) -> a digital copy");
-    auto a = std::make_shared<CopyArgs>();
-    c->add_option("--truth", a->truth, "ground-truth directory of toile sim generate")
-        ->check(CLI::ExistingDirectory);
-    c->add_option("--heightfield", a->heightfield, "directory of toile heightfield")
-        ->check(CLI::ExistingDirectory);
-    c->add_option("--reflectance", a->reflectance, "directory of toile fit")
-        ->check(CLI::ExistingDirectory);
-    c->add_option("--out", a->out, "the copy's directory")->required();
-    c->add_option("--delta0", a->delta0, "bump plane as a fraction of the maximum height (0.04)");
-    c->add_option("--cell", a->cell, "box cell size in texels (20)");
-    c->footer(
-        "Example: toile copy --heightfield hf/ --reflectance fit/ --out copy/\n"
-        "         toile copy --truth truth/ --out copy/");
-    c->callback([a, &exit_code] { exit_code = RunCopy(*a); });
-  }
-  {
-    auto* c = app.add_subcommand("export-mesh",
-                                 "a digital copy's heightfield as PLY and/or glTF 2.0 (.glb)");
-    auto copy = std::make_shared<std::string>(), ply = std::make_shared<std::string>(),
-         gltf = std::make_shared<std::string>();
-    auto step = std::make_shared<int>(1);
-    c->add_option("COPY", *copy, "digital copy directory")->required();
-    c->add_option("--ply", *ply, "binary PLY to write (mm)");
-    c->add_option("--gltf", *gltf, "glTF binary (.glb) to write (metres)");
-    c->add_option("--step", *step, "keep every step-th texel")
-        ->capture_default_str()
-        ->check(CLI::Range(1, 1000));
-    c->footer("Example: toile export-mesh copy/ --ply painting.ply --gltf painting.glb --step 2");
-    c->callback([=, &exit_code] {
-      auto loaded = processing::ReadCopy(*copy);
-      if (!loaded) {
-        exit_code = Fail(loaded.error().message());
-        return;
-      }
-      if (ply->empty() && gltf->empty()) {
-        exit_code = Fail("give --ply FILE and/or --gltf FILE");
-        return;
-      }
-      const int columns = (loaded->manifest.width + *step - 1) / *step,
-                rows = (loaded->manifest.height + *step - 1) / *step;
-      auto written = [&](const std::string& file, const char* what) {
-        std::error_code ec;
-        const auto bytes = std::filesystem::file_size(file, ec);
-        fmt::print("{}: a grid of {} x {} vertices (every {} texel(s)), {:.1f} MB -> {}\n", what,
-                   columns, rows, *step, ec ? 0.0 : double(bytes) / 1e6, file);
-      };
-      if (!ply->empty()) {
-        if (auto ok = processing::WriteCopyPly(*ply, *loaded, *step); !ok) {
-          exit_code = Fail(ok.error().message());
-          return;
-        }
-        written(*ply, "PLY (mm)");
-      }
-      if (!gltf->empty()) {
-        if (auto ok = processing::WriteCopyGltf(*gltf, *loaded, *step); !ok) {
-          exit_code = Fail(ok.error().message());
-          return;
-        }
-        written(*gltf, "glTF (m)");
-      }
-      exit_code = 0;
-    });
-  }
-  {
-    auto* c = app.add_subcommand("render", "one picture of a digital copy");
-    auto a = std::make_shared<ViewArgs>();
-    auto out = std::make_shared<std::string>();
-    AddViewOptions(c, *a);
-    c->add_option("--mode", a->mode, "mesh, bump, relief, hybrid or adaptive")
-        ->capture_default_str();
-    c->add_flag("--show-boxes", a->show_boxes,
-                "tint the drawn boxes by their alpha (green 0, red 1)");
-    c->add_option("-o,--out", *out, "PNG to write")->required();
-    c->footer(
-        "Example: toile render copy/ --mode adaptive --backend gl --view framed --angle grazing "
-        "--light 135,45 -o grazing.png");
-    c->callback([a, out, &exit_code] { exit_code = RunRender(*a, *out); });
-  }
-  {
-    auto* c = app.add_subcommand(
-        "view", "a window on a digital copy: orbit, zoom, move the lamp, cycle the modes");
-    auto a = std::make_shared<ViewArgs>();
-    auto close_after = std::make_shared<double>(0);
-    auto screenshot = std::make_shared<std::string>(), display = std::make_shared<std::string>();
-    a->width = 1024;
-    a->height = 768;
-    AddViewOptions(c, *a, /*backend=*/false);
-    c->add_option("--mode", a->mode, "the first mode (m cycles)")->capture_default_str();
-    c->add_option("--screenshot", *screenshot, "PNG written by s and on closing");
-    c->add_option("--close-after", *close_after, "close after this many seconds (0: never)");
-    c->add_option("--display", *display, "X display (default $DISPLAY)");
-    c->footer(
-        "Left drag: orbit. Wheel: zoom. Right drag: the lamp. m: next mode. b: show the boxes and "
-        "their\n"
-        "alpha. s: screenshot. q or Escape: close.\n"
-        "Example: toile view copy/ --view framed --angle 30 --screenshot view.png");
-    c->callback([=, &exit_code] { exit_code = RunView(*a, *close_after, *screenshot, *display); });
-  }
-  {
-    auto* c = app.add_subcommand("bench-render", "the paper's Tables 1 and 2 for a digital copy");
-    auto a = std::make_shared<ViewArgs>();
-    auto frames = std::make_shared<int>(10);
-    a->backend = "gl";
-    a->width = 640;
-    a->height = 480;
-    a->supersampling = 2;
-    AddViewOptions(c, *a);
-    c->add_option("--frames", *frames, "frames timed a cell")->capture_default_str();
-    c->footer("Example: toile bench-render copy/ --backend gl --width 1024 --height 768");
-    c->callback([a, frames, &exit_code] { exit_code = RunBenchRender(*a, std::max(1, *frames)); });
-  }
+  AddCopyCommand(app, exit_code);
+  AddExportMeshCommand(app, exit_code);
+  AddRenderCommand(app, exit_code);
+  AddViewCommand(app, exit_code);
+  AddBenchRenderCommand(app, exit_code);
 }
 
 }  // namespace toile::cli

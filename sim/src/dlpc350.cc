@@ -78,6 +78,9 @@ uint8_t EmulatedDlpc350::Validate() const {
   return status;
 }
 
+// One case per DLPC350 command the driver may send, as TI's programmer's guide defines its
+// payload, reply and refusals. Kept as one switch (longer than most functions here) because it
+// reads as the guide's command table: each case is a few lines on the one state.
 Dlpc350Packet EmulatedDlpc350::Handle(const Dlpc350Packet& request) {
   Dlpc350Packet reply{request.read, false, false, request.sequence, request.command, {}};
   const auto& p = request.payload;

@@ -132,6 +132,9 @@ void EmulatedV4l2Device::FillBuffer(int index, v4l2_buffer& b) const {
   b.timestamp.tv_usec = (buffer.timestamp_ns % 1000000000) / 1000;
 }
 
+// One case per ioctl the driver may issue, each with the V4L2 specification's semantics and
+// errors. Kept as one switch (longer than most functions here) because it reads as the
+// specification's list: each case is a few lines under the one lock.
 int EmulatedV4l2Device::Ioctl(int fd, unsigned long request, void* arg) {
   std::unique_lock lock(mutex_);
   if (!Valid(fd)) return Fail(EBADF);

@@ -336,6 +336,77 @@ bool AravisCamera::HealthyLocked() {
   return false;
 }
 
+// A software trigger, once any frame a capture gave up on has come or counts as lost (the
+// camera may still be busy with it and drop a new trigger), and once the frames that came while
+// nobody waited are dropped; `trigger_time_ns` is when it was sent.
+Status AravisCamera::TriggerLocked(SteadyClock::time_point deadline, Milliseconds timeout,
+                                   std::stop_token stop, const std::string& device,
+                                   uint64_t& trigger_time_ns) {
+  while (SteadyClock::now() < quiet_until_) {
+    if (stop.stop_requested()) return std::unexpected(CancelledError(device, "capture"));
+    if (SteadyClock::now() >= deadline)
+      return std::unexpected(TimeoutError(device, "capture", timeout));
+    if (ArvBuffer* late = arv_stream_timeout_pop_buffer(stream_, kPopSliceUs)) {
+      arv_stream_push_buffer(stream_, late);
+      ++stats_.stale_dropped;
+    }
+  }
+  FlushLocked();  // frames that came while nobody waited
+  trigger_time_ns = static_cast<uint64_t>(g_get_real_time()) * 1000;
+  GError* error = nullptr;
+  arv_camera_software_trigger(camera_, &error);
+  if (error) {
+    lost_ = !HealthyLocked();
+    return std::unexpected(TakeError(error, lost_ ? ErrorCode::kDisconnected : ErrorCode::kDevice,
+                                     device, "software trigger"));
+  }
+  return Ok();
+}
+
+// The frame a buffer holds, decoded; its leader's size checked against the camera's before
+// anything is allocated for it.
+Result<Frame> AravisCamera::DecodeBufferLocked(ArvBuffer* buffer, const std::string& device) {
+  Frame frame;
+  frame.settings = settings_;
+  frame.bit_depth = BitDepth(settings_.pixel_format);
+  frame.device_timestamp_ns = static_cast<int64_t>(arv_buffer_get_timestamp(buffer));
+  frame.host_timestamp_ns =
+      std::chrono::duration_cast<std::chrono::nanoseconds>(SteadyClock::now().time_since_epoch())
+          .count();
+  frame.complete = arv_buffer_get_status(buffer) == ARV_BUFFER_STATUS_SUCCESS;
+  const PixelFormatInfo* format = FindFormat(arv_buffer_get_image_pixel_format(buffer));
+  if (!format) {
+    return MakeError(ErrorCode::kUnsupported,
+                     "{}: frame in pixel format {:#x}, which Toile does not decode", device,
+                     static_cast<uint32_t>(arv_buffer_get_image_pixel_format(buffer)));
+  }
+  size_t size = 0;
+  const auto* data = static_cast<const uint8_t*>(arv_buffer_get_data(buffer, &size));
+  const int width = arv_buffer_get_image_width(buffer),
+            height = arv_buffer_get_image_height(buffer);
+  // The leader's size against what the camera can send, before anything is allocated for it.
+  if (width <= 0 || height <= 0 || width > capabilities_.width || height > capabilities_.height) {
+    return MakeError(ErrorCode::kDevice,
+                     "{}: a frame whose leader says {}x{} pixels, from a camera of {}x{}", device,
+                     width, height, capabilities_.width, capabilities_.height);
+  }
+  const size_t stride = static_cast<size_t>(width) * format->bytes;
+  frame.image =
+      format->bytes == 1
+          ? DecodeRaw<uint8_t>(data, size, width, height, stride, format->bayer, frame.complete)
+          : DecodeRaw<uint16_t>(data, size, width, height, stride, format->bayer, frame.complete);
+  frame.debayered = format->bayer;
+  frame.sequence = ++stats_.frames;
+  frame.device_frame_id = arv_buffer_get_frame_id(buffer);
+  if (!frame.complete) {
+    ++stats_.incomplete;
+    Logger("drivers.aravis")
+        ->warn("{}: frame {} arrived incomplete (status {})", device, frame.sequence,
+               static_cast<int>(arv_buffer_get_status(buffer)));
+  }
+  return frame;
+}
+
 Result<Frame> AravisCamera::Capture(Milliseconds timeout, std::stop_token stop) {
   std::lock_guard lock(mutex_);
   const std::string device = Describe();
@@ -347,28 +418,9 @@ Result<Frame> AravisCamera::Capture(Milliseconds timeout, std::stop_token stop) 
   }
   const bool triggered = settings_.trigger == TriggerMode::kSoftware;
   const auto deadline = SteadyClock::now() + timeout;
-  guint64 trigger_time_ns = 0;
+  uint64_t trigger_time_ns = 0;
   if (triggered) {
-    // After a capture gave up, its frame may still come, or the camera may still be busy with it
-    // and drop a new trigger: wait until any such frame has come or counts as lost, dropping it.
-    while (SteadyClock::now() < quiet_until_) {
-      if (stop.stop_requested()) return std::unexpected(CancelledError(device, "capture"));
-      if (SteadyClock::now() >= deadline)
-        return std::unexpected(TimeoutError(device, "capture", timeout));
-      if (ArvBuffer* late = arv_stream_timeout_pop_buffer(stream_, kPopSliceUs)) {
-        arv_stream_push_buffer(stream_, late);
-        ++stats_.stale_dropped;
-      }
-    }
-    FlushLocked();  // frames that came while nobody waited
-    trigger_time_ns = static_cast<guint64>(g_get_real_time()) * 1000;
-    GError* error = nullptr;
-    arv_camera_software_trigger(camera_, &error);
-    if (error) {
-      lost_ = !HealthyLocked();
-      return std::unexpected(TakeError(error, lost_ ? ErrorCode::kDisconnected : ErrorCode::kDevice,
-                                       device, "software trigger"));
-    }
+    TOILE_RETURN_IF_ERROR(TriggerLocked(deadline, timeout, stop, device, trigger_time_ns));
   }
   // A triggered frame given up on may still come: the next capture must not take it for its own.
   auto owe = [&] {
@@ -402,45 +454,7 @@ Result<Frame> AravisCamera::Capture(Milliseconds timeout, std::stop_token stop) 
       ++stats_.stale_dropped;
       continue;
     }
-    Frame frame;
-    frame.settings = settings_;
-    frame.bit_depth = BitDepth(settings_.pixel_format);
-    frame.device_timestamp_ns = static_cast<int64_t>(arv_buffer_get_timestamp(buffer));
-    frame.host_timestamp_ns =
-        std::chrono::duration_cast<std::chrono::nanoseconds>(SteadyClock::now().time_since_epoch())
-            .count();
-    frame.complete = arv_buffer_get_status(buffer) == ARV_BUFFER_STATUS_SUCCESS;
-    const PixelFormatInfo* format = FindFormat(arv_buffer_get_image_pixel_format(buffer));
-    if (!format) {
-      return MakeError(ErrorCode::kUnsupported,
-                       "{}: frame in pixel format {:#x}, which Toile does not decode", device,
-                       static_cast<uint32_t>(arv_buffer_get_image_pixel_format(buffer)));
-    }
-    size_t size = 0;
-    const auto* data = static_cast<const uint8_t*>(arv_buffer_get_data(buffer, &size));
-    const int width = arv_buffer_get_image_width(buffer),
-              height = arv_buffer_get_image_height(buffer);
-    // The leader's size against what the camera can send, before anything is allocated for it.
-    if (width <= 0 || height <= 0 || width > capabilities_.width || height > capabilities_.height) {
-      return MakeError(ErrorCode::kDevice,
-                       "{}: a frame whose leader says {}x{} pixels, from a camera of {}x{}", device,
-                       width, height, capabilities_.width, capabilities_.height);
-    }
-    const size_t stride = static_cast<size_t>(width) * format->bytes;
-    frame.image =
-        format->bytes == 1
-            ? DecodeRaw<uint8_t>(data, size, width, height, stride, format->bayer, frame.complete)
-            : DecodeRaw<uint16_t>(data, size, width, height, stride, format->bayer, frame.complete);
-    frame.debayered = format->bayer;
-    frame.sequence = ++stats_.frames;
-    frame.device_frame_id = arv_buffer_get_frame_id(buffer);
-    if (!frame.complete) {
-      ++stats_.incomplete;
-      Logger("drivers.aravis")
-          ->warn("{}: frame {} arrived incomplete (status {})", device, frame.sequence,
-                 static_cast<int>(arv_buffer_get_status(buffer)));
-    }
-    return frame;
+    return DecodeBufferLocked(buffer, device);
   }
   ++stats_.timeouts;
   owe();

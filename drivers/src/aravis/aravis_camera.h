@@ -15,6 +15,7 @@
 
 typedef struct _ArvCamera ArvCamera;
 typedef struct _ArvStream ArvStream;
+typedef struct _ArvBuffer ArvBuffer;
 
 namespace toile::drivers {
 
@@ -52,6 +53,9 @@ class AravisCamera : public Camera {
   void CloseLocked();
   Status ApplyLocked(const CaptureSettings& settings);
   Status StartStreamLocked();
+  Status TriggerLocked(std::chrono::steady_clock::time_point deadline, Milliseconds timeout,
+                       std::stop_token stop, const std::string& device, uint64_t& trigger_time_ns);
+  Result<Frame> DecodeBufferLocked(ArvBuffer* buffer, const std::string& device);
   void StopStreamLocked();
   int FlushLocked();
   bool HealthyLocked();

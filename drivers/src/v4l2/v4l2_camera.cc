@@ -436,13 +436,63 @@ Result<int> V4l2Camera::FlushStale() {
   return dropped;
 }
 
+// The frame a dequeued buffer holds, decoded (MJPEG, YUYV, or raw grey or Bayer).
+Frame V4l2Camera::DecodeBufferLocked(const v4l2_buffer& b, int64_t stamp_ns) {
+  const FormatInfo* format = ByFourcc(fourcc_);
+  const auto* data = static_cast<const uint8_t*>(buffers_[b.index].data);
+  const size_t used = std::min<size_t>(b.bytesused, buffers_[b.index].length);
+  Frame frame;
+  frame.settings = settings_;
+  frame.bit_depth = BitDepth(settings_.pixel_format);
+  frame.device_timestamp_ns = stamp_ns;
+  frame.host_timestamp_ns = SteadyClock::now().time_since_epoch().count();
+  frame.device_frame_id = b.sequence;
+  frame.complete = !(b.flags & V4L2_BUF_FLAG_ERROR);
+  if (format->fourcc == V4L2_PIX_FMT_MJPEG) {
+    cv::Mat decoded = cv::imdecode(
+        cv::Mat(1, static_cast<int>(used), CV_8U, const_cast<uint8_t*>(data)), cv::IMREAD_COLOR);
+    Image<uint8_t> rgb(width_, height_, 3, 0);
+    if (decoded.cols == width_ && decoded.rows == height_) {
+      cv::Mat out = ToMat(rgb);
+      cv::cvtColor(decoded, out, cv::COLOR_BGR2RGB);
+    } else {
+      frame.complete = false;
+    }
+    frame.image = std::move(rgb);
+  } else if (format->fourcc == V4L2_PIX_FMT_YUYV) {
+    Image<uint8_t> rgb(width_, height_, 3, 0);
+    if (used >= static_cast<size_t>(bytes_per_line_) * height_) {
+      cv::Mat out = ToMat(rgb);
+      cv::cvtColor(cv::Mat(height_, width_, CV_8UC2, const_cast<uint8_t*>(data), bytes_per_line_),
+                   out, cv::COLOR_YUV2RGB_YUYV);
+    } else {
+      frame.complete = false;
+    }
+    frame.image = std::move(rgb);
+  } else {
+    frame.image = format->bytes == 1
+                      ? DecodeRaw<uint8_t>(data, used, width_, height_, bytes_per_line_,
+                                           format->bayer, frame.complete)
+                      : DecodeRaw<uint16_t>(data, used, width_, height_, bytes_per_line_,
+                                            format->bayer, frame.complete);
+    frame.debayered = format->bayer;
+  }
+  frame.sequence = ++stats_.frames;
+  if (!frame.complete) {
+    ++stats_.incomplete;
+    Logger("drivers.v4l2")
+        ->warn("{}: frame {} (device sequence {}) arrived incomplete", Describe(), frame.sequence,
+               b.sequence);
+  }
+  return frame;
+}
+
 Result<Frame> V4l2Camera::Capture(Milliseconds timeout, std::stop_token stop) {
   std::lock_guard lock(mutex_);
   if (lost_ || !streaming_) return std::unexpected(Lost("not streaming"));
   if (settings_.trigger == TriggerMode::kSoftware)
     FlushLocked();  // the frame must begin after this call
   const auto deadline = SteadyClock::now() + timeout;
-  const FormatInfo* format = ByFourcc(fourcc_);
   for (;;) {
     if (stop.stop_requested()) return std::unexpected(CancelledError(Describe(), "capture"));
     const auto left =
@@ -495,52 +545,7 @@ Result<Frame> V4l2Camera::Capture(Milliseconds timeout, std::stop_token stop) {
       return MakeError(ErrorCode::kDevice, "{}: the device returned buffer {} of {}", Describe(),
                        b.index, buffers_.size());
     }
-    const auto* data = static_cast<const uint8_t*>(buffers_[b.index].data);
-    const size_t used = std::min<size_t>(b.bytesused, buffers_[b.index].length);
-    Frame frame;
-    frame.settings = settings_;
-    frame.bit_depth = BitDepth(settings_.pixel_format);
-    frame.device_timestamp_ns = stamp_ns;
-    frame.host_timestamp_ns = SteadyClock::now().time_since_epoch().count();
-    frame.device_frame_id = b.sequence;
-    frame.complete = !(b.flags & V4L2_BUF_FLAG_ERROR);
-    if (format->fourcc == V4L2_PIX_FMT_MJPEG) {
-      cv::Mat decoded = cv::imdecode(
-          cv::Mat(1, static_cast<int>(used), CV_8U, const_cast<uint8_t*>(data)), cv::IMREAD_COLOR);
-      Image<uint8_t> rgb(width_, height_, 3, 0);
-      if (decoded.cols == width_ && decoded.rows == height_) {
-        cv::Mat out = ToMat(rgb);
-        cv::cvtColor(decoded, out, cv::COLOR_BGR2RGB);
-      } else {
-        frame.complete = false;
-      }
-      frame.image = std::move(rgb);
-    } else if (format->fourcc == V4L2_PIX_FMT_YUYV) {
-      Image<uint8_t> rgb(width_, height_, 3, 0);
-      if (used >= static_cast<size_t>(bytes_per_line_) * height_) {
-        cv::Mat out = ToMat(rgb);
-        cv::cvtColor(cv::Mat(height_, width_, CV_8UC2, const_cast<uint8_t*>(data), bytes_per_line_),
-                     out, cv::COLOR_YUV2RGB_YUYV);
-      } else {
-        frame.complete = false;
-      }
-      frame.image = std::move(rgb);
-    } else {
-      frame.image = format->bytes == 1
-                        ? DecodeRaw<uint8_t>(data, used, width_, height_, bytes_per_line_,
-                                             format->bayer, frame.complete)
-                        : DecodeRaw<uint16_t>(data, used, width_, height_, bytes_per_line_,
-                                              format->bayer, frame.complete);
-      frame.debayered = format->bayer;
-    }
-    frame.sequence = ++stats_.frames;
-    if (!frame.complete) {
-      ++stats_.incomplete;
-      Logger("drivers.v4l2")
-          ->warn("{}: frame {} (device sequence {}) arrived incomplete", Describe(), frame.sequence,
-                 b.sequence);
-    }
-    return frame;
+    return DecodeBufferLocked(b, stamp_ns);
   }
 }
 

@@ -58,6 +58,7 @@ class V4l2Camera : public Camera {
   int FlushLocked();
   // When the frame's exposure began (V4L2 end-of-frame stamps minus the exposure).
   int64_t StartNs(const v4l2_buffer& buffer) const;
+  Frame DecodeBufferLocked(const v4l2_buffer& buffer, int64_t stamp_ns);
   // An ioctl retried on EINTR; errors name the request and the device.
   Status Xioctl(unsigned long request, void* arg, std::string_view what);
   Error Lost(std::string_view what);
