@@ -15,10 +15,17 @@ int Fail(const std::string& message) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
-  using namespace toile::drivers;
-  CLI::App app{
-      "toile-sim-arm: a simulated light-arm controller serving the arm's Modbus register map."};
+namespace {
+
+struct Args {
+  std::string tcp, rtu, config, register_map, kinds = "exception,delay,drop", parity = "N";
+  int baud = 19200;
+  double rate = -1, delay_ms = -1;
+  bool stuck_busy = false;
+  uint64_t seed = 0;
+};
+
+void AddOptions(CLI::App& app, Args& a) {
   app.footer(
       "Examples:\n"
       "  toile-sim-arm --tcp 127.0.0.1:1502                       serve Modbus TCP\n"
@@ -26,77 +33,91 @@ int main(int argc, char** argv) {
       "  toile-sim-arm --rtu /tmp/arm --baud 19200                 serve Modbus RTU on a pty\n"
       "  toile-sim-arm --tcp 127.0.0.1:0 --fault-rate 0.05         fault 5 % of the requests\n"
       "It runs until SIGINT or SIGTERM, then prints what it served.");
-  std::string tcp, rtu, config, register_map, kinds = "exception,delay,drop";
-  int baud = 19200;
-  std::string parity = "N";
-  double rate = -1, delay_ms = -1;
-  bool stuck_busy = false;
-  uint64_t seed = 0;
   auto* where = app.add_option_group("transport");
-  where->add_option("--tcp", tcp, "HOST:PORT to listen on (port 0: any free port, printed)");
-  where->add_option("--rtu", rtu, "serial device to serve RTU on");
+  where->add_option("--tcp", a.tcp, "HOST:PORT to listen on (port 0: any free port, printed)");
+  where->add_option("--rtu", a.rtu, "serial device to serve RTU on");
   where->require_option(1);
-  app.add_option("--baud", baud, "RTU baud rate")->capture_default_str();
-  app.add_option("--parity", parity, "RTU parity: N, E or O")
+  app.add_option("--baud", a.baud, "RTU baud rate")->capture_default_str();
+  app.add_option("--parity", a.parity, "RTU parity: N, E or O")
       ->check(CLI::IsMember({"N", "E", "O"}))
       ->capture_default_str();
-  app.add_option("--config", config,
+  app.add_option("--config", a.config,
                  "YAML with the server's options (map, motion, limits, home, start, faults)")
       ->check(CLI::ExistingFile);
-  app.add_option("--register-map", register_map, "register map YAML (etc/arm-registers.yaml)")
+  app.add_option("--register-map", a.register_map, "register map YAML (etc/arm-registers.yaml)")
       ->check(CLI::ExistingFile);
-  app.add_option("--fault-rate", rate, "fraction of requests faulted, 0..1");
-  app.add_option("--fault-kinds", kinds, "comma-separated: exception, delay, drop")
+  app.add_option("--fault-rate", a.rate, "fraction of requests faulted, 0..1");
+  app.add_option("--fault-kinds", a.kinds, "comma-separated: exception, delay, drop")
       ->capture_default_str();
-  app.add_option("--delay-ms", delay_ms, "how late a delayed reply comes");
-  app.add_flag("--stuck-busy", stuck_busy, "the busy bit never clears after a move");
-  app.add_option("--seed", seed, "fault sequence seed");
-  CLI11_PARSE(app, argc, argv);
+  app.add_option("--delay-ms", a.delay_ms, "how late a delayed reply comes");
+  app.add_flag("--stuck-busy", a.stuck_busy, "the busy bit never clears after a move");
+  app.add_option("--seed", a.seed, "fault sequence seed");
+}
 
-  SimArmServerOptions options;
-  if (!config.empty()) {
-    auto loaded = toile::LoadConfigFile<SimArmServerOptions>(config);
-    if (!loaded) return Fail(loaded.error().message());
-    options = *loaded;
+// The server's options: --config's file, then --register-map's, then the flags given.
+toile::Result<toile::drivers::SimArmServerOptions> ServerOptions(const CLI::App& app,
+                                                                 const Args& a) {
+  toile::drivers::SimArmServerOptions options;
+  if (!a.config.empty()) {
+    TOILE_ASSIGN_OR_RETURN(options,
+                           toile::LoadConfigFile<toile::drivers::SimArmServerOptions>(a.config));
   }
-  if (!register_map.empty()) {
-    auto map = toile::LoadConfigFile<ArmRegisterMap>(register_map);
-    if (!map) return Fail(map.error().message());
-    options.map = *map;
+  if (!a.register_map.empty()) {
+    TOILE_ASSIGN_OR_RETURN(options.map,
+                           toile::LoadConfigFile<toile::drivers::ArmRegisterMap>(a.register_map));
   }
-  if (rate >= 0) options.faults.rate = rate;
-  if (delay_ms >= 0) options.faults.delay_ms = delay_ms;
-  if (seed) options.faults.seed = seed;
-  if (stuck_busy) options.faults.stuck_busy = true;
+  if (a.rate >= 0) options.faults.rate = a.rate;
+  if (a.delay_ms >= 0) options.faults.delay_ms = a.delay_ms;
+  if (a.seed) options.faults.seed = a.seed;
+  if (a.stuck_busy) options.faults.stuck_busy = true;
   if (app.count("--fault-kinds")) {
-    options.faults.exception = kinds.find("exception") != std::string::npos;
-    options.faults.delay = kinds.find("delay") != std::string::npos;
-    options.faults.drop = kinds.find("drop") != std::string::npos;
+    options.faults.exception = a.kinds.find("exception") != std::string::npos;
+    options.faults.delay = a.kinds.find("delay") != std::string::npos;
+    options.faults.drop = a.kinds.find("drop") != std::string::npos;
   }
+  return options;
+}
 
+// The server on --tcp or --rtu, its address printed.
+toile::Result<std::unique_ptr<toile::drivers::SimArmServer>> OpenServer(
+    const toile::drivers::SimArmServerOptions& options, const Args& a) {
+  using toile::drivers::SimArmServer;
+  if (a.tcp.empty()) {
+    TOILE_ASSIGN_OR_RETURN(auto server, SimArmServer::OpenRtu(options, a.rtu, a.baud, a.parity[0]));
+    std::printf("toile-sim-arm: serving RTU unit %d on %s\n", options.map.unit_id, a.rtu.c_str());
+    return server;
+  }
+  const auto colon = a.tcp.rfind(':');
+  if (colon == std::string::npos)
+    return toile::MakeError(toile::ErrorCode::kInvalidArgument, "--tcp '{}' is not HOST:PORT",
+                            a.tcp);
+  int port = 0;
+  try {
+    port = std::stoi(a.tcp.substr(colon + 1));
+  } catch (const std::exception&) {
+    return toile::MakeError(toile::ErrorCode::kInvalidArgument,
+                            "--tcp '{}': the port is not a number", a.tcp);
+  }
+  TOILE_ASSIGN_OR_RETURN(auto server,
+                         SimArmServer::ListenTcp(options, a.tcp.substr(0, colon), port));
+  std::printf("toile-sim-arm: listening on %s:%d\n", a.tcp.substr(0, colon).c_str(),
+              server->port());
+  return server;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "toile-sim-arm: a simulated light-arm controller serving the arm's Modbus register map."};
+  Args a;
+  AddOptions(app, a);
+  CLI11_PARSE(app, argc, argv);
+  auto options = ServerOptions(app, a);
+  if (!options) return Fail(options.error().message());
   // Before the server's threads start, so that none of them is interrupted.
   toile::SignalWatch signals;
-
-  toile::Result<std::unique_ptr<SimArmServer>> server =
-      std::unexpected(toile::Error(toile::ErrorCode::kInternal, ""));
-  if (!tcp.empty()) {
-    const auto colon = tcp.rfind(':');
-    if (colon == std::string::npos) return Fail(fmt::format("--tcp '{}' is not HOST:PORT", tcp));
-    int port = 0;
-    try {
-      port = std::stoi(tcp.substr(colon + 1));
-    } catch (const std::exception&) {
-      return Fail(fmt::format("--tcp '{}': the port is not a number", tcp));
-    }
-    server = SimArmServer::ListenTcp(options, tcp.substr(0, colon), port);
-    if (server)
-      std::printf("toile-sim-arm: listening on %s:%d\n", tcp.substr(0, colon).c_str(),
-                  (*server)->port());
-  } else {
-    server = SimArmServer::OpenRtu(options, rtu, baud, parity[0]);
-    if (server)
-      std::printf("toile-sim-arm: serving RTU unit %d on %s\n", options.map.unit_id, rtu.c_str());
-  }
+  auto server = OpenServer(*options, a);
   if (!server) return Fail(server.error().message());
   std::fflush(stdout);
   (*server)->Start();
