@@ -102,7 +102,9 @@ Result<std::unique_ptr<AravisCamera>> AravisCamera::Open(AravisCameraOptions opt
   return camera;
 }
 
-Status AravisCamera::OpenLocked() {
+// The Aravis id of the camera the options name (by id, by serial, or the only one), its
+// identity noted; an error lists what Aravis sees.
+Result<std::string> AravisCamera::FindLocked() {
   if (options_.fake_interface) arv_enable_interface("Fake");
   arv_update_device_list();
   const unsigned n = arv_get_n_devices();
@@ -135,6 +137,46 @@ Status AravisCamera::OpenLocked() {
                      "and that a USB3 Vision camera's udev rule gives this user access",
                      wanted, n, n ? ": " : "", found);
   }
+  return id;
+}
+
+// What the open camera can do: its region, pixel formats, exposure and gain bounds, triggers.
+CameraCapabilities AravisCamera::QueryCapabilitiesLocked() {
+  GError* error = nullptr;
+  CameraCapabilities caps;
+  gint x = 0, y = 0;
+  arv_camera_get_region(camera_, &x, &y, &caps.width, &caps.height, &error);
+  g_clear_error(&error);
+  guint count = 0;
+  if (const char** names =
+          arv_camera_dup_available_pixel_formats_as_strings(camera_, &count, &error)) {
+    for (guint i = 0; i < count; ++i) {
+      for (const auto& f : kFormats)
+        if (EnumToString(f.format) == names[i]) caps.pixel_formats.push_back(f.format);
+    }
+    g_free(names);
+  }
+  g_clear_error(&error);
+  arv_camera_get_exposure_time_bounds(camera_, &caps.exposure_min_us, &caps.exposure_max_us,
+                                      &error);
+  g_clear_error(&error);
+  arv_camera_get_gain_bounds(camera_, &caps.gain_min_db, &caps.gain_max_db, &error);
+  g_clear_error(&error);
+  caps.trigger_modes = {TriggerMode::kFreeRun};
+  if (arv_camera_is_software_trigger_supported(camera_, nullptr))
+    caps.trigger_modes.push_back(TriggerMode::kSoftware);
+  if (const char** sources = arv_camera_dup_available_trigger_sources(camera_, &count, &error)) {
+    for (guint i = 0; i < count; ++i)
+      if (options_.hardware_trigger_line == sources[i])
+        caps.trigger_modes.push_back(TriggerMode::kHardware);
+    g_free(sources);
+  }
+  g_clear_error(&error);
+  return caps;
+}
+
+Status AravisCamera::OpenLocked() {
+  TOILE_ASSIGN_OR_RETURN(const std::string id, FindLocked());
   GError* error = nullptr;
   camera_ = arv_camera_new(id.c_str(), &error);
   if (!camera_) {
@@ -165,36 +207,7 @@ Status AravisCamera::OpenLocked() {
     packet_size_ = static_cast<int>(arv_camera_gv_get_packet_size(camera_, nullptr));
   }
 
-  CameraCapabilities caps;
-  gint x = 0, y = 0;
-  arv_camera_get_region(camera_, &x, &y, &caps.width, &caps.height, &error);
-  g_clear_error(&error);
-  guint count = 0;
-  if (const char** names =
-          arv_camera_dup_available_pixel_formats_as_strings(camera_, &count, &error)) {
-    for (guint i = 0; i < count; ++i) {
-      for (const auto& f : kFormats)
-        if (EnumToString(f.format) == names[i]) caps.pixel_formats.push_back(f.format);
-    }
-    g_free(names);
-  }
-  g_clear_error(&error);
-  arv_camera_get_exposure_time_bounds(camera_, &caps.exposure_min_us, &caps.exposure_max_us,
-                                      &error);
-  g_clear_error(&error);
-  arv_camera_get_gain_bounds(camera_, &caps.gain_min_db, &caps.gain_max_db, &error);
-  g_clear_error(&error);
-  caps.trigger_modes = {TriggerMode::kFreeRun};
-  if (arv_camera_is_software_trigger_supported(camera_, nullptr))
-    caps.trigger_modes.push_back(TriggerMode::kSoftware);
-  if (const char** sources = arv_camera_dup_available_trigger_sources(camera_, &count, &error)) {
-    for (guint i = 0; i < count; ++i)
-      if (options_.hardware_trigger_line == sources[i])
-        caps.trigger_modes.push_back(TriggerMode::kHardware);
-    g_free(sources);
-  }
-  g_clear_error(&error);
-  capabilities_ = caps;
+  capabilities_ = QueryCapabilitiesLocked();
   if (configured_) TOILE_RETURN_IF_ERROR(ApplyLocked(settings_));
   return StartStreamLocked();
 }

@@ -50,6 +50,8 @@ class AravisCamera : public Camera {
  private:
   explicit AravisCamera(AravisCameraOptions options);
   Status OpenLocked();
+  Result<std::string> FindLocked();
+  CameraCapabilities QueryCapabilitiesLocked();
   void CloseLocked();
   Status ApplyLocked(const CaptureSettings& settings);
   Status StartStreamLocked();
