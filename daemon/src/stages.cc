@@ -17,18 +17,6 @@ namespace toile::daemon {
 
 namespace fs = std::filesystem;
 
-namespace {
-
-Status MakeDirectory(const fs::path& directory) {
-  std::error_code ec;
-  fs::create_directories(directory, ec);
-  if (ec)
-    return MakeError(ErrorCode::kIo, "cannot create '{}': {}", directory.string(), ec.message());
-  return Ok();
-}
-
-}  // namespace
-
 Result<DecodeSummary> RunDecodeStage(const fs::path& recording_dir,
                                      const RigCalibration& calibration,
                                      const processing::StructuredLightOptions& options,
@@ -63,15 +51,11 @@ Result<HeightfieldSummary> RunHeightfieldStage(const fs::path& map_file,
   if (!extraction) return std::unexpected(extraction.error().WithContext(map_file.string()));
   TOILE_ASSIGN_OR_RETURN(processing::Relief relief,
                          processing::ClassifyRelief(extraction->heightfield, options.relief));
-  TOILE_RETURN_IF_ERROR(MakeDirectory(out));
-  TOILE_RETURN_IF_ERROR(
-      processing::WriteHeightfield(out / processing::kHeightfieldFile, extraction->heightfield));
-  if (extraction->surroundings.width() > 0) {
-    TOILE_RETURN_IF_ERROR(
-        processing::WriteHeightfield(out / "surroundings.exr", extraction->surroundings));
-  }
-  TOILE_RETURN_IF_ERROR(processing::WriteRelief(out / "relief.json", relief));
-  TOILE_RETURN_IF_ERROR(WriteImage(out / "canvas_mask.png", extraction->mask.view()));
+  using Directory = processing::HeightfieldDirectory;
+  TOILE_RETURN_IF_ERROR(processing::WriteHeightfieldDirectory(out, extraction->heightfield,
+                                                              &extraction->surroundings));
+  TOILE_RETURN_IF_ERROR(processing::WriteRelief(out / Directory::kRelief, relief));
+  TOILE_RETURN_IF_ERROR(WriteImage(out / Directory::kCanvasMask, extraction->mask.view()));
   if (!figures.empty())
     TOILE_RETURN_IF_ERROR(processing::WriteHeightfieldFigures(figures, *extraction, relief));
   const processing::Heightfield& hf = extraction->heightfield;
@@ -97,16 +81,16 @@ struct LoadedFitInputs {
 
 Result<LoadedFitInputs> LoadFitInputs(const FitInputs& inputs, const RigCalibration& calibration) {
   LoadedFitInputs loaded;
-  TOILE_ASSIGN_OR_RETURN(loaded.heightfield, processing::ReadHeightfieldIn(inputs.heightfield));
-  if (fs::exists(inputs.heightfield / "surroundings.exr")) {
-    TOILE_ASSIGN_OR_RETURN(loaded.surroundings,
-                           processing::ReadHeightfield(inputs.heightfield / "surroundings.exr"));
-  } else {
+  TOILE_ASSIGN_OR_RETURN(processing::HeightfieldDirectory directory,
+                         processing::ReadHeightfieldDirectory(inputs.heightfield));
+  loaded.heightfield = std::move(directory.heightfield);
+  loaded.surroundings = std::move(directory.surroundings);
+  if (!loaded.surroundings) {
     Logger("daemon.stages")
         ->warn(
-            "no surroundings.exr in '{}': the frame casts no shadow (run the heightfield "
-            "stage again to write it)",
-            inputs.heightfield.string());
+            "no {} in '{}': the frame casts no shadow (run the heightfield stage again to write "
+            "it)",
+            processing::HeightfieldDirectory::kSurroundings, inputs.heightfield.string());
   }
   std::vector<std::pair<fs::path, Rigid3<frame::View, frame::Camera>>> sources{
       {inputs.recording, {}}};
@@ -172,12 +156,8 @@ Result<FuseSummary> RunFuseStage(const FitInputs& inputs, const RigCalibration& 
   TOILE_ASSIGN_OR_RETURN(
       processing::Fusion fused,
       processing::FusePositionsAndNormals(loaded.heightfield, first.maps.normal, fusion));
-  TOILE_RETURN_IF_ERROR(MakeDirectory(out));
-  TOILE_RETURN_IF_ERROR(
-      processing::WriteHeightfield(out / processing::kHeightfieldFile, fused.heightfield));
-  if (loaded.surroundings)
-    TOILE_RETURN_IF_ERROR(
-        processing::WriteHeightfield(out / "surroundings.exr", *loaded.surroundings));
+  TOILE_RETURN_IF_ERROR(processing::WriteHeightfieldDirectory(
+      out, fused.heightfield, loaded.surroundings ? &*loaded.surroundings : nullptr));
   ExrWriteOptions exr;
   exr.attributes["toile:kind"] = "photometric-normals";
   exr.attributes["toile:frame"] = "canvas";
@@ -200,7 +180,7 @@ Result<FuseSummary> RunFuseStage(const FitInputs& inputs, const RigCalibration& 
                            {"options", ToJson(fusion)}};
   TOILE_RETURN_IF_ERROR(WriteFileAtomic(out / "fusion.json", doc.dump(2) + "\n"));
   if (!figures.empty()) {
-    TOILE_RETURN_IF_ERROR(MakeDirectory(figures));
+    TOILE_RETURN_IF_ERROR(CreateDirectories(figures));
     TOILE_RETURN_IF_ERROR(
         WriteImage(figures / "photometric_normals.png", NormalPicture(first.maps.normal).view()));
     TOILE_RETURN_IF_ERROR(WriteImage(figures / "structured_light_normals.png",

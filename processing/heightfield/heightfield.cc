@@ -12,6 +12,7 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
+#include "toile/core/files.h"
 #include "toile/core/heightfield.h"
 #include "toile/core/image_io.h"
 #include "toile/core/log.h"
@@ -794,6 +795,27 @@ Result<Heightfield> ReadHeightfield(const std::filesystem::path& path) {
     }
   hf.max_height_mm = std::isfinite(top) ? top : 0.f;
   return hf;
+}
+
+Result<HeightfieldDirectory> ReadHeightfieldDirectory(const std::filesystem::path& directory) {
+  HeightfieldDirectory d;
+  TOILE_ASSIGN_OR_RETURN(d.heightfield, ReadHeightfieldIn(directory));
+  const std::filesystem::path surroundings = directory / HeightfieldDirectory::kSurroundings;
+  if (std::error_code ec; std::filesystem::exists(surroundings, ec)) {
+    TOILE_ASSIGN_OR_RETURN(d.surroundings, ReadHeightfield(surroundings));
+  }
+  return d;
+}
+
+Status WriteHeightfieldDirectory(const std::filesystem::path& directory,
+                                 const Heightfield& heightfield, const Heightfield* surroundings) {
+  TOILE_RETURN_IF_ERROR(CreateDirectories(directory));
+  TOILE_RETURN_IF_ERROR(
+      WriteHeightfield(directory / HeightfieldDirectory::kHeightfield, heightfield));
+  if (surroundings && surroundings->width() > 0)
+    TOILE_RETURN_IF_ERROR(
+        WriteHeightfield(directory / HeightfieldDirectory::kSurroundings, *surroundings));
+  return Ok();
 }
 
 }  // namespace toile::processing

@@ -8,6 +8,7 @@
 
 #include <array>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -109,11 +110,28 @@ Result<CanvasExtraction> ExtractHeightfield(const Map3D& map, const CanvasOption
 Status WriteHeightfield(const std::filesystem::path& path, const Heightfield& heightfield);
 Result<Heightfield> ReadHeightfield(const std::filesystem::path& path);
 
-// A heightfield directory (the heightfield stage's, the fusion's, `toile heightfield --out`):
-// kHeightfieldFile, and beside it relief.json and canvas_mask.png where the stage wrote them.
-inline constexpr const char* kHeightfieldFile = "heightfield.exr";
+// A heightfield directory (the heightfield stage's, the fusion's, `toile heightfield --out`): the
+// canvas's heightfield, the surroundings (frame and wall, coarser) where they were measured, and
+// beside them the relief's boxes and the canvas mask where the heightfield stage wrote them.
+struct HeightfieldDirectory {
+  static constexpr const char* kHeightfield = "heightfield.exr";
+  static constexpr const char* kSurroundings = "surroundings.exr";
+  static constexpr const char* kRelief = "relief.json";
+  static constexpr const char* kCanvasMask = "canvas_mask.png";
+
+  Heightfield heightfield;
+  std::optional<Heightfield> surroundings;  // absent: the frame casts no shadow
+};
+inline constexpr const char* kHeightfieldFile = HeightfieldDirectory::kHeightfield;
+
+// The heightfield and, where the directory holds them, the surroundings.
+Result<HeightfieldDirectory> ReadHeightfieldDirectory(const std::filesystem::path& directory);
+// The heightfield alone.
 inline Result<Heightfield> ReadHeightfieldIn(const std::filesystem::path& directory) {
   return ReadHeightfield(directory / kHeightfieldFile);
 }
+// Creates the directory; writes the heightfield and the surroundings where there are any.
+Status WriteHeightfieldDirectory(const std::filesystem::path& directory,
+                                 const Heightfield& heightfield, const Heightfield* surroundings);
 
 }  // namespace toile::processing
