@@ -9,8 +9,9 @@ FUZZ_SECONDS ?= 60
 FUZZ_DIR ?= build-fuzz
 SANITIZE_DIR ?= build-sanitize
 TSAN_DIR ?= build-tsan
+LINT_DIR ?= build-lint
 
-.PHONY: all deps configure build test demo verify bench fuzz sanitize tsan crash faults install clean format format-check
+.PHONY: all deps configure build test demo verify bench fuzz sanitize tsan crash faults install clean format format-check lint
 
 all: build
 
@@ -82,6 +83,15 @@ format:
 # Every tracked source as clang-format (.clang-format) writes it: CI runs this before the tests.
 format-check: deps
 	git ls-files '*.h' '*.cc' | xargs clang-format --dry-run --Werror
+
+# clang-tidy 16 over every translation unit of the libraries, tools and benchmarks (not the
+# tests), warnings as errors: .clang-tidy holds the checks and why some are left out. Configures
+# a clang build for its compile commands; builds nothing.
+lint:
+	scripts/install-deps --lint
+	CXX=clang++-16 cmake -S . -B $(LINT_DIR) -G Ninja -DCMAKE_BUILD_TYPE=Debug -DTOILE_WERROR=OFF > /dev/null
+	run-clang-tidy-16 -p $(LINT_DIR) -j $(JOBS) -quiet \
+	  '^$(CURDIR)/(acquisition|bench|calibration|core|daemon|drivers|processing|render|sim)/'
 
 clean:
 	rm -rf $(BUILD_DIR)

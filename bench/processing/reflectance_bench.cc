@@ -42,8 +42,8 @@ const std::vector<Texel>& BenchTexels() {
     for (const auto& r : rings)
       for (int k = 0; k < r[1]; ++k) {
         const double el = r[0] * M_PI / 180, az = (r[2] + 360.0 * k / r[1]) * M_PI / 180;
-        lamps.push_back(400 * Eigen::Vector3d(std::cos(el) * std::cos(az),
-                                              std::cos(el) * std::sin(az), std::sin(el)));
+        lamps.emplace_back(400 * Eigen::Vector3d(std::cos(el) * std::cos(az),
+                                                 std::cos(el) * std::sin(az), std::sin(el)));
       }
     std::vector<Texel> out;
     while (int(out.size()) < kTexels) {

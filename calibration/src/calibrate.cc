@@ -100,8 +100,8 @@ std::optional<double> PredictedColumn(const RigCalibration& c,
   const auto ray = c.camera.PixelToNormalized(pixel);
   if (!ray) return std::nullopt;
   const Eigen::Vector3d d(ray->x(), ray->y(), 1);
-  const Eigen::Vector3d n = camera_from_board.rotation() * Eigen::Vector3d::UnitZ(),
-                        t = camera_from_board.translation();
+  const Eigen::Vector3d n = camera_from_board.rotation() * Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d& t = camera_from_board.translation();
   const Point3<frame::Camera> on_board(d * (n.dot(t) / n.dot(d)));
   const auto q = c.projector->Project((*c.projector_from_camera * on_board).xyz);
   if (!q) return std::nullopt;
@@ -128,7 +128,7 @@ std::vector<double> FitColumnRipple(const std::vector<ColumnSample>& samples, in
     b += row * s.error;
     ++used;
   }
-  if (used < size_t(50 * n)) return {};
+  if (used < 50 * size_t(n)) return {};
   const Eigen::VectorXd x = a.ldlt().solve(b);
   Logger("calibration")
       ->info("projector column ripple over {} decoded board pixels: first harmonic {:.4f} px", used,
@@ -185,7 +185,8 @@ std::vector<DensePoint> SampleDensePoints(const std::vector<RefinedView>& views,
     const double area = cv::contourArea(hull);
     const int step = std::max(1, int(std::sqrt(area / per_view)));
     const auto pose = PoseToRigid<frame::Camera, frame::Board>(start.board_poses[u]);
-    const Eigen::Vector3d n = pose.rotation() * Eigen::Vector3d::UnitZ(), t = pose.translation();
+    const Eigen::Vector3d n = pose.rotation() * Eigen::Vector3d::UnitZ();
+    const Eigen::Vector3d& t = pose.translation();
     for (int y = std::max(0, box.y); y < std::min(d.height(), box.y + box.height); y += step)
       for (int x = std::max(0, box.x); x < std::min(d.width(), box.x + box.width); x += step) {
         if (!d.valid(x, y) ||

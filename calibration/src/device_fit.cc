@@ -101,6 +101,7 @@ Result<DeviceFit> FitDevice(const std::vector<Correspondences>& views, int width
     // Poses that all face the device alike leave the focal length and the principal point
     // undetermined, whatever the residuals say.
     std::vector<Eigen::Vector3d> normals;  // the board planes' normals, device frame
+    normals.reserve(fit.poses.size());
     for (const auto& pose : fit.poses)
       normals.push_back(PoseToRigid<frame::Camera, frame::Board>(pose).rotation() *
                         Eigen::Vector3d::UnitZ());

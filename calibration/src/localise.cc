@@ -134,8 +134,8 @@ Result<Localisation> Localise(const processing::Map3D& map,
       for (int m = 1; m < 4 && ok; ++m) ok = (corner[m] - corner[0]).squaredNorm() <= step2;
       if (!ok) continue;
       const double fx = c - i, fy = r - j;
-      points.push_back((1 - fy) * ((1 - fx) * corner[0] + fx * corner[1]) +
-                       fy * ((1 - fx) * corner[2] + fx * corner[3]));
+      points.emplace_back((1 - fy) * ((1 - fx) * corner[0] + fx * corner[1]) +
+                          fy * ((1 - fx) * corner[2] + fx * corner[3]));
       pixels.emplace_back(x, y);
     }
   Localisation out;

@@ -48,7 +48,9 @@ std::optional<Plane> TargetPlane(const std::vector<Eigen::Vector3d>& central,
   size_t best = 0;
   Plane best_plane;
   for (int iteration = 0; iteration < 300; ++iteration) {
-    const Eigen::Vector3d a = central[pick(rng)], b = central[pick(rng)], c = central[pick(rng)];
+    const Eigen::Vector3d& a = central[pick(rng)];
+    const Eigen::Vector3d& b = central[pick(rng)];
+    const Eigen::Vector3d& c = central[pick(rng)];
     const Eigen::Vector3d n = (b - a).cross(c - a);
     if (n.norm() < 1e-6) continue;
     Plane p{n.normalized(), 0};
@@ -323,7 +325,8 @@ Status FitResponse(const std::vector<std::vector<float>>& frames,
 class LampLight {
  public:
   LampLight(const RadiometricCalibration& r, const Target& target, const ArmCalibration& arm,
-            std::vector<float> stray, double lamp_exposure_us, const RadiometryOptions& options)
+            const std::vector<float>& stray, double lamp_exposure_us,
+            const RadiometryOptions& options)
       : r_(r),
         target_(target),
         pivot_(arm.camera_from_arm.translation()),
@@ -582,7 +585,7 @@ Result<RadiometryResult> CalibrateRadiometry(const Recording& rec,
     }
     TOILE_RETURN_IF_ERROR(FitResponse(series, exposures, target.samples.size(), options, r, where));
   }
-  const LampLight light(r, target, arm, std::move(stray), lamp_exposure, options);
+  const LampLight light(r, target, arm, stray, lamp_exposure, options);
   TOILE_ASSIGN_OR_RETURN(
       LampFit lamp, FitLamp(frames, target, light, arm, reader, lamp_exposure, options, r, where));
   RadiometryResult result;

@@ -164,9 +164,11 @@ Shape RobustFit(const std::vector<Eigen::Vector3d>& points, FitFn fit, const Ver
   Shape shape = fit(kept);
   for (int round = 0; round < 3; ++round) {
     std::vector<double> residuals;
-    for (size_t i = 0; i < points.size(); ++i) residuals.push_back(shape.Residual(points[i]));
+    residuals.reserve(points.size());
+    for (const Eigen::Vector3d& p : points) residuals.push_back(shape.Residual(p));
     const double centre = Median(residuals);
     std::vector<double> deviations;
+    deviations.reserve(residuals.size());
     for (double r : residuals) deviations.push_back(std::abs(r - centre));
     const double sigma = std::max(1e-5, 1.4826 * Median(deviations));
     kept.clear();

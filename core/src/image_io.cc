@@ -430,6 +430,7 @@ Result<std::vector<uint8_t>> EncodeExr(ConstImageView<float> image,
                      image.channels());
   }
   std::vector<ExrPlane> planes;
+  planes.reserve(image.channels());
   for (int c = 0; c < image.channels(); ++c) planes.push_back({names[c], image, c});
   return EncodeExrPlanes(planes, options);
 }
@@ -475,7 +476,7 @@ Result<ExrImage> DecodeExr(const std::vector<uint8_t>& bytes, const std::filesys
     std::vector<std::string> names = channels;
     if (names.empty()) {
       for (auto it = header.channels().begin(); it != header.channels().end(); ++it)
-        names.push_back(it.name());
+        names.emplace_back(it.name());
       // Present colour channels in R, G, B, A order rather than OpenEXR's alphabetical one.
       static const std::vector<std::string> kRgba = {"R", "G", "B", "A"};
       if (std::all_of(names.begin(), names.end(), [](const std::string& n) {

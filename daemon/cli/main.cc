@@ -84,7 +84,9 @@ void Missing(const CLI::App& app, std::string path, std::vector<std::string>& ou
 }  // namespace
 }  // namespace toile::cli
 
-int main(int argc, char** argv) {
+// Anything thrown past the commands (out of memory, a library's exception) ends the program
+// with its message, not std::terminate.
+int main(int argc, char** argv) try {
   CLI::App app{"toile: digitise paintings with their relief, and show them again in real time."};
   app.footer(
       "Examples:\n"
@@ -148,4 +150,10 @@ int main(int argc, char** argv) {
     return app.exit(e);
   }
   return exit_code;
+} catch (const std::exception& e) {
+  std::fprintf(stderr, "toile: error: %s\n", e.what());
+  return 1;
+} catch (...) {
+  std::fprintf(stderr, "toile: error: an unknown exception\n");
+  return 1;
 }

@@ -28,7 +28,7 @@ std::string HostName(std::string_view host) {
 
 class Api {
  public:
-  Api(Service* service, const ApiOptions& options, std::string token)
+  Api(Service* service, const ApiOptions& options, const std::string& token)
       : streams_(std::make_shared<StreamCount>()),
         routes_(api::Routes(service, streams_)),
         document_(api::Describe(routes_)),

@@ -56,7 +56,7 @@ struct StreamCount {
 
 // Every route of the API. `service` may be null for the document (no handler is called);
 // `streams` counts the event streams open.
-std::vector<Route> Routes(Service* service, std::shared_ptr<StreamCount> streams = nullptr);
+std::vector<Route> Routes(Service* service, const std::shared_ptr<StreamCount>& streams = nullptr);
 // The OpenAPI 3 document of `routes`.
 nlohmann::json Describe(const std::vector<Route>& routes);
 // The Prometheus text of the service's counters.

@@ -192,7 +192,7 @@ void Started(HttpResponse& res, std::string_view key, const Result<T>& started) 
     SendError(res, started.error());
 }
 
-void Done(HttpResponse& res, const Status& status, nlohmann::json ok) {
+void Done(HttpResponse& res, const Status& status, const nlohmann::json& ok) {
   if (status)
     SendJson(res, 200, ok);
   else
@@ -322,7 +322,7 @@ void AddStopAndStreamRoutes(std::vector<Route>& routes, Service* service,
 
 }  // namespace
 
-std::vector<Route> Routes(Service* service, std::shared_ptr<StreamCount> streams) {
+std::vector<Route> Routes(Service* service, const std::shared_ptr<StreamCount>& streams) {
   std::vector<Route> routes;
   AddRigRoutes(routes, service);
   AddSessionRoutes(routes, service);

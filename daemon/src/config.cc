@@ -106,8 +106,7 @@ Result<RigCalibration> SessionCalibration(const DaemonConfig& config,
 }
 
 std::filesystem::path DefaultConfigPath() {
-  const std::filesystem::path installed =
-      std::filesystem::path(TOILE_INSTALL_DATADIR) / "toile-sim.yaml";
+  std::filesystem::path installed = std::filesystem::path(TOILE_INSTALL_DATADIR) / "toile-sim.yaml";
   if (std::filesystem::exists(installed)) return installed;
   return std::filesystem::path(TOILE_SOURCE_DIR) / "etc" / "toile-sim.yaml";
 }

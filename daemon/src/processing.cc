@@ -1,10 +1,10 @@
 #include "toile/daemon/processing.h"
 
 #include <fcntl.h>
-#include <stdio.h>
 
 #include <cerrno>
 #include <chrono>
+#include <cstdio>
 
 #include "toile/core/files.h"
 #include "toile/core/log.h"

@@ -119,8 +119,8 @@ namespace {
 
 // Every driver: simulated (on the worlds of `worlds`), hardware, replay.
 Status RegisterEveryDriver(drivers::DeviceRegistry& registry,
-                           std::shared_ptr<sim::SimWorldPool> worlds) {
-  TOILE_RETURN_IF_ERROR(sim::RegisterSimDrivers(registry, std::move(worlds)));
+                           const std::shared_ptr<sim::SimWorldPool>& worlds) {
+  TOILE_RETURN_IF_ERROR(sim::RegisterSimDrivers(registry, worlds));
   TOILE_RETURN_IF_ERROR(drivers::RegisterHardwareDrivers(registry));
   return drivers::RegisterReplayDrivers(registry, std::make_shared<drivers::ReplaySessionPool>());
 }

@@ -106,8 +106,8 @@ int Serve(const toile::daemon::DaemonConfig& config, const std::string& config_f
       log->error("no frame for {} s while scanning: systemd's watchdog is no longer fed",
                  stall.count() / 1000);
     fed = healthy;
-    std::string state = "STATUS=" + listening + "; " + service.Describe();
-    if (healthy && notifier.watchdog()) state = "WATCHDOG=1\n" + state;
+    std::string state = fmt::format("STATUS={}; {}", listening, service.Describe());
+    if (healthy && notifier.watchdog()) state.insert(0, "WATCHDOG=1\n");
     (void)notifier.Send(state);
   }
   (void)notifier.Send("STOPPING=1\nSTATUS=stopping");
@@ -267,7 +267,9 @@ int RunOneSession(const toile::daemon::DaemonConfig& config, const Args& a, std:
 
 }  // namespace
 
-int main(int argc, char** argv) {
+// Anything thrown past the commands (out of memory, a library's exception) ends the program
+// with its message, not std::terminate.
+int main(int argc, char** argv) try {
   CLI::App app{
       "toiled: the Toile rig daemon. Runs a scan session into a recording and processes it, or "
       "serves the control API (--storage)."};
@@ -290,4 +292,10 @@ int main(int argc, char** argv) {
   if (a.session.empty()) return ServeStorage(*config, a, stop.stop_token(), service);
   if (a.process_only) return Process(*config, a.session, stop.stop_token());
   return RunOneSession(*config, a, stop.stop_token(), pause);
+} catch (const std::exception& e) {
+  std::fprintf(stderr, "toiled: error: %s\n", e.what());
+  return 1;
+} catch (...) {
+  std::fprintf(stderr, "toiled: error: an unknown exception\n");
+  return 1;
 }

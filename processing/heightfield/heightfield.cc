@@ -94,7 +94,7 @@ Frame Pca(const Map3D& map, Keep keep) {
   const Eigen::Matrix3d covariance = outer / double(n) - mean * mean.transpose();
   f.centre = reference + mean;
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(covariance);
-  const Eigen::Vector3d values = solver.eigenvalues();  // ascending
+  const Eigen::Vector3d& values = solver.eigenvalues();  // ascending
   Eigen::Vector3d z = solver.eigenvectors().col(0);
   if (z.dot(-f.centre) < 0) z = -z;
   Eigen::Vector3d x = solver.eigenvectors().col(2);
@@ -354,8 +354,9 @@ std::string MatrixText(const Eigen::Matrix4d& m) {
 // caller grows the region back onto the candidates (within reach of the level, not the wall's
 // foot). Fills out.first_heights, gradient and seed.
 Result<Image<uint8_t>> GrowCanvas(const Map3D& map, const Frame& f, const CanvasOptions& options,
-                                  Eigen::Vector2i centre, CanvasExtraction& out, size_t& grown,
-                                  Image<uint8_t>& wall_foot, Image<uint8_t>& candidates) {
+                                  const Eigen::Vector2i& centre, CanvasExtraction& out,
+                                  size_t& grown, Image<uint8_t>& wall_foot,
+                                  Image<uint8_t>& candidates) {
   const int w = map.width(), h = map.height();
   out.first_heights = Image<float>(w, h, 1, kNaN);
   tbb::parallel_for(0, h, [&](int y) {

@@ -333,9 +333,9 @@ Lobe Start(const TexelSamples& t, const LafortuneFitOptions& o, Work& w, double&
 std::optional<Lobe> Begin(const TexelSamples& t, const LafortuneFitOptions& o, Work& w,
                           LafortuneFit& fit) {
   Prepare(t, o, w);
-  for (int c = 0; c < 3; ++c) {
+  for (const std::vector<float>& weights : w.weight) {
     int n = 0;
-    for (int i = 0; i < t.count; ++i) n += w.weight[c][i] > 0;
+    for (int i = 0; i < t.count; ++i) n += weights[i] > 0;
     if (n < o.min_samples) return std::nullopt;
   }
   return Start(t, o, w, fit.prior_weight);

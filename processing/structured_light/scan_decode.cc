@@ -148,6 +148,7 @@ Result<GeometryDecode> DecodeStructuredLightStream(
       if (progress) progress(++done, total);
     }
     std::vector<const AnyImage*> luma;
+    luma.reserve(frames.size());
     for (const auto& f : frames) luma.push_back(&f);
     auto decoded = DecodeExposure(*descriptor, luma, bit_depth, options);
     if (!decoded)

@@ -362,7 +362,7 @@ Status SimLightArm::ClearEmergencyStop() {
 namespace {
 
 template <typename Device, typename Base>
-drivers::DeviceFactory<Base> Factory(std::shared_ptr<SimWorldPool> pool) {
+drivers::DeviceFactory<Base> Factory(const std::shared_ptr<SimWorldPool>& pool) {
   return [pool](const ConfigNode& section) -> Result<std::unique_ptr<Base>> {
     TOILE_ASSIGN_OR_RETURN(SimDeviceOptions options, ReadConfig<SimDeviceOptions>(section));
     const std::filesystem::path rig = section.PathFrom(options.rig);
@@ -387,7 +387,8 @@ Status CheckSimDevice(const ConfigNode& section) {
 
 }  // namespace
 
-Status RegisterSimDrivers(drivers::DeviceRegistry& registry, std::shared_ptr<SimWorldPool> pool) {
+Status RegisterSimDrivers(drivers::DeviceRegistry& registry,
+                          const std::shared_ptr<SimWorldPool>& pool) {
   TOILE_RETURN_IF_ERROR(
       registry.RegisterCamera("sim", "simulated camera rendering the simulated rig",
                               Factory<SimCamera, drivers::Camera>(pool), CheckSimDevice));

@@ -221,7 +221,7 @@ std::vector<Eigen::Vector3d> SimRigOptions::ProbeSpheres() const {
                                 {35.0, -25.0, 35.0},
                                 {35.0, 25.0, 15.0},
                                 {-35.0, 25.0, 35.0}})
-    out.push_back(centre + Eigen::Vector3d(x, y, z));
+    out.emplace_back(centre + Eigen::Vector3d(x, y, z));
   return out;
 }
 

@@ -176,7 +176,7 @@ struct ModbusLightArm::Raw {
 };
 
 ModbusLightArm::ModbusLightArm(ModbusArmOptions options, ArmRegisterMap map)
-    : options_(std::move(options)), map_(std::move(map)) {}
+    : options_(std::move(options)), map_(map) {}
 
 ModbusLightArm::~ModbusLightArm() {
   std::lock_guard lock(mutex_);
@@ -196,7 +196,7 @@ Result<std::unique_ptr<ModbusLightArm>> ModbusLightArm::Open(ModbusArmOptions op
                                                              ArmRegisterMap map) {
   TOILE_RETURN_IF_ERROR(options.Validate());
   TOILE_RETURN_IF_ERROR(map.Validate());
-  std::unique_ptr<ModbusLightArm> arm(new ModbusLightArm(std::move(options), std::move(map)));
+  std::unique_ptr<ModbusLightArm> arm(new ModbusLightArm(std::move(options), map));
   std::lock_guard lock(arm->mutex_);
   TOILE_RETURN_IF_ERROR(arm->ConnectLocked(false));
   auto raw = arm->ReadInputs(arm->options_.attempts);
@@ -564,7 +564,7 @@ Status RegisterModbusArmDrivers(DeviceRegistry& registry) {
   };
   auto factory = [read](const ConfigNode& section) -> Result<std::unique_ptr<LightArm>> {
     TOILE_ASSIGN_OR_RETURN(Read r, read(section));
-    TOILE_ASSIGN_OR_RETURN(auto arm, ModbusLightArm::Open(std::move(r.options), std::move(r.map)));
+    TOILE_ASSIGN_OR_RETURN(auto arm, ModbusLightArm::Open(std::move(r.options), r.map));
     return std::unique_ptr<LightArm>(std::move(arm));
   };
   TOILE_RETURN_IF_ERROR(registry.RegisterLightArm(

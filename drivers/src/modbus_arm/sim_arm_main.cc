@@ -107,7 +107,9 @@ toile::Result<std::unique_ptr<toile::drivers::SimArmServer>> OpenServer(
 
 }  // namespace
 
-int main(int argc, char** argv) {
+// Anything thrown past the commands (out of memory, a library's exception) ends the program
+// with its message, not std::terminate.
+int main(int argc, char** argv) try {
   CLI::App app{
       "toile-sim-arm: a simulated light-arm controller serving the arm's Modbus register map."};
   Args a;
@@ -133,4 +135,10 @@ int main(int argc, char** argv) {
       static_cast<unsigned long long>(stats.exceptions),
       static_cast<unsigned long long>(stats.delays), static_cast<unsigned long long>(stats.drops));
   return 0;
+} catch (const std::exception& e) {
+  std::fprintf(stderr, "toile-sim-arm: error: %s\n", e.what());
+  return 1;
+} catch (...) {
+  std::fprintf(stderr, "toile-sim-arm: error: an unknown exception\n");
+  return 1;
 }

@@ -293,7 +293,7 @@ Result<std::shared_ptr<ReplaySession>> ReplaySessionPool::Get(
 namespace {
 
 template <typename Device, typename Base>
-DeviceFactory<Base> Factory(std::shared_ptr<ReplaySessionPool> pool) {
+DeviceFactory<Base> Factory(const std::shared_ptr<ReplaySessionPool>& pool) {
   return [pool](const ConfigNode& section) -> Result<std::unique_ptr<Base>> {
     TOILE_ASSIGN_OR_RETURN(ReplayOptions options, ReadConfig<ReplayOptions>(section));
     const std::filesystem::path directory = section.PathFrom(options.session);
@@ -319,7 +319,8 @@ Status CheckReplay(const ConfigNode& section) {
 
 }  // namespace
 
-Status RegisterReplayDrivers(DeviceRegistry& registry, std::shared_ptr<ReplaySessionPool> pool) {
+Status RegisterReplayDrivers(DeviceRegistry& registry,
+                             const std::shared_ptr<ReplaySessionPool>& pool) {
   TOILE_RETURN_IF_ERROR(registry.RegisterCamera("replay",
                                                 "a recorded session's frames, by device state",
                                                 Factory<ReplayCamera, Camera>(pool), CheckReplay));

@@ -62,6 +62,7 @@ class ReplaySessionPool {
   std::map<std::filesystem::path, std::shared_ptr<ReplaySession>> sessions_;
 };
 
-Status RegisterReplayDrivers(DeviceRegistry& registry, std::shared_ptr<ReplaySessionPool> pool);
+Status RegisterReplayDrivers(DeviceRegistry& registry,
+                             const std::shared_ptr<ReplaySessionPool>& pool);
 
 }  // namespace toile::drivers

@@ -144,6 +144,7 @@ class SimLightArm : public SimDevice<drivers::LightArm> {
 
 // Registers the "sim" camera, projector and light arm; devices opened from the same rig file
 // share one world from `pool`.
-Status RegisterSimDrivers(drivers::DeviceRegistry& registry, std::shared_ptr<SimWorldPool> pool);
+Status RegisterSimDrivers(drivers::DeviceRegistry& registry,
+                          const std::shared_ptr<SimWorldPool>& pool);
 
 }  // namespace toile::sim
