@@ -127,11 +127,11 @@ struct ApiServer::Impl {
 };
 
 Result<std::unique_ptr<ApiServer>> ApiServer::Create(Service& service, const ApiOptions& options,
-                                                     std::string token) {
+                                                     const std::string& token) {
   TOILE_RETURN_IF_ERROR(options.Validate());
   std::unique_ptr<ApiServer> api(new ApiServer());
   api->impl_ = std::make_unique<Impl>();
-  auto handler = std::make_shared<Api>(&service, options, std::move(token));
+  auto handler = std::make_shared<Api>(&service, options, token);
   api->impl_->api = handler;
   api->impl_->server = std::make_unique<HttpServer>(
       Limits(options),
@@ -141,9 +141,8 @@ Result<std::unique_ptr<ApiServer>> ApiServer::Create(Service& service, const Api
 }
 
 Result<std::unique_ptr<ApiServer>> ApiServer::Start(Service& service, const ApiOptions& options,
-                                                    std::string token) {
-  TOILE_ASSIGN_OR_RETURN(std::unique_ptr<ApiServer> api,
-                         Create(service, options, std::move(token)));
+                                                    const std::string& token) {
+  TOILE_ASSIGN_OR_RETURN(std::unique_ptr<ApiServer> api, Create(service, options, token));
   if (Status listening = api->impl_->server->Start(options.host, options.port); !listening) {
     if (listening.error().code() == ErrorCode::kBusy)
       return MakeError(ErrorCode::kBusy,

@@ -22,10 +22,10 @@ class ApiServer {
  public:
   // Listens on options.host:options.port (port 0: any free port, see port()).
   static Result<std::unique_ptr<ApiServer>> Start(Service& service, const ApiOptions& options,
-                                                  std::string token);
+                                                  const std::string& token);
   // The same server without a listener: for Exchange() alone (fuzzing).
   static Result<std::unique_ptr<ApiServer>> Create(Service& service, const ApiOptions& options,
-                                                   std::string token);
+                                                   const std::string& token);
   ~ApiServer();
   int port() const { return port_; }
   void Stop();
