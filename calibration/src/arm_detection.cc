@@ -148,7 +148,7 @@ void FindLimb(SphereObservation& s, const ArmCalibrationOptions& options, double
       clean = index(rho) < prof.size() && prof[index(rho)] > half;
     if (!clean) continue;
     const double a = 2 * std::numbers::pi * i / rays;
-    s.limb.push_back(c + *limb * Eigen::Vector2d(std::cos(a), std::sin(a)));
+    s.limb.emplace_back(c + *limb * Eigen::Vector2d(std::cos(a), std::sin(a)));
   }
   // Re-centre on the limb points (the least-squares circle through them) for the next pass.
   if (s.limb.size() >= 3) {

@@ -80,8 +80,11 @@ void CaptureRenderer::Impl::ShadeHit(const Eigen::Vector3f& origin,
       Eigen::Vector3f normal = crease ? ng : (rig_from_canvas_rotation * n_canvas).normalized();
       if (normal.dot(to_eye) <= 0)
         normal = ng;  // seen edge-on past a smoothed normal: use the facet
+      // fi, fj >= 0: adding 0.5 rounds them (std::lround would move the ties, and every scan).
+      // NOLINTBEGIN(bugprone-incorrect-roundings)
       const int ti = std::min(int(fi + 0.5f), p.width() - 1),
                 tj = std::min(int(fj + 0.5f), p.height() - 1);
+      // NOLINTEND(bugprone-incorrect-roundings)
       const Eigen::Vector3f tangent = (canvas_x - normal * normal.dot(canvas_x)).normalized();
       ShadeLafortune(p.MaterialAt(ti, tj), point, normal, tangent, to_eye, lighting, shade);
       return;
