@@ -46,7 +46,7 @@ Status SimArmServerOptions::Validate() const {
 }
 
 SimArmServer::SimArmServer(SimArmServerOptions options, modbus_t* ctx, bool tcp)
-    : options_(std::move(options)),
+    : options_(options),
       ctx_(ctx),
       tcp_(tcp),
       motion_(options_.motion, options_.start),
@@ -76,7 +76,7 @@ Result<std::unique_ptr<SimArmServer>> SimArmServer::ListenTcp(SimArmServerOption
   modbus_t* ctx = modbus_new_tcp(host.c_str(), port);
   if (!ctx)
     return MakeError(ErrorCode::kInvalidArgument, "toile-sim-arm: bad address {}:{}", host, port);
-  std::unique_ptr<SimArmServer> server(new SimArmServer(std::move(options), ctx, true));
+  std::unique_ptr<SimArmServer> server(new SimArmServer(options, ctx, true));
   server->listen_fd_ = modbus_tcp_listen(ctx, 8);
   if (server->listen_fd_ < 0) {
     return MakeError(ErrorCode::kIo, "toile-sim-arm: cannot listen on {}:{}: {}", host, port,
@@ -98,7 +98,7 @@ Result<std::unique_ptr<SimArmServer>> SimArmServer::OpenRtu(SimArmServerOptions 
     return MakeError(ErrorCode::kInvalidArgument, "toile-sim-arm: bad serial settings for {}",
                      device);
   modbus_set_slave(ctx, options.map.unit_id);
-  std::unique_ptr<SimArmServer> server(new SimArmServer(std::move(options), ctx, false));
+  std::unique_ptr<SimArmServer> server(new SimArmServer(options, ctx, false));
   if (modbus_connect(ctx) == -1) {
     return MakeError(ErrorCode::kNotFound, "toile-sim-arm: cannot open serial device {}: {}",
                      device, modbus_strerror(errno));
