@@ -228,7 +228,7 @@ Result<std::vector<ArmState>> StartingStates(const ArmCapture& capture,
     for (const auto& h : capture.spheres[k].highlights) {
       Eigen::Vector3d point, reflected;
       MirrorRay<double>(RayOf(camera, h.pixel), centres[k], R, point, reflected);
-      rays[size_t(h.lamp)].push_back({point, reflected.normalized()});
+      rays[size_t(h.lamp)].emplace_back(point, reflected.normalized());
     }
   }
   std::vector<Eigen::Vector3d> model_points, lamp_points, directions;
@@ -272,7 +272,7 @@ Result<std::vector<ArmState>> StartingStates(const ArmCapture& capture,
   std::vector<ArmState> starts{start_from(lamp_points)};
   for (double reach : {150.0, 250.0, 400.0, 650.0, 1000.0, 1600.0, 2500.0}) {
     std::vector<Eigen::Vector3d> along;
-    for (const auto& d : directions) along.push_back(cluster + reach * d);
+    for (const auto& d : directions) along.emplace_back(cluster + reach * d);
     starts.push_back(start_from(along));
   }
   return starts;
