@@ -295,6 +295,26 @@ void CaptureRenderer::Impl::TracePixel(int x, int y, int n, uint64_t sample_key,
       for (float& c : (*taps)[t].rgb) c *= inv_samples;
 }
 
+namespace {
+
+// The camera's rows traced in parallel bands of 8, each band with one coherent intersect context
+// and its own ray count (row(y, context, rays)); returns the rays of all of them.
+template <typename Row>
+uint64_t TraceRows(int h, const Row& row) {
+  std::atomic<uint64_t> total_rays{0};
+  tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& rows) {
+    RTCIntersectContext context;
+    rtcInitIntersectContext(&context);
+    context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    uint64_t rays = 0;
+    for (int y = rows.begin(); y < rows.end(); ++y) row(y, context, rays);
+    total_rays += rays;
+  });
+  return total_rays.load();
+}
+
+}  // namespace
+
 Image<float> CaptureRenderer::RenderRadiance(const Lighting& lighting, uint64_t sample_key,
                                              RenderStats* stats) const {
   const Impl& m = *impl_;
@@ -303,21 +323,15 @@ Image<float> CaptureRenderer::RenderRadiance(const Lighting& lighting, uint64_t 
   Image<float> radiance(w, h, 3, 0.f);
   const Eigen::Matrix3f rotation = m.rig_from_camera.rotation_matrix().cast<float>();
   const Eigen::Vector3f origin = m.rig_from_camera.translation().cast<float>();
-  std::atomic<uint64_t> total_rays{0};
   const auto start = std::chrono::steady_clock::now();
-  tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& rows) {
-    RTCIntersectContext context;
-    rtcInitIntersectContext(&context);
-    context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-    uint64_t rays = 0;
-    for (int y = rows.begin(); y < rows.end(); ++y)
-      for (int x = 0; x < w; ++x)
-        m.TracePixel(x, y, n, sample_key, rotation, origin, lighting, context, rays,
-                     radiance.view().pixel(x, y));
-    total_rays += rays;
-  });
+  const uint64_t total_rays =
+      TraceRows(h, [&](int y, RTCIntersectContext& context, uint64_t& rays) {
+        for (int x = 0; x < w; ++x)
+          m.TracePixel(x, y, n, sample_key, rotation, origin, lighting, context, rays,
+                       radiance.view().pixel(x, y));
+      });
   if (stats) {
-    stats->rays = total_rays.load();
+    stats->rays = total_rays;
     stats->seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   }
@@ -341,24 +355,17 @@ ProjectorTransport CaptureRenderer::TraceProjectorTransport(double ambient_irrad
   out.ambient = Image<float>(w, h, 3, 0.f);
   std::vector<std::vector<ProjectorTransport::Tap>> row_taps(h);
   std::vector<std::vector<uint32_t>> row_counts(h, std::vector<uint32_t>(w));
-  std::atomic<uint64_t> total_rays{0};
   const auto start = std::chrono::steady_clock::now();
-  tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& rows) {
-    RTCIntersectContext context;
-    rtcInitIntersectContext(&context);
-    context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-    uint64_t rays = 0;
-    for (int y = rows.begin(); y < rows.end(); ++y) {
-      std::vector<ProjectorTransport::Tap>& taps = row_taps[size_t(y)];
-      for (int x = 0; x < w; ++x) {
-        const size_t before = taps.size();
-        m.TracePixel(x, y, n, sample_key, rotation, origin, lighting, context, rays,
-                     out.ambient.view().pixel(x, y), &taps);
-        row_counts[size_t(y)][size_t(x)] = uint32_t(taps.size() - before);
-      }
-    }
-    total_rays += rays;
-  });
+  const uint64_t total_rays =
+      TraceRows(h, [&](int y, RTCIntersectContext& context, uint64_t& rays) {
+        std::vector<ProjectorTransport::Tap>& taps = row_taps[size_t(y)];
+        for (int x = 0; x < w; ++x) {
+          const size_t before = taps.size();
+          m.TracePixel(x, y, n, sample_key, rotation, origin, lighting, context, rays,
+                       out.ambient.view().pixel(x, y), &taps);
+          row_counts[size_t(y)][size_t(x)] = uint32_t(taps.size() - before);
+        }
+      });
   out.first.reserve(size_t(w) * size_t(h) + 1);
   out.first.push_back(0);
   for (int y = 0; y < h; ++y) {
@@ -368,7 +375,7 @@ ProjectorTransport CaptureRenderer::TraceProjectorTransport(double ambient_irrad
     std::vector<ProjectorTransport::Tap>().swap(row_taps[size_t(y)]);
   }
   if (stats) {
-    stats->rays = total_rays.load();
+    stats->rays = total_rays;
     stats->seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   }
