@@ -1,7 +1,9 @@
 #include "toile/core/error.h"
 
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
+#include <exception>
 
 namespace toile {
 
@@ -46,6 +48,18 @@ Error ErrnoError(std::string_view operation, std::string_view what, int errnum) 
       break;
   }
   return Error(code, fmt::format("{} '{}': {}", operation, what, std::strerror(errnum)));
+}
+
+int ReportEscapedException(std::string_view program) noexcept {
+  const int n = int(program.size());
+  try {
+    throw;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "%.*s: error: %s\n", n, program.data(), e.what());
+  } catch (...) {
+    std::fprintf(stderr, "%.*s: error: an unknown exception\n", n, program.data());
+  }
+  return 1;
 }
 
 }  // namespace toile

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "commands.h"
+#include "toile/core/error.h"
 #include "toile/core/log.h"
 
 namespace toile::cli {
@@ -150,10 +151,6 @@ int main(int argc, char** argv) try {
     return app.exit(e);
   }
   return exit_code;
-} catch (const std::exception& e) {
-  std::fprintf(stderr, "toile: error: %s\n", e.what());
-  return 1;
 } catch (...) {
-  std::fprintf(stderr, "toile: error: an unknown exception\n");
-  return 1;
+  return toile::ReportEscapedException("toile");
 }

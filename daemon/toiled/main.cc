@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "toile/acquisition/plan.h"
+#include "toile/core/error.h"
 #include "toile/core/log.h"
 #include "toile/core/signals.h"
 #include "toile/daemon/api.h"
@@ -292,10 +293,6 @@ int main(int argc, char** argv) try {
   if (a.session.empty()) return ServeStorage(*config, a, stop.stop_token(), service);
   if (a.process_only) return Process(*config, a.session, stop.stop_token());
   return RunOneSession(*config, a, stop.stop_token(), pause);
-} catch (const std::exception& e) {
-  std::fprintf(stderr, "toiled: error: %s\n", e.what());
-  return 1;
 } catch (...) {
-  std::fprintf(stderr, "toiled: error: an unknown exception\n");
-  return 1;
+  return toile::ReportEscapedException("toiled");
 }

@@ -3,6 +3,7 @@
 #include <cstdio>
 
 #include "toile/core/config.h"
+#include "toile/core/error.h"
 #include "toile/core/signals.h"
 #include "toile/drivers/sim_arm_server.h"
 
@@ -135,10 +136,6 @@ int main(int argc, char** argv) try {
       static_cast<unsigned long long>(stats.exceptions),
       static_cast<unsigned long long>(stats.delays), static_cast<unsigned long long>(stats.drops));
   return 0;
-} catch (const std::exception& e) {
-  std::fprintf(stderr, "toile-sim-arm: error: %s\n", e.what());
-  return 1;
 } catch (...) {
-  std::fprintf(stderr, "toile-sim-arm: error: an unknown exception\n");
-  return 1;
+  return toile::ReportEscapedException("toile-sim-arm");
 }

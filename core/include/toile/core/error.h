@@ -98,6 +98,10 @@ std::unexpected<Error> MakeError(ErrorCode code, fmt::format_string<Args...> for
 // ENOENT to kNotFound, EACCES/EPERM to kPermission, ENODEV/ENXIO to kDisconnected.
 Error ErrnoError(std::string_view operation, std::string_view what, int errnum);
 
+// A program's last resort, for the catch (...) around its main: prints the exception in flight
+// as "PROGRAM: error: WHAT" and returns the exit status 1.
+int ReportEscapedException(std::string_view program) noexcept;
+
 }  // namespace toile
 
 // Propagates the error of an expression returning Status or Result<T>.
