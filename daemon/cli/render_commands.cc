@@ -38,9 +38,10 @@ int RunCopy(const CopyArgs& args) {
     if (!from) return Fail(from.error().message());
     sources = std::move(*from);
     reflectance = args.reflectance;
-    if (std::error_code ec; !std::filesystem::exists(reflectance / "fit.exr", ec))
-      return Fail(fmt::format("'{}' has no fit.exr: give the directory toile fit wrote",
-                              reflectance.string()));
+    const char* fit = processing::ReflectanceDirectory::kFit;
+    if (std::error_code ec; !std::filesystem::exists(reflectance / fit, ec))
+      return Fail(fmt::format("'{}' has no {}: give the directory toile fit wrote",
+                              reflectance.string(), fit));
   }
   if (args.delta0) sources.relief.delta0 = *args.delta0;
   if (args.cell) sources.relief.cell_texels = *args.cell;

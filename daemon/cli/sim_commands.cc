@@ -150,8 +150,8 @@ void AddSimCommands(CLI::App& app, int& exit_code) {
   generate->add_option("--out", *out_g, "output directory")->required();
   generate->footer(
       "Example: toile sim generate --seed 7 --out truth/\n"
-      "Writes heightfield.exr, normals.exr, canvas_mask.png, rho_d.exr, rho_s.exr, lobe.exr, "
-      "preview.png, truth.json.");
+      "Writes height.exr, normals.exr, canvas_mask.png, rho_d.exr, rho_s.exr, lobe.exr, "
+      "scene_height.exr, preview.png, truth.json.");
   generate->callback([=, &exit_code] {
     exit_code = Generate(
         *config_g, seed_option->count() ? std::optional<uint64_t>(*seed) : std::nullopt, *out_g);

@@ -12,6 +12,7 @@
 #include "toile/core/validate.h"
 #include "toile/processing/structured_light/figures.h"
 #include "toile/processing/structured_light/triangulate.h"
+#include "toile/sim/painting.h"
 
 namespace toile::daemon {
 
@@ -205,18 +206,10 @@ Result<processing::CopySources> CopySourcesFromHeightfield(const fs::path& direc
 
 Result<processing::CopySources> CopySourcesFromTruth(const fs::path& directory,
                                                      processing::Heightfield& storage) {
-  const fs::path truth_file = directory / "truth.json";
-  TOILE_ASSIGN_OR_RETURN(std::string text, ReadFileText(truth_file));
-  const nlohmann::json truth = nlohmann::json::parse(text, nullptr, false);
-  if (!truth.is_object() || !truth.contains("pitch_mm") || !truth["pitch_mm"].is_number() ||
-      !(truth["pitch_mm"].get<double>() > 0)) {
-    return MakeError(ErrorCode::kCorrupt, "'{}': no positive pitch_mm", truth_file.string());
-  }
-  TOILE_ASSIGN_OR_RETURN(ExrImage h, ReadExr(directory / "heightfield.exr", {"h"}));
-  TOILE_ASSIGN_OR_RETURN(ExrImage n, ReadExr(directory / "normals.exr", {"nx", "ny", "nz"}));
-  storage.pitch_mm = truth["pitch_mm"].get<double>();
-  storage.height = std::move(h.pixels);
-  storage.normal = std::move(n.pixels);
+  TOILE_ASSIGN_OR_RETURN(sim::TruthGeometry truth, sim::ReadTruthGeometry(directory));
+  storage.pitch_mm = truth.pitch_mm;
+  storage.height = std::move(truth.height);
+  storage.normal = std::move(truth.normal);
   processing::CopySources sources;
   sources.pitch_mm = storage.pitch_mm;
   sources.height = storage.height;

@@ -11,6 +11,8 @@
 namespace toile::processing {
 namespace {
 
+using D = ReflectanceDirectory;
+
 Image<uint8_t> Upright(Image<uint8_t> picture, MapRows rows) {
   return rows == MapRows::kUp ? UpsideUp(picture) : std::move(picture);
 }
@@ -48,36 +50,36 @@ Status WriteReflectanceMaps(const std::filesystem::path& directory, const Reflec
   ExrWriteOptions exr;
   exr.attributes["toile:kind"] = "reflectance";
   exr.attributes["toile:units"] = "1/sr";
-  TOILE_RETURN_IF_ERROR(WriteExr(directory / "rho_d.exr", m.rho_d.view(), {"R", "G", "B"}, exr));
-  TOILE_RETURN_IF_ERROR(WriteExr(directory / "rho_s.exr", m.rho_s.view(), {"R", "G", "B"}, exr));
+  TOILE_RETURN_IF_ERROR(WriteExr(directory / D::kRhoD, m.rho_d.view(), {"R", "G", "B"}, exr));
+  TOILE_RETURN_IF_ERROR(WriteExr(directory / D::kRhoS, m.rho_s.view(), {"R", "G", "B"}, exr));
   TOILE_RETURN_IF_ERROR(
-      WriteExr(directory / "lobe.exr", m.lobe.view(), {"Cx", "Cy", "Cz", "k"}, exr));
+      WriteExr(directory / D::kLobe, m.lobe.view(), {"Cx", "Cy", "Cz", "k"}, exr));
   Image<float> fitted(m.fitted.width(), m.fitted.height(), 1);
   for (size_t i = 0; i < fitted.size(); ++i) fitted.values()[i] = m.fitted.values()[i] ? 1.f : 0.f;
   std::vector<ExrPlane> planes{{"residual", m.residual.view(), 0},
                                {"samples", m.samples.view(), 0},
                                {"fitted", fitted.view(), 0}};
   if (m.holdout_rms.width() > 0) planes.push_back({"holdout_rms", m.holdout_rms.view(), 0});
-  TOILE_RETURN_IF_ERROR(WriteExrPlanes(directory / "fit.exr", planes, exr));
+  TOILE_RETURN_IF_ERROR(WriteExrPlanes(directory / D::kFit, planes, exr));
   if (m.normal.width() > 0) {
     ExrWriteOptions normals;
     normals.attributes["toile:kind"] = "photometric-normals";
     normals.attributes["toile:frame"] = "canvas";
     TOILE_RETURN_IF_ERROR(
-        WriteExr(directory / "normals.exr", m.normal.view(), {"nx", "ny", "nz"}, normals));
+        WriteExr(directory / D::kNormals, m.normal.view(), {"nx", "ny", "nz"}, normals));
   }
   return Ok();
 }
 
 Result<ReflectanceMaps> ReadReflectanceMaps(const std::filesystem::path& directory) {
   ReflectanceMaps m;
-  TOILE_ASSIGN_OR_RETURN(ExrImage rho_d, ReadExr(directory / "rho_d.exr", {"R", "G", "B"}));
-  TOILE_ASSIGN_OR_RETURN(ExrImage rho_s, ReadExr(directory / "rho_s.exr", {"R", "G", "B"}));
-  TOILE_ASSIGN_OR_RETURN(ExrImage lobe, ReadExr(directory / "lobe.exr", {"Cx", "Cy", "Cz", "k"}));
+  TOILE_ASSIGN_OR_RETURN(ExrImage rho_d, ReadExr(directory / D::kRhoD, {"R", "G", "B"}));
+  TOILE_ASSIGN_OR_RETURN(ExrImage rho_s, ReadExr(directory / D::kRhoS, {"R", "G", "B"}));
+  TOILE_ASSIGN_OR_RETURN(ExrImage lobe, ReadExr(directory / D::kLobe, {"Cx", "Cy", "Cz", "k"}));
   m.rho_d = std::move(rho_d.pixels);
   m.rho_s = std::move(rho_s.pixels);
   m.lobe = std::move(lobe.pixels);
-  const std::filesystem::path fit = directory / "fit.exr";
+  const std::filesystem::path fit = directory / D::kFit;
   std::error_code ec;
   if (std::filesystem::exists(fit, ec)) {
     TOILE_ASSIGN_OR_RETURN(ExrImage f, ReadExr(fit, {"fitted"}));
@@ -87,7 +89,7 @@ Result<ReflectanceMaps> ReadReflectanceMaps(const std::filesystem::path& directo
   } else {
     m.fitted = Image<uint8_t>(m.rho_d.width(), m.rho_d.height(), 1, uint8_t(255));
   }
-  if (const auto normals = directory / "normals.exr"; std::filesystem::exists(normals, ec)) {
+  if (const auto normals = directory / D::kNormals; std::filesystem::exists(normals, ec)) {
     TOILE_ASSIGN_OR_RETURN(ExrImage n, ReadExr(normals, {"nx", "ny", "nz"}));
     m.normal = std::move(n.pixels);
   }
@@ -131,7 +133,7 @@ Status WriteReflectance(const std::filesystem::path& directory, const Reflectanc
       {"rms_median", r.rms_median},
       {"options", ToJson(options)},
   };
-  return WriteFileAtomic(directory / "reflectance.json", doc.dump(2) + "\n");
+  return WriteFileAtomic(directory / D::kReport, doc.dump(2) + "\n");
 }
 
 Status WriteReflectanceFigures(const std::filesystem::path& directory, const ReflectanceMaps& m,

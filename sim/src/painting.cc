@@ -472,14 +472,15 @@ Status WriteGroundTruth(const Painting& p, const std::filesystem::path& dir) {
     }
   }
   Image<float> scene_height = p.height_mm.Clone();
-  TOILE_RETURN_IF_ERROR(WriteExr(dir / "heightfield.exr", t.height.view(), {"h"}));
-  TOILE_RETURN_IF_ERROR(WriteExr(dir / "normals.exr", normals.view(), {"nx", "ny", "nz"}));
-  TOILE_RETURN_IF_ERROR(WriteExr(dir / "rho_d.exr", t.rho_d.view(), {"R", "G", "B"}));
-  TOILE_RETURN_IF_ERROR(WriteExr(dir / "rho_s.exr", t.rho_s.view(), {"R", "G", "B"}));
-  TOILE_RETURN_IF_ERROR(WriteExr(dir / "lobe.exr", t.lobe.view(), {"Cx", "Cy", "Cz", "k"}));
-  TOILE_RETURN_IF_ERROR(WriteExr(dir / "scene_height.exr", scene_height.view(), {"h"}));
-  TOILE_RETURN_IF_ERROR(WriteImage(dir / "canvas_mask.png", mask.view()));
-  TOILE_RETURN_IF_ERROR(WriteImage(dir / "preview.png", preview.view()));
+  using D = TruthDirectory;
+  TOILE_RETURN_IF_ERROR(WriteExr(dir / D::kHeight, t.height.view(), {"h"}));
+  TOILE_RETURN_IF_ERROR(WriteExr(dir / D::kNormals, normals.view(), {"nx", "ny", "nz"}));
+  TOILE_RETURN_IF_ERROR(WriteExr(dir / D::kRhoD, t.rho_d.view(), {"R", "G", "B"}));
+  TOILE_RETURN_IF_ERROR(WriteExr(dir / D::kRhoS, t.rho_s.view(), {"R", "G", "B"}));
+  TOILE_RETURN_IF_ERROR(WriteExr(dir / D::kLobe, t.lobe.view(), {"Cx", "Cy", "Cz", "k"}));
+  TOILE_RETURN_IF_ERROR(WriteExr(dir / D::kSceneHeight, scene_height.view(), {"h"}));
+  TOILE_RETURN_IF_ERROR(WriteImage(dir / D::kCanvasMask, mask.view()));
+  TOILE_RETURN_IF_ERROR(WriteImage(dir / D::kPreview, preview.view()));
   nlohmann::json truth = {
       {"format", "toile-sim-truth"},
       {"version", 1},
@@ -499,7 +500,26 @@ Status WriteGroundTruth(const Painting& p, const std::filesystem::path& dir) {
       {"materials", p.materials.size()},
       {"conventions",
        "texel (i, j) at canvas (i, j) * pitch_mm; rho_d is the diffuse BRDF (albedo / pi)"}};
-  return WriteFileAtomic(dir / "truth.json", truth.dump(2) + "\n");
+  return WriteFileAtomic(dir / D::kFacts, truth.dump(2) + "\n");
+}
+
+Result<TruthGeometry> ReadTruthGeometry(const std::filesystem::path& directory) {
+  using D = TruthDirectory;
+  const std::filesystem::path facts_file = directory / D::kFacts;
+  TOILE_ASSIGN_OR_RETURN(std::string text, ReadFileText(facts_file));
+  const nlohmann::json facts = nlohmann::json::parse(text, nullptr, false);
+  if (!facts.is_object() || !facts.contains("pitch_mm") || !facts["pitch_mm"].is_number() ||
+      !(facts["pitch_mm"].get<double>() > 0)) {
+    return MakeError(ErrorCode::kCorrupt, "'{}': no positive pitch_mm", facts_file.string());
+  }
+  TOILE_ASSIGN_OR_RETURN(ExrImage h, ReadExr(directory / D::kHeight, {"h"}));
+  TOILE_ASSIGN_OR_RETURN(ExrImage n, ReadExr(directory / D::kNormals, {"nx", "ny", "nz"}));
+  if (n.pixels.width() != h.pixels.width() || n.pixels.height() != h.pixels.height()) {
+    return MakeError(ErrorCode::kCorrupt, "'{}': {}x{} normals for {}x{} heights",
+                     (directory / D::kNormals).string(), n.pixels.width(), n.pixels.height(),
+                     h.pixels.width(), h.pixels.height());
+  }
+  return TruthGeometry{facts["pitch_mm"].get<double>(), std::move(h.pixels), std::move(n.pixels)};
 }
 
 }  // namespace toile::sim

@@ -4,6 +4,7 @@
 
 #include "../core/test_dir.h"
 #include "sim_test_util.h"
+#include "toile/core/files.h"
 #include "toile/core/image_io.h"
 
 namespace toile::sim {
@@ -69,7 +70,7 @@ TEST(Painting, GroundTruthFilesReadBack) {
   auto p = GeneratePainting(testing::SmallRig().painting);
   ASSERT_TRUE(p);
   ASSERT_TRUE(WriteGroundTruth(*p, dir.path()));
-  auto height = ReadExr(dir / "heightfield.exr", {"h"});
+  auto height = ReadExr(dir / TruthDirectory::kHeight, {"h"});
   ASSERT_TRUE(height) << height.error().message();
   EXPECT_EQ(height->pixels.width(), p->canvas_width);
   EXPECT_EQ(height->pixels(10, 20), p->height_mm(10 + p->canvas_x0, 20 + p->canvas_y0));
@@ -80,6 +81,22 @@ TEST(Painting, GroundTruthFilesReadBack) {
        {"normals.exr", "rho_d.exr", "rho_s.exr", "canvas_mask.png", "preview.png", "truth.json"}) {
     EXPECT_TRUE(std::filesystem::exists(dir / f)) << f;
   }
+  auto geometry = ReadTruthGeometry(dir.path());
+  ASSERT_TRUE(geometry) << geometry.error().message();
+  EXPECT_EQ(geometry->pitch_mm, p->pitch_mm);
+  EXPECT_EQ(geometry->height(10, 20), height->pixels(10, 20));
+  EXPECT_EQ(geometry->normal.channels(), 3);
+  // A truth without its pitch, or without its normals: errors that name the file.
+  std::filesystem::remove(dir / TruthDirectory::kNormals);
+  auto no_normals = ReadTruthGeometry(dir.path());
+  ASSERT_FALSE(no_normals);
+  EXPECT_NE(no_normals.error().message().find(TruthDirectory::kNormals), std::string::npos)
+      << no_normals.error().message();
+  ASSERT_TRUE(WriteFileAtomic(dir / TruthDirectory::kFacts, "{\"pitch_mm\": -1}"));
+  auto no_pitch = ReadTruthGeometry(dir.path());
+  ASSERT_FALSE(no_pitch);
+  EXPECT_NE(no_pitch.error().message().find("pitch_mm"), std::string::npos)
+      << no_pitch.error().message();
 }
 
 TEST(Painting, BadOptionsNameTheField) {

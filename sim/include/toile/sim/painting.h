@@ -96,10 +96,28 @@ struct CanvasTruth {
 };
 CanvasTruth TrueCanvasMaps(const Painting& painting);
 
-// Ground truth over the canvas: heightfield.exr (channel h, mm), normals.exr (nx, ny, nz),
-// canvas_mask.png (255 = canvas), rho_d.exr and rho_s.exr (R, G, B), lobe.exr (Cx, Cy, Cz, k),
-// scene_height.exr (the whole scene grid), preview.png and truth.json (sizes, pitch, seed,
-// canvas placement, maximum height). See docs/simulation.md.
+// A ground-truth directory (docs/simulation.md): maps over the canvas grid, the scene's heights,
+// and truth.json (sizes, pitch, seed, canvas placement, maximum height). Its height map is not
+// the heightfield stage's heightfield.exr (no frame, no validity): it has its own name.
+struct TruthDirectory {
+  static constexpr const char* kHeight = "height.exr";             // h, mm above the canvas plane
+  static constexpr const char* kNormals = "normals.exr";           // nx, ny, nz
+  static constexpr const char* kRhoD = "rho_d.exr";                // R, G, B
+  static constexpr const char* kRhoS = "rho_s.exr";                // R, G, B
+  static constexpr const char* kLobe = "lobe.exr";                 // Cx, Cy, Cz, k
+  static constexpr const char* kSceneHeight = "scene_height.exr";  // h over the scene grid
+  static constexpr const char* kCanvasMask = "canvas_mask.png";    // 255 = canvas
+  static constexpr const char* kPreview = "preview.png";
+  static constexpr const char* kFacts = "truth.json";
+};
 Status WriteGroundTruth(const Painting& painting, const std::filesystem::path& directory);
+
+// The true geometry over the canvas, as WriteGroundTruth wrote it. Errors name the file.
+struct TruthGeometry {
+  double pitch_mm = 0;
+  Image<float> height;  // mm
+  Image<float> normal;  // unit, 3 channels
+};
+Result<TruthGeometry> ReadTruthGeometry(const std::filesystem::path& directory);
 
 }  // namespace toile::sim

@@ -165,6 +165,17 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& vie
                                          const std::function<void(int, int)>& progress = {},
                                          std::stop_token stop = {});
 
+// A reflectance directory (docs/reflectance.md): the maps on the heightfield's grid, the fit's
+// figures of merit and the report. The simulator's ground truth holds the first three too.
+struct ReflectanceDirectory {
+  static constexpr const char* kRhoD = "rho_d.exr";       // R, G, B
+  static constexpr const char* kRhoS = "rho_s.exr";       // R, G, B
+  static constexpr const char* kLobe = "lobe.exr";        // Cx, Cy, Cz, k
+  static constexpr const char* kFit = "fit.exr";          // residual, samples, fitted, holdout_rms
+  static constexpr const char* kNormals = "normals.exr";  // nx, ny, nz: photometric normals
+  static constexpr const char* kReport = "reflectance.json";
+};
+
 // rho_d.exr, rho_s.exr (R, G, B), lobe.exr (Cx, Cy, Cz, k), fit.exr (residual, samples,
 // fitted) and normals.exr (nx, ny, nz: the photometric normals) into `directory` (made if
 // missing).
