@@ -209,6 +209,45 @@ Result<RadiometricCalibration> ReadRadiometry(const cv::FileNode& node, const st
   return r;
 }
 
+Result<std::vector<CalibrationView>> ReadViews(const cv::FileNode& views,
+                                               const std::string& where) {
+  if (!views.isSeq())
+    return MakeError(ErrorCode::kCorrupt, "{}: 'views' must be a sequence", where);
+  std::vector<CalibrationView> out;
+  for (const auto& node : views) {
+    CalibrationView v;
+    node["pose"] >> v.pose;
+    node["corners"] >> v.corners;
+    node["projector_corners"] >> v.projector_corners;
+    node["camera_rms_px"] >> v.camera_rms_px;
+    node["projector_rms_px"] >> v.projector_rms_px;
+    node["rejected"] >> v.rejected;
+    out.push_back(std::move(v));
+  }
+  return out;
+}
+
+Result<HeldOutCheck> ReadHeldOut(const cv::FileNode& h, const std::string& where) {
+  if (!h.isMap()) return MakeError(ErrorCode::kCorrupt, "{}: 'held_out' must be a mapping", where);
+  HeldOutCheck held_out;
+  h["camera_model"] >> held_out.camera_model;
+  h["projector_model"] >> held_out.projector_model;
+  h["folds"] >> held_out.folds;
+  h["poses"] >> held_out.poses;
+  h["points"] >> held_out.points;
+  h["board_rms_um"] >> held_out.board_rms_um;
+  h["scale_ppm"] >> held_out.scale_ppm;
+  h["camera_focal_sigma_percent"] >> held_out.camera_focal_sigma_percent;
+  h["camera_principal_point_sigma_px"] >> held_out.camera_principal_point_sigma_px;
+  h["projector_focal_sigma_percent"] >> held_out.projector_focal_sigma_percent;
+  h["projector_principal_point_sigma_px"] >> held_out.projector_principal_point_sigma_px;
+  h["projector_from_camera_sigma_mm"] >> held_out.projector_from_camera_sigma_mm;
+  h["projector_from_camera_sigma_deg"] >> held_out.projector_from_camera_sigma_deg;
+  h["camera_field_reach"] >> held_out.camera_field_reach;
+  h["projector_field_reach"] >> held_out.projector_field_reach;
+  return held_out;
+}
+
 }  // namespace
 
 void WriteTransform(cv::FileStorage& fs, const std::string& name, const Eigen::Vector3d& r,
@@ -347,41 +386,11 @@ Result<RigCalibration> ReadCalibration(const std::filesystem::path& path) {
         ripple >> c.projector_column_ripple_px;
       }
     }
-    const cv::FileNode views = fs["views"];
-    if (!views.empty()) {
-      if (!views.isSeq())
-        return MakeError(ErrorCode::kCorrupt, "{}: 'views' must be a sequence", where);
-      for (const auto& node : views) {
-        CalibrationView v;
-        node["pose"] >> v.pose;
-        node["corners"] >> v.corners;
-        node["projector_corners"] >> v.projector_corners;
-        node["camera_rms_px"] >> v.camera_rms_px;
-        node["projector_rms_px"] >> v.projector_rms_px;
-        node["rejected"] >> v.rejected;
-        c.views.push_back(std::move(v));
-      }
+    if (const cv::FileNode views = fs["views"]; !views.empty()) {
+      TOILE_ASSIGN_OR_RETURN(c.views, ReadViews(views, where));
     }
     if (const cv::FileNode h = fs["held_out"]; !h.empty()) {
-      if (!h.isMap())
-        return MakeError(ErrorCode::kCorrupt, "{}: 'held_out' must be a mapping", where);
-      HeldOutCheck held_out;
-      h["camera_model"] >> held_out.camera_model;
-      h["projector_model"] >> held_out.projector_model;
-      h["folds"] >> held_out.folds;
-      h["poses"] >> held_out.poses;
-      h["points"] >> held_out.points;
-      h["board_rms_um"] >> held_out.board_rms_um;
-      h["scale_ppm"] >> held_out.scale_ppm;
-      h["camera_focal_sigma_percent"] >> held_out.camera_focal_sigma_percent;
-      h["camera_principal_point_sigma_px"] >> held_out.camera_principal_point_sigma_px;
-      h["projector_focal_sigma_percent"] >> held_out.projector_focal_sigma_percent;
-      h["projector_principal_point_sigma_px"] >> held_out.projector_principal_point_sigma_px;
-      h["projector_from_camera_sigma_mm"] >> held_out.projector_from_camera_sigma_mm;
-      h["projector_from_camera_sigma_deg"] >> held_out.projector_from_camera_sigma_deg;
-      h["camera_field_reach"] >> held_out.camera_field_reach;
-      h["projector_field_reach"] >> held_out.projector_field_reach;
-      c.held_out = std::move(held_out);
+      TOILE_ASSIGN_OR_RETURN(c.held_out, ReadHeldOut(h, where));
     }
     if (!fs["arm"].empty()) {
       TOILE_ASSIGN_OR_RETURN(c.arm, ReadArm(fs["arm"], where));

@@ -150,6 +150,25 @@ int RunRender(const ViewArgs& a, const std::string& out) {
   return 0;
 }
 
+// `copy` with its relief boxes classified again at `cell_texels` (Table 2's variants).
+Result<std::shared_ptr<processing::DigitalCopy>> WithCells(const processing::DigitalCopy& copy,
+                                                           const processing::Heightfield& hf,
+                                                           int cell_texels) {
+  processing::ReliefOptions relief = processing::CopyReliefDefaults();
+  relief.delta0 = copy.manifest.delta0;
+  relief.cell_texels = cell_texels;
+  TOILE_ASSIGN_OR_RETURN(processing::Relief classified, processing::ClassifyRelief(hf, relief));
+  auto variant = std::make_shared<processing::DigitalCopy>();
+  variant->manifest = copy.manifest;
+  variant->manifest.cell_texels = cell_texels;
+  variant->geometry = copy.geometry.Clone();
+  variant->rho_d = copy.rho_d.Clone();
+  variant->rho_s = copy.rho_s.Clone();
+  variant->lobe = copy.lobe.Clone();
+  variant->boxes = std::move(classified.boxes);
+  return variant;
+}
+
 // The paper's Tables 1 and 2: frames a second per mode and view, and the adaptive mode by box size,
 // each with its PSNR against `mesh` on the same backend.
 int RunBenchRender(ViewArgs a, int frames) {
@@ -210,28 +229,17 @@ int RunBenchRender(ViewArgs a, int frames) {
       "cell", "boxes", "front", "intermediate", "grazing");
   const processing::Heightfield hf = processing::CopyHeightfield(copy);
   for (int n : {5, 10, 20, 50, 100}) {
-    processing::ReliefOptions relief = processing::CopyReliefDefaults();
-    relief.delta0 = copy.manifest.delta0;
-    relief.cell_texels = n;
-    auto classified = processing::ClassifyRelief(hf, relief);
-    if (!classified) return Fail(bar, classified.error().message());
-    auto variant = std::make_shared<processing::DigitalCopy>();
-    variant->manifest = copy.manifest;
-    variant->manifest.cell_texels = n;
-    variant->geometry = copy.geometry.Clone();
-    variant->rho_d = copy.rho_d.Clone();
-    variant->rho_s = copy.rho_s.Clone();
-    variant->lobe = copy.lobe.Clone();
-    variant->boxes = classified->boxes;
-    auto backend = render::ParseBackend(a.backend);
-    auto r = render::MakeRenderer(*backend, variant);
+    auto variant = WithCells(copy, hf, n);
+    if (!variant) return Fail(bar, variant.error().message());
+    const std::shared_ptr<const processing::DigitalCopy> cells_copy = std::move(*variant);
+    auto r = render::MakeRenderer(*render::ParseBackend(a.backend), cells_copy);
     if (!r) return Fail(bar, r.error().message());
-    fmt::format_to(out, "{:>6} {:>6}", n, variant->boxes.size());
+    fmt::format_to(out, "{:>6} {:>6}", n, cells_copy->boxes.size());
     for (double angle : {0.0, render::kGrazingDeg / 2, render::kGrazingDeg}) {
       render::Frame mesh;
-      auto m = cell(**r, *variant, render::ViewDistance::kFramed, angle, render::RenderMode::kMesh,
-                    nullptr, &mesh);
-      auto measured = m ? cell(**r, *variant, render::ViewDistance::kFramed, angle,
+      auto m = cell(**r, *cells_copy, render::ViewDistance::kFramed, angle,
+                    render::RenderMode::kMesh, nullptr, &mesh);
+      auto measured = m ? cell(**r, *cells_copy, render::ViewDistance::kFramed, angle,
                                render::RenderMode::kAdaptive, &mesh, nullptr)
                         : m;
       if (!measured) return Fail(bar, measured.error().message());

@@ -61,6 +61,24 @@ void AppendBytes(std::vector<uint8_t>& out, const void* data, size_t bytes) {
   out.insert(out.end(), p, p + bytes);
 }
 
+// A binary glTF: the header, the JSON chunk (padded with spaces) and the binary chunk (its
+// length already a multiple of 4).
+std::vector<uint8_t> Glb(const nlohmann::json& doc, const std::vector<uint8_t>& bin) {
+  std::string text = doc.dump();
+  while (text.size() % 4) text.push_back(' ');
+  std::vector<uint8_t> out;
+  Append(out, uint32_t(0x46546C67));  // "glTF"
+  Append(out, uint32_t(2));
+  Append(out, uint32_t(12 + 8 + text.size() + 8 + bin.size()));
+  Append(out, uint32_t(text.size()));
+  Append(out, uint32_t(0x4E4F534A));  // "JSON"
+  AppendBytes(out, text.data(), text.size());
+  Append(out, uint32_t(bin.size()));
+  Append(out, uint32_t(0x004E4942));  // "BIN\0"
+  AppendBytes(out, bin.data(), bin.size());
+  return out;
+}
+
 }  // namespace
 
 std::vector<uint32_t> GridTriangles(int columns, int rows) {
@@ -172,19 +190,7 @@ Status WriteCopyGltf(const std::filesystem::path& path, const DigitalCopy& copy,
          {"componentType", 5125},
          {"count", mesh.indices.size()},
          {"type", "SCALAR"}}}}};
-  std::string text = doc.dump();
-  while (text.size() % 4) text.push_back(' ');
-  std::vector<uint8_t> out;
-  Append(out, uint32_t(0x46546C67));  // "glTF"
-  Append(out, uint32_t(2));
-  Append(out, uint32_t(12 + 8 + text.size() + 8 + bin.size()));
-  Append(out, uint32_t(text.size()));
-  Append(out, uint32_t(0x4E4F534A));  // "JSON"
-  AppendBytes(out, text.data(), text.size());
-  Append(out, uint32_t(bin.size()));
-  Append(out, uint32_t(0x004E4942));  // "BIN\0"
-  AppendBytes(out, bin.data(), bin.size());
-  return WriteFileAtomic(path, out);
+  return WriteFileAtomic(path, Glb(doc, bin));
 }
 
 }  // namespace toile::processing

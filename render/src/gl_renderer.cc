@@ -74,6 +74,52 @@ void SetInstanceAttributes(GLuint vbo) {
   glVertexAttribDivisor(3, 1);
 }
 
+// The program of one kind of draw (KIND in the shaders): the plane, the boxes or the mesh.
+Result<GLuint> LinkProgram(int kind) {
+  auto specialise = [&](const char* source) {
+    std::string text(source);
+    const size_t line = text.find('\n') + 1;
+    return text.insert(line, fmt::format("#define KIND {}\n", kind));
+  };
+  const std::string vertex = specialise(kVertexShader), fragment = specialise(kFragmentShader);
+  TOILE_ASSIGN_OR_RETURN(GLuint vs, CompileShader(GL_VERTEX_SHADER, vertex.c_str()));
+  TOILE_ASSIGN_OR_RETURN(GLuint fs, CompileShader(GL_FRAGMENT_SHADER, fragment.c_str()));
+  const GLuint program = glCreateProgram();
+  glAttachShader(program, vs);
+  glAttachShader(program, fs);
+  glLinkProgram(program);
+  glDeleteShader(vs);
+  glDeleteShader(fs);
+  GLint ok = 0;
+  glGetProgramiv(program, GL_LINK_STATUS, &ok);
+  if (!ok) {
+    char log[4096];
+    glGetProgramInfoLog(program, sizeof log, nullptr, log);
+    glDeleteProgram(program);
+    return MakeError(ErrorCode::kInternal, "OpenGL: the shaders (kind {}) do not link: {}", kind,
+                     log);
+  }
+  return program;
+}
+
+// One of the copy's maps as a half-float RGBA texture, filtered linearly and clamped; four
+// channels each because llvmpipe filters RGBA far faster than RGB. `rgba` is scratch space of
+// the map's size.
+void UploadTexture(GLuint texture, const Image<float>& image, std::vector<float>& rgba) {
+  glBindTexture(GL_TEXTURE_2D, texture);
+  const int channels = image.channels();
+  for (size_t p = 0; p < size_t(image.width()) * image.height(); ++p)
+    for (int c = 0; c < 4; ++c)
+      rgba[4 * p + size_t(c)] = c < channels ? image.data()[p * size_t(channels) + size_t(c)] : 0.f;
+  glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
+  glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA16F, image.width(), image.height(), 0, GL_RGBA, GL_FLOAT,
+               rgba.data());
+  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+}
+
 }  // namespace
 
 Result<std::unique_ptr<GlRenderer>> GlRenderer::Create(std::shared_ptr<const DigitalCopy> copy,
@@ -105,50 +151,13 @@ std::string GlRenderer::Name() const { return "gl: " + context_->renderer(); }
 
 Status GlRenderer::Init() {
   for (int kind = 0; kind < 3; ++kind) {
-    auto specialise = [&](const char* source) {
-      std::string text(source);
-      const size_t line = text.find('\n') + 1;
-      return text.insert(line, fmt::format("#define KIND {}\n", kind));
-    };
-    const std::string vertex = specialise(kVertexShader), fragment = specialise(kFragmentShader);
-    TOILE_ASSIGN_OR_RETURN(GLuint vs, CompileShader(GL_VERTEX_SHADER, vertex.c_str()));
-    TOILE_ASSIGN_OR_RETURN(GLuint fs, CompileShader(GL_FRAGMENT_SHADER, fragment.c_str()));
-    GLuint& program = programs_[kind];
-    program = glCreateProgram();
-    glAttachShader(program, vs);
-    glAttachShader(program, fs);
-    glLinkProgram(program);
-    glDeleteShader(vs);
-    glDeleteShader(fs);
-    GLint ok = 0;
-    glGetProgramiv(program, GL_LINK_STATUS, &ok);
-    if (!ok) {
-      char log[4096];
-      glGetProgramInfoLog(program, sizeof log, nullptr, log);
-      return MakeError(ErrorCode::kInternal, "OpenGL: the shaders (kind {}) do not link: {}", kind,
-                       log);
-    }
+    TOILE_ASSIGN_OR_RETURN(programs_[kind], LinkProgram(kind));
   }
   const auto& m = copy_->manifest;
   glGenTextures(4, textures_);
   const Image<float>* images[4] = {&copy_->geometry, &copy_->rho_d, &copy_->rho_s, &copy_->lobe};
-  // Four channels each: llvmpipe filters RGBA far faster than RGB.
   std::vector<float> rgba(size_t(m.width) * m.height * 4);
-  for (int t = 0; t < 4; ++t) {
-    glBindTexture(GL_TEXTURE_2D, textures_[t]);
-    const int channels = images[t]->channels();
-    for (size_t p = 0; p < size_t(m.width) * m.height; ++p)
-      for (int c = 0; c < 4; ++c)
-        rgba[4 * p + size_t(c)] =
-            c < channels ? images[t]->data()[p * size_t(channels) + size_t(c)] : 0.f;
-    glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
-    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA16F, m.width, m.height, 0, GL_RGBA, GL_FLOAT,
-                 rgba.data());
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
-  }
+  for (int t = 0; t < 4; ++t) UploadTexture(textures_[t], *images[t], rgba);
   // The unit cube (boxes, relief) and the unit quad (the plane), with instance buffers.
   const std::vector<float> cube = UnitCube();
   const std::vector<float> quad = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 0, 0, 1, 1, 0, 0, 1, 0};
