@@ -4,6 +4,8 @@
 // only (primary rays alone, no shadow rays). Embree's rays/s are reported for both.
 // A projector pattern with the lamp off (structured light, calibration boards), rendered by
 // tracing the scene (the baseline) and through the scene's projector transport, traced once.
+// The sensor's exposure of that frame (shot and read noise, 12-bit RGB), against its floor in
+// the same run: the same conversion to DN without the noise.
 #include <benchmark/benchmark.h>
 
 #include "toile/sim/capture.h"
@@ -102,5 +104,26 @@ BENCHMARK(BM_ProjectorFrame1280x1024_Toile)
     ->Unit(benchmark::kMillisecond)
     ->MinTime(4)
     ->UseRealTime();
+
+void Exposure(benchmark::State& state, bool noise) {
+  ProjectorScene scene;
+  const Image<float> radiance = scene.renderer->RenderRadiance(scene.lighting, 1);
+  SensorOptions sensor = Shared().rig.camera.sensor;
+  sensor.noise = noise;
+  uint64_t key = 0;
+  for (auto _ : state) {
+    AnyImage frame = Expose(radiance, sensor, 20000, 0, ++key);
+    benchmark::DoNotOptimize(frame);
+  }
+  state.counters["s/sample"] =
+      benchmark::Counter(double(radiance.size()), benchmark::Counter::kIsIterationInvariantRate |
+                                                      benchmark::Counter::kInvert);
+}
+
+void BM_Exposure1280x1024_Baseline(benchmark::State& state) { Exposure(state, false); }
+BENCHMARK(BM_Exposure1280x1024_Baseline)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_Exposure1280x1024_Toile(benchmark::State& state) { Exposure(state, true); }
+BENCHMARK(BM_Exposure1280x1024_Toile)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace

@@ -6,6 +6,7 @@ toile_add_test(sim
     devices_test.cc
     painting_test.cc
     pipeline_test.cc
+    random_test.cc
     reflectance_test.cc
     rig_test.cc
     scan_test.cc

@@ -179,8 +179,8 @@ Image<float> RenderThrough(const ProjectorTransport& transport, const Image<floa
 Image<float> ProjectorEmission(ConstImageView<uint8_t> pattern,
                                const SimProjectorOptions& projector);
 
-// The sensor: radiance -> electrons (shot noise) -> read noise -> gain -> full well and range
-// clipping -> quantisation -> optional gamma. Mono sensors average R, G and B. 8-bit output
+// The sensor: radiance -> electrons (shot noise) -> read noise -> full well -> gain -> optional
+// gamma -> range clipping and quantisation. Mono sensors average R, G and B. 8-bit output
 // gives u8 pixels, deeper output u16 holding `bit_depth` bits. `noise_key` seeds the noise.
 AnyImage Expose(const Image<float>& radiance, const SensorOptions& sensor, double exposure_us,
                 double gain_db, uint64_t noise_key);
