@@ -17,6 +17,12 @@ namespace toile::cli {
 // targets.
 daemon::DaemonConfig PlansOf(const sim::SimRigOptions& rig);
 
+// A session of `options` with a progress bar named `what`; a session that did not succeed is an
+// error that names it.
+Result<daemon::SessionReport> RunSessionShowingProgress(const daemon::DaemonConfig& config,
+                                                        const daemon::SessionOptions& options,
+                                                        const std::string& what);
+
 struct DemoCalibration {
   std::filesystem::path file;  // the calibration written
   RigCalibration calibration;

@@ -29,17 +29,8 @@ Result<size_t> RunCalibrationPlan(const daemon::DaemonConfig& config,
   options.plan = plan;
   std::error_code ec;
   fs::remove_all(directory, ec);
-  ProgressBar bar(what, 1);
-  TOILE_ASSIGN_OR_RETURN(
-      daemon::SessionReport report,
-      daemon::RunSession(config, options, {}, [&](const acquisition::ScanProgress& p) {
-        bar.SetTotal(p.total);
-        bar.Update(p.done, p.step_id);
-      }));
-  if (report.exit != ExitStatus::kSuccess)
-    return MakeError(ErrorCode::kInternal, "{}: the {} plan failed: {}", directory.string(), plan,
-                     report.reason);
-  bar.Finish(fmt::format("{} frames", report.events));
+  TOILE_ASSIGN_OR_RETURN(daemon::SessionReport report,
+                         RunSessionShowingProgress(config, options, what));
   return report.events;
 }
 
@@ -133,6 +124,25 @@ Result<nlohmann::json> AgainstTruth(const RigCalibration& c, const RigCalibratio
 }
 
 }  // namespace
+
+Result<daemon::SessionReport> RunSessionShowingProgress(const daemon::DaemonConfig& config,
+                                                        const daemon::SessionOptions& options,
+                                                        const std::string& what) {
+  const auto start = Clock::now();
+  ProgressBar bar(what, 1);
+  TOILE_ASSIGN_OR_RETURN(
+      daemon::SessionReport report,
+      daemon::RunSession(config, options, {}, [&](const acquisition::ScanProgress& p) {
+        bar.SetTotal(p.total);
+        bar.Update(p.done, p.step_id);
+      }));
+  if (report.exit != ExitStatus::kSuccess) {
+    return MakeError(ErrorCode::kInternal, "{}: the {} plan failed: {}", options.directory.string(),
+                     options.plan, report.reason);
+  }
+  bar.Finish(fmt::format("{} frames in {:.0f} s", report.events, Since(start)));
+  return report;
+}
 
 // The simulated rig's plans as toiled's: its own scan, its calibration plans, its targets.
 daemon::DaemonConfig PlansOf(const sim::SimRigOptions& rig) {

@@ -479,23 +479,6 @@ Result<DemoCalibration> CalibrateFromItsPlans(const daemon::DaemonConfig& config
   return CalibrateDemoRig(config, options, out / "calibration", peers.world);
 }
 
-// The standard scan, with its progress; a scan that did not succeed is an error.
-Result<daemon::SessionReport> ScanTheRig(const daemon::DaemonConfig& config,
-                                         const daemon::SessionOptions& options) {
-  const auto start = Clock::now();
-  ProgressBar bar("geometry and reflectance scan", 1);
-  TOILE_ASSIGN_OR_RETURN(
-      daemon::SessionReport report,
-      daemon::RunSession(config, options, {}, [&](const acquisition::ScanProgress& p) {
-        bar.SetTotal(p.total);
-        bar.Update(p.done, p.step_id);
-      }));
-  if (report.exit != ExitStatus::kSuccess)
-    return MakeError(ErrorCode::kDevice, "the scan failed: {}", report.reason);
-  bar.Finish(fmt::format("{} frames in {:.0f} s", report.events, Seconds(start)));
-  return report;
-}
-
 int RunDemo(const DemoArgs& a) {
   auto log = Logger("demo");
   const auto t0 = Clock::now();
@@ -522,7 +505,7 @@ int RunDemo(const DemoArgs& a) {
     config->calibration = calibrated->file.string();
   }
   const auto scan_start = Clock::now();
-  auto report = ScanTheRig(*config, options);
+  auto report = RunSessionShowingProgress(*config, options, "geometry and reflectance scan");
   if (!report) return Fail(report.error().message());
   const double scan_seconds = Seconds(scan_start);
 
