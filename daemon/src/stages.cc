@@ -4,12 +4,14 @@
 
 #include <ctime>
 #include <nlohmann/json.hpp>
+#include <string_view>
 
 #include "toile/core/config.h"
 #include "toile/core/files.h"
 #include "toile/core/image_io.h"
 #include "toile/core/log.h"
 #include "toile/core/validate.h"
+#include "toile/processing/reflectance/reflectance.h"
 #include "toile/processing/structured_light/figures.h"
 #include "toile/processing/structured_light/triangulate.h"
 #include "toile/sim/painting.h"
@@ -203,6 +205,12 @@ Result<processing::CopySources> CopySourcesFromHeightfield(const fs::path& direc
   sources.provenance["heightfield"] = directory.string();
   return sources;
 }
+
+// RunCopyStage reads a truth directory's reflectance as a fit's: the two name the maps alike.
+static_assert(
+    std::string_view(sim::TruthDirectory::kRhoD) == processing::ReflectanceDirectory::kRhoD &&
+    std::string_view(sim::TruthDirectory::kRhoS) == processing::ReflectanceDirectory::kRhoS &&
+    std::string_view(sim::TruthDirectory::kLobe) == processing::ReflectanceDirectory::kLobe);
 
 Result<processing::CopySources> CopySourcesFromTruth(const fs::path& directory,
                                                      processing::Heightfield& storage) {
