@@ -123,6 +123,29 @@ MapScore ScoreMap(const Image<float>& xyz, const Image<uint8_t>& valid, const Tr
   return s;
 }
 
+Result<MaskScore> ScoreCanvasMask(const Image<uint8_t>& mask, const Image<uint8_t>& surface) {
+  const int w = surface.width(), h = surface.height();
+  if (mask.width() != w || mask.height() != h)
+    return MakeError(ErrorCode::kInvalidArgument, "a {} x {} canvas mask against a {} x {} truth",
+                     mask.width(), mask.height(), w, h);
+  auto canvas = [&](int x, int y) {
+    return x >= 0 && y >= 0 && x < w && y < h && surface(x, y) == uint8_t(SurfaceCode::kCanvas);
+  };
+  MaskScore s;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      if (!mask(x, y)) continue;
+      ++s.kept;
+      if (canvas(x, y)) continue;
+      ++s.frame_or_wall_kept;
+      bool beside_canvas = false;
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) beside_canvas |= canvas(x + dx, y + dy);
+      s.kept_beyond_edge += !beside_canvas;
+    }
+  return s;
+}
+
 MapAlignment AlignMapToTruth(const Image<float>& xyz, const Image<uint8_t>& valid,
                              const TruePoints& truth) {
   std::vector<Eigen::Vector3d> from, to;

@@ -1,8 +1,8 @@
-// toiled's heightfield on the small rig is the canvas: no pixel of the frame or the wall in its
-// mask (against the simulator's per-pixel truth), its maximum height within 10 % of the truth's,
-// and a canvas larger or smaller than the configured size reported in products.json. Run on
-// etc/sim-rig-small.yaml (whose 6 mm frame has a 3.7 mm rabbet lip), as placed there
-// and with another painting, tilted and moved.
+// toiled's heightfield on the small rig is the canvas: no pixel of the frame or the wall beyond
+// the canvas's edge in its mask (against the simulator's per-pixel truth), its maximum height
+// within 10 % of the truth's, and a canvas larger or smaller than the configured size reported in
+// products.json. Run on etc/sim-rig-small.yaml (whose 6 mm frame has a 3.7 mm rabbet lip), as
+// placed there and with another painting, tilted and moved.
 #include <gtest/gtest.h>
 
 #include <fstream>
@@ -13,6 +13,8 @@
 #include "small_rig.h"
 #include "toile/core/files.h"
 #include "toile/core/image_io.h"
+#include "toile/sim/capture.h"
+#include "toile/sim/scores.h"
 
 namespace toile {
 namespace {
@@ -70,31 +72,32 @@ TEST_P(SmallRigCanvas, ToiledsHeightfieldIsTheCanvas) {
 
   auto mask = ReadImageAs<uint8_t>(session / "products/heightfield/canvas_mask.png");
   ASSERT_TRUE(mask) << mask.error().message();
-  auto truth = ReadExr(session / "truth/camera_truth.exr", {"surface", "projector_lit"});
+  auto truth = sim::ReadCameraTruth(session / "truth");
   ASSERT_TRUE(truth) << truth.error().message();
-  ASSERT_EQ(truth->pixels.width(), mask->width());
-  size_t kept = 0, canvas = 0, true_canvas = 0;
+  auto score = sim::ScoreCanvasMask(*mask, truth->surface);
+  ASSERT_TRUE(score) << score.error().message();
+  size_t true_canvas = 0;
   for (int y = 0; y < mask->height(); ++y)
-    for (int x = 0; x < mask->width(); ++x) {
-      const bool is_canvas = truth->pixels(x, y, 0) == 1.f;  // 1: canvas (docs/simulation.md)
-      true_canvas += is_canvas && truth->pixels(x, y, 1) > 0;
-      if (!(*mask)(x, y)) continue;
-      ++canvas;
-      kept += !is_canvas;
-    }
+    for (int x = 0; x < mask->width(); ++x)
+      true_canvas +=
+          truth->surface(x, y) == uint8_t(sim::SurfaceCode::kCanvas) && truth->projector_lit(x, y);
   // Most of the canvas the projector reaches (the structured light measures nothing elsewhere)
   // is found: all of it as in the demo, 85 % tilted and moved (its edges by the frame are lost).
-  EXPECT_GT(canvas, size_t(0.8 * double(true_canvas)));
-  EXPECT_EQ(kept, 0u) << "mask pixels on the frame or the wall, of " << canvas;
+  EXPECT_GT(score->kept, size_t(0.8 * double(true_canvas)));
+  // Issue 24's goal: no pixel of the frame or the wall more than one camera pixel beyond the
+  // canvas's edge. A pixel astride the edge may be kept: its centre ray meets the frame's foot,
+  // its decoded point is the canvas's.
+  EXPECT_EQ(score->kept_beyond_edge, 0u)
+      << "mask pixels on the frame or the wall beyond the canvas's edge, of " << score->kept;
 
   const auto products = nlohmann::json::parse(ReadText(session / "products/products.json"));
   const auto facts = nlohmann::json::parse(ReadText(session / "truth/truth.json"));
   const double max_height = products["heightfield"]["max_height_mm"].get<double>(),
                true_max = facts["canvas"]["max_height_mm"].get<double>();
   std::printf(
-      "%s: %zu mask pixels (of %zu lit canvas pixels), %zu not canvas; %.1f x %.1f mm, "
-      "maximum height %.3f mm (truth %.3f mm)\n",
-      GetParam().name, canvas, true_canvas, kept,
+      "%s: %zu mask pixels (of %zu lit canvas pixels), %zu not canvas (%zu beyond its edge); "
+      "%.1f x %.1f mm, maximum height %.3f mm (truth %.3f mm)\n",
+      GetParam().name, score->kept, true_canvas, score->frame_or_wall_kept, score->kept_beyond_edge,
       products["heightfield"]["size_mm"][0].get<double>(),
       products["heightfield"]["size_mm"][1].get<double>(), max_height, true_max);
   EXPECT_NEAR(max_height, true_max, 0.1 * true_max);

@@ -10,6 +10,7 @@ toile_add_test(sim
     reflectance_test.cc
     rig_test.cc
     scan_test.cc
+    scores_test.cc
     structured_light_goals_test.cc
   LIBS
     toile::sim toile::processing toile::daemon opencv_imgproc opencv_imgcodecs

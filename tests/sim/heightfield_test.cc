@@ -19,6 +19,7 @@
 #include "toile/processing/heightfield/relief.h"
 #include "toile/processing/structured_light/scan_decode.h"
 #include "toile/sim/capture.h"
+#include "toile/sim/scores.h"
 
 namespace toile::sim {
 namespace {
@@ -70,10 +71,7 @@ float TrueHeight(const Image<float>& heights, double x, double y) {
 
 struct Scores {
   double iou = 0;
-  size_t frame_or_wall_kept = 0;
-  // Issue 24's restatement of the mask's goal: the kept pixels of the frame or wall more than
-  // one camera pixel beyond the true canvas edge (none of their 8 neighbours is canvas).
-  size_t kept_beyond_edge = 0;
+  sim::MaskScore mask;  // kept_beyond_edge: issue 24's restatement of the mask's goal
   double height_rms_um = 0, normal_rms_deg = 0, normal_median_deg = 0, normal_p90_deg = 0,
          height_median_um = 0;
   // The same away from the truth's steep relief (texels whose 3 x 3 truth neighbourhood spans
@@ -90,23 +88,14 @@ Scores Score(const CanvasExtraction& e, const processing::Relief& relief, const 
   const TruePoints truth = world.renderer().RenderTruePoints();
   const Painting& painting = *world.painting();
   Scores s;
+  auto mask = sim::ScoreCanvasMask(e.mask, truth.surface);
+  EXPECT_TRUE(mask) << mask.error().message();
+  if (mask) s.mask = *mask;
   size_t inter = 0, uni = 0;
   for (int y = 0; y < truth.surface.height(); ++y)
     for (int x = 0; x < truth.surface.width(); ++x) {
       const bool canvas = truth.surface(x, y) == uint8_t(SurfaceCode::kCanvas),
                  mine = e.mask(x, y) != 0;
-      if (mine && !canvas) {
-        ++s.frame_or_wall_kept;
-        bool beside_canvas = false;
-        for (int dy = -1; dy <= 1; ++dy)
-          for (int dx = -1; dx <= 1; ++dx) {
-            const int i = x + dx, j = y + dy;
-            beside_canvas |= i >= 0 && j >= 0 && i < truth.surface.width() &&
-                             j < truth.surface.height() &&
-                             truth.surface(i, j) == uint8_t(SurfaceCode::kCanvas);
-          }
-        s.kept_beyond_edge += !beside_canvas;
-      }
       if (!truth.projector_lit(x, y)) continue;
       inter += canvas && mine;
       uni += canvas || mine;
@@ -302,8 +291,9 @@ void Report(const char* what, const Scores& s, const processing::Relief& relief)
       "for n = 5, 10, "
       "20, 50, 100:",
 
-      what, s.iou, s.frame_or_wall_kept, s.kept_beyond_edge, s.height_rms_um, s.height_median_um,
-      s.normal_rms_deg, s.normal_median_deg, s.normal_p90_deg, s.boxed, s.significant);
+      what, s.iou, s.mask.frame_or_wall_kept, s.mask.kept_beyond_edge, s.height_rms_um,
+      s.height_median_um, s.normal_rms_deg, s.normal_median_deg, s.normal_p90_deg, s.boxed,
+      s.significant);
   for (int n : {5, 10, 20, 50, 100}) std::printf(" %zu", processing::CountBoxes(relief, n));
   std::printf(
       "\n  holes %.3f %% of the valid texels; away from steep relief (%.1f %% of the texels): "
@@ -314,7 +304,7 @@ void Report(const char* what, const Scores& s, const processing::Relief& relief)
 
 void ExpectGoals(const Scores& s) {
   EXPECT_GE(s.iou, 0.995);
-  EXPECT_EQ(s.kept_beyond_edge, 0u) << s.frame_or_wall_kept << " kept in all";
+  EXPECT_EQ(s.mask.kept_beyond_edge, 0u) << s.mask.frame_or_wall_kept << " kept in all";
   EXPECT_GT(s.significant, 0u);
   EXPECT_EQ(s.boxed, s.significant);
 }

@@ -40,14 +40,15 @@ TEST(Random, GaussianIsAStandardNormalInItsBodyAndTails) {
     }
     EXPECT_LT(std::abs(sum / n), 4 / std::sqrt(n)) << key;
     EXPECT_NEAR(sum2 / n, 1, 4 * std::sqrt(2.0 / n)) << key;
-    // 2 P(z > 3) = 0.0026998, 2 P(z > 4) = 6.334e-5: the tails.
+    // 2 P(z > 3) = 0.0026998, 2 P(z > 4) = 6.334e-5: the ziggurat's base and its tail.
     EXPECT_NEAR(beyond3 / n, 0.0026998, 4 * std::sqrt(0.0027 / n)) << key;
     EXPECT_NEAR(beyond4 / n, 6.334e-5, 4 * std::sqrt(6.3e-5 / n)) << key;
     EXPECT_LT(KsDistance(std::move(values)) * std::sqrt(n), 1.63) << key;  // 99 % level
   }
 }
 
-// Small, middling and large means, up to the switch to the normal approximation at 64.
+// Each side of the two switches (10: multiplied uniforms to transformed rejection; 64: exact to
+// the normal approximation).
 TEST(Random, PoissonCountsFollowThePoissonLaw) {
   CounterRng rng(5, 11);
   for (double mean : {0.3, 3.0, 9.9, 10.0, 13.0, 30.0, 63.9}) {

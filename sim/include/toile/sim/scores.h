@@ -5,6 +5,7 @@
 #include <Eigen/Core>
 #include <cstddef>
 
+#include "toile/core/error.h"
 #include "toile/core/image.h"
 #include "toile/sim/capture.h"
 
@@ -29,6 +30,19 @@ struct MapScore {
 };
 MapScore ScoreMap(const Image<float>& xyz, const Image<uint8_t>& valid, const TruePoints& truth,
                   const Image<uint8_t>* flags = nullptr);
+
+// A canvas mask (255: canvas) against the truth's surface codes, pixel for pixel: what it keeps
+// of the frame or the wall, and of that what lies more than one camera pixel beyond the true
+// canvas edge (none of its 8 neighbours is canvas: issue 24's goal, since a pixel astride the
+// edge sees both, and its centre ray may meet the frame's foot while its decoded point is the
+// canvas's).
+struct MaskScore {
+  size_t kept = 0;                // mask pixels
+  size_t frame_or_wall_kept = 0;  // mask pixels whose centre ray meets the frame or the wall
+  size_t kept_beyond_edge = 0;    // of those, the ones with no canvas pixel among 8 neighbours
+};
+// An error where their sizes differ.
+Result<MaskScore> ScoreCanvasMask(const Image<uint8_t>& mask, const Image<uint8_t>& surface);
 
 // The similarity (rotation, translation, scale) that best takes a map's points onto the true
 // points of their pixels, over the pixels ScoreMap scores (Umeyama's least squares, refitted
