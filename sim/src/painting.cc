@@ -512,6 +512,14 @@ Result<TruthGeometry> ReadTruthGeometry(const std::filesystem::path& directory) 
       !(facts["pitch_mm"].get<double>() > 0)) {
     return MakeError(ErrorCode::kCorrupt, "'{}': no positive pitch_mm", facts_file.string());
   }
+  // Truth written before the height map had a name of its own called it heightfield.exr.
+  if (!std::filesystem::exists(directory / D::kHeight) &&
+      std::filesystem::exists(directory / "heightfield.exr")) {
+    return MakeError(ErrorCode::kNotFound,
+                     "'{}': no {}, but a heightfield.exr: a truth of an older Toile (its height "
+                     "map is now {}); generate it again with `toile sim generate`",
+                     directory.string(), D::kHeight, D::kHeight);
+  }
   TOILE_ASSIGN_OR_RETURN(ExrImage h, ReadExr(directory / D::kHeight, {"h"}));
   TOILE_ASSIGN_OR_RETURN(ExrImage n, ReadExr(directory / D::kNormals, {"nx", "ny", "nz"}));
   if (n.pixels.width() != h.pixels.width() || n.pixels.height() != h.pixels.height()) {

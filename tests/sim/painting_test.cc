@@ -86,12 +86,19 @@ TEST(Painting, GroundTruthFilesReadBack) {
   EXPECT_EQ(geometry->pitch_mm, p->pitch_mm);
   EXPECT_EQ(geometry->height(10, 20), height->pixels(10, 20));
   EXPECT_EQ(geometry->normal.channels(), 3);
-  // A truth without its pitch, or without its normals: errors that name the file.
+  // A truth without its normals, in an older layout, or without its pitch: errors that name the
+  // file.
   std::filesystem::remove(dir / TruthDirectory::kNormals);
   auto no_normals = ReadTruthGeometry(dir.path());
   ASSERT_FALSE(no_normals);
   EXPECT_NE(no_normals.error().message().find(TruthDirectory::kNormals), std::string::npos)
       << no_normals.error().message();
+  // A truth in the older layout (its height map heightfield.exr): the error says so.
+  std::filesystem::rename(dir / TruthDirectory::kHeight, dir / "heightfield.exr");
+  auto old_layout = ReadTruthGeometry(dir.path());
+  ASSERT_FALSE(old_layout);
+  EXPECT_NE(old_layout.error().message().find("older Toile"), std::string::npos)
+      << old_layout.error().message();
   ASSERT_TRUE(WriteFileAtomic(dir / TruthDirectory::kFacts, "{\"pitch_mm\": -1}"));
   auto no_pitch = ReadTruthGeometry(dir.path());
   ASSERT_FALSE(no_pitch);
