@@ -77,6 +77,7 @@ TEST(Board, CornersAreFoundWhereTheTruthPutsThem) {
 // The calibration scan the checks below share, with its codes decoded once.
 struct ScanUnderTest {
   std::filesystem::path scan;
+  std::filesystem::path work;  // the test's own folder for what the checks write
   const SimRigOptions& rig;
   std::shared_ptr<SimWorld> world;
   CalibrationCapture decoded;
@@ -175,7 +176,6 @@ void CheckTheCameraAlone(const ScanUnderTest& t) {
 
 void CheckCameraAndProjector(const ScanUnderTest& t) {
   const CalibrationCapture* capture = &t.decoded;
-  const std::filesystem::path& scan = t.scan;
   const std::shared_ptr<SimWorld>& world = t.world;
   auto result = CalibrateCameraAndProjector(*capture, {});
   ASSERT_TRUE(result) << result.error().message();
@@ -202,8 +202,7 @@ void CheckCameraAndProjector(const ScanUnderTest& t) {
   EXPECT_LE(distance, 0.1);
   EXPECT_LE(angle, 0.02);
   // Written and read back whole.
-  const std::filesystem::path dir =
-      scan.parent_path();  // the test's own folder (a TempDir here would remove it)
+  const std::filesystem::path& dir = t.work;
   ASSERT_TRUE(WriteCalibration(dir / "calibration.yaml", c));
   auto back = ReadCalibration(dir / "calibration.yaml");
   ASSERT_TRUE(back) << back.error().message();
@@ -287,8 +286,7 @@ void CheckBadCaptures(const ScanUnderTest& t) {
   EXPECT_NE(no_codes.error().message().find("structured light"), std::string::npos)
       << no_codes.error().message();
   // A recording that is not a calibration scan.
-  const std::filesystem::path dir = scan.parent_path();
-  std::filesystem::remove_all(dir / "empty");
+  const std::filesystem::path& dir = t.work;
   auto writer = RecordingWriter::Create(dir / "empty", StartDoc{});
   ASSERT_TRUE(writer);
   ASSERT_TRUE(writer->Stop(ExitStatus::kSuccess));
@@ -315,7 +313,7 @@ TEST(Calibration, OneScanMeetsTheGoals) {
   ASSERT_TRUE(recording) << recording.error().message();
   auto decoded = ReadCalibrationCapture(*recording, true);
   ASSERT_TRUE(decoded) << decoded.error().message();
-  const ScanUnderTest t{scan, rig, *world, std::move(*decoded)};
+  const ScanUnderTest t{scan, dir.path(), rig, *world, std::move(*decoded)};
   for (const auto& [name, check] : {std::pair{"decoded board", &CheckTheDecodedBoardIsUnbiased},
                                     {"camera alone", &CheckTheCameraAlone},
                                     {"camera and projector", &CheckCameraAndProjector},
