@@ -19,3 +19,9 @@ target_compile_definitions(bench_sim PRIVATE TOILE_SOURCE_DIR="${PROJECT_SOURCE_
 toile_add_bench(processing SOURCES processing/decode_bench.cc processing/chain_bench.cc processing/heightfield_bench.cc processing/reflectance_bench.cc
                 LIBS toile::processing opencv_structured_light opencv_imgproc TBB::tbb toile_bench_main)
 toile_add_bench(render SOURCES render/render_bench.cc LIBS toile::render toile::sim toile_bench_main)
+# The whole processing of the demo's session against its read-and-decode floor; the session is
+# scanned by the toile CLI once and cached under the build directory.
+toile_add_bench(daemon SOURCES daemon/processing_bench.cc LIBS toile::daemon TBB::tbb toile_bench_main)
+add_dependencies(bench_daemon toile)
+target_compile_definitions(bench_daemon PRIVATE TOILE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                           TOILE_CLI="$<TARGET_FILE:toile>" TOILE_BENCH_CACHE="${CMAKE_BINARY_DIR}/bench-cache")

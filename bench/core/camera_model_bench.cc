@@ -5,21 +5,12 @@
 #include <opencv2/calib3d.hpp>
 #include <random>
 
+#include "../../tests/core/strong_lens.h"
 #include "toile/core/camera_model.h"
 
 namespace {
 
-toile::PinholeIntrinsics Intrinsics() {
-  toile::PinholeIntrinsics k;
-  k.width = 2048;
-  k.height = 1536;
-  k.fx = 2210.5;
-  k.fy = 2205.25;
-  k.cx = 1019.3;
-  k.cy = 771.8;
-  k.distortion = {-0.32, 0.14, 0.0017, -0.0011, -0.035};
-  return k;
-}
+using toile::testing::StrongDistortion;
 
 constexpr int kPoints = 100000;
 
@@ -51,7 +42,7 @@ cv::Mat D(const toile::PinholeIntrinsics& k) {
 }
 
 void BM_Project_Baseline(benchmark::State& state) {
-  const auto k = Intrinsics();
+  const auto k = StrongDistortion();
   const auto points = Points();
   std::vector<cv::Point2d> out;
   for (auto _ : state) {
@@ -63,7 +54,7 @@ void BM_Project_Baseline(benchmark::State& state) {
 BENCHMARK(BM_Project_Baseline)->Unit(benchmark::kMillisecond);
 
 void BM_Project_Toile(benchmark::State& state) {
-  const auto k = Intrinsics();
+  const auto k = StrongDistortion();
   const auto points = Points();
   std::vector<Eigen::Vector2d> out(points.size());
   for (auto _ : state) {
@@ -76,7 +67,7 @@ void BM_Project_Toile(benchmark::State& state) {
 BENCHMARK(BM_Project_Toile)->Unit(benchmark::kMillisecond);
 
 void BM_UndistortToConvergence_Baseline(benchmark::State& state) {
-  const auto k = Intrinsics();
+  const auto k = StrongDistortion();
   const auto pixels = Pixels();
   std::vector<cv::Point2d> out;
   for (auto _ : state) {
@@ -90,7 +81,7 @@ void BM_UndistortToConvergence_Baseline(benchmark::State& state) {
 BENCHMARK(BM_UndistortToConvergence_Baseline)->Unit(benchmark::kMillisecond);
 
 void BM_UndistortToConvergence_Toile(benchmark::State& state) {
-  const auto k = Intrinsics();
+  const auto k = StrongDistortion();
   const auto pixels = Pixels();
   std::vector<Eigen::Vector2d> out(pixels.size());
   for (auto _ : state) {

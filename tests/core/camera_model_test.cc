@@ -6,21 +6,12 @@
 #include <opencv2/calib3d.hpp>
 #include <random>
 
+#include "strong_lens.h"
+
 namespace toile {
 namespace {
 
-// Strong barrel distortion with tangential terms, as on a short lens.
-PinholeIntrinsics StrongDistortion() {
-  PinholeIntrinsics k;
-  k.width = 2048;
-  k.height = 1536;
-  k.fx = 2210.5;
-  k.fy = 2205.25;
-  k.cx = 1019.3;
-  k.cy = 771.8;
-  k.distortion = {-0.32, 0.14, 0.0017, -0.0011, -0.035};
-  return k;
-}
+using testing::StrongDistortion;  // strong barrel and tangential terms, as on a short lens
 
 cv::Mat CvK(const PinholeIntrinsics& k) {
   return (cv::Mat_<double>(3, 3) << k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
