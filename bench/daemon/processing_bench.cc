@@ -5,7 +5,8 @@
 // make; delete it to scan again). The processing is toiled's (daemon::ProcessSessionAndWait) with
 // the demo's options (every 8th lamp position held out) and the simulator's calibration. Reported:
 // each stage's seconds, the total, the ratio to the floor (bench_main's pair ratio) and the peak
-// resident memory after each.
+// resident memory after each; and the fit stage's sampling against the implementation that
+// issue 28 started from, both on the same heightfield.
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>
 #include <tbb/parallel_for.h>
@@ -22,6 +23,7 @@
 #include "toile/core/calibration.h"
 #include "toile/core/recording.h"
 #include "toile/daemon/processing.h"
+#include "toile/daemon/stages.h"
 
 namespace {
 
@@ -108,8 +110,42 @@ void BM_DemoSession_Toile(benchmark::State& state) {
   state.counters["peak_rss_MB"] = PeakRssMb();
 }
 
+// The fit stage on the processed session's fused heightfield, timed by its sampling (photos
+// read, texels projected, shadow and occlusion rays): `shared` its shadow rays shared between
+// neighbouring texels' footprints, else each texel tracing its own (the implementation issue 28
+// started from, its baseline).
+void FitSampling(benchmark::State& state, bool shared) {
+  auto session = DemoSession();
+  if (!session) return state.SkipWithError(session.error().message().c_str());
+  auto calibration = ReadCalibration(*session / "truth" / "calibration.yaml");
+  if (!calibration) return state.SkipWithError(calibration.error().message().c_str());
+  const daemon::SessionProducts products = daemon::SessionProducts::Of(*session);
+  if (!fs::exists(products.fused))
+    return state.SkipWithError("no fused heightfield: BM_DemoSession_Toile processes it first");
+  processing::ReflectanceOptions options;
+  options.holdout = 8;
+  options.share_footprint_rays = shared;
+  const fs::path out = kCache / (shared ? "fit-shared" : "fit-per-texel");
+  fs::remove_all(out);
+  fs::create_directories(out);
+  std::optional<processing::ReflectanceReport> report;
+  for (auto _ : state) {
+    auto fit = daemon::RunFitStage({*session, {}, products.fused}, *calibration, options, out);
+    if (!fit) return state.SkipWithError(fit.error().message().c_str());
+    state.SetIterationTime(fit->sample_seconds);
+    report = std::move(*fit);
+  }
+  state.counters["fit_s"] = report->fit_seconds;
+  state.counters["held_out_dB"] = report->holdout_psnr_db;
+  state.counters["fitted"] = double(report->fitted);
+}
+void BM_DemoFitSampling_Baseline(benchmark::State& state) { FitSampling(state, false); }
+void BM_DemoFitSampling_Toile(benchmark::State& state) { FitSampling(state, true); }
+
 // One run each: a run is tens of seconds. The floor first, so that its peak memory is its own.
 BENCHMARK(BM_DemoSession_Baseline)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
 BENCHMARK(BM_DemoSession_Toile)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+BENCHMARK(BM_DemoFitSampling_Baseline)->Iterations(1)->Unit(benchmark::kSecond)->UseManualTime();
+BENCHMARK(BM_DemoFitSampling_Toile)->Iterations(1)->Unit(benchmark::kSecond)->UseManualTime();
 
 }  // namespace

@@ -3,6 +3,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <map>
@@ -156,20 +157,59 @@ Irradiance IrradianceAt(const Eigen::Vector3f& p, const Eigen::Vector3f& normal,
   return out;
 }
 
+// The shadow rays of one lamp position, each traced once: the ray from a texel serves its own
+// sample and its four neighbours' footprints (FootprintShadow asks for a texel's ray and its
+// neighbours'), so a lit texel costs one ray, not five. Safe to ask from several threads: two
+// that ask for the same ray at once both trace it and find the same.
+class LampShadows {
+ public:
+  LampShadows(const Heightfield& hf, const Occluders& occluders, bool shared)
+      : hf_(hf), occluders_(occluders), shared_(shared) {
+    if (shared_)
+      known_ = std::vector<std::atomic<uint8_t>>(2 * size_t(hf.width()) * hf.height_texels());
+  }
+  void Reset(const Eigen::Vector3f& lamp) {
+    lamp_ = lamp;
+    for (auto& k : known_) k.store(kUnknown, std::memory_order_relaxed);
+  }
+  // Whether the lamp is hidden from texel (i, j)'s point.
+  bool Occluded(int i, int j, bool canvas_only) {
+    if (!shared_) return Trace(i, j, canvas_only);
+    std::atomic<uint8_t>& k = known_[2 * (size_t(j) * hf_.width() + i) + canvas_only];
+    uint8_t v = k.load(std::memory_order_relaxed);
+    if (v == kUnknown) {
+      v = Trace(i, j, canvas_only) ? kHidden : kSeen;
+      k.store(v, std::memory_order_relaxed);
+    }
+    return v == kHidden;
+  }
+
+ private:
+  static constexpr uint8_t kUnknown = 0, kSeen = 1, kHidden = 2;
+  bool Trace(int i, int j, bool canvas_only) const {
+    const Eigen::Vector2d uv = hf_.TexelToCanvas(i, j);
+    return occluders_.Occluded(Eigen::Vector3f(float(uv.x()), float(uv.y()), hf_.height(i, j)),
+                               lamp_, canvas_only);
+  }
+
+  const Heightfield& hf_;
+  const Occluders& occluders_;
+  const bool shared_;
+  Eigen::Vector3f lamp_ = Eigen::Vector3f::Zero();
+  std::vector<std::atomic<uint8_t>> known_;  // per texel, all relief and the canvas's alone
+};
+
 // Whether the lamp is hidden from the texel (kShadowedBit) or else from any of its four
 // neighbours (kPartlyShadowedBit): a sample's footprint reaches into them, and a shadow's edge
 // across it darkens the sample in part.
-uint16_t FootprintShadow(const Heightfield& hf, const Occluders& occluders, const Texel& tx,
-                         const Eigen::Vector3f& lamp, bool canvas_only) {
-  if (occluders.Occluded(tx.point, lamp, canvas_only)) return kShadowedBit;
+uint16_t FootprintShadow(const Heightfield& hf, LampShadows& shadows, const Texel& tx,
+                         bool canvas_only) {
+  if (shadows.Occluded(tx.i, tx.j, canvas_only)) return kShadowedBit;
   static constexpr int kOffsets[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
   for (const auto& d : kOffsets) {
     const int i = tx.i + d[0], j = tx.j + d[1];
     if (i < 0 || j < 0 || i >= hf.width() || j >= hf.height_texels() || !hf.valid(i, j)) continue;
-    const Eigen::Vector2d uv = hf.TexelToCanvas(i, j);
-    if (occluders.Occluded(Eigen::Vector3f(float(uv.x()), float(uv.y()), hf.height(i, j)), lamp,
-                           canvas_only))
-      return kPartlyShadowedBit;
+    if (shadows.Occluded(i, j, canvas_only)) return kPartlyShadowedBit;
   }
   return 0;
 }
@@ -333,6 +373,7 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
   std::vector<size_t> holdout_count(lights.size(), 0);
   std::vector<float> residuals;
 
+  LampShadows shadows(hf, occluders, options.share_footprint_rays);
   auto load = [&](const Recording& rec, const EventDoc& e) -> Result<ScanFrame> {
     if (stop.stop_requested())
       return MakeError(ErrorCode::kCancelled, "the reflectance fit was cancelled");
@@ -409,6 +450,7 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
         }
         std::array<double, 3> scale;
         for (int c = 0; c < 3; ++c) scale[c] = radiometry.LampScale(c, light.scan->setting);
+        shadows.Reset(light.lamp);
         tbb::parallel_for(size_t(0), n, [&](size_t t) {
           const Texel& tx = texels[b0 + t];
           uint16_t out = view_bits[t * V + v];
@@ -421,9 +463,9 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
               IrradianceAt(tx.point, normal, light.lamp, pivot, radiometry.emission_exponent);
           if (irr.l.dot(normal) < min_cos) out |= kGrazingBit;
           if (!(out & kGrazingBit)) {
-            out |= FootprintShadow(hf, occluders, tx, light.lamp, false);
+            out |= FootprintShadow(hf, shadows, tx, false);
             if ((out & (kShadowedBit | kPartlyShadowedBit)) &&
-                FootprintShadow(hf, occluders, tx, light.lamp, true))
+                FootprintShadow(hf, shadows, tx, true))
               out |= kReliefShadowBit;
           }
           if (out & kGrazingBit) {

@@ -105,6 +105,7 @@ SimRigOptions ReflectanceRig() {
 // and without shadow rejection (every 8th lamp position held out).
 struct Fits {
   ReflectanceResult with, without, banded;  // banded: with, in bands of 16 MB of samples
+  ReflectanceResult unshared;  // with, each texel tracing its footprint's shadow rays itself
   TruthScore t_with, t_without;
   // With `ablations`: with, but each sample in its texel's own normal (footprint_px 0), and
   // with every lobe kept however it extrapolates (lobe_evidence 0, max_peak_ratio 0).
@@ -140,6 +141,12 @@ Fits ScanAndFit(const std::filesystem::path& dir, bool ablations = false) {
   auto banded = processing::FitReflectance(views, hf, &surroundings, calibration, options);
   EXPECT_TRUE(banded) << banded.error().message();
   if (banded) out.banded = std::move(*banded);
+  options.max_sample_memory_mb = ReflectanceOptions{}.max_sample_memory_mb;
+  options.share_footprint_rays = false;
+  auto unshared = processing::FitReflectance(views, hf, &surroundings, calibration, options);
+  EXPECT_TRUE(unshared) << unshared.error().message();
+  if (unshared) out.unshared = std::move(*unshared);
+  options.share_footprint_rays = true;
   EXPECT_TRUE(processing::WriteReflectanceFigures(dir / "figures", out.with.maps));
   if (ablations) {
     options.max_sample_memory_mb = ReflectanceOptions{}.max_sample_memory_mb;
@@ -172,6 +179,15 @@ TEST(Reflectance, FitMatchesTheTruthAndShadowRejectionPaysForItself) {
   EXPECT_EQ(f.banded.report.fitted, with.fitted);
   ASSERT_EQ(f.banded.maps.rho_d.size(), f.with.maps.rho_d.size());
   EXPECT_TRUE(std::equal(f.banded.maps.lobe.values().begin(), f.banded.maps.lobe.values().end(),
+                         f.with.maps.lobe.values().begin(), [](float a, float b) {
+                           return a == b || (std::isnan(a) && std::isnan(b));
+                         }));
+  // A texel's shadow ray shared with its neighbours' footprints decides as each tracing its own:
+  // every sample's status, and so every map, the same.
+  EXPECT_TRUE(std::equal(std::begin(with.samples), std::end(with.samples),
+                         std::begin(f.unshared.report.samples)));
+  EXPECT_EQ(f.unshared.report.fitted, with.fitted);
+  EXPECT_TRUE(std::equal(f.unshared.maps.lobe.values().begin(), f.unshared.maps.lobe.values().end(),
                          f.with.maps.lobe.values().begin(), [](float a, float b) {
                            return a == b || (std::isnan(a) && std::isnan(b));
                          }));

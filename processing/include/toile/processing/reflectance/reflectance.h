@@ -36,6 +36,10 @@ struct ReflectanceOptions {
   // between pixels that integrate their area (add the lens's blur). Its normal is the texels'
   // normals averaged over it. 0: the texel's own normal.
   double footprint_px = 0.5;
+  // A texel's shadow ray to a lamp also serves its neighbours' footprints (one ray a texel and
+  // lamp, not five; the same decisions). false: each texel traces its footprint's rays itself,
+  // the baseline that bench_daemon times it against.
+  bool share_footprint_rays = true;
   int max_sample_memory_mb = 1024;  // the samples of one band of texels
   int shadowed_texel_lights = 8;    // a texel the relief shadows this often is behind a stroke
   LafortuneFitOptions fit;
@@ -50,6 +54,7 @@ struct ReflectanceOptions {
     v("min_cos", min_cos);
     v("image_margin_px", image_margin_px);
     v("footprint_px", footprint_px);
+    v("share_footprint_rays", share_footprint_rays);
     v("max_sample_memory_mb", max_sample_memory_mb);
     v("shadowed_texel_lights", shadowed_texel_lights);
     v("fit", fit);
