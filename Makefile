@@ -84,14 +84,15 @@ format:
 format-check: deps
 	git ls-files '*.h' '*.cc' | xargs clang-format --dry-run --Werror
 
-# clang-tidy 16 over every translation unit of the libraries, tools and benchmarks (not the
-# tests), warnings as errors: .clang-tidy holds the checks and why some are left out. Configures
-# a clang build for its compile commands; builds nothing.
+# clang-tidy 16 over every translation unit of the libraries, tools, benchmarks and tests (not
+# tests/build/'s probes, which must fail to compile), warnings as errors: .clang-tidy holds the
+# checks and why some are left out. Configures a clang build for its compile commands; builds
+# nothing.
 lint:
 	scripts/install-deps --lint
 	CXX=clang++-16 cmake -S . -B $(LINT_DIR) -G Ninja -DCMAKE_BUILD_TYPE=Debug -DTOILE_WERROR=OFF > /dev/null
 	run-clang-tidy-16 -p $(LINT_DIR) -j $(JOBS) -quiet \
-	  '^$(CURDIR)/(acquisition|bench|calibration|core|daemon|drivers|processing|render|sim)/'
+	  '^$(CURDIR)/(?!tests/build/)(acquisition|bench|calibration|core|daemon|drivers|processing|render|sim|tests)/'
 
 clean:
 	rm -rf $(BUILD_DIR)

@@ -234,7 +234,7 @@ void CheckTheVerification(const sim::SimRigOptions& rig,
     std::ofstream out(cut / kJournalFileName);
     for (std::string line; std::getline(in, line);)
       if (line.find("verify/flat05/") == std::string::npos &&
-          line.find("\"name\":\"stop\"") == std::string::npos)
+          line.find(R"("name":"stop")") == std::string::npos)
         out << line << "\n";
   }
   auto stopped = ReadRecording(cut);

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "toile/core/error.h"
 #include "toile/core/image_io.h"
 
 namespace {
@@ -53,7 +54,7 @@ std::vector<double> BlockChroma(const Image<float>& f, int cols, int rows) {
     for (int x = 0; x < f.width(); ++x) {
       const double r = f(x, y, 0), g = f(x, y, 1), b = f(x, y, 2), total = r + g + b;
       if (!(total > 1e-3 * 3 * 255) || !std::isfinite(total)) continue;
-      const size_t k = size_t(y * rows / f.height() * cols + x * cols / f.width());
+      const size_t k = size_t(y * rows / f.height()) * size_t(cols) + size_t(x * cols / f.width());
       sum[k] += (r - b) / total;
       n[k] += 1;
     }
@@ -125,9 +126,8 @@ int Mean(const char* image, const char* expected, double tolerance) {
   return ok ? 0 : 1;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
+// The command line: 0 when the check holds, 1 when it does not, 2 on bad usage.
+int Run(int argc, char** argv) {
   const std::string mode = argc > 1 ? argv[1] : "";
   if (mode == "like" && (argc == 4 || (argc == 5 && std::string(argv[4]) == "--bayer-rg")))
     return Like(argv[2], argv[3], argc == 5);
@@ -139,4 +139,14 @@ int main(int argc, char** argv) {
       "R,G,B TOL\n"
       "Example: colour_check mean rti-fit/normals.png 128,128,255 40\n");
   return 2;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    return Run(argc, argv);
+  } catch (...) {
+    return toile::ReportEscapedException("colour_check");
+  }
 }

@@ -25,7 +25,7 @@ TEST(SerialWorker, RunsTasksInOrderOnOneThreadBesideTheCaller) {
   std::set<std::thread::id> threads;
   for (int i = 0; i < 50; ++i) {
     ASSERT_TRUE(worker.Wait());
-    worker.Start([&, i, owned = std::make_unique<int>(i)]() -> Status {  // move-only captures
+    worker.Start([&, owned = std::make_unique<int>(i)]() -> Status {  // move-only captures
       order.push_back(*owned);
       threads.insert(std::this_thread::get_id());
       return Ok();

@@ -5,7 +5,6 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <signal.h>
 #include <spawn.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
@@ -13,6 +12,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <csignal>
 #include <fstream>
 #include <regex>
 #include <sstream>
@@ -171,7 +171,7 @@ TEST_F(Api, BadRequestsAreRefusedNamingWhatIsWrong) {
   EXPECT_FALSE(fs::exists(dir_ / "outside"));
 
   const std::string big(5 * 1024, ' ');
-  auto [large, l] = Post("/api/v1/scans", "{\"plan\": \"standard\"" + big + "}");
+  auto [large, l] = Post("/api/v1/scans", R"({"plan": "standard")" + big + "}");
   EXPECT_EQ(large, 413);
   EXPECT_THAT(Message(l), HasSubstr("over 4096 bytes"));
   EXPECT_EQ(Post("/api/v1/sessions/nothing-here/pause").first, 404);
@@ -361,8 +361,8 @@ TEST(Systemd, ToiledIsReadyAndFeedsTheWatchdogDuringAScan) {
 
   std::vector<std::string> env;
   for (char** e = environ; *e; ++e) env.emplace_back(*e);
-  env.push_back("NOTIFY_SOCKET=" + socket_path.string());
-  env.push_back("WATCHDOG_USEC=200000");
+  env.emplace_back("NOTIFY_SOCKET=" + socket_path.string());
+  env.emplace_back("WATCHDOG_USEC=200000");
   std::vector<char*> envp;
   for (auto& e : env) envp.push_back(e.data());
   envp.push_back(nullptr);

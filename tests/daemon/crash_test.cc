@@ -4,10 +4,10 @@
 // 100).
 #include <fcntl.h>
 #include <gtest/gtest.h>
-#include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
 
+#include <csignal>
 #include <fstream>
 #include <random>
 #include <sstream>

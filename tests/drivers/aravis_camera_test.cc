@@ -113,8 +113,10 @@ TEST(AravisCamera, FiveHundredGigeFramesEachTheSceneRenderedForItsPattern) {
     }
     if (rendered->pattern != pattern || !SameImage<uint16_t>(frame->image, rendered->image))
       ++mismatched;
-    if (i == 0) first = std::move(rendered);
-    if (i == 1) second = std::move(rendered);
+    if (i == 0)
+      first = std::move(rendered);
+    else if (i == 1)
+      second = std::move(rendered);
   }
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

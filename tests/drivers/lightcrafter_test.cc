@@ -31,7 +31,7 @@ struct Rig {
     setenv("DISPLAY", xvfb.display().c_str(), 1);
     auto transport = std::make_unique<sim::EmulatedDlpc350>();
     dlpc = transport.get();
-    return LightCrafterProjector::Open(options, std::move(transport));
+    return LightCrafterProjector::Open(std::move(options), std::move(transport));
   }
 };
 

@@ -5,12 +5,12 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <modbus/modbus.h>
-#include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <fstream>
 #include <map>
@@ -59,7 +59,7 @@ struct TcpRig {
 
 TcpRig StartTcp(SimArmServerOptions server_options = FastArm()) {
   TcpRig rig;
-  auto server = SimArmServer::ListenTcp(std::move(server_options), "127.0.0.1", 0);
+  auto server = SimArmServer::ListenTcp(server_options, "127.0.0.1", 0);
   EXPECT_TRUE(server) << server.error().message();
   if (!server) return rig;
   rig.server = std::move(*server);

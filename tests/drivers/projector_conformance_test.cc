@@ -82,7 +82,7 @@ const Implementation kProjectors[] = {
 PatternSequence Levels(int width, int height, int n) {
   PatternSequence sequence{"levels", {}};
   for (int k = 0; k < n; ++k)
-    sequence.patterns.push_back(Image<uint8_t>(width, height, 1, uint8_t(40 * k + 20)));
+    sequence.patterns.emplace_back(width, height, 1, uint8_t(40 * k + 20));
   return sequence;
 }
 

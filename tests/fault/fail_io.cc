@@ -9,11 +9,11 @@
 // When the call fails it writes a line to stderr, so that a test sees it happened.
 #include <dlfcn.h>
 #include <fcntl.h>
-#include <stdarg.h>
 #include <unistd.h>
 
 #include <atomic>
 #include <cerrno>
+#include <cstdarg>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>

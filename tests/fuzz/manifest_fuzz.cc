@@ -15,7 +15,7 @@ namespace {
 // An 8 x 6 copy of a flat painting, written once: the textures a fuzzed manifest refers to.
 const fs::path& CopyDirectory() {
   static const fs::path dir = [] {
-    const fs::path d = fuzz::Scratch() / "copy";
+    fs::path d = fuzz::Scratch() / "copy";
     processing::DigitalCopy copy;
     copy.manifest.width = 8;
     copy.manifest.height = 6;

@@ -32,8 +32,10 @@ class FakeServer {
     address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
     const int yes = 1;
     setsockopt(listener_, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
-    bind(listener_, reinterpret_cast<sockaddr*>(&address), sizeof address);
-    listen(listener_, 4);
+    Require(listener_ >= 0 &&
+                bind(listener_, reinterpret_cast<sockaddr*>(&address), sizeof address) == 0 &&
+                listen(listener_, 4) == 0,
+            "the fake Modbus server's loopback listener");
     socklen_t size = sizeof address;
     getsockname(listener_, reinterpret_cast<sockaddr*>(&address), &size);
     port_ = ntohs(address.sin_port);

@@ -87,7 +87,7 @@ TEST(Copy, RefusesADamagedCopyNamingWhatIsWrong) {
   ASSERT_TRUE(copy);
   toile::testing::TempDir dir("damaged");
   auto fresh = [&](const std::string& name) {
-    const auto path = dir.path() / name;
+    auto path = dir.path() / name;
     EXPECT_TRUE(WriteCopy(path, *copy, CopyCompression::kZip));
     return path;
   };

@@ -44,7 +44,7 @@ class DecodeInputTest : public ::testing::Test {
                 const nlohmann::json& descriptor = {}) {
     auto good = ReadRecording(*dir_ / "good");
     EXPECT_TRUE(good);
-    const fs::path path = *dir_ / name;
+    fs::path path = *dir_ / name;
     auto writer = RecordingWriter::Create(path, good->start);
     EXPECT_TRUE(writer);
     const DescriptorDoc* stream = good->FindStream("geometry");
