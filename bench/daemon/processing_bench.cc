@@ -8,6 +8,7 @@
 // resident memory after each; and the fit stage's sampling against the implementation that
 // issue 28 started from, both on the same heightfield.
 #include <benchmark/benchmark.h>
+#include <fmt/format.h>
 #include <sys/resource.h>
 #include <tbb/parallel_for.h>
 
@@ -53,9 +54,10 @@ Result<fs::path> DemoSession() {
   if (const size_t at = text.find(format); at != std::string::npos)
     text.replace(at, format.size(), "pixel_format: BayerRG8");  // as the demo streams it
   std::ofstream(kCache / "rig.yaml") << text;
-  const std::string command = std::string(TOILE_CLI) + " sim scan --config " +
-                              (kCache / "rig.yaml").string() + " --out " + session.string() +
-                              " > " + (kCache / "scan.log").string() + " 2>&1";
+  auto quoted = [](const fs::path& p) { return fmt::format("'{}'", p.string()); };
+  const std::string command = quoted(TOILE_CLI) + " sim scan --config " +
+                              quoted(kCache / "rig.yaml") + " --out " + quoted(session) + " > " +
+                              quoted(kCache / "scan.log") + " 2>&1";
   std::fprintf(stderr, "scanning the benchmark's session into %s (once)\n", session.c_str());
   if (std::system(command.c_str()) != 0)
     return MakeError(ErrorCode::kInternal, "'{}' failed: see {}", command,
