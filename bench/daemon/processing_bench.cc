@@ -23,6 +23,7 @@
 
 #include "toile/core/calibration.h"
 #include "toile/core/recording.h"
+#include "toile/daemon/config.h"
 #include "toile/daemon/processing.h"
 #include "toile/daemon/stages.h"
 
@@ -94,7 +95,7 @@ void BM_DemoSession_Baseline(benchmark::State& state) {
 void BM_DemoSession_Toile(benchmark::State& state) {
   auto session = DemoSession();
   if (!session) return state.SkipWithError(session.error().message().c_str());
-  auto calibration = ReadCalibration(*session / "truth" / "calibration.yaml");
+  auto calibration = daemon::SessionCalibration({}, *session);  // as toiled: the simulator's
   if (!calibration) return state.SkipWithError(calibration.error().message().c_str());
   daemon::ProcessingOptions options;
   options.reflectance.holdout = 8;  // as the demo
@@ -119,7 +120,7 @@ void BM_DemoSession_Toile(benchmark::State& state) {
 void FitSampling(benchmark::State& state, bool shared) {
   auto session = DemoSession();
   if (!session) return state.SkipWithError(session.error().message().c_str());
-  auto calibration = ReadCalibration(*session / "truth" / "calibration.yaml");
+  auto calibration = daemon::SessionCalibration({}, *session);  // as toiled: the simulator's
   if (!calibration) return state.SkipWithError(calibration.error().message().c_str());
   const daemon::SessionProducts products = daemon::SessionProducts::Of(*session);
   if (!fs::exists(products.fused))

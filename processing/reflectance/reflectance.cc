@@ -71,6 +71,11 @@ struct Texel {
   int i = 0, j = 0;
   Eigen::Vector3f point;  // canvas frame
 };
+// Texel (i, j)'s point on the relief, canvas frame: where its samples and its shadow rays start.
+Eigen::Vector3f TexelPoint(const Heightfield& hf, int i, int j) {
+  const Eigen::Vector2d uv = hf.TexelToCanvas(i, j);
+  return {float(uv.x()), float(uv.y()), hf.height(i, j)};
+}
 
 // The weight of the texel at offset `d` in a Gaussian footprint of `sigma` texels over the
 // normals interpolated linearly between texels: E[hat(X - d)], X ~ N(0, sigma^2), in closed form
@@ -187,9 +192,7 @@ class LampShadows {
  private:
   static constexpr uint8_t kUnknown = 0, kSeen = 1, kHidden = 2;
   bool Trace(int i, int j, bool canvas_only) const {
-    const Eigen::Vector2d uv = hf_.TexelToCanvas(i, j);
-    return occluders_.Occluded(Eigen::Vector3f(float(uv.x()), float(uv.y()), hf_.height(i, j)),
-                               lamp_, canvas_only);
+    return occluders_.Occluded(TexelPoint(hf_, i, j), lamp_, canvas_only);
   }
 
   const Heightfield& hf_;
@@ -334,12 +337,7 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
   for (int j = 0; j < hf.height_texels(); ++j)
     for (int i = 0; i < hf.width(); ++i) {
       if (!hf.valid(i, j)) continue;
-      Texel t;
-      t.i = i;
-      t.j = j;
-      const Eigen::Vector2d uv = hf.TexelToCanvas(i, j);
-      t.point = Eigen::Vector3f(float(uv.x()), float(uv.y()), hf.height(i, j));
-      texels.push_back(t);
+      texels.push_back({i, j, TexelPoint(hf, i, j)});
     }
   report.texels = texels.size();
   TOILE_ASSIGN_OR_RETURN(Occluders occluders, Occluders::Build(hf, surroundings));
