@@ -3,6 +3,8 @@
 #include <embree3/rtcore.h>
 #include <tbb/parallel_for.h>
 
+#include <vector>
+
 namespace toile {
 
 struct RayScene::Impl {
@@ -162,6 +164,36 @@ bool RayScene::Occluded(const Eigen::Vector3f& from, const Eigen::Vector3f& to, 
   ray.mask = mask;
   rtcOccluded1(impl_->scene, &context, &ray);
   return ray.tfar < 0;
+}
+
+void RayScene::OccludedToward(std::span<const Eigen::Vector3f> from, const Eigen::Vector3f& to,
+                              float clearance, unsigned mask, std::span<uint8_t> hidden) const {
+  constexpr size_t kLanes = 8;
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  for (size_t n0 = 0; n0 < from.size(); n0 += kLanes) {
+    RTCRay8 rays{};
+    int valid[kLanes] = {};
+    const size_t lanes = std::min(kLanes, from.size() - n0);
+    for (size_t l = 0; l < lanes; ++l) {
+      const Eigen::Vector3f& o = from[n0 + l];
+      const Eigen::Vector3f d = to - o;
+      const float length = d.norm();
+      valid[l] = -1;
+      rays.org_x[l] = o.x();
+      rays.org_y[l] = o.y();
+      rays.org_z[l] = o.z();
+      rays.dir_x[l] = d.x() / length;
+      rays.dir_y[l] = d.y() / length;
+      rays.dir_z[l] = d.z() / length;
+      rays.tnear[l] = clearance;
+      rays.tfar[l] = length * (1 - 1e-5f);
+      rays.mask[l] = mask;
+    }
+    rtcOccluded8(valid, impl_->scene, &context, &rays);
+    for (size_t l = 0; l < lanes; ++l) hidden[n0 + l] = rays.tfar[l] < 0;
+  }
 }
 
 RTCScene RayScene::scene() const { return impl_->scene; }

@@ -6,6 +6,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <future>
 #include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -173,14 +174,47 @@ class LampShadows {
     if (shared_)
       known_ = std::vector<std::atomic<uint8_t>>(2 * size_t(hf.width()) * hf.height_texels());
   }
+  // A new lamp position. Shared, every valid texel's rays are traced at once, a row of texels
+  // as coherent packets: past the canvas and its surroundings, then, where those hide the lamp,
+  // past the canvas alone (a ray that nothing hides, the canvas alone does not).
   void Reset(const Eigen::Vector3f& lamp) {
     lamp_ = lamp;
-    for (auto& k : known_) k.store(kUnknown, std::memory_order_relaxed);
+    if (!shared_) return;
+    const int w = hf_.width();
+    tbb::parallel_for(0, hf_.height_texels(), [&](int j) {
+      std::vector<Eigen::Vector3f> from;
+      std::vector<int> column;
+      for (int i = 0; i < w; ++i) {
+        known_[Slot(i, j, false)].store(kUnknown, std::memory_order_relaxed);
+        known_[Slot(i, j, true)].store(kUnknown, std::memory_order_relaxed);
+        if (!hf_.valid(i, j)) continue;
+        from.push_back(TexelPoint(hf_, i, j));
+        column.push_back(i);
+      }
+      for (const bool canvas_only : {false, true}) {
+        std::vector<uint8_t> hidden(from.size());
+        occluders_.OccludedToward(from, lamp_, canvas_only, hidden);
+        std::vector<Eigen::Vector3f> behind;
+        std::vector<int> behind_column;
+        for (size_t n = 0; n < column.size(); ++n) {
+          known_[Slot(column[n], j, canvas_only)].store(hidden[n] ? kHidden : kSeen,
+                                                        std::memory_order_relaxed);
+          if (!hidden[n]) {
+            known_[Slot(column[n], j, true)].store(kSeen, std::memory_order_relaxed);
+          } else {
+            behind.push_back(from[n]);
+            behind_column.push_back(column[n]);
+          }
+        }
+        from = std::move(behind);
+        column = std::move(behind_column);
+      }
+    });
   }
   // Whether the lamp is hidden from texel (i, j)'s point.
   bool Occluded(int i, int j, bool canvas_only) {
     if (!shared_) return Trace(i, j, canvas_only);
-    std::atomic<uint8_t>& k = known_[2 * (size_t(j) * hf_.width() + i) + canvas_only];
+    std::atomic<uint8_t>& k = known_[Slot(i, j, canvas_only)];
     uint8_t v = k.load(std::memory_order_relaxed);
     if (v == kUnknown) {
       v = Trace(i, j, canvas_only) ? kHidden : kSeen;
@@ -191,6 +225,9 @@ class LampShadows {
 
  private:
   static constexpr uint8_t kUnknown = 0, kSeen = 1, kHidden = 2;
+  size_t Slot(int i, int j, bool canvas_only) const {
+    return 2 * (size_t(j) * hf_.width() + i) + canvas_only;
+  }
   bool Trace(int i, int j, bool canvas_only) const {
     return occluders_.Occluded(TexelPoint(hf_, i, j), lamp_, canvas_only);
   }
@@ -438,14 +475,25 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
         TOILE_ASSIGN_OR_RETURN(ScanFrame f, load(*views[v].recording, *e));
         ambient.emplace(index, std::move(f));
       }
-      for (size_t k = 0; k < L; ++k) {
-        const Light& light = lights[k];
-        if (light.view != int(v)) continue;
+      // The view's lights in order, each one's photos read while the one before is sampled.
+      std::vector<size_t> order;
+      for (size_t k = 0; k < L; ++k)
+        if (lights[k].view == int(v)) order.push_back(k);
+      auto read_light = [&](size_t k) -> Result<std::vector<ScanFrame>> {
         std::vector<ScanFrame> frames;
-        for (const ScanExposure& x : light.scan->exposures) {
+        for (const ScanExposure& x : lights[k].scan->exposures) {
           TOILE_ASSIGN_OR_RETURN(ScanFrame f, load(*views[v].recording, *x.event));
           frames.push_back(std::move(f));
         }
+        return frames;
+      };
+      std::future<Result<std::vector<ScanFrame>>> next;
+      if (!order.empty()) next = std::async(std::launch::async, read_light, order.front());
+      for (size_t o = 0; o < order.size(); ++o) {
+        const size_t k = order[o];
+        const Light& light = lights[k];
+        TOILE_ASSIGN_OR_RETURN(const std::vector<ScanFrame> frames, next.get());
+        if (o + 1 < order.size()) next = std::async(std::launch::async, read_light, order[o + 1]);
         std::array<double, 3> scale;
         for (int c = 0; c < 3; ++c) scale[c] = radiometry.LampScale(c, light.scan->setting);
         shadows.Reset(light.lamp);

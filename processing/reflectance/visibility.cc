@@ -129,6 +129,14 @@ bool Occluders::Occluded(const Eigen::Vector3f& from, const Eigen::Vector3f& to,
                                 canvas_only ? kCanvasMask : kCanvasMask | kSurroundingsMask);
 }
 
+void Occluders::OccludedToward(std::span<const Eigen::Vector3f> from, const Eigen::Vector3f& to,
+                               bool canvas_only, std::span<uint8_t> hidden) const {
+  impl_->tracer.OccludedToward(from, to, kClearanceMm,
+                               canvas_only ? kCanvasMask : kCanvasMask | kSurroundingsMask, hidden);
+  for (size_t n = 0; n < from.size(); ++n)
+    if (!((to - from[n]).norm() > kClearanceMm)) hidden[n] = 0;
+}
+
 size_t Occluders::triangles() const { return impl_->triangles; }
 bool Occluders::has_surroundings() const { return impl_->surroundings; }
 
