@@ -96,8 +96,10 @@ struct Lobe {
 // Per-texel scratch, reused by the thread.
 struct Work {
   Lobe evaluated{NAN, NAN, NAN};  // what `lobe` and `log_dot` hold
-  std::vector<double> lobe, d_cx, d_cy, d_s, log_dot;
-  std::vector<float> weight[3];                           // validity times the robust weight
+  std::vector<double> lobe, d_cx, d_cy, d_s, dot, log_dot;
+  std::vector<float> weight[3];  // validity times the robust weight
+  std::vector<double> y[3];      // each colour's values, 0 where not measured
+  std::array<Gram, 3> diffuse;   // the sums without the lobe (s0, y0, yy) at these weights
   double peak_bound[3] = {INFINITY, INFINITY, INFINITY};  // max_peak_ratio x brightest sample
 };
 
@@ -117,9 +119,11 @@ std::array<double, 3> RhoSBounds(const Lobe& lobe, const Work& w) {
 
 // The lobe at every sample (its logarithm kept for the derivatives).
 void EvaluateLobe(const TexelSamples& t, const Lobe& lobe, Work& w) {
+  if (w.evaluated.cx == lobe.cx && w.evaluated.cy == lobe.cy && w.evaluated.s == lobe.s) return;
   const double k = lobe.k(), cx = lobe.cx, cy = lobe.cy;
   for (int i = 0; i < t.count; ++i) {
     const double dot = cx * t.px[i] + cy * t.py[i] + t.pz[i];
+    w.dot[i] = dot;
     if (!(dot > 0)) {
       w.lobe[i] = 0;
       continue;
@@ -132,8 +136,7 @@ void EvaluateLobe(const TexelSamples& t, const Lobe& lobe, Work& w) {
 
 // Its derivatives in (Cx, Cy, s = log k), from the values EvaluateLobe left for `lobe`.
 void LobeDerivatives(const TexelSamples& t, const Lobe& lobe, Work& w) {
-  if (w.evaluated.cx != lobe.cx || w.evaluated.cy != lobe.cy || w.evaluated.s != lobe.s)
-    EvaluateLobe(t, lobe, w);
+  EvaluateLobe(t, lobe, w);
   const double k = lobe.k();
   for (int i = 0; i < t.count; ++i) {
     const double value = w.lobe[i];
@@ -141,36 +144,50 @@ void LobeDerivatives(const TexelSamples& t, const Lobe& lobe, Work& w) {
       w.d_cx[i] = w.d_cy[i] = w.d_s[i] = 0;
       continue;
     }
-    const double dot = lobe.cx * t.px[i] + lobe.cy * t.py[i] + t.pz[i];
-    const double g = k * value / dot;
+    const double g = k * value / w.dot[i];
     w.d_cx[i] = g * t.px[i];
     w.d_cy[i] = g * t.py[i];
     w.d_s[i] = k * value * w.log_dot[i];
   }
 }
 
-// The Gram sums of the three colours in one pass.
-std::array<Gram, 3> GramsOf(const TexelSamples& t, const Work& w) {
-  std::array<Gram, 3> g;
-  const float *w0 = w.weight[0].data(), *w1 = w.weight[1].data(), *w2 = w.weight[2].data();
-  for (int i = 0; i < t.count; ++i) {
-    const double l = w.lobe[i];
-    const float weights[3] = {w0[i], w1[i], w2[i]};
-    for (int c = 0; c < 3; ++c) {
-      if (weights[c] == 0) continue;
-      const double wi = weights[c], y = t.value[c][i], wl = wi * l;
-      g[c].s0 += wi;
-      g[c].s1 += wl;
-      g[c].s2 += wl * l;
-      g[c].y0 += wi * y;
-      g[c].y1 += wl * y;
-      g[c].yy += wi * y * y;
+// The sums that do not depend on the lobe, once the weights are set (a sample of weight 0
+// adds nothing to any sum).
+void SumWithoutTheLobe(Work& w) {
+  for (int c = 0; c < 3; ++c) {
+    Gram& g = w.diffuse[c];
+    g = {};
+    for (size_t i = 0; i < w.y[c].size(); ++i) {
+      const double wi = w.weight[c][i], y = w.y[c][i];
+      g.s0 += wi;
+      g.y0 += wi * y;
+      g.yy += wi * y * y;
     }
+  }
+}
+
+// The Gram sums of the three colours: those with the lobe added to those without it.
+std::array<Gram, 3> GramsOf(const Work& w) {
+  std::array<Gram, 3> g = w.diffuse;
+  for (int c = 0; c < 3; ++c) {
+    const float* weight = w.weight[c].data();
+    const double* y = w.y[c].data();
+    double s1 = 0, s2 = 0, y1 = 0;
+    for (size_t i = 0; i < w.lobe.size(); ++i) {
+      const double l = w.lobe[i], wl = weight[i] * l;
+      s1 += wl;
+      s2 += wl * l;
+      y1 += wl * y[i];
+    }
+    g[c].s1 = s1;
+    g[c].s2 = s2;
+    g[c].y1 = y1;
   }
   return g;
 }
 
 struct Evaluation {
+  std::array<Gram, 3> grams;  // at the lobe evaluated
   std::array<Linear, 3> linear;
   double cost = 0;  // weighted squares plus the prior
 };
@@ -179,7 +196,8 @@ Evaluation Evaluate(const TexelSamples& t, const Lobe& lobe, double prior_weight
                     Work& w) {
   EvaluateLobe(t, lobe, w);
   Evaluation e;
-  e.linear = SolveColours(GramsOf(t, w), RhoSBounds(lobe, w), grey);
+  e.grams = GramsOf(w);
+  e.linear = SolveColours(e.grams, RhoSBounds(lobe, w), grey);
   for (const Linear& lin : e.linear) e.cost += lin.cost;
   e.cost += prior_weight * ((lobe.cx + 1) * (lobe.cx + 1) + (lobe.cy + 1) * (lobe.cy + 1));
   return e;
@@ -200,25 +218,32 @@ int Minimise(const TexelSamples& t, Lobe& lobe, double prior_weight, const Lafor
     LobeDerivatives(t, lobe, w);
     Eigen::Matrix3d jtj = Eigen::Matrix3d::Zero();
     Eigen::Vector3d jtr = Eigen::Vector3d::Zero();
+    // sum_c b_c^2 sum_i w_ci d d^T, in one pass over the samples: the colours' weights, each
+    // times its b^2, summed first.
+    double b2_weight[3] = {0, 0, 0};
+    for (int c = 0; c < 3; ++c)
+      if (current.linear[c].b > 0) b2_weight[c] = current.linear[c].b * current.linear[c].b;
+    for (int i = 0; i < t.count; ++i) {
+      const double wi = b2_weight[0] * w.weight[0][i] + b2_weight[1] * w.weight[1][i] +
+                        b2_weight[2] * w.weight[2][i];
+      if (wi == 0) continue;
+      const Eigen::Vector3d d(w.d_cx[i], w.d_cy[i], w.d_s[i]);
+      jtj.noalias() += wi * d * d.transpose();
+    }
     for (int c = 0; c < 3; ++c) {
       const Linear& lin = current.linear[c];
       if (lin.b <= 0) continue;  // no lobe in this colour: its residuals do not move with it
       const float* weight = w.weight[c].data();
-      double s0 = 0, s1 = 0, s2 = 0;
+      const double* y = w.y[c].data();
+      const double s0 = current.grams[c].s0, s1 = current.grams[c].s1, s2 = current.grams[c].s2;
       Eigen::Vector3d a1 = Eigen::Vector3d::Zero(), al = Eigen::Vector3d::Zero(),
                       gr = Eigen::Vector3d::Zero();
-      Eigen::Matrix3d gg = Eigen::Matrix3d::Zero();
-      for (int i = 0; i < t.count; ++i) {
-        if (weight[i] == 0) continue;
+      for (size_t i = 0; i < w.lobe.size(); ++i) {  // a sample of weight 0 adds nothing
         const double wi = weight[i], l = w.lobe[i];
         const Eigen::Vector3d d(w.d_cx[i], w.d_cy[i], w.d_s[i]);
-        const double r = t.value[c][i] - lin.a - lin.b * l;
-        s0 += wi;
-        s1 += wi * l;
-        s2 += wi * l * l;
+        const double r = y[i] - lin.a - lin.b * l;
         a1 += wi * d;
         al += wi * l * d;
-        gg.noalias() += wi * d * d.transpose();
         gr += wi * r * d;
       }
       // g_j = b dL_j; J_j = -(I - P) g_j with P onto the active columns of (1, L).
@@ -238,7 +263,7 @@ int Minimise(const TexelSamples& t, Lobe& lobe, double prior_weight, const Lafor
       } else if (s2 > 0) {
         projected = al * al.transpose() / s2;
       }
-      jtj += b2 * (gg - projected);
+      jtj -= b2 * projected;
       jtr -= lin.b * gr;
     }
     jtj(0, 0) += prior_weight;
@@ -278,23 +303,36 @@ double Huber(double r, double scale) {
 
 thread_local Work work;
 
+double IntegerPower(double x, unsigned n) {
+  double result = 1;
+  for (; n; n >>= 1, x *= x)
+    if (n & 1) result *= x;
+  return result;
+}
+
 void Prepare(const TexelSamples& t, const LafortuneFitOptions& o, Work& w) {
+  w.evaluated = Lobe{NAN, NAN, NAN};  // the last texel's
   w.lobe.resize(size_t(t.count));
   w.d_cx.resize(size_t(t.count));
   w.d_cy.resize(size_t(t.count));
   w.d_s.resize(size_t(t.count));
+  w.dot.resize(size_t(t.count));
   w.log_dot.resize(size_t(t.count));
   for (int c = 0; c < 3; ++c) {
     w.weight[c].resize(size_t(t.count));
+    w.y[c].resize(size_t(t.count));
     double brightest = 0;
     for (int i = 0; i < t.count; ++i) {
-      w.weight[c][i] = std::isfinite(t.value[c][i]) ? 1.f : 0.f;
-      if (w.weight[c][i] > 0) brightest = std::max(brightest, double(t.value[c][i]));
+      const bool measured = std::isfinite(t.value[c][i]);
+      w.weight[c][i] = measured ? 1.f : 0.f;
+      w.y[c][i] = measured ? t.value[c][i] : 0;
+      if (measured) brightest = std::max(brightest, double(t.value[c][i]));
     }
     w.peak_bound[c] = o.max_peak_ratio > 0 && int(t.vx.size()) == t.count
                           ? o.max_peak_ratio * std::max(brightest, 1e-6)
                           : INFINITY;
   }
+  SumWithoutTheLobe(w);
 }
 
 // The start: the best of a few mirror lobes (Cx = Cy = -1) of increasing sharpness, and the
@@ -304,15 +342,21 @@ Lobe Start(const TexelSamples& t, const LafortuneFitOptions& o, Work& w, double&
   double best_cost = std::numeric_limits<double>::infinity();
   for (int i = 0; i < t.count; ++i) {
     const double dot = double(t.pz[i]) - t.px[i] - t.py[i];
+    w.dot[i] = dot;
     w.log_dot[i] = dot > 0 ? std::log(dot) : -std::numeric_limits<double>::infinity();
   }
   for (double k : {2.0, 6.0, 16.0, 40.0, 100.0, 250.0}) {
-    Lobe lobe{-1, -1, std::log(std::clamp(k, o.min_k, o.max_k))};
-    const double kk = lobe.k();
-    for (int i = 0; i < t.count; ++i) w.lobe[i] = std::exp(kk * w.log_dot[i]);
+    const double kk = std::clamp(k, o.min_k, o.max_k);
+    Lobe lobe{-1, -1, std::log(kk)};
+    if (kk == std::floor(kk)) {  // by multiplication, far cheaper than an exponential
+      for (int i = 0; i < t.count; ++i)
+        w.lobe[i] = std::isfinite(w.log_dot[i]) ? IntegerPower(w.dot[i], unsigned(kk)) : 0;
+    } else {
+      for (int i = 0; i < t.count; ++i) w.lobe[i] = std::exp(kk * w.log_dot[i]);
+    }
     w.evaluated = lobe;
     double cost = 0;
-    for (const Linear& lin : SolveColours(GramsOf(t, w), RhoSBounds(lobe, w), o.grey_specular))
+    for (const Linear& lin : SolveColours(GramsOf(w), RhoSBounds(lobe, w), o.grey_specular))
       cost += lin.cost;
     if (cost < best_cost) {
       best_cost = cost;
@@ -351,19 +395,7 @@ LafortuneMaterial MaterialOf(const Lobe& lobe, const Evaluation& e) {
   return m;
 }
 
-// Colour c's weighted sums without a lobe, and the rho_d they give.
-Gram DiffuseGram(const TexelSamples& t, const Work& w, int c) {
-  Gram g;
-  for (int i = 0; i < t.count; ++i) {
-    const double wi = w.weight[c][i];
-    if (wi == 0) continue;
-    const double y = t.value[c][i];
-    g.s0 += wi;
-    g.y0 += wi * y;
-    g.yy += wi * y * y;
-  }
-  return g;
-}
+// The rho_d of colour c's weighted sums without a lobe.
 double DiffuseRhoD(const Gram& g) { return g.s0 > 0 ? std::max(0.0, g.y0 / g.s0) : 0; }
 
 // Whether the lobe explains more than noise would: the data's cost without it (rho_d alone, the
@@ -379,7 +411,7 @@ bool KeepsItsLobe(const TexelSamples& t, const LafortuneFitOptions& o, const Wor
   int n = 0;
   for (int c = 0; c < 3; ++c) {
     with += e.linear[c].cost;
-    const Gram g = DiffuseGram(t, w, c);
+    const Gram& g = w.diffuse[c];
     without += CostOf(g, DiffuseRhoD(g), 0);
     for (int i = 0; i < t.count; ++i) n += w.weight[c][i] > 0;
   }
@@ -391,10 +423,10 @@ bool KeepsItsLobe(const TexelSamples& t, const LafortuneFitOptions& o, const Wor
 }
 
 // The texel as diffuse: rho_d from the last robust weights, no lobe.
-LafortuneMaterial DiffuseOnly(const TexelSamples& t, const LafortuneFitOptions& o, const Work& w) {
+LafortuneMaterial DiffuseOnly(const LafortuneFitOptions& o, const Work& w) {
   LafortuneMaterial m;
   for (int c = 0; c < 3; ++c) {
-    m.rho_d[c] = DiffuseRhoD(DiffuseGram(t, w, c));
+    m.rho_d[c] = DiffuseRhoD(w.diffuse[c]);
     m.rho_s[c] = 0;
   }
   m.lobe = {-1, -1, 1, o.min_k};
@@ -418,15 +450,16 @@ Status LafortuneFitOptions::Validate() const {
       .Done();  // grey_specular: either way
 }
 
-void ScoreLafortune(const TexelSamples& t, const LafortuneFitOptions& o, LafortuneFit& fit) {
+namespace {
+
+// ScoreLafortune with the lobe's value at sample i from `lobe_at(i)`.
+template <typename LobeAt>
+void Score(const TexelSamples& t, const LafortuneFitOptions& o, LobeAt lobe_at, LafortuneFit& fit) {
   const auto& m = fit.material;
   double huber = 0, squares = 0;
   int n = 0;
   for (int i = 0; i < t.count; ++i) {
-    // The lobe of the products (vx lx, vy ly, vz lz): v = (1, 1, 1), l = the products.
-    const double ones[3] = {1, 1, 1}, products[3] = {t.px[i], t.py[i], t.pz[i]};
-    const double lobe =
-        LafortuneLobeTerm(m.lobe.cx, m.lobe.cy, m.lobe.cz, m.lobe.k, ones, products);
+    const double lobe = lobe_at(i);
     for (int c = 0; c < 3; ++c) {
       if (!std::isfinite(t.value[c][i])) continue;
       const double r = t.value[c][i] - m.rho_d[c] - m.rho_s[c] * lobe;
@@ -438,6 +471,20 @@ void ScoreLafortune(const TexelSamples& t, const LafortuneFitOptions& o, Lafortu
   fit.cost = huber + fit.prior_weight * (std::pow(m.lobe.cx + 1, 2) + std::pow(m.lobe.cy + 1, 2));
   fit.rms = n ? std::sqrt(squares / n) : 0;
   fit.samples = n;
+}
+
+}  // namespace
+
+void ScoreLafortune(const TexelSamples& t, const LafortuneFitOptions& o, LafortuneFit& fit) {
+  const LafortuneLobe& lobe = fit.material.lobe;
+  Score(
+      t, o,
+      [&](int i) {
+        // The lobe of the products (vx lx, vy ly, vz lz): v = (1, 1, 1), l = the products.
+        const double ones[3] = {1, 1, 1}, products[3] = {t.px[i], t.py[i], t.pz[i]};
+        return LafortuneLobeTerm(lobe.cx, lobe.cy, lobe.cz, lobe.k, ones, products);
+      },
+      fit);
 }
 
 LafortuneFit FitLafortune(const TexelSamples& t, const LafortuneFitOptions& o) {
@@ -461,14 +508,22 @@ LafortuneFit FitLafortune(const TexelSamples& t, const LafortuneFitOptions& o) {
           w.weight[c][i] = weight;
         }
       if (!changed) break;
+      SumWithoutTheLobe(w);
       e = Evaluate(t, lobe, fit.prior_weight, o.grey_specular, w);
     }
     fit.iterations += Minimise(t, lobe, fit.prior_weight, o, w, e);
   }
   fit.material = MaterialOf(lobe, e);
   fit.fitted = true;
-  if (!KeepsItsLobe(t, o, w, e)) fit.material = DiffuseOnly(t, o, w);
-  ScoreLafortune(t, o, fit);
+  if (!KeepsItsLobe(t, o, w, e)) {
+    fit.material = DiffuseOnly(o, w);
+    Score(
+        t, o, [](int) { return 0.0; }, fit);  // rho_s is 0
+  } else {
+    EvaluateLobe(t, lobe, w);  // as ScoreLafortune would, by exp(k log) for pow
+    Score(
+        t, o, [&](int i) { return w.lobe[i]; }, fit);
+  }
   return fit;
 }
 

@@ -34,9 +34,9 @@ std::optional<PhotometricNormal> EstimatePhotometricNormal(
     spread += l * l.transpose();
   }
   spread /= double(used.size());
-  if (Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(spread).eigenvalues()(0) <
-      options.min_conditioning)
-    return std::nullopt;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> spread_eigen;
+  spread_eigen.computeDirect(spread, Eigen::EigenvaluesOnly);  // the closed form of a 3 x 3
+  if (spread_eigen.eigenvalues()(0) < options.min_conditioning) return std::nullopt;
 
   std::vector<double> weight(used.size(), 1.0);
   Eigen::Vector3d g = Eigen::Vector3d::Zero();
