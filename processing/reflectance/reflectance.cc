@@ -1,5 +1,6 @@
 #include "toile/processing/reflectance/reflectance.h"
 
+#include <Imath/half.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -24,6 +25,9 @@ namespace toile::processing {
 namespace {
 
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+// A sample's value (reflectance, 1/sr) as a half float: 11 bits of mantissa (5e-4 relative) are
+// finer than any camera's noise, in half the memory (the band's samples are most of the fit's).
+using SampleValue = Imath::half;
 // A footprint with more of its weight than this on texels the heightfield does not hold: the
 // sample mixes in another surface.
 constexpr double kMixedWeight = 0.02;
@@ -177,11 +181,12 @@ class LampShadows {
   // A new lamp position. Shared, every valid texel's rays are traced at once, a row of texels
   // as coherent packets: past the canvas and its surroundings, then, where those hide the lamp,
   // past the canvas alone (a ray that nothing hides, the canvas alone does not).
-  void Reset(const Eigen::Vector3f& lamp) {
+  // Rows [rows_begin, rows_end) are those of the band's texels and their neighbours.
+  void Reset(const Eigen::Vector3f& lamp, int rows_begin, int rows_end) {
     lamp_ = lamp;
     if (!shared_) return;
     const int w = hf_.width();
-    tbb::parallel_for(0, hf_.height_texels(), [&](int j) {
+    tbb::parallel_for(std::max(rows_begin, 0), std::min(rows_end, hf_.height_texels()), [&](int j) {
       std::vector<Eigen::Vector3f> from;
       std::vector<int> column;
       for (int i = 0; i < w; ++i) {
@@ -259,12 +264,12 @@ uint16_t FootprintShadow(const Heightfield& hf, LampShadows& shadows, const Texe
 // Lambert's shading a (n . l), summed over the colours.
 std::optional<PhotometricNormal> TexelPhotometricNormal(
     const Texel& tx, const std::vector<Light>& lights, const std::vector<View>& views,
-    const uint16_t* bits, const float* values, const Eigen::Matrix3f* tangents, uint16_t reject,
-    const LafortuneMaterial& m, const PhotometricNormalOptions& options) {
+    const uint16_t* bits, const SampleValue* values, const Eigen::Matrix3f* tangents,
+    uint16_t reject, const LafortuneMaterial& m, const PhotometricNormalOptions& options) {
   std::vector<Eigen::Vector3f> to_lamp;
   std::vector<float> shading, specular;
   for (size_t k = 0; k < lights.size(); ++k) {
-    const float* v = values + 3 * k;
+    const float v[3] = {values[3 * k], values[3 * k + 1], values[3 * k + 2]};
     if (lights[k].held_out || (bits[k] & reject) || !std::isfinite(v[0]) || !std::isfinite(v[1]) ||
         !std::isfinite(v[2]))
       continue;
@@ -310,7 +315,7 @@ Status ReflectanceOptions::Validate() const {
       .InRange("min_cos", min_cos, 0.0, 0.99)
       .NonNegative("image_margin_px", image_margin_px)
       .InRange("footprint_px", footprint_px, 0.0, 2.0)
-      .InRange("max_sample_memory_mb", max_sample_memory_mb, 16, 1 << 20)
+      .InRange("max_sample_memory_mb", max_sample_memory_mb, 4, 1 << 20)
       .InRange("shadowed_texel_lights", shadowed_texel_lights, 1, 255)
       .Nested("fit", fit.Validate())
       .Nested("normals", normals.Validate())
@@ -389,7 +394,7 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
 
   const size_t L = lights.size(), V = views.size();
   const size_t bytes_per_texel =
-      L * (3 * sizeof(float) + sizeof(uint16_t)) +
+      L * (3 * sizeof(SampleValue) + sizeof(uint16_t)) +
       V * (2 * sizeof(float) + sizeof(uint16_t) + sizeof(Eigen::Matrix3f));
   const size_t band = std::max<size_t>(
       1, size_t(options.max_sample_memory_mb) * (size_t(1) << 20) / bytes_per_texel);
@@ -467,7 +472,7 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
           bits |= kOccludedBit;
       });
     }
-    std::vector<float> values(n * L * 3, kNaN);
+    std::vector<SampleValue> values(n * L * 3, SampleValue(kNaN));
     std::vector<uint16_t> bits(n * L, 0);
     for (size_t v = 0; v < V; ++v) {
       std::map<int, ScanFrame> ambient;
@@ -496,7 +501,7 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
         if (o + 1 < order.size()) next = std::async(std::launch::async, read_light, order[o + 1]);
         std::array<double, 3> scale;
         for (int c = 0; c < 3; ++c) scale[c] = radiometry.LampScale(c, light.scan->setting);
-        shadows.Reset(light.lamp);
+        shadows.Reset(light.lamp, texels[b0].j - 1, texels[b0 + n - 1].j + 2);
         tbb::parallel_for(size_t(0), n, [&](size_t t) {
           const Texel& tx = texels[b0 + t];
           uint16_t out = view_bits[t * V + v];
@@ -558,7 +563,7 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
           for (size_t t = r.begin(); t < r.end(); ++t) {
             const Texel& tx = texels[b0 + t];
             const Eigen::Matrix3f* frames = &tangents[t * V];
-            const float* texel_values = &values[t * L * 3];
+            const SampleValue* texel_values = &values[t * L * 3];
             const uint16_t* texel_bits = &bits[t * L];
             auto gather = [&](uint16_t rejected) {
               px.clear();

@@ -137,7 +137,7 @@ Fits ScanAndFit(const std::filesystem::path& dir, bool ablations = false) {
     (rejection ? out.t_with : out.t_without) = score;
   }
   options.shadow_rejection = true;
-  options.max_sample_memory_mb = 16;
+  options.max_sample_memory_mb = 8;
   auto banded = processing::FitReflectance(views, hf, &surroundings, calibration, options);
   EXPECT_TRUE(banded) << banded.error().message();
   if (banded) out.banded = std::move(*banded);
