@@ -1,5 +1,7 @@
 #include "toile/processing/structured_light/scan_decode.h"
 
+#include <tbb/parallel_for.h>
+
 #include <map>
 #include <optional>
 
@@ -115,15 +117,21 @@ Result<GeometryDecode> DecodeStructuredLightStream(
         }
       }
     }
+    if (stop.stop_requested())
+      return MakeError(ErrorCode::kCancelled, "{}: decoding cancelled", where);
+    // The exposure's frames read (PNG decoded) in parallel, then checked in order.
+    std::vector<std::pair<int, const EventDoc*>> ordered(patterns.begin(), patterns.end());
+    std::vector<Result<AnyImage>> loaded(ordered.size());
+    tbb::parallel_for(size_t(0), ordered.size(),
+                      [&](size_t i) { loaded[i] = rec.LoadFrame(*ordered[i].second); });
     std::vector<AnyImage> frames;
     frames.reserve(patterns.size());
     std::optional<AnyImage> white;
     int width = -1, height = -1;
     PixelDepth depth = PixelDepth::kU16;
-    for (const auto& [index, event] : patterns) {
-      if (stop.stop_requested())
-        return MakeError(ErrorCode::kCancelled, "{}: decoding cancelled", where);
-      TOILE_ASSIGN_OR_RETURN(AnyImage image, rec.LoadFrame(*event));
+    for (size_t i = 0; i < ordered.size(); ++i) {
+      const auto& [index, event] = ordered[i];
+      TOILE_ASSIGN_OR_RETURN(AnyImage image, std::move(loaded[i]));
       if (width < 0) {
         width = WidthOf(image);
         height = HeightOf(image);
