@@ -1,5 +1,6 @@
 // The digital copy on disk: its validation, its writing (each texture compressed as asked or
 // as measured smallest) and its reading, which refuses a file that lies about itself.
+#include <tbb/parallel_for.h>
 #include <zlib.h>
 
 #include <algorithm>
@@ -206,20 +207,27 @@ Result<CopyWriteReport> WriteCopy(const std::filesystem::path& dir, const Digita
   const CopyManifest& m = copy.manifest;
   CopyWriteReport report;
   nlohmann::json textures = nlohmann::json::object();
-  for (const TextureSpec& spec : Textures()) {
-    const auto planes = Planes(copy.*spec.image, spec.channels);
+  // Every texture in every compression tried, encoded in parallel; each keeps its smallest
+  // (the first of kLossless's order on a tie).
+  const auto& specs = Textures();
+  std::vector<ExrCompression> tried(kLossless.begin(), kLossless.end());
+  if (compression != CopyCompression::kAuto) tried = {ToExr(compression)};
+  std::vector<Result<std::vector<uint8_t>>> encoded(specs.size() * tried.size());
+  tbb::parallel_for(size_t(0), encoded.size(), [&](size_t n) {
+    const TextureSpec& spec = specs[n / tried.size()];
+    encoded[n] = EncodeExrPlanes(Planes(copy.*spec.image, spec.channels),
+                                 TextureOptions(tried[n % tried.size()]));
+  });
+  for (size_t t = 0; t < specs.size(); ++t) {
+    const TextureSpec& spec = specs[t];
     std::vector<uint8_t> best;
-    ExrCompression chosen = ToExr(compression);
-    if (compression == CopyCompression::kAuto) {
-      for (ExrCompression c : kLossless) {
-        TOILE_ASSIGN_OR_RETURN(auto bytes, EncodeExrPlanes(planes, TextureOptions(c)));
-        if (best.empty() || bytes.size() < best.size()) {
-          best = std::move(bytes);
-          chosen = c;
-        }
+    ExrCompression chosen = tried.front();
+    for (size_t c = 0; c < tried.size(); ++c) {
+      TOILE_ASSIGN_OR_RETURN(auto bytes, std::move(encoded[t * tried.size() + c]));
+      if (best.empty() || bytes.size() < best.size()) {
+        best = std::move(bytes);
+        chosen = tried[c];
       }
-    } else {
-      TOILE_ASSIGN_OR_RETURN(best, EncodeExrPlanes(planes, TextureOptions(chosen)));
     }
     const std::string file = std::string(spec.name) + ".exr";
     TOILE_RETURN_IF_ERROR(WriteFileAtomic(dir / file, best));
