@@ -264,6 +264,17 @@ double RadiometricCalibration::Linear(double dn) const {
   return gamma == 1 ? n * range : range * std::pow(n, gamma);
 }
 
+LinearResponse::LinearResponse(const RadiometricCalibration& radiometry) : radiometry_(radiometry) {
+  const double range = radiometry.full_scale_dn - radiometry.dark_level_dn;
+  exact_ = radiometry.gamma == 1 || !(range > 0);
+  if (exact_) return;
+  knots_per_dn_ = kKnots / range;
+  first_knot_ = radiometry.gamma < 1 ? kExactKnots : 0;
+  table_.resize(kKnots + 1);
+  for (int i = 0; i <= kKnots; ++i)
+    table_[size_t(i)] = radiometry.Linear(radiometry.dark_level_dn + i / knots_per_dn_);
+}
+
 Status RigCalibration::Validate() const {
   Check check;
   check.Nested("camera", camera.Validate());

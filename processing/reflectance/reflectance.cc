@@ -400,6 +400,7 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
       1, size_t(options.max_sample_memory_mb) * (size_t(1) << 20) / bytes_per_texel);
   const double range = radiometry.full_scale_dn - radiometry.dark_level_dn;
   const float saturation = float(radiometry.full_scale_dn * options.max_signal_fraction);
+  const LinearResponse linear(radiometry);
   const float min_cos = float(options.min_cos);
   size_t frames_total = 0;
   for (const Light& l : lights) frames_total += l.scan->exposures.size();
@@ -526,7 +527,7 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
           const double x = pixel[2 * (t * V + v)], y = pixel[2 * (t * V + v) + 1];
           int dark = 0;
           for (int c = 0; c < 3; ++c) {
-            const MergedColour m = MergeColour(*light.scan, frames, ambient, radiometry, saturation,
+            const MergedColour m = MergeColour(*light.scan, frames, ambient, linear, saturation,
                                                options.min_signal_dn, c, x, y);
             if (m.saturated) out |= kSaturatedBit;
             dark += m.dark;

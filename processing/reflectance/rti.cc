@@ -449,6 +449,7 @@ Result<LightFile> ExportRti(const Recording& rec, const Heightfield& hf,
     ambient.emplace(index, std::move(f));
   }
   const float saturation = float(0.92 * radiometry.full_scale_dn);
+  const LinearResponse linear(radiometry);
   auto load = [&](const ScanLight& light) -> Result<std::vector<ScanFrame>> {
     std::vector<ScanFrame> frames;
     for (const ScanExposure& x : light.exposures) {
@@ -460,7 +461,7 @@ Result<LightFile> ExportRti(const Recording& rec, const Heightfield& hf,
   // Saturated everywhere: as bright as the shortest exposure's full scale.
   auto radiance = [&](const ScanLight& light, const std::vector<ScanFrame>& frames, int x, int y,
                       int c) {
-    const MergedColour m = MergeColour(light, frames, ambient, radiometry, saturation, 0, c, x, y);
+    const MergedColour m = MergeColour(light, frames, ambient, linear, saturation, 0, c, x, y);
     return m.saturated ? float(radiometry.full_scale_dn / light.exposures.back().exposure_us)
                        : std::max(0.f, m.radiance);
   };

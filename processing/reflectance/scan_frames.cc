@@ -103,9 +103,8 @@ float ColourSample(const Image<float>& f, ColourLayout layout, int c, double x, 
 }
 
 MergedColour MergeColour(const ScanLight& light, const std::vector<ScanFrame>& frames,
-                         const std::map<int, ScanFrame>& ambient,
-                         const RadiometricCalibration& radiometry, float saturation_dn,
-                         double min_signal_dn, int c, double x, double y) {
+                         const std::map<int, ScanFrame>& ambient, const LinearResponse& linear,
+                         float saturation_dn, double min_signal_dn, int c, double x, double y) {
   MergedColour out;
   out.saturated = true;
   for (size_t e = 0; e < frames.size(); ++e) {
@@ -113,14 +112,13 @@ MergedColour MergeColour(const ScanLight& light, const std::vector<ScanFrame>& f
     const float raw = ColourSample(frames[e].pixels, frames[e].layout, c, x, y, peak);
     if (peak >= saturation_dn) continue;
     out.saturated = false;
-    double linear = radiometry.Linear(raw);
+    double value = linear(raw);
     if (auto a = ambient.find(light.exposures[e].index); a != ambient.end()) {
       float unused = 0;
-      linear -=
-          radiometry.Linear(ColourSample(a->second.pixels, a->second.layout, c, x, y, unused));
+      value -= linear(ColourSample(a->second.pixels, a->second.layout, c, x, y, unused));
     }
-    out.dark = linear < min_signal_dn;
-    out.radiance = float(linear / light.exposures[e].exposure_us);
+    out.dark = value < min_signal_dn;
+    out.radiance = float(value / light.exposures[e].exposure_us);
     return out;
   }
   return out;

@@ -58,8 +58,7 @@ struct MergedColour {
 // The longest exposure of `frames` (one per light.exposures) unsaturated at (x, y), linearised,
 // less the ambient frame of its exposure (when `ambient` has it).
 MergedColour MergeColour(const ScanLight& light, const std::vector<ScanFrame>& frames,
-                         const std::map<int, ScanFrame>& ambient,
-                         const RadiometricCalibration& radiometry, float saturation_dn,
-                         double min_signal_dn, int c, double x, double y);
+                         const std::map<int, ScanFrame>& ambient, const LinearResponse& linear,
+                         float saturation_dn, double min_signal_dn, int c, double x, double y);
 
 }  // namespace toile::processing

@@ -1,5 +1,6 @@
 #include "toile/core/calibration.h"
 
+#include <fmt/format.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -69,6 +70,37 @@ TEST(Calibration, TheColumnRippleIsPeriodicInTheColumnsFraction) {
   EXPECT_NEAR(ColumnRipple(ripple, 7.25), 0.01 - 0.001 * 0 + 0.003, 1e-15);
   EXPECT_NEAR(ColumnRipple(ripple, 7.25), ColumnRipple(ripple, 512.25), 1e-12);
   EXPECT_NEAR(ColumnRipple(ripple, -0.75), ColumnRipple(ripple, 0.25), 1e-12);
+}
+
+// The tabulated response against Linear itself, on a dense grid of raw values from below the
+// dark level to above full scale, 8- and 16-bit, gamma from a UVC camera's to a measured near 1:
+// relative from the 64th knot on, absolute (of the range) below it.
+TEST(Calibration, TheTabulatedResponseIsLinearWithinItsBound) {
+  for (const auto& [dark, full] : {std::pair{4.0, 255.0}, {64.0, 65535.0}}) {
+    for (double gamma : {0.45, 1.0, 1.0028, 1.1, 2.2, 3.0}) {
+      RadiometricCalibration r;
+      r.dark_level_dn = dark;
+      r.full_scale_dn = full;
+      r.gamma = gamma;
+      const LinearResponse table(r);
+      const double range = full - dark, knot_dn = range / LinearResponse::kKnots;
+      double worst_relative = 0, worst_low = 0;
+      for (double dn = dark - 10; dn <= full + 10; dn += range / 100003) {
+        const double exact = r.Linear(dn), tabulated = table(dn);
+        if (gamma == 1 || (gamma < 1 && dn < dark + LinearResponse::kExactKnots * knot_dn) ||
+            dn < dark || dn > full) {
+          ASSERT_EQ(tabulated, exact) << dn;
+        } else if (dn < dark + LinearResponse::kExactKnots * knot_dn) {
+          worst_low = std::max(worst_low, std::abs(tabulated - exact) / range);
+        } else {
+          worst_relative = std::max(worst_relative, std::abs(tabulated - exact) / exact);
+        }
+      }
+      const std::string what = fmt::format("gamma {}, range {}..{}", gamma, dark, full);
+      EXPECT_LE(worst_relative, 3.1e-5 * gamma * std::abs(gamma - 1)) << what;
+      EXPECT_LE(worst_low, 4e-6) << what;
+    }
+  }
 }
 
 TEST(Calibration, WrongFilesAreRefusedNamingTheKey) {

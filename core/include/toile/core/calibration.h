@@ -107,6 +107,30 @@ struct RadiometricCalibration {
   }
 };
 
+// RadiometricCalibration::Linear tabulated, for the loops that linearise every sample of every
+// photograph: 4096 knots over [dark, full scale], linear between them. From the 64th knot on it
+// is within 3.1e-5 gamma |gamma - 1| of the value (1e-7 at a measured 1.003, 2e-4 at 3); below
+// it, within 4e-6 of the range for gamma > 1 and exact for gamma < 1 (where n^gamma's slope is
+// unbounded at 0); exact above full scale, and everywhere when gamma is 1.
+class LinearResponse {
+ public:
+  static constexpr int kKnots = 4096, kExactKnots = 64;
+  explicit LinearResponse(const RadiometricCalibration& radiometry);
+  double operator()(double dn) const {
+    const double knot = (dn - radiometry_.dark_level_dn) * knots_per_dn_;
+    if (exact_ || !(knot >= first_knot_) || !(knot < kKnots)) return radiometry_.Linear(dn);
+    const int i = int(knot);
+    return table_[size_t(i)] + (knot - i) * (table_[size_t(i) + 1] - table_[size_t(i)]);
+  }
+
+ private:
+  RadiometricCalibration radiometry_;
+  bool exact_ = true;
+  double knots_per_dn_ = 0;
+  double first_knot_ = 0;      // below it, Linear itself
+  std::vector<double> table_;  // Linear at knot i, i = 0 .. kKnots
+};
+
 struct RigCalibration {
   int format_version = kCalibrationFormatVersion;
   std::string source;  // what produced it: "toile calibrate", "simulator truth", ...
