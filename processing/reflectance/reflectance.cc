@@ -196,24 +196,25 @@ class LampShadows {
         from.push_back(TexelPoint(hf_, i, j));
         column.push_back(i);
       }
-      for (const bool canvas_only : {false, true}) {
-        std::vector<uint8_t> hidden(from.size());
-        occluders_.OccludedToward(from, lamp_, canvas_only, hidden);
-        std::vector<Eigen::Vector3f> behind;
-        std::vector<int> behind_column;
-        for (size_t n = 0; n < column.size(); ++n) {
-          known_[Slot(column[n], j, canvas_only)].store(hidden[n] ? kHidden : kSeen,
-                                                        std::memory_order_relaxed);
-          if (!hidden[n]) {
-            known_[Slot(column[n], j, true)].store(kSeen, std::memory_order_relaxed);
-          } else {
-            behind.push_back(from[n]);
-            behind_column.push_back(column[n]);
-          }
+      std::vector<uint8_t> hidden(from.size());
+      occluders_.OccludedToward(from, lamp_, false, hidden);
+      std::vector<Eigen::Vector3f> behind;
+      std::vector<int> behind_column;
+      for (size_t n = 0; n < column.size(); ++n) {
+        known_[Slot(column[n], j, false)].store(hidden[n] ? kHidden : kSeen,
+                                                std::memory_order_relaxed);
+        if (!hidden[n]) {
+          known_[Slot(column[n], j, true)].store(kSeen, std::memory_order_relaxed);
+        } else {
+          behind.push_back(from[n]);
+          behind_column.push_back(column[n]);
         }
-        from = std::move(behind);
-        column = std::move(behind_column);
       }
+      std::vector<uint8_t> by_canvas(behind.size());
+      occluders_.OccludedToward(behind, lamp_, true, by_canvas);
+      for (size_t n = 0; n < behind.size(); ++n)
+        known_[Slot(behind_column[n], j, true)].store(by_canvas[n] ? kHidden : kSeen,
+                                                      std::memory_order_relaxed);
     });
   }
   // Whether the lamp is hidden from texel (i, j)'s point.
