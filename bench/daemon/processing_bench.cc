@@ -5,8 +5,9 @@
 // make; delete it to scan again). The processing is toiled's (daemon::ProcessSessionAndWait) with
 // the demo's options (every 8th lamp position held out) and the simulator's calibration. Reported:
 // each stage's seconds, the total, the ratio to the floor (bench_main's pair ratio) and the peak
-// resident memory after each; and the fit stage's sampling against the implementation that
-// issue 28 started from, both on the same heightfield.
+// resident memory after each; and the fit stage's sampling with each texel tracing its own
+// shadow rays one at a time, as issue 28 found them (its baseline), against shared ones, both on
+// the same heightfield.
 #include <benchmark/benchmark.h>
 #include <fmt/format.h>
 #include <sys/resource.h>
@@ -115,8 +116,8 @@ void BM_DemoSession_Toile(benchmark::State& state) {
 
 // The fit stage on the processed session's fused heightfield, timed by its sampling (photos
 // read, texels projected, shadow and occlusion rays): `shared` its shadow rays shared between
-// neighbouring texels' footprints, else each texel tracing its own (the implementation issue 28
-// started from, its baseline).
+// neighbouring texels' footprints and traced as packets, else each texel tracing its own one at
+// a time (the rays as issue 28 found them, its baseline; the rest of the sampling is the same).
 void FitSampling(benchmark::State& state, bool shared) {
   auto session = DemoSession();
   if (!session) return state.SkipWithError(session.error().message().c_str());
