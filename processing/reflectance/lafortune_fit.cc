@@ -151,8 +151,7 @@ void LobeDerivatives(const TexelSamples& t, const Lobe& lobe, Work& w) {
   }
 }
 
-// The sums that do not depend on the lobe, once the weights are set (a sample of weight 0
-// adds nothing to any sum).
+// The sums that do not depend on the lobe, once the weights are set.
 void SumWithoutTheLobe(Work& w) {
   for (int c = 0; c < 3; ++c) {
     Gram& g = w.diffuse[c];
@@ -174,6 +173,7 @@ std::array<Gram, 3> GramsOf(const Work& w) {
     const double* y = w.y[c].data();
     double s1 = 0, s2 = 0, y1 = 0;
     for (size_t i = 0; i < w.lobe.size(); ++i) {
+      if (weight[i] == 0) continue;  // unmeasured: its lobe may be anything, even infinite
       const double l = w.lobe[i], wl = weight[i] * l;
       s1 += wl;
       s2 += wl * l;
@@ -238,7 +238,8 @@ int Minimise(const TexelSamples& t, Lobe& lobe, double prior_weight, const Lafor
       const double s0 = current.grams[c].s0, s1 = current.grams[c].s1, s2 = current.grams[c].s2;
       Eigen::Vector3d a1 = Eigen::Vector3d::Zero(), al = Eigen::Vector3d::Zero(),
                       gr = Eigen::Vector3d::Zero();
-      for (size_t i = 0; i < w.lobe.size(); ++i) {  // a sample of weight 0 adds nothing
+      for (size_t i = 0; i < w.lobe.size(); ++i) {
+        if (weight[i] == 0) continue;
         const double wi = weight[i], l = w.lobe[i];
         const Eigen::Vector3d d(w.d_cx[i], w.d_cy[i], w.d_s[i]);
         const double r = y[i] - lin.a - lin.b * l;
