@@ -54,8 +54,8 @@ class RayScene {
   bool Occluded(const Eigen::Vector3f& from, const Eigen::Vector3f& to, float clearance,
                 unsigned mask = kAllMasks) const;
 
-  // The same for many segments that end at one point (a lamp), traced as a coherent stream:
-  // hidden[n] is Occluded(from[n], to, clearance, mask). Thread-safe once committed.
+  // The same for many segments that end at one point (a lamp), traced as coherent packets of
+  // 8: hidden[n] is Occluded(from[n], to, clearance, mask). Thread-safe once committed.
   void OccludedToward(std::span<const Eigen::Vector3f> from, const Eigen::Vector3f& to,
                       float clearance, unsigned mask, std::span<uint8_t> hidden) const;
 

@@ -26,7 +26,7 @@ class Occluders {
   // `canvas_only`: only the canvas's own relief counts (a shadow of the paint, not the frame's).
   bool Occluded(const Eigen::Vector3f& from, const Eigen::Vector3f& to,
                 bool canvas_only = false) const;
-  // The same for many points towards one `to` (a lamp), as one coherent stream of rays.
+  // The same for many points towards one `to` (a lamp), traced as coherent packets of rays.
   void OccludedToward(std::span<const Eigen::Vector3f> from, const Eigen::Vector3f& to,
                       bool canvas_only, std::span<uint8_t> hidden) const;
   size_t triangles() const;
