@@ -146,21 +146,39 @@ Status RayScene::Commit(std::string_view what) {
   return Ok();
 }
 
-bool RayScene::Occluded(const Eigen::Vector3f& from, const Eigen::Vector3f& to, float clearance,
-                        unsigned mask) const {
+namespace {
+
+// The segment from `from` to `to` as a ray beyond `clearance` of `from` and short of `to` by
+// 1e-5 of the length; none where the segment is no longer than the clearance.
+struct SegmentRay {
+  Eigen::Vector3f direction;
+  float tnear, tfar;
+  bool traced;
+};
+SegmentRay RayOfSegment(const Eigen::Vector3f& from, const Eigen::Vector3f& to, float clearance) {
   const Eigen::Vector3f d = to - from;
   const float length = d.norm();
+  if (!(length > clearance)) return {Eigen::Vector3f::UnitZ(), 0, 0, false};
+  return {d / length, clearance, length * (1 - 1e-5f), true};
+}
+
+}  // namespace
+
+bool RayScene::Occluded(const Eigen::Vector3f& from, const Eigen::Vector3f& to, float clearance,
+                        unsigned mask) const {
+  const SegmentRay s = RayOfSegment(from, to, clearance);
+  if (!s.traced) return false;
   RTCIntersectContext context;
   rtcInitIntersectContext(&context);
   RTCRay ray{};
   ray.org_x = from.x();
   ray.org_y = from.y();
   ray.org_z = from.z();
-  ray.dir_x = d.x() / length;
-  ray.dir_y = d.y() / length;
-  ray.dir_z = d.z() / length;
-  ray.tnear = clearance;
-  ray.tfar = length * (1 - 1e-5f);
+  ray.dir_x = s.direction.x();
+  ray.dir_y = s.direction.y();
+  ray.dir_z = s.direction.z();
+  ray.tnear = s.tnear;
+  ray.tfar = s.tfar;
   ray.mask = mask;
   rtcOccluded1(impl_->scene, &context, &ray);
   return ray.tfar < 0;
@@ -178,21 +196,20 @@ void RayScene::OccludedToward(std::span<const Eigen::Vector3f> from, const Eigen
     const size_t lanes = std::min(kLanes, from.size() - n0);
     for (size_t l = 0; l < lanes; ++l) {
       const Eigen::Vector3f& o = from[n0 + l];
-      const Eigen::Vector3f d = to - o;
-      const float length = d.norm();
-      valid[l] = -1;
+      const SegmentRay s = RayOfSegment(o, to, clearance);
+      valid[l] = s.traced ? -1 : 0;
       rays.org_x[l] = o.x();
       rays.org_y[l] = o.y();
       rays.org_z[l] = o.z();
-      rays.dir_x[l] = d.x() / length;
-      rays.dir_y[l] = d.y() / length;
-      rays.dir_z[l] = d.z() / length;
-      rays.tnear[l] = clearance;
-      rays.tfar[l] = length * (1 - 1e-5f);
+      rays.dir_x[l] = s.direction.x();
+      rays.dir_y[l] = s.direction.y();
+      rays.dir_z[l] = s.direction.z();
+      rays.tnear[l] = s.tnear;
+      rays.tfar[l] = s.tfar;
       rays.mask[l] = mask;
     }
     rtcOccluded8(valid, impl_->scene, &context, &rays);
-    for (size_t l = 0; l < lanes; ++l) hidden[n0 + l] = rays.tfar[l] < 0;
+    for (size_t l = 0; l < lanes; ++l) hidden[n0 + l] = valid[l] && rays.tfar[l] < 0;
   }
 }
 

@@ -28,6 +28,9 @@ constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 // A sample's value (reflectance, 1/sr) as a half float: 11 bits of mantissa (5e-4 relative) are
 // finer than any camera's noise, in half the memory (the band's samples are most of the fit's).
 using SampleValue = Imath::half;
+// The largest value a sample holds (half's largest finite one). No paint reflects that much; a
+// sample beyond it (a lamp scale far too small) counts as saturated, not as infinite.
+constexpr double kLargestSampleValue = 65504;
 // A footprint with more of its weight than this on texels the heightfield does not hold: the
 // sample mixes in another surface.
 constexpr double kMixedWeight = 0.02;
@@ -38,10 +41,10 @@ enum Bit : uint16_t {
   kGrazingBit = 2,
   kOccludedBit = 4,
   kShadowedBit = 8,
-  kSaturatedBit = 16,        // some colour saturated in every exposure (that colour is NaN)
-  kDarkBit = 32,             // every colour too dark
-  kReliefShadowBit = 64,     // shadowed by the canvas's own relief (with kShadowedBit)
-  kMixedBit = 128,           // the footprint reaches past the canvas's edge
+  kSaturatedBit = 16,     // some colour saturated in every exposure, or beyond kLargestSampleValue
+  kDarkBit = 32,          // every colour too dark
+  kReliefShadowBit = 64,  // shadowed by the canvas's own relief (with kShadowedBit)
+  kMixedBit = 128,        // the footprint reaches past the canvas's edge
   kPartlyShadowedBit = 256,  // lit at the texel, shadowed over part of its footprint
 };
 // A sample used only where a texel has too few without them.
@@ -169,8 +172,10 @@ Irradiance IrradianceAt(const Eigen::Vector3f& p, const Eigen::Vector3f& normal,
 
 // The shadow rays of one lamp position, each traced once: the ray from a texel serves its own
 // sample and its four neighbours' footprints (FootprintShadow asks for a texel's ray and its
-// neighbours'), so a lit texel costs one ray, not five. Safe to ask from several threads: two
-// that ask for the same ray at once both trace it and find the same.
+// neighbours'), so a lit texel costs one ray, not five. Shared, Reset traces them all; a texel
+// outside the rows it traced is traced when asked. Safe to ask from several threads: two that
+// ask for the same untraced ray at once both trace it and find the same. Not shared, every
+// question traces its ray (the per-texel baseline).
 class LampShadows {
  public:
   LampShadows(const Heightfield& hf, const Occluders& occluders, bool shared)
@@ -190,9 +195,11 @@ class LampShadows {
       std::vector<Eigen::Vector3f> from;
       std::vector<int> column;
       for (int i = 0; i < w; ++i) {
-        known_[Slot(i, j, false)].store(kUnknown, std::memory_order_relaxed);
-        known_[Slot(i, j, true)].store(kUnknown, std::memory_order_relaxed);
-        if (!hf_.valid(i, j)) continue;
+        if (!hf_.valid(i, j)) {
+          known_[Slot(i, j, false)].store(kUnknown, std::memory_order_relaxed);
+          known_[Slot(i, j, true)].store(kUnknown, std::memory_order_relaxed);
+          continue;
+        }
         from.push_back(TexelPoint(hf_, i, j));
         column.push_back(i);
       }
@@ -530,10 +537,11 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
           for (int c = 0; c < 3; ++c) {
             const MergedColour m = MergeColour(*light.scan, frames, ambient, linear, saturation,
                                                options.min_signal_dn, c, x, y);
-            if (m.saturated) out |= kSaturatedBit;
+            const double value = m.radiance / (scale[c] * irr.geometric);
+            const bool beyond = !m.dark && !(std::abs(value) <= kLargestSampleValue);
+            if (m.saturated || beyond) out |= kSaturatedBit;
             dark += m.dark;
-            values[(t * L + k) * 3 + c] =
-                m.saturated || m.dark ? kNaN : float(m.radiance / (scale[c] * irr.geometric));
+            values[(t * L + k) * 3 + c] = m.saturated || m.dark || beyond ? kNaN : float(value);
           }
           if (dark == 3) out |= kDarkBit;
           bits[t * L + k] = out;

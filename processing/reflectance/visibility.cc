@@ -124,7 +124,6 @@ Result<Occluders> Occluders::Build(const Heightfield& canvas, const Heightfield*
 
 bool Occluders::Occluded(const Eigen::Vector3f& from, const Eigen::Vector3f& to,
                          bool canvas_only) const {
-  if (!((to - from).norm() > kClearanceMm)) return false;
   return impl_->tracer.Occluded(from, to, kClearanceMm,
                                 canvas_only ? kCanvasMask : kCanvasMask | kSurroundingsMask);
 }
@@ -133,8 +132,6 @@ void Occluders::OccludedToward(std::span<const Eigen::Vector3f> from, const Eige
                                bool canvas_only, std::span<uint8_t> hidden) const {
   impl_->tracer.OccludedToward(from, to, kClearanceMm,
                                canvas_only ? kCanvasMask : kCanvasMask | kSurroundingsMask, hidden);
-  for (size_t n = 0; n < from.size(); ++n)
-    if (!((to - from[n]).norm() > kClearanceMm)) hidden[n] = 0;
 }
 
 size_t Occluders::triangles() const { return impl_->triangles; }

@@ -28,6 +28,33 @@ TEST(RayScene, AGridOccludesTheSegmentsThroughItAndOnlyThose) {
   EXPECT_FALSE(scene->Occluded({1.5f, 1.5f, 0}, {1.5f, 1.5f, 1}, 1e-3f));
 }
 
+// The packets answer as the single rays do, for any count of segments (not only whole packets
+// of 8), and a segment no longer than the clearance is hidden by nothing.
+TEST(RayScene, SegmentsTowardOnePointAnswerAsEachAlone) {
+  auto scene = RayScene::Create({});
+  ASSERT_TRUE(scene);
+  // A ridge along y at x in [1, 2], 1 high, on a flat floor.
+  scene->AttachGrid(4, 4, [](int i, int j) {
+    return Vector3f(float(i), float(j), i == 1 || i == 2 ? 1.f : 0.f);
+  });
+  ASSERT_TRUE(scene->Commit("the test ridge"));
+  const Vector3f lamp(3.5f, 1.5f, 1.2f);
+  std::vector<Vector3f> from;
+  for (int n = 0; n < 21; ++n) from.emplace_back(0.1f + 0.15f * n, 1.5f, 0.05f);
+  from.push_back(lamp + Vector3f(0, 0, -5e-4f));  // shorter than the clearance
+  std::vector<uint8_t> hidden(from.size(), 7);
+  scene->OccludedToward(from, lamp, 1e-3f, RayScene::kAllMasks, hidden);
+  int hidden_count = 0;
+  for (size_t n = 0; n < from.size(); ++n) {
+    EXPECT_EQ(bool(hidden[n]), scene->Occluded(from[n], lamp, 1e-3f)) << n;
+    hidden_count += hidden[n];
+  }
+  EXPECT_GT(hidden_count, 0);   // behind the ridge
+  EXPECT_LT(hidden_count, 21);  // beyond it, towards the lamp
+  EXPECT_EQ(hidden.back(), 0);
+  EXPECT_FALSE(scene->Occluded(lamp, lamp, 1e-3f));  // no direction at all
+}
+
 TEST(RayScene, ARobustSceneLetsNoRayThroughASharedVertex) {
   auto scene = RayScene::Create({.robust = true});
   ASSERT_TRUE(scene);

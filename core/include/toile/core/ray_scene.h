@@ -50,7 +50,8 @@ class RayScene {
   Status Commit(std::string_view what);
 
   // Whether anything of `mask` lies on the segment from `from` (beyond `clearance` of it) to
-  // `to` (short of it by 1e-5 of the length). Thread-safe once committed.
+  // `to` (short of it by 1e-5 of the length); nothing where the segment is no longer than the
+  // clearance. Thread-safe once committed.
   bool Occluded(const Eigen::Vector3f& from, const Eigen::Vector3f& to, float clearance,
                 unsigned mask = kAllMasks) const;
 
