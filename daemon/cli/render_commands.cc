@@ -1,4 +1,5 @@
-// toile copy, export-mesh, render, bench-render: the digital copy and the hybrid renderer.
+// toile copy, export-mesh, export-web, render, bench-render: the digital copy and the hybrid
+// renderer.
 #include <iterator>
 #include <nlohmann/json.hpp>
 
@@ -11,6 +12,7 @@
 #include "toile/processing/reflectance/reflectance.h"
 #include "toile/render/renderer.h"
 #include "toile/render/viewer.h"
+#include "toile/render/web_export.h"
 
 namespace toile::cli {
 namespace {
@@ -343,6 +345,66 @@ void AddExportMeshCommand(CLI::App& app, int& exit_code) {
   });
 }
 
+// toile export-web: IIIF tiles and manifest, and an OpenLIME BRDF layer, of a copy.
+void AddExportWebCommand(CLI::App& app, int& exit_code) {
+  auto* c = app.add_subcommand(
+      "export-web",
+      "a digital copy for the web: IIIF Image 3.0 (level 0) tiles of its colour and a IIIF "
+      "Presentation 3 manifest, and its reflectance as an OpenLIME BRDF layer (Deep Zoom)");
+  auto copy = std::make_shared<std::string>(), out = std::make_shared<std::string>(),
+       light = std::make_shared<std::string>("135,45");
+  auto o = std::make_shared<render::WebExportOptions>();
+  c->add_option("COPY", *copy, "digital copy directory")->required();
+  c->add_option("--out", *out, "directory to write (new or empty)")->required();
+  c->add_option("--base-url", o->base_url, "where --out will be served: IIIF ids are absolute")
+      ->capture_default_str();
+  c->add_option("--label", o->label, "the manifest's label (default: the copy's size)");
+  c->add_option("--light", *light, "AZ,EL of the colour's light, degrees")->capture_default_str();
+  c->add_option("--iiif-tile", o->iiif_tile, "IIIF tile size")->capture_default_str();
+  c->add_option("--deepzoom-tile", o->deepzoom_tile, "Deep Zoom tile size (1 pixel overlap)")
+      ->capture_default_str();
+  c->add_option("--jpeg-quality", o->jpeg_quality, "the IIIF tiles' JPEG quality")
+      ->capture_default_str();
+  c->footer(
+      "Writes manifest.json, iiif/colour/ (info.json and tiles), openlime/ (brdf.json and four\n"
+      "Deep Zoom pyramids) and export.json. docs/web-export.md has the layout.\n"
+      "Example: toile export-web copy/ --out web/ --base-url https://museum.example/copies/p1");
+  c->callback([=, &exit_code] {
+    auto parsed = render::ParseLight(*light);
+    if (!parsed) {
+      exit_code = Fail(parsed.error().message());
+      return;
+    }
+    o->light = *parsed;
+    if (auto valid = o->Validate(); !valid) {
+      exit_code = Fail(valid.error().message());
+      return;
+    }
+    if (auto ok = PrepareOutputDir(*out, "--out"); !ok) {
+      exit_code = Fail(ok.error().message());
+      return;
+    }
+    auto loaded = processing::ReadCopy(*copy);
+    if (!loaded) {
+      exit_code = Fail(loaded.error().message());
+      return;
+    }
+    auto r = render::ExportWeb(*loaded, *out, *o);
+    if (!r) {
+      exit_code = Fail(r.error().message());
+      return;
+    }
+    fmt::print(
+        "{} x {} px: {} IIIF files, {} Deep Zoom tiles, {:.1f} MB in {:.1f} s\n"
+        "colour clipped at white on {:.2f} % of the texels; ks clipped on {:.2f} %, Ward alpha in "
+        "[{:.3f}, {:.3f}] ({:.2f} % of the glossy texels clamped)\n-> {}/manifest.json\n",
+        r->width, r->height, r->iiif_files, r->deepzoom_files, double(r->bytes) / 1e6, r->seconds,
+        100 * r->colour_clipped, 100 * r->ks_clipped, r->alpha_limits[0], r->alpha_limits[1],
+        100 * r->alpha_clamped, *out);
+    exit_code = 0;
+  });
+}
+
 // toile render: one picture of a copy.
 void AddRenderCommand(CLI::App& app, int& exit_code) {
   auto* c = app.add_subcommand("render", "one picture of a digital copy");
@@ -400,6 +462,7 @@ void AddBenchRenderCommand(CLI::App& app, int& exit_code) {
 void AddRenderCommands(CLI::App& app, int& exit_code) {
   AddCopyCommand(app, exit_code);
   AddExportMeshCommand(app, exit_code);
+  AddExportWebCommand(app, exit_code);
   AddRenderCommand(app, exit_code);
   AddViewCommand(app, exit_code);
   AddBenchRenderCommand(app, exit_code);
