@@ -1,5 +1,5 @@
-// toile status | scan | sessions | watch | pause | resume | abort | estop: the client of toiled's
-// control API (docs/api.md). Changes send the bearer token from the daemon's token file;
+// toile status | scan | sessions | watch | pause | resume | abort | continue | estop: the client of
+// toiled's control API (docs/api.md). Changes send the bearer token from the daemon's token file;
 // --json prints the API's answer as it is, for scripts.
 #include <cstdlib>
 #include <filesystem>
@@ -88,6 +88,8 @@ int Status(const ClientArgs& args) {
           fmt::print(" {}: {}/{} {}", s["session"].get<std::string>(), p.value("done", 0),
                      p.value("total", 0), p.value("step", ""));
         }
+        if (s.contains("operator"))
+          fmt::print("; waiting for the operator: {}", s["operator"].value("prompt", ""));
         const int active = s.value("jobs", 0), finished = s.value("jobs_finished", 0);
         fmt::print("; {}; {} finished; sessions in {}\n",
                    active == 0 ? std::string("no processing job under way")
@@ -136,6 +138,9 @@ int Watch(const ClientArgs& args, std::string session) {
       if (t[1] == "step") {
         bar.SetTotal(event.value("total", 1));
         bar.Update(event.value("done", 0), event.value("step", ""));
+      } else if (t[1] == "operator" && event.value("state", "") == "waiting") {
+        fmt::print("\n>>> {}\n>>> when done: toile continue {}\n", event.value("prompt", ""),
+                   session);
       } else if (t[1] == "session") {
         const std::string state = event.value("state", "");
         if (state != "scanning" && state != "paused") {
@@ -163,6 +168,25 @@ int Post(const ClientArgs& args, const std::string& path, const nlohmann::json& 
                args, human);
 }
 
+// Answers the prompt that session's plan waits on, as the status shows it.
+int Continue(const ClientArgs& args, const std::string& session) {
+  auto c = Connect(args);
+  if (!c) return Fail(c.error().message());
+  auto status = Answer(c->http->Get("/api/v1/status", c->auth), args);
+  if (!status) return Fail(status.error().message());
+  if (status->value("session", "") != session)
+    return Fail(fmt::format("session '{}' is not scanning", session));
+  if (!status->contains("operator"))
+    return Fail(fmt::format("session '{}' waits for no one", session));
+  const nlohmann::json waiting = (*status)["operator"];
+  const nlohmann::json body{{"kind", waiting.value("kind", "")},
+                            {"index", waiting.value("index", 0)}};
+  return Post(
+      args, fmt::format("/api/v1/sessions/{}/continue", session), body, [&](const nlohmann::json&) {
+        fmt::print("{}: done ({}), the plan goes on\n", session, waiting.value("prompt", ""));
+      });
+}
+
 void AddClientOptions(CLI::App* command, ClientArgs& args) {
   command->add_option("--url", args.url, "toiled's API (also TOILE_URL)")->capture_default_str();
   command
@@ -170,6 +194,33 @@ void AddClientOptions(CLI::App* command, ClientArgs& args) {
                    "the daemon's token file (also TOILE_TOKEN_FILE)")
       ->capture_default_str();
   command->add_flag("--json", args.json, "print the API's JSON answer");
+}
+
+// toile continue and toile estop.
+void AddAnswerAndStopCommands(CLI::App& app, const std::shared_ptr<ClientArgs>& args,
+                              int& exit_code) {
+  auto* go_on = app.add_subcommand(
+      "continue", "tell toiled the target its plan asked for is placed (a calibration plan)");
+  AddClientOptions(go_on, *args);
+  auto waiting = std::make_shared<std::string>();
+  go_on->add_option("SESSION", *waiting, "the session scanning")->required();
+  go_on->footer("The prompt is in toile status and toile watch.\nExample: toile continue cal-1\n");
+  go_on->callback([=, &exit_code] { exit_code = Continue(*args, *waiting); });
+
+  auto* estop = app.add_subcommand(
+      "estop",
+      "emergency stop: the arm halted, the lamp off, the projector black, the scan aborted");
+  AddClientOptions(estop, *args);
+  estop->footer("Example: toile estop\n");
+  estop->callback([args, &exit_code] {
+    exit_code = Post(*args, "/api/v1/estop", {}, [](const nlohmann::json& report) {
+      fmt::print("emergency stop: done{}\n",
+                 report.value("scan_aborted", false) ? ", the scan aborted" : "");
+      if (report.contains("devices"))
+        for (const auto& [device, stop] : report["devices"].items())
+          fmt::print("  {}: {}\n", device, stop.value("did", ""));
+    });
+  });
 }
 
 }  // namespace
@@ -234,20 +285,7 @@ void AddClientCommands(CLI::App& app, int& exit_code) {
     });
   }
 
-  auto* estop = app.add_subcommand(
-      "estop",
-      "emergency stop: the arm halted, the lamp off, the projector black, the scan aborted");
-  AddClientOptions(estop, *args);
-  estop->footer("Example: toile estop\n");
-  estop->callback([args, &exit_code] {
-    exit_code = Post(*args, "/api/v1/estop", {}, [](const nlohmann::json& report) {
-      fmt::print("emergency stop: done{}\n",
-                 report.value("scan_aborted", false) ? ", the scan aborted" : "");
-      if (report.contains("devices"))
-        for (const auto& [device, stop] : report["devices"].items())
-          fmt::print("  {}: {}\n", device, stop.value("did", ""));
-    });
-  });
+  AddAnswerAndStopCommands(app, args, exit_code);
 }
 
 }  // namespace toile::cli

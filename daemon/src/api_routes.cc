@@ -267,6 +267,26 @@ void AddSessionRoutes(std::vector<Route>& routes, Service* service) {
                         Done(res, status, {{"session", session}, {"requested", action}});
                       }});
   }
+  routes.push_back(
+      {"POST", "/api/v1/sessions/{id}/continue",
+       "The operator has placed the target the plan asks for. Body: {\"kind\": board|sphere|"
+       "white_target|probe_sphere|ball_bar|flat, \"index\": n}, as the operator event and the "
+       "status give them; 400 when that placement is not the one waiting.",
+       true, [service](const auto& req, auto& res) {
+         const std::string& session = req.params[0];
+         auto status = [&]() -> Status {
+           TOILE_ASSIGN_OR_RETURN(nlohmann::json body, Body(req, {"kind", "index"}));
+           TOILE_ASSIGN_OR_RETURN(std::string kind, StringField(body, "kind", ""));
+           const nlohmann::json& index = body.contains("index") ? body["index"] : nlohmann::json();
+           if (kind.empty() || !index.is_number_integer() || index.get<int64_t>() < 0 ||
+               index.get<int64_t>() > 1'000'000)
+             return MakeError(ErrorCode::kInvalidArgument,
+                              "fields 'kind' (a string) and 'index' (an integer from 0) are "
+                              "required");
+           return service->Continue(session, kind, int(index.get<int64_t>()));
+         }();
+         Done(res, status, {{"session", session}, {"requested", "continue"}});
+       }});
   routes.push_back({"POST", "/api/v1/sessions/{id}/resume-interrupted",
                     "Continues an interrupted session after its last complete event.", true,
                     [service](const auto& req, auto& res) {

@@ -35,6 +35,59 @@ Status TerminalOperator::Place(const Placement& placement, std::stop_token stop)
   return MakeError(ErrorCode::kCancelled, "stopped while waiting for the operator");
 }
 
+namespace {
+
+nlohmann::json PlacementJson(const Placement& p, std::string_view state) {
+  return {{"state", state},
+          {"kind", EnumToString(p.kind)},
+          {"index", p.index},
+          {"count", p.count},
+          {"prompt", p.prompt}};
+}
+
+}  // namespace
+
+Status ApiOperator::Place(const Placement& placement, std::stop_token stop) {
+  Logger("daemon.operator")->info("waiting for the operator (API): {}", placement.prompt);
+  {
+    std::lock_guard lock(mutex_);
+    waiting_ = placement;
+    done_ = false;
+  }
+  publish_(PlacementJson(placement, "waiting"));
+  bool placed = false;
+  {
+    std::unique_lock lock(mutex_);
+    placed = placed_.wait(lock, stop, [&] { return done_; });
+    waiting_.reset();
+  }
+  publish_(PlacementJson(placement, placed ? "placed" : "cancelled"));
+  if (!placed) return MakeError(ErrorCode::kCancelled, "stopped while waiting for the operator");
+  return Ok();
+}
+
+Status ApiOperator::Continue(std::string_view kind, int index) {
+  {
+    std::lock_guard lock(mutex_);
+    if (!waiting_)
+      return MakeError(ErrorCode::kInvalidArgument, "no placement waits for the operator");
+    if (EnumToString(waiting_->kind) != kind || waiting_->index != index)
+      return MakeError(ErrorCode::kInvalidArgument, "{} {} waits ({} of {}: {}), not {} {}",
+                       EnumToString(waiting_->kind), waiting_->index, waiting_->index + 1,
+                       waiting_->count, waiting_->prompt, kind, index);
+    if (done_) return Ok();  // answered twice before the plan went on
+    done_ = true;
+  }
+  placed_.notify_all();
+  return Ok();
+}
+
+nlohmann::json ApiOperator::Waiting() const {
+  std::lock_guard lock(mutex_);
+  if (!waiting_ || done_) return nullptr;
+  return PlacementJson(*waiting_, "waiting");
+}
+
 Status SimulatedOperator::Place(const Placement& placement, std::stop_token stop) {
   if (stop.stop_requested()) return MakeError(ErrorCode::kCancelled, "stopped");
   const sim::SimRigOptions& rig = world_->rig();

@@ -93,7 +93,15 @@ Result<SessionReport> GuardedSession(
 Service::Service(DaemonConfig config, fs::path config_file, fs::path storage)
     : config_(std::move(config)),
       config_file_(std::move(config_file)),
-      storage_(std::move(storage)) {
+      storage_(std::move(storage)),
+      operator_([this](const nlohmann::json& placement) {
+        nlohmann::json event = placement;
+        {
+          std::lock_guard lock(mutex_);
+          event["session"] = current_;
+        }
+        events_.Publish("operator", event);
+      }) {
   std::error_code ec;
   fs::create_directories(storage_, ec);
   jobs_ = std::make_unique<JobPool>(config_.processing.jobs, [this](const JobInfo& info) {
@@ -125,6 +133,8 @@ nlohmann::json Service::State() const {
   if (!current_.empty()) {
     out["session"] = current_;
     out["progress"] = progress_;
+    if (nlohmann::json waiting = operator_.Waiting(); !waiting.is_null())
+      out["operator"] = std::move(waiting);
   }
   return out;
 }
@@ -181,7 +191,7 @@ Result<std::string> Service::Launch(std::string plan, std::string id, bool resum
 void Service::Run(const std::string& plan, std::string id, bool resume, std::stop_token stop) {
   auto log = Logger("daemon.service");
   events_.Publish("session", {{"session", id}, {"state", "scanning"}, {"plan", plan}});
-  SessionOptions options{storage_ / id, resume, config_file_, plan, nullptr, &pause_};
+  SessionOptions options{storage_ / id, resume, config_file_, plan, &operator_, &pause_};
   options.on_devices = [this](RigDevices* devices) {
     std::lock_guard lock(devices_mutex_);
     devices_ = devices;
@@ -245,6 +255,11 @@ Status Service::CheckCurrent(const std::string& id) const {
     return MakeError(ErrorCode::kInvalidArgument, "session '{}' is not scanning", id);
   }
   return Ok();
+}
+
+Status Service::Continue(const std::string& id, std::string_view kind, int index) {
+  TOILE_RETURN_IF_ERROR(CheckCurrent(id));
+  return operator_.Continue(kind, index);
 }
 
 Status Service::Pause(const std::string& id) {

@@ -175,6 +175,18 @@ TEST_F(Api, BadRequestsAreRefusedNamingWhatIsWrong) {
   EXPECT_EQ(large, 413);
   EXPECT_THAT(Message(l), HasSubstr("over 4096 bytes"));
   EXPECT_EQ(Post("/api/v1/sessions/nothing-here/pause").first, 404);
+
+  // The operator's continue: its two fields, then a session that is not scanning.
+  for (const std::string body :
+       {R"({})", R"({"kind": "board"})", R"({"kind": "board", "index": -1})",
+        R"({"kind": "board", "index": "2"})", R"({"index": 2})"}) {
+    auto [status, reply] = Post("/api/v1/sessions/nothing-here/continue", body);
+    EXPECT_EQ(status, 400) << body;
+    EXPECT_THAT(Message(reply), HasSubstr("'index'")) << body;
+  }
+  EXPECT_EQ(
+      Post("/api/v1/sessions/nothing-here/continue", R"({"kind": "board", "index": 0})").first,
+      404);
 }
 
 // Every step of a scan, in order, through the event stream; then the session processed.
@@ -335,6 +347,9 @@ TEST_F(Api, TheToileClientScansWatchesAndLists) {
   auto [refused, refused_out] = run("pause c1");
   EXPECT_EQ(refused, 1);
   EXPECT_THAT(refused_out, HasSubstr("not scanning"));
+  auto [nobody, nobody_out] = run("continue c1");
+  EXPECT_EQ(nobody, 1);
+  EXPECT_THAT(nobody_out, HasSubstr("'c1' is not scanning"));
   auto [no_token, no_token_out] = run("estop --token-file /nonexistent/api-token");
   EXPECT_EQ(no_token, 1);
   EXPECT_THAT(no_token_out, HasSubstr("--token-file"));

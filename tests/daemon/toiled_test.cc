@@ -19,7 +19,9 @@
 #include "../core/test_dir.h"
 #include "toile/core/recording.h"
 #include "toile/daemon/jobs.h"
+#include "toile/daemon/operator.h"
 #include "toile/daemon/processing.h"
+#include "toile/daemon/service.h"
 #include "toile/daemon/session.h"
 #include "toile/processing/copy/digital_copy.h"
 #include "toile/sim/devices.h"
@@ -563,7 +565,7 @@ TEST(Toiled, CalibrationPlansHaveTheirTargetsPlacedAndNeedSomeoneAtARealRig) {
                                      << "  camera: {driver: replay, session: calibration}\n"
                                      << "  projector: {driver: replay, session: calibration}\n"
                                      << "  arm: {driver: replay, session: calibration}\n"
-                                     << kPlan;
+                                     << kPlan << kCalibrationPlans;
   auto replay = LoadDaemonConfig(dir / "replay.yaml");
   ASSERT_TRUE(replay) << replay.error().message();
   SessionOptions alone{dir / "alone", false, dir / "replay.yaml"};
@@ -572,6 +574,87 @@ TEST(Toiled, CalibrationPlansHaveTheirTargetsPlacedAndNeedSomeoneAtARealRig) {
   ASSERT_FALSE(nobody);
   EXPECT_THAT(nobody.error().message(), HasSubstr("needs someone at the rig"));
   EXPECT_FALSE(fs::exists(dir / "alone"));
+
+  // Through the service (the control API) a client answers each prompt, and the plan completes.
+  Service service(*replay, dir / "replay.yaml", dir / "sessions");
+  ASSERT_TRUE(service.StartScan("calibration", "answered"));
+  std::set<int> answered;
+  for (int i = 0; i < 3000 && service.State()["state"] != "idle"; ++i) {
+    const nlohmann::json waiting = service.State().value("operator", nlohmann::json());
+    if (waiting.is_null()) {
+      std::this_thread::sleep_for(5ms);
+      continue;
+    }
+    EXPECT_EQ(waiting["kind"], "board");
+    EXPECT_EQ(waiting["count"], 3);
+    const int index = waiting["index"];
+    auto stale = service.Continue("answered", "board", index + 1);
+    ASSERT_FALSE(stale);
+    EXPECT_THAT(stale.error().message(), HasSubstr(fmt::format("board {} waits", index)));
+    ASSERT_TRUE(service.Continue("answered", "board", index));
+    answered.insert(index);
+  }
+  service.WaitForScan();
+  EXPECT_EQ(answered, (std::set<int>{0, 1, 2}));
+  auto session = service.Session("answered");
+  ASSERT_TRUE(session) << session.error().message();
+  EXPECT_EQ((*session)["state"], "success");
+  int waited = 0, placed = 0;
+  for (const Event& e : service.events().Since(0, 0ms)) {
+    if (e.type != "operator") continue;
+    EXPECT_EQ(e.data["session"], "answered");
+    waited += e.data["state"] == "waiting";
+    placed += e.data["state"] == "placed";
+  }
+  EXPECT_EQ(waited, 3);
+  EXPECT_EQ(placed, 3);
+  auto idle = service.Continue("answered", "board", 0);
+  ASSERT_FALSE(idle);
+  EXPECT_THAT(idle.error().message(), HasSubstr("not scanning"));
+}
+
+// The API's operator publishes the prompt, waits for that placement's continue (not another's),
+// and gives up when the scan is stopped.
+TEST(Toiled, TheApiOperatorWaitsForItsPlacementsContinueOrTheStop) {
+  std::vector<nlohmann::json> published;
+  std::mutex published_mutex;
+  ApiOperator person([&](const nlohmann::json& e) {
+    std::lock_guard lock(published_mutex);
+    published.push_back(e);
+  });
+  EXPECT_TRUE(person.Waiting().is_null());
+  auto none = person.Continue("board", 0);
+  ASSERT_FALSE(none);
+  EXPECT_THAT(none.error().message(), HasSubstr("no placement waits"));
+  const Placement sphere{Placement::Kind::kSphere, 2, 4, "put the sphere at position 3 of 4"};
+  std::jthread plan([&] { EXPECT_TRUE(person.Place(sphere, {})); });
+  while (person.Waiting().is_null()) std::this_thread::sleep_for(1ms);
+  EXPECT_EQ(person.Waiting()["prompt"], sphere.prompt);
+  EXPECT_EQ(person.Waiting()["kind"], "sphere");
+  auto other = person.Continue("board", 2);
+  ASSERT_FALSE(other);
+  EXPECT_THAT(other.error().message(), HasSubstr("sphere 2 waits (3 of 4"));
+  EXPECT_TRUE(person.Continue("sphere", 2));
+  plan.join();
+  EXPECT_TRUE(person.Waiting().is_null());
+  {
+    std::lock_guard lock(published_mutex);
+    ASSERT_EQ(published.size(), 2u);
+    EXPECT_EQ(published[0]["state"], "waiting");
+    EXPECT_EQ(published[1]["state"], "placed");
+  }
+
+  std::stop_source stop;
+  std::jthread cancel([&] {
+    std::this_thread::sleep_for(100ms);
+    stop.request_stop();
+  });
+  auto stopped = person.Place(sphere, stop.get_token());
+  ASSERT_FALSE(stopped);
+  EXPECT_EQ(stopped.error().code(), ErrorCode::kCancelled);
+  EXPECT_TRUE(person.Waiting().is_null());
+  std::lock_guard lock(published_mutex);
+  EXPECT_EQ(published.back()["state"], "cancelled");
 }
 
 // Every registered plan, run as a session under its one name, records the frames it counts

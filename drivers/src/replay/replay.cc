@@ -203,11 +203,14 @@ Result<std::shared_ptr<ReplaySession>> ReplaySession::Open(const std::filesystem
   }
   std::shared_ptr<ReplaySession> session(new ReplaySession(std::move(recording)));
   const Recording& r = session->recording_;
-  if (const DescriptorDoc* geometry = r.FindStream("geometry")) {
-    const auto& options = geometry->configuration.value("patterns", nlohmann::json::object())
+  // The projector's size from the patterns a stream showed: the geometry's, or a calibration's.
+  for (const DescriptorDoc& stream : r.descriptors) {
+    const auto& options = stream.configuration.value("patterns", nlohmann::json::object())
                               .value("options", nlohmann::json::object());
+    if (options.value("width", 0) <= 0) continue;
     session->projector_width_ = options.value("width", 0);
     session->projector_height_ = options.value("height", 0);
+    if (stream.name == "geometry") break;
   }
   for (const auto& event : r.events) {
     if (event.frame.empty()) continue;

@@ -16,6 +16,7 @@
 
 #include "toile/acquisition/plans.h"
 #include "toile/acquisition/steps.h"
+#include "toile/core/enum_names.h"
 
 namespace toile::acquisition {
 
@@ -29,7 +30,23 @@ struct Placement {
   std::string prompt;  // what to do, for a person
 };
 
-// The person at the rig (a terminal), or the simulator placing its own targets.
+}  // namespace toile::acquisition
+
+template <>
+struct toile::EnumNames<toile::acquisition::Placement::Kind> {
+  using K = toile::acquisition::Placement::Kind;
+  static constexpr std::pair<K, std::string_view> kValues[] = {{K::kBoard, "board"},
+                                                               {K::kSphere, "sphere"},
+                                                               {K::kWhiteTarget, "white_target"},
+                                                               {K::kProbeSphere, "probe_sphere"},
+                                                               {K::kBallBar, "ball_bar"},
+                                                               {K::kFlat, "flat"}};
+};
+
+namespace toile::acquisition {
+
+// The person at the rig (a terminal or a client of the control API), or the simulator placing
+// its own targets.
 class Operator {
  public:
   virtual ~Operator() = default;

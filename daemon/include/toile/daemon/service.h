@@ -17,6 +17,7 @@
 #include "toile/daemon/config.h"
 #include "toile/daemon/events.h"
 #include "toile/daemon/jobs.h"
+#include "toile/daemon/operator.h"
 #include "toile/daemon/session.h"
 
 namespace toile::daemon {
@@ -49,7 +50,8 @@ class Service {
   const ServiceCounters& counters() const { return counters_; }
   const std::filesystem::path& storage() const { return storage_; }
 
-  // idle, scanning or paused; the session under way and its progress; the jobs' count.
+  // idle, scanning or paused; the session under way, its progress and the placement its plan
+  // waits for; the jobs' count.
   nlohmann::json State() const;
   nlohmann::json Devices() const;
 
@@ -61,6 +63,9 @@ class Service {
   Status Pause(const std::string& id);
   Status Resume(const std::string& id);
   Status Abort(const std::string& id);
+  // The operator has placed the target that session `id`'s plan asked for (placement `index` of
+  // `kind`, as the `operator` event and the status say): the plan goes on.
+  Status Continue(const std::string& id, std::string_view kind, int index);
   // Stops the rig whatever else goes on: the scan told to stop, device retries given up, each
   // device stopped on its own (the session's, or when idle the configuration's, opened for it).
   // Holds no lock that the status, the watchdog or a starting scan waits on.
@@ -97,6 +102,7 @@ class Service {
   ServiceCounters counters_;
   std::unique_ptr<JobPool> jobs_;
   PauseGate pause_;
+  ApiOperator operator_;  // moves the targets of a plan on a rig that is not simulated
 
   mutable std::mutex mutex_;
   std::string current_;  // the session scanning, empty when idle
