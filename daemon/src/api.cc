@@ -1,4 +1,5 @@
-// The control API over the HTTP server: the Host allowed, the token, the route, in that order.
+// The control API over the HTTP server: the Host allowed, the token (or a signed-in browser's
+// cookie), the route, in that order.
 #include "toile/daemon/api.h"
 
 #include <set>
@@ -26,11 +27,18 @@ std::string HostName(std::string_view host) {
   return std::string(host.substr(0, host.find(':')));
 }
 
+// The host of an Origin header ("http://localhost:8750" -> "localhost:8750").
+std::string_view OriginHost(std::string_view origin) {
+  const size_t scheme = origin.find("://");
+  return scheme == std::string_view::npos ? origin : origin.substr(scheme + 3);
+}
+
 class Api {
  public:
   Api(Service* service, const ApiOptions& options, const std::string& token)
       : streams_(std::make_shared<StreamCount>()),
-        routes_(api::Routes(service, streams_)),
+        cookies_(std::make_shared<api::CookieSessions>()),
+        routes_(api::Routes(service, streams_, cookies_)),
         document_(api::Describe(routes_)),
         bearer_("Bearer " + token) {
     streams_->max = options.max_event_streams;
@@ -67,12 +75,21 @@ class Api {
     if (req.reserved && !(route && route->reserved))
       return SendError(res, 503, "busy",
                        "every connection is taken: only the emergency stop is served now");
-    if (!open && !api::SameSecret(req.Header("authorization"), bearer_)) {
+    const bool bearer = api::SameSecret(req.Header("authorization"), bearer_);
+    std::string cookie = api::CookieValue(req.Header("cookie"), api::CookieSessions::kName);
+    if (bearer || !cookies_->Valid(cookie)) cookie.clear();
+    if (!open && !bearer && cookie.empty()) {
       res.headers.emplace_back("WWW-Authenticate", "Bearer realm=\"toiled\"");
       return SendError(res, 401, "unauthorized",
                        "send Authorization: Bearer TOKEN (the token is in the daemon's token "
-                       "file; toile reads it)");
+                       "file; toile reads it), or sign in (POST /api/v1/sign-in) for a cookie");
     }
+    // A browser's change must come from a page of this daemon's (SameSite=Strict says the same).
+    if (!cookie.empty() && req.method != "GET" && req.method != "HEAD" && req.HasHeader("origin") &&
+        !hosts_.contains(HostName(OriginHost(req.Header("origin")))))
+      return SendError(res, 403, "forbidden_origin",
+                       fmt::format("a change from the page of '{}', not one of this daemon's",
+                                   req.Header("origin")));
     if (path == "/api/v1/openapi.json" && (req.method == "GET" || req.method == "HEAD"))
       return SendJson(res, 200, document_);
     if (!route && !allowed.empty()) {
@@ -85,7 +102,7 @@ class Api {
           res, 404, "not_found",
           fmt::format("no {} {} in the API (see /api/v1/openapi.json)", req.method, req.path));
     if (!*params) return SendError(res, params->error());
-    route->handler(ApiRequest{req, std::move(**params)}, res);
+    route->handler(ApiRequest{req, std::move(**params), std::move(cookie)}, res);
     if (req.method == "HEAD") {
       res.body.clear();
       res.stream = nullptr;
@@ -98,6 +115,7 @@ class Api {
 
  private:
   std::shared_ptr<StreamCount> streams_;
+  std::shared_ptr<api::CookieSessions> cookies_;
   std::vector<Route> routes_;
   nlohmann::json document_;
   std::string bearer_;

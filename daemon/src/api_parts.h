@@ -1,8 +1,11 @@
 // The control API's parts, shared by its files: the replies, the routes and their table, the
-// metrics. Only daemon/src/api*.cc include it.
+// metrics, the browsers' sign-in. Only daemon/src/api*.cc include it.
 #pragma once
 
 #include <atomic>
+#include <chrono>
+#include <map>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -28,6 +31,7 @@ std::string WithoutPaths(std::string_view message);
 struct ApiRequest {
   const HttpRequest& http;
   std::vector<std::string> params;
+  std::string cookie = {};  // the signed-in browser's session, when the request was let in by it
 };
 
 using Handler = std::function<void(const ApiRequest&, HttpResponse&)>;
@@ -54,9 +58,32 @@ struct StreamCount {
   int max = 0;
 };
 
+// A browser's sign-in: the token, sent once with Authorization, is exchanged for a session
+// cookie (HttpOnly, SameSite=Strict) that the page's requests and its event stream carry. At
+// most kMax sessions at once (the oldest is dropped), each for kLifetime.
+class CookieSessions {
+ public:
+  static constexpr std::string_view kName = "toile_session";
+  static constexpr std::chrono::hours kLifetime{12};
+  static constexpr size_t kMax = 64;
+  // A new session's value (32 random bytes, hex).
+  Result<std::string> Open();
+  bool Valid(std::string_view value) const;
+  void Close(std::string_view value);
+
+ private:
+  mutable std::mutex mutex_;
+  std::map<std::string, std::chrono::steady_clock::time_point, std::less<>> opened_;
+};
+// The value of cookie `name` in a Cookie header ("a=1; toile_session=X"); empty when absent.
+std::string CookieValue(std::string_view header, std::string_view name);
+// 32 random bytes from /dev/urandom, in hex.
+Result<std::string> RandomSecret();
+
 // Every route of the API. `service` may be null for the document (no handler is called);
-// `streams` counts the event streams open.
-std::vector<Route> Routes(Service* service, const std::shared_ptr<StreamCount>& streams = nullptr);
+// `streams` counts the event streams open, `cookies` holds the browsers' sessions.
+std::vector<Route> Routes(Service* service, const std::shared_ptr<StreamCount>& streams = nullptr,
+                          const std::shared_ptr<CookieSessions>& cookies = nullptr);
 // The OpenAPI 3 document of `routes`.
 nlohmann::json Describe(const std::vector<Route>& routes);
 // The Prometheus text of the service's counters.

@@ -199,6 +199,36 @@ void Done(HttpResponse& res, const Status& status, const nlohmann::json& ok) {
     SendError(res, status.error());
 }
 
+// A browser's sign-in and sign-out: the token exchanged for a session cookie.
+void AddSignInRoutes(std::vector<Route>& routes, const std::shared_ptr<CookieSessions>& cookies) {
+  routes.push_back(
+      {"POST", "/api/v1/sign-in",
+       "A browser's sign-in: sent with Authorization: Bearer TOKEN, answered with the session "
+       "cookie (HttpOnly, SameSite=Strict, 12 h) that the page's requests and event stream "
+       "carry instead.",
+       true, [cookies](const auto& req, auto& res) {
+         if (!req.cookie.empty())
+           return SendError(res, 403, "forbidden", "sign in with the token, not with a cookie");
+         auto value = cookies->Open();
+         if (!value) return SendError(res, value.error());
+         res.headers.emplace_back(
+             "Set-Cookie", fmt::format("{}={}; HttpOnly; SameSite=Strict; Path=/; Max-Age={}",
+                                       CookieSessions::kName, *value,
+                                       std::chrono::seconds(CookieSessions::kLifetime).count()));
+         SendJson(res, 200, {{"signed_in", true}, {"hours", CookieSessions::kLifetime.count()}});
+       }});
+  routes.push_back({"POST", "/api/v1/sign-out",
+                    "Ends the browser's session: its cookie no longer lets anything in.", true,
+                    [cookies](const auto& req, auto& res) {
+                      if (!req.cookie.empty()) cookies->Close(req.cookie);
+                      res.headers.emplace_back(
+                          "Set-Cookie", fmt::format("{}=; HttpOnly; SameSite=Strict; Path=/; "
+                                                    "Max-Age=0",
+                                                    CookieSessions::kName));
+                      SendJson(res, 200, {{"signed_in", false}});
+                    }});
+}
+
 // Health, the daemon's state, its devices, a new scan.
 void AddRigRoutes(std::vector<Route>& routes, Service* service) {
   routes.push_back({"GET", "/api/v1/health",
@@ -342,8 +372,10 @@ void AddStopAndStreamRoutes(std::vector<Route>& routes, Service* service,
 
 }  // namespace
 
-std::vector<Route> Routes(Service* service, const std::shared_ptr<StreamCount>& streams) {
+std::vector<Route> Routes(Service* service, const std::shared_ptr<StreamCount>& streams,
+                          const std::shared_ptr<CookieSessions>& cookies) {
   std::vector<Route> routes;
+  AddSignInRoutes(routes, cookies);
   AddRigRoutes(routes, service);
   AddSessionRoutes(routes, service);
   AddJobRoutes(routes, service);

@@ -1,8 +1,10 @@
-// The API's bearer token: made once, kept in a file only toiled's user reads.
+// The API's secrets: the bearer token, made once and kept in a file only toiled's user reads, and
+// the session cookies a browser gets for it.
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 
@@ -44,13 +46,7 @@ Result<std::string> LoadOrCreateToken(const fs::path& file) {
                        file.string());
     return token;
   }
-  uint8_t random[32];
-  const int urandom = open("/dev/urandom", O_RDONLY | O_CLOEXEC);
-  const bool read_all = urandom >= 0 && read(urandom, random, sizeof random) == sizeof random;
-  if (urandom >= 0) close(urandom);
-  if (!read_all) return MakeError(ErrorCode::kIo, "cannot read /dev/urandom for the API token");
-  std::string token;
-  for (uint8_t b : random) token += fmt::format("{:02x}", b);
+  TOILE_ASSIGN_OR_RETURN(const std::string token, api::RandomSecret());
   std::error_code ec;
   fs::create_directories(file.parent_path(), ec);
   const int fd = open(file.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0600);
@@ -68,6 +64,57 @@ Result<std::string> LoadOrCreateToken(const fs::path& file) {
 }
 
 namespace api {
+
+Result<std::string> RandomSecret() {
+  uint8_t random[32];
+  const int urandom = open("/dev/urandom", O_RDONLY | O_CLOEXEC);
+  const bool read_all = urandom >= 0 && read(urandom, random, sizeof random) == sizeof random;
+  if (urandom >= 0) close(urandom);
+  if (!read_all) return MakeError(ErrorCode::kIo, "cannot read /dev/urandom for a secret");
+  std::string secret;
+  for (uint8_t b : random) secret += fmt::format("{:02x}", b);
+  return secret;
+}
+
+Result<std::string> CookieSessions::Open() {
+  TOILE_ASSIGN_OR_RETURN(std::string value, RandomSecret());
+  const auto now = std::chrono::steady_clock::now();
+  std::lock_guard lock(mutex_);
+  std::erase_if(opened_, [&](const auto& s) { return now - s.second > kLifetime; });
+  while (opened_.size() >= kMax)
+    opened_.erase(
+        std::min_element(opened_.begin(), opened_.end(),
+                         [](const auto& a, const auto& b) { return a.second < b.second; }));
+  opened_.emplace(value, now);
+  return value;
+}
+
+bool CookieSessions::Valid(std::string_view value) const {
+  const auto now = std::chrono::steady_clock::now();
+  std::lock_guard lock(mutex_);
+  bool valid = false;
+  for (const auto& [open, since] : opened_)  // every one compared, in constant time each
+    valid |= SameSecret(value, open) && now - since <= kLifetime;
+  return valid;
+}
+
+void CookieSessions::Close(std::string_view value) {
+  std::lock_guard lock(mutex_);
+  if (auto it = opened_.find(value); it != opened_.end()) opened_.erase(it);
+}
+
+std::string CookieValue(std::string_view header, std::string_view name) {
+  while (!header.empty()) {
+    const size_t end = std::min(header.find(';'), header.size());
+    std::string_view pair = header.substr(0, end);
+    header.remove_prefix(std::min(end + 1, header.size()));
+    while (!pair.empty() && pair.front() == ' ') pair.remove_prefix(1);
+    const size_t eq = pair.find('=');
+    if (eq != std::string_view::npos && pair.substr(0, eq) == name)
+      return std::string(pair.substr(eq + 1));
+  }
+  return {};
+}
 
 bool SameSecret(std::string_view a, std::string_view b) {
   unsigned char diff = a.size() == b.size() ? 0 : 1;

@@ -189,6 +189,52 @@ TEST_F(Api, BadRequestsAreRefusedNamingWhatIsWrong) {
       404);
 }
 
+// A browser signs in with the token once; its cookie then lets the page read, change and follow
+// the events, from this daemon's pages only, until it signs out.
+TEST_F(Api, ABrowserSignsInWithTheTokenAndItsCookieLetsItIn) {
+  EXPECT_EQ(client_->Post("/api/v1/sign-in", "", "application/json")->status, 401);
+  auto signed_in = client_->Post("/api/v1/sign-in", Auth(), "", "application/json");
+  ASSERT_TRUE(signed_in);
+  ASSERT_EQ(signed_in->status, 200);
+  const std::string set = signed_in->get_header_value("Set-Cookie");
+  EXPECT_THAT(set, HasSubstr("HttpOnly"));
+  EXPECT_THAT(set, HasSubstr("SameSite=Strict"));
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(set, m, std::regex("toile_session=([0-9a-f]{64});")));
+  const httplib::Headers cookie{{"Cookie", "theme=dark; toile_session=" + m[1].str()}};
+
+  EXPECT_EQ(client_->Get("/api/v1/status", cookie)->status, 200);
+  EXPECT_EQ(client_->Post("/api/v1/sessions/none/pause", cookie, "", "application/json")->status,
+            404)
+      << "let in: the session does not exist";
+  httplib::Headers same_site = cookie, cross_site = cookie;
+  same_site.emplace("Origin", fmt::format("http://127.0.0.1:{}", api_->port()));
+  cross_site.emplace("Origin", "https://evil.example");
+  EXPECT_EQ(client_->Post("/api/v1/sessions/none/pause", same_site, "", "application/json")->status,
+            404);
+  auto forged = client_->Post("/api/v1/sessions/none/pause", cross_site, "", "application/json");
+  EXPECT_EQ(forged->status, 403);
+  EXPECT_THAT(forged->body, HasSubstr("evil.example"));
+  EXPECT_EQ(
+      client_->Get("/api/v1/status", {{"Cookie", "toile_session=" + std::string(64, 'a')}})->status,
+      401);
+  EXPECT_EQ(client_->Post("/api/v1/sign-in", cookie, "", "application/json")->status, 403)
+      << "a cookie is not exchanged for another";
+
+  // The event stream opens with the cookie alone.
+  httplib::Client watch("127.0.0.1", api_->port());
+  watch.set_read_timeout(5, 0);
+  std::string first;
+  auto stream = watch.Get("/api/v1/events?after=0", cookie, [&](const char* data, size_t size) {
+    first.append(data, size);
+    return false;
+  });
+  EXPECT_FALSE(first.empty());
+
+  EXPECT_EQ(client_->Post("/api/v1/sign-out", cookie, "", "application/json")->status, 200);
+  EXPECT_EQ(client_->Get("/api/v1/status", cookie)->status, 401) << "signed out";
+}
+
 // Every step of a scan, in order, through the event stream; then the session processed.
 TEST_F(Api, AScanIsWatchedStepByStepAndProcessed) {
   std::vector<std::string> steps;
