@@ -41,6 +41,8 @@ configure_file(${PROJECT_SOURCE_DIR}/etc/systemd/toiled.service.in
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/toiled.service DESTINATION lib/systemd/system)
 install(FILES ${PROJECT_SOURCE_DIR}/etc/udev/70-toile.rules DESTINATION lib/udev/rules.d)
 install(FILES ${PROJECT_SOURCE_DIR}/etc/arm-registers.yaml DESTINATION share/toile)
+# The operator's dashboard, served by toiled --storage at / (docs/api.md).
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/daemon/web/ DESTINATION share/toile/web)
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR})
 install(FILES ${PROJECT_SOURCE_DIR}/etc/toile-sim.yaml ${PROJECT_SOURCE_DIR}/etc/sim-rig.yaml
         DESTINATION share/toile)

@@ -2,15 +2,19 @@
 // cookie), the route, in that order.
 #include "toile/daemon/api.h"
 
+#include <map>
+#include <regex>
 #include <set>
 
 #include "api_parts.h"
+#include "toile/core/files.h"
 #include "toile/core/log.h"
 #include "toile/daemon/http_server.h"
 
 namespace toile::daemon {
 namespace {
 
+namespace fs = std::filesystem;
 using api::ApiRequest;
 using api::Route;
 using api::SendError;
@@ -40,7 +44,8 @@ class Api {
         cookies_(std::make_shared<api::CookieSessions>()),
         routes_(api::Routes(service, streams_, cookies_)),
         document_(api::Describe(routes_)),
-        bearer_("Bearer " + token) {
+        bearer_("Bearer " + token),
+        web_root_(options.web_root.empty() ? DefaultWebRoot() : fs::path(options.web_root)) {
     streams_->max = options.max_event_streams;
     hosts_ = {"localhost", "127.0.0.1", "::1", options.host};
     for (const std::string& h : options.allowed_hosts) hosts_.insert(HostName(h));
@@ -56,6 +61,8 @@ class Api {
           fmt::format("Host '{}' is not one this daemon answers to (api.allowed_hosts)",
                       req.Header("host")));
     const std::string_view path = req.path;
+    if ((path == "/" || path.starts_with("/ui/")) && (req.method == "GET" || req.method == "HEAD"))
+      return ServeDashboard(path, req.method == "HEAD", res);
     const Route* route = nullptr;
     std::optional<Result<std::vector<std::string>>> params;
     std::string allowed;
@@ -109,6 +116,33 @@ class Api {
     }
   }
 
+  // The dashboard's files, without the token (they hold no data: the page signs in for that):
+  // / is index.html, /ui/NAME a plain file name of the web root's.
+  void ServeDashboard(std::string_view path, bool head, HttpResponse& res) const {
+    static const std::regex kName("[a-z0-9_-]+\\.(html|js|css|svg)");
+    const std::string name = path == "/" ? "index.html" : std::string(path.substr(4));
+    std::smatch m;
+    if (!std::regex_match(name, m, kName))
+      return SendError(res, 404, "not_found", "no such file of the dashboard");
+    auto text = ReadFileText(web_root_ / name);
+    if (!text)
+      return SendError(res, 404, "not_found",
+                       fmt::format("the dashboard has no {} (api.web_root)", name));
+    static const std::map<std::string, std::string> kTypes = {
+        {"html", "text/html; charset=utf-8"},
+        {"js", "text/javascript; charset=utf-8"},
+        {"css", "text/css; charset=utf-8"},
+        {"svg", "image/svg+xml"}};
+    res.status = 200;
+    res.content_type = kTypes.at(m[1].str());
+    res.headers.emplace_back("Cache-Control", "no-cache");
+    res.headers.emplace_back("X-Frame-Options", "DENY");
+    res.headers.emplace_back("Content-Security-Policy",
+                             "default-src 'self'; img-src 'self' blob: data:; frame-ancestors "
+                             "'none'");
+    if (!head) res.body = std::move(*text);
+  }
+
   void Refuse(const HttpRefusal& refusal, HttpResponse& res) const {
     SendError(res, refusal.status, refusal.code, refusal.message);
   }
@@ -119,6 +153,7 @@ class Api {
   std::vector<Route> routes_;
   nlohmann::json document_;
   std::string bearer_;
+  fs::path web_root_;
   std::set<std::string> hosts_;
 };
 

@@ -111,4 +111,10 @@ std::filesystem::path DefaultConfigPath() {
   return std::filesystem::path(TOILE_SOURCE_DIR) / "etc" / "toile-sim.yaml";
 }
 
+std::filesystem::path DefaultWebRoot() {
+  std::filesystem::path installed = std::filesystem::path(TOILE_INSTALL_DATADIR) / "web";
+  if (std::filesystem::exists(installed / "index.html")) return installed;
+  return std::filesystem::path(TOILE_SOURCE_DIR) / "daemon" / "web";
+}
+
 }  // namespace toile::daemon

@@ -176,6 +176,19 @@ TEST_F(Api, BadRequestsAreRefusedNamingWhatIsWrong) {
   EXPECT_THAT(Message(l), HasSubstr("over 4096 bytes"));
   EXPECT_EQ(Post("/api/v1/sessions/nothing-here/pause").first, 404);
 
+  // The dashboard's files, without the token; nothing else of the disk.
+  auto page = client_->Get("/");
+  ASSERT_TRUE(page);
+  EXPECT_EQ(page->status, 200);
+  EXPECT_THAT(page->get_header_value("Content-Type"), HasSubstr("text/html"));
+  EXPECT_THAT(page->get_header_value("Content-Security-Policy"), HasSubstr("default-src 'self'"));
+  EXPECT_THAT(page->body, HasSubstr("EMERGENCY STOP"));
+  EXPECT_EQ(client_->Get("/ui/dashboard.js")->status, 200);
+  for (const char* path :
+       {"/ui/../../sessions/api-token", "/ui/%2e%2e%2fapi-token", "/ui/missing.js",
+        "/ui/dashboard.js.bak", "/ui/sub/dashboard.js", "/index.html"})
+    EXPECT_EQ(client_->Get(path)->status, path == std::string("/index.html") ? 401 : 404) << path;
+
   // The operator's continue: its two fields, then a session that is not scanning.
   for (const std::string body :
        {R"({})", R"({"kind": "board"})", R"({"kind": "board", "index": -1})",

@@ -57,6 +57,9 @@ struct ApiOptions {
   int max_connections = 128;       // served at once (503 beyond) ...
   int reserved_connections = 4;    // ... and these more, for the emergency stop only
   int max_event_streams = 32;      // GET /api/v1/events at once (503 beyond)
+  // The dashboard's files, served at / and /ui/; empty: the installed ones (share/toile/web),
+  // else the source tree's (daemon/web).
+  std::string web_root;
 
   template <typename V>
   void Fields(V& v) {
@@ -70,6 +73,7 @@ struct ApiOptions {
     v("max_connections", max_connections);
     v("reserved_connections", reserved_connections);
     v("max_event_streams", max_event_streams);
+    v("web_root", web_root);
   }
   Status Validate() const;
 };
@@ -144,5 +148,7 @@ Result<RigCalibration> SessionCalibration(const DaemonConfig& config,
 
 // The embedded default's file (etc/toile-sim.yaml where the sources or the install put it).
 std::filesystem::path DefaultConfigPath();
+// The dashboard's files: the installed ones, else the source tree's.
+std::filesystem::path DefaultWebRoot();
 
 }  // namespace toile::daemon
