@@ -54,8 +54,7 @@ function showProgress(session, done, total, step) {
 function showPrompt(placement) {
   waiting = placement && placement.state === 'waiting' ? placement : null;
   $('prompt').hidden = !waiting;
-  if (waiting)
-    $('prompt-text').textContent = `${waiting.prompt} (${waiting.index + 1} of ${waiting.count})`;
+  if (waiting) $('prompt-text').textContent = waiting.prompt;
 }
 
 async function refreshLists() {

@@ -2,7 +2,8 @@
 // live toiled on loopback with the small simulated rig: a page without the cookie can neither
 // start nor stop anything; signed in, a scan is started from the page and its progress reaches
 // 100 %; the emergency-stop button stops a running scan within 1 s, the arm halted and the lamp
-// off. Screenshots of each step go to OUT.
+// off; on a rig that is not simulated (a recorded calibration, replayed) a calibration plan's
+// prompts are answered from the page and the plan completes. Screenshots of each step go to OUT.
 //
 //   node dashboard.test.mjs TOILED SOURCE_DIR OUT
 import { chromium } from 'playwright-core';
@@ -43,39 +44,58 @@ async function until(what, predicate, timeoutMs) {
   }
 }
 
-// toiled on the small simulated rig, its camera slowed to a frame per 20 ms so that a scan
-// lasts long enough to be stopped.
+// toiled on the small simulated rig (or replaying a recording), its camera slowed to a frame per
+// 20 ms so that a scan lasts long enough to be stopped.
 const dir = fs.mkdtempSync(path.join(os.tmpdir(), 'toile-web-'));
 const rig = fs.readFileSync(path.join(source, 'tests/sim/data/small-rig.yaml'), 'utf8')
     .replace('  samples_per_pixel: 4\n', '  samples_per_pixel: 1\n  frame_interval_ms: 20\n');
 fs.writeFileSync(path.join(dir, 'rig.yaml'), rig);
-const port = await freePort();
-fs.writeFileSync(path.join(dir, 'toiled.yaml'), [
-  'devices:',
-  '  camera: {driver: sim, rig: rig.yaml, serial: WEB}',
-  '  projector: {driver: sim, rig: rig.yaml}',
-  '  arm: {driver: sim, rig: rig.yaml}',
-  'scan:',
-  '  geometry_exposures_us: [4000]',
-  '  reflectance_exposures_us: [5000]',
-  '  phase_steps: 4',
-  '  rings: [{elevation_deg: 25, count: 8}, {elevation_deg: 50, count: 6}]',
-  'storage: {margin_mb: 1}',
-  'processing: {after_scan: false}',
-  `api: {port: ${port}, web_root: ${JSON.stringify(path.join(source, 'daemon/web'))}}`,
-  '',
-].join('\n'));
-const storage = path.join(dir, 'sessions');
-const daemon = spawn(toiled, ['--config', path.join(dir, 'toiled.yaml'), '--storage', storage],
-                     { stdio: ['ignore', 'inherit', 'inherit'] });
-const base = `http://127.0.0.1:${port}`;
+const simulated = (device) => `{driver: sim, rig: rig.yaml${device === 'camera' ? ', serial: WEB' : ''}}`;
+const daemons = [];
+
+async function launch(name, device) {
+  const port = await freePort();
+  const config = path.join(dir, `${name}.yaml`);
+  fs.writeFileSync(config, [
+    'devices:',
+    ...['camera', 'projector', 'arm'].map((d) => `  ${d}: ${device(d)}`),
+    'scan:',
+    '  geometry_exposures_us: [4000]',
+    '  reflectance_exposures_us: [5000]',
+    '  phase_steps: 4',
+    '  rings: [{elevation_deg: 25, count: 8}, {elevation_deg: 50, count: 6}]',
+    'plans:',
+    '  calibration: {poses: 3, board: {type: charuco, squares_x: 5, squares_y: 4, square_mm: 4, ' +
+        'marker_mm: 3}}',
+    'storage: {margin_mb: 1}',
+    'processing: {after_scan: false}',
+    `api: {port: ${port}, web_root: ${JSON.stringify(path.join(source, 'daemon/web'))}}`,
+    '',
+  ].join('\n'));
+  const storage = path.join(dir, name);
+  const process_ = spawn(toiled, ['--config', config, '--storage', storage],
+                         { stdio: ['ignore', 'inherit', 'inherit'] });
+  const exited = new Promise((r) => process_.once('exit', r));
+  daemons.push({ process_, exited });
+  const base = `http://127.0.0.1:${port}`;
+  await until(`toiled ${name}`,
+              async () => (await fetch(`${base}/api/v1/health`).catch(() => null))?.ok, 20000);
+  const token = fs.readFileSync(path.join(storage, 'api-token'), 'utf8').trim();
+  const call = (method, p, body) =>
+      fetch(`${base}${p}`, { method, headers: { Authorization: `Bearer ${token}` },
+                             body: body && JSON.stringify(body) }).then((r) => r.json());
+  const stop = async () => {
+    process_.kill('SIGTERM');
+    await exited;
+  };
+  return { base, token, storage, get: (p) => call('GET', p), post: (p, b) => call('POST', p, b), stop };
+}
+
 let browser;
 try {
-  await until('toiled', async () => (await fetch(`${base}/api/v1/health`).catch(() => null))?.ok,
-              20000);
-  const token = fs.readFileSync(path.join(storage, 'api-token'), 'utf8').trim();
-  const withToken = (p) => fetch(`${base}${p}`, { headers: { Authorization: `Bearer ${token}` } })
-                               .then((r) => r.json());
+  const rigd = await launch('sim', simulated);
+  const { base, token } = rigd;
+  const withToken = rigd.get;
 
   browser = await chromium.launch({
     executablePath: '/usr/bin/chromium',
@@ -144,12 +164,42 @@ try {
   await page.click('#sign-out');
   await page.waitForSelector('#sign-in:not([hidden])', { timeout: 10000 });
   check(true, 'signed out');
+
+  // A calibration plan's prompts answered from the page, on a rig that is not simulated: the
+  // board poses of a recorded calibration, replayed (the simulator would place its own board).
+  const recorder = await launch('recorded', simulated);
+  await recorder.post('/api/v1/scans', { plan: 'calibration', session: 'cal' });
+  await until('the recorded calibration', async () =>
+      (await recorder.get('/api/v1/sessions/cal')).state === 'success', 120000);
+  await recorder.stop();
+  const replay = path.join(recorder.storage, 'cal');
+  const replayed = await launch('replayed', () => `{driver: replay, session: ${JSON.stringify(replay)}}`);
+  await page.goto(`${replayed.base}/`);
+  await page.waitForSelector('#sign-in:not([hidden])', { timeout: 10000 });
+  await page.fill('#token', replayed.token);
+  await page.click('#sign-in-form button');
+  await page.waitForSelector('#console:not([hidden])', { timeout: 10000 });
+  await page.selectOption('#plan', 'calibration');
+  await page.fill('#session-id', 'answered');
+  await page.click('#start');
+  const prompts = [];
+  for (let pose = 0; pose < 3; ++pose) {
+    await page.waitForSelector(`#prompt-text:has-text("pose ${pose + 1} of 3")`, { timeout: 60000 });
+    prompts.push(await page.textContent('#prompt-text'));
+    if (pose === 1) await page.screenshot({ path: path.join(out, '05-operator-prompt.png') });
+    await page.click('#continue');
+  }
+  await until('the answered calibration', async () =>
+      (await replayed.get('/api/v1/sessions/answered')).state === 'success', 120000);
+  check(prompts.length === 3, `three prompts answered from the page (${prompts.join(' | ')})`);
+  await page.waitForSelector('#scan-step:has-text("success")', { timeout: 10000 });
+  await page.screenshot({ path: path.join(out, '06-calibration-done.png') });
 } catch (error) {
   check(false, error.message);
 } finally {
   if (browser) await browser.close();
-  daemon.kill('SIGTERM');
-  await new Promise((r) => daemon.once('exit', r));
+  for (const d of daemons) d.process_.kill('SIGTERM');
+  await Promise.all(daemons.map((d) => d.exited));
   fs.rmSync(dir, { recursive: true, force: true });
 }
 console.log(failures ? `${failures} check(s) failed` : 'all checks passed');
