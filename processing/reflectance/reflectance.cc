@@ -538,7 +538,7 @@ Result<ReflectanceResult> FitReflectance(const std::vector<ReflectanceView>& sca
             const MergedColour m = MergeColour(*light.scan, frames, ambient, linear, saturation,
                                                options.min_signal_dn, c, x, y);
             const double value = m.radiance / (scale[c] * irr.geometric);
-            const bool beyond = !m.dark && !(std::abs(value) <= kLargestSampleValue);
+            const bool beyond = !m.dark && !m.saturated && std::abs(value) > kLargestSampleValue;
             if (m.saturated || beyond) out |= kSaturatedBit;
             dark += m.dark;
             values[(t * L + k) * 3 + c] = m.saturated || m.dark || beyond ? kNaN : float(value);

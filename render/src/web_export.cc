@@ -350,6 +350,12 @@ json Manifest(const DigitalCopy& copy, const WebExportOptions& o, const std::str
                                 {"label", text("OpenLIME BRDF layer: the relightable copy")}}})}};
 }
 
+// A document as its file holds it: text that is not UTF-8 (a label given on the command line)
+// replaced, not thrown.
+std::string Text(const json& doc) {
+  return doc.dump(2, ' ', false, json::error_handler_t::replace) + "\n";
+}
+
 uint64_t BytesOf(const std::vector<Tile>& tiles) {
   uint64_t bytes = 0;
   for (const Tile& t : tiles) {
@@ -453,13 +459,11 @@ Result<WebExportReport> ExportWeb(const DigitalCopy& copy, const fs::path& out,
   TOILE_RETURN_IF_ERROR(WriteTiles(deepzoom, options.jpeg_quality));
   for (const auto& [name, xml] : dzi)
     TOILE_RETURN_IF_ERROR(WriteFileAtomic(lime / (name + ".dzi"), xml, Durability::kNone));
+  TOILE_RETURN_IF_ERROR(WriteFileAtomic(iiif_dir / "info.json", Text(info), Durability::kNone));
   TOILE_RETURN_IF_ERROR(
-      WriteFileAtomic(iiif_dir / "info.json", info.dump(2) + "\n", Durability::kNone));
+      WriteFileAtomic(lime / "brdf.json", Text(OpenLimeLayer(maps, copy)), Durability::kNone));
   TOILE_RETURN_IF_ERROR(WriteFileAtomic(
-      lime / "brdf.json", OpenLimeLayer(maps, copy).dump(2) + "\n", Durability::kNone));
-  TOILE_RETURN_IF_ERROR(WriteFileAtomic(out / "manifest.json",
-                                        Manifest(copy, options, base, info).dump(2) + "\n",
-                                        Durability::kNone));
+      out / "manifest.json", Text(Manifest(copy, options, base, info)), Durability::kNone));
 
   report.iiif_files = int(iiif.size());
   report.deepzoom_files = int(deepzoom.size());
@@ -491,7 +495,7 @@ Result<WebExportReport> ExportWeb(const DigitalCopy& copy, const fs::path& out,
                       {"jpeg_quality", options.jpeg_quality},
                       {"max_whole_size", options.max_whole_size}}},
                     {"provenance", copy.manifest.provenance}};
-  TOILE_RETURN_IF_ERROR(WriteFileAtomic(out / "export.json", doc.dump(2) + "\n"));
+  TOILE_RETURN_IF_ERROR(WriteFileAtomic(out / "export.json", Text(doc)));
   return report;
 }
 

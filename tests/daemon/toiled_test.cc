@@ -613,6 +613,18 @@ TEST(Toiled, CalibrationPlansHaveTheirTargetsPlacedAndNeedSomeoneAtARealRig) {
   EXPECT_THAT(idle.error().message(), HasSubstr("not scanning"));
 }
 
+// A placement waited for is given up, cancelled, when the scan is stopped 100 ms later.
+void ExpectCancelledByTheStop(Operator& person, const Placement& placement) {
+  std::stop_source stop;
+  std::jthread cancel([&] {
+    std::this_thread::sleep_for(100ms);
+    stop.request_stop();
+  });
+  auto stopped = person.Place(placement, stop.get_token());
+  ASSERT_FALSE(stopped);
+  EXPECT_EQ(stopped.error().code(), ErrorCode::kCancelled);
+}
+
 // The API's operator publishes the prompt, waits for that placement's continue (not another's),
 // and gives up when the scan is stopped.
 TEST(Toiled, TheApiOperatorWaitsForItsPlacementsContinueOrTheStop) {
@@ -644,14 +656,7 @@ TEST(Toiled, TheApiOperatorWaitsForItsPlacementsContinueOrTheStop) {
     EXPECT_EQ(published[1]["state"], "placed");
   }
 
-  std::stop_source stop;
-  std::jthread cancel([&] {
-    std::this_thread::sleep_for(100ms);
-    stop.request_stop();
-  });
-  auto stopped = person.Place(sphere, stop.get_token());
-  ASSERT_FALSE(stopped);
-  EXPECT_EQ(stopped.error().code(), ErrorCode::kCancelled);
+  ExpectCancelledByTheStop(person, sphere);
   EXPECT_TRUE(person.Waiting().is_null());
   std::lock_guard lock(published_mutex);
   EXPECT_EQ(published.back()["state"], "cancelled");
@@ -738,14 +743,7 @@ TEST(Toiled, TheTerminalOperatorWaitsForEnterAndNamesAClosedInput) {
   ASSERT_GT(std::fread(prompt, 1, sizeof prompt - 1, out), 0u);
   EXPECT_THAT(prompt, HasSubstr("pose 2 of 12"));
 
-  std::stop_source stop;
-  std::jthread cancel([&] {
-    std::this_thread::sleep_for(100ms);
-    stop.request_stop();
-  });
-  auto stopped = person.Place(board, stop.get_token());
-  ASSERT_FALSE(stopped);
-  EXPECT_EQ(stopped.error().code(), ErrorCode::kCancelled);
+  ExpectCancelledByTheStop(person, board);
 
   close(fds[1]);
   auto closed = person.Place(board, {});

@@ -339,6 +339,11 @@ TEST(WebExport, BadOptionsAndAnUnwritablePlaceAreRefusedByName) {
   refused = ExportWeb(*copy, dir.path(), o);
   ASSERT_FALSE(refused);
   EXPECT_NE(refused.error().message().find("iiif_tile"), std::string::npos);
+  o = {};
+  o.label = "caf\xe9 \xff";  // Latin-1, not UTF-8: replaced in the manifest, nothing thrown
+  auto latin = ExportWeb(*copy, dir / "latin", o);
+  ASSERT_TRUE(latin) << latin.error().message();
+  EXPECT_TRUE(ReadJson(dir / "latin" / "manifest.json")["label"]["en"][0].is_string());
   std::ofstream(dir / "a-file") << "not a directory";
   refused = ExportWeb(*copy, dir / "a-file" / "export", WebExportOptions{});
   ASSERT_FALSE(refused);

@@ -386,6 +386,36 @@ TEST(Reflectance, RefusesWhatItCannotFit) {
   EXPECT_NE(invalid.error().message().find("min_k"), std::string::npos);
 }
 
+// A lamp scale far too small (a broken radiometry) puts every sample's value beyond what a
+// sample holds (half's 65504): each counts as saturated, none is kept as infinite, nothing is
+// fitted on them; the same scan with the true scale has its samples ok.
+TEST(Reflectance, ValuesBeyondWhatASampleHoldsCountAsSaturated) {
+  SimRigOptions rig = testing::SmallRig();
+  rig.scan.geometry = false;
+  rig.scan.rings = {{30, 6, 0}, {60, 4, 0}};
+  auto world = SimWorld::Create(rig);
+  ASSERT_TRUE(world) << world.error().message();
+  toile::testing::TempDir dir;
+  testing::ScanInto(rig, *world, dir / "scan");
+  auto rec = ReadRecording(dir / "scan");
+  ASSERT_TRUE(rec) << rec.error().message();
+  const auto [hf, surroundings] = TrueGeometry((*world)->renderer());
+  RigCalibration calibration = (*world)->renderer().TrueCalibration();
+  const std::vector<processing::ReflectanceView> views{{&*rec, {}}};
+  ReflectanceOptions options;
+  auto fair = processing::FitReflectance(views, hf, &surroundings, calibration, options);
+  ASSERT_TRUE(fair) << fair.error().message();
+  const size_t ok = fair->report.samples[size_t(processing::SampleStatus::kOk)];
+  EXPECT_GT(ok, 1000u);
+  EXPECT_GT(fair->report.fitted, 0u);
+  for (double& scale : calibration.radiometry->lamp_scale) scale *= 1e-9;
+  auto broken = processing::FitReflectance(views, hf, &surroundings, calibration, options);
+  ASSERT_TRUE(broken) << broken.error().message();
+  EXPECT_EQ(broken->report.samples[size_t(processing::SampleStatus::kOk)], 0u);
+  EXPECT_GE(broken->report.samples[size_t(processing::SampleStatus::kSaturated)], ok);
+  EXPECT_EQ(broken->report.fitted, 0u);
+}
+
 // An RTI capture of an object that is not flat: a painting of tall impasto under the 64-position
 // plan, exported as .lp + PNG images into `dir`.
 processing::LightFile ExportedRtiCapture(const toile::testing::TempDir& dir) {
