@@ -62,7 +62,10 @@ class Api {
                       req.Header("host")));
     const std::string_view path = req.path;
     if ((path == "/" || path.starts_with("/ui/")) && (req.method == "GET" || req.method == "HEAD"))
-      return ServeDashboard(path, req.method == "HEAD", res);
+      return req.reserved ? SendError(res, 503, "busy",
+                                      "every connection is taken: only the emergency stop is "
+                                      "served now")
+                          : ServeDashboard(path, req.method == "HEAD", res);
     const Route* route = nullptr;
     std::optional<Result<std::vector<std::string>>> params;
     std::string allowed;
