@@ -397,10 +397,10 @@ void AddExportWebCommand(CLI::App& app, int& exit_code) {
     fmt::print(
         "{} x {} px: {} IIIF files, {} Deep Zoom tiles, {:.1f} MB in {:.1f} s\n"
         "colour clipped at white on {:.2f} % of the texels; ks clipped on {:.2f} %, Ward alpha in "
-        "[{:.3f}, {:.3f}] ({:.2f} % of the glossy texels clamped)\n-> {}/manifest.json\n",
+        "[{:.3f}, {:.3f}] ({:.2f} % of the glossy texels clamped)\n-> {}\n",
         r->width, r->height, r->iiif_files, r->deepzoom_files, double(r->bytes) / 1e6, r->seconds,
         100 * r->colour_clipped, 100 * r->ks_clipped, r->alpha_limits[0], r->alpha_limits[1],
-        100 * r->alpha_clamped, *out);
+        100 * r->alpha_clamped, (std::filesystem::path(*out) / "manifest.json").string());
     exit_code = 0;
   });
 }

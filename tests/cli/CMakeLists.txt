@@ -1,5 +1,7 @@
 # The long ones get the sanitised build's scale (CMakeLists.txt: TOILE_TEST_TIMEOUT_SCALE).
-math(EXPR scan_timeout "300 * ${TOILE_TEST_TIMEOUT_SCALE}")
+# The whole chain on the small rig: 300 s ran out on a slower day of this 2-core machine (the
+# suite 39 min instead of 30), the test in its heightfield stage, on time, beside the others.
+math(EXPR scan_timeout "600 * ${TOILE_TEST_TIMEOUT_SCALE}")
 math(EXPR walkthrough_timeout "900 * ${TOILE_TEST_TIMEOUT_SCALE}")
 add_test(NAME cli/scan_decode_compare COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:toile> ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli/scan_decode_compare PROPERTIES LABELS cli TIMEOUT ${scan_timeout})
