@@ -37,6 +37,11 @@ std::string_view OriginHost(std::string_view origin) {
   return scheme == std::string_view::npos ? origin : origin.substr(scheme + 3);
 }
 
+// A request on a connection kept for the emergency stop that is not the stop.
+void OnlyTheStop(HttpResponse& res) {
+  SendError(res, 503, "busy", "every connection is taken: only the emergency stop is served now");
+}
+
 class Api {
  public:
   Api(Service* service, const ApiOptions& options, const std::string& token)
@@ -62,10 +67,7 @@ class Api {
                       req.Header("host")));
     const std::string_view path = req.path;
     if ((path == "/" || path.starts_with("/ui/")) && (req.method == "GET" || req.method == "HEAD"))
-      return req.reserved ? SendError(res, 503, "busy",
-                                      "every connection is taken: only the emergency stop is "
-                                      "served now")
-                          : ServeDashboard(path, req.method == "HEAD", res);
+      return req.reserved ? OnlyTheStop(res) : ServeDashboard(path, req.method == "HEAD", res);
     const Route* route = nullptr;
     std::optional<Result<std::vector<std::string>>> params;
     std::string allowed;
@@ -82,9 +84,7 @@ class Api {
       break;
     }
     const bool open = route && route->open;
-    if (req.reserved && !(route && route->reserved))
-      return SendError(res, 503, "busy",
-                       "every connection is taken: only the emergency stop is served now");
+    if (req.reserved && !(route && route->reserved)) return OnlyTheStop(res);
     const bool bearer = api::SameSecret(req.Header("authorization"), bearer_);
     std::string cookie = api::CookieValue(req.Header("cookie"), api::CookieSessions::kName);
     if (bearer || !cookies_->Valid(cookie)) cookie.clear();
